@@ -1,0 +1,26 @@
+//! bodycal-core: automatic body calibration for motion capture.
+//!
+//! The seed's steps, one module each: [`lstsq`] (sensor-to-joint vectors,
+//! seed eqs. 1-7), [`relax`] (spring model, eqs. 8-19), [`connect`] (joining
+//! and joint angles, 3.2.4) and the writers ([`bvh`]). Inputs: [`take`]
+//! (+ [`take_csv`], [`npz`]), [`template`]; test data: [`simulate`] from
+//! real BVH motions read by [`bvh_read`].
+
+pub mod bvh;
+pub mod bvh_read;
+pub mod calibration;
+pub mod connect;
+pub mod error;
+pub mod lstsq;
+pub mod math;
+pub mod npz;
+pub mod pipeline;
+pub mod relax;
+pub mod rng;
+pub mod simulate;
+pub mod take;
+pub mod take_csv;
+pub mod template;
+pub mod util;
+
+pub use error::{Error, Result};

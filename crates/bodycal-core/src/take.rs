@@ -1,0 +1,330 @@
+//! Takes: per-frame 6-DOF sensor poses (formats.md "Take, CSV" / "Take, NPZ").
+//!
+//! In memory a take is two flat arrays indexed `frame * sensors + sensor`:
+//! positions in metres and rotation matrices (`x_world = p + R x_local`).
+//! A missing sample is NaN in every component.
+
+use crate::error::{did_you_mean, Error, Result};
+use crate::math::{Mat3, Quat, Vec3};
+use std::path::Path;
+
+/// Length units of an input file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Units {
+    #[default]
+    M,
+    Cm,
+    Mm,
+    In,
+}
+
+impl Units {
+    /// Metres per unit.
+    pub fn scale(self) -> f64 {
+        match self {
+            Units::M => 1.0,
+            Units::Cm => 0.01,
+            Units::Mm => 0.001,
+            Units::In => 0.0254,
+        }
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            Units::M => "m",
+            Units::Cm => "cm",
+            Units::Mm => "mm",
+            Units::In => "in",
+        }
+    }
+    pub fn parse(s: &str) -> Option<Units> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "m" | "metre" | "meter" | "metres" | "meters" => Some(Units::M),
+            "cm" => Some(Units::Cm),
+            "mm" => Some(Units::Mm),
+            "in" | "inch" | "inches" => Some(Units::In),
+            _ => None,
+        }
+    }
+}
+
+/// How to read a take file.
+#[derive(Clone, Debug, Default)]
+pub struct ReadOptions {
+    /// Units of the file's positions (default metres).
+    pub units: Units,
+    /// Frame rate overriding the one in (or derived from) the file.
+    pub fps: Option<f64>,
+}
+
+/// A take in memory.
+#[derive(Clone, Debug)]
+pub struct Take {
+    /// Sensor labels, in the order of the arrays' sensor axis.
+    pub sensors: Vec<String>,
+    /// Frames per second.
+    pub fps: f64,
+    /// Number of frames.
+    pub frames: usize,
+    /// Positions in metres, `frame * sensors + sensor`; NaN when missing.
+    pub positions: Vec<Vec3>,
+    /// Rotations (sensor-local to world), same indexing; NaN when missing.
+    pub rotations: Vec<Mat3>,
+    /// Non-fatal findings while reading (e.g. quaternions far from unit norm).
+    pub warnings: Vec<String>,
+    /// Where the take came from (file name), for messages.
+    pub origin: String,
+}
+
+/// Quaternion norms outside this range mark a sample as missing (formats.md).
+pub const QUAT_NORM_RANGE: (f64, f64) = (0.9, 1.1);
+
+impl Take {
+    /// A take from arrays; checks sizes and labels, normalises nothing.
+    pub fn new(
+        sensors: Vec<String>,
+        fps: f64,
+        positions: Vec<Vec3>,
+        rotations: Vec<Mat3>,
+        origin: &str,
+    ) -> Result<Take> {
+        let s = sensors.len();
+        if s == 0 {
+            return Err(Error::take(origin, "the take has no sensors"));
+        }
+        if positions.len() % s != 0 || positions.len() != rotations.len() {
+            return Err(Error::take(
+                origin,
+                format!(
+                    "positions ({}) and rotations ({}) do not hold the same whole number of frames of {} sensors",
+                    positions.len(),
+                    rotations.len(),
+                    s
+                ),
+            ));
+        }
+        if !(fps.is_finite() && fps > 0.0) {
+            return Err(Error::take(origin, format!("frame rate {fps} is not a positive number")));
+        }
+        let mut seen = std::collections::HashSet::new();
+        for l in &sensors {
+            if l.is_empty() || l.contains(',') || l.chars().any(char::is_whitespace) {
+                return Err(Error::take(origin, format!("sensor label {l:?} is empty or contains a comma or space")));
+            }
+            if !seen.insert(l.as_str()) {
+                return Err(Error::take(origin, format!("sensor label {l:?} appears twice")));
+            }
+        }
+        let frames = positions.len() / s;
+        if frames == 0 {
+            return Err(Error::take(origin, "the take has no frames"));
+        }
+        Ok(Take {
+            sensors,
+            fps,
+            frames,
+            positions,
+            rotations,
+            warnings: Vec::new(),
+            origin: origin.to_string(),
+        })
+    }
+
+    /// A take from positions and unit quaternions `(w, x, y, z)`. Samples
+    /// whose quaternion norm lies outside [`QUAT_NORM_RANGE`] become missing
+    /// and are counted in a warning.
+    pub fn from_quaternions(
+        sensors: Vec<String>,
+        fps: f64,
+        positions: Vec<Vec3>,
+        quats_wxyz: &[[f64; 4]],
+        origin: &str,
+    ) -> Result<Take> {
+        let mut bad = 0usize;
+        let mut first_bad = None;
+        let rotations: Vec<Mat3> = quats_wxyz
+            .iter()
+            .enumerate()
+            .map(|(i, q)| match quat_to_mat(q) {
+                QuatSample::Valid(m) => m,
+                QuatSample::Missing => Mat3::NAN,
+                QuatSample::BadNorm(_) => {
+                    bad += 1;
+                    first_bad.get_or_insert(i);
+                    Mat3::NAN
+                }
+            })
+            .collect();
+        let s = sensors.len().max(1);
+        let mut take = Take::new(sensors, fps, positions, rotations, origin)?;
+        take.mark_missing();
+        if let Some(i) = first_bad {
+            take.warnings.push(format!(
+                "{origin}: {bad} sample(s) with a quaternion norm outside {}..{} treated as missing (first: frame {}, sensor {})",
+                QUAT_NORM_RANGE.0,
+                QUAT_NORM_RANGE.1,
+                i / s,
+                take.sensors[i % s]
+            ));
+        }
+        Ok(take)
+    }
+
+    #[inline]
+    pub fn n_sensors(&self) -> usize {
+        self.sensors.len()
+    }
+    #[inline]
+    pub fn idx(&self, frame: usize, sensor: usize) -> usize {
+        frame * self.sensors.len() + sensor
+    }
+    #[inline]
+    pub fn position(&self, frame: usize, sensor: usize) -> Vec3 {
+        self.positions[self.idx(frame, sensor)]
+    }
+    #[inline]
+    pub fn rotation(&self, frame: usize, sensor: usize) -> Mat3 {
+        self.rotations[self.idx(frame, sensor)]
+    }
+    /// True when the sample is present (no NaN).
+    #[inline]
+    pub fn is_valid(&self, frame: usize, sensor: usize) -> bool {
+        let i = self.idx(frame, sensor);
+        !self.positions[i].x.is_nan() && !self.rotations[i].x_axis.x.is_nan()
+    }
+    pub fn sensor_index(&self, label: &str) -> Option<usize> {
+        self.sensors.iter().position(|s| s == label)
+    }
+    /// Duration in seconds from the first to the last frame.
+    pub fn duration(&self) -> f64 {
+        (self.frames.saturating_sub(1)) as f64 / self.fps
+    }
+
+    /// Makes a sample missing in every component if any component is NaN
+    /// (formats.md: "A missing sample is NaN in every component").
+    pub fn mark_missing(&mut self) {
+        for i in 0..self.positions.len() {
+            let p = self.positions[i];
+            let r = self.rotations[i];
+            if p.is_nan() || r.is_nan() || !p.is_finite() || !r.is_finite() {
+                self.positions[i] = Vec3::NAN;
+                self.rotations[i] = Mat3::NAN;
+            }
+        }
+    }
+
+    /// Number of missing samples per sensor.
+    pub fn missing_per_sensor(&self) -> Vec<usize> {
+        let mut out = vec![0; self.n_sensors()];
+        for f in 0..self.frames {
+            for (s, o) in out.iter_mut().enumerate() {
+                if !self.is_valid(f, s) {
+                    *o += 1;
+                }
+            }
+        }
+        out
+    }
+
+    /// The frames `[start, end)` as a new take.
+    pub fn slice(&self, start: usize, end: usize) -> Take {
+        let s = self.n_sensors();
+        let end = end.min(self.frames);
+        let start = start.min(end);
+        Take {
+            sensors: self.sensors.clone(),
+            fps: self.fps,
+            frames: end - start,
+            positions: self.positions[start * s..end * s].to_vec(),
+            rotations: self.rotations[start * s..end * s].to_vec(),
+            warnings: Vec::new(),
+            origin: self.origin.clone(),
+        }
+    }
+
+    /// Checks the take against the sensor labels a template needs: every
+    /// label of the take must be known (with a "did you mean"), every needed
+    /// label present and not missing in every frame.
+    pub fn check_sensors(&self, needed: &[&str], template_origin: &str) -> Result<()> {
+        for (s, label) in self.sensors.iter().enumerate() {
+            if !needed.contains(&label.as_str()) {
+                let hint = did_you_mean(label, needed.iter().copied())
+                    .map(|c| format!("; did you mean {c:?}?"))
+                    .unwrap_or_default();
+                let place = self.first_place_of_sensor(s);
+                return Err(Error::take(
+                    place,
+                    format!("unknown sensor label {label:?} (not in the template {template_origin}){hint}"),
+                ));
+            }
+        }
+        let missing = self.missing_per_sensor();
+        for n in needed {
+            match self.sensor_index(n) {
+                None => {
+                    return Err(Error::take(
+                        self.origin.clone(),
+                        format!("sensor {n:?} of the template {template_origin} is not in the take"),
+                    ))
+                }
+                Some(s) if missing[s] == self.frames => {
+                    return Err(Error::take(
+                        self.origin.clone(),
+                        format!("sensor {n:?} is missing in every frame"),
+                    ))
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
+    fn first_place_of_sensor(&self, s: usize) -> String {
+        // CSV: header is line 1, frame 0 rows start at line 2.
+        if self.origin.ends_with(".csv") {
+            format!("{}:{}", self.origin, 2 + s)
+        } else {
+            self.origin.clone()
+        }
+    }
+}
+
+enum QuatSample {
+    Valid(Mat3),
+    Missing,
+    BadNorm(f64),
+}
+
+fn quat_to_mat(q: &[f64; 4]) -> QuatSample {
+    if q.iter().any(|c| c.is_nan()) {
+        return QuatSample::Missing;
+    }
+    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+    if !(QUAT_NORM_RANGE.0..=QUAT_NORM_RANGE.1).contains(&n) {
+        return QuatSample::BadNorm(n);
+    }
+    let quat = Quat::from_xyzw(q[1] / n, q[2] / n, q[3] / n, q[0] / n);
+    QuatSample::Valid(Mat3::from_quat(quat))
+}
+
+/// Reads a take, choosing the format by extension (`.csv`, `.npz`).
+pub fn read_take(path: &Path, opts: &ReadOptions) -> Result<Take> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .unwrap_or_default();
+    match ext.as_str() {
+        "csv" => crate::take_csv::read_csv(path, opts),
+        "npz" => crate::npz::read_npz(path, opts),
+        _ => Err(Error::take(
+            path.display().to_string(),
+            "unknown take format (expected a .csv or .npz file)",
+        )),
+    }
+}
+
+/// The quaternion `(w, x, y, z)` of a rotation matrix, `w >= 0`.
+pub fn mat_to_wxyz(m: &Mat3) -> [f64; 4] {
+    let q = crate::math::quat_from_mat(m);
+    [q.w, q.x, q.y, q.z]
+}
