@@ -1,1 +1,253 @@
-//! (in progress)
+//! The BVH writer (formats.md "Outputs of solve").
+//!
+//! Rest pose: a T-pose built from the calibrated bones (up +Y, facing +Z,
+//! arms along ±X in the default template), each segment's rest rotation from
+//! [`crate::calibration::SegmentCal::rest`]. Every joint's rotation is the
+//! change from that rest pose, relative to its parent, written as
+//! `Zrotation Xrotation Yrotation` (local = Rz · Rx · Ry, degrees), unwrapped
+//! so that angles are continuous from frame to frame. The root carries
+//! `Xposition Yposition Zposition` in world axes and a zero OFFSET, so
+//! forward kinematics of the file gives the joint centres in the input's
+//! world frame.
+
+use crate::calibration::Calibration;
+use crate::error::Result;
+use crate::math::{Mat3, Pose, Quat, Vec3};
+use crate::util::write_atomic;
+use std::fmt::Write as _;
+use std::path::Path;
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum BvhUnits {
+    #[default]
+    Metres,
+    Centimetres,
+}
+
+impl BvhUnits {
+    pub fn scale(self) -> f64 {
+        match self {
+            BvhUnits::Metres => 1.0,
+            BvhUnits::Centimetres => 100.0,
+        }
+    }
+}
+
+/// Segments in depth-first order (the order of the BVH hierarchy and of
+/// the motion channels).
+pub fn dfs_order(cal: &Calibration) -> Vec<usize> {
+    let mut out = Vec::new();
+    let mut stack = vec![0usize];
+    while let Some(s) = stack.pop() {
+        out.push(s);
+        for &c in cal.template.segments[s].children.iter().rev() {
+            stack.push(c);
+        }
+    }
+    out
+}
+
+/// Rest-pose OFFSET of each segment's proximal joint from its parent's
+/// (metres); zero for the root.
+pub fn rest_offsets(cal: &Calibration) -> Vec<Vec3> {
+    (0..cal.segments.len())
+        .map(|s| match &cal.joints[s] {
+            None => Vec3::ZERO,
+            Some(j) => {
+                let p = &cal.segments[j.parent];
+                p.rest * (j.in_parent - p.proximal)
+            }
+        })
+        .collect()
+}
+
+/// Rest-pose End Site offsets of the leaves.
+pub fn end_offsets(cal: &Calibration) -> Vec<Option<Vec3>> {
+    cal.segments
+        .iter()
+        .map(|s| s.end.map(|e| s.rest * (e - s.proximal)))
+        .collect()
+}
+
+/// BVH joint rotations (world, rest -> current) of one joined frame.
+pub fn global_rotations(cal: &Calibration, joined: &[Pose]) -> Vec<Quat> {
+    joined
+        .iter()
+        .zip(&cal.segments)
+        .map(|(p, s)| (p.r * s.rest.conjugate()).normalize())
+        .collect()
+}
+
+/// ZXY Euler angles (radians) of a rotation: `R = Rz(z) Rx(x) Ry(y)`.
+pub fn euler_zxy(q: Quat) -> [f64; 3] {
+    let m = Mat3::from_quat(q);
+    // row r, column c = m.col(c)[r]
+    let r21 = m.y_axis.z;
+    let x = r21.clamp(-1.0, 1.0).asin();
+    let (r20, r22) = (m.x_axis.z, m.z_axis.z);
+    let (r01, r11) = (m.y_axis.x, m.y_axis.y);
+    let y = (-r20).atan2(r22);
+    let z = (-r01).atan2(r11);
+    [z, x, y]
+}
+
+/// `Rz(z) Rx(x) Ry(y)`.
+pub fn from_euler_zxy([z, x, y]: [f64; 3]) -> Quat {
+    Quat::from_rotation_z(z) * Quat::from_rotation_x(x) * Quat::from_rotation_y(y)
+}
+
+/// The ZXY angles of `q` closest to `prev` (continuity across frames):
+/// both equivalent triples `(z, x, y)` and `(z+π, π-x, y+π)`, each unwrapped
+/// by whole turns towards `prev`.
+pub fn euler_zxy_near(q: Quat, prev: Option<[f64; 3]>) -> [f64; 3] {
+    let a = euler_zxy(q);
+    let Some(p) = prev else { return a };
+    let pi = std::f64::consts::PI;
+    let b = [a[0] + pi, pi - a[1], a[2] + pi];
+    let unwrap =
+        |v: [f64; 3]| v.map_with(&p, |x, px| x - (2.0 * pi) * ((x - px) / (2.0 * pi)).round());
+    let (ua, ub) = (unwrap(a), unwrap(b));
+    let dist = |v: &[f64; 3]| (0..3).map(|i| (v[i] - p[i]).powi(2)).sum::<f64>();
+    if dist(&ub) < dist(&ua) {
+        ub
+    } else {
+        ua
+    }
+}
+
+trait MapWith {
+    fn map_with(self, o: &[f64; 3], f: impl Fn(f64, f64) -> f64) -> [f64; 3];
+}
+impl MapWith for [f64; 3] {
+    fn map_with(self, o: &[f64; 3], f: impl Fn(f64, f64) -> f64) -> [f64; 3] {
+        [f(self[0], o[0]), f(self[1], o[1]), f(self[2], o[2])]
+    }
+}
+
+/// Renders the BVH text of a joined motion (`joined[frame * segments + s]`).
+pub fn render(cal: &Calibration, joined: &[Pose], fps: f64, units: BvhUnits) -> String {
+    let ns = cal.segments.len();
+    let frames = joined.len() / ns;
+    let order = dfs_order(cal);
+    let offsets = rest_offsets(cal);
+    let ends = end_offsets(cal);
+    let k = units.scale();
+    let mut out = String::with_capacity(4096 + frames * order.len() * 40);
+    out.push_str("HIERARCHY\n");
+    write_joint(cal, 0, 0, &offsets, &ends, k, &mut out);
+    let _ = write!(
+        out,
+        "MOTION\nFrames: {frames}\nFrame Time: {:.9}\n",
+        1.0 / fps
+    );
+    let mut prev: Vec<Option<[f64; 3]>> = vec![None; ns];
+    for f in 0..frames {
+        let fr = &joined[f * ns..(f + 1) * ns];
+        let g = global_rotations(cal, fr);
+        let root = fr[0].apply(cal.segments[0].proximal) * k;
+        let _ = write!(out, "{:.6} {:.6} {:.6}", root.x, root.y, root.z);
+        for &s in &order {
+            let local = match cal.template.segments[s].parent {
+                None => g[s],
+                Some(p) => g[p].conjugate() * g[s],
+            };
+            let e = euler_zxy_near(local.normalize(), prev[s]);
+            prev[s] = Some(e);
+            let _ = write!(
+                out,
+                " {:.6} {:.6} {:.6}",
+                e[0].to_degrees(),
+                e[1].to_degrees(),
+                e[2].to_degrees()
+            );
+        }
+        out.push('\n');
+    }
+    out
+}
+
+fn write_joint(
+    cal: &Calibration,
+    s: usize,
+    depth: usize,
+    offsets: &[Vec3],
+    ends: &[Option<Vec3>],
+    k: f64,
+    out: &mut String,
+) {
+    let ind = "\t".repeat(depth);
+    let seg = &cal.template.segments[s];
+    let o = offsets[s] * k;
+    if seg.parent.is_none() {
+        let _ = writeln!(out, "ROOT {}\n{{", seg.joint);
+        let _ = writeln!(out, "\tOFFSET 0.000000 0.000000 0.000000");
+        let _ = writeln!(
+            out,
+            "\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"
+        );
+    } else {
+        let _ = writeln!(out, "{ind}JOINT {}\n{ind}{{", seg.joint);
+        let _ = writeln!(out, "{ind}\tOFFSET {:.6} {:.6} {:.6}", o.x, o.y, o.z);
+        let _ = writeln!(out, "{ind}\tCHANNELS 3 Zrotation Xrotation Yrotation");
+    }
+    for &c in &seg.children {
+        write_joint(cal, c, depth + 1, offsets, ends, k, out);
+    }
+    if let Some(e) = ends[s] {
+        let e = e * k;
+        let _ = writeln!(
+            out,
+            "{ind}\tEnd Site\n{ind}\t{{\n{ind}\t\tOFFSET {:.6} {:.6} {:.6}\n{ind}\t}}",
+            e.x, e.y, e.z
+        );
+    }
+    let _ = writeln!(out, "{ind}}}");
+}
+
+/// Writes `motion.bvh` atomically.
+pub fn write(
+    cal: &Calibration,
+    joined: &[Pose],
+    fps: f64,
+    units: BvhUnits,
+    path: &Path,
+) -> Result<()> {
+    write_atomic(path, render(cal, joined, fps, units).as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::quat_from_rotvec;
+
+    #[test]
+    fn zxy_round_trip_and_continuity() {
+        for v in [
+            Vec3::new(0.3, -0.2, 1.1),
+            Vec3::new(-2.5, 0.4, 0.1),
+            Vec3::new(0.0, 1.5, 0.0),
+        ] {
+            let q = quat_from_rotvec(v);
+            let e = euler_zxy(q);
+            assert!(from_euler_zxy(e).dot(q).abs() > 1.0 - 1e-12, "{v:?}");
+        }
+        // crossing ±180° about z stays continuous
+        let mut prev = None;
+        let mut last = 0.0;
+        for k in 0..200 {
+            let z = 3.0 + k as f64 * 0.01;
+            let e = euler_zxy_near(Quat::from_rotation_z(z), prev);
+            if prev.is_some() {
+                assert!(
+                    (e[0] - last).abs() < 0.02,
+                    "jump at {k}: {} -> {}",
+                    last,
+                    e[0]
+                );
+            }
+            last = e[0];
+            prev = Some(e);
+        }
+        assert!((last - 4.99).abs() < 1e-9);
+    }
+}

@@ -1,1 +1,1066 @@
-//! (in progress)
+//! The subject's calibration: step 1 for every joint (seed eqs. 1-7, via
+//! [`crate::lstsq`]), the joint kinds, the rules that place what the data
+//! leaves open, bone lengths, chain lengths and the rest pose of the BVH.
+//!
+//! Rules (documented in the README, "How undetermined joints are placed"):
+//! - **ball**: the full least-squares solution of eq. (6);
+//! - **hinge** (one direction undetermined, the hinge axis): the centre is
+//!   where the axis crosses the plane perpendicular to it through the
+//!   neighbouring joint centres (the parent's proximal joint and the child's
+//!   distal joint; their mean axial position when both exist). A twist-only
+//!   hinge (axis along the parent bone through its proximal joint) uses the
+//!   child's distal joint, or failing that the prior bone length;
+//! - **fixed** (no relative rotation seen): the template's prior centre,
+//!   fitted to the subject at the reference frame; the child-side vector is
+//!   then the least-squares fit given the parent-side one;
+//! - **chain ends** (joints to unsensored chains): the prior centre, fitted
+//!   the same way; each chain's bones are equal and together as long as the
+//!   longest distance between its two ends seen in the take, so the chain
+//!   can close in every frame.
+
+use crate::error::{Error, Result};
+use crate::lstsq::{self, FrameSelection, NormalEquations, Pair, Spectrum};
+use crate::math::{quat_from_mat, rotvec, swing, Mat3, Quat, Vec3};
+use crate::take::Take;
+use crate::template::Template;
+use rayon::prelude::*;
+
+/// How a joint's relative rotation was classified (formats.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JointKind {
+    Ball,
+    Hinge,
+    Fixed,
+}
+
+impl JointKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            JointKind::Ball => "ball",
+            JointKind::Hinge => "hinge",
+            JointKind::Fixed => "fixed",
+        }
+    }
+}
+
+/// Options of step 1.
+#[derive(Clone, Debug)]
+pub struct CalibrateOptions {
+    /// Use every `stride`-th frame (seed 3.1: neighbouring frames are nearly
+    /// identical). 1 = all frames (default).
+    pub stride: usize,
+    /// Skip frames whose relative rotation at a joint moved less than this
+    /// (degrees) since the last frame used for that joint. 0 = off (default).
+    pub min_rotation_deg: f64,
+    /// Reference frame of the rest pose; `None` = automatic (the frame
+    /// closest to the rest T-pose).
+    pub tpose_frame: Option<usize>,
+    /// The input's up axis (unit).
+    pub up: Vec3,
+    /// Floor of the angle (degrees, rms) below which a direction counts as
+    /// not rotated: a joint with three such directions is fixed.
+    pub fixed_floor_deg: f64,
+    /// Floor (degrees, rms) for the hinge axis direction.
+    pub hinge_floor_deg: f64,
+    /// Noise multiple of the thresholds: a direction is undetermined when
+    /// its angle is below `max(floor, noise_factor * noise)`, with `noise`
+    /// the white rotation noise measured on the take.
+    pub noise_factor: f64,
+    /// A joint is a hinge when its smallest angle is at most this fraction
+    /// of the next one (strong anisotropy), whatever the noise.
+    pub hinge_ratio: f64,
+}
+
+impl Default for CalibrateOptions {
+    fn default() -> Self {
+        CalibrateOptions {
+            stride: 1,
+            min_rotation_deg: 0.0,
+            tpose_frame: None,
+            up: Vec3::Y,
+            fixed_floor_deg: 1.5,
+            hinge_floor_deg: 2.0,
+            noise_factor: 4.0,
+            hinge_ratio: 0.12,
+        }
+    }
+}
+
+/// One joint of the template (the proximal joint of segment `child`).
+#[derive(Clone, Debug)]
+pub struct JointCal {
+    pub name: String,
+    pub parent: usize,
+    pub child: usize,
+    pub kind: JointKind,
+    /// How the centre was placed (human readable, for the report).
+    pub placement: String,
+    /// The joint in the parent segment's frame (seed `c_i`).
+    pub in_parent: Vec3,
+    /// The joint in the child segment's frame (seed `l_j`).
+    pub in_child: Vec3,
+    /// Hinge axis in the parent / child frame (unit), hinges only.
+    pub axis: Option<(Vec3, Vec3)>,
+    /// Step-1 statistics, for joints between two sensored segments.
+    pub fit: Option<FitStats>,
+    /// Rms distance between the two sides' joint estimates after step 1 (m).
+    pub rms_gap_ls: Option<f64>,
+}
+
+#[derive(Clone, Debug)]
+pub struct FitStats {
+    pub frames_used: usize,
+    /// Singular values of `Q` (eq. 6), ascending.
+    pub singular_values: [f64; 6],
+    /// The rms rotation angle (degrees) each eigen-direction has seen.
+    pub angles_deg: [f64; 6],
+    /// Range of motion seen: twice the 99th percentile of the angle between
+    /// the relative rotation and its mean (degrees).
+    pub rom_deg: f64,
+    /// White rotation noise of the relative rotation (degrees per axis),
+    /// from second differences.
+    pub noise_deg: f64,
+    /// The threshold used for this joint (degrees).
+    pub threshold_deg: f64,
+}
+
+/// Geometry of a segment in its own frame (the sensor frame for sensored
+/// segments; for chain bones a frame with the proximal joint at the origin
+/// and the bone along +z).
+#[derive(Clone, Debug)]
+pub struct SegmentCal {
+    pub name: String,
+    /// Column of the sensor in the take.
+    pub sensor: Option<usize>,
+    /// Proximal joint (the root point for the root).
+    pub proximal: Vec3,
+    /// Child joints: (child segment, point).
+    pub distal: Vec<(usize, Vec3)>,
+    /// The End Site of a leaf segment: its sensor's origin.
+    pub end: Option<Vec3>,
+    /// The child segment along the bone's own axis (see `primary_child`).
+    pub primary: Option<usize>,
+    /// Bone length (m): proximal joint to the primary child joint or End
+    /// Site (seed eq. 7 where both are fitted joints).
+    pub length: f64,
+    /// Rest rotation: segment frame -> canonical rest axes of the T-pose.
+    pub rest: Quat,
+}
+
+impl SegmentCal {
+    /// The point where the primary bone axis ends.
+    pub fn primary_end(&self) -> Option<Vec3> {
+        match self.primary {
+            Some(c) => self.distal.iter().find(|(s, _)| *s == c).map(|(_, p)| *p),
+            None => self.end,
+        }
+    }
+}
+
+/// A calibrated subject.
+#[derive(Clone, Debug)]
+pub struct Calibration {
+    pub template: Template,
+    pub segments: Vec<SegmentCal>,
+    /// Indexed by segment; `None` for the root.
+    pub joints: Vec<Option<JointCal>>,
+    /// Bone length of each chain (indexed as `template.chains`).
+    pub chain_bone_lengths: Vec<f64>,
+    pub reference_frame: usize,
+    /// Scale of the subject relative to the template's priors.
+    pub prior_scale: f64,
+    pub up: Vec3,
+    pub frames: usize,
+    pub fps: f64,
+    pub warnings: Vec<String>,
+}
+
+impl Calibration {
+    pub fn joint(&self, name: &str) -> Option<&JointCal> {
+        self.joints.iter().flatten().find(|j| j.name == name)
+    }
+    /// Joints in segment order (root excluded).
+    pub fn joint_list(&self) -> impl Iterator<Item = &JointCal> {
+        self.joints.iter().flatten()
+    }
+    pub fn is_chain(&self, s: usize) -> bool {
+        self.template.segments[s].chain.is_some()
+    }
+}
+
+/// The child along the bone's own axis: the first child whose rest direction
+/// equals the segment's, else the first child.
+pub fn primary_child(t: &Template, s: usize) -> Option<usize> {
+    let seg = &t.segments[s];
+    seg.children
+        .iter()
+        .copied()
+        .find(|&c| t.segments[c].rest.dot(seg.rest) > 0.99)
+        .or_else(|| seg.children.first().copied())
+}
+
+/// Step 1 and everything it needs: the subject's calibration from a take.
+pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> Result<Calibration> {
+    take.check_sensors(&template.sensors(), &template.origin)?;
+    let ns = template.segments.len();
+    let sensor: Vec<Option<usize>> = template
+        .segments
+        .iter()
+        .map(|s| s.sensor.as_ref().and_then(|l| take.sensor_index(l)))
+        .collect();
+    let mut warnings = Vec::new();
+
+    // -- joints between two sensored segments: eqs. (1)-(6)
+    let sensored_joints: Vec<usize> = (1..ns)
+        .filter(|&c| {
+            let p = template.segments[c].parent.expect("non-root");
+            sensor[c].is_some() && sensor[p].is_some()
+        })
+        .collect();
+    let pairs: Vec<Pair> = sensored_joints
+        .iter()
+        .map(|&c| {
+            (
+                sensor[template.segments[c].parent.unwrap()].unwrap(),
+                sensor[c].unwrap(),
+            )
+        })
+        .collect();
+    let masks = (opts.min_rotation_deg > 0.0).then(|| {
+        pairs
+            .par_iter()
+            .map(|&pair| near_duplicate_mask(take, pair, opts.min_rotation_deg.to_radians()))
+            .collect()
+    });
+    let sel = FrameSelection {
+        stride: opts.stride,
+        masks,
+        weights: None,
+    };
+    let normal = lstsq::accumulate(take, &pairs, &sel);
+    let motion: Vec<MotionStats> = pairs
+        .par_iter()
+        .zip(&normal)
+        .map(|(&p, ne)| motion_stats(take, p, ne))
+        .collect();
+
+    let mut joints: Vec<Option<JointCal>> = vec![None; ns];
+    let mut unresolved_hinges = Vec::new();
+    let mut fixed = Vec::new();
+    for (k, &c) in sensored_joints.iter().enumerate() {
+        let ne = &normal[k];
+        let seg = &template.segments[c];
+        let p = seg.parent.unwrap();
+        if ne.n < 10.0 {
+            return Err(Error::take(
+                take.origin.clone(),
+                format!(
+                    "joint {}: sensors {} and {} are both present in only {} frames; at least 10 are needed",
+                    seg.joint,
+                    template.segments[p].sensor.as_deref().unwrap_or("?"),
+                    seg.sensor.as_deref().unwrap_or("?"),
+                    ne.n
+                ),
+            ));
+        }
+        let sp = Spectrum::of(ne);
+        let ang = sp.angles(ne.n);
+        let ms = &motion[k];
+        let noise = ms.noise_rad;
+        let fixed_thr = opts
+            .fixed_floor_deg
+            .to_radians()
+            .max(opts.noise_factor * noise);
+        let hinge_thr = opts
+            .hinge_floor_deg
+            .to_radians()
+            .max(opts.noise_factor * noise);
+        let kind = if ang[2] < fixed_thr {
+            JointKind::Fixed
+        } else if (ang[0] < hinge_thr && ang[0] < 0.35 * ang[1])
+            || ang[0] < opts.hinge_ratio * ang[1]
+        {
+            JointKind::Hinge
+        } else {
+            JointKind::Ball
+        };
+        let threshold = match kind {
+            JointKind::Fixed => fixed_thr,
+            _ => hinge_thr,
+        };
+        let drop = match kind {
+            JointKind::Ball => 0,
+            JointKind::Hinge => 1,
+            JointKind::Fixed => 3,
+        };
+        let u = sp.solve(&ne.rhs(), drop);
+        let (l_child, c_parent) = lstsq::split(&u);
+        let axis = (kind == JointKind::Hinge).then(|| {
+            let v = sp.eigenvectors[0];
+            let (a, b) = lstsq::split(&v);
+            (b.normalize(), a.normalize())
+        });
+        let fit = FitStats {
+            frames_used: ne.n as usize,
+            singular_values: sp.singular_values(),
+            angles_deg: ang.map(f64::to_degrees),
+            rom_deg: ms.rom_rad.to_degrees(),
+            noise_deg: noise.to_degrees(),
+            threshold_deg: threshold.to_degrees(),
+        };
+        joints[c] = Some(JointCal {
+            name: seg.joint.clone(),
+            parent: p,
+            child: c,
+            kind,
+            placement: "least squares (eq. 6)".into(),
+            in_parent: c_parent,
+            in_child: l_child,
+            axis,
+            fit: Some(fit),
+            rms_gap_ls: None,
+        });
+        match kind {
+            JointKind::Hinge => unresolved_hinges.push((c, *ne)),
+            JointKind::Fixed => fixed.push((c, *ne)),
+            JointKind::Ball => {}
+        }
+    }
+    let mut resolved: Vec<bool> = (0..ns)
+        .map(|c| {
+            joints[c]
+                .as_ref()
+                .is_some_and(|j| j.kind == JointKind::Ball)
+        })
+        .collect();
+
+    // -- hinges: the plane through the neighbouring joint centres
+    let mut twist_only = Vec::new();
+    loop {
+        let mut progress = false;
+        let mut still = Vec::new();
+        for (c, ne) in unresolved_hinges.drain(..) {
+            match place_hinge(template, &joints, &resolved, c, false) {
+                Some((t, how)) => {
+                    shift_along_axis(joints[c].as_mut().unwrap(), t, how);
+                    resolved[c] = true;
+                    progress = true;
+                }
+                None => still.push((c, ne)),
+            }
+        }
+        unresolved_hinges = still;
+        if !progress || unresolved_hinges.is_empty() {
+            break;
+        }
+    }
+    twist_only.append(&mut unresolved_hinges);
+
+    // -- scale of the subject relative to the priors: median over fitted bones
+    let prior_scale = prior_scale(template, &joints, &resolved).unwrap_or(1.0);
+    // twist-only hinges without a distal neighbour: the prior bone length
+    for (c, _) in twist_only {
+        let j = joints[c].as_ref().unwrap();
+        let p = j.parent;
+        let pp = template.segments[p].joint.clone();
+        let prox = if resolved[p] {
+            joints[p].as_ref().map(|jp| jp.in_child)
+        } else {
+            None
+        };
+        let (prior_len, prox) = match (template.segments[c].prior, template.segments[p].prior, prox)
+        {
+            (Some(a), Some(b), Some(x)) => ((a - b).length() * prior_scale, x),
+            _ => {
+                warnings.push(format!("{}: hinge centre undetermined along its axis and no prior to place it; left at the least-squares minimum-norm point", j.name));
+                resolved[c] = true;
+                continue;
+            }
+        };
+        let (axis_p, _) = j.axis.unwrap();
+        let t0 = axis_p.dot(j.in_parent - prox);
+        let t = if t0 >= 0.0 {
+            prior_len - t0
+        } else {
+            -prior_len - t0
+        };
+        shift_along_axis(
+            joints[c].as_mut().unwrap(),
+            t,
+            format!("twist-only hinge: prior length from {pp} along the axis"),
+        );
+        resolved[c] = true;
+    }
+
+    // -- reference frame and heading
+    let mut segs = build_segments(template, &sensor, &joints);
+    let reference_frame = match opts.tpose_frame {
+        Some(f) if f < take.frames => f,
+        Some(f) => {
+            return Err(Error::InvalidInput(format!(
+                "--tpose-frame {f} is outside the take (0..{})",
+                take.frames
+            )))
+        }
+        None => choose_reference_frame(take, template, &segs, &joints, &resolved, opts.up),
+    };
+    let k0 = reference_frame;
+    let heading = heading_at(take, template, &sensor, &joints, k0, opts.up);
+
+    // -- priors fitted to the subject at the reference frame
+    let prior_map = fit_priors(
+        take,
+        template,
+        &sensor,
+        &joints,
+        &resolved,
+        k0,
+        heading,
+        prior_scale,
+    );
+    let world_at = |s: usize, x: Vec3| -> Option<Vec3> {
+        let i = sensor[s]?;
+        take.is_valid(k0, i)
+            .then(|| take.position(k0, i) + take.rotation(k0, i) * x)
+    };
+    let local_at = |s: usize, w: Vec3| -> Option<Vec3> {
+        let i = sensor[s]?;
+        take.is_valid(k0, i)
+            .then(|| take.rotation(k0, i).transpose() * (w - take.position(k0, i)))
+    };
+    let _ = world_at;
+    for (c, ne) in fixed {
+        let name = template.segments[c].joint.clone();
+        let p = template.segments[c].parent.unwrap();
+        let Some(prior) = template.segments[c].prior else {
+            warnings.push(format!(
+                "{name}: fixed joint without a prior; left at the least-squares minimum-norm point"
+            ));
+            continue;
+        };
+        let Some(c_parent) = local_at(p, prior_map.apply(prior)) else {
+            warnings.push(format!("{name}: the reference frame lacks a sensor; fixed joint left at the minimum-norm point"));
+            continue;
+        };
+        let l_child = (ne.m * c_parent + ne.b_child) / ne.n;
+        let j = joints[c].as_mut().unwrap();
+        j.in_parent = c_parent;
+        j.in_child = l_child;
+        j.placement = "fixed: prior centre fitted to the subject".into();
+        resolved[c] = true;
+        warnings.push(format!(
+            "{name}: no relative rotation seen (range {:.1} deg): fixed joint placed by the prior",
+            j.fit.as_ref().map_or(0.0, |f| f.rom_deg)
+        ));
+    }
+
+    // -- chain ends and chain lengths
+    let mut chain_bone_lengths = Vec::new();
+    for ch in &template.chains {
+        let first = ch.segments[0];
+        let last = *ch.segments.last().unwrap();
+        let n = ch.segments.len();
+        let (Some(pa), Some(pb)) = (
+            template.segments[first].prior,
+            template.segments[ch.bottom].prior,
+        ) else {
+            return Err(Error::template(
+                template.origin.clone(),
+                format!(
+                    "the chain {}..{} needs priors for {} and {}",
+                    template.segments[first].name,
+                    template.segments[last].name,
+                    template.segments[first].joint,
+                    template.segments[ch.bottom].joint
+                ),
+            ));
+        };
+        let a = local_at(ch.top, prior_map.apply(pa));
+        let b = local_at(ch.bottom, prior_map.apply(pb));
+        let (Some(a), Some(b)) = (a, b) else {
+            return Err(Error::take(
+                take.origin.clone(),
+                format!("the reference frame {k0} lacks a chain-end sensor"),
+            ));
+        };
+        let (it, ib) = (sensor[ch.top].unwrap(), sensor[ch.bottom].unwrap());
+        let mut longest: f64 = 0.0;
+        for f in 0..take.frames {
+            if take.is_valid(f, it) && take.is_valid(f, ib) {
+                let wa = take.position(f, it) + take.rotation(f, it) * a;
+                let wb = take.position(f, ib) + take.rotation(f, ib) * b;
+                longest = longest.max((wb - wa).length());
+            }
+        }
+        let bone = (longest / n as f64).max(1e-3);
+        chain_bone_lengths.push(bone);
+        // joints along the chain: in chain-bone frames the proximal joint is
+        // the origin and the distal one at +z * bone
+        let mut parent = ch.top;
+        for (k, &s) in ch
+            .segments
+            .iter()
+            .chain(std::iter::once(&ch.bottom))
+            .enumerate()
+        {
+            let in_parent = if k == 0 { a } else { Vec3::Z * bone };
+            let in_child = if s == ch.bottom { b } else { Vec3::ZERO };
+            joints[s] = Some(JointCal {
+                name: template.segments[s].joint.clone(),
+                parent,
+                child: s,
+                kind: JointKind::Ball,
+                placement: if k == 0 || s == ch.bottom {
+                    "chain end: prior centre fitted to the subject".into()
+                } else {
+                    "chain: equal bones".into()
+                },
+                in_parent,
+                in_child,
+                axis: None,
+                fit: None,
+                rms_gap_ls: None,
+            });
+            resolved[s] = true;
+            parent = s;
+        }
+    }
+
+    // -- segments, lengths, rest pose
+    segs = build_segments(template, &sensor, &joints);
+    compute_rest(
+        take,
+        template,
+        &sensor,
+        &joints,
+        &mut segs,
+        k0,
+        heading,
+        &chain_bone_lengths,
+    );
+
+    // -- rms gaps after step 1
+    let gaps: Vec<f64> = sensored_joints
+        .par_iter()
+        .map(|&c| {
+            let j = joints[c].as_ref().unwrap();
+            let (i, k) = (sensor[j.parent].unwrap(), sensor[c].unwrap());
+            let (mut sum, mut n) = (0.0, 0usize);
+            for f in 0..take.frames {
+                if take.is_valid(f, i) && take.is_valid(f, k) {
+                    let a = take.position(f, i) + take.rotation(f, i) * j.in_parent;
+                    let b = take.position(f, k) + take.rotation(f, k) * j.in_child;
+                    sum += (a - b).length_squared();
+                    n += 1;
+                }
+            }
+            (sum / n.max(1) as f64).sqrt()
+        })
+        .collect();
+    for (&c, g) in sensored_joints.iter().zip(gaps) {
+        joints[c].as_mut().unwrap().rms_gap_ls = Some(g);
+    }
+
+    Ok(Calibration {
+        template: template.clone(),
+        segments: segs,
+        joints,
+        chain_bone_lengths,
+        reference_frame,
+        prior_scale,
+        up: opts.up,
+        frames: take.frames,
+        fps: take.fps,
+        warnings,
+    })
+}
+
+struct MotionStats {
+    rom_rad: f64,
+    noise_rad: f64,
+}
+
+/// Range of motion and white noise of a joint's relative rotation
+/// `S_k = R_jᵀ R_i`.
+fn motion_stats(take: &Take, (i, j): Pair, ne: &NormalEquations) -> MotionStats {
+    // mean rotation: the orthogonal polar factor of M = Σ S_k
+    let mean = polar(&ne.m);
+    let mean_q = quat_from_mat(&mean).conjugate();
+    let mut angles = Vec::with_capacity(take.frames);
+    let mut second = Vec::new();
+    let mut prev: Option<(usize, Quat)> = None;
+    let mut prev_inc: Option<(usize, Vec3)> = None;
+    for f in 0..take.frames {
+        if !(take.is_valid(f, i) && take.is_valid(f, j)) {
+            continue;
+        }
+        let s = quat_from_mat(&(take.rotation(f, j).transpose() * take.rotation(f, i)));
+        angles.push(rotvec(mean_q * s).length());
+        if let Some((pf, pq)) = prev {
+            if pf + 1 == f {
+                let inc = rotvec(pq.conjugate() * s);
+                if let Some((pif, pinc)) = prev_inc {
+                    if pif + 1 == f {
+                        let d = inc - pinc;
+                        second.extend([d.x.abs(), d.y.abs(), d.z.abs()]);
+                    }
+                }
+                prev_inc = Some((f, inc));
+            }
+        }
+        prev = Some((f, s));
+    }
+    let rom = 2.0 * quantile(&mut angles, 0.99);
+    // white noise per axis: second differences have variance 6 σ²;
+    // median |x| = 0.6745 σ for a normal variable
+    let noise = if second.len() > 10 {
+        quantile(&mut second, 0.5) / 0.6745 / 6f64.sqrt()
+    } else {
+        0.0
+    };
+    MotionStats {
+        rom_rad: rom,
+        noise_rad: noise,
+    }
+}
+
+/// Frames where the relative rotation moved at least `min` (radians) since
+/// the last frame kept.
+fn near_duplicate_mask(take: &Take, (i, j): Pair, min: f64) -> Vec<bool> {
+    let mut mask = vec![false; take.frames];
+    let mut last: Option<Quat> = None;
+    for (f, m) in mask.iter_mut().enumerate() {
+        if !(take.is_valid(f, i) && take.is_valid(f, j)) {
+            continue;
+        }
+        let s = quat_from_mat(&(take.rotation(f, j).transpose() * take.rotation(f, i)));
+        if last.is_none_or(|l| rotvec(l.conjugate() * s).length() >= min) {
+            *m = true;
+            last = Some(s);
+        }
+    }
+    mask
+}
+
+pub(crate) fn quantile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let k = ((v.len() - 1) as f64 * q).round() as usize;
+    let (_, x, _) = v.select_nth_unstable_by(k, f64::total_cmp);
+    *x
+}
+
+/// The rotation nearest to `m` (orthogonal polar factor, det +1).
+pub(crate) fn polar(m: &Mat3) -> Mat3 {
+    let svd = crate::math::to_na3(m).svd(true, true);
+    let (u, vt) = (svd.u.unwrap(), svd.v_t.unwrap());
+    let mut r = u * vt;
+    if r.determinant() < 0.0 {
+        let mut u2 = u;
+        u2.column_mut(2).neg_mut();
+        r = u2 * vt;
+    }
+    crate::math::from_na3(&r)
+}
+
+/// The axial parameter `t` (shift along the hinge axis) that puts the centre
+/// on the plane through the neighbouring joint centres; `None` while no
+/// neighbour is resolved.
+fn place_hinge(
+    t: &Template,
+    joints: &[Option<JointCal>],
+    resolved: &[bool],
+    c: usize,
+    allow_parent_on_axis: bool,
+) -> Option<(f64, String)> {
+    let j = joints[c].as_ref()?;
+    let (axis_p, axis_c) = j.axis?;
+    let p = j.parent;
+    let mut ts = Vec::new();
+    let mut names = Vec::new();
+    // parent's proximal joint, in the parent's frame
+    if let Some(jp) = joints[p]
+        .as_ref()
+        .filter(|_| resolved[p] && t.segments[p].parent.is_some())
+    {
+        let rel = jp.in_child - j.in_parent;
+        let dist_to_axis = (rel - axis_p * rel.dot(axis_p)).length();
+        // twist-only: the axis runs along the parent bone through its joint
+        if allow_parent_on_axis || dist_to_axis > 0.25 * rel.length() {
+            ts.push(axis_p.dot(rel));
+            names.push(jp.name.clone());
+        }
+    }
+    // child's primary distal joint, in the child's frame
+    if let Some(d) = primary_child(t, c) {
+        if let Some(jd) = joints[d].as_ref().filter(|_| resolved[d]) {
+            ts.push(axis_c.dot(jd.in_parent - j.in_child));
+            names.push(jd.name.clone());
+        }
+    }
+    if ts.is_empty() {
+        return None;
+    }
+    let tm = ts.iter().sum::<f64>() / ts.len() as f64;
+    Some((
+        tm,
+        format!(
+            "hinge: axis meets the plane through {}",
+            names.join(" and ")
+        ),
+    ))
+}
+
+fn shift_along_axis(j: &mut JointCal, t: f64, how: String) {
+    let (ap, ac) = j.axis.expect("hinge");
+    j.in_parent += ap * t;
+    j.in_child += ac * t;
+    j.placement = how;
+}
+
+/// Median ratio of fitted bone lengths to the template's prior lengths.
+fn prior_scale(t: &Template, joints: &[Option<JointCal>], resolved: &[bool]) -> Option<f64> {
+    let mut ratios = Vec::new();
+    for (s, seg) in t.segments.iter().enumerate() {
+        let Some(jp) = joints[s].as_ref().filter(|_| resolved[s]) else {
+            continue;
+        };
+        let Some(prior_p) = seg.prior else { continue };
+        for &c in &seg.children {
+            let (Some(jc), Some(prior_c)) = (
+                joints[c].as_ref().filter(|_| resolved[c]),
+                t.segments[c].prior,
+            ) else {
+                continue;
+            };
+            if jp.kind == JointKind::Fixed || jc.kind == JointKind::Fixed {
+                continue;
+            }
+            let prior_len = (prior_c - prior_p).length();
+            if prior_len > 0.05 {
+                ratios.push(lstsq::bone_length(jp.in_child, jc.in_parent) / prior_len);
+            }
+        }
+    }
+    (!ratios.is_empty()).then(|| quantile(&mut ratios, 0.5))
+}
+
+/// Segment geometry from the joints placed so far.
+fn build_segments(
+    t: &Template,
+    sensor: &[Option<usize>],
+    joints: &[Option<JointCal>],
+) -> Vec<SegmentCal> {
+    let mut segs: Vec<SegmentCal> = t
+        .segments
+        .iter()
+        .enumerate()
+        .map(|(s, seg)| {
+            let distal: Vec<(usize, Vec3)> = seg
+                .children
+                .iter()
+                .filter_map(|&c| joints[c].as_ref().map(|j| (c, j.in_parent)))
+                .collect();
+            let proximal = match &joints[s] {
+                Some(j) => j.in_child,
+                None => Vec3::ZERO,
+            };
+            SegmentCal {
+                name: seg.name.clone(),
+                sensor: sensor[s],
+                proximal,
+                distal,
+                end: t.is_leaf(s).then_some(Vec3::ZERO),
+                primary: primary_child(t, s),
+                length: 0.0,
+                rest: Quat::IDENTITY,
+            }
+        })
+        .collect();
+    // the root point: the mean of the root's fitted child joints (the hip
+    // centres in the default template), else its sensor
+    let fitted: Vec<Vec3> = t.segments[0]
+        .children
+        .iter()
+        .filter(|&&c| t.segments[c].chain.is_none())
+        .filter_map(|&c| {
+            joints[c]
+                .as_ref()
+                .filter(|j| j.fit.is_some() && j.kind != JointKind::Fixed)
+                .map(|j| j.in_parent)
+        })
+        .collect();
+    if !fitted.is_empty() {
+        segs[0].proximal = fitted.iter().copied().sum::<Vec3>() / fitted.len() as f64;
+    }
+    for s in segs.iter_mut() {
+        s.length = s
+            .primary_end()
+            .map_or(0.0, |e| lstsq::bone_length(s.proximal, e));
+    }
+    segs
+}
+
+/// World position of a joint at frame `f` from its parent side.
+fn joint_world(take: &Take, sensor: &[Option<usize>], j: &JointCal, f: usize) -> Option<Vec3> {
+    let i = sensor[j.parent]?;
+    take.is_valid(f, i)
+        .then(|| take.position(f, i) + take.rotation(f, i) * j.in_parent)
+}
+
+/// The heading frame at `f`: columns (left, up, forward) in world axes.
+fn heading_at(
+    take: &Take,
+    t: &Template,
+    sensor: &[Option<usize>],
+    joints: &[Option<JointCal>],
+    f: usize,
+    up: Vec3,
+) -> Mat3 {
+    let lateral = t
+        .heading
+        .as_ref()
+        .and_then(|(r, l)| {
+            let jr = joints[t.joint_index(r)?].as_ref()?;
+            let jl = joints[t.joint_index(l)?].as_ref()?;
+            Some(joint_world(take, sensor, jl, f)? - joint_world(take, sensor, jr, f)?)
+        })
+        .or_else(|| {
+            // no heading joints: the root sensor's x axis
+            let i = sensor[0]?;
+            take.is_valid(f, i).then(|| take.rotation(f, i).x_axis)
+        })
+        .unwrap_or(Vec3::X);
+    crate::math::frame_from_y_x(up, lateral)
+}
+
+/// The frame closest to the rest pose: the smallest sum of squared angles
+/// between fitted bones and their rest directions in the heading frame.
+fn choose_reference_frame(
+    take: &Take,
+    t: &Template,
+    segs: &[SegmentCal],
+    joints: &[Option<JointCal>],
+    resolved: &[bool],
+    up: Vec3,
+) -> usize {
+    let sensor: Vec<Option<usize>> = segs.iter().map(|s| s.sensor).collect();
+    let bones: Vec<(usize, Vec3, Vec3)> = (0..segs.len())
+        .filter(|&s| !t.is_leaf(s) && s != 0 && resolved[s] && sensor[s].is_some())
+        .filter_map(|s| {
+            let c = segs[s].primary?;
+            resolved[c].then_some(())?;
+            let a = (segs[s].primary_end()? - segs[s].proximal).try_normalize()?;
+            Some((s, a, t.segments[s].rest))
+        })
+        .collect();
+    let cost: Vec<f64> = (0..take.frames)
+        .into_par_iter()
+        .map(|f| {
+            if (0..take.n_sensors()).any(|i| !take.is_valid(f, i)) {
+                return f64::INFINITY;
+            }
+            let h = heading_at(take, t, &sensor, joints, f, up);
+            bones
+                .iter()
+                .map(|&(s, a, rest)| {
+                    let d = take.rotation(f, sensor[s].unwrap()) * a;
+                    let e = h * rest;
+                    d.dot(e).clamp(-1.0, 1.0).acos().powi(2)
+                })
+                .sum()
+        })
+        .collect();
+    cost.iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(0, |(f, _)| f)
+}
+
+/// A similarity transform `x -> s R x + t`.
+#[derive(Clone, Copy, Debug)]
+pub struct Similarity {
+    pub s: f64,
+    pub r: Mat3,
+    pub t: Vec3,
+}
+
+impl Similarity {
+    pub fn apply(&self, x: Vec3) -> Vec3 {
+        self.t + self.r * x * self.s
+    }
+}
+
+/// The template's priors fitted to the subject at the reference frame:
+/// rotation and translation by least squares on the `prior_fit` joints
+/// (Kabsch), scale from the fitted bone lengths; with fewer than three
+/// such joints the heading frame gives the rotation.
+#[allow(clippy::too_many_arguments)]
+fn fit_priors(
+    take: &Take,
+    t: &Template,
+    sensor: &[Option<usize>],
+    joints: &[Option<JointCal>],
+    resolved: &[bool],
+    k0: usize,
+    heading: Mat3,
+    scale: f64,
+) -> Similarity {
+    let mut src = Vec::new();
+    let mut dst = Vec::new();
+    for name in &t.prior_fit {
+        let Some(s) = t.joint_index(name) else {
+            continue;
+        };
+        let (Some(j), Some(prior)) = (
+            joints[s].as_ref().filter(|_| resolved[s]),
+            t.segments[s].prior,
+        ) else {
+            continue;
+        };
+        if let Some(w) = joint_world(take, sensor, j, k0) {
+            src.push(prior * scale);
+            dst.push(w);
+        }
+    }
+    let r = if src.len() >= 3 {
+        kabsch(&src, &dst)
+    } else {
+        heading
+    };
+    let t_mean = if src.is_empty() {
+        let root = sensor[0]
+            .map(|i| take.position(k0, i))
+            .unwrap_or(Vec3::ZERO);
+        root - r * t.root_prior.unwrap_or(Vec3::ZERO) * scale
+    } else {
+        let n = src.len() as f64;
+        dst.iter().copied().sum::<Vec3>() / n - r * (src.iter().copied().sum::<Vec3>() / n)
+    };
+    Similarity {
+        s: scale,
+        r,
+        t: t_mean,
+    }
+}
+
+/// The rotation `R` minimising `Σ |R (a - ā) - (b - b̄)|²` (Kabsch, with
+/// the reflection guard).
+pub fn kabsch(a: &[Vec3], b: &[Vec3]) -> Mat3 {
+    let n = a.len() as f64;
+    let ca = a.iter().copied().sum::<Vec3>() / n;
+    let cb = b.iter().copied().sum::<Vec3>() / n;
+    let mut h = Mat3::ZERO;
+    for (x, y) in a.iter().zip(b) {
+        let (x, y) = (*x - ca, *y - cb);
+        // h += y xᵀ
+        h += Mat3::from_cols(y * x.x, y * x.y, y * x.z);
+    }
+    polar(&h)
+}
+
+/// Rest rotations (segment frame -> canonical T-pose axes) of every segment
+/// and the bone lengths.
+#[allow(clippy::too_many_arguments)]
+fn compute_rest(
+    take: &Take,
+    t: &Template,
+    sensor: &[Option<usize>],
+    joints: &[Option<JointCal>],
+    segs: &mut [SegmentCal],
+    k0: usize,
+    heading: Mat3,
+    chain_bone: &[f64],
+) {
+    let h_inv = Quat::from_mat3(&heading).conjugate();
+    let world_rot = |s: usize| -> Option<Quat> {
+        let i = sensor[s]?;
+        take.is_valid(k0, i)
+            .then(|| quat_from_mat(&take.rotation(k0, i)))
+    };
+    // hinge targets shared by both sides of a hinge: canonical axis index
+    let mut hinge_target: Vec<Option<Vec3>> = vec![None; segs.len()];
+    for s in 0..segs.len() {
+        let seg_t = &t.segments[s];
+        if let Some(ci) = seg_t.chain {
+            // chain bones: local +z is the bone; rest = swing(+z -> rest dir)
+            let _ = ci;
+            segs[s].rest = swing(Vec3::Z, seg_t.rest);
+            segs[s].length = chain_bone[seg_t.chain.unwrap()];
+            continue;
+        }
+        let Some(w) = world_rot(s) else {
+            segs[s].rest = h_inv;
+            continue;
+        };
+        if t.is_leaf(s) {
+            // hands, feet, head keep their reference-frame angle to the parent
+            let p = seg_t.parent.unwrap_or(0);
+            let wp = world_rot(p).unwrap_or(w);
+            let rp = segs[p].rest;
+            segs[s].rest = rp * wp.conjugate() * w;
+            continue;
+        }
+        let axis = segs[s]
+            .primary_end()
+            .and_then(|e| (e - segs[s].proximal).try_normalize());
+        let mut rest = match axis {
+            Some(a) => {
+                let d = w * a;
+                let e = Quat::from_mat3(&heading) * seg_t.rest;
+                h_inv * swing(d, e) * w
+            }
+            None => h_inv * w,
+        };
+        // hinge axes land exactly on a canonical axis perpendicular to the bone
+        let hinge = [joints[s].as_ref().map(|j| (j, false))]
+            .into_iter()
+            .chain(
+                seg_t
+                    .children
+                    .iter()
+                    .map(|&c| joints[c].as_ref().map(|j| (j, true))),
+            )
+            .flatten()
+            .find(|(j, _)| {
+                j.kind == JointKind::Hinge
+                    && j.axis.is_some_and(|(ap, ac)| {
+                        let h = if j.parent == s { ap } else { ac };
+                        axis.is_none_or(|a| h.dot(a).abs() < 0.9)
+                    })
+            });
+        if let Some((j, _)) = hinge {
+            let (ap, ac) = j.axis.unwrap();
+            let h_local = if j.parent == s { ap } else { ac };
+            let h_rest = rest * h_local;
+            let r = seg_t.rest;
+            let target = hinge_target[j.child].unwrap_or_else(|| {
+                let mut best = Vec3::X;
+                let mut best_dot = -1.0;
+                for c in [
+                    Vec3::X,
+                    Vec3::NEG_X,
+                    Vec3::Y,
+                    Vec3::NEG_Y,
+                    Vec3::Z,
+                    Vec3::NEG_Z,
+                ] {
+                    if c.dot(r).abs() < 0.5 && c.dot(h_rest) > best_dot {
+                        best_dot = c.dot(h_rest);
+                        best = c;
+                    }
+                }
+                best
+            });
+            hinge_target[j.child] = Some(target);
+            // twist about the rest direction taking h_rest's perpendicular part to target
+            let hp = (h_rest - r * h_rest.dot(r)).try_normalize();
+            if let Some(hp) = hp {
+                let ang = r.dot(hp.cross(target)).atan2(hp.dot(target));
+                rest = Quat::from_axis_angle(r, ang) * rest;
+            }
+        }
+        segs[s].rest = rest.normalize();
+    }
+}

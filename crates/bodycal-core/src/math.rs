@@ -153,7 +153,10 @@ mod tests {
 
     #[test]
     fn pose_inverse() {
-        let p = Pose::new(quat_from_rotvec(Vec3::new(0.4, 0.1, -0.3)), Vec3::new(1.0, 2.0, 3.0));
+        let p = Pose::new(
+            quat_from_rotvec(Vec3::new(0.4, 0.1, -0.3)),
+            Vec3::new(1.0, 2.0, 3.0),
+        );
         let x = Vec3::new(0.3, -0.7, 0.2);
         assert!((p.inverse().apply(p.apply(x)) - x).length() < 1e-12);
     }

@@ -1,1 +1,405 @@
-//! (in progress)
+//! The whole job: a take and a template in, the calibrated and joined motion
+//! and its figures out (steps 1-3), plus the output files of `solve`.
+
+use crate::bvh::{self, BvhUnits};
+use crate::calibration::{calibrate, CalibrateOptions, Calibration};
+use crate::connect;
+use crate::error::Result;
+use crate::math::{Pose, Quat, Vec3};
+use crate::relax::{Model, RelaxOptions, Relaxed};
+use crate::take::Take;
+use crate::template::Template;
+use crate::util::round;
+use rayon::prelude::*;
+use serde_json::{json, Map, Value};
+use std::path::{Path, PathBuf};
+
+/// Progress of the long stages, reported to a front end (bars, JSON lines).
+pub trait Progress: Sync {
+    fn begin(&self, _stage: &str, _total: u64) {}
+    fn advance(&self, _n: u64) {}
+    fn end(&self) {}
+}
+
+/// Reports nothing.
+pub struct NoProgress;
+impl Progress for NoProgress {}
+
+#[derive(Clone, Debug, Default)]
+pub struct SolveOptions {
+    pub calibrate: CalibrateOptions,
+    pub relax: RelaxOptions,
+    pub bvh_units: BvhUnits,
+}
+
+/// End errors of the seed's Fig. 5: distance between a leaf's End Site in
+/// the joined skeleton and its sensor (m), per leaf.
+#[derive(Clone, Debug)]
+pub struct EndErrors {
+    /// (leaf segment, mean, max)
+    pub per_end: Vec<(usize, f64, f64)>,
+}
+
+impl EndErrors {
+    pub fn mean(&self) -> f64 {
+        self.per_end.iter().map(|e| e.1).sum::<f64>() / self.per_end.len().max(1) as f64
+    }
+}
+
+/// Figures of a solved take.
+#[derive(Clone, Debug)]
+pub struct SolveReport {
+    /// Rms gap of each joint (by child segment) between the relaxed bones,
+    /// before the final joining (m).
+    pub rms_gap_relaxed: Vec<Option<f64>>,
+    /// Largest relaxed gap at any chain joint over the take (m).
+    pub chain_gap_max: f64,
+    /// Fig. 5c: joined from the root without relaxation.
+    pub ends_unrelaxed: EndErrors,
+    /// Fig. 5e: relaxed, then joined.
+    pub ends_relaxed: EndErrors,
+    pub steps_mean: f64,
+    pub steps_max: u32,
+    pub energy_mean: f64,
+    /// Samples filled from neighbouring frames before relaxing: (frame, sensor).
+    pub filled: Vec<(usize, usize)>,
+}
+
+/// A solved take.
+pub struct Solution {
+    pub calibration: Calibration,
+    pub relaxed: Relaxed,
+    /// Joined segment poses, `frame * segments + segment`.
+    pub joined: Vec<Pose>,
+    pub report: SolveReport,
+    pub fps: f64,
+    pub frames: usize,
+    pub model_dt: f64,
+    pub options: SolveOptions,
+}
+
+impl Solution {
+    pub fn segments(&self) -> usize {
+        self.calibration.segments.len()
+    }
+    pub fn joined_frame(&self, f: usize) -> &[Pose] {
+        let n = self.segments();
+        &self.joined[f * n..(f + 1) * n]
+    }
+    /// World joint centres of frame `f`, by segment (proximal joints; the root
+    /// point for the root).
+    pub fn joint_positions(&self, f: usize) -> Vec<Vec3> {
+        let mut out = Vec::new();
+        connect::joint_positions(&self.calibration, self.joined_frame(f), &mut out);
+        out
+    }
+}
+
+/// Steps 1-3 on a take.
+pub fn solve(
+    take: &Take,
+    template: &Template,
+    opts: &SolveOptions,
+    progress: &dyn Progress,
+) -> Result<Solution> {
+    progress.begin("step 1: joint vectors", take.frames as u64);
+    let cal = calibrate(take, template, &opts.calibrate)?;
+    progress.advance(take.frames as u64);
+    progress.end();
+    solve_calibrated(take, cal, opts, progress)
+}
+
+/// Steps 2-3 with a given calibration (a subject calibrated before).
+pub fn solve_calibrated(
+    take: &Take,
+    cal: Calibration,
+    opts: &SolveOptions,
+    progress: &dyn Progress,
+) -> Result<Solution> {
+    let (take, filled) = fill_missing(take, &cal);
+    let model = Model::new(&cal, &opts.relax);
+    progress.begin("step 2: relaxation", take.frames as u64);
+    let relaxed = model.relax_take(&take, &|n| progress.advance(n as u64));
+    progress.end();
+    progress.begin("step 3: joining", take.frames as u64);
+    let ns = cal.segments.len();
+    let frames = take.frames;
+    // per frame: joined poses, relaxed gaps, end errors with and without relaxation
+    let per_frame: Vec<(Vec<Pose>, Vec<f64>, Vec<f64>, Vec<f64>)> = (0..frames)
+        .into_par_iter()
+        .map(|f| {
+            let relaxed_f = &relaxed.poses[f * ns..(f + 1) * ns];
+            let mut joined = vec![Pose::IDENTITY; ns];
+            connect::join(&cal, relaxed_f, &mut joined);
+            let gaps: Vec<f64> = (0..ns)
+                .map(|s| match &cal.joints[s] {
+                    Some(j) => (relaxed_f[j.parent].apply(j.in_parent)
+                        - relaxed_f[s].apply(cal.segments[s].proximal))
+                    .length_squared(),
+                    None => 0.0,
+                })
+                .collect();
+            // fixed-joint-vector pose (chains placed between their ends)
+            let mut body = vec![Pose::IDENTITY; ns];
+            model.fixed_state(&take, f, &mut body);
+            let mut fixed = vec![Pose::IDENTITY; ns];
+            model.segment_poses(&body, &mut fixed);
+            let mut joined_fixed = vec![Pose::IDENTITY; ns];
+            connect::join(&cal, &fixed, &mut joined_fixed);
+            let end_err = |j: &[Pose]| -> Vec<f64> {
+                connect::end_sites(&cal, j)
+                    .into_iter()
+                    .map(|(s, p)| {
+                        let i = cal.segments[s].sensor.expect("leaves carry sensors");
+                        (p - take.position(f, i)).length()
+                    })
+                    .collect()
+            };
+            let (e_fixed, e_relaxed) = (end_err(&joined_fixed), end_err(&joined));
+            (joined, gaps, e_fixed, e_relaxed)
+        })
+        .collect();
+    let mut joined = Vec::with_capacity(frames * ns);
+    let mut gap_sum = vec![0.0; ns];
+    let leaves: Vec<usize> = (0..ns).filter(|&s| cal.segments[s].end.is_some()).collect();
+    let mut ends_u = vec![(0.0, 0.0f64); leaves.len()];
+    let mut ends_r = vec![(0.0, 0.0f64); leaves.len()];
+    let mut chain_gap_max: f64 = 0.0;
+    for (j, g, eu, er) in per_frame {
+        joined.extend(j);
+        for s in 0..ns {
+            gap_sum[s] += g[s];
+            let is_chain_joint = cal.joints[s]
+                .as_ref()
+                .is_some_and(|jc| cal.is_chain(s) || cal.is_chain(jc.parent));
+            if is_chain_joint {
+                chain_gap_max = chain_gap_max.max(g[s].sqrt());
+            }
+        }
+        for (k, (u, r)) in eu.iter().zip(&er).enumerate() {
+            ends_u[k].0 += u;
+            ends_u[k].1 = ends_u[k].1.max(*u);
+            ends_r[k].0 += r;
+            ends_r[k].1 = ends_r[k].1.max(*r);
+        }
+    }
+    progress.advance(frames as u64);
+    progress.end();
+    let n = frames.max(1) as f64;
+    let mk = |e: &[(f64, f64)]| EndErrors {
+        per_end: leaves
+            .iter()
+            .zip(e)
+            .map(|(&s, &(sum, max))| (s, sum / n, max))
+            .collect(),
+    };
+    let steps: Vec<u32> = relaxed.stats.iter().map(|s| s.steps).collect();
+    let report = SolveReport {
+        rms_gap_relaxed: (0..ns)
+            .map(|s| cal.joints[s].as_ref().map(|_| (gap_sum[s] / n).sqrt()))
+            .collect(),
+        chain_gap_max,
+        ends_unrelaxed: mk(&ends_u),
+        ends_relaxed: mk(&ends_r),
+        steps_mean: steps.iter().map(|&s| s as f64).sum::<f64>() / n,
+        steps_max: steps.iter().copied().max().unwrap_or(0),
+        energy_mean: relaxed.stats.iter().map(|s| s.energy).sum::<f64>() / n,
+        filled,
+    };
+    Ok(Solution {
+        calibration: cal,
+        relaxed,
+        joined,
+        report,
+        fps: take.fps,
+        frames,
+        model_dt: model.dt,
+        options: opts.clone(),
+    })
+}
+
+/// Fills missing samples of the template's sensors from the neighbouring
+/// frames (position linear, rotation spherical interpolation between the
+/// nearest valid samples; held at the ends of the take).
+pub fn fill_missing(take: &Take, cal: &Calibration) -> (Take, Vec<(usize, usize)>) {
+    let mut out = take.clone();
+    let mut filled = Vec::new();
+    for seg in &cal.segments {
+        let Some(i) = seg.sensor else { continue };
+        let valid: Vec<usize> = (0..take.frames).filter(|&f| take.is_valid(f, i)).collect();
+        if valid.len() == take.frames || valid.is_empty() {
+            continue;
+        }
+        let mut next = 0usize;
+        for f in 0..take.frames {
+            if take.is_valid(f, i) {
+                continue;
+            }
+            while next < valid.len() && valid[next] < f {
+                next += 1;
+            }
+            let a = next.checked_sub(1).map(|k| valid[k]);
+            let b = valid.get(next).copied();
+            let (p, r) = match (a, b) {
+                (Some(a), Some(b)) => {
+                    let t = (f - a) as f64 / (b - a) as f64;
+                    let qa = crate::math::quat_from_mat(&take.rotation(a, i));
+                    let qb = crate::math::quat_from_mat(&take.rotation(b, i));
+                    (
+                        take.position(a, i).lerp(take.position(b, i), t),
+                        qa.slerp(qb, t),
+                    )
+                }
+                (Some(a), None) => (
+                    take.position(a, i),
+                    crate::math::quat_from_mat(&take.rotation(a, i)),
+                ),
+                (None, Some(b)) => (
+                    take.position(b, i),
+                    crate::math::quat_from_mat(&take.rotation(b, i)),
+                ),
+                (None, None) => unreachable!("valid is not empty"),
+            };
+            let idx = out.idx(f, i);
+            out.positions[idx] = p;
+            out.rotations[idx] = crate::math::Mat3::from_quat(r);
+            filled.push((f, i));
+        }
+    }
+    filled.sort_unstable();
+    (out, filled)
+}
+
+fn v3(v: Vec3) -> Value {
+    json!([round(v.x, 9), round(v.y, 9), round(v.z, 9)])
+}
+
+fn q4(q: Quat) -> Value {
+    json!([round(q.w, 9), round(q.x, 9), round(q.y, 9), round(q.z, 9)])
+}
+
+/// `calibration.json` (formats.md).
+pub fn calibration_json(sol: &Solution) -> Value {
+    let cal = &sol.calibration;
+    let t = &cal.template;
+    let mut segments = Map::new();
+    for (s, seg) in cal.segments.iter().enumerate() {
+        segments.insert(
+            seg.name.clone(),
+            json!({
+                "sensor": t.segments[s].sensor,
+                "parent": t.segments[s].parent.map(|p| t.segments[p].name.clone()),
+                "length": round(seg.length, 9),
+                "rest_rotation_wxyz": q4(seg.rest),
+            }),
+        );
+    }
+    let mut joints = Map::new();
+    for j in cal.joint_list() {
+        let mut o = Map::new();
+        o.insert("parent_segment".into(), json!(t.segments[j.parent].name));
+        o.insert("child_segment".into(), json!(t.segments[j.child].name));
+        o.insert("in_parent_sensor".into(), v3(j.in_parent));
+        o.insert("in_child_sensor".into(), v3(j.in_child));
+        o.insert("kind".into(), json!(j.kind.name()));
+        o.insert("axis".into(), j.axis.map_or(Value::Null, |(a, _)| v3(a)));
+        o.insert(
+            "axis_in_child_sensor".into(),
+            j.axis.map_or(Value::Null, |(_, a)| v3(a)),
+        );
+        o.insert("placement".into(), json!(j.placement));
+        o.insert(
+            "rom_deg".into(),
+            j.fit
+                .as_ref()
+                .map_or(Value::Null, |f| json!(round(f.rom_deg, 3))),
+        );
+        o.insert(
+            "rms_gap_ls".into(),
+            j.rms_gap_ls.map_or(Value::Null, |g| json!(round(g, 9))),
+        );
+        o.insert(
+            "rms_gap_relaxed".into(),
+            sol.report.rms_gap_relaxed[j.child].map_or(Value::Null, |g| json!(round(g, 9))),
+        );
+        if let Some(f) = &j.fit {
+            o.insert("frames_used".into(), json!(f.frames_used));
+            o.insert(
+                "singular_values".into(),
+                json!(f.singular_values.map(|x| round(x, 6))),
+            );
+            o.insert(
+                "angles_deg".into(),
+                json!(f.angles_deg.map(|x| round(x, 4))),
+            );
+            o.insert("noise_deg".into(), json!(round(f.noise_deg, 4)));
+            o.insert("threshold_deg".into(), json!(round(f.threshold_deg, 4)));
+        }
+        joints.insert(j.name.clone(), Value::Object(o));
+    }
+    let chains: Vec<Value> = t
+        .chains
+        .iter()
+        .zip(&cal.chain_bone_lengths)
+        .map(|(c, l)| json!({"segments": c.segments.iter().map(|&s| t.segments[s].name.clone()).collect::<Vec<_>>(), "bone_length": round(*l, 9)}))
+        .collect();
+    let ends = |e: &EndErrors| -> Value {
+        let mut m = Map::new();
+        for &(s, mean, max) in &e.per_end {
+            m.insert(
+                cal.segments[s].name.clone(),
+                json!({"mean": round(mean, 9), "max": round(max, 9)}),
+            );
+        }
+        m.insert("mean".into(), json!(round(e.mean(), 9)));
+        Value::Object(m)
+    };
+    let r = &sol.options.relax;
+    let rep = &sol.report;
+    json!({
+        "format": "bodycal-calibration/1",
+        "units": "m",
+        "frames": cal.frames,
+        "fps": round(cal.fps, 9),
+        "template": t.name,
+        "reference_frame": cal.reference_frame,
+        "prior_scale": round(cal.prior_scale, 6),
+        "segments": segments,
+        "joints": joints,
+        "chains": chains,
+        "relaxation": {
+            "spring": r.spring, "anchor": r.anchor, "tension": r.tension,
+            "twist_offset": r.twist_offset, "density": r.density, "box_size": r.box_size,
+            "dt": round(sol.model_dt, 9), "steps": r.steps, "tolerance": r.tolerance,
+            "warm_start": r.warm_start, "chunk": r.chunk,
+            "steps_mean": round(rep.steps_mean, 3), "steps_max": rep.steps_max,
+            "energy_mean": round(rep.energy_mean, 12),
+            "chain_gap_max": round(rep.chain_gap_max, 9),
+        },
+        "end_errors": {
+            "joined_without_relaxation": ends(&rep.ends_unrelaxed),
+            "relaxed_and_joined": ends(&rep.ends_relaxed),
+        },
+        "filled_samples": rep.filled.len(),
+        "warnings": cal.warnings,
+    })
+}
+
+/// Writes every output of `solve` into `dir` (created if needed): the BVH
+/// and `calibration.json`. Each file is written atomically.
+pub fn write_outputs(sol: &Solution, dir: &Path) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(|e| crate::Error::io(dir, e))?;
+    let bvh_path = dir.join("motion.bvh");
+    bvh::write(
+        &sol.calibration,
+        &sol.joined,
+        sol.fps,
+        sol.options.bvh_units,
+        &bvh_path,
+    )?;
+    let json_path = dir.join("calibration.json");
+    let text = serde_json::to_string_pretty(&calibration_json(sol))
+        .map_err(|e| crate::Error::Internal(e.to_string()))?;
+    crate::util::write_atomic(&json_path, text.as_bytes())?;
+    Ok(vec![bvh_path, json_path])
+}

@@ -1,1 +1,697 @@
-//! (in progress)
+//! Step 2: closing the joint gaps with the seed's spring model (section
+//! 3.2, eqs. 8-19).
+//!
+//! Every segment is a rigid bone with mass `M = l * density` at its centre
+//! and a box inertia `d_x, d_y, l` with the bone along local z (eqs. 10-13).
+//! Forces act on bone end points:
+//! - (a) joint springs `F = -k (v2 - v1)` (eq. 8);
+//! - (b) chain tension between the far ends of consecutive unsensored bones,
+//!   natural length `L1 + L2` (eq. 9);
+//! - (c) twist limits: two points `d_w` off the joint, across the bone, pulled
+//!   with `k/2` each towards the leader bone's points (chain bones follow
+//!   their neighbours; across a hinge the child follows the parent along the
+//!   hinge axis, so the hinge may flex but not twist or bend sideways);
+//! - (d) anchors of every sensored end point to its fixed-joint-vector
+//!   position.
+//!
+//! The update is first order (acceleration taken as velocity): eqs. (14)-(19)
+//! with quaternion increments, renormalised every step.
+//!
+//! NOTE: the unsensored chains carry no measurement, so their springs pull
+//! only the chain bones, never the sensored bones they hang between (the
+//! one-way coupling the seed uses for force (c)); a chain therefore cannot
+//! pull measured bones away from their data.
+
+use crate::calibration::{Calibration, JointKind};
+use crate::math::{quat_from_rotvec, Pose, Quat, Vec3};
+use crate::take::Take;
+use rayon::prelude::*;
+
+/// Parameters of the spring model, SI units (see [`RelaxOptions::default`]).
+#[derive(Clone, Debug)]
+pub struct RelaxOptions {
+    /// Joint spring constant `k` (force per metre of gap).
+    pub spring: f64,
+    /// Anchor constant (force (d)).
+    pub anchor: f64,
+    /// Chain tension constant (force (b)).
+    pub tension: f64,
+    /// Twist limit offset `d_w` (m) (force (c)).
+    pub twist_offset: f64,
+    /// Bone density `m` (mass per metre) of `M = l m`.
+    pub density: f64,
+    /// Box cross-section `d_x = d_y` (m) of the inertia (eqs. 10-12).
+    pub box_size: f64,
+    /// Step cap per frame.
+    pub steps: usize,
+    /// Stop a frame once its end points are estimated within this distance
+    /// (m) of the converged state.
+    pub tolerance: f64,
+    /// Start each frame from the previous frame's correction (3.2.2).
+    pub warm_start: bool,
+    /// Frames per chunk; each chunk starts cold from its first frame.
+    pub chunk: usize,
+    /// Step `Δt`; `None` = `dt_safety / λ_max` of the linearised update.
+    pub dt: Option<f64>,
+    pub dt_safety: f64,
+}
+
+impl Default for RelaxOptions {
+    /// The seed's Table 1 re-expressed in SI units. The paper's numbers fit
+    /// centimetres: `k = 2.5`, anchor `0.6`, `d_w = 2 cm`, density `0.08` per
+    /// cm. The minimum of the energy depends only on the ratios of the spring
+    /// constants and on `d_w`, so the constants are kept (per metre) and
+    /// `d_w = 0.02 m`; the density becomes 8 per metre (the same masses);
+    /// `Δt` is derived from the stiffness (the paper does not give it).
+    fn default() -> Self {
+        RelaxOptions {
+            spring: 2.5,
+            anchor: 0.6,
+            tension: 0.25,
+            twist_offset: 0.02,
+            density: 8.0,
+            box_size: 0.1,
+            steps: 1000,
+            tolerance: 1e-5,
+            warm_start: true,
+            chunk: 256,
+            dt: None,
+            dt_safety: 0.9,
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+struct Bone {
+    /// Body frame (bone along +z, origin at the centre) in the segment frame.
+    a: Quat,
+    /// Centre of mass in the segment frame.
+    com: Vec3,
+    inv_mass: f64,
+    /// Inverse principal moments (body axes).
+    inv_inertia: Vec3,
+    sensored: bool,
+    /// Unit lateral axis in body coordinates (for twist springs).
+    lateral: Vec3,
+    /// The segment's rest rotation (segment frame -> canonical axes).
+    rest: Quat,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct JointSpring {
+    parent: usize,
+    a: Vec3,
+    child: usize,
+    b: Vec3,
+    /// Which sides feel the force.
+    on_parent: bool,
+    on_child: bool,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Anchor {
+    bone: usize,
+    p: Vec3,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Tension {
+    b1: usize,
+    p1: Vec3,
+    b2: usize,
+    p2: Vec3,
+    rest: f64,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Twist {
+    follower: usize,
+    f_point: Vec3,
+    f_axis: Vec3,
+    leader: usize,
+    l_point: Vec3,
+    l_axis: Vec3,
+}
+
+/// The spring model of a calibrated skeleton.
+#[derive(Clone, Debug)]
+pub struct Model {
+    bones: Vec<Bone>,
+    joints: Vec<JointSpring>,
+    anchors: Vec<Anchor>,
+    tensions: Vec<Tension>,
+    twists: Vec<Twist>,
+    /// Leaf bones and their End Site (body coordinates).
+    ends: Vec<(usize, Vec3)>,
+    sensor: Vec<Option<usize>>,
+    chains: Vec<(usize, Vec<usize>, usize)>,
+    pub dt: f64,
+    opts: RelaxOptions,
+}
+
+/// Per-frame outcome of the relaxation.
+#[derive(Clone, Debug, Default)]
+pub struct FrameStats {
+    pub steps: u32,
+    pub energy: f64,
+}
+
+/// The relaxed skeleton of a whole take.
+#[derive(Clone, Debug)]
+pub struct Relaxed {
+    /// World pose of every segment frame, `frame * segments + segment`.
+    pub poses: Vec<Pose>,
+    pub stats: Vec<FrameStats>,
+    pub segments: usize,
+}
+
+impl Relaxed {
+    pub fn pose(&self, f: usize, s: usize) -> Pose {
+        self.poses[f * self.segments + s]
+    }
+}
+
+impl Model {
+    pub fn new(cal: &Calibration, opts: &RelaxOptions) -> Model {
+        let t = &cal.template;
+        let mut bones = Vec::with_capacity(cal.segments.len());
+        for (s, seg) in cal.segments.iter().enumerate() {
+            let is_chain = t.segments[s].chain.is_some();
+            let end = seg
+                .primary_end()
+                .unwrap_or(seg.proximal + seg.rest.conjugate() * t.segments[s].rest * 0.1);
+            let axis = (end - seg.proximal).try_normalize().unwrap_or(Vec3::Z);
+            let len = (end - seg.proximal).length().max(0.02);
+            // lateral: the rest frame's x axis, in segment coordinates, made
+            // perpendicular to the bone
+            let lat = seg.rest.conjugate() * Vec3::X;
+            let lat = (lat - axis * lat.dot(axis))
+                .try_normalize()
+                .unwrap_or_else(|| axis.any_orthonormal_vector());
+            let y = axis.cross(lat);
+            let a = Quat::from_mat3(&crate::math::Mat3::from_cols(lat, y, axis)).normalize();
+            let com = (seg.proximal + end) * 0.5;
+            let m = len * opts.density;
+            let d = opts.box_size;
+            // eqs. (10)-(13)
+            let inertia = Vec3::new(
+                m / 12.0 * (d * d + len * len),
+                m / 12.0 * (d * d + len * len),
+                m / 12.0 * (2.0 * d * d),
+            );
+            bones.push(Bone {
+                a,
+                com,
+                inv_mass: 1.0 / m,
+                inv_inertia: inertia.recip(),
+                sensored: seg.sensor.is_some() && !is_chain,
+                lateral: Vec3::X,
+                rest: seg.rest,
+            });
+        }
+        let body = |s: usize, x: Vec3| bones[s].a.conjugate() * (x - bones[s].com);
+        let mut joints = Vec::new();
+        let mut twists = Vec::new();
+        for j in cal.joint_list() {
+            let (p, c) = (j.parent, j.child);
+            let (ps, cs) = (bones[p].sensored, bones[c].sensored);
+            joints.push(JointSpring {
+                parent: p,
+                a: body(p, j.in_parent),
+                child: c,
+                b: body(c, j.in_child),
+                on_parent: ps || !cs,
+                on_child: cs || !ps,
+            });
+            if !ps || !cs {
+                // chain bones follow the twist of their neighbours
+                let lat = |s: usize| bones[s].lateral;
+                if !cs {
+                    twists.push(Twist {
+                        follower: c,
+                        f_point: body(c, j.in_child),
+                        f_axis: lat(c),
+                        leader: p,
+                        l_point: body(p, j.in_parent),
+                        l_axis: lat(p),
+                    });
+                }
+                if !ps {
+                    twists.push(Twist {
+                        follower: p,
+                        f_point: body(p, j.in_parent),
+                        f_axis: lat(p),
+                        leader: c,
+                        l_point: body(c, j.in_child),
+                        l_axis: lat(c),
+                    });
+                }
+            } else if j.kind == JointKind::Hinge {
+                let (ap, ac) = j.axis.expect("hinge axis");
+                twists.push(Twist {
+                    follower: c,
+                    f_point: body(c, j.in_child),
+                    f_axis: bones[c].a.conjugate() * ac,
+                    leader: p,
+                    l_point: body(p, j.in_parent),
+                    l_axis: bones[p].a.conjugate() * ap,
+                });
+            }
+        }
+        let mut anchors = Vec::new();
+        for (s, seg) in cal.segments.iter().enumerate() {
+            if !bones[s].sensored {
+                continue;
+            }
+            if s != 0 || seg.distal.is_empty() {
+                if cal.joints[s].is_some() {
+                    anchors.push(Anchor {
+                        bone: s,
+                        p: body(s, seg.proximal),
+                    });
+                }
+            }
+            for &(_, x) in &seg.distal {
+                anchors.push(Anchor {
+                    bone: s,
+                    p: body(s, x),
+                });
+            }
+            if let Some(e) = seg.end {
+                anchors.push(Anchor {
+                    bone: s,
+                    p: body(s, e),
+                });
+            }
+        }
+        let mut tensions = Vec::new();
+        let mut chains = Vec::new();
+        for (ci, ch) in t.chains.iter().enumerate() {
+            let l = cal.chain_bone_lengths[ci];
+            for w in ch.segments.windows(2) {
+                tensions.push(Tension {
+                    b1: w[0],
+                    p1: body(w[0], Vec3::ZERO),
+                    b2: w[1],
+                    p2: body(w[1], Vec3::Z * l),
+                    rest: 2.0 * l,
+                });
+            }
+            chains.push((ch.top, ch.segments.clone(), ch.bottom));
+        }
+        let ends = (0..cal.segments.len())
+            .filter_map(|s| cal.segments[s].end.map(|e| (s, body(s, e))))
+            .collect();
+        let sensor = cal.segments.iter().map(|s| s.sensor).collect();
+        let mut model = Model {
+            bones,
+            joints,
+            anchors,
+            tensions,
+            twists,
+            ends,
+            sensor,
+            chains,
+            dt: 0.0,
+            opts: opts.clone(),
+        };
+        model.dt = opts
+            .dt
+            .unwrap_or_else(|| opts.dt_safety / model.lambda_max());
+        model
+    }
+
+    /// A bound on the largest eigenvalue of the linearised update (per unit
+    /// `Δt`): twice the diagonal stiffness over mass or inertia of the
+    /// stiffest bone and axis (Gershgorin).
+    fn lambda_max(&self) -> f64 {
+        let o = &self.opts;
+        let n = self.bones.len();
+        let mut trans = vec![0.0; n];
+        let mut rot = vec![Vec3::ZERO; n];
+        let mut add = |b: usize, p: Vec3, k: f64| {
+            trans[b] += k;
+            // stiffness about body axis e: k |p x e|^2
+            rot[b] += Vec3::new(
+                p.y * p.y + p.z * p.z,
+                p.x * p.x + p.z * p.z,
+                p.x * p.x + p.y * p.y,
+            ) * k;
+        };
+        for j in &self.joints {
+            if j.on_parent {
+                add(j.parent, j.a, o.spring);
+            }
+            if j.on_child {
+                add(j.child, j.b, o.spring);
+            }
+        }
+        for a in &self.anchors {
+            add(a.bone, a.p, o.anchor);
+        }
+        for t in &self.tensions {
+            add(t.b1, t.p1, o.tension);
+            add(t.b2, t.p2, o.tension);
+        }
+        for t in &self.twists {
+            for s in [-1.0, 1.0] {
+                add(
+                    t.follower,
+                    t.f_point + t.f_axis * s * o.twist_offset,
+                    0.5 * o.spring,
+                );
+            }
+        }
+        let mut l: f64 = 1e-9;
+        for (b, bone) in self.bones.iter().enumerate() {
+            l = l.max(2.0 * trans[b] * bone.inv_mass);
+            let r = rot[b] * bone.inv_inertia;
+            l = l.max(2.0 * r.max_element());
+        }
+        l
+    }
+
+    pub fn bone_count(&self) -> usize {
+        self.bones.len()
+    }
+
+    /// The fixed-joint-vector pose (body frames) of the sensored bones at
+    /// frame `f` (the anchors' targets and the cold start), and the chains
+    /// placed between their ends.
+    pub fn fixed_state(&self, take: &Take, f: usize, state: &mut [Pose]) {
+        for (b, bone) in self.bones.iter().enumerate() {
+            if let Some(i) = self.sensor[b].filter(|_| bone.sensored) {
+                let r = crate::math::quat_from_mat(&take.rotation(f, i));
+                let p = take.position(f, i);
+                state[b] = Pose::new((r * bone.a).normalize(), p + r * bone.com);
+            }
+        }
+        for (top, segs, bottom) in &self.chains {
+            self.place_chain(*top, segs, *bottom, state);
+        }
+    }
+
+    /// Places a chain's bones between its ends: orientation interpolated
+    /// between the ends' rest frames, joints on a bow of the chain's length.
+    fn place_chain(&self, top: usize, segs: &[usize], bottom: usize, state: &mut [Pose]) {
+        let j_top = self
+            .joints
+            .iter()
+            .find(|j| j.parent == top && j.child == segs[0])
+            .expect("chain top");
+        let j_bot = self
+            .joints
+            .iter()
+            .find(|j| j.child == bottom)
+            .expect("chain bottom");
+        let a = state[top].apply(j_top.a);
+        let b = state[bottom].apply(j_bot.b);
+        // rest -> world rotations of the ends
+        let g =
+            |s: usize| state[s].r * self.bones[s].a.conjugate() * self.bones[s].rest.conjugate();
+        let (g_top, g_bot) = (g(top), g(bottom));
+        let n = segs.len();
+        let l = 2.0 * self.bones[segs[0]].com.length(); // com = (0,0,L/2)
+        let chord = b - a;
+        let c = chord.length();
+        let dir = chord.try_normalize().unwrap_or(g_top * Vec3::Y);
+        // bow backwards (against the chest's forward lean relative to the pelvis)
+        let tilt = g_bot * Vec3::Y - g_top * Vec3::Y;
+        let mut w = -(tilt + g_top * Vec3::Z * 1e-3);
+        w = (w - dir * w.dot(dir))
+            .try_normalize()
+            .unwrap_or_else(|| dir.any_orthonormal_vector());
+        let pts = |h: f64| -> Vec<Vec3> {
+            (0..=n)
+                .map(|m| {
+                    let s = m as f64 / n as f64;
+                    a + chord * s + w * (h * (std::f64::consts::PI * s).sin())
+                })
+                .collect()
+        };
+        let len = |p: &[Vec3]| p.windows(2).map(|w| (w[1] - w[0]).length()).sum::<f64>();
+        let total = l * n as f64;
+        let mut h = 0.0;
+        if c < total {
+            let (mut lo, mut hi) = (0.0, total);
+            for _ in 0..40 {
+                let mid = 0.5 * (lo + hi);
+                if len(&pts(mid)) < total {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            h = lo;
+        }
+        let p = pts(h);
+        for (m, &s) in segs.iter().enumerate() {
+            let frac = (m as f64 + 0.5) / n as f64;
+            let gm = g_top.slerp(g_bot, frac);
+            let d = (p[m + 1] - p[m]).try_normalize().unwrap_or(dir);
+            let rest_dir = gm * self_rest_dir(&self.bones[s]);
+            let seg_rot = crate::math::swing(rest_dir, d) * gm * self.bones[s].rest;
+            let body_rot = (seg_rot * self.bones[s].a).normalize();
+            state[s] = Pose::new(body_rot, p[m] + seg_rot * self.bones[s].com);
+        }
+    }
+
+    /// Relaxes one frame in place from `state`; `fixed` holds the anchors'
+    /// targets (fixed-joint-vector poses). Returns the steps taken.
+    pub fn relax_frame(
+        &self,
+        fixed: &[Pose],
+        state: &mut [Pose],
+        scratch: &mut Scratch,
+    ) -> FrameStats {
+        let o = &self.opts;
+        let dt = self.dt;
+        let mut prev_step = f64::INFINITY;
+        let mut steps = 0u32;
+        for _ in 0..o.steps {
+            self.forces(fixed, state, scratch);
+            let mut max_move: f64 = 0.0;
+            for (b, bone) in self.bones.iter().enumerate() {
+                let (f, n) = (scratch.force[b], scratch.torque[b]);
+                let pose = &mut state[b];
+                // eq. (14), first order: the force is taken as velocity
+                let dx = f * (bone.inv_mass * dt);
+                // eqs. (15)-(16): ω = I⁻¹ N in body axes
+                let nb = pose.r.conjugate() * n;
+                let w = pose.r * (nb * bone.inv_inertia);
+                // eqs. (17)-(19): rotate by the increment ω Δt
+                let dtheta = w * dt;
+                pose.t += dx;
+                pose.r = (quat_from_rotvec(dtheta) * pose.r).normalize();
+                max_move = max_move.max(dx.length() + dtheta.length() * scratch.reach[b]);
+            }
+            steps += 1;
+            // stop when the estimated distance to the minimum is below the
+            // tolerance: for a linearly converging iteration with ratio ρ the
+            // remaining motion is step ρ / (1 - ρ)
+            let rho = (max_move / prev_step).min(0.999);
+            prev_step = max_move;
+            if max_move * rho / (1.0 - rho) < o.tolerance || max_move < o.tolerance * 1e-3 {
+                break;
+            }
+        }
+        FrameStats {
+            steps,
+            energy: self.energy(fixed, state),
+        }
+    }
+
+    fn forces(&self, fixed: &[Pose], state: &[Pose], s: &mut Scratch) {
+        let o = &self.opts;
+        s.force.iter_mut().for_each(|f| *f = Vec3::ZERO);
+        s.torque.iter_mut().for_each(|f| *f = Vec3::ZERO);
+        let apply = |s: &mut Scratch, b: usize, at: Vec3, f: Vec3| {
+            s.force[b] += f;
+            s.torque[b] += (at - state[b].t).cross(f);
+        };
+        // (a) joint springs, eq. (8)
+        for j in &self.joints {
+            let v1 = state[j.parent].apply(j.a);
+            let v2 = state[j.child].apply(j.b);
+            let f = (v2 - v1) * o.spring;
+            if j.on_parent {
+                apply(s, j.parent, v1, f);
+            }
+            if j.on_child {
+                apply(s, j.child, v2, -f);
+            }
+        }
+        // (d) anchors to the fixed-joint-vector positions
+        for a in &self.anchors {
+            let v = state[a.bone].apply(a.p);
+            let target = fixed[a.bone].apply(a.p);
+            apply(s, a.bone, v, (target - v) * o.anchor);
+        }
+        // (b) chain tension, eq. (9)
+        for t in &self.tensions {
+            let v1 = state[t.b1].apply(t.p1);
+            let v2 = state[t.b2].apply(t.p2);
+            let d = v2 - v1;
+            let len = d.length();
+            if len > 1e-12 {
+                let f = d * (-o.tension * (len - t.rest) / len);
+                apply(s, t.b2, v2, f);
+                apply(s, t.b1, v1, -f);
+            }
+        }
+        // (c) twist limits: the follower's two points towards the leader's
+        for t in &self.twists {
+            let (fp, lp) = (&state[t.follower], &state[t.leader]);
+            let fo = fp.apply(t.f_point);
+            let lo = lp.apply(t.l_point);
+            let fa = fp.r * t.f_axis * o.twist_offset;
+            let la = lp.r * t.l_axis * o.twist_offset;
+            for sgn in [-1.0, 1.0] {
+                let pf = fo + fa * sgn;
+                let pl = lo + la * sgn;
+                apply(s, t.follower, pf, (pl - pf) * (0.5 * o.spring));
+            }
+        }
+    }
+
+    /// The spring energy of a state.
+    pub fn energy(&self, fixed: &[Pose], state: &[Pose]) -> f64 {
+        let o = &self.opts;
+        let mut e = 0.0;
+        for j in &self.joints {
+            e += 0.5
+                * o.spring
+                * (state[j.child].apply(j.b) - state[j.parent].apply(j.a)).length_squared();
+        }
+        for a in &self.anchors {
+            e += 0.5
+                * o.anchor
+                * (state[a.bone].apply(a.p) - fixed[a.bone].apply(a.p)).length_squared();
+        }
+        for t in &self.tensions {
+            let d = (state[t.b2].apply(t.p2) - state[t.b1].apply(t.p1)).length() - t.rest;
+            e += 0.5 * o.tension * d * d;
+        }
+        for t in &self.twists {
+            let (fp, lp) = (&state[t.follower], &state[t.leader]);
+            let (fo, lo) = (fp.apply(t.f_point), lp.apply(t.l_point));
+            let (fa, la) = (
+                fp.r * t.f_axis * o.twist_offset,
+                lp.r * t.l_axis * o.twist_offset,
+            );
+            for sgn in [-1.0, 1.0] {
+                e += 0.25 * o.spring * ((lo + la * sgn) - (fo + fa * sgn)).length_squared();
+            }
+        }
+        e
+    }
+
+    /// Converts body poses to segment-frame world poses.
+    pub fn segment_poses(&self, state: &[Pose], out: &mut [Pose]) {
+        for (b, bone) in self.bones.iter().enumerate() {
+            let r = (state[b].r * bone.a.conjugate()).normalize();
+            out[b] = Pose::new(r, state[b].t - r * bone.com);
+        }
+    }
+
+    /// Relaxes every frame of a take: parallel over fixed chunks of frames,
+    /// each chunk starting cold from its first frame and warm within.
+    pub fn relax_take(&self, take: &Take, progress: &(dyn Fn(usize) + Sync)) -> Relaxed {
+        let nb = self.bones.len();
+        let chunk = self.opts.chunk.max(1);
+        let n_chunks = take.frames.div_ceil(chunk);
+        let parts: Vec<(Vec<Pose>, Vec<FrameStats>)> = (0..n_chunks)
+            .into_par_iter()
+            .map(|c| {
+                let start = c * chunk;
+                let end = (start + chunk).min(take.frames);
+                let mut scratch = self.scratch();
+                let mut fixed = vec![Pose::IDENTITY; nb];
+                let mut state = vec![Pose::IDENTITY; nb];
+                let mut prev_fixed = vec![Pose::IDENTITY; nb];
+                let mut seg = vec![Pose::IDENTITY; nb];
+                let mut poses = Vec::with_capacity((end - start) * nb);
+                let mut stats = Vec::with_capacity(end - start);
+                for f in start..end {
+                    self.fixed_state(take, f, &mut fixed);
+                    if f == start || !self.opts.warm_start {
+                        state.copy_from_slice(&fixed);
+                    } else {
+                        self.warm_start(&prev_fixed, &fixed, &mut state);
+                    }
+                    stats.push(self.relax_frame(&fixed, &mut state, &mut scratch));
+                    self.segment_poses(&state, &mut seg);
+                    poses.extend_from_slice(&seg);
+                    prev_fixed.copy_from_slice(&fixed);
+                    progress(1);
+                }
+                (poses, stats)
+            })
+            .collect();
+        let mut poses = Vec::with_capacity(take.frames * nb);
+        let mut stats = Vec::with_capacity(take.frames);
+        for (p, s) in parts {
+            poses.extend(p);
+            stats.extend(s);
+        }
+        Relaxed {
+            poses,
+            stats,
+            segments: nb,
+        }
+    }
+
+    /// Warm start (3.2.2): each bone takes the previous frame's converged
+    /// correction relative to its sensor (chain bones: relative to the
+    /// chain's top segment) applied to this frame's fixed pose.
+    fn warm_start(&self, prev_fixed: &[Pose], fixed: &[Pose], state: &mut [Pose]) {
+        for (b, bone) in self.bones.iter().enumerate() {
+            if bone.sensored {
+                let corr = prev_fixed[b].inverse().mul(&state[b]);
+                state[b] = fixed[b].mul(&corr);
+            }
+        }
+        for (top, segs, _) in &self.chains {
+            for &s in segs {
+                let corr = prev_fixed[*top].inverse().mul(&state[s]);
+                state[s] = fixed[*top].mul(&corr);
+            }
+        }
+    }
+
+    pub fn scratch(&self) -> Scratch {
+        let n = self.bones.len();
+        let mut reach = vec![0.0f64; n];
+        let mut upd = |b: usize, p: Vec3| reach[b] = reach[b].max(p.length());
+        for j in &self.joints {
+            upd(j.parent, j.a);
+            upd(j.child, j.b);
+        }
+        for a in &self.anchors {
+            upd(a.bone, a.p);
+        }
+        Scratch {
+            force: vec![Vec3::ZERO; n],
+            torque: vec![Vec3::ZERO; n],
+            reach,
+        }
+    }
+
+    /// End Sites (leaf bones), in body coordinates.
+    pub fn ends(&self) -> &[(usize, Vec3)] {
+        &self.ends
+    }
+}
+
+fn self_rest_dir(b: &Bone) -> Vec3 {
+    // the bone's rest direction: body z mapped through the rest rotation
+    b.rest * (b.a * Vec3::Z)
+}
+
+/// Per-thread work arrays of the relaxation (allocated once per chunk).
+pub struct Scratch {
+    force: Vec<Vec3>,
+    torque: Vec<Vec3>,
+    /// Largest lever arm of each bone (for the step size estimate).
+    reach: Vec<f64>,
+}

@@ -1,1 +1,412 @@
-//! (in progress)
+//! Takes with known truth: the 17 default sensors strapped onto a real BVH
+//! motion with the mounting and noise model of formats.md ("Simulation").
+
+use crate::bvh_read::BvhMotion;
+use crate::error::{Error, Result};
+use crate::math::{quat_from_rotvec, Mat3, Quat, Vec3};
+use crate::rng::Rng;
+use crate::take::Take;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// CMU BVH units in metres (formats.md).
+pub const CMU_UNIT: f64 = 0.056444;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NoiseLevel {
+    Clean,
+    Realistic,
+    Hard,
+}
+
+impl NoiseLevel {
+    pub fn parse(s: &str) -> Option<NoiseLevel> {
+        match s {
+            "clean" => Some(NoiseLevel::Clean),
+            "realistic" => Some(NoiseLevel::Realistic),
+            "hard" => Some(NoiseLevel::Hard),
+            _ => None,
+        }
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            NoiseLevel::Clean => "clean",
+            NoiseLevel::Realistic => "realistic",
+            NoiseLevel::Hard => "hard",
+        }
+    }
+    /// The noise model of formats.md for this level.
+    pub fn parameters(self) -> NoiseParameters {
+        match self {
+            NoiseLevel::Clean => NoiseParameters::default(),
+            NoiseLevel::Realistic => NoiseParameters {
+                white_mm: 1.5,
+                white_deg: 0.4,
+                soft_tissue_mm: 10.0,
+                soft_tissue_twist_deg: 3.0,
+                drift_mm: 3.0,
+                drift_seconds: 3.0,
+                missing: 0.0,
+                glitches: 0.0,
+                glitch_cm: (5.0, 20.0),
+            },
+            NoiseLevel::Hard => NoiseParameters {
+                white_mm: 3.0,
+                white_deg: 0.8,
+                soft_tissue_mm: 20.0,
+                soft_tissue_twist_deg: 6.0,
+                drift_mm: 6.0,
+                drift_seconds: 3.0,
+                missing: 0.01,
+                glitches: 0.002,
+                glitch_cm: (5.0, 20.0),
+            },
+        }
+    }
+}
+
+/// The noise model (formats.md "Simulation").
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct NoiseParameters {
+    /// White position noise, standard deviation per axis (mm).
+    pub white_mm: f64,
+    /// White rotation noise, standard deviation per axis (degrees).
+    pub white_deg: f64,
+    /// Soft-tissue offset amplitude (mm), times the sine of the proximal
+    /// joint's angle, in a random direction fixed per sensor.
+    pub soft_tissue_mm: f64,
+    /// Soft-tissue twist about the bone (degrees), times the same factor.
+    pub soft_tissue_twist_deg: f64,
+    /// Slow drift, standard deviation per axis (mm), Ornstein-Uhlenbeck.
+    pub drift_mm: f64,
+    /// Correlation time of the drift (s).
+    pub drift_seconds: f64,
+    /// Probability of a missing sample.
+    pub missing: f64,
+    /// Probability of a glitch sample (a position jump).
+    pub glitches: f64,
+    /// Glitch jump range (cm).
+    pub glitch_cm: (f64, f64),
+}
+
+/// How one sensor was strapped on.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Mount {
+    /// The BVH joint whose rotation moves the sensor's segment.
+    pub bvh_joint: String,
+    /// Sensor origin in that joint's frame (m).
+    pub position: [f64; 3],
+    /// Sensor orientation in that joint's frame (w, x, y, z).
+    pub rotation_wxyz: [f64; 4],
+    /// Unit direction of the soft-tissue offset (joint frame).
+    pub soft_tissue_direction: [f64; 3],
+}
+
+/// The truth of a simulated take.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Truth {
+    pub format: String,
+    pub motions: Vec<String>,
+    pub noise: NoiseLevel,
+    pub parameters: NoiseParameters,
+    pub seed: u64,
+    pub fps: f64,
+    pub frames: usize,
+    /// Metres per BVH unit.
+    pub bvh_scale: f64,
+    pub sensors: BTreeMap<String, Mount>,
+    /// True bone lengths (m): segment name -> length.
+    pub bone_lengths: BTreeMap<String, f64>,
+    /// Names of the joints in `centres` (H-Anim names of the template).
+    pub joints: Vec<String>,
+    /// True joint centres per frame (m), `centres[frame][joint]`.
+    pub centres: Vec<Vec<[f64; 3]>>,
+    /// Samples replaced by a glitch: (frame, sensor).
+    pub glitches: Vec<(usize, String)>,
+    /// Number of missing samples.
+    pub missing_samples: usize,
+}
+
+impl Truth {
+    pub fn read(path: &Path) -> Result<Truth> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        serde_json::from_str(&text)
+            .map_err(|e| Error::InvalidInput(format!("{}:{}: {}", path.display(), e.line(), e)))
+    }
+    pub fn write(&self, path: &Path) -> Result<()> {
+        let text = serde_json::to_string(self).map_err(|e| Error::Internal(e.to_string()))?;
+        crate::util::write_atomic(path, text.as_bytes())
+    }
+    pub fn joint_index(&self, name: &str) -> Option<usize> {
+        self.joints.iter().position(|j| j == name)
+    }
+    pub fn centre(&self, frame: usize, joint: usize) -> Vec3 {
+        Vec3::from(self.centres[frame][joint])
+    }
+}
+
+/// Options of the simulator.
+#[derive(Clone, Debug)]
+pub struct SimulateOptions {
+    pub noise: NoiseLevel,
+    pub seed: u64,
+    /// Metres per BVH unit.
+    pub bvh_scale: f64,
+}
+
+impl Default for SimulateOptions {
+    fn default() -> Self {
+        SimulateOptions {
+            noise: NoiseLevel::Realistic,
+            seed: 1,
+            bvh_scale: CMU_UNIT,
+        }
+    }
+}
+
+/// (segment, sensor label, joint name in the template, BVH joint names by
+/// dialect: [CMU 01/delfem2, CMU 131]).
+const MAP: [(&str, &str, [&str; 2]); 17] = [
+    ("pelvis", "HumanoidRoot", ["Hips", "Hips"]),
+    ("l_thigh", "l_hip", ["LeftUpLeg", "LeftHip"]),
+    ("l_calf", "l_knee", ["LeftLeg", "LeftKnee"]),
+    ("l_foot", "l_ankle", ["LeftFoot", "LeftAnkle"]),
+    ("r_thigh", "r_hip", ["RightUpLeg", "RightHip"]),
+    ("r_calf", "r_knee", ["RightLeg", "RightKnee"]),
+    ("r_foot", "r_ankle", ["RightFoot", "RightAnkle"]),
+    ("chest", "vt1", ["Spine1", "Chest2"]),
+    ("skull", "skullbase", ["Head", "Head"]),
+    (
+        "l_clavicle",
+        "l_sternoclavicular",
+        ["LeftShoulder", "LeftCollar"],
+    ),
+    ("l_upperarm", "l_shoulder", ["LeftArm", "LeftShoulder"]),
+    ("l_forearm", "l_elbow", ["LeftForeArm", "LeftElbow"]),
+    ("l_hand", "l_wrist", ["LeftHand", "LeftWrist"]),
+    (
+        "r_clavicle",
+        "r_sternoclavicular",
+        ["RightShoulder", "RightCollar"],
+    ),
+    ("r_upperarm", "r_shoulder", ["RightArm", "RightShoulder"]),
+    ("r_forearm", "r_elbow", ["RightForeArm", "RightElbow"]),
+    ("r_hand", "r_wrist", ["RightHand", "RightWrist"]),
+];
+
+/// The segment's axis end: the first descendant (following first children
+/// through zero-length joints) at least 1 cm away, as an offset in the
+/// segment joint's rest frame.
+fn axis_of(m: &BvhMotion, j: usize, metres_per_unit: f64) -> Option<Vec3> {
+    let mut cur = j;
+    let mut acc = Vec3::ZERO;
+    loop {
+        let child = m.joints.iter().position(|c| c.parent == Some(cur))?;
+        acc += m.joints[child].offset;
+        if acc.length() * metres_per_unit > 0.01 {
+            return Some(acc);
+        }
+        cur = child;
+    }
+}
+
+/// Straps the default 17 sensors onto a BVH motion (clips of one skeleton
+/// may be concatenated first) and adds the noise of `opts.noise`.
+pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Truth)> {
+    let dialect = if motion.joint_index("LeftCollar").is_some() {
+        1
+    } else if motion.joint_index("LeftUpLeg").is_some() {
+        0
+    } else {
+        return Err(Error::Bvh {
+            place: motion.origin.clone(),
+            message: "unknown BVH skeleton: expected CMU joint names (LeftUpLeg/LeftArm or LeftHip/LeftCollar)".into(),
+        });
+    };
+    let joint_of = |name: &str| {
+        motion.joint_index(name).ok_or_else(|| Error::Bvh {
+            place: motion.origin.clone(),
+            message: format!("the skeleton has no joint {name:?}"),
+        })
+    };
+    let k = opts.bvh_scale;
+    let params = opts.noise.parameters();
+    let mut rng = Rng::new(opts.seed);
+    let fps = 1.0 / motion.frame_time;
+    let frames = motion.frames;
+
+    // mounting
+    let mut mounts = Vec::new();
+    for (seg, _, names) in MAP {
+        let j = joint_of(names[dialect])?;
+        let axis = axis_of(motion, j, k).map(|a| a * k);
+        let (pos, axis_unit) = match (seg, axis) {
+            ("pelvis" | "chest", _) | (_, None) => (rng.unit() * rng.range(0.08, 0.12), None),
+            (_, Some(a)) => {
+                let frac = if matches!(seg, "l_hand" | "r_hand" | "l_foot" | "r_foot" | "skull") {
+                    rng.range(0.2, 0.5)
+                } else {
+                    rng.range(0.3, 0.7)
+                };
+                let u = a.normalize();
+                let mut perp = rng.unit();
+                perp = (perp - u * perp.dot(u)).normalize();
+                (a * frac + perp * rng.range(0.03, 0.06), Some(u))
+            }
+        };
+        let rot = rng.rotation();
+        let sta_dir = rng.unit();
+        mounts.push((seg, j, pos, rot, sta_dir, axis_unit));
+    }
+
+    // truth joints
+    let mut truth_joints: Vec<(String, usize)> = Vec::new();
+    for (seg, jname, names) in MAP.iter().skip(1) {
+        let _ = seg;
+        truth_joints.push((jname.to_string(), joint_of(names[dialect])?));
+    }
+    let (lh, rh) = (joint_of(MAP[1].2[dialect])?, joint_of(MAP[4].2[dialect])?);
+
+    let s = mounts.len();
+    let mut positions = vec![Vec3::ZERO; frames * s];
+    let mut rotations = vec![Mat3::IDENTITY; frames * s];
+    let mut centres = Vec::with_capacity(frames);
+    let mut wp = Vec::new();
+    let mut wr = Vec::new();
+    let drift_a = (-1.0 / (fps * params.drift_seconds.max(1e-9))).exp();
+    let drift_b = (1.0 - drift_a * drift_a).sqrt();
+    let mut drift: Vec<Vec3> = (0..s)
+        .map(|_| Vec3::new(rng.normal(), rng.normal(), rng.normal()) * (params.drift_mm * 1e-3))
+        .collect();
+    let mut glitches = Vec::new();
+    let mut missing = 0usize;
+    for f in 0..frames {
+        motion.forward_kinematics(f, &mut wp, &mut wr);
+        let mut c = Vec::with_capacity(truth_joints.len() + 1);
+        c.push(((wp[lh] + wp[rh]) * 0.5 * k).to_array());
+        for (_, j) in &truth_joints {
+            c.push((wp[*j] * k).to_array());
+        }
+        centres.push(c);
+        for (i, (seg, j, pos, rot, sta_dir, axis)) in mounts.iter().enumerate() {
+            let angle = if *seg == "pelvis" {
+                0.0
+            } else {
+                crate::math::angle(motion.local_rotation(f, *j))
+            };
+            let factor = angle.sin();
+            let (mut p_local, mut r_local) = (*pos, *rot);
+            if let Some(u) = axis {
+                let twist =
+                    Quat::from_axis_angle(*u, (params.soft_tissue_twist_deg * factor).to_radians());
+                p_local = twist * p_local;
+                r_local = twist * r_local;
+            }
+            p_local += *sta_dir * (params.soft_tissue_mm * 1e-3 * factor);
+            let jr = wr[*j];
+            let mut p = wp[*j] * k + jr * p_local;
+            let mut r = jr * r_local;
+            // drift (Ornstein-Uhlenbeck), white noise
+            drift[i] = drift[i] * drift_a
+                + Vec3::new(rng.normal(), rng.normal(), rng.normal())
+                    * (params.drift_mm * 1e-3 * drift_b);
+            p += drift[i];
+            p += Vec3::new(rng.normal(), rng.normal(), rng.normal()) * (params.white_mm * 1e-3);
+            let wn =
+                Vec3::new(rng.normal(), rng.normal(), rng.normal()) * params.white_deg.to_radians();
+            r = quat_from_rotvec(wn) * r;
+            let idx = f * s + i;
+            if params.glitches > 0.0 && rng.uniform() < params.glitches {
+                p += rng.unit() * (rng.range(params.glitch_cm.0, params.glitch_cm.1) * 0.01);
+                glitches.push((f, seg.to_string()));
+            }
+            if params.missing > 0.0 && rng.uniform() < params.missing {
+                positions[idx] = Vec3::NAN;
+                rotations[idx] = Mat3::NAN;
+                missing += 1;
+            } else {
+                positions[idx] = p;
+                rotations[idx] = Mat3::from_quat(r.normalize());
+            }
+        }
+    }
+    let sensors: Vec<String> = mounts.iter().map(|m| m.0.to_string()).collect();
+    let origin = format!("simulated from {}", motion.origin);
+    let mut take = Take::new(sensors.clone(), fps, positions, rotations, &origin)?;
+    take.mark_missing();
+
+    // bone lengths from the rest offsets of the truth joints
+    let mut bone_lengths = BTreeMap::new();
+    motion.forward_kinematics(0, &mut wp, &mut wr);
+    let pairs = [
+        ("l_thigh", 1, 2),
+        ("l_calf", 2, 3),
+        ("r_thigh", 4, 5),
+        ("r_calf", 5, 6),
+        ("l_clavicle", 9, 10),
+        ("l_upperarm", 10, 11),
+        ("l_forearm", 11, 12),
+        ("r_clavicle", 13, 14),
+        ("r_upperarm", 14, 15),
+        ("r_forearm", 15, 16),
+    ];
+    for (name, a, b) in pairs {
+        let ja = joint_of(MAP[a].2[dialect])?;
+        let jb = joint_of(MAP[b].2[dialect])?;
+        bone_lengths.insert(
+            name.to_string(),
+            crate::util::round((wp[jb] - wp[ja]).length() * k, 9),
+        );
+    }
+    let mut joints = vec!["HumanoidRoot".to_string()];
+    joints.extend(truth_joints.iter().map(|(n, _)| n.clone()));
+    let sensors_map = mounts
+        .iter()
+        .map(|(seg, j, pos, rot, sta, _)| {
+            (
+                seg.to_string(),
+                Mount {
+                    bvh_joint: motion.joints[*j].name.clone(),
+                    position: pos.to_array(),
+                    rotation_wxyz: [rot.w, rot.x, rot.y, rot.z],
+                    soft_tissue_direction: sta.to_array(),
+                },
+            )
+        })
+        .collect();
+    let truth = Truth {
+        format: "bodycal-truth/1".into(),
+        motions: motion.origin.split('+').map(|s| s.to_string()).collect(),
+        noise: opts.noise,
+        parameters: params,
+        seed: opts.seed,
+        fps,
+        frames,
+        bvh_scale: k,
+        sensors: sensors_map,
+        bone_lengths,
+        joints,
+        centres: centres
+            .into_iter()
+            .map(|fr| {
+                fr.into_iter()
+                    .map(|p| p.map(|x| crate::util::round(x, 7)))
+                    .collect()
+            })
+            .collect(),
+        glitches,
+        missing_samples: missing,
+    };
+    Ok((take, truth))
+}
+
+/// Reads and concatenates BVH clips of one skeleton.
+pub fn read_motions(paths: &[impl AsRef<Path>]) -> Result<BvhMotion> {
+    let clips = paths
+        .iter()
+        .map(|p| BvhMotion::read(p.as_ref()))
+        .collect::<Result<Vec<_>>>()?;
+    BvhMotion::concat(clips)
+}

@@ -79,7 +79,9 @@ pub struct Take {
 pub const QUAT_NORM_RANGE: (f64, f64) = (0.9, 1.1);
 
 impl Take {
-    /// A take from arrays; checks sizes and labels, normalises nothing.
+    /// A take from arrays; checks sizes and labels and makes every rotation
+    /// exactly orthonormal (via its quaternion). Readers must refuse or mark
+    /// missing matrices that are not rotations before calling this.
     pub fn new(
         sensors: Vec<String>,
         fps: f64,
@@ -103,18 +105,38 @@ impl Take {
             ));
         }
         if !(fps.is_finite() && fps > 0.0) {
-            return Err(Error::take(origin, format!("frame rate {fps} is not a positive number")));
+            return Err(Error::take(
+                origin,
+                format!("frame rate {fps} is not a positive number"),
+            ));
         }
         let mut seen = std::collections::HashSet::new();
         for l in &sensors {
             if l.is_empty() || l.contains(',') || l.chars().any(char::is_whitespace) {
-                return Err(Error::take(origin, format!("sensor label {l:?} is empty or contains a comma or space")));
+                return Err(Error::take(
+                    origin,
+                    format!("sensor label {l:?} is empty or contains a comma or space"),
+                ));
             }
             if !seen.insert(l.as_str()) {
-                return Err(Error::take(origin, format!("sensor label {l:?} appears twice")));
+                return Err(Error::take(
+                    origin,
+                    format!("sensor label {l:?} appears twice"),
+                ));
             }
         }
         let frames = positions.len() / s;
+        // Rotations are kept exactly orthonormal: step 1 relies on RᵀR = I.
+        let rotations = rotations
+            .into_iter()
+            .map(|r| {
+                if r.is_nan() {
+                    r
+                } else {
+                    Mat3::from_quat(crate::math::quat_from_mat(&r))
+                }
+            })
+            .collect();
         if frames == 0 {
             return Err(Error::take(origin, "the take has no frames"));
         }
@@ -147,7 +169,7 @@ impl Take {
             .map(|(i, q)| match quat_to_mat(q) {
                 QuatSample::Valid(m) => m,
                 QuatSample::Missing => Mat3::NAN,
-                QuatSample::BadNorm(_) => {
+                QuatSample::BadNorm => {
                     bad += 1;
                     first_bad.get_or_insert(i);
                     Mat3::NAN
@@ -205,7 +227,7 @@ impl Take {
         for i in 0..self.positions.len() {
             let p = self.positions[i];
             let r = self.rotations[i];
-            if p.is_nan() || r.is_nan() || !p.is_finite() || !r.is_finite() {
+            if !p.is_finite() || !r.is_finite() {
                 self.positions[i] = Vec3::NAN;
                 self.rotations[i] = Mat3::NAN;
             }
@@ -263,7 +285,9 @@ impl Take {
                 None => {
                     return Err(Error::take(
                         self.origin.clone(),
-                        format!("sensor {n:?} of the template {template_origin} is not in the take"),
+                        format!(
+                            "sensor {n:?} of the template {template_origin} is not in the take"
+                        ),
                     ))
                 }
                 Some(s) if missing[s] == self.frames => {
@@ -291,7 +315,7 @@ impl Take {
 enum QuatSample {
     Valid(Mat3),
     Missing,
-    BadNorm(f64),
+    BadNorm,
 }
 
 fn quat_to_mat(q: &[f64; 4]) -> QuatSample {
@@ -300,7 +324,7 @@ fn quat_to_mat(q: &[f64; 4]) -> QuatSample {
     }
     let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
     if !(QUAT_NORM_RANGE.0..=QUAT_NORM_RANGE.1).contains(&n) {
-        return QuatSample::BadNorm(n);
+        return QuatSample::BadNorm;
     }
     let quat = Quat::from_xyzw(q[1] / n, q[2] / n, q[3] / n, q[0] / n);
     QuatSample::Valid(Mat3::from_quat(quat))

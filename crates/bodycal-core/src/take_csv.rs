@@ -1,1 +1,438 @@
-//! (in progress)
+//! The long-form take CSV (formats.md): one row per sensor sample,
+//! `frame,time,sensor,x,y,z,qw,qx,qy,qz`, rows grouped by frame.
+
+use crate::error::{Error, Result};
+use crate::math::Vec3;
+use crate::take::{mat_to_wxyz, ReadOptions, Take};
+use crate::util::write_atomic;
+use std::collections::HashMap;
+use std::io::Write;
+use std::path::Path;
+
+const COLUMNS: [&str; 10] = [
+    "frame", "time", "sensor", "x", "y", "z", "qw", "qx", "qy", "qz",
+];
+
+/// Reads a take CSV. Structural faults are errors naming `file:line`;
+/// a quaternion far from unit norm is a missing sample and a warning.
+pub fn read_csv(path: &Path, opts: &ReadOptions) -> Result<Take> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse_csv(&bytes, &path.display().to_string(), opts)
+}
+
+/// Parses take CSV text; `origin` names the file in messages.
+pub fn parse_csv(bytes: &[u8], origin: &str, opts: &ReadOptions) -> Result<Take> {
+    let at = |line: usize, msg: String| Error::take(format!("{origin}:{line}"), msg);
+    let mut lines = LineIter {
+        bytes,
+        pos: 0,
+        line: 0,
+    };
+    let header = lines
+        .next()
+        .ok_or_else(|| Error::take(origin, "the file is empty"))?;
+    let header =
+        std::str::from_utf8(header).map_err(|_| at(1, "the header is not UTF-8 text".into()))?;
+    let names: Vec<String> = header
+        .trim_start_matches('\u{feff}')
+        .split(',')
+        .map(|s| s.trim().trim_matches('"').to_ascii_lowercase())
+        .collect();
+    let mut col = [usize::MAX; 10];
+    for (c, want) in COLUMNS.iter().enumerate() {
+        col[c] = names.iter().position(|n| n == want).ok_or_else(|| {
+            at(
+                1,
+                format!(
+                    "the header lacks the column {want:?} (expected {})",
+                    COLUMNS.join(",")
+                ),
+            )
+        })?;
+    }
+    let ncols = names.len();
+    let scale = opts.units.scale();
+
+    let mut sensors: Vec<String> = Vec::new();
+    let mut sensor_of: HashMap<Vec<u8>, usize> = HashMap::new();
+    let mut positions: Vec<Vec3> = Vec::new();
+    let mut quats: Vec<[f64; 4]> = Vec::new();
+    let mut first_frame: Option<i64> = None;
+    let mut frame_no: i64 = -1;
+    let mut frame_start_line = 0usize;
+    let mut frame_rows = 0usize;
+    let mut seen: Vec<bool> = Vec::new();
+    let mut t_first = f64::NAN;
+    let mut t_last = f64::NAN;
+    let mut frames = 0usize;
+    let mut fields: Vec<&[u8]> = Vec::with_capacity(ncols);
+
+    // Closes the frame that started at `frame_start_line`.
+    let close_frame = |frames: usize,
+                       frame_rows: usize,
+                       seen: &[bool],
+                       sensors: &[String],
+                       line: usize|
+     -> Result<()> {
+        if frames > 1 && frame_rows != sensors.len() {
+            let missing: Vec<&str> = sensors
+                .iter()
+                .zip(seen)
+                .filter(|(_, s)| !**s)
+                .map(|(l, _)| l.as_str())
+                .collect();
+            return Err(at(
+                line,
+                format!(
+                    "frame lists {} of {} sensors; missing: {} (every frame must list every sensor; leave fields empty for a missing sample)",
+                    frame_rows,
+                    sensors.len(),
+                    missing.join(", ")
+                ),
+            ));
+        }
+        Ok(())
+    };
+
+    while let Some(raw) = lines.next() {
+        let line = lines.line;
+        if raw.iter().all(|b| b.is_ascii_whitespace()) {
+            continue;
+        }
+        fields.clear();
+        fields.extend(raw.split(|&b| b == b','));
+        if fields.len() != ncols {
+            return Err(at(
+                line,
+                format!("{} columns, expected {}", fields.len(), ncols),
+            ));
+        }
+        let f = parse_int(fields[col[0]]).ok_or_else(|| {
+            at(
+                line,
+                format!(
+                    "frame number {:?} is not an integer",
+                    String::from_utf8_lossy(fields[col[0]])
+                ),
+            )
+        })?;
+        if f != frame_no {
+            if frames > 0 && f < frame_no {
+                return Err(at(line, format!("frame {f} after frame {frame_no}: rows must be grouped by frame in increasing order")));
+            }
+            if frames > 0 && f != frame_no + 1 {
+                return Err(at(line, format!("frame {f} follows frame {frame_no}: frame numbers must be consecutive (mark missing samples with empty fields)")));
+            }
+            if frames > 0 {
+                close_frame(frames, frame_rows, &seen, &sensors, frame_start_line)?;
+            }
+            if frames == 1 {
+                seen.resize(sensors.len(), false);
+            }
+            first_frame.get_or_insert(f);
+            frame_no = f;
+            frames += 1;
+            frame_rows = 0;
+            frame_start_line = line;
+            seen.iter_mut().for_each(|s| *s = false);
+            if frames > 1 {
+                positions.resize(frames * sensors.len(), Vec3::NAN);
+                quats.resize(frames * sensors.len(), [f64::NAN; 4]);
+            }
+        }
+        let label = trim(fields[col[2]]);
+        let label = if label.len() >= 2 && label[0] == b'"' && label[label.len() - 1] == b'"' {
+            &label[1..label.len() - 1]
+        } else {
+            label
+        };
+        if label.is_empty() {
+            return Err(at(line, "empty sensor label".into()));
+        }
+        let s = match sensor_of.get(label) {
+            Some(&s) => s,
+            None => {
+                let name = String::from_utf8(label.to_vec())
+                    .map_err(|_| at(line, "sensor label is not UTF-8".into()))?;
+                if frames > 1 {
+                    return Err(at(line, format!("sensor {name:?} does not appear in the first frame (every frame must list the same sensors)")));
+                }
+                if name.chars().any(char::is_whitespace) {
+                    return Err(at(line, format!("sensor label {name:?} contains a space")));
+                }
+                sensors.push(name);
+                sensor_of.insert(label.to_vec(), sensors.len() - 1);
+                positions.push(Vec3::NAN);
+                quats.push([f64::NAN; 4]);
+                sensors.len() - 1
+            }
+        };
+        if frames > 1 {
+            if seen[s] {
+                return Err(at(
+                    line,
+                    format!("sensor {:?} appears twice in frame {f}", sensors[s]),
+                ));
+            }
+            seen[s] = true;
+        } else if frame_rows != s {
+            return Err(at(
+                line,
+                format!("sensor {:?} appears twice in frame {f}", sensors[s]),
+            ));
+        }
+        frame_rows += 1;
+        let num = |c: usize, what: &str| -> Result<f64> {
+            parse_float(fields[col[c]]).ok_or_else(|| {
+                at(
+                    line,
+                    format!(
+                        "{what} value {:?} is not a number",
+                        String::from_utf8_lossy(fields[col[c]])
+                    ),
+                )
+            })
+        };
+        let t = num(1, "time")?;
+        let p = Vec3::new(num(3, "x")?, num(4, "y")?, num(5, "z")?) * scale;
+        let q = [num(6, "qw")?, num(7, "qx")?, num(8, "qy")?, num(9, "qz")?];
+        if !t.is_nan() {
+            if t_first.is_nan() {
+                t_first = t;
+            }
+            t_last = t;
+        }
+        let i = (frames - 1) * sensors.len() + s;
+        positions[i] = p;
+        quats[i] = q;
+    }
+    if frames == 0 {
+        return Err(Error::take(origin, "the take has no data rows"));
+    }
+    if frames > 1 {
+        close_frame(frames, frame_rows, &seen, &sensors, frame_start_line)?;
+    }
+    let fps = match opts.fps {
+        Some(fps) => fps,
+        None => {
+            let span = t_last - t_first;
+            if frames < 2 || !(span > 0.0) {
+                return Err(Error::take(
+                    origin,
+                    "cannot derive the frame rate from the time column; give --fps",
+                ));
+            }
+            (frames - 1) as f64 / span
+        }
+    };
+    Take::from_quaternions(sensors, fps, positions, &quats, origin)
+}
+
+/// Writes a take as CSV (metres, quaternions `w,x,y,z`), atomically.
+pub fn write_csv(take: &Take, path: &Path) -> Result<()> {
+    let mut out = Vec::with_capacity(take.frames * take.n_sensors() * 90 + 64);
+    writeln!(out, "{}", COLUMNS.join(",")).expect("write to Vec");
+    for f in 0..take.frames {
+        let t = f as f64 / take.fps;
+        for (s, label) in take.sensors.iter().enumerate() {
+            if take.is_valid(f, s) {
+                let p = take.position(f, s);
+                let q = mat_to_wxyz(&take.rotation(f, s));
+                writeln!(
+                    out,
+                    "{f},{t:.6},{label},{:.6},{:.6},{:.6},{:.7},{:.7},{:.7},{:.7}",
+                    p.x, p.y, p.z, q[0], q[1], q[2], q[3]
+                )
+                .expect("write to Vec");
+            } else {
+                writeln!(out, "{f},{t:.6},{label},,,,,,,").expect("write to Vec");
+            }
+        }
+    }
+    write_atomic(path, &out)
+}
+
+struct LineIter<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+    line: usize,
+}
+
+impl<'a> Iterator for LineIter<'a> {
+    type Item = &'a [u8];
+    fn next(&mut self) -> Option<&'a [u8]> {
+        if self.pos >= self.bytes.len() {
+            return None;
+        }
+        let rest = &self.bytes[self.pos..];
+        let end = rest.iter().position(|&b| b == b'\n').unwrap_or(rest.len());
+        self.pos += end + 1;
+        self.line += 1;
+        let mut l = &rest[..end];
+        if l.last() == Some(&b'\r') {
+            l = &l[..l.len() - 1];
+        }
+        Some(l)
+    }
+}
+
+fn trim(b: &[u8]) -> &[u8] {
+    let s = b
+        .iter()
+        .position(|c| !c.is_ascii_whitespace())
+        .unwrap_or(b.len());
+    let e = b
+        .iter()
+        .rposition(|c| !c.is_ascii_whitespace())
+        .map_or(s, |e| e + 1);
+    &b[s..e]
+}
+
+fn parse_int(b: &[u8]) -> Option<i64> {
+    std::str::from_utf8(trim(b)).ok()?.parse().ok()
+}
+
+/// A number, or NaN for an empty field or `nan` (any case).
+fn parse_float(b: &[u8]) -> Option<f64> {
+    let b = trim(b);
+    if b.is_empty() {
+        return Some(f64::NAN);
+    }
+    let s = std::str::from_utf8(b).ok()?;
+    if s.eq_ignore_ascii_case("nan") {
+        return Some(f64::NAN);
+    }
+    let v: f64 = s.parse().ok()?;
+    v.is_finite().then_some(v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const HEAD: &str = "frame,time,sensor,x,y,z,qw,qx,qy,qz\n";
+
+    fn parse(text: &str) -> Result<Take> {
+        parse_csv(text.as_bytes(), "take.csv", &ReadOptions::default())
+    }
+
+    fn two_frames() -> String {
+        format!(
+            "{HEAD}0,0.0,a,1,2,3,1,0,0,0\n0,0.0,b,4,5,6,0,1,0,0\n1,0.5,b,7,8,9,1,0,0,0\n1,0.5,a,,,,,,,\n"
+        )
+    }
+
+    #[test]
+    fn reads_rows_any_sensor_order_and_missing_fields() {
+        let t = parse(&two_frames()).unwrap();
+        assert_eq!(t.sensors, ["a", "b"]);
+        assert_eq!(t.frames, 2);
+        assert_eq!(t.fps, 2.0);
+        assert_eq!(t.position(1, 1), Vec3::new(7.0, 8.0, 9.0));
+        assert!(!t.is_valid(1, 0));
+        assert!(t.is_valid(0, 1));
+        // qx = 1: 180 degrees about x
+        assert!((t.rotation(0, 1).y_axis.y + 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn units_scale_positions() {
+        let opts = ReadOptions {
+            units: crate::take::Units::Mm,
+            fps: Some(100.0),
+        };
+        let t = parse_csv(two_frames().as_bytes(), "take.csv", &opts).unwrap();
+        assert!((t.position(0, 0).z - 0.003).abs() < 1e-15);
+        assert_eq!(t.fps, 100.0);
+    }
+
+    fn err(text: &str) -> String {
+        parse(text).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn malformed_number_names_the_line() {
+        let e = err(&format!(
+            "{HEAD}0,0.0,a,1,2,3,1,0,0,0\n0,0.0,b,4,x5,6,1,0,0,0\n"
+        ));
+        assert!(e.starts_with("take.csv:3:"), "{e}");
+        assert!(e.contains("\"x5\""), "{e}");
+    }
+
+    #[test]
+    fn wrong_column_count() {
+        let e = err(&format!("{HEAD}0,0.0,a,1,2,3,1,0,0\n"));
+        assert!(e.starts_with("take.csv:2: 9 columns, expected 10"), "{e}");
+    }
+
+    #[test]
+    fn frames_out_of_order() {
+        let e = err(&format!(
+            "{HEAD}0,0,a,1,2,3,1,0,0,0\n1,0.1,a,1,2,3,1,0,0,0\n0,0.2,a,1,2,3,1,0,0,0\n"
+        ));
+        assert!(e.starts_with("take.csv:4: frame 0 after frame 1"), "{e}");
+    }
+
+    #[test]
+    fn sensor_missing_from_a_frame() {
+        let e = err(&format!(
+            "{HEAD}0,0,a,1,2,3,1,0,0,0\n0,0,b,1,2,3,1,0,0,0\n1,0.1,a,1,2,3,1,0,0,0\n2,0.2,a,1,2,3,1,0,0,0\n2,0.2,b,1,2,3,1,0,0,0\n"
+        ));
+        assert!(
+            e.starts_with("take.csv:4: frame lists 1 of 2 sensors; missing: b"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn duplicate_and_new_sensor() {
+        let e = err(&format!("{HEAD}0,0,a,1,2,3,1,0,0,0\n0,0,a,1,2,3,1,0,0,0\n"));
+        assert!(e.contains("appears twice"), "{e}");
+        let e = err(&format!(
+            "{HEAD}0,0,a,1,2,3,1,0,0,0\n1,0.1,a,1,2,3,1,0,0,0\n1,0.1,c,1,2,3,1,0,0,0\n"
+        ));
+        assert!(
+            e.starts_with("take.csv:4: sensor \"c\" does not appear in the first frame"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn bad_header() {
+        let e = err("frame,time,label,x,y,z,qw,qx,qy,qz\n");
+        assert!(
+            e.starts_with("take.csv:1: the header lacks the column \"sensor\""),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn far_from_unit_quaternion_is_missing_with_warning() {
+        let t = parse(&format!(
+            "{HEAD}0,0,a,1,2,3,0.3,0,0,0\n1,0.1,a,1,2,3,1,0,0,0\n"
+        ))
+        .unwrap();
+        assert!(!t.is_valid(0, 0));
+        assert!(t.is_valid(1, 0));
+        assert_eq!(t.warnings.len(), 1);
+        assert!(
+            t.warnings[0].contains("frame 0, sensor a"),
+            "{}",
+            t.warnings[0]
+        );
+    }
+
+    #[test]
+    fn round_trip_through_writer() {
+        let t = parse(&two_frames()).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("t.csv");
+        write_csv(&t, &p).unwrap();
+        let u = read_csv(&p, &ReadOptions::default()).unwrap();
+        assert_eq!(u.sensors, t.sensors);
+        assert_eq!(u.frames, 2);
+        assert!((u.fps - 2.0).abs() < 1e-9);
+        assert_eq!(u.position(0, 1), t.position(0, 1));
+        assert!(!u.is_valid(1, 0));
+    }
+}
