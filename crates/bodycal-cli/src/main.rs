@@ -1,1 +1,299 @@
-fn main() {}
+//! `bodycal-rs`: parses flags, runs the core, prints a summary, maps errors
+//! to exit codes (0 written, 2 bad input or usage, 3 internal error).
+
+mod args;
+mod demo;
+mod progress;
+mod summary;
+
+use anyhow::{anyhow, Context};
+use args::{Cli, Command};
+use bodycal_core::bvh::BvhUnits;
+use bodycal_core::calibration::CalibrateOptions;
+use bodycal_core::math::Vec3;
+use bodycal_core::pipeline::{self, Progress, SolveOptions};
+use bodycal_core::relax::RelaxOptions;
+use bodycal_core::simulate::{self, NoiseLevel, SimulateOptions};
+use bodycal_core::take::{read_take, ReadOptions, Take, Units};
+use bodycal_core::template::Template;
+use bodycal_core::Error;
+use clap::Parser;
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// An error with its exit code.
+struct Failure {
+    code: u8,
+    error: anyhow::Error,
+}
+
+impl From<Error> for Failure {
+    fn from(e: Error) -> Self {
+        let code = if e.is_input_error() { 2 } else { 3 };
+        Failure { code, error: e.into() }
+    }
+}
+
+impl From<anyhow::Error> for Failure {
+    fn from(error: anyhow::Error) -> Self {
+        // anyhow errors raised here are about the user's input or flags
+        let code = match error.downcast_ref::<Error>() {
+            Some(e) if !e.is_input_error() => 3,
+            _ => 2,
+        };
+        Failure { code, error }
+    }
+}
+
+type Res<T> = std::result::Result<T, Failure>;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    // a panic is a bug: report it as an internal error (exit 3), never a crash
+    std::panic::set_hook(Box::new(|info| {
+        eprintln!("bodycal-rs: internal error: {info}");
+    }));
+    match std::panic::catch_unwind(|| run(cli)) {
+        Ok(Ok(())) => ExitCode::SUCCESS,
+        Ok(Err(f)) => {
+            eprintln!("bodycal-rs: error: {:#}", f.error);
+            ExitCode::from(f.code)
+        }
+        Err(_) => ExitCode::from(3),
+    }
+}
+
+fn run(cli: Cli) -> Res<()> {
+    match cli.command {
+        Command::Solve(a) => solve(a),
+        Command::Calibrate(a) => calibrate(a),
+        Command::Simulate(a) => simulate_cmd(a),
+        Command::Template => {
+            print!("{}", bodycal_core::template::DEFAULT_TOML);
+            Ok(())
+        }
+        Command::Info(a) => info(a),
+        Command::Eval(a) => eval(a),
+    }
+}
+
+fn units(u: args::UnitsArg) -> Units {
+    match u {
+        args::UnitsArg::M => Units::M,
+        args::UnitsArg::Cm => Units::Cm,
+        args::UnitsArg::Mm => Units::Mm,
+        args::UnitsArg::In => Units::In,
+    }
+}
+
+fn parse_up(s: &str) -> anyhow::Result<Vec3> {
+    Ok(match s.trim() {
+        "+x" | "x" => Vec3::X,
+        "-x" => Vec3::NEG_X,
+        "+y" | "y" => Vec3::Y,
+        "-y" => Vec3::NEG_Y,
+        "+z" | "z" => Vec3::Z,
+        "-z" => Vec3::NEG_Z,
+        other => return Err(anyhow!("--up {other:?}: expected one of +x -x +y -y +z -z")),
+    })
+}
+
+/// Sets the worker pool: `--threads N`, else RAYON_NUM_THREADS, else all cores.
+fn set_threads(n: Option<usize>) -> Res<()> {
+    if let Some(n) = n {
+        if n == 0 {
+            return Err(anyhow!("--threads must be at least 1").into());
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .map_err(|e| Failure { code: 3, error: anyhow!("cannot start {n} threads: {e}") })?;
+    }
+    Ok(())
+}
+
+fn load_template(path: &Option<std::path::PathBuf>) -> Res<Template> {
+    Ok(match path {
+        Some(p) => Template::from_file(p)?,
+        None => Template::default_template(),
+    })
+}
+
+fn read_input(path: &std::path::Path, input: &args::InputArgs) -> Res<Take> {
+    if let Some(fps) = input.fps {
+        if !(fps.is_finite() && fps > 0.0) {
+            return Err(anyhow!("--fps {fps}: expected a positive number").into());
+        }
+    }
+    let opts = ReadOptions { units: units(input.units), fps: input.fps };
+    Ok(read_take(path, &opts)?)
+}
+
+fn calibrate_options(input: &args::InputArgs, s: &args::Step1Args) -> Res<CalibrateOptions> {
+    Ok(CalibrateOptions {
+        stride: s.stride.max(1),
+        min_rotation_deg: s.min_rotation,
+        tpose_frame: s.tpose_frame,
+        up: parse_up(&input.up)?,
+        ..Default::default()
+    })
+}
+
+fn warn_all(take: &Take, quiet: bool) {
+    let _ = quiet;
+    for w in &take.warnings {
+        eprintln!("bodycal-rs: warning: {w}");
+    }
+    if let Some(w) = take.suspicious_units() {
+        eprintln!("bodycal-rs: warning: {w}");
+    }
+}
+
+fn solve(a: args::SolveArgs) -> Res<()> {
+    set_threads(a.input.threads)?;
+    let t0 = Instant::now();
+    let reporter = progress::Reporter::new(a.input.progress, a.input.quiet);
+    let template = load_template(&a.input.template)?;
+    let mut opts = SolveOptions {
+        calibrate: calibrate_options(&a.input, &a.step1)?,
+        relax: RelaxOptions { steps: a.steps, tolerance: a.tolerance * 1e-3, warm_start: !a.cold_start, spring: a.spring, anchor: a.anchor, ..Default::default() },
+        bvh_units: match a.bvh_units {
+            args::BvhUnitsArg::M => BvhUnits::Metres,
+            args::BvhUnitsArg::Cm => BvhUnits::Centimetres,
+        },
+    };
+    if !(opts.relax.tolerance >= 0.0) || !(a.spring > 0.0) || !(a.anchor >= 0.0) {
+        return Err(anyhow!("--tolerance, --spring and --anchor must be positive numbers").into());
+    }
+    let (take, truth) = if a.demo {
+        let (take, truth) = demo::take()?;
+        (take, Some(truth))
+    } else {
+        let path = a.take.as_ref().expect("clap requires TAKE without --demo");
+        reporter.begin("reading", 1);
+        let take = read_input(path, &a.input)?;
+        reporter.end();
+        (take, None)
+    };
+    warn_all(&take, a.input.quiet);
+    if a.demo {
+        opts.calibrate.up = Vec3::Y;
+    }
+    let t_read = t0.elapsed();
+    let sol = pipeline::solve(&take, &template, &opts, &reporter)?;
+    let t_solve = t0.elapsed();
+    reporter.begin("writing", 1);
+    let written = pipeline::write_outputs(&sol, &a.out)?;
+    if let Some(truth) = &truth {
+        bodycal_core::take_csv::write_csv(&take, &a.out.join("take.csv"))?;
+        truth.write(&a.out.join("truth.json"))?;
+    }
+    reporter.end();
+    for w in &sol.calibration.warnings {
+        eprintln!("bodycal-rs: warning: {w}");
+    }
+    if !a.input.quiet {
+        summary::print_solve(&sol, truth.as_ref());
+        for p in &written {
+            eprintln!("wrote {}", p.display());
+        }
+        eprintln!(
+            "time: read {:.2} s, solve {:.2} s, write {:.2} s ({} frames, {} threads)",
+            t_read.as_secs_f64(),
+            (t_solve - t_read).as_secs_f64(),
+            (t0.elapsed() - t_solve).as_secs_f64(),
+            take.frames,
+            rayon::current_num_threads()
+        );
+    }
+    Ok(())
+}
+
+fn calibrate(a: args::CalibrateArgs) -> Res<()> {
+    set_threads(a.input.threads)?;
+    let template = load_template(&a.input.template)?;
+    let take = read_input(&a.take, &a.input)?;
+    warn_all(&take, a.input.quiet);
+    let cal = bodycal_core::calibration::calibrate(&take, &template, &calibrate_options(&a.input, &a.step1)?)?;
+    let text = serde_json::to_string_pretty(&pipeline::subject_json(&cal)).context("serialising the subject")?;
+    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
+    bodycal_core::util::write_atomic(&a.out, text.as_bytes())?;
+    for w in &cal.warnings {
+        eprintln!("bodycal-rs: warning: {w}");
+    }
+    if !a.input.quiet {
+        summary::print_calibration(&cal);
+        eprintln!("wrote {}", a.out.display());
+    }
+    Ok(())
+}
+
+fn simulate_cmd(a: args::SimulateArgs) -> Res<()> {
+    let motion = simulate::read_motions(&a.bvh)?;
+    if !(a.bvh_scale > 0.0) {
+        return Err(anyhow!("--bvh-scale must be positive").into());
+    }
+    let opts = SimulateOptions {
+        noise: match a.noise {
+            args::NoiseArg::Clean => NoiseLevel::Clean,
+            args::NoiseArg::Realistic => NoiseLevel::Realistic,
+            args::NoiseArg::Hard => NoiseLevel::Hard,
+        },
+        seed: a.seed,
+        bvh_scale: a.bvh_scale,
+    };
+    let (take, truth) = simulate::simulate(&motion, &opts)?;
+    let ext = a.out.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    match ext.as_str() {
+        "csv" => bodycal_core::take_csv::write_csv(&take, &a.out)?,
+        "npz" => bodycal_core::npz::write_npz(&take, &a.out)?,
+        _ => return Err(anyhow!("--out {}: expected a .csv or .npz file name", a.out.display()).into()),
+    }
+    truth.write(&a.truth)?;
+    if !a.quiet {
+        eprintln!(
+            "simulated {} frames at {:.1} fps, {} sensors, noise {} (seed {}): {} missing samples, {} glitches",
+            take.frames,
+            take.fps,
+            take.n_sensors(),
+            opts.noise.name(),
+            opts.seed,
+            truth.missing_samples,
+            truth.glitches.len()
+        );
+        eprintln!("wrote {} and {}", a.out.display(), a.truth.display());
+    }
+    Ok(())
+}
+
+fn eval(a: args::EvalArgs) -> Res<()> {
+    set_threads(a.threads)?;
+    let motion = if a.bvh.is_empty() { demo::motion()? } else { simulate::read_motions(&a.bvh)? };
+    let motion = bodycal_core::bvh_read::BvhMotion::concat(vec![motion; a.repeat.max(1)])?;
+    let template = Template::default_template();
+    for level in &a.noise {
+        let noise = match level {
+            args::NoiseArg::Clean => NoiseLevel::Clean,
+            args::NoiseArg::Realistic => NoiseLevel::Realistic,
+            args::NoiseArg::Hard => NoiseLevel::Hard,
+        };
+        let (take, truth) = simulate::simulate(&motion, &SimulateOptions { noise, seed: a.seed, bvh_scale: a.bvh_scale })?;
+        let opts = SolveOptions {
+            relax: RelaxOptions { steps: a.steps, tolerance: a.tolerance * 1e-3, ..Default::default() },
+            ..Default::default()
+        };
+        let t0 = Instant::now();
+        let sol = pipeline::solve(&take, &template, &opts, &pipeline::NoProgress)?;
+        let dt = t0.elapsed().as_secs_f64();
+        summary::print_eval(noise.name(), &take, &sol, &truth, dt);
+    }
+    Ok(())
+}
+
+fn info(a: args::InfoArgs) -> Res<()> {
+    let take = read_take(&a.take, &ReadOptions { units: units(a.units), fps: a.fps })?;
+    summary::print_info(&take);
+    Ok(())
+}

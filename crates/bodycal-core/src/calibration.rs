@@ -642,7 +642,7 @@ fn near_duplicate_mask(take: &Take, (i, j): Pair, min: f64) -> Vec<bool> {
     mask
 }
 
-pub(crate) fn quantile(v: &mut [f64], q: f64) -> f64 {
+pub fn quantile(v: &mut [f64], q: f64) -> f64 {
     if v.is_empty() {
         return 0.0;
     }

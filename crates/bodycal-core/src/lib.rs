@@ -17,6 +17,7 @@ pub mod npz;
 pub mod pipeline;
 pub mod relax;
 pub mod rng;
+pub mod score;
 pub mod simulate;
 pub mod take;
 pub mod take_csv;

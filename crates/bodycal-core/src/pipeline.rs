@@ -278,9 +278,18 @@ fn q4(q: Quat) -> Value {
     json!([round(q.w, 9), round(q.x, 9), round(q.y, 9), round(q.z, 9)])
 }
 
-/// `calibration.json` (formats.md).
+/// `calibration.json` (formats.md) of a solved take.
 pub fn calibration_json(sol: &Solution) -> Value {
-    let cal = &sol.calibration;
+    to_json(&sol.calibration, Some(sol))
+}
+
+/// The subject file of `calibrate` (step 1 only): the same layout without the
+/// relaxation's figures.
+pub fn subject_json(cal: &Calibration) -> Value {
+    to_json(cal, None)
+}
+
+fn to_json(cal: &Calibration, sol: Option<&Solution>) -> Value {
     let t = &cal.template;
     let mut segments = Map::new();
     for (s, seg) in cal.segments.iter().enumerate() {
@@ -320,7 +329,7 @@ pub fn calibration_json(sol: &Solution) -> Value {
         );
         o.insert(
             "rms_gap_relaxed".into(),
-            sol.report.rms_gap_relaxed[j.child].map_or(Value::Null, |g| json!(round(g, 9))),
+            sol.and_then(|s| s.report.rms_gap_relaxed[j.child]).map_or(Value::Null, |g| json!(round(g, 9))),
         );
         if let Some(f) = &j.fit {
             o.insert("frames_used".into(), json!(f.frames_used));
@@ -354,9 +363,7 @@ pub fn calibration_json(sol: &Solution) -> Value {
         m.insert("mean".into(), json!(round(e.mean(), 9)));
         Value::Object(m)
     };
-    let r = &sol.options.relax;
-    let rep = &sol.report;
-    json!({
+    let mut out = json!({
         "format": "bodycal-calibration/1",
         "units": "m",
         "frames": cal.frames,
@@ -367,7 +374,13 @@ pub fn calibration_json(sol: &Solution) -> Value {
         "segments": segments,
         "joints": joints,
         "chains": chains,
-        "relaxation": {
+        "warnings": cal.warnings,
+    });
+    if let Some(sol) = sol {
+        let r = &sol.options.relax;
+        let rep = &sol.report;
+        let o = out.as_object_mut().expect("object");
+        o.insert("relaxation".into(), json!({
             "spring": r.spring, "anchor": r.anchor, "tension": r.tension,
             "twist_offset": r.twist_offset, "density": r.density, "box_size": r.box_size,
             "dt": round(sol.model_dt, 9), "steps": r.steps, "tolerance": r.tolerance,
@@ -375,14 +388,14 @@ pub fn calibration_json(sol: &Solution) -> Value {
             "steps_mean": round(rep.steps_mean, 3), "steps_max": rep.steps_max,
             "energy_mean": round(rep.energy_mean, 12),
             "chain_gap_max": round(rep.chain_gap_max, 9),
-        },
-        "end_errors": {
+        }));
+        o.insert("end_errors".into(), json!({
             "joined_without_relaxation": ends(&rep.ends_unrelaxed),
             "relaxed_and_joined": ends(&rep.ends_relaxed),
-        },
-        "filled_samples": rep.filled.len(),
-        "warnings": cal.warnings,
-    })
+        }));
+        o.insert("filled_samples".into(), json!(rep.filled.len()));
+    }
+    out
 }
 
 /// Writes every output of `solve` into `dir` (created if needed): the BVH

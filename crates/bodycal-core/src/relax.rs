@@ -133,26 +133,62 @@ struct Twist {
     l_axis: Vec3,
 }
 
-/// The spring model of a calibrated skeleton.
-#[derive(Clone, Debug)]
-pub struct Model {
-    bones: Vec<Bone>,
+/// A set of springs acting on a set of bones, with its own step.
+#[derive(Clone, Debug, Default)]
+struct Springs {
     joints: Vec<JointSpring>,
     anchors: Vec<Anchor>,
     tensions: Vec<Tension>,
     twists: Vec<Twist>,
+    /// The bones this set moves.
+    bones: Vec<usize>,
+    dt: f64,
+}
+
+/// The spring model of a calibrated skeleton.
+///
+/// NOTE: with the one-way coupling of the chains, the forces on the sensored
+/// bones do not depend on the chain bones, so a frame relaxes in two phases
+/// that reach the same minimum as relaxing everything at once: the sensored
+/// skeleton first, then each chain between its (now converged) ends, each
+/// with the stable step of its own stiffness. A final pass closes each chain
+/// exactly between its ends (FABRIK with the chain's fixed bone lengths,
+/// keeping each bone's twist), so that joining from the root does not carry a
+/// chain's residual gap into the bones beyond it.
+#[derive(Clone, Debug)]
+pub struct Model {
+    bones: Vec<Bone>,
+    sensored: Springs,
+    chain: Springs,
     /// Leaf bones and their End Site (body coordinates).
     ends: Vec<(usize, Vec3)>,
     sensor: Vec<Option<usize>>,
-    chains: Vec<(usize, Vec<usize>, usize)>,
+    /// (top, chain bones, bottom, bone length, top joint point, bottom joint point)
+    chains: Vec<ChainInfo>,
     pub dt: f64,
     opts: RelaxOptions,
+}
+
+#[derive(Clone, Debug)]
+struct ChainInfo {
+    top: usize,
+    segs: Vec<usize>,
+    bottom: usize,
+    length: f64,
+    /// Attachment points in the end bones' body coordinates.
+    top_point: Vec3,
+    bottom_point: Vec3,
+    /// Each chain bone's proximal and distal points (body coordinates).
+    ends: Vec<(Vec3, Vec3)>,
 }
 
 /// Per-frame outcome of the relaxation.
 #[derive(Clone, Debug, Default)]
 pub struct FrameStats {
+    /// Steps of the sensored skeleton.
     pub steps: u32,
+    /// Steps of the chains.
+    pub chain_steps: u32,
     pub energy: f64,
 }
 
@@ -177,28 +213,25 @@ impl Model {
         let mut bones = Vec::with_capacity(cal.segments.len());
         for (s, seg) in cal.segments.iter().enumerate() {
             let is_chain = t.segments[s].chain.is_some();
-            let end = seg
-                .primary_end()
-                .unwrap_or(seg.proximal + seg.rest.conjugate() * t.segments[s].rest * 0.1);
+            let end = seg.primary_end().unwrap_or(seg.proximal + seg.rest.conjugate() * t.segments[s].rest * 0.1);
             let axis = (end - seg.proximal).try_normalize().unwrap_or(Vec3::Z);
             let len = (end - seg.proximal).length().max(0.02);
             // lateral: the rest frame's x axis, in segment coordinates, made
             // perpendicular to the bone
             let lat = seg.rest.conjugate() * Vec3::X;
-            let lat = (lat - axis * lat.dot(axis))
-                .try_normalize()
-                .unwrap_or_else(|| axis.any_orthonormal_vector());
+            let lat = (lat - axis * lat.dot(axis)).try_normalize().unwrap_or_else(|| axis.any_orthonormal_vector());
             let y = axis.cross(lat);
             let a = Quat::from_mat3(&crate::math::Mat3::from_cols(lat, y, axis)).normalize();
             let com = (seg.proximal + end) * 0.5;
+            // NOTE: a branching segment (pelvis, chest) is boxed around all
+            // its joints, not only its primary axis, so its mass and inertia
+            // stay in proportion to the lever arms of its springs.
+            let reach = seg.distal.iter().map(|d| d.1).chain([seg.proximal, end]).map(|x| 2.0 * (x - com).length()).fold(0.0, f64::max);
+            let len = len.max(reach);
             let m = len * opts.density;
             let d = opts.box_size;
             // eqs. (10)-(13)
-            let inertia = Vec3::new(
-                m / 12.0 * (d * d + len * len),
-                m / 12.0 * (d * d + len * len),
-                m / 12.0 * (2.0 * d * d),
-            );
+            let inertia = Vec3::new(m / 12.0 * (d * d + len * len), m / 12.0 * (d * d + len * len), m / 12.0 * (2.0 * d * d));
             bones.push(Bone {
                 a,
                 com,
@@ -210,45 +243,34 @@ impl Model {
             });
         }
         let body = |s: usize, x: Vec3| bones[s].a.conjugate() * (x - bones[s].com);
-        let mut joints = Vec::new();
-        let mut twists = Vec::new();
+        let mut sensored = Springs::default();
+        let mut chain = Springs::default();
         for j in cal.joint_list() {
             let (p, c) = (j.parent, j.child);
             let (ps, cs) = (bones[p].sensored, bones[c].sensored);
-            joints.push(JointSpring {
+            let set = if ps && cs { &mut sensored } else { &mut chain };
+            set.joints.push(JointSpring {
                 parent: p,
                 a: body(p, j.in_parent),
                 child: c,
                 b: body(c, j.in_child),
-                on_parent: ps || !cs,
-                on_child: cs || !ps,
+                // a chain bone always feels the spring, a sensored bone only
+                // when the other side is sensored too
+                on_parent: !ps || cs,
+                on_child: !cs || ps,
             });
             if !ps || !cs {
                 // chain bones follow the twist of their neighbours
                 let lat = |s: usize| bones[s].lateral;
                 if !cs {
-                    twists.push(Twist {
-                        follower: c,
-                        f_point: body(c, j.in_child),
-                        f_axis: lat(c),
-                        leader: p,
-                        l_point: body(p, j.in_parent),
-                        l_axis: lat(p),
-                    });
+                    set.twists.push(Twist { follower: c, f_point: body(c, j.in_child), f_axis: lat(c), leader: p, l_point: body(p, j.in_parent), l_axis: lat(p) });
                 }
                 if !ps {
-                    twists.push(Twist {
-                        follower: p,
-                        f_point: body(p, j.in_parent),
-                        f_axis: lat(p),
-                        leader: c,
-                        l_point: body(c, j.in_child),
-                        l_axis: lat(c),
-                    });
+                    set.twists.push(Twist { follower: p, f_point: body(p, j.in_parent), f_axis: lat(p), leader: c, l_point: body(c, j.in_child), l_axis: lat(c) });
                 }
             } else if j.kind == JointKind::Hinge {
                 let (ap, ac) = j.axis.expect("hinge axis");
-                twists.push(Twist {
+                set.twists.push(Twist {
                     follower: c,
                     f_point: body(c, j.in_child),
                     f_axis: bones[c].a.conjugate() * ac,
@@ -258,73 +280,57 @@ impl Model {
                 });
             }
         }
-        let mut anchors = Vec::new();
         for (s, seg) in cal.segments.iter().enumerate() {
             if !bones[s].sensored {
                 continue;
             }
-            if s != 0 || seg.distal.is_empty() {
-                if cal.joints[s].is_some() {
-                    anchors.push(Anchor {
-                        bone: s,
-                        p: body(s, seg.proximal),
-                    });
-                }
+            if cal.joints[s].is_some() {
+                sensored.anchors.push(Anchor { bone: s, p: body(s, seg.proximal) });
             }
             for &(_, x) in &seg.distal {
-                anchors.push(Anchor {
-                    bone: s,
-                    p: body(s, x),
-                });
+                sensored.anchors.push(Anchor { bone: s, p: body(s, x) });
             }
             if let Some(e) = seg.end {
-                anchors.push(Anchor {
-                    bone: s,
-                    p: body(s, e),
-                });
+                sensored.anchors.push(Anchor { bone: s, p: body(s, e) });
             }
         }
-        let mut tensions = Vec::new();
         let mut chains = Vec::new();
         for (ci, ch) in t.chains.iter().enumerate() {
             let l = cal.chain_bone_lengths[ci];
             for w in ch.segments.windows(2) {
-                tensions.push(Tension {
-                    b1: w[0],
-                    p1: body(w[0], Vec3::ZERO),
-                    b2: w[1],
-                    p2: body(w[1], Vec3::Z * l),
-                    rest: 2.0 * l,
-                });
+                chain.tensions.push(Tension { b1: w[0], p1: body(w[0], Vec3::ZERO), b2: w[1], p2: body(w[1], Vec3::Z * l), rest: 2.0 * l });
             }
-            chains.push((ch.top, ch.segments.clone(), ch.bottom));
+            let first = cal.joints[ch.segments[0]].as_ref().expect("chain joint");
+            let last = cal.joints[ch.bottom].as_ref().expect("chain joint");
+            chains.push(ChainInfo {
+                top: ch.top,
+                segs: ch.segments.clone(),
+                bottom: ch.bottom,
+                length: l,
+                top_point: body(ch.top, first.in_parent),
+                bottom_point: body(ch.bottom, last.in_child),
+                ends: ch.segments.iter().map(|&s| (body(s, Vec3::ZERO), body(s, Vec3::Z * l))).collect(),
+            });
         }
+        sensored.bones = (0..bones.len()).filter(|&b| bones[b].sensored).collect();
+        chain.bones = (0..bones.len()).filter(|&b| !bones[b].sensored).collect();
         let ends = (0..cal.segments.len())
             .filter_map(|s| cal.segments[s].end.map(|e| (s, body(s, e))))
             .collect();
         let sensor = cal.segments.iter().map(|s| s.sensor).collect();
-        let mut model = Model {
-            bones,
-            joints,
-            anchors,
-            tensions,
-            twists,
-            ends,
-            sensor,
-            chains,
-            dt: 0.0,
-            opts: opts.clone(),
-        };
-        model.dt = opts
-            .dt
-            .unwrap_or_else(|| opts.dt_safety / model.lambda_max());
+        let mut model = Model { bones, sensored, chain, ends, sensor, chains, dt: 0.0, opts: opts.clone() };
+        let ls = model.lambda_max(&model.sensored);
+        let lc = model.lambda_max(&model.chain);
+        model.sensored.dt = opts.dt.unwrap_or(opts.dt_safety / ls);
+        model.chain.dt = opts.dt.unwrap_or(opts.dt_safety / lc);
+        model.dt = model.sensored.dt;
         model
     }
 
     /// A bound on the largest eigenvalue of the linearised update (per unit
-    /// `Δt`): twice the diagonal stiffness over mass or inertia of the
-    /// stiffest bone and axis (Gershgorin).
-    fn lambda_max(&self) -> f64 {
+    /// `Δt`) of a spring set: twice the diagonal stiffness over mass or
+    /// inertia of the stiffest bone and axis (Gershgorin).
+    fn lambda_max(&self, set: &Springs) -> f64 {
         let o = &self.opts;
         let n = self.bones.len();
         let mut trans = vec![0.0; n];
@@ -332,13 +338,9 @@ impl Model {
         let mut add = |b: usize, p: Vec3, k: f64| {
             trans[b] += k;
             // stiffness about body axis e: k |p x e|^2
-            rot[b] += Vec3::new(
-                p.y * p.y + p.z * p.z,
-                p.x * p.x + p.z * p.z,
-                p.x * p.x + p.y * p.y,
-            ) * k;
+            rot[b] += Vec3::new(p.y * p.y + p.z * p.z, p.x * p.x + p.z * p.z, p.x * p.x + p.y * p.y) * k;
         };
-        for j in &self.joints {
+        for j in &set.joints {
             if j.on_parent {
                 add(j.parent, j.a, o.spring);
             }
@@ -346,24 +348,21 @@ impl Model {
                 add(j.child, j.b, o.spring);
             }
         }
-        for a in &self.anchors {
+        for a in &set.anchors {
             add(a.bone, a.p, o.anchor);
         }
-        for t in &self.tensions {
+        for t in &set.tensions {
             add(t.b1, t.p1, o.tension);
             add(t.b2, t.p2, o.tension);
         }
-        for t in &self.twists {
+        for t in &set.twists {
             for s in [-1.0, 1.0] {
-                add(
-                    t.follower,
-                    t.f_point + t.f_axis * s * o.twist_offset,
-                    0.5 * o.spring,
-                );
+                add(t.follower, t.f_point + t.f_axis * s * o.twist_offset, 0.5 * o.spring);
             }
         }
         let mut l: f64 = 1e-9;
-        for (b, bone) in self.bones.iter().enumerate() {
+        for &b in &set.bones {
+            let bone = &self.bones[b];
             l = l.max(2.0 * trans[b] * bone.inv_mass);
             let r = rot[b] * bone.inv_inertia;
             l = l.max(2.0 * r.max_element());
@@ -373,6 +372,11 @@ impl Model {
 
     pub fn bone_count(&self) -> usize {
         self.bones.len()
+    }
+
+    /// The stable steps of the sensored skeleton and of the chains.
+    pub fn steps_dt(&self) -> (f64, f64) {
+        (self.sensored.dt, self.chain.dt)
     }
 
     /// The fixed-joint-vector pose (body frames) of the sensored bones at
@@ -386,41 +390,27 @@ impl Model {
                 state[b] = Pose::new((r * bone.a).normalize(), p + r * bone.com);
             }
         }
-        for (top, segs, bottom) in &self.chains {
-            self.place_chain(*top, segs, *bottom, state);
+        for ch in &self.chains {
+            self.place_chain(ch, state);
         }
     }
 
     /// Places a chain's bones between its ends: orientation interpolated
     /// between the ends' rest frames, joints on a bow of the chain's length.
-    fn place_chain(&self, top: usize, segs: &[usize], bottom: usize, state: &mut [Pose]) {
-        let j_top = self
-            .joints
-            .iter()
-            .find(|j| j.parent == top && j.child == segs[0])
-            .expect("chain top");
-        let j_bot = self
-            .joints
-            .iter()
-            .find(|j| j.child == bottom)
-            .expect("chain bottom");
-        let a = state[top].apply(j_top.a);
-        let b = state[bottom].apply(j_bot.b);
+    fn place_chain(&self, ch: &ChainInfo, state: &mut [Pose]) {
+        let a = state[ch.top].apply(ch.top_point);
+        let b = state[ch.bottom].apply(ch.bottom_point);
         // rest -> world rotations of the ends
-        let g =
-            |s: usize| state[s].r * self.bones[s].a.conjugate() * self.bones[s].rest.conjugate();
-        let (g_top, g_bot) = (g(top), g(bottom));
-        let n = segs.len();
-        let l = 2.0 * self.bones[segs[0]].com.length(); // com = (0,0,L/2)
+        let g = |s: usize| state[s].r * self.bones[s].a.conjugate() * self.bones[s].rest.conjugate();
+        let (g_top, g_bot) = (g(ch.top), g(ch.bottom));
+        let n = ch.segs.len();
         let chord = b - a;
         let c = chord.length();
         let dir = chord.try_normalize().unwrap_or(g_top * Vec3::Y);
         // bow backwards (against the chest's forward lean relative to the pelvis)
         let tilt = g_bot * Vec3::Y - g_top * Vec3::Y;
         let mut w = -(tilt + g_top * Vec3::Z * 1e-3);
-        w = (w - dir * w.dot(dir))
-            .try_normalize()
-            .unwrap_or_else(|| dir.any_orthonormal_vector());
+        w = (w - dir * w.dot(dir)).try_normalize().unwrap_or_else(|| dir.any_orthonormal_vector());
         let pts = |h: f64| -> Vec<Vec3> {
             (0..=n)
                 .map(|m| {
@@ -430,7 +420,7 @@ impl Model {
                 .collect()
         };
         let len = |p: &[Vec3]| p.windows(2).map(|w| (w[1] - w[0]).length()).sum::<f64>();
-        let total = l * n as f64;
+        let total = ch.length * n as f64;
         let mut h = 0.0;
         if c < total {
             let (mut lo, mut hi) = (0.0, total);
@@ -445,7 +435,7 @@ impl Model {
             h = lo;
         }
         let p = pts(h);
-        for (m, &s) in segs.iter().enumerate() {
+        for (m, &s) in ch.segs.iter().enumerate() {
             let frac = (m as f64 + 0.5) / n as f64;
             let gm = g_top.slerp(g_bot, frac);
             let d = (p[m + 1] - p[m]).try_normalize().unwrap_or(dir);
@@ -457,21 +447,38 @@ impl Model {
     }
 
     /// Relaxes one frame in place from `state`; `fixed` holds the anchors'
-    /// targets (fixed-joint-vector poses). Returns the steps taken.
-    pub fn relax_frame(
-        &self,
-        fixed: &[Pose],
-        state: &mut [Pose],
-        scratch: &mut Scratch,
-    ) -> FrameStats {
+    /// targets (fixed-joint-vector poses).
+    pub fn relax_frame(&self, fixed: &[Pose], state: &mut [Pose], scratch: &mut Scratch) -> FrameStats {
+        let steps = self.run(&self.sensored, fixed, state, scratch, None);
+        let chain_steps = self.run(&self.chain, fixed, state, scratch, None);
+        self.close_chains(state);
+        FrameStats { steps, chain_steps, energy: self.energy(fixed, state) }
+    }
+
+    /// Relaxes one frame and records the energy after every step (the
+    /// seed's Fig. 3 curves), chains excluded.
+    pub fn relax_frame_traced(&self, fixed: &[Pose], state: &mut [Pose], scratch: &mut Scratch, trace: &mut Vec<f64>) -> FrameStats {
+        let steps = self.run(&self.sensored, fixed, state, scratch, Some(trace));
+        let chain_steps = self.run(&self.chain, fixed, state, scratch, None);
+        self.close_chains(state);
+        FrameStats { steps, chain_steps, energy: self.energy(fixed, state) }
+    }
+
+    /// First-order integration (eqs. 14-19) of one spring set until the
+    /// tolerance or the step cap.
+    fn run(&self, set: &Springs, fixed: &[Pose], state: &mut [Pose], scratch: &mut Scratch, mut trace: Option<&mut Vec<f64>>) -> u32 {
         let o = &self.opts;
-        let dt = self.dt;
+        let dt = set.dt;
         let mut prev_step = f64::INFINITY;
         let mut steps = 0u32;
+        if set.bones.is_empty() {
+            return 0;
+        }
         for _ in 0..o.steps {
-            self.forces(fixed, state, scratch);
+            self.forces(set, fixed, state, scratch);
             let mut max_move: f64 = 0.0;
-            for (b, bone) in self.bones.iter().enumerate() {
+            for &b in &set.bones {
+                let bone = &self.bones[b];
                 let (f, n) = (scratch.force[b], scratch.torque[b]);
                 let pose = &mut state[b];
                 // eq. (14), first order: the force is taken as velocity
@@ -482,35 +489,44 @@ impl Model {
                 // eqs. (17)-(19): rotate by the increment ω Δt
                 let dtheta = w * dt;
                 pose.t += dx;
-                pose.r = (quat_from_rotvec(dtheta) * pose.r).normalize();
-                max_move = max_move.max(dx.length() + dtheta.length() * scratch.reach[b]);
+                let rot = quat_from_rotvec(dtheta);
+                // how far the bone's spring points moved in this step
+                for p in &scratch.points[b] {
+                    let arm = pose.r * *p;
+                    max_move = max_move.max((dx + rot * arm - arm).length());
+                }
+                pose.r = (rot * pose.r).normalize();
             }
             steps += 1;
+            if let Some(t) = trace.as_deref_mut() {
+                t.push(self.set_energy(set, fixed, state));
+            }
             // stop when the estimated distance to the minimum is below the
             // tolerance: for a linearly converging iteration with ratio ρ the
             // remaining motion is step ρ / (1 - ρ)
-            let rho = (max_move / prev_step).min(0.999);
-            prev_step = max_move;
-            if max_move * rho / (1.0 - rho) < o.tolerance || max_move < o.tolerance * 1e-3 {
-                break;
+            if prev_step.is_finite() {
+                let rho = (max_move / prev_step).min(0.999);
+                if max_move * rho / (1.0 - rho) < o.tolerance || max_move < o.tolerance * 1e-3 {
+                    break;
+                }
             }
+            prev_step = max_move;
         }
-        FrameStats {
-            steps,
-            energy: self.energy(fixed, state),
-        }
+        steps
     }
 
-    fn forces(&self, fixed: &[Pose], state: &[Pose], s: &mut Scratch) {
+    fn forces(&self, set: &Springs, fixed: &[Pose], state: &[Pose], s: &mut Scratch) {
         let o = &self.opts;
-        s.force.iter_mut().for_each(|f| *f = Vec3::ZERO);
-        s.torque.iter_mut().for_each(|f| *f = Vec3::ZERO);
+        for &b in &set.bones {
+            s.force[b] = Vec3::ZERO;
+            s.torque[b] = Vec3::ZERO;
+        }
         let apply = |s: &mut Scratch, b: usize, at: Vec3, f: Vec3| {
             s.force[b] += f;
             s.torque[b] += (at - state[b].t).cross(f);
         };
         // (a) joint springs, eq. (8)
-        for j in &self.joints {
+        for j in &set.joints {
             let v1 = state[j.parent].apply(j.a);
             let v2 = state[j.child].apply(j.b);
             let f = (v2 - v1) * o.spring;
@@ -522,13 +538,13 @@ impl Model {
             }
         }
         // (d) anchors to the fixed-joint-vector positions
-        for a in &self.anchors {
+        for a in &set.anchors {
             let v = state[a.bone].apply(a.p);
             let target = fixed[a.bone].apply(a.p);
             apply(s, a.bone, v, (target - v) * o.anchor);
         }
         // (b) chain tension, eq. (9)
-        for t in &self.tensions {
+        for t in &set.tensions {
             let v1 = state[t.b1].apply(t.p1);
             let v2 = state[t.b2].apply(t.p2);
             let d = v2 - v1;
@@ -540,7 +556,7 @@ impl Model {
             }
         }
         // (c) twist limits: the follower's two points towards the leader's
-        for t in &self.twists {
+        for t in &set.twists {
             let (fp, lp) = (&state[t.follower], &state[t.leader]);
             let fo = fp.apply(t.f_point);
             let lo = lp.apply(t.l_point);
@@ -554,36 +570,74 @@ impl Model {
         }
     }
 
-    /// The spring energy of a state.
-    pub fn energy(&self, fixed: &[Pose], state: &[Pose]) -> f64 {
+    fn set_energy(&self, set: &Springs, fixed: &[Pose], state: &[Pose]) -> f64 {
         let o = &self.opts;
         let mut e = 0.0;
-        for j in &self.joints {
-            e += 0.5
-                * o.spring
-                * (state[j.child].apply(j.b) - state[j.parent].apply(j.a)).length_squared();
+        for j in &set.joints {
+            e += 0.5 * o.spring * (state[j.child].apply(j.b) - state[j.parent].apply(j.a)).length_squared();
         }
-        for a in &self.anchors {
-            e += 0.5
-                * o.anchor
-                * (state[a.bone].apply(a.p) - fixed[a.bone].apply(a.p)).length_squared();
+        for a in &set.anchors {
+            e += 0.5 * o.anchor * (state[a.bone].apply(a.p) - fixed[a.bone].apply(a.p)).length_squared();
         }
-        for t in &self.tensions {
+        for t in &set.tensions {
             let d = (state[t.b2].apply(t.p2) - state[t.b1].apply(t.p1)).length() - t.rest;
             e += 0.5 * o.tension * d * d;
         }
-        for t in &self.twists {
+        for t in &set.twists {
             let (fp, lp) = (&state[t.follower], &state[t.leader]);
             let (fo, lo) = (fp.apply(t.f_point), lp.apply(t.l_point));
-            let (fa, la) = (
-                fp.r * t.f_axis * o.twist_offset,
-                lp.r * t.l_axis * o.twist_offset,
-            );
+            let (fa, la) = (fp.r * t.f_axis * o.twist_offset, lp.r * t.l_axis * o.twist_offset);
             for sgn in [-1.0, 1.0] {
                 e += 0.25 * o.spring * ((lo + la * sgn) - (fo + fa * sgn)).length_squared();
             }
         }
         e
+    }
+
+    /// The spring energy of the sensored skeleton (the chains carry no
+    /// measurement and are excluded).
+    pub fn energy(&self, fixed: &[Pose], state: &[Pose]) -> f64 {
+        self.set_energy(&self.sensored, fixed, state)
+    }
+
+    /// Closes every chain exactly between its ends (FABRIK, fixed bone
+    /// lengths); each bone turns by the smallest rotation onto its new axis.
+    fn close_chains(&self, state: &mut [Pose]) {
+        const MAX_POINTS: usize = 16;
+        for ch in &self.chains {
+            let n = ch.segs.len();
+            if n + 1 > MAX_POINTS {
+                continue;
+            }
+            let a = state[ch.top].apply(ch.top_point);
+            let b = state[ch.bottom].apply(ch.bottom_point);
+            let mut p = [Vec3::ZERO; MAX_POINTS];
+            for (m, &s) in ch.segs.iter().enumerate() {
+                p[m] = state[s].apply(ch.ends[m].0);
+            }
+            p[n] = state[ch.segs[n - 1]].apply(ch.ends[n - 1].1);
+            let l = ch.length;
+            for _ in 0..500 {
+                p[n] = b;
+                for m in (0..n).rev() {
+                    p[m] = p[m + 1] + (p[m] - p[m + 1]).try_normalize().unwrap_or(Vec3::Y) * l;
+                }
+                p[0] = a;
+                for m in 1..=n {
+                    p[m] = p[m - 1] + (p[m] - p[m - 1]).try_normalize().unwrap_or(Vec3::Y) * l;
+                }
+                if (p[n] - b).length() < 1e-9 {
+                    break;
+                }
+            }
+            for (m, &s) in ch.segs.iter().enumerate() {
+                let (q0, q1) = ch.ends[m];
+                let cur = state[s].r * (q1 - q0);
+                let new = p[m + 1] - p[m];
+                let r = (crate::math::swing(cur, new) * state[s].r).normalize();
+                state[s] = Pose::new(r, p[m] - r * q0);
+            }
+        }
     }
 
     /// Converts body poses to segment-frame world poses.
@@ -634,47 +688,45 @@ impl Model {
             poses.extend(p);
             stats.extend(s);
         }
-        Relaxed {
-            poses,
-            stats,
-            segments: nb,
-        }
+        Relaxed { poses, stats, segments: nb }
     }
 
     /// Warm start (3.2.2): each bone takes the previous frame's converged
     /// correction relative to its sensor (chain bones: relative to the
     /// chain's top segment) applied to this frame's fixed pose.
-    fn warm_start(&self, prev_fixed: &[Pose], fixed: &[Pose], state: &mut [Pose]) {
+    pub fn warm_start(&self, prev_fixed: &[Pose], fixed: &[Pose], state: &mut [Pose]) {
         for (b, bone) in self.bones.iter().enumerate() {
             if bone.sensored {
                 let corr = prev_fixed[b].inverse().mul(&state[b]);
                 state[b] = fixed[b].mul(&corr);
             }
         }
-        for (top, segs, _) in &self.chains {
-            for &s in segs {
-                let corr = prev_fixed[*top].inverse().mul(&state[s]);
-                state[s] = fixed[*top].mul(&corr);
+        for ch in &self.chains {
+            for &s in &ch.segs {
+                let corr = prev_fixed[ch.top].inverse().mul(&state[s]);
+                state[s] = fixed[ch.top].mul(&corr);
             }
         }
     }
 
     pub fn scratch(&self) -> Scratch {
         let n = self.bones.len();
-        let mut reach = vec![0.0f64; n];
-        let mut upd = |b: usize, p: Vec3| reach[b] = reach[b].max(p.length());
-        for j in &self.joints {
-            upd(j.parent, j.a);
-            upd(j.child, j.b);
+        let mut points: Vec<Vec<Vec3>> = vec![Vec::new(); n];
+        let mut add = |b: usize, p: Vec3| {
+            if !points[b].iter().any(|q| (*q - p).length() < 1e-9) {
+                points[b].push(p);
+            }
+        };
+        for set in [&self.sensored, &self.chain] {
+            for j in &set.joints {
+                add(j.parent, j.a);
+                add(j.child, j.b);
+            }
+            for a in &set.anchors {
+                add(a.bone, a.p);
+            }
         }
-        for a in &self.anchors {
-            upd(a.bone, a.p);
-        }
-        Scratch {
-            force: vec![Vec3::ZERO; n],
-            torque: vec![Vec3::ZERO; n],
-            reach,
-        }
+        Scratch { force: vec![Vec3::ZERO; n], torque: vec![Vec3::ZERO; n], points }
     }
 
     /// End Sites (leaf bones), in body coordinates.
@@ -692,6 +744,6 @@ fn self_rest_dir(b: &Bone) -> Vec3 {
 pub struct Scratch {
     force: Vec<Vec3>,
     torque: Vec<Vec3>,
-    /// Largest lever arm of each bone (for the step size estimate).
-    reach: Vec<f64>,
+    /// Each bone's spring points (body coordinates), to measure a step.
+    points: Vec<Vec<Vec3>>,
 }

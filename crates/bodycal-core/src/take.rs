@@ -352,3 +352,55 @@ pub fn mat_to_wxyz(m: &Mat3) -> [f64; 4] {
     let q = crate::math::quat_from_mat(m);
     [q.w, q.x, q.y, q.z]
 }
+
+impl Take {
+    /// A warning when the positions do not look like metres of a human body:
+    /// the median spread of the sensors (largest distance between two sensors
+    /// in a frame) is expected between 0.2 m and 3 m.
+    pub fn suspicious_units(&self) -> Option<String> {
+        let step = (self.frames / 200).max(1);
+        let mut spreads = Vec::new();
+        for f in (0..self.frames).step_by(step) {
+            let pts: Vec<Vec3> = (0..self.n_sensors()).filter(|&s| self.is_valid(f, s)).map(|s| self.position(f, s)).collect();
+            let mut m: f64 = 0.0;
+            for a in &pts {
+                for b in &pts {
+                    m = m.max((*a - *b).length());
+                }
+            }
+            if pts.len() >= 2 {
+                spreads.push(m);
+            }
+        }
+        if spreads.is_empty() {
+            return None;
+        }
+        let med = crate::calibration::quantile(&mut spreads, 0.5);
+        let guess = |s: f64| -> &'static str {
+            if (20.0..300.0).contains(&s) {
+                "centimetres (--units cm)"
+            } else if (200.0..3000.0).contains(&s) {
+                "millimetres (--units mm)"
+            } else if (8.0..120.0).contains(&s) {
+                "inches (--units in)"
+            } else {
+                "another unit"
+            }
+        };
+        if med > 3.0 {
+            Some(format!(
+                "{}: the sensors span {med:.1} m (median over frames): a body is 0.2-3 m; the file may be in {}",
+                self.origin,
+                guess(med)
+            ))
+        } else if med < 0.2 {
+            Some(format!(
+                "{}: the sensors span only {:.1} mm (median over frames); check --units",
+                self.origin,
+                med * 1000.0
+            ))
+        } else {
+            None
+        }
+    }
+}

@@ -1,0 +1,222 @@
+//! Command-line flags (formats.md "CLI"): one name everywhere, the Python
+//! API takes the same names as keyword arguments.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+pub const EXIT_CODES: &str = "Exit codes: 0 outputs written (warnings included), 2 bad input or usage, 3 internal error.\nDiagnostics and progress go to stderr.";
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "bodycal-rs",
+    version,
+    about = "Automatic body calibration for motion capture: sensor poses in, bone lengths, joint angles (BVH) out.",
+    after_help = EXIT_CODES
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// All steps on a take: step 1 (joint vectors), relaxation, joining; writes DIR/motion.bvh and DIR/calibration.json.
+    #[command(after_help = EXIT_CODES)]
+    Solve(SolveArgs),
+    /// Step 1 only: the subject's calibration (joint vectors, bone lengths) as JSON.
+    #[command(after_help = EXIT_CODES)]
+    Calibrate(CalibrateArgs),
+    /// A take with known truth: the 17 default sensors strapped onto real BVH motion(s).
+    #[command(after_help = EXIT_CODES)]
+    Simulate(SimulateArgs),
+    /// Prints the default skeleton template (TOML) to edit and pass with --template.
+    #[command(after_help = EXIT_CODES)]
+    Template,
+    /// Summarises a take: frames, rate, duration, sensors, missing samples, suspicious units.
+    #[command(after_help = EXIT_CODES)]
+    Info(InfoArgs),
+    /// Accuracy benchmark: simulates takes from BVH motions at each noise level, solves them and prints per-joint errors (mm) against the truth.
+    #[command(after_help = EXIT_CODES)]
+    Eval(EvalArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    /// BVH motion(s) of one skeleton (concatenated into one take); default: the bundled CMU 131 walks.
+    #[arg(value_name = "BVH")]
+    pub bvh: Vec<PathBuf>,
+    /// Noise levels to run.
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [NoiseArg::Clean, NoiseArg::Realistic, NoiseArg::Hard])]
+    pub noise: Vec<NoiseArg>,
+    /// Random seed of the simulation.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub seed: u64,
+    /// Repeat the clips N times (new noise each time) to make a longer take.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub repeat: usize,
+    /// Metres per BVH unit (CMU: 0.056444).
+    #[arg(long, value_name = "M", default_value_t = 0.056444)]
+    pub bvh_scale: f64,
+    /// Relaxation step cap per frame.
+    #[arg(long, value_name = "N", default_value_t = 1000)]
+    pub steps: usize,
+    /// Relaxation tolerance (mm).
+    #[arg(long, value_name = "MM", default_value_t = 0.01)]
+    pub tolerance: f64,
+    /// Worker threads.
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct InputArgs {
+    /// Skeleton template (TOML); default: the built-in 17-sensor layout (see `bodycal-rs template`).
+    #[arg(long, value_name = "FILE")]
+    pub template: Option<PathBuf>,
+    /// Units of the take's positions.
+    #[arg(long, value_enum, default_value_t = UnitsArg::M)]
+    pub units: UnitsArg,
+    /// Which axis of the input points up (the BVH keeps the input axes).
+    #[arg(long, value_name = "AXIS", default_value = "+y", allow_hyphen_values = true)]
+    pub up: String,
+    /// Frame rate in frames per second, overriding the one derived from the take's time column.
+    #[arg(long, value_name = "FPS")]
+    pub fps: Option<f64>,
+    /// Worker threads (default: all cores; RAYON_NUM_THREADS is respected when this flag is absent).
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    /// No progress and no summary on stderr (errors and warnings still print).
+    #[arg(long)]
+    pub quiet: bool,
+    /// Progress display on stderr: bars (only on a terminal), one JSON object per line, or none.
+    #[arg(long, value_enum, default_value_t = ProgressArg::Bar)]
+    pub progress: ProgressArg,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct Step1Args {
+    /// Step 1 uses every N-th frame (neighbouring frames are nearly identical); 1 = all frames.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub stride: usize,
+    /// Step 1 skips frames whose relative rotation at a joint moved less than DEG degrees since the last frame used; 0 = off.
+    #[arg(long, value_name = "DEG", default_value_t = 0.0)]
+    pub min_rotation: f64,
+    /// Frame whose pose defines the rest T-pose's segment frames (default: the frame closest to a T-pose).
+    #[arg(long, value_name = "N")]
+    pub tpose_frame: Option<usize>,
+}
+
+#[derive(Args, Debug)]
+pub struct SolveArgs {
+    /// The take (CSV or NPZ, formats.md); omit with --demo.
+    #[arg(value_name = "TAKE", required_unless_present = "demo")]
+    pub take: Option<PathBuf>,
+    /// Simulate a take from the bundled CMU motions (131_01-03, realistic noise, seed 1) and solve it; also writes DIR/take.csv and DIR/truth.json.
+    #[arg(long, conflicts_with = "take")]
+    pub demo: bool,
+    /// Output directory (created if needed).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub input: InputArgs,
+    #[command(flatten)]
+    pub step1: Step1Args,
+    /// Relaxation step cap per frame.
+    #[arg(long, value_name = "N", default_value_t = 1000)]
+    pub steps: usize,
+    /// Relaxation stops once a frame's end points are estimated within MM millimetres of the minimum.
+    #[arg(long, value_name = "MM", default_value_t = 0.01)]
+    pub tolerance: f64,
+    /// Start every frame from its fixed-joint-vector pose instead of the previous frame's correction.
+    #[arg(long)]
+    pub cold_start: bool,
+    /// Joint spring constant k (seed Table 1: 2.5).
+    #[arg(long, value_name = "K", default_value_t = 2.5)]
+    pub spring: f64,
+    /// Anchor spring constant (seed Table 1: 0.6).
+    #[arg(long, value_name = "K", default_value_t = 0.6)]
+    pub anchor: f64,
+    /// Units of the BVH's lengths (MotionBuilder reads BVH as centimetres).
+    #[arg(long, value_enum, default_value_t = BvhUnitsArg::M)]
+    pub bvh_units: BvhUnitsArg,
+}
+
+#[derive(Args, Debug)]
+pub struct CalibrateArgs {
+    /// The take (CSV or NPZ).
+    #[arg(value_name = "TAKE")]
+    pub take: PathBuf,
+    /// Output file (JSON).
+    #[arg(long, value_name = "SUBJECT.json")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub input: InputArgs,
+    #[command(flatten)]
+    pub step1: Step1Args,
+}
+
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    /// BVH motion(s) of one skeleton (CMU naming); several clips are concatenated into one take.
+    #[arg(value_name = "BVH", required = true)]
+    pub bvh: Vec<PathBuf>,
+    /// Output take (.csv or .npz).
+    #[arg(long, value_name = "TAKE")]
+    pub out: PathBuf,
+    /// Output truth (JSON): parameters, mounting, true joint centres per frame, bone lengths.
+    #[arg(long, value_name = "TRUTH.json")]
+    pub truth: PathBuf,
+    /// Noise level (formats.md "Simulation").
+    #[arg(long, value_enum, default_value_t = NoiseArg::Realistic)]
+    pub noise: NoiseArg,
+    /// Random seed (the same seed gives the same take).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub seed: u64,
+    /// Metres per BVH unit (CMU: 0.056444).
+    #[arg(long, value_name = "M", default_value_t = 0.056444)]
+    pub bvh_scale: f64,
+    /// No summary on stderr.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct InfoArgs {
+    /// The take (CSV or NPZ).
+    #[arg(value_name = "TAKE")]
+    pub take: PathBuf,
+    /// Units of the take's positions.
+    #[arg(long, value_enum, default_value_t = UnitsArg::M)]
+    pub units: UnitsArg,
+    /// Frame rate (frames per second), overriding the time column.
+    #[arg(long, value_name = "FPS")]
+    pub fps: Option<f64>,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug)]
+pub enum UnitsArg {
+    M,
+    Cm,
+    Mm,
+    In,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ProgressArg {
+    Bar,
+    Json,
+    None,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug)]
+pub enum BvhUnitsArg {
+    M,
+    Cm,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug)]
+pub enum NoiseArg {
+    Clean,
+    Realistic,
+    Hard,
+}

@@ -1,0 +1,102 @@
+//! Progress on stderr: indicatif bars on a terminal, or one JSON object per
+//! line (`--progress json`) for GUIs and pipelines.
+
+use bodycal_core::pipeline::Progress;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::io::{IsTerminal, Write};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Mutex;
+
+pub enum Reporter {
+    None,
+    Bar(Mutex<Option<ProgressBar>>),
+    Json(JsonState),
+}
+
+pub struct JsonState {
+    stage: Mutex<String>,
+    total: AtomicU64,
+    done: AtomicU64,
+    last_pct: AtomicU64,
+}
+
+impl Reporter {
+    pub fn new(kind: crate::args::ProgressArg, quiet: bool) -> Reporter {
+        use crate::args::ProgressArg;
+        match kind {
+            _ if quiet => Reporter::None,
+            ProgressArg::None => Reporter::None,
+            ProgressArg::Json => Reporter::Json(JsonState {
+                stage: Mutex::new(String::new()),
+                total: AtomicU64::new(0),
+                done: AtomicU64::new(0),
+                last_pct: AtomicU64::new(u64::MAX),
+            }),
+            ProgressArg::Bar if std::io::stderr().is_terminal() => Reporter::Bar(Mutex::new(None)),
+            ProgressArg::Bar => Reporter::None,
+        }
+    }
+}
+
+fn json_line(stage: &str, done: u64, total: u64, finished: bool) {
+    let line = serde_json::json!({"stage": stage, "done": done, "total": total, "finished": finished});
+    let mut err = std::io::stderr().lock();
+    let _ = writeln!(err, "{line}");
+}
+
+impl Progress for Reporter {
+    fn begin(&self, stage: &str, total: u64) {
+        match self {
+            Reporter::None => {}
+            Reporter::Bar(b) => {
+                let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
+                bar.set_style(
+                    ProgressStyle::with_template("{msg:24} {bar:36} {pos}/{len} frames  {per_sec}  ETA {eta}")
+                        .expect("valid template"),
+                );
+                bar.set_message(stage.to_string());
+                *b.lock().expect("progress lock") = Some(bar);
+            }
+            Reporter::Json(s) => {
+                *s.stage.lock().expect("progress lock") = stage.to_string();
+                s.total.store(total, Ordering::SeqCst);
+                s.done.store(0, Ordering::SeqCst);
+                s.last_pct.store(u64::MAX, Ordering::SeqCst);
+                json_line(stage, 0, total, false);
+            }
+        }
+    }
+    fn advance(&self, n: u64) {
+        match self {
+            Reporter::None => {}
+            Reporter::Bar(b) => {
+                if let Some(bar) = b.lock().expect("progress lock").as_ref() {
+                    bar.inc(n);
+                }
+            }
+            Reporter::Json(s) => {
+                let done = s.done.fetch_add(n, Ordering::SeqCst) + n;
+                let total = s.total.load(Ordering::SeqCst).max(1);
+                // one line per whole 5 % (and the end)
+                let pct = done * 20 / total;
+                if s.last_pct.swap(pct, Ordering::SeqCst) != pct && done < total {
+                    json_line(&s.stage.lock().expect("progress lock"), done, total, false);
+                }
+            }
+        }
+    }
+    fn end(&self) {
+        match self {
+            Reporter::None => {}
+            Reporter::Bar(b) => {
+                if let Some(bar) = b.lock().expect("progress lock").take() {
+                    bar.finish_and_clear();
+                }
+            }
+            Reporter::Json(s) => {
+                let total = s.total.load(Ordering::SeqCst);
+                json_line(&s.stage.lock().expect("progress lock"), s.done.load(Ordering::SeqCst).min(total), total, true);
+            }
+        }
+    }
+}

@@ -1,0 +1,129 @@
+//! The human summary on stderr.
+
+use bodycal_core::calibration::Calibration;
+use bodycal_core::pipeline::Solution;
+use bodycal_core::score;
+use bodycal_core::simulate::Truth;
+use bodycal_core::take::Take;
+
+fn mm(x: f64) -> String {
+    format!("{:.1}", x * 1000.0)
+}
+
+pub fn print_calibration(cal: &Calibration) {
+    eprintln!(
+        "{:<20} {:>6} {:>8} {:>9}  placement",
+        "joint", "kind", "rom deg", "gap mm"
+    );
+    for j in cal.joint_list().filter(|j| j.fit.is_some()) {
+        let f = j.fit.as_ref().unwrap();
+        eprintln!(
+            "{:<20} {:>6} {:>8.1} {:>9}  {}",
+            j.name,
+            j.kind.name(),
+            f.rom_deg,
+            j.rms_gap_ls.map_or("-".into(), mm),
+            j.placement
+        );
+    }
+    let lengths: Vec<String> = cal
+        .segments
+        .iter()
+        .filter(|s| s.sensor.is_some() && s.length > 0.0)
+        .map(|s| format!("{} {}", s.name, mm(s.length)))
+        .collect();
+    eprintln!("bone lengths (mm): {}", lengths.join(", "));
+    eprintln!("reference frame (rest pose): {}", cal.reference_frame);
+}
+
+pub fn print_solve(sol: &Solution, truth: Option<&Truth>) {
+    let cal = &sol.calibration;
+    let r = &sol.report;
+    eprintln!(
+        "{:<20} {:>6} {:>8} {:>11} {:>13}",
+        "joint", "kind", "rom deg", "gap ls mm", "gap relax mm"
+    );
+    for j in cal.joint_list().filter(|j| j.fit.is_some()) {
+        eprintln!(
+            "{:<20} {:>6} {:>8.1} {:>11} {:>13}",
+            j.name,
+            j.kind.name(),
+            j.fit.as_ref().map_or(0.0, |f| f.rom_deg),
+            j.rms_gap_ls.map_or("-".into(), mm),
+            r.rms_gap_relaxed[j.child].map_or("-".into(), mm)
+        );
+    }
+    eprintln!(
+        "ends (hands, feet, head) vs their sensors: joined without relaxation {} mm (Fig. 5c), relaxed and joined {} mm (Fig. 5e)",
+        mm(r.ends_unrelaxed.mean()),
+        mm(r.ends_relaxed.mean())
+    );
+    eprintln!(
+        "relaxation: {:.1} steps per frame on average, {} at most; chains close to {} mm",
+        r.steps_mean,
+        r.steps_max,
+        mm(r.chain_gap_max)
+    );
+    if !r.filled.is_empty() {
+        eprintln!("filled {} missing samples from neighbouring frames", r.filled.len());
+    }
+    if let Some(t) = truth {
+        let s = score::score_solution(sol, t);
+        let per: Vec<String> = s.joints.iter().filter(|j| j.scored).map(|j| format!("{} {}", j.name, mm(j.median))).collect();
+        eprintln!("error against the truth (median over frames, mm): {}", per.join(", "));
+        eprintln!("median over joints {} mm, max {} mm", mm(s.median()), mm(s.max()));
+    }
+}
+
+pub fn print_info(take: &Take) {
+    println!("take: {}", take.origin);
+    println!("frames: {}", take.frames);
+    println!("rate: {:.3} fps", take.fps);
+    println!("duration: {:.3} s", take.duration());
+    println!("sensors ({}): {}", take.n_sensors(), take.sensors.join(", "));
+    let missing = take.missing_per_sensor();
+    let with: Vec<String> = take
+        .sensors
+        .iter()
+        .zip(&missing)
+        .filter(|(_, &m)| m > 0)
+        .map(|(s, m)| format!("{s} {m}"))
+        .collect();
+    println!("missing samples: {}", if with.is_empty() { "none".into() } else { with.join(", ") });
+    if let Some(w) = take.suspicious_units() {
+        println!("units: {w}");
+    } else {
+        println!("units: plausible for metres");
+    }
+    for w in &take.warnings {
+        println!("warning: {w}");
+    }
+}
+
+/// One noise level of `eval`: per-joint errors of the plain step 1 and of
+/// the final BVH, bone lengths, the Fig. 5 end errors.
+pub fn print_eval(level: &str, take: &Take, sol: &Solution, truth: &Truth, seconds: f64) {
+    let cal = &sol.calibration;
+    let s1 = score::score_step1(cal, take, truth);
+    let fin = score::score_solution(sol, truth);
+    println!("## noise: {level} ({} frames, solved in {seconds:.2} s)", take.frames);
+    println!("| joint | kind | rom deg | step 1 mm | final mm |");
+    println!("|---|---|---|---|---|");
+    for (a, b) in s1.joints.iter().zip(&fin.joints) {
+        let kind = cal.joint(&a.name).map_or("-", |j| j.kind.name());
+        let mark = if a.scored { "" } else { " (not scored)" };
+        println!("| {}{mark} | {kind} | {:.1} | {} | {} |", a.name, a.rom_deg, mm(a.median), mm(b.median));
+    }
+    println!("| **median / max** | | | {} / {} | {} / {} |", mm(s1.median()), mm(s1.max()), mm(fin.median()), mm(fin.max()));
+    let bones: Vec<String> = score::bone_length_errors(cal, truth).iter().map(|(n, _, e)| format!("{n} {:+.1}", e * 1000.0)).collect();
+    println!("bone length errors (mm): {}", bones.join(", "));
+    let r = &sol.report;
+    println!(
+        "ends vs sensors: Fig. 5c {} mm, Fig. 5e {} mm; relaxation {:.1} steps/frame (max {}); chain gap max {} mm\n",
+        mm(r.ends_unrelaxed.mean()),
+        mm(r.ends_relaxed.mean()),
+        r.steps_mean,
+        r.steps_max,
+        mm(r.chain_gap_max)
+    );
+}
