@@ -14,7 +14,8 @@ const CLIPS: [(&str, &str); 3] = [
 
 /// The bundled clips, concatenated.
 pub fn motion() -> bodycal_core::Result<BvhMotion> {
-    let clips = CLIPS.iter().map(|(name, text)| BvhMotion::parse(text, name)).collect::<bodycal_core::Result<Vec<_>>>()?;
+    let clips =
+        CLIPS.iter().map(|(name, text)| BvhMotion::parse(text, name)).collect::<bodycal_core::Result<Vec<_>>>()?;
     BvhMotion::concat(clips)
 }
 

@@ -156,7 +156,14 @@ fn solve(a: args::SolveArgs) -> Res<()> {
     let template = load_template(&a.input.template)?;
     let mut opts = SolveOptions {
         calibrate: calibrate_options(&a.input, &a.step1)?,
-        relax: RelaxOptions { steps: a.steps, tolerance: a.tolerance * 1e-3, warm_start: !a.cold_start, spring: a.spring, anchor: a.anchor, ..Default::default() },
+        relax: RelaxOptions {
+            steps: a.steps,
+            tolerance: a.tolerance * 1e-3,
+            warm_start: !a.cold_start,
+            spring: a.spring,
+            anchor: a.anchor,
+            ..Default::default()
+        },
         bvh_units: match a.bvh_units {
             args::BvhUnitsArg::M => BvhUnits::Metres,
             args::BvhUnitsArg::Cm => BvhUnits::Centimetres,
@@ -279,7 +286,8 @@ fn eval(a: args::EvalArgs) -> Res<()> {
             args::NoiseArg::Realistic => NoiseLevel::Realistic,
             args::NoiseArg::Hard => NoiseLevel::Hard,
         };
-        let (take, truth) = simulate::simulate(&motion, &SimulateOptions { noise, seed: a.seed, bvh_scale: a.bvh_scale })?;
+        let (take, truth) =
+            simulate::simulate(&motion, &SimulateOptions { noise, seed: a.seed, bvh_scale: a.bvh_scale })?;
         let opts = SolveOptions {
             relax: RelaxOptions { steps: a.steps, tolerance: a.tolerance * 1e-3, ..Default::default() },
             ..Default::default()

@@ -95,7 +95,12 @@ impl Progress for Reporter {
             }
             Reporter::Json(s) => {
                 let total = s.total.load(Ordering::SeqCst);
-                json_line(&s.stage.lock().expect("progress lock"), s.done.load(Ordering::SeqCst).min(total), total, true);
+                json_line(
+                    &s.stage.lock().expect("progress lock"),
+                    s.done.load(Ordering::SeqCst).min(total),
+                    total,
+                    true,
+                );
             }
         }
     }

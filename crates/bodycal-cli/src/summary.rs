@@ -11,10 +11,7 @@ fn mm(x: f64) -> String {
 }
 
 pub fn print_calibration(cal: &Calibration) {
-    eprintln!(
-        "{:<20} {:>6} {:>8} {:>9}  placement",
-        "joint", "kind", "rom deg", "gap mm"
-    );
+    eprintln!("{:<20} {:>6} {:>8} {:>9}  placement", "joint", "kind", "rom deg", "gap mm");
     for j in cal.joint_list().filter(|j| j.fit.is_some()) {
         let f = j.fit.as_ref().unwrap();
         eprintln!(
@@ -39,10 +36,7 @@ pub fn print_calibration(cal: &Calibration) {
 pub fn print_solve(sol: &Solution, truth: Option<&Truth>) {
     let cal = &sol.calibration;
     let r = &sol.report;
-    eprintln!(
-        "{:<20} {:>6} {:>8} {:>11} {:>13}",
-        "joint", "kind", "rom deg", "gap ls mm", "gap relax mm"
-    );
+    eprintln!("{:<20} {:>6} {:>8} {:>11} {:>13}", "joint", "kind", "rom deg", "gap ls mm", "gap relax mm");
     for j in cal.joint_list().filter(|j| j.fit.is_some()) {
         eprintln!(
             "{:<20} {:>6} {:>8.1} {:>11} {:>13}",
@@ -69,7 +63,8 @@ pub fn print_solve(sol: &Solution, truth: Option<&Truth>) {
     }
     if let Some(t) = truth {
         let s = score::score_solution(sol, t);
-        let per: Vec<String> = s.joints.iter().filter(|j| j.scored).map(|j| format!("{} {}", j.name, mm(j.median))).collect();
+        let per: Vec<String> =
+            s.joints.iter().filter(|j| j.scored).map(|j| format!("{} {}", j.name, mm(j.median))).collect();
         eprintln!("error against the truth (median over frames, mm): {}", per.join(", "));
         eprintln!("median over joints {} mm, max {} mm", mm(s.median()), mm(s.max()));
     }
@@ -82,13 +77,8 @@ pub fn print_info(take: &Take) {
     println!("duration: {:.3} s", take.duration());
     println!("sensors ({}): {}", take.n_sensors(), take.sensors.join(", "));
     let missing = take.missing_per_sensor();
-    let with: Vec<String> = take
-        .sensors
-        .iter()
-        .zip(&missing)
-        .filter(|(_, &m)| m > 0)
-        .map(|(s, m)| format!("{s} {m}"))
-        .collect();
+    let with: Vec<String> =
+        take.sensors.iter().zip(&missing).filter(|(_, &m)| m > 0).map(|(s, m)| format!("{s} {m}")).collect();
     println!("missing samples: {}", if with.is_empty() { "none".into() } else { with.join(", ") });
     if let Some(w) = take.suspicious_units() {
         println!("units: {w}");
@@ -114,8 +104,15 @@ pub fn print_eval(level: &str, take: &Take, sol: &Solution, truth: &Truth, secon
         let mark = if a.scored { "" } else { " (not scored)" };
         println!("| {}{mark} | {kind} | {:.1} | {} | {} |", a.name, a.rom_deg, mm(a.median), mm(b.median));
     }
-    println!("| **median / max** | | | {} / {} | {} / {} |", mm(s1.median()), mm(s1.max()), mm(fin.median()), mm(fin.max()));
-    let bones: Vec<String> = score::bone_length_errors(cal, truth).iter().map(|(n, _, e)| format!("{n} {:+.1}", e * 1000.0)).collect();
+    println!(
+        "| **median / max** | | | {} / {} | {} / {} |",
+        mm(s1.median()),
+        mm(s1.max()),
+        mm(fin.median()),
+        mm(fin.max())
+    );
+    let bones: Vec<String> =
+        score::bone_length_errors(cal, truth).iter().map(|(n, _, e)| format!("{n} {:+.1}", e * 1000.0)).collect();
     println!("bone length errors (mm): {}", bones.join(", "));
     let r = &sol.report;
     println!(

@@ -63,19 +63,12 @@ pub fn rest_offsets(cal: &Calibration) -> Vec<Vec3> {
 
 /// Rest-pose End Site offsets of the leaves.
 pub fn end_offsets(cal: &Calibration) -> Vec<Option<Vec3>> {
-    cal.segments
-        .iter()
-        .map(|s| s.end.map(|e| s.rest * (e - s.proximal)))
-        .collect()
+    cal.segments.iter().map(|s| s.end.map(|e| s.rest * (e - s.proximal))).collect()
 }
 
 /// BVH joint rotations (world, rest -> current) of one joined frame.
 pub fn global_rotations(cal: &Calibration, joined: &[Pose]) -> Vec<Quat> {
-    joined
-        .iter()
-        .zip(&cal.segments)
-        .map(|(p, s)| (p.r * s.rest.conjugate()).normalize())
-        .collect()
+    joined.iter().zip(&cal.segments).map(|(p, s)| (p.r * s.rest.conjugate()).normalize()).collect()
 }
 
 /// ZXY Euler angles (radians) of a rotation: `R = Rz(z) Rx(x) Ry(y)`.
@@ -104,8 +97,7 @@ pub fn euler_zxy_near(q: Quat, prev: Option<[f64; 3]>) -> [f64; 3] {
     let Some(p) = prev else { return a };
     let pi = std::f64::consts::PI;
     let b = [a[0] + pi, pi - a[1], a[2] + pi];
-    let unwrap =
-        |v: [f64; 3]| v.map_with(&p, |x, px| x - (2.0 * pi) * ((x - px) / (2.0 * pi)).round());
+    let unwrap = |v: [f64; 3]| v.map_with(&p, |x, px| x - (2.0 * pi) * ((x - px) / (2.0 * pi)).round());
     let (ua, ub) = (unwrap(a), unwrap(b));
     let dist = |v: &[f64; 3]| (0..3).map(|i| (v[i] - p[i]).powi(2)).sum::<f64>();
     if dist(&ub) < dist(&ua) {
@@ -135,11 +127,7 @@ pub fn render(cal: &Calibration, joined: &[Pose], fps: f64, units: BvhUnits) -> 
     let mut out = String::with_capacity(4096 + frames * order.len() * 40);
     out.push_str("HIERARCHY\n");
     write_joint(cal, 0, 0, &offsets, &ends, k, &mut out);
-    let _ = write!(
-        out,
-        "MOTION\nFrames: {frames}\nFrame Time: {:.9}\n",
-        1.0 / fps
-    );
+    let _ = write!(out, "MOTION\nFrames: {frames}\nFrame Time: {:.9}\n", 1.0 / fps);
     let mut prev: Vec<Option<[f64; 3]>> = vec![None; ns];
     for f in 0..frames {
         let fr = &joined[f * ns..(f + 1) * ns];
@@ -153,13 +141,7 @@ pub fn render(cal: &Calibration, joined: &[Pose], fps: f64, units: BvhUnits) -> 
             };
             let e = euler_zxy_near(local.normalize(), prev[s]);
             prev[s] = Some(e);
-            let _ = write!(
-                out,
-                " {:.6} {:.6} {:.6}",
-                e[0].to_degrees(),
-                e[1].to_degrees(),
-                e[2].to_degrees()
-            );
+            let _ = write!(out, " {:.6} {:.6} {:.6}", e[0].to_degrees(), e[1].to_degrees(), e[2].to_degrees());
         }
         out.push('\n');
     }
@@ -181,10 +163,7 @@ fn write_joint(
     if seg.parent.is_none() {
         let _ = writeln!(out, "ROOT {}\n{{", seg.joint);
         let _ = writeln!(out, "\tOFFSET 0.000000 0.000000 0.000000");
-        let _ = writeln!(
-            out,
-            "\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"
-        );
+        let _ = writeln!(out, "\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation");
     } else {
         let _ = writeln!(out, "{ind}JOINT {}\n{ind}{{", seg.joint);
         let _ = writeln!(out, "{ind}\tOFFSET {:.6} {:.6} {:.6}", o.x, o.y, o.z);
@@ -195,23 +174,14 @@ fn write_joint(
     }
     if let Some(e) = ends[s] {
         let e = e * k;
-        let _ = writeln!(
-            out,
-            "{ind}\tEnd Site\n{ind}\t{{\n{ind}\t\tOFFSET {:.6} {:.6} {:.6}\n{ind}\t}}",
-            e.x, e.y, e.z
-        );
+        let _ =
+            writeln!(out, "{ind}\tEnd Site\n{ind}\t{{\n{ind}\t\tOFFSET {:.6} {:.6} {:.6}\n{ind}\t}}", e.x, e.y, e.z);
     }
     let _ = writeln!(out, "{ind}}}");
 }
 
 /// Writes `motion.bvh` atomically.
-pub fn write(
-    cal: &Calibration,
-    joined: &[Pose],
-    fps: f64,
-    units: BvhUnits,
-    path: &Path,
-) -> Result<()> {
+pub fn write(cal: &Calibration, joined: &[Pose], fps: f64, units: BvhUnits, path: &Path) -> Result<()> {
     write_atomic(path, render(cal, joined, fps, units).as_bytes())
 }
 
@@ -222,11 +192,7 @@ mod tests {
 
     #[test]
     fn zxy_round_trip_and_continuity() {
-        for v in [
-            Vec3::new(0.3, -0.2, 1.1),
-            Vec3::new(-2.5, 0.4, 0.1),
-            Vec3::new(0.0, 1.5, 0.0),
-        ] {
+        for v in [Vec3::new(0.3, -0.2, 1.1), Vec3::new(-2.5, 0.4, 0.1), Vec3::new(0.0, 1.5, 0.0)] {
             let q = quat_from_rotvec(v);
             let e = euler_zxy(q);
             assert!(from_euler_zxy(e).dot(q).abs() > 1.0 - 1e-12, "{v:?}");
@@ -238,12 +204,7 @@ mod tests {
             let z = 3.0 + k as f64 * 0.01;
             let e = euler_zxy_near(Quat::from_rotation_z(z), prev);
             if prev.is_some() {
-                assert!(
-                    (e[0] - last).abs() < 0.02,
-                    "jump at {k}: {} -> {}",
-                    last,
-                    e[0]
-                );
+                assert!((e[0] - last).abs() < 0.02, "jump at {k}: {} -> {}", last, e[0]);
             }
             last = e[0];
             prev = Some(e);

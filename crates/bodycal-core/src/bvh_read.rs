@@ -79,10 +79,7 @@ pub struct BvhMotion {
 }
 
 fn bvh_err(origin: &str, line: usize, message: impl Into<String>) -> Error {
-    Error::Bvh {
-        place: format!("{origin}:{}", line.max(1)),
-        message: message.into(),
-    }
+    Error::Bvh { place: format!("{origin}:{}", line.max(1)), message: message.into() }
 }
 
 /// Whitespace tokenizer that knows the (1-based) line of its last token.
@@ -110,11 +107,7 @@ impl<'a> Lexer<'a> {
     }
     /// The tokens left on the current line.
     fn rest_of_line(&mut self) -> Vec<&'a str> {
-        self.peeked
-            .take()
-            .into_iter()
-            .chain(&mut self.toks)
-            .collect()
+        self.peeked.take().into_iter().chain(&mut self.toks).collect()
     }
     fn err(&self, message: impl Into<String>) -> Error {
         bvh_err(self.origin, self.line, message)
@@ -127,23 +120,16 @@ impl<'a> Lexer<'a> {
         }
     }
     fn number(&mut self, after: &str) -> Result<f64> {
-        let t = self
-            .next()
-            .ok_or_else(|| self.err(format!("expected a number after {after}, got end of file")))?;
-        let v: f64 = t
-            .parse()
-            .map_err(|_| self.err(format!("expected a number after {after}, got {t:?}")))?;
+        let t = self.next().ok_or_else(|| self.err(format!("expected a number after {after}, got end of file")))?;
+        let v: f64 = t.parse().map_err(|_| self.err(format!("expected a number after {after}, got {t:?}")))?;
         if !v.is_finite() {
             return Err(self.err(format!("non-finite number {t:?} after {after}")));
         }
         Ok(v)
     }
     fn count(&mut self, after: &str) -> Result<usize> {
-        let t = self
-            .next()
-            .ok_or_else(|| self.err(format!("expected a count after {after}, got end of file")))?;
-        t.parse()
-            .map_err(|_| self.err(format!("expected a count after {after}, got {t:?}")))
+        let t = self.next().ok_or_else(|| self.err(format!("expected a count after {after}, got end of file")))?;
+        t.parse().map_err(|_| self.err(format!("expected a count after {after}, got {t:?}")))
     }
 }
 
@@ -155,10 +141,7 @@ impl BvhMotion {
         match std::str::from_utf8(&bytes) {
             Ok(text) => Self::parse(text, &origin),
             Err(e) => {
-                let line = 1 + bytes[..e.valid_up_to()]
-                    .iter()
-                    .filter(|&&b| b == b'\n')
-                    .count();
+                let line = 1 + bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count();
                 Err(bvh_err(&origin, line, "not UTF-8 text"))
             }
         }
@@ -168,13 +151,7 @@ impl BvhMotion {
     pub fn parse(text: &str, origin: &str) -> Result<BvhMotion> {
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let (lines, toks) = (text.lines().enumerate(), "".split_ascii_whitespace());
-        let mut lx = Lexer {
-            lines,
-            toks,
-            line: 1,
-            peeked: None,
-            origin,
-        };
+        let mut lx = Lexer { lines, toks, line: 1, peeked: None, origin };
         lx.expect("HIERARCHY", "")?;
         let mut joints: Vec<BvhJoint> = Vec::new();
         let mut has_offset: Vec<bool> = Vec::new();
@@ -183,10 +160,7 @@ impl BvhMotion {
         loop {
             let Some(tok) = lx.next() else {
                 return Err(match stack.last() {
-                    Some(&j) => lx.err(format!(
-                        "unexpected end of file: missing }} of joint {:?}",
-                        joints[j].name
-                    )),
+                    Some(&j) => lx.err(format!("unexpected end of file: missing }} of joint {:?}", joints[j].name)),
                     None => lx.err("missing MOTION section"),
                 });
             };
@@ -238,11 +212,7 @@ impl BvhMotion {
                     if has_offset[j] {
                         return Err(lx.err(format!("second OFFSET in joint {:?}", joints[j].name)));
                     }
-                    let v = [
-                        lx.number("OFFSET")?,
-                        lx.number("OFFSET")?,
-                        lx.number("OFFSET")?,
-                    ];
+                    let v = [lx.number("OFFSET")?, lx.number("OFFSET")?, lx.number("OFFSET")?];
                     joints[j].offset = Vec3::from_array(v);
                     has_offset[j] = true;
                 }
@@ -252,9 +222,7 @@ impl BvhMotion {
                         return Err(lx.err("CHANNELS inside an End Site"));
                     }
                     if !joints[j].channels.is_empty() {
-                        return Err(
-                            lx.err(format!("second CHANNELS in joint {:?}", joints[j].name))
-                        );
+                        return Err(lx.err(format!("second CHANNELS in joint {:?}", joints[j].name)));
                     }
                     let n = lx.count("CHANNELS")?;
                     if n > 6 {
@@ -262,11 +230,8 @@ impl BvhMotion {
                     }
                     let mut chans = Vec::with_capacity(n);
                     for _ in 0..n {
-                        let t = lx
-                            .next()
-                            .ok_or_else(|| lx.err("expected a channel name, got end of file"))?;
-                        let c = Channel::from_name(t)
-                            .ok_or_else(|| lx.err(format!("unknown channel {t:?}")))?;
+                        let t = lx.next().ok_or_else(|| lx.err("expected a channel name, got end of file"))?;
+                        let c = Channel::from_name(t).ok_or_else(|| lx.err(format!("unknown channel {t:?}")))?;
                         if chans.contains(&c) {
                             return Err(lx.err(format!("duplicate channel {t:?}")));
                         }
@@ -277,9 +242,7 @@ impl BvhMotion {
                     joints[j].channels = chans;
                 }
                 "}" => {
-                    let j = stack
-                        .pop()
-                        .ok_or_else(|| lx.err("unbalanced braces: } without a joint"))?;
+                    let j = stack.pop().ok_or_else(|| lx.err("unbalanced braces: } without a joint"))?;
                     if !has_offset[j] {
                         return Err(lx.err(format!("joint {:?} has no OFFSET", joints[j].name)));
                     }
@@ -287,9 +250,7 @@ impl BvhMotion {
                 "MOTION" => {
                     if let Some(&j) = stack.last() {
                         let name = &joints[j].name;
-                        return Err(lx.err(format!(
-                            "unbalanced braces: MOTION before the }} of joint {name:?}"
-                        )));
+                        return Err(lx.err(format!("unbalanced braces: MOTION before the }} of joint {name:?}")));
                     }
                     break;
                 }
@@ -314,8 +275,7 @@ impl BvhMotion {
             return Err(lx.err(format!("unexpected {t:?} after Frame Time")));
         }
         // Data: one non-blank line per frame. Never reserve more than the text can hold.
-        let mut data =
-            Vec::with_capacity((frames.saturating_mul(channel_count)).min(text.len() / 2));
+        let mut data = Vec::with_capacity((frames.saturating_mul(channel_count)).min(text.len() / 2));
         let (mut read, mut last_line) = (0usize, lx.line);
         for (i, line) in lx.lines.by_ref() {
             let line_no = i + 1;
@@ -323,58 +283,29 @@ impl BvhMotion {
                 continue;
             }
             if read == frames {
-                return Err(bvh_err(
-                    origin,
-                    line_no,
-                    format!("more motion lines than Frames: {frames}"),
-                ));
+                return Err(bvh_err(origin, line_no, format!("more motion lines than Frames: {frames}")));
             }
             let start = data.len();
             for t in line.split_ascii_whitespace() {
                 match t.parse::<f64>() {
                     Ok(v) if v.is_finite() => data.push(v),
-                    Ok(_) => {
-                        return Err(bvh_err(
-                            origin,
-                            line_no,
-                            format!("non-finite number {t:?} in motion data"),
-                        ))
-                    }
+                    Ok(_) => return Err(bvh_err(origin, line_no, format!("non-finite number {t:?} in motion data"))),
                     Err(_) => {
-                        return Err(bvh_err(
-                            origin,
-                            line_no,
-                            format!("expected a number in motion data, got {t:?}"),
-                        ))
+                        return Err(bvh_err(origin, line_no, format!("expected a number in motion data, got {t:?}")))
                     }
                 }
             }
             let n = data.len() - start;
             if n != channel_count {
-                return Err(bvh_err(
-                    origin,
-                    line_no,
-                    format!("motion line has {n} values, expected {channel_count}"),
-                ));
+                return Err(bvh_err(origin, line_no, format!("motion line has {n} values, expected {channel_count}")));
             }
             read += 1;
             last_line = line_no;
         }
         if read < frames {
-            return Err(bvh_err(
-                origin,
-                last_line,
-                format!("motion data ends after {read} of Frames: {frames}"),
-            ));
+            return Err(bvh_err(origin, last_line, format!("motion data ends after {read} of Frames: {frames}")));
         }
-        Ok(BvhMotion {
-            joints,
-            frame_time,
-            frames,
-            channel_count,
-            data,
-            origin: origin.to_string(),
-        })
+        Ok(BvhMotion { joints, frame_time, frames, channel_count, data, origin: origin.to_string() })
     }
 
     /// Index of the first joint called `name`.
@@ -422,12 +353,7 @@ impl BvhMotion {
 
     /// World position and rotation of every joint at frame `f` (End Sites:
     /// their position, their parent's rotation). Panics if `f >= frames`.
-    pub fn forward_kinematics(
-        &self,
-        f: usize,
-        positions: &mut Vec<Vec3>,
-        rotations: &mut Vec<Quat>,
-    ) {
+    pub fn forward_kinematics(&self, f: usize, positions: &mut Vec<Vec3>, rotations: &mut Vec<Quat>) {
         positions.clear();
         rotations.clear();
         for (j, jt) in self.joints.iter().enumerate() {
@@ -446,26 +372,16 @@ impl BvhMotion {
     /// 1e-6 relative). The origin of the result joins the clips' origins with `+`.
     pub fn concat(clips: Vec<BvhMotion>) -> Result<BvhMotion> {
         let mut it = clips.into_iter();
-        let none = || Error::Bvh {
-            place: "concat".into(),
-            message: "no clips to concatenate".into(),
-        };
+        let none = || Error::Bvh { place: "concat".into(), message: "no clips to concatenate".into() };
         let mut out = it.next().ok_or_else(none)?;
         for c in it {
             let fail = |m: String| {
                 let message = format!("{m} (cannot concatenate with {})", out.origin);
-                Err::<BvhMotion, Error>(Error::Bvh {
-                    place: c.origin.clone(),
-                    message,
-                })
+                Err::<BvhMotion, Error>(Error::Bvh { place: c.origin.clone(), message })
             };
             if c.joints.len() != out.joints.len() || c.channel_count != out.channel_count {
                 let (n, k) = (out.joints.len(), out.channel_count);
-                return fail(format!(
-                    "{} joints / {} channels, expected {n} / {k}",
-                    c.joints.len(),
-                    c.channel_count
-                ));
+                return fail(format!("{} joints / {} channels, expected {n} / {k}", c.joints.len(), c.channel_count));
             }
             for (a, b) in c.joints.iter().zip(&out.joints) {
                 let same = a.name == b.name
@@ -474,19 +390,11 @@ impl BvhMotion {
                     && a.channels == b.channels
                     && a.channel_start == b.channel_start;
                 if !same || (a.offset - b.offset).abs().max_element() > 1e-9 {
-                    return fail(format!(
-                        "joint {:?} differs from joint {:?}",
-                        a.name, b.name
-                    ));
+                    return fail(format!("joint {:?} differs from joint {:?}", a.name, b.name));
                 }
             }
-            if (c.frame_time - out.frame_time).abs()
-                > 1e-6 * out.frame_time.abs().max(c.frame_time.abs())
-            {
-                return fail(format!(
-                    "Frame Time {} differs from {}",
-                    c.frame_time, out.frame_time
-                ));
+            if (c.frame_time - out.frame_time).abs() > 1e-6 * out.frame_time.abs().max(c.frame_time.abs()) {
+                return fail(format!("Frame Time {} differs from {}", c.frame_time, out.frame_time));
             }
             out.frames += c.frames;
             out.data.extend_from_slice(&c.data);
@@ -538,10 +446,7 @@ mod tests {
         assert!(close(p[0], Vec3::new(1.0, 2.0, 3.0)));
         assert!(close(p[1], Vec3::new(1.0, 3.0, 3.0)));
         assert!(close(p[2], Vec3::new(1.0, 3.0, 4.0)));
-        assert!(
-            r[1].angle_between(r[2]) < 1e-12,
-            "end site has its parent's rotation"
-        );
+        assert!(r[1].angle_between(r[2]) < 1e-12, "end site has its parent's rotation");
         let want = rot('Z', 90.0) * rot('X', 90.0);
         assert!(Mat3::from_quat(r[1]).abs_diff_eq(want, 1e-12));
         m.forward_kinematics(1, &mut p, &mut r);
@@ -553,12 +458,8 @@ mod tests {
         let text = |order: &str| {
             format!("HIERARCHY\nROOT R\n{{\nOFFSET 0 0 0\nCHANNELS 3 {order}\n}}\nMOTION\nFrames: 1\nFrame Time: 0.01\n30 40 50\n")
         };
-        let zyx = BvhMotion::parse(&text("Zrotation Yrotation Xrotation"), "a")
-            .unwrap()
-            .local_rotation(0, 0);
-        let zxy = BvhMotion::parse(&text("Zrotation Xrotation Yrotation"), "b")
-            .unwrap()
-            .local_rotation(0, 0);
+        let zyx = BvhMotion::parse(&text("Zrotation Yrotation Xrotation"), "a").unwrap().local_rotation(0, 0);
+        let zxy = BvhMotion::parse(&text("Zrotation Xrotation Yrotation"), "b").unwrap().local_rotation(0, 0);
         let want_zyx = rot('Z', 30.0) * rot('Y', 40.0) * rot('X', 50.0);
         let want_zxy = rot('Z', 30.0) * rot('X', 40.0) * rot('Y', 50.0);
         assert!(Mat3::from_quat(zyx).abs_diff_eq(want_zyx, 1e-12));
@@ -593,61 +494,31 @@ mod tests {
 
     #[test]
     fn error_messages_name_file_and_line() {
-        assert_eq!(
-            msg("HIERARCH\nROOT a"),
-            "walk.bvh:1: expected HIERARCHY, got \"HIERARCH\""
-        );
+        assert_eq!(msg("HIERARCH\nROOT a"), "walk.bvh:1: expected HIERARCHY, got \"HIERARCH\"");
         assert_eq!(msg(""), "walk.bvh:1: expected HIERARCHY, got end of file");
         let bad_offset = CHAIN.replace("OFFSET 1 0 0", "OFFSET 1 abc 0");
-        assert_eq!(
-            msg(&bad_offset),
-            "walk.bvh:8: expected a number after OFFSET, got \"abc\""
-        );
-        let bad_chan = CHAIN.replace(
-            "Zrotation Yrotation Xrotation\n\t\tEnd",
-            "Zrotation Wrotation Xrotation\n\t\tEnd",
-        );
+        assert_eq!(msg(&bad_offset), "walk.bvh:8: expected a number after OFFSET, got \"abc\"");
+        let bad_chan =
+            CHAIN.replace("Zrotation Yrotation Xrotation\n\t\tEnd", "Zrotation Wrotation Xrotation\n\t\tEnd");
         assert_eq!(msg(&bad_chan), "walk.bvh:9: unknown channel \"Wrotation\"");
         let short = CHAIN.replace("0 0 90\n", "0 90\n");
-        assert_eq!(
-            msg(&short),
-            "walk.bvh:19: motion line has 8 values, expected 9"
-        );
+        assert_eq!(msg(&short), "walk.bvh:19: motion line has 8 values, expected 9");
         let long = CHAIN.replace("0 0 90\n", "0 0 90 1\n");
-        assert_eq!(
-            msg(&long),
-            "walk.bvh:19: motion line has 10 values, expected 9"
-        );
-        assert_eq!(
-            msg(&CHAIN.replace("Frames: 2", "Frames: 3")),
-            "walk.bvh:20: motion data ends after 2 of Frames: 3"
-        );
-        assert_eq!(
-            msg(&format!("{CHAIN}\n1 1 1 1 1 1 1 1 1\n")),
-            "walk.bvh:22: more motion lines than Frames: 2"
-        );
-        assert!(msg(&CHAIN.replace("\t}\n}\n", "\t}\n}\n}\n"))
-            .starts_with("walk.bvh:16: unbalanced braces"));
+        assert_eq!(msg(&long), "walk.bvh:19: motion line has 10 values, expected 9");
+        assert_eq!(msg(&CHAIN.replace("Frames: 2", "Frames: 3")), "walk.bvh:20: motion data ends after 2 of Frames: 3");
+        assert_eq!(msg(&format!("{CHAIN}\n1 1 1 1 1 1 1 1 1\n")), "walk.bvh:22: more motion lines than Frames: 2");
+        assert!(msg(&CHAIN.replace("\t}\n}\n", "\t}\n}\n}\n")).starts_with("walk.bvh:16: unbalanced braces"));
         assert!(msg(&CHAIN.replace("\t}\n}\n", "\t}\n"))
             .contains("unbalanced braces: MOTION before the } of joint \"Hips\""));
-        assert_eq!(
-            msg(&CHAIN[..CHAIN.find("MOTION").unwrap()]),
-            "walk.bvh:15: missing MOTION section"
-        );
-        assert!(msg(&CHAIN.replace("OFFSET 0 1 0", "OFFSET 0 inf 0"))
-            .starts_with("walk.bvh:12: non-finite number"));
-        assert!(msg(&CHAIN.replace("0 0 90\n", "0 NaN 90\n"))
-            .starts_with("walk.bvh:19: non-finite number"));
+        assert_eq!(msg(&CHAIN[..CHAIN.find("MOTION").unwrap()]), "walk.bvh:15: missing MOTION section");
+        assert!(msg(&CHAIN.replace("OFFSET 0 1 0", "OFFSET 0 inf 0")).starts_with("walk.bvh:12: non-finite number"));
+        assert!(msg(&CHAIN.replace("0 0 90\n", "0 NaN 90\n")).starts_with("walk.bvh:19: non-finite number"));
         assert!(msg(&CHAIN.replace("1 2 3 90", "1 2 x 90")).contains("got \"x\""));
         assert!(msg(&CHAIN.replace(".0083333", "0")).contains("Frame Time must be positive"));
-        assert!(msg(&CHAIN.replace("Frames: 2", "Frames: -2"))
-            .contains("expected a count after Frames:"));
+        assert!(msg(&CHAIN.replace("Frames: 2", "Frames: -2")).contains("expected a count after Frames:"));
         assert!(msg(&CHAIN.replace("JOINT A", "JOINT Hips")).contains("duplicate joint name"));
-        assert!(
-            msg(&CHAIN.replace("\t\tEnd Site", "\t\tEnd Zone")).contains("expected Site after End")
-        );
-        assert!(msg(&CHAIN.replace("\t\t\tOFFSET 0 1 0\n", ""))
-            .contains("joint \"A_end\" has no OFFSET"));
+        assert!(msg(&CHAIN.replace("\t\tEnd Site", "\t\tEnd Zone")).contains("expected Site after End"));
+        assert!(msg(&CHAIN.replace("\t\t\tOFFSET 0 1 0\n", "")).contains("joint \"A_end\" has no OFFSET"));
     }
 
     #[test]
@@ -661,9 +532,7 @@ mod tests {
         for _ in 0..2000 {
             let mut bytes = CHAIN.as_bytes().to_vec();
             for _ in 0..3 {
-                state = state
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
                 let i = (state >> 33) as usize % bytes.len();
                 bytes[i] = b"{} 0.-9\nxJOINTEnd"[(state >> 20) as usize % 17];
             }
@@ -679,18 +548,12 @@ mod tests {
         let a = BvhMotion::parse(CHAIN, "a.bvh").unwrap();
         let b = BvhMotion::parse(&CHAIN.replace(".0083333", "0.00833330001"), "b.bvh").unwrap();
         let c = BvhMotion::concat(vec![a.clone(), b]).unwrap();
-        assert_eq!(
-            (c.frames, c.data.len(), c.origin.as_str()),
-            (4, 36, "a.bvh+b.bvh")
-        );
+        assert_eq!((c.frames, c.data.len(), c.origin.as_str()), (4, 36, "a.bvh+b.bvh"));
         assert_eq!(c.local_translation(2, 0), Vec3::new(1.0, 2.0, 3.0));
         let slow = BvhMotion::parse(&CHAIN.replace(".0083333", "0.01"), "slow.bvh").unwrap();
-        let e = BvhMotion::concat(vec![a.clone(), slow])
-            .unwrap_err()
-            .to_string();
+        let e = BvhMotion::concat(vec![a.clone(), slow]).unwrap_err().to_string();
         assert!(e.starts_with("slow.bvh: Frame Time 0.01 differs"), "{e}");
-        let other =
-            BvhMotion::parse(&CHAIN.replace("OFFSET 1 0 0", "OFFSET 1.001 0 0"), "o.bvh").unwrap();
+        let other = BvhMotion::parse(&CHAIN.replace("OFFSET 1 0 0", "OFFSET 1.001 0 0"), "o.bvh").unwrap();
         assert!(BvhMotion::concat(vec![a.clone(), other]).is_err());
         assert!(BvhMotion::concat(vec![]).is_err());
     }
@@ -701,15 +564,9 @@ mod tests {
         let path = dir.path().join("walk.bvh");
         std::fs::write(&path, CHAIN.replace("OFFSET 1 0 0", "OFFSET 1 abc 0")).unwrap();
         let e = BvhMotion::read(&path).unwrap_err().to_string();
-        assert!(
-            e.starts_with(&format!("{}:8: expected a number", path.display())),
-            "{e}"
-        );
+        assert!(e.starts_with(&format!("{}:8: expected a number", path.display())), "{e}");
         std::fs::write(&path, b"HIERARCHY\nROOT \xff\n").unwrap();
-        assert!(BvhMotion::read(&path)
-            .unwrap_err()
-            .to_string()
-            .ends_with(":2: not UTF-8 text"));
+        assert!(BvhMotion::read(&path).unwrap_err().to_string().ends_with(":2: not UTF-8 text"));
         let missing = BvhMotion::read(&dir.path().join("none.bvh")).unwrap_err();
         assert!(matches!(missing, Error::NotFound { .. }));
         std::fs::write(&path, CHAIN).unwrap();

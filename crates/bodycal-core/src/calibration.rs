@@ -203,11 +203,8 @@ pub fn primary_child(t: &Template, s: usize) -> Option<usize> {
 pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> Result<Calibration> {
     take.check_sensors(&template.sensors(), &template.origin)?;
     let ns = template.segments.len();
-    let sensor: Vec<Option<usize>> = template
-        .segments
-        .iter()
-        .map(|s| s.sensor.as_ref().and_then(|l| take.sensor_index(l)))
-        .collect();
+    let sensor: Vec<Option<usize>> =
+        template.segments.iter().map(|s| s.sensor.as_ref().and_then(|l| take.sensor_index(l))).collect();
     let mut warnings = Vec::new();
 
     // -- joints between two sensored segments: eqs. (1)-(6)
@@ -219,30 +216,14 @@ pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> R
         .collect();
     let pairs: Vec<Pair> = sensored_joints
         .iter()
-        .map(|&c| {
-            (
-                sensor[template.segments[c].parent.unwrap()].unwrap(),
-                sensor[c].unwrap(),
-            )
-        })
+        .map(|&c| (sensor[template.segments[c].parent.unwrap()].unwrap(), sensor[c].unwrap()))
         .collect();
     let masks = (opts.min_rotation_deg > 0.0).then(|| {
-        pairs
-            .par_iter()
-            .map(|&pair| near_duplicate_mask(take, pair, opts.min_rotation_deg.to_radians()))
-            .collect()
+        pairs.par_iter().map(|&pair| near_duplicate_mask(take, pair, opts.min_rotation_deg.to_radians())).collect()
     });
-    let sel = FrameSelection {
-        stride: opts.stride,
-        masks,
-        weights: None,
-    };
+    let sel = FrameSelection { stride: opts.stride, masks, weights: None };
     let normal = lstsq::accumulate(take, &pairs, &sel);
-    let motion: Vec<MotionStats> = pairs
-        .par_iter()
-        .zip(&normal)
-        .map(|(&p, ne)| motion_stats(take, p, ne))
-        .collect();
+    let motion: Vec<MotionStats> = pairs.par_iter().zip(&normal).map(|(&p, ne)| motion_stats(take, p, ne)).collect();
 
     let mut joints: Vec<Option<JointCal>> = vec![None; ns];
     let mut unresolved_hinges = Vec::new();
@@ -267,19 +248,11 @@ pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> R
         let ang = sp.angles(ne.n);
         let ms = &motion[k];
         let noise = ms.noise_rad;
-        let fixed_thr = opts
-            .fixed_floor_deg
-            .to_radians()
-            .max(opts.noise_factor * noise);
-        let hinge_thr = opts
-            .hinge_floor_deg
-            .to_radians()
-            .max(opts.noise_factor * noise);
+        let fixed_thr = opts.fixed_floor_deg.to_radians().max(opts.noise_factor * noise);
+        let hinge_thr = opts.hinge_floor_deg.to_radians().max(opts.noise_factor * noise);
         let kind = if ang[2] < fixed_thr {
             JointKind::Fixed
-        } else if (ang[0] < hinge_thr && ang[0] < 0.35 * ang[1])
-            || ang[0] < opts.hinge_ratio * ang[1]
-        {
+        } else if (ang[0] < hinge_thr && ang[0] < 0.35 * ang[1]) || ang[0] < opts.hinge_ratio * ang[1] {
             JointKind::Hinge
         } else {
             JointKind::Ball
@@ -326,13 +299,8 @@ pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> R
             JointKind::Ball => {}
         }
     }
-    let mut resolved: Vec<bool> = (0..ns)
-        .map(|c| {
-            joints[c]
-                .as_ref()
-                .is_some_and(|j| j.kind == JointKind::Ball)
-        })
-        .collect();
+    let mut resolved: Vec<bool> =
+        (0..ns).map(|c| joints[c].as_ref().is_some_and(|j| j.kind == JointKind::Ball)).collect();
 
     // -- hinges: the plane through the neighbouring joint centres
     let mut twist_only = Vec::new();
@@ -363,13 +331,8 @@ pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> R
         let j = joints[c].as_ref().unwrap();
         let p = j.parent;
         let pp = template.segments[p].joint.clone();
-        let prox = if resolved[p] {
-            joints[p].as_ref().map(|jp| jp.in_child)
-        } else {
-            None
-        };
-        let (prior_len, prox) = match (template.segments[c].prior, template.segments[p].prior, prox)
-        {
+        let prox = if resolved[p] { joints[p].as_ref().map(|jp| jp.in_child) } else { None };
+        let (prior_len, prox) = match (template.segments[c].prior, template.segments[p].prior, prox) {
             (Some(a), Some(b), Some(x)) => ((a - b).length() * prior_scale, x),
             _ => {
                 warnings.push(format!("{}: hinge centre undetermined along its axis and no prior to place it; left at the least-squares minimum-norm point", j.name));
@@ -379,11 +342,7 @@ pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> R
         };
         let (axis_p, _) = j.axis.unwrap();
         let t0 = axis_p.dot(j.in_parent - prox);
-        let t = if t0 >= 0.0 {
-            prior_len - t0
-        } else {
-            -prior_len - t0
-        };
+        let t = if t0 >= 0.0 { prior_len - t0 } else { -prior_len - t0 };
         shift_along_axis(
             joints[c].as_mut().unwrap(),
             t,
@@ -397,10 +356,7 @@ pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> R
     let reference_frame = match opts.tpose_frame {
         Some(f) if f < take.frames => f,
         Some(f) => {
-            return Err(Error::InvalidInput(format!(
-                "--tpose-frame {f} is outside the take (0..{})",
-                take.frames
-            )))
+            return Err(Error::InvalidInput(format!("--tpose-frame {f} is outside the take (0..{})", take.frames)))
         }
         None => choose_reference_frame(take, template, &segs, &joints, &resolved, opts.up),
     };
@@ -408,38 +364,27 @@ pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> R
     let heading = heading_at(take, template, &sensor, &joints, k0, opts.up);
 
     // -- priors fitted to the subject at the reference frame
-    let prior_map = fit_priors(
-        take,
-        template,
-        &sensor,
-        &joints,
-        &resolved,
-        k0,
-        heading,
-        prior_scale,
-    );
+    let prior_map = fit_priors(take, template, &sensor, &joints, &resolved, k0, heading, prior_scale);
     let world_at = |s: usize, x: Vec3| -> Option<Vec3> {
         let i = sensor[s]?;
-        take.is_valid(k0, i)
-            .then(|| take.position(k0, i) + take.rotation(k0, i) * x)
+        take.is_valid(k0, i).then(|| take.position(k0, i) + take.rotation(k0, i) * x)
     };
     let local_at = |s: usize, w: Vec3| -> Option<Vec3> {
         let i = sensor[s]?;
-        take.is_valid(k0, i)
-            .then(|| take.rotation(k0, i).transpose() * (w - take.position(k0, i)))
+        take.is_valid(k0, i).then(|| take.rotation(k0, i).transpose() * (w - take.position(k0, i)))
     };
     let _ = world_at;
     for (c, ne) in fixed {
         let name = template.segments[c].joint.clone();
         let p = template.segments[c].parent.unwrap();
         let Some(prior) = template.segments[c].prior else {
-            warnings.push(format!(
-                "{name}: fixed joint without a prior; left at the least-squares minimum-norm point"
-            ));
+            warnings.push(format!("{name}: fixed joint without a prior; left at the least-squares minimum-norm point"));
             continue;
         };
         let Some(c_parent) = local_at(p, prior_map.apply(prior)) else {
-            warnings.push(format!("{name}: the reference frame lacks a sensor; fixed joint left at the minimum-norm point"));
+            warnings.push(format!(
+                "{name}: the reference frame lacks a sensor; fixed joint left at the minimum-norm point"
+            ));
             continue;
         };
         let l_child = (ne.m * c_parent + ne.b_child) / ne.n;
@@ -460,10 +405,7 @@ pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> R
         let first = ch.segments[0];
         let last = *ch.segments.last().unwrap();
         let n = ch.segments.len();
-        let (Some(pa), Some(pb)) = (
-            template.segments[first].prior,
-            template.segments[ch.bottom].prior,
-        ) else {
+        let (Some(pa), Some(pb)) = (template.segments[first].prior, template.segments[ch.bottom].prior) else {
             return Err(Error::template(
                 template.origin.clone(),
                 format!(
@@ -478,10 +420,7 @@ pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> R
         let a = local_at(ch.top, prior_map.apply(pa));
         let b = local_at(ch.bottom, prior_map.apply(pb));
         let (Some(a), Some(b)) = (a, b) else {
-            return Err(Error::take(
-                take.origin.clone(),
-                format!("the reference frame {k0} lacks a chain-end sensor"),
-            ));
+            return Err(Error::take(take.origin.clone(), format!("the reference frame {k0} lacks a chain-end sensor")));
         };
         let (it, ib) = (sensor[ch.top].unwrap(), sensor[ch.bottom].unwrap());
         let mut longest: f64 = 0.0;
@@ -497,12 +436,7 @@ pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> R
         // joints along the chain: in chain-bone frames the proximal joint is
         // the origin and the distal one at +z * bone
         let mut parent = ch.top;
-        for (k, &s) in ch
-            .segments
-            .iter()
-            .chain(std::iter::once(&ch.bottom))
-            .enumerate()
-        {
+        for (k, &s) in ch.segments.iter().chain(std::iter::once(&ch.bottom)).enumerate() {
             let in_parent = if k == 0 { a } else { Vec3::Z * bone };
             let in_child = if s == ch.bottom { b } else { Vec3::ZERO };
             joints[s] = Some(JointCal {
@@ -528,16 +462,7 @@ pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> R
 
     // -- segments, lengths, rest pose
     segs = build_segments(template, &sensor, &joints);
-    compute_rest(
-        take,
-        template,
-        &sensor,
-        &joints,
-        &mut segs,
-        k0,
-        heading,
-        &chain_bone_lengths,
-    );
+    compute_rest(take, template, &sensor, &joints, &mut segs, k0, heading, &chain_bone_lengths);
 
     // -- rms gaps after step 1
     let gaps: Vec<f64> = sensored_joints
@@ -613,15 +538,8 @@ fn motion_stats(take: &Take, (i, j): Pair, ne: &NormalEquations) -> MotionStats 
     let rom = 2.0 * quantile(&mut angles, 0.99);
     // white noise per axis: second differences have variance 6 σ²;
     // median |x| = 0.6745 σ for a normal variable
-    let noise = if second.len() > 10 {
-        quantile(&mut second, 0.5) / 0.6745 / 6f64.sqrt()
-    } else {
-        0.0
-    };
-    MotionStats {
-        rom_rad: rom,
-        noise_rad: noise,
-    }
+    let noise = if second.len() > 10 { quantile(&mut second, 0.5) / 0.6745 / 6f64.sqrt() } else { 0.0 };
+    MotionStats { rom_rad: rom, noise_rad: noise }
 }
 
 /// Frames where the relative rotation moved at least `min` (radians) since
@@ -680,10 +598,7 @@ fn place_hinge(
     let mut ts = Vec::new();
     let mut names = Vec::new();
     // parent's proximal joint, in the parent's frame
-    if let Some(jp) = joints[p]
-        .as_ref()
-        .filter(|_| resolved[p] && t.segments[p].parent.is_some())
-    {
+    if let Some(jp) = joints[p].as_ref().filter(|_| resolved[p] && t.segments[p].parent.is_some()) {
         let rel = jp.in_child - j.in_parent;
         let dist_to_axis = (rel - axis_p * rel.dot(axis_p)).length();
         // twist-only: the axis runs along the parent bone through its joint
@@ -703,13 +618,7 @@ fn place_hinge(
         return None;
     }
     let tm = ts.iter().sum::<f64>() / ts.len() as f64;
-    Some((
-        tm,
-        format!(
-            "hinge: axis meets the plane through {}",
-            names.join(" and ")
-        ),
-    ))
+    Some((tm, format!("hinge: axis meets the plane through {}", names.join(" and "))))
 }
 
 fn shift_along_axis(j: &mut JointCal, t: f64, how: String) {
@@ -728,10 +637,7 @@ fn prior_scale(t: &Template, joints: &[Option<JointCal>], resolved: &[bool]) -> 
         };
         let Some(prior_p) = seg.prior else { continue };
         for &c in &seg.children {
-            let (Some(jc), Some(prior_c)) = (
-                joints[c].as_ref().filter(|_| resolved[c]),
-                t.segments[c].prior,
-            ) else {
+            let (Some(jc), Some(prior_c)) = (joints[c].as_ref().filter(|_| resolved[c]), t.segments[c].prior) else {
                 continue;
             };
             if jp.kind == JointKind::Fixed || jc.kind == JointKind::Fixed {
@@ -747,21 +653,14 @@ fn prior_scale(t: &Template, joints: &[Option<JointCal>], resolved: &[bool]) -> 
 }
 
 /// Segment geometry from the joints placed so far.
-fn build_segments(
-    t: &Template,
-    sensor: &[Option<usize>],
-    joints: &[Option<JointCal>],
-) -> Vec<SegmentCal> {
+fn build_segments(t: &Template, sensor: &[Option<usize>], joints: &[Option<JointCal>]) -> Vec<SegmentCal> {
     let mut segs: Vec<SegmentCal> = t
         .segments
         .iter()
         .enumerate()
         .map(|(s, seg)| {
-            let distal: Vec<(usize, Vec3)> = seg
-                .children
-                .iter()
-                .filter_map(|&c| joints[c].as_ref().map(|j| (c, j.in_parent)))
-                .collect();
+            let distal: Vec<(usize, Vec3)> =
+                seg.children.iter().filter_map(|&c| joints[c].as_ref().map(|j| (c, j.in_parent))).collect();
             let proximal = match &joints[s] {
                 Some(j) => j.in_child,
                 None => Vec3::ZERO,
@@ -785,19 +684,14 @@ fn build_segments(
         .iter()
         .filter(|&&c| t.segments[c].chain.is_none())
         .filter_map(|&c| {
-            joints[c]
-                .as_ref()
-                .filter(|j| j.fit.is_some() && j.kind != JointKind::Fixed)
-                .map(|j| j.in_parent)
+            joints[c].as_ref().filter(|j| j.fit.is_some() && j.kind != JointKind::Fixed).map(|j| j.in_parent)
         })
         .collect();
     if !fitted.is_empty() {
         segs[0].proximal = fitted.iter().copied().sum::<Vec3>() / fitted.len() as f64;
     }
     for s in segs.iter_mut() {
-        s.length = s
-            .primary_end()
-            .map_or(0.0, |e| lstsq::bone_length(s.proximal, e));
+        s.length = s.primary_end().map_or(0.0, |e| lstsq::bone_length(s.proximal, e));
     }
     segs
 }
@@ -805,8 +699,7 @@ fn build_segments(
 /// World position of a joint at frame `f` from its parent side.
 fn joint_world(take: &Take, sensor: &[Option<usize>], j: &JointCal, f: usize) -> Option<Vec3> {
     let i = sensor[j.parent]?;
-    take.is_valid(f, i)
-        .then(|| take.position(f, i) + take.rotation(f, i) * j.in_parent)
+    take.is_valid(f, i).then(|| take.position(f, i) + take.rotation(f, i) * j.in_parent)
 }
 
 /// The heading frame at `f`: columns (left, up, forward) in world axes.
@@ -872,10 +765,7 @@ fn choose_reference_frame(
                 .sum()
         })
         .collect();
-    cost.iter()
-        .enumerate()
-        .min_by(|a, b| a.1.total_cmp(b.1))
-        .map_or(0, |(f, _)| f)
+    cost.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |(f, _)| f)
 }
 
 /// A similarity transform `x -> s R x + t`.
@@ -913,10 +803,7 @@ fn fit_priors(
         let Some(s) = t.joint_index(name) else {
             continue;
         };
-        let (Some(j), Some(prior)) = (
-            joints[s].as_ref().filter(|_| resolved[s]),
-            t.segments[s].prior,
-        ) else {
+        let (Some(j), Some(prior)) = (joints[s].as_ref().filter(|_| resolved[s]), t.segments[s].prior) else {
             continue;
         };
         if let Some(w) = joint_world(take, sensor, j, k0) {
@@ -924,25 +811,15 @@ fn fit_priors(
             dst.push(w);
         }
     }
-    let r = if src.len() >= 3 {
-        kabsch(&src, &dst)
-    } else {
-        heading
-    };
+    let r = if src.len() >= 3 { kabsch(&src, &dst) } else { heading };
     let t_mean = if src.is_empty() {
-        let root = sensor[0]
-            .map(|i| take.position(k0, i))
-            .unwrap_or(Vec3::ZERO);
+        let root = sensor[0].map(|i| take.position(k0, i)).unwrap_or(Vec3::ZERO);
         root - r * t.root_prior.unwrap_or(Vec3::ZERO) * scale
     } else {
         let n = src.len() as f64;
         dst.iter().copied().sum::<Vec3>() / n - r * (src.iter().copied().sum::<Vec3>() / n)
     };
-    Similarity {
-        s: scale,
-        r,
-        t: t_mean,
-    }
+    Similarity { s: scale, r, t: t_mean }
 }
 
 /// The rotation `R` minimising `Σ |R (a - ā) - (b - b̄)|²` (Kabsch, with
@@ -976,8 +853,7 @@ fn compute_rest(
     let h_inv = Quat::from_mat3(&heading).conjugate();
     let world_rot = |s: usize| -> Option<Quat> {
         let i = sensor[s]?;
-        take.is_valid(k0, i)
-            .then(|| quat_from_mat(&take.rotation(k0, i)))
+        take.is_valid(k0, i).then(|| quat_from_mat(&take.rotation(k0, i)))
     };
     // hinge targets shared by both sides of a hinge: canonical axis index
     let mut hinge_target: Vec<Option<Vec3>> = vec![None; segs.len()];
@@ -1002,9 +878,7 @@ fn compute_rest(
             segs[s].rest = rp * wp.conjugate() * w;
             continue;
         }
-        let axis = segs[s]
-            .primary_end()
-            .and_then(|e| (e - segs[s].proximal).try_normalize());
+        let axis = segs[s].primary_end().and_then(|e| (e - segs[s].proximal).try_normalize());
         let mut rest = match axis {
             Some(a) => {
                 let d = w * a;
@@ -1016,12 +890,7 @@ fn compute_rest(
         // hinge axes land exactly on a canonical axis perpendicular to the bone
         let hinge = [joints[s].as_ref().map(|j| (j, false))]
             .into_iter()
-            .chain(
-                seg_t
-                    .children
-                    .iter()
-                    .map(|&c| joints[c].as_ref().map(|j| (j, true))),
-            )
+            .chain(seg_t.children.iter().map(|&c| joints[c].as_ref().map(|j| (j, true))))
             .flatten()
             .find(|(j, _)| {
                 j.kind == JointKind::Hinge
@@ -1038,14 +907,7 @@ fn compute_rest(
             let target = hinge_target[j.child].unwrap_or_else(|| {
                 let mut best = Vec3::X;
                 let mut best_dot = -1.0;
-                for c in [
-                    Vec3::X,
-                    Vec3::NEG_X,
-                    Vec3::Y,
-                    Vec3::NEG_Y,
-                    Vec3::Z,
-                    Vec3::NEG_Z,
-                ] {
+                for c in [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z] {
                     if c.dot(r).abs() < 0.5 && c.dot(h_rest) > best_dot {
                         best_dot = c.dot(h_rest);
                         best = c;

@@ -11,9 +11,7 @@ use crate::math::{Pose, Vec3};
 pub fn join(cal: &Calibration, poses: &[Pose], out: &mut [Pose]) {
     out[0] = poses[0];
     for s in 1..cal.segments.len() {
-        let j = cal.joints[s]
-            .as_ref()
-            .expect("every non-root segment has a joint");
+        let j = cal.joints[s].as_ref().expect("every non-root segment has a joint");
         let at = out[j.parent].apply(j.in_parent);
         let r = poses[s].r;
         out[s] = Pose::new(r, at - r * cal.segments[s].proximal);
@@ -24,19 +22,10 @@ pub fn join(cal: &Calibration, poses: &[Pose], out: &mut [Pose]) {
 /// root) in a joined frame.
 pub fn joint_positions(cal: &Calibration, joined: &[Pose], out: &mut Vec<Vec3>) {
     out.clear();
-    out.extend(
-        cal.segments
-            .iter()
-            .zip(joined)
-            .map(|(s, p)| p.apply(s.proximal)),
-    );
+    out.extend(cal.segments.iter().zip(joined).map(|(s, p)| p.apply(s.proximal)));
 }
 
 /// World position of each leaf's End Site, `(segment, position)`.
 pub fn end_sites(cal: &Calibration, joined: &[Pose]) -> Vec<(usize, Vec3)> {
-    cal.segments
-        .iter()
-        .enumerate()
-        .filter_map(|(s, seg)| seg.end.map(|e| (s, joined[s].apply(e))))
-        .collect()
+    cal.segments.iter().enumerate().filter_map(|(s, seg)| seg.end.map(|e| (s, joined[s].apply(e)))).collect()
 }

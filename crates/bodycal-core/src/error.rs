@@ -43,28 +43,16 @@ pub type Result<T> = std::result::Result<T, Error>;
 impl Error {
     pub fn io(path: &Path, source: std::io::Error) -> Error {
         if source.kind() == std::io::ErrorKind::NotFound {
-            Error::NotFound {
-                path: path.to_path_buf(),
-                source,
-            }
+            Error::NotFound { path: path.to_path_buf(), source }
         } else {
-            Error::Io {
-                path: path.to_path_buf(),
-                source,
-            }
+            Error::Io { path: path.to_path_buf(), source }
         }
     }
     pub fn take(place: impl Into<String>, message: impl Into<String>) -> Error {
-        Error::InvalidTake {
-            place: place.into(),
-            message: message.into(),
-        }
+        Error::InvalidTake { place: place.into(), message: message.into() }
     }
     pub fn template(place: impl Into<String>, message: impl Into<String>) -> Error {
-        Error::Template {
-            place: place.into(),
-            message: message.into(),
-        }
+        Error::Template { place: place.into(), message: message.into() }
     }
     /// True for errors caused by the user's input (exit code 2), false for
     /// internal errors (exit code 3).
@@ -74,10 +62,7 @@ impl Error {
 }
 
 /// "did you mean" suggestion among `candidates` (Levenshtein distance <= 3).
-pub fn did_you_mean<'a>(
-    word: &str,
-    candidates: impl IntoIterator<Item = &'a str>,
-) -> Option<&'a str> {
+pub fn did_you_mean<'a>(word: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
     candidates
         .into_iter()
         .map(|c| (strsim::levenshtein(word, c), c))

@@ -40,13 +40,8 @@ pub struct NormalEquations {
 }
 
 impl NormalEquations {
-    pub const ZERO: NormalEquations = NormalEquations {
-        n: 0.0,
-        m: Mat3::ZERO,
-        b_child: Vec3::ZERO,
-        b_parent: Vec3::ZERO,
-        dd: 0.0,
-    };
+    pub const ZERO: NormalEquations =
+        NormalEquations { n: 0.0, m: Mat3::ZERO, b_child: Vec3::ZERO, b_parent: Vec3::ZERO, dd: 0.0 };
 
     /// Adds one frame with weight `w` (seed eqs. 1-4).
     #[inline]
@@ -79,14 +74,7 @@ impl NormalEquations {
     }
 
     pub fn rhs(&self) -> Vector6<f64> {
-        Vector6::new(
-            self.b_child.x,
-            self.b_child.y,
-            self.b_child.z,
-            self.b_parent.x,
-            self.b_parent.y,
-            self.b_parent.z,
-        )
+        Vector6::new(self.b_child.x, self.b_child.y, self.b_child.z, self.b_parent.x, self.b_parent.y, self.b_parent.z)
     }
 
     /// Sum of squared residuals `|Q u - d|²` for a solution `u`.
@@ -140,13 +128,7 @@ pub fn accumulate(take: &Take, pairs: &[Pair], sel: &FrameSelection) -> Vec<Norm
                     }
                     let a = take.idx(f, i);
                     let b = take.idx(f, j);
-                    e.add(
-                        w,
-                        &take.rotations[a],
-                        take.positions[a],
-                        &take.rotations[b],
-                        take.positions[b],
-                    );
+                    e.add(w, &take.rotations[a], take.positions[a], &take.rotations[b], take.positions[b]);
                 }
             }
             acc
@@ -186,10 +168,7 @@ impl Spectrum {
             }
             eigenvectors[k] = v;
         }
-        Spectrum {
-            eigenvalues,
-            eigenvectors,
-        }
+        Spectrum { eigenvalues, eigenvectors }
     }
 
     /// Singular values of `Q` (seed eq. 6's pseudo-inverse), ascending.
@@ -231,9 +210,7 @@ pub fn split(u: &Vector6<f64>) -> (Vec3, Vec3) {
 }
 
 pub fn join(l_child: Vec3, c_parent: Vec3) -> Vector6<f64> {
-    Vector6::new(
-        l_child.x, l_child.y, l_child.z, c_parent.x, c_parent.y, c_parent.z,
-    )
+    Vector6::new(l_child.x, l_child.y, l_child.z, c_parent.x, c_parent.y, c_parent.z)
 }
 
 /// Bone length of a segment from its two joint vectors in its own sensor
@@ -256,19 +233,11 @@ mod tests {
         let mut rot = Vec::new();
         for k in 0..frames {
             let t = k as f64 * 0.01;
-            let ri = Mat3::from_quat(quat_from_rotvec(Vec3::new(
-                0.3 * t.sin(),
-                0.2 * (0.7 * t).cos(),
-                0.1 * t,
-            )));
+            let ri = Mat3::from_quat(quat_from_rotvec(Vec3::new(0.3 * t.sin(), 0.2 * (0.7 * t).cos(), 0.1 * t)));
             let rel = if hinge {
                 quat_from_rotvec(Vec3::new(0.0, 0.0, 1.0) * (1.2 * (1.3 * t).sin()))
             } else {
-                quat_from_rotvec(Vec3::new(
-                    0.8 * (1.3 * t).sin(),
-                    0.6 * (0.9 * t).cos(),
-                    0.5 * (2.1 * t).sin(),
-                ))
+                quat_from_rotvec(Vec3::new(0.8 * (1.3 * t).sin(), 0.6 * (0.9 * t).cos(), 0.5 * (2.1 * t).sin()))
             };
             let rj = ri * Mat3::from_quat(rel);
             let pi = Vec3::new(t, 1.0, -0.5 * t);
@@ -277,11 +246,7 @@ mod tests {
             pos.extend([pi, pj]);
             rot.extend([ri, rj]);
         }
-        (
-            Take::new(vec!["a".into(), "b".into()], 100.0, pos, rot, "synthetic").unwrap(),
-            c,
-            l,
-        )
+        (Take::new(vec!["a".into(), "b".into()], 100.0, pos, rot, "synthetic").unwrap(), c, l)
     }
 
     #[test]
@@ -306,9 +271,7 @@ mod tests {
         assert!(ang[1] > 0.1, "{ang:?}");
         // null direction = [axis_child; axis_parent] / sqrt 2, axis = z in both
         let v = sp.eigenvectors[0];
-        assert!(
-            (v[2].abs() - 0.5f64.sqrt()).abs() < 1e-6 && (v[5].abs() - 0.5f64.sqrt()).abs() < 1e-6
-        );
+        assert!((v[2].abs() - 0.5f64.sqrt()).abs() < 1e-6 && (v[5].abs() - 0.5f64.sqrt()).abs() < 1e-6);
         // the truncated solution is the true one up to a shift along the axis
         let (lj, ci) = split(&sp.solve(&ne.rhs(), 1));
         let dl = lj - l;
@@ -320,14 +283,8 @@ mod tests {
     #[test]
     fn chunked_sums_do_not_depend_on_the_thread_count() {
         let (take, _, _) = ball_take(3 * CHUNK + 17, false);
-        let one = rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .build()
-            .unwrap();
-        let two = rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap();
+        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
         let a = one.install(|| accumulate(&take, &[(0, 1), (1, 0)], &FrameSelection::default()));
         let b = two.install(|| accumulate(&take, &[(0, 1), (1, 0)], &FrameSelection::default()));
         assert_eq!(a, b);
@@ -339,10 +296,7 @@ mod tests {
         let i = take.idx(4, 1);
         take.positions[i] = Vec3::NAN;
         take.mark_missing();
-        let sel = FrameSelection {
-            stride: 2,
-            ..Default::default()
-        };
+        let sel = FrameSelection { stride: 2, ..Default::default() };
         let ne = accumulate(&take, &[(0, 1)], &sel)[0];
         assert_eq!(ne.n, 49.0);
     }

@@ -18,10 +18,7 @@ pub struct Pose {
 }
 
 impl Pose {
-    pub const IDENTITY: Pose = Pose {
-        r: Quat::IDENTITY,
-        t: Vec3::ZERO,
-    };
+    pub const IDENTITY: Pose = Pose { r: Quat::IDENTITY, t: Vec3::ZERO };
     pub fn new(r: Quat, t: Vec3) -> Self {
         Pose { r, t }
     }
@@ -32,17 +29,11 @@ impl Pose {
     #[inline]
     pub fn inverse(&self) -> Pose {
         let ri = self.r.conjugate();
-        Pose {
-            r: ri,
-            t: -(ri * self.t),
-        }
+        Pose { r: ri, t: -(ri * self.t) }
     }
     #[inline]
     pub fn mul(&self, o: &Pose) -> Pose {
-        Pose {
-            r: self.r * o.r,
-            t: self.t + self.r * o.t,
-        }
+        Pose { r: self.r * o.r, t: self.t + self.r * o.t }
     }
 }
 
@@ -133,11 +124,7 @@ mod tests {
 
     #[test]
     fn rotvec_round_trip() {
-        for v in [
-            Vec3::new(0.3, -0.2, 0.9),
-            Vec3::new(1e-9, 0.0, 0.0),
-            Vec3::new(0.0, 3.0, 0.0),
-        ] {
+        for v in [Vec3::new(0.3, -0.2, 0.9), Vec3::new(1e-9, 0.0, 0.0), Vec3::new(0.0, 3.0, 0.0)] {
             let q = quat_from_rotvec(v);
             assert!((rotvec(q) - v).length() < 1e-9, "{v:?}");
         }
@@ -153,10 +140,7 @@ mod tests {
 
     #[test]
     fn pose_inverse() {
-        let p = Pose::new(
-            quat_from_rotvec(Vec3::new(0.4, 0.1, -0.3)),
-            Vec3::new(1.0, 2.0, 3.0),
-        );
+        let p = Pose::new(quat_from_rotvec(Vec3::new(0.4, 0.1, -0.3)), Vec3::new(1.0, 2.0, 3.0));
         let x = Vec3::new(0.3, -0.7, 0.2);
         assert!((p.inverse().apply(p.apply(x)) - x).length() < 1e-12);
     }

@@ -26,34 +26,19 @@ const ORTHONORMAL_TOL: f64 = 0.1;
 /// overrides the file's `fps`.
 pub fn read_npz(path: &Path, opts: &ReadOptions) -> Result<Take> {
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    read_archive(
-        std::io::BufReader::new(file),
-        &path.display().to_string(),
-        opts,
-    )
+    read_archive(std::io::BufReader::new(file), &path.display().to_string(), opts)
 }
 
 fn read_archive<R: Read + Seek>(reader: R, origin: &str, opts: &ReadOptions) -> Result<Take> {
     let bad = |m: String| Error::take(origin, m);
-    let mut zip =
-        zip::ZipArchive::new(reader).map_err(|e| bad(format!("not a zip archive ({e})")))?;
-    let held = zip
-        .file_names()
-        .map(str::to_string)
-        .collect::<Vec<_>>()
-        .join(", ");
-    let missing = |name: &str| {
-        bad(format!(
-            "missing array {name:?} (the archive holds: {held})"
-        ))
-    };
+    let mut zip = zip::ZipArchive::new(reader).map_err(|e| bad(format!("not a zip archive ({e})")))?;
+    let held = zip.file_names().map(str::to_string).collect::<Vec<_>>().join(", ");
+    let missing = |name: &str| bad(format!("missing array {name:?} (the archive holds: {held})"));
     let mut load = |name: &str| -> Result<Option<Array>> {
         let entry = format!("{name}.npy");
         let mut bytes = Vec::new();
         match zip.by_name(&entry) {
-            Ok(mut f) => f
-                .read_to_end(&mut bytes)
-                .map_err(|e| bad(format!("cannot read {entry}: {e}")))?,
+            Ok(mut f) => f.read_to_end(&mut bytes).map_err(|e| bad(format!("cannot read {entry}: {e}")))?,
             Err(zip::result::ZipError::FileNotFound) => return Ok(None),
             Err(e) => return Err(bad(format!("cannot read {entry}: {e}"))),
         };
@@ -64,29 +49,18 @@ fn read_archive<R: Read + Seek>(reader: R, origin: &str, opts: &ReadOptions) -> 
     let pshape = positions.shape.clone();
     let (frames, n_sensors) = match pshape[..] {
         [f, s, 3] => (f, s),
-        _ => {
-            return Err(bad(format!(
-                "positions: expected shape (frames, sensors, 3), got {}",
-                shape_str(&pshape)
-            )))
-        }
+        _ => return Err(bad(format!("positions: expected shape (frames, sensors, 3), got {}", shape_str(&pshape)))),
     };
     let positions = positions.nums("positions").map_err(bad)?;
     let rotations = load("rotations")?;
     let quaternions = load("quaternions")?;
     let sensors = load("sensors")?.ok_or_else(|| missing("sensors"))?;
     if sensors.shape.len() != 1 {
-        return Err(bad(format!(
-            "sensors: expected shape (sensors,), got {}",
-            shape_str(&sensors.shape)
-        )));
+        return Err(bad(format!("sensors: expected shape (sensors,), got {}", shape_str(&sensors.shape))));
     }
     let sensors = sensors.strs("sensors").map_err(bad)?;
     if sensors.len() != n_sensors {
-        return Err(bad(format!(
-            "sensors has {} labels but positions has {n_sensors} sensors",
-            sensors.len()
-        )));
+        return Err(bad(format!("sensors has {} labels but positions has {n_sensors} sensors", sensors.len())));
     }
     let file_fps = match load("fps")? {
         Some(a) => Some(a.scalar_num("fps").map_err(bad)?),
@@ -97,32 +71,19 @@ fn read_archive<R: Read + Seek>(reader: R, origin: &str, opts: &ReadOptions) -> 
         None => opts.units,
         Some(a) => {
             let text = a.scalar_str("units").map_err(bad)?;
-            let u = Units::parse(&text).ok_or_else(|| {
-                bad(format!(
-                    "units: unknown units {text:?} (expected m, cm, mm or in)"
-                ))
-            })?;
+            let u = Units::parse(&text)
+                .ok_or_else(|| bad(format!("units: unknown units {text:?} (expected m, cm, mm or in)")))?;
             if opts.units != Units::M && opts.units != u {
-                return Err(bad(format!(
-                    "units conflict: file says {}, --units says {}",
-                    u.name(),
-                    opts.units.name()
-                )));
+                return Err(bad(format!("units conflict: file says {}, --units says {}", u.name(), opts.units.name())));
             }
             u
         }
     };
     let scale = units.scale();
-    let positions: Vec<Vec3> = positions
-        .chunks_exact(3)
-        .map(|c| Vec3::new(c[0], c[1], c[2]) * scale)
-        .collect();
+    let positions: Vec<Vec3> = positions.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2]) * scale).collect();
 
     let want = |a: &Array, name: &str, tail: &[usize]| -> Result<()> {
-        if a.shape.len() == 2 + tail.len()
-            && a.shape[..2] == [frames, n_sensors]
-            && a.shape[2..] == *tail
-        {
+        if a.shape.len() == 2 + tail.len() && a.shape[..2] == [frames, n_sensors] && a.shape[2..] == *tail {
             return Ok(());
         }
         let t: Vec<String> = tail.iter().map(|d| d.to_string()).collect();
@@ -134,16 +95,11 @@ fn read_archive<R: Read + Seek>(reader: R, origin: &str, opts: &ReadOptions) -> 
     };
     match (rotations, quaternions) {
         (Some(_), Some(_)) => Err(bad("both rotations and quaternions given (keep one)".into())),
-        (None, None) => Err(bad(format!(
-            "missing array \"rotations\" or \"quaternions\" (the archive holds: {held})"
-        ))),
+        (None, None) => Err(bad(format!("missing array \"rotations\" or \"quaternions\" (the archive holds: {held})"))),
         (None, Some(q)) => {
             want(&q, "quaternions", &[4])?;
             let q = q.nums("quaternions").map_err(bad)?;
-            let q: Vec<[f64; 4]> = q
-                .chunks_exact(4)
-                .map(|c| [c[0], c[1], c[2], c[3]])
-                .collect();
+            let q: Vec<[f64; 4]> = q.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect();
             Take::from_quaternions(sensors, fps, positions, &q, origin)
         }
         (Some(r), None) => {
@@ -190,38 +146,20 @@ fn is_rotation(m: &Mat3) -> bool {
 pub fn write_npz(take: &Take, path: &Path) -> Result<()> {
     let (f, s) = (take.frames, take.n_sensors());
     if take.positions.len() != f * s || take.rotations.len() != f * s {
-        return Err(Error::Internal(format!(
-            "{}: take arrays do not hold {f} frames of {s} sensors",
-            take.origin
-        )));
+        return Err(Error::Internal(format!("{}: take arrays do not hold {f} frames of {s} sensors", take.origin)));
     }
-    let (mut pos, mut quat) = (
-        Vec::with_capacity(f * s * 24),
-        Vec::with_capacity(f * s * 32),
-    );
+    let (mut pos, mut quat) = (Vec::with_capacity(f * s * 24), Vec::with_capacity(f * s * 32));
     for (p, r) in take.positions.iter().zip(&take.rotations) {
         let valid = p.is_finite() && r.is_finite();
         let p = if valid { p.to_array() } else { [f64::NAN; 3] };
         let q = if valid { mat_to_wxyz(r) } else { [f64::NAN; 4] };
-        p.iter()
-            .for_each(|x| pos.extend_from_slice(&x.to_le_bytes()));
-        q.iter()
-            .for_each(|x| quat.extend_from_slice(&x.to_le_bytes()));
+        p.iter().for_each(|x| pos.extend_from_slice(&x.to_le_bytes()));
+        q.iter().for_each(|x| quat.extend_from_slice(&x.to_le_bytes()));
     }
-    let width = take
-        .sensors
-        .iter()
-        .map(|l| l.chars().count())
-        .max()
-        .unwrap_or(0)
-        .max(1);
+    let width = take.sensors.iter().map(|l| l.chars().count()).max().unwrap_or(0).max(1);
     let mut labels = Vec::with_capacity(s * width * 4);
     for l in &take.sensors {
-        let codes = l
-            .chars()
-            .map(u32::from)
-            .chain(std::iter::repeat(0))
-            .take(width);
+        let codes = l.chars().map(u32::from).chain(std::iter::repeat(0)).take(width);
         codes.for_each(|u| labels.extend_from_slice(&u.to_le_bytes()));
     }
     let entries = [
@@ -229,14 +167,9 @@ pub fn write_npz(take: &Take, path: &Path) -> Result<()> {
         ("quaternions", encode_npy("<f8", &[f, s, 4], &quat)),
         ("sensors", encode_npy(&format!("<U{width}"), &[s], &labels)),
         ("fps", encode_npy("<f8", &[], &take.fps.to_le_bytes())),
-        (
-            "units",
-            encode_npy("<U1", &[], &u32::from('m').to_le_bytes()),
-        ),
+        ("units", encode_npy("<U1", &[], &u32::from('m').to_le_bytes())),
     ];
-    let name = path
-        .file_name()
-        .map_or("take.npz".into(), |n| n.to_string_lossy().into_owned());
+    let name = path.file_name().map_or("take.npz".into(), |n| n.to_string_lossy().into_owned());
     static COUNTER: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
     let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let tmp = path.with_file_name(format!(".{name}.{}-{n}.tmp", std::process::id()));
@@ -267,15 +200,8 @@ fn write_archive<W: Write + Seek>(w: W, entries: &[(&str, Vec<u8>)]) -> zip::res
 /// A `.npy` file: C-order data (little endian) behind a version 1.0 header
 /// padded to a multiple of 64 bytes (2.0 if the header outgrows a u16).
 fn encode_npy(descr: &str, shape: &[usize], data: &[u8]) -> Vec<u8> {
-    let dict = format!(
-        "{{'descr': '{descr}', 'fortran_order': False, 'shape': {}, }}",
-        shape_str(shape)
-    );
-    let (major, prefix) = if dict.len() + 80 < u16::MAX as usize {
-        (1u8, 10)
-    } else {
-        (2, 12)
-    };
+    let dict = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {}, }}", shape_str(shape));
+    let (major, prefix) = if dict.len() + 80 < u16::MAX as usize { (1u8, 10) } else { (2, 12) };
     let hlen = (prefix + dict.len() + 1).div_ceil(64) * 64 - prefix;
     let mut out = b"\x93NUMPY".to_vec();
     out.extend_from_slice(&[major, 0]);
@@ -292,14 +218,7 @@ fn encode_npy(descr: &str, shape: &[usize], data: &[u8]) -> Vec<u8> {
 fn shape_str(shape: &[usize]) -> String {
     match shape {
         [d] => format!("({d},)"),
-        _ => format!(
-            "({})",
-            shape
-                .iter()
-                .map(|d| d.to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
+        _ => format!("({})", shape.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")),
     }
 }
 
@@ -323,19 +242,13 @@ impl Array {
     fn nums(self, name: &str) -> std::result::Result<Vec<f64>, String> {
         match self.data {
             Data::Num(v) => Ok(v),
-            Data::Str(_) => Err(format!(
-                "{name}: expected a numeric array, got dtype {}",
-                self.descr
-            )),
+            Data::Str(_) => Err(format!("{name}: expected a numeric array, got dtype {}", self.descr)),
         }
     }
     fn strs(self, name: &str) -> std::result::Result<Vec<String>, String> {
         match self.data {
             Data::Str(v) => Ok(v),
-            Data::Num(_) => Err(format!(
-                "{name}: expected a unicode string array, got dtype {}",
-                self.descr
-            )),
+            Data::Num(_) => Err(format!("{name}: expected a unicode string array, got dtype {}", self.descr)),
         }
     }
     fn scalar_num(self, name: &str) -> std::result::Result<f64, String> {
@@ -349,9 +262,7 @@ impl Array {
         let shape = shape_str(&self.shape);
         match &mut self.strs(name)?[..] {
             [x] => Ok(std::mem::take(x)),
-            _ => Err(format!(
-                "{name}: expected a single string, got shape {shape}"
-            )),
+            _ => Err(format!("{name}: expected a single string, got shape {shape}")),
         }
     }
 }
@@ -373,25 +284,18 @@ fn parse_descr(descr: &str) -> std::result::Result<(Kind, usize, bool), String> 
     };
     let big = order == '>' || (order == '=' && cfg!(target_endian = "big"));
     if rest.starts_with('O') {
-        return Err(
-            "object arrays are refused (pickled data); save sensors as a fixed-width unicode \
+        return Err("object arrays are refused (pickled data); save sensors as a fixed-width unicode \
                     array, e.g. np.array(labels, dtype=str)"
-                .into(),
-        );
+            .into());
     }
     let n: Option<usize> = rest.get(1..).and_then(|n| n.parse().ok());
     match (rest.chars().next(), n) {
         (Some('f'), Some(n @ (4 | 8))) => Ok((Kind::Float, n, big)),
         (Some('i'), Some(n @ (1 | 2 | 4 | 8))) => Ok((Kind::Int, n, big)),
         (Some('u'), Some(n @ (1 | 2 | 4 | 8))) => Ok((Kind::UInt, n, big)),
-        (Some('U'), Some(n @ 1..)) => n
-            .checked_mul(4)
-            .map(|b| (Kind::Unicode, b, big))
-            .ok_or("dtype too wide".into()),
+        (Some('U'), Some(n @ 1..)) => n.checked_mul(4).map(|b| (Kind::Unicode, b, big)).ok_or("dtype too wide".into()),
         (Some('S'), Some(n @ 1..)) => Ok((Kind::Bytes, n, big)),
-        _ => Err(format!(
-            "unsupported dtype {descr:?} (expected <f8, <f4, an integer or <U strings)"
-        )),
+        _ => Err(format!("unsupported dtype {descr:?} (expected <f8, <f4, an integer or <U strings)")),
     }
 }
 
@@ -402,77 +306,42 @@ fn parse_npy(entry: &str, b: &[u8]) -> std::result::Result<Array, String> {
         return Err(format!("{entry} is not a .npy array (bad magic)"));
     }
     let (hlen, start) = match b.get(6).ok_or_else(truncated)? {
-        1 => (
-            b.get(8..10)
-                .map(|l| u16::from_le_bytes([l[0], l[1]]) as usize),
-            10,
-        ),
-        2 | 3 => (
-            b.get(8..12)
-                .map(|l| u32::from_le_bytes([l[0], l[1], l[2], l[3]]) as usize),
-            12,
-        ),
+        1 => (b.get(8..10).map(|l| u16::from_le_bytes([l[0], l[1]]) as usize), 10),
+        2 | 3 => (b.get(8..12).map(|l| u32::from_le_bytes([l[0], l[1], l[2], l[3]]) as usize), 12),
         v => return Err(format!("{entry}: unsupported .npy format version {v}")),
     };
-    let end = hlen
-        .ok_or_else(truncated)?
-        .checked_add(start)
-        .ok_or_else(truncated)?;
+    let end = hlen.ok_or_else(truncated)?.checked_add(start).ok_or_else(truncated)?;
     let header = b.get(start..end).ok_or_else(truncated)?;
     let body = b.get(end..).ok_or_else(truncated)?;
     let text = match b.get(6) {
-        Some(3) => String::from_utf8(header.to_vec())
-            .map_err(|_| format!("{entry}: header is not UTF-8"))?,
+        Some(3) => String::from_utf8(header.to_vec()).map_err(|_| format!("{entry}: header is not UTF-8"))?,
         _ => header.iter().map(|&c| c as char).collect(), // latin-1
     };
     let (descr, fortran, shape) = parse_header(&text).map_err(|e| format!("{entry}: {e}"))?;
     let (kind, size, big) = parse_descr(&descr).map_err(|e| format!("{entry}: {e}"))?;
     let count = shape.iter().try_fold(1usize, |a, &d| a.checked_mul(d));
-    let nbytes = count
-        .and_then(|c| c.checked_mul(size))
-        .ok_or_else(|| format!("{entry}: shape too large"))?;
+    let nbytes = count.and_then(|c| c.checked_mul(size)).ok_or_else(|| format!("{entry}: shape too large"))?;
     if body.len() < nbytes {
-        return Err(format!(
-            "truncated {entry} (data needs {nbytes} bytes, has {})",
-            body.len()
-        ));
+        return Err(format!("truncated {entry} (data needs {nbytes} bytes, has {})", body.len()));
     }
     if body.len() > nbytes {
-        return Err(format!(
-            "{entry}: {} bytes after the data of shape {}",
-            body.len() - nbytes,
-            shape_str(&shape)
-        ));
+        return Err(format!("{entry}: {} bytes after the data of shape {}", body.len() - nbytes, shape_str(&shape)));
     }
     let items = body.chunks_exact(size);
     let mut data = match kind {
-        Kind::Float if size == 4 => Data::Num(
-            items
-                .map(|c| f32::from_le_bytes(word(c, big)) as f64)
-                .collect(),
-        ),
+        Kind::Float if size == 4 => Data::Num(items.map(|c| f32::from_le_bytes(word(c, big)) as f64).collect()),
         Kind::Float => Data::Num(items.map(|c| f64::from_le_bytes(word(c, big))).collect()),
-        Kind::Int | Kind::UInt => {
-            Data::Num(items.map(|c| int(c, big, kind == Kind::Int)).collect())
-        }
+        Kind::Int | Kind::UInt => Data::Num(items.map(|c| int(c, big, kind == Kind::Int)).collect()),
         Kind::Unicode => Data::Str(
             items
-                .map(|c| {
-                    c.chunks_exact(4)
-                        .map(|u| char::from_u32(u32::from_le_bytes(word(u, big))))
-                        .collect()
-                })
+                .map(|c| c.chunks_exact(4).map(|u| char::from_u32(u32::from_le_bytes(word(u, big)))).collect())
                 .map(|s: Option<String>| s.map(|s| s.trim_end_matches('\0').to_string()))
                 .collect::<Option<_>>()
                 .ok_or_else(|| format!("{entry}: invalid unicode code point"))?,
         ),
         Kind::Bytes => Data::Str(
             items
-                .map(|c| {
-                    String::from_utf8(c.to_vec())
-                        .map(|s| s.trim_end_matches('\0').to_string())
-                        .ok()
-                })
+                .map(|c| String::from_utf8(c.to_vec()).map(|s| s.trim_end_matches('\0').to_string()).ok())
                 .collect::<Option<_>>()
                 .ok_or_else(|| format!("{entry}: byte strings are not UTF-8"))?,
         ),
@@ -500,11 +369,7 @@ fn word<const N: usize>(c: &[u8], big: bool) -> [u8; N] {
 /// A 1- to 8-byte integer as f64.
 fn int(c: &[u8], big: bool, signed: bool) -> f64 {
     let fold = |v: u64, b: &u8| (v << 8) | u64::from(*b);
-    let v = if big {
-        c.iter().fold(0, fold)
-    } else {
-        c.iter().rev().fold(0, fold)
-    };
+    let v = if big { c.iter().fold(0, fold) } else { c.iter().rev().fold(0, fold) };
     let shift = 64 - 8 * c.len().clamp(1, 8) as u32;
     if signed {
         (((v << shift) as i64) >> shift) as f64
@@ -549,11 +414,7 @@ enum Lit {
 
 /// Reads the header dict: `descr`, `fortran_order`, `shape`.
 fn parse_header(text: &str) -> std::result::Result<(String, bool, Vec<usize>), String> {
-    let mut p = Lexer {
-        c: text.chars().collect(),
-        i: 0,
-        depth: 0,
-    };
+    let mut p = Lexer { c: text.chars().collect(), i: 0, depth: 0 };
     let Lit::Dict(pairs) = p.value()? else {
         return Err("header is not a dict".into());
     };
@@ -562,9 +423,7 @@ fn parse_header(text: &str) -> std::result::Result<(String, bool, Vec<usize>), S
         return Err("unexpected text after the header dict".into());
     }
     let get = |key: &str| {
-        let hit = pairs
-            .iter()
-            .find(|(k, _)| matches!(k, Lit::Str(s) if s == key));
+        let hit = pairs.iter().find(|(k, _)| matches!(k, Lit::Str(s) if s == key));
         hit.map(|(_, v)| v).ok_or(format!("header lacks {key:?}"))
     };
     let descr = match get("descr")? {
@@ -582,11 +441,7 @@ fn parse_header(text: &str) -> std::result::Result<(String, bool, Vec<usize>), S
         Lit::Int(n) => Ok(*n),
         _ => Err("header 'shape' holds a non-integer".to_string()),
     });
-    Ok((
-        descr,
-        *fortran,
-        shape.collect::<std::result::Result<_, _>>()?,
-    ))
+    Ok((descr, *fortran, shape.collect::<std::result::Result<_, _>>()?))
 }
 
 struct Lexer {
@@ -656,19 +511,12 @@ impl Lexer {
                     }
                 }
                 self.depth -= 1;
-                Ok(if open == '{' {
-                    Lit::Dict(pairs)
-                } else {
-                    Lit::Seq(items)
-                })
+                Ok(if open == '{' { Lit::Dict(pairs) } else { Lit::Seq(items) })
             }
             Some(c) if c.is_ascii_digit() => {
                 let mut n = 0usize;
                 while let Some(d) = self.peek().and_then(|c| c.to_digit(10)) {
-                    n = n
-                        .checked_mul(10)
-                        .and_then(|n| n.checked_add(d as usize))
-                        .ok_or("header number too large")?;
+                    n = n.checked_mul(10).and_then(|n| n.checked_add(d as usize)).ok_or("header number too large")?;
                     self.i += 1;
                 }
                 self.i += usize::from(self.peek() == Some('L')); // Python 2 long
@@ -679,12 +527,7 @@ impl Lexer {
                 while self.peek().is_some_and(char::is_alphanumeric) {
                     self.i += 1;
                 }
-                match self
-                    .c
-                    .get(start..self.i)
-                    .map(|w| w.iter().collect::<String>())
-                    .as_deref()
-                {
+                match self.c.get(start..self.i).map(|w| w.iter().collect::<String>()).as_deref() {
                     Some("True") => Ok(Lit::Bool(true)),
                     Some("False") => Ok(Lit::Bool(false)),
                     Some("None") => Ok(Lit::None),
@@ -704,22 +547,12 @@ mod tests {
     use std::io::Cursor;
 
     fn f8(shape: &[usize], v: &[f64]) -> Vec<u8> {
-        encode_npy(
-            "<f8",
-            shape,
-            &v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<_>>(),
-        )
+        encode_npy("<f8", shape, &v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<_>>())
     }
     fn labels(l: &[&str]) -> Vec<u8> {
         let w = l.iter().map(|s| s.chars().count()).max().unwrap_or(1);
-        let codes = l
-            .iter()
-            .flat_map(|s| s.chars().map(u32::from).chain(std::iter::repeat(0)).take(w));
-        encode_npy(
-            &format!("<U{w}"),
-            &[l.len()],
-            &codes.flat_map(u32::to_le_bytes).collect::<Vec<_>>(),
-        )
+        let codes = l.iter().flat_map(|s| s.chars().map(u32::from).chain(std::iter::repeat(0)).take(w));
+        encode_npy(&format!("<U{w}"), &[l.len()], &codes.flat_map(u32::to_le_bytes).collect::<Vec<_>>())
     }
     /// A `.npy` with a hand-written header (padding not needed by the reader).
     fn raw(major: u8, header: &str, data: &[u8]) -> Vec<u8> {
@@ -734,9 +567,7 @@ mod tests {
         b
     }
     fn zip_of(entries: &[(&str, Vec<u8>)]) -> Vec<u8> {
-        write_archive(Cursor::new(Vec::new()), entries)
-            .unwrap()
-            .into_inner()
+        write_archive(Cursor::new(Vec::new()), entries).unwrap().into_inner()
     }
     fn read(bytes: Vec<u8>, opts: &ReadOptions) -> Result<Take> {
         read_archive(Cursor::new(bytes), "take.npz", opts)
@@ -748,10 +579,7 @@ mod tests {
     fn basic(extra: Vec<(&'static str, Vec<u8>)>) -> Vec<u8> {
         let mut e = vec![
             ("positions", f8(&[1, 2, 3], &[0.0, 1.0, 2.0, 3.0, 4.0, 5.0])),
-            (
-                "quaternions",
-                f8(&[1, 2, 4], &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]),
-            ),
+            ("quaternions", f8(&[1, 2, 4], &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])),
             ("sensors", labels(&["pelvis", "chest"])),
             ("fps", f8(&[], &[100.0])),
         ];
@@ -766,193 +594,85 @@ mod tests {
 
     #[test]
     fn round_trip() {
-        let rots: Vec<Mat3> = (0..6)
-            .map(|i| {
-                Mat3::from_quat(Quat::from_euler(
-                    glam::EulerRot::XYZ,
-                    0.3 * i as f64,
-                    -0.7,
-                    2.9,
-                ))
-            })
-            .collect();
-        let pos: Vec<Vec3> = (0..6)
-            .map(|i| Vec3::new(0.1 * i as f64, -1.0 / 3.0, 1e-300))
-            .collect();
+        let rots: Vec<Mat3> =
+            (0..6).map(|i| Mat3::from_quat(Quat::from_euler(glam::EulerRot::XYZ, 0.3 * i as f64, -0.7, 2.9))).collect();
+        let pos: Vec<Vec3> = (0..6).map(|i| Vec3::new(0.1 * i as f64, -1.0 / 3.0, 1e-300)).collect();
         let mut take = Take::new(vec!["a".into(), "b".into()], 120.0, pos, rots, "mem").unwrap();
         take.rotations[3] = Mat3::NAN; // frame 1, sensor b
         take.mark_missing();
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("t.npz");
         write_npz(&take, &path).unwrap();
-        assert_eq!(
-            std::fs::read_dir(dir.path()).unwrap().count(),
-            1,
-            "temporary file left behind"
-        );
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "temporary file left behind");
         let back = read_npz(&path, &ReadOptions::default()).unwrap();
-        assert_eq!(
-            (back.sensors.clone(), back.fps, back.frames),
-            (take.sensors.clone(), 120.0, 3)
-        );
+        assert_eq!((back.sensors.clone(), back.fps, back.frames), (take.sensors.clone(), 120.0, 3));
         assert!(back.warnings.is_empty());
         for i in 0..6 {
             if i == 3 {
                 assert!(back.positions[i].is_nan() && back.rotations[i].is_nan());
                 continue;
             }
-            assert_eq!(
-                back.positions[i].to_array().map(f64::to_bits),
-                take.positions[i].to_array().map(f64::to_bits)
-            );
-            assert!(
-                back.rotations[i].abs_diff_eq(take.rotations[i], 1e-12),
-                "sample {i}"
-            );
+            assert_eq!(back.positions[i].to_array().map(f64::to_bits), take.positions[i].to_array().map(f64::to_bits));
+            assert!(back.rotations[i].abs_diff_eq(take.rotations[i], 1e-12), "sample {i}");
         }
     }
 
     #[test]
     fn dtypes_and_headers() {
-        let be: Vec<u8> = [1.5f64, -2.25]
-            .iter()
-            .flat_map(|x| x.to_be_bytes())
-            .collect();
-        let a = parse_npy(
-            "x.npy",
-            &raw(
-                1,
-                "{'descr': '>f8', 'fortran_order': False, 'shape': (2,), }\n",
-                &be,
-            ),
-        )
-        .unwrap();
+        let be: Vec<u8> = [1.5f64, -2.25].iter().flat_map(|x| x.to_be_bytes()).collect();
+        let a =
+            parse_npy("x.npy", &raw(1, "{'descr': '>f8', 'fortran_order': False, 'shape': (2,), }\n", &be)).unwrap();
         assert_eq!(a.data, Data::Num(vec![1.5, -2.25]));
-        let f4 = raw(
-            1,
-            "{'descr':'<f4','fortran_order':False,'shape':()}",
-            &0.1f32.to_le_bytes(),
-        );
-        assert_eq!(
-            parse_npy("x.npy", &f4).unwrap().data,
-            Data::Num(vec![0.1f32 as f64])
-        );
-        let f4be = raw(
-            1,
-            "{'descr':'>f4','fortran_order':False,'shape':()}",
-            &(-3.5f32).to_be_bytes(),
-        );
-        assert_eq!(
-            parse_npy("x.npy", &f4be).unwrap().data,
-            Data::Num(vec![-3.5])
-        );
+        let f4 = raw(1, "{'descr':'<f4','fortran_order':False,'shape':()}", &0.1f32.to_le_bytes());
+        assert_eq!(parse_npy("x.npy", &f4).unwrap().data, Data::Num(vec![0.1f32 as f64]));
+        let f4be = raw(1, "{'descr':'>f4','fortran_order':False,'shape':()}", &(-3.5f32).to_be_bytes());
+        assert_eq!(parse_npy("x.npy", &f4be).unwrap().data, Data::Num(vec![-3.5]));
         let v2 = raw(
             2,
             " { \"shape\" : ( 1 , 2 , ) ,'fortran_order':False, 'descr' : '<i4' , }  \n",
             &[0xff, 0xff, 0xff, 0xff, 7, 0, 0, 0],
         );
         let a = parse_npy("x.npy", &v2).unwrap();
-        assert_eq!(
-            (a.shape.clone(), a.data),
-            (vec![1, 2], Data::Num(vec![-1.0, 7.0]))
-        );
-        let col_major: Vec<u8> = [1.0f64, 4.0, 2.0, 5.0, 3.0, 6.0]
-            .iter()
-            .flat_map(|x| x.to_le_bytes())
-            .collect();
-        let fo = raw(
-            3,
-            "{'descr': '<f8', 'fortran_order': True, 'shape': (2, 3)}",
-            &col_major,
-        );
-        assert_eq!(
-            parse_npy("x.npy", &fo).unwrap().data,
-            Data::Num(vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
-        );
-        let ube: Vec<u8> = "ab\0c\0\0"
-            .chars()
-            .flat_map(|c| u32::from(c).to_be_bytes())
-            .collect();
-        let u = raw(
-            1,
-            "{'descr': '>U3', 'fortran_order': False, 'shape': (2,)}",
-            &ube,
-        );
-        assert_eq!(
-            parse_npy("x.npy", &u).unwrap().data,
-            Data::Str(vec!["ab".into(), "c".into()])
-        );
-        let s = raw(
-            1,
-            "{'descr': '|S4', 'fortran_order': False, 'shape': (2,)}",
-            b"hip\0knee",
-        );
-        assert_eq!(
-            parse_npy("x.npy", &s).unwrap().data,
-            Data::Str(vec!["hip".into(), "knee".into()])
-        );
+        assert_eq!((a.shape.clone(), a.data), (vec![1, 2], Data::Num(vec![-1.0, 7.0])));
+        let col_major: Vec<u8> = [1.0f64, 4.0, 2.0, 5.0, 3.0, 6.0].iter().flat_map(|x| x.to_le_bytes()).collect();
+        let fo = raw(3, "{'descr': '<f8', 'fortran_order': True, 'shape': (2, 3)}", &col_major);
+        assert_eq!(parse_npy("x.npy", &fo).unwrap().data, Data::Num(vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]));
+        let ube: Vec<u8> = "ab\0c\0\0".chars().flat_map(|c| u32::from(c).to_be_bytes()).collect();
+        let u = raw(1, "{'descr': '>U3', 'fortran_order': False, 'shape': (2,)}", &ube);
+        assert_eq!(parse_npy("x.npy", &u).unwrap().data, Data::Str(vec!["ab".into(), "c".into()]));
+        let s = raw(1, "{'descr': '|S4', 'fortran_order': False, 'shape': (2,)}", b"hip\0knee");
+        assert_eq!(parse_npy("x.npy", &s).unwrap().data, Data::Str(vec!["hip".into(), "knee".into()]));
         let npy = labels(&["pelvis", "chest"]);
-        assert_eq!(
-            (npy.len() - 2 * 6 * 4) % 64,
-            0,
-            "header padded to a multiple of 64 bytes"
-        );
+        assert_eq!((npy.len() - 2 * 6 * 4) % 64, 0, "header padded to a multiple of 64 bytes");
     }
 
     #[test]
     fn refusals_name_file_and_array() {
         let opts = ReadOptions::default();
-        let obj = raw(
-            1,
-            "{'descr': '|O', 'fortran_order': False, 'shape': (2,), }",
-            &[0x80, 0x02],
-        );
+        let obj = raw(1, "{'descr': '|O', 'fortran_order': False, 'shape': (2,), }", &[0x80, 0x02]);
         let e = err(basic(vec![("sensors", obj)]), &opts);
-        assert!(
-            e.starts_with("take.npz: sensors.npy: object arrays are refused"),
-            "{e}"
-        );
+        assert!(e.starts_with("take.npz: sensors.npy: object arrays are refused"), "{e}");
         let e = err(basic(vec![("positions", f8(&[10, 4], &[0.0; 40]))]), &opts);
-        assert_eq!(
-            e,
-            "take.npz: positions: expected shape (frames, sensors, 3), got (10, 4)"
-        );
+        assert_eq!(e, "take.npz: positions: expected shape (frames, sensors, 3), got (10, 4)");
         let e = err(basic(vec![("sensors", vec![])]), &opts);
         assert!(e.starts_with("take.npz: missing array \"sensors\""), "{e}");
         let e = err(basic(vec![("sensors", labels(&["pelvis"]))]), &opts);
-        assert_eq!(
-            e,
-            "take.npz: sensors has 1 labels but positions has 2 sensors"
-        );
-        let e = err(
-            basic(vec![("rotations", f8(&[1, 2, 3, 3], &[0.0; 18]))]),
-            &opts,
-        );
+        assert_eq!(e, "take.npz: sensors has 1 labels but positions has 2 sensors");
+        let e = err(basic(vec![("rotations", f8(&[1, 2, 3, 3], &[0.0; 18]))]), &opts);
         assert!(e.contains("both rotations and quaternions"), "{e}");
-        let e = err(
-            basic(vec![("quaternions", f8(&[1, 3, 4], &[0.0; 12]))]),
-            &opts,
-        );
+        let e = err(basic(vec![("quaternions", f8(&[1, 3, 4], &[0.0; 12]))]), &opts);
         assert!(e.contains("quaternions: expected shape (1, 2, 4)"), "{e}");
         let mut short = f8(&[1, 2, 3], &[0.0; 6]);
         short.truncate(short.len() - 5);
         let e = err(basic(vec![("positions", short)]), &opts);
         assert!(e.starts_with("take.npz: truncated positions.npy"), "{e}");
-        assert!(err(b"PK\x03\x04 not really".to_vec(), &opts)
-            .starts_with("take.npz: not a zip archive"));
+        assert!(err(b"PK\x03\x04 not really".to_vec(), &opts).starts_with("take.npz: not a zip archive"));
         let e = err(basic(vec![("fps", labels(&["fast"]))]), &opts);
-        assert!(
-            e.contains("fps: expected a numeric array, got dtype <U4"),
-            "{e}"
-        );
+        assert!(e.contains("fps: expected a numeric array, got dtype <U4"), "{e}");
         let e = err(
             basic(vec![(
                 "positions",
-                raw(
-                    1,
-                    "{'descr': [('x', '<f8')], 'fortran_order': False, 'shape': (1,)}",
-                    &[0; 8],
-                ),
+                raw(1, "{'descr': [('x', '<f8')], 'fortran_order': False, 'shape': (1,)}", &[0; 8]),
             )]),
             &opts,
         );
@@ -961,57 +681,21 @@ mod tests {
 
     #[test]
     fn units_fps_and_integers() {
-        let cm = encode_npy(
-            "<U2",
-            &[],
-            &"cm"
-                .chars()
-                .flat_map(|c| u32::from(c).to_le_bytes())
-                .collect::<Vec<_>>(),
-        );
-        let mm = ReadOptions {
-            units: Units::Mm,
-            fps: None,
-        };
+        let cm = encode_npy("<U2", &[], &"cm".chars().flat_map(|c| u32::from(c).to_le_bytes()).collect::<Vec<_>>());
+        let mm = ReadOptions { units: Units::Mm, fps: None };
         let e = err(basic(vec![("units", cm.clone())]), &mm);
         assert_eq!(e, "take.npz: units conflict: file says cm, --units says mm");
         let t = read(basic(vec![("units", cm.clone())]), &ReadOptions::default()).unwrap();
         assert_eq!(t.position(0, 1), Vec3::new(0.03, 0.04, 0.05));
-        let t = read(
-            basic(vec![("units", cm)]),
-            &ReadOptions {
-                units: Units::Cm,
-                fps: Some(50.0),
-            },
-        )
-        .unwrap();
-        assert_eq!(
-            (t.fps, t.position(0, 0)),
-            (50.0, Vec3::new(0.0, 0.01, 0.02))
-        );
+        let t = read(basic(vec![("units", cm)]), &ReadOptions { units: Units::Cm, fps: Some(50.0) }).unwrap();
+        assert_eq!((t.fps, t.position(0, 0)), (50.0, Vec3::new(0.0, 0.01, 0.02)));
         let t = read(basic(vec![]), &mm).unwrap();
         assert_eq!(t.position(0, 0).y, 0.001);
         let i8 = encode_npy("<i8", &[1], &240i64.to_le_bytes());
-        assert_eq!(
-            read(basic(vec![("fps", i8)]), &ReadOptions::default())
-                .unwrap()
-                .fps,
-            240.0
-        );
+        assert_eq!(read(basic(vec![("fps", i8)]), &ReadOptions::default()).unwrap().fps, 240.0);
         let e = err(basic(vec![("fps", vec![])]), &ReadOptions::default());
         assert!(e.starts_with("take.npz: missing array \"fps\""), "{e}");
-        assert_eq!(
-            read(
-                basic(vec![("fps", vec![])]),
-                &ReadOptions {
-                    fps: Some(60.0),
-                    ..mm
-                }
-            )
-            .unwrap()
-            .fps,
-            60.0
-        );
+        assert_eq!(read(basic(vec![("fps", vec![])]), &ReadOptions { fps: Some(60.0), ..mm }).unwrap().fps, 60.0);
     }
 
     #[test]
@@ -1019,28 +703,13 @@ mod tests {
         let q = f8(&[1, 2, 4], &[0.5, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
         let t = read(basic(vec![("quaternions", q)]), &ReadOptions::default()).unwrap();
         assert!(!t.is_valid(0, 0) && t.position(0, 0).is_nan() && t.is_valid(0, 1));
-        assert!(
-            t.warnings.len() == 1 && t.warnings[0].contains("sensor pelvis"),
-            "{:?}",
-            t.warnings
-        );
+        assert!(t.warnings.len() == 1 && t.warnings[0].contains("sensor pelvis"), "{:?}", t.warnings);
         // rotations: sensor 0 is a reflection, sensor 1 a rotation of 90° about z (rows).
-        let r = [
-            -1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0,
-            1.0,
-        ];
-        let bytes = basic(vec![
-            ("quaternions", vec![]),
-            ("rotations", f8(&[1, 2, 3, 3], &r)),
-        ]);
+        let r = [-1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0];
+        let bytes = basic(vec![("quaternions", vec![]), ("rotations", f8(&[1, 2, 3, 3], &r))]);
         let t = read(bytes, &ReadOptions::default()).unwrap();
-        assert!(
-            !t.is_valid(0, 0) && t.warnings.len() == 1 && t.warnings[0].contains("orthonormal")
-        );
-        assert!(
-            (t.rotation(0, 1) * Vec3::X - Vec3::Y).length() < 1e-15,
-            "row-major R maps x to y"
-        );
+        assert!(!t.is_valid(0, 0) && t.warnings.len() == 1 && t.warnings[0].contains("orthonormal"));
+        assert!((t.rotation(0, 1) * Vec3::X - Vec3::Y).length() < 1e-15, "row-major R maps x to y");
     }
 
     #[test]
@@ -1101,25 +770,14 @@ mod tests {
     #[test]
     fn reads_numpy_output() {
         let hex = NUMPY_NPZ.as_bytes();
-        let bytes: Vec<u8> = hex
-            .chunks(2)
-            .map(|c| u8::from_str_radix(std::str::from_utf8(c).unwrap(), 16).unwrap())
-            .collect();
+        let bytes: Vec<u8> =
+            hex.chunks(2).map(|c| u8::from_str_radix(std::str::from_utf8(c).unwrap(), 16).unwrap()).collect();
         let t = read(bytes, &ReadOptions::default()).unwrap();
-        assert_eq!(
-            (t.sensors.clone(), t.fps, t.frames),
-            (vec!["pelvis".to_string(), "chest".into()], 120.0, 2)
-        );
+        assert_eq!((t.sensors.clone(), t.fps, t.frames), (vec!["pelvis".to_string(), "chest".into()], 120.0, 2));
         assert_eq!(t.position(0, 1), Vec3::new(10.0, 120.0, 95.0) * 0.01);
         assert!(t.rotation(0, 0).abs_diff_eq(Mat3::IDENTITY, 1e-15));
-        assert!(
-            (t.rotation(0, 1) * Vec3::X - Vec3::Y).length() < 1e-15,
-            "w first: 90° about z"
-        );
-        assert!(
-            (t.rotation(1, 0) * Vec3::Y - Vec3::Z).length() < 1e-15,
-            "90° about x"
-        );
+        assert!((t.rotation(0, 1) * Vec3::X - Vec3::Y).length() < 1e-15, "w first: 90° about z");
+        assert!((t.rotation(1, 0) * Vec3::Y - Vec3::Z).length() < 1e-15, "90° about x");
         assert!(!t.is_valid(1, 1) && t.is_valid(1, 0) && t.warnings.is_empty());
     }
 }

@@ -96,12 +96,7 @@ impl Solution {
 }
 
 /// Steps 1-3 on a take.
-pub fn solve(
-    take: &Take,
-    template: &Template,
-    opts: &SolveOptions,
-    progress: &dyn Progress,
-) -> Result<Solution> {
+pub fn solve(take: &Take, template: &Template, opts: &SolveOptions, progress: &dyn Progress) -> Result<Solution> {
     progress.begin("step 1: joint vectors", take.frames as u64);
     let cal = calibrate(take, template, &opts.calibrate)?;
     progress.advance(take.frames as u64);
@@ -133,9 +128,8 @@ pub fn solve_calibrated(
             connect::join(&cal, relaxed_f, &mut joined);
             let gaps: Vec<f64> = (0..ns)
                 .map(|s| match &cal.joints[s] {
-                    Some(j) => (relaxed_f[j.parent].apply(j.in_parent)
-                        - relaxed_f[s].apply(cal.segments[s].proximal))
-                    .length_squared(),
+                    Some(j) => (relaxed_f[j.parent].apply(j.in_parent) - relaxed_f[s].apply(cal.segments[s].proximal))
+                        .length_squared(),
                     None => 0.0,
                 })
                 .collect();
@@ -169,9 +163,7 @@ pub fn solve_calibrated(
         joined.extend(j);
         for s in 0..ns {
             gap_sum[s] += g[s];
-            let is_chain_joint = cal.joints[s]
-                .as_ref()
-                .is_some_and(|jc| cal.is_chain(s) || cal.is_chain(jc.parent));
+            let is_chain_joint = cal.joints[s].as_ref().is_some_and(|jc| cal.is_chain(s) || cal.is_chain(jc.parent));
             if is_chain_joint {
                 chain_gap_max = chain_gap_max.max(g[s].sqrt());
             }
@@ -187,17 +179,11 @@ pub fn solve_calibrated(
     progress.end();
     let n = frames.max(1) as f64;
     let mk = |e: &[(f64, f64)]| EndErrors {
-        per_end: leaves
-            .iter()
-            .zip(e)
-            .map(|(&s, &(sum, max))| (s, sum / n, max))
-            .collect(),
+        per_end: leaves.iter().zip(e).map(|(&s, &(sum, max))| (s, sum / n, max)).collect(),
     };
     let steps: Vec<u32> = relaxed.stats.iter().map(|s| s.steps).collect();
     let report = SolveReport {
-        rms_gap_relaxed: (0..ns)
-            .map(|s| cal.joints[s].as_ref().map(|_| (gap_sum[s] / n).sqrt()))
-            .collect(),
+        rms_gap_relaxed: (0..ns).map(|s| cal.joints[s].as_ref().map(|_| (gap_sum[s] / n).sqrt())).collect(),
         chain_gap_max,
         ends_unrelaxed: mk(&ends_u),
         ends_relaxed: mk(&ends_r),
@@ -245,19 +231,10 @@ pub fn fill_missing(take: &Take, cal: &Calibration) -> (Take, Vec<(usize, usize)
                     let t = (f - a) as f64 / (b - a) as f64;
                     let qa = crate::math::quat_from_mat(&take.rotation(a, i));
                     let qb = crate::math::quat_from_mat(&take.rotation(b, i));
-                    (
-                        take.position(a, i).lerp(take.position(b, i), t),
-                        qa.slerp(qb, t),
-                    )
+                    (take.position(a, i).lerp(take.position(b, i), t), qa.slerp(qb, t))
                 }
-                (Some(a), None) => (
-                    take.position(a, i),
-                    crate::math::quat_from_mat(&take.rotation(a, i)),
-                ),
-                (None, Some(b)) => (
-                    take.position(b, i),
-                    crate::math::quat_from_mat(&take.rotation(b, i)),
-                ),
+                (Some(a), None) => (take.position(a, i), crate::math::quat_from_mat(&take.rotation(a, i))),
+                (None, Some(b)) => (take.position(b, i), crate::math::quat_from_mat(&take.rotation(b, i))),
                 (None, None) => unreachable!("valid is not empty"),
             };
             let idx = out.idx(f, i);
@@ -312,35 +289,18 @@ fn to_json(cal: &Calibration, sol: Option<&Solution>) -> Value {
         o.insert("in_child_sensor".into(), v3(j.in_child));
         o.insert("kind".into(), json!(j.kind.name()));
         o.insert("axis".into(), j.axis.map_or(Value::Null, |(a, _)| v3(a)));
-        o.insert(
-            "axis_in_child_sensor".into(),
-            j.axis.map_or(Value::Null, |(_, a)| v3(a)),
-        );
+        o.insert("axis_in_child_sensor".into(), j.axis.map_or(Value::Null, |(_, a)| v3(a)));
         o.insert("placement".into(), json!(j.placement));
-        o.insert(
-            "rom_deg".into(),
-            j.fit
-                .as_ref()
-                .map_or(Value::Null, |f| json!(round(f.rom_deg, 3))),
-        );
-        o.insert(
-            "rms_gap_ls".into(),
-            j.rms_gap_ls.map_or(Value::Null, |g| json!(round(g, 9))),
-        );
+        o.insert("rom_deg".into(), j.fit.as_ref().map_or(Value::Null, |f| json!(round(f.rom_deg, 3))));
+        o.insert("rms_gap_ls".into(), j.rms_gap_ls.map_or(Value::Null, |g| json!(round(g, 9))));
         o.insert(
             "rms_gap_relaxed".into(),
             sol.and_then(|s| s.report.rms_gap_relaxed[j.child]).map_or(Value::Null, |g| json!(round(g, 9))),
         );
         if let Some(f) = &j.fit {
             o.insert("frames_used".into(), json!(f.frames_used));
-            o.insert(
-                "singular_values".into(),
-                json!(f.singular_values.map(|x| round(x, 6))),
-            );
-            o.insert(
-                "angles_deg".into(),
-                json!(f.angles_deg.map(|x| round(x, 4))),
-            );
+            o.insert("singular_values".into(), json!(f.singular_values.map(|x| round(x, 6))));
+            o.insert("angles_deg".into(), json!(f.angles_deg.map(|x| round(x, 4))));
             o.insert("noise_deg".into(), json!(round(f.noise_deg, 4)));
             o.insert("threshold_deg".into(), json!(round(f.threshold_deg, 4)));
         }
@@ -355,10 +315,7 @@ fn to_json(cal: &Calibration, sol: Option<&Solution>) -> Value {
     let ends = |e: &EndErrors| -> Value {
         let mut m = Map::new();
         for &(s, mean, max) in &e.per_end {
-            m.insert(
-                cal.segments[s].name.clone(),
-                json!({"mean": round(mean, 9), "max": round(max, 9)}),
-            );
+            m.insert(cal.segments[s].name.clone(), json!({"mean": round(mean, 9), "max": round(max, 9)}));
         }
         m.insert("mean".into(), json!(round(e.mean(), 9)));
         Value::Object(m)
@@ -380,19 +337,25 @@ fn to_json(cal: &Calibration, sol: Option<&Solution>) -> Value {
         let r = &sol.options.relax;
         let rep = &sol.report;
         let o = out.as_object_mut().expect("object");
-        o.insert("relaxation".into(), json!({
-            "spring": r.spring, "anchor": r.anchor, "tension": r.tension,
-            "twist_offset": r.twist_offset, "density": r.density, "box_size": r.box_size,
-            "dt": round(sol.model_dt, 9), "steps": r.steps, "tolerance": r.tolerance,
-            "warm_start": r.warm_start, "chunk": r.chunk,
-            "steps_mean": round(rep.steps_mean, 3), "steps_max": rep.steps_max,
-            "energy_mean": round(rep.energy_mean, 12),
-            "chain_gap_max": round(rep.chain_gap_max, 9),
-        }));
-        o.insert("end_errors".into(), json!({
-            "joined_without_relaxation": ends(&rep.ends_unrelaxed),
-            "relaxed_and_joined": ends(&rep.ends_relaxed),
-        }));
+        o.insert(
+            "relaxation".into(),
+            json!({
+                "spring": r.spring, "anchor": r.anchor, "tension": r.tension,
+                "twist_offset": r.twist_offset, "density": r.density, "box_size": r.box_size,
+                "dt": round(sol.model_dt, 9), "steps": r.steps, "tolerance": r.tolerance,
+                "warm_start": r.warm_start, "chunk": r.chunk,
+                "steps_mean": round(rep.steps_mean, 3), "steps_max": rep.steps_max,
+                "energy_mean": round(rep.energy_mean, 12),
+                "chain_gap_max": round(rep.chain_gap_max, 9),
+            }),
+        );
+        o.insert(
+            "end_errors".into(),
+            json!({
+                "joined_without_relaxation": ends(&rep.ends_unrelaxed),
+                "relaxed_and_joined": ends(&rep.ends_relaxed),
+            }),
+        );
         o.insert("filled_samples".into(), json!(rep.filled.len()));
     }
     out
@@ -403,16 +366,10 @@ fn to_json(cal: &Calibration, sol: Option<&Solution>) -> Value {
 pub fn write_outputs(sol: &Solution, dir: &Path) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).map_err(|e| crate::Error::io(dir, e))?;
     let bvh_path = dir.join("motion.bvh");
-    bvh::write(
-        &sol.calibration,
-        &sol.joined,
-        sol.fps,
-        sol.options.bvh_units,
-        &bvh_path,
-    )?;
+    bvh::write(&sol.calibration, &sol.joined, sol.fps, sol.options.bvh_units, &bvh_path)?;
     let json_path = dir.join("calibration.json");
-    let text = serde_json::to_string_pretty(&calibration_json(sol))
-        .map_err(|e| crate::Error::Internal(e.to_string()))?;
+    let text =
+        serde_json::to_string_pretty(&calibration_json(sol)).map_err(|e| crate::Error::Internal(e.to_string()))?;
     crate::util::write_atomic(&json_path, text.as_bytes())?;
     Ok(vec![bvh_path, json_path])
 }

@@ -226,12 +226,19 @@ impl Model {
             // NOTE: a branching segment (pelvis, chest) is boxed around all
             // its joints, not only its primary axis, so its mass and inertia
             // stay in proportion to the lever arms of its springs.
-            let reach = seg.distal.iter().map(|d| d.1).chain([seg.proximal, end]).map(|x| 2.0 * (x - com).length()).fold(0.0, f64::max);
+            let reach = seg
+                .distal
+                .iter()
+                .map(|d| d.1)
+                .chain([seg.proximal, end])
+                .map(|x| 2.0 * (x - com).length())
+                .fold(0.0, f64::max);
             let len = len.max(reach);
             let m = len * opts.density;
             let d = opts.box_size;
             // eqs. (10)-(13)
-            let inertia = Vec3::new(m / 12.0 * (d * d + len * len), m / 12.0 * (d * d + len * len), m / 12.0 * (2.0 * d * d));
+            let inertia =
+                Vec3::new(m / 12.0 * (d * d + len * len), m / 12.0 * (d * d + len * len), m / 12.0 * (2.0 * d * d));
             bones.push(Bone {
                 a,
                 com,
@@ -263,10 +270,24 @@ impl Model {
                 // chain bones follow the twist of their neighbours
                 let lat = |s: usize| bones[s].lateral;
                 if !cs {
-                    set.twists.push(Twist { follower: c, f_point: body(c, j.in_child), f_axis: lat(c), leader: p, l_point: body(p, j.in_parent), l_axis: lat(p) });
+                    set.twists.push(Twist {
+                        follower: c,
+                        f_point: body(c, j.in_child),
+                        f_axis: lat(c),
+                        leader: p,
+                        l_point: body(p, j.in_parent),
+                        l_axis: lat(p),
+                    });
                 }
                 if !ps {
-                    set.twists.push(Twist { follower: p, f_point: body(p, j.in_parent), f_axis: lat(p), leader: c, l_point: body(c, j.in_child), l_axis: lat(c) });
+                    set.twists.push(Twist {
+                        follower: p,
+                        f_point: body(p, j.in_parent),
+                        f_axis: lat(p),
+                        leader: c,
+                        l_point: body(c, j.in_child),
+                        l_axis: lat(c),
+                    });
                 }
             } else if j.kind == JointKind::Hinge {
                 let (ap, ac) = j.axis.expect("hinge axis");
@@ -298,7 +319,13 @@ impl Model {
         for (ci, ch) in t.chains.iter().enumerate() {
             let l = cal.chain_bone_lengths[ci];
             for w in ch.segments.windows(2) {
-                chain.tensions.push(Tension { b1: w[0], p1: body(w[0], Vec3::ZERO), b2: w[1], p2: body(w[1], Vec3::Z * l), rest: 2.0 * l });
+                chain.tensions.push(Tension {
+                    b1: w[0],
+                    p1: body(w[0], Vec3::ZERO),
+                    b2: w[1],
+                    p2: body(w[1], Vec3::Z * l),
+                    rest: 2.0 * l,
+                });
             }
             let first = cal.joints[ch.segments[0]].as_ref().expect("chain joint");
             let last = cal.joints[ch.bottom].as_ref().expect("chain joint");
@@ -314,9 +341,7 @@ impl Model {
         }
         sensored.bones = (0..bones.len()).filter(|&b| bones[b].sensored).collect();
         chain.bones = (0..bones.len()).filter(|&b| !bones[b].sensored).collect();
-        let ends = (0..cal.segments.len())
-            .filter_map(|s| cal.segments[s].end.map(|e| (s, body(s, e))))
-            .collect();
+        let ends = (0..cal.segments.len()).filter_map(|s| cal.segments[s].end.map(|e| (s, body(s, e)))).collect();
         let sensor = cal.segments.iter().map(|s| s.sensor).collect();
         let mut model = Model { bones, sensored, chain, ends, sensor, chains, dt: 0.0, opts: opts.clone() };
         let ls = model.lambda_max(&model.sensored);
@@ -457,7 +482,13 @@ impl Model {
 
     /// Relaxes one frame and records the energy after every step (the
     /// seed's Fig. 3 curves), chains excluded.
-    pub fn relax_frame_traced(&self, fixed: &[Pose], state: &mut [Pose], scratch: &mut Scratch, trace: &mut Vec<f64>) -> FrameStats {
+    pub fn relax_frame_traced(
+        &self,
+        fixed: &[Pose],
+        state: &mut [Pose],
+        scratch: &mut Scratch,
+        trace: &mut Vec<f64>,
+    ) -> FrameStats {
         let steps = self.run(&self.sensored, fixed, state, scratch, Some(trace));
         let chain_steps = self.run(&self.chain, fixed, state, scratch, None);
         self.close_chains(state);
@@ -466,7 +497,14 @@ impl Model {
 
     /// First-order integration (eqs. 14-19) of one spring set until the
     /// tolerance or the step cap.
-    fn run(&self, set: &Springs, fixed: &[Pose], state: &mut [Pose], scratch: &mut Scratch, mut trace: Option<&mut Vec<f64>>) -> u32 {
+    fn run(
+        &self,
+        set: &Springs,
+        fixed: &[Pose],
+        state: &mut [Pose],
+        scratch: &mut Scratch,
+        mut trace: Option<&mut Vec<f64>>,
+    ) -> u32 {
         let o = &self.opts;
         let dt = set.dt;
         let mut prev_step = f64::INFINITY;

@@ -20,10 +20,7 @@ impl Rng {
             z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
             z ^ (z >> 31)
         };
-        Rng {
-            s: [next(), next(), next(), next()],
-            spare: None,
-        }
+        Rng { s: [next(), next(), next(), next()], spare: None }
     }
 
     pub fn next_u64(&mut self) -> u64 {
@@ -73,12 +70,7 @@ impl Rng {
 
     /// Uniform random rotation.
     pub fn rotation(&mut self) -> crate::math::Quat {
-        let q = crate::math::Quat::from_xyzw(
-            self.normal(),
-            self.normal(),
-            self.normal(),
-            self.normal(),
-        );
+        let q = crate::math::Quat::from_xyzw(self.normal(), self.normal(), self.normal(), self.normal());
         q.normalize()
     }
 }
@@ -96,10 +88,7 @@ mod tests {
         assert_eq!(xs, ys);
         let mean = xs.iter().sum::<f64>() / xs.len() as f64;
         let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / xs.len() as f64;
-        assert!(
-            mean.abs() < 0.03 && (var - 1.0).abs() < 0.05,
-            "{mean} {var}"
-        );
+        assert!(mean.abs() < 0.03 && (var - 1.0).abs() < 0.05, "{mean} {var}");
         assert_ne!(Rng::new(8).next_u64(), Rng::new(7).next_u64());
     }
 }

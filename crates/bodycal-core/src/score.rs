@@ -65,12 +65,19 @@ impl Score {
     }
 }
 
-fn score_with(cal: &Calibration, truth: &Truth, frames: usize, estimate: impl Fn(usize, usize) -> Option<Vec3>) -> Score {
+fn score_with(
+    cal: &Calibration,
+    truth: &Truth,
+    frames: usize,
+    estimate: impl Fn(usize, usize) -> Option<Vec3>,
+) -> Score {
     let mut joints = Vec::new();
     for name in SCORED {
         let (Some(s), Some(ti)) = (cal.template.joint_index(name), truth.joint_index(name)) else { continue };
         let rom = cal.joints[s].as_ref().and_then(|j| j.fit.as_ref()).map_or(0.0, |f| f.rom_deg);
-        let mut errs: Vec<f64> = (0..frames.min(truth.frames)).filter_map(|f| Some((estimate(f, s)? - truth.centre(f, ti)).length())).collect();
+        let mut errs: Vec<f64> = (0..frames.min(truth.frames))
+            .filter_map(|f| Some((estimate(f, s)? - truth.centre(f, ti)).length()))
+            .collect();
         joints.push(JointScore {
             name: name.to_string(),
             median: quantile(&mut errs, 0.5),

@@ -132,8 +132,7 @@ pub struct Truth {
 impl Truth {
     pub fn read(path: &Path) -> Result<Truth> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        serde_json::from_str(&text)
-            .map_err(|e| Error::InvalidInput(format!("{}:{}: {}", path.display(), e.line(), e)))
+        serde_json::from_str(&text).map_err(|e| Error::InvalidInput(format!("{}:{}: {}", path.display(), e.line(), e)))
     }
     pub fn write(&self, path: &Path) -> Result<()> {
         let text = serde_json::to_string(self).map_err(|e| Error::Internal(e.to_string()))?;
@@ -158,11 +157,7 @@ pub struct SimulateOptions {
 
 impl Default for SimulateOptions {
     fn default() -> Self {
-        SimulateOptions {
-            noise: NoiseLevel::Realistic,
-            seed: 1,
-            bvh_scale: CMU_UNIT,
-        }
+        SimulateOptions { noise: NoiseLevel::Realistic, seed: 1, bvh_scale: CMU_UNIT }
     }
 }
 
@@ -178,19 +173,11 @@ const MAP: [(&str, &str, [&str; 2]); 17] = [
     ("r_foot", "r_ankle", ["RightFoot", "RightAnkle"]),
     ("chest", "vt1", ["Spine1", "Chest2"]),
     ("skull", "skullbase", ["Head", "Head"]),
-    (
-        "l_clavicle",
-        "l_sternoclavicular",
-        ["LeftShoulder", "LeftCollar"],
-    ),
+    ("l_clavicle", "l_sternoclavicular", ["LeftShoulder", "LeftCollar"]),
     ("l_upperarm", "l_shoulder", ["LeftArm", "LeftShoulder"]),
     ("l_forearm", "l_elbow", ["LeftForeArm", "LeftElbow"]),
     ("l_hand", "l_wrist", ["LeftHand", "LeftWrist"]),
-    (
-        "r_clavicle",
-        "r_sternoclavicular",
-        ["RightShoulder", "RightCollar"],
-    ),
+    ("r_clavicle", "r_sternoclavicular", ["RightShoulder", "RightCollar"]),
     ("r_upperarm", "r_shoulder", ["RightArm", "RightShoulder"]),
     ("r_forearm", "r_elbow", ["RightForeArm", "RightElbow"]),
     ("r_hand", "r_wrist", ["RightHand", "RightWrist"]),
@@ -277,9 +264,8 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
     let mut wr = Vec::new();
     let drift_a = (-1.0 / (fps * params.drift_seconds.max(1e-9))).exp();
     let drift_b = (1.0 - drift_a * drift_a).sqrt();
-    let mut drift: Vec<Vec3> = (0..s)
-        .map(|_| Vec3::new(rng.normal(), rng.normal(), rng.normal()) * (params.drift_mm * 1e-3))
-        .collect();
+    let mut drift: Vec<Vec3> =
+        (0..s).map(|_| Vec3::new(rng.normal(), rng.normal(), rng.normal()) * (params.drift_mm * 1e-3)).collect();
     let mut glitches = Vec::new();
     let mut missing = 0usize;
     for f in 0..frames {
@@ -291,16 +277,11 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         }
         centres.push(c);
         for (i, (seg, j, pos, rot, sta_dir, axis)) in mounts.iter().enumerate() {
-            let angle = if *seg == "pelvis" {
-                0.0
-            } else {
-                crate::math::angle(motion.local_rotation(f, *j))
-            };
+            let angle = if *seg == "pelvis" { 0.0 } else { crate::math::angle(motion.local_rotation(f, *j)) };
             let factor = angle.sin();
             let (mut p_local, mut r_local) = (*pos, *rot);
             if let Some(u) = axis {
-                let twist =
-                    Quat::from_axis_angle(*u, (params.soft_tissue_twist_deg * factor).to_radians());
+                let twist = Quat::from_axis_angle(*u, (params.soft_tissue_twist_deg * factor).to_radians());
                 p_local = twist * p_local;
                 r_local = twist * r_local;
             }
@@ -310,12 +291,10 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
             let mut r = jr * r_local;
             // drift (Ornstein-Uhlenbeck), white noise
             drift[i] = drift[i] * drift_a
-                + Vec3::new(rng.normal(), rng.normal(), rng.normal())
-                    * (params.drift_mm * 1e-3 * drift_b);
+                + Vec3::new(rng.normal(), rng.normal(), rng.normal()) * (params.drift_mm * 1e-3 * drift_b);
             p += drift[i];
             p += Vec3::new(rng.normal(), rng.normal(), rng.normal()) * (params.white_mm * 1e-3);
-            let wn =
-                Vec3::new(rng.normal(), rng.normal(), rng.normal()) * params.white_deg.to_radians();
+            let wn = Vec3::new(rng.normal(), rng.normal(), rng.normal()) * params.white_deg.to_radians();
             r = quat_from_rotvec(wn) * r;
             let idx = f * s + i;
             if params.glitches > 0.0 && rng.uniform() < params.glitches {
@@ -355,10 +334,7 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
     for (name, a, b) in pairs {
         let ja = joint_of(MAP[a].2[dialect])?;
         let jb = joint_of(MAP[b].2[dialect])?;
-        bone_lengths.insert(
-            name.to_string(),
-            crate::util::round((wp[jb] - wp[ja]).length() * k, 9),
-        );
+        bone_lengths.insert(name.to_string(), crate::util::round((wp[jb] - wp[ja]).length() * k, 9));
     }
     let mut joints = vec!["HumanoidRoot".to_string()];
     joints.extend(truth_joints.iter().map(|(n, _)| n.clone()));
@@ -390,11 +366,7 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         joints,
         centres: centres
             .into_iter()
-            .map(|fr| {
-                fr.into_iter()
-                    .map(|p| p.map(|x| crate::util::round(x, 7)))
-                    .collect()
-            })
+            .map(|fr| fr.into_iter().map(|p| p.map(|x| crate::util::round(x, 7))).collect())
             .collect(),
         glitches,
         missing_samples: missing,
@@ -404,9 +376,6 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
 
 /// Reads and concatenates BVH clips of one skeleton.
 pub fn read_motions(paths: &[impl AsRef<Path>]) -> Result<BvhMotion> {
-    let clips = paths
-        .iter()
-        .map(|p| BvhMotion::read(p.as_ref()))
-        .collect::<Result<Vec<_>>>()?;
+    let clips = paths.iter().map(|p| BvhMotion::read(p.as_ref())).collect::<Result<Vec<_>>>()?;
     BvhMotion::concat(clips)
 }

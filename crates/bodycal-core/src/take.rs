@@ -105,50 +105,27 @@ impl Take {
             ));
         }
         if !(fps.is_finite() && fps > 0.0) {
-            return Err(Error::take(
-                origin,
-                format!("frame rate {fps} is not a positive number"),
-            ));
+            return Err(Error::take(origin, format!("frame rate {fps} is not a positive number")));
         }
         let mut seen = std::collections::HashSet::new();
         for l in &sensors {
             if l.is_empty() || l.contains(',') || l.chars().any(char::is_whitespace) {
-                return Err(Error::take(
-                    origin,
-                    format!("sensor label {l:?} is empty or contains a comma or space"),
-                ));
+                return Err(Error::take(origin, format!("sensor label {l:?} is empty or contains a comma or space")));
             }
             if !seen.insert(l.as_str()) {
-                return Err(Error::take(
-                    origin,
-                    format!("sensor label {l:?} appears twice"),
-                ));
+                return Err(Error::take(origin, format!("sensor label {l:?} appears twice")));
             }
         }
         let frames = positions.len() / s;
         // Rotations are kept exactly orthonormal: step 1 relies on RᵀR = I.
         let rotations = rotations
             .into_iter()
-            .map(|r| {
-                if r.is_nan() {
-                    r
-                } else {
-                    Mat3::from_quat(crate::math::quat_from_mat(&r))
-                }
-            })
+            .map(|r| if r.is_nan() { r } else { Mat3::from_quat(crate::math::quat_from_mat(&r)) })
             .collect();
         if frames == 0 {
             return Err(Error::take(origin, "the take has no frames"));
         }
-        Ok(Take {
-            sensors,
-            fps,
-            frames,
-            positions,
-            rotations,
-            warnings: Vec::new(),
-            origin: origin.to_string(),
-        })
+        Ok(Take { sensors, fps, frames, positions, rotations, warnings: Vec::new(), origin: origin.to_string() })
     }
 
     /// A take from positions and unit quaternions `(w, x, y, z)`. Samples
@@ -285,16 +262,11 @@ impl Take {
                 None => {
                     return Err(Error::take(
                         self.origin.clone(),
-                        format!(
-                            "sensor {n:?} of the template {template_origin} is not in the take"
-                        ),
+                        format!("sensor {n:?} of the template {template_origin} is not in the take"),
                     ))
                 }
                 Some(s) if missing[s] == self.frames => {
-                    return Err(Error::take(
-                        self.origin.clone(),
-                        format!("sensor {n:?} is missing in every frame"),
-                    ))
+                    return Err(Error::take(self.origin.clone(), format!("sensor {n:?} is missing in every frame")))
                 }
                 _ => {}
             }
@@ -332,18 +304,11 @@ fn quat_to_mat(q: &[f64; 4]) -> QuatSample {
 
 /// Reads a take, choosing the format by extension (`.csv`, `.npz`).
 pub fn read_take(path: &Path, opts: &ReadOptions) -> Result<Take> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase())
-        .unwrap_or_default();
+    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default();
     match ext.as_str() {
         "csv" => crate::take_csv::read_csv(path, opts),
         "npz" => crate::npz::read_npz(path, opts),
-        _ => Err(Error::take(
-            path.display().to_string(),
-            "unknown take format (expected a .csv or .npz file)",
-        )),
+        _ => Err(Error::take(path.display().to_string(), "unknown take format (expected a .csv or .npz file)")),
     }
 }
 
@@ -361,7 +326,8 @@ impl Take {
         let step = (self.frames / 200).max(1);
         let mut spreads = Vec::new();
         for f in (0..self.frames).step_by(step) {
-            let pts: Vec<Vec3> = (0..self.n_sensors()).filter(|&s| self.is_valid(f, s)).map(|s| self.position(f, s)).collect();
+            let pts: Vec<Vec3> =
+                (0..self.n_sensors()).filter(|&s| self.is_valid(f, s)).map(|s| self.position(f, s)).collect();
             let mut m: f64 = 0.0;
             for a in &pts {
                 for b in &pts {

@@ -9,9 +9,7 @@ use std::collections::HashMap;
 use std::io::Write;
 use std::path::Path;
 
-const COLUMNS: [&str; 10] = [
-    "frame", "time", "sensor", "x", "y", "z", "qw", "qx", "qy", "qz",
-];
+const COLUMNS: [&str; 10] = ["frame", "time", "sensor", "x", "y", "z", "qw", "qx", "qy", "qz"];
 
 /// Reads a take CSV. Structural faults are errors naming `file:line`;
 /// a quaternion far from unit norm is a missing sample and a warning.
@@ -23,16 +21,9 @@ pub fn read_csv(path: &Path, opts: &ReadOptions) -> Result<Take> {
 /// Parses take CSV text; `origin` names the file in messages.
 pub fn parse_csv(bytes: &[u8], origin: &str, opts: &ReadOptions) -> Result<Take> {
     let at = |line: usize, msg: String| Error::take(format!("{origin}:{line}"), msg);
-    let mut lines = LineIter {
-        bytes,
-        pos: 0,
-        line: 0,
-    };
-    let header = lines
-        .next()
-        .ok_or_else(|| Error::take(origin, "the file is empty"))?;
-    let header =
-        std::str::from_utf8(header).map_err(|_| at(1, "the header is not UTF-8 text".into()))?;
+    let mut lines = LineIter { bytes, pos: 0, line: 0 };
+    let header = lines.next().ok_or_else(|| Error::take(origin, "the file is empty"))?;
+    let header = std::str::from_utf8(header).map_err(|_| at(1, "the header is not UTF-8 text".into()))?;
     let names: Vec<String> = header
         .trim_start_matches('\u{feff}')
         .split(',')
@@ -40,15 +31,10 @@ pub fn parse_csv(bytes: &[u8], origin: &str, opts: &ReadOptions) -> Result<Take>
         .collect();
     let mut col = [usize::MAX; 10];
     for (c, want) in COLUMNS.iter().enumerate() {
-        col[c] = names.iter().position(|n| n == want).ok_or_else(|| {
-            at(
-                1,
-                format!(
-                    "the header lacks the column {want:?} (expected {})",
-                    COLUMNS.join(",")
-                ),
-            )
-        })?;
+        col[c] = names
+            .iter()
+            .position(|n| n == want)
+            .ok_or_else(|| at(1, format!("the header lacks the column {want:?} (expected {})", COLUMNS.join(","))))?;
     }
     let ncols = names.len();
     let scale = opts.units.scale();
@@ -75,12 +61,7 @@ pub fn parse_csv(bytes: &[u8], origin: &str, opts: &ReadOptions) -> Result<Take>
                        line: usize|
      -> Result<()> {
         if frames > 1 && frame_rows != sensors.len() {
-            let missing: Vec<&str> = sensors
-                .iter()
-                .zip(seen)
-                .filter(|(_, s)| !**s)
-                .map(|(l, _)| l.as_str())
-                .collect();
+            let missing: Vec<&str> = sensors.iter().zip(seen).filter(|(_, s)| !**s).map(|(l, _)| l.as_str()).collect();
             return Err(at(
                 line,
                 format!(
@@ -102,23 +83,17 @@ pub fn parse_csv(bytes: &[u8], origin: &str, opts: &ReadOptions) -> Result<Take>
         fields.clear();
         fields.extend(raw.split(|&b| b == b','));
         if fields.len() != ncols {
-            return Err(at(
-                line,
-                format!("{} columns, expected {}", fields.len(), ncols),
-            ));
+            return Err(at(line, format!("{} columns, expected {}", fields.len(), ncols)));
         }
         let f = parse_int(fields[col[0]]).ok_or_else(|| {
-            at(
-                line,
-                format!(
-                    "frame number {:?} is not an integer",
-                    String::from_utf8_lossy(fields[col[0]])
-                ),
-            )
+            at(line, format!("frame number {:?} is not an integer", String::from_utf8_lossy(fields[col[0]])))
         })?;
         if f != frame_no {
             if frames > 0 && f < frame_no {
-                return Err(at(line, format!("frame {f} after frame {frame_no}: rows must be grouped by frame in increasing order")));
+                return Err(at(
+                    line,
+                    format!("frame {f} after frame {frame_no}: rows must be grouped by frame in increasing order"),
+                ));
             }
             if frames > 0 && f != frame_no + 1 {
                 return Err(at(line, format!("frame {f} follows frame {frame_no}: frame numbers must be consecutive (mark missing samples with empty fields)")));
@@ -152,8 +127,8 @@ pub fn parse_csv(bytes: &[u8], origin: &str, opts: &ReadOptions) -> Result<Take>
         let s = match sensor_of.get(label) {
             Some(&s) => s,
             None => {
-                let name = String::from_utf8(label.to_vec())
-                    .map_err(|_| at(line, "sensor label is not UTF-8".into()))?;
+                let name =
+                    String::from_utf8(label.to_vec()).map_err(|_| at(line, "sensor label is not UTF-8".into()))?;
                 if frames > 1 {
                     return Err(at(line, format!("sensor {name:?} does not appear in the first frame (every frame must list the same sensors)")));
                 }
@@ -169,28 +144,16 @@ pub fn parse_csv(bytes: &[u8], origin: &str, opts: &ReadOptions) -> Result<Take>
         };
         if frames > 1 {
             if seen[s] {
-                return Err(at(
-                    line,
-                    format!("sensor {:?} appears twice in frame {f}", sensors[s]),
-                ));
+                return Err(at(line, format!("sensor {:?} appears twice in frame {f}", sensors[s])));
             }
             seen[s] = true;
         } else if frame_rows != s {
-            return Err(at(
-                line,
-                format!("sensor {:?} appears twice in frame {f}", sensors[s]),
-            ));
+            return Err(at(line, format!("sensor {:?} appears twice in frame {f}", sensors[s])));
         }
         frame_rows += 1;
         let num = |c: usize, what: &str| -> Result<f64> {
             parse_float(fields[col[c]]).ok_or_else(|| {
-                at(
-                    line,
-                    format!(
-                        "{what} value {:?} is not a number",
-                        String::from_utf8_lossy(fields[col[c]])
-                    ),
-                )
+                at(line, format!("{what} value {:?} is not a number", String::from_utf8_lossy(fields[col[c]])))
             })
         };
         let t = num(1, "time")?;
@@ -217,10 +180,7 @@ pub fn parse_csv(bytes: &[u8], origin: &str, opts: &ReadOptions) -> Result<Take>
         None => {
             let span = t_last - t_first;
             if frames < 2 || !(span > 0.0) {
-                return Err(Error::take(
-                    origin,
-                    "cannot derive the frame rate from the time column; give --fps",
-                ));
+                return Err(Error::take(origin, "cannot derive the frame rate from the time column; give --fps"));
             }
             (frames - 1) as f64 / span
         }
@@ -277,14 +237,8 @@ impl<'a> Iterator for LineIter<'a> {
 }
 
 fn trim(b: &[u8]) -> &[u8] {
-    let s = b
-        .iter()
-        .position(|c| !c.is_ascii_whitespace())
-        .unwrap_or(b.len());
-    let e = b
-        .iter()
-        .rposition(|c| !c.is_ascii_whitespace())
-        .map_or(s, |e| e + 1);
+    let s = b.iter().position(|c| !c.is_ascii_whitespace()).unwrap_or(b.len());
+    let e = b.iter().rposition(|c| !c.is_ascii_whitespace()).map_or(s, |e| e + 1);
     &b[s..e]
 }
 
@@ -317,9 +271,7 @@ mod tests {
     }
 
     fn two_frames() -> String {
-        format!(
-            "{HEAD}0,0.0,a,1,2,3,1,0,0,0\n0,0.0,b,4,5,6,0,1,0,0\n1,0.5,b,7,8,9,1,0,0,0\n1,0.5,a,,,,,,,\n"
-        )
+        format!("{HEAD}0,0.0,a,1,2,3,1,0,0,0\n0,0.0,b,4,5,6,0,1,0,0\n1,0.5,b,7,8,9,1,0,0,0\n1,0.5,a,,,,,,,\n")
     }
 
     #[test]
@@ -337,10 +289,7 @@ mod tests {
 
     #[test]
     fn units_scale_positions() {
-        let opts = ReadOptions {
-            units: crate::take::Units::Mm,
-            fps: Some(100.0),
-        };
+        let opts = ReadOptions { units: crate::take::Units::Mm, fps: Some(100.0) };
         let t = parse_csv(two_frames().as_bytes(), "take.csv", &opts).unwrap();
         assert!((t.position(0, 0).z - 0.003).abs() < 1e-15);
         assert_eq!(t.fps, 100.0);
@@ -352,9 +301,7 @@ mod tests {
 
     #[test]
     fn malformed_number_names_the_line() {
-        let e = err(&format!(
-            "{HEAD}0,0.0,a,1,2,3,1,0,0,0\n0,0.0,b,4,x5,6,1,0,0,0\n"
-        ));
+        let e = err(&format!("{HEAD}0,0.0,a,1,2,3,1,0,0,0\n0,0.0,b,4,x5,6,1,0,0,0\n"));
         assert!(e.starts_with("take.csv:3:"), "{e}");
         assert!(e.contains("\"x5\""), "{e}");
     }
@@ -367,9 +314,7 @@ mod tests {
 
     #[test]
     fn frames_out_of_order() {
-        let e = err(&format!(
-            "{HEAD}0,0,a,1,2,3,1,0,0,0\n1,0.1,a,1,2,3,1,0,0,0\n0,0.2,a,1,2,3,1,0,0,0\n"
-        ));
+        let e = err(&format!("{HEAD}0,0,a,1,2,3,1,0,0,0\n1,0.1,a,1,2,3,1,0,0,0\n0,0.2,a,1,2,3,1,0,0,0\n"));
         assert!(e.starts_with("take.csv:4: frame 0 after frame 1"), "{e}");
     }
 
@@ -378,48 +323,30 @@ mod tests {
         let e = err(&format!(
             "{HEAD}0,0,a,1,2,3,1,0,0,0\n0,0,b,1,2,3,1,0,0,0\n1,0.1,a,1,2,3,1,0,0,0\n2,0.2,a,1,2,3,1,0,0,0\n2,0.2,b,1,2,3,1,0,0,0\n"
         ));
-        assert!(
-            e.starts_with("take.csv:4: frame lists 1 of 2 sensors; missing: b"),
-            "{e}"
-        );
+        assert!(e.starts_with("take.csv:4: frame lists 1 of 2 sensors; missing: b"), "{e}");
     }
 
     #[test]
     fn duplicate_and_new_sensor() {
         let e = err(&format!("{HEAD}0,0,a,1,2,3,1,0,0,0\n0,0,a,1,2,3,1,0,0,0\n"));
         assert!(e.contains("appears twice"), "{e}");
-        let e = err(&format!(
-            "{HEAD}0,0,a,1,2,3,1,0,0,0\n1,0.1,a,1,2,3,1,0,0,0\n1,0.1,c,1,2,3,1,0,0,0\n"
-        ));
-        assert!(
-            e.starts_with("take.csv:4: sensor \"c\" does not appear in the first frame"),
-            "{e}"
-        );
+        let e = err(&format!("{HEAD}0,0,a,1,2,3,1,0,0,0\n1,0.1,a,1,2,3,1,0,0,0\n1,0.1,c,1,2,3,1,0,0,0\n"));
+        assert!(e.starts_with("take.csv:4: sensor \"c\" does not appear in the first frame"), "{e}");
     }
 
     #[test]
     fn bad_header() {
         let e = err("frame,time,label,x,y,z,qw,qx,qy,qz\n");
-        assert!(
-            e.starts_with("take.csv:1: the header lacks the column \"sensor\""),
-            "{e}"
-        );
+        assert!(e.starts_with("take.csv:1: the header lacks the column \"sensor\""), "{e}");
     }
 
     #[test]
     fn far_from_unit_quaternion_is_missing_with_warning() {
-        let t = parse(&format!(
-            "{HEAD}0,0,a,1,2,3,0.3,0,0,0\n1,0.1,a,1,2,3,1,0,0,0\n"
-        ))
-        .unwrap();
+        let t = parse(&format!("{HEAD}0,0,a,1,2,3,0.3,0,0,0\n1,0.1,a,1,2,3,1,0,0,0\n")).unwrap();
         assert!(!t.is_valid(0, 0));
         assert!(t.is_valid(1, 0));
         assert_eq!(t.warnings.len(), 1);
-        assert!(
-            t.warnings[0].contains("frame 0, sensor a"),
-            "{}",
-            t.warnings[0]
-        );
+        assert!(t.warnings[0].contains("frame 0, sensor a"), "{}", t.warnings[0]);
     }
 
     #[test]

@@ -86,8 +86,7 @@ struct RawSegment {
 impl Template {
     /// The built-in 17-sensor template.
     pub fn default_template() -> Template {
-        Template::from_toml_str(DEFAULT_TOML, "default template")
-            .expect("the built-in template is valid")
+        Template::from_toml_str(DEFAULT_TOML, "default template").expect("the built-in template is valid")
     }
 
     pub fn from_file(path: &Path) -> Result<Template> {
@@ -119,78 +118,47 @@ impl Template {
         let mut segments: Vec<Segment> = Vec::with_capacity(raw.segment.len());
         for (i, rs) in raw.segment.iter().enumerate() {
             if segments.iter().any(|s| s.name == rs.name) {
-                return Err(Error::template(
-                    place(i),
-                    format!("segment {:?} is defined twice", rs.name),
-                ));
+                return Err(Error::template(place(i), format!("segment {:?} is defined twice", rs.name)));
             }
-            let parent =
-                match (&rs.parent, i) {
-                    (None, 0) => None,
-                    (Some(p), 0) => return Err(Error::template(
+            let parent = match (&rs.parent, i) {
+                (None, 0) => None,
+                (Some(p), 0) => {
+                    return Err(Error::template(
                         place(0),
-                        format!(
-                            "the first segment is the root and cannot have a parent (got {p:?})"
-                        ),
-                    )),
-                    (None, _) => {
-                        return Err(Error::template(
-                            place(i),
-                            format!(
-                                "segment {:?} has no parent (only the first segment is the root)",
-                                rs.name
-                            ),
-                        ))
-                    }
-                    (Some(p), _) => {
-                        Some(segments.iter().position(|s| &s.name == p).ok_or_else(|| {
-                            let hint = did_you_mean(p, segments.iter().map(|s| s.name.as_str()))
-                                .map(|c| format!("; did you mean {c:?}?"))
-                                .unwrap_or_default();
-                            Error::template(
-                                place(i),
-                                format!(
-                                    "parent {p:?} of {:?} is not defined above it{hint}",
-                                    rs.name
-                                ),
-                            )
-                        })?)
-                    }
-                };
+                        format!("the first segment is the root and cannot have a parent (got {p:?})"),
+                    ))
+                }
+                (None, _) => {
+                    return Err(Error::template(
+                        place(i),
+                        format!("segment {:?} has no parent (only the first segment is the root)", rs.name),
+                    ))
+                }
+                (Some(p), _) => Some(segments.iter().position(|s| &s.name == p).ok_or_else(|| {
+                    let hint = did_you_mean(p, segments.iter().map(|s| s.name.as_str()))
+                        .map(|c| format!("; did you mean {c:?}?"))
+                        .unwrap_or_default();
+                    Error::template(place(i), format!("parent {p:?} of {:?} is not defined above it{hint}", rs.name))
+                })?),
+            };
             let joint = match (&rs.joint, parent) {
                 (Some(j), Some(_)) => j.clone(),
                 (None, Some(_)) => {
-                    return Err(Error::template(
-                        place(i),
-                        format!("segment {:?} needs a `joint` name", rs.name),
-                    ))
+                    return Err(Error::template(place(i), format!("segment {:?} needs a `joint` name", rs.name)))
                 }
-                (_, None) => raw
-                    .root_joint
-                    .clone()
-                    .unwrap_or_else(|| "HumanoidRoot".into()),
+                (_, None) => raw.root_joint.clone().unwrap_or_else(|| "HumanoidRoot".into()),
             };
             if segments.iter().any(|s| s.joint == joint) {
-                return Err(Error::template(
-                    place(i),
-                    format!("joint {joint:?} is used twice"),
-                ));
+                return Err(Error::template(place(i), format!("joint {joint:?} is used twice")));
             }
             let rest = match &rs.rest {
-                Some(r) => parse_axis(r).ok_or_else(|| {
-                    Error::template(
-                        place(i),
-                        format!("rest {r:?} is not one of +x -x +y -y +z -z"),
-                    )
-                })?,
+                Some(r) => parse_axis(r)
+                    .ok_or_else(|| Error::template(place(i), format!("rest {r:?} is not one of +x -x +y -y +z -z")))?,
                 None => Vec3::Y,
             };
             if let Some(s) = &rs.sensor {
                 if segments.iter().any(|o| o.sensor.as_deref() == Some(s)) {
-                    return Err(Error::template(
-                        place(i),
-                        format!("sensor {s:?} is on two segments"),
-                    ));
+                    return Err(Error::template(place(i), format!("sensor {s:?} is on two segments")));
                 }
             }
             segments.push(Segment {
@@ -210,20 +178,13 @@ impl Template {
             }
         }
         if segments[0].sensor.is_none() {
-            return Err(Error::template(
-                place(0),
-                "the root segment must carry a sensor",
-            ));
+            return Err(Error::template(place(0), "the root segment must carry a sensor"));
         }
         // Unsensored segments: runs with one child each, ending on a sensored segment.
         let mut chains: Vec<Chain> = Vec::new();
         for i in 0..segments.len() {
             let s = &segments[i];
-            if s.sensor.is_some()
-                || s.parent
-                    .map(|p| segments[p].sensor.is_none())
-                    .unwrap_or(false)
-            {
+            if s.sensor.is_some() || s.parent.map(|p| segments[p].sensor.is_none()).unwrap_or(false) {
                 continue;
             }
             let top = s.parent.expect("non-root");
@@ -243,11 +204,7 @@ impl Template {
                 }
                 let next = c.children[0];
                 if segments[next].sensor.is_some() {
-                    chains.push(Chain {
-                        segments: run,
-                        top,
-                        bottom: next,
-                    });
+                    chains.push(Chain { segments: run, top, bottom: next });
                     break;
                 }
                 run.push(next);
@@ -267,10 +224,7 @@ impl Template {
                 let hint = did_you_mean(j, names.iter().copied())
                     .map(|c| format!("; did you mean {c:?}?"))
                     .unwrap_or_default();
-                Err(Error::template(
-                    origin,
-                    format!("{what} names joint {j:?}, which is not in the template{hint}"),
-                ))
+                Err(Error::template(origin, format!("{what} names joint {j:?}, which is not in the template{hint}")))
             }
         };
         for j in &raw.prior_fit {
@@ -294,10 +248,7 @@ impl Template {
 
     /// Sensor labels in segment order.
     pub fn sensors(&self) -> Vec<&str> {
-        self.segments
-            .iter()
-            .filter_map(|s| s.sensor.as_deref())
-            .collect()
+        self.segments.iter().filter_map(|s| s.sensor.as_deref()).collect()
     }
 
     pub fn segment_index(&self, name: &str) -> Option<usize> {
@@ -338,27 +289,17 @@ mod tests {
         assert_eq!(t.sensors().len(), 17);
         assert_eq!(t.segments.len(), 22);
         assert_eq!(t.chains.len(), 2);
-        let spine: Vec<&str> = t.chains[0]
-            .segments
-            .iter()
-            .map(|&s| t.segments[s].name.as_str())
-            .collect();
+        let spine: Vec<&str> = t.chains[0].segments.iter().map(|&s| t.segments[s].name.as_str()).collect();
         assert_eq!(spine, ["l5", "l1", "t10"]);
         assert_eq!(t.segments[t.chains[0].bottom].name, "chest");
-        let neck: Vec<&str> = t.chains[1]
-            .segments
-            .iter()
-            .map(|&s| t.segments[s].name.as_str())
-            .collect();
+        let neck: Vec<&str> = t.chains[1].segments.iter().map(|&s| t.segments[s].name.as_str()).collect();
         assert_eq!(neck, ["c7", "c4"]);
         assert_eq!(t.segments[0].joint, "HumanoidRoot");
         assert!(t.is_leaf(t.segment_index("l_hand").unwrap()));
     }
 
     fn err(text: &str) -> String {
-        Template::from_toml_str(text, "t.toml")
-            .unwrap_err()
-            .to_string()
+        Template::from_toml_str(text, "t.toml").unwrap_err().to_string()
     }
 
     #[test]
@@ -372,7 +313,9 @@ mod tests {
 
     #[test]
     fn unsensored_leaf_is_refused() {
-        let e = err("[[segment]]\nname = \"a\"\nsensor = \"a\"\n[[segment]]\nname = \"b\"\nparent = \"a\"\njoint = \"j\"\n");
+        let e = err(
+            "[[segment]]\nname = \"a\"\nsensor = \"a\"\n[[segment]]\nname = \"b\"\nparent = \"a\"\njoint = \"j\"\n",
+        );
         assert!(e.contains("exactly one child"), "{e}");
     }
 

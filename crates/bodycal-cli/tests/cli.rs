@@ -1,0 +1,180 @@
+//! The command line as a user meets it: exit codes, messages naming file and
+//! line, no partial output, byte-identical outputs for any thread count.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_bodycal-rs"))
+}
+
+fn data(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data").join(name)
+}
+
+fn run(cmd: &mut Command) -> Output {
+    cmd.output().expect("run bodycal-rs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A small clean take (CMU 131_01) as CSV text.
+fn clean_take(dir: &Path) -> String {
+    let take = dir.join("take.csv");
+    let o = run(bin()
+        .args(["simulate", "--noise", "clean", "--seed", "4", "--quiet", "--out"])
+        .arg(&take)
+        .arg("--truth")
+        .arg(dir.join("truth.json"))
+        .arg(data("cmu/131_01.bvh")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    std::fs::read_to_string(take).unwrap()
+}
+
+/// Solves a take file and returns the output; asserts exit code 2, the
+/// expected `file:line` prefix and that nothing was written.
+fn assert_bad(dir: &Path, name: &str, text: &str, expect: &str) {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    let out = dir.join(format!("out-{name}"));
+    let o = run(bin().arg("solve").arg(&path).arg("--out").arg(&out).arg("--quiet"));
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{name}: {e}");
+    assert!(e.contains(expect), "{name}: expected {expect:?} in {e}");
+    assert!(!e.contains("panicked"), "{e}");
+    assert!(!out.join("motion.bvh").exists() && !out.join("calibration.json").exists(), "{name}: partial output");
+}
+
+fn replace_line(text: &str, line: usize, f: impl Fn(&str) -> String) -> String {
+    text.lines()
+        .enumerate()
+        .map(|(i, l)| if i + 1 == line { f(l) } else { l.to_string() })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn bad_takes_are_refused_with_file_and_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let good = clean_take(d);
+    let p = |n: &str| d.join(n).display().to_string();
+
+    // malformed number on line 40
+    let t = replace_line(&good, 40, |l| l.replacen(",0.", ",0.x", 1));
+    assert_bad(d, "number.csv", &t, &format!("{}:40:", p("number.csv")));
+    // wrong column count on line 41
+    let t = replace_line(&good, 41, |l| format!("{l},7"));
+    assert_bad(d, "columns.csv", &t, &format!("{}:41: 11 columns, expected 10", p("columns.csv")));
+    // unknown sensor label, with a suggestion
+    let t = good.replace(",l_hand,", ",l_hnd,");
+    assert_bad(d, "label.csv", &t, "unknown sensor label \"l_hnd\"");
+    assert_bad(d, "label.csv", &t, "did you mean \"l_hand\"?");
+    // frames out of order: swap the blocks of frames 1 and 2
+    let lines: Vec<&str> = good.lines().collect();
+    let mut swapped: Vec<&str> = vec![lines[0]];
+    swapped.extend(&lines[1..18]);
+    swapped.extend(&lines[35..52]);
+    swapped.extend(&lines[18..35]);
+    swapped.extend(&lines[52..]);
+    assert_bad(d, "order.csv", &swapped.join("\n"), &format!("{}:19: frame 2 follows frame 0", p("order.csv")));
+    // a sensor missing from a frame's rows (frame 3 loses one row)
+    let mut t: Vec<&str> = lines.clone();
+    t.remove(1 + 3 * 17 + 5);
+    assert_bad(d, "row.csv", &t.join("\n"), &format!("{}:{}: frame lists 16 of 17 sensors", p("row.csv"), 2 + 3 * 17));
+    // a sensor missing in every frame
+    let t: Vec<String> = lines
+        .iter()
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            if f.get(2) == Some(&"r_foot") {
+                format!("{},{},r_foot,,,,,,,", f[0], f[1])
+            } else {
+                l.to_string()
+            }
+        })
+        .collect();
+    assert_bad(d, "absent.csv", &t.join("\n"), "sensor \"r_foot\" is missing in every frame");
+    // a missing file
+    let o = run(bin().arg("solve").arg(d.join("nope.csv")).arg("--out").arg(d.join("o")));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("nope.csv"), "{}", stderr(&o));
+    // a quaternion far from unit norm is a warning, not an error
+    let t = replace_line(&good, 30, |l| {
+        let mut f: Vec<String> = l.split(',').map(String::from).collect();
+        f[6] = "3.0".into();
+        f.join(",")
+    });
+    std::fs::write(d.join("norm.csv"), t).unwrap();
+    let o = run(bin().arg("solve").arg(d.join("norm.csv")).arg("--out").arg(d.join("norm")).arg("--quiet"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("quaternion norm outside 0.9..1.1"), "{}", stderr(&o));
+    assert!(d.join("norm/motion.bvh").exists());
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    let o = run(bin().args(["solve", "--out", "x", "--steps", "many"]));
+    assert_eq!(o.status.code(), Some(2));
+    let o = run(bin().args(["solve", "--demo", "--out", "x", "--up", "+w"]));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--up"), "{}", stderr(&o));
+    let o = run(bin().arg("--version"));
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stdout).starts_with("bodycal-rs "));
+}
+
+#[test]
+fn template_prints_the_default_layout() {
+    let o = run(bin().arg("template"));
+    assert!(o.status.success());
+    let text = String::from_utf8(o.stdout).unwrap();
+    let t = bodycal_core_template(&text);
+    assert_eq!(t, 17);
+}
+
+fn bodycal_core_template(text: &str) -> usize {
+    text.lines().filter(|l| l.trim_start().starts_with("sensor = ")).count()
+}
+
+#[test]
+fn outputs_are_byte_identical_for_any_thread_count() {
+    // the demo take: 3343 frames = 4 step-1 chunks and 14 relaxation chunks
+    let dir = tempfile::tempdir().unwrap();
+    let solve = |name: &str, threads: Option<&str>, env: Option<&str>| -> PathBuf {
+        let out = dir.path().join(name);
+        let mut c = bin();
+        c.args(["solve", "--demo", "--quiet", "--out"]).arg(&out).env_remove("RAYON_NUM_THREADS");
+        if let Some(t) = threads {
+            c.args(["--threads", t]);
+        }
+        if let Some(e) = env {
+            c.env("RAYON_NUM_THREADS", e);
+        }
+        let o = run(&mut c);
+        assert!(o.status.success(), "{}", stderr(&o));
+        out
+    };
+    let a = solve("t1", Some("1"), None);
+    let b = solve("t2", Some("2"), None);
+    let c = solve("env2", None, Some("2"));
+    let files: Vec<String> = {
+        let mut v: Vec<String> =
+            std::fs::read_dir(&a).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        v.sort();
+        v
+    };
+    assert!(files.contains(&"motion.bvh".to_string()) && files.contains(&"calibration.json".to_string()), "{files:?}");
+    for f in &files {
+        let x = std::fs::read(a.join(f)).unwrap();
+        assert_eq!(x, std::fs::read(b.join(f)).unwrap(), "{f} differs between 1 and 2 threads");
+        assert_eq!(x, std::fs::read(c.join(f)).unwrap(), "{f} differs under RAYON_NUM_THREADS=2");
+    }
+    // no timings or timestamps in the outputs
+    let json = std::fs::read_to_string(a.join("calibration.json")).unwrap();
+    for word in ["seconds", "time\"", "date", "host"] {
+        assert!(!json.contains(word), "calibration.json mentions {word}");
+    }
+}

@@ -1,0 +1,20 @@
+//! Shared helpers of the integration tests: the bundled CMU motions.
+#![allow(dead_code)]
+
+use bodycal_core::bvh_read::BvhMotion;
+use bodycal_core::simulate::{self, NoiseLevel, SimulateOptions, Truth};
+use bodycal_core::take::Take;
+use std::path::PathBuf;
+
+pub fn data(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data").join(name)
+}
+
+pub fn motion(clips: &[&str]) -> BvhMotion {
+    let paths: Vec<PathBuf> = clips.iter().map(|c| data(&format!("cmu/{c}.bvh"))).collect();
+    simulate::read_motions(&paths).expect("bundled CMU motions")
+}
+
+pub fn take(clips: &[&str], noise: NoiseLevel, seed: u64) -> (Take, Truth) {
+    simulate::simulate(&motion(clips), &SimulateOptions { noise, seed, ..Default::default() }).expect("simulate")
+}

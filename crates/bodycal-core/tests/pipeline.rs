@@ -1,0 +1,127 @@
+//! The pipeline on simulated takes with known truth (steps 1-3).
+
+mod common;
+
+use bodycal_core::bvh_read::BvhMotion;
+use bodycal_core::calibration::{calibrate, JointKind};
+use bodycal_core::pipeline::{self, NoProgress, SolveOptions};
+use bodycal_core::score::{self, SCORED};
+use bodycal_core::simulate::NoiseLevel;
+use bodycal_core::template::Template;
+
+const MM: f64 = 1e-3;
+
+#[test]
+fn clean_take_is_recovered_exactly() {
+    let (take, truth) = common::take(&["131_01"], NoiseLevel::Clean, 3);
+    let template = Template::default_template();
+    let sol = pipeline::solve(&take, &template, &SolveOptions::default(), &NoProgress).unwrap();
+    let cal = &sol.calibration;
+
+    // step 1: every determined joint centre, every frame
+    let s1 = score::score_step1(cal, &take, &truth);
+    for j in s1.joints.iter().filter(|j| j.scored) {
+        assert!(j.p95 <= 0.1 * MM, "step 1 {}: p95 {:.4} mm", j.name, j.p95 / MM);
+    }
+    let kinds: Vec<(&str, JointKind)> =
+        ["l_knee", "r_knee", "l_elbow", "r_elbow"].iter().map(|n| (*n, cal.joint(n).unwrap().kind)).collect();
+    assert!(kinds.iter().all(|(_, k)| *k == JointKind::Hinge), "{kinds:?}");
+    assert_eq!(cal.joint("l_hip").unwrap().kind, JointKind::Ball);
+    assert_eq!(cal.joint("l_sternoclavicular").unwrap().kind, JointKind::Fixed);
+    // bone lengths (eq. 7)
+    for (name, _, err) in score::bone_length_errors(cal, &truth) {
+        if name.contains("clavicle") {
+            continue; // fixed joint: placed by the prior, not determined
+        }
+        assert!(err.abs() <= 0.1 * MM, "{name}: {:.4} mm", err / MM);
+    }
+
+    // final BVH joint centres, every frame
+    let fin = score::score_solution(&sol, &truth);
+    for j in fin.joints.iter().filter(|j| j.scored) {
+        let s = cal.template.joint_index(&j.name).unwrap();
+        let ti = truth.joint_index(&j.name).unwrap();
+        let worst =
+            (0..sol.frames).map(|f| (sol.joint_positions(f)[s] - truth.centre(f, ti)).length()).fold(0.0, f64::max);
+        assert!(worst <= 0.5 * MM, "final {}: worst {:.4} mm", j.name, worst / MM);
+    }
+    // the spine and neck chains close
+    assert!(sol.report.chain_gap_max <= 0.5 * MM, "chain gap {:.4} mm", sol.report.chain_gap_max / MM);
+    assert!(sol.report.ends_relaxed.mean() <= 0.5 * MM);
+}
+
+/// Per-joint bounds (mm) measured on this take (CMU 131_01-03, realistic
+/// noise, seed 1: 5.3, 6.5, 4.0, 4.7, 5.2, 5.9, -, 6.5, 9.4, 8.5, -, 4.0, 5.9,
+/// 5.1) and pinned with a margin of 25 % + 1 mm.
+const REALISTIC_BOUNDS_MM: [(&str, f64); 12] = [
+    ("l_hip", 7.6),
+    ("l_knee", 9.1),
+    ("l_ankle", 6.0),
+    ("r_hip", 6.9),
+    ("r_knee", 7.5),
+    ("r_ankle", 8.4),
+    ("l_shoulder", 9.1),
+    ("l_elbow", 12.8),
+    ("l_wrist", 11.6),
+    ("r_shoulder", 6.0),
+    ("r_elbow", 8.4),
+    ("r_wrist", 7.4),
+];
+
+#[test]
+fn realistic_multi_clip_take_meets_pinned_bounds_and_fig5() {
+    let (take, truth) = common::take(&["131_01", "131_02", "131_03"], NoiseLevel::Realistic, 1);
+    let sol = pipeline::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
+    let fin = score::score_solution(&sol, &truth);
+    for (name, bound) in REALISTIC_BOUNDS_MM {
+        let j = fin.joint(name).unwrap();
+        assert!(j.scored, "{name} should be scored");
+        assert!(j.median <= bound * MM, "{name}: {:.2} mm > {bound} mm", j.median / MM);
+    }
+    // the seed's claim (Fig. 5): relaxing before joining reduces the end errors
+    let (c, e) = (sol.report.ends_unrelaxed.mean(), sol.report.ends_relaxed.mean());
+    assert!(e < c, "Fig. 5e {:.2} mm not below Fig. 5c {:.2} mm", e / MM, c / MM);
+    assert!(sol.report.chain_gap_max <= 2.0 * MM);
+}
+
+#[test]
+fn bvh_forward_kinematics_reproduces_the_joint_centres() {
+    let (take, _) = common::take(&["131_02"], NoiseLevel::Realistic, 5);
+    let sol = pipeline::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    pipeline::write_outputs(&sol, dir.path()).unwrap();
+    let bvh = BvhMotion::read(&dir.path().join("motion.bvh")).unwrap();
+    assert_eq!(bvh.frames, take.frames);
+    assert!((1.0 / bvh.frame_time - take.fps).abs() < 1e-3);
+    let cal = &sol.calibration;
+    let (mut p, mut r) = (Vec::new(), Vec::new());
+    let mut worst: f64 = 0.0;
+    for f in (0..sol.frames).step_by(7) {
+        bvh.forward_kinematics(f, &mut p, &mut r);
+        let ours = sol.joint_positions(f);
+        for (s, seg) in cal.template.segments.iter().enumerate() {
+            let j = bvh.joint_index(&seg.joint).unwrap();
+            worst = worst.max((p[j] - ours[s]).length());
+        }
+    }
+    assert!(worst < 0.01 * MM, "BVH FK differs by {:.5} mm", worst / MM);
+    // every scored joint name is in the file, H-Anim 1.1 names
+    for n in SCORED.iter().chain(&["HumanoidRoot", "vl5", "vt1", "skullbase"]) {
+        assert!(bvh.joint_index(n).is_some(), "{n}");
+    }
+}
+
+#[test]
+fn step1_sums_are_bitwise_independent_of_threads() {
+    let (take, _) = common::take(&["131_01", "131_02", "131_03"], NoiseLevel::Hard, 2);
+    let t = Template::default_template();
+    let run = |n| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap();
+        pool.install(|| calibrate(&take, &t, &Default::default()).unwrap())
+    };
+    let (a, b) = (run(1), run(2));
+    for (ja, jb) in a.joint_list().zip(b.joint_list()) {
+        assert_eq!(ja.in_parent.to_array(), jb.in_parent.to_array(), "{}", ja.name);
+        assert_eq!(ja.in_child.to_array(), jb.in_child.to_array(), "{}", ja.name);
+    }
+}
