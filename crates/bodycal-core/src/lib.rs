@@ -11,6 +11,7 @@ pub mod bvh_read;
 pub mod calibration;
 pub mod connect;
 pub mod error;
+pub mod export;
 pub mod lstsq;
 pub mod math;
 pub mod npz;

@@ -1,0 +1,1 @@
+//! Arrays for front ends (Python): per-frame joint positions, rotations, gaps.
