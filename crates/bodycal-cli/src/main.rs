@@ -243,6 +243,7 @@ fn simulate_cmd(a: args::SimulateArgs) -> Res<()> {
         return Err(anyhow!("--bvh-scale must be positive").into());
     }
     let opts = SimulateOptions {
+        parameters: None,
         noise: match a.noise {
             args::NoiseArg::Clean => NoiseLevel::Clean,
             args::NoiseArg::Realistic => NoiseLevel::Realistic,
@@ -287,7 +288,7 @@ fn eval(a: args::EvalArgs) -> Res<()> {
             args::NoiseArg::Hard => NoiseLevel::Hard,
         };
         let (take, truth) =
-            simulate::simulate(&motion, &SimulateOptions { noise, seed: a.seed, bvh_scale: a.bvh_scale })?;
+            simulate::simulate(&motion, &SimulateOptions { noise, seed: a.seed, bvh_scale: a.bvh_scale, parameters: None })?;
         let opts = SolveOptions {
             relax: RelaxOptions { steps: a.steps, tolerance: a.tolerance * 1e-3, ..Default::default() },
             ..Default::default()

@@ -69,6 +69,11 @@ pub struct CalibrateOptions {
     /// A joint is a hinge when its smallest angle is at most this fraction
     /// of the next one (strong anisotropy), whatever the noise.
     pub hinge_ratio: f64,
+    /// Refit step 1 with a soft-tissue model of every limb sensor (see
+    /// [`crate::sta`]); off gives the seed's plain fit of eq. (6).
+    pub soft_tissue: bool,
+    /// Ridge of the soft-tissue offsets (relative to the frame count).
+    pub soft_tissue_ridge: f64,
 }
 
 impl Default for CalibrateOptions {
@@ -82,6 +87,8 @@ impl Default for CalibrateOptions {
             hinge_floor_deg: 2.0,
             noise_factor: 4.0,
             hinge_ratio: 0.12,
+            soft_tissue: true,
+            soft_tissue_ridge: 1e-5,
         }
     }
 }
@@ -173,6 +180,8 @@ pub struct Calibration {
     pub frames: usize,
     pub fps: f64,
     pub warnings: Vec<String>,
+    /// Soft-tissue models of the limb sensors (empty when off).
+    pub soft_tissue: crate::sta::SoftTissue,
 }
 
 impl Calibration {
@@ -227,6 +236,7 @@ pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> R
 
     let mut joints: Vec<Option<JointCal>> = vec![None; ns];
     let mut unresolved_hinges = Vec::new();
+    let mut spectra: Vec<(Spectrum, usize)> = Vec::with_capacity(sensored_joints.len());
     let mut fixed = Vec::new();
     for (k, &c) in sensored_joints.iter().enumerate() {
         let ne = &normal[k];
@@ -267,6 +277,7 @@ pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> R
             JointKind::Fixed => 3,
         };
         let u = sp.solve(&ne.rhs(), drop);
+        spectra.push((sp.clone(), drop));
         let (l_child, c_parent) = lstsq::split(&u);
         let axis = (kind == JointKind::Hinge).then(|| {
             let v = sp.eigenvectors[0];
@@ -399,6 +410,54 @@ pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> R
         ));
     }
 
+    // -- soft-tissue refit of the joint vectors of sensored joints
+    let mut soft_tissue = crate::sta::SoftTissue::default();
+    let compensated;
+    let take = if opts.soft_tissue && !sensored_joints.is_empty() {
+        let mut models = crate::sta::models_for(take, &joints, &sensor);
+        let inputs: Vec<crate::sta::JointInput> = sensored_joints
+            .iter()
+            .zip(&pairs)
+            .zip(&spectra)
+            .map(|((&c, &(ps, cs)), (sp, drop))| crate::sta::JointInput {
+                joint: joints[c].as_ref().unwrap(),
+                parent_sensor: ps,
+                child_sensor: cs,
+                spectrum: sp,
+                undetermined: *drop,
+            })
+            .collect();
+        match crate::sta::fit(take, &inputs, &mut models, opts.soft_tissue_ridge) {
+            Some((vectors, before, after)) => {
+                for (&c, (cp, lc)) in sensored_joints.iter().zip(vectors) {
+                    let j = joints[c].as_mut().unwrap();
+                    j.in_parent = cp;
+                    j.in_child = lc;
+                }
+                soft_tissue = crate::sta::SoftTissue { sensors: models, rms_gap_before: before, rms_gap_after: after };
+                compensated = soft_tissue.compensate(take);
+                for m in soft_tissue.sensors.iter_mut() {
+                    let mut sum = 0.0;
+                    let mut n = 0usize;
+                    for f in 0..take.frames {
+                        if let Some(d) = m.offset(take, f) {
+                            sum += d.length_squared();
+                            n += 1;
+                        }
+                    }
+                    m.rms = (sum / n.max(1) as f64).sqrt();
+                }
+                &compensated
+            }
+            None => {
+                warnings.push("soft-tissue refit: the normal equations are singular; kept the plain fit".into());
+                take
+            }
+        }
+    } else {
+        take
+    };
+
     // -- chain ends and chain lengths
     let mut chain_bone_lengths = Vec::new();
     for ch in &template.chains {
@@ -497,6 +556,7 @@ pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> R
         frames: take.frames,
         fps: take.fps,
         warnings,
+        soft_tissue,
     })
 }
 

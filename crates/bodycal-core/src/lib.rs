@@ -20,6 +20,7 @@ pub mod relax;
 pub mod rng;
 pub mod score;
 pub mod simulate;
+pub mod sta;
 pub mod take;
 pub mod take_csv;
 pub mod template;

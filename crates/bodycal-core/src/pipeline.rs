@@ -111,7 +111,8 @@ pub fn solve_calibrated(
     opts: &SolveOptions,
     progress: &dyn Progress,
 ) -> Result<Solution> {
-    let (take, filled) = fill_missing(take, &cal);
+    let compensated = cal.soft_tissue.compensate(take);
+    let (take, filled) = fill_missing(&compensated, &cal);
     let model = Model::new(&cal, &opts.relax);
     progress.begin("step 2: relaxation", take.frames as u64);
     let relaxed = model.relax_take(&take, &|n| progress.advance(n as u64));

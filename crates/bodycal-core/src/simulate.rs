@@ -70,16 +70,19 @@ impl NoiseLevel {
 /// The noise model (formats.md "Simulation").
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct NoiseParameters {
-    /// White position noise, standard deviation per axis (mm).
+    /// White position noise, rms of the 3-D displacement (mm); per axis
+    /// `white_mm / sqrt(3)`.
     pub white_mm: f64,
-    /// White rotation noise, standard deviation per axis (degrees).
+    /// White rotation noise, rms rotation angle (degrees); per axis
+    /// `white_deg / sqrt(3)`.
     pub white_deg: f64,
     /// Soft-tissue offset amplitude (mm), times the sine of the proximal
     /// joint's angle, in a random direction fixed per sensor.
     pub soft_tissue_mm: f64,
     /// Soft-tissue twist about the bone (degrees), times the same factor.
     pub soft_tissue_twist_deg: f64,
-    /// Slow drift, standard deviation per axis (mm), Ornstein-Uhlenbeck.
+    /// Slow drift, rms of the 3-D offset (mm), an Ornstein-Uhlenbeck process
+    /// per axis with standard deviation `drift_mm / sqrt(3)`.
     pub drift_mm: f64,
     /// Correlation time of the drift (s).
     pub drift_seconds: f64,
@@ -150,6 +153,8 @@ impl Truth {
 #[derive(Clone, Debug)]
 pub struct SimulateOptions {
     pub noise: NoiseLevel,
+    /// Overrides the noise model of `noise` (experiments, tests).
+    pub parameters: Option<NoiseParameters>,
     pub seed: u64,
     /// Metres per BVH unit.
     pub bvh_scale: f64,
@@ -157,7 +162,7 @@ pub struct SimulateOptions {
 
 impl Default for SimulateOptions {
     fn default() -> Self {
-        SimulateOptions { noise: NoiseLevel::Realistic, seed: 1, bvh_scale: CMU_UNIT }
+        SimulateOptions { noise: NoiseLevel::Realistic, parameters: None, seed: 1, bvh_scale: CMU_UNIT }
     }
 }
 
@@ -219,7 +224,7 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         })
     };
     let k = opts.bvh_scale;
-    let params = opts.noise.parameters();
+    let params = opts.parameters.clone().unwrap_or_else(|| opts.noise.parameters());
     let mut rng = Rng::new(opts.seed);
     let fps = 1.0 / motion.frame_time;
     let frames = motion.frames;
@@ -264,8 +269,13 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
     let mut wr = Vec::new();
     let drift_a = (-1.0 / (fps * params.drift_seconds.max(1e-9))).exp();
     let drift_b = (1.0 - drift_a * drift_a).sqrt();
+    // amplitudes are rms of the 3-D quantity: per axis / sqrt(3)
+    let per_axis = 1.0 / 3f64.sqrt();
+    let drift_sigma = params.drift_mm * 1e-3 * per_axis;
+    let white_sigma = params.white_mm * 1e-3 * per_axis;
+    let white_rot = params.white_deg.to_radians() * per_axis;
     let mut drift: Vec<Vec3> =
-        (0..s).map(|_| Vec3::new(rng.normal(), rng.normal(), rng.normal()) * (params.drift_mm * 1e-3)).collect();
+        (0..s).map(|_| Vec3::new(rng.normal(), rng.normal(), rng.normal()) * drift_sigma).collect();
     let mut glitches = Vec::new();
     let mut missing = 0usize;
     for f in 0..frames {
@@ -290,11 +300,10 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
             let mut p = wp[*j] * k + jr * p_local;
             let mut r = jr * r_local;
             // drift (Ornstein-Uhlenbeck), white noise
-            drift[i] = drift[i] * drift_a
-                + Vec3::new(rng.normal(), rng.normal(), rng.normal()) * (params.drift_mm * 1e-3 * drift_b);
+            drift[i] = drift[i] * drift_a + Vec3::new(rng.normal(), rng.normal(), rng.normal()) * (drift_sigma * drift_b);
             p += drift[i];
-            p += Vec3::new(rng.normal(), rng.normal(), rng.normal()) * (params.white_mm * 1e-3);
-            let wn = Vec3::new(rng.normal(), rng.normal(), rng.normal()) * params.white_deg.to_radians();
+            p += Vec3::new(rng.normal(), rng.normal(), rng.normal()) * white_sigma;
+            let wn = Vec3::new(rng.normal(), rng.normal(), rng.normal()) * white_rot;
             r = quat_from_rotvec(wn) * r;
             let idx = f * s + i;
             if params.glitches > 0.0 && rng.uniform() < params.glitches {

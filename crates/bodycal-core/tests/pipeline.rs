@@ -50,22 +50,22 @@ fn clean_take_is_recovered_exactly() {
     assert!(sol.report.ends_relaxed.mean() <= 0.5 * MM);
 }
 
-/// Per-joint bounds (mm) measured on this take (CMU 131_01-03, realistic
-/// noise, seed 1: 5.3, 6.5, 4.0, 4.7, 5.2, 5.9, -, 6.5, 9.4, 8.5, -, 4.0, 5.9,
-/// 5.1) and pinned with a margin of 25 % + 1 mm.
+/// Per-joint bounds (mm) of the final BVH, measured on this take (CMU 131_01-03,
+/// realistic noise, seed 1, soft-tissue refit on: l_hip 3.8, l_knee 3.1, l_ankle 2.9, r_hip 3.3, r_knee 3.9, r_ankle 2.4, l_shoulder 2.5, l_elbow 6.6, l_wrist 6.7, r_shoulder 2.7, r_elbow 2.3, r_wrist 4.0)
+/// and pinned with a margin of 25 % + 1 mm.
 const REALISTIC_BOUNDS_MM: [(&str, f64); 12] = [
-    ("l_hip", 7.6),
-    ("l_knee", 9.1),
-    ("l_ankle", 6.0),
-    ("r_hip", 6.9),
-    ("r_knee", 7.5),
-    ("r_ankle", 8.4),
-    ("l_shoulder", 9.1),
-    ("l_elbow", 12.8),
-    ("l_wrist", 11.6),
-    ("r_shoulder", 6.0),
-    ("r_elbow", 8.4),
-    ("r_wrist", 7.4),
+    ("l_hip", 5.8),
+    ("l_knee", 4.9),
+    ("l_ankle", 4.6),
+    ("r_hip", 5.1),
+    ("r_knee", 5.9),
+    ("r_ankle", 4.0),
+    ("l_shoulder", 4.1),
+    ("l_elbow", 9.2),
+    ("l_wrist", 9.4),
+    ("r_shoulder", 4.4),
+    ("r_elbow", 3.9),
+    ("r_wrist", 6.0),
 ];
 
 #[test]
@@ -82,6 +82,19 @@ fn realistic_multi_clip_take_meets_pinned_bounds_and_fig5() {
     let (c, e) = (sol.report.ends_unrelaxed.mean(), sol.report.ends_relaxed.mean());
     assert!(e < c, "Fig. 5e {:.2} mm not below Fig. 5c {:.2} mm", e / MM, c / MM);
     assert!(sol.report.chain_gap_max <= 2.0 * MM);
+    // the accuracy targets: median over the joints <= 4 mm, every joint <= 10 mm
+    assert!(fin.median() <= 4.0 * MM && fin.max() <= 10.0 * MM, "{:.2} / {:.2} mm", fin.median() / MM, fin.max() / MM);
+}
+
+#[test]
+fn hard_take_meets_the_accuracy_targets() {
+    let (take, truth) = common::take(&["131_01", "131_02", "131_03"], NoiseLevel::Hard, 1);
+    let sol = pipeline::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
+    let fin = score::score_solution(&sol, &truth);
+    assert!(fin.median() <= 7.0 * MM, "median {:.2} mm", fin.median() / MM);
+    assert!(fin.max() <= 15.0 * MM, "max {:.2} mm", fin.max() / MM);
+    assert_eq!(sol.frames, take.frames, "every frame is produced despite missing samples");
+    assert!(!sol.report.filled.is_empty());
 }
 
 #[test]

@@ -1,1 +1,79 @@
-pub fn placeholder() {}
+//! `bodycal._core`: the native module of the `bodycal` Python package.
+//!
+//! A thin layer over `bodycal-core`, one file per core concept: arguments
+//! become owned Rust values first ([`arrays`]), the work runs with the GIL
+//! released and inside a rayon pool of the requested size ([`run`]), core
+//! errors and Rust panics become the Python exception tree of
+//! `bodycal._errors` ([`errors`]), and results come back as new numpy arrays.
+//! The public face (names, `__all__`, the exception tree) is the Python
+//! package `python/bodycal`; the stub `_core.pyi` mirrors this module.
+
+mod arrays;
+mod calibration;
+mod errors;
+mod motion;
+mod options;
+mod simulate;
+mod take;
+mod template;
+
+use pyo3::prelude::*;
+
+/// Runs `work` with the GIL released (other Python threads go on), inside a
+/// rayon pool of `threads` workers (`None`: the global pool, all cores or
+/// `RAYON_NUM_THREADS`). A core error or a Rust panic comes back as the
+/// matching Python exception; a panic never crosses into Python.
+pub(crate) fn run<T: Send>(
+    py: Python<'_>,
+    threads: Option<usize>,
+    work: impl FnOnce() -> bodycal_core::Result<T> + Send,
+) -> PyResult<T> {
+    let outcome = py.detach(|| {
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match threads {
+            None => work(),
+            Some(n) => match rayon::ThreadPoolBuilder::new().num_threads(n).build() {
+                Ok(pool) => pool.install(work),
+                Err(e) => Err(bodycal_core::Error::Internal(format!("cannot start {n} threads: {e}"))),
+            },
+        }))
+    });
+    match outcome {
+        Ok(result) => result.map_err(errors::to_py),
+        Err(payload) => Err(errors::panic_to_py(payload)),
+    }
+}
+
+/// A panic on purpose, to test that panics become `bodycal.InternalError`
+/// (private: not part of the API).
+#[pyfunction]
+fn _panic(py: Python<'_>, message: &str) -> PyResult<()> {
+    let message = message.to_string();
+    run(py, Some(2), move || -> bodycal_core::Result<()> {
+        use rayon::prelude::*;
+        // on a worker thread of the pool, as a real bug in the core would be
+        (0..4).into_par_iter().for_each(|i| {
+            if i == 3 {
+                panic!("{message}");
+            }
+        });
+        Ok(())
+    })
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_class::<take::PyTake>()?;
+    m.add_class::<template::PyTemplate>()?;
+    m.add_class::<calibration::PyCalibration>()?;
+    m.add_class::<calibration::PyJoint>()?;
+    m.add_class::<motion::PyMotion>()?;
+    m.add_class::<simulate::PyTruth>()?;
+    m.add_function(wrap_pyfunction!(take::read_take, m)?)?;
+    m.add_function(wrap_pyfunction!(template::default_template, m)?)?;
+    m.add_function(wrap_pyfunction!(calibration::calibrate, m)?)?;
+    m.add_function(wrap_pyfunction!(motion::solve, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(_panic, m)?)?;
+    Ok(())
+}

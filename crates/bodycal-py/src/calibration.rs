@@ -1,0 +1,394 @@
+//! `Calibration`, `Joint` and `calibrate` (step 1, seed eqs. 1-7).
+
+use crate::arrays::{self, small};
+use crate::errors::warn;
+use crate::options::{self, Step1};
+use crate::take::PyTake;
+use crate::template::{self, PyTemplate};
+use bodycal_core::calibration::{Calibration, JointCal};
+use bodycal_core::pipeline;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::path::PathBuf;
+
+/// A calibrated subject: what step 1 found (seed eqs. 1-7) and the rules
+/// placed.
+///
+/// Returned by :func:`bodycal.calibrate` (and as :attr:`Motion.calibration`);
+/// pass it to :func:`bodycal.solve` as ``calibration=`` to solve other takes
+/// of the same subject. Immutable.
+///
+/// Attributes
+/// ----------
+/// template : Template
+/// joint_names : list of str
+///     The joint axis ``J`` of the position arrays: each segment's proximal
+///     joint in template order, the root (``"HumanoidRoot"``) first.
+/// segment_names : list of str
+///     Segment names in the same order.
+/// joints : dict of str to Joint
+///     The joints between segments (all but the root), in template order.
+/// bone_lengths : dict of str to float
+///     Length of every segment (m): proximal joint to the joint of its
+///     primary child or to its End Site (seed eq. 7).
+/// chain_bone_lengths : list of float
+///     The equal bone length of each unsensored chain (m).
+/// reference_frame : int
+///     The frame that defines the rest T-pose.
+/// prior_scale : float
+///     The subject's size relative to the template's priors.
+/// up : numpy.ndarray, shape (3,)
+///     The up axis the calibration used.
+/// frames : int
+///     Frames of the take it was computed on.
+/// fps : float
+/// warnings : list of str
+///     Joints placed by rules rather than data (also issued as
+///     :class:`bodycal.BodycalWarning` by :func:`bodycal.calibrate`).
+#[pyclass(frozen, module = "bodycal", name = "Calibration")]
+pub struct PyCalibration {
+    pub inner: Calibration,
+}
+
+/// One joint of a calibration (the proximal joint of ``child_segment``).
+///
+/// Vectors are in metres, in the sensor frames (``in_parent_sensor`` is the
+/// seed's ``c_i``, ``in_child_sensor`` its ``l_j``; for an unsensored chain
+/// segment, its own frame with the proximal joint at the origin).
+///
+/// Attributes
+/// ----------
+/// name : str
+///     H-Anim joint name.
+/// parent_segment, child_segment : str
+/// kind : {"ball", "hinge", "fixed"}
+///     How the relative rotation was classified; chain joints are ``"ball"``.
+/// placement : str
+///     How the centre was placed (least squares, hinge plane rule, prior, ...).
+/// in_parent_sensor : numpy.ndarray, shape (3,)
+/// in_child_sensor : numpy.ndarray, shape (3,)
+/// axis : numpy.ndarray, shape (3,), or None
+///     Hinge axis (unit) in the parent frame; hinges only.
+/// axis_in_child_sensor : numpy.ndarray, shape (3,), or None
+/// singular_values : numpy.ndarray, shape (6,), or None
+///     Singular values of ``Q`` (seed eq. 6), ascending; joints between two
+///     sensored segments only (as the remaining statistics).
+/// angles_deg : numpy.ndarray, shape (6,), or None
+///     The rms rotation each eigen-direction has seen (degrees).
+/// rom_deg, noise_deg, threshold_deg : float or None
+///     Range of motion, white rotation noise and the classification threshold
+///     (degrees).
+/// frames_used : int or None
+/// rms_gap_ls : float or None
+///     Rms distance between the two sensors' estimates of the centre after
+///     step 1 (m).
+#[pyclass(frozen, module = "bodycal", name = "Joint")]
+pub struct PyJoint {
+    j: JointCal,
+    parent_segment: String,
+    child_segment: String,
+}
+
+fn v3(py: Python<'_>, v: bodycal_core::math::Vec3) -> Bound<'_, PyAny> {
+    small(py, &[v.x, v.y, v.z])
+}
+
+#[pymethods]
+impl PyJoint {
+    #[getter]
+    fn name(&self) -> String {
+        self.j.name.clone()
+    }
+    #[getter]
+    fn parent_segment(&self) -> String {
+        self.parent_segment.clone()
+    }
+    #[getter]
+    fn child_segment(&self) -> String {
+        self.child_segment.clone()
+    }
+    #[getter]
+    fn kind(&self) -> &'static str {
+        self.j.kind.name()
+    }
+    #[getter]
+    fn placement(&self) -> String {
+        self.j.placement.clone()
+    }
+    #[getter]
+    fn in_parent_sensor<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        v3(py, self.j.in_parent)
+    }
+    #[getter]
+    fn in_child_sensor<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        v3(py, self.j.in_child)
+    }
+    #[getter]
+    fn axis<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyAny>> {
+        self.j.axis.map(|(a, _)| v3(py, a))
+    }
+    #[getter]
+    fn axis_in_child_sensor<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyAny>> {
+        self.j.axis.map(|(_, a)| v3(py, a))
+    }
+    #[getter]
+    fn singular_values<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyAny>> {
+        self.j.fit.as_ref().map(|f| small(py, &f.singular_values))
+    }
+    #[getter]
+    fn angles_deg<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyAny>> {
+        self.j.fit.as_ref().map(|f| small(py, &f.angles_deg))
+    }
+    #[getter]
+    fn rom_deg(&self) -> Option<f64> {
+        self.j.fit.as_ref().map(|f| f.rom_deg)
+    }
+    #[getter]
+    fn noise_deg(&self) -> Option<f64> {
+        self.j.fit.as_ref().map(|f| f.noise_deg)
+    }
+    #[getter]
+    fn threshold_deg(&self) -> Option<f64> {
+        self.j.fit.as_ref().map(|f| f.threshold_deg)
+    }
+    #[getter]
+    fn frames_used(&self) -> Option<usize> {
+        self.j.fit.as_ref().map(|f| f.frames_used)
+    }
+    #[getter]
+    fn rms_gap_ls(&self) -> Option<f64> {
+        self.j.rms_gap_ls
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "Joint(name={:?}, kind={:?}, parent_segment={:?}, child_segment={:?})",
+            self.j.name,
+            self.j.kind.name(),
+            self.parent_segment,
+            self.child_segment
+        )
+    }
+}
+
+#[pymethods]
+impl PyCalibration {
+    #[getter]
+    fn template(&self) -> PyTemplate {
+        PyTemplate::new(self.inner.template.clone())
+    }
+    #[getter]
+    fn joint_names(&self) -> Vec<String> {
+        bodycal_core::export::joint_names(&self.inner)
+    }
+    #[getter]
+    fn segment_names(&self) -> Vec<String> {
+        self.inner.segments.iter().map(|s| s.name.clone()).collect()
+    }
+    #[getter]
+    fn joints<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        let segs = &self.inner.segments;
+        for j in self.inner.joint_list() {
+            let pj = PyJoint {
+                j: j.clone(),
+                parent_segment: segs[j.parent].name.clone(),
+                child_segment: segs[j.child].name.clone(),
+            };
+            d.set_item(&j.name, Py::new(py, pj)?)?;
+        }
+        Ok(d)
+    }
+    #[getter]
+    fn bone_lengths<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for s in &self.inner.segments {
+            d.set_item(&s.name, s.length)?;
+        }
+        Ok(d)
+    }
+    #[getter]
+    fn chain_bone_lengths(&self) -> Vec<f64> {
+        self.inner.chain_bone_lengths.clone()
+    }
+    #[getter]
+    fn reference_frame(&self) -> usize {
+        self.inner.reference_frame
+    }
+    #[getter]
+    fn prior_scale(&self) -> f64 {
+        self.inner.prior_scale
+    }
+    #[getter]
+    fn up<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        v3(py, self.inner.up)
+    }
+    #[getter]
+    fn frames(&self) -> usize {
+        self.inner.frames
+    }
+    #[getter]
+    fn fps(&self) -> f64 {
+        self.inner.fps
+    }
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.inner.warnings.clone()
+    }
+
+    /// Joint centres from the fixed joint vectors of step 1 alone, before
+    /// any relaxation.
+    ///
+    /// For a joint between two sensored segments, the midpoint of the two
+    /// sensors' estimates ``p_i + R_i c_i`` and ``p_j + R_j l_j``; for a joint
+    /// with one sensored side (the ends of the unsensored chains), that side's
+    /// estimate; for the root, its sensor's estimate of the root point.
+    ///
+    /// Parameters
+    /// ----------
+    /// take : Take
+    ///     Any take holding the template's sensors (columns are matched by
+    ///     label).
+    /// threads : int, optional
+    ///     Worker threads (``--threads``); default: all cores.
+    ///
+    /// Returns
+    /// -------
+    /// numpy.ndarray, shape (frames, joints, 3)
+    ///     World positions (m), joints as :attr:`joint_names`; NaN inside the
+    ///     unsensored chains and where a needed sample is missing.
+    #[pyo3(signature = (take, *, threads=None))]
+    fn fixed_joint_positions<'py>(
+        &self,
+        py: Python<'py>,
+        take: PyRef<'py, PyTake>,
+        threads: Option<i64>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let (cal, t) = (&self.inner, &take.inner);
+        let data = crate::run(py, options::threads(threads)?, || {
+            let cal = bodycal_core::export::for_take(cal, t)?;
+            Ok(arrays::vec3s(&bodycal_core::export::fixed_joint_positions(&cal, t)))
+        })?;
+        arrays::output(py, &[t.frames, cal.segments.len(), 3], data)
+    }
+
+    /// Writes the subject file (the same JSON as ``bodycal-rs calibrate
+    /// --out``), atomically.
+    ///
+    /// Parameters
+    /// ----------
+    /// path : str or os.PathLike
+    fn to_json(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let cal = &self.inner;
+        crate::run(py, None, || write_json(&pipeline::subject_json(cal), &path))
+    }
+
+    /// The subject file's content (see :meth:`to_json`) as a dict.
+    ///
+    /// Returns
+    /// -------
+    /// dict
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        arrays::json_to_py(py, &pipeline::subject_json(&self.inner))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Calibration(template={:?}, joints={}, frames={})",
+            self.inner.template.name,
+            self.inner.joint_list().count(),
+            self.inner.frames
+        )
+    }
+}
+
+/// Pretty JSON written atomically, creating the parent directory (as the CLI).
+pub fn write_json(v: &serde_json::Value, path: &std::path::Path) -> bodycal_core::Result<()> {
+    let text = serde_json::to_string_pretty(v).map_err(|e| bodycal_core::Error::Internal(e.to_string()))?;
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| bodycal_core::Error::io(dir, e))?;
+    }
+    bodycal_core::util::write_atomic(path, text.as_bytes())
+}
+
+pub fn warn_calibration(py: Python<'_>, cal: &Calibration) -> PyResult<()> {
+    for w in &cal.warnings {
+        warn(py, w)?;
+    }
+    Ok(())
+}
+
+/// Step 1 (seed eqs. 1-7): the subject's joint vectors, joint kinds, bone
+/// lengths and rest pose from a take.
+///
+/// For every joint between two sensored segments the normal equations of
+/// eq. (6) are summed over all frames where both sensors are present and
+/// solved through the SVD of ``Q``; hinge axes and fixed joints are
+/// detected from its singular values and placed by the documented rules
+/// (README, "How the calibration works"). Same options as
+/// ``bodycal-rs calibrate``.
+///
+/// Parameters
+/// ----------
+/// take : Take
+/// template : Template or str or os.PathLike, optional
+///     ``--template``: a Template, a TOML file, or TOML text; default: the
+///     built-in 17-sensor template.
+/// up : {"+y", "-y", "+x", "-x", "+z", "-z"}, default "+y"
+///     ``--up``: which axis of the input points up.
+/// threads : int, optional
+///     ``--threads``: worker threads; default: all cores
+///     (``RAYON_NUM_THREADS`` is respected).
+/// stride : int, default 1
+///     ``--stride``: step 1 uses every N-th frame; 1 = all frames.
+/// min_rotation : float, default 0.0
+///     ``--min-rotation``: step 1 skips frames whose relative rotation at a
+///     joint moved less than this (degrees) since the last frame used;
+///     0 = off.
+/// tpose_frame : int, optional
+///     ``--tpose-frame``: the frame whose pose defines the rest T-pose;
+///     default: the frame closest to a T-pose.
+///
+/// Returns
+/// -------
+/// Calibration
+///
+/// Raises
+/// ------
+/// bodycal.InvalidTakeError
+///     The take lacks a sensor of the template, has an unknown label, a
+///     sensor missing in every frame, or too few frames for a joint.
+/// bodycal.InvalidInputError
+///     An option out of range.
+///
+/// Warns
+/// -----
+/// bodycal.BodycalWarning
+///     Joints placed by rules rather than data (fixed joints, ...).
+///
+/// Notes
+/// -----
+/// The work runs with the GIL released; results are bitwise the same for
+/// any ``threads``.
+#[pyfunction]
+#[pyo3(signature = (take, template=None, *, up="+y", threads=None, stride=1, min_rotation=0.0, tpose_frame=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn calibrate(
+    py: Python<'_>,
+    take: PyRef<'_, PyTake>,
+    template: Option<&Bound<'_, PyAny>>,
+    up: &str,
+    threads: Option<i64>,
+    stride: i64,
+    min_rotation: f64,
+    tpose_frame: Option<i64>,
+) -> PyResult<PyCalibration> {
+    let template = template::resolve(template)?;
+    let step1 = Step1 { up: up.to_string(), stride, min_rotation, tpose_frame };
+    let opts = step1.to_core()?;
+    let t = &take.inner;
+    let cal = crate::run(py, options::threads(threads)?, || {
+        bodycal_core::calibration::calibrate(t, &template, &opts)
+    })?;
+    warn_calibration(py, &cal)?;
+    Ok(PyCalibration { inner: cal })
+}

@@ -1,0 +1,101 @@
+//! Keyword options: the CLI's flags one to one (same names, same defaults,
+//! same units), checked as the CLI checks them. Defaults live in the
+//! `#[pyo3(signature)]` of each function (and are tested against
+//! `bodycal-rs --help`).
+
+use crate::errors::invalid;
+use bodycal_core::bvh::BvhUnits;
+use bodycal_core::calibration::CalibrateOptions;
+use bodycal_core::relax::RelaxOptions;
+use bodycal_core::simulate::NoiseLevel;
+use bodycal_core::take::Units;
+use pyo3::prelude::*;
+
+pub fn units(s: &str) -> PyResult<Units> {
+    match s {
+        "m" | "cm" | "mm" | "in" => Ok(Units::parse(s).expect("known units")),
+        _ => Err(invalid(format!("units {s:?}: expected one of 'm', 'cm', 'mm', 'in'"))),
+    }
+}
+
+pub fn bvh_units(s: &str) -> PyResult<BvhUnits> {
+    match s {
+        "m" => Ok(BvhUnits::Metres),
+        "cm" => Ok(BvhUnits::Centimetres),
+        _ => Err(invalid(format!("bvh_units {s:?}: expected 'm' or 'cm'"))),
+    }
+}
+
+pub fn noise(s: &str) -> PyResult<NoiseLevel> {
+    NoiseLevel::parse(s).ok_or_else(|| invalid(format!("noise {s:?}: expected 'clean', 'realistic' or 'hard'")))
+}
+
+pub fn threads(n: Option<i64>) -> PyResult<Option<usize>> {
+    match n {
+        None => Ok(None),
+        Some(n) if n >= 1 => Ok(Some(n as usize)),
+        Some(n) => Err(invalid(format!("threads must be at least 1, got {n}"))),
+    }
+}
+
+pub fn count(name: &str, n: i64, min: i64) -> PyResult<usize> {
+    if n < min {
+        return Err(invalid(format!("{name} must be at least {min}, got {n}")));
+    }
+    Ok(n as usize)
+}
+
+pub fn fps(fps: Option<f64>) -> PyResult<Option<f64>> {
+    match fps {
+        Some(f) if !(f.is_finite() && f > 0.0) => Err(invalid(format!("fps {f}: expected a positive number"))),
+        other => Ok(other),
+    }
+}
+
+/// The step-1 options (`--up`, `--stride`, `--min-rotation`, `--tpose-frame`).
+pub struct Step1 {
+    pub up: String,
+    pub stride: i64,
+    pub min_rotation: f64,
+    pub tpose_frame: Option<i64>,
+}
+
+impl Step1 {
+    pub const DEFAULT_UP: &'static str = "+y";
+
+    pub fn is_default(&self) -> bool {
+        self.up == Self::DEFAULT_UP && self.stride == 1 && self.min_rotation == 0.0 && self.tpose_frame.is_none()
+    }
+
+    pub fn to_core(&self) -> PyResult<CalibrateOptions> {
+        let up = bodycal_core::export::parse_up(&self.up).map_err(crate::errors::to_py)?;
+        if !(self.min_rotation >= 0.0 && self.min_rotation.is_finite()) {
+            return Err(invalid(format!("min_rotation must be a non-negative number of degrees, got {}", self.min_rotation)));
+        }
+        Ok(CalibrateOptions {
+            stride: count("stride", self.stride, 1)?,
+            min_rotation_deg: self.min_rotation,
+            tpose_frame: self.tpose_frame.map(|f| count("tpose_frame", f, 0)).transpose()?,
+            up,
+            ..Default::default()
+        })
+    }
+}
+
+/// The relaxation options (`--steps`, `--tolerance` in mm, `--cold-start`,
+/// `--spring`, `--anchor`).
+pub fn relax(steps: i64, tolerance: f64, cold_start: bool, spring: f64, anchor: f64) -> PyResult<RelaxOptions> {
+    if !(tolerance >= 0.0) || !(spring > 0.0) || !(anchor >= 0.0) || !(tolerance.is_finite() && spring.is_finite() && anchor.is_finite()) {
+        return Err(invalid(format!(
+            "tolerance, spring and anchor must be positive numbers, got tolerance={tolerance}, spring={spring}, anchor={anchor}"
+        )));
+    }
+    Ok(RelaxOptions {
+        steps: count("steps", steps, 0)?,
+        tolerance: tolerance * 1e-3,
+        warm_start: !cold_start,
+        spring,
+        anchor,
+        ..Default::default()
+    })
+}

@@ -1,0 +1,315 @@
+//! `Take` (sensor poses per frame) and `read_take`.
+
+use crate::arrays::{self, cached, expect_shape, Cached};
+use crate::errors::{invalid_take, warn};
+use crate::options;
+use bodycal_core::math::{Mat3, Vec3};
+use bodycal_core::take::{mat_to_wxyz, ReadOptions, Take};
+use pyo3::prelude::*;
+use std::path::PathBuf;
+
+/// A take: the 6-DOF pose of every sensor in every frame.
+///
+/// ``Take(positions, rotations=None, quaternions=None, *, sensors, fps, units="m")``
+///
+/// Parameters
+/// ----------
+/// positions : array_like, shape (frames, sensors, 3)
+///     Sensor origins in world axes, in ``units``.
+/// rotations : array_like, shape (frames, sensors, 3, 3), optional
+///     Sensor orientations as rotation matrices mapping sensor-local vectors
+///     to world, ``x_world = p + R @ x_local``. Matrices that are not
+///     rotations (``max |RᵀR - I| > 0.1`` or ``det < 0``) become missing
+///     samples, with a warning.
+/// quaternions : array_like, shape (frames, sensors, 4), optional
+///     The same orientations as unit quaternions, scalar first
+///     ``(w, x, y, z)``. Exactly one of ``rotations`` and ``quaternions``.
+///     Quaternions with a norm outside 0.9..1.1 become missing samples, with
+///     a warning.
+/// sensors : sequence of str
+///     One label per sensor (the template's labels: ``"pelvis"``,
+///     ``"l_thigh"``, ...).
+/// fps : float
+///     Frames per second.
+/// units : {"m", "cm", "mm", "in"}, default "m"
+///     Units of ``positions``; stored in metres.
+///
+/// Notes
+/// -----
+/// A NaN in any component makes that (frame, sensor) sample missing (NaN in
+/// every component, as in the data contract). Arrays of any memory layout
+/// and any real dtype (float64, float32, integers) are accepted and copied
+/// once into float64; booleans, complex numbers and objects raise
+/// :class:`bodycal.InvalidTakeError`, as do wrong shapes, mismatched sizes,
+/// empty or repeated labels and a frame rate that is not a positive number.
+/// A take is immutable; its array attributes are read-only float64 arrays.
+///
+/// Attributes
+/// ----------
+/// positions : numpy.ndarray, shape (frames, sensors, 3)
+///     Sensor positions (m), NaN where missing.
+/// rotations : numpy.ndarray, shape (frames, sensors, 3, 3)
+///     Rotation matrices (exactly orthonormal), NaN where missing.
+/// quaternions : numpy.ndarray, shape (frames, sensors, 4)
+///     The rotations as ``(w, x, y, z)`` with ``w >= 0``, NaN where missing.
+/// valid : numpy.ndarray of bool, shape (frames, sensors)
+///     True where the sample is present.
+/// sensors : list of str
+/// fps : float
+/// frames : int
+/// origin : str
+///     Where the take came from (file name, ``"arrays"``, ``"simulated ..."``).
+/// warnings : list of str
+///     What reading found (also issued as :class:`bodycal.BodycalWarning`).
+#[pyclass(frozen, module = "bodycal", name = "Take")]
+pub struct PyTake {
+    pub inner: Take,
+    positions: Cached,
+    rotations: Cached,
+    quaternions: Cached,
+    valid: Cached,
+}
+
+impl PyTake {
+    pub fn wrap(inner: Take) -> Self {
+        PyTake {
+            inner,
+            positions: Cached::new(),
+            rotations: Cached::new(),
+            quaternions: Cached::new(),
+            valid: Cached::new(),
+        }
+    }
+}
+
+/// The warnings of a freshly read take, issued in Python: the reader's own
+/// findings and a suspicious scale (as the CLI prints them).
+pub fn warn_take(py: Python<'_>, take: &Take) -> PyResult<()> {
+    for w in &take.warnings {
+        warn(py, w)?;
+    }
+    if let Some(w) = take.suspicious_units() {
+        warn(py, &w)?;
+    }
+    Ok(())
+}
+
+fn labels(obj: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
+    if obj.is_instance_of::<pyo3::types::PyString>() {
+        return Err(invalid_take("sensors: expected a sequence of labels, got a single str"));
+    }
+    let items: Vec<Bound<'_, PyAny>> = obj
+        .try_iter()
+        .map_err(|_| invalid_take("sensors: expected a sequence of str labels"))?
+        .collect::<PyResult<_>>()?;
+    items
+        .iter()
+        .map(|x| x.extract::<String>().map_err(|_| invalid_take(format!("sensors: label {x} is not a str"))))
+        .collect()
+}
+
+#[pymethods]
+impl PyTake {
+    #[new]
+    #[pyo3(signature = (positions, rotations=None, quaternions=None, *, sensors, fps, units="m"))]
+    fn py_new(
+        py: Python<'_>,
+        positions: &Bound<'_, PyAny>,
+        rotations: Option<&Bound<'_, PyAny>>,
+        quaternions: Option<&Bound<'_, PyAny>>,
+        sensors: &Bound<'_, PyAny>,
+        fps: f64,
+        units: &str,
+    ) -> PyResult<PyTake> {
+        let scale = options::units(units)?.scale();
+        if !(fps.is_finite() && fps > 0.0) {
+            return Err(invalid_take(format!("fps: expected a positive number of frames per second, got {fps}")));
+        }
+        let sensors = labels(sensors)?;
+        let p = arrays::read(py, "positions", positions)?;
+        expect_shape("positions", &p.shape, &["frames", "sensors", "3"], &[None, None, Some(3)])?;
+        let (frames, n) = (p.shape[0], p.shape[1]);
+        if sensors.len() != n {
+            return Err(invalid_take(format!(
+                "sensors: {} labels for the {n} sensors of positions (shape {})",
+                sensors.len(),
+                arrays::shape_str(&p.shape)
+            )));
+        }
+        let pos: Vec<Vec3> = p.data.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2]) * scale).collect();
+        let origin = "arrays";
+        let take = match (rotations.filter(|r| !r.is_none()), quaternions.filter(|q| !q.is_none())) {
+            (Some(_), Some(_)) => return Err(invalid_take("give either rotations or quaternions, not both")),
+            (None, None) => return Err(invalid_take("give rotations (frames, sensors, 3, 3) or quaternions (frames, sensors, 4)")),
+            (Some(r), None) => {
+                let r = arrays::read(py, "rotations", r)?;
+                let names = ["frames", "sensors", "3", "3"];
+                expect_shape("rotations", &r.shape, &names, &[Some(frames), Some(n), Some(3), Some(3)])?;
+                let mats: Vec<Mat3> = r.data.chunks_exact(9).map(|c| Mat3::from_cols_slice(c).transpose()).collect();
+                crate::run(py, None, move || {
+                    bodycal_core::export::take_from_rotations(sensors, fps, pos, mats, origin)
+                })?
+            }
+            (None, Some(q)) => {
+                let q = arrays::read(py, "quaternions", q)?;
+                expect_shape("quaternions", &q.shape, &["frames", "sensors", "4"], &[Some(frames), Some(n), Some(4)])?;
+                let quats: Vec<[f64; 4]> = q.data.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect();
+                crate::run(py, None, move || Take::from_quaternions(sensors, fps, pos, &quats, origin))?
+            }
+        };
+        warn_take(py, &take)?;
+        Ok(PyTake::wrap(take))
+    }
+
+    #[getter]
+    fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let t = &self.inner;
+        cached(py, &self.positions, || arrays::output(py, &[t.frames, t.n_sensors(), 3], arrays::vec3s(&t.positions)))
+    }
+
+    #[getter]
+    fn rotations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let t = &self.inner;
+        cached(py, &self.rotations, || {
+            arrays::output(py, &[t.frames, t.n_sensors(), 3, 3], arrays::mats_row_major(&t.rotations))
+        })
+    }
+
+    #[getter]
+    fn quaternions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let t = &self.inner;
+        cached(py, &self.quaternions, || {
+            let q: Vec<f64> = t.rotations.iter().flat_map(|m| if m.is_nan() { [f64::NAN; 4] } else { mat_to_wxyz(m) }).collect();
+            arrays::output(py, &[t.frames, t.n_sensors(), 4], q)
+        })
+    }
+
+    #[getter]
+    fn valid<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let t = &self.inner;
+        cached(py, &self.valid, || {
+            let v: Vec<bool> =
+                (0..t.frames).flat_map(|f| (0..t.n_sensors()).map(move |s| (f, s))).map(|(f, s)| t.is_valid(f, s)).collect();
+            let a = numpy::ndarray::Array2::from_shape_vec((t.frames, t.n_sensors()), v)
+                .map_err(|e| crate::errors::InternalError::new_err(e.to_string()))?;
+            let arr = numpy::IntoPyArray::into_pyarray(a, py).into_any();
+            arrays::readonly(&arr)?;
+            Ok(arr)
+        })
+    }
+
+    #[getter]
+    fn sensors(&self) -> Vec<String> {
+        self.inner.sensors.clone()
+    }
+
+    #[getter]
+    fn fps(&self) -> f64 {
+        self.inner.fps
+    }
+
+    #[getter]
+    fn frames(&self) -> usize {
+        self.inner.frames
+    }
+
+    #[getter]
+    fn origin(&self) -> String {
+        self.inner.origin.clone()
+    }
+
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.inner.warnings.clone()
+    }
+
+    /// The frames ``start <= frame < stop`` as a new take.
+    ///
+    /// Parameters
+    /// ----------
+    /// start : int
+    /// stop : int, optional
+    ///     Default: the end of the take. Both are clipped to the take.
+    ///
+    /// Returns
+    /// -------
+    /// Take
+    #[pyo3(signature = (start, stop=None))]
+    fn slice(&self, start: usize, stop: Option<usize>) -> PyResult<PyTake> {
+        let stop = stop.unwrap_or(self.inner.frames);
+        let t = self.inner.slice(start, stop);
+        if t.frames == 0 {
+            return Err(invalid_take(format!("slice({start}, {stop}) of a take of {} frames is empty", self.inner.frames)));
+        }
+        Ok(PyTake::wrap(t))
+    }
+
+    /// Writes the take as CSV or NPZ (by the file's extension; formats.md),
+    /// positions in metres, atomically.
+    ///
+    /// Parameters
+    /// ----------
+    /// path : str or os.PathLike
+    ///     A ``.csv`` or ``.npz`` file name.
+    fn write(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let t = &self.inner;
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+        if ext != "csv" && ext != "npz" {
+            return Err(crate::errors::invalid(format!("{}: expected a .csv or .npz file name", path.display())));
+        }
+        crate::run(py, None, || match ext.as_str() {
+            "csv" => bodycal_core::take_csv::write_csv(t, &path),
+            _ => bodycal_core::npz::write_npz(t, &path),
+        })
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.frames
+    }
+
+    fn __repr__(&self) -> String {
+        let t = &self.inner;
+        format!("Take(frames={}, sensors={}, fps={}, origin={:?})", t.frames, t.n_sensors(), t.fps, t.origin)
+    }
+}
+
+/// Reads a take from a file (formats.md): a long CSV
+/// (``frame,time,sensor,x,y,z,qw,qx,qy,qz``) or an NPZ (``positions``,
+/// ``rotations`` or ``quaternions``, ``sensors``, ``fps``), by extension.
+///
+/// Parameters
+/// ----------
+/// path : str or os.PathLike
+///     A ``.csv`` or ``.npz`` file.
+/// units : {"m", "cm", "mm", "in"}, default "m"
+///     Units of the file's positions (``--units``); the take is in metres.
+/// fps : float, optional
+///     Frame rate overriding the file's (``--fps``).
+///
+/// Returns
+/// -------
+/// Take
+///     Positions ``(frames, sensors, 3)`` in metres, rotations
+///     ``(frames, sensors, 3, 3)``, quaternions ``(frames, sensors, 4)`` as
+///     ``(w, x, y, z)``.
+///
+/// Raises
+/// ------
+/// FileNotFoundError
+///     (as :class:`bodycal.MissingFileError`) when the file does not exist.
+/// bodycal.InvalidTakeError
+///     When the file is not a valid take; the message names ``file:line``.
+///
+/// Warns
+/// -----
+/// bodycal.BodycalWarning
+///     Quaternions far from unit norm (treated as missing) and positions
+///     whose spread does not look like metres of a human body.
+#[pyfunction]
+#[pyo3(signature = (path, units="m", fps=None))]
+pub fn read_take(py: Python<'_>, path: PathBuf, units: &str, fps: Option<f64>) -> PyResult<PyTake> {
+    let opts = ReadOptions { units: options::units(units)?, fps: options::fps(fps)? };
+    let take = crate::run(py, None, || bodycal_core::take::read_take(&path, &opts))?;
+    warn_take(py, &take)?;
+    Ok(PyTake::wrap(take))
+}
