@@ -287,8 +287,10 @@ fn eval(a: args::EvalArgs) -> Res<()> {
             args::NoiseArg::Realistic => NoiseLevel::Realistic,
             args::NoiseArg::Hard => NoiseLevel::Hard,
         };
-        let (take, truth) =
-            simulate::simulate(&motion, &SimulateOptions { noise, seed: a.seed, bvh_scale: a.bvh_scale, parameters: None })?;
+        let (take, truth) = simulate::simulate(
+            &motion,
+            &SimulateOptions { noise, seed: a.seed, bvh_scale: a.bvh_scale, parameters: None },
+        )?;
         let opts = SolveOptions {
             relax: RelaxOptions { steps: a.steps, tolerance: a.tolerance * 1e-3, ..Default::default() },
             ..Default::default()

@@ -114,6 +114,17 @@ pub fn print_eval(level: &str, take: &Take, sol: &Solution, truth: &Truth, secon
     let bones: Vec<String> =
         score::bone_length_errors(cal, truth).iter().map(|(n, _, e)| format!("{n} {:+.1}", e * 1000.0)).collect();
     println!("bone length errors (mm): {}", bones.join(", "));
+    if !truth.glitches.is_empty() || !cal.outliers.is_empty() {
+        let flagged: std::collections::HashSet<(usize, &str)> =
+            cal.outliers.iter().map(|&(f, s)| (f, take.sensors[s].as_str())).collect();
+        let found = truth.glitches.iter().filter(|(f, s)| flagged.contains(&(*f, s.as_str()))).count();
+        println!(
+            "outliers: {} samples ignored; {} of {} injected glitches among them",
+            cal.outliers.len(),
+            found,
+            truth.glitches.len()
+        );
+    }
     let r = &sol.report;
     println!(
         "ends vs sensors: Fig. 5c {} mm, Fig. 5e {} mm; relaxation {:.1} steps/frame (max {}); chain gap max {} mm\n",

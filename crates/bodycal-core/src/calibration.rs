@@ -74,6 +74,10 @@ pub struct CalibrateOptions {
     pub soft_tissue: bool,
     /// Ridge of the soft-tissue offsets (relative to the frame count).
     pub soft_tissue_ridge: f64,
+    /// Find glitch samples by reweighted least squares and ignore them.
+    pub robust: bool,
+    /// Tukey constant of the reweighting (robust per-axis scales of the gap).
+    pub robust_c: f64,
 }
 
 impl Default for CalibrateOptions {
@@ -89,6 +93,8 @@ impl Default for CalibrateOptions {
             hinge_ratio: 0.12,
             soft_tissue: true,
             soft_tissue_ridge: 1e-5,
+            robust: true,
+            robust_c: 6.0,
         }
     }
 }
@@ -182,9 +188,35 @@ pub struct Calibration {
     pub warnings: Vec<String>,
     /// Soft-tissue models of the limb sensors (empty when off).
     pub soft_tissue: crate::sta::SoftTissue,
+    /// Samples `(frame, sensor column)` ignored as outliers.
+    pub outliers: Vec<(usize, usize)>,
 }
 
 impl Calibration {
+    /// The sensored joints as (parent sensor, child sensor) pairs, with the
+    /// number of directions each leaves undetermined.
+    pub fn sensor_pairs(&self) -> (Vec<Pair>, Vec<usize>) {
+        let mut pairs = Vec::new();
+        let mut drops = Vec::new();
+        for j in self.joint_list().filter(|j| j.fit.is_some()) {
+            if let (Some(i), Some(k)) = (self.segments[j.parent].sensor, self.segments[j.child].sensor) {
+                pairs.push((i, k));
+                drops.push(match j.kind {
+                    JointKind::Ball => 0,
+                    JointKind::Hinge => 1,
+                    JointKind::Fixed => 3,
+                });
+            }
+        }
+        (pairs, drops)
+    }
+
+    /// The take as the later steps see it: outlier samples marked missing and
+    /// the soft-tissue offsets removed.
+    pub fn prepare(&self, take: &Take) -> Take {
+        self.soft_tissue.compensate(&crate::robust::without(take, &self.outliers))
+    }
+
     pub fn joint(&self, name: &str) -> Option<&JointCal> {
         self.joints.iter().flatten().find(|j| j.name == name)
     }
@@ -211,6 +243,36 @@ pub fn primary_child(t: &Template, s: usize) -> Option<usize> {
 /// Step 1 and everything it needs: the subject's calibration from a take.
 pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> Result<Calibration> {
     take.check_sensors(&template.sensors(), &template.origin)?;
+    if !opts.robust {
+        return calibrate_clean(take, template, opts, Vec::new());
+    }
+    // outliers: a first plain fit gives the joint kinds, IRLS the weights
+    let plain = CalibrateOptions { soft_tissue: false, robust: false, ..opts.clone() };
+    let first = calibrate_clean(take, template, &plain, Vec::new())?;
+    let (pairs, drops) = first.sensor_pairs();
+    let ropts = crate::robust::RobustOptions { c: opts.robust_c, ..Default::default() };
+    let rw = crate::robust::reweight(take, &pairs, &drops, &ropts);
+    let mut outliers = crate::robust::outlier_samples(take, &pairs, &rw.weights);
+    // sensors without a fitted joint: single-frame jumps
+    for s in 0..take.n_sensors() {
+        if !pairs.iter().any(|&(i, j)| i == s || j == s) {
+            outliers.extend(
+                crate::robust::jumps(take, s, &crate::robust::RobustOptions::default()).into_iter().map(|f| (f, s)),
+            );
+        }
+    }
+    outliers.sort_unstable();
+    let cleaned = crate::robust::without(take, &outliers);
+    calibrate_clean(&cleaned, template, opts, outliers)
+}
+
+/// Step 1 on a take whose outliers are already marked missing.
+fn calibrate_clean(
+    take: &Take,
+    template: &Template,
+    opts: &CalibrateOptions,
+    outliers: Vec<(usize, usize)>,
+) -> Result<Calibration> {
     let ns = template.segments.len();
     let sensor: Vec<Option<usize>> =
         template.segments.iter().map(|s| s.sensor.as_ref().and_then(|l| take.sensor_index(l))).collect();
@@ -557,6 +619,7 @@ pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> R
         fps: take.fps,
         warnings,
         soft_tissue,
+        outliers,
     })
 }
 

@@ -18,6 +18,7 @@ pub mod npz;
 pub mod pipeline;
 pub mod relax;
 pub mod rng;
+pub mod robust;
 pub mod score;
 pub mod simulate;
 pub mod sta;

@@ -111,8 +111,8 @@ pub fn solve_calibrated(
     opts: &SolveOptions,
     progress: &dyn Progress,
 ) -> Result<Solution> {
-    let compensated = cal.soft_tissue.compensate(take);
-    let (take, filled) = fill_missing(&compensated, &cal);
+    let prepared = cal.prepare(take);
+    let (take, filled) = fill_missing(&prepared, &cal);
     let model = Model::new(&cal, &opts.relax);
     progress.begin("step 2: relaxation", take.frames as u64);
     let relaxed = model.relax_take(&take, &|n| progress.advance(n as u64));
@@ -206,41 +206,71 @@ pub fn solve_calibrated(
 }
 
 /// Fills missing samples of the template's sensors from the neighbouring
-/// frames (position linear, rotation spherical interpolation between the
-/// nearest valid samples; held at the ends of the take).
+/// frames: the sensor's pose relative to the nearest sensor of the skeleton
+/// that is present at that frame (nearest along the tree; chains are
+/// crossed) is interpolated between the nearest frames where both are
+/// present (position linearly, rotation spherically) and carried by that
+/// sensor's pose; with no such neighbour the world pose is interpolated.
+/// The ends of the take hold the nearest valid sample.
 pub fn fill_missing(take: &Take, cal: &Calibration) -> (Take, Vec<(usize, usize)>) {
     let mut out = take.clone();
     let mut filled = Vec::new();
-    for seg in &cal.segments {
-        let Some(i) = seg.sensor else { continue };
-        let valid: Vec<usize> = (0..take.frames).filter(|&f| take.is_valid(f, i)).collect();
-        if valid.len() == take.frames || valid.is_empty() {
+    let t = &cal.template;
+    let ns = cal.segments.len();
+    let pose = |f: usize, i: usize| Pose::new(crate::math::quat_from_mat(&take.rotation(f, i)), take.position(f, i));
+    for s in 0..ns {
+        let Some(i) = cal.segments[s].sensor else { continue };
+        if (0..take.frames).all(|f| take.is_valid(f, i)) {
             continue;
         }
-        let mut next = 0usize;
+        // the other sensors, nearest first along the tree
+        let mut order = Vec::new();
+        let mut seen = vec![false; ns];
+        let mut queue = std::collections::VecDeque::from([s]);
+        seen[s] = true;
+        while let Some(x) = queue.pop_front() {
+            if x != s {
+                if let Some(k) = cal.segments[x].sensor {
+                    order.push(k);
+                }
+            }
+            let seg = &t.segments[x];
+            for y in seg.parent.into_iter().chain(seg.children.iter().copied()) {
+                if !seen[y] {
+                    seen[y] = true;
+                    queue.push_back(y);
+                }
+            }
+        }
         for f in 0..take.frames {
             if take.is_valid(f, i) {
                 continue;
             }
-            while next < valid.len() && valid[next] < f {
-                next += 1;
-            }
-            let a = next.checked_sub(1).map(|k| valid[k]);
-            let b = valid.get(next).copied();
-            let (p, r) = match (a, b) {
+            let reference = order.iter().copied().find(|&k| take.is_valid(f, k));
+            let both = |g: usize| take.is_valid(g, i) && reference.is_none_or(|k| take.is_valid(g, k));
+            let a = (0..f).rev().find(|&g| both(g));
+            let b = (f + 1..take.frames).find(|&g| both(g));
+            let rel = |g: usize| match reference {
+                Some(k) => pose(g, k).inverse().mul(&pose(g, i)),
+                None => pose(g, i),
+            };
+            let r = match (a, b) {
                 (Some(a), Some(b)) => {
-                    let t = (f - a) as f64 / (b - a) as f64;
-                    let qa = crate::math::quat_from_mat(&take.rotation(a, i));
-                    let qb = crate::math::quat_from_mat(&take.rotation(b, i));
-                    (take.position(a, i).lerp(take.position(b, i), t), qa.slerp(qb, t))
+                    let (ra, rb) = (rel(a), rel(b));
+                    let w = (f - a) as f64 / (b - a) as f64;
+                    Pose::new(ra.r.slerp(rb.r, w).normalize(), ra.t.lerp(rb.t, w))
                 }
-                (Some(a), None) => (take.position(a, i), crate::math::quat_from_mat(&take.rotation(a, i))),
-                (None, Some(b)) => (take.position(b, i), crate::math::quat_from_mat(&take.rotation(b, i))),
-                (None, None) => unreachable!("valid is not empty"),
+                (Some(a), None) => rel(a),
+                (None, Some(b)) => rel(b),
+                (None, None) => continue,
+            };
+            let world = match reference {
+                Some(k) => pose(f, k).mul(&r),
+                None => r,
             };
             let idx = out.idx(f, i);
-            out.positions[idx] = p;
-            out.rotations[idx] = crate::math::Mat3::from_quat(r);
+            out.positions[idx] = world.t;
+            out.rotations[idx] = crate::math::Mat3::from_quat(world.r);
             filled.push((f, i));
         }
     }

@@ -300,17 +300,23 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
             let mut p = wp[*j] * k + jr * p_local;
             let mut r = jr * r_local;
             // drift (Ornstein-Uhlenbeck), white noise
-            drift[i] = drift[i] * drift_a + Vec3::new(rng.normal(), rng.normal(), rng.normal()) * (drift_sigma * drift_b);
+            drift[i] =
+                drift[i] * drift_a + Vec3::new(rng.normal(), rng.normal(), rng.normal()) * (drift_sigma * drift_b);
             p += drift[i];
             p += Vec3::new(rng.normal(), rng.normal(), rng.normal()) * white_sigma;
             let wn = Vec3::new(rng.normal(), rng.normal(), rng.normal()) * white_rot;
             r = quat_from_rotvec(wn) * r;
             let idx = f * s + i;
-            if params.glitches > 0.0 && rng.uniform() < params.glitches {
-                p += rng.unit() * (rng.range(params.glitch_cm.0, params.glitch_cm.1) * 0.01);
+            // NOTE: every random number is drawn whatever the parameters, so
+            // takes that differ only in one noise term share all the others
+            let (u_glitch, jump_dir, jump) =
+                (rng.uniform(), rng.unit(), rng.range(params.glitch_cm.0, params.glitch_cm.1));
+            let u_missing = rng.uniform();
+            if u_glitch < params.glitches {
+                p += jump_dir * (jump * 0.01);
                 glitches.push((f, seg.to_string()));
             }
-            if params.missing > 0.0 && rng.uniform() < params.missing {
+            if u_missing < params.missing {
                 positions[idx] = Vec3::NAN;
                 rotations[idx] = Mat3::NAN;
                 missing += 1;

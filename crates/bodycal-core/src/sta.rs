@@ -120,7 +120,12 @@ struct Sums {
 /// Fits the soft-tissue models of `models` (initialised: segment, sensors,
 /// mean, feature_mean; `b` zero) together with the joint vectors, and
 /// updates `joints` in place. Returns the rms gaps before and after.
-pub fn fit(take: &Take, inputs: &[JointInput], models: &mut [SensorModel], ridge: f64) -> Option<(Vec<(Vec3, Vec3)>, f64, f64)> {
+pub fn fit(
+    take: &Take,
+    inputs: &[JointInput],
+    models: &mut [SensorModel],
+    ridge: f64,
+) -> Option<(Vec<(Vec3, Vec3)>, f64, f64)> {
     let model_of = |sensor: usize| models.iter().position(|m| m.sensor == sensor);
     let nj = inputs.len();
     let n_params = 6 * nj + 3 * M * models.len();
@@ -148,7 +153,9 @@ pub fn fit(take: &Take, inputs: &[JointInput], models: &mut [SensorModel], ridge
                         if !(take.is_valid(f, m.sensor) && take.is_valid(f, m.parent_sensor)) {
                             return None;
                         }
-                        let q = quat_from_mat(&(take.rotation(f, m.parent_sensor).transpose() * take.rotation(f, m.sensor)));
+                        let q = quat_from_mat(
+                            &(take.rotation(f, m.parent_sensor).transpose() * take.rotation(f, m.sensor)),
+                        );
                         out[1..].copy_from_slice(&m.features(q));
                         Some((out, M + 1))
                     }

@@ -1,0 +1,172 @@
+//! Outliers in step 1: iteratively reweighted least squares with Tukey's
+//! biweight on the joint gaps, and the sensor samples to ignore.
+//!
+//! A glitch (a sensor sample that jumped) opens a large gap at every joint
+//! of that sensor at once, while its neighbours stay consistent at their
+//! other joints. So, after the reweighted fit of every joint, a sample
+//! `(frame, sensor)` is an outlier when all the sensor's fitted joints have
+//! weight zero at that frame (for a sensor with one fitted joint: when the
+//! sensor across it is consistent at its own other joints). Outlier samples
+//! are treated as missing from then on: skipped in step 1, filled from
+//! neighbouring frames for the relaxation, and listed in the output.
+
+use crate::lstsq::{self, FrameSelection, Pair, Spectrum};
+use crate::math::Vec3;
+use crate::take::Take;
+use rayon::prelude::*;
+
+/// Tukey's biweight constant (95 % efficiency for normal residuals).
+pub const TUKEY_C: f64 = 4.685;
+
+#[derive(Clone, Debug)]
+pub struct RobustOptions {
+    pub iterations: usize,
+    /// Tukey constant in units of the robust per-axis scale of the gaps.
+    pub c: f64,
+    /// Gaps below this (m) are never outliers, whatever the scale.
+    pub min_cutoff: f64,
+}
+
+impl Default for RobustOptions {
+    fn default() -> Self {
+        RobustOptions { iterations: 4, c: TUKEY_C, min_cutoff: 0.01 }
+    }
+}
+
+/// Weights of the last iteration, per pair and frame (0 = ignored).
+pub struct Reweighted {
+    pub weights: Vec<Vec<f64>>,
+    /// Per pair: frames with weight zero.
+    pub rejected: Vec<usize>,
+}
+
+/// Tukey weights of gap magnitudes `g` (NaN = frame unused).
+fn tukey(g: &[f64], opts: &RobustOptions) -> Vec<f64> {
+    let mut v: Vec<f64> = g.iter().copied().filter(|x| x.is_finite()).collect();
+    let med = crate::calibration::quantile(&mut v, 0.5);
+    // per-axis scale of an isotropic 3-D normal: median |g| = 1.538 σ
+    let sigma = med / 1.538;
+    let cut = (opts.c * sigma).max(opts.min_cutoff);
+    g.iter()
+        .map(|&x| {
+            if !x.is_finite() {
+                0.0
+            } else {
+                let u = x / cut;
+                if u >= 1.0 {
+                    0.0
+                } else {
+                    (1.0 - u * u).powi(2)
+                }
+            }
+        })
+        .collect()
+}
+
+/// Gap magnitude of every frame of a pair for the solution `u = [l_j; c_i]`.
+fn gaps(take: &Take, (i, j): Pair, l: Vec3, c: Vec3) -> Vec<f64> {
+    (0..take.frames)
+        .map(|f| {
+            if take.is_valid(f, i) && take.is_valid(f, j) {
+                let a = take.position(f, i) + take.rotation(f, i) * c;
+                let b = take.position(f, j) + take.rotation(f, j) * l;
+                (a - b).length()
+            } else {
+                f64::NAN
+            }
+        })
+        .collect()
+}
+
+/// IRLS of every pair: `drops[k]` is the number of undetermined directions
+/// of pair `k` (0 ball, 1 hinge, 3 fixed).
+pub fn reweight(take: &Take, pairs: &[Pair], drops: &[usize], opts: &RobustOptions) -> Reweighted {
+    let mut sel = FrameSelection::default();
+    let mut weights: Vec<Vec<f64>> = vec![vec![1.0; take.frames]; pairs.len()];
+    for _ in 0..opts.iterations.max(1) {
+        let normal = lstsq::accumulate(take, pairs, &sel);
+        weights = pairs
+            .par_iter()
+            .zip(&normal)
+            .zip(drops)
+            .map(|((&pair, ne), &drop)| {
+                let sp = Spectrum::of(ne);
+                let (l, c) = lstsq::split(&sp.solve(&ne.rhs(), drop));
+                tukey(&gaps(take, pair, l, c), opts)
+            })
+            .collect();
+        sel.weights = Some(weights.clone());
+    }
+    let rejected = weights.iter().map(|w| w.iter().filter(|&&x| x == 0.0).count()).collect();
+    Reweighted { weights, rejected }
+}
+
+/// Outlier samples `(frame, sensor)` from the final weights (see the module
+/// documentation), sorted.
+pub fn outlier_samples(take: &Take, pairs: &[Pair], weights: &[Vec<f64>]) -> Vec<(usize, usize)> {
+    let ns = take.n_sensors();
+    let mut of_sensor: Vec<Vec<usize>> = vec![Vec::new(); ns];
+    for (k, &(i, j)) in pairs.iter().enumerate() {
+        of_sensor[i].push(k);
+        of_sensor[j].push(k);
+    }
+    let mut out = Vec::new();
+    for f in 0..take.frames {
+        for s in 0..ns {
+            if !take.is_valid(f, s) || of_sensor[s].is_empty() {
+                continue;
+            }
+            let bad = |k: usize| weights[k][f] == 0.0;
+            if !of_sensor[s].iter().all(|&k| bad(k)) {
+                continue;
+            }
+            if of_sensor[s].len() == 1 {
+                // one fitted joint: blame this sensor only if the other side is
+                // consistent at its other joints (or has none)
+                let k = of_sensor[s][0];
+                let (i, j) = pairs[k];
+                let other = if i == s { j } else { i };
+                let others: Vec<usize> = of_sensor[other].iter().copied().filter(|&q| q != k).collect();
+                if !others.is_empty() && others.iter().all(|&q| bad(q)) {
+                    continue;
+                }
+            }
+            out.push((f, s));
+        }
+    }
+    out
+}
+
+/// The take with the given samples marked missing.
+pub fn without(take: &Take, samples: &[(usize, usize)]) -> Take {
+    let mut out = take.clone();
+    for &(f, s) in samples {
+        let i = out.idx(f, s);
+        out.positions[i] = Vec3::NAN;
+        out.rotations[i] = crate::math::Mat3::NAN;
+    }
+    out
+}
+
+/// Single-frame jumps of a sensor without fitted joints (e.g. the head,
+/// whose joint leads to an unsensored chain): a sample is an outlier when it
+/// lies far from the midpoint of its neighbouring frames, compared with the
+/// take's typical (median) such distance.
+pub fn jumps(take: &Take, sensor: usize, opts: &RobustOptions) -> Vec<usize> {
+    let n = take.frames;
+    let mut d = vec![f64::NAN; n];
+    for f in 1..n.saturating_sub(1) {
+        if take.is_valid(f - 1, sensor) && take.is_valid(f, sensor) && take.is_valid(f + 1, sensor) {
+            let mid = (take.position(f - 1, sensor) + take.position(f + 1, sensor)) * 0.5;
+            d[f] = (take.position(f, sensor) - mid).length();
+        }
+    }
+    let mut v: Vec<f64> = d.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.len() < 10 {
+        return Vec::new();
+    }
+    let med = crate::calibration::quantile(&mut v, 0.5);
+    // a jump of size J at frame f shows as J at f and J/2 at its neighbours
+    let cut = (4.0 * opts.c * med / 1.538).max(2.0 * opts.min_cutoff);
+    (0..n).filter(|&f| d[f] > cut && !(d[f - 1] > d[f]) && !(d[f + 1] > d[f])).collect()
+}
