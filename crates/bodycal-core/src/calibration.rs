@@ -9,7 +9,8 @@
 //!   neighbouring joint centres (the parent's proximal joint and the child's
 //!   distal joint; their mean axial position when both exist). A twist-only
 //!   hinge (axis along the parent bone through its proximal joint) uses the
-//!   child's distal joint, or failing that the prior bone length;
+//!   child's distal joint, or failing that the point of the axis nearest to
+//!   the child's sensor;
 //! - **fixed** (no relative rotation seen): the template's prior centre,
 //!   fitted to the subject at the reference frame; the child-side vector is
 //!   then the least-squares fit given the parent-side one;
@@ -118,6 +119,8 @@ pub struct JointCal {
     pub fit: Option<FitStats>,
     /// Rms distance between the two sides' joint estimates after step 1 (m).
     pub rms_gap_ls: Option<f64>,
+    /// What to do when the take did not exercise the joint enough.
+    pub advice: Option<String>,
 }
 
 #[derive(Clone, Debug)]
@@ -277,6 +280,20 @@ fn calibrate_clean(
     let sensor: Vec<Option<usize>> =
         template.segments.iter().map(|s| s.sensor.as_ref().and_then(|l| take.sensor_index(l))).collect();
     let mut warnings = Vec::new();
+    let missing = take.missing_per_sensor();
+    for (s, seg) in template.segments.iter().enumerate() {
+        if let Some(i) = sensor[s] {
+            let share = missing[i] as f64 / take.frames as f64;
+            if share > 0.5 {
+                warnings.push(format!(
+                    "sensor {} is missing in {:.0} % of the frames: its segment is filled from neighbouring frames there and its joints rest on the remaining {} frames",
+                    seg.sensor.as_deref().unwrap_or(""),
+                    share * 100.0,
+                    take.frames - missing[i]
+                ));
+            }
+        }
+    }
 
     // -- joints between two sensored segments: eqs. (1)-(6)
     let sensored_joints: Vec<usize> = (1..ns)
@@ -365,6 +382,7 @@ fn calibrate_clean(
             axis,
             fit: Some(fit),
             rms_gap_ls: None,
+            advice: None,
         });
         match kind {
             JointKind::Hinge => unresolved_hinges.push((c, *ne)),
@@ -399,28 +417,15 @@ fn calibrate_clean(
 
     // -- scale of the subject relative to the priors: median over fitted bones
     let prior_scale = prior_scale(template, &joints, &resolved).unwrap_or(1.0);
-    // twist-only hinges without a distal neighbour: the prior bone length
+    // twist-only hinges without a distal neighbour: the point of the axis
+    // nearest to the child's sensor
     for (c, _) in twist_only {
-        let j = joints[c].as_ref().unwrap();
-        let p = j.parent;
-        let pp = template.segments[p].joint.clone();
-        let prox = if resolved[p] { joints[p].as_ref().map(|jp| jp.in_child) } else { None };
-        let (prior_len, prox) = match (template.segments[c].prior, template.segments[p].prior, prox) {
-            (Some(a), Some(b), Some(x)) => ((a - b).length() * prior_scale, x),
-            _ => {
-                warnings.push(format!("{}: hinge centre undetermined along its axis and no prior to place it; left at the least-squares minimum-norm point", j.name));
-                resolved[c] = true;
-                continue;
-            }
-        };
-        let (axis_p, _) = j.axis.unwrap();
-        let t0 = axis_p.dot(j.in_parent - prox);
-        let t = if t0 >= 0.0 { prior_len - t0 } else { -prior_len - t0 };
-        shift_along_axis(
-            joints[c].as_mut().unwrap(),
-            t,
-            format!("twist-only hinge: prior length from {pp} along the axis"),
-        );
+        let j = joints[c].as_mut().unwrap();
+        let (_, axis_c) = j.axis.unwrap();
+        // the child's sensor is the origin of its frame: l + t h closest to 0
+        let t = -axis_c.dot(j.in_child);
+        let child = template.segments[c].sensor.clone().unwrap_or_default();
+        shift_along_axis(j, t, format!("twist-only hinge: the point of the axis nearest to the {child} sensor"));
         resolved[c] = true;
     }
 
@@ -466,10 +471,14 @@ fn calibrate_clean(
         j.in_child = l_child;
         j.placement = "fixed: prior centre fitted to the subject".into();
         resolved[c] = true;
-        warnings.push(format!(
-            "{name}: no relative rotation seen (range {:.1} deg): fixed joint placed by the prior",
-            j.fit.as_ref().map_or(0.0, |f| f.rom_deg)
-        ));
+    }
+
+    // -- guidance where the take did not exercise a joint enough
+    for j in joints.iter_mut().flatten() {
+        j.advice = advice(template, j);
+        if let Some(a) = &j.advice {
+            warnings.push(a.clone());
+        }
     }
 
     // -- soft-tissue refit of the joint vectors of sensored joints
@@ -575,6 +584,7 @@ fn calibrate_clean(
                 axis: None,
                 fit: None,
                 rms_gap_ls: None,
+                advice: None,
             });
             resolved[s] = true;
             parent = s;
@@ -621,6 +631,34 @@ fn calibrate_clean(
         soft_tissue,
         outliers,
     })
+}
+
+/// Below this rms angle (degrees) a ball joint's least-seen direction is
+/// worth more motion.
+pub const WEAK_DIRECTION_DEG: f64 = 5.0;
+
+/// The advice for a joint the take did not exercise enough, if any.
+fn advice(t: &Template, j: &JointCal) -> Option<String> {
+    let fit = j.fit.as_ref()?;
+    let (p, c) = (&t.segments[j.parent].name, &t.segments[j.child].name);
+    match j.kind {
+        JointKind::Fixed => Some(format!(
+            "{}: no rotation of {c} relative to {p} seen (range {:.1} deg): the centre was placed by the template's prior; \
+             if this joint moves, move {c} relative to {p} in the range-of-motion take",
+            j.name, fit.rom_deg
+        )),
+        JointKind::Hinge if j.placement.starts_with("twist-only") => Some(format!(
+            "{}: {c} only twisted about the {p} axis: the centre along that axis was placed nearest to the {c} sensor; \
+             flex and bend {c} to determine it",
+            j.name
+        )),
+        JointKind::Ball if fit.angles_deg[0] < WEAK_DIRECTION_DEG => Some(format!(
+            "{}: little rotation of {c} about one axis seen ({:.1} deg rms): the centre is less certain along it; \
+             move {c} through a wider range (circles) in the range-of-motion take",
+            j.name, fit.angles_deg[0]
+        )),
+        _ => None,
+    }
 }
 
 struct MotionStats {

@@ -151,15 +151,40 @@ pub fn fixed_joint_positions(cal: &Calibration, take: &Take) -> Vec<Vec3> {
     })
 }
 
-/// The calibration with its sensor columns looked up in `take` by label, so
-/// that a subject calibrated on one take can solve another whose columns
-/// come in a different order. Errors when the take lacks a sensor of the
+/// The calibration with its sensor columns (segments, soft-tissue models)
+/// looked up in `take` by label, so that a subject calibrated on one take can
+/// solve another whose columns come in a different order. Errors when the take lacks a sensor of the
 /// template (or has one it does not know, or one missing in every frame).
 pub fn for_take(cal: &Calibration, take: &Take) -> Result<Calibration> {
     take.check_sensors(&cal.template.sensors(), &cal.template.origin)?;
+    // old column -> new column, through the template's labels
+    let mut columns = std::collections::HashMap::new();
+    for (seg, t) in cal.segments.iter().zip(&cal.template.segments) {
+        if let (Some(old), Some(label)) = (seg.sensor, t.sensor.as_deref()) {
+            columns.insert(old, take.sensor_index(label));
+        }
+    }
+    let remap = |old: usize| -> Result<usize> {
+        columns.get(&old).copied().flatten().ok_or_else(|| {
+            Error::Internal(format!("sensor column {old} of the calibration has no label in the template"))
+        })
+    };
     let mut out = cal.clone();
-    for (seg, t) in out.segments.iter_mut().zip(&cal.template.segments) {
-        seg.sensor = t.sensor.as_deref().and_then(|l| take.sensor_index(l));
+    for seg in out.segments.iter_mut() {
+        seg.sensor = seg.sensor.map(remap).transpose()?;
+    }
+    for m in out.soft_tissue.sensors.iter_mut() {
+        m.sensor = remap(m.sensor)?;
+        m.parent_sensor = remap(m.parent_sensor)?;
+    }
+    // NOTE: the outlier samples step 1 found belong to the take it ran on;
+    // they are kept (by label) for a take of the same length, which is that
+    // take or a reordering of it, and dropped for any other take.
+    if take.frames == cal.frames {
+        out.outliers = cal.outliers.iter().map(|&(f, c)| Ok((f, remap(c)?))).collect::<Result<_>>()?;
+        out.outliers.sort_unstable();
+    } else {
+        out.outliers.clear();
     }
     Ok(out)
 }

@@ -278,6 +278,33 @@ pub fn fill_missing(take: &Take, cal: &Calibration) -> (Take, Vec<(usize, usize)
     (out, filled)
 }
 
+/// `{sensor: [frame, ...]}` (or `[[first, last], ...]` runs when `runs`).
+fn frames_by_sensor(cal: &Calibration, samples: &[(usize, usize)], runs: bool) -> Value {
+    let mut m = Map::new();
+    for seg in &cal.segments {
+        let Some(i) = seg.sensor else { continue };
+        let label = cal.template.segments.iter().find_map(|s| (s.name == seg.name).then(|| s.sensor.clone())).flatten();
+        let frames: Vec<usize> = samples.iter().filter(|s| s.1 == i).map(|s| s.0).collect();
+        if frames.is_empty() {
+            continue;
+        }
+        let v = if runs {
+            let mut r: Vec<[usize; 2]> = Vec::new();
+            for f in frames {
+                match r.last_mut() {
+                    Some(last) if last[1] + 1 == f => last[1] = f,
+                    _ => r.push([f, f]),
+                }
+            }
+            json!(r)
+        } else {
+            json!(frames)
+        };
+        m.insert(label.unwrap_or_else(|| seg.name.clone()), v);
+    }
+    Value::Object(m)
+}
+
 fn v3(v: Vec3) -> Value {
     json!([round(v.x, 9), round(v.y, 9), round(v.z, 9)])
 }
@@ -322,6 +349,7 @@ fn to_json(cal: &Calibration, sol: Option<&Solution>) -> Value {
         o.insert("axis".into(), j.axis.map_or(Value::Null, |(a, _)| v3(a)));
         o.insert("axis_in_child_sensor".into(), j.axis.map_or(Value::Null, |(_, a)| v3(a)));
         o.insert("placement".into(), json!(j.placement));
+        o.insert("advice".into(), json!(j.advice));
         o.insert("rom_deg".into(), j.fit.as_ref().map_or(Value::Null, |f| json!(round(f.rom_deg, 3))));
         o.insert("rms_gap_ls".into(), j.rms_gap_ls.map_or(Value::Null, |g| json!(round(g, 9))));
         o.insert(
@@ -364,6 +392,7 @@ fn to_json(cal: &Calibration, sol: Option<&Solution>) -> Value {
         "chains": chains,
         "warnings": cal.warnings,
     });
+    out.as_object_mut().expect("object").insert("outliers".into(), frames_by_sensor(cal, &cal.outliers, false));
     if let Some(sol) = sol {
         let r = &sol.options.relax;
         let rep = &sol.report;
@@ -388,6 +417,7 @@ fn to_json(cal: &Calibration, sol: Option<&Solution>) -> Value {
             }),
         );
         o.insert("filled_samples".into(), json!(rep.filled.len()));
+        o.insert("filled".into(), frames_by_sensor(cal, &rep.filled, true));
     }
     out
 }
