@@ -117,6 +117,9 @@ pub struct SolveArgs {
     /// Output directory (created if needed).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
+    /// A subject calibrated before (`bodycal-rs calibrate`, or a solve's calibration.json): skip step 1 and reuse its bones and sensor offsets.
+    #[arg(long, value_name = "FILE", conflicts_with = "demo")]
+    pub subject: Option<PathBuf>,
     #[command(flatten)]
     pub input: InputArgs,
     #[command(flatten)]

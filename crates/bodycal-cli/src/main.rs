@@ -187,7 +187,13 @@ fn solve(a: args::SolveArgs) -> Res<()> {
         opts.calibrate.up = Vec3::Y;
     }
     let t_read = t0.elapsed();
-    let sol = pipeline::solve(&take, &template, &opts, &reporter)?;
+    let sol = match &a.subject {
+        Some(path) => {
+            let cal = bodycal_core::subject::read(path, &take)?;
+            pipeline::solve_calibrated(&take, cal, &opts, &reporter)?
+        }
+        None => pipeline::solve(&take, &template, &opts, &reporter)?,
+    };
     let t_solve = t0.elapsed();
     reporter.begin("writing", 1);
     let written = pipeline::write_outputs(&sol, &a.out)?;

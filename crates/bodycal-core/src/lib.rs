@@ -22,6 +22,7 @@ pub mod robust;
 pub mod score;
 pub mod simulate;
 pub mod sta;
+pub mod subject;
 pub mod take;
 pub mod take_csv;
 pub mod template;

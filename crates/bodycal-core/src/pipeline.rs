@@ -313,15 +313,22 @@ fn q4(q: Quat) -> Value {
     json!([round(q.w, 9), round(q.x, 9), round(q.y, 9), round(q.z, 9)])
 }
 
-/// `calibration.json` (formats.md) of a solved take.
+/// `calibration.json` (formats.md) of a solved take; its `model` section makes
+/// it usable as a subject file too.
 pub fn calibration_json(sol: &Solution) -> Value {
-    to_json(&sol.calibration, Some(sol))
+    let mut v = to_json(&sol.calibration, Some(sol));
+    v.as_object_mut().expect("object").insert("model".into(), crate::subject::model_json(&sol.calibration));
+    v
 }
 
 /// The subject file of `calibrate` (step 1 only): the same layout without the
-/// relaxation's figures.
+/// relaxation's figures, plus the `model` that `solve --subject` reads.
 pub fn subject_json(cal: &Calibration) -> Value {
-    to_json(cal, None)
+    let mut v = to_json(cal, None);
+    let o = v.as_object_mut().expect("object");
+    o.insert("format".into(), json!(crate::subject::FORMAT));
+    o.insert("model".into(), crate::subject::model_json(cal));
+    v
 }
 
 fn to_json(cal: &Calibration, sol: Option<&Solution>) -> Value {

@@ -41,7 +41,7 @@ pub struct Reweighted {
 }
 
 /// Tukey weights of gap magnitudes `g` (NaN = frame unused).
-fn tukey(g: &[f64], opts: &RobustOptions) -> Vec<f64> {
+pub fn tukey(g: &[f64], opts: &RobustOptions) -> Vec<f64> {
     let mut v: Vec<f64> = g.iter().copied().filter(|x| x.is_finite()).collect();
     let med = crate::calibration::quantile(&mut v, 0.5);
     // per-axis scale of an isotropic 3-D normal: median |g| = 1.538 σ

@@ -51,6 +51,8 @@ pub struct Template {
     pub chains: Vec<Chain>,
     /// Where it came from (file name or "default"), for messages.
     pub origin: String,
+    /// The TOML text it was read from (kept in subject files).
+    pub source: String,
 }
 
 #[derive(Deserialize)]
@@ -243,6 +245,7 @@ impl Template {
             segments,
             chains,
             origin: origin.to_string(),
+            source: text.to_string(),
         })
     }
 

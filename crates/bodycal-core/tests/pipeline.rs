@@ -202,3 +202,28 @@ fn glitches_are_found_and_do_not_bias_the_fit() {
         );
     }
 }
+
+#[test]
+fn a_subject_calibrated_once_solves_later_takes() {
+    use bodycal_core::subject;
+    let t = Template::default_template();
+    // the range-of-motion take and a later take share the mounting (same seed)
+    let (rom, _) = common::take(&["131_01", "131_02"], NoiseLevel::Realistic, 1);
+    let (later, truth) = common::take(&["131_03"], NoiseLevel::Realistic, 1);
+    let cal = calibrate(&rom, &t, &Default::default()).unwrap();
+    let file = pipeline::subject_json(&cal);
+    // through the text of the file, as the CLI does
+    let doc: serde_json::Value = serde_json::from_str(&serde_json::to_string(&file).unwrap()).unwrap();
+    let reused = subject::from_json(&doc, "subject.json", &later).unwrap();
+    assert!(reused.warnings.is_empty(), "{:?}", reused.warnings);
+    for (a, b) in cal.joint_list().zip(reused.joint_list()) {
+        assert_eq!(a.in_parent, b.in_parent, "{}", a.name);
+    }
+    let sol = pipeline::solve_calibrated(&later, reused, &SolveOptions::default(), &NoProgress).unwrap();
+    let fin = score::score_solution(&sol, &truth);
+    assert!(fin.median() <= 4.0 * MM && fin.max() <= 10.0 * MM, "{:.2} / {:.2} mm", fin.median() / MM, fin.max() / MM);
+    // another strapping (another seed) does not fit, and says so
+    let (other, _) = common::take(&["131_03"], NoiseLevel::Realistic, 9);
+    let misfit = subject::from_json(&doc, "subject.json", &other).unwrap();
+    assert!(misfit.warnings.iter().any(|w| w.contains("does not fit the subject")), "{:?}", misfit.warnings);
+}
