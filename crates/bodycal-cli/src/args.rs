@@ -29,9 +29,9 @@ pub enum Command {
     /// A take with known truth: the 17 default sensors strapped onto real BVH motion(s).
     #[command(after_help = EXIT_CODES)]
     Simulate(SimulateArgs),
-    /// Prints the default skeleton template (TOML) to edit and pass with --template.
+    /// Prints the default skeleton template (TOML) to edit and pass with --template; with --auto TAKE, the template inferred from a take.
     #[command(after_help = EXIT_CODES)]
-    Template,
+    Template(TemplateArgs),
     /// Summarises a take: frames, rate, duration, sensors, missing samples, suspicious units.
     #[command(after_help = EXIT_CODES)]
     Info(InfoArgs),
@@ -70,7 +70,7 @@ pub struct EvalArgs {
 
 #[derive(Args, Debug, Clone)]
 pub struct InputArgs {
-    /// Skeleton template (TOML); default: the built-in 17-sensor layout (see `bodycal-rs template`).
+    /// Skeleton template (TOML), or `auto` to infer the tree from the take; default: the built-in 17-sensor layout (see `bodycal-rs template`).
     #[arg(long, value_name = "FILE")]
     pub template: Option<PathBuf>,
     /// Units of the take's positions.
@@ -181,6 +181,19 @@ pub struct SimulateArgs {
     /// No summary on stderr.
     #[arg(long)]
     pub quiet: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct TemplateArgs {
+    /// Infer the tree from this take instead (pairwise fits, minimum spanning tree).
+    #[arg(long, value_name = "TAKE")]
+    pub auto: Option<PathBuf>,
+    /// Units of the take's positions.
+    #[arg(long, value_enum, default_value_t = UnitsArg::M)]
+    pub units: UnitsArg,
+    /// Which axis of the input points up.
+    #[arg(long, value_name = "AXIS", default_value = "+y", allow_hyphen_values = true)]
+    pub up: String,
 }
 
 #[derive(Args, Debug)]

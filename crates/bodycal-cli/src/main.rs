@@ -68,10 +68,18 @@ fn run(cli: Cli) -> Res<()> {
         Command::Solve(a) => solve(a),
         Command::Calibrate(a) => calibrate(a),
         Command::Simulate(a) => simulate_cmd(a),
-        Command::Template => {
-            print!("{}", bodycal_core::template::DEFAULT_TOML);
-            Ok(())
-        }
+        Command::Template(a) => match &a.auto {
+            None => {
+                print!("{}", bodycal_core::template::DEFAULT_TOML);
+                Ok(())
+            }
+            Some(path) => {
+                let take = read_take(path, &ReadOptions { units: units(a.units), fps: None })?;
+                let (_, text) = bodycal_core::topology::auto_template(&take, parse_up(&a.up)?)?;
+                print!("{text}");
+                Ok(())
+            }
+        },
         Command::Info(a) => info(a),
         Command::Eval(a) => eval(a),
     }
@@ -112,8 +120,13 @@ fn set_threads(n: Option<usize>) -> Res<()> {
     Ok(())
 }
 
+fn is_auto(path: &Option<std::path::PathBuf>) -> bool {
+    path.as_ref().is_some_and(|p| p.as_os_str() == "auto")
+}
+
 fn load_template(path: &Option<std::path::PathBuf>) -> Res<Template> {
     Ok(match path {
+        _ if is_auto(path) => Template::default_template(),
         Some(p) => Template::from_file(p)?,
         None => Template::default_template(),
     })
@@ -187,6 +200,14 @@ fn solve(a: args::SolveArgs) -> Res<()> {
         opts.calibrate.up = Vec3::Y;
     }
     let t_read = t0.elapsed();
+    let mut auto_text = None;
+    let template = if is_auto(&a.input.template) {
+        let (t, text) = bodycal_core::topology::auto_template(&take, opts.calibrate.up)?;
+        auto_text = Some(text);
+        t
+    } else {
+        template
+    };
     let sol = match &a.subject {
         Some(path) => {
             let cal = bodycal_core::subject::read(path, &take)?;
@@ -196,7 +217,12 @@ fn solve(a: args::SolveArgs) -> Res<()> {
     };
     let t_solve = t0.elapsed();
     reporter.begin("writing", 1);
-    let written = pipeline::write_outputs(&sol, &a.out)?;
+    let mut written = pipeline::write_outputs(&sol, &a.out)?;
+    if let Some(text) = &auto_text {
+        let p = a.out.join("template.toml");
+        bodycal_core::util::write_atomic(&p, text.as_bytes())?;
+        written.push(p);
+    }
     if let Some(truth) = &truth {
         bodycal_core::take_csv::write_csv(&take, &a.out.join("take.csv"))?;
         truth.write(&a.out.join("truth.json"))?;
@@ -224,9 +250,13 @@ fn solve(a: args::SolveArgs) -> Res<()> {
 
 fn calibrate(a: args::CalibrateArgs) -> Res<()> {
     set_threads(a.input.threads)?;
-    let template = load_template(&a.input.template)?;
     let take = read_input(&a.take, &a.input)?;
     warn_all(&take, a.input.quiet);
+    let template = if is_auto(&a.input.template) {
+        bodycal_core::topology::auto_template(&take, parse_up(&a.input.up)?)?.0
+    } else {
+        load_template(&a.input.template)?
+    };
     let cal = bodycal_core::calibration::calibrate(&take, &template, &calibrate_options(&a.input, &a.step1)?)?;
     let text = serde_json::to_string_pretty(&pipeline::subject_json(&cal)).context("serialising the subject")?;
     if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {

@@ -26,6 +26,7 @@ pub mod subject;
 pub mod take;
 pub mod take_csv;
 pub mod template;
+pub mod topology;
 pub mod util;
 
 pub use error::{Error, Result};

@@ -227,3 +227,54 @@ fn a_subject_calibrated_once_solves_later_takes() {
     let misfit = subject::from_json(&doc, "subject.json", &other).unwrap();
     assert!(misfit.warnings.iter().any(|w| w.contains("does not fit the subject")), "{:?}", misfit.warnings);
 }
+
+#[test]
+fn automatic_topology_recovers_the_seed_tree() {
+    use bodycal_core::topology;
+    let t = Template::default_template();
+    // the default template's tree between sensored segments (chains skipped)
+    let sensored_parent = |mut s: usize| loop {
+        s = t.segments[s].parent.unwrap();
+        if t.segments[s].sensor.is_some() {
+            return s;
+        }
+    };
+    let mut want: Vec<(String, String)> = (1..t.segments.len())
+        .filter(|&s| t.segments[s].sensor.is_some())
+        .map(|s| (t.segments[sensored_parent(s)].name.clone(), t.segments[s].name.clone()))
+        .collect();
+    want.sort();
+    // the CMU clavicles never move on the chest: {chest, l_clavicle,
+    // r_clavicle} is one rigid body to the data, and which member carries the
+    // arms and the neck is decided by a symmetry rule that the random sensor
+    // placement can defeat. Every other joint must be exact on every take;
+    // the whole tree was exact on 6 of these 10 mountings (measured), pinned
+    // at 5.
+    let group = ["chest", "l_clavicle", "r_clavicle"];
+    let mut exact = 0;
+    for seed in 1..=10u64 {
+        let noise = [NoiseLevel::Clean, NoiseLevel::Realistic, NoiseLevel::Hard][seed as usize % 3];
+        let (take, _) = common::take(&["131_01", "131_02", "131_03"], noise, seed);
+        let topo = topology::infer(&take).unwrap();
+        let name = |i: usize| take.sensors[i].clone();
+        let mut got: Vec<(String, String)> = topo.edges.iter().map(|&(p, c)| (name(p), name(c))).collect();
+        got.sort();
+        assert_eq!(name(topo.root), "pelvis", "seed {seed}");
+        let outside = |e: &&(String, String)| !group.contains(&e.0.as_str()) && !group.contains(&e.1.as_str());
+        let g: Vec<&(String, String)> = got.iter().filter(outside).collect();
+        let w: Vec<&(String, String)> = want.iter().filter(outside).collect();
+        assert_eq!(g, w, "seed {seed}: joints outside the rigid group");
+        let groups: Vec<Vec<String>> = topo.rigid_groups.iter().map(|g| g.iter().map(|&i| name(i)).collect()).collect();
+        assert!(groups.iter().any(|g| group.iter().all(|n| g.contains(&n.to_string()))), "seed {seed}: {groups:?}");
+        exact += usize::from(got == want);
+        if seed == 1 {
+            // the printed template parses, names the rigid group, and solves
+            let (auto, text) = topology::auto_template(&take, bodycal_core::math::Vec3::Y).unwrap();
+            assert_eq!(auto.segments.len(), 17);
+            assert!(text.contains("never rotated relative to each other"));
+            let sol = pipeline::solve(&take, &auto, &SolveOptions::default(), &NoProgress).unwrap();
+            assert_eq!(sol.frames, take.frames);
+        }
+    }
+    assert!(exact >= 5, "whole tree exact on {exact} of 10 takes");
+}
