@@ -334,7 +334,15 @@ fn eval(a: args::EvalArgs) -> Res<()> {
         let t0 = Instant::now();
         let sol = pipeline::solve(&take, &template, &opts, &pipeline::NoProgress)?;
         let dt = t0.elapsed().as_secs_f64();
-        summary::print_eval(noise.name(), &take, &sol, &truth, dt);
+        // the seed's plain step 1: pseudo-inverse of eq. (6), nothing else
+        let plain = bodycal_core::calibration::CalibrateOptions {
+            classify: false,
+            robust: false,
+            soft_tissue: false,
+            ..Default::default()
+        };
+        let plain = bodycal_core::calibration::calibrate(&take, &template, &plain)?;
+        summary::print_eval(noise.name(), &take, &plain, &sol, &truth, dt);
     }
     Ok(())
 }

@@ -92,20 +92,30 @@ pub fn print_info(take: &Take) {
 
 /// One noise level of `eval`: per-joint errors of the plain step 1 and of
 /// the final BVH, bone lengths, the Fig. 5 end errors.
-pub fn print_eval(level: &str, take: &Take, sol: &Solution, truth: &Truth, seconds: f64) {
+pub fn print_eval(level: &str, take: &Take, plain: &Calibration, sol: &Solution, truth: &Truth, seconds: f64) {
     let cal = &sol.calibration;
-    let s1 = score::score_step1(cal, take, truth);
+    let s0 = score::score_step1(plain, take, truth);
+    let s1 = score::score_step1(cal, &cal.prepare(take), truth);
     let fin = score::score_solution(sol, truth);
-    println!("## noise: {level} ({} frames, solved in {seconds:.2} s)", take.frames);
-    println!("| joint | kind | rom deg | step 1 mm | final mm |");
-    println!("|---|---|---|---|---|");
-    for (a, b) in s1.joints.iter().zip(&fin.joints) {
+    println!("## noise: {level} ({} frames, {:.1} min, solved in {seconds:.2} s)", take.frames, take.duration() / 60.0);
+    println!("| joint | kind | rom deg | seed step 1 mm | bodycal step 1 mm | final BVH mm |");
+    println!("|---|---|---|---|---|---|");
+    for ((z, a), b) in s0.joints.iter().zip(&s1.joints).zip(&fin.joints) {
         let kind = cal.joint(&a.name).map_or("-", |j| j.kind.name());
         let mark = if a.scored { "" } else { " (not scored)" };
-        println!("| {}{mark} | {kind} | {:.1} | {} | {} |", a.name, a.rom_deg, mm(a.median), mm(b.median));
+        println!(
+            "| {}{mark} | {kind} | {:.1} | {} | {} | {} |",
+            a.name,
+            a.rom_deg,
+            mm(z.median),
+            mm(a.median),
+            mm(b.median)
+        );
     }
     println!(
-        "| **median / max** | | | {} / {} | {} / {} |",
+        "| **median / max** | | | {} / {} | {} / {} | {} / {} |",
+        mm(s0.median()),
+        mm(s0.max()),
         mm(s1.median()),
         mm(s1.max()),
         mm(fin.median()),

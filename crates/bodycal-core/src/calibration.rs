@@ -77,6 +77,10 @@ pub struct CalibrateOptions {
     pub soft_tissue_ridge: f64,
     /// Find glitch samples by reweighted least squares and ignore them.
     pub robust: bool,
+    /// Classify joints as ball/hinge/fixed and place what the data leaves
+    /// open by the rules; off = the seed's plain pseudo-inverse of eq. (6)
+    /// for every joint.
+    pub classify: bool,
     /// Tukey constant of the reweighting (robust per-axis scales of the gap).
     pub robust_c: f64,
 }
@@ -95,6 +99,7 @@ impl Default for CalibrateOptions {
             soft_tissue: true,
             soft_tissue_ridge: 1e-5,
             robust: true,
+            classify: true,
             robust_c: 6.0,
         }
     }
@@ -339,7 +344,9 @@ fn calibrate_clean(
         let noise = ms.noise_rad;
         let fixed_thr = opts.fixed_floor_deg.to_radians().max(opts.noise_factor * noise);
         let hinge_thr = opts.hinge_floor_deg.to_radians().max(opts.noise_factor * noise);
-        let kind = if ang[2] < fixed_thr {
+        let kind = if !opts.classify {
+            JointKind::Ball
+        } else if ang[2] < fixed_thr {
             JointKind::Fixed
         } else if (ang[0] < hinge_thr && ang[0] < 0.35 * ang[1]) || ang[0] < opts.hinge_ratio * ang[1] {
             JointKind::Hinge
