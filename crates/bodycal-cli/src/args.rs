@@ -142,6 +142,15 @@ pub struct SolveArgs {
     /// Units of the BVH's lengths (MotionBuilder reads BVH as centimetres).
     #[arg(long, value_enum, default_value_t = BvhUnitsArg::M)]
     pub bvh_units: BvhUnitsArg,
+    /// The character of DIR/character.glb: `default` (a segmented body sized from the bones), `none`, or a glTF humanoid (PATH.glb) to size and animate.
+    #[arg(long, value_name = "default|none|PATH.glb", default_value = "default")]
+    pub character: String,
+    /// Bone-name map (TOML: `glTF node name = "H-Anim segment"`) for a character whose bones the built-in table does not know.
+    #[arg(long, value_name = "FILE")]
+    pub map: Option<PathBuf>,
+    /// Frame of the report's skeleton panels (default: the frame with the largest gaps).
+    #[arg(long, value_name = "N")]
+    pub report_frame: Option<usize>,
 }
 
 #[derive(Args, Debug)]

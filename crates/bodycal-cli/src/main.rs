@@ -181,6 +181,16 @@ fn solve(a: args::SolveArgs) -> Res<()> {
             args::BvhUnitsArg::M => BvhUnits::Metres,
             args::BvhUnitsArg::Cm => BvhUnits::Centimetres,
         },
+        character: bodycal_core::character::CharacterOptions {
+            character: match a.character.as_str() {
+                "default" => bodycal_core::character::Character::Default,
+                "none" => bodycal_core::character::Character::None,
+                path => bodycal_core::character::Character::File(path.into()),
+            },
+            map: a.map.clone(),
+            up: parse_up(&a.input.up)?,
+        },
+        report: bodycal_core::report::ReportOptions { frame: a.report_frame, skip: false },
     };
     if !(opts.relax.tolerance >= 0.0) || !(a.spring > 0.0) || !(a.anchor >= 0.0) {
         return Err(anyhow!("--tolerance, --spring and --anchor must be positive numbers").into());
@@ -198,6 +208,12 @@ fn solve(a: args::SolveArgs) -> Res<()> {
     warn_all(&take, a.input.quiet);
     if a.demo {
         opts.calibrate.up = Vec3::Y;
+        opts.character.up = Vec3::Y;
+    }
+    if let bodycal_core::character::Character::File(p) = &opts.character.character {
+        if !p.exists() {
+            return Err(Error::io(p, std::io::Error::from(std::io::ErrorKind::NotFound)).into());
+        }
     }
     let t_read = t0.elapsed();
     let mut auto_text = None;

@@ -9,6 +9,7 @@
 pub mod bvh;
 pub mod bvh_read;
 pub mod calibration;
+pub mod character;
 pub mod connect;
 pub mod error;
 pub mod export;
@@ -17,6 +18,7 @@ pub mod math;
 pub mod npz;
 pub mod pipeline;
 pub mod relax;
+pub mod report;
 pub mod rng;
 pub mod robust;
 pub mod score;

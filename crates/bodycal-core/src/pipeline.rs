@@ -30,6 +30,10 @@ pub struct SolveOptions {
     pub calibrate: CalibrateOptions,
     pub relax: RelaxOptions,
     pub bvh_units: BvhUnits,
+    /// The glTF character (`DIR/character.glb`).
+    pub character: crate::character::CharacterOptions,
+    /// The HTML report (`DIR/report.html`).
+    pub report: crate::report::ReportOptions,
 }
 
 /// End errors of the seed's Fig. 5: distance between a leaf's End Site in
@@ -63,6 +67,13 @@ pub struct SolveReport {
     pub energy_mean: f64,
     /// Samples filled from neighbouring frames before relaxing: (frame, sensor).
     pub filled: Vec<(usize, usize)>,
+    /// Per frame: rms gap over the sensored joints at the fixed-joint-vector
+    /// positions (after step 1), and over all joints after relaxation (m).
+    pub frame_gap_fixed: Vec<f64>,
+    pub frame_gap_relaxed: Vec<f64>,
+    /// Per frame: mean end error joined without / with relaxation (m).
+    pub frame_ends_unrelaxed: Vec<f64>,
+    pub frame_ends_relaxed: Vec<f64>,
 }
 
 /// A solved take.
@@ -76,6 +87,9 @@ pub struct Solution {
     pub frames: usize,
     pub model_dt: f64,
     pub options: SolveOptions,
+    /// The take as the relaxation saw it: outliers removed, soft tissue
+    /// compensated, missing samples filled.
+    pub prepared: Take,
 }
 
 impl Solution {
@@ -121,7 +135,7 @@ pub fn solve_calibrated(
     let ns = cal.segments.len();
     let frames = take.frames;
     // per frame: joined poses, relaxed gaps, end errors with and without relaxation
-    let per_frame: Vec<(Vec<Pose>, Vec<f64>, Vec<f64>, Vec<f64>)> = (0..frames)
+    let per_frame: Vec<(Vec<Pose>, Vec<f64>, Vec<f64>, Vec<f64>, f64)> = (0..frames)
         .into_par_iter()
         .map(|f| {
             let relaxed_f = &relaxed.poses[f * ns..(f + 1) * ns];
@@ -151,7 +165,13 @@ pub fn solve_calibrated(
                     .collect()
             };
             let (e_fixed, e_relaxed) = (end_err(&joined_fixed), end_err(&joined));
-            (joined, gaps, e_fixed, e_relaxed)
+            let (mut g2, mut n) = (0.0, 0usize);
+            for j in cal.joint_list().filter(|j| j.fit.is_some()) {
+                g2 += (fixed[j.parent].apply(j.in_parent) - fixed[j.child].apply(cal.segments[j.child].proximal))
+                    .length_squared();
+                n += 1;
+            }
+            (joined, gaps, e_fixed, e_relaxed, (g2 / n.max(1) as f64).sqrt())
         })
         .collect();
     let mut joined = Vec::with_capacity(frames * ns);
@@ -160,8 +180,15 @@ pub fn solve_calibrated(
     let mut ends_u = vec![(0.0, 0.0f64); leaves.len()];
     let mut ends_r = vec![(0.0, 0.0f64); leaves.len()];
     let mut chain_gap_max: f64 = 0.0;
-    for (j, g, eu, er) in per_frame {
+    let (mut fg_fixed, mut fg_relaxed, mut fe_u, mut fe_r) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    for (j, g, eu, er, gf) in per_frame {
         joined.extend(j);
+        fg_fixed.push(gf);
+        let n_joints = cal.joints.iter().filter(|j| j.is_some()).count().max(1);
+        fg_relaxed.push((g.iter().sum::<f64>() / n_joints as f64).sqrt());
+        fe_u.push(mean(&eu));
+        fe_r.push(mean(&er));
         for s in 0..ns {
             gap_sum[s] += g[s];
             let is_chain_joint = cal.joints[s].as_ref().is_some_and(|jc| cal.is_chain(s) || cal.is_chain(jc.parent));
@@ -192,6 +219,10 @@ pub fn solve_calibrated(
         steps_max: steps.iter().copied().max().unwrap_or(0),
         energy_mean: relaxed.stats.iter().map(|s| s.energy).sum::<f64>() / n,
         filled,
+        frame_gap_fixed: fg_fixed,
+        frame_gap_relaxed: fg_relaxed,
+        frame_ends_unrelaxed: fe_u,
+        frame_ends_relaxed: fe_r,
     };
     Ok(Solution {
         calibration: cal,
@@ -202,7 +233,37 @@ pub fn solve_calibrated(
         frames,
         model_dt: model.dt,
         options: opts.clone(),
+        prepared: take,
     })
+}
+
+/// The five states of the seed's Fig. 5 at one frame, as segment-frame world
+/// poses: (b) bones at the fixed-joint-vector positions, (c) (b) joined from
+/// the root, (d) relaxed, (e) relaxed and joined; (a) the sensors are the
+/// prepared take's samples at that frame.
+pub struct Stages {
+    pub fixed: Vec<Pose>,
+    pub fixed_joined: Vec<Pose>,
+    pub relaxed: Vec<Pose>,
+    pub joined: Vec<Pose>,
+}
+
+pub fn stages(sol: &Solution, frame: usize) -> Stages {
+    let cal = &sol.calibration;
+    let ns = cal.segments.len();
+    let model = Model::new(cal, &sol.options.relax);
+    let mut body = vec![Pose::IDENTITY; ns];
+    model.fixed_state(&sol.prepared, frame, &mut body);
+    let mut fixed = vec![Pose::IDENTITY; ns];
+    model.segment_poses(&body, &mut fixed);
+    let mut fixed_joined = vec![Pose::IDENTITY; ns];
+    connect::join(cal, &fixed, &mut fixed_joined);
+    Stages {
+        fixed,
+        fixed_joined,
+        relaxed: sol.relaxed.poses[frame * ns..(frame + 1) * ns].to_vec(),
+        joined: sol.joined_frame(frame).to_vec(),
+    }
 }
 
 /// Fills missing samples of the template's sensors from the neighbouring

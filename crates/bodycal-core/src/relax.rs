@@ -480,19 +480,46 @@ impl Model {
         FrameStats { steps, chain_steps, energy: self.energy(fixed, state) }
     }
 
-    /// Relaxes one frame and records the energy after every step (the
-    /// seed's Fig. 3 curves), chains excluded.
-    pub fn relax_frame_traced(
-        &self,
-        fixed: &[Pose],
-        state: &mut [Pose],
-        scratch: &mut Scratch,
-        trace: &mut Vec<f64>,
-    ) -> FrameStats {
-        let steps = self.run(&self.sensored, fixed, state, scratch, Some(trace));
-        let chain_steps = self.run(&self.chain, fixed, state, scratch, None);
-        self.close_chains(state);
-        FrameStats { steps, chain_steps, energy: self.energy(fixed, state) }
+    /// The seed's Fig. 3 for one frame: the sum of the End Sites' distances to
+    /// their sensors after joining, before the first step and after every
+    /// step of the relaxation, from a cold start (the fixed-joint-vector pose)
+    /// or a warm start (the previous frame relaxed, its correction carried
+    /// over). `take` is the prepared take; `f >= 1` for a warm start.
+    pub fn trace_end_errors(&self, cal: &Calibration, take: &Take, f: usize, warm: bool) -> Vec<f64> {
+        let nb = self.bones.len();
+        let mut scratch = self.scratch();
+        let mut fixed = vec![Pose::IDENTITY; nb];
+        self.fixed_state(take, f, &mut fixed);
+        let mut state = fixed.clone();
+        if warm && f > 0 {
+            let mut prev = vec![Pose::IDENTITY; nb];
+            self.fixed_state(take, f - 1, &mut prev);
+            let mut s = prev.clone();
+            self.relax_frame(&prev, &mut s, &mut scratch);
+            state.copy_from_slice(&s);
+            self.warm_start(&prev, &fixed, &mut state);
+        }
+        let mut out = Vec::new();
+        let mut seg = vec![Pose::IDENTITY; nb];
+        let mut joined = vec![Pose::IDENTITY; nb];
+        let mut probe = state.clone();
+        let mut measure = |st: &[Pose], out: &mut Vec<f64>| {
+            probe.copy_from_slice(st);
+            for ch in &self.chains {
+                self.place_chain(ch, &mut probe);
+            }
+            self.close_chains(&mut probe);
+            self.segment_poses(&probe, &mut seg);
+            crate::connect::join(cal, &seg, &mut joined);
+            let e: f64 = crate::connect::end_sites(cal, &joined)
+                .into_iter()
+                .filter_map(|(s, p)| cal.segments[s].sensor.map(|i| (p - take.position(f, i)).length()))
+                .sum();
+            out.push(e);
+        };
+        measure(&state, &mut out);
+        self.run(&self.sensored, &fixed, &mut state, &mut scratch, Some(&mut |st: &[Pose]| measure(st, &mut out)));
+        out
     }
 
     /// First-order integration (eqs. 14-19) of one spring set until the
@@ -503,7 +530,7 @@ impl Model {
         fixed: &[Pose],
         state: &mut [Pose],
         scratch: &mut Scratch,
-        mut trace: Option<&mut Vec<f64>>,
+        mut observe: Option<&mut dyn FnMut(&[Pose])>,
     ) -> u32 {
         let o = &self.opts;
         let dt = set.dt;
@@ -536,8 +563,8 @@ impl Model {
                 pose.r = (rot * pose.r).normalize();
             }
             steps += 1;
-            if let Some(t) = trace.as_deref_mut() {
-                t.push(self.set_energy(set, fixed, state));
+            if let Some(obs) = observe.as_deref_mut() {
+                obs(state);
             }
             // stop when the estimated distance to the minimum is below the
             // tolerance: for a linearly converging iteration with ratio ρ the
