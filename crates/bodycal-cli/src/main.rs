@@ -202,6 +202,7 @@ fn solve(a: args::SolveArgs) -> Res<()> {
         let path = a.take.as_ref().expect("clap requires TAKE without --demo");
         reporter.begin("reading", 1);
         let take = read_input(path, &a.input)?;
+        reporter.advance(1);
         reporter.end();
         (take, None)
     };
@@ -243,6 +244,7 @@ fn solve(a: args::SolveArgs) -> Res<()> {
         bodycal_core::take_csv::write_csv(&take, &a.out.join("take.csv"))?;
         truth.write(&a.out.join("truth.json"))?;
     }
+    reporter.advance(1);
     reporter.end();
     for w in &sol.calibration.warnings {
         eprintln!("bodycal-rs: warning: {w}");

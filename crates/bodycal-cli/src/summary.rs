@@ -85,6 +85,23 @@ pub fn print_info(take: &Take) {
     } else {
         println!("units: plausible for metres");
     }
+    let opts = bodycal_core::robust::RobustOptions::default();
+    let jumps: Vec<String> = (0..take.n_sensors())
+        .filter_map(|s| {
+            let j = bodycal_core::robust::jumps(take, s, &opts);
+            (!j.is_empty()).then(|| {
+                let first: Vec<String> = j.iter().take(5).map(|f| f.to_string()).collect();
+                format!(
+                    "{} {} (frames {}{})",
+                    take.sensors[s],
+                    j.len(),
+                    first.join(", "),
+                    if j.len() > 5 { ", ..." } else { "" }
+                )
+            })
+        })
+        .collect();
+    println!("glitches (single-frame jumps): {}", if jumps.is_empty() { "none".into() } else { jumps.join("; ") });
     for w in &take.warnings {
         println!("warning: {w}");
     }

@@ -178,3 +178,31 @@ fn outputs_are_byte_identical_for_any_thread_count() {
         assert!(!json.contains(word), "calibration.json mentions {word}");
     }
 }
+
+#[test]
+fn progress_json_reports_every_stage() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(bin().args(["solve", "--demo", "--progress", "json", "--out"]).arg(dir.path().join("p")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lines: Vec<serde_json::Value> = stderr(&o)
+        .lines()
+        .filter(|l| l.starts_with('{'))
+        .map(|l| serde_json::from_str(l).expect("a JSON line"))
+        .collect();
+    let stages: Vec<String> = lines.iter().map(|v| v["stage"].as_str().unwrap().to_string()).collect();
+    for s in ["step 1: joint vectors", "step 2: relaxation", "step 3: joining", "writing"] {
+        assert!(stages.iter().any(|x| x == s), "no {s} in {stages:?}");
+        let of: Vec<&serde_json::Value> = lines.iter().filter(|v| v["stage"] == s).collect();
+        let done: Vec<u64> = of.iter().map(|v| v["done"].as_u64().unwrap()).collect();
+        assert!(done.windows(2).all(|w| w[0] <= w[1]), "{s}: {done:?}");
+        let last = of.last().unwrap();
+        assert_eq!(last["finished"], true);
+        assert_eq!(last["done"], last["total"]);
+    }
+    // the relaxation reports along the way, not only at its ends
+    assert!(lines.iter().filter(|v| v["stage"] == "step 2: relaxation").count() >= 5);
+    // --quiet silences progress and the summary
+    let o = run(bin().args(["solve", "--demo", "--quiet", "--progress", "json", "--out"]).arg(dir.path().join("q")));
+    assert!(o.status.success());
+    assert!(!stderr(&o).lines().any(|l| l.starts_with('{')), "{}", stderr(&o));
+}

@@ -6,6 +6,7 @@
 //! (+ [`take_csv`], [`npz`]), [`template`]; test data: [`simulate`] from
 //! real BVH motions read by [`bvh_read`].
 
+pub mod bootstrap;
 pub mod bvh;
 pub mod bvh_read;
 pub mod calibration;
@@ -15,6 +16,7 @@ pub mod error;
 pub mod export;
 pub mod lstsq;
 pub mod math;
+pub mod mesh;
 pub mod npz;
 pub mod pipeline;
 pub mod relax;
@@ -25,6 +27,7 @@ pub mod score;
 pub mod simulate;
 pub mod sta;
 pub mod subject;
+pub mod svg;
 pub mod take;
 pub mod take_csv;
 pub mod template;

@@ -490,8 +490,9 @@ fn to_json(cal: &Calibration, sol: Option<&Solution>) -> Value {
     out
 }
 
-/// Writes every output of `solve` into `dir` (created if needed): the BVH
-/// and `calibration.json`. Each file is written atomically.
+/// Writes every output of `solve` into `dir` (created if needed): the BVH,
+/// `calibration.json`, the character and the report. Each file is written
+/// atomically.
 pub fn write_outputs(sol: &Solution, dir: &Path) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).map_err(|e| crate::Error::io(dir, e))?;
     let bvh_path = dir.join("motion.bvh");
@@ -500,5 +501,14 @@ pub fn write_outputs(sol: &Solution, dir: &Path) -> Result<Vec<PathBuf>> {
     let text =
         serde_json::to_string_pretty(&calibration_json(sol)).map_err(|e| crate::Error::Internal(e.to_string()))?;
     crate::util::write_atomic(&json_path, text.as_bytes())?;
-    Ok(vec![bvh_path, json_path])
+    let mut written = vec![bvh_path, json_path];
+    let glb = dir.join("character.glb");
+    if crate::character::write(sol, &sol.options.character, &glb)? {
+        written.push(glb);
+    }
+    let html = dir.join("report.html");
+    if crate::report::write(sol, &sol.options.report, &html)? {
+        written.push(html);
+    }
+    Ok(written)
 }
