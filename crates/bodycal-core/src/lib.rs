@@ -16,7 +16,6 @@ pub mod error;
 pub mod export;
 pub mod lstsq;
 pub mod math;
-pub mod mesh;
 pub mod npz;
 pub mod pipeline;
 pub mod relax;
