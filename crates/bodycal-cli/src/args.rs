@@ -133,6 +133,9 @@ pub struct SolveArgs {
     /// Start every frame from its fixed-joint-vector pose instead of the previous frame's correction.
     #[arg(long)]
     pub cold_start: bool,
+    /// Relaxation solver: `newton` (Gauss-Newton on the same forces, a few iterations per frame) or `seed` (the paper's first-order integrator, eqs. 14-19); both reach the same minimum.
+    #[arg(long, value_enum, default_value_t = SolverArg::Newton)]
+    pub solver: SolverArg,
     /// Joint spring constant k (seed Table 1: 2.5).
     #[arg(long, value_name = "K", default_value_t = 2.5)]
     pub spring: f64,
@@ -237,6 +240,12 @@ pub enum ProgressArg {
 pub enum BvhUnitsArg {
     M,
     Cm,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug)]
+pub enum SolverArg {
+    Newton,
+    Seed,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug)]

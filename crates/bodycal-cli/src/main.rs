@@ -175,6 +175,10 @@ fn solve(a: args::SolveArgs) -> Res<()> {
             warm_start: !a.cold_start,
             spring: a.spring,
             anchor: a.anchor,
+            solver: match a.solver {
+                args::SolverArg::Newton => bodycal_core::relax::Solver::Newton,
+                args::SolverArg::Seed => bodycal_core::relax::Solver::Seed,
+            },
             ..Default::default()
         },
         bvh_units: match a.bvh_units {

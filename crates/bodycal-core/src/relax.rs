@@ -22,6 +22,8 @@
 //! one-way coupling the seed uses for force (c)); a chain therefore cannot
 //! pull measured bones away from their data.
 
+mod newton;
+
 use crate::calibration::{Calibration, JointKind};
 use crate::math::{quat_from_rotvec, Pose, Quat, Vec3};
 use crate::take::Take;
@@ -54,6 +56,21 @@ pub struct RelaxOptions {
     /// Step `Δt`; `None` = `dt_safety / λ_max` of the linearised update.
     pub dt: Option<f64>,
     pub dt_safety: f64,
+    /// How to reach the minimum: the seed's first-order integrator, or
+    /// Newton's method on the same forces (the default; same minimum, far
+    /// fewer iterations; falls back to the integrator on a frame it cannot
+    /// solve).
+    pub solver: Solver,
+}
+
+/// The solver of the relaxation.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Solver {
+    /// The seed's eqs. (14)-(19), one step at a time.
+    Seed,
+    /// Newton's method on the force and torque balance (see `relax/newton.rs`).
+    #[default]
+    Newton,
 }
 
 impl Default for RelaxOptions {
@@ -77,6 +94,7 @@ impl Default for RelaxOptions {
             chunk: 256,
             dt: None,
             dt_safety: 0.9,
+            solver: Solver::Newton,
         }
     }
 }
@@ -167,6 +185,7 @@ pub struct Model {
     chains: Vec<ChainInfo>,
     pub dt: f64,
     opts: RelaxOptions,
+    plans: (newton::Plan, newton::Plan),
 }
 
 #[derive(Clone, Debug)]
@@ -343,7 +362,8 @@ impl Model {
         chain.bones = (0..bones.len()).filter(|&b| !bones[b].sensored).collect();
         let ends = (0..cal.segments.len()).filter_map(|s| cal.segments[s].end.map(|e| (s, body(s, e)))).collect();
         let sensor = cal.segments.iter().map(|s| s.sensor).collect();
-        let mut model = Model { bones, sensored, chain, ends, sensor, chains, dt: 0.0, opts: opts.clone() };
+        let plans = (newton::Plan::new(&sensored, bones.len()), newton::Plan::new(&chain, bones.len()));
+        let mut model = Model { bones, sensored, chain, ends, sensor, chains, dt: 0.0, opts: opts.clone(), plans };
         let ls = model.lambda_max(&model.sensored);
         let lc = model.lambda_max(&model.chain);
         model.sensored.dt = opts.dt.unwrap_or(opts.dt_safety / ls);
@@ -474,10 +494,32 @@ impl Model {
     /// Relaxes one frame in place from `state`; `fixed` holds the anchors'
     /// targets (fixed-joint-vector poses).
     pub fn relax_frame(&self, fixed: &[Pose], state: &mut [Pose], scratch: &mut Scratch) -> FrameStats {
-        let steps = self.run(&self.sensored, fixed, state, scratch, None);
-        let chain_steps = self.run(&self.chain, fixed, state, scratch, None);
+        let steps = self.solve_set(&self.sensored, &self.plans.0, fixed, state, scratch);
+        let chain_steps = self.solve_set(&self.chain, &self.plans.1, fixed, state, scratch);
         self.close_chains(state);
         FrameStats { steps, chain_steps, energy: self.energy(fixed, state) }
+    }
+
+    /// One spring set by the chosen solver (Newton falls back to the seed's
+    /// integrator from where it started if it fails).
+    fn solve_set(
+        &self,
+        set: &Springs,
+        plan: &newton::Plan,
+        fixed: &[Pose],
+        state: &mut [Pose],
+        scratch: &mut Scratch,
+    ) -> u32 {
+        if self.opts.solver == Solver::Newton {
+            let start: Vec<Pose> = set.bones.iter().map(|&b| state[b]).collect();
+            if let Some(n) = self.newton(set, plan, fixed, state, &mut scratch.newton, &scratch.points) {
+                return n;
+            }
+            for (&b, p) in set.bones.iter().zip(start) {
+                state[b] = p;
+            }
+        }
+        self.run(set, fixed, state, scratch, None)
     }
 
     /// The seed's Fig. 3 for one frame: the sum of the End Sites' distances to
@@ -791,7 +833,12 @@ impl Model {
                 add(a.bone, a.p);
             }
         }
-        Scratch { force: vec![Vec3::ZERO; n], torque: vec![Vec3::ZERO; n], points }
+        Scratch {
+            force: vec![Vec3::ZERO; n],
+            torque: vec![Vec3::ZERO; n],
+            points,
+            newton: newton::NewtonScratch::new(n),
+        }
     }
 
     /// End Sites (leaf bones), in body coordinates.
@@ -811,4 +858,5 @@ pub struct Scratch {
     torque: Vec<Vec3>,
     /// Each bone's spring points (body coordinates), to measure a step.
     points: Vec<Vec<Vec3>>,
+    newton: newton::NewtonScratch,
 }

@@ -68,16 +68,16 @@ pub fn read(py: Python<'_>, name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Arra
     Ok(copy(a))
 }
 
-/// Checks `shape` against `expected`: `None` entries are free (and named in
-/// `names`), the others must match.
+/// Checks `shape` against `expected` (`None` entries are free), naming the
+/// axes as `names`: "positions: expected (frames, sensors, 3), got (10, 4)",
+/// with the sizes spelled out when all are known ("rotations: expected
+/// (frames, sensors, 3, 3) = (10, 4, 3, 3), got (10, 4, 3)").
 pub fn expect_shape(name: &str, shape: &[usize], names: &[&str], expected: &[Option<usize>]) -> PyResult<()> {
     let ok = shape.len() == expected.len() && shape.iter().zip(expected).all(|(s, e)| e.is_none_or(|e| e == *s));
     if ok {
         return Ok(());
     }
-    let pattern: Vec<String> =
-        names.iter().zip(expected).map(|(n, e)| e.map_or_else(|| n.to_string(), |e| e.to_string())).collect();
-    let pattern = format!("({})", pattern.join(", "));
+    let pattern = format!("({})", names.join(", "));
     let resolved = if expected.iter().all(Option::is_some) {
         let dims: Vec<usize> = expected.iter().map(|e| e.unwrap()).collect();
         format!("{pattern} = {}", shape_str(&dims))

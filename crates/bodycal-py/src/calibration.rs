@@ -386,9 +386,39 @@ pub fn calibrate(
     let step1 = Step1 { up: up.to_string(), stride, min_rotation, tpose_frame };
     let opts = step1.to_core()?;
     let t = &take.inner;
-    let cal = crate::run(py, options::threads(threads)?, || {
-        bodycal_core::calibration::calibrate(t, &template, &opts)
-    })?;
+    let cal = crate::run(py, options::threads(threads)?, || bodycal_core::calibration::calibrate(t, &template, &opts))?;
     warn_calibration(py, &cal)?;
     Ok(PyCalibration { inner: cal })
+}
+
+/// Seed eq. (6) alone for sensor pairs (private: for the benchmark beside a
+/// numpy implementation). Returns, per `(parent column, child column)` pair,
+/// `(l_j, c_i, singular values of Q ascending)`: the full least-squares
+/// solution over all frames where both sensors are present.
+#[pyfunction]
+#[pyo3(signature = (take, pairs, *, threads=None))]
+#[allow(clippy::type_complexity)]
+pub fn _eq6<'py>(
+    py: Python<'py>,
+    take: PyRef<'py, PyTake>,
+    pairs: Vec<(usize, usize)>,
+    threads: Option<i64>,
+) -> PyResult<Vec<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)>> {
+    use bodycal_core::lstsq::{accumulate, split, FrameSelection, Spectrum};
+    let t = &take.inner;
+    if let Some(&(i, j)) = pairs.iter().find(|&&(i, j)| i >= t.n_sensors() || j >= t.n_sensors()) {
+        return Err(crate::errors::invalid(format!("pair ({i}, {j}): the take has {} sensors", t.n_sensors())));
+    }
+    let sel = FrameSelection { stride: 1, ..Default::default() };
+    let solved = crate::run(py, options::threads(threads)?, || {
+        Ok(accumulate(t, &pairs, &sel)
+            .iter()
+            .map(|ne| {
+                let sp = Spectrum::of(ne);
+                let (l, c) = split(&sp.solve(&ne.rhs(), 0));
+                (l, c, sp.singular_values())
+            })
+            .collect::<Vec<_>>())
+    })?;
+    Ok(solved.into_iter().map(|(l, c, s)| (v3(py, l), v3(py, c), small(py, &s))).collect())
 }

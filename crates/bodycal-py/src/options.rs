@@ -61,16 +61,19 @@ pub struct Step1 {
 }
 
 impl Step1 {
-    pub const DEFAULT_UP: &'static str = "+y";
-
-    pub fn is_default(&self) -> bool {
-        self.up == Self::DEFAULT_UP && self.stride == 1 && self.min_rotation == 0.0 && self.tpose_frame.is_none()
+    /// True when the frame-selection options keep their defaults (`up` also
+    /// orients the glTF character, so it may differ with a given subject).
+    pub fn selection_is_default(&self) -> bool {
+        self.stride == 1 && self.min_rotation == 0.0 && self.tpose_frame.is_none()
     }
 
     pub fn to_core(&self) -> PyResult<CalibrateOptions> {
         let up = bodycal_core::export::parse_up(&self.up).map_err(crate::errors::to_py)?;
-        if !(self.min_rotation >= 0.0 && self.min_rotation.is_finite()) {
-            return Err(invalid(format!("min_rotation must be a non-negative number of degrees, got {}", self.min_rotation)));
+        if !(self.min_rotation.is_finite() && self.min_rotation >= 0.0) {
+            return Err(invalid(format!(
+                "min_rotation must be a non-negative number of degrees, got {}",
+                self.min_rotation
+            )));
         }
         Ok(CalibrateOptions {
             stride: count("stride", self.stride, 1)?,
@@ -85,7 +88,8 @@ impl Step1 {
 /// The relaxation options (`--steps`, `--tolerance` in mm, `--cold-start`,
 /// `--spring`, `--anchor`).
 pub fn relax(steps: i64, tolerance: f64, cold_start: bool, spring: f64, anchor: f64) -> PyResult<RelaxOptions> {
-    if !(tolerance >= 0.0) || !(spring > 0.0) || !(anchor >= 0.0) || !(tolerance.is_finite() && spring.is_finite() && anchor.is_finite()) {
+    let ok = |x: f64, zero_ok: bool| x.is_finite() && (x > 0.0 || (zero_ok && x == 0.0));
+    if !(ok(tolerance, true) && ok(spring, false) && ok(anchor, true)) {
         return Err(invalid(format!(
             "tolerance, spring and anchor must be positive numbers, got tolerance={tolerance}, spring={spring}, anchor={anchor}"
         )));
@@ -98,4 +102,28 @@ pub fn relax(steps: i64, tolerance: f64, cold_start: bool, spring: f64, anchor: 
         anchor,
         ..Default::default()
     })
+}
+
+/// `--character default|none|PATH.glb` (and `--map`), as the CLI reads them;
+/// the glTF's up axis is the input's.
+pub fn character(
+    character: &str,
+    map: Option<std::path::PathBuf>,
+    step1: &Step1,
+) -> PyResult<bodycal_core::character::CharacterOptions> {
+    use bodycal_core::character::{Character, CharacterOptions};
+    let character = match character {
+        "default" => Character::Default,
+        "none" => Character::None,
+        path => {
+            let p = std::path::PathBuf::from(path);
+            if !p.exists() {
+                let e = std::io::Error::from(std::io::ErrorKind::NotFound);
+                return Err(crate::errors::to_py(bodycal_core::Error::io(&p, e)));
+            }
+            Character::File(p)
+        }
+    };
+    let up = bodycal_core::export::parse_up(&step1.up).map_err(crate::errors::to_py)?;
+    Ok(CharacterOptions { character, map, up })
 }

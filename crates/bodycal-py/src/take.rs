@@ -140,7 +140,9 @@ impl PyTake {
         let origin = "arrays";
         let take = match (rotations.filter(|r| !r.is_none()), quaternions.filter(|q| !q.is_none())) {
             (Some(_), Some(_)) => return Err(invalid_take("give either rotations or quaternions, not both")),
-            (None, None) => return Err(invalid_take("give rotations (frames, sensors, 3, 3) or quaternions (frames, sensors, 4)")),
+            (None, None) => {
+                return Err(invalid_take("give rotations (frames, sensors, 3, 3) or quaternions (frames, sensors, 4)"))
+            }
             (Some(r), None) => {
                 let r = arrays::read(py, "rotations", r)?;
                 let names = ["frames", "sensors", "3", "3"];
@@ -164,14 +166,18 @@ impl PyTake {
     #[getter]
     fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let t = &self.inner;
-        cached(py, &self.positions, || arrays::output(py, &[t.frames, t.n_sensors(), 3], arrays::vec3s(&t.positions)))
+        cached(py, &self.positions, || {
+            let data = crate::run(py, None, || Ok(arrays::vec3s(&t.positions)))?;
+            arrays::output(py, &[t.frames, t.n_sensors(), 3], data)
+        })
     }
 
     #[getter]
     fn rotations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let t = &self.inner;
         cached(py, &self.rotations, || {
-            arrays::output(py, &[t.frames, t.n_sensors(), 3, 3], arrays::mats_row_major(&t.rotations))
+            let data = crate::run(py, None, || Ok(arrays::mats_row_major(&t.rotations)))?;
+            arrays::output(py, &[t.frames, t.n_sensors(), 3, 3], data)
         })
     }
 
@@ -179,7 +185,9 @@ impl PyTake {
     fn quaternions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let t = &self.inner;
         cached(py, &self.quaternions, || {
-            let q: Vec<f64> = t.rotations.iter().flat_map(|m| if m.is_nan() { [f64::NAN; 4] } else { mat_to_wxyz(m) }).collect();
+            let q = crate::run(py, None, || {
+                Ok(t.rotations.iter().flat_map(|m| if m.is_nan() { [f64::NAN; 4] } else { mat_to_wxyz(m) }).collect())
+            })?;
             arrays::output(py, &[t.frames, t.n_sensors(), 4], q)
         })
     }
@@ -188,8 +196,9 @@ impl PyTake {
     fn valid<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let t = &self.inner;
         cached(py, &self.valid, || {
-            let v: Vec<bool> =
-                (0..t.frames).flat_map(|f| (0..t.n_sensors()).map(move |s| (f, s))).map(|(f, s)| t.is_valid(f, s)).collect();
+            let v: Vec<bool> = crate::run(py, None, || {
+                Ok((0..t.frames).flat_map(|f| (0..t.n_sensors()).map(move |s| t.is_valid(f, s))).collect())
+            })?;
             let a = numpy::ndarray::Array2::from_shape_vec((t.frames, t.n_sensors()), v)
                 .map_err(|e| crate::errors::InternalError::new_err(e.to_string()))?;
             let arr = numpy::IntoPyArray::into_pyarray(a, py).into_any();
@@ -239,7 +248,10 @@ impl PyTake {
         let stop = stop.unwrap_or(self.inner.frames);
         let t = self.inner.slice(start, stop);
         if t.frames == 0 {
-            return Err(invalid_take(format!("slice({start}, {stop}) of a take of {} frames is empty", self.inner.frames)));
+            return Err(invalid_take(format!(
+                "slice({start}, {stop}) of a take of {} frames is empty",
+                self.inner.frames
+            )));
         }
         Ok(PyTake::wrap(t))
     }

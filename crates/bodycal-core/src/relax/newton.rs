@@ -1,0 +1,428 @@
+//! A second-order solver of the same spring model: Newton's method on the
+//! balance of forces and torques of every bone (the fixed point of the
+//! seed's update, eqs. 14-19), exploiting the tree.
+//!
+//! The seed's integrator moves each bone along the force and torque acting
+//! on it until they vanish; its fixed point is where every bone's generalised
+//! force `g_b = (Σ F, Σ r × F)` is zero. Newton linearises `g` in small
+//! corrections `δ_b = (δt_b, δθ_b)` of every bone (`δv = δt + δθ × a` for a
+//! point at arm `a`) and solves `K δ = -g`. Springs only join bones that are
+//! neighbours in the skeleton, so `K` is block-tridiagonal along the tree and
+//! is solved exactly by eliminating the leaves towards the root (no fill-in),
+//! one 6x6 block per bone. The twist limits (c) act on the follower only, so
+//! `K` is not symmetric: the blocks are solved with LU. A tiny damping keeps
+//! directions with no stiffness at all (a limb bone's twist about its own
+//! axis, which nothing but its sensor holds) where they are, as the seed's
+//! integrator does.
+
+use super::{Model, Springs};
+use crate::math::{quat_from_rotvec, Mat3, Pose, Vec3};
+use nalgebra::{Matrix6, Vector6};
+
+/// The elimination order of a spring set: bones in post-order (children
+/// before parents) with their parent in the spring graph.
+#[derive(Clone, Debug, Default)]
+pub(super) struct Plan {
+    /// (bone, parent bone or None), children before parents.
+    pub order: Vec<(usize, Option<usize>)>,
+    /// False when the springs do not form a forest over the set's bones.
+    pub is_tree: bool,
+}
+
+impl Plan {
+    pub fn new(set: &Springs, n_bones: usize) -> Plan {
+        let mut adj: Vec<Vec<usize>> = vec![Vec::new(); n_bones];
+        let mut edge = |a: usize, b: usize| {
+            if a != b && !adj[a].contains(&b) {
+                adj[a].push(b);
+                adj[b].push(a);
+            }
+        };
+        for j in &set.joints {
+            edge(j.parent, j.child);
+        }
+        for t in &set.tensions {
+            edge(t.b1, t.b2);
+        }
+        for t in &set.twists {
+            edge(t.follower, t.leader);
+        }
+        // only bones of the set are unknowns; edges to other bones are data
+        let in_set: Vec<bool> = (0..n_bones).map(|b| set.bones.contains(&b)).collect();
+        let mut seen = vec![false; n_bones];
+        let mut order = Vec::new();
+        let mut is_tree = true;
+        for &root in &set.bones {
+            if seen[root] {
+                continue;
+            }
+            // iterative DFS, recording post-order
+            let mut stack = vec![(root, None::<usize>, false)];
+            seen[root] = true;
+            while let Some((b, p, done)) = stack.pop() {
+                if done {
+                    order.push((b, p));
+                    continue;
+                }
+                stack.push((b, p, true));
+                for &c in &adj[b] {
+                    if !in_set[c] || Some(c) == p {
+                        continue;
+                    }
+                    if seen[c] {
+                        is_tree = false;
+                        continue;
+                    }
+                    seen[c] = true;
+                    stack.push((c, Some(b), false));
+                }
+            }
+        }
+        Plan { order, is_tree }
+    }
+}
+
+/// Weight of the geometric stiffness (an arm turning under a standing
+/// force). NOTE: 0 makes this Gauss-Newton: the full Newton matrix is
+/// indefinite away from the minimum (it diverged on real frames), while
+/// Gauss-Newton converges in about three iterations on the sensored skeleton
+/// and has the same fixed point (`δ = 0` exactly where every force balances).
+const GEOMETRIC: f64 = 0.0;
+
+fn skew(a: Vec3) -> Mat3 {
+    Mat3::from_cols(Vec3::new(0.0, a.z, -a.y), Vec3::new(-a.z, 0.0, a.x), Vec3::new(a.y, -a.x, 0.0))
+}
+
+fn put(m: &mut Matrix6<f64>, r: usize, c: usize, b: Mat3) {
+    for col in 0..3 {
+        let v = b.col(col);
+        for row in 0..3 {
+            m[(r + row, c + col)] += v[row];
+        }
+    }
+}
+
+/// Per-thread work arrays of the Newton solver.
+pub struct NewtonScratch {
+    g: Vec<Vector6<f64>>,
+    diag: Vec<Matrix6<f64>>,
+    /// K_{b, parent(b)} and K_{parent(b), b}
+    up: Vec<Matrix6<f64>>,
+    down: Vec<Matrix6<f64>>,
+    slot_parent: Vec<Option<usize>>,
+    delta: Vec<Vector6<f64>>,
+    geometric: f64,
+}
+
+impl NewtonScratch {
+    pub fn new(n: usize) -> Self {
+        NewtonScratch {
+            g: vec![Vector6::zeros(); n],
+            diag: vec![Matrix6::zeros(); n],
+            up: vec![Matrix6::zeros(); n],
+            down: vec![Matrix6::zeros(); n],
+            slot_parent: vec![None; n],
+            delta: vec![Vector6::zeros(); n],
+            geometric: GEOMETRIC,
+        }
+    }
+}
+
+impl Model {
+    /// Adds a spring of 3x3 stiffness `s` pulling the point `vj` (arm `aj`)
+    /// of bone `j` towards `vi` (arm `ai`) of bone `i` (`None` = a fixed
+    /// target), with the force `f` it exerts on `j` now.
+    #[allow(clippy::too_many_arguments)]
+    fn add_pull(
+        &self,
+        ns: &mut NewtonScratch,
+        j: usize,
+        aj: Vec3,
+        i: Option<(usize, Vec3)>,
+        s: Mat3,
+        f: Vec3,
+        in_set: &[bool],
+    ) {
+        if !in_set[j] {
+            return;
+        }
+        let saj = skew(aj);
+        let torque = aj.cross(f);
+        for k in 0..3 {
+            ns.g[j][k] += f[k];
+            ns.g[j][3 + k] += torque[k];
+        }
+        let d = &mut ns.diag[j];
+        put(d, 0, 0, -s);
+        put(d, 0, 3, s * saj);
+        put(d, 3, 0, -(saj * s));
+        put(d, 3, 3, saj * s * saj + skew(f) * saj * ns.geometric);
+        if let Some((i, ai)) = i {
+            if !in_set[i] {
+                return;
+            }
+            let sai = skew(ai);
+            let mut k = Matrix6::<f64>::zeros();
+            put(&mut k, 0, 0, s);
+            put(&mut k, 0, 3, -(s * sai));
+            put(&mut k, 3, 0, saj * s);
+            put(&mut k, 3, 3, -(saj * s * sai));
+            if ns.slot_parent[j] == Some(i) {
+                ns.up[j] += k;
+            } else if ns.slot_parent[i] == Some(j) {
+                ns.down[i] += k;
+            }
+        }
+    }
+
+    /// Forces and the Jacobian `K = ∂g/∂δ` of a spring set at `state`.
+    fn assemble(&self, set: &Springs, fixed: &[Pose], state: &[Pose], ns: &mut NewtonScratch, in_set: &[bool]) {
+        let o = &self.opts;
+        for &b in &set.bones {
+            ns.g[b] = Vector6::zeros();
+            ns.diag[b] = Matrix6::zeros();
+            ns.up[b] = Matrix6::zeros();
+            ns.down[b] = Matrix6::zeros();
+        }
+        let k = Mat3::from_diagonal(Vec3::splat(o.spring));
+        for j in &set.joints {
+            let (ap, ac) = (state[j.parent].r * j.a, state[j.child].r * j.b);
+            let (vp, vc) = (state[j.parent].t + ap, state[j.child].t + ac);
+            if j.on_child {
+                self.add_pull(ns, j.child, ac, Some((j.parent, ap)), k, (vp - vc) * o.spring, in_set);
+            }
+            if j.on_parent {
+                self.add_pull(ns, j.parent, ap, Some((j.child, ac)), k, (vc - vp) * o.spring, in_set);
+            }
+        }
+        let ka = Mat3::from_diagonal(Vec3::splat(o.anchor));
+        for a in &set.anchors {
+            let arm = state[a.bone].r * a.p;
+            let v = state[a.bone].t + arm;
+            self.add_pull(ns, a.bone, arm, None, ka, (fixed[a.bone].apply(a.p) - v) * o.anchor, in_set);
+        }
+        for t in &set.tensions {
+            let (a1, a2) = (state[t.b1].r * t.p1, state[t.b2].r * t.p2);
+            let d = (state[t.b2].t + a2) - (state[t.b1].t + a1);
+            let len = d.length();
+            if len < 1e-12 {
+                continue;
+            }
+            let u = d / len;
+            let uu = Mat3::from_cols(u * u.x, u * u.y, u * u.z);
+            // ∂F/∂d of F = -k (|d| - L) d/|d|: the stretch along d, the
+            // rotation of d across it
+            let s = (uu + (Mat3::IDENTITY - uu) * (1.0 - t.rest / len)) * o.tension;
+            let f2 = u * (-o.tension * (len - t.rest));
+            self.add_pull(ns, t.b2, a2, Some((t.b1, a1)), s, f2, in_set);
+            self.add_pull(ns, t.b1, a1, Some((t.b2, a2)), s, -f2, in_set);
+        }
+        let kt = Mat3::from_diagonal(Vec3::splat(0.5 * o.spring));
+        for t in &set.twists {
+            let (fp, lp) = (&state[t.follower], &state[t.leader]);
+            for sgn in [-1.0, 1.0] {
+                let af = fp.r * (t.f_point + t.f_axis * (sgn * o.twist_offset));
+                let al = lp.r * (t.l_point + t.l_axis * (sgn * o.twist_offset));
+                let f = ((lp.t + al) - (fp.t + af)) * (0.5 * o.spring);
+                self.add_pull(ns, t.follower, af, Some((t.leader, al)), kt, f, in_set);
+            }
+        }
+    }
+
+    /// Newton iterations on one spring set until the largest move of a spring
+    /// point is below the tolerance. Returns the iterations, or `None` when
+    /// the iteration failed to converge (the caller falls back to the seed's
+    /// integrator).
+    pub(super) fn newton(
+        &self,
+        set: &Springs,
+        plan: &Plan,
+        fixed: &[Pose],
+        state: &mut [Pose],
+        ns: &mut NewtonScratch,
+        points: &[Vec<Vec3>],
+    ) -> Option<u32> {
+        if set.bones.is_empty() {
+            return Some(0);
+        }
+        if !plan.is_tree {
+            return None;
+        }
+        let n = self.bones.len();
+        let mut in_set = vec![false; n];
+        for &b in &set.bones {
+            in_set[b] = true;
+        }
+        for &(b, p) in &plan.order {
+            ns.slot_parent[b] = p;
+        }
+        let tol = self.opts.tolerance;
+        let mut prev_move = f64::INFINITY;
+        for it in 1..=50u32 {
+            self.assemble(set, fixed, state, ns, &in_set);
+            // eliminate leaves towards the roots: D_b = K_bb - Σ K_bc D_c⁻¹ K_cb
+            let mut lu = Vec::with_capacity(plan.order.len());
+            let mut h: Vec<Vector6<f64>> = ns.g.clone();
+            let mut d: Vec<Matrix6<f64>> = ns.diag.clone();
+            let mut factor: Vec<Option<nalgebra::LU<f64, nalgebra::U6, nalgebra::U6>>> = (0..n).map(|_| None).collect();
+            for &(b, p) in &plan.order {
+                let scale = (0..6).map(|k| d[b][(k, k)].abs()).fold(0.0, f64::max).max(1e-12);
+                for k in 0..6 {
+                    d[b][(k, k)] -= 1e-9 * scale;
+                }
+                let f = d[b].lu();
+                if let Some(p) = p {
+                    // K_pb = down[b] (force on p from b), K_bp = up[b]
+                    let x = f.solve(&ns.up[b])?;
+                    let y = f.solve(&h[b])?;
+                    d[p] -= ns.down[b] * x;
+                    h[p] -= ns.down[b] * y;
+                }
+                factor[b] = Some(f);
+                lu.push(b);
+            }
+            // back-substitute from the roots: δ_b = -D_b⁻¹ (h_b + K_bp δ_p)
+            for &(b, p) in plan.order.iter().rev() {
+                let f = factor[b].as_ref()?;
+                let rhs = match p {
+                    Some(p) => h[b] + ns.up[b] * ns.delta[p],
+                    None => h[b],
+                };
+                ns.delta[b] = -f.solve(&rhs)?;
+            }
+            let mut max_move: f64 = 0.0;
+            for &b in &set.bones {
+                let dl = ns.delta[b];
+                let (dt, dth) = (Vec3::new(dl[0], dl[1], dl[2]), Vec3::new(dl[3], dl[4], dl[5]));
+                if !(dt.is_finite() && dth.is_finite()) {
+                    return None;
+                }
+                let rot = quat_from_rotvec(dth);
+                let pose = &mut state[b];
+                for p in &points[b] {
+                    let arm = pose.r * *p;
+                    max_move = max_move.max((dt + rot * arm - arm).length());
+                }
+                pose.t += dt;
+                pose.r = (rot * pose.r).normalize();
+            }
+            if max_move < tol {
+                return Some(it);
+            }
+            if it > 3 && max_move > prev_move {
+                return None;
+            }
+            prev_move = max_move;
+        }
+        None
+    }
+}
+
+impl Model {
+    /// Largest relative difference between the full Newton matrix `K` and a
+    /// finite-difference Jacobian of the sensored set's forces at `state`.
+    #[cfg(test)]
+    pub(super) fn jacobian_error(&self, fixed: &[Pose], state: &[Pose]) -> f64 {
+        let set = &self.sensored;
+        let n = self.bones.len();
+        let mut in_set = vec![false; n];
+        for &b in &set.bones {
+            in_set[b] = true;
+        }
+        let mut ns = NewtonScratch::new(n);
+        ns.geometric = 1.0;
+        for &(b, p) in &self.plans.0.order {
+            ns.slot_parent[b] = p;
+        }
+        self.assemble(set, fixed, state, &mut ns, &in_set);
+        let g0 = ns.g.clone();
+        let h = 1e-7;
+        let mut worst: f64 = 0.0;
+        for &b in &set.bones {
+            for k in 0..6 {
+                let mut st = state.to_vec();
+                let mut dv = Vector6::zeros();
+                dv[k] = h;
+                st[b].t += Vec3::new(dv[0], dv[1], dv[2]);
+                st[b].r = (quat_from_rotvec(Vec3::new(dv[3], dv[4], dv[5])) * st[b].r).normalize();
+                let mut ns2 = NewtonScratch::new(n);
+                ns2.slot_parent = ns.slot_parent.clone();
+                self.assemble(set, fixed, &st, &mut ns2, &in_set);
+                for &c in &set.bones {
+                    let fd = (ns2.g[c] - g0[c]) / h;
+                    let an: Vector6<f64> = if c == b {
+                        ns.diag[b].column(k).into()
+                    } else if ns.slot_parent[c] == Some(b) {
+                        ns.up[c].column(k).into()
+                    } else if ns.slot_parent[b] == Some(c) {
+                        ns.down[b].column(k).into()
+                    } else {
+                        Vector6::zeros()
+                    };
+                    let scale = fd.norm().max(an.norm()).max(1e-6);
+                    worst = worst.max((fd - an).norm() / scale);
+                }
+            }
+        }
+        worst
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::calibration::calibrate;
+    use crate::math::{quat_from_rotvec, Pose, Vec3};
+    use crate::relax::{Model, RelaxOptions, Solver};
+    use crate::simulate::{read_motions, simulate, NoiseLevel, SimulateOptions};
+
+    fn model() -> (crate::take::Take, crate::calibration::Calibration) {
+        let bvh = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/cmu/131_02.bvh");
+        let motion = read_motions(&[bvh]).unwrap();
+        let (take, _) =
+            simulate(&motion, &SimulateOptions { noise: NoiseLevel::Realistic, seed: 3, ..Default::default() })
+                .unwrap();
+        let cal = calibrate(&take, &crate::template::Template::default_template(), &Default::default()).unwrap();
+        let take = cal.prepare(&take);
+        (take, cal)
+    }
+
+    #[test]
+    fn the_newton_matrix_is_the_jacobian_of_the_forces() {
+        let (take, cal) = model();
+        let m = Model::new(&cal, &RelaxOptions::default());
+        let mut fixed = vec![Pose::IDENTITY; m.bone_count()];
+        m.fixed_state(&take, 300, &mut fixed);
+        let mut state = fixed.clone();
+        for p in state.iter_mut() {
+            p.t += Vec3::new(0.003, -0.002, 0.001);
+            p.r = (quat_from_rotvec(Vec3::new(0.02, 0.01, -0.03)) * p.r).normalize();
+        }
+        let e = m.jacobian_error(&fixed, &state);
+        assert!(e < 1e-5, "relative error {e:.3e}");
+    }
+
+    #[test]
+    fn newton_reaches_the_integrators_fixed_point() {
+        let (take, cal) = model();
+        let newton = Model::new(&cal, &RelaxOptions::default());
+        let seed = Model::new(
+            &cal,
+            &RelaxOptions { solver: Solver::Seed, steps: 20000, tolerance: 1e-9, ..Default::default() },
+        );
+        for f in [10, 400, 900] {
+            let mut fixed = vec![Pose::IDENTITY; newton.bone_count()];
+            newton.fixed_state(&take, f, &mut fixed);
+            let (mut a, mut b) = (fixed.clone(), fixed.clone());
+            let sa = newton.relax_frame(&fixed, &mut a, &mut newton.scratch());
+            let sb = seed.relax_frame(&fixed, &mut b, &mut seed.scratch());
+            assert!(sa.steps <= 6, "Newton took {} iterations", sa.steps);
+            assert!(sb.steps > 100);
+            assert!((sa.energy - sb.energy).abs() <= 0.01 * sb.energy, "{} vs {}", sa.energy, sb.energy);
+            for s in 0..newton.bone_count() {
+                if cal.template.segments[s].sensor.is_some() {
+                    assert!((a[s].t - b[s].t).length() < 1e-5, "frame {f} bone {s}");
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,396 @@
+//! `Motion` (a solved take) and `solve` (steps 1-3).
+
+use crate::arrays::{self, cached, Cached};
+use crate::calibration::{warn_calibration, write_json, PyCalibration};
+use crate::errors::{invalid, warn_not_converged};
+use crate::options::{self, Step1};
+use crate::take::PyTake;
+use crate::template;
+use bodycal_core::export;
+use bodycal_core::pipeline::{self, NoProgress, Solution, SolveOptions};
+use bodycal_core::report::ReportOptions;
+use pyo3::prelude::*;
+use std::path::PathBuf;
+
+/// A solved take: the calibrated skeleton's motion with fixed bone lengths
+/// (steps 1-3).
+///
+/// Returned by :func:`bodycal.solve`. Arrays are float64, read-only, and the
+/// same object on every access; the joint axis ``J`` is
+/// :attr:`joint_names` (each segment's proximal joint in template order, the
+/// root first). Immutable.
+///
+/// Attributes
+/// ----------
+/// joint_names : list of str
+///     H-Anim joint names, ``J`` of them.
+/// joint_positions : numpy.ndarray, shape (frames, J, 3)
+///     World joint centres of the joined skeleton (m): each segment's
+///     proximal joint, the root point for the root; what forward kinematics
+///     of the written BVH gives.
+/// local_rotations : numpy.ndarray, shape (frames, J, 4)
+///     BVH local rotation of each joint as a unit quaternion ``(w, x, y, z)``:
+///     the change from the T-pose rest pose relative to the parent joint
+///     (world for the root), ``parent⁻¹ · own``; the BVH's ZXY Euler
+///     channels are this rotation. Signs are continuous over frames (the
+///     first frame has ``w >= 0``).
+/// root_translation : numpy.ndarray, shape (frames, 3)
+///     The root point in world axes (m), the BVH's position channels.
+/// gaps : numpy.ndarray, shape (frames, J)
+///     Gap at each joint of the relaxed bones before the final joining (m),
+///     0 for the root; its rms over frames is ``rms_gap_relaxed``.
+/// steps : numpy.ndarray of int64, shape (frames,)
+///     Relaxation steps of the sensored skeleton per frame.
+/// chain_steps : numpy.ndarray of int64, shape (frames,)
+///     Relaxation steps of the unsensored chains per frame.
+/// frames : int
+/// fps : float
+/// calibration : Calibration
+///     The subject (step 1).
+/// end_errors : dict
+///     The seed's Fig. 5c and 5e: for ``"joined_without_relaxation"`` and
+///     ``"relaxed_and_joined"``, per leaf segment ``{"mean": m, "max": m}``
+///     between its End Site and its sensor, and the overall ``"mean"``.
+#[pyclass(frozen, module = "bodycal", name = "Motion")]
+pub struct PyMotion {
+    sol: Solution,
+    calibration: Py<PyCalibration>,
+    joint_positions: Cached,
+    local_rotations: Cached,
+    root_translation: Cached,
+    gaps: Cached,
+    steps: Cached,
+    chain_steps: Cached,
+}
+
+impl PyMotion {
+    fn width(&self) -> usize {
+        self.sol.segments()
+    }
+}
+
+fn int_array<'py>(py: Python<'py>, v: Vec<u32>) -> PyResult<Bound<'py, PyAny>> {
+    let v: Vec<i64> = v.into_iter().map(i64::from).collect();
+    let a = numpy::IntoPyArray::into_pyarray(v, py).into_any();
+    arrays::readonly(&a)?;
+    Ok(a)
+}
+
+#[pymethods]
+impl PyMotion {
+    #[getter]
+    fn joint_names(&self) -> Vec<String> {
+        export::joint_names(&self.sol.calibration)
+    }
+    #[getter]
+    fn frames(&self) -> usize {
+        self.sol.frames
+    }
+    #[getter]
+    fn fps(&self) -> f64 {
+        self.sol.fps
+    }
+    #[getter]
+    fn calibration(&self, py: Python<'_>) -> Py<PyCalibration> {
+        self.calibration.clone_ref(py)
+    }
+    #[getter]
+    fn joint_positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let sol = &self.sol;
+        cached(py, &self.joint_positions, || {
+            let data = crate::run(py, None, || Ok(arrays::vec3s(&export::joint_positions(sol))))?;
+            arrays::output(py, &[sol.frames, self.width(), 3], data)
+        })
+    }
+    #[getter]
+    fn local_rotations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let sol = &self.sol;
+        cached(py, &self.local_rotations, || {
+            let data = crate::run(py, None, || Ok(arrays::quats_wxyz(&export::local_rotations(sol))))?;
+            arrays::output(py, &[sol.frames, self.width(), 4], data)
+        })
+    }
+    #[getter]
+    fn root_translation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let sol = &self.sol;
+        cached(py, &self.root_translation, || {
+            let root = &sol.calibration.segments[0];
+            let data = crate::run(py, None, || {
+                Ok((0..sol.frames).flat_map(|f| sol.joined_frame(f)[0].apply(root.proximal).to_array()).collect())
+            })?;
+            arrays::output(py, &[sol.frames, 3], data)
+        })
+    }
+    #[getter]
+    fn gaps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let sol = &self.sol;
+        cached(py, &self.gaps, || {
+            let data = crate::run(py, None, || Ok(export::relaxed_gaps(sol)))?;
+            arrays::output(py, &[sol.frames, self.width()], data)
+        })
+    }
+    #[getter]
+    fn steps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        cached(py, &self.steps, || int_array(py, export::steps(&self.sol).0))
+    }
+    #[getter]
+    fn chain_steps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        cached(py, &self.chain_steps, || int_array(py, export::steps(&self.sol).1))
+    }
+    #[getter]
+    fn end_errors<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let v = pipeline::calibration_json(&self.sol);
+        arrays::json_to_py(py, &v["end_errors"])
+    }
+
+    /// Writes the motion as a BVH file (README, "The BVH"), atomically.
+    ///
+    /// Parameters
+    /// ----------
+    /// path : str or os.PathLike
+    /// bvh_units : {"m", "cm"}, optional
+    ///     ``--bvh-units``: lengths in metres or centimetres (MotionBuilder
+    ///     reads BVH as cm); default: the ``bvh_units`` given to
+    ///     :func:`bodycal.solve`.
+    #[pyo3(signature = (path, bvh_units=None))]
+    fn write_bvh(&self, py: Python<'_>, path: PathBuf, bvh_units: Option<&str>) -> PyResult<()> {
+        let units = match bvh_units {
+            Some(u) => options::bvh_units(u)?,
+            None => self.sol.options.bvh_units,
+        };
+        let sol = &self.sol;
+        crate::run(py, None, || bodycal_core::bvh::write(&sol.calibration, &sol.joined, sol.fps, units, &path))
+    }
+
+    /// Writes every output of ``bodycal-rs solve --out DIR`` into ``dir``
+    /// (created if needed): ``motion.bvh`` and ``calibration.json``, the same
+    /// bytes as the CLI for the same take and options.
+    ///
+    /// Parameters
+    /// ----------
+    /// dir : str or os.PathLike
+    ///
+    /// Returns
+    /// -------
+    /// list of str
+    ///     The files written.
+    fn write_outputs(&self, py: Python<'_>, dir: PathBuf) -> PyResult<Vec<String>> {
+        let sol = &self.sol;
+        let paths = crate::run(py, None, || pipeline::write_outputs(sol, &dir))?;
+        Ok(paths.iter().map(|p| p.display().to_string()).collect())
+    }
+
+    /// Writes ``calibration.json`` (formats.md) alone, atomically.
+    ///
+    /// Parameters
+    /// ----------
+    /// path : str or os.PathLike
+    fn to_json(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let sol = &self.sol;
+        crate::run(py, None, || write_json(&pipeline::calibration_json(sol), &path))
+    }
+
+    /// The content of ``calibration.json`` as a dict.
+    ///
+    /// Returns
+    /// -------
+    /// dict
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        arrays::json_to_py(py, &pipeline::calibration_json(&self.sol))
+    }
+
+    fn __len__(&self) -> usize {
+        self.sol.frames
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Motion(frames={}, joints={}, fps={})", self.sol.frames, self.width(), self.sol.fps)
+    }
+}
+
+/// All steps on a take (the work of ``bodycal-rs solve``): step 1 (joint
+/// vectors, seed eqs. 1-7), the spring relaxation (eqs. 8-19) and joining
+/// from the root (3.2.4).
+///
+/// Parameters
+/// ----------
+/// take : Take
+/// template : Template or str or os.PathLike, optional
+///     ``--template``: a Template, a TOML file, or TOML text; default: the
+///     built-in 17-sensor template. Not with ``calibration`` or ``subject``.
+/// calibration : Calibration, optional
+///     A subject calibrated before (:func:`bodycal.calibrate`, or
+///     :attr:`Motion.calibration`): step 1 is skipped and this subject's
+///     bones and sensor offsets are used, exactly as ``--subject`` with its
+///     subject file: the take's sensor columns are matched by label, its own
+///     outlier samples are found with the subject's joint vectors, and joints
+///     that fit the take much worse than the subject's take are warned about.
+/// subject : str or os.PathLike, optional
+///     ``--subject``: the same from a subject file (:meth:`Calibration.to_json`,
+///     ``bodycal-rs calibrate --out``, or a solve's ``calibration.json``).
+/// up, threads, stride, min_rotation, tpose_frame
+///     As in :func:`bodycal.calibrate` (``--up``, ``--threads``,
+///     ``--stride``, ``--min-rotation``, ``--tpose-frame``); ``stride``,
+///     ``min_rotation`` and ``tpose_frame`` must keep their defaults when
+///     ``calibration`` or ``subject`` is given (``up`` then only orients the
+///     glTF character, as with the CLI).
+/// steps : int, default 1000
+///     ``--steps``: relaxation step cap per frame.
+/// tolerance : float, default 0.01
+///     ``--tolerance``: a frame stops once its end points are estimated
+///     within this many millimetres of the minimum.
+/// cold_start : bool, default False
+///     ``--cold-start``: start every frame from its fixed-joint-vector pose
+///     instead of the previous frame's correction.
+/// spring : float, default 2.5
+///     ``--spring``: joint spring constant ``k`` (seed Table 1).
+/// anchor : float, default 0.6
+///     ``--anchor``: anchor spring constant (seed Table 1).
+/// bvh_units : {"m", "cm"}, default "m"
+///     ``--bvh-units``: lengths of the BVH that :meth:`Motion.write_bvh` and
+///     :meth:`Motion.write_outputs` write.
+/// character : str or os.PathLike, default "default"
+///     ``--character``: the character of ``character.glb`` that
+///     :meth:`Motion.write_outputs` writes: ``"default"`` (a segmented body
+///     sized from the bones), ``"none"``, or a glTF humanoid (``PATH.glb``).
+/// map : str or os.PathLike, optional
+///     ``--map``: bone-name map (TOML) for a character whose bones the
+///     built-in table does not know.
+/// report_frame : int, optional
+///     ``--report-frame``: frame of the report's skeleton panels; default:
+///     the frame with the largest gaps.
+///
+/// Returns
+/// -------
+/// Motion
+///     Joint positions ``(frames, J, 3)``, local rotations ``(frames, J, 4)``
+///     as ``(w, x, y, z)``, root translation ``(frames, 3)``, gaps
+///     ``(frames, J)`` and steps ``(frames,)``.
+///
+/// Raises
+/// ------
+/// bodycal.InvalidTakeError
+///     The take does not fit the template (see :func:`bodycal.calibrate`).
+/// bodycal.InvalidInputError
+///     An option out of range, a subject file that does not fit the take, or
+///     more than one of ``template``, ``calibration`` and ``subject``.
+///
+/// Warns
+/// -----
+/// bodycal.BodycalWarning
+///     Joints placed by rules rather than data.
+/// bodycal.NotConvergedWarning
+///     Once, with the count, when frames reached the step cap before the
+///     tolerance.
+///
+/// Notes
+/// -----
+/// The work runs with the GIL released; results are bitwise the same for
+/// any ``threads``, and the same as the CLI's for the same take and options.
+#[pyfunction]
+#[pyo3(signature = (
+    take, template=None, calibration=None, *, subject=None, up="+y", threads=None, stride=1, min_rotation=0.0,
+    tpose_frame=None, steps=1000, tolerance=0.01, cold_start=false, spring=2.5, anchor=0.6, bvh_units="m",
+    character="default", map=None, report_frame=None
+))]
+#[allow(clippy::too_many_arguments)]
+pub fn solve(
+    py: Python<'_>,
+    take: PyRef<'_, PyTake>,
+    template: Option<&Bound<'_, PyAny>>,
+    calibration: Option<PyRef<'_, PyCalibration>>,
+    subject: Option<PathBuf>,
+    up: &str,
+    threads: Option<i64>,
+    stride: i64,
+    min_rotation: f64,
+    tpose_frame: Option<i64>,
+    steps: i64,
+    tolerance: f64,
+    cold_start: bool,
+    spring: f64,
+    anchor: f64,
+    bvh_units: &str,
+    character: &str,
+    map: Option<PathBuf>,
+    report_frame: Option<i64>,
+) -> PyResult<PyMotion> {
+    let step1 = Step1 { up: up.to_string(), stride, min_rotation, tpose_frame };
+    // NOTE: `..Default::default()` although every field is set today: the
+    // core's option structs gain fields while the binding stays as it is.
+    #[allow(clippy::needless_update)]
+    let opts = SolveOptions {
+        calibrate: step1.to_core()?,
+        relax: options::relax(steps, tolerance, cold_start, spring, anchor)?,
+        bvh_units: options::bvh_units(bvh_units)?,
+        character: options::character(character, map, &step1)?,
+        report: ReportOptions {
+            frame: report_frame.map(|f| options::count("report_frame", f, 0)).transpose()?,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let threads = options::threads(threads)?;
+    let t = &take.inner;
+    let given = calibration.is_some() as u8 + subject.is_some() as u8;
+    if given > 1 {
+        return Err(invalid("give either calibration or subject, not both"));
+    }
+    if given == 1 {
+        if template.is_some_and(|t| !t.is_none()) {
+            return Err(invalid(
+                "give either template or a calibration/subject (which carries its template), not both",
+            ));
+        }
+        if !step1.selection_is_default() {
+            return Err(invalid(
+                "stride, min_rotation and tpose_frame are step-1 options: they cannot change a given calibration",
+            ));
+        }
+    }
+    let sol = match (calibration, subject) {
+        (Some(cal), _) => {
+            // NOTE: exactly `bodycal-rs solve --subject` with this subject's
+            // file: the subject mapped onto the take by sensor label, with
+            // the take's own outliers and a warning for joints that misfit.
+            let doc = pipeline::subject_json(&cal.inner);
+            crate::run(py, threads, || {
+                let cal = bodycal_core::subject::from_json(&doc, "calibration", t)?;
+                pipeline::solve_calibrated(t, cal, &opts, &NoProgress)
+            })?
+        }
+        (None, Some(path)) => crate::run(py, threads, || {
+            let cal = bodycal_core::subject::read(&path, t)?;
+            pipeline::solve_calibrated(t, cal, &opts, &NoProgress)
+        })?,
+        (None, None) => {
+            let template = template::resolve(template)?;
+            crate::run(py, threads, || pipeline::solve(t, &template, &opts, &NoProgress))?
+        }
+    };
+    warn_calibration(py, &sol.calibration)?;
+    let cap = opts.relax.steps as u32;
+    // NOTE: only the sensored skeleton counts: the chains are closed exactly
+    // after their relaxation (FABRIK), whatever their step count.
+    let capped = sol.relaxed.stats.iter().filter(|s| cap > 0 && s.steps >= cap).count();
+    if capped > 0 {
+        warn_not_converged(
+            py,
+            &format!(
+                "{capped} of {} frames reached the step cap (steps={}) before the tolerance ({} mm)",
+                sol.frames, opts.relax.steps, tolerance
+            ),
+        )?;
+    }
+    let calibration = Py::new(py, PyCalibration { inner: sol.calibration.clone() })?;
+    Ok(PyMotion {
+        sol,
+        calibration,
+        joint_positions: Cached::new(),
+        local_rotations: Cached::new(),
+        root_translation: Cached::new(),
+        gaps: Cached::new(),
+        steps: Cached::new(),
+        chain_steps: Cached::new(),
+    })
+}

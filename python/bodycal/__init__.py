@@ -1,0 +1,78 @@
+"""bodycal: automatic body calibration for motion capture, on numpy arrays.
+
+From the sensor poses of a take (one 6-DOF sensor per body segment) bodycal
+finds the bone lengths, where each sensor sits relative to its joints, and
+per-frame joint angles of a skeleton with fixed bone lengths (Kondoh, Saito
+and Nakajima, *A Study of Body Calibration for Motion Capture System*).
+
+>>> import bodycal
+>>> take = bodycal.read_take("take.csv")                  # or bodycal.Take(positions, rotations, ...)
+>>> motion = bodycal.solve(take)                          # steps 1-3
+>>> motion.joint_positions.shape                          # (frames, joints, 3), metres
+>>> motion.write_outputs("out")                           # motion.bvh, calibration.json
+
+Conventions (the data contract, ``formats.md``): arrays are float64,
+positions ``(frames, sensors, 3)`` in metres, rotations
+``(frames, sensors, 3, 3)`` mapping sensor-local vectors to world,
+quaternions ``(frames, sensors, 4)`` scalar first ``(w, x, y, z)``; NaN
+marks a missing sample. Keyword options have the CLI's flag names and
+defaults (``--min-rotation`` is ``min_rotation=``). The work runs in Rust
+with the GIL released.
+"""
+
+from __future__ import annotations
+
+from bodycal._core import (
+    Calibration,
+    Joint,
+    Motion,
+    Take,
+    Template,
+    Truth,
+    __version__,
+    calibrate,
+    default_template,
+    read_take,
+    simulate,
+    solve,
+)
+from bodycal._errors import (
+    BodycalError,
+    BodycalIOError,
+    BodycalWarning,
+    InternalError,
+    InvalidBvhError,
+    InvalidInputError,
+    InvalidTakeError,
+    MissingFileError,
+    NotConvergedWarning,
+    TemplateError,
+)
+
+__all__ = [
+    # data
+    "Take",
+    "Template",
+    "Calibration",
+    "Joint",
+    "Motion",
+    "Truth",
+    # functions
+    "read_take",
+    "default_template",
+    "calibrate",
+    "solve",
+    "simulate",
+    # errors and warnings
+    "BodycalError",
+    "InvalidInputError",
+    "InvalidTakeError",
+    "TemplateError",
+    "InvalidBvhError",
+    "BodycalIOError",
+    "MissingFileError",
+    "InternalError",
+    "BodycalWarning",
+    "NotConvergedWarning",
+    "__version__",
+]

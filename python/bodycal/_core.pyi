@@ -1,0 +1,275 @@
+# Hand-written stub of the native module bodycal._core (crates/bodycal-py),
+# checked against the compiled module by `python -m mypy.stubtest bodycal._core`.
+# Array shapes: F frames, S sensors, J joints (one per template segment, the
+# root first), Jt true joints; quaternions are (w, x, y, z).
+
+import os
+from collections.abc import Sequence
+from typing import Any, Literal, final
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+_Path = str | os.PathLike[str]
+_Units = Literal["m", "cm", "mm", "in"]
+_Up = Literal["+x", "-x", "+y", "-y", "+z", "-z", "x", "y", "z"]
+_BvhUnits = Literal["m", "cm"]
+_Noise = Literal["clean", "realistic", "hard"]
+_F64 = NDArray[np.float64]
+
+__all__ = [
+    "__version__",
+    "Take",
+    "Template",
+    "Calibration",
+    "Joint",
+    "Motion",
+    "Truth",
+    "read_take",
+    "default_template",
+    "calibrate",
+    "solve",
+    "simulate",
+    "_panic",
+    "_eq6",
+]
+
+__version__: str
+
+@final
+class Take:
+    def __new__(
+        cls,
+        positions: ArrayLike,
+        rotations: ArrayLike | None = None,
+        quaternions: ArrayLike | None = None,
+        *,
+        sensors: Sequence[str],
+        fps: float,
+        units: _Units = "m",
+    ) -> Take: ...
+    @property
+    def positions(self) -> _F64:
+        """(F, S, 3) sensor positions (m), NaN where missing."""
+    @property
+    def rotations(self) -> _F64:
+        """(F, S, 3, 3) rotation matrices, sensor-local to world, NaN where missing."""
+    @property
+    def quaternions(self) -> _F64:
+        """(F, S, 4) rotations as (w, x, y, z) with w >= 0, NaN where missing."""
+    @property
+    def valid(self) -> NDArray[np.bool_]:
+        """(F, S) True where the sample is present."""
+    @property
+    def sensors(self) -> list[str]: ...
+    @property
+    def fps(self) -> float: ...
+    @property
+    def frames(self) -> int: ...
+    @property
+    def origin(self) -> str: ...
+    @property
+    def warnings(self) -> list[str]: ...
+    def slice(self, start: int, stop: int | None = None) -> Take:
+        """Frames start <= frame < stop as a new take."""
+    def write(self, path: _Path) -> None:
+        """Writes a .csv or .npz take (metres), atomically."""
+    def __len__(self) -> int: ...
+
+@final
+class Template:
+    @staticmethod
+    def from_toml(source: _Path) -> Template:
+        """A template from a TOML file or TOML text (a str with a newline)."""
+    def to_toml(self) -> str: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def origin(self) -> str: ...
+    @property
+    def segments(self) -> list[str]: ...
+    @property
+    def sensors(self) -> list[str]: ...
+    @property
+    def joint_names(self) -> list[str]: ...
+    @property
+    def parents(self) -> dict[str, str | None]: ...
+    @property
+    def chains(self) -> list[list[str]]: ...
+
+@final
+class Joint:
+    @property
+    def name(self) -> str: ...
+    @property
+    def parent_segment(self) -> str: ...
+    @property
+    def child_segment(self) -> str: ...
+    @property
+    def kind(self) -> Literal["ball", "hinge", "fixed"]: ...
+    @property
+    def placement(self) -> str: ...
+    @property
+    def in_parent_sensor(self) -> _F64:
+        """(3,) the joint in the parent sensor's frame (m), the seed's c_i."""
+    @property
+    def in_child_sensor(self) -> _F64:
+        """(3,) the joint in the child sensor's frame (m), the seed's l_j."""
+    @property
+    def axis(self) -> _F64 | None:
+        """(3,) unit hinge axis in the parent frame; hinges only."""
+    @property
+    def axis_in_child_sensor(self) -> _F64 | None: ...
+    @property
+    def singular_values(self) -> _F64 | None:
+        """(6,) singular values of Q (seed eq. 6), ascending."""
+    @property
+    def angles_deg(self) -> _F64 | None:
+        """(6,) rms rotation seen by each eigen-direction (degrees)."""
+    @property
+    def rom_deg(self) -> float | None: ...
+    @property
+    def noise_deg(self) -> float | None: ...
+    @property
+    def threshold_deg(self) -> float | None: ...
+    @property
+    def frames_used(self) -> int | None: ...
+    @property
+    def rms_gap_ls(self) -> float | None: ...
+
+@final
+class Calibration:
+    @property
+    def template(self) -> Template: ...
+    @property
+    def joint_names(self) -> list[str]: ...
+    @property
+    def segment_names(self) -> list[str]: ...
+    @property
+    def joints(self) -> dict[str, Joint]: ...
+    @property
+    def bone_lengths(self) -> dict[str, float]: ...
+    @property
+    def chain_bone_lengths(self) -> list[float]: ...
+    @property
+    def reference_frame(self) -> int: ...
+    @property
+    def prior_scale(self) -> float: ...
+    @property
+    def up(self) -> _F64: ...
+    @property
+    def frames(self) -> int: ...
+    @property
+    def fps(self) -> float: ...
+    @property
+    def warnings(self) -> list[str]: ...
+    def fixed_joint_positions(self, take: Take, *, threads: int | None = None) -> _F64:
+        """(F, J, 3) joint centres from the fixed joint vectors of step 1 (m), NaN in the chains."""
+    def to_json(self, path: _Path) -> None: ...
+    def to_dict(self) -> dict[str, Any]: ...
+
+@final
+class Motion:
+    @property
+    def joint_names(self) -> list[str]: ...
+    @property
+    def frames(self) -> int: ...
+    @property
+    def fps(self) -> float: ...
+    @property
+    def calibration(self) -> Calibration: ...
+    @property
+    def joint_positions(self) -> _F64:
+        """(F, J, 3) world joint centres of the joined skeleton (m)."""
+    @property
+    def local_rotations(self) -> _F64:
+        """(F, J, 4) BVH local rotations as (w, x, y, z), signs continuous over frames."""
+    @property
+    def root_translation(self) -> _F64:
+        """(F, 3) the root point (m), the BVH's position channels."""
+    @property
+    def gaps(self) -> _F64:
+        """(F, J) relaxed gap per joint (m), 0 for the root."""
+    @property
+    def steps(self) -> NDArray[np.int64]:
+        """(F,) relaxation steps of the sensored skeleton."""
+    @property
+    def chain_steps(self) -> NDArray[np.int64]:
+        """(F,) relaxation steps of the unsensored chains."""
+    @property
+    def end_errors(self) -> dict[str, Any]: ...
+    def write_bvh(self, path: _Path, bvh_units: _BvhUnits | None = None) -> None: ...
+    def write_outputs(self, dir: _Path) -> list[str]: ...
+    def to_json(self, path: _Path) -> None: ...
+    def to_dict(self) -> dict[str, Any]: ...
+    def __len__(self) -> int: ...
+
+@final
+class Truth:
+    @property
+    def joints(self) -> list[str]: ...
+    @property
+    def centres(self) -> _F64:
+        """(F, Jt, 3) true joint centres (m)."""
+    @property
+    def bone_lengths(self) -> dict[str, float]: ...
+    @property
+    def noise(self) -> _Noise: ...
+    @property
+    def seed(self) -> int: ...
+    @property
+    def fps(self) -> float: ...
+    @property
+    def frames(self) -> int: ...
+    @property
+    def motions(self) -> list[str]: ...
+    @property
+    def missing_samples(self) -> int: ...
+    @property
+    def glitches(self) -> list[tuple[int, str]]: ...
+    def to_json(self, path: _Path) -> None: ...
+    def to_dict(self) -> dict[str, Any]: ...
+
+def read_take(path: _Path, units: _Units = "m", fps: float | None = None) -> Take: ...
+def default_template() -> Template: ...
+def calibrate(
+    take: Take,
+    template: Template | _Path | None = None,
+    *,
+    up: _Up = "+y",
+    threads: int | None = None,
+    stride: int = 1,
+    min_rotation: float = 0.0,
+    tpose_frame: int | None = None,
+) -> Calibration: ...
+def solve(
+    take: Take,
+    template: Template | _Path | None = None,
+    calibration: Calibration | None = None,
+    *,
+    subject: _Path | None = None,
+    up: _Up = "+y",
+    threads: int | None = None,
+    stride: int = 1,
+    min_rotation: float = 0.0,
+    tpose_frame: int | None = None,
+    steps: int = 1000,
+    tolerance: float = 0.01,
+    cold_start: bool = False,
+    spring: float = 2.5,
+    anchor: float = 0.6,
+    bvh_units: _BvhUnits = "m",
+    character: str = "default",
+    map: _Path | None = None,
+    report_frame: int | None = None,
+) -> Motion: ...
+def simulate(
+    bvh_paths: _Path | Sequence[_Path],
+    noise: _Noise = "realistic",
+    seed: int = 1,
+    bvh_scale: float = 0.056444,
+) -> tuple[Take, Truth]: ...
+def _panic(message: str) -> None: ...
+def _eq6(
+    take: Take, pairs: Sequence[tuple[int, int]], *, threads: int | None = None
+) -> list[tuple[_F64, _F64, _F64]]: ...

@@ -1,0 +1,346 @@
+"""The public face of `import bodycal`: names and docstrings, the exception
+tree, warnings, panics at the boundary, threads and the GIL, output arrays."""
+
+from __future__ import annotations
+
+import inspect
+import json
+import threading
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import bodycal
+
+ROOT = Path(__file__).parents[1]
+CLIPS = [ROOT / f"data/cmu/131_0{k}.bvh" for k in (1, 2, 3)]
+
+
+@pytest.fixture(scope="module")
+def simulated():
+    return bodycal.simulate(CLIPS[0], noise="realistic", seed=4)
+
+
+@pytest.fixture(scope="module")
+def motion(simulated):
+    take, _ = simulated
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bodycal.BodycalWarning)
+        return bodycal.solve(take.slice(0, 500))
+
+
+def quiet(f, *a, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bodycal.BodycalWarning)
+        return f(*a, **kw)
+
+
+# -- names and docs ---------------------------------------------------------------
+
+def test_all_names_resolve_and_the_native_module_is_private():
+    for name in bodycal.__all__:
+        assert hasattr(bodycal, name), name
+    assert bodycal.Take.__module__ == "bodycal"
+    assert "_core" not in bodycal.__all__
+    assert (Path(bodycal.__file__).parent / "py.typed").exists()
+    assert (Path(bodycal.__file__).parent / "_core.pyi").exists()
+
+
+ARRAY_DOCS = {
+    bodycal.Take: ["(frames, sensors, 3)", "(frames, sensors, 3, 3)", "(frames, sensors, 4)", "(w, x, y, z)"],
+    bodycal.Motion: ["(frames, J, 3)", "(frames, J, 4)", "(w, x, y, z)", "(frames, 3)", "(frames, J)", "(frames,)"],
+    bodycal.Calibration: ["Attributes"],
+    bodycal.Joint: ["shape (3,)", "shape (6,)"],
+    bodycal.Truth: ["(frames, Jt, 3)"],
+    bodycal.read_take: ["(frames, sensors, 3)", "(w, x, y, z)", "Raises"],
+    bodycal.solve: ["(frames, J, 3)", "(frames, J, 4)", "(w, x, y, z)", "Parameters", "Returns", "Raises"],
+    bodycal.calibrate: ["Parameters", "Returns", "Raises"],
+    bodycal.simulate: ["(frames, 17, 3)", "Parameters", "Returns"],
+}
+
+
+@pytest.mark.parametrize("name", [n for n in bodycal.__all__ if n != "__version__"])
+def test_every_public_name_has_a_numpy_style_docstring(name):
+    obj = getattr(bodycal, name)
+    doc = inspect.getdoc(obj)
+    assert doc and len(doc) > 40, name
+    for needle in ARRAY_DOCS.get(obj, []):
+        assert needle in doc, (name, needle)
+
+
+def test_method_docstrings():
+    for cls in (bodycal.Take, bodycal.Template, bodycal.Calibration, bodycal.Motion, bodycal.Truth):
+        for name, member in inspect.getmembers(cls):
+            if not name.startswith("_") and callable(member):
+                assert inspect.getdoc(member), f"{cls.__name__}.{name}"
+    assert "(frames, joints, 3)" in bodycal.Calibration.fixed_joint_positions.__doc__
+
+
+# -- the exception tree -----------------------------------------------------------
+
+def test_exception_tree():
+    E = bodycal
+    for cls, bases in [
+        (E.InvalidInputError, (E.BodycalError, ValueError)),
+        (E.InvalidTakeError, (E.InvalidInputError, ValueError)),
+        (E.TemplateError, (E.InvalidInputError,)),
+        (E.InvalidBvhError, (E.InvalidInputError,)),
+        (E.BodycalIOError, (E.BodycalError, OSError)),
+        (E.MissingFileError, (E.BodycalIOError, FileNotFoundError)),
+        (E.InternalError, (E.BodycalError, RuntimeError)),
+        (E.NotConvergedWarning, (E.BodycalWarning, UserWarning)),
+    ]:
+        for b in bases:
+            assert issubclass(cls, b), (cls, b)
+    assert issubclass(E.BodycalError, Exception) and not issubclass(E.BodycalWarning, E.BodycalError)
+
+
+def test_missing_files_are_file_not_found_errors(tmp_path):
+    missing = tmp_path / "nope.csv"
+    with pytest.raises(FileNotFoundError) as e:
+        bodycal.read_take(missing)
+    assert isinstance(e.value, bodycal.BodycalError)
+    assert e.value.errno == 2 and e.value.filename == str(missing)
+    with pytest.raises(FileNotFoundError):
+        bodycal.Template.from_toml(tmp_path / "nope.toml")
+    with pytest.raises(FileNotFoundError):
+        bodycal.simulate([CLIPS[0], tmp_path / "nope.bvh"])
+    with pytest.raises(FileNotFoundError):
+        bodycal.calibrate(bodycal.simulate(CLIPS[0])[0], tmp_path / "nope.toml")
+    with pytest.raises(FileNotFoundError):
+        bodycal.solve(bodycal.simulate(CLIPS[0])[0], character=str(tmp_path / "nope.glb"))
+
+
+def test_io_errors_are_os_errors(motion, tmp_path):
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(bodycal.BodycalIOError) as e:
+        motion.write_outputs(tmp_path / "file")  # a file where a directory should be
+    assert isinstance(e.value, OSError)
+
+
+def test_bad_inputs_raise_the_documented_errors(tmp_path, simulated):
+    take, _ = simulated
+    bad = tmp_path / "bad.csv"
+    bad.write_text("frame,time,sensor,x,y,z,qw,qx,qy,qz\n0,0,pelvis,1,2\n")
+    with pytest.raises(bodycal.InvalidTakeError, match=r"bad\.csv:2"):
+        bodycal.read_take(bad)
+    (tmp_path / "take.txt").write_text("")
+    with pytest.raises(bodycal.InvalidTakeError, match="unknown take format"):
+        bodycal.read_take(tmp_path / "take.txt")
+    with pytest.raises(bodycal.TemplateError, match=r"<string>:\d+"):
+        bodycal.Template.from_toml("name = 'x'\n[[segment]]\nname = 'a'\nsensor = 'a'\nrest = 'sideways'\n")
+    garbage = tmp_path / "g.bvh"
+    garbage.write_text("HIERARCHY\nROOT x\n{\n")
+    with pytest.raises(bodycal.InvalidBvhError):
+        bodycal.simulate(garbage)
+    with pytest.raises(bodycal.InvalidInputError, match="template"):
+        bodycal.calibrate(take, 42)
+
+
+@pytest.mark.parametrize(
+    "options,match",
+    [
+        ({"steps": -1}, "steps"),
+        ({"spring": 0.0}, "spring"),
+        ({"tolerance": float("nan")}, "tolerance"),
+        ({"up": "sideways"}, "up"),
+        ({"bvh_units": "mm"}, "bvh_units"),
+        ({"threads": 0}, "threads"),
+        ({"stride": 0}, "stride"),
+        ({"min_rotation": -1.0}, "min_rotation"),
+        ({"tpose_frame": 10**9}, "tpose-frame"),
+        ({"report_frame": -1}, "report_frame"),
+    ],
+)
+def test_bad_options_are_invalid_input(simulated, options, match):
+    take, _ = simulated
+    with pytest.raises(bodycal.InvalidInputError, match=match):
+        quiet(bodycal.solve, take.slice(0, 50), **options)
+
+
+def test_reading_options(simulated, tmp_path):
+    take, _ = simulated
+    take.write(tmp_path / "t.csv")
+    with pytest.raises(bodycal.InvalidInputError, match="units"):
+        bodycal.read_take(tmp_path / "t.csv", units="furlong")
+    with pytest.raises(bodycal.InvalidInputError, match="fps"):
+        bodycal.read_take(tmp_path / "t.csv", fps=-2.0)
+    assert bodycal.read_take(tmp_path / "t.csv", fps=50.0).fps == 50.0
+    with pytest.warns(bodycal.BodycalWarning, match="check --units"):
+        bodycal.read_take(tmp_path / "t.csv", units="mm")
+
+
+def test_a_panic_becomes_an_internal_error():
+    with pytest.raises(bodycal.InternalError, match="a bug in bodycal.*boom") as e:
+        bodycal._core._panic("boom")
+    assert isinstance(e.value, Exception)  # not pyo3's PanicException (a BaseException)
+    # the module keeps working afterwards
+    assert bodycal.default_template().name == "seed-17"
+
+
+# -- warnings ---------------------------------------------------------------------
+
+def test_not_converged_is_warned_once_with_the_count(simulated):
+    take, _ = simulated
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        m = bodycal.solve(take.slice(0, 100), steps=3)
+    nc = [w for w in caught if issubclass(w.category, bodycal.NotConvergedWarning)]
+    assert len(nc) == 1
+    n = int((m.steps == 3).sum())
+    assert n > 0 and str(nc[0].message).startswith(f"{n} of 100 frames reached the step cap (steps=3)")
+    assert nc[0].filename == __file__  # attributed to the caller's line
+
+
+def test_calibration_warnings_are_bodycal_warnings(simulated):
+    take, _ = simulated
+    with pytest.warns(bodycal.BodycalWarning, match="sternoclavicular.*prior"):
+        cal = bodycal.calibrate(take)
+    assert any("sternoclavicular" in w for w in cal.warnings)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", bodycal.BodycalWarning)
+        with pytest.raises(bodycal.BodycalWarning):
+            bodycal.calibrate(take)
+
+
+# -- outputs ----------------------------------------------------------------------
+
+def test_motion_arrays(motion):
+    F, J = motion.frames, len(motion.joint_names)
+    assert motion.joint_names[0] == "HumanoidRoot" and len(motion) == F == 500
+    for name, shape, dtype in [
+        ("joint_positions", (F, J, 3), np.float64),
+        ("local_rotations", (F, J, 4), np.float64),
+        ("root_translation", (F, 3), np.float64),
+        ("gaps", (F, J), np.float64),
+        ("steps", (F,), np.int64),
+        ("chain_steps", (F,), np.int64),
+    ]:
+        a = getattr(motion, name)
+        assert a.shape == shape and a.dtype == dtype, name
+        assert not a.flags.writeable and getattr(motion, name) is a, name
+        with pytest.raises(ValueError):
+            a[0] = 0
+    np.testing.assert_allclose(np.linalg.norm(motion.local_rotations, axis=-1), 1, atol=1e-12)
+    assert np.all(motion.gaps[:, 0] == 0) and np.all(motion.gaps >= 0)
+    d = motion.to_dict()
+    assert d["format"] == "bodycal-calibration/1" and d["frames"] == F
+    # per-frame gaps: their rms is calibration.json's rms_gap_relaxed
+    rms = np.sqrt(np.mean(motion.gaps**2, axis=0))
+    for j, name in enumerate(motion.joint_names[1:], start=1):
+        assert abs(rms[j] - d["joints"][name]["rms_gap_relaxed"]) < 1e-9, name
+    ends = motion.end_errors
+    assert set(ends) == {"joined_without_relaxation", "relaxed_and_joined"}
+    assert ends == d["end_errors"]
+    assert ends["relaxed_and_joined"]["mean"] < ends["joined_without_relaxation"]["mean"]
+
+
+def test_calibration_objects(motion, simulated, tmp_path):
+    take, truth = simulated
+    cal = motion.calibration
+    assert cal.joint_names == motion.joint_names and cal.segment_names[0] == "pelvis"
+    assert list(cal.joints) == motion.joint_names[1:]
+    knee = cal.joints["l_knee"]
+    assert knee.kind == "hinge" and knee.axis.shape == (3,) and knee.singular_values.shape == (6,)
+    assert abs(np.linalg.norm(knee.axis) - 1) < 1e-12 and knee.parent_segment == "l_thigh"
+    assert cal.joints["vl1"].singular_values is None and cal.joints["vl1"].kind == "ball"
+    for seg, length in truth.bone_lengths.items():
+        if "clavicle" not in seg:  # a fixed joint, placed by the prior
+            assert abs(cal.bone_lengths[seg] - length) < 0.02, seg
+    fixed = cal.fixed_joint_positions(take)
+    assert fixed.shape == (take.frames, len(cal.joint_names), 3)
+    j = cal.joint_names.index
+    assert np.isnan(fixed[:, j("vl1")]).all() and np.isfinite(fixed[:, j("l_hip")]).all()
+    assert np.median(np.linalg.norm(fixed[:500, j("l_knee")] - motion.joint_positions[:, j("l_knee")], axis=-1)) < 0.02
+    cal.to_json(tmp_path / "subject.json")
+    assert json.loads((tmp_path / "subject.json").read_text()) == cal.to_dict()
+    assert "relaxation" not in cal.to_dict()
+
+
+def test_truth(simulated, tmp_path):
+    take, truth = simulated
+    assert truth.centres.shape == (take.frames, len(truth.joints), 3) and truth.joints[0] == "HumanoidRoot"
+    assert truth.noise == "realistic" and truth.seed == 4 and truth.frames == take.frames
+    truth.to_json(tmp_path / "truth.json")
+    d = json.loads((tmp_path / "truth.json").read_text())
+    assert d == truth.to_dict()
+    np.testing.assert_allclose(np.array(d["centres"]), truth.centres)
+
+
+def test_take_round_trips_through_files(simulated, tmp_path):
+    take, _ = simulated
+    for ext in ("csv", "npz"):
+        take.write(tmp_path / f"t.{ext}")
+        back = bodycal.read_take(tmp_path / f"t.{ext}")
+        assert back.sensors == take.sensors and back.frames == take.frames
+        np.testing.assert_allclose(back.positions, take.positions, atol=1e-6)
+        np.testing.assert_allclose(back.quaternions, take.quaternions, atol=1e-6)
+    assert not take.positions.flags.writeable
+
+
+def test_templates(tmp_path):
+    t = bodycal.default_template()
+    assert t.sensors[0] == "pelvis" and len(t.sensors) == 17 and t.chains == [["l5", "l1", "t10"], ["c7", "c4"]]
+    assert t.parents["l_calf"] == "l_thigh" and t.parents["pelvis"] is None
+    (tmp_path / "t.toml").write_text(t.to_toml())
+    for source in (tmp_path / "t.toml", str(tmp_path / "t.toml"), t.to_toml()):
+        u = bodycal.Template.from_toml(source)
+        assert u.segments == t.segments and u.joint_names == t.joint_names
+
+
+# -- threads and the GIL ----------------------------------------------------------
+
+def test_results_do_not_depend_on_the_thread_count(simulated):
+    take, _ = simulated
+    part = take.slice(0, 600)
+    one = quiet(bodycal.solve, part, threads=1)
+    two = quiet(bodycal.solve, part, threads=2)
+    assert np.array_equal(one.joint_positions, two.joint_positions)
+    assert np.array_equal(one.local_rotations, two.local_rotations)
+    assert one.to_dict() == two.to_dict()
+
+
+def test_the_gil_is_released_while_solving(simulated):
+    take, _ = simulated
+    done = threading.Event()
+    ticks = []
+
+    def count():
+        while not done.is_set():
+            ticks.append(time.perf_counter())
+            time.sleep(0.001)
+
+    counter = threading.Thread(target=count)
+    counter.start()
+    t0 = time.perf_counter()
+    quiet(bodycal.solve, take, threads=1)
+    t1 = time.perf_counter()
+    done.set()
+    counter.join()
+    during = [t for t in ticks if t0 < t < t1]
+    assert t1 - t0 > 0.2
+    # the counting thread ran all through the solve (ticks every ~1 ms, not just before and after)
+    assert len(during) > 0.3 * (t1 - t0) / 0.001 * 0.1
+    gaps = np.diff([t0, *during, t1])
+    assert gaps.max() < 0.5 * (t1 - t0)
+
+
+def test_reusing_a_calibration_matches_sensor_columns_by_label(simulated):
+    take, _ = simulated
+    part = take.slice(0, 300)
+    cal = quiet(bodycal.calibrate, take)
+    order = np.arange(len(part.sensors))[::-1]
+    shuffled = bodycal.Take(part.positions[:, order], part.rotations[:, order],
+                            sensors=[part.sensors[i] for i in order], fps=part.fps)
+    a = quiet(bodycal.solve, part, calibration=cal)
+    b = quiet(bodycal.solve, shuffled, calibration=cal)
+    np.testing.assert_allclose(a.joint_positions, b.joint_positions, atol=1e-12)
+    with pytest.raises(bodycal.InvalidInputError, match="not both"):
+        bodycal.solve(part, bodycal.default_template(), calibration=cal)
+    with pytest.raises(bodycal.InvalidInputError, match="not both"):
+        bodycal.solve(part, calibration=cal, subject="subject.json")
+    with pytest.raises(bodycal.InvalidInputError, match="step-1 options"):
+        bodycal.solve(part, calibration=cal, stride=2)
