@@ -316,7 +316,8 @@ def test_the_gil_is_released_while_solving(simulated):
     counter = threading.Thread(target=count)
     counter.start()
     t0 = time.perf_counter()
-    quiet(bodycal.solve, take, threads=1)
+    # the seed's integrator: slow enough to watch the other thread run
+    quiet(bodycal.solve, take, threads=1, solver="seed")
     t1 = time.perf_counter()
     done.set()
     counter.join()

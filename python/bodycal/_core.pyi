@@ -256,6 +256,7 @@ def solve(
     steps: int = 1000,
     tolerance: float = 0.01,
     cold_start: bool = False,
+    solver: Literal["newton", "seed"] = "newton",
     spring: float = 2.5,
     anchor: float = 0.6,
     bvh_units: _BvhUnits = "m",

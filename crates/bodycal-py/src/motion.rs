@@ -242,6 +242,9 @@ impl PyMotion {
 /// cold_start : bool, default False
 ///     ``--cold-start``: start every frame from its fixed-joint-vector pose
 ///     instead of the previous frame's correction.
+/// solver : {"newton", "seed"}, default "newton"
+///     ``--solver``: Gauss-Newton on the spring forces, or the seed's
+///     first-order integrator (eqs. 14-19); both reach the same minimum.
 /// spring : float, default 2.5
 ///     ``--spring``: joint spring constant ``k`` (seed Table 1).
 /// anchor : float, default 0.6
@@ -290,7 +293,8 @@ impl PyMotion {
 #[pyfunction]
 #[pyo3(signature = (
     take, template=None, calibration=None, *, subject=None, up="+y", threads=None, stride=1, min_rotation=0.0,
-    tpose_frame=None, steps=1000, tolerance=0.01, cold_start=false, spring=2.5, anchor=0.6, bvh_units="m",
+    tpose_frame=None, steps=1000, tolerance=0.01, cold_start=false, solver="newton", spring=2.5, anchor=0.6,
+    bvh_units="m",
     character="default", map=None, report_frame=None
 ))]
 #[allow(clippy::too_many_arguments)]
@@ -308,6 +312,7 @@ pub fn solve(
     steps: i64,
     tolerance: f64,
     cold_start: bool,
+    solver: &str,
     spring: f64,
     anchor: f64,
     bvh_units: &str,
@@ -321,7 +326,7 @@ pub fn solve(
     #[allow(clippy::needless_update)]
     let opts = SolveOptions {
         calibrate: step1.to_core()?,
-        relax: options::relax(steps, tolerance, cold_start, spring, anchor)?,
+        relax: options::relax(steps, tolerance, cold_start, solver, spring, anchor)?,
         bvh_units: options::bvh_units(bvh_units)?,
         character: options::character(character, map, &step1)?,
         report: ReportOptions {

@@ -86,8 +86,20 @@ impl Step1 {
 }
 
 /// The relaxation options (`--steps`, `--tolerance` in mm, `--cold-start`,
-/// `--spring`, `--anchor`).
-pub fn relax(steps: i64, tolerance: f64, cold_start: bool, spring: f64, anchor: f64) -> PyResult<RelaxOptions> {
+/// `--solver`, `--spring`, `--anchor`).
+pub fn relax(
+    steps: i64,
+    tolerance: f64,
+    cold_start: bool,
+    solver: &str,
+    spring: f64,
+    anchor: f64,
+) -> PyResult<RelaxOptions> {
+    let solver = match solver {
+        "newton" => bodycal_core::relax::Solver::Newton,
+        "seed" => bodycal_core::relax::Solver::Seed,
+        other => return Err(invalid(format!("solver: expected \"newton\" or \"seed\", got {other:?}"))),
+    };
     let ok = |x: f64, zero_ok: bool| x.is_finite() && (x > 0.0 || (zero_ok && x == 0.0));
     if !(ok(tolerance, true) && ok(spring, false) && ok(anchor, true)) {
         return Err(invalid(format!(
@@ -98,6 +110,7 @@ pub fn relax(steps: i64, tolerance: f64, cold_start: bool, spring: f64, anchor: 
         steps: count("steps", steps, 0)?,
         tolerance: tolerance * 1e-3,
         warm_start: !cold_start,
+        solver,
         spring,
         anchor,
         ..Default::default()
