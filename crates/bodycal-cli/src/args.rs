@@ -35,9 +35,31 @@ pub enum Command {
     /// Summarises a take: frames, rate, duration, sensors, missing samples, suspicious units.
     #[command(after_help = EXIT_CODES)]
     Info(InfoArgs),
+    /// Speed benchmark: the seed's session size (24 707 frames) timed stage by stage beside a plain numpy step 1; prints one table.
+    #[command(after_help = EXIT_CODES)]
+    Bench(BenchArgs),
     /// Accuracy benchmark: simulates takes from BVH motions at each noise level, solves them and prints per-joint errors (mm) against the truth.
     #[command(after_help = EXIT_CODES)]
     Eval(EvalArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Frames of the simulated take.
+    #[arg(long, value_name = "N", default_value_t = 24707)]
+    pub frames: usize,
+    /// Working directory for the take and the outputs (default: a fresh directory under the system's temporary directory).
+    #[arg(long, value_name = "DIR")]
+    pub dir: Option<PathBuf>,
+    /// Python with numpy for the numpy step 1 beside bodycal's (default: ./.venv/bin/python if present, else python3).
+    #[arg(long, value_name = "PYTHON")]
+    pub python: Option<PathBuf>,
+    /// Frames sampled for comparing the seed's settings with the converged minimum.
+    #[arg(long, value_name = "N", default_value_t = 100)]
+    pub sample: usize,
+    /// Repeats of each timing (the best is reported).
+    #[arg(long, value_name = "N", default_value_t = 3)]
+    pub repeats: usize,
 }
 
 #[derive(Args, Debug)]
@@ -82,6 +104,9 @@ pub struct InputArgs {
     /// Frame rate in frames per second, overriding the one derived from the take's time column.
     #[arg(long, value_name = "FPS")]
     pub fps: Option<f64>,
+    /// Column map (TOML) of a wide tracker CSV, or a preset name (`vr-trackers`); C3D files need none.
+    #[arg(long, value_name = "FILE|PRESET")]
+    pub column_map: Option<PathBuf>,
     /// Worker threads (default: all cores; RAYON_NUM_THREADS is respected when this flag is absent).
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,

@@ -2,6 +2,7 @@
 //! to exit codes (0 written, 2 bad input or usage, 3 internal error).
 
 mod args;
+mod bench;
 mod demo;
 mod progress;
 mod summary;
@@ -82,6 +83,24 @@ fn run(cli: Cli) -> Res<()> {
         },
         Command::Info(a) => info(a),
         Command::Eval(a) => eval(a),
+        Command::Bench(a) => {
+            let dir = a
+                .dir
+                .clone()
+                .unwrap_or_else(|| std::env::temp_dir().join(format!("bodycal-bench-{}", std::process::id())));
+            let python = a.python.clone().or_else(|| {
+                let venv = std::path::PathBuf::from(".venv/bin/python");
+                Some(if venv.exists() { venv } else { "python3".into() })
+            });
+            bench::run(&bench::Bench {
+                frames: a.frames.max(100),
+                dir,
+                python,
+                sample: a.sample.max(1),
+                repeats: a.repeats,
+            })
+            .map_err(Failure::from)
+        }
     }
 }
 
@@ -139,7 +158,9 @@ fn read_input(path: &std::path::Path, input: &args::InputArgs) -> Res<Take> {
         }
     }
     let opts = ReadOptions { units: units(input.units), fps: input.fps };
-    Ok(read_take(path, &opts)?)
+    // C3D markers become sensors through the template's clusters
+    let template = load_template(&input.template)?;
+    Ok(bodycal_core::recording::read_recording(path, &opts, &template, input.column_map.as_deref())?.0)
 }
 
 fn calibrate_options(input: &args::InputArgs, s: &args::Step1Args) -> Res<CalibrateOptions> {
