@@ -158,9 +158,10 @@ fn read_input(path: &std::path::Path, input: &args::InputArgs) -> Res<Take> {
         }
     }
     let opts = ReadOptions { units: units(input.units), fps: input.fps };
-    // C3D markers become sensors through the template's clusters
-    let template = load_template(&input.template)?;
-    Ok(bodycal_core::recording::read_recording(path, &opts, &template, input.column_map.as_deref())?.0)
+    if input.column_map.is_some() {
+        return Err(anyhow!("--column-map: tracker exports are not readable yet").into());
+    }
+    Ok(read_take(path, &opts)?)
 }
 
 fn calibrate_options(input: &args::InputArgs, s: &args::Step1Args) -> Res<CalibrateOptions> {
