@@ -494,9 +494,16 @@ impl Model {
     /// Relaxes one frame in place from `state`; `fixed` holds the anchors'
     /// targets (fixed-joint-vector poses).
     pub fn relax_frame(&self, fixed: &[Pose], state: &mut [Pose], scratch: &mut Scratch) -> FrameStats {
+        let stats = self.relax_open(fixed, state, scratch);
+        self.close_chains(state);
+        stats
+    }
+
+    /// Relaxes one frame without the final closure of the chains (the state
+    /// the next frame warm-starts from).
+    fn relax_open(&self, fixed: &[Pose], state: &mut [Pose], scratch: &mut Scratch) -> FrameStats {
         let steps = self.solve_set(&self.sensored, &self.plans.0, fixed, state, scratch);
         let chain_steps = self.solve_set(&self.chain, &self.plans.1, fixed, state, scratch);
-        self.close_chains(state);
         FrameStats { steps, chain_steps, energy: self.energy(fixed, state) }
     }
 
@@ -511,12 +518,26 @@ impl Model {
         scratch: &mut Scratch,
     ) -> u32 {
         if self.opts.solver == Solver::Newton {
-            let start: Vec<Pose> = set.bones.iter().map(|&b| state[b]).collect();
-            if let Some(n) = self.newton(set, plan, fixed, state, &mut scratch.newton, &scratch.points) {
-                return n;
+            // NOTE: the chains carry a standing tension, so their arms' turning
+            // under it (the geometric stiffness) matters; at full weight the
+            // Newton matrix turns indefinite on bent chains, at half weight it
+            // converges in about three iterations. The sensored skeleton has
+            // no such tension: plain Gauss-Newton. On failure: Gauss-Newton,
+            // then the seed's integrator, each from where this frame started.
+            let geometric = if set.tensions.is_empty() { 0.0 } else { 0.5 };
+            for &b in &set.bones {
+                scratch.start[b] = state[b];
             }
-            for (&b, p) in set.bones.iter().zip(start) {
-                state[b] = p;
+            for g in [geometric, 0.0] {
+                if let Some(n) = self.newton(set, plan, fixed, state, &mut scratch.newton, &scratch.points, g) {
+                    return n;
+                }
+                for &b in &set.bones {
+                    state[b] = scratch.start[b];
+                }
+                if g == 0.0 {
+                    break;
+                }
             }
         }
         self.run(set, fixed, state, scratch, None)
@@ -771,6 +792,7 @@ impl Model {
                 let mut state = vec![Pose::IDENTITY; nb];
                 let mut prev_fixed = vec![Pose::IDENTITY; nb];
                 let mut seg = vec![Pose::IDENTITY; nb];
+                let mut closed = vec![Pose::IDENTITY; nb];
                 let mut poses = Vec::with_capacity((end - start) * nb);
                 let mut stats = Vec::with_capacity(end - start);
                 for f in start..end {
@@ -780,8 +802,11 @@ impl Model {
                     } else {
                         self.warm_start(&prev_fixed, &fixed, &mut state);
                     }
-                    stats.push(self.relax_frame(&fixed, &mut state, &mut scratch));
-                    self.segment_poses(&state, &mut seg);
+                    // the next frame starts from the relaxed chains, not the closed ones
+                    stats.push(self.relax_open(&fixed, &mut state, &mut scratch));
+                    closed.copy_from_slice(&state);
+                    self.close_chains(&mut closed);
+                    self.segment_poses(&closed, &mut seg);
                     poses.extend_from_slice(&seg);
                     prev_fixed.copy_from_slice(&fixed);
                     progress(1);
@@ -838,6 +863,7 @@ impl Model {
             torque: vec![Vec3::ZERO; n],
             points,
             newton: newton::NewtonScratch::new(n),
+            start: vec![Pose::IDENTITY; n],
         }
     }
 
@@ -859,4 +885,6 @@ pub struct Scratch {
     /// Each bone's spring points (body coordinates), to measure a step.
     points: Vec<Vec<Vec3>>,
     newton: newton::NewtonScratch,
+    /// A frame's starting state, for a solver's fallback.
+    start: Vec<Pose>,
 }

@@ -112,6 +112,11 @@ pub struct NewtonScratch {
     slot_parent: Vec<Option<usize>>,
     delta: Vec<Vector6<f64>>,
     geometric: f64,
+    /// Work arrays of the elimination and the line search.
+    h: Vec<Vector6<f64>>,
+    d: Vec<Matrix6<f64>>,
+    factor: Vec<Option<nalgebra::LU<f64, nalgebra::U6, nalgebra::U6>>>,
+    backup: Vec<Pose>,
 }
 
 impl NewtonScratch {
@@ -124,6 +129,10 @@ impl NewtonScratch {
             slot_parent: vec![None; n],
             delta: vec![Vector6::zeros(); n],
             geometric: GEOMETRIC,
+            h: vec![Vector6::zeros(); n],
+            d: vec![Matrix6::zeros(); n],
+            factor: (0..n).map(|_| None).collect(),
+            backup: vec![Pose::IDENTITY; n],
         }
     }
 }
@@ -241,7 +250,9 @@ impl Model {
         state: &mut [Pose],
         ns: &mut NewtonScratch,
         points: &[Vec<Vec3>],
+        geometric: f64,
     ) -> Option<u32> {
+        ns.geometric = geometric;
         if set.bones.is_empty() {
             return Some(0);
         }
@@ -258,41 +269,60 @@ impl Model {
         }
         let tol = self.opts.tolerance;
         let mut prev_move = f64::INFINITY;
-        for it in 1..=50u32 {
+        let mut alpha = 1.0f64;
+        let mut merit_prev = f64::INFINITY;
+        for it in 1..=60u32 {
             self.assemble(set, fixed, state, ns, &in_set);
-            // eliminate leaves towards the roots: D_b = K_bb - Σ K_bc D_c⁻¹ K_cb
-            let mut lu = Vec::with_capacity(plan.order.len());
-            let mut h: Vec<Vector6<f64>> = ns.g.clone();
-            let mut d: Vec<Matrix6<f64>> = ns.diag.clone();
-            let mut factor: Vec<Option<nalgebra::LU<f64, nalgebra::U6, nalgebra::U6>>> = (0..n).map(|_| None).collect();
-            for &(b, p) in &plan.order {
-                let scale = (0..6).map(|k| d[b][(k, k)].abs()).fold(0.0, f64::max).max(1e-12);
-                for k in 0..6 {
-                    d[b][(k, k)] -= 1e-9 * scale;
+            // a step that made the forces worse is taken back and halved
+            let merit: f64 = set.bones.iter().map(|&b| ns.g[b].norm_squared()).sum();
+            if merit > merit_prev {
+                for &b in &set.bones {
+                    state[b] = ns.backup[b];
                 }
-                let f = d[b].lu();
+                alpha *= 0.5;
+                if alpha < 1.0 / 64.0 {
+                    return None;
+                }
+                self.assemble(set, fixed, state, ns, &in_set);
+            } else {
+                merit_prev = merit;
+                for &b in &set.bones {
+                    ns.backup[b] = state[b];
+                }
+                alpha = (alpha * 2.0).min(1.0);
+            }
+            // eliminate leaves towards the roots: D_b = K_bb - Σ K_bc D_c⁻¹ K_cb
+            for &b in &set.bones {
+                ns.h[b] = ns.g[b];
+                ns.d[b] = ns.diag[b];
+            }
+            for &(b, p) in &plan.order {
+                let scale = (0..6).map(|k| ns.d[b][(k, k)].abs()).fold(0.0, f64::max).max(1e-12);
+                for k in 0..6 {
+                    ns.d[b][(k, k)] -= 1e-9 * scale;
+                }
+                let f = ns.d[b].lu();
                 if let Some(p) = p {
                     // K_pb = down[b] (force on p from b), K_bp = up[b]
                     let x = f.solve(&ns.up[b])?;
-                    let y = f.solve(&h[b])?;
-                    d[p] -= ns.down[b] * x;
-                    h[p] -= ns.down[b] * y;
+                    let y = f.solve(&ns.h[b])?;
+                    let (dx, dy) = (ns.down[b] * x, ns.down[b] * y);
+                    ns.d[p] -= dx;
+                    ns.h[p] -= dy;
                 }
-                factor[b] = Some(f);
-                lu.push(b);
+                ns.factor[b] = Some(f);
             }
             // back-substitute from the roots: δ_b = -D_b⁻¹ (h_b + K_bp δ_p)
             for &(b, p) in plan.order.iter().rev() {
-                let f = factor[b].as_ref()?;
                 let rhs = match p {
-                    Some(p) => h[b] + ns.up[b] * ns.delta[p],
-                    None => h[b],
+                    Some(p) => ns.h[b] + ns.up[b] * ns.delta[p],
+                    None => ns.h[b],
                 };
-                ns.delta[b] = -f.solve(&rhs)?;
+                ns.delta[b] = -ns.factor[b].as_ref()?.solve(&rhs)?;
             }
             let mut max_move: f64 = 0.0;
             for &b in &set.bones {
-                let dl = ns.delta[b];
+                let dl = ns.delta[b] * alpha;
                 let (dt, dth) = (Vec3::new(dl[0], dl[1], dl[2]), Vec3::new(dl[3], dl[4], dl[5]));
                 if !(dt.is_finite() && dth.is_finite()) {
                     return None;
@@ -306,11 +336,12 @@ impl Model {
                 pose.t += dt;
                 pose.r = (rot * pose.r).normalize();
             }
-            if max_move < tol {
+            // converged when the move is below the tolerance, or when the
+            // remaining motion estimated from the contraction ratio ρ
+            // (move ρ / (1 - ρ)) is
+            let rho = max_move / prev_move;
+            if max_move < tol || (prev_move.is_finite() && rho < 0.5 && max_move * rho / (1.0 - rho) < tol) {
                 return Some(it);
-            }
-            if it > 3 && max_move > prev_move {
-                return None;
             }
             prev_move = max_move;
         }
