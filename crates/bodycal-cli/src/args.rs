@@ -235,9 +235,15 @@ pub struct TemplateArgs {
 
 #[derive(Args, Debug)]
 pub struct InfoArgs {
-    /// The take (CSV or NPZ).
+    /// The take or recording (bodycal CSV or NPZ; C3D with --template naming its clusters; a tracker CSV with --column-map).
     #[arg(value_name = "TAKE")]
     pub take: PathBuf,
+    /// Skeleton template (TOML) whose clusters turn a C3D's markers into sensors.
+    #[arg(long, value_name = "FILE")]
+    pub template: Option<PathBuf>,
+    /// Column map (TOML) of a wide tracker CSV, or a preset name (`vr-trackers`).
+    #[arg(long, value_name = "FILE|PRESET")]
+    pub column_map: Option<PathBuf>,
     /// Units of the take's positions.
     #[arg(long, value_enum, default_value_t = UnitsArg::M)]
     pub units: UnitsArg,

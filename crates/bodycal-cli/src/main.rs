@@ -158,10 +158,9 @@ fn read_input(path: &std::path::Path, input: &args::InputArgs) -> Res<Take> {
         }
     }
     let opts = ReadOptions { units: units(input.units), fps: input.fps };
-    if input.column_map.is_some() {
-        return Err(anyhow!("--column-map: tracker exports are not readable yet").into());
-    }
-    Ok(read_take(path, &opts)?)
+    // C3D markers become sensors through the template's clusters
+    let template = load_template(&input.template)?;
+    Ok(bodycal_core::recording::read_recording(path, &opts, &template, input.column_map.as_deref())?.0)
 }
 
 fn calibrate_options(input: &args::InputArgs, s: &args::Step1Args) -> Res<CalibrateOptions> {
@@ -237,11 +236,8 @@ fn solve(a: args::SolveArgs) -> Res<()> {
         opts.calibrate.up = Vec3::Y;
         opts.character.up = Vec3::Y;
     }
-    if let bodycal_core::character::Character::File(p) = &opts.character.character {
-        if !p.exists() {
-            return Err(Error::io(p, std::io::Error::from(std::io::ErrorKind::NotFound)).into());
-        }
-    }
+    // a bad character or bone map is an input error before anything is solved or written
+    bodycal_core::character::check(&opts.character, &template)?;
     let t_read = t0.elapsed();
     let mut auto_text = None;
     let template = if is_auto(&a.input.template) {
@@ -392,7 +388,10 @@ fn eval(a: args::EvalArgs) -> Res<()> {
 }
 
 fn info(a: args::InfoArgs) -> Res<()> {
-    let take = read_take(&a.take, &ReadOptions { units: units(a.units), fps: a.fps })?;
+    let template = load_template(&a.template)?;
+    let opts = ReadOptions { units: units(a.units), fps: a.fps };
+    let (take, rec) = bodycal_core::recording::read_recording(&a.take, &opts, &template, a.column_map.as_deref())?;
     summary::print_info(&take);
+    summary::print_recording(&rec);
     Ok(())
 }

@@ -162,3 +162,25 @@ pub fn print_eval(level: &str, take: &Take, plain: &Calibration, sol: &Solution,
         mm(r.chain_gap_max)
     );
 }
+
+/// What a C3D or tracker recording added to the take.
+pub fn print_recording(rec: &bodycal_core::recording::RecordingInfo) {
+    if let Some(m) = &rec.markers {
+        println!("markers ({}, {:.2} Hz): {}", m.labels.len(), m.rate, m.labels.join(", "));
+    }
+    for c in &rec.clusters {
+        let mut r: Vec<f64> = c.residuals.iter().copied().filter(|x| x.is_finite()).collect();
+        let med = bodycal_core::calibration::quantile(&mut r, 0.5);
+        println!(
+            "cluster {} ({}): rms fit residual {:.2} mm (median), {} frames with every marker, {} with fewer than 3",
+            c.segment,
+            c.markers.join(" "),
+            med * 1e3,
+            c.full_frames,
+            c.too_few
+        );
+    }
+    if let Some(m) = &rec.column_map {
+        println!("column map: {m}");
+    }
+}

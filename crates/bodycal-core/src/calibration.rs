@@ -1040,7 +1040,12 @@ fn compute_rest(
         };
         if t.is_leaf(s) {
             // hands, feet, head keep their reference-frame angle to the parent
-            let p = seg_t.parent.unwrap_or(0);
+            // (to the nearest sensored ancestor when the parent is a chain bone:
+            // the head to the chest)
+            let mut p = seg_t.parent.unwrap_or(0);
+            while world_rot(p).is_none() && t.segments[p].parent.is_some() {
+                p = t.segments[p].parent.unwrap_or(0);
+            }
             let wp = world_rot(p).unwrap_or(w);
             let rp = segs[p].rest;
             segs[s].rest = rp * wp.conjugate() * w;

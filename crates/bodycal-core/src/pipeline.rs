@@ -497,13 +497,18 @@ pub fn write_outputs(sol: &Solution, dir: &Path) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).map_err(|e| crate::Error::io(dir, e))?;
     let bvh_path = dir.join("motion.bvh");
     bvh::write(&sol.calibration, &sol.joined, sol.fps, sol.options.bvh_units, &bvh_path)?;
+    // the character first: its size ratios go into calibration.json
+    let glb = dir.join("character.glb");
+    let character = crate::character::write_with_report(sol, &sol.options.character, &glb)?;
     let json_path = dir.join("calibration.json");
-    let text =
-        serde_json::to_string_pretty(&calibration_json(sol)).map_err(|e| crate::Error::Internal(e.to_string()))?;
+    let mut json = calibration_json(sol);
+    if let Some(rep) = &character {
+        json.as_object_mut().expect("object").insert("character".into(), rep.to_json());
+    }
+    let text = serde_json::to_string_pretty(&json).map_err(|e| crate::Error::Internal(e.to_string()))?;
     crate::util::write_atomic(&json_path, text.as_bytes())?;
     let mut written = vec![bvh_path, json_path];
-    let glb = dir.join("character.glb");
-    if crate::character::write(sol, &sol.options.character, &glb)? {
+    if character.is_some() {
         written.push(glb);
     }
     let html = dir.join("report.html");

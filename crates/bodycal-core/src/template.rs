@@ -26,6 +26,10 @@ pub struct Segment {
     pub children: Vec<usize>,
     /// Index into [`Template::chains`] for unsensored segments.
     pub chain: Option<usize>,
+    /// Labels of the marker cluster that gives this segment's pose in a C3D
+    /// recording (>= 3, non-collinear; `cluster.rs`). The sensor label
+    /// defaults to the segment name.
+    pub markers: Option<Vec<String>>,
 }
 
 /// A run of unsensored segments between two sensored ones.
@@ -83,6 +87,7 @@ struct RawSegment {
     joint: Option<String>,
     rest: Option<String>,
     prior: Option<[f64; 3]>,
+    markers: Option<Vec<String>>,
 }
 
 impl Template {
@@ -158,20 +163,31 @@ impl Template {
                     .ok_or_else(|| Error::template(place(i), format!("rest {r:?} is not one of +x -x +y -y +z -z")))?,
                 None => Vec3::Y,
             };
-            if let Some(s) = &rs.sensor {
+            if let Some(m) = &rs.markers {
+                let dup = m.iter().enumerate().find(|(k, x)| m[..*k].contains(x));
+                if m.len() < 3 || dup.is_some() {
+                    return Err(Error::template(
+                        place(i),
+                        format!("segment {:?} needs at least 3 distinct markers (got {m:?})", rs.name),
+                    ));
+                }
+            }
+            let sensor = rs.sensor.clone().or_else(|| rs.markers.as_ref().map(|_| rs.name.clone()));
+            if let Some(s) = &sensor {
                 if segments.iter().any(|o| o.sensor.as_deref() == Some(s)) {
                     return Err(Error::template(place(i), format!("sensor {s:?} is on two segments")));
                 }
             }
             segments.push(Segment {
                 name: rs.name.clone(),
-                sensor: rs.sensor.clone(),
+                sensor,
                 parent,
                 joint,
                 rest,
                 prior: rs.prior.map(Vec3::from),
                 children: Vec::new(),
                 chain: None,
+                markers: rs.markers.clone(),
             });
         }
         for i in 0..segments.len() {
