@@ -187,7 +187,8 @@ def test_not_converged_is_warned_once_with_the_count(simulated):
     take, _ = simulated
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        m = bodycal.solve(take.slice(0, 100), steps=3)
+        # the seed's integrator needs hundreds of steps; Gauss-Newton would converge
+        m = bodycal.solve(take.slice(0, 100), steps=3, solver="seed")
     nc = [w for w in caught if issubclass(w.category, bodycal.NotConvergedWarning)]
     assert len(nc) == 1
     n = int((m.steps == 3).sum())

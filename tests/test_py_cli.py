@@ -120,8 +120,9 @@ def help_defaults(command: str) -> dict[str, str | None]:
 # CLI flags that are not keyword options of the same function, and where they went.
 ELSEWHERE = {
     "solve": {"demo": "bodycal.simulate", "out": "Motion.write_outputs", "units": "read_take", "fps": "read_take",
+              "column-map": "read_take",
               "quiet": "warnings filters", "progress": "not offered"},
-    "calibrate": {"out": "Calibration.to_json", "units": "read_take", "fps": "read_take",
+    "calibrate": {"out": "Calibration.to_json", "units": "read_take", "fps": "read_take", "column-map": "read_take",
                   "quiet": "warnings filters", "progress": "not offered"},
     "simulate": {"out": "Take.write", "truth": "Truth.to_json", "quiet": "not offered"},
 }

@@ -292,11 +292,18 @@ impl PyTake {
 /// Parameters
 /// ----------
 /// path : str or os.PathLike
-///     A ``.csv`` or ``.npz`` file.
+///     A ``.csv`` or ``.npz`` take, a ``.c3d`` marker file (with a
+///     ``template`` naming each segment's marker cluster), or a wide tracker
+///     CSV (with ``column_map``).
 /// units : {"m", "cm", "mm", "in"}, default "m"
 ///     Units of the file's positions (``--units``); the take is in metres.
 /// fps : float, optional
 ///     Frame rate overriding the file's (``--fps``).
+/// template : Template or str or path, optional
+///     ``--template``: the clusters that turn a C3D's markers into sensors.
+/// column_map : str or path, optional
+///     ``--column-map``: a column map (TOML file) of a tracker CSV, or a
+///     preset name such as ``"vr-trackers"``.
 ///
 /// Returns
 /// -------
@@ -318,10 +325,20 @@ impl PyTake {
 ///     Quaternions far from unit norm (treated as missing) and positions
 ///     whose spread does not look like metres of a human body.
 #[pyfunction]
-#[pyo3(signature = (path, units="m", fps=None))]
-pub fn read_take(py: Python<'_>, path: PathBuf, units: &str, fps: Option<f64>) -> PyResult<PyTake> {
+#[pyo3(signature = (path, units="m", fps=None, template=None, column_map=None))]
+pub fn read_take(
+    py: Python<'_>,
+    path: PathBuf,
+    units: &str,
+    fps: Option<f64>,
+    template: Option<&Bound<'_, PyAny>>,
+    column_map: Option<PathBuf>,
+) -> PyResult<PyTake> {
     let opts = ReadOptions { units: options::units(units)?, fps: options::fps(fps)? };
-    let take = crate::run(py, None, || bodycal_core::take::read_take(&path, &opts))?;
+    let template = crate::template::resolve(template)?;
+    let take = crate::run(py, None, || {
+        bodycal_core::recording::read_recording(&path, &opts, &template, column_map.as_deref()).map(|(t, _)| t)
+    })?;
     warn_take(py, &take)?;
     Ok(PyTake::wrap(take))
 }
