@@ -276,13 +276,15 @@ fn solve(a: args::SolveArgs) -> Res<()> {
         for p in &written {
             eprintln!("wrote {}", p.display());
         }
+        let stages: Vec<String> = reporter.times().iter().map(|(s, t)| format!("{s} {t:.2} s")).collect();
         eprintln!(
-            "time: read {:.2} s, solve {:.2} s, write {:.2} s ({} frames, {} threads)",
+            "time: read {:.2} s, solve {:.2} s, write {:.2} s ({} frames, {} threads); {}",
             t_read.as_secs_f64(),
             (t_solve - t_read).as_secs_f64(),
             (t0.elapsed() - t_solve).as_secs_f64(),
             take.frames,
-            rayon::current_num_threads()
+            rayon::current_num_threads(),
+            stages.join(", ")
         );
     }
     Ok(())

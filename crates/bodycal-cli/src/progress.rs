@@ -7,7 +7,14 @@ use std::io::{IsTerminal, Write};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 
-pub enum Reporter {
+pub struct Reporter {
+    kind: Kind,
+    /// (stage, seconds) of every finished stage, for the timing summary.
+    times: Mutex<Vec<(String, f64)>>,
+    current: Mutex<Option<(String, std::time::Instant)>>,
+}
+
+enum Kind {
     None,
     Bar(Mutex<Option<ProgressBar>>),
     Json(JsonState),
@@ -23,18 +30,24 @@ pub struct JsonState {
 impl Reporter {
     pub fn new(kind: crate::args::ProgressArg, quiet: bool) -> Reporter {
         use crate::args::ProgressArg;
-        match kind {
-            _ if quiet => Reporter::None,
-            ProgressArg::None => Reporter::None,
-            ProgressArg::Json => Reporter::Json(JsonState {
+        let kind = match kind {
+            _ if quiet => Kind::None,
+            ProgressArg::None => Kind::None,
+            ProgressArg::Json => Kind::Json(JsonState {
                 stage: Mutex::new(String::new()),
                 total: AtomicU64::new(0),
                 done: AtomicU64::new(0),
                 last_pct: AtomicU64::new(u64::MAX),
             }),
-            ProgressArg::Bar if std::io::stderr().is_terminal() => Reporter::Bar(Mutex::new(None)),
-            ProgressArg::Bar => Reporter::None,
-        }
+            ProgressArg::Bar if std::io::stderr().is_terminal() => Kind::Bar(Mutex::new(None)),
+            ProgressArg::Bar => Kind::None,
+        };
+        Reporter { kind, times: Mutex::new(Vec::new()), current: Mutex::new(None) }
+    }
+
+    /// Seconds spent in each finished stage.
+    pub fn times(&self) -> Vec<(String, f64)> {
+        self.times.lock().expect("progress lock").clone()
     }
 }
 
@@ -46,9 +59,10 @@ fn json_line(stage: &str, done: u64, total: u64, finished: bool) {
 
 impl Progress for Reporter {
     fn begin(&self, stage: &str, total: u64) {
-        match self {
-            Reporter::None => {}
-            Reporter::Bar(b) => {
+        *self.current.lock().expect("progress lock") = Some((stage.to_string(), std::time::Instant::now()));
+        match &self.kind {
+            Kind::None => {}
+            Kind::Bar(b) => {
                 let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
                 bar.set_style(
                     ProgressStyle::with_template("{msg:24} {bar:36} {pos}/{len} frames  {per_sec}  ETA {eta}")
@@ -57,7 +71,7 @@ impl Progress for Reporter {
                 bar.set_message(stage.to_string());
                 *b.lock().expect("progress lock") = Some(bar);
             }
-            Reporter::Json(s) => {
+            Kind::Json(s) => {
                 *s.stage.lock().expect("progress lock") = stage.to_string();
                 s.total.store(total, Ordering::SeqCst);
                 s.done.store(0, Ordering::SeqCst);
@@ -67,14 +81,14 @@ impl Progress for Reporter {
         }
     }
     fn advance(&self, n: u64) {
-        match self {
-            Reporter::None => {}
-            Reporter::Bar(b) => {
+        match &self.kind {
+            Kind::None => {}
+            Kind::Bar(b) => {
                 if let Some(bar) = b.lock().expect("progress lock").as_ref() {
                     bar.inc(n);
                 }
             }
-            Reporter::Json(s) => {
+            Kind::Json(s) => {
                 let done = s.done.fetch_add(n, Ordering::SeqCst) + n;
                 let total = s.total.load(Ordering::SeqCst).max(1);
                 // one line per whole 5 % (and the end)
@@ -86,14 +100,17 @@ impl Progress for Reporter {
         }
     }
     fn end(&self) {
-        match self {
-            Reporter::None => {}
-            Reporter::Bar(b) => {
+        if let Some((stage, t0)) = self.current.lock().expect("progress lock").take() {
+            self.times.lock().expect("progress lock").push((stage, t0.elapsed().as_secs_f64()));
+        }
+        match &self.kind {
+            Kind::None => {}
+            Kind::Bar(b) => {
                 if let Some(bar) = b.lock().expect("progress lock").take() {
                     bar.finish_and_clear();
                 }
             }
-            Reporter::Json(s) => {
+            Kind::Json(s) => {
                 let total = s.total.load(Ordering::SeqCst);
                 json_line(
                     &s.stage.lock().expect("progress lock"),

@@ -118,34 +118,105 @@ impl MapWith for [f64; 3] {
 
 /// Renders the BVH text of a joined motion (`joined[frame * segments + s]`).
 pub fn render(cal: &Calibration, joined: &[Pose], fps: f64, units: BvhUnits) -> String {
+    use rayon::prelude::*;
     let ns = cal.segments.len();
     let frames = joined.len() / ns;
     let order = dfs_order(cal);
     let offsets = rest_offsets(cal);
     let ends = end_offsets(cal);
     let k = units.scale();
-    let mut out = String::with_capacity(4096 + frames * order.len() * 40);
-    out.push_str("HIERARCHY\n");
-    write_joint(cal, 0, 0, &offsets, &ends, k, &mut out);
-    let _ = write!(out, "MOTION\nFrames: {frames}\nFrame Time: {:.9}\n", 1.0 / fps);
-    let mut prev: Vec<Option<[f64; 3]>> = vec![None; ns];
-    for f in 0..frames {
-        let fr = &joined[f * ns..(f + 1) * ns];
-        let g = global_rotations(cal, fr);
-        let root = fr[0].apply(cal.segments[0].proximal) * k;
-        let _ = write!(out, "{:.6} {:.6} {:.6}", root.x, root.y, root.z);
-        for &s in &order {
-            let local = match cal.template.segments[s].parent {
-                None => g[s],
-                Some(p) => g[p].conjugate() * g[s],
-            };
-            let e = euler_zxy_near(local.normalize(), prev[s]);
-            prev[s] = Some(e);
-            let _ = write!(out, " {:.6} {:.6} {:.6}", e[0].to_degrees(), e[1].to_degrees(), e[2].to_degrees());
-        }
-        out.push('\n');
+    let mut head = String::with_capacity(8192);
+    head.push_str("HIERARCHY\n");
+    write_joint(cal, 0, 0, &offsets, &ends, k, &mut head);
+    let _ = write!(head, "MOTION\nFrames: {frames}\nFrame Time: {:.9}\n", 1.0 / fps);
+    // the angles: each joint in frame order (continuity runs along frames),
+    // joints in parallel
+    let rest: Vec<Quat> = cal.segments.iter().map(|s| s.rest.conjugate()).collect();
+    let g = |f: usize, s: usize| (joined[f * ns + s].r * rest[s]).normalize();
+    let angles: Vec<Vec<[f64; 3]>> = order
+        .par_iter()
+        .map(|&s| {
+            let parent = cal.template.segments[s].parent;
+            let mut prev = None;
+            (0..frames)
+                .map(|f| {
+                    let local = match parent {
+                        None => g(f, s),
+                        Some(p) => g(f, p).conjugate() * g(f, s),
+                    };
+                    let e = euler_zxy_near(local.normalize(), prev);
+                    prev = Some(e);
+                    e
+                })
+                .collect()
+        })
+        .collect();
+    // the motion lines, in parallel over fixed blocks of frames
+    const BLOCK: usize = 512;
+    let blocks: Vec<Vec<u8>> = (0..frames.div_ceil(BLOCK))
+        .into_par_iter()
+        .map(|b| {
+            let mut out = Vec::with_capacity(BLOCK * (order.len() * 3 + 3) * 12);
+            for f in b * BLOCK..((b + 1) * BLOCK).min(frames) {
+                let root = joined[f * ns].apply(cal.segments[0].proximal) * k;
+                push_fixed6(&mut out, root.x);
+                for v in [root.y, root.z] {
+                    out.push(b' ');
+                    push_fixed6(&mut out, v);
+                }
+                for a in &angles {
+                    for v in a[f] {
+                        out.push(b' ');
+                        push_fixed6(&mut out, v.to_degrees());
+                    }
+                }
+                out.push(b'\n');
+            }
+            out
+        })
+        .collect();
+    let mut text = head.into_bytes();
+    text.reserve(blocks.iter().map(Vec::len).sum());
+    for b in blocks {
+        text.extend_from_slice(&b);
     }
-    out
+    String::from_utf8(text).expect("ASCII")
+}
+
+/// Appends `x` with six decimals (rounded to the nearest 1e-6; `-0` is
+/// written `0.000000`).
+pub fn push_fixed6(out: &mut Vec<u8>, x: f64) {
+    let v = (x * 1e6).round();
+    if !v.is_finite() || v.abs() >= 9.0e18 {
+        out.extend_from_slice(format!("{x:.6}").as_bytes());
+        return;
+    }
+    let v = v as i64;
+    if v < 0 {
+        out.push(b'-');
+    }
+    let u = v.unsigned_abs();
+    let (int, frac) = (u / 1_000_000, u % 1_000_000);
+    let mut buf = [0u8; 20];
+    let mut i = buf.len();
+    let mut n = int;
+    loop {
+        i -= 1;
+        buf[i] = b'0' + (n % 10) as u8;
+        n /= 10;
+        if n == 0 {
+            break;
+        }
+    }
+    out.extend_from_slice(&buf[i..]);
+    out.push(b'.');
+    let mut d = [b'0'; 6];
+    let mut n = frac;
+    for k in (0..6).rev() {
+        d[k] = b'0' + (n % 10) as u8;
+        n /= 10;
+    }
+    out.extend_from_slice(&d);
 }
 
 fn write_joint(
@@ -189,6 +260,19 @@ pub fn write(cal: &Calibration, joined: &[Pose], fps: f64, units: BvhUnits, path
 mod tests {
     use super::*;
     use crate::math::quat_from_rotvec;
+
+    #[test]
+    fn fixed_formatting_matches_six_decimals() {
+        for x in [0.0, 1.5, -2.25, 123.4567891, -0.0000004, 1e-7, 179.9999996, -89.1234565, 1234567.0] {
+            let mut v = Vec::new();
+            push_fixed6(&mut v, x);
+            let s = String::from_utf8(v).unwrap();
+            let want = format!("{x:.6}");
+            let want = if want == "-0.000000" { "0.000000".to_string() } else { want };
+            assert_eq!(s.parse::<f64>().unwrap(), want.parse::<f64>().unwrap(), "{x}: {s} vs {want}");
+            assert_eq!(s.len(), want.len(), "{x}: {s} vs {want}");
+        }
+    }
 
     #[test]
     fn zxy_round_trip_and_continuity() {

@@ -428,15 +428,21 @@ impl Model {
     /// frame `f` (the anchors' targets and the cold start), and the chains
     /// placed between their ends.
     pub fn fixed_state(&self, take: &Take, f: usize, state: &mut [Pose]) {
+        self.sensored_state(take, f, state);
+        for ch in &self.chains {
+            self.place_chain(ch, state);
+        }
+    }
+
+    /// The fixed-joint-vector pose of the sensored bones only (chain bones
+    /// untouched: a warm start carries them over).
+    fn sensored_state(&self, take: &Take, f: usize, state: &mut [Pose]) {
         for (b, bone) in self.bones.iter().enumerate() {
             if let Some(i) = self.sensor[b].filter(|_| bone.sensored) {
                 let r = crate::math::quat_from_mat(&take.rotation(f, i));
                 let p = take.position(f, i);
                 state[b] = Pose::new((r * bone.a).normalize(), p + r * bone.com);
             }
-        }
-        for ch in &self.chains {
-            self.place_chain(ch, state);
         }
     }
 
@@ -456,22 +462,22 @@ impl Model {
         let tilt = g_bot * Vec3::Y - g_top * Vec3::Y;
         let mut w = -(tilt + g_top * Vec3::Z * 1e-3);
         w = (w - dir * w.dot(dir)).try_normalize().unwrap_or_else(|| dir.any_orthonormal_vector());
-        let pts = |h: f64| -> Vec<Vec3> {
-            (0..=n)
-                .map(|m| {
-                    let s = m as f64 / n as f64;
-                    a + chord * s + w * (h * (std::f64::consts::PI * s).sin())
-                })
-                .collect()
-        };
-        let len = |p: &[Vec3]| p.windows(2).map(|w| (w[1] - w[0]).length()).sum::<f64>();
+        const MAX_POINTS: usize = 16;
+        let n = n.min(MAX_POINTS - 1);
+        let mut sins = [0.0; MAX_POINTS];
+        for (m, s) in sins.iter_mut().enumerate().take(n + 1) {
+            *s = (std::f64::consts::PI * m as f64 / n as f64).sin();
+        }
+        let point = |m: usize, h: f64| a + chord * (m as f64 / n as f64) + w * (h * sins[m]);
+        let len = |h: f64| (0..n).map(|m| (point(m + 1, h) - point(m, h)).length()).sum::<f64>();
         let total = ch.length * n as f64;
         let mut h = 0.0;
         if c < total {
+            // the bow's height by bisection: 30 halvings leave 1e-9 of the length
             let (mut lo, mut hi) = (0.0, total);
-            for _ in 0..40 {
+            for _ in 0..30 {
                 let mid = 0.5 * (lo + hi);
-                if len(&pts(mid)) < total {
+                if len(mid) < total {
                     lo = mid;
                 } else {
                     hi = mid;
@@ -479,7 +485,10 @@ impl Model {
             }
             h = lo;
         }
-        let p = pts(h);
+        let mut p = [Vec3::ZERO; MAX_POINTS];
+        for (m, q) in p.iter_mut().enumerate().take(n + 1) {
+            *q = point(m, h);
+        }
         for (m, &s) in ch.segs.iter().enumerate() {
             let frac = (m as f64 + 0.5) / n as f64;
             let gm = g_top.slerp(g_bot, frac);
@@ -745,7 +754,8 @@ impl Model {
             }
             p[n] = state[ch.segs[n - 1]].apply(ch.ends[n - 1].1);
             let l = ch.length;
-            for _ in 0..500 {
+            // FABRIK; a closed chain ends within 0.1 µm of its bottom
+            for _ in 0..200 {
                 p[n] = b;
                 for m in (0..n).rev() {
                     p[m] = p[m + 1] + (p[m] - p[m + 1]).try_normalize().unwrap_or(Vec3::Y) * l;
@@ -754,7 +764,7 @@ impl Model {
                 for m in 1..=n {
                     p[m] = p[m - 1] + (p[m] - p[m - 1]).try_normalize().unwrap_or(Vec3::Y) * l;
                 }
-                if (p[n] - b).length() < 1e-9 {
+                if (p[n] - b).length() < 1e-7 {
                     break;
                 }
             }
@@ -796,7 +806,12 @@ impl Model {
                 let mut poses = Vec::with_capacity((end - start) * nb);
                 let mut stats = Vec::with_capacity(end - start);
                 for f in start..end {
-                    self.fixed_state(take, f, &mut fixed);
+                    // chains are placed only where a frame starts cold
+                    if f == start || !self.opts.warm_start {
+                        self.fixed_state(take, f, &mut fixed);
+                    } else {
+                        self.sensored_state(take, f, &mut fixed);
+                    }
                     if f == start || !self.opts.warm_start {
                         state.copy_from_slice(&fixed);
                     } else {

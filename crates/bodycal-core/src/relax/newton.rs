@@ -17,6 +17,7 @@
 
 use super::{Model, Springs};
 use crate::math::{quat_from_rotvec, Mat3, Pose, Vec3};
+#[cfg(test)]
 use nalgebra::{Matrix6, Vector6};
 
 /// The elimination order of a spring set: bones in post-order (children
@@ -93,45 +94,122 @@ fn skew(a: Vec3) -> Mat3 {
     Mat3::from_cols(Vec3::new(0.0, a.z, -a.y), Vec3::new(-a.z, 0.0, a.x), Vec3::new(a.y, -a.x, 0.0))
 }
 
-fn put(m: &mut Matrix6<f64>, r: usize, c: usize, b: Mat3) {
-    for col in 0..3 {
-        let v = b.col(col);
-        for row in 0..3 {
-            m[(r + row, c + col)] += v[row];
+/// A 6x6 block of `K`: rows (force, torque), columns (δt, δθ), as four 3x3
+/// blocks (glam keeps them in registers; no generic 6x6 code in the loop).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Block {
+    ft: Mat3,
+    fr: Mat3,
+    nt: Mat3,
+    nr: Mat3,
+}
+
+/// A 6-vector (force, torque) or (δt, δθ).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub(super) struct V6 {
+    a: Vec3,
+    b: Vec3,
+}
+
+impl Block {
+    const ZERO: Block = Block { ft: Mat3::ZERO, fr: Mat3::ZERO, nt: Mat3::ZERO, nr: Mat3::ZERO };
+
+    fn mul(&self, o: &Block) -> Block {
+        Block {
+            ft: self.ft * o.ft + self.fr * o.nt,
+            fr: self.ft * o.fr + self.fr * o.nr,
+            nt: self.nt * o.ft + self.nr * o.nt,
+            nr: self.nt * o.fr + self.nr * o.nr,
         }
+    }
+
+    fn apply(&self, v: &V6) -> V6 {
+        V6 { a: self.ft * v.a + self.fr * v.b, b: self.nt * v.a + self.nr * v.b }
+    }
+
+    fn sub_assign(&mut self, o: &Block) {
+        self.ft -= o.ft;
+        self.fr -= o.fr;
+        self.nt -= o.nt;
+        self.nr -= o.nr;
+    }
+
+    fn add_assign(&mut self, o: &Block) {
+        self.ft += o.ft;
+        self.fr += o.fr;
+        self.nt += o.nt;
+        self.nr += o.nr;
+    }
+
+    /// The inverse by the Schur complement of the translation block (which
+    /// every bone's springs make definite), `None` if singular.
+    fn inverse(&self) -> Option<Block> {
+        let ai = self.ft.inverse();
+        let s = self.nr - self.nt * ai * self.fr;
+        let si = s.inverse();
+        if !(ai.is_finite() && si.is_finite()) {
+            return None;
+        }
+        let aib = ai * self.fr;
+        let cai = self.nt * ai;
+        Some(Block { ft: ai + aib * si * cai, fr: -(aib * si), nt: -(si * cai), nr: si })
+    }
+
+    #[cfg(test)]
+    fn to_na(self) -> Matrix6<f64> {
+        let mut m = Matrix6::zeros();
+        for (r, c, b) in [(0, 0, self.ft), (0, 3, self.fr), (3, 0, self.nt), (3, 3, self.nr)] {
+            for col in 0..3 {
+                for row in 0..3 {
+                    m[(r + row, c + col)] = b.col(col)[row];
+                }
+            }
+        }
+        m
+    }
+}
+
+impl V6 {
+    fn sub(&self, o: &V6) -> V6 {
+        V6 { a: self.a - o.a, b: self.b - o.b }
+    }
+    fn add(&self, o: &V6) -> V6 {
+        V6 { a: self.a + o.a, b: self.b + o.b }
+    }
+    fn norm_squared(&self) -> f64 {
+        self.a.length_squared() + self.b.length_squared()
     }
 }
 
 /// Per-thread work arrays of the Newton solver.
 pub struct NewtonScratch {
-    g: Vec<Vector6<f64>>,
-    diag: Vec<Matrix6<f64>>,
+    g: Vec<V6>,
+    diag: Vec<Block>,
     /// K_{b, parent(b)} and K_{parent(b), b}
-    up: Vec<Matrix6<f64>>,
-    down: Vec<Matrix6<f64>>,
+    up: Vec<Block>,
+    down: Vec<Block>,
     slot_parent: Vec<Option<usize>>,
-    delta: Vec<Vector6<f64>>,
+    delta: Vec<V6>,
     geometric: f64,
-    /// Work arrays of the elimination and the line search.
-    h: Vec<Vector6<f64>>,
-    d: Vec<Matrix6<f64>>,
-    factor: Vec<Option<nalgebra::LU<f64, nalgebra::U6, nalgebra::U6>>>,
+    /// The factorisation: each bone's inverted Schur block, and the
+    /// eliminated right-hand side.
+    dinv: Vec<Block>,
+    h: Vec<V6>,
     backup: Vec<Pose>,
 }
 
 impl NewtonScratch {
     pub fn new(n: usize) -> Self {
         NewtonScratch {
-            g: vec![Vector6::zeros(); n],
-            diag: vec![Matrix6::zeros(); n],
-            up: vec![Matrix6::zeros(); n],
-            down: vec![Matrix6::zeros(); n],
+            g: vec![V6::default(); n],
+            diag: vec![Block::ZERO; n],
+            up: vec![Block::ZERO; n],
+            down: vec![Block::ZERO; n],
             slot_parent: vec![None; n],
-            delta: vec![Vector6::zeros(); n],
+            delta: vec![V6::default(); n],
             geometric: GEOMETRIC,
-            h: vec![Vector6::zeros(); n],
-            d: vec![Matrix6::zeros(); n],
-            factor: (0..n).map(|_| None).collect(),
+            dinv: vec![Block::ZERO; n],
+            h: vec![V6::default(); n],
             backup: vec![Pose::IDENTITY; n],
         }
     }
@@ -140,11 +218,14 @@ impl NewtonScratch {
 impl Model {
     /// Adds a spring of 3x3 stiffness `s` pulling the point `vj` (arm `aj`)
     /// of bone `j` towards `vi` (arm `ai`) of bone `i` (`None` = a fixed
-    /// target), with the force `f` it exerts on `j` now.
+    /// target), with the force `f` it exerts on `j` now; with `jac` also its
+    /// blocks of `K`.
     #[allow(clippy::too_many_arguments)]
+    #[inline]
     fn add_pull(
         &self,
         ns: &mut NewtonScratch,
+        jac: bool,
         j: usize,
         aj: Vec3,
         i: Option<(usize, Vec3)>,
@@ -155,60 +236,71 @@ impl Model {
         if !in_set[j] {
             return;
         }
-        let saj = skew(aj);
-        let torque = aj.cross(f);
-        for k in 0..3 {
-            ns.g[j][k] += f[k];
-            ns.g[j][3 + k] += torque[k];
+        ns.g[j].a += f;
+        ns.g[j].b += aj.cross(f);
+        if !jac {
+            return;
         }
+        let saj = skew(aj);
+        let ss = s * saj;
         let d = &mut ns.diag[j];
-        put(d, 0, 0, -s);
-        put(d, 0, 3, s * saj);
-        put(d, 3, 0, -(saj * s));
-        put(d, 3, 3, saj * s * saj + skew(f) * saj * ns.geometric);
+        d.ft -= s;
+        d.fr += ss;
+        d.nt -= saj * s;
+        d.nr += saj * ss;
+        if ns.geometric != 0.0 {
+            d.nr += skew(f) * saj * ns.geometric;
+        }
         if let Some((i, ai)) = i {
             if !in_set[i] {
                 return;
             }
             let sai = skew(ai);
-            let mut k = Matrix6::<f64>::zeros();
-            put(&mut k, 0, 0, s);
-            put(&mut k, 0, 3, -(s * sai));
-            put(&mut k, 3, 0, saj * s);
-            put(&mut k, 3, 3, -(saj * s * sai));
+            let k = Block { ft: s, fr: -(s * sai), nt: saj * s, nr: -(saj * s * sai) };
             if ns.slot_parent[j] == Some(i) {
-                ns.up[j] += k;
+                ns.up[j].add_assign(&k);
             } else if ns.slot_parent[i] == Some(j) {
-                ns.down[i] += k;
+                ns.down[i].add_assign(&k);
             }
         }
     }
 
-    /// Forces and the Jacobian `K = ∂g/∂δ` of a spring set at `state`.
-    fn assemble(&self, set: &Springs, fixed: &[Pose], state: &[Pose], ns: &mut NewtonScratch, in_set: &[bool]) {
+    /// Forces (and with `jac` the Jacobian `K = ∂g/∂δ`) of a spring set at
+    /// `state`.
+    fn assemble(
+        &self,
+        set: &Springs,
+        fixed: &[Pose],
+        state: &[Pose],
+        ns: &mut NewtonScratch,
+        in_set: &[bool],
+        jac: bool,
+    ) {
         let o = &self.opts;
         for &b in &set.bones {
-            ns.g[b] = Vector6::zeros();
-            ns.diag[b] = Matrix6::zeros();
-            ns.up[b] = Matrix6::zeros();
-            ns.down[b] = Matrix6::zeros();
+            ns.g[b] = V6::default();
+            if jac {
+                ns.diag[b] = Block::ZERO;
+                ns.up[b] = Block::ZERO;
+                ns.down[b] = Block::ZERO;
+            }
         }
         let k = Mat3::from_diagonal(Vec3::splat(o.spring));
         for j in &set.joints {
             let (ap, ac) = (state[j.parent].r * j.a, state[j.child].r * j.b);
             let (vp, vc) = (state[j.parent].t + ap, state[j.child].t + ac);
             if j.on_child {
-                self.add_pull(ns, j.child, ac, Some((j.parent, ap)), k, (vp - vc) * o.spring, in_set);
+                self.add_pull(ns, jac, j.child, ac, Some((j.parent, ap)), k, (vp - vc) * o.spring, in_set);
             }
             if j.on_parent {
-                self.add_pull(ns, j.parent, ap, Some((j.child, ac)), k, (vc - vp) * o.spring, in_set);
+                self.add_pull(ns, jac, j.parent, ap, Some((j.child, ac)), k, (vc - vp) * o.spring, in_set);
             }
         }
         let ka = Mat3::from_diagonal(Vec3::splat(o.anchor));
         for a in &set.anchors {
             let arm = state[a.bone].r * a.p;
             let v = state[a.bone].t + arm;
-            self.add_pull(ns, a.bone, arm, None, ka, (fixed[a.bone].apply(a.p) - v) * o.anchor, in_set);
+            self.add_pull(ns, jac, a.bone, arm, None, ka, (fixed[a.bone].apply(a.p) - v) * o.anchor, in_set);
         }
         for t in &set.tensions {
             let (a1, a2) = (state[t.b1].r * t.p1, state[t.b2].r * t.p2);
@@ -223,8 +315,8 @@ impl Model {
             // rotation of d across it
             let s = (uu + (Mat3::IDENTITY - uu) * (1.0 - t.rest / len)) * o.tension;
             let f2 = u * (-o.tension * (len - t.rest));
-            self.add_pull(ns, t.b2, a2, Some((t.b1, a1)), s, f2, in_set);
-            self.add_pull(ns, t.b1, a1, Some((t.b2, a2)), s, -f2, in_set);
+            self.add_pull(ns, jac, t.b2, a2, Some((t.b1, a1)), s, f2, in_set);
+            self.add_pull(ns, jac, t.b1, a1, Some((t.b2, a2)), s, -f2, in_set);
         }
         let kt = Mat3::from_diagonal(Vec3::splat(0.5 * o.spring));
         for t in &set.twists {
@@ -233,15 +325,67 @@ impl Model {
                 let af = fp.r * (t.f_point + t.f_axis * (sgn * o.twist_offset));
                 let al = lp.r * (t.l_point + t.l_axis * (sgn * o.twist_offset));
                 let f = ((lp.t + al) - (fp.t + af)) * (0.5 * o.spring);
-                self.add_pull(ns, t.follower, af, Some((t.leader, al)), kt, f, in_set);
+                self.add_pull(ns, jac, t.follower, af, Some((t.leader, al)), kt, f, in_set);
             }
+        }
+    }
+
+    /// Factorises `K` along the tree: `D_b = K_bb - Σ K_bc D_c⁻¹ K_cb`, each
+    /// `D_b` inverted (with a tiny damping for directions of no stiffness).
+    fn factor(&self, plan: &Plan, ns: &mut NewtonScratch) -> Option<()> {
+        for &(b, p) in &plan.order {
+            let mut db = ns.diag[b];
+            let scale =
+                [db.ft.x_axis.x, db.ft.y_axis.y, db.ft.z_axis.z, db.nr.x_axis.x, db.nr.y_axis.y, db.nr.z_axis.z]
+                    .iter()
+                    .fold(0.0f64, |m, x| m.max(x.abs()))
+                    .max(1e-12);
+            let damp = Mat3::from_diagonal(Vec3::splat(1e-9 * scale));
+            db.ft -= damp;
+            db.nr -= damp;
+            let inv = db.inverse()?;
+            ns.dinv[b] = inv;
+            if let Some(p) = p {
+                // K_pb = down[b] (force on p from b), K_bp = up[b]
+                let x = inv.mul(&ns.up[b]);
+                let upd = ns.down[b].mul(&x);
+                ns.diag[p].sub_assign(&upd);
+            }
+        }
+        Some(())
+    }
+
+    /// Solves `K δ = -g` with the factorisation (the right-hand side is
+    /// eliminated leaves first, then back-substituted from the roots).
+    fn solve_factored(&self, plan: &Plan, ns: &mut NewtonScratch) {
+        for &(b, _) in &plan.order {
+            ns.h[b] = ns.g[b];
+        }
+        for &(b, p) in &plan.order {
+            if let Some(p) = p {
+                let y = ns.dinv[b].apply(&ns.h[b]);
+                let dy = ns.down[b].apply(&y);
+                ns.h[p] = ns.h[p].sub(&dy);
+            }
+        }
+        for &(b, p) in plan.order.iter().rev() {
+            let rhs = match p {
+                Some(p) => ns.h[b].add(&ns.up[b].apply(&ns.delta[p])),
+                None => ns.h[b],
+            };
+            let d = ns.dinv[b].apply(&rhs);
+            ns.delta[b] = V6 { a: -d.a, b: -d.b };
         }
     }
 
     /// Newton iterations on one spring set until the largest move of a spring
     /// point is below the tolerance. Returns the iterations, or `None` when
-    /// the iteration failed to converge (the caller falls back to the seed's
-    /// integrator).
+    /// the iteration failed to converge (the caller falls back).
+    ///
+    /// NOTE: the factorisation of an iteration is reused while the moves
+    /// shrink fast (the chord method: forces only, no new Jacobian); a step
+    /// that makes the forces worse is taken back and halved.
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn newton(
         &self,
         set: &Springs,
@@ -271,9 +415,13 @@ impl Model {
         let mut prev_move = f64::INFINITY;
         let mut alpha = 1.0f64;
         let mut merit_prev = f64::INFINITY;
+        let mut fresh = false;
+        let mut rho = 1.0f64;
         for it in 1..=60u32 {
-            self.assemble(set, fixed, state, ns, &in_set);
-            // a step that made the forces worse is taken back and halved
+            // a new Jacobian on the first iteration and whenever the last
+            // step did not shrink the moves well
+            let jac = it == 1 || rho > 0.25 || alpha < 1.0;
+            self.assemble(set, fixed, state, ns, &in_set, jac);
             let merit: f64 = set.bones.iter().map(|&b| ns.g[b].norm_squared()).sum();
             if merit > merit_prev {
                 for &b in &set.bones {
@@ -283,7 +431,8 @@ impl Model {
                 if alpha < 1.0 / 64.0 {
                     return None;
                 }
-                self.assemble(set, fixed, state, ns, &in_set);
+                self.assemble(set, fixed, state, ns, &in_set, true);
+                fresh = false;
             } else {
                 merit_prev = merit;
                 for &b in &set.bones {
@@ -291,39 +440,14 @@ impl Model {
                 }
                 alpha = (alpha * 2.0).min(1.0);
             }
-            // eliminate leaves towards the roots: D_b = K_bb - Σ K_bc D_c⁻¹ K_cb
-            for &b in &set.bones {
-                ns.h[b] = ns.g[b];
-                ns.d[b] = ns.diag[b];
+            if jac || !fresh {
+                self.factor(plan, ns)?;
+                fresh = true;
             }
-            for &(b, p) in &plan.order {
-                let scale = (0..6).map(|k| ns.d[b][(k, k)].abs()).fold(0.0, f64::max).max(1e-12);
-                for k in 0..6 {
-                    ns.d[b][(k, k)] -= 1e-9 * scale;
-                }
-                let f = ns.d[b].lu();
-                if let Some(p) = p {
-                    // K_pb = down[b] (force on p from b), K_bp = up[b]
-                    let x = f.solve(&ns.up[b])?;
-                    let y = f.solve(&ns.h[b])?;
-                    let (dx, dy) = (ns.down[b] * x, ns.down[b] * y);
-                    ns.d[p] -= dx;
-                    ns.h[p] -= dy;
-                }
-                ns.factor[b] = Some(f);
-            }
-            // back-substitute from the roots: δ_b = -D_b⁻¹ (h_b + K_bp δ_p)
-            for &(b, p) in plan.order.iter().rev() {
-                let rhs = match p {
-                    Some(p) => ns.h[b] + ns.up[b] * ns.delta[p],
-                    None => ns.h[b],
-                };
-                ns.delta[b] = -ns.factor[b].as_ref()?.solve(&rhs)?;
-            }
+            self.solve_factored(plan, ns);
             let mut max_move: f64 = 0.0;
             for &b in &set.bones {
-                let dl = ns.delta[b] * alpha;
-                let (dt, dth) = (Vec3::new(dl[0], dl[1], dl[2]), Vec3::new(dl[3], dl[4], dl[5]));
+                let (dt, dth) = (ns.delta[b].a * alpha, ns.delta[b].b * alpha);
                 if !(dt.is_finite() && dth.is_finite()) {
                     return None;
                 }
@@ -339,7 +463,7 @@ impl Model {
             // converged when the move is below the tolerance, or when the
             // remaining motion estimated from the contraction ratio ρ
             // (move ρ / (1 - ρ)) is
-            let rho = max_move / prev_move;
+            rho = if prev_move.is_finite() { max_move / prev_move } else { 1.0 };
             if max_move < tol || (prev_move.is_finite() && rho < 0.5 && max_move * rho / (1.0 - rho) < tol) {
                 return Some(it);
             }
@@ -365,7 +489,7 @@ impl Model {
         for &(b, p) in &self.plans.0.order {
             ns.slot_parent[b] = p;
         }
-        self.assemble(set, fixed, state, &mut ns, &in_set);
+        self.assemble(set, fixed, state, &mut ns, &in_set, true);
         let g0 = ns.g.clone();
         let h = 1e-7;
         let mut worst: f64 = 0.0;
@@ -378,15 +502,16 @@ impl Model {
                 st[b].r = (quat_from_rotvec(Vec3::new(dv[3], dv[4], dv[5])) * st[b].r).normalize();
                 let mut ns2 = NewtonScratch::new(n);
                 ns2.slot_parent = ns.slot_parent.clone();
-                self.assemble(set, fixed, &st, &mut ns2, &in_set);
+                self.assemble(set, fixed, &st, &mut ns2, &in_set, true);
                 for &c in &set.bones {
-                    let fd = (ns2.g[c] - g0[c]) / h;
+                    let dg = ns2.g[c].sub(&g0[c]);
+                    let fd = Vector6::new(dg.a.x, dg.a.y, dg.a.z, dg.b.x, dg.b.y, dg.b.z) / h;
                     let an: Vector6<f64> = if c == b {
-                        ns.diag[b].column(k).into()
+                        ns.diag[b].to_na().column(k).into()
                     } else if ns.slot_parent[c] == Some(b) {
-                        ns.up[c].column(k).into()
+                        ns.up[c].to_na().column(k).into()
                     } else if ns.slot_parent[b] == Some(c) {
-                        ns.down[b].column(k).into()
+                        ns.down[b].to_na().column(k).into()
                     } else {
                         Vector6::zeros()
                     };
