@@ -492,7 +492,8 @@ fn calibrate_clean(
     let mut soft_tissue = crate::sta::SoftTissue::default();
     let compensated;
     let take = if opts.soft_tissue && !sensored_joints.is_empty() {
-        let mut models = crate::sta::models_for(take, &joints, &sensor);
+        let stride = ((take.fps / 30.0).round() as usize).max(1);
+        let mut models = crate::sta::models_for(take, &joints, &sensor, stride);
         let inputs: Vec<crate::sta::JointInput> = sensored_joints
             .iter()
             .zip(&pairs)
@@ -505,7 +506,7 @@ fn calibrate_clean(
                 undetermined: *drop,
             })
             .collect();
-        match crate::sta::fit(take, &inputs, &mut models, opts.soft_tissue_ridge) {
+        match crate::sta::fit(take, &inputs, &mut models, opts.soft_tissue_ridge, stride) {
             Some((vectors, before, after)) => {
                 for (&c, (cp, lc)) in sensored_joints.iter().zip(vectors) {
                     let j = joints[c].as_mut().unwrap();
@@ -679,29 +680,25 @@ fn motion_stats(take: &Take, (i, j): Pair, ne: &NormalEquations) -> MotionStats 
     // mean rotation: the orthogonal polar factor of M = Σ S_k
     let mean = polar(&ne.m);
     let mean_q = quat_from_mat(&mean).conjugate();
-    let mut angles = Vec::with_capacity(take.frames);
-    let mut second = Vec::new();
-    let mut prev: Option<(usize, Quat)> = None;
-    let mut prev_inc: Option<(usize, Vec3)> = None;
-    for f in 0..take.frames {
-        if !(take.is_valid(f, i) && take.is_valid(f, j)) {
+    // NOTE: triples of consecutive frames every `step` frames (about 30 a
+    // second): the range and the white noise are statistics of the take, and
+    // neighbouring triples repeat each other
+    let step = ((take.fps / 30.0).round() as usize).max(3);
+    let rel = |f: usize| quat_from_mat(&(take.rotation(f, j).transpose() * take.rotation(f, i)));
+    let valid = |f: usize| take.is_valid(f, i) && take.is_valid(f, j);
+    let mut angles = Vec::with_capacity(take.frames / step + 1);
+    let mut second = Vec::with_capacity(3 * (take.frames / step + 1));
+    for f in (0..take.frames).step_by(step) {
+        if !valid(f) {
             continue;
         }
-        let s = quat_from_mat(&(take.rotation(f, j).transpose() * take.rotation(f, i)));
-        angles.push(rotvec(mean_q * s).length());
-        if let Some((pf, pq)) = prev {
-            if pf + 1 == f {
-                let inc = rotvec(pq.conjugate() * s);
-                if let Some((pif, pinc)) = prev_inc {
-                    if pif + 1 == f {
-                        let d = inc - pinc;
-                        second.extend([d.x.abs(), d.y.abs(), d.z.abs()]);
-                    }
-                }
-                prev_inc = Some((f, inc));
-            }
+        let s0 = rel(f);
+        angles.push(rotvec(mean_q * s0).length());
+        if f + 2 < take.frames && valid(f + 1) && valid(f + 2) {
+            let (s1, s2) = (rel(f + 1), rel(f + 2));
+            let d = rotvec(s1.conjugate() * s2) - rotvec(s0.conjugate() * s1);
+            second.extend([d.x.abs(), d.y.abs(), d.z.abs()]);
         }
-        prev = Some((f, s));
     }
     let rom = 2.0 * quantile(&mut angles, 0.99);
     // white noise per axis: second differences have variance 6 σ²;

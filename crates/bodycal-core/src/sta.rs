@@ -15,6 +15,10 @@
 //! (1)-(6) with extra columns). The directions that step 1 left
 //! undetermined (hinge axes, fixed joints) stay where the placement rules put
 //! them. The compensated take moves each sensor by `R_s D_s(k)`.
+//!
+//! NOTE: the sums use about 30 frames per second (`stride`): neighbouring
+//! frames carry nearly the same information (seed 3.1), and the model has
+//! only 27 parameters per sensor.
 
 use crate::calibration::{JointCal, JointKind};
 use crate::lstsq::Spectrum;
@@ -125,6 +129,7 @@ pub fn fit(
     inputs: &[JointInput],
     models: &mut [SensorModel],
     ridge: f64,
+    stride: usize,
 ) -> Option<(Vec<(Vec3, Vec3)>, f64, f64)> {
     let model_of = |sensor: usize| models.iter().position(|m| m.sensor == sensor);
     let nj = inputs.len();
@@ -161,7 +166,7 @@ pub fn fit(
                     }
                 }
             };
-            for f in 0..take.frames {
+            for f in (0..take.frames).step_by(stride.max(1)) {
                 if !(take.is_valid(f, i) && take.is_valid(f, j)) {
                     continue;
                 }
@@ -298,7 +303,12 @@ pub fn fit(
 /// is itself a smooth function of the joint rotation), so it can only be told
 /// apart where the same sensor also predicts another joint: end segments
 /// (hands, feet, head) are not modelled.
-pub fn models_for(take: &Take, joints: &[Option<JointCal>], sensor: &[Option<usize>]) -> Vec<SensorModel> {
+pub fn models_for(
+    take: &Take,
+    joints: &[Option<JointCal>],
+    sensor: &[Option<usize>],
+    stride: usize,
+) -> Vec<SensorModel> {
     let has_fitted_child = |s: usize| joints.iter().flatten().any(|j| j.parent == s && j.fit.is_some());
     joints
         .iter()
@@ -308,7 +318,7 @@ pub fn models_for(take: &Take, joints: &[Option<JointCal>], sensor: &[Option<usi
             let (ps, cs) = (sensor[j.parent]?, sensor[j.child]?);
             let mut sum = crate::math::Mat3::ZERO;
             let mut rels = Vec::new();
-            for f in 0..take.frames {
+            for f in (0..take.frames).step_by(stride.max(1)) {
                 if take.is_valid(f, ps) && take.is_valid(f, cs) {
                     let s = take.rotation(f, ps).transpose() * take.rotation(f, cs);
                     sum += s;
