@@ -247,12 +247,16 @@ fn solve(a: args::SolveArgs) -> Res<()> {
     } else {
         template
     };
+    // the take moves into the solution (prepared in place, no copy); the
+    // demo keeps its simulated take to write it next to the outputs
+    let frames = take.frames;
+    let demo_take = truth.as_ref().map(|_| take.clone());
     let sol = match &a.subject {
         Some(path) => {
             let cal = bodycal_core::subject::read(path, &take)?;
-            pipeline::solve_calibrated(&take, cal, &opts, &reporter)?
+            pipeline::solve_calibrated_owned(take, cal, &opts, &reporter)?
         }
-        None => pipeline::solve(&take, &template, &opts, &reporter)?,
+        None => pipeline::solve_owned(take, &template, &opts, &reporter)?,
     };
     let t_solve = t0.elapsed();
     reporter.begin("writing", 1);
@@ -262,8 +266,8 @@ fn solve(a: args::SolveArgs) -> Res<()> {
         bodycal_core::util::write_atomic(&p, text.as_bytes())?;
         written.push(p);
     }
-    if let Some(truth) = &truth {
-        bodycal_core::take_csv::write_csv(&take, &a.out.join("take.csv"))?;
+    if let (Some(truth), Some(take)) = (&truth, &demo_take) {
+        bodycal_core::take_csv::write_csv(take, &a.out.join("take.csv"))?;
         truth.write(&a.out.join("truth.json"))?;
     }
     reporter.advance(1);
@@ -282,7 +286,7 @@ fn solve(a: args::SolveArgs) -> Res<()> {
             t_read.as_secs_f64(),
             (t_solve - t_read).as_secs_f64(),
             (t0.elapsed() - t_solve).as_secs_f64(),
-            take.frames,
+            frames,
             rayon::current_num_threads(),
             stages.join(", ")
         );

@@ -13,7 +13,6 @@
 use crate::calibration::Calibration;
 use crate::error::Result;
 use crate::math::{Mat3, Pose, Quat, Vec3};
-use crate::util::write_atomic;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -118,6 +117,22 @@ impl MapWith for [f64; 3] {
 
 /// Renders the BVH text of a joined motion (`joined[frame * segments + s]`).
 pub fn render(cal: &Calibration, joined: &[Pose], fps: f64, units: BvhUnits) -> String {
+    let mut out = Vec::new();
+    stream(cal, joined, fps, units, &mut out).expect("writing to memory");
+    String::from_utf8(out).expect("ASCII")
+}
+
+/// Writes the BVH text into `w`: the angles of each joint in frame order
+/// (continuity runs along the frames) with the joints in parallel, then the
+/// motion lines formatted in parallel over fixed blocks of frames, a group of
+/// blocks at a time (bounded memory).
+pub fn stream(
+    cal: &Calibration,
+    joined: &[Pose],
+    fps: f64,
+    units: BvhUnits,
+    w: &mut dyn std::io::Write,
+) -> std::io::Result<()> {
     use rayon::prelude::*;
     let ns = cal.segments.len();
     let frames = joined.len() / ns;
@@ -129,10 +144,10 @@ pub fn render(cal: &Calibration, joined: &[Pose], fps: f64, units: BvhUnits) -> 
     head.push_str("HIERARCHY\n");
     write_joint(cal, 0, 0, &offsets, &ends, k, &mut head);
     let _ = write!(head, "MOTION\nFrames: {frames}\nFrame Time: {:.9}\n", 1.0 / fps);
-    // the angles: each joint in frame order (continuity runs along frames),
-    // joints in parallel
+    w.write_all(head.as_bytes())?;
     let rest: Vec<Quat> = cal.segments.iter().map(|s| s.rest.conjugate()).collect();
     let g = |f: usize, s: usize| (joined[f * ns + s].r * rest[s]).normalize();
+    // angles as f32 bits would lose the 6 decimals: kept as f64, 24 B a joint-frame
     let angles: Vec<Vec<[f64; 3]>> = order
         .par_iter()
         .map(|&s| {
@@ -151,36 +166,37 @@ pub fn render(cal: &Calibration, joined: &[Pose], fps: f64, units: BvhUnits) -> 
                 .collect()
         })
         .collect();
-    // the motion lines, in parallel over fixed blocks of frames
     const BLOCK: usize = 512;
-    let blocks: Vec<Vec<u8>> = (0..frames.div_ceil(BLOCK))
-        .into_par_iter()
-        .map(|b| {
-            let mut out = Vec::with_capacity(BLOCK * (order.len() * 3 + 3) * 12);
-            for f in b * BLOCK..((b + 1) * BLOCK).min(frames) {
-                let root = joined[f * ns].apply(cal.segments[0].proximal) * k;
-                push_fixed6(&mut out, root.x);
-                for v in [root.y, root.z] {
-                    out.push(b' ');
-                    push_fixed6(&mut out, v);
-                }
-                for a in &angles {
-                    for v in a[f] {
+    const GROUP: usize = 16;
+    let n_blocks = frames.div_ceil(BLOCK);
+    for group in (0..n_blocks).step_by(GROUP) {
+        let blocks: Vec<Vec<u8>> = (group..(group + GROUP).min(n_blocks))
+            .into_par_iter()
+            .map(|b| {
+                let mut out = Vec::with_capacity(BLOCK * (order.len() * 3 + 3) * 12);
+                for f in b * BLOCK..((b + 1) * BLOCK).min(frames) {
+                    let root = joined[f * ns].apply(cal.segments[0].proximal) * k;
+                    push_fixed6(&mut out, root.x);
+                    for v in [root.y, root.z] {
                         out.push(b' ');
-                        push_fixed6(&mut out, v.to_degrees());
+                        push_fixed6(&mut out, v);
                     }
+                    for a in &angles {
+                        for v in a[f] {
+                            out.push(b' ');
+                            push_fixed6(&mut out, v.to_degrees());
+                        }
+                    }
+                    out.push(b'\n');
                 }
-                out.push(b'\n');
-            }
-            out
-        })
-        .collect();
-    let mut text = head.into_bytes();
-    text.reserve(blocks.iter().map(Vec::len).sum());
-    for b in blocks {
-        text.extend_from_slice(&b);
+                out
+            })
+            .collect();
+        for b in blocks {
+            w.write_all(&b)?;
+        }
     }
-    String::from_utf8(text).expect("ASCII")
+    Ok(())
 }
 
 /// Appends `x` with six decimals (rounded to the nearest 1e-6; `-0` is
@@ -251,9 +267,9 @@ fn write_joint(
     let _ = writeln!(out, "{ind}}}");
 }
 
-/// Writes `motion.bvh` atomically.
+/// Writes `motion.bvh` atomically, streaming.
 pub fn write(cal: &Calibration, joined: &[Pose], fps: f64, units: BvhUnits, path: &Path) -> Result<()> {
-    write_atomic(path, render(cal, joined, fps, units).as_bytes())
+    crate::util::write_atomic_with(path, |w| stream(cal, joined, fps, units, w))
 }
 
 #[cfg(test)]

@@ -222,7 +222,10 @@ impl Calibration {
     /// The take as the later steps see it: outlier samples marked missing and
     /// the soft-tissue offsets removed.
     pub fn prepare(&self, take: &Take) -> Take {
-        self.soft_tissue.compensate(&crate::robust::without(take, &self.outliers))
+        let mut out = take.clone();
+        crate::robust::mark_missing(&mut out, &self.outliers);
+        self.soft_tissue.compensate_in_place(&mut out);
+        out
     }
 
     pub fn joint(&self, name: &str) -> Option<&JointCal> {

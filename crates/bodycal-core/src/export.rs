@@ -100,21 +100,12 @@ pub fn local_rotations(sol: &Solution) -> Vec<Quat> {
 /// parent's and the child's end of the joint, the per-frame values whose rms
 /// is `rms_gap_relaxed` in `calibration.json`.
 pub fn relaxed_gaps(sol: &Solution) -> Vec<f64> {
-    let cal = &sol.calibration;
-    let ns = cal.segments.len();
-    per_frame(sol.frames, ns, 0.0, |f, row| {
-        let relaxed = &sol.relaxed.poses[f * ns..(f + 1) * ns];
-        for (s, o) in row.iter_mut().enumerate() {
-            if let Some(j) = &cal.joints[s] {
-                *o = (relaxed[j.parent].apply(j.in_parent) - relaxed[s].apply(cal.segments[s].proximal)).length();
-            }
-        }
-    })
+    sol.gaps.clone()
 }
 
 /// Relaxation steps per frame: (sensored skeleton, chains).
 pub fn steps(sol: &Solution) -> (Vec<u32>, Vec<u32>) {
-    sol.relaxed.stats.iter().map(|s| (s.steps, s.chain_steps)).unzip()
+    sol.stats.iter().map(|s| (s.steps, s.chain_steps)).unzip()
 }
 
 /// Joint centres from the fixed joint vectors of step 1 alone (m),

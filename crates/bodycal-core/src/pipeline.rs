@@ -6,7 +6,7 @@ use crate::calibration::{calibrate, CalibrateOptions, Calibration};
 use crate::connect;
 use crate::error::Result;
 use crate::math::{Pose, Quat, Vec3};
-use crate::relax::{Model, RelaxOptions, Relaxed};
+use crate::relax::{Model, RelaxOptions};
 use crate::take::Take;
 use crate::template::Template;
 use crate::util::round;
@@ -79,7 +79,11 @@ pub struct SolveReport {
 /// A solved take.
 pub struct Solution {
     pub calibration: Calibration,
-    pub relaxed: Relaxed,
+    /// The relaxation of every frame (steps, energy).
+    pub stats: Vec<crate::relax::FrameStats>,
+    /// Gap (m) at every joint of the relaxed bones before the final joining,
+    /// `frame * segments + segment` (0 for the root).
+    pub gaps: Vec<f64>,
     /// Joined segment poses, `frame * segments + segment`.
     pub joined: Vec<Pose>,
     pub report: SolveReport,
@@ -111,11 +115,17 @@ impl Solution {
 
 /// Steps 1-3 on a take.
 pub fn solve(take: &Take, template: &Template, opts: &SolveOptions, progress: &dyn Progress) -> Result<Solution> {
+    solve_owned(take.clone(), template, opts, progress)
+}
+
+/// [`solve`] taking the take: its memory becomes the prepared take of the
+/// solution (no copy).
+pub fn solve_owned(take: Take, template: &Template, opts: &SolveOptions, progress: &dyn Progress) -> Result<Solution> {
     progress.begin("step 1: joint vectors", take.frames as u64);
-    let cal = calibrate(take, template, &opts.calibrate)?;
+    let cal = calibrate(&take, template, &opts.calibrate)?;
     progress.advance(take.frames as u64);
     progress.end();
-    solve_calibrated(take, cal, opts, progress)
+    solve_calibrated_owned(take, cal, opts, progress)
 }
 
 /// Steps 2-3 with a given calibration (a subject calibrated before).
@@ -125,8 +135,19 @@ pub fn solve_calibrated(
     opts: &SolveOptions,
     progress: &dyn Progress,
 ) -> Result<Solution> {
-    let prepared = cal.prepare(take);
-    let (take, filled) = fill_missing(&prepared, &cal);
+    solve_calibrated_owned(take.clone(), cal, opts, progress)
+}
+
+/// [`solve_calibrated`] taking the take (prepared in place).
+pub fn solve_calibrated_owned(
+    mut take: Take,
+    cal: Calibration,
+    opts: &SolveOptions,
+    progress: &dyn Progress,
+) -> Result<Solution> {
+    crate::robust::mark_missing(&mut take, &cal.outliers);
+    cal.soft_tissue.compensate_in_place(&mut take);
+    let filled = fill_missing_in_place(&mut take, &cal);
     let model = Model::new(&cal, &opts.relax);
     progress.begin("step 2: relaxation", take.frames as u64);
     let relaxed = model.relax_take(&take, &|n| progress.advance(n as u64));
@@ -134,74 +155,90 @@ pub fn solve_calibrated(
     progress.begin("step 3: joining", take.frames as u64);
     let ns = cal.segments.len();
     let frames = take.frames;
-    // per frame: joined poses, relaxed gaps, end errors with and without relaxation
-    let per_frame: Vec<(Vec<Pose>, Vec<f64>, Vec<f64>, Vec<f64>, f64)> = (0..frames)
-        .into_par_iter()
-        .map(|f| {
-            let relaxed_f = &relaxed.poses[f * ns..(f + 1) * ns];
-            let mut joined = vec![Pose::IDENTITY; ns];
-            connect::join(&cal, relaxed_f, &mut joined);
-            let gaps: Vec<f64> = (0..ns)
-                .map(|s| match &cal.joints[s] {
-                    Some(j) => (relaxed_f[j.parent].apply(j.in_parent) - relaxed_f[s].apply(cal.segments[s].proximal))
-                        .length_squared(),
-                    None => 0.0,
-                })
-                .collect();
-            // fixed-joint-vector pose (chains placed between their ends)
-            let mut body = vec![Pose::IDENTITY; ns];
-            model.fixed_state(&take, f, &mut body);
-            let mut fixed = vec![Pose::IDENTITY; ns];
-            model.segment_poses(&body, &mut fixed);
-            let mut joined_fixed = vec![Pose::IDENTITY; ns];
-            connect::join(&cal, &fixed, &mut joined_fixed);
-            let end_err = |j: &[Pose]| -> Vec<f64> {
-                connect::end_sites(&cal, j)
-                    .into_iter()
-                    .map(|(s, p)| {
-                        let i = cal.segments[s].sensor.expect("leaves carry sensors");
-                        (p - take.position(f, i)).length()
-                    })
-                    .collect()
-            };
-            let (e_fixed, e_relaxed) = (end_err(&joined_fixed), end_err(&joined));
-            let (mut g2, mut n) = (0.0, 0usize);
-            for j in cal.joint_list().filter(|j| j.fit.is_some()) {
-                g2 += (fixed[j.parent].apply(j.in_parent) - fixed[j.child].apply(cal.segments[j.child].proximal))
-                    .length_squared();
-                n += 1;
-            }
-            (joined, gaps, e_fixed, e_relaxed, (g2 / n.max(1) as f64).sqrt())
-        })
-        .collect();
-    let mut joined = Vec::with_capacity(frames * ns);
-    let mut gap_sum = vec![0.0; ns];
     let leaves: Vec<usize> = (0..ns).filter(|&s| cal.segments[s].end.is_some()).collect();
-    let mut ends_u = vec![(0.0, 0.0f64); leaves.len()];
-    let mut ends_r = vec![(0.0, 0.0f64); leaves.len()];
+    let fitted: Vec<&crate::calibration::JointCal> = cal.joint_list().filter(|j| j.fit.is_some()).collect();
+    // per frame, in parallel into preallocated rows: joined poses, relaxed
+    // gaps, end errors joined without and with relaxation, step-1 gap
+    let mut joined = vec![Pose::IDENTITY; frames * ns];
+    let mut gaps = vec![0.0; frames * ns];
+    let mut ends_fixed = vec![0.0; frames * leaves.len()];
+    let mut ends_relaxed = vec![0.0; frames * leaves.len()];
+    let mut fg_fixed = vec![0.0; frames];
+    {
+        let nl = leaves.len().max(1);
+        joined
+            .par_chunks_mut(ns)
+            .zip(gaps.par_chunks_mut(ns))
+            .zip(ends_fixed.par_chunks_mut(nl).zip(ends_relaxed.par_chunks_mut(nl)))
+            .zip(fg_fixed.par_iter_mut())
+            .enumerate()
+            .for_each_init(
+                || (vec![Pose::IDENTITY; ns], vec![Pose::IDENTITY; ns], vec![Pose::IDENTITY; ns]),
+                |(body, fixed, joined_fixed), (f, (((joined_f, gaps_f), (eu, er)), gf))| {
+                    let relaxed_f = &relaxed.poses[f * ns..(f + 1) * ns];
+                    connect::join(&cal, relaxed_f, joined_f);
+                    for (s, g) in gaps_f.iter_mut().enumerate() {
+                        if let Some(j) = &cal.joints[s] {
+                            *g = (relaxed_f[j.parent].apply(j.in_parent)
+                                - relaxed_f[s].apply(cal.segments[s].proximal))
+                            .length();
+                        }
+                    }
+                    // fixed-joint-vector pose (chains placed between their ends)
+                    model.fixed_state(&take, f, body);
+                    model.segment_poses(body, fixed);
+                    connect::join(&cal, fixed, joined_fixed);
+                    for (k, &s) in leaves.iter().enumerate() {
+                        let (e, i) =
+                            (cal.segments[s].end.expect("leaf"), cal.segments[s].sensor.expect("leaves carry sensors"));
+                        let p = take.position(f, i);
+                        eu[k] = (joined_fixed[s].apply(e) - p).length();
+                        er[k] = (joined_f[s].apply(e) - p).length();
+                    }
+                    let g2: f64 = fitted
+                        .iter()
+                        .map(|j| {
+                            (fixed[j.parent].apply(j.in_parent) - fixed[j.child].apply(cal.segments[j.child].proximal))
+                                .length_squared()
+                        })
+                        .sum();
+                    *gf = (g2 / fitted.len().max(1) as f64).sqrt();
+                },
+            );
+    }
+    let stats = relaxed.stats;
+    drop(relaxed.poses);
+    // sums in frame order (deterministic)
+    let nl = leaves.len();
+    let mut gap_sum = vec![0.0; ns];
+    let mut ends_u = vec![(0.0, 0.0f64); nl];
+    let mut ends_r = vec![(0.0, 0.0f64); nl];
     let mut chain_gap_max: f64 = 0.0;
-    let (mut fg_fixed, mut fg_relaxed, mut fe_u, mut fe_r) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
-    for (j, g, eu, er, gf) in per_frame {
-        joined.extend(j);
-        fg_fixed.push(gf);
-        let n_joints = cal.joints.iter().filter(|j| j.is_some()).count().max(1);
-        fg_relaxed.push((g.iter().sum::<f64>() / n_joints as f64).sqrt());
-        fe_u.push(mean(&eu));
-        fe_r.push(mean(&er));
+    let n_joints = cal.joints.iter().filter(|j| j.is_some()).count().max(1);
+    let is_chain_joint: Vec<bool> =
+        (0..ns).map(|s| cal.joints[s].as_ref().is_some_and(|jc| cal.is_chain(s) || cal.is_chain(jc.parent))).collect();
+    let mut fg_relaxed = Vec::with_capacity(frames);
+    let (mut fe_u, mut fe_r) = (Vec::with_capacity(frames), Vec::with_capacity(frames));
+    for f in 0..frames {
+        let g = &gaps[f * ns..(f + 1) * ns];
+        let mut sq = 0.0;
         for s in 0..ns {
-            gap_sum[s] += g[s];
-            let is_chain_joint = cal.joints[s].as_ref().is_some_and(|jc| cal.is_chain(s) || cal.is_chain(jc.parent));
-            if is_chain_joint {
-                chain_gap_max = chain_gap_max.max(g[s].sqrt());
+            gap_sum[s] += g[s] * g[s];
+            sq += g[s] * g[s];
+            if is_chain_joint[s] {
+                chain_gap_max = chain_gap_max.max(g[s]);
             }
         }
-        for (k, (u, r)) in eu.iter().zip(&er).enumerate() {
-            ends_u[k].0 += u;
-            ends_u[k].1 = ends_u[k].1.max(*u);
-            ends_r[k].0 += r;
-            ends_r[k].1 = ends_r[k].1.max(*r);
+        fg_relaxed.push((sq / n_joints as f64).sqrt());
+        let (eu, er) = (&ends_fixed[f * nl..(f + 1) * nl], &ends_relaxed[f * nl..(f + 1) * nl]);
+        for k in 0..nl {
+            ends_u[k].0 += eu[k];
+            ends_u[k].1 = ends_u[k].1.max(eu[k]);
+            ends_r[k].0 += er[k];
+            ends_r[k].1 = ends_r[k].1.max(er[k]);
         }
+        fe_u.push(eu.iter().sum::<f64>() / nl.max(1) as f64);
+        fe_r.push(er.iter().sum::<f64>() / nl.max(1) as f64);
     }
     progress.advance(frames as u64);
     progress.end();
@@ -209,7 +246,7 @@ pub fn solve_calibrated(
     let mk = |e: &[(f64, f64)]| EndErrors {
         per_end: leaves.iter().zip(e).map(|(&s, &(sum, max))| (s, sum / n, max)).collect(),
     };
-    let steps: Vec<u32> = relaxed.stats.iter().map(|s| s.steps).collect();
+    let steps: Vec<u32> = stats.iter().map(|s| s.steps).collect();
     let report = SolveReport {
         rms_gap_relaxed: (0..ns).map(|s| cal.joints[s].as_ref().map(|_| (gap_sum[s] / n).sqrt())).collect(),
         chain_gap_max,
@@ -217,7 +254,7 @@ pub fn solve_calibrated(
         ends_relaxed: mk(&ends_r),
         steps_mean: steps.iter().map(|&s| s as f64).sum::<f64>() / n,
         steps_max: steps.iter().copied().max().unwrap_or(0),
-        energy_mean: relaxed.stats.iter().map(|s| s.energy).sum::<f64>() / n,
+        energy_mean: stats.iter().map(|s| s.energy).sum::<f64>() / n,
         filled,
         frame_gap_fixed: fg_fixed,
         frame_gap_relaxed: fg_relaxed,
@@ -226,7 +263,8 @@ pub fn solve_calibrated(
     };
     Ok(Solution {
         calibration: cal,
-        relaxed,
+        stats,
+        gaps,
         joined,
         report,
         fps: take.fps,
@@ -258,12 +296,13 @@ pub fn stages(sol: &Solution, frame: usize) -> Stages {
     model.segment_poses(&body, &mut fixed);
     let mut fixed_joined = vec![Pose::IDENTITY; ns];
     connect::join(cal, &fixed, &mut fixed_joined);
-    Stages {
-        fixed,
-        fixed_joined,
-        relaxed: sol.relaxed.poses[frame * ns..(frame + 1) * ns].to_vec(),
-        joined: sol.joined_frame(frame).to_vec(),
-    }
+    // the relaxed state is not kept for every frame: relax this one again
+    // (from its fixed-joint-vector pose: the same minimum within the tolerance)
+    let mut state = body.clone();
+    model.relax_frame(&body, &mut state, &mut model.scratch());
+    let mut relaxed = vec![Pose::IDENTITY; ns];
+    model.segment_poses(&state, &mut relaxed);
+    Stages { fixed, fixed_joined, relaxed, joined: sol.joined_frame(frame).to_vec() }
 }
 
 /// Fills missing samples of the template's sensors from the neighbouring
@@ -275,7 +314,27 @@ pub fn stages(sol: &Solution, frame: usize) -> Stages {
 /// The ends of the take hold the nearest valid sample.
 pub fn fill_missing(take: &Take, cal: &Calibration) -> (Take, Vec<(usize, usize)>) {
     let mut out = take.clone();
-    let mut filled = Vec::new();
+    let filled = fill_missing_in_place(&mut out, cal);
+    (out, filled)
+}
+
+/// [`fill_missing`] in place: every fill is computed from the samples as
+/// they were before any fill, then written.
+pub fn fill_missing_in_place(take: &mut Take, cal: &Calibration) -> Vec<(usize, usize)> {
+    let fills = fills(take, cal);
+    let mut filled = Vec::with_capacity(fills.len());
+    for (f, i, world) in fills {
+        let idx = take.idx(f, i);
+        take.positions[idx] = world.t;
+        take.rotations[idx] = crate::math::Mat3::from_quat(world.r);
+        filled.push((f, i));
+    }
+    filled.sort_unstable();
+    filled
+}
+
+fn fills(take: &Take, cal: &Calibration) -> Vec<(usize, usize, Pose)> {
+    let mut out = Vec::new();
     let t = &cal.template;
     let ns = cal.segments.len();
     let pose = |f: usize, i: usize| Pose::new(crate::math::quat_from_mat(&take.rotation(f, i)), take.position(f, i));
@@ -329,14 +388,10 @@ pub fn fill_missing(take: &Take, cal: &Calibration) -> (Take, Vec<(usize, usize)
                 Some(k) => pose(f, k).mul(&r),
                 None => r,
             };
-            let idx = out.idx(f, i);
-            out.positions[idx] = world.t;
-            out.rotations[idx] = crate::math::Mat3::from_quat(world.r);
-            filled.push((f, i));
+            out.push((f, i, world));
         }
     }
-    filled.sort_unstable();
-    (out, filled)
+    out
 }
 
 /// `{sensor: [frame, ...]}` (or `[[first, last], ...]` runs when `runs`).

@@ -140,12 +140,17 @@ pub fn outlier_samples(take: &Take, pairs: &[Pair], weights: &[Vec<f64>]) -> Vec
 /// The take with the given samples marked missing.
 pub fn without(take: &Take, samples: &[(usize, usize)]) -> Take {
     let mut out = take.clone();
-    for &(f, s) in samples {
-        let i = out.idx(f, s);
-        out.positions[i] = Vec3::NAN;
-        out.rotations[i] = crate::math::Mat3::NAN;
-    }
+    mark_missing(&mut out, samples);
     out
+}
+
+/// Marks the given samples missing, in place.
+pub fn mark_missing(take: &mut Take, samples: &[(usize, usize)]) {
+    for &(f, s) in samples {
+        let i = take.idx(f, s);
+        take.positions[i] = Vec3::NAN;
+        take.rotations[i] = crate::math::Mat3::NAN;
+    }
 }
 
 /// Single-frame jumps of a sensor without fitted joints (e.g. the head,

@@ -86,15 +86,22 @@ impl SoftTissue {
     /// The take with every modelled sensor moved onto its bone.
     pub fn compensate(&self, take: &Take) -> Take {
         let mut out = take.clone();
+        self.compensate_in_place(&mut out);
+        out
+    }
+
+    /// The same, in place (the offsets depend on the rotations only, which
+    /// stay as they are).
+    pub fn compensate_in_place(&self, take: &mut Take) {
         for m in &self.sensors {
             for f in 0..take.frames {
                 if let Some(d) = m.offset(take, f) {
                     let i = take.idx(f, m.sensor);
-                    out.positions[i] += take.rotations[i] * d;
+                    let r = take.rotations[i];
+                    take.positions[i] += r * d;
                 }
             }
         }
-        out
     }
 }
 

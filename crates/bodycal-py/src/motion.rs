@@ -377,7 +377,7 @@ pub fn solve(
     let cap = opts.relax.steps as u32;
     // NOTE: only the sensored skeleton counts: the chains are closed exactly
     // after their relaxation (FABRIK), whatever their step count.
-    let capped = sol.relaxed.stats.iter().filter(|s| cap > 0 && s.steps >= cap).count();
+    let capped = sol.stats.iter().filter(|s| cap > 0 && s.steps >= cap).count();
     if capped > 0 {
         warn_not_converged(
             py,
