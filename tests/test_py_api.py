@@ -346,3 +346,20 @@ def test_reusing_a_calibration_matches_sensor_columns_by_label(simulated):
         bodycal.solve(part, calibration=cal, subject="subject.json")
     with pytest.raises(bodycal.InvalidInputError, match="step-1 options"):
         bodycal.solve(part, calibration=cal, stride=2)
+
+
+def test_simulated_shrug_moves_the_clavicles_and_is_recorded():
+    still, _ = bodycal.simulate(CLIPS[0], noise="clean", seed=2)
+    moving, truth = bodycal.simulate(CLIPS[0], noise="clean", seed=2, shrug_deg=15.0)
+    assert truth.to_dict()["shrug_deg"] == 15.0
+    i = still.sensors.index("l_clavicle")
+    # the clavicle sensors move relative to the chest only with the shrug
+    c = still.sensors.index("chest")
+
+    def spread(take):
+        rel = np.einsum("fji,fj->fi", take.rotations[:, c], take.positions[:, i] - take.positions[:, c])
+        return float(np.linalg.norm(rel - rel.mean(axis=0), axis=1).max())
+
+    assert spread(still) < 1e-6 < 0.01 < spread(moving)
+    with pytest.raises(bodycal.InvalidInputError, match="shrug_deg"):
+        bodycal.simulate(CLIPS[0], shrug_deg=90.0)

@@ -79,6 +79,9 @@ pub struct EvalArgs {
     /// Metres per BVH unit (CMU: 0.056444).
     #[arg(long, value_name = "M", default_value_t = 0.056444)]
     pub bvh_scale: f64,
+    /// Amplitude (degrees) of a sternoclavicular motion added to the clavicles (slow elevation and protraction), so that clavicle lengths can be observed; 0 keeps the motion as recorded (CMU's clavicles never move).
+    #[arg(long, value_name = "DEG", default_value_t = 0.0)]
+    pub shrug: f64,
     /// Relaxation step cap per frame.
     #[arg(long, value_name = "N", default_value_t = 1000)]
     pub steps: usize,
@@ -215,6 +218,9 @@ pub struct SimulateArgs {
     /// Metres per BVH unit (CMU: 0.056444).
     #[arg(long, value_name = "M", default_value_t = 0.056444)]
     pub bvh_scale: f64,
+    /// Amplitude (degrees) of a sternoclavicular motion added to the clavicles (slow elevation and protraction), so that clavicle lengths can be observed; 0 keeps the motion as recorded (CMU's clavicles never move).
+    #[arg(long, value_name = "DEG", default_value_t = 0.0)]
+    pub shrug: f64,
     /// No summary on stderr.
     #[arg(long)]
     pub quiet: bool,

@@ -47,7 +47,7 @@ fn take(frames: usize) -> anyhow::Result<Take> {
     let motion = BvhMotion::concat(vec![clip; n])?;
     let (take, _) = simulate(
         &motion,
-        &SimulateOptions { noise: NoiseLevel::Realistic, seed: 1, bvh_scale: CMU_UNIT, parameters: None },
+        &SimulateOptions { noise: NoiseLevel::Realistic, seed: 1, bvh_scale: CMU_UNIT, ..Default::default() },
     )?;
     Ok(take.slice(0, frames))
 }

@@ -22,6 +22,6 @@ pub fn motion() -> bodycal_core::Result<BvhMotion> {
 pub fn take() -> bodycal_core::Result<(Take, Truth)> {
     simulate(
         &motion()?,
-        &SimulateOptions { noise: NoiseLevel::Realistic, seed: 1, bvh_scale: CMU_UNIT, parameters: None },
+        &SimulateOptions { noise: NoiseLevel::Realistic, seed: 1, bvh_scale: CMU_UNIT, ..Default::default() },
     )
 }

@@ -333,6 +333,7 @@ fn simulate_cmd(a: args::SimulateArgs) -> Res<()> {
         },
         seed: a.seed,
         bvh_scale: a.bvh_scale,
+        shrug_deg: a.shrug,
     };
     let (take, truth) = simulate::simulate(&motion, &opts)?;
     let ext = a.out.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
@@ -371,7 +372,7 @@ fn eval(a: args::EvalArgs) -> Res<()> {
         };
         let (take, truth) = simulate::simulate(
             &motion,
-            &SimulateOptions { noise, seed: a.seed, bvh_scale: a.bvh_scale, parameters: None },
+            &SimulateOptions { noise, seed: a.seed, bvh_scale: a.bvh_scale, shrug_deg: a.shrug, parameters: None },
         )?;
         let opts = SolveOptions {
             relax: RelaxOptions { steps: a.steps, tolerance: a.tolerance * 1e-3, ..Default::default() },

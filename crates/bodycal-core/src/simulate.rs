@@ -119,6 +119,9 @@ pub struct Truth {
     pub frames: usize,
     /// Metres per BVH unit.
     pub bvh_scale: f64,
+    /// Amplitude (degrees) of the added sternoclavicular motion (0: none).
+    #[serde(default)]
+    pub shrug_deg: f64,
     pub sensors: BTreeMap<String, Mount>,
     /// True bone lengths (m): segment name -> length.
     pub bone_lengths: BTreeMap<String, f64>,
@@ -158,11 +161,15 @@ pub struct SimulateOptions {
     pub seed: u64,
     /// Metres per BVH unit.
     pub bvh_scale: f64,
+    /// Amplitude (degrees) of a sternoclavicular motion added to the
+    /// clavicles (elevation and protraction, slow sines), for motions whose
+    /// clavicles never move (CMU's); 0 = the motion as recorded.
+    pub shrug_deg: f64,
 }
 
 impl Default for SimulateOptions {
     fn default() -> Self {
-        SimulateOptions { noise: NoiseLevel::Realistic, parameters: None, seed: 1, bvh_scale: CMU_UNIT }
+        SimulateOptions { noise: NoiseLevel::Realistic, parameters: None, seed: 1, bvh_scale: CMU_UNIT, shrug_deg: 0.0 }
     }
 }
 
@@ -223,6 +230,12 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
             message: format!("the skeleton has no joint {name:?}"),
         })
     };
+    if !(0.0..=45.0).contains(&opts.shrug_deg) {
+        return Err(Error::InvalidInput(format!(
+            "shrug amplitude must be between 0 and 45 degrees, got {}",
+            opts.shrug_deg
+        )));
+    }
     let k = opts.bvh_scale;
     let params = opts.parameters.clone().unwrap_or_else(|| opts.noise.parameters());
     let mut rng = Rng::new(opts.seed);
@@ -261,6 +274,16 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
     }
     let (lh, rh) = (joint_of(MAP[1].2[dialect])?, joint_of(MAP[4].2[dialect])?);
 
+    // the added sternoclavicular motion: (collar joint, side +1 left / -1 right)
+    let shrug: Vec<(usize, f64, f64)> = if opts.shrug_deg > 0.0 {
+        [(MAP[9].2[dialect], 1.0), (MAP[13].2[dialect], -1.0)]
+            .iter()
+            .map(|&(name, side)| joint_of(name).map(|j| (j, side, opts.shrug_deg.to_radians())))
+            .collect::<Result<_>>()?
+    } else {
+        Vec::new()
+    };
+    let shrug = Shrug { joints: shrug, frame_time: motion.frame_time };
     let s = mounts.len();
     let mut positions = vec![Vec3::ZERO; frames * s];
     let mut rotations = vec![Mat3::IDENTITY; frames * s];
@@ -279,7 +302,7 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
     let mut glitches = Vec::new();
     let mut missing = 0usize;
     for f in 0..frames {
-        motion.forward_kinematics(f, &mut wp, &mut wr);
+        forward_kinematics(motion, f, &shrug, &mut wp, &mut wr);
         let mut c = Vec::with_capacity(truth_joints.len() + 1);
         c.push(((wp[lh] + wp[rh]) * 0.5 * k).to_array());
         for (_, j) in &truth_joints {
@@ -287,7 +310,7 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         }
         centres.push(c);
         for (i, (seg, j, pos, rot, sta_dir, axis)) in mounts.iter().enumerate() {
-            let angle = if *seg == "pelvis" { 0.0 } else { crate::math::angle(motion.local_rotation(f, *j)) };
+            let angle = if *seg == "pelvis" { 0.0 } else { crate::math::angle(local_rotation(motion, f, *j, &shrug)) };
             let factor = angle.sin();
             let (mut p_local, mut r_local) = (*pos, *rot);
             if let Some(u) = axis {
@@ -378,6 +401,7 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         bvh_scale: k,
         sensors: sensors_map,
         bone_lengths,
+        shrug_deg: opts.shrug_deg,
         joints,
         centres: centres
             .into_iter()
@@ -387,6 +411,49 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         missing_samples: missing,
     };
     Ok((take, truth))
+}
+
+/// Sternoclavicular motion added to the collar joints.
+struct Shrug {
+    /// (joint, side, amplitude in radians)
+    joints: Vec<(usize, f64, f64)>,
+    frame_time: f64,
+}
+
+impl Shrug {
+    /// Elevation about the forward axis and protraction about the vertical,
+    /// slow sines of different periods (2.9 s and 2.1 s).
+    fn extra(&self, f: usize, j: usize) -> Option<Quat> {
+        let &(_, side, a) = self.joints.iter().find(|x| x.0 == j)?;
+        let t = f as f64 * self.frame_time;
+        let tau = std::f64::consts::TAU;
+        let elevation = a * (tau * t / 2.9).sin();
+        let protraction = 0.6 * a * (tau * t / 2.1 + 1.0).sin();
+        Some(Quat::from_rotation_z(side * elevation) * Quat::from_rotation_y(-side * protraction))
+    }
+}
+
+fn local_rotation(m: &BvhMotion, f: usize, j: usize, shrug: &Shrug) -> Quat {
+    let q = m.local_rotation(f, j);
+    shrug.extra(f, j).map_or(q, |e| (q * e).normalize())
+}
+
+/// The BVH's forward kinematics with the added motion.
+fn forward_kinematics(m: &BvhMotion, f: usize, shrug: &Shrug, positions: &mut Vec<Vec3>, rotations: &mut Vec<Quat>) {
+    if shrug.joints.is_empty() {
+        return m.forward_kinematics(f, positions, rotations);
+    }
+    positions.clear();
+    rotations.clear();
+    for (j, jt) in m.joints.iter().enumerate() {
+        let (r, t) = (local_rotation(m, f, j, shrug), m.local_translation(f, j));
+        let (p, q) = match jt.parent {
+            Some(p) if p < j => (positions[p] + rotations[p] * t, rotations[p] * r),
+            _ => (t, r),
+        };
+        positions.push(p);
+        rotations.push(q);
+    }
 }
 
 /// Reads and concatenates BVH clips of one skeleton.

@@ -278,3 +278,39 @@ fn automatic_topology_recovers_the_seed_tree() {
     }
     assert!(exact >= 5, "whole tree exact on {exact} of 10 takes");
 }
+
+/// The three clips with a 15-degree sternoclavicular motion added (CMU's
+/// clavicles never move on the chest, so their lengths are otherwise a prior).
+fn shrugging_take(
+    noise: NoiseLevel,
+    seed: u64,
+    repeat: usize,
+) -> (bodycal_core::take::Take, bodycal_core::simulate::Truth) {
+    use bodycal_core::simulate::{simulate, SimulateOptions};
+    let clips = ["131_01", "131_02", "131_03"].repeat(repeat);
+    simulate(&common::motion(&clips), &SimulateOptions { noise, seed, shrug_deg: 15.0, ..Default::default() })
+        .expect("simulate")
+}
+
+#[test]
+fn moving_clavicles_are_measured_not_assumed() {
+    use bodycal_core::calibration::JointKind;
+    let t = Template::default_template();
+    let (take, truth) = shrugging_take(NoiseLevel::Realistic, 1, 6);
+    let sol = pipeline::solve(&take, &t, &SolveOptions::default(), &NoProgress).unwrap();
+    let fin = score::score_solution(&sol, &truth);
+    assert!(fin.median() <= 4.0 * MM && fin.max() <= 10.0 * MM, "{:.2} / {:.2} mm", fin.median() / MM, fin.max() / MM);
+    // every bone, clavicles included, within 3 mm of the truth
+    let errs = score::bone_length_errors(&sol.calibration, &truth);
+    assert!(errs.iter().any(|e| e.0.contains("clavicle")));
+    for (name, _, err) in errs {
+        assert!(err.abs() <= 3.0 * MM, "{name}: bone length off by {:.2} mm", err / MM);
+    }
+    // the sternoclavicular joints are fitted as ball joints and scored, within 5 mm
+    for side in ["l_sternoclavicular", "r_sternoclavicular"] {
+        let j = sol.calibration.joints.iter().flatten().find(|j| j.name == side).expect(side);
+        assert_eq!(j.kind, JointKind::Ball, "{side}");
+        let s = fin.joints.iter().find(|s| s.name == side).expect(side);
+        assert!(s.scored && s.median <= 5.0 * MM, "{side}: {:.2} mm, scored {}", s.median / MM, s.scored);
+    }
+}
