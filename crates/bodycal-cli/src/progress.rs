@@ -4,7 +4,6 @@
 use bodycal_core::pipeline::Progress;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::{IsTerminal, Write};
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 
 pub struct Reporter {
@@ -20,11 +19,18 @@ enum Kind {
     Json(JsonState),
 }
 
+/// One lock over the whole state: the count, the decision to print and the
+/// printing happen together, so lines from parallel workers come out in
+/// increasing order.
 pub struct JsonState {
-    stage: Mutex<String>,
-    total: AtomicU64,
-    done: AtomicU64,
-    last_pct: AtomicU64,
+    inner: Mutex<JsonInner>,
+}
+
+struct JsonInner {
+    stage: String,
+    total: u64,
+    done: u64,
+    last_pct: u64,
 }
 
 impl Reporter {
@@ -34,10 +40,7 @@ impl Reporter {
             _ if quiet => Kind::None,
             ProgressArg::None => Kind::None,
             ProgressArg::Json => Kind::Json(JsonState {
-                stage: Mutex::new(String::new()),
-                total: AtomicU64::new(0),
-                done: AtomicU64::new(0),
-                last_pct: AtomicU64::new(u64::MAX),
+                inner: Mutex::new(JsonInner { stage: String::new(), total: 0, done: 0, last_pct: u64::MAX }),
             }),
             ProgressArg::Bar if std::io::stderr().is_terminal() => Kind::Bar(Mutex::new(None)),
             ProgressArg::Bar => Kind::None,
@@ -72,10 +75,8 @@ impl Progress for Reporter {
                 *b.lock().expect("progress lock") = Some(bar);
             }
             Kind::Json(s) => {
-                *s.stage.lock().expect("progress lock") = stage.to_string();
-                s.total.store(total, Ordering::SeqCst);
-                s.done.store(0, Ordering::SeqCst);
-                s.last_pct.store(u64::MAX, Ordering::SeqCst);
+                let mut st = s.inner.lock().expect("progress lock");
+                *st = JsonInner { stage: stage.to_string(), total, done: 0, last_pct: u64::MAX };
                 json_line(stage, 0, total, false);
             }
         }
@@ -89,12 +90,14 @@ impl Progress for Reporter {
                 }
             }
             Kind::Json(s) => {
-                let done = s.done.fetch_add(n, Ordering::SeqCst) + n;
-                let total = s.total.load(Ordering::SeqCst).max(1);
+                let mut st = s.inner.lock().expect("progress lock");
+                st.done += n;
+                let total = st.total.max(1);
                 // one line per whole 5 % (and the end)
-                let pct = done * 20 / total;
-                if s.last_pct.swap(pct, Ordering::SeqCst) != pct && done < total {
-                    json_line(&s.stage.lock().expect("progress lock"), done, total, false);
+                let pct = st.done * 20 / total;
+                if st.last_pct != pct && st.done < total {
+                    st.last_pct = pct;
+                    json_line(&st.stage, st.done, total, false);
                 }
             }
         }
@@ -111,13 +114,8 @@ impl Progress for Reporter {
                 }
             }
             Kind::Json(s) => {
-                let total = s.total.load(Ordering::SeqCst);
-                json_line(
-                    &s.stage.lock().expect("progress lock"),
-                    s.done.load(Ordering::SeqCst).min(total),
-                    total,
-                    true,
-                );
+                let st = s.inner.lock().expect("progress lock");
+                json_line(&st.stage, st.done.min(st.total), st.total, true);
             }
         }
     }
