@@ -350,7 +350,7 @@ def test_reusing_a_calibration_matches_sensor_columns_by_label(simulated):
 
 def test_simulated_shrug_moves_the_clavicles_and_is_recorded():
     still, _ = bodycal.simulate(CLIPS[0], noise="clean", seed=2)
-    moving, truth = bodycal.simulate(CLIPS[0], noise="clean", seed=2, shrug_deg=15.0)
+    moving, truth = bodycal.simulate(CLIPS[0], noise="clean", seed=2, shrug=15.0)
     assert truth.to_dict()["shrug_deg"] == 15.0
     i = still.sensors.index("l_clavicle")
     # the clavicle sensors move relative to the chest only with the shrug
@@ -361,5 +361,5 @@ def test_simulated_shrug_moves_the_clavicles_and_is_recorded():
         return float(np.linalg.norm(rel - rel.mean(axis=0), axis=1).max())
 
     assert spread(still) < 1e-6 < 0.01 < spread(moving)
-    with pytest.raises(bodycal.InvalidInputError, match="shrug_deg"):
-        bodycal.simulate(CLIPS[0], shrug_deg=90.0)
+    with pytest.raises(bodycal.InvalidInputError, match="shrug must be"):
+        bodycal.simulate(CLIPS[0], shrug=90.0)

@@ -275,7 +275,7 @@ def simulate(
     noise: _Noise = "realistic",
     seed: int = 1,
     bvh_scale: float = 0.056444,
-    shrug_deg: float = 0.0,
+    shrug: float = 0.0,
 ) -> tuple[Take, Truth]: ...
 def _panic(message: str) -> None: ...
 def _eq6(

@@ -135,7 +135,7 @@ impl PyTruth {
 ///     ``--seed``: the same seed gives the same take on every version.
 /// bvh_scale : float, default 0.056444
 ///     ``--bvh-scale``: metres per BVH unit (CMU).
-/// shrug_deg : float, default 0.0
+/// shrug : float, default 0.0
 ///     ``--shrug``: amplitude (degrees, 0-45) of a sternoclavicular motion
 ///     added to the clavicles so that their lengths can be observed.
 ///
@@ -152,14 +152,14 @@ impl PyTruth {
 /// bodycal.InvalidBvhError
 ///     When a BVH cannot be read or has an unknown skeleton.
 #[pyfunction]
-#[pyo3(signature = (bvh_paths, noise="realistic", seed=1, bvh_scale=0.056444, shrug_deg=0.0))]
+#[pyo3(signature = (bvh_paths, noise="realistic", seed=1, bvh_scale=0.056444, shrug=0.0))]
 pub fn simulate(
     py: Python<'_>,
     bvh_paths: &Bound<'_, PyAny>,
     noise: &str,
     seed: u64,
     bvh_scale: f64,
-    shrug_deg: f64,
+    shrug: f64,
 ) -> PyResult<(PyTake, PyTruth)> {
     let paths: Vec<PathBuf> = match bvh_paths.extract::<PathBuf>() {
         Ok(p) => vec![p],
@@ -173,10 +173,10 @@ pub fn simulate(
     if !(bvh_scale > 0.0 && bvh_scale.is_finite()) {
         return Err(invalid(format!("bvh_scale must be a positive number, got {bvh_scale}")));
     }
-    if !(0.0..=45.0).contains(&shrug_deg) {
-        return Err(invalid(format!("shrug_deg must be between 0 and 45 degrees, got {shrug_deg}")));
+    if !(0.0..=45.0).contains(&shrug) {
+        return Err(invalid(format!("shrug must be between 0 and 45 degrees, got {shrug}")));
     }
-    let opts = SimulateOptions { noise: options::noise(noise)?, seed, bvh_scale, shrug_deg, ..Default::default() };
+    let opts = SimulateOptions { noise: options::noise(noise)?, seed, bvh_scale, shrug_deg: shrug, ..Default::default() };
     let (take, truth) = crate::run(py, None, || {
         let motion = sim::read_motions(&paths)?;
         sim::simulate(&motion, &opts)
