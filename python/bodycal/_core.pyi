@@ -247,6 +247,7 @@ def calibrate(
     stride: int = 1,
     min_rotation: float = 0.0,
     tpose_frame: int | None = None,
+    no_soft_tissue: bool = False,
 ) -> Calibration: ...
 def solve(
     take: Take,
@@ -259,6 +260,7 @@ def solve(
     stride: int = 1,
     min_rotation: float = 0.0,
     tpose_frame: int | None = None,
+    no_soft_tissue: bool = False,
     steps: int = 1000,
     tolerance: float = 0.01,
     cold_start: bool = False,

@@ -41,6 +41,40 @@ pub enum Command {
     /// Accuracy benchmark: simulates takes from BVH motions at each noise level, solves them and prints per-joint errors (mm) against the truth.
     #[command(after_help = EXIT_CODES)]
     Eval(EvalArgs),
+    /// Functional joint centres against anatomical landmarks of a C3D recording: distances, axis offsets, bootstrap intervals; prints markdown tables.
+    #[command(after_help = EXIT_CODES)]
+    Landmarks(LandmarksArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct LandmarksArgs {
+    /// The C3D recording: the template's marker clusters and the landmark markers.
+    #[arg(value_name = "FILE")]
+    pub file: PathBuf,
+    /// Skeleton template (TOML) whose marker clusters are the sensors.
+    #[arg(long, value_name = "FILE")]
+    pub template: PathBuf,
+    /// A joint and its anatomical centre: the midpoint of two landmark markers (JOINT=A,B) or one marker (JOINT=A); repeatable.
+    #[arg(long = "joint", value_name = "JOINT=A[,B]", required = true)]
+    pub joints: Vec<String>,
+    /// Column map of a tracker CSV (such files carry no landmarks: an error names what is missing).
+    #[arg(long, value_name = "FILE|PRESET")]
+    pub column_map: Option<PathBuf>,
+    /// Units of the positions.
+    #[arg(long, value_enum, default_value_t = UnitsArg::M)]
+    pub units: UnitsArg,
+    /// Which axis of the input points up.
+    #[arg(long, value_name = "AXIS", default_value = "+y", allow_hyphen_values = true)]
+    pub up: String,
+    /// Frame rate (frames per second), overriding the file's.
+    #[arg(long, value_name = "FPS")]
+    pub fps: Option<f64>,
+    /// Block-bootstrap replicates (one-second blocks, each recalibrated); 0 = no intervals.
+    #[arg(long, value_name = "N", default_value_t = 200)]
+    pub replicates: usize,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
 }
 
 #[derive(Args, Debug)]
@@ -132,6 +166,9 @@ pub struct Step1Args {
     /// Frame whose pose defines the rest T-pose's segment frames (default: the frame closest to a T-pose).
     #[arg(long, value_name = "N")]
     pub tpose_frame: Option<usize>,
+    /// Step 1 takes every sensor as rigid on its bone: no soft-tissue refit (the refit is kept only when it closes the gaps without opening another joint's; with a leaf joint that cannot tell the two apart, e.g. a three-segment arm, this is the safer choice).
+    #[arg(long)]
+    pub no_soft_tissue: bool,
 }
 
 #[derive(Args, Debug)]

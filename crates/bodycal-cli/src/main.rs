@@ -4,6 +4,7 @@
 mod args;
 mod bench;
 mod demo;
+mod landmarks;
 mod progress;
 mod summary;
 
@@ -82,6 +83,7 @@ fn run(cli: Cli) -> Res<()> {
             }
         },
         Command::Info(a) => info(a),
+        Command::Landmarks(a) => landmarks::run(a),
         Command::Eval(a) => eval(a),
         Command::Bench(a) => {
             let dir = a
@@ -169,6 +171,7 @@ fn calibrate_options(input: &args::InputArgs, s: &args::Step1Args) -> Res<Calibr
         min_rotation_deg: s.min_rotation,
         tpose_frame: s.tpose_frame,
         up: parse_up(&input.up)?,
+        soft_tissue: !s.no_soft_tissue,
         ..Default::default()
     })
 }

@@ -240,6 +240,140 @@ impl Calibration {
     }
 }
 
+/// Rms gap (m) of a joint between sensors `i` and `k` with the vectors
+/// `in_parent` (in `i`'s frame) and `in_child` (in `k`'s), over the frames
+/// with both sensors (seed eq. 5's residual).
+fn rms_gap(take: &Take, i: usize, k: usize, in_parent: Vec3, in_child: Vec3) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for f in 0..take.frames {
+        if take.is_valid(f, i) && take.is_valid(f, k) {
+            let a = take.position(f, i) + take.rotation(f, i) * in_parent;
+            let b = take.position(f, k) + take.rotation(f, k) * in_child;
+            sum += (a - b).length_squared();
+            n += 1;
+        }
+    }
+    (sum / n.max(1) as f64).sqrt()
+}
+
+/// What the soft-tissue refit decided.
+struct Refit {
+    /// The models and the compensated take, if any model was kept.
+    accepted: Option<(crate::sta::SoftTissue, Take)>,
+    warnings: Vec<String>,
+}
+
+/// A joint whose rms gap after the refit exceeds its plain gap by more than
+/// this share (plus [`REFIT_SLACK`]) rejects the models of its two sensors.
+const REFIT_TOLERANCE: f64 = 0.02;
+/// Absolute slack of the acceptance test (m).
+const REFIT_SLACK: f64 = 1e-4;
+
+/// The soft-tissue refit with its acceptance test: the models must not buy
+/// a smaller total gap by opening one joint's gap (on real skin-mounted
+/// clusters a model driven by one joint's rotation can soak up another
+/// cluster's gap and drag the centres with it). Every joint's rms gap on the
+/// compensated take is compared with its plain step-1 gap; the models of both
+/// sensors of a joint that got worse are dropped and the rest refitted, until
+/// no joint is worse (or no model is left: the plain fit stays). Updates the
+/// joint vectors of `joints` when models are kept.
+fn soft_tissue_refit(
+    take: &Take,
+    joints: &mut [Option<JointCal>],
+    sensor: &[Option<usize>],
+    sensored_joints: &[usize],
+    pairs: &[Pair],
+    spectra: &[(Spectrum, usize)],
+    opts: &CalibrateOptions,
+) -> Refit {
+    let stride = ((take.fps / 30.0).round() as usize).max(1);
+    let mut warnings = Vec::new();
+    let gap_of = |t: &Take, c: usize, cp: Vec3, lc: Vec3| {
+        let j = joints[c].as_ref().unwrap();
+        rms_gap(t, sensor[j.parent].unwrap(), sensor[c].unwrap(), cp, lc)
+    };
+    let plain: Vec<f64> = sensored_joints
+        .par_iter()
+        .map(|&c| {
+            let j = joints[c].as_ref().unwrap();
+            gap_of(take, c, j.in_parent, j.in_child)
+        })
+        .collect();
+    let mut models = crate::sta::models_for(take, joints, sensor, stride);
+    let mut rejected: Vec<String> = Vec::new();
+    while !models.is_empty() {
+        let inputs: Vec<crate::sta::JointInput> = sensored_joints
+            .iter()
+            .zip(pairs)
+            .zip(spectra)
+            .map(|((&c, &(ps, cs)), (sp, drop))| crate::sta::JointInput {
+                joint: joints[c].as_ref().unwrap(),
+                parent_sensor: ps,
+                child_sensor: cs,
+                spectrum: sp,
+                undetermined: *drop,
+            })
+            .collect();
+        for m in models.iter_mut() {
+            m.b = [Vec3::ZERO; crate::sta::M];
+        }
+        let Some((vectors, before, after)) =
+            crate::sta::fit(take, &inputs, &mut models, opts.soft_tissue_ridge, stride)
+        else {
+            warnings.push("soft-tissue refit: the normal equations are singular; kept the plain fit".into());
+            return Refit { accepted: None, warnings };
+        };
+        let st = crate::sta::SoftTissue { sensors: models.clone(), rms_gap_before: before, rms_gap_after: after };
+        let compensated = st.compensate(take);
+        let gaps: Vec<f64> =
+            sensored_joints.par_iter().zip(&vectors).map(|(&c, &(cp, lc))| gap_of(&compensated, c, cp, lc)).collect();
+        let worse: Vec<usize> = (0..sensored_joints.len())
+            .filter(|&k| gaps[k] > plain[k] * (1.0 + REFIT_TOLERANCE) + REFIT_SLACK)
+            .collect();
+        if worse.is_empty() {
+            if !rejected.is_empty() {
+                warnings.push(format!(
+                    "soft-tissue refit: no model for {} (it opened the gap of another joint); those sensors are taken as rigid",
+                    rejected.join(", ")
+                ));
+            }
+            for (&c, (cp, lc)) in sensored_joints.iter().zip(vectors) {
+                let j = joints[c].as_mut().unwrap();
+                j.in_parent = cp;
+                j.in_child = lc;
+            }
+            let mut st = st;
+            for m in st.sensors.iter_mut() {
+                let (sum, n) = (0..take.frames)
+                    .filter_map(|f| m.offset(take, f))
+                    .fold((0.0, 0usize), |(s, n), d| (s + d.length_squared(), n + 1));
+                m.rms = (sum / n.max(1) as f64).sqrt();
+            }
+            return Refit { accepted: Some((st, compensated)), warnings };
+        }
+        let bad: Vec<usize> = worse.iter().flat_map(|&k| [pairs[k].0, pairs[k].1]).collect();
+        let n_before = models.len();
+        models.retain(|m| {
+            let drop = bad.contains(&m.sensor);
+            if drop {
+                rejected.push(take.sensors[m.sensor].clone());
+            }
+            !drop
+        });
+        if models.len() == n_before {
+            // the worse joints have no model of their own: the refit of the
+            // others moved them; keep the plain fit
+            break;
+        }
+    }
+    if !rejected.is_empty() {
+        warnings.push(
+            "soft-tissue refit: every model opened the gap of another joint; all sensors are taken as rigid".into(),
+        );
+    }
+    Refit { accepted: None, warnings }
+}
+
 /// The child along the bone's own axis: the first child whose rest direction
 /// equals the segment's, else the first child.
 pub fn primary_child(t: &Template, s: usize) -> Option<usize> {
@@ -495,46 +629,15 @@ fn calibrate_clean(
     let mut soft_tissue = crate::sta::SoftTissue::default();
     let compensated;
     let take = if opts.soft_tissue && !sensored_joints.is_empty() {
-        let stride = ((take.fps / 30.0).round() as usize).max(1);
-        let mut models = crate::sta::models_for(take, &joints, &sensor, stride);
-        let inputs: Vec<crate::sta::JointInput> = sensored_joints
-            .iter()
-            .zip(&pairs)
-            .zip(&spectra)
-            .map(|((&c, &(ps, cs)), (sp, drop))| crate::sta::JointInput {
-                joint: joints[c].as_ref().unwrap(),
-                parent_sensor: ps,
-                child_sensor: cs,
-                spectrum: sp,
-                undetermined: *drop,
-            })
-            .collect();
-        match crate::sta::fit(take, &inputs, &mut models, opts.soft_tissue_ridge, stride) {
-            Some((vectors, before, after)) => {
-                for (&c, (cp, lc)) in sensored_joints.iter().zip(vectors) {
-                    let j = joints[c].as_mut().unwrap();
-                    j.in_parent = cp;
-                    j.in_child = lc;
-                }
-                soft_tissue = crate::sta::SoftTissue { sensors: models, rms_gap_before: before, rms_gap_after: after };
-                compensated = soft_tissue.compensate(take);
-                for m in soft_tissue.sensors.iter_mut() {
-                    let mut sum = 0.0;
-                    let mut n = 0usize;
-                    for f in 0..take.frames {
-                        if let Some(d) = m.offset(take, f) {
-                            sum += d.length_squared();
-                            n += 1;
-                        }
-                    }
-                    m.rms = (sum / n.max(1) as f64).sqrt();
-                }
+        let refit = soft_tissue_refit(take, &mut joints, &sensor, &sensored_joints, &pairs, &spectra, opts);
+        warnings.extend(refit.warnings);
+        match refit.accepted {
+            Some((st, comp)) => {
+                soft_tissue = st;
+                compensated = comp;
                 &compensated
             }
-            None => {
-                warnings.push("soft-tissue refit: the normal equations are singular; kept the plain fit".into());
-                take
-            }
+            None => take,
         }
     } else {
         take
@@ -611,17 +714,7 @@ fn calibrate_clean(
         .par_iter()
         .map(|&c| {
             let j = joints[c].as_ref().unwrap();
-            let (i, k) = (sensor[j.parent].unwrap(), sensor[c].unwrap());
-            let (mut sum, mut n) = (0.0, 0usize);
-            for f in 0..take.frames {
-                if take.is_valid(f, i) && take.is_valid(f, k) {
-                    let a = take.position(f, i) + take.rotation(f, i) * j.in_parent;
-                    let b = take.position(f, k) + take.rotation(f, k) * j.in_child;
-                    sum += (a - b).length_squared();
-                    n += 1;
-                }
-            }
-            (sum / n.max(1) as f64).sqrt()
+            rms_gap(take, sensor[j.parent].unwrap(), sensor[c].unwrap(), j.in_parent, j.in_child)
         })
         .collect();
     for (&c, g) in sensored_joints.iter().zip(gaps) {

@@ -17,6 +17,7 @@ pub mod connect;
 pub mod error;
 pub mod export;
 pub mod gltf_out;
+pub mod landmarks;
 pub mod lstsq;
 pub mod math;
 pub mod mesh;

@@ -156,20 +156,22 @@ pub fn fit(
                 gj: [Vec3::ZERO; M + 1],
                 dd: 0.0,
             };
-            let psi = |m: Option<&SensorModel>, f: usize| -> Option<([f64; M + 1], usize)> {
+            // ψ = [1, φ]; where the model's other sensor is missing the
+            // compensation leaves the sensor where it is, and the fit sees
+            // the same: φ = 0
+            let psi = |m: Option<&SensorModel>, f: usize| -> ([f64; M + 1], usize) {
                 let mut out = [0.0; M + 1];
                 out[0] = 1.0;
                 match m {
-                    None => Some((out, 1)),
+                    None => (out, 1),
                     Some(m) => {
-                        if !(take.is_valid(f, m.sensor) && take.is_valid(f, m.parent_sensor)) {
-                            return None;
+                        if take.is_valid(f, m.sensor) && take.is_valid(f, m.parent_sensor) {
+                            let q = quat_from_mat(
+                                &(take.rotation(f, m.parent_sensor).transpose() * take.rotation(f, m.sensor)),
+                            );
+                            out[1..].copy_from_slice(&m.features(q));
                         }
-                        let q = quat_from_mat(
-                            &(take.rotation(f, m.parent_sensor).transpose() * take.rotation(f, m.sensor)),
-                        );
-                        out[1..].copy_from_slice(&m.features(q));
-                        Some((out, M + 1))
+                        (out, M + 1)
                     }
                 }
             };
@@ -177,7 +179,7 @@ pub fn fit(
                 if !(take.is_valid(f, i) && take.is_valid(f, j)) {
                     continue;
                 }
-                let (Some((pi, ni)), Some((pj, nj))) = (psi(mi, f), psi(mj, f)) else { continue };
+                let ((pi, ni), (pj, nj)) = (psi(mi, f), psi(mj, f));
                 let (ri, rj) = (take.rotation(f, i), take.rotation(f, j));
                 let d = take.position(f, j) - take.position(f, i);
                 let sij = ri.transpose() * rj;

@@ -347,6 +347,12 @@ pub fn warn_calibration(py: Python<'_>, cal: &Calibration) -> PyResult<()> {
 /// tpose_frame : int, optional
 ///     ``--tpose-frame``: the frame whose pose defines the rest T-pose;
 ///     default: the frame closest to a T-pose.
+/// no_soft_tissue : bool, default False
+///     ``--no-soft-tissue``: take every sensor as rigid on its bone (no
+///     soft-tissue refit of step 1). The refit is kept only when it closes
+///     the gaps without opening another joint's; a leaf joint cannot tell a
+///     sliding sensor from a shifted centre, so for a three-segment arm this
+///     is the safer choice.
 ///
 /// Returns
 /// -------
@@ -370,7 +376,7 @@ pub fn warn_calibration(py: Python<'_>, cal: &Calibration) -> PyResult<()> {
 /// The work runs with the GIL released; results are bitwise the same for
 /// any ``threads``.
 #[pyfunction]
-#[pyo3(signature = (take, template=None, *, up="+y", threads=None, stride=1, min_rotation=0.0, tpose_frame=None))]
+#[pyo3(signature = (take, template=None, *, up="+y", threads=None, stride=1, min_rotation=0.0, tpose_frame=None, no_soft_tissue=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn calibrate(
     py: Python<'_>,
@@ -381,9 +387,10 @@ pub fn calibrate(
     stride: i64,
     min_rotation: f64,
     tpose_frame: Option<i64>,
+    no_soft_tissue: bool,
 ) -> PyResult<PyCalibration> {
     let template = template::resolve(template)?;
-    let step1 = Step1 { up: up.to_string(), stride, min_rotation, tpose_frame };
+    let step1 = Step1 { up: up.to_string(), stride, min_rotation, tpose_frame, no_soft_tissue };
     let opts = step1.to_core()?;
     let t = &take.inner;
     let cal = crate::run(py, options::threads(threads)?, || bodycal_core::calibration::calibrate(t, &template, &opts))?;

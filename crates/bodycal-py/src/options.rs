@@ -52,19 +52,21 @@ pub fn fps(fps: Option<f64>) -> PyResult<Option<f64>> {
     }
 }
 
-/// The step-1 options (`--up`, `--stride`, `--min-rotation`, `--tpose-frame`).
+/// The step-1 options (`--up`, `--stride`, `--min-rotation`, `--tpose-frame`,
+/// `--no-soft-tissue`).
 pub struct Step1 {
     pub up: String,
     pub stride: i64,
     pub min_rotation: f64,
     pub tpose_frame: Option<i64>,
+    pub no_soft_tissue: bool,
 }
 
 impl Step1 {
     /// True when the frame-selection options keep their defaults (`up` also
     /// orients the glTF character, so it may differ with a given subject).
     pub fn selection_is_default(&self) -> bool {
-        self.stride == 1 && self.min_rotation == 0.0 && self.tpose_frame.is_none()
+        self.stride == 1 && self.min_rotation == 0.0 && self.tpose_frame.is_none() && !self.no_soft_tissue
     }
 
     pub fn to_core(&self) -> PyResult<CalibrateOptions> {
@@ -80,6 +82,7 @@ impl Step1 {
             min_rotation_deg: self.min_rotation,
             tpose_frame: self.tpose_frame.map(|f| count("tpose_frame", f, 0)).transpose()?,
             up,
+            soft_tissue: !self.no_soft_tissue,
             ..Default::default()
         })
     }

@@ -1,0 +1,78 @@
+//! `bodycal-rs landmarks`: the markdown tables of docs/recordings.md
+//! ("Checked against real anatomy") and its errors.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn data(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data").join(name)
+}
+
+fn landmarks(args: &[&str]) -> (Option<i32>, String, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_bodycal-rs")).arg("landmarks").args(args).output().unwrap();
+    (o.status.code(), String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+#[test]
+fn racing_full_trial_tables_and_errors() {
+    let file = data("c3d/kineticstoolkit/kinematics_racing_full.c3d");
+    let template = data("templates/racing_arm.toml");
+    let (f, t) = (file.to_str().unwrap(), template.to_str().unwrap());
+    let elbow = "--joint=r_elbow=LateralEpicondyleR,MedialEpicondyleR";
+    let (code, out, err) =
+        landmarks(&[f, "--template", t, elbow, "--joint", "r_wrist=RadialStyloidR,UlnarStyloidR", "--replicates", "4"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(out.contains("4 replicates of 70-frame blocks, each recalibrated"), "{out}");
+    for fit in ["bodycal", "bodycal, no soft tissue", "plain eq. (6)"] {
+        for joint in ["r_elbow | LateralEpicondyleR+MedialEpicondyleR", "r_wrist | RadialStyloidR+UlnarStyloidR"] {
+            assert!(out.contains(&format!("| {joint} | {fit} | ball | ")), "{joint} {fit}:\n{out}");
+        }
+    }
+    assert!(out.contains("| MedialEpicondyleR | r_upperarm | 700 | 0.0 | 0.0 |"), "{out}");
+    // a misspelt landmark, a malformed spec, a tracker CSV without markers: exit 2 with the reason
+    let (code, _, err) = landmarks(&[f, "--template", t, "--joint", "r_elbow=LateralEpicondyleR,MedialEpicondyl"]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("landmark \"MedialEpicondyl\" of joint r_elbow is not in the file"), "{err}");
+    let (code, _, err) = landmarks(&[f, "--template", t, "--joint", "r_elbow"]);
+    assert!(code == Some(2) && err.contains("expected JOINT=MARKER_A,MARKER_B or JOINT=MARKER"), "{err}");
+    let csv = data("tracker6dof/vr-trackers/000_tracker_data_record.csv");
+    let vr = data("templates/vr_wrist.toml");
+    let (code, _, err) = landmarks(&[
+        csv.to_str().unwrap(),
+        "--template",
+        vr.to_str().unwrap(),
+        "--column-map",
+        "vr-trackers",
+        "--joint",
+        "r_wrist=A,B",
+    ]);
+    assert!(code == Some(2) && err.contains("no marker positions, so no landmarks"), "{err}");
+}
+
+/// `--no-soft-tissue` takes every sensor as rigid: on the three-segment racing arm the refit
+/// passes its acceptance test (it closes the gaps) yet moves the wrist away from the styloids,
+/// so the flag is what a user of such a rig needs (docs/recordings.md).
+#[test]
+fn no_soft_tissue_flag_keeps_the_plain_sensors() {
+    let file = data("c3d/kineticstoolkit/kinematics_racing_full.c3d");
+    let template = data("templates/racing_upperarm.toml");
+    let dir = tempfile::tempdir().unwrap();
+    let models = |extra: &[&str], name: &str| -> usize {
+        let out = dir.path().join(name);
+        let o = Command::new(env!("CARGO_BIN_EXE_bodycal-rs"))
+            .arg("calibrate")
+            .arg(&file)
+            .arg("--template")
+            .arg(&template)
+            .args(extra)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+        json["model"]["soft_tissue"]["sensors"].as_array().map_or(0, |a| a.len())
+    };
+    assert!(models(&[], "default.json") > 0, "the refit is accepted on this rig by default");
+    assert_eq!(models(&["--no-soft-tissue"], "rigid.json"), 0);
+}

@@ -1,0 +1,266 @@
+//! Real recordings checked against real anatomy (issue #8): kineticstoolkit's
+//! wheelchair-racing trial with its probed landmarks, the basketball sprint's
+//! 4-marker elbow, the SteamVR wrist. docs/recordings.md, "Checked against
+//! real anatomy", has the tables and the commands; the numbers pinned here
+//! were measured with them (in comments: the measured value).
+
+use bodycal_core::c3d::{read_c3d, C3dOptions};
+use bodycal_core::calibration::{calibrate, CalibrateOptions, JointKind};
+use bodycal_core::landmarks::{check, probe_tips, standard_fits, CheckOptions, LandmarkPair, LandmarkReport};
+use bodycal_core::math::Vec3;
+use bodycal_core::recording::read_recording;
+use bodycal_core::take::ReadOptions;
+use bodycal_core::template::Template;
+use std::path::{Path, PathBuf};
+
+fn data(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data").join(rel)
+}
+
+fn c3d(name: &str) -> PathBuf {
+    data(&format!("c3d/kineticstoolkit/{name}.c3d"))
+}
+
+fn template(name: &str) -> Template {
+    Template::from_file(&data(&format!("templates/{name}.toml"))).unwrap()
+}
+
+fn close(a: Vec3, b: [f64; 3]) -> bool {
+    (a - Vec3::from(b)).length() < 1e-6
+}
+
+const LANDMARKS: [&str; 6] =
+    ["LateralEpicondyleR", "MedialEpicondyleR", "OlecraneR", "RadialStyloidR", "UlnarStyloidR", "AcromionR"];
+
+#[test]
+fn racing_full_trial_reads_like_ezc3d_with_its_landmarks() {
+    let r = read_c3d(&c3d("kinematics_racing_full"), &C3dOptions::default()).unwrap();
+    assert_eq!((r.labels.len(), r.frames, r.units_scale_to_m), (46, 700, 1.0));
+    assert!((r.rate - 69.99261474609375).abs() < 1e-9);
+    assert_eq!(&r.labels[41..], ["AcromionR", "MedialEpicondyleR", "OlecraneR", "RadialStyloidR", "UlnarStyloidR"]);
+    // every landmark in every frame
+    for l in LANDMARKS {
+        let m = r.marker_index(l).unwrap();
+        assert!((0..r.frames).all(|f| r.point(f, m).is_finite()), "{l}");
+    }
+    // ezc3d 1.7: c['data']['points'][:3, labels.index(...), 123]
+    let at = |l: &str| r.point(123, r.marker_index(l).unwrap());
+    assert!(close(at("MedialEpicondyleR"), [-0.522974967956543, 0.9868893027305603, 0.2357558310031891]));
+    assert!(close(at("RadialStyloidR"), [-0.5864843726158142, 0.7741188406944275, 0.13326911628246307]));
+    assert!(close(at("LateralEpicondyleR"), [-0.4472375810146332, 0.9625439643859863, 0.25665149092674255]));
+    let missing = r.points.iter().filter(|p| p.is_nan()).count();
+    assert_eq!(missing, 6384); // ezc3d: 6384 NaN points (the probe is absent: 6 x 700)
+}
+
+/// The probe of the racing files (kineticstoolkit's `tests/test_kinematics_reconstruction.py`,
+/// Apache-2.0): its markers in the probe's frame, whose origin is the tip (m).
+const PROBE: [[f64; 3]; 6] = [
+    [0.0021213, -0.0158328, 0.0864285],
+    [0.0021213, 0.0158508, 0.0864285],
+    [0.0020575, 0.0160096, 0.1309445],
+    [0.0021213, 0.0161204, 0.1754395],
+    [0.0017070, -0.0155780, 0.1753805],
+    [0.0017762, -0.0156057, 0.1308888],
+];
+
+/// The full trial's landmarks are the probing trials' probe tips, fixed in
+/// one cluster's frame: reproduced here to a fraction of a millimetre.
+#[test]
+fn probing_trials_give_the_full_trials_landmarks() {
+    let t = template("racing_arm");
+    let (full, info) = read_recording(&c3d("kinematics_racing_full"), &ReadOptions::default(), &t, None).unwrap();
+    let frec = info.markers.unwrap();
+    let local = |take: &bodycal_core::take::Take, s: usize, f: usize, x: Vec3| {
+        take.rotation(f, s).transpose() * (x - take.position(f, s))
+    };
+    let probe: Vec<Vec3> = PROBE.iter().map(|p| Vec3::from(*p)).collect();
+    let labels = ["Probe1", "Probe2", "Probe3", "Probe4", "Probe5", "Probe6"];
+    // (trial, landmark, cluster sensor column, measured: tip scatter mm, distance to the full trial's landmark mm)
+    for (trial, landmark, s, scatter_mm, diff_mm) in [
+        ("medial_epicondyle", "MedialEpicondyleR", 1, 0.35f64, 0.01),
+        ("radial_styloid", "RadialStyloidR", 2, 0.99, 0.21),
+        ("ulnar_styloid", "UlnarStyloidR", 2, 0.50, 0.06),
+    ] {
+        let (take, info) =
+            read_recording(&c3d(&format!("kinematics_racing_probing_{trial}_R")), &ReadOptions::default(), &t, None)
+                .unwrap();
+        let rec = info.markers.unwrap();
+        let tips = probe_tips(&rec, &labels, &probe).unwrap();
+        let pts: Vec<Vec3> = (0..take.frames)
+            .filter(|&f| take.is_valid(f, s) && tips[f].0.is_finite())
+            .map(|f| {
+                assert!(tips[f].1 < 0.5e-3, "{trial} frame {f}: probe fit {} m", tips[f].1);
+                local(&take, s, f, tips[f].0)
+            })
+            .collect();
+        assert_eq!(pts.len(), 140, "{trial}: the probe is seen in every frame");
+        let mean = pts.iter().copied().sum::<Vec3>() / pts.len() as f64;
+        let scatter = (pts.iter().map(|p| (*p - mean).length_squared()).sum::<f64>() / pts.len() as f64).sqrt();
+        // in the full trial the landmark is rigid in that cluster's frame
+        let m = frec.marker_index(landmark).unwrap();
+        let fl: Vec<Vec3> = (0..full.frames).map(|f| local(&full, s, f, frec.point(f, m))).collect();
+        assert!(fl.iter().all(|p| (*p - fl[0]).length() < 0.05e-3), "{landmark} moves in {}", full.sensors[s]);
+        let diff = (mean - fl[0]).length();
+        eprintln!(
+            "{trial}: tip scatter {:.2} mm, {:.2} mm from the full trial's {landmark}",
+            scatter * 1e3,
+            diff * 1e3
+        );
+        assert!(scatter * 1e3 < 2.0 * scatter_mm.max(0.5), "{trial}: scatter {} mm", scatter * 1e3);
+        assert!(diff * 1e3 < diff_mm + 0.3, "{trial}: {} mm", diff * 1e3);
+    }
+}
+
+fn racing_report(replicates: usize) -> LandmarkReport {
+    let t = template("racing_arm");
+    let (take, info) = read_recording(&c3d("kinematics_racing_full"), &ReadOptions::default(), &t, None).unwrap();
+    let pairs = [
+        LandmarkPair::parse("r_elbow=LateralEpicondyleR,MedialEpicondyleR").unwrap(),
+        LandmarkPair::parse("r_wrist=RadialStyloidR,UlnarStyloidR").unwrap(),
+    ];
+    let fits = standard_fits(&CalibrateOptions::default());
+    check(&take, &t, info.markers.as_ref().unwrap(), &pairs, &fits, &CheckOptions { replicates, ..Default::default() })
+        .unwrap()
+}
+
+#[test]
+fn racing_full_functional_vs_anatomical_centres() {
+    let r = racing_report(40);
+    eprintln!("{}", r.markdown());
+    let mm = |fit: &str, joint: &str| r.get(fit, joint).unwrap().distance.median * 1000.0;
+    // the seed's plain fit: 12.9 mm (elbow) and 23.0 mm (wrist), as issue #8 says
+    let (pe, pw) = (mm("plain eq. (6)", "r_elbow"), mm("plain eq. (6)", "r_wrist"));
+    assert!((12.0..14.0).contains(&pe) && (22.0..24.0).contains(&pw), "{pe} {pw}");
+    // bodycal without the soft-tissue refit: the wrist's outlier rejection
+    // brings it closer (measured 22.0 mm); the elbow has no outliers (12.9 mm)
+    let (ne, nw) = (mm("bodycal, no soft tissue", "r_elbow"), mm("bodycal, no soft tissue", "r_wrist"));
+    assert!(nw < pw - 0.5 && nw < 23.0, "{nw} vs {pw}");
+    assert!(ne < pe + 0.05 && ne < 13.5, "{ne} vs {pe}");
+    // where the plain fit's difference lies (functional minus anatomical, mm):
+    // elbow 9.3 lateral along the epicondyle line, wrist 13.9 towards the
+    // ulna and 11.4 distal of the styloid line
+    let c = |fit: &str, joint: &str, k: usize| r.get(fit, joint).unwrap().components[k].median * 1000.0;
+    assert!((7.0..12.0).contains(&c("plain eq. (6)", "r_elbow", 0)));
+    assert!((-17.0..-11.0).contains(&c("plain eq. (6)", "r_wrist", 0)));
+    assert!((8.0..15.0).contains(&c("plain eq. (6)", "r_wrist", 1)));
+    // the flexion axis (least-determined direction) vs the epicondyle line: 28.3 deg
+    let angle = r.get("plain eq. (6)", "r_elbow").unwrap().axis_angle_deg.median;
+    assert!((20.0..35.0).contains(&angle), "{angle}");
+    for ch in &r.checks {
+        for i in [&ch.distance, &ch.from_axis, &ch.along_axis, &ch.components[0], &ch.components[1]] {
+            assert!(i.contains_median(), "{} {}: {i:?}", ch.fit, ch.joint);
+        }
+    }
+    assert_eq!(r.failed_replicates, 0);
+    // landmark scatter: reconstructed points are rigid in their cluster's frame,
+    // the palpated lateral epicondyle moves 12.1 mm rms in the upper arm's
+    let sp = |l: &str, seg: &str| {
+        r.spreads.iter().find(|s| s.landmark == l && s.segment == seg).map(|s| s.rms * 1000.0).unwrap()
+    };
+    assert!(sp("MedialEpicondyleR", "r_upperarm") < 0.05);
+    assert!(sp("RadialStyloidR", "r_forearm") < 0.05 && sp("UlnarStyloidR", "r_forearm") < 0.05);
+    assert!((8.0..16.0).contains(&sp("LateralEpicondyleR", "r_upperarm")));
+}
+
+/// bodycal's default calibration against the seed's plain fit on this
+/// trial: no joint farther from its anatomical centre, the wrist closer.
+/// The soft-tissue refit's acceptance test rejects the models here (the
+/// upper arm's model, a function of the shoulder rotation, would take up the
+/// skin-mounted scapula cluster's 16 mm gap and open the elbow's gap from
+/// 7.3 to 10.2 mm, moving the elbow 35 mm from the epicondyles), so every
+/// sensor is taken as rigid. docs/recordings.md, "Checked against real
+/// anatomy".
+#[test]
+fn racing_full_bodycal_default_is_no_worse_than_the_plain_fit() {
+    let r = racing_report(0);
+    for joint in ["r_elbow", "r_wrist"] {
+        let (b, p) = (r.get("bodycal", joint).unwrap(), r.get("plain eq. (6)", joint).unwrap());
+        assert!(b.distance.median <= p.distance.median + 0.2e-3, "{joint}: {:?} vs {:?}", b.distance, p.distance);
+    }
+    let (b, p) = (r.get("bodycal", "r_wrist").unwrap(), r.get("plain eq. (6)", "r_wrist").unwrap());
+    assert!(b.distance.median < p.distance.median - 0.5e-3, "{:?} vs {:?}", b.distance, p.distance);
+    // and the calibration says why its sensors are rigid
+    let t = template("racing_arm");
+    let (take, _) = read_recording(&c3d("kinematics_racing_full"), &ReadOptions::default(), &t, None).unwrap();
+    let cal = calibrate(&take, &t, &CalibrateOptions::default()).unwrap();
+    assert!(cal.soft_tissue.sensors.is_empty(), "{:?}", cal.soft_tissue.sensors.len());
+    assert!(cal.warnings.iter().any(|w| w.contains("opened the gap of another joint")), "{:?}", cal.warnings);
+}
+
+#[test]
+fn basket_sprint_elbow_is_a_ball_with_a_dominant_flexion() {
+    let t = template("basket_arm");
+    let path = c3d("kinematics_basket_sprint_1300_900");
+    let (take, info) = read_recording(&path, &ReadOptions::default(), &t, None).unwrap();
+    let rec = info.markers.as_ref().unwrap();
+    assert_eq!((rec.labels.len(), rec.frames, rec.rate), (26, 900, 120.0));
+    assert_eq!(rec.points.iter().filter(|p| p.is_nan()).count(), 4303); // ezc3d: 4303
+    let m = rec.marker_index("BodyL:LateralEpicondyleL").unwrap();
+    assert!(close(rec.point(60, m), [-4.257456302642822, 0.44293487071990967, 0.853924572467804])); // ezc3d
+                                                                                                    // cluster residuals, rms over the fitted frames: upper arm 0.6 mm, forearm 2.3 mm
+    let rms: Vec<f64> = info.clusters.iter().map(|c| c.rms() * 1000.0).collect();
+    eprintln!("basket cluster rms (mm): {rms:?}");
+    assert!(rms[0] < 1.0 && rms[1] < 3.0, "{rms:?}");
+    let cal = calibrate(&take, &t, &CalibrateOptions::default()).unwrap();
+    let j = cal.joint("l_elbow").unwrap();
+    let fit = j.fit.as_ref().unwrap();
+    eprintln!("basket l_elbow: {:?}, angles {:?}, rms gap {:?}", j.kind, fit.angles_deg, j.rms_gap_ls);
+    // not a hinge: the forearm cluster, about 20 cm from the elbow, also
+    // pronates (least-seen direction 9.3 deg rms, next 19.1 deg)
+    assert_eq!(j.kind, JointKind::Ball);
+    assert!(fit.angles_deg[0] > 5.0 && fit.angles_deg[0] < 0.6 * fit.angles_deg[1], "{:?}", fit.angles_deg);
+    assert!(fit.rom_deg > 100.0, "{}", fit.rom_deg);
+    // rms gap 17.1 mm
+    assert!(j.rms_gap_ls.unwrap() < 0.020, "{:?}", j.rms_gap_ls);
+}
+
+#[test]
+fn vr_trackers_wrist_offsets() {
+    let t = template("vr_wrist");
+    let csv = data("tracker6dof/vr-trackers/000_tracker_data_record.csv");
+    let (take, _) = read_recording(&csv, &ReadOptions::default(), &t, Some(Path::new("vr-trackers"))).unwrap();
+    let plain = CalibrateOptions { classify: false, robust: false, soft_tissue: false, ..Default::default() };
+    let (cal, p) = (calibrate(&take, &t, &CalibrateOptions::default()).unwrap(), calibrate(&take, &t, &plain).unwrap());
+    let (j, jp) = (cal.joint("r_wrist").unwrap(), p.joint("r_wrist").unwrap());
+    eprintln!("vr r_wrist bodycal: {:?} {:?} gap {:?}", j.in_parent, j.in_child, j.rms_gap_ls);
+    eprintln!("vr r_wrist plain:   {:?} {:?} gap {:?}", jp.in_parent, jp.in_child, jp.rms_gap_ls);
+    // plain eq. (6), also fitted with numpy in tests/test_real_vr.py: 18.9 mm rms gap,
+    // the wrist 0.222 m along the lower-arm tracker's +x and 0.070 m behind the controller
+    assert!(
+        close_mm(jp.in_parent, [0.2220, 0.0222, 0.0013], 0.5) && close_mm(jp.in_child, [-0.0702, 0.0450, 0.0170], 0.5)
+    );
+    assert!((jp.rms_gap_ls.unwrap() - 0.0189).abs() < 0.0005);
+    // bodycal: a ball, 30 outlier samples left out, 18.3 mm, within 2 mm of the plain fit
+    assert_eq!(j.kind, JointKind::Ball);
+    assert!((j.in_parent - jp.in_parent).length() < 0.002 && (j.in_child - jp.in_child).length() < 0.002);
+    assert!(j.rms_gap_ls.unwrap() < jp.rms_gap_ls.unwrap());
+}
+
+fn close_mm(a: Vec3, b: [f64; 3], tol_mm: f64) -> bool {
+    (a - Vec3::from(b)).length() * 1000.0 < tol_mm
+}
+
+#[test]
+fn landmark_checks_name_what_is_wrong() {
+    let t = template("racing_arm");
+    let (take, info) = read_recording(&c3d("kinematics_racing_full"), &ReadOptions::default(), &t, None).unwrap();
+    let rec = info.markers.unwrap();
+    let run = |spec: &str| {
+        check(&take, &t, &rec, &[LandmarkPair::parse(spec).unwrap()], &[], &CheckOptions::default())
+            .unwrap_err()
+            .to_string()
+    };
+    let e = run("r_elbow=LateralEpicondyleR,MedialEpicondylR");
+    assert!(
+        e.contains(
+            "landmark \"MedialEpicondylR\" of joint r_elbow is not in the file; did you mean \"MedialEpicondyleR\"?"
+        ),
+        "{e}"
+    );
+    let e = run("r_knee=A,B");
+    assert!(e.contains("joint \"r_knee\" is not a joint between two segments") && e.contains("r_elbow"), "{e}");
+    // a take of other frames than the markers' is refused
+    let short = take.slice(0, 10);
+    let e = check(&short, &t, &rec, &[], &[], &CheckOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("the markers have 700 frames, the take 10"), "{e}");
+}
