@@ -176,7 +176,8 @@ pub fn simulate(
     if !(0.0..=45.0).contains(&shrug) {
         return Err(invalid(format!("shrug must be between 0 and 45 degrees, got {shrug}")));
     }
-    let opts = SimulateOptions { noise: options::noise(noise)?, seed, bvh_scale, shrug_deg: shrug, ..Default::default() };
+    let opts =
+        SimulateOptions { noise: options::noise(noise)?, seed, bvh_scale, shrug_deg: shrug, ..Default::default() };
     let (take, truth) = crate::run(py, None, || {
         let motion = sim::read_motions(&paths)?;
         sim::simulate(&motion, &opts)
