@@ -707,6 +707,47 @@ fn calibrate_clean(
 
     // -- segments, lengths, rest pose
     segs = build_segments(template, &sensor, &joints);
+    // a root with fewer than two fitted child joints (a partial skeleton: the
+    // scapula above the shoulder, the upper arm of an arm rig) would sit on
+    // its only child joint, a bone of length 0. Its proximal joint goes to the
+    // template's root prior: fitted to the subject like a fixed joint's centre
+    // when the priors are anchored on three or more fitted joints (rotation
+    // by Kabsch); otherwise on the line from the child joint through the root
+    // sensor (a sensor sits on its bone, between its joints), at the priors'
+    // distance scaled to the subject. That line is only as good as the
+    // sensor's place: on the racing arm the cluster sits 24 degrees off the
+    // humerus, so the shoulder lands 13 cm from the functional one, with the
+    // bone length within 2 cm (docs/recordings.md).
+    let fitted_children: Vec<usize> = template.segments[0]
+        .children
+        .iter()
+        .copied()
+        .filter(|&c| template.segments[c].chain.is_none())
+        .filter(|&c| joints[c].as_ref().is_some_and(|j| j.fit.is_some() && j.kind != JointKind::Fixed))
+        .collect();
+    if let (&[c], Some(root_prior)) = (fitted_children.as_slice(), template.root_prior) {
+        let anchors = template
+            .prior_fit
+            .iter()
+            .filter_map(|n| template.joint_index(n))
+            .filter(|&s| resolved[s] && joints[s].is_some() && template.segments[s].prior.is_some())
+            .count();
+        let x_c = joints[c].as_ref().map(|j| j.in_parent).unwrap_or(Vec3::ZERO);
+        let placed = if anchors >= 3 {
+            local_at(0, prior_map.apply(root_prior))
+        } else {
+            let v = -x_c;
+            let towards_sensor = v.try_normalize().filter(|_| v.length() > 0.01);
+            template.segments[c]
+                .prior
+                .zip(towards_sensor)
+                .map(|(prior_c, d)| x_c + d * (root_prior - prior_c).length() * prior_scale)
+        };
+        if let Some(p) = placed {
+            segs[0].proximal = p;
+            segs[0].length = segs[0].primary_end().map_or(0.0, |e| lstsq::bone_length(p, e));
+        }
+    }
     compute_rest(take, template, &sensor, &joints, &mut segs, k0, heading, &chain_bone_lengths);
 
     // -- rms gaps after step 1

@@ -464,3 +464,89 @@ fn demo_take_figures() {
         eprintln!("  mean ratio {:.4}; notes {:?}", report.mean_ratio, report.notes);
     }
 }
+
+/// A partial skeleton from a real recording (issue 8): the kineticstoolkit racing arm (scapula,
+/// upper arm, forearm, glove clusters of a C3D file) solves into every output, the BVH and the
+/// glTF rooted at the topmost segment's joint with the template's joint names, the same motion
+/// in both, and a root bone of non-zero length (the root prior placed on the subject).
+#[test]
+fn partial_arm_skeleton_from_a_c3d_file_writes_every_output() {
+    use bodycal_core::bvh_read::BvhMotion;
+    let template = Template::from_file(&common::data("templates/racing_arm.toml")).unwrap();
+    let file = common::data("c3d/kineticstoolkit/kinematics_racing_full.c3d");
+    let (take, _) = bodycal_core::recording::read_recording(&file, &Default::default(), &template, None).unwrap();
+    let sol = pipeline::solve(&take, &template, &SolveOptions::default(), &NoProgress).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let written = pipeline::write_outputs(&sol, dir.path()).unwrap();
+    let names: Vec<String> = written.iter().map(|p| p.file_name().unwrap().to_string_lossy().into_owned()).collect();
+    assert_eq!(names, ["motion.bvh", "calibration.json", "character.glb", "report.html"]);
+
+    // BVH: ROOT = the scapula's joint, then the chain down to the wrist's End Site
+    let bvh = BvhMotion::read(&dir.path().join("motion.bvh")).unwrap();
+    let joints: Vec<&str> = bvh.joints.iter().map(|j| j.name.as_str()).collect();
+    assert_eq!(joints, ["r_acromioclavicular", "r_shoulder", "r_elbow", "r_wrist", "r_wrist_end"]);
+    assert_eq!(bvh.frames, 700);
+    assert_eq!(bvh.joints[0].channels.len(), 6);
+    // the scapula bone: acromioclavicular to glenohumeral, 5-20 cm
+    let scapula = bvh.joints[1].offset.length();
+    assert!((0.05..0.2).contains(&scapula), "scapula bone {scapula} m");
+    assert!((scapula - sol.calibration.segments[0].length).abs() < 1e-6);
+    // the file's forward kinematics are the solution's joint centres
+    let (mut pos, mut rot) = (Vec::new(), Vec::new());
+    let mut worst: f64 = 0.0;
+    for f in (0..bvh.frames).step_by(7) {
+        bvh.forward_kinematics(f, &mut pos, &mut rot);
+        for (s, p) in sol.joint_positions(f).iter().enumerate() {
+            worst = worst.max((pos[s] - *p).length());
+        }
+    }
+    assert!(worst < 0.01 * MM, "BVH vs solution: {:.4} mm", worst / MM);
+
+    // glTF: the same hierarchy and motion
+    let rb = read_back(&dir.path().join("character.glb"));
+    assert_eq!(rb.node("r_acromioclavicular"), 0);
+    assert_eq!(rb.parents[0], None);
+    for (child, parent) in [("r_shoulder", "r_acromioclavicular"), ("r_elbow", "r_shoulder"), ("r_wrist", "r_elbow")] {
+        assert_eq!(rb.parents[rb.node(child)], Some(rb.node(parent)));
+    }
+    assert_eq!(rb.times.len(), 700);
+    let worst = largest_joint_difference(&sol, &rb, Quat::IDENTITY, (0..sol.frames).step_by(37));
+    assert!(worst <= 0.1 * MM, "glTF vs BVH: {:.4} mm", worst / MM);
+    // every bone carries a piece of the default character
+    let pieces = rb.pieces();
+    for seg in &sol.calibration.template.segments {
+        let j = rb.skin_joints.iter().position(|&n| n == rb.node(&seg.joint)).unwrap();
+        assert!(!pieces[j].is_empty(), "no mesh on {}", seg.joint);
+    }
+
+    // the report: the arm's joints in its table, no full-body-only content missing a joint
+    let html = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
+    for j in ["r_shoulder", "r_elbow", "r_wrist"] {
+        assert!(html.contains(j), "{j} not in the report");
+    }
+    assert!(!html.contains("NaN"), "the report prints NaN");
+}
+
+/// The root bone of an arm rig without its scapula: started on the line from the elbow
+/// through the upper-arm cluster at the priors' distance, its length is the humerus that the
+/// full arm (scapula cluster included) fits functionally, within 3 cm, and it points through
+/// the cluster. Where it ends is a guess (the cluster sits 24 degrees off the humerus here:
+/// the shoulder lands some 13 cm from the functional one), so that is not asserted.
+#[test]
+fn partial_root_without_a_parent_sensor_points_through_its_sensor() {
+    let file = common::data("c3d/kineticstoolkit/kinematics_racing_full.c3d");
+    let calibrate = |name: &str| {
+        let template = Template::from_file(&common::data(&format!("templates/{name}.toml"))).unwrap();
+        let (take, _) = bodycal_core::recording::read_recording(&file, &Default::default(), &template, None).unwrap();
+        bodycal_core::calibration::calibrate(&take, &template, &Default::default()).unwrap()
+    };
+    let (full, arm) = (calibrate("racing_arm"), calibrate("racing_upperarm"));
+    // racing_arm: r_scapula, r_upperarm, ...; racing_upperarm: r_upperarm, r_forearm, ...
+    let (len_full, len_arm) = (full.segments[1].length, arm.segments[0].length);
+    assert!((len_arm - len_full).abs() < 0.03, "upper arm {len_arm} m vs {len_full} m");
+    // proximal, elbow and the sensor's origin on one line, the sensor between them
+    let elbow = arm.joints[1].as_ref().unwrap().in_parent;
+    let (to_root, to_sensor) = (arm.segments[0].proximal - elbow, -elbow);
+    assert!(to_root.normalize().dot(to_sensor.normalize()) > 1.0 - 1e-9);
+    assert!(to_root.length() > to_sensor.length());
+}
