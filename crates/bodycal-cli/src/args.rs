@@ -82,7 +82,7 @@ pub struct BenchArgs {
     /// Frames of the simulated take.
     #[arg(long, value_name = "N", default_value_t = 24707)]
     pub frames: usize,
-    /// Working directory for the take and the outputs (default: a fresh directory under the system's temporary directory).
+    /// Working directory for the take and the outputs, kept afterwards (default: a fresh directory under the system's temporary directory, removed at the end).
     #[arg(long, value_name = "DIR")]
     pub dir: Option<PathBuf>,
     /// Python with numpy for the numpy step 1 beside bodycal's (default: ./.venv/bin/python if present, else python3).

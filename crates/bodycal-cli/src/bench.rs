@@ -59,15 +59,22 @@ fn plain_step1(take: &Take, pairs: &[(usize, usize)]) -> usize {
     ne.iter().map(|e| Spectrum::of(e).solve(&e.rhs(), 0)).filter(|u| u[0].is_finite()).count()
 }
 
-fn peak_rss_children_mb() -> f64 {
-    // SAFETY: getrusage only writes the struct it is given.
-    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
-    let rc = unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut ru) };
-    if rc == 0 {
-        ru.ru_maxrss as f64 / 1024.0
-    } else {
-        f64::NAN
-    }
+/// Runs `bodycal-rs solve` to its end: (wall seconds, peak resident memory
+/// in MB as the solve reports it from /proc/self/status; NaN where it does
+/// not). `getrusage`/`wait4` would count the memory of this process too: a
+/// spawned child shares it until `exec`.
+fn run_measured(cmd: &mut Command) -> anyhow::Result<(f64, f64)> {
+    let t0 = Instant::now();
+    let out = cmd.stderr(std::process::Stdio::piped()).output().context("running bodycal-rs solve")?;
+    let secs = t0.elapsed().as_secs_f64();
+    let err = String::from_utf8_lossy(&out.stderr);
+    anyhow::ensure!(out.status.success(), "bodycal-rs solve failed: {err}");
+    let mb = err
+        .lines()
+        .find_map(|l| l.strip_prefix("peak memory: "))
+        .and_then(|v| v.trim_end_matches(" MB").parse().ok())
+        .unwrap_or(f64::NAN);
+    Ok((secs, mb))
 }
 
 fn cpu_model() -> String {
@@ -248,11 +255,15 @@ pub fn run(b: &Bench) -> anyhow::Result<()> {
 
     // end to end, as a user runs it
     let exe = std::env::current_exe()?;
-    let (t_e2e, status) = best(b.repeats, || {
-        Command::new(&exe).arg("solve").arg(&csv).arg("--out").arg(b.dir.join("e2e")).arg("--quiet").status()
-    });
-    anyhow::ensure!(status?.success(), "bodycal-rs solve failed");
-    let rss = peak_rss_children_mb();
+    let (mut t_e2e, mut rss) = (f64::INFINITY, 0.0f64);
+    for _ in 0..b.repeats.max(1) {
+        // progress off, the summary on: it carries the peak memory
+        let (t, m) = run_measured(
+            Command::new(&exe).arg("solve").arg(&csv).arg("--out").arg(b.dir.join("e2e")).args(["--progress", "none"]),
+        )?;
+        t_e2e = t_e2e.min(t);
+        rss = rss.max(m);
+    }
     row(
         "end to end: bodycal-rs solve take.csv --out DIR",
         format!("{:.2} s", t_e2e),

@@ -86,6 +86,8 @@ fn run(cli: Cli) -> Res<()> {
         Command::Landmarks(a) => landmarks::run(a),
         Command::Eval(a) => eval(a),
         Command::Bench(a) => {
+            // a fresh directory is removed afterwards; one the user named is kept
+            let fresh = a.dir.is_none();
             let dir = a
                 .dir
                 .clone()
@@ -94,14 +96,17 @@ fn run(cli: Cli) -> Res<()> {
                 let venv = std::path::PathBuf::from(".venv/bin/python");
                 Some(if venv.exists() { venv } else { "python3".into() })
             });
-            bench::run(&bench::Bench {
+            let result = bench::run(&bench::Bench {
                 frames: a.frames.max(100),
-                dir,
+                dir: dir.clone(),
                 python,
                 sample: a.sample.max(1),
                 repeats: a.repeats,
-            })
-            .map_err(Failure::from)
+            });
+            if fresh {
+                let _ = std::fs::remove_dir_all(&dir);
+            }
+            result.map_err(Failure::from)
         }
     }
 }
@@ -293,8 +298,20 @@ fn solve(a: args::SolveArgs) -> Res<()> {
             rayon::current_num_threads(),
             stages.join(", ")
         );
+        if let Some(mb) = peak_memory_mb() {
+            eprintln!("peak memory: {mb:.0} MB");
+        }
     }
     Ok(())
+}
+
+/// This process's peak resident memory (VmHWM of /proc/self/status: the
+/// memory since the program started, not inherited from a parent), in MB.
+fn peak_memory_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.trim_start_matches("VmHWM:").trim().trim_end_matches("kB").trim().parse().ok()?;
+    Some(kb / 1024.0)
 }
 
 fn calibrate(a: args::CalibrateArgs) -> Res<()> {
