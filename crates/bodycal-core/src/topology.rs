@@ -156,7 +156,10 @@ fn normal_solutions(
 /// hang from it; an outside joint far out along the axis (beyond half-way
 /// to its end) is carried by the member on its side that reaches furthest out
 /// (at least a quarter of the way), the others by the hub (a clavicle carries
-/// its arm, the chest carries spine and neck).
+/// its arm, the chest carries spine and neck). Sensors with the default
+/// labels follow the default layout instead ([`default_layout_edges`]): the
+/// sensor placement can defeat the symmetry rule (a chest sensor strapped
+/// 10 cm to one side lies further out than a clavicle's).
 fn regroup_rigid(
     take: &Take,
     fits: &[PairFit],
@@ -210,6 +213,13 @@ fn regroup_rigid(
         if outside.is_empty() {
             continue;
         }
+        // sensors with the default labels (formats.md): the default layout
+        // breaks the tie the data leaves
+        if let Some(group_edges) = default_layout_edges(take, &members, &outside) {
+            edges.retain(|&(a, b)| !members.contains(&a) && !members.contains(&b));
+            edges.extend(group_edges);
+            continue;
+        }
         // the group's widest axis: between its two farthest outside joints
         // (the shoulders of a chest); lateral coordinates from their midpoint
         let mut far = (0, 0, 0.0f64);
@@ -252,6 +262,49 @@ fn regroup_rigid(
         }
     }
     groups
+}
+
+/// The edges of a rigid group and of its outside joints as the default
+/// 17-sensor layout has them, when every member and every outside sensor
+/// carries a default label and the layout joins them in one way: each member
+/// but one hangs from a member, each outside sensor from a member or a member
+/// from it. `None` otherwise (the symmetry rule decides).
+fn default_layout_edges(take: &Take, members: &[usize], outside: &[(usize, Vec3)]) -> Option<Vec<(usize, usize)>> {
+    let t = Template::default_template();
+    let index = |i: usize| t.segments.iter().position(|g| g.sensor.as_deref() == Some(take.sensors[i].as_str()));
+    // the nearest sensored ancestor of a default segment, as a take column
+    let parent_of = |i: usize| -> Option<usize> {
+        let mut g = index(i)?;
+        loop {
+            g = t.segments[g].parent?;
+            if let Some(label) = t.segments[g].sensor.as_deref() {
+                return take.sensors.iter().position(|l| l == label);
+            }
+        }
+    };
+    let mut out = Vec::new();
+    let mut roots = 0;
+    for &m in members {
+        index(m)?;
+        match parent_of(m) {
+            Some(p) if members.contains(&p) => out.push((p, m)),
+            _ => roots += 1,
+        }
+    }
+    if roots != 1 {
+        return None;
+    }
+    for &(o, _) in outside {
+        index(o)?;
+        match parent_of(o) {
+            Some(p) if members.contains(&p) => out.push((p, o)),
+            _ => {
+                let m = members.iter().copied().find(|&m| parent_of(m) == Some(o))?;
+                out.push((o, m));
+            }
+        }
+    }
+    Some(out)
 }
 
 /// The sensor nearest the centre of the body: among the branching sensors
@@ -307,7 +360,7 @@ pub fn to_toml(take: &Take, topo: &Topology, up: Vec3) -> String {
     for g in &topo.rigid_groups {
         let names: Vec<&str> = g.iter().map(|&i| take.sensors[i].as_str()).collect();
         out.push_str(&format!(
-            "# NOTE: {} never rotated relative to each other: the data cannot tell which of them\n# carries the joints to the outside; bodycal chose by left-right symmetry. Check those parents.\n",
+            "# NOTE: {} never rotated relative to each other: the data cannot tell which of them\n# carries the joints to the outside; bodycal chose by the default layout where the labels are\n# the default ones, else by left-right symmetry. Check those parents.\n",
             names.join(", ")
         ));
     }

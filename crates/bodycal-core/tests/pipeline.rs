@@ -245,13 +245,12 @@ fn automatic_topology_recovers_the_seed_tree() {
         .collect();
     want.sort();
     // the CMU clavicles never move on the chest: {chest, l_clavicle,
-    // r_clavicle} is one rigid body to the data, and which member carries the
-    // arms and the neck is decided by a symmetry rule that the random sensor
-    // placement can defeat. Every other joint must be exact on every take;
-    // the whole tree was exact on 6 of these 10 mountings (measured), pinned
-    // at 5.
+    // r_clavicle} is one rigid body to the data. With the default labels the
+    // default layout breaks that tie, so the whole tree is exact on every
+    // take; with other labels a symmetry rule decides, which the random
+    // sensor placement can defeat inside the group (every joint outside it
+    // must still be exact).
     let group = ["chest", "l_clavicle", "r_clavicle"];
-    let mut exact = 0;
     for seed in 1..=10u64 {
         let noise = [NoiseLevel::Clean, NoiseLevel::Realistic, NoiseLevel::Hard][seed as usize % 3];
         let (take, _) = common::take(&["131_01", "131_02", "131_03"], noise, seed);
@@ -260,13 +259,22 @@ fn automatic_topology_recovers_the_seed_tree() {
         let mut got: Vec<(String, String)> = topo.edges.iter().map(|&(p, c)| (name(p), name(c))).collect();
         got.sort();
         assert_eq!(name(topo.root), "pelvis", "seed {seed}");
-        let outside = |e: &&(String, String)| !group.contains(&e.0.as_str()) && !group.contains(&e.1.as_str());
-        let g: Vec<&(String, String)> = got.iter().filter(outside).collect();
-        let w: Vec<&(String, String)> = want.iter().filter(outside).collect();
-        assert_eq!(g, w, "seed {seed}: joints outside the rigid group");
+        assert_eq!(got, want, "seed {seed}");
         let groups: Vec<Vec<String>> = topo.rigid_groups.iter().map(|g| g.iter().map(|&i| name(i)).collect()).collect();
         assert!(groups.iter().any(|g| group.iter().all(|n| g.contains(&n.to_string()))), "seed {seed}: {groups:?}");
-        exact += usize::from(got == want);
+        if seed <= 4 {
+            // the same take under labels the default layout does not know
+            let mut renamed = take.clone();
+            renamed.sensors = take.sensors.iter().map(|l| format!("s_{l}")).collect();
+            let topo = topology::infer(&renamed).unwrap();
+            let mut got: Vec<(String, String)> = topo.edges.iter().map(|&(p, c)| (name(p), name(c))).collect();
+            got.sort();
+            assert_eq!(name(topo.root), "pelvis", "renamed, seed {seed}");
+            let outside = |e: &&(String, String)| !group.contains(&e.0.as_str()) && !group.contains(&e.1.as_str());
+            let g: Vec<&(String, String)> = got.iter().filter(outside).collect();
+            let w: Vec<&(String, String)> = want.iter().filter(outside).collect();
+            assert_eq!(g, w, "renamed, seed {seed}: joints outside the rigid group");
+        }
         if seed == 1 {
             // the printed template parses, names the rigid group, and solves
             let (auto, text) = topology::auto_template(&take, bodycal_core::math::Vec3::Y).unwrap();
@@ -276,7 +284,6 @@ fn automatic_topology_recovers_the_seed_tree() {
             assert_eq!(sol.frames, take.frames);
         }
     }
-    assert!(exact >= 5, "whole tree exact on {exact} of 10 takes");
 }
 
 /// The three clips with a 15-degree sternoclavicular motion added (CMU's
