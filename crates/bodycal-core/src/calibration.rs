@@ -363,7 +363,12 @@ fn soft_tissue_refit(
         if models.len() == n_before {
             // the worse joints have no model of their own: the refit of the
             // others moved them; keep the plain fit
-            break;
+            let names: Vec<&str> = worse.iter().map(|&k| joint_name_of(joints, sensored_joints[k])).collect();
+            warnings.push(format!(
+                "soft-tissue refit: it opened the gap of {} (sensors without a model); all sensors are taken as rigid",
+                names.join(", ")
+            ));
+            return Refit { accepted: None, warnings };
         }
     }
     if !rejected.is_empty() {
@@ -372,6 +377,10 @@ fn soft_tissue_refit(
         );
     }
     Refit { accepted: None, warnings }
+}
+
+fn joint_name_of(joints: &[Option<JointCal>], c: usize) -> &str {
+    joints[c].as_ref().map_or("?", |j| j.name.as_str())
 }
 
 /// The child along the bone's own axis: the first child whose rest direction
