@@ -6,6 +6,7 @@
 
 use crate::error::{did_you_mean, Error, Result};
 use crate::math::{Mat3, Quat, Vec3};
+use rayon::prelude::*;
 use std::path::Path;
 
 /// Length units of an input file.
@@ -119,7 +120,7 @@ impl Take {
         let frames = positions.len() / s;
         // Rotations are kept exactly orthonormal: step 1 relies on RᵀR = I.
         let rotations = rotations
-            .into_iter()
+            .into_par_iter()
             .map(|r| if r.is_nan() { r } else { Mat3::from_quat(crate::math::quat_from_mat(&r)) })
             .collect();
         if frames == 0 {
@@ -138,21 +139,17 @@ impl Take {
         quats_wxyz: &[[f64; 4]],
         origin: &str,
     ) -> Result<Take> {
-        let mut bad = 0usize;
-        let mut first_bad = None;
-        let rotations: Vec<Mat3> = quats_wxyz
-            .iter()
-            .enumerate()
-            .map(|(i, q)| match quat_to_mat(q) {
-                QuatSample::Valid(m) => m,
-                QuatSample::Missing => Mat3::NAN,
-                QuatSample::BadNorm => {
-                    bad += 1;
-                    first_bad.get_or_insert(i);
-                    Mat3::NAN
-                }
+        let samples: Vec<(Mat3, bool)> = quats_wxyz
+            .par_iter()
+            .map(|q| match quat_to_mat(q) {
+                QuatSample::Valid(m) => (m, false),
+                QuatSample::Missing => (Mat3::NAN, false),
+                QuatSample::BadNorm => (Mat3::NAN, true),
             })
             .collect();
+        let bad = samples.iter().filter(|s| s.1).count();
+        let first_bad = samples.iter().position(|s| s.1);
+        let rotations: Vec<Mat3> = samples.into_iter().map(|s| s.0).collect();
         let s = sensors.len().max(1);
         let mut take = Take::new(sensors, fps, positions, rotations, origin)?;
         take.mark_missing();

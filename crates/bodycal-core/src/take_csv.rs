@@ -5,6 +5,7 @@ use crate::error::{Error, Result};
 use crate::math::Vec3;
 use crate::take::{mat_to_wxyz, ReadOptions, Take};
 use crate::util::write_atomic;
+use rayon::prelude::*;
 use std::collections::HashMap;
 use std::io::Write;
 use std::path::Path;
@@ -20,6 +21,11 @@ pub fn read_csv(path: &Path, opts: &ReadOptions) -> Result<Take> {
 
 /// Parses take CSV text; `origin` names the file in messages.
 pub fn parse_csv(bytes: &[u8], origin: &str, opts: &ReadOptions) -> Result<Take> {
+    parse_csv_chunked(bytes, origin, opts, CHUNK_BYTES)
+}
+
+/// [`parse_csv`] with rows parsed in chunks of about `chunk_bytes`.
+fn parse_csv_chunked(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes: usize) -> Result<Take> {
     let at = |line: usize, msg: String| Error::take(format!("{origin}:{line}"), msg);
     let mut lines = LineIter { bytes, pos: 0, line: 0 };
     let header = lines.next().ok_or_else(|| Error::take(origin, "the file is empty"))?;
@@ -51,7 +57,6 @@ pub fn parse_csv(bytes: &[u8], origin: &str, opts: &ReadOptions) -> Result<Take>
     let mut t_first = f64::NAN;
     let mut t_last = f64::NAN;
     let mut frames = 0usize;
-    let mut fields: Vec<&[u8]> = Vec::with_capacity(ncols);
 
     // Closes the frame that started at `frame_start_line`.
     let close_frame = |frames: usize,
@@ -75,99 +80,106 @@ pub fn parse_csv(bytes: &[u8], origin: &str, opts: &ReadOptions) -> Result<Take>
         Ok(())
     };
 
-    while let Some(raw) = lines.next() {
-        let line = lines.line;
-        if raw.iter().all(|b| b.is_ascii_whitespace()) {
-            continue;
-        }
-        fields.clear();
-        fields.extend(raw.split(|&b| b == b','));
-        if fields.len() != ncols {
-            return Err(at(line, format!("{} columns, expected {}", fields.len(), ncols)));
-        }
-        let f = parse_int(fields[col[0]]).ok_or_else(|| {
-            at(line, format!("frame number {:?} is not an integer", String::from_utf8_lossy(fields[col[0]])))
-        })?;
-        if f != frame_no {
-            if frames > 0 && f < frame_no {
-                return Err(at(
-                    line,
-                    format!("frame {f} after frame {frame_no}: rows must be grouped by frame in increasing order"),
-                ));
-            }
-            if frames > 0 && f != frame_no + 1 {
-                return Err(at(line, format!("frame {f} follows frame {frame_no}: frame numbers must be consecutive (mark missing samples with empty fields)")));
-            }
-            if frames > 0 {
-                close_frame(frames, frame_rows, &seen, &sensors, frame_start_line)?;
-            }
-            if frames == 1 {
-                seen.resize(sensors.len(), false);
-            }
-            first_frame.get_or_insert(f);
-            frame_no = f;
-            frames += 1;
-            frame_rows = 0;
-            frame_start_line = line;
-            seen.iter_mut().for_each(|s| *s = false);
-            if frames > 1 {
-                positions.resize(frames * sensors.len(), Vec3::NAN);
-                quats.resize(frames * sensors.len(), [f64::NAN; 4]);
-            }
-        }
-        let label = trim(fields[col[2]]);
-        let label = if label.len() >= 2 && label[0] == b'"' && label[label.len() - 1] == b'"' {
-            &label[1..label.len() - 1]
-        } else {
-            label
-        };
-        if label.is_empty() {
-            return Err(at(line, "empty sensor label".into()));
-        }
-        let s = match sensor_of.get(label) {
-            Some(&s) => s,
-            None => {
-                let name =
-                    String::from_utf8(label.to_vec()).map_err(|_| at(line, "sensor label is not UTF-8".into()))?;
+    // the rows after the header: split and their numbers parsed in parallel
+    // over chunks that end at line ends (fixed by the bytes, not by the
+    // thread count), then checked in file order
+    let body_start = lines.pos.min(bytes.len());
+    let chunks = chunk_bounds(bytes, body_start, chunk_bytes.max(1));
+    let mut line_base = lines.line;
+    for batch in chunks.chunks(BATCH_CHUNKS) {
+        let scanned: Vec<Chunk> =
+            batch.par_iter().map(|&(start, end)| scan_chunk(bytes, start, end, &col, ncols)).collect();
+        for chunk in &scanned {
+            for row in &chunk.rows {
+                let line = line_base + row.line as usize;
+                let raw = &bytes[row.start..row.end];
+                // the fields again, only to quote them in an error
+                let field = |c: usize| -> String {
+                    let f = raw.split(|&b| b == b',').nth(col[c]).unwrap_or(b"");
+                    String::from_utf8_lossy(f).into_owned()
+                };
+                if row.ncols != ncols {
+                    return Err(at(line, format!("{} columns, expected {}", row.ncols, ncols)));
+                }
+                let f = row.frame.ok_or_else(|| at(line, format!("frame number {:?} is not an integer", field(0))))?;
+                if f != frame_no {
+                    if frames > 0 && f < frame_no {
+                        return Err(at(
+                            line,
+                            format!(
+                                "frame {f} after frame {frame_no}: rows must be grouped by frame in increasing order"
+                            ),
+                        ));
+                    }
+                    if frames > 0 && f != frame_no + 1 {
+                        return Err(at(line, format!("frame {f} follows frame {frame_no}: frame numbers must be consecutive (mark missing samples with empty fields)")));
+                    }
+                    if frames > 0 {
+                        close_frame(frames, frame_rows, &seen, &sensors, frame_start_line)?;
+                    }
+                    if frames == 1 {
+                        seen.resize(sensors.len(), false);
+                    }
+                    first_frame.get_or_insert(f);
+                    frame_no = f;
+                    frames += 1;
+                    frame_rows = 0;
+                    frame_start_line = line;
+                    seen.iter_mut().for_each(|s| *s = false);
+                    if frames > 1 {
+                        positions.resize(frames * sensors.len(), Vec3::NAN);
+                        quats.resize(frames * sensors.len(), [f64::NAN; 4]);
+                    }
+                }
+                let label = &bytes[row.label.0..row.label.1];
+                if label.is_empty() {
+                    return Err(at(line, "empty sensor label".into()));
+                }
+                let s = match sensor_of.get(label) {
+                    Some(&s) => s,
+                    None => {
+                        let name = String::from_utf8(label.to_vec())
+                            .map_err(|_| at(line, "sensor label is not UTF-8".into()))?;
+                        if frames > 1 {
+                            return Err(at(line, format!("sensor {name:?} does not appear in the first frame (every frame must list the same sensors)")));
+                        }
+                        if name.chars().any(char::is_whitespace) {
+                            return Err(at(line, format!("sensor label {name:?} contains a space")));
+                        }
+                        sensors.push(name);
+                        sensor_of.insert(label.to_vec(), sensors.len() - 1);
+                        positions.push(Vec3::NAN);
+                        quats.push([f64::NAN; 4]);
+                        sensors.len() - 1
+                    }
+                };
                 if frames > 1 {
-                    return Err(at(line, format!("sensor {name:?} does not appear in the first frame (every frame must list the same sensors)")));
+                    if seen[s] {
+                        return Err(at(line, format!("sensor {:?} appears twice in frame {f}", sensors[s])));
+                    }
+                    seen[s] = true;
+                } else if frame_rows != s {
+                    return Err(at(line, format!("sensor {:?} appears twice in frame {f}", sensors[s])));
                 }
-                if name.chars().any(char::is_whitespace) {
-                    return Err(at(line, format!("sensor label {name:?} contains a space")));
+                frame_rows += 1;
+                if row.bad != 0 {
+                    let k = row.bad.trailing_zeros() as usize;
+                    let (c, what) = NUMERIC[k];
+                    return Err(at(line, format!("{what} value {:?} is not a number", field(c))));
                 }
-                sensors.push(name);
-                sensor_of.insert(label.to_vec(), sensors.len() - 1);
-                positions.push(Vec3::NAN);
-                quats.push([f64::NAN; 4]);
-                sensors.len() - 1
+                let [t, x, y, z, qw, qx, qy, qz] = row.nums;
+                if !t.is_nan() {
+                    if t_first.is_nan() {
+                        t_first = t;
+                    }
+                    t_last = t;
+                }
+                let i = (frames - 1) * sensors.len() + s;
+                positions[i] = Vec3::new(x, y, z) * scale;
+                quats[i] = [qw, qx, qy, qz];
             }
-        };
-        if frames > 1 {
-            if seen[s] {
-                return Err(at(line, format!("sensor {:?} appears twice in frame {f}", sensors[s])));
-            }
-            seen[s] = true;
-        } else if frame_rows != s {
-            return Err(at(line, format!("sensor {:?} appears twice in frame {f}", sensors[s])));
+            line_base += chunk.lines;
         }
-        frame_rows += 1;
-        let num = |c: usize, what: &str| -> Result<f64> {
-            parse_float(fields[col[c]]).ok_or_else(|| {
-                at(line, format!("{what} value {:?} is not a number", String::from_utf8_lossy(fields[col[c]])))
-            })
-        };
-        let t = num(1, "time")?;
-        let p = Vec3::new(num(3, "x")?, num(4, "y")?, num(5, "z")?) * scale;
-        let q = [num(6, "qw")?, num(7, "qx")?, num(8, "qy")?, num(9, "qz")?];
-        if !t.is_nan() {
-            if t_first.is_nan() {
-                t_first = t;
-            }
-            t_last = t;
-        }
-        let i = (frames - 1) * sensors.len() + s;
-        positions[i] = p;
-        quats[i] = q;
     }
     if frames == 0 {
         return Err(Error::take(origin, "the take has no data rows"));
@@ -212,6 +224,106 @@ pub fn write_csv(take: &Take, path: &Path) -> Result<()> {
     write_atomic(path, &out)
 }
 
+/// Bytes per chunk of rows parsed in parallel, and chunks per batch (the
+/// parsed rows of one batch are held at a time).
+const CHUNK_BYTES: usize = 1 << 20;
+const BATCH_CHUNKS: usize = 16;
+
+/// The numeric columns after the label, in `Row::nums` order: (index into
+/// `COLUMNS`, name in messages).
+const NUMERIC: [(usize, &str); 8] =
+    [(1, "time"), (3, "x"), (4, "y"), (5, "z"), (6, "qw"), (7, "qx"), (8, "qy"), (9, "qz")];
+
+/// One non-blank row, split and parsed; checked later, in file order.
+struct Row {
+    /// Line within its chunk (1-based).
+    line: u32,
+    ncols: usize,
+    frame: Option<i64>,
+    /// The label's byte range (trimmed, quotes removed).
+    label: (usize, usize),
+    /// time, x, y, z, qw, qx, qy, qz (NaN: empty or `nan`).
+    nums: [f64; 8],
+    /// Bit k set: `nums[k]` did not parse.
+    bad: u8,
+    /// The row's byte range (without the line end).
+    start: usize,
+    end: usize,
+}
+
+struct Chunk {
+    rows: Vec<Row>,
+    /// Lines in the chunk, blank ones included.
+    lines: usize,
+}
+
+/// `[start, end)` ranges from `from` to the end, each about `size` bytes and
+/// ending just after a line end.
+fn chunk_bounds(bytes: &[u8], from: usize, size: usize) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    let mut start = from;
+    while start < bytes.len() {
+        let probe = (start + size).min(bytes.len());
+        let end = match memchr::memchr(b'\n', &bytes[probe..]) {
+            Some(k) => probe + k + 1,
+            None => bytes.len(),
+        };
+        out.push((start, end));
+        start = end;
+    }
+    out
+}
+
+fn scan_chunk(bytes: &[u8], start: usize, end: usize, col: &[usize; 10], ncols: usize) -> Chunk {
+    let mut rows = Vec::with_capacity((end - start) / 80 + 1);
+    let mut lines = LineIter { bytes: &bytes[..end], pos: start, line: 0 };
+    let mut fields: Vec<&[u8]> = Vec::with_capacity(ncols);
+    loop {
+        let row_start = lines.pos;
+        let Some(raw) = lines.next() else { break };
+        // blank: only whitespace (a row starts with its frame number)
+        if raw.first().is_none_or(|b| b.is_ascii_whitespace()) && raw.iter().all(|b| b.is_ascii_whitespace()) {
+            continue;
+        }
+        fields.clear();
+        let mut from = 0;
+        for comma in memchr::memchr_iter(b',', raw) {
+            fields.push(&raw[from..comma]);
+            from = comma + 1;
+        }
+        fields.push(&raw[from..]);
+        let mut row = Row {
+            line: lines.line as u32,
+            ncols: fields.len(),
+            frame: None,
+            label: (0, 0),
+            nums: [f64::NAN; 8],
+            bad: 0,
+            start: row_start,
+            end: row_start + raw.len(),
+        };
+        if fields.len() == ncols {
+            row.frame = parse_int(fields[col[0]]);
+            let label = trim(fields[col[2]]);
+            let label = if label.len() >= 2 && label[0] == b'"' && label[label.len() - 1] == b'"' {
+                &label[1..label.len() - 1]
+            } else {
+                label
+            };
+            let offset = label.as_ptr() as usize - bytes.as_ptr() as usize;
+            row.label = (offset, offset + label.len());
+            for (k, &(c, _)) in NUMERIC.iter().enumerate() {
+                match parse_float(fields[col[c]]) {
+                    Some(v) => row.nums[k] = v,
+                    None => row.bad |= 1 << k,
+                }
+            }
+        }
+        rows.push(row);
+    }
+    Chunk { rows, lines: lines.line }
+}
+
 struct LineIter<'a> {
     bytes: &'a [u8],
     pos: usize,
@@ -225,7 +337,7 @@ impl<'a> Iterator for LineIter<'a> {
             return None;
         }
         let rest = &self.bytes[self.pos..];
-        let end = rest.iter().position(|&b| b == b'\n').unwrap_or(rest.len());
+        let end = memchr::memchr(b'\n', rest).unwrap_or(rest.len());
         self.pos += end + 1;
         self.line += 1;
         let mut l = &rest[..end];
@@ -347,6 +459,43 @@ mod tests {
         assert!(t.is_valid(1, 0));
         assert_eq!(t.warnings.len(), 1);
         assert!(t.warnings[0].contains("frame 0, sensor a"), "{}", t.warnings[0]);
+    }
+
+    /// Chunks of any size (here down to one row each) give the same take and
+    /// the same errors at the same lines as one chunk.
+    #[test]
+    fn chunked_parsing_is_the_same_at_every_chunk_size() {
+        let opts = ReadOptions::default();
+        let mut good = String::from(HEAD);
+        for f in 0..40 {
+            let t = format!("{:.2}", f as f64 / 100.0);
+            good += &format!("{f},{t},a,{f},2,3,1,0,0,0\r\n\n{f},{t},b,4,5,{f},0,1,0,0\n");
+        }
+        let whole = parse_csv_chunked(good.as_bytes(), "t.csv", &opts, 1 << 30).unwrap();
+        for size in [1, 7, 64, 300] {
+            let t = parse_csv_chunked(good.as_bytes(), "t.csv", &opts, size).unwrap();
+            assert_eq!((t.frames, &t.sensors, t.fps), (whole.frames, &whole.sensors, whole.fps));
+            assert!(t.positions.iter().zip(&whole.positions).all(|(a, b)| a == b));
+            assert!(t.rotations.iter().zip(&whole.rotations).all(|(a, b)| a == b));
+        }
+        let bad = [
+            good.replace("17,0.17,b,4,5,17", "17,0.17,b,4,x5,17"),
+            good.replace("23,0.23,a,23,2,3,1,0,0,0", "23,0.23,a,23,2,3,1,0,0"),
+            good.replace("31,0.31,b", "30,0.31,b"),
+            good.replace("35,0.35,b,4,5,35,0,1,0,0\n", ""),
+        ];
+        for text in &bad {
+            assert_ne!(text, &good);
+            let want = parse_csv_chunked(text.as_bytes(), "t.csv", &opts, 1 << 30).unwrap_err().to_string();
+            assert!(want.starts_with("t.csv:"), "{want}");
+            for size in [1, 7, 64, 300] {
+                let got = parse_csv_chunked(text.as_bytes(), "t.csv", &opts, size).unwrap_err().to_string();
+                assert_eq!(got, want);
+            }
+        }
+        // the line numbers count the blank lines: frame 17's second row is line 2 + 17 * 3 + 2
+        let e = parse_csv_chunked(bad[0].as_bytes(), "t.csv", &opts, 7).unwrap_err().to_string();
+        assert!(e.starts_with(&format!("t.csv:{}:", 2 + 17 * 3 + 2)), "{e}");
     }
 
     #[test]
