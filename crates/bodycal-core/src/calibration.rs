@@ -754,6 +754,7 @@ fn calibrate_clean(
         };
         if let Some(p) = placed {
             segs[0].proximal = p;
+            // bone length, eq. (7)
             segs[0].length = segs[0].primary_end().map_or(0.0, |e| lstsq::bone_length(p, e));
         }
     }
