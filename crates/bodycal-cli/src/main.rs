@@ -228,6 +228,13 @@ fn solve(a: args::SolveArgs) -> Res<()> {
     if !(opts.relax.tolerance >= 0.0) || !(a.spring > 0.0) || !(a.anchor >= 0.0) {
         return Err(anyhow!("--tolerance, --spring and --anchor must be positive numbers").into());
     }
+    let s = &a.step1;
+    if a.subject.is_some() && (s.stride != 1 || s.min_rotation != 0.0 || s.tpose_frame.is_some() || s.no_soft_tissue) {
+        return Err(anyhow!(
+            "--stride, --min-rotation, --tpose-frame and --no-soft-tissue are step-1 options: they cannot change the calibration of --subject"
+        )
+        .into());
+    }
     let (take, truth) = if a.demo {
         let (take, truth) = demo::take()?;
         (take, Some(truth))

@@ -121,6 +121,10 @@ fn usage_errors_exit_2() {
     let o = run(bin().args(["solve", "--demo", "--out", "x", "--up", "+w"]));
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--up"), "{}", stderr(&o));
+    // step-1 options cannot change a subject calibrated before
+    let o = run(bin().args(["solve", "take.csv", "--subject", "s.json", "--no-soft-tissue", "--out", "x"]));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("cannot change the calibration of --subject"), "{}", stderr(&o));
     let o = run(bin().arg("--version"));
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stdout).starts_with("bodycal-rs "));
