@@ -32,7 +32,7 @@ pub enum Command {
     /// Prints the default skeleton template (TOML) to edit and pass with --template; with --auto TAKE, the template inferred from a take.
     #[command(after_help = EXIT_CODES)]
     Template(TemplateArgs),
-    /// Summarises a take: frames, rate, duration, sensors, missing samples, suspicious units.
+    /// Summarises a take: frames, rate, duration, sensors, missing samples, suspicious units, glitches, steps and cuts.
     #[command(after_help = EXIT_CODES)]
     Info(InfoArgs),
     /// Speed benchmark: the seed's session size (24 707 frames) timed stage by stage beside a plain numpy step 1; prints one table.

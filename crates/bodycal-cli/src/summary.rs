@@ -86,22 +86,56 @@ pub fn print_info(take: &Take) {
         println!("units: plausible for metres");
     }
     let opts = bodycal_core::robust::RobustOptions::default();
-    let jumps: Vec<String> = (0..take.n_sensors())
-        .filter_map(|s| {
-            let j = bodycal_core::robust::jumps(take, s, &opts);
-            (!j.is_empty()).then(|| {
-                let first: Vec<String> = j.iter().take(5).map(|f| f.to_string()).collect();
-                format!(
-                    "{} {} (frames {}{})",
-                    take.sensors[s],
-                    j.len(),
-                    first.join(", "),
-                    if j.len() > 5 { ", ..." } else { "" }
-                )
+    let ns = take.n_sensors();
+    let found: Vec<(Vec<usize>, Vec<usize>)> =
+        (0..ns).map(|s| bodycal_core::robust::jumps_and_steps(take, s, &opts)).collect();
+    // a step of most sensors within a frame of each other is the whole body
+    // jumping: a cut in the take (spliced clips, a lost synchronisation)
+    let mut cuts: Vec<usize> = Vec::new();
+    let mut all_steps: Vec<usize> = found.iter().flat_map(|(_, st)| st.iter().copied()).collect();
+    all_steps.sort_unstable();
+    for &f in &all_steps {
+        if cuts.last().is_some_and(|&c| f <= c + 1) {
+            continue;
+        }
+        let with = found.iter().filter(|(_, st)| st.iter().any(|&g| g >= f && g <= f + 1)).count();
+        if 2 * with > ns {
+            cuts.push(f);
+        }
+    }
+    let near_cut = |f: usize| cuts.iter().any(|&c| f + 1 >= c && f <= c + 2);
+    let list = |what: &dyn Fn(&(Vec<usize>, Vec<usize>)) -> Vec<usize>| -> Vec<String> {
+        (0..ns)
+            .filter_map(|s| {
+                let j: Vec<usize> = what(&found[s]).into_iter().filter(|&f| !near_cut(f)).collect();
+                (!j.is_empty()).then(|| {
+                    let first: Vec<String> = j.iter().take(5).map(|f| f.to_string()).collect();
+                    format!(
+                        "{} {} (frames {}{})",
+                        take.sensors[s],
+                        j.len(),
+                        first.join(", "),
+                        if j.len() > 5 { ", ..." } else { "" }
+                    )
+                })
             })
-        })
-        .collect();
-    println!("glitches (single-frame jumps): {}", if jumps.is_empty() { "none".into() } else { jumps.join("; ") });
+            .collect()
+    };
+    let none_or = |v: Vec<String>| if v.is_empty() { "none".to_string() } else { v.join("; ") };
+    println!("glitches (single-frame jumps): {}", none_or(list(&|x| x.0.clone())));
+    println!(
+        "steps (a sensor jumps and stays there: fast motion, a slipped sensor, a re-synchronisation): {}",
+        none_or(list(&|x| x.1.clone()))
+    );
+    let cut_list: Vec<String> = cuts.iter().take(10).map(|f| f.to_string()).collect();
+    println!(
+        "cuts (the whole body jumps: spliced clips or lost synchronisation): {}",
+        if cuts.is_empty() {
+            "none".to_string()
+        } else {
+            format!("{} (frames {}{})", cuts.len(), cut_list.join(", "), if cuts.len() > 10 { ", ..." } else { "" })
+        }
+    );
     for w in &take.warnings {
         println!("warning: {w}");
     }

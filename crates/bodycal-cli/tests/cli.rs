@@ -210,3 +210,49 @@ fn progress_json_reports_every_stage() {
     assert!(o.status.success());
     assert!(!stderr(&o).lines().any(|l| l.starts_with('{')), "{}", stderr(&o));
 }
+
+/// `bodycal-rs info`: the counts of a hard simulated take of two spliced clips against its
+/// truth file, the splice found as a cut, and a units warning.
+#[test]
+fn info_summarises_a_take_against_its_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let (take, truth) = (dir.path().join("t.csv"), dir.path().join("t.json"));
+    let cmu = |c: &str| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../../data/cmu/{c}.bvh"));
+    let o = run(bin()
+        .arg("simulate")
+        .arg(cmu("131_01"))
+        .arg(cmu("131_02"))
+        .args(["--noise", "hard", "--seed", "3", "--out"])
+        .arg(&take)
+        .arg("--truth")
+        .arg(&truth));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+    let o = run(bin().arg("info").arg(&take));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    let line = |key: &str| out.lines().find(|l| l.starts_with(key)).unwrap_or_else(|| panic!("no {key}: {out}"));
+    assert_eq!(line("frames:"), format!("frames: {}", t["frames"]));
+    assert_eq!(line("rate:"), "rate: 120.000 fps");
+    assert!(line("sensors (17):").contains("l_forearm"));
+    assert_eq!(line("units:"), "units: plausible for metres");
+    // "missing samples: pelvis 14, l_thigh 6, ...": their sum is the truth's
+    let counts = |l: &str| -> usize {
+        l.split(": ").nth(1).unwrap().split(", ").map(|x| x.rsplit(' ').next().unwrap().parse::<usize>().unwrap()).sum()
+    };
+    assert_eq!(counts(line("missing samples:")), t["missing_samples"].as_u64().unwrap() as usize);
+    // glitches per sensor, "l_thigh 3 (frames 37, 51, 905)": the total is the truth's within 5 %
+    let glitches: usize = line("glitches (single-frame jumps):")
+        .trim_start_matches("glitches (single-frame jumps): ")
+        .split("; ")
+        .map(|x| x.split(" (").next().unwrap().rsplit(' ').next().unwrap().parse::<usize>().unwrap())
+        .sum();
+    let injected = t["glitches"].as_array().unwrap().len();
+    assert!(glitches.abs_diff(injected) * 20 <= injected, "{glitches} glitches, {injected} injected");
+    // the splice of the two clips (131_01 has 994 frames) is one cut
+    let cuts = line("cuts (");
+    assert!(cuts.ends_with(": 1 (frames 993)") || cuts.ends_with(": 1 (frames 994)"), "{cuts}");
+    // the same take read as millimetres: a body 1 mm across
+    let o = run(bin().arg("info").arg(&take).args(["--units", "mm"]));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("check --units"), "{}", String::from_utf8_lossy(&o.stdout));
+}

@@ -153,25 +153,78 @@ pub fn mark_missing(take: &mut Take, samples: &[(usize, usize)]) {
     }
 }
 
-/// Single-frame jumps of a sensor without fitted joints (e.g. the head,
-/// whose joint leads to an unsensored chain): a sample is an outlier when it
-/// lies far from the midpoint of its neighbouring frames, compared with the
-/// take's typical (median) such distance.
-pub fn jumps(take: &Take, sensor: usize, opts: &RobustOptions) -> Vec<usize> {
+/// How far (frames) [`off_line`] looks for a present neighbour on each side.
+const NEIGHBOUR_REACH: usize = 3;
+
+/// The distance of the sensor's position at `f` from the line between its
+/// nearest present neighbours (within [`NEIGHBOUR_REACH`] frames on each
+/// side, interpolated by frame), leaving out the frame `skip`; NaN where the
+/// sample or a neighbour is missing.
+fn off_line(take: &Take, sensor: usize, f: usize, skip: Option<usize>) -> f64 {
     let n = take.frames;
-    let mut d = vec![f64::NAN; n];
-    for f in 1..n.saturating_sub(1) {
-        if take.is_valid(f - 1, sensor) && take.is_valid(f, sensor) && take.is_valid(f + 1, sensor) {
-            let mid = (take.position(f - 1, sensor) + take.position(f + 1, sensor)) * 0.5;
-            d[f] = (take.position(f, sensor) - mid).length();
-        }
+    if !take.is_valid(f, sensor) {
+        return f64::NAN;
     }
+    let near = |step: isize| -> Option<usize> {
+        (1..=NEIGHBOUR_REACH as isize)
+            .map(|k| f as isize + k * step)
+            .take_while(|&g| g >= 0 && (g as usize) < n)
+            .map(|g| g as usize)
+            .find(|&g| Some(g) != skip && take.is_valid(g, sensor))
+    };
+    let (Some(a), Some(b)) = (near(-1), near(1)) else { return f64::NAN };
+    let (pa, pb) = (take.position(a, sensor), take.position(b, sensor));
+    let mid = pa + (pb - pa) * ((f - a) as f64 / (b - a) as f64);
+    (take.position(f, sensor) - mid).length()
+}
+
+/// Frames where a sensor jumps, split into single-frame jumps (glitches:
+/// without the sample its neighbours lie on a smooth path) and steps (the
+/// sensor jumps and stays there: a cut in the take, a re-synchronisation,
+/// a slipped sensor), against a cut-off from the take's typical (median)
+/// distance of a sample from the line between its neighbours.
+pub fn jumps_and_steps(take: &Take, sensor: usize, opts: &RobustOptions) -> (Vec<usize>, Vec<usize>) {
+    let n = take.frames;
+    let d: Vec<f64> = (0..n).map(|f| off_line(take, sensor, f, None)).collect();
     let mut v: Vec<f64> = d.iter().copied().filter(|x| x.is_finite()).collect();
     if v.len() < 10 {
-        return Vec::new();
+        return (Vec::new(), Vec::new());
     }
     let med = crate::calibration::quantile(&mut v, 0.5);
     // a jump of size J at frame f shows as J at f and J/2 at its neighbours
     let cut = (4.0 * opts.c * med / 1.538).max(2.0 * opts.min_cutoff);
-    (0..n).filter(|&f| d[f] > cut && !(d[f - 1] > d[f]) && !(d[f + 1] > d[f])).collect()
+    let (mut glitches, mut steps) = (Vec::new(), Vec::new());
+    for f in 0..n {
+        // the largest within reach: a jump also moves the line of the
+        // frames whose neighbour it is
+        let window = f.saturating_sub(NEIGHBOUR_REACH)..(f + NEIGHBOUR_REACH + 1).min(n);
+        if !(d[f] > cut) || d[window].iter().any(|&x| x > d[f]) {
+            continue;
+        }
+        // without f, do the frames around it lie on their line?
+        let around = window_valid(take, sensor, f);
+        let smooth = around.iter().all(|&g| !(off_line(take, sensor, g, Some(f)) > cut));
+        if smooth {
+            glitches.push(f);
+        } else if steps.last().is_none_or(|&l| l + NEIGHBOUR_REACH < f) {
+            steps.push(f);
+        }
+    }
+    (glitches, steps)
+}
+
+/// The nearest present frames before and after `f` (within reach).
+fn window_valid(take: &Take, sensor: usize, f: usize) -> Vec<usize> {
+    let before = (1..=NEIGHBOUR_REACH).filter_map(|k| f.checked_sub(k)).find(|&g| take.is_valid(g, sensor));
+    let after = (1..=NEIGHBOUR_REACH).map(|k| f + k).filter(|&g| g < take.frames).find(|&g| take.is_valid(g, sensor));
+    before.into_iter().chain(after).collect()
+}
+
+/// Single-frame jumps of a sensor without fitted joints (e.g. the head,
+/// whose joint leads to an unsensored chain): a sample is an outlier when it
+/// lies far from the line between its neighbouring frames, compared with
+/// the take's typical (median) such distance. Steps (the sensor jumps and
+/// stays) are not outliers: no single sample is wrong.
+pub fn jumps(take: &Take, sensor: usize, opts: &RobustOptions) -> Vec<usize> {
+    jumps_and_steps(take, sensor, opts).0
 }

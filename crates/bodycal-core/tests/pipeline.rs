@@ -321,3 +321,29 @@ fn moving_clavicles_are_measured_not_assumed() {
         assert!(s.scored && s.median <= 5.0 * MM, "{side}: {:.2} mm, scored {}", s.median / MM, s.scored);
     }
 }
+
+/// `robust::jumps_and_steps` (the glitches of `bodycal-rs info` and the outliers of sensors
+/// without fitted joints): on hard takes of two spliced clips it finds the injected glitches
+/// at their frames, also next to missing samples, and the splice is a step of every sensor
+/// (a cut), not a glitch.
+#[test]
+fn jumps_and_steps_find_the_injected_glitches_and_the_splice() {
+    use bodycal_core::robust::{jumps_and_steps, RobustOptions};
+    for seed in [3u64, 4] {
+        let (take, truth) = common::take(&["131_01", "131_02"], NoiseLevel::Hard, seed);
+        let splice = common::motion(&["131_01"]).frames;
+        let (mut found, mut stepped) = (Vec::new(), 0);
+        for s in 0..take.n_sensors() {
+            let (glitches, steps) = jumps_and_steps(&take, s, &RobustOptions::default());
+            found.extend(glitches.into_iter().map(|f| (f, take.sensors[s].clone())));
+            stepped += usize::from(steps.iter().any(|&f| f + 1 >= splice && f <= splice));
+        }
+        let hits = truth.glitches.iter().filter(|g| found.contains(g)).count();
+        let wrong = found.iter().filter(|g| !truth.glitches.contains(g)).count();
+        assert!(hits * 100 >= truth.glitches.len() * 95, "seed {seed}: {hits} of {} glitches", truth.glitches.len());
+        assert!(wrong * 100 <= found.len() * 5, "seed {seed}: {wrong} of {} found are not glitches", found.len());
+        assert!(stepped * 4 >= take.n_sensors() * 3, "seed {seed}: the splice is a step of {stepped} sensors");
+        let at_splice: Vec<_> = found.iter().filter(|(f, _)| f + 1 >= splice && *f <= splice).collect();
+        assert!(at_splice.is_empty(), "seed {seed}: the splice as a glitch: {at_splice:?}");
+    }
+}
