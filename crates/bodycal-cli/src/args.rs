@@ -20,7 +20,7 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
-    /// All steps on a take: step 1 (joint vectors), relaxation, joining; writes DIR/motion.bvh and DIR/calibration.json.
+    /// All steps on a take: step 1 (joint vectors), relaxation, joining; writes DIR/motion.bvh, calibration.json, character.glb and report.html.
     #[command(after_help = EXIT_CODES)]
     Solve(SolveArgs),
     /// Step 1 only: the subject's calibration (joint vectors, bone lengths) as JSON.

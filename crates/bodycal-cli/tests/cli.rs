@@ -256,3 +256,57 @@ fn info_summarises_a_take_against_its_truth() {
     let o = run(bin().arg("info").arg(&take).args(["--units", "mm"]));
     assert!(String::from_utf8_lossy(&o.stdout).contains("check --units"), "{}", String::from_utf8_lossy(&o.stdout));
 }
+
+/// Every subcommand's `--help` explains every flag (a description on each), gives the
+/// default of each flag that has one, names the unit of the numeric flags that carry one,
+/// and ends with the exit codes.
+#[test]
+fn help_explains_every_flag_of_every_subcommand() {
+    for cmd in ["solve", "calibrate", "simulate", "template", "info", "bench", "eval", "landmarks"] {
+        let o = run(bin().args([cmd, "--help"]));
+        assert!(o.status.success(), "{cmd}");
+        let text = String::from_utf8_lossy(&o.stdout).into_owned();
+        assert!(text.contains("Exit codes: 0 outputs written"), "{cmd}: no exit codes");
+        // option blocks: a line starting with `--flag` or `-x, --flag`, then its description
+        let mut blocks: Vec<(String, String)> = Vec::new();
+        for line in text.lines() {
+            let t = line.trim_start();
+            if line.starts_with("  ") && (t.starts_with("--") || (t.starts_with('-') && t.get(2..4) == Some(", "))) {
+                let name =
+                    t.split_whitespace().find(|w| w.starts_with("--")).unwrap().trim_end_matches(',').to_string();
+                let desc = t.split_once("  ").map_or("", |(_, d)| d).trim().to_string();
+                blocks.push((name, desc));
+            } else if let Some(last) = blocks.last_mut() {
+                if line.starts_with("          ") {
+                    last.1.push(' ');
+                    last.1.push_str(t);
+                }
+            }
+        }
+        blocks.retain(|(n, _)| n != "--help");
+        assert!(!blocks.is_empty() || cmd == "template", "{cmd}: no flags found in\n{text}");
+        if cmd == "solve" {
+            assert!(blocks.len() >= 20, "solve: {} flags parsed", blocks.len());
+        }
+        for (name, desc) in &blocks {
+            assert!(desc.len() > 10, "{cmd} {name}: no description ({desc:?})");
+        }
+        let desc = |flag: &str| blocks.iter().find(|(n, _)| n == flag).map(|(_, d)| d.clone());
+        let units: [(&str, &[&str]); 4] = [
+            ("--tolerance", &["mm", "millimetre"]),
+            ("--fps", &["frames per second"]),
+            ("--min-rotation", &["degree", "DEG"]),
+            ("--shrug", &["degree", "DEG"]),
+        ];
+        for (flag, names) in units {
+            if let Some(d) = desc(flag) {
+                assert!(names.iter().any(|u| d.contains(u)), "{cmd} {flag}: no unit in {d:?}");
+            }
+        }
+        for flag in ["--steps", "--units", "--noise", "--replicates", "--seed", "--spring", "--up"] {
+            if let Some(d) = desc(flag) {
+                assert!(d.contains("[default: "), "{cmd} {flag}: no default in {d:?}");
+            }
+        }
+    }
+}
