@@ -121,15 +121,8 @@ fn units(u: args::UnitsArg) -> Units {
 }
 
 fn parse_up(s: &str) -> anyhow::Result<Vec3> {
-    Ok(match s.trim() {
-        "+x" | "x" => Vec3::X,
-        "-x" => Vec3::NEG_X,
-        "+y" | "y" => Vec3::Y,
-        "-y" => Vec3::NEG_Y,
-        "+z" | "z" => Vec3::Z,
-        "-z" => Vec3::NEG_Z,
-        other => return Err(anyhow!("--up {other:?}: expected one of +x -x +y -y +z -z")),
-    })
+    bodycal_core::template::parse_axis(s)
+        .ok_or_else(|| anyhow!("--up {:?}: expected one of +x -x +y -y +z -z", s.trim()))
 }
 
 /// Sets the worker pool: `--threads N`, else RAYON_NUM_THREADS, else all cores.

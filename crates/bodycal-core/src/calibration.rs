@@ -727,13 +727,7 @@ fn calibrate_clean(
     // sensor's place: on the racing arm the cluster sits 24 degrees off the
     // humerus, so the shoulder lands 13 cm from the functional one, with the
     // bone length within 2 cm (docs/recordings.md).
-    let fitted_children: Vec<usize> = template.segments[0]
-        .children
-        .iter()
-        .copied()
-        .filter(|&c| template.segments[c].chain.is_none())
-        .filter(|&c| joints[c].as_ref().is_some_and(|j| j.fit.is_some() && j.kind != JointKind::Fixed))
-        .collect();
+    let fitted_children = fitted_root_children(template, &joints);
     if let (&[c], Some(root_prior)) = (fitted_children.as_slice(), template.root_prior) {
         let anchors = template
             .prior_fit
@@ -964,6 +958,18 @@ fn prior_scale(t: &Template, joints: &[Option<JointCal>], resolved: &[bool]) -> 
     (!ratios.is_empty()).then(|| quantile(&mut ratios, 0.5))
 }
 
+/// The root's child joints that step 1 fitted from data (not chains, not
+/// fixed): the hips in the default template.
+fn fitted_root_children(t: &Template, joints: &[Option<JointCal>]) -> Vec<usize> {
+    t.segments[0]
+        .children
+        .iter()
+        .copied()
+        .filter(|&c| t.segments[c].chain.is_none())
+        .filter(|&c| joints[c].as_ref().is_some_and(|j| j.fit.is_some() && j.kind != JointKind::Fixed))
+        .collect()
+}
+
 /// Segment geometry from the joints placed so far.
 fn build_segments(t: &Template, sensor: &[Option<usize>], joints: &[Option<JointCal>]) -> Vec<SegmentCal> {
     let mut segs: Vec<SegmentCal> = t
@@ -991,14 +997,8 @@ fn build_segments(t: &Template, sensor: &[Option<usize>], joints: &[Option<Joint
         .collect();
     // the root point: the mean of the root's fitted child joints (the hip
     // centres in the default template), else its sensor
-    let fitted: Vec<Vec3> = t.segments[0]
-        .children
-        .iter()
-        .filter(|&&c| t.segments[c].chain.is_none())
-        .filter_map(|&c| {
-            joints[c].as_ref().filter(|j| j.fit.is_some() && j.kind != JointKind::Fixed).map(|j| j.in_parent)
-        })
-        .collect();
+    let fitted: Vec<Vec3> =
+        fitted_root_children(t, joints).into_iter().filter_map(|c| joints[c].as_ref().map(|j| j.in_parent)).collect();
     if !fitted.is_empty() {
         segs[0].proximal = fitted.iter().copied().sum::<Vec3>() / fitted.len() as f64;
     }

@@ -226,15 +226,8 @@ pub fn take_from_rotations(
 
 /// The up axis of a `--up` value: one of `+x -x +y -y +z -z` (`x` = `+x`).
 pub fn parse_up(s: &str) -> Result<Vec3> {
-    Ok(match s.trim() {
-        "+x" | "x" => Vec3::X,
-        "-x" => Vec3::NEG_X,
-        "+y" | "y" => Vec3::Y,
-        "-y" => Vec3::NEG_Y,
-        "+z" | "z" => Vec3::Z,
-        "-z" => Vec3::NEG_Z,
-        other => return Err(Error::InvalidInput(format!("up {other:?}: expected one of +x -x +y -y +z -z"))),
-    })
+    crate::template::parse_axis(s)
+        .ok_or_else(|| Error::InvalidInput(format!("up {:?}: expected one of +x -x +y -y +z -z", s.trim())))
 }
 
 #[cfg(test)]

@@ -161,18 +161,12 @@ const NEIGHBOUR_REACH: usize = 3;
 /// side, interpolated by frame), leaving out the frame `skip`; NaN where the
 /// sample or a neighbour is missing.
 fn off_line(take: &Take, sensor: usize, f: usize, skip: Option<usize>) -> f64 {
-    let n = take.frames;
     if !take.is_valid(f, sensor) {
         return f64::NAN;
     }
-    let near = |step: isize| -> Option<usize> {
-        (1..=NEIGHBOUR_REACH as isize)
-            .map(|k| f as isize + k * step)
-            .take_while(|&g| g >= 0 && (g as usize) < n)
-            .map(|g| g as usize)
-            .find(|&g| Some(g) != skip && take.is_valid(g, sensor))
+    let (Some(a), Some(b)) = (present_near(take, sensor, f, -1, skip), present_near(take, sensor, f, 1, skip)) else {
+        return f64::NAN;
     };
-    let (Some(a), Some(b)) = (near(-1), near(1)) else { return f64::NAN };
     let (pa, pb) = (take.position(a, sensor), take.position(b, sensor));
     let mid = pa + (pb - pa) * ((f - a) as f64 / (b - a) as f64);
     (take.position(f, sensor) - mid).length()
@@ -202,8 +196,10 @@ pub fn jumps_and_steps(take: &Take, sensor: usize, opts: &RobustOptions) -> (Vec
             continue;
         }
         // without f, do the frames around it lie on their line?
-        let around = window_valid(take, sensor, f);
-        let smooth = around.iter().all(|&g| !(off_line(take, sensor, g, Some(f)) > cut));
+        let smooth = [-1, 1]
+            .into_iter()
+            .filter_map(|step| present_near(take, sensor, f, step, None))
+            .all(|g| !(off_line(take, sensor, g, Some(f)) > cut));
         if smooth {
             glitches.push(f);
         } else if steps.last().is_none_or(|&l| l + NEIGHBOUR_REACH < f) {
@@ -213,11 +209,14 @@ pub fn jumps_and_steps(take: &Take, sensor: usize, opts: &RobustOptions) -> (Vec
     (glitches, steps)
 }
 
-/// The nearest present frames before and after `f` (within reach).
-fn window_valid(take: &Take, sensor: usize, f: usize) -> Vec<usize> {
-    let before = (1..=NEIGHBOUR_REACH).filter_map(|k| f.checked_sub(k)).find(|&g| take.is_valid(g, sensor));
-    let after = (1..=NEIGHBOUR_REACH).map(|k| f + k).filter(|&g| g < take.frames).find(|&g| take.is_valid(g, sensor));
-    before.into_iter().chain(after).collect()
+/// The nearest frame before (`step` -1) or after (+1) `f`, within
+/// [`NEIGHBOUR_REACH`], where the sensor is present, other than `skip`.
+fn present_near(take: &Take, sensor: usize, f: usize, step: isize, skip: Option<usize>) -> Option<usize> {
+    (1..=NEIGHBOUR_REACH as isize)
+        .map(|k| f as isize + k * step)
+        .take_while(|&g| g >= 0 && (g as usize) < take.frames)
+        .map(|g| g as usize)
+        .find(|&g| Some(g) != skip && take.is_valid(g, sensor))
 }
 
 /// Single-frame jumps of a sensor without fitted joints (e.g. the head,

@@ -139,17 +139,16 @@ impl Take {
         quats_wxyz: &[[f64; 4]],
         origin: &str,
     ) -> Result<Take> {
-        let samples: Vec<(Mat3, bool)> = quats_wxyz
+        let (rotations, bad_norm): (Vec<Mat3>, Vec<bool>) = quats_wxyz
             .par_iter()
             .map(|q| match quat_to_mat(q) {
                 QuatSample::Valid(m) => (m, false),
                 QuatSample::Missing => (Mat3::NAN, false),
                 QuatSample::BadNorm => (Mat3::NAN, true),
             })
-            .collect();
-        let bad = samples.iter().filter(|s| s.1).count();
-        let first_bad = samples.iter().position(|s| s.1);
-        let rotations: Vec<Mat3> = samples.into_iter().map(|s| s.0).collect();
+            .unzip();
+        let bad = bad_norm.iter().filter(|&&b| b).count();
+        let first_bad = bad_norm.iter().position(|&b| b);
         let s = sensors.len().max(1);
         let mut take = Take::new(sensors, fps, positions, rotations, origin)?;
         take.mark_missing();

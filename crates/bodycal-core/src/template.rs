@@ -286,7 +286,8 @@ impl Template {
     }
 }
 
-fn parse_axis(s: &str) -> Option<Vec3> {
+/// An axis written `+x -x +y -y +z -z` (`x` = `+x`), as in templates and `--up`.
+pub fn parse_axis(s: &str) -> Option<Vec3> {
     Some(match s.trim() {
         "+x" | "x" => Vec3::X,
         "-x" => Vec3::NEG_X,

@@ -28,6 +28,8 @@ pub(super) struct Plan {
     pub order: Vec<(usize, Option<usize>)>,
     /// False when the springs do not form a forest over the set's bones.
     pub is_tree: bool,
+    /// Per bone: whether it is an unknown of the set.
+    pub in_set: Vec<bool>,
 }
 
 impl Plan {
@@ -79,7 +81,7 @@ impl Plan {
                 }
             }
         }
-        Plan { order, is_tree }
+        Plan { order, is_tree, in_set }
     }
 }
 
@@ -403,11 +405,7 @@ impl Model {
         if !plan.is_tree {
             return None;
         }
-        let n = self.bones.len();
-        let mut in_set = vec![false; n];
-        for &b in &set.bones {
-            in_set[b] = true;
-        }
+        let in_set = &plan.in_set;
         for &(b, p) in &plan.order {
             ns.slot_parent[b] = p;
         }
@@ -421,7 +419,7 @@ impl Model {
             // a new Jacobian on the first iteration and whenever the last
             // step did not shrink the moves well
             let jac = it == 1 || rho > 0.25 || alpha < 1.0;
-            self.assemble(set, fixed, state, ns, &in_set, jac);
+            self.assemble(set, fixed, state, ns, in_set, jac);
             let merit: f64 = set.bones.iter().map(|&b| ns.g[b].norm_squared()).sum();
             if merit > merit_prev {
                 for &b in &set.bones {
@@ -431,7 +429,7 @@ impl Model {
                 if alpha < 1.0 / 64.0 {
                     return None;
                 }
-                self.assemble(set, fixed, state, ns, &in_set, true);
+                self.assemble(set, fixed, state, ns, in_set, true);
                 fresh = false;
             } else {
                 merit_prev = merit;
