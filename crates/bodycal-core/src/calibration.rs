@@ -343,11 +343,9 @@ fn soft_tissue_refit(
                 j.in_child = lc;
             }
             let mut st = st;
-            for m in st.sensors.iter_mut() {
-                let (sum, n) = (0..take.frames)
-                    .filter_map(|f| m.offset(take, f))
-                    .fold((0.0, 0usize), |(s, n), d| (s + d.length_squared(), n + 1));
-                m.rms = (sum / n.max(1) as f64).sqrt();
+            let rms = st.offset_rms(take);
+            for (m, rms) in st.sensors.iter_mut().zip(rms) {
+                m.rms = rms;
             }
             return Refit { accepted: Some((st, compensated)), warnings };
         }
@@ -396,37 +394,57 @@ pub fn primary_child(t: &Template, s: usize) -> Option<usize> {
 
 /// Step 1 and everything it needs: the subject's calibration from a take.
 pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> Result<Calibration> {
+    Ok(calibrate_cow(std::borrow::Cow::Borrowed(take), template, opts)?.0)
+}
+
+/// [`calibrate`] taking the take; also returns it prepared for step 2 as
+/// [`Calibration::prepare`] would: outliers marked missing, soft tissue
+/// compensated (no copy of the take is made for either).
+pub fn calibrate_owned(take: Take, template: &Template, opts: &CalibrateOptions) -> Result<(Calibration, Take)> {
+    let (cal, prepared) = calibrate_cow(std::borrow::Cow::Owned(take), template, opts)?;
+    Ok((cal, prepared.into_owned()))
+}
+
+fn calibrate_cow<'a>(
+    take: std::borrow::Cow<'a, Take>,
+    template: &Template,
+    opts: &CalibrateOptions,
+) -> Result<(Calibration, std::borrow::Cow<'a, Take>)> {
     take.check_sensors(&template.sensors(), &template.origin)?;
     if !opts.robust {
-        return calibrate_clean(take, template, opts, Vec::new());
+        let (cal, compensated) = calibrate_clean(&take, template, opts, Vec::new())?;
+        return Ok((cal, compensated.map_or(take, std::borrow::Cow::Owned)));
     }
     // outliers: a first plain fit gives the joint kinds, IRLS the weights
     let plain = CalibrateOptions { soft_tissue: false, robust: false, ..opts.clone() };
-    let first = calibrate_clean(take, template, &plain, Vec::new())?;
+    let (first, _) = calibrate_clean(&take, template, &plain, Vec::new())?;
     let (pairs, drops) = first.sensor_pairs();
     let ropts = crate::robust::RobustOptions { c: opts.robust_c, ..Default::default() };
-    let rw = crate::robust::reweight(take, &pairs, &drops, &ropts);
-    let mut outliers = crate::robust::outlier_samples(take, &pairs, &rw.weights);
+    let rw = crate::robust::reweight(&take, &pairs, &drops, &ropts);
+    let mut outliers = crate::robust::outlier_samples(&take, &pairs, &rw.weights);
     // sensors without a fitted joint: single-frame jumps
     for s in 0..take.n_sensors() {
         if !pairs.iter().any(|&(i, j)| i == s || j == s) {
             outliers.extend(
-                crate::robust::jumps(take, s, &crate::robust::RobustOptions::default()).into_iter().map(|f| (f, s)),
+                crate::robust::jumps(&take, s, &crate::robust::RobustOptions::default()).into_iter().map(|f| (f, s)),
             );
         }
     }
     outliers.sort_unstable();
-    let cleaned = crate::robust::without(take, &outliers);
-    calibrate_clean(&cleaned, template, opts, outliers)
+    let mut cleaned = take.into_owned();
+    crate::robust::mark_missing(&mut cleaned, &outliers);
+    let (cal, compensated) = calibrate_clean(&cleaned, template, opts, outliers)?;
+    Ok((cal, std::borrow::Cow::Owned(compensated.unwrap_or(cleaned))))
 }
 
-/// Step 1 on a take whose outliers are already marked missing.
+/// Step 1 on a take whose outliers are already marked missing; also returns
+/// the take with its soft tissue compensated when a refit was kept.
 fn calibrate_clean(
     take: &Take,
     template: &Template,
     opts: &CalibrateOptions,
     outliers: Vec<(usize, usize)>,
-) -> Result<Calibration> {
+) -> Result<(Calibration, Option<Take>)> {
     let ns = template.segments.len();
     let sensor: Vec<Option<usize>> =
         template.segments.iter().map(|s| s.sensor.as_ref().and_then(|l| take.sensor_index(l))).collect();
@@ -636,21 +654,16 @@ fn calibrate_clean(
 
     // -- soft-tissue refit of the joint vectors of sensored joints
     let mut soft_tissue = crate::sta::SoftTissue::default();
-    let compensated;
-    let take = if opts.soft_tissue && !sensored_joints.is_empty() {
+    let mut compensated = None;
+    if opts.soft_tissue && !sensored_joints.is_empty() {
         let refit = soft_tissue_refit(take, &mut joints, &sensor, &sensored_joints, &pairs, &spectra, opts);
         warnings.extend(refit.warnings);
-        match refit.accepted {
-            Some((st, comp)) => {
-                soft_tissue = st;
-                compensated = comp;
-                &compensated
-            }
-            None => take,
+        if let Some((st, comp)) = refit.accepted {
+            soft_tissue = st;
+            compensated = Some(comp);
         }
-    } else {
-        take
-    };
+    }
+    let take = compensated.as_ref().unwrap_or(take);
 
     // -- chain ends and chain lengths
     let mut chain_bone_lengths = Vec::new();
@@ -766,7 +779,7 @@ fn calibrate_clean(
         joints[c].as_mut().unwrap().rms_gap_ls = Some(g);
     }
 
-    Ok(Calibration {
+    let cal = Calibration {
         template: template.clone(),
         segments: segs,
         joints,
@@ -779,7 +792,8 @@ fn calibrate_clean(
         warnings,
         soft_tissue,
         outliers,
-    })
+    };
+    Ok((cal, compensated))
 }
 
 /// Below this rms angle (degrees) a ball joint's least-seen direction is

@@ -2,7 +2,7 @@
 //! and its figures out (steps 1-3), plus the output files of `solve`.
 
 use crate::bvh::{self, BvhUnits};
-use crate::calibration::{calibrate, CalibrateOptions, Calibration};
+use crate::calibration::{calibrate_owned, CalibrateOptions, Calibration};
 use crate::connect;
 use crate::error::Result;
 use crate::math::{Pose, Quat, Vec3};
@@ -121,11 +121,12 @@ pub fn solve(take: &Take, template: &Template, opts: &SolveOptions, progress: &d
 /// [`solve`] taking the take: its memory becomes the prepared take of the
 /// solution (no copy).
 pub fn solve_owned(take: Take, template: &Template, opts: &SolveOptions, progress: &dyn Progress) -> Result<Solution> {
-    progress.begin("step 1: joint vectors", take.frames as u64);
-    let cal = calibrate(&take, template, &opts.calibrate)?;
-    progress.advance(take.frames as u64);
+    let frames = take.frames as u64;
+    progress.begin("step 1: joint vectors", frames);
+    let (cal, prepared) = calibrate_owned(take, template, &opts.calibrate)?;
+    progress.advance(frames);
     progress.end();
-    solve_calibrated_owned(take, cal, opts, progress)
+    solve_prepared(prepared, cal, opts, progress)
 }
 
 /// Steps 2-3 with a given calibration (a subject calibrated before).
@@ -147,6 +148,11 @@ pub fn solve_calibrated_owned(
 ) -> Result<Solution> {
     crate::robust::mark_missing(&mut take, &cal.outliers);
     cal.soft_tissue.compensate_in_place(&mut take);
+    solve_prepared(take, cal, opts, progress)
+}
+
+/// Steps 2-3 on a take prepared for `cal` ([`Calibration::prepare`]).
+fn solve_prepared(mut take: Take, cal: Calibration, opts: &SolveOptions, progress: &dyn Progress) -> Result<Solution> {
     let filled = fill_missing_in_place(&mut take, &cal);
     let model = Model::new(&cal, &opts.relax);
     progress.begin("step 2: relaxation", take.frames as u64);
@@ -551,23 +557,31 @@ fn to_json(cal: &Calibration, sol: Option<&Solution>) -> Value {
 pub fn write_outputs(sol: &Solution, dir: &Path) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).map_err(|e| crate::Error::io(dir, e))?;
     let bvh_path = dir.join("motion.bvh");
-    bvh::write(&sol.calibration, &sol.joined, sol.fps, sol.options.bvh_units, &bvh_path)?;
-    // the character first: its size ratios go into calibration.json
     let glb = dir.join("character.glb");
-    let character = crate::character::write_with_report(sol, &sol.options.character, &glb)?;
     let json_path = dir.join("calibration.json");
-    let mut json = calibration_json(sol);
-    if let Some(rep) = &character {
-        json.as_object_mut().expect("object").insert("character".into(), rep.to_json());
-    }
-    let text = serde_json::to_string_pretty(&json).map_err(|e| crate::Error::Internal(e.to_string()))?;
-    crate::util::write_atomic(&json_path, text.as_bytes())?;
+    let html = dir.join("report.html");
+    // the BVH beside the other three (they do not depend on it)
+    let (bvh, rest) = rayon::join(
+        || bvh::write(&sol.calibration, &sol.joined, sol.fps, sol.options.bvh_units, &bvh_path),
+        || -> Result<(bool, bool)> {
+            // the character first: its size ratios go into calibration.json
+            let character = crate::character::write_with_report(sol, &sol.options.character, &glb)?;
+            let mut json = calibration_json(sol);
+            if let Some(rep) = &character {
+                json.as_object_mut().expect("object").insert("character".into(), rep.to_json());
+            }
+            let text = serde_json::to_string_pretty(&json).map_err(|e| crate::Error::Internal(e.to_string()))?;
+            crate::util::write_atomic(&json_path, text.as_bytes())?;
+            Ok((character.is_some(), crate::report::write(sol, &sol.options.report, &html)?))
+        },
+    );
+    bvh?;
+    let (has_character, has_report) = rest?;
     let mut written = vec![bvh_path, json_path];
-    if character.is_some() {
+    if has_character {
         written.push(glb);
     }
-    let html = dir.join("report.html");
-    if crate::report::write(sol, &sol.options.report, &html)? {
+    if has_report {
         written.push(html);
     }
     Ok(written)

@@ -59,10 +59,18 @@ impl SensorModel {
     /// The sensor's offset from its bone at frame `f` (sensor frame), if both
     /// sensors are present.
     pub fn offset(&self, take: &Take, f: usize) -> Option<Vec3> {
-        if !(take.is_valid(f, self.sensor) && take.is_valid(f, self.parent_sensor)) {
+        let ns = take.n_sensors();
+        self.offset_at(&take.positions[f * ns..(f + 1) * ns], &take.rotations[f * ns..(f + 1) * ns])
+    }
+
+    /// [`SensorModel::offset`] from one frame's samples (NaN = missing).
+    fn offset_at(&self, pos: &[Vec3], rot: &[crate::math::Mat3]) -> Option<Vec3> {
+        let (rp, rs) = (&rot[self.parent_sensor], &rot[self.sensor]);
+        let present = |i: usize| !pos[i].x.is_nan() && !rot[i].x_axis.x.is_nan();
+        if !(present(self.sensor) && present(self.parent_sensor)) {
             return None;
         }
-        let s = quat_from_mat(&(take.rotation(f, self.parent_sensor).transpose() * take.rotation(f, self.sensor)));
+        let s = quat_from_mat(&(rp.transpose() * *rs));
         let phi = self.features(s);
         Some(self.b.iter().zip(&phi).map(|(b, p)| *b * *p).sum())
     }
@@ -91,19 +99,58 @@ impl SoftTissue {
     }
 
     /// The same, in place (the offsets depend on the rotations only, which
-    /// stay as they are).
+    /// stay as they are); parallel over fixed blocks of frames.
     pub fn compensate_in_place(&self, take: &mut Take) {
-        for m in &self.sensors {
-            for f in 0..take.frames {
-                if let Some(d) = m.offset(take, f) {
-                    let i = take.idx(f, m.sensor);
-                    let r = take.rotations[i];
-                    take.positions[i] += r * d;
+        if self.sensors.is_empty() {
+            return;
+        }
+        let ns = take.n_sensors().max(1);
+        let rotations = &take.rotations;
+        take.positions.par_chunks_mut(COMPENSATE_BLOCK * ns).enumerate().for_each(|(b, rows)| {
+            for (k, row) in rows.chunks_mut(ns).enumerate() {
+                let f = b * COMPENSATE_BLOCK + k;
+                let rot = &rotations[f * ns..(f + 1) * ns];
+                for m in &self.sensors {
+                    if let Some(d) = m.offset_at(row, rot) {
+                        row[m.sensor] += rot[m.sensor] * d;
+                    }
                 }
             }
-        }
+        });
+    }
+
+    /// Each model's rms offset over the frames where it applies (sums per
+    /// fixed block of frames, added in block order: thread-independent).
+    pub fn offset_rms(&self, take: &Take) -> Vec<f64> {
+        let ns = take.n_sensors().max(1);
+        let blocks: Vec<Vec<(f64, usize)>> = take
+            .positions
+            .par_chunks(COMPENSATE_BLOCK * ns)
+            .zip(take.rotations.par_chunks(COMPENSATE_BLOCK * ns))
+            .map(|(pos, rot)| {
+                let mut acc = vec![(0.0, 0usize); self.sensors.len()];
+                for (p, r) in pos.chunks(ns).zip(rot.chunks(ns)) {
+                    for (a, m) in acc.iter_mut().zip(&self.sensors) {
+                        if let Some(d) = m.offset_at(p, r) {
+                            a.0 += d.length_squared();
+                            a.1 += 1;
+                        }
+                    }
+                }
+                acc
+            })
+            .collect();
+        (0..self.sensors.len())
+            .map(|k| {
+                let (sum, n) = blocks.iter().fold((0.0, 0usize), |(s, n), b| (s + b[k].0, n + b[k].1));
+                (sum / n.max(1) as f64).sqrt()
+            })
+            .collect()
     }
 }
+
+/// Frames per block of the parallel compensation.
+const COMPENSATE_BLOCK: usize = 1024;
 
 /// One joint of the refit: its sensors and step-1 solution.
 pub struct JointInput<'a> {
