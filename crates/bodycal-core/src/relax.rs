@@ -25,7 +25,7 @@
 mod newton;
 
 use crate::calibration::{Calibration, JointKind};
-use crate::math::{quat_from_rotvec, Pose, Quat, Vec3};
+use crate::math::{quat_from_rotvec, Mat3, Pose, Quat, Vec3};
 use crate::take::Take;
 use rayon::prelude::*;
 
@@ -170,8 +170,9 @@ struct Springs {
 /// that reach the same minimum as relaxing everything at once: the sensored
 /// skeleton first, then each chain between its (now converged) ends, each
 /// with the stable step of its own stiffness. A final pass closes each chain
-/// exactly between its ends (FABRIK with the chain's fixed bone lengths,
-/// keeping each bone's twist), so that joining from the root does not carry a
+/// exactly between its ends (the least-norm bone rotations that close it, or
+/// FABRIK where those cannot, with the chain's fixed bone lengths, keeping
+/// each bone's twist), so that joining from the root does not carry a
 /// chain's residual gap into the bones beyond it.
 #[derive(Clone, Debug)]
 pub struct Model {
@@ -469,21 +470,18 @@ impl Model {
             *s = (std::f64::consts::PI * m as f64 / n as f64).sin();
         }
         let point = |m: usize, h: f64| a + chord * (m as f64 / n as f64) + w * (h * sins[m]);
-        let len = |h: f64| (0..n).map(|m| (point(m + 1, h) - point(m, h)).length()).sum::<f64>();
         let total = ch.length * n as f64;
         let mut h = 0.0;
         if c < total {
-            // the bow's height by bisection: 30 halvings leave 1e-9 of the length
-            let (mut lo, mut hi) = (0.0, total);
-            for _ in 0..30 {
-                let mid = 0.5 * (lo + hi);
-                if len(mid) < total {
-                    lo = mid;
-                } else {
-                    hi = mid;
-                }
+            // the bow's height: w is across the chord, so the bow's length is
+            // L(h) = Σ_m sqrt((c/n)² + h² (s_m+1 - s_m)²), convex and rising
+            // in h. Newton from h = total (above the root: L(total) >= 2 total
+            // for n >= 2) descends monotonically onto it.
+            let mut ds = [0.0; MAX_POINTS];
+            for m in 0..n {
+                ds[m] = (sins[m + 1] - sins[m]).powi(2);
             }
-            h = lo;
+            h = bow_height(&ds[..n], (c / n as f64).powi(2), total);
         }
         let mut p = [Vec3::ZERO; MAX_POINTS];
         for (m, q) in p.iter_mut().enumerate().take(n + 1) {
@@ -737,8 +735,10 @@ impl Model {
         self.set_energy(&self.sensored, fixed, state)
     }
 
-    /// Closes every chain exactly between its ends (FABRIK, fixed bone
-    /// lengths); each bone turns by the smallest rotation onto its new axis.
+    /// Closes every chain exactly between its ends with fixed bone lengths:
+    /// by the least-norm rotations of its bones ([`close_by_rotations`], a few
+    /// Gauss-Newton steps), else by FABRIK (a straight or overstretched
+    /// chain); each bone turns by the smallest rotation onto its new axis.
     fn close_chains(&self, state: &mut [Pose]) {
         const MAX_POINTS: usize = 16;
         for ch in &self.chains {
@@ -754,6 +754,10 @@ impl Model {
             }
             p[n] = state[ch.segs[n - 1]].apply(ch.ends[n - 1].1);
             let l = ch.length;
+            if close_by_rotations(&mut p[..=n], a, b, l) {
+                self.set_chain_bones(ch, &p[..=n], state);
+                continue;
+            }
             // FABRIK; a closed chain ends within 0.1 µm of its bottom
             for _ in 0..200 {
                 p[n] = b;
@@ -768,13 +772,19 @@ impl Model {
                     break;
                 }
             }
-            for (m, &s) in ch.segs.iter().enumerate() {
-                let (q0, q1) = ch.ends[m];
-                let cur = state[s].r * (q1 - q0);
-                let new = p[m + 1] - p[m];
-                let r = (crate::math::swing(cur, new) * state[s].r).normalize();
-                state[s] = Pose::new(r, p[m] - r * q0);
-            }
+            self.set_chain_bones(ch, &p[..=n], state);
+        }
+    }
+
+    /// Puts a chain's bones onto the joint points `p`: each bone turns by the
+    /// smallest rotation onto its new axis.
+    fn set_chain_bones(&self, ch: &ChainInfo, p: &[Vec3], state: &mut [Pose]) {
+        for (m, &s) in ch.segs.iter().enumerate() {
+            let (q0, q1) = ch.ends[m];
+            let cur = state[s].r * (q1 - q0);
+            let new = p[m + 1] - p[m];
+            let r = (crate::math::swing(cur, new) * state[s].r).normalize();
+            state[s] = Pose::new(r, p[m] - r * q0);
         }
     }
 
@@ -888,6 +898,86 @@ impl Model {
     }
 }
 
+/// The height `h` of a bow of length `total`, `L(h) = Σ_m sqrt(step2 + h² ds_m)`
+/// (`ds_m` the squared steps of its profile): Newton from `h = total`, above
+/// the root when `Σ sqrt(ds_m) >= 1`; `L` is convex and rising, so the
+/// iterates descend monotonically onto it.
+fn bow_height(ds: &[f64], step2: f64, total: f64) -> f64 {
+    let mut h = total;
+    for _ in 0..60 {
+        let (mut l, mut dl) = (0.0, 0.0);
+        for &d in ds {
+            let r = (step2 + h * h * d).sqrt();
+            l += r;
+            if r > 0.0 {
+                dl += h * d / r;
+            }
+        }
+        if dl <= 0.0 {
+            break;
+        }
+        let next = (h - (l - total) / dl).max(0.0);
+        let done = (h - next).abs() < 1e-12 * total;
+        h = next;
+        if done {
+            break;
+        }
+    }
+    h
+}
+
+/// Closes a chain of joint points `p` (bones of length `l`) between `a` and
+/// `b` by the smallest rotations of its bones: the chain is moved onto `a`,
+/// then Gauss-Newton on its end point, each step the least-norm set of bone
+/// rotations `ω_m = d_m × λ` with `Σ (|d_m|² I - d_m d_mᵀ) λ = b - p_n` (the
+/// end moves by `Σ ω_m × d_m`). Returns false, leaving `p` as it was, where
+/// that system is near singular (a straight chain) or does not close within
+/// 0.1 µm in a few steps.
+fn close_by_rotations(p: &mut [Vec3], a: Vec3, b: Vec3, l: f64) -> bool {
+    const MAX_POINTS: usize = 16;
+    let n = p.len() - 1;
+    if n == 0 || n + 1 > MAX_POINTS {
+        return false;
+    }
+    let mut d = [Vec3::ZERO; MAX_POINTS];
+    for m in 0..n {
+        match (p[m + 1] - p[m]).try_normalize() {
+            Some(u) => d[m] = u * l,
+            None => return false,
+        }
+    }
+    let end = |d: &[Vec3]| a + d[..n].iter().copied().sum::<Vec3>();
+    for _ in 0..8 {
+        let gap = b - end(&d);
+        if gap.length() < 1e-7 {
+            p[0] = a;
+            for m in 0..n {
+                p[m + 1] = p[m] + d[m];
+            }
+            return true;
+        }
+        let mut jj = Mat3::ZERO;
+        for dm in &d[..n] {
+            jj += Mat3::from_diagonal(Vec3::splat(dm.length_squared()))
+                - Mat3::from_cols(*dm * dm.x, *dm * dm.y, *dm * dm.z);
+        }
+        // near singular: the chain is (nearly) straight
+        if jj.determinant().abs() < 1e-4 * (n as f64 * l * l).powi(3) {
+            return false;
+        }
+        let lambda = jj.inverse() * gap;
+        for dm in d[..n].iter_mut() {
+            let w = dm.cross(lambda);
+            // a large turn is no small correction: leave it to FABRIK
+            if w.length() > 0.2 {
+                return false;
+            }
+            *dm = (quat_from_rotvec(w) * *dm).normalize() * l;
+        }
+    }
+    false
+}
+
 fn self_rest_dir(b: &Bone) -> Vec3 {
     // the bone's rest direction: body z mapped through the rest rotation
     b.rest * (b.a * Vec3::Z)
@@ -902,4 +992,66 @@ pub struct Scratch {
     newton: newton::NewtonScratch,
     /// A frame's starting state, for a solver's fallback.
     start: Vec<Pose>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A bent chain of `n` bones of length `l` from the origin, and its end.
+    fn bent_chain(n: usize, l: f64) -> Vec<Vec3> {
+        let mut p = vec![Vec3::ZERO];
+        for m in 0..n {
+            let t = 0.4 * m as f64 - 0.3;
+            p.push(p[m] + Vec3::new(t.sin(), 0.2 * t, t.cos()).normalize() * l);
+        }
+        p
+    }
+
+    #[test]
+    fn the_bow_has_the_chains_length() {
+        for n in [2usize, 3, 5] {
+            let sins: Vec<f64> = (0..=n).map(|m| (std::f64::consts::PI * m as f64 / n as f64).sin()).collect();
+            let ds: Vec<f64> = (0..n).map(|m| (sins[m + 1] - sins[m]).powi(2)).collect();
+            for (c, total) in [(0.29, 0.3), (0.2, 0.3), (0.01, 0.3)] {
+                let step2 = (c / n as f64).powi(2);
+                let h = bow_height(&ds, step2, total);
+                let len: f64 = ds.iter().map(|d| (step2 + h * h * d).sqrt()).sum();
+                assert!((len - total).abs() < 1e-10, "n {n} chord {c}: length {len}");
+            }
+        }
+    }
+
+    #[test]
+    fn close_by_rotations_closes_a_bent_chain_keeping_its_lengths() {
+        let (n, l) = (3, 0.12);
+        let p0 = bent_chain(n, l);
+        // both ends moved by a few millimetres, as after a relaxation
+        let a = p0[0] + Vec3::new(0.002, -0.001, 0.001);
+        let b = p0[n] + Vec3::new(-0.003, 0.004, 0.002);
+        let mut p = p0.clone();
+        assert!(close_by_rotations(&mut p, a, b, l));
+        assert!((p[0] - a).length() < 1e-12);
+        assert!((p[n] - b).length() < 1e-7, "end off by {}", (p[n] - b).length());
+        for m in 0..n {
+            assert!(((p[m + 1] - p[m]).length() - l).abs() < 1e-12);
+            // a small correction: no bone turns far
+            let turn = (p[m + 1] - p[m]).angle_between(p0[m + 1] - p0[m]);
+            assert!(turn < 0.1, "bone {m} turned {turn} rad");
+        }
+    }
+
+    #[test]
+    fn close_by_rotations_leaves_a_straight_or_unreachable_chain() {
+        let (n, l) = (3, 0.1);
+        let p0: Vec<Vec3> = (0..=n).map(|m| Vec3::Z * (m as f64 * l)).collect();
+        let mut p = p0.clone();
+        assert!(!close_by_rotations(&mut p, Vec3::ZERO, Vec3::new(0.001, 0.0, 0.3), l));
+        assert_eq!(p, p0);
+        // an end farther than the chain reaches
+        let mut q = bent_chain(n, l);
+        let q0 = q.clone();
+        assert!(!close_by_rotations(&mut q, Vec3::ZERO, Vec3::Z * 0.5, l));
+        assert_eq!(q, q0);
+    }
 }

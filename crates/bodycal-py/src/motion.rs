@@ -377,7 +377,7 @@ pub fn solve(
     warn_calibration(py, &sol.calibration)?;
     let cap = opts.relax.steps as u32;
     // NOTE: only the sensored skeleton counts: the chains are closed exactly
-    // after their relaxation (FABRIK), whatever their step count.
+    // after their relaxation, whatever their step count.
     let capped = sol.stats.iter().filter(|s| cap > 0 && s.steps >= cap).count();
     if capped > 0 {
         warn_not_converged(

@@ -92,6 +92,11 @@ impl Plan {
 /// and has the same fixed point (`δ = 0` exactly where every force balances).
 const GEOMETRIC: f64 = 0.0;
 
+/// `u vᵀ`.
+fn outer(u: Vec3, v: Vec3) -> Mat3 {
+    Mat3::from_cols(u * v.x, u * v.y, u * v.z)
+}
+
 fn skew(a: Vec3) -> Mat3 {
     Mat3::from_cols(Vec3::new(0.0, a.z, -a.y), Vec3::new(-a.z, 0.0, a.x), Vec3::new(a.y, -a.x, 0.0))
 }
@@ -267,6 +272,55 @@ impl Model {
         }
     }
 
+    /// [`Model::add_pull`] for an isotropic spring `s = k I` (joints,
+    /// anchors, twist limits): the blocks in closed form,
+    /// `[a]×[b]× = b aᵀ - (a·b) I`, instead of 3x3 products.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn add_pull_iso(
+        &self,
+        ns: &mut NewtonScratch,
+        jac: bool,
+        j: usize,
+        aj: Vec3,
+        i: Option<(usize, Vec3)>,
+        k: f64,
+        f: Vec3,
+        in_set: &[bool],
+    ) {
+        if !in_set[j] {
+            return;
+        }
+        ns.g[j].a += f;
+        ns.g[j].b += aj.cross(f);
+        if !jac {
+            return;
+        }
+        let saj = skew(aj) * k;
+        let d = &mut ns.diag[j];
+        d.ft -= Mat3::from_diagonal(Vec3::splat(k));
+        d.fr += saj;
+        d.nt -= saj;
+        // k [a]×[a]× = k (a aᵀ - |a|² I)
+        d.nr += outer(aj * k, aj) - Mat3::from_diagonal(Vec3::splat(k * aj.length_squared()));
+        if ns.geometric != 0.0 {
+            d.nr += skew(f) * skew(aj) * ns.geometric;
+        }
+        if let Some((i, ai)) = i {
+            if !in_set[i] {
+                return;
+            }
+            // -k [aj]×[ai]× = -k (ai ajᵀ - (aj·ai) I)
+            let nr = Mat3::from_diagonal(Vec3::splat(k * aj.dot(ai))) - outer(ai * k, aj);
+            let blk = Block { ft: Mat3::from_diagonal(Vec3::splat(k)), fr: -(skew(ai) * k), nt: saj, nr };
+            if ns.slot_parent[j] == Some(i) {
+                ns.up[j].add_assign(&blk);
+            } else if ns.slot_parent[i] == Some(j) {
+                ns.down[i].add_assign(&blk);
+            }
+        }
+    }
+
     /// Forces (and with `jac` the Jacobian `K = ∂g/∂δ`) of a spring set at
     /// `state`.
     fn assemble(
@@ -287,22 +341,22 @@ impl Model {
                 ns.down[b] = Block::ZERO;
             }
         }
-        let k = Mat3::from_diagonal(Vec3::splat(o.spring));
+        let k = o.spring;
         for j in &set.joints {
             let (ap, ac) = (state[j.parent].r * j.a, state[j.child].r * j.b);
             let (vp, vc) = (state[j.parent].t + ap, state[j.child].t + ac);
             if j.on_child {
-                self.add_pull(ns, jac, j.child, ac, Some((j.parent, ap)), k, (vp - vc) * o.spring, in_set);
+                self.add_pull_iso(ns, jac, j.child, ac, Some((j.parent, ap)), k, (vp - vc) * o.spring, in_set);
             }
             if j.on_parent {
-                self.add_pull(ns, jac, j.parent, ap, Some((j.child, ac)), k, (vc - vp) * o.spring, in_set);
+                self.add_pull_iso(ns, jac, j.parent, ap, Some((j.child, ac)), k, (vc - vp) * o.spring, in_set);
             }
         }
-        let ka = Mat3::from_diagonal(Vec3::splat(o.anchor));
+        let ka = o.anchor;
         for a in &set.anchors {
             let arm = state[a.bone].r * a.p;
             let v = state[a.bone].t + arm;
-            self.add_pull(ns, jac, a.bone, arm, None, ka, (fixed[a.bone].apply(a.p) - v) * o.anchor, in_set);
+            self.add_pull_iso(ns, jac, a.bone, arm, None, ka, (fixed[a.bone].apply(a.p) - v) * o.anchor, in_set);
         }
         for t in &set.tensions {
             let (a1, a2) = (state[t.b1].r * t.p1, state[t.b2].r * t.p2);
@@ -320,14 +374,14 @@ impl Model {
             self.add_pull(ns, jac, t.b2, a2, Some((t.b1, a1)), s, f2, in_set);
             self.add_pull(ns, jac, t.b1, a1, Some((t.b2, a2)), s, -f2, in_set);
         }
-        let kt = Mat3::from_diagonal(Vec3::splat(0.5 * o.spring));
+        let kt = 0.5 * o.spring;
         for t in &set.twists {
             let (fp, lp) = (&state[t.follower], &state[t.leader]);
             for sgn in [-1.0, 1.0] {
                 let af = fp.r * (t.f_point + t.f_axis * (sgn * o.twist_offset));
                 let al = lp.r * (t.l_point + t.l_axis * (sgn * o.twist_offset));
                 let f = ((lp.t + al) - (fp.t + af)) * (0.5 * o.spring);
-                self.add_pull(ns, jac, t.follower, af, Some((t.leader, al)), kt, f, in_set);
+                self.add_pull_iso(ns, jac, t.follower, af, Some((t.leader, al)), kt, f, in_set);
             }
         }
     }
@@ -538,6 +592,42 @@ mod tests {
         let cal = calibrate(&take, &crate::template::Template::default_template(), &Default::default()).unwrap();
         let take = cal.prepare(&take);
         (take, cal)
+    }
+
+    #[test]
+    fn closed_chains_meet_their_ends_with_their_bone_lengths() {
+        let (take, cal) = model();
+        let m = Model::new(&cal, &RelaxOptions::default());
+        assert!(!m.chains.is_empty());
+        let mut scratch = m.scratch();
+        for f in [10, 400, 900] {
+            let mut fixed = vec![Pose::IDENTITY; m.bone_count()];
+            m.fixed_state(&take, f, &mut fixed);
+            let mut relaxed = fixed.clone();
+            m.relax_frame(&fixed.clone(), &mut relaxed, &mut scratch);
+            // closed after the relaxation (relax_frame), from the bow between
+            // the ends (fixed_state) and warm
+            let mut warm = relaxed.clone();
+            m.relax_frame(&fixed, &mut warm, &mut scratch);
+            for (what, st) in [("cold", &relaxed), ("warm", &warm)] {
+                for ch in &m.chains {
+                    let a = st[ch.top].apply(ch.top_point);
+                    let b = st[ch.bottom].apply(ch.bottom_point);
+                    let mut prev = a;
+                    for (k, &s) in ch.segs.iter().enumerate() {
+                        let (p, q) = (st[s].apply(ch.ends[k].0), st[s].apply(ch.ends[k].1));
+                        assert!(
+                            (p - prev).length() < 1e-7,
+                            "{what} frame {f}: joint {k} off by {:e}",
+                            (p - prev).length()
+                        );
+                        assert!(((q - p).length() - ch.length).abs() < 1e-9);
+                        prev = q;
+                    }
+                    assert!((prev - b).length() < 1e-7, "{what} frame {f}: end off by {:e}", (prev - b).length());
+                }
+            }
+        }
     }
 
     #[test]
