@@ -416,9 +416,7 @@ fn calibrate_cow<'a>(
         return Ok((cal, compensated.map_or(take, std::borrow::Cow::Owned)));
     }
     // outliers: a first plain fit gives the joint kinds, IRLS the weights
-    let plain = CalibrateOptions { soft_tissue: false, robust: false, ..opts.clone() };
-    let (first, _) = calibrate_clean(&take, template, &plain, Vec::new())?;
-    let (pairs, drops) = first.sensor_pairs();
+    let (pairs, drops) = fit_joints(&take, template, opts)?.sensor_pairs();
     let ropts = crate::robust::RobustOptions { c: opts.robust_c, ..Default::default() };
     let rw = crate::robust::reweight(&take, &pairs, &drops, &ropts);
     let mut outliers = crate::robust::outlier_samples(&take, &pairs, &rw.weights);
@@ -437,14 +435,29 @@ fn calibrate_cow<'a>(
     Ok((cal, std::borrow::Cow::Owned(compensated.unwrap_or(cleaned))))
 }
 
-/// Step 1 on a take whose outliers are already marked missing; also returns
-/// the take with its soft tissue compensated when a refit was kept.
-fn calibrate_clean(
-    take: &Take,
-    template: &Template,
-    opts: &CalibrateOptions,
-    outliers: Vec<(usize, usize)>,
-) -> Result<(Calibration, Option<Take>)> {
+/// The joints between two sensored segments fitted by eqs. (1)-(6) and
+/// classified (ball, hinge, fixed), before any placement rule.
+struct JointFits {
+    sensor: Vec<Option<usize>>,
+    warnings: Vec<String>,
+    sensored_joints: Vec<usize>,
+    pairs: Vec<Pair>,
+    joints: Vec<Option<JointCal>>,
+    unresolved_hinges: Vec<(usize, NormalEquations)>,
+    spectra: Vec<(Spectrum, usize)>,
+    fixed: Vec<(usize, NormalEquations)>,
+}
+
+impl JointFits {
+    /// The sensor pairs of the fitted joints and the directions each kind
+    /// leaves undetermined (as [`Calibration::sensor_pairs`]).
+    fn sensor_pairs(&self) -> (Vec<Pair>, Vec<usize>) {
+        let drops = self.spectra.iter().map(|(_, d)| *d).collect();
+        (self.pairs.clone(), drops)
+    }
+}
+
+fn fit_joints(take: &Take, template: &Template, opts: &CalibrateOptions) -> Result<JointFits> {
     let ns = template.segments.len();
     let sensor: Vec<Option<usize>> =
         template.segments.iter().map(|s| s.sensor.as_ref().and_then(|l| take.sensor_index(l))).collect();
@@ -561,6 +574,20 @@ fn calibrate_clean(
             JointKind::Ball => {}
         }
     }
+    Ok(JointFits { sensor, warnings, sensored_joints, pairs, joints, unresolved_hinges, spectra, fixed })
+}
+
+/// Step 1 on a take whose outliers are already marked missing; also returns
+/// the take with its soft tissue compensated when a refit was kept.
+fn calibrate_clean(
+    take: &Take,
+    template: &Template,
+    opts: &CalibrateOptions,
+    outliers: Vec<(usize, usize)>,
+) -> Result<(Calibration, Option<Take>)> {
+    let ns = template.segments.len();
+    let JointFits { sensor, mut warnings, sensored_joints, pairs, mut joints, mut unresolved_hinges, spectra, fixed } =
+        fit_joints(take, template, opts)?;
     let mut resolved: Vec<bool> =
         (0..ns).map(|c| joints[c].as_ref().is_some_and(|j| j.kind == JointKind::Ball)).collect();
 
