@@ -92,7 +92,11 @@ pub fn from_euler_zxy([z, x, y]: [f64; 3]) -> Quat {
 /// both equivalent triples `(z, x, y)` and `(z+π, π-x, y+π)`, each unwrapped
 /// by whole turns towards `prev`.
 pub fn euler_zxy_near(q: Quat, prev: Option<[f64; 3]>) -> [f64; 3] {
-    let a = euler_zxy(q);
+    near_of(euler_zxy(q), prev)
+}
+
+/// The triple equivalent to `a` ([`euler_zxy`]) closest to `prev`.
+fn near_of(a: [f64; 3], prev: Option<[f64; 3]>) -> [f64; 3] {
     let Some(p) = prev else { return a };
     let pi = std::f64::consts::PI;
     let b = [a[0] + pi, pi - a[1], a[2] + pi];
@@ -147,25 +151,38 @@ pub fn stream(
     w.write_all(head.as_bytes())?;
     let rest: Vec<Quat> = cal.segments.iter().map(|s| s.rest.conjugate()).collect();
     let g = |f: usize, s: usize| (joined[f * ns + s].r * rest[s]).normalize();
-    // angles as f32 bits would lose the 6 decimals: kept as f64, 24 B a joint-frame
-    let angles: Vec<Vec<[f64; 3]>> = order
-        .par_iter()
-        .map(|&s| {
-            let parent = cal.template.segments[s].parent;
+    // angles as f32 bits would lose the 6 decimals: kept as f64, 24 B a joint-frame.
+    // NOTE: two passes: the trigonometry frame by frame in parallel blocks
+    // (each frame's poses are one contiguous row), then the continuity of
+    // each joint along the frames ([`euler_zxy_near`] of the same triples).
+    let nj = order.len();
+    let mut raw = vec![[0.0f64; 3]; frames * nj];
+    raw.par_chunks_mut(512 * nj.max(1)).enumerate().for_each(|(b, rows)| {
+        for (k, row) in rows.chunks_mut(nj.max(1)).enumerate() {
+            let f = b * 512 + k;
+            for (e, &s) in row.iter_mut().zip(&order) {
+                let local = match cal.template.segments[s].parent {
+                    None => g(f, s),
+                    Some(p) => g(f, p).conjugate() * g(f, s),
+                };
+                *e = euler_zxy(local.normalize());
+            }
+        }
+    });
+    let angles: Vec<Vec<[f64; 3]>> = (0..nj)
+        .into_par_iter()
+        .map(|j| {
             let mut prev = None;
             (0..frames)
                 .map(|f| {
-                    let local = match parent {
-                        None => g(f, s),
-                        Some(p) => g(f, p).conjugate() * g(f, s),
-                    };
-                    let e = euler_zxy_near(local.normalize(), prev);
+                    let e = near_of(raw[f * nj + j], prev);
                     prev = Some(e);
                     e
                 })
                 .collect()
         })
         .collect();
+    drop(raw);
     const BLOCK: usize = 512;
     const GROUP: usize = 16;
     let n_blocks = frames.div_ceil(BLOCK);
@@ -201,6 +218,11 @@ pub fn stream(
 
 /// Appends `x` with six decimals (rounded to the nearest 1e-6; `-0` is
 /// written `0.000000`).
+///
+/// NOTE: the digits go left to right into a 32-byte buffer that is appended
+/// whole and cut back to the number's length: a fixed-size copy, where a
+/// copy of the number's own length would be a call to `memcpy` per number.
+#[inline]
 pub fn push_fixed6(out: &mut Vec<u8>, x: f64) {
     let v = (x * 1e6).round();
     if !v.is_finite() || v.abs() >= 9.0e18 {
@@ -208,31 +230,28 @@ pub fn push_fixed6(out: &mut Vec<u8>, x: f64) {
         return;
     }
     let v = v as i64;
-    if v < 0 {
-        out.push(b'-');
-    }
     let u = v.unsigned_abs();
     let (int, frac) = (u / 1_000_000, u % 1_000_000);
-    let mut buf = [0u8; 20];
-    let mut i = buf.len();
+    let digits = int.checked_ilog10().map_or(1, |d| d as usize + 1);
+    let mut b = [0u8; 32];
+    let mut i = usize::from(v < 0);
+    b[0] = b'-';
     let mut n = int;
-    loop {
-        i -= 1;
-        buf[i] = b'0' + (n % 10) as u8;
+    for k in (0..digits).rev() {
+        b[i + k] = b'0' + (n % 10) as u8;
         n /= 10;
-        if n == 0 {
-            break;
-        }
     }
-    out.extend_from_slice(&buf[i..]);
-    out.push(b'.');
-    let mut d = [b'0'; 6];
+    i += digits;
+    b[i] = b'.';
     let mut n = frac;
-    for k in (0..6).rev() {
-        d[k] = b'0' + (n % 10) as u8;
+    for k in (1..=6).rev() {
+        b[i + k] = b'0' + (n % 10) as u8;
         n /= 10;
     }
-    out.extend_from_slice(&d);
+    let len = i + 7;
+    let start = out.len();
+    out.extend_from_slice(&b);
+    out.truncate(start + len);
 }
 
 fn write_joint(
