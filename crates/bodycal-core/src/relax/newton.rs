@@ -30,6 +30,10 @@ pub(super) struct Plan {
     pub is_tree: bool,
     /// Per bone: whether it is an unknown of the set.
     pub in_set: Vec<bool>,
+    /// Per bone: the rotation its springs cannot hold, when every point a
+    /// spring pulls lies on one line (a limb bone's twist about its axis):
+    /// that line's direction in body coordinates.
+    pub twist_axis: Vec<Option<Vec3>>,
 }
 
 impl Plan {
@@ -81,8 +85,44 @@ impl Plan {
                 }
             }
         }
-        Plan { order, is_tree, in_set }
+        let mut points: Vec<Vec<Vec3>> = vec![Vec::new(); n_bones];
+        for j in &set.joints {
+            if j.on_parent {
+                points[j.parent].push(j.a);
+            }
+            if j.on_child {
+                points[j.child].push(j.b);
+            }
+        }
+        for a in &set.anchors {
+            points[a.bone].push(a.p);
+        }
+        for t in &set.tensions {
+            points[t.b1].push(t.p1);
+            points[t.b2].push(t.p2);
+        }
+        for t in &set.twists {
+            points[t.follower].push(t.f_point + t.f_axis);
+            points[t.follower].push(t.f_point - t.f_axis);
+        }
+        let twist_axis = points.iter().map(|p| line_of(p)).collect();
+        Plan { order, is_tree, in_set, twist_axis }
     }
+}
+
+/// The direction of the line through all of `points`, if they span one
+/// (at least two distinct points, all within 1e-9 of its length of it).
+fn line_of(points: &[Vec3]) -> Option<Vec3> {
+    let p0 = *points.first()?;
+    let far =
+        points.iter().copied().max_by(|a, b| (*a - p0).length_squared().total_cmp(&(*b - p0).length_squared()))?;
+    let d = far - p0;
+    let len = d.length();
+    if len < 1e-9 {
+        return None;
+    }
+    let u = d / len;
+    points.iter().all(|p| (*p - p0).cross(u).length() < 1e-9 * len.max(1.0)).then_some(u)
 }
 
 /// Weight of the geometric stiffness (an arm turning under a standing
@@ -203,6 +243,8 @@ pub struct NewtonScratch {
     dinv: Vec<Block>,
     h: Vec<V6>,
     backup: Vec<Pose>,
+    /// Each bone's rotation where `K` was last factorised.
+    factored_r: Vec<crate::math::Quat>,
 }
 
 impl NewtonScratch {
@@ -218,6 +260,7 @@ impl NewtonScratch {
             dinv: vec![Block::ZERO; n],
             h: vec![V6::default(); n],
             backup: vec![Pose::IDENTITY; n],
+            factored_r: vec![crate::math::Quat::IDENTITY; n],
         }
     }
 }
@@ -439,8 +482,11 @@ impl Model {
     /// the iteration failed to converge (the caller falls back).
     ///
     /// NOTE: the factorisation of an iteration is reused while the moves
-    /// shrink fast (the chord method: forces only, no new Jacobian); a step
-    /// that makes the forces worse is taken back and halved.
+    /// shrink fast (the chord method: forces only, no new Jacobian); on the
+    /// sensored skeleton the second step is always one (from a warm start
+    /// the first step leaves it within about 1e-5 m, and the chord step is
+    /// the check). A step that makes the forces worse is taken back and
+    /// halved.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn newton(
         &self,
@@ -495,6 +541,23 @@ impl Model {
             if jac || !fresh {
                 self.factor(plan, ns)?;
                 fresh = true;
+                for &b in &set.bones {
+                    ns.factored_r[b] = state[b].r;
+                }
+            } else {
+                // a chord step (the factorisation of an earlier state): the
+                // torque about a bone's free twist axis as it was then would
+                // meet no stiffness but the damping's and turn the bone by
+                // far; the bone has turned since, so the torque about that
+                // old axis is not zero. It is no force of the springs (they
+                // pull on the axis): left out.
+                for &b in &set.bones {
+                    if let Some(axis) = plan.twist_axis[b] {
+                        let u = ns.factored_r[b] * axis;
+                        let t = ns.g[b].b;
+                        ns.g[b].b = t - u * t.dot(u);
+                    }
+                }
             }
             self.solve_factored(plan, ns);
             let mut max_move: f64 = 0.0;
@@ -515,7 +578,14 @@ impl Model {
             // converged when the move is below the tolerance, or when the
             // remaining motion estimated from the contraction ratio ρ
             // (move ρ / (1 - ρ)) is
-            rho = if prev_move.is_finite() { max_move / prev_move } else { 1.0 };
+            // on the sensored skeleton the second step is a chord step (ρ = 0
+            // after the first); a chain's standing tension turns its bones
+            // too far for one
+            rho = match (prev_move.is_finite(), set.tensions.is_empty()) {
+                (true, _) => max_move / prev_move,
+                (false, true) => 0.0,
+                (false, false) => 1.0,
+            };
             if max_move < tol || (prev_move.is_finite() && rho < 0.5 && max_move * rho / (1.0 - rho) < tol) {
                 return Some(it);
             }
@@ -595,6 +665,24 @@ mod tests {
     }
 
     #[test]
+    fn a_free_twist_axis_is_found_only_where_every_spring_point_is_on_one_line() {
+        let z = Vec3::new(0.0, 0.0, 1.0);
+        let on_axis = [z * -0.2, z * 0.1, z * 0.25];
+        assert_eq!(super::line_of(&on_axis), Some(z));
+        let off = [z * -0.2, z * 0.1, Vec3::new(0.01, 0.0, 0.25)];
+        assert_eq!(super::line_of(&off), None);
+        assert_eq!(super::line_of(&[z * 0.1]), None);
+        assert_eq!(super::line_of(&[]), None);
+        // the default skeleton's limb bones have one, the pelvis does not
+        let (_, cal) = model();
+        let m = Model::new(&cal, &RelaxOptions::default());
+        let seg = |name: &str| cal.template.segments.iter().position(|s| s.joint == name).unwrap();
+        let axes = &m.plans.0.twist_axis;
+        assert!(axes[seg("l_hip")].is_some(), "thigh");
+        assert!(axes[seg("HumanoidRoot")].is_none(), "pelvis");
+    }
+
+    #[test]
     fn closed_chains_meet_their_ends_with_their_bone_lengths() {
         let (take, cal) = model();
         let m = Model::new(&cal, &RelaxOptions::default());
@@ -668,5 +756,51 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Warm-started frames, where the second Newton step is a chord step:
+    /// they reach the integrator's minimum from the same start, and a limb
+    /// bone's free twist about its own axis stays where it started (its
+    /// springs cannot hold it; the chord step must not turn it).
+    #[test]
+    fn warm_newton_frames_reach_the_minimum_and_keep_free_twists() {
+        let (take, cal) = model();
+        let newton = Model::new(&cal, &RelaxOptions::default());
+        let seed = Model::new(
+            &cal,
+            &RelaxOptions { solver: Solver::Seed, steps: 20000, tolerance: 1e-9, ..Default::default() },
+        );
+        let n = newton.bone_count();
+        let (mut fixed, mut prev_fixed) = (vec![Pose::IDENTITY; n], vec![Pose::IDENTITY; n]);
+        newton.fixed_state(&take, 400, &mut prev_fixed);
+        let mut state = prev_fixed.clone();
+        newton.relax_frame(&prev_fixed.clone(), &mut state, &mut newton.scratch());
+        let (mut moved, mut twist, mut free) = (0.0f64, 0.0f64, 0);
+        for f in 401..=430 {
+            newton.fixed_state(&take, f, &mut fixed);
+            newton.warm_start(&prev_fixed, &fixed, &mut state);
+            let start = state.clone();
+            let mut b = state.clone();
+            let st = newton.relax_frame(&fixed, &mut state, &mut newton.scratch());
+            assert!(st.steps <= 3, "frame {f}: {} steps", st.steps);
+            seed.relax_frame(&fixed, &mut b, &mut seed.scratch());
+            for s in 0..n {
+                if !newton.bones[s].sensored {
+                    continue;
+                }
+                moved = moved.max((state[s].t - b[s].t).length());
+                if let Some(axis) = newton.plans.0.twist_axis[s] {
+                    let q = state[s].r * start[s].r.conjugate();
+                    let u = state[s].r * axis;
+                    let angle = 2.0 * q.xyz().dot(u).atan2(q.w.abs());
+                    twist = twist.max(angle.abs().to_degrees());
+                    free += 1;
+                }
+            }
+            prev_fixed.copy_from_slice(&fixed);
+        }
+        assert!(free > 0);
+        assert!(moved < 1e-5, "centres {moved:.2e} m from the integrator's");
+        assert!(twist < 1e-3, "a free twist turned by {twist:.2e} deg");
     }
 }
