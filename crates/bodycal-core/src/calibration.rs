@@ -261,6 +261,9 @@ struct Refit {
     /// The models and the compensated take, if any model was kept.
     accepted: Option<(crate::sta::SoftTissue, Take)>,
     warnings: Vec<String>,
+    /// Rms gap of each sensored joint (eq. 6 residual) with the vectors and
+    /// take it leaves: the refit's when accepted, else the plain fit's.
+    gaps: Vec<f64>,
 }
 
 /// A joint whose rms gap after the refit exceeds its plain gap by more than
@@ -321,7 +324,7 @@ fn soft_tissue_refit(
             crate::sta::fit(take, &inputs, &mut models, opts.soft_tissue_ridge, stride)
         else {
             warnings.push("soft-tissue refit: the normal equations are singular; kept the plain fit".into());
-            return Refit { accepted: None, warnings };
+            return Refit { accepted: None, warnings, gaps: plain };
         };
         let st = crate::sta::SoftTissue { sensors: models.clone(), rms_gap_before: before, rms_gap_after: after };
         let compensated = st.compensate(take);
@@ -347,7 +350,7 @@ fn soft_tissue_refit(
             for (m, rms) in st.sensors.iter_mut().zip(rms) {
                 m.rms = rms;
             }
-            return Refit { accepted: Some((st, compensated)), warnings };
+            return Refit { accepted: Some((st, compensated)), warnings, gaps };
         }
         let bad: Vec<usize> = worse.iter().flat_map(|&k| [pairs[k].0, pairs[k].1]).collect();
         let n_before = models.len();
@@ -366,7 +369,7 @@ fn soft_tissue_refit(
                 "soft-tissue refit: it opened the gap of {} (sensors without a model); all sensors are taken as rigid",
                 names.join(", ")
             ));
-            return Refit { accepted: None, warnings };
+            return Refit { accepted: None, warnings, gaps: plain };
         }
     }
     if !rejected.is_empty() {
@@ -374,7 +377,7 @@ fn soft_tissue_refit(
             "soft-tissue refit: every model opened the gap of another joint; all sensors are taken as rigid".into(),
         );
     }
-    Refit { accepted: None, warnings }
+    Refit { accepted: None, warnings, gaps: plain }
 }
 
 fn joint_name_of(joints: &[Option<JointCal>], c: usize) -> &str {
@@ -682,9 +685,11 @@ fn calibrate_clean(
     // -- soft-tissue refit of the joint vectors of sensored joints
     let mut soft_tissue = crate::sta::SoftTissue::default();
     let mut compensated = None;
+    let mut refit_gaps = None;
     if opts.soft_tissue && !sensored_joints.is_empty() {
         let refit = soft_tissue_refit(take, &mut joints, &sensor, &sensored_joints, &pairs, &spectra, opts);
         warnings.extend(refit.warnings);
+        refit_gaps = Some(refit.gaps);
         if let Some((st, comp)) = refit.accepted {
             soft_tissue = st;
             compensated = Some(comp);
@@ -795,13 +800,16 @@ fn calibrate_clean(
     compute_rest(take, template, &sensor, &joints, &mut segs, k0, heading, &chain_bone_lengths);
 
     // -- rms gaps after step 1
-    let gaps: Vec<f64> = sensored_joints
-        .par_iter()
-        .map(|&c| {
-            let j = joints[c].as_ref().unwrap();
-            rms_gap(take, sensor[j.parent].unwrap(), sensor[c].unwrap(), j.in_parent, j.in_child)
-        })
-        .collect();
+    // (the refit measured them already: same vectors, same take)
+    let gaps: Vec<f64> = refit_gaps.unwrap_or_else(|| {
+        sensored_joints
+            .par_iter()
+            .map(|&c| {
+                let j = joints[c].as_ref().unwrap();
+                rms_gap(take, sensor[j.parent].unwrap(), sensor[c].unwrap(), j.in_parent, j.in_child)
+            })
+            .collect()
+    });
     for (&c, g) in sensored_joints.iter().zip(gaps) {
         joints[c].as_mut().unwrap().rms_gap_ls = Some(g);
     }
