@@ -263,13 +263,41 @@ impl NewtonScratch {
             factored_r: vec![crate::math::Quat::IDENTITY; n],
         }
     }
+
+    /// The force `f` at arm `a` on bone `j`, and its torque.
+    #[inline]
+    fn add_force(&mut self, j: usize, a: Vec3, f: Vec3) {
+        self.g[j].a += f;
+        self.g[j].b += a.cross(f);
+    }
+
+    /// The block `∂g_j/∂δ_i` of a spring between bones `j` and `i`, into the
+    /// slot of the tree edge between them (none if they are not neighbours
+    /// in the elimination tree).
+    #[inline]
+    fn add_coupling(&mut self, j: usize, i: usize, blk: &Block) {
+        if self.slot_parent[j] == Some(i) {
+            self.up[j].add_assign(blk);
+        } else if self.slot_parent[i] == Some(j) {
+            self.down[i].add_assign(blk);
+        }
+    }
+}
+
+/// The stiffness of a spring: `k I` (joints, anchors, twist limits) or a
+/// full 3x3 matrix (the chains' tension).
+#[derive(Clone, Copy)]
+enum Stiffness {
+    Iso(f64),
+    Mat(Mat3),
 }
 
 impl Model {
-    /// Adds a spring of 3x3 stiffness `s` pulling the point `vj` (arm `aj`)
-    /// of bone `j` towards `vi` (arm `ai`) of bone `i` (`None` = a fixed
+    /// Adds a spring of stiffness `s` pulling the point `vj` (arm `aj`) of
+    /// bone `j` towards `vi` (arm `ai`) of bone `i` (`None` = a fixed
     /// target), with the force `f` it exerts on `j` now; with `jac` also its
-    /// blocks of `K`.
+    /// blocks of `K`. An isotropic spring's blocks are in closed form,
+    /// `[a]×[b]× = b aᵀ - (a·b) I`, instead of 3x3 products.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn add_pull(
@@ -279,89 +307,57 @@ impl Model {
         j: usize,
         aj: Vec3,
         i: Option<(usize, Vec3)>,
-        s: Mat3,
+        s: Stiffness,
         f: Vec3,
         in_set: &[bool],
     ) {
         if !in_set[j] {
             return;
         }
-        ns.g[j].a += f;
-        ns.g[j].b += aj.cross(f);
+        ns.add_force(j, aj, f);
         if !jac {
             return;
         }
-        let saj = skew(aj);
-        let ss = s * saj;
         let d = &mut ns.diag[j];
-        d.ft -= s;
-        d.fr += ss;
-        d.nt -= saj * s;
-        d.nr += saj * ss;
+        let saj = skew(aj);
+        match s {
+            Stiffness::Iso(k) => {
+                let sk = saj * k;
+                d.ft -= Mat3::from_diagonal(Vec3::splat(k));
+                d.fr += sk;
+                d.nt -= sk;
+                // k [a]×[a]× = k (a aᵀ - |a|² I)
+                d.nr += outer(aj * k, aj) - Mat3::from_diagonal(Vec3::splat(k * aj.length_squared()));
+            }
+            Stiffness::Mat(s) => {
+                let ss = s * saj;
+                d.ft -= s;
+                d.fr += ss;
+                d.nt -= saj * s;
+                d.nr += saj * ss;
+            }
+        }
         if ns.geometric != 0.0 {
             d.nr += skew(f) * saj * ns.geometric;
         }
-        if let Some((i, ai)) = i {
-            if !in_set[i] {
-                return;
-            }
-            let sai = skew(ai);
-            let k = Block { ft: s, fr: -(s * sai), nt: saj * s, nr: -(saj * s * sai) };
-            if ns.slot_parent[j] == Some(i) {
-                ns.up[j].add_assign(&k);
-            } else if ns.slot_parent[i] == Some(j) {
-                ns.down[i].add_assign(&k);
-            }
-        }
-    }
-
-    /// [`Model::add_pull`] for an isotropic spring `s = k I` (joints,
-    /// anchors, twist limits): the blocks in closed form,
-    /// `[a]×[b]× = b aᵀ - (a·b) I`, instead of 3x3 products.
-    #[allow(clippy::too_many_arguments)]
-    #[inline]
-    fn add_pull_iso(
-        &self,
-        ns: &mut NewtonScratch,
-        jac: bool,
-        j: usize,
-        aj: Vec3,
-        i: Option<(usize, Vec3)>,
-        k: f64,
-        f: Vec3,
-        in_set: &[bool],
-    ) {
-        if !in_set[j] {
+        let Some((i, ai)) = i else { return };
+        if !in_set[i] {
             return;
         }
-        ns.g[j].a += f;
-        ns.g[j].b += aj.cross(f);
-        if !jac {
-            return;
-        }
-        let saj = skew(aj) * k;
-        let d = &mut ns.diag[j];
-        d.ft -= Mat3::from_diagonal(Vec3::splat(k));
-        d.fr += saj;
-        d.nt -= saj;
-        // k [a]×[a]× = k (a aᵀ - |a|² I)
-        d.nr += outer(aj * k, aj) - Mat3::from_diagonal(Vec3::splat(k * aj.length_squared()));
-        if ns.geometric != 0.0 {
-            d.nr += skew(f) * skew(aj) * ns.geometric;
-        }
-        if let Some((i, ai)) = i {
-            if !in_set[i] {
-                return;
-            }
+        let blk = match s {
             // -k [aj]×[ai]× = -k (ai ajᵀ - (aj·ai) I)
-            let nr = Mat3::from_diagonal(Vec3::splat(k * aj.dot(ai))) - outer(ai * k, aj);
-            let blk = Block { ft: Mat3::from_diagonal(Vec3::splat(k)), fr: -(skew(ai) * k), nt: saj, nr };
-            if ns.slot_parent[j] == Some(i) {
-                ns.up[j].add_assign(&blk);
-            } else if ns.slot_parent[i] == Some(j) {
-                ns.down[i].add_assign(&blk);
+            Stiffness::Iso(k) => Block {
+                ft: Mat3::from_diagonal(Vec3::splat(k)),
+                fr: -(skew(ai) * k),
+                nt: saj * k,
+                nr: Mat3::from_diagonal(Vec3::splat(k * aj.dot(ai))) - outer(ai * k, aj),
+            },
+            Stiffness::Mat(s) => {
+                let sai = skew(ai);
+                Block { ft: s, fr: -(s * sai), nt: saj * s, nr: -(saj * s * sai) }
             }
-        }
+        };
+        ns.add_coupling(j, i, &blk);
     }
 
     /// Forces (and with `jac` the Jacobian `K = ∂g/∂δ`) of a spring set at
@@ -384,22 +380,22 @@ impl Model {
                 ns.down[b] = Block::ZERO;
             }
         }
-        let k = o.spring;
+        let k = Stiffness::Iso(o.spring);
         for j in &set.joints {
             let (ap, ac) = (state[j.parent].r * j.a, state[j.child].r * j.b);
             let (vp, vc) = (state[j.parent].t + ap, state[j.child].t + ac);
             if j.on_child {
-                self.add_pull_iso(ns, jac, j.child, ac, Some((j.parent, ap)), k, (vp - vc) * o.spring, in_set);
+                self.add_pull(ns, jac, j.child, ac, Some((j.parent, ap)), k, (vp - vc) * o.spring, in_set);
             }
             if j.on_parent {
-                self.add_pull_iso(ns, jac, j.parent, ap, Some((j.child, ac)), k, (vc - vp) * o.spring, in_set);
+                self.add_pull(ns, jac, j.parent, ap, Some((j.child, ac)), k, (vc - vp) * o.spring, in_set);
             }
         }
-        let ka = o.anchor;
+        let ka = Stiffness::Iso(o.anchor);
         for a in &set.anchors {
             let arm = state[a.bone].r * a.p;
             let v = state[a.bone].t + arm;
-            self.add_pull_iso(ns, jac, a.bone, arm, None, ka, (fixed[a.bone].apply(a.p) - v) * o.anchor, in_set);
+            self.add_pull(ns, jac, a.bone, arm, None, ka, (fixed[a.bone].apply(a.p) - v) * o.anchor, in_set);
         }
         for t in &set.tensions {
             let (a1, a2) = (state[t.b1].r * t.p1, state[t.b2].r * t.p2);
@@ -414,17 +410,17 @@ impl Model {
             // rotation of d across it
             let s = (uu + (Mat3::IDENTITY - uu) * (1.0 - t.rest / len)) * o.tension;
             let f2 = u * (-o.tension * (len - t.rest));
-            self.add_pull(ns, jac, t.b2, a2, Some((t.b1, a1)), s, f2, in_set);
-            self.add_pull(ns, jac, t.b1, a1, Some((t.b2, a2)), s, -f2, in_set);
+            self.add_pull(ns, jac, t.b2, a2, Some((t.b1, a1)), Stiffness::Mat(s), f2, in_set);
+            self.add_pull(ns, jac, t.b1, a1, Some((t.b2, a2)), Stiffness::Mat(s), -f2, in_set);
         }
-        let kt = 0.5 * o.spring;
+        let kt = Stiffness::Iso(0.5 * o.spring);
         for t in &set.twists {
             let (fp, lp) = (&state[t.follower], &state[t.leader]);
             for sgn in [-1.0, 1.0] {
                 let af = fp.r * (t.f_point + t.f_axis * (sgn * o.twist_offset));
                 let al = lp.r * (t.l_point + t.l_axis * (sgn * o.twist_offset));
                 let f = ((lp.t + al) - (fp.t + af)) * (0.5 * o.spring);
-                self.add_pull_iso(ns, jac, t.follower, af, Some((t.leader, al)), kt, f, in_set);
+                self.add_pull(ns, jac, t.follower, af, Some((t.leader, al)), kt, f, in_set);
             }
         }
     }
