@@ -244,11 +244,25 @@ impl Calibration {
 /// `in_parent` (in `i`'s frame) and `in_child` (in `k`'s), over the frames
 /// with both sensors (seed eq. 5's residual).
 fn rms_gap(take: &Take, i: usize, k: usize, in_parent: Vec3, in_child: Vec3) -> f64 {
+    rms_gap_compensated(take, None, i, k, in_parent, in_child)
+}
+
+/// [`rms_gap`] of the take as `st` would compensate it (positions moved
+/// frame by frame, without a compensated copy of the take).
+fn rms_gap_compensated(
+    take: &Take,
+    st: Option<&crate::sta::SoftTissue>,
+    i: usize,
+    k: usize,
+    in_parent: Vec3,
+    in_child: Vec3,
+) -> f64 {
+    let pos = |f: usize, s: usize| st.map_or_else(|| take.position(f, s), |st| st.compensated_position(take, f, s));
     let (mut sum, mut n) = (0.0, 0usize);
     for f in 0..take.frames {
         if take.is_valid(f, i) && take.is_valid(f, k) {
-            let a = take.position(f, i) + take.rotation(f, i) * in_parent;
-            let b = take.position(f, k) + take.rotation(f, k) * in_child;
+            let a = pos(f, i) + take.rotation(f, i) * in_parent;
+            let b = pos(f, k) + take.rotation(f, k) * in_child;
             sum += (a - b).length_squared();
             n += 1;
         }
@@ -258,8 +272,8 @@ fn rms_gap(take: &Take, i: usize, k: usize, in_parent: Vec3, in_child: Vec3) -> 
 
 /// What the soft-tissue refit decided.
 struct Refit {
-    /// The models and the compensated take, if any model was kept.
-    accepted: Option<(crate::sta::SoftTissue, Take)>,
+    /// The models, if any model was kept.
+    accepted: Option<crate::sta::SoftTissue>,
     warnings: Vec<String>,
     /// Rms gap of each sensored joint (eq. 6 residual) with the vectors and
     /// take it leaves: the refit's when accepted, else the plain fit's.
@@ -327,9 +341,14 @@ fn soft_tissue_refit(
             return Refit { accepted: None, warnings, gaps: plain };
         };
         let st = crate::sta::SoftTissue { sensors: models.clone(), rms_gap_before: before, rms_gap_after: after };
-        let compensated = st.compensate(take);
-        let gaps: Vec<f64> =
-            sensored_joints.par_iter().zip(&vectors).map(|(&c, &(cp, lc))| gap_of(&compensated, c, cp, lc)).collect();
+        let gaps: Vec<f64> = sensored_joints
+            .par_iter()
+            .zip(&vectors)
+            .map(|(&c, &(cp, lc))| {
+                let j = joints[c].as_ref().unwrap();
+                rms_gap_compensated(take, Some(&st), sensor[j.parent].unwrap(), sensor[c].unwrap(), cp, lc)
+            })
+            .collect();
         let worse: Vec<usize> = (0..sensored_joints.len())
             .filter(|&k| gaps[k] > plain[k] * (1.0 + REFIT_TOLERANCE) + REFIT_SLACK)
             .collect();
@@ -350,7 +369,7 @@ fn soft_tissue_refit(
             for (m, rms) in st.sensors.iter_mut().zip(rms) {
                 m.rms = rms;
             }
-            return Refit { accepted: Some((st, compensated)), warnings, gaps };
+            return Refit { accepted: Some(st), warnings, gaps };
         }
         let bad: Vec<usize> = worse.iter().flat_map(|&k| [pairs[k].0, pairs[k].1]).collect();
         let n_before = models.len();
@@ -415,8 +434,7 @@ fn calibrate_cow<'a>(
 ) -> Result<(Calibration, std::borrow::Cow<'a, Take>)> {
     take.check_sensors(&template.sensors(), &template.origin)?;
     if !opts.robust {
-        let (cal, compensated) = calibrate_clean(&take, template, opts, Vec::new())?;
-        return Ok((cal, compensated.map_or(take, std::borrow::Cow::Owned)));
+        return calibrate_clean(take, template, opts, Vec::new());
     }
     // outliers: a first plain fit gives the joint kinds, IRLS the weights
     let (pairs, drops) = fit_joints(&take, template, opts)?.sensor_pairs();
@@ -434,8 +452,7 @@ fn calibrate_cow<'a>(
     outliers.sort_unstable();
     let mut cleaned = take.into_owned();
     crate::robust::mark_missing(&mut cleaned, &outliers);
-    let (cal, compensated) = calibrate_clean(&cleaned, template, opts, outliers)?;
-    Ok((cal, std::borrow::Cow::Owned(compensated.unwrap_or(cleaned))))
+    calibrate_clean(std::borrow::Cow::Owned(cleaned), template, opts, outliers)
 }
 
 /// The joints between two sensored segments fitted by eqs. (1)-(6) and
@@ -581,16 +598,17 @@ fn fit_joints(take: &Take, template: &Template, opts: &CalibrateOptions) -> Resu
 }
 
 /// Step 1 on a take whose outliers are already marked missing; also returns
-/// the take with its soft tissue compensated when a refit was kept.
-fn calibrate_clean(
-    take: &Take,
+/// the take with its soft tissue compensated when a refit was kept (in place
+/// when the take is owned, a copy when borrowed).
+fn calibrate_clean<'a>(
+    mut take: std::borrow::Cow<'a, Take>,
     template: &Template,
     opts: &CalibrateOptions,
     outliers: Vec<(usize, usize)>,
-) -> Result<(Calibration, Option<Take>)> {
+) -> Result<(Calibration, std::borrow::Cow<'a, Take>)> {
     let ns = template.segments.len();
     let JointFits { sensor, mut warnings, sensored_joints, pairs, mut joints, mut unresolved_hinges, spectra, fixed } =
-        fit_joints(take, template, opts)?;
+        fit_joints(&take, template, opts)?;
     let mut resolved: Vec<bool> =
         (0..ns).map(|c| joints[c].as_ref().is_some_and(|j| j.kind == JointKind::Ball)).collect();
 
@@ -637,22 +655,22 @@ fn calibrate_clean(
         Some(f) => {
             return Err(Error::InvalidInput(format!("--tpose-frame {f} is outside the take (0..{})", take.frames)))
         }
-        None => choose_reference_frame(take, template, &segs, &joints, &resolved, opts.up),
+        None => choose_reference_frame(&take, template, &segs, &joints, &resolved, opts.up),
     };
     let k0 = reference_frame;
-    let heading = heading_at(take, template, &sensor, &joints, k0, opts.up);
+    let heading = heading_at(&take, template, &sensor, &joints, k0, opts.up);
 
     // -- priors fitted to the subject at the reference frame
-    let prior_map = fit_priors(take, template, &sensor, &joints, &resolved, k0, heading, prior_scale);
-    let world_at = |s: usize, x: Vec3| -> Option<Vec3> {
-        let i = sensor[s]?;
-        take.is_valid(k0, i).then(|| take.position(k0, i) + take.rotation(k0, i) * x)
-    };
+    let prior_map = fit_priors(&take, template, &sensor, &joints, &resolved, k0, heading, prior_scale);
+    // the reference frame's samples as step 1 saw them (before any
+    // soft-tissue compensation of the take below)
+    let at_k0: Vec<Option<(Vec3, Mat3)>> = (0..take.n_sensors())
+        .map(|i| take.is_valid(k0, i).then(|| (take.position(k0, i), take.rotation(k0, i))))
+        .collect();
     let local_at = |s: usize, w: Vec3| -> Option<Vec3> {
-        let i = sensor[s]?;
-        take.is_valid(k0, i).then(|| take.rotation(k0, i).transpose() * (w - take.position(k0, i)))
+        let (p, r) = at_k0[sensor[s]?]?;
+        Some(r.transpose() * (w - p))
     };
-    let _ = world_at;
     for (c, ne) in fixed {
         let name = template.segments[c].joint.clone();
         let p = template.segments[c].parent.unwrap();
@@ -684,18 +702,18 @@ fn calibrate_clean(
 
     // -- soft-tissue refit of the joint vectors of sensored joints
     let mut soft_tissue = crate::sta::SoftTissue::default();
-    let mut compensated = None;
     let mut refit_gaps = None;
     if opts.soft_tissue && !sensored_joints.is_empty() {
-        let refit = soft_tissue_refit(take, &mut joints, &sensor, &sensored_joints, &pairs, &spectra, opts);
+        let refit = soft_tissue_refit(&take, &mut joints, &sensor, &sensored_joints, &pairs, &spectra, opts);
         warnings.extend(refit.warnings);
         refit_gaps = Some(refit.gaps);
-        if let Some((st, comp)) = refit.accepted {
+        if let Some(st) = refit.accepted {
+            st.compensate_in_place(take.to_mut());
             soft_tissue = st;
-            compensated = Some(comp);
         }
     }
-    let take = compensated.as_ref().unwrap_or(take);
+    let prepared = take;
+    let take: &Take = &prepared;
 
     // -- chain ends and chain lengths
     let mut chain_bone_lengths = Vec::new();
@@ -828,7 +846,7 @@ fn calibrate_clean(
         soft_tissue,
         outliers,
     };
-    Ok((cal, compensated))
+    Ok((cal, prepared))
 }
 
 /// Below this rms angle (degrees) a ball joint's least-seen direction is

@@ -119,6 +119,20 @@ impl SoftTissue {
         });
     }
 
+    /// Sensor `s`'s position at frame `f` as [`SoftTissue::compensate_in_place`]
+    /// leaves it (the same arithmetic, in the same model order).
+    pub fn compensated_position(&self, take: &Take, f: usize, s: usize) -> Vec3 {
+        let ns = take.n_sensors();
+        let (pos, rot) = (&take.positions[f * ns..(f + 1) * ns], &take.rotations[f * ns..(f + 1) * ns]);
+        let mut p = pos[s];
+        for m in self.sensors.iter().filter(|m| m.sensor == s) {
+            if let Some(d) = m.offset_at(pos, rot) {
+                p += rot[s] * d;
+            }
+        }
+        p
+    }
+
     /// Each model's rms offset over the frames where it applies (sums per
     /// fixed block of frames, added in block order: thread-independent).
     pub fn offset_rms(&self, take: &Take) -> Vec<f64> {

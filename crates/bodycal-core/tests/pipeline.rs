@@ -347,3 +347,32 @@ fn jumps_and_steps_find_the_injected_glitches_and_the_splice() {
         assert!(at_splice.is_empty(), "seed {seed}: the splice as a glitch: {at_splice:?}");
     }
 }
+
+/// Step 1 measures the refit's gaps and keeps the reference frame's samples
+/// without a compensated copy of the take: a sensor's compensated position
+/// frame by frame is bit for bit the compensated take's, and a solve (the
+/// take compensated in place) gives the same calibration as one on a copy.
+#[test]
+fn compensated_positions_are_the_compensated_takes() {
+    let (take, _) = common::take(&["131_02"], NoiseLevel::Realistic, 5);
+    let template = Template::default_template();
+    let cal = calibrate(&take, &template, &Default::default()).unwrap();
+    let st = &cal.soft_tissue;
+    assert!(!st.sensors.is_empty(), "no soft-tissue model kept");
+    let comp = st.compensate(&take);
+    let mut moved = 0;
+    for f in (0..take.frames).step_by(7) {
+        for s in 0..take.n_sensors() {
+            let (a, b) = (comp.positions[take.idx(f, s)], st.compensated_position(&take, f, s));
+            assert!(a == b || (a.x.is_nan() && b.x.is_nan()), "frame {f} sensor {s}: {a} vs {b}");
+            moved += usize::from(a != take.positions[take.idx(f, s)]);
+        }
+    }
+    assert!(moved > 0);
+    let (owned, prepared) =
+        bodycal_core::calibration::calibrate_owned(take.clone(), &template, &Default::default()).unwrap();
+    assert_eq!(format!("{:?}", owned.joints), format!("{:?}", cal.joints));
+    assert_eq!(format!("{:?}", owned.segments), format!("{:?}", cal.segments));
+    let want = cal.prepare(&take);
+    assert!(prepared.positions.iter().zip(&want.positions).all(|(a, b)| a == b || (a.x.is_nan() && b.x.is_nan())));
+}
