@@ -479,10 +479,10 @@ impl Model {
     ///
     /// NOTE: the factorisation of an iteration is reused while the moves
     /// shrink fast (the chord method: forces only, no new Jacobian); on the
-    /// sensored skeleton the second step is always one (from a warm start
-    /// the first step leaves it within about 1e-5 m, and the chord step is
-    /// the check). A step that makes the forces worse is taken back and
-    /// halved.
+    /// sensored skeleton the second step is always one: from a warm start
+    /// the first step leaves moves of about 4e-5 m (2.5e-4 m at most on the
+    /// bench take), which a chord step takes and checks. A step that makes
+    /// the forces worse is taken back and halved.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn newton(
         &self,
