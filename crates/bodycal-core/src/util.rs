@@ -8,18 +8,7 @@ use std::path::{Path, PathBuf};
 /// directory, flushed and renamed over the final name, so a failed or
 /// interrupted run never leaves a half-written file under that name.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = temp_name(path);
-    let result = (|| -> std::io::Result<()> {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(Error::io(path, e));
-    }
-    Ok(())
+    write_atomic_with(path, |w| w.write_all(bytes))
 }
 
 /// Like [`write_atomic`], streaming: `fill` writes the content into a
