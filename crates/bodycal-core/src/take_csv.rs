@@ -355,7 +355,54 @@ fn trim(b: &[u8]) -> &[u8] {
 }
 
 fn parse_int(b: &[u8]) -> Option<i64> {
-    std::str::from_utf8(trim(b)).ok()?.parse().ok()
+    let b = trim(b);
+    // plain digits (every frame number of a take): no UTF-8 check, no sign
+    if !b.is_empty() && b.len() <= 18 && b.iter().all(u8::is_ascii_digit) {
+        return Some(b.iter().fold(0i64, |n, &d| n * 10 + i64::from(d - b'0')));
+    }
+    std::str::from_utf8(b).ok()?.parse().ok()
+}
+
+/// Powers of ten that are exact in f64.
+const POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20,
+    1e21, 1e22,
+];
+
+/// A plain decimal `[+-]digits[.digits]` whose digits make an integer below
+/// 2^53 with at most 22 of them after the point: that integer and the power
+/// of ten are exact in f64, and their quotient is correctly rounded, so the
+/// value is bit for bit the one `str::parse` gives. `None` for anything else
+/// (exponents, long mantissas, `nan`, stray characters): the caller parses
+/// it the general way.
+fn parse_decimal_exact(b: &[u8]) -> Option<f64> {
+    let (neg, digits) = match b.first()? {
+        b'-' => (true, &b[1..]),
+        b'+' => (false, &b[1..]),
+        _ => (false, b),
+    };
+    let mut m: u64 = 0;
+    let mut n_digits = 0usize;
+    let mut frac: Option<usize> = None;
+    for (k, &c) in digits.iter().enumerate() {
+        match c {
+            b'0'..=b'9' => {
+                n_digits += 1;
+                if n_digits > 19 {
+                    return None;
+                }
+                m = m * 10 + u64::from(c - b'0');
+            }
+            b'.' if frac.is_none() => frac = Some(k),
+            _ => return None,
+        }
+    }
+    let k = frac.map_or(0, |at| digits.len() - at - 1);
+    if n_digits == 0 || m >= 1 << 53 || k >= POW10.len() {
+        return None;
+    }
+    let v = m as f64 / POW10[k];
+    Some(if neg { -v } else { v })
 }
 
 /// A number, or NaN for an empty field or `nan` (any case).
@@ -363,6 +410,9 @@ fn parse_float(b: &[u8]) -> Option<f64> {
     let b = trim(b);
     if b.is_empty() {
         return Some(f64::NAN);
+    }
+    if let Some(v) = parse_decimal_exact(b) {
+        return Some(v);
     }
     let s = std::str::from_utf8(b).ok()?;
     if s.eq_ignore_ascii_case("nan") {
@@ -496,6 +546,64 @@ mod tests {
         // the line numbers count the blank lines: frame 17's second row is line 2 + 17 * 3 + 2
         let e = parse_csv_chunked(bad[0].as_bytes(), "t.csv", &opts, 7).unwrap_err().to_string();
         assert!(e.starts_with(&format!("t.csv:{}:", 2 + 17 * 3 + 2)), "{e}");
+    }
+
+    /// The exact decimal path gives what `str::parse` gives, bit for bit, and
+    /// leaves everything else to it.
+    #[test]
+    fn exact_decimals_parse_as_the_standard_parser() {
+        let mut rng = crate::rng::Rng::new(7);
+        let std_parse = |s: &str| -> Option<f64> { s.parse::<f64>().ok().filter(|v| v.is_finite()) };
+        let mut fast = 0usize;
+        for i in 0..200_000 {
+            let x = (rng.uniform() - 0.5) * 10f64.powi((i % 13) as i32 - 4);
+            let text = match i % 5 {
+                0 => format!("{x:.6}"),
+                1 => format!("{x:.7}"),
+                2 => format!("{x}"),
+                3 => format!("{x:.15}"),
+                _ => format!("{x:.1}"),
+            };
+            let want = std_parse(&text).expect("a number");
+            let got = parse_float(text.as_bytes()).expect("a number");
+            assert_eq!(got.to_bits(), want.to_bits(), "{text}");
+            fast += usize::from(parse_decimal_exact(text.as_bytes()).is_some());
+        }
+        assert!(fast > 150_000, "the exact path took only {fast} of 200000");
+        for text in [
+            "0",
+            "-0",
+            "-0.000000",
+            "+1.5",
+            "1.",
+            ".5",
+            "007.250",
+            "9007199254740991",
+            "9007199254740992",
+            "12345678901234567890",
+            "0.1234567890123456789012",
+            "1e3",
+            "-2.5E-3",
+            "1.2.3",
+            "-",
+            "+",
+            ".",
+            "",
+            "1-2",
+            "nan",
+            "inf",
+            "0x10",
+            "1,5",
+            "- 1",
+        ] {
+            let want = std_parse(text.trim());
+            let got = if text.is_empty() { None } else { parse_float(text.as_bytes()).filter(|v| !v.is_nan()) };
+            assert_eq!(got.map(f64::to_bits), want.map(f64::to_bits), "{text:?}");
+        }
+        assert_eq!(parse_int(b" 42 "), Some(42));
+        assert_eq!(parse_int(b"-3"), Some(-3));
+        assert_eq!(parse_int(b"4.0"), None);
+        assert_eq!(parse_int(b"123456789012345678901"), None);
     }
 
     #[test]
