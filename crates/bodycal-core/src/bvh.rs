@@ -100,13 +100,25 @@ fn near_of(a: [f64; 3], prev: Option<[f64; 3]>) -> [f64; 3] {
     let Some(p) = prev else { return a };
     let pi = std::f64::consts::PI;
     let b = [a[0] + pi, pi - a[1], a[2] + pi];
-    let unwrap = |v: [f64; 3]| v.map_with(&p, |x, px| x - (2.0 * pi) * ((x - px) / (2.0 * pi)).round());
+    let unwrap = |v: [f64; 3]| v.map_with(&p, |x, px| x - (2.0 * pi) * round_near_zero((x - px) / (2.0 * pi)));
     let (ua, ub) = (unwrap(a), unwrap(b));
     let dist = |v: &[f64; 3]| (0..3).map(|i| (v[i] - p[i]).powi(2)).sum::<f64>();
     if dist(&ub) < dist(&ua) {
         ub
     } else {
         ua
+    }
+}
+
+/// `d.round()`, without the library call for `|d| < 0.5` (the usual case
+/// of an angle next to the previous frame's): the same value, sign of zero
+/// included.
+#[inline]
+fn round_near_zero(d: f64) -> f64 {
+    if d.abs() < 0.5 {
+        0.0f64.copysign(d)
+    } else {
+        d.round()
     }
 }
 
@@ -169,20 +181,16 @@ pub fn stream(
             }
         }
     });
-    let angles: Vec<Vec<[f64; 3]>> = (0..nj)
-        .into_par_iter()
-        .map(|j| {
-            let mut prev = None;
-            (0..frames)
-                .map(|f| {
-                    let e = near_of(raw[f * nj + j], prev);
-                    prev = Some(e);
-                    e
-                })
-                .collect()
-        })
-        .collect();
-    drop(raw);
+    // continuity in place, frame after frame (rows in memory order: a
+    // joint-by-joint pass would stride through the whole array per joint)
+    let mut angles = raw;
+    for f in 1..frames {
+        let (done, rest) = angles.split_at_mut(f * nj);
+        let prev = &done[(f - 1) * nj..];
+        for (e, p) in rest[..nj].iter_mut().zip(prev) {
+            *e = near_of(*e, Some(*p));
+        }
+    }
     const BLOCK: usize = 512;
     const GROUP: usize = 16;
     let n_blocks = frames.div_ceil(BLOCK);
@@ -198,8 +206,8 @@ pub fn stream(
                         out.push(b' ');
                         push_fixed6(&mut out, v);
                     }
-                    for a in &angles {
-                        for v in a[f] {
+                    for a in &angles[f * nj..(f + 1) * nj] {
+                        for &v in a {
                             out.push(b' ');
                             push_fixed6(&mut out, v.to_degrees());
                         }
@@ -295,6 +303,15 @@ pub fn write(cal: &Calibration, joined: &[Pose], fps: f64, units: BvhUnits, path
 mod tests {
     use super::*;
     use crate::math::quat_from_rotvec;
+
+    #[test]
+    fn rounding_near_zero_is_the_standard_rounding() {
+        let mut xs = vec![0.0, -0.0, 0.49999999999999994, -0.49999999999999994, 0.5, -0.5, 1.5, -2.5, 1e300, f64::NAN];
+        xs.extend((0..2001).map(|k| (k as f64 - 1000.0) * 0.00137));
+        for x in xs {
+            assert_eq!(round_near_zero(x).to_bits(), x.round().to_bits(), "{x}");
+        }
+    }
 
     #[test]
     fn fixed_formatting_matches_six_decimals() {
