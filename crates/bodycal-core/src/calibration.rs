@@ -278,6 +278,8 @@ struct Refit {
     /// Rms gap of each sensored joint (eq. 6 residual) with the vectors and
     /// take it leaves: the refit's when accepted, else the plain fit's.
     gaps: Vec<f64>,
+    /// The take was compensated in place by the accepted models.
+    compensated: bool,
 }
 
 /// A joint whose rms gap after the refit exceeds its plain gap by more than
@@ -294,8 +296,13 @@ const REFIT_SLACK: f64 = 1e-4;
 /// sensors of a joint that got worse are dropped and the rest refitted, until
 /// no joint is worse (or no model is left: the plain fit stays). Updates the
 /// joint vectors of `joints` when models are kept.
+///
+/// An owned take is compensated in place for the test (its plain positions
+/// kept aside and put back when models are refused), so that it comes back
+/// compensated when they are kept; a borrowed one is measured as compensated
+/// frame by frame ([`rms_gap_compensated`]: the same values, bit for bit).
 fn soft_tissue_refit(
-    take: &Take,
+    take_cow: &mut std::borrow::Cow<'_, Take>,
     joints: &mut [Option<JointCal>],
     sensor: &[Option<usize>],
     sensored_joints: &[usize],
@@ -303,6 +310,7 @@ fn soft_tissue_refit(
     spectra: &[(Spectrum, usize)],
     opts: &CalibrateOptions,
 ) -> Refit {
+    let take: &Take = take_cow;
     let stride = ((take.fps / 30.0).round() as usize).max(1);
     let mut warnings = Vec::new();
     let gap_of = |t: &Take, c: usize, cp: Vec3, lc: Vec3| {
@@ -317,8 +325,10 @@ fn soft_tissue_refit(
         })
         .collect();
     let mut models = crate::sta::models_for(take, joints, sensor, stride);
+    let mut plain_positions: Option<Vec<Vec3>> = None;
     let mut rejected: Vec<String> = Vec::new();
     while !models.is_empty() {
+        let take: &Take = take_cow;
         let inputs: Vec<crate::sta::JointInput> = sensored_joints
             .iter()
             .zip(pairs)
@@ -338,20 +348,38 @@ fn soft_tissue_refit(
             crate::sta::fit(take, &inputs, &mut models, opts.soft_tissue_ridge, stride)
         else {
             warnings.push("soft-tissue refit: the normal equations are singular; kept the plain fit".into());
-            return Refit { accepted: None, warnings, gaps: plain };
+            return Refit { accepted: None, warnings, gaps: plain, compensated: false };
         };
         let st = crate::sta::SoftTissue { sensors: models.clone(), rms_gap_before: before, rms_gap_after: after };
+        let owned = matches!(take_cow, std::borrow::Cow::Owned(_));
+        if owned {
+            let t = take_cow.to_mut();
+            plain_positions.get_or_insert_with(|| t.positions.clone());
+            st.compensate_in_place(t);
+        }
+        let take: &Take = take_cow;
         let gaps: Vec<f64> = sensored_joints
             .par_iter()
             .zip(&vectors)
             .map(|(&c, &(cp, lc))| {
                 let j = joints[c].as_ref().unwrap();
-                rms_gap_compensated(take, Some(&st), sensor[j.parent].unwrap(), sensor[c].unwrap(), cp, lc)
+                let (i, k) = (sensor[j.parent].unwrap(), sensor[c].unwrap());
+                if owned {
+                    rms_gap(take, i, k, cp, lc)
+                } else {
+                    rms_gap_compensated(take, Some(&st), i, k, cp, lc)
+                }
             })
             .collect();
         let worse: Vec<usize> = (0..sensored_joints.len())
             .filter(|&k| gaps[k] > plain[k] * (1.0 + REFIT_TOLERANCE) + REFIT_SLACK)
             .collect();
+        if !worse.is_empty() {
+            if let Some(plain) = &plain_positions {
+                take_cow.to_mut().positions.copy_from_slice(plain);
+            }
+        }
+        let take: &Take = take_cow;
         if worse.is_empty() {
             if !rejected.is_empty() {
                 warnings.push(format!(
@@ -369,7 +397,7 @@ fn soft_tissue_refit(
             for (m, rms) in st.sensors.iter_mut().zip(rms) {
                 m.rms = rms;
             }
-            return Refit { accepted: Some(st), warnings, gaps };
+            return Refit { accepted: Some(st), warnings, gaps, compensated: owned };
         }
         let bad: Vec<usize> = worse.iter().flat_map(|&k| [pairs[k].0, pairs[k].1]).collect();
         let n_before = models.len();
@@ -388,7 +416,7 @@ fn soft_tissue_refit(
                 "soft-tissue refit: it opened the gap of {} (sensors without a model); all sensors are taken as rigid",
                 names.join(", ")
             ));
-            return Refit { accepted: None, warnings, gaps: plain };
+            return Refit { accepted: None, warnings, gaps: plain, compensated: false };
         }
     }
     if !rejected.is_empty() {
@@ -396,7 +424,7 @@ fn soft_tissue_refit(
             "soft-tissue refit: every model opened the gap of another joint; all sensors are taken as rigid".into(),
         );
     }
-    Refit { accepted: None, warnings, gaps: plain }
+    Refit { accepted: None, warnings, gaps: plain, compensated: false }
 }
 
 fn joint_name_of(joints: &[Option<JointCal>], c: usize) -> &str {
@@ -704,11 +732,13 @@ fn calibrate_clean<'a>(
     let mut soft_tissue = crate::sta::SoftTissue::default();
     let mut refit_gaps = None;
     if opts.soft_tissue && !sensored_joints.is_empty() {
-        let refit = soft_tissue_refit(&take, &mut joints, &sensor, &sensored_joints, &pairs, &spectra, opts);
+        let refit = soft_tissue_refit(&mut take, &mut joints, &sensor, &sensored_joints, &pairs, &spectra, opts);
         warnings.extend(refit.warnings);
         refit_gaps = Some(refit.gaps);
         if let Some(st) = refit.accepted {
-            st.compensate_in_place(take.to_mut());
+            if !refit.compensated {
+                st.compensate_in_place(take.to_mut());
+            }
             soft_tissue = st;
         }
     }

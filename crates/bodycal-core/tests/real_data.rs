@@ -264,3 +264,22 @@ fn landmark_checks_name_what_is_wrong() {
     let e = check(&short, &t, &rec, &[], &[], &CheckOptions::default()).unwrap_err().to_string();
     assert!(e.contains("the markers have 700 frames, the take 10"), "{e}");
 }
+
+/// The racing arm's soft-tissue models are tried and refused (docs/recordings.md):
+/// an owned take, compensated in place for the acceptance test, must come back
+/// with its plain positions, and its calibration must be the borrowed take's.
+#[test]
+fn a_refused_soft_tissue_refit_leaves_an_owned_take_as_it_was() {
+    let t = template("racing_arm");
+    let (take, _) = read_recording(&c3d("kinematics_racing_full"), &ReadOptions::default(), &t, None).unwrap();
+    let opts = CalibrateOptions::default();
+    let cal = calibrate(&take, &t, &opts).unwrap();
+    assert!(cal.soft_tissue.sensors.is_empty(), "the racing arm's models are expected to be refused");
+    assert!(cal.warnings.iter().any(|w| w.contains("soft-tissue refit")), "{:?}", cal.warnings);
+    let (owned, prepared) = bodycal_core::calibration::calibrate_owned(take.clone(), &t, &opts).unwrap();
+    assert_eq!(format!("{:?}", owned.joints), format!("{:?}", cal.joints));
+    let want = cal.prepare(&take);
+    let same = |a: &Vec3, b: &Vec3| a == b || (a.x.is_nan() && b.x.is_nan());
+    assert!(prepared.positions.iter().zip(&want.positions).all(|(a, b)| same(a, b)));
+    assert!(prepared.positions.iter().zip(&take.positions).filter(|(a, b)| !same(a, b)).all(|(a, _)| a.x.is_nan()));
+}
