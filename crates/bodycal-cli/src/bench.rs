@@ -77,6 +77,47 @@ fn run_measured(cmd: &mut Command) -> anyhow::Result<(f64, f64)> {
     Ok((secs, mb))
 }
 
+fn push(rows: &mut Vec<(String, String, String)>, a: &str, t: String, r: String) {
+    rows.push((a.to_string(), t, r));
+}
+
+/// Best times over runs of `benchmarks/numpy_step1.py` (seconds): its own
+/// stage timings, and the wall time of the whole python process.
+struct NumpyRuns {
+    runs: usize,
+    step1: f64,
+    normal: f64,
+    total: f64,
+    process: f64,
+}
+
+impl Default for NumpyRuns {
+    fn default() -> Self {
+        NumpyRuns { runs: 0, step1: f64::INFINITY, normal: f64::INFINITY, total: f64::INFINITY, process: f64::INFINITY }
+    }
+}
+
+impl NumpyRuns {
+    /// One run; a run that fails (no numpy) is left out.
+    fn run(&mut self, python: &Path, csv: &Path) {
+        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../benchmarks/numpy_step1.py");
+        let t0 = Instant::now();
+        let Ok(out) = Command::new(python).arg(&script).arg(csv).output() else { return };
+        let wall = t0.elapsed().as_secs_f64();
+        let Some(v) =
+            out.status.success().then(|| serde_json::from_slice::<serde_json::Value>(&out.stdout).ok()).flatten()
+        else {
+            return;
+        };
+        let get = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+        self.runs += 1;
+        self.step1 = self.step1.min(get("step1_s"));
+        self.normal = self.normal.min(get("normal_equations_s"));
+        self.total = self.total.min(get("total_s"));
+        self.process = self.process.min(wall);
+    }
+}
+
 fn cpu_model() -> String {
     std::fs::read_to_string("/proc/cpuinfo")
         .ok()
@@ -100,50 +141,37 @@ pub fn run(b: &Bench) -> anyhow::Result<()> {
     let in_memory_mb = (take.frames * take.n_sensors() * 12 * 8) as f64 / 1e6;
     let template = Template::default_template();
     let mut rows: Vec<(String, String, String)> = Vec::new();
-    let mut row = |a: &str, t: String, r: String| rows.push((a.to_string(), t, r));
 
     // reading
     let (t_read, read) = best(b.repeats, || read_take(&csv, &ReadOptions::default()));
     let read = read?;
-    row(&format!("read the CSV ({mb:.1} MB)"), format!("{:.3} s", t_read), format!("{:.0} MB/s", mb / t_read));
+    push(
+        &mut rows,
+        &format!("read the CSV ({mb:.1} MB)"),
+        format!("{:.3} s", t_read),
+        format!("{:.0} MB/s", mb / t_read),
+    );
 
     // step 1 of the seed, 1 and 2 threads
     let cal = calibrate(&read, &template, &Default::default())?;
     let (pairs, _) = cal.sensor_pairs();
     let (t1_1, _) = pool(1).install(|| best(b.repeats * 3, || plain_step1(&read, &pairs)));
     let (t1_n, _) = pool(cores).install(|| best(b.repeats * 3, || plain_step1(&read, &pairs)));
-    row(
+    push(
+        &mut rows,
         &format!("step 1 of the seed: eqs. (1)-(6), {} joints", pairs.len()),
         format!("{:.1} ms ({cores} threads)", t1_n * 1e3),
         format!("{:.1} ms on 1 thread", t1_1 * 1e3),
     );
-    // numpy beside it
-    let numpy = b.python.as_ref().and_then(|py| {
-        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../benchmarks/numpy_step1.py");
-        let out = Command::new(py).arg(&script).arg(&csv).output().ok()?;
-        out.status.success().then(|| serde_json::from_slice::<serde_json::Value>(&out.stdout).ok()).flatten()
-    });
-    match &numpy {
-        Some(v) => {
-            let s1 = v["step1_s"].as_f64().unwrap_or(f64::NAN);
-            let ne = v["normal_equations_s"].as_f64().unwrap_or(f64::NAN);
-            row(
-                "numpy step 1 (einsum normal equations, pinv)",
-                format!("{:.1} ms", s1 * 1e3),
-                format!("{:.0}x bodycal's", s1 / t1_n),
-            );
-            row(
-                "  of which the einsum sums and solves",
-                format!("{:.1} ms", ne * 1e3),
-                format!("{:.0}x bodycal's", ne / t1_n),
-            );
-            let tot = v["total_s"].as_f64().unwrap_or(f64::NAN);
-            row("numpy: np.loadtxt of the CSV + step 1", format!("{:.2} s", tot), String::new());
-        }
-        None => row("numpy step 1", "not run (no python3 with numpy)".into(), String::new()),
-    }
+    // numpy beside it: run at the end, alternating with the end-to-end runs
+    let numpy_rows_at = rows.len();
     let (t_cal, _) = pool(cores).install(|| best(b.repeats, || calibrate(&read, &template, &Default::default())));
-    row("bodycal's step 1 (robust fit, soft tissue, placement, rest pose)", format!("{:.3} s", t_cal), String::new());
+    push(
+        &mut rows,
+        "bodycal's step 1 (robust fit, soft tissue, placement, rest pose)",
+        format!("{:.3} s", t_cal),
+        String::new(),
+    );
 
     // relaxation over the whole take: Newton, 1 and n threads
     let prepared = pipeline::fill_missing(&cal.prepare(&read), &cal).0;
@@ -151,9 +179,15 @@ pub fn run(b: &Bench) -> anyhow::Result<()> {
     let (tr_1, _) = pool(1).install(|| best(b.repeats, || model.relax_take(&prepared, &|_| {})));
     let (tr_n, relaxed) = pool(cores).install(|| best(b.repeats, || model.relax_take(&prepared, &|_| {})));
     let fps = |t: f64| format!("{:.0} frames/s", b.frames as f64 / t);
-    row("relaxation, Gauss-Newton, warm start (1 thread)", format!("{:.3} s", tr_1), fps(tr_1));
-    row(&format!("relaxation, Gauss-Newton, warm start ({cores} threads)"), format!("{:.3} s", tr_n), fps(tr_n));
-    row(
+    push(&mut rows, "relaxation, Gauss-Newton, warm start (1 thread)", format!("{:.3} s", tr_1), fps(tr_1));
+    push(
+        &mut rows,
+        &format!("relaxation, Gauss-Newton, warm start ({cores} threads)"),
+        format!("{:.3} s", tr_n),
+        fps(tr_n),
+    );
+    push(
+        &mut rows,
         "  speed-up of step 1 + relaxation, 2 threads vs 1",
         format!("{:.2}x", (t1_1 + tr_1) / (t1_n + tr_n)),
         String::new(),
@@ -162,7 +196,8 @@ pub fn run(b: &Bench) -> anyhow::Result<()> {
     let tenth = prepared.slice(0, b.frames / 10);
     let (tr_10, _) = pool(cores).install(|| best(b.repeats, || model.relax_take(&tenth, &|_| {})));
     let (t1_10, _) = pool(cores).install(|| best(b.repeats * 3, || plain_step1(&read.slice(0, b.frames / 10), &pairs)));
-    row(
+    push(
+        &mut rows,
         "  10x the frames costs (step 1 + relaxation)",
         format!("{:.1}x the time", (t1_n + tr_n) / (t1_10 + tr_10)),
         String::new(),
@@ -251,12 +286,22 @@ pub fn run(b: &Bench) -> anyhow::Result<()> {
             )
         })
         .collect();
-    row("write BVH, calibration.json, character.glb, report.html", format!("{:.3} s", t_write), sizes.join(", "));
+    push(
+        &mut rows,
+        "write BVH, calibration.json, character.glb, report.html",
+        format!("{:.3} s", t_write),
+        sizes.join(", "),
+    );
 
-    // end to end, as a user runs it
+    // end to end, as a user runs it, side by side with the numpy script:
+    // each repeat runs one then the other; the best of each is reported
     let exe = std::env::current_exe()?;
     let (mut t_e2e, mut rss) = (f64::INFINITY, 0.0f64);
+    let mut numpy = NumpyRuns::default();
     for _ in 0..b.repeats.max(1) {
+        if let Some(py) = &b.python {
+            numpy.run(py, &csv);
+        }
         // progress off, the summary on: it carries the peak memory
         let (t, m) = run_measured(
             Command::new(&exe).arg("solve").arg(&csv).arg("--out").arg(b.dir.join("e2e")).args(["--progress", "none"]),
@@ -264,11 +309,47 @@ pub fn run(b: &Bench) -> anyhow::Result<()> {
         t_e2e = t_e2e.min(t);
         rss = rss.max(m);
     }
-    row(
+    let mut numpy_rows = Vec::new();
+    if numpy.runs > 0 {
+        numpy_rows.push((
+            "numpy step 1 (einsum normal equations, pinv)".to_string(),
+            format!("{:.1} ms", numpy.step1 * 1e3),
+            format!("{:.0}x bodycal's", numpy.step1 / t1_n),
+        ));
+        numpy_rows.push((
+            "  of which the einsum sums and solves".to_string(),
+            format!("{:.1} ms", numpy.normal * 1e3),
+            format!("{:.0}x bodycal's", numpy.normal / t1_n),
+        ));
+        numpy_rows.push((
+            "numpy: np.loadtxt of the CSV + step 1".to_string(),
+            format!("{:.2} s in the script", numpy.total),
+            format!("{:.2} s as a process (python start and numpy import included)", numpy.process),
+        ));
+    } else {
+        numpy_rows.push(("numpy step 1".to_string(), "not run (no python3 with numpy)".to_string(), String::new()));
+    }
+    let versus = if numpy.runs > 0 {
+        format!(
+            "; {:.2}x the numpy script's process time, {:.2}x its in-script time",
+            t_e2e / numpy.process,
+            t_e2e / numpy.total
+        )
+    } else {
+        String::new()
+    };
+    push(
+        &mut rows,
         "end to end: bodycal-rs solve take.csv --out DIR",
         format!("{:.2} s", t_e2e),
-        format!("peak memory {rss:.0} MB = {:.1}x the take in memory ({in_memory_mb:.0} MB)", rss / in_memory_mb),
+        format!(
+            "peak memory {rss:.0} MB = {:.1}x the take in memory ({in_memory_mb:.0} MB){versus}",
+            rss / in_memory_mb
+        ),
     );
+    for (k, r) in numpy_rows.into_iter().enumerate() {
+        rows.insert(numpy_rows_at + k, r);
+    }
 
     println!("| stage | time | rate / comparison |\n|---|---|---|");
     for (a, t, r) in &rows {
