@@ -86,10 +86,15 @@ fn parse_csv_chunked(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes
     let body_start = lines.pos.min(bytes.len());
     let chunks = chunk_bounds(bytes, body_start, chunk_bytes.max(1));
     let mut line_base = lines.line;
+    // the chunks' row buffers, reused from batch to batch (fresh ones would
+    // be new memory, page-faulted in, for every batch)
+    let mut scanned: Vec<Chunk> = (0..BATCH_CHUNKS.min(chunks.len())).map(|_| Chunk::default()).collect();
     for batch in chunks.chunks(BATCH_CHUNKS) {
-        let scanned: Vec<Chunk> =
-            batch.par_iter().map(|&(start, end)| scan_chunk(bytes, start, end, &col, ncols)).collect();
-        for chunk in &scanned {
+        batch
+            .par_iter()
+            .zip(scanned.par_iter_mut())
+            .for_each(|(&(start, end), chunk)| scan_chunk(bytes, start, end, &col, ncols, chunk));
+        for chunk in &scanned[..batch.len()] {
             for row in &chunk.rows {
                 let line = line_base + row.line as usize;
                 let raw = &bytes[row.start..row.end];
@@ -119,6 +124,12 @@ fn parse_csv_chunked(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes
                     }
                     if frames == 1 {
                         seen.resize(sensors.len(), false);
+                        // room for every frame, from the first frame's share of
+                        // the bytes (generous: pages never written cost nothing)
+                        let per_frame = (row.start - body_start).max(1);
+                        let estimate = (bytes.len() - body_start) / per_frame + 2;
+                        positions.reserve(estimate * 5 / 4 * sensors.len());
+                        quats.reserve(estimate * 5 / 4 * sensors.len());
                     }
                     first_frame.get_or_insert(f);
                     frame_no = f;
@@ -227,7 +238,7 @@ pub fn write_csv(take: &Take, path: &Path) -> Result<()> {
 /// Bytes per chunk of rows parsed in parallel, and chunks per batch (the
 /// parsed rows of one batch are held at a time).
 const CHUNK_BYTES: usize = 1 << 20;
-const BATCH_CHUNKS: usize = 16;
+const BATCH_CHUNKS: usize = 8;
 
 /// The numeric columns after the label, in `Row::nums` order: (index into
 /// `COLUMNS`, name in messages).
@@ -251,6 +262,7 @@ struct Row {
     end: usize,
 }
 
+#[derive(Default)]
 struct Chunk {
     rows: Vec<Row>,
     /// Lines in the chunk, blank ones included.
@@ -274,8 +286,12 @@ fn chunk_bounds(bytes: &[u8], from: usize, size: usize) -> Vec<(usize, usize)> {
     out
 }
 
-fn scan_chunk(bytes: &[u8], start: usize, end: usize, col: &[usize; 10], ncols: usize) -> Chunk {
-    let mut rows = Vec::with_capacity((end - start) / 80 + 1);
+/// Splits and parses the rows of `bytes[start..end]` into `out` (its
+/// buffer reused).
+fn scan_chunk(bytes: &[u8], start: usize, end: usize, col: &[usize; 10], ncols: usize, out: &mut Chunk) {
+    let rows = &mut out.rows;
+    rows.clear();
+    rows.reserve((end - start) / 80 + 1);
     let mut lines = LineIter { bytes: &bytes[..end], pos: start, line: 0 };
     let mut fields: Vec<&[u8]> = Vec::with_capacity(ncols);
     loop {
@@ -321,7 +337,7 @@ fn scan_chunk(bytes: &[u8], start: usize, end: usize, col: &[usize; 10], ncols: 
         }
         rows.push(row);
     }
-    Chunk { rows, lines: lines.line }
+    out.lines = lines.line;
 }
 
 struct LineIter<'a> {
