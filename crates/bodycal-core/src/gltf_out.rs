@@ -106,8 +106,13 @@ impl Bin {
     }
 }
 
-fn f32s(values: impl IntoIterator<Item = f32>) -> Vec<u8> {
-    values.into_iter().flat_map(|v| v.to_le_bytes()).collect()
+/// Little-endian bytes of `n` f32 values.
+fn f32s(n: usize, values: impl IntoIterator<Item = f32>) -> Vec<u8> {
+    let mut out = Vec::with_capacity(n * 4);
+    for v in values {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    out
 }
 
 /// Component-wise min and max of `n`-vectors.
@@ -163,7 +168,10 @@ pub fn render(
         },
         ..Default::default()
     };
-    let mut b = Bin { data: Vec::new(), root };
+    // the binary chunk's size, known up to the 4-byte alignments
+    let mesh_bytes: usize = parts.iter().map(|p| p.positions.len() * (12 + 12 + 8 + 16) + p.indices.len() * 4 + 16).sum();
+    let anim_bytes = motion.times.len() * (4 + 12 + 16 * motion.rotations.len()) + 4 * (motion.rotations.len() + 2);
+    let mut b = Bin { data: Vec::with_capacity(mesh_bytes + anim_bytes + skeleton.names.len() * 64 + 64), root };
     let n = skeleton.names.len();
 
     // skeleton nodes
@@ -206,14 +214,14 @@ pub fn render(
         let nrm: Vec<f32> = part.normals.iter().flat_map(|v| [v.x as f32, v.y as f32, v.z as f32]).collect();
         let count = part.positions.len();
         let a_pos = b.accessor(
-            &f32s(pos.iter().copied()),
+            &f32s(pos.len(), pos.iter().copied()),
             count,
             C::F32,
             T::Vec3,
             Some(bounds(&pos, 3)),
             Some(Target::ArrayBuffer),
         );
-        let a_nrm = b.accessor(&f32s(nrm), count, C::F32, T::Vec3, None, Some(Target::ArrayBuffer));
+        let a_nrm = b.accessor(&f32s(nrm.len(), nrm), count, C::F32, T::Vec3, None, Some(Target::ArrayBuffer));
         let (joints, weights) = skin_attributes(part, joint_of_segment);
         let a_jnt = b.accessor(&joints, count, C::U16, T::Vec4, None, Some(Target::ArrayBuffer));
         let a_wgt = b.accessor(&weights, count, C::F32, T::Vec4, None, Some(Target::ArrayBuffer));
@@ -262,7 +270,7 @@ pub fn render(
             m
         })
         .collect();
-    let a_ibm = b.accessor(&f32s(ibm), n, C::F32, T::Mat4, None, None);
+    let a_ibm = b.accessor(&f32s(ibm.len(), ibm), n, C::F32, T::Mat4, None, None);
     let skin = b.root.push(json::Skin {
         extensions: None,
         extras: Default::default(),
@@ -291,7 +299,7 @@ pub fn render(
         let t0 = motion.times[0];
         let t1 = *motion.times.last().expect("non-empty");
         let a_time = b.accessor(
-            &f32s(motion.times.iter().copied()),
+            &f32s(motion.times.len(), motion.times.iter().copied()),
             frames,
             C::F32,
             T::Scalar,
@@ -321,11 +329,11 @@ pub fn render(
                 extras: Default::default(),
             });
         };
-        let tr = f32s(motion.root_translation.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]));
+        let tr = f32s(3 * motion.root_translation.len(), motion.root_translation.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]));
         let a_tr = b.accessor(&tr, frames, C::F32, T::Vec3, None, None);
         channel(0, json::animation::Property::Translation, a_tr);
         for (node, rots) in &motion.rotations {
-            let q = f32s(rots.iter().flat_map(|q| [q.x as f32, q.y as f32, q.z as f32, q.w as f32]));
+            let q = f32s(4 * rots.len(), rots.iter().flat_map(|q| [q.x as f32, q.y as f32, q.z as f32, q.w as f32]));
             let a = b.accessor(&q, frames, C::F32, T::Vec4, None, None);
             channel(*node, json::animation::Property::Rotation, a);
         }
