@@ -90,18 +90,29 @@ impl Take {
         rotations: Vec<Mat3>,
         origin: &str,
     ) -> Result<Take> {
+        let frames = Take::check_parts(&sensors, fps, positions.len(), rotations.len(), origin)?;
+        // Rotations are kept exactly orthonormal: step 1 relies on RᵀR = I.
+        let rotations = rotations.into_par_iter().map(orthonormal).collect();
+        Ok(Take { sensors, fps, frames, positions, rotations, warnings: Vec::new(), origin: origin.to_string() })
+    }
+
+    /// The checks of [`Take::new`] on the parts; the number of frames.
+    fn check_parts(
+        sensors: &[String],
+        fps: f64,
+        n_positions: usize,
+        n_rotations: usize,
+        origin: &str,
+    ) -> Result<usize> {
         let s = sensors.len();
         if s == 0 {
             return Err(Error::take(origin, "the take has no sensors"));
         }
-        if positions.len() % s != 0 || positions.len() != rotations.len() {
+        if n_positions % s != 0 || n_positions != n_rotations {
             return Err(Error::take(
                 origin,
                 format!(
-                    "positions ({}) and rotations ({}) do not hold the same whole number of frames of {} sensors",
-                    positions.len(),
-                    rotations.len(),
-                    s
+                    "positions ({n_positions}) and rotations ({n_rotations}) do not hold the same whole number of frames of {s} sensors"
                 ),
             ));
         }
@@ -109,7 +120,7 @@ impl Take {
             return Err(Error::take(origin, format!("frame rate {fps} is not a positive number")));
         }
         let mut seen = std::collections::HashSet::new();
-        for l in &sensors {
+        for l in sensors {
             if l.is_empty() || l.contains(',') || l.chars().any(char::is_whitespace) {
                 return Err(Error::take(origin, format!("sensor label {l:?} is empty or contains a comma or space")));
             }
@@ -117,16 +128,11 @@ impl Take {
                 return Err(Error::take(origin, format!("sensor label {l:?} appears twice")));
             }
         }
-        let frames = positions.len() / s;
-        // Rotations are kept exactly orthonormal: step 1 relies on RᵀR = I.
-        let rotations = rotations
-            .into_par_iter()
-            .map(|r| if r.is_nan() { r } else { Mat3::from_quat(crate::math::quat_from_mat(&r)) })
-            .collect();
+        let frames = n_positions / s;
         if frames == 0 {
             return Err(Error::take(origin, "the take has no frames"));
         }
-        Ok(Take { sensors, fps, frames, positions, rotations, warnings: Vec::new(), origin: origin.to_string() })
+        Ok(frames)
     }
 
     /// A take from positions and unit quaternions `(w, x, y, z)`. Samples
@@ -139,19 +145,31 @@ impl Take {
         quats_wxyz: &[[f64; 4]],
         origin: &str,
     ) -> Result<Take> {
-        let (rotations, bad_norm): (Vec<Mat3>, Vec<bool>) = quats_wxyz
-            .par_iter()
-            .map(|q| match quat_to_mat(q) {
-                QuatSample::Valid(m) => (m, false),
-                QuatSample::Missing => (Mat3::NAN, false),
-                QuatSample::BadNorm => (Mat3::NAN, true),
+        let mut positions = positions;
+        let frames = Take::check_parts(&sensors, fps, positions.len(), quats_wxyz.len(), origin)?;
+        // one pass: the matrix, made orthonormal as `Take::new` makes it, and
+        // the sample marked missing as `mark_missing` marks it
+        let (rotations, bad_norm): (Vec<Mat3>, Vec<bool>) = positions
+            .par_iter_mut()
+            .zip(quats_wxyz.par_iter())
+            .map(|(p, q)| {
+                let (r, bad) = match quat_to_mat(q) {
+                    QuatSample::Valid(m) => (orthonormal(m), false),
+                    QuatSample::Missing => (Mat3::NAN, false),
+                    QuatSample::BadNorm => (Mat3::NAN, true),
+                };
+                if !p.is_finite() || !r.is_finite() {
+                    *p = Vec3::NAN;
+                    return (Mat3::NAN, bad);
+                }
+                (r, bad)
             })
             .unzip();
         let bad = bad_norm.iter().filter(|&&b| b).count();
         let first_bad = bad_norm.iter().position(|&b| b);
         let s = sensors.len().max(1);
-        let mut take = Take::new(sensors, fps, positions, rotations, origin)?;
-        take.mark_missing();
+        let mut take =
+            Take { sensors, fps, frames, positions, rotations, warnings: Vec::new(), origin: origin.to_string() };
         if let Some(i) = first_bad {
             take.warnings.push(format!(
                 "{origin}: {bad} sample(s) with a quaternion norm outside {}..{} treated as missing (first: frame {}, sensor {})",
@@ -305,6 +323,15 @@ pub fn read_take(path: &Path, opts: &ReadOptions) -> Result<Take> {
         "csv" => crate::take_csv::read_csv(path, opts),
         "npz" => crate::npz::read_npz(path, opts),
         _ => Err(Error::take(path.display().to_string(), "unknown take format (expected a .csv or .npz file)")),
+    }
+}
+
+/// `r` made exactly orthonormal through its quaternion (NaN stays NaN).
+fn orthonormal(r: Mat3) -> Mat3 {
+    if r.is_nan() {
+        r
+    } else {
+        Mat3::from_quat(crate::math::quat_from_mat(&r))
     }
 }
 
