@@ -169,7 +169,8 @@ pub fn render(
         ..Default::default()
     };
     // the binary chunk's size, known up to the 4-byte alignments
-    let mesh_bytes: usize = parts.iter().map(|p| p.positions.len() * (12 + 12 + 8 + 16) + p.indices.len() * 4 + 16).sum();
+    let mesh_bytes: usize =
+        parts.iter().map(|p| p.positions.len() * (12 + 12 + 8 + 16) + p.indices.len() * 4 + 16).sum();
     let anim_bytes = motion.times.len() * (4 + 12 + 16 * motion.rotations.len()) + 4 * (motion.rotations.len() + 2);
     let mut b = Bin { data: Vec::with_capacity(mesh_bytes + anim_bytes + skeleton.names.len() * 64 + 64), root };
     let n = skeleton.names.len();
@@ -329,7 +330,10 @@ pub fn render(
                 extras: Default::default(),
             });
         };
-        let tr = f32s(3 * motion.root_translation.len(), motion.root_translation.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]));
+        let tr = f32s(
+            3 * motion.root_translation.len(),
+            motion.root_translation.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]),
+        );
         let a_tr = b.accessor(&tr, frames, C::F32, T::Vec3, None, None);
         channel(0, json::animation::Property::Translation, a_tr);
         for (node, rots) in &motion.rotations {
