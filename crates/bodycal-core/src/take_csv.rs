@@ -15,7 +15,7 @@ const COLUMNS: [&str; 10] = ["frame", "time", "sensor", "x", "y", "z", "qw", "qx
 /// Reads a take CSV. Structural faults are errors naming `file:line`;
 /// a quaternion far from unit norm is a missing sample and a warning.
 pub fn read_csv(path: &Path, opts: &ReadOptions) -> Result<Take> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = crate::util::read_file(path).map_err(|e| Error::io(path, e))?;
     parse_csv(&bytes, &path.display().to_string(), opts)
 }
 

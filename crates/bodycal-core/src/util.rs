@@ -30,6 +30,37 @@ pub fn write_atomic_with(path: &Path, fill: impl FnOnce(&mut dyn Write) -> std::
     Ok(())
 }
 
+/// The whole file, read in pieces on the worker threads (the copy out of
+/// the page cache is a large share of reading a big take). A file whose
+/// length changes while it is read is read again the plain way.
+#[cfg(unix)]
+pub fn read_file(path: &Path) -> std::io::Result<Vec<u8>> {
+    use rayon::prelude::*;
+    use std::os::unix::fs::FileExt;
+    const PIECE: usize = 4 << 20;
+    let file = std::fs::File::open(path)?;
+    let len = file.metadata()?.len();
+    if len < 2 * PIECE as u64 || len > usize::MAX as u64 {
+        return std::fs::read(path);
+    }
+    let mut buf = vec![0u8; len as usize];
+    let read =
+        buf.par_chunks_mut(PIECE).enumerate().try_for_each(|(k, piece)| file.read_exact_at(piece, (k * PIECE) as u64));
+    let mut probe = [0u8; 1];
+    match read {
+        Ok(()) if file.read_at(&mut probe, len)? == 0 => Ok(buf),
+        Ok(()) => std::fs::read(path),
+        Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => std::fs::read(path),
+        Err(e) => Err(e),
+    }
+}
+
+/// The whole file.
+#[cfg(not(unix))]
+pub fn read_file(path: &Path) -> std::io::Result<Vec<u8>> {
+    std::fs::read(path)
+}
+
 fn temp_name(path: &Path) -> PathBuf {
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     path.with_file_name(format!(".{name}.{}.part", std::process::id()))
@@ -42,4 +73,24 @@ pub fn round(x: f64, digits: i32) -> f64 {
     }
     let s = 10f64.powi(digits);
     (x * s).round() / s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn read_file_gives_the_files_bytes() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut rng = crate::rng::Rng::new(3);
+        // below, at and above the size read in pieces, and a last piece that is short
+        for len in [0usize, 17, 8 << 20, (8 << 20) + 12_345, 21 << 20] {
+            let bytes: Vec<u8> = (0..len).map(|_| rng.next_u64() as u8).collect();
+            let path = dir.path().join(format!("f{len}"));
+            std::fs::write(&path, &bytes).unwrap();
+            assert!(read_file(&path).unwrap() == bytes, "{len} bytes");
+        }
+        let missing = read_file(&dir.path().join("none")).unwrap_err();
+        assert_eq!(missing.kind(), std::io::ErrorKind::NotFound);
+    }
 }
