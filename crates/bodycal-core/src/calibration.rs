@@ -352,10 +352,11 @@ fn soft_tissue_refit(
         };
         let st = crate::sta::SoftTissue { sensors: models.clone(), rms_gap_before: before, rms_gap_after: after };
         let owned = matches!(take_cow, std::borrow::Cow::Owned(_));
+        let mut offset_rms = None;
         if owned {
             let t = take_cow.to_mut();
             plain_positions.get_or_insert_with(|| t.positions.clone());
-            st.compensate_in_place(t);
+            offset_rms = Some(st.compensate_in_place(t));
         }
         let take: &Take = take_cow;
         let gaps: Vec<f64> = sensored_joints
@@ -393,7 +394,7 @@ fn soft_tissue_refit(
                 j.in_child = lc;
             }
             let mut st = st;
-            let rms = st.offset_rms(take);
+            let rms = offset_rms.unwrap_or_else(|| st.offset_rms(take));
             for (m, rms) in st.sensors.iter_mut().zip(rms) {
                 m.rms = rms;
             }

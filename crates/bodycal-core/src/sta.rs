@@ -99,24 +99,36 @@ impl SoftTissue {
     }
 
     /// The same, in place (the offsets depend on the rotations only, which
-    /// stay as they are); parallel over fixed blocks of frames.
-    pub fn compensate_in_place(&self, take: &mut Take) {
+    /// stay as they are); parallel over fixed blocks of frames. Returns each
+    /// model's rms offset, as [`SoftTissue::offset_rms`] gives it on the take
+    /// before (the same sums in the same order).
+    pub fn compensate_in_place(&self, take: &mut Take) -> Vec<f64> {
         if self.sensors.is_empty() {
-            return;
+            return Vec::new();
         }
         let ns = take.n_sensors().max(1);
         let rotations = &take.rotations;
-        take.positions.par_chunks_mut(COMPENSATE_BLOCK * ns).enumerate().for_each(|(b, rows)| {
-            for (k, row) in rows.chunks_mut(ns).enumerate() {
-                let f = b * COMPENSATE_BLOCK + k;
-                let rot = &rotations[f * ns..(f + 1) * ns];
-                for m in &self.sensors {
-                    if let Some(d) = m.offset_at(row, rot) {
-                        row[m.sensor] += rot[m.sensor] * d;
+        let blocks: Vec<Vec<(f64, usize)>> = take
+            .positions
+            .par_chunks_mut(COMPENSATE_BLOCK * ns)
+            .enumerate()
+            .map(|(b, rows)| {
+                let mut acc = vec![(0.0, 0usize); self.sensors.len()];
+                for (k, row) in rows.chunks_mut(ns).enumerate() {
+                    let f = b * COMPENSATE_BLOCK + k;
+                    let rot = &rotations[f * ns..(f + 1) * ns];
+                    for (a, m) in acc.iter_mut().zip(&self.sensors) {
+                        if let Some(d) = m.offset_at(row, rot) {
+                            row[m.sensor] += rot[m.sensor] * d;
+                            a.0 += d.length_squared();
+                            a.1 += 1;
+                        }
                     }
                 }
-            }
-        });
+                acc
+            })
+            .collect();
+        rms_of_blocks(&blocks, self.sensors.len())
     }
 
     /// Sensor `s`'s position at frame `f` as [`SoftTissue::compensate_in_place`]
@@ -154,13 +166,18 @@ impl SoftTissue {
                 acc
             })
             .collect();
-        (0..self.sensors.len())
-            .map(|k| {
-                let (sum, n) = blocks.iter().fold((0.0, 0usize), |(s, n), b| (s + b[k].0, n + b[k].1));
-                (sum / n.max(1) as f64).sqrt()
-            })
-            .collect()
+        rms_of_blocks(&blocks, self.sensors.len())
     }
+}
+
+/// Per model, the rms of the blocks' (sum of squares, count), added in block order.
+fn rms_of_blocks(blocks: &[Vec<(f64, usize)>], models: usize) -> Vec<f64> {
+    (0..models)
+        .map(|k| {
+            let (sum, n) = blocks.iter().fold((0.0, 0usize), |(s, n), b| (s + b[k].0, n + b[k].1));
+            (sum / n.max(1) as f64).sqrt()
+        })
+        .collect()
 }
 
 /// Frames per block of the parallel compensation.

@@ -360,6 +360,10 @@ fn compensated_positions_are_the_compensated_takes() {
     let st = &cal.soft_tissue;
     assert!(!st.sensors.is_empty(), "no soft-tissue model kept");
     let comp = st.compensate(&take);
+    let mut in_place = take.clone();
+    let rms = st.compensate_in_place(&mut in_place);
+    assert_eq!(rms, st.offset_rms(&take), "the compensation's rms offsets are offset_rms's");
+    assert!(rms.iter().all(|&r| r > 0.0));
     let mut moved = 0;
     for f in (0..take.frames).step_by(7) {
         for s in 0..take.n_sensors() {
