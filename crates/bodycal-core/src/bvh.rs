@@ -170,12 +170,17 @@ pub fn stream(
     let nj = order.len();
     let mut raw = vec![[0.0f64; 3]; frames * nj];
     raw.par_chunks_mut(512 * nj.max(1)).enumerate().for_each(|(b, rows)| {
+        // each segment's global rotation once a frame (a parent's serves all its children)
+        let mut gs = vec![Quat::IDENTITY; ns];
         for (k, row) in rows.chunks_mut(nj.max(1)).enumerate() {
             let f = b * 512 + k;
+            for (s, q) in gs.iter_mut().enumerate() {
+                *q = g(f, s);
+            }
             for (e, &s) in row.iter_mut().zip(&order) {
                 let local = match cal.template.segments[s].parent {
-                    None => g(f, s),
-                    Some(p) => g(f, p).conjugate() * g(f, s),
+                    None => gs[s],
+                    Some(p) => gs[p].conjugate() * gs[s],
                 };
                 *e = euler_zxy(local.normalize());
             }
