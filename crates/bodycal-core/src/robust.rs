@@ -63,19 +63,36 @@ pub fn tukey(g: &[f64], opts: &RobustOptions) -> Vec<f64> {
         .collect()
 }
 
-/// Gap magnitude of every frame of a pair for the solution `u = [l_j; c_i]`.
-fn gaps(take: &Take, (i, j): Pair, l: Vec3, c: Vec3) -> Vec<f64> {
-    (0..take.frames)
-        .map(|f| {
-            if take.is_valid(f, i) && take.is_valid(f, j) {
-                let a = take.position(f, i) + take.rotation(f, i) * c;
-                let b = take.position(f, j) + take.rotation(f, j) * l;
-                (a - b).length()
-            } else {
-                f64::NAN
+/// Gap magnitude at frame `f` of a pair for the solution `u = [l_j; c_i]`
+/// (NaN where a sensor is missing).
+#[inline]
+fn gap(take: &Take, f: usize, (i, j): Pair, l: Vec3, c: Vec3) -> f64 {
+    if take.is_valid(f, i) && take.is_valid(f, j) {
+        let a = take.position(f, i) + take.rotation(f, i) * c;
+        let b = take.position(f, j) + take.rotation(f, j) * l;
+        (a - b).length()
+    } else {
+        f64::NAN
+    }
+}
+
+/// Frames per block of [`all_gaps`].
+const GAP_BLOCK: usize = 1024;
+
+/// [`gap`] of every pair at every frame, `[f * pairs + k]`: one pass over the
+/// take's rows in parallel blocks (each row read once for all pairs).
+fn all_gaps(take: &Take, pairs: &[Pair], sols: &[(Vec3, Vec3)]) -> Vec<f64> {
+    let np = pairs.len().max(1);
+    let mut flat = vec![0.0; take.frames * pairs.len()];
+    flat.par_chunks_mut(GAP_BLOCK * np).enumerate().for_each(|(b, rows)| {
+        for (k, row) in rows.chunks_mut(np).enumerate() {
+            let f = b * GAP_BLOCK + k;
+            for ((g, &pair), &(l, c)) in row.iter_mut().zip(pairs).zip(sols) {
+                *g = gap(take, f, pair, l, c);
             }
-        })
-        .collect()
+        }
+    });
+    flat
 }
 
 /// IRLS of every pair: `drops[k]` is the number of undetermined directions
@@ -85,14 +102,18 @@ pub fn reweight(take: &Take, pairs: &[Pair], drops: &[usize], opts: &RobustOptio
     let mut weights: Vec<Vec<f64>> = vec![vec![1.0; take.frames]; pairs.len()];
     for _ in 0..opts.iterations.max(1) {
         let normal = lstsq::accumulate(take, pairs, &sel);
-        weights = pairs
+        let sols: Vec<(Vec3, Vec3)> = normal
             .par_iter()
-            .zip(&normal)
             .zip(drops)
-            .map(|((&pair, ne), &drop)| {
-                let sp = Spectrum::of(ne);
-                let (l, c) = lstsq::split(&sp.solve(&ne.rhs(), drop));
-                tukey(&gaps(take, pair, l, c), opts)
+            .map(|(ne, &drop)| lstsq::split(&Spectrum::of(ne).solve(&ne.rhs(), drop)))
+            .collect();
+        let flat = all_gaps(take, pairs, &sols);
+        let np = pairs.len();
+        weights = (0..np)
+            .into_par_iter()
+            .map(|k| {
+                let g: Vec<f64> = (0..take.frames).map(|f| flat[f * np + k]).collect();
+                tukey(&g, opts)
             })
             .collect();
         sel.weights = Some(weights.clone());
