@@ -240,34 +240,53 @@ impl Calibration {
     }
 }
 
-/// Rms gap (m) of a joint between sensors `i` and `k` with the vectors
-/// `in_parent` (in `i`'s frame) and `in_child` (in `k`'s), over the frames
-/// with both sensors (seed eq. 5's residual).
-fn rms_gap(take: &Take, i: usize, k: usize, in_parent: Vec3, in_child: Vec3) -> f64 {
-    rms_gap_compensated(take, None, i, k, in_parent, in_child)
-}
+/// One joint for [`rms_gaps`]: sensors `i` (parent) and `k` (child) and
+/// the vectors `in_parent` (in `i`'s frame) and `in_child` (in `k`'s).
+type GapJoint = (usize, usize, Vec3, Vec3);
 
-/// [`rms_gap`] of the take as `st` would compensate it (positions moved
-/// frame by frame, without a compensated copy of the take).
-fn rms_gap_compensated(
-    take: &Take,
-    st: Option<&crate::sta::SoftTissue>,
-    i: usize,
-    k: usize,
-    in_parent: Vec3,
-    in_child: Vec3,
-) -> f64 {
+/// Frames per block of [`rms_gaps`].
+const RMS_GAP_BLOCK: usize = 1024;
+
+/// Rms gap (m) of each joint over the frames with both its sensors (seed
+/// eq. 5's residual), on the take as `st` would compensate it if given
+/// (positions moved frame by frame, without a compensated copy of the take).
+///
+/// NOTE: the squared gaps of all joints come from one pass over the take's
+/// rows in parallel blocks; each joint's sum then runs over its frames in
+/// order (the same sums as a loop per joint, without one strided pass over
+/// the take per joint).
+fn rms_gaps(take: &Take, st: Option<&crate::sta::SoftTissue>, joints: &[GapJoint]) -> Vec<f64> {
+    // missing: -1 (a present sample's value is a square, or NaN)
+    const MISSING: f64 = -1.0;
+    let nj = joints.len().max(1);
     let pos = |f: usize, s: usize| st.map_or_else(|| take.position(f, s), |st| st.compensated_position(take, f, s));
-    let (mut sum, mut n) = (0.0, 0usize);
-    for f in 0..take.frames {
-        if take.is_valid(f, i) && take.is_valid(f, k) {
-            let a = pos(f, i) + take.rotation(f, i) * in_parent;
-            let b = pos(f, k) + take.rotation(f, k) * in_child;
-            sum += (a - b).length_squared();
-            n += 1;
+    let mut sq = vec![MISSING; take.frames * joints.len()];
+    sq.par_chunks_mut(RMS_GAP_BLOCK * nj).enumerate().for_each(|(b, rows)| {
+        for (r, row) in rows.chunks_mut(nj).enumerate() {
+            let f = b * RMS_GAP_BLOCK + r;
+            for (v, &(i, k, in_parent, in_child)) in row.iter_mut().zip(joints) {
+                if take.is_valid(f, i) && take.is_valid(f, k) {
+                    let a = pos(f, i) + take.rotation(f, i) * in_parent;
+                    let b = pos(f, k) + take.rotation(f, k) * in_child;
+                    *v = (a - b).length_squared();
+                }
+            }
         }
-    }
-    (sum / n.max(1) as f64).sqrt()
+    });
+    (0..joints.len())
+        .into_par_iter()
+        .map(|q| {
+            let (mut sum, mut n) = (0.0, 0usize);
+            for f in 0..take.frames {
+                let v = sq[f * nj + q];
+                if v != MISSING {
+                    sum += v;
+                    n += 1;
+                }
+            }
+            (sum / n.max(1) as f64).sqrt()
+        })
+        .collect()
 }
 
 /// What the soft-tissue refit decided.
@@ -300,7 +319,7 @@ const REFIT_SLACK: f64 = 1e-4;
 /// An owned take is compensated in place for the test (its plain positions
 /// kept aside and put back when models are refused), so that it comes back
 /// compensated when they are kept; a borrowed one is measured as compensated
-/// frame by frame ([`rms_gap_compensated`]: the same values, bit for bit).
+/// frame by frame ([`rms_gaps`] with the models: the same values, bit for bit).
 fn soft_tissue_refit(
     take_cow: &mut std::borrow::Cow<'_, Take>,
     joints: &mut [Option<JointCal>],
@@ -313,17 +332,18 @@ fn soft_tissue_refit(
     let take: &Take = take_cow;
     let stride = ((take.fps / 30.0).round() as usize).max(1);
     let mut warnings = Vec::new();
-    let gap_of = |t: &Take, c: usize, cp: Vec3, lc: Vec3| {
+    let sensors_of = |c: usize| {
         let j = joints[c].as_ref().unwrap();
-        rms_gap(t, sensor[j.parent].unwrap(), sensor[c].unwrap(), cp, lc)
+        (sensor[j.parent].unwrap(), sensor[c].unwrap())
     };
-    let plain: Vec<f64> = sensored_joints
-        .par_iter()
+    let plain_joints: Vec<GapJoint> = sensored_joints
+        .iter()
         .map(|&c| {
-            let j = joints[c].as_ref().unwrap();
-            gap_of(take, c, j.in_parent, j.in_child)
+            let (j, (i, k)) = (joints[c].as_ref().unwrap(), sensors_of(c));
+            (i, k, j.in_parent, j.in_child)
         })
         .collect();
+    let plain = rms_gaps(take, None, &plain_joints);
     let mut models = crate::sta::models_for(take, joints, sensor, stride);
     let mut plain_positions: Option<Vec<Vec3>> = None;
     let mut rejected: Vec<String> = Vec::new();
@@ -359,19 +379,16 @@ fn soft_tissue_refit(
             offset_rms = Some(st.compensate_in_place(t));
         }
         let take: &Take = take_cow;
-        let gaps: Vec<f64> = sensored_joints
-            .par_iter()
+        let refit_joints: Vec<GapJoint> = sensored_joints
+            .iter()
             .zip(&vectors)
             .map(|(&c, &(cp, lc))| {
-                let j = joints[c].as_ref().unwrap();
-                let (i, k) = (sensor[j.parent].unwrap(), sensor[c].unwrap());
-                if owned {
-                    rms_gap(take, i, k, cp, lc)
-                } else {
-                    rms_gap_compensated(take, Some(&st), i, k, cp, lc)
-                }
+                let (i, k) = sensors_of(c);
+                (i, k, cp, lc)
             })
             .collect();
+        // an owned take is compensated already
+        let gaps = rms_gaps(take, (!owned).then_some(&st), &refit_joints);
         let worse: Vec<usize> = (0..sensored_joints.len())
             .filter(|&k| gaps[k] > plain[k] * (1.0 + REFIT_TOLERANCE) + REFIT_SLACK)
             .collect();
@@ -851,13 +868,14 @@ fn calibrate_clean<'a>(
     // -- rms gaps after step 1
     // (the refit measured them already: same vectors, same take)
     let gaps: Vec<f64> = refit_gaps.unwrap_or_else(|| {
-        sensored_joints
-            .par_iter()
+        let list: Vec<GapJoint> = sensored_joints
+            .iter()
             .map(|&c| {
                 let j = joints[c].as_ref().unwrap();
-                rms_gap(take, sensor[j.parent].unwrap(), sensor[c].unwrap(), j.in_parent, j.in_child)
+                (sensor[j.parent].unwrap(), sensor[c].unwrap(), j.in_parent, j.in_child)
             })
-            .collect()
+            .collect();
+        rms_gaps(take, None, &list)
     });
     for (&c, g) in sensored_joints.iter().zip(gaps) {
         joints[c].as_mut().unwrap().rms_gap_ls = Some(g);
