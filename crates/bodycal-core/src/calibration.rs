@@ -480,10 +480,11 @@ fn calibrate_cow<'a>(
 ) -> Result<(Calibration, std::borrow::Cow<'a, Take>)> {
     take.check_sensors(&template.sensors(), &template.origin)?;
     if !opts.robust {
-        return calibrate_clean(take, template, opts, Vec::new());
+        return calibrate_clean(take, template, opts, Vec::new(), None);
     }
     // outliers: a first plain fit gives the joint kinds, IRLS the weights
-    let (pairs, drops) = fit_joints(&take, template, opts)?.sensor_pairs();
+    let first = fit_joints(&take, template, opts)?;
+    let (pairs, drops) = first.sensor_pairs();
     let ropts = crate::robust::RobustOptions { c: opts.robust_c, ..Default::default() };
     let rw = crate::robust::reweight(&take, &pairs, &drops, &ropts);
     let mut outliers = crate::robust::outlier_samples(&take, &pairs, &rw.weights);
@@ -496,9 +497,13 @@ fn calibrate_cow<'a>(
         }
     }
     outliers.sort_unstable();
+    if outliers.is_empty() {
+        // nothing to take out: the take is the one the first fit saw
+        return calibrate_clean(take, template, opts, outliers, Some(first));
+    }
     let mut cleaned = take.into_owned();
     crate::robust::mark_missing(&mut cleaned, &outliers);
-    calibrate_clean(std::borrow::Cow::Owned(cleaned), template, opts, outliers)
+    calibrate_clean(std::borrow::Cow::Owned(cleaned), template, opts, outliers, None)
 }
 
 /// The joints between two sensored segments fitted by eqs. (1)-(6) and
@@ -643,7 +648,8 @@ fn fit_joints(take: &Take, template: &Template, opts: &CalibrateOptions) -> Resu
     Ok(JointFits { sensor, warnings, sensored_joints, pairs, joints, unresolved_hinges, spectra, fixed })
 }
 
-/// Step 1 on a take whose outliers are already marked missing; also returns
+/// Step 1 on a take whose outliers are already marked missing (`fits`: its
+/// joints' fits if already made); also returns
 /// the take with its soft tissue compensated when a refit was kept (in place
 /// when the take is owned, a copy when borrowed).
 fn calibrate_clean<'a>(
@@ -651,10 +657,15 @@ fn calibrate_clean<'a>(
     template: &Template,
     opts: &CalibrateOptions,
     outliers: Vec<(usize, usize)>,
+    fits: Option<JointFits>,
 ) -> Result<(Calibration, std::borrow::Cow<'a, Take>)> {
     let ns = template.segments.len();
+    let fits = match fits {
+        Some(f) => f,
+        None => fit_joints(&take, template, opts)?,
+    };
     let JointFits { sensor, mut warnings, sensored_joints, pairs, mut joints, mut unresolved_hinges, spectra, fixed } =
-        fit_joints(&take, template, opts)?;
+        fits;
     let mut resolved: Vec<bool> =
         (0..ns).map(|c| joints[c].as_ref().is_some_and(|j| j.kind == JointKind::Ball)).collect();
 
