@@ -200,6 +200,27 @@ struct ChainInfo {
     bottom_point: Vec3,
     /// Each chain bone's proximal and distal points (body coordinates).
     ends: Vec<(Vec3, Vec3)>,
+    /// The bow's shape along the chord ([`Model::place_chain`]): `sin(π m / n)`
+    /// at the chain's joints `m = 0..=n`, and its squared steps.
+    bow: [f64; BOW_POINTS],
+    bow_steps: [f64; BOW_POINTS],
+}
+
+/// Most joints of one chain's bow, ends included.
+const BOW_POINTS: usize = 16;
+
+/// The bow's shape for `n` chain bones (at most `BOW_POINTS - 1` count).
+fn bow_shape(n: usize) -> ([f64; BOW_POINTS], [f64; BOW_POINTS]) {
+    let n = n.min(BOW_POINTS - 1);
+    let mut sins = [0.0; BOW_POINTS];
+    for (m, s) in sins.iter_mut().enumerate().take(n + 1) {
+        *s = (std::f64::consts::PI * m as f64 / n as f64).sin();
+    }
+    let mut ds = [0.0; BOW_POINTS];
+    for m in 0..n {
+        ds[m] = (sins[m + 1] - sins[m]).powi(2);
+    }
+    (sins, ds)
 }
 
 /// Per-frame outcome of the relaxation.
@@ -357,6 +378,8 @@ impl Model {
                 top_point: body(ch.top, first.in_parent),
                 bottom_point: body(ch.bottom, last.in_child),
                 ends: ch.segments.iter().map(|&s| (body(s, Vec3::ZERO), body(s, Vec3::Z * l))).collect(),
+                bow: bow_shape(ch.segments.len()).0,
+                bow_steps: bow_shape(ch.segments.len()).1,
             });
         }
         sensored.bones = (0..bones.len()).filter(|&b| bones[b].sensored).collect();
@@ -463,12 +486,8 @@ impl Model {
         let tilt = g_bot * Vec3::Y - g_top * Vec3::Y;
         let mut w = -(tilt + g_top * Vec3::Z * 1e-3);
         w = (w - dir * w.dot(dir)).try_normalize().unwrap_or_else(|| dir.any_orthonormal_vector());
-        const MAX_POINTS: usize = 16;
-        let n = n.min(MAX_POINTS - 1);
-        let mut sins = [0.0; MAX_POINTS];
-        for (m, s) in sins.iter_mut().enumerate().take(n + 1) {
-            *s = (std::f64::consts::PI * m as f64 / n as f64).sin();
-        }
+        let n = n.min(BOW_POINTS - 1);
+        let sins = &ch.bow;
         let point = |m: usize, h: f64| a + chord * (m as f64 / n as f64) + w * (h * sins[m]);
         let total = ch.length * n as f64;
         let mut h = 0.0;
@@ -477,13 +496,9 @@ impl Model {
             // L(h) = Σ_m sqrt((c/n)² + h² (s_m+1 - s_m)²), convex and rising
             // in h. Newton from h = total (above the root: L(total) >= 2 total
             // for n >= 2) descends monotonically onto it.
-            let mut ds = [0.0; MAX_POINTS];
-            for m in 0..n {
-                ds[m] = (sins[m + 1] - sins[m]).powi(2);
-            }
-            h = bow_height(&ds[..n], (c / n as f64).powi(2), total);
+            h = bow_height(&ch.bow_steps[..n], (c / n as f64).powi(2), total);
         }
-        let mut p = [Vec3::ZERO; MAX_POINTS];
+        let mut p = [Vec3::ZERO; BOW_POINTS];
         for (m, q) in p.iter_mut().enumerate().take(n + 1) {
             *q = point(m, h);
         }
