@@ -194,7 +194,7 @@ fn progress_json_reports_every_stage() {
         .map(|l| serde_json::from_str(l).expect("a JSON line"))
         .collect();
     let stages: Vec<String> = lines.iter().map(|v| v["stage"].as_str().unwrap().to_string()).collect();
-    for s in ["step 1: joint vectors", "step 2: relaxation", "step 3: joining", "writing"] {
+    for s in ["step 1: joint vectors", "steps 2-3: relaxation and joining", "writing"] {
         assert!(stages.iter().any(|x| x == s), "no {s} in {stages:?}");
         let of: Vec<&serde_json::Value> = lines.iter().filter(|v| v["stage"] == s).collect();
         let done: Vec<u64> = of.iter().map(|v| v["done"].as_u64().unwrap()).collect();
@@ -204,7 +204,7 @@ fn progress_json_reports_every_stage() {
         assert_eq!(last["done"], last["total"]);
     }
     // the relaxation reports along the way, not only at its ends
-    assert!(lines.iter().filter(|v| v["stage"] == "step 2: relaxation").count() >= 5);
+    assert!(lines.iter().filter(|v| v["stage"] == "steps 2-3: relaxation and joining").count() >= 5);
     // --quiet silences progress and the summary
     let o = run(bin().args(["solve", "--demo", "--quiet", "--progress", "json", "--out"]).arg(dir.path().join("q")));
     assert!(o.status.success());

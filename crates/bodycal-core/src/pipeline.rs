@@ -155,35 +155,41 @@ pub fn solve_calibrated_owned(
 fn solve_prepared(mut take: Take, cal: Calibration, opts: &SolveOptions, progress: &dyn Progress) -> Result<Solution> {
     let filled = fill_missing_in_place(&mut take, &cal);
     let model = Model::new(&cal, &opts.relax);
-    progress.begin("step 2: relaxation", take.frames as u64);
-    let relaxed = model.relax_take(&take, &|n| progress.advance(n as u64));
-    progress.end();
-    progress.begin("step 3: joining", take.frames as u64);
+    // steps 2 and 3 frame by frame in one pass: each chunk of frames relaxed
+    // in order (warm within it) and every frame joined as soon as it is
+    // relaxed, into preallocated rows: joined poses, relaxed gaps, end
+    // errors joined without and with relaxation, step-1 gap
+    progress.begin("steps 2-3: relaxation and joining", take.frames as u64);
     let ns = cal.segments.len();
     let frames = take.frames;
     let leaves: Vec<usize> = (0..ns).filter(|&s| cal.segments[s].end.is_some()).collect();
     let fitted: Vec<&crate::calibration::JointCal> = cal.joint_list().filter(|j| j.fit.is_some()).collect();
-    // per frame, in parallel into preallocated rows: joined poses, relaxed
-    // gaps, end errors joined without and with relaxation, step-1 gap
     let mut joined = vec![Pose::IDENTITY; frames * ns];
     let mut gaps = vec![0.0; frames * ns];
-    let mut ends_fixed = vec![0.0; frames * leaves.len()];
-    let mut ends_relaxed = vec![0.0; frames * leaves.len()];
+    // (one slot a frame at least: the rows of every array run in step)
+    let nl = leaves.len().max(1);
+    let mut ends_fixed = vec![0.0; frames * nl];
+    let mut ends_relaxed = vec![0.0; frames * nl];
     let mut fg_fixed = vec![0.0; frames];
-    {
-        let nl = leaves.len().max(1);
-        joined
-            .par_chunks_mut(ns)
-            .zip(gaps.par_chunks_mut(ns))
-            .zip(ends_fixed.par_chunks_mut(nl).zip(ends_relaxed.par_chunks_mut(nl)))
-            .zip(fg_fixed.par_iter_mut())
+    let stats: Vec<crate::relax::FrameStats> = {
+        let chunk = model.chunk_frames();
+        let take = &take;
+        let chunks: Vec<Vec<crate::relax::FrameStats>> = joined
+            .par_chunks_mut(chunk * ns)
+            .zip(gaps.par_chunks_mut(chunk * ns))
+            .zip(ends_fixed.par_chunks_mut(chunk * nl).zip(ends_relaxed.par_chunks_mut(chunk * nl)))
+            .zip(fg_fixed.par_chunks_mut(chunk))
             .enumerate()
-            .for_each_init(
-                || (vec![Pose::IDENTITY; ns], vec![Pose::IDENTITY; ns], vec![Pose::IDENTITY; ns]),
-                |(body, fixed, joined_fixed), (f, (((joined_f, gaps_f), (eu, er)), gf))| {
-                    let relaxed_f = &relaxed.poses[f * ns..(f + 1) * ns];
+            .map(|(c, (((joined_c, gaps_c), (eu_c, er_c)), gf_c))| {
+                let start = c * chunk;
+                let end = (start + chunk).min(frames);
+                let mut body = vec![Pose::IDENTITY; ns];
+                let (mut fixed, mut joined_fixed) = (vec![Pose::IDENTITY; ns], vec![Pose::IDENTITY; ns]);
+                model.relax_chunk(take, start..end, |f, sensored, relaxed_f| {
+                    let k = f - start;
+                    let joined_f = &mut joined_c[k * ns..(k + 1) * ns];
                     connect::join(&cal, relaxed_f, joined_f);
-                    for (s, g) in gaps_f.iter_mut().enumerate() {
+                    for (s, g) in gaps_c[k * ns..(k + 1) * ns].iter_mut().enumerate() {
                         if let Some(j) = &cal.joints[s] {
                             *g = (relaxed_f[j.parent].apply(j.in_parent)
                                 - relaxed_f[s].apply(cal.segments[s].proximal))
@@ -191,15 +197,16 @@ fn solve_prepared(mut take: Take, cal: Calibration, opts: &SolveOptions, progres
                         }
                     }
                     // fixed-joint-vector pose (chains placed between their ends)
-                    model.fixed_state(&take, f, body);
-                    model.segment_poses(body, fixed);
-                    connect::join(&cal, fixed, joined_fixed);
-                    for (k, &s) in leaves.iter().enumerate() {
+                    model.fixed_state_from(sensored, &mut body);
+                    model.segment_poses(&body, &mut fixed);
+                    connect::join(&cal, &fixed, &mut joined_fixed);
+                    let (eu, er) = (&mut eu_c[k * nl..(k + 1) * nl], &mut er_c[k * nl..(k + 1) * nl]);
+                    for (q, &s) in leaves.iter().enumerate() {
                         let (e, i) =
                             (cal.segments[s].end.expect("leaf"), cal.segments[s].sensor.expect("leaves carry sensors"));
                         let p = take.position(f, i);
-                        eu[k] = (joined_fixed[s].apply(e) - p).length();
-                        er[k] = (joined_f[s].apply(e) - p).length();
+                        eu[q] = (joined_fixed[s].apply(e) - p).length();
+                        er[q] = (joined_f[s].apply(e) - p).length();
                     }
                     let g2: f64 = fitted
                         .iter()
@@ -208,17 +215,19 @@ fn solve_prepared(mut take: Take, cal: Calibration, opts: &SolveOptions, progres
                                 .length_squared()
                         })
                         .sum();
-                    *gf = (g2 / fitted.len().max(1) as f64).sqrt();
-                },
-            );
-    }
-    let stats = relaxed.stats;
-    drop(relaxed.poses);
+                    gf_c[k] = (g2 / fitted.len().max(1) as f64).sqrt();
+                    progress.advance(1);
+                })
+            })
+            .collect();
+        chunks.into_iter().flatten().collect()
+    };
+    progress.end();
     // sums in frame order (deterministic)
-    let nl = leaves.len();
+    let n_leaves = leaves.len();
     let mut gap_sum = vec![0.0; ns];
-    let mut ends_u = vec![(0.0, 0.0f64); nl];
-    let mut ends_r = vec![(0.0, 0.0f64); nl];
+    let mut ends_u = vec![(0.0, 0.0f64); n_leaves];
+    let mut ends_r = vec![(0.0, 0.0f64); n_leaves];
     let mut chain_gap_max: f64 = 0.0;
     let n_joints = cal.joints.iter().filter(|j| j.is_some()).count().max(1);
     let is_chain_joint: Vec<bool> =
@@ -236,18 +245,17 @@ fn solve_prepared(mut take: Take, cal: Calibration, opts: &SolveOptions, progres
             }
         }
         fg_relaxed.push((sq / n_joints as f64).sqrt());
-        let (eu, er) = (&ends_fixed[f * nl..(f + 1) * nl], &ends_relaxed[f * nl..(f + 1) * nl]);
-        for k in 0..nl {
+        let row = f * nl..f * nl + n_leaves;
+        let (eu, er) = (&ends_fixed[row.clone()], &ends_relaxed[row]);
+        for k in 0..n_leaves {
             ends_u[k].0 += eu[k];
             ends_u[k].1 = ends_u[k].1.max(eu[k]);
             ends_r[k].0 += er[k];
             ends_r[k].1 = ends_r[k].1.max(er[k]);
         }
-        fe_u.push(eu.iter().sum::<f64>() / nl.max(1) as f64);
-        fe_r.push(er.iter().sum::<f64>() / nl.max(1) as f64);
+        fe_u.push(eu.iter().sum::<f64>() / n_leaves.max(1) as f64);
+        fe_r.push(er.iter().sum::<f64>() / n_leaves.max(1) as f64);
     }
-    progress.advance(frames as u64);
-    progress.end();
     let n = frames.max(1) as f64;
     let mk = |e: &[(f64, f64)]| EndErrors {
         per_end: leaves.iter().zip(e).map(|(&s, &(sum, max))| (s, sum / n, max)).collect(),

@@ -815,42 +815,18 @@ impl Model {
     /// each chunk starting cold from its first frame and warm within.
     pub fn relax_take(&self, take: &Take, progress: &(dyn Fn(usize) + Sync)) -> Relaxed {
         let nb = self.bones.len();
-        let chunk = self.opts.chunk.max(1);
+        let chunk = self.chunk_frames();
         let n_chunks = take.frames.div_ceil(chunk);
         let parts: Vec<(Vec<Pose>, Vec<FrameStats>)> = (0..n_chunks)
             .into_par_iter()
             .map(|c| {
                 let start = c * chunk;
                 let end = (start + chunk).min(take.frames);
-                let mut scratch = self.scratch();
-                let mut fixed = vec![Pose::IDENTITY; nb];
-                let mut state = vec![Pose::IDENTITY; nb];
-                let mut prev_fixed = vec![Pose::IDENTITY; nb];
-                let mut seg = vec![Pose::IDENTITY; nb];
-                let mut closed = vec![Pose::IDENTITY; nb];
                 let mut poses = Vec::with_capacity((end - start) * nb);
-                let mut stats = Vec::with_capacity(end - start);
-                for f in start..end {
-                    // chains are placed only where a frame starts cold
-                    if f == start || !self.opts.warm_start {
-                        self.fixed_state(take, f, &mut fixed);
-                    } else {
-                        self.sensored_state(take, f, &mut fixed);
-                    }
-                    if f == start || !self.opts.warm_start {
-                        state.copy_from_slice(&fixed);
-                    } else {
-                        self.warm_start(&prev_fixed, &fixed, &mut state);
-                    }
-                    // the next frame starts from the relaxed chains, not the closed ones
-                    stats.push(self.relax_open(&fixed, &mut state, &mut scratch));
-                    closed.copy_from_slice(&state);
-                    self.close_chains(&mut closed);
-                    self.segment_poses(&closed, &mut seg);
-                    poses.extend_from_slice(&seg);
-                    prev_fixed.copy_from_slice(&fixed);
+                let stats = self.relax_chunk(take, start..end, |_, _, seg| {
+                    poses.extend_from_slice(seg);
                     progress(1);
-                }
+                });
                 (poses, stats)
             })
             .collect();
@@ -861,6 +837,62 @@ impl Model {
             stats.extend(s);
         }
         Relaxed { poses, stats, segments: nb }
+    }
+
+    /// Frames per chunk of [`Model::relax_take`] (each starts cold).
+    pub fn chunk_frames(&self) -> usize {
+        self.opts.chunk.max(1)
+    }
+
+    /// Relaxes the frames `range` of one chunk in order, cold at its first
+    /// frame and warm after; `frame(f, fixed, segments)` gets each frame's
+    /// fixed-joint-vector pose of the sensored bones (chain bones as placed
+    /// at the chunk's start) and its relaxed segment poses (chains closed).
+    pub fn relax_chunk(
+        &self,
+        take: &Take,
+        range: std::ops::Range<usize>,
+        mut frame: impl FnMut(usize, &[Pose], &[Pose]),
+    ) -> Vec<FrameStats> {
+        let nb = self.bones.len();
+        let start = range.start;
+        let mut scratch = self.scratch();
+        let mut fixed = vec![Pose::IDENTITY; nb];
+        let mut state = vec![Pose::IDENTITY; nb];
+        let mut prev_fixed = vec![Pose::IDENTITY; nb];
+        let mut seg = vec![Pose::IDENTITY; nb];
+        let mut closed = vec![Pose::IDENTITY; nb];
+        let mut stats = Vec::with_capacity(range.len());
+        for f in range {
+            // chains are placed only where a frame starts cold
+            if f == start || !self.opts.warm_start {
+                self.fixed_state(take, f, &mut fixed);
+            } else {
+                self.sensored_state(take, f, &mut fixed);
+            }
+            if f == start || !self.opts.warm_start {
+                state.copy_from_slice(&fixed);
+            } else {
+                self.warm_start(&prev_fixed, &fixed, &mut state);
+            }
+            // the next frame starts from the relaxed chains, not the closed ones
+            stats.push(self.relax_open(&fixed, &mut state, &mut scratch));
+            closed.copy_from_slice(&state);
+            self.close_chains(&mut closed);
+            self.segment_poses(&closed, &mut seg);
+            frame(f, &fixed, &seg);
+            prev_fixed.copy_from_slice(&fixed);
+        }
+        stats
+    }
+
+    /// [`Model::fixed_state`] from a frame's fixed pose of the sensored bones
+    /// (as [`Model::relax_chunk`] hands it over): the chains placed anew.
+    pub fn fixed_state_from(&self, sensored: &[Pose], state: &mut [Pose]) {
+        state.copy_from_slice(sensored);
+        for ch in &self.chains {
+            self.place_chain(ch, state);
+        }
     }
 
     /// Warm start (3.2.2): each bone takes the previous frame's converged
