@@ -99,6 +99,13 @@ pub fn euler_zxy_near(q: Quat, prev: Option<[f64; 3]>) -> [f64; 3] {
 fn near_of(a: [f64; 3], prev: Option<[f64; 3]>) -> [f64; 3] {
     let Some(p) = prev else { return a };
     let pi = std::f64::consts::PI;
+    // the usual case: every angle within 0.5 rad of the previous frame's.
+    // Then `a` unwraps to itself (up to the sign of a zero, kept as the
+    // general path gives it) and the other triple, π away in its first
+    // angle, is farther (squared distance over 6.9 against under 0.75).
+    if (0..3).all(|i| (a[i] - p[i]).abs() < 0.5) {
+        return a.map_with(&p, |x, px| x - (2.0 * pi) * 0.0f64.copysign((x - px) / (2.0 * pi)));
+    }
     let b = [a[0] + pi, pi - a[1], a[2] + pi];
     let unwrap = |v: [f64; 3]| v.map_with(&p, |x, px| x - (2.0 * pi) * round_near_zero((x - px) / (2.0 * pi)));
     let (ua, ub) = (unwrap(a), unwrap(b));
@@ -308,6 +315,40 @@ pub fn write(cal: &Calibration, joined: &[Pose], fps: f64, units: BvhUnits, path
 mod tests {
     use super::*;
     use crate::math::quat_from_rotvec;
+
+    /// The near path of `near_of` gives what the general one gives.
+    #[test]
+    fn euler_continuity_near_path_is_the_general_path() {
+        let general = |a: [f64; 3], p: [f64; 3]| {
+            let pi = std::f64::consts::PI;
+            let b = [a[0] + pi, pi - a[1], a[2] + pi];
+            let unwrap = |v: [f64; 3]| v.map_with(&p, |x, px| x - (2.0 * pi) * ((x - px) / (2.0 * pi)).round());
+            let (ua, ub) = (unwrap(a), unwrap(b));
+            let dist = |v: &[f64; 3]| (0..3).map(|i| (v[i] - p[i]).powi(2)).sum::<f64>();
+            if dist(&ub) < dist(&ua) {
+                ub
+            } else {
+                ua
+            }
+        };
+        let mut rng = crate::rng::Rng::new(11);
+        for k in 0..200_000 {
+            let p = [rng.range(-20.0, 20.0), rng.range(-1.6, 1.6), rng.range(-20.0, 20.0)];
+            let spread = [0.01, 0.4, 0.6, 3.0, 7.0][k % 5];
+            let mut a = [0.0; 3];
+            for i in 0..3 {
+                a[i] = p[i] + rng.range(-spread, spread);
+            }
+            if k % 7 == 0 {
+                a[k % 3] = if k % 2 == 0 { 0.0 } else { -0.0 };
+            }
+            let (got, want) = (near_of(a, Some(p)), general(a, p));
+            assert!(
+                got.iter().zip(&want).all(|(x, y)| x.to_bits() == y.to_bits()),
+                "{a:?} after {p:?}: {got:?} vs {want:?}"
+            );
+        }
+    }
 
     #[test]
     fn rounding_near_zero_is_the_standard_rounding() {
