@@ -49,10 +49,18 @@ impl NormalEquations {
         let d = pj - pi; // eq. (1)
         let rjt = rj.transpose();
         self.n += w;
-        self.m += (rjt * *ri) * w;
-        self.b_child -= (rjt * d) * w;
-        self.b_parent += (ri.transpose() * d) * w;
-        self.dd += d.length_squared() * w;
+        if w == 1.0 {
+            // the same sums without the products by 1 (exact either way)
+            self.m += rjt * *ri;
+            self.b_child -= rjt * d;
+            self.b_parent += ri.transpose() * d;
+            self.dd += d.length_squared();
+        } else {
+            self.m += (rjt * *ri) * w;
+            self.b_child -= (rjt * d) * w;
+            self.b_parent += (ri.transpose() * d) * w;
+            self.dd += d.length_squared() * w;
+        }
     }
 
     pub fn merge(&mut self, o: &NormalEquations) {
@@ -111,18 +119,17 @@ pub fn accumulate(take: &Take, pairs: &[Pair], sel: &FrameSelection) -> Vec<Norm
             let start = c * CHUNK;
             let end = (start + CHUNK).min(take.frames);
             let mut acc = vec![NormalEquations::ZERO; pairs.len()];
-            for (pi, &(i, j)) in pairs.iter().enumerate() {
-                let e = &mut acc[pi];
-                let mask = sel.masks.as_ref().map(|m| &m[pi]);
-                let weights = sel.weights.as_ref().map(|w| &w[pi]);
-                for f in start..end {
-                    if f % stride != 0 || !take.is_valid(f, i) || !take.is_valid(f, j) {
+            // frame after frame, every pair at each (one pass over the
+            // chunk's rows); each pair's sum still runs in frame order
+            for f in (start..end).filter(|f| f % stride == 0) {
+                for (pi, (&(i, j), e)) in pairs.iter().zip(acc.iter_mut()).enumerate() {
+                    if !take.is_valid(f, i) || !take.is_valid(f, j) {
                         continue;
                     }
-                    if mask.is_some_and(|m| !m[f]) {
+                    if sel.masks.as_ref().is_some_and(|m| !m[pi][f]) {
                         continue;
                     }
-                    let w = weights.map_or(1.0, |w| w[f]);
+                    let w = sel.weights.as_ref().map_or(1.0, |w| w[pi][f]);
                     if w == 0.0 {
                         continue;
                     }
