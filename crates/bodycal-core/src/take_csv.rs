@@ -125,11 +125,13 @@ fn parse_csv_chunked(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes
                     if frames == 1 {
                         seen.resize(sensors.len(), false);
                         // room for every frame, from the first frame's share of
-                        // the bytes (generous: pages never written cost nothing)
+                        // the bytes (generous: pages never written cost nothing;
+                        // refused, the arrays grow as they fill)
                         let per_frame = (row.start - body_start).max(1);
                         let estimate = (bytes.len() - body_start) / per_frame + 2;
-                        positions.reserve(estimate * 5 / 4 * sensors.len());
-                        quats.reserve(estimate * 5 / 4 * sensors.len());
+                        let room = estimate.saturating_mul(5) / 4 * sensors.len();
+                        let _ = positions.try_reserve(room);
+                        let _ = quats.try_reserve(room);
                     }
                     first_frame.get_or_insert(f);
                     frame_no = f;
