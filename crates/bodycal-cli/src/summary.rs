@@ -104,7 +104,8 @@ pub fn print_info(take: &Take) {
         }
     }
     let near_cut = |f: usize| cuts.iter().any(|&c| f + 1 >= c && f <= c + 2);
-    let list = |what: &dyn Fn(&(Vec<usize>, Vec<usize>)) -> Vec<usize>| -> Vec<String> {
+    type Pick<'a> = &'a dyn Fn(&(Vec<usize>, Vec<usize>)) -> Vec<usize>;
+    let list = |what: Pick| -> Vec<String> {
         (0..ns)
             .filter_map(|s| {
                 let j: Vec<usize> = what(&found[s]).into_iter().filter(|&f| !near_cut(f)).collect();

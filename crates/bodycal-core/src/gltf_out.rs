@@ -182,12 +182,11 @@ pub fn render(
             children[p].push(json::Index::new(i as u32));
         }
     }
-    for i in 0..n {
-        let t = skeleton.rest[i];
+    for ((name, &t), kids) in skeleton.names.iter().zip(&skeleton.rest).zip(children.iter_mut()).take(n) {
         let node = json::Node {
-            name: Some(skeleton.names[i].clone()),
+            name: Some(name.clone()),
             translation: (t != Vec3::ZERO).then_some([t.x as f32, t.y as f32, t.z as f32]),
-            children: (!children[i].is_empty()).then(|| std::mem::take(&mut children[i])),
+            children: (!kids.is_empty()).then(|| std::mem::take(kids)),
             ..Default::default()
         };
         b.root.push(node);

@@ -206,6 +206,9 @@ struct ChainInfo {
     bow_steps: [f64; BOW_POINTS],
 }
 
+/// Called with the state after every step of [`Model::run`].
+type Observer<'a> = &'a mut dyn FnMut(&[Pose]);
+
 /// Most joints of one chain's bow, ends included.
 const BOW_POINTS: usize = 16;
 
@@ -615,7 +618,7 @@ impl Model {
         fixed: &[Pose],
         state: &mut [Pose],
         scratch: &mut Scratch,
-        mut observe: Option<&mut dyn FnMut(&[Pose])>,
+        mut observe: Option<Observer>,
     ) -> u32 {
         let o = &self.opts;
         let dt = set.dt;

@@ -124,6 +124,8 @@ pub fn reweight(take: &Take, pairs: &[Pair], drops: &[usize], opts: &RobustOptio
 
 /// Outlier samples `(frame, sensor)` from the final weights (see the module
 /// documentation), sorted.
+// frames and sensors index the take, the weights and the pairs alike
+#[allow(clippy::needless_range_loop)]
 pub fn outlier_samples(take: &Take, pairs: &[Pair], weights: &[Vec<f64>]) -> Vec<(usize, usize)> {
     let ns = take.n_sensors();
     let mut of_sensor: Vec<Vec<usize>> = vec![Vec::new(); ns];

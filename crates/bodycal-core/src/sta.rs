@@ -206,16 +206,22 @@ struct Sums {
     dd: f64,
 }
 
+/// What [`fit`] gives: each joint's vectors `(in parent, in child)` and the
+/// rms joint gap before and after the refit (m).
+pub type Refitted = (Vec<(Vec3, Vec3)>, f64, f64);
+
 /// Fits the soft-tissue models of `models` (initialised: segment, sensors,
 /// mean, feature_mean; `b` zero) together with the joint vectors, and
 /// updates `joints` in place. Returns the rms gaps before and after.
+// the normal equations' index loops read as the sums they are
+#[allow(clippy::needless_range_loop)]
 pub fn fit(
     take: &Take,
     inputs: &[JointInput],
     models: &mut [SensorModel],
     ridge: f64,
     stride: usize,
-) -> Option<(Vec<(Vec3, Vec3)>, f64, f64)> {
+) -> Option<Refitted> {
     let model_of = |sensor: usize| models.iter().position(|m| m.sensor == sensor);
     let nj = inputs.len();
     let n_params = 6 * nj + 3 * M * models.len();

@@ -31,7 +31,7 @@ fn fmt_tick(x: f64) -> String {
         return "0".into();
     }
     let a = x.abs();
-    if a >= 1000.0 || a < 0.01 {
+    if !(0.01..1000.0).contains(&a) {
         format!("{x:.1e}")
     } else if (x - x.round()).abs() < 1e-9 {
         format!("{}", x.round() as i64)
@@ -172,12 +172,17 @@ impl LinePlot {
     }
 }
 
+/// A point of a drawing (world units).
+type P2 = (f64, f64);
+
 /// A 2-D drawing in world units (metres), fitted into a panel.
 #[derive(Default)]
 pub struct Figure {
-    pub lines: Vec<((f64, f64), (f64, f64), &'static str, f64)>,
-    pub dots: Vec<((f64, f64), f64, &'static str)>,
-    pub labels: Vec<((f64, f64), String)>,
+    /// From, to, colour, width.
+    pub lines: Vec<(P2, P2, &'static str, f64)>,
+    /// Centre, radius, colour.
+    pub dots: Vec<(P2, f64, &'static str)>,
+    pub labels: Vec<(P2, String)>,
 }
 
 impl Figure {

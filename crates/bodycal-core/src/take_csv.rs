@@ -574,7 +574,7 @@ mod tests {
         let std_parse = |s: &str| -> Option<f64> { s.parse::<f64>().ok().filter(|v| v.is_finite()) };
         let mut fast = 0usize;
         for i in 0..200_000 {
-            let x = (rng.uniform() - 0.5) * 10f64.powi((i % 13) as i32 - 4);
+            let x = (rng.uniform() - 0.5) * 10f64.powi(i % 13 - 4);
             let text = match i % 5 {
                 0 => format!("{x:.6}"),
                 1 => format!("{x:.7}"),

@@ -40,6 +40,9 @@ fn write(sol: &Solution, o: &CharacterOptions) -> (tempfile::TempDir, PathBuf, C
     (dir, path, report)
 }
 
+/// One primitive: positions, joints, weights.
+type Prim = (Vec<Vec3>, Vec<[u16; 4]>, Vec<[f32; 4]>);
+
 /// The file as a client reads it: nodes, rest transforms, animation samples.
 struct Readback {
     names: Vec<String>,
@@ -52,8 +55,7 @@ struct Readback {
     times: Vec<f32>,
     skin_joints: Vec<usize>,
     ibm: Vec<[[f32; 4]; 4]>,
-    /// per primitive: positions, joints, weights
-    prims: Vec<(Vec<Vec3>, Vec<[u16; 4]>, Vec<[f32; 4]>)>,
+    prims: Vec<Prim>,
     scene_roots: Vec<usize>,
     mesh_node: usize,
 }
@@ -358,7 +360,7 @@ fn skinned_characters_with_unnamed_joints_map_by_hierarchy() {
 fn bad_character_files_are_clear_errors() {
     let sol = solution();
     let dir = tempfile::tempdir().unwrap();
-    let err = |o: CharacterOptions| character::render(sol, &o).err().expect("an error").to_string();
+    let err = |o: CharacterOptions| character::render(sol, &o).expect_err("an error").to_string();
     // not a glTF
     let p = dir.path().join("not.glb");
     std::fs::write(&p, "hello").unwrap();
