@@ -244,6 +244,16 @@ impl Calibration {
 /// the vectors `in_parent` (in `i`'s frame) and `in_child` (in `k`'s).
 type GapJoint = (usize, usize, Vec3, Vec3);
 
+/// The sensored joints `cs` for [`rms_gaps`], with their current vectors.
+fn gap_joints(joints: &[Option<JointCal>], sensor: &[Option<usize>], cs: &[usize]) -> Vec<GapJoint> {
+    cs.iter()
+        .map(|&c| {
+            let j = joints[c].as_ref().expect("a sensored joint");
+            (sensor[j.parent].expect("sensored"), sensor[c].expect("sensored"), j.in_parent, j.in_child)
+        })
+        .collect()
+}
+
 /// Frames per block of [`rms_gaps`].
 const RMS_GAP_BLOCK: usize = 1024;
 
@@ -332,17 +342,7 @@ fn soft_tissue_refit(
     let take: &Take = take_cow;
     let stride = ((take.fps / 30.0).round() as usize).max(1);
     let mut warnings = Vec::new();
-    let sensors_of = |c: usize| {
-        let j = joints[c].as_ref().unwrap();
-        (sensor[j.parent].unwrap(), sensor[c].unwrap())
-    };
-    let plain_joints: Vec<GapJoint> = sensored_joints
-        .iter()
-        .map(|&c| {
-            let (j, (i, k)) = (joints[c].as_ref().unwrap(), sensors_of(c));
-            (i, k, j.in_parent, j.in_child)
-        })
-        .collect();
+    let plain_joints = gap_joints(joints, sensor, sensored_joints);
     let plain = rms_gaps(take, None, &plain_joints);
     let mut models = crate::sta::models_for(take, joints, sensor, stride);
     let mut plain_positions: Option<Vec<Vec3>> = None;
@@ -379,14 +379,8 @@ fn soft_tissue_refit(
             offset_rms = Some(st.compensate_in_place(t));
         }
         let take: &Take = take_cow;
-        let refit_joints: Vec<GapJoint> = sensored_joints
-            .iter()
-            .zip(&vectors)
-            .map(|(&c, &(cp, lc))| {
-                let (i, k) = sensors_of(c);
-                (i, k, cp, lc)
-            })
-            .collect();
+        let refit_joints: Vec<GapJoint> =
+            plain_joints.iter().zip(&vectors).map(|(&(i, k, _, _), &(cp, lc))| (i, k, cp, lc)).collect();
         // an owned take is compensated already
         let gaps = rms_gaps(take, (!owned).then_some(&st), &refit_joints);
         let worse: Vec<usize> = (0..sensored_joints.len())
@@ -411,9 +405,9 @@ fn soft_tissue_refit(
                 j.in_child = lc;
             }
             let mut st = st;
-            let rms = offset_rms.unwrap_or_else(|| st.offset_rms(take));
-            for (m, rms) in st.sensors.iter_mut().zip(rms) {
-                m.rms = rms;
+            // a borrowed take's: from its compensation (calibrate_clean)
+            if let Some(rms) = offset_rms {
+                st.set_rms(rms);
             }
             return Refit { accepted: Some(st), warnings, gaps, compensated: owned };
         }
@@ -764,9 +758,10 @@ fn calibrate_clean<'a>(
         let refit = soft_tissue_refit(&mut take, &mut joints, &sensor, &sensored_joints, &pairs, &spectra, opts);
         warnings.extend(refit.warnings);
         refit_gaps = Some(refit.gaps);
-        if let Some(st) = refit.accepted {
+        if let Some(mut st) = refit.accepted {
             if !refit.compensated {
-                st.compensate_in_place(take.to_mut());
+                let rms = st.compensate_in_place(take.to_mut());
+                st.set_rms(rms);
             }
             soft_tissue = st;
         }
@@ -878,16 +873,8 @@ fn calibrate_clean<'a>(
 
     // -- rms gaps after step 1
     // (the refit measured them already: same vectors, same take)
-    let gaps: Vec<f64> = refit_gaps.unwrap_or_else(|| {
-        let list: Vec<GapJoint> = sensored_joints
-            .iter()
-            .map(|&c| {
-                let j = joints[c].as_ref().unwrap();
-                (sensor[j.parent].unwrap(), sensor[c].unwrap(), j.in_parent, j.in_child)
-            })
-            .collect();
-        rms_gaps(take, None, &list)
-    });
+    let gaps: Vec<f64> =
+        refit_gaps.unwrap_or_else(|| rms_gaps(take, None, &gap_joints(&joints, &sensor, &sensored_joints)));
     for (&c, g) in sensored_joints.iter().zip(gaps) {
         joints[c].as_mut().unwrap().rms_gap_ls = Some(g);
     }

@@ -209,7 +209,7 @@ struct ChainInfo {
 /// Called with the state after every step of [`Model::run`].
 type Observer<'a> = &'a mut dyn FnMut(&[Pose]);
 
-/// Most joints of one chain's bow, ends included.
+/// Most joints of one chain, ends included (its bow, its closure).
 const BOW_POINTS: usize = 16;
 
 /// The bow's shape for `n` chain bones (at most `BOW_POINTS - 1` count).
@@ -373,6 +373,7 @@ impl Model {
             }
             let first = cal.joints[ch.segments[0]].as_ref().expect("chain joint");
             let last = cal.joints[ch.bottom].as_ref().expect("chain joint");
+            let (bow, bow_steps) = bow_shape(ch.segments.len());
             chains.push(ChainInfo {
                 top: ch.top,
                 segs: ch.segments.clone(),
@@ -381,8 +382,8 @@ impl Model {
                 top_point: body(ch.top, first.in_parent),
                 bottom_point: body(ch.bottom, last.in_child),
                 ends: ch.segments.iter().map(|&s| (body(s, Vec3::ZERO), body(s, Vec3::Z * l))).collect(),
-                bow: bow_shape(ch.segments.len()).0,
-                bow_steps: bow_shape(ch.segments.len()).1,
+                bow,
+                bow_steps,
             });
         }
         sensored.bones = (0..bones.len()).filter(|&b| bones[b].sensored).collect();
@@ -758,15 +759,14 @@ impl Model {
     /// Gauss-Newton steps), else by FABRIK (a straight or overstretched
     /// chain); each bone turns by the smallest rotation onto its new axis.
     fn close_chains(&self, state: &mut [Pose]) {
-        const MAX_POINTS: usize = 16;
         for ch in &self.chains {
             let n = ch.segs.len();
-            if n + 1 > MAX_POINTS {
+            if n + 1 > BOW_POINTS {
                 continue;
             }
             let a = state[ch.top].apply(ch.top_point);
             let b = state[ch.bottom].apply(ch.bottom_point);
-            let mut p = [Vec3::ZERO; MAX_POINTS];
+            let mut p = [Vec3::ZERO; BOW_POINTS];
             for (m, &s) in ch.segs.iter().enumerate() {
                 p[m] = state[s].apply(ch.ends[m].0);
             }
@@ -984,12 +984,11 @@ fn bow_height(ds: &[f64], step2: f64, total: f64) -> f64 {
 /// that system is near singular (a straight chain) or does not close within
 /// 0.1 µm in a few steps.
 fn close_by_rotations(p: &mut [Vec3], a: Vec3, b: Vec3, l: f64) -> bool {
-    const MAX_POINTS: usize = 16;
     let n = p.len() - 1;
-    if n == 0 || n + 1 > MAX_POINTS {
+    if n == 0 || n + 1 > BOW_POINTS {
         return false;
     }
-    let mut d = [Vec3::ZERO; MAX_POINTS];
+    let mut d = [Vec3::ZERO; BOW_POINTS];
     for m in 0..n {
         match (p[m + 1] - p[m]).try_normalize() {
             Some(u) => d[m] = u * l,
@@ -1061,11 +1060,10 @@ mod tests {
     #[test]
     fn the_bow_has_the_chains_length() {
         for n in [2usize, 3, 5] {
-            let sins: Vec<f64> = (0..=n).map(|m| (std::f64::consts::PI * m as f64 / n as f64).sin()).collect();
-            let ds: Vec<f64> = (0..n).map(|m| (sins[m + 1] - sins[m]).powi(2)).collect();
+            let ds = &bow_shape(n).1[..n];
             for (c, total) in [(0.29, 0.3), (0.2, 0.3), (0.01, 0.3)] {
                 let step2 = (c / n as f64).powi(2);
-                let h = bow_height(&ds, step2, total);
+                let h = bow_height(ds, step2, total);
                 let len: f64 = ds.iter().map(|d| (step2 + h * h * d).sqrt()).sum();
                 assert!((len - total).abs() < 1e-10, "n {n} chord {c}: length {len}");
             }

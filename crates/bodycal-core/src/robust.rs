@@ -160,13 +160,6 @@ pub fn outlier_samples(take: &Take, pairs: &[Pair], weights: &[Vec<f64>]) -> Vec
     out
 }
 
-/// The take with the given samples marked missing.
-pub fn without(take: &Take, samples: &[(usize, usize)]) -> Take {
-    let mut out = take.clone();
-    mark_missing(&mut out, samples);
-    out
-}
-
 /// Marks the given samples missing, in place.
 pub fn mark_missing(take: &mut Take, samples: &[(usize, usize)]) {
     for &(f, s) in samples {

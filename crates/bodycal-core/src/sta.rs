@@ -100,8 +100,8 @@ impl SoftTissue {
 
     /// The same, in place (the offsets depend on the rotations only, which
     /// stay as they are); parallel over fixed blocks of frames. Returns each
-    /// model's rms offset, as [`SoftTissue::offset_rms`] gives it on the take
-    /// before (the same sums in the same order).
+    /// model's rms offset over the frames where it applies (sums per block,
+    /// added in block order: thread-independent).
     pub fn compensate_in_place(&self, take: &mut Take) -> Vec<f64> {
         if self.sensors.is_empty() {
             return Vec::new();
@@ -145,28 +145,11 @@ impl SoftTissue {
         p
     }
 
-    /// Each model's rms offset over the frames where it applies (sums per
-    /// fixed block of frames, added in block order: thread-independent).
-    pub fn offset_rms(&self, take: &Take) -> Vec<f64> {
-        let ns = take.n_sensors().max(1);
-        let blocks: Vec<Vec<(f64, usize)>> = take
-            .positions
-            .par_chunks(COMPENSATE_BLOCK * ns)
-            .zip(take.rotations.par_chunks(COMPENSATE_BLOCK * ns))
-            .map(|(pos, rot)| {
-                let mut acc = vec![(0.0, 0usize); self.sensors.len()];
-                for (p, r) in pos.chunks(ns).zip(rot.chunks(ns)) {
-                    for (a, m) in acc.iter_mut().zip(&self.sensors) {
-                        if let Some(d) = m.offset_at(p, r) {
-                            a.0 += d.length_squared();
-                            a.1 += 1;
-                        }
-                    }
-                }
-                acc
-            })
-            .collect();
-        rms_of_blocks(&blocks, self.sensors.len())
+    /// Sets each model's rms offset (`SensorModel::rms`), in model order.
+    pub fn set_rms(&mut self, rms: Vec<f64>) {
+        for (m, r) in self.sensors.iter_mut().zip(rms) {
+            m.rms = r;
+        }
     }
 }
 

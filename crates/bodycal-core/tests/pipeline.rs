@@ -362,8 +362,15 @@ fn compensated_positions_are_the_compensated_takes() {
     let comp = st.compensate(&take);
     let mut in_place = take.clone();
     let rms = st.compensate_in_place(&mut in_place);
-    assert_eq!(rms, st.offset_rms(&take), "the compensation's rms offsets are offset_rms's");
-    assert!(rms.iter().all(|&r| r > 0.0));
+    // the compensation's rms offsets: each model's offsets over its frames
+    for (m, &r) in st.sensors.iter().zip(&rms) {
+        let (sum, n) = (0..take.frames)
+            .filter_map(|f| m.offset(&take, f))
+            .fold((0.0, 0usize), |(s, n), d| (s + d.length_squared(), n + 1));
+        let want = (sum / n as f64).sqrt();
+        assert!(r > 0.0 && (r - want).abs() <= 1e-12 * want, "{r} vs {want}");
+        assert_eq!(m.rms, r, "the calibration's rms offset is the compensation's");
+    }
     let mut moved = 0;
     for f in (0..take.frames).step_by(7) {
         for s in 0..take.n_sensors() {

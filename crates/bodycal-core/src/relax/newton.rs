@@ -729,14 +729,21 @@ mod tests {
         assert!(e < 1e-5, "relative error {e:.3e}");
     }
 
+    /// The default Gauss-Newton model, and the seed's integrator run to
+    /// convergence (the reference minimum).
+    fn newton_and_converged_seed(cal: &crate::calibration::Calibration) -> (Model, Model) {
+        let newton = Model::new(cal, &RelaxOptions::default());
+        let seed = Model::new(
+            cal,
+            &RelaxOptions { solver: Solver::Seed, steps: 20000, tolerance: 1e-9, ..Default::default() },
+        );
+        (newton, seed)
+    }
+
     #[test]
     fn newton_reaches_the_integrators_fixed_point() {
         let (take, cal) = model();
-        let newton = Model::new(&cal, &RelaxOptions::default());
-        let seed = Model::new(
-            &cal,
-            &RelaxOptions { solver: Solver::Seed, steps: 20000, tolerance: 1e-9, ..Default::default() },
-        );
+        let (newton, seed) = newton_and_converged_seed(&cal);
         for f in [10, 400, 900] {
             let mut fixed = vec![Pose::IDENTITY; newton.bone_count()];
             newton.fixed_state(&take, f, &mut fixed);
@@ -761,11 +768,7 @@ mod tests {
     #[test]
     fn warm_newton_frames_reach_the_minimum_and_keep_free_twists() {
         let (take, cal) = model();
-        let newton = Model::new(&cal, &RelaxOptions::default());
-        let seed = Model::new(
-            &cal,
-            &RelaxOptions { solver: Solver::Seed, steps: 20000, tolerance: 1e-9, ..Default::default() },
-        );
+        let (newton, seed) = newton_and_converged_seed(&cal);
         let n = newton.bone_count();
         let (mut fixed, mut prev_fixed) = (vec![Pose::IDENTITY; n], vec![Pose::IDENTITY; n]);
         newton.fixed_state(&take, 400, &mut prev_fixed);
