@@ -248,6 +248,7 @@ def calibrate(
     min_rotation: float = 0.0,
     tpose_frame: int | None = None,
     no_soft_tissue: bool = False,
+    joint_fit: Literal["lengths", "squares"] = "lengths",
 ) -> Calibration: ...
 def solve(
     take: Take,
@@ -261,6 +262,7 @@ def solve(
     min_rotation: float = 0.0,
     tpose_frame: int | None = None,
     no_soft_tissue: bool = False,
+    joint_fit: Literal["lengths", "squares"] = "lengths",
     steps: int = 1000,
     tolerance: float = 0.01,
     cold_start: bool = False,

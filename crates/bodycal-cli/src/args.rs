@@ -122,6 +122,9 @@ pub struct EvalArgs {
     /// Relaxation tolerance (mm).
     #[arg(long, value_name = "MM", default_value_t = 0.01)]
     pub tolerance: f64,
+    /// What bodycal's step 1 minimises (the seed's plain fit beside it always uses squares).
+    #[arg(long, value_enum, default_value_t = JointFitArg::Lengths)]
+    pub joint_fit: JointFitArg,
     /// Worker threads.
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
@@ -169,6 +172,9 @@ pub struct Step1Args {
     /// Step 1 takes every sensor as rigid on its bone: no soft-tissue refit (the refit is kept only when it closes the gaps without opening another joint's; with a leaf joint that cannot tell the two apart, e.g. a three-segment arm, this is the safer choice).
     #[arg(long)]
     pub no_soft_tissue: bool,
+    /// What step 1's joint fit minimises over the frames: the joint gaps' lengths (robust to sensors sliding on the skin in extreme postures), or their squares (the seed's eq. (6)).
+    #[arg(long, value_enum, default_value_t = JointFitArg::Lengths)]
+    pub joint_fit: JointFitArg,
 }
 
 #[derive(Args, Debug)]
@@ -320,6 +326,21 @@ pub enum BvhUnitsArg {
 pub enum SolverArg {
     Newton,
     Seed,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JointFitArg {
+    Lengths,
+    Squares,
+}
+
+impl From<JointFitArg> for bodycal_core::calibration::JointFit {
+    fn from(a: JointFitArg) -> Self {
+        match a {
+            JointFitArg::Lengths => Self::Lengths,
+            JointFitArg::Squares => Self::Squares,
+        }
+    }
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug)]

@@ -170,6 +170,7 @@ fn calibrate_options(input: &args::InputArgs, s: &args::Step1Args) -> Res<Calibr
         tpose_frame: s.tpose_frame,
         up: parse_up(&input.up)?,
         soft_tissue: !s.no_soft_tissue,
+        joint_fit: s.joint_fit.into(),
         ..Default::default()
     })
 }
@@ -222,9 +223,15 @@ fn solve(a: args::SolveArgs) -> Res<()> {
         return Err(anyhow!("--tolerance, --spring and --anchor must be positive numbers").into());
     }
     let s = &a.step1;
-    if a.subject.is_some() && (s.stride != 1 || s.min_rotation != 0.0 || s.tpose_frame.is_some() || s.no_soft_tissue) {
+    if a.subject.is_some()
+        && (s.stride != 1
+            || s.min_rotation != 0.0
+            || s.tpose_frame.is_some()
+            || s.no_soft_tissue
+            || s.joint_fit != args::JointFitArg::Lengths)
+    {
         return Err(anyhow!(
-            "--stride, --min-rotation, --tpose-frame and --no-soft-tissue are step-1 options: they cannot change the calibration of --subject"
+            "--stride, --min-rotation, --tpose-frame, --no-soft-tissue and --joint-fit are step-1 options: they cannot change the calibration of --subject"
         )
         .into());
     }
@@ -396,6 +403,10 @@ fn eval(a: args::EvalArgs) -> Res<()> {
         )?;
         let opts = SolveOptions {
             relax: RelaxOptions { steps: a.steps, tolerance: a.tolerance * 1e-3, ..Default::default() },
+            calibrate: bodycal_core::calibration::CalibrateOptions {
+                joint_fit: a.joint_fit.into(),
+                ..Default::default()
+            },
             ..Default::default()
         };
         let t0 = Instant::now();
@@ -406,6 +417,7 @@ fn eval(a: args::EvalArgs) -> Res<()> {
             classify: false,
             robust: false,
             soft_tissue: false,
+            joint_fit: bodycal_core::calibration::JointFit::Squares,
             ..Default::default()
         };
         let plain = bodycal_core::calibration::calibrate(&take, &template, &plain)?;

@@ -76,3 +76,44 @@ fn no_soft_tissue_flag_keeps_the_plain_sensors() {
     assert!(models(&[], "default.json") > 0, "the refit is accepted on this rig by default");
     assert_eq!(models(&["--no-soft-tissue"], "rigid.json"), 0);
 }
+
+/// `--joint-fit`: the default least-gap fit and the seed's squares give different elbows on the
+/// racing arm, each recorded as its placement in the subject file; a wrong value is a usage
+/// error (exit 2).
+#[test]
+fn joint_fit_flag_chooses_the_criterion() {
+    let file = data("c3d/kineticstoolkit/kinematics_racing_full.c3d");
+    let template = data("templates/racing_arm.toml");
+    let dir = tempfile::tempdir().unwrap();
+    let run = |extra: &[&str]| {
+        let out = dir.path().join("subject.json");
+        let o = Command::new(env!("CARGO_BIN_EXE_bodycal-rs"))
+            .arg("calibrate")
+            .arg(&file)
+            .arg("--template")
+            .arg(&template)
+            .args(extra)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let json = o.status.success().then(|| {
+            let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+            v["joints"]["r_elbow"].clone()
+        });
+        (o.status.code(), json, String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    let (_, lengths, err) = run(&[]);
+    let lengths = lengths.unwrap_or_else(|| panic!("{err}"));
+    let (_, squares, _) = run(&["--joint-fit", "squares"]);
+    let squares = squares.unwrap();
+    assert_eq!(lengths["placement"], "least gap lengths (eq. 6 reweighted)", "{lengths}");
+    assert_eq!(squares["placement"], "least squares (eq. 6)", "{squares}");
+    let v = |j: &serde_json::Value| -> Vec<f64> {
+        j["in_parent_sensor"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+    };
+    let moved = v(&lengths).iter().zip(v(&squares)).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
+    assert!(moved > 1e-3, "the elbow moved {moved} m");
+    let (code, _, err) = run(&["--joint-fit", "median"]);
+    assert!(code == Some(2) && err.contains("--joint-fit"), "{err}");
+}

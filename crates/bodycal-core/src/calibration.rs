@@ -83,6 +83,32 @@ pub struct CalibrateOptions {
     pub classify: bool,
     /// Tukey constant of the reweighting (robust per-axis scales of the gap).
     pub robust_c: f64,
+    /// What eq. (6) minimises over the frames: the gaps' squares (the seed)
+    /// or their lengths (default).
+    pub joint_fit: JointFit,
+}
+
+/// The criterion of the joint fit (step 1).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum JointFit {
+    /// The seed's eq. (6): the sum of the squared gap lengths.
+    Squares,
+    /// The sum of the gap lengths, by iteratively reweighted least squares
+    /// on eq. (6) ([`lstsq::accumulate_least_gap`]). Skin-mounted sensors
+    /// slide most in the extreme postures, and squares let those frames
+    /// pull the centre towards them; lengths weigh every frame's gap
+    /// linearly.
+    #[default]
+    Lengths,
+}
+
+impl JointFit {
+    pub fn name(self) -> &'static str {
+        match self {
+            JointFit::Squares => "squares",
+            JointFit::Lengths => "lengths",
+        }
+    }
 }
 
 impl Default for CalibrateOptions {
@@ -101,6 +127,7 @@ impl Default for CalibrateOptions {
             robust: true,
             classify: true,
             robust_c: 6.0,
+            joint_fit: JointFit::Lengths,
         }
     }
 }
@@ -511,6 +538,8 @@ struct JointFits {
     unresolved_hinges: Vec<(usize, NormalEquations)>,
     spectra: Vec<(Spectrum, usize)>,
     fixed: Vec<(usize, NormalEquations)>,
+    /// The frames the fit used.
+    sel: FrameSelection,
 }
 
 impl JointFits {
@@ -639,7 +668,44 @@ fn fit_joints(take: &Take, template: &Template, opts: &CalibrateOptions) -> Resu
             JointKind::Ball => {}
         }
     }
-    Ok(JointFits { sensor, warnings, sensored_joints, pairs, joints, unresolved_hinges, spectra, fixed })
+    Ok(JointFits { sensor, warnings, sensored_joints, pairs, joints, unresolved_hinges, spectra, fixed, sel })
+}
+
+/// The least-gap fit of every sensored joint ([`JointFit::Lengths`],
+/// [`lstsq::least_gap`]) from eq. (6)'s solution. Each joint keeps its kind
+/// and its undetermined directions; hinge axes and fixed joints' sums come
+/// from the final weighted equations.
+fn least_gap_refit(take: &Take, fits: &mut JointFits) {
+    if fits.pairs.is_empty() {
+        return;
+    }
+    let start: Vec<(Vec3, Vec3)> = fits
+        .sensored_joints
+        .iter()
+        .map(|&c| {
+            let j = fits.joints[c].as_ref().unwrap();
+            (j.in_child, j.in_parent)
+        })
+        .collect();
+    let drops: Vec<usize> = fits.spectra.iter().map(|(_, d)| *d).collect();
+    let fit = lstsq::least_gap(take, &fits.pairs, &fits.sel, &drops, start);
+    for (k, (&c, sp)) in fits.sensored_joints.iter().zip(fit.spectra).enumerate() {
+        let (l, cp) = fit.solutions[k];
+        let j = fits.joints[c].as_mut().unwrap();
+        j.in_parent = cp;
+        j.in_child = l;
+        j.placement = "least gap lengths (eq. 6 reweighted)".into();
+        if j.axis.is_some() {
+            let (a, b) = lstsq::split(&sp.eigenvectors[0]);
+            j.axis = Some((b.normalize(), a.normalize()));
+        }
+        for (h, ne) in fits.unresolved_hinges.iter_mut().chain(fits.fixed.iter_mut()) {
+            if *h == c {
+                *ne = fit.normal[k];
+            }
+        }
+        fits.spectra[k].0 = sp;
+    }
 }
 
 /// Step 1 on a take whose outliers are already marked missing (`fits`: its
@@ -654,12 +720,24 @@ fn calibrate_clean<'a>(
     fits: Option<JointFits>,
 ) -> Result<(Calibration, std::borrow::Cow<'a, Take>)> {
     let ns = template.segments.len();
-    let fits = match fits {
+    let mut fits = match fits {
         Some(f) => f,
         None => fit_joints(&take, template, opts)?,
     };
-    let JointFits { sensor, mut warnings, sensored_joints, pairs, mut joints, mut unresolved_hinges, spectra, fixed } =
-        fits;
+    if opts.joint_fit == JointFit::Lengths {
+        least_gap_refit(&take, &mut fits);
+    }
+    let JointFits {
+        sensor,
+        mut warnings,
+        sensored_joints,
+        pairs,
+        mut joints,
+        mut unresolved_hinges,
+        spectra,
+        fixed,
+        ..
+    } = fits;
     let mut resolved: Vec<bool> =
         (0..ns).map(|c| joints[c].as_ref().is_some_and(|j| j.kind == JointKind::Ball)).collect();
 

@@ -35,7 +35,7 @@
 //! cluster's frame at all.
 
 use crate::c3d::MarkerRecording;
-use crate::calibration::{calibrate, kabsch, quantile, CalibrateOptions, Calibration, JointKind};
+use crate::calibration::{calibrate, kabsch, quantile, CalibrateOptions, Calibration, JointFit, JointKind};
 use crate::error::{Error, Result};
 use crate::lstsq::{self, FrameSelection, Spectrum};
 use crate::math::{Mat3, Vec3};
@@ -102,7 +102,13 @@ pub fn standard_fits(base: &CalibrateOptions) -> Vec<Fit> {
         },
         Fit {
             label: "plain eq. (6)".into(),
-            options: CalibrateOptions { classify: false, robust: false, soft_tissue: false, ..base.clone() },
+            options: CalibrateOptions {
+                classify: false,
+                robust: false,
+                soft_tissue: false,
+                joint_fit: JointFit::Squares,
+                ..base.clone()
+            },
         },
     ]
 }

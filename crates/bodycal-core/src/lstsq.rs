@@ -111,6 +111,99 @@ pub struct FrameSelection {
 /// sensors are present, in parallel over fixed chunks of [`CHUNK`] frames,
 /// reduced in chunk order.
 pub fn accumulate(take: &Take, pairs: &[Pair], sel: &FrameSelection) -> Vec<NormalEquations> {
+    accumulate_with(take, pairs, sel, |pi, f, _| sel.weights.as_ref().map_or(1.0, |w| w[pi][f]))
+}
+
+/// Floor of the gap length (m) in the weights of [`accumulate_least_gap`]:
+/// gaps below it count as this long, so that a frame that happens to close
+/// a joint exactly cannot take all the weight.
+pub const GAP_FLOOR: f64 = 1e-4;
+
+/// One reweighting step of the least-gap fit: the normal equations of every
+/// pair with each frame weighted by `1 / max(|gap|, GAP_FLOOR)`, the gap of
+/// eq. (1)-(5) at the current solution `sols[k] = (l_j, c_i)`. Solving them
+/// and repeating minimises `Σ_k |Q_ijk u_ij - d_ijk|` (the sum of the gap
+/// lengths instead of eq. (6)'s sum of their squares): iteratively reweighted
+/// least squares, each step a weighted eq. (6). Frame selection (stride,
+/// masks) as [`accumulate`]; its weights are ignored.
+pub fn accumulate_least_gap(
+    take: &Take,
+    pairs: &[Pair],
+    sel: &FrameSelection,
+    sols: &[(Vec3, Vec3)],
+) -> Vec<NormalEquations> {
+    accumulate_with(take, pairs, sel, |pi, f, (i, j)| {
+        let (l, c) = sols[pi];
+        let (a, b) = (take.idx(f, i), take.idx(f, j));
+        let gap = take.positions[a] + take.rotations[a] * c - take.positions[b] - take.rotations[b] * l;
+        1.0 / gap.length().max(GAP_FLOOR)
+    })
+}
+
+/// Reweighting steps of [`least_gap`] at most.
+pub const LEAST_GAP_STEPS: usize = 30;
+/// [`least_gap`] stops when no joint vector moved more than this in a step (m).
+pub const LEAST_GAP_TOL: f64 = 1e-5;
+
+/// What [`least_gap`] found, per pair.
+pub struct LeastGap {
+    /// `(l_j, c_i)`.
+    pub solutions: Vec<(Vec3, Vec3)>,
+    /// The last step's weighted normal equations and their spectra.
+    pub normal: Vec<NormalEquations>,
+    pub spectra: Vec<Spectrum>,
+    /// Reweighting steps taken.
+    pub steps: usize,
+}
+
+/// The joint vectors that minimise the sum of the gap lengths
+/// `Σ_k |Q_ijk u_ij - d_ijk|` instead of eq. (6)'s sum of their squares:
+/// from `start`, weighted eqs. (1)-(6) with the weights of the previous
+/// solution ([`accumulate_least_gap`]), solved with `drops[k]` undetermined
+/// directions as [`Spectrum::solve`], until no vector moves more than
+/// [`LEAST_GAP_TOL`] (at most [`LEAST_GAP_STEPS`] steps; all pairs step
+/// together, so the result does not depend on the thread count).
+pub fn least_gap(
+    take: &Take,
+    pairs: &[Pair],
+    sel: &FrameSelection,
+    drops: &[usize],
+    start: Vec<(Vec3, Vec3)>,
+) -> LeastGap {
+    let mut fit = LeastGap { solutions: start, normal: Vec::new(), spectra: Vec::new(), steps: 0 };
+    while fit.steps < LEAST_GAP_STEPS {
+        let normal = accumulate_least_gap(take, pairs, sel, &fit.solutions);
+        let solved: Vec<(Spectrum, (Vec3, Vec3))> = normal
+            .par_iter()
+            .zip(drops)
+            .map(|(ne, &drop)| {
+                let sp = Spectrum::of(ne);
+                let u = split(&sp.solve(&ne.rhs(), drop));
+                (sp, u)
+            })
+            .collect();
+        let moved = fit
+            .solutions
+            .iter()
+            .zip(&solved)
+            .map(|(&(l0, c0), (_, (l, c)))| (*l - l0).length().max((*c - c0).length()))
+            .fold(0.0, f64::max);
+        fit.steps += 1;
+        fit.normal = normal;
+        (fit.spectra, fit.solutions) = solved.into_iter().unzip();
+        if !(moved > LEAST_GAP_TOL) {
+            break;
+        }
+    }
+    fit
+}
+
+/// [`accumulate`] with the weight of pair `pi` at frame `f` from `weight`
+/// (0 = skipped), called only where both sensors are present.
+fn accumulate_with<W>(take: &Take, pairs: &[Pair], sel: &FrameSelection, weight: W) -> Vec<NormalEquations>
+where
+    W: Fn(usize, usize, Pair) -> f64 + Sync,
+{
     let stride = sel.stride.max(1);
     let n_chunks = take.frames.div_ceil(CHUNK);
     let partials: Vec<Vec<NormalEquations>> = (0..n_chunks)
@@ -129,7 +222,7 @@ pub fn accumulate(take: &Take, pairs: &[Pair], sel: &FrameSelection) -> Vec<Norm
                     if sel.masks.as_ref().is_some_and(|m| !m[pi][f]) {
                         continue;
                     }
-                    let w = sel.weights.as_ref().map_or(1.0, |w| w[pi][f]);
+                    let w = weight(pi, f, (i, j));
                     if w == 0.0 {
                         continue;
                     }
@@ -285,6 +378,69 @@ mod tests {
         let dc = ci - c;
         assert!(dl.truncate().length() < 1e-9 && dc.truncate().length() < 1e-9);
         assert!((dl.z - dc.z).abs() < 1e-9);
+    }
+
+    #[test]
+    fn least_gap_weights_are_one_over_the_gap() {
+        let (take, c, l) = ball_take(2 * CHUNK + 5, false);
+        let pairs = [(0, 1)];
+        // a solution off the true one by 1-4 cm: every frame has its own gap
+        let sols = [(l + Vec3::new(0.01, -0.02, 0.005), c + Vec3::new(-0.03, 0.0, 0.02))];
+        let w: Vec<f64> = (0..take.frames)
+            .map(|f| {
+                let g = take.position(f, 0) + take.rotation(f, 0) * sols[0].1
+                    - take.position(f, 1)
+                    - take.rotation(f, 1) * sols[0].0;
+                1.0 / g.length().max(GAP_FLOOR)
+            })
+            .collect();
+        let explicit = accumulate(&take, &pairs, &FrameSelection { weights: Some(vec![w]), ..Default::default() });
+        assert_eq!(accumulate_least_gap(&take, &pairs, &FrameSelection::default(), &sols), explicit);
+        // at the exact solution every gap is below the floor: equal weights
+        let exact = accumulate_least_gap(&take, &pairs, &FrameSelection::default(), &[(l, c)])[0];
+        assert!((exact.n - take.frames as f64 / GAP_FLOOR).abs() < 1e-6 * exact.n);
+    }
+
+    /// A child sensor that slides by 2-3 cm in the 15 % most flexed frames
+    /// (skin in extreme postures): the squares of eq. (6) follow it, the sum
+    /// of the gap lengths much less.
+    #[test]
+    fn least_gap_resists_a_sensor_sliding_in_extreme_postures() {
+        let (mut take, c, l) = ball_take(4000, false);
+        let rel = |f: usize| {
+            crate::math::rotvec(crate::math::quat_from_mat(&(take.rotation(f, 0).transpose() * take.rotation(f, 1))))
+                .length()
+        };
+        let mut angles: Vec<f64> = (0..take.frames).map(rel).collect();
+        let cut = crate::calibration::quantile(&mut angles.clone(), 0.85);
+        for (f, a) in angles.iter_mut().enumerate() {
+            if *a > cut {
+                let k = take.idx(f, 1);
+                let slide = take.rotations[k] * Vec3::new(0.02 + 0.01 * (f as f64 * 0.37).sin(), 0.0, 0.01);
+                take.positions[k] += slide;
+            }
+        }
+        let pairs = [(0, 1)];
+        let sel = FrameSelection::default();
+        let ne = accumulate(&take, &pairs, &sel)[0];
+        let sq = split(&Spectrum::of(&ne).solve(&ne.rhs(), 0));
+        let fit = least_gap(&take, &pairs, &sel, &[0], vec![sq]);
+        let (ll, lc) = fit.solutions[0];
+        let err_sq = (sq.1 - c).length().max((sq.0 - l).length());
+        let err_len = (lc - c).length().max((ll - l).length());
+        assert!(fit.steps > 2 && fit.steps < LEAST_GAP_STEPS, "{} steps", fit.steps);
+        assert!(err_sq > 2e-3, "squares: {err_sq} m");
+        eprintln!(
+            "sliding sensor: squares {:.2} mm, lengths {:.2} mm, {} steps",
+            err_sq * 1e3,
+            err_len * 1e3,
+            fit.steps
+        );
+        assert!(err_len < 0.25 * err_sq, "lengths {err_len} m vs squares {err_sq} m");
+        // the same result on one thread
+        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let f1 = one.install(|| least_gap(&take, &pairs, &sel, &[0], vec![sq]));
+        assert_eq!(f1.solutions, fit.solutions);
     }
 
     #[test]

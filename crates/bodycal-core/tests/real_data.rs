@@ -5,7 +5,7 @@
 //! were measured with them (in comments: the measured value).
 
 use bodycal_core::c3d::{read_c3d, C3dOptions};
-use bodycal_core::calibration::{calibrate, CalibrateOptions, JointKind};
+use bodycal_core::calibration::{calibrate, CalibrateOptions, JointFit, JointKind};
 use bodycal_core::landmarks::{check, probe_tips, standard_fits, CheckOptions, LandmarkPair, LandmarkReport};
 use bodycal_core::math::Vec3;
 use bodycal_core::recording::read_recording;
@@ -131,11 +131,16 @@ fn racing_full_functional_vs_anatomical_centres() {
     // the seed's plain fit: 12.9 mm (elbow) and 23.0 mm (wrist), as issue #8 says
     let (pe, pw) = (mm("plain eq. (6)", "r_elbow"), mm("plain eq. (6)", "r_wrist"));
     assert!((12.0..14.0).contains(&pe) && (22.0..24.0).contains(&pw), "{pe} {pw}");
-    // bodycal without the soft-tissue refit: the wrist's outlier rejection
-    // brings it closer (measured 22.0 mm); the elbow has no outliers (12.9 mm)
+    // bodycal without the soft-tissue refit: the least-gap fit and the
+    // wrist's outlier rejection bring both closer (measured 11.7 and 21.4 mm),
+    // with bootstrap intervals clear of the plain fit's
     let (ne, nw) = (mm("bodycal, no soft tissue", "r_elbow"), mm("bodycal, no soft tissue", "r_wrist"));
-    assert!(nw < pw - 0.5 && nw < 23.0, "{nw} vs {pw}");
-    assert!(ne < pe + 0.05 && ne < 13.5, "{ne} vs {pe}");
+    assert!(nw < pw - 1.0 && nw < 22.0, "{nw} vs {pw}");
+    assert!(ne < pe - 0.8 && ne < 12.2, "{ne} vs {pe}");
+    for joint in ["r_elbow", "r_wrist"] {
+        let (b, p) = (&r.get("bodycal", joint).unwrap().distance, &r.get("plain eq. (6)", joint).unwrap().distance);
+        assert!(b.hi < p.lo, "{joint}: bodycal {b:?}, plain {p:?}");
+    }
     // where the plain fit's difference lies (functional minus anatomical, mm):
     // elbow 9.3 lateral along the epicondyle line, wrist 13.9 towards the
     // ulna and 11.4 distal of the styloid line
@@ -163,7 +168,8 @@ fn racing_full_functional_vs_anatomical_centres() {
 }
 
 /// bodycal's default calibration against the seed's plain fit on this
-/// trial: no joint farther from its anatomical centre, the wrist closer.
+/// trial: both centres closer to the anatomical ones, by the least-gap fit
+/// (the elbow) and by it and the outlier rejection (the wrist).
 /// The soft-tissue refit's acceptance test rejects the models here (the
 /// upper arm's model, a function of the shoulder rotation, would take up the
 /// skin-mounted scapula cluster's 16 mm gap and open the elbow's gap from
@@ -171,20 +177,124 @@ fn racing_full_functional_vs_anatomical_centres() {
 /// sensor is taken as rigid. docs/recordings.md, "Checked against real
 /// anatomy".
 #[test]
-fn racing_full_bodycal_default_is_no_worse_than_the_plain_fit() {
+fn racing_full_bodycal_default_beats_the_plain_fit() {
     let r = racing_report(0);
     for joint in ["r_elbow", "r_wrist"] {
         let (b, p) = (r.get("bodycal", joint).unwrap(), r.get("plain eq. (6)", joint).unwrap());
-        assert!(b.distance.median <= p.distance.median + 0.2e-3, "{joint}: {:?} vs {:?}", b.distance, p.distance);
+        assert!(b.distance.median < p.distance.median - 0.8e-3, "{joint}: {:?} vs {:?}", b.distance, p.distance);
     }
-    let (b, p) = (r.get("bodycal", "r_wrist").unwrap(), r.get("plain eq. (6)", "r_wrist").unwrap());
-    assert!(b.distance.median < p.distance.median - 0.5e-3, "{:?} vs {:?}", b.distance, p.distance);
+    // the seed's squares with everything else of bodycal: the elbow is the plain fit's
+    let squares = CalibrateOptions { joint_fit: JointFit::Squares, ..Default::default() };
+    let t = template("racing_arm");
+    let (take, info) = read_recording(&c3d("kinematics_racing_full"), &ReadOptions::default(), &t, None).unwrap();
+    let pairs = [LandmarkPair::parse("r_elbow=LateralEpicondyleR,MedialEpicondyleR").unwrap()];
+    let fits = [bodycal_core::landmarks::Fit { label: "squares".into(), options: squares }];
+    let none = CheckOptions { replicates: 0, ..Default::default() };
+    let sq = check(&take, &t, info.markers.as_ref().unwrap(), &pairs, &fits, &none).unwrap();
+    let (s, p) = (sq.get("squares", "r_elbow").unwrap(), r.get("plain eq. (6)", "r_elbow").unwrap());
+    assert!((s.distance.median - p.distance.median).abs() < 0.05e-3, "{:?} vs {:?}", s.distance, p.distance);
     // and the calibration says why its sensors are rigid
     let t = template("racing_arm");
     let (take, _) = read_recording(&c3d("kinematics_racing_full"), &ReadOptions::default(), &t, None).unwrap();
     let cal = calibrate(&take, &t, &CalibrateOptions::default()).unwrap();
     assert!(cal.soft_tissue.sensors.is_empty(), "{:?}", cal.soft_tissue.sensors.len());
     assert!(cal.warnings.iter().any(|w| w.contains("opened the gap of another joint")), "{:?}", cal.warnings);
+}
+
+/// Origin (the centroid) and axes (Gram-Schmidt on the first two edges) of
+/// three markers at frame `f`: a frame of the cluster that does not depend
+/// on the trial it is read from.
+fn triad(rec: &bodycal_core::c3d::MarkerRecording, f: usize, m: [usize; 3]) -> (bodycal_core::math::Mat3, Vec3) {
+    let [a, b, c] = m.map(|i| rec.point(f, i));
+    let x = (b - a).normalize();
+    let z = x.cross(c - a).normalize();
+    (bodycal_core::math::Mat3::from_cols(x, z.cross(x), z), (a + b + c) / 3.0)
+}
+
+/// A held-out trial for the comparison above: the same subject's 300-frame
+/// propulsion trial, with the same clusters (their marker distances agree to
+/// 0.02 mm) but no reconstructed landmarks. The full trial's medial
+/// epicondyle and styloids are carried over as points fixed in the
+/// upper-arm and forearm clusters' marker triads, as kineticstoolkit
+/// reconstructed them from the probing trials; the lateral epicondyle is the
+/// trial's own skin marker. bodycal's default is closer than the plain fit
+/// at both joints here too (measured: elbow 11.9 against 13.1 mm, wrist 21.6
+/// against 23.3 mm), so the least-gap fit is not tuned to one recording.
+#[test]
+fn racing_propulsion_trial_with_the_full_trials_landmarks() {
+    let t = template("racing_arm");
+    let opts = C3dOptions::default();
+    let full = read_c3d(&c3d("kinematics_racing_full"), &opts).unwrap();
+    let mut prop = read_c3d(&c3d("kinematics_racing_propulsion_300"), &opts).unwrap();
+    let idx = |rec: &bodycal_core::c3d::MarkerRecording, names: [&str; 3]| names.map(|n| rec.marker_index(n).unwrap());
+    let carried = [
+        ("MedialEpicondyleR", ["ArmR1", "ArmR2", "ArmR3"]),
+        ("RadialStyloidR", ["ForearmR1", "ForearmR2", "ForearmR3"]),
+        ("UlnarStyloidR", ["ForearmR1", "ForearmR2", "ForearmR3"]),
+    ];
+    let mut extra: Vec<Vec<Vec3>> = Vec::new();
+    for (landmark, cluster) in carried {
+        let (mf, mp) = (idx(&full, cluster), idx(&prop, cluster));
+        let m = full.marker_index(landmark).unwrap();
+        let locals: Vec<Vec3> = (0..full.frames)
+            .map(|f| {
+                let (r, o) = triad(&full, f, mf);
+                r.transpose() * (full.point(f, m) - o)
+            })
+            .filter(|p| p.is_finite())
+            .collect();
+        let local = locals.iter().copied().sum::<Vec3>() / locals.len() as f64;
+        // rigid in the cluster (the triad's own marker noise aside)
+        let rms = (locals.iter().map(|p| (*p - local).length_squared()).sum::<f64>() / locals.len() as f64).sqrt();
+        assert!(rms < 0.3e-3, "{landmark}: {rms} m rms in its triad");
+        extra.push(
+            (0..prop.frames)
+                .map(|f| {
+                    let (r, o) = triad(&prop, f, mp);
+                    o + r * local
+                })
+                .collect(),
+        );
+    }
+    // the propulsion trial's markers with the carried landmarks appended
+    let n = prop.n_markers();
+    let (mut points, mut residuals) = (Vec::new(), Vec::new());
+    for f in 0..prop.frames {
+        points.extend_from_slice(&prop.points[f * n..(f + 1) * n]);
+        residuals.extend_from_slice(&prop.residuals[f * n..(f + 1) * n]);
+        for e in &extra {
+            points.push(e[f]);
+            residuals.push(if e[f].is_finite() { 0.0 } else { -1.0 });
+        }
+    }
+    prop.labels.extend(carried.map(|(l, _)| l.to_string()));
+    (prop.points, prop.residuals) = (points, residuals);
+    let (take, _) =
+        read_recording(&c3d("kinematics_racing_propulsion_300"), &ReadOptions::default(), &t, None).unwrap();
+    assert_eq!(take.frames, 300);
+    let pairs = [
+        LandmarkPair::parse("r_elbow=LateralEpicondyleR,MedialEpicondyleR").unwrap(),
+        LandmarkPair::parse("r_wrist=RadialStyloidR,UlnarStyloidR").unwrap(),
+    ];
+    let r = check(
+        &take,
+        &t,
+        &prop,
+        &pairs,
+        &standard_fits(&CalibrateOptions::default()),
+        &CheckOptions { replicates: 40, ..Default::default() },
+    )
+    .unwrap();
+    eprintln!("{}", r.markdown());
+    for joint in ["r_elbow", "r_wrist"] {
+        let (b, p) = (r.get("bodycal", joint).unwrap(), r.get("plain eq. (6)", joint).unwrap());
+        assert!(b.distance.median < p.distance.median - 0.8e-3, "{joint}: {:?} vs {:?}", b.distance, p.distance);
+    }
+    let mm = |fit: &str, joint: &str| r.get(fit, joint).unwrap().distance.median * 1000.0;
+    assert!(
+        (12.0..14.5).contains(&mm("plain eq. (6)", "r_elbow"))
+            && (21.5..24.5).contains(&mm("plain eq. (6)", "r_wrist"))
+    );
 }
 
 #[test]
@@ -219,7 +329,13 @@ fn vr_trackers_wrist_offsets() {
     let t = template("vr_wrist");
     let csv = data("tracker6dof/vr-trackers/000_tracker_data_record.csv");
     let (take, _) = read_recording(&csv, &ReadOptions::default(), &t, Some(Path::new("vr-trackers"))).unwrap();
-    let plain = CalibrateOptions { classify: false, robust: false, soft_tissue: false, ..Default::default() };
+    let plain = CalibrateOptions {
+        classify: false,
+        robust: false,
+        soft_tissue: false,
+        joint_fit: JointFit::Squares,
+        ..Default::default()
+    };
     let (cal, p) = (calibrate(&take, &t, &CalibrateOptions::default()).unwrap(), calibrate(&take, &t, &plain).unwrap());
     let (j, jp) = (cal.joint("r_wrist").unwrap(), p.joint("r_wrist").unwrap());
     eprintln!("vr r_wrist bodycal: {:?} {:?} gap {:?}", j.in_parent, j.in_child, j.rms_gap_ls);

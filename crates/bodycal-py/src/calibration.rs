@@ -353,6 +353,10 @@ pub fn warn_calibration(py: Python<'_>, cal: &Calibration) -> PyResult<()> {
 ///     the gaps without opening another joint's; a leaf joint cannot tell a
 ///     sliding sensor from a shifted centre, so for a three-segment arm this
 ///     is the safer choice.
+/// joint_fit : {"lengths", "squares"}, default "lengths"
+///     ``--joint-fit``: what step 1's joint fit minimises over the frames:
+///     the joint gaps' lengths (robust to sensors sliding on the skin in
+///     extreme postures) or their squares (the seed's eq. (6)).
 ///
 /// Returns
 /// -------
@@ -376,7 +380,7 @@ pub fn warn_calibration(py: Python<'_>, cal: &Calibration) -> PyResult<()> {
 /// The work runs with the GIL released; results are bitwise the same for
 /// any ``threads``.
 #[pyfunction]
-#[pyo3(signature = (take, template=None, *, up="+y", threads=None, stride=1, min_rotation=0.0, tpose_frame=None, no_soft_tissue=false))]
+#[pyo3(signature = (take, template=None, *, up="+y", threads=None, stride=1, min_rotation=0.0, tpose_frame=None, no_soft_tissue=false, joint_fit="lengths"))]
 #[allow(clippy::too_many_arguments)]
 pub fn calibrate(
     py: Python<'_>,
@@ -388,9 +392,17 @@ pub fn calibrate(
     min_rotation: f64,
     tpose_frame: Option<i64>,
     no_soft_tissue: bool,
+    joint_fit: &str,
 ) -> PyResult<PyCalibration> {
     let template = template::resolve(template)?;
-    let step1 = Step1 { up: up.to_string(), stride, min_rotation, tpose_frame, no_soft_tissue };
+    let step1 = Step1 {
+        up: up.to_string(),
+        stride,
+        min_rotation,
+        tpose_frame,
+        no_soft_tissue,
+        joint_fit: joint_fit.to_string(),
+    };
     let opts = step1.to_core()?;
     let t = &take.inner;
     let cal = crate::run(py, options::threads(threads)?, || bodycal_core::calibration::calibrate(t, &template, &opts))?;

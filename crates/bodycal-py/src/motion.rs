@@ -228,10 +228,10 @@ impl PyMotion {
 /// subject : str or os.PathLike, optional
 ///     ``--subject``: the same from a subject file (:meth:`Calibration.to_json`,
 ///     ``bodycal-rs calibrate --out``, or a solve's ``calibration.json``).
-/// up, threads, stride, min_rotation, tpose_frame, no_soft_tissue
+/// up, threads, stride, min_rotation, tpose_frame, no_soft_tissue, joint_fit
 ///     As in :func:`bodycal.calibrate` (``--up``, ``--threads``,
 ///     ``--stride``, ``--min-rotation``, ``--tpose-frame``,
-///     ``--no-soft-tissue``); all but ``up`` and ``threads`` must keep their defaults when
+///     ``--no-soft-tissue``, ``--joint-fit``); all but ``up`` and ``threads`` must keep their defaults when
 ///     ``calibration`` or ``subject`` is given (``up`` then only orients the
 ///     glTF character, as with the CLI).
 /// steps : int, default 1000
@@ -293,7 +293,7 @@ impl PyMotion {
 #[pyfunction]
 #[pyo3(signature = (
     take, template=None, calibration=None, *, subject=None, up="+y", threads=None, stride=1, min_rotation=0.0,
-    tpose_frame=None, no_soft_tissue=false, steps=1000, tolerance=0.01, cold_start=false, solver="newton", spring=2.5, anchor=0.6,
+    tpose_frame=None, no_soft_tissue=false, joint_fit="lengths", steps=1000, tolerance=0.01, cold_start=false, solver="newton", spring=2.5, anchor=0.6,
     bvh_units="m",
     character="default", map=None, report_frame=None
 ))]
@@ -310,6 +310,7 @@ pub fn solve(
     min_rotation: f64,
     tpose_frame: Option<i64>,
     no_soft_tissue: bool,
+    joint_fit: &str,
     steps: i64,
     tolerance: f64,
     cold_start: bool,
@@ -321,7 +322,14 @@ pub fn solve(
     map: Option<PathBuf>,
     report_frame: Option<i64>,
 ) -> PyResult<PyMotion> {
-    let step1 = Step1 { up: up.to_string(), stride, min_rotation, tpose_frame, no_soft_tissue };
+    let step1 = Step1 {
+        up: up.to_string(),
+        stride,
+        min_rotation,
+        tpose_frame,
+        no_soft_tissue,
+        joint_fit: joint_fit.to_string(),
+    };
     // NOTE: `..Default::default()` although every field is set today: the
     // core's option structs gain fields while the binding stays as it is.
     #[allow(clippy::needless_update)]
@@ -350,7 +358,7 @@ pub fn solve(
         }
         if !step1.selection_is_default() {
             return Err(invalid(
-                "stride, min_rotation, tpose_frame and no_soft_tissue are step-1 options: they cannot change a given calibration",
+                "stride, min_rotation, tpose_frame, no_soft_tissue and joint_fit are step-1 options: they cannot change a given calibration",
             ));
         }
     }

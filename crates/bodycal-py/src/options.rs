@@ -5,7 +5,7 @@
 
 use crate::errors::invalid;
 use bodycal_core::bvh::BvhUnits;
-use bodycal_core::calibration::CalibrateOptions;
+use bodycal_core::calibration::{CalibrateOptions, JointFit};
 use bodycal_core::relax::RelaxOptions;
 use bodycal_core::simulate::NoiseLevel;
 use bodycal_core::take::Units;
@@ -53,20 +53,25 @@ pub fn fps(fps: Option<f64>) -> PyResult<Option<f64>> {
 }
 
 /// The step-1 options (`--up`, `--stride`, `--min-rotation`, `--tpose-frame`,
-/// `--no-soft-tissue`).
+/// `--no-soft-tissue`, `--joint-fit`).
 pub struct Step1 {
     pub up: String,
     pub stride: i64,
     pub min_rotation: f64,
     pub tpose_frame: Option<i64>,
     pub no_soft_tissue: bool,
+    pub joint_fit: String,
 }
 
 impl Step1 {
     /// True when the frame-selection options keep their defaults (`up` also
     /// orients the glTF character, so it may differ with a given subject).
     pub fn selection_is_default(&self) -> bool {
-        self.stride == 1 && self.min_rotation == 0.0 && self.tpose_frame.is_none() && !self.no_soft_tissue
+        self.stride == 1
+            && self.min_rotation == 0.0
+            && self.tpose_frame.is_none()
+            && !self.no_soft_tissue
+            && self.joint_fit == "lengths"
     }
 
     pub fn to_core(&self) -> PyResult<CalibrateOptions> {
@@ -83,6 +88,11 @@ impl Step1 {
             tpose_frame: self.tpose_frame.map(|f| count("tpose_frame", f, 0)).transpose()?,
             up,
             soft_tissue: !self.no_soft_tissue,
+            joint_fit: match self.joint_fit.as_str() {
+                "lengths" => JointFit::Lengths,
+                "squares" => JointFit::Squares,
+                other => return Err(invalid(format!("joint_fit {other:?}: expected \"lengths\" or \"squares\""))),
+            },
             ..Default::default()
         })
     }
