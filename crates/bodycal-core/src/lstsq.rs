@@ -152,7 +152,7 @@ pub struct LeastGap {
     /// The last step's weighted normal equations and their spectra.
     pub normal: Vec<NormalEquations>,
     pub spectra: Vec<Spectrum>,
-    /// Reweighting steps taken.
+    /// Reweighting steps taken (by the slowest pair).
     pub steps: usize,
 }
 
@@ -160,9 +160,10 @@ pub struct LeastGap {
 /// `Σ_k |Q_ijk u_ij - d_ijk|` instead of eq. (6)'s sum of their squares:
 /// from `start`, weighted eqs. (1)-(6) with the weights of the previous
 /// solution ([`accumulate_least_gap`]), solved with `drops[k]` undetermined
-/// directions as [`Spectrum::solve`], until no vector moves more than
-/// [`LEAST_GAP_TOL`] (at most [`LEAST_GAP_STEPS`] steps; all pairs step
-/// together, so the result does not depend on the thread count).
+/// directions as [`Spectrum::solve`]. A pair stops once its vectors moved
+/// less than [`LEAST_GAP_TOL`] in a step (at most [`LEAST_GAP_STEPS`]
+/// steps); the others go on. Which pairs step depends on the data alone, so
+/// the result does not depend on the thread count.
 pub fn least_gap(
     take: &Take,
     pairs: &[Pair],
@@ -170,32 +171,44 @@ pub fn least_gap(
     drops: &[usize],
     start: Vec<(Vec3, Vec3)>,
 ) -> LeastGap {
-    let mut fit = LeastGap { solutions: start, normal: Vec::new(), spectra: Vec::new(), steps: 0 };
-    while fit.steps < LEAST_GAP_STEPS {
-        let normal = accumulate_least_gap(take, pairs, sel, &fit.solutions);
-        let solved: Vec<(Spectrum, (Vec3, Vec3))> = normal
+    let n = pairs.len();
+    let mut solutions = start;
+    let mut normal = vec![NormalEquations::ZERO; n];
+    let mut spectra: Vec<Option<Spectrum>> = vec![None; n];
+    let mut active: Vec<usize> = (0..n).collect();
+    let mut steps = 0;
+    while !active.is_empty() && steps < LEAST_GAP_STEPS {
+        let sub_pairs: Vec<Pair> = active.iter().map(|&k| pairs[k]).collect();
+        let sub_sols: Vec<(Vec3, Vec3)> = active.iter().map(|&k| solutions[k]).collect();
+        let sub_sel = FrameSelection {
+            stride: sel.stride,
+            masks: sel.masks.as_ref().map(|m| active.iter().map(|&k| m[k].clone()).collect()),
+            weights: None,
+        };
+        let sums = accumulate_least_gap(take, &sub_pairs, &sub_sel, &sub_sols);
+        let solved: Vec<(Spectrum, (Vec3, Vec3))> = sums
             .par_iter()
-            .zip(drops)
-            .map(|(ne, &drop)| {
+            .zip(&active)
+            .map(|(ne, &k)| {
                 let sp = Spectrum::of(ne);
-                let u = split(&sp.solve(&ne.rhs(), drop));
+                let u = split(&sp.solve(&ne.rhs(), drops[k]));
                 (sp, u)
             })
             .collect();
-        let moved = fit
-            .solutions
-            .iter()
-            .zip(&solved)
-            .map(|(&(l0, c0), (_, (l, c)))| (*l - l0).length().max((*c - c0).length()))
-            .fold(0.0, f64::max);
-        fit.steps += 1;
-        fit.normal = normal;
-        (fit.spectra, fit.solutions) = solved.into_iter().unzip();
-        if !(moved > LEAST_GAP_TOL) {
-            break;
+        steps += 1;
+        let mut still = Vec::with_capacity(active.len());
+        for ((&k, ne), (sp, (l, c))) in active.iter().zip(sums).zip(solved) {
+            let (l0, c0) = solutions[k];
+            let moved = (l - l0).length().max((c - c0).length());
+            (solutions[k], normal[k], spectra[k]) = ((l, c), ne, Some(sp));
+            if moved > LEAST_GAP_TOL {
+                still.push(k);
+            }
         }
+        active = still;
     }
-    fit
+    let spectra = spectra.into_iter().map(|s| s.expect("every pair steps once")).collect();
+    LeastGap { solutions, normal, spectra, steps }
 }
 
 /// [`accumulate`] with the weight of pair `pi` at frame `f` from `weight`
