@@ -172,7 +172,7 @@ pub struct Step1Args {
     /// Step 1 takes every sensor as rigid on its bone: no soft-tissue refit (the refit is kept only when it closes the gaps without opening another joint's; with a leaf joint that cannot tell the two apart, e.g. a three-segment arm, this is the safer choice).
     #[arg(long)]
     pub no_soft_tissue: bool,
-    /// What step 1's joint fit minimises over the frames: the joint gaps' lengths (robust to sensors sliding on the skin in extreme postures), or their squares (the seed's eq. (6)).
+    /// What step 1's joint fit minimises over the frames: the joint gaps' lengths (robust to sensors sliding on the skin in extreme postures; used when no soft-tissue model is kept, since kept models are refitted by least squares), or their squares throughout (the seed's eq. (6)).
     #[arg(long, value_enum, default_value_t = JointFitArg::Lengths)]
     pub joint_fit: JointFitArg,
 }

@@ -84,7 +84,8 @@ pub struct CalibrateOptions {
     /// Tukey constant of the reweighting (robust per-axis scales of the gap).
     pub robust_c: f64,
     /// What eq. (6) minimises over the frames: the gaps' squares (the seed)
-    /// or their lengths (default).
+    /// or their lengths (default; for a calibration that keeps no
+    /// soft-tissue model, see [`JointFit::Lengths`]).
     pub joint_fit: JointFit,
 }
 
@@ -97,7 +98,9 @@ pub enum JointFit {
     /// on eq. (6) ([`lstsq::accumulate_least_gap`]). Skin-mounted sensors
     /// slide most in the extreme postures, and squares let those frames
     /// pull the centre towards them; lengths weigh every frame's gap
-    /// linearly.
+    /// linearly. Kept soft-tissue models explain the sliding themselves, and
+    /// their refit is least squares: with models kept this is the same as
+    /// [`JointFit::Squares`].
     #[default]
     Lengths,
 }
@@ -529,6 +532,7 @@ fn calibrate_cow<'a>(
 
 /// The joints between two sensored segments fitted by eqs. (1)-(6) and
 /// classified (ball, hinge, fixed), before any placement rule.
+#[derive(Clone)]
 struct JointFits {
     sensor: Vec<Option<usize>>,
     warnings: Vec<String>,
@@ -713,17 +717,46 @@ fn least_gap_refit(take: &Take, fits: &mut JointFits) {
 /// the take with its soft tissue compensated when a refit was kept (in place
 /// when the take is owned, a copy when borrowed).
 fn calibrate_clean<'a>(
-    mut take: std::borrow::Cow<'a, Take>,
+    take: std::borrow::Cow<'a, Take>,
     template: &Template,
     opts: &CalibrateOptions,
     outliers: Vec<(usize, usize)>,
     fits: Option<JointFits>,
 ) -> Result<(Calibration, std::borrow::Cow<'a, Take>)> {
-    let ns = template.segments.len();
-    let mut fits = match fits {
+    let fits = match fits {
         Some(f) => f,
         None => fit_joints(&take, template, opts)?,
     };
+    if !(opts.joint_fit == JointFit::Lengths && opts.soft_tissue) {
+        return calibrate_fitted(take, template, opts, outliers, fits);
+    }
+    // Soft-tissue models, when kept, explain the sliding of their sensors:
+    // the refit's least squares (eq. 6 with the models' columns) give every
+    // joint's vectors. So the refit is tried on the squares fit, and only a
+    // rigid calibration (no model kept) is fitted by the gap lengths.
+    let squares = CalibrateOptions { joint_fit: JointFit::Squares, ..opts.clone() };
+    let (cal, take) = calibrate_fitted(take, template, &squares, outliers.clone(), fits.clone())?;
+    if !cal.soft_tissue.sensors.is_empty() {
+        return Ok((cal, take));
+    }
+    // why no model was kept (the last warnings of a calibration)
+    let refused: Vec<String> = cal.warnings.into_iter().filter(|w| w.starts_with("soft-tissue refit")).collect();
+    let rigid = CalibrateOptions { soft_tissue: false, ..opts.clone() };
+    let (mut cal, take) = calibrate_fitted(take, template, &rigid, outliers, fits)?;
+    cal.warnings.extend(refused);
+    Ok((cal, take))
+}
+
+/// [`calibrate_clean`] from the joints' fits, with `opts.joint_fit` and
+/// `opts.soft_tissue` as they are.
+fn calibrate_fitted<'a>(
+    mut take: std::borrow::Cow<'a, Take>,
+    template: &Template,
+    opts: &CalibrateOptions,
+    outliers: Vec<(usize, usize)>,
+    mut fits: JointFits,
+) -> Result<(Calibration, std::borrow::Cow<'a, Take>)> {
+    let ns = template.segments.len();
     if opts.joint_fit == JointFit::Lengths {
         least_gap_refit(&take, &mut fits);
     }

@@ -399,3 +399,29 @@ fn a_refused_soft_tissue_refit_leaves_an_owned_take_as_it_was() {
     assert!(prepared.positions.iter().zip(&want.positions).all(|(a, b)| same(a, b)));
     assert!(prepared.positions.iter().zip(&take.positions).filter(|(a, b)| !same(a, b)).all(|(a, _)| a.x.is_nan()));
 }
+
+/// Where soft-tissue models are kept they explain the sliding, and the
+/// refit's least squares give the joint vectors: the default then equals the
+/// seed's squares exactly (the racing arm without its scapula, where the
+/// refit passes its acceptance test). Where none is kept (the full racing
+/// arm), the rigid fit is by the gap lengths and the refit's reason stays in
+/// the warnings.
+#[test]
+fn the_gap_lengths_fit_only_a_rigid_calibration() {
+    let t = template("racing_upperarm");
+    let (take, _) = read_recording(&c3d("kinematics_racing_full"), &ReadOptions::default(), &t, None).unwrap();
+    let lengths = calibrate(&take, &t, &CalibrateOptions::default()).unwrap();
+    let squares =
+        calibrate(&take, &t, &CalibrateOptions { joint_fit: JointFit::Squares, ..Default::default() }).unwrap();
+    assert!(!lengths.soft_tissue.sensors.is_empty());
+    for (a, b) in lengths.joint_list().zip(squares.joint_list()) {
+        assert_eq!((a.in_parent, a.in_child, &a.placement), (b.in_parent, b.in_child, &b.placement), "{}", a.name);
+    }
+    let t = template("racing_arm");
+    let (take, _) = read_recording(&c3d("kinematics_racing_full"), &ReadOptions::default(), &t, None).unwrap();
+    let cal = calibrate(&take, &t, &CalibrateOptions::default()).unwrap();
+    let elbow = cal.joint("r_elbow").unwrap();
+    assert_eq!(elbow.placement, "least gap lengths (eq. 6 reweighted)");
+    assert!(cal.soft_tissue.sensors.is_empty());
+    assert_eq!(cal.warnings.iter().filter(|w| w.starts_with("soft-tissue refit")).count(), 1, "{:?}", cal.warnings);
+}

@@ -356,7 +356,9 @@ pub fn warn_calibration(py: Python<'_>, cal: &Calibration) -> PyResult<()> {
 /// joint_fit : {"lengths", "squares"}, default "lengths"
 ///     ``--joint-fit``: what step 1's joint fit minimises over the frames:
 ///     the joint gaps' lengths (robust to sensors sliding on the skin in
-///     extreme postures) or their squares (the seed's eq. (6)).
+///     extreme postures; used when no soft-tissue model is kept, since kept
+///     models are refitted by least squares) or their squares throughout
+///     (the seed's eq. (6)).
 ///
 /// Returns
 /// -------
