@@ -69,6 +69,9 @@ pub struct LandmarksArgs {
     /// Frame rate (frames per second), overriding the file's.
     #[arg(long, value_name = "FPS")]
     pub fps: Option<f64>,
+    /// Another trial with the same marker clusters (a static, probing or reconstructed trial) to take the landmarks from that FILE lacks: each as the point fixed in the cluster where it moves least there (at most 2 mm rms).
+    #[arg(long, value_name = "C3D")]
+    pub landmarks_from: Option<PathBuf>,
     /// Block-bootstrap replicates (one-second blocks, each recalibrated); 0 = no intervals.
     #[arg(long, value_name = "N", default_value_t = 200)]
     pub replicates: usize,

@@ -4,7 +4,7 @@
 use crate::{args, parse_up, set_threads, units, Res};
 use anyhow::anyhow;
 use bodycal_core::calibration::CalibrateOptions;
-use bodycal_core::landmarks::{check, standard_fits, CheckOptions, LandmarkPair};
+use bodycal_core::landmarks::{carry_landmarks, check, standard_fits, CheckOptions, LandmarkPair, Trial};
 use bodycal_core::take::ReadOptions;
 use bodycal_core::template::Template;
 
@@ -23,14 +23,23 @@ pub fn run(a: args::LandmarksArgs) -> Res<()> {
     let template = Template::from_file(&a.template)?;
     let opts = ReadOptions { units: units(a.units), fps: a.fps };
     let (take, rec) = bodycal_core::recording::read_recording(&a.file, &opts, &template, a.column_map.as_deref())?;
-    let markers = rec.markers.ok_or_else(|| {
+    let no_markers = |p: &std::path::Path| {
         anyhow!(
             "{}: no marker positions, so no landmarks: `landmarks` needs a C3D recording with the landmark markers",
-            a.file.display()
+            p.display()
         )
-    })?;
+    };
+    let mut markers = rec.markers.clone().ok_or_else(|| no_markers(&a.file))?;
     for w in &take.warnings {
         eprintln!("bodycal-rs: warning: {w}");
+    }
+    let mut carried = Vec::new();
+    if let Some(other) = &a.landmarks_from {
+        let (otake, orec) = bodycal_core::recording::read_recording(other, &opts, &template, None)?;
+        let omarkers = orec.markers.as_ref().ok_or_else(|| no_markers(other))?;
+        let target = Trial { take: &take, markers: &markers, clusters: &rec.clusters };
+        let source = Trial { take: &otake, markers: omarkers, clusters: &orec.clusters };
+        (markers, carried) = carry_landmarks(target, source, &template, &pairs)?;
     }
     let base = CalibrateOptions { up: parse_up(&a.up)?, ..Default::default() };
     let report = check(
@@ -42,5 +51,23 @@ pub fn run(a: args::LandmarksArgs) -> Res<()> {
         &CheckOptions { replicates: a.replicates, ..Default::default() },
     )?;
     print!("{}", report.markdown());
+    if let Some(other) = &a.landmarks_from {
+        println!(
+            "\nLandmarks carried over from {} (points fixed in one cluster there; none = all in the file).\n",
+            other.display()
+        );
+        println!("| landmark | cluster | frames there | scatter there (mm) | cluster shape difference (mm) |");
+        println!("|---|---|---|---|---|");
+        for c in &carried {
+            println!(
+                "| {} | {} | {} | {:.2} | {:.2} |",
+                c.landmark,
+                c.segment,
+                c.frames,
+                c.scatter * 1e3,
+                c.shape_difference * 1e3
+            );
+        }
+    }
     Ok(())
 }

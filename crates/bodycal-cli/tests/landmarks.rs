@@ -117,3 +117,27 @@ fn joint_fit_flag_chooses_the_criterion() {
     let (code, _, err) = run(&["--joint-fit", "median"]);
     assert!(code == Some(2) && err.contains("--joint-fit"), "{err}");
 }
+
+/// `--landmarks-from`: the propulsion trial has no reconstructed landmarks; the full trial's are
+/// carried over as points of its clusters and listed under the tables; one that neither file
+/// has is an error naming both (exit 2).
+#[test]
+fn landmarks_from_another_trial() {
+    let file = data("c3d/kineticstoolkit/kinematics_racing_propulsion_300.c3d");
+    let full = data("c3d/kineticstoolkit/kinematics_racing_full.c3d");
+    let template = data("templates/racing_arm.toml");
+    let (f, t, from) = (file.to_str().unwrap(), template.to_str().unwrap(), full.to_str().unwrap());
+    let elbow = "--joint=r_elbow=LateralEpicondyleR,MedialEpicondyleR";
+    let (code, _, err) = landmarks(&[f, "--template", t, elbow, "--replicates", "0"]);
+    assert!(
+        code == Some(2) && err.contains("landmark \"MedialEpicondyleR\" of joint r_elbow is not in the file"),
+        "{err}"
+    );
+    let (code, out, err) = landmarks(&[f, "--template", t, elbow, "--replicates", "4", "--landmarks-from", from]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(out.contains("| r_elbow | LateralEpicondyleR+MedialEpicondyleR | bodycal | ball | 300 | "), "{out}");
+    assert!(out.contains("Landmarks carried over from"), "{out}");
+    assert!(out.contains("| MedialEpicondyleR | r_upperarm | 700 | 0.00 |"), "{out}");
+    let (code, _, err) = landmarks(&[f, "--template", t, "--joint=r_elbow=Trochlea", "--landmarks-from", from]);
+    assert!(code == Some(2) && err.contains("\"Trochlea\" is in neither"), "{err}");
+}

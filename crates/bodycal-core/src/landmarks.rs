@@ -255,6 +255,160 @@ impl MarkerView<'_> {
     }
 }
 
+/// One trial of a recording as `read_recording` gives it: the take, every
+/// marker, and the cluster fits.
+#[derive(Clone, Copy)]
+pub struct Trial<'a> {
+    pub take: &'a Take,
+    pub markers: &'a MarkerRecording,
+    pub clusters: &'a [crate::cluster::ClusterFit],
+}
+
+/// A landmark carried over from another trial ([`carry_landmarks`]).
+#[derive(Clone, Debug)]
+pub struct Carried {
+    pub landmark: String,
+    /// The segment whose cluster carries it.
+    pub segment: String,
+    /// Its rms scatter (m) in that cluster's frame over the source trial.
+    pub scatter: f64,
+    /// Frames of the source trial it is averaged over.
+    pub frames: usize,
+    /// Rms difference (m) of the cluster's reference shape between the two trials.
+    pub shape_difference: f64,
+}
+
+/// A landmark moving more than this (rms, m) in its best cluster's frame is
+/// not a point of that cluster and is not carried over.
+pub const MAX_CARRY_SCATTER: f64 = 2e-3;
+/// A cluster whose reference shape differs by more than this (rms, m)
+/// between the trials is not the same cluster (markers moved or renamed).
+pub const MAX_SHAPE_DIFFERENCE: f64 = 1e-3;
+
+/// The landmarks of `pairs` that `target.markers` lacks, taken from `source`
+/// (another trial with the same marker clusters, e.g. a static or probing
+/// trial, or a trial whose landmarks were reconstructed): each is the point
+/// fixed in the cluster frame where it moves least in the source (its mean
+/// there; at most [`MAX_CARRY_SCATTER`] rms), placed in every frame of the
+/// target from that cluster's pose (missing where the cluster is). The
+/// cluster frames of the two trials agree because a cluster's frame comes
+/// from its reference shape alone (`cluster.rs`); the shapes are checked
+/// ([`MAX_SHAPE_DIFFERENCE`]). The carried points are appended to `markers`
+/// (a copy of the target's), which `check` then reads like any landmark.
+pub fn carry_landmarks(
+    target: Trial<'_>,
+    source: Trial<'_>,
+    template: &Template,
+    pairs: &[LandmarkPair],
+) -> Result<(MarkerRecording, Vec<Carried>)> {
+    let mut wanted: Vec<&str> = Vec::new();
+    for p in pairs {
+        for l in std::iter::once(p.a.as_str()).chain(p.b.as_deref()) {
+            if target.markers.marker_index(l).is_none() && !wanted.contains(&l) {
+                wanted.push(l);
+            }
+        }
+    }
+    let mut carried = Vec::new();
+    let mut tracks: Vec<Vec<Vec3>> = Vec::new();
+    for l in wanted {
+        let m = source.markers.marker_index(l).ok_or_else(|| {
+            Error::take(
+                &source.markers.origin,
+                format!("landmark {l:?} is in neither {} nor this file", target.markers.origin),
+            )
+        })?;
+        // the cluster in whose frame the landmark moves least over the source
+        let mut best: Option<(f64, usize, Vec3, usize)> = None;
+        for (s, seg) in template.segments.iter().enumerate() {
+            let Some(label) = seg.sensor.as_deref() else { continue };
+            let (Some(is), Some(_)) = (source.take.sensor_index(label), target.take.sensor_index(label)) else {
+                continue;
+            };
+            let locals: Vec<Vec3> = (0..source.take.frames.min(source.markers.frames))
+                .filter(|&f| source.take.is_valid(f, is))
+                .map(|f| {
+                    source.take.rotation(f, is).transpose() * (source.markers.point(f, m) - source.take.position(f, is))
+                })
+                .filter(|p| p.is_finite())
+                .collect();
+            if locals.len() < 3 {
+                continue;
+            }
+            let mean = locals.iter().copied().sum::<Vec3>() / locals.len() as f64;
+            let rms = (locals.iter().map(|p| (*p - mean).length_squared()).sum::<f64>() / locals.len() as f64).sqrt();
+            if best.as_ref().is_none_or(|b| rms < b.0) {
+                best = Some((rms, s, mean, locals.len()));
+            }
+        }
+        let Some((scatter, s, local, frames)) = best else {
+            return Err(Error::take(
+                &source.markers.origin,
+                format!("landmark {l:?}: no cluster of the template is seen with it in both trials"),
+            ));
+        };
+        let seg = &template.segments[s];
+        if scatter > MAX_CARRY_SCATTER {
+            return Err(Error::take(
+                &source.markers.origin,
+                format!(
+                    "landmark {l:?} moves {:.1} mm rms even in the frame of {} (its closest cluster): only a point fixed to one cluster (a probed or reconstructed landmark) can be carried to another trial",
+                    scatter * 1e3,
+                    seg.name
+                ),
+            ));
+        }
+        let shape = |t: &Trial<'_>| t.clusters.iter().find(|c| c.segment == seg.name).map(|c| c.reference.clone());
+        let shape_difference = match (shape(&source), shape(&target)) {
+            (Some(a), Some(b)) if a.len() == b.len() => {
+                (a.iter().zip(&b).map(|(x, y)| (*x - *y).length_squared()).sum::<f64>() / a.len() as f64).sqrt()
+            }
+            _ => f64::NAN,
+        };
+        if !(shape_difference <= MAX_SHAPE_DIFFERENCE) {
+            return Err(Error::take(
+                &target.markers.origin,
+                format!(
+                    "landmark {l:?}: the cluster of {} does not have the same shape as in {} (rms difference {:.1} mm): not the same cluster, so its points cannot be carried over",
+                    seg.name,
+                    source.markers.origin,
+                    shape_difference * 1e3
+                ),
+            ));
+        }
+        let it = target.take.sensor_index(seg.sensor.as_deref().unwrap()).unwrap();
+        tracks.push(
+            (0..target.markers.frames)
+                .map(|f| {
+                    if f < target.take.frames && target.take.is_valid(f, it) {
+                        target.take.position(f, it) + target.take.rotation(f, it) * local
+                    } else {
+                        Vec3::NAN
+                    }
+                })
+                .collect(),
+        );
+        carried.push(Carried { landmark: l.to_string(), segment: seg.name.clone(), scatter, frames, shape_difference });
+    }
+    let rec = target.markers;
+    let n = rec.n_markers();
+    let mut out = rec.clone();
+    if !carried.is_empty() {
+        out.points = Vec::with_capacity(rec.frames * (n + carried.len()));
+        out.residuals = Vec::with_capacity(rec.frames * (n + carried.len()));
+        for f in 0..rec.frames {
+            out.points.extend_from_slice(&rec.points[f * n..(f + 1) * n]);
+            out.residuals.extend_from_slice(&rec.residuals[f * n..(f + 1) * n]);
+            for t in &tracks {
+                out.points.push(t[f]);
+                out.residuals.push(if t[f].is_finite() { 0.0 } else { -1.0 });
+            }
+        }
+        out.labels.extend(carried.iter().map(|c| c.landmark.clone()));
+    }
+    Ok((out, carried))
+}
+
 /// Checks every joint of `pairs` for every calibration of `fits` against
 /// the landmarks of `markers` (the recording `take` was made from: same frames).
 pub fn check(

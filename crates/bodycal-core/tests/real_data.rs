@@ -6,7 +6,9 @@
 
 use bodycal_core::c3d::{read_c3d, C3dOptions};
 use bodycal_core::calibration::{calibrate, CalibrateOptions, JointFit, JointKind};
-use bodycal_core::landmarks::{check, probe_tips, standard_fits, CheckOptions, LandmarkPair, LandmarkReport};
+use bodycal_core::landmarks::{
+    carry_landmarks, check, probe_tips, standard_fits, CheckOptions, LandmarkPair, LandmarkReport, Trial,
+};
 use bodycal_core::math::Vec3;
 use bodycal_core::recording::read_recording;
 use bodycal_core::take::ReadOptions;
@@ -212,74 +214,69 @@ fn triad(rec: &bodycal_core::c3d::MarkerRecording, f: usize, m: [usize; 3]) -> (
 }
 
 /// A held-out trial for the comparison above: the same subject's 300-frame
-/// propulsion trial, with the same clusters (their marker distances agree to
-/// 0.02 mm) but no reconstructed landmarks. The full trial's medial
-/// epicondyle and styloids are carried over as points fixed in the
-/// upper-arm and forearm clusters' marker triads, as kineticstoolkit
-/// reconstructed them from the probing trials; the lateral epicondyle is the
-/// trial's own skin marker. bodycal's default is closer than the plain fit
-/// at both joints here too (measured: elbow 11.9 against 13.1 mm, wrist 21.6
-/// against 23.3 mm), so the least-gap fit is not tuned to one recording.
+/// propulsion trial, with the same clusters (their reference shapes agree to
+/// 0.01 mm) but no reconstructed landmarks. The full trial's medial
+/// epicondyle and styloids are carried over as points fixed in the upper-arm
+/// and forearm clusters (`landmarks::carry_landmarks`, as kineticstoolkit
+/// reconstructed them from the probing trials; cross-checked here with the
+/// clusters' marker triads); the lateral epicondyle is the trial's own skin
+/// marker. bodycal's default is closer than the plain fit at both joints
+/// here too (measured: elbow 11.9 against 13.2 mm, wrist 21.6 against
+/// 23.3 mm), so the least-gap fit is not tuned to one recording.
 #[test]
 fn racing_propulsion_trial_with_the_full_trials_landmarks() {
     let t = template("racing_arm");
-    let opts = C3dOptions::default();
-    let full = read_c3d(&c3d("kinematics_racing_full"), &opts).unwrap();
-    let mut prop = read_c3d(&c3d("kinematics_racing_propulsion_300"), &opts).unwrap();
+    let ro = ReadOptions::default();
+    let (ftake, finfo) = read_recording(&c3d("kinematics_racing_full"), &ro, &t, None).unwrap();
+    let (ptake, pinfo) = read_recording(&c3d("kinematics_racing_propulsion_300"), &ro, &t, None).unwrap();
+    let (full, prop) = (finfo.markers.as_ref().unwrap(), pinfo.markers.as_ref().unwrap());
+    assert_eq!(ptake.frames, 300);
+    let pairs = [
+        LandmarkPair::parse("r_elbow=LateralEpicondyleR,MedialEpicondyleR").unwrap(),
+        LandmarkPair::parse("r_wrist=RadialStyloidR,UlnarStyloidR").unwrap(),
+    ];
+    let target = Trial { take: &ptake, markers: prop, clusters: &pinfo.clusters };
+    let source = Trial { take: &ftake, markers: full, clusters: &finfo.clusters };
+    let (markers, carried) = carry_landmarks(target, source, &t, &pairs).unwrap();
+    let names: Vec<(&str, &str)> = carried.iter().map(|c| (c.landmark.as_str(), c.segment.as_str())).collect();
+    assert_eq!(
+        names,
+        [("MedialEpicondyleR", "r_upperarm"), ("RadialStyloidR", "r_forearm"), ("UlnarStyloidR", "r_forearm")]
+    );
+    assert!(carried.iter().all(|c| c.scatter < 0.05e-3 && c.shape_difference < 0.1e-3), "{carried:?}");
+    // the same points from the clusters' marker triads, independently of the take's frames
     let idx = |rec: &bodycal_core::c3d::MarkerRecording, names: [&str; 3]| names.map(|n| rec.marker_index(n).unwrap());
-    let carried = [
+    for (landmark, cluster) in [
         ("MedialEpicondyleR", ["ArmR1", "ArmR2", "ArmR3"]),
         ("RadialStyloidR", ["ForearmR1", "ForearmR2", "ForearmR3"]),
         ("UlnarStyloidR", ["ForearmR1", "ForearmR2", "ForearmR3"]),
-    ];
-    let mut extra: Vec<Vec<Vec3>> = Vec::new();
-    for (landmark, cluster) in carried {
-        let (mf, mp) = (idx(&full, cluster), idx(&prop, cluster));
+    ] {
+        let (mf, mp) = (idx(full, cluster), idx(prop, cluster));
         let m = full.marker_index(landmark).unwrap();
         let locals: Vec<Vec3> = (0..full.frames)
             .map(|f| {
-                let (r, o) = triad(&full, f, mf);
+                let (r, o) = triad(full, f, mf);
                 r.transpose() * (full.point(f, m) - o)
             })
             .filter(|p| p.is_finite())
             .collect();
         let local = locals.iter().copied().sum::<Vec3>() / locals.len() as f64;
-        // rigid in the cluster (the triad's own marker noise aside)
-        let rms = (locals.iter().map(|p| (*p - local).length_squared()).sum::<f64>() / locals.len() as f64).sqrt();
-        assert!(rms < 0.3e-3, "{landmark}: {rms} m rms in its triad");
-        extra.push(
-            (0..prop.frames)
-                .map(|f| {
-                    let (r, o) = triad(&prop, f, mp);
-                    o + r * local
-                })
-                .collect(),
-        );
-    }
-    // the propulsion trial's markers with the carried landmarks appended
-    let n = prop.n_markers();
-    let (mut points, mut residuals) = (Vec::new(), Vec::new());
-    for f in 0..prop.frames {
-        points.extend_from_slice(&prop.points[f * n..(f + 1) * n]);
-        residuals.extend_from_slice(&prop.residuals[f * n..(f + 1) * n]);
-        for e in &extra {
-            points.push(e[f]);
-            residuals.push(if e[f].is_finite() { 0.0 } else { -1.0 });
+        let mc = markers.marker_index(landmark).unwrap();
+        let mut worst: f64 = 0.0;
+        for f in 0..prop.frames {
+            let (r, o) = triad(prop, f, mp);
+            let (a, b) = (o + r * local, markers.point(f, mc));
+            assert_eq!(a.is_finite(), b.is_finite(), "{landmark} frame {f}");
+            if a.is_finite() {
+                worst = worst.max((a - b).length());
+            }
         }
+        assert!(worst < 1e-3, "{landmark}: {worst} m from the triad's point");
     }
-    prop.labels.extend(carried.map(|(l, _)| l.to_string()));
-    (prop.points, prop.residuals) = (points, residuals);
-    let (take, _) =
-        read_recording(&c3d("kinematics_racing_propulsion_300"), &ReadOptions::default(), &t, None).unwrap();
-    assert_eq!(take.frames, 300);
-    let pairs = [
-        LandmarkPair::parse("r_elbow=LateralEpicondyleR,MedialEpicondyleR").unwrap(),
-        LandmarkPair::parse("r_wrist=RadialStyloidR,UlnarStyloidR").unwrap(),
-    ];
     let r = check(
-        &take,
+        &ptake,
         &t,
-        &prop,
+        &markers,
         &pairs,
         &standard_fits(&CalibrateOptions::default()),
         &CheckOptions { replicates: 40, ..Default::default() },
@@ -295,6 +292,18 @@ fn racing_propulsion_trial_with_the_full_trials_landmarks() {
         (12.0..14.5).contains(&mm("plain eq. (6)", "r_elbow"))
             && (21.5..24.5).contains(&mm("plain eq. (6)", "r_wrist"))
     );
+    // a skin marker is no point of a cluster: the propulsion trial with its
+    // lateral epicondyle renamed asks for the full trial's, which moves 12 mm
+    let mut renamed = prop.clone();
+    let k = renamed.marker_index("LateralEpicondyleR").unwrap();
+    renamed.labels[k] = "LateralEpicondyleR_".into();
+    let target = Trial { take: &ptake, markers: &renamed, clusters: &pinfo.clusters };
+    let err = carry_landmarks(target, source, &t, &pairs).unwrap_err().to_string();
+    assert!(err.contains("kinematics_racing_full.c3d") && err.contains("\"LateralEpicondyleR\" moves 12."), "{err}");
+    // and a landmark that neither trial has
+    let wrong = [LandmarkPair::parse("r_elbow=MedialEpicondyleX").unwrap()];
+    let err = carry_landmarks(target, source, &t, &wrong).unwrap_err().to_string();
+    assert!(err.contains("\"MedialEpicondyleX\" is in neither"), "{err}");
 }
 
 #[test]
