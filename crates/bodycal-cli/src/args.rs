@@ -57,18 +57,11 @@ pub struct LandmarksArgs {
     /// A joint and its anatomical centre: the midpoint of two landmark markers (JOINT=A,B) or one marker (JOINT=A); repeatable.
     #[arg(long = "joint", value_name = "JOINT=A[,B]", required = true)]
     pub joints: Vec<String>,
-    /// Column map of a tracker CSV (such files carry no landmarks: an error names what is missing).
-    #[arg(long, value_name = "FILE|PRESET")]
-    pub column_map: Option<PathBuf>,
-    /// Units of the positions.
-    #[arg(long, value_enum, default_value_t = UnitsArg::M)]
-    pub units: UnitsArg,
+    #[command(flatten)]
+    pub read: ReadArgs,
     /// Which axis of the input points up.
     #[arg(long, value_name = "AXIS", default_value = "+y", allow_hyphen_values = true)]
     pub up: String,
-    /// Frame rate (frames per second), overriding the file's.
-    #[arg(long, value_name = "FPS")]
-    pub fps: Option<f64>,
     /// Another trial with the same marker clusters (a static, probing or reconstructed trial) to take the landmarks from that FILE lacks: each as the point fixed in the cluster where it moves least there (at most 2 mm rms).
     #[arg(long, value_name = "C3D")]
     pub landmarks_from: Option<PathBuf>,
@@ -138,18 +131,11 @@ pub struct InputArgs {
     /// Skeleton template (TOML), or `auto` to infer the tree from the take; default: the built-in 17-sensor layout (see `bodycal-rs template`).
     #[arg(long, value_name = "FILE")]
     pub template: Option<PathBuf>,
-    /// Units of the take's positions.
-    #[arg(long, value_enum, default_value_t = UnitsArg::M)]
-    pub units: UnitsArg,
+    #[command(flatten)]
+    pub read: ReadArgs,
     /// Which axis of the input points up (the BVH keeps the input axes).
     #[arg(long, value_name = "AXIS", default_value = "+y", allow_hyphen_values = true)]
     pub up: String,
-    /// Frame rate in frames per second, overriding the one derived from the take's time column.
-    #[arg(long, value_name = "FPS")]
-    pub fps: Option<f64>,
-    /// Column map (TOML) of a wide tracker CSV, or a preset name (`vr-trackers`); C3D files need none.
-    #[arg(long, value_name = "FILE|PRESET")]
-    pub column_map: Option<PathBuf>,
     /// Worker threads (default: all cores; RAYON_NUM_THREADS is respected when this flag is absent).
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
@@ -293,15 +279,22 @@ pub struct InfoArgs {
     /// Skeleton template (TOML) whose clusters turn a C3D's markers into sensors.
     #[arg(long, value_name = "FILE")]
     pub template: Option<PathBuf>,
-    /// Column map (TOML) of a wide tracker CSV, or a preset name (`vr-trackers`).
-    #[arg(long, value_name = "FILE|PRESET")]
-    pub column_map: Option<PathBuf>,
-    /// Units of the take's positions.
+    #[command(flatten)]
+    pub read: ReadArgs,
+}
+
+/// How a take or recording is read (solve, calibrate, info, landmarks).
+#[derive(Args, Debug, Clone)]
+pub struct ReadArgs {
+    /// Units of the take's positions (a C3D file's POINT:UNITS wins; a conflicting value is an error).
     #[arg(long, value_enum, default_value_t = UnitsArg::M)]
     pub units: UnitsArg,
-    /// Frame rate (frames per second), overriding the time column.
+    /// Frame rate in frames per second, overriding the one derived from the take's time column or the C3D's POINT:RATE.
     #[arg(long, value_name = "FPS")]
     pub fps: Option<f64>,
+    /// Column map (TOML) of a wide tracker CSV, or a preset name (`vr-trackers`); C3D files need none.
+    #[arg(long, value_name = "FILE|PRESET")]
+    pub column_map: Option<PathBuf>,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug)]

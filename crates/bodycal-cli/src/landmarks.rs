@@ -1,28 +1,22 @@
 //! `bodycal-rs landmarks`: functional joint centres against the anatomical
 //! landmarks of a C3D recording (`bodycal_core::landmarks`), as markdown.
 
-use crate::{args, parse_up, set_threads, units, Res};
+use crate::{args, parse_up, read_options, set_threads, Res};
 use anyhow::anyhow;
 use bodycal_core::calibration::CalibrateOptions;
 use bodycal_core::landmarks::{carry_landmarks, check, standard_fits, CheckOptions, LandmarkPair, Trial};
-use bodycal_core::take::ReadOptions;
 use bodycal_core::template::Template;
 
 pub fn run(a: args::LandmarksArgs) -> Res<()> {
     set_threads(a.threads)?;
-    if let Some(fps) = a.fps {
-        if !(fps.is_finite() && fps > 0.0) {
-            return Err(anyhow!("--fps {fps}: expected a positive number").into());
-        }
-    }
     let pairs = a
         .joints
         .iter()
         .map(|j| LandmarkPair::parse(j).map_err(|e| anyhow!("--joint {e}")))
         .collect::<anyhow::Result<Vec<_>>>()?;
     let template = Template::from_file(&a.template)?;
-    let opts = ReadOptions { units: units(a.units), fps: a.fps };
-    let (take, rec) = bodycal_core::recording::read_recording(&a.file, &opts, &template, a.column_map.as_deref())?;
+    let opts = read_options(&a.read)?;
+    let (take, rec) = bodycal_core::recording::read_recording(&a.file, &opts, &template, a.read.column_map.as_deref())?;
     let no_markers = |p: &std::path::Path| {
         anyhow!(
             "{}: no marker positions, so no landmarks: `landmarks` needs a C3D recording with the landmark markers",

@@ -151,16 +151,21 @@ fn load_template(path: &Option<std::path::PathBuf>) -> Res<Template> {
     })
 }
 
-fn read_input(path: &std::path::Path, input: &args::InputArgs) -> Res<Take> {
-    if let Some(fps) = input.fps {
+/// The reader's options from the flags, `--fps` checked.
+fn read_options(r: &args::ReadArgs) -> Res<ReadOptions> {
+    if let Some(fps) = r.fps {
         if !(fps.is_finite() && fps > 0.0) {
             return Err(anyhow!("--fps {fps}: expected a positive number").into());
         }
     }
-    let opts = ReadOptions { units: units(input.units), fps: input.fps };
+    Ok(ReadOptions { units: units(r.units), fps: r.fps })
+}
+
+fn read_input(path: &std::path::Path, input: &args::InputArgs) -> Res<Take> {
+    let opts = read_options(&input.read)?;
     // C3D markers become sensors through the template's clusters
     let template = load_template(&input.template)?;
-    Ok(bodycal_core::recording::read_recording(path, &opts, &template, input.column_map.as_deref())?.0)
+    Ok(bodycal_core::recording::read_recording(path, &opts, &template, input.read.column_map.as_deref())?.0)
 }
 
 fn calibrate_options(input: &args::InputArgs, s: &args::Step1Args) -> Res<CalibrateOptions> {
@@ -428,8 +433,8 @@ fn eval(a: args::EvalArgs) -> Res<()> {
 
 fn info(a: args::InfoArgs) -> Res<()> {
     let template = load_template(&a.template)?;
-    let opts = ReadOptions { units: units(a.units), fps: a.fps };
-    let (take, rec) = bodycal_core::recording::read_recording(&a.take, &opts, &template, a.column_map.as_deref())?;
+    let opts = read_options(&a.read)?;
+    let (take, rec) = bodycal_core::recording::read_recording(&a.take, &opts, &template, a.read.column_map.as_deref())?;
     summary::print_info(&take);
     summary::print_recording(&rec);
     Ok(())

@@ -52,25 +52,33 @@ fn racing_full_trial_tables_and_errors() {
 /// `--no-soft-tissue` takes every sensor as rigid: on the three-segment racing arm the refit
 /// passes its acceptance test (it closes the gaps) yet moves the wrist away from the styloids,
 /// so the flag is what a user of such a rig needs (docs/recordings.md).
+/// `bodycal-rs calibrate` of the racing trial with `template` and `extra` flags: its exit code,
+/// the subject file written to `out` (when it succeeded) and stderr.
+fn calibrate_racing(
+    template: &str,
+    extra: &[&str],
+    out: &std::path::Path,
+) -> (Option<i32>, Option<serde_json::Value>, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_bodycal-rs"))
+        .arg("calibrate")
+        .arg(data("c3d/kineticstoolkit/kinematics_racing_full.c3d"))
+        .arg("--template")
+        .arg(data(template))
+        .args(extra)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    let json = o.status.success().then(|| serde_json::from_str(&std::fs::read_to_string(out).unwrap()).unwrap());
+    (o.status.code(), json, String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
 #[test]
 fn no_soft_tissue_flag_keeps_the_plain_sensors() {
-    let file = data("c3d/kineticstoolkit/kinematics_racing_full.c3d");
-    let template = data("templates/racing_upperarm.toml");
     let dir = tempfile::tempdir().unwrap();
     let models = |extra: &[&str], name: &str| -> usize {
-        let out = dir.path().join(name);
-        let o = Command::new(env!("CARGO_BIN_EXE_bodycal-rs"))
-            .arg("calibrate")
-            .arg(&file)
-            .arg("--template")
-            .arg(&template)
-            .args(extra)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+        let (_, json, err) = calibrate_racing("templates/racing_upperarm.toml", extra, &dir.path().join(name));
+        let json = json.unwrap_or_else(|| panic!("{err}"));
         json["model"]["soft_tissue"]["sensors"].as_array().map_or(0, |a| a.len())
     };
     assert!(models(&[], "default.json") > 0, "the refit is accepted on this rig by default");
@@ -82,26 +90,10 @@ fn no_soft_tissue_flag_keeps_the_plain_sensors() {
 /// error (exit 2).
 #[test]
 fn joint_fit_flag_chooses_the_criterion() {
-    let file = data("c3d/kineticstoolkit/kinematics_racing_full.c3d");
-    let template = data("templates/racing_arm.toml");
     let dir = tempfile::tempdir().unwrap();
     let run = |extra: &[&str]| {
-        let out = dir.path().join("subject.json");
-        let o = Command::new(env!("CARGO_BIN_EXE_bodycal-rs"))
-            .arg("calibrate")
-            .arg(&file)
-            .arg("--template")
-            .arg(&template)
-            .args(extra)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        let json = o.status.success().then(|| {
-            let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
-            v["joints"]["r_elbow"].clone()
-        });
-        (o.status.code(), json, String::from_utf8_lossy(&o.stderr).into_owned())
+        let (code, json, err) = calibrate_racing("templates/racing_arm.toml", extra, &dir.path().join("subject.json"));
+        (code, json.map(|v| v["joints"]["r_elbow"].clone()), err)
     };
     let (_, lengths, err) = run(&[]);
     let lengths = lengths.unwrap_or_else(|| panic!("{err}"));
