@@ -105,15 +105,6 @@ pub enum JointFit {
     Lengths,
 }
 
-impl JointFit {
-    pub fn name(self) -> &'static str {
-        match self {
-            JointFit::Squares => "squares",
-            JointFit::Lengths => "lengths",
-        }
-    }
-}
-
 impl Default for CalibrateOptions {
     fn default() -> Self {
         CalibrateOptions {
