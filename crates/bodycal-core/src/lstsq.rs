@@ -456,6 +456,39 @@ mod tests {
         assert_eq!(f1.solutions, fit.solutions);
     }
 
+    /// Pairs stop one by one; each pair's result is what it gets alone,
+    /// with its own frame mask (the masks follow the pairs still stepping).
+    #[test]
+    fn least_gap_pairs_step_independently_with_their_masks() {
+        let (mut take, _, _) = ball_take(3000, false);
+        for f in (0..take.frames).step_by(7) {
+            let k = take.idx(f, 1);
+            take.positions[k] += take.rotations[k] * Vec3::new(0.02, 0.01, -0.015);
+        }
+        let pairs = [(0, 1), (1, 0)];
+        let masks: Vec<Vec<bool>> = vec![(0..take.frames).map(|f| f % 3 != 0).collect(), vec![true; take.frames]];
+        let sel = FrameSelection { stride: 2, masks: Some(masks.clone()), weights: None };
+        // pair 0 from eq. (6)'s solution, pair 1 from 10 cm off: it steps longer
+        let start = |k: usize| {
+            let one = FrameSelection { stride: 2, masks: Some(vec![masks[k].clone()]), weights: None };
+            let ne = accumulate(&take, &pairs[k..k + 1], &one)[0];
+            let (l, c) = split(&Spectrum::of(&ne).solve(&ne.rhs(), 0));
+            let off = Vec3::new(0.1, 0.0, 0.0) * k as f64;
+            (one, (l + off, c - off))
+        };
+        let both = least_gap(&take, &pairs, &sel, &[0, 0], vec![start(0).1, start(1).1]);
+        let mut steps = Vec::new();
+        for k in 0..2 {
+            let (one, s) = start(k);
+            let alone = least_gap(&take, &pairs[k..k + 1], &one, &[0], vec![s]);
+            assert_eq!(alone.solutions[0], both.solutions[k], "pair {k}");
+            assert_eq!(alone.normal[0], both.normal[k], "pair {k}");
+            steps.push(alone.steps);
+        }
+        assert!(steps[0] < steps[1], "{steps:?}: pair 0 stops first");
+        assert_eq!(both.steps, steps[1]);
+    }
+
     #[test]
     fn chunked_sums_do_not_depend_on_the_thread_count() {
         let (take, _, _) = ball_take(3 * CHUNK + 17, false);
