@@ -32,6 +32,7 @@ from bodycal._core import (
     __version__,
     calibrate,
     default_template,
+    landmarks,
     read_take,
     simulate,
     solve,
@@ -63,6 +64,7 @@ __all__ = [
     "calibrate",
     "solve",
     "simulate",
+    "landmarks",
     # errors and warnings
     "BodycalError",
     "InvalidInputError",

@@ -30,6 +30,7 @@ __all__ = [
     "calibrate",
     "solve",
     "simulate",
+    "landmarks",
     "_panic",
     "_eq6",
 ]
@@ -281,6 +282,18 @@ def simulate(
     bvh_scale: float = 0.056444,
     shrug: float = 0.0,
 ) -> tuple[Take, Truth]: ...
+def landmarks(
+    path: _Path,
+    template: Template | _Path,
+    joints: Sequence[str],
+    *,
+    landmarks_from: _Path | None = None,
+    units: _Units = "m",
+    up: _Up = "+y",
+    fps: float | None = None,
+    replicates: int = 200,
+    threads: int | None = None,
+) -> dict[str, Any]: ...
 def _panic(message: str) -> None: ...
 def _eq6(
     take: Take, pairs: Sequence[tuple[int, int]], *, threads: int | None = None

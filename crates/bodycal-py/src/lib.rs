@@ -11,6 +11,7 @@
 mod arrays;
 mod calibration;
 mod errors;
+mod landmarks;
 mod motion;
 mod options;
 mod simulate;
@@ -74,6 +75,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(calibration::calibrate, m)?)?;
     m.add_function(wrap_pyfunction!(motion::solve, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(landmarks::landmarks, m)?)?;
     m.add_function(wrap_pyfunction!(_panic, m)?)?;
     m.add_function(wrap_pyfunction!(calibration::_eq6, m)?)?;
     Ok(())
