@@ -77,5 +77,7 @@ def test_bad_joint_specs_are_clear_errors():
         bodycal.landmarks(full, ARM, ["r_elbow"])
     with pytest.raises(bodycal.InvalidInputError, match="r_knee"):
         bodycal.landmarks(full, ARM, ["r_knee=LateralEpicondyleR"], replicates=0)
+    with pytest.raises(bodycal.InvalidInputError, match="at least one"):
+        bodycal.landmarks(full, ARM, [])
     with pytest.raises(bodycal.InvalidInputError, match="replicates"):
         bodycal.landmarks(full, ARM, JOINTS, replicates=-1)

@@ -88,6 +88,9 @@ pub fn landmarks<'py>(
     threads: Option<i64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let template = crate::template::resolve(Some(template))?;
+    if joints.is_empty() {
+        return Err(invalid("joints: at least one \"JOINT=A,B\" or \"JOINT=A\" is needed"));
+    }
     let pairs = joints
         .iter()
         .map(|j| LandmarkPair::parse(j).map_err(|e| invalid(format!("joints: {e}"))))
