@@ -4,7 +4,7 @@
 use crate::{args, parse_up, read_options, set_threads, Res};
 use anyhow::anyhow;
 use bodycal_core::calibration::CalibrateOptions;
-use bodycal_core::landmarks::{carry_landmarks, check, standard_fits, CheckOptions, LandmarkPair, Trial};
+use bodycal_core::landmarks::{check_file, CheckOptions, FileCheck, LandmarkPair};
 use bodycal_core::template::Template;
 
 pub fn run(a: args::LandmarksArgs) -> Res<()> {
@@ -16,34 +16,20 @@ pub fn run(a: args::LandmarksArgs) -> Res<()> {
         .collect::<anyhow::Result<Vec<_>>>()?;
     let template = Template::from_file(&a.template)?;
     let opts = read_options(&a.read)?;
-    let (take, rec) = bodycal_core::recording::read_recording(&a.file, &opts, &template, a.read.column_map.as_deref())?;
-    let no_markers = |p: &std::path::Path| {
-        anyhow!(
-            "{}: no marker positions, so no landmarks: `landmarks` needs a C3D recording with the landmark markers",
-            p.display()
-        )
-    };
-    let mut markers = rec.markers.clone().ok_or_else(|| no_markers(&a.file))?;
-    for w in &take.warnings {
-        eprintln!("bodycal-rs: warning: {w}");
-    }
-    let mut carried = Vec::new();
-    if let Some(other) = &a.landmarks_from {
-        let (otake, orec) = bodycal_core::recording::read_recording(other, &opts, &template, None)?;
-        let omarkers = orec.markers.as_ref().ok_or_else(|| no_markers(other))?;
-        let target = Trial { take: &take, markers: &markers, clusters: &rec.clusters };
-        let source = Trial { take: &otake, markers: omarkers, clusters: &orec.clusters };
-        (markers, carried) = carry_landmarks(target, source, &template, &pairs)?;
-    }
     let base = CalibrateOptions { up: parse_up(&a.up)?, ..Default::default() };
-    let report = check(
-        &take,
+    let FileCheck { report, carried, warnings } = check_file(
+        &a.file,
+        a.landmarks_from.as_deref(),
+        &opts,
+        a.read.column_map.as_deref(),
         &template,
-        &markers,
         &pairs,
-        &standard_fits(&base),
+        &base,
         &CheckOptions { replicates: a.replicates, ..Default::default() },
     )?;
+    for w in &warnings {
+        eprintln!("bodycal-rs: warning: {w}");
+    }
     print!("{}", report.markdown());
     if let Some(other) = &a.landmarks_from {
         println!(

@@ -409,6 +409,50 @@ pub fn carry_landmarks(
     Ok((out, carried))
 }
 
+/// What [`check_file`] found.
+pub struct FileCheck {
+    pub report: LandmarkReport,
+    /// Landmarks taken from the other trial.
+    pub carried: Vec<Carried>,
+    /// The recording's reading warnings (clusters with too few markers, ...).
+    pub warnings: Vec<String>,
+}
+
+/// The check of `bodycal-rs landmarks` and `bodycal.landmarks`: reads the
+/// recording at `path` through the template's clusters, takes the landmarks
+/// it lacks from `landmarks_from` ([`carry_landmarks`]), and runs [`check`]
+/// with the [`standard_fits`] of `base`.
+#[allow(clippy::too_many_arguments)]
+pub fn check_file(
+    path: &std::path::Path,
+    landmarks_from: Option<&std::path::Path>,
+    read: &crate::take::ReadOptions,
+    column_map: Option<&std::path::Path>,
+    template: &Template,
+    pairs: &[LandmarkPair],
+    base: &CalibrateOptions,
+    opts: &CheckOptions,
+) -> Result<FileCheck> {
+    let (take, rec) = crate::recording::read_recording(path, read, template, column_map)?;
+    let no_markers = |p: &std::path::Path| {
+        Error::InvalidInput(format!(
+            "{}: no marker positions, so no landmarks: `landmarks` needs a C3D recording with the landmark markers",
+            p.display()
+        ))
+    };
+    let mut markers = rec.markers.clone().ok_or_else(|| no_markers(path))?;
+    let mut carried = Vec::new();
+    if let Some(other) = landmarks_from {
+        let (otake, orec) = crate::recording::read_recording(other, read, template, None)?;
+        let omarkers = orec.markers.as_ref().ok_or_else(|| no_markers(other))?;
+        let target = Trial { take: &take, markers: &markers, clusters: &rec.clusters };
+        let source = Trial { take: &otake, markers: omarkers, clusters: &orec.clusters };
+        (markers, carried) = carry_landmarks(target, source, template, pairs)?;
+    }
+    let report = check(&take, template, &markers, pairs, &standard_fits(base), opts)?;
+    Ok(FileCheck { report, carried, warnings: take.warnings })
+}
+
 /// Checks every joint of `pairs` for every calibration of `fits` against
 /// the landmarks of `markers` (the recording `take` was made from: same frames).
 pub fn check(

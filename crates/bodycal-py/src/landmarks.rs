@@ -4,9 +4,7 @@
 
 use crate::errors::invalid;
 use crate::options;
-use bodycal_core::landmarks::{
-    carry_landmarks, check, standard_fits, AxisSource, CheckOptions, Interval, LandmarkPair, Trial,
-};
+use bodycal_core::landmarks::{check_file, AxisSource, CheckOptions, FileCheck, Interval, LandmarkPair};
 use bodycal_core::math::Vec3;
 use bodycal_core::take::ReadOptions;
 use pyo3::prelude::*;
@@ -95,36 +93,13 @@ pub fn landmarks<'py>(
         .iter()
         .map(|j| LandmarkPair::parse(j).map_err(|e| invalid(format!("joints: {e}"))))
         .collect::<PyResult<Vec<_>>>()?;
-    let opts = ReadOptions { units: options::units(units)?, fps: options::fps(fps)? };
+    let read = ReadOptions { units: options::units(units)?, fps: options::fps(fps)? };
     let up = bodycal_core::export::parse_up(up).map_err(crate::errors::to_py)?;
     let replicates = options::count("replicates", replicates, 0)?;
-    let (report, carried) = crate::run(py, options::threads(threads)?, || {
-        let (take, rec) = bodycal_core::recording::read_recording(&path, &opts, &template, None)?;
-        let no_markers = |p: &std::path::Path| {
-            bodycal_core::Error::InvalidInput(format!(
-                "{}: no marker positions, so no landmarks: landmarks needs a C3D recording with the landmark markers",
-                p.display()
-            ))
-        };
-        let mut markers = rec.markers.clone().ok_or_else(|| no_markers(&path))?;
-        let mut carried = Vec::new();
-        if let Some(other) = &landmarks_from {
-            let (otake, orec) = bodycal_core::recording::read_recording(other, &opts, &template, None)?;
-            let omarkers = orec.markers.as_ref().ok_or_else(|| no_markers(other))?;
-            let target = Trial { take: &take, markers: &markers, clusters: &rec.clusters };
-            let source = Trial { take: &otake, markers: omarkers, clusters: &orec.clusters };
-            (markers, carried) = carry_landmarks(target, source, &template, &pairs)?;
-        }
-        let base = bodycal_core::calibration::CalibrateOptions { up, ..Default::default() };
-        let report = check(
-            &take,
-            &template,
-            &markers,
-            &pairs,
-            &standard_fits(&base),
-            &CheckOptions { replicates, ..Default::default() },
-        )?;
-        Ok((report, carried))
+    let base = bodycal_core::calibration::CalibrateOptions { up, ..Default::default() };
+    let FileCheck { report, carried, .. } = crate::run(py, options::threads(threads)?, || {
+        let opts = CheckOptions { replicates, ..Default::default() };
+        check_file(&path, landmarks_from.as_deref(), &read, None, &template, &pairs, &base, &opts)
     })?;
     let checks = PyList::empty(py);
     for c in &report.checks {
