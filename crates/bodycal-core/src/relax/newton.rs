@@ -235,6 +235,11 @@ pub struct NewtonScratch {
     /// K_{b, parent(b)} and K_{parent(b), b}
     up: Vec<Block>,
     down: Vec<Block>,
+    /// The isotropic springs' parts of `diag`, `up` and `down`, summed as
+    /// moments and expanded into the blocks once per assembly.
+    iso_diag: Vec<IsoSelf>,
+    iso_up: Vec<IsoPair>,
+    iso_down: Vec<IsoPair>,
     slot_parent: Vec<Option<usize>>,
     delta: Vec<V6>,
     geometric: f64,
@@ -254,6 +259,9 @@ impl NewtonScratch {
             diag: vec![Block::ZERO; n],
             up: vec![Block::ZERO; n],
             down: vec![Block::ZERO; n],
+            iso_diag: vec![IsoSelf::ZERO; n],
+            iso_up: vec![IsoPair::ZERO; n],
+            iso_down: vec![IsoPair::ZERO; n],
             slot_parent: vec![None; n],
             delta: vec![V6::default(); n],
             geometric: GEOMETRIC,
@@ -282,6 +290,78 @@ impl NewtonScratch {
             self.down[i].add_assign(blk);
         }
     }
+
+    /// [`NewtonScratch::add_coupling`] of an isotropic spring `k` between
+    /// arm `aj` of bone `j` and arm `ai` of bone `i`, as moments.
+    #[inline]
+    fn add_iso_coupling(&mut self, j: usize, i: usize, k: f64, aj: Vec3, ai: Vec3) {
+        let slot = if self.slot_parent[j] == Some(i) {
+            &mut self.iso_up[j]
+        } else if self.slot_parent[i] == Some(j) {
+            &mut self.iso_down[i]
+        } else {
+            return;
+        };
+        let kai = ai * k;
+        slot.k += k;
+        slot.kai += kai;
+        slot.kaj += aj * k;
+        slot.kai_aj += outer(kai, aj);
+        slot.kdot += kai.dot(aj);
+    }
+}
+
+/// The moments of the isotropic springs `k` at arms `a` of one bone: `Σ k`,
+/// `Σ k a` and `Σ k a aᵀ`. Its block of `K` is, summed over the springs,
+/// `[-k I, k [a]×; -k [a]×, k [a]×[a]×]` with `[a]×[a]× = a aᵀ - |a|² I`.
+#[derive(Clone, Copy, Debug)]
+struct IsoSelf {
+    k: f64,
+    ka: Vec3,
+    kaa: Mat3,
+}
+
+impl IsoSelf {
+    // (not `Default`: glam's default matrix is the identity)
+    const ZERO: IsoSelf = IsoSelf { k: 0.0, ka: Vec3::ZERO, kaa: Mat3::ZERO };
+
+    fn block(&self) -> Block {
+        let tr = self.kaa.x_axis.x + self.kaa.y_axis.y + self.kaa.z_axis.z;
+        let ska = skew(self.ka);
+        Block {
+            ft: Mat3::from_diagonal(Vec3::splat(-self.k)),
+            fr: ska,
+            nt: -ska,
+            nr: self.kaa - Mat3::from_diagonal(Vec3::splat(tr)),
+        }
+    }
+}
+
+/// The moments of the isotropic springs `k` between arms `aj` (the bone
+/// the force acts on) and `ai` (the other bone): `Σ k`, `Σ k ai`, `Σ k aj`,
+/// `Σ k ai ajᵀ` and `Σ k ai·aj`. Its coupling block is, summed over the
+/// springs, `[k I, -k [ai]×; k [aj]×, -k [aj]×[ai]×]` with
+/// `[aj]×[ai]× = ai ajᵀ - (aj·ai) I`.
+#[derive(Clone, Copy, Debug)]
+struct IsoPair {
+    k: f64,
+    kai: Vec3,
+    kaj: Vec3,
+    kai_aj: Mat3,
+    kdot: f64,
+}
+
+impl IsoPair {
+    const ZERO: IsoPair = IsoPair { k: 0.0, kai: Vec3::ZERO, kaj: Vec3::ZERO, kai_aj: Mat3::ZERO, kdot: 0.0 };
+
+    fn block(&self) -> Block {
+        Block {
+            ft: Mat3::from_diagonal(Vec3::splat(self.k)),
+            fr: -skew(self.kai),
+            nt: skew(self.kaj),
+            nr: Mat3::from_diagonal(Vec3::splat(self.kdot)) - self.kai_aj,
+        }
+    }
 }
 
 /// The stiffness of a spring: `k I` (joints, anchors, twist limits) or a
@@ -296,8 +376,9 @@ impl Model {
     /// Adds a spring of stiffness `s` pulling the point `vj` (arm `aj`) of
     /// bone `j` towards `vi` (arm `ai`) of bone `i` (`None` = a fixed
     /// target), with the force `f` it exerts on `j` now; with `jac` also its
-    /// blocks of `K`. An isotropic spring's blocks are in closed form,
-    /// `[a]×[b]× = b aᵀ - (a·b) I`, instead of 3x3 products.
+    /// blocks of `K`. An isotropic spring adds only its moments
+    /// ([`IsoSelf`], [`IsoPair`]; expanded into the blocks once per
+    /// assembly), instead of 3x3 products.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn add_pull(
@@ -318,18 +399,17 @@ impl Model {
         if !jac {
             return;
         }
-        let d = &mut ns.diag[j];
-        let saj = skew(aj);
         match s {
             Stiffness::Iso(k) => {
-                let sk = saj * k;
-                d.ft -= Mat3::from_diagonal(Vec3::splat(k));
-                d.fr += sk;
-                d.nt -= sk;
-                // k [a]×[a]× = k (a aᵀ - |a|² I)
-                d.nr += outer(aj * k, aj) - Mat3::from_diagonal(Vec3::splat(k * aj.length_squared()));
+                let d = &mut ns.iso_diag[j];
+                let ka = aj * k;
+                d.k += k;
+                d.ka += ka;
+                d.kaa += outer(ka, aj);
             }
             Stiffness::Mat(s) => {
+                let d = &mut ns.diag[j];
+                let saj = skew(aj);
                 let ss = s * saj;
                 d.ft -= s;
                 d.fr += ss;
@@ -338,26 +418,20 @@ impl Model {
             }
         }
         if ns.geometric != 0.0 {
-            d.nr += skew(f) * saj * ns.geometric;
+            ns.diag[j].nr += skew(f) * skew(aj) * ns.geometric;
         }
         let Some((i, ai)) = i else { return };
         if !in_set[i] {
             return;
         }
-        let blk = match s {
-            // -k [aj]×[ai]× = -k (ai ajᵀ - (aj·ai) I)
-            Stiffness::Iso(k) => Block {
-                ft: Mat3::from_diagonal(Vec3::splat(k)),
-                fr: -(skew(ai) * k),
-                nt: saj * k,
-                nr: Mat3::from_diagonal(Vec3::splat(k * aj.dot(ai))) - outer(ai * k, aj),
-            },
+        match s {
+            Stiffness::Iso(k) => ns.add_iso_coupling(j, i, k, aj, ai),
             Stiffness::Mat(s) => {
-                let sai = skew(ai);
-                Block { ft: s, fr: -(s * sai), nt: saj * s, nr: -(saj * s * sai) }
+                let (saj, sai) = (skew(aj), skew(ai));
+                let blk = Block { ft: s, fr: -(s * sai), nt: saj * s, nr: -(saj * s * sai) };
+                ns.add_coupling(j, i, &blk);
             }
-        };
-        ns.add_coupling(j, i, &blk);
+        }
     }
 
     /// Forces (and with `jac` the Jacobian `K = ∂g/∂δ`) of a spring set at
@@ -372,12 +446,17 @@ impl Model {
         jac: bool,
     ) {
         let o = &self.opts;
+        // each bone's rotation as a matrix once (its arms are turned by it
+        // several times)
         for &b in &set.bones {
             ns.g[b] = V6::default();
             if jac {
                 ns.diag[b] = Block::ZERO;
                 ns.up[b] = Block::ZERO;
                 ns.down[b] = Block::ZERO;
+                ns.iso_diag[b] = IsoSelf::ZERO;
+                ns.iso_up[b] = IsoPair::ZERO;
+                ns.iso_down[b] = IsoPair::ZERO;
             }
         }
         let k = Stiffness::Iso(o.spring);
@@ -421,6 +500,13 @@ impl Model {
                 let al = lp.r * (t.l_point + t.l_axis * (sgn * o.twist_offset));
                 let f = ((lp.t + al) - (fp.t + af)) * (0.5 * o.spring);
                 self.add_pull(ns, jac, t.follower, af, Some((t.leader, al)), kt, f, in_set);
+            }
+        }
+        if jac {
+            for &b in &set.bones {
+                ns.diag[b].add_assign(&ns.iso_diag[b].block());
+                ns.up[b].add_assign(&ns.iso_up[b].block());
+                ns.down[b].add_assign(&ns.iso_down[b].block());
             }
         }
     }
@@ -483,6 +569,12 @@ impl Model {
     /// the first step leaves moves of about 4e-5 m (2.5e-4 m at most on the
     /// bench take), which a chord step takes and checks. A step that makes
     /// the forces worse is taken back and halved.
+    ///
+    /// NOTE: carrying the factorisation of the chains over from the frame
+    /// before (a chord step first) costs 10 % fewer instructions on the
+    /// bench take but lands on another point of the same energy: the
+    /// chains' bending is nearly free there, and their BVH angles moved in a
+    /// quarter of the frames, by up to 120 degrees. Not done.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn newton(
         &self,
