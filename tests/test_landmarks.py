@@ -81,3 +81,20 @@ def test_bad_joint_specs_are_clear_errors():
         bodycal.landmarks(full, ARM, [])
     with pytest.raises(bodycal.InvalidInputError, match="replicates"):
         bodycal.landmarks(full, ARM, JOINTS, replicates=-1)
+
+
+def test_reading_warnings_are_issued_as_bodycal_warnings():
+    # the racing trial's scapula and hand clusters lack markers in some
+    # frames: the same warnings as bodycal.read_take issues (and the CLI prints)
+    path = DATA / "kinematics_racing_full.c3d"
+    with warnings.catch_warnings(record=True) as got:
+        warnings.simplefilter("always")
+        bodycal.landmarks(path, ARM, JOINTS[:1], replicates=0)
+    with warnings.catch_warnings(record=True) as read:
+        warnings.simplefilter("always")
+        bodycal.read_take(path, template=ARM)
+    messages = [str(w.message) for w in got if issubclass(w.category, bodycal.BodycalWarning)]
+    expected = [str(w.message) for w in read if issubclass(w.category, bodycal.BodycalWarning)]
+    assert any("cluster r_scapula: 293 frame(s) with fewer than 3 usable markers" in m for m in messages), messages
+    assert any("cluster r_hand: 11 frame(s)" in m for m in messages), messages
+    assert [m for m in expected if "cluster" in m] == [m for m in messages if "cluster" in m]

@@ -70,6 +70,12 @@ fn v3<'py>(py: Python<'py>, v: Vec3) -> Bound<'py, PyAny> {
 /// bodycal.InvalidInputError
 ///     A malformed joint spec, a joint the template lacks, a landmark in
 ///     neither file, a file without markers.
+///
+/// Warns
+/// -----
+/// bodycal.BodycalWarning
+///     What reading the recording found (for example a cluster with too few
+///     markers in some frames), as ``bodycal-rs landmarks`` prints it.
 #[pyfunction]
 #[pyo3(signature = (path, template, joints, *, landmarks_from=None, units="m", up="+y", fps=None, replicates=200, threads=None))]
 #[allow(clippy::too_many_arguments)]
@@ -97,10 +103,14 @@ pub fn landmarks<'py>(
     let up = bodycal_core::export::parse_up(up).map_err(crate::errors::to_py)?;
     let replicates = options::count("replicates", replicates, 0)?;
     let base = bodycal_core::calibration::CalibrateOptions { up, ..Default::default() };
-    let FileCheck { report, carried, .. } = crate::run(py, options::threads(threads)?, || {
+    let FileCheck { report, carried, warnings } = crate::run(py, options::threads(threads)?, || {
         let opts = CheckOptions { replicates, ..Default::default() };
         check_file(&path, landmarks_from.as_deref(), &read, None, &template, &pairs, &base, &opts)
     })?;
+    // the recording's reading warnings, as the CLI prints them
+    for w in &warnings {
+        crate::errors::warn(py, w)?;
+    }
     let checks = PyList::empty(py);
     for c in &report.checks {
         let d = PyDict::new(py);
