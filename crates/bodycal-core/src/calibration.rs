@@ -895,16 +895,20 @@ fn calibrate_fitted<'a>(
             return Err(Error::take(take.origin.clone(), format!("the reference frame {k0} lacks a chain-end sensor")));
         };
         let (it, ib) = (sensor[ch.top].unwrap(), sensor[ch.bottom].unwrap());
-        let mut longest: f64 = 0.0;
-        for f in 0..take.frames {
-            if take.is_valid(f, it) && take.is_valid(f, ib) {
+        let mut chords: Vec<f64> = (0..take.frames)
+            .filter(|&f| take.is_valid(f, it) && take.is_valid(f, ib))
+            .map(|f| {
                 let wa = take.position(f, it) + take.rotation(f, it) * a;
                 let wb = take.position(f, ib) + take.rotation(f, ib) * b;
-                longest = longest.max((wb - wa).length());
-            }
-        }
+                (wb - wa).length()
+            })
+            .collect();
+        let longest = chords.iter().fold(0.0f64, |m, &c| m.max(c));
         let bone = (longest / n as f64).max(1e-3);
         chain_bone_lengths.push(bone);
+        if let Some(w) = chain_fold_warning(template, ch, &mut chords, longest) {
+            warnings.push(w);
+        }
         // joints along the chain: in chain-bone frames the proximal joint is
         // the origin and the distal one at +z * bone
         let mut parent = ch.top;
@@ -996,6 +1000,48 @@ fn calibrate_fitted<'a>(
         outliers,
     };
     Ok((cal, prepared))
+}
+
+/// Below this ratio of its ends' median distance to its length a chain is
+/// reported as folded ([`chain_fold_warning`]).
+pub const CHAIN_FOLD_RATIO: f64 = 0.9;
+
+/// The warning for a chain whose ends come much closer than its length in
+/// most frames. Its bones are sized to reach its ends' longest distance
+/// (so that it closes in every frame); where the ends' distance varies
+/// much, which the chain-end joints placed by the template's priors away
+/// from where the body turns make it do, the chain is bent in most frames
+/// and its BVH angles carry the bend. `chords` are the ends' distances over
+/// the frames (reordered here).
+fn chain_fold_warning(
+    template: &Template,
+    ch: &crate::template::Chain,
+    chords: &mut [f64],
+    longest: f64,
+) -> Option<String> {
+    if chords.is_empty() || longest <= 0.0 {
+        return None;
+    }
+    let shortest = chords.iter().fold(f64::INFINITY, |m, &c| m.min(c));
+    let median = quantile(chords, 0.5);
+    let ratio = median / longest;
+    (ratio < CHAIN_FOLD_RATIO).then(|| {
+        let seg = |s: usize| &template.segments[s];
+        let (first, last) = (ch.segments[0], *ch.segments.last().expect("a chain has segments"));
+        format!(
+            "chain {}..{} ({} to {}): its end joints, placed by the template's priors, are {:.3}-{:.3} m apart over the take (median {:.3} m); its bones are sized to reach the longest, so in the median frame its ends are {:.0} % of its length apart and it is bent (its joint angles in the BVH carry the bend); if this part of the body stays straight, move the priors of {} and {} (bodycal-rs template) to where it turns, or give a segment of the chain a sensor",
+            seg(first).name,
+            seg(last).name,
+            seg(first).joint,
+            seg(ch.bottom).joint,
+            shortest,
+            longest,
+            median,
+            ratio * 100.0,
+            seg(first).joint,
+            seg(ch.bottom).joint,
+        )
+    })
 }
 
 /// Below this rms angle (degrees) a ball joint's least-seen direction is

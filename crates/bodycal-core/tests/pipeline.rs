@@ -82,6 +82,16 @@ fn realistic_multi_clip_take_meets_pinned_bounds_and_fig5() {
     let (c, e) = (sol.report.ends_unrelaxed.mean(), sol.report.ends_relaxed.mean());
     assert!(e < c, "Fig. 5e {:.2} mm not below Fig. 5c {:.2} mm", e / MM, c / MM);
     assert!(sol.report.chain_gap_max <= 2.0 * MM);
+    // the neck's ends (placed by priors) come much closer than its length in
+    // most frames: reported as folded; the spine's stay within 10 % of it
+    let cal = &sol.calibration;
+    let folded: Vec<&String> = cal.warnings.iter().filter(|w| w.starts_with("chain ")).collect();
+    assert_eq!(folded.len(), 1, "{:?}", cal.warnings);
+    assert!(folded[0].starts_with("chain c7..c4 (vc7 to skullbase): its end joints, placed by the template's priors"));
+    let ratio: f64 =
+        folded[0].split(" frame its ends are ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    let neck = 2.0 * cal.chain_bone_lengths[1];
+    assert!(ratio < 90.0 && neck > 0.1, "{ratio} % of {neck} m");
 }
 
 /// A take of several minutes: the three clips six times over (20 058 frames,
