@@ -198,9 +198,14 @@ def test_not_converged_is_warned_once_with_the_count(simulated):
 
 def test_calibration_warnings_are_bodycal_warnings(simulated):
     take, _ = simulated
-    with pytest.warns(bodycal.BodycalWarning, match="sternoclavicular.*prior"):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         cal = bodycal.calibrate(take)
-    assert any("sternoclavicular" in w for w in cal.warnings)
+    issued = [str(w.message) for w in caught if issubclass(w.category, bodycal.BodycalWarning)]
+    # each of the calibration's warnings, once: the unmoved clavicles, the bent neck chain
+    assert issued == cal.warnings
+    assert any("sternoclavicular" in w and "prior" in w for w in issued)
+    assert any(w.startswith("chain c7..c4 (vc7 to skullbase)") for w in issued)
     with warnings.catch_warnings():
         warnings.simplefilter("error", bodycal.BodycalWarning)
         with pytest.raises(bodycal.BodycalWarning):
