@@ -1008,11 +1008,11 @@ pub const CHAIN_FOLD_RATIO: f64 = 0.9;
 
 /// The warning for a chain whose ends come much closer than its length in
 /// most frames. Its bones are sized to reach its ends' longest distance
-/// (so that it closes in every frame); where the ends' distance varies
-/// much, which the chain-end joints placed by the template's priors away
-/// from where the body turns make it do, the chain is bent in most frames
-/// and its BVH angles carry the bend. `chords` are the ends' distances over
-/// the frames (reordered here).
+/// (so that it closes in every frame). Its end joints sit at the template's
+/// priors; placed away from where the body turns, their distance varies as
+/// the body moves, and then the chain is bent in most frames and its BVH
+/// angles carry the bend. `chords` are the ends' distances over the frames
+/// (reordered here).
 fn chain_fold_warning(
     template: &Template,
     ch: &crate::template::Chain,
