@@ -437,37 +437,7 @@ fn base64(data: &[u8]) -> String {
     s
 }
 
-/// The figures of the issue's closing note on the bundled demo take (CMU 131_01-03,
-/// realistic noise, seed 1): `cargo test --release --test character -- --ignored --nocapture`.
-#[test]
-#[ignore]
-fn demo_take_figures() {
-    let (take, _) = common::take(&["131_01", "131_02", "131_03"], NoiseLevel::Realistic, 1);
-    let sol = pipeline::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
-    for c in
-        [Character::Default, Character::File(asset("RobotExpressive.glb")), Character::File(asset("CesiumMan.glb"))]
-    {
-        let (_dir, path, report) = write(&sol, &opts(c));
-        let rb = read_back(&path);
-        let worst = largest_joint_difference(&sol, &rb, Quat::IDENTITY, 0..sol.frames);
-        eprintln!(
-            "{}: {} bytes, {} frames, largest joint difference {:.5} mm",
-            report.source,
-            report.bytes,
-            report.frames,
-            worst / MM
-        );
-        for l in &report.limbs {
-            eprintln!(
-                "  {:10} bone {:.4} m, sphere {:.4} -> ratio {:.4}, scaled sphere {:.4} m, written {:.4} m",
-                l.segment, l.bone_length, l.diameter, l.ratio, l.diameter_fitted, l.diameter_written
-            );
-        }
-        eprintln!("  mean ratio {:.4}; notes {:?}", report.mean_ratio, report.notes);
-    }
-}
-
-/// A partial skeleton from a real recording (issue 8): the kineticstoolkit racing arm (scapula,
+/// A partial skeleton from a real recording: the kineticstoolkit racing arm (scapula,
 /// upper arm, forearm, glove clusters of a C3D file) solves into every output, the BVH and the
 /// glTF rooted at the topmost segment's joint with the template's joint names, the same motion
 /// in both, and a root bone of non-zero length (the root prior placed on the subject).
