@@ -171,24 +171,30 @@ fn solve_prepared(mut take: Take, cal: Calibration, opts: &SolveOptions, progres
     let mut ends_fixed = vec![0.0; frames * nl];
     let mut ends_relaxed = vec![0.0; frames * nl];
     let mut fg_fixed = vec![0.0; frames];
-    let stats: Vec<crate::relax::FrameStats> = {
-        let chunk = model.chunk_frames();
+    // steps 2 and 3: every frame relaxed into `joined` (body frames), then
+    // in place joined, frame by frame in parallel blocks
+    let stats = model.relax_all(&take, &mut joined, &|n| progress.advance(n as u64));
+    {
+        let block = model.chunk_frames();
         let take = &take;
-        let chunks: Vec<Vec<crate::relax::FrameStats>> = joined
-            .par_chunks_mut(chunk * ns)
-            .zip(gaps.par_chunks_mut(chunk * ns))
-            .zip(ends_fixed.par_chunks_mut(chunk * nl).zip(ends_relaxed.par_chunks_mut(chunk * nl)))
-            .zip(fg_fixed.par_chunks_mut(chunk))
+        joined
+            .par_chunks_mut(block * ns)
+            .zip(gaps.par_chunks_mut(block * ns))
+            .zip(ends_fixed.par_chunks_mut(block * nl).zip(ends_relaxed.par_chunks_mut(block * nl)))
+            .zip(fg_fixed.par_chunks_mut(block))
             .enumerate()
-            .map(|(c, (((joined_c, gaps_c), (eu_c, er_c)), gf_c))| {
-                let start = c * chunk;
-                let end = (start + chunk).min(frames);
+            .for_each(|(c, (((joined_c, gaps_c), (eu_c, er_c)), gf_c))| {
+                let start = c * block;
+                let mut work = vec![Pose::IDENTITY; ns];
+                let mut relaxed_f = vec![Pose::IDENTITY; ns];
                 let mut body = vec![Pose::IDENTITY; ns];
                 let (mut fixed, mut joined_fixed) = (vec![Pose::IDENTITY; ns], vec![Pose::IDENTITY; ns]);
-                model.relax_chunk(take, start..end, |f, sensored, relaxed_f| {
-                    let k = f - start;
-                    let joined_f = &mut joined_c[k * ns..(k + 1) * ns];
-                    connect::join(&cal, relaxed_f, joined_f);
+                for (k, joined_f) in joined_c.chunks_mut(ns).enumerate() {
+                    let f = start + k;
+                    // the relaxed segment poses (chains closed), then the joined ones in their place
+                    relaxed_f.copy_from_slice(joined_f);
+                    model.closed_segments(&mut relaxed_f, &mut work);
+                    connect::join(&cal, &relaxed_f, joined_f);
                     for (s, g) in gaps_c[k * ns..(k + 1) * ns].iter_mut().enumerate() {
                         if let Some(j) = &cal.joints[s] {
                             *g = (relaxed_f[j.parent].apply(j.in_parent)
@@ -197,7 +203,7 @@ fn solve_prepared(mut take: Take, cal: Calibration, opts: &SolveOptions, progres
                         }
                     }
                     // fixed-joint-vector pose (chains placed between their ends)
-                    model.fixed_state_from(sensored, &mut body);
+                    model.fixed_state(take, f, &mut body);
                     model.segment_poses(&body, &mut fixed);
                     connect::join(&cal, &fixed, &mut joined_fixed);
                     let (eu, er) = (&mut eu_c[k * nl..(k + 1) * nl], &mut er_c[k * nl..(k + 1) * nl]);
@@ -216,12 +222,9 @@ fn solve_prepared(mut take: Take, cal: Calibration, opts: &SolveOptions, progres
                         })
                         .sum();
                     gf_c[k] = (g2 / fitted.len().max(1) as f64).sqrt();
-                    progress.advance(1);
-                })
-            })
-            .collect();
-        chunks.into_iter().flatten().collect()
-    };
+                }
+            });
+    }
     progress.end();
     // sums in frame order (deterministic)
     let n_leaves = leaves.len();

@@ -814,87 +814,110 @@ impl Model {
         }
     }
 
-    /// Relaxes every frame of a take: parallel over fixed chunks of frames,
-    /// each chunk starting cold from its first frame and warm within.
+    /// Relaxes every frame of a take into segment poses (chains closed).
     pub fn relax_take(&self, take: &Take, progress: &(dyn Fn(usize) + Sync)) -> Relaxed {
         let nb = self.bones.len();
-        let chunk = self.chunk_frames();
-        let n_chunks = take.frames.div_ceil(chunk);
-        let parts: Vec<(Vec<Pose>, Vec<FrameStats>)> = (0..n_chunks)
-            .into_par_iter()
-            .map(|c| {
-                let start = c * chunk;
-                let end = (start + chunk).min(take.frames);
-                let mut poses = Vec::with_capacity((end - start) * nb);
-                let stats = self.relax_chunk(take, start..end, |_, _, seg| {
-                    poses.extend_from_slice(seg);
-                    progress(1);
-                });
-                (poses, stats)
-            })
-            .collect();
-        let mut poses = Vec::with_capacity(take.frames * nb);
-        let mut stats = Vec::with_capacity(take.frames);
-        for (p, s) in parts {
-            poses.extend(p);
-            stats.extend(s);
-        }
+        let mut poses = vec![Pose::IDENTITY; take.frames * nb];
+        let stats = self.relax_all(take, &mut poses, progress);
+        poses
+            .par_chunks_mut(nb.max(1))
+            .for_each_init(|| vec![Pose::IDENTITY; nb], |closed, row| self.closed_segments(row, closed));
         Relaxed { poses, stats, segments: nb }
     }
 
-    /// Frames per chunk of [`Model::relax_take`] (each starts cold).
+    /// A frame's relaxed state (body frames, chains open, as
+    /// [`Model::relax_all`] leaves it) to segment poses in place, the chains
+    /// closed; `work` is scratch of one frame.
+    pub fn closed_segments(&self, row: &mut [Pose], work: &mut [Pose]) {
+        work.copy_from_slice(row);
+        self.close_chains(work);
+        self.segment_poses(work, row);
+    }
+
+    /// Frames per chunk of the sensored skeleton in [`Model::relax_all`]
+    /// (each starts cold).
     pub fn chunk_frames(&self) -> usize {
         self.opts.chunk.max(1)
     }
 
-    /// Relaxes the frames `range` of one chunk in order, cold at its first
-    /// frame and warm after; `frame(f, fixed, segments)` gets each frame's
-    /// fixed-joint-vector pose of the sensored bones (chain bones as placed
-    /// at the chunk's start) and its relaxed segment poses (chains closed).
-    pub fn relax_chunk(
-        &self,
-        take: &Take,
-        range: std::ops::Range<usize>,
-        mut frame: impl FnMut(usize, &[Pose], &[Pose]),
-    ) -> Vec<FrameStats> {
-        let nb = self.bones.len();
-        let start = range.start;
-        let mut scratch = self.scratch();
-        let mut fixed = vec![Pose::IDENTITY; nb];
-        let mut state = vec![Pose::IDENTITY; nb];
-        let mut prev_fixed = vec![Pose::IDENTITY; nb];
-        let mut seg = vec![Pose::IDENTITY; nb];
-        let mut closed = vec![Pose::IDENTITY; nb];
-        let mut stats = Vec::with_capacity(range.len());
-        for f in range {
-            // chains are placed only where a frame starts cold
-            if f == start || !self.opts.warm_start {
-                self.fixed_state(take, f, &mut fixed);
-            } else {
-                self.sensored_state(take, f, &mut fixed);
+    /// Relaxes every frame of `take` into `states` (`frames * bones` body
+    /// poses, the chains not yet closed) and returns each frame's outcome;
+    /// `progress(n)` as frames are done.
+    ///
+    /// Phase 1, the sensored skeleton, runs over fixed chunks of frames in
+    /// parallel, each chunk cold at its first frame and warm after (3.2.2):
+    /// its minimum is unique, so a cold start lands where a warm one would.
+    /// Phase 2, the chains, runs in one pass in frame order, each frame warm
+    /// from the one before across the chunks, overlapped with the chunks of
+    /// phase 1 still running. Same input, same states for any thread count.
+    ///
+    /// NOTE: a bent chain (`calibration::chain_fold_warning`) has more than
+    /// one minimum. Started cold at every chunk's first frame, the neck of the
+    /// bench take fell into another one at 40 of its 96 chunk starts, a jump
+    /// of 30-180 degrees in its BVH angles each time; in one pass, none.
+    pub fn relax_all(&self, take: &Take, states: &mut [Pose], progress: &(dyn Fn(usize) + Sync)) -> Vec<FrameStats> {
+        let nb = self.bones.len().max(1);
+        let chunk = self.chunk_frames();
+        let n_chunks = take.frames.div_ceil(chunk);
+        let mut stats = vec![FrameStats::default(); take.frames];
+        let mut chains = ChainPass::new(self);
+        if rayon::current_num_threads() < 2 {
+            for (c, (rows, st)) in states.chunks_mut(chunk * nb).zip(stats.chunks_mut(chunk)).enumerate() {
+                self.relax_sensored_chunk(take, c * chunk, rows, st);
+                chains.run(self, take, c * chunk, rows, st, progress);
             }
-            if f == start || !self.opts.warm_start {
-                state.copy_from_slice(&fixed);
-            } else {
-                self.warm_start(&prev_fixed, &fixed, &mut state);
-            }
-            // the next frame starts from the relaxed chains, not the closed ones
-            stats.push(self.relax_open(&fixed, &mut state, &mut scratch));
-            closed.copy_from_slice(&state);
-            self.close_chains(&mut closed);
-            self.segment_poses(&closed, &mut seg);
-            frame(f, &fixed, &seg);
-            prev_fixed.copy_from_slice(&fixed);
+            return stats;
         }
+        // the chain pass blocks one worker while it waits for the next chunk;
+        // the others relax the chunks (with one worker this would deadlock:
+        // handled above)
+        let (tx, rx) = std::sync::mpsc::channel::<(usize, &mut [Pose], &mut [FrameStats])>();
+        rayon::join(
+            move || {
+                let mut arrived = std::collections::BTreeMap::new();
+                let mut next = 0;
+                while next < n_chunks {
+                    let (c, rows, st) = rx.recv().expect("the chunks are sent until the last");
+                    arrived.insert(c, (rows, st));
+                    while let Some((rows, st)) = arrived.remove(&next) {
+                        chains.run(self, take, next * chunk, rows, st, progress);
+                        next += 1;
+                    }
+                }
+            },
+            || {
+                states.par_chunks_mut(chunk * nb).zip(stats.par_chunks_mut(chunk)).enumerate().for_each_with(
+                    tx,
+                    |tx, (c, (rows, st))| {
+                        self.relax_sensored_chunk(take, c * chunk, rows, st);
+                        tx.send((c, rows, st)).expect("the chain pass waits for every chunk");
+                    },
+                );
+            },
+        );
         stats
     }
 
-    /// [`Model::fixed_state`] from a frame's fixed pose of the sensored bones
-    /// (as [`Model::relax_chunk`] hands it over): the chains placed anew.
-    pub fn fixed_state_from(&self, sensored: &[Pose], state: &mut [Pose]) {
-        state.copy_from_slice(sensored);
-        for ch in &self.chains {
-            self.place_chain(ch, state);
+    /// Phase 1 of [`Model::relax_all`] on the frames of one chunk from
+    /// `start`: the sensored skeleton into `rows`, its steps and energy into
+    /// `stats` (the chains' bones are left for phase 2).
+    fn relax_sensored_chunk(&self, take: &Take, start: usize, rows: &mut [Pose], stats: &mut [FrameStats]) {
+        let nb = self.bones.len().max(1);
+        let mut scratch = self.scratch();
+        let mut fixed = vec![Pose::IDENTITY; nb];
+        let mut prev_fixed = vec![Pose::IDENTITY; nb];
+        let mut state = vec![Pose::IDENTITY; nb];
+        for (k, (row, st)) in rows.chunks_mut(nb).zip(stats.iter_mut()).enumerate() {
+            self.sensored_state(take, start + k, &mut fixed);
+            if k == 0 || !self.opts.warm_start {
+                state.copy_from_slice(&fixed);
+            } else {
+                self.warm_start_sensored(&prev_fixed, &fixed, &mut state);
+            }
+            st.steps = self.solve_set(&self.sensored, &self.plans.0, &fixed, &mut state, &mut scratch);
+            st.energy = self.energy(&fixed, &state);
+            row.copy_from_slice(&state);
+            std::mem::swap(&mut fixed, &mut prev_fixed);
         }
     }
 
@@ -902,12 +925,22 @@ impl Model {
     /// correction relative to its sensor (chain bones: relative to the
     /// chain's top segment) applied to this frame's fixed pose.
     pub fn warm_start(&self, prev_fixed: &[Pose], fixed: &[Pose], state: &mut [Pose]) {
+        self.warm_start_sensored(prev_fixed, fixed, state);
+        self.warm_start_chains(prev_fixed, fixed, state);
+    }
+
+    /// [`Model::warm_start`] of the sensored bones.
+    fn warm_start_sensored(&self, prev_fixed: &[Pose], fixed: &[Pose], state: &mut [Pose]) {
         for (b, bone) in self.bones.iter().enumerate() {
             if bone.sensored {
                 let corr = prev_fixed[b].inverse().mul(&state[b]);
                 state[b] = fixed[b].mul(&corr);
             }
         }
+    }
+
+    /// [`Model::warm_start`] of the chains' bones.
+    fn warm_start_chains(&self, prev_fixed: &[Pose], fixed: &[Pose], state: &mut [Pose]) {
         for ch in &self.chains {
             for &s in &ch.segs {
                 let corr = prev_fixed[ch.top].inverse().mul(&state[s]);
@@ -1030,6 +1063,71 @@ fn close_by_rotations(p: &mut [Vec3], a: Vec3, b: Vec3, l: f64) -> bool {
 fn self_rest_dir(b: &Bone) -> Vec3 {
     // the bone's rest direction: body z mapped through the rest rotation
     b.rest * (b.a * Vec3::Z)
+}
+
+/// Phase 2 of [`Model::relax_all`]: the chains, frame after frame.
+struct ChainPass {
+    scratch: Scratch,
+    fixed: Vec<Pose>,
+    prev_fixed: Vec<Pose>,
+    /// The frame before's state (its chains relaxed); none before the first.
+    prev: Option<Vec<Pose>>,
+}
+
+impl ChainPass {
+    fn new(m: &Model) -> ChainPass {
+        let nb = m.bones.len().max(1);
+        ChainPass {
+            scratch: m.scratch(),
+            fixed: vec![Pose::IDENTITY; nb],
+            prev_fixed: vec![Pose::IDENTITY; nb],
+            prev: None,
+        }
+    }
+
+    /// The chains of the frames from `start` in `rows` (their sensored bones
+    /// relaxed by phase 1): the first frame of the take (or, without warm
+    /// start, every frame) cold from the chains placed between the ends'
+    /// fixed-joint-vector poses, the others warm from the frame before.
+    fn run(
+        &mut self,
+        m: &Model,
+        take: &Take,
+        start: usize,
+        rows: &mut [Pose],
+        stats: &mut [FrameStats],
+        progress: &(dyn Fn(usize) + Sync),
+    ) {
+        let nb = m.bones.len().max(1);
+        for (k, (row, st)) in rows.chunks_mut(nb).zip(stats.iter_mut()).enumerate() {
+            m.sensored_state(take, start + k, &mut self.fixed);
+            let chain_bones = m.chains.iter().flat_map(|ch| ch.segs.iter().copied());
+            match self.prev.as_mut().filter(|_| m.opts.warm_start) {
+                Some(prev) => {
+                    m.warm_start_chains(&self.prev_fixed, &self.fixed, prev);
+                    for b in chain_bones {
+                        row[b] = prev[b];
+                    }
+                }
+                None => {
+                    let mut placed = self.fixed.clone();
+                    for ch in &m.chains {
+                        m.place_chain(ch, &mut placed);
+                    }
+                    for b in chain_bones {
+                        row[b] = placed[b];
+                    }
+                }
+            }
+            st.chain_steps = m.solve_set(&m.chain, &m.plans.1, &self.fixed, row, &mut self.scratch);
+            match &mut self.prev {
+                Some(prev) => prev.copy_from_slice(row),
+                None => self.prev = Some(row.to_vec()),
+            }
+            std::mem::swap(&mut self.fixed, &mut self.prev_fixed);
+            progress(1);
+        }
+    }
 }
 
 /// Per-thread work arrays of the relaxation (allocated once per chunk).

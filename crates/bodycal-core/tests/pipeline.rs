@@ -397,3 +397,39 @@ fn compensated_positions_are_the_compensated_takes() {
     let want = cal.prepare(&take);
     assert!(prepared.positions.iter().zip(&want.positions).all(|(a, b)| a == b || (a.x.is_nan() && b.x.is_nan())));
 }
+
+/// The chains are relaxed in one pass in frame order, so cutting the take
+/// into chunks for the sensored skeleton leaves them where one chunk puts
+/// them: the neck of the default skeleton is bent (its ends come closer than
+/// its length) and has more than one minimum, and a cold start at every chunk
+/// fell into another one at some chunk starts (a jump of up to 180 degrees).
+#[test]
+fn chunks_leave_the_chains_where_one_pass_puts_them() {
+    use bodycal_core::relax::{Model, RelaxOptions};
+    let (take, _) = common::take(&["131_01", "131_02", "131_03"], NoiseLevel::Realistic, 1);
+    let cal = calibrate(&take, &Template::default_template(), &Default::default()).unwrap();
+    let prepared = pipeline::fill_missing(&cal.prepare(&take), &cal).0;
+    let chunked = Model::new(&cal, &RelaxOptions { chunk: 256, ..Default::default() });
+    let whole = Model::new(&cal, &RelaxOptions { chunk: take.frames, ..Default::default() });
+    let (a, b) = (chunked.relax_take(&prepared, &|_| {}), whole.relax_take(&prepared, &|_| {}));
+    assert!(take.frames > 10 * 256);
+    let chain_segments: Vec<usize> = cal.template.chains.iter().flat_map(|c| c.segments.iter().copied()).collect();
+    let mut worst: f64 = 0.0;
+    for f in 0..take.frames {
+        for &s in &chain_segments {
+            worst = worst.max(a.pose(f, s).r.angle_between(b.pose(f, s).r).to_degrees());
+        }
+    }
+    assert!(
+        worst < 0.5,
+        "a chain segment turned by {worst:.2} degrees between the chunked and the one-pass relaxation"
+    );
+    // the sensored skeleton: the same minimum from a cold or a warm start
+    let sensored: Vec<usize> = (0..cal.segments.len()).filter(|&s| cal.segments[s].sensor.is_some()).collect();
+    let moved = (0..take.frames)
+        .flat_map(|f| sensored.iter().map(move |&s| (f, s)))
+        .map(|(f, s)| (a.pose(f, s).t - b.pose(f, s).t).length())
+        .fold(0.0, f64::max);
+    // (measured 0.10 mm at most on this take: cold and warm stop within the tolerance of moves)
+    assert!(moved < 0.25 * MM, "{:.4} mm", moved / MM);
+}
