@@ -861,40 +861,60 @@ impl Model {
         let n_chunks = take.frames.div_ceil(chunk);
         let mut stats = vec![FrameStats::default(); take.frames];
         let mut chains = ChainPass::new(self);
-        if rayon::current_num_threads() < 2 {
-            for (c, (rows, st)) in states.chunks_mut(chunk * nb).zip(stats.chunks_mut(chunk)).enumerate() {
-                self.relax_sensored_chunk(take, c * chunk, rows, st);
-                chains.run(self, take, c * chunk, rows, st, progress);
-            }
-            return stats;
+        // The chunks of phase 1 are claimed in order by whoever is free: the
+        // workers, and the chain pass itself while its next chunk is not
+        // done (so no core waits while a chunk is left). Each chunk is the
+        // same whoever relaxes it; phase 2 takes them in order.
+        type Rows<'a> = (&'a mut [Pose], &'a mut [FrameStats]);
+        struct Shared<'a> {
+            todo: Vec<Option<Rows<'a>>>,
+            done: Vec<Option<Rows<'a>>>,
+            claimed: usize,
         }
-        // the chain pass blocks one worker while it waits for the next chunk;
-        // the others relax the chunks (with one worker this would deadlock:
-        // handled above)
-        let (tx, rx) = std::sync::mpsc::channel::<(usize, &mut [Pose], &mut [FrameStats])>();
-        rayon::join(
-            move || {
-                let mut arrived = std::collections::BTreeMap::new();
-                let mut next = 0;
-                while next < n_chunks {
-                    let (c, rows, st) = rx.recv().expect("the chunks are sent until the last");
-                    arrived.insert(c, (rows, st));
-                    while let Some((rows, st)) = arrived.remove(&next) {
-                        chains.run(self, take, next * chunk, rows, st, progress);
-                        next += 1;
-                    }
+        let shared = std::sync::Mutex::new(Shared {
+            todo: states.chunks_mut(chunk * nb).zip(stats.chunks_mut(chunk)).map(Some).collect(),
+            done: (0..n_chunks).map(|_| None).collect(),
+            claimed: 0,
+        });
+        let ready = std::sync::Condvar::new();
+        let lock = || shared.lock().expect("no relaxation panicked");
+        // claims the next chunk, relaxes it and files it; false when none is left
+        let produce = || -> bool {
+            let (c, (rows, st)) = {
+                let mut sh = lock();
+                let c = sh.claimed;
+                if c == n_chunks {
+                    return false;
                 }
-            },
-            || {
-                states.par_chunks_mut(chunk * nb).zip(stats.par_chunks_mut(chunk)).enumerate().for_each_with(
-                    tx,
-                    |tx, (c, (rows, st))| {
-                        self.relax_sensored_chunk(take, c * chunk, rows, st);
-                        tx.send((c, rows, st)).expect("the chain pass waits for every chunk");
-                    },
-                );
-            },
-        );
+                sh.claimed += 1;
+                (c, sh.todo[c].take().expect("each chunk is claimed once"))
+            };
+            self.relax_sensored_chunk(take, c * chunk, rows, st);
+            lock().done[c] = Some((rows, st));
+            ready.notify_all();
+            true
+        };
+        rayon::scope(|scope| {
+            for _ in 1..rayon::current_num_threads() {
+                scope.spawn(|_| while produce() {});
+            }
+            for next in 0..n_chunks {
+                let (rows, st) = loop {
+                    let mut sh = lock();
+                    if let Some(r) = sh.done[next].take() {
+                        break r;
+                    }
+                    if sh.claimed < n_chunks {
+                        drop(sh);
+                        produce();
+                    } else {
+                        // every chunk is claimed: wait for this one
+                        drop(ready.wait_while(sh, |sh| sh.done[next].is_none()).expect("no relaxation panicked"));
+                    }
+                };
+                chains.run(self, take, next * chunk, rows, st, progress);
+            }
+        });
         stats
     }
 
