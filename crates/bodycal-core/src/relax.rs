@@ -51,7 +51,8 @@ pub struct RelaxOptions {
     pub tolerance: f64,
     /// Start each frame from the previous frame's correction (3.2.2).
     pub warm_start: bool,
-    /// Frames per chunk; each chunk starts cold from its first frame.
+    /// Frames per chunk of the sensored skeleton; each chunk starts cold
+    /// from its first frame (the chains run in one pass over all frames).
     pub chunk: usize,
     /// Step `Δt`; `None` = `dt_safety / λ_max` of the linearised update.
     pub dt: Option<f64>,
