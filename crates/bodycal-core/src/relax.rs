@@ -871,11 +871,14 @@ impl Model {
             todo: Vec<Option<Rows<'a>>>,
             done: Vec<Option<Rows<'a>>>,
             claimed: usize,
+            /// A chunk's relaxation panicked (the chain pass must not wait for it).
+            failed: bool,
         }
         let shared = std::sync::Mutex::new(Shared {
             todo: states.chunks_mut(chunk * nb).zip(stats.chunks_mut(chunk)).map(Some).collect(),
             done: (0..n_chunks).map(|_| None).collect(),
             claimed: 0,
+            failed: false,
         });
         let ready = std::sync::Condvar::new();
         let lock = || shared.lock().expect("no relaxation panicked");
@@ -890,7 +893,14 @@ impl Model {
                 sh.claimed += 1;
                 (c, sh.todo[c].take().expect("each chunk is claimed once"))
             };
-            self.relax_sensored_chunk(take, c * chunk, rows, st);
+            let relaxed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                self.relax_sensored_chunk(take, c * chunk, rows, st)
+            }));
+            if let Err(e) = relaxed {
+                lock().failed = true;
+                ready.notify_all();
+                std::panic::resume_unwind(e);
+            }
             lock().done[c] = Some((rows, st));
             ready.notify_all();
             true
@@ -910,7 +920,8 @@ impl Model {
                         produce();
                     } else {
                         // every chunk is claimed: wait for this one
-                        drop(ready.wait_while(sh, |sh| sh.done[next].is_none()).expect("no relaxation panicked"));
+                        let sh = ready.wait_while(sh, |sh| sh.done[next].is_none() && !sh.failed);
+                        assert!(!sh.expect("no relaxation panicked").failed, "a chunk of the relaxation panicked");
                     }
                 };
                 chains.run(self, take, next * chunk, rows, st, progress);
