@@ -1102,8 +1102,9 @@ struct ChainPass {
     scratch: Scratch,
     fixed: Vec<Pose>,
     prev_fixed: Vec<Pose>,
-    /// The frame before's state (its chains relaxed); none before the first.
-    prev: Option<Vec<Pose>>,
+    /// The frame before's state (its chains relaxed), once `started`.
+    prev: Vec<Pose>,
+    started: bool,
 }
 
 impl ChainPass {
@@ -1113,7 +1114,8 @@ impl ChainPass {
             scratch: m.scratch(),
             fixed: vec![Pose::IDENTITY; nb],
             prev_fixed: vec![Pose::IDENTITY; nb],
-            prev: None,
+            prev: vec![Pose::IDENTITY; nb],
+            started: false,
         }
     }
 
@@ -1132,30 +1134,19 @@ impl ChainPass {
     ) {
         let nb = m.bones.len().max(1);
         for (k, (row, st)) in rows.chunks_mut(nb).zip(stats.iter_mut()).enumerate() {
-            m.sensored_state(take, start + k, &mut self.fixed);
-            let chain_bones = m.chains.iter().flat_map(|ch| ch.segs.iter().copied());
-            match self.prev.as_mut().filter(|_| m.opts.warm_start) {
-                Some(prev) => {
-                    m.warm_start_chains(&self.prev_fixed, &self.fixed, prev);
-                    for b in chain_bones {
-                        row[b] = prev[b];
-                    }
-                }
-                None => {
-                    let mut placed = self.fixed.clone();
-                    for ch in &m.chains {
-                        m.place_chain(ch, &mut placed);
-                    }
-                    for b in chain_bones {
-                        row[b] = placed[b];
-                    }
-                }
+            let f = start + k;
+            m.sensored_state(take, f, &mut self.fixed);
+            if self.started && m.opts.warm_start {
+                m.warm_start_chains(&self.prev_fixed, &self.fixed, &mut self.prev);
+            } else {
+                m.fixed_state(take, f, &mut self.prev);
+            }
+            for b in m.chains.iter().flat_map(|ch| ch.segs.iter().copied()) {
+                row[b] = self.prev[b];
             }
             st.chain_steps = m.solve_set(&m.chain, &m.plans.1, &self.fixed, row, &mut self.scratch);
-            match &mut self.prev {
-                Some(prev) => prev.copy_from_slice(row),
-                None => self.prev = Some(row.to_vec()),
-            }
+            self.prev.copy_from_slice(row);
+            self.started = true;
             std::mem::swap(&mut self.fixed, &mut self.prev_fixed);
             progress(1);
         }
