@@ -86,15 +86,15 @@ fn parse_csv_chunked(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes
     let body_start = lines.pos.min(bytes.len());
     let chunks = chunk_bounds(bytes, body_start, chunk_bytes.max(1));
     let mut line_base = lines.line;
-    // the chunks' row buffers, reused from batch to batch (fresh ones would
-    // be new memory, page-faulted in, for every batch)
-    let mut scanned: Vec<Chunk> = (0..BATCH_CHUNKS.min(chunks.len())).map(|_| Chunk::default()).collect();
-    for batch in chunks.chunks(BATCH_CHUNKS) {
+    let scan = |batch: &[(usize, usize)], into: &mut [Chunk]| {
         batch
             .par_iter()
-            .zip(scanned.par_iter_mut())
-            .for_each(|(&(start, end), chunk)| scan_chunk(bytes, start, end, &col, ncols, chunk));
-        for chunk in &scanned[..batch.len()] {
+            .zip(into.par_iter_mut())
+            .for_each(|(&(start, end), chunk)| scan_chunk(bytes, start, end, &col, ncols, chunk))
+    };
+    // checks one batch's rows in file order and stores them
+    let mut merge = |scanned: &[Chunk]| -> Result<()> {
+        for chunk in scanned {
             for row in &chunk.rows {
                 let line = line_base + row.line as usize;
                 let raw = &bytes[row.start..row.end];
@@ -148,8 +148,10 @@ fn parse_csv_chunked(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes
                 if label.is_empty() {
                     return Err(at(line, "empty sensor label".into()));
                 }
-                let s = match sensor_of.get(label) {
-                    Some(&s) => s,
+                // the usual order: the sensors in the first frame's order
+                let expected = sensors.get(frame_rows).filter(|n| n.as_bytes() == label).map(|_| frame_rows);
+                let s = match expected.or_else(|| sensor_of.get(label).copied()) {
+                    Some(s) => s,
                     None => {
                         let name = String::from_utf8(label.to_vec())
                             .map_err(|_| at(line, "sensor label is not UTF-8".into()))?;
@@ -193,6 +195,29 @@ fn parse_csv_chunked(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes
             }
             line_base += chunk.lines;
         }
+        Ok(())
+    };
+    // two sets of row buffers, reused from batch to batch (fresh ones would
+    // be new memory, page-faulted in, for every batch): one batch is checked
+    // while the next is parsed
+    let batches: Vec<&[(usize, usize)]> = chunks.chunks(BATCH_CHUNKS).collect();
+    let buffers = |n: usize| -> Vec<Chunk> { (0..n).map(|_| Chunk::default()).collect() };
+    let mut cur = buffers(batches.first().map_or(0, |b| b.len()));
+    let mut next = buffers(batches.get(1).map_or(0, |b| b.len()));
+    if let Some(first) = batches.first() {
+        scan(first, &mut cur);
+    }
+    for (k, batch) in batches.iter().enumerate() {
+        let (merged, ()) = rayon::join(
+            || merge(&cur[..batch.len()]),
+            || {
+                if let Some(after) = batches.get(k + 1) {
+                    scan(after, &mut next[..after.len()]);
+                }
+            },
+        );
+        merged?;
+        std::mem::swap(&mut cur, &mut next);
     }
     if frames == 0 {
         return Err(Error::take(origin, "the take has no data rows"));
