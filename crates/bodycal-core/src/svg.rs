@@ -149,8 +149,9 @@ impl LinePlot {
         }
         for s in &self.series {
             let mut d = String::new();
-            for (k, &(x, y)) in s.points.iter().filter(|p| p.0.is_finite() && p.1.is_finite()).enumerate() {
-                let _ = write!(d, "{}{:.1},{:.1}", if k == 0 { "M" } else { " L" }, sx(x), sy(y));
+            let screen = s.points.iter().filter(|p| p.0.is_finite() && p.1.is_finite()).map(|&(x, y)| (sx(x), sy(y)));
+            for (k, (x, y)) in envelope(screen).into_iter().enumerate() {
+                let _ = write!(d, "{}{x:.1},{y:.1}", if k == 0 { "M" } else { " L" });
             }
             let dash = if s.dashed { r#" stroke-dasharray="6 4""# } else { "" };
             let _ = write!(o, r#"<path d="{d}" fill="none" stroke="{}" stroke-width="1.6"{dash}/>"#, s.color);
@@ -170,6 +171,48 @@ impl LinePlot {
         o.push_str("</svg>");
         o
     }
+}
+
+/// Width (px) of the columns in which [`envelope`] thins a line.
+const COLUMN: f64 = 0.5;
+
+/// The points of a line (screen units) with each run of consecutive points
+/// inside one [`COLUMN`] cut to its first, lowest, highest and last point,
+/// in their order: the same picture (the line covers the same heights in
+/// that column, a one-frame spike included) from a few points a column, where
+/// a take's every frame would be tens.
+fn envelope(points: impl Iterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    // the points of the current column
+    let mut run: Vec<(f64, f64)> = Vec::new();
+    let flush = |run: &mut Vec<(f64, f64)>, out: &mut Vec<(f64, f64)>| {
+        if run.is_empty() {
+            return;
+        }
+        let lo = (0..run.len()).fold(0, |m, i| if run[i].1 < run[m].1 { i } else { m });
+        let hi = (0..run.len()).fold(0, |m, i| if run[i].1 > run[m].1 { i } else { m });
+        let mut keep = [0, lo.min(hi), lo.max(hi), run.len() - 1];
+        keep.sort_unstable();
+        let mut last = usize::MAX;
+        for i in keep {
+            if i != last {
+                out.push(run[i]);
+                last = i;
+            }
+        }
+        run.clear();
+    };
+    let mut col = f64::NAN;
+    for p in points {
+        let c = (p.0 / COLUMN).floor();
+        if c != col {
+            flush(&mut run, &mut out);
+            col = c;
+        }
+        run.push(p);
+    }
+    flush(&mut run, &mut out);
+    out
 }
 
 /// A point of a drawing (world units).
@@ -276,5 +319,27 @@ mod tests {
         };
         let s = p.render();
         assert!(s.contains("a &lt; b &amp; c") && s.ends_with("</svg>") && s.contains("<path d=\"M"));
+    }
+
+    #[test]
+    fn a_dense_line_keeps_its_ends_and_extremes_per_column() {
+        // 100 points a pixel, a one-point spike in the middle
+        let pts: Vec<(f64, f64)> =
+            (0..1000).map(|i| (i as f64 * 0.01, if i == 537 { 90.0 } else { 50.0 + (i % 7) as f64 })).collect();
+        let e = envelope(pts.iter().copied());
+        assert!(e.len() <= 4 * 20 && e.len() >= 2 * 20, "{} points", e.len());
+        assert_eq!((e[0], *e.last().unwrap()), (pts[0], pts[999]));
+        assert!(e.contains(&pts[537]));
+        // every column covers the heights its points cover, in order of x
+        for c in 0..20 {
+            let inside = |p: &&(f64, f64)| (p.0 / COLUMN).floor() == c as f64;
+            let (a, b): (Vec<_>, Vec<_>) = (pts.iter().filter(inside).collect(), e.iter().filter(inside).collect());
+            let range = |v: &[&(f64, f64)]| v.iter().fold((f64::MAX, f64::MIN), |r, p| (r.0.min(p.1), r.1.max(p.1)));
+            assert_eq!(range(&a), range(&b), "column {c}");
+        }
+        assert!(e.windows(2).all(|w| w[0].0 <= w[1].0));
+        // a sparse line is kept whole
+        let sparse: Vec<(f64, f64)> = (0..10).map(|i| (i as f64 * 3.0, i as f64)).collect();
+        assert_eq!(envelope(sparse.iter().copied()), sparse);
     }
 }
