@@ -164,7 +164,9 @@ fn solve_prepared(mut take: Take, cal: Calibration, opts: &SolveOptions, progres
     let frames = take.frames;
     let leaves: Vec<usize> = (0..ns).filter(|&s| cal.segments[s].end.is_some()).collect();
     let fitted: Vec<&crate::calibration::JointCal> = cal.joint_list().filter(|j| j.fit.is_some()).collect();
-    let mut joined = vec![Pose::IDENTITY; frames * ns];
+    // (filled in parallel: 56 bytes a segment-frame, new memory)
+    let mut joined = Vec::with_capacity(frames * ns);
+    joined.par_extend(rayon::iter::repeat_n(Pose::IDENTITY, frames * ns));
     let mut gaps = vec![0.0; frames * ns];
     // (one slot a frame at least: the rows of every array run in step)
     let nl = leaves.len().max(1);
@@ -351,14 +353,16 @@ pub fn fill_missing_in_place(take: &mut Take, cal: &Calibration) -> Vec<(usize, 
 }
 
 fn fills(take: &Take, cal: &Calibration) -> Vec<(usize, usize, Pose)> {
-    let mut out = Vec::new();
     let t = &cal.template;
     let ns = cal.segments.len();
     let pose = |f: usize, i: usize| Pose::new(crate::math::quat_from_mat(&take.rotation(f, i)), take.position(f, i));
-    for s in 0..ns {
-        let Some(i) = cal.segments[s].sensor else { continue };
-        if (0..take.frames).all(|f| take.is_valid(f, i)) {
-            continue;
+    let missing = take.missing_per_sensor();
+    // each segment's fills, the segments in parallel, in segment order
+    let of_segment = |s: usize| -> Vec<(usize, usize, Pose)> {
+        let mut out = Vec::new();
+        let Some(i) = cal.segments[s].sensor else { return out };
+        if missing[i] == 0 {
+            return out;
         }
         // the other sensors, nearest first along the tree
         let mut order = Vec::new();
@@ -407,8 +411,9 @@ fn fills(take: &Take, cal: &Calibration) -> Vec<(usize, usize, Pose)> {
             };
             out.push((f, i, world));
         }
-    }
-    out
+        out
+    };
+    (0..ns).into_par_iter().map(of_segment).collect::<Vec<_>>().concat()
 }
 
 /// `{sensor: [frame, ...]}` (or `[[first, last], ...]` runs when `runs`).

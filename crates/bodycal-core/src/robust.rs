@@ -133,31 +133,35 @@ pub fn outlier_samples(take: &Take, pairs: &[Pair], weights: &[Vec<f64>]) -> Vec
         of_sensor[i].push(k);
         of_sensor[j].push(k);
     }
-    let mut out = Vec::new();
-    for f in 0..take.frames {
-        for s in 0..ns {
-            if !take.is_valid(f, s) || of_sensor[s].is_empty() {
-                continue;
-            }
-            let bad = |k: usize| weights[k][f] == 0.0;
-            if !of_sensor[s].iter().all(|&k| bad(k)) {
-                continue;
-            }
-            if of_sensor[s].len() == 1 {
-                // one fitted joint: blame this sensor only if the other side is
-                // consistent at its other joints (or has none)
-                let k = of_sensor[s][0];
-                let (i, j) = pairs[k];
-                let other = if i == s { j } else { i };
-                let others: Vec<usize> = of_sensor[other].iter().copied().filter(|&q| q != k).collect();
-                if !others.is_empty() && others.iter().all(|&q| bad(q)) {
+    // blocks of frames in parallel, concatenated in frame order
+    const BLOCK: usize = 1024;
+    let block = |b: usize| -> Vec<(usize, usize)> {
+        let mut out = Vec::new();
+        for f in b * BLOCK..((b + 1) * BLOCK).min(take.frames) {
+            for s in 0..ns {
+                // (the weights first: most samples are kept, and the take's
+                // rows are far larger than the weights)
+                let bad = |k: usize| weights[k][f] == 0.0;
+                if of_sensor[s].is_empty() || !of_sensor[s].iter().all(|&k| bad(k)) || !take.is_valid(f, s) {
                     continue;
                 }
+                if of_sensor[s].len() == 1 {
+                    // one fitted joint: blame this sensor only if the other side is
+                    // consistent at its other joints (or has none)
+                    let k = of_sensor[s][0];
+                    let (i, j) = pairs[k];
+                    let other = if i == s { j } else { i };
+                    let others: Vec<usize> = of_sensor[other].iter().copied().filter(|&q| q != k).collect();
+                    if !others.is_empty() && others.iter().all(|&q| bad(q)) {
+                        continue;
+                    }
+                }
+                out.push((f, s));
             }
-            out.push((f, s));
         }
-    }
-    out
+        out
+    };
+    (0..take.frames.div_ceil(BLOCK)).into_par_iter().map(block).collect::<Vec<_>>().concat()
 }
 
 /// Marks the given samples missing, in place.

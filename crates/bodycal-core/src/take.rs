@@ -227,15 +227,30 @@ impl Take {
 
     /// Number of missing samples per sensor.
     pub fn missing_per_sensor(&self) -> Vec<usize> {
-        let mut out = vec![0; self.n_sensors()];
-        for f in 0..self.frames {
-            for (s, o) in out.iter_mut().enumerate() {
-                if !self.is_valid(f, s) {
-                    *o += 1;
-                }
-            }
-        }
-        out
+        let ns = self.n_sensors();
+        // counts over blocks of frames in parallel, summed (integers: the
+        // same for any split)
+        (0..self.frames)
+            .into_par_iter()
+            .with_min_len(1024)
+            .fold(
+                || vec![0; ns],
+                |mut out, f| {
+                    for (s, o) in out.iter_mut().enumerate() {
+                        if !self.is_valid(f, s) {
+                            *o += 1;
+                        }
+                    }
+                    out
+                },
+            )
+            .reduce(
+                || vec![0; ns],
+                |mut a, b| {
+                    a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
+                    a
+                },
+            )
     }
 
     /// The frames `[start, end)` as a new take.
