@@ -236,42 +236,80 @@ pub fn stream(
     Ok(())
 }
 
-/// Appends `x` with six decimals (rounded to the nearest 1e-6; `-0` is
-/// written `0.000000`).
+/// Appends `x` with six decimals (rounded to the nearest 1e-6, halves away
+/// from zero; `-0` is written `0.000000`).
 ///
-/// NOTE: the digits go left to right into a 32-byte buffer that is appended
-/// whole and cut back to the number's length: a fixed-size copy, where a
-/// copy of the number's own length would be a call to `memcpy` per number.
+/// NOTE: the digits go two at a time from a table into a 32-byte buffer
+/// (right to left from the number's end, known from its integer part's
+/// digits), which is appended whole and cut to the number's length: a copy
+/// of the number's own length would be a call to `memcpy` per number. The
+/// rounding is `f64::round`'s, by the truncating conversion and the exact
+/// remainder (`round` itself is a library call on x86-64).
 #[inline]
 pub fn push_fixed6(out: &mut Vec<u8>, x: f64) {
-    let v = (x * 1e6).round();
-    if !v.is_finite() || v.abs() >= 9.0e18 {
-        out.extend_from_slice(format!("{x:.6}").as_bytes());
+    let y = x * 1e6;
+    // |y| < 2^52: `y - t` is exact, so this is `y.round()`
+    if !(y.abs() < 4.0e15) {
+        push_fixed6_general(out, x);
         return;
     }
-    let v = v as i64;
+    let t = y as i64;
+    let r = y - t as f64;
+    let v = if r >= 0.5 {
+        t + 1
+    } else if r <= -0.5 {
+        t - 1
+    } else {
+        t
+    };
     let u = v.unsigned_abs();
-    let (int, frac) = (u / 1_000_000, u % 1_000_000);
-    let digits = int.checked_ilog10().map_or(1, |d| d as usize + 1);
-    let mut b = [0u8; 32];
-    let mut i = usize::from(v < 0);
-    b[0] = b'-';
-    let mut n = int;
-    for k in (0..digits).rev() {
-        b[i + k] = b'0' + (n % 10) as u8;
-        n /= 10;
+    let int = u / 1_000_000;
+    let digits = match int {
+        0..=9 => 1,
+        10..=99 => 2,
+        100..=999 => 3,
+        _ => int.ilog10() as usize + 1,
+    };
+    let neg = usize::from(v < 0);
+    let len = neg + digits + 7;
+    let mut b = [b'-'; 32];
+    let pair = |b: &mut [u8; 32], at: usize, n: u64| {
+        let d = n as usize * 2;
+        b[at..at + 2].copy_from_slice(&DIGIT_PAIRS[d..d + 2]);
+    };
+    let mut frac = u % 1_000_000;
+    for k in 0..3 {
+        pair(&mut b, len - 2 - 2 * k, frac % 100);
+        frac /= 100;
     }
-    i += digits;
-    b[i] = b'.';
-    let mut n = frac;
-    for k in (1..=6).rev() {
-        b[i + k] = b'0' + (n % 10) as u8;
-        n /= 10;
+    b[neg + digits] = b'.';
+    let (mut n, mut end) = (int, neg + digits);
+    while n >= 10 {
+        pair(&mut b, end - 2, n % 100);
+        n /= 100;
+        end -= 2;
     }
-    let len = i + 7;
+    if end > neg {
+        b[end - 1] = b'0' + n as u8;
+    }
     let start = out.len();
     out.extend_from_slice(&b);
     out.truncate(start + len);
+}
+
+/// "00" to "99".
+const DIGIT_PAIRS: &[u8; 200] = b"0001020304050607080910111213141516171819\
+2021222324252627282930313233343536373839\
+4041424344454647484950515253545556575859\
+6061626364656667686970717273747576777879\
+8081828384858687888990919293949596979899";
+
+/// [`push_fixed6`] of a number too large for its integer path (or not
+/// finite).
+#[cold]
+fn push_fixed6_general(out: &mut Vec<u8>, x: f64) {
+    let s = format!("{x:.6}");
+    out.extend_from_slice(if s == "-0.000000" { "0.000000" } else { &s }.as_bytes());
 }
 
 fn write_joint(
@@ -369,6 +407,39 @@ mod tests {
             let want = if want == "-0.000000" { "0.000000".to_string() } else { want };
             assert_eq!(s.parse::<f64>().unwrap(), want.parse::<f64>().unwrap(), "{x}: {s} vs {want}");
             assert_eq!(s.len(), want.len(), "{x}: {s} vs {want}");
+        }
+    }
+
+    /// Six decimals by `f64::round` and `format!` of the parts: the plain
+    /// way [`push_fixed6`] must agree with.
+    fn fixed6_plain(x: f64) -> String {
+        let v = (x * 1e6).round();
+        if !v.is_finite() || v.abs() >= 4.0e15 {
+            let s = format!("{x:.6}");
+            return if s == "-0.000000" { "0.000000".into() } else { s };
+        }
+        let v = v as i64;
+        let u = v.unsigned_abs();
+        format!("{}{}.{:06}", if v < 0 { "-" } else { "" }, u / 1_000_000, u % 1_000_000)
+    }
+
+    #[test]
+    fn fixed_formatting_is_the_plain_rounding_for_every_magnitude() {
+        let mut rng = crate::rng::Rng::new(7);
+        let mut xs =
+            vec![0.5e-6, -0.5e-6, 1.5e-6, 2.5e-6, 0.4999999e-6, 9.9999995, 99.9999995, 999.9999995, -999.9999995];
+        xs.extend([1e9, -1e9, 3.9e9, 4.1e9, 1e12, 1e300, -1e300, f64::INFINITY, f64::NAN, -0.0, 0.0]);
+        for _ in 0..200_000 {
+            // magnitudes from 1e-8 to 1e10, both signs; half of them on a
+            // grid of 1e-7 (ties of the rounding among them)
+            let m = 10f64.powf(rng.uniform() * 18.0 - 8.0);
+            let x = if rng.uniform() < 0.5 { m } else { -m };
+            xs.push(if rng.uniform() < 0.5 { (x * 1e7).round() / 1e7 } else { x });
+        }
+        for x in xs {
+            let mut v = Vec::new();
+            push_fixed6(&mut v, x);
+            assert_eq!(String::from_utf8(v).unwrap(), fixed6_plain(x), "{x:e}");
         }
     }
 
