@@ -466,13 +466,21 @@ impl Model {
     /// The fixed-joint-vector pose of the sensored bones only (chain bones
     /// untouched: a warm start carries them over).
     fn sensored_state(&self, take: &Take, f: usize, state: &mut [Pose]) {
-        for (b, bone) in self.bones.iter().enumerate() {
-            if let Some(i) = self.sensor[b].filter(|_| bone.sensored) {
-                let r = crate::math::quat_from_mat(&take.rotation(f, i));
-                let p = take.position(f, i);
-                state[b] = Pose::new((r * bone.a).normalize(), p + r * bone.com);
+        for b in 0..self.bones.len() {
+            if let Some(p) = self.sensored_pose(take, f, b) {
+                state[b] = p;
             }
         }
+    }
+
+    /// [`Model::sensored_state`] of one bone (`None` for a chain bone).
+    #[inline]
+    fn sensored_pose(&self, take: &Take, f: usize, b: usize) -> Option<Pose> {
+        let bone = &self.bones[b];
+        let i = self.sensor[b].filter(|_| bone.sensored)?;
+        let r = crate::math::quat_from_mat(&take.rotation(f, i));
+        let p = take.position(f, i);
+        Some(Pose::new((r * bone.a).normalize(), p + r * bone.com))
     }
 
     /// Places a chain's bones between its ends: orientation interpolated
@@ -1135,7 +1143,13 @@ impl ChainPass {
         let nb = m.bones.len().max(1);
         for (k, (row, st)) in rows.chunks_mut(nb).zip(stats.iter_mut()).enumerate() {
             let f = start + k;
-            m.sensored_state(take, f, &mut self.fixed);
+            // the chains' springs pull on no sensor: only the warm start
+            // reads the fixed poses, of the chain tops
+            for ch in &m.chains {
+                if let Some(p) = m.sensored_pose(take, f, ch.top) {
+                    self.fixed[ch.top] = p;
+                }
+            }
             if self.started && m.opts.warm_start {
                 m.warm_start_chains(&self.prev_fixed, &self.fixed, &mut self.prev);
             } else {
