@@ -321,11 +321,16 @@ fn scan_chunk(bytes: &[u8], start: usize, end: usize, col: &[usize; 10], ncols: 
     rows.reserve((end - start) / 80 + 1);
     let mut lines = LineIter { bytes: &bytes[..end], pos: start, line: 0 };
     let mut fields: Vec<&[u8]> = Vec::with_capacity(ncols);
+    let roles = roles(col, ncols);
     loop {
         let row_start = lines.pos;
         let Some(raw) = lines.next() else { break };
         // blank: only whitespace (a row starts with its frame number)
         if raw.first().is_none_or(|b| b.is_ascii_whitespace()) && raw.iter().all(|b| b.is_ascii_whitespace()) {
+            continue;
+        }
+        if let Some(row) = scan_row_fast(raw, &roles, row_start, lines.line as u32) {
+            rows.push(row);
             continue;
         }
         fields.clear();
@@ -366,6 +371,143 @@ fn scan_chunk(bytes: &[u8], start: usize, end: usize, col: &[usize; 10], ncols: 
     }
     out.lines = lines.line;
 }
+
+/// What a column holds, for [`scan_row_fast`].
+#[derive(Clone, Copy, PartialEq)]
+enum Role {
+    Frame,
+    Label,
+    /// Index into `Row::nums`.
+    Number(usize),
+    Other,
+}
+
+fn roles(col: &[usize; 10], ncols: usize) -> Vec<Role> {
+    (0..ncols)
+        .map(|c| {
+            if c == col[0] {
+                Role::Frame
+            } else if c == col[2] {
+                Role::Label
+            } else if let Some(k) = NUMERIC.iter().position(|&(n, _)| col[n] == c) {
+                Role::Number(k)
+            } else {
+                Role::Other
+            }
+        })
+        .collect()
+}
+
+/// The row parsed in one pass over its bytes, when it is of the plain form
+/// every writer of takes uses: `ncols` fields, the frame plain digits, every
+/// number plain `[-]digits[.digits]` (at most 7 digits before the point and 8
+/// after) or empty, no spaces around them. `None` otherwise: the caller
+/// splits the row and parses its fields the general way, which gives the
+/// same values for such a row (the fast path only saves the search for the
+/// commas and the fields' trimming).
+fn scan_row_fast(raw: &[u8], roles: &[Role], row_start: usize, line: u32) -> Option<Row> {
+    let mut row = Row {
+        line,
+        ncols: roles.len(),
+        frame: None,
+        label: (0, 0),
+        nums: [f64::NAN; 8],
+        bad: 0,
+        start: row_start,
+        end: row_start + raw.len(),
+    };
+    let mut i = 0;
+    for (c, &role) in roles.iter().enumerate() {
+        if c > 0 {
+            // the comma that ends the field before
+            if raw.get(i) != Some(&b',') {
+                return None;
+            }
+            i += 1;
+        }
+        match role {
+            Role::Number(k) => {
+                let (v, next) = plain_decimal(raw, i)?;
+                row.nums[k] = v;
+                i = next;
+            }
+            Role::Frame => {
+                let s = i;
+                let mut n: i64 = 0;
+                while let Some(&d @ b'0'..=b'9') = raw.get(i) {
+                    n = n * 10 + i64::from(d - b'0');
+                    i += 1;
+                }
+                if i == s || i - s > 18 {
+                    return None;
+                }
+                row.frame = Some(n);
+            }
+            Role::Label | Role::Other => {
+                let s = i;
+                i += memchr::memchr(b',', &raw[i..]).unwrap_or(raw.len() - i);
+                if role == Role::Label {
+                    let label = trim(&raw[s..i]);
+                    let label = if label.len() >= 2 && label[0] == b'"' && label[label.len() - 1] == b'"' {
+                        &label[1..label.len() - 1]
+                    } else {
+                        label
+                    };
+                    let offset = row_start + (label.as_ptr() as usize - raw.as_ptr() as usize);
+                    row.label = (offset, offset + label.len());
+                }
+            }
+        }
+    }
+    (i == raw.len()).then_some(row)
+}
+
+/// A plain decimal `[-]digits[.digits]` (1 to 7 digits before the point, at
+/// most 8 after) at `raw[i..]`, followed by a comma or the row's end, and
+/// the position after it; an empty field is NaN. `None` for anything else.
+///
+/// The value is `m / 10^8` with `m` the digits as an integer scaled to 8
+/// decimals: `m < 2^53` and `10^8` are exact, so the quotient is the
+/// correctly rounded value of the decimal, bit for bit what
+/// [`parse_decimal_exact`] (`m / 10^k` with `k` decimals) and `str::parse`
+/// give.
+#[inline]
+fn plain_decimal(raw: &[u8], mut i: usize) -> Option<(f64, usize)> {
+    match raw.get(i) {
+        None | Some(b',') => return Some((f64::NAN, i)),
+        _ => {}
+    }
+    let neg = raw[i] == b'-';
+    i += usize::from(neg);
+    let s = i;
+    let mut m: u64 = 0;
+    while let Some(&d @ b'0'..=b'9') = raw.get(i) {
+        m = m * 10 + u64::from(d - b'0');
+        i += 1;
+    }
+    if i == s || i - s > 7 {
+        return None;
+    }
+    let mut k = 0;
+    if raw.get(i) == Some(&b'.') {
+        i += 1;
+        while let Some(&d @ b'0'..=b'9') = raw.get(i) {
+            if k == 8 {
+                return None;
+            }
+            m = m * 10 + u64::from(d - b'0');
+            i += 1;
+            k += 1;
+        }
+    }
+    if !matches!(raw.get(i), None | Some(b',')) {
+        return None;
+    }
+    let v = (m * POW10_U64[8 - k]) as f64 / 1e8;
+    Some((if neg { -v } else { v }, i))
+}
+
+const POW10_U64: [u64; 9] = [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000, 10_000_000, 100_000_000];
 
 struct LineIter<'a> {
     bytes: &'a [u8],
@@ -593,6 +735,102 @@ mod tests {
 
     /// The exact decimal path gives what `str::parse` gives, bit for bit, and
     /// leaves everything else to it.
+    /// The general path of one row ([`scan_chunk`] without the fast path).
+    fn scan_row_general(
+        raw: &[u8],
+        col: &[usize; 10],
+        ncols: usize,
+    ) -> (Option<i64>, usize, [u64; 8], u8, (usize, usize)) {
+        let fields: Vec<&[u8]> = raw.split(|&b| b == b',').collect();
+        let mut nums = [f64::NAN.to_bits(); 8];
+        let mut bad = 0u8;
+        if fields.len() != ncols {
+            return (None, fields.len(), nums, bad, (0, 0));
+        }
+        let label = trim(fields[col[2]]);
+        let label = if label.len() >= 2 && label[0] == b'"' && label[label.len() - 1] == b'"' {
+            &label[1..label.len() - 1]
+        } else {
+            label
+        };
+        let offset = label.as_ptr() as usize - raw.as_ptr() as usize;
+        for (k, &(c, _)) in NUMERIC.iter().enumerate() {
+            match parse_float(fields[col[c]]) {
+                Some(v) => nums[k] = v.to_bits(),
+                None => bad |= 1 << k,
+            }
+        }
+        (parse_int(fields[col[0]]), fields.len(), nums, bad, (offset, offset + label.len()))
+    }
+
+    #[test]
+    fn plain_rows_parse_in_one_pass_as_the_general_path_parses_them() {
+        let mut rng = crate::rng::Rng::new(11);
+        // the standard column order and a shuffled one with an extra column
+        let orders: [(&[usize; 10], usize); 2] =
+            [(&[0, 1, 2, 3, 4, 5, 6, 7, 8, 9], 10), (&[3, 0, 10, 9, 8, 7, 6, 5, 4, 2], 11)];
+        let mut fast = 0usize;
+        let mut total = 0usize;
+        for (col, ncols) in orders {
+            let roles = roles(col, ncols);
+            for i in 0..50_000 {
+                let mut fields: Vec<String> = vec![String::new(); ncols];
+                for (c, f) in fields.iter_mut().enumerate() {
+                    let x = (rng.uniform() - 0.5) * 10f64.powi((i % 9) as i32 - 3);
+                    *f = match (i + c) % 6 {
+                        0 => format!("{x:.6}"),
+                        1 => format!("{x:.7}"),
+                        2 => format!("{x:.8}"),
+                        3 => format!("{x:.1}"),
+                        4 => format!("{:.0}", x * 1e4),
+                        _ => String::new(),
+                    };
+                }
+                fields[col[0]] = format!("{}", i / 17);
+                fields[col[2]] = ["pelvis", "\"l_hand\"", " chest ", "", "a\"b"][i % 5].to_string();
+                // now and then a field the fast path leaves to the general one
+                if i % 11 == 0 {
+                    let c = col[1 + i % 9];
+                    let x = rng.uniform() - 0.5;
+                    let odd = [
+                        " 1.5",
+                        "+2",
+                        ".25",
+                        "1e-3",
+                        "nan",
+                        "-",
+                        "12345678.5",
+                        "1.2.3",
+                        &format!("{x:.9}"),
+                        &format!("{x}"),
+                    ];
+                    fields[c] = odd[i % 10].to_string();
+                }
+                let text = fields.join(",");
+                let raw = text.as_bytes();
+                let want = scan_row_general(raw, col, ncols);
+                total += 1;
+                if let Some(row) = scan_row_fast(raw, &roles, 0, 1) {
+                    fast += 1;
+                    let got = (row.frame, row.ncols, row.nums.map(f64::to_bits), row.bad, row.label);
+                    assert_eq!(got, want, "{text}");
+                }
+            }
+        }
+        assert!(fast > total / 2, "the fast path took {fast} of {total} rows");
+        // rows that must take the general path
+        let roles = roles(&[0, 1, 2, 3, 4, 5, 6, 7, 8, 9], 10);
+        for text in [
+            "1,0.5,a,1,2,3,1,0,0",
+            "1,0.5,a,1,2,3,1,0,0,0,9",
+            "1 ,0.5,a,1,2,3,1,0,0,0",
+            "x,0.5,a,1,2,3,1,0,0,0",
+            "1,0.5,a,1,2,3,1,0,0,0 ",
+        ] {
+            assert!(scan_row_fast(text.as_bytes(), &roles, 0, 1).is_none(), "{text}");
+        }
+    }
+
     #[test]
     fn exact_decimals_parse_as_the_standard_parser() {
         let mut rng = crate::rng::Rng::new(7);
