@@ -466,9 +466,9 @@ impl Model {
     /// The fixed-joint-vector pose of the sensored bones only (chain bones
     /// untouched: a warm start carries them over).
     fn sensored_state(&self, take: &Take, f: usize, state: &mut [Pose]) {
-        for b in 0..self.bones.len() {
+        for (b, s) in state.iter_mut().enumerate().take(self.bones.len()) {
             if let Some(p) = self.sensored_pose(take, f, b) {
-                state[b] = p;
+                *s = p;
             }
         }
     }
