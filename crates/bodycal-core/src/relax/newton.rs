@@ -132,6 +132,13 @@ fn line_of(points: &[Vec3]) -> Option<Vec3> {
 /// and has the same fixed point (`δ = 0` exactly where every force balances).
 const GEOMETRIC: f64 = 0.0;
 
+/// Levenberg-Marquardt damping of [`Model::newton`]: the first, the largest
+/// before the iteration gives up, and the largest at which a step still
+/// measures the distance to the minimum (a step damped more is shorter).
+const LM_START: f64 = 1e-3;
+const LM_MAX: f64 = 1e4;
+const LM_CONVERGED: f64 = 1e-2;
+
 /// `u vᵀ`.
 fn outer(u: Vec3, v: Vec3) -> Mat3 {
     Mat3::from_cols(u * v.x, u * v.y, u * v.z)
@@ -513,17 +520,19 @@ impl Model {
 
     /// Factorises `K` along the tree: `D_b = K_bb - Σ K_bc D_c⁻¹ K_cb`, each
     /// `D_b` inverted (with a tiny damping for directions of no stiffness).
-    fn factor(&self, plan: &Plan, ns: &mut NewtonScratch) -> Option<()> {
+    fn factor(&self, plan: &Plan, ns: &mut NewtonScratch, lm: f64) -> Option<()> {
         for &(b, p) in &plan.order {
             let mut db = ns.diag[b];
-            let scale =
-                [db.ft.x_axis.x, db.ft.y_axis.y, db.ft.z_axis.z, db.nr.x_axis.x, db.nr.y_axis.y, db.nr.z_axis.z]
-                    .iter()
-                    .fold(0.0f64, |m, x| m.max(x.abs()))
-                    .max(1e-12);
+            let d = [db.ft.x_axis.x, db.ft.y_axis.y, db.ft.z_axis.z, db.nr.x_axis.x, db.nr.y_axis.y, db.nr.z_axis.z];
+            let scale = d.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1e-12);
             let damp = Mat3::from_diagonal(Vec3::splat(1e-9 * scale));
             db.ft -= damp;
             db.nr -= damp;
+            if lm > 0.0 {
+                // Levenberg-Marquardt: each diagonal entry damped by its own size
+                db.ft -= Mat3::from_diagonal(Vec3::new(d[0].abs(), d[1].abs(), d[2].abs()) * lm);
+                db.nr -= Mat3::from_diagonal(Vec3::new(d[3].abs(), d[4].abs(), d[5].abs()) * lm);
+            }
             let inv = db.inverse()?;
             ns.dinv[b] = inv;
             if let Some(p) = p {
@@ -568,7 +577,16 @@ impl Model {
     /// sensored skeleton the second step is always one: from a warm start
     /// the first step leaves moves of about 4e-5 m (2.5e-4 m at most on the
     /// bench take), which a chord step takes and checks. A step that makes
-    /// the forces worse is taken back and halved.
+    /// the forces worse is taken back and the next one damped
+    /// (Levenberg-Marquardt: `K` less `λ` times its own diagonal, `λ` ten
+    /// times larger after each such step and ten times smaller after each
+    /// good one).
+    ///
+    /// NOTE: halving the step instead (the earlier rule) failed on 42
+    /// relaxations of the bench take's chains, 12 of whose frames then ran
+    /// the seed's integrator to its 1000-step cap without converging (2.6 %
+    /// of a solve's instructions); damped, see the closing figures in the
+    /// README.
     ///
     /// NOTE: carrying the factorisation of the chains over from the frame
     /// before (a chord step first) costs 10 % fewer instructions on the
@@ -599,22 +617,23 @@ impl Model {
         }
         let tol = self.opts.tolerance;
         let mut prev_move = f64::INFINITY;
-        let mut alpha = 1.0f64;
         let mut merit_prev = f64::INFINITY;
         let mut fresh = false;
         let mut rho = 1.0f64;
+        // Levenberg-Marquardt damping, relative to each diagonal entry of K
+        let mut lm = 0.0f64;
         for it in 1..=60u32 {
             // a new Jacobian on the first iteration and whenever the last
             // step did not shrink the moves well
-            let jac = it == 1 || rho > 0.25 || alpha < 1.0;
+            let jac = it == 1 || rho > 0.25 || lm > 0.0;
             self.assemble(set, fixed, state, ns, in_set, jac);
             let merit: f64 = set.bones.iter().map(|&b| ns.g[b].norm_squared()).sum();
             if merit > merit_prev {
                 for &b in &set.bones {
                     state[b] = ns.backup[b];
                 }
-                alpha *= 0.5;
-                if alpha < 1.0 / 64.0 {
+                lm = if lm == 0.0 { LM_START } else { lm * 10.0 };
+                if lm > LM_MAX {
                     return None;
                 }
                 self.assemble(set, fixed, state, ns, in_set, true);
@@ -624,10 +643,12 @@ impl Model {
                 for &b in &set.bones {
                     ns.backup[b] = state[b];
                 }
-                alpha = (alpha * 2.0).min(1.0);
+                if lm > 0.0 && it > 1 {
+                    lm = if lm <= 1e-6 { 0.0 } else { lm * 0.1 };
+                }
             }
             if jac || !fresh {
-                self.factor(plan, ns)?;
+                self.factor(plan, ns, lm)?;
                 fresh = true;
                 for &b in &set.bones {
                     ns.factored_r[b] = state[b].r;
@@ -650,7 +671,7 @@ impl Model {
             self.solve_factored(plan, ns);
             let mut max_move: f64 = 0.0;
             for &b in &set.bones {
-                let (dt, dth) = (ns.delta[b].a * alpha, ns.delta[b].b * alpha);
+                let (dt, dth) = (ns.delta[b].a, ns.delta[b].b);
                 if !(dt.is_finite() && dth.is_finite()) {
                     return None;
                 }
@@ -674,7 +695,11 @@ impl Model {
                 (false, true) => 0.0,
                 (false, false) => 1.0,
             };
-            if max_move < tol || (prev_move.is_finite() && rho < 0.5 && max_move * rho / (1.0 - rho) < tol) {
+            // (a step damped by more than LM_CONVERGED is no measure of the
+            // distance to the minimum)
+            if lm <= LM_CONVERGED
+                && (max_move < tol || (prev_move.is_finite() && rho < 0.5 && max_move * rho / (1.0 - rho) < tol))
+            {
                 return Some(it);
             }
             prev_move = max_move;
@@ -857,6 +882,55 @@ mod tests {
     /// they reach the integrator's minimum from the same start, and a limb
     /// bone's free twist about its own axis stays where it started (its
     /// springs cannot hold it; the chord step must not turn it).
+    /// Chains started far from their minimum (every chain bone turned by
+    /// 30-60 degrees): Newton with its damping brings 16 of these 24 to rest
+    /// by itself (a second run from there does not move them); halving the
+    /// step, the earlier rule, 12. The rest go to the seed's integrator.
+    #[test]
+    fn damped_newton_brings_badly_started_chains_to_rest() {
+        let (take, cal) = model();
+        let m = Model::new(&cal, &RelaxOptions::default());
+        let mut rng = crate::rng::Rng::new(5);
+        let mut converged = 0;
+        let mut tries = 0;
+        for f in [30, 300, 700, 1100] {
+            let mut fixed = vec![Pose::IDENTITY; m.bone_count()];
+            m.fixed_state(&take, f, &mut fixed);
+            let mut relaxed = fixed.clone();
+            m.relax_frame(&fixed, &mut relaxed, &mut m.scratch());
+            for _ in 0..6 {
+                let mut state = relaxed.clone();
+                for ch in &m.chains {
+                    for &b in &ch.segs {
+                        let axis = Vec3::new(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5).normalize();
+                        let angle = (30.0 + 30.0 * rng.uniform()).to_radians();
+                        state[b].r = (quat_from_rotvec(axis * angle) * state[b].r).normalize();
+                    }
+                }
+                let mut scratch = m.scratch();
+                tries += 1;
+                if let Some(n) =
+                    m.newton(&m.chain, &m.plans.1, &fixed, &mut state, &mut scratch.newton, &scratch.points, 0.5)
+                {
+                    assert!(n <= 60);
+                    // at rest: a further Newton run from there moves nothing
+                    let mut again = state.clone();
+                    let n2 =
+                        m.newton(&m.chain, &m.plans.1, &fixed, &mut again, &mut scratch.newton, &scratch.points, 0.5);
+                    let still = m
+                        .chains
+                        .iter()
+                        .flat_map(|ch| ch.segs.iter())
+                        .all(|&b| (again[b].t - state[b].t).length() < 1e-4);
+                    if n2.is_some_and(|n| n <= 2) && still {
+                        converged += 1;
+                    }
+                }
+            }
+        }
+        assert!(converged >= 15, "{converged} of {tries} badly started chains came to rest");
+    }
+
     #[test]
     fn warm_newton_frames_reach_the_minimum_and_keep_free_twists() {
         let (take, cal) = model();
