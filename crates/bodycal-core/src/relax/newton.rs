@@ -583,10 +583,10 @@ impl Model {
     /// good one).
     ///
     /// NOTE: halving the step instead (the earlier rule) failed on 42
-    /// relaxations of the bench take's chains, 12 of whose frames then ran
-    /// the seed's integrator to its 1000-step cap without converging (2.6 %
-    /// of a solve's instructions); damped, see the closing figures in the
-    /// README.
+    /// relaxations of the bench take's chains, and 12 of those frames then
+    /// ran the seed's integrator to its 1000-step cap without converging;
+    /// damped, 6 fail and 4 frames go to the integrator. A step is measured
+    /// for convergence only when barely damped ([`LM_CONVERGED`]).
     ///
     /// NOTE: carrying the factorisation of the chains over from the frame
     /// before (a chord step first) costs 10 % fewer instructions on the
