@@ -585,7 +585,7 @@ impl Model {
     /// NOTE: halving the step instead (the earlier rule) failed on 42
     /// relaxations of the bench take's chains, and 12 of those frames then
     /// ran the seed's integrator to its 1000-step cap without converging;
-    /// damped, 6 fail and 4 frames go to the integrator. A step is measured
+    /// damped, 4 frames go to the integrator. A step is measured
     /// for convergence only when barely damped ([`LM_CONVERGED`]).
     ///
     /// NOTE: carrying the factorisation of the chains over from the frame
