@@ -577,16 +577,18 @@ impl Model {
     /// sensored skeleton the second step is always one: from a warm start
     /// the first step leaves moves of about 4e-5 m (2.5e-4 m at most on the
     /// bench take), which a chord step takes and checks. A step that makes
-    /// the forces worse is taken back and the next one damped
+    /// the forces worse is taken back; on the chains the next one is damped
     /// (Levenberg-Marquardt: `K` less `λ` times its own diagonal, `λ` ten
     /// times larger after each such step and ten times smaller after each
-    /// good one).
+    /// good one), on the sensored skeleton it is halved.
     ///
-    /// NOTE: halving the step instead (the earlier rule) failed on 42
-    /// relaxations of the bench take's chains, and 12 of those frames then
-    /// ran the seed's integrator to its 1000-step cap without converging;
-    /// damped, 4 frames go to the integrator. A step is measured
-    /// for convergence only when barely damped ([`LM_CONVERGED`]).
+    /// NOTE: halving the chains' steps failed on 42 of their relaxations on
+    /// the bench take, and 12 of those frames then ran the seed's
+    /// integrator to its 1000-step cap without converging; damped, 4 frames
+    /// go to the integrator. A step is measured for convergence only when
+    /// barely damped ([`LM_CONVERGED`]). Damping the sensored skeleton's
+    /// steps too sent one frame of the `hard` eval take to the integrator
+    /// (734 steps), where halving converges in 29 iterations.
     ///
     /// NOTE: carrying the factorisation of the chains over from the frame
     /// before (a chord step first) costs 10 % fewer instructions on the
@@ -620,21 +622,32 @@ impl Model {
         let mut merit_prev = f64::INFINITY;
         let mut fresh = false;
         let mut rho = 1.0f64;
-        // Levenberg-Marquardt damping, relative to each diagonal entry of K
+        // the chains' steps are damped after a bad one (Levenberg-Marquardt,
+        // relative to each diagonal entry of K), the sensored skeleton's
+        // halved (see the NOTE above)
+        let damped = !set.tensions.is_empty();
         let mut lm = 0.0f64;
+        let mut alpha = 1.0f64;
         for it in 1..=60u32 {
             // a new Jacobian on the first iteration and whenever the last
             // step did not shrink the moves well
-            let jac = it == 1 || rho > 0.25 || lm > 0.0;
+            let jac = it == 1 || rho > 0.25 || lm > 0.0 || alpha < 1.0;
             self.assemble(set, fixed, state, ns, in_set, jac);
             let merit: f64 = set.bones.iter().map(|&b| ns.g[b].norm_squared()).sum();
             if merit > merit_prev {
                 for &b in &set.bones {
                     state[b] = ns.backup[b];
                 }
-                lm = if lm == 0.0 { LM_START } else { lm * 10.0 };
-                if lm > LM_MAX {
-                    return None;
+                if damped {
+                    lm = if lm == 0.0 { LM_START } else { lm * 10.0 };
+                    if lm > LM_MAX {
+                        return None;
+                    }
+                } else {
+                    alpha *= 0.5;
+                    if alpha < 1.0 / 64.0 {
+                        return None;
+                    }
                 }
                 self.assemble(set, fixed, state, ns, in_set, true);
                 fresh = false;
@@ -643,6 +656,7 @@ impl Model {
                 for &b in &set.bones {
                     ns.backup[b] = state[b];
                 }
+                alpha = (alpha * 2.0).min(1.0);
                 if lm > 0.0 && it > 1 {
                     lm = if lm <= 1e-6 { 0.0 } else { lm * 0.1 };
                 }
@@ -671,7 +685,7 @@ impl Model {
             self.solve_factored(plan, ns);
             let mut max_move: f64 = 0.0;
             for &b in &set.bones {
-                let (dt, dth) = (ns.delta[b].a, ns.delta[b].b);
+                let (dt, dth) = (ns.delta[b].a * alpha, ns.delta[b].b * alpha);
                 if !(dt.is_finite() && dth.is_finite()) {
                     return None;
                 }
