@@ -892,10 +892,6 @@ mod tests {
         }
     }
 
-    /// Warm-started frames, where the second Newton step is a chord step:
-    /// they reach the integrator's minimum from the same start, and a limb
-    /// bone's free twist about its own axis stays where it started (its
-    /// springs cannot hold it; the chord step must not turn it).
     /// Chains started far from their minimum (every chain bone turned by
     /// 30-60 degrees): Newton with its damping brings 16 of these 24 to rest
     /// by itself (a second run from there does not move them); halving the
@@ -945,6 +941,10 @@ mod tests {
         assert!(converged >= 15, "{converged} of {tries} badly started chains came to rest");
     }
 
+    /// Warm-started frames, where the second Newton step is a chord step:
+    /// they reach the integrator's minimum from the same start, and a limb
+    /// bone's free twist about its own axis stays where it started (its
+    /// springs cannot hold it; the chord step must not turn it).
     #[test]
     fn warm_newton_frames_reach_the_minimum_and_keep_free_twists() {
         let (take, cal) = model();
