@@ -333,43 +333,75 @@ fn scan_chunk(bytes: &[u8], start: usize, end: usize, col: &[usize; 10], ncols: 
             rows.push(row);
             continue;
         }
-        fields.clear();
-        let mut from = 0;
-        for comma in memchr::memchr_iter(b',', raw) {
-            fields.push(&raw[from..comma]);
-            from = comma + 1;
-        }
-        fields.push(&raw[from..]);
-        let mut row = Row {
-            line: lines.line as u32,
-            ncols: fields.len(),
-            frame: None,
-            label: (0, 0),
-            nums: [f64::NAN; 8],
-            bad: 0,
-            start: row_start,
-            end: row_start + raw.len(),
-        };
-        if fields.len() == ncols {
-            row.frame = parse_int(fields[col[0]]);
-            let label = trim(fields[col[2]]);
-            let label = if label.len() >= 2 && label[0] == b'"' && label[label.len() - 1] == b'"' {
-                &label[1..label.len() - 1]
-            } else {
-                label
-            };
-            let offset = label.as_ptr() as usize - bytes.as_ptr() as usize;
-            row.label = (offset, offset + label.len());
-            for (k, &(c, _)) in NUMERIC.iter().enumerate() {
-                match parse_float(fields[col[c]]) {
-                    Some(v) => row.nums[k] = v,
-                    None => row.bad |= 1 << k,
-                }
-            }
-        }
+        let row = scan_row_general(raw, &mut fields, col, ncols, row_start, lines.line as u32);
         rows.push(row);
     }
     out.lines = lines.line;
+}
+
+/// A row split at its commas and each field parsed the general way
+/// (`fields` is a reused buffer).
+fn scan_row_general<'a>(
+    raw: &'a [u8],
+    fields: &mut Vec<&'a [u8]>,
+    col: &[usize; 10],
+    ncols: usize,
+    row_start: usize,
+    line: u32,
+) -> Row {
+    fields.clear();
+    let mut from = 0;
+    for comma in memchr::memchr_iter(b',', raw) {
+        fields.push(&raw[from..comma]);
+        from = comma + 1;
+    }
+    fields.push(&raw[from..]);
+    let mut row = Row {
+        line,
+        ncols: fields.len(),
+        frame: None,
+        label: (0, 0),
+        nums: [f64::NAN; 8],
+        bad: 0,
+        start: row_start,
+        end: row_start + raw.len(),
+    };
+    if fields.len() == ncols {
+        row.frame = parse_int(fields[col[0]]);
+        row.label = label_range(raw, fields[col[2]], row_start);
+        for (k, &(c, _)) in NUMERIC.iter().enumerate() {
+            match parse_float(fields[col[c]]) {
+                Some(v) => row.nums[k] = v,
+                None => row.bad |= 1 << k,
+            }
+        }
+    }
+    row
+}
+
+/// The byte range in the file of a label field of `raw` (the row, starting
+/// at `row_start`): trimmed, and without the quotes around it.
+fn label_range(raw: &[u8], field: &[u8], row_start: usize) -> (usize, usize) {
+    let label = trim(field);
+    let label = if label.len() >= 2 && label[0] == b'"' && label[label.len() - 1] == b'"' {
+        &label[1..label.len() - 1]
+    } else {
+        label
+    };
+    let offset = row_start + (label.as_ptr() as usize - raw.as_ptr() as usize);
+    (offset, offset + label.len())
+}
+
+/// The digits `0-9` at `raw[i..]` as an integer, and the position after
+/// them (wrapping: the caller refuses a run too long for its type).
+#[inline]
+fn leading_digits(raw: &[u8], mut i: usize) -> (u64, usize) {
+    let mut n: u64 = 0;
+    while let Some(&d @ b'0'..=b'9') = raw.get(i) {
+        n = n.wrapping_mul(10).wrapping_add(u64::from(d - b'0'));
+        i += 1;
+    }
+    (n, i)
 }
 
 /// What a column holds, for [`scan_row_fast`].
@@ -432,29 +464,18 @@ fn scan_row_fast(raw: &[u8], roles: &[Role], row_start: usize, line: u32) -> Opt
                 i = next;
             }
             Role::Frame => {
-                let s = i;
-                let mut n: i64 = 0;
-                while let Some(&d @ b'0'..=b'9') = raw.get(i) {
-                    n = n * 10 + i64::from(d - b'0');
-                    i += 1;
-                }
-                if i == s || i - s > 18 {
+                let (n, end) = leading_digits(raw, i);
+                if end == i || end - i > 18 {
                     return None;
                 }
-                row.frame = Some(n);
+                row.frame = Some(n as i64);
+                i = end;
             }
             Role::Label | Role::Other => {
                 let s = i;
                 i += memchr::memchr(b',', &raw[i..]).unwrap_or(raw.len() - i);
                 if role == Role::Label {
-                    let label = trim(&raw[s..i]);
-                    let label = if label.len() >= 2 && label[0] == b'"' && label[label.len() - 1] == b'"' {
-                        &label[1..label.len() - 1]
-                    } else {
-                        label
-                    };
-                    let offset = row_start + (label.as_ptr() as usize - raw.as_ptr() as usize);
-                    row.label = (offset, offset + label.len());
+                    row.label = label_range(raw, &raw[s..i], row_start);
                 }
             }
         }
@@ -479,15 +500,11 @@ fn plain_decimal(raw: &[u8], mut i: usize) -> Option<(f64, usize)> {
     }
     let neg = raw[i] == b'-';
     i += usize::from(neg);
-    let s = i;
-    let mut m: u64 = 0;
-    while let Some(&d @ b'0'..=b'9') = raw.get(i) {
-        m = m * 10 + u64::from(d - b'0');
-        i += 1;
-    }
-    if i == s || i - s > 7 {
+    let (mut m, end) = leading_digits(raw, i);
+    if end == i || end - i > 7 {
         return None;
     }
+    i = end;
     let mut k = 0;
     if raw.get(i) == Some(&b'.') {
         i += 1;
@@ -735,34 +752,6 @@ mod tests {
 
     /// The exact decimal path gives what `str::parse` gives, bit for bit, and
     /// leaves everything else to it.
-    /// The general path of one row ([`scan_chunk`] without the fast path).
-    fn scan_row_general(
-        raw: &[u8],
-        col: &[usize; 10],
-        ncols: usize,
-    ) -> (Option<i64>, usize, [u64; 8], u8, (usize, usize)) {
-        let fields: Vec<&[u8]> = raw.split(|&b| b == b',').collect();
-        let mut nums = [f64::NAN.to_bits(); 8];
-        let mut bad = 0u8;
-        if fields.len() != ncols {
-            return (None, fields.len(), nums, bad, (0, 0));
-        }
-        let label = trim(fields[col[2]]);
-        let label = if label.len() >= 2 && label[0] == b'"' && label[label.len() - 1] == b'"' {
-            &label[1..label.len() - 1]
-        } else {
-            label
-        };
-        let offset = label.as_ptr() as usize - raw.as_ptr() as usize;
-        for (k, &(c, _)) in NUMERIC.iter().enumerate() {
-            match parse_float(fields[col[c]]) {
-                Some(v) => nums[k] = v.to_bits(),
-                None => bad |= 1 << k,
-            }
-        }
-        (parse_int(fields[col[0]]), fields.len(), nums, bad, (offset, offset + label.len()))
-    }
-
     #[test]
     fn plain_rows_parse_in_one_pass_as_the_general_path_parses_them() {
         let mut rng = crate::rng::Rng::new(11);
@@ -800,15 +789,17 @@ mod tests {
                         "nan",
                         "-",
                         "12345678.5",
+                        "1234567890123456789012345",
                         "1.2.3",
                         &format!("{x:.9}"),
                         &format!("{x}"),
                     ];
-                    fields[c] = odd[i % 10].to_string();
+                    fields[c] = odd[i % odd.len()].to_string();
                 }
                 let text = fields.join(",");
                 let raw = text.as_bytes();
-                let want = scan_row_general(raw, col, ncols);
+                let g = scan_row_general(raw, &mut Vec::new(), col, ncols, 0, 1);
+                let want = (g.frame, g.ncols, g.nums.map(f64::to_bits), g.bad, g.label);
                 total += 1;
                 if let Some(row) = scan_row_fast(raw, &roles, 0, 1) {
                     fast += 1;
@@ -826,6 +817,8 @@ mod tests {
             "1 ,0.5,a,1,2,3,1,0,0,0",
             "x,0.5,a,1,2,3,1,0,0,0",
             "1,0.5,a,1,2,3,1,0,0,0 ",
+            "12345678901234567890123,0.5,a,1,2,3,1,0,0,0",
+            "1,0.5,a,1,2,123456789012345678901234,1,0,0,0",
         ] {
             assert!(scan_row_fast(text.as_bytes(), &roles, 0, 1).is_none(), "{text}");
         }
