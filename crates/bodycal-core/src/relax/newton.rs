@@ -657,7 +657,7 @@ impl Model {
                     ns.backup[b] = state[b];
                 }
                 alpha = (alpha * 2.0).min(1.0);
-                if lm > 0.0 && it > 1 {
+                if lm > 0.0 {
                     lm = if lm <= 1e-6 { 0.0 } else { lm * 0.1 };
                 }
             }
