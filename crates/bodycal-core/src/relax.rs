@@ -557,21 +557,42 @@ impl Model {
             // under it (the geometric stiffness) matters; at full weight the
             // Newton matrix turns indefinite on bent chains, at half weight it
             // converges in about three iterations. The sensored skeleton has
-            // no such tension: plain Gauss-Newton. On failure: Gauss-Newton,
-            // then the seed's integrator, each from where this frame started.
+            // no such tension: plain Gauss-Newton. On failure: Gauss-Newton
+            // from where this frame started, then the seed's integrator from
+            // the state of the smallest residual force either reached.
+            //
+            // NOTE: where Newton fails, it fails near a balance it cannot
+            // close (a step that would shrink the residual further turns the
+            // chain by far). On the bench take's 4 such frames (of the chains)
+            // the integrator from the frame's start ran to its 1000-step cap
+            // and left a residual Σ|g|² 20-400 times larger than Newton's
+            // best; from Newton's best it stops after 2 steps.
             let geometric = if set.tensions.is_empty() { 0.0 } else { 0.5 };
             for &b in &set.bones {
                 scratch.start[b] = state[b];
             }
+            let mut best_merit = f64::INFINITY;
             for g in [geometric, 0.0] {
                 if let Some(n) = self.newton(set, plan, fixed, state, &mut scratch.newton, &scratch.points, g) {
                     return n;
+                }
+                let merit = scratch.newton.best(&set.bones, &mut scratch.best);
+                if merit < best_merit {
+                    best_merit = merit;
+                    for &b in &set.bones {
+                        scratch.best_kept[b] = scratch.best[b];
+                    }
                 }
                 for &b in &set.bones {
                     state[b] = scratch.start[b];
                 }
                 if g == 0.0 {
                     break;
+                }
+            }
+            if best_merit.is_finite() {
+                for &b in &set.bones {
+                    state[b] = scratch.best_kept[b];
                 }
             }
         }
@@ -1012,6 +1033,8 @@ impl Model {
             points,
             newton: newton::NewtonScratch::new(n),
             start: vec![Pose::IDENTITY; n],
+            best: vec![Pose::IDENTITY; n],
+            best_kept: vec![Pose::IDENTITY; n],
         }
     }
 
@@ -1176,6 +1199,9 @@ pub struct Scratch {
     newton: newton::NewtonScratch,
     /// A frame's starting state, for a solver's fallback.
     start: Vec<Pose>,
+    /// A failed Newton's best state, and the best of its attempts.
+    best: Vec<Pose>,
+    best_kept: Vec<Pose>,
 }
 
 #[cfg(test)]

@@ -254,7 +254,10 @@ pub struct NewtonScratch {
     /// eliminated right-hand side.
     dinv: Vec<Block>,
     h: Vec<V6>,
+    /// The state of the smallest residual force reached (every accepted
+    /// step's start), and that residual `Σ |g_b|²`.
     backup: Vec<Pose>,
+    backup_merit: f64,
     /// Each bone's rotation where `K` was last factorised.
     factored_r: Vec<crate::math::Quat>,
 }
@@ -275,8 +278,19 @@ impl NewtonScratch {
             dinv: vec![Block::ZERO; n],
             h: vec![V6::default(); n],
             backup: vec![Pose::IDENTITY; n],
+            backup_merit: f64::INFINITY,
             factored_r: vec![crate::math::Quat::IDENTITY; n],
         }
+    }
+
+    /// The residual `Σ |g_b|²` of the state with the smallest residual force
+    /// that the last [`Model::newton`] reached, and that state's poses of
+    /// `bones` into `state`.
+    pub(super) fn best(&self, bones: &[usize], state: &mut [Pose]) -> f64 {
+        for &b in bones {
+            state[b] = self.backup[b];
+        }
+        self.backup_merit
     }
 
     /// The force `f` at arm `a` on bone `j`, and its torque.
@@ -620,6 +634,7 @@ impl Model {
         let tol = self.opts.tolerance;
         let mut prev_move = f64::INFINITY;
         let mut merit_prev = f64::INFINITY;
+        ns.backup_merit = f64::INFINITY;
         let mut fresh = false;
         let mut rho = 1.0f64;
         // the chains' steps are damped after a bad one (Levenberg-Marquardt,
@@ -653,6 +668,7 @@ impl Model {
                 fresh = false;
             } else {
                 merit_prev = merit;
+                ns.backup_merit = merit;
                 for &b in &set.bones {
                     ns.backup[b] = state[b];
                 }
@@ -719,6 +735,20 @@ impl Model {
             prev_move = max_move;
         }
         None
+    }
+}
+
+impl Model {
+    /// The residual `Σ |g_b|²` of a spring set's forces and torques at
+    /// `state` (what [`Model::newton`] drives down).
+    #[cfg(test)]
+    pub(super) fn residual(&self, set: &Springs, plan: &Plan, fixed: &[Pose], state: &[Pose]) -> f64 {
+        let mut ns = NewtonScratch::new(self.bones.len());
+        for &(b, p) in &plan.order {
+            ns.slot_parent[b] = p;
+        }
+        self.assemble(set, fixed, state, &mut ns, &plan.in_set, false);
+        set.bones.iter().map(|&b| ns.g[b].norm_squared()).sum()
     }
 }
 
@@ -939,6 +969,55 @@ mod tests {
             }
         }
         assert!(converged >= 15, "{converged} of {tries} badly started chains came to rest");
+    }
+
+    /// Where Newton cannot bring a chain to rest, the seed's integrator
+    /// takes over from the state of the smallest residual force Newton
+    /// reached. Of the 7 such chains here, 5 then stop within a few steps
+    /// at a residual 100-10 000 times smaller than the integrator leaves from
+    /// where the frame started (which runs to its 1000-step cap); the other
+    /// 2 run to the cap either way.
+    #[test]
+    fn a_failed_newton_hands_its_best_state_to_the_integrator() {
+        let (take, cal) = model();
+        let m = Model::new(&cal, &RelaxOptions::default());
+        let mut rng = crate::rng::Rng::new(5);
+        let (mut failed, mut settled) = (0, 0);
+        for f in [30, 300, 700, 1100] {
+            let mut fixed = vec![Pose::IDENTITY; m.bone_count()];
+            m.fixed_state(&take, f, &mut fixed);
+            let mut relaxed = fixed.clone();
+            m.relax_frame(&fixed, &mut relaxed, &mut m.scratch());
+            for _ in 0..10 {
+                let mut start = relaxed.clone();
+                for ch in &m.chains {
+                    for &b in &ch.segs {
+                        let axis = Vec3::new(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5).normalize();
+                        let angle = (30.0 + 30.0 * rng.uniform()).to_radians();
+                        start[b].r = (quat_from_rotvec(axis * angle) * start[b].r).normalize();
+                    }
+                }
+                let mut scratch = m.scratch();
+                let fails = [0.5, 0.0].iter().all(|&g| {
+                    let mut s = start.clone();
+                    m.newton(&m.chain, &m.plans.1, &fixed, &mut s, &mut scratch.newton, &scratch.points, g).is_none()
+                });
+                if !fails {
+                    continue;
+                }
+                failed += 1;
+                let mut now = start.clone();
+                let steps_now = m.solve_set(&m.chain, &m.plans.1, &fixed, &mut now, &mut scratch);
+                let mut before = start.clone();
+                let steps_before = m.run(&m.chain, &fixed, &mut before, &mut scratch, None);
+                let (r_now, r_before) =
+                    (m.residual(&m.chain, &m.plans.1, &fixed, &now), m.residual(&m.chain, &m.plans.1, &fixed, &before));
+                assert!(steps_now <= steps_before, "{steps_now} steps against {steps_before}");
+                settled += usize::from(steps_now <= 10 && r_now * 100.0 < r_before);
+            }
+        }
+        assert!(failed >= 4, "only {failed} chains where Newton fails");
+        assert!(2 * settled >= failed, "{settled} of {failed} settled");
     }
 
     /// Warm-started frames, where the second Newton step is a chord step:
