@@ -22,6 +22,7 @@
 //! one-way coupling the seed uses for force (c)); a chain therefore cannot
 //! pull measured bones away from their data.
 
+mod lanes;
 mod newton;
 
 use crate::calibration::{Calibration, JointKind};
@@ -911,26 +912,37 @@ impl Model {
         });
         let ready = std::sync::Condvar::new();
         let lock = || shared.lock().expect("no relaxation panicked");
-        // claims the next chunk, relaxes it and files it; false when none is left
+        // claims the next two chunks (relaxed side by side, one in each
+        // SIMD lane), relaxes them and files them; false when none is left
         let produce = || -> bool {
-            let (c, (rows, st)) = {
+            let (c, first, mut second) = {
                 let mut sh = lock();
                 let c = sh.claimed;
                 if c == n_chunks {
                     return false;
                 }
-                sh.claimed += 1;
-                (c, sh.todo[c].take().expect("each chunk is claimed once"))
+                let n = (n_chunks - c).min(2);
+                sh.claimed += n;
+                let first = sh.todo[c].take().expect("each chunk is claimed once");
+                let second = if n == 2 { sh.todo[c + 1].take() } else { None };
+                (c, first, second)
             };
             let relaxed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                self.relax_sensored_chunk(take, c * chunk, rows, st)
+                let b = second.as_mut().map(|(rows, st)| ((c + 1) * chunk, &mut **rows, &mut **st));
+                self.relax_sensored_chunks(take, (c * chunk, &mut *first.0, &mut *first.1), b)
             }));
             if let Err(e) = relaxed {
                 lock().failed = true;
                 ready.notify_all();
                 std::panic::resume_unwind(e);
             }
-            lock().done[c] = Some((rows, st));
+            {
+                let mut sh = lock();
+                sh.done[c] = Some(first);
+                if let Some(r) = second {
+                    sh.done[c + 1] = Some(r);
+                }
+            }
             ready.notify_all();
             true
         };
@@ -960,26 +972,69 @@ impl Model {
     }
 
     /// Phase 1 of [`Model::relax_all`] on the frames of one chunk from
-    /// `start`: the sensored skeleton into `rows`, its steps and energy into
-    /// `stats` (the chains' bones are left for phase 2).
-    fn relax_sensored_chunk(&self, take: &Take, start: usize, rows: &mut [Pose], stats: &mut [FrameStats]) {
+    /// `start`, or of two side by side: the sensored skeleton into `rows`,
+    /// its steps and energy into `stats` (the chains' bones are left for
+    /// phase 2). Each chunk's frames come out as they would alone: the two
+    /// lanes of [`Model::newton_pair`] do the scalar solver's operations, and
+    /// a frame that leaves its common course is solved again by the scalar
+    /// solver.
+    fn relax_sensored_chunks(
+        &self,
+        take: &Take,
+        a: (usize, &mut [Pose], &mut [FrameStats]),
+        b: Option<(usize, &mut [Pose], &mut [FrameStats])>,
+    ) {
         let nb = self.bones.len().max(1);
         let mut scratch = self.scratch();
-        let mut fixed = vec![Pose::IDENTITY; nb];
-        let mut prev_fixed = vec![Pose::IDENTITY; nb];
-        let mut state = vec![Pose::IDENTITY; nb];
-        for (k, (row, st)) in rows.chunks_mut(nb).zip(stats.iter_mut()).enumerate() {
-            self.sensored_state(take, start + k, &mut fixed);
-            if k == 0 || !self.opts.warm_start {
-                state.copy_from_slice(&fixed);
-            } else {
-                self.warm_start_sensored(&prev_fixed, &fixed, &mut state);
+        let mut la = ChunkLane::new(nb, a);
+        let mut lb = b.map(|b| ChunkLane::new(nb, b));
+        let mut k = 0;
+        if let Some(lb) = lb.as_mut().filter(|_| self.lanes_apply()) {
+            let mut ls = lanes::LaneScratch::new(self);
+            while k < la.n.min(lb.n) {
+                for l in [&mut la, &mut *lb] {
+                    self.begin_frame(take, l, k);
+                    l.begin.copy_from_slice(&l.state);
+                }
+                let r =
+                    self.newton_pair([&la.fixed, &lb.fixed], [&mut la.state, &mut lb.state], &mut ls, &scratch.points);
+                for (l, r) in [&mut la, &mut *lb].into_iter().zip(r) {
+                    let steps = r.unwrap_or_else(|| {
+                        l.state.copy_from_slice(&l.begin);
+                        self.solve_set(&self.sensored, &self.plans.0, &l.fixed, &mut l.state, &mut scratch)
+                    });
+                    self.end_frame(l, k, steps);
+                }
+                k += 1;
             }
-            st.steps = self.solve_set(&self.sensored, &self.plans.0, &fixed, &mut state, &mut scratch);
-            st.energy = self.energy(&fixed, &state);
-            row.copy_from_slice(&state);
-            std::mem::swap(&mut fixed, &mut prev_fixed);
         }
+        for l in std::iter::once(&mut la).chain(lb.as_mut()) {
+            for k in k..l.n {
+                self.begin_frame(take, l, k);
+                let steps = self.solve_set(&self.sensored, &self.plans.0, &l.fixed, &mut l.state, &mut scratch);
+                self.end_frame(l, k, steps);
+            }
+        }
+    }
+
+    /// Frame `k` of a chunk: its fixed poses, and the start (cold at the
+    /// chunk's first frame, else warm).
+    fn begin_frame(&self, take: &Take, l: &mut ChunkLane, k: usize) {
+        self.sensored_state(take, l.start + k, &mut l.fixed);
+        if k == 0 || !self.opts.warm_start {
+            l.state.copy_from_slice(&l.fixed);
+        } else {
+            self.warm_start_sensored(&l.prev_fixed, &l.fixed, &mut l.state);
+        }
+    }
+
+    /// Files frame `k` of a chunk, relaxed in `steps`.
+    fn end_frame(&self, l: &mut ChunkLane, k: usize, steps: u32) {
+        let nb = self.bones.len().max(1);
+        l.stats[k].steps = steps;
+        l.stats[k].energy = self.energy(&l.fixed, &l.state);
+        l.rows[k * nb..(k + 1) * nb].copy_from_slice(&l.state);
+        std::mem::swap(&mut l.fixed, &mut l.prev_fixed);
     }
 
     /// Warm start (3.2.2): each bone takes the previous frame's converged
@@ -1187,6 +1242,27 @@ impl ChainPass {
             std::mem::swap(&mut self.fixed, &mut self.prev_fixed);
             progress(1);
         }
+    }
+}
+
+/// One chunk's frames in [`Model::relax_sensored_chunks`].
+struct ChunkLane<'a> {
+    start: usize,
+    rows: &'a mut [Pose],
+    stats: &'a mut [FrameStats],
+    n: usize,
+    fixed: Vec<Pose>,
+    prev_fixed: Vec<Pose>,
+    state: Vec<Pose>,
+    /// The frame's start, for the scalar solver.
+    begin: Vec<Pose>,
+}
+
+impl<'a> ChunkLane<'a> {
+    fn new(nb: usize, (start, rows, stats): (usize, &'a mut [Pose], &'a mut [FrameStats])) -> Self {
+        let n = stats.len();
+        let p = || vec![Pose::IDENTITY; nb];
+        ChunkLane { start, rows, stats, n, fixed: p(), prev_fixed: p(), state: p(), begin: p() }
     }
 }
 

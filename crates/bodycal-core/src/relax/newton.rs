@@ -804,13 +804,13 @@ impl Model {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use crate::calibration::calibrate;
     use crate::math::{quat_from_rotvec, Pose, Vec3};
     use crate::relax::{Model, RelaxOptions, Solver};
     use crate::simulate::{read_motions, simulate, NoiseLevel, SimulateOptions};
 
-    fn model() -> (crate::take::Take, crate::calibration::Calibration) {
+    pub(in crate::relax) fn model() -> (crate::take::Take, crate::calibration::Calibration) {
         let bvh = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/cmu/131_02.bvh");
         let motion = read_motions(&[bvh]).unwrap();
         let (take, _) =
