@@ -36,6 +36,23 @@ fn best<T>(n: usize, mut f: impl FnMut() -> T) -> (f64, T) {
     (best, out.expect("ran at least once"))
 }
 
+/// [`best`] of `f` on one thread and on `n`, the runs alternating (so that
+/// a drift of the machine's speed during the bench hits both alike).
+fn best_1_n<T: Send>(repeats: usize, n: usize, f: impl Fn() -> T + Sync) -> ((f64, T), (f64, T)) {
+    let (one, many) = (pool(1), pool(n));
+    let (mut b1, mut bn) = ((f64::INFINITY, None), (f64::INFINITY, None));
+    for _ in 0..repeats.max(1) {
+        for (p, b) in [(&one, &mut b1), (&many, &mut bn)] {
+            let (t, r) = p.install(|| best(1, &f));
+            if t < b.0 {
+                *b = (t, Some(r));
+            }
+        }
+    }
+    let out = |(t, r): (f64, Option<T>)| (t, r.expect("ran at least once"));
+    (out(b1), out(bn))
+}
+
 fn pool(n: usize) -> rayon::ThreadPool {
     rayon::ThreadPoolBuilder::new().num_threads(n).build().expect("thread pool")
 }
@@ -155,8 +172,7 @@ pub fn run(b: &Bench) -> anyhow::Result<()> {
     // step 1 of the seed, 1 and 2 threads
     let cal = calibrate(&read, &template, &Default::default())?;
     let (pairs, _) = cal.sensor_pairs();
-    let (t1_1, _) = pool(1).install(|| best(b.repeats * 3, || plain_step1(&read, &pairs)));
-    let (t1_n, _) = pool(cores).install(|| best(b.repeats * 3, || plain_step1(&read, &pairs)));
+    let ((t1_1, _), (t1_n, _)) = best_1_n(b.repeats * 3, cores, || plain_step1(&read, &pairs));
     push(
         &mut rows,
         &format!("step 1 of the seed: eqs. (1)-(6), {} joints", pairs.len()),
@@ -176,8 +192,7 @@ pub fn run(b: &Bench) -> anyhow::Result<()> {
     // relaxation over the whole take: Newton, 1 and n threads
     let prepared = pipeline::fill_missing(&cal.prepare(&read), &cal).0;
     let model = Model::new(&cal, &RelaxOptions::default());
-    let (tr_1, _) = pool(1).install(|| best(b.repeats, || model.relax_take(&prepared, &|_| {})));
-    let (tr_n, relaxed) = pool(cores).install(|| best(b.repeats, || model.relax_take(&prepared, &|_| {})));
+    let ((tr_1, _), (tr_n, relaxed)) = best_1_n(b.repeats, cores, || model.relax_take(&prepared, &|_| {}));
     let fps = |t: f64| format!("{:.0} frames/s", b.frames as f64 / t);
     push(&mut rows, "relaxation, Gauss-Newton, warm start (1 thread)", format!("{:.3} s", tr_1), fps(tr_1));
     push(
