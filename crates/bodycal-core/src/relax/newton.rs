@@ -621,6 +621,9 @@ impl Model {
         geometric: f64,
     ) -> Option<u32> {
         ns.geometric = geometric;
+        // (no best state yet: a call that returns before its first step
+        // leaves none for the caller)
+        ns.backup_merit = f64::INFINITY;
         if set.bones.is_empty() {
             return Some(0);
         }
@@ -634,7 +637,6 @@ impl Model {
         let tol = self.opts.tolerance;
         let mut prev_move = f64::INFINITY;
         let mut merit_prev = f64::INFINITY;
-        ns.backup_merit = f64::INFINITY;
         let mut fresh = false;
         let mut rho = 1.0f64;
         // the chains' steps are damped after a bad one (Levenberg-Marquardt,
@@ -1018,6 +1020,26 @@ pub(super) mod tests {
         }
         assert!(failed >= 4, "only {failed} chains where Newton fails");
         assert!(2 * settled >= failed, "{settled} of {failed} settled");
+    }
+
+    /// A call that returns before its first step leaves no best state (the
+    /// one of an earlier call, another frame's, must not be handed on).
+    #[test]
+    fn a_newton_call_without_a_step_leaves_no_best_state() {
+        let (take, cal) = model();
+        let m = Model::new(&cal, &RelaxOptions::default());
+        let mut fixed = vec![Pose::IDENTITY; m.bone_count()];
+        m.fixed_state(&take, 100, &mut fixed);
+        let mut scratch = m.scratch();
+        let mut state = fixed.clone();
+        m.newton(&m.chain, &m.plans.1, &fixed, &mut state, &mut scratch.newton, &scratch.points, 0.5);
+        let mut best = state.clone();
+        assert!(scratch.newton.best(&m.chain.bones, &mut best).is_finite());
+        let mut not_a_tree = m.plans.1.clone();
+        not_a_tree.is_tree = false;
+        let r = m.newton(&m.chain, &not_a_tree, &fixed, &mut state, &mut scratch.newton, &scratch.points, 0.5);
+        assert!(r.is_none());
+        assert_eq!(scratch.newton.best(&m.chain.bones, &mut best), f64::INFINITY);
     }
 
     /// Warm-started frames, where the second Newton step is a chord step:
