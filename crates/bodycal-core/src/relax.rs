@@ -566,7 +566,7 @@ impl Model {
             // close (a step that would shrink the residual further turns the
             // chain by far). On the bench take's 4 such frames (of the chains)
             // the integrator from the frame's start ran to its 1000-step cap
-            // and left a residual Σ|g|² 20-400 times larger than Newton's
+            // and left a residual Σ|g|² 20-570 times larger than Newton's
             // best; from Newton's best it stops after 2 steps.
             let geometric = if set.tensions.is_empty() { 0.0 } else { 0.5 };
             for &b in &set.bones {
