@@ -53,9 +53,11 @@ pub fn print_solve(sol: &Solution, truth: Option<&Truth>) {
         mm(r.ends_relaxed.mean())
     );
     eprintln!(
-        "relaxation: {:.1} steps per frame on average, {} at most; chains close to {} mm",
+        "relaxation: {:.1} steps per frame on average, {} at most (the chains {:.1}, {} at most); chains close to {} mm",
         r.steps_mean,
         r.steps_max,
+        r.chain_steps_mean,
+        r.chain_steps_max,
         mm(r.chain_gap_max)
     );
     if !r.filled.is_empty() {

@@ -64,6 +64,10 @@ pub struct SolveReport {
     pub ends_relaxed: EndErrors,
     pub steps_mean: f64,
     pub steps_max: u32,
+    /// The chains' steps per frame (the iterations of the solver that
+    /// finished them: Newton's, or the seed's integrator's after it).
+    pub chain_steps_mean: f64,
+    pub chain_steps_max: u32,
     pub energy_mean: f64,
     /// Samples filled from neighbouring frames before relaxing: (frame, sensor).
     pub filled: Vec<(usize, usize)>,
@@ -273,6 +277,8 @@ fn solve_prepared(mut take: Take, cal: Calibration, opts: &SolveOptions, progres
         ends_relaxed: mk(&ends_r),
         steps_mean: steps.iter().map(|&s| s as f64).sum::<f64>() / n,
         steps_max: steps.iter().copied().max().unwrap_or(0),
+        chain_steps_mean: stats.iter().map(|s| s.chain_steps as f64).sum::<f64>() / n,
+        chain_steps_max: stats.iter().map(|s| s.chain_steps).max().unwrap_or(0),
         energy_mean: stats.iter().map(|s| s.energy).sum::<f64>() / n,
         filled,
         frame_gap_fixed: fg_fixed,
@@ -550,6 +556,7 @@ fn to_json(cal: &Calibration, sol: Option<&Solution>) -> Value {
                 "dt": round(sol.model_dt, 9), "steps": r.steps, "tolerance": r.tolerance,
                 "warm_start": r.warm_start, "chunk": r.chunk,
                 "steps_mean": round(rep.steps_mean, 3), "steps_max": rep.steps_max,
+                "chain_steps_mean": round(rep.chain_steps_mean, 3), "chain_steps_max": rep.chain_steps_max,
                 "energy_mean": round(rep.energy_mean, 12),
                 "chain_gap_max": round(rep.chain_gap_max, 9),
             }),

@@ -82,6 +82,13 @@ fn realistic_multi_clip_take_meets_pinned_bounds_and_fig5() {
     let (c, e) = (sol.report.ends_unrelaxed.mean(), sol.report.ends_relaxed.mean());
     assert!(e < c, "Fig. 5e {:.2} mm not below Fig. 5c {:.2} mm", e / MM, c / MM);
     assert!(sol.report.chain_gap_max <= 2.0 * MM);
+    // the chains' steps: reported per frame and summed up in calibration.json
+    let r = &sol.report;
+    let chain_steps: Vec<u32> = sol.stats.iter().map(|s| s.chain_steps).collect();
+    assert_eq!(r.chain_steps_max, *chain_steps.iter().max().unwrap());
+    assert!(r.chain_steps_mean >= 1.0 && r.chain_steps_mean <= r.chain_steps_max as f64, "{}", r.chain_steps_mean);
+    let json = pipeline::calibration_json(&sol);
+    assert_eq!(json["relaxation"]["chain_steps_max"], r.chain_steps_max);
     // the neck's ends (placed by priors) come much closer than its length in
     // most frames: reported as folded; the spine's stay within 10 % of it
     let cal = &sol.calibration;
