@@ -289,6 +289,13 @@ struct Row {
     end: usize,
 }
 
+impl Row {
+    /// A row of `ncols` fields at `start` of `len` bytes, nothing parsed yet.
+    fn new(line: u32, ncols: usize, start: usize, len: usize) -> Row {
+        Row { line, ncols, frame: None, label: (0, 0), nums: [f64::NAN; 8], bad: 0, start, end: start + len }
+    }
+}
+
 #[derive(Default)]
 struct Chunk {
     rows: Vec<Row>,
@@ -356,16 +363,7 @@ fn scan_row_general<'a>(
         from = comma + 1;
     }
     fields.push(&raw[from..]);
-    let mut row = Row {
-        line,
-        ncols: fields.len(),
-        frame: None,
-        label: (0, 0),
-        nums: [f64::NAN; 8],
-        bad: 0,
-        start: row_start,
-        end: row_start + raw.len(),
-    };
+    let mut row = Row::new(line, fields.len(), row_start, raw.len());
     if fields.len() == ncols {
         row.frame = parse_int(fields[col[0]]);
         row.label = label_range(raw, fields[col[2]], row_start);
@@ -438,16 +436,7 @@ fn roles(col: &[usize; 10], ncols: usize) -> Vec<Role> {
 /// same values for such a row (the fast path only saves the search for the
 /// commas and the fields' trimming).
 fn scan_row_fast(raw: &[u8], roles: &[Role], row_start: usize, line: u32) -> Option<Row> {
-    let mut row = Row {
-        line,
-        ncols: roles.len(),
-        frame: None,
-        label: (0, 0),
-        nums: [f64::NAN; 8],
-        bad: 0,
-        start: row_start,
-        end: row_start + raw.len(),
-    };
+    let mut row = Row::new(line, roles.len(), row_start, raw.len());
     let mut i = 0;
     for (c, &role) in roles.iter().enumerate() {
         if c > 0 {

@@ -924,6 +924,35 @@ pub(super) mod tests {
         }
     }
 
+    /// Four frames' fixed poses, each with `tries` starts: the frame relaxed,
+    /// then every chain bone turned by 30-60 degrees about a random axis.
+    fn badly_started_chains(m: &Model, take: &crate::take::Take, tries: usize) -> Vec<(Vec<Pose>, Vec<Vec<Pose>>)> {
+        let mut rng = crate::rng::Rng::new(5);
+        let mut out = Vec::new();
+        for f in [30, 300, 700, 1100] {
+            let mut fixed = vec![Pose::IDENTITY; m.bone_count()];
+            m.fixed_state(take, f, &mut fixed);
+            let mut relaxed = fixed.clone();
+            m.relax_frame(&fixed, &mut relaxed, &mut m.scratch());
+            let starts = (0..tries)
+                .map(|_| {
+                    let mut state = relaxed.clone();
+                    for ch in &m.chains {
+                        for &b in &ch.segs {
+                            let axis =
+                                Vec3::new(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5).normalize();
+                            let angle = (30.0 + 30.0 * rng.uniform()).to_radians();
+                            state[b].r = (quat_from_rotvec(axis * angle) * state[b].r).normalize();
+                        }
+                    }
+                    state
+                })
+                .collect();
+            out.push((fixed, starts));
+        }
+        out
+    }
+
     /// Chains started far from their minimum (every chain bone turned by
     /// 30-60 degrees): Newton with its damping brings 16 of these 24 to rest
     /// by itself (a second run from there does not move them); halving the
@@ -932,23 +961,10 @@ pub(super) mod tests {
     fn damped_newton_brings_badly_started_chains_to_rest() {
         let (take, cal) = model();
         let m = Model::new(&cal, &RelaxOptions::default());
-        let mut rng = crate::rng::Rng::new(5);
         let mut converged = 0;
         let mut tries = 0;
-        for f in [30, 300, 700, 1100] {
-            let mut fixed = vec![Pose::IDENTITY; m.bone_count()];
-            m.fixed_state(&take, f, &mut fixed);
-            let mut relaxed = fixed.clone();
-            m.relax_frame(&fixed, &mut relaxed, &mut m.scratch());
-            for _ in 0..6 {
-                let mut state = relaxed.clone();
-                for ch in &m.chains {
-                    for &b in &ch.segs {
-                        let axis = Vec3::new(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5).normalize();
-                        let angle = (30.0 + 30.0 * rng.uniform()).to_radians();
-                        state[b].r = (quat_from_rotvec(axis * angle) * state[b].r).normalize();
-                    }
-                }
+        for (fixed, starts) in badly_started_chains(&m, &take, 6) {
+            for mut state in starts {
                 let mut scratch = m.scratch();
                 tries += 1;
                 if let Some(n) =
@@ -983,22 +999,9 @@ pub(super) mod tests {
     fn a_failed_newton_hands_its_best_state_to_the_integrator() {
         let (take, cal) = model();
         let m = Model::new(&cal, &RelaxOptions::default());
-        let mut rng = crate::rng::Rng::new(5);
         let (mut failed, mut settled) = (0, 0);
-        for f in [30, 300, 700, 1100] {
-            let mut fixed = vec![Pose::IDENTITY; m.bone_count()];
-            m.fixed_state(&take, f, &mut fixed);
-            let mut relaxed = fixed.clone();
-            m.relax_frame(&fixed, &mut relaxed, &mut m.scratch());
-            for _ in 0..10 {
-                let mut start = relaxed.clone();
-                for ch in &m.chains {
-                    for &b in &ch.segs {
-                        let axis = Vec3::new(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5).normalize();
-                        let angle = (30.0 + 30.0 * rng.uniform()).to_radians();
-                        start[b].r = (quat_from_rotvec(axis * angle) * start[b].r).normalize();
-                    }
-                }
+        for (fixed, starts) in badly_started_chains(&m, &take, 10) {
+            for start in starts {
                 let mut scratch = m.scratch();
                 let fails = [0.5, 0.0].iter().all(|&g| {
                     let mut s = start.clone();
