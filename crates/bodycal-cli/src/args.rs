@@ -330,7 +330,7 @@ pub enum JointFitArg {
     Squares,
 }
 
-impl From<JointFitArg> for bodycal_core::calibration::JointFit {
+impl From<JointFitArg> for bodycal_core::calibrate::JointFit {
     fn from(a: JointFitArg) -> Self {
         match a {
             JointFitArg::Lengths => Self::Lengths,

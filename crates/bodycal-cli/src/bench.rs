@@ -3,15 +3,16 @@
 
 use crate::demo;
 use anyhow::Context;
-use bodycal_core::bvh_read::BvhMotion;
-use bodycal_core::calibration::calibrate;
-use bodycal_core::lstsq::{self, FrameSelection, Spectrum};
-use bodycal_core::math::Pose;
-use bodycal_core::pipeline::{self, NoProgress, SolveOptions};
+use bodycal_core::analysis::simulate::{simulate, NoiseLevel, SimulateOptions, CMU_UNIT};
+use bodycal_core::calibrate::calibrate;
+use bodycal_core::calibrate::lstsq::{self, FrameSelection, Spectrum};
+use bodycal_core::io::bvh::BvhMotion;
+use bodycal_core::io::{read_take, ReadOptions};
+use bodycal_core::maths::Pose;
 use bodycal_core::relax::{Model, RelaxOptions, Solver};
-use bodycal_core::simulate::{simulate, NoiseLevel, SimulateOptions, CMU_UNIT};
-use bodycal_core::take::{read_take, ReadOptions, Take};
-use bodycal_core::template::Template;
+use bodycal_core::solve::{self, NoProgress, SolveOptions};
+use bodycal_core::subject::template::Template;
+use bodycal_core::take::Take;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
@@ -153,7 +154,7 @@ pub fn run(b: &Bench) -> anyhow::Result<()> {
     println!("machine: {}, {cores} cores\n", cpu_model());
     let take = take(b.frames)?;
     let csv = b.dir.join("take.csv");
-    bodycal_core::take_csv::write_csv(&take, &csv)?;
+    bodycal_core::io::csv::write_csv(&take, &csv)?;
     let mb = std::fs::metadata(&csv)?.len() as f64 / 1e6;
     let in_memory_mb = (take.frames * take.n_sensors() * 12 * 8) as f64 / 1e6;
     let template = Template::default_template();
@@ -190,7 +191,7 @@ pub fn run(b: &Bench) -> anyhow::Result<()> {
     );
 
     // relaxation over the whole take: Newton, 1 and n threads
-    let prepared = pipeline::fill_missing(&cal.prepare(&read), &cal).0;
+    let prepared = solve::fill_missing(&cal.prepare(&read), &cal).0;
     let model = Model::new(&cal, &RelaxOptions::default());
     let ((tr_1, _), (tr_n, relaxed)) = best_1_n(b.repeats, cores, || model.relax_take(&prepared, &|_| {}));
     let fps = |t: f64| format!("{:.0} frames/s", b.frames as f64 / t);
@@ -288,9 +289,9 @@ pub fn run(b: &Bench) -> anyhow::Result<()> {
 
     // writing the outputs
     let opts = SolveOptions::default();
-    let sol = pool(cores).install(|| pipeline::solve_calibrated(&read, cal.clone(), &opts, &NoProgress))?;
+    let sol = pool(cores).install(|| solve::solve_calibrated(&read, cal.clone(), &opts, &NoProgress))?;
     let out = b.dir.join("out");
-    let (t_write, written) = best(b.repeats, || pipeline::write_outputs(&sol, &out));
+    let (t_write, written) = best(b.repeats, || solve::write_outputs(&sol, &out));
     let sizes: Vec<String> = written?
         .iter()
         .map(|p| {

@@ -2,8 +2,8 @@
 //! (data/cmu/, CMU terms in data/cmu/NOTICE.txt), simulated with realistic
 //! noise and seed 1.
 
-use bodycal_core::bvh_read::BvhMotion;
-use bodycal_core::simulate::{simulate, NoiseLevel, SimulateOptions, Truth, CMU_UNIT};
+use bodycal_core::analysis::simulate::{simulate, NoiseLevel, SimulateOptions, Truth, CMU_UNIT};
+use bodycal_core::io::bvh::BvhMotion;
 use bodycal_core::take::Take;
 
 const CLIPS: [(&str, &str); 3] = [

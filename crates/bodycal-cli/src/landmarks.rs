@@ -1,11 +1,11 @@
 //! `bodycal-rs landmarks`: functional joint centres against the anatomical
-//! landmarks of a C3D recording (`bodycal_core::landmarks`), as markdown.
+//! landmarks of a C3D recording (`bodycal_core::analysis::landmarks`), as markdown.
 
 use crate::{args, parse_up, read_options, set_threads, Res};
 use anyhow::anyhow;
-use bodycal_core::calibration::CalibrateOptions;
-use bodycal_core::landmarks::{check_file, CheckOptions, FileCheck, LandmarkPair};
-use bodycal_core::template::Template;
+use bodycal_core::analysis::landmarks::{check_file, CheckOptions, FileCheck, LandmarkPair};
+use bodycal_core::calibrate::CalibrateOptions;
+use bodycal_core::subject::template::Template;
 
 pub fn run(a: args::LandmarksArgs) -> Res<()> {
     set_threads(a.threads)?;

@@ -10,14 +10,15 @@ mod summary;
 
 use anyhow::{anyhow, Context};
 use args::{Cli, Command};
-use bodycal_core::bvh::BvhUnits;
-use bodycal_core::calibration::CalibrateOptions;
-use bodycal_core::math::Vec3;
-use bodycal_core::pipeline::{self, Progress, SolveOptions};
+use bodycal_core::analysis::simulate::{self, NoiseLevel, SimulateOptions};
+use bodycal_core::calibrate::CalibrateOptions;
+use bodycal_core::export::bvh::BvhUnits;
+use bodycal_core::io::{read_take, ReadOptions};
+use bodycal_core::maths::Vec3;
 use bodycal_core::relax::RelaxOptions;
-use bodycal_core::simulate::{self, NoiseLevel, SimulateOptions};
-use bodycal_core::take::{read_take, ReadOptions, Take, Units};
-use bodycal_core::template::Template;
+use bodycal_core::solve::{self, Progress, SolveOptions};
+use bodycal_core::subject::template::Template;
+use bodycal_core::take::{Take, Units};
 use bodycal_core::Error;
 use clap::Parser;
 use std::process::ExitCode;
@@ -72,12 +73,12 @@ fn run(cli: Cli) -> Res<()> {
         Command::Simulate(a) => simulate_cmd(a),
         Command::Template(a) => match &a.auto {
             None => {
-                print!("{}", bodycal_core::template::DEFAULT_TOML);
+                print!("{}", bodycal_core::subject::template::DEFAULT_TOML);
                 Ok(())
             }
             Some(path) => {
                 let take = read_take(path, &ReadOptions { units: units(a.units), fps: None })?;
-                let (_, text) = bodycal_core::topology::auto_template(&take, parse_up(&a.up)?)?;
+                let (_, text) = bodycal_core::calibrate::topology::auto_template(&take, parse_up(&a.up)?)?;
                 print!("{text}");
                 Ok(())
             }
@@ -121,7 +122,7 @@ fn units(u: args::UnitsArg) -> Units {
 }
 
 fn parse_up(s: &str) -> anyhow::Result<Vec3> {
-    bodycal_core::template::parse_axis(s)
+    bodycal_core::subject::template::parse_axis(s)
         .ok_or_else(|| anyhow!("--up {:?}: expected one of +x -x +y -y +z -z", s.trim()))
 }
 
@@ -165,7 +166,7 @@ fn read_input(path: &std::path::Path, input: &args::InputArgs) -> Res<Take> {
     let opts = read_options(&input.read)?;
     // C3D markers become sensors through the template's clusters
     let template = load_template(&input.template)?;
-    Ok(bodycal_core::recording::read_recording(path, &opts, &template, input.read.column_map.as_deref())?.0)
+    Ok(bodycal_core::io::read_recording(path, &opts, &template, input.read.column_map.as_deref())?.0)
 }
 
 fn calibrate_options(input: &args::InputArgs, s: &args::Step1Args) -> Res<CalibrateOptions> {
@@ -213,16 +214,16 @@ fn solve(a: args::SolveArgs) -> Res<()> {
             args::BvhUnitsArg::M => BvhUnits::Metres,
             args::BvhUnitsArg::Cm => BvhUnits::Centimetres,
         },
-        character: bodycal_core::character::CharacterOptions {
+        character: bodycal_core::export::character::CharacterOptions {
             character: match a.character.as_str() {
-                "default" => bodycal_core::character::Character::Default,
-                "none" => bodycal_core::character::Character::None,
-                path => bodycal_core::character::Character::File(path.into()),
+                "default" => bodycal_core::export::character::Character::Default,
+                "none" => bodycal_core::export::character::Character::None,
+                path => bodycal_core::export::character::Character::File(path.into()),
             },
             map: a.map.clone(),
             up: parse_up(&a.input.up)?,
         },
-        report: bodycal_core::report::ReportOptions { frame: a.report_frame, skip: false },
+        report: bodycal_core::export::report::ReportOptions { frame: a.report_frame, skip: false },
     };
     if !(opts.relax.tolerance >= 0.0) || !(a.spring > 0.0) || !(a.anchor >= 0.0) {
         return Err(anyhow!("--tolerance, --spring and --anchor must be positive numbers").into());
@@ -257,11 +258,11 @@ fn solve(a: args::SolveArgs) -> Res<()> {
         opts.character.up = Vec3::Y;
     }
     // a bad character or bone map is an input error before anything is solved or written
-    bodycal_core::character::check(&opts.character, &template)?;
+    bodycal_core::export::character::check(&opts.character, &template)?;
     let t_read = t0.elapsed();
     let mut auto_text = None;
     let template = if is_auto(&a.input.template) {
-        let (t, text) = bodycal_core::topology::auto_template(&take, opts.calibrate.up)?;
+        let (t, text) = bodycal_core::calibrate::topology::auto_template(&take, opts.calibrate.up)?;
         auto_text = Some(text);
         t
     } else {
@@ -273,21 +274,21 @@ fn solve(a: args::SolveArgs) -> Res<()> {
     let demo_take = truth.as_ref().map(|_| take.clone());
     let sol = match &a.subject {
         Some(path) => {
-            let cal = bodycal_core::subject::read(path, &take)?;
-            pipeline::solve_calibrated_owned(take, cal, &opts, &reporter)?
+            let cal = bodycal_core::subject::file::read(path, &take)?;
+            solve::solve_calibrated_owned(take, cal, &opts, &reporter)?
         }
-        None => pipeline::solve_owned(take, &template, &opts, &reporter)?,
+        None => solve::solve_owned(take, &template, &opts, &reporter)?,
     };
     let t_solve = t0.elapsed();
     reporter.begin("writing", 1);
-    let mut written = pipeline::write_outputs(&sol, &a.out)?;
+    let mut written = solve::write_outputs(&sol, &a.out)?;
     if let Some(text) = &auto_text {
         let p = a.out.join("template.toml");
-        bodycal_core::util::write_atomic(&p, text.as_bytes())?;
+        bodycal_core::io::fs::write_atomic(&p, text.as_bytes())?;
         written.push(p);
     }
     if let (Some(truth), Some(take)) = (&truth, &demo_take) {
-        bodycal_core::take_csv::write_csv(take, &a.out.join("take.csv"))?;
+        bodycal_core::io::csv::write_csv(take, &a.out.join("take.csv"))?;
         truth.write(&a.out.join("truth.json"))?;
     }
     reporter.advance(1);
@@ -331,16 +332,16 @@ fn calibrate(a: args::CalibrateArgs) -> Res<()> {
     let take = read_input(&a.take, &a.input)?;
     warn_all(&take, a.input.quiet);
     let template = if is_auto(&a.input.template) {
-        bodycal_core::topology::auto_template(&take, parse_up(&a.input.up)?)?.0
+        bodycal_core::calibrate::topology::auto_template(&take, parse_up(&a.input.up)?)?.0
     } else {
         load_template(&a.input.template)?
     };
-    let cal = bodycal_core::calibration::calibrate(&take, &template, &calibrate_options(&a.input, &a.step1)?)?;
-    let text = serde_json::to_string_pretty(&pipeline::subject_json(&cal)).context("serialising the subject")?;
+    let cal = bodycal_core::calibrate::calibrate(&take, &template, &calibrate_options(&a.input, &a.step1)?)?;
+    let text = serde_json::to_string_pretty(&solve::subject_json(&cal)).context("serialising the subject")?;
     if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }
-    bodycal_core::util::write_atomic(&a.out, text.as_bytes())?;
+    bodycal_core::io::fs::write_atomic(&a.out, text.as_bytes())?;
     for w in &cal.warnings {
         eprintln!("bodycal-rs: warning: {w}");
     }
@@ -370,8 +371,8 @@ fn simulate_cmd(a: args::SimulateArgs) -> Res<()> {
     let (take, truth) = simulate::simulate(&motion, &opts)?;
     let ext = a.out.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     match ext.as_str() {
-        "csv" => bodycal_core::take_csv::write_csv(&take, &a.out)?,
-        "npz" => bodycal_core::npz::write_npz(&take, &a.out)?,
+        "csv" => bodycal_core::io::csv::write_csv(&take, &a.out)?,
+        "npz" => bodycal_core::io::npz::write_npz(&take, &a.out)?,
         _ => return Err(anyhow!("--out {}: expected a .csv or .npz file name", a.out.display()).into()),
     }
     truth.write(&a.truth)?;
@@ -394,7 +395,7 @@ fn simulate_cmd(a: args::SimulateArgs) -> Res<()> {
 fn eval(a: args::EvalArgs) -> Res<()> {
     set_threads(a.threads)?;
     let motion = if a.bvh.is_empty() { demo::motion()? } else { simulate::read_motions(&a.bvh)? };
-    let motion = bodycal_core::bvh_read::BvhMotion::concat(vec![motion; a.repeat.max(1)])?;
+    let motion = bodycal_core::io::bvh::BvhMotion::concat(vec![motion; a.repeat.max(1)])?;
     let template = Template::default_template();
     for level in &a.noise {
         let noise = match level {
@@ -408,24 +409,24 @@ fn eval(a: args::EvalArgs) -> Res<()> {
         )?;
         let opts = SolveOptions {
             relax: RelaxOptions { steps: a.steps, tolerance: a.tolerance * 1e-3, ..Default::default() },
-            calibrate: bodycal_core::calibration::CalibrateOptions {
+            calibrate: bodycal_core::calibrate::CalibrateOptions {
                 joint_fit: a.joint_fit.into(),
                 ..Default::default()
             },
             ..Default::default()
         };
         let t0 = Instant::now();
-        let sol = pipeline::solve(&take, &template, &opts, &pipeline::NoProgress)?;
+        let sol = solve::solve(&take, &template, &opts, &solve::NoProgress)?;
         let dt = t0.elapsed().as_secs_f64();
         // the seed's plain step 1: pseudo-inverse of eq. (6), nothing else
-        let plain = bodycal_core::calibration::CalibrateOptions {
+        let plain = bodycal_core::calibrate::CalibrateOptions {
             classify: false,
             robust: false,
             soft_tissue: false,
-            joint_fit: bodycal_core::calibration::JointFit::Squares,
+            joint_fit: bodycal_core::calibrate::JointFit::Squares,
             ..Default::default()
         };
-        let plain = bodycal_core::calibration::calibrate(&take, &template, &plain)?;
+        let plain = bodycal_core::calibrate::calibrate(&take, &template, &plain)?;
         summary::print_eval(noise.name(), &take, &plain, &sol, &truth, dt);
     }
     Ok(())
@@ -434,7 +435,7 @@ fn eval(a: args::EvalArgs) -> Res<()> {
 fn info(a: args::InfoArgs) -> Res<()> {
     let template = load_template(&a.template)?;
     let opts = read_options(&a.read)?;
-    let (take, rec) = bodycal_core::recording::read_recording(&a.take, &opts, &template, a.read.column_map.as_deref())?;
+    let (take, rec) = bodycal_core::io::read_recording(&a.take, &opts, &template, a.read.column_map.as_deref())?;
     summary::print_info(&take);
     summary::print_recording(&rec);
     Ok(())

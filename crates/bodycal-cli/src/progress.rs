@@ -1,7 +1,7 @@
 //! Progress on stderr: indicatif bars on a terminal, or one JSON object per
 //! line (`--progress json`) for GUIs and pipelines.
 
-use bodycal_core::pipeline::Progress;
+use bodycal_core::solve::Progress;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::{IsTerminal, Write};
 use std::sync::Mutex;

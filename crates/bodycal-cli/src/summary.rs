@@ -1,9 +1,9 @@
 //! The human summary on stderr.
 
-use bodycal_core::calibration::Calibration;
-use bodycal_core::pipeline::Solution;
-use bodycal_core::score;
-use bodycal_core::simulate::Truth;
+use bodycal_core::analysis::score;
+use bodycal_core::analysis::simulate::Truth;
+use bodycal_core::calibrate::Calibration;
+use bodycal_core::solve::Solution;
 use bodycal_core::take::Take;
 
 fn mm(x: f64) -> String {
@@ -87,10 +87,10 @@ pub fn print_info(take: &Take) {
     } else {
         println!("units: plausible for metres");
     }
-    let opts = bodycal_core::robust::RobustOptions::default();
+    let opts = bodycal_core::calibrate::robust::RobustOptions::default();
     let ns = take.n_sensors();
     let found: Vec<(Vec<usize>, Vec<usize>)> =
-        (0..ns).map(|s| bodycal_core::robust::jumps_and_steps(take, s, &opts)).collect();
+        (0..ns).map(|s| bodycal_core::calibrate::robust::jumps_and_steps(take, s, &opts)).collect();
     // a step of most sensors within a frame of each other is the whole body
     // jumping: a cut in the take (spliced clips, a lost synchronisation)
     let mut cuts: Vec<usize> = Vec::new();
@@ -201,13 +201,13 @@ pub fn print_eval(level: &str, take: &Take, plain: &Calibration, sol: &Solution,
 }
 
 /// What a C3D or tracker recording added to the take.
-pub fn print_recording(rec: &bodycal_core::recording::RecordingInfo) {
+pub fn print_recording(rec: &bodycal_core::io::RecordingInfo) {
     if let Some(m) = &rec.markers {
         println!("markers ({}, {:.2} Hz): {}", m.labels.len(), m.rate, m.labels.join(", "));
     }
     for c in &rec.clusters {
         let mut r: Vec<f64> = c.residuals.iter().copied().filter(|x| x.is_finite()).collect();
-        let med = bodycal_core::calibration::quantile(&mut r, 0.5);
+        let med = bodycal_core::maths::stats::quantile(&mut r, 0.5);
         println!(
             "cluster {} ({}): rms fit residual {:.2} mm (median), {} frames with every marker, {} with fewer than 3",
             c.segment,

@@ -3,14 +3,15 @@
 //! and writing the BVH. `cargo bench -p bodycal-core`; `bodycal-rs bench`
 //! prints the whole pipeline in one table beside numpy.
 
-use bodycal_core::bvh_read::BvhMotion;
-use bodycal_core::calibration::calibrate;
-use bodycal_core::lstsq::{self, FrameSelection, Spectrum};
-use bodycal_core::pipeline;
+use bodycal_core::analysis::simulate::{read_motions, simulate, NoiseLevel, SimulateOptions};
+use bodycal_core::calibrate::calibrate;
+use bodycal_core::calibrate::lstsq::{self, FrameSelection, Spectrum};
+use bodycal_core::io::bvh::BvhMotion;
+use bodycal_core::io::ReadOptions;
 use bodycal_core::relax::{Model, RelaxOptions, Solver};
-use bodycal_core::simulate::{read_motions, simulate, NoiseLevel, SimulateOptions};
-use bodycal_core::take::{ReadOptions, Take};
-use bodycal_core::template::Template;
+use bodycal_core::solve as pipeline;
+use bodycal_core::subject::template::Template;
+use bodycal_core::take::Take;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use std::path::PathBuf;
 
@@ -60,18 +61,18 @@ fn benches(c: &mut Criterion) {
     let dir = std::env::temp_dir().join(format!("bodycal-criterion-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let csv = dir.join("take.csv");
-    bodycal_core::take_csv::write_csv(&take, &csv).unwrap();
+    bodycal_core::io::csv::write_csv(&take, &csv).unwrap();
     let bytes = std::fs::read(&csv).unwrap();
     let mut g = c.benchmark_group("io");
     g.throughput(Throughput::Bytes(bytes.len() as u64));
     g.sample_size(10);
     g.bench_function("read_take_csv", |b| {
-        b.iter(|| bodycal_core::take_csv::parse_csv(&bytes, "take.csv", &ReadOptions::default()).unwrap())
+        b.iter(|| bodycal_core::io::csv::parse_csv(&bytes, "take.csv", &ReadOptions::default()).unwrap())
     });
     let sol = pipeline::solve_calibrated(&take, cal.clone(), &Default::default(), &pipeline::NoProgress).unwrap();
     g.throughput(Throughput::Elements(FRAMES as u64));
     g.bench_function("render_bvh", |b| {
-        b.iter(|| bodycal_core::bvh::render(&sol.calibration, &sol.joined, sol.fps, Default::default()).len())
+        b.iter(|| bodycal_core::export::bvh::render(&sol.calibration, &sol.joined, sol.fps, Default::default()).len())
     });
     g.finish();
     let _ = std::fs::remove_dir_all(&dir);

@@ -1,44 +1,23 @@
 //! bodycal-core: automatic body calibration for motion capture.
 //!
-//! The seed's steps, one module each: [`lstsq`] (sensor-to-joint vectors,
-//! seed eqs. 1-7), [`relax`] (spring model, eqs. 8-19), [`connect`] (joining
-//! and joint angles, 3.2.4) and the writers ([`bvh`]). Inputs: [`take`]
-//! (+ [`take_csv`], [`npz`]), [`template`]; test data: [`simulate`] from
-//! real BVH motions read by [`bvh_read`].
+//! The folders follow the method (Kondoh, Saito and Nakajima): [`io`] reads
+//! takes and recordings, [`calibrate`] is step 1 (sensor-to-joint vectors,
+//! seed eqs. 1-7), [`relax`] step 2 (the spring model, eqs. 8-19), [`solve`]
+//! the whole-take solve with the joining of 3.2.4, [`export`] the outputs
+//! (BVH, calibration JSON, glTF character of section 4, report), and
+//! [`analysis`] what is measured about a solve (bootstrap, landmarks,
+//! scoring, simulation). [`subject`] is the calibrated person, [`take`] a
+//! recording in memory, [`maths`] the shared numerics.
 
-pub mod bootstrap;
-pub mod bvh;
-pub mod bvh_read;
-pub mod c3d;
-pub mod calibration;
-pub mod character;
-pub mod cluster;
-pub mod connect;
+pub mod analysis;
+pub mod calibrate;
 pub mod error;
 pub mod export;
-pub mod gltf_out;
-pub mod landmarks;
-pub mod lstsq;
-pub mod math;
-pub mod mesh;
-pub mod npz;
-pub mod pipeline;
-pub mod recording;
+pub mod io;
+pub mod maths;
 pub mod relax;
-pub mod report;
-pub mod rig_map;
-pub mod rng;
-pub mod robust;
-pub mod score;
-pub mod simulate;
-pub mod sta;
+pub mod solve;
 pub mod subject;
-pub mod svg;
 pub mod take;
-pub mod take_csv;
-pub mod template;
-pub mod topology;
-pub mod tracker;
-pub mod util;
 
 pub use error::{Error, Result};

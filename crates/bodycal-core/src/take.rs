@@ -5,9 +5,8 @@
 //! A missing sample is NaN in every component.
 
 use crate::error::{did_you_mean, Error, Result};
-use crate::math::{Mat3, Quat, Vec3};
+use crate::maths::{Mat3, Quat, Vec3};
 use rayon::prelude::*;
-use std::path::Path;
 
 /// Length units of an input file.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -46,15 +45,6 @@ impl Units {
             _ => None,
         }
     }
-}
-
-/// How to read a take file.
-#[derive(Clone, Debug, Default)]
-pub struct ReadOptions {
-    /// Units of the file's positions (default metres).
-    pub units: Units,
-    /// Frame rate overriding the one in (or derived from) the file.
-    pub fps: Option<f64>,
 }
 
 /// A take in memory.
@@ -331,28 +321,18 @@ fn quat_to_mat(q: &[f64; 4]) -> QuatSample {
     QuatSample::Valid(Mat3::from_quat(quat))
 }
 
-/// Reads a take, choosing the format by extension (`.csv`, `.npz`).
-pub fn read_take(path: &Path, opts: &ReadOptions) -> Result<Take> {
-    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default();
-    match ext.as_str() {
-        "csv" => crate::take_csv::read_csv(path, opts),
-        "npz" => crate::npz::read_npz(path, opts),
-        _ => Err(Error::take(path.display().to_string(), "unknown take format (expected a .csv or .npz file)")),
-    }
-}
-
 /// `r` made exactly orthonormal through its quaternion (NaN stays NaN).
 fn orthonormal(r: Mat3) -> Mat3 {
     if r.is_nan() {
         r
     } else {
-        Mat3::from_quat(crate::math::quat_from_mat(&r))
+        Mat3::from_quat(crate::maths::quat_from_mat(&r))
     }
 }
 
 /// The quaternion `(w, x, y, z)` of a rotation matrix, `w >= 0`.
 pub fn mat_to_wxyz(m: &Mat3) -> [f64; 4] {
-    let q = crate::math::quat_from_mat(m);
+    let q = crate::maths::quat_from_mat(m);
     [q.w, q.x, q.y, q.z]
 }
 
@@ -379,7 +359,7 @@ impl Take {
         if spreads.is_empty() {
             return None;
         }
-        let med = crate::calibration::quantile(&mut spreads, 0.5);
+        let med = crate::maths::stats::quantile(&mut spreads, 0.5);
         let guess = |s: f64| -> &'static str {
             if (20.0..300.0).contains(&s) {
                 "centimetres (--units cm)"

@@ -4,12 +4,12 @@
 
 mod common;
 
-use bodycal_core::character::{self, Character, CharacterOptions, CharacterReport, LIMBS};
-use bodycal_core::math::{Quat, Vec3};
-use bodycal_core::mesh;
-use bodycal_core::pipeline::{self, NoProgress, Solution, SolveOptions};
-use bodycal_core::simulate::NoiseLevel;
-use bodycal_core::template::Template;
+use bodycal_core::analysis::simulate::NoiseLevel;
+use bodycal_core::export::character::mesh;
+use bodycal_core::export::character::{self, Character, CharacterOptions, CharacterReport, LIMBS};
+use bodycal_core::maths::{Quat, Vec3};
+use bodycal_core::solve::{self, NoProgress, Solution, SolveOptions};
+use bodycal_core::subject::template::Template;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -21,7 +21,7 @@ fn solution() -> &'static Solution {
     SOL.get_or_init(|| {
         let (take, _) = common::take(&["131_01"], NoiseLevel::Realistic, 3);
         let take = take.slice(0, 500);
-        pipeline::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap()
+        solve::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap()
     })
 }
 
@@ -184,7 +184,7 @@ fn largest_joint_difference(sol: &Solution, rb: &Readback, u: Quat, frames: impl
         for (s, seg) in cal.template.segments.iter().enumerate() {
             worst = worst.max((w[rb.node(&seg.joint)] - u * ours[s]).length());
         }
-        for (s, p) in bodycal_core::connect::end_sites(cal, sol.joined_frame(f)) {
+        for (s, p) in bodycal_core::solve::join::end_sites(cal, sol.joined_frame(f)) {
             let name = format!("{}_end", cal.template.segments[s].joint);
             worst = worst.max((w[rb.node(&name)] - u * p).length());
         }
@@ -223,7 +223,7 @@ fn default_character_reads_back_with_the_bvh_skeleton_and_motion() {
         assert!(rb.rest_r[j].angle_between(Quat::IDENTITY) < 1e-9);
     }
     // rest offsets are the BVH's
-    let offsets = bodycal_core::bvh::rest_offsets(cal);
+    let offsets = bodycal_core::export::bvh::rest_offsets(cal);
     for (s, seg) in cal.template.segments.iter().enumerate().skip(1) {
         assert!((rb.rest_t[rb.node(&seg.joint)] - offsets[s]).length() < 1e-6, "{}", seg.joint);
     }
@@ -443,13 +443,13 @@ fn base64(data: &[u8]) -> String {
 /// in both, and a root bone of non-zero length (the root prior placed on the subject).
 #[test]
 fn partial_arm_skeleton_from_a_c3d_file_writes_every_output() {
-    use bodycal_core::bvh_read::BvhMotion;
+    use bodycal_core::io::bvh::BvhMotion;
     let template = Template::from_file(&common::data("templates/racing_arm.toml")).unwrap();
     let file = common::data("c3d/kineticstoolkit/kinematics_racing_full.c3d");
-    let (take, _) = bodycal_core::recording::read_recording(&file, &Default::default(), &template, None).unwrap();
-    let sol = pipeline::solve(&take, &template, &SolveOptions::default(), &NoProgress).unwrap();
+    let (take, _) = bodycal_core::io::read_recording(&file, &Default::default(), &template, None).unwrap();
+    let sol = solve::solve(&take, &template, &SolveOptions::default(), &NoProgress).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let written = pipeline::write_outputs(&sol, dir.path()).unwrap();
+    let written = solve::write_outputs(&sol, dir.path()).unwrap();
     let names: Vec<String> = written.iter().map(|p| p.file_name().unwrap().to_string_lossy().into_owned()).collect();
     assert_eq!(names, ["motion.bvh", "calibration.json", "character.glb", "report.html"]);
 
@@ -509,8 +509,8 @@ fn partial_root_without_a_parent_sensor_points_through_its_sensor() {
     let file = common::data("c3d/kineticstoolkit/kinematics_racing_full.c3d");
     let calibrate = |name: &str| {
         let template = Template::from_file(&common::data(&format!("templates/{name}.toml"))).unwrap();
-        let (take, _) = bodycal_core::recording::read_recording(&file, &Default::default(), &template, None).unwrap();
-        bodycal_core::calibration::calibrate(&take, &template, &Default::default()).unwrap()
+        let (take, _) = bodycal_core::io::read_recording(&file, &Default::default(), &template, None).unwrap();
+        bodycal_core::calibrate::calibrate(&take, &template, &Default::default()).unwrap()
     };
     let (full, arm) = (calibrate("racing_arm"), calibrate("racing_upperarm"));
     // racing_arm: r_scapula, r_upperarm, ...; racing_upperarm: r_upperarm, r_forearm, ...

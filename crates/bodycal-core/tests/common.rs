@@ -1,8 +1,8 @@
 //! Shared helpers of the integration tests: the bundled CMU motions.
 #![allow(dead_code)]
 
-use bodycal_core::bvh_read::BvhMotion;
-use bodycal_core::simulate::{self, NoiseLevel, SimulateOptions, Truth};
+use bodycal_core::analysis::simulate::{self, NoiseLevel, SimulateOptions, Truth};
+use bodycal_core::io::bvh::BvhMotion;
 use bodycal_core::take::Take;
 use std::path::PathBuf;
 

@@ -2,12 +2,12 @@
 
 mod common;
 
-use bodycal_core::bvh_read::BvhMotion;
-use bodycal_core::calibration::{calibrate, JointKind};
-use bodycal_core::pipeline::{self, NoProgress, SolveOptions};
-use bodycal_core::score::{self, SCORED};
-use bodycal_core::simulate::NoiseLevel;
-use bodycal_core::template::Template;
+use bodycal_core::analysis::score::{self, SCORED};
+use bodycal_core::analysis::simulate::NoiseLevel;
+use bodycal_core::calibrate::{calibrate, JointKind};
+use bodycal_core::io::bvh::BvhMotion;
+use bodycal_core::solve::{self, NoProgress, SolveOptions};
+use bodycal_core::subject::template::Template;
 
 const MM: f64 = 1e-3;
 
@@ -15,7 +15,7 @@ const MM: f64 = 1e-3;
 fn clean_take_is_recovered_exactly() {
     let (take, truth) = common::take(&["131_01"], NoiseLevel::Clean, 3);
     let template = Template::default_template();
-    let sol = pipeline::solve(&take, &template, &SolveOptions::default(), &NoProgress).unwrap();
+    let sol = solve::solve(&take, &template, &SolveOptions::default(), &NoProgress).unwrap();
     let cal = &sol.calibration;
 
     // step 1: every determined joint centre, every frame
@@ -71,7 +71,7 @@ const REALISTIC_BOUNDS_MM: [(&str, f64); 12] = [
 #[test]
 fn realistic_multi_clip_take_meets_pinned_bounds_and_fig5() {
     let (take, truth) = common::take(&["131_01", "131_02", "131_03"], NoiseLevel::Realistic, 1);
-    let sol = pipeline::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
+    let sol = solve::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
     let fin = score::score_solution(&sol, &truth);
     for (name, bound) in REALISTIC_BOUNDS_MM {
         let j = fin.joint(name).unwrap();
@@ -87,7 +87,7 @@ fn realistic_multi_clip_take_meets_pinned_bounds_and_fig5() {
     let chain_steps: Vec<u32> = sol.stats.iter().map(|s| s.chain_steps).collect();
     assert_eq!(r.chain_steps_max, *chain_steps.iter().max().unwrap());
     assert!(r.chain_steps_mean >= 1.0 && r.chain_steps_mean <= r.chain_steps_max as f64, "{}", r.chain_steps_mean);
-    let json = pipeline::calibration_json(&sol);
+    let json = solve::calibration_json(&sol);
     assert_eq!(json["relaxation"]["chain_steps_max"], r.chain_steps_max);
     // the neck's ends (placed by priors) come much closer than its length in
     // most frames: reported as folded; the spine's stay within 10 % of it
@@ -103,7 +103,7 @@ fn realistic_multi_clip_take_meets_pinned_bounds_and_fig5() {
 
 /// A take of several minutes: the three clips six times over (20 058 frames,
 /// 2.8 min), new noise each time.
-fn long_take(noise: NoiseLevel, seed: u64) -> (bodycal_core::take::Take, bodycal_core::simulate::Truth) {
+fn long_take(noise: NoiseLevel, seed: u64) -> (bodycal_core::take::Take, bodycal_core::analysis::simulate::Truth) {
     let clips = ["131_01", "131_02", "131_03"].repeat(6);
     common::take(&clips, noise, seed)
 }
@@ -113,7 +113,7 @@ fn several_minute_takes_meet_the_accuracy_targets() {
     let t = Template::default_template();
     // realistic: median over the 14 joints <= 4 mm, every joint <= 10 mm
     let (take, truth) = long_take(NoiseLevel::Realistic, 1);
-    let sol = pipeline::solve(&take, &t, &SolveOptions::default(), &NoProgress).unwrap();
+    let sol = solve::solve(&take, &t, &SolveOptions::default(), &NoProgress).unwrap();
     let fin = score::score_solution(&sol, &truth);
     assert!(
         fin.median() <= 4.0 * MM && fin.max() <= 10.0 * MM,
@@ -128,7 +128,7 @@ fn several_minute_takes_meet_the_accuracy_targets() {
     }
     // hard: median <= 7 mm, every joint <= 15 mm, every frame produced
     let (take, truth) = long_take(NoiseLevel::Hard, 1);
-    let sol = pipeline::solve(&take, &t, &SolveOptions::default(), &NoProgress).unwrap();
+    let sol = solve::solve(&take, &t, &SolveOptions::default(), &NoProgress).unwrap();
     let fin = score::score_solution(&sol, &truth);
     assert!(
         fin.median() <= 7.0 * MM && fin.max() <= 15.0 * MM,
@@ -143,9 +143,9 @@ fn several_minute_takes_meet_the_accuracy_targets() {
 #[test]
 fn bvh_forward_kinematics_reproduces_the_joint_centres() {
     let (take, _) = common::take(&["131_02"], NoiseLevel::Realistic, 5);
-    let sol = pipeline::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
+    let sol = solve::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    pipeline::write_outputs(&sol, dir.path()).unwrap();
+    solve::write_outputs(&sol, dir.path()).unwrap();
     let bvh = BvhMotion::read(&dir.path().join("motion.bvh")).unwrap();
     assert_eq!(bvh.frames, take.frames);
     assert!((1.0 / bvh.frame_time - take.fps).abs() < 1e-3);
@@ -184,10 +184,10 @@ fn step1_sums_are_bitwise_independent_of_threads() {
 
 #[test]
 fn glitches_are_found_and_do_not_bias_the_fit() {
-    use bodycal_core::simulate::{simulate, SimulateOptions};
+    use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
     let motion = common::motion(&["131_01", "131_02", "131_03"]);
     let hard = NoiseLevel::Hard.parameters();
-    let calm = bodycal_core::simulate::NoiseParameters { glitches: 0.0, ..hard.clone() };
+    let calm = bodycal_core::analysis::simulate::NoiseParameters { glitches: 0.0, ..hard.clone() };
     let run = |p| {
         simulate(
             &motion,
@@ -199,8 +199,8 @@ fn glitches_are_found_and_do_not_bias_the_fit() {
     let (without, truth_without) = run(calm);
     assert!(truth_with.glitches.len() > 50, "{}", truth_with.glitches.len());
     let t = Template::default_template();
-    let a = pipeline::solve(&with, &t, &SolveOptions::default(), &NoProgress).unwrap();
-    let b = pipeline::solve(&without, &t, &SolveOptions::default(), &NoProgress).unwrap();
+    let a = solve::solve(&with, &t, &SolveOptions::default(), &NoProgress).unwrap();
+    let b = solve::solve(&without, &t, &SolveOptions::default(), &NoProgress).unwrap();
     // >= 90 % of the injected glitches are among the ignored samples
     let cal = &a.calibration;
     let found =
@@ -222,13 +222,13 @@ fn glitches_are_found_and_do_not_bias_the_fit() {
 
 #[test]
 fn a_subject_calibrated_once_solves_later_takes() {
-    use bodycal_core::subject;
+    use bodycal_core::subject::file as subject;
     let t = Template::default_template();
     // the range-of-motion take and a later take share the mounting (same seed)
     let (rom, _) = common::take(&["131_01", "131_02"], NoiseLevel::Realistic, 1);
     let (later, truth) = common::take(&["131_03"], NoiseLevel::Realistic, 1);
     let cal = calibrate(&rom, &t, &Default::default()).unwrap();
-    let file = pipeline::subject_json(&cal);
+    let file = solve::subject_json(&cal);
     // through the text of the file, as the CLI does
     let doc: serde_json::Value = serde_json::from_str(&serde_json::to_string(&file).unwrap()).unwrap();
     let reused = subject::from_json(&doc, "subject.json", &later).unwrap();
@@ -236,7 +236,7 @@ fn a_subject_calibrated_once_solves_later_takes() {
     for (a, b) in cal.joint_list().zip(reused.joint_list()) {
         assert_eq!(a.in_parent, b.in_parent, "{}", a.name);
     }
-    let sol = pipeline::solve_calibrated(&later, reused, &SolveOptions::default(), &NoProgress).unwrap();
+    let sol = solve::solve_calibrated(&later, reused, &SolveOptions::default(), &NoProgress).unwrap();
     let fin = score::score_solution(&sol, &truth);
     assert!(fin.median() <= 4.0 * MM && fin.max() <= 10.0 * MM, "{:.2} / {:.2} mm", fin.median() / MM, fin.max() / MM);
     // another strapping (another seed) does not fit, and says so
@@ -247,7 +247,7 @@ fn a_subject_calibrated_once_solves_later_takes() {
 
 #[test]
 fn automatic_topology_recovers_the_seed_tree() {
-    use bodycal_core::topology;
+    use bodycal_core::calibrate::topology;
     let t = Template::default_template();
     // the default template's tree between sensored segments (chains skipped)
     let sensored_parent = |mut s: usize| loop {
@@ -294,10 +294,10 @@ fn automatic_topology_recovers_the_seed_tree() {
         }
         if seed == 1 {
             // the printed template parses, names the rigid group, and solves
-            let (auto, text) = topology::auto_template(&take, bodycal_core::math::Vec3::Y).unwrap();
+            let (auto, text) = topology::auto_template(&take, bodycal_core::maths::Vec3::Y).unwrap();
             assert_eq!(auto.segments.len(), 17);
             assert!(text.contains("never rotated relative to each other"));
-            let sol = pipeline::solve(&take, &auto, &SolveOptions::default(), &NoProgress).unwrap();
+            let sol = solve::solve(&take, &auto, &SolveOptions::default(), &NoProgress).unwrap();
             assert_eq!(sol.frames, take.frames);
         }
     }
@@ -309,8 +309,8 @@ fn shrugging_take(
     noise: NoiseLevel,
     seed: u64,
     repeat: usize,
-) -> (bodycal_core::take::Take, bodycal_core::simulate::Truth) {
-    use bodycal_core::simulate::{simulate, SimulateOptions};
+) -> (bodycal_core::take::Take, bodycal_core::analysis::simulate::Truth) {
+    use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
     let clips = ["131_01", "131_02", "131_03"].repeat(repeat);
     simulate(&common::motion(&clips), &SimulateOptions { noise, seed, shrug_deg: 15.0, ..Default::default() })
         .expect("simulate")
@@ -318,10 +318,10 @@ fn shrugging_take(
 
 #[test]
 fn moving_clavicles_are_measured_not_assumed() {
-    use bodycal_core::calibration::JointKind;
+    use bodycal_core::calibrate::JointKind;
     let t = Template::default_template();
     let (take, truth) = shrugging_take(NoiseLevel::Realistic, 1, 6);
-    let sol = pipeline::solve(&take, &t, &SolveOptions::default(), &NoProgress).unwrap();
+    let sol = solve::solve(&take, &t, &SolveOptions::default(), &NoProgress).unwrap();
     let fin = score::score_solution(&sol, &truth);
     assert!(fin.median() <= 4.0 * MM && fin.max() <= 10.0 * MM, "{:.2} / {:.2} mm", fin.median() / MM, fin.max() / MM);
     // every bone, clavicles included, within 3 mm of the truth
@@ -345,7 +345,7 @@ fn moving_clavicles_are_measured_not_assumed() {
 /// (a cut), not a glitch.
 #[test]
 fn jumps_and_steps_find_the_injected_glitches_and_the_splice() {
-    use bodycal_core::robust::{jumps_and_steps, RobustOptions};
+    use bodycal_core::calibrate::robust::{jumps_and_steps, RobustOptions};
     for seed in [3u64, 4] {
         let (take, truth) = common::take(&["131_01", "131_02"], NoiseLevel::Hard, seed);
         let splice = common::motion(&["131_01"]).frames;
@@ -398,7 +398,7 @@ fn compensated_positions_are_the_compensated_takes() {
     }
     assert!(moved > 0);
     let (owned, prepared) =
-        bodycal_core::calibration::calibrate_owned(take.clone(), &template, &Default::default()).unwrap();
+        bodycal_core::calibrate::calibrate_owned(take.clone(), &template, &Default::default()).unwrap();
     assert_eq!(format!("{:?}", owned.joints), format!("{:?}", cal.joints));
     assert_eq!(format!("{:?}", owned.segments), format!("{:?}", cal.segments));
     let want = cal.prepare(&take);
@@ -415,7 +415,7 @@ fn chunks_leave_the_chains_where_one_pass_puts_them() {
     use bodycal_core::relax::{Model, RelaxOptions};
     let (take, _) = common::take(&["131_01", "131_02", "131_03"], NoiseLevel::Realistic, 1);
     let cal = calibrate(&take, &Template::default_template(), &Default::default()).unwrap();
-    let prepared = pipeline::fill_missing(&cal.prepare(&take), &cal).0;
+    let prepared = solve::fill_missing(&cal.prepare(&take), &cal).0;
     let chunked = Model::new(&cal, &RelaxOptions { chunk: 256, ..Default::default() });
     let whole = Model::new(&cal, &RelaxOptions { chunk: take.frames, ..Default::default() });
     let (a, b) = (chunked.relax_take(&prepared, &|_| {}), whole.relax_take(&prepared, &|_| {}));

@@ -4,15 +4,15 @@
 //! real anatomy", has the tables and the commands; the numbers pinned here
 //! were measured with them (in comments: the measured value).
 
-use bodycal_core::c3d::{read_c3d, C3dOptions};
-use bodycal_core::calibration::{calibrate, CalibrateOptions, JointFit, JointKind};
-use bodycal_core::landmarks::{
+use bodycal_core::analysis::landmarks::{
     carry_landmarks, check, probe_tips, standard_fits, CheckOptions, LandmarkPair, LandmarkReport, Trial,
 };
-use bodycal_core::math::Vec3;
-use bodycal_core::recording::read_recording;
-use bodycal_core::take::ReadOptions;
-use bodycal_core::template::Template;
+use bodycal_core::calibrate::{calibrate, CalibrateOptions, JointFit, JointKind};
+use bodycal_core::io::c3d::{read_c3d, C3dOptions};
+use bodycal_core::io::read_recording;
+use bodycal_core::io::ReadOptions;
+use bodycal_core::maths::Vec3;
+use bodycal_core::subject::template::Template;
 use std::path::{Path, PathBuf};
 
 fn data(rel: &str) -> PathBuf {
@@ -190,7 +190,7 @@ fn racing_full_bodycal_default_beats_the_plain_fit() {
     let t = template("racing_arm");
     let (take, info) = read_recording(&c3d("kinematics_racing_full"), &ReadOptions::default(), &t, None).unwrap();
     let pairs = [LandmarkPair::parse("r_elbow=LateralEpicondyleR,MedialEpicondyleR").unwrap()];
-    let fits = [bodycal_core::landmarks::Fit { label: "squares".into(), options: squares }];
+    let fits = [bodycal_core::analysis::landmarks::Fit { label: "squares".into(), options: squares }];
     let none = CheckOptions { replicates: 0, ..Default::default() };
     let sq = check(&take, &t, info.markers.as_ref().unwrap(), &pairs, &fits, &none).unwrap();
     let (s, p) = (sq.get("squares", "r_elbow").unwrap(), r.get("plain eq. (6)", "r_elbow").unwrap());
@@ -206,11 +206,11 @@ fn racing_full_bodycal_default_beats_the_plain_fit() {
 /// Origin (the centroid) and axes (Gram-Schmidt on the first two edges) of
 /// three markers at frame `f`: a frame of the cluster that does not depend
 /// on the trial it is read from.
-fn triad(rec: &bodycal_core::c3d::MarkerRecording, f: usize, m: [usize; 3]) -> (bodycal_core::math::Mat3, Vec3) {
+fn triad(rec: &bodycal_core::io::c3d::MarkerRecording, f: usize, m: [usize; 3]) -> (bodycal_core::maths::Mat3, Vec3) {
     let [a, b, c] = m.map(|i| rec.point(f, i));
     let x = (b - a).normalize();
     let z = x.cross(c - a).normalize();
-    (bodycal_core::math::Mat3::from_cols(x, z.cross(x), z), (a + b + c) / 3.0)
+    (bodycal_core::maths::Mat3::from_cols(x, z.cross(x), z), (a + b + c) / 3.0)
 }
 
 /// A held-out trial for the comparison above: the same subject's 300-frame
@@ -245,7 +245,8 @@ fn racing_propulsion_trial_with_the_full_trials_landmarks() {
     );
     assert!(carried.iter().all(|c| c.scatter < 0.05e-3 && c.shape_difference < 0.1e-3), "{carried:?}");
     // the same points from the clusters' marker triads, independently of the take's frames
-    let idx = |rec: &bodycal_core::c3d::MarkerRecording, names: [&str; 3]| names.map(|n| rec.marker_index(n).unwrap());
+    let idx =
+        |rec: &bodycal_core::io::c3d::MarkerRecording, names: [&str; 3]| names.map(|n| rec.marker_index(n).unwrap());
     for (landmark, cluster) in [
         ("MedialEpicondyleR", ["ArmR1", "ArmR2", "ArmR3"]),
         ("RadialStyloidR", ["ForearmR1", "ForearmR2", "ForearmR3"]),
@@ -401,7 +402,7 @@ fn a_refused_soft_tissue_refit_leaves_an_owned_take_as_it_was() {
     let cal = calibrate(&take, &t, &opts).unwrap();
     assert!(cal.soft_tissue.sensors.is_empty(), "the racing arm's models are expected to be refused");
     assert!(cal.warnings.iter().any(|w| w.contains("soft-tissue refit")), "{:?}", cal.warnings);
-    let (owned, prepared) = bodycal_core::calibration::calibrate_owned(take.clone(), &t, &opts).unwrap();
+    let (owned, prepared) = bodycal_core::calibrate::calibrate_owned(take.clone(), &t, &opts).unwrap();
     assert_eq!(format!("{:?}", owned.joints), format!("{:?}", cal.joints));
     let want = cal.prepare(&take);
     let same = |a: &Vec3, b: &Vec3| a == b || (a.x.is_nan() && b.x.is_nan());

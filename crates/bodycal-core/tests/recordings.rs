@@ -3,13 +3,14 @@
 //! SteamVR tracker log through the `vr-trackers` column map. The known values
 //! were cross-checked with ezc3d 1.7 / numpy + scipy (see each test).
 
-use bodycal_core::c3d::{parse_c3d, read_c3d, C3dOptions};
-use bodycal_core::cluster::{clusters_to_take, ClusterOptions};
-use bodycal_core::math::{Mat3, Vec3};
-use bodycal_core::recording::{read_recording, Format};
-use bodycal_core::take::{ReadOptions, Units};
-use bodycal_core::template::Template;
-use bodycal_core::tracker::{read_tracker, ColumnMap};
+use bodycal_core::io::c3d::{parse_c3d, read_c3d, C3dOptions};
+use bodycal_core::io::cluster::{clusters_to_take, ClusterOptions};
+use bodycal_core::io::tracker::{read_tracker, ColumnMap};
+use bodycal_core::io::ReadOptions;
+use bodycal_core::io::{read_recording, Format};
+use bodycal_core::maths::{Mat3, Vec3};
+use bodycal_core::subject::template::Template;
+use bodycal_core::take::Units;
 use std::path::{Path, PathBuf};
 
 fn data(rel: &str) -> PathBuf {

@@ -2,15 +2,15 @@
 
 mod common;
 
-use bodycal_core::pipeline::{self, NoProgress, SolveOptions};
-use bodycal_core::report::{self, ReportOptions};
-use bodycal_core::simulate::NoiseLevel;
-use bodycal_core::template::Template;
+use bodycal_core::analysis::simulate::NoiseLevel;
+use bodycal_core::export::report::{self, ReportOptions};
+use bodycal_core::solve::{self, NoProgress, SolveOptions};
+use bodycal_core::subject::template::Template;
 
 #[test]
 fn report_is_self_contained_and_complete() {
     let (take, _) = common::take(&["131_01"], NoiseLevel::Hard, 2);
-    let sol = pipeline::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
+    let sol = solve::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
     let html = report::render(&sol, &ReportOptions::default());
     for section in [
         "The skeleton at each stage (seed Fig. 5)",
@@ -51,8 +51,8 @@ fn report_is_self_contained_and_complete() {
 #[test]
 fn bone_length_spread_is_small_for_a_long_take_and_covers_the_truth() {
     let (take, truth) = common::take(&["131_01", "131_02", "131_03"], NoiseLevel::Realistic, 3);
-    let sol = pipeline::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
-    let spread = bodycal_core::bootstrap::bone_lengths(&sol.calibration, &sol.prepared);
+    let sol = solve::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
+    let spread = bodycal_core::analysis::bootstrap::bone_lengths(&sol.calibration, &sol.prepared);
     let names: Vec<&str> = spread.iter().map(|b| sol.calibration.segments[b.segment].name.as_str()).collect();
     for n in ["l_thigh", "l_calf", "l_upperarm", "l_forearm", "r_thigh", "r_calf", "r_upperarm", "r_forearm"] {
         assert!(names.contains(&n), "{n} has no spread: {names:?}");

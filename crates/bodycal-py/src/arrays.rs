@@ -9,7 +9,7 @@
 //! are refused with `InvalidTakeError`.
 
 use crate::errors::invalid_take;
-use bodycal_core::math::{Mat3, Quat, Vec3};
+use bodycal_core::maths::{Mat3, Quat, Vec3};
 use numpy::ndarray::{ArrayD, IxDyn};
 use numpy::prelude::*;
 use numpy::{PyArrayDescr, PyArrayDyn, PyUntypedArray};

@@ -5,8 +5,8 @@ use crate::errors::warn;
 use crate::options::{self, Step1};
 use crate::take::PyTake;
 use crate::template::{self, PyTemplate};
-use bodycal_core::calibration::{Calibration, JointCal};
-use bodycal_core::pipeline;
+use bodycal_core::calibrate::{Calibration, JointCal};
+use bodycal_core::solve as pipeline;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::path::PathBuf;
@@ -89,7 +89,7 @@ pub struct PyJoint {
     child_segment: String,
 }
 
-fn v3(py: Python<'_>, v: bodycal_core::math::Vec3) -> Bound<'_, PyAny> {
+fn v3(py: Python<'_>, v: bodycal_core::maths::Vec3) -> Bound<'_, PyAny> {
     small(py, &[v.x, v.y, v.z])
 }
 
@@ -178,7 +178,7 @@ impl PyCalibration {
     }
     #[getter]
     fn joint_names(&self) -> Vec<String> {
-        bodycal_core::export::joint_names(&self.inner)
+        bodycal_core::export::arrays::joint_names(&self.inner)
     }
     #[getter]
     fn segment_names(&self) -> Vec<String> {
@@ -265,8 +265,8 @@ impl PyCalibration {
     ) -> PyResult<Bound<'py, PyAny>> {
         let (cal, t) = (&self.inner, &take.inner);
         let data = crate::run(py, options::threads(threads)?, || {
-            let cal = bodycal_core::export::for_take(cal, t)?;
-            Ok(arrays::vec3s(&bodycal_core::export::fixed_joint_positions(&cal, t)))
+            let cal = bodycal_core::export::arrays::for_take(cal, t)?;
+            Ok(arrays::vec3s(&bodycal_core::export::arrays::fixed_joint_positions(&cal, t)))
         })?;
         arrays::output(py, &[t.frames, cal.segments.len(), 3], data)
     }
@@ -307,7 +307,7 @@ pub fn write_json(v: &serde_json::Value, path: &std::path::Path) -> bodycal_core
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| bodycal_core::Error::io(dir, e))?;
     }
-    bodycal_core::util::write_atomic(path, text.as_bytes())
+    bodycal_core::io::fs::write_atomic(path, text.as_bytes())
 }
 
 pub fn warn_calibration(py: Python<'_>, cal: &Calibration) -> PyResult<()> {
@@ -407,7 +407,7 @@ pub fn calibrate(
     };
     let opts = step1.to_core()?;
     let t = &take.inner;
-    let cal = crate::run(py, options::threads(threads)?, || bodycal_core::calibration::calibrate(t, &template, &opts))?;
+    let cal = crate::run(py, options::threads(threads)?, || bodycal_core::calibrate::calibrate(t, &template, &opts))?;
     warn_calibration(py, &cal)?;
     Ok(PyCalibration { inner: cal })
 }
@@ -425,7 +425,7 @@ pub fn _eq6<'py>(
     pairs: Vec<(usize, usize)>,
     threads: Option<i64>,
 ) -> PyResult<Vec<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)>> {
-    use bodycal_core::lstsq::{accumulate, split, FrameSelection, Spectrum};
+    use bodycal_core::calibrate::lstsq::{accumulate, split, FrameSelection, Spectrum};
     let t = &take.inner;
     if let Some(&(i, j)) = pairs.iter().find(|&&(i, j)| i >= t.n_sensors() || j >= t.n_sensors()) {
         return Err(crate::errors::invalid(format!("pair ({i}, {j}): the take has {} sensors", t.n_sensors())));

@@ -1,12 +1,12 @@
 //! `bodycal.landmarks`: functional joint centres against the anatomical
-//! landmarks of a C3D recording (`bodycal_core::landmarks`; the CLI's
+//! landmarks of a C3D recording (`bodycal_core::analysis::landmarks`; the CLI's
 //! `bodycal-rs landmarks`), as a dict of plain values and small arrays.
 
 use crate::errors::invalid;
 use crate::options;
-use bodycal_core::landmarks::{check_file, AxisSource, CheckOptions, FileCheck, Interval, LandmarkPair};
-use bodycal_core::math::Vec3;
-use bodycal_core::take::ReadOptions;
+use bodycal_core::analysis::landmarks::{check_file, AxisSource, CheckOptions, FileCheck, Interval, LandmarkPair};
+use bodycal_core::io::ReadOptions;
+use bodycal_core::maths::Vec3;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use std::path::PathBuf;
@@ -100,9 +100,9 @@ pub fn landmarks<'py>(
         .map(|j| LandmarkPair::parse(j).map_err(|e| invalid(format!("joints: {e}"))))
         .collect::<PyResult<Vec<_>>>()?;
     let read = ReadOptions { units: options::units(units)?, fps: options::fps(fps)? };
-    let up = bodycal_core::export::parse_up(up).map_err(crate::errors::to_py)?;
+    let up = bodycal_core::export::arrays::parse_up(up).map_err(crate::errors::to_py)?;
     let replicates = options::count("replicates", replicates, 0)?;
-    let base = bodycal_core::calibration::CalibrateOptions { up, ..Default::default() };
+    let base = bodycal_core::calibrate::CalibrateOptions { up, ..Default::default() };
     let FileCheck { report, carried, warnings } = crate::run(py, options::threads(threads)?, || {
         let opts = CheckOptions { replicates, ..Default::default() };
         check_file(&path, landmarks_from.as_deref(), &read, None, &template, &pairs, &base, &opts)

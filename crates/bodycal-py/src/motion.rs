@@ -6,9 +6,9 @@ use crate::errors::{invalid, warn_not_converged};
 use crate::options::{self, Step1};
 use crate::take::PyTake;
 use crate::template;
-use bodycal_core::export;
-use bodycal_core::pipeline::{self, NoProgress, Solution, SolveOptions};
-use bodycal_core::report::ReportOptions;
+use bodycal_core::export::arrays as export;
+use bodycal_core::export::report::ReportOptions;
+use bodycal_core::solve::{self as pipeline, NoProgress, Solution, SolveOptions};
 use pyo3::prelude::*;
 use std::path::PathBuf;
 
@@ -159,7 +159,7 @@ impl PyMotion {
             None => self.sol.options.bvh_units,
         };
         let sol = &self.sol;
-        crate::run(py, None, || bodycal_core::bvh::write(&sol.calibration, &sol.joined, sol.fps, units, &path))
+        crate::run(py, None, || bodycal_core::export::bvh::write(&sol.calibration, &sol.joined, sol.fps, units, &path))
     }
 
     /// Writes every output of ``bodycal-rs solve --out DIR`` into ``dir``
@@ -369,12 +369,12 @@ pub fn solve(
             // the take's own outliers and a warning for joints that misfit.
             let doc = pipeline::subject_json(&cal.inner);
             crate::run(py, threads, || {
-                let cal = bodycal_core::subject::from_json(&doc, "calibration", t)?;
+                let cal = bodycal_core::subject::file::from_json(&doc, "calibration", t)?;
                 pipeline::solve_calibrated(t, cal, &opts, &NoProgress)
             })?
         }
         (None, Some(path)) => crate::run(py, threads, || {
-            let cal = bodycal_core::subject::read(&path, t)?;
+            let cal = bodycal_core::subject::file::read(&path, t)?;
             pipeline::solve_calibrated(t, cal, &opts, &NoProgress)
         })?,
         (None, None) => {

@@ -4,10 +4,10 @@
 //! `bodycal-rs --help`).
 
 use crate::errors::invalid;
-use bodycal_core::bvh::BvhUnits;
-use bodycal_core::calibration::{CalibrateOptions, JointFit};
+use bodycal_core::analysis::simulate::NoiseLevel;
+use bodycal_core::calibrate::{CalibrateOptions, JointFit};
+use bodycal_core::export::bvh::BvhUnits;
 use bodycal_core::relax::RelaxOptions;
-use bodycal_core::simulate::NoiseLevel;
 use bodycal_core::take::Units;
 use pyo3::prelude::*;
 
@@ -75,7 +75,7 @@ impl Step1 {
     }
 
     pub fn to_core(&self) -> PyResult<CalibrateOptions> {
-        let up = bodycal_core::export::parse_up(&self.up).map_err(crate::errors::to_py)?;
+        let up = bodycal_core::export::arrays::parse_up(&self.up).map_err(crate::errors::to_py)?;
         if !(self.min_rotation.is_finite() && self.min_rotation >= 0.0) {
             return Err(invalid(format!(
                 "min_rotation must be a non-negative number of degrees, got {}",
@@ -136,8 +136,8 @@ pub fn character(
     character: &str,
     map: Option<std::path::PathBuf>,
     step1: &Step1,
-) -> PyResult<bodycal_core::character::CharacterOptions> {
-    use bodycal_core::character::{Character, CharacterOptions};
+) -> PyResult<bodycal_core::export::character::CharacterOptions> {
+    use bodycal_core::export::character::{Character, CharacterOptions};
     let character = match character {
         "default" => Character::Default,
         "none" => Character::None,
@@ -150,6 +150,6 @@ pub fn character(
             Character::File(p)
         }
     };
-    let up = bodycal_core::export::parse_up(&step1.up).map_err(crate::errors::to_py)?;
+    let up = bodycal_core::export::arrays::parse_up(&step1.up).map_err(crate::errors::to_py)?;
     Ok(CharacterOptions { character, map, up })
 }

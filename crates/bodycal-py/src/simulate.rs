@@ -5,7 +5,7 @@ use crate::arrays::{self, cached, Cached};
 use crate::errors::invalid;
 use crate::options;
 use crate::take::PyTake;
-use bodycal_core::simulate::{self as sim, SimulateOptions, Truth};
+use bodycal_core::analysis::simulate::{self as sim, SimulateOptions, Truth};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::path::PathBuf;

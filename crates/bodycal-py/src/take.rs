@@ -3,8 +3,9 @@
 use crate::arrays::{self, cached, expect_shape, Cached};
 use crate::errors::{invalid_take, warn};
 use crate::options;
-use bodycal_core::math::{Mat3, Vec3};
-use bodycal_core::take::{mat_to_wxyz, ReadOptions, Take};
+use bodycal_core::io::ReadOptions;
+use bodycal_core::maths::{Mat3, Vec3};
+use bodycal_core::take::{mat_to_wxyz, Take};
 use pyo3::prelude::*;
 use std::path::PathBuf;
 
@@ -149,7 +150,7 @@ impl PyTake {
                 expect_shape("rotations", &r.shape, &names, &[Some(frames), Some(n), Some(3), Some(3)])?;
                 let mats: Vec<Mat3> = r.data.chunks_exact(9).map(|c| Mat3::from_cols_slice(c).transpose()).collect();
                 crate::run(py, None, move || {
-                    bodycal_core::export::take_from_rotations(sensors, fps, pos, mats, origin)
+                    bodycal_core::export::arrays::take_from_rotations(sensors, fps, pos, mats, origin)
                 })?
             }
             (None, Some(q)) => {
@@ -270,8 +271,8 @@ impl PyTake {
             return Err(crate::errors::invalid(format!("{}: expected a .csv or .npz file name", path.display())));
         }
         crate::run(py, None, || match ext.as_str() {
-            "csv" => bodycal_core::take_csv::write_csv(t, &path),
-            _ => bodycal_core::npz::write_npz(t, &path),
+            "csv" => bodycal_core::io::csv::write_csv(t, &path),
+            _ => bodycal_core::io::npz::write_npz(t, &path),
         })
     }
 
@@ -337,7 +338,7 @@ pub fn read_take(
     let opts = ReadOptions { units: options::units(units)?, fps: options::fps(fps)? };
     let template = crate::template::resolve(template)?;
     let take = crate::run(py, None, || {
-        bodycal_core::recording::read_recording(&path, &opts, &template, column_map.as_deref()).map(|(t, _)| t)
+        bodycal_core::io::read_recording(&path, &opts, &template, column_map.as_deref()).map(|(t, _)| t)
     })?;
     warn_take(py, &take)?;
     Ok(PyTake::wrap(take))

@@ -1,7 +1,7 @@
 //! `Template`: the skeleton template (which sensor sits on which segment).
 
 use crate::errors::to_py;
-use bodycal_core::template::{Template, DEFAULT_TOML};
+use bodycal_core::subject::template::{Template, DEFAULT_TOML};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 use std::path::PathBuf;

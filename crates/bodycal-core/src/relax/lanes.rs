@@ -11,7 +11,7 @@
 //! step) is solved again from its start by the scalar solver.
 
 use super::{Model, Springs};
-use crate::math::{quat_from_rotvec, Pose, Quat, Vec3};
+use crate::maths::{quat_from_rotvec, Pose, Quat, Vec3};
 use std::ops::{Add, Mul, Neg, Sub};
 
 /// Two `f64`, one per lane.

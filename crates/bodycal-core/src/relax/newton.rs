@@ -16,7 +16,7 @@
 //! integrator does.
 
 use super::{Model, Springs};
-use crate::math::{quat_from_rotvec, Mat3, Pose, Vec3};
+use crate::maths::{quat_from_rotvec, Mat3, Pose, Vec3};
 #[cfg(test)]
 use nalgebra::{Matrix6, Vector6};
 
@@ -259,7 +259,7 @@ pub struct NewtonScratch {
     backup: Vec<Pose>,
     backup_merit: f64,
     /// Each bone's rotation where `K` was last factorised.
-    factored_r: Vec<crate::math::Quat>,
+    factored_r: Vec<crate::maths::Quat>,
 }
 
 impl NewtonScratch {
@@ -279,7 +279,7 @@ impl NewtonScratch {
             h: vec![V6::default(); n],
             backup: vec![Pose::IDENTITY; n],
             backup_merit: f64::INFINITY,
-            factored_r: vec![crate::math::Quat::IDENTITY; n],
+            factored_r: vec![crate::maths::Quat::IDENTITY; n],
         }
     }
 
@@ -807,18 +807,19 @@ impl Model {
 
 #[cfg(test)]
 pub(super) mod tests {
-    use crate::calibration::calibrate;
-    use crate::math::{quat_from_rotvec, Pose, Vec3};
+    use crate::analysis::simulate::{read_motions, simulate, NoiseLevel, SimulateOptions};
+    use crate::calibrate::calibrate;
+    use crate::maths::{quat_from_rotvec, Pose, Vec3};
     use crate::relax::{Model, RelaxOptions, Solver};
-    use crate::simulate::{read_motions, simulate, NoiseLevel, SimulateOptions};
 
-    pub(in crate::relax) fn model() -> (crate::take::Take, crate::calibration::Calibration) {
+    pub(in crate::relax) fn model() -> (crate::take::Take, crate::calibrate::Calibration) {
         let bvh = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/cmu/131_02.bvh");
         let motion = read_motions(&[bvh]).unwrap();
         let (take, _) =
             simulate(&motion, &SimulateOptions { noise: NoiseLevel::Realistic, seed: 3, ..Default::default() })
                 .unwrap();
-        let cal = calibrate(&take, &crate::template::Template::default_template(), &Default::default()).unwrap();
+        let cal =
+            calibrate(&take, &crate::subject::template::Template::default_template(), &Default::default()).unwrap();
         let take = cal.prepare(&take);
         (take, cal)
     }
@@ -894,7 +895,7 @@ pub(super) mod tests {
 
     /// The default Gauss-Newton model, and the seed's integrator run to
     /// convergence (the reference minimum).
-    fn newton_and_converged_seed(cal: &crate::calibration::Calibration) -> (Model, Model) {
+    fn newton_and_converged_seed(cal: &crate::calibrate::Calibration) -> (Model, Model) {
         let newton = Model::new(cal, &RelaxOptions::default());
         let seed = Model::new(
             cal,
@@ -927,7 +928,7 @@ pub(super) mod tests {
     /// Four frames' fixed poses, each with `tries` starts: the frame relaxed,
     /// then every chain bone turned by 30-60 degrees about a random axis.
     fn badly_started_chains(m: &Model, take: &crate::take::Take, tries: usize) -> Vec<(Vec<Pose>, Vec<Vec<Pose>>)> {
-        let mut rng = crate::rng::Rng::new(5);
+        let mut rng = crate::maths::rng::Rng::new(5);
         let mut out = Vec::new();
         for f in [30, 300, 700, 1100] {
             let mut fixed = vec![Pose::IDENTITY; m.bone_count()];

@@ -1,0 +1,396 @@
+//! Automatic topology (`--template auto`): which sensors are joined, found
+//! from the data the way O'Brien et al. do it. Every sensor pair is fitted
+//! with seed eq. (6); the tree is the minimum spanning tree over the fit
+//! costs, rooted at the sensor nearest the centre of the body.
+//!
+//! The cost of a pair is its rms joint gap plus `λ (|c| + |l|)`, the lengths
+//! of the two sensor-to-joint vectors. NOTE: a pair that never rotates
+//! relative to each other (two sensors on one rigid part, or a clavicle that
+//! never moves on the chest) fits at zero gap with any point; its
+//! minimum-norm point lies between the two sensors, so the length term makes
+//! such a pair cost what its sensors' separation costs, and among rigidly
+//! connected sensors the tree joins the nearest ones. The same term prefers,
+//! of two fits of one physical joint, the sensors closer to it.
+
+use crate::calibrate::lstsq::{self, FrameSelection, Spectrum};
+use crate::error::{Error, Result};
+use crate::maths::Vec3;
+use crate::subject::template::Template;
+use crate::take::Take;
+use rayon::prelude::*;
+
+/// Weight of the vector lengths in the cost (m of gap per m of length).
+pub const LENGTH_WEIGHT: f64 = 0.05;
+
+/// A fitted pair.
+#[derive(Clone, Debug)]
+pub struct PairFit {
+    pub a: usize,
+    pub b: usize,
+    pub rms_gap: f64,
+    pub lengths: f64,
+    pub cost: f64,
+    pub rigid: bool,
+}
+
+/// The inferred tree: edges (parent sensor, child sensor) from the root.
+#[derive(Clone, Debug)]
+pub struct Topology {
+    pub root: usize,
+    pub edges: Vec<(usize, usize)>,
+    pub fits: Vec<PairFit>,
+    /// Groups of sensors that never rotated relative to each other.
+    pub rigid_groups: Vec<Vec<usize>>,
+}
+
+/// Fits every sensor pair and builds the minimum spanning tree.
+pub fn infer(take: &Take) -> Result<Topology> {
+    let s = take.n_sensors();
+    if s < 2 {
+        return Err(Error::take(take.origin.clone(), "automatic topology needs at least two sensors"));
+    }
+    let pairs: Vec<(usize, usize)> = (0..s).flat_map(|a| (a + 1..s).map(move |b| (a, b))).collect();
+    // every 4th frame is plenty for choosing the tree
+    let sel = FrameSelection { stride: 4, ..Default::default() };
+    let normal = lstsq::accumulate(take, &pairs, &sel);
+    let fits: Vec<PairFit> = pairs
+        .par_iter()
+        .zip(&normal)
+        .map(|(&(a, b), ne)| {
+            if ne.n < 10.0 {
+                return PairFit { a, b, rms_gap: f64::INFINITY, lengths: 0.0, cost: f64::INFINITY, rigid: false };
+            }
+            let sp = Spectrum::of(ne);
+            let ang = sp.angles(ne.n);
+            let rigid = ang[2] < 2f64.to_radians();
+            let drop = if rigid {
+                3
+            } else if ang[0] < 0.12 * ang[1] {
+                1
+            } else {
+                0
+            };
+            let u = sp.solve(&ne.rhs(), drop);
+            let (l, c) = lstsq::split(&u);
+            let rms_gap = (ne.residual(&u) / ne.n).sqrt();
+            let lengths = l.length() + c.length();
+            PairFit { a, b, rms_gap, lengths, cost: rms_gap + LENGTH_WEIGHT * lengths, rigid }
+        })
+        .collect();
+    // Prim's algorithm, deterministic (ties broken by pair order)
+    let mut in_tree = vec![false; s];
+    in_tree[0] = true;
+    let mut undirected = Vec::new();
+    for _ in 1..s {
+        let best = fits
+            .iter()
+            .filter(|f| in_tree[f.a] != in_tree[f.b] && f.cost.is_finite())
+            .min_by(|x, y| x.cost.total_cmp(&y.cost));
+        let Some(f) = best else {
+            return Err(Error::take(
+                take.origin.clone(),
+                "automatic topology: some sensors are never present together with the others",
+            ));
+        };
+        in_tree[f.a] = true;
+        in_tree[f.b] = true;
+        undirected.push((f.a, f.b));
+    }
+    let rigid_groups = regroup_rigid(take, &fits, &normal_solutions(take, &pairs, &normal, &fits), &mut undirected);
+    let root = centre_sensor(take, &undirected);
+    // orient from the root
+    let mut edges = Vec::new();
+    let mut reached = vec![false; s];
+    reached[root] = true;
+    let mut queue = std::collections::VecDeque::from([root]);
+    while let Some(p) = queue.pop_front() {
+        let mut children: Vec<usize> = undirected
+            .iter()
+            .filter_map(|&(a, b)| {
+                if a == p && !reached[b] {
+                    Some(b)
+                } else if b == p && !reached[a] {
+                    Some(a)
+                } else {
+                    None
+                }
+            })
+            .collect();
+        children.sort_unstable();
+        for c in children {
+            reached[c] = true;
+            edges.push((p, c));
+            queue.push_back(c);
+        }
+    }
+    Ok(Topology { root, edges, fits, rigid_groups })
+}
+
+/// The joint of every fitted pair in the first sensor's frame (`c`).
+fn normal_solutions(
+    _take: &Take,
+    _pairs: &[(usize, usize)],
+    normal: &[lstsq::NormalEquations],
+    fits: &[PairFit],
+) -> Vec<Vec3> {
+    normal
+        .iter()
+        .zip(fits)
+        .map(|(ne, f)| {
+            if !f.cost.is_finite() {
+                return Vec3::NAN;
+            }
+            let sp = Spectrum::of(ne);
+            let drop = if f.rigid { 3 } else { 0 };
+            lstsq::split(&sp.solve(&ne.rhs(), drop)).1
+        })
+        .collect()
+}
+
+/// Sensors that never rotate relative to each other (a rigid group, e.g. a
+/// chest and clavicles that never moved) are one body to the data: which of
+/// them carries a joint to the outside is not determined by the fits. Rule,
+/// from the body's left-right symmetry: the group's widest axis runs between
+/// its two farthest outside joints (the shoulders); the hub is the member
+/// whose sensor lies nearest the middle of that axis and the other members
+/// hang from it; an outside joint far out along the axis (beyond half-way
+/// to its end) is carried by the member on its side that reaches furthest out
+/// (at least a quarter of the way), the others by the hub (a clavicle carries
+/// its arm, the chest carries spine and neck). Sensors with the default
+/// labels follow the default layout instead ([`default_layout_edges`]): the
+/// sensor placement can defeat the symmetry rule (a chest sensor strapped
+/// 10 cm to one side lies further out than a clavicle's).
+fn regroup_rigid(
+    take: &Take,
+    fits: &[PairFit],
+    joints_in_a: &[Vec3],
+    edges: &mut Vec<(usize, usize)>,
+) -> Vec<Vec<usize>> {
+    let s = take.n_sensors();
+    let rigid_edge = |a: usize, b: usize| fits.iter().any(|f| (f.a, f.b) == (a.min(b), a.max(b)) && f.rigid);
+    // groups: components of rigid tree edges
+    let mut group: Vec<usize> = (0..s).collect();
+    fn find(g: &mut [usize], x: usize) -> usize {
+        let mut r = x;
+        while g[r] != r {
+            r = g[r];
+        }
+        g[x] = r;
+        r
+    }
+    for &(a, b) in edges.iter() {
+        if rigid_edge(a, b) {
+            let (ra, rb) = (find(&mut group, a), find(&mut group, b));
+            group[ra.max(rb)] = ra.min(rb);
+        }
+    }
+    let mut groups = Vec::new();
+    let Some(f0) = (0..take.frames).find(|&f| (0..s).all(|i| take.is_valid(f, i))) else { return groups };
+    let pos = |i: usize| take.position(f0, i);
+    for g in 0..s {
+        let members: Vec<usize> = (0..s).filter(|&i| find(&mut group, i) == g).collect();
+        if members.len() < 2 {
+            continue;
+        }
+        groups.push(members.clone());
+        // outside joints in world at f0: (outside sensor, position)
+        let outside: Vec<(usize, Vec3)> = edges
+            .iter()
+            .filter_map(|&(a, b)| {
+                let (m, o) = if members.contains(&a) && !members.contains(&b) {
+                    (a, b)
+                } else if members.contains(&b) && !members.contains(&a) {
+                    (b, a)
+                } else {
+                    return None;
+                };
+                let fi = fits.iter().position(|f| (f.a, f.b) == (m.min(o), m.max(o)))?;
+                // the fit's joint is stored in the frame of the pair's first sensor
+                let first = fits[fi].a;
+                Some((o, pos(first) + take.rotation(f0, first) * joints_in_a[fi]))
+            })
+            .collect();
+        if outside.is_empty() {
+            continue;
+        }
+        // sensors with the default labels (formats.md): the default layout
+        // breaks the tie the data leaves
+        if let Some(group_edges) = default_layout_edges(take, &members, &outside) {
+            edges.retain(|&(a, b)| !members.contains(&a) && !members.contains(&b));
+            edges.extend(group_edges);
+            continue;
+        }
+        // the group's widest axis: between its two farthest outside joints
+        // (the shoulders of a chest); lateral coordinates from their midpoint
+        let mut far = (0, 0, 0.0f64);
+        for i in 0..outside.len() {
+            for j in i + 1..outside.len() {
+                let d = (outside[i].1 - outside[j].1).length();
+                if d > far.2 {
+                    far = (i, j, d);
+                }
+            }
+        }
+        let (axis, mid) = if far.2 > 0.0 {
+            ((outside[far.1].1 - outside[far.0].1).normalize(), (outside[far.0].1 + outside[far.1].1) * 0.5)
+        } else {
+            (Vec3::X, outside[0].1)
+        };
+        let lateral = |x: Vec3| (x - mid).dot(axis);
+        let hub = *members
+            .iter()
+            .min_by(|&&a, &&b| lateral(pos(a)).abs().total_cmp(&lateral(pos(b)).abs()))
+            .expect("members");
+        edges.retain(|&(a, b)| !members.contains(&a) && !members.contains(&b));
+        for &m in members.iter().filter(|&&m| m != hub) {
+            edges.push((hub, m));
+        }
+        let half = far.2 * 0.5;
+        for (o, x) in outside {
+            let tx = lateral(x);
+            let carrier = if tx.abs() < 0.5 * half {
+                hub
+            } else {
+                members
+                    .iter()
+                    .copied()
+                    .filter(|&m| m != hub && lateral(pos(m)) * tx.signum() > 0.25 * tx.abs())
+                    .max_by(|&a, &b| (lateral(pos(a)) * tx.signum()).total_cmp(&(lateral(pos(b)) * tx.signum())))
+                    .unwrap_or(hub)
+            };
+            edges.push((carrier, o));
+        }
+    }
+    groups
+}
+
+/// The edges of a rigid group and of its outside joints as the default
+/// 17-sensor layout has them, when every member and every outside sensor
+/// carries a default label and the layout joins them in one way: each member
+/// but one hangs from a member, each outside sensor from a member or a member
+/// from it. `None` otherwise (the symmetry rule decides).
+fn default_layout_edges(take: &Take, members: &[usize], outside: &[(usize, Vec3)]) -> Option<Vec<(usize, usize)>> {
+    let t = Template::default_template();
+    let index = |i: usize| t.segments.iter().position(|g| g.sensor.as_deref() == Some(take.sensors[i].as_str()));
+    // the nearest sensored ancestor of a default segment, as a take column
+    let parent_of = |i: usize| -> Option<usize> {
+        let mut g = index(i)?;
+        loop {
+            g = t.segments[g].parent?;
+            if let Some(label) = t.segments[g].sensor.as_deref() {
+                return take.sensors.iter().position(|l| l == label);
+            }
+        }
+    };
+    let mut out = Vec::new();
+    let mut roots = 0;
+    for &m in members {
+        index(m)?;
+        match parent_of(m) {
+            Some(p) if members.contains(&p) => out.push((p, m)),
+            _ => roots += 1,
+        }
+    }
+    if roots != 1 {
+        return None;
+    }
+    for &(o, _) in outside {
+        index(o)?;
+        match parent_of(o) {
+            Some(p) if members.contains(&p) => out.push((p, o)),
+            _ => {
+                let m = members.iter().copied().find(|&m| parent_of(m) == Some(o))?;
+                out.push((o, m));
+            }
+        }
+    }
+    Some(out)
+}
+
+/// The sensor nearest the centre of the body: among the branching sensors
+/// of the tree (three or more joints; all sensors if none branches), the one
+/// with the smallest median distance to the centroid of all sensors.
+fn centre_sensor(take: &Take, edges: &[(usize, usize)]) -> usize {
+    let s = take.n_sensors();
+    let degree = |i: usize| edges.iter().filter(|&&(a, b)| a == i || b == i).count();
+    let branching: Vec<usize> = (0..s).filter(|&i| degree(i) >= 3).collect();
+    let candidates: Vec<usize> = if branching.is_empty() { (0..s).collect() } else { branching };
+    let mut d: Vec<Vec<f64>> = vec![Vec::new(); s];
+    for f in (0..take.frames).step_by((take.frames / 500).max(1)) {
+        let present: Vec<usize> = (0..s).filter(|&i| take.is_valid(f, i)).collect();
+        if present.len() < s {
+            continue;
+        }
+        let c = present.iter().map(|&i| take.position(f, i)).sum::<Vec3>() / present.len() as f64;
+        for &i in &present {
+            d[i].push((take.position(f, i) - c).length());
+        }
+    }
+    candidates
+        .into_iter()
+        .min_by(|&a, &b| {
+            let mut da = d[a].clone();
+            let mut db = d[b].clone();
+            crate::maths::stats::quantile(&mut da, 0.5).total_cmp(&crate::maths::stats::quantile(&mut db, 0.5))
+        })
+        .unwrap_or(0)
+}
+
+fn axis_name(v: Vec3) -> &'static str {
+    let axes = [
+        (Vec3::X, "+x"),
+        (Vec3::NEG_X, "-x"),
+        (Vec3::Y, "+y"),
+        (Vec3::NEG_Y, "-y"),
+        (Vec3::Z, "+z"),
+        (Vec3::NEG_Z, "-z"),
+    ];
+    axes.iter().max_by(|a, b| a.0.dot(v).total_cmp(&b.0.dot(v))).map_or("+y", |a| a.1)
+}
+
+/// The inferred tree as a template (TOML text the user can edit): one
+/// segment per sensor, named after it; joints named `PARENT-CHILD`; rest
+/// directions from the first frame where all sensors are present (the
+/// nearest axis of the direction from the joint to the child's sensor).
+pub fn to_toml(take: &Take, topo: &Topology, up: Vec3) -> String {
+    let mut out = String::new();
+    out.push_str("# bodycal skeleton template inferred from the take (bodycal-rs template --auto).\n");
+    out.push_str("# Edit names, rest directions and priors as needed; see `bodycal-rs template` for the fields.\n");
+    out.push_str(&format!("name = \"auto\"\nroot_joint = \"HumanoidRoot\"\n\n[[segment]]\nname = \"{0}\"\nsensor = \"{0}\"\nrest = \"+y\"\n", take.sensors[topo.root]));
+    for g in &topo.rigid_groups {
+        let names: Vec<&str> = g.iter().map(|&i| take.sensors[i].as_str()).collect();
+        out.push_str(&format!(
+            "# NOTE: {} never rotated relative to each other: the data cannot tell which of them\n# carries the joints to the outside; bodycal chose by the default layout where the labels are\n# the default ones, else by left-right symmetry. Check those parents.\n",
+            names.join(", ")
+        ));
+    }
+    let f0 = (0..take.frames).find(|&f| (0..take.n_sensors()).all(|i| take.is_valid(f, i)));
+    // rotation taking the input's up axis to +y, for the rest directions
+    let to_canonical = crate::maths::swing(up, Vec3::Y);
+    for &(p, c) in &topo.edges {
+        let fit = topo.fits.iter().find(|x| (x.a, x.b) == (p.min(c), p.max(c)));
+        let note = fit
+            .map(|x| {
+                format!(
+                    "# fit: rms gap {:.1} mm{}\n",
+                    x.rms_gap * 1e3,
+                    if x.rigid { ", no relative rotation seen" } else { "" }
+                )
+            })
+            .unwrap_or_default();
+        let rest = f0.map_or("+y", |f| axis_name(to_canonical * (take.position(f, c) - take.position(f, p))));
+        out.push_str(&format!(
+            "\n{note}[[segment]]\nname = \"{1}\"\nsensor = \"{1}\"\nparent = \"{0}\"\njoint = \"{0}-{1}\"\nrest = \"{rest}\"\n",
+            take.sensors[p], take.sensors[c]
+        ));
+    }
+    out
+}
+
+/// Infers the template of a take.
+pub fn auto_template(take: &Take, up: Vec3) -> Result<(Template, String)> {
+    let topo = infer(take)?;
+    let text = to_toml(take, &topo, up);
+    let t = Template::from_toml_str(&text, "auto template")?;
+    Ok((t, text))
+}

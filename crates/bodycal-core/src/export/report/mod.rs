@@ -1,0 +1,417 @@
+//! The HTML report (`DIR/report.html`): how good the fit is and where it is
+//! weak. One self-contained file: inline CSS and SVG drawn here, no scripts,
+//! no external resources, no timings (the same input gives the same bytes).
+//!
+//! Sections follow the seed's figures: Fig. 5 (the skeleton at each stage at
+//! one frame, front and side), Fig. 3 (sum of the end errors against the
+//! relaxation step, cold and warm start), then the per-joint table, the bone
+//! lengths with their bootstrap spread and a body diagram, and the gaps over
+//! the take.
+
+pub mod svg;
+
+use crate::calibrate::Calibration;
+use crate::error::Result;
+use crate::export::report::svg::{esc, Figure, LinePlot, Series};
+use crate::maths::{Mat3, Pose, Vec3};
+use crate::relax::Model;
+use crate::solve::{stages, Solution};
+use std::fmt::Write as _;
+use std::path::Path;
+
+#[derive(Clone, Debug, Default)]
+pub struct ReportOptions {
+    /// Frame of the Fig. 5 panels; `None` = the frame with the largest gaps.
+    pub frame: Option<usize>,
+    /// No report.
+    pub skip: bool,
+}
+
+/// Gaps in the Fig. 5 panels are drawn this many times longer.
+pub const GAP_SCALE: f64 = 10.0;
+
+/// Frames sampled for the Fig. 3 curves.
+pub const TRACE_FRAMES: usize = 12;
+
+/// Writes the report; `Ok(false)` when skipped.
+pub fn write(sol: &Solution, opts: &ReportOptions, path: &Path) -> Result<bool> {
+    if opts.skip {
+        return Ok(false);
+    }
+    crate::io::fs::write_atomic(path, render(sol, opts).as_bytes())?;
+    Ok(true)
+}
+
+fn mm(x: f64) -> String {
+    if x.is_finite() {
+        format!("{:.1}", x * 1000.0)
+    } else {
+        "–".into()
+    }
+}
+
+/// The frame of the Fig. 5 panels.
+pub fn panel_frame(sol: &Solution, opts: &ReportOptions) -> usize {
+    match opts.frame {
+        Some(f) if f < sol.frames => f,
+        _ => sol.report.frame_gap_fixed.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |(f, _)| f),
+    }
+}
+
+const CSS: &str = "body{font:14px/1.45 system-ui,-apple-system,'Segoe UI',sans-serif;margin:24px auto;max-width:1320px;color:#222;padding:0 16px}\
+h1{font-size:22px;margin:0 0 4px}h2{font-size:17px;margin:28px 0 8px;border-bottom:1px solid #ddd;padding-bottom:4px}\
+table{border-collapse:collapse;margin:8px 0}td,th{border:1px solid #ddd;padding:3px 8px;text-align:right}th{background:#f3f3f3}\
+td.l,th.l{text-align:left}.warn{color:#a33}.note{color:#666;font-size:13px}.row{display:flex;flex-wrap:wrap;gap:8px}\
+svg text.title{font-size:13px;font-weight:600}svg text.tick{font-size:11px;fill:#444}svg text.label{font-size:12px;fill:#222}\
+.kpi{display:inline-block;margin:4px 18px 4px 0}.kpi b{font-size:18px}";
+
+/// Renders the whole report.
+pub fn render(sol: &Solution, opts: &ReportOptions) -> String {
+    let cal = &sol.calibration;
+    let r = &sol.report;
+    let mut o = String::with_capacity(400_000);
+    o.push_str("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
+    o.push_str("<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n");
+    let _ = writeln!(o, "<title>bodycal report: {}</title>", esc(&cal.template.name));
+    let _ = writeln!(o, "<style>{CSS}</style>\n</head>\n<body>");
+    let _ = writeln!(o, "<h1>bodycal calibration report</h1>");
+    let _ = writeln!(
+        o,
+        "<p class=\"note\">{} frames at {:.2} fps ({:.1} s), {} sensors, template {}</p>",
+        sol.frames,
+        sol.fps,
+        sol.frames.saturating_sub(1) as f64 / sol.fps,
+        cal.segments.iter().filter(|s| s.sensor.is_some()).count(),
+        esc(&cal.template.name)
+    );
+    summary(&mut o, sol);
+    let frame = panel_frame(sol, opts);
+    fig5(&mut o, sol, frame);
+    fig3(&mut o, sol);
+    joint_table(&mut o, cal, sol);
+    bones(&mut o, sol);
+    gaps_over_time(&mut o, sol);
+    let _ = writeln!(
+        o,
+        "<p class=\"note\">Joint kinds, placement rules and the figures are explained in bodycal's README. Filled samples: {}; ignored outliers: {}.</p>",
+        r.filled.len(),
+        cal.outliers.len()
+    );
+    o.push_str("</body>\n</html>\n");
+    o
+}
+
+fn summary(o: &mut String, sol: &Solution) {
+    let cal = &sol.calibration;
+    let r = &sol.report;
+    let fitted: Vec<f64> = cal.joint_list().filter_map(|j| j.rms_gap_ls).collect();
+    let mean_ls = fitted.iter().sum::<f64>() / fitted.len().max(1) as f64;
+    let relaxed: Vec<f64> =
+        cal.joint_list().filter(|j| j.fit.is_some()).filter_map(|j| r.rms_gap_relaxed[j.child]).collect();
+    let mean_rel = relaxed.iter().sum::<f64>() / relaxed.len().max(1) as f64;
+    o.push_str("<div>");
+    let kpi = |o: &mut String, label: &str, v: String| {
+        let _ = write!(o, "<span class=\"kpi\">{} <b>{}</b></span>", esc(label), v);
+    };
+    kpi(o, "mean joint gap after step 1 (mm)", mm(mean_ls));
+    kpi(o, "after relaxation (mm)", mm(mean_rel));
+    kpi(o, "ends joined without relaxation, Fig. 5c (mm)", mm(r.ends_unrelaxed.mean()));
+    kpi(o, "relaxed and joined, Fig. 5e (mm)", mm(r.ends_relaxed.mean()));
+    kpi(o, "relaxation steps per frame (mean / max)", format!("{:.0} / {}", r.steps_mean, r.steps_max));
+    o.push_str("</div>\n");
+    if !cal.warnings.is_empty() {
+        o.push_str("<h2>Warnings</h2>\n<ul>\n");
+        for w in &cal.warnings {
+            let _ = writeln!(o, "<li class=\"warn\">{}</li>", esc(w));
+        }
+        o.push_str("</ul>\n");
+    }
+}
+
+/// Projection of world points for a view: origin, right and up axes.
+#[derive(Clone, Copy)]
+struct View {
+    origin: Vec3,
+    right: Vec3,
+    up: Vec3,
+}
+
+impl View {
+    fn p(&self, x: Vec3) -> (f64, f64) {
+        ((x - self.origin).dot(self.right), (x - self.origin).dot(self.up))
+    }
+}
+
+/// Front and side views at a frame: up is the input's up axis, the facing
+/// direction comes from the root's rest frame (the BVH's `+z`).
+fn views(cal: &Calibration, joined: &[Pose]) -> [View; 2] {
+    let up = cal.up.normalize();
+    let g = joined[0].r * cal.segments[0].rest.conjugate();
+    let mut left = g * Vec3::X;
+    left = (left - up * left.dot(up)).try_normalize().unwrap_or_else(|| up.any_orthonormal_vector());
+    let forward = left.cross(up);
+    let origin = joined[0].apply(cal.segments[0].proximal);
+    // front: the viewer faces the subject, so the subject's left is on the right
+    [View { origin, right: left, up }, View { origin, right: forward, up }]
+}
+
+fn draw_bones(fig: &mut Figure, cal: &Calibration, poses: &[Pose], v: &View, gaps: bool) {
+    for (s, seg) in cal.segments.iter().enumerate() {
+        let prox = poses[s].apply(seg.proximal);
+        for &(_, d) in &seg.distal {
+            fig.line(v.p(prox), v.p(poses[s].apply(d)), "#345", 2.2);
+        }
+        if let Some(e) = seg.end {
+            fig.line(v.p(prox), v.p(poses[s].apply(e)), "#345", 2.2);
+        }
+        fig.dot(v.p(prox), 2.2, "#345");
+    }
+    if gaps {
+        // gaps are millimetres on a body of metres: drawn GAP_SCALE times longer
+        for j in cal.joint_list() {
+            let a = poses[j.parent].apply(j.in_parent);
+            let b = poses[j.child].apply(cal.segments[j.child].proximal);
+            let m = (a + b) * 0.5;
+            let d = (b - a) * (0.5 * GAP_SCALE);
+            fig.line(v.p(m - d), v.p(m + d), "#d22", 2.0);
+        }
+    }
+}
+
+fn draw_ends(fig: &mut Figure, cal: &Calibration, poses: &[Pose], sensors: &[(Vec3, Mat3)], v: &View) {
+    for (s, seg) in cal.segments.iter().enumerate() {
+        if let (Some(e), Some(i)) = (seg.end, seg.sensor) {
+            let p = poses[s].apply(e);
+            let (sp, _) = sensors[i];
+            fig.line(v.p(p), v.p(sp), "#d22", 2.0);
+            fig.dot(v.p(sp), 3.0, "#d22");
+        }
+    }
+}
+
+fn fig5(o: &mut String, sol: &Solution, frame: usize) {
+    let cal = &sol.calibration;
+    let st = stages(sol, frame);
+    let take = &sol.prepared;
+    let sensors: Vec<(Vec3, Mat3)> =
+        (0..take.n_sensors()).map(|i| (take.position(frame, i), take.rotation(frame, i))).collect();
+    let vs = views(cal, &st.joined);
+    let _ = writeln!(
+        o,
+        "<h2>The skeleton at each stage (seed Fig. 5), frame {frame} ({:.2} s)</h2>\n<p class=\"note\">Frame with the largest gaps after step 1 unless chosen with <code>--report-frame</code>. Red: (b, d) the gaps at the joints, drawn {GAP_SCALE:.0} times longer; (c, e) the distance from each hand, foot and head End Site to its sensor (true length). The 3 short lines are each sensor's axes.</p>",
+        frame as f64 / sol.fps
+    );
+    for (vi, v) in vs.iter().enumerate() {
+        let mut figs: Vec<(String, Figure)> = Vec::new();
+        let mut a = Figure::default();
+        for &(p, r) in &sensors {
+            let c = v.p(p);
+            for (axis, col) in [(r.x_axis, "#d33"), (r.y_axis, "#3a3"), (r.z_axis, "#33d")] {
+                a.line(c, v.p(p + axis * 0.04), col, 1.6);
+            }
+            a.dot(c, 2.0, "#222");
+        }
+        figs.push(("(a) sensors".into(), a));
+        let mut b = Figure::default();
+        draw_bones(&mut b, cal, &st.fixed, v, true);
+        figs.push(("(b) fixed joint vectors".into(), b));
+        let mut c = Figure::default();
+        draw_bones(&mut c, cal, &st.fixed_joined, v, false);
+        draw_ends(&mut c, cal, &st.fixed_joined, &sensors, v);
+        figs.push(("(c) (b) joined from the root".into(), c));
+        let mut d = Figure::default();
+        draw_bones(&mut d, cal, &st.relaxed, v, true);
+        figs.push(("(d) relaxed".into(), d));
+        let mut e = Figure::default();
+        draw_bones(&mut e, cal, &st.joined, v, false);
+        draw_ends(&mut e, cal, &st.joined, &sensors, v);
+        figs.push(("(e) relaxed and joined".into(), e));
+        let mut bx = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for (_, f) in &figs {
+            let b = f.bounds();
+            bx = (bx.0.min(b.0), bx.1.min(b.1), bx.2.max(b.2), bx.3.max(b.3));
+        }
+        let m = 0.05;
+        let bx = (bx.0 - m, bx.1 - m, bx.2 + m, bx.3 + m);
+        let _ = writeln!(
+            o,
+            "<p class=\"note\">{}</p>\n<div class=\"row\">",
+            if vi == 0 { "Front view" } else { "Side view" }
+        );
+        for (t, f) in &figs {
+            o.push_str(&f.render(254.0, 400.0, bx, t));
+        }
+        o.push_str("</div>\n");
+    }
+}
+
+fn fig3(o: &mut String, sol: &Solution) {
+    let cal = &sol.calibration;
+    let model = Model::new(cal, &sol.options.relax);
+    let n = sol.frames;
+    let frames: Vec<usize> =
+        (0..TRACE_FRAMES).map(|k| 1 + (k * n.saturating_sub(2)) / TRACE_FRAMES.max(1)).filter(|&f| f < n).collect();
+    let traces = |warm: bool| -> Vec<Vec<f64>> {
+        use rayon::prelude::*;
+        frames.par_iter().map(|&f| model.trace_end_errors(cal, &sol.prepared, f, warm)).collect()
+    };
+    let mean_curve = |t: &[Vec<f64>]| -> Vec<(f64, f64)> {
+        let len = t.iter().map(|x| x.len()).max().unwrap_or(0);
+        (0..len)
+            .map(|k| {
+                let s: f64 = t.iter().map(|x| *x.get(k).or(x.last()).unwrap_or(&0.0)).sum();
+                (k as f64, s / t.len().max(1) as f64 * 1000.0)
+            })
+            .collect()
+    };
+    let (cold, warm) = (traces(false), traces(true));
+    let steps =
+        |t: &[Vec<f64>]| t.iter().map(|x| x.len().saturating_sub(1)).sum::<usize>() as f64 / t.len().max(1) as f64;
+    let plot = LinePlot {
+        width: 640.0,
+        height: 320.0,
+        title: "Sum of hand, foot and head end errors vs relaxation step".into(),
+        x_label: "relaxation step".into(),
+        y_label: "sum of end errors (mm)".into(),
+        series: vec![
+            Series {
+                name: format!("cold start ({:.0} steps)", steps(&cold)),
+                color: "#c44",
+                points: mean_curve(&cold),
+                dashed: false,
+            },
+            Series {
+                name: format!("warm start ({:.0} steps)", steps(&warm)),
+                color: "#27a",
+                points: mean_curve(&warm),
+                dashed: true,
+            },
+        ],
+        marks: vec![],
+    };
+    let _ = writeln!(
+        o,
+        "<h2>Convergence (seed Fig. 3)</h2>\n<p class=\"note\">Mean over {} frames spread over the take: the distance from each hand, foot and head End Site to its sensor after joining, summed, after each step of the relaxation; cold start from the fixed-joint-vector pose, warm start from the previous frame's correction. Each frame stops at the tolerance.</p>",
+        frames.len()
+    );
+    o.push_str(&plot.render());
+    o.push('\n');
+}
+
+fn joint_table(o: &mut String, cal: &Calibration, sol: &Solution) {
+    let r = &sol.report;
+    o.push_str("<h2>Joints</h2>\n<table>\n<tr><th class=\"l\">joint</th><th class=\"l\">between</th><th>kind</th><th>range seen (°)</th><th>least-seen axis (° rms)</th><th>gap step 1 (mm rms)</th><th>gap relaxed (mm rms)</th><th class=\"l\">placement / warning</th></tr>\n");
+    for j in cal.joint_list() {
+        let t = &cal.template;
+        let (rom, least) = j
+            .fit
+            .as_ref()
+            .map_or(("–".into(), "–".into()), |f| (format!("{:.0}", f.rom_deg), format!("{:.1}", f.angles_deg[0])));
+        let note = match &j.advice {
+            Some(a) => format!("<span class=\"warn\">{}</span>", esc(a)),
+            None => esc(&j.placement),
+        };
+        let _ = writeln!(
+            o,
+            "<tr><td class=\"l\">{}</td><td class=\"l\">{} – {}</td><td>{}</td><td>{rom}</td><td>{least}</td><td>{}</td><td>{}</td><td class=\"l\">{note}</td></tr>",
+            esc(&j.name),
+            esc(&t.segments[j.parent].name),
+            esc(&t.segments[j.child].name),
+            if j.fit.is_some() { j.kind.name() } else { "chain" },
+            j.rms_gap_ls.map_or("–".into(), mm),
+            r.rms_gap_relaxed[j.child].map_or("–".into(), mm),
+        );
+    }
+    o.push_str("</table>\n");
+}
+
+fn bones(o: &mut String, sol: &Solution) {
+    let cal = &sol.calibration;
+    let spread = crate::analysis::bootstrap::bone_lengths(cal, &sol.prepared);
+    o.push_str("<h2>Bone lengths</h2>\n<div class=\"row\"><div>\n<table>\n<tr><th class=\"l\">segment</th><th>length (mm)</th><th>± (mm, s.d.)</th><th>95 % interval (mm)</th></tr>\n");
+    for (s, seg) in cal.segments.iter().enumerate() {
+        if seg.length <= 0.0 {
+            continue;
+        }
+        let b = spread.iter().find(|b| b.segment == s);
+        let _ = writeln!(
+            o,
+            "<tr><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            esc(&seg.name),
+            mm(seg.length),
+            b.map_or("–".into(), |b| mm(b.std)),
+            b.map_or("–".into(), |b| format!("{} – {}", mm(b.lo), mm(b.hi)))
+        );
+    }
+    let _ = writeln!(
+        o,
+        "</table>\n<p class=\"note\">Spread: block bootstrap of step 1 over frames ({} replicates, blocks of {} frames = 1 s), for bones between two fitted joints; chain and end bones, and bones at a fixed joint (placed by a prior), have none.</p></div>",
+        crate::analysis::bootstrap::REPLICATES,
+        (sol.fps.round() as usize).max(1)
+    );
+    // body diagram: the rest T-pose, front view
+    let offsets = crate::export::bvh::rest_offsets(cal);
+    let ends = crate::export::bvh::end_offsets(cal);
+    let mut pos = vec![Vec3::ZERO; cal.segments.len()];
+    for s in 1..cal.segments.len() {
+        let p = cal.template.segments[s].parent.expect("non-root");
+        pos[s] = pos[p] + offsets[s];
+    }
+    let mut fig = Figure::default();
+    for s in 0..cal.segments.len() {
+        let a = (pos[s].x, pos[s].y);
+        if let Some(p) = cal.template.segments[s].parent {
+            fig.line((pos[p].x, pos[p].y), a, if cal.is_chain(s) || cal.is_chain(p) { "#999" } else { "#345" }, 2.4);
+        }
+        if let Some(e) = ends[s] {
+            let b = pos[s] + e;
+            fig.line(a, (b.x, b.y), "#345", 2.4);
+        }
+        fig.dot(a, 2.6, "#345");
+    }
+    for (s, seg) in cal.segments.iter().enumerate() {
+        if seg.length > 0.0 && seg.sensor.is_some() && !cal.template.is_leaf(s) && s != 0 {
+            let end = seg.primary.map_or(pos[s], |c| pos[c]);
+            let mid = (pos[s] + end) * 0.5;
+            fig.labels.push(((mid.x, mid.y), format!("{:.0}", seg.length * 1000.0)));
+        }
+    }
+    let b = fig.bounds();
+    o.push_str(&fig.render(
+        520.0,
+        560.0,
+        (b.0 - 0.12, b.1 - 0.05, b.2 + 0.12, b.3 + 0.05),
+        "Rest pose (front), lengths in mm",
+    ));
+    o.push_str("</div>\n");
+}
+
+fn gaps_over_time(o: &mut String, sol: &Solution) {
+    let r = &sol.report;
+    let t = |f: usize| f as f64 / sol.fps;
+    let series = |v: &[f64]| v.iter().enumerate().map(|(f, g)| (t(f), g * 1000.0)).collect::<Vec<_>>();
+    let mut marks: Vec<(f64, &'static str)> = sol.calibration.outliers.iter().map(|&(f, _)| (t(f), "#d22")).collect();
+    marks.extend(r.filled.iter().map(|&(f, _)| (t(f), "#e90")));
+    marks.sort_by(|a, b| a.0.total_cmp(&b.0));
+    marks.dedup_by(|a, b| a.0 == b.0);
+    let plot = LinePlot {
+        width: 1280.0,
+        height: 300.0,
+        title: "Joint gaps over the take".into(),
+        x_label: "time (s)".into(),
+        y_label: "rms gap over joints (mm)".into(),
+        series: vec![
+            Series { name: "after step 1".into(), color: "#c44", points: series(&r.frame_gap_fixed), dashed: false },
+            Series {
+                name: "after relaxation".into(),
+                color: "#27a",
+                points: series(&r.frame_gap_relaxed),
+                dashed: false,
+            },
+        ],
+        marks,
+    };
+    o.push_str("<h2>Gaps over time</h2>\n<p class=\"note\">Spikes point at glitches and bad sections. Ticks at the bottom: red, samples ignored as outliers; orange, samples filled from neighbouring frames.</p>\n");
+    o.push_str(&plot.render());
+    o.push('\n');
+}

@@ -1,0 +1,87 @@
+//! Small shared helpers: atomic writes, JSON number formatting.
+
+use crate::error::{Error, Result};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same
+/// directory, flushed and renamed over the final name, so a failed or
+/// interrupted run never leaves a half-written file under that name.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    write_atomic_with(path, |w| w.write_all(bytes))
+}
+
+/// Like [`write_atomic`], streaming: `fill` writes the content into a
+/// buffered temporary file, which is then renamed over `path`.
+pub fn write_atomic_with(path: &Path, fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
+    let tmp = temp_name(path);
+    let result = (|| -> std::io::Result<()> {
+        let f = std::fs::File::create(&tmp)?;
+        let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
+        fill(&mut w)?;
+        let f = w.into_inner().map_err(|e| e.into_error())?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(Error::io(path, e));
+    }
+    Ok(())
+}
+
+/// The whole file, read in pieces on the worker threads (the copy out of
+/// the page cache is a large share of reading a big take). A file whose
+/// length changes while it is read is read again the plain way.
+#[cfg(unix)]
+pub fn read_file(path: &Path) -> std::io::Result<Vec<u8>> {
+    use rayon::prelude::*;
+    use std::os::unix::fs::FileExt;
+    const PIECE: usize = 4 << 20;
+    let file = std::fs::File::open(path)?;
+    let len = file.metadata()?.len();
+    if len < 2 * PIECE as u64 || len > usize::MAX as u64 {
+        return std::fs::read(path);
+    }
+    let mut buf = vec![0u8; len as usize];
+    let read =
+        buf.par_chunks_mut(PIECE).enumerate().try_for_each(|(k, piece)| file.read_exact_at(piece, (k * PIECE) as u64));
+    let mut probe = [0u8; 1];
+    match read {
+        Ok(()) if file.read_at(&mut probe, len)? == 0 => Ok(buf),
+        Ok(()) => std::fs::read(path),
+        Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => std::fs::read(path),
+        Err(e) => Err(e),
+    }
+}
+
+/// The whole file.
+#[cfg(not(unix))]
+pub fn read_file(path: &Path) -> std::io::Result<Vec<u8>> {
+    std::fs::read(path)
+}
+
+fn temp_name(path: &Path) -> PathBuf {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    path.with_file_name(format!(".{name}.{}.part", std::process::id()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn read_file_gives_the_files_bytes() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut rng = crate::maths::rng::Rng::new(3);
+        // below, at and above the size read in pieces, and a last piece that is short
+        for len in [0usize, 17, 8 << 20, (8 << 20) + 12_345, 21 << 20] {
+            let bytes: Vec<u8> = (0..len).map(|_| rng.next_u64() as u8).collect();
+            let path = dir.path().join(format!("f{len}"));
+            std::fs::write(&path, &bytes).unwrap();
+            assert!(read_file(&path).unwrap() == bytes, "{len} bytes");
+        }
+        let missing = read_file(&dir.path().join("none")).unwrap_err();
+        assert_eq!(missing.kind(), std::io::ErrorKind::NotFound);
+    }
+}
