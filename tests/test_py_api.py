@@ -345,8 +345,12 @@ def test_reusing_a_calibration_matches_sensor_columns_by_label(simulated):
     a = quiet(bodycal.solve, part, calibration=cal)
     b = quiet(bodycal.solve, shuffled, calibration=cal)
     np.testing.assert_allclose(a.joint_positions, b.joint_positions, atol=1e-12)
-    with pytest.raises(bodycal.InvalidInputError, match="not both"):
-        bodycal.solve(part, bodycal.default_template(), calibration=cal)
+    # the subject's own template is accepted, another one refused (as the CLI)
+    same = quiet(bodycal.solve, part, bodycal.default_template(), calibration=cal)
+    np.testing.assert_array_equal(same.joint_positions, a.joint_positions)
+    other = bodycal.default_template().to_toml().replace('name = "seed-17"', 'name = "another"')
+    with pytest.raises(bodycal.InvalidInputError, match="carries its own template"):
+        bodycal.solve(part, other, calibration=cal)
     with pytest.raises(bodycal.InvalidInputError, match="not both"):
         bodycal.solve(part, calibration=cal, subject="subject.json")
     with pytest.raises(bodycal.InvalidInputError, match="step-1 options"):

@@ -274,6 +274,7 @@ def solve(
     character: str = "default",
     map: _Path | None = None,
     report_frame: int | None = None,
+    export: Sequence[str] | None = None,
 ) -> Motion: ...
 def simulate(
     bvh_paths: _Path | Sequence[_Path],

@@ -214,6 +214,19 @@ pub struct SolveArgs {
     /// Frame of the report's skeleton panels (default: the frame with the largest gaps).
     #[arg(long, value_name = "N")]
     pub report_frame: Option<usize>,
+    /// More output formats beside the default ones, comma-separated: `positions-csv` (DIR/positions.csv, every joint centre per frame).
+    #[arg(long, value_name = "FORMAT,...", value_delimiter = ',', value_parser = export_format)]
+    pub export: Vec<String>,
+}
+
+/// A name of an optional export format (the core's registry).
+fn export_format(s: &str) -> Result<String, String> {
+    let names = bodycal_core::export::optional_names();
+    if names.contains(&s) {
+        Ok(s.to_string())
+    } else {
+        Err(format!("expected one of {}", names.join(", ")))
+    }
 }
 
 #[derive(Args, Debug)]

@@ -171,7 +171,8 @@ pub fn run(b: &Bench) -> anyhow::Result<()> {
     );
 
     // step 1 of the seed, 1 and 2 threads
-    let cal = calibrate(&read, &template, &Default::default())?;
+    let calibration = calibrate(&read, &template, &Default::default())?;
+    let cal = &calibration.subject;
     let (pairs, _) = cal.sensor_pairs();
     let ((t1_1, _), (t1_n, _)) = best_1_n(b.repeats * 3, cores, || plain_step1(&read, &pairs));
     push(
@@ -191,8 +192,8 @@ pub fn run(b: &Bench) -> anyhow::Result<()> {
     );
 
     // relaxation over the whole take: Newton, 1 and n threads
-    let prepared = solve::fill_missing(&cal.prepare(&read), &cal).0;
-    let model = Model::new(&cal, &RelaxOptions::default());
+    let prepared = solve::fill::fill_missing(&calibration.prepare(&read)?, cal).0;
+    let model = Model::new(cal, &RelaxOptions::default());
     let ((tr_1, _), (tr_n, relaxed)) = best_1_n(b.repeats, cores, || model.relax_take(&prepared, &|_| {}));
     let fps = |t: f64| format!("{:.0} frames/s", b.frames as f64 / t);
     push(&mut rows, "relaxation, Gauss-Newton, warm start (1 thread)", format!("{:.3} s", tr_1), fps(tr_1));
@@ -223,10 +224,10 @@ pub fn run(b: &Bench) -> anyhow::Result<()> {
     let ns = cal.segments.len();
     let sample: Vec<usize> = (0..b.sample).map(|k| 1 + k * (b.frames - 2) / b.sample.max(1)).collect();
     let reference =
-        Model::new(&cal, &RelaxOptions { solver: Solver::Seed, steps: 20_000, tolerance: 1e-10, ..Default::default() });
+        Model::new(cal, &RelaxOptions { solver: Solver::Seed, steps: 20_000, tolerance: 1e-10, ..Default::default() });
     let seed =
-        Model::new(&cal, &RelaxOptions { solver: Solver::Seed, steps: 1000, tolerance: 0.0, ..Default::default() });
-    let seed_warm = Model::new(&cal, &RelaxOptions { solver: Solver::Seed, ..Default::default() });
+        Model::new(cal, &RelaxOptions { solver: Solver::Seed, steps: 1000, tolerance: 0.0, ..Default::default() });
+    let seed_warm = Model::new(cal, &RelaxOptions { solver: Solver::Seed, ..Default::default() });
     let relax_one = |m: &Model, f: usize, warm: bool| -> (Vec<Pose>, f64, f64) {
         let mut sc = m.scratch();
         let mut fixed = vec![Pose::IDENTITY; ns];
@@ -259,8 +260,7 @@ pub fn run(b: &Bench) -> anyhow::Result<()> {
             let mut seg = vec![Pose::IDENTITY; ns];
             m.segment_poses(&s, &mut seg);
             g_sum += cal
-                .joint_list()
-                .filter(|j| j.fit.is_some())
+                .fitted_joints()
                 .map(|j| {
                     (seg[j.parent].apply(j.in_parent) - seg[j.child].apply(cal.segments[j.child].proximal)).length()
                 })
@@ -289,9 +289,10 @@ pub fn run(b: &Bench) -> anyhow::Result<()> {
 
     // writing the outputs
     let opts = SolveOptions::default();
-    let sol = pool(cores).install(|| solve::solve_calibrated(&read, cal.clone(), &opts, &NoProgress))?;
+    let sol = pool(cores).install(|| solve::solve(&read, &template, &opts, &NoProgress))?;
     let out = b.dir.join("out");
-    let (t_write, written) = best(b.repeats, || solve::write_outputs(&sol, &out));
+    let export = bodycal_core::export::ExportOptions::default();
+    let (t_write, written) = best(b.repeats, || bodycal_core::export::write_outputs(&sol, &export, &out));
     let sizes: Vec<String> = written?
         .iter()
         .map(|p| {

@@ -13,6 +13,7 @@ use args::{Cli, Command};
 use bodycal_core::analysis::simulate::{self, NoiseLevel, SimulateOptions};
 use bodycal_core::calibrate::CalibrateOptions;
 use bodycal_core::export::bvh::BvhUnits;
+use bodycal_core::export::ExportOptions;
 use bodycal_core::io::{read_take, ReadOptions};
 use bodycal_core::maths::Vec3;
 use bodycal_core::relax::RelaxOptions;
@@ -163,10 +164,29 @@ fn read_options(r: &args::ReadArgs) -> Res<ReadOptions> {
 }
 
 fn read_input(path: &std::path::Path, input: &args::InputArgs) -> Res<Take> {
-    let opts = read_options(&input.read)?;
-    // C3D markers become sensors through the template's clusters
-    let template = load_template(&input.template)?;
-    Ok(bodycal_core::io::read_recording(path, &opts, &template, input.read.column_map.as_deref())?.0)
+    read_with(path, &input.read, &load_template(&input.template)?)
+}
+
+/// Reads a take; C3D markers become sensors through `template`'s clusters.
+fn read_with(path: &std::path::Path, read: &args::ReadArgs, template: &Template) -> Res<Take> {
+    let opts = read_options(read)?;
+    Ok(bodycal_core::io::read_recording(path, &opts, template, read.column_map.as_deref())?.0)
+}
+
+/// With `--subject`, a `--template` is refused unless it is the subject's
+/// own (the subject file carries its template).
+fn check_subject_template(own: &Template, given: &Option<std::path::PathBuf>) -> Res<()> {
+    let Some(path) = given else { return Ok(()) };
+    let same = !is_auto(given) && Template::from_file(path)?.same_skeleton(own);
+    if same {
+        return Ok(());
+    }
+    Err(anyhow!(
+        "--template {} with --subject: the subject file carries its own template ({}); leave --template out",
+        path.display(),
+        own.name
+    )
+    .into())
 }
 
 fn calibrate_options(input: &args::InputArgs, s: &args::Step1Args) -> Res<CalibrateOptions> {
@@ -210,6 +230,8 @@ fn solve(a: args::SolveArgs) -> Res<()> {
             },
             ..Default::default()
         },
+    };
+    let mut export = ExportOptions {
         bvh_units: match a.bvh_units {
             args::BvhUnitsArg::M => BvhUnits::Metres,
             args::BvhUnitsArg::Cm => BvhUnits::Centimetres,
@@ -223,8 +245,10 @@ fn solve(a: args::SolveArgs) -> Res<()> {
             map: a.map.clone(),
             up: parse_up(&a.input.up)?,
         },
-        report: bodycal_core::export::report::ReportOptions { frame: a.report_frame, skip: false },
+        report: bodycal_core::export::report::ReportOptions { frame: a.report_frame },
+        extra: a.export.clone(),
     };
+    export.check()?;
     if !(opts.relax.tolerance >= 0.0) || !(a.spring > 0.0) || !(a.anchor >= 0.0) {
         return Err(anyhow!("--tolerance, --spring and --anchor must be positive numbers").into());
     }
@@ -241,13 +265,23 @@ fn solve(a: args::SolveArgs) -> Res<()> {
         )
         .into());
     }
+    // a subject carries its template: the take is read with it (a C3D's
+    // marker clusters), and another --template is a mistake
+    let subject = a.subject.as_deref().map(bodycal_core::subject::file::read).transpose()?;
+    let template = match &subject {
+        Some((s, _)) => {
+            check_subject_template(&s.template, &a.input.template)?;
+            s.template.clone()
+        }
+        None => template,
+    };
     let (take, truth) = if a.demo {
         let (take, truth) = demo::take()?;
         (take, Some(truth))
     } else {
         let path = a.take.as_ref().expect("clap requires TAKE without --demo");
         reporter.begin("reading", 1);
-        let take = read_input(path, &a.input)?;
+        let take = read_with(path, &a.input.read, &template)?;
         reporter.advance(1);
         reporter.end();
         (take, None)
@@ -255,13 +289,13 @@ fn solve(a: args::SolveArgs) -> Res<()> {
     warn_all(&take, a.input.quiet);
     if a.demo {
         opts.calibrate.up = Vec3::Y;
-        opts.character.up = Vec3::Y;
+        export.character.up = Vec3::Y;
     }
     // a bad character or bone map is an input error before anything is solved or written
-    bodycal_core::export::character::check(&opts.character, &template)?;
+    bodycal_core::export::character::check(&export.character, &template)?;
     let t_read = t0.elapsed();
     let mut auto_text = None;
-    let template = if is_auto(&a.input.template) {
+    let template = if is_auto(&a.input.template) && subject.is_none() {
         let (t, text) = bodycal_core::calibrate::topology::auto_template(&take, opts.calibrate.up)?;
         auto_text = Some(text);
         t
@@ -272,16 +306,13 @@ fn solve(a: args::SolveArgs) -> Res<()> {
     // demo keeps its simulated take to write it next to the outputs
     let frames = take.frames;
     let demo_take = truth.as_ref().map(|_| take.clone());
-    let sol = match &a.subject {
-        Some(path) => {
-            let cal = bodycal_core::subject::file::read(path, &take)?;
-            solve::solve_calibrated_owned(take, cal, &opts, &reporter)?
-        }
+    let sol = match subject {
+        Some((subject, report)) => solve::solve_with_subject_owned(take, subject, report, &opts, &reporter)?,
         None => solve::solve_owned(take, &template, &opts, &reporter)?,
     };
     let t_solve = t0.elapsed();
     reporter.begin("writing", 1);
-    let mut written = solve::write_outputs(&sol, &a.out)?;
+    let mut written = bodycal_core::export::write_outputs(&sol, &export, &a.out)?;
     if let Some(text) = &auto_text {
         let p = a.out.join("template.toml");
         bodycal_core::io::fs::write_atomic(&p, text.as_bytes())?;
@@ -293,7 +324,7 @@ fn solve(a: args::SolveArgs) -> Res<()> {
     }
     reporter.advance(1);
     reporter.end();
-    for w in &sol.calibration.warnings {
+    for w in &sol.warnings {
         eprintln!("bodycal-rs: warning: {w}");
     }
     if !a.input.quiet {
@@ -337,12 +368,13 @@ fn calibrate(a: args::CalibrateArgs) -> Res<()> {
         load_template(&a.input.template)?
     };
     let cal = bodycal_core::calibrate::calibrate(&take, &template, &calibrate_options(&a.input, &a.step1)?)?;
-    let text = serde_json::to_string_pretty(&solve::subject_json(&cal)).context("serialising the subject")?;
+    let text = serde_json::to_string_pretty(&bodycal_core::export::calibration_json::subject_json(&cal))
+        .context("serialising the subject")?;
     if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }
     bodycal_core::io::fs::write_atomic(&a.out, text.as_bytes())?;
-    for w in &cal.warnings {
+    for w in &cal.report.warnings {
         eprintln!("bodycal-rs: warning: {w}");
     }
     if !a.input.quiet {
@@ -413,7 +445,6 @@ fn eval(a: args::EvalArgs) -> Res<()> {
                 joint_fit: a.joint_fit.into(),
                 ..Default::default()
             },
-            ..Default::default()
         };
         let t0 = Instant::now();
         let sol = solve::solve(&take, &template, &opts, &solve::NoProgress)?;
@@ -427,7 +458,7 @@ fn eval(a: args::EvalArgs) -> Res<()> {
             ..Default::default()
         };
         let plain = bodycal_core::calibrate::calibrate(&take, &template, &plain)?;
-        summary::print_eval(noise.name(), &take, &plain, &sol, &truth, dt);
+        summary::print_eval(noise.name(), &take, &plain, &sol, &truth, dt)?;
     }
     Ok(())
 }

@@ -10,16 +10,17 @@ fn mm(x: f64) -> String {
     format!("{:.1}", x * 1000.0)
 }
 
-pub fn print_calibration(cal: &Calibration) {
+pub fn print_calibration(calibration: &Calibration) {
+    let (cal, report) = (&calibration.subject, &calibration.report);
     eprintln!("{:<20} {:>6} {:>8} {:>9}  placement", "joint", "kind", "rom deg", "gap mm");
-    for j in cal.joint_list().filter(|j| j.fit.is_some()) {
-        let f = j.fit.as_ref().unwrap();
+    for j in cal.fitted_joints() {
+        let r = report.joint(j.child);
         eprintln!(
             "{:<20} {:>6} {:>8.1} {:>9}  {}",
             j.name,
             j.kind.name(),
-            f.rom_deg,
-            j.rms_gap_ls.map_or("-".into(), mm),
+            r.fit.as_ref().map_or(0.0, |f| f.rom_deg),
+            r.rms_gap_ls.map_or("-".into(), mm),
             j.placement
         );
     }
@@ -30,20 +31,21 @@ pub fn print_calibration(cal: &Calibration) {
         .map(|s| format!("{} {}", s.name, mm(s.length)))
         .collect();
     eprintln!("bone lengths (mm): {}", lengths.join(", "));
-    eprintln!("reference frame (rest pose): {}", cal.reference_frame);
+    eprintln!("reference frame (rest pose): {}", report.reference_frame);
 }
 
 pub fn print_solve(sol: &Solution, truth: Option<&Truth>) {
-    let cal = &sol.calibration;
+    let cal = &sol.subject;
     let r = &sol.report;
     eprintln!("{:<20} {:>6} {:>8} {:>11} {:>13}", "joint", "kind", "rom deg", "gap ls mm", "gap relax mm");
-    for j in cal.joint_list().filter(|j| j.fit.is_some()) {
+    for j in cal.fitted_joints() {
+        let jr = sol.calibration.joint(j.child);
         eprintln!(
             "{:<20} {:>6} {:>8.1} {:>11} {:>13}",
             j.name,
             j.kind.name(),
-            j.fit.as_ref().map_or(0.0, |f| f.rom_deg),
-            j.rms_gap_ls.map_or("-".into(), mm),
+            jr.fit.as_ref().map_or(0.0, |f| f.rom_deg),
+            jr.rms_gap_ls.map_or("-".into(), mm),
             r.rms_gap_relaxed[j.child].map_or("-".into(), mm)
         );
     }
@@ -146,10 +148,18 @@ pub fn print_info(take: &Take) {
 
 /// One noise level of `eval`: per-joint errors of the plain step 1 and of
 /// the final BVH, bone lengths, the Fig. 5 end errors.
-pub fn print_eval(level: &str, take: &Take, plain: &Calibration, sol: &Solution, truth: &Truth, seconds: f64) {
-    let cal = &sol.calibration;
-    let s0 = score::score_step1(plain, take, truth);
-    let s1 = score::score_step1(cal, &cal.prepare(take), truth);
+pub fn print_eval(
+    level: &str,
+    take: &Take,
+    plain: &Calibration,
+    sol: &Solution,
+    truth: &Truth,
+    seconds: f64,
+) -> bodycal_core::Result<()> {
+    let cal = &sol.subject;
+    let s0 = score::score_step1(&plain.subject, &plain.report, &plain.prepare(take)?, truth);
+    let solved = Calibration { subject: sol.subject.clone(), report: sol.calibration.clone() };
+    let s1 = score::score_step1(cal, &sol.calibration, &solved.prepare(take)?, truth);
     let fin = score::score_solution(sol, truth);
     println!("## noise: {level} ({} frames, {:.1} min, solved in {seconds:.2} s)", take.frames, take.duration() / 60.0);
     println!("| joint | kind | rom deg | seed step 1 mm | bodycal step 1 mm | final BVH mm |");
@@ -178,13 +188,14 @@ pub fn print_eval(level: &str, take: &Take, plain: &Calibration, sol: &Solution,
     let bones: Vec<String> =
         score::bone_length_errors(cal, truth).iter().map(|(n, _, e)| format!("{n} {:+.1}", e * 1000.0)).collect();
     println!("bone length errors (mm): {}", bones.join(", "));
-    if !truth.glitches.is_empty() || !cal.outliers.is_empty() {
+    if !truth.glitches.is_empty() || !sol.outliers.is_empty() {
+        let sensors = cal.sensors();
         let flagged: std::collections::HashSet<(usize, &str)> =
-            cal.outliers.iter().map(|&(f, s)| (f, take.sensors[s].as_str())).collect();
+            sol.outliers.iter().map(|&(f, s)| (f, sensors[s])).collect();
         let found = truth.glitches.iter().filter(|(f, s)| flagged.contains(&(*f, s.as_str()))).count();
         println!(
             "outliers: {} samples ignored; {} of {} injected glitches among them",
-            cal.outliers.len(),
+            sol.outliers.len(),
             found,
             truth.glitches.len()
         );
@@ -198,6 +209,7 @@ pub fn print_eval(level: &str, take: &Take, plain: &Calibration, sol: &Solution,
         r.steps_max,
         mm(r.chain_gap_max)
     );
+    Ok(())
 }
 
 /// What a C3D or tracker recording added to the take.

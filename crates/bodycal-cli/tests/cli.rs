@@ -310,3 +310,132 @@ fn help_explains_every_flag_of_every_subcommand() {
         }
     }
 }
+
+/// A realistic take of `clip` (mounting from `seed`) as CSV text.
+fn simulated(dir: &Path, clip: &str, seed: u32) -> String {
+    let take = dir.join(format!("{clip}-{seed}.csv"));
+    let o = run(bin()
+        .args(["simulate", "--noise", "realistic", "--seed", &seed.to_string(), "--quiet", "--out"])
+        .arg(&take)
+        .arg("--truth")
+        .arg(dir.join(format!("{clip}-{seed}.json")))
+        .arg(data(&format!("cmu/{clip}.bvh"))));
+    assert!(o.status.success(), "{}", stderr(&o));
+    std::fs::read_to_string(take).unwrap()
+}
+
+/// A subject is bound to a take by sensor label: a later take whose rows
+/// list the sensors in another order, with two sensors the subject does not
+/// know, gives the same motion byte for byte (the unknown ones are ignored
+/// with a warning).
+#[test]
+fn a_subject_solves_a_shuffled_take_with_extra_sensors_to_the_same_bvh() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let rom = d.join("rom.csv");
+    std::fs::write(&rom, simulated(d, "131_01", 3)).unwrap();
+    let later = simulated(d, "131_02", 3);
+    let o = run(bin().arg("calibrate").arg(&rom).arg("--out").arg(d.join("subject.json")).arg("--quiet"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    // the later take shuffled within every frame (a fixed permutation of
+    // its rows per frame, different from frame to frame), plus two props
+    let mut lines = later.lines();
+    let mut shuffled = vec![lines.next().unwrap().to_string()];
+    let rows: Vec<&str> = lines.collect();
+    let per_frame = 17;
+    assert_eq!(rows.len() % per_frame, 0);
+    for (f, frame) in rows.chunks(per_frame).enumerate() {
+        let mut frame: Vec<String> = frame.iter().map(|s| s.to_string()).collect();
+        frame.rotate_left(1 + f % (per_frame - 1));
+        frame.swap(0, per_frame - 1);
+        let time = frame[0].split(',').nth(1).unwrap().to_string();
+        frame.insert(3, format!("{f},{time},prop_a,0.1,1.0,0.2,1,0,0,0"));
+        frame.push(format!("{f},{time},prop_b,,,,,,,"));
+        shuffled.extend(frame);
+    }
+    let (plain, mixed) = (d.join("later.csv"), d.join("later-shuffled.csv"));
+    std::fs::write(&plain, later).unwrap();
+    std::fs::write(&mixed, shuffled.join("\n") + "\n").unwrap();
+    let solve = |take: &Path, out: &str| {
+        let o = run(bin()
+            .arg("solve")
+            .arg(take)
+            .arg("--subject")
+            .arg(d.join("subject.json"))
+            .arg("--out")
+            .arg(d.join(out)));
+        assert!(o.status.success(), "{}", stderr(&o));
+        stderr(&o)
+    };
+    let (quiet, noisy) = (solve(&plain, "a"), solve(&mixed, "b"));
+    for f in ["motion.bvh", "character.glb"] {
+        assert!(std::fs::read(d.join("a").join(f)).unwrap() == std::fs::read(d.join("b").join(f)).unwrap(), "{f}");
+    }
+    let ignored = "sensor(s) \"prop_a\", \"prop_b\" not in the subject's template: ignored";
+    assert!(noisy.contains(ignored) && !quiet.contains("ignored"), "{noisy}");
+}
+
+/// `--template` with `--subject` is refused (the subject carries its
+/// template); the subject's own template is accepted.
+#[test]
+fn a_subject_carries_its_template() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let take = d.join("take.csv");
+    std::fs::write(&take, clean_take(d)).unwrap();
+    let subject = d.join("subject.json");
+    assert!(run(bin().arg("calibrate").arg(&take).arg("--out").arg(&subject).arg("--quiet")).status.success());
+    let other = d.join("other.toml");
+    let default = String::from_utf8(run(bin().arg("template")).stdout).unwrap();
+    // the same skeleton with one prior moved
+    std::fs::write(&other, default.replacen("# bodycal skeleton template", "# an edited template", 1)).unwrap();
+    let o = run(bin()
+        .arg("solve")
+        .arg(&take)
+        .arg("--subject")
+        .arg(&subject)
+        .arg("--template")
+        .arg(&other)
+        .arg("--out")
+        .arg(d.join("y"))
+        .arg("--quiet"));
+    assert!(o.status.success(), "the subject's own template, as text: {}", stderr(&o));
+    std::fs::write(&other, default.replacen("name = \"seed-17\"", "name = \"another\"", 1)).unwrap();
+    let o = run(bin()
+        .arg("solve")
+        .arg(&take)
+        .arg("--subject")
+        .arg(&subject)
+        .arg("--template")
+        .arg(&other)
+        .arg("--out")
+        .arg(d.join("x")));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("the subject file carries its own template"), "{}", stderr(&o));
+    assert!(!d.join("x").exists());
+}
+
+/// An export format beyond the default ones, through the registry.
+#[test]
+fn positions_csv_is_written_when_asked_for() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let take = d.join("take.csv");
+    std::fs::write(&take, clean_take(d)).unwrap();
+    let o = run(bin().arg("solve").arg(&take).arg("--out").arg(d.join("out")).arg("--export").arg("positions-csv"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(d.join("out/positions.csv")).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("frame,time,joint,x,y,z"));
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let frames = clean_take(d).lines().count().saturating_sub(1) / 17;
+    assert_eq!(rows.len(), frames * 22, "22 joints per frame");
+    assert_eq!((rows[0][0], rows[0][2]), ("0", "HumanoidRoot"));
+    assert!(rows.iter().all(|r| r.len() == 6 && r[3..].iter().all(|x| x.parse::<f64>().unwrap().is_finite())));
+    // not asked for: not written; an unknown name is a usage error
+    let o = run(bin().arg("solve").arg(&take).arg("--out").arg(d.join("plain")).arg("--quiet"));
+    assert!(o.status.success() && !d.join("plain/positions.csv").exists());
+    let o = run(bin().arg("solve").arg(&take).arg("--out").arg(d.join("bad")).arg("--export").arg("fbx"));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("positions-csv"), "{}", stderr(&o));
+}

@@ -31,7 +31,7 @@ fn benches(c: &mut Criterion) {
     let take = take();
     let template = Template::default_template();
     let cal = calibrate(&take, &template, &Default::default()).unwrap();
-    let (pairs, _) = cal.sensor_pairs();
+    let (pairs, _) = cal.subject.sensor_pairs();
 
     let mut g = c.benchmark_group("step1");
     g.throughput(Throughput::Elements(FRAMES as u64));
@@ -46,15 +46,15 @@ fn benches(c: &mut Criterion) {
     g.bench_function("calibrate_complete", |b| b.iter(|| calibrate(&take, &template, &Default::default()).unwrap()));
     g.finish();
 
-    let prepared = pipeline::fill_missing(&cal.prepare(&take), &cal).0;
+    let prepared = pipeline::fill::fill_missing(&cal.prepare(&take).unwrap(), &cal.subject).0;
     let mut g = c.benchmark_group("relaxation");
     g.throughput(Throughput::Elements(FRAMES as u64));
     g.sample_size(10);
-    let newton = Model::new(&cal, &RelaxOptions::default());
+    let newton = Model::new(&cal.subject, &RelaxOptions::default());
     g.bench_function("gauss_newton_warm_all_frames", |b| b.iter(|| newton.relax_take(&prepared, &|_| {})));
     let short = prepared.slice(0, 500);
     g.throughput(Throughput::Elements(500));
-    let seed = Model::new(&cal, &RelaxOptions { solver: Solver::Seed, ..Default::default() });
+    let seed = Model::new(&cal.subject, &RelaxOptions { solver: Solver::Seed, ..Default::default() });
     g.bench_function("seed_integrator_warm_500_frames", |b| b.iter(|| seed.relax_take(&short, &|_| {})));
     g.finish();
 
@@ -69,10 +69,10 @@ fn benches(c: &mut Criterion) {
     g.bench_function("read_take_csv", |b| {
         b.iter(|| bodycal_core::io::csv::parse_csv(&bytes, "take.csv", &ReadOptions::default()).unwrap())
     });
-    let sol = pipeline::solve_calibrated(&take, cal.clone(), &Default::default(), &pipeline::NoProgress).unwrap();
+    let sol = pipeline::solve(&take, &template, &Default::default(), &pipeline::NoProgress).unwrap();
     g.throughput(Throughput::Elements(FRAMES as u64));
     g.bench_function("render_bvh", |b| {
-        b.iter(|| bodycal_core::export::bvh::render(&sol.calibration, &sol.joined, sol.fps, Default::default()).len())
+        b.iter(|| bodycal_core::export::bvh::render(&sol.subject, &sol.joined, sol.fps, Default::default()).len())
     });
     g.finish();
     let _ = std::fs::remove_dir_all(&dir);

@@ -4,7 +4,7 @@
 //! positions in metres and rotation matrices (`x_world = p + R x_local`).
 //! A missing sample is NaN in every component.
 
-use crate::error::{did_you_mean, Error, Result};
+use crate::error::{Error, Result};
 use crate::maths::{Mat3, Quat, Vec3};
 use rayon::prelude::*;
 
@@ -259,41 +259,8 @@ impl Take {
         }
     }
 
-    /// Checks the take against the sensor labels a template needs: every
-    /// label of the take must be known (with a "did you mean"), every needed
-    /// label present and not missing in every frame.
-    pub fn check_sensors(&self, needed: &[&str], template_origin: &str) -> Result<()> {
-        for (s, label) in self.sensors.iter().enumerate() {
-            if !needed.contains(&label.as_str()) {
-                let hint = did_you_mean(label, needed.iter().copied())
-                    .map(|c| format!("; did you mean {c:?}?"))
-                    .unwrap_or_default();
-                let place = self.first_place_of_sensor(s);
-                return Err(Error::take(
-                    place,
-                    format!("unknown sensor label {label:?} (not in the template {template_origin}){hint}"),
-                ));
-            }
-        }
-        let missing = self.missing_per_sensor();
-        for n in needed {
-            match self.sensor_index(n) {
-                None => {
-                    return Err(Error::take(
-                        self.origin.clone(),
-                        format!("sensor {n:?} of the template {template_origin} is not in the take"),
-                    ))
-                }
-                Some(s) if missing[s] == self.frames => {
-                    return Err(Error::take(self.origin.clone(), format!("sensor {n:?} is missing in every frame")))
-                }
-                _ => {}
-            }
-        }
-        Ok(())
-    }
-
-    fn first_place_of_sensor(&self, s: usize) -> String {
+    /// Where sensor `s` first appears: the CSV line of its first row, else the origin.
+    pub(crate) fn first_place_of_sensor(&self, s: usize) -> String {
         // CSV: header is line 1, frame 0 rows start at line 2.
         if self.origin.ends_with(".csv") {
             format!("{}:{}", self.origin, 2 + s)

@@ -176,7 +176,7 @@ impl Readback {
 /// (sol.joint_positions: the BVH's forward kinematics, tested in
 /// tests/pipeline.rs), over the frames `frames`, with the world turned by `u`.
 fn largest_joint_difference(sol: &Solution, rb: &Readback, u: Quat, frames: impl Iterator<Item = usize>) -> f64 {
-    let cal = &sol.calibration;
+    let cal = &sol.subject;
     let mut worst: f64 = 0.0;
     for f in frames {
         let w = rb.world(Some(f));
@@ -195,7 +195,7 @@ fn largest_joint_difference(sol: &Solution, rb: &Readback, u: Quat, frames: impl
 #[test]
 fn default_character_reads_back_with_the_bvh_skeleton_and_motion() {
     let sol = solution();
-    let cal = &sol.calibration;
+    let cal = &sol.subject;
     let (_dir, path, report) = write(sol, &opts(Character::Default));
     let rb = read_back(&path);
     // nodes: every joint of the BVH, End Sites, the mesh node at the scene root
@@ -290,7 +290,7 @@ fn output_is_deterministic_for_any_thread_count() {
 #[test]
 fn robot_expressive_is_sized_by_its_limbs() {
     let sol = solution();
-    let cal = &sol.calibration;
+    let cal = &sol.subject;
     let (_dir, path, report) = write(sol, &opts(Character::File(asset("RobotExpressive.glb"))));
     let rb = read_back(&path);
     assert_eq!(report.limbs.len(), 8, "missing: {:?}", report.limbs_missing);
@@ -449,7 +449,8 @@ fn partial_arm_skeleton_from_a_c3d_file_writes_every_output() {
     let (take, _) = bodycal_core::io::read_recording(&file, &Default::default(), &template, None).unwrap();
     let sol = solve::solve(&take, &template, &SolveOptions::default(), &NoProgress).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let written = solve::write_outputs(&sol, dir.path()).unwrap();
+    let written =
+        bodycal_core::export::write_outputs(&sol, &bodycal_core::export::ExportOptions::default(), dir.path()).unwrap();
     let names: Vec<String> = written.iter().map(|p| p.file_name().unwrap().to_string_lossy().into_owned()).collect();
     assert_eq!(names, ["motion.bvh", "calibration.json", "character.glb", "report.html"]);
 
@@ -462,7 +463,7 @@ fn partial_arm_skeleton_from_a_c3d_file_writes_every_output() {
     // the scapula bone: acromioclavicular to glenohumeral, 5-20 cm
     let scapula = bvh.joints[1].offset.length();
     assert!((0.05..0.2).contains(&scapula), "scapula bone {scapula} m");
-    assert!((scapula - sol.calibration.segments[0].length).abs() < 1e-6);
+    assert!((scapula - sol.subject.segments[0].length).abs() < 1e-6);
     // the file's forward kinematics are the solution's joint centres
     let (mut pos, mut rot) = (Vec::new(), Vec::new());
     let mut worst: f64 = 0.0;
@@ -486,7 +487,7 @@ fn partial_arm_skeleton_from_a_c3d_file_writes_every_output() {
     assert!(worst <= 0.1 * MM, "glTF vs BVH: {:.4} mm", worst / MM);
     // every bone carries a piece of the default character
     let pieces = rb.pieces();
-    for seg in &sol.calibration.template.segments {
+    for seg in &sol.subject.template.segments {
         let j = rb.skin_joints.iter().position(|&n| n == rb.node(&seg.joint)).unwrap();
         assert!(!pieces[j].is_empty(), "no mesh on {}", seg.joint);
     }
@@ -514,11 +515,11 @@ fn partial_root_without_a_parent_sensor_points_through_its_sensor() {
     };
     let (full, arm) = (calibrate("racing_arm"), calibrate("racing_upperarm"));
     // racing_arm: r_scapula, r_upperarm, ...; racing_upperarm: r_upperarm, r_forearm, ...
-    let (len_full, len_arm) = (full.segments[1].length, arm.segments[0].length);
+    let (len_full, len_arm) = (full.subject.segments[1].length, arm.subject.segments[0].length);
     assert!((len_arm - len_full).abs() < 0.03, "upper arm {len_arm} m vs {len_full} m");
     // proximal, elbow and the sensor's origin on one line, the sensor between them
-    let elbow = arm.joints[1].as_ref().unwrap().in_parent;
-    let (to_root, to_sensor) = (arm.segments[0].proximal - elbow, -elbow);
+    let elbow = arm.subject.joints[1].as_ref().unwrap().in_parent;
+    let (to_root, to_sensor) = (arm.subject.segments[0].proximal - elbow, -elbow);
     assert!(to_root.normalize().dot(to_sensor.normalize()) > 1.0 - 1e-9);
     assert!(to_root.length() > to_sensor.length());
 }

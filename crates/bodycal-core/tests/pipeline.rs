@@ -4,10 +4,12 @@ mod common;
 
 use bodycal_core::analysis::score::{self, SCORED};
 use bodycal_core::analysis::simulate::NoiseLevel;
-use bodycal_core::calibrate::{calibrate, JointKind};
+use bodycal_core::calibrate::calibrate;
+use bodycal_core::export::{write_outputs, ExportOptions};
 use bodycal_core::io::bvh::BvhMotion;
 use bodycal_core::solve::{self, NoProgress, SolveOptions};
 use bodycal_core::subject::template::Template;
+use bodycal_core::subject::JointKind;
 
 const MM: f64 = 1e-3;
 
@@ -16,10 +18,10 @@ fn clean_take_is_recovered_exactly() {
     let (take, truth) = common::take(&["131_01"], NoiseLevel::Clean, 3);
     let template = Template::default_template();
     let sol = solve::solve(&take, &template, &SolveOptions::default(), &NoProgress).unwrap();
-    let cal = &sol.calibration;
+    let cal = &sol.subject;
 
     // step 1: every determined joint centre, every frame
-    let s1 = score::score_step1(cal, &take, &truth);
+    let s1 = score::score_step1(cal, &sol.calibration, &take, &truth);
     for j in s1.joints.iter().filter(|j| j.scored) {
         assert!(j.p95 <= 0.1 * MM, "step 1 {}: p95 {:.4} mm", j.name, j.p95 / MM);
     }
@@ -87,13 +89,13 @@ fn realistic_multi_clip_take_meets_pinned_bounds_and_fig5() {
     let chain_steps: Vec<u32> = sol.stats.iter().map(|s| s.chain_steps).collect();
     assert_eq!(r.chain_steps_max, *chain_steps.iter().max().unwrap());
     assert!(r.chain_steps_mean >= 1.0 && r.chain_steps_mean <= r.chain_steps_max as f64, "{}", r.chain_steps_mean);
-    let json = solve::calibration_json(&sol);
+    let json = bodycal_core::export::calibration_json::calibration_json(&sol);
     assert_eq!(json["relaxation"]["chain_steps_max"], r.chain_steps_max);
     // the neck's ends (placed by priors) come much closer than its length in
     // most frames: reported as folded; the spine's stay within 10 % of it
-    let cal = &sol.calibration;
-    let folded: Vec<&String> = cal.warnings.iter().filter(|w| w.starts_with("chain ")).collect();
-    assert_eq!(folded.len(), 1, "{:?}", cal.warnings);
+    let cal = &sol.subject;
+    let folded: Vec<&String> = sol.warnings.iter().filter(|w| w.starts_with("chain ")).collect();
+    assert_eq!(folded.len(), 1, "{:?}", sol.warnings);
     assert!(folded[0].starts_with("chain c7..c4 (vc7 to skullbase): its end joints, placed by the template's priors"));
     let ratio: f64 =
         folded[0].split(" frame its ends are ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
@@ -121,7 +123,7 @@ fn several_minute_takes_meet_the_accuracy_targets() {
         fin.median() / MM,
         fin.max() / MM
     );
-    for (name, _, err) in score::bone_length_errors(&sol.calibration, &truth) {
+    for (name, _, err) in score::bone_length_errors(&sol.subject, &truth) {
         if !name.contains("clavicle") {
             assert!(err.abs() <= 3.0 * MM, "{name}: bone length off by {:.2} mm", err / MM);
         }
@@ -145,11 +147,11 @@ fn bvh_forward_kinematics_reproduces_the_joint_centres() {
     let (take, _) = common::take(&["131_02"], NoiseLevel::Realistic, 5);
     let sol = solve::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    solve::write_outputs(&sol, dir.path()).unwrap();
+    write_outputs(&sol, &ExportOptions::default(), dir.path()).unwrap();
     let bvh = BvhMotion::read(&dir.path().join("motion.bvh")).unwrap();
     assert_eq!(bvh.frames, take.frames);
     assert!((1.0 / bvh.frame_time - take.fps).abs() < 1e-3);
-    let cal = &sol.calibration;
+    let cal = &sol.subject;
     let (mut p, mut r) = (Vec::new(), Vec::new());
     let mut worst: f64 = 0.0;
     for f in (0..sol.frames).step_by(7) {
@@ -176,7 +178,7 @@ fn step1_sums_are_bitwise_independent_of_threads() {
         pool.install(|| calibrate(&take, &t, &Default::default()).unwrap())
     };
     let (a, b) = (run(1), run(2));
-    for (ja, jb) in a.joint_list().zip(b.joint_list()) {
+    for (ja, jb) in a.subject.joint_list().zip(b.subject.joint_list()) {
         assert_eq!(ja.in_parent.to_array(), jb.in_parent.to_array(), "{}", ja.name);
         assert_eq!(ja.in_child.to_array(), jb.in_child.to_array(), "{}", ja.name);
     }
@@ -202,9 +204,9 @@ fn glitches_are_found_and_do_not_bias_the_fit() {
     let a = solve::solve(&with, &t, &SolveOptions::default(), &NoProgress).unwrap();
     let b = solve::solve(&without, &t, &SolveOptions::default(), &NoProgress).unwrap();
     // >= 90 % of the injected glitches are among the ignored samples
-    let cal = &a.calibration;
-    let found =
-        truth_with.glitches.iter().filter(|(f, s)| cal.outliers.contains(&(*f, with.sensor_index(s).unwrap()))).count();
+    let sensors = a.subject.sensors();
+    let index = |s: &str| sensors.iter().position(|l| *l == s).unwrap();
+    let found = truth_with.glitches.iter().filter(|(f, s)| a.outliers.contains(&(*f, index(s)))).count();
     assert!(found * 10 >= truth_with.glitches.len() * 9, "found {found} of {}", truth_with.glitches.len());
     // and the joints with glitches are within 1.2x of the same take without them
     let (ea, eb) = (score::score_solution(&a, &truth_with), score::score_solution(&b, &truth_without));
@@ -228,20 +230,21 @@ fn a_subject_calibrated_once_solves_later_takes() {
     let (rom, _) = common::take(&["131_01", "131_02"], NoiseLevel::Realistic, 1);
     let (later, truth) = common::take(&["131_03"], NoiseLevel::Realistic, 1);
     let cal = calibrate(&rom, &t, &Default::default()).unwrap();
-    let file = solve::subject_json(&cal);
+    let file = bodycal_core::export::calibration_json::subject_json(&cal);
     // through the text of the file, as the CLI does
     let doc: serde_json::Value = serde_json::from_str(&serde_json::to_string(&file).unwrap()).unwrap();
-    let reused = subject::from_json(&doc, "subject.json", &later).unwrap();
-    assert!(reused.warnings.is_empty(), "{:?}", reused.warnings);
-    for (a, b) in cal.joint_list().zip(reused.joint_list()) {
+    let (subject, report) = subject::from_json(&doc, "subject.json").unwrap();
+    for (a, b) in cal.subject.joint_list().zip(subject.joint_list()) {
         assert_eq!(a.in_parent, b.in_parent, "{}", a.name);
     }
-    let sol = solve::solve_calibrated(&later, reused, &SolveOptions::default(), &NoProgress).unwrap();
+    let opts = SolveOptions::default();
+    let sol = solve::solve_with_subject(&later, subject.clone(), report.clone(), &opts, &NoProgress).unwrap();
+    assert!(sol.warnings.is_empty(), "{:?}", sol.warnings);
     let fin = score::score_solution(&sol, &truth);
     assert!(fin.median() <= 4.0 * MM && fin.max() <= 10.0 * MM, "{:.2} / {:.2} mm", fin.median() / MM, fin.max() / MM);
     // another strapping (another seed) does not fit, and says so
     let (other, _) = common::take(&["131_03"], NoiseLevel::Realistic, 9);
-    let misfit = subject::from_json(&doc, "subject.json", &other).unwrap();
+    let misfit = solve::solve_with_subject(&other, subject, report, &opts, &NoProgress).unwrap();
     assert!(misfit.warnings.iter().any(|w| w.contains("does not fit the subject")), "{:?}", misfit.warnings);
 }
 
@@ -318,21 +321,20 @@ fn shrugging_take(
 
 #[test]
 fn moving_clavicles_are_measured_not_assumed() {
-    use bodycal_core::calibrate::JointKind;
     let t = Template::default_template();
     let (take, truth) = shrugging_take(NoiseLevel::Realistic, 1, 6);
     let sol = solve::solve(&take, &t, &SolveOptions::default(), &NoProgress).unwrap();
     let fin = score::score_solution(&sol, &truth);
     assert!(fin.median() <= 4.0 * MM && fin.max() <= 10.0 * MM, "{:.2} / {:.2} mm", fin.median() / MM, fin.max() / MM);
     // every bone, clavicles included, within 3 mm of the truth
-    let errs = score::bone_length_errors(&sol.calibration, &truth);
+    let errs = score::bone_length_errors(&sol.subject, &truth);
     assert!(errs.iter().any(|e| e.0.contains("clavicle")));
     for (name, _, err) in errs {
         assert!(err.abs() <= 3.0 * MM, "{name}: bone length off by {:.2} mm", err / MM);
     }
     // the sternoclavicular joints are fitted as ball joints and scored, within 5 mm
     for side in ["l_sternoclavicular", "r_sternoclavicular"] {
-        let j = sol.calibration.joints.iter().flatten().find(|j| j.name == side).expect(side);
+        let j = sol.subject.joint(side).expect(side);
         assert_eq!(j.kind, JointKind::Ball, "{side}");
         let s = fin.joints.iter().find(|s| s.name == side).expect(side);
         assert!(s.scored && s.median <= 5.0 * MM, "{side}: {:.2} mm, scored {}", s.median / MM, s.scored);
@@ -374,7 +376,7 @@ fn compensated_positions_are_the_compensated_takes() {
     let (take, _) = common::take(&["131_02"], NoiseLevel::Realistic, 5);
     let template = Template::default_template();
     let cal = calibrate(&take, &template, &Default::default()).unwrap();
-    let st = &cal.soft_tissue;
+    let st = &cal.subject.soft_tissue;
     assert!(!st.sensors.is_empty(), "no soft-tissue model kept");
     let comp = st.compensate(&take);
     let mut in_place = take.clone();
@@ -399,9 +401,10 @@ fn compensated_positions_are_the_compensated_takes() {
     assert!(moved > 0);
     let (owned, prepared) =
         bodycal_core::calibrate::calibrate_owned(take.clone(), &template, &Default::default()).unwrap();
-    assert_eq!(format!("{:?}", owned.joints), format!("{:?}", cal.joints));
-    assert_eq!(format!("{:?}", owned.segments), format!("{:?}", cal.segments));
-    let want = cal.prepare(&take);
+    assert_eq!(format!("{:?}", owned.subject.joints), format!("{:?}", cal.subject.joints));
+    assert_eq!(format!("{:?}", owned.report.joints), format!("{:?}", cal.report.joints));
+    assert_eq!(format!("{:?}", owned.subject.segments), format!("{:?}", cal.subject.segments));
+    let want = cal.prepare(&take).unwrap();
     assert!(prepared.positions.iter().zip(&want.positions).all(|(a, b)| a == b || (a.x.is_nan() && b.x.is_nan())));
 }
 
@@ -414,10 +417,11 @@ fn compensated_positions_are_the_compensated_takes() {
 fn chunks_leave_the_chains_where_one_pass_puts_them() {
     use bodycal_core::relax::{Model, RelaxOptions};
     let (take, _) = common::take(&["131_01", "131_02", "131_03"], NoiseLevel::Realistic, 1);
-    let cal = calibrate(&take, &Template::default_template(), &Default::default()).unwrap();
-    let prepared = solve::fill_missing(&cal.prepare(&take), &cal).0;
-    let chunked = Model::new(&cal, &RelaxOptions { chunk: 256, ..Default::default() });
-    let whole = Model::new(&cal, &RelaxOptions { chunk: take.frames, ..Default::default() });
+    let calibration = calibrate(&take, &Template::default_template(), &Default::default()).unwrap();
+    let cal = &calibration.subject;
+    let prepared = solve::fill::fill_missing(&calibration.prepare(&take).unwrap(), cal).0;
+    let chunked = Model::new(cal, &RelaxOptions { chunk: 256, ..Default::default() });
+    let whole = Model::new(cal, &RelaxOptions { chunk: take.frames, ..Default::default() });
     let (a, b) = (chunked.relax_take(&prepared, &|_| {}), whole.relax_take(&prepared, &|_| {}));
     assert!(take.frames > 10 * 256);
     let chain_segments: Vec<usize> = cal.template.chains.iter().flat_map(|c| c.segments.iter().copied()).collect();

@@ -7,12 +7,13 @@
 use bodycal_core::analysis::landmarks::{
     carry_landmarks, check, probe_tips, standard_fits, CheckOptions, LandmarkPair, LandmarkReport, Trial,
 };
-use bodycal_core::calibrate::{calibrate, CalibrateOptions, JointFit, JointKind};
+use bodycal_core::calibrate::{calibrate, CalibrateOptions, JointFit};
 use bodycal_core::io::c3d::{read_c3d, C3dOptions};
 use bodycal_core::io::read_recording;
 use bodycal_core::io::ReadOptions;
 use bodycal_core::maths::Vec3;
 use bodycal_core::subject::template::Template;
+use bodycal_core::subject::JointKind;
 use std::path::{Path, PathBuf};
 
 fn data(rel: &str) -> PathBuf {
@@ -199,8 +200,9 @@ fn racing_full_bodycal_default_beats_the_plain_fit() {
     let t = template("racing_arm");
     let (take, _) = read_recording(&c3d("kinematics_racing_full"), &ReadOptions::default(), &t, None).unwrap();
     let cal = calibrate(&take, &t, &CalibrateOptions::default()).unwrap();
-    assert!(cal.soft_tissue.sensors.is_empty(), "{:?}", cal.soft_tissue.sensors.len());
-    assert!(cal.warnings.iter().any(|w| w.contains("opened the gap of another joint")), "{:?}", cal.warnings);
+    assert!(cal.subject.soft_tissue.sensors.is_empty(), "{:?}", cal.subject.soft_tissue.sensors.len());
+    let w = &cal.report.warnings;
+    assert!(w.iter().any(|w| w.contains("opened the gap of another joint")), "{w:?}");
 }
 
 /// Origin (the centroid) and axes (Gram-Schmidt on the first two edges) of
@@ -322,16 +324,16 @@ fn basket_sprint_elbow_is_a_ball_with_a_dominant_flexion() {
     eprintln!("basket cluster rms (mm): {rms:?}");
     assert!(rms[0] < 1.0 && rms[1] < 3.0, "{rms:?}");
     let cal = calibrate(&take, &t, &CalibrateOptions::default()).unwrap();
-    let j = cal.joint("l_elbow").unwrap();
-    let fit = j.fit.as_ref().unwrap();
-    eprintln!("basket l_elbow: {:?}, angles {:?}, rms gap {:?}", j.kind, fit.angles_deg, j.rms_gap_ls);
+    let (j, r) = cal.joint("l_elbow").unwrap();
+    let fit = r.fit.as_ref().unwrap();
+    eprintln!("basket l_elbow: {:?}, angles {:?}, rms gap {:?}", j.kind, fit.angles_deg, r.rms_gap_ls);
     // not a hinge: the forearm cluster, about 20 cm from the elbow, also
     // pronates (least-seen direction 9.3 deg rms, next 19.1 deg)
     assert_eq!(j.kind, JointKind::Ball);
     assert!(fit.angles_deg[0] > 5.0 && fit.angles_deg[0] < 0.6 * fit.angles_deg[1], "{:?}", fit.angles_deg);
     assert!(fit.rom_deg > 100.0, "{}", fit.rom_deg);
     // rms gap 17.1 mm
-    assert!(j.rms_gap_ls.unwrap() < 0.020, "{:?}", j.rms_gap_ls);
+    assert!(r.rms_gap_ls.unwrap() < 0.020, "{:?}", r.rms_gap_ls);
 }
 
 #[test]
@@ -347,19 +349,19 @@ fn vr_trackers_wrist_offsets() {
         ..Default::default()
     };
     let (cal, p) = (calibrate(&take, &t, &CalibrateOptions::default()).unwrap(), calibrate(&take, &t, &plain).unwrap());
-    let (j, jp) = (cal.joint("r_wrist").unwrap(), p.joint("r_wrist").unwrap());
-    eprintln!("vr r_wrist bodycal: {:?} {:?} gap {:?}", j.in_parent, j.in_child, j.rms_gap_ls);
-    eprintln!("vr r_wrist plain:   {:?} {:?} gap {:?}", jp.in_parent, jp.in_child, jp.rms_gap_ls);
+    let ((j, r), (jp, rp)) = (cal.joint("r_wrist").unwrap(), p.joint("r_wrist").unwrap());
+    eprintln!("vr r_wrist bodycal: {:?} {:?} gap {:?}", j.in_parent, j.in_child, r.rms_gap_ls);
+    eprintln!("vr r_wrist plain:   {:?} {:?} gap {:?}", jp.in_parent, jp.in_child, rp.rms_gap_ls);
     // plain eq. (6), also fitted with numpy in tests/test_real_vr.py: 18.9 mm rms gap,
     // the wrist 0.222 m along the lower-arm tracker's +x and 0.070 m behind the controller
     assert!(
         close_mm(jp.in_parent, [0.2220, 0.0222, 0.0013], 0.5) && close_mm(jp.in_child, [-0.0702, 0.0450, 0.0170], 0.5)
     );
-    assert!((jp.rms_gap_ls.unwrap() - 0.0189).abs() < 0.0005);
+    assert!((rp.rms_gap_ls.unwrap() - 0.0189).abs() < 0.0005);
     // bodycal: a ball, 30 outlier samples left out, 18.3 mm, within 2 mm of the plain fit
     assert_eq!(j.kind, JointKind::Ball);
     assert!((j.in_parent - jp.in_parent).length() < 0.002 && (j.in_child - jp.in_child).length() < 0.002);
-    assert!(j.rms_gap_ls.unwrap() < jp.rms_gap_ls.unwrap());
+    assert!(r.rms_gap_ls.unwrap() < rp.rms_gap_ls.unwrap());
 }
 
 fn close_mm(a: Vec3, b: [f64; 3], tol_mm: f64) -> bool {
@@ -400,11 +402,11 @@ fn a_refused_soft_tissue_refit_leaves_an_owned_take_as_it_was() {
     let (take, _) = read_recording(&c3d("kinematics_racing_full"), &ReadOptions::default(), &t, None).unwrap();
     let opts = CalibrateOptions::default();
     let cal = calibrate(&take, &t, &opts).unwrap();
-    assert!(cal.soft_tissue.sensors.is_empty(), "the racing arm's models are expected to be refused");
-    assert!(cal.warnings.iter().any(|w| w.contains("soft-tissue refit")), "{:?}", cal.warnings);
+    assert!(cal.subject.soft_tissue.sensors.is_empty(), "the racing arm's models are expected to be refused");
+    assert!(cal.report.warnings.iter().any(|w| w.contains("soft-tissue refit")), "{:?}", cal.report.warnings);
     let (owned, prepared) = bodycal_core::calibrate::calibrate_owned(take.clone(), &t, &opts).unwrap();
-    assert_eq!(format!("{:?}", owned.joints), format!("{:?}", cal.joints));
-    let want = cal.prepare(&take);
+    assert_eq!(format!("{:?}", owned.subject.joints), format!("{:?}", cal.subject.joints));
+    let want = cal.prepare(&take).unwrap();
     let same = |a: &Vec3, b: &Vec3| a == b || (a.x.is_nan() && b.x.is_nan());
     assert!(prepared.positions.iter().zip(&want.positions).all(|(a, b)| same(a, b)));
     assert!(prepared.positions.iter().zip(&take.positions).filter(|(a, b)| !same(a, b)).all(|(a, _)| a.x.is_nan()));
@@ -423,15 +425,20 @@ fn the_gap_lengths_fit_only_a_rigid_calibration() {
     let lengths = calibrate(&take, &t, &CalibrateOptions::default()).unwrap();
     let squares =
         calibrate(&take, &t, &CalibrateOptions { joint_fit: JointFit::Squares, ..Default::default() }).unwrap();
-    assert!(!lengths.soft_tissue.sensors.is_empty());
-    for (a, b) in lengths.joint_list().zip(squares.joint_list()) {
+    assert!(!lengths.subject.soft_tissue.sensors.is_empty());
+    for (a, b) in lengths.subject.joint_list().zip(squares.subject.joint_list()) {
         assert_eq!((a.in_parent, a.in_child, &a.placement), (b.in_parent, b.in_child, &b.placement), "{}", a.name);
     }
     let t = template("racing_arm");
     let (take, _) = read_recording(&c3d("kinematics_racing_full"), &ReadOptions::default(), &t, None).unwrap();
     let cal = calibrate(&take, &t, &CalibrateOptions::default()).unwrap();
     let elbow = cal.joint("r_elbow").unwrap();
-    assert_eq!(elbow.placement, "least gap lengths (eq. 6 reweighted)");
-    assert!(cal.soft_tissue.sensors.is_empty());
-    assert_eq!(cal.warnings.iter().filter(|w| w.starts_with("soft-tissue refit")).count(), 1, "{:?}", cal.warnings);
+    assert_eq!(elbow.0.placement, "least gap lengths (eq. 6 reweighted)");
+    assert!(cal.subject.soft_tissue.sensors.is_empty());
+    assert_eq!(
+        cal.report.warnings.iter().filter(|w| w.starts_with("soft-tissue refit")).count(),
+        1,
+        "{:?}",
+        cal.report.warnings
+    );
 }

@@ -5,8 +5,10 @@ use crate::errors::warn;
 use crate::options::{self, Step1};
 use crate::take::PyTake;
 use crate::template::{self, PyTemplate};
-use bodycal_core::calibrate::{Calibration, JointCal};
-use bodycal_core::solve as pipeline;
+use bodycal_core::calibrate::Calibration;
+use bodycal_core::export::calibration_json::subject_json;
+use bodycal_core::subject::report::JointReport;
+use bodycal_core::subject::JointCal;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::path::PathBuf;
@@ -85,6 +87,7 @@ pub struct PyCalibration {
 #[pyclass(frozen, module = "bodycal", name = "Joint")]
 pub struct PyJoint {
     j: JointCal,
+    r: JointReport,
     parent_segment: String,
     child_segment: String,
 }
@@ -133,31 +136,31 @@ impl PyJoint {
     }
     #[getter]
     fn singular_values<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyAny>> {
-        self.j.fit.as_ref().map(|f| small(py, &f.singular_values))
+        self.r.fit.as_ref().map(|f| small(py, &f.singular_values))
     }
     #[getter]
     fn angles_deg<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyAny>> {
-        self.j.fit.as_ref().map(|f| small(py, &f.angles_deg))
+        self.r.fit.as_ref().map(|f| small(py, &f.angles_deg))
     }
     #[getter]
     fn rom_deg(&self) -> Option<f64> {
-        self.j.fit.as_ref().map(|f| f.rom_deg)
+        self.r.fit.as_ref().map(|f| f.rom_deg)
     }
     #[getter]
     fn noise_deg(&self) -> Option<f64> {
-        self.j.fit.as_ref().map(|f| f.noise_deg)
+        self.r.fit.as_ref().map(|f| f.noise_deg)
     }
     #[getter]
     fn threshold_deg(&self) -> Option<f64> {
-        self.j.fit.as_ref().map(|f| f.threshold_deg)
+        self.r.fit.as_ref().map(|f| f.threshold_deg)
     }
     #[getter]
     fn frames_used(&self) -> Option<usize> {
-        self.j.fit.as_ref().map(|f| f.frames_used)
+        self.r.fit.as_ref().map(|f| f.frames_used)
     }
     #[getter]
     fn rms_gap_ls(&self) -> Option<f64> {
-        self.j.rms_gap_ls
+        self.r.rms_gap_ls
     }
     fn __repr__(&self) -> String {
         format!(
@@ -174,23 +177,24 @@ impl PyJoint {
 impl PyCalibration {
     #[getter]
     fn template(&self) -> PyTemplate {
-        PyTemplate::new(self.inner.template.clone())
+        PyTemplate::new(self.inner.subject.template.clone())
     }
     #[getter]
     fn joint_names(&self) -> Vec<String> {
-        bodycal_core::export::arrays::joint_names(&self.inner)
+        bodycal_core::export::arrays::joint_names(&self.inner.subject)
     }
     #[getter]
     fn segment_names(&self) -> Vec<String> {
-        self.inner.segments.iter().map(|s| s.name.clone()).collect()
+        self.inner.subject.segments.iter().map(|s| s.name.clone()).collect()
     }
     #[getter]
     fn joints<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
-        let segs = &self.inner.segments;
-        for j in self.inner.joint_list() {
+        let segs = &self.inner.subject.segments;
+        for j in self.inner.subject.joint_list() {
             let pj = PyJoint {
                 j: j.clone(),
+                r: self.inner.report.joint(j.child).clone(),
                 parent_segment: segs[j.parent].name.clone(),
                 child_segment: segs[j.child].name.clone(),
             };
@@ -201,38 +205,38 @@ impl PyCalibration {
     #[getter]
     fn bone_lengths<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
-        for s in &self.inner.segments {
+        for s in &self.inner.subject.segments {
             d.set_item(&s.name, s.length)?;
         }
         Ok(d)
     }
     #[getter]
     fn chain_bone_lengths(&self) -> Vec<f64> {
-        self.inner.chain_bone_lengths.clone()
+        self.inner.subject.chain_bone_lengths.clone()
     }
     #[getter]
     fn reference_frame(&self) -> usize {
-        self.inner.reference_frame
+        self.inner.report.reference_frame
     }
     #[getter]
     fn prior_scale(&self) -> f64 {
-        self.inner.prior_scale
+        self.inner.subject.prior_scale
     }
     #[getter]
     fn up<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
-        v3(py, self.inner.up)
+        v3(py, self.inner.subject.up)
     }
     #[getter]
     fn frames(&self) -> usize {
-        self.inner.frames
+        self.inner.report.frames
     }
     #[getter]
     fn fps(&self) -> f64 {
-        self.inner.fps
+        self.inner.report.fps
     }
     #[getter]
     fn warnings(&self) -> Vec<String> {
-        self.inner.warnings.clone()
+        self.inner.report.warnings.clone()
     }
 
     /// Joint centres from the fixed joint vectors of step 1 alone, before
@@ -263,10 +267,11 @@ impl PyCalibration {
         take: PyRef<'py, PyTake>,
         threads: Option<i64>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let (cal, t) = (&self.inner, &take.inner);
+        let (cal, t) = (&self.inner.subject, &take.inner);
         let data = crate::run(py, options::threads(threads)?, || {
-            let cal = bodycal_core::export::arrays::for_take(cal, t)?;
-            Ok(arrays::vec3s(&bodycal_core::export::arrays::fixed_joint_positions(&cal, t)))
+            let bound = bodycal_core::subject::bind::Binding::for_template(&cal.template, t)?;
+            let t = bound.apply(t.clone());
+            Ok(arrays::vec3s(&bodycal_core::export::arrays::fixed_joint_positions(cal, &t)))
         })?;
         arrays::output(py, &[t.frames, cal.segments.len(), 3], data)
     }
@@ -279,7 +284,7 @@ impl PyCalibration {
     /// path : str or os.PathLike
     fn to_json(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
         let cal = &self.inner;
-        crate::run(py, None, || write_json(&pipeline::subject_json(cal), &path))
+        crate::run(py, None, || write_json(&subject_json(cal), &path))
     }
 
     /// The subject file's content (see :meth:`to_json`) as a dict.
@@ -288,15 +293,15 @@ impl PyCalibration {
     /// -------
     /// dict
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        arrays::json_to_py(py, &pipeline::subject_json(&self.inner))
+        arrays::json_to_py(py, &subject_json(&self.inner))
     }
 
     fn __repr__(&self) -> String {
         format!(
             "Calibration(template={:?}, joints={}, frames={})",
-            self.inner.template.name,
-            self.inner.joint_list().count(),
-            self.inner.frames
+            self.inner.subject.template.name,
+            self.inner.subject.joint_list().count(),
+            self.inner.report.frames
         )
     }
 }
@@ -310,8 +315,8 @@ pub fn write_json(v: &serde_json::Value, path: &std::path::Path) -> bodycal_core
     bodycal_core::io::fs::write_atomic(path, text.as_bytes())
 }
 
-pub fn warn_calibration(py: Python<'_>, cal: &Calibration) -> PyResult<()> {
-    for w in &cal.warnings {
+pub fn warn_calibration(py: Python<'_>, warnings: &[String]) -> PyResult<()> {
+    for w in warnings {
         warn(py, w)?;
     }
     Ok(())
@@ -408,7 +413,7 @@ pub fn calibrate(
     let opts = step1.to_core()?;
     let t = &take.inner;
     let cal = crate::run(py, options::threads(threads)?, || bodycal_core::calibrate::calibrate(t, &template, &opts))?;
-    warn_calibration(py, &cal)?;
+    warn_calibration(py, &cal.report.warnings)?;
     Ok(PyCalibration { inner: cal })
 }
 

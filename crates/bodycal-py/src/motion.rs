@@ -6,8 +6,11 @@ use crate::errors::{invalid, warn_not_converged};
 use crate::options::{self, Step1};
 use crate::take::PyTake;
 use crate::template;
+use bodycal_core::calibrate::Calibration;
 use bodycal_core::export::arrays as export;
+use bodycal_core::export::calibration_json::calibration_json;
 use bodycal_core::export::report::ReportOptions;
+use bodycal_core::export::ExportOptions;
 use bodycal_core::solve::{self as pipeline, NoProgress, Solution, SolveOptions};
 use pyo3::prelude::*;
 use std::path::PathBuf;
@@ -54,6 +57,7 @@ use std::path::PathBuf;
 #[pyclass(frozen, module = "bodycal", name = "Motion")]
 pub struct PyMotion {
     sol: Solution,
+    export: ExportOptions,
     calibration: Py<PyCalibration>,
     joint_positions: Cached,
     local_rotations: Cached,
@@ -80,7 +84,7 @@ fn int_array<'py>(py: Python<'py>, v: Vec<u32>) -> PyResult<Bound<'py, PyAny>> {
 impl PyMotion {
     #[getter]
     fn joint_names(&self) -> Vec<String> {
-        export::joint_names(&self.sol.calibration)
+        export::joint_names(&self.sol.subject)
     }
     #[getter]
     fn frames(&self) -> usize {
@@ -114,7 +118,7 @@ impl PyMotion {
     fn root_translation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let sol = &self.sol;
         cached(py, &self.root_translation, || {
-            let root = &sol.calibration.segments[0];
+            let root = &sol.subject.segments[0];
             let data = crate::run(py, None, || {
                 Ok((0..sol.frames).flat_map(|f| sol.joined_frame(f)[0].apply(root.proximal).to_array()).collect())
             })?;
@@ -139,7 +143,7 @@ impl PyMotion {
     }
     #[getter]
     fn end_errors<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let v = pipeline::calibration_json(&self.sol);
+        let v = calibration_json(&self.sol);
         arrays::json_to_py(py, &v["end_errors"])
     }
 
@@ -156,10 +160,10 @@ impl PyMotion {
     fn write_bvh(&self, py: Python<'_>, path: PathBuf, bvh_units: Option<&str>) -> PyResult<()> {
         let units = match bvh_units {
             Some(u) => options::bvh_units(u)?,
-            None => self.sol.options.bvh_units,
+            None => self.export.bvh_units,
         };
         let sol = &self.sol;
-        crate::run(py, None, || bodycal_core::export::bvh::write(&sol.calibration, &sol.joined, sol.fps, units, &path))
+        crate::run(py, None, || bodycal_core::export::bvh::write(&sol.subject, &sol.joined, sol.fps, units, &path))
     }
 
     /// Writes every output of ``bodycal-rs solve --out DIR`` into ``dir``
@@ -176,7 +180,8 @@ impl PyMotion {
     ///     The files written.
     fn write_outputs(&self, py: Python<'_>, dir: PathBuf) -> PyResult<Vec<String>> {
         let sol = &self.sol;
-        let paths = crate::run(py, None, || pipeline::write_outputs(sol, &dir))?;
+        let export = &self.export;
+        let paths = crate::run(py, None, || bodycal_core::export::write_outputs(sol, export, &dir))?;
         Ok(paths.iter().map(|p| p.display().to_string()).collect())
     }
 
@@ -187,7 +192,7 @@ impl PyMotion {
     /// path : str or os.PathLike
     fn to_json(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
         let sol = &self.sol;
-        crate::run(py, None, || write_json(&pipeline::calibration_json(sol), &path))
+        crate::run(py, None, || write_json(&calibration_json(sol), &path))
     }
 
     /// The content of ``calibration.json`` as a dict.
@@ -196,7 +201,7 @@ impl PyMotion {
     /// -------
     /// dict
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        arrays::json_to_py(py, &pipeline::calibration_json(&self.sol))
+        arrays::json_to_py(py, &calibration_json(&self.sol))
     }
 
     fn __len__(&self) -> usize {
@@ -262,6 +267,9 @@ impl PyMotion {
 /// report_frame : int, optional
 ///     ``--report-frame``: frame of the report's skeleton panels; default:
 ///     the frame with the largest gaps.
+/// export : list of str, optional
+///     ``--export``: more output formats for :meth:`Motion.write_outputs`
+///     beside the default ones, e.g. ``["positions-csv"]``.
 ///
 /// Returns
 /// -------
@@ -295,7 +303,7 @@ impl PyMotion {
     take, template=None, calibration=None, *, subject=None, up="+y", threads=None, stride=1, min_rotation=0.0,
     tpose_frame=None, no_soft_tissue=false, joint_fit="lengths", steps=1000, tolerance=0.01, cold_start=false, solver="newton", spring=2.5, anchor=0.6,
     bvh_units="m",
-    character="default", map=None, report_frame=None
+    character="default", map=None, report_frame=None, export=None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve(
@@ -321,6 +329,7 @@ pub fn solve(
     character: &str,
     map: Option<PathBuf>,
     report_frame: Option<i64>,
+    export: Option<Vec<String>>,
 ) -> PyResult<PyMotion> {
     let step1 = Step1 {
         up: up.to_string(),
@@ -336,53 +345,58 @@ pub fn solve(
     let opts = SolveOptions {
         calibrate: step1.to_core()?,
         relax: options::relax(steps, tolerance, cold_start, solver, spring, anchor)?,
-        bvh_units: options::bvh_units(bvh_units)?,
-        character: options::character(character, map, &step1)?,
-        report: ReportOptions {
-            frame: report_frame.map(|f| options::count("report_frame", f, 0)).transpose()?,
-            ..Default::default()
-        },
         ..Default::default()
     };
+    let export = ExportOptions {
+        bvh_units: options::bvh_units(bvh_units)?,
+        character: options::character(character, map, &step1)?,
+        report: ReportOptions { frame: report_frame.map(|f| options::count("report_frame", f, 0)).transpose()? },
+        extra: export.unwrap_or_default(),
+    };
+    export.check().map_err(crate::errors::to_py)?;
     let threads = options::threads(threads)?;
     let t = &take.inner;
     let given = calibration.is_some() as u8 + subject.is_some() as u8;
     if given > 1 {
         return Err(invalid("give either calibration or subject, not both"));
     }
-    if given == 1 {
-        if template.is_some_and(|t| !t.is_none()) {
-            return Err(invalid(
-                "give either template or a calibration/subject (which carries its template), not both",
-            ));
-        }
-        if !step1.selection_is_default() {
-            return Err(invalid(
-                "stride, min_rotation, tpose_frame, no_soft_tissue and joint_fit are step-1 options: they cannot change a given calibration",
-            ));
-        }
+    if given == 1 && !step1.selection_is_default() {
+        return Err(invalid(
+            "stride, min_rotation, tpose_frame, no_soft_tissue and joint_fit are step-1 options: they cannot change a given calibration",
+        ));
     }
-    let sol = match (calibration, subject) {
-        (Some(cal), _) => {
-            // NOTE: exactly `bodycal-rs solve --subject` with this subject's
-            // file: the subject mapped onto the take by sensor label, with
-            // the take's own outliers and a warning for joints that misfit.
-            let doc = pipeline::subject_json(&cal.inner);
-            crate::run(py, threads, || {
-                let cal = bodycal_core::subject::file::from_json(&doc, "calibration", t)?;
-                pipeline::solve_calibrated(t, cal, &opts, &NoProgress)
-            })?
+    // a subject carries its template: another template is a mistake
+    let given_template = template.filter(|t| !t.is_none()).map(|t| template::resolve(Some(t))).transpose()?;
+    let check_template = |own: &bodycal_core::subject::template::Template| -> PyResult<()> {
+        match &given_template {
+            Some(t) if !t.same_skeleton(own) => Err(invalid(format!(
+                "template with {}: the subject carries its own template ({}); leave template out",
+                if subject.is_some() { "subject" } else { "calibration" },
+                own.name
+            ))),
+            _ => Ok(()),
         }
-        (None, Some(path)) => crate::run(py, threads, || {
-            let cal = bodycal_core::subject::file::read(&path, t)?;
-            pipeline::solve_calibrated(t, cal, &opts, &NoProgress)
-        })?,
+    };
+    let sol = match (calibration, subject.as_ref()) {
+        (Some(cal), _) => {
+            // exactly `bodycal-rs solve --subject` with this subject's file:
+            // the take bound to the subject by sensor label, with its own
+            // outliers and a warning for joints that misfit
+            check_template(&cal.inner.subject.template)?;
+            let (subject, report) = (cal.inner.subject.clone(), cal.inner.report.clone());
+            crate::run(py, threads, || pipeline::solve_with_subject(t, subject, report, &opts, &NoProgress))?
+        }
+        (None, Some(path)) => {
+            let (subject, report) = crate::run(py, None, || bodycal_core::subject::file::read(path))?;
+            check_template(&subject.template)?;
+            crate::run(py, threads, || pipeline::solve_with_subject(t, subject, report, &opts, &NoProgress))?
+        }
         (None, None) => {
-            let template = template::resolve(template)?;
+            let template = given_template.unwrap_or_else(bodycal_core::subject::template::Template::default_template);
             crate::run(py, threads, || pipeline::solve(t, &template, &opts, &NoProgress))?
         }
     };
-    warn_calibration(py, &sol.calibration)?;
+    warn_calibration(py, &sol.warnings)?;
     let cap = opts.relax.steps as u32;
     // NOTE: only the sensored skeleton counts: the chains are closed exactly
     // after their relaxation, whatever their step count.
@@ -396,9 +410,11 @@ pub fn solve(
             ),
         )?;
     }
-    let calibration = Py::new(py, PyCalibration { inner: sol.calibration.clone() })?;
+    let calibration = Calibration { subject: sol.subject.clone(), report: sol.calibration.clone() };
+    let calibration = Py::new(py, PyCalibration { inner: calibration })?;
     Ok(PyMotion {
         sol,
+        export,
         calibration,
         joint_positions: Cached::new(),
         local_rotations: Cached::new(),

@@ -7,8 +7,8 @@
 //! and measures every bone with eq. (7).
 
 use crate::calibrate::lstsq::{self, NormalEquations, Spectrum};
-use crate::calibrate::{Calibration, JointKind};
 use crate::maths::stats::quantile;
+use crate::subject::{JointKind, Subject};
 use crate::take::Take;
 use rayon::prelude::*;
 
@@ -29,8 +29,8 @@ pub struct BoneSpread {
 
 /// Bootstrap spread of every bone measured between two fitted, non-fixed
 /// joints.
-pub fn bone_lengths(cal: &Calibration, take: &Take) -> Vec<BoneSpread> {
-    let fitted: Vec<&crate::calibrate::JointCal> = cal.joint_list().filter(|j| j.fit.is_some()).collect();
+pub fn bone_lengths(cal: &Subject, take: &Take) -> Vec<BoneSpread> {
+    let fitted: Vec<&crate::subject::JointCal> = cal.fitted_joints().collect();
     let pairs: Vec<(usize, usize)> = fitted
         .iter()
         .map(|j| (cal.segments[j.parent].sensor.unwrap_or(0), cal.segments[j.child].sensor.unwrap_or(0)))

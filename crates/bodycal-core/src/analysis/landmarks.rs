@@ -8,7 +8,7 @@
 //! (ISB: the epicondyles for the elbow, the styloids for the wrist), or one
 //! landmark alone; the functional centre of a calibration is the midpoint of
 //! its two sides' predictions `p + R c` (parent) and `p + R l` (child), on
-//! the take as the calibration sees it ([`Calibration::prepare`]: outliers
+//! the take as the calibration sees it ([`crate::calibrate::Calibration::prepare`]: outliers
 //! removed, soft-tissue offsets compensated). Per frame:
 //! - the 3-D distance between the two centres, and its components along the
 //!   landmark line (towards landmark `a`), along the segment ("distal": from
@@ -35,13 +35,14 @@
 //! cluster's frame at all.
 
 use crate::calibrate::lstsq::{self, FrameSelection, Spectrum};
-use crate::calibrate::{calibrate, CalibrateOptions, Calibration, JointFit, JointKind};
+use crate::calibrate::{calibrate, CalibrateOptions, JointFit};
 use crate::error::{Error, Result};
 use crate::io::c3d::MarkerRecording;
 use crate::maths::geometry::kabsch;
 use crate::maths::stats::quantile;
 use crate::maths::{Mat3, Vec3};
 use crate::subject::template::Template;
+use crate::subject::{JointKind, Subject};
 use crate::take::Take;
 use rayon::prelude::*;
 
@@ -490,28 +491,28 @@ pub fn check(
     let mut failed = 0usize;
     for fit in fits {
         let cal = calibrate(take, template, &fit.options)?;
-        let prepared = cal.prepare(take);
+        let prepared = cal.prepare(take)?;
         let view = MarkerView { rec: markers, frames: &all };
         let full: Vec<(Vec<FrameValues>, AxisSource, Vec3)> =
-            resolved.iter().map(|r| frame_values(&cal, &prepared, &view, r)).collect::<Result<_>>()?;
+            resolved.iter().map(|r| frame_values(&cal.subject, &prepared, &view, r)).collect::<Result<_>>()?;
         // replicates: recalibrate on the drawn frames, medians over them
         let reps: Vec<Option<Vec<[f64; 8]>>> = draws
             .par_iter()
             .map(|frames| {
                 let t = resample(take, frames).ok()?;
                 let c = calibrate(&t, template, &fit.options).ok()?;
-                let p = c.prepare(&t);
+                let p = c.prepare(&t).ok()?;
                 let m = MarkerView { rec: markers, frames };
                 resolved
                     .iter()
-                    .map(|r| frame_values(&c, &p, &m, r).ok().map(|(v, _, _)| medians(&v)))
+                    .map(|r| frame_values(&c.subject, &p, &m, r).ok().map(|(v, _, _)| medians(&v)))
                     .collect::<Option<Vec<_>>>()
             })
             .collect();
         failed += reps.iter().filter(|r| r.is_none()).count();
         let reps: Vec<&Vec<[f64; 8]>> = reps.iter().flatten().collect();
         for (k, (r, (values, source, axis))) in resolved.iter().zip(full).enumerate() {
-            let j = cal.joints[r.child].as_ref().expect("resolved joints exist");
+            let j = cal.subject.joints[r.child].as_ref().expect("resolved joints exist");
             let med = medians(&values);
             let interval = |q: usize| {
                 let mut v: Vec<f64> = reps.iter().map(|x| x[k][q]).filter(|x| x.is_finite()).collect();
@@ -621,7 +622,7 @@ fn resolve(template: &Template, markers: &MarkerRecording, take: &Take, p: &Land
 /// its frame `k` is the markers' frame `m.frames[k]`), the axis source and
 /// the axis (parent frame).
 fn frame_values(
-    cal: &Calibration,
+    cal: &Subject,
     take: &Take,
     m: &MarkerView,
     r: &Resolved,

@@ -4,6 +4,7 @@
 //! known truth from real BVH motions.
 
 pub mod bootstrap;
+pub mod figures;
 pub mod landmarks;
 pub mod score;
 pub mod simulate;

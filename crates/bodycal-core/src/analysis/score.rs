@@ -5,10 +5,11 @@
 //! is under 5° are undetermined and not scored.
 
 use crate::analysis::simulate::Truth;
-use crate::calibrate::Calibration;
 use crate::maths::stats::quantile;
 use crate::maths::Vec3;
 use crate::solve::Solution;
+use crate::subject::report::CalibrationReport;
+use crate::subject::Subject;
 use crate::take::Take;
 
 /// The scored joints (formats.md).
@@ -67,7 +68,8 @@ impl Score {
 }
 
 fn score_with(
-    cal: &Calibration,
+    cal: &Subject,
+    report: &CalibrationReport,
     truth: &Truth,
     frames: usize,
     estimate: impl Fn(usize, usize) -> Option<Vec3>,
@@ -75,7 +77,7 @@ fn score_with(
     let mut joints = Vec::new();
     for name in SCORED {
         let (Some(s), Some(ti)) = (cal.template.joint_index(name), truth.joint_index(name)) else { continue };
-        let rom = cal.joints[s].as_ref().and_then(|j| j.fit.as_ref()).map_or(0.0, |f| f.rom_deg);
+        let rom = report.joint(s).fit.as_ref().map_or(0.0, |f| f.rom_deg);
         let mut errs: Vec<f64> = (0..frames.min(truth.frames))
             .filter_map(|f| Some((estimate(f, s)? - truth.centre(f, ti)).length()))
             .collect();
@@ -92,18 +94,19 @@ fn score_with(
 
 /// Scores the final (relaxed and joined) joint centres, i.e. the BVH's.
 pub fn score_solution(sol: &Solution, truth: &Truth) -> Score {
-    let cal = &sol.calibration;
+    let cal = &sol.subject;
     let ns = cal.segments.len();
-    score_with(cal, truth, sol.frames, |f, s| {
+    score_with(cal, &sol.calibration, truth, sol.frames, |f, s| {
         let p = &sol.joined[f * ns..(f + 1) * ns];
         Some(p[s].apply(cal.segments[s].proximal))
     })
 }
 
 /// Scores step 1 alone: the midpoint of the two sensors' estimates of each
-/// joint (the fixed-joint-vector positions).
-pub fn score_step1(cal: &Calibration, take: &Take, truth: &Truth) -> Score {
-    score_with(cal, truth, take.frames, |f, s| {
+/// joint (the fixed-joint-vector positions), on a take bound to the subject
+/// (e.g. [`crate::calibrate::Calibration::prepare`]).
+pub fn score_step1(cal: &Subject, report: &CalibrationReport, take: &Take, truth: &Truth) -> Score {
+    score_with(cal, report, truth, take.frames, |f, s| {
         let j = cal.joints[s].as_ref()?;
         let (i, k) = (cal.segments[j.parent].sensor?, cal.segments[s].sensor?);
         if !(take.is_valid(f, i) && take.is_valid(f, k)) {
@@ -116,7 +119,7 @@ pub fn score_step1(cal: &Calibration, take: &Take, truth: &Truth) -> Score {
 }
 
 /// Bone length errors (m) of the calibrated segments against the truth.
-pub fn bone_length_errors(cal: &Calibration, truth: &Truth) -> Vec<(String, f64, f64)> {
+pub fn bone_length_errors(cal: &Subject, truth: &Truth) -> Vec<(String, f64, f64)> {
     truth
         .bone_lengths
         .iter()

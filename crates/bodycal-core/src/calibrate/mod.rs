@@ -19,6 +19,7 @@
 //!   longest distance between its two ends seen in the take, so the chain
 //!   can close in every frame.
 
+pub mod apply;
 pub mod lstsq;
 pub mod robust;
 pub mod soft_tissue;
@@ -28,28 +29,13 @@ use crate::error::{Error, Result};
 use crate::maths::geometry::{kabsch, polar, Similarity};
 use crate::maths::stats::quantile;
 use crate::maths::{quat_from_mat, rotvec, swing, Mat3, Quat, Vec3};
+use crate::subject::bind::Binding;
+use crate::subject::report::{CalibrationReport, FitStats, JointReport};
 use crate::subject::template::Template;
+use crate::subject::{JointCal, JointKind, SegmentCal, Subject};
 use crate::take::Take;
 use lstsq::{FrameSelection, NormalEquations, Pair, Spectrum};
 use rayon::prelude::*;
-
-/// How a joint's relative rotation was classified (formats.md).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum JointKind {
-    Ball,
-    Hinge,
-    Fixed,
-}
-
-impl JointKind {
-    pub fn name(self) -> &'static str {
-        match self {
-            JointKind::Ball => "ball",
-            JointKind::Hinge => "hinge",
-            JointKind::Fixed => "fixed",
-        }
-    }
-}
 
 /// Options of step 1.
 #[derive(Clone, Debug)]
@@ -133,138 +119,37 @@ impl Default for CalibrateOptions {
     }
 }
 
-/// One joint of the template (the proximal joint of segment `child`).
-#[derive(Clone, Debug)]
-pub struct JointCal {
-    pub name: String,
-    pub parent: usize,
-    pub child: usize,
-    pub kind: JointKind,
-    /// How the centre was placed (human readable, for the report).
-    pub placement: String,
-    /// The joint in the parent segment's frame (seed `c_i`).
-    pub in_parent: Vec3,
-    /// The joint in the child segment's frame (seed `l_j`).
-    pub in_child: Vec3,
-    /// Hinge axis in the parent / child frame (unit), hinges only.
-    pub axis: Option<(Vec3, Vec3)>,
-    /// Step-1 statistics, for joints between two sensored segments.
-    pub fit: Option<FitStats>,
-    /// Rms distance between the two sides' joint estimates after step 1 (m).
-    pub rms_gap_ls: Option<f64>,
-    /// What to do when the take did not exercise the joint enough.
-    pub advice: Option<String>,
-}
-
-#[derive(Clone, Debug)]
-pub struct FitStats {
-    pub frames_used: usize,
-    /// Singular values of `Q` (eq. 6), ascending.
-    pub singular_values: [f64; 6],
-    /// The rms rotation angle (degrees) each eigen-direction has seen.
-    pub angles_deg: [f64; 6],
-    /// Range of motion seen: twice the 99th percentile of the angle between
-    /// the relative rotation and its mean (degrees).
-    pub rom_deg: f64,
-    /// White rotation noise of the relative rotation (degrees per axis),
-    /// from second differences.
-    pub noise_deg: f64,
-    /// The threshold used for this joint (degrees).
-    pub threshold_deg: f64,
-}
-
-/// Geometry of a segment in its own frame (the sensor frame for sensored
-/// segments; for chain bones a frame with the proximal joint at the origin
-/// and the bone along +z).
-#[derive(Clone, Debug)]
-pub struct SegmentCal {
-    pub name: String,
-    /// Column of the sensor in the take.
-    pub sensor: Option<usize>,
-    /// Proximal joint (the root point for the root).
-    pub proximal: Vec3,
-    /// Child joints: (child segment, point).
-    pub distal: Vec<(usize, Vec3)>,
-    /// The End Site of a leaf segment: its sensor's origin.
-    pub end: Option<Vec3>,
-    /// The child segment along the bone's own axis (see `primary_child`).
-    pub primary: Option<usize>,
-    /// Bone length (m): proximal joint to the primary child joint or End
-    /// Site (seed eq. 7 where both are fitted joints).
-    pub length: f64,
-    /// Rest rotation: segment frame -> canonical rest axes of the T-pose.
-    pub rest: Quat,
-}
-
-impl SegmentCal {
-    /// The point where the primary bone axis ends.
-    pub fn primary_end(&self) -> Option<Vec3> {
-        match self.primary {
-            Some(c) => self.distal.iter().find(|(s, _)| *s == c).map(|(_, p)| *p),
-            None => self.end,
-        }
-    }
-}
-
-/// A calibrated subject.
+/// A calibration: the subject, and what step 1 found on its take.
 #[derive(Clone, Debug)]
 pub struct Calibration {
-    pub template: Template,
-    pub segments: Vec<SegmentCal>,
-    /// Indexed by segment; `None` for the root.
-    pub joints: Vec<Option<JointCal>>,
-    /// Bone length of each chain (indexed as `template.chains`).
-    pub chain_bone_lengths: Vec<f64>,
-    pub reference_frame: usize,
-    /// Scale of the subject relative to the template's priors.
-    pub prior_scale: f64,
-    pub up: Vec3,
-    pub frames: usize,
-    pub fps: f64,
-    pub warnings: Vec<String>,
-    /// Soft-tissue models of the limb sensors (empty when off).
-    pub soft_tissue: crate::calibrate::soft_tissue::SoftTissue,
-    /// Samples `(frame, sensor column)` ignored as outliers.
-    pub outliers: Vec<(usize, usize)>,
+    pub subject: Subject,
+    pub report: CalibrationReport,
 }
 
 impl Calibration {
-    /// The sensored joints as (parent sensor, child sensor) pairs, with the
-    /// number of directions each leaves undetermined.
-    pub fn sensor_pairs(&self) -> (Vec<Pair>, Vec<usize>) {
-        let mut pairs = Vec::new();
-        let mut drops = Vec::new();
-        for j in self.joint_list().filter(|j| j.fit.is_some()) {
-            if let (Some(i), Some(k)) = (self.segments[j.parent].sensor, self.segments[j.child].sensor) {
-                pairs.push((i, k));
-                drops.push(match j.kind {
-                    JointKind::Ball => 0,
-                    JointKind::Hinge => 1,
-                    JointKind::Fixed => 3,
-                });
-            }
+    /// The calibration take as step 2 sees it: bound to the subject's
+    /// sensors, the outliers step 1 found marked missing and the soft
+    /// tissue compensated ([`calibrate_owned`] returns it so, without a
+    /// copy).
+    pub fn prepare(&self, take: &Take) -> Result<Take> {
+        let binding = Binding::for_template(&self.subject.template, take)?;
+        let mut out = binding.apply(take.clone());
+        robust::mark_missing(&mut out, &self.report.outliers);
+        self.subject.soft_tissue.compensate_in_place(&mut out);
+        Ok(out)
+    }
+
+    /// The joint called `name` and what step 1 found about it.
+    pub fn joint(&self, name: &str) -> Option<(&JointCal, &JointReport)> {
+        let j = self.subject.joint(name)?;
+        Some((j, self.report.joint(j.child)))
+    }
+
+    fn with_warning_first(mut self, w: Option<String>) -> Calibration {
+        if let Some(w) = w {
+            self.report.warnings.insert(0, w);
         }
-        (pairs, drops)
-    }
-
-    /// The take as the later steps see it: outlier samples marked missing and
-    /// the soft-tissue offsets removed.
-    pub fn prepare(&self, take: &Take) -> Take {
-        let mut out = take.clone();
-        crate::calibrate::robust::mark_missing(&mut out, &self.outliers);
-        self.soft_tissue.compensate_in_place(&mut out);
-        out
-    }
-
-    pub fn joint(&self, name: &str) -> Option<&JointCal> {
-        self.joints.iter().flatten().find(|j| j.name == name)
-    }
-    /// Joints in segment order (root excluded).
-    pub fn joint_list(&self) -> impl Iterator<Item = &JointCal> {
-        self.joints.iter().flatten()
-    }
-    pub fn is_chain(&self, s: usize) -> bool {
-        self.template.segments[s].chain.is_some()
+        self
     }
 }
 
@@ -293,7 +178,7 @@ const RMS_GAP_BLOCK: usize = 1024;
 /// rows in parallel blocks; each joint's sum then runs over its frames in
 /// order (the same sums as a loop per joint, without one strided pass over
 /// the take per joint).
-fn rms_gaps(take: &Take, st: Option<&crate::calibrate::soft_tissue::SoftTissue>, joints: &[GapJoint]) -> Vec<f64> {
+fn rms_gaps(take: &Take, st: Option<&crate::subject::soft_tissue::SoftTissue>, joints: &[GapJoint]) -> Vec<f64> {
     // missing: -1 (a present sample's value is a square, or NaN)
     const MISSING: f64 = -1.0;
     let nj = joints.len().max(1);
@@ -330,7 +215,7 @@ fn rms_gaps(take: &Take, st: Option<&crate::calibrate::soft_tissue::SoftTissue>,
 /// What the soft-tissue refit decided.
 struct Refit {
     /// The models, if any model was kept.
-    accepted: Option<crate::calibrate::soft_tissue::SoftTissue>,
+    accepted: Option<crate::subject::soft_tissue::SoftTissue>,
     warnings: Vec<String>,
     /// Rms gap of each sensored joint (eq. 6 residual) with the vectors and
     /// take it leaves: the refit's when accepted, else the plain fit's.
@@ -390,7 +275,7 @@ fn soft_tissue_refit(
             })
             .collect();
         for m in models.iter_mut() {
-            m.b = [Vec3::ZERO; crate::calibrate::soft_tissue::M];
+            m.b = [Vec3::ZERO; crate::subject::soft_tissue::M];
         }
         let Some((vectors, before, after)) =
             crate::calibrate::soft_tissue::fit(take, &inputs, &mut models, opts.soft_tissue_ridge, stride)
@@ -398,7 +283,7 @@ fn soft_tissue_refit(
             warnings.push("soft-tissue refit: the normal equations are singular; kept the plain fit".into());
             return Refit { accepted: None, warnings, gaps: plain, compensated: false };
         };
-        let st = crate::calibrate::soft_tissue::SoftTissue {
+        let st = crate::subject::soft_tissue::SoftTissue {
             sensors: models.clone(),
             rms_gap_before: before,
             rms_gap_after: after,
@@ -475,25 +360,15 @@ fn joint_name_of(joints: &[Option<JointCal>], c: usize) -> &str {
     joints[c].as_ref().map_or("?", |j| j.name.as_str())
 }
 
-/// The child along the bone's own axis: the first child whose rest direction
-/// equals the segment's, else the first child.
-pub fn primary_child(t: &Template, s: usize) -> Option<usize> {
-    let seg = &t.segments[s];
-    seg.children
-        .iter()
-        .copied()
-        .find(|&c| t.segments[c].rest.dot(seg.rest) > 0.99)
-        .or_else(|| seg.children.first().copied())
-}
-
 /// Step 1 and everything it needs: the subject's calibration from a take.
 pub fn calibrate(take: &Take, template: &Template, opts: &CalibrateOptions) -> Result<Calibration> {
     Ok(calibrate_cow(std::borrow::Cow::Borrowed(take), template, opts)?.0)
 }
 
 /// [`calibrate`] taking the take; also returns it prepared for step 2 as
-/// [`Calibration::prepare`] would: outliers marked missing, soft tissue
-/// compensated (no copy of the take is made for either).
+/// step 2 needs it: bound to the template's sensors, outliers marked
+/// missing, soft tissue compensated (no copy of the take is made for
+/// these).
 pub fn calibrate_owned(take: Take, template: &Template, opts: &CalibrateOptions) -> Result<(Calibration, Take)> {
     let (cal, prepared) = calibrate_cow(std::borrow::Cow::Owned(take), template, opts)?;
     Ok((cal, prepared.into_owned()))
@@ -504,33 +379,37 @@ fn calibrate_cow<'a>(
     template: &Template,
     opts: &CalibrateOptions,
 ) -> Result<(Calibration, std::borrow::Cow<'a, Take>)> {
-    take.check_sensors(&template.sensors(), &template.origin)?;
+    let binding = Binding::for_template(template, &take)?;
+    let bound_warning = binding.warning(&take);
+    let take = match take {
+        std::borrow::Cow::Borrowed(t) if binding.is_identity(t.n_sensors()) => std::borrow::Cow::Borrowed(t),
+        t => std::borrow::Cow::Owned(binding.apply(t.into_owned())),
+    };
+    let (cal, take) = calibrate_bound(take, template, opts)?;
+    Ok((cal.with_warning_first(bound_warning), take))
+}
+
+/// [`calibrate_cow`] on a take bound to the template's sensors.
+fn calibrate_bound<'a>(
+    take: std::borrow::Cow<'a, Take>,
+    template: &Template,
+    opts: &CalibrateOptions,
+) -> Result<(Calibration, std::borrow::Cow<'a, Take>)> {
     if !opts.robust {
         return calibrate_clean(take, template, opts, Vec::new(), None);
     }
     // outliers: a first plain fit gives the joint kinds, IRLS the weights
     let first = fit_joints(&take, template, opts)?;
     let (pairs, drops) = first.sensor_pairs();
-    let ropts = crate::calibrate::robust::RobustOptions { c: opts.robust_c, ..Default::default() };
-    let rw = crate::calibrate::robust::reweight(&take, &pairs, &drops, &ropts);
-    let mut outliers = crate::calibrate::robust::outlier_samples(&take, &pairs, &rw.weights);
-    // sensors without a fitted joint: single-frame jumps
-    for s in 0..take.n_sensors() {
-        if !pairs.iter().any(|&(i, j)| i == s || j == s) {
-            outliers.extend(
-                crate::calibrate::robust::jumps(&take, s, &crate::calibrate::robust::RobustOptions::default())
-                    .into_iter()
-                    .map(|f| (f, s)),
-            );
-        }
-    }
-    outliers.sort_unstable();
+    let ropts = robust::RobustOptions { c: opts.robust_c, ..Default::default() };
+    let rw = robust::reweight(&take, &pairs, &drops, &ropts);
+    let outliers = robust::outliers(&take, &pairs, &rw.weights, &robust::RobustOptions::default());
     if outliers.is_empty() {
         // nothing to take out: the take is the one the first fit saw
         return calibrate_clean(take, template, opts, outliers, Some(first));
     }
     let mut cleaned = take.into_owned();
-    crate::calibrate::robust::mark_missing(&mut cleaned, &outliers);
+    robust::mark_missing(&mut cleaned, &outliers);
     calibrate_clean(std::borrow::Cow::Owned(cleaned), template, opts, outliers, None)
 }
 
@@ -543,6 +422,8 @@ struct JointFits {
     sensored_joints: Vec<usize>,
     pairs: Vec<Pair>,
     joints: Vec<Option<JointCal>>,
+    /// What each fitted joint's fit showed, by segment.
+    reports: Vec<Option<JointReport>>,
     unresolved_hinges: Vec<(usize, NormalEquations)>,
     spectra: Vec<(Spectrum, usize)>,
     fixed: Vec<(usize, NormalEquations)>,
@@ -552,7 +433,7 @@ struct JointFits {
 
 impl JointFits {
     /// The sensor pairs of the fitted joints and the directions each kind
-    /// leaves undetermined (as [`Calibration::sensor_pairs`]).
+    /// leaves undetermined (as [`Subject::sensor_pairs`]).
     fn sensor_pairs(&self) -> (Vec<Pair>, Vec<usize>) {
         let drops = self.spectra.iter().map(|(_, d)| *d).collect();
         (self.pairs.clone(), drops)
@@ -598,6 +479,7 @@ fn fit_joints(take: &Take, template: &Template, opts: &CalibrateOptions) -> Resu
     let motion: Vec<MotionStats> = pairs.par_iter().zip(&normal).map(|(&p, ne)| motion_stats(take, p, ne)).collect();
 
     let mut joints: Vec<Option<JointCal>> = vec![None; ns];
+    let mut reports: Vec<Option<JointReport>> = vec![None; ns];
     let mut unresolved_hinges = Vec::new();
     let mut spectra: Vec<(Spectrum, usize)> = Vec::with_capacity(sensored_joints.len());
     let mut fixed = Vec::new();
@@ -666,17 +548,15 @@ fn fit_joints(take: &Take, template: &Template, opts: &CalibrateOptions) -> Resu
             in_parent: c_parent,
             in_child: l_child,
             axis,
-            fit: Some(fit),
-            rms_gap_ls: None,
-            advice: None,
         });
+        reports[c] = Some(JointReport { fit: Some(fit), ..Default::default() });
         match kind {
             JointKind::Hinge => unresolved_hinges.push((c, *ne)),
             JointKind::Fixed => fixed.push((c, *ne)),
             JointKind::Ball => {}
         }
     }
-    Ok(JointFits { sensor, warnings, sensored_joints, pairs, joints, unresolved_hinges, spectra, fixed, sel })
+    Ok(JointFits { sensor, warnings, sensored_joints, pairs, joints, reports, unresolved_hinges, spectra, fixed, sel })
 }
 
 /// The least-gap fit of every sensored joint ([`JointFit::Lengths`],
@@ -740,14 +620,14 @@ fn calibrate_clean<'a>(
     // rigid calibration (no model kept) is fitted by the gap lengths.
     let squares = CalibrateOptions { joint_fit: JointFit::Squares, ..opts.clone() };
     let (cal, take) = calibrate_fitted(take, template, &squares, outliers.clone(), fits.clone())?;
-    if !cal.soft_tissue.sensors.is_empty() {
+    if !cal.subject.soft_tissue.sensors.is_empty() {
         return Ok((cal, take));
     }
     // why no model was kept (the last warnings of a calibration)
-    let refused: Vec<String> = cal.warnings.into_iter().filter(|w| w.starts_with("soft-tissue refit")).collect();
+    let refused: Vec<String> = cal.report.warnings.into_iter().filter(|w| w.starts_with("soft-tissue refit")).collect();
     let rigid = CalibrateOptions { soft_tissue: false, ..opts.clone() };
     let (mut cal, take) = calibrate_fitted(take, template, &rigid, outliers, fits)?;
-    cal.warnings.extend(refused);
+    cal.report.warnings.extend(refused);
     Ok((cal, take))
 }
 
@@ -770,6 +650,7 @@ fn calibrate_fitted<'a>(
         sensored_joints,
         pairs,
         mut joints,
+        mut reports,
         mut unresolved_hinges,
         spectra,
         fixed,
@@ -859,15 +740,17 @@ fn calibrate_fitted<'a>(
     }
 
     // -- guidance where the take did not exercise a joint enough
-    for j in joints.iter_mut().flatten() {
-        j.advice = advice(template, j);
-        if let Some(a) = &j.advice {
-            warnings.push(a.clone());
+    for (j, r) in joints.iter().zip(reports.iter_mut()) {
+        if let (Some(j), Some(r)) = (j, r) {
+            r.advice = advice(template, j, r);
+            if let Some(a) = &r.advice {
+                warnings.push(a.clone());
+            }
         }
     }
 
     // -- soft-tissue refit of the joint vectors of sensored joints
-    let mut soft_tissue = crate::calibrate::soft_tissue::SoftTissue::default();
+    let mut soft_tissue = crate::subject::soft_tissue::SoftTissue::default();
     let mut refit_gaps = None;
     if opts.soft_tissue && !sensored_joints.is_empty() {
         let refit = soft_tissue_refit(&mut take, &mut joints, &sensor, &sensored_joints, &pairs, &spectra, opts);
@@ -941,10 +824,8 @@ fn calibrate_fitted<'a>(
                 in_parent,
                 in_child,
                 axis: None,
-                fit: None,
-                rms_gap_ls: None,
-                advice: None,
             });
+            reports[s] = Some(JointReport::default());
             resolved[s] = true;
             parent = s;
         }
@@ -995,22 +876,27 @@ fn calibrate_fitted<'a>(
     let gaps: Vec<f64> =
         refit_gaps.unwrap_or_else(|| rms_gaps(take, None, &gap_joints(&joints, &sensor, &sensored_joints)));
     for (&c, g) in sensored_joints.iter().zip(gaps) {
-        joints[c].as_mut().unwrap().rms_gap_ls = Some(g);
+        reports[c].as_mut().unwrap().rms_gap_ls = Some(g);
     }
 
     let cal = Calibration {
-        template: template.clone(),
-        segments: segs,
-        joints,
-        chain_bone_lengths,
-        reference_frame,
-        prior_scale,
-        up: opts.up,
-        frames: take.frames,
-        fps: take.fps,
-        warnings,
-        soft_tissue,
-        outliers,
+        subject: Subject {
+            template: template.clone(),
+            segments: segs,
+            joints,
+            chain_bone_lengths,
+            prior_scale,
+            up: opts.up,
+            soft_tissue,
+        },
+        report: CalibrationReport {
+            frames: take.frames,
+            fps: take.fps,
+            reference_frame,
+            joints: reports,
+            outliers,
+            warnings,
+        },
     };
     Ok((cal, prepared))
 }
@@ -1062,8 +948,8 @@ fn chain_fold_warning(
 pub const WEAK_DIRECTION_DEG: f64 = 5.0;
 
 /// The advice for a joint the take did not exercise enough, if any.
-fn advice(t: &Template, j: &JointCal) -> Option<String> {
-    let fit = j.fit.as_ref()?;
+fn advice(t: &Template, j: &JointCal, r: &JointReport) -> Option<String> {
+    let fit = r.fit.as_ref()?;
     let (p, c) = (&t.segments[j.parent].name, &t.segments[j.child].name);
     match j.kind {
         JointKind::Fixed => Some(format!(
@@ -1167,7 +1053,7 @@ fn place_hinge(
         }
     }
     // child's primary distal joint, in the child's frame
-    if let Some(d) = primary_child(t, c) {
+    if let Some(d) = t.primary_child(c) {
         if let Some(jd) = joints[d].as_ref().filter(|_| resolved[d]) {
             ts.push(axis_c.dot(jd.in_parent - j.in_child));
             names.push(jd.name.clone());
@@ -1219,7 +1105,8 @@ fn fitted_root_children(t: &Template, joints: &[Option<JointCal>]) -> Vec<usize>
         .iter()
         .copied()
         .filter(|&c| t.segments[c].chain.is_none())
-        .filter(|&c| joints[c].as_ref().is_some_and(|j| j.fit.is_some() && j.kind != JointKind::Fixed))
+        .filter(|&c| t.segments[c].sensor.is_some() && t.segments[0].sensor.is_some())
+        .filter(|&c| joints[c].as_ref().is_some_and(|j| j.kind != JointKind::Fixed))
         .collect()
 }
 
@@ -1242,7 +1129,7 @@ fn build_segments(t: &Template, sensor: &[Option<usize>], joints: &[Option<Joint
                 proximal,
                 distal,
                 end: t.is_leaf(s).then_some(Vec3::ZERO),
-                primary: primary_child(t, s),
+                primary: t.primary_child(s),
                 length: 0.0,
                 rest: Quat::IDENTITY,
             }

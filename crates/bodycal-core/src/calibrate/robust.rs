@@ -247,3 +247,18 @@ fn present_near(take: &Take, sensor: usize, f: usize, step: isize, skip: Option<
 pub fn jumps(take: &Take, sensor: usize, opts: &RobustOptions) -> Vec<usize> {
     jumps_and_steps(take, sensor, opts).0
 }
+
+/// The outliers of a take from the final weights of its fitted joints
+/// ([`outlier_samples`]) and, for the sensors without a fitted joint (the
+/// head), their single-frame jumps ([`jumps`]); sorted. The one rule of
+/// step 1 and of a subject applied to a new take.
+pub fn outliers(take: &Take, pairs: &[Pair], weights: &[Vec<f64>], opts: &RobustOptions) -> Vec<(usize, usize)> {
+    let mut out = outlier_samples(take, pairs, weights);
+    for s in 0..take.n_sensors() {
+        if !pairs.iter().any(|&(i, j)| i == s || j == s) {
+            out.extend(jumps(take, s, opts).into_iter().map(|f| (f, s)));
+        }
+    }
+    out.sort_unstable();
+    out
+}

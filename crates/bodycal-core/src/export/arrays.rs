@@ -5,10 +5,10 @@
 //! per template segment (its proximal joint; the root point for the root),
 //! in template order.
 
-use crate::calibrate::Calibration;
 use crate::error::{Error, Result};
 use crate::maths::{Mat3, Quat, Vec3};
 use crate::solve::Solution;
+use crate::subject::Subject;
 use crate::take::Take;
 use rayon::prelude::*;
 
@@ -42,7 +42,7 @@ fn per_frame<T: Copy + Send + Sync>(
 
 /// The joint names of the arrays' joint axis: each segment's joint to its
 /// parent (the root joint for the root), in template order.
-pub fn joint_names(cal: &Calibration) -> Vec<String> {
+pub fn joint_names(cal: &Subject) -> Vec<String> {
     cal.template.segments.iter().map(|s| s.joint.clone()).collect()
 }
 
@@ -50,7 +50,7 @@ pub fn joint_names(cal: &Calibration) -> Vec<String> {
 /// each segment's proximal joint, the root point for the root
 /// ([`Solution::joint_positions`] for every frame).
 pub fn joint_positions(sol: &Solution) -> Vec<Vec3> {
-    let cal = &sol.calibration;
+    let cal = &sol.subject;
     per_frame(sol.frames, cal.segments.len(), Vec3::ZERO, |f, row| {
         for ((o, s), p) in row.iter_mut().zip(&cal.segments).zip(sol.joined_frame(f)) {
             *o = p.apply(s.proximal);
@@ -64,7 +64,7 @@ pub fn joint_positions(sol: &Solution) -> Vec<Vec3> {
 /// sign of each joint's quaternion is continuous over frames (the first frame
 /// has `w >= 0`, every later one the sign closest to the frame before).
 pub fn local_rotations(sol: &Solution) -> Vec<Quat> {
-    let cal = &sol.calibration;
+    let cal = &sol.subject;
     let ns = cal.segments.len();
     let mut out = per_frame(sol.frames, ns, Quat::IDENTITY, |f, row| {
         let g = crate::export::bvh::global_rotations(cal, sol.joined_frame(f));
@@ -116,7 +116,7 @@ pub fn steps(sol: &Solution) -> (Vec<u32>, Vec<u32>) {
 /// estimate of the root point. NaN inside the chains (no sensor) and where a
 /// needed sample is missing. `take` must hold the calibration's sensors in
 /// the calibration's columns (see [`for_take`]).
-pub fn fixed_joint_positions(cal: &Calibration, take: &Take) -> Vec<Vec3> {
+pub fn fixed_joint_positions(cal: &Subject, take: &Take) -> Vec<Vec3> {
     let ns = cal.segments.len();
     let at = |f: usize, s: usize, x: Vec3| -> Option<Vec3> {
         let i = cal.segments[s].sensor?;
@@ -140,44 +140,6 @@ pub fn fixed_joint_positions(cal: &Calibration, take: &Take) -> Vec<Vec3> {
             *o = est.unwrap_or(Vec3::NAN);
         }
     })
-}
-
-/// The calibration with its sensor columns (segments, soft-tissue models)
-/// looked up in `take` by label, so that a subject calibrated on one take can
-/// solve another whose columns come in a different order. Errors when the take lacks a sensor of the
-/// template (or has one it does not know, or one missing in every frame).
-pub fn for_take(cal: &Calibration, take: &Take) -> Result<Calibration> {
-    take.check_sensors(&cal.template.sensors(), &cal.template.origin)?;
-    // old column -> new column, through the template's labels
-    let mut columns = std::collections::HashMap::new();
-    for (seg, t) in cal.segments.iter().zip(&cal.template.segments) {
-        if let (Some(old), Some(label)) = (seg.sensor, t.sensor.as_deref()) {
-            columns.insert(old, take.sensor_index(label));
-        }
-    }
-    let remap = |old: usize| -> Result<usize> {
-        columns.get(&old).copied().flatten().ok_or_else(|| {
-            Error::Internal(format!("sensor column {old} of the calibration has no label in the template"))
-        })
-    };
-    let mut out = cal.clone();
-    for seg in out.segments.iter_mut() {
-        seg.sensor = seg.sensor.map(remap).transpose()?;
-    }
-    for m in out.soft_tissue.sensors.iter_mut() {
-        m.sensor = remap(m.sensor)?;
-        m.parent_sensor = remap(m.parent_sensor)?;
-    }
-    // NOTE: the outlier samples step 1 found belong to the take it ran on;
-    // they are kept (by label) for a take of the same length, which is that
-    // take or a reordering of it, and dropped for any other take.
-    if take.frames == cal.frames {
-        out.outliers = cal.outliers.iter().map(|&(f, c)| Ok((f, remap(c)?))).collect::<Result<_>>()?;
-        out.outliers.sort_unstable();
-    } else {
-        out.outliers.clear();
-    }
-    Ok(out)
 }
 
 /// True for a finite matrix within [`ORTHONORMAL_TOL`] of a proper rotation.
@@ -268,11 +230,11 @@ mod tests {
         // local rotations compose back to the global ones, signs continuous
         let local = local_rotations(&sol);
         for f in [0, 300] {
-            let g = crate::export::bvh::global_rotations(&sol.calibration, sol.joined_frame(f));
+            let g = crate::export::bvh::global_rotations(&sol.subject, sol.joined_frame(f));
             let mut acc = vec![Quat::IDENTITY; ns];
             for s in 0..ns {
                 let q = local[f * ns + s];
-                acc[s] = match sol.calibration.template.segments[s].parent {
+                acc[s] = match sol.subject.template.segments[s].parent {
                     None => q,
                     Some(p) => acc[p] * q,
                 };
@@ -285,9 +247,9 @@ mod tests {
             }
         }
         // fixed-joint-vector positions: close to the joined ones on a ball joint
-        let fixed = fixed_joint_positions(&sol.calibration, &take);
-        let hip = sol.calibration.template.joint_index("l_hip").unwrap();
-        let vl1 = sol.calibration.template.joint_index("vl1").unwrap();
+        let fixed = fixed_joint_positions(&sol.subject, &take);
+        let hip = sol.subject.template.joint_index("l_hip").unwrap();
+        let vl1 = sol.subject.template.joint_index("vl1").unwrap();
         assert!((fixed[10 * ns + hip] - pos[10 * ns + hip]).length() < 0.03);
         assert!(fixed[10 * ns + vl1].is_nan());
     }
@@ -307,9 +269,10 @@ mod tests {
             }
         }
         let shuffled = take_from_rotations(sensors, take.fps, pos, rot, "shuffled").unwrap();
-        let cal = for_take(&sol.calibration, &shuffled).unwrap();
-        let a = fixed_joint_positions(&sol.calibration, &take);
-        let b = fixed_joint_positions(&cal, &shuffled);
+        let bound =
+            crate::subject::bind::Binding::for_template(&sol.subject.template, &shuffled).unwrap().apply(shuffled);
+        let a = fixed_joint_positions(&sol.subject, &take);
+        let b = fixed_joint_positions(&sol.subject, &bound);
         for (x, y) in a.iter().zip(&b) {
             assert!((x.is_nan() && y.is_nan()) || (*x - *y).length() < 1e-12);
         }

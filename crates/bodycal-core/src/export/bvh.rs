@@ -10,9 +10,9 @@
 //! forward kinematics of the file gives the joint centres in the input's
 //! world frame.
 
-use crate::calibrate::Calibration;
 use crate::error::Result;
 use crate::maths::{Mat3, Pose, Quat, Vec3};
+use crate::subject::Subject;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -34,7 +34,7 @@ impl BvhUnits {
 
 /// Segments in depth-first order (the order of the BVH hierarchy and of
 /// the motion channels).
-pub fn dfs_order(cal: &Calibration) -> Vec<usize> {
+pub fn dfs_order(cal: &Subject) -> Vec<usize> {
     let mut out = Vec::new();
     let mut stack = vec![0usize];
     while let Some(s) = stack.pop() {
@@ -48,7 +48,7 @@ pub fn dfs_order(cal: &Calibration) -> Vec<usize> {
 
 /// Rest-pose OFFSET of each segment's proximal joint from its parent's
 /// (metres); zero for the root.
-pub fn rest_offsets(cal: &Calibration) -> Vec<Vec3> {
+pub fn rest_offsets(cal: &Subject) -> Vec<Vec3> {
     (0..cal.segments.len())
         .map(|s| match &cal.joints[s] {
             None => Vec3::ZERO,
@@ -61,12 +61,12 @@ pub fn rest_offsets(cal: &Calibration) -> Vec<Vec3> {
 }
 
 /// Rest-pose End Site offsets of the leaves.
-pub fn end_offsets(cal: &Calibration) -> Vec<Option<Vec3>> {
+pub fn end_offsets(cal: &Subject) -> Vec<Option<Vec3>> {
     cal.segments.iter().map(|s| s.end.map(|e| s.rest * (e - s.proximal))).collect()
 }
 
 /// BVH joint rotations (world, rest -> current) of one joined frame.
-pub fn global_rotations(cal: &Calibration, joined: &[Pose]) -> Vec<Quat> {
+pub fn global_rotations(cal: &Subject, joined: &[Pose]) -> Vec<Quat> {
     joined.iter().zip(&cal.segments).map(|(p, s)| (p.r * s.rest.conjugate()).normalize()).collect()
 }
 
@@ -139,7 +139,7 @@ impl MapWith for [f64; 3] {
 }
 
 /// Renders the BVH text of a joined motion (`joined[frame * segments + s]`).
-pub fn render(cal: &Calibration, joined: &[Pose], fps: f64, units: BvhUnits) -> String {
+pub fn render(cal: &Subject, joined: &[Pose], fps: f64, units: BvhUnits) -> String {
     let mut out = Vec::new();
     stream(cal, joined, fps, units, &mut out).expect("writing to memory");
     String::from_utf8(out).expect("ASCII")
@@ -150,7 +150,7 @@ pub fn render(cal: &Calibration, joined: &[Pose], fps: f64, units: BvhUnits) -> 
 /// motion lines formatted in parallel over fixed blocks of frames, a group of
 /// blocks at a time (bounded memory).
 pub fn stream(
-    cal: &Calibration,
+    cal: &Subject,
     joined: &[Pose],
     fps: f64,
     units: BvhUnits,
@@ -313,7 +313,7 @@ fn push_fixed6_general(out: &mut Vec<u8>, x: f64) {
 }
 
 fn write_joint(
-    cal: &Calibration,
+    cal: &Subject,
     s: usize,
     depth: usize,
     offsets: &[Vec3],
@@ -345,8 +345,30 @@ fn write_joint(
 }
 
 /// Writes `motion.bvh` atomically, streaming.
-pub fn write(cal: &Calibration, joined: &[Pose], fps: f64, units: BvhUnits, path: &Path) -> Result<()> {
+pub fn write(cal: &Subject, joined: &[Pose], fps: f64, units: BvhUnits, path: &Path) -> Result<()> {
     crate::io::fs::write_atomic_with(path, |w| stream(cal, joined, fps, units, w))
+}
+
+/// `DIR/motion.bvh`.
+pub struct Bvh;
+
+impl crate::export::Exporter for Bvh {
+    fn name(&self) -> &'static str {
+        "bvh"
+    }
+    fn description(&self) -> &'static str {
+        "motion.bvh: the calibrated skeleton in a T-pose and its joint angles per frame"
+    }
+    fn default_on(&self) -> bool {
+        true
+    }
+    fn files(&self, _: &crate::export::ExportOptions) -> Vec<&'static str> {
+        vec!["motion.bvh"]
+    }
+    fn write(&self, ctx: &crate::export::Context, dir: &Path) -> Result<()> {
+        let sol = ctx.sol;
+        write(&sol.subject, &sol.joined, sol.fps, ctx.options.bvh_units, &dir.join("motion.bvh"))
+    }
 }
 
 #[cfg(test)]

@@ -25,8 +25,8 @@
 mod lanes;
 mod newton;
 
-use crate::calibrate::{Calibration, JointKind};
 use crate::maths::{quat_from_rotvec, Mat3, Pose, Quat, Vec3};
+use crate::subject::{JointKind, Subject};
 use crate::take::Take;
 use rayon::prelude::*;
 
@@ -254,7 +254,7 @@ impl Relaxed {
 }
 
 impl Model {
-    pub fn new(cal: &Calibration, opts: &RelaxOptions) -> Model {
+    pub fn new(cal: &Subject, opts: &RelaxOptions) -> Model {
         let t = &cal.template;
         let mut bones = Vec::with_capacity(cal.segments.len());
         for (s, seg) in cal.segments.iter().enumerate() {
@@ -600,12 +600,13 @@ impl Model {
         self.run(set, fixed, state, scratch, None)
     }
 
-    /// The seed's Fig. 3 for one frame: the sum of the End Sites' distances to
-    /// their sensors after joining, before the first step and after every
+    /// The seed's Fig. 3 for one frame: `measure` (the sum of the End Sites'
+    /// distances to their sensors after joining, for the report) of the
+    /// segment poses, chains closed, before the first step and after every
     /// step of the relaxation, from a cold start (the fixed-joint-vector pose)
     /// or a warm start (the previous frame relaxed, its correction carried
     /// over). `take` is the prepared take; `f >= 1` for a warm start.
-    pub fn trace_end_errors(&self, cal: &Calibration, take: &Take, f: usize, warm: bool) -> Vec<f64> {
+    pub fn trace(&self, take: &Take, f: usize, warm: bool, measure: &dyn Fn(&[Pose]) -> f64) -> Vec<f64> {
         let nb = self.bones.len();
         let mut scratch = self.scratch();
         let mut fixed = vec![Pose::IDENTITY; nb];
@@ -621,24 +622,18 @@ impl Model {
         }
         let mut out = Vec::new();
         let mut seg = vec![Pose::IDENTITY; nb];
-        let mut joined = vec![Pose::IDENTITY; nb];
         let mut probe = state.clone();
-        let mut measure = |st: &[Pose], out: &mut Vec<f64>| {
+        let mut observe = |st: &[Pose], out: &mut Vec<f64>| {
             probe.copy_from_slice(st);
             for ch in &self.chains {
                 self.place_chain(ch, &mut probe);
             }
             self.close_chains(&mut probe);
             self.segment_poses(&probe, &mut seg);
-            crate::solve::join::join(cal, &seg, &mut joined);
-            let e: f64 = crate::solve::join::end_sites(cal, &joined)
-                .into_iter()
-                .filter_map(|(s, p)| cal.segments[s].sensor.map(|i| (p - take.position(f, i)).length()))
-                .sum();
-            out.push(e);
+            out.push(measure(&seg));
         };
-        measure(&state, &mut out);
-        self.run(&self.sensored, &fixed, &mut state, &mut scratch, Some(&mut |st: &[Pose]| measure(st, &mut out)));
+        observe(&state, &mut out);
+        self.run(&self.sensored, &fixed, &mut state, &mut scratch, Some(&mut |st: &[Pose]| observe(st, &mut out)));
         out
     }
 

@@ -812,7 +812,7 @@ pub(super) mod tests {
     use crate::maths::{quat_from_rotvec, Pose, Vec3};
     use crate::relax::{Model, RelaxOptions, Solver};
 
-    pub(in crate::relax) fn model() -> (crate::take::Take, crate::calibrate::Calibration) {
+    pub(in crate::relax) fn model() -> (crate::take::Take, crate::subject::Subject) {
         let bvh = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/cmu/131_02.bvh");
         let motion = read_motions(&[bvh]).unwrap();
         let (take, _) =
@@ -820,8 +820,7 @@ pub(super) mod tests {
                 .unwrap();
         let cal =
             calibrate(&take, &crate::subject::template::Template::default_template(), &Default::default()).unwrap();
-        let take = cal.prepare(&take);
-        (take, cal)
+        (cal.prepare(&take).unwrap(), cal.subject)
     }
 
     #[test]
@@ -895,7 +894,7 @@ pub(super) mod tests {
 
     /// The default Gauss-Newton model, and the seed's integrator run to
     /// convergence (the reference minimum).
-    fn newton_and_converged_seed(cal: &crate::calibrate::Calibration) -> (Model, Model) {
+    fn newton_and_converged_seed(cal: &crate::subject::Subject) -> (Model, Model) {
         let newton = Model::new(cal, &RelaxOptions::default());
         let seed = Model::new(
             cal,

@@ -1,20 +1,21 @@
-//! The whole job: a take and a template in, the calibrated and joined motion
-//! and its figures out (steps 1-3), plus the output files of `solve`.
+//! The whole-take solve: a take in, the calibrated and joined motion and
+//! its figures out. Step 1 ([`crate::calibrate`]) when no subject is
+//! given, the missing samples filled ([`fill`]), step 2 ([`crate::relax`])
+//! and the joining of seed 3.2.4 ([`join`]) frame by frame.
 
+pub mod fill;
 pub mod join;
 
 use crate::calibrate::{calibrate_owned, CalibrateOptions, Calibration};
 use crate::error::Result;
-use crate::export::bvh::{self, BvhUnits};
-use crate::maths::round;
-use crate::maths::{Pose, Quat, Vec3};
+use crate::maths::{Pose, Vec3};
 use crate::relax::{Model, RelaxOptions};
-use crate::solve::join as connect;
+use crate::subject::bind::Binding;
+use crate::subject::report::CalibrationReport;
 use crate::subject::template::Template;
+use crate::subject::Subject;
 use crate::take::Take;
 use rayon::prelude::*;
-use serde_json::{json, Map, Value};
-use std::path::{Path, PathBuf};
 
 /// Progress of the long stages, reported to a front end (bars, JSON lines).
 pub trait Progress: Sync {
@@ -27,15 +28,12 @@ pub trait Progress: Sync {
 pub struct NoProgress;
 impl Progress for NoProgress {}
 
+/// Options of a solve: step 1's (unused with a subject, except its
+/// outlier rule's constant) and step 2's.
 #[derive(Clone, Debug, Default)]
 pub struct SolveOptions {
     pub calibrate: CalibrateOptions,
     pub relax: RelaxOptions,
-    pub bvh_units: BvhUnits,
-    /// The glTF character (`DIR/character.glb`).
-    pub character: crate::export::character::CharacterOptions,
-    /// The HTML report (`DIR/report.html`).
-    pub report: crate::export::report::ReportOptions,
 }
 
 /// End errors of the seed's Fig. 5: distance between a leaf's End Site in
@@ -84,7 +82,19 @@ pub struct SolveReport {
 
 /// A solved take.
 pub struct Solution {
-    pub calibration: Calibration,
+    /// The subject the take was solved with.
+    pub subject: Subject,
+    /// The subject's calibration: what step 1 found on its calibration take
+    /// (this take, when it was calibrated in the same solve).
+    pub calibration: CalibrationReport,
+    /// This take's samples ignored as outliers: `(frame, subject sensor)`.
+    pub outliers: Vec<(usize, usize)>,
+    /// Per joint (by segment): this take's rms gap after step 1, with the
+    /// subject's joint vectors (m).
+    pub rms_gap_ls: Vec<Option<f64>>,
+    /// Warnings of this take: its binding to the subject, step 1's when it
+    /// ran here, or how the take fits the subject.
+    pub warnings: Vec<String>,
     /// The relaxation of every frame (steps, energy).
     pub stats: Vec<crate::relax::FrameStats>,
     /// Gap (m) at every joint of the relaxed bones before the final joining,
@@ -97,14 +107,14 @@ pub struct Solution {
     pub frames: usize,
     pub model_dt: f64,
     pub options: SolveOptions,
-    /// The take as the relaxation saw it: outliers removed, soft tissue
-    /// compensated, missing samples filled.
+    /// The take as the relaxation saw it: bound to the subject's sensors,
+    /// outliers removed, soft tissue compensated, missing samples filled.
     pub prepared: Take,
 }
 
 impl Solution {
     pub fn segments(&self) -> usize {
-        self.calibration.segments.len()
+        self.subject.segments.len()
     }
     pub fn joined_frame(&self, f: usize) -> &[Pose] {
         let n = self.segments();
@@ -114,7 +124,7 @@ impl Solution {
     /// point for the root).
     pub fn joint_positions(&self, f: usize) -> Vec<Vec3> {
         let mut out = Vec::new();
-        connect::joint_positions(&self.calibration, self.joined_frame(f), &mut out);
+        join::joint_positions(&self.subject, self.joined_frame(f), &mut out);
         out
     }
 }
@@ -132,34 +142,58 @@ pub fn solve_owned(take: Take, template: &Template, opts: &SolveOptions, progres
     let (cal, prepared) = calibrate_owned(take, template, &opts.calibrate)?;
     progress.advance(frames);
     progress.end();
-    solve_prepared(prepared, cal, opts, progress)
+    let Calibration { subject, report } = cal;
+    let rms_gap_ls = report.joints.iter().map(|j| j.as_ref().and_then(|j| j.rms_gap_ls)).collect();
+    let (outliers, warnings) = (report.outliers.clone(), report.warnings.clone());
+    solve_prepared(prepared, subject, report, outliers, rms_gap_ls, warnings, opts, progress)
 }
 
-/// Steps 2-3 with a given calibration (a subject calibrated before).
-pub fn solve_calibrated(
+/// Steps 2-3 with a subject calibrated before, on a take of the same person
+/// (see [`solve_with_subject_owned`]).
+pub fn solve_with_subject(
     take: &Take,
-    cal: Calibration,
+    subject: Subject,
+    calibration: CalibrationReport,
     opts: &SolveOptions,
     progress: &dyn Progress,
 ) -> Result<Solution> {
-    solve_calibrated_owned(take.clone(), cal, opts, progress)
+    solve_with_subject_owned(take.clone(), subject, calibration, opts, progress)
 }
 
-/// [`solve_calibrated`] taking the take (prepared in place).
-pub fn solve_calibrated_owned(
+/// [`solve_with_subject`] taking the take: bound to the subject's sensors
+/// ([`Binding`]), its outliers found with the subject's joint vectors
+/// ([`crate::calibrate::apply::fit_take`]), and prepared in place.
+pub fn solve_with_subject_owned(
+    take: Take,
+    subject: Subject,
+    calibration: CalibrationReport,
+    opts: &SolveOptions,
+    progress: &dyn Progress,
+) -> Result<Solution> {
+    let binding = Binding::for_template(&subject.template, &take)?;
+    let mut warnings: Vec<String> = binding.warning(&take).into_iter().collect();
+    let mut take = binding.apply(take);
+    let fit = crate::calibrate::apply::fit_take(&subject, &calibration, &take, opts.calibrate.robust_c);
+    warnings.extend(fit.warnings);
+    crate::calibrate::robust::mark_missing(&mut take, &fit.outliers);
+    subject.soft_tissue.compensate_in_place(&mut take);
+    solve_prepared(take, subject, calibration, fit.outliers, fit.rms_gap, warnings, opts, progress)
+}
+
+/// Steps 2-3 on a take prepared for `cal`: bound to its sensors, outliers
+/// marked missing, soft tissue compensated.
+#[allow(clippy::too_many_arguments)]
+fn solve_prepared(
     mut take: Take,
-    cal: Calibration,
+    cal: Subject,
+    calibration: CalibrationReport,
+    outliers: Vec<(usize, usize)>,
+    rms_gap_ls: Vec<Option<f64>>,
+    warnings: Vec<String>,
     opts: &SolveOptions,
     progress: &dyn Progress,
 ) -> Result<Solution> {
-    crate::calibrate::robust::mark_missing(&mut take, &cal.outliers);
-    cal.soft_tissue.compensate_in_place(&mut take);
-    solve_prepared(take, cal, opts, progress)
-}
-
-/// Steps 2-3 on a take prepared for `cal` ([`Calibration::prepare`]).
-fn solve_prepared(mut take: Take, cal: Calibration, opts: &SolveOptions, progress: &dyn Progress) -> Result<Solution> {
-    let filled = fill_missing_in_place(&mut take, &cal);
+    let filled = fill::fill_missing_in_place(&mut take, &cal);
     let model = Model::new(&cal, &opts.relax);
     // steps 2 and 3 frame by frame in one pass: each chunk of frames relaxed
     // in order (warm within it) and every frame joined as soon as it is
@@ -169,7 +203,7 @@ fn solve_prepared(mut take: Take, cal: Calibration, opts: &SolveOptions, progres
     let ns = cal.segments.len();
     let frames = take.frames;
     let leaves: Vec<usize> = (0..ns).filter(|&s| cal.segments[s].end.is_some()).collect();
-    let fitted: Vec<&crate::calibrate::JointCal> = cal.joint_list().filter(|j| j.fit.is_some()).collect();
+    let fitted: Vec<&crate::subject::JointCal> = cal.fitted_joints().collect();
     // (filled in parallel: 56 bytes a segment-frame, new memory)
     let mut joined = Vec::with_capacity(frames * ns);
     joined.par_extend(rayon::iter::repeat_n(Pose::IDENTITY, frames * ns));
@@ -202,7 +236,7 @@ fn solve_prepared(mut take: Take, cal: Calibration, opts: &SolveOptions, progres
                     // the relaxed segment poses (chains closed), then the joined ones in their place
                     relaxed_f.copy_from_slice(joined_f);
                     model.closed_segments(&mut relaxed_f, &mut work);
-                    connect::join(&cal, &relaxed_f, joined_f);
+                    join::join(&cal, &relaxed_f, joined_f);
                     for (s, g) in gaps_c[k * ns..(k + 1) * ns].iter_mut().enumerate() {
                         if let Some(j) = &cal.joints[s] {
                             *g = (relaxed_f[j.parent].apply(j.in_parent)
@@ -213,7 +247,7 @@ fn solve_prepared(mut take: Take, cal: Calibration, opts: &SolveOptions, progres
                     // fixed-joint-vector pose (chains placed between their ends)
                     model.fixed_state(take, f, &mut body);
                     model.segment_poses(&body, &mut fixed);
-                    connect::join(&cal, &fixed, &mut joined_fixed);
+                    join::join(&cal, &fixed, &mut joined_fixed);
                     let (eu, er) = (&mut eu_c[k * nl..(k + 1) * nl], &mut er_c[k * nl..(k + 1) * nl]);
                     for (q, &s) in leaves.iter().enumerate() {
                         let (e, i) =
@@ -289,7 +323,11 @@ fn solve_prepared(mut take: Take, cal: Calibration, opts: &SolveOptions, progres
         frame_ends_relaxed: fe_r,
     };
     Ok(Solution {
-        calibration: cal,
+        subject: cal,
+        calibration,
+        outliers,
+        rms_gap_ls,
+        warnings,
         stats,
         gaps,
         joined,
@@ -300,314 +338,4 @@ fn solve_prepared(mut take: Take, cal: Calibration, opts: &SolveOptions, progres
         options: opts.clone(),
         prepared: take,
     })
-}
-
-/// The five states of the seed's Fig. 5 at one frame, as segment-frame world
-/// poses: (b) bones at the fixed-joint-vector positions, (c) (b) joined from
-/// the root, (d) relaxed, (e) relaxed and joined; (a) the sensors are the
-/// prepared take's samples at that frame.
-pub struct Stages {
-    pub fixed: Vec<Pose>,
-    pub fixed_joined: Vec<Pose>,
-    pub relaxed: Vec<Pose>,
-    pub joined: Vec<Pose>,
-}
-
-pub fn stages(sol: &Solution, frame: usize) -> Stages {
-    let cal = &sol.calibration;
-    let ns = cal.segments.len();
-    let model = Model::new(cal, &sol.options.relax);
-    let mut body = vec![Pose::IDENTITY; ns];
-    model.fixed_state(&sol.prepared, frame, &mut body);
-    let mut fixed = vec![Pose::IDENTITY; ns];
-    model.segment_poses(&body, &mut fixed);
-    let mut fixed_joined = vec![Pose::IDENTITY; ns];
-    connect::join(cal, &fixed, &mut fixed_joined);
-    // the relaxed state is not kept for every frame: relax this one again
-    // (from its fixed-joint-vector pose: the same minimum within the tolerance)
-    let mut state = body.clone();
-    model.relax_frame(&body, &mut state, &mut model.scratch());
-    let mut relaxed = vec![Pose::IDENTITY; ns];
-    model.segment_poses(&state, &mut relaxed);
-    Stages { fixed, fixed_joined, relaxed, joined: sol.joined_frame(frame).to_vec() }
-}
-
-/// Fills missing samples of the template's sensors from the neighbouring
-/// frames: the sensor's pose relative to the nearest sensor of the skeleton
-/// that is present at that frame (nearest along the tree; chains are
-/// crossed) is interpolated between the nearest frames where both are
-/// present (position linearly, rotation spherically) and carried by that
-/// sensor's pose; with no such neighbour the world pose is interpolated.
-/// The ends of the take hold the nearest valid sample.
-pub fn fill_missing(take: &Take, cal: &Calibration) -> (Take, Vec<(usize, usize)>) {
-    let mut out = take.clone();
-    let filled = fill_missing_in_place(&mut out, cal);
-    (out, filled)
-}
-
-/// [`fill_missing`] in place: every fill is computed from the samples as
-/// they were before any fill, then written.
-pub fn fill_missing_in_place(take: &mut Take, cal: &Calibration) -> Vec<(usize, usize)> {
-    let fills = fills(take, cal);
-    let mut filled = Vec::with_capacity(fills.len());
-    for (f, i, world) in fills {
-        let idx = take.idx(f, i);
-        take.positions[idx] = world.t;
-        take.rotations[idx] = crate::maths::Mat3::from_quat(world.r);
-        filled.push((f, i));
-    }
-    filled.sort_unstable();
-    filled
-}
-
-fn fills(take: &Take, cal: &Calibration) -> Vec<(usize, usize, Pose)> {
-    let t = &cal.template;
-    let ns = cal.segments.len();
-    let pose = |f: usize, i: usize| Pose::new(crate::maths::quat_from_mat(&take.rotation(f, i)), take.position(f, i));
-    let missing = take.missing_per_sensor();
-    // each segment's fills, the segments in parallel, in segment order
-    let of_segment = |s: usize| -> Vec<(usize, usize, Pose)> {
-        let mut out = Vec::new();
-        let Some(i) = cal.segments[s].sensor else { return out };
-        if missing[i] == 0 {
-            return out;
-        }
-        // the other sensors, nearest first along the tree
-        let mut order = Vec::new();
-        let mut seen = vec![false; ns];
-        let mut queue = std::collections::VecDeque::from([s]);
-        seen[s] = true;
-        while let Some(x) = queue.pop_front() {
-            if x != s {
-                if let Some(k) = cal.segments[x].sensor {
-                    order.push(k);
-                }
-            }
-            let seg = &t.segments[x];
-            for y in seg.parent.into_iter().chain(seg.children.iter().copied()) {
-                if !seen[y] {
-                    seen[y] = true;
-                    queue.push_back(y);
-                }
-            }
-        }
-        for f in 0..take.frames {
-            if take.is_valid(f, i) {
-                continue;
-            }
-            let reference = order.iter().copied().find(|&k| take.is_valid(f, k));
-            let both = |g: usize| take.is_valid(g, i) && reference.is_none_or(|k| take.is_valid(g, k));
-            let a = (0..f).rev().find(|&g| both(g));
-            let b = (f + 1..take.frames).find(|&g| both(g));
-            let rel = |g: usize| match reference {
-                Some(k) => pose(g, k).inverse().mul(&pose(g, i)),
-                None => pose(g, i),
-            };
-            let r = match (a, b) {
-                (Some(a), Some(b)) => {
-                    let (ra, rb) = (rel(a), rel(b));
-                    let w = (f - a) as f64 / (b - a) as f64;
-                    Pose::new(ra.r.slerp(rb.r, w).normalize(), ra.t.lerp(rb.t, w))
-                }
-                (Some(a), None) => rel(a),
-                (None, Some(b)) => rel(b),
-                (None, None) => continue,
-            };
-            let world = match reference {
-                Some(k) => pose(f, k).mul(&r),
-                None => r,
-            };
-            out.push((f, i, world));
-        }
-        out
-    };
-    (0..ns).into_par_iter().map(of_segment).collect::<Vec<_>>().concat()
-}
-
-/// `{sensor: [frame, ...]}` (or `[[first, last], ...]` runs when `runs`).
-fn frames_by_sensor(cal: &Calibration, samples: &[(usize, usize)], runs: bool) -> Value {
-    let mut m = Map::new();
-    for seg in &cal.segments {
-        let Some(i) = seg.sensor else { continue };
-        let label = cal.template.segments.iter().find_map(|s| (s.name == seg.name).then(|| s.sensor.clone())).flatten();
-        let frames: Vec<usize> = samples.iter().filter(|s| s.1 == i).map(|s| s.0).collect();
-        if frames.is_empty() {
-            continue;
-        }
-        let v = if runs {
-            let mut r: Vec<[usize; 2]> = Vec::new();
-            for f in frames {
-                match r.last_mut() {
-                    Some(last) if last[1] + 1 == f => last[1] = f,
-                    _ => r.push([f, f]),
-                }
-            }
-            json!(r)
-        } else {
-            json!(frames)
-        };
-        m.insert(label.unwrap_or_else(|| seg.name.clone()), v);
-    }
-    Value::Object(m)
-}
-
-fn v3(v: Vec3) -> Value {
-    json!([round(v.x, 9), round(v.y, 9), round(v.z, 9)])
-}
-
-fn q4(q: Quat) -> Value {
-    json!([round(q.w, 9), round(q.x, 9), round(q.y, 9), round(q.z, 9)])
-}
-
-/// `calibration.json` (formats.md) of a solved take; its `model` section makes
-/// it usable as a subject file too.
-pub fn calibration_json(sol: &Solution) -> Value {
-    let mut v = to_json(&sol.calibration, Some(sol));
-    v.as_object_mut().expect("object").insert("model".into(), crate::subject::file::model_json(&sol.calibration));
-    v
-}
-
-/// The subject file of `calibrate` (step 1 only): the same layout without the
-/// relaxation's figures, plus the `model` that `solve --subject` reads.
-pub fn subject_json(cal: &Calibration) -> Value {
-    let mut v = to_json(cal, None);
-    let o = v.as_object_mut().expect("object");
-    o.insert("format".into(), json!(crate::subject::file::FORMAT));
-    o.insert("model".into(), crate::subject::file::model_json(cal));
-    v
-}
-
-fn to_json(cal: &Calibration, sol: Option<&Solution>) -> Value {
-    let t = &cal.template;
-    let mut segments = Map::new();
-    for (s, seg) in cal.segments.iter().enumerate() {
-        segments.insert(
-            seg.name.clone(),
-            json!({
-                "sensor": t.segments[s].sensor,
-                "parent": t.segments[s].parent.map(|p| t.segments[p].name.clone()),
-                "length": round(seg.length, 9),
-                "rest_rotation_wxyz": q4(seg.rest),
-            }),
-        );
-    }
-    let mut joints = Map::new();
-    for j in cal.joint_list() {
-        let mut o = Map::new();
-        o.insert("parent_segment".into(), json!(t.segments[j.parent].name));
-        o.insert("child_segment".into(), json!(t.segments[j.child].name));
-        o.insert("in_parent_sensor".into(), v3(j.in_parent));
-        o.insert("in_child_sensor".into(), v3(j.in_child));
-        o.insert("kind".into(), json!(j.kind.name()));
-        o.insert("axis".into(), j.axis.map_or(Value::Null, |(a, _)| v3(a)));
-        o.insert("axis_in_child_sensor".into(), j.axis.map_or(Value::Null, |(_, a)| v3(a)));
-        o.insert("placement".into(), json!(j.placement));
-        o.insert("advice".into(), json!(j.advice));
-        o.insert("rom_deg".into(), j.fit.as_ref().map_or(Value::Null, |f| json!(round(f.rom_deg, 3))));
-        o.insert("rms_gap_ls".into(), j.rms_gap_ls.map_or(Value::Null, |g| json!(round(g, 9))));
-        o.insert(
-            "rms_gap_relaxed".into(),
-            sol.and_then(|s| s.report.rms_gap_relaxed[j.child]).map_or(Value::Null, |g| json!(round(g, 9))),
-        );
-        if let Some(f) = &j.fit {
-            o.insert("frames_used".into(), json!(f.frames_used));
-            o.insert("singular_values".into(), json!(f.singular_values.map(|x| round(x, 6))));
-            o.insert("angles_deg".into(), json!(f.angles_deg.map(|x| round(x, 4))));
-            o.insert("noise_deg".into(), json!(round(f.noise_deg, 4)));
-            o.insert("threshold_deg".into(), json!(round(f.threshold_deg, 4)));
-        }
-        joints.insert(j.name.clone(), Value::Object(o));
-    }
-    let chains: Vec<Value> = t
-        .chains
-        .iter()
-        .zip(&cal.chain_bone_lengths)
-        .map(|(c, l)| json!({"segments": c.segments.iter().map(|&s| t.segments[s].name.clone()).collect::<Vec<_>>(), "bone_length": round(*l, 9)}))
-        .collect();
-    let ends = |e: &EndErrors| -> Value {
-        let mut m = Map::new();
-        for &(s, mean, max) in &e.per_end {
-            m.insert(cal.segments[s].name.clone(), json!({"mean": round(mean, 9), "max": round(max, 9)}));
-        }
-        m.insert("mean".into(), json!(round(e.mean(), 9)));
-        Value::Object(m)
-    };
-    let mut out = json!({
-        "format": "bodycal-calibration/1",
-        "units": "m",
-        "frames": cal.frames,
-        "fps": round(cal.fps, 9),
-        "template": t.name,
-        "reference_frame": cal.reference_frame,
-        "prior_scale": round(cal.prior_scale, 6),
-        "segments": segments,
-        "joints": joints,
-        "chains": chains,
-        "warnings": cal.warnings,
-    });
-    out.as_object_mut().expect("object").insert("outliers".into(), frames_by_sensor(cal, &cal.outliers, false));
-    if let Some(sol) = sol {
-        let r = &sol.options.relax;
-        let rep = &sol.report;
-        let o = out.as_object_mut().expect("object");
-        o.insert(
-            "relaxation".into(),
-            json!({
-                "spring": r.spring, "anchor": r.anchor, "tension": r.tension,
-                "twist_offset": r.twist_offset, "density": r.density, "box_size": r.box_size,
-                "dt": round(sol.model_dt, 9), "steps": r.steps, "tolerance": r.tolerance,
-                "warm_start": r.warm_start, "chunk": r.chunk,
-                "steps_mean": round(rep.steps_mean, 3), "steps_max": rep.steps_max,
-                "chain_steps_mean": round(rep.chain_steps_mean, 3), "chain_steps_max": rep.chain_steps_max,
-                "energy_mean": round(rep.energy_mean, 12),
-                "chain_gap_max": round(rep.chain_gap_max, 9),
-            }),
-        );
-        o.insert(
-            "end_errors".into(),
-            json!({
-                "joined_without_relaxation": ends(&rep.ends_unrelaxed),
-                "relaxed_and_joined": ends(&rep.ends_relaxed),
-            }),
-        );
-        o.insert("filled_samples".into(), json!(rep.filled.len()));
-        o.insert("filled".into(), frames_by_sensor(cal, &rep.filled, true));
-    }
-    out
-}
-
-/// Writes every output of `solve` into `dir` (created if needed): the BVH,
-/// `calibration.json`, the character and the report. Each file is written
-/// atomically.
-pub fn write_outputs(sol: &Solution, dir: &Path) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(dir).map_err(|e| crate::Error::io(dir, e))?;
-    let bvh_path = dir.join("motion.bvh");
-    let glb = dir.join("character.glb");
-    let json_path = dir.join("calibration.json");
-    let html = dir.join("report.html");
-    // the BVH beside the other three (they do not depend on it)
-    let (bvh, rest) = rayon::join(
-        || bvh::write(&sol.calibration, &sol.joined, sol.fps, sol.options.bvh_units, &bvh_path),
-        || -> Result<(bool, bool)> {
-            // the character first: its size ratios go into calibration.json
-            let character = crate::export::character::write_with_report(sol, &sol.options.character, &glb)?;
-            let mut json = calibration_json(sol);
-            if let Some(rep) = &character {
-                json.as_object_mut().expect("object").insert("character".into(), rep.to_json());
-            }
-            let text = serde_json::to_string_pretty(&json).map_err(|e| crate::Error::Internal(e.to_string()))?;
-            crate::io::fs::write_atomic(&json_path, text.as_bytes())?;
-            Ok((character.is_some(), crate::export::report::write(sol, &sol.options.report, &html)?))
-        },
-    );
-    bvh?;
-    let (has_character, has_report) = rest?;
-    let mut written = vec![bvh_path, json_path];
-    if has_character {
-        written.push(glb);
-    }
-    if has_report {
-        written.push(html);
-    }
-    Ok(written)
 }

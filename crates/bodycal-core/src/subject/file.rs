@@ -1,18 +1,19 @@
-//! Calibrate once, solve many takes: the subject file.
+//! Calibrate once, solve many takes: the subject file (docs/formats.md,
+//! "The subject file").
 //!
 //! `calibrate` writes `SUBJECT.json`: the fields of `calibration.json` plus a
 //! `model` section holding everything needed to solve later takes of the
 //! same person (template, segment geometry, joint vectors, chains, rest pose,
-//! soft-tissue models) at full precision. `solve --subject` reads it back,
-//! maps it onto the new take's sensor columns, finds that take's outliers
-//! with the subject's joint vectors, and warns when the take does not fit.
+//! soft-tissue models) at full precision, keyed by segment names and sensor
+//! labels. Reading it needs no take: the [`Subject`] it gives is bound to a
+//! take like any other ([`crate::subject::bind`]).
 
-use crate::calibrate::soft_tissue::{SensorModel, SoftTissue, M};
-use crate::calibrate::{Calibration, FitStats, JointCal, JointKind, SegmentCal};
 use crate::error::{Error, Result};
 use crate::maths::{Quat, Vec3};
+use crate::subject::report::{CalibrationReport, FitStats, JointReport};
+use crate::subject::soft_tissue::{SensorModel, SoftTissue, M};
 use crate::subject::template::Template;
-use crate::take::Take;
+use crate::subject::{JointCal, JointKind, SegmentCal, Subject};
 use serde_json::{json, Value};
 use std::path::Path;
 
@@ -26,17 +27,11 @@ fn q(x: Quat) -> Value {
 }
 
 /// The `model` section of a subject file (full precision).
-pub fn model_json(cal: &Calibration) -> Value {
+pub fn model_json(cal: &Subject, report: &CalibrationReport) -> Value {
     let t = &cal.template;
     let name = |s: usize| t.segments[s].name.clone();
-    let label = |i: usize| -> String {
-        cal.segments
-            .iter()
-            .zip(&t.segments)
-            .find(|(sc, _)| sc.sensor == Some(i))
-            .and_then(|(_, ts)| ts.sensor.clone())
-            .unwrap_or_default()
-    };
+    let labels = cal.sensors();
+    let label = |i: usize| -> String { labels.get(i).map_or_else(String::new, |l| l.to_string()) };
     let segments: Vec<Value> = cal
         .segments
         .iter()
@@ -55,14 +50,15 @@ pub fn model_json(cal: &Calibration) -> Value {
     let joints: Vec<Value> = cal
         .joint_list()
         .map(|j| {
+            let r = report.joint(j.child);
             json!({
                 "name": j.name, "parent": name(j.parent), "child": name(j.child), "kind": j.kind.name(),
                 "placement": j.placement, "in_parent": v(j.in_parent), "in_child": v(j.in_child),
                 "axis": j.axis.map(|(a, b)| json!([v(a), v(b)])),
-                "fit": j.fit.as_ref().map(|f| json!({
+                "fit": r.fit.as_ref().map(|f| json!({
                     "frames_used": f.frames_used, "singular_values": f.singular_values, "angles_deg": f.angles_deg,
                     "rom_deg": f.rom_deg, "noise_deg": f.noise_deg, "threshold_deg": f.threshold_deg})),
-                "rms_gap_ls": j.rms_gap_ls, "advice": j.advice,
+                "rms_gap_ls": r.rms_gap_ls, "advice": r.advice,
             })
         })
         .collect();
@@ -80,7 +76,7 @@ pub fn model_json(cal: &Calibration) -> Value {
         "segments": segments,
         "joints": joints,
         "chain_bone_lengths": cal.chain_bone_lengths,
-        "reference_frame": cal.reference_frame,
+        "reference_frame": report.reference_frame,
         "prior_scale": cal.prior_scale,
         "up": v(cal.up),
         "soft_tissue": {"sensors": sta, "rms_gap_before": cal.soft_tissue.rms_gap_before, "rms_gap_after": cal.soft_tissue.rms_gap_after},
@@ -115,29 +111,40 @@ impl Reader<'_> {
     fn v3(&self, x: &Value) -> Result<Vec3> {
         Ok(Vec3::from(self.nums::<3>(x)?))
     }
+    /// A unit quaternion `(w, x, y, z)`: kept bit for bit when it is one
+    /// (the file's own, so that a subject read back is the subject written),
+    /// normalised when near one, refused otherwise.
     fn quat(&self, x: &Value) -> Result<Quat> {
         let [w, a, b, c] = self.nums::<4>(x)?;
-        Ok(Quat::from_xyzw(a, b, c, w).normalize())
+        let q = Quat::from_xyzw(a, b, c, w);
+        let n = q.length();
+        if !(n.is_finite() && (n - 1.0).abs() < 1e-3) {
+            return Err(self.err(&format!("quaternion {x} is not a rotation (norm {n})")));
+        }
+        Ok(if (n - 1.0).abs() <= 4.0 * f64::EPSILON { q } else { q.normalize() })
     }
 }
 
-/// Reads a subject file (or a `calibration.json` of `solve`) and maps it
-/// onto `take`: sensor columns, this take's outliers, frame count and rate.
-pub fn read(path: &Path, take: &Take) -> Result<Calibration> {
+/// Reads a subject file (or a `calibration.json` of `solve`): the subject
+/// and the figures of the take it was calibrated on.
+pub fn read(path: &Path) -> Result<(Subject, CalibrationReport)> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let place = path.display().to_string();
     let doc: Value =
         serde_json::from_str(&text).map_err(|e| Error::InvalidInput(format!("{place}:{}: {e}", e.line())))?;
-    from_json(&doc, &place, take)
+    from_json(&doc, &place)
 }
 
-pub fn from_json(doc: &Value, place: &str, take: &Take) -> Result<Calibration> {
+/// [`read`] from the parsed document; `place` names it in messages.
+pub fn from_json(doc: &Value, place: &str) -> Result<(Subject, CalibrationReport)> {
     let r = Reader { place };
     let m = r.get(doc, "model")?;
     let template = Template::from_toml_str(&r.s(m, "template_toml")?, &format!("{place} (template)"))?;
-    take.check_sensors(&template.sensors(), &template.origin)?;
     let seg_index = |n: &str| template.segment_index(n).ok_or_else(|| r.err(&format!("unknown segment {n:?}")));
-    let col = |label: &str| take.sensor_index(label).ok_or_else(|| r.err(&format!("sensor {label:?} not in the take")));
+    let labels = template.sensors();
+    let col = |label: &str| {
+        labels.iter().position(|l| *l == label).ok_or_else(|| r.err(&format!("sensor {label:?} not in its template")))
+    };
     let segs_v = r.get(m, "segments")?.as_array().ok_or_else(|| r.err("segments"))?;
     if segs_v.len() != template.segments.len() {
         return Err(r.err("segment count differs from its template"));
@@ -167,14 +174,11 @@ pub fn from_json(doc: &Value, place: &str, take: &Take) -> Result<Calibration> {
         });
     }
     let mut joints: Vec<Option<JointCal>> = vec![None; template.segments.len()];
+    let mut reports: Vec<Option<JointReport>> = vec![None; template.segments.len()];
     for jv in r.get(m, "joints")?.as_array().ok_or_else(|| r.err("joints"))? {
         let child = seg_index(&r.s(jv, "child")?)?;
-        let kind = match r.s(jv, "kind")?.as_str() {
-            "ball" => JointKind::Ball,
-            "hinge" => JointKind::Hinge,
-            "fixed" => JointKind::Fixed,
-            k => return Err(r.err(&format!("joint kind {k:?}"))),
-        };
+        let kind = r.s(jv, "kind")?;
+        let kind = JointKind::parse(&kind).ok_or_else(|| r.err(&format!("joint kind {kind:?}")))?;
         let axis = r.get(jv, "axis")?;
         let axis = if axis.is_null() {
             None
@@ -204,6 +208,8 @@ pub fn from_json(doc: &Value, place: &str, take: &Take) -> Result<Calibration> {
             in_parent: r.v3(r.get(jv, "in_parent")?)?,
             in_child: r.v3(r.get(jv, "in_child")?)?,
             axis,
+        });
+        reports[child] = Some(JointReport {
             fit,
             rms_gap_ls: r.get(jv, "rms_gap_ls")?.as_f64(),
             advice: r.get(jv, "advice")?.as_str().map(String::from),
@@ -237,74 +243,26 @@ pub fn from_json(doc: &Value, place: &str, take: &Take) -> Result<Calibration> {
             rms: r.f(sv, "rms")?,
         });
     }
-    let mut cal = Calibration {
+    let subject = Subject {
         template,
         segments,
         joints,
         chain_bone_lengths,
-        reference_frame: r.f(m, "reference_frame")? as usize,
         prior_scale: r.f(m, "prior_scale")?,
         up: r.v3(r.get(m, "up")?)?,
-        frames: take.frames,
-        fps: take.fps,
-        warnings: Vec::new(),
         soft_tissue: SoftTissue {
             sensors,
             rms_gap_before: r.f(st, "rms_gap_before")?,
             rms_gap_after: r.f(st, "rms_gap_after")?,
         },
-        outliers: Vec::new(),
     };
-    fit_take(&mut cal, take);
-    Ok(cal)
-}
-
-/// Finds the outliers of a new take with the subject's joint vectors and
-/// warns about joints whose gaps are much larger than in the calibration
-/// take (re-strapped sensors, another person).
-fn fit_take(cal: &mut Calibration, take: &Take) {
-    let (pairs, _) = cal.sensor_pairs();
-    let compensated = cal.soft_tissue.compensate(take);
-    let fitted: Vec<&JointCal> = cal.joint_list().filter(|j| j.fit.is_some()).collect();
-    let gaps: Vec<Vec<f64>> = fitted
-        .iter()
-        .zip(&pairs)
-        .map(|(j, &(i, k))| {
-            (0..take.frames)
-                .map(|f| {
-                    if compensated.is_valid(f, i) && compensated.is_valid(f, k) {
-                        let a = compensated.position(f, i) + compensated.rotation(f, i) * j.in_parent;
-                        let b = compensated.position(f, k) + compensated.rotation(f, k) * j.in_child;
-                        (a - b).length()
-                    } else {
-                        f64::NAN
-                    }
-                })
-                .collect()
-        })
-        .collect();
-    let ropts = crate::calibrate::robust::RobustOptions { c: 6.0, ..Default::default() };
-    let weights: Vec<Vec<f64>> = gaps.iter().map(|g| crate::calibrate::robust::tukey(g, &ropts)).collect();
-    let outliers = crate::calibrate::robust::outlier_samples(take, &pairs, &weights);
-    let mut warnings = Vec::new();
-    for (j, g) in fitted.iter().zip(&gaps) {
-        let mut v: Vec<f64> = g.iter().copied().filter(|x| x.is_finite()).collect();
-        if v.is_empty() {
-            continue;
-        }
-        let rms = (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
-        let med = crate::maths::stats::quantile(&mut v, 0.5);
-        let subject = j.rms_gap_ls.unwrap_or(0.0);
-        if med > 2.0 * subject.max(0.005) {
-            warnings.push(format!(
-                "{}: the take does not fit the subject: median gap {:.1} mm (rms {:.1} mm) against {:.1} mm rms in the calibration take; were the sensors re-strapped, or is this another person?",
-                j.name,
-                med * 1e3,
-                rms * 1e3,
-                subject * 1e3
-            ));
-        }
-    }
-    cal.outliers = outliers;
-    cal.warnings = warnings;
+    let report = CalibrationReport {
+        frames: doc.get("frames").and_then(Value::as_u64).unwrap_or(0) as usize,
+        fps: doc.get("fps").and_then(Value::as_f64).unwrap_or(0.0),
+        reference_frame: r.f(m, "reference_frame")? as usize,
+        joints: reports,
+        outliers: Vec::new(),
+        warnings: Vec::new(),
+    };
+    Ok((subject, report))
 }

@@ -11,7 +11,7 @@ use std::path::Path;
 /// The default template's TOML text (with comments), as shipped.
 pub const DEFAULT_TOML: &str = include_str!("../../templates/default.toml");
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Segment {
     pub name: String,
     /// Sensor label, `None` for an unsensored chain segment.
@@ -33,7 +33,7 @@ pub struct Segment {
 }
 
 /// A run of unsensored segments between two sensored ones.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Chain {
     /// Unsensored segments, from the parent side.
     pub segments: Vec<usize>,
@@ -94,6 +94,32 @@ impl Template {
     /// The built-in 17-sensor template.
     pub fn default_template() -> Template {
         Template::from_toml_str(DEFAULT_TOML, "default template").expect("the built-in template is valid")
+    }
+
+    /// True when `other` describes the same skeleton (segments, sensors,
+    /// joints, rest directions, priors, markers, chains), wherever it was
+    /// read from and however its text is laid out.
+    pub fn same_skeleton(&self, other: &Template) -> bool {
+        (&self.name, &self.root_joint, self.root_prior, &self.prior_fit, &self.heading, &self.segments, &self.chains)
+            == (
+                &other.name,
+                &other.root_joint,
+                other.root_prior,
+                &other.prior_fit,
+                &other.heading,
+                &other.segments,
+                &other.chains,
+            )
+    }
+
+    /// The template as messages name it: "the default template" or "the
+    /// template FILE".
+    pub fn describe(&self) -> String {
+        if self.origin == "default template" {
+            "the default template".into()
+        } else {
+            format!("the template {}", self.origin)
+        }
     }
 
     pub fn from_file(path: &Path) -> Result<Template> {
@@ -277,6 +303,18 @@ impl Template {
     /// Index of the segment whose proximal joint is `joint`.
     pub fn joint_index(&self, joint: &str) -> Option<usize> {
         self.segments.iter().position(|s| s.joint == joint)
+    }
+
+    /// The child along the bone's own axis: the first child whose rest direction
+    /// equals the segment's, else the first child.
+    pub fn primary_child(&self, s: usize) -> Option<usize> {
+        let t = self;
+        let seg = &t.segments[s];
+        seg.children
+            .iter()
+            .copied()
+            .find(|&c| t.segments[c].rest.dot(seg.rest) > 0.99)
+            .or_else(|| seg.children.first().copied())
     }
 
     /// True for segments without children (hands, feet, head): they end in

@@ -23,12 +23,12 @@ pub mod glb;
 pub mod mesh;
 pub mod rig_map;
 
-use crate::calibrate::Calibration;
 use crate::error::{Error, Result};
 use crate::export::bvh;
 use crate::maths::round;
 use crate::maths::{swing, Quat, Vec3};
 use crate::solve::Solution;
+use crate::subject::Subject;
 use glb::{Motion, Skeleton};
 use mesh::{Material, Part, Shape};
 use serde_json::{json, Value};
@@ -149,9 +149,35 @@ impl CharacterReport {
     }
 }
 
-/// Writes the character; `Ok(false)` when none is asked for.
-pub fn write(sol: &Solution, opts: &CharacterOptions, path: &Path) -> Result<bool> {
-    Ok(write_with_report(sol, opts, path)?.is_some())
+/// `DIR/character.glb`: the character sized from the bones (seed section
+/// 4) and animated by the motion.
+pub struct Glb;
+
+impl crate::export::Exporter for Glb {
+    fn name(&self) -> &'static str {
+        "character"
+    }
+    fn description(&self) -> &'static str {
+        "character.glb: a glTF 2.0 skinned character sized from the bones, with the motion"
+    }
+    fn default_on(&self) -> bool {
+        true
+    }
+    fn files(&self, opts: &crate::export::ExportOptions) -> Vec<&'static str> {
+        match opts.character.character {
+            Character::None => vec![],
+            _ => vec!["character.glb"],
+        }
+    }
+    fn needs(&self) -> crate::export::Needs {
+        crate::export::Needs { character: true, figures: false }
+    }
+    fn write(&self, ctx: &crate::export::Context, dir: &Path) -> Result<()> {
+        match ctx.character() {
+            Some(c) => crate::io::fs::write_atomic(&dir.join("character.glb"), &c.glb),
+            None => Ok(()),
+        }
+    }
 }
 
 /// Writes the character atomically and says what it did; `Ok(None)` when
@@ -165,7 +191,7 @@ pub fn write_with_report(sol: &Solution, opts: &CharacterOptions, path: &Path) -
 
 /// The GLB bytes of the character and its report; `None` for [`Character::None`].
 pub fn render(sol: &Solution, opts: &CharacterOptions) -> Result<Option<(Vec<u8>, CharacterReport)>> {
-    let cal = &sol.calibration;
+    let cal = &sol.subject;
     let rest = RestSkeleton::new(cal);
     let (source, label) = match &opts.character {
         Character::None => return Ok(None),
@@ -242,7 +268,7 @@ pub struct RestSkeleton {
 }
 
 impl RestSkeleton {
-    pub fn new(cal: &Calibration) -> RestSkeleton {
+    pub fn new(cal: &Subject) -> RestSkeleton {
         let offsets = bvh::rest_offsets(cal);
         let ends = bvh::end_offsets(cal);
         let t = &cal.template;
@@ -271,14 +297,14 @@ impl RestSkeleton {
 /// The glTF skeleton: segments in the BVH's depth-first order, each
 /// followed by its subtree, End Sites after a leaf's children; and the skin
 /// joint (node) index of each segment.
-fn skeleton(cal: &Calibration, rest: &RestSkeleton, root_at: Vec3) -> (Skeleton, Vec<u16>) {
+fn skeleton(cal: &Subject, rest: &RestSkeleton, root_at: Vec3) -> (Skeleton, Vec<u16>) {
     let ns = cal.segments.len();
     let mut sk = Skeleton { names: Vec::new(), parents: Vec::new(), rest: Vec::new() };
     let mut node_of = vec![0u16; ns];
     fn visit(
         s: usize,
         parent: Option<usize>,
-        cal: &Calibration,
+        cal: &Subject,
         rest: &RestSkeleton,
         root_at: Vec3,
         sk: &mut Skeleton,
@@ -309,7 +335,7 @@ fn skeleton(cal: &Calibration, rest: &RestSkeleton, root_at: Vec3) -> (Skeleton,
 /// The solved motion as glTF keyframes: the root's translation and every
 /// segment's local rotation (the BVH's), in glTF's Y-up world.
 fn motion(sol: &Solution, up: Vec3, node_of: &[u16]) -> Motion {
-    let cal = &sol.calibration;
+    let cal = &sol.subject;
     let t = &cal.template;
     let ns = cal.segments.len();
     let u = up_rotation(up);
@@ -414,7 +440,7 @@ fn blend(xf: &[Option<Xf>], inf: &mesh::Influence, p: Vec3, n: Vec3) -> (Vec3, V
 /// by its dominant segment's alone, which would crack the mesh); such
 /// blending near the joints changes a skinned limb piece's written size a
 /// little ([`LimbFit::diameter_written`]).
-pub fn fit(cal: &Calibration, rest: &RestSkeleton, src: &SourceCharacter) -> Result<Fitted> {
+pub fn fit(cal: &Subject, rest: &RestSkeleton, src: &SourceCharacter) -> Result<Fitted> {
     let t = &cal.template;
     let ns = cal.segments.len();
     // the piece of each segment
@@ -575,7 +601,7 @@ pub mod proportions {
 /// - spine and neck segments: rounded elliptic cylinders along their bones;
 /// - pelvis, chest, head, hands and feet: ellipsoids (the hand along the
 ///   forearm, the foot forward from the ankle down to the sole).
-pub fn default_character(cal: &Calibration, rest: &RestSkeleton) -> SourceCharacter {
+pub fn default_character(cal: &Subject, rest: &RestSkeleton) -> SourceCharacter {
     use proportions as P;
     let t = &cal.template;
     let ns = cal.segments.len();

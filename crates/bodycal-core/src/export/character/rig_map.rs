@@ -431,7 +431,7 @@ pub fn load(path: &Path, map: Option<&Path>, template: &Template) -> Result<Sour
     let joints: Vec<Option<Vec3>> = rep.iter().map(|r| r.map(|i| h * nodes[i].pos())).collect();
     let directions: Vec<Option<Vec3>> = (0..ns)
         .map(|s| {
-            let c = crate::calibrate::primary_child(t, s)?;
+            let c = t.primary_child(s)?;
             let d = joints[c]? - joints[s]?;
             (d.length() > 0.0).then_some(d)
         })

@@ -10,36 +10,45 @@
 
 pub mod svg;
 
-use crate::calibrate::Calibration;
-use crate::error::Result;
+use crate::analysis::figures::ReportFigures;
 use crate::export::report::svg::{esc, Figure, LinePlot, Series};
 use crate::maths::{Mat3, Pose, Vec3};
-use crate::relax::Model;
-use crate::solve::{stages, Solution};
+use crate::solve::Solution;
+use crate::subject::Subject;
 use std::fmt::Write as _;
-use std::path::Path;
 
 #[derive(Clone, Debug, Default)]
 pub struct ReportOptions {
     /// Frame of the Fig. 5 panels; `None` = the frame with the largest gaps.
     pub frame: Option<usize>,
-    /// No report.
-    pub skip: bool,
 }
 
 /// Gaps in the Fig. 5 panels are drawn this many times longer.
 pub const GAP_SCALE: f64 = 10.0;
 
-/// Frames sampled for the Fig. 3 curves.
-pub const TRACE_FRAMES: usize = 12;
+/// `DIR/report.html`.
+pub struct Html;
 
-/// Writes the report; `Ok(false)` when skipped.
-pub fn write(sol: &Solution, opts: &ReportOptions, path: &Path) -> Result<bool> {
-    if opts.skip {
-        return Ok(false);
+impl crate::export::Exporter for Html {
+    fn name(&self) -> &'static str {
+        "report"
     }
-    crate::io::fs::write_atomic(path, render(sol, opts).as_bytes())?;
-    Ok(true)
+    fn description(&self) -> &'static str {
+        "report.html: how good the fit is and where it is weak (self-contained)"
+    }
+    fn default_on(&self) -> bool {
+        true
+    }
+    fn files(&self, _: &crate::export::ExportOptions) -> Vec<&'static str> {
+        vec!["report.html"]
+    }
+    fn needs(&self) -> crate::export::Needs {
+        crate::export::Needs { character: false, figures: true }
+    }
+    fn write(&self, ctx: &crate::export::Context, dir: &std::path::Path) -> crate::error::Result<()> {
+        let html = render(ctx.sol, ctx.figures()?);
+        crate::io::fs::write_atomic(&dir.join("report.html"), html.as_bytes())
+    }
 }
 
 fn mm(x: f64) -> String {
@@ -47,14 +56,6 @@ fn mm(x: f64) -> String {
         format!("{:.1}", x * 1000.0)
     } else {
         "–".into()
-    }
-}
-
-/// The frame of the Fig. 5 panels.
-pub fn panel_frame(sol: &Solution, opts: &ReportOptions) -> usize {
-    match opts.frame {
-        Some(f) if f < sol.frames => f,
-        _ => sol.report.frame_gap_fixed.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |(f, _)| f),
     }
 }
 
@@ -66,8 +67,8 @@ svg text.title{font-size:13px;font-weight:600}svg text.tick{font-size:11px;fill:
 .kpi{display:inline-block;margin:4px 18px 4px 0}.kpi b{font-size:18px}";
 
 /// Renders the whole report.
-pub fn render(sol: &Solution, opts: &ReportOptions) -> String {
-    let cal = &sol.calibration;
+pub fn render(sol: &Solution, figs: &ReportFigures) -> String {
+    let cal = &sol.subject;
     let r = &sol.report;
     let mut o = String::with_capacity(400_000);
     o.push_str("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
@@ -85,29 +86,27 @@ pub fn render(sol: &Solution, opts: &ReportOptions) -> String {
         esc(&cal.template.name)
     );
     summary(&mut o, sol);
-    let frame = panel_frame(sol, opts);
-    fig5(&mut o, sol, frame);
-    fig3(&mut o, sol);
+    fig5(&mut o, sol, figs);
+    fig3(&mut o, figs);
     joint_table(&mut o, cal, sol);
-    bones(&mut o, sol);
+    bones(&mut o, sol, figs);
     gaps_over_time(&mut o, sol);
     let _ = writeln!(
         o,
         "<p class=\"note\">Joint kinds, placement rules and the figures are explained in bodycal's README. Filled samples: {}; ignored outliers: {}.</p>",
         r.filled.len(),
-        cal.outliers.len()
+        sol.outliers.len()
     );
     o.push_str("</body>\n</html>\n");
     o
 }
 
 fn summary(o: &mut String, sol: &Solution) {
-    let cal = &sol.calibration;
+    let cal = &sol.subject;
     let r = &sol.report;
-    let fitted: Vec<f64> = cal.joint_list().filter_map(|j| j.rms_gap_ls).collect();
+    let fitted: Vec<f64> = cal.joint_list().filter_map(|j| sol.calibration.joint(j.child).rms_gap_ls).collect();
     let mean_ls = fitted.iter().sum::<f64>() / fitted.len().max(1) as f64;
-    let relaxed: Vec<f64> =
-        cal.joint_list().filter(|j| j.fit.is_some()).filter_map(|j| r.rms_gap_relaxed[j.child]).collect();
+    let relaxed: Vec<f64> = cal.fitted_joints().filter_map(|j| r.rms_gap_relaxed[j.child]).collect();
     let mean_rel = relaxed.iter().sum::<f64>() / relaxed.len().max(1) as f64;
     o.push_str("<div>");
     let kpi = |o: &mut String, label: &str, v: String| {
@@ -119,9 +118,9 @@ fn summary(o: &mut String, sol: &Solution) {
     kpi(o, "relaxed and joined, Fig. 5e (mm)", mm(r.ends_relaxed.mean()));
     kpi(o, "relaxation steps per frame (mean / max)", format!("{:.0} / {}", r.steps_mean, r.steps_max));
     o.push_str("</div>\n");
-    if !cal.warnings.is_empty() {
+    if !sol.warnings.is_empty() {
         o.push_str("<h2>Warnings</h2>\n<ul>\n");
-        for w in &cal.warnings {
+        for w in &sol.warnings {
             let _ = writeln!(o, "<li class=\"warn\">{}</li>", esc(w));
         }
         o.push_str("</ul>\n");
@@ -144,7 +143,7 @@ impl View {
 
 /// Front and side views at a frame: up is the input's up axis, the facing
 /// direction comes from the root's rest frame (the BVH's `+z`).
-fn views(cal: &Calibration, joined: &[Pose]) -> [View; 2] {
+fn views(cal: &Subject, joined: &[Pose]) -> [View; 2] {
     let up = cal.up.normalize();
     let g = joined[0].r * cal.segments[0].rest.conjugate();
     let mut left = g * Vec3::X;
@@ -155,7 +154,7 @@ fn views(cal: &Calibration, joined: &[Pose]) -> [View; 2] {
     [View { origin, right: left, up }, View { origin, right: forward, up }]
 }
 
-fn draw_bones(fig: &mut Figure, cal: &Calibration, poses: &[Pose], v: &View, gaps: bool) {
+fn draw_bones(fig: &mut Figure, cal: &Subject, poses: &[Pose], v: &View, gaps: bool) {
     for (s, seg) in cal.segments.iter().enumerate() {
         let prox = poses[s].apply(seg.proximal);
         for &(_, d) in &seg.distal {
@@ -178,7 +177,7 @@ fn draw_bones(fig: &mut Figure, cal: &Calibration, poses: &[Pose], v: &View, gap
     }
 }
 
-fn draw_ends(fig: &mut Figure, cal: &Calibration, poses: &[Pose], sensors: &[(Vec3, Mat3)], v: &View) {
+fn draw_ends(fig: &mut Figure, cal: &Subject, poses: &[Pose], sensors: &[(Vec3, Mat3)], v: &View) {
     for (s, seg) in cal.segments.iter().enumerate() {
         if let (Some(e), Some(i)) = (seg.end, seg.sensor) {
             let p = poses[s].apply(e);
@@ -189,9 +188,9 @@ fn draw_ends(fig: &mut Figure, cal: &Calibration, poses: &[Pose], sensors: &[(Ve
     }
 }
 
-fn fig5(o: &mut String, sol: &Solution, frame: usize) {
-    let cal = &sol.calibration;
-    let st = stages(sol, frame);
+fn fig5(o: &mut String, sol: &Solution, figs: &ReportFigures) {
+    let cal = &sol.subject;
+    let (frame, st) = (figs.frame, &figs.stages);
     let take = &sol.prepared;
     let sensors: Vec<(Vec3, Mat3)> =
         (0..take.n_sensors()).map(|i| (take.position(frame, i), take.rotation(frame, i))).collect();
@@ -245,16 +244,8 @@ fn fig5(o: &mut String, sol: &Solution, frame: usize) {
     }
 }
 
-fn fig3(o: &mut String, sol: &Solution) {
-    let cal = &sol.calibration;
-    let model = Model::new(cal, &sol.options.relax);
-    let n = sol.frames;
-    let frames: Vec<usize> =
-        (0..TRACE_FRAMES).map(|k| 1 + (k * n.saturating_sub(2)) / TRACE_FRAMES.max(1)).filter(|&f| f < n).collect();
-    let traces = |warm: bool| -> Vec<Vec<f64>> {
-        use rayon::prelude::*;
-        frames.par_iter().map(|&f| model.trace_end_errors(cal, &sol.prepared, f, warm)).collect()
-    };
+fn fig3(o: &mut String, figs: &ReportFigures) {
+    let frames = &figs.traces.frames;
     let mean_curve = |t: &[Vec<f64>]| -> Vec<(f64, f64)> {
         let len = t.iter().map(|x| x.len()).max().unwrap_or(0);
         (0..len)
@@ -264,7 +255,7 @@ fn fig3(o: &mut String, sol: &Solution) {
             })
             .collect()
     };
-    let (cold, warm) = (traces(false), traces(true));
+    let (cold, warm) = (&figs.traces.cold, &figs.traces.warm);
     let steps =
         |t: &[Vec<f64>]| t.iter().map(|x| x.len().saturating_sub(1)).sum::<usize>() as f64 / t.len().max(1) as f64;
     let plot = LinePlot {
@@ -275,15 +266,15 @@ fn fig3(o: &mut String, sol: &Solution) {
         y_label: "sum of end errors (mm)".into(),
         series: vec![
             Series {
-                name: format!("cold start ({:.0} steps)", steps(&cold)),
+                name: format!("cold start ({:.0} steps)", steps(cold)),
                 color: "#c44",
-                points: mean_curve(&cold),
+                points: mean_curve(cold),
                 dashed: false,
             },
             Series {
-                name: format!("warm start ({:.0} steps)", steps(&warm)),
+                name: format!("warm start ({:.0} steps)", steps(warm)),
                 color: "#27a",
-                points: mean_curve(&warm),
+                points: mean_curve(warm),
                 dashed: true,
             },
         ],
@@ -298,16 +289,17 @@ fn fig3(o: &mut String, sol: &Solution) {
     o.push('\n');
 }
 
-fn joint_table(o: &mut String, cal: &Calibration, sol: &Solution) {
+fn joint_table(o: &mut String, cal: &Subject, sol: &Solution) {
     let r = &sol.report;
     o.push_str("<h2>Joints</h2>\n<table>\n<tr><th class=\"l\">joint</th><th class=\"l\">between</th><th>kind</th><th>range seen (°)</th><th>least-seen axis (° rms)</th><th>gap step 1 (mm rms)</th><th>gap relaxed (mm rms)</th><th class=\"l\">placement / warning</th></tr>\n");
     for j in cal.joint_list() {
         let t = &cal.template;
-        let (rom, least) = j
+        let jr = sol.calibration.joint(j.child);
+        let (rom, least) = jr
             .fit
             .as_ref()
             .map_or(("–".into(), "–".into()), |f| (format!("{:.0}", f.rom_deg), format!("{:.1}", f.angles_deg[0])));
-        let note = match &j.advice {
+        let note = match &jr.advice {
             Some(a) => format!("<span class=\"warn\">{}</span>", esc(a)),
             None => esc(&j.placement),
         };
@@ -317,17 +309,17 @@ fn joint_table(o: &mut String, cal: &Calibration, sol: &Solution) {
             esc(&j.name),
             esc(&t.segments[j.parent].name),
             esc(&t.segments[j.child].name),
-            if j.fit.is_some() { j.kind.name() } else { "chain" },
-            j.rms_gap_ls.map_or("–".into(), mm),
+            if cal.joint_sensors(j).is_some() { j.kind.name() } else { "chain" },
+            jr.rms_gap_ls.map_or("–".into(), mm),
             r.rms_gap_relaxed[j.child].map_or("–".into(), mm),
         );
     }
     o.push_str("</table>\n");
 }
 
-fn bones(o: &mut String, sol: &Solution) {
-    let cal = &sol.calibration;
-    let spread = crate::analysis::bootstrap::bone_lengths(cal, &sol.prepared);
+fn bones(o: &mut String, sol: &Solution, figs: &ReportFigures) {
+    let cal = &sol.subject;
+    let spread = &figs.bone_spread;
     o.push_str("<h2>Bone lengths</h2>\n<div class=\"row\"><div>\n<table>\n<tr><th class=\"l\">segment</th><th>length (mm)</th><th>± (mm, s.d.)</th><th>95 % interval (mm)</th></tr>\n");
     for (s, seg) in cal.segments.iter().enumerate() {
         if seg.length <= 0.0 {
@@ -390,7 +382,7 @@ fn gaps_over_time(o: &mut String, sol: &Solution) {
     let r = &sol.report;
     let t = |f: usize| f as f64 / sol.fps;
     let series = |v: &[f64]| v.iter().enumerate().map(|(f, g)| (t(f), g * 1000.0)).collect::<Vec<_>>();
-    let mut marks: Vec<(f64, &'static str)> = sol.calibration.outliers.iter().map(|&(f, _)| (t(f), "#d22")).collect();
+    let mut marks: Vec<(f64, &'static str)> = sol.outliers.iter().map(|&(f, _)| (t(f), "#d22")).collect();
     marks.extend(r.filled.iter().map(|&(f, _)| (t(f), "#e90")));
     marks.sort_by(|a, b| a.0.total_cmp(&b.0));
     marks.dedup_by(|a, b| a.0 == b.0);

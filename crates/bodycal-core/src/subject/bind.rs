@@ -1,0 +1,108 @@
+//! Binding a take to a subject (or a template): which column of the take is
+//! which of the subject's sensors. The bound take has exactly the subject's
+//! sensors, in the subject's order ([`crate::subject::Subject::sensors`]),
+//! so that every later step indexes sensors the subject's way; a take that
+//! lists its sensors in another order, or carries sensors the subject does
+//! not know (ignored, with a warning), gives the same numbers.
+
+use crate::error::{did_you_mean, Error, Result};
+use crate::subject::template::Template;
+use crate::take::Take;
+
+/// The columns of a take that hold a subject's sensors.
+#[derive(Clone, Debug)]
+pub struct Binding {
+    /// For each of the subject's sensors, the take's column.
+    columns: Vec<usize>,
+    /// The take's sensors that the subject does not know.
+    extra: Vec<String>,
+}
+
+impl Binding {
+    /// The take's columns of `template`'s sensors (a subject's are its
+    /// template's): [`Binding::new`] with the template's labels.
+    pub fn for_template(template: &Template, take: &Take) -> Result<Binding> {
+        Binding::new(&template.sensors(), take, &template.describe())
+    }
+
+    /// Finds each of `sensors` (the subject's labels, in its order) among the
+    /// take's. A sensor the take lacks (with a suggestion when the take has
+    /// a label close to it), or holds in no frame, is an error; sensors the
+    /// take has beyond them are ignored ([`Binding::warning`]). `template`
+    /// names the template in messages ([`Template::describe`]).
+    pub fn new(sensors: &[&str], take: &Take, template: &str) -> Result<Binding> {
+        let missing = take.missing_per_sensor();
+        let extra: Vec<String> = take.sensors.iter().filter(|l| !sensors.contains(&l.as_str())).cloned().collect();
+        let mut columns = Vec::with_capacity(sensors.len());
+        for &label in sensors {
+            match take.sensor_index(label) {
+                None => {
+                    // a misspelt label: name the take's label and where it is
+                    if let Some(typo) = did_you_mean(label, extra.iter().map(String::as_str)) {
+                        let s = take.sensor_index(typo).expect("a take's label");
+                        return Err(Error::take(
+                            take.first_place_of_sensor(s),
+                            format!("unknown sensor label {typo:?} (not in {template}); did you mean {label:?}?"),
+                        ));
+                    }
+                    return Err(Error::take(
+                        take.origin.clone(),
+                        format!("sensor {label:?} of {template} is not in the take"),
+                    ));
+                }
+                Some(c) if missing[c] == take.frames => {
+                    return Err(Error::take(take.origin.clone(), format!("sensor {label:?} is missing in every frame")))
+                }
+                Some(c) => columns.push(c),
+            }
+        }
+        Ok(Binding { columns, extra })
+    }
+
+    /// True when the take's columns are the subject's already.
+    pub fn is_identity(&self, take_sensors: usize) -> bool {
+        take_sensors == self.columns.len() && self.columns.iter().enumerate().all(|(i, &c)| i == c)
+    }
+
+    /// The take's sensors that the subject does not know.
+    pub fn extra(&self) -> &[String] {
+        &self.extra
+    }
+
+    /// The warning for the ignored sensors, if any.
+    pub fn warning(&self, take: &Take) -> Option<String> {
+        (!self.extra.is_empty()).then(|| {
+            format!(
+                "{}: sensor(s) {} not in the subject's template: ignored",
+                take.origin,
+                self.extra.iter().map(|l| format!("{l:?}")).collect::<Vec<_>>().join(", ")
+            )
+        })
+    }
+
+    /// The take with the subject's sensors only, in the subject's order;
+    /// rearranged in place (no copy when it is in that order already). The
+    /// reading warnings are kept.
+    pub fn apply(&self, mut take: Take) -> Take {
+        let (old, new) = (take.n_sensors(), self.columns.len());
+        if self.is_identity(old) {
+            return take;
+        }
+        // row by row from the front: row f's new place starts at f * new <=
+        // f * old, so a row never overwrites a row not yet moved
+        let mut pos = vec![crate::maths::Vec3::ZERO; old];
+        let mut rot = vec![crate::maths::Mat3::ZERO; old];
+        for f in 0..take.frames {
+            pos.copy_from_slice(&take.positions[f * old..(f + 1) * old]);
+            rot.copy_from_slice(&take.rotations[f * old..(f + 1) * old]);
+            for (i, &c) in self.columns.iter().enumerate() {
+                take.positions[f * new + i] = pos[c];
+                take.rotations[f * new + i] = rot[c];
+            }
+        }
+        take.positions.truncate(take.frames * new);
+        take.rotations.truncate(take.frames * new);
+        take.sensors = self.columns.iter().map(|&c| take.sensors[c].clone()).collect();
+        take
+    }
+}
