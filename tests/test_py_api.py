@@ -143,16 +143,17 @@ def test_bad_inputs_raise_the_documented_errors(tmp_path, simulated):
 @pytest.mark.parametrize(
     "options,match",
     [
-        ({"steps": -1}, "steps"),
-        ({"spring": 0.0}, "spring"),
-        ({"tolerance": float("nan")}, "tolerance"),
-        ({"up": "sideways"}, "up"),
-        ({"bvh_units": "mm"}, "bvh_units"),
-        ({"threads": 0}, "threads"),
-        ({"stride": 0}, "stride"),
-        ({"min_rotation": -1.0}, "min_rotation"),
-        ({"tpose_frame": 10**9}, "tpose-frame"),
-        ({"report_frame": -1}, "report_frame"),
+        ({"steps": -1}, "^steps=: -1"),
+        ({"spring": 0.0}, "^spring=: 0"),
+        ({"tolerance_mm": float("nan")}, "^tolerance_mm=: NaN"),
+        ({"up": "sideways"}, "^up=: \"sideways\": expected one of"),
+        ({"bvh_units": "mm"}, "^bvh_units=: \"mm\": expected one of m, cm"),
+        ({"threads": 0}, "^threads=: 0"),
+        ({"stride": 0}, "^stride=: 0"),
+        ({"min_rotation": -1.0}, "^min_rotation=: -1"),
+        ({"tpose_frame": 10**9}, "^tpose_frame=: 1000000000 is outside the take"),
+        ({"report_frame": -1}, "^report_frame=: -1"),
+        ({"solver": "euler"}, "^solver=: \"euler\": expected one of newton, seed"),
     ],
 )
 def test_bad_options_are_invalid_input(simulated, options, match):
@@ -169,7 +170,7 @@ def test_reading_options(simulated, tmp_path):
     with pytest.raises(bodycal.InvalidInputError, match="fps"):
         bodycal.read_take(tmp_path / "t.csv", fps=-2.0)
     assert bodycal.read_take(tmp_path / "t.csv", fps=50.0).fps == 50.0
-    with pytest.warns(bodycal.BodycalWarning, match="check --units"):
+    with pytest.warns(bodycal.BodycalWarning, match="check units="):
         bodycal.read_take(tmp_path / "t.csv", units="mm")
 
 

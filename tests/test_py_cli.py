@@ -51,10 +51,10 @@ def test_solve_gives_the_cli_bytes(take_csv, tmp_path):
 
 
 def test_solve_options_reach_the_core_as_the_flags_do(take_csv, tmp_path):
-    flags = ["--steps", "40", "--tolerance", "0.05", "--spring", "3.0", "--anchor", "0.5", "--cold-start",
+    flags = ["--steps", "40", "--tolerance-mm", "0.05", "--spring", "3.0", "--anchor", "0.5", "--cold-start",
              "--stride", "2", "--min-rotation", "0.5", "--tpose-frame", "10", "--bvh-units", "cm", "--threads", "1"]
     cli("solve", take_csv, "--out", tmp_path / "cli", "--quiet", *flags)
-    options = dict(steps=40, tolerance=0.05, spring=3.0, anchor=0.5, cold_start=True, stride=2,
+    options = dict(steps=40, tolerance_mm=0.05, spring=3.0, anchor=0.5, cold_start=True, stride=2,
                    min_rotation=0.5, tpose_frame=10, bvh_units="cm", threads=1)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", bodycal.NotConvergedWarning)

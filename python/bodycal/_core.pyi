@@ -265,7 +265,7 @@ def solve(
     no_soft_tissue: bool = False,
     joint_fit: Literal["lengths", "squares"] = "lengths",
     steps: int = 1000,
-    tolerance: float = 0.01,
+    tolerance_mm: float = 0.01,
     cold_start: bool = False,
     solver: Literal["newton", "seed"] = "newton",
     spring: float = 2.5,

@@ -1,6 +1,12 @@
 //! Command-line flags (formats.md "CLI"): one name everywhere, the Python
 //! API takes the same names as keyword arguments.
 
+use bodycal_core::analysis::simulate::NoiseLevel;
+use bodycal_core::calibrate::{CalibrateOptions, JointFit};
+use bodycal_core::export::bvh::BvhUnits;
+use bodycal_core::options::{Character, TemplateSource, Up};
+use bodycal_core::relax::{RelaxOptions, Solver};
+use bodycal_core::take::Units;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
@@ -60,8 +66,8 @@ pub struct LandmarksArgs {
     #[command(flatten)]
     pub read: ReadArgs,
     /// Which axis of the input points up.
-    #[arg(long, value_name = "AXIS", default_value = "+y", allow_hyphen_values = true)]
-    pub up: String,
+    #[arg(long, value_enum, default_value_t = Up::default(), allow_hyphen_values = true)]
+    pub up: Up,
     /// Another trial with the same marker clusters (a static, probing or reconstructed trial) to take the landmarks from that FILE lacks: each as the point fixed in the cluster where it moves least there (at most 2 mm rms).
     #[arg(long, value_name = "C3D")]
     pub landmarks_from: Option<PathBuf>,
@@ -98,8 +104,8 @@ pub struct EvalArgs {
     #[arg(value_name = "BVH")]
     pub bvh: Vec<PathBuf>,
     /// Noise levels to run.
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [NoiseArg::Clean, NoiseArg::Realistic, NoiseArg::Hard])]
-    pub noise: Vec<NoiseArg>,
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [NoiseLevel::Clean, NoiseLevel::Realistic, NoiseLevel::Hard])]
+    pub noise: Vec<NoiseLevel>,
     /// Random seed of the simulation.
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub seed: u64,
@@ -113,14 +119,14 @@ pub struct EvalArgs {
     #[arg(long, value_name = "DEG", default_value_t = 0.0)]
     pub shrug: f64,
     /// Relaxation step cap per frame.
-    #[arg(long, value_name = "N", default_value_t = 1000)]
+    #[arg(long, value_name = "N", default_value_t = RelaxOptions::default().steps)]
     pub steps: usize,
     /// Relaxation tolerance (mm).
-    #[arg(long, value_name = "MM", default_value_t = 0.01)]
-    pub tolerance: f64,
+    #[arg(long, value_name = "MM", default_value_t = RelaxOptions::default().tolerance * 1e3, alias = "tolerance")]
+    pub tolerance_mm: f64,
     /// What bodycal's step 1 minimises (the seed's plain fit beside it always uses squares).
-    #[arg(long, value_enum, default_value_t = JointFitArg::Lengths)]
-    pub joint_fit: JointFitArg,
+    #[arg(long, value_enum, default_value_t = JointFit::default())]
+    pub joint_fit: JointFit,
     /// Worker threads.
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
@@ -129,13 +135,13 @@ pub struct EvalArgs {
 #[derive(Args, Debug, Clone)]
 pub struct InputArgs {
     /// Skeleton template (TOML), or `auto` to infer the tree from the take; default: the built-in 17-sensor layout (see `bodycal-rs template`).
-    #[arg(long, value_name = "FILE")]
-    pub template: Option<PathBuf>,
+    #[arg(long, value_name = "FILE|auto")]
+    pub template: Option<TemplateSource>,
     #[command(flatten)]
     pub read: ReadArgs,
     /// Which axis of the input points up (the BVH keeps the input axes).
-    #[arg(long, value_name = "AXIS", default_value = "+y", allow_hyphen_values = true)]
-    pub up: String,
+    #[arg(long, value_enum, default_value_t = Up::default(), allow_hyphen_values = true)]
+    pub up: Up,
     /// Worker threads (default: all cores; RAYON_NUM_THREADS is respected when this flag is absent).
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
@@ -150,10 +156,10 @@ pub struct InputArgs {
 #[derive(Args, Debug, Clone)]
 pub struct Step1Args {
     /// Step 1 uses every N-th frame (neighbouring frames are nearly identical); 1 = all frames.
-    #[arg(long, value_name = "N", default_value_t = 1)]
+    #[arg(long, value_name = "N", default_value_t = CalibrateOptions::default().stride)]
     pub stride: usize,
     /// Step 1 skips frames whose relative rotation at a joint moved less than DEG degrees since the last frame used; 0 = off.
-    #[arg(long, value_name = "DEG", default_value_t = 0.0)]
+    #[arg(long, value_name = "DEG", default_value_t = CalibrateOptions::default().min_rotation_deg)]
     pub min_rotation: f64,
     /// Frame whose pose defines the rest T-pose's segment frames (default: the frame closest to a T-pose).
     #[arg(long, value_name = "N")]
@@ -162,8 +168,8 @@ pub struct Step1Args {
     #[arg(long)]
     pub no_soft_tissue: bool,
     /// What step 1's joint fit minimises over the frames: the joint gaps' lengths (robust to sensors sliding on the skin in extreme postures; used when no soft-tissue model is kept, since kept models are refitted by least squares), or their squares throughout (the seed's eq. (6)).
-    #[arg(long, value_enum, default_value_t = JointFitArg::Lengths)]
-    pub joint_fit: JointFitArg,
+    #[arg(long, value_enum, default_value_t = JointFit::default())]
+    pub joint_fit: JointFit,
 }
 
 #[derive(Args, Debug)]
@@ -185,36 +191,36 @@ pub struct SolveArgs {
     #[command(flatten)]
     pub step1: Step1Args,
     /// Relaxation step cap per frame.
-    #[arg(long, value_name = "N", default_value_t = 1000)]
+    #[arg(long, value_name = "N", default_value_t = RelaxOptions::default().steps)]
     pub steps: usize,
     /// Relaxation stops once a frame's end points are estimated within MM millimetres of the minimum.
-    #[arg(long, value_name = "MM", default_value_t = 0.01)]
-    pub tolerance: f64,
+    #[arg(long, value_name = "MM", default_value_t = RelaxOptions::default().tolerance * 1e3, alias = "tolerance")]
+    pub tolerance_mm: f64,
     /// Start every frame from its fixed-joint-vector pose instead of the previous frame's correction.
     #[arg(long)]
     pub cold_start: bool,
     /// Relaxation solver: `newton` (Gauss-Newton on the same forces, a few iterations per frame) or `seed` (the paper's first-order integrator, eqs. 14-19); both reach the same minimum.
-    #[arg(long, value_enum, default_value_t = SolverArg::Newton)]
-    pub solver: SolverArg,
+    #[arg(long, value_enum, default_value_t = Solver::default())]
+    pub solver: Solver,
     /// Joint spring constant k (seed Table 1: 2.5).
-    #[arg(long, value_name = "K", default_value_t = 2.5)]
+    #[arg(long, value_name = "K", default_value_t = RelaxOptions::default().spring)]
     pub spring: f64,
     /// Anchor spring constant (seed Table 1: 0.6).
-    #[arg(long, value_name = "K", default_value_t = 0.6)]
+    #[arg(long, value_name = "K", default_value_t = RelaxOptions::default().anchor)]
     pub anchor: f64,
     /// Units of the BVH's lengths (MotionBuilder reads BVH as centimetres).
-    #[arg(long, value_enum, default_value_t = BvhUnitsArg::M)]
-    pub bvh_units: BvhUnitsArg,
+    #[arg(long, value_enum, default_value_t = BvhUnits::default())]
+    pub bvh_units: BvhUnits,
     /// The character of DIR/character.glb: `default` (a segmented body sized from the bones), `none`, or a glTF humanoid (PATH.glb) to size and animate.
-    #[arg(long, value_name = "default|none|PATH.glb", default_value = "default")]
-    pub character: String,
+    #[arg(long, value_name = "default|none|PATH.glb", default_value_t = Character::default())]
+    pub character: Character,
     /// Bone-name map (TOML: `glTF node name = "H-Anim segment"`) for a character whose bones the built-in table does not know.
     #[arg(long, value_name = "FILE")]
     pub map: Option<PathBuf>,
     /// Frame of the report's skeleton panels (default: the frame with the largest gaps).
     #[arg(long, value_name = "N")]
     pub report_frame: Option<usize>,
-    /// More output formats beside the default ones, comma-separated: `positions-csv` (DIR/positions.csv, every joint centre per frame).
+    /// More output formats beside the default ones, comma-separated (see `bodycal-rs formats`): `positions-csv` (DIR/positions.csv, every joint centre per frame).
     #[arg(long, value_name = "FORMAT,...", value_delimiter = ',', value_parser = export_format)]
     pub export: Vec<String>,
 }
@@ -255,8 +261,8 @@ pub struct SimulateArgs {
     #[arg(long, value_name = "TRUTH.json")]
     pub truth: PathBuf,
     /// Noise level (formats.md "Simulation").
-    #[arg(long, value_enum, default_value_t = NoiseArg::Realistic)]
-    pub noise: NoiseArg,
+    #[arg(long, value_enum, default_value_t = NoiseLevel::Realistic)]
+    pub noise: NoiseLevel,
     /// Random seed (the same seed gives the same take).
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub seed: u64,
@@ -277,11 +283,11 @@ pub struct TemplateArgs {
     #[arg(long, value_name = "TAKE")]
     pub auto: Option<PathBuf>,
     /// Units of the take's positions.
-    #[arg(long, value_enum, default_value_t = UnitsArg::M)]
-    pub units: UnitsArg,
+    #[arg(long, value_enum, default_value_t = Units::default())]
+    pub units: Units,
     /// Which axis of the input points up.
-    #[arg(long, value_name = "AXIS", default_value = "+y", allow_hyphen_values = true)]
-    pub up: String,
+    #[arg(long, value_enum, default_value_t = Up::default(), allow_hyphen_values = true)]
+    pub up: Up,
 }
 
 #[derive(Args, Debug)]
@@ -300,8 +306,8 @@ pub struct InfoArgs {
 #[derive(Args, Debug, Clone)]
 pub struct ReadArgs {
     /// Units of the take's positions (a C3D file's POINT:UNITS wins; a conflicting value is an error).
-    #[arg(long, value_enum, default_value_t = UnitsArg::M)]
-    pub units: UnitsArg,
+    #[arg(long, value_enum, default_value_t = Units::default())]
+    pub units: Units,
     /// Frame rate in frames per second, overriding the one derived from the take's time column or the C3D's POINT:RATE.
     #[arg(long, value_name = "FPS")]
     pub fps: Option<f64>,
@@ -310,51 +316,9 @@ pub struct ReadArgs {
     pub column_map: Option<PathBuf>,
 }
 
-#[derive(ValueEnum, Clone, Copy, Debug)]
-pub enum UnitsArg {
-    M,
-    Cm,
-    Mm,
-    In,
-}
-
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ProgressArg {
     Bar,
     Json,
     None,
-}
-
-#[derive(ValueEnum, Clone, Copy, Debug)]
-pub enum BvhUnitsArg {
-    M,
-    Cm,
-}
-
-#[derive(ValueEnum, Clone, Copy, Debug)]
-pub enum SolverArg {
-    Newton,
-    Seed,
-}
-
-#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum JointFitArg {
-    Lengths,
-    Squares,
-}
-
-impl From<JointFitArg> for bodycal_core::calibrate::JointFit {
-    fn from(a: JointFitArg) -> Self {
-        match a {
-            JointFitArg::Lengths => Self::Lengths,
-            JointFitArg::Squares => Self::Squares,
-        }
-    }
-}
-
-#[derive(ValueEnum, Clone, Copy, Debug)]
-pub enum NoiseArg {
-    Clean,
-    Realistic,
-    Hard,
 }

@@ -1,7 +1,7 @@
 //! `bodycal-rs landmarks`: functional joint centres against the anatomical
 //! landmarks of a C3D recording (`bodycal_core::analysis::landmarks`), as markdown.
 
-use crate::{args, parse_up, read_options, set_threads, Res};
+use crate::{args, read_options, set_threads, Res};
 use anyhow::anyhow;
 use bodycal_core::analysis::landmarks::{check_file, CheckOptions, FileCheck, LandmarkPair};
 use bodycal_core::calibrate::CalibrateOptions;
@@ -16,7 +16,7 @@ pub fn run(a: args::LandmarksArgs) -> Res<()> {
         .collect::<anyhow::Result<Vec<_>>>()?;
     let template = Template::from_file(&a.template)?;
     let opts = read_options(&a.read)?;
-    let base = CalibrateOptions { up: parse_up(&a.up)?, ..Default::default() };
+    let base = CalibrateOptions { up: a.up.vector(), ..Default::default() };
     let FileCheck { report, carried, warnings } = check_file(
         &a.file,
         a.landmarks_from.as_deref(),
@@ -28,7 +28,7 @@ pub fn run(a: args::LandmarksArgs) -> Res<()> {
         &CheckOptions { replicates: a.replicates, ..Default::default() },
     )?;
     for w in &warnings {
-        eprintln!("bodycal-rs: warning: {w}");
+        crate::warn(w);
     }
     print!("{}", report.markdown());
     if let Some(other) = &a.landmarks_from {

@@ -10,16 +10,17 @@ mod summary;
 
 use anyhow::{anyhow, Context};
 use args::{Cli, Command};
-use bodycal_core::analysis::simulate::{self, NoiseLevel, SimulateOptions};
+use bodycal_core::analysis::simulate::{self, SimulateOptions};
 use bodycal_core::calibrate::CalibrateOptions;
-use bodycal_core::export::bvh::BvhUnits;
+use bodycal_core::error::{spell, Caller};
 use bodycal_core::export::ExportOptions;
-use bodycal_core::io::{read_take, ReadOptions};
+use bodycal_core::io::ReadOptions;
 use bodycal_core::maths::Vec3;
+use bodycal_core::options::TemplateSource;
 use bodycal_core::relax::RelaxOptions;
 use bodycal_core::solve::{self, Progress, SolveOptions};
 use bodycal_core::subject::template::Template;
-use bodycal_core::take::{Take, Units};
+use bodycal_core::take::Take;
 use bodycal_core::Error;
 use clap::Parser;
 use std::process::ExitCode;
@@ -49,6 +50,22 @@ impl From<anyhow::Error> for Failure {
     }
 }
 
+impl Failure {
+    /// The message, options spelled as flags; a core error is said once
+    /// (its source is part of its own message).
+    fn message(&self) -> String {
+        match self.error.downcast_ref::<Error>() {
+            Some(e) if self.error.chain().count() <= 2 => e.message_for(Caller::Cli),
+            _ => spell(&format!("{:#}", self.error), Caller::Cli),
+        }
+    }
+}
+
+/// A warning on stderr, options spelled as flags.
+pub fn warn(w: &str) {
+    eprintln!("bodycal-rs: warning: {}", spell(w, Caller::Cli));
+}
+
 type Res<T> = std::result::Result<T, Failure>;
 
 fn main() -> ExitCode {
@@ -60,7 +77,7 @@ fn main() -> ExitCode {
     match std::panic::catch_unwind(|| run(cli)) {
         Ok(Ok(())) => ExitCode::SUCCESS,
         Ok(Err(f)) => {
-            eprintln!("bodycal-rs: error: {:#}", f.error);
+            eprintln!("bodycal-rs: error: {}", f.message());
             ExitCode::from(f.code)
         }
         Err(_) => ExitCode::from(3),
@@ -78,8 +95,10 @@ fn run(cli: Cli) -> Res<()> {
                 Ok(())
             }
             Some(path) => {
-                let take = read_take(path, &ReadOptions { units: units(a.units), fps: None })?;
-                let (_, text) = bodycal_core::calibrate::topology::auto_template(&take, parse_up(&a.up)?)?;
+                // any recording a solve reads (a C3D's markers through the default template's clusters)
+                let opts = ReadOptions { units: a.units, fps: None };
+                let take = bodycal_core::io::read_recording(path, &opts, &Template::default_template(), None)?.0;
+                let (_, text) = bodycal_core::calibrate::topology::auto_template(&take, a.up.vector())?;
                 print!("{text}");
                 Ok(())
             }
@@ -113,20 +132,6 @@ fn run(cli: Cli) -> Res<()> {
     }
 }
 
-fn units(u: args::UnitsArg) -> Units {
-    match u {
-        args::UnitsArg::M => Units::M,
-        args::UnitsArg::Cm => Units::Cm,
-        args::UnitsArg::Mm => Units::Mm,
-        args::UnitsArg::In => Units::In,
-    }
-}
-
-fn parse_up(s: &str) -> anyhow::Result<Vec3> {
-    bodycal_core::subject::template::parse_axis(s)
-        .ok_or_else(|| anyhow!("--up {:?}: expected one of +x -x +y -y +z -z", s.trim()))
-}
-
 /// Sets the worker pool: `--threads N`, else RAYON_NUM_THREADS, else all cores.
 fn set_threads(n: Option<usize>) -> Res<()> {
     if let Some(n) = n {
@@ -141,26 +146,24 @@ fn set_threads(n: Option<usize>) -> Res<()> {
     Ok(())
 }
 
-fn is_auto(path: &Option<std::path::PathBuf>) -> bool {
-    path.as_ref().is_some_and(|p| p.as_os_str() == "auto")
+fn is_auto(t: &Option<TemplateSource>) -> bool {
+    matches!(t, Some(TemplateSource::Auto))
 }
 
-fn load_template(path: &Option<std::path::PathBuf>) -> Res<Template> {
-    Ok(match path {
-        _ if is_auto(path) => Template::default_template(),
-        Some(p) => Template::from_file(p)?,
-        None => Template::default_template(),
+/// The template of `--template` (the default one for `auto`, whose tree
+/// is inferred from the take once it is read).
+fn load_template(t: &Option<TemplateSource>) -> Res<Template> {
+    Ok(match t {
+        Some(TemplateSource::File(p)) => Template::from_file(p)?,
+        _ => Template::default_template(),
     })
 }
 
 /// The reader's options from the flags, `--fps` checked.
 fn read_options(r: &args::ReadArgs) -> Res<ReadOptions> {
-    if let Some(fps) = r.fps {
-        if !(fps.is_finite() && fps > 0.0) {
-            return Err(anyhow!("--fps {fps}: expected a positive number").into());
-        }
-    }
-    Ok(ReadOptions { units: units(r.units), fps: r.fps })
+    let opts = ReadOptions { units: r.units, fps: r.fps };
+    opts.validate()?;
+    Ok(opts)
 }
 
 fn read_input(path: &std::path::Path, input: &args::InputArgs) -> Res<Take> {
@@ -175,15 +178,18 @@ fn read_with(path: &std::path::Path, read: &args::ReadArgs, template: &Template)
 
 /// With `--subject`, a `--template` is refused unless it is the subject's
 /// own (the subject file carries its template).
-fn check_subject_template(own: &Template, given: &Option<std::path::PathBuf>) -> Res<()> {
-    let Some(path) = given else { return Ok(()) };
-    let same = !is_auto(given) && Template::from_file(path)?.same_skeleton(own);
-    if same {
+fn check_subject_template(own: &Template, given: &Option<TemplateSource>) -> Res<()> {
+    let same = match given {
+        None | Some(TemplateSource::Default) => own.same_skeleton(&Template::default_template()),
+        Some(TemplateSource::Auto) => false,
+        Some(TemplateSource::File(path)) => Template::from_file(path)?.same_skeleton(own),
+    };
+    if given.is_none() || same {
         return Ok(());
     }
     Err(anyhow!(
         "--template {} with --subject: the subject file carries its own template ({}); leave --template out",
-        path.display(),
+        given.as_ref().map(ToString::to_string).unwrap_or_default(),
         own.name
     )
     .into())
@@ -191,12 +197,12 @@ fn check_subject_template(own: &Template, given: &Option<std::path::PathBuf>) ->
 
 fn calibrate_options(input: &args::InputArgs, s: &args::Step1Args) -> Res<CalibrateOptions> {
     Ok(CalibrateOptions {
-        stride: s.stride.max(1),
+        stride: s.stride,
         min_rotation_deg: s.min_rotation,
         tpose_frame: s.tpose_frame,
-        up: parse_up(&input.up)?,
+        up: input.up.vector(),
         soft_tissue: !s.no_soft_tissue,
-        joint_fit: s.joint_fit.into(),
+        joint_fit: s.joint_fit,
         ..Default::default()
     })
 }
@@ -204,11 +210,41 @@ fn calibrate_options(input: &args::InputArgs, s: &args::Step1Args) -> Res<Calibr
 fn warn_all(take: &Take, quiet: bool) {
     let _ = quiet;
     for w in &take.warnings {
-        eprintln!("bodycal-rs: warning: {w}");
+        warn(w);
     }
     if let Some(w) = take.suspicious_units() {
-        eprintln!("bodycal-rs: warning: {w}");
+        warn(&w);
     }
+}
+
+/// The core's options from `solve`'s flags, checked by the core.
+fn solve_options(a: &args::SolveArgs) -> Res<(SolveOptions, ExportOptions)> {
+    let opts = SolveOptions {
+        calibrate: calibrate_options(&a.input, &a.step1)?,
+        relax: RelaxOptions {
+            steps: a.steps,
+            tolerance: a.tolerance_mm * 1e-3,
+            warm_start: !a.cold_start,
+            spring: a.spring,
+            anchor: a.anchor,
+            solver: a.solver,
+            ..Default::default()
+        },
+    };
+    opts.calibrate.validate()?;
+    opts.relax.validate()?;
+    let export = ExportOptions {
+        bvh_units: a.bvh_units,
+        character: bodycal_core::export::character::CharacterOptions {
+            character: a.character.clone(),
+            map: a.map.clone(),
+            up: a.input.up.vector(),
+        },
+        report: bodycal_core::export::report::ReportOptions { frame: a.report_frame },
+        extra: a.export.clone(),
+    };
+    export.check()?;
+    Ok((opts, export))
 }
 
 fn solve(a: args::SolveArgs) -> Res<()> {
@@ -216,49 +252,14 @@ fn solve(a: args::SolveArgs) -> Res<()> {
     let t0 = Instant::now();
     let reporter = progress::Reporter::new(a.input.progress, a.input.quiet);
     let template = load_template(&a.input.template)?;
-    let mut opts = SolveOptions {
-        calibrate: calibrate_options(&a.input, &a.step1)?,
-        relax: RelaxOptions {
-            steps: a.steps,
-            tolerance: a.tolerance * 1e-3,
-            warm_start: !a.cold_start,
-            spring: a.spring,
-            anchor: a.anchor,
-            solver: match a.solver {
-                args::SolverArg::Newton => bodycal_core::relax::Solver::Newton,
-                args::SolverArg::Seed => bodycal_core::relax::Solver::Seed,
-            },
-            ..Default::default()
-        },
-    };
-    let mut export = ExportOptions {
-        bvh_units: match a.bvh_units {
-            args::BvhUnitsArg::M => BvhUnits::Metres,
-            args::BvhUnitsArg::Cm => BvhUnits::Centimetres,
-        },
-        character: bodycal_core::export::character::CharacterOptions {
-            character: match a.character.as_str() {
-                "default" => bodycal_core::export::character::Character::Default,
-                "none" => bodycal_core::export::character::Character::None,
-                path => bodycal_core::export::character::Character::File(path.into()),
-            },
-            map: a.map.clone(),
-            up: parse_up(&a.input.up)?,
-        },
-        report: bodycal_core::export::report::ReportOptions { frame: a.report_frame },
-        extra: a.export.clone(),
-    };
-    export.check()?;
-    if !(opts.relax.tolerance >= 0.0) || !(a.spring > 0.0) || !(a.anchor >= 0.0) {
-        return Err(anyhow!("--tolerance, --spring and --anchor must be positive numbers").into());
-    }
-    let s = &a.step1;
+    let (mut opts, mut export) = solve_options(&a)?;
+    let (s, d) = (&opts.calibrate, CalibrateOptions::default());
     if a.subject.is_some()
-        && (s.stride != 1
-            || s.min_rotation != 0.0
+        && (s.stride != d.stride
+            || s.min_rotation_deg != d.min_rotation_deg
             || s.tpose_frame.is_some()
-            || s.no_soft_tissue
-            || s.joint_fit != args::JointFitArg::Lengths)
+            || s.soft_tissue != d.soft_tissue
+            || s.joint_fit != d.joint_fit)
     {
         return Err(anyhow!(
             "--stride, --min-rotation, --tpose-frame, --no-soft-tissue and --joint-fit are step-1 options: they cannot change the calibration of --subject"
@@ -325,7 +326,7 @@ fn solve(a: args::SolveArgs) -> Res<()> {
     reporter.advance(1);
     reporter.end();
     for w in &sol.warnings {
-        eprintln!("bodycal-rs: warning: {w}");
+        warn(w);
     }
     if !a.input.quiet {
         summary::print_solve(&sol, truth.as_ref());
@@ -363,7 +364,7 @@ fn calibrate(a: args::CalibrateArgs) -> Res<()> {
     let take = read_input(&a.take, &a.input)?;
     warn_all(&take, a.input.quiet);
     let template = if is_auto(&a.input.template) {
-        bodycal_core::calibrate::topology::auto_template(&take, parse_up(&a.input.up)?)?.0
+        bodycal_core::calibrate::topology::auto_template(&take, a.input.up.vector())?.0
     } else {
         load_template(&a.input.template)?
     };
@@ -375,7 +376,7 @@ fn calibrate(a: args::CalibrateArgs) -> Res<()> {
     }
     bodycal_core::io::fs::write_atomic(&a.out, text.as_bytes())?;
     for w in &cal.report.warnings {
-        eprintln!("bodycal-rs: warning: {w}");
+        warn(w);
     }
     if !a.input.quiet {
         summary::print_calibration(&cal);
@@ -389,17 +390,8 @@ fn simulate_cmd(a: args::SimulateArgs) -> Res<()> {
     if !(a.bvh_scale > 0.0) {
         return Err(anyhow!("--bvh-scale must be positive").into());
     }
-    let opts = SimulateOptions {
-        parameters: None,
-        noise: match a.noise {
-            args::NoiseArg::Clean => NoiseLevel::Clean,
-            args::NoiseArg::Realistic => NoiseLevel::Realistic,
-            args::NoiseArg::Hard => NoiseLevel::Hard,
-        },
-        seed: a.seed,
-        bvh_scale: a.bvh_scale,
-        shrug_deg: a.shrug,
-    };
+    let opts =
+        SimulateOptions { parameters: None, noise: a.noise, seed: a.seed, bvh_scale: a.bvh_scale, shrug_deg: a.shrug };
     let (take, truth) = simulate::simulate(&motion, &opts)?;
     let ext = a.out.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
     match ext.as_str() {
@@ -429,22 +421,14 @@ fn eval(a: args::EvalArgs) -> Res<()> {
     let motion = if a.bvh.is_empty() { demo::motion()? } else { simulate::read_motions(&a.bvh)? };
     let motion = bodycal_core::io::bvh::BvhMotion::concat(vec![motion; a.repeat.max(1)])?;
     let template = Template::default_template();
-    for level in &a.noise {
-        let noise = match level {
-            args::NoiseArg::Clean => NoiseLevel::Clean,
-            args::NoiseArg::Realistic => NoiseLevel::Realistic,
-            args::NoiseArg::Hard => NoiseLevel::Hard,
-        };
+    for &noise in &a.noise {
         let (take, truth) = simulate::simulate(
             &motion,
             &SimulateOptions { noise, seed: a.seed, bvh_scale: a.bvh_scale, shrug_deg: a.shrug, parameters: None },
         )?;
         let opts = SolveOptions {
-            relax: RelaxOptions { steps: a.steps, tolerance: a.tolerance * 1e-3, ..Default::default() },
-            calibrate: bodycal_core::calibrate::CalibrateOptions {
-                joint_fit: a.joint_fit.into(),
-                ..Default::default()
-            },
+            relax: RelaxOptions { steps: a.steps, tolerance: a.tolerance_mm * 1e-3, ..Default::default() },
+            calibrate: bodycal_core::calibrate::CalibrateOptions { joint_fit: a.joint_fit, ..Default::default() },
         };
         let t0 = Instant::now();
         let sol = solve::solve(&take, &template, &opts, &solve::NoProgress)?;
@@ -464,10 +448,35 @@ fn eval(a: args::EvalArgs) -> Res<()> {
 }
 
 fn info(a: args::InfoArgs) -> Res<()> {
-    let template = load_template(&a.template)?;
+    let template = match &a.template {
+        Some(p) => Template::from_file(p)?,
+        None => Template::default_template(),
+    };
     let opts = read_options(&a.read)?;
     let (take, rec) = bodycal_core::io::read_recording(&a.take, &opts, &template, a.read.column_map.as_deref())?;
     summary::print_info(&take);
     summary::print_recording(&rec);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The flags' defaults are the core's: a solve with no option flags runs
+    /// with the core's default options.
+    #[test]
+    fn flags_default_to_the_cores_options() {
+        let cli = Cli::parse_from(["bodycal-rs", "solve", "take.csv", "--out", "out"]);
+        let Command::Solve(a) = cli.command else { panic!("a solve") };
+        let (opts, export) = solve_options(&a).unwrap_or_else(|e| panic!("{}", e.message()));
+        let core = SolveOptions::default();
+        assert_eq!(format!("{:?}", opts.calibrate), format!("{:?}", core.calibrate));
+        assert_eq!(format!("{:?}", opts.relax), format!("{:?}", core.relax));
+        assert_eq!(format!("{export:?}"), format!("{:?}", ExportOptions::default()));
+        let cli = Cli::parse_from(["bodycal-rs", "calibrate", "take.csv", "--out", "s.json"]);
+        let Command::Calibrate(a) = cli.command else { panic!("a calibrate") };
+        let opts = calibrate_options(&a.input, &a.step1).unwrap_or_else(|e| panic!("{}", e.message()));
+        assert_eq!(format!("{opts:?}"), format!("{:?}", CalibrateOptions::default()));
+    }
 }

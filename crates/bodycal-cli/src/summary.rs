@@ -3,6 +3,7 @@
 use bodycal_core::analysis::score;
 use bodycal_core::analysis::simulate::Truth;
 use bodycal_core::calibrate::Calibration;
+use bodycal_core::error::{spell, Caller};
 use bodycal_core::solve::Solution;
 use bodycal_core::take::Take;
 
@@ -85,7 +86,7 @@ pub fn print_info(take: &Take) {
         take.sensors.iter().zip(&missing).filter(|(_, &m)| m > 0).map(|(s, m)| format!("{s} {m}")).collect();
     println!("missing samples: {}", if with.is_empty() { "none".into() } else { with.join(", ") });
     if let Some(w) = take.suspicious_units() {
-        println!("units: {w}");
+        println!("units: {}", spell(&w, Caller::Cli));
     } else {
         println!("units: plausible for metres");
     }
@@ -142,7 +143,7 @@ pub fn print_info(take: &Take) {
         }
     );
     for w in &take.warnings {
-        println!("warning: {w}");
+        println!("warning: {}", spell(w, Caller::Cli));
     }
 }
 

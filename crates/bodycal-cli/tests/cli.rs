@@ -271,7 +271,8 @@ fn help_explains_every_flag_of_every_subcommand() {
         let mut blocks: Vec<(String, String)> = Vec::new();
         for line in text.lines() {
             let t = line.trim_start();
-            if line.starts_with("  ") && (t.starts_with("--") || (t.starts_with('-') && t.get(2..4) == Some(", "))) {
+            let indent = line.len() - t.len();
+            if (2..=6).contains(&indent) && (t.starts_with("--") || (t.starts_with('-') && t.get(2..4) == Some(", "))) {
                 let name =
                     t.split_whitespace().find(|w| w.starts_with("--")).unwrap().trim_end_matches(',').to_string();
                 let desc = t.split_once("  ").map_or("", |(_, d)| d).trim().to_string();
@@ -293,7 +294,7 @@ fn help_explains_every_flag_of_every_subcommand() {
         }
         let desc = |flag: &str| blocks.iter().find(|(n, _)| n == flag).map(|(_, d)| d.clone());
         let units: [(&str, &[&str]); 4] = [
-            ("--tolerance", &["mm", "millimetre"]),
+            ("--tolerance-mm", &["mm", "millimetre"]),
             ("--fps", &["frames per second"]),
             ("--min-rotation", &["degree", "DEG"]),
             ("--shrug", &["degree", "DEG"]),

@@ -15,6 +15,7 @@ pub mod error;
 pub mod export;
 pub mod io;
 pub mod maths;
+pub mod options;
 pub mod relax;
 pub mod solve;
 pub mod subject;

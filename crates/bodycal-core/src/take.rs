@@ -8,14 +8,16 @@ use crate::error::{Error, Result};
 use crate::maths::{Mat3, Quat, Vec3};
 use rayon::prelude::*;
 
-/// Length units of an input file.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum Units {
+crate::choices! {
+/// Length units of an input file (`--units`).
+#[derive(Default)]
+pub enum Units ("units") {
     #[default]
-    M,
-    Cm,
-    Mm,
-    In,
+    M = "m",
+    Cm = "cm",
+    Mm = "mm",
+    In = "in",
+}
 }
 
 impl Units {
@@ -29,14 +31,10 @@ impl Units {
         }
     }
     pub fn name(self) -> &'static str {
-        match self {
-            Units::M => "m",
-            Units::Cm => "cm",
-            Units::Mm => "mm",
-            Units::In => "in",
-        }
+        crate::options::Choice::name(self)
     }
-    pub fn parse(s: &str) -> Option<Units> {
+    /// Units as files label them (`m`, `metres`, `mm`, `inches`, ...).
+    pub fn parse_label(s: &str) -> Option<Units> {
         match s.trim().to_ascii_lowercase().as_str() {
             "m" | "metre" | "meter" | "metres" | "meters" => Some(Units::M),
             "cm" => Some(Units::Cm),
@@ -329,11 +327,11 @@ impl Take {
         let med = crate::maths::stats::quantile(&mut spreads, 0.5);
         let guess = |s: f64| -> &'static str {
             if (20.0..300.0).contains(&s) {
-                "centimetres (--units cm)"
+                "centimetres (⟨units⟩ cm)"
             } else if (200.0..3000.0).contains(&s) {
-                "millimetres (--units mm)"
+                "millimetres (⟨units⟩ mm)"
             } else if (8.0..120.0).contains(&s) {
-                "inches (--units in)"
+                "inches (⟨units⟩ in)"
             } else {
                 "another unit"
             }
@@ -346,7 +344,7 @@ impl Take {
             ))
         } else if med < 0.2 {
             Some(format!(
-                "{}: the sensors span only {:.1} mm (median over frames); check --units",
+                "{}: the sensors span only {:.1} mm (median over frames); check ⟨units⟩",
                 self.origin,
                 med * 1000.0
             ))

@@ -3,6 +3,7 @@
 //! each can subclass both `BodycalError` and the natural builtin
 //! (`ValueError`, `OSError`, `FileNotFoundError`, `RuntimeError`).
 
+use bodycal_core::error::{spell, Caller};
 use bodycal_core::Error;
 use pyo3::prelude::*;
 use std::ffi::CString;
@@ -28,7 +29,7 @@ fn os_args(path: &std::path::Path, e: &std::io::Error) -> Option<(i32, String, S
 
 /// The Python exception of a core error.
 pub fn to_py(e: Error) -> PyErr {
-    let message = e.to_string();
+    let message = e.message_for(Caller::Python);
     match &e {
         Error::NotFound { path, source } => match os_args(path, source) {
             Some(args) => MissingFileError::new_err(args),
@@ -41,7 +42,7 @@ pub fn to_py(e: Error) -> PyErr {
         Error::InvalidTake { .. } => InvalidTakeError::new_err(message),
         Error::Template { .. } => TemplateError::new_err(message),
         Error::Bvh { .. } => InvalidBvhError::new_err(message),
-        Error::InvalidInput(_) => InvalidInputError::new_err(message),
+        Error::InvalidInput(_) | Error::Option { .. } => InvalidInputError::new_err(message),
         Error::Internal(_) => InternalError::new_err(message),
     }
 }
@@ -68,7 +69,7 @@ pub fn invalid_take(message: impl Into<String>) -> PyErr {
 }
 
 fn warn_as<T: pyo3::PyTypeInfo>(py: Python<'_>, message: &str) -> PyResult<()> {
-    let text = CString::new(message.replace('\0', " ")).expect("no NUL left");
+    let text = CString::new(spell(message, Caller::Python).replace('\0', " ")).expect("no NUL left");
     PyErr::warn(py, py.get_type::<T>().as_any(), &text, 1)
 }
 

@@ -159,7 +159,7 @@ impl PyMotion {
     #[pyo3(signature = (path, bvh_units=None))]
     fn write_bvh(&self, py: Python<'_>, path: PathBuf, bvh_units: Option<&str>) -> PyResult<()> {
         let units = match bvh_units {
-            Some(u) => options::bvh_units(u)?,
+            Some(u) => options::choice(u)?,
             None => self.export.bvh_units,
         };
         let sol = &self.sol;
@@ -241,8 +241,8 @@ impl PyMotion {
 ///     glTF character, as with the CLI).
 /// steps : int, default 1000
 ///     ``--steps``: relaxation step cap per frame.
-/// tolerance : float, default 0.01
-///     ``--tolerance``: a frame stops once its end points are estimated
+/// tolerance_mm : float, default 0.01
+///     ``--tolerance-mm``: a frame stops once its end points are estimated
 ///     within this many millimetres of the minimum.
 /// cold_start : bool, default False
 ///     ``--cold-start``: start every frame from its fixed-joint-vector pose
@@ -301,7 +301,7 @@ impl PyMotion {
 #[pyfunction]
 #[pyo3(signature = (
     take, template=None, calibration=None, *, subject=None, up="+y", threads=None, stride=1, min_rotation=0.0,
-    tpose_frame=None, no_soft_tissue=false, joint_fit="lengths", steps=1000, tolerance=0.01, cold_start=false, solver="newton", spring=2.5, anchor=0.6,
+    tpose_frame=None, no_soft_tissue=false, joint_fit="lengths", steps=1000, tolerance_mm=0.01, cold_start=false, solver="newton", spring=2.5, anchor=0.6,
     bvh_units="m",
     character="default", map=None, report_frame=None, export=None
 ))]
@@ -320,7 +320,7 @@ pub fn solve(
     no_soft_tissue: bool,
     joint_fit: &str,
     steps: i64,
-    tolerance: f64,
+    tolerance_mm: f64,
     cold_start: bool,
     solver: &str,
     spring: f64,
@@ -344,11 +344,11 @@ pub fn solve(
     #[allow(clippy::needless_update)]
     let opts = SolveOptions {
         calibrate: step1.to_core()?,
-        relax: options::relax(steps, tolerance, cold_start, solver, spring, anchor)?,
+        relax: options::relax(steps, tolerance_mm, cold_start, solver, spring, anchor)?,
         ..Default::default()
     };
     let export = ExportOptions {
-        bvh_units: options::bvh_units(bvh_units)?,
+        bvh_units: options::choice(bvh_units)?,
         character: options::character(character, map, &step1)?,
         report: ReportOptions { frame: report_frame.map(|f| options::count("report_frame", f, 0)).transpose()? },
         extra: export.unwrap_or_default(),
@@ -360,7 +360,7 @@ pub fn solve(
     if given > 1 {
         return Err(invalid("give either calibration or subject, not both"));
     }
-    if given == 1 && !step1.selection_is_default() {
+    if given == 1 && !step1.selection_is_default()? {
         return Err(invalid(
             "stride, min_rotation, tpose_frame, no_soft_tissue and joint_fit are step-1 options: they cannot change a given calibration",
         ));
@@ -406,7 +406,7 @@ pub fn solve(
             py,
             &format!(
                 "{capped} of {} frames reached the step cap (steps={}) before the tolerance ({} mm)",
-                sol.frames, opts.relax.steps, tolerance
+                sol.frames, opts.relax.steps, tolerance_mm
             ),
         )?;
     }

@@ -1,55 +1,40 @@
 //! Keyword options: the CLI's flags one to one (same names, same defaults,
-//! same units), checked as the CLI checks them. Defaults live in the
-//! `#[pyo3(signature)]` of each function (and are tested against
-//! `bodycal-rs --help`).
+//! same units). Values with a fixed set of spellings parse with the core's
+//! `FromStr` (`bodycal_core::options`), and the core's `validate` checks the
+//! ranges, so a keyword is refused exactly where its flag is. Defaults live
+//! in the `#[pyo3(signature)]` of each function (and are tested against
+//! `bodycal-rs --help`). Errors name the keyword (`stride=`).
 
-use crate::errors::invalid;
-use bodycal_core::analysis::simulate::NoiseLevel;
-use bodycal_core::calibrate::{CalibrateOptions, JointFit};
-use bodycal_core::export::bvh::BvhUnits;
+use crate::errors::to_py;
+use bodycal_core::calibrate::CalibrateOptions;
+use bodycal_core::options::{Choice, Up};
 use bodycal_core::relax::RelaxOptions;
-use bodycal_core::take::Units;
+use bodycal_core::Error;
 use pyo3::prelude::*;
 
-pub fn units(s: &str) -> PyResult<Units> {
-    match s {
-        "m" | "cm" | "mm" | "in" => Ok(Units::parse(s).expect("known units")),
-        _ => Err(invalid(format!("units {s:?}: expected one of 'm', 'cm', 'mm', 'in'"))),
-    }
+/// A value of an option with a fixed set of spellings (`solver="newton"`).
+pub fn choice<T: Choice>(s: &str) -> PyResult<T> {
+    T::parse(s).map_err(to_py)
 }
 
-pub fn bvh_units(s: &str) -> PyResult<BvhUnits> {
-    match s {
-        "m" => Ok(BvhUnits::Metres),
-        "cm" => Ok(BvhUnits::Centimetres),
-        _ => Err(invalid(format!("bvh_units {s:?}: expected 'm' or 'cm'"))),
-    }
-}
-
-pub fn noise(s: &str) -> PyResult<NoiseLevel> {
-    NoiseLevel::parse(s).ok_or_else(|| invalid(format!("noise {s:?}: expected 'clean', 'realistic' or 'hard'")))
-}
-
+/// `threads=`: `None` for all cores (the core caps large counts).
 pub fn threads(n: Option<i64>) -> PyResult<Option<usize>> {
-    match n {
-        None => Ok(None),
-        Some(n) if n >= 1 => Ok(Some(n as usize)),
-        Some(n) => Err(invalid(format!("threads must be at least 1, got {n}"))),
-    }
+    n.map(|n| count("threads", n, 1)).transpose()
 }
 
+/// An integer option at least `min`.
 pub fn count(name: &str, n: i64, min: i64) -> PyResult<usize> {
     if n < min {
-        return Err(invalid(format!("{name} must be at least {min}, got {n}")));
+        return Err(to_py(Error::option(name, format!("{n}: expected an integer of at least {min}"))));
     }
-    Ok(n as usize)
+    usize::try_from(n).map_err(|_| to_py(Error::option(name, format!("{n} is too large"))))
 }
 
+/// `fps=`, checked as the reader checks `--fps`.
 pub fn fps(fps: Option<f64>) -> PyResult<Option<f64>> {
-    match fps {
-        Some(f) if !(f.is_finite() && f > 0.0) => Err(invalid(format!("fps {f}: expected a positive number"))),
-        other => Ok(other),
-    }
+    let read = bodycal_core::io::ReadOptions { fps, ..Default::default() };
+    read.validate().map_err(to_py)?;
+    Ok(fps)
 }
 
 /// The step-1 options (`--up`, `--stride`, `--min-rotation`, `--tpose-frame`,
@@ -64,70 +49,60 @@ pub struct Step1 {
 }
 
 impl Step1 {
-    /// True when the frame-selection options keep their defaults (`up` also
-    /// orients the glTF character, so it may differ with a given subject).
-    pub fn selection_is_default(&self) -> bool {
-        self.stride == 1
-            && self.min_rotation == 0.0
-            && self.tpose_frame.is_none()
-            && !self.no_soft_tissue
-            && self.joint_fit == "lengths"
+    /// The up axis.
+    pub fn up(&self) -> PyResult<Up> {
+        choice(&self.up)
     }
 
+    /// The core's options, checked by the core.
     pub fn to_core(&self) -> PyResult<CalibrateOptions> {
-        let up = bodycal_core::export::arrays::parse_up(&self.up).map_err(crate::errors::to_py)?;
-        if !(self.min_rotation.is_finite() && self.min_rotation >= 0.0) {
-            return Err(invalid(format!(
-                "min_rotation must be a non-negative number of degrees, got {}",
-                self.min_rotation
-            )));
-        }
-        Ok(CalibrateOptions {
+        let opts = CalibrateOptions {
             stride: count("stride", self.stride, 1)?,
             min_rotation_deg: self.min_rotation,
             tpose_frame: self.tpose_frame.map(|f| count("tpose_frame", f, 0)).transpose()?,
-            up,
+            up: self.up()?.vector(),
             soft_tissue: !self.no_soft_tissue,
-            joint_fit: match self.joint_fit.as_str() {
-                "lengths" => JointFit::Lengths,
-                "squares" => JointFit::Squares,
-                other => return Err(invalid(format!("joint_fit {other:?}: expected \"lengths\" or \"squares\""))),
-            },
+            joint_fit: choice(&self.joint_fit)?,
             ..Default::default()
-        })
+        };
+        opts.validate().map_err(to_py)?;
+        Ok(opts)
+    }
+
+    /// True when the frame-selection options keep the core's defaults
+    /// (`up` also orients the glTF character, so it may differ with a given
+    /// subject).
+    pub fn selection_is_default(&self) -> PyResult<bool> {
+        let (s, d) = (self.to_core()?, CalibrateOptions::default());
+        Ok(s.stride == d.stride
+            && s.min_rotation_deg == d.min_rotation_deg
+            && s.tpose_frame.is_none()
+            && s.soft_tissue == d.soft_tissue
+            && s.joint_fit == d.joint_fit)
     }
 }
 
-/// The relaxation options (`--steps`, `--tolerance` in mm, `--cold-start`,
-/// `--solver`, `--spring`, `--anchor`).
+/// The relaxation options (`--steps`, `--tolerance-mm`, `--cold-start`,
+/// `--solver`, `--spring`, `--anchor`), checked by the core.
 pub fn relax(
     steps: i64,
-    tolerance: f64,
+    tolerance_mm: f64,
     cold_start: bool,
     solver: &str,
     spring: f64,
     anchor: f64,
 ) -> PyResult<RelaxOptions> {
-    let solver = match solver {
-        "newton" => bodycal_core::relax::Solver::Newton,
-        "seed" => bodycal_core::relax::Solver::Seed,
-        other => return Err(invalid(format!("solver: expected \"newton\" or \"seed\", got {other:?}"))),
-    };
-    let ok = |x: f64, zero_ok: bool| x.is_finite() && (x > 0.0 || (zero_ok && x == 0.0));
-    if !(ok(tolerance, true) && ok(spring, false) && ok(anchor, true)) {
-        return Err(invalid(format!(
-            "tolerance, spring and anchor must be positive numbers, got tolerance={tolerance}, spring={spring}, anchor={anchor}"
-        )));
-    }
-    Ok(RelaxOptions {
+    let opts = RelaxOptions {
         steps: count("steps", steps, 0)?,
-        tolerance: tolerance * 1e-3,
+        tolerance: tolerance_mm * 1e-3,
         warm_start: !cold_start,
-        solver,
+        solver: choice(solver)?,
         spring,
         anchor,
         ..Default::default()
-    })
+    };
+    opts.validate().map_err(to_py)?;
+    Ok(opts)
 }
 
 /// `--character default|none|PATH.glb` (and `--map`), as the CLI reads them;
@@ -138,18 +113,12 @@ pub fn character(
     step1: &Step1,
 ) -> PyResult<bodycal_core::export::character::CharacterOptions> {
     use bodycal_core::export::character::{Character, CharacterOptions};
-    let character = match character {
-        "default" => Character::Default,
-        "none" => Character::None,
-        path => {
-            let p = std::path::PathBuf::from(path);
-            if !p.exists() {
-                let e = std::io::Error::from(std::io::ErrorKind::NotFound);
-                return Err(crate::errors::to_py(bodycal_core::Error::io(&p, e)));
-            }
-            Character::File(p)
+    let character: Character = character.parse().map_err(to_py)?;
+    if let Character::File(p) = &character {
+        if !p.exists() {
+            let e = std::io::Error::from(std::io::ErrorKind::NotFound);
+            return Err(to_py(Error::io(p, e)));
         }
-    };
-    let up = bodycal_core::export::arrays::parse_up(&step1.up).map_err(crate::errors::to_py)?;
-    Ok(CharacterOptions { character, map, up })
+    }
+    Ok(CharacterOptions { character, map, up: step1.up()?.vector() })
 }

@@ -177,7 +177,7 @@ pub fn simulate(
         return Err(invalid(format!("shrug must be between 0 and 45 degrees, got {shrug}")));
     }
     let opts =
-        SimulateOptions { noise: options::noise(noise)?, seed, bvh_scale, shrug_deg: shrug, ..Default::default() };
+        SimulateOptions { noise: options::choice(noise)?, seed, bvh_scale, shrug_deg: shrug, ..Default::default() };
     let (take, truth) = crate::run(py, None, || {
         let motion = sim::read_motions(&paths)?;
         sim::simulate(&motion, &opts)

@@ -122,7 +122,7 @@ impl PyTake {
         fps: f64,
         units: &str,
     ) -> PyResult<PyTake> {
-        let scale = options::units(units)?.scale();
+        let scale = options::choice::<bodycal_core::take::Units>(units)?.scale();
         if !(fps.is_finite() && fps > 0.0) {
             return Err(invalid_take(format!("fps: expected a positive number of frames per second, got {fps}")));
         }
@@ -335,7 +335,7 @@ pub fn read_take(
     template: Option<&Bound<'_, PyAny>>,
     column_map: Option<PathBuf>,
 ) -> PyResult<PyTake> {
-    let opts = ReadOptions { units: options::units(units)?, fps: options::fps(fps)? };
+    let opts = ReadOptions { units: options::choice::<bodycal_core::take::Units>(units)?, fps: options::fps(fps)? };
     let template = crate::template::resolve(template)?;
     let take = crate::run(py, None, || {
         bodycal_core::io::read_recording(&path, &opts, &template, column_map.as_deref()).map(|(t, _)| t)

@@ -13,29 +13,20 @@ use std::path::Path;
 /// CMU BVH units in metres (formats.md).
 pub const CMU_UNIT: f64 = 0.056444;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+crate::choices! {
+/// The noise model of a simulated take (`--noise`; docs/formats.md, "Simulation").
+#[derive(Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
-pub enum NoiseLevel {
-    Clean,
-    Realistic,
-    Hard,
+pub enum NoiseLevel ("noise") {
+    Clean = "clean",
+    Realistic = "realistic",
+    Hard = "hard",
+}
 }
 
 impl NoiseLevel {
-    pub fn parse(s: &str) -> Option<NoiseLevel> {
-        match s {
-            "clean" => Some(NoiseLevel::Clean),
-            "realistic" => Some(NoiseLevel::Realistic),
-            "hard" => Some(NoiseLevel::Hard),
-            _ => None,
-        }
-    }
     pub fn name(self) -> &'static str {
-        match self {
-            NoiseLevel::Clean => "clean",
-            NoiseLevel::Realistic => "realistic",
-            NoiseLevel::Hard => "hard",
-        }
+        crate::options::Choice::name(self)
     }
     /// The noise model of formats.md for this level.
     pub fn parameters(self) -> NoiseParameters {
@@ -220,13 +211,15 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         0
     } else {
         return Err(Error::Bvh {
-            place: motion.origin.clone(),
+            file: motion.origin.clone(),
+            line: None,
             message: "unknown BVH skeleton: expected CMU joint names (LeftUpLeg/LeftArm or LeftHip/LeftCollar)".into(),
         });
     };
     let joint_of = |name: &str| {
         motion.joint_index(name).ok_or_else(|| Error::Bvh {
-            place: motion.origin.clone(),
+            file: motion.origin.clone(),
+            line: None,
             message: format!("the skeleton has no joint {name:?}"),
         })
     };

@@ -82,11 +82,10 @@ pub struct CalibrateOptions {
     pub joint_fit: JointFit,
 }
 
-/// The criterion of the joint fit (step 1).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum JointFit {
-    /// The seed's eq. (6): the sum of the squared gap lengths.
-    Squares,
+crate::choices! {
+/// The criterion of the joint fit (step 1, `--joint-fit`).
+#[derive(Default)]
+pub enum JointFit ("joint_fit") {
     /// The sum of the gap lengths, by iteratively reweighted least squares
     /// on eq. (6) ([`lstsq::accumulate_least_gap`]). Skin-mounted sensors
     /// slide most in the extreme postures, and squares let those frames
@@ -95,7 +94,10 @@ pub enum JointFit {
     /// their refit is least squares: with models kept this is the same as
     /// [`JointFit::Squares`].
     #[default]
-    Lengths,
+    Lengths = "lengths",
+    /// The seed's eq. (6): the sum of the squared gap lengths.
+    Squares = "squares",
+}
 }
 
 impl Default for CalibrateOptions {
@@ -116,6 +118,26 @@ impl Default for CalibrateOptions {
             robust_c: 6.0,
             joint_fit: JointFit::Lengths,
         }
+    }
+}
+
+impl CalibrateOptions {
+    /// Checks every parameter (finite, in a plausible range); an error names
+    /// the option.
+    pub fn validate(&self) -> Result<()> {
+        use crate::options::check_range;
+        check_range("stride", self.stride as f64, 1.0, false, 1e9, " frames")?;
+        check_range("min_rotation", self.min_rotation_deg, 0.0, false, 180.0, " degrees")?;
+        check_range("fixed_floor", self.fixed_floor_deg, 0.0, false, 90.0, " degrees")?;
+        check_range("hinge_floor", self.hinge_floor_deg, 0.0, false, 90.0, " degrees")?;
+        check_range("noise_factor", self.noise_factor, 0.0, false, 1e3, "")?;
+        check_range("hinge_ratio", self.hinge_ratio, 0.0, false, 1.0, "")?;
+        check_range("soft_tissue_ridge", self.soft_tissue_ridge, 0.0, false, 1e6, "")?;
+        check_range("robust_c", self.robust_c, 0.0, true, 1e3, "")?;
+        if !(self.up.is_finite() && (self.up.length() - 1.0).abs() < 1e-9) {
+            return Err(Error::option("up", format!("{:?} is not a unit axis", self.up)));
+        }
+        Ok(())
     }
 }
 
@@ -379,6 +401,7 @@ fn calibrate_cow<'a>(
     template: &Template,
     opts: &CalibrateOptions,
 ) -> Result<(Calibration, std::borrow::Cow<'a, Take>)> {
+    opts.validate()?;
     let binding = Binding::for_template(template, &take)?;
     let bound_warning = binding.warning(&take);
     let take = match take {
@@ -699,9 +722,7 @@ fn calibrate_fitted<'a>(
     let mut segs = build_segments(template, &sensor, &joints);
     let reference_frame = match opts.tpose_frame {
         Some(f) if f < take.frames => f,
-        Some(f) => {
-            return Err(Error::InvalidInput(format!("--tpose-frame {f} is outside the take (0..{})", take.frames)))
-        }
+        Some(f) => return Err(Error::option("tpose_frame", format!("{f} is outside the take (0..{})", take.frames))),
         None => choose_reference_frame(&take, template, &segs, &joints, &resolved, opts.up),
     };
     let k0 = reference_frame;

@@ -16,11 +16,14 @@ use crate::subject::Subject;
 use std::fmt::Write as _;
 use std::path::Path;
 
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum BvhUnits {
+crate::choices! {
+/// The BVH's length unit (`--bvh-units`; MotionBuilder reads BVH as cm).
+#[derive(Default)]
+pub enum BvhUnits ("bvh_units") {
     #[default]
-    Metres,
-    Centimetres,
+    Metres = "m",
+    Centimetres = "cm",
+}
 }
 
 impl BvhUnits {

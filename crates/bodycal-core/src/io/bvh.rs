@@ -79,7 +79,7 @@ pub struct BvhMotion {
 }
 
 fn bvh_err(origin: &str, line: usize, message: impl Into<String>) -> Error {
-    Error::Bvh { place: format!("{origin}:{}", line.max(1)), message: message.into() }
+    Error::Bvh { file: origin.to_string(), line: Some(line.max(1)), message: message.into() }
 }
 
 /// Whitespace tokenizer that knows the (1-based) line of its last token.
@@ -372,12 +372,12 @@ impl BvhMotion {
     /// 1e-6 relative). The origin of the result joins the clips' origins with `+`.
     pub fn concat(clips: Vec<BvhMotion>) -> Result<BvhMotion> {
         let mut it = clips.into_iter();
-        let none = || Error::Bvh { place: "concat".into(), message: "no clips to concatenate".into() };
+        let none = || Error::bvh("concat", "no clips to concatenate");
         let mut out = it.next().ok_or_else(none)?;
         for c in it {
             let fail = |m: String| {
                 let message = format!("{m} (cannot concatenate with {})", out.origin);
-                Err::<BvhMotion, Error>(Error::Bvh { place: c.origin.clone(), message })
+                Err::<BvhMotion, Error>(Error::Bvh { file: c.origin.clone(), line: None, message })
             };
             if c.joints.len() != out.joints.len() || c.channel_count != out.channel_count {
                 let (n, k) = (out.joints.len(), out.channel_count);

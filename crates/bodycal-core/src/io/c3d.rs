@@ -309,7 +309,7 @@ pub fn parse_c3d(bytes: &[u8], origin: &str, opts: &C3dOptions) -> Result<Marker
     let float = scale < 0.0;
     let rate = opts.fps.unwrap_or_else(|| number("POINT", "RATE").unwrap_or_else(|| r.f32(20).unwrap_or(0.0)));
     if !(rate.is_finite() && rate > 0.0) {
-        return Err(err(format!("the frame rate (POINT:RATE) is {rate}: expected a positive number (or give --fps)")));
+        return Err(err(format!("the frame rate (POINT:RATE) is {rate}: expected a positive number (or give ⟨fps⟩)")));
     }
     let units_scale_to_m =
         resolve_units(param("POINT", "UNITS").map(|p| p.strings()), opts.units, origin, &mut warnings)?;
@@ -428,23 +428,23 @@ fn resolve_units(file: Option<Vec<String>>, user: Units, origin: &str, warnings:
     let parsed = match text.to_ascii_lowercase().as_str() {
         "millimetres" | "millimeters" => Some(Units::Mm),
         "centimetres" | "centimeters" => Some(Units::Cm),
-        t => Units::parse(t),
+        t => Units::parse_label(t),
     };
     match parsed {
         Some(u) if user != Units::M && user != u => {
-            Err(Error::take(origin, format!("--units {} disagrees with the file's POINT:UNITS {text:?}", user.name())))
+            Err(Error::take(origin, format!("⟨units⟩ {} disagrees with the file's POINT:UNITS {text:?}", user.name())))
         }
         Some(u) => Ok(u.scale()),
         None if text.is_empty() => {
-            warnings.push(format!("{origin}: no POINT:UNITS; read as {} (--units)", user.name()));
+            warnings.push(format!("{origin}: no POINT:UNITS; read as {} (⟨units⟩)", user.name()));
             Ok(user.scale())
         }
         None if user != Units::M => {
             warnings
-                .push(format!("{origin}: POINT:UNITS {text:?} is not a known unit; read as {} (--units)", user.name()));
+                .push(format!("{origin}: POINT:UNITS {text:?} is not a known unit; read as {} (⟨units⟩)", user.name()));
             Ok(user.scale())
         }
-        None => Err(Error::take(origin, format!("POINT:UNITS {text:?} is not mm, cm, m or in: give --units"))),
+        None => Err(Error::take(origin, format!("POINT:UNITS {text:?} is not mm, cm, m or in: give ⟨units⟩"))),
     }
 }
 

@@ -231,7 +231,7 @@ fn parse_csv_chunked(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes
         None => {
             let span = t_last - t_first;
             if frames < 2 || !(span > 0.0) {
-                return Err(Error::take(origin, "cannot derive the frame rate from the time column; give --fps"));
+                return Err(Error::take(origin, "cannot derive the frame rate from the time column; give ⟨fps⟩"));
             }
             (frames - 1) as f64 / span
         }

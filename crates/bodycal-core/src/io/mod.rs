@@ -29,6 +29,16 @@ pub struct ReadOptions {
     pub fps: Option<f64>,
 }
 
+impl ReadOptions {
+    /// Checks `fps` (a plausible rate: 0.01 Hz to 100 kHz).
+    pub fn validate(&self) -> Result<()> {
+        match self.fps {
+            Some(f) => crate::options::check_range("fps", f, 1e-2, false, 1e5, " frames per second"),
+            None => Ok(()),
+        }
+    }
+}
+
 /// Reads a take, choosing the format by extension (`.csv`, `.npz`).
 pub fn read_take(path: &Path, opts: &ReadOptions) -> Result<Take> {
     let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default();
@@ -79,7 +89,7 @@ pub fn read_recording(
         if let Some(m) = column_map {
             return Err(Error::take(
                 path.display().to_string(),
-                format!("--column-map {} is for tracker CSV exports; a C3D file takes its sensors from the template's marker clusters", m.display()),
+                format!("⟨column_map⟩ {} is for tracker CSV exports; a C3D file takes its sensors from the template's marker clusters", m.display()),
             ));
         }
         let rec = read_c3d(path, &C3dOptions::from(opts))?;
@@ -93,11 +103,13 @@ pub fn read_recording(
     }
     match read_take(path, opts) {
         Ok(t) => Ok((t, info(Format::Take))),
-        Err(Error::InvalidTake { place, message }) if ext == "csv" && !looks_like_a_take(path) => {
+        Err(Error::InvalidTake { file, line, message }) if ext == "csv" && !looks_like_a_take(path) => {
             Err(Error::InvalidTake {
-                place,
+                file,
+                line,
                 message: format!(
-                    "{message} (not a bodycal take: a wide tracker export needs --column-map FILE or a preset: {})",
+                    "{message} (not a bodycal take: a wide tracker export needs {} FILE or a preset: {})",
+                    crate::error::option("column_map"),
                     crate::io::tracker::PRESETS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
                 ),
             })

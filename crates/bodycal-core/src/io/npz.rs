@@ -72,10 +72,10 @@ fn read_archive<R: Read + Seek>(reader: R, origin: &str, opts: &ReadOptions) -> 
         None => opts.units,
         Some(a) => {
             let text = a.scalar_str("units").map_err(bad)?;
-            let u = Units::parse(&text)
+            let u = Units::parse_label(&text)
                 .ok_or_else(|| bad(format!("units: unknown units {text:?} (expected m, cm, mm or in)")))?;
             if opts.units != Units::M && opts.units != u {
-                return Err(bad(format!("units conflict: file says {}, --units says {}", u.name(), opts.units.name())));
+                return Err(bad(format!("units conflict: file says {}, ⟨units⟩ says {}", u.name(), opts.units.name())));
             }
             u
         }
@@ -685,7 +685,7 @@ mod tests {
         let cm = encode_npy("<U2", &[], &"cm".chars().flat_map(|c| u32::from(c).to_le_bytes()).collect::<Vec<_>>());
         let mm = ReadOptions { units: Units::Mm, fps: None };
         let e = err(basic(vec![("units", cm.clone())]), &mm);
-        assert_eq!(e, "take.npz: units conflict: file says cm, --units says mm");
+        assert_eq!(e, "take.npz: units conflict: file says cm, ⟨units⟩ says mm");
         let t = read(basic(vec![("units", cm.clone())]), &ReadOptions::default()).unwrap();
         assert_eq!(t.position(0, 1), Vec3::new(0.03, 0.04, 0.05));
         let t = read(basic(vec![("units", cm)]), &ReadOptions { units: Units::Cm, fps: Some(50.0) }).unwrap();

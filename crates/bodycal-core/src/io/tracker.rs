@@ -366,14 +366,14 @@ pub fn parse_tracker(text: &str, origin: &str, map: &ColumnMap, opts: &ReadOptio
         (None, Some(_), _) => {
             let (t0, t1) = (times[0], times[frames - 1]);
             if frames < 2 || t1.partial_cmp(&t0) != Some(std::cmp::Ordering::Greater) {
-                return Err(Error::take(origin, "cannot derive the frame rate from the time column; give --fps"));
+                return Err(Error::take(origin, "cannot derive the frame rate from the time column; give ⟨fps⟩"));
             }
             (frames - 1) as f64 / (t1 - t0)
         }
         (None, None, Some(r)) => r,
         (None, None, None) => {
             return Err(m_err(format!(
-                "no time column and no rate for {origin}: add `rate = ...` (Hz) to the column map or give --fps"
+                "no time column and no rate for {origin}: add `rate = ...` (Hz) to the column map or give ⟨fps⟩"
             )))
         }
     };
@@ -403,7 +403,7 @@ fn length_scale(map: &ColumnMap, user: Units) -> Result<f64> {
     let declared = match (&map.units, map.scale) {
         (Some(_), Some(_)) => return Err(Error::take(&map.origin, "give `units` or `scale`, not both")),
         (Some(u), None) => {
-            let units = Units::parse(u)
+            let units = Units::parse_label(u)
                 .ok_or_else(|| Error::take(&map.origin, format!("units {u:?}: expected m, cm, mm or in")))?;
             Some((units.scale(), format!("units = {:?}", units.name())))
         }
@@ -413,7 +413,7 @@ fn length_scale(map: &ColumnMap, user: Units) -> Result<f64> {
     };
     match declared {
         Some((s, what)) if user != Units::M && (s - user.scale()).abs() > 1e-12 * s => {
-            Err(Error::take(&map.origin, format!("--units {} disagrees with the column map's {what}", user.name())))
+            Err(Error::take(&map.origin, format!("⟨units⟩ {} disagrees with the column map's {what}", user.name())))
         }
         Some((s, _)) => Ok(s),
         None => Ok(user.scale()),

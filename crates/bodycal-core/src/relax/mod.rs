@@ -65,14 +65,39 @@ pub struct RelaxOptions {
     pub solver: Solver,
 }
 
-/// The solver of the relaxation.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum Solver {
-    /// The seed's eqs. (14)-(19), one step at a time.
-    Seed,
+crate::choices! {
+/// The solver of the relaxation (`--solver`).
+#[derive(Default)]
+pub enum Solver ("solver") {
     /// Newton's method on the force and torque balance (see `relax/newton.rs`).
     #[default]
-    Newton,
+    Newton = "newton",
+    /// The seed's eqs. (14)-(19), one step at a time.
+    Seed = "seed",
+}
+}
+
+impl RelaxOptions {
+    /// Checks every parameter (finite, in a plausible range); an error names
+    /// the option. `tolerance` is set in millimetres by the front ends
+    /// (`tolerance_mm`) and checked so.
+    pub fn validate(&self) -> crate::Result<()> {
+        use crate::options::check_range;
+        check_range("spring", self.spring, 0.0, true, 1e6, "")?;
+        check_range("anchor", self.anchor, 0.0, false, 1e6, "")?;
+        check_range("tension", self.tension, 0.0, false, 1e6, "")?;
+        check_range("twist_offset", self.twist_offset, 0.0, true, 1.0, " m")?;
+        check_range("density", self.density, 0.0, true, 1e6, " per m")?;
+        check_range("box_size", self.box_size, 0.0, true, 1.0, " m")?;
+        check_range("tolerance_mm", self.tolerance * 1e3, 0.0, false, 1e3, " mm")?;
+        check_range("steps", self.steps as f64, 0.0, false, 1e7, "")?;
+        check_range("chunk", self.chunk as f64, 1.0, false, 1e9, " frames")?;
+        check_range("dt_safety", self.dt_safety, 0.0, true, 2.0, "")?;
+        if let Some(dt) = self.dt {
+            check_range("dt", dt, 0.0, true, 1e3, "")?;
+        }
+        Ok(())
+    }
 }
 
 impl Default for RelaxOptions {

@@ -137,6 +137,7 @@ pub fn solve(take: &Take, template: &Template, opts: &SolveOptions, progress: &d
 /// [`solve`] taking the take: its memory becomes the prepared take of the
 /// solution (no copy).
 pub fn solve_owned(take: Take, template: &Template, opts: &SolveOptions, progress: &dyn Progress) -> Result<Solution> {
+    opts.relax.validate()?;
     let frames = take.frames as u64;
     progress.begin("step 1: joint vectors", frames);
     let (cal, prepared) = calibrate_owned(take, template, &opts.calibrate)?;
@@ -170,6 +171,7 @@ pub fn solve_with_subject_owned(
     opts: &SolveOptions,
     progress: &dyn Progress,
 ) -> Result<Solution> {
+    opts.relax.validate()?;
     let binding = Binding::for_template(&subject.template, &take)?;
     let mut warnings: Vec<String> = binding.warning(&take).into_iter().collect();
     let mut take = binding.apply(take);

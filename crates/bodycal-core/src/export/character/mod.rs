@@ -34,17 +34,7 @@ use mesh::{Material, Part, Shape};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 
-/// Which character to write.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub enum Character {
-    /// A segmented body built from the calibration.
-    #[default]
-    Default,
-    /// No `character.glb`.
-    None,
-    /// A user's glTF humanoid (.glb).
-    File(PathBuf),
-}
+pub use crate::options::Character;
 
 #[derive(Clone, Debug)]
 pub struct CharacterOptions {

@@ -354,7 +354,7 @@ pub fn load(path: &Path, map: Option<&Path>, template: &Template) -> Result<Sour
                 let still = missing(&direct);
                 if !still.is_empty() {
                     return Err(Error::InvalidInput(format!(
-                        "{place}: no humanoid skeleton found: {} could not be mapped; name those bones in --map FILE \
+                        "{place}: no humanoid skeleton found: {} could not be mapped; name those bones in ⟨map⟩ FILE \
                          (TOML, `\"bone name\" = \"segment\"`, `\"#12\"` for an unnamed node)",
                         still.join(", ")
                     )));
@@ -363,7 +363,7 @@ pub fn load(path: &Path, map: Option<&Path>, template: &Template) -> Result<Sour
             Err(why) => {
                 return Err(Error::InvalidInput(format!(
                     "{place}: no humanoid skeleton found: the bone names leave {} unmapped, and the hierarchy is not a plain \
-                     humanoid tree ({why}); name the bones in --map FILE (TOML, `\"bone name\" = \"segment\"`, `\"#12\"` \
+                     humanoid tree ({why}); name the bones in ⟨map⟩ FILE (TOML, `\"bone name\" = \"segment\"`, `\"#12\"` \
                      for an unnamed node; segments: {})",
                     by_names.join(", "),
                     t.segments.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(" ")
@@ -402,7 +402,7 @@ pub fn load(path: &Path, map: Option<&Path>, template: &Template) -> Result<Sour
         let names: Vec<String> = unmapped.iter().map(|&i| label(&nodes, i)).collect();
         return Err(Error::InvalidInput(format!(
             "{place}: these bones carry geometry but map to no H-Anim segment (and have no mapped ancestor): {}; add them \
-             to --map FILE (TOML, `\"{}\" = \"l_hand\"`, segments: {})",
+             to ⟨map⟩ FILE (TOML, `\"{}\" = \"l_hand\"`, segments: {})",
             names.join(", "),
             names[0],
             t.segments.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(" ")

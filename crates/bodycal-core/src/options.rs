@@ -1,0 +1,194 @@
+//! Option types, defined once. Each option with a fixed set of values is an
+//! enum made by [`choices!`]: its spelling (`FromStr`, `Display`), its values
+//! ([`Choice::all`]) and, with the `clap` feature, the CLI's `ValueEnum`; the
+//! Python binding parses keywords with the same `FromStr`. Numeric options
+//! are checked by the `validate` of their options struct
+//! ([`crate::calibrate::CalibrateOptions::validate`],
+//! [`crate::relax::RelaxOptions::validate`]), whichever front end set them.
+//! Errors name the option neutrally ([`crate::error::option`]), and each
+//! front end spells it its way.
+
+use crate::error::{Error, Result};
+use crate::maths::Vec3;
+use std::path::PathBuf;
+
+/// An option with a fixed set of values.
+pub trait Choice: Sized + Copy + 'static {
+    /// The option's neutral name (`joint_fit`).
+    const OPTION: &'static str;
+    /// Every value with its spelling, the default first where there is one.
+    fn all() -> &'static [(Self, &'static str)];
+    fn name(self) -> &'static str;
+    /// The value spelled `s`.
+    fn parse(s: &str) -> Result<Self> {
+        Self::all().iter().find(|(_, n)| *n == s).map(|(v, _)| *v).ok_or_else(|| {
+            let names: Vec<&str> = Self::all().iter().map(|(_, n)| *n).collect();
+            Error::option(Self::OPTION, format!("{s:?}: expected one of {}", names.join(", ")))
+        })
+    }
+}
+
+/// An enum of option values with its spelling: `FromStr`, `Display`,
+/// [`Choice`] and (feature `clap`) `clap::ValueEnum`.
+#[macro_export]
+macro_rules! choices {
+    ($(#[$m:meta])* $vis:vis enum $name:ident ($option:literal) { $($(#[$vm:meta])* $var:ident = $text:literal),+ $(,)? }) => {
+        $(#[$m])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+        $vis enum $name { $($(#[$vm])* $var),+ }
+
+        impl $crate::options::Choice for $name {
+            const OPTION: &'static str = $option;
+            fn all() -> &'static [(Self, &'static str)] {
+                &[$(($name::$var, $text)),+]
+            }
+            fn name(self) -> &'static str {
+                match self { $($name::$var => $text),+ }
+            }
+        }
+
+        impl ::std::str::FromStr for $name {
+            type Err = $crate::error::Error;
+            fn from_str(s: &str) -> $crate::error::Result<Self> {
+                <Self as $crate::options::Choice>::parse(s)
+            }
+        }
+
+        impl ::std::fmt::Display for $name {
+            fn fmt(&self, f: &mut ::std::fmt::Formatter<'_>) -> ::std::fmt::Result {
+                f.write_str(<Self as $crate::options::Choice>::name(*self))
+            }
+        }
+
+        #[cfg(feature = "clap")]
+        impl ::clap::ValueEnum for $name {
+            fn value_variants<'a>() -> &'a [Self] {
+                &[$($name::$var),+]
+            }
+            fn to_possible_value(&self) -> Option<::clap::builder::PossibleValue> {
+                Some(::clap::builder::PossibleValue::new(<Self as $crate::options::Choice>::name(*self)))
+            }
+        }
+    };
+}
+
+choices! {
+    /// Which axis of the input points up (`--up`).
+    #[derive(Default)]
+    pub enum Up ("up") {
+        #[default]
+        PosY = "+y", NegY = "-y", PosX = "+x", NegX = "-x", PosZ = "+z", NegZ = "-z",
+    }
+}
+
+impl Up {
+    /// The unit vector of the axis.
+    pub fn vector(self) -> Vec3 {
+        match self {
+            Up::PosX => Vec3::X,
+            Up::NegX => Vec3::NEG_X,
+            Up::PosY => Vec3::Y,
+            Up::NegY => Vec3::NEG_Y,
+            Up::PosZ => Vec3::Z,
+            Up::NegZ => Vec3::NEG_Z,
+        }
+    }
+}
+
+/// The character of `character.glb` (`--character default|none|PATH.glb`).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub enum Character {
+    /// A segmented body built from the calibration.
+    #[default]
+    Default,
+    /// No `character.glb`.
+    None,
+    /// A user's glTF humanoid (.glb).
+    File(PathBuf),
+}
+
+impl std::str::FromStr for Character {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Character> {
+        Ok(match s {
+            "default" => Character::Default,
+            "none" => Character::None,
+            "" => return Err(Error::option("character", "expected default, none or the path of a .glb file")),
+            path => Character::File(path.into()),
+        })
+    }
+}
+
+impl std::fmt::Display for Character {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Character::Default => f.write_str("default"),
+            Character::None => f.write_str("none"),
+            Character::File(p) => write!(f, "{}", p.display()),
+        }
+    }
+}
+
+/// Where the skeleton template comes from (`--template default|auto|PATH`).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub enum TemplateSource {
+    /// The built-in 17-sensor layout.
+    #[default]
+    Default,
+    /// The tree inferred from the take ([`crate::calibrate::topology`]).
+    Auto,
+    /// A template file (TOML).
+    File(PathBuf),
+}
+
+impl std::str::FromStr for TemplateSource {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<TemplateSource> {
+        Ok(match s {
+            "default" => TemplateSource::Default,
+            "auto" => TemplateSource::Auto,
+            "" => return Err(Error::option("template", "expected default, auto or the path of a template (TOML)")),
+            path => TemplateSource::File(path.into()),
+        })
+    }
+}
+
+impl std::fmt::Display for TemplateSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TemplateSource::Default => f.write_str("default"),
+            TemplateSource::Auto => f.write_str("auto"),
+            TemplateSource::File(p) => write!(f, "{}", p.display()),
+        }
+    }
+}
+
+/// Checks a number option: finite and within `min..=max` (`min` excluded
+/// when `open_min`); `unit` is said in the message.
+pub fn check_range(name: &str, x: f64, min: f64, open_min: bool, max: f64, unit: &str) -> Result<()> {
+    let low_ok = if open_min { x > min } else { x >= min };
+    if x.is_finite() && low_ok && x <= max {
+        return Ok(());
+    }
+    let low = if open_min { format!("above {min}") } else { format!("at least {min}") };
+    Err(Error::option(name, format!("{x}: expected a number {low} and at most {max}{unit}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn choices_spell_and_parse_their_values() {
+        assert_eq!("+z".parse::<Up>().unwrap(), Up::PosZ);
+        assert_eq!(Up::NegX.to_string(), "-x");
+        let e = "up".parse::<Up>().unwrap_err();
+        assert_eq!(e.to_string(), "⟨up⟩: \"up\": expected one of +y, -y, +x, -x, +z, -z");
+        assert_eq!("none".parse::<Character>().unwrap(), Character::None);
+        assert_eq!("a.glb".parse::<Character>().unwrap(), Character::File("a.glb".into()));
+        assert_eq!("auto".parse::<TemplateSource>().unwrap(), TemplateSource::Auto);
+        assert!(check_range("spring", f64::NAN, 0.0, true, 1e3, "").is_err());
+        assert!(check_range("spring", 0.0, 0.0, true, 1e3, "").is_err());
+        assert!(check_range("anchor", 0.0, 0.0, false, 1e3, "").is_ok());
+    }
+}
