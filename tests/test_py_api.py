@@ -373,3 +373,23 @@ def test_simulated_shrug_moves_the_clavicles_and_is_recorded():
     assert spread(still) < 1e-6 < 0.01 < spread(moving)
     with pytest.raises(bodycal.InvalidInputError, match="shrug must be"):
         bodycal.simulate(CLIPS[0], shrug=90.0)
+
+
+def test_warnings_carry_their_kind_and_joint(simulated):
+    """Each finding is a BodycalWarning subclass with kind/joint/sensor, so it can be filtered."""
+    take, _ = simulated
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        bodycal.calibrate(take)
+    found = [w.message for w in caught if isinstance(w.message, bodycal.BodycalWarning)]
+    unexercised = [w for w in found if isinstance(w, bodycal.UnexercisedJointWarning)]
+    assert {w.joint for w in unexercised} == {"l_sternoclavicular", "r_sternoclavicular"}, found
+    assert all(w.kind == "unexercised_joint" and w.sensor is None for w in unexercised)
+    assert any(isinstance(w, bodycal.BentChainWarning) and w.joint == "vc7" for w in found), found
+    # one kind silenced, the others still raised
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        warnings.simplefilter("ignore", bodycal.UnexercisedJointWarning)
+        bodycal.calibrate(take)
+    kinds = {w.message.kind for w in caught if isinstance(w.message, bodycal.BodycalWarning)}
+    assert "unexercised_joint" not in kinds and "bent_chain" in kinds, kinds

@@ -13,7 +13,21 @@ derives from the builtin a caller would naturally catch::
     └── InternalError(BodycalError, RuntimeError)     a bug, including any Rust panic
 
     BodycalWarning(UserWarning)                       findings that do not stop the work
+    ├── ReadingWarning                                samples or markers treated as missing, file notes
+    ├── UnitsWarning                                  positions that do not look like the units
+    ├── MissingDataWarning                            a sensor missing in much of the take
+    ├── IgnoredSensorWarning                          sensors the subject does not know
+    ├── UnexercisedJointWarning                       a joint the take did not move enough
+    ├── BentChainWarning                              an unsensored chain bent in most frames
+    ├── SoftTissueWarning                             the soft-tissue refit refused
+    ├── PlacementWarning                              a joint placed without the data it needs
+    ├── MisfitWarning                                 a take that does not fit its subject
     └── NotConvergedWarning                           frames that reached the relaxation step cap
+
+Every warning carries ``kind`` (the core's name, e.g. ``"unexercised_joint"``),
+``joint`` and ``sensor`` (or None): ``warnings.catch_warnings(record=True)``
+gives them, and ``warnings.simplefilter("ignore", bodycal.BentChainWarning)``
+silences one kind.
 
 The native module maps the core's one error enum onto these classes with an
 exhaustive match (``crates/bodycal-py/src/errors.rs``).
@@ -31,6 +45,15 @@ __all__ = [
     "MissingFileError",
     "InternalError",
     "BodycalWarning",
+    "ReadingWarning",
+    "UnitsWarning",
+    "MissingDataWarning",
+    "IgnoredSensorWarning",
+    "UnexercisedJointWarning",
+    "BentChainWarning",
+    "SoftTissueWarning",
+    "PlacementWarning",
+    "MisfitWarning",
     "NotConvergedWarning",
 ]
 
@@ -81,11 +104,87 @@ class InternalError(BodycalError, RuntimeError):
 class BodycalWarning(UserWarning):
     """A finding that does not stop the work.
 
-    Quaternions far from unit norm or rotation matrices that are not rotations
-    (those samples are treated as missing), positions that do not look like
-    metres of a human body, joints placed by rules rather than data.
+    Attributes
+    ----------
+    kind : str or None
+        What it is about (``"reading"``, ``"units"``, ``"missing_data"``,
+        ``"ignored_sensor"``, ``"unexercised_joint"``, ``"bent_chain"``,
+        ``"soft_tissue"``, ``"placement"``, ``"misfit"``, ``"not_converged"``).
+    joint, sensor : str or None
+        The joint or sensor it concerns (several sensors comma-separated).
     """
+
+    kind: str | None = None
+
+    def __init__(self, message: str = "", *, joint: str | None = None, sensor: str | None = None):
+        super().__init__(message)
+        self.joint = joint
+        self.sensor = sensor
+
+
+class ReadingWarning(BodycalWarning):
+    """Samples or markers treated as missing while reading, or a file's labels or units."""
+
+    kind = "reading"
+
+
+class UnitsWarning(BodycalWarning):
+    """Positions that do not look like the declared units."""
+
+    kind = "units"
+
+
+class MissingDataWarning(BodycalWarning):
+    """A sensor missing in more than half the frames."""
+
+    kind = "missing_data"
+
+
+class IgnoredSensorWarning(BodycalWarning):
+    """Sensors of the take that the subject's template does not know (ignored)."""
+
+    kind = "ignored_sensor"
+
+
+class UnexercisedJointWarning(BodycalWarning):
+    """A joint the take did not move enough: placed by a rule, with advice."""
+
+    kind = "unexercised_joint"
+
+
+class BentChainWarning(BodycalWarning):
+    """An unsensored chain (spine, neck) bent in most frames."""
+
+    kind = "bent_chain"
+
+
+class SoftTissueWarning(BodycalWarning):
+    """The soft-tissue refit was refused for some or all sensors."""
+
+    kind = "soft_tissue"
+
+
+class PlacementWarning(BodycalWarning):
+    """A joint placed without the data it needs (no prior, a missing sensor)."""
+
+    kind = "placement"
+
+
+class MisfitWarning(BodycalWarning):
+    """A take that does not fit the subject it is solved with."""
+
+    kind = "misfit"
 
 
 class NotConvergedWarning(BodycalWarning):
     """Frames whose relaxation reached the step cap (``steps``) before the tolerance."""
+
+    kind = "not_converged"
+
+
+_BY_KIND = {c.kind: c for c in BodycalWarning.__subclasses__()}
+
+
+def _warning(kind: str, message: str, joint: str | None, sensor: str | None) -> BodycalWarning:
+    """The warning of the core's ``kind`` (used by the native module)."""
+    return _BY_KIND.get(kind, BodycalWarning)(message, joint=joint, sensor=sensor)

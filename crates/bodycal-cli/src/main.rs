@@ -62,8 +62,8 @@ impl Failure {
 }
 
 /// A warning on stderr, options spelled as flags.
-pub fn warn(w: &str) {
-    eprintln!("bodycal-rs: warning: {}", spell(w, Caller::Cli));
+pub fn warn(w: &bodycal_core::error::Warning) {
+    eprintln!("bodycal-rs: warning: {}", spell(&w.message, Caller::Cli));
 }
 
 type Res<T> = std::result::Result<T, Failure>;

@@ -86,7 +86,7 @@ pub fn print_info(take: &Take) {
         take.sensors.iter().zip(&missing).filter(|(_, &m)| m > 0).map(|(s, m)| format!("{s} {m}")).collect();
     println!("missing samples: {}", if with.is_empty() { "none".into() } else { with.join(", ") });
     if let Some(w) = take.suspicious_units() {
-        println!("units: {}", spell(&w, Caller::Cli));
+        println!("units: {}", spell(&w.message, Caller::Cli));
     } else {
         println!("units: plausible for metres");
     }
@@ -143,7 +143,7 @@ pub fn print_info(take: &Take) {
         }
     );
     for w in &take.warnings {
-        println!("warning: {}", spell(w, Caller::Cli));
+        println!("warning: {}", spell(&w.message, Caller::Cli));
     }
 }
 

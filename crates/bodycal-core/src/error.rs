@@ -198,6 +198,65 @@ pub fn spell(text: &str, caller: Caller) -> String {
     out
 }
 
+crate::choices! {
+/// What a [`Warning`] is about, so that front ends can filter warnings.
+pub enum WarningKind ("warning_kind") {
+    /// A reading finding: samples or markers treated as missing, a file's
+    /// labels or units.
+    Reading = "reading",
+    /// Positions that do not look like the declared units.
+    Units = "units",
+    /// A sensor missing in much of the take.
+    MissingData = "missing_data",
+    /// Sensors of the take that the subject does not know (ignored).
+    IgnoredSensor = "ignored_sensor",
+    /// A joint the take did not exercise enough (placed by a rule).
+    UnexercisedJoint = "unexercised_joint",
+    /// An unsensored chain bent in most frames.
+    BentChain = "bent_chain",
+    /// The soft-tissue refit was refused for some or all sensors.
+    SoftTissue = "soft_tissue",
+    /// A joint placed without the data it needs.
+    Placement = "placement",
+    /// A take that does not fit the subject it is solved with.
+    Misfit = "misfit",
+}
+}
+
+/// A non-fatal finding: its kind, the joint or sensor it concerns, and the
+/// message (options named neutrally, see [`spell`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Warning {
+    pub kind: WarningKind,
+    pub joint: Option<String>,
+    pub sensor: Option<String>,
+    pub message: String,
+}
+
+impl Warning {
+    pub fn new(kind: WarningKind, message: impl Into<String>) -> Warning {
+        Warning { kind, joint: None, sensor: None, message: message.into() }
+    }
+    /// The warning about joint `name`.
+    #[must_use]
+    pub fn joint(mut self, name: impl Into<String>) -> Warning {
+        self.joint = Some(name.into());
+        self
+    }
+    /// The warning about sensor `label`.
+    #[must_use]
+    pub fn sensor(mut self, label: impl Into<String>) -> Warning {
+        self.sensor = Some(label.into());
+        self
+    }
+}
+
+impl std::fmt::Display for Warning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
 /// "did you mean" suggestion among `candidates` (Levenshtein distance <= 3).
 pub fn did_you_mean<'a>(word: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
     candidates

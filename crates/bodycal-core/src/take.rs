@@ -59,7 +59,7 @@ pub struct Take {
     /// Rotations (sensor-local to world), same indexing; NaN when missing.
     pub rotations: Vec<Mat3>,
     /// Non-fatal findings while reading (e.g. quaternions far from unit norm).
-    pub warnings: Vec<String>,
+    pub warnings: Vec<crate::error::Warning>,
     /// Where the take came from (file name), for messages.
     pub origin: String,
 }
@@ -159,13 +159,14 @@ impl Take {
         let mut take =
             Take { sensors, fps, frames, positions, rotations, warnings: Vec::new(), origin: origin.to_string() };
         if let Some(i) = first_bad {
-            take.warnings.push(format!(
+            let w = format!(
                 "{origin}: {bad} sample(s) with a quaternion norm outside {}..{} treated as missing (first: frame {}, sensor {})",
                 QUAT_NORM_RANGE.0,
                 QUAT_NORM_RANGE.1,
                 i / s,
                 take.sensors[i % s]
-            ));
+            );
+            take.warnings.push(crate::error::Warning::new(crate::error::WarningKind::Reading, w));
         }
         Ok(take)
     }
@@ -305,7 +306,7 @@ impl Take {
     /// A warning when the positions do not look like metres of a human body:
     /// the median spread of the sensors (largest distance between two sensors
     /// in a frame) is expected between 0.2 m and 3 m.
-    pub fn suspicious_units(&self) -> Option<String> {
+    pub fn suspicious_units(&self) -> Option<crate::error::Warning> {
         let step = (self.frames / 200).max(1);
         let mut spreads = Vec::new();
         for f in (0..self.frames).step_by(step) {
@@ -336,20 +337,17 @@ impl Take {
                 "another unit"
             }
         };
-        if med > 3.0 {
-            Some(format!(
+        let message = if med > 3.0 {
+            format!(
                 "{}: the sensors span {med:.1} m (median over frames): a body is 0.2-3 m; the file may be in {}",
                 self.origin,
                 guess(med)
-            ))
+            )
         } else if med < 0.2 {
-            Some(format!(
-                "{}: the sensors span only {:.1} mm (median over frames); check ⟨units⟩",
-                self.origin,
-                med * 1000.0
-            ))
+            format!("{}: the sensors span only {:.1} mm (median over frames); check ⟨units⟩", self.origin, med * 1000.0)
         } else {
-            None
-        }
+            return None;
+        };
+        Some(crate::error::Warning::new(crate::error::WarningKind::Units, message))
     }
 }

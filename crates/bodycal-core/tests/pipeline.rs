@@ -94,8 +94,11 @@ fn realistic_multi_clip_take_meets_pinned_bounds_and_fig5() {
     // the neck's ends (placed by priors) come much closer than its length in
     // most frames: reported as folded; the spine's stay within 10 % of it
     let cal = &sol.subject;
-    let folded: Vec<&String> = sol.warnings.iter().filter(|w| w.starts_with("chain ")).collect();
+    use bodycal_core::error::WarningKind;
+    let folded: Vec<&String> =
+        sol.warnings.iter().filter(|w| w.kind == WarningKind::BentChain).map(|w| &w.message).collect();
     assert_eq!(folded.len(), 1, "{:?}", sol.warnings);
+    assert!(sol.warnings.iter().any(|w| w.kind == WarningKind::BentChain && w.joint.as_deref() == Some("vc7")));
     assert!(folded[0].starts_with("chain c7..c4 (vc7 to skullbase): its end joints, placed by the template's priors"));
     let ratio: f64 =
         folded[0].split(" frame its ends are ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
@@ -245,7 +248,14 @@ fn a_subject_calibrated_once_solves_later_takes() {
     // another strapping (another seed) does not fit, and says so
     let (other, _) = common::take(&["131_03"], NoiseLevel::Realistic, 9);
     let misfit = solve::solve_with_subject(&other, subject, report, &opts, &NoProgress).unwrap();
-    assert!(misfit.warnings.iter().any(|w| w.contains("does not fit the subject")), "{:?}", misfit.warnings);
+    let misfits: Vec<_> =
+        misfit.warnings.iter().filter(|w| w.kind == bodycal_core::error::WarningKind::Misfit).collect();
+    assert!(
+        !misfits.is_empty()
+            && misfits.iter().all(|w| w.message.contains("does not fit the subject") && w.joint.is_some()),
+        "{:?}",
+        misfit.warnings
+    );
 }
 
 #[test]

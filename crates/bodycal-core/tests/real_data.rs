@@ -202,7 +202,7 @@ fn racing_full_bodycal_default_beats_the_plain_fit() {
     let cal = calibrate(&take, &t, &CalibrateOptions::default()).unwrap();
     assert!(cal.subject.soft_tissue.sensors.is_empty(), "{:?}", cal.subject.soft_tissue.sensors.len());
     let w = &cal.report.warnings;
-    assert!(w.iter().any(|w| w.contains("opened the gap of another joint")), "{w:?}");
+    assert!(w.iter().any(|w| w.message.contains("opened the gap of another joint")), "{w:?}");
 }
 
 /// Origin (the centroid) and axes (Gram-Schmidt on the first two edges) of
@@ -403,7 +403,7 @@ fn a_refused_soft_tissue_refit_leaves_an_owned_take_as_it_was() {
     let opts = CalibrateOptions::default();
     let cal = calibrate(&take, &t, &opts).unwrap();
     assert!(cal.subject.soft_tissue.sensors.is_empty(), "the racing arm's models are expected to be refused");
-    assert!(cal.report.warnings.iter().any(|w| w.contains("soft-tissue refit")), "{:?}", cal.report.warnings);
+    assert!(cal.report.warnings.iter().any(|w| w.message.contains("soft-tissue refit")), "{:?}", cal.report.warnings);
     let (owned, prepared) = bodycal_core::calibrate::calibrate_owned(take.clone(), &t, &opts).unwrap();
     assert_eq!(format!("{:?}", owned.subject.joints), format!("{:?}", cal.subject.joints));
     let want = cal.prepare(&take).unwrap();
@@ -436,7 +436,7 @@ fn the_gap_lengths_fit_only_a_rigid_calibration() {
     assert_eq!(elbow.0.placement, "least gap lengths (eq. 6 reweighted)");
     assert!(cal.subject.soft_tissue.sensors.is_empty());
     assert_eq!(
-        cal.report.warnings.iter().filter(|w| w.starts_with("soft-tissue refit")).count(),
+        cal.report.warnings.iter().filter(|w| w.message.starts_with("soft-tissue refit")).count(),
         1,
         "{:?}",
         cal.report.warnings

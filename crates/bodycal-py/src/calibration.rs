@@ -6,6 +6,7 @@ use crate::options::{self, Step1};
 use crate::take::PyTake;
 use crate::template::{self, PyTemplate};
 use bodycal_core::calibrate::Calibration;
+use bodycal_core::error::{spell, Caller};
 use bodycal_core::export::calibration_json::subject_json;
 use bodycal_core::subject::report::JointReport;
 use bodycal_core::subject::JointCal;
@@ -236,7 +237,7 @@ impl PyCalibration {
     }
     #[getter]
     fn warnings(&self) -> Vec<String> {
-        self.inner.report.warnings.clone()
+        self.inner.report.warnings.iter().map(|w| spell(&w.message, Caller::Python)).collect()
     }
 
     /// Joint centres from the fixed joint vectors of step 1 alone, before
@@ -315,7 +316,7 @@ pub fn write_json(v: &serde_json::Value, path: &std::path::Path) -> bodycal_core
     bodycal_core::io::fs::write_atomic(path, text.as_bytes())
 }
 
-pub fn warn_calibration(py: Python<'_>, warnings: &[String]) -> PyResult<()> {
+pub fn warn_calibration(py: Python<'_>, warnings: &[bodycal_core::error::Warning]) -> PyResult<()> {
     for w in warnings {
         warn(py, w)?;
     }

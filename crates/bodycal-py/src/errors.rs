@@ -15,7 +15,6 @@ pyo3::import_exception!(bodycal._errors, InvalidBvhError);
 pyo3::import_exception!(bodycal._errors, BodycalIOError);
 pyo3::import_exception!(bodycal._errors, MissingFileError);
 pyo3::import_exception!(bodycal._errors, InternalError);
-pyo3::import_exception!(bodycal._errors, BodycalWarning);
 pyo3::import_exception!(bodycal._errors, NotConvergedWarning);
 
 /// `(errno, strerror, filename)` of an I/O error, the arguments `OSError`
@@ -73,10 +72,16 @@ fn warn_as<T: pyo3::PyTypeInfo>(py: Python<'_>, message: &str) -> PyResult<()> {
     PyErr::warn(py, py.get_type::<T>().as_any(), &text, 1)
 }
 
-/// `warnings.warn(message, bodycal.BodycalWarning)`, attributed to the
-/// caller's line (an error when warnings are turned into errors).
-pub fn warn(py: Python<'_>, message: &str) -> PyResult<()> {
-    warn_as::<BodycalWarning>(py, message)
+/// The core's warning as its `bodycal.BodycalWarning` subclass (with
+/// `kind`, `joint`, `sensor`), attributed to the caller's line (an error
+/// when warnings are turned into errors).
+pub fn warn(py: Python<'_>, w: &bodycal_core::error::Warning) -> PyResult<()> {
+    use bodycal_core::options::Choice;
+    let make = py.import("bodycal._errors")?.getattr("_warning")?;
+    let message = spell(&w.message, Caller::Python);
+    let instance = make.call1((w.kind.name(), message, w.joint.as_deref(), w.sensor.as_deref()))?;
+    py.import("warnings")?.call_method1("warn", (instance,))?;
+    Ok(())
 }
 
 /// `warnings.warn(message, bodycal.NotConvergedWarning)`.

@@ -100,7 +100,7 @@ pub fn landmarks<'py>(
         .map(|j| LandmarkPair::parse(j).map_err(|e| invalid(format!("joints: {e}"))))
         .collect::<PyResult<Vec<_>>>()?;
     let read = ReadOptions { units: options::choice::<bodycal_core::take::Units>(units)?, fps: options::fps(fps)? };
-    let up = bodycal_core::export::arrays::parse_up(up).map_err(crate::errors::to_py)?;
+    let up = options::choice::<bodycal_core::options::Up>(up)?.vector();
     let replicates = options::count("replicates", replicates, 0)?;
     let base = bodycal_core::calibrate::CalibrateOptions { up, ..Default::default() };
     let FileCheck { report, carried, warnings } = crate::run(py, options::threads(threads)?, || {

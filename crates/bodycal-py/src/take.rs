@@ -150,7 +150,7 @@ impl PyTake {
                 expect_shape("rotations", &r.shape, &names, &[Some(frames), Some(n), Some(3), Some(3)])?;
                 let mats: Vec<Mat3> = r.data.chunks_exact(9).map(|c| Mat3::from_cols_slice(c).transpose()).collect();
                 crate::run(py, None, move || {
-                    bodycal_core::export::arrays::take_from_rotations(sensors, fps, pos, mats, origin)
+                    bodycal_core::io::arrays::take_from_rotations(sensors, fps, pos, mats, origin)
                 })?
             }
             (None, Some(q)) => {
@@ -230,7 +230,8 @@ impl PyTake {
 
     #[getter]
     fn warnings(&self) -> Vec<String> {
-        self.inner.warnings.clone()
+        use bodycal_core::error::{spell, Caller};
+        self.inner.warnings.iter().map(|w| spell(&w.message, Caller::Python)).collect()
     }
 
     /// The frames ``start <= frame < stop`` as a new take.

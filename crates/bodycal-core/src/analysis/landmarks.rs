@@ -418,7 +418,7 @@ pub struct FileCheck {
     /// Landmarks taken from the other trial.
     pub carried: Vec<Carried>,
     /// The recording's reading warnings (clusters with too few markers, ...).
-    pub warnings: Vec<String>,
+    pub warnings: Vec<crate::error::Warning>,
 }
 
 /// The check of `bodycal-rs landmarks` and `bodycal.landmarks`: reads the

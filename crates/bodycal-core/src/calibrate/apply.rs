@@ -4,6 +4,7 @@
 //! subject at all (re-strapped sensors, another person).
 
 use crate::calibrate::robust::{self, RobustOptions};
+use crate::error::{Warning, WarningKind};
 use crate::subject::report::CalibrationReport;
 use crate::subject::Subject;
 use crate::take::Take;
@@ -16,7 +17,7 @@ pub struct TakeFit {
     /// Per fitted joint (by segment): the rms gap of this take with the
     /// subject's joint vectors (m), soft tissue compensated.
     pub rms_gap: Vec<Option<f64>>,
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
 }
 
 /// A take's gap at a subject's joints is suspicious above this multiple of
@@ -64,13 +65,14 @@ pub fn fit_take(subject: &Subject, calibration: &CalibrationReport, take: &Take,
         let med = crate::maths::stats::quantile(&mut v, 0.5);
         let before = calibration.joint(j.child).rms_gap_ls.unwrap_or(0.0);
         if med > MISFIT_RATIO * before.max(MISFIT_FLOOR) {
-            warnings.push(format!(
+            let w = format!(
                 "{}: the take does not fit the subject: median gap {:.1} mm (rms {:.1} mm) against {:.1} mm rms in the calibration take; were the sensors re-strapped, or is this another person?",
                 j.name,
                 med * 1e3,
                 rms * 1e3,
                 before * 1e3
-            ));
+            );
+            warnings.push(Warning::new(WarningKind::Misfit, w).joint(&j.name));
         }
     }
     TakeFit { outliers, rms_gap, warnings }

@@ -25,7 +25,7 @@ pub mod robust;
 pub mod soft_tissue;
 pub mod topology;
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, Warning, WarningKind};
 use crate::maths::geometry::{kabsch, polar, Similarity};
 use crate::maths::stats::quantile;
 use crate::maths::{quat_from_mat, rotvec, swing, Mat3, Quat, Vec3};
@@ -167,7 +167,7 @@ impl Calibration {
         Some((j, self.report.joint(j.child)))
     }
 
-    fn with_warning_first(mut self, w: Option<String>) -> Calibration {
+    fn with_warning_first(mut self, w: Option<Warning>) -> Calibration {
         if let Some(w) = w {
             self.report.warnings.insert(0, w);
         }
@@ -238,7 +238,7 @@ fn rms_gaps(take: &Take, st: Option<&crate::subject::soft_tissue::SoftTissue>, j
 struct Refit {
     /// The models, if any model was kept.
     accepted: Option<crate::subject::soft_tissue::SoftTissue>,
-    warnings: Vec<String>,
+    warnings: Vec<Warning>,
     /// Rms gap of each sensored joint (eq. 6 residual) with the vectors and
     /// take it leaves: the refit's when accepted, else the plain fit's.
     gaps: Vec<f64>,
@@ -302,7 +302,10 @@ fn soft_tissue_refit(
         let Some((vectors, before, after)) =
             crate::calibrate::soft_tissue::fit(take, &inputs, &mut models, opts.soft_tissue_ridge, stride)
         else {
-            warnings.push("soft-tissue refit: the normal equations are singular; kept the plain fit".into());
+            warnings.push(Warning::new(
+                WarningKind::SoftTissue,
+                "soft-tissue refit: the normal equations are singular; kept the plain fit",
+            ));
             return Refit { accepted: None, warnings, gaps: plain, compensated: false };
         };
         let st = crate::subject::soft_tissue::SoftTissue {
@@ -333,10 +336,11 @@ fn soft_tissue_refit(
         let take: &Take = take_cow;
         if worse.is_empty() {
             if !rejected.is_empty() {
-                warnings.push(format!(
+                let w = format!(
                     "soft-tissue refit: no model for {} (it opened the gap of another joint); those sensors are taken as rigid",
                     rejected.join(", ")
-                ));
+                );
+                warnings.push(Warning::new(WarningKind::SoftTissue, w).sensor(rejected.join(",")));
             }
             for (&c, (cp, lc)) in sensored_joints.iter().zip(vectors) {
                 let j = joints[c].as_mut().unwrap();
@@ -363,17 +367,19 @@ fn soft_tissue_refit(
             // the worse joints have no model of their own: the refit of the
             // others moved them; keep the plain fit
             let names: Vec<&str> = worse.iter().map(|&k| joint_name_of(joints, sensored_joints[k])).collect();
-            warnings.push(format!(
+            let w = format!(
                 "soft-tissue refit: it opened the gap of {} (sensors without a model); all sensors are taken as rigid",
                 names.join(", ")
-            ));
+            );
+            warnings.push(Warning::new(WarningKind::SoftTissue, w).joint(names.join(",")));
             return Refit { accepted: None, warnings, gaps: plain, compensated: false };
         }
     }
     if !rejected.is_empty() {
-        warnings.push(
-            "soft-tissue refit: every model opened the gap of another joint; all sensors are taken as rigid".into(),
-        );
+        warnings.push(Warning::new(
+            WarningKind::SoftTissue,
+            "soft-tissue refit: every model opened the gap of another joint; all sensors are taken as rigid",
+        ));
     }
     Refit { accepted: None, warnings, gaps: plain, compensated: false }
 }
@@ -441,7 +447,7 @@ fn calibrate_bound<'a>(
 #[derive(Clone)]
 struct JointFits {
     sensor: Vec<Option<usize>>,
-    warnings: Vec<String>,
+    warnings: Vec<Warning>,
     sensored_joints: Vec<usize>,
     pairs: Vec<Pair>,
     joints: Vec<Option<JointCal>>,
@@ -473,12 +479,13 @@ fn fit_joints(take: &Take, template: &Template, opts: &CalibrateOptions) -> Resu
         if let Some(i) = sensor[s] {
             let share = missing[i] as f64 / take.frames as f64;
             if share > 0.5 {
-                warnings.push(format!(
-                    "sensor {} is missing in {:.0} % of the frames: its segment is filled from neighbouring frames there and its joints rest on the remaining {} frames",
-                    seg.sensor.as_deref().unwrap_or(""),
+                let label = seg.sensor.as_deref().unwrap_or("");
+                let w = format!(
+                    "sensor {label} is missing in {:.0} % of the frames: its segment is filled from neighbouring frames there and its joints rest on the remaining {} frames",
                     share * 100.0,
                     take.frames - missing[i]
-                ));
+                );
+                warnings.push(Warning::new(WarningKind::MissingData, w).sensor(label));
             }
         }
     }
@@ -647,7 +654,7 @@ fn calibrate_clean<'a>(
         return Ok((cal, take));
     }
     // why no model was kept (the last warnings of a calibration)
-    let refused: Vec<String> = cal.report.warnings.into_iter().filter(|w| w.starts_with("soft-tissue refit")).collect();
+    let refused: Vec<Warning> = cal.report.warnings.into_iter().filter(|w| w.kind == WarningKind::SoftTissue).collect();
     let rigid = CalibrateOptions { soft_tissue: false, ..opts.clone() };
     let (mut cal, take) = calibrate_fitted(take, template, &rigid, outliers, fits)?;
     cal.report.warnings.extend(refused);
@@ -743,13 +750,13 @@ fn calibrate_fitted<'a>(
         let name = template.segments[c].joint.clone();
         let p = template.segments[c].parent.unwrap();
         let Some(prior) = template.segments[c].prior else {
-            warnings.push(format!("{name}: fixed joint without a prior; left at the least-squares minimum-norm point"));
+            let w = format!("{name}: fixed joint without a prior; left at the least-squares minimum-norm point");
+            warnings.push(Warning::new(WarningKind::Placement, w).joint(&name));
             continue;
         };
         let Some(c_parent) = local_at(p, prior_map.apply(prior)) else {
-            warnings.push(format!(
-                "{name}: the reference frame lacks a sensor; fixed joint left at the minimum-norm point"
-            ));
+            let w = format!("{name}: the reference frame lacks a sensor; fixed joint left at the minimum-norm point");
+            warnings.push(Warning::new(WarningKind::Placement, w).joint(&name));
             continue;
         };
         let l_child = (ne.m * c_parent + ne.b_child) / ne.n;
@@ -765,7 +772,7 @@ fn calibrate_fitted<'a>(
         if let (Some(j), Some(r)) = (j, r) {
             r.advice = advice(template, j, r);
             if let Some(a) = &r.advice {
-                warnings.push(a.clone());
+                warnings.push(Warning::new(WarningKind::UnexercisedJoint, a.clone()).joint(&j.name));
             }
         }
     }
@@ -824,7 +831,7 @@ fn calibrate_fitted<'a>(
         let bone = (longest / n as f64).max(1e-3);
         chain_bone_lengths.push(bone);
         if let Some(w) = chain_fold_warning(template, ch, &mut chords, longest) {
-            warnings.push(w);
+            warnings.push(Warning::new(WarningKind::BentChain, w).joint(&template.segments[first].joint));
         }
         // joints along the chain: in chain-bone frames the proximal joint is
         // the origin and the distal one at +z * bone

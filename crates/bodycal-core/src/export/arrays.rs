@@ -5,16 +5,11 @@
 //! per template segment (its proximal joint; the root point for the root),
 //! in template order.
 
-use crate::error::{Error, Result};
-use crate::maths::{Mat3, Quat, Vec3};
+use crate::maths::{Quat, Vec3};
 use crate::solve::Solution;
 use crate::subject::Subject;
 use crate::take::Take;
 use rayon::prelude::*;
-
-/// A rotation whose `max |RᵀR − I|` exceeds this (or with `det < 0`) is a
-/// missing sample; the same tolerance as the NPZ reader.
-pub const ORTHONORMAL_TOL: f64 = 0.1;
 
 /// Frames per parallel work item (fixed, so results never depend on the
 /// thread count; there is no reduction here anyway).
@@ -142,56 +137,6 @@ pub fn fixed_joint_positions(cal: &Subject, take: &Take) -> Vec<Vec3> {
     })
 }
 
-/// True for a finite matrix within [`ORTHONORMAL_TOL`] of a proper rotation.
-pub fn is_rotation(m: &Mat3) -> bool {
-    let e = m.transpose() * *m - Mat3::IDENTITY;
-    let err = e.to_cols_array().iter().fold(0.0f64, |a, x| a.max(x.abs()));
-    m.is_finite() && err <= ORTHONORMAL_TOL && m.determinant() >= 0.0
-}
-
-/// A take from in-memory rotation matrices (sensor-local to world): samples
-/// with any NaN are missing; finite matrices that are not rotations (see
-/// [`is_rotation`]) become missing and are counted in a warning, as in the
-/// NPZ reader.
-pub fn take_from_rotations(
-    sensors: Vec<String>,
-    fps: f64,
-    positions: Vec<Vec3>,
-    mut rotations: Vec<Mat3>,
-    origin: &str,
-) -> Result<Take> {
-    let n_sensors = sensors.len().max(1);
-    let (mut n_bad, mut first_bad) = (0usize, None);
-    for (i, m) in rotations.iter_mut().enumerate() {
-        if m.is_nan() || is_rotation(m) {
-            continue;
-        }
-        if m.is_finite() {
-            n_bad += 1;
-            first_bad.get_or_insert(i);
-        }
-        *m = Mat3::NAN;
-    }
-    let labels = sensors.clone();
-    let mut take = Take::new(sensors, fps, positions, rotations, origin)?;
-    take.mark_missing();
-    if let Some(i) = first_bad {
-        take.warnings.push(format!(
-            "{origin}: {n_bad} sample(s) with a rotation matrix far from orthonormal \
-             (max |RᵀR - I| > {ORTHONORMAL_TOL} or det < 0) treated as missing (first: frame {}, sensor {})",
-            i / n_sensors,
-            labels.get(i % n_sensors).map_or("?", |s| s.as_str())
-        ));
-    }
-    Ok(take)
-}
-
-/// The up axis of a `--up` value: one of `+x -x +y -y +z -z` (`x` = `+x`).
-pub fn parse_up(s: &str) -> Result<Vec3> {
-    crate::subject::template::parse_axis(s)
-        .ok_or_else(|| Error::InvalidInput(format!("up {:?}: expected one of +x -x +y -y +z -z", s.trim())))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -268,7 +213,7 @@ mod tests {
                 rot.push(take.rotation(f, i));
             }
         }
-        let shuffled = take_from_rotations(sensors, take.fps, pos, rot, "shuffled").unwrap();
+        let shuffled = crate::io::arrays::take_from_rotations(sensors, take.fps, pos, rot, "shuffled").unwrap();
         let bound =
             crate::subject::bind::Binding::for_template(&sol.subject.template, &shuffled).unwrap().apply(shuffled);
         let a = fixed_joint_positions(&sol.subject, &take);
@@ -276,15 +221,5 @@ mod tests {
         for (x, y) in a.iter().zip(&b) {
             assert!((x.is_nan() && y.is_nan()) || (*x - *y).length() < 1e-12);
         }
-    }
-
-    #[test]
-    fn non_rotations_become_missing_with_a_warning() {
-        let pos = vec![Vec3::ZERO, Vec3::ONE];
-        let rot = vec![Mat3::IDENTITY * 2.0, Mat3::IDENTITY];
-        let take = take_from_rotations(vec!["a".into()], 10.0, pos, rot, "arrays").unwrap();
-        assert!(!take.is_valid(0, 0) && take.is_valid(1, 0));
-        assert_eq!(take.warnings.len(), 1);
-        assert!(parse_up("-z").unwrap() == Vec3::NEG_Z && parse_up("up").is_err());
     }
 }

@@ -2,9 +2,10 @@
 //! (docs/formats.md, "calibration.json" and "The subject file").
 
 use crate::calibrate::Calibration;
-use crate::error::{Error, Result};
+use crate::error::{spell, Caller, Error, Result, Warning};
 use crate::export::{Context, ExportOptions, Exporter, Needs};
 use crate::maths::{round, Quat, Vec3};
+use crate::options::Choice;
 use crate::solve::{EndErrors, Solution};
 use crate::subject::report::CalibrationReport;
 use crate::subject::Subject;
@@ -104,7 +105,7 @@ struct TakeFigures<'a> {
     frames: usize,
     fps: f64,
     outliers: &'a [(usize, usize)],
-    warnings: &'a [String],
+    warnings: &'a [Warning],
 }
 
 fn to_json(cal: &Subject, report: &CalibrationReport, take: &TakeFigures, sol: Option<&Solution>) -> Value {
@@ -174,7 +175,10 @@ fn to_json(cal: &Subject, report: &CalibrationReport, take: &TakeFigures, sol: O
         "segments": segments,
         "joints": joints,
         "chains": chains,
-        "warnings": take.warnings,
+        "warnings": take.warnings.iter().map(|w| spell(&w.message, Caller::Cli)).collect::<Vec<_>>(),
+        "warning_details": take.warnings.iter().map(|w| json!({
+            "kind": w.kind.name(), "joint": w.joint, "sensor": w.sensor,
+        })).collect::<Vec<_>>(),
     });
     out.as_object_mut().expect("object").insert("outliers".into(), frames_by_sensor(cal, take.outliers, false));
     if let Some(sol) = sol {

@@ -31,7 +31,7 @@
 //! every read is bounds-checked and the data section's size is checked
 //! against the file before anything is allocated for it.
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, Warning, WarningKind};
 use crate::io::ReadOptions;
 use crate::maths::Vec3;
 use crate::take::Units;
@@ -56,7 +56,7 @@ pub struct MarkerRecording {
     pub first_frame: usize,
     /// The file name, for messages.
     pub origin: String,
-    pub warnings: Vec<String>,
+    pub warnings: Vec<crate::error::Warning>,
 }
 
 impl MarkerRecording {
@@ -294,9 +294,9 @@ pub fn parse_c3d(bytes: &[u8], origin: &str, opts: &C3dOptions) -> Result<Marker
     let n_points = hw(2) as usize;
     if let Some(used) = param("POINT", "USED").and_then(|p| p.words(&r).first().copied()) {
         if used as usize != n_points {
-            warnings.push(format!(
+            warnings.push(reading(format!(
                 "{origin}: POINT:USED is {used} but the header stores {n_points} points per frame; the header is used"
-            ));
+            )));
         }
     }
     if n_points == 0 {
@@ -344,8 +344,9 @@ pub fn parse_c3d(bytes: &[u8], origin: &str, opts: &C3dOptions) -> Result<Marker
     })?;
     if let (Some(h), Some(p)) = (header_n, frames_param) {
         if h != p && h < 65535 && p < 65535 {
-            warnings
-                .push(format!("{origin}: POINT:FRAMES is {p} but the header spans {h} frames; POINT:FRAMES is used"));
+            warnings.push(reading(format!(
+                "{origin}: POINT:FRAMES is {p} but the header spans {h} frames; POINT:FRAMES is used"
+            )));
         }
     }
     // NOTE: the 32-bit fields are only trusted when the 16-bit count is
@@ -423,7 +424,7 @@ pub fn parse_c3d(bytes: &[u8], origin: &str, opts: &C3dOptions) -> Result<Marker
     })
 }
 
-fn resolve_units(file: Option<Vec<String>>, user: Units, origin: &str, warnings: &mut Vec<String>) -> Result<f64> {
+fn resolve_units(file: Option<Vec<String>>, user: Units, origin: &str, warnings: &mut Vec<Warning>) -> Result<f64> {
     let text = file.and_then(|v| v.into_iter().next()).unwrap_or_default();
     let parsed = match text.to_ascii_lowercase().as_str() {
         "millimetres" | "millimeters" => Some(Units::Mm),
@@ -436,12 +437,14 @@ fn resolve_units(file: Option<Vec<String>>, user: Units, origin: &str, warnings:
         }
         Some(u) => Ok(u.scale()),
         None if text.is_empty() => {
-            warnings.push(format!("{origin}: no POINT:UNITS; read as {} (⟨units⟩)", user.name()));
+            warnings.push(reading(format!("{origin}: no POINT:UNITS; read as {} (⟨units⟩)", user.name())));
             Ok(user.scale())
         }
         None if user != Units::M => {
-            warnings
-                .push(format!("{origin}: POINT:UNITS {text:?} is not a known unit; read as {} (⟨units⟩)", user.name()));
+            warnings.push(reading(format!(
+                "{origin}: POINT:UNITS {text:?} is not a known unit; read as {} (⟨units⟩)",
+                user.name()
+            )));
             Ok(user.scale())
         }
         None => Err(Error::take(origin, format!("POINT:UNITS {text:?} is not mm, cm, m or in: give ⟨units⟩"))),
@@ -453,7 +456,7 @@ fn read_labels(
     n: usize,
     origin: &str,
     prefix: Prefix,
-    warnings: &mut Vec<String>,
+    warnings: &mut Vec<Warning>,
 ) -> Result<Vec<String>> {
     let mut labels: Vec<String> = Vec::new();
     for k in 1.. {
@@ -480,7 +483,7 @@ fn read_labels(
         }
     }
     if unnamed > 0 {
-        warnings.push(format!("{origin}: {unnamed} point(s) without a label in POINT:LABELS, named point<N>"));
+        warnings.push(reading(format!("{origin}: {unnamed} point(s) without a label in POINT:LABELS, named point<N>")));
     }
     if prefix == Prefix::Strip {
         let mut seen: HashMap<&str, usize> = HashMap::new();
@@ -499,3 +502,8 @@ fn read_labels(
 #[cfg(test)]
 #[path = "c3d_tests.rs"]
 mod tests;
+
+/// A reading finding of the file.
+fn reading(message: String) -> Warning {
+    Warning::new(WarningKind::Reading, message)
+}

@@ -255,7 +255,7 @@ fn units_conflict_names_both() {
     let b = build(Spec { proc: Proc::Intel, float: true, scale: -1.0 }, &labels(3), &sample_points(), &mm_units());
     let opts = C3dOptions { units: Units::Cm, ..Default::default() };
     let e = parse_c3d(&b, "t.c3d", &opts).unwrap_err().to_string();
-    assert_eq!(e, "t.c3d: --units cm disagrees with the file's POINT:UNITS \"mm\"");
+    assert_eq!(e, "t.c3d: ⟨units⟩ cm disagrees with the file's POINT:UNITS \"mm\"");
     let opts = C3dOptions { units: Units::Mm, ..Default::default() };
     assert!(parse_c3d(&b, "t.c3d", &opts).is_ok());
 }

@@ -148,7 +148,7 @@ pub fn clusters_to_take(rec: &MarkerRecording, template: &Template, opts: &Clust
     take.warnings.extend(rec.warnings.iter().cloned());
     for f in &fits {
         if f.too_few + f.rejected + f.dropped_marker > 0 {
-            take.warnings.push(format!(
+            let w = format!(
                 "{}: cluster {}: {} frame(s) with fewer than 3 usable markers, {} refused (rms above {:.0} mm), {} fitted without one marker",
                 rec.origin,
                 f.segment,
@@ -156,7 +156,9 @@ pub fn clusters_to_take(rec: &MarkerRecording, template: &Template, opts: &Clust
                 f.rejected,
                 opts.max_rms * 1000.0,
                 f.dropped_marker
-            ));
+            );
+            take.warnings
+                .push(crate::error::Warning::new(crate::error::WarningKind::Reading, w).sensor(f.sensor.clone()));
         }
     }
     Ok(ClusterTake { take, fits })

@@ -700,7 +700,7 @@ mod tests {
         assert!(!t.is_valid(0, 0));
         assert!(t.is_valid(1, 0));
         assert_eq!(t.warnings.len(), 1);
-        assert!(t.warnings[0].contains("frame 0, sensor a"), "{}", t.warnings[0]);
+        assert!(t.warnings[0].message.contains("frame 0, sensor a"), "{}", t.warnings[0]);
     }
 
     /// Chunks of any size (here down to one row each) give the same take and

@@ -4,6 +4,7 @@
 //! tracker exports through a column map ([`crate::io::tracker`]: a TOML file or a
 //! preset name such as `vr-trackers`).
 
+pub mod arrays;
 pub mod bvh;
 pub mod c3d;
 pub mod cluster;

@@ -17,9 +17,6 @@ use crate::take::{mat_to_wxyz, Take, Units};
 use std::io::{Read, Seek, Write};
 use std::path::Path;
 
-/// A rotation whose `max |RᵀR − I|` exceeds this (or with `det < 0`) is a missing sample.
-const ORTHONORMAL_TOL: f64 = 0.1;
-
 /// Reads a take from a `.npz` archive (formats.md "Take, NPZ").
 ///
 /// Positions are scaled to metres by the file's `units` (or `opts.units` when
@@ -106,39 +103,11 @@ fn read_archive<R: Read + Seek>(reader: R, origin: &str, opts: &ReadOptions) -> 
         (Some(r), None) => {
             want(&r, "rotations", &[3, 3])?;
             let r = r.nums("rotations").map_err(bad)?;
-            let (mut n_bad, mut first_bad) = (0usize, None);
-            let mats: Vec<Mat3> = (r.chunks_exact(9).enumerate())
-                .map(|(i, c)| {
-                    // Row-major R[i][j] read as columns gives Rᵀ.
-                    let m = Mat3::from_cols_slice(c).transpose();
-                    if m.is_nan() || is_rotation(&m) {
-                        return m;
-                    }
-                    n_bad += 1;
-                    first_bad.get_or_insert(i);
-                    Mat3::NAN
-                })
-                .collect();
-            let mut take = Take::new(sensors, fps, positions, mats, origin)?;
-            take.mark_missing();
-            if let Some(i) = first_bad {
-                take.warnings.push(format!(
-                    "{origin}: {n_bad} sample(s) with a rotation matrix far from orthonormal \
-                     (max |RᵀR - I| > {ORTHONORMAL_TOL} or det < 0) treated as missing (first: frame {}, sensor {})",
-                    i / n_sensors.max(1),
-                    take.sensors.get(i % n_sensors.max(1)).map_or("?", |s| s.as_str())
-                ));
-            }
-            Ok(take)
+            // row-major R[i][j] read as columns gives Rᵀ
+            let mats: Vec<Mat3> = r.chunks_exact(9).map(|c| Mat3::from_cols_slice(c).transpose()).collect();
+            crate::io::arrays::take_from_rotations(sensors, fps, positions, mats, origin)
         }
     }
-}
-
-/// True for a finite matrix within [`ORTHONORMAL_TOL`] of a proper rotation.
-fn is_rotation(m: &Mat3) -> bool {
-    let e = m.transpose() * *m - Mat3::IDENTITY;
-    let err = e.to_cols_array().iter().fold(0.0f64, |a, x| a.max(x.abs()));
-    err <= ORTHONORMAL_TOL && m.determinant() >= 0.0 && m.is_finite()
 }
 
 /// Writes a take as `.npz` (positions in metres, scalar-first quaternions with
@@ -704,12 +673,12 @@ mod tests {
         let q = f8(&[1, 2, 4], &[0.5, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
         let t = read(basic(vec![("quaternions", q)]), &ReadOptions::default()).unwrap();
         assert!(!t.is_valid(0, 0) && t.position(0, 0).is_nan() && t.is_valid(0, 1));
-        assert!(t.warnings.len() == 1 && t.warnings[0].contains("sensor pelvis"), "{:?}", t.warnings);
+        assert!(t.warnings.len() == 1 && t.warnings[0].message.contains("sensor pelvis"), "{:?}", t.warnings);
         // rotations: sensor 0 is a reflection, sensor 1 a rotation of 90° about z (rows).
         let r = [-1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0];
         let bytes = basic(vec![("quaternions", vec![]), ("rotations", f8(&[1, 2, 3, 3], &r))]);
         let t = read(bytes, &ReadOptions::default()).unwrap();
-        assert!(!t.is_valid(0, 0) && t.warnings.len() == 1 && t.warnings[0].contains("orthonormal"));
+        assert!(!t.is_valid(0, 0) && t.warnings.len() == 1 && t.warnings[0].message.contains("orthonormal"));
         assert!((t.rotation(0, 1) * Vec3::X - Vec3::Y).length() < 1e-15, "row-major R maps x to y");
     }
 

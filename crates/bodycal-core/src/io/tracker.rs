@@ -381,9 +381,12 @@ pub fn parse_tracker(text: &str, origin: &str, map: &ColumnMap, opts: &ReadOptio
     let mut take = Take::new(labels, fps, positions, rotations, origin)?;
     take.mark_missing();
     if let Some(l) = first_bad {
-        take.warnings.push(format!(
+        take.warnings.push(crate::error::Warning::new(
+            crate::error::WarningKind::Reading,
+            format!(
             "{origin}: {bad_norm} sample(s) with a quaternion norm outside {}..{} treated as missing (first: line {l})",
             QUAT_NORM_RANGE.0, QUAT_NORM_RANGE.1
+        ),
         ));
     }
     Ok(take)

@@ -94,7 +94,7 @@ pub struct Solution {
     pub rms_gap_ls: Vec<Option<f64>>,
     /// Warnings of this take: its binding to the subject, step 1's when it
     /// ran here, or how the take fits the subject.
-    pub warnings: Vec<String>,
+    pub warnings: Vec<crate::error::Warning>,
     /// The relaxation of every frame (steps, energy).
     pub stats: Vec<crate::relax::FrameStats>,
     /// Gap (m) at every joint of the relaxed bones before the final joining,
@@ -173,7 +173,7 @@ pub fn solve_with_subject_owned(
 ) -> Result<Solution> {
     opts.relax.validate()?;
     let binding = Binding::for_template(&subject.template, &take)?;
-    let mut warnings: Vec<String> = binding.warning(&take).into_iter().collect();
+    let mut warnings: Vec<crate::error::Warning> = binding.warning(&take).into_iter().collect();
     let mut take = binding.apply(take);
     let fit = crate::calibrate::apply::fit_take(&subject, &calibration, &take, opts.calibrate.robust_c);
     warnings.extend(fit.warnings);
@@ -191,7 +191,7 @@ fn solve_prepared(
     calibration: CalibrationReport,
     outliers: Vec<(usize, usize)>,
     rms_gap_ls: Vec<Option<f64>>,
-    warnings: Vec<String>,
+    warnings: Vec<crate::error::Warning>,
     opts: &SolveOptions,
     progress: &dyn Progress,
 ) -> Result<Solution> {

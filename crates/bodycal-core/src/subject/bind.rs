@@ -5,7 +5,7 @@
 //! lists its sensors in another order, or carries sensors the subject does
 //! not know (ignored, with a warning), gives the same numbers.
 
-use crate::error::{did_you_mean, Error, Result};
+use crate::error::{did_you_mean, Error, Result, Warning, WarningKind};
 use crate::subject::template::Template;
 use crate::take::Take;
 
@@ -70,13 +70,15 @@ impl Binding {
     }
 
     /// The warning for the ignored sensors, if any.
-    pub fn warning(&self, take: &Take) -> Option<String> {
+    pub fn warning(&self, take: &Take) -> Option<Warning> {
         (!self.extra.is_empty()).then(|| {
-            format!(
+            let w = format!(
                 "{}: sensor(s) {} not in the subject's template: ignored",
                 take.origin,
                 self.extra.iter().map(|l| format!("{l:?}")).collect::<Vec<_>>().join(", ")
-            )
+            );
+            // (labels hold no commas: the list is unambiguous)
+            Warning::new(WarningKind::IgnoredSensor, w).sensor(self.extra.join(","))
         })
     }
 

@@ -42,7 +42,7 @@ pub struct CalibrationReport {
     pub joints: Vec<Option<JointReport>>,
     /// Samples `(frame, subject sensor)` ignored as outliers.
     pub outliers: Vec<(usize, usize)>,
-    pub warnings: Vec<String>,
+    pub warnings: Vec<crate::error::Warning>,
 }
 
 impl CalibrationReport {

@@ -11,6 +11,7 @@
 pub mod svg;
 
 use crate::analysis::figures::ReportFigures;
+use crate::error::{spell, Caller};
 use crate::export::report::svg::{esc, Figure, LinePlot, Series};
 use crate::maths::{Mat3, Pose, Vec3};
 use crate::solve::Solution;
@@ -121,7 +122,7 @@ fn summary(o: &mut String, sol: &Solution) {
     if !sol.warnings.is_empty() {
         o.push_str("<h2>Warnings</h2>\n<ul>\n");
         for w in &sol.warnings {
-            let _ = writeln!(o, "<li class=\"warn\">{}</li>", esc(w));
+            let _ = writeln!(o, "<li class=\"warn\">{}</li>", esc(&spell(&w.message, Caller::Cli)));
         }
         o.push_str("</ul>\n");
     }
