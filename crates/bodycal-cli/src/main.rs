@@ -393,12 +393,7 @@ fn simulate_cmd(a: args::SimulateArgs) -> Res<()> {
     let opts =
         SimulateOptions { parameters: None, noise: a.noise, seed: a.seed, bvh_scale: a.bvh_scale, shrug_deg: a.shrug };
     let (take, truth) = simulate::simulate(&motion, &opts)?;
-    let ext = a.out.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-    match ext.as_str() {
-        "csv" => bodycal_core::io::csv::write_csv(&take, &a.out)?,
-        "npz" => bodycal_core::io::npz::write_npz(&take, &a.out)?,
-        _ => return Err(anyhow!("--out {}: expected a .csv or .npz file name", a.out.display()).into()),
-    }
+    bodycal_core::io::write_take(&take, &a.out)?;
     truth.write(&a.truth)?;
     if !a.quiet {
         eprintln!(

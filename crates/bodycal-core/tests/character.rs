@@ -360,7 +360,9 @@ fn skinned_characters_with_unnamed_joints_map_by_hierarchy() {
 fn bad_character_files_are_clear_errors() {
     let sol = solution();
     let dir = tempfile::tempdir().unwrap();
-    let err = |o: CharacterOptions| character::render(sol, &o).expect_err("an error").to_string();
+    let err = |o: CharacterOptions| {
+        character::render(sol, &o).expect_err("an error").message_for(bodycal_core::error::Caller::Cli)
+    };
     // not a glTF
     let p = dir.path().join("not.glb");
     std::fs::write(&p, "hello").unwrap();
@@ -399,7 +401,9 @@ fn bad_character_files_are_clear_errors() {
     assert!(e.contains("map to no H-Anim segment") && e.contains("PoleTargetL"), "{e}");
     // the same error before anything is solved (front ends check first)
     let t = Template::default_template();
-    let e2 = character::check(&opts(Character::File(p.clone())), &t).unwrap_err().to_string();
+    let e2 = character::check(&opts(Character::File(p.clone())), &t)
+        .unwrap_err()
+        .message_for(bodycal_core::error::Caller::Cli);
     assert_eq!(e, e2);
     assert!(character::check(&opts(Character::Default), &t).is_ok());
     // ... which --map repairs

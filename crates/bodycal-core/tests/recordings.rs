@@ -77,7 +77,9 @@ fn vicon_walk_in_mm_with_analog_data() {
     assert_eq!(missing(&r.points), 9); // ezc3d: 9
     let mm = C3dOptions { units: Units::Mm, ..Default::default() };
     assert!(read_c3d(&path, &mm).is_ok());
-    let e = read_c3d(&path, &C3dOptions { units: Units::Cm, ..Default::default() }).unwrap_err().to_string();
+    let e = read_c3d(&path, &C3dOptions { units: Units::Cm, ..Default::default() })
+        .unwrap_err()
+        .message_for(bodycal_core::error::Caller::Cli);
     assert!(e.ends_with("walk_3.c3d: --units cm disagrees with the file's POINT:UNITS \"mm\""), "{e}");
 }
 
@@ -188,7 +190,9 @@ fn read_recording_dispatches_by_format() {
     );
     // a tracker CSV without a column map says how to read it
     let csv = data("tracker6dof/vr-trackers/000_tracker_data_record.csv");
-    let e = read_recording(&csv, &ReadOptions::default(), &t, None).unwrap_err().to_string();
+    let e = read_recording(&csv, &ReadOptions::default(), &t, None)
+        .unwrap_err()
+        .message_for(bodycal_core::error::Caller::Cli);
     assert!(e.contains("--column-map"), "{e}");
     let (take, info) = read_recording(&csv, &ReadOptions::default(), &t, Some(Path::new("vr-trackers"))).unwrap();
     assert_eq!(

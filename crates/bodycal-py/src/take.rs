@@ -267,14 +267,7 @@ impl PyTake {
     ///     A ``.csv`` or ``.npz`` file name.
     fn write(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
         let t = &self.inner;
-        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-        if ext != "csv" && ext != "npz" {
-            return Err(crate::errors::invalid(format!("{}: expected a .csv or .npz file name", path.display())));
-        }
-        crate::run(py, None, || match ext.as_str() {
-            "csv" => bodycal_core::io::csv::write_csv(t, &path),
-            _ => bodycal_core::io::npz::write_npz(t, &path),
-        })
+        crate::run(py, None, || bodycal_core::io::write_take(t, &path))
     }
 
     fn __len__(&self) -> usize {

@@ -507,3 +507,36 @@ mod tests;
 fn reading(message: String) -> Warning {
     Warning::new(WarningKind::Reading, message)
 }
+
+/// C3D marker recordings: the template's marker clusters become sensors
+/// ([`crate::io::cluster`]; docs/formats.md, "C3D").
+pub struct C3d;
+
+impl crate::io::Reader for C3d {
+    fn name(&self) -> &'static str {
+        "C3D"
+    }
+    fn extensions(&self) -> &'static [&'static str] {
+        &["c3d"]
+    }
+    fn claims(&self, ext: &str, _: &crate::io::Request) -> bool {
+        ext == "c3d"
+    }
+    fn read(&self, path: &Path, request: &crate::io::Request) -> Result<(crate::take::Take, crate::io::RecordingInfo)> {
+        use crate::io::cluster::{clusters_to_take, ClusterOptions};
+        if let Some(m) = request.column_map {
+            return Err(Error::take(
+                path.display().to_string(),
+                format!("⟨column_map⟩ {} is for tracker CSV exports; a C3D file takes its sensors from the template's marker clusters", m.display()),
+            ));
+        }
+        let rec = read_c3d(path, &C3dOptions::from(request.opts))?;
+        let ct = clusters_to_take(&rec, request.template, &ClusterOptions::default())?;
+        let info = crate::io::RecordingInfo {
+            markers: Some(rec),
+            clusters: ct.fits,
+            ..crate::io::RecordingInfo::plain(crate::io::Format::C3d)
+        };
+        Ok((ct.take, info))
+    }
+}

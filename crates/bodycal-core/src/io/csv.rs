@@ -614,6 +614,48 @@ fn parse_float(b: &[u8]) -> Option<f64> {
     v.is_finite().then_some(v)
 }
 
+/// bodycal's long CSV take (docs/formats.md, "Take, CSV").
+pub struct TakeCsv;
+
+impl crate::io::Reader for TakeCsv {
+    fn name(&self) -> &'static str {
+        "take CSV"
+    }
+    fn extensions(&self) -> &'static [&'static str] {
+        &["csv"]
+    }
+    fn claims(&self, ext: &str, request: &crate::io::Request) -> bool {
+        ext == "csv" && request.column_map.is_none()
+    }
+    fn read(&self, path: &Path, request: &crate::io::Request) -> Result<(Take, crate::io::RecordingInfo)> {
+        match read_csv(path, request.opts) {
+            Ok(t) => Ok((t, crate::io::RecordingInfo::plain(crate::io::Format::Take))),
+            Err(Error::InvalidTake { file, line, message }) if !looks_like_a_take(path) => Err(Error::InvalidTake {
+                file,
+                line,
+                message: format!(
+                    "{message} (not a bodycal take: a wide tracker export needs {} FILE or a preset: {})",
+                    crate::error::option("column_map"),
+                    crate::io::tracker::PRESETS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
+                ),
+            }),
+            Err(e) => Err(e),
+        }
+    }
+    fn write(&self, take: &Take, path: &Path) -> Option<Result<()>> {
+        Some(write_csv(take, path))
+    }
+}
+
+/// True when the first line is bodycal's take header.
+fn looks_like_a_take(path: &Path) -> bool {
+    use std::io::{BufRead, Read};
+    let Ok(f) = std::fs::File::open(path) else { return true };
+    let mut line = String::new();
+    let _ = std::io::BufReader::new(f.take(4096)).read_line(&mut line);
+    line.trim_start_matches('\u{feff}').replace(' ', "").starts_with("frame,time,sensor")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,8 +1,12 @@
-//! Reading any recording into a [`Take`]: bodycal's own takes (`.csv`,
-//! `.npz`, [`crate::io::read_take`]), C3D marker recordings (`.c3d`: the
-//! template's marker clusters become sensors, [`crate::io::cluster`]) and wide
-//! tracker exports through a column map ([`crate::io::tracker`]: a TOML file or a
-//! preset name such as `vr-trackers`).
+//! Reading any recording into a [`Take`]: one [`Reader`] per input format
+//! in one registry ([`readers`]), and the only dispatcher
+//! ([`read_recording`]) that the CLI, Python and the tests call: bodycal's
+//! own takes (`.csv`, `.npz`), C3D marker recordings (`.c3d`: the
+//! template's marker clusters become sensors, [`crate::io::cluster`]) and
+//! wide tracker exports through a column map ([`crate::io::tracker`]: a TOML
+//! file or a preset name such as `vr-trackers`). A new input format is one
+//! file here implementing [`Reader`], one line in [`readers`], and its
+//! section in docs/formats.md.
 
 pub mod arrays;
 pub mod bvh;
@@ -14,9 +18,8 @@ pub mod npz;
 pub mod tracker;
 
 use crate::error::{Error, Result};
-use crate::io::c3d::{read_c3d, C3dOptions, MarkerRecording};
-use crate::io::cluster::{clusters_to_take, ClusterFit, ClusterOptions};
-use crate::io::tracker::{read_tracker, ColumnMap};
+use crate::io::c3d::MarkerRecording;
+use crate::io::cluster::ClusterFit;
 use crate::subject::template::Template;
 use crate::take::{Take, Units};
 use std::path::Path;
@@ -37,16 +40,6 @@ impl ReadOptions {
             Some(f) => crate::options::check_range("fps", f, 1e-2, false, 1e5, " frames per second"),
             None => Ok(()),
         }
-    }
-}
-
-/// Reads a take, choosing the format by extension (`.csv`, `.npz`).
-pub fn read_take(path: &Path, opts: &ReadOptions) -> Result<Take> {
-    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default();
-    match ext.as_str() {
-        "csv" => crate::io::csv::read_csv(path, opts),
-        "npz" => crate::io::npz::read_npz(path, opts),
-        _ => Err(Error::take(path.display().to_string(), "unknown take format (expected a .csv or .npz file)")),
     }
 }
 
@@ -74,56 +67,90 @@ pub struct RecordingInfo {
     pub column_map: Option<String>,
 }
 
-/// Reads `path` as a take: `.c3d` through the template's marker clusters,
-/// any file with `column_map` (a TOML file, or a preset name when no such
-/// file exists) as a wide tracker CSV, anything else by
-/// [`crate::io::read_take`].
+/// What a reader is given besides the file.
+pub struct Request<'a> {
+    pub opts: &'a ReadOptions,
+    /// The skeleton whose marker clusters turn a C3D's markers into sensors.
+    pub template: &'a Template,
+    /// A column map (TOML file, or a preset name) of a wide tracker CSV.
+    pub column_map: Option<&'a Path>,
+}
+
+/// One input format.
+pub trait Reader: Sync {
+    /// The format's name, for messages.
+    fn name(&self) -> &'static str;
+    /// The file extensions it reads (lower case, no dot), for messages.
+    fn extensions(&self) -> &'static [&'static str];
+    /// True when this reader reads a file with (lower-case) extension `ext`
+    /// for `request`.
+    fn claims(&self, ext: &str, request: &Request) -> bool;
+    fn read(&self, path: &Path, request: &Request) -> Result<(Take, RecordingInfo)>;
+    /// Writes a take in this format, if the format is one bodycal writes.
+    fn write(&self, _take: &Take, _path: &Path) -> Option<Result<()>> {
+        None
+    }
+}
+
+/// Every input format, in the order they are asked to claim a file (a
+/// column map makes any file a tracker export).
+pub fn readers() -> &'static [&'static dyn Reader] {
+    &[&tracker::TrackerCsv, &c3d::C3d, &csv::TakeCsv, &npz::TakeNpz]
+}
+
+fn extension(path: &Path) -> String {
+    path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default()
+}
+
+/// Reads `path` as a take with the reader that claims it ([`readers`]).
 pub fn read_recording(
     path: &Path,
     opts: &ReadOptions,
     template: &Template,
     column_map: Option<&Path>,
 ) -> Result<(Take, RecordingInfo)> {
-    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default();
-    let info = |format| RecordingInfo { format, markers: None, clusters: Vec::new(), column_map: None };
-    if ext == "c3d" {
-        if let Some(m) = column_map {
-            return Err(Error::take(
+    let request = Request { opts, template, column_map };
+    let ext = extension(path);
+    match readers().iter().find(|r| r.claims(&ext, &request)) {
+        Some(r) => r.read(path, &request),
+        None => {
+            let known: Vec<String> = readers().iter().flat_map(|r| r.extensions()).map(|e| format!(".{e}")).collect();
+            Err(Error::take(
                 path.display().to_string(),
-                format!("⟨column_map⟩ {} is for tracker CSV exports; a C3D file takes its sensors from the template's marker clusters", m.display()),
-            ));
-        }
-        let rec = read_c3d(path, &C3dOptions::from(opts))?;
-        let ct = clusters_to_take(&rec, template, &ClusterOptions::default())?;
-        return Ok((ct.take, RecordingInfo { markers: Some(rec), clusters: ct.fits, ..info(Format::C3d) }));
-    }
-    if let Some(m) = column_map {
-        let map = ColumnMap::resolve(m)?;
-        let take = read_tracker(path, &map, opts)?;
-        return Ok((take, RecordingInfo { column_map: Some(map.origin.clone()), ..info(Format::Tracker) }));
-    }
-    match read_take(path, opts) {
-        Ok(t) => Ok((t, info(Format::Take))),
-        Err(Error::InvalidTake { file, line, message }) if ext == "csv" && !looks_like_a_take(path) => {
-            Err(Error::InvalidTake {
-                file,
-                line,
-                message: format!(
-                    "{message} (not a bodycal take: a wide tracker export needs {} FILE or a preset: {})",
-                    crate::error::option("column_map"),
-                    crate::io::tracker::PRESETS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
+                format!(
+                    "unknown take format (expected {}, or a tracker CSV with {})",
+                    known.join(", "),
+                    crate::error::option("column_map")
                 ),
-            })
+            ))
         }
-        Err(e) => Err(e),
     }
 }
 
-/// True when the first line is bodycal's take header.
-fn looks_like_a_take(path: &Path) -> bool {
-    use std::io::{BufRead, Read};
-    let Ok(f) = std::fs::File::open(path) else { return true };
-    let mut line = String::new();
-    let _ = std::io::BufReader::new(f.take(4096)).read_line(&mut line);
-    line.trim_start_matches('\u{feff}').replace(' ', "").starts_with("frame,time,sensor")
+/// Reads a take file (`.csv`, `.npz`, ...; a C3D through the default
+/// template's clusters), as [`read_recording`] without a template or column map.
+pub fn read_take(path: &Path, opts: &ReadOptions) -> Result<Take> {
+    Ok(read_recording(path, opts, &Template::default_template(), None)?.0)
+}
+
+/// Writes a take in the format its extension names (`.csv`, `.npz`).
+pub fn write_take(take: &Take, path: &Path) -> Result<()> {
+    let ext = extension(path);
+    let none = Request { opts: &ReadOptions::default(), template: &Template::default_template(), column_map: None };
+    for r in readers().iter().filter(|r| r.claims(&ext, &none)) {
+        if let Some(done) = r.write(take, path) {
+            return done;
+        }
+    }
+    Err(Error::InvalidInput(format!(
+        "{}: expected a .csv or .npz file name (the extension names the format)",
+        path.display()
+    )))
+}
+
+impl RecordingInfo {
+    /// What a plain take file adds: nothing.
+    pub fn plain(format: Format) -> RecordingInfo {
+        RecordingInfo { format, markers: None, clusters: Vec::new(), column_map: None }
+    }
 }

@@ -510,6 +510,27 @@ impl Lexer {
     }
 }
 
+/// bodycal's NPZ take (docs/formats.md, "Take, NPZ").
+pub struct TakeNpz;
+
+impl crate::io::Reader for TakeNpz {
+    fn name(&self) -> &'static str {
+        "take NPZ"
+    }
+    fn extensions(&self) -> &'static [&'static str] {
+        &["npz"]
+    }
+    fn claims(&self, ext: &str, request: &crate::io::Request) -> bool {
+        ext == "npz" && request.column_map.is_none()
+    }
+    fn read(&self, path: &Path, request: &crate::io::Request) -> Result<(Take, crate::io::RecordingInfo)> {
+        Ok((read_npz(path, request.opts)?, crate::io::RecordingInfo::plain(crate::io::Format::Take)))
+    }
+    fn write(&self, take: &Take, path: &Path) -> Option<Result<()>> {
+        Some(write_npz(take, path))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -423,6 +423,32 @@ fn length_scale(map: &ColumnMap, user: Units) -> Result<f64> {
     }
 }
 
+/// Wide tracker exports read through a column map (docs/formats.md,
+/// "Tracker CSV and column maps"): any file given with a column map.
+pub struct TrackerCsv;
+
+impl crate::io::Reader for TrackerCsv {
+    fn name(&self) -> &'static str {
+        "tracker CSV"
+    }
+    fn extensions(&self) -> &'static [&'static str] {
+        &[]
+    }
+    fn claims(&self, ext: &str, request: &crate::io::Request) -> bool {
+        request.column_map.is_some() && ext != "c3d"
+    }
+    fn read(&self, path: &Path, request: &crate::io::Request) -> Result<(Take, crate::io::RecordingInfo)> {
+        let m = request.column_map.expect("claimed with a column map");
+        let map = ColumnMap::resolve(m)?;
+        let take = read_tracker(path, &map, request.opts)?;
+        let info = crate::io::RecordingInfo {
+            column_map: Some(map.origin.clone()),
+            ..crate::io::RecordingInfo::plain(crate::io::Format::Tracker)
+        };
+        Ok((take, info))
+    }
+}
+
 #[cfg(test)]
 #[path = "tracker_tests.rs"]
 mod tests;
