@@ -21,4 +21,12 @@ pub mod solve;
 pub mod subject;
 pub mod take;
 
-pub use error::{Error, Result};
+// The facade: what a program needs to read a take, calibrate, solve and
+// write the outputs.
+pub use calibrate::{calibrate, CalibrateOptions, Calibration};
+pub use error::{Error, ErrorKind, Result, Warning, WarningKind};
+pub use export::{write_outputs, ExportOptions};
+pub use io::{read_recording, read_take, write_take, ReadOptions};
+pub use solve::{solve, solve_with_subject, Solution, SolveOptions};
+pub use subject::{template::Template, Subject};
+pub use take::Take;

@@ -19,10 +19,10 @@
 //!   longest distance between its two ends seen in the take, so the chain
 //!   can close in every frame.
 
-pub mod apply;
+pub(crate) mod apply;
 pub mod lstsq;
 pub mod robust;
-pub mod soft_tissue;
+pub(crate) mod soft_tissue;
 pub mod topology;
 
 use crate::error::{Error, Result, Warning, WarningKind};

@@ -8,8 +8,8 @@
 //! seed eq. (6), symmetric eigen-decompositions); it only ever sees data
 //! through the conversions below.
 
-pub mod geometry;
-pub mod rng;
+pub(crate) mod geometry;
+pub(crate) mod rng;
 pub mod stats;
 
 pub use glam::{DMat3 as Mat3, DQuat as Quat, DVec3 as Vec3};

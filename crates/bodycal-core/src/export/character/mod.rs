@@ -19,9 +19,9 @@
 //!   then sized and placed by seed section 4 ([`fit`]) and bound to the
 //!   skeleton.
 
-pub mod glb;
+pub(crate) mod glb;
 pub mod mesh;
-pub mod rig_map;
+pub(crate) mod rig_map;
 
 use crate::error::{Error, Result};
 use crate::export::bvh;

@@ -8,7 +8,7 @@
 //! lengths with their bootstrap spread and a body diagram, and the gaps over
 //! the take.
 
-pub mod svg;
+pub(crate) mod svg;
 
 use crate::analysis::figures::ReportFigures;
 use crate::error::{spell, Caller};
