@@ -214,9 +214,12 @@ pub struct SolveArgs {
     /// Frame of the report's skeleton panels (default: the frame with the largest gaps).
     #[arg(long, value_name = "N")]
     pub report_frame: Option<usize>,
-    /// More output formats beside the default ones, comma-separated: `positions-csv` (DIR/positions.csv, every joint centre per frame).
+    /// More output formats beside the default ones, comma-separated: `positions-csv` (DIR/positions.csv, every joint centre per frame), `trc` and `c3d` (DIR/markers.trc, DIR/markers.c3d: the joint centres as virtual markers), `osim` (DIR/model.osim and DIR/motion.mot: an OpenSim model and its motion), `usd` (DIR/character.usda: the character as UsdSkel).
     #[arg(long, value_name = "FORMAT,...", value_delimiter = ',', value_parser = export_format)]
     pub export: Vec<String>,
+    /// The virtual marker files (`--export trc,c3d`) also carry each sensor's origin as a marker (SENSOR_origin).
+    #[arg(long)]
+    pub markers_sensors: bool,
 }
 
 /// A name of an optional export format (the core's registry).

@@ -169,8 +169,17 @@ fn read_input(path: &std::path::Path, input: &args::InputArgs) -> Res<Take> {
 
 /// Reads a take; C3D markers become sensors through `template`'s clusters.
 fn read_with(path: &std::path::Path, read: &args::ReadArgs, template: &Template) -> Res<Take> {
+    Ok(read_recording_with(path, read, template)?.0)
+}
+
+/// [`read_with`] and how the recording became a take.
+fn read_recording_with(
+    path: &std::path::Path,
+    read: &args::ReadArgs,
+    template: &Template,
+) -> Res<(Take, bodycal_core::io::RecordingInfo)> {
     let opts = read_options(read)?;
-    Ok(bodycal_core::io::read_recording(path, &opts, template, read.column_map.as_deref())?.0)
+    Ok(bodycal_core::io::read_recording(path, &opts, template, read.column_map.as_deref())?)
 }
 
 /// With `--subject`, a `--template` is refused unless it is the subject's
@@ -247,6 +256,7 @@ fn solve(a: args::SolveArgs) -> Res<()> {
         },
         report: bodycal_core::export::report::ReportOptions { frame: a.report_frame },
         extra: a.export.clone(),
+        markers: bodycal_core::export::markers::MarkerOptions { sensors: a.markers_sensors, ..Default::default() },
     };
     export.check()?;
     if !(opts.relax.tolerance >= 0.0) || !(a.spring > 0.0) || !(a.anchor >= 0.0) {
@@ -281,7 +291,10 @@ fn solve(a: args::SolveArgs) -> Res<()> {
     } else {
         let path = a.take.as_ref().expect("clap requires TAKE without --demo");
         reporter.begin("reading", 1);
-        let take = read_with(path, &a.input.read, &template)?;
+        let (take, info) = read_recording_with(path, &a.input.read, &template)?;
+        // the virtual marker files keep the input's units (and a C3D's markers)
+        export.markers.units = info.units;
+        export.markers.input = info.markers.map(std::sync::Arc::new);
         reporter.advance(1);
         reporter.end();
         (take, None)

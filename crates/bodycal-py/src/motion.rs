@@ -269,7 +269,12 @@ impl PyMotion {
 ///     the frame with the largest gaps.
 /// export : list of str, optional
 ///     ``--export``: more output formats for :meth:`Motion.write_outputs`
-///     beside the default ones, e.g. ``["positions-csv"]``.
+///     beside the default ones: ``"positions-csv"``, ``"trc"``, ``"c3d"``,
+///     ``"osim"``, ``"usd"``.
+/// markers_sensors : bool, default False
+///     ``--markers-sensors``: the virtual marker files (``markers.trc``,
+///     ``markers.c3d``, :meth:`Motion.write_trc`, :meth:`Motion.write_c3d`)
+///     also carry each sensor's origin as a marker (``SENSOR_origin``).
 ///
 /// Returns
 /// -------
@@ -303,7 +308,7 @@ impl PyMotion {
     take, template=None, calibration=None, *, subject=None, up="+y", threads=None, stride=1, min_rotation=0.0,
     tpose_frame=None, no_soft_tissue=false, joint_fit="lengths", steps=1000, tolerance=0.01, cold_start=false, solver="newton", spring=2.5, anchor=0.6,
     bvh_units="m",
-    character="default", map=None, report_frame=None, export=None
+    character="default", map=None, report_frame=None, export=None, markers_sensors=false
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve(
@@ -330,6 +335,7 @@ pub fn solve(
     map: Option<PathBuf>,
     report_frame: Option<i64>,
     export: Option<Vec<String>>,
+    markers_sensors: bool,
 ) -> PyResult<PyMotion> {
     let step1 = Step1 {
         up: up.to_string(),
@@ -352,6 +358,11 @@ pub fn solve(
         character: options::character(character, map, &step1)?,
         report: ReportOptions { frame: report_frame.map(|f| options::count("report_frame", f, 0)).transpose()? },
         extra: export.unwrap_or_default(),
+        markers: bodycal_core::export::markers::MarkerOptions {
+            sensors: markers_sensors,
+            units: take.units,
+            input: take.markers.clone(),
+        },
     };
     export.check().map_err(crate::errors::to_py)?;
     let threads = options::threads(threads)?;

@@ -3,11 +3,13 @@
 use crate::arrays::{self, cached, expect_shape, Cached};
 use crate::errors::{invalid_take, warn};
 use crate::options;
+use bodycal_core::io::c3d::MarkerRecording;
 use bodycal_core::io::ReadOptions;
 use bodycal_core::maths::{Mat3, Vec3};
-use bodycal_core::take::{mat_to_wxyz, Take};
+use bodycal_core::take::{mat_to_wxyz, Take, Units};
 use pyo3::prelude::*;
 use std::path::PathBuf;
+use std::sync::Arc;
 
 /// A take: the 6-DOF pose of every sensor in every frame.
 ///
@@ -65,6 +67,11 @@ use std::path::PathBuf;
 #[pyclass(frozen, module = "bodycal", name = "Take")]
 pub struct PyTake {
     pub inner: Take,
+    /// The length units of the positions it was made from (the virtual
+    /// marker files are written in them).
+    pub units: Units,
+    /// A C3D recording's markers (kept in `markers.c3d`).
+    pub markers: Option<Arc<MarkerRecording>>,
     positions: Cached,
     rotations: Cached,
     quaternions: Cached,
@@ -73,8 +80,14 @@ pub struct PyTake {
 
 impl PyTake {
     pub fn wrap(inner: Take) -> Self {
+        PyTake::with_source(inner, Units::M, None)
+    }
+
+    pub fn with_source(inner: Take, units: Units, markers: Option<Arc<MarkerRecording>>) -> Self {
         PyTake {
             inner,
+            units,
+            markers,
             positions: Cached::new(),
             rotations: Cached::new(),
             quaternions: Cached::new(),
@@ -122,7 +135,8 @@ impl PyTake {
         fps: f64,
         units: &str,
     ) -> PyResult<PyTake> {
-        let scale = options::units(units)?.scale();
+        let units = options::units(units)?;
+        let scale = units.scale();
         if !(fps.is_finite() && fps > 0.0) {
             return Err(invalid_take(format!("fps: expected a positive number of frames per second, got {fps}")));
         }
@@ -161,7 +175,7 @@ impl PyTake {
             }
         };
         warn_take(py, &take)?;
-        Ok(PyTake::wrap(take))
+        Ok(PyTake::with_source(take, units, None))
     }
 
     #[getter]
@@ -254,7 +268,8 @@ impl PyTake {
                 self.inner.frames
             )));
         }
-        Ok(PyTake::wrap(t))
+        let markers = self.markers.as_ref().map(|m| Arc::new(m.slice(start, stop)));
+        Ok(PyTake::with_source(t, self.units, markers))
     }
 
     /// Writes the take as CSV or NPZ (by the file's extension; formats.md),
@@ -337,9 +352,8 @@ pub fn read_take(
 ) -> PyResult<PyTake> {
     let opts = ReadOptions { units: options::units(units)?, fps: options::fps(fps)? };
     let template = crate::template::resolve(template)?;
-    let take = crate::run(py, None, || {
-        bodycal_core::io::read_recording(&path, &opts, &template, column_map.as_deref()).map(|(t, _)| t)
-    })?;
+    let (take, info) =
+        crate::run(py, None, || bodycal_core::io::read_recording(&path, &opts, &template, column_map.as_deref()))?;
     warn_take(py, &take)?;
-    Ok(PyTake::wrap(take))
+    Ok(PyTake::with_source(take, info.units, info.markers.map(Arc::new)))
 }

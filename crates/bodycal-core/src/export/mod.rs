@@ -13,10 +13,13 @@
 
 pub mod arrays;
 pub mod bvh;
+pub mod c3d;
 pub mod calibration_json;
 pub mod character;
+pub mod markers;
 pub mod positions_csv;
 pub mod report;
+pub mod trc;
 
 use crate::analysis::figures::ReportFigures;
 use crate::error::{Error, Result};
@@ -34,6 +37,8 @@ pub struct ExportOptions {
     pub report: report::ReportOptions,
     /// Formats written beyond the default ones, by [`Exporter::name`].
     pub extra: Vec<String>,
+    /// The virtual markers of `markers.trc` and `markers.c3d`.
+    pub markers: markers::MarkerOptions,
 }
 
 /// What an exporter needs computed before it writes.
@@ -66,7 +71,15 @@ pub trait Exporter: Sync {
 
 /// Every output format, in the order their files are listed.
 pub fn registry() -> &'static [&'static dyn Exporter] {
-    &[&bvh::Bvh, &calibration_json::CalibrationJson, &character::Glb, &report::Html, &positions_csv::PositionsCsv]
+    &[
+        &bvh::Bvh,
+        &calibration_json::CalibrationJson,
+        &character::Glb,
+        &report::Html,
+        &positions_csv::PositionsCsv,
+        &trc::Trc,
+        &c3d::C3d,
+    ]
 }
 
 /// The exporter called `name`.

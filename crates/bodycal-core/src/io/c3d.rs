@@ -43,11 +43,17 @@ use std::path::Path;
 pub struct MarkerRecording {
     /// Point labels, in the file's order.
     pub labels: Vec<String>,
+    /// `POINT:DESCRIPTIONS` (continued by `DESCRIPTIONS2`, ...), one per
+    /// label; empty where the file has none.
+    pub descriptions: Vec<String>,
     /// Frames per second (`POINT:RATE`).
     pub rate: f64,
     pub frames: usize,
     /// Metres per file unit (`POINT:UNITS`).
     pub units_scale_to_m: f64,
+    /// `|POINT:SCALE|`: the file units of one step of the residual byte (and
+    /// of an integer coordinate).
+    pub point_scale: f64,
     /// `frame * markers + marker`, metres; NaN when missing.
     pub points: Vec<Vec3>,
     /// Residuals in metres, same indexing; -1 when missing.
@@ -66,6 +72,33 @@ impl MarkerRecording {
     #[inline]
     pub fn point(&self, frame: usize, marker: usize) -> Vec3 {
         self.points[frame * self.labels.len() + marker]
+    }
+    /// The file's length units (`POINT:UNITS`), when they are one of
+    /// [`Units`] (else metres).
+    pub fn units(&self) -> Units {
+        [Units::Mm, Units::Cm, Units::M, Units::In]
+            .into_iter()
+            .find(|u| (u.scale() - self.units_scale_to_m).abs() <= 1e-12 * u.scale())
+            .unwrap_or(Units::M)
+    }
+    /// Frames `start..stop` (clamped to the recording).
+    pub fn slice(&self, start: usize, stop: usize) -> MarkerRecording {
+        let stop = stop.min(self.frames);
+        let start = start.min(stop);
+        let n = self.n_markers();
+        MarkerRecording {
+            labels: self.labels.clone(),
+            descriptions: self.descriptions.clone(),
+            rate: self.rate,
+            frames: stop - start,
+            units_scale_to_m: self.units_scale_to_m,
+            point_scale: self.point_scale,
+            points: self.points[start * n..stop * n].to_vec(),
+            residuals: self.residuals[start * n..stop * n].to_vec(),
+            first_frame: self.first_frame + start,
+            origin: self.origin.clone(),
+            warnings: self.warnings.clone(),
+        }
     }
     /// The index of a marker: its exact label, else the one label whose part
     /// after the last `:` is `name` (so `LASI` finds `Subject:LASI`).
@@ -314,6 +347,7 @@ pub fn parse_c3d(bytes: &[u8], origin: &str, opts: &C3dOptions) -> Result<Marker
     let units_scale_to_m =
         resolve_units(param("POINT", "UNITS").map(|p| p.strings()), opts.units, origin, &mut warnings)?;
     let labels = read_labels(&params, n_points, origin, opts.prefix, &mut warnings)?;
+    let descriptions = read_continued(&params, "DESCRIPTIONS", n_points);
 
     // frame count
     let (first, last) = (hw(4) as usize, hw(5) as usize);
@@ -412,9 +446,11 @@ pub fn parse_c3d(bytes: &[u8], origin: &str, opts: &C3dOptions) -> Result<Marker
     }
     Ok(MarkerRecording {
         labels,
+        descriptions,
         rate,
         frames,
         units_scale_to_m,
+        point_scale: abs_scale,
         points,
         residuals,
         first_frame: first,
@@ -448,6 +484,25 @@ fn resolve_units(file: Option<Vec<String>>, user: Units, origin: &str, warnings:
     }
 }
 
+/// The `n` strings of `POINT:NAME`, continued by `NAME2`, `NAME3`, ...
+/// (255 at most per parameter); empty strings where the file has fewer.
+fn read_continued(params: &Params, base: &str, n: usize) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for k in 1.. {
+        let name = if k == 1 { base.to_string() } else { format!("{base}{k}") };
+        match params.get(&("POINT".to_string(), name)) {
+            Some(p) => out.extend(p.strings()),
+            None => break,
+        }
+        if out.len() >= n {
+            break;
+        }
+    }
+    out.truncate(n);
+    out.resize(n, String::new());
+    out
+}
+
 fn read_labels(
     params: &Params,
     n: usize,
@@ -455,22 +510,8 @@ fn read_labels(
     prefix: Prefix,
     warnings: &mut Vec<String>,
 ) -> Result<Vec<String>> {
-    let mut labels: Vec<String> = Vec::new();
-    for k in 1.. {
-        let name = if k == 1 { "LABELS".to_string() } else { format!("LABELS{k}") };
-        match params.get(&("POINT".to_string(), name)) {
-            Some(p) => labels.extend(p.strings()),
-            None => break,
-        }
-        if labels.len() >= n {
-            break;
-        }
-    }
-    labels.truncate(n);
+    let mut labels = read_continued(params, "LABELS", n);
     let mut unnamed = 0;
-    while labels.len() < n {
-        labels.push(String::new());
-    }
     for (i, l) in labels.iter_mut().enumerate() {
         if l.is_empty() {
             *l = format!("point{}", i + 1);

@@ -342,9 +342,11 @@ mod tests {
         let frames = points.len() / n;
         MarkerRecording {
             labels: (0..n).map(|i| format!("M{i}")).collect(),
+            descriptions: vec![String::new(); n],
             rate: 100.0,
             frames,
             units_scale_to_m: 1.0,
+            point_scale: 0.001,
             residuals: vec![0.0; points.len()],
             points,
             first_frame: 1,

@@ -6,6 +6,7 @@
 
 pub mod bvh;
 pub mod c3d;
+pub mod c3d_write;
 pub mod cluster;
 pub mod csv;
 pub mod fs;
@@ -31,10 +32,16 @@ pub struct ReadOptions {
 
 /// Reads a take, choosing the format by extension (`.csv`, `.npz`).
 pub fn read_take(path: &Path, opts: &ReadOptions) -> Result<Take> {
+    read_take_with_units(path, opts).map(|(t, _)| t)
+}
+
+/// [`read_take`] and the units of the file's positions (an NPZ's own
+/// `units`, else `opts.units`).
+fn read_take_with_units(path: &Path, opts: &ReadOptions) -> Result<(Take, Units)> {
     let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default();
     match ext.as_str() {
-        "csv" => crate::io::csv::read_csv(path, opts),
-        "npz" => crate::io::npz::read_npz(path, opts),
+        "csv" => crate::io::csv::read_csv(path, opts).map(|t| (t, opts.units)),
+        "npz" => crate::io::npz::read_npz_with_units(path, opts),
         _ => Err(Error::take(path.display().to_string(), "unknown take format (expected a .csv or .npz file)")),
     }
 }
@@ -54,6 +61,9 @@ pub enum Format {
 #[derive(Clone, Debug)]
 pub struct RecordingInfo {
     pub format: Format,
+    /// The length units of the file's positions (the take itself is in
+    /// metres): what the virtual marker files are written in.
+    pub units: Units,
     /// C3D: every marker as read (metres), including the anatomical
     /// landmarks that belong to no cluster.
     pub markers: Option<MarkerRecording>,
@@ -74,7 +84,8 @@ pub fn read_recording(
     column_map: Option<&Path>,
 ) -> Result<(Take, RecordingInfo)> {
     let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).unwrap_or_default();
-    let info = |format| RecordingInfo { format, markers: None, clusters: Vec::new(), column_map: None };
+    let info =
+        |format| RecordingInfo { format, units: opts.units, markers: None, clusters: Vec::new(), column_map: None };
     if ext == "c3d" {
         if let Some(m) = column_map {
             return Err(Error::take(
@@ -84,15 +95,17 @@ pub fn read_recording(
         }
         let rec = read_c3d(path, &C3dOptions::from(opts))?;
         let ct = clusters_to_take(&rec, template, &ClusterOptions::default())?;
-        return Ok((ct.take, RecordingInfo { markers: Some(rec), clusters: ct.fits, ..info(Format::C3d) }));
+        let units = rec.units();
+        return Ok((ct.take, RecordingInfo { units, markers: Some(rec), clusters: ct.fits, ..info(Format::C3d) }));
     }
     if let Some(m) = column_map {
         let map = ColumnMap::resolve(m)?;
         let take = read_tracker(path, &map, opts)?;
-        return Ok((take, RecordingInfo { column_map: Some(map.origin.clone()), ..info(Format::Tracker) }));
+        let units = crate::io::tracker::positions_units(&map, opts.units);
+        return Ok((take, RecordingInfo { units, column_map: Some(map.origin.clone()), ..info(Format::Tracker) }));
     }
-    match read_take(path, opts) {
-        Ok(t) => Ok((t, info(Format::Take))),
+    match read_take_with_units(path, opts) {
+        Ok((t, units)) => Ok((t, RecordingInfo { units, ..info(Format::Take) })),
         Err(Error::InvalidTake { place, message }) if ext == "csv" && !looks_like_a_take(path) => {
             Err(Error::InvalidTake {
                 place,

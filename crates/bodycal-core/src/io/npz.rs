@@ -26,11 +26,16 @@ const ORTHONORMAL_TOL: f64 = 0.1;
 /// the file has none; both given and different is an error); `opts.fps`
 /// overrides the file's `fps`.
 pub fn read_npz(path: &Path, opts: &ReadOptions) -> Result<Take> {
+    read_npz_with_units(path, opts).map(|(t, _)| t)
+}
+
+/// [`read_npz`] and the units the file's positions were in.
+pub fn read_npz_with_units(path: &Path, opts: &ReadOptions) -> Result<(Take, Units)> {
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     read_archive(std::io::BufReader::new(file), &path.display().to_string(), opts)
 }
 
-fn read_archive<R: Read + Seek>(reader: R, origin: &str, opts: &ReadOptions) -> Result<Take> {
+fn read_archive<R: Read + Seek>(reader: R, origin: &str, opts: &ReadOptions) -> Result<(Take, Units)> {
     let bad = |m: String| Error::take(origin, m);
     let mut zip = zip::ZipArchive::new(reader).map_err(|e| bad(format!("not a zip archive ({e})")))?;
     let held = zip.file_names().map(str::to_string).collect::<Vec<_>>().join(", ");
@@ -101,7 +106,7 @@ fn read_archive<R: Read + Seek>(reader: R, origin: &str, opts: &ReadOptions) -> 
             want(&q, "quaternions", &[4])?;
             let q = q.nums("quaternions").map_err(bad)?;
             let q: Vec<[f64; 4]> = q.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect();
-            Take::from_quaternions(sensors, fps, positions, &q, origin)
+            Take::from_quaternions(sensors, fps, positions, &q, origin).map(|t| (t, units))
         }
         (Some(r), None) => {
             want(&r, "rotations", &[3, 3])?;
@@ -129,7 +134,7 @@ fn read_archive<R: Read + Seek>(reader: R, origin: &str, opts: &ReadOptions) -> 
                     take.sensors.get(i % n_sensors.max(1)).map_or("?", |s| s.as_str())
                 ));
             }
-            Ok(take)
+            Ok((take, units))
         }
     }
 }
@@ -571,7 +576,7 @@ mod tests {
         write_archive(Cursor::new(Vec::new()), entries).unwrap().into_inner()
     }
     fn read(bytes: Vec<u8>, opts: &ReadOptions) -> Result<Take> {
-        read_archive(Cursor::new(bytes), "take.npz", opts)
+        read_archive(Cursor::new(bytes), "take.npz", opts).map(|(t, _)| t)
     }
     fn err(bytes: Vec<u8>, opts: &ReadOptions) -> String {
         read(bytes, opts).unwrap_err().to_string()

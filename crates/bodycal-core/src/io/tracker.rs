@@ -398,6 +398,20 @@ fn axis(c: char) -> Option<Vec3> {
     }
 }
 
+/// The units of a tracker export's positions: the map's `units`, its
+/// `scale` when that is one of [`Units`] (metres for any other scale, the
+/// positions being read into metres), else the user's `--units`.
+pub fn positions_units(map: &ColumnMap, user: Units) -> Units {
+    match (map.units.as_deref().and_then(Units::parse), map.scale) {
+        (Some(u), _) => u,
+        (None, Some(s)) => [Units::Mm, Units::Cm, Units::M, Units::In]
+            .into_iter()
+            .find(|u| (u.scale() - s).abs() <= 1e-12 * s)
+            .unwrap_or(Units::M),
+        (None, None) => user,
+    }
+}
+
 /// Metres per file unit from the map's `units`/`scale` and the user's `--units`.
 fn length_scale(map: &ColumnMap, user: Units) -> Result<f64> {
     let declared = match (&map.units, map.scale) {
