@@ -95,8 +95,9 @@ pub fn euler_zxy_near(q: Quat, prev: Option<[f64; 3]>) -> [f64; 3] {
     near_of(euler_zxy(q), prev)
 }
 
-/// The triple equivalent to `a` ([`euler_zxy`]) closest to `prev`.
-fn near_of(a: [f64; 3], prev: Option<[f64; 3]>) -> [f64; 3] {
+/// The triple equivalent to `a` ([`euler_zxy`], or any other sequence of
+/// three distinct axes) closest to `prev`.
+pub(crate) fn near_of(a: [f64; 3], prev: Option<[f64; 3]>) -> [f64; 3] {
     let Some(p) = prev else { return a };
     let pi = std::f64::consts::PI;
     // the usual case: every angle within 0.5 rad of the previous frame's.

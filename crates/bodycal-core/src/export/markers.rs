@@ -89,6 +89,18 @@ fn unique(label: String, taken: &[String]) -> String {
     }
 }
 
+/// The virtual markers' labels: each segment's joint (in template order),
+/// then with [`MarkerOptions::sensors`] each sensor's `SENSOR_origin` (in
+/// the subject's sensor order).
+pub fn marker_labels(cal: &Subject, opts: &MarkerOptions) -> Vec<String> {
+    let taken: &[String] = opts.input.as_ref().map_or(&[], |r| &r.labels);
+    let mut labels: Vec<String> = cal.template.segments.iter().map(|s| unique(s.joint.clone(), taken)).collect();
+    if opts.sensors {
+        labels.extend(cal.sensors().iter().map(|name| unique(format!("{name}_origin"), taken)));
+    }
+    labels
+}
+
 /// The virtual markers of `sol` with `opts`.
 pub fn virtual_markers(sol: &Solution, opts: &MarkerOptions) -> VirtualMarkers {
     let cal = &sol.subject;
@@ -97,16 +109,14 @@ pub fn virtual_markers(sol: &Solution, opts: &MarkerOptions) -> VirtualMarkers {
     let ns = cal.segments.len();
     let n_sensors = take.n_sensors();
     let frames = sol.frames;
-    let taken: &[String] = opts.input.as_ref().map_or(&[], |r| &r.labels);
     // the samples the solve filled (missing, or outliers), frame * sensors + sensor
     let mut filled = vec![false; frames * n_sensors];
     for &(f, i) in &sol.report.filled {
         filled[f * n_sensors + i] = true;
     }
-    let mut labels = Vec::new();
+    let labels = marker_labels(cal, opts);
     let mut descriptions = Vec::new();
     for (s, seg) in t.segments.iter().enumerate() {
-        labels.push(unique(seg.joint.clone(), taken));
         descriptions.push(match (&cal.joints[s], seg.parent) {
             (Some(j), Some(p)) => format!(
                 "bodycal joint centre {} ({} joint of {} and {})",
@@ -122,7 +132,6 @@ pub fn virtual_markers(sol: &Solution, opts: &MarkerOptions) -> VirtualMarkers {
     let sensors: Vec<(usize, &str)> =
         if opts.sensors { cal.sensors().into_iter().enumerate().collect() } else { Vec::new() };
     for &(_, name) in &sensors {
-        labels.push(unique(format!("{name}_origin"), taken));
         descriptions.push(format!("bodycal sensor origin {name}, as recorded"));
     }
     let k = 1.0 / opts.units.scale();
@@ -163,7 +172,7 @@ fn recorded_position(sol: &Solution, f: usize, i: usize) -> Vec3 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::analysis::simulate::{self, NoiseLevel, SimulateOptions};
     use crate::solve::{self, NoProgress, SolveOptions};

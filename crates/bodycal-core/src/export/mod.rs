@@ -17,6 +17,7 @@ pub mod c3d;
 pub mod calibration_json;
 pub mod character;
 pub mod markers;
+pub mod opensim;
 pub mod positions_csv;
 pub mod report;
 pub mod trc;
@@ -79,6 +80,7 @@ pub fn registry() -> &'static [&'static dyn Exporter] {
         &positions_csv::PositionsCsv,
         &trc::Trc,
         &c3d::C3d,
+        &opensim::Osim,
     ]
 }
 
