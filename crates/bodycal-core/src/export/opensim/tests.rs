@@ -65,12 +65,29 @@ fn model_and_motion_of_a_take() {
         let g = global_rotations(&sol.subject, fr)[0];
         assert!(from_euler_xyz([v[0], v[1], v[2]]).dot(g).abs() > 1.0 - 1e-12);
     }
-    // continuous: no jump of more than 0.5 rad between frames
-    for f in 1..m.frames() {
-        for k in 0..n {
-            assert!((m.values[f * n + k] - m.values[(f - 1) * n + k]).abs() < 0.5, "{} at {f}", m.names[k]);
+    // continuous: no jump of more than 0.5 rad between frames, but where
+    // Euler angles must (the middle angle within 10 degrees of ±90) or the
+    // joint itself turned fast (more than 0.1 rad in a frame)
+    let local = crate::export::arrays::local_rotations(&sol);
+    let dfs = crate::export::bvh::dfs_order(&sol.subject);
+    let mut k = 0;
+    for j in &joints {
+        let s = j.segment;
+        let ns = sol.segments();
+        for c in 0..j.coordinates.len() {
+            for f in 1..m.frames() {
+                let jump = (m.values[f * n + k + c] - m.values[(f - 1) * n + k + c]).abs();
+                if jump < 0.5 {
+                    continue;
+                }
+                let turn = crate::maths::angle(local[(f - 1) * ns + s].conjugate() * local[f * ns + s]);
+                let locked = |f: usize| matches!(j.kind, Kind::Ball | Kind::Free) && m.values[f * n + k + 1].cos().abs() < 0.18;
+                assert!(turn > 0.1 || locked(f) || locked(f - 1), "{} at {f}: {jump}", j.coordinates[c]);
+            }
         }
+        k += j.coordinates.len();
     }
+    assert_eq!(dfs.len(), joints.len());
     let mut mot = Vec::new();
     write_mot(&m, &mut mot).unwrap();
     let text = String::from_utf8(mot).unwrap();
