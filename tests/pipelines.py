@@ -16,7 +16,7 @@ BIN = os.environ.get("BODYCAL_RS", str(ROOT / "target/release/bodycal-rs"))
 CLIP = ROOT / "data/cmu/131_01.bvh"
 C3D = ROOT / "data/c3d/kineticstoolkit/kinematics_racing_full.c3d"
 RACING = ROOT / "data/templates/racing_arm.toml"
-FORMATS = "trc,c3d,osim"
+FORMATS = "trc,c3d,osim,usd"
 
 
 def cli(*args) -> subprocess.CompletedProcess:

@@ -21,6 +21,7 @@ pub mod opensim;
 pub mod positions_csv;
 pub mod report;
 pub mod trc;
+pub mod usd;
 
 use crate::analysis::figures::ReportFigures;
 use crate::error::{Error, Result};
@@ -81,6 +82,7 @@ pub fn registry() -> &'static [&'static dyn Exporter] {
         &trc::Trc,
         &c3d::C3d,
         &opensim::Osim,
+        &usd::Usd,
     ]
 }
 
@@ -123,6 +125,8 @@ impl ExportOptions {
 pub struct FittedCharacter {
     pub glb: Vec<u8>,
     pub report: character::CharacterReport,
+    /// Its pieces, for the other formats of the same character.
+    pub mesh: character::Mesh,
 }
 
 /// What the exporters of one solve share.
@@ -141,9 +145,9 @@ impl<'a> Context<'a> {
                 if !needs.character {
                     return Ok(None);
                 }
-                Ok(character::render(sol, &options.character)?.map(|(glb, mut report)| {
+                Ok(character::render_with_mesh(sol, &options.character)?.map(|(glb, mut report, mesh)| {
                     report.bytes = glb.len();
-                    FittedCharacter { glb, report }
+                    FittedCharacter { glb, report, mesh }
                 }))
             },
             || needs.figures.then(|| crate::analysis::figures::report_figures(sol, options.report.frame)),

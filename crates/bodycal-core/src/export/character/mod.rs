@@ -191,6 +191,23 @@ pub fn write_with_report(sol: &Solution, opts: &CharacterOptions, path: &Path) -
 
 /// The GLB bytes of the character and its report; `None` for [`Character::None`].
 pub fn render(sol: &Solution, opts: &CharacterOptions) -> Result<Option<(Vec<u8>, CharacterReport)>> {
+    Ok(render_with_mesh(sol, opts)?.map(|(glb, report, _)| (glb, report)))
+}
+
+/// The character's pieces as written into the GLB (for other formats of
+/// the same character, such as USD).
+#[derive(Clone, Debug)]
+pub struct Mesh {
+    /// Sized and placed, in the rest space of [`RestSkeleton`] lifted by
+    /// `lift` (the root at `(0, lift, 0)`, the lowest vertex on `y = 0`);
+    /// influences by segment.
+    pub parts: Vec<Part>,
+    pub materials: Vec<Material>,
+    pub lift: f64,
+}
+
+/// [`render`] and the [`Mesh`] it wrote.
+pub fn render_with_mesh(sol: &Solution, opts: &CharacterOptions) -> Result<Option<(Vec<u8>, CharacterReport, Mesh)>> {
     let cal = &sol.subject;
     let rest = RestSkeleton::new(cal);
     let (source, label) = match &opts.character {
@@ -227,7 +244,7 @@ pub fn render(sol: &Solution, opts: &CharacterOptions) -> Result<Option<(Vec<u8>
         frames: motion.times.len(),
         bytes: bytes.len(),
     };
-    Ok(Some((bytes, report)))
+    Ok(Some((bytes, report, Mesh { parts, materials: source.materials.clone(), lift })))
 }
 
 /// Checks a user's character before anything is solved or written: reads

@@ -81,7 +81,8 @@ fn model_and_motion_of_a_take() {
                     continue;
                 }
                 let turn = crate::maths::angle(local[(f - 1) * ns + s].conjugate() * local[f * ns + s]);
-                let locked = |f: usize| matches!(j.kind, Kind::Ball | Kind::Free) && m.values[f * n + k + 1].cos().abs() < 0.18;
+                let locked =
+                    |f: usize| matches!(j.kind, Kind::Ball | Kind::Free) && m.values[f * n + k + 1].cos().abs() < 0.18;
                 assert!(turn > 0.1 || locked(f) || locked(f - 1), "{} at {f}: {jump}", j.coordinates[c]);
             }
         }
