@@ -166,6 +166,67 @@ impl PyMotion {
         crate::run(py, None, || bodycal_core::export::bvh::write(&sol.subject, &sol.joined, sol.fps, units, &path))
     }
 
+    /// Writes the joint centres as virtual markers in OpenSim's TRC format
+    /// (``--export trc``, formats.md "markers.trc and markers.c3d"),
+    /// atomically: one marker per joint (H-Anim names) and, with
+    /// ``markers_sensors=True`` given to :func:`bodycal.solve`, one per
+    /// sensor's origin; in the take's units and axes, at its rate; a missing
+    /// marker is three empty fields.
+    ///
+    /// Parameters
+    /// ----------
+    /// path : str or os.PathLike
+    fn write_trc(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let (sol, export) = (&self.sol, &self.export);
+        crate::run(py, None, || bodycal_core::export::trc::write(sol, export, &path))
+    }
+
+    /// Writes the virtual markers of :meth:`write_trc` as a C3D file
+    /// (``--export c3d``), atomically: after a C3D input's own markers
+    /// (unchanged) when the take was read from one, each with a
+    /// ``POINT:DESCRIPTIONS`` entry; a missing marker has the format's
+    /// invalid residual.
+    ///
+    /// Parameters
+    /// ----------
+    /// path : str or os.PathLike
+    fn write_c3d(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let (sol, export) = (&self.sol, &self.export);
+        crate::run(py, None, || bodycal_core::export::c3d::write(sol, export, &path))
+    }
+
+    /// Writes the calibrated skeleton as an OpenSim model (``--export
+    /// osim``, formats.md "model.osim and motion.mot") and its coordinates per
+    /// frame as an OpenSim motion (degrees) beside it, atomically.
+    ///
+    /// Parameters
+    /// ----------
+    /// path : str or os.PathLike
+    ///     The model (``.osim``).
+    /// motion : str or os.PathLike, optional
+    ///     The motion; default: ``path`` with the suffix ``.mot``.
+    #[pyo3(signature = (path, motion=None))]
+    fn write_osim(&self, py: Python<'_>, path: PathBuf, motion: Option<PathBuf>) -> PyResult<()> {
+        let (sol, export) = (&self.sol, &self.export);
+        let motion = motion.unwrap_or_else(|| path.with_extension("mot"));
+        crate::run(py, None, || bodycal_core::export::opensim::write(sol, export, &path, &motion))
+    }
+
+    /// Writes the character and its motion as USD (``--export usd``,
+    /// formats.md "character.usda"): a ``SkelRoot`` with the skeleton, its
+    /// animation at the take's rate and the character's skinned meshes (the
+    /// ``character`` given to :func:`bodycal.solve`), Y-up, metres; a text
+    /// layer, atomically.
+    ///
+    /// Parameters
+    /// ----------
+    /// path : str or os.PathLike
+    ///     The layer (``.usda``).
+    fn write_usd(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let (sol, export) = (&self.sol, &self.export);
+        crate::run(py, None, || bodycal_core::export::usd::write(sol, export, &path))
+    }
+
     /// Writes every output of ``bodycal-rs solve --out DIR`` into ``dir``
     /// (created if needed): ``motion.bvh`` and ``calibration.json``, the same
     /// bytes as the CLI for the same take and options.

@@ -29,10 +29,15 @@ impl Exporter for Trc {
         vec!["markers.trc"]
     }
     fn write(&self, ctx: &Context, dir: &Path) -> Result<()> {
-        let vm = virtual_markers(ctx.sol, &ctx.options.markers);
-        let first = ctx.options.markers.input.as_ref().map_or(1, |r| r.first_frame.max(1));
-        crate::io::fs::write_atomic_with(&dir.join("markers.trc"), |w| stream(&vm, first, w))
+        write(ctx.sol, ctx.options, &dir.join("markers.trc"))
     }
+}
+
+/// Writes the virtual markers of `sol` as a TRC file at `path`, atomically.
+pub fn write(sol: &crate::solve::Solution, opts: &ExportOptions, path: &Path) -> Result<()> {
+    let vm = virtual_markers(sol, &opts.markers);
+    let first = opts.markers.input.as_ref().map_or(1, |r| r.first_frame.max(1));
+    crate::io::fs::write_atomic_with(path, |w| stream(&vm, first, w))
 }
 
 /// Writes the TRC text of `vm`, frames numbered from `first_frame`.

@@ -56,6 +56,14 @@ impl Exporter for Usd {
     }
 }
 
+/// Writes the USD layer at `path`, atomically, with the character of
+/// `opts` (fitted here; none with `--character none`).
+pub fn write(sol: &Solution, opts: &ExportOptions, path: &Path) -> Result<()> {
+    let mesh = crate::export::character::render_with_mesh(sol, &opts.character)?.map(|(_, _, m)| m);
+    let text = render(sol, mesh.as_ref(), up_rotation(opts.character.up));
+    crate::io::fs::write_atomic(path, text.as_bytes())
+}
+
 /// A USD prim name from a joint or piece name: letters, digits and `_`,
 /// not starting with a digit.
 fn ident(s: &str) -> String {

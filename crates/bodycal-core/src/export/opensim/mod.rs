@@ -54,13 +54,17 @@ impl Exporter for Osim {
         vec!["model.osim", "motion.mot"]
     }
     fn write(&self, ctx: &Context, dir: &Path) -> Result<()> {
-        let sol = ctx.sol;
-        let joints = model_joints(sol);
-        let motion = coordinates(sol, &joints, up_rotation(ctx.options.character.up));
-        let xml = model::render(sol, &joints, &motion, &ctx.options.markers);
-        crate::io::fs::write_atomic(&dir.join("model.osim"), xml.as_bytes())?;
-        crate::io::fs::write_atomic_with(&dir.join("motion.mot"), |w| write_mot(&motion, w))
+        write(ctx.sol, ctx.options, &dir.join("model.osim"), &dir.join("motion.mot"))
     }
+}
+
+/// Writes the model and its motion, each atomically.
+pub fn write(sol: &Solution, opts: &ExportOptions, model_path: &Path, motion_path: &Path) -> Result<()> {
+    let joints = model_joints(sol);
+    let motion = coordinates(sol, &joints, up_rotation(opts.character.up));
+    let xml = model::render(sol, &joints, &motion, &opts.markers);
+    crate::io::fs::write_atomic(model_path, xml.as_bytes())?;
+    crate::io::fs::write_atomic_with(motion_path, |w| write_mot(&motion, w))
 }
 
 /// How a segment hangs from its parent in the model.
