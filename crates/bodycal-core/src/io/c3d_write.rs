@@ -53,7 +53,8 @@ pub fn check(c: &C3dPoints) -> std::result::Result<(), String> {
     if let Some(l) = c.labels.iter().find(|l| l.is_empty() || l.len() > 255) {
         return Err(format!("C3D point label {l:?}: expected 1 to 255 bytes"));
     }
-    if !(c.rate.is_finite() && c.rate > 0.0) || !(c.scale.is_finite() && c.scale > 0.0) || c.first_frame == 0 {
+    let positive = |x: f64| x.is_finite() && x > 0.0;
+    if !positive(c.rate) || !positive(c.scale) || c.first_frame == 0 {
         return Err("rate, scale and first frame must be positive".into());
     }
     Ok(())

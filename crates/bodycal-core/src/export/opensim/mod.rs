@@ -131,7 +131,7 @@ fn mean_local_rotation(sol: &Solution, s: usize) -> Quat {
         let (gp, gs) = (fr[p].r * cal.segments[p].rest.conjugate(), fr[s].r * cal.segments[s].rest.conjugate());
         let q = (gp.conjugate() * gs).normalize();
         let q = if first.get_or_insert(q).dot(q) < 0.0 { -q } else { q };
-        sum = sum + q;
+        sum += q;
     }
     if sum.length() > 0.0 {
         sum.normalize()

@@ -16,13 +16,14 @@ fn xyz_angles_round_trip_and_stay_continuous() {
 fn a_pin_follows_its_bone_about_the_axis() {
     let q = crate::maths::swing(Vec3::Z, Vec3::new(-1.0, 0.02, 0.0));
     let axis = q * Vec3::Z;
-    let bone = Some(Vec3::new(0.0, -0.4, 0.0));
+    let b = Vec3::new(0.0, -0.4, 0.0);
+    let bone = Some(b);
     // a pure hinge rotation: its angle; with an off-axis part: the angle that
     // brings the bone's end closest
     assert!((pin_angle(q, Quat::from_axis_angle(axis, 1.1), bone) - 1.1).abs() < 1e-12);
     let off = Quat::from_axis_angle(Vec3::new(0.0, 0.0, 1.0), 0.03) * Quat::from_axis_angle(axis, -0.7);
     let a = pin_angle(q, off, bone);
-    let end = |r: Quat| r * bone.unwrap();
+    let end = |r: Quat| r * b;
     let dist = |a: f64| (end(Quat::from_axis_angle(axis, a)) - end(off)).length();
     assert!(dist(a) <= dist(a + 1e-4) && dist(a) <= dist(a - 1e-4));
     assert!((a + 0.7).abs() < 0.05);
