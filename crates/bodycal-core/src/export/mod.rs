@@ -1,8 +1,9 @@
 //! The outputs of a solve, each an [`Exporter`] in one [`registry`] that the
 //! CLI and Python loop over: the BVH, `calibration.json`, the glTF character
 //! (seed section 4), the HTML report, and the formats asked for by name
-//! (`--export NAME`, Python's `export=[...]`) such as the joint positions
-//! as a CSV table. A new output format is one file here implementing
+//! (`--export NAME`, Python's `export=[...]`): the joint positions as a CSV
+//! table, virtual markers as TRC and C3D, an OpenSim model and its motion,
+//! the character as UsdSkel. A new output format is one file here implementing
 //! [`Exporter`] and one line in [`registry`] (and its section in
 //! docs/formats.md).
 //!
