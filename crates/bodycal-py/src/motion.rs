@@ -166,6 +166,67 @@ impl PyMotion {
         crate::run(py, None, || bodycal_core::export::bvh::write(&sol.subject, &sol.joined, sol.fps, units, &path))
     }
 
+    /// Writes the joint centres as virtual markers in OpenSim's TRC format
+    /// (``--export trc``, formats.md "markers.trc and markers.c3d"),
+    /// atomically: one marker per joint (H-Anim names) and, with
+    /// ``markers_sensors=True`` given to :func:`bodycal.solve`, one per
+    /// sensor's origin; in the take's units and axes, at its rate; a missing
+    /// marker is three empty fields.
+    ///
+    /// Parameters
+    /// ----------
+    /// path : str or os.PathLike
+    fn write_trc(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let (sol, export) = (&self.sol, &self.export);
+        crate::run(py, None, || bodycal_core::export::trc::write(sol, export, &path))
+    }
+
+    /// Writes the virtual markers of :meth:`write_trc` as a C3D file
+    /// (``--export c3d``), atomically: after a C3D input's own markers
+    /// (unchanged) when the take was read from one, each with a
+    /// ``POINT:DESCRIPTIONS`` entry; a missing marker has the format's
+    /// invalid residual.
+    ///
+    /// Parameters
+    /// ----------
+    /// path : str or os.PathLike
+    fn write_c3d(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let (sol, export) = (&self.sol, &self.export);
+        crate::run(py, None, || bodycal_core::export::c3d::write(sol, export, &path))
+    }
+
+    /// Writes the calibrated skeleton as an OpenSim model (``--export
+    /// osim``, formats.md "model.osim and motion.mot") and its coordinates per
+    /// frame as an OpenSim motion (degrees) beside it, atomically.
+    ///
+    /// Parameters
+    /// ----------
+    /// path : str or os.PathLike
+    ///     The model (``.osim``).
+    /// motion : str or os.PathLike, optional
+    ///     The motion; default: ``path`` with the suffix ``.mot``.
+    #[pyo3(signature = (path, motion=None))]
+    fn write_osim(&self, py: Python<'_>, path: PathBuf, motion: Option<PathBuf>) -> PyResult<()> {
+        let (sol, export) = (&self.sol, &self.export);
+        let motion = motion.unwrap_or_else(|| path.with_extension("mot"));
+        crate::run(py, None, || bodycal_core::export::opensim::write(sol, export, &path, &motion))
+    }
+
+    /// Writes the character and its motion as USD (``--export usd``,
+    /// formats.md "character.usda"): a ``SkelRoot`` with the skeleton, its
+    /// animation at the take's rate and the character's skinned meshes (the
+    /// ``character`` given to :func:`bodycal.solve`), Y-up, metres; a text
+    /// layer, atomically.
+    ///
+    /// Parameters
+    /// ----------
+    /// path : str or os.PathLike
+    ///     The layer (``.usda``).
+    fn write_usd(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let (sol, export) = (&self.sol, &self.export);
+        crate::run(py, None, || bodycal_core::export::usd::write(sol, export, &path))
+    }
+
     /// Writes every output of ``bodycal-rs solve --out DIR`` into ``dir``
     /// (created if needed): ``motion.bvh`` and ``calibration.json``, the same
     /// bytes as the CLI for the same take and options.
@@ -269,7 +330,12 @@ impl PyMotion {
 ///     the frame with the largest gaps.
 /// export : list of str, optional
 ///     ``--export``: more output formats for :meth:`Motion.write_outputs`
-///     beside the default ones, e.g. ``["positions-csv"]``.
+///     beside the default ones: ``"positions-csv"``, ``"trc"``, ``"c3d"``,
+///     ``"osim"``, ``"usd"``.
+/// markers_sensors : bool, default False
+///     ``--markers-sensors``: the virtual marker files (``markers.trc``,
+///     ``markers.c3d``, :meth:`Motion.write_trc`, :meth:`Motion.write_c3d`)
+///     also carry each sensor's origin as a marker (``SENSOR_origin``).
 ///
 /// Returns
 /// -------
@@ -303,7 +369,7 @@ impl PyMotion {
     take, template=None, calibration=None, *, subject=None, up="+y", threads=None, stride=1, min_rotation=0.0,
     tpose_frame=None, no_soft_tissue=false, joint_fit="lengths", steps=1000, tolerance_mm=0.01, cold_start=false, solver="newton", spring=2.5, anchor=0.6,
     bvh_units="m",
-    character="default", map=None, report_frame=None, export=None
+    character="default", map=None, report_frame=None, export=None, markers_sensors=false
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve(
@@ -330,6 +396,7 @@ pub fn solve(
     map: Option<PathBuf>,
     report_frame: Option<i64>,
     export: Option<Vec<String>>,
+    markers_sensors: bool,
 ) -> PyResult<PyMotion> {
     let step1 = Step1 {
         up: up.to_string(),
@@ -352,6 +419,11 @@ pub fn solve(
         character: options::character(character, map, &step1)?,
         report: ReportOptions { frame: report_frame.map(|f| options::count("report_frame", f, 0)).transpose()? },
         extra: export.unwrap_or_default(),
+        markers: bodycal_core::export::markers::MarkerOptions {
+            sensors: markers_sensors,
+            units: take.units,
+            input: take.markers.clone(),
+        },
     };
     export.check().map_err(crate::errors::to_py)?;
     let threads = options::threads(threads)?;

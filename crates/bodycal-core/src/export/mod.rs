@@ -1,8 +1,9 @@
 //! The outputs of a solve, each an [`Exporter`] in one [`registry`] that the
 //! CLI and Python loop over: the BVH, `calibration.json`, the glTF character
 //! (seed section 4), the HTML report, and the formats asked for by name
-//! (`--export NAME`, Python's `export=[...]`) such as the joint positions
-//! as a CSV table. A new output format is one file here implementing
+//! (`--export NAME`, Python's `export=[...]`): the joint positions as a CSV
+//! table, virtual markers as TRC and C3D, an OpenSim model and its motion,
+//! the character as UsdSkel. A new output format is one file here implementing
 //! [`Exporter`] and one line in [`registry`] (and its section in
 //! docs/formats.md).
 //!
@@ -13,10 +14,15 @@
 
 pub mod arrays;
 pub mod bvh;
+pub mod c3d;
 pub mod calibration_json;
 pub mod character;
+pub mod markers;
+pub mod opensim;
 pub mod positions_csv;
 pub mod report;
+pub mod trc;
+pub mod usd;
 
 use crate::analysis::figures::ReportFigures;
 use crate::error::{Error, Result};
@@ -34,6 +40,8 @@ pub struct ExportOptions {
     pub report: report::ReportOptions,
     /// Formats written beyond the default ones, by [`Exporter::name`].
     pub extra: Vec<String>,
+    /// The virtual markers of `markers.trc` and `markers.c3d`.
+    pub markers: markers::MarkerOptions,
 }
 
 /// What an exporter needs computed before it writes.
@@ -66,7 +74,17 @@ pub trait Exporter: Sync {
 
 /// Every output format, in the order their files are listed.
 pub fn registry() -> &'static [&'static dyn Exporter] {
-    &[&bvh::Bvh, &calibration_json::CalibrationJson, &character::Glb, &report::Html, &positions_csv::PositionsCsv]
+    &[
+        &bvh::Bvh,
+        &calibration_json::CalibrationJson,
+        &character::Glb,
+        &report::Html,
+        &positions_csv::PositionsCsv,
+        &trc::Trc,
+        &c3d::C3d,
+        &opensim::Osim,
+        &usd::Usd,
+    ]
 }
 
 /// The exporter called `name`.
@@ -108,6 +126,8 @@ impl ExportOptions {
 pub struct FittedCharacter {
     pub glb: Vec<u8>,
     pub report: character::CharacterReport,
+    /// Its pieces, for the other formats of the same character.
+    pub mesh: character::Mesh,
 }
 
 /// What the exporters of one solve share.
@@ -126,9 +146,9 @@ impl<'a> Context<'a> {
                 if !needs.character {
                     return Ok(None);
                 }
-                Ok(character::render(sol, &options.character)?.map(|(glb, mut report)| {
+                Ok(character::render_with_mesh(sol, &options.character)?.map(|(glb, mut report, mesh)| {
                     report.bytes = glb.len();
-                    FittedCharacter { glb, report }
+                    FittedCharacter { glb, report, mesh }
                 }))
             },
             || needs.figures.then(|| crate::analysis::figures::report_figures(sol, options.report.frame)),

@@ -629,7 +629,7 @@ impl crate::io::Reader for TakeCsv {
     }
     fn read(&self, path: &Path, request: &crate::io::Request) -> Result<(Take, crate::io::RecordingInfo)> {
         match read_csv(path, request.opts) {
-            Ok(t) => Ok((t, crate::io::RecordingInfo::plain(crate::io::Format::Take))),
+            Ok(t) => Ok((t, crate::io::RecordingInfo::plain(crate::io::Format::Take, request.opts.units))),
             Err(Error::InvalidTake { file, line, message }) if !looks_like_a_take(path) => Err(Error::InvalidTake {
                 file,
                 line,

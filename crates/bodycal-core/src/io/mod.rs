@@ -11,6 +11,7 @@
 pub mod arrays;
 pub mod bvh;
 pub mod c3d;
+pub mod c3d_write;
 pub mod cluster;
 pub mod csv;
 pub mod fs;
@@ -58,6 +59,9 @@ pub enum Format {
 #[derive(Clone, Debug)]
 pub struct RecordingInfo {
     pub format: Format,
+    /// The length units of the file's positions (the take itself is in
+    /// metres): what the virtual marker files are written in.
+    pub units: Units,
     /// C3D: every marker as read (metres), including the anatomical
     /// landmarks that belong to no cluster.
     pub markers: Option<MarkerRecording>,
@@ -149,8 +153,8 @@ pub fn write_take(take: &Take, path: &Path) -> Result<()> {
 }
 
 impl RecordingInfo {
-    /// What a plain take file adds: nothing.
-    pub fn plain(format: Format) -> RecordingInfo {
-        RecordingInfo { format, markers: None, clusters: Vec::new(), column_map: None }
+    /// What a plain take file adds: only the units of its positions.
+    pub fn plain(format: Format, units: Units) -> RecordingInfo {
+        RecordingInfo { format, units, markers: None, clusters: Vec::new(), column_map: None }
     }
 }

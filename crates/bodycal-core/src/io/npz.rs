@@ -23,11 +23,16 @@ use std::path::Path;
 /// the file has none; both given and different is an error); `opts.fps`
 /// overrides the file's `fps`.
 pub fn read_npz(path: &Path, opts: &ReadOptions) -> Result<Take> {
+    read_npz_with_units(path, opts).map(|(t, _)| t)
+}
+
+/// [`read_npz`] and the units the file's positions were in.
+pub fn read_npz_with_units(path: &Path, opts: &ReadOptions) -> Result<(Take, Units)> {
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     read_archive(std::io::BufReader::new(file), &path.display().to_string(), opts)
 }
 
-fn read_archive<R: Read + Seek>(reader: R, origin: &str, opts: &ReadOptions) -> Result<Take> {
+fn read_archive<R: Read + Seek>(reader: R, origin: &str, opts: &ReadOptions) -> Result<(Take, Units)> {
     let bad = |m: String| Error::take(origin, m);
     let mut zip = zip::ZipArchive::new(reader).map_err(|e| bad(format!("not a zip archive ({e})")))?;
     let held = zip.file_names().map(str::to_string).collect::<Vec<_>>().join(", ");
@@ -98,14 +103,14 @@ fn read_archive<R: Read + Seek>(reader: R, origin: &str, opts: &ReadOptions) -> 
             want(&q, "quaternions", &[4])?;
             let q = q.nums("quaternions").map_err(bad)?;
             let q: Vec<[f64; 4]> = q.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect();
-            Take::from_quaternions(sensors, fps, positions, &q, origin)
+            Take::from_quaternions(sensors, fps, positions, &q, origin).map(|t| (t, units))
         }
         (Some(r), None) => {
             want(&r, "rotations", &[3, 3])?;
             let r = r.nums("rotations").map_err(bad)?;
             // row-major R[i][j] read as columns gives Rᵀ
             let mats: Vec<Mat3> = r.chunks_exact(9).map(|c| Mat3::from_cols_slice(c).transpose()).collect();
-            crate::io::arrays::take_from_rotations(sensors, fps, positions, mats, origin)
+            Ok((crate::io::arrays::take_from_rotations(sensors, fps, positions, mats, origin)?, units))
         }
     }
 }
@@ -524,7 +529,8 @@ impl crate::io::Reader for TakeNpz {
         ext == "npz" && request.column_map.is_none()
     }
     fn read(&self, path: &Path, request: &crate::io::Request) -> Result<(Take, crate::io::RecordingInfo)> {
-        Ok((read_npz(path, request.opts)?, crate::io::RecordingInfo::plain(crate::io::Format::Take)))
+        let (take, units) = read_npz_with_units(path, request.opts)?;
+        Ok((take, crate::io::RecordingInfo::plain(crate::io::Format::Take, units)))
     }
     fn write(&self, take: &Take, path: &Path) -> Option<Result<()>> {
         Some(write_npz(take, path))
@@ -561,7 +567,7 @@ mod tests {
         write_archive(Cursor::new(Vec::new()), entries).unwrap().into_inner()
     }
     fn read(bytes: Vec<u8>, opts: &ReadOptions) -> Result<Take> {
-        read_archive(Cursor::new(bytes), "take.npz", opts)
+        read_archive(Cursor::new(bytes), "take.npz", opts).map(|(t, _)| t)
     }
     fn err(bytes: Vec<u8>, opts: &ReadOptions) -> String {
         read(bytes, opts).unwrap_err().to_string()
