@@ -7,13 +7,15 @@
 //! (BVH, calibration JSON, glTF character of section 4, report), and
 //! [`analysis`] what is measured about a solve (bootstrap, landmarks,
 //! scoring, simulation). [`subject`] is the calibrated person, [`take`] a
-//! recording in memory, [`maths`] the shared numerics.
+//! recording in memory, [`maths`] the shared numerics. [`live`] solves a
+//! subject frame by frame as the samples arrive.
 
 pub mod analysis;
 pub mod calibrate;
 pub mod error;
 pub mod export;
 pub mod io;
+pub mod live;
 pub mod maths;
 pub mod relax;
 pub mod solve;

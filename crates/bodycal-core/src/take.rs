@@ -139,22 +139,8 @@ impl Take {
         let frames = Take::check_parts(&sensors, fps, positions.len(), quats_wxyz.len(), origin)?;
         // one pass: the matrix, made orthonormal as `Take::new` makes it, and
         // the sample marked missing as `mark_missing` marks it
-        let (rotations, bad_norm): (Vec<Mat3>, Vec<bool>) = positions
-            .par_iter_mut()
-            .zip(quats_wxyz.par_iter())
-            .map(|(p, q)| {
-                let (r, bad) = match quat_to_mat(q) {
-                    QuatSample::Valid(m) => (orthonormal(m), false),
-                    QuatSample::Missing => (Mat3::NAN, false),
-                    QuatSample::BadNorm => (Mat3::NAN, true),
-                };
-                if !p.is_finite() || !r.is_finite() {
-                    *p = Vec3::NAN;
-                    return (Mat3::NAN, bad);
-                }
-                (r, bad)
-            })
-            .unzip();
+        let (rotations, bad_norm): (Vec<Mat3>, Vec<bool>) =
+            positions.par_iter_mut().zip(quats_wxyz.par_iter()).map(|(p, q)| sample_from_wxyz(p, q)).unzip();
         let bad = bad_norm.iter().filter(|&&b| b).count();
         let first_bad = bad_norm.iter().position(|&b| b);
         let s = sensors.len().max(1);
@@ -268,6 +254,23 @@ impl Take {
             self.origin.clone()
         }
     }
+}
+
+/// One sample from a position and a quaternion `(w, x, y, z)`, as
+/// [`Take::from_quaternions`] makes it: the rotation matrix (NaN, and the
+/// position made NaN, when the sample is missing), and whether the
+/// quaternion's norm was outside [`QUAT_NORM_RANGE`].
+pub fn sample_from_wxyz(p: &mut Vec3, q: &[f64; 4]) -> (Mat3, bool) {
+    let (r, bad) = match quat_to_mat(q) {
+        QuatSample::Valid(m) => (orthonormal(m), false),
+        QuatSample::Missing => (Mat3::NAN, false),
+        QuatSample::BadNorm => (Mat3::NAN, true),
+    };
+    if !p.is_finite() || !r.is_finite() {
+        *p = Vec3::NAN;
+        return (Mat3::NAN, bad);
+    }
+    (r, bad)
 }
 
 enum QuatSample {

@@ -59,7 +59,7 @@ fn reaches(deps: &BTreeMap<String, BTreeSet<String>>, from: &str, to: &str) -> b
 #[test]
 fn the_folders_have_no_import_cycles() {
     let deps = dependencies();
-    for folder in ["analysis", "calibrate", "export", "io", "maths", "relax", "solve", "subject"] {
+    for folder in ["analysis", "calibrate", "export", "io", "live", "maths", "relax", "solve", "subject"] {
         assert!(deps.contains_key(folder), "{folder} is missing");
     }
     let mut cycles = Vec::new();
@@ -75,5 +75,9 @@ fn the_folders_have_no_import_cycles() {
     // solve never at the outputs
     for (a, b) in [("relax", "solve"), ("relax", "export"), ("solve", "export"), ("calibrate", "relax")] {
         assert!(!reaches(&deps, a, b), "{a} depends on {b}");
+    }
+    // the live session is a front end's: no folder of the core uses it
+    for (a, _) in deps.iter().filter(|(a, _)| a.as_str() != "live") {
+        assert!(!reaches(&deps, a, "live"), "{a} depends on live");
     }
 }

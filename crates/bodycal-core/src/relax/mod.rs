@@ -840,6 +840,61 @@ impl Model {
         }
     }
 
+    /// The state of a frame-by-frame relaxation ([`Model::relax_next`]).
+    pub fn live(&self) -> Live {
+        let nb = self.bones.len().max(1);
+        let p = || vec![Pose::IDENTITY; nb];
+        Live {
+            scratch: self.scratch(),
+            fixed: p(),
+            prev_fixed: p(),
+            state: p(),
+            chains: ChainPass::new(self),
+            started: false,
+            frames: 0,
+        }
+    }
+
+    /// Relaxes frame `f` of `take` as the frame after those given before to
+    /// `live`, into `row` (body poses, the chains open, as
+    /// [`Model::relax_all`] leaves them): the arithmetic of
+    /// [`Model::relax_all`], its chunks counted from the first frame given
+    /// (the sensored skeleton cold at each chunk's first frame, warm from
+    /// the frame before otherwise; the chains warm throughout). A cold start
+    /// reads the frame itself only, so nothing is read from later frames.
+    ///
+    /// NOTE: the chunks' cold starts are kept live so that a session gives
+    /// the take's numbers. Warm at every frame instead (`chunk` as large as
+    /// the session), the sensored skeleton differs from the take's by up to
+    /// 0.2 degrees in the hands' and feet's roll about the line through their
+    /// two anchors (wrist or ankle, and End Site): no spring acts along it,
+    /// so that roll is where the frame's start left it (the sensor's at a
+    /// cold start, the frame before's correction at a warm one).
+    pub fn relax_next(&self, live: &mut Live, take: &Take, f: usize, row: &mut [Pose]) -> FrameStats {
+        self.sensored_state(take, f, &mut live.fixed);
+        let cold = live.frames % self.chunk_frames() == 0;
+        live.frames += 1;
+        if !live.started || cold || !self.opts.warm_start {
+            live.state.copy_from_slice(&live.fixed);
+        } else {
+            self.warm_start_sensored(&live.prev_fixed, &live.fixed, &mut live.state);
+        }
+        let steps = self.solve_set(&self.sensored, &self.plans.0, &live.fixed, &mut live.state, &mut live.scratch);
+        let mut st = [FrameStats { steps, chain_steps: 0, energy: self.energy(&live.fixed, &live.state) }];
+        row.copy_from_slice(&live.state);
+        std::mem::swap(&mut live.fixed, &mut live.prev_fixed);
+        live.started = true;
+        live.chains.run(self, take, f, row, &mut st, &|_| {});
+        let [st] = st;
+        st
+    }
+
+    /// The step cap of a frame ([`RelaxOptions::steps`]): a frame whose
+    /// steps reach it stopped before the tolerance.
+    pub fn step_cap(&self) -> u32 {
+        self.opts.steps.min(u32::MAX as usize) as u32
+    }
+
     /// Relaxes every frame of a take into segment poses (chains closed).
     pub fn relax_take(&self, take: &Take, progress: &(dyn Fn(usize) + Sync)) -> Relaxed {
         let nb = self.bones.len();
@@ -1238,6 +1293,19 @@ impl ChainPass {
             progress(1);
         }
     }
+}
+
+/// A frame-by-frame relaxation ([`Model::live`]): the frame before's
+/// fixed and relaxed states of the sensored skeleton, and the chains' pass.
+pub struct Live {
+    scratch: Scratch,
+    fixed: Vec<Pose>,
+    prev_fixed: Vec<Pose>,
+    state: Vec<Pose>,
+    chains: ChainPass,
+    started: bool,
+    /// Frames relaxed so far (the chunks count from the first).
+    frames: usize,
 }
 
 /// One chunk's frames in [`Model::relax_sensored_chunks`].

@@ -1,0 +1,289 @@
+//! Live: a calibrated subject solved frame by frame as the samples arrive.
+//!
+//! A [`Session`] does to each frame what the whole-take solve
+//! ([`crate::solve::solve_with_subject`]) does to a take, causally: nothing
+//! is read from a later frame. Per frame: the samples put into the subject's
+//! sensor order (unknown labels ignored), glitches rejected against the
+//! subject's joint vectors ([`reject`]), the soft tissue compensated, the
+//! missing and rejected samples held from the frames before ([`hold`]), the
+//! relaxation of step 2 warm from the frame before (seed 3.2.2, chains
+//! included; [`crate::relax::Model::relax_next`]) and the joining of 3.2.4.
+//!
+//! NOTE: on a complete take, a session's frames are the take's solve bit
+//! for bit up to the take's second chunk of relaxation (256 frames): the
+//! take's solve starts every chunk cold from the fixed-joint-vector pose,
+//! a session goes on warm, and both stop within the relaxation's tolerance
+//! (0.01 mm) of the same minimum, so they differ by about that much there.
+//! Filled frames differ more: the take's fill interpolates towards the
+//! next frame present, a session can only hold the last.
+
+pub mod hold;
+pub mod pose;
+pub mod reject;
+
+pub use pose::Pose;
+
+use crate::error::{Error, Result};
+use crate::maths::{Mat3, Pose as Rigid, Quat, Vec3};
+use crate::relax::{Live, Model, RelaxOptions};
+use crate::subject::report::CalibrationReport;
+use crate::subject::Subject;
+use crate::take::Take;
+
+/// Options of a session: the relaxation's, and the joint gaps' Tukey
+/// constant of the glitch test (step 1's `robust_c`).
+#[derive(Clone, Debug)]
+pub struct SessionOptions {
+    pub relax: RelaxOptions,
+    pub robust_c: f64,
+}
+
+impl Default for SessionOptions {
+    fn default() -> Self {
+        SessionOptions {
+            relax: RelaxOptions::default(),
+            robust_c: crate::calibrate::CalibrateOptions::default().robust_c,
+        }
+    }
+}
+
+/// A subject solved frame by frame (see the module documentation).
+pub struct Session {
+    subject: Subject,
+    model: Model,
+    live: Live,
+    /// For each input sensor, the subject's sensor (None: ignored).
+    columns: Vec<Option<usize>>,
+    warnings: Vec<String>,
+    fps: f64,
+    /// One frame in the subject's order, as the relaxation reads it.
+    frame: Take,
+    raw_pos: Vec<Vec3>,
+    raw_rot: Vec<Mat3>,
+    compensated: Vec<Vec3>,
+    reject: reject::Rejector,
+    hold: hold::Hold,
+    rejected: Vec<usize>,
+    state: Vec<Rigid>,
+    work: Vec<Rigid>,
+    global: Vec<Quat>,
+    prev_local: Vec<Quat>,
+    started: bool,
+    frames: usize,
+    pose: Pose,
+}
+
+impl Session {
+    /// A session of `subject` (with the report of its calibration take,
+    /// whose rms gaps start the glitch test's scales) on sensors that arrive
+    /// labelled `sensors`, in that order; `fps` gives a frame's time when
+    /// none is pushed with it. Every sensor of the subject must be among the
+    /// labels (a missing one would be a sensor never measured); labels the
+    /// subject does not know are ignored, with one warning.
+    pub fn new(
+        subject: Subject,
+        calibration: &CalibrationReport,
+        sensors: &[&str],
+        fps: f64,
+        opts: &SessionOptions,
+    ) -> Result<Session> {
+        if !(fps.is_finite() && fps > 0.0) {
+            return Err(Error::InvalidInput(format!("frame rate {fps} is not a positive number")));
+        }
+        let own = subject.sensors();
+        let mut columns = Vec::with_capacity(sensors.len());
+        let mut extra = Vec::new();
+        for (c, &label) in sensors.iter().enumerate() {
+            if sensors[..c].contains(&label) {
+                return Err(Error::InvalidInput(format!("sensor label {label:?} appears twice")));
+            }
+            let k = own.iter().position(|&s| s == label);
+            if k.is_none() {
+                extra.push(format!("{label:?}"));
+            }
+            columns.push(k);
+        }
+        if let Some(&label) = own.iter().find(|&&s| !sensors.contains(&s)) {
+            let hint = crate::error::did_you_mean(label, sensors.iter().copied())
+                .map(|d| format!(" (is {d:?} it?)"))
+                .unwrap_or_default();
+            return Err(Error::InvalidInput(format!(
+                "sensor {label:?} of {} is not among the live sensors{hint}",
+                subject.template.describe()
+            )));
+        }
+        let warnings = if extra.is_empty() {
+            Vec::new()
+        } else {
+            vec![format!("sensor(s) {} not in the subject's template: ignored", extra.join(", "))]
+        };
+        let n = own.len();
+        let labels = own.iter().map(|s| s.to_string()).collect();
+        let frame = Take::new(labels, fps, vec![Vec3::NAN; n], vec![Mat3::NAN; n], "live")?;
+        let model = Model::new(&subject, &opts.relax);
+        let ns = subject.segments.len();
+        Ok(Session {
+            live: model.live(),
+            reject: reject::Rejector::new(&subject, calibration, opts.robust_c),
+            hold: hold::Hold::new(&subject),
+            model,
+            columns,
+            warnings,
+            fps,
+            frame,
+            raw_pos: vec![Vec3::NAN; n],
+            raw_rot: vec![Mat3::NAN; n],
+            compensated: vec![Vec3::NAN; n],
+            rejected: Vec::new(),
+            state: vec![Rigid::IDENTITY; ns.max(1)],
+            work: vec![Rigid::IDENTITY; ns.max(1)],
+            global: vec![Quat::IDENTITY; ns],
+            prev_local: vec![Quat::NAN; ns],
+            started: false,
+            frames: 0,
+            pose: Pose::new(ns),
+            subject,
+        })
+    }
+
+    pub fn subject(&self) -> &Subject {
+        &self.subject
+    }
+
+    /// The binding's warnings (ignored labels).
+    pub fn warnings(&self) -> &[String] {
+        &self.warnings
+    }
+
+    /// Frames pushed so far.
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
+
+    pub fn fps(&self) -> f64 {
+        self.fps
+    }
+
+    /// The last frame solved (or not), as [`Session::push`] returned it.
+    pub fn last(&self) -> &Pose {
+        &self.pose
+    }
+
+    /// Solves the next frame: one position and rotation matrix per input
+    /// sensor, in the order of the session's labels (NaN = missing; a
+    /// matrix that is no rotation must be made NaN by the caller, as the
+    /// take's readers do).
+    pub fn push(&mut self, positions: &[Vec3], rotations: &[Mat3], time: Option<f64>) -> Result<&Pose> {
+        self.check_len(positions.len(), rotations.len())?;
+        self.raw_pos.fill(Vec3::NAN);
+        self.raw_rot.fill(Mat3::NAN);
+        for (c, k) in self.columns.iter().enumerate() {
+            if let Some(k) = *k {
+                let (p, r) = (positions[c], rotations[c]);
+                if p.is_finite() && r.is_finite() {
+                    self.raw_pos[k] = p;
+                    self.raw_rot[k] = r;
+                }
+            }
+        }
+        Ok(self.solve_frame(time))
+    }
+
+    /// [`Session::push`] with quaternions `(w, x, y, z)`, made into
+    /// rotations as a take's are ([`crate::take::sample_from_wxyz`]: a norm
+    /// outside 0.9-1.1 is a missing sample).
+    pub fn push_quaternions(
+        &mut self,
+        positions: &[Vec3],
+        quats_wxyz: &[[f64; 4]],
+        time: Option<f64>,
+    ) -> Result<&Pose> {
+        self.check_len(positions.len(), quats_wxyz.len())?;
+        self.raw_pos.fill(Vec3::NAN);
+        self.raw_rot.fill(Mat3::NAN);
+        for (c, k) in self.columns.iter().enumerate() {
+            if let Some(k) = *k {
+                let mut p = positions[c];
+                let (r, _) = crate::take::sample_from_wxyz(&mut p, &quats_wxyz[c]);
+                if !p.x.is_nan() {
+                    self.raw_pos[k] = p;
+                    self.raw_rot[k] = r;
+                }
+            }
+        }
+        Ok(self.solve_frame(time))
+    }
+
+    fn check_len(&self, np: usize, nr: usize) -> Result<()> {
+        let n = self.columns.len();
+        if np != n || nr != n {
+            return Err(Error::InvalidInput(format!(
+                "a frame of {np} positions and {nr} rotations for a session of {n} sensors"
+            )));
+        }
+        Ok(())
+    }
+
+    /// The frame in `raw_pos`/`raw_rot` (subject order) solved into `pose`.
+    fn solve_frame(&mut self, time: Option<f64>) -> &Pose {
+        let f = self.frames;
+        self.frames += 1;
+        let n = self.raw_pos.len();
+        let st = &self.subject.soft_tissue;
+        // the glitch test sees the frame compensated as received (as the
+        // take's outliers are found on the compensated take)
+        self.compensated.copy_from_slice(&self.raw_pos);
+        compensate(st, &mut self.compensated, &self.raw_rot);
+        self.reject.reject(f, &self.raw_pos, &self.raw_rot, &self.compensated, &mut self.rejected);
+        let (pos, rot) = (&mut self.frame.positions[..n], &mut self.frame.rotations[..n]);
+        pos.copy_from_slice(&self.raw_pos);
+        rot.copy_from_slice(&self.raw_rot);
+        for &s in &self.rejected {
+            pos[s] = Vec3::NAN;
+            rot[s] = Mat3::NAN;
+        }
+        // then compensated without its rejected samples, and filled
+        compensate(st, pos, rot);
+        let pose = &mut self.pose;
+        self.hold.fill(pos, rot, &mut pose.filled);
+        pose.frame = f;
+        pose.time = time.unwrap_or(f as f64 / self.fps);
+        pose.rejected.clone_from(&self.rejected);
+        if pos.iter().any(|p| p.x.is_nan()) {
+            // nothing to hold a missing sensor by (no sensor present, none seen)
+            pose.clear();
+            return &self.pose;
+        }
+        let stats = self.model.relax_next(&mut self.live, &self.frame, 0, &mut self.state);
+        let cap = self.model.step_cap();
+        pose.steps = stats.steps;
+        pose.chain_steps = stats.chain_steps;
+        pose.not_converged = stats.steps >= cap || stats.chain_steps >= cap;
+        // the relaxed segment poses (chains closed), their gaps, then joined
+        self.model.closed_segments(&mut self.state, &mut self.work);
+        let (cal, relaxed) = (&self.subject, &self.state);
+        for (s, g) in pose.gaps.iter_mut().enumerate() {
+            *g = match &cal.joints[s] {
+                Some(j) => (relaxed[j.parent].apply(j.in_parent) - relaxed[s].apply(cal.segments[s].proximal)).length(),
+                None => 0.0,
+            };
+        }
+        crate::solve::join::join(cal, relaxed, &mut pose.segments);
+        let prev = self.started.then_some(&self.prev_local[..]);
+        pose.derive(cal, prev, &mut self.global);
+        pose.solved = true;
+        self.prev_local.copy_from_slice(&pose.local_rotations);
+        self.started = true;
+        &self.pose
+    }
+}
+
+/// The soft-tissue compensation of one frame in place, in the arithmetic
+/// and model order of [`crate::subject::soft_tissue::SoftTissue::compensate_in_place`].
+fn compensate(st: &crate::subject::soft_tissue::SoftTissue, pos: &mut [Vec3], rot: &[Mat3]) {
+    for m in &st.sensors {
+        if let Some(d) = m.offset_at(pos, rot) {
+            pos[m.sensor] += rot[m.sensor] * d;
+        }
+    }
+}
