@@ -10,6 +10,8 @@ and Nakajima, *A Study of Body Calibration for Motion Capture System*).
 >>> motion = bodycal.solve(take)                          # steps 1-3
 >>> motion.joint_positions.shape                          # (frames, joints, 3), metres
 >>> motion.write_outputs("out")                           # motion.bvh, calibration.json
+>>> live = bodycal.Session(motion.calibration, sensors=take.sensors)
+>>> pose = live.push(positions, quaternions)              # one frame as it arrives
 
 Conventions (the data contract, ``formats.md``): arrays are float64,
 positions ``(frames, sensors, 3)`` in metres, rotations
@@ -26,6 +28,8 @@ from bodycal._core import (
     Calibration,
     Joint,
     Motion,
+    Pose,
+    Session,
     Take,
     Template,
     Truth,
@@ -58,6 +62,8 @@ __all__ = [
     "Joint",
     "Motion",
     "Truth",
+    "Session",
+    "Pose",
     # functions
     "read_take",
     "default_template",

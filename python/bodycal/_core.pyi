@@ -25,6 +25,8 @@ __all__ = [
     "Joint",
     "Motion",
     "Truth",
+    "Session",
+    "Pose",
     "read_take",
     "default_template",
     "calibrate",
@@ -230,6 +232,53 @@ class Truth:
     def glitches(self) -> list[tuple[int, str]]: ...
     def to_json(self, path: _Path) -> None: ...
     def to_dict(self) -> dict[str, Any]: ...
+
+@final
+class Pose:
+    @property
+    def frame(self) -> int: ...
+    @property
+    def time(self) -> float: ...
+    @property
+    def solved(self) -> bool: ...
+    @property
+    def joint_positions(self) -> _F64:
+        """(J, 3) world joint centres (m)."""
+    @property
+    def local_rotations(self) -> _F64:
+        """(J, 4) BVH local rotations (w, x, y, z), signs continuous from the frame before."""
+    @property
+    def root_translation(self) -> _F64:
+        """(3,) the root point (m)."""
+    @property
+    def gaps(self) -> _F64:
+        """(J,) relaxed gap per joint (m), 0 for the root."""
+    @property
+    def steps(self) -> int: ...
+    @property
+    def chain_steps(self) -> int: ...
+    @property
+    def filled(self) -> list[str]: ...
+    @property
+    def rejected(self) -> list[str]: ...
+    @property
+    def not_converged(self) -> bool: ...
+
+@final
+class Session:
+    def __new__(cls, subject: Calibration | _Path, sensors: Sequence[str], fps: float = 120.0) -> Session: ...
+    def push(self, positions: ArrayLike, quaternions: ArrayLike, time: float | None = None) -> Pose:
+        """Solves the next frame: (S, 3) positions (m) and (S, 4) quaternions (w, x, y, z), NaN = missing."""
+    def push_many(
+        self, positions: ArrayLike, quaternions: ArrayLike, times: ArrayLike | None = None
+    ) -> list[Pose]:
+        """push() of every frame of (F, S, 3) positions and (F, S, 4) quaternions, in order."""
+    @property
+    def joint_names(self) -> list[str]: ...
+    @property
+    def sensors(self) -> list[str]: ...
+    @property
+    def frames(self) -> int: ...
 
 def read_take(
     path: _Path,

@@ -41,6 +41,9 @@ pub enum Command {
     /// Accuracy benchmark: simulates takes from BVH motions at each noise level, solves them and prints per-joint errors (mm) against the truth.
     #[command(after_help = EXIT_CODES)]
     Eval(EvalArgs),
+    /// Live: a calibrated subject solved frame by frame as the sensor poses arrive (take CSV rows on stdin, or VMC over UDP), to BVH motion lines or JSON on stdout and/or VMC bones over UDP.
+    #[command(after_help = EXIT_CODES)]
+    Stream(crate::stream::StreamArgs),
     /// Functional joint centres against anatomical landmarks of a C3D recording: distances, axis offsets, bootstrap intervals; prints markdown tables.
     #[command(after_help = EXIT_CODES)]
     Landmarks(LandmarksArgs),
@@ -90,6 +93,9 @@ pub struct BenchArgs {
     /// Repeats of each timing (the best is reported).
     #[arg(long, value_name = "N", default_value_t = 3)]
     pub repeats: usize,
+    /// The live session instead: per-frame latency fed at 120 Hz and as fast as possible on one core, and the UDP round trip of `stream` on loopback.
+    #[arg(long)]
+    pub stream: bool,
 }
 
 #[derive(Args, Debug)]

@@ -59,7 +59,7 @@ fn pool(n: usize) -> rayon::ThreadPool {
 }
 
 /// The take: the bundled CMU clips repeated, new noise each time, sliced.
-fn take(frames: usize) -> anyhow::Result<Take> {
+pub(crate) fn take(frames: usize) -> anyhow::Result<Take> {
     let clip = demo::motion()?;
     let n = frames.div_ceil(clip.frames).max(1);
     let motion = BvhMotion::concat(vec![clip; n])?;

@@ -6,7 +6,11 @@ mod bench;
 mod demo;
 mod landmarks;
 mod progress;
+mod stream;
+mod stream_bench;
+mod stream_input;
 mod summary;
+mod vmc;
 
 use anyhow::{anyhow, Context};
 use args::{Cli, Command};
@@ -87,6 +91,8 @@ fn run(cli: Cli) -> Res<()> {
         Command::Info(a) => info(a),
         Command::Landmarks(a) => landmarks::run(a),
         Command::Eval(a) => eval(a),
+        Command::Stream(a) => stream::run(a).map_err(Failure::from),
+        Command::Bench(a) if a.stream => stream_bench::run(a.frames.max(100)).map_err(Failure::from),
         Command::Bench(a) => {
             // a fresh directory is removed afterwards; one the user named is kept
             let fresh = a.dir.is_none();

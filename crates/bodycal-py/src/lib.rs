@@ -12,6 +12,7 @@ mod arrays;
 mod calibration;
 mod errors;
 mod landmarks;
+mod live;
 mod motion;
 mod options;
 mod simulate;
@@ -70,6 +71,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<calibration::PyJoint>()?;
     m.add_class::<motion::PyMotion>()?;
     m.add_class::<simulate::PyTruth>()?;
+    m.add_class::<live::PySession>()?;
+    m.add_class::<live::PyPose>()?;
     m.add_function(wrap_pyfunction!(take::read_take, m)?)?;
     m.add_function(wrap_pyfunction!(template::default_template, m)?)?;
     m.add_function(wrap_pyfunction!(calibration::calibrate, m)?)?;

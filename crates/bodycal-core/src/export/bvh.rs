@@ -312,6 +312,68 @@ fn push_fixed6_general(out: &mut Vec<u8>, x: f64) {
     out.extend_from_slice(if s == "-0.000000" { "0.000000" } else { &s }.as_bytes());
 }
 
+/// The motion lines of a BVH one frame at a time, as [`stream`] writes
+/// them for a whole motion (the same angles, continuity and digits): for a
+/// live session's frames.
+pub struct MotionLines {
+    order: Vec<usize>,
+    parents: Vec<Option<usize>>,
+    rest: Vec<Quat>,
+    root_point: Vec3,
+    k: f64,
+    global: Vec<Quat>,
+    prev: Option<Vec<[f64; 3]>>,
+}
+
+impl MotionLines {
+    pub fn new(cal: &Subject, units: BvhUnits) -> MotionLines {
+        MotionLines {
+            order: dfs_order(cal),
+            parents: cal.template.segments.iter().map(|s| s.parent).collect(),
+            rest: cal.segments.iter().map(|s| s.rest.conjugate()).collect(),
+            root_point: cal.segments[0].proximal,
+            k: units.scale(),
+            global: vec![Quat::IDENTITY; cal.segments.len()],
+            prev: None,
+        }
+    }
+
+    /// The header: the hierarchy and a `MOTION` section of `frames` frames.
+    pub fn header(cal: &Subject, frames: usize, fps: f64, units: BvhUnits) -> String {
+        let text = render(cal, &[], fps, units);
+        text.replacen("Frames: 0\n", &format!("Frames: {frames}\n"), 1)
+    }
+
+    /// Appends the motion line of one joined frame (segment poses) to `out`.
+    pub fn line(&mut self, joined: &[Pose], out: &mut Vec<u8>) {
+        for ((g, p), r) in self.global.iter_mut().zip(joined).zip(&self.rest) {
+            *g = (p.r * *r).normalize();
+        }
+        let root = joined[0].apply(self.root_point) * self.k;
+        push_fixed6(out, root.x);
+        for v in [root.y, root.z] {
+            out.push(b' ');
+            push_fixed6(out, v);
+        }
+        let prev = self.prev.get_or_insert_with(Vec::new);
+        let first = prev.is_empty();
+        prev.resize(self.order.len(), [0.0; 3]);
+        for (e, &s) in prev.iter_mut().zip(&self.order) {
+            let local = match self.parents[s] {
+                None => self.global[s],
+                Some(p) => self.global[p].conjugate() * self.global[s],
+            };
+            let a = euler_zxy(local.normalize());
+            *e = if first { a } else { near_of(a, Some(*e)) };
+            for &v in e.iter() {
+                out.push(b' ');
+                push_fixed6(out, v.to_degrees());
+            }
+        }
+        out.push(b'\n');
+    }
+}
+
 fn write_joint(
     cal: &Subject,
     s: usize,

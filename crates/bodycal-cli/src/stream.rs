@@ -1,0 +1,438 @@
+//! `bodycal-rs stream`: a calibrated subject solved live, frame by frame
+//! (`bodycal_core::live::Session`), from take CSV rows on stdin or VMC
+//! bundles over UDP, to BVH motion lines or JSON lines on stdout and/or
+//! VMC bone bundles over UDP (formats.md "Live").
+
+use crate::stream_input::{self, Allow, Event, InFrame, Labels};
+use crate::vmc;
+use anyhow::{anyhow, bail, Context};
+use bodycal_core::export::bvh::{BvhUnits, MotionLines};
+use bodycal_core::live::{Pose, Session, SessionOptions};
+use bodycal_core::subject::report::CalibrationReport;
+use bodycal_core::subject::Subject;
+use clap::{Args, ValueEnum};
+use std::io::Write;
+use std::net::{SocketAddr, UdpSocket};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+#[derive(Args, Debug)]
+pub struct StreamArgs {
+    /// The subject (`bodycal-rs calibrate`, or a solve's calibration.json).
+    #[arg(long, value_name = "FILE")]
+    pub subject: PathBuf,
+    /// Where the sensor poses come from: `stdin` (take CSV rows, formats.md) or `vmc://HOST:PORT` (VMC over UDP, bound to that address).
+    #[arg(long, value_name = "stdin|vmc://HOST:PORT", default_value = "stdin")]
+    pub from: String,
+    /// Where the poses go, repeatable: `stdout` (see --format) and/or `vmc://HOST:PORT` (VMC bone bundles over UDP).
+    #[arg(long, value_name = "stdout|vmc://HOST:PORT", default_values_t = ["stdout".to_string()])]
+    pub to: Vec<String>,
+    /// Format on stdout: BVH motion lines (the header with --bvh-header), or one JSON pose per line.
+    #[arg(long, value_enum, default_value_t = StreamFormat::Bvh)]
+    pub format: StreamFormat,
+    /// Writes the BVH header (hierarchy and MOTION section, `Frames: 0`) to FILE at the start.
+    #[arg(long, value_name = "FILE")]
+    pub bvh_header: Option<PathBuf>,
+    /// Units of the BVH's lengths.
+    #[arg(long, value_enum, default_value_t = crate::args::BvhUnitsArg::M)]
+    pub bvh_units: crate::args::BvhUnitsArg,
+    /// VMC serial -> sensor label (TOML, a `[serials]` table); a serial not in it is taken as the label itself.
+    #[arg(long, value_name = "FILE")]
+    pub serials: Option<PathBuf>,
+    /// A sender whose packets are taken (IP or IP:PORT), repeatable; default: any on loopback.
+    #[arg(long, value_name = "ADDR")]
+    pub allow: Vec<String>,
+    /// Writes everything received to DIR/take.csv, the streamed poses to DIR/live.bvh and, at the end, the take's solve with the subject (motion.bvh, calibration.json, character.glb, report.html).
+    #[arg(long, value_name = "DIR")]
+    pub record: Option<PathBuf>,
+    /// Frame rate of the input (the time of a frame that comes without one, the BVH's Frame Time).
+    #[arg(long, value_name = "FPS", default_value_t = 120.0)]
+    pub fps: f64,
+    /// Seconds without a frame before the status line says the sender paused.
+    #[arg(long, value_name = "SECONDS", default_value_t = 0.5)]
+    pub pause: f64,
+    /// No health lines on stderr (warnings still print).
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StreamFormat {
+    Bvh,
+    Jsonl,
+}
+
+/// A `vmc://HOST:PORT` address.
+fn vmc_addr(s: &str) -> Option<anyhow::Result<SocketAddr>> {
+    let rest = s.strip_prefix("vmc://")?;
+    Some(rest.parse().map_err(|_| anyhow!("{s}: expected vmc://IP:PORT (e.g. vmc://127.0.0.1:39540)")))
+}
+
+/// The `[serials]` table of a mapping file.
+fn read_serials(path: &Path) -> anyhow::Result<std::collections::HashMap<String, String>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
+    let doc: toml::Table = text.parse().map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    let table = doc
+        .get("serials")
+        .and_then(|t| t.as_table())
+        .ok_or_else(|| anyhow!("{}: expected a [serials] table (serial = \"sensor label\")", path.display()))?;
+    table
+        .iter()
+        .map(|(k, v)| match v.as_str() {
+            Some(l) => Ok((k.clone(), l.to_string())),
+            None => bail!("{}: serials.{k:?}: expected a sensor label (a string)", path.display()),
+        })
+        .collect()
+}
+
+/// Counters of the health line.
+#[derive(Default)]
+struct Health {
+    frames_in: u64,
+    frames_out: u64,
+    malformed: u64,
+    late: u64,
+    refused: u64,
+    filled: u64,
+    rejected: u64,
+    not_converged: u64,
+    /// Sample-in to pose-out (µs) of the frames since the last line, and of all.
+    recent: Vec<f64>,
+    all: Vec<f64>,
+}
+
+fn quantile(v: &[f64], q: f64) -> f64 {
+    let mut v = v.to_vec();
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    bodycal_core::maths::stats::quantile(&mut v, q)
+}
+
+impl Health {
+    fn line(&mut self) -> String {
+        let s = format!(
+            "stream: {} frames in, {} out, latency p50 {:.0} us p99 {:.0} us, dropped {} packets ({} malformed, {} late, {} refused), {} samples filled ({} rejected), {} frames at the step cap",
+            self.frames_in,
+            self.frames_out,
+            quantile(&self.recent, 0.5),
+            quantile(&self.recent, 0.99),
+            self.malformed + self.late + self.refused,
+            self.malformed,
+            self.late,
+            self.refused,
+            self.filled,
+            self.rejected,
+            self.not_converged
+        );
+        self.recent.clear();
+        s
+    }
+}
+
+/// The outputs of one stream.
+struct Outputs {
+    stdout: Option<std::io::BufWriter<std::io::Stdout>>,
+    format: StreamFormat,
+    lines: MotionLines,
+    vmc: Vec<(UdpSocket, SocketAddr)>,
+    rig: vmc::Rig,
+    names: Vec<String>,
+    labels: Vec<String>,
+    line: Vec<u8>,
+    record: Option<Record>,
+}
+
+/// `--record`: the received take, and the streamed motion lines.
+struct Record {
+    dir: PathBuf,
+    csv: std::io::BufWriter<std::fs::File>,
+    frames: usize,
+    bvh: Vec<u8>,
+}
+
+impl Record {
+    fn new(dir: &Path, labels: &[String]) -> anyhow::Result<Record> {
+        std::fs::create_dir_all(dir).with_context(|| format!("{}", dir.display()))?;
+        let path = dir.join("take.csv.partial");
+        let file = std::fs::File::create(&path).with_context(|| format!("{}", path.display()))?;
+        let mut csv = std::io::BufWriter::new(file);
+        writeln!(csv, "frame,time,sensor,x,y,z,qw,qx,qy,qz")?;
+        let _ = labels;
+        Ok(Record { dir: dir.to_path_buf(), csv, frames: 0, bvh: Vec::new() })
+    }
+
+    /// The frame as received, every subject sensor (empty fields: missing);
+    /// numbers in their shortest exact form, so the take reads back as sent.
+    fn frame(&mut self, f: &InFrame, time: f64, labels: &[String]) -> std::io::Result<()> {
+        let k = self.frames;
+        for (i, l) in labels.iter().enumerate() {
+            let (p, q) = (f.positions[i], f.quats[i]);
+            if p.is_finite() && q.iter().all(|c| c.is_finite()) {
+                writeln!(self.csv, "{k},{time},{l},{},{},{},{},{},{},{}", p.x, p.y, p.z, q[0], q[1], q[2], q[3])?;
+            } else {
+                writeln!(self.csv, "{k},{time},{l},,,,,,,")?;
+            }
+        }
+        self.frames += 1;
+        Ok(())
+    }
+}
+
+impl Outputs {
+    fn pose(&mut self, pose: &Pose) -> anyhow::Result<()> {
+        if !pose.solved {
+            return Ok(());
+        }
+        self.line.clear();
+        self.lines.line(&pose.segments, &mut self.line);
+        if let Some(r) = &mut self.record {
+            r.bvh.extend_from_slice(&self.line);
+        }
+        if let Some(out) = &mut self.stdout {
+            match self.format {
+                StreamFormat::Bvh => out.write_all(&self.line)?,
+                StreamFormat::Jsonl => {
+                    let v3 = |v: &bodycal_core::maths::Vec3| [v.x, v.y, v.z];
+                    let labels = |s: &[usize]| s.iter().map(|&i| self.labels[i].clone()).collect::<Vec<_>>();
+                    let j = serde_json::json!({
+                        "frame": pose.frame,
+                        "time": pose.time,
+                        "root_translation": v3(&pose.root_translation),
+                        "joints": self.names,
+                        "joint_positions": pose.joint_positions.iter().map(v3).collect::<Vec<_>>(),
+                        "local_rotations": pose.local_rotations.iter().map(|q| [q.w, q.x, q.y, q.z]).collect::<Vec<_>>(),
+                        "gaps": pose.gaps,
+                        "steps": pose.steps,
+                        "chain_steps": pose.chain_steps,
+                        "filled": labels(&pose.filled),
+                        "rejected": labels(&pose.rejected),
+                        "not_converged": pose.not_converged,
+                    });
+                    serde_json::to_writer(&mut *out, &j)?;
+                    out.write_all(b"\n")?;
+                }
+            }
+            out.flush()?;
+        }
+        if !self.vmc.is_empty() {
+            let bytes = self.rig.bundle(&pose.segments, pose.time);
+            for (sock, to) in &self.vmc {
+                // a receiver that is not (yet) listening is no reason to stop
+                let _ = sock.send_to(&bytes, to);
+            }
+        }
+        Ok(())
+    }
+}
+
+pub fn run(a: StreamArgs) -> anyhow::Result<()> {
+    if !(a.fps.is_finite() && a.fps > 0.0) {
+        bail!("--fps {}: expected a positive number", a.fps);
+    }
+    let (subject, report) = bodycal_core::subject::file::read(&a.subject)?;
+    let labels: Vec<String> = subject.sensors().iter().map(|s| s.to_string()).collect();
+    let serials = a.serials.as_deref().map(read_serials).transpose()?.unwrap_or_default();
+    let index = labels.iter().enumerate().map(|(i, l)| (l.clone(), i)).collect();
+    let input_labels = Labels { index, serials };
+    let units = match a.bvh_units {
+        crate::args::BvhUnitsArg::M => BvhUnits::Metres,
+        crate::args::BvhUnitsArg::Cm => BvhUnits::Centimetres,
+    };
+    // outputs first: a bad address is an error before anything is received
+    let mut to_stdout = false;
+    let mut vmc_out = Vec::new();
+    for t in &a.to {
+        if t == "stdout" {
+            to_stdout = true;
+        } else if let Some(addr) = vmc_addr(t) {
+            let addr = addr?;
+            let local: SocketAddr = if addr.ip().is_loopback() { "127.0.0.1:0" } else { "0.0.0.0:0" }.parse()?;
+            let sock = UdpSocket::bind(local).with_context(|| format!("--to {t}: binding a sending socket"))?;
+            vmc_out.push((sock, addr));
+        } else {
+            bail!("--to {t}: expected stdout or vmc://IP:PORT");
+        }
+    }
+    if let Some(h) = &a.bvh_header {
+        bodycal_core::io::fs::write_atomic(h, MotionLines::header(&subject, 0, a.fps, units).as_bytes())?;
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst)).context("installing the Ctrl-C handler")?;
+    }
+    let (tx, rx) = std::sync::mpsc::channel();
+    if a.from == "stdin" {
+        stream_input::stdin(input_labels, stop.clone(), tx);
+    } else if let Some(addr) = vmc_addr(&a.from) {
+        let addr = addr?;
+        let socket = UdpSocket::bind(addr).with_context(|| format!("--from {}: binding", a.from))?;
+        if !addr.ip().is_loopback() && a.allow.is_empty() {
+            eprintln!("bodycal-rs: warning: --from {}: no --allow: only loopback senders are taken", a.from);
+        }
+        stream_input::vmc(socket, input_labels, Allow(a.allow.clone()), stop.clone(), tx);
+    } else {
+        bail!("--from {}: expected stdin or vmc://IP:PORT", a.from);
+    }
+    let label_refs: Vec<&str> = labels.iter().map(String::as_str).collect();
+    let mut session = Session::new(subject.clone(), &report, &label_refs, a.fps, &SessionOptions::default())?;
+    let record = a.record.as_deref().map(|d| Record::new(d, &labels)).transpose()?;
+    let mut out = Outputs {
+        stdout: to_stdout.then(|| std::io::BufWriter::new(std::io::stdout())),
+        format: a.format,
+        lines: MotionLines::new(&subject, units),
+        vmc: vmc_out,
+        rig: vmc::Rig::new(&subject),
+        names: bodycal_core::export::arrays::joint_names(&subject),
+        labels: labels.clone(),
+        line: Vec::new(),
+        record,
+    };
+    let mut health = Health::default();
+    let (mut last_line, mut last_frame) = (Instant::now(), None::<Instant>);
+    let mut paused = false;
+    let mut failure = None;
+    loop {
+        // after Ctrl-C, what was received before it is still solved and written
+        let event = if stop.load(Ordering::SeqCst) {
+            match rx.try_recv() {
+                Ok(e) => Some(e),
+                Err(_) => break,
+            }
+        } else {
+            match rx.recv_timeout(Duration::from_millis(50)) {
+                Ok(e) => Some(e),
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => None,
+                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
+            }
+        };
+        match event {
+            None => {}
+            Some(Event::Frame(f)) => {
+                health.frames_in += 1;
+                if paused && !a.quiet {
+                    let gap = last_frame.map_or(0.0, |t| t.elapsed().as_secs_f64());
+                    eprintln!("stream: frames again after {gap:.1} s");
+                }
+                paused = false;
+                last_frame = Some(Instant::now());
+                let time = f.time.unwrap_or(session.frames() as f64 / a.fps);
+                if let Some(r) = &mut out.record {
+                    r.frame(&f, time, &labels)?;
+                }
+                let pose = session.push_quaternions(&f.positions, &f.quats, Some(time))?;
+                health.filled += pose.filled.len() as u64;
+                health.rejected += pose.rejected.len() as u64;
+                health.not_converged += u64::from(pose.not_converged);
+                out.pose(pose)?;
+                if pose.solved {
+                    health.frames_out += 1;
+                }
+                let us = f.received.elapsed().as_secs_f64() * 1e6;
+                health.recent.push(us);
+                health.all.push(us);
+            }
+            Some(Event::Malformed(m)) => {
+                if health.malformed == 0 {
+                    eprintln!("bodycal-rs: warning: {m} (ignored; such packets are counted)");
+                }
+                health.malformed += 1;
+            }
+            Some(Event::Late) => health.late += 1,
+            Some(Event::Refused(from)) => {
+                if health.refused == 0 {
+                    eprintln!("bodycal-rs: warning: packets from {from} refused (not --allow'ed)");
+                }
+                health.refused += 1;
+            }
+            Some(Event::Unknown(l)) => {
+                eprintln!("bodycal-rs: warning: sensor {l:?} is not in the subject's template: ignored")
+            }
+            Some(Event::End(e)) => {
+                failure = e;
+                break;
+            }
+        }
+        if let Some(t) = last_frame {
+            if !paused && t.elapsed().as_secs_f64() > a.pause {
+                paused = true;
+                if !a.quiet {
+                    eprintln!("stream: no frame for {:.1} s: the sender paused; holding the last pose", a.pause);
+                }
+            }
+        }
+        if last_line.elapsed() >= Duration::from_secs(1) {
+            last_line = Instant::now();
+            if !a.quiet {
+                eprintln!("{}", health.line());
+            }
+        }
+    }
+    if let Some(o) = &mut out.stdout {
+        o.flush()?;
+    }
+    if !a.quiet {
+        let all = std::mem::take(&mut health.all);
+        eprintln!("{}", health.line());
+        eprintln!(
+            "stream: ended after {} frames; latency p50 {:.0} us, p99 {:.0} us, max {:.0} us",
+            health.frames_in,
+            quantile(&all, 0.5),
+            quantile(&all, 0.99),
+            all.iter().copied().fold(0.0, f64::max)
+        );
+    }
+    if let Some(r) = out.record.take() {
+        finish_record(r, &subject, &report, a.fps, units, a.quiet)?;
+    }
+    match failure {
+        Some(e) => Err(anyhow!(e)),
+        None => Ok(()),
+    }
+}
+
+/// Closes the recorded take, writes the streamed motion and solves the take
+/// with the subject into the directory.
+fn finish_record(
+    mut r: Record,
+    subject: &Subject,
+    report: &CalibrationReport,
+    fps: f64,
+    units: BvhUnits,
+    quiet: bool,
+) -> anyhow::Result<()> {
+    r.csv.flush()?;
+    drop(r.csv);
+    let take_path = r.dir.join("take.csv");
+    std::fs::rename(r.dir.join("take.csv.partial"), &take_path).with_context(|| format!("{}", take_path.display()))?;
+    let mut bvh = MotionLines::header(subject, r.frames, fps, units).into_bytes();
+    bvh.extend_from_slice(&r.bvh);
+    bodycal_core::io::fs::write_atomic(&r.dir.join("live.bvh"), &bvh)?;
+    if !quiet {
+        eprintln!("wrote {} ({} frames) and {}", take_path.display(), r.frames, r.dir.join("live.bvh").display());
+    }
+    if r.frames == 0 {
+        return Ok(());
+    }
+    let opts = bodycal_core::io::ReadOptions { units: bodycal_core::take::Units::M, fps: Some(fps) };
+    let take = bodycal_core::io::csv::read_csv(&take_path, &opts)?;
+    let sol = bodycal_core::solve::solve_with_subject_owned(
+        take,
+        subject.clone(),
+        report.clone(),
+        &bodycal_core::solve::SolveOptions::default(),
+        &bodycal_core::solve::NoProgress,
+    )?;
+    let mut export = bodycal_core::export::ExportOptions { bvh_units: units, ..Default::default() };
+    export.character.up = subject.up;
+    let written = bodycal_core::export::write_outputs(&sol, &export, &r.dir)?;
+    if !quiet {
+        for p in written {
+            eprintln!("wrote {}", p.display());
+        }
+    }
+    Ok(())
+}

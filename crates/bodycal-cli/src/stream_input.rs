@@ -1,0 +1,247 @@
+//! The sources of `bodycal-rs stream`: take CSV rows on stdin, or VMC
+//! bundles over UDP, each read on its own thread into frames of samples in
+//! the subject's sensor order.
+
+use crate::vmc;
+use bodycal_core::maths::Vec3;
+use std::collections::HashMap;
+use std::io::BufRead;
+use std::net::{IpAddr, SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::Sender;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// A frame received: the subject's sensors' samples (NaN = absent).
+pub struct InFrame {
+    pub time: Option<f64>,
+    pub positions: Vec<Vec3>,
+    pub quats: Vec<[f64; 4]>,
+    pub received: Instant,
+}
+
+/// What a source tells the stream.
+pub enum Event {
+    Frame(InFrame),
+    /// A packet or row that could not be read (with a message for the first).
+    Malformed(String),
+    /// A frame older than one already taken.
+    Late,
+    /// A packet from a sender not allowed.
+    Refused(SocketAddr),
+    /// A label or serial the subject does not know (sent once per name).
+    Unknown(String),
+    /// The source ended (end of input), or failed.
+    End(Option<String>),
+}
+
+/// Labels of the subject's sensors, and the serial -> label map of VMC.
+#[derive(Clone)]
+pub struct Labels {
+    pub index: HashMap<String, usize>,
+    pub serials: HashMap<String, String>,
+}
+
+impl Labels {
+    fn n(&self) -> usize {
+        self.index.len()
+    }
+}
+
+fn empty(n: usize) -> (Vec<Vec3>, Vec<[f64; 4]>) {
+    (vec![Vec3::NAN; n], vec![[f64::NAN; 4]; n])
+}
+
+/// Reads the take CSV on stdin (`frame,time,sensor,x,y,z,qw,qx,qy,qz`, any
+/// column order, metres): a frame is complete when the next frame number
+/// starts, or at the end of input.
+pub fn stdin(labels: Labels, stop: Arc<AtomicBool>, tx: Sender<Event>) {
+    std::thread::spawn(move || {
+        let stdin = std::io::stdin();
+        let mut lines = stdin.lock().lines().take_while(|_| !stop.load(Ordering::Relaxed));
+        let end = match read_csv_stream(&mut lines, &labels, &tx) {
+            Ok(()) => None,
+            Err(e) => Some(e),
+        };
+        let _ = tx.send(Event::End(end));
+    });
+}
+
+const COLUMNS: [&str; 10] = ["frame", "time", "sensor", "x", "y", "z", "qw", "qx", "qy", "qz"];
+
+fn read_csv_stream(
+    lines: &mut dyn Iterator<Item = std::io::Result<String>>,
+    labels: &Labels,
+    tx: &Sender<Event>,
+) -> Result<(), String> {
+    let header = match lines.next() {
+        None => return Ok(()),
+        Some(h) => h.map_err(|e| format!("stdin: {e}"))?,
+    };
+    let names: Vec<String> = header
+        .trim_start_matches('\u{feff}')
+        .split(',')
+        .map(|s| s.trim().trim_matches('"').to_ascii_lowercase())
+        .collect();
+    let mut col = [0usize; 10];
+    for (c, want) in COLUMNS.iter().enumerate() {
+        col[c] = names
+            .iter()
+            .position(|n| n == want)
+            .ok_or_else(|| format!("stdin:1: the header lacks the column {want:?} (expected {})", COLUMNS.join(",")))?;
+    }
+    let n = labels.n();
+    let (mut pos, mut quats) = empty(n);
+    let (mut current, mut last_done): (Option<i64>, Option<i64>) = (None, None);
+    let mut time = None;
+    let mut unknown = std::collections::HashSet::new();
+    let mut late = false;
+    let flush = |pos: &mut Vec<Vec3>, quats: &mut Vec<[f64; 4]>, time: Option<f64>| {
+        let (p, q) = (std::mem::replace(pos, vec![Vec3::NAN; n]), std::mem::replace(quats, vec![[f64::NAN; 4]; n]));
+        tx.send(Event::Frame(InFrame { time, positions: p, quats: q, received: Instant::now() })).is_ok()
+    };
+    for (k, line) in lines.enumerate() {
+        let line = line.map_err(|e| format!("stdin: {e}"))?;
+        let line_no = k + 2;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        let num = |c: usize| -> Option<f64> {
+            let s = f.get(col[c])?;
+            if s.is_empty() || s.eq_ignore_ascii_case("nan") {
+                Some(f64::NAN)
+            } else {
+                s.parse().ok()
+            }
+        };
+        let frame: Option<i64> = f.get(col[0]).and_then(|s| s.parse().ok());
+        let values: Option<Vec<f64>> = [1, 3, 4, 5, 6, 7, 8, 9].iter().map(|&c| num(c)).collect();
+        let (Some(frame), Some(v), Some(label), true) = (frame, values, f.get(col[2]), f.len() == names.len()) else {
+            let _ = tx.send(Event::Malformed(format!("stdin:{line_no}: not a row of the take CSV: {line:?}")));
+            continue;
+        };
+        if current != Some(frame) {
+            // the frame before is complete
+            if current.is_some() && !late && !flush(&mut pos, &mut quats, time) {
+                return Ok(());
+            }
+            if current.is_some() && !late {
+                last_done = current;
+            }
+            current = Some(frame);
+            late = last_done.is_some_and(|d| frame <= d);
+            if late {
+                let _ = tx.send(Event::Late);
+            }
+            time = None;
+        }
+        if late {
+            continue;
+        }
+        time = Some(v[0]).filter(|t| t.is_finite()).or(time);
+        match labels.index.get(*label) {
+            Some(&i) => {
+                pos[i] = Vec3::new(v[1], v[2], v[3]);
+                quats[i] = [v[4], v[5], v[6], v[7]];
+            }
+            None => {
+                if unknown.insert(label.to_string()) {
+                    let _ = tx.send(Event::Unknown(label.to_string()));
+                }
+            }
+        }
+    }
+    if current.is_some() && !late {
+        flush(&mut pos, &mut quats, time);
+    }
+    Ok(())
+}
+
+/// Who may send: the addresses given (an IP, or IP:port), else any
+/// loopback address.
+#[derive(Clone)]
+pub struct Allow(pub Vec<String>);
+
+impl Allow {
+    fn admits(&self, from: &SocketAddr) -> bool {
+        if self.0.is_empty() {
+            return from.ip().is_loopback();
+        }
+        self.0.iter().any(|a| match a.parse::<SocketAddr>() {
+            Ok(s) => s == *from,
+            Err(_) => a.parse::<IpAddr>().is_ok_and(|ip| ip == from.ip()),
+        })
+    }
+}
+
+/// Receives VMC bundles on `socket` until `stop`: a bundle is a frame,
+/// late bundles (an earlier time tag, or `/VMC/Ext/T`, than one taken) are
+/// dropped.
+pub fn vmc(socket: UdpSocket, labels: Labels, allow: Allow, stop: Arc<AtomicBool>, tx: Sender<Event>) {
+    std::thread::spawn(move || {
+        let _ = socket.set_read_timeout(Some(Duration::from_millis(50)));
+        let mut buf = vec![0u8; 65536];
+        let mut unknown = std::collections::HashSet::new();
+        let (mut last_tag, mut last_t): (Option<u64>, Option<f64>) = (None, None);
+        let n = labels.n();
+        while !stop.load(Ordering::Relaxed) {
+            let (len, from) = match socket.recv_from(&mut buf) {
+                Ok(r) => r,
+                Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => continue,
+                Err(e) => {
+                    let _ = tx.send(Event::End(Some(format!("receiving: {e}"))));
+                    return;
+                }
+            };
+            let received = Instant::now();
+            if !allow.admits(&from) {
+                let _ = tx.send(Event::Refused(from));
+                continue;
+            }
+            let frame = match vmc::decode(&buf[..len]) {
+                vmc::Decoded::Frame(f) => f,
+                vmc::Decoded::Malformed => {
+                    let _ = tx.send(Event::Malformed(format!("{from}: a packet of {len} bytes is no OSC bundle")));
+                    continue;
+                }
+                vmc::Decoded::Unbundled => {
+                    let _ = tx.send(Event::Malformed(format!("{from}: a tracker message outside a bundle")));
+                    continue;
+                }
+            };
+            if frame.samples.is_empty() {
+                continue;
+            }
+            let late = match (frame.timetag, last_tag, frame.time, last_t) {
+                (Some(t), Some(l), _, _) => t <= l,
+                (None, _, Some(t), Some(l)) => t <= l,
+                _ => false,
+            };
+            if late {
+                let _ = tx.send(Event::Late);
+                continue;
+            }
+            last_tag = frame.timetag.or(last_tag);
+            last_t = frame.time.or(last_t);
+            let (mut positions, mut quats) = empty(n);
+            for s in frame.samples {
+                let label = labels.serials.get(&s.serial).unwrap_or(&s.serial);
+                match labels.index.get(label) {
+                    Some(&i) => {
+                        positions[i] = s.position;
+                        quats[i] = s.wxyz;
+                    }
+                    None => {
+                        if unknown.insert(s.serial.clone()) {
+                            let _ = tx.send(Event::Unknown(s.serial.clone()));
+                        }
+                    }
+                }
+            }
+            if tx.send(Event::Frame(InFrame { time: frame.time, positions, quats, received })).is_err() {
+                return;
+            }
+        }
+    });
+}
