@@ -288,3 +288,25 @@ def test_ctrl_c_during_a_recorded_stream_leaves_a_complete_take_and_bvh(live, tm
     # the take's solve of what was received is what was streamed, line for line
     assert motion_lines(rec / "motion.bvh") == out.splitlines() == motion_lines(rec / "live.bvh")
     assert (rec / "calibration.json").exists() and (rec / "report.html").exists()
+
+
+def test_a_stream_calibrates_on_its_first_seconds_then_solves(live, tmp_path):
+    d, _, _ = live
+    rom_take = bodycal.read_take(d / "rom.csv")
+    rows = (d / "rom.csv").read_text().splitlines()[1:]
+    times = sorted({float(r.split(",")[1]) for r in rows})
+    n = next(k for k, t in enumerate(times) if t - times[0] >= 5.0) + 1
+    run = subprocess.run([BIN, "stream", "--calibrate", "5", "--calibrate-out", tmp_path / "subject.json",
+                          "--fps", repr(rom_take.fps), "--record", tmp_path / "rec"],
+                         input=(d / "rom.csv").read_bytes(), capture_output=True, check=True)
+    err = run.stderr.decode()
+    assert f"calibrated on {n} frames" in err, err
+    assert len(run.stdout.decode().splitlines()) == rom_take.frames - n
+    # the subject written is the calibration of those frames
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bodycal.BodycalWarning)
+        cal = bodycal.calibrate(rom_take.slice(0, n))
+        session = bodycal.Session(tmp_path / "subject.json", sensors=cal.template.sensors)
+    assert json.loads((tmp_path / "subject.json").read_text()) == cal.to_dict()
+    assert session.frames == 0
+    assert bodycal.read_take(tmp_path / "rec/take.csv").frames == rom_take.frames

@@ -3,7 +3,7 @@
 //! bundles over UDP, to BVH motion lines or JSON lines on stdout and/or
 //! VMC bone bundles over UDP (formats.md "Live").
 
-use crate::stream_input::{self, Allow, Event, InFrame, Labels};
+use crate::stream_input::{self, Allow, Event, InFrame, Labels, Source};
 use crate::vmc;
 use anyhow::{anyhow, bail, Context};
 use bodycal_core::export::bvh::{BvhUnits, MotionLines};
@@ -21,8 +21,17 @@ use std::time::{Duration, Instant};
 #[derive(Args, Debug)]
 pub struct StreamArgs {
     /// The subject (`bodycal-rs calibrate`, or a solve's calibration.json).
-    #[arg(long, value_name = "FILE")]
-    pub subject: PathBuf,
+    #[arg(long, value_name = "FILE", required_unless_present = "calibrate")]
+    pub subject: Option<PathBuf>,
+    /// No subject yet: the first SECONDS of the stream are the range-of-motion take; the subject is calibrated when they end (written to --calibrate-out), and every later frame solved.
+    #[arg(long, value_name = "SECONDS", conflicts_with = "subject", requires = "calibrate_out")]
+    pub calibrate: Option<f64>,
+    /// Where --calibrate writes the subject (JSON).
+    #[arg(long, value_name = "SUBJECT.json")]
+    pub calibrate_out: Option<PathBuf>,
+    /// The skeleton template of --calibrate (TOML); default: the built-in 17-sensor layout.
+    #[arg(long, value_name = "FILE", requires = "calibrate")]
+    pub template: Option<PathBuf>,
     /// Where the sensor poses come from: `stdin` (take CSV rows, formats.md) or `vmc://HOST:PORT` (VMC over UDP, bound to that address).
     #[arg(long, value_name = "stdin|vmc://HOST:PORT", default_value = "stdin")]
     pub from: String,
@@ -134,15 +143,82 @@ impl Health {
 
 /// The outputs of one stream.
 struct Outputs {
-    stdout: Option<std::io::BufWriter<std::io::Stdout>>,
+    stdout: Option<StdoutWriter>,
     format: StreamFormat,
-    lines: MotionLines,
     vmc: Vec<(UdpSocket, SocketAddr)>,
-    rig: vmc::Rig,
-    names: Vec<String>,
     labels: Vec<String>,
     line: Vec<u8>,
     record: Option<Record>,
+}
+
+/// The subject's session and what its poses are written with.
+struct Solver {
+    subject: Subject,
+    report: CalibrationReport,
+    session: Session,
+    lines: MotionLines,
+    rig: vmc::Rig,
+    names: Vec<String>,
+}
+
+impl Solver {
+    fn new(subject: Subject, report: CalibrationReport, fps: f64, units: BvhUnits) -> anyhow::Result<Solver> {
+        let labels = subject.sensors();
+        let session = Session::new(subject.clone(), &report, &labels, fps, &SessionOptions::default())?;
+        Ok(Solver {
+            lines: MotionLines::new(&subject, units),
+            rig: vmc::Rig::new(&subject),
+            names: bodycal_core::export::arrays::joint_names(&subject),
+            session,
+            report,
+            subject,
+        })
+    }
+}
+
+/// `--calibrate`: the frames of the range-of-motion take so far.
+struct Calibrating {
+    seconds: f64,
+    out: PathBuf,
+    template: bodycal_core::subject::template::Template,
+    positions: Vec<bodycal_core::maths::Vec3>,
+    quats: Vec<[f64; 4]>,
+    first: Option<f64>,
+}
+
+impl Calibrating {
+    /// Adds a frame; the subject once the take's seconds are over.
+    fn frame(&mut self, f: &InFrame, time: f64, fps: f64) -> anyhow::Result<Option<(Subject, CalibrationReport)>> {
+        self.positions.extend_from_slice(&f.positions);
+        self.quats.extend_from_slice(&f.quats);
+        let first = *self.first.get_or_insert(time);
+        if time - first < self.seconds {
+            return Ok(None);
+        }
+        let t0 = Instant::now();
+        let labels = self.template.sensors().iter().map(|s| s.to_string()).collect();
+        let take = bodycal_core::take::Take::from_quaternions(
+            labels,
+            fps,
+            std::mem::take(&mut self.positions),
+            &std::mem::take(&mut self.quats),
+            "the stream's range-of-motion take",
+        )?;
+        let cal = bodycal_core::calibrate::calibrate(&take, &self.template, &Default::default())?;
+        let text = serde_json::to_string_pretty(&bodycal_core::export::calibration_json::subject_json(&cal))?;
+        bodycal_core::io::fs::write_atomic(&self.out, text.as_bytes())?;
+        for w in &cal.report.warnings {
+            eprintln!("bodycal-rs: warning: {w}");
+        }
+        eprintln!(
+            "stream: calibrated on {} frames ({:.1} s) in {:.2} s: wrote {}; solving from the next frame",
+            take.frames,
+            time - first,
+            t0.elapsed().as_secs_f64(),
+            self.out.display()
+        );
+        Ok(Some((cal.subject, cal.report)))
+    }
 }
 
 /// `--record`: the received take, and the streamed motion lines.
@@ -154,13 +230,12 @@ struct Record {
 }
 
 impl Record {
-    fn new(dir: &Path, labels: &[String]) -> anyhow::Result<Record> {
+    fn new(dir: &Path) -> anyhow::Result<Record> {
         std::fs::create_dir_all(dir).with_context(|| format!("{}", dir.display()))?;
         let path = dir.join("take.csv.partial");
         let file = std::fs::File::create(&path).with_context(|| format!("{}", path.display()))?;
         let mut csv = std::io::BufWriter::new(file);
         writeln!(csv, "frame,time,sensor,x,y,z,qw,qx,qy,qz")?;
-        let _ = labels;
         Ok(Record { dir: dir.to_path_buf(), csv, frames: 0, bvh: Vec::new() })
     }
 
@@ -182,18 +257,18 @@ impl Record {
 }
 
 impl Outputs {
-    fn pose(&mut self, pose: &Pose) -> anyhow::Result<()> {
+    fn pose(&mut self, pose: &Pose, lines: &mut MotionLines, rig: &vmc::Rig, names: &[String]) -> anyhow::Result<()> {
         if !pose.solved {
             return Ok(());
         }
         self.line.clear();
-        self.lines.line(&pose.segments, &mut self.line);
+        lines.line(&pose.segments, &mut self.line);
         if let Some(r) = &mut self.record {
             r.bvh.extend_from_slice(&self.line);
         }
-        if let Some(out) = &mut self.stdout {
+        if let Some(out) = &self.stdout {
             match self.format {
-                StreamFormat::Bvh => out.write_all(&self.line)?,
+                StreamFormat::Bvh => out.send(self.line.clone())?,
                 StreamFormat::Jsonl => {
                     let v3 = |v: &bodycal_core::maths::Vec3| [v.x, v.y, v.z];
                     let labels = |s: &[usize]| s.iter().map(|&i| self.labels[i].clone()).collect::<Vec<_>>();
@@ -201,7 +276,7 @@ impl Outputs {
                         "frame": pose.frame,
                         "time": pose.time,
                         "root_translation": v3(&pose.root_translation),
-                        "joints": self.names,
+                        "joints": names,
                         "joint_positions": pose.joint_positions.iter().map(v3).collect::<Vec<_>>(),
                         "local_rotations": pose.local_rotations.iter().map(|q| [q.w, q.x, q.y, q.z]).collect::<Vec<_>>(),
                         "gaps": pose.gaps,
@@ -211,14 +286,14 @@ impl Outputs {
                         "rejected": labels(&pose.rejected),
                         "not_converged": pose.not_converged,
                     });
-                    serde_json::to_writer(&mut *out, &j)?;
-                    out.write_all(b"\n")?;
+                    let mut bytes = serde_json::to_vec(&j)?;
+                    bytes.push(b'\n');
+                    out.send(bytes)?;
                 }
             }
-            out.flush()?;
         }
         if !self.vmc.is_empty() {
-            let bytes = self.rig.bundle(&pose.segments, pose.time);
+            let bytes = rig.bundle(&pose.segments, pose.time);
             for (sock, to) in &self.vmc {
                 // a receiver that is not (yet) listening is no reason to stop
                 let _ = sock.send_to(&bytes, to);
@@ -228,19 +303,79 @@ impl Outputs {
     }
 }
 
+/// stdout, written by a thread of its own: a reader that is slow, or
+/// pauses, never holds up the stream (whose sockets would overflow).
+struct StdoutWriter {
+    tx: std::sync::mpsc::Sender<Vec<u8>>,
+    thread: std::thread::JoinHandle<std::io::Result<()>>,
+}
+
+impl StdoutWriter {
+    fn new() -> StdoutWriter {
+        let (tx, rx) = std::sync::mpsc::channel::<Vec<u8>>();
+        let thread = std::thread::spawn(move || {
+            let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+            while let Ok(b) = rx.recv() {
+                out.write_all(&b)?;
+                // flushed whenever it has caught up: a line as soon as it is solved
+                while let Ok(b) = rx.try_recv() {
+                    out.write_all(&b)?;
+                }
+                out.flush()?;
+            }
+            out.flush()
+        });
+        StdoutWriter { tx, thread }
+    }
+
+    fn send(&self, bytes: Vec<u8>) -> anyhow::Result<()> {
+        self.tx.send(bytes).map_err(|_| anyhow!("stdout was closed"))
+    }
+
+    fn finish(self) -> anyhow::Result<()> {
+        drop(self.tx);
+        match self.thread.join() {
+            Ok(r) => r.context("writing stdout"),
+            Err(_) => bail!("the stdout writer failed"),
+        }
+    }
+}
+
 pub fn run(a: StreamArgs) -> anyhow::Result<()> {
     if !(a.fps.is_finite() && a.fps > 0.0) {
         bail!("--fps {}: expected a positive number", a.fps);
     }
-    let (subject, report) = bodycal_core::subject::file::read(&a.subject)?;
-    let labels: Vec<String> = subject.sensors().iter().map(|s| s.to_string()).collect();
-    let serials = a.serials.as_deref().map(read_serials).transpose()?.unwrap_or_default();
-    let index = labels.iter().enumerate().map(|(i, l)| (l.clone(), i)).collect();
-    let input_labels = Labels { index, serials };
     let units = match a.bvh_units {
         crate::args::BvhUnitsArg::M => BvhUnits::Metres,
         crate::args::BvhUnitsArg::Cm => BvhUnits::Centimetres,
     };
+    // a subject now, or the template of the calibration to come
+    let (mut solver, mut calibrating) = match (&a.subject, a.calibrate) {
+        (Some(path), _) => {
+            let (subject, report) = bodycal_core::subject::file::read(path)?;
+            (Some(Solver::new(subject, report, a.fps, units)?), None)
+        }
+        (None, Some(seconds)) => {
+            if !(seconds.is_finite() && seconds > 0.0) {
+                bail!("--calibrate {seconds}: expected a positive number of seconds");
+            }
+            let template = match &a.template {
+                Some(p) => bodycal_core::subject::template::Template::from_file(p)?,
+                None => bodycal_core::subject::template::Template::default_template(),
+            };
+            let out = a.calibrate_out.clone().expect("clap requires --calibrate-out");
+            (None, Some(Calibrating { seconds, out, template, positions: Vec::new(), quats: Vec::new(), first: None }))
+        }
+        (None, None) => bail!("--subject or --calibrate is needed"),
+    };
+    let labels: Vec<String> = match (&solver, &calibrating) {
+        (Some(s), _) => s.subject.sensors().iter().map(|l| l.to_string()).collect(),
+        (None, Some(c)) => c.template.sensors().iter().map(|l| l.to_string()).collect(),
+        (None, None) => unreachable!("a subject or a calibration"),
+    };
+    let serials = a.serials.as_deref().map(read_serials).transpose()?.unwrap_or_default();
+    let index = labels.iter().enumerate().map(|(i, l)| (l.clone(), i)).collect();
+    let input_labels = Labels { index, serials };
     // outputs first: a bad address is an error before anything is received
     let mut to_stdout = false;
     let mut vmc_out = Vec::new();
@@ -256,37 +391,33 @@ pub fn run(a: StreamArgs) -> anyhow::Result<()> {
             bail!("--to {t}: expected stdout or vmc://IP:PORT");
         }
     }
-    if let Some(h) = &a.bvh_header {
-        bodycal_core::io::fs::write_atomic(h, MotionLines::header(&subject, 0, a.fps, units).as_bytes())?;
+    if let (Some(h), Some(s)) = (&a.bvh_header, &solver) {
+        bodycal_core::io::fs::write_atomic(h, MotionLines::header(&s.subject, 0, a.fps, units).as_bytes())?;
     }
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
         ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst)).context("installing the Ctrl-C handler")?;
     }
-    let (tx, rx) = std::sync::mpsc::channel();
-    if a.from == "stdin" {
+    let mut source = if a.from == "stdin" {
+        let (tx, rx) = std::sync::mpsc::channel();
         stream_input::stdin(input_labels, stop.clone(), tx);
+        Source::Channel(rx)
     } else if let Some(addr) = vmc_addr(&a.from) {
         let addr = addr?;
         let socket = UdpSocket::bind(addr).with_context(|| format!("--from {}: binding", a.from))?;
         if !addr.ip().is_loopback() && a.allow.is_empty() {
             eprintln!("bodycal-rs: warning: --from {}: no --allow: only loopback senders are taken", a.from);
         }
-        stream_input::vmc(socket, input_labels, Allow(a.allow.clone()), stop.clone(), tx);
+        Source::Vmc(Box::new(stream_input::Vmc::new(socket, input_labels, Allow(a.allow.clone()))))
     } else {
         bail!("--from {}: expected stdin or vmc://IP:PORT", a.from);
-    }
-    let label_refs: Vec<&str> = labels.iter().map(String::as_str).collect();
-    let mut session = Session::new(subject.clone(), &report, &label_refs, a.fps, &SessionOptions::default())?;
-    let record = a.record.as_deref().map(|d| Record::new(d, &labels)).transpose()?;
+    };
+    let record = a.record.as_deref().map(|d| Record::new(d)).transpose()?;
     let mut out = Outputs {
-        stdout: to_stdout.then(|| std::io::BufWriter::new(std::io::stdout())),
+        stdout: to_stdout.then(StdoutWriter::new),
         format: a.format,
-        lines: MotionLines::new(&subject, units),
         vmc: vmc_out,
-        rig: vmc::Rig::new(&subject),
-        names: bodycal_core::export::arrays::joint_names(&subject),
         labels: labels.clone(),
         line: Vec::new(),
         record,
@@ -296,19 +427,13 @@ pub fn run(a: StreamArgs) -> anyhow::Result<()> {
     let mut paused = false;
     let mut failure = None;
     loop {
-        // after Ctrl-C, what was received before it is still solved and written
-        let event = if stop.load(Ordering::SeqCst) {
-            match rx.try_recv() {
-                Ok(e) => Some(e),
-                Err(_) => break,
-            }
-        } else {
-            match rx.recv_timeout(Duration::from_millis(50)) {
-                Ok(e) => Some(e),
-                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => None,
-                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
-            }
-        };
+        // after Ctrl-C, what was received before it is still solved and
+        // written (a packet still in the socket is not received)
+        let stopping = stop.load(Ordering::SeqCst);
+        let event = source.next(if stopping { Duration::ZERO } else { Duration::from_millis(50) });
+        if stopping && event.is_none() {
+            break;
+        }
         match event {
             None => {}
             Some(Event::Frame(f)) => {
@@ -319,17 +444,28 @@ pub fn run(a: StreamArgs) -> anyhow::Result<()> {
                 }
                 paused = false;
                 last_frame = Some(Instant::now());
-                let time = f.time.unwrap_or(session.frames() as f64 / a.fps);
+                let time = f.time.unwrap_or((health.frames_in - 1) as f64 / a.fps);
                 if let Some(r) = &mut out.record {
                     r.frame(&f, time, &labels)?;
                 }
-                let pose = session.push_quaternions(&f.positions, &f.quats, Some(time))?;
-                health.filled += pose.filled.len() as u64;
-                health.rejected += pose.rejected.len() as u64;
-                health.not_converged += u64::from(pose.not_converged);
-                out.pose(pose)?;
-                if pose.solved {
-                    health.frames_out += 1;
+                if let Some(c) = &mut calibrating {
+                    if let Some((subject, report)) = c.frame(&f, time, a.fps)? {
+                        if let Some(h) = &a.bvh_header {
+                            let text = MotionLines::header(&subject, 0, a.fps, units);
+                            bodycal_core::io::fs::write_atomic(h, text.as_bytes())?;
+                        }
+                        solver = Some(Solver::new(subject, report, a.fps, units)?);
+                        calibrating = None;
+                    }
+                } else if let Some(Solver { session, lines, rig, names, .. }) = &mut solver {
+                    let pose = session.push_quaternions(&f.positions, &f.quats, Some(time))?;
+                    health.filled += pose.filled.len() as u64;
+                    health.rejected += pose.rejected.len() as u64;
+                    health.not_converged += u64::from(pose.not_converged);
+                    out.pose(pose, lines, rig, names)?;
+                    if pose.solved {
+                        health.frames_out += 1;
+                    }
                 }
                 let us = f.received.elapsed().as_secs_f64() * 1e6;
                 health.recent.push(us);
@@ -371,8 +507,8 @@ pub fn run(a: StreamArgs) -> anyhow::Result<()> {
             }
         }
     }
-    if let Some(o) = &mut out.stdout {
-        o.flush()?;
+    if let Some(o) = out.stdout.take() {
+        o.finish()?;
     }
     if !a.quiet {
         let all = std::mem::take(&mut health.all);
@@ -386,7 +522,8 @@ pub fn run(a: StreamArgs) -> anyhow::Result<()> {
         );
     }
     if let Some(r) = out.record.take() {
-        finish_record(r, &subject, &report, a.fps, units, a.quiet)?;
+        let subject = solver.as_ref().map(|s| (&s.subject, &s.report));
+        finish_record(r, subject, a.fps, units, a.quiet)?;
     }
     match failure {
         Some(e) => Err(anyhow!(e)),
@@ -398,8 +535,7 @@ pub fn run(a: StreamArgs) -> anyhow::Result<()> {
 /// with the subject into the directory.
 fn finish_record(
     mut r: Record,
-    subject: &Subject,
-    report: &CalibrationReport,
+    subject: Option<(&Subject, &CalibrationReport)>,
     fps: f64,
     units: BvhUnits,
     quiet: bool,
@@ -408,6 +544,12 @@ fn finish_record(
     drop(r.csv);
     let take_path = r.dir.join("take.csv");
     std::fs::rename(r.dir.join("take.csv.partial"), &take_path).with_context(|| format!("{}", take_path.display()))?;
+    let Some((subject, report)) = subject else {
+        if !quiet {
+            eprintln!("wrote {} ({} frames; the calibration did not end)", take_path.display(), r.frames);
+        }
+        return Ok(());
+    };
     let mut bvh = MotionLines::header(subject, r.frames, fps, units).into_bytes();
     bvh.extend_from_slice(&r.bvh);
     bodycal_core::io::fs::write_atomic(&r.dir.join("live.bvh"), &bvh)?;

@@ -8,7 +8,7 @@ use std::collections::HashMap;
 use std::io::BufRead;
 use std::net::{IpAddr, SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::Sender;
+use std::sync::mpsc::{Receiver, Sender};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -175,73 +175,117 @@ impl Allow {
     }
 }
 
-/// Receives VMC bundles on `socket` until `stop`: a bundle is a frame,
-/// late bundles (an earlier time tag, or `/VMC/Ext/T`, than one taken) are
-/// dropped.
-pub fn vmc(socket: UdpSocket, labels: Labels, allow: Allow, stop: Arc<AtomicBool>, tx: Sender<Event>) {
-    std::thread::spawn(move || {
-        let _ = socket.set_read_timeout(Some(Duration::from_millis(50)));
-        let mut buf = vec![0u8; 65536];
-        let mut unknown = std::collections::HashSet::new();
-        let (mut last_tag, mut last_t): (Option<u64>, Option<f64>) = (None, None);
-        let n = labels.n();
-        while !stop.load(Ordering::Relaxed) {
-            let (len, from) = match socket.recv_from(&mut buf) {
-                Ok(r) => r,
-                Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => continue,
-                Err(e) => {
-                    let _ = tx.send(Event::End(Some(format!("receiving: {e}"))));
-                    return;
-                }
-            };
-            let received = Instant::now();
-            if !allow.admits(&from) {
-                let _ = tx.send(Event::Refused(from));
-                continue;
+/// Receives VMC bundles: a bundle is a frame, late bundles (an earlier time
+/// tag, or `/VMC/Ext/T`, than one taken) are dropped. Polled by the stream
+/// itself (no thread: a frame's way from the socket to its pose wakes no
+/// other thread).
+pub struct Vmc {
+    socket: UdpSocket,
+    labels: Labels,
+    allow: Allow,
+    buf: Vec<u8>,
+    unknown: std::collections::HashSet<String>,
+    last_tag: Option<u64>,
+    last_t: Option<f64>,
+    /// Events of the last packet still to hand out (unknown serials, then its frame).
+    queue: std::collections::VecDeque<Event>,
+}
+
+impl Vmc {
+    pub fn new(socket: UdpSocket, labels: Labels, allow: Allow) -> Vmc {
+        Vmc {
+            socket,
+            labels,
+            allow,
+            buf: vec![0u8; 65536],
+            unknown: Default::default(),
+            last_tag: None,
+            last_t: None,
+            queue: Default::default(),
+        }
+    }
+
+    /// The next event, waiting at most `timeout` for a packet.
+    pub fn next(&mut self, timeout: Duration) -> Option<Event> {
+        if let Some(e) = self.queue.pop_front() {
+            return Some(e);
+        }
+        let _ = self.socket.set_read_timeout(Some(timeout.max(Duration::from_micros(1))));
+        let (len, from) = match self.socket.recv_from(&mut self.buf) {
+            Ok(r) => r,
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut | std::io::ErrorKind::Interrupted
+                ) =>
+            {
+                return None
             }
-            let frame = match vmc::decode(&buf[..len]) {
-                vmc::Decoded::Frame(f) => f,
-                vmc::Decoded::Malformed => {
-                    let _ = tx.send(Event::Malformed(format!("{from}: a packet of {len} bytes is no OSC bundle")));
-                    continue;
-                }
-                vmc::Decoded::Unbundled => {
-                    let _ = tx.send(Event::Malformed(format!("{from}: a tracker message outside a bundle")));
-                    continue;
-                }
-            };
-            if frame.samples.is_empty() {
-                continue;
+            Err(e) => return Some(Event::End(Some(format!("receiving: {e}")))),
+        };
+        let received = Instant::now();
+        if !self.allow.admits(&from) {
+            return Some(Event::Refused(from));
+        }
+        let frame = match vmc::decode(&self.buf[..len]) {
+            vmc::Decoded::Frame(f) => f,
+            vmc::Decoded::Malformed => {
+                return Some(Event::Malformed(format!("{from}: a packet of {len} bytes is no OSC bundle")))
             }
-            let late = match (frame.timetag, last_tag, frame.time, last_t) {
-                (Some(t), Some(l), _, _) => t <= l,
-                (None, _, Some(t), Some(l)) => t <= l,
-                _ => false,
-            };
-            if late {
-                let _ = tx.send(Event::Late);
-                continue;
+            vmc::Decoded::Unbundled => {
+                return Some(Event::Malformed(format!("{from}: a tracker message outside a bundle")))
             }
-            last_tag = frame.timetag.or(last_tag);
-            last_t = frame.time.or(last_t);
-            let (mut positions, mut quats) = empty(n);
-            for s in frame.samples {
-                let label = labels.serials.get(&s.serial).unwrap_or(&s.serial);
-                match labels.index.get(label) {
-                    Some(&i) => {
-                        positions[i] = s.position;
-                        quats[i] = s.wxyz;
+        };
+        if frame.samples.is_empty() {
+            return None;
+        }
+        let late = match (frame.timetag, self.last_tag, frame.time, self.last_t) {
+            (Some(t), Some(l), _, _) => t <= l,
+            (None, _, Some(t), Some(l)) => t <= l,
+            _ => false,
+        };
+        if late {
+            return Some(Event::Late);
+        }
+        self.last_tag = frame.timetag.or(self.last_tag);
+        self.last_t = frame.time.or(self.last_t);
+        let (mut positions, mut quats) = empty(self.labels.n());
+        for s in frame.samples {
+            let label = self.labels.serials.get(&s.serial).unwrap_or(&s.serial);
+            match self.labels.index.get(label) {
+                Some(&i) => {
+                    positions[i] = s.position;
+                    quats[i] = s.wxyz;
+                }
+                None => {
+                    if self.unknown.insert(s.serial.clone()) {
+                        self.queue.push_back(Event::Unknown(s.serial.clone()));
                     }
-                    None => {
-                        if unknown.insert(s.serial.clone()) {
-                            let _ = tx.send(Event::Unknown(s.serial.clone()));
-                        }
-                    }
                 }
-            }
-            if tx.send(Event::Frame(InFrame { time: frame.time, positions, quats, received })).is_err() {
-                return;
             }
         }
-    });
+        self.queue.push_back(Event::Frame(InFrame { time: frame.time, positions, quats, received }));
+        self.queue.pop_front()
+    }
+}
+
+/// Where a stream's events come from.
+pub enum Source {
+    /// A reading thread's channel (stdin).
+    Channel(Receiver<Event>),
+    Vmc(Box<Vmc>),
+}
+
+impl Source {
+    /// The next event, waiting at most `timeout`.
+    pub fn next(&mut self, timeout: Duration) -> Option<Event> {
+        match self {
+            Source::Channel(rx) => match rx.recv_timeout(timeout) {
+                Ok(e) => Some(e),
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => None,
+                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => Some(Event::End(None)),
+            },
+            Source::Vmc(v) => v.next(timeout),
+        }
+    }
 }
