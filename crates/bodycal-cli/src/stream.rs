@@ -56,7 +56,7 @@ pub struct StreamArgs {
     /// Writes everything received to DIR/take.csv, the streamed poses to DIR/live.bvh and, at the end, the take's solve with the subject (motion.bvh, calibration.json, character.glb, report.html).
     #[arg(long, value_name = "DIR")]
     pub record: Option<PathBuf>,
-    /// Frame rate of the input (the time of a frame that comes without one, the BVH's Frame Time).
+    /// Frame rate of the input in frames per second (the time of a frame that comes without one, the BVH's Frame Time).
     #[arg(long, value_name = "FPS", default_value_t = 120.0)]
     pub fps: f64,
     /// Seconds without a frame before the status line says the sender paused.
@@ -413,7 +413,7 @@ pub fn run(a: StreamArgs) -> anyhow::Result<()> {
     } else {
         bail!("--from {}: expected stdin or vmc://IP:PORT", a.from);
     };
-    let record = a.record.as_deref().map(|d| Record::new(d)).transpose()?;
+    let record = a.record.as_deref().map(Record::new).transpose()?;
     let mut out = Outputs {
         stdout: to_stdout.then(StdoutWriter::new),
         format: a.format,

@@ -59,10 +59,7 @@ pub fn stdin(labels: Labels, stop: Arc<AtomicBool>, tx: Sender<Event>) {
     std::thread::spawn(move || {
         let stdin = std::io::stdin();
         let mut lines = stdin.lock().lines().take_while(|_| !stop.load(Ordering::Relaxed));
-        let end = match read_csv_stream(&mut lines, &labels, &tx) {
-            Ok(()) => None,
-            Err(e) => Some(e),
-        };
+        let end = read_csv_stream(&mut lines, &labels, &tx).err();
         let _ = tx.send(Event::End(end));
     });
 }

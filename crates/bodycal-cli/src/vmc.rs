@@ -95,7 +95,7 @@ fn ntp(t: OscTime) -> Option<u64> {
 /// Decodes one UDP datagram.
 pub fn decode(bytes: &[u8]) -> Decoded {
     let packet = match rosc::decoder::decode_udp(bytes) {
-        Ok((rest, p)) if rest.is_empty() => p,
+        Ok(([], p)) => p,
         _ => return Decoded::Malformed,
     };
     match packet {

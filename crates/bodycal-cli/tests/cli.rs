@@ -262,7 +262,7 @@ fn info_summarises_a_take_against_its_truth() {
 /// and ends with the exit codes.
 #[test]
 fn help_explains_every_flag_of_every_subcommand() {
-    for cmd in ["solve", "calibrate", "simulate", "template", "info", "bench", "eval", "landmarks"] {
+    for cmd in ["solve", "calibrate", "simulate", "template", "info", "bench", "eval", "landmarks", "stream"] {
         let o = run(bin().args([cmd, "--help"]));
         assert!(o.status.success(), "{cmd}");
         let text = String::from_utf8_lossy(&o.stdout).into_owned();
