@@ -133,16 +133,23 @@ def wait_bound(port: int, proc: subprocess.Popen, timeout: float = 20.0) -> None
     raise AssertionError("bodycal-rs stream did not bind its port")
 
 
-def tracker_bundle(take, f: int) -> bytes:
+def tracker_bundle(take, f: int, serials: bool = False) -> bytes:
     """Frame f as a VMC sender sends it: /VMC/Ext/Tra/Pos per sensor in
-    Unity's axes (z mirrored), and /VMC/Ext/T."""
+    Unity's axes (z mirrored), and /VMC/Ext/T; `serials`: named LHR-0000..."""
     b = osc_bundle_builder.OscBundleBuilder(osc_bundle_builder.IMMEDIATELY)
     for i, label in enumerate(take.sensors):
         (x, y, z), (w, qx, qy, qz) = take.positions[f, i], take.quaternions[f, i]
         m = osc_message_builder.OscMessageBuilder(address="/VMC/Ext/Tra/Pos")
-        m.add_arg(label)
+        m.add_arg(f"LHR-{i:04X}" if serials else label)
         for v in (x, y, -z, -qx, -qy, qz, w):
             m.add_arg(float(v), "f")
+        b.add_content(m.build())
+    if serials:
+        # a controller the subject has no sensor for
+        m = osc_message_builder.OscMessageBuilder(address="/VMC/Ext/Con/Pos")
+        m.add_arg("LHR-FFFF")
+        for v in (0.1, 1.0, 0.2, 0.0, 0.0, 0.0, 1.0):
+            m.add_arg(v, "f")
         b.add_content(m.build())
     t = osc_message_builder.OscMessageBuilder(address="/VMC/Ext/T")
     t.add_arg(float(f / take.fps), "f")
@@ -219,18 +226,20 @@ def test_a_vmc_client_drives_the_stream_and_a_vmc_server_gets_the_bones(live):
     d, take, motion = live
     server = BoneServer()
     port = free_port()
+    # the trackers' serials are not the labels: the mapping file says which is which
+    (d / "serials.toml").write_text("[serials]\n" + "".join(f'"LHR-{i:04X}" = "{s}"\n' for i, s in enumerate(take.sensors)))
     proc = subprocess.Popen(
         [BIN, "stream", "--subject", d / "subject.json", "--from", f"vmc://127.0.0.1:{port}",
-         "--to", f"vmc://127.0.0.1:{server.port}"],
+         "--to", f"vmc://127.0.0.1:{server.port}", "--serials", d / "serials.toml"],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         wait_bound(port, proc)
         client = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        good = tracker_bundle(take, 0)
+        good = tracker_bundle(take, 0, serials=True)
         junk = [b"garbage", good[: len(good) // 2], b"#bundle\x00" + b"\x00" * 3,
                 osc_message_builder.OscMessageBuilder(address="/VMC/Ext/Tra/Pos").build().dgram]
         for f in range(take.frames):
-            client.sendto(tracker_bundle(take, f), ("127.0.0.1", port))
+            client.sendto(tracker_bundle(take, f, serials=True), ("127.0.0.1", port))
             server.wait(f + 1)
             if f % 100 == 50:
                 # malformed and truncated packets between frames: counted, ignored
@@ -246,6 +255,7 @@ def test_a_vmc_client_drives_the_stream_and_a_vmc_server_gets_the_bones(live):
     assert len(server.frames) == take.frames
     assert {"/VMC/Ext/Root/Pos", "/VMC/Ext/OK"} <= server.other
     assert f"{4 * len(range(50, take.frames, 100))} malformed" in err, err
+    assert err.count('"LHR-FFFF"') == 1, err
     expected = expected_bone_rotations(motion, motion.calibration)
     worst = {}
     for bone in BONES:
@@ -253,6 +263,7 @@ def test_a_vmc_client_drives_the_stream_and_a_vmc_server_gets_the_bones(live):
         got /= np.linalg.norm(got, axis=1, keepdims=True)
         worst[bone] = angle_deg(got, expected[bone]).max()
     assert max(worst.values()) <= 0.05, worst
+    print(f"VMC bones against the take's solve, {len(server.frames)} frames: at most {max(worst.values()):.5f} degrees")
     # the Hips carry the root point, z mirrored
     hips = np.array([fr["Hips"][:3] for fr in server.frames])
     np.testing.assert_allclose(hips * [1, 1, -1], motion.root_translation, atol=1e-5)

@@ -62,6 +62,9 @@ pub struct StreamArgs {
     /// Seconds without a frame before the status line says the sender paused.
     #[arg(long, value_name = "SECONDS", default_value_t = 0.5)]
     pub pause: f64,
+    /// Relaxation step cap per frame: a frame that reaches it is flagged, and its state there written.
+    #[arg(long, value_name = "N", default_value_t = 1000)]
+    pub steps: usize,
     /// No health lines on stderr (warnings still print).
     #[arg(long)]
     pub quiet: bool,
@@ -162,9 +165,17 @@ struct Solver {
 }
 
 impl Solver {
-    fn new(subject: Subject, report: CalibrationReport, fps: f64, units: BvhUnits) -> anyhow::Result<Solver> {
+    fn new(
+        subject: Subject,
+        report: CalibrationReport,
+        fps: f64,
+        units: BvhUnits,
+        steps: usize,
+    ) -> anyhow::Result<Solver> {
         let labels = subject.sensors();
-        let session = Session::new(subject.clone(), &report, &labels, fps, &SessionOptions::default())?;
+        let mut opts = SessionOptions::default();
+        opts.relax.steps = steps.max(1);
+        let session = Session::new(subject.clone(), &report, &labels, fps, &opts)?;
         Ok(Solver {
             lines: MotionLines::new(&subject, units),
             rig: vmc::Rig::new(&subject),
@@ -353,7 +364,7 @@ pub fn run(a: StreamArgs) -> anyhow::Result<()> {
     let (mut solver, mut calibrating) = match (&a.subject, a.calibrate) {
         (Some(path), _) => {
             let (subject, report) = bodycal_core::subject::file::read(path)?;
-            (Some(Solver::new(subject, report, a.fps, units)?), None)
+            (Some(Solver::new(subject, report, a.fps, units, a.steps)?), None)
         }
         (None, Some(seconds)) => {
             if !(seconds.is_finite() && seconds > 0.0) {
@@ -454,7 +465,7 @@ pub fn run(a: StreamArgs) -> anyhow::Result<()> {
                             let text = MotionLines::header(&subject, 0, a.fps, units);
                             bodycal_core::io::fs::write_atomic(h, text.as_bytes())?;
                         }
-                        solver = Some(Solver::new(subject, report, a.fps, units)?);
+                        solver = Some(Solver::new(subject, report, a.fps, units, a.steps)?);
                         calibrating = None;
                     }
                 } else if let Some(Solver { session, lines, rig, names, .. }) = &mut solver {

@@ -224,3 +224,54 @@ impl Rig {
         rosc::encoder::encode(&packet).expect("a bundle of messages encodes")
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bodycal_core::maths::{quat_from_rotvec, Mat3};
+
+    /// The quaternion mirrors are the mirror matrices' `M R M`.
+    #[test]
+    fn the_axis_changes_are_the_mirrors() {
+        let q = quat_from_rotvec(Vec3::new(0.3, -1.1, 0.7));
+        let r = Mat3::from_quat(q);
+        let (mz, mx) = (Mat3::from_diagonal(Vec3::new(1.0, 1.0, -1.0)), Mat3::from_diagonal(Vec3::new(-1.0, 1.0, 1.0)));
+        let close = |a: Mat3, b: Mat3| (a - b).to_cols_array().iter().all(|x| x.abs() < 1e-12);
+        assert!(close(Mat3::from_quat(world_rotation_to_unity(q)), mz * r * mz));
+        assert!(close(Mat3::from_quat(local_to_unity(q)), mx * r * mx));
+        // the Hips: M_z G M_x
+        let hips = Quat::from_xyzw(0.0, 1.0, 0.0, 0.0) * local_to_unity(q);
+        assert!(close(Mat3::from_quat(hips), mz * r * mx));
+        let v = Vec3::new(0.1, 0.2, 0.3);
+        assert_eq!(world_to_unity(world_to_unity(v)), v);
+    }
+
+    #[test]
+    fn bundles_decode_and_bad_packets_are_malformed() {
+        let msg = |addr: &str, args: Vec<OscType>| OscPacket::Message(OscMessage { addr: addr.into(), args });
+        let mut args = vec![OscType::String("LHR-1".into())];
+        args.extend([1.0f32, 2.0, 3.0, 0.0, 0.0, 0.0, 1.0].map(OscType::Float));
+        let b = OscPacket::Bundle(OscBundle {
+            timetag: OscTime { seconds: 5, fractional: 7 },
+            content: vec![msg("/VMC/Ext/Tra/Pos", args.clone()), msg("/VMC/Ext/T", vec![OscType::Float(0.5)])],
+        });
+        let bytes = rosc::encoder::encode(&b).unwrap();
+        let Decoded::Frame(f) = decode(&bytes) else { panic!("a frame") };
+        assert_eq!(f.timetag, Some((5u64 << 32) | 7));
+        assert_eq!(f.time, Some(0.5));
+        assert_eq!(f.samples.len(), 1);
+        assert_eq!(f.samples[0].position, Vec3::new(1.0, 2.0, -3.0));
+        assert_eq!(f.samples[0].wxyz, [1.0, -0.0, -0.0, 0.0]);
+        for bad in [&bytes[..bytes.len() - 3], &b"garbage"[..], &[][..]] {
+            assert!(matches!(decode(bad), Decoded::Malformed));
+        }
+        // a tracker message of the wrong shape spoils its bundle; one outside a bundle has no frame
+        let short = OscPacket::Bundle(OscBundle {
+            timetag: OscTime { seconds: 0, fractional: 1 },
+            content: vec![msg("/VMC/Ext/Tra/Pos", args[..4].to_vec())],
+        });
+        assert!(matches!(decode(&rosc::encoder::encode(&short).unwrap()), Decoded::Malformed));
+        let lone = rosc::encoder::encode(&msg("/VMC/Ext/Tra/Pos", args)).unwrap();
+        assert!(matches!(decode(&lone), Decoded::Unbundled));
+    }
+}
