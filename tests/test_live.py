@@ -242,9 +242,11 @@ def test_a_vmc_client_drives_the_stream_and_a_vmc_server_gets_the_bones(live):
             client.sendto(tracker_bundle(take, f, serials=True), ("127.0.0.1", port))
             server.wait(f + 1)
             if f % 100 == 50:
-                # malformed and truncated packets between frames: counted, ignored
+                # malformed and truncated packets between frames: counted, ignored;
+                # a frame that comes late: dropped
                 for j in junk:
                     client.sendto(j, ("127.0.0.1", port))
+                client.sendto(tracker_bundle(take, f - 10, serials=True), ("127.0.0.1", port))
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=30)
     finally:
@@ -256,6 +258,7 @@ def test_a_vmc_client_drives_the_stream_and_a_vmc_server_gets_the_bones(live):
     assert {"/VMC/Ext/Root/Pos", "/VMC/Ext/OK"} <= server.other
     assert f"{4 * len(range(50, take.frames, 100))} malformed" in err, err
     assert err.count('"LHR-FFFF"') == 1, err
+    assert f"{len(range(50, take.frames, 100))} late" in err, err
     expected = expected_bone_rotations(motion, motion.calibration)
     worst = {}
     for bone in BONES:
@@ -321,3 +324,24 @@ def test_a_stream_calibrates_on_its_first_seconds_then_solves(live, tmp_path):
     assert json.loads((tmp_path / "subject.json").read_text()) == cal.to_dict()
     assert session.frames == 0
     assert bodycal.read_take(tmp_path / "rec/take.csv").frames == rom_take.frames
+
+
+def test_only_allowed_senders_are_taken(live):
+    d, take, _ = live
+    port = free_port()
+    proc = subprocess.Popen(
+        [BIN, "stream", "--subject", d / "subject.json", "--from", f"vmc://127.0.0.1:{port}", "--allow", "127.0.0.2"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_bound(port, proc)
+        client = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        for f in range(5):
+            client.sendto(tracker_bundle(take, f), ("127.0.0.1", port))
+        time.sleep(0.3)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0 and out == "", err
+    assert "0 frames in" in err and "5 refused" in err, err

@@ -15,8 +15,9 @@ use rosc::{OscBundle, OscMessage, OscPacket, OscTime, OscType};
 use std::net::UdpSocket;
 use std::time::{Duration, Instant};
 
-/// Per-frame times (µs) of the session's pushes; `rate` paces the frames.
-fn feed(cal: &Calibration, take: &Take, rate: Option<f64>) -> anyhow::Result<(Vec<f64>, f64)> {
+/// Per-frame times (µs) of the session's pushes, and whether the frame
+/// reached the step cap; `rate` paces the frames.
+fn feed(cal: &Calibration, take: &Take, rate: Option<f64>) -> anyhow::Result<(Vec<(f64, bool)>, f64)> {
     let labels: Vec<&str> = take.sensors.iter().map(String::as_str).collect();
     let mut s = Session::new(cal.subject.clone(), &cal.report, &labels, take.fps, &SessionOptions::default())?;
     let n = take.n_sensors();
@@ -32,7 +33,7 @@ fn feed(cal: &Calibration, take: &Take, rate: Option<f64>) -> anyhow::Result<(Ve
         let t0 = Instant::now();
         let pose = s.push(&take.positions[f * n..(f + 1) * n], &take.rotations[f * n..(f + 1) * n], None)?;
         std::hint::black_box(pose.root_translation);
-        out.push(t0.elapsed().as_secs_f64() * 1e6);
+        out.push((t0.elapsed().as_secs_f64() * 1e6, pose.not_converged));
     }
     Ok((out, start.elapsed().as_secs_f64()))
 }
@@ -151,14 +152,23 @@ pub fn run(frames: usize) -> anyhow::Result<()> {
             let (a, b, c) = stats(v);
             println!("| {name} | {a:.1} us | {b:.1} us | {c:.0} us | {fps} |");
         };
-        row("solve, as fast as possible", &fast, format!("{:.0}", take.frames as f64 / secs));
-        row("solve, fed at 120 Hz", &paced, "120".into());
+        let times =
+            |v: &[(f64, bool)], capped: bool| v.iter().filter(|x| !capped || !x.1).map(|x| x.0).collect::<Vec<_>>();
+        row("solve, as fast as possible", &times(&fast, false), format!("{:.0}", take.frames as f64 / secs));
+        row("solve, fed at 120 Hz", &times(&paced, false), "120".into());
         row(&format!("UDP round trip at 120 Hz ({n_rt} frames, {lost120} lost)"), &rt120, "120".into());
         let total: f64 = rtfast.iter().sum::<f64>() / 1e6;
         row(
             &format!("UDP round trip back to back ({} frames, {lostfast} lost)", take.frames),
             &rtfast,
             format!("{:.0}", rtfast.len() as f64 / total.max(1e-9)),
+        );
+        let capped: Vec<f64> = fast.iter().filter(|x| x.1).map(|x| x.0).collect();
+        let (_, _, others) = stats(&times(&fast, true));
+        println!(
+            "\n{} frames reach the step cap (as fast as possible: {}); the slowest other frame {others:.0} us",
+            capped.len(),
+            capped.iter().map(|t| format!("{t:.0} us")).collect::<Vec<_>>().join(", ")
         );
         Ok(())
     })();
