@@ -10,12 +10,14 @@
 //! included; [`crate::relax::Model::relax_next`]) and the joining of 3.2.4.
 //!
 //! NOTE: on a complete take, a session's frames are the take's solve bit
-//! for bit up to the take's second chunk of relaxation (256 frames): the
-//! take's solve starts every chunk cold from the fixed-joint-vector pose,
-//! a session goes on warm, and both stop within the relaxation's tolerance
-//! (0.01 mm) of the same minimum, so they differ by about that much there.
-//! Filled frames differ more: the take's fill interpolates towards the
-//! next frame present, a session can only hold the last.
+//! for bit: the relaxation's chunks restart cold at the same frames (see
+//! [`crate::relax::Model::relax_next`]; warm at every frame instead, the
+//! hands' and feet's free roll made them differ by up to 0.2 degrees on
+//! the test take). Filled frames differ: the take's fill interpolates
+//! towards the next frame present, a session can only hold the last (on
+//! the test take with dropouts and glitches, up to 15 mm in the filled
+//! frames, and 0.005 mm, 0.02 degrees in the others, whose warm starts
+//! follow the filled frames' until the next chunk).
 
 pub mod hold;
 pub mod pose;

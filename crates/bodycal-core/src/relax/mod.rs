@@ -866,7 +866,8 @@ impl Model {
     /// NOTE: the chunks' cold starts are kept live so that a session gives
     /// the take's numbers. Warm at every frame instead (`chunk` as large as
     /// the session), the sensored skeleton differs from the take's by up to
-    /// 0.2 degrees in the hands' and feet's roll about the line through their
+    /// 0.2 degrees (tests/live.rs: 0.196 degrees, 0.0045 mm over 1 247
+    /// frames) in the hands' and feet's roll about the line through their
     /// two anchors (wrist or ankle, and End Site): no spring acts along it,
     /// so that roll is where the frame's start left it (the sensor's at a
     /// cold start, the frame before's correction at a warm one).
