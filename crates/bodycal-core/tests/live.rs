@@ -177,4 +177,11 @@ fn a_frame_with_nothing_to_hold_is_unsolved_and_the_next_one_is() {
     assert!(pose.joint_positions.iter().all(|p| p.is_finite()));
     // a frame of the wrong width is an error, not a panic
     assert!(session.push(&p[1..], &take.rotations[1..n], None).is_err());
+    // samples beyond any body, their gaps beyond the numbers: the frame is
+    // not solved (never solved into NaN), and the next one is, afresh
+    let far: Vec<Vec3> = (0..n).map(|i| Vec3::splat(if i % 2 == 0 { 1e308 } else { -1e308 })).collect();
+    let pose = session.push(&far, &take.rotations[..n], None).unwrap();
+    assert!(!pose.solved && !pose.rejected.is_empty());
+    let pose = session.push(&take.positions[n..2 * n], &take.rotations[n..2 * n], None).unwrap();
+    assert!(pose.solved && pose.joint_positions.iter().all(|p| p.is_finite()));
 }

@@ -257,6 +257,14 @@ impl Session {
             return &self.pose;
         }
         let stats = self.model.relax_next(&mut self.live, &self.frame, 0, &mut self.state);
+        if !self.state.iter().all(|p| p.t.is_finite() && p.r.is_finite()) {
+            // samples too far out for the arithmetic (finite, but beyond any
+            // body): this frame is not solved, and the next starts afresh
+            // rather than warm from it
+            self.live = self.model.live();
+            pose.clear();
+            return &self.pose;
+        }
         let cap = self.model.step_cap();
         pose.steps = stats.steps;
         pose.chain_steps = stats.chain_steps;
