@@ -31,32 +31,54 @@ impl Binding {
     /// take has beyond them are ignored ([`Binding::warning`]). `template`
     /// names the template in messages ([`Template::describe`]).
     pub fn new(sensors: &[&str], take: &Take, template: &str) -> Result<Binding> {
+        let labels: Vec<&str> = take.sensors.iter().map(String::as_str).collect();
+        let binding = Binding::of_labels(sensors, &labels, &take.origin, |c| take.first_place_of_sensor(c), template)?;
         let missing = take.missing_per_sensor();
-        let extra: Vec<String> = take.sensors.iter().filter(|l| !sensors.contains(&l.as_str())).cloned().collect();
+        if let Some(i) = binding.columns.iter().position(|&c| missing[c] == take.frames) {
+            return Err(Error::take(take.origin.clone(), format!("sensor {:?} is missing in every frame", sensors[i])));
+        }
+        Ok(binding)
+    }
+
+    /// [`Binding::new`] on the labels of the input's columns alone (a live
+    /// stream: no frames yet). `origin` names the input and `place(c)` where
+    /// column `c` is first seen, in messages.
+    pub fn of_labels(
+        sensors: &[&str],
+        labels: &[&str],
+        origin: &str,
+        place: impl Fn(usize) -> String,
+        template: &str,
+    ) -> Result<Binding> {
+        for (c, l) in labels.iter().enumerate() {
+            if labels[..c].contains(l) {
+                return Err(Error::take(place(c), format!("sensor label {l:?} appears twice")));
+            }
+        }
+        let extra: Vec<String> = labels.iter().filter(|l| !sensors.contains(l)).map(|l| l.to_string()).collect();
         let mut columns = Vec::with_capacity(sensors.len());
         for &label in sensors {
-            match take.sensor_index(label) {
+            match labels.iter().position(|&l| l == label) {
+                Some(c) => columns.push(c),
                 None => {
-                    // a misspelt label: name the take's label and where it is
+                    // a misspelt label: name the input's label and where it is
                     if let Some(typo) = did_you_mean(label, extra.iter().map(String::as_str)) {
-                        let s = take.sensor_index(typo).expect("a take's label");
+                        let c = labels.iter().position(|&l| l == typo).expect("an input label");
                         return Err(Error::take(
-                            take.first_place_of_sensor(s),
+                            place(c),
                             format!("unknown sensor label {typo:?} (not in {template}); did you mean {label:?}?"),
                         ));
                     }
-                    return Err(Error::take(
-                        take.origin.clone(),
-                        format!("sensor {label:?} of {template} is not in the take"),
-                    ));
+                    return Err(Error::take(origin, format!("sensor {label:?} of {template} is not in the take")));
                 }
-                Some(c) if missing[c] == take.frames => {
-                    return Err(Error::take(take.origin.clone(), format!("sensor {label:?} is missing in every frame")))
-                }
-                Some(c) => columns.push(c),
             }
         }
         Ok(Binding { columns, extra })
+    }
+
+    /// For each of the subject's sensors, the input's column.
+    pub fn columns(&self) -> &[usize] {
+        &self.columns
     }
 
     /// True when the take's columns are the subject's already.
@@ -71,10 +93,14 @@ impl Binding {
 
     /// The warning for the ignored sensors, if any.
     pub fn warning(&self, take: &Take) -> Option<Warning> {
+        self.warning_for(&take.origin)
+    }
+
+    /// [`Binding::warning`] for an input called `origin`.
+    pub fn warning_for(&self, origin: &str) -> Option<Warning> {
         (!self.extra.is_empty()).then(|| {
             let w = format!(
-                "{}: sensor(s) {} not in the subject's template: ignored",
-                take.origin,
+                "{origin}: sensor(s) {} not in the subject's template: ignored",
                 self.extra.iter().map(|l| format!("{l:?}")).collect::<Vec<_>>().join(", ")
             );
             // (labels hold no commas: the list is unambiguous)
