@@ -37,7 +37,7 @@ Per noise level (default realistic and hard) the script
    column scores calibration.json's c_i, l_j here on the raw take, by the baselines' rule.
    The plain eq. (6) column is checked against `eval`'s own seed step 1 column.
 
-Score (formats.md "Simulation"): per joint, the median over frames of the 3-D distance
+Score (docs/formats.md "Simulation"): per joint, the median over frames of the 3-D distance
 between the estimate and the true centre; then median and max over the scored joints
 (bodycal's median: the element of rank round((n - 1) / 2), no interpolation).
 A per-frame estimate of the fits above is the midpoint of p_i + R_i c_i and
@@ -64,7 +64,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 CLIPS = [f"data/cmu/131_0{k}.bvh" for k in (1, 2, 3)]
-# joint: (parent sensor, child sensor), the default 17-sensor tree (formats.md)
+# joint: (parent sensor, child sensor), the default 17-sensor tree (docs/formats.md)
 JOINTS = {}
 for s in "lr":
     JOINTS |= {f"{s}_hip": ("pelvis", f"{s}_thigh"), f"{s}_knee": (f"{s}_thigh", f"{s}_calf"),

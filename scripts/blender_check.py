@@ -1,7 +1,8 @@
 """character.glb and motion.bvh in Blender (Debian's `blender` package, 3.4),
 headless: imports both, compares the glTF armature's joints with the BVH's at
 a frame, and renders that frame of the character to a PNG (Cycles, CPU).
-Not run in CI (Blender is large); see docs/real-clients.md.
+Not run in CI (Debian's Blender is large; CI checks the USD export with the
+`bpy` wheel instead, tests/test_usd_blender.py).
 
     blender -b --factory-startup --python-exit-code 1 --python scripts/blender_check.py -- \
         --dir out/demo [--frame 1200] [--png docs/demo-character.png] [--extra OTHER.glb ...]
@@ -20,7 +21,8 @@ import bpy
 import numpy
 from mathutils import Vector
 
-# Debian's Blender 3.4 with Python 3.11 / numpy >= 1.24 (docs/real-clients.md)
+# Debian's Blender 3.4 with Python 3.11 / numpy >= 1.24: its BVH importer opens files
+# with mode "rU" (refused by Python 3.11) and its glTF importer uses numpy.bool (gone)
 _open = builtins.open
 
 

@@ -213,7 +213,7 @@ def expected_bone_rotations(motion, calibration) -> dict[str, np.ndarray]:
 
 
 def from_unity(bone: str, xyzw) -> np.ndarray:
-    """A received bone rotation back in the BVH's axes (formats.md)."""
+    """A received bone rotation back in the BVH's axes (docs/formats.md)."""
     x, y, z, w = xyzw
     if bone == "Hips":
         # M_z G M_x = R_y(180) M_x G M_x

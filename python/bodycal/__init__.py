@@ -13,7 +13,7 @@ and Nakajima, *A Study of Body Calibration for Motion Capture System*).
 >>> live = bodycal.Session(motion.calibration, sensors=take.sensors)
 >>> pose = live.push(positions, quaternions)              # one frame as it arrives
 
-Conventions (the data contract, ``formats.md``): arrays are float64,
+Conventions (the data contract, ``docs/formats.md``): arrays are float64,
 positions ``(frames, sensors, 3)`` in metres, rotations
 ``(frames, sensors, 3, 3)`` mapping sensor-local vectors to world,
 quaternions ``(frames, sensors, 4)`` scalar first ``(w, x, y, z)``; NaN

@@ -1,4 +1,4 @@
-//! Command-line flags (formats.md "CLI"): one name everywhere, the Python
+//! Command-line flags (docs/formats.md "CLI"): one name everywhere, the Python
 //! API takes the same names as keyword arguments.
 
 use bodycal_core::analysis::simulate::NoiseLevel;
@@ -180,7 +180,7 @@ pub struct Step1Args {
 
 #[derive(Args, Debug)]
 pub struct SolveArgs {
-    /// The take (CSV or NPZ, formats.md); omit with --demo.
+    /// The take (CSV or NPZ, docs/formats.md); omit with --demo.
     #[arg(value_name = "TAKE", required_unless_present = "demo")]
     pub take: Option<PathBuf>,
     /// Simulate a take from the bundled CMU motions (131_01-03, realistic noise, seed 1) and solve it; also writes DIR/take.csv and DIR/truth.json.
@@ -269,7 +269,7 @@ pub struct SimulateArgs {
     /// Output truth (JSON): parameters, mounting, true joint centres per frame, bone lengths.
     #[arg(long, value_name = "TRUTH.json")]
     pub truth: PathBuf,
-    /// Noise level (formats.md "Simulation").
+    /// Noise level (docs/formats.md "Simulation").
     #[arg(long, value_enum, default_value_t = NoiseLevel::Realistic)]
     pub noise: NoiseLevel,
     /// Random seed (the same seed gives the same take).

@@ -1,7 +1,7 @@
 //! `bodycal-rs stream`: a calibrated subject solved live, frame by frame
 //! (`bodycal_core::live::Session`), from take CSV rows on stdin or VMC
 //! bundles over UDP, to BVH motion lines or JSON lines on stdout and/or
-//! VMC bone bundles over UDP (formats.md "Live").
+//! VMC bone bundles over UDP (docs/formats.md "Live").
 
 use crate::stream_input::{self, Allow, Event, InFrame, Labels, Source};
 use crate::vmc;
@@ -32,7 +32,7 @@ pub struct StreamArgs {
     /// The skeleton template of --calibrate (TOML); default: the built-in 17-sensor layout.
     #[arg(long, value_name = "FILE", requires = "calibrate")]
     pub template: Option<PathBuf>,
-    /// Where the sensor poses come from: `stdin` (take CSV rows, formats.md) or `vmc://HOST:PORT` (VMC over UDP, bound to that address).
+    /// Where the sensor poses come from: `stdin` (take CSV rows, docs/formats.md) or `vmc://HOST:PORT` (VMC over UDP, bound to that address).
     #[arg(long, value_name = "stdin|vmc://HOST:PORT", default_value = "stdin")]
     pub from: String,
     /// Where the poses go, repeatable: `stdout` (see --format) and/or `vmc://HOST:PORT` (VMC bone bundles over UDP).

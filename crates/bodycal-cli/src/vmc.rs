@@ -1,5 +1,5 @@
 //! The VMC protocol (OSC 1.0 over UDP, the convention of VR full-body
-//! tracking tools) in and out: formats.md "Live: VMC".
+//! tracking tools) in and out: docs/formats.md "Live: VMC".
 //!
 //! In: `/VMC/Ext/Tra/Pos`, `/VMC/Ext/Hmd/Pos`, `/VMC/Ext/Con/Pos` (serial,
 //! position, quaternion x y z w) in Unity's left-handed axes (+y up), one

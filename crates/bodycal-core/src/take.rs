@@ -1,4 +1,4 @@
-//! Takes: per-frame 6-DOF sensor poses (formats.md "Take, CSV" / "Take, NPZ").
+//! Takes: per-frame 6-DOF sensor poses (docs/formats.md "Take, CSV" / "Take, NPZ").
 //!
 //! In memory a take is two flat arrays indexed `frame * sensors + sensor`:
 //! positions in metres and rotation matrices (`x_world = p + R x_local`).
@@ -64,7 +64,7 @@ pub struct Take {
     pub origin: String,
 }
 
-/// Quaternion norms outside this range mark a sample as missing (formats.md).
+/// Quaternion norms outside this range mark a sample as missing (docs/formats.md).
 pub const QUAT_NORM_RANGE: (f64, f64) = (0.9, 1.1);
 
 impl Take {
@@ -188,7 +188,7 @@ impl Take {
     }
 
     /// Makes a sample missing in every component if any component is NaN
-    /// (formats.md: "A missing sample is NaN in every component").
+    /// (docs/formats.md: "A missing sample is NaN in every component").
     pub fn mark_missing(&mut self) {
         for i in 0..self.positions.len() {
             let p = self.positions[i];

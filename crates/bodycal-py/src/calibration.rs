@@ -330,7 +330,7 @@ pub fn warn_calibration(py: Python<'_>, warnings: &[bodycal_core::error::Warning
 /// eq. (6) are summed over all frames where both sensors are present and
 /// solved through the SVD of ``Q``; hinge axes and fixed joints are
 /// detected from its singular values and placed by the documented rules
-/// (README, "How the calibration works"). Same options as
+/// (docs/method.md). Same options as
 /// ``bodycal-rs calibrate``.
 ///
 /// Parameters

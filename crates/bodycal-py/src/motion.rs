@@ -147,7 +147,7 @@ impl PyMotion {
         arrays::json_to_py(py, &v["end_errors"])
     }
 
-    /// Writes the motion as a BVH file (README, "The BVH"), atomically.
+    /// Writes the motion as a BVH file (docs/formats.md, "motion.bvh"), atomically.
     ///
     /// Parameters
     /// ----------
@@ -167,7 +167,7 @@ impl PyMotion {
     }
 
     /// Writes the joint centres as virtual markers in OpenSim's TRC format
-    /// (``--export trc``, formats.md "markers.trc and markers.c3d"),
+    /// (``--export trc``, docs/formats.md "markers.trc and markers.c3d"),
     /// atomically: one marker per joint (H-Anim names) and, with
     /// ``markers_sensors=True`` given to :func:`bodycal.solve`, one per
     /// sensor's origin; in the take's units and axes, at its rate; a missing
@@ -196,7 +196,7 @@ impl PyMotion {
     }
 
     /// Writes the calibrated skeleton as an OpenSim model (``--export
-    /// osim``, formats.md "model.osim and motion.mot") and its coordinates per
+    /// osim``, docs/formats.md "model.osim and motion.mot") and its coordinates per
     /// frame as an OpenSim motion (degrees) beside it, atomically.
     ///
     /// Parameters
@@ -213,7 +213,7 @@ impl PyMotion {
     }
 
     /// Writes the character and its motion as USD (``--export usd``,
-    /// formats.md "character.usda"): a ``SkelRoot`` with the skeleton, its
+    /// docs/formats.md "character.usda"): a ``SkelRoot`` with the skeleton, its
     /// animation at the take's rate and the character's skinned meshes (the
     /// ``character`` given to :func:`bodycal.solve`), Y-up, metres; a text
     /// layer, atomically.
@@ -246,7 +246,7 @@ impl PyMotion {
         Ok(paths.iter().map(|p| p.display().to_string()).collect())
     }
 
-    /// Writes ``calibration.json`` (formats.md) alone, atomically.
+    /// Writes ``calibration.json`` (docs/formats.md) alone, atomically.
     ///
     /// Parameters
     /// ----------

@@ -10,7 +10,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::path::PathBuf;
 
-/// The truth of a simulated take (formats.md "Simulation").
+/// The truth of a simulated take (docs/formats.md "Simulation").
 ///
 /// Attributes
 /// ----------

@@ -273,7 +273,7 @@ impl PyTake {
         Ok(PyTake::with_source(t, self.units, markers))
     }
 
-    /// Writes the take as CSV or NPZ (by the file's extension; formats.md),
+    /// Writes the take as CSV or NPZ (by the file's extension; docs/formats.md),
     /// positions in metres, atomically.
     ///
     /// Parameters
@@ -295,7 +295,7 @@ impl PyTake {
     }
 }
 
-/// Reads a take from a file (formats.md): a long CSV
+/// Reads a take from a file (docs/formats.md): a long CSV
 /// (``frame,time,sensor,x,y,z,qw,qx,qy,qz``) or an NPZ (``positions``,
 /// ``rotations`` or ``quaternions``, ``sensors``, ``fps``), by extension.
 ///

@@ -168,7 +168,7 @@ impl PyTemplate {
     }
 }
 
-/// The built-in template: the seed's 17 magnetic sensors (formats.md), with
+/// The built-in template: the seed's 17 magnetic sensors (docs/formats.md), with
 /// H-Anim 1.1 joint names and the spine (``l5, l1, t10``) and neck
 /// (``c7, c4``) as unsensored chains.
 ///

@@ -1,4 +1,4 @@
-//! Scoring against a simulated take's truth (formats.md "Simulation"):
+//! Scoring against a simulated take's truth (docs/formats.md "Simulation"):
 //! per joint, the median over frames of the 3-D distance between the
 //! estimate and the true centre; then the median and maximum over the 14
 //! joints from `l_hip` to `r_wrist`. Joints whose range of motion in the take
@@ -12,7 +12,7 @@ use crate::subject::report::CalibrationReport;
 use crate::subject::Subject;
 use crate::take::Take;
 
-/// The scored joints (formats.md).
+/// The scored joints (docs/formats.md).
 pub const SCORED: [&str; 14] = [
     "l_hip",
     "l_knee",

@@ -1,5 +1,5 @@
 //! Takes with known truth: the 17 default sensors strapped onto a real BVH
-//! motion with the mounting and noise model of formats.md ("Simulation").
+//! motion with the mounting and noise model of docs/formats.md ("Simulation").
 
 use crate::error::{Error, Result};
 use crate::io::bvh::BvhMotion;
@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 
-/// CMU BVH units in metres (formats.md).
+/// CMU BVH units in metres (docs/formats.md).
 pub const CMU_UNIT: f64 = 0.056444;
 
 crate::choices! {
@@ -28,7 +28,7 @@ impl NoiseLevel {
     pub fn name(self) -> &'static str {
         crate::options::Choice::name(self)
     }
-    /// The noise model of formats.md for this level.
+    /// The noise model of docs/formats.md for this level.
     pub fn parameters(self) -> NoiseParameters {
         match self {
             NoiseLevel::Clean => NoiseParameters::default(),
@@ -58,7 +58,7 @@ impl NoiseLevel {
     }
 }
 
-/// The noise model (formats.md "Simulation").
+/// The noise model (docs/formats.md "Simulation").
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct NoiseParameters {
     /// White position noise, rms of the 3-D displacement (mm); per axis

@@ -213,7 +213,7 @@ fn regroup_rigid(
         if outside.is_empty() {
             continue;
         }
-        // sensors with the default labels (formats.md): the default layout
+        // sensors with the default labels (docs/formats.md): the default layout
         // breaks the tie the data leaves
         if let Some(group_edges) = default_layout_edges(take, &members, &outside) {
             edges.retain(|&(a, b)| !members.contains(&a) && !members.contains(&b));

@@ -1,4 +1,4 @@
-//! The BVH writer (formats.md "Outputs of solve").
+//! The BVH writer (docs/formats.md "Outputs of solve").
 //!
 //! Rest pose: a T-pose built from the calibrated bones (up +Y, facing +Z,
 //! arms along ±X in the default template), each segment's rest rotation from

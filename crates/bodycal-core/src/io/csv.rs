@@ -1,4 +1,4 @@
-//! The long-form take CSV (formats.md): one row per sensor sample,
+//! The long-form take CSV (docs/formats.md): one row per sensor sample,
 //! `frame,time,sensor,x,y,z,qw,qx,qy,qz`, rows grouped by frame.
 
 use crate::error::{Error, Result};

@@ -1,4 +1,4 @@
-//! Takes as NumPy `.npz` archives (formats.md "Take, NPZ").
+//! Takes as NumPy `.npz` archives (docs/formats.md "Take, NPZ").
 //!
 //! An archive holds `positions (F,S,3)`, either `rotations (F,S,3,3)`
 //! (row-major, sensor-local to world) or `quaternions (F,S,4)` (scalar first,
@@ -17,7 +17,7 @@ use crate::take::{mat_to_wxyz, Take, Units};
 use std::io::{Read, Seek, Write};
 use std::path::Path;
 
-/// Reads a take from a `.npz` archive (formats.md "Take, NPZ").
+/// Reads a take from a `.npz` archive (docs/formats.md "Take, NPZ").
 ///
 /// Positions are scaled to metres by the file's `units` (or `opts.units` when
 /// the file has none; both given and different is an error); `opts.fps`

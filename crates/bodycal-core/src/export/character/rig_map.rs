@@ -1,7 +1,7 @@
 //! A user's glTF humanoid as a [`SourceCharacter`]: its meshes read with
 //! the `gltf` crate, its bones mapped to the template's H-Anim segments.
 //!
-//! What the character must look like (README, "The character"):
+//! What the character must look like (docs/character.md):
 //! - glTF 2.0 (`.glb`, or `.gltf` with its buffers), Y-up, standing, in a
 //!   T-pose or with the arms down (limbs are turned onto the T-pose);
 //! - either rigid meshes parented under bone nodes (each piece follows its

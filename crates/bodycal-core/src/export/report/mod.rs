@@ -94,7 +94,7 @@ pub fn render(sol: &Solution, figs: &ReportFigures) -> String {
     gaps_over_time(&mut o, sol);
     let _ = writeln!(
         o,
-        "<p class=\"note\">Joint kinds, placement rules and the figures are explained in bodycal's README. Filled samples: {}; ignored outliers: {}.</p>",
+        "<p class=\"note\">Joint kinds, placement rules and the figures are explained in bodycal's docs/method.md and docs/report.md. Filled samples: {}; ignored outliers: {}.</p>",
         r.filled.len(),
         sol.outliers.len()
     );
