@@ -1,0 +1,549 @@
+//! The placement rules of step 1 for what the data leaves open (the
+//! module docs of [`super`]): hinge centres on the plane of their
+//! neighbours, priors fitted to the subject for fixed joints and chain ends,
+//! chain bone lengths, the root of a partial skeleton, and the advice for a
+//! joint the take did not exercise.
+
+use super::*;
+use crate::maths::geometry::Similarity;
+
+/// The joints being placed, what step 1 reports of each and which are
+/// placed already, by segment.
+pub(super) struct Placed<'a> {
+    pub(super) joints: &'a mut [Option<JointCal>],
+    pub(super) reports: &'a mut [Option<JointReport>],
+    pub(super) resolved: &'a mut [bool],
+}
+
+/// The reference frame's samples (as step 1 saw them) and the template's
+/// priors fitted to the subject there ([`fit_priors`]).
+pub(super) struct AtReference {
+    sensor: Vec<Option<usize>>,
+    samples: Vec<Option<(Vec3, Mat3)>>,
+    priors: Similarity,
+    frame: usize,
+}
+
+impl AtReference {
+    pub(super) fn new(take: &Take, sensor: &[Option<usize>], k0: usize, priors: Similarity) -> AtReference {
+        let samples = (0..take.n_sensors())
+            .map(|i| take.is_valid(k0, i).then(|| (take.position(k0, i), take.rotation(k0, i))))
+            .collect();
+        AtReference { sensor: sensor.to_vec(), samples, priors, frame: k0 }
+    }
+
+    /// The world point `w` in the frame of segment `s`'s sensor at the
+    /// reference frame, if that sensor was seen there.
+    pub(super) fn local(&self, s: usize, w: Vec3) -> Option<Vec3> {
+        let (p, r) = self.samples[self.sensor[s]?]?;
+        Some(r.transpose() * (w - p))
+    }
+
+    /// A template prior (template coordinates) fitted to the subject, in the
+    /// frame of segment `s`'s sensor.
+    pub(super) fn prior_in(&self, s: usize, prior: Vec3) -> Option<Vec3> {
+        self.local(s, self.priors.apply(prior))
+    }
+}
+
+/// Hinges placed on the plane through their neighbouring joint centres, in
+/// as many rounds as place another (a hinge's neighbour may be a hinge);
+/// returns the twist-only hinges that no neighbour places.
+pub(super) fn place_hinges(
+    template: &Template,
+    joints: &mut [Option<JointCal>],
+    resolved: &mut [bool],
+    mut unresolved: Vec<(usize, NormalEquations)>,
+) -> Vec<(usize, NormalEquations)> {
+    loop {
+        let mut progress = false;
+        let mut still = Vec::new();
+        for (c, ne) in unresolved.drain(..) {
+            match place_hinge(template, joints, resolved, c, false) {
+                Some((t, how)) => {
+                    shift_along_axis(joints[c].as_mut().unwrap(), t, how);
+                    resolved[c] = true;
+                    progress = true;
+                }
+                None => still.push((c, ne)),
+            }
+        }
+        unresolved = still;
+        if !progress || unresolved.is_empty() {
+            return unresolved;
+        }
+    }
+}
+
+/// Twist-only hinges without a distal neighbour: the point of the axis
+/// nearest to the child's sensor.
+pub(super) fn place_twist_only(
+    template: &Template,
+    joints: &mut [Option<JointCal>],
+    resolved: &mut [bool],
+    twist_only: Vec<(usize, NormalEquations)>,
+) {
+    for (c, _) in twist_only {
+        let j = joints[c].as_mut().unwrap();
+        let (_, axis_c) = j.axis.unwrap();
+        // the child's sensor is the origin of its frame: l + t h closest to 0
+        let t = -axis_c.dot(j.in_child);
+        let child = template.segments[c].sensor.clone().unwrap_or_default();
+        shift_along_axis(j, t, format!("twist-only hinge: the point of the axis nearest to the {child} sensor"));
+        resolved[c] = true;
+    }
+}
+
+/// Fixed joints (no relative rotation seen): the template's prior centre
+/// fitted to the subject at the reference frame gives the parent-side
+/// vector; the child-side one is the least-squares fit (eq. 6) given it.
+pub(super) fn place_fixed(
+    template: &Template,
+    joints: &mut [Option<JointCal>],
+    resolved: &mut [bool],
+    fixed: Vec<(usize, NormalEquations)>,
+    at_k0: &AtReference,
+    warnings: &mut Vec<Warning>,
+) {
+    for (c, ne) in fixed {
+        let name = template.segments[c].joint.clone();
+        let p = template.segments[c].parent.unwrap();
+        let Some(prior) = template.segments[c].prior else {
+            let w = format!("{name}: fixed joint without a prior; left at the least-squares minimum-norm point");
+            warnings.push(Warning::new(WarningKind::Placement, w).joint(&name));
+            continue;
+        };
+        let Some(c_parent) = at_k0.prior_in(p, prior) else {
+            let w = format!("{name}: the reference frame lacks a sensor; fixed joint left at the minimum-norm point");
+            warnings.push(Warning::new(WarningKind::Placement, w).joint(&name));
+            continue;
+        };
+        let l_child = (ne.m * c_parent + ne.b_child) / ne.n;
+        let j = joints[c].as_mut().unwrap();
+        j.in_parent = c_parent;
+        j.in_child = l_child;
+        j.placement = "fixed: prior centre fitted to the subject".into();
+        resolved[c] = true;
+    }
+}
+
+/// The unsensored chains: their end joints at the priors fitted to the
+/// subject, their bones equal and together as long as the longest distance
+/// between the ends seen in the take (so the chain closes in every frame);
+/// returns each chain's bone length.
+pub(super) fn place_chains(
+    take: &Take,
+    template: &Template,
+    sensor: &[Option<usize>],
+    placed: &mut Placed<'_>,
+    at_k0: &AtReference,
+    warnings: &mut Vec<Warning>,
+) -> Result<Vec<f64>> {
+    let mut chain_bone_lengths = Vec::new();
+    for ch in &template.chains {
+        let first = ch.segments[0];
+        let last = *ch.segments.last().unwrap();
+        let n = ch.segments.len();
+        let (Some(pa), Some(pb)) = (template.segments[first].prior, template.segments[ch.bottom].prior) else {
+            return Err(Error::template(
+                template.origin.clone(),
+                format!(
+                    "the chain {}..{} needs priors for {} and {}",
+                    template.segments[first].name,
+                    template.segments[last].name,
+                    template.segments[first].joint,
+                    template.segments[ch.bottom].joint
+                ),
+            ));
+        };
+        let (Some(a), Some(b)) = (at_k0.prior_in(ch.top, pa), at_k0.prior_in(ch.bottom, pb)) else {
+            let k0 = at_k0.frame;
+            return Err(Error::take(take.origin.clone(), format!("the reference frame {k0} lacks a chain-end sensor")));
+        };
+        let (it, ib) = (sensor[ch.top].unwrap(), sensor[ch.bottom].unwrap());
+        let mut chords: Vec<f64> = (0..take.frames)
+            .filter(|&f| take.is_valid(f, it) && take.is_valid(f, ib))
+            .map(|f| {
+                let wa = take.position(f, it) + take.rotation(f, it) * a;
+                let wb = take.position(f, ib) + take.rotation(f, ib) * b;
+                (wb - wa).length()
+            })
+            .collect();
+        let longest = chords.iter().fold(0.0f64, |m, &c| m.max(c));
+        let bone = (longest / n as f64).max(1e-3);
+        chain_bone_lengths.push(bone);
+        if let Some(w) = chain_fold_warning(template, ch, &mut chords, longest) {
+            warnings.push(Warning::new(WarningKind::BentChain, w).joint(&template.segments[first].joint));
+        }
+        // joints along the chain: in chain-bone frames the proximal joint is
+        // the origin and the distal one at +z * bone
+        let mut parent = ch.top;
+        for (k, &s) in ch.segments.iter().chain(std::iter::once(&ch.bottom)).enumerate() {
+            let in_parent = if k == 0 { a } else { Vec3::Z * bone };
+            let in_child = if s == ch.bottom { b } else { Vec3::ZERO };
+            placed.joints[s] = Some(JointCal {
+                name: template.segments[s].joint.clone(),
+                parent,
+                child: s,
+                kind: JointKind::Ball,
+                placement: if k == 0 || s == ch.bottom {
+                    "chain end: prior centre fitted to the subject".into()
+                } else {
+                    "chain: equal bones".into()
+                },
+                in_parent,
+                in_child,
+                axis: None,
+            });
+            placed.reports[s] = Some(JointReport::default());
+            placed.resolved[s] = true;
+            parent = s;
+        }
+    }
+    Ok(chain_bone_lengths)
+}
+
+/// The root of a partial skeleton. A root with fewer than two fitted child
+/// joints (the scapula above the shoulder, the upper arm of an arm rig)
+/// would sit on its only child joint, a bone of length 0. Its proximal joint
+/// goes to the template's root prior: fitted to the subject like a fixed
+/// joint's centre when the priors are anchored on three or more fitted
+/// joints (rotation by Kabsch); otherwise on the line from the child joint
+/// through the root sensor (a sensor sits on its bone, between its joints),
+/// at the priors' distance scaled to the subject. That line is only as good
+/// as the sensor's place: on the racing arm the cluster sits 24 degrees off
+/// the humerus, so the shoulder lands 13 cm from the functional one, with
+/// the bone length within 2 cm (docs/recordings.md).
+pub(super) fn place_partial_root(
+    template: &Template,
+    joints: &[Option<JointCal>],
+    resolved: &[bool],
+    segs: &mut [SegmentCal],
+    at_k0: &AtReference,
+    prior_scale: f64,
+) {
+    let fitted_children = fitted_root_children(template, joints);
+    let (&[c], Some(root_prior)) = (fitted_children.as_slice(), template.root_prior) else { return };
+    let anchors = template
+        .prior_fit
+        .iter()
+        .filter_map(|n| template.joint_index(n))
+        .filter(|&s| resolved[s] && joints[s].is_some() && template.segments[s].prior.is_some())
+        .count();
+    let x_c = joints[c].as_ref().map(|j| j.in_parent).unwrap_or(Vec3::ZERO);
+    let placed = if anchors >= 3 {
+        at_k0.prior_in(0, root_prior)
+    } else {
+        let v = -x_c;
+        let towards_sensor = v.try_normalize().filter(|_| v.length() > 0.01);
+        template.segments[c]
+            .prior
+            .zip(towards_sensor)
+            .map(|(prior_c, d)| x_c + d * (root_prior - prior_c).length() * prior_scale)
+    };
+    if let Some(p) = placed {
+        segs[0].proximal = p;
+        // bone length, eq. (7)
+        segs[0].length = segs[0].primary_end().map_or(0.0, |e| lstsq::bone_length(p, e));
+    }
+}
+
+/// Below this ratio of its ends' median distance to its length a chain is
+/// reported as folded ([`chain_fold_warning`]).
+pub const CHAIN_FOLD_RATIO: f64 = 0.9;
+
+/// The warning for a chain whose ends come much closer than its length in
+/// most frames. Its bones are sized to reach its ends' longest distance
+/// (so that it closes in every frame). Its end joints sit at the template's
+/// priors; placed away from where the body turns, their distance varies as
+/// the body moves, and then the chain is bent in most frames and its BVH
+/// angles carry the bend. `chords` are the ends' distances over the frames
+/// (reordered here).
+pub(super) fn chain_fold_warning(
+    template: &Template,
+    ch: &crate::subject::template::Chain,
+    chords: &mut [f64],
+    longest: f64,
+) -> Option<String> {
+    if chords.is_empty() || longest <= 0.0 {
+        return None;
+    }
+    let shortest = chords.iter().fold(f64::INFINITY, |m, &c| m.min(c));
+    let median = quantile(chords, 0.5);
+    let ratio = median / longest;
+    (ratio < CHAIN_FOLD_RATIO).then(|| {
+        let seg = |s: usize| &template.segments[s];
+        let (first, last) = (ch.segments[0], *ch.segments.last().expect("a chain has segments"));
+        format!(
+            "chain {}..{} ({} to {}): its end joints, placed by the template's priors, are {:.3}-{:.3} m apart over the take (median {:.3} m); its bones are sized to reach the longest, so in the median frame its ends are {:.0} % of its length apart and it is bent (its joint angles in the BVH carry the bend); if this part of the body stays straight, move the priors of {} and {} (bodycal-rs template) to where it turns, or give a segment of the chain a sensor",
+            seg(first).name,
+            seg(last).name,
+            seg(first).joint,
+            seg(ch.bottom).joint,
+            shortest,
+            longest,
+            median,
+            ratio * 100.0,
+            seg(first).joint,
+            seg(ch.bottom).joint,
+        )
+    })
+}
+
+/// Below this rms angle (degrees) a ball joint's least-seen direction is
+/// worth more motion.
+pub const WEAK_DIRECTION_DEG: f64 = 5.0;
+
+/// The advice for a joint the take did not exercise enough, if any.
+pub(super) fn advice(t: &Template, j: &JointCal, r: &JointReport) -> Option<String> {
+    let fit = r.fit.as_ref()?;
+    let (p, c) = (&t.segments[j.parent].name, &t.segments[j.child].name);
+    match j.kind {
+        JointKind::Fixed => Some(format!(
+            "{}: no rotation of {c} relative to {p} seen (range {:.1} deg): the centre was placed by the template's prior; \
+             if this joint moves, move {c} relative to {p} in the range-of-motion take",
+            j.name, fit.rom_deg
+        )),
+        JointKind::Hinge if j.placement.starts_with("twist-only") => Some(format!(
+            "{}: {c} only twisted about the {p} axis: the centre along that axis was placed nearest to the {c} sensor; \
+             flex and bend {c} to determine it",
+            j.name
+        )),
+        JointKind::Ball if fit.angles_deg[0] < WEAK_DIRECTION_DEG => Some(format!(
+            "{}: little rotation of {c} about one axis seen ({:.1} deg rms): the centre is less certain along it; \
+             move {c} through a wider range (circles) in the range-of-motion take",
+            j.name, fit.angles_deg[0]
+        )),
+        _ => None,
+    }
+}
+
+/// The axial parameter `t` (shift along the hinge axis) that puts the centre
+/// on the plane through the neighbouring joint centres; `None` while no
+/// neighbour is resolved.
+pub(super) fn place_hinge(
+    t: &Template,
+    joints: &[Option<JointCal>],
+    resolved: &[bool],
+    c: usize,
+    allow_parent_on_axis: bool,
+) -> Option<(f64, String)> {
+    let j = joints[c].as_ref()?;
+    let (axis_p, axis_c) = j.axis?;
+    let p = j.parent;
+    let mut ts = Vec::new();
+    let mut names = Vec::new();
+    // parent's proximal joint, in the parent's frame
+    if let Some(jp) = joints[p].as_ref().filter(|_| resolved[p] && t.segments[p].parent.is_some()) {
+        let rel = jp.in_child - j.in_parent;
+        let dist_to_axis = (rel - axis_p * rel.dot(axis_p)).length();
+        // twist-only: the axis runs along the parent bone through its joint
+        if allow_parent_on_axis || dist_to_axis > 0.25 * rel.length() {
+            ts.push(axis_p.dot(rel));
+            names.push(jp.name.clone());
+        }
+    }
+    // child's primary distal joint, in the child's frame
+    if let Some(d) = t.primary_child(c) {
+        if let Some(jd) = joints[d].as_ref().filter(|_| resolved[d]) {
+            ts.push(axis_c.dot(jd.in_parent - j.in_child));
+            names.push(jd.name.clone());
+        }
+    }
+    if ts.is_empty() {
+        return None;
+    }
+    let tm = ts.iter().sum::<f64>() / ts.len() as f64;
+    Some((tm, format!("hinge: axis meets the plane through {}", names.join(" and "))))
+}
+
+pub(super) fn shift_along_axis(j: &mut JointCal, t: f64, how: String) {
+    let (ap, ac) = j.axis.expect("hinge");
+    j.in_parent += ap * t;
+    j.in_child += ac * t;
+    j.placement = how;
+}
+
+/// Median ratio of fitted bone lengths to the template's prior lengths.
+pub(super) fn prior_scale(t: &Template, joints: &[Option<JointCal>], resolved: &[bool]) -> Option<f64> {
+    let mut ratios = Vec::new();
+    for (s, seg) in t.segments.iter().enumerate() {
+        let Some(jp) = joints[s].as_ref().filter(|_| resolved[s]) else {
+            continue;
+        };
+        let Some(prior_p) = seg.prior else { continue };
+        for &c in &seg.children {
+            let (Some(jc), Some(prior_c)) = (joints[c].as_ref().filter(|_| resolved[c]), t.segments[c].prior) else {
+                continue;
+            };
+            if jp.kind == JointKind::Fixed || jc.kind == JointKind::Fixed {
+                continue;
+            }
+            let prior_len = (prior_c - prior_p).length();
+            if prior_len > 0.05 {
+                ratios.push(lstsq::bone_length(jp.in_child, jc.in_parent) / prior_len);
+            }
+        }
+    }
+    (!ratios.is_empty()).then(|| quantile(&mut ratios, 0.5))
+}
+
+/// The root's child joints that step 1 fitted from data (not chains, not
+/// fixed): the hips in the default template.
+pub(super) fn fitted_root_children(t: &Template, joints: &[Option<JointCal>]) -> Vec<usize> {
+    t.segments[0]
+        .children
+        .iter()
+        .copied()
+        .filter(|&c| t.segments[c].chain.is_none())
+        .filter(|&c| t.segments[c].sensor.is_some() && t.segments[0].sensor.is_some())
+        .filter(|&c| joints[c].as_ref().is_some_and(|j| j.kind != JointKind::Fixed))
+        .collect()
+}
+
+/// The template's priors fitted to the subject at the reference frame:
+/// rotation and translation by least squares on the `prior_fit` joints
+/// (Kabsch), scale from the fitted bone lengths; with fewer than three
+/// such joints the heading frame gives the rotation.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn fit_priors(
+    take: &Take,
+    t: &Template,
+    sensor: &[Option<usize>],
+    joints: &[Option<JointCal>],
+    resolved: &[bool],
+    k0: usize,
+    heading: Mat3,
+    scale: f64,
+) -> Similarity {
+    let mut src = Vec::new();
+    let mut dst = Vec::new();
+    for name in &t.prior_fit {
+        let Some(s) = t.joint_index(name) else {
+            continue;
+        };
+        let (Some(j), Some(prior)) = (joints[s].as_ref().filter(|_| resolved[s]), t.segments[s].prior) else {
+            continue;
+        };
+        if let Some(w) = joint_world(take, sensor, j, k0) {
+            src.push(prior * scale);
+            dst.push(w);
+        }
+    }
+    let r = if src.len() >= 3 { kabsch(&src, &dst) } else { heading };
+    let t_mean = if src.is_empty() {
+        let root = sensor[0].map(|i| take.position(k0, i)).unwrap_or(Vec3::ZERO);
+        root - r * t.root_prior.unwrap_or(Vec3::ZERO) * scale
+    } else {
+        let n = src.len() as f64;
+        dst.iter().copied().sum::<Vec3>() / n - r * (src.iter().copied().sum::<Vec3>() / n)
+    };
+    Similarity { s: scale, r, t: t_mean }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ne() -> NormalEquations {
+        NormalEquations { n: 1.0, m: Mat3::IDENTITY, b_child: Vec3::ZERO, b_parent: Vec3::ZERO, dd: 0.0 }
+    }
+
+    fn joint(t: &Template, c: usize, in_parent: Vec3, in_child: Vec3, axis: Option<(Vec3, Vec3)>) -> JointCal {
+        JointCal {
+            name: t.segments[c].joint.clone(),
+            parent: t.segments[c].parent.unwrap(),
+            child: c,
+            kind: if axis.is_some() { JointKind::Hinge } else { JointKind::Ball },
+            placement: String::new(),
+            in_parent,
+            in_child,
+            axis,
+        }
+    }
+
+    /// The left leg of the default template: a ball hip, hinge knee and
+    /// ankle, each hinge free to slide along its axis.
+    fn leg() -> (Template, [usize; 3], Vec<Option<JointCal>>, Vec<bool>) {
+        let t = Template::default_template();
+        let [hip, knee, ankle] = ["l_hip", "l_knee", "l_ankle"].map(|n| t.joint_index(n).unwrap());
+        let mut joints: Vec<Option<JointCal>> = vec![None; t.segments.len()];
+        // the hip's child-side vector: the hip in the thigh's frame
+        joints[hip] = Some(joint(&t, hip, Vec3::new(0.1, -0.05, 0.0), Vec3::new(0.03, 0.2, 0.01), None));
+        let x = (Vec3::X, Vec3::new(0.0, 0.6, 0.8));
+        joints[knee] = Some(joint(&t, knee, Vec3::new(0.2, -0.2, 0.0), Vec3::new(-0.1, 0.2, 0.05), Some(x)));
+        joints[ankle] = Some(joint(&t, ankle, Vec3::new(0.05, -0.2, 0.0), Vec3::new(0.1, 0.05, 0.0), Some(x)));
+        let mut resolved = vec![false; t.segments.len()];
+        resolved[hip] = true;
+        (t, [hip, knee, ankle], joints, resolved)
+    }
+
+    #[test]
+    fn a_hinge_placed_from_a_hinge_is_placed_in_a_later_round() {
+        let (t, [hip, knee, ankle], mut joints, mut resolved) = leg();
+        // the ankle first: in the first round its neighbour, the knee, is not placed yet
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(ankle, ne()), (knee, ne())]);
+        assert!(left.is_empty());
+        assert!(resolved[knee] && resolved[ankle]);
+        let (h, k, a) =
+            (joints[hip].as_ref().unwrap(), joints[knee].as_ref().unwrap(), joints[ankle].as_ref().unwrap());
+        // each hinge centre is on the plane through its neighbour, along its axis (parent frame)
+        let (knee_axis, _) = k.axis.unwrap();
+        assert!(knee_axis.dot(h.in_child - k.in_parent).abs() < 1e-12);
+        let (ankle_axis, _) = a.axis.unwrap();
+        assert!(ankle_axis.dot(k.in_child - a.in_parent).abs() < 1e-12);
+        assert!(k.placement.contains("l_hip") && a.placement.contains("l_knee"), "{} / {}", k.placement, a.placement);
+    }
+
+    #[test]
+    fn a_hinge_with_no_placed_neighbour_is_left_for_the_twist_rule() {
+        let (t, [hip, knee, _], mut joints, mut resolved) = leg();
+        resolved[hip] = false;
+        let before = joints[knee].clone().unwrap();
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(knee, ne())]);
+        assert_eq!(left.iter().map(|(c, _)| *c).collect::<Vec<_>>(), vec![knee]);
+        assert!(!resolved[knee]);
+        assert_eq!(joints[knee].as_ref().unwrap().in_parent, before.in_parent);
+        // the twist rule: the point of the axis nearest to the child's sensor
+        place_twist_only(&t, &mut joints, &mut resolved, left);
+        let k = joints[knee].as_ref().unwrap();
+        let (ap, ac) = k.axis.unwrap();
+        assert!(ac.dot(k.in_child).abs() < 1e-12);
+        // both sides moved by the same distance along their axis
+        let shift = ac.dot(k.in_child - before.in_child);
+        assert!((ap.dot(k.in_parent - before.in_parent) - shift).abs() < 1e-12);
+        assert!(resolved[knee] && k.placement.starts_with("twist-only hinge"));
+    }
+
+    #[test]
+    fn a_chain_is_reported_bent_only_when_its_ends_stay_closer_than_its_length() {
+        let t = Template::default_template();
+        let ch = &t.chains[0];
+        let mut straight: Vec<f64> = (0..100).map(|f| 0.50 - 0.0004 * f as f64).collect();
+        assert!(chain_fold_warning(&t, ch, &mut straight, 0.50).is_none());
+        let mut bent: Vec<f64> = (0..100).map(|f| if f < 10 { 0.50 } else { 0.40 }).collect();
+        let w = chain_fold_warning(&t, ch, &mut bent, 0.50).expect("a bent chain");
+        assert!(w.contains("80 %"), "{w}");
+        assert!(chain_fold_warning(&t, ch, &mut [], 0.5).is_none());
+    }
+
+    #[test]
+    fn the_reference_samples_give_points_in_a_sensors_frame() {
+        let t = Template::default_template();
+        let labels: Vec<String> = t.sensors().into_iter().map(String::from).collect();
+        let n = labels.len();
+        let r = Mat3::from_rotation_z(std::f64::consts::FRAC_PI_2);
+        let positions = vec![Vec3::new(1.0, 2.0, 3.0); n];
+        let take = Take::new(labels, 60.0, positions, vec![r; n], "mem").unwrap();
+        let sensor: Vec<Option<usize>> =
+            t.segments.iter().map(|s| s.sensor.as_ref().and_then(|l| take.sensor_index(l))).collect();
+        let priors = Similarity { s: 2.0, r: Mat3::IDENTITY, t: Vec3::new(0.0, 0.0, 1.0) };
+        let at = AtReference::new(&take, &sensor, 0, priors);
+        // world (1, 3, 3) is one unit along world y from the sensor: its local x
+        let p = at.local(0, Vec3::new(1.0, 3.0, 3.0)).unwrap();
+        assert!((p - Vec3::X).length() < 1e-12, "{p:?}");
+        // a prior is scaled and moved before: 2 * (0.5, 0.5, 1) + (0, 0, 1) = (1, 1, 3)
+        let q = at.prior_in(0, Vec3::new(0.5, 0.5, 1.0)).unwrap();
+        assert!((q - Vec3::new(-1.0, 0.0, 0.0)).length() < 1e-12, "{q:?}");
+    }
+}
