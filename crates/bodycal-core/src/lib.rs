@@ -12,6 +12,7 @@
 
 pub mod analysis;
 pub mod calibrate;
+pub mod cancel;
 pub mod error;
 pub mod export;
 pub mod io;

@@ -22,24 +22,82 @@ mod template;
 use pyo3::prelude::*;
 
 /// Runs `work` with the GIL released (other Python threads go on), inside a
-/// rayon pool of `threads` workers (`None`: the global pool, all cores or
-/// `RAYON_NUM_THREADS`). A core error or a Rust panic comes back as the
-/// matching Python exception; a panic never crosses into Python.
+/// rayon pool of `threads` workers (`None`: as many as the global pool, all
+/// cores or `RAYON_NUM_THREADS`). A core error or a Rust panic comes back as
+/// the matching Python exception; a panic never crosses into Python.
+///
+/// The calling thread waits for the work in slices of [`SIGNAL_POLL`],
+/// taking the GIL between them to run Python's signal handlers
+/// (`check_signals`): Ctrl-C raises `KeyboardInterrupt` there, the call's
+/// [`bodycal_core::cancel::Token`] is set, the core unwinds at its next
+/// chunk of work (a few milliseconds) and whatever it made is dropped; the
+/// exception the handler raised is the call's outcome.
 pub(crate) fn run<T: Send>(
     py: Python<'_>,
     threads: Option<usize>,
     work: impl FnOnce() -> bodycal_core::Result<T> + Send,
 ) -> PyResult<T> {
-    let outcome = py.detach(|| {
-        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match threads {
-            None => work(),
-            Some(n) => match rayon::ThreadPoolBuilder::new().num_threads(n).build() {
-                Ok(pool) => pool.install(work),
-                Err(e) => Err(bodycal_core::Error::Internal(format!("cannot start {n} threads: {e}"))),
-            },
-        }))
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let token: bodycal_core::cancel::Token = std::sync::Arc::new(AtomicBool::new(false));
+    let n = threads.unwrap_or_else(rayon::current_num_threads);
+    // set by the worker when the work is over, waited for by the caller
+    let done = (std::sync::Mutex::new(false), std::sync::Condvar::new());
+    let mut interrupt: Option<PyErr> = None;
+    let outcome = std::thread::scope(|scope| {
+        let worker_token = token.clone();
+        let done = &done;
+        let worker = scope.spawn(move || {
+            let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                bodycal_core::cancel::set_for_thread(Some(worker_token.clone()));
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .start_handler(move |_| bodycal_core::cancel::set_for_thread(Some(worker_token.clone())))
+                    .build();
+                match pool {
+                    Ok(pool) => pool.install(work),
+                    Err(e) => Err(bodycal_core::Error::Internal(format!("cannot start {n} threads: {e}"))),
+                }
+            }));
+            *done.0.lock().unwrap_or_else(|e| e.into_inner()) = true;
+            done.1.notify_all();
+            outcome
+        });
+        loop {
+            let finished = py.detach(|| {
+                let over = done.0.lock().unwrap_or_else(|e| e.into_inner());
+                let (over, _) =
+                    done.1.wait_timeout_while(over, SIGNAL_POLL, |over| !*over).unwrap_or_else(|e| e.into_inner());
+                *over
+            });
+            if finished {
+                break;
+            }
+            if interrupt.is_none() {
+                if let Err(e) = py.check_signals() {
+                    interrupt = Some(e);
+                    token.store(true, Ordering::Relaxed);
+                }
+            }
+        }
+        worker.join().unwrap_or_else(Err)
     });
+    if let Some(e) = interrupt {
+        return Err(e);
+    }
     match outcome {
+        Ok(result) => result.map_err(errors::to_py),
+        Err(payload) => Err(errors::panic_to_py(payload)),
+    }
+}
+
+/// How long the calling thread of [`run`] waits between looks at Python's
+/// signals.
+const SIGNAL_POLL: std::time::Duration = std::time::Duration::from_millis(20);
+
+/// [`run`] for calls of microseconds (one live frame): the GIL released,
+/// panics caught, on the global pool, no signal watch.
+pub(crate) fn run_quick<T: Send>(py: Python<'_>, work: impl FnOnce() -> bodycal_core::Result<T> + Send) -> PyResult<T> {
+    match py.detach(|| std::panic::catch_unwind(std::panic::AssertUnwindSafe(work))) {
         Ok(result) => result.map_err(errors::to_py),
         Err(payload) => Err(errors::panic_to_py(payload)),
     }

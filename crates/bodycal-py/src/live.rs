@@ -219,7 +219,7 @@ impl PySession {
         let quat = frames_of(py, "quaternions", quaternions, self.n, 4, false)?;
         let (p, q) = rows(&pos, &quat);
         let inner = &mut self.inner;
-        let pose = crate::run(py, None, move || inner.push_quaternions(&p, &q, time).cloned())?;
+        let pose = crate::run_quick(py, move || inner.push_quaternions(&p, &q, time).cloned())?;
         PyPose::new(py, &pose, &self.labels)
     }
 
@@ -255,6 +255,8 @@ impl PySession {
         let poses = crate::run(py, None, move || {
             let mut out = Vec::with_capacity(frames);
             for f in 0..frames {
+                // Ctrl-C between frames: the session keeps the frames solved so far
+                bodycal_core::cancel::check();
                 let (p, q) = rows(&pos[f * n * 3..(f + 1) * n * 3], &quat[f * n * 4..(f + 1) * n * 4]);
                 out.push(inner.push_quaternions(&p, &q, times.as_ref().map(|t| t[f]))?.clone());
             }

@@ -43,6 +43,7 @@ pub fn bone_lengths(cal: &Subject, take: &Take) -> Vec<BoneSpread> {
     let blocks: Vec<Vec<NormalEquations>> = (0..n_blocks)
         .into_par_iter()
         .map(|b| {
+            crate::cancel::check();
             let mut acc = vec![NormalEquations::ZERO; pairs.len()];
             for f in b * block..((b + 1) * block).min(take.frames) {
                 for (k, &(i, j)) in pairs.iter().enumerate() {
@@ -103,7 +104,13 @@ pub fn bone_lengths(cal: &Subject, take: &Take) -> Vec<BoneSpread> {
             .collect();
         bones.iter().map(|&(_, p, d)| lstsq::bone_length(vectors[p].0, vectors[d].1)).collect()
     };
-    let reps: Vec<Vec<f64>> = (0..REPLICATES).into_par_iter().map(replicate).collect();
+    let reps: Vec<Vec<f64>> = (0..REPLICATES)
+        .into_par_iter()
+        .map(|r| {
+            crate::cancel::check();
+            replicate(r)
+        })
+        .collect();
     bones
         .iter()
         .enumerate()

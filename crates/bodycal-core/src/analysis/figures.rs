@@ -89,6 +89,7 @@ fn traces(sol: &Solution, model: &Model) -> Traces {
         frames
             .par_iter()
             .map(|&f| {
+                crate::cancel::check();
                 let end_error = |seg: &[Pose]| -> f64 {
                     let mut joined = vec![Pose::IDENTITY; seg.len()];
                     join::join(cal, seg, &mut joined);

@@ -41,6 +41,7 @@ pub(super) fn rms_gaps(
     let pos = |f: usize, s: usize| st.map_or_else(|| take.position(f, s), |st| st.compensated_position(take, f, s));
     let mut sq = vec![MISSING; take.frames * joints.len()];
     sq.par_chunks_mut(RMS_GAP_BLOCK * nj).enumerate().for_each(|(b, rows)| {
+        crate::cancel::check();
         for (r, row) in rows.chunks_mut(nj).enumerate() {
             let f = b * RMS_GAP_BLOCK + r;
             for (v, &(i, k, in_parent, in_child)) in row.iter_mut().zip(joints) {

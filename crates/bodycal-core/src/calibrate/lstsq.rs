@@ -222,6 +222,7 @@ where
     let partials: Vec<Vec<NormalEquations>> = (0..n_chunks)
         .into_par_iter()
         .map(|c| {
+            crate::cancel::check();
             let start = c * CHUNK;
             let end = (start + CHUNK).min(take.frames);
             let mut acc = vec![NormalEquations::ZERO; pairs.len()];

@@ -85,6 +85,7 @@ fn all_gaps(take: &Take, pairs: &[Pair], sols: &[(Vec3, Vec3)]) -> Vec<f64> {
     let np = pairs.len().max(1);
     let mut flat = vec![0.0; take.frames * pairs.len()];
     flat.par_chunks_mut(GAP_BLOCK * np).enumerate().for_each(|(b, rows)| {
+        crate::cancel::check();
         for (k, row) in rows.chunks_mut(np).enumerate() {
             let f = b * GAP_BLOCK + k;
             for ((g, &pair), &(l, c)) in row.iter_mut().zip(pairs).zip(sols) {

@@ -181,6 +181,7 @@ pub fn stream(
     let nj = order.len();
     let mut raw = vec![[0.0f64; 3]; frames * nj];
     raw.par_chunks_mut(512 * nj.max(1)).enumerate().for_each(|(b, rows)| {
+        crate::cancel::check();
         // each segment's global rotation once a frame (a parent's serves all its children)
         let mut gs = vec![Quat::IDENTITY; ns];
         for (k, row) in rows.chunks_mut(nj.max(1)).enumerate() {

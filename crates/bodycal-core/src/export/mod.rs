@@ -184,14 +184,20 @@ pub fn write_outputs(sol: &Solution, opts: &ExportOptions, dir: &Path) -> Result
     let (a, b) = rayon::join(
         || -> Result<()> {
             let ctx = Context { sol, options: opts, character: None, figures: None };
-            plain.par_iter().try_for_each(|e| e.write(&ctx, dir))
+            plain.par_iter().try_for_each(|e| {
+                crate::cancel::check();
+                e.write(&ctx, dir)
+            })
         },
         || -> Result<()> {
             if shared.is_empty() {
                 return Ok(());
             }
             let ctx = Context::new(sol, opts, all)?;
-            shared.par_iter().try_for_each(|e| e.write(&ctx, dir))
+            shared.par_iter().try_for_each(|e| {
+                crate::cancel::check();
+                e.write(&ctx, dir)
+            })
         },
     );
     a?;

@@ -88,10 +88,10 @@ fn parse_csv_chunked(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes
     let chunks = chunk_bounds(bytes, body_start, chunk_bytes.max(1));
     let mut line_base = lines.line;
     let scan = |batch: &[(usize, usize)], into: &mut [Chunk]| {
-        batch
-            .par_iter()
-            .zip(into.par_iter_mut())
-            .for_each(|(&(start, end), chunk)| scan_chunk(bytes, start, end, &col, ncols, chunk))
+        batch.par_iter().zip(into.par_iter_mut()).for_each(|(&(start, end), chunk)| {
+            crate::cancel::check();
+            scan_chunk(bytes, start, end, &col, ncols, chunk)
+        })
     };
     // checks one batch's rows in file order and stores them
     let mut merge = |scanned: &[Chunk]| -> Result<()> {

@@ -14,20 +14,44 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 /// Like [`write_atomic`], streaming: `fill` writes the content into a
 /// buffered temporary file, which is then renamed over `path`.
 pub fn write_atomic_with(path: &Path, fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
-    let tmp = temp_name(path);
+    // removed when dropped unwritten: on an error and on an unwinding
+    // interruption (crate::cancel) alike
+    let tmp = Temporary { path: temp_name(path), kept: false };
     let result = (|| -> std::io::Result<()> {
-        let f = std::fs::File::create(&tmp)?;
+        let f = std::fs::File::create(&tmp.path)?;
         let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
         fill(&mut w)?;
         let f = w.into_inner().map_err(|e| e.into_error())?;
         f.sync_all()?;
-        std::fs::rename(&tmp, path)
+        std::fs::rename(&tmp.path, path)
     })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(Error::io(path, e));
+    match result {
+        Ok(()) => {
+            tmp.keep();
+            Ok(())
+        }
+        Err(e) => Err(Error::io(path, e)),
     }
-    Ok(())
+}
+
+/// A temporary file, removed on drop unless kept.
+struct Temporary {
+    path: PathBuf,
+    kept: bool,
+}
+
+impl Temporary {
+    fn keep(mut self) {
+        self.kept = true;
+    }
+}
+
+impl Drop for Temporary {
+    fn drop(&mut self) {
+        if !self.kept {
+            let _ = std::fs::remove_file(&self.path);
+        }
+    }
 }
 
 /// The whole file, read in pieces on the worker threads (the copy out of

@@ -91,6 +91,7 @@ impl Model {
                 (c, first, second)
             };
             let relaxed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                crate::cancel::check();
                 let b = second.as_mut().map(|(rows, st)| ((c + 1) * chunk, &mut **rows, &mut **st));
                 self.relax_sensored_chunks(take, (c * chunk, &mut *first.0, &mut *first.1), b)
             }));
@@ -125,9 +126,12 @@ impl Model {
                     } else {
                         // every chunk is claimed: wait for this one
                         let sh = ready.wait_while(sh, |sh| sh.done[next].is_none() && !sh.failed);
+                        // an interrupted chunk: unwind as it did, without a message
+                        crate::cancel::check();
                         assert!(!sh.expect("no relaxation panicked").failed, "a chunk of the relaxation panicked");
                     }
                 };
+                crate::cancel::check();
                 chains.run(self, take, next * chunk, rows, st, progress);
             }
         });

@@ -228,6 +228,7 @@ fn solve_prepared(
             .zip(fg_fixed.par_chunks_mut(block))
             .enumerate()
             .for_each(|(c, (((joined_c, gaps_c), (eu_c, er_c)), gf_c))| {
+                crate::cancel::check();
                 let start = c * block;
                 let mut work = vec![Pose::IDENTITY; ns];
                 let mut relaxed_f = vec![Pose::IDENTITY; ns];
