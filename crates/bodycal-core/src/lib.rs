@@ -24,6 +24,9 @@ pub mod solve;
 pub mod subject;
 pub mod take;
 
+#[cfg(test)]
+mod fuzz_tests;
+
 // The facade: what a program needs to read a take, calibrate, solve and
 // write the outputs.
 pub use calibrate::{calibrate, CalibrateOptions, Calibration};
