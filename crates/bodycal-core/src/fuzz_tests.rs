@@ -189,7 +189,7 @@ fn fuzz_npy_entries() {
     let seed_path = dir.path().join("seed.npz");
     crate::io::write_take(&small_take(), &seed_path).unwrap();
     let entries = npz_entries(&seed_path);
-    let mut rng = Rng::new(seed() ^ 0x6e70_79);
+    let mut rng = Rng::new(seed() ^ 0x006e_7079);
     let mut refused = 0;
     let n = cases();
     for case in 0..n {
