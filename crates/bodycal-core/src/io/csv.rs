@@ -30,6 +30,12 @@ fn parse_csv_chunked(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes
     let at = |line: usize, msg: String| Error::take(format!("{origin}:{line}"), msg);
     let mut lines = LineIter { bytes, pos: 0, line: 0 };
     let header = lines.next().ok_or_else(|| Error::take(origin, "the file is empty"))?;
+    if header.len() > MAX_LINE {
+        return Err(at(
+            1,
+            format!("the header line is {} bytes long (at most {MAX_LINE}): not a take CSV", header.len()),
+        ));
+    }
     let header = std::str::from_utf8(header).map_err(|_| at(1, "the header is not UTF-8 text".into()))?;
     let names: Vec<String> = header
         .trim_start_matches('\u{feff}')
@@ -104,6 +110,12 @@ fn parse_csv_chunked(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes
                     let f = raw.split(|&b| b == b',').nth(col[c]).unwrap_or(b"");
                     String::from_utf8_lossy(f).into_owned()
                 };
+                if row.end - row.start > MAX_LINE {
+                    return Err(at(
+                        line,
+                        format!("the line is {} bytes long (at most {MAX_LINE})", row.end - row.start),
+                    ));
+                }
                 if row.ncols != ncols {
                     return Err(at(line, format!("{} columns, expected {}", row.ncols, ncols)));
                 }
@@ -273,6 +285,10 @@ const BATCH_CHUNKS: usize = 8;
 const NUMERIC: [(usize, &str); 8] =
     [(1, "time"), (3, "x"), (4, "y"), (5, "z"), (6, "qw"), (7, "qx"), (8, "qy"), (9, "qz")];
 
+/// The longest line a take CSV may have (bytes): a row of 17 sensors' worth
+/// of fields is under 200; a longer line is refused before it is split.
+const MAX_LINE: usize = 64 * 1024;
+
 /// One non-blank row, split and parsed; checked later, in file order.
 struct Row {
     /// Line within its chunk (1-based).
@@ -359,12 +375,19 @@ fn scan_row_general<'a>(
 ) -> Row {
     fields.clear();
     let mut from = 0;
-    for comma in memchr::memchr_iter(b',', raw) {
+    let mut commas = memchr::memchr_iter(b',', raw);
+    for comma in commas.by_ref() {
         fields.push(&raw[from..comma]);
         from = comma + 1;
+        if fields.len() == ncols {
+            // one field too many already: the rest only counted (a hostile
+            // row of commas costs no memory)
+            break;
+        }
     }
+    let extra = commas.count();
     fields.push(&raw[from..]);
-    let mut row = Row::new(line, fields.len(), row_start, raw.len());
+    let mut row = Row::new(line, fields.len() + extra, row_start, raw.len());
     if fields.len() == ncols {
         row.frame = parse_int(fields[col[0]]);
         row.label = label_range(raw, fields[col[2]], row_start);
@@ -700,6 +723,18 @@ mod tests {
         let e = err(&format!("{HEAD}0,0.0,a,1,2,3,1,0,0,0\n0,0.0,b,4,x5,6,1,0,0,0\n"));
         assert!(e.starts_with("take.csv:3:"), "{e}");
         assert!(e.contains("\"x5\""), "{e}");
+    }
+
+    #[test]
+    fn long_lines_are_refused_before_they_are_split() {
+        // a header of commas with no line end
+        let e = err(&",".repeat(200_000));
+        assert!(e.starts_with("take.csv:1: the header line is 200000 bytes long (at most 65536)"), "{e}");
+        let e = err(&format!("{HEAD}0,0.0,a,1,2,3,1,0,0,0\n1,0.5,a{}\n", ",0".repeat(40_000)));
+        assert!(e.starts_with("take.csv:3: the line is 80007 bytes long (at most 65536)"), "{e}");
+        // a row of too many fields, short enough: its count said in full
+        let e = err(&format!("{HEAD}0,0.0,a,1,2,3,1,0,0,0{}\n", ",".repeat(25)));
+        assert!(e.starts_with("take.csv:2: 35 columns, expected 10"), "{e}");
     }
 
     #[test]

@@ -39,9 +39,8 @@ fn read_archive<R: Read + Seek>(reader: R, origin: &str, opts: &ReadOptions) -> 
     let missing = |name: &str| bad(format!("missing array {name:?} (the archive holds: {held})"));
     let mut load = |name: &str| -> Result<Option<Array>> {
         let entry = format!("{name}.npy");
-        let mut bytes = Vec::new();
-        match zip.by_name(&entry) {
-            Ok(mut f) => f.read_to_end(&mut bytes).map_err(|e| bad(format!("cannot read {entry}: {e}")))?,
+        let bytes = match zip.by_name(&entry) {
+            Ok(mut f) => read_entry(&mut f, &entry).map_err(|e| bad(format!("cannot read {entry}: {e}")))?,
             Err(zip::result::ZipError::FileNotFound) => return Ok(None),
             Err(e) => return Err(bad(format!("cannot read {entry}: {e}"))),
         };
@@ -274,6 +273,47 @@ fn parse_descr(descr: &str) -> std::result::Result<(Kind, usize, bool), String> 
     }
 }
 
+/// The largest `.npy` header read (bytes; numpy writes under 200).
+const MAX_NPY_HEADER: usize = 1 << 20;
+
+/// An entry's bytes, inflated as they are read: the `.npy` header first,
+/// then at most the data its shape and dtype declare and one byte more (so
+/// [`parse_npy`] refuses an entry longer than declared without the rest
+/// ever being inflated). Memory is bounded by the declared size, not by
+/// what a compressed entry would inflate to.
+fn read_entry(f: &mut impl Read, entry: &str) -> std::io::Result<Vec<u8>> {
+    let mut bytes = Vec::new();
+    f.by_ref().take(12).read_to_end(&mut bytes)?;
+    let hlen = match bytes.get(6) {
+        Some(1) if bytes.len() >= 10 => u16::from_le_bytes([bytes[8], bytes[9]]) as usize + 10,
+        Some(2 | 3) if bytes.len() >= 12 => {
+            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize + 12
+        }
+        // not a .npy prefix: what was read is enough for parse_npy to say so
+        _ => return Ok(bytes),
+    };
+    if hlen > MAX_NPY_HEADER {
+        return Err(std::io::Error::other(format!("its .npy header declares {hlen} bytes (at most {MAX_NPY_HEADER})")));
+    }
+    let have = bytes.len() as u64;
+    f.by_ref().take((hlen as u64).saturating_sub(have)).read_to_end(&mut bytes)?;
+    let Some(nbytes) = declared_bytes(&bytes, entry) else { return Ok(bytes) };
+    let rest = (hlen as u64 + nbytes as u64).saturating_sub(bytes.len() as u64) + 1;
+    bytes.reserve(rest.min(1 << 26) as usize);
+    f.take(rest).read_to_end(&mut bytes)?;
+    Ok(bytes)
+}
+
+/// The data bytes a `.npy` header (`b`: the file up to the header's end)
+/// declares, if the header parses.
+fn declared_bytes(b: &[u8], entry: &str) -> Option<usize> {
+    let start = if b.get(6) == Some(&1) { 10 } else { 12 };
+    let text: String = b.get(start..)?.iter().map(|&c| c as char).collect();
+    let (descr, _, shape) = parse_header(&text).map_err(|e| format!("{entry}: {e}")).ok()?;
+    let (_, size, _) = parse_descr(&descr).ok()?;
+    shape.iter().try_fold(1usize, |a, &d| a.checked_mul(d))?.checked_mul(size)
+}
+
 /// Parses a whole `.npy` file; messages name `entry` (e.g. `positions.npy`).
 fn parse_npy(entry: &str, b: &[u8]) -> std::result::Result<Array, String> {
     let truncated = || format!("truncated {entry}");
@@ -300,7 +340,10 @@ fn parse_npy(entry: &str, b: &[u8]) -> std::result::Result<Array, String> {
         return Err(format!("truncated {entry} (data needs {nbytes} bytes, has {})", body.len()));
     }
     if body.len() > nbytes {
-        return Err(format!("{entry}: {} bytes after the data of shape {}", body.len() - nbytes, shape_str(&shape)));
+        return Err(format!(
+            "{entry}: longer than the {nbytes} bytes of data its shape {} declares",
+            shape_str(&shape)
+        ));
     }
     let items = body.chunks_exact(size);
     let mut data = match kind {
@@ -587,6 +630,32 @@ mod tests {
             }
         }
         zip_of(&e)
+    }
+
+    #[test]
+    fn an_entry_longer_than_declared_is_refused_without_inflating_it() {
+        // 64 MB of zeros after one frame's positions: a 64 kB archive
+        let mut long = f8(&[1, 2, 3], &[0.0, 1.0, 2.0, 3.0, 4.0, 5.0]);
+        long.resize(long.len() + (64 << 20), 0);
+        let bytes = basic(vec![("positions", long)]);
+        assert!(bytes.len() < 1 << 20, "{}", bytes.len());
+        let e = err(bytes, &ReadOptions::default());
+        assert!(e.contains("positions.npy: longer than the 48 bytes of data its shape (1, 2, 3) declares"), "{e}");
+        // the entry read stops one byte after the declared data
+        let entry = zip_of(&[("positions", {
+            let mut b = f8(&[1, 2, 3], &[0.0; 6]);
+            b.resize(b.len() + (1 << 20), 7);
+            b
+        })]);
+        let mut zip = zip::ZipArchive::new(Cursor::new(entry)).unwrap();
+        let mut f = zip.by_name("positions.npy").unwrap();
+        let read = read_entry(&mut f, "positions.npy").unwrap();
+        assert_eq!(read.len(), f8(&[1, 2, 3], &[0.0; 6]).len() + 1);
+        // a header that claims a megabyte and more
+        let mut huge = b"\x93NUMPY\x02\x00".to_vec();
+        huge.extend_from_slice(&(2u32 << 20).to_le_bytes());
+        let e = err(basic(vec![("positions", huge)]), &ReadOptions::default());
+        assert!(e.contains("header declares"), "{e}");
     }
 
     #[test]
