@@ -12,6 +12,7 @@ and Nakajima, *A Study of Body Calibration for Motion Capture System*).
 >>> motion.write_outputs("out")                           # motion.bvh, calibration.json
 >>> live = bodycal.Session(motion.calibration, sensors=take.sensors)
 >>> pose = live.push(positions, quaternions)              # one frame as it arrives
+>>> rows = bodycal.batch.run("manifest.csv", "out")       # an archive: every subject, every take
 
 Conventions (the data contract, ``docs/formats.md``): arrays are float64,
 positions ``(frames, sensors, 3)`` in metres, rotations
@@ -62,6 +63,7 @@ from bodycal._errors import (
     UnexercisedJointWarning,
     UnitsWarning,
 )
+from bodycal import batch  # noqa: E402 - after _core: bodycal.batch.run, the archive batch
 
 __all__ = [
     # data
@@ -80,6 +82,7 @@ __all__ = [
     "solve",
     "simulate",
     "landmarks",
+    "batch",
     # errors and warnings
     "BodycalError",
     "InvalidInputError",

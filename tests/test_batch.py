@@ -1,0 +1,232 @@
+"""`bodycal batch`: an archive of simulated takes of three subjects (different
+bone lengths) with a corrupted take and a missing file. Every good take gives
+the bytes of `bodycal-rs calibrate` + `bodycal-rs solve --subject` run alone;
+the bad ones are rows with their errors; Dask and the in-process path give the
+same results; --resume after a killed run finishes the rest and redoes nothing
+that was complete."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import pytest
+
+import bodycal
+import bodycal.batch
+
+pa = pytest.importorskip("pyarrow")
+import pyarrow.parquet as pq  # noqa: E402
+
+ROOT = Path(__file__).parents[1]
+BIN = os.environ.get("BODYCAL_RS", str(ROOT / "target/release/bodycal-rs"))
+ENTRY = Path(sys.executable).with_name("bodycal")
+CLIPS = [ROOT / f"data/cmu/131_0{i}.bvh" for i in (1, 2, 3)]
+# three people: metres per BVH unit, so every bone differs
+SCALES = {"anna": 0.050, "ben": 0.056444, "cleo": 0.063}
+FRAMES = 240
+
+
+def cli(*args: str | Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([BIN, *map(str, args)], check=True, capture_output=True, text=True)
+
+
+def sim(clip: Path, scale: float, seed: int, path: Path, frames: int = FRAMES, start: int = 0) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bodycal.BodycalWarning)
+        take, _ = bodycal.simulate([clip], seed=seed, bvh_scale=scale)
+    take.slice(start, start + frames).write(path)
+
+
+def write_manifest(path: Path, rows: list[dict[str, str]]) -> Path:
+    cols = ["path", "subject", "role", "take", "frames"]
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols)
+        w.writeheader()
+        for r in rows:
+            w.writerow({c: r.get(c, "") for c in cols})
+    return path
+
+
+@pytest.fixture(scope="module")
+def archive(tmp_path_factory):
+    """The takes, the manifest (good rows first), and what the CLI writes for each good take alone."""
+    d = tmp_path_factory.mktemp("archive")
+    rows: list[dict[str, str]] = []
+    for k, (subject, scale) in enumerate(SCALES.items()):
+        sim(CLIPS[0], scale, 10 + k, d / f"{subject}_rom.csv")
+        rows.append({"path": f"{subject}_rom.csv", "subject": subject, "role": "rom", "take": "rom"})
+        for i, clip in enumerate(CLIPS[1:], start=1):
+            sim(clip, scale, 20 + 10 * k + i, d / f"{subject}_walk{i}.csv")
+            rows.append({"path": f"{subject}_walk{i}.csv", "subject": subject, "role": "take"})
+    # a frame range: frames 40:200 of a longer take, beside the same frames written alone
+    sim(CLIPS[2], SCALES["ben"], 77, d / "ben_long.csv", frames=FRAMES + 60)
+    sim(CLIPS[2], SCALES["ben"], 77, d / "ben_part.csv", frames=160, start=40)
+    rows.append({"path": "ben_long.csv", "subject": "ben", "role": "take", "take": "part", "frames": "40:200"})
+    good = list(rows)
+    # a corrupted take: a number garbled in the middle of a good file
+    lines = (d / "anna_walk1.csv").read_text().splitlines(keepends=True)
+    mid = len(lines) // 2
+    lines[mid] = lines[mid].replace(",", ",x", 1)
+    (d / "anna_broken.csv").write_text("".join(lines))
+    rows.append({"path": "anna_broken.csv", "subject": "anna", "role": "take", "take": "broken"})
+    rows.append({"path": "cleo_lost.csv", "subject": "cleo", "role": "take", "take": "lost"})
+    manifest = write_manifest(d / "manifest.csv", rows)
+    good_manifest = write_manifest(d / "good.csv", good)
+    # the CLI, one take at a time
+    ref = d / "cli"
+    for subject in SCALES:
+        cli("calibrate", d / f"{subject}_rom.csv", "--out", ref / subject / "rom" / "subject.json", "--quiet")
+    for r in good:
+        if r["role"] == "take":
+            name = r.get("take") or Path(r["path"]).stem
+            src = d / ("ben_part.csv" if name == "part" else r["path"])
+            cli("solve", src, "--subject", ref / r["subject"] / "rom" / "subject.json",
+                "--out", ref / r["subject"] / name, "--quiet")
+    return {"dir": d, "manifest": manifest, "good": good_manifest, "ref": ref, "bad_line": mid + 1}
+
+
+@pytest.fixture(scope="module")
+def in_process(archive, tmp_path_factory):
+    """The whole manifest through the installed `bodycal batch` command, in this process's way (no Dask)."""
+    out = tmp_path_factory.mktemp("batch")
+    p = subprocess.run([str(ENTRY), "batch", str(archive["manifest"]), "--out", str(out)],
+                       capture_output=True, text=True)
+    return {"out": out, "proc": p}
+
+
+def read_results(out: Path) -> list[dict[str, str]]:
+    with open(out / "results.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def same_outputs(a: Path, b: Path) -> None:
+    names = sorted(p.name for p in a.iterdir() if p.name != "complete.json")
+    assert names == sorted(p.name for p in b.iterdir()), (a, b)
+    for n in names:
+        assert (a / n).read_bytes() == (b / n).read_bytes(), a / n
+
+
+def test_every_good_take_gives_the_cli_bytes_and_the_bad_ones_are_rows(archive, in_process):
+    p, out = in_process["proc"], in_process["out"]
+    assert p.returncode == 1, p.stderr  # some takes failed
+    assert "2 failed" in p.stderr
+    rows = {(r["subject"], r["take"]): r for r in read_results(out)}
+    assert len(rows) == 14
+    broken, lost = rows[("anna", "broken")], rows[("cleo", "lost")]
+    assert broken["status"] == "failed" and "InvalidTakeError" in broken["error"]
+    assert f"anna_broken.csv:{archive['bad_line']}" in broken["error"]
+    assert lost["status"] == "failed" and "MissingFileError" in lost["error"] and "cleo_lost.csv" in lost["error"]
+    assert not (out / "anna" / "broken").exists() and not (out / "cleo" / "lost").exists()
+    ref = archive["ref"]
+    good = [k for k, r in rows.items() if r["status"] == "ok"]
+    assert len(good) == 12
+    for subject, take in good:
+        same_outputs(out / subject / take, ref / subject / take)
+    # one row per take with its figures
+    for (subject, take), r in rows.items():
+        if r["status"] != "ok":
+            continue
+        assert r["error"] == "" and int(r["frames"]) == (160 if take == "part" else 240)
+        assert float(r["duration_s"]) == pytest.approx(int(r["frames"]) / 120, rel=1e-3)
+        if r["role"] == "take":
+            assert 0 < float(r["gap_rms_mm_l_knee"]) < 50 and 0 < float(r["end_error_mm"]) < 100
+            assert 0 <= float(r["end_error_mm_l_hand"]) < 100
+    # three subjects, three sizes: every take carries its subject's bones
+    thigh = {s: float(rows[(s, "rom")]["bone_m_l_thigh"]) for s in SCALES}
+    assert thigh["anna"] < thigh["ben"] < thigh["cleo"]
+    assert thigh["cleo"] / thigh["anna"] == pytest.approx(SCALES["cleo"] / SCALES["anna"], rel=0.05)
+    for (subject, _), r in rows.items():
+        if r["status"] == "ok":
+            assert float(r["bone_m_l_thigh"]) == thigh[subject]
+    # the parquet holds the same rows, typed
+    table = pq.read_table(out / "results.parquet").to_pylist()
+    assert [(r["subject"], r["take"]) for r in table] == list(rows)
+    for t, c in zip(table, rows.values()):
+        assert t["status"] == c["status"] and t["frames"] == (int(c["frames"]) if c["frames"] else None)
+        assert t["bone_m_l_thigh"] == (float(c["bone_m_l_thigh"]) if c["bone_m_l_thigh"] else None)
+
+
+def test_exit_codes_all_good_and_bad_manifests(archive, tmp_path):
+    d = archive["dir"]
+    one = write_manifest(tmp_path / "one.csv", [
+        {"path": str(d / "anna_rom.csv"), "subject": "anna", "role": "rom"},
+        {"path": str(d / "anna_walk1.csv"), "subject": "anna", "role": "take"},
+    ])
+    p = subprocess.run([str(ENTRY), "batch", str(one), "--out", str(tmp_path / "o"), "--quiet"],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    same_outputs(tmp_path / "o" / "anna" / "anna_walk1", archive["ref"] / "anna" / "anna_walk1")
+    bad = tmp_path / "bad.csv"
+    bad.write_text("path,subject,role\nx.csv,anna,rom\ny.csv,anna,calibration\n")
+    p = subprocess.run([str(ENTRY), "batch", str(bad), "--out", str(tmp_path / "b")], capture_output=True, text=True)
+    assert p.returncode == 2 and f"{bad}:3: role must be rom" in p.stderr, p.stderr
+    assert not (tmp_path / "b").exists()  # nothing run
+    norom = tmp_path / "norom.toml"
+    norom.write_text('[[take]]\npath = "x.csv"\nsubject = "ben"\nrole = "take"\n')
+    with pytest.raises(bodycal.batch.ManifestError, match="take 1: subject 'ben' has no rom take"):
+        bodycal.batch.run(norom, tmp_path / "c")
+
+
+def test_dask_local_cluster_gives_the_in_process_results(archive, in_process, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        rows = bodycal.batch.run(archive["manifest"], tmp_path, scheduler=cluster.scheduler_address)
+    ref_rows = read_results(in_process["out"])
+    dask_rows = read_results(tmp_path)
+    assert len(rows) == len(dask_rows) == 14
+    assert list(dask_rows[0]) == list(ref_rows[0])
+    for a, b in zip(dask_rows, ref_rows):
+        a.pop("wall_s"), b.pop("wall_s")
+        assert a == b
+    for r in dask_rows:
+        if r["status"] == "ok":
+            same_outputs(tmp_path / r["out"], in_process["out"] / r["out"])
+            assert (tmp_path / r["out"] / "complete.json").read_bytes() != b""
+
+
+def test_resume_after_a_killed_run_redoes_only_what_was_not_complete(archive, tmp_path):
+    out = tmp_path / "out"
+    cmd = [str(ENTRY), "batch", str(archive["good"]), "--out", str(out), "--threads", "1", "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    total = 10
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 60:
+        done = list(out.glob("*/*/complete.json"))
+        if len(done) >= 4 or proc.poll() is not None:
+            break
+        time.sleep(0.01)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done = sorted(out.glob("*/*/complete.json"))
+    assert 4 <= len(done) < total, "the run was not killed half way"
+    before = {m.parent: {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in m.parent.iterdir()} for m in done}
+    # one complete take spoiled after the kill: its marker no longer checks out, so it is redone
+    spoiled = done[-1].parent
+    victim = next(p for p in spoiled.iterdir() if p.name != "complete.json")
+    with open(victim, "ab") as f:
+        f.write(b"\n")
+    p = subprocess.run([*cmd, "--resume"], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    rows = read_results(out)
+    assert len(rows) == total and all(r["status"] == "ok" for r in rows)
+    for r in rows:
+        d = out / r["out"]
+        kept = d in before and d != spoiled
+        assert r["resumed"] == ("true" if kept else "false"), r["out"]
+        if kept:  # not rewritten: the same files, the same inodes
+            assert {q.name: (q.stat().st_ino, q.stat().st_mtime_ns) for q in d.iterdir()} == before[d]
+        ref = archive["ref"] / r["out"]
+        if r["role"] == "rom":
+            assert (d / "subject.json").read_bytes() == (ref / "subject.json").read_bytes()
+        else:
+            same_outputs(d, ref)
+    assert not [q for q in out.glob("*/.*") if q.is_dir()]  # no temporary folder left
