@@ -37,11 +37,12 @@ def cli(*args: str | Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run([BIN, *map(str, args)], check=True, capture_output=True, text=True)
 
 
-def sim(clip: Path, scale: float, seed: int, path: Path, frames: int = FRAMES, start: int = 0) -> None:
+def sim(scale: float, seed: int) -> bodycal.Take:
+    """One person: the three clips as one take (one sensor mounting), to be cut into takes."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", bodycal.BodycalWarning)
-        take, _ = bodycal.simulate([clip], seed=seed, bvh_scale=scale)
-    take.slice(start, start + frames).write(path)
+        take, _ = bodycal.simulate(CLIPS, seed=seed, bvh_scale=scale)
+    return take
 
 
 def write_manifest(path: Path, rows: list[dict[str, str]]) -> Path:
@@ -60,15 +61,17 @@ def archive(tmp_path_factory):
     d = tmp_path_factory.mktemp("archive")
     rows: list[dict[str, str]] = []
     for k, (subject, scale) in enumerate(SCALES.items()):
-        sim(CLIPS[0], scale, 10 + k, d / f"{subject}_rom.csv")
+        person = sim(scale, 10 + k)
+        person.slice(0, FRAMES).write(d / f"{subject}_rom.csv")
         rows.append({"path": f"{subject}_rom.csv", "subject": subject, "role": "rom", "take": "rom"})
-        for i, clip in enumerate(CLIPS[1:], start=1):
-            sim(clip, scale, 20 + 10 * k + i, d / f"{subject}_walk{i}.csv")
+        # a walk of each later clip (131_01 has 994 frames, 131_02 1247)
+        for i, start in enumerate((1100, 2400), start=1):
+            person.slice(start, start + FRAMES).write(d / f"{subject}_walk{i}.csv")
             rows.append({"path": f"{subject}_walk{i}.csv", "subject": subject, "role": "take"})
-    # a frame range: frames 40:200 of a longer take, beside the same frames written alone
-    sim(CLIPS[2], SCALES["ben"], 77, d / "ben_long.csv", frames=FRAMES + 60)
-    sim(CLIPS[2], SCALES["ben"], 77, d / "ben_part.csv", frames=160, start=40)
-    rows.append({"path": "ben_long.csv", "subject": "ben", "role": "take", "take": "part", "frames": "40:200"})
+        if subject == "ben":
+            # a frame range: frames 40:200 of a longer take
+            person.slice(1500, 1500 + FRAMES + 60).write(d / "ben_long.csv")
+            rows.append({"path": "ben_long.csv", "subject": "ben", "role": "take", "take": "part", "frames": "40:200"})
     good = list(rows)
     # a corrupted take: a number garbled in the middle of a good file
     lines = (d / "anna_walk1.csv").read_text().splitlines(keepends=True)
@@ -84,11 +87,16 @@ def archive(tmp_path_factory):
     for subject in SCALES:
         cli("calibrate", d / f"{subject}_rom.csv", "--out", ref / subject / "rom" / "subject.json", "--quiet")
     for r in good:
-        if r["role"] == "take":
-            name = r.get("take") or Path(r["path"]).stem
-            src = d / ("ben_part.csv" if name == "part" else r["path"])
-            cli("solve", src, "--subject", ref / r["subject"] / "rom" / "subject.json",
-                "--out", ref / r["subject"] / name, "--quiet")
+        if r["role"] == "take" and "frames" not in r:
+            cli("solve", d / r["path"], "--subject", ref / r["subject"] / "rom" / "subject.json",
+                "--out", ref / r["subject"] / Path(r["path"]).stem, "--quiet")
+    # the frame range as the Python API does it alone: the frames sliced from
+    # the take as read (its frame rate from the whole take's time column)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bodycal.BodycalWarning)
+        part = bodycal.read_take(d / "ben_long.csv").slice(40, 200)
+        motion = bodycal.solve(part, subject=ref / "ben" / "rom" / "subject.json")
+    motion.write_outputs(ref / "ben" / "part")
     return {"dir": d, "manifest": manifest, "good": good_manifest, "ref": ref, "bad_line": mid + 1}
 
 
@@ -108,7 +116,7 @@ def read_results(out: Path) -> list[dict[str, str]]:
 
 def same_outputs(a: Path, b: Path) -> None:
     names = sorted(p.name for p in a.iterdir() if p.name != "complete.json")
-    assert names == sorted(p.name for p in b.iterdir()), (a, b)
+    assert names == sorted(p.name for p in b.iterdir() if p.name != "complete.json"), (a, b)
     for n in names:
         assert (a / n).read_bytes() == (b / n).read_bytes(), a / n
 
@@ -118,7 +126,7 @@ def test_every_good_take_gives_the_cli_bytes_and_the_bad_ones_are_rows(archive, 
     assert p.returncode == 1, p.stderr  # some takes failed
     assert "2 failed" in p.stderr
     rows = {(r["subject"], r["take"]): r for r in read_results(out)}
-    assert len(rows) == 14
+    assert len(rows) == 12
     broken, lost = rows[("anna", "broken")], rows[("cleo", "lost")]
     assert broken["status"] == "failed" and "InvalidTakeError" in broken["error"]
     assert f"anna_broken.csv:{archive['bad_line']}" in broken["error"]
@@ -126,7 +134,7 @@ def test_every_good_take_gives_the_cli_bytes_and_the_bad_ones_are_rows(archive, 
     assert not (out / "anna" / "broken").exists() and not (out / "cleo" / "lost").exists()
     ref = archive["ref"]
     good = [k for k, r in rows.items() if r["status"] == "ok"]
-    assert len(good) == 12
+    assert len(good) == 10
     for subject, take in good:
         same_outputs(out / subject / take, ref / subject / take)
     # one row per take with its figures
@@ -182,7 +190,7 @@ def test_dask_local_cluster_gives_the_in_process_results(archive, in_process, tm
         rows = bodycal.batch.run(archive["manifest"], tmp_path, scheduler=cluster.scheduler_address)
     ref_rows = read_results(in_process["out"])
     dask_rows = read_results(tmp_path)
-    assert len(rows) == len(dask_rows) == 14
+    assert len(rows) == len(dask_rows) == 12
     assert list(dask_rows[0]) == list(ref_rows[0])
     for a, b in zip(dask_rows, ref_rows):
         a.pop("wall_s"), b.pop("wall_s")
