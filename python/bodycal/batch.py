@@ -595,6 +595,16 @@ class _Progress:
         )
         self.stream.flush()
 
+    def note(self, text: str, stream: TextIO | None) -> None:
+        """A line of its own above the bar (the Dask dashboard's address)."""
+        if stream is None:
+            return
+        if self.stream is stream:
+            stream.write("\r\033[K")
+        stream.write(text + "\n")
+        stream.flush()
+        self.draw(force=True)
+
     def close(self) -> None:
         if self.stream is not None:
             self.stream.write("\n")
@@ -838,13 +848,17 @@ def _run_dask(
     else:
         client = distributed.Client(scheduler)
     try:
-        if stream is not None:
-            services = client.scheduler_info().get("services", {})
-            if "dashboard" in services:
-                stream.write(f"Dask dashboard: {client.dashboard_link}\n")
-            else:
-                stream.write(f"Dask scheduler {client.scheduler.address} (no dashboard: install bokeh to have one)\n")
-            stream.flush()
+        services = client.scheduler_info().get("services", {})
+        if "dashboard" in services:
+            try:
+                import bokeh  # noqa: F401 - the dashboard's pages need it
+
+                note = f"Dask dashboard: {client.dashboard_link}"
+            except ImportError:
+                note = f"Dask dashboard: {client.dashboard_link} (its pages need bokeh: {EXTRA})"
+        else:
+            note = f"Dask scheduler: {client.scheduler.address} (no dashboard)"
+        bar.note(note, stream)
         run_id = uuid.uuid4().hex[:8]
         owner: dict[str, Entry] = {}
         calibrations: dict[str, Any] = {}

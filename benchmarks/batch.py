@@ -1,0 +1,126 @@
+"""Archive batch benchmark: a plain Python loop over bodycal.solve, the default
+(in-process) `bodycal batch`, and a LocalCluster of 1 and 2 workers, on one
+manifest of simulated takes (default: 40 takes of 4 subjects, about 10 000
+frames each; docs/benchmarks.md "Archive batch").
+
+    python benchmarks/batch.py [--dir DIR] [--subjects 4] [--takes 10] [--frames 10029]
+
+Takes are NPZ files simulated from the bundled CMU 131 walks (each subject
+with its own bone scale and sensor mounting), kept in DIR between runs.
+Prints a markdown table: wall time, takes per minute, the batch's overhead
+over the loop, and the workers' scaling.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import bodycal
+import bodycal.batch
+
+ROOT = Path(__file__).parents[1]
+CLIPS = [ROOT / f"data/cmu/131_0{i}.bvh" for i in (1, 2, 3)]  # 3343 frames together
+SCALES = [0.050, 0.054, 0.0585, 0.063]
+
+
+def make_takes(d: Path, subjects: int, takes: int, frames: int) -> Path:
+    manifest = d / f"manifest-{subjects}x{takes}x{frames}.csv"
+    if manifest.exists():
+        return manifest
+    lines = ["path,subject,role,take"]
+    repeats = -(-takes * frames // 3343)
+    for k in range(subjects):
+        subject = f"s{k + 1}"
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", bodycal.BodycalWarning)
+            person, _ = bodycal.simulate(CLIPS * repeats, seed=100 + k, bvh_scale=SCALES[k % len(SCALES)])
+        for i in range(takes):
+            name = "rom" if i == 0 else f"take{i:02d}"
+            path = d / f"{subject}_{name}.npz"
+            person.slice(i * frames, (i + 1) * frames).write(path)
+            lines.append(f"{path.name},{subject},{'rom' if i == 0 else 'take'},{name}")
+        del person
+    manifest.write_text("\n".join(lines) + "\n")
+    return manifest
+
+
+def plain_loop(manifest: Path, out: Path) -> float:
+    """What one would write by hand: calibrate, write the subject, solve and write each take."""
+    entries = bodycal.batch.read_manifest(manifest)
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bodycal.BodycalWarning)
+        for rom in (e for e in entries if e.role == "rom"):
+            (out / rom.subject / rom.take).mkdir(parents=True)
+            subject = out / rom.subject / rom.take / "subject.json"
+            bodycal.calibrate(bodycal.read_take(rom.path)).to_json(subject)
+            for e in entries:
+                if e.subject == rom.subject and e.role == "take":
+                    motion = bodycal.solve(bodycal.read_take(e.path), subject=subject)
+                    motion.write_outputs(out / e.subject / e.take)
+    return time.perf_counter() - t0
+
+
+def timed_batch(manifest: Path, out: Path, **kw) -> float:
+    t0 = time.perf_counter()
+    rows = bodycal.batch.run(manifest, out, **kw)
+    dt = time.perf_counter() - t0
+    bad = [r for r in rows if r["status"] != "ok"]
+    if bad:
+        sys.exit(f"benchmark: {len(bad)} takes failed: {bad[0]['error']}")
+    return dt
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--dir", type=Path, help="takes are kept here (default: a folder under the temporary directory)")
+    ap.add_argument("--subjects", type=int, default=4)
+    ap.add_argument("--takes", type=int, default=10, help="takes per subject, the rom take included")
+    ap.add_argument("--frames", type=int, default=10029, help="frames per take")
+    ap.add_argument("--skip-cluster", action="store_true", help="only the loop and the in-process batch")
+    a = ap.parse_args()
+    d = a.dir or Path(tempfile.gettempdir()) / "bodycal-batch-bench"
+    d.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    manifest = make_takes(d, a.subjects, a.takes, a.frames)
+    print(f"takes ready in {time.perf_counter() - t0:.1f} s: {manifest}", file=sys.stderr)
+    n = a.subjects * a.takes
+    runs: list[tuple[str, float]] = []
+
+    def fresh(name: str) -> Path:
+        out = d / f"out-{name}"
+        shutil.rmtree(out, ignore_errors=True)
+        return out
+
+    runs.append(("plain loop over bodycal.solve (in-process, all cores per take)", plain_loop(manifest, fresh("loop"))))
+    print(f"loop {runs[-1][1]:.1f} s", file=sys.stderr)
+    runs.append(("bodycal batch (default: in-process, all cores per take)", timed_batch(manifest, fresh("batch"))))
+    print(f"batch {runs[-1][1]:.1f} s", file=sys.stderr)
+    if not a.skip_cluster:
+        for w in (1, 2):
+            runs.append((f"bodycal batch --workers {w} (LocalCluster, start included)", timed_batch(manifest, fresh(f"w{w}"), workers=w)))
+            print(f"workers {w} {runs[-1][1]:.1f} s", file=sys.stderr)
+    loop = runs[0][1]
+    print(f"{n} takes of {a.subjects} subjects, {a.frames} frames each; {os.cpu_count()} cores; load average before: "
+          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}\n")
+    print("| run | wall time | takes/min | vs the loop |")
+    print("|---|---|---|---|")
+    for name, t in runs:
+        print(f"| {name} | {t:.1f} s | {60 * n / t:.1f} | {100 * (t / loop - 1):+.1f} % |")
+    if not a.skip_cluster:
+        t1, t2 = runs[2][1], runs[3][1]
+        serial = max(0.0, min(1.0, 2 * t2 / t1 - 1))
+        print(f"\nworkers 1 -> 2: {t1 / t2:.2f}x faster (efficiency {100 * t1 / (2 * t2):.0f} %); "
+              f"serial share s = 2*T2/T1 - 1 = {serial:.2f}, so T(N) ~ T1*(s + (1-s)/N): "
+              + ", ".join(f"N={k}: {t1 * (serial + (1 - serial) / k):.0f} s" for k in (4, 8, 16)))
+
+
+if __name__ == "__main__":
+    main()
