@@ -68,14 +68,32 @@ def plain_loop(manifest: Path, out: Path) -> float:
     return time.perf_counter() - t0
 
 
-def timed_batch(manifest: Path, out: Path, **kw) -> float:
+WORK: dict[str, float] = {}
+
+
+def timed_batch(manifest: Path, out: Path, name: str, **kw) -> float:
     t0 = time.perf_counter()
     rows = bodycal.batch.run(manifest, out, **kw)
     dt = time.perf_counter() - t0
     bad = [r for r in rows if r["status"] != "ok"]
     if bad:
         sys.exit(f"benchmark: {len(bad)} takes failed: {bad[0]['error']}")
+    WORK[name] = sum(r["wall_s"] for r in rows)  # the takes' own time in their workers
     return dt
+
+
+def cluster_start(workers: int) -> float:
+    """Starting and stopping a LocalCluster as bodycal.batch does, with nothing to run."""
+    import logging
+
+    import distributed
+
+    t0 = time.perf_counter()
+    with distributed.LocalCluster(n_workers=workers, threads_per_worker=1, host="127.0.0.1",
+                                  dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR) as c:
+        with distributed.Client(c):
+            pass
+    return time.perf_counter() - t0
 
 
 def main() -> None:
@@ -92,6 +110,7 @@ def main() -> None:
     manifest = make_takes(d, a.subjects, a.takes, a.frames)
     print(f"takes ready in {time.perf_counter() - t0:.1f} s: {manifest}", file=sys.stderr)
     n = a.subjects * a.takes
+    load0 = " ".join(f"{x:.2f}" for x in os.getloadavg())
     runs: list[tuple[str, float]] = []
 
     def fresh(name: str) -> Path:
@@ -101,25 +120,30 @@ def main() -> None:
 
     runs.append(("plain loop over bodycal.solve (in-process, all cores per take)", plain_loop(manifest, fresh("loop"))))
     print(f"loop {runs[-1][1]:.1f} s", file=sys.stderr)
-    runs.append(("bodycal batch (default: in-process, all cores per take)", timed_batch(manifest, fresh("batch"))))
+    runs.append(("bodycal batch (default: in-process, all cores per take)", timed_batch(manifest, fresh("batch"), "batch")))
     print(f"batch {runs[-1][1]:.1f} s", file=sys.stderr)
     if not a.skip_cluster:
         for w in (1, 2):
-            runs.append((f"bodycal batch --workers {w} (LocalCluster, start included)", timed_batch(manifest, fresh(f"w{w}"), workers=w)))
+            runs.append((f"bodycal batch --workers {w} (LocalCluster, its start included)",
+                         timed_batch(manifest, fresh(f"w{w}"), f"w{w}", workers=w)))
             print(f"workers {w} {runs[-1][1]:.1f} s", file=sys.stderr)
+        start = {w: cluster_start(w) for w in (1, 2)}
     loop = runs[0][1]
-    print(f"{n} takes of {a.subjects} subjects, {a.frames} frames each; {os.cpu_count()} cores; load average before: "
-          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}\n")
+    print(f"{n} takes of {a.subjects} subjects, {a.frames} frames each; {os.cpu_count()} cores; load average "
+          f"(1, 5, 15 min) before: {load0}, after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}\n")
     print("| run | wall time | takes/min | vs the loop |")
     print("|---|---|---|---|")
     for name, t in runs:
         print(f"| {name} | {t:.1f} s | {60 * n / t:.1f} | {100 * (t / loop - 1):+.1f} % |")
     if not a.skip_cluster:
         t1, t2 = runs[2][1], runs[3][1]
-        serial = max(0.0, min(1.0, 2 * t2 / t1 - 1))
-        print(f"\nworkers 1 -> 2: {t1 / t2:.2f}x faster (efficiency {100 * t1 / (2 * t2):.0f} %); "
-              f"serial share s = 2*T2/T1 - 1 = {serial:.2f}, so T(N) ~ T1*(s + (1-s)/N): "
-              + ", ".join(f"N={k}: {t1 * (serial + (1 - serial) / k):.0f} s" for k in (4, 8, 16)))
+        w1 = WORK["w1"]
+        print(f"\nLocalCluster start and stop alone: {start[1]:.1f} s (1 worker), {start[2]:.1f} s (2 workers). "
+              f"The takes' own time summed over the workers: {w1:.1f} s with 1 worker, {WORK['w2']:.1f} s with 2 "
+              f"({WORK['batch']:.1f} s in-process on all cores).")
+        print(f"workers 1 -> 2: {t1 / t2:.2f}x faster (efficiency {100 * t1 / (2 * t2):.0f} %). "
+              f"On N free cores T(N) ~ start + W/N with W = {w1:.0f} s, the takes' time on 1 thread each: "
+              + ", ".join(f"N={k}: {start[min(k, 2)] + w1 / k:.0f} s" for k in (1, 2, 4, 8, 16)))
 
 
 if __name__ == "__main__":

@@ -16,13 +16,12 @@ import time
 import warnings
 from pathlib import Path
 
+import distributed
+import pyarrow.parquet as pq
 import pytest
 
 import bodycal
 import bodycal.batch
-
-pa = pytest.importorskip("pyarrow")
-import pyarrow.parquet as pq  # noqa: E402
 
 ROOT = Path(__file__).parents[1]
 BIN = os.environ.get("BODYCAL_RS", str(ROOT / "target/release/bodycal-rs"))
@@ -163,10 +162,10 @@ def test_every_good_take_gives_the_cli_bytes_and_the_bad_ones_are_rows(archive, 
 
 def test_exit_codes_all_good_and_bad_manifests(archive, tmp_path):
     d = archive["dir"]
-    one = write_manifest(tmp_path / "one.csv", [
-        {"path": str(d / "anna_rom.csv"), "subject": "anna", "role": "rom"},
-        {"path": str(d / "anna_walk1.csv"), "subject": "anna", "role": "take"},
-    ])
+    one = tmp_path / "one.toml"  # the TOML form, paths relative to the manifest
+    os.symlink(d, tmp_path / "takes")
+    one.write_text('[[take]]\npath = "takes/anna_rom.csv"\nsubject = "anna"\nrole = "rom"\n\n'
+                   '[[take]]\npath = "takes/anna_walk1.csv"\nsubject = "anna"\nrole = "take"\n')
     p = subprocess.run([str(ENTRY), "batch", str(one), "--out", str(tmp_path / "o"), "--quiet"],
                        capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
@@ -176,6 +175,13 @@ def test_exit_codes_all_good_and_bad_manifests(archive, tmp_path):
     p = subprocess.run([str(ENTRY), "batch", str(bad), "--out", str(tmp_path / "b")], capture_output=True, text=True)
     assert p.returncode == 2 and f"{bad}:3: role must be rom" in p.stderr, p.stderr
     assert not (tmp_path / "b").exists()  # nothing run
+    # the optional extra missing: a clear error naming it, nothing run
+    for module, flags in (("pyarrow", []), ("distributed", ["--dask"])):
+        code = (f"import sys; sys.modules[{module!r}] = None; from bodycal.batch import main; "
+                f"sys.exit(main(['batch', {str(one)!r}, '--out', {str(tmp_path / 'x')!r}, *{flags!r}]))")
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        assert p.returncode == 2 and "pip install 'bodycal[batch]'" in p.stderr and module in p.stderr, p.stderr
+        assert not (tmp_path / "x").exists()
     norom = tmp_path / "norom.toml"
     norom.write_text('[[take]]\npath = "x.csv"\nsubject = "ben"\nrole = "take"\n')
     with pytest.raises(bodycal.batch.ManifestError, match="take 1: subject 'ben' has no rom take"):
@@ -183,7 +189,6 @@ def test_exit_codes_all_good_and_bad_manifests(archive, tmp_path):
 
 
 def test_dask_local_cluster_gives_the_in_process_results(archive, in_process, tmp_path):
-    distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None) as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")

@@ -233,15 +233,15 @@ def read_manifest(path: str | os.PathLike[str]) -> list[Entry]:
         raise MissingFileError(f"{p}: manifest not found") from None
     try:
         text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        raise ManifestError(f"{p}: not UTF-8 text ({e})") from None
+    except UnicodeDecodeError as exc:
+        raise ManifestError(f"{p}: not UTF-8 text ({exc})") from None
     base = p.resolve().parent
     entries: list[Entry] = []
     if p.suffix.lower() == ".toml":
         try:
             doc = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as e:
-            raise ManifestError(f"{p}: {e}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ManifestError(f"{p}: {exc}") from None
         extra = sorted(set(doc) - {"take"})
         if extra:
             raise ManifestError(f"{p}: unknown table {extra[0]!r}: a TOML manifest is a list of [[take]] tables")
@@ -354,15 +354,16 @@ def _verified(final: Path, fingerprint: dict[str, Any]) -> dict[str, Any] | None
                 return None
         if not isinstance(marker.get("row"), dict):
             return None
-        return marker
+        return dict(marker)
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return None
 
 
-def _commit(final: Path, write: Callable[[Path], None], marker: dict[str, Any]) -> dict[str, Any]:
+def _commit(final: Path, write: Callable[[Path], None], marker: dict[str, Any], t0: float) -> dict[str, Any]:
     """Writes a take's outputs into a temporary folder beside ``final``, the
     marker last, then renames it into place (an older ``final`` is moved aside
-    and removed after). Returns the marker."""
+    and removed after). The row's ``wall_s`` is the time since ``t0`` once the
+    files are written. Returns the marker."""
     parent = final.parent
     parent.mkdir(parents=True, exist_ok=True)
     tag = uuid.uuid4().hex[:12]
@@ -373,6 +374,7 @@ def _commit(final: Path, write: Callable[[Path], None], marker: dict[str, Any]) 
         marker["files"] = {
             p.name: {"size": p.stat().st_size, "sha256": _sha256(p)} for p in sorted(tmp.iterdir()) if p.is_file()
         }
+        marker["row"]["wall_s"] = time.perf_counter() - t0
         data = json.dumps(marker, indent=1, sort_keys=True).encode()
         with open(tmp / MARKER, "wb") as f:
             f.write(data)
@@ -479,8 +481,7 @@ def _calibrate_task(job: dict[str, Any]) -> dict[str, Any]:
             # the takes' fingerprints name the subject file by its hash
             subject["sha256"] = _sha256(d / "subject.json")
 
-        row["wall_s"] = time.perf_counter() - t0
-        _commit(final, write, {"format": MARKER_FORMAT, "fingerprint": fingerprint, "row": row, "subject": subject})
+        _commit(final, write, {"format": MARKER_FORMAT, "fingerprint": fingerprint, "row": row, "subject": subject}, t0)
         return {"row": row, "subject": subject}
     except Exception as exc:  # noqa: BLE001 - every failure is a row
         _discard(final)
@@ -538,8 +539,7 @@ def _solve_task(job: dict[str, Any], calibrated: dict[str, Any]) -> dict[str, An
         def write(d: Path) -> None:
             motion.write_outputs(d)
 
-        row["wall_s"] = time.perf_counter() - t0
-        _commit(final, write, {"format": MARKER_FORMAT, "fingerprint": fingerprint, "row": row})
+        _commit(final, write, {"format": MARKER_FORMAT, "fingerprint": fingerprint, "row": row}, t0)
         return {"row": row}
     except Exception as exc:  # noqa: BLE001 - every failure is a row
         _discard(final)
@@ -675,8 +675,8 @@ def _write_results(out: Path, rows: Sequence[dict[str, Any]], pa: Any, pq: Any) 
 
 def _pyarrow() -> tuple[Any, Any]:
     try:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
+        import pyarrow as pa  # type: ignore[import-untyped,unused-ignore]
+        import pyarrow.parquet as pq  # type: ignore[import-untyped,unused-ignore]
     except ImportError as e:
         raise MissingExtraError(f"results.parquet needs pyarrow, which is not installed: {EXTRA} ({e})") from None
     return pa, pq
@@ -850,12 +850,11 @@ def _run_dask(
     try:
         services = client.scheduler_info().get("services", {})
         if "dashboard" in services:
-            try:
-                import bokeh  # noqa: F401 - the dashboard's pages need it
+            import importlib.util
 
-                note = f"Dask dashboard: {client.dashboard_link}"
-            except ImportError:
-                note = f"Dask dashboard: {client.dashboard_link} (its pages need bokeh: {EXTRA})"
+            note = f"Dask dashboard: {client.dashboard_link}"
+            if importlib.util.find_spec("bokeh") is None:  # the dashboard's pages need it
+                note += f" (its pages need bokeh: {EXTRA})"
         else:
             note = f"Dask scheduler: {client.scheduler.address} (no dashboard)"
         bar.note(note, stream)
