@@ -336,13 +336,15 @@ def _json_clean(v: Any) -> Any:
     return json.loads(json.dumps(v))
 
 
-def _verified(final: Path, fingerprint: dict[str, Any]) -> dict[str, Any] | None:
+def _verified(final: Path, fingerprint: dict[str, Any], run: str | None = None) -> dict[str, Any] | None:
     """The marker of a complete take, or None: the marker must parse, match
-    ``fingerprint`` and list exactly the files there, each with its size and
-    SHA-256."""
+    ``fingerprint`` (and ``run``, when given) and list exactly the files
+    there, each with its size and SHA-256."""
     try:
         marker = json.loads((final / MARKER).read_text("utf-8"))
         if marker.get("format") != MARKER_FORMAT or marker.get("fingerprint") != _json_clean(fingerprint):
+            return None
+        if run is not None and marker.get("run") != run:
             return None
         files = marker["files"]
         present = sorted(p.name for p in final.iterdir() if p.name != MARKER)
@@ -357,6 +359,16 @@ def _verified(final: Path, fingerprint: dict[str, Any]) -> dict[str, Any] | None
         return dict(marker)
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return None
+
+
+def _reuse(job: dict[str, Any], final: Path, fingerprint: dict[str, Any]) -> tuple[dict[str, Any] | None, bool]:
+    """The marker of a take already complete, and whether an earlier run made
+    it: with ``resume``, any run's; without, only this run's (a task that Dask
+    ran again after a worker died leaves the outputs it finished as they are)."""
+    marker = _verified(final, fingerprint, None if job["resume"] else job["run"])
+    if marker is None:
+        return None, False
+    return marker, marker.get("run") != job["run"]
 
 
 def _commit(final: Path, write: Callable[[Path], None], marker: dict[str, Any], t0: float) -> dict[str, Any]:
@@ -455,11 +467,9 @@ def _calibrate_task(job: dict[str, Any]) -> dict[str, Any]:
     final = Path(job["out"]) / e["subject"] / e["take"]
     fingerprint = _fingerprint(job, None)
     row = _base_row(e)
-    if job["resume"]:
-        marker = _verified(final, fingerprint)
-        if marker is not None:
-            row = dict(marker["row"], resumed=True)
-            return {"row": row, "subject": marker["subject"]}
+    marker, earlier = _reuse(job, final, fingerprint)
+    if marker is not None:
+        return {"row": dict(marker["row"], resumed=earlier), "subject": marker["subject"]}
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -481,7 +491,7 @@ def _calibrate_task(job: dict[str, Any]) -> dict[str, Any]:
             # the takes' fingerprints name the subject file by its hash
             subject["sha256"] = _sha256(d / "subject.json")
 
-        _commit(final, write, {"format": MARKER_FORMAT, "fingerprint": fingerprint, "row": row, "subject": subject}, t0)
+        _commit(final, write, {"format": MARKER_FORMAT, "run": job["run"], "fingerprint": fingerprint, "row": row, "subject": subject}, t0)
         return {"row": row, "subject": subject}
     except Exception as exc:  # noqa: BLE001 - every failure is a row
         _discard(final)
@@ -505,10 +515,9 @@ def _solve_task(job: dict[str, Any], calibrated: dict[str, Any]) -> dict[str, An
         return {"row": row}
     sha = subject["sha256"] or _sha256(Path(subject["file"]))
     fingerprint = _fingerprint(job, sha)
-    if job["resume"]:
-        marker = _verified(final, fingerprint)
-        if marker is not None:
-            return {"row": dict(marker["row"], resumed=True)}
+    marker, earlier = _reuse(job, final, fingerprint)
+    if marker is not None:
+        return {"row": dict(marker["row"], resumed=earlier)}
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -539,7 +548,7 @@ def _solve_task(job: dict[str, Any], calibrated: dict[str, Any]) -> dict[str, An
         def write(d: Path) -> None:
             motion.write_outputs(d)
 
-        _commit(final, write, {"format": MARKER_FORMAT, "fingerprint": fingerprint, "row": row}, t0)
+        _commit(final, write, {"format": MARKER_FORMAT, "run": job["run"], "fingerprint": fingerprint, "row": row}, t0)
         return {"row": row}
     except Exception as exc:  # noqa: BLE001 - every failure is a row
         _discard(final)
@@ -789,10 +798,12 @@ def run(
             "entry": d,
             "out": str(out_dir),
             "resume": resume,
+            "run": run_id,
             "threads": threads if threads is not None else (1 if use_dask else None),
         }
 
     roms = {e.subject: e for e in entries if e.role == "rom"}
+    run_id = uuid.uuid4().hex[:12]
     results: dict[tuple[str, str], dict[str, Any]] = {}
     bar = _Progress(len(entries), bar_stream)
     try:
@@ -810,6 +821,8 @@ def run(
             _run_dask(distributed, entries, roms, job, results, bar, workers, scheduler, stream)
     finally:
         bar.close()
+    # a worker that died leaves its temporary folder
+    _clean_leftovers(out_dir, entries)
     rows = [results[(e.subject, e.take)] for e in entries]
     _write_results(out_dir, rows, pa, pq)
     return rows
@@ -859,6 +872,7 @@ def _run_dask(
             note = f"Dask scheduler: {client.scheduler.address} (no dashboard)"
         bar.note(note, stream)
         run_id = uuid.uuid4().hex[:8]
+        cal_failed: dict[str, bool] = {}
         owner: dict[str, Entry] = {}
         calibrations: dict[str, Any] = {}
         for subject, rom in roms.items():
@@ -879,11 +893,17 @@ def _run_dask(
                 row = f.result()["row"]
             except Exception as exc:  # noqa: BLE001 - a lost worker or task is a row
                 row = _base_row(asdict(e))
-                cal = calibrations[e.subject]
-                if e.role == "take" and cal.status == "error":
+                if e.role == "take" and (cal_failed.get(e.subject) or calibrations[e.subject].status == "error"):
                     row["error"] = f"subject {e.subject} was not calibrated: {_error_text(exc)}"
                 else:
                     row["error"] = _error_text(exc)
+                # the task did not report: whatever its folder holds is not this run's
+                _discard(Path(job(e)["out"]) / e.subject / e.take)
+            if e.role == "rom":
+                cal_failed[e.subject] = f.status == "error"
+            # released once reported: Dask keeps a calibration for the takes
+            # still waiting for it, and runs nothing again for a result it lost
+            f.release()
             results[(e.subject, e.take)] = row
             bar.add(row)
     finally:
