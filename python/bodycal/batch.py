@@ -699,6 +699,14 @@ def _distributed() -> Any:
     return distributed
 
 
+def _cores() -> int:
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on every platform
+        return os.cpu_count() or 1
+
+
 def _clean_leftovers(out: Path, entries: Sequence[Entry]) -> None:
     """Removes the temporary folders of an interrupted run (never a take's final folder)."""
     for subject in {e.subject for e in entries}:
@@ -844,7 +852,7 @@ def _run_dask(
     if scheduler is None:
         import logging
 
-        n = workers or os.cpu_count() or 1
+        n = workers or _cores()
         cluster = distributed.LocalCluster(
             n_workers=n,
             threads_per_worker=1,
