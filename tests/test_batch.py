@@ -243,3 +243,37 @@ def test_resume_after_a_killed_run_redoes_only_what_was_not_complete(archive, tm
         else:
             same_outputs(d, ref)
     assert not [q for q in out.glob("*/.*") if q.is_dir()]  # no temporary folder left
+
+
+@pytest.mark.parametrize("body, message", [
+    ("path,subject,role\na.csv,s,rom\nb.csv,s,rom\n", ":3: subject 's' has a second rom take (the first at"),
+    ("path,subject,role\na.csv,s,rom\na.csv,s,take\n", ":3: subject 's' has two takes named 'a'"),
+    ("path,subject,role,colour\na.csv,s,rom,red\n", ":1: unknown column 'colour'"),
+    ("path,subject\na.csv,s\n", ":1: the header lacks the column 'role'"),
+    ("path,subject,role,frames\na.csv,s,rom,\n# a comment\n\nb.csv,s,take,300:100\n", ":5: frames: '300:100' is an empty range"),
+    ("path,subject,role,frames\na.csv,s,rom,1-2\n", ":2: frames: expected START:STOP"),
+    ("path,subject,role,template\na.csv,s,rom,t.toml\nb.csv,s,take,t.toml\n", ":3: template on a take row"),
+    ("path,subject,role\na.csv,../s,rom\n", ":2: subject '../s' cannot name a folder"),
+    ("path,subject,role,units\na.csv,s,rom,feet\n", ":2: units must be one of m, cm, mm, in"),
+    ("path,subject,role,fps\na.csv,s,rom,-5\n", ":2: fps must be a positive number"),
+    ("path,subject,role\n,s,rom\n", ":2: path is empty"),
+])
+def test_bad_manifests_are_refused_naming_the_line(tmp_path, body, message):
+    m = tmp_path / "m.csv"
+    m.write_text(body)
+    with pytest.raises(bodycal.batch.ManifestError) as e:
+        bodycal.batch.read_manifest(m)
+    assert str(e.value).startswith(str(m)) and message in str(e.value), str(e.value)
+
+
+def test_manifest_options_and_paths(tmp_path):
+    (tmp_path / "sub").mkdir()
+    m = tmp_path / "sub" / "m.toml"
+    m.write_text('[[take]]\npath = "rom.c3d"\nsubject = "s"\nrole = "rom"\ntemplate = "arm.toml"\nup = "+z"\n'
+                 'units = "mm"\n\n[[take]]\npath = "/data/t.csv"\nsubject = "s"\nrole = "take"\n'
+                 'column_map = "vr-trackers"\nfps = 90\nframes = [10, 20]\ntake = "first"\n')
+    rom, take = bodycal.batch.read_manifest(m)
+    assert (rom.path, rom.template, rom.up, rom.units, rom.take) == (
+        str(tmp_path / "sub/rom.c3d"), str(tmp_path / "sub/arm.toml"), "+z", "mm", "rom")
+    assert (take.path, take.column_map, take.fps, take.frames, take.take) == (
+        "/data/t.csv", "vr-trackers", 90.0, (10, 20), "first")

@@ -448,11 +448,12 @@ def _read(e: dict[str, Any]) -> _core.Take:
     return take
 
 
-def _set_threads(threads: int | None) -> None:
-    # reading and writing use bodycal's global pool: one thread per task on
-    # a worker unless the worker's environment says otherwise
-    if threads is not None:
-        os.environ.setdefault("RAYON_NUM_THREADS", str(threads))
+def _set_threads(job: dict[str, Any]) -> None:
+    # reading and writing use bodycal's global pool: on a Dask worker, the
+    # task's threads unless the worker's environment says otherwise (never
+    # in the caller's own process)
+    if job["on_dask"] and job["threads"] is not None:
+        os.environ.setdefault("RAYON_NUM_THREADS", str(job["threads"]))
 
 
 def _bodycal_warnings(caught: Iterable[warnings.WarningMessage]) -> int:
@@ -462,7 +463,7 @@ def _bodycal_warnings(caught: Iterable[warnings.WarningMessage]) -> int:
 def _calibrate_task(job: dict[str, Any]) -> dict[str, Any]:
     """Calibrates a subject on its rom take; returns its result row and its subject file."""
     t0 = time.perf_counter()
-    _set_threads(job["threads"])
+    _set_threads(job)
     e = job["entry"]
     final = Path(job["out"]) / e["subject"] / e["take"]
     fingerprint = _fingerprint(job, None)
@@ -503,7 +504,7 @@ def _calibrate_task(job: dict[str, Any]) -> dict[str, Any]:
 def _solve_task(job: dict[str, Any], calibrated: dict[str, Any]) -> dict[str, Any]:
     """Solves one take with its subject's file; returns its result row."""
     t0 = time.perf_counter()
-    _set_threads(job["threads"])
+    _set_threads(job)
     e = job["entry"]
     final = Path(job["out"]) / e["subject"] / e["take"]
     subject = calibrated["subject"]
@@ -807,6 +808,7 @@ def run(
             "out": str(out_dir),
             "resume": resume,
             "run": run_id,
+            "on_dask": use_dask,
             "threads": threads if threads is not None else (1 if use_dask else None),
         }
 
