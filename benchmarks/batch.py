@@ -7,8 +7,10 @@ frames each; docs/benchmarks.md "Archive batch").
 
 Takes are NPZ files simulated from the bundled CMU 131 walks (each subject
 with its own bone scale and sensor mounting), kept in DIR between runs.
-Prints a markdown table: wall time, takes per minute, the batch's overhead
-over the loop, and the workers' scaling.
+The loop and the in-process batch run --repeats times each, alternating
+(medians in the table, every run's time beside it). Prints a markdown table:
+wall time, takes per minute, the batch's overhead over the loop, and the
+workers' scaling.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import statistics
 import sys
 import tempfile
 import time
@@ -102,6 +105,7 @@ def main() -> None:
     ap.add_argument("--subjects", type=int, default=4)
     ap.add_argument("--takes", type=int, default=10, help="takes per subject, the rom take included")
     ap.add_argument("--frames", type=int, default=10029, help="frames per take")
+    ap.add_argument("--repeats", type=int, default=3, help="runs of the loop and of the batch, alternating (medians reported)")
     ap.add_argument("--skip-cluster", action="store_true", help="only the loop and the in-process batch")
     a = ap.parse_args()
     d = a.dir or Path(tempfile.gettempdir()) / "bodycal-batch-bench"
@@ -118,10 +122,20 @@ def main() -> None:
         shutil.rmtree(out, ignore_errors=True)
         return out
 
-    runs.append(("plain loop over bodycal.solve (in-process, all cores per take)", plain_loop(manifest, fresh("loop"))))
-    print(f"loop {runs[-1][1]:.1f} s", file=sys.stderr)
-    runs.append(("bodycal batch (default: in-process, all cores per take)", timed_batch(manifest, fresh("batch"), "batch")))
-    print(f"batch {runs[-1][1]:.1f} s", file=sys.stderr)
+    # the loop and the batch alternate (the one that starts alternates too):
+    # on a machine busy with other work, neighbouring runs see the same load
+    loops: list[float] = []
+    batches: list[float] = []
+    for i in range(a.repeats):
+        order = ("loop", "batch") if i % 2 == 0 else ("batch", "loop")
+        for what in order:
+            if what == "loop":
+                loops.append(plain_loop(manifest, fresh("loop")))
+            else:
+                batches.append(timed_batch(manifest, fresh("batch"), "batch"))
+            print(f"{what} {(loops if what == 'loop' else batches)[-1]:.1f} s", file=sys.stderr)
+    runs.append(("plain loop over bodycal.solve (in-process, all cores per take)", statistics.median(loops)))
+    runs.append(("bodycal batch (default: in-process, all cores per take)", statistics.median(batches)))
     if not a.skip_cluster:
         for w in (1, 2):
             runs.append((f"bodycal batch --workers {w} (LocalCluster, its start included)",
@@ -131,6 +145,9 @@ def main() -> None:
     loop = runs[0][1]
     print(f"{n} takes of {a.subjects} subjects, {a.frames} frames each; {os.cpu_count()} cores; load average "
           f"(1, 5, 15 min) before: {load0}, after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}\n")
+    print(f"loop {', '.join(f'{t:.1f}' for t in loops)} s; batch {', '.join(f'{t:.1f}' for t in batches)} s "
+          f"(alternating); batch / loop of each pair: {', '.join(f'{b / l:.3f}' for l, b in zip(loops, batches))}; "
+          f"best against best: {min(batches) / min(loops):.3f}\n")
     print("| run | wall time | takes/min | vs the loop |")
     print("|---|---|---|---|")
     for name, t in runs:
@@ -140,7 +157,7 @@ def main() -> None:
         w1 = WORK["w1"]
         print(f"\nLocalCluster start and stop alone: {start[1]:.1f} s (1 worker), {start[2]:.1f} s (2 workers). "
               f"The takes' own time summed over the workers: {w1:.1f} s with 1 worker, {WORK['w2']:.1f} s with 2 "
-              f"({WORK['batch']:.1f} s in-process on all cores).")
+              f"({WORK['batch']:.1f} s in-process on all cores, the last batch run).")
         print(f"workers 1 -> 2: {t1 / t2:.2f}x faster (efficiency {100 * t1 / (2 * t2):.0f} %). "
               f"On N free cores T(N) ~ start + W/N with W = {w1:.0f} s, the takes' time on 1 thread each: "
               + ", ".join(f"N={k}: {start[min(k, 2)] + w1 / k:.0f} s" for k in (1, 2, 4, 8, 16)))

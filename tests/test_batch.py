@@ -8,6 +8,7 @@ that was complete."""
 from __future__ import annotations
 
 import csv
+import json
 import os
 import signal
 import subprocess
@@ -145,6 +146,9 @@ def test_every_good_take_gives_the_cli_bytes_and_the_bad_ones_are_rows(archive, 
         if r["role"] == "take":
             assert 0 < float(r["gap_rms_mm_l_knee"]) < 50 and 0 < float(r["end_error_mm"]) < 100
             assert 0 <= float(r["end_error_mm_l_hand"]) < 100
+            figures = json.loads((out / subject / take / "calibration.json").read_text())
+            assert float(r["gap_rms_mm_r_elbow"]) == figures["joints"]["r_elbow"]["rms_gap_relaxed"] * 1e3
+            assert float(r["end_error_mm"]) == figures["end_errors"]["relaxed_and_joined"]["mean"] * 1e3
     # three subjects, three sizes: every take carries its subject's bones
     thigh = {s: float(rows[(s, "rom")]["bone_m_l_thigh"]) for s in SCALES}
     assert thigh["anna"] < thigh["ben"] < thigh["cleo"]

@@ -387,11 +387,8 @@ def _commit(final: Path, write: Callable[[Path], None], marker: dict[str, Any], 
             p.name: {"size": p.stat().st_size, "sha256": _sha256(p)} for p in sorted(tmp.iterdir()) if p.is_file()
         }
         marker["row"]["wall_s"] = time.perf_counter() - t0
-        data = json.dumps(marker, indent=1, sort_keys=True).encode()
-        with open(tmp / MARKER, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
+        # (no fsync: the rename is what makes a killed run safe; a power cut is not covered)
+        (tmp / MARKER).write_bytes(json.dumps(marker, indent=1, sort_keys=True).encode())
         old = None
         if final.exists():
             old = parent / f".{final.name}.old-{tag}"
@@ -531,19 +528,16 @@ def _solve_task(job: dict[str, Any], calibrated: dict[str, Any]) -> dict[str, An
             duration_s=motion.frames / motion.fps,
             warnings=_bodycal_warnings(caught),
         )
-        ends = motion.end_errors.get("relaxed_and_joined", {})
+        # the figures of calibration.json (the same numbers as its file)
+        figures = motion.to_dict()
+        ends = figures["end_errors"].get("relaxed_and_joined", {})
         row["end_error_mm"] = float(ends["mean"]) * 1e3 if "mean" in ends else None
         for leaf, v in ends.items():
             if isinstance(v, dict) and "mean" in v:
                 row[f"end_error_mm_{leaf}"] = float(v["mean"]) * 1e3
-        gaps = motion.gaps
-        names = motion.joint_names
-        for j, name in enumerate(names):
-            if j == 0:
-                continue  # the root has no gap
-            g = gaps[:, j]
-            g = g[g == g]
-            row[f"gap_rms_mm_{name}"] = float(math.sqrt(float((g * g).mean()))) * 1e3 if g.size else None
+        for name in motion.joint_names[1:]:  # the root has no gap
+            g = figures["joints"].get(name, {}).get("rms_gap_relaxed")
+            row[f"gap_rms_mm_{name}"] = float(g) * 1e3 if g is not None else None
         row.update({f"bone_m_{k}": float(v) for k, v in subject["bones"].items()})
 
         def write(d: Path) -> None:
