@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import statistics
 import sys
@@ -85,6 +86,11 @@ def timed_batch(manifest: Path, out: Path, name: str, **kw) -> float:
     return dt
 
 
+def cpu_seconds() -> float:
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
 def cluster_start(workers: int) -> float:
     """Starting and stopping a LocalCluster as bodycal.batch does, with nothing to run."""
     import logging
@@ -126,13 +132,16 @@ def main() -> None:
     # on a machine busy with other work, neighbouring runs see the same load
     loops: list[float] = []
     batches: list[float] = []
+    cpu: dict[str, list[float]] = {"loop": [], "batch": []}
     for i in range(a.repeats):
         order = ("loop", "batch") if i % 2 == 0 else ("batch", "loop")
         for what in order:
+            c0 = cpu_seconds()
             if what == "loop":
                 loops.append(plain_loop(manifest, fresh("loop")))
             else:
                 batches.append(timed_batch(manifest, fresh("batch"), "batch"))
+            cpu[what].append(cpu_seconds() - c0)
             print(f"{what} {(loops if what == 'loop' else batches)[-1]:.1f} s", file=sys.stderr)
     runs.append(("plain loop over bodycal.solve (in-process, all cores per take)", statistics.median(loops)))
     runs.append(("bodycal batch (default: in-process, all cores per take)", statistics.median(batches)))
@@ -147,7 +156,9 @@ def main() -> None:
           f"(1, 5, 15 min) before: {load0}, after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}\n")
     print(f"loop {', '.join(f'{t:.1f}' for t in loops)} s; batch {', '.join(f'{t:.1f}' for t in batches)} s "
           f"(alternating); batch / loop of each pair: {', '.join(f'{b / l:.3f}' for l, b in zip(loops, batches))}; "
-          f"best against best: {min(batches) / min(loops):.3f}\n")
+          f"best against best: {min(batches) / min(loops):.3f}; CPU time (user + system, this process) loop "
+          f"{', '.join(f'{t:.1f}' for t in cpu['loop'])} s, batch {', '.join(f'{t:.1f}' for t in cpu['batch'])} s, "
+          f"median batch / loop {statistics.median(cpu['batch']) / statistics.median(cpu['loop']):.3f}\n")
     print("| run | wall time | takes/min | vs the loop |")
     print("|---|---|---|---|")
     for name, t in runs:
