@@ -863,7 +863,10 @@ def _run_dask(
     elif isinstance(scheduler, distributed.Client):
         client, own_client = scheduler, False
     else:
-        client = distributed.Client(scheduler)
+        try:
+            client = distributed.Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise InvalidInputError(f"scheduler {scheduler}: cannot connect ({exc})") from None
     try:
         services = client.scheduler_info().get("services", {})
         if "dashboard" in services:
