@@ -38,7 +38,7 @@ pub enum Command {
     /// Prints the default skeleton template (TOML) to edit and pass with --template; with --auto TAKE, the template inferred from a take.
     #[command(after_help = EXIT_CODES)]
     Template(TemplateArgs),
-    /// Summarises a take: frames, rate, duration, sensors, missing samples, suspicious units, glitches, steps and cuts.
+    /// Summarises a take: frames, rate, duration, sensors, missing samples, suspicious units, glitches, steps and cuts; or says whether an output directory holds a complete set.
     #[command(after_help = EXIT_CODES)]
     Info(InfoArgs),
     /// Speed benchmark: the seed's session size (24 707 frames) timed stage by stage beside a plain numpy step 1; prints one table.
@@ -301,8 +301,8 @@ pub struct TemplateArgs {
 
 #[derive(Args, Debug)]
 pub struct InfoArgs {
-    /// The take or recording (bodycal CSV or NPZ; C3D with --template naming its clusters; a tracker CSV with --column-map).
-    #[arg(value_name = "TAKE")]
+    /// The take or recording (bodycal CSV or NPZ; C3D with --template naming its clusters; a tracker CSV with --column-map), or an output directory of `solve` (is its set of files complete?).
+    #[arg(value_name = "TAKE|DIR")]
     pub take: PathBuf,
     /// Skeleton template (TOML) whose clusters turn a C3D's markers into sensors.
     #[arg(long, value_name = "FILE")]

@@ -140,10 +140,17 @@ fn run(cli: Cli) -> Res<()> {
 
 /// Sets the worker pool: `--threads N`, else RAYON_NUM_THREADS, else all cores.
 fn set_threads(n: Option<usize>) -> Res<()> {
+    let n = match n {
+        Some(n) => Some(bodycal_core::options::check_threads(n)?),
+        None => match std::env::var("RAYON_NUM_THREADS").ok().and_then(|v| v.trim().parse::<usize>().ok()) {
+            Some(n) if n > bodycal_core::options::max_threads() => {
+                let e = bodycal_core::options::check_threads(n).unwrap_err();
+                return Err(anyhow!("RAYON_NUM_THREADS={}", e.message_for(Caller::Cli).trim_start_matches("--threads ")).into());
+            }
+            _ => None,
+        },
+    };
     if let Some(n) = n {
-        if n == 0 {
-            return Err(anyhow!("--threads must be at least 1").into());
-        }
         rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build_global()
@@ -264,6 +271,8 @@ fn solve_options(a: &args::SolveArgs) -> Res<(SolveOptions, ExportOptions)> {
 }
 
 fn solve(a: args::SolveArgs) -> Res<()> {
+    // an unusable --out is said before any work
+    bodycal_core::export::set::check_dir(&a.out)?;
     set_threads(a.input.threads)?;
     let t0 = Instant::now();
     let reporter = progress::Reporter::new(a.input.progress, a.input.quiet);
@@ -332,16 +341,18 @@ fn solve(a: args::SolveArgs) -> Res<()> {
     };
     let t_solve = t0.elapsed();
     reporter.begin("writing", 1);
-    let mut written = bodycal_core::export::write_outputs(&sol, &export, &a.out)?;
+    // every file of the run goes into DIR as one set
+    export.check()?;
+    let set = bodycal_core::export::set::OutputSet::begin(&a.out)?;
+    bodycal_core::export::write_files(&sol, &export, set.path())?;
     if let Some(text) = &auto_text {
-        let p = a.out.join("template.toml");
-        bodycal_core::io::fs::write_atomic(&p, text.as_bytes())?;
-        written.push(p);
+        bodycal_core::io::fs::write_atomic(&set.path().join("template.toml"), text.as_bytes())?;
     }
     if let (Some(truth), Some(take)) = (&truth, &demo_take) {
-        bodycal_core::io::csv::write_csv(take, &a.out.join("take.csv"))?;
-        truth.write(&a.out.join("truth.json"))?;
+        bodycal_core::io::csv::write_csv(take, &set.path().join("take.csv"))?;
+        truth.write(&set.path().join("truth.json"))?;
     }
+    let written = set.commit()?;
     reporter.advance(1);
     reporter.end();
     for w in &sol.warnings {
@@ -462,6 +473,9 @@ fn eval(a: args::EvalArgs) -> Res<()> {
 }
 
 fn info(a: args::InfoArgs) -> Res<()> {
+    if a.take.is_dir() {
+        return info_dir(&a.take);
+    }
     let template = match &a.template {
         Some(p) => Template::from_file(p)?,
         None => Template::default_template(),
@@ -470,6 +484,36 @@ fn info(a: args::InfoArgs) -> Res<()> {
     let (take, rec) = bodycal_core::io::read_recording(&a.take, &opts, &template, a.read.column_map.as_deref())?;
     summary::print_info(&take);
     summary::print_recording(&rec);
+    Ok(())
+}
+
+/// `info DIR`: the output set's status, and what to do when it is not whole.
+fn info_dir(dir: &std::path::Path) -> Res<()> {
+    use bodycal_core::export::set::{status, SetStatus};
+    let (st, litter) = status(dir)?;
+    let d = dir.display();
+    match st {
+        SetStatus::Complete { files } => {
+            println!("{d}: a complete set of {} files", files.len());
+            for (name, size) in files {
+                println!("  {name} ({size} bytes)");
+            }
+        }
+        SetStatus::Interrupted { running: true } => {
+            println!("{d}: a run is moving its files in right now; ask again when it has ended");
+        }
+        SetStatus::Interrupted { running: false } => println!(
+            "{d}: interrupted: a run ended while moving its files in, so the directory mixes two runs; \
+             the next solve into {d} completes the move (its files were all written) and then writes its own"
+        ),
+        SetStatus::Changed { differences } => {
+            println!("{d}: not the set a run wrote: the files were changed afterwards ({})", differences.join("; "));
+        }
+        SetStatus::NoSet => println!("{d}: no output set (no {} marker): not written by bodycal-rs solve", bodycal_core::export::set::MARKER),
+    }
+    if !litter.is_empty() {
+        println!("leftovers of runs that died (removed by the next solve into {d}): {}", litter.join(", "));
+    }
     Ok(())
 }
 

@@ -550,9 +550,15 @@ fn finish_record(
 ) -> anyhow::Result<()> {
     r.csv.flush()?;
     drop(r.csv);
+    // the recorded take, the streamed motion and the solve's outputs go
+    // into the directory as one set
+    let set = bodycal_core::export::set::OutputSet::begin(&r.dir)?;
+    let staged_take = set.path().join("take.csv");
     let take_path = r.dir.join("take.csv");
-    std::fs::rename(r.dir.join("take.csv.partial"), &take_path).with_context(|| format!("{}", take_path.display()))?;
+    std::fs::rename(r.dir.join("take.csv.partial"), &staged_take)
+        .with_context(|| format!("{}", take_path.display()))?;
     let Some((subject, report)) = subject else {
+        set.commit()?;
         if !quiet {
             eprintln!("wrote {} ({} frames; the calibration did not end)", take_path.display(), r.frames);
         }
@@ -560,27 +566,25 @@ fn finish_record(
     };
     let mut bvh = MotionLines::header(subject, r.frames, fps, units).into_bytes();
     bvh.extend_from_slice(&r.bvh);
-    bodycal_core::io::fs::write_atomic(&r.dir.join("live.bvh"), &bvh)?;
+    bodycal_core::io::fs::write_atomic(&set.path().join("live.bvh"), &bvh)?;
+    if r.frames > 0 {
+        let opts = bodycal_core::io::ReadOptions { units: bodycal_core::take::Units::M, fps: Some(fps) };
+        let take = bodycal_core::io::csv::read_csv(&staged_take, &opts)?;
+        let sol = bodycal_core::solve::solve_with_subject_owned(
+            take,
+            subject.clone(),
+            report.clone(),
+            &bodycal_core::solve::SolveOptions::default(),
+            &bodycal_core::solve::NoProgress,
+        )?;
+        let mut export = bodycal_core::export::ExportOptions { bvh_units: units, ..Default::default() };
+        export.character.up = subject.up;
+        bodycal_core::export::write_files(&sol, &export, set.path())?;
+    }
+    let written = set.commit()?;
     if !quiet {
         eprintln!("wrote {} ({} frames) and {}", take_path.display(), r.frames, r.dir.join("live.bvh").display());
-    }
-    if r.frames == 0 {
-        return Ok(());
-    }
-    let opts = bodycal_core::io::ReadOptions { units: bodycal_core::take::Units::M, fps: Some(fps) };
-    let take = bodycal_core::io::csv::read_csv(&take_path, &opts)?;
-    let sol = bodycal_core::solve::solve_with_subject_owned(
-        take,
-        subject.clone(),
-        report.clone(),
-        &bodycal_core::solve::SolveOptions::default(),
-        &bodycal_core::solve::NoProgress,
-    )?;
-    let mut export = bodycal_core::export::ExportOptions { bvh_units: units, ..Default::default() };
-    export.character.up = subject.up;
-    let written = bodycal_core::export::write_outputs(&sol, &export, &r.dir)?;
-    if !quiet {
-        for p in written {
+        for p in written.iter().filter(|p| !p.ends_with("take.csv") && !p.ends_with("live.bvh")) {
             eprintln!("wrote {}", p.display());
         }
     }

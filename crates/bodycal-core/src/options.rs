@@ -163,6 +163,32 @@ impl std::fmt::Display for TemplateSource {
     }
 }
 
+/// Most worker threads a run starts: 4 per core of this machine (at least
+/// 4). More would only wait on each other, and thousands take minutes to
+/// start; the results are the same for any count.
+pub fn max_threads() -> usize {
+    4 * std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// Checks `threads` (`--threads`, `threads=`): at least 1 and at most
+/// [`max_threads`].
+pub fn check_threads(n: usize) -> Result<usize> {
+    let max = max_threads();
+    if n == 0 {
+        return Err(Error::option("threads", "0: expected at least 1"));
+    }
+    if n > max {
+        return Err(Error::option(
+            "threads",
+            format!(
+                "{n}: expected at most {max} (4 per core of this machine's {}); the results are the same for any count",
+                max / 4
+            ),
+        ));
+    }
+    Ok(n)
+}
+
 /// Checks a number option: finite and within `min..=max` (`min` excluded
 /// when `open_min`); `unit` is said in the message.
 pub fn check_range(name: &str, x: f64, min: f64, open_min: bool, max: f64, unit: &str) -> Result<()> {
@@ -190,5 +216,9 @@ mod tests {
         assert!(check_range("spring", f64::NAN, 0.0, true, 1e3, "").is_err());
         assert!(check_range("spring", 0.0, 0.0, true, 1e3, "").is_err());
         assert!(check_range("anchor", 0.0, 0.0, false, 1e3, "").is_ok());
+        assert!(check_threads(0).is_err());
+        assert_eq!(check_threads(max_threads()).unwrap(), max_threads());
+        let e = check_threads(10_000).unwrap_err();
+        assert!(e.to_string().starts_with("⟨threads⟩ 10000: expected at most"), "{e}");
     }
 }

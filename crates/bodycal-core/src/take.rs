@@ -64,6 +64,43 @@ pub struct Take {
     pub origin: String,
 }
 
+/// The farthest a position may lie from the origin (m): anything farther is
+/// a unit mistake or garbage (1e308), refused rather than solved.
+pub const MAX_POSITION_M: f64 = 1e5;
+
+/// The frame rates a take may have (Hz), as `--fps` allows.
+pub const FPS_RANGE: (f64, f64) = (1e-2, 1e5);
+
+/// Refuses what no reader may turn into a sample: an infinite number (NaN
+/// marks a missing sample; `inf` is an error in every input) and a
+/// position farther than [`MAX_POSITION_M`] from the origin. `bad_rotation`
+/// tells whether sample `i`'s rotation holds an infinite number. The error
+/// names the first such frame and sensor.
+fn check_samples(
+    sensors: &[String],
+    positions: &[Vec3],
+    bad_rotation: impl Fn(usize) -> bool + Sync,
+    origin: &str,
+) -> Result<()> {
+    let s = sensors.len().max(1);
+    let infinite = |p: &Vec3| p.to_array().iter().any(|x| x.is_infinite());
+    let bad_position = |p: &Vec3| infinite(p) || p.abs().max_element() > MAX_POSITION_M;
+    let first = (0..positions.len()).into_par_iter().find_first(|&i| bad_position(&positions[i]) || bad_rotation(i));
+    let Some(i) = first else { return Ok(()) };
+    let (f, label) = (i / s, &sensors[i % s]);
+    let p = positions[i];
+    let what = if infinite(&p) || bad_rotation(i) {
+        let which = if infinite(&p) { "position" } else { "rotation" };
+        format!("its {which} holds an infinite number: write NaN (or leave the sample out) for a missing sample")
+    } else {
+        format!(
+            "its position [{}, {}, {}] lies more than {MAX_POSITION_M} m from the origin: not a plausible position (are the units right?)",
+            p.x, p.y, p.z
+        )
+    };
+    Err(Error::take(origin, format!("frame {f}, sensor {label}: {what}")))
+}
+
 /// Quaternion norms outside this range mark a sample as missing (docs/formats.md).
 pub const QUAT_NORM_RANGE: (f64, f64) = (0.9, 1.1);
 
@@ -79,6 +116,7 @@ impl Take {
         origin: &str,
     ) -> Result<Take> {
         let frames = Take::check_parts(&sensors, fps, positions.len(), rotations.len(), origin)?;
+        check_samples(&sensors, &positions, |i| rotations[i].to_cols_array().iter().any(|x| x.is_infinite()), origin)?;
         // Rotations are kept exactly orthonormal: step 1 relies on RᵀR = I.
         let rotations = rotations.into_par_iter().map(orthonormal).collect();
         Ok(Take { sensors, fps, frames, positions, rotations, warnings: Vec::new(), origin: origin.to_string() })
@@ -104,8 +142,16 @@ impl Take {
                 ),
             ));
         }
-        if !(fps.is_finite() && fps > 0.0) {
-            return Err(Error::take(origin, format!("frame rate {fps} is not a positive number")));
+        if !(fps.is_finite() && fps >= FPS_RANGE.0 && fps <= FPS_RANGE.1) {
+            return Err(Error::take(
+                origin,
+                format!(
+                    "frame rate {fps} Hz: expected {} to {} frames per second (give the rate with {})",
+                    FPS_RANGE.0,
+                    FPS_RANGE.1,
+                    crate::error::option("fps")
+                ),
+            ));
         }
         let mut seen = std::collections::HashSet::new();
         for l in sensors {
@@ -135,6 +181,7 @@ impl Take {
     ) -> Result<Take> {
         let mut positions = positions;
         let frames = Take::check_parts(&sensors, fps, positions.len(), quats_wxyz.len(), origin)?;
+        check_samples(&sensors, &positions, |i| quats_wxyz[i].iter().any(|c| c.is_infinite()), origin)?;
         // one pass: the matrix, made orthonormal as `Take::new` makes it, and
         // the sample marked missing as `mark_missing` marks it
         let (rotations, bad_norm): (Vec<Mat3>, Vec<bool>) =

@@ -21,6 +21,7 @@ pub mod markers;
 pub mod opensim;
 pub mod positions_csv;
 pub mod report;
+pub mod set;
 pub mod trc;
 pub mod usd;
 
@@ -169,11 +170,21 @@ impl<'a> Context<'a> {
 }
 
 /// Writes the outputs of `sol` that `opts` asks for into `dir` (created if
-/// needed); returns the files written. The exporters that need nothing
-/// shared write while the character and the figures are computed.
+/// needed) as one set ([`set`]): `dir` holds the previous complete set until
+/// every new file is written, then the new one; returns the files written.
 pub fn write_outputs(sol: &Solution, opts: &ExportOptions, dir: &Path) -> Result<Vec<PathBuf>> {
     opts.check()?;
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let out = set::OutputSet::begin(dir)?;
+    write_files(sol, opts, out.path())?;
+    out.commit()
+}
+
+/// Writes the files of the outputs into `dir` as they are (no set: the
+/// caller's [`set::OutputSet::path`]); returns the files written. The
+/// exporters that need nothing shared write while the character and the
+/// figures are computed.
+pub fn write_files(sol: &Solution, opts: &ExportOptions, dir: &Path) -> Result<Vec<PathBuf>> {
+    opts.check()?;
     let exporters = opts.exporters();
     let needs = |e: &&dyn Exporter| e.needs() != Needs::default();
     let (plain, shared): (Vec<_>, Vec<_>) = exporters.iter().copied().partition(|e| !needs(e));

@@ -59,10 +59,14 @@ mod tests {
     #[test]
     fn non_rotations_become_missing_with_a_warning() {
         let pos = vec![Vec3::ZERO, Vec3::ONE, Vec3::ONE];
-        let rot = vec![Mat3::IDENTITY * 2.0, Mat3::IDENTITY, Mat3::from_diagonal(Vec3::splat(f64::INFINITY))];
-        let take = take_from_rotations(vec!["a".into()], 10.0, pos, rot, "arrays").unwrap();
+        let rot = vec![Mat3::IDENTITY * 2.0, Mat3::IDENTITY, Mat3::from_diagonal(Vec3::new(1.0, -1.0, 1.0))];
+        let take = take_from_rotations(vec!["a".into()], 10.0, pos.clone(), rot, "arrays").unwrap();
         assert!(!take.is_valid(0, 0) && take.is_valid(1, 0) && !take.is_valid(2, 0));
         assert_eq!(take.warnings.len(), 1);
         assert!(take.warnings[0].message.contains("2 sample(s)"), "{}", take.warnings[0]);
+        // inf is no missing sample: an error naming the frame, as in a CSV
+        let rot = vec![Mat3::IDENTITY, Mat3::IDENTITY, Mat3::from_diagonal(Vec3::splat(f64::INFINITY))];
+        let e = take_from_rotations(vec!["a".into()], 10.0, pos, rot, "arrays").unwrap_err();
+        assert!(e.to_string().starts_with("arrays: frame 2, sensor a: its rotation holds an infinite number"), "{e}");
     }
 }

@@ -61,14 +61,60 @@ pub fn read_file(path: &Path) -> std::io::Result<Vec<u8>> {
     std::fs::read(path)
 }
 
+/// A number unique within this process, for temporary names: with the
+/// process id, a name no other call (of this or another process) uses.
+pub fn unique() -> u64 {
+    static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+}
+
+/// `.NAME.PID.N.part` beside `path`, unique per call.
 fn temp_name(path: &Path) -> PathBuf {
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    path.with_file_name(format!(".{name}.{}.part", std::process::id()))
+    path.with_file_name(format!(".{name}.{}.{}.part", std::process::id(), unique()))
+}
+
+/// The process id of a temporary name of [`write_atomic`] (`.NAME.PID.N.part`,
+/// or `.NAME.PID.part` of earlier versions); `None` for any other name.
+pub fn part_pid(name: &str) -> Option<u32> {
+    let stem = name.strip_prefix('.')?.strip_suffix(".part")?;
+    let (rest, last) = stem.rsplit_once('.')?;
+    let last: u32 = last.parse().ok()?;
+    match rest.rsplit_once('.') {
+        Some((_, pid)) if !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()) => pid.parse().ok(),
+        _ => Some(last),
+    }
+}
+
+/// True when process `pid` may be running: always for this process, and
+/// for any process where `/proc` cannot tell.
+pub fn pid_alive(pid: u32) -> bool {
+    if pid == std::process::id() {
+        return true;
+    }
+    let proc_fs = Path::new("/proc/self");
+    if !proc_fs.exists() {
+        return true;
+    }
+    Path::new("/proc").join(pid.to_string()).exists()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn temporary_names_are_unique_and_name_their_process() {
+        let p = Path::new("/d/motion.bvh");
+        let (a, b) = (temp_name(p), temp_name(p));
+        assert_ne!(a, b);
+        let name = a.file_name().unwrap().to_str().unwrap();
+        assert_eq!(part_pid(name), Some(std::process::id()));
+        assert_eq!(part_pid(".motion.bvh.4242.part"), Some(4242));
+        assert_eq!(part_pid("motion.bvh"), None);
+        assert_eq!(part_pid(".motion.bvh.part"), None);
+        assert!(pid_alive(std::process::id()));
+    }
 
     #[test]
     fn read_file_gives_the_files_bytes() {

@@ -229,24 +229,36 @@ struct ChainInfo {
     ends: Vec<(Vec3, Vec3)>,
     /// The bow's shape along the chord ([`Model::place_chain`]): `sin(π m / n)`
     /// at the chain's joints `m = 0..=n`, and its squared steps.
-    bow: [f64; BOW_POINTS],
-    bow_steps: [f64; BOW_POINTS],
+    bow: Vec<f64>,
+    bow_steps: Vec<f64>,
 }
 
 /// Called with the state after every step of [`Model::run`].
 type Observer<'a> = &'a mut dyn FnMut(&[Pose]);
 
-/// Most joints of one chain, ends included (its bow, its closure).
+/// Joints of a chain (ends included) whose points are kept on the stack;
+/// a longer chain keeps them on the heap, with the same arithmetic.
 const BOW_POINTS: usize = 16;
 
-/// The bow's shape for `n` chain bones (at most `BOW_POINTS - 1` count).
-fn bow_shape(n: usize) -> ([f64; BOW_POINTS], [f64; BOW_POINTS]) {
-    let n = n.min(BOW_POINTS - 1);
-    let mut sins = [0.0; BOW_POINTS];
-    for (m, s) in sins.iter_mut().enumerate().take(n + 1) {
+/// `len` points, zero: in `stack` when they fit, else in `heap`.
+fn points<'a>(stack: &'a mut [Vec3; BOW_POINTS], heap: &'a mut Vec<Vec3>, len: usize) -> &'a mut [Vec3] {
+    if len <= BOW_POINTS {
+        &mut stack[..len]
+    } else {
+        heap.clear();
+        heap.resize(len, Vec3::ZERO);
+        heap
+    }
+}
+
+/// The bow's shape for `n` chain bones: `sin(π m / n)` at the joints
+/// `m = 0..=n`, and the squared steps between them.
+fn bow_shape(n: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut sins = vec![0.0; n + 1];
+    for (m, s) in sins.iter_mut().enumerate() {
         *s = (std::f64::consts::PI * m as f64 / n as f64).sin();
     }
-    let mut ds = [0.0; BOW_POINTS];
+    let mut ds = vec![0.0; n];
     for m in 0..n {
         ds[m] = (sins[m + 1] - sins[m]).powi(2);
     }
@@ -525,7 +537,6 @@ impl Model {
         let tilt = g_bot * Vec3::Y - g_top * Vec3::Y;
         let mut w = -(tilt + g_top * Vec3::Z * 1e-3);
         w = (w - dir * w.dot(dir)).try_normalize().unwrap_or_else(|| dir.any_orthonormal_vector());
-        let n = n.min(BOW_POINTS - 1);
         let sins = &ch.bow;
         let point = |m: usize, h: f64| a + chord * (m as f64 / n as f64) + w * (h * sins[m]);
         let total = ch.length * n as f64;
@@ -537,8 +548,9 @@ impl Model {
             // for n >= 2) descends monotonically onto it.
             h = bow_height(&ch.bow_steps[..n], (c / n as f64).powi(2), total);
         }
-        let mut p = [Vec3::ZERO; BOW_POINTS];
-        for (m, q) in p.iter_mut().enumerate().take(n + 1) {
+        let (mut stack, mut heap) = ([Vec3::ZERO; BOW_POINTS], Vec::new());
+        let p = points(&mut stack, &mut heap, n + 1);
+        for (m, q) in p.iter_mut().enumerate() {
             *q = point(m, h);
         }
         for (m, &s) in ch.segs.iter().enumerate() {
@@ -812,12 +824,10 @@ impl Model {
     fn close_chains(&self, state: &mut [Pose]) {
         for ch in &self.chains {
             let n = ch.segs.len();
-            if n + 1 > BOW_POINTS {
-                continue;
-            }
             let a = state[ch.top].apply(ch.top_point);
             let b = state[ch.bottom].apply(ch.bottom_point);
-            let mut p = [Vec3::ZERO; BOW_POINTS];
+            let (mut stack, mut heap) = ([Vec3::ZERO; BOW_POINTS], Vec::new());
+            let p = points(&mut stack, &mut heap, n + 1);
             for (m, &s) in ch.segs.iter().enumerate() {
                 p[m] = state[s].apply(ch.ends[m].0);
             }
@@ -1212,10 +1222,11 @@ fn bow_height(ds: &[f64], step2: f64, total: f64) -> f64 {
 /// 0.1 µm in a few steps.
 fn close_by_rotations(p: &mut [Vec3], a: Vec3, b: Vec3, l: f64) -> bool {
     let n = p.len() - 1;
-    if n == 0 || n + 1 > BOW_POINTS {
+    if n == 0 {
         return false;
     }
-    let mut d = [Vec3::ZERO; BOW_POINTS];
+    let (mut stack, mut heap) = ([Vec3::ZERO; BOW_POINTS], Vec::new());
+    let d = points(&mut stack, &mut heap, n + 1);
     for m in 0..n {
         match (p[m + 1] - p[m]).try_normalize() {
             Some(u) => d[m] = u * l,
@@ -1224,7 +1235,7 @@ fn close_by_rotations(p: &mut [Vec3], a: Vec3, b: Vec3, l: f64) -> bool {
     }
     let end = |d: &[Vec3]| a + d[..n].iter().copied().sum::<Vec3>();
     for _ in 0..8 {
-        let gap = b - end(&d);
+        let gap = b - end(d);
         if gap.length() < 1e-7 {
             p[0] = a;
             for m in 0..n {

@@ -264,5 +264,6 @@ pub fn from_json(doc: &Value, place: &str) -> Result<(Subject, CalibrationReport
         outliers: Vec::new(),
         warnings: Vec::new(),
     };
+    subject.check(place)?;
     Ok((subject, report))
 }

@@ -166,4 +166,114 @@ impl Subject {
     pub fn is_chain(&self, s: usize) -> bool {
         self.template.segments[s].chain.is_some()
     }
+
+    /// Checks the subject against its own template before it is used: one
+    /// entry per segment, joint and chain, the template's names and tree,
+    /// and every number finite and plausible (lengths positive and under
+    /// [`template::MAX_LENGTH_M`], vectors under it, axes and quaternions of
+    /// unit length). `place` names the file in the message, each problem
+    /// names its key.
+    pub fn check(&self, place: &str) -> crate::error::Result<()> {
+        use template::{check_vector, MAX_LENGTH_M};
+        let err = |key: String, what: String| crate::error::Error::InvalidInput(format!("{place}: {key}: {what}"));
+        let t = &self.template;
+        if self.segments.len() != t.segments.len() {
+            return Err(err(
+                "segments".into(),
+                format!("{} entries, its template has {} segments", self.segments.len(), t.segments.len()),
+            ));
+        }
+        let length = |key: String, x: f64| -> crate::error::Result<()> {
+            if x.is_finite() && x > 0.0 && x < MAX_LENGTH_M {
+                Ok(())
+            } else {
+                Err(err(key, format!("{x}: expected a length above 0 and under {MAX_LENGTH_M} m")))
+            }
+        };
+        let vector = |key: String, v: Vec3| check_vector(v, "").map_err(|m| err(key, m.trim_start().to_string()));
+        let unit = |key: String, v: Vec3| -> crate::error::Result<()> {
+            if v.is_finite() && (v.length() - 1.0).abs() < 1e-3 {
+                Ok(())
+            } else {
+                Err(err(key, format!("[{}, {}, {}] is not a unit vector", v.x, v.y, v.z)))
+            }
+        };
+        for (s, (seg, ts)) in self.segments.iter().zip(&t.segments).enumerate() {
+            let key = |k: &str| format!("segments[{s}] ({:?}).{k}", ts.name);
+            if seg.name != ts.name {
+                return Err(err(key("name"), format!("{:?}, its template names this segment {:?}", seg.name, ts.name)));
+            }
+            vector(key("proximal"), seg.proximal)?;
+            length(key("length"), seg.length)?;
+            let mut children: Vec<usize> = seg.distal.iter().map(|(c, _)| *c).collect();
+            children.sort_unstable();
+            let mut expected = ts.children.clone();
+            expected.sort_unstable();
+            if children != expected {
+                return Err(err(key("distal"), "its children differ from the template's".into()));
+            }
+            for (c, p) in &seg.distal {
+                vector(format!("{} ({:?})", key("distal"), t.segments[*c].name), *p)?;
+            }
+            match (seg.end, ts.children.is_empty()) {
+                (Some(e), _) => vector(key("end"), e)?,
+                (None, true) => return Err(err(key("end"), "missing: a leaf segment needs its End Site".into())),
+                (None, false) => {}
+            }
+            if seg.primary.is_some_and(|c| !ts.children.contains(&c)) {
+                return Err(err(key("primary"), "not a child of the segment".into()));
+            }
+            if !(seg.rest.is_finite() && (seg.rest.length() - 1.0).abs() < 1e-3) {
+                return Err(err(key("rest"), "not a rotation".into()));
+            }
+        }
+        for (s, ts) in t.segments.iter().enumerate() {
+            let key = |k: &str| format!("joints ({:?}).{k}", ts.joint);
+            match (&self.joints[s], ts.parent) {
+                (None, None) => {}
+                (Some(_), None) => return Err(err(key("child"), "the root has no joint".into())),
+                (None, Some(_)) => return Err(err(key("child"), "missing".into())),
+                (Some(j), Some(parent)) => {
+                    if j.parent != parent || j.child != s {
+                        return Err(err(key("parent"), "does not join the template's segments".into()));
+                    }
+                    vector(key("in_parent"), j.in_parent)?;
+                    vector(key("in_child"), j.in_child)?;
+                    match (j.kind, j.axis) {
+                        (JointKind::Hinge, None) => return Err(err(key("axis"), "missing: a hinge needs its axis".into())),
+                        (_, Some((a, b))) => {
+                            unit(key("axis"), a)?;
+                            unit(key("axis"), b)?;
+                        }
+                        _ => {}
+                    }
+                }
+            }
+        }
+        if self.chain_bone_lengths.len() != t.chains.len() {
+            return Err(err(
+                "chain_bone_lengths".into(),
+                format!("{} lengths, its template has {} chains", self.chain_bone_lengths.len(), t.chains.len()),
+            ));
+        }
+        for (c, &l) in self.chain_bone_lengths.iter().enumerate() {
+            length(format!("chain_bone_lengths[{c}]"), l)?;
+        }
+        if !(self.prior_scale.is_finite() && self.prior_scale > 0.0 && self.prior_scale < 100.0) {
+            return Err(err("prior_scale".into(), format!("{}: expected a positive scale under 100", self.prior_scale)));
+        }
+        unit("up".into(), self.up)?;
+        let n = self.sensors().len();
+        for (k, m) in self.soft_tissue.sensors.iter().enumerate() {
+            let key = format!("soft_tissue.sensors[{k}]");
+            let finite = m.mean.is_finite()
+                && m.feature_mean.iter().all(|x| x.is_finite())
+                && m.b.iter().all(|b| b.is_finite())
+                && m.rms.is_finite();
+            if !finite || m.sensor >= n || m.parent_sensor >= n || m.segment >= t.segments.len() {
+                return Err(err(key, "not a usable soft-tissue model (a number is not finite)".into()));
+            }
+        }
+        Ok(())
+    }
 }

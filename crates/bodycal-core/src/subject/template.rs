@@ -8,6 +8,32 @@ use crate::maths::Vec3;
 use serde::Deserialize;
 use std::path::Path;
 
+/// Most segments of a template (a human skeleton with every vertebra and
+/// phalanx has about 200).
+pub const MAX_SEGMENTS: usize = 1000;
+
+/// The largest plausible distance (metres) of a prior from its parent's
+/// joint: anything longer is a mistake in the file.
+pub const MAX_LENGTH_M: f64 = 5.0;
+
+/// Checks a vector read from a file: finite and shorter than
+/// [`MAX_LENGTH_M`]; `what` names it in the message.
+pub fn check_vector(v: Vec3, what: &str) -> std::result::Result<(), String> {
+    if !v.is_finite() {
+        return Err(format!("{what} [{}, {}, {}] is not finite", v.x, v.y, v.z));
+    }
+    if v.length() >= MAX_LENGTH_M {
+        return Err(format!(
+            "{what} [{}, {}, {}] is {:.3} m long: not a plausible body dimension (at most {MAX_LENGTH_M} m); are the units metres?",
+            v.x,
+            v.y,
+            v.z,
+            v.length()
+        ));
+    }
+    Ok(())
+}
+
 /// The default template's TOML text (with comments), as shipped.
 pub const DEFAULT_TOML: &str = include_str!("../../templates/default.toml");
 
@@ -137,6 +163,12 @@ impl Template {
                 .unwrap_or_default();
             Error::template(format!("{origin}{line}"), e.message().to_string())
         })?;
+        if raw.segment.len() > MAX_SEGMENTS {
+            return Err(Error::template(
+                origin,
+                format!("{} segments: a template has at most {MAX_SEGMENTS}", raw.segment.len()),
+            ));
+        }
         // Line of the n-th [[segment]] header, for messages.
         let seg_lines: Vec<usize> = text
             .lines()
@@ -204,6 +236,10 @@ impl Template {
                     return Err(Error::template(place(i), format!("sensor {s:?} is on two segments")));
                 }
             }
+            if let Some(p) = rs.prior {
+                check_vector(Vec3::from(p), &format!("the prior of {:?}", rs.name))
+                    .map_err(|m| Error::template(place(i), m))?;
+            }
             segments.push(Segment {
                 name: rs.name.clone(),
                 sensor,
@@ -225,6 +261,9 @@ impl Template {
             return Err(Error::template(place(0), "the root segment must carry a sensor"));
         }
         // Unsensored segments: runs with one child each, ending on a sensored segment.
+        if let Some(p) = raw.root_prior {
+            check_vector(Vec3::from(p), "root_prior").map_err(|m| Error::template(origin, m))?;
+        }
         let mut chains: Vec<Chain> = Vec::new();
         for i in 0..segments.len() {
             let s = &segments[i];
