@@ -189,6 +189,17 @@ pub fn check_threads(n: usize) -> Result<usize> {
     Ok(n)
 }
 
+/// A number as messages write it: plainly, or in exponent form when very
+/// large or small (`1e300`, not three hundred digits).
+pub fn number(x: f64) -> String {
+    let a = x.abs();
+    if x.is_finite() && a != 0.0 && !(1e-4..1e7).contains(&a) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
 /// Checks a number option: finite and within `min..=max` (`min` excluded
 /// when `open_min`); `unit` is said in the message.
 pub fn check_range(name: &str, x: f64, min: f64, open_min: bool, max: f64, unit: &str) -> Result<()> {
@@ -197,7 +208,7 @@ pub fn check_range(name: &str, x: f64, min: f64, open_min: bool, max: f64, unit:
         return Ok(());
     }
     let low = if open_min { format!("above {min}") } else { format!("at least {min}") };
-    Err(Error::option(name, format!("{x}: expected a number {low} and at most {max}{unit}")))
+    Err(Error::option(name, format!("{}: expected a number {low} and at most {max}{unit}", number(x))))
 }
 
 #[cfg(test)]

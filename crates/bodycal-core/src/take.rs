@@ -95,7 +95,9 @@ fn check_samples(
     } else {
         format!(
             "its position [{}, {}, {}] lies more than {MAX_POSITION_M} m from the origin: not a plausible position (are the units right?)",
-            p.x, p.y, p.z
+            crate::options::number(p.x),
+            crate::options::number(p.y),
+            crate::options::number(p.z)
         )
     };
     Err(Error::take(origin, format!("frame {f}, sensor {label}: {what}")))
@@ -146,7 +148,8 @@ impl Take {
             return Err(Error::take(
                 origin,
                 format!(
-                    "frame rate {fps} Hz: expected {} to {} frames per second (give the rate with {})",
+                    "frame rate {} Hz: expected {} to {} frames per second (give the rate with {})",
+                    crate::options::number(fps),
                     FPS_RANGE.0,
                     FPS_RANGE.1,
                     crate::error::option("fps")

@@ -3,10 +3,10 @@
 //! order, into owned `f64` data; outputs are new, read-only float64 arrays
 //! owned by Python.
 //!
-//! Accepted dtypes: float64 and float32 are read directly; other floating
-//! and integer dtypes (float16, int32, uint16, ...) go through
-//! `astype(float64)` first. Booleans, complex numbers, strings and objects
-//! are refused with `InvalidTakeError`.
+//! Accepted dtypes, as in an NPZ take: float64 and float32 are read
+//! directly; float16 and the integer dtypes (int32, uint16, ...) go through
+//! `astype(float64)` first. Extended precision (float128), booleans,
+//! complex numbers, strings and objects are refused with `InvalidTakeError`.
 
 use crate::errors::invalid_take;
 use bodycal_core::maths::{Mat3, Quat, Vec3};
@@ -54,6 +54,12 @@ pub fn read(py: Python<'_>, name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Arra
     if !matches!(dtype.kind(), b'f' | b'i' | b'u') {
         return Err(invalid_take(format!(
             "{name}: dtype {} is not a real number type (expected float64; float32 and integer arrays are converted)",
+            dtype.str()?
+        )));
+    }
+    if dtype.kind() == b'f' && dtype.itemsize() > 8 {
+        return Err(invalid_take(format!(
+            "{name}: dtype {} is not supported (expected float64, float32, float16 or an integer type, as in an NPZ take)",
             dtype.str()?
         )));
     }

@@ -185,6 +185,7 @@ pub fn write_outputs(sol: &Solution, opts: &ExportOptions, dir: &Path) -> Result
 /// figures are computed.
 pub fn write_files(sol: &Solution, opts: &ExportOptions, dir: &Path) -> Result<Vec<PathBuf>> {
     opts.check()?;
+    sol.check_finite()?;
     let exporters = opts.exporters();
     let needs = |e: &&dyn Exporter| e.needs() != Needs::default();
     let (plain, shared): (Vec<_>, Vec<_>) = exporters.iter().copied().partition(|e| !needs(e));

@@ -49,10 +49,9 @@ pub fn set_names() -> Vec<&'static str> {
     names
 }
 
-/// An I/O error about `path` with the OS error `code` (errno) and `text`.
-fn dir_error(path: &Path, code: i32, text: &str) -> Error {
-    let source = std::io::Error::from_raw_os_error(code);
-    Error::Io { path: path.to_path_buf(), source: std::io::Error::new(source.kind(), format!("{text}: {source}")) }
+/// An I/O error about `path`: not a directory, `text` saying why it matters.
+fn dir_error(path: &Path, text: &str) -> Error {
+    Error::Io { path: path.to_path_buf(), source: std::io::Error::new(std::io::ErrorKind::NotADirectory, text) }
 }
 
 /// Checks that `dir` can hold the outputs before any work: a directory (or
@@ -64,7 +63,7 @@ pub fn check_dir(dir: &Path) -> Result<()> {
     loop {
         match std::fs::metadata(&probe_in) {
             Ok(m) if m.is_dir() => break,
-            Ok(_) => return Err(dir_error(&probe_in, 20, &format!("{cannot}: not a directory"))),
+            Ok(_) => return Err(dir_error(&probe_in, &format!("{cannot}: not a directory"))),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
                 let parent = match probe_in.parent() {
                     Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
@@ -75,7 +74,12 @@ pub fn check_dir(dir: &Path) -> Result<()> {
                 }
                 probe_in = parent;
             }
-            Err(e) => return Err(Error::Io { path: probe_in, source: e }),
+            Err(e) if e.kind() == std::io::ErrorKind::NotADirectory => {
+                return Err(dir_error(&probe_in, &format!("{cannot}: a part of the path is not a directory")))
+            }
+            Err(e) => {
+                return Err(Error::Io { path: probe_in, source: std::io::Error::new(e.kind(), format!("{cannot}: {e}")) })
+            }
         }
     }
     let probe = probe_in.join(format!(".bodycal-probe.{}.{}", std::process::id(), unique()));
@@ -296,7 +300,7 @@ pub enum SetStatus {
 pub fn status(dir: &Path) -> Result<(SetStatus, Vec<String>)> {
     let meta = std::fs::metadata(dir).map_err(|e| Error::io(dir, e))?;
     if !meta.is_dir() {
-        return Err(dir_error(dir, 20, "not an output directory"));
+        return Err(dir_error(dir, "not an output directory"));
     }
     let mut litter = Vec::new();
     for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?.flatten() {

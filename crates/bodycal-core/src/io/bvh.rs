@@ -82,6 +82,10 @@ fn bvh_err(origin: &str, line: usize, message: impl Into<String>) -> Error {
     Error::Bvh { file: origin.to_string(), line: Some(line.max(1)), message: message.into() }
 }
 
+/// Most joints (End Sites included) of a BVH skeleton: a body with every
+/// finger joint has a few hundred.
+pub const MAX_JOINTS: usize = 1000;
+
 /// Whitespace tokenizer that knows the (1-based) line of its last token.
 struct Lexer<'a> {
     lines: std::iter::Enumerate<std::str::Lines<'a>>,
@@ -156,6 +160,7 @@ impl BvhMotion {
         let mut joints: Vec<BvhJoint> = Vec::new();
         let mut has_offset: Vec<bool> = Vec::new();
         let mut stack: Vec<usize> = Vec::new(); // joints whose `{` is open
+        let mut names: std::collections::HashSet<String> = std::collections::HashSet::new();
         let mut channel_count = 0usize;
         loop {
             let Some(tok) = lx.next() else {
@@ -190,12 +195,15 @@ impl BvhMotion {
                             return Err(lx.err(format!("expected a joint name after {tok}")));
                         }
                         let name = words.join(" ");
-                        if joints.iter().any(|j| !j.is_end_site && j.name == name) {
+                        if !names.insert(name.clone()) {
                             return Err(lx.err(format!("duplicate joint name {name:?}")));
                         }
                         name
                     };
                     lx.expect("{", &format!(" after {tok} {name}"))?;
+                    if joints.len() == MAX_JOINTS {
+                        return Err(lx.err(format!("more than {MAX_JOINTS} joints (End Sites included): not the skeleton of a body")));
+                    }
                     stack.push(joints.len());
                     has_offset.push(false);
                     joints.push(BvhJoint {
@@ -519,6 +527,22 @@ mod tests {
         assert!(msg(&CHAIN.replace("JOINT A", "JOINT Hips")).contains("duplicate joint name"));
         assert!(msg(&CHAIN.replace("\t\tEnd Site", "\t\tEnd Zone")).contains("expected Site after End"));
         assert!(msg(&CHAIN.replace("\t\t\tOFFSET 0 1 0\n", "")).contains("joint \"A_end\" has no OFFSET"));
+    }
+
+    /// A skeleton nested 100 000 deep is refused at its 1001st joint, at
+    /// once (the duplicate-name check is a set, not a scan).
+    #[test]
+    fn deep_skeletons_are_refused_promptly() {
+        let n = 100_000;
+        let mut text = String::from("HIERARCHY\nROOT r\n{\nOFFSET 0 0 0\nCHANNELS 3 Xposition Yposition Zposition\n");
+        for k in 0..n {
+            text.push_str(&format!("JOINT j{k}\n{{\nOFFSET 0 1 0\n"));
+        }
+        text.push_str(&"}\n".repeat(n + 1));
+        text.push_str("MOTION\nFrames: 1\nFrame Time: 0.01\n0 0 0\n");
+        let e = msg(&text);
+        assert!(e.contains(&format!("more than {MAX_JOINTS} joints")), "{e}");
+        assert!(e.starts_with(&format!("walk.bvh:{}:", 7 + 3 * (MAX_JOINTS - 1))), "{e}");
     }
 
     #[test]

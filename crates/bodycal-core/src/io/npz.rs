@@ -265,12 +265,25 @@ fn parse_descr(descr: &str) -> std::result::Result<(Kind, usize, bool), String> 
     }
     let n: Option<usize> = rest.get(1..).and_then(|n| n.parse().ok());
     match (rest.chars().next(), n) {
-        (Some('f'), Some(n @ (4 | 8))) => Ok((Kind::Float, n, big)),
+        (Some('f'), Some(n @ (2 | 4 | 8))) => Ok((Kind::Float, n, big)),
         (Some('i'), Some(n @ (1 | 2 | 4 | 8))) => Ok((Kind::Int, n, big)),
         (Some('u'), Some(n @ (1 | 2 | 4 | 8))) => Ok((Kind::UInt, n, big)),
         (Some('U'), Some(n @ 1..)) => n.checked_mul(4).map(|b| (Kind::Unicode, b, big)).ok_or("dtype too wide".into()),
         (Some('S'), Some(n @ 1..)) => Ok((Kind::Bytes, n, big)),
-        _ => Err(format!("unsupported dtype {descr:?} (expected <f8, <f4, an integer or <U strings)")),
+        _ => Err(format!("unsupported dtype {descr:?} (expected <f8, <f4, <f2, an integer or <U strings)")),
+    }
+}
+
+/// An IEEE 754 half-precision number (numpy's float16), exactly.
+fn half(h: u16) -> f64 {
+    let sign = if h & 0x8000 != 0 { -1.0 } else { 1.0 };
+    let exp = i32::from((h >> 10) & 0x1f);
+    let frac = f64::from(h & 0x3ff);
+    sign * match exp {
+        0 => frac * 2f64.powi(-24),
+        31 if frac == 0.0 => f64::INFINITY,
+        31 => f64::NAN,
+        e => (1.0 + frac / 1024.0) * 2f64.powi(e - 15),
     }
 }
 
@@ -304,6 +317,7 @@ fn parse_npy(entry: &str, b: &[u8]) -> std::result::Result<Array, String> {
     }
     let items = body.chunks_exact(size);
     let mut data = match kind {
+        Kind::Float if size == 2 => Data::Num(items.map(|c| half(u16::from_le_bytes(word(c, big)))).collect()),
         Kind::Float if size == 4 => Data::Num(items.map(|c| f32::from_le_bytes(word(c, big)) as f64).collect()),
         Kind::Float => Data::Num(items.map(|c| f64::from_le_bytes(word(c, big))).collect()),
         Kind::Int | Kind::UInt => Data::Num(items.map(|c| int(c, big, kind == Kind::Int)).collect()),
@@ -540,6 +554,14 @@ impl crate::io::Reader for TakeNpz {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn half_precision_is_read_exactly() {
+        for (bits, v) in [(0x3c00u16, 1.0), (0xc000, -2.0), (0x0001, 2f64.powi(-24)), (0x7bff, 65504.0), (0x3555, 0.333_251_953_125)] {
+            assert_eq!(half(bits), v, "{bits:#x}");
+        }
+        assert!(half(0x7c00).is_infinite() && half(0x7e00).is_nan());
+    }
     use crate::maths::Quat;
     use std::io::Cursor;
 

@@ -41,12 +41,33 @@ use std::path::Path;
 /// Built-in column maps, by name (`--column-map NAME`).
 pub const PRESETS: &[(&str, &str)] = &[("vr-trackers", include_str!("../../column_maps/vr-trackers.toml"))];
 
-#[derive(Clone, Debug, Deserialize)]
-#[serde(untagged)]
+#[derive(Clone, Debug)]
 pub enum Column {
     /// 1-based column number.
     Number(i64),
     Name(String),
+}
+
+impl<'de> Deserialize<'de> for Column {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Column, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = Column;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a column: its number (1 for the first) or its header name")
+            }
+            fn visit_i64<E: serde::de::Error>(self, n: i64) -> std::result::Result<Column, E> {
+                Ok(Column::Number(n))
+            }
+            fn visit_u64<E: serde::de::Error>(self, n: u64) -> std::result::Result<Column, E> {
+                i64::try_from(n).map(Column::Number).map_err(|_| E::custom(format!("column {n} does not exist")))
+            }
+            fn visit_str<E: serde::de::Error>(self, s: &str) -> std::result::Result<Column, E> {
+                Ok(Column::Name(s.to_string()))
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -96,6 +117,19 @@ impl ColumnMap {
             Error::take(format!("{origin}{}", line.unwrap_or_default()), e.message().to_string())
         })?;
         map.origin = origin.to_string();
+        if let Some(r) = map.rate {
+            let (lo, hi) = crate::take::FPS_RANGE;
+            if !(r.is_finite() && (lo..=hi).contains(&r)) {
+                let r = crate::options::number(r);
+                return Err(Error::take(origin, format!("rate {r}: expected {lo} to {hi} frames per second")));
+            }
+        }
+        if let Some(sc) = map.scale {
+            if !(sc.is_finite() && sc > 0.0 && sc <= 1e3) {
+                let sc = crate::options::number(sc);
+                return Err(Error::take(origin, format!("scale {sc}: expected a positive number of metres per unit, at most 1000")));
+            }
+        }
         if map.sensor.is_empty() {
             return Err(Error::take(origin, "the column map has no [[sensor]]"));
         }

@@ -101,6 +101,15 @@ quaternion_order = "xyzw"
     let e =
         ColumnMap::from_toml_str("[[sensor]]\nlabel = \"a\"\npositon = [1, 2, 3]\n", "m.toml").unwrap_err().to_string();
     assert!(e.starts_with("m.toml:3:"), "{e}");
+    // a column that is neither a number nor a name is said so, at its line
+    let bad = |t: &str| ColumnMap::from_toml_str(t, "m.toml").unwrap_err().to_string();
+    let e = bad("[[sensor]]\nlabel = \"a\"\nposition = [1.5, 2, 3]\n");
+    assert!(e.starts_with("m.toml:3: invalid type: floating point `1.5`, expected a column: its number (1 for the first) or its header name"), "{e}");
+    assert!(!e.contains("untagged"), "{e}");
+    let e = bad(&text.replace("rate = 10.0", "rate = 1e-300"));
+    assert_eq!(e, "m.toml: rate 1e-300: expected 0.01 to 100000 frames per second");
+    let e = bad(&text.replace("rate = 10.0", "rate = 10.0\nscale = inf"));
+    assert_eq!(e, "m.toml: scale inf: expected a positive number of metres per unit, at most 1000");
 }
 
 #[test]

@@ -187,15 +187,16 @@ impl Subject {
             if x.is_finite() && x > 0.0 && x < MAX_LENGTH_M {
                 Ok(())
             } else {
-                Err(err(key, format!("{x}: expected a length above 0 and under {MAX_LENGTH_M} m")))
+                Err(err(key, format!("{}: expected a length above 0 and under {MAX_LENGTH_M} m", crate::options::number(x))))
             }
         };
         let vector = |key: String, v: Vec3| check_vector(v, "").map_err(|m| err(key, m.trim_start().to_string()));
+        let n = crate::options::number;
         let unit = |key: String, v: Vec3| -> crate::error::Result<()> {
             if v.is_finite() && (v.length() - 1.0).abs() < 1e-3 {
                 Ok(())
             } else {
-                Err(err(key, format!("[{}, {}, {}] is not a unit vector", v.x, v.y, v.z)))
+                Err(err(key, format!("[{}, {}, {}] is not a unit vector", n(v.x), n(v.y), n(v.z))))
             }
         };
         for (s, (seg, ts)) in self.segments.iter().zip(&t.segments).enumerate() {
@@ -260,7 +261,7 @@ impl Subject {
             length(format!("chain_bone_lengths[{c}]"), l)?;
         }
         if !(self.prior_scale.is_finite() && self.prior_scale > 0.0 && self.prior_scale < 100.0) {
-            return Err(err("prior_scale".into(), format!("{}: expected a positive scale under 100", self.prior_scale)));
+            return Err(err("prior_scale".into(), format!("{}: expected a positive scale under 100", crate::options::number(self.prior_scale))));
         }
         unit("up".into(), self.up)?;
         let n = self.sensors().len();

@@ -19,16 +19,15 @@ pub const MAX_LENGTH_M: f64 = 5.0;
 /// Checks a vector read from a file: finite and shorter than
 /// [`MAX_LENGTH_M`]; `what` names it in the message.
 pub fn check_vector(v: Vec3, what: &str) -> std::result::Result<(), String> {
+    use crate::options::number;
+    let text = format!("[{}, {}, {}]", number(v.x), number(v.y), number(v.z));
     if !v.is_finite() {
-        return Err(format!("{what} [{}, {}, {}] is not finite", v.x, v.y, v.z));
+        return Err(format!("{what} {text} is not finite"));
     }
-    if v.length() >= MAX_LENGTH_M {
+    if !(v.length() < MAX_LENGTH_M) {
         return Err(format!(
-            "{what} [{}, {}, {}] is {:.3} m long: not a plausible body dimension (at most {MAX_LENGTH_M} m); are the units metres?",
-            v.x,
-            v.y,
-            v.z,
-            v.length()
+            "{what} {text} is {} m long: not a plausible body dimension (at most {MAX_LENGTH_M} m); are the units metres?",
+            if v.length().is_finite() { format!("{:.3}", v.length()) } else { format!("more than {MAX_LENGTH_M}") }
         ));
     }
     Ok(())
@@ -414,6 +413,35 @@ mod tests {
             "[[segment]]\nname = \"a\"\nsensor = \"a\"\n[[segment]]\nname = \"b\"\nparent = \"a\"\njoint = \"j\"\n",
         );
         assert!(e.contains("exactly one child"), "{e}");
+    }
+
+    #[test]
+    fn priors_are_finite_and_plausible() {
+        let t = |prior: &str| {
+            err(&format!("[[segment]]\nname = \"a\"\nsensor = \"a\"\n\n[[segment]]\nname = \"b\"\nsensor = \"b\"\nparent = \"a\"\njoint = \"j\"\nprior = {prior}\n"))
+        };
+        for (prior, said) in [
+            ("[inf, 0, 0]", "the prior of \"b\" [inf, 0, 0] is not finite"),
+            ("[nan, 0, 0]", "the prior of \"b\" [NaN, 0, 0] is not finite"),
+            ("[1e300, 0, 0]", "the prior of \"b\" [1e300, 0, 0] is more than 5 m long"),
+            ("[0, 6, 0]", "the prior of \"b\" [0, 6, 0] is 6.000 m long"),
+        ] {
+            let e = t(prior);
+            assert!(e.starts_with(&format!("t.toml:5: {said}")), "{e}");
+        }
+        let e = err("root_prior = [0, -inf, 0]\n[[segment]]\nname = \"a\"\nsensor = \"a\"\n");
+        assert!(e.starts_with("t.toml: root_prior [0, -inf, 0] is not finite"), "{e}");
+    }
+
+    #[test]
+    fn huge_templates_are_refused_at_once() {
+        let mut text = String::from("[[segment]]\nname = \"s0\"\nsensor = \"s0\"\n");
+        for k in 1..=MAX_SEGMENTS {
+            text.push_str(&format!("[[segment]]\nname = \"s{k}\"\nsensor = \"s{k}\"\nparent = \"s{}\"\njoint = \"j{k}\"\n", k - 1));
+        }
+        assert_eq!(err(&text), format!("t.toml: {} segments: a template has at most {MAX_SEGMENTS}", MAX_SEGMENTS + 1));
+        let deep = format!("name = {}{}\n", "[".repeat(100_000), "]".repeat(100_000));
+        assert!(err(&deep).starts_with("t.toml:1:"), "{}", err(&deep));
     }
 
     #[test]
