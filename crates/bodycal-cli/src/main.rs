@@ -390,6 +390,7 @@ fn peak_memory_mb() -> Option<f64> {
 }
 
 fn calibrate(a: args::CalibrateArgs) -> Res<()> {
+    bodycal_core::export::set::check_file(&a.out)?;
     set_threads(a.input.threads)?;
     let take = read_input(&a.take, &a.input)?;
     warn_all(&take, a.input.quiet);
@@ -416,10 +417,9 @@ fn calibrate(a: args::CalibrateArgs) -> Res<()> {
 }
 
 fn simulate_cmd(a: args::SimulateArgs) -> Res<()> {
+    bodycal_core::export::set::check_file(&a.out)?;
+    bodycal_core::export::set::check_file(&a.truth)?;
     let motion = simulate::read_motions(&a.bvh)?;
-    if !(a.bvh_scale > 0.0) {
-        return Err(anyhow!("--bvh-scale must be positive").into());
-    }
     let opts =
         SimulateOptions { parameters: None, noise: a.noise, seed: a.seed, bvh_scale: a.bvh_scale, shrug_deg: a.shrug };
     let (take, truth) = simulate::simulate(&motion, &opts)?;

@@ -353,8 +353,8 @@ impl StdoutWriter {
 }
 
 pub fn run(a: StreamArgs) -> anyhow::Result<()> {
-    if !(a.fps.is_finite() && a.fps > 0.0) {
-        bail!("--fps {}: expected a positive number", a.fps);
+    if let Err(e) = bodycal_core::options::check_range("fps", a.fps, 1e-2, false, 1e5, " frames per second") {
+        bail!("{}", e.message_for(bodycal_core::error::Caller::Cli));
     }
     let units = a.bvh_units;
     // a subject now, or the template of the calibration to come

@@ -440,3 +440,41 @@ fn positions_csv_is_written_when_asked_for() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("positions-csv"), "{}", stderr(&o));
 }
+
+/// The outputs replace the previous run's as a set: `--character none`
+/// removes the earlier character, a user's file stays, `info DIR` reports a
+/// complete set; an unusable `--out` exits 2 before any work, said once.
+#[test]
+fn outputs_replace_the_previous_set() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let take = d.join("take.csv");
+    std::fs::write(&take, clean_take(d)).unwrap();
+    let out = d.join("out");
+    let o = run(bin().arg("solve").arg(&take).arg("--out").arg(&out).arg("--quiet"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.join("character.glb").exists());
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    let o = run(bin().arg("solve").arg(&take).arg("--out").arg(&out).args(["--quiet", "--character", "none"]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!out.join("character.glb").exists(), "a stale character.glb");
+    assert_eq!(std::fs::read_to_string(out.join("notes.txt")).unwrap(), "mine");
+    let marker = std::fs::read_to_string(out.join(".bodycal-run")).unwrap();
+    let names: Vec<&str> = marker.lines().skip(1).map(|l| l.rsplit_once(' ').unwrap().0).collect();
+    assert_eq!(names, ["calibration.json", "motion.bvh", "report.html"]);
+    let o = run(bin().arg("info").arg(&out));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && text.contains("a complete set of 3 files"), "{text}");
+    // an --out that is a file: exit 2 at once, the path named once
+    let file = d.join("a-file");
+    std::fs::write(&file, "").unwrap();
+    let o = run(bin().arg("solve").arg(&take).arg("--out").arg(&file).arg("--quiet"));
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert_eq!(e.matches("error:").count(), 1, "{e}");
+    assert!(e.contains(&format!("{}: cannot write the outputs here: not a directory", file.display())), "{e}");
+    // and --threads beyond 4 per core is refused, never a hang
+    let o = run(bin().arg("solve").arg(&take).arg("--out").arg(d.join("t")).args(["--quiet", "--threads", "100000"]));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--threads: 100000: expected at most"), "{}", stderr(&o));
+}

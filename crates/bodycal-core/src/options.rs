@@ -230,6 +230,6 @@ mod tests {
         assert!(check_threads(0).is_err());
         assert_eq!(check_threads(max_threads()).unwrap(), max_threads());
         let e = check_threads(10_000).unwrap_err();
-        assert!(e.to_string().starts_with("⟨threads⟩ 10000: expected at most"), "{e}");
+        assert!(e.to_string().starts_with("⟨threads⟩: 10000: expected at most"), "{e}");
     }
 }

@@ -76,7 +76,7 @@ pub const FPS_RANGE: (f64, f64) = (1e-2, 1e5);
 /// position farther than [`MAX_POSITION_M`] from the origin. `bad_rotation`
 /// tells whether sample `i`'s rotation holds an infinite number. The error
 /// names the first such frame and sensor.
-fn check_samples(
+pub(crate) fn check_samples(
     sensors: &[String],
     positions: &[Vec3],
     bad_rotation: impl Fn(usize) -> bool + Sync,
@@ -87,7 +87,7 @@ fn check_samples(
     let bad_position = |p: &Vec3| infinite(p) || p.abs().max_element() > MAX_POSITION_M;
     let first = (0..positions.len()).into_par_iter().find_first(|&i| bad_position(&positions[i]) || bad_rotation(i));
     let Some(i) = first else { return Ok(()) };
-    let (f, label) = (i / s, &sensors[i % s]);
+    let (f, label) = (i / s, sensors.get(i % s).map_or("?", String::as_str));
     let p = positions[i];
     let what = if infinite(&p) || bad_rotation(i) {
         let which = if infinite(&p) { "position" } else { "rotation" };

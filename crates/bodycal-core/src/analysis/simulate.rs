@@ -229,6 +229,7 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
             opts.shrug_deg
         )));
     }
+    crate::options::check_range("bvh_scale", opts.bvh_scale, 0.0, true, 100.0, " metres per BVH unit")?;
     let k = opts.bvh_scale;
     let params = opts.parameters.clone().unwrap_or_else(|| opts.noise.parameters());
     let mut rng = Rng::new(opts.seed);

@@ -95,6 +95,21 @@ pub fn check_dir(dir: &Path) -> Result<()> {
     }
 }
 
+/// Checks, before any work, that the single output file `path` can be
+/// written: not a directory, in a directory that [`check_dir`] accepts.
+pub fn check_file(path: &Path) -> Result<()> {
+    if path.is_dir() {
+        return Err(Error::Io {
+            path: path.to_path_buf(),
+            source: std::io::Error::new(std::io::ErrorKind::IsADirectory, "cannot write the output here: a directory"),
+        });
+    }
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => check_dir(p),
+        _ => check_dir(Path::new(".")),
+    }
+}
+
 /// One run's outputs on their way into `DIR`: write them into
 /// [`OutputSet::path`], then [`OutputSet::commit`]. Dropped without a
 /// commit, the staging directory is removed and `DIR` is as it was.
@@ -408,5 +423,8 @@ mod tests {
         assert!(e.to_string().contains("not a directory"), "{e}");
         assert!(check_dir(&tmp.path().join("new/deeper")).is_ok());
         assert!(!tmp.path().join("new").exists(), "the check creates nothing");
+        assert!(check_file(&tmp.path().join("new/s.json")).is_ok());
+        assert!(check_file(tmp.path()).unwrap_err().to_string().contains("a directory"));
+        assert!(check_file(&file.join("s.json")).unwrap_err().to_string().contains("not a directory"));
     }
 }

@@ -28,6 +28,13 @@ pub fn take_from_rotations(
     origin: &str,
 ) -> Result<Take> {
     let n_sensors = sensors.len().max(1);
+    // inf is refused, not made missing with the non-rotations below
+    crate::take::check_samples(
+        &sensors,
+        &positions,
+        |i| rotations.get(i).is_some_and(|m| m.to_cols_array().iter().any(|x| x.is_infinite())),
+        origin,
+    )?;
     let (mut n_bad, mut first_bad) = (0usize, None);
     for (i, m) in rotations.iter_mut().enumerate() {
         if m.is_nan() || is_rotation(m) {
