@@ -113,6 +113,9 @@ def inputs(tmp_path_factory) -> Path:
     variant("in-parent.json", lambda m: m["joints"][3].update(in_parent=[1e300, 0, 0]))
     variant("proximal.json", lambda m: m["segments"][2].update(proximal=[1e308, 0, 0]))
     (d / "a-file").write_text("")
+    lines = (d / "take.csv").read_text().splitlines()
+    lines[40] = ",".join(lines[40].split(",")[:3] + ["inf"] + lines[40].split(",")[4:])
+    (d / "inf.csv").write_text("\n".join(lines) + "\n")
     return d
 
 
@@ -169,7 +172,7 @@ CASES = [
      lambda d: solve(take_of(d)).write_outputs(d / "a-file")),
     (5, "`--out` below a file", ["solve", "take.csv", "--out", "a-file/out"],
      lambda d: solve(take_of(d)).write_outputs(d / "a-file/out")),
-    (8, "`inf` in a CSV take", None, None),  # filled in below: the CSV reader's own case
+    (8, "`inf` in a CSV take", ["solve", "inf.csv"], lambda d: bodycal.read_take(d / "inf.csv")),
     (8, "`inf` in an NPZ take", ["solve", "inf.npz"], lambda d: bodycal.read_take(d / "inf.npz")),
     (8, "`inf` in `bodycal.Take` arrays", None, lambda d: bodycal.Take(**arrays(d, inf=True))),
     (8, "float16 NPZ take", ["solve", "f16.npz"], lambda d: solve(bodycal.read_take(d / "f16.npz"))),
@@ -187,18 +190,6 @@ CASES = [
      lambda d: bodycal.read_take(d / "take.csv", column_map=d / "map.toml")),
     (8, "a sensor at 1e308 m in every frame", ["solve", "far.csv"], lambda d: bodycal.read_take(d / "far.csv")),
 ]
-
-
-def inf_csv(d: Path) -> Path:
-    lines = (d / "take.csv").read_text().splitlines()
-    lines[40] = ",".join(lines[40].split(",")[:3] + ["inf"] + lines[40].split(",")[4:])
-    p = d / "inf.csv"
-    p.write_text("\n".join(lines) + "\n")
-    return p
-
-
-CASES[[c[1] for c in CASES].index("`inf` in a CSV take")] = (
-    8, "`inf` in a CSV take", ["solve", "inf.csv"], lambda d: bodycal.read_take(inf_csv(d)))
 
 
 def normalise(text: str, d: Path) -> str:

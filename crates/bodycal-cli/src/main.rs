@@ -12,7 +12,7 @@ mod stream_input;
 mod summary;
 mod vmc;
 
-use anyhow::{anyhow, Context};
+use anyhow::anyhow;
 use args::{Cli, Command};
 use bodycal_core::analysis::simulate::{self, SimulateOptions};
 use bodycal_core::calibrate::CalibrateOptions;
@@ -400,8 +400,7 @@ fn calibrate(a: args::CalibrateArgs) -> Res<()> {
         load_template(&a.input.template)?
     };
     let cal = bodycal_core::calibrate::calibrate(&take, &template, &calibrate_options(&a.input, &a.step1)?)?;
-    let text = serde_json::to_string_pretty(&bodycal_core::export::calibration_json::subject_json(&cal))
-        .context("serialising the subject")?;
+    let text = bodycal_core::export::calibration_json::subject_text(&cal)?;
     if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }

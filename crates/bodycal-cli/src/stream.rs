@@ -216,7 +216,7 @@ impl Calibrating {
             "the stream's range-of-motion take",
         )?;
         let cal = bodycal_core::calibrate::calibrate(&take, &self.template, &Default::default())?;
-        let text = serde_json::to_string_pretty(&bodycal_core::export::calibration_json::subject_json(&cal))?;
+        let text = bodycal_core::export::calibration_json::subject_text(&cal)?;
         bodycal_core::io::fs::write_atomic(&self.out, text.as_bytes())?;
         for w in &cal.report.warnings {
             eprintln!("bodycal-rs: warning: {w}");

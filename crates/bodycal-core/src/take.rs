@@ -94,10 +94,11 @@ pub(crate) fn check_samples(
         format!("its {which} holds an infinite number: write NaN (or leave the sample out) for a missing sample")
     } else {
         format!(
-            "its position [{}, {}, {}] lies more than {MAX_POSITION_M} m from the origin: not a plausible position (are the units right?)",
+            "its position [{}, {}, {}] lies more than {} km from the origin: not a plausible position (are the units right?)",
             crate::options::number(p.x),
             crate::options::number(p.y),
-            crate::options::number(p.z)
+            crate::options::number(p.z),
+            MAX_POSITION_M / 1e3
         )
     };
     Err(Error::take(origin, format!("frame {f}, sensor {label}: {what}")))

@@ -83,7 +83,7 @@ fn subject_files_are_checked_against_their_template() {
         (
             "chain_bone_lengths",
             Box::new(|m| m["chain_bone_lengths"].as_array_mut().unwrap().truncate(1)),
-            "chain_bone_lengths: 1 lengths, its template has 2 chains",
+            "chain_bone_lengths: 1 entries, its template has 2 chains",
         ),
         ("in_parent", Box::new(|m| m["joints"][3]["in_parent"] = serde_json::json!([1e300, 0, 0])), ".in_parent: [1e300, 0, 0] is more than 5 m long"),
         ("proximal", Box::new(|m| m["segments"][2]["proximal"] = serde_json::json!([1e308, 0, 0])), "(\"l_calf\").proximal: [1e308, 0, 0]"),

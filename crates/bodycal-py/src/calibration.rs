@@ -285,7 +285,10 @@ impl PyCalibration {
     /// path : str or os.PathLike
     fn to_json(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
         let cal = &self.inner;
-        crate::run(py, None, || write_json(&subject_json(cal), &path))
+        crate::run(py, None, || {
+            cal.subject.check_finite()?;
+            write_json(&subject_json(cal), &path)
+        })
     }
 
     /// The subject file's content (see :meth:`to_json`) as a dict.

@@ -88,6 +88,13 @@ pub fn calibration_json(sol: &Solution) -> Value {
     v
 }
 
+/// The subject file's text (pretty JSON), its numbers checked first
+/// ([`crate::subject::Subject::check_finite`]).
+pub fn subject_text(cal: &Calibration) -> Result<String> {
+    cal.subject.check_finite()?;
+    serde_json::to_string_pretty(&subject_json(cal)).map_err(|e| Error::Internal(e.to_string()))
+}
+
 /// The subject file of `calibrate` (step 1 only): the same layout without the
 /// relaxation's figures, plus the `model` that `solve --subject` reads.
 pub fn subject_json(cal: &Calibration) -> Value {

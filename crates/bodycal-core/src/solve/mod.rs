@@ -127,21 +127,7 @@ impl Solution {
             return bad(format!("the frame rate ({})", self.fps));
         }
         let sub = &self.subject;
-        for seg in &sub.segments {
-            let points = std::iter::once(seg.proximal).chain(seg.distal.iter().map(|(_, p)| *p)).chain(seg.end);
-            if !(seg.length.is_finite() && seg.rest.is_finite()) || points.into_iter().any(|p| !p.is_finite()) {
-                return bad(format!("the geometry of segment {:?}", seg.name));
-            }
-        }
-        for j in sub.joint_list() {
-            let axis_ok = j.axis.is_none_or(|(a, b)| a.is_finite() && b.is_finite());
-            if !(j.in_parent.is_finite() && j.in_child.is_finite() && axis_ok) {
-                return bad(format!("joint {:?}", j.name));
-            }
-        }
-        if let Some(c) = sub.chain_bone_lengths.iter().position(|l| !l.is_finite()) {
-            return bad(format!("the bone length of chain {c}"));
-        }
+        sub.check_finite()?;
         let n = self.segments().max(1);
         let first = self.joined.par_iter().position_first(|p| !(p.r.is_finite() && p.t.is_finite()));
         if let Some(i) = first {

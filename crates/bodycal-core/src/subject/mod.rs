@@ -167,6 +167,34 @@ impl Subject {
         self.template.segments[s].chain.is_some()
     }
 
+    /// The last line of defence before a subject is written (a subject file,
+    /// `calibration.json`, any output made from it): its geometry is finite.
+    /// A failure is a bug: an internal error naming the field.
+    pub fn check_finite(&self) -> crate::error::Result<()> {
+        let bad = |what: String| {
+            Err(crate::error::Error::Internal(format!("a non-finite number in {what}; no output was written")))
+        };
+        for seg in &self.segments {
+            let mut points = std::iter::once(seg.proximal).chain(seg.distal.iter().map(|(_, p)| *p)).chain(seg.end);
+            if !(seg.length.is_finite() && seg.rest.is_finite()) || points.any(|p| !p.is_finite()) {
+                return bad(format!("the geometry of segment {:?}", seg.name));
+            }
+        }
+        for j in self.joint_list() {
+            let axis_ok = j.axis.is_none_or(|(a, b)| a.is_finite() && b.is_finite());
+            if !(j.in_parent.is_finite() && j.in_child.is_finite() && axis_ok) {
+                return bad(format!("joint {:?}", j.name));
+            }
+        }
+        if let Some(c) = self.chain_bone_lengths.iter().position(|l| !l.is_finite()) {
+            return bad(format!("the bone length of chain {c}"));
+        }
+        if !(self.prior_scale.is_finite() && self.up.is_finite()) {
+            return bad("the subject's scale or up axis".into());
+        }
+        Ok(())
+    }
+
     /// Checks the subject against its own template before it is used: one
     /// entry per segment, joint and chain, the template's names and tree,
     /// and every number finite and plausible (lengths positive and under
@@ -254,7 +282,7 @@ impl Subject {
         if self.chain_bone_lengths.len() != t.chains.len() {
             return Err(err(
                 "chain_bone_lengths".into(),
-                format!("{} lengths, its template has {} chains", self.chain_bone_lengths.len(), t.chains.len()),
+                format!("{} entries, its template has {} chains", self.chain_bone_lengths.len(), t.chains.len()),
             ));
         }
         for (c, &l) in self.chain_bone_lengths.iter().enumerate() {

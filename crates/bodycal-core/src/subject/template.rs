@@ -24,10 +24,15 @@ pub fn check_vector(v: Vec3, what: &str) -> std::result::Result<(), String> {
     if !v.is_finite() {
         return Err(format!("{what} {text} is not finite"));
     }
-    if !(v.length() < MAX_LENGTH_M) {
+    let length = v.length();
+    if !length.is_finite() {
         return Err(format!(
-            "{what} {text} is {} m long: not a plausible body dimension (at most {MAX_LENGTH_M} m); are the units metres?",
-            if v.length().is_finite() { format!("{:.3}", v.length()) } else { format!("more than {MAX_LENGTH_M}") }
+            "{what} {text} is more than {MAX_LENGTH_M} m long: not a plausible body dimension; are the units metres?"
+        ));
+    }
+    if length >= MAX_LENGTH_M {
+        return Err(format!(
+            "{what} {text} is {length:.3} m long: not a plausible body dimension (under {MAX_LENGTH_M} m); are the units metres?"
         ));
     }
     Ok(())
