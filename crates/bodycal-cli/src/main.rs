@@ -145,7 +145,11 @@ fn set_threads(n: Option<usize>) -> Res<()> {
         None => match std::env::var("RAYON_NUM_THREADS").ok().and_then(|v| v.trim().parse::<usize>().ok()) {
             Some(n) if n > bodycal_core::options::max_threads() => {
                 let e = bodycal_core::options::check_threads(n).unwrap_err();
-                return Err(anyhow!("RAYON_NUM_THREADS={}", e.message_for(Caller::Cli).trim_start_matches("--threads ")).into());
+                return Err(anyhow!(
+                    "RAYON_NUM_THREADS={}",
+                    e.message_for(Caller::Cli).trim_start_matches("--threads ")
+                )
+                .into());
             }
             _ => None,
         },
@@ -508,7 +512,10 @@ fn info_dir(dir: &std::path::Path) -> Res<()> {
         SetStatus::Changed { differences } => {
             println!("{d}: not the set a run wrote: the files were changed afterwards ({})", differences.join("; "));
         }
-        SetStatus::NoSet => println!("{d}: no output set (no {} marker): not written by bodycal-rs solve", bodycal_core::export::set::MARKER),
+        SetStatus::NoSet => println!(
+            "{d}: no output set (no {} marker): not written by bodycal-rs solve",
+            bodycal_core::export::set::MARKER
+        ),
     }
     if !litter.is_empty() {
         println!("leftovers of runs that died (removed by the next solve into {d}): {}", litter.join(", "));

@@ -23,7 +23,8 @@ fn long_spine(n: usize) -> Template {
             "[[segment]]\nname = \"v{k}\"\nparent = \"{parent}\"\njoint = \"jv{k}\"\nrest = \"+y\"\nprior = [0.0028, {y:.4}, -0.0776]\n\n"
         ));
     }
-    let text = format!("{}{}{}", &t[..a], spine, t[b..].replacen("parent = \"t10\"", &format!("parent = \"v{}\"", n - 1), 1));
+    let text =
+        format!("{}{}{}", &t[..a], spine, t[b..].replacen("parent = \"t10\"", &format!("parent = \"v{}\"", n - 1), 1));
     Template::from_toml_str(&text, "long.toml").unwrap()
 }
 
@@ -67,6 +68,9 @@ fn no_output_is_written_with_a_non_finite_number() {
     assert!(listing.iter().all(|n| !n.starts_with(".bodycal-staging")), "{listing:?}");
 }
 
+/// A change made to a subject file's `model`.
+type Change = Box<dyn Fn(&mut serde_json::Value)>;
+
 /// A subject file is checked against its own template: every list as long
 /// as the template says, every number finite and plausible, the message
 /// naming the key.
@@ -76,8 +80,12 @@ fn subject_files_are_checked_against_their_template() {
     let cal = bodycal_core::calibrate::calibrate(&take, &Template::default_template(), &Default::default()).unwrap();
     let doc = serde_json::json!({ "model": bodycal_core::subject::file::model_json(&cal.subject, &cal.report) });
     bodycal_core::subject::file::from_json(&doc, "s.json").unwrap();
-    let cases: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
-        ("chain_bone_lengths", Box::new(|m| m["chain_bone_lengths"][0] = 0.0.into()), "s.json: chain_bone_lengths[0]: 0: expected a length above 0"),
+    let cases: Vec<(&str, Change, &str)> = vec![
+        (
+            "chain_bone_lengths",
+            Box::new(|m| m["chain_bone_lengths"][0] = 0.0.into()),
+            "s.json: chain_bone_lengths[0]: 0: expected a length above 0",
+        ),
         ("chain_bone_lengths", Box::new(|m| m["chain_bone_lengths"][0] = (-0.1).into()), "chain_bone_lengths[0]: -0.1"),
         ("chain_bone_lengths", Box::new(|m| m["chain_bone_lengths"][0] = 1e308.into()), "chain_bone_lengths[0]: 1e308"),
         (
@@ -85,8 +93,16 @@ fn subject_files_are_checked_against_their_template() {
             Box::new(|m| m["chain_bone_lengths"].as_array_mut().unwrap().truncate(1)),
             "chain_bone_lengths: 1 entries, its template has 2 chains",
         ),
-        ("in_parent", Box::new(|m| m["joints"][3]["in_parent"] = serde_json::json!([1e300, 0, 0])), ".in_parent: [1e300, 0, 0] is more than 5 m long"),
-        ("proximal", Box::new(|m| m["segments"][2]["proximal"] = serde_json::json!([1e308, 0, 0])), "(\"l_calf\").proximal: [1e308, 0, 0]"),
+        (
+            "in_parent",
+            Box::new(|m| m["joints"][3]["in_parent"] = serde_json::json!([1e300, 0, 0])),
+            ".in_parent: [1e300, 0, 0] is more than 5 m long",
+        ),
+        (
+            "proximal",
+            Box::new(|m| m["segments"][2]["proximal"] = serde_json::json!([1e308, 0, 0])),
+            "(\"l_calf\").proximal: [1e308, 0, 0]",
+        ),
         ("length", Box::new(|m| m["segments"][2]["length"] = 0.0.into()), "(\"l_calf\").length: 0"),
         ("name", Box::new(|m| m["segments"][2]["name"] = "knee".into()), "segments[2] (\"l_calf\").name: \"knee\""),
         ("prior_scale", Box::new(|m| m["prior_scale"] = 1e300.into()), "prior_scale: 1e300"),

@@ -20,8 +20,7 @@ pub fn choice<T: Choice>(s: &str) -> PyResult<T> {
 /// `threads=`: `None` for all cores; at most
 /// [`bodycal_core::options::max_threads`].
 pub fn threads(n: Option<i64>) -> PyResult<Option<usize>> {
-    n.map(|n| count("threads", n, 1).and_then(|n| bodycal_core::options::check_threads(n).map_err(to_py)))
-        .transpose()
+    n.map(|n| count("threads", n, 1).and_then(|n| bodycal_core::options::check_threads(n).map_err(to_py))).transpose()
 }
 
 /// An integer option at least `min`.

@@ -78,7 +78,10 @@ pub fn check_dir(dir: &Path) -> Result<()> {
                 return Err(dir_error(&probe_in, &format!("{cannot}: a part of the path is not a directory")))
             }
             Err(e) => {
-                return Err(Error::Io { path: probe_in, source: std::io::Error::new(e.kind(), format!("{cannot}: {e}")) })
+                return Err(Error::Io {
+                    path: probe_in,
+                    source: std::io::Error::new(e.kind(), format!("{cannot}: {e}")),
+                })
             }
         }
     }
@@ -88,10 +91,9 @@ pub fn check_dir(dir: &Path) -> Result<()> {
             let _ = std::fs::remove_file(&probe);
             Ok(())
         }
-        Err(e) => Err(Error::Io {
-            path: probe_in.clone(),
-            source: std::io::Error::new(e.kind(), format!("{cannot}: {e}")),
-        }),
+        Err(e) => {
+            Err(Error::Io { path: probe_in.clone(), source: std::io::Error::new(e.kind(), format!("{cannot}: {e}")) })
+        }
     }
 }
 
@@ -331,9 +333,8 @@ pub fn status(dir: &Path) -> Result<(SetStatus, Vec<String>)> {
         return Ok((SetStatus::Interrupted { running }, litter));
     }
     let Ok(text) = std::fs::read_to_string(dir.join(MARKER)) else { return Ok((SetStatus::NoSet, litter)) };
-    let files = parse_marker(&text).ok_or_else(|| {
-        Error::InvalidInput(format!("{}: not a bodycal marker", dir.join(MARKER).display()))
-    })?;
+    let files = parse_marker(&text)
+        .ok_or_else(|| Error::InvalidInput(format!("{}: not a bodycal marker", dir.join(MARKER).display())))?;
     let mut differences = Vec::new();
     for (name, size) in &files {
         match std::fs::metadata(dir.join(name)) {
@@ -342,7 +343,10 @@ pub fn status(dir: &Path) -> Result<(SetStatus, Vec<String>)> {
             Err(_) => differences.push(format!("{name}: missing")),
         }
     }
-    Ok((if differences.is_empty() { SetStatus::Complete { files } } else { SetStatus::Changed { differences } }, litter))
+    Ok((
+        if differences.is_empty() { SetStatus::Complete { files } } else { SetStatus::Changed { differences } },
+        litter,
+    ))
 }
 
 #[cfg(test)]

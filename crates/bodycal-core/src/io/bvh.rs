@@ -202,7 +202,9 @@ impl BvhMotion {
                     };
                     lx.expect("{", &format!(" after {tok} {name}"))?;
                     if joints.len() == MAX_JOINTS {
-                        return Err(lx.err(format!("more than {MAX_JOINTS} joints (End Sites included): not the skeleton of a body")));
+                        return Err(lx.err(format!(
+                            "more than {MAX_JOINTS} joints (End Sites included): not the skeleton of a body"
+                        )));
                     }
                     stack.push(joints.len());
                     has_offset.push(false);

@@ -127,7 +127,10 @@ impl ColumnMap {
         if let Some(sc) = map.scale {
             if !(sc.is_finite() && sc > 0.0 && sc <= 1e3) {
                 let sc = crate::options::number(sc);
-                return Err(Error::take(origin, format!("scale {sc}: expected a positive number of metres per unit, at most 1000")));
+                return Err(Error::take(
+                    origin,
+                    format!("scale {sc}: expected a positive number of metres per unit, at most 1000"),
+                ));
             }
         }
         if map.sensor.is_empty() {

@@ -119,9 +119,7 @@ impl Solution {
     /// so a failure here is a bug: an internal error naming the field.
     pub fn check_finite(&self) -> Result<()> {
         let bad = |what: String| {
-            Err(crate::error::Error::Internal(format!(
-                "a non-finite number in {what}; no output was written"
-            )))
+            Err(crate::error::Error::Internal(format!("a non-finite number in {what}; no output was written")))
         };
         if !(self.fps.is_finite() && self.fps > 0.0) {
             return bad(format!("the frame rate ({})", self.fps));

@@ -215,7 +215,10 @@ impl Subject {
             if x.is_finite() && x > 0.0 && x < MAX_LENGTH_M {
                 Ok(())
             } else {
-                Err(err(key, format!("{}: expected a length above 0 and under {MAX_LENGTH_M} m", crate::options::number(x))))
+                Err(err(
+                    key,
+                    format!("{}: expected a length above 0 and under {MAX_LENGTH_M} m", crate::options::number(x)),
+                ))
             }
         };
         let vector = |key: String, v: Vec3| check_vector(v, "").map_err(|m| err(key, m.trim_start().to_string()));
@@ -269,7 +272,9 @@ impl Subject {
                     vector(key("in_parent"), j.in_parent)?;
                     vector(key("in_child"), j.in_child)?;
                     match (j.kind, j.axis) {
-                        (JointKind::Hinge, None) => return Err(err(key("axis"), "missing: a hinge needs its axis".into())),
+                        (JointKind::Hinge, None) => {
+                            return Err(err(key("axis"), "missing: a hinge needs its axis".into()))
+                        }
                         (_, Some((a, b))) => {
                             unit(key("axis"), a)?;
                             unit(key("axis"), b)?;
@@ -289,7 +294,10 @@ impl Subject {
             length(format!("chain_bone_lengths[{c}]"), l)?;
         }
         if !(self.prior_scale.is_finite() && self.prior_scale > 0.0 && self.prior_scale < 100.0) {
-            return Err(err("prior_scale".into(), format!("{}: expected a positive scale under 100", crate::options::number(self.prior_scale))));
+            return Err(err(
+                "prior_scale".into(),
+                format!("{}: expected a positive scale under 100", crate::options::number(self.prior_scale)),
+            ));
         }
         unit("up".into(), self.up)?;
         let n = self.sensors().len();

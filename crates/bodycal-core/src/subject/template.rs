@@ -442,7 +442,10 @@ mod tests {
     fn huge_templates_are_refused_at_once() {
         let mut text = String::from("[[segment]]\nname = \"s0\"\nsensor = \"s0\"\n");
         for k in 1..=MAX_SEGMENTS {
-            text.push_str(&format!("[[segment]]\nname = \"s{k}\"\nsensor = \"s{k}\"\nparent = \"s{}\"\njoint = \"j{k}\"\n", k - 1));
+            text.push_str(&format!(
+                "[[segment]]\nname = \"s{k}\"\nsensor = \"s{k}\"\nparent = \"s{}\"\njoint = \"j{k}\"\n",
+                k - 1
+            ));
         }
         assert_eq!(err(&text), format!("t.toml: {} segments: a template has at most {MAX_SEGMENTS}", MAX_SEGMENTS + 1));
         let deep = format!("name = {}{}\n", "[".repeat(100_000), "]".repeat(100_000));
