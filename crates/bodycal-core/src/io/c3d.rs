@@ -434,6 +434,13 @@ pub fn parse_c3d(bytes: &[u8], origin: &str, opts: &C3dOptions) -> Result<Marker
             let (x, y, z, w) = (rd(0), rd(1), rd(2), rd(3));
             // residual word: a float holding the integer (camera mask << 8 | residual)
             let w = if w.is_finite() { w.round().clamp(-32768.0, 32767.0) as i32 } else { -1 };
+            // inf is no missing marker (that is a negative residual): an error, as in every input
+            if w >= 0 && [x, y, z].iter().any(|c| c.is_infinite()) {
+                let label = labels.get(p).map_or("?", String::as_str);
+                return Err(err(format!(
+                    "frame {f}, marker {label}: an infinite coordinate (a missing marker has a negative residual)"
+                )));
+            }
             let present =
                 w >= 0 && x.is_finite() && y.is_finite() && z.is_finite() && !(x == 0.0 && y == 0.0 && z == 0.0);
             if present {

@@ -273,6 +273,17 @@ fn prefixes_kept_or_stripped() {
     assert!(e.contains("points 1 and 3 are both \"Marker1\""), "{e}");
 }
 
+/// `inf` in a marker said to be present is an error naming frame and
+/// marker, as `inf` is in every input (a missing marker has residual -1).
+#[test]
+fn an_infinite_coordinate_is_an_error() {
+    let mut points = sample_points();
+    points[1][2] = Some([f64::INFINITY, 8.0, 9.0]);
+    let b = build(Spec { proc: Proc::Intel, float: true, scale: -1.0 }, &labels(3), &points, &mm_units());
+    let e = parse_c3d(&b, "take.c3d", &C3dOptions::default()).unwrap_err().to_string();
+    assert!(e.starts_with("take.c3d: frame 1, marker M3: an infinite coordinate"), "{e}");
+}
+
 #[test]
 fn truncated_data_is_an_error_with_sizes() {
     let b = build(Spec { proc: Proc::Intel, float: true, scale: -1.0 }, &labels(3), &sample_points(), &mm_units());
