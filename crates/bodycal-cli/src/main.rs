@@ -348,14 +348,17 @@ fn solve(a: args::SolveArgs) -> Res<()> {
     // every file of the run goes into DIR as one set
     export.check()?;
     let set = bodycal_core::export::set::OutputSet::begin(&a.out)?;
-    bodycal_core::export::write_files(&sol, &export, set.path())?;
-    if let Some(text) = &auto_text {
-        bodycal_core::io::fs::write_atomic(&set.path().join("template.toml"), text.as_bytes())?;
-    }
-    if let (Some(truth), Some(take)) = (&truth, &demo_take) {
-        bodycal_core::io::csv::write_csv(take, &set.path().join("take.csv"))?;
-        truth.write(&set.path().join("truth.json"))?;
-    }
+    set.write(|stage| {
+        bodycal_core::export::write_files(&sol, &export, stage)?;
+        if let Some(text) = &auto_text {
+            bodycal_core::io::fs::write_atomic(&stage.join("template.toml"), text.as_bytes())?;
+        }
+        if let (Some(truth), Some(take)) = (&truth, &demo_take) {
+            bodycal_core::io::csv::write_csv(take, &stage.join("take.csv"))?;
+            truth.write(&stage.join("truth.json"))?;
+        }
+        Ok(())
+    })?;
     let written = set.commit()?;
     reporter.advance(1);
     reporter.end();

@@ -566,7 +566,7 @@ fn finish_record(
     };
     let mut bvh = MotionLines::header(subject, r.frames, fps, units).into_bytes();
     bvh.extend_from_slice(&r.bvh);
-    bodycal_core::io::fs::write_atomic(&set.path().join("live.bvh"), &bvh)?;
+    set.write(|stage| bodycal_core::io::fs::write_atomic(&stage.join("live.bvh"), &bvh))?;
     if r.frames > 0 {
         let opts = bodycal_core::io::ReadOptions { units: bodycal_core::take::Units::M, fps: Some(fps) };
         let take = bodycal_core::io::csv::read_csv(&staged_take, &opts)?;
@@ -579,7 +579,7 @@ fn finish_record(
         )?;
         let mut export = bodycal_core::export::ExportOptions { bvh_units: units, ..Default::default() };
         export.character.up = subject.up;
-        bodycal_core::export::write_files(&sol, &export, set.path())?;
+        set.write(|stage| bodycal_core::export::write_files(&sol, &export, stage))?;
     }
     let written = set.commit()?;
     if !quiet {

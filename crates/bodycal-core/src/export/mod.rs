@@ -175,7 +175,7 @@ impl<'a> Context<'a> {
 pub fn write_outputs(sol: &Solution, opts: &ExportOptions, dir: &Path) -> Result<Vec<PathBuf>> {
     opts.check()?;
     let out = set::OutputSet::begin(dir)?;
-    write_files(sol, opts, out.path())?;
+    out.write(|stage| write_files(sol, opts, stage))?;
     out.commit()
 }
 

@@ -143,6 +143,23 @@ impl OutputSet {
         &self.dir
     }
 
+    /// Runs `write` on [`OutputSet::path`]; a file error names the file by
+    /// its final path in `DIR` (`DIR/motion.bvh: No space left on device`).
+    pub fn write<T>(&self, write: impl FnOnce(&Path) -> Result<T>) -> Result<T> {
+        write(&self.stage).map_err(|e| match e {
+            Error::Io { path, source } => Error::Io { path: self.final_path(path), source },
+            Error::NotFound { path, source } => Error::NotFound { path: self.final_path(path), source },
+            e => e,
+        })
+    }
+
+    fn final_path(&self, path: PathBuf) -> PathBuf {
+        match path.strip_prefix(&self.stage) {
+            Ok(rest) => self.dir.join(rest),
+            Err(_) => path,
+        }
+    }
+
     /// Moves the staged files into `DIR` as one set (the module's steps);
     /// returns their final paths in the order of [`set_names`].
     pub fn commit(mut self) -> Result<Vec<PathBuf>> {
