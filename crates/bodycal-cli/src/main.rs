@@ -144,10 +144,9 @@ fn set_threads(n: Option<usize>) -> Res<()> {
         Some(n) => Some(bodycal_core::options::check_threads(n)?),
         None => match std::env::var("RAYON_NUM_THREADS").ok().and_then(|v| v.trim().parse::<usize>().ok()) {
             Some(n) if n > bodycal_core::options::max_threads() => {
-                let e = bodycal_core::options::check_threads(n).unwrap_err();
+                let max = bodycal_core::options::max_threads();
                 return Err(anyhow!(
-                    "RAYON_NUM_THREADS={}",
-                    e.message_for(Caller::Cli).trim_start_matches("--threads ")
+                    "RAYON_NUM_THREADS={n}: expected at most {max} worker threads (4 per core); the results are the same for any count"
                 )
                 .into());
             }
