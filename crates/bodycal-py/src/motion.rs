@@ -229,7 +229,10 @@ impl PyMotion {
 
     /// Writes every output of ``bodycal-rs solve --out DIR`` into ``dir``
     /// (created if needed): ``motion.bvh`` and ``calibration.json``, the same
-    /// bytes as the CLI for the same take and options.
+    /// bytes as the CLI for the same take and options. They replace the
+    /// previous outputs in ``dir`` as one set, as the CLI's do
+    /// (docs/formats.md, "The output set"): a failed call leaves the previous
+    /// set, and files of the set not written now are removed.
     ///
     /// Parameters
     /// ----------
