@@ -175,9 +175,12 @@ impl OutputSet {
         files.sort();
         let text = marker_text(&files);
         write_atomic(&self.stage.join(MARKER), text.as_bytes())?;
+        // the staged set is on disk before the move begins; the move itself
+        // (renames in one directory) is kept short, the directory synced after it
+        sync_dir(&self.stage);
+        sync_dir(&self.dir);
         let stage_name = self.stage.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         write_atomic(&self.dir.join(PENDING), format!("{stage_name}\n").as_bytes())?;
-        sync_dir(&self.dir);
         // from here on the staging directory is kept whatever happens: the
         // next run completes the move from it
         self.done = true;
@@ -256,9 +259,7 @@ fn finish_move(dir: &Path, stage: &Path) -> Result<()> {
             }
         }
     }
-    sync_dir(dir);
     std::fs::rename(stage.join(MARKER), &old).map_err(|e| Error::io(&old, e))?;
-    sync_dir(dir);
     let pending = dir.join(PENDING);
     match std::fs::remove_file(&pending) {
         Ok(()) => {}
