@@ -254,7 +254,7 @@ impl PyCalibration {
     ///     Any take holding the template's sensors (columns are matched by
     ///     label).
     /// threads : int, optional
-    ///     Worker threads (``--threads``); default: all cores.
+    ///     Worker threads (``--threads``); default: all cores; at most 4 per core.
     ///
     /// Returns
     /// -------
@@ -345,7 +345,7 @@ pub fn warn_calibration(py: Python<'_>, warnings: &[bodycal_core::error::Warning
 /// up : {"+y", "-y", "+x", "-x", "+z", "-z"}, default "+y"
 ///     ``--up``: which axis of the input points up.
 /// threads : int, optional
-///     ``--threads``: worker threads; default: all cores
+///     ``--threads``: worker threads; default: all cores; at most 4 per core
 ///     (``RAYON_NUM_THREADS`` is respected).
 /// stride : int, default 1
 ///     ``--stride``: step 1 uses every N-th frame; 1 = all frames.

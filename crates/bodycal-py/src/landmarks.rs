@@ -50,7 +50,7 @@ fn v3<'py>(py: Python<'py>, v: Vec3) -> Bound<'py, PyAny> {
 /// replicates : int, default 200
 ///     Bootstrap replicates; 0 = no intervals (``lo``/``hi`` are NaN).
 /// threads : int, optional
-///     Worker threads (default: all cores).
+///     Worker threads (default: all cores; at most 4 per core).
 ///
 /// Returns
 /// -------
