@@ -12,7 +12,7 @@ mod stream_input;
 mod summary;
 mod vmc;
 
-use anyhow::{anyhow, Context};
+use anyhow::anyhow;
 use args::{Cli, Command};
 use bodycal_core::analysis::simulate::{self, SimulateOptions};
 use bodycal_core::calibrate::CalibrateOptions;
@@ -140,10 +140,20 @@ fn run(cli: Cli) -> Res<()> {
 
 /// Sets the worker pool: `--threads N`, else RAYON_NUM_THREADS, else all cores.
 fn set_threads(n: Option<usize>) -> Res<()> {
+    let n = match n {
+        Some(n) => Some(bodycal_core::options::check_threads(n)?),
+        None => match std::env::var("RAYON_NUM_THREADS").ok().and_then(|v| v.trim().parse::<usize>().ok()) {
+            Some(n) if n > bodycal_core::options::max_threads() => {
+                let max = bodycal_core::options::max_threads();
+                return Err(anyhow!(
+                    "RAYON_NUM_THREADS={n}: expected at most {max} worker threads (4 per core); the results are the same for any count"
+                )
+                .into());
+            }
+            _ => None,
+        },
+    };
     if let Some(n) = n {
-        if n == 0 {
-            return Err(anyhow!("--threads must be at least 1").into());
-        }
         rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build_global()
@@ -264,6 +274,8 @@ fn solve_options(a: &args::SolveArgs) -> Res<(SolveOptions, ExportOptions)> {
 }
 
 fn solve(a: args::SolveArgs) -> Res<()> {
+    // an unusable --out is said before any work
+    bodycal_core::export::set::check_dir(&a.out)?;
     set_threads(a.input.threads)?;
     let t0 = Instant::now();
     let reporter = progress::Reporter::new(a.input.progress, a.input.quiet);
@@ -332,16 +344,21 @@ fn solve(a: args::SolveArgs) -> Res<()> {
     };
     let t_solve = t0.elapsed();
     reporter.begin("writing", 1);
-    let mut written = bodycal_core::export::write_outputs(&sol, &export, &a.out)?;
-    if let Some(text) = &auto_text {
-        let p = a.out.join("template.toml");
-        bodycal_core::io::fs::write_atomic(&p, text.as_bytes())?;
-        written.push(p);
-    }
-    if let (Some(truth), Some(take)) = (&truth, &demo_take) {
-        bodycal_core::io::csv::write_csv(take, &a.out.join("take.csv"))?;
-        truth.write(&a.out.join("truth.json"))?;
-    }
+    // every file of the run goes into DIR as one set
+    export.check()?;
+    let set = bodycal_core::export::set::OutputSet::begin(&a.out)?;
+    set.write(|stage| {
+        bodycal_core::export::write_files(&sol, &export, stage)?;
+        if let Some(text) = &auto_text {
+            bodycal_core::io::fs::write_atomic(&stage.join("template.toml"), text.as_bytes())?;
+        }
+        if let (Some(truth), Some(take)) = (&truth, &demo_take) {
+            bodycal_core::io::csv::write_csv(take, &stage.join("take.csv"))?;
+            truth.write(&stage.join("truth.json"))?;
+        }
+        Ok(())
+    })?;
+    let written = set.commit()?;
     reporter.advance(1);
     reporter.end();
     for w in &sol.warnings {
@@ -379,6 +396,7 @@ fn peak_memory_mb() -> Option<f64> {
 }
 
 fn calibrate(a: args::CalibrateArgs) -> Res<()> {
+    bodycal_core::export::set::check_file(&a.out)?;
     set_threads(a.input.threads)?;
     let take = read_input(&a.take, &a.input)?;
     warn_all(&take, a.input.quiet);
@@ -388,8 +406,7 @@ fn calibrate(a: args::CalibrateArgs) -> Res<()> {
         load_template(&a.input.template)?
     };
     let cal = bodycal_core::calibrate::calibrate(&take, &template, &calibrate_options(&a.input, &a.step1)?)?;
-    let text = serde_json::to_string_pretty(&bodycal_core::export::calibration_json::subject_json(&cal))
-        .context("serialising the subject")?;
+    let text = bodycal_core::export::calibration_json::subject_text(&cal)?;
     if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }
@@ -405,10 +422,9 @@ fn calibrate(a: args::CalibrateArgs) -> Res<()> {
 }
 
 fn simulate_cmd(a: args::SimulateArgs) -> Res<()> {
+    bodycal_core::export::set::check_file(&a.out)?;
+    bodycal_core::export::set::check_file(&a.truth)?;
     let motion = simulate::read_motions(&a.bvh)?;
-    if !(a.bvh_scale > 0.0) {
-        return Err(anyhow!("--bvh-scale must be positive").into());
-    }
     let opts =
         SimulateOptions { parameters: None, noise: a.noise, seed: a.seed, bvh_scale: a.bvh_scale, shrug_deg: a.shrug };
     let (take, truth) = simulate::simulate(&motion, &opts)?;
@@ -462,6 +478,9 @@ fn eval(a: args::EvalArgs) -> Res<()> {
 }
 
 fn info(a: args::InfoArgs) -> Res<()> {
+    if a.take.is_dir() {
+        return info_dir(&a.take);
+    }
     let template = match &a.template {
         Some(p) => Template::from_file(p)?,
         None => Template::default_template(),
@@ -470,6 +489,39 @@ fn info(a: args::InfoArgs) -> Res<()> {
     let (take, rec) = bodycal_core::io::read_recording(&a.take, &opts, &template, a.read.column_map.as_deref())?;
     summary::print_info(&take);
     summary::print_recording(&rec);
+    Ok(())
+}
+
+/// `info DIR`: the output set's status, and what to do when it is not whole.
+fn info_dir(dir: &std::path::Path) -> Res<()> {
+    use bodycal_core::export::set::{status, SetStatus};
+    let (st, litter) = status(dir)?;
+    let d = dir.display();
+    match st {
+        SetStatus::Complete { files } => {
+            println!("{d}: a complete set of {} files", files.len());
+            for (name, size) in files {
+                println!("  {name} ({size} bytes)");
+            }
+        }
+        SetStatus::Interrupted { running: true } => {
+            println!("{d}: a run is moving its files in right now; ask again when it has ended");
+        }
+        SetStatus::Interrupted { running: false } => println!(
+            "{d}: interrupted: a run ended while moving its files in, so the directory mixes two runs; \
+             the next solve into {d} completes the move (its files were all written) and then writes its own"
+        ),
+        SetStatus::Changed { differences } => {
+            println!("{d}: not the set a run wrote: the files were changed afterwards ({})", differences.join("; "));
+        }
+        SetStatus::NoSet => println!(
+            "{d}: no output set (no {} marker): not written by bodycal-rs solve",
+            bodycal_core::export::set::MARKER
+        ),
+    }
+    if !litter.is_empty() {
+        println!("leftovers of runs that died (removed by the next solve into {d}): {}", litter.join(", "));
+    }
     Ok(())
 }
 

@@ -8,6 +8,36 @@ use crate::maths::Vec3;
 use serde::Deserialize;
 use std::path::Path;
 
+/// Most segments of a template (a human skeleton with every vertebra and
+/// phalanx has about 200).
+pub const MAX_SEGMENTS: usize = 1000;
+
+/// The largest plausible distance (metres) of a prior from its parent's
+/// joint: anything longer is a mistake in the file.
+pub const MAX_LENGTH_M: f64 = 5.0;
+
+/// Checks a vector read from a file: finite and shorter than
+/// [`MAX_LENGTH_M`]; `what` names it in the message.
+pub fn check_vector(v: Vec3, what: &str) -> std::result::Result<(), String> {
+    use crate::options::number;
+    let text = format!("[{}, {}, {}]", number(v.x), number(v.y), number(v.z));
+    if !v.is_finite() {
+        return Err(format!("{what} {text} is not finite"));
+    }
+    let length = v.length();
+    if !length.is_finite() {
+        return Err(format!(
+            "{what} {text} is more than {MAX_LENGTH_M} m long: not a plausible body dimension; are the units metres?"
+        ));
+    }
+    if length >= MAX_LENGTH_M {
+        return Err(format!(
+            "{what} {text} is {length:.3} m long: not a plausible body dimension (under {MAX_LENGTH_M} m); are the units metres?"
+        ));
+    }
+    Ok(())
+}
+
 /// The default template's TOML text (with comments), as shipped.
 pub const DEFAULT_TOML: &str = include_str!("../../templates/default.toml");
 
@@ -137,6 +167,12 @@ impl Template {
                 .unwrap_or_default();
             Error::template(format!("{origin}{line}"), e.message().to_string())
         })?;
+        if raw.segment.len() > MAX_SEGMENTS {
+            return Err(Error::template(
+                origin,
+                format!("{} segments: a template has at most {MAX_SEGMENTS}", raw.segment.len()),
+            ));
+        }
         // Line of the n-th [[segment]] header, for messages.
         let seg_lines: Vec<usize> = text
             .lines()
@@ -204,6 +240,10 @@ impl Template {
                     return Err(Error::template(place(i), format!("sensor {s:?} is on two segments")));
                 }
             }
+            if let Some(p) = rs.prior {
+                check_vector(Vec3::from(p), &format!("the prior of {:?}", rs.name))
+                    .map_err(|m| Error::template(place(i), m))?;
+            }
             segments.push(Segment {
                 name: rs.name.clone(),
                 sensor,
@@ -225,6 +265,9 @@ impl Template {
             return Err(Error::template(place(0), "the root segment must carry a sensor"));
         }
         // Unsensored segments: runs with one child each, ending on a sensored segment.
+        if let Some(p) = raw.root_prior {
+            check_vector(Vec3::from(p), "root_prior").map_err(|m| Error::template(origin, m))?;
+        }
         let mut chains: Vec<Chain> = Vec::new();
         for i in 0..segments.len() {
             let s = &segments[i];
@@ -375,6 +418,38 @@ mod tests {
             "[[segment]]\nname = \"a\"\nsensor = \"a\"\n[[segment]]\nname = \"b\"\nparent = \"a\"\njoint = \"j\"\n",
         );
         assert!(e.contains("exactly one child"), "{e}");
+    }
+
+    #[test]
+    fn priors_are_finite_and_plausible() {
+        let t = |prior: &str| {
+            err(&format!("[[segment]]\nname = \"a\"\nsensor = \"a\"\n\n[[segment]]\nname = \"b\"\nsensor = \"b\"\nparent = \"a\"\njoint = \"j\"\nprior = {prior}\n"))
+        };
+        for (prior, said) in [
+            ("[inf, 0, 0]", "the prior of \"b\" [inf, 0, 0] is not finite"),
+            ("[nan, 0, 0]", "the prior of \"b\" [NaN, 0, 0] is not finite"),
+            ("[1e300, 0, 0]", "the prior of \"b\" [1e300, 0, 0] is more than 5 m long"),
+            ("[0, 6, 0]", "the prior of \"b\" [0, 6, 0] is 6.000 m long"),
+        ] {
+            let e = t(prior);
+            assert!(e.starts_with(&format!("t.toml:5: {said}")), "{e}");
+        }
+        let e = err("root_prior = [0, -inf, 0]\n[[segment]]\nname = \"a\"\nsensor = \"a\"\n");
+        assert!(e.starts_with("t.toml: root_prior [0, -inf, 0] is not finite"), "{e}");
+    }
+
+    #[test]
+    fn huge_templates_are_refused_at_once() {
+        let mut text = String::from("[[segment]]\nname = \"s0\"\nsensor = \"s0\"\n");
+        for k in 1..=MAX_SEGMENTS {
+            text.push_str(&format!(
+                "[[segment]]\nname = \"s{k}\"\nsensor = \"s{k}\"\nparent = \"s{}\"\njoint = \"j{k}\"\n",
+                k - 1
+            ));
+        }
+        assert_eq!(err(&text), format!("t.toml: {} segments: a template has at most {MAX_SEGMENTS}", MAX_SEGMENTS + 1));
+        let deep = format!("name = {}{}\n", "[".repeat(100_000), "]".repeat(100_000));
+        assert!(err(&deep).starts_with("t.toml:1:"), "{}", err(&deep));
     }
 
     #[test]
