@@ -264,9 +264,31 @@ fn fuzz_subject_json() {
     let cal = crate::calibrate(&take, &Template::default_template(), &Default::default()).unwrap();
     let seed = serde_json::to_string_pretty(&crate::export::calibration_json::subject_json(&cal)).unwrap();
     let dir = tempfile::tempdir().unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let solved = std::sync::atomic::AtomicUsize::new(0);
     fuzz("subject json", seed.as_bytes(), "s.json", |b| {
-        through_file(dir.path(), "s.json", b, |p| crate::subject::file::read(p).map(|_| ()))
+        through_file(dir.path(), "s.json", b, |p| {
+            let (subject, report) = crate::subject::file::read(p)?;
+            // a subject the reader takes solves to files, or is refused as
+            // bad input: never numbers that are not numbers (an internal
+            // error of the last check before writing)
+            let opts = crate::SolveOptions::default();
+            let sol = match crate::solve_with_subject(&take, subject, report, &opts, &crate::solve::NoProgress) {
+                Ok(sol) => sol,
+                Err(e) => {
+                    assert!(e.kind() != crate::ErrorKind::Internal, "a subject the reader took: {e}");
+                    return Ok(());
+                }
+            };
+            let written = crate::write_outputs(&sol, &crate::ExportOptions::default(), out.path());
+            if let Err(e) = &written {
+                assert!(e.kind() != crate::ErrorKind::Internal, "a subject the reader took: {e}");
+            }
+            solved.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            Ok(())
+        })
     });
+    eprintln!("fuzz subject json: {} accepted subjects solved", solved.into_inner());
 }
 
 #[test]
