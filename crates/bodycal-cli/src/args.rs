@@ -4,7 +4,7 @@
 use bodycal_core::analysis::simulate::NoiseLevel;
 use bodycal_core::calibrate::{CalibrateOptions, JointFit};
 use bodycal_core::export::bvh::BvhUnits;
-use bodycal_core::options::{Character, TemplateSource, Up};
+use bodycal_core::options::{Accept, Character, QuaternionOrder, TemplateSource, Up};
 use bodycal_core::relax::{RelaxOptions, Solver};
 use bodycal_core::take::Units;
 use clap::{Args, Parser, Subcommand, ValueEnum};
@@ -68,9 +68,12 @@ pub struct LandmarksArgs {
     pub joints: Vec<String>,
     #[command(flatten)]
     pub read: ReadArgs,
-    /// Which axis of the input points up.
+    /// Which axis of the input points up: `auto` finds the axis along which the upper sensors (head, chest; by the template's priors) sit above the lower ones in most frames (+y when the take does not tell); an explicit axis the take disagrees with is refused (see --accept).
     #[arg(long, value_enum, default_value_t = Up::default(), allow_hyphen_values = true)]
     pub up: Up,
+    /// Checks before calibrating to override, comma-separated: `units` (a body spanning less than 0.5 m or more than 3 m), `up` (an explicit --up the take disagrees with).
+    #[arg(long, value_name = "CHECK,...", value_enum, value_delimiter = ',')]
+    pub accept: Vec<Accept>,
     /// Another trial with the same marker clusters (a static, probing or reconstructed trial) to take the landmarks from that FILE lacks: each as the point fixed in the cluster where it moves least there (at most 2 mm rms).
     #[arg(long, value_name = "C3D")]
     pub landmarks_from: Option<PathBuf>,
@@ -145,9 +148,12 @@ pub struct InputArgs {
     pub template: Option<TemplateSource>,
     #[command(flatten)]
     pub read: ReadArgs,
-    /// Which axis of the input points up (the BVH keeps the input axes).
+    /// Which axis of the input points up (the BVH keeps the input axes): `auto` finds the axis along which the upper sensors (head, chest; by the template's priors) sit above the lower ones (feet, pelvis) in most frames, printed and kept in calibration.json's `up` (+y when the take does not tell); an explicit axis the take disagrees with is refused (see --accept).
     #[arg(long, value_enum, default_value_t = Up::default(), allow_hyphen_values = true)]
     pub up: Up,
+    /// Checks before calibrating to override, comma-separated: `units` (a body spanning less than 0.5 m or more than 3 m in the given --units), `up` (an explicit --up the take disagrees with).
+    #[arg(long, value_name = "CHECK,...", value_enum, value_delimiter = ',')]
+    pub accept: Vec<Accept>,
     /// Worker threads (default: all cores; RAYON_NUM_THREADS is respected when this flag is absent).
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
@@ -180,7 +186,7 @@ pub struct Step1Args {
 
 #[derive(Args, Debug)]
 pub struct SolveArgs {
-    /// The take (CSV or NPZ, docs/formats.md); omit with --demo.
+    /// The take: bodycal CSV or NPZ, a C3D marker recording (with --template naming its clusters), a tracker CSV (with --column-map); docs/formats.md. Omit with --demo.
     #[arg(value_name = "TAKE", required_unless_present = "demo")]
     pub take: Option<PathBuf>,
     /// Simulate a take from the bundled CMU motions (131_01-03, realistic noise, seed 1) and solve it; also writes DIR/take.csv and DIR/truth.json.
@@ -246,7 +252,7 @@ fn export_format(s: &str) -> Result<String, String> {
 
 #[derive(Args, Debug)]
 pub struct CalibrateArgs {
-    /// The take (CSV or NPZ).
+    /// The take: bodycal CSV or NPZ, a C3D marker recording (with --template naming its clusters), a tracker CSV (with --column-map).
     #[arg(value_name = "TAKE")]
     pub take: PathBuf,
     /// Output file (JSON).
@@ -288,23 +294,25 @@ pub struct SimulateArgs {
 
 #[derive(Args, Debug)]
 pub struct TemplateArgs {
-    /// Infer the tree from this take instead (pairwise fits, minimum spanning tree).
-    #[arg(long, value_name = "TAKE")]
+    /// Infer the tree from this take instead (bodycal CSV or NPZ, a tracker CSV with --column-map; pairwise fits, minimum spanning tree).
+    #[arg(long, value_name = "TAKE", conflicts_with = "from")]
     pub auto: Option<PathBuf>,
-    /// Units of the take's positions.
-    #[arg(long, value_enum, default_value_t = Units::default())]
-    pub units: Units,
-    /// Which axis of the input points up.
+    /// Propose a template for this C3D marker recording: its markers grouped into rigid clusters (label prefixes, distances that vary less than 6 mm), the clusters joined into a tree by the automatic topology; an editable TOML whose comments say what was guessed.
+    #[arg(long, value_name = "REC.c3d")]
+    pub from: Option<PathBuf>,
+    #[command(flatten)]
+    pub read: ReadArgs,
+    /// Which axis of the input points up (for the rest directions): `auto` as in `solve` (+y when the recording does not tell).
     #[arg(long, value_enum, default_value_t = Up::default(), allow_hyphen_values = true)]
     pub up: Up,
 }
 
 #[derive(Args, Debug)]
 pub struct InfoArgs {
-    /// The take or recording (bodycal CSV or NPZ; C3D with --template naming its clusters; a tracker CSV with --column-map).
+    /// The take or recording: bodycal CSV or NPZ; C3D (its markers: labels, rate, units, frames, gaps per marker; with --template, also its clusters as sensors); a tracker CSV with --column-map.
     #[arg(value_name = "TAKE")]
     pub take: PathBuf,
-    /// Skeleton template (TOML) whose clusters turn a C3D's markers into sensors.
+    /// Skeleton template (TOML) whose clusters turn a C3D's markers into sensors (without it a C3D's markers are listed).
     #[arg(long, value_name = "FILE")]
     pub template: Option<PathBuf>,
     #[command(flatten)]
@@ -323,6 +331,9 @@ pub struct ReadArgs {
     /// Column map (TOML) of a wide tracker CSV, or a preset name (`vr-trackers`); C3D files need none.
     #[arg(long, value_name = "FILE|PRESET")]
     pub column_map: Option<PathBuf>,
+    /// Order of the quaternion components of a CSV or NPZ take: `wxyz` (scalar first, the format's) or `xyzw` (scalar last: scipy's Rotation.as_quat(), Unity, ROS). Not given: scalar first, and a take whose rotations fit the joints far better scalar last is refused.
+    #[arg(long, value_enum, value_name = "ORDER")]
+    pub quaternion_order: Option<QuaternionOrder>,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]

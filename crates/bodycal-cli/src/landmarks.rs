@@ -16,7 +16,11 @@ pub fn run(a: args::LandmarksArgs) -> Res<()> {
         .collect::<anyhow::Result<Vec<_>>>()?;
     let template = Template::from_file(&a.template)?;
     let opts = read_options(&a.read)?;
-    let base = CalibrateOptions { up: a.up.vector(), ..Default::default() };
+    // the checks before calibrating: the recording's size and its up axis
+    let (take, info) = bodycal_core::io::read_recording(&a.file, &opts, &template, a.read.column_map.as_deref())?;
+    let up = bodycal_core::calibrate::checks::before_calibration(&take, &template, info.units, a.up, &a.accept)?;
+    eprintln!("{}", bodycal_core::error::spell(&up.note, bodycal_core::error::Caller::Cli));
+    let base = CalibrateOptions { up: up.vector(), ..Default::default() };
     let FileCheck { report, carried, warnings } = check_file(
         &a.file,
         a.landmarks_from.as_deref(),

@@ -93,20 +93,7 @@ fn run(cli: Cli) -> Res<()> {
         Command::Solve(a) => solve(a),
         Command::Calibrate(a) => calibrate(a),
         Command::Simulate(a) => simulate_cmd(a),
-        Command::Template(a) => match &a.auto {
-            None => {
-                print!("{}", bodycal_core::subject::template::DEFAULT_TOML);
-                Ok(())
-            }
-            Some(path) => {
-                // any recording a solve reads (a C3D's markers through the default template's clusters)
-                let opts = ReadOptions { units: a.units, fps: None };
-                let take = bodycal_core::io::read_recording(path, &opts, &Template::default_template(), None)?.0;
-                let (_, text) = bodycal_core::calibrate::topology::auto_template(&take, a.up.vector())?;
-                print!("{text}");
-                Ok(())
-            }
-        },
+        Command::Template(a) => template_cmd(a),
         Command::Info(a) => info(a),
         Command::Landmarks(a) => landmarks::run(a),
         Command::Eval(a) => eval(a),
@@ -167,21 +154,13 @@ fn load_template(t: &Option<TemplateSource>) -> Res<Template> {
 
 /// The reader's options from the flags, `--fps` checked.
 fn read_options(r: &args::ReadArgs) -> Res<ReadOptions> {
-    let opts = ReadOptions { units: r.units, fps: r.fps };
+    let opts = ReadOptions { units: r.units, fps: r.fps, quaternion_order: r.quaternion_order };
     opts.validate()?;
     Ok(opts)
 }
 
-fn read_input(path: &std::path::Path, input: &args::InputArgs) -> Res<Take> {
-    read_with(path, &input.read, &load_template(&input.template)?)
-}
-
-/// Reads a take; C3D markers become sensors through `template`'s clusters.
-fn read_with(path: &std::path::Path, read: &args::ReadArgs, template: &Template) -> Res<Take> {
-    Ok(read_recording_with(path, read, template)?.0)
-}
-
-/// [`read_with`] and how the recording became a take.
+/// Reads a take; C3D markers become sensors through `template`'s clusters;
+/// and how the recording became a take.
 fn read_recording_with(
     path: &std::path::Path,
     read: &args::ReadArgs,
@@ -227,9 +206,22 @@ fn warn_all(take: &Take, quiet: bool) {
     for w in &take.warnings {
         warn(w);
     }
-    if let Some(w) = take.suspicious_units() {
-        warn(&w);
+}
+
+/// The checks before calibrating (docs/formats.md "Checks before solving"):
+/// the take's size in its units and the up axis, resolved (`auto`) or
+/// checked against the take; prints how the axis was found.
+fn check_take(
+    take: &Take,
+    template: &Template,
+    units: bodycal_core::take::Units,
+    input: &args::InputArgs,
+) -> Res<bodycal_core::calibrate::checks::ResolvedUp> {
+    let up = bodycal_core::calibrate::checks::before_calibration(take, template, units, input.up, &input.accept)?;
+    if !input.quiet {
+        eprintln!("{}", spell(&up.note, Caller::Cli));
     }
+    Ok(up)
 }
 
 /// The core's options from `solve`'s flags, checked by the core.
@@ -307,10 +299,19 @@ fn solve(a: args::SolveArgs) -> Res<()> {
         (take, None)
     };
     warn_all(&take, a.input.quiet);
-    if a.demo {
-        opts.calibrate.up = Vec3::Y;
-        export.character.up = Vec3::Y;
-    }
+    // the checks before solving: units, and the up axis (`auto`, or a
+    // subject's own axis); a subject's template names the sensors
+    let check_template = if is_auto(&a.input.template) { Template::default_template() } else { template.clone() };
+    let units = if a.demo { bodycal_core::take::Units::M } else { export.markers.units };
+    let up = match &subject {
+        Some((s, _)) if a.input.up == bodycal_core::options::Up::Auto => {
+            bodycal_core::calibrate::checks::check_units(&take, &check_template, units, &a.input.accept)?;
+            s.up
+        }
+        _ => check_take(&take, &check_template, units, &a.input)?.vector(),
+    };
+    opts.calibrate.up = up;
+    export.character.up = up;
     // a bad character or bone map is an input error before anything is solved or written
     bodycal_core::export::character::check(&export.character, &template)?;
     let t_read = t0.elapsed();
@@ -354,12 +355,12 @@ fn solve(a: args::SolveArgs) -> Res<()> {
         }
         let stages: Vec<String> = reporter.times().iter().map(|(s, t)| format!("{s} {t:.2} s")).collect();
         eprintln!(
-            "time: read {:.2} s, solve {:.2} s, write {:.2} s ({} frames, {} threads); {}",
+            "time: read {:.2} s, solve {:.2} s, write {:.2} s ({} frames, {}); {}",
             t_read.as_secs_f64(),
             (t_solve - t_read).as_secs_f64(),
             (t0.elapsed() - t_solve).as_secs_f64(),
             frames,
-            rayon::current_num_threads(),
+            plural(rayon::current_num_threads(), "thread"),
             stages.join(", ")
         );
         if let Some(mb) = peak_memory_mb() {
@@ -378,16 +379,28 @@ fn peak_memory_mb() -> Option<f64> {
     Some(kb / 1024.0)
 }
 
+/// `N thing` or `N things`.
+fn plural(n: usize, thing: &str) -> String {
+    if n == 1 {
+        format!("1 {thing}")
+    } else {
+        format!("{n} {thing}s")
+    }
+}
+
 fn calibrate(a: args::CalibrateArgs) -> Res<()> {
     set_threads(a.input.threads)?;
-    let take = read_input(&a.take, &a.input)?;
+    let mut opts = calibrate_options(&a.input, &a.step1)?;
+    let template = load_template(&a.input.template)?;
+    let (take, info) = read_recording_with(&a.take, &a.input.read, &template)?;
     warn_all(&take, a.input.quiet);
+    opts.up = check_take(&take, &template, info.units, &a.input)?.vector();
     let template = if is_auto(&a.input.template) {
-        bodycal_core::calibrate::topology::auto_template(&take, a.input.up.vector())?.0
+        bodycal_core::calibrate::topology::auto_template(&take, opts.up)?.0
     } else {
-        load_template(&a.input.template)?
+        template
     };
-    let cal = bodycal_core::calibrate::calibrate(&take, &template, &calibrate_options(&a.input, &a.step1)?)?;
+    let cal = bodycal_core::calibrate::calibrate(&take, &template, &opts)?;
     let text = serde_json::to_string_pretty(&bodycal_core::export::calibration_json::subject_json(&cal))
         .context("serialising the subject")?;
     if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -462,14 +475,73 @@ fn eval(a: args::EvalArgs) -> Res<()> {
 }
 
 fn info(a: args::InfoArgs) -> Res<()> {
+    let opts = read_options(&a.read)?;
+    // a C3D without a template: its markers, as they are
+    if a.template.is_none() && is_c3d(&a.take) && a.read.column_map.is_none() {
+        let rec = bodycal_core::io::c3d::read_c3d(&a.take, &bodycal_core::io::c3d::C3dOptions::from(&opts))?;
+        summary::print_markers(&rec);
+        return Ok(());
+    }
     let template = match &a.template {
         Some(p) => Template::from_file(p)?,
         None => Template::default_template(),
     };
-    let opts = read_options(&a.read)?;
     let (take, rec) = bodycal_core::io::read_recording(&a.take, &opts, &template, a.read.column_map.as_deref())?;
-    summary::print_info(&take);
+    summary::print_info(&take, &template, rec.units);
     summary::print_recording(&rec);
+    Ok(())
+}
+
+fn is_c3d(path: &std::path::Path) -> bool {
+    path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("c3d"))
+}
+
+/// `bodycal-rs template`: the default template, one inferred from a take
+/// (`--auto`) or one proposed for a marker recording (`--from`).
+fn template_cmd(a: args::TemplateArgs) -> Res<()> {
+    use bodycal_core::options::Up;
+    let opts = read_options(&a.read)?;
+    if let Some(path) = &a.from {
+        if !is_c3d(path) {
+            return Err(anyhow!(
+                "{}: --from reads a C3D marker recording (.c3d); for a take of 6-DOF sensors use --auto",
+                path.display()
+            )
+            .into());
+        }
+        let rec = bodycal_core::io::c3d::read_c3d(path, &bodycal_core::io::c3d::C3dOptions::from(&opts))?;
+        let (up, note) = match a.up {
+            Up::Auto => (Vec3::Y, "up +y (the default: a marker recording does not say; pass --up)".to_string()),
+            given => (given.vector(), format!("up {given} (given)")),
+        };
+        let p = bodycal_core::calibrate::propose::propose(&rec, up, &note)?;
+        print!("{}", p.text);
+        let names: Vec<String> = p.clusters.iter().map(|c| format!("{} ({})", c.name, c.markers.len())).collect();
+        eprintln!("{} clusters: {}", p.clusters.len(), names.join(", "));
+        eprintln!("in the tree: {}", p.joined.join(", "));
+        if !p.unjoined.is_empty() {
+            let u: Vec<&str> = p.unjoined.iter().map(|(n, _)| n.as_str()).collect();
+            eprintln!("not joined (commented out): {}", u.join(", "));
+        }
+        return Ok(());
+    }
+    let Some(path) = &a.auto else {
+        print!("{}", bodycal_core::subject::template::DEFAULT_TOML);
+        return Ok(());
+    };
+    // any take a solve reads through the default layout's labels
+    let (take, info) = bodycal_core::io::read_recording(
+        path,
+        &opts,
+        &Template::default_template(),
+        a.read.column_map.as_deref(),
+    )?;
+    let default = Template::default_template();
+    bodycal_core::calibrate::checks::check_units(&take, &default, info.units, &[])?;
+    let up = bodycal_core::calibrate::checks::resolve_up(&take, &default, a.up, &[])?;
+    eprintln!("{}", spell(&up.note, Caller::Cli));
+    let (_, text) = bodycal_core::calibrate::topology::auto_template(&take, up.vector())?;
+    print!("{text}");
     Ok(())
 }
 

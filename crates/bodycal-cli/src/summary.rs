@@ -75,7 +75,39 @@ pub fn print_solve(sol: &Solution, truth: Option<&Truth>) {
     }
 }
 
-pub fn print_info(take: &Take) {
+/// A C3D's markers as they are (no template): labels, rate, units, frames
+/// and where each marker is missing.
+pub fn print_markers(rec: &bodycal_core::io::c3d::MarkerRecording) {
+    println!("recording: {} (C3D)", rec.origin);
+    println!("frames: {} (first frame {})", rec.frames, rec.first_frame);
+    println!("rate: {:.3} Hz", rec.rate);
+    println!("duration: {:.3} s", rec.frames as f64 / rec.rate);
+    println!("units: {} (POINT:UNITS; positions below in metres)", rec.units().name());
+    println!("markers: {}", rec.n_markers());
+    println!("| # | marker | seen frames | missing frames | gaps | longest gap (frames) | description |");
+    println!("|---|---|---|---|---|---|---|");
+    for (i, label) in rec.labels.iter().enumerate() {
+        let g = rec.gaps(i);
+        let desc = rec.descriptions.get(i).map(String::as_str).unwrap_or("");
+        println!(
+            "| {} | {label} | {} | {} | {} | {} | {desc} |",
+            i + 1,
+            rec.frames - g.missing,
+            g.missing,
+            g.gaps,
+            g.longest
+        );
+    }
+    for w in &rec.warnings {
+        println!("warning: {}", spell(&w.message, Caller::Cli));
+    }
+    println!(
+        "sensors: none yet; a template's marker clusters make them (`bodycal-rs template --from {}` proposes one, `--template FILE` reads one)",
+        rec.origin
+    );
+}
+
+pub fn print_info(take: &Take, template: &bodycal_core::subject::template::Template, units: bodycal_core::take::Units) {
     println!("take: {}", take.origin);
     println!("frames: {}", take.frames);
     println!("rate: {:.3} fps", take.fps);
@@ -85,10 +117,13 @@ pub fn print_info(take: &Take) {
     let with: Vec<String> =
         take.sensors.iter().zip(&missing).filter(|(_, &m)| m > 0).map(|(s, m)| format!("{s} {m}")).collect();
     println!("missing samples: {}", if with.is_empty() { "none".into() } else { with.join(", ") });
-    if let Some(w) = take.suspicious_units() {
-        println!("units: {}", spell(&w.message, Caller::Cli));
-    } else {
-        println!("units: plausible for metres");
+    match bodycal_core::calibrate::checks::units_finding(take, template, units) {
+        Some(m) => println!("units: {} (solve and calibrate refuse it)", spell(&m, Caller::Cli)),
+        None => println!("units: plausible for a body in {}", units.name()),
+    }
+    match bodycal_core::calibrate::checks::resolve_up(take, template, bodycal_core::options::Up::Auto, &[]) {
+        Ok(up) => println!("{}", spell(&up.note, Caller::Cli)),
+        Err(e) => println!("up: {e}"),
     }
     let opts = bodycal_core::calibrate::robust::RobustOptions::default();
     let ns = take.n_sensors();

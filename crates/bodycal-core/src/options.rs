@@ -73,18 +73,54 @@ macro_rules! choices {
 }
 
 choices! {
-    /// Which axis of the input points up (`--up`).
+    /// Which axis of the input points up (`--up`): `auto` (default) finds it
+    /// in the take ([`crate::calibrate::checks::resolve_up`]).
     #[derive(Default)]
     pub enum Up ("up") {
         #[default]
-        PosY = "+y", NegY = "-y", PosX = "+x", NegX = "-x", PosZ = "+z", NegZ = "-z",
+        Auto = "auto", PosY = "+y", NegY = "-y", PosX = "+x", NegX = "-x", PosZ = "+z", NegZ = "-z",
+    }
+}
+
+choices! {
+    /// The order of a take's quaternion components (`--quaternion-order`):
+    /// scalar first, as bodycal writes them, or scalar last (scipy's
+    /// `Rotation.as_quat()`, Unity, ROS). Not given: scalar first, checked
+    /// against the other order ([`crate::calibrate::checks::check_quaternion_order`]).
+    pub enum QuaternionOrder ("quaternion_order") {
+        Wxyz = "wxyz", Xyzw = "xyzw",
+    }
+}
+
+choices! {
+    /// A check before solving that the user overrides (`--accept`): the take's
+    /// size in its units, an explicit up axis the take disagrees with.
+    pub enum Accept ("accept") {
+        Units = "units", Up = "up",
+    }
+}
+
+impl QuaternionOrder {
+    /// `q` in this order, as `(w, x, y, z)`.
+    #[inline]
+    pub fn to_wxyz(self, q: [f64; 4]) -> [f64; 4] {
+        match self {
+            QuaternionOrder::Wxyz => q,
+            QuaternionOrder::Xyzw => [q[3], q[0], q[1], q[2]],
+        }
     }
 }
 
 impl Up {
-    /// The unit vector of the axis.
+    /// The six axes, without `auto`.
+    pub const AXES: [Up; 6] = [Up::PosX, Up::NegX, Up::PosY, Up::NegY, Up::PosZ, Up::NegZ];
+
+    /// The unit vector of the axis; `auto` is +y, the axis the core falls
+    /// back on (front ends resolve `auto` first with
+    /// [`crate::calibrate::checks::resolve_up`]).
     pub fn vector(self) -> Vec3 {
         match self {
+            Up::Auto => Vec3::Y,
             Up::PosX => Vec3::X,
             Up::NegX => Vec3::NEG_X,
             Up::PosY => Vec3::Y,
@@ -183,7 +219,7 @@ mod tests {
         assert_eq!("+z".parse::<Up>().unwrap(), Up::PosZ);
         assert_eq!(Up::NegX.to_string(), "-x");
         let e = "up".parse::<Up>().unwrap_err();
-        assert_eq!(e.to_string(), "⟨up⟩: \"up\": expected one of +y, -y, +x, -x, +z, -z");
+        assert_eq!(e.to_string(), "⟨up⟩: \"up\": expected one of auto, +y, -y, +x, -x, +z, -z");
         assert_eq!("none".parse::<Character>().unwrap(), Character::None);
         assert_eq!("a.glb".parse::<Character>().unwrap(), Character::File("a.glb".into()));
         assert_eq!("auto".parse::<TemplateSource>().unwrap(), TemplateSource::Auto);

@@ -20,7 +20,9 @@
 //!   can close in every frame.
 
 pub(crate) mod apply;
+pub mod checks;
 pub mod lstsq;
+pub mod propose;
 pub mod robust;
 pub(crate) mod soft_tissue;
 pub mod topology;

@@ -43,6 +43,33 @@ pub struct Topology {
     pub rigid_groups: Vec<Vec<usize>>,
 }
 
+/// The fit of one sensor pair from its normal equations (seed eq. 6): the
+/// joint of the pair, its rms gap and the lengths of its vectors; a pair seen
+/// together in fewer than 10 frames costs infinity. A pair that never rotated
+/// (three angles below 2°) is rigid and solved in the remaining directions
+/// only; a pair whose smallest angle is far below the next (a hinge) drops
+/// that direction.
+pub fn fit_pair(a: usize, b: usize, ne: &lstsq::NormalEquations) -> PairFit {
+    if ne.n < 10.0 {
+        return PairFit { a, b, rms_gap: f64::INFINITY, lengths: 0.0, cost: f64::INFINITY, rigid: false };
+    }
+    let sp = Spectrum::of(ne);
+    let ang = sp.angles(ne.n);
+    let rigid = ang[2] < 2f64.to_radians();
+    let drop = if rigid {
+        3
+    } else if ang[0] < 0.12 * ang[1] {
+        1
+    } else {
+        0
+    };
+    let u = sp.solve(&ne.rhs(), drop);
+    let (l, c) = lstsq::split(&u);
+    let rms_gap = (ne.residual(&u) / ne.n).sqrt();
+    let lengths = l.length() + c.length();
+    PairFit { a, b, rms_gap, lengths, cost: rms_gap + LENGTH_WEIGHT * lengths, rigid }
+}
+
 /// Fits every sensor pair and builds the minimum spanning tree.
 pub fn infer(take: &Take) -> Result<Topology> {
     let s = take.n_sensors();
@@ -56,26 +83,7 @@ pub fn infer(take: &Take) -> Result<Topology> {
     let fits: Vec<PairFit> = pairs
         .par_iter()
         .zip(&normal)
-        .map(|(&(a, b), ne)| {
-            if ne.n < 10.0 {
-                return PairFit { a, b, rms_gap: f64::INFINITY, lengths: 0.0, cost: f64::INFINITY, rigid: false };
-            }
-            let sp = Spectrum::of(ne);
-            let ang = sp.angles(ne.n);
-            let rigid = ang[2] < 2f64.to_radians();
-            let drop = if rigid {
-                3
-            } else if ang[0] < 0.12 * ang[1] {
-                1
-            } else {
-                0
-            };
-            let u = sp.solve(&ne.rhs(), drop);
-            let (l, c) = lstsq::split(&u);
-            let rms_gap = (ne.residual(&u) / ne.n).sqrt();
-            let lengths = l.length() + c.length();
-            PairFit { a, b, rms_gap, lengths, cost: rms_gap + LENGTH_WEIGHT * lengths, rigid }
-        })
+        .map(|(&(a, b), ne)| fit_pair(a, b, ne))
         .collect();
     // Prim's algorithm, deterministic (ties broken by pair order)
     let mut in_tree = vec![false; s];
@@ -353,10 +361,20 @@ fn axis_name(v: Vec3) -> &'static str {
 /// directions from the first frame where all sensors are present (the
 /// nearest axis of the direction from the joint to the child's sensor).
 pub fn to_toml(take: &Take, topo: &Topology, up: Vec3) -> String {
+    let header = "# bodycal skeleton template inferred from the take (bodycal-rs template --auto).\n# Edit names, rest directions and priors as needed; see `bodycal-rs template` for the fields.\n";
+    to_toml_with(take, topo, up, header, &|_| String::new())
+}
+
+/// [`to_toml`] with another `header` and, after each segment's `sensor`
+/// line, the lines `extra(sensor)` (a marker cluster's `markers`).
+pub fn to_toml_with(take: &Take, topo: &Topology, up: Vec3, header: &str, extra: &dyn Fn(usize) -> String) -> String {
     let mut out = String::new();
-    out.push_str("# bodycal skeleton template inferred from the take (bodycal-rs template --auto).\n");
-    out.push_str("# Edit names, rest directions and priors as needed; see `bodycal-rs template` for the fields.\n");
-    out.push_str(&format!("name = \"auto\"\nroot_joint = \"HumanoidRoot\"\n\n[[segment]]\nname = \"{0}\"\nsensor = \"{0}\"\nrest = \"+y\"\n", take.sensors[topo.root]));
+    out.push_str(header);
+    out.push_str(&format!(
+        "name = \"auto\"\nroot_joint = \"HumanoidRoot\"\n\n[[segment]]\nname = \"{0}\"\nsensor = \"{0}\"\n{1}rest = \"+y\"\n",
+        take.sensors[topo.root],
+        extra(topo.root)
+    ));
     for g in &topo.rigid_groups {
         let names: Vec<&str> = g.iter().map(|&i| take.sensors[i].as_str()).collect();
         out.push_str(&format!(
@@ -380,8 +398,10 @@ pub fn to_toml(take: &Take, topo: &Topology, up: Vec3) -> String {
             .unwrap_or_default();
         let rest = f0.map_or("+y", |f| axis_name(to_canonical * (take.position(f, c) - take.position(f, p))));
         out.push_str(&format!(
-            "\n{note}[[segment]]\nname = \"{1}\"\nsensor = \"{1}\"\nparent = \"{0}\"\njoint = \"{0}-{1}\"\nrest = \"{rest}\"\n",
-            take.sensors[p], take.sensors[c]
+            "\n{note}[[segment]]\nname = \"{1}\"\nsensor = \"{1}\"\n{2}parent = \"{0}\"\njoint = \"{0}-{1}\"\nrest = \"{rest}\"\n",
+            take.sensors[p],
+            take.sensors[c],
+            extra(c)
         ));
     }
     out

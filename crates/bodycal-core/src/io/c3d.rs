@@ -100,6 +100,25 @@ impl MarkerRecording {
             warnings: self.warnings.clone(),
         }
     }
+    /// Where marker `m` is missing: (missing frames, gaps = runs of missing
+    /// frames, the longest gap in frames).
+    pub fn gaps(&self, m: usize) -> MarkerGaps {
+        let mut g = MarkerGaps::default();
+        let mut run = 0;
+        for f in 0..self.frames {
+            if self.point(f, m).is_nan() {
+                g.missing += 1;
+                if run == 0 {
+                    g.gaps += 1;
+                }
+                run += 1;
+                g.longest = g.longest.max(run);
+            } else {
+                run = 0;
+            }
+        }
+        g
+    }
     /// The index of a marker: its exact label, else the one label whose part
     /// after the last `:` is `name` (so `LASI` finds `Subject:LASI`).
     pub fn marker_index(&self, name: &str) -> Option<usize> {
@@ -112,6 +131,17 @@ impl MarkerRecording {
             _ => None,
         }
     }
+}
+
+/// Where one marker is missing ([`MarkerRecording::gaps`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MarkerGaps {
+    /// Frames where the marker is missing.
+    pub missing: usize,
+    /// Runs of consecutive missing frames.
+    pub gaps: usize,
+    /// The longest run, in frames.
+    pub longest: usize,
 }
 
 /// What to do with `Prefix:` in point labels.

@@ -85,10 +85,28 @@ pub struct ClusterTake {
     pub fits: Vec<ClusterFit>,
 }
 
+/// A marker recording read through a template without marker clusters (the
+/// default template's sensors are 6-DOF sensors): what to do instead.
+fn no_clusters(rec: &MarkerRecording, template: &Template) -> Error {
+    Error::take(
+        &rec.origin,
+        format!(
+            "{} markers, and {} names no marker clusters: a C3D's markers become sensors through a template whose segments list them (`markers = [...]`); pass ⟨template⟩ FILE, propose one with `bodycal-rs template --from {}`, list the markers with `bodycal-rs info {}`",
+            rec.n_markers(),
+            template.describe(),
+            rec.origin,
+            rec.origin
+        ),
+    )
+}
+
 /// Poses of every cluster segment of `template` from the marker recording.
 pub fn clusters_to_take(rec: &MarkerRecording, template: &Template, opts: &ClusterOptions) -> Result<ClusterTake> {
     let mut fits = Vec::new();
     let mut poses: Vec<Vec<(Vec3, Mat3)>> = Vec::new();
+    if template.segments.iter().all(|s| s.markers.is_none()) {
+        return Err(no_clusters(rec, template));
+    }
     for seg in &template.segments {
         let (Some(sensor), markers) = (&seg.sensor, &seg.markers) else {
             continue;
@@ -97,8 +115,8 @@ pub fn clusters_to_take(rec: &MarkerRecording, template: &Template, opts: &Clust
             return Err(Error::take(
                 &rec.origin,
                 format!(
-                    "segment {:?} of the template {} has a sensor but no `markers`: a marker recording gives poses only to marker clusters",
-                    seg.name, template.origin
+                    "segment {:?} of {} has a sensor but no `markers`: a marker recording gives poses only to marker clusters",
+                    seg.name, template.describe()
                 ),
             ));
         };
@@ -112,8 +130,8 @@ pub fn clusters_to_take(rec: &MarkerRecording, template: &Template, opts: &Clust
                     Error::take(
                         &rec.origin,
                         format!(
-                            "marker {m:?} of segment {:?} (template {}) is not in the file{hint}",
-                            seg.name, template.origin
+                            "marker {m:?} of segment {:?} ({}) is not in the file{hint}",
+                            seg.name, template.describe()
                         ),
                     )
                 })
@@ -126,13 +144,7 @@ pub fn clusters_to_take(rec: &MarkerRecording, template: &Template, opts: &Clust
         poses.push(p);
     }
     if fits.is_empty() {
-        return Err(Error::take(
-            &rec.origin,
-            format!(
-                "the template {} defines no marker clusters: give its segments `markers = [...]` to read a marker recording",
-                template.origin
-            ),
-        ));
+        return Err(no_clusters(rec, template));
     }
     let s = fits.len();
     let mut positions = vec![Vec3::NAN; rec.frames * s];

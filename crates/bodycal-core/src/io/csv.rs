@@ -236,7 +236,26 @@ fn parse_csv_chunked(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes
             (frames - 1) as f64 / span
         }
     };
-    Take::from_quaternions(sensors, fps, positions, &quats, origin)
+    from_quaternions_in_order(sensors, fps, positions, quats, origin, opts)
+}
+
+/// [`Take::from_quaternions`] of components in `opts.quaternion_order`, the
+/// order checked when it was not given
+/// ([`crate::calibrate::checks::check_quaternion_order`]).
+pub fn from_quaternions_in_order(
+    sensors: Vec<String>,
+    fps: f64,
+    positions: Vec<Vec3>,
+    mut quats: Vec<[f64; 4]>,
+    origin: &str,
+    opts: &ReadOptions,
+) -> Result<Take> {
+    if let Some(order) = opts.quaternion_order {
+        quats.iter_mut().for_each(|q| *q = order.to_wxyz(*q));
+    }
+    let take = Take::from_quaternions(sensors, fps, positions, &quats, origin)?;
+    crate::calibrate::checks::check_quaternion_order(&take, opts.quaternion_order)?;
+    Ok(take)
 }
 
 /// Writes a take as CSV (metres, quaternions `w,x,y,z`), atomically.
@@ -685,7 +704,7 @@ mod tests {
 
     #[test]
     fn units_scale_positions() {
-        let opts = ReadOptions { units: crate::take::Units::Mm, fps: Some(100.0) };
+        let opts = ReadOptions { units: crate::take::Units::Mm, fps: Some(100.0), ..Default::default() };
         let t = parse_csv(two_frames().as_bytes(), "take.csv", &opts).unwrap();
         assert!((t.position(0, 0).z - 0.003).abs() < 1e-15);
         assert_eq!(t.fps, 100.0);

@@ -32,6 +32,10 @@ pub struct ReadOptions {
     pub units: Units,
     /// Frame rate overriding the one in (or derived from) the file.
     pub fps: Option<f64>,
+    /// The order of a take's quaternion components; `None`: scalar first,
+    /// refused when the other order fits far better
+    /// ([`crate::calibrate::checks::check_quaternion_order`]).
+    pub quaternion_order: Option<crate::options::QuaternionOrder>,
 }
 
 impl ReadOptions {

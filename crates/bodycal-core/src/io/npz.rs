@@ -103,7 +103,7 @@ fn read_archive<R: Read + Seek>(reader: R, origin: &str, opts: &ReadOptions) -> 
             want(&q, "quaternions", &[4])?;
             let q = q.nums("quaternions").map_err(bad)?;
             let q: Vec<[f64; 4]> = q.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect();
-            Take::from_quaternions(sensors, fps, positions, &q, origin).map(|t| (t, units))
+            crate::io::csv::from_quaternions_in_order(sensors, fps, positions, q, origin, opts).map(|t| (t, units))
         }
         (Some(r), None) => {
             want(&r, "rotations", &[3, 3])?;
@@ -679,12 +679,12 @@ mod tests {
     #[test]
     fn units_fps_and_integers() {
         let cm = encode_npy("<U2", &[], &"cm".chars().flat_map(|c| u32::from(c).to_le_bytes()).collect::<Vec<_>>());
-        let mm = ReadOptions { units: Units::Mm, fps: None };
+        let mm = ReadOptions { units: Units::Mm, fps: None, ..Default::default() };
         let e = err(basic(vec![("units", cm.clone())]), &mm);
         assert_eq!(e, "take.npz: units conflict: file says cm, ⟨units⟩ says mm");
         let t = read(basic(vec![("units", cm.clone())]), &ReadOptions::default()).unwrap();
         assert_eq!(t.position(0, 1), Vec3::new(0.03, 0.04, 0.05));
-        let t = read(basic(vec![("units", cm)]), &ReadOptions { units: Units::Cm, fps: Some(50.0) }).unwrap();
+        let t = read(basic(vec![("units", cm)]), &ReadOptions { units: Units::Cm, fps: Some(50.0), ..Default::default() }).unwrap();
         assert_eq!((t.fps, t.position(0, 0)), (50.0, Vec3::new(0.0, 0.01, 0.02)));
         let t = read(basic(vec![]), &mm).unwrap();
         assert_eq!(t.position(0, 0).y, 0.001);
