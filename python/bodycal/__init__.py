@@ -37,6 +37,8 @@ from bodycal._core import (
     calibrate,
     default_template,
     landmarks,
+    propose_template,
+    read_markers,
     read_take,
     simulate,
     solve,
@@ -75,6 +77,8 @@ __all__ = [
     "Pose",
     # functions
     "read_take",
+    "read_markers",
+    "propose_template",
     "default_template",
     "calibrate",
     "solve",

@@ -68,7 +68,7 @@ pub struct LandmarksArgs {
     pub joints: Vec<String>,
     #[command(flatten)]
     pub read: ReadArgs,
-    /// Which axis of the input points up: `auto` finds the axis along which the upper sensors (head, chest; by the template's priors) sit above the lower ones in most frames (+y when the take does not tell); an explicit axis the take disagrees with is refused (see --accept).
+    /// Which axis of the input points up: `auto` finds the axis along which the head and chest sensors sit above the feet and pelvis sensors in most frames (+y when the take does not tell); an explicit axis the take disagrees with is refused (see --accept).
     #[arg(long, value_enum, default_value_t = Up::default(), allow_hyphen_values = true)]
     pub up: Up,
     /// Checks before calibrating to override, comma-separated: `units` (a body spanning less than 0.5 m or more than 3 m), `up` (an explicit --up the take disagrees with).
@@ -148,7 +148,7 @@ pub struct InputArgs {
     pub template: Option<TemplateSource>,
     #[command(flatten)]
     pub read: ReadArgs,
-    /// Which axis of the input points up (the BVH keeps the input axes): `auto` finds the axis along which the upper sensors (head, chest; by the template's priors) sit above the lower ones (feet, pelvis) in most frames, printed and kept in calibration.json's `up` (+y when the take does not tell); an explicit axis the take disagrees with is refused (see --accept).
+    /// Which axis of the input points up (the BVH keeps the input axes): `auto` finds the axis along which the head and chest sensors sit above the feet and pelvis sensors in most frames, printed and kept in calibration.json's `up` (+y when the take does not tell); an explicit axis the take disagrees with is refused (see --accept).
     #[arg(long, value_enum, default_value_t = Up::default(), allow_hyphen_values = true)]
     pub up: Up,
     /// Checks before calibrating to override, comma-separated: `units` (a body spanning less than 0.5 m or more than 3 m in the given --units), `up` (an explicit --up the take disagrees with).

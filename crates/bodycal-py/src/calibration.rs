@@ -339,8 +339,16 @@ pub fn warn_calibration(py: Python<'_>, warnings: &[bodycal_core::error::Warning
 /// template : Template or str or os.PathLike, optional
 ///     ``--template``: a Template, a TOML file, or TOML text; default: the
 ///     built-in 17-sensor template.
-/// up : {"+y", "-y", "+x", "-x", "+z", "-z"}, default "+y"
-///     ``--up``: which axis of the input points up.
+/// up : {"auto", "+y", "-y", "+x", "-x", "+z", "-z"}, default "auto"
+///     ``--up``: which axis of the input points up; ``"auto"`` finds the
+///     axis along which the upper sensors (head, chest) sit above the lower
+///     ones (feet, pelvis) in most frames (+y when the take does not tell).
+///     An explicit axis the take disagrees with raises
+///     :class:`bodycal.InvalidInputError` (see ``accept``).
+/// accept : list of {"units", "up"}, optional
+///     ``--accept``: checks to override: ``"units"`` (a body spanning less
+///     than 0.5 m or more than 3 m), ``"up"`` (an explicit ``up`` the take
+///     disagrees with).
 /// threads : int, optional
 ///     ``--threads``: worker threads; default: all cores
 ///     (``RAYON_NUM_THREADS`` is respected).
@@ -388,13 +396,14 @@ pub fn warn_calibration(py: Python<'_>, warnings: &[bodycal_core::error::Warning
 /// The work runs with the GIL released; results are bitwise the same for
 /// any ``threads``.
 #[pyfunction]
-#[pyo3(signature = (take, template=None, *, up="+y", threads=None, stride=1, min_rotation=0.0, tpose_frame=None, no_soft_tissue=false, joint_fit="lengths"))]
+#[pyo3(signature = (take, template=None, *, up="auto", accept=None, threads=None, stride=1, min_rotation=0.0, tpose_frame=None, no_soft_tissue=false, joint_fit="lengths"))]
 #[allow(clippy::too_many_arguments)]
 pub fn calibrate(
     py: Python<'_>,
     take: PyRef<'_, PyTake>,
     template: Option<&Bound<'_, PyAny>>,
     up: &str,
+    accept: Option<Vec<String>>,
     threads: Option<i64>,
     stride: i64,
     min_rotation: f64,
@@ -411,8 +420,9 @@ pub fn calibrate(
         no_soft_tissue,
         joint_fit: joint_fit.to_string(),
     };
-    let opts = step1.to_core()?;
+    let mut opts = step1.to_core()?;
     let t = &take.inner;
+    opts.up = options::check_take(t, &template, take.units, up, &options::accept(accept)?)?;
     let cal = crate::run(py, options::threads(threads)?, || bodycal_core::calibrate::calibrate(t, &template, &opts))?;
     warn_calibration(py, &cal.report.warnings)?;
     Ok(PyCalibration { inner: cal })

@@ -45,7 +45,7 @@ fn v3<'py>(py: Python<'py>, v: Vec3) -> Bound<'py, PyAny> {
 ///     ``--landmarks-from``: another trial with the same clusters to take
 ///     the landmarks from that ``path`` lacks (each as the point fixed in the
 ///     cluster where it moves least there, at most 2 mm rms).
-/// units, up, fps
+/// units, up, accept, fps
 ///     As in :func:`bodycal.read_take` and :func:`bodycal.calibrate`.
 /// replicates : int, default 200
 ///     Bootstrap replicates; 0 = no intervals (``lo``/``hi`` are NaN).
@@ -77,7 +77,7 @@ fn v3<'py>(py: Python<'py>, v: Vec3) -> Bound<'py, PyAny> {
 ///     What reading the recording found (for example a cluster with too few
 ///     markers in some frames), as ``bodycal-rs landmarks`` prints it.
 #[pyfunction]
-#[pyo3(signature = (path, template, joints, *, landmarks_from=None, units="m", up="+y", fps=None, replicates=200, threads=None))]
+#[pyo3(signature = (path, template, joints, *, landmarks_from=None, units="m", up="auto", accept=None, fps=None, replicates=200, threads=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn landmarks<'py>(
     py: Python<'py>,
@@ -87,6 +87,7 @@ pub fn landmarks<'py>(
     landmarks_from: Option<PathBuf>,
     units: &str,
     up: &str,
+    accept: Option<Vec<String>>,
     fps: Option<f64>,
     replicates: i64,
     threads: Option<i64>,
@@ -99,8 +100,14 @@ pub fn landmarks<'py>(
         .iter()
         .map(|j| LandmarkPair::parse(j).map_err(|e| invalid(format!("joints: {e}"))))
         .collect::<PyResult<Vec<_>>>()?;
-    let read = ReadOptions { units: options::choice::<bodycal_core::take::Units>(units)?, fps: options::fps(fps)? };
-    let up = options::choice::<bodycal_core::options::Up>(up)?.vector();
+    let read = ReadOptions {
+        units: options::choice::<bodycal_core::take::Units>(units)?,
+        fps: options::fps(fps)?,
+        ..Default::default()
+    };
+    // the checks before calibrating: the recording's size and its up axis
+    let (take, info) = crate::run(py, None, || bodycal_core::io::read_recording(&path, &read, &template, None))?;
+    let up = options::check_take(&take, &template, info.units, up, &options::accept(accept)?)?;
     let replicates = options::count("replicates", replicates, 0)?;
     let base = bodycal_core::calibrate::CalibrateOptions { up, ..Default::default() };
     let FileCheck { report, carried, warnings } = crate::run(py, options::threads(threads)?, || {

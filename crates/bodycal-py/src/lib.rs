@@ -74,6 +74,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<live::PySession>()?;
     m.add_class::<live::PyPose>()?;
     m.add_function(wrap_pyfunction!(take::read_take, m)?)?;
+    m.add_function(wrap_pyfunction!(take::read_markers, m)?)?;
+    m.add_function(wrap_pyfunction!(take::propose_template, m)?)?;
     m.add_function(wrap_pyfunction!(template::default_template, m)?)?;
     m.add_function(wrap_pyfunction!(calibration::calibrate, m)?)?;
     m.add_function(wrap_pyfunction!(motion::solve, m)?)?;

@@ -294,12 +294,12 @@ impl PyMotion {
 /// subject : str or os.PathLike, optional
 ///     ``--subject``: the same from a subject file (:meth:`Calibration.to_json`,
 ///     ``bodycal-rs calibrate --out``, or a solve's ``calibration.json``).
-/// up, threads, stride, min_rotation, tpose_frame, no_soft_tissue, joint_fit
-///     As in :func:`bodycal.calibrate` (``--up``, ``--threads``,
+/// up, accept, threads, stride, min_rotation, tpose_frame, no_soft_tissue, joint_fit
+///     As in :func:`bodycal.calibrate` (``--up``, ``--accept``, ``--threads``,
 ///     ``--stride``, ``--min-rotation``, ``--tpose-frame``,
-///     ``--no-soft-tissue``, ``--joint-fit``); all but ``up`` and ``threads`` must keep their defaults when
+///     ``--no-soft-tissue``, ``--joint-fit``); all but ``up``, ``accept`` and ``threads`` must keep their defaults when
 ///     ``calibration`` or ``subject`` is given (``up`` then only orients the
-///     glTF character, as with the CLI).
+///     glTF character, as with the CLI; ``"auto"`` is the subject's axis).
 /// steps : int, default 1000
 ///     ``--steps``: relaxation step cap per frame.
 /// tolerance_mm : float, default 0.01
@@ -366,7 +366,7 @@ impl PyMotion {
 /// any ``threads``, and the same as the CLI's for the same take and options.
 #[pyfunction]
 #[pyo3(signature = (
-    take, template=None, calibration=None, *, subject=None, up="+y", threads=None, stride=1, min_rotation=0.0,
+    take, template=None, calibration=None, *, subject=None, up="auto", accept=None, threads=None, stride=1, min_rotation=0.0,
     tpose_frame=None, no_soft_tissue=false, joint_fit="lengths", steps=1000, tolerance_mm=0.01, cold_start=false, solver="newton", spring=2.5, anchor=0.6,
     bvh_units="m",
     character="default", map=None, report_frame=None, export=None, markers_sensors=false
@@ -379,6 +379,7 @@ pub fn solve(
     calibration: Option<PyRef<'_, PyCalibration>>,
     subject: Option<PathBuf>,
     up: &str,
+    accept: Option<Vec<String>>,
     threads: Option<i64>,
     stride: i64,
     min_rotation: f64,
@@ -409,12 +410,13 @@ pub fn solve(
     // NOTE: `..Default::default()` although every field is set today: the
     // core's option structs gain fields while the binding stays as it is.
     #[allow(clippy::needless_update)]
-    let opts = SolveOptions {
+    let mut opts = SolveOptions {
         calibrate: step1.to_core()?,
         relax: options::relax(steps, tolerance_mm, cold_start, solver, spring, anchor)?,
         ..Default::default()
     };
-    let export = ExportOptions {
+    let accept = options::accept(accept)?;
+    let mut export = ExportOptions {
         bvh_units: options::choice(bvh_units)?,
         character: options::character(character, map, &step1)?,
         report: ReportOptions { frame: report_frame.map(|f| options::count("report_frame", f, 0)).transpose()? },
@@ -449,22 +451,39 @@ pub fn solve(
             _ => Ok(()),
         }
     };
+    // the checks before solving: units, and the up axis (`auto`, or a given
+    // subject's own axis)
+    let mut check = |template: &bodycal_core::subject::template::Template, own_up: Option<bodycal_core::maths::Vec3>| -> PyResult<()> {
+        let up = match own_up {
+            Some(u) if step1.up_is_auto()? => {
+                bodycal_core::calibrate::checks::check_units(t, template, take.units, &accept).map_err(crate::errors::to_py)?;
+                u
+            }
+            _ => options::check_take(t, template, take.units, &step1.up, &accept)?,
+        };
+        opts.calibrate.up = up;
+        export.character.up = up;
+        Ok(())
+    };
     let sol = match (calibration, subject.as_ref()) {
         (Some(cal), _) => {
             // exactly `bodycal-rs solve --subject` with this subject's file:
             // the take bound to the subject by sensor label, with its own
             // outliers and a warning for joints that misfit
             check_template(&cal.inner.subject.template)?;
+            check(&cal.inner.subject.template, Some(cal.inner.subject.up))?;
             let (subject, report) = (cal.inner.subject.clone(), cal.inner.report.clone());
             crate::run(py, threads, || pipeline::solve_with_subject(t, subject, report, &opts, &NoProgress))?
         }
         (None, Some(path)) => {
             let (subject, report) = crate::run(py, None, || bodycal_core::subject::file::read(path))?;
             check_template(&subject.template)?;
+            check(&subject.template, Some(subject.up))?;
             crate::run(py, threads, || pipeline::solve_with_subject(t, subject, report, &opts, &NoProgress))?
         }
         (None, None) => {
             let template = given_template.unwrap_or_else(bodycal_core::subject::template::Template::default_template);
+            check(&template, None)?;
             crate::run(py, threads, || pipeline::solve(t, &template, &opts, &NoProgress))?
         }
     };

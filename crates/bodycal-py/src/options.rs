@@ -37,6 +37,26 @@ pub fn fps(fps: Option<f64>) -> PyResult<Option<f64>> {
     Ok(fps)
 }
 
+/// `accept=`: the checks before calibrating to override (`"units"`, `"up"`).
+pub fn accept(names: Option<Vec<String>>) -> PyResult<Vec<bodycal_core::options::Accept>> {
+    bodycal_core::calibrate::checks::parse_accept(&names.unwrap_or_default()).map_err(to_py)
+}
+
+/// The checks before calibrating (units, then the up axis: `auto` found in
+/// the take, an explicit axis checked against it); the axis to use.
+pub fn check_take(
+    take: &bodycal_core::take::Take,
+    template: &bodycal_core::subject::template::Template,
+    units: bodycal_core::take::Units,
+    up: &str,
+    accept: &[bodycal_core::options::Accept],
+) -> PyResult<bodycal_core::maths::Vec3> {
+    let up = choice::<Up>(up)?;
+    bodycal_core::calibrate::checks::before_calibration(take, template, units, up, accept)
+        .map(|u| u.vector())
+        .map_err(to_py)
+}
+
 /// The step-1 options (`--up`, `--stride`, `--min-rotation`, `--tpose-frame`,
 /// `--no-soft-tissue`, `--joint-fit`).
 pub struct Step1 {
@@ -52,6 +72,11 @@ impl Step1 {
     /// The up axis.
     pub fn up(&self) -> PyResult<Up> {
         choice(&self.up)
+    }
+
+    /// True when the up axis is left to the take (`"auto"`).
+    pub fn up_is_auto(&self) -> PyResult<bool> {
+        Ok(self.up()? == Up::Auto)
     }
 
     /// The core's options, checked by the core.

@@ -13,7 +13,7 @@ use std::sync::Arc;
 
 /// A take: the 6-DOF pose of every sensor in every frame.
 ///
-/// ``Take(positions, rotations=None, quaternions=None, *, sensors, fps, units="m")``
+/// ``Take(positions, rotations=None, quaternions=None, *, sensors, fps, units="m", quaternion_order=None)``
 ///
 /// Parameters
 /// ----------
@@ -29,6 +29,12 @@ use std::sync::Arc;
 ///     ``(w, x, y, z)``. Exactly one of ``rotations`` and ``quaternions``.
 ///     Quaternions with a norm outside 0.9..1.1 become missing samples, with
 ///     a warning.
+/// quaternion_order : {"wxyz", "xyzw"}, optional
+///     ``--quaternion-order``: the order of ``quaternions``' components;
+///     ``"xyzw"`` is scalar last (scipy's ``Rotation.as_quat()``). Not
+///     given: scalar first, and quaternions whose rotations fit the joints
+///     far better scalar last raise :class:`bodycal.InvalidTakeError` saying
+///     so.
 /// sensors : sequence of str
 ///     One label per sensor (the template's labels: ``"pelvis"``,
 ///     ``"l_thigh"``, ...).
@@ -97,13 +103,11 @@ impl PyTake {
 }
 
 /// The warnings of a freshly read take, issued in Python: the reader's own
-/// findings and a suspicious scale (as the CLI prints them).
+/// findings (as the CLI prints them). A size that is not a body's in the
+/// take's units is refused by `calibrate` and `solve`.
 pub fn warn_take(py: Python<'_>, take: &Take) -> PyResult<()> {
     for w in &take.warnings {
         warn(py, w)?;
-    }
-    if let Some(w) = take.suspicious_units() {
-        warn(py, &w)?;
     }
     Ok(())
 }
@@ -125,7 +129,8 @@ fn labels(obj: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
 #[pymethods]
 impl PyTake {
     #[new]
-    #[pyo3(signature = (positions, rotations=None, quaternions=None, *, sensors, fps, units="m"))]
+    #[pyo3(signature = (positions, rotations=None, quaternions=None, *, sensors, fps, units="m", quaternion_order=None))]
+    #[allow(clippy::too_many_arguments)]
     fn py_new(
         py: Python<'_>,
         positions: &Bound<'_, PyAny>,
@@ -134,8 +139,10 @@ impl PyTake {
         sensors: &Bound<'_, PyAny>,
         fps: f64,
         units: &str,
+        quaternion_order: Option<&str>,
     ) -> PyResult<PyTake> {
         let units = options::choice::<bodycal_core::take::Units>(units)?;
+        let order = quaternion_order.map(options::choice::<bodycal_core::options::QuaternionOrder>).transpose()?;
         let scale = units.scale();
         if !(fps.is_finite() && fps > 0.0) {
             return Err(invalid_take(format!("fps: expected a positive number of frames per second, got {fps}")));
@@ -171,7 +178,10 @@ impl PyTake {
                 let q = arrays::read(py, "quaternions", q)?;
                 expect_shape("quaternions", &q.shape, &["frames", "sensors", "4"], &[Some(frames), Some(n), Some(4)])?;
                 let quats: Vec<[f64; 4]> = q.data.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect();
-                crate::run(py, None, move || Take::from_quaternions(sensors, fps, pos, &quats, origin))?
+                let read = ReadOptions { quaternion_order: order, ..Default::default() };
+                crate::run(py, None, move || {
+                    bodycal_core::io::csv::from_quaternions_in_order(sensors, fps, pos, quats, origin, &read)
+                })?
             }
         };
         warn_take(py, &take)?;
@@ -314,6 +324,11 @@ impl PyTake {
 /// column_map : str or path, optional
 ///     ``--column-map``: a column map (TOML file) of a tracker CSV, or a
 ///     preset name such as ``"vr-trackers"``.
+/// quaternion_order : {"wxyz", "xyzw"}, optional
+///     ``--quaternion-order``: the order of a CSV or NPZ take's quaternion
+///     components (``"xyzw"``: scalar last). Not given: scalar first, and a
+///     take whose rotations fit the joints far better scalar last raises
+///     :class:`bodycal.InvalidTakeError`.
 ///
 /// Returns
 /// -------
@@ -328,14 +343,16 @@ impl PyTake {
 ///     (as :class:`bodycal.MissingFileError`) when the file does not exist.
 /// bodycal.InvalidTakeError
 ///     When the file is not a valid take; the message names ``file:line``.
+///     A C3D without ``template``: the message says how to list its markers
+///     (:func:`bodycal.read_markers`) and propose a template
+///     (:func:`bodycal.propose_template`).
 ///
 /// Warns
 /// -----
 /// bodycal.BodycalWarning
-///     Quaternions far from unit norm (treated as missing) and positions
-///     whose spread does not look like metres of a human body.
+///     Quaternions far from unit norm (treated as missing).
 #[pyfunction]
-#[pyo3(signature = (path, units="m", fps=None, template=None, column_map=None))]
+#[pyo3(signature = (path, units="m", fps=None, template=None, column_map=None, quaternion_order=None))]
 pub fn read_take(
     py: Python<'_>,
     path: PathBuf,
@@ -343,11 +360,117 @@ pub fn read_take(
     fps: Option<f64>,
     template: Option<&Bound<'_, PyAny>>,
     column_map: Option<PathBuf>,
+    quaternion_order: Option<&str>,
 ) -> PyResult<PyTake> {
-    let opts = ReadOptions { units: options::choice::<bodycal_core::take::Units>(units)?, fps: options::fps(fps)? };
+    let opts = ReadOptions {
+        units: options::choice::<bodycal_core::take::Units>(units)?,
+        fps: options::fps(fps)?,
+        quaternion_order: quaternion_order.map(options::choice).transpose()?,
+    };
     let template = crate::template::resolve(template)?;
     let (take, info) =
         crate::run(py, None, || bodycal_core::io::read_recording(&path, &opts, &template, column_map.as_deref()))?;
     warn_take(py, &take)?;
     Ok(PyTake::with_source(take, info.units, info.markers.map(Arc::new)))
+}
+
+/// The markers of a C3D recording, without a template (``bodycal-rs info
+/// REC.c3d``).
+///
+/// Parameters
+/// ----------
+/// path : str or os.PathLike
+///     A ``.c3d`` file.
+/// units : {"m", "cm", "mm", "in"}, default "m"
+///     As in :func:`bodycal.read_take` (the file's ``POINT:UNITS`` wins; a
+///     different explicit value is an error).
+/// fps : float, optional
+///     Frame rate overriding ``POINT:RATE``.
+///
+/// Returns
+/// -------
+/// dict
+///     ``labels`` (list of str), ``descriptions``, ``rate`` (Hz), ``frames``,
+///     ``first_frame``, ``units`` (the file's), ``positions``
+///     (numpy.ndarray, (frames, markers, 3), metres, NaN where missing) and
+///     ``gaps``: per label a dict of ``missing`` (frames), ``gaps`` (runs of
+///     missing frames) and ``longest`` (frames).
+#[pyfunction]
+#[pyo3(signature = (path, units="m", fps=None))]
+pub fn read_markers<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    units: &str,
+    fps: Option<f64>,
+) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+    use pyo3::types::PyDict;
+    let opts = ReadOptions { units: options::choice::<Units>(units)?, fps: options::fps(fps)?, ..Default::default() };
+    let rec = crate::run(py, None, || {
+        bodycal_core::io::c3d::read_c3d(&path, &bodycal_core::io::c3d::C3dOptions::from(&opts))
+    })?;
+    for w in &rec.warnings {
+        warn(py, w)?;
+    }
+    let d = PyDict::new(py);
+    d.set_item("labels", rec.labels.clone())?;
+    d.set_item("descriptions", rec.descriptions.clone())?;
+    d.set_item("rate", rec.rate)?;
+    d.set_item("frames", rec.frames)?;
+    d.set_item("first_frame", rec.first_frame)?;
+    d.set_item("units", rec.units().name())?;
+    d.set_item("positions", arrays::output(py, &[rec.frames, rec.n_markers(), 3], arrays::vec3s(&rec.points))?)?;
+    let gaps = PyDict::new(py);
+    for (i, l) in rec.labels.iter().enumerate() {
+        let g = rec.gaps(i);
+        let e = PyDict::new(py);
+        e.set_item("missing", g.missing)?;
+        e.set_item("gaps", g.gaps)?;
+        e.set_item("longest", g.longest)?;
+        gaps.set_item(l, e)?;
+    }
+    d.set_item("gaps", gaps)?;
+    Ok(d)
+}
+
+/// A template proposed for a C3D marker recording (``bodycal-rs template
+/// --from REC.c3d``): markers grouped into rigid clusters by their labels'
+/// prefixes and by keeping their distances, the clusters joined into a tree
+/// by the automatic topology.
+///
+/// Parameters
+/// ----------
+/// path : str or os.PathLike
+///     A ``.c3d`` file.
+/// up : {"auto", "+y", "-y", "+x", "-x", "+z", "-z"}, default "auto"
+///     The up axis of the rest directions (``"auto"``: +y, as a marker
+///     recording does not say).
+/// units, fps
+///     As in :func:`bodycal.read_markers`.
+///
+/// Returns
+/// -------
+/// Template
+///     Its :meth:`Template.to_toml` is the editable text whose comments say
+///     what was guessed.
+#[pyfunction]
+#[pyo3(signature = (path, up="auto", units="m", fps=None))]
+pub fn propose_template(
+    py: Python<'_>,
+    path: PathBuf,
+    up: &str,
+    units: &str,
+    fps: Option<f64>,
+) -> PyResult<crate::template::PyTemplate> {
+    use bodycal_core::options::Up;
+    let opts = ReadOptions { units: options::choice::<Units>(units)?, fps: options::fps(fps)?, ..Default::default() };
+    let up = options::choice::<Up>(up)?;
+    let (axis, note) = match up {
+        Up::Auto => (Up::PosY.vector(), "up +y (the default: a marker recording does not say; pass up=)".to_string()),
+        given => (given.vector(), format!("up {given} (given)")),
+    };
+    let p = crate::run(py, None, || {
+        let rec = bodycal_core::io::c3d::read_c3d(&path, &bodycal_core::io::c3d::C3dOptions::from(&opts))?;
+        bodycal_core::calibrate::propose::propose(&rec, axis, &note)
+    })?;
+    Ok(crate::template::PyTemplate::with_text(p.template, p.text))
 }

@@ -75,6 +75,11 @@ impl PyTemplate {
     pub fn new(inner: Template) -> Self {
         PyTemplate { inner, text: None }
     }
+
+    /// A template with the text it was made from.
+    pub fn with_text(inner: Template, text: String) -> Self {
+        PyTemplate { inner, text: Some(text) }
+    }
 }
 
 #[pymethods]

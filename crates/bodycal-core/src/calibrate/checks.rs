@@ -8,7 +8,7 @@
 //!   units ([`check_units`]; `⟨accept⟩ units`);
 //! - up axis: `⟨up⟩ auto` (the default) finds the axis along which the upper
 //!   sensors (head, chest) sit above the lower ones (feet, pelvis) in most
-//!   frames; an explicit axis the take disagrees with is refused
+//!   frames (+y when the take has none of them); an explicit axis the take disagrees with is refused
 //!   ([`resolve_up`]; `⟨accept⟩ up`).
 
 use crate::calibrate::lstsq::{self, FrameSelection};
@@ -247,9 +247,10 @@ pub fn check_units(take: &Take, template: &Template, units: Units, accept: &[Acc
     }
 }
 
-/// A sensor pair's height difference in the priors (m) from which the
-/// upper one is expected above the lower one.
-const UP_PAIR_HEIGHT: f64 = 0.25;
+/// Words of segment names and sensor labels that place a sensor on the head
+/// or chest (upper) or on a foot or the pelvis (lower).
+const UPPER_WORDS: [&str; 6] = ["skull", "head", "chest", "thorax", "sternum", "torso"];
+const LOWER_WORDS: [&str; 5] = ["foot", "feet", "toe", "pelvis", "sacrum"];
 /// The share of frames in which one axis must win for `auto` to decide.
 const UP_SHARE: f64 = 0.6;
 /// Frames sampled (evenly) by the up check.
@@ -269,30 +270,24 @@ pub struct UpFinding {
     pub lower: Vec<String>,
 }
 
-/// The axis along which the upper sensors (by the template's priors: head,
-/// chest, shoulders) sit above the lower ones (feet, calves, pelvis) in most
-/// frames. Pairs are sensors whose prior heights differ by 0.25 m or more;
-/// per frame the sum of the unit vectors from lower to upper votes for its
-/// dominant signed axis.
+/// The axis along which the head and chest sensors sit above the feet and
+/// pelvis sensors in most frames: per frame the sum of the unit vectors from
+/// each lower sensor to each upper one votes for its dominant signed axis.
+/// A sensor is upper or lower by the words of its segment's name or its
+/// label (`skull`, `chest`, `l_foot`, `pelvis`, ...).
 pub fn detect_up(take: &Take, template: &Template) -> UpFinding {
-    let h = prior_points(&take.sensors, template);
-    let mut pairs = Vec::new();
-    for (a, ha) in h.iter().enumerate() {
-        for (b, hb) in h.iter().enumerate() {
-            if let (Some(ha), Some(hb)) = (ha, hb) {
-                if ha.y - hb.y >= UP_PAIR_HEIGHT {
-                    pairs.push((a, b));
-                }
-            }
-        }
-    }
-    let names = |which: &dyn Fn(&(usize, usize)) -> usize| -> Vec<String> {
-        let mut v: Vec<usize> = pairs.iter().map(which).collect();
-        v.sort_unstable();
-        v.dedup();
-        v.into_iter().map(|i| take.sensors[i].clone()).collect()
+    let words = |i: usize| -> String {
+        let label = &take.sensors[i];
+        let seg = template.segments.iter().find(|g| g.sensor.as_deref() == Some(label.as_str()));
+        format!("{} {}", label, seg.map_or("", |g| g.name.as_str())).to_ascii_lowercase()
     };
-    let (upper, lower) = (names(&|p| p.0), names(&|p| p.1));
+    let is = |i: usize, list: &[&str]| list.iter().any(|w| words(i).contains(w));
+    let s = take.n_sensors();
+    let upper_i: Vec<usize> = (0..s).filter(|&i| is(i, &UPPER_WORDS)).collect();
+    let lower_i: Vec<usize> = (0..s).filter(|&i| !is(i, &UPPER_WORDS) && is(i, &LOWER_WORDS)).collect();
+    let pairs: Vec<(usize, usize)> = upper_i.iter().flat_map(|&a| lower_i.iter().map(move |&b| (a, b))).collect();
+    let upper: Vec<String> = upper_i.iter().map(|&i| take.sensors[i].clone()).collect();
+    let lower: Vec<String> = lower_i.iter().map(|&i| take.sensors[i].clone()).collect();
     let mut votes = [0usize; 6];
     let mut used = 0;
     let n = take.frames.min(UP_FRAMES);
@@ -336,10 +331,10 @@ impl ResolvedUp {
 }
 
 fn list(v: &[String]) -> String {
-    if v.len() <= 4 {
+    if v.len() <= 3 {
         v.join(", ")
     } else {
-        format!("{}, ... ({} sensors)", v[..3].join(", "), v.len())
+        format!("{}, ...", v[..3].join(", "))
     }
 }
 
@@ -350,7 +345,7 @@ pub fn resolve_up(take: &Take, template: &Template, requested: Up, accept: &[Acc
     let found = detect_up(take, template);
     let evidence = |axis: Up, share: f64| {
         format!(
-            "the upper sensors ({}) sit above the lower ones ({}) along {axis} in {:.0} % of {} frames",
+            "the head and chest sensors ({}) sit above the feet and pelvis sensors ({}) along {axis} in {:.0} % of {} frames",
             list(&found.upper),
             list(&found.lower),
             share * 100.0,
@@ -364,8 +359,8 @@ pub fn resolve_up(take: &Take, template: &Template, requested: Up, accept: &[Acc
         }
         (Up::Auto, None) => {
             let why = match found.best {
-                _ if found.upper.is_empty() => {
-                    "the template's priors give no sensor 0.25 m above another".to_string()
+                _ if found.upper.is_empty() || found.lower.is_empty() => {
+                    "the template names no head or chest sensor, or no foot or pelvis sensor, to compare".to_string()
                 }
                 Some((axis, share)) => format!(
                     "no axis wins in {:.0} % of frames; the best, {axis}, in {:.0} % of {}",

@@ -285,18 +285,26 @@ pub fn propose(rec: &MarkerRecording, up: Vec3, up_note: &str) -> Result<Proposa
     };
     let main = (0..s).filter(|&i| roots[i] == i).max_by_key(|&r| score(r)).unwrap_or(0);
     let members: Vec<usize> = (0..s).filter(|&i| roots[i] == main).collect();
+    // a cluster outside the tree: its best joint to a cluster of the tree
     let best_gap = |i: usize| -> f64 {
-        fits.iter().filter(|f| f.a == i || f.b == i).map(|f| f.rms_gap).fold(f64::INFINITY, f64::min)
+        fits.iter()
+            .filter(|f| (f.a == i && members.contains(&f.b)) || (f.b == i && members.contains(&f.a)))
+            .map(|f| f.rms_gap)
+            .fold(f64::INFINITY, f64::min)
     };
     let unjoined: Vec<(String, f64)> =
         (0..s).filter(|i| !members.contains(i)).map(|i| (take.sensors[i].clone(), best_gap(i))).collect();
+    let apart = |name: &str| -> Vec<String> {
+        let i = take.sensors.iter().position(|x| x == name).expect("a cluster");
+        (0..s).filter(|&j| j != i && roots[j] == roots[i]).map(|j| take.sensors[j].clone()).collect()
+    };
     let sub = sub_take(&take, &members);
     let by_name = |name: &str| clusters.iter().find(|c| c.name == name).expect("a proposed cluster");
     let markers_line = |name: &str| -> String {
         let c = by_name(name);
         let m: Vec<String> = c.markers.iter().map(|m| quoted(m)).collect();
         format!(
-            "# cluster: {} markers whose distances vary up to {:.2} mm (sd); all seen in {} of {} frames\nmarkers = [{}]\n",
+            "# cluster: {} markers whose distances vary up to {:.2} mm; all seen in {} of {} frames\nmarkers = [{}]\n",
             c.markers.len(),
             c.spread * 1e3,
             c.full_frames,
@@ -343,10 +351,16 @@ pub fn propose(rec: &MarkerRecording, up: Vec3, up_note: &str) -> Result<Proposa
         );
     }
     for (name, gap) in &unjoined {
-        let why = if gap.is_finite() {
-            format!("its best joint to another cluster has an rms gap of {:.1} mm", gap * 1e3)
+        let to_tree = if gap.is_finite() {
+            format!("its best joint to a cluster of the tree has an rms gap of {:.1} mm", gap * 1e3)
         } else {
-            "it is never seen with another cluster".to_string()
+            "it is never seen with a cluster of the tree".to_string()
+        };
+        let others = apart(name);
+        let why = if others.is_empty() {
+            to_tree
+        } else {
+            format!("{to_tree}; it joins {} apart from the body", others.join(", "))
         };
         text.push_str(&format!("\n# Not joined to the tree ({why}); to use it, uncomment it and give it a parent and a joint:\n"));
         text.push_str(&format!("# [[segment]]\n# name = {}\n", quoted(name)));
