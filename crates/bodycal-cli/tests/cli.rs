@@ -235,7 +235,8 @@ fn info_summarises_a_take_against_its_truth() {
     assert_eq!(line("frames:"), format!("frames: {}", t["frames"]));
     assert_eq!(line("rate:"), "rate: 120.000 fps");
     assert!(line("sensors (17):").contains("l_forearm"));
-    assert_eq!(line("units:"), "units: plausible for metres");
+    assert_eq!(line("units:"), "units: plausible for a body in m");
+    assert!(line("up +y (auto: the head and chest sensors (chest, skull)").contains("along +y in 100 % of"), "{out}");
     // "missing samples: pelvis 14, l_thigh 6, ...": their sum is the truth's
     let counts = |l: &str| -> usize {
         l.split(": ").nth(1).unwrap().split(", ").map(|x| x.rsplit(' ').next().unwrap().parse::<usize>().unwrap()).sum()
@@ -254,7 +255,9 @@ fn info_summarises_a_take_against_its_truth() {
     assert!(cuts.ends_with(": 1 (frames 993)") || cuts.ends_with(": 1 (frames 994)"), "{cuts}");
     // the same take read as millimetres: a body 1 mm across
     let o = run(bin().arg("info").arg(&take).args(["--units", "mm"]));
-    assert!(String::from_utf8_lossy(&o.stdout).contains("check --units"), "{}", String::from_utf8_lossy(&o.stdout));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("read in millimetres, the sensors span 1."), "{out}");
+    assert!(out.contains("the file may be in metres (--units m) (solve and calibrate refuse it)"), "{out}");
 }
 
 /// Every subcommand's `--help` explains every flag (a description on each), gives the
