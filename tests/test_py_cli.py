@@ -120,10 +120,10 @@ def help_defaults(command: str) -> dict[str, str | None]:
 # CLI flags that are not keyword options of the same function, and where they went.
 ELSEWHERE = {
     "solve": {"demo": "bodycal.simulate", "out": "Motion.write_outputs", "units": "read_take", "fps": "read_take",
-              "column-map": "read_take",
+              "column-map": "read_take", "quaternion-order": "read_take",
               "quiet": "warnings filters", "progress": "not offered"},
     "calibrate": {"out": "Calibration.to_json", "units": "read_take", "fps": "read_take", "column-map": "read_take",
-                  "quiet": "warnings filters", "progress": "not offered"},
+                  "quaternion-order": "read_take", "quiet": "warnings filters", "progress": "not offered"},
     "simulate": {"out": "Take.write", "truth": "Truth.to_json", "quiet": "not offered"},
 }
 
@@ -158,3 +158,5 @@ def test_keyword_options_mirror_the_flags(command):
     if command != "simulate":
         read = inspect.signature(bodycal.read_take).parameters
         assert same_default(flags["units"], read["units"].default) and read["fps"].default is None
+        assert flags["quaternion-order"] is None and read["quaternion_order"].default is None
+        assert inspect.signature(bodycal.Take).parameters["quaternion_order"].default is None

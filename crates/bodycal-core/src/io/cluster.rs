@@ -91,11 +91,10 @@ fn no_clusters(rec: &MarkerRecording, template: &Template) -> Error {
     Error::take(
         &rec.origin,
         format!(
-            "{} markers, and {} names no marker clusters: a C3D's markers become sensors through a template whose segments list them (`markers = [...]`); pass ⟨template⟩ FILE, propose one with `bodycal-rs template --from {}`, list the markers with `bodycal-rs info {}`",
+            "{} markers, and {} names no marker clusters: a C3D's markers become sensors through a template whose segments list them (`markers = [...]`); pass ⟨template⟩ FILE, propose one with `bodycal-rs template --from {o}` (Python: bodycal.propose_template), list the markers with `bodycal-rs info {o}` (bodycal.read_markers)",
             rec.n_markers(),
             template.describe(),
-            rec.origin,
-            rec.origin
+            o = rec.origin
         ),
     )
 }
