@@ -170,8 +170,10 @@ def test_reading_options(simulated, tmp_path):
     with pytest.raises(bodycal.InvalidInputError, match="fps"):
         bodycal.read_take(tmp_path / "t.csv", fps=-2.0)
     assert bodycal.read_take(tmp_path / "t.csv", fps=50.0).fps == 50.0
-    with pytest.warns(bodycal.BodycalWarning, match="check units="):
-        bodycal.read_take(tmp_path / "t.csv", units="mm")
+    # a body 1 mm across: read as asked, refused before calibrating
+    mm = bodycal.read_take(tmp_path / "t.csv", units="mm")
+    with pytest.raises(bodycal.InvalidInputError, match=r"\(units= m\); if this size is right, pass accept= units"):
+        bodycal.calibrate(mm)
 
 
 def test_a_panic_becomes_an_internal_error():

@@ -12,7 +12,9 @@ from numpy.typing import ArrayLike, NDArray
 
 _Path = str | os.PathLike[str]
 _Units = Literal["m", "cm", "mm", "in"]
-_Up = Literal["+x", "-x", "+y", "-y", "+z", "-z", "x", "y", "z"]
+_Up = Literal["auto", "+x", "-x", "+y", "-y", "+z", "-z"]
+_Accept = Literal["units", "up"]
+_QuatOrder = Literal["wxyz", "xyzw"]
 _BvhUnits = Literal["m", "cm"]
 _Noise = Literal["clean", "realistic", "hard"]
 _F64 = NDArray[np.float64]
@@ -28,6 +30,8 @@ __all__ = [
     "Session",
     "Pose",
     "read_take",
+    "read_markers",
+    "propose_template",
     "default_template",
     "calibrate",
     "solve",
@@ -50,6 +54,7 @@ class Take:
         sensors: Sequence[str],
         fps: float,
         units: _Units = "m",
+        quaternion_order: _QuatOrder | None = None,
     ) -> Take: ...
     @property
     def positions(self) -> _F64:
@@ -290,13 +295,17 @@ def read_take(
     fps: float | None = None,
     template: Template | _Path | None = None,
     column_map: _Path | None = None,
+    quaternion_order: _QuatOrder | None = None,
 ) -> Take: ...
+def read_markers(path: _Path, units: _Units = "m", fps: float | None = None) -> dict[str, Any]: ...
+def propose_template(path: _Path, up: _Up = "auto", units: _Units = "m", fps: float | None = None) -> Template: ...
 def default_template() -> Template: ...
 def calibrate(
     take: Take,
     template: Template | _Path | None = None,
     *,
-    up: _Up = "+y",
+    up: _Up = "auto",
+    accept: Sequence[_Accept] | None = None,
     threads: int | None = None,
     stride: int = 1,
     min_rotation: float = 0.0,
@@ -310,7 +319,8 @@ def solve(
     calibration: Calibration | None = None,
     *,
     subject: _Path | None = None,
-    up: _Up = "+y",
+    up: _Up = "auto",
+    accept: Sequence[_Accept] | None = None,
     threads: int | None = None,
     stride: int = 1,
     min_rotation: float = 0.0,
@@ -344,7 +354,8 @@ def landmarks(
     *,
     landmarks_from: _Path | None = None,
     units: _Units = "m",
-    up: _Up = "+y",
+    up: _Up = "auto",
+    accept: Sequence[_Accept] | None = None,
     fps: float | None = None,
     replicates: int = 200,
     threads: int | None = None,

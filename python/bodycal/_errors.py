@@ -129,7 +129,12 @@ class ReadingWarning(BodycalWarning):
 
 
 class UnitsWarning(BodycalWarning):
-    """Positions that do not look like the declared units."""
+    """Positions that do not look like the declared units.
+
+    A take whose body spans less than 0.5 m or more than 3 m in its units is
+    refused by :func:`bodycal.calibrate` and :func:`bodycal.solve` (an
+    :class:`InvalidInputError` naming ``accept=["units"]``), not warned about.
+    """
 
     kind = "units"
 

@@ -530,12 +530,8 @@ fn template_cmd(a: args::TemplateArgs) -> Res<()> {
         return Ok(());
     };
     // any take a solve reads through the default layout's labels
-    let (take, info) = bodycal_core::io::read_recording(
-        path,
-        &opts,
-        &Template::default_template(),
-        a.read.column_map.as_deref(),
-    )?;
+    let (take, info) =
+        bodycal_core::io::read_recording(path, &opts, &Template::default_template(), a.read.column_map.as_deref())?;
     let default = Template::default_template();
     bodycal_core::calibrate::checks::check_units(&take, &default, info.units, &[])?;
     let up = bodycal_core::calibrate::checks::resolve_up(&take, &default, a.up, &[])?;

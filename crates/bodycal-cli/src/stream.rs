@@ -567,7 +567,8 @@ fn finish_record(
     if r.frames == 0 {
         return Ok(());
     }
-    let opts = bodycal_core::io::ReadOptions { units: bodycal_core::take::Units::M, fps: Some(fps), ..Default::default() };
+    let opts =
+        bodycal_core::io::ReadOptions { units: bodycal_core::take::Units::M, fps: Some(fps), ..Default::default() };
     let take = bodycal_core::io::csv::read_csv(&take_path, &opts)?;
     let sol = bodycal_core::solve::solve_with_subject_owned(
         take,

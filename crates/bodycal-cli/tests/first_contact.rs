@@ -201,10 +201,7 @@ fn quaternions_in_the_other_order_are_refused_and_accepted_when_said() {
     assert_refused(&o, &out, &["look scalar-last (x, y, z, w)", "--quaternion-order xyzw", "--quaternion-order wxyz"]);
     // the finding: the joints fit far better in the other order
     let e = stderr(&o);
-    let mm: Vec<f64> = e
-        .split(" mm")
-        .filter_map(|s| s.rsplit(' ').next()?.parse().ok())
-        .collect();
+    let mm: Vec<f64> = e.split(" mm").filter_map(|s| s.rsplit(' ').next()?.parse().ok()).collect();
     assert!(mm.len() == 2 && mm[0] > 4.0 * mm[1], "{e}");
     // said: read scalar last, the same calibration as the take in its own order
     let a = dir.path().join("a.json");
@@ -243,7 +240,11 @@ fn a_body_of_the_wrong_size_is_refused_unless_accepted() {
     assert_refused(&o, &out, &["read in metres, the sensors span 1", "the file may be in millimetres (--units mm)"]);
     let o = run(bin().arg("calibrate").arg(&km).args(["--units", "mm", "--quiet", "--out"]).arg(out.join("s.json")));
     assert!(o.status.success(), "{}", stderr(&o));
-    let o = run(bin().arg("calibrate").arg(&take).args(["--units", "mm", "--accept", "units", "--quiet", "--out"]).arg(out.join("s.json")));
+    let o = run(bin()
+        .arg("calibrate")
+        .arg(&take)
+        .args(["--units", "mm", "--accept", "units", "--quiet", "--out"])
+        .arg(out.join("s.json")));
     assert!(!stderr(&o).contains("--accept units"), "{}", stderr(&o));
 }
 
@@ -255,7 +256,12 @@ fn the_up_axis_is_found_and_a_wrong_one_refused() {
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
     let o = run(bin().arg("solve").arg(&take).arg("--out").arg(&a));
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("up +y (auto: the head and chest sensors (chest, skull) sit above the feet and pelvis sensors"), "{}", stderr(&o));
+    assert!(
+        stderr(&o)
+            .contains("up +y (auto: the head and chest sensors (chest, skull) sit above the feet and pelvis sensors"),
+        "{}",
+        stderr(&o)
+    );
     let o = run(bin().arg("solve").arg(&take).args(["--up", "+y", "--quiet", "--out"]).arg(&b));
     assert!(o.status.success(), "{}", stderr(&o));
     for f in ["motion.bvh", "calibration.json", "character.glb"] {
@@ -286,8 +292,16 @@ fn the_up_axis_is_found_and_a_wrong_one_refused() {
     assert_eq!(s["model"]["up"], serde_json::json!([0.0, 0.0, 1.0]));
     let refused = dir.path().join("r");
     let o = run(bin().arg("solve").arg(&zup).args(["--up", "+y", "--quiet", "--out"]).arg(&refused));
-    assert_refused(&o, &refused, &["--up +y disagrees with the take", "along +z in", "pass --up +z", "pass --accept up"]);
-    let o = run(bin().arg("calibrate").arg(&zup).args(["--up", "+y", "--accept", "up", "--quiet", "--out"]).arg(out.join("t.json")));
+    assert_refused(
+        &o,
+        &refused,
+        &["--up +y disagrees with the take", "along +z in", "pass --up +z", "pass --accept up"],
+    );
+    let o = run(bin()
+        .arg("calibrate")
+        .arg(&zup)
+        .args(["--up", "+y", "--accept", "up", "--quiet", "--out"])
+        .arg(out.join("t.json")));
     assert!(o.status.success(), "{}", stderr(&o));
     // an arm without head or feet: auto cannot tell and keeps +y, saying so
     let o = run(bin()
@@ -298,7 +312,11 @@ fn the_up_axis_is_found_and_a_wrong_one_refused() {
         .arg("--out")
         .arg(out.join("arm.json")));
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("up +y (auto could not tell: the template names no head or chest sensor"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("up +y (auto could not tell: the template names no head or chest sensor"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]

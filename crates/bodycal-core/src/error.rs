@@ -204,7 +204,8 @@ pub enum WarningKind ("warning_kind") {
     /// A reading finding: samples or markers treated as missing, a file's
     /// labels or units.
     Reading = "reading",
-    /// Positions that do not look like the declared units.
+    /// Positions that do not look like the declared units (a body's size is
+    /// refused before calibrating instead: [`crate::calibrate::checks`]).
     Units = "units",
     /// A sensor missing in much of the take.
     MissingData = "missing_data",

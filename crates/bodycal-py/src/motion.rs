@@ -453,10 +453,13 @@ pub fn solve(
     };
     // the checks before solving: units, and the up axis (`auto`, or a given
     // subject's own axis)
-    let mut check = |template: &bodycal_core::subject::template::Template, own_up: Option<bodycal_core::maths::Vec3>| -> PyResult<()> {
+    let mut check = |template: &bodycal_core::subject::template::Template,
+                     own_up: Option<bodycal_core::maths::Vec3>|
+     -> PyResult<()> {
         let up = match own_up {
             Some(u) if step1.up_is_auto()? => {
-                bodycal_core::calibrate::checks::check_units(t, template, take.units, &accept).map_err(crate::errors::to_py)?;
+                bodycal_core::calibrate::checks::check_units(t, template, take.units, &accept)
+                    .map_err(crate::errors::to_py)?;
                 u
             }
             _ => options::check_take(t, template, take.units, &step1.up, &accept)?,

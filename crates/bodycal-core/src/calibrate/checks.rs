@@ -135,7 +135,8 @@ pub fn body_span(take: &Take) -> Option<f64> {
     let step = (take.frames / 200).max(1);
     let mut spreads = Vec::new();
     for f in (0..take.frames).step_by(step) {
-        let pts: Vec<Vec3> = (0..take.n_sensors()).filter(|&s| take.is_valid(f, s)).map(|s| take.position(f, s)).collect();
+        let pts: Vec<Vec3> =
+            (0..take.n_sensors()).filter(|&s| take.is_valid(f, s)).map(|s| take.position(f, s)).collect();
         if pts.len() < 2 {
             continue;
         }
@@ -218,7 +219,8 @@ pub fn units_finding(take: &Take, template: &Template, units: Units) -> Option<S
     } else {
         format!("the file may be in {}", fits.join(" or "))
     };
-    let partial = if low < MIN_BODY_SPAN { format!(" (this template's sensors: {low:.2}-{high} m)") } else { String::new() };
+    let partial =
+        if low < MIN_BODY_SPAN { format!(" (this template's sensors: {low:.2}-{high} m)") } else { String::new() };
     let shown = if span < 0.1 { format!("{:.1} mm", span * 1e3) } else { format!("{span:.2} m") };
     Some(format!(
         "{}: read in {}, the sensors span {shown} (median over frames of the largest distance between two sensors): a body spans {MIN_BODY_SPAN}-{MAX_BODY_SPAN} m{partial}; {guess}",
@@ -240,9 +242,9 @@ fn unit_words(u: Units) -> &'static str {
 /// holds [`Accept::Units`].
 pub fn check_units(take: &Take, template: &Template, units: Units, accept: &[Accept]) -> Result<()> {
     match units_finding(take, template, units) {
-        Some(m) if !accept.contains(&Accept::Units) => Err(Error::InvalidInput(format!(
-            "{m}; if this size is right, pass ⟨accept⟩ units"
-        ))),
+        Some(m) if !accept.contains(&Accept::Units) => {
+            Err(Error::InvalidInput(format!("{m}; if this size is right, pass ⟨accept⟩ units")))
+        }
         _ => Ok(()),
     }
 }

@@ -102,11 +102,8 @@ fn group_name(key: &str) -> String {
 /// deviation (`(q95 - q5) / 3.29`; a marker swapped or lost for a few frames
 /// does not count); `None` when seen together in fewer than `min_frames`.
 fn distance_sd(rec: &MarkerRecording, frames: &[usize], a: usize, b: usize, min_frames: usize) -> Option<f64> {
-    let mut d: Vec<f64> = frames
-        .iter()
-        .map(|&f| (rec.point(f, a) - rec.point(f, b)).length())
-        .filter(|d| d.is_finite())
-        .collect();
+    let mut d: Vec<f64> =
+        frames.iter().map(|&f| (rec.point(f, a) - rec.point(f, b)).length()).filter(|d| d.is_finite()).collect();
     if d.len() < min_frames.max(2) {
         return None;
     }
@@ -127,7 +124,9 @@ fn rigid_clusters(rec: &MarkerRecording, frames: &[usize], members: &[usize], mi
                 .map(|&a| {
                     cluster
                         .iter()
-                        .filter(|&&b| b != a && distance_sd(rec, frames, a, b, min_frames).is_none_or(|s| s >= RIGID_SD))
+                        .filter(|&&b| {
+                            b != a && distance_sd(rec, frames, a, b, min_frames).is_none_or(|s| s >= RIGID_SD)
+                        })
                         .count()
                 })
                 .collect();
@@ -257,7 +256,8 @@ pub fn propose(rec: &MarkerRecording, up: Vec3, up_note: &str) -> Result<Proposa
     let s = take.n_sensors();
     let pairs: Vec<(usize, usize)> = (0..s).flat_map(|a| (a + 1..s).map(move |b| (a, b))).collect();
     let normal = lstsq::accumulate(&take, &pairs, &FrameSelection { stride: 1, ..Default::default() });
-    let fits: Vec<topology::PairFit> = pairs.iter().zip(&normal).map(|(&(a, b), ne)| topology::fit_pair(a, b, ne)).collect();
+    let fits: Vec<topology::PairFit> =
+        pairs.iter().zip(&normal).map(|(&(a, b), ne)| topology::fit_pair(a, b, ne)).collect();
     let joinable = |f: &topology::PairFit| !f.rigid && f.rms_gap <= MAX_JOINT_GAP && f.lengths < 1.0;
     // components over joinable pairs; the largest (first in label order on a tie)
     let mut comp: Vec<usize> = (0..s).collect();
@@ -313,10 +313,8 @@ pub fn propose(rec: &MarkerRecording, up: Vec3, up_note: &str) -> Result<Proposa
         )
     };
     let mut header = String::new();
-    header.push_str(&format!(
-        "# bodycal skeleton template proposed for {} (bodycal-rs template --from).\n",
-        rec.origin
-    ));
+    header
+        .push_str(&format!("# bodycal skeleton template proposed for {} (bodycal-rs template --from).\n", rec.origin));
     header.push_str("# What was guessed; check it before use:\n");
     header.push_str(&comment_wrapped(&format!(
         "- clusters: markers grouped by their labels' prefixes (ArmR1-3 -> ArmR, ArmL:Marker1-4 -> ArmL), kept together only where every pairwise distance varies less than {:.0} mm (the spread of its middle 90 % over the frames, as a standard deviation); each cluster is a segment named after its prefix, and its sensor is the cluster's fitted pose.",
@@ -326,7 +324,9 @@ pub fn propose(rec: &MarkerRecording, up: Vec3, up_note: &str) -> Result<Proposa
         "- the tree: clusters joined by joints of rms gap up to {:.0} mm (every pair fitted by seed eq. 6), arranged as `--template auto` does (minimum spanning tree, the root nearest the body's centre). Joints are named PARENT-CHILD: rename them (H-Anim names such as r_elbow) and add `prior`s for the rest pose and the character (`bodycal-rs template` shows the fields).",
         MAX_JOINT_GAP * 1e3
     )));
-    header.push_str(&comment_wrapped(&format!("- rest directions: from the first frame with every cluster seen, with {up_note}.")));
+    header.push_str(&comment_wrapped(&format!(
+        "- rest directions: from the first frame with every cluster seen, with {up_note}."
+    )));
     if !loose.is_empty() {
         header.push_str(&comment_wrapped(&format!(
             "Markers in no cluster (landmarks, single markers): {}.",
@@ -362,7 +362,9 @@ pub fn propose(rec: &MarkerRecording, up: Vec3, up_note: &str) -> Result<Proposa
         } else {
             format!("{to_tree}; it joins {} apart from the body", others.join(", "))
         };
-        text.push_str(&format!("\n# Not joined to the tree ({why}); to use it, uncomment it and give it a parent and a joint:\n"));
+        text.push_str(&format!(
+            "\n# Not joined to the tree ({why}); to use it, uncomment it and give it a parent and a joint:\n"
+        ));
         text.push_str(&format!("# [[segment]]\n# name = {}\n", quoted(name)));
         for l in markers_line(name).lines() {
             if l.starts_with("# ") {

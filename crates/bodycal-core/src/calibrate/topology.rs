@@ -80,11 +80,7 @@ pub fn infer(take: &Take) -> Result<Topology> {
     // every 4th frame is plenty for choosing the tree
     let sel = FrameSelection { stride: 4, ..Default::default() };
     let normal = lstsq::accumulate(take, &pairs, &sel);
-    let fits: Vec<PairFit> = pairs
-        .par_iter()
-        .zip(&normal)
-        .map(|(&(a, b), ne)| fit_pair(a, b, ne))
-        .collect();
+    let fits: Vec<PairFit> = pairs.par_iter().zip(&normal).map(|(&(a, b), ne)| fit_pair(a, b, ne)).collect();
     // Prim's algorithm, deterministic (ties broken by pair order)
     let mut in_tree = vec![false; s];
     in_tree[0] = true;

@@ -130,7 +130,8 @@ pub fn clusters_to_take(rec: &MarkerRecording, template: &Template, opts: &Clust
                         &rec.origin,
                         format!(
                             "marker {m:?} of segment {:?} ({}) is not in the file{hint}",
-                            seg.name, template.describe()
+                            seg.name,
+                            template.describe()
                         ),
                     )
                 })

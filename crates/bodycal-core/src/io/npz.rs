@@ -684,7 +684,9 @@ mod tests {
         assert_eq!(e, "take.npz: units conflict: file says cm, ⟨units⟩ says mm");
         let t = read(basic(vec![("units", cm.clone())]), &ReadOptions::default()).unwrap();
         assert_eq!(t.position(0, 1), Vec3::new(0.03, 0.04, 0.05));
-        let t = read(basic(vec![("units", cm)]), &ReadOptions { units: Units::Cm, fps: Some(50.0), ..Default::default() }).unwrap();
+        let t =
+            read(basic(vec![("units", cm)]), &ReadOptions { units: Units::Cm, fps: Some(50.0), ..Default::default() })
+                .unwrap();
         assert_eq!((t.fps, t.position(0, 0)), (50.0, Vec3::new(0.0, 0.01, 0.02)));
         let t = read(basic(vec![]), &mm).unwrap();
         assert_eq!(t.position(0, 0).y, 0.001);

@@ -96,7 +96,11 @@ quaternion_order = "xyzw"
     assert!(e.contains("did you mean \"qx\""), "{e}");
     let e = err(&text.replace("rate = 10.0", ""), ok, &ReadOptions::default());
     assert!(e.contains("no time column and no rate"), "{e}");
-    let e = err(NAMED, "t,X,Y,Z,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n", &ReadOptions { units: Units::Cm, fps: None, ..Default::default() });
+    let e = err(
+        NAMED,
+        "t,X,Y,Z,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n",
+        &ReadOptions { units: Units::Cm, fps: None, ..Default::default() },
+    );
     assert_eq!(e, "map.toml: ⟨units⟩ cm disagrees with the column map's units = \"mm\"");
     let e =
         ColumnMap::from_toml_str("[[sensor]]\nlabel = \"a\"\npositon = [1, 2, 3]\n", "m.toml").unwrap_err().to_string();
