@@ -22,8 +22,9 @@ use crate::take::{Take, Units};
 /// Frames sampled (evenly) by the quaternion-order check.
 const ORDER_FRAMES: usize = 400;
 /// The other order fits "far better" when its score is below this fraction
-/// of the score as read...
-const ORDER_RATIO: f64 = 0.5;
+/// of the score as read... (a two-sensor arm misread scores 0.52 of its
+/// own order's score, the bundled recordings in their own order 0.08-0.15 the other's)
+const ORDER_RATIO: f64 = 0.6;
 /// ... and at least this much lower (m).
 const ORDER_MARGIN: f64 = 0.005;
 
@@ -47,9 +48,8 @@ impl OrderFinding {
 }
 
 /// The rotation whose quaternion is `R`'s read in the other order: the
-/// components `(a, b, c, d)` read as `(w, x, y, z)` become `(x, y, z, w)`
-/// (the permutation is its own test: scalar first taken for scalar last, or
-/// the reverse, differ by the same cyclic shift).
+/// components `(a, b, c, d)` read as `(w, x, y, z)` are taken for
+/// `(x, y, z, w)`, the scalar-last quaternion `(d, a, b, c)`.
 fn other_order(r: &Mat3) -> Mat3 {
     let q = crate::maths::quat_from_mat(r);
     Mat3::from_quat(Quat::from_xyzw(q.w, q.x, q.y, q.z).normalize())
@@ -406,4 +406,70 @@ pub fn before_calibration(
 /// `⟨accept⟩`'s values from their spellings.
 pub fn parse_accept<S: AsRef<str>>(names: &[S]) -> Result<Vec<Accept>> {
     names.iter().map(|n| Accept::parse(n.as_ref())).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::{read_recording, ReadOptions};
+    use std::path::PathBuf;
+
+    fn data(rel: &str) -> PathBuf {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data").join(rel)
+    }
+
+    fn read(file: &str, template: &str, column_map: Option<&str>) -> (Take, Template) {
+        let t = Template::from_file(&data(template)).unwrap();
+        let map = column_map.map(PathBuf::from);
+        let (take, _) = read_recording(&data(file), &ReadOptions::default(), &t, map.as_deref()).unwrap();
+        (take, t)
+    }
+
+    /// The real recordings' rotations (marker clusters, SteamVR trackers read
+    /// in their own order by the column map) are not taken for the other order.
+    #[test]
+    fn real_takes_keep_their_quaternion_order() {
+        for (file, template, map) in [
+            ("c3d/kineticstoolkit/kinematics_racing_full.c3d", "templates/racing_arm.toml", None),
+            ("c3d/kineticstoolkit/kinematics_basket_sprint_1300_900.c3d", "templates/basket_arm.toml", None),
+            ("tracker6dof/vr-trackers/000_tracker_data_record.csv", "templates/vr_wrist.toml", Some("vr-trackers")),
+        ] {
+            let (take, _) = read(file, template, map);
+            let f = quaternion_order_finding(&take).expect("a finding");
+            assert!(!f.other_is_far_better(), "{file}: {f:?}");
+            assert!(f.as_read < f.other, "{file}: {f:?}");
+            // the same take with its quaternions read in the other order is refused
+            // what reading the take's quaternions written scalar last as
+            // scalar first gives: (x, y, z, w) taken for (w, x, y, z)
+            let misread = |r: &Mat3| {
+                let q = crate::maths::quat_from_mat(r);
+                Mat3::from_quat(Quat::from_xyzw(q.y, q.z, q.w, q.x))
+            };
+            let other = Take {
+                rotations: take.rotations.iter().map(|r| if r.is_nan() { *r } else { misread(r) }).collect(),
+                ..take.clone()
+            };
+            let e = check_quaternion_order(&other, None).unwrap_err().to_string();
+            assert!(e.contains("look scalar-last"), "{file}: {e}");
+            assert!(check_quaternion_order(&other, Some(QuaternionOrder::Wxyz)).is_ok());
+        }
+    }
+
+    /// A partial skeleton's size bound scales with its template; the bundled
+    /// arm recordings pass, and the same arm read as millimetres does not.
+    #[test]
+    fn units_bounds_follow_the_template() {
+        let (take, t) =
+            read("c3d/kineticstoolkit/kinematics_basket_sprint_1300_900.c3d", "templates/basket_arm.toml", None);
+        let (low, high) = span_bounds(&take, &t);
+        assert!(low < 0.15 && high == MAX_BODY_SPAN, "{low} {high}");
+        assert!(units_finding(&take, &t, Units::M).is_none());
+        let small = Take { positions: take.positions.iter().map(|p| *p * 1e-3).collect(), ..take.clone() };
+        let m = units_finding(&small, &t, Units::Mm).expect("too small");
+        assert!(m.contains("the file may be in metres (⟨units⟩ m)"), "{m}");
+        assert!(check_units(&small, &t, Units::Mm, &[Accept::Units]).is_ok());
+        let default = Template::default_template();
+        let whole = Take { sensors: default.sensors().iter().map(|s| s.to_string()).collect(), ..Take::clone(&take) };
+        assert!((span_bounds(&whole, &default).0 - MIN_BODY_SPAN).abs() < 1e-12);
+    }
 }
