@@ -167,7 +167,7 @@ fn read_recording_with(
     template: &Template,
 ) -> Res<(Take, bodycal_core::io::RecordingInfo)> {
     let opts = read_options(read)?;
-    Ok(bodycal_core::io::read_recording(path, &opts, template, read.column_map.as_deref())?)
+    Ok(bodycal_core::calibrate::checks::read_checked(path, &opts, template, read.column_map.as_deref())?)
 }
 
 /// With `--subject`, a `--template` is refused unless it is the subject's
@@ -486,7 +486,8 @@ fn info(a: args::InfoArgs) -> Res<()> {
         Some(p) => Template::from_file(p)?,
         None => Template::default_template(),
     };
-    let (take, rec) = bodycal_core::io::read_recording(&a.take, &opts, &template, a.read.column_map.as_deref())?;
+    let (take, rec) =
+        bodycal_core::calibrate::checks::read_checked(&a.take, &opts, &template, a.read.column_map.as_deref())?;
     summary::print_info(&take, &template, rec.units);
     summary::print_recording(&rec);
     Ok(())
@@ -530,8 +531,12 @@ fn template_cmd(a: args::TemplateArgs) -> Res<()> {
         return Ok(());
     };
     // any take a solve reads through the default layout's labels
-    let (take, info) =
-        bodycal_core::io::read_recording(path, &opts, &Template::default_template(), a.read.column_map.as_deref())?;
+    let (take, info) = bodycal_core::calibrate::checks::read_checked(
+        path,
+        &opts,
+        &Template::default_template(),
+        a.read.column_map.as_deref(),
+    )?;
     let default = Template::default_template();
     bodycal_core::calibrate::checks::check_units(&take, &default, info.units, &[])?;
     let up = bodycal_core::calibrate::checks::resolve_up(&take, &default, a.up, &[])?;

@@ -177,7 +177,7 @@ fn read_recording_dispatches_by_format() {
     let e = read_recording(&c3d("walk_3"), &ReadOptions::default(), &Template::default_template(), None)
         .unwrap_err()
         .to_string();
-    assert!(e.contains("segment \"pelvis\"") && e.contains("no `markers`"), "{e}");
+    assert!(e.contains("the default template names no marker clusters") && e.contains("template --from"), "{e}");
     // a cluster marker that is not in the file
     let bad = std::fs::read_to_string(data("templates/racing_arm.toml")).unwrap().replace("GloveR3", "GloveR4");
     let bad = Template::from_toml_str(&bad, "bad.toml").unwrap();
@@ -185,7 +185,7 @@ fn read_recording_dispatches_by_format() {
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("marker \"GloveR4\" of segment \"r_hand\" (template bad.toml) is not in the file; did you mean"),
+        e.contains("marker \"GloveR4\" of segment \"r_hand\" (the template bad.toml) is not in the file; did you mean"),
         "{e}"
     );
     // a tracker CSV without a column map says how to read it

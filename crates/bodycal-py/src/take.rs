@@ -180,7 +180,9 @@ impl PyTake {
                 let quats: Vec<[f64; 4]> = q.data.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect();
                 let read = ReadOptions { quaternion_order: order, ..Default::default() };
                 crate::run(py, None, move || {
-                    bodycal_core::io::csv::from_quaternions_in_order(sensors, fps, pos, quats, origin, &read)
+                    let t = bodycal_core::io::csv::from_quaternions_in_order(sensors, fps, pos, quats, origin, &read)?;
+                    bodycal_core::calibrate::checks::check_quaternion_order(&t, order)?;
+                    Ok(t)
                 })?
             }
         };
@@ -368,8 +370,9 @@ pub fn read_take(
         quaternion_order: quaternion_order.map(options::choice).transpose()?,
     };
     let template = crate::template::resolve(template)?;
-    let (take, info) =
-        crate::run(py, None, || bodycal_core::io::read_recording(&path, &opts, &template, column_map.as_deref()))?;
+    let (take, info) = crate::run(py, None, || {
+        bodycal_core::calibrate::checks::read_checked(&path, &opts, &template, column_map.as_deref())
+    })?;
     warn_take(py, &take)?;
     Ok(PyTake::with_source(take, info.units, info.markers.map(Arc::new)))
 }

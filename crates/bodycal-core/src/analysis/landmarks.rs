@@ -591,9 +591,9 @@ fn resolve(template: &Template, markers: &MarkerRecording, take: &Take, p: &Land
     let found = template.joint_index(&p.joint).and_then(|c| Some((c, template.segments[c].parent?)));
     let (child, parent) = found.ok_or_else(|| {
         Error::InvalidInput(format!(
-            "joint {:?} is not a joint between two segments of the template {} (its joints: {})",
+            "joint {:?} is not a joint between two segments of {} (its joints: {})",
             p.joint,
-            template.origin,
+            template.describe(),
             joints.join(", ")
         ))
     })?;

@@ -128,6 +128,22 @@ pub fn check_quaternion_order(take: &Take, given: Option<QuaternionOrder>) -> Re
     ))
 }
 
+/// [`crate::io::read_recording`], then the quaternion order of a take read
+/// from quaternions whose order the file does not state
+/// ([`check_quaternion_order`]).
+pub fn read_checked(
+    path: &std::path::Path,
+    opts: &crate::io::ReadOptions,
+    template: &Template,
+    column_map: Option<&std::path::Path>,
+) -> Result<(Take, crate::io::RecordingInfo)> {
+    let (take, info) = crate::io::read_recording(path, opts, template, column_map)?;
+    if info.quaternions {
+        check_quaternion_order(&take, opts.quaternion_order)?;
+    }
+    Ok((take, info))
+}
+
 /// The body's size: the median over up to 200 evenly spaced frames of the
 /// largest distance between two present sensors (m); `None` when no frame
 /// has two sensors.

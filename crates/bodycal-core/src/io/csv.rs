@@ -239,9 +239,9 @@ fn parse_csv_chunked(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes
     from_quaternions_in_order(sensors, fps, positions, quats, origin, opts)
 }
 
-/// [`Take::from_quaternions`] of components in `opts.quaternion_order`, the
-/// order checked when it was not given
-/// ([`crate::calibrate::checks::check_quaternion_order`]).
+/// [`Take::from_quaternions`] of components in `opts.quaternion_order`
+/// (scalar first when not given; the front ends check that order with
+/// `calibrate::checks::check_quaternion_order`).
 pub fn from_quaternions_in_order(
     sensors: Vec<String>,
     fps: f64,
@@ -253,9 +253,7 @@ pub fn from_quaternions_in_order(
     if let Some(order) = opts.quaternion_order {
         quats.iter_mut().for_each(|q| *q = order.to_wxyz(*q));
     }
-    let take = Take::from_quaternions(sensors, fps, positions, &quats, origin)?;
-    crate::calibrate::checks::check_quaternion_order(&take, opts.quaternion_order)?;
-    Ok(take)
+    Take::from_quaternions(sensors, fps, positions, &quats, origin)
 }
 
 /// Writes a take as CSV (metres, quaternions `w,x,y,z`), atomically.
@@ -648,7 +646,13 @@ impl crate::io::Reader for TakeCsv {
     }
     fn read(&self, path: &Path, request: &crate::io::Request) -> Result<(Take, crate::io::RecordingInfo)> {
         match read_csv(path, request.opts) {
-            Ok(t) => Ok((t, crate::io::RecordingInfo::plain(crate::io::Format::Take, request.opts.units))),
+            Ok(t) => Ok((
+                t,
+                crate::io::RecordingInfo {
+                    quaternions: true,
+                    ..crate::io::RecordingInfo::plain(crate::io::Format::Take, request.opts.units)
+                },
+            )),
             Err(Error::InvalidTake { file, line, message }) if !looks_like_a_take(path) => Err(Error::InvalidTake {
                 file,
                 line,

@@ -73,6 +73,10 @@ pub struct RecordingInfo {
     pub clusters: Vec<ClusterFit>,
     /// Tracker CSV: where the column map came from (file name or `preset NAME`).
     pub column_map: Option<String>,
+    /// The rotations were read from scalar-first quaternions whose order the
+    /// file does not state (a CSV or NPZ take): the front ends check it
+    /// ([`crate::calibrate::checks::read_checked`]).
+    pub quaternions: bool,
 }
 
 /// What a reader is given besides the file.
@@ -159,6 +163,6 @@ pub fn write_take(take: &Take, path: &Path) -> Result<()> {
 impl RecordingInfo {
     /// What a plain take file adds: only the units of its positions.
     pub fn plain(format: Format, units: Units) -> RecordingInfo {
-        RecordingInfo { format, units, markers: None, clusters: Vec::new(), column_map: None }
+        RecordingInfo { format, units, markers: None, clusters: Vec::new(), column_map: None, quaternions: false }
     }
 }

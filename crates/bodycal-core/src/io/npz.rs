@@ -530,7 +530,15 @@ impl crate::io::Reader for TakeNpz {
     }
     fn read(&self, path: &Path, request: &crate::io::Request) -> Result<(Take, crate::io::RecordingInfo)> {
         let (take, units) = read_npz_with_units(path, request.opts)?;
-        Ok((take, crate::io::RecordingInfo::plain(crate::io::Format::Take, units)))
+        // read from quaternions (not matrices): their order is checked
+        let quaternions = std::fs::File::open(path)
+            .ok()
+            .and_then(|f| zip::ZipArchive::new(std::io::BufReader::new(f)).ok())
+            .is_some_and(|z| z.file_names().any(|n| n == "quaternions.npy"));
+        Ok((
+            take,
+            crate::io::RecordingInfo { quaternions, ..crate::io::RecordingInfo::plain(crate::io::Format::Take, units) },
+        ))
     }
     fn write(&self, take: &Take, path: &Path) -> Option<Result<()>> {
         Some(write_npz(take, path))
