@@ -82,7 +82,7 @@ pub fn print_markers(rec: &bodycal_core::io::c3d::MarkerRecording) {
     println!("frames: {} (first frame {})", rec.frames, rec.first_frame);
     println!("rate: {:.3} Hz", rec.rate);
     println!("duration: {:.3} s", rec.frames as f64 / rec.rate);
-    println!("units: {} (POINT:UNITS; positions below in metres)", rec.units().name());
+    println!("units: {} (POINT:UNITS)", rec.units().name());
     println!("markers: {}", rec.n_markers());
     println!("| # | marker | seen frames | missing frames | gaps | longest gap (frames) | description |");
     println!("|---|---|---|---|---|---|---|");
