@@ -38,6 +38,8 @@ from bodycal._core import (
     calibrate,
     default_template,
     landmarks,
+    propose_template,
+    read_markers,
     read_take,
     simulate,
     solve,
@@ -77,6 +79,8 @@ __all__ = [
     "Pose",
     # functions
     "read_take",
+    "read_markers",
+    "propose_template",
     "default_template",
     "calibrate",
     "solve",

@@ -23,12 +23,16 @@
 //! Files: `fit` (the joints' fits and kinds), `placement` (the rules above),
 //! `refit` (the soft-tissue refit), `rest` (reference frame, heading, rest
 //! pose), `robust` (outliers), `lstsq` (eqs. 1-7), `soft_tissue` (the
-//! models), `topology` (`--template auto`), `apply` (a subject on a take).
+//! models), `topology` (`--template auto`), `apply` (a subject on a take),
+//! `checks` (mistakes refused before solving: quaternion order, units, up
+//! axis), `propose` (a template proposed from a C3D's markers).
 
 pub(crate) mod apply;
+pub mod checks;
 mod fit;
 pub mod lstsq;
 mod placement;
+pub mod propose;
 mod refit;
 mod rest;
 pub mod robust;

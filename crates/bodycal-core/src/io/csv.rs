@@ -248,6 +248,23 @@ fn parse_csv_chunked(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes
             (frames - 1) as f64 / span
         }
     };
+    from_quaternions_in_order(sensors, fps, positions, quats, origin, opts)
+}
+
+/// [`Take::from_quaternions`] of components in `opts.quaternion_order`
+/// (scalar first when not given; the front ends check that order with
+/// `calibrate::checks::check_quaternion_order`).
+pub fn from_quaternions_in_order(
+    sensors: Vec<String>,
+    fps: f64,
+    positions: Vec<Vec3>,
+    mut quats: Vec<[f64; 4]>,
+    origin: &str,
+    opts: &ReadOptions,
+) -> Result<Take> {
+    if let Some(order) = opts.quaternion_order {
+        quats.iter_mut().for_each(|q| *q = order.to_wxyz(*q));
+    }
     Take::from_quaternions(sensors, fps, positions, &quats, origin)
 }
 
@@ -652,7 +669,13 @@ impl crate::io::Reader for TakeCsv {
     }
     fn read(&self, path: &Path, request: &crate::io::Request) -> Result<(Take, crate::io::RecordingInfo)> {
         match read_csv(path, request.opts) {
-            Ok(t) => Ok((t, crate::io::RecordingInfo::plain(crate::io::Format::Take, request.opts.units))),
+            Ok(t) => Ok((
+                t,
+                crate::io::RecordingInfo {
+                    quaternions: true,
+                    ..crate::io::RecordingInfo::plain(crate::io::Format::Take, request.opts.units)
+                },
+            )),
             Err(Error::InvalidTake { file, line, message }) if !looks_like_a_take(path) => Err(Error::InvalidTake {
                 file,
                 line,
@@ -708,7 +731,7 @@ mod tests {
 
     #[test]
     fn units_scale_positions() {
-        let opts = ReadOptions { units: crate::take::Units::Mm, fps: Some(100.0) };
+        let opts = ReadOptions { units: crate::take::Units::Mm, fps: Some(100.0), ..Default::default() };
         let t = parse_csv(two_frames().as_bytes(), "take.csv", &opts).unwrap();
         assert!((t.position(0, 0).z - 0.003).abs() < 1e-15);
         assert_eq!(t.fps, 100.0);

@@ -32,6 +32,10 @@ pub struct ReadOptions {
     pub units: Units,
     /// Frame rate overriding the one in (or derived from) the file.
     pub fps: Option<f64>,
+    /// The order of a take's quaternion components; `None`: scalar first,
+    /// refused when the other order fits far better
+    /// ([`crate::calibrate::checks::check_quaternion_order`]).
+    pub quaternion_order: Option<crate::options::QuaternionOrder>,
 }
 
 impl ReadOptions {
@@ -69,6 +73,10 @@ pub struct RecordingInfo {
     pub clusters: Vec<ClusterFit>,
     /// Tracker CSV: where the column map came from (file name or `preset NAME`).
     pub column_map: Option<String>,
+    /// The rotations were read from scalar-first quaternions whose order the
+    /// file does not state (a CSV or NPZ take): the front ends check it
+    /// ([`crate::calibrate::checks::read_checked`]).
+    pub quaternions: bool,
 }
 
 /// What a reader is given besides the file.
@@ -155,6 +163,6 @@ pub fn write_take(take: &Take, path: &Path) -> Result<()> {
 impl RecordingInfo {
     /// What a plain take file adds: only the units of its positions.
     pub fn plain(format: Format, units: Units) -> RecordingInfo {
-        RecordingInfo { format, units, markers: None, clusters: Vec::new(), column_map: None }
+        RecordingInfo { format, units, markers: None, clusters: Vec::new(), column_map: None, quaternions: false }
     }
 }
