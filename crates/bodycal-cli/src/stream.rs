@@ -568,7 +568,8 @@ fn finish_record(
     bvh.extend_from_slice(&r.bvh);
     set.write(|stage| bodycal_core::io::fs::write_atomic(&stage.join("live.bvh"), &bvh))?;
     if r.frames > 0 {
-        let opts = bodycal_core::io::ReadOptions { units: bodycal_core::take::Units::M, fps: Some(fps), ..Default::default() };
+        let opts =
+            bodycal_core::io::ReadOptions { units: bodycal_core::take::Units::M, fps: Some(fps), ..Default::default() };
         let take = bodycal_core::io::csv::read_csv(&staged_take, &opts)?;
         let sol = bodycal_core::solve::solve_with_subject_owned(
             take,
