@@ -15,6 +15,7 @@ _Units = Literal["m", "cm", "mm", "in"]
 _Up = Literal["+x", "-x", "+y", "-y", "+z", "-z", "x", "y", "z"]
 _BvhUnits = Literal["m", "cm"]
 _Noise = Literal["clean", "realistic", "hard"]
+_SoftTissueModel = Literal["proximal", "distal", "both", "literature"]
 _F64 = NDArray[np.float64]
 
 __all__ = [
@@ -336,6 +337,7 @@ def simulate(
     seed: int = 1,
     bvh_scale: float = 0.056444,
     shrug: float = 0.0,
+    soft_tissue_model: _SoftTissueModel = "proximal",
 ) -> tuple[Take, Truth]: ...
 def landmarks(
     path: _Path,

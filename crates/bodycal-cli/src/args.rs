@@ -1,7 +1,7 @@
 //! Command-line flags (docs/formats.md "CLI"): one name everywhere, the Python
 //! API takes the same names as keyword arguments.
 
-use bodycal_core::analysis::simulate::NoiseLevel;
+use bodycal_core::analysis::simulate::{NoiseLevel, SoftTissueModel};
 use bodycal_core::calibrate::{CalibrateOptions, JointFit};
 use bodycal_core::export::bvh::BvhUnits;
 use bodycal_core::options::{Character, TemplateSource, Up};
@@ -118,12 +118,21 @@ pub struct EvalArgs {
     /// Repeat the clips N times (new noise each time) to make a longer take.
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub repeat: usize,
+    /// Keep only the first N frames of the (repeated) clips: a short take; 0 = all.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub frames: usize,
+    /// Print one JSON object per noise level instead of the tables (for scripts such as benchmarks/accuracy_suite.py).
+    #[arg(long)]
+    pub json: bool,
     /// Metres per BVH unit (CMU: 0.056444).
     #[arg(long, value_name = "M", default_value_t = 0.056444)]
     pub bvh_scale: f64,
     /// Amplitude (degrees) of a sternoclavicular motion added to the clavicles (slow elevation and protraction), so that clavicle lengths can be observed; 0 keeps the motion as recorded (CMU's clavicles never move).
     #[arg(long, value_name = "DEG", default_value_t = 0.0)]
     pub shrug: f64,
+    /// How the soft-tissue artefact follows the motion: `proximal` (the data contract's), `distal`, `both` (both neighbouring joints, nonlinear) or `literature` (both joints, amplitudes per segment, the thigh's largest); docs/formats.md "Simulation".
+    #[arg(long, value_enum, default_value_t = SoftTissueModel::default())]
+    pub soft_tissue_model: SoftTissueModel,
     /// Relaxation step cap per frame.
     #[arg(long, value_name = "N", default_value_t = RelaxOptions::default().steps)]
     pub steps: usize,
@@ -260,7 +269,7 @@ pub struct CalibrateArgs {
 
 #[derive(Args, Debug)]
 pub struct SimulateArgs {
-    /// BVH motion(s) of one skeleton (CMU naming); several clips are concatenated into one take.
+    /// BVH motion(s) of one skeleton (a naming of docs/formats.md "Simulation": CMU, Daz, 3ds Max Biped, Mixamo, Bandai); several clips are concatenated into one take.
     #[arg(value_name = "BVH", required = true)]
     pub bvh: Vec<PathBuf>,
     /// Output take (.csv or .npz).
@@ -281,6 +290,9 @@ pub struct SimulateArgs {
     /// Amplitude (degrees) of a sternoclavicular motion added to the clavicles (slow elevation and protraction), so that clavicle lengths can be observed; 0 keeps the motion as recorded (CMU's clavicles never move).
     #[arg(long, value_name = "DEG", default_value_t = 0.0)]
     pub shrug: f64,
+    /// How the soft-tissue artefact follows the motion: `proximal` (the data contract's), `distal`, `both` (both neighbouring joints, nonlinear) or `literature` (both joints, amplitudes per segment, the thigh's largest); docs/formats.md "Simulation".
+    #[arg(long, value_enum, default_value_t = SoftTissueModel::default())]
+    pub soft_tissue_model: SoftTissueModel,
     /// No summary on stderr.
     #[arg(long)]
     pub quiet: bool,

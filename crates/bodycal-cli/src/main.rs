@@ -409,19 +409,27 @@ fn simulate_cmd(a: args::SimulateArgs) -> Res<()> {
     if !(a.bvh_scale > 0.0) {
         return Err(anyhow!("--bvh-scale must be positive").into());
     }
-    let opts =
-        SimulateOptions { parameters: None, noise: a.noise, seed: a.seed, bvh_scale: a.bvh_scale, shrug_deg: a.shrug };
+    let opts = SimulateOptions {
+        parameters: None,
+        noise: a.noise,
+        seed: a.seed,
+        bvh_scale: a.bvh_scale,
+        shrug_deg: a.shrug,
+        soft_tissue_model: a.soft_tissue_model,
+    };
     let (take, truth) = simulate::simulate(&motion, &opts)?;
+    let (naming, _) = simulate::detect_naming(&motion)?;
     bodycal_core::io::write_take(&take, &a.out)?;
     truth.write(&a.truth)?;
     if !a.quiet {
         eprintln!(
-            "simulated {} frames at {:.1} fps, {} sensors, noise {} (seed {}): {} missing samples, {} glitches",
+            "simulated {} frames at {:.1} fps from a {naming} skeleton, {} sensors, noise {} (seed {}, soft tissue {}): {} missing samples, {} glitches",
             take.frames,
             take.fps,
             take.n_sensors(),
             opts.noise.name(),
             opts.seed,
+            opts.soft_tissue_model.name(),
             truth.missing_samples,
             truth.glitches.len()
         );
@@ -433,12 +441,26 @@ fn simulate_cmd(a: args::SimulateArgs) -> Res<()> {
 fn eval(a: args::EvalArgs) -> Res<()> {
     set_threads(a.threads)?;
     let motion = if a.bvh.is_empty() { demo::motion()? } else { simulate::read_motions(&a.bvh)? };
-    let motion = bodycal_core::io::bvh::BvhMotion::concat(vec![motion; a.repeat.max(1)])?;
+    let mut motion = bodycal_core::io::bvh::BvhMotion::concat(vec![motion; a.repeat.max(1)])?;
+    if a.frames > 0 && a.frames < motion.frames {
+        motion.frames = a.frames;
+        motion.data.truncate(a.frames * motion.channel_count);
+    }
+    if !(a.bvh_scale > 0.0 && a.bvh_scale.is_finite()) {
+        return Err(anyhow!("--bvh-scale must be positive").into());
+    }
     let template = Template::default_template();
     for &noise in &a.noise {
         let (take, truth) = simulate::simulate(
             &motion,
-            &SimulateOptions { noise, seed: a.seed, bvh_scale: a.bvh_scale, shrug_deg: a.shrug, parameters: None },
+            &SimulateOptions {
+                noise,
+                seed: a.seed,
+                bvh_scale: a.bvh_scale,
+                shrug_deg: a.shrug,
+                parameters: None,
+                soft_tissue_model: a.soft_tissue_model,
+            },
         )?;
         let opts = SolveOptions {
             relax: RelaxOptions { steps: a.steps, tolerance: a.tolerance_mm * 1e-3, ..Default::default() },
@@ -456,7 +478,11 @@ fn eval(a: args::EvalArgs) -> Res<()> {
             ..Default::default()
         };
         let plain = bodycal_core::calibrate::calibrate(&take, &template, &plain)?;
-        summary::print_eval(noise.name(), &take, &plain, &sol, &truth, dt)?;
+        if a.json {
+            summary::print_eval_json(noise.name(), &take, &sol, &truth, dt);
+        } else {
+            summary::print_eval(noise.name(), &take, &plain, &sol, &truth, dt)?;
+        }
     }
     Ok(())
 }

@@ -213,6 +213,37 @@ pub fn print_eval(
     Ok(())
 }
 
+/// One noise level of `eval --json`: one line, the final BVH's per-joint
+/// medians and 95th percentiles (mm), their median and maximum over the
+/// scored joints, the bone length errors (mm).
+pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, seconds: f64) {
+    let cal = &sol.subject;
+    let fin = score::score_solution(sol, truth);
+    let r1 = |x: f64| (x * 1e4).round() / 10.0;
+    let joints: Vec<serde_json::Value> = fin
+        .joints
+        .iter()
+        .map(|j| {
+            serde_json::json!({"name": j.name, "median_mm": r1(j.median), "p95_mm": r1(j.p95),
+                "rom_deg": (j.rom_deg * 10.0).round() / 10.0, "scored": j.scored})
+        })
+        .collect();
+    let bones: serde_json::Map<String, serde_json::Value> =
+        score::bone_length_errors(cal, truth).into_iter().map(|(n, _, e)| (n, serde_json::json!(r1(e)))).collect();
+    let v = serde_json::json!({
+        "noise": level,
+        "soft_tissue_model": truth.soft_tissue_model.name(),
+        "motions": truth.motions,
+        "frames": take.frames,
+        "seconds": (seconds * 100.0).round() / 100.0,
+        "median_mm": r1(fin.median()),
+        "max_mm": r1(fin.max()),
+        "joints": joints,
+        "bone_errors_mm": bones,
+    });
+    println!("{v}");
+}
+
 /// What a C3D or tracker recording added to the take.
 pub fn print_recording(rec: &bodycal_core::io::RecordingInfo) {
     if let Some(m) = &rec.markers {

@@ -127,7 +127,8 @@ impl PyTruth {
 /// Parameters
 /// ----------
 /// bvh_paths : str or os.PathLike, or a sequence of them
-///     BVH motion(s) of one skeleton (CMU naming); several clips are
+///     BVH motion(s) of one skeleton (a naming of docs/formats.md
+///     "Simulation": CMU, Daz, 3ds Max Biped, Mixamo, Bandai); several clips are
 ///     concatenated into one take (a clip may repeat).
 /// noise : {"clean", "realistic", "hard"}, default "realistic"
 ///     ``--noise``: the noise level.
@@ -138,6 +139,9 @@ impl PyTruth {
 /// shrug : float, default 0.0
 ///     ``--shrug``: amplitude (degrees, 0-45) of a sternoclavicular motion
 ///     added to the clavicles so that their lengths can be observed.
+/// soft_tissue_model : {"proximal", "distal", "both", "literature"}, default "proximal"
+///     ``--soft-tissue-model``: how the soft-tissue artefact follows the
+///     motion (``proximal``: the data contract's).
 ///
 /// Returns
 /// -------
@@ -152,7 +156,7 @@ impl PyTruth {
 /// bodycal.InvalidBvhError
 ///     When a BVH cannot be read or has an unknown skeleton.
 #[pyfunction]
-#[pyo3(signature = (bvh_paths, noise="realistic", seed=1, bvh_scale=0.056444, shrug=0.0))]
+#[pyo3(signature = (bvh_paths, noise="realistic", seed=1, bvh_scale=0.056444, shrug=0.0, soft_tissue_model="proximal"))]
 pub fn simulate(
     py: Python<'_>,
     bvh_paths: &Bound<'_, PyAny>,
@@ -160,6 +164,7 @@ pub fn simulate(
     seed: u64,
     bvh_scale: f64,
     shrug: f64,
+    soft_tissue_model: &str,
 ) -> PyResult<(PyTake, PyTruth)> {
     let paths: Vec<PathBuf> = match bvh_paths.extract::<PathBuf>() {
         Ok(p) => vec![p],
@@ -176,8 +181,14 @@ pub fn simulate(
     if !(0.0..=45.0).contains(&shrug) {
         return Err(invalid(format!("shrug must be between 0 and 45 degrees, got {shrug}")));
     }
-    let opts =
-        SimulateOptions { noise: options::choice(noise)?, seed, bvh_scale, shrug_deg: shrug, ..Default::default() };
+    let opts = SimulateOptions {
+        noise: options::choice(noise)?,
+        seed,
+        bvh_scale,
+        shrug_deg: shrug,
+        soft_tissue_model: options::choice(soft_tissue_model)?,
+        ..Default::default()
+    };
     let (take, truth) = crate::run(py, None, || {
         let motion = sim::read_motions(&paths)?;
         sim::simulate(&motion, &opts)

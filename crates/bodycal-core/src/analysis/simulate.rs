@@ -113,6 +113,13 @@ pub struct Truth {
     /// Amplitude (degrees) of the added sternoclavicular motion (0: none).
     #[serde(default)]
     pub shrug_deg: f64,
+    /// How the soft-tissue artefact followed the motion (absent: `proximal`).
+    #[serde(default, skip_serializing_if = "SoftTissueModel::is_proximal")]
+    pub soft_tissue_model: SoftTissueModel,
+    /// The sensors' further soft-tissue directions (joint frame) of the
+    /// models other than `proximal` (absent for `proximal`).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub soft_tissue_directions: BTreeMap<String, [[f64; 3]; 3]>,
     pub sensors: BTreeMap<String, Mount>,
     /// True bone lengths (m): segment name -> length.
     pub bone_lengths: BTreeMap<String, f64>,
@@ -156,35 +163,303 @@ pub struct SimulateOptions {
     /// clavicles (elevation and protraction, slow sines), for motions whose
     /// clavicles never move (CMU's); 0 = the motion as recorded.
     pub shrug_deg: f64,
+    /// How the soft-tissue artefact follows the motion.
+    pub soft_tissue_model: SoftTissueModel,
 }
 
 impl Default for SimulateOptions {
     fn default() -> Self {
-        SimulateOptions { noise: NoiseLevel::Realistic, parameters: None, seed: 1, bvh_scale: CMU_UNIT, shrug_deg: 0.0 }
+        SimulateOptions {
+            noise: NoiseLevel::Realistic,
+            parameters: None,
+            seed: 1,
+            bvh_scale: CMU_UNIT,
+            shrug_deg: 0.0,
+            soft_tissue_model: SoftTissueModel::Proximal,
+        }
     }
 }
 
-/// (segment, sensor label, joint name in the template, BVH joint names by
-/// dialect: [CMU 01/delfem2, CMU 131]).
-const MAP: [(&str, &str, [&str; 2]); 17] = [
-    ("pelvis", "HumanoidRoot", ["Hips", "Hips"]),
-    ("l_thigh", "l_hip", ["LeftUpLeg", "LeftHip"]),
-    ("l_calf", "l_knee", ["LeftLeg", "LeftKnee"]),
-    ("l_foot", "l_ankle", ["LeftFoot", "LeftAnkle"]),
-    ("r_thigh", "r_hip", ["RightUpLeg", "RightHip"]),
-    ("r_calf", "r_knee", ["RightLeg", "RightKnee"]),
-    ("r_foot", "r_ankle", ["RightFoot", "RightAnkle"]),
-    ("chest", "vt1", ["Spine1", "Chest2"]),
-    ("skull", "skullbase", ["Head", "Head"]),
-    ("l_clavicle", "l_sternoclavicular", ["LeftShoulder", "LeftCollar"]),
-    ("l_upperarm", "l_shoulder", ["LeftArm", "LeftShoulder"]),
-    ("l_forearm", "l_elbow", ["LeftForeArm", "LeftElbow"]),
-    ("l_hand", "l_wrist", ["LeftHand", "LeftWrist"]),
-    ("r_clavicle", "r_sternoclavicular", ["RightShoulder", "RightCollar"]),
-    ("r_upperarm", "r_shoulder", ["RightArm", "RightShoulder"]),
-    ("r_forearm", "r_elbow", ["RightForeArm", "RightElbow"]),
-    ("r_hand", "r_wrist", ["RightHand", "RightWrist"]),
+crate::choices! {
+/// How the soft-tissue artefact follows the motion (`--soft-tissue-model`;
+/// docs/formats.md "Simulation", "Soft-tissue models").
+#[derive(Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SoftTissueModel ("soft_tissue_model") {
+    /// The data contract's: the sine of the proximal joint's angle.
+    #[default]
+    Proximal = "proximal",
+    /// The sine of the distal joints' angles (zero while they are still).
+    Distal = "distal",
+    /// Both neighbouring joints, with their product and a square.
+    Both = "both",
+    /// Both joints, amplitudes per segment after skin-marker studies (thigh largest).
+    Literature = "literature",
+}
+}
+
+impl SoftTissueModel {
+    pub fn name(self) -> &'static str {
+        crate::options::Choice::name(self)
+    }
+    fn is_proximal(&self) -> bool {
+        *self == SoftTissueModel::Proximal
+    }
+}
+
+/// (segment, joint name in the template): the 17 sensored segments of the
+/// default layout, in the order of every naming's table.
+const MAP: [(&str, &str); 17] = [
+    ("pelvis", "HumanoidRoot"),
+    ("l_thigh", "l_hip"),
+    ("l_calf", "l_knee"),
+    ("l_foot", "l_ankle"),
+    ("r_thigh", "r_hip"),
+    ("r_calf", "r_knee"),
+    ("r_foot", "r_ankle"),
+    ("chest", "vt1"),
+    ("skull", "skullbase"),
+    ("l_clavicle", "l_sternoclavicular"),
+    ("l_upperarm", "l_shoulder"),
+    ("l_forearm", "l_elbow"),
+    ("l_hand", "l_wrist"),
+    ("r_clavicle", "r_sternoclavicular"),
+    ("r_upperarm", "r_shoulder"),
+    ("r_forearm", "r_elbow"),
+    ("r_hand", "r_wrist"),
 ];
+
+/// The sensored children of each entry of [`MAP`] (indices into it): the
+/// segments across its distal joints.
+const CHILDREN: [&[usize]; 17] =
+    [&[1, 4], &[2], &[3], &[], &[5], &[6], &[], &[8, 9, 13], &[], &[10], &[11], &[12], &[], &[14], &[15], &[16], &[]];
+
+/// A BVH skeleton naming: for each entry of [`MAP`], the BVH joint whose
+/// rotation moves that segment (alternatives: the first present is taken).
+pub struct Naming {
+    pub name: &'static str,
+    pub joints: [&'static [&'static str]; 17],
+}
+
+/// The namings `simulate` knows, tried in this order; the first whose 17
+/// joints are all present is the skeleton's (docs/formats.md "Skeletons").
+pub const NAMINGS: [Naming; 6] = [
+    Naming {
+        name: "cmu",
+        joints: [
+            &["Hips"],
+            &["LeftUpLeg"],
+            &["LeftLeg"],
+            &["LeftFoot"],
+            &["RightUpLeg"],
+            &["RightLeg"],
+            &["RightFoot"],
+            &["Spine1"],
+            &["Head"],
+            &["LeftShoulder"],
+            &["LeftArm"],
+            &["LeftForeArm"],
+            &["LeftHand"],
+            &["RightShoulder"],
+            &["RightArm"],
+            &["RightForeArm"],
+            &["RightHand"],
+        ],
+    },
+    Naming {
+        name: "cmu-131",
+        joints: [
+            &["Hips"],
+            &["LeftHip"],
+            &["LeftKnee"],
+            &["LeftAnkle"],
+            &["RightHip"],
+            &["RightKnee"],
+            &["RightAnkle"],
+            &["Chest2"],
+            &["Head"],
+            &["LeftCollar"],
+            &["LeftShoulder"],
+            &["LeftElbow"],
+            &["LeftWrist"],
+            &["RightCollar"],
+            &["RightShoulder"],
+            &["RightElbow"],
+            &["RightWrist"],
+        ],
+    },
+    Naming {
+        name: "daz",
+        joints: [
+            &["hip"],
+            &["lThigh"],
+            &["lShin"],
+            &["lFoot"],
+            &["rThigh"],
+            &["rShin"],
+            &["rFoot"],
+            &["chest"],
+            &["head"],
+            &["lCollar"],
+            &["lShldr"],
+            &["lForeArm"],
+            &["lHand"],
+            &["rCollar"],
+            &["rShldr"],
+            &["rForeArm"],
+            &["rHand"],
+        ],
+    },
+    Naming {
+        name: "biped",
+        joints: [
+            &["Bip01 Pelvis", "Bip01"],
+            &["Bip01 L Thigh"],
+            &["Bip01 L Calf"],
+            &["Bip01 L Foot"],
+            &["Bip01 R Thigh"],
+            &["Bip01 R Calf"],
+            &["Bip01 R Foot"],
+            &["Bip01 Spine3", "Bip01 Spine2", "Bip01 Spine1"],
+            &["Bip01 Head"],
+            &["Bip01 L Clavicle"],
+            &["Bip01 L UpperArm"],
+            &["Bip01 L Forearm"],
+            &["Bip01 L Hand"],
+            &["Bip01 R Clavicle"],
+            &["Bip01 R UpperArm"],
+            &["Bip01 R Forearm"],
+            &["Bip01 R Hand"],
+        ],
+    },
+    Naming {
+        name: "mixamo",
+        joints: [
+            &["mixamorig:Hips"],
+            &["mixamorig:LeftUpLeg"],
+            &["mixamorig:LeftLeg"],
+            &["mixamorig:LeftFoot"],
+            &["mixamorig:RightUpLeg"],
+            &["mixamorig:RightLeg"],
+            &["mixamorig:RightFoot"],
+            &["mixamorig:Spine2", "mixamorig:Spine1"],
+            &["mixamorig:Head"],
+            &["mixamorig:LeftShoulder"],
+            &["mixamorig:LeftArm"],
+            &["mixamorig:LeftForeArm"],
+            &["mixamorig:LeftHand"],
+            &["mixamorig:RightShoulder"],
+            &["mixamorig:RightArm"],
+            &["mixamorig:RightForeArm"],
+            &["mixamorig:RightHand"],
+        ],
+    },
+    Naming {
+        name: "bandai",
+        joints: [
+            &["Hips"],
+            &["UpperLeg_L"],
+            &["LowerLeg_L"],
+            &["Foot_L"],
+            &["UpperLeg_R"],
+            &["LowerLeg_R"],
+            &["Foot_R"],
+            &["Chest"],
+            &["Head"],
+            &["Shoulder_L"],
+            &["UpperArm_L"],
+            &["LowerArm_L"],
+            &["Hand_L"],
+            &["Shoulder_R"],
+            &["UpperArm_R"],
+            &["LowerArm_R"],
+            &["Hand_R"],
+        ],
+    },
+];
+
+/// The skeleton's naming and the BVH joint of each entry of [`MAP`]: the
+/// first of [`NAMINGS`] whose joints are all present; otherwise an error
+/// naming the closest naming's missing joints.
+pub fn detect_naming(motion: &BvhMotion) -> Result<(&'static str, [usize; 17])> {
+    let mut best: Option<(usize, &Naming, Vec<&str>)> = None;
+    for n in &NAMINGS {
+        let mut found = [0usize; 17];
+        let mut missing = Vec::new();
+        for (k, alts) in n.joints.iter().enumerate() {
+            match alts.iter().find_map(|a| motion.joint_index(a)) {
+                Some(j) => found[k] = j,
+                None => missing.push(alts[0]),
+            }
+        }
+        if missing.is_empty() {
+            return Ok((n.name, found));
+        }
+        let hits = 17 - missing.len();
+        if best.as_ref().is_none_or(|b| hits > b.0) {
+            best = Some((hits, n, missing));
+        }
+    }
+    let names: Vec<&str> = NAMINGS.iter().map(|n| n.name).collect();
+    let mut message = format!(
+        "unknown BVH skeleton: expected the joint names of one of the namings {} (docs/formats.md, Simulation)",
+        names.join(", ")
+    );
+    if let Some((hits, n, missing)) = best.filter(|b| b.0 > 0) {
+        message += &format!("; closest: {} ({hits} of 17 joints), missing {}", n.name, missing.join(", "));
+    }
+    Err(Error::Bvh { file: motion.origin.clone(), line: None, message })
+}
+
+/// Per-segment soft-tissue amplitudes of the `literature` model at
+/// `soft_tissue_mm` = 10 (mm) and twist at `soft_tissue_twist_deg` = 3
+/// (degrees), in [`MAP`] order: skin-marker studies report the thigh's
+/// artefact largest (up to 2-3 cm), then the upper arm's (mostly a twist
+/// about the humerus) and the shank's; hands, feet and head little.
+const LITERATURE: [(f64, f64); 17] = [
+    (8.0, 1.0),  // pelvis (iliac crests)
+    (20.0, 4.0), // l_thigh
+    (10.0, 2.0), // l_calf
+    (4.0, 1.0),  // l_foot
+    (20.0, 4.0),
+    (10.0, 2.0),
+    (4.0, 1.0),
+    (6.0, 1.0),  // chest
+    (3.0, 1.0),  // skull
+    (5.0, 1.0),  // l_clavicle
+    (14.0, 6.0), // l_upperarm
+    (8.0, 3.0),  // l_forearm
+    (4.0, 1.0),  // l_hand
+    (5.0, 1.0),
+    (14.0, 6.0),
+    (8.0, 3.0),
+    (4.0, 1.0),
+];
+
+/// The soft-tissue offset (in units of `soft_tissue_mm`, joint frame) and
+/// twist factor (in units of `soft_tissue_twist_deg`) of one sensor under
+/// `model`: `sp` the sine of the proximal joint's angle, `sd` the mean sine of
+/// the distal joints' angles, `d` the sensor's four fixed unit directions
+/// (`d[0]` the contract's), `k` its entry in [`MAP`] (docs/formats.md,
+/// "Soft-tissue models").
+/// Returns the offset (m) and the twist (degrees).
+fn soft_tissue(p: &NoiseParameters, model: SoftTissueModel, sp: f64, sd: f64, d: &[Vec3; 4], k: usize) -> (Vec3, f64) {
+    let (a, t) = (p.soft_tissue_mm * 1e-3, p.soft_tissue_twist_deg);
+    match model {
+        // the contract's, in its own order of operations
+        SoftTissueModel::Proximal => (d[0] * (a * sp), t * sp),
+        SoftTissueModel::Distal => (d[0] * (a * sd), t * sd),
+        SoftTissueModel::Both => {
+            let o = d[0] * (0.5 * sp) + d[1] * (0.5 * sd) + d[2] * (0.5 * sp * sd) + d[3] * (0.5 * sp * sp);
+            (o * a, t * 0.5 * (sp + sd + sp * sd))
+        }
+        SoftTissueModel::Literature => {
+            let (la, lt) = LITERATURE[k];
+            let o = (d[0] * sp + d[1] * sd) * (0.7 * la / 10.0);
+            (o * a, t * 0.5 * (sp + sd) * lt / 3.0)
+        }
+    }
+}
 
 /// The segment's axis end: the first descendant (following first children
 /// through zero-length joints) at least 1 cm away, as an offset in the
@@ -205,24 +480,7 @@ fn axis_of(m: &BvhMotion, j: usize, metres_per_unit: f64) -> Option<Vec3> {
 /// Straps the default 17 sensors onto a BVH motion (clips of one skeleton
 /// may be concatenated first) and adds the noise of `opts.noise`.
 pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Truth)> {
-    let dialect = if motion.joint_index("LeftCollar").is_some() {
-        1
-    } else if motion.joint_index("LeftUpLeg").is_some() {
-        0
-    } else {
-        return Err(Error::Bvh {
-            file: motion.origin.clone(),
-            line: None,
-            message: "unknown BVH skeleton: expected CMU joint names (LeftUpLeg/LeftArm or LeftHip/LeftCollar)".into(),
-        });
-    };
-    let joint_of = |name: &str| {
-        motion.joint_index(name).ok_or_else(|| Error::Bvh {
-            file: motion.origin.clone(),
-            line: None,
-            message: format!("the skeleton has no joint {name:?}"),
-        })
-    };
+    let (_, bvh) = detect_naming(motion)?;
     if !(0.0..=45.0).contains(&opts.shrug_deg) {
         return Err(Error::InvalidInput(format!(
             "shrug amplitude must be between 0 and 45 degrees, got {}",
@@ -237,8 +495,8 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
 
     // mounting
     let mut mounts = Vec::new();
-    for (seg, _, names) in MAP {
-        let j = joint_of(names[dialect])?;
+    for (m, (seg, _)) in MAP.into_iter().enumerate() {
+        let j = bvh[m];
         let axis = axis_of(motion, j, k).map(|a| a * k);
         let (pos, axis_unit) = match (seg, axis) {
             ("pelvis" | "chest", _) | (_, None) => (rng.unit() * rng.range(0.08, 0.12), None),
@@ -259,20 +517,22 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         mounts.push((seg, j, pos, rot, sta_dir, axis_unit));
     }
 
+    // the further soft-tissue directions, from a stream of their own so that
+    // every model shares the contract's mounting and noise
+    let mut rng_st = Rng::new(opts.seed ^ 0x5d1f_7a2c_93e4_b608);
+    let dirs: Vec<[Vec3; 4]> = mounts.iter().map(|m| [m.4, rng_st.unit(), rng_st.unit(), rng_st.unit()]).collect();
+    let model = opts.soft_tissue_model;
+
     // truth joints
     let mut truth_joints: Vec<(String, usize)> = Vec::new();
-    for (seg, jname, names) in MAP.iter().skip(1) {
-        let _ = seg;
-        truth_joints.push((jname.to_string(), joint_of(names[dialect])?));
+    for (k, (_, jname)) in MAP.iter().enumerate().skip(1) {
+        truth_joints.push((jname.to_string(), bvh[k]));
     }
-    let (lh, rh) = (joint_of(MAP[1].2[dialect])?, joint_of(MAP[4].2[dialect])?);
+    let (lh, rh) = (bvh[1], bvh[4]);
 
     // the added sternoclavicular motion: (collar joint, side +1 left / -1 right)
     let shrug: Vec<(usize, f64, f64)> = if opts.shrug_deg > 0.0 {
-        [(MAP[9].2[dialect], 1.0), (MAP[13].2[dialect], -1.0)]
-            .iter()
-            .map(|&(name, side)| joint_of(name).map(|j| (j, side, opts.shrug_deg.to_radians())))
-            .collect::<Result<_>>()?
+        [(bvh[9], 1.0), (bvh[13], -1.0)].iter().map(|&(j, side)| (j, side, opts.shrug_deg.to_radians())).collect()
     } else {
         Vec::new()
     };
@@ -304,15 +564,24 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         centres.push(c);
         for (i, (seg, j, pos, rot, sta_dir, axis)) in mounts.iter().enumerate() {
             let angle = if *seg == "pelvis" { 0.0 } else { crate::maths::angle(local_rotation(motion, f, *j, &shrug)) };
-            let factor = angle.sin();
+            let sp = angle.sin();
+            let jr = wr[*j];
+            // the distal joints: between this segment and its sensored children
+            let sd = if model.is_proximal() || CHILDREN[i].is_empty() {
+                0.0
+            } else {
+                let n = CHILDREN[i].len() as f64;
+                CHILDREN[i].iter().map(|&c| crate::maths::angle(jr.conjugate() * wr[bvh[c]]).sin()).sum::<f64>() / n
+            };
+            let _ = sta_dir;
+            let (offset, twist_deg) = soft_tissue(&params, model, sp, sd, &dirs[i], i);
             let (mut p_local, mut r_local) = (*pos, *rot);
             if let Some(u) = axis {
-                let twist = Quat::from_axis_angle(*u, (params.soft_tissue_twist_deg * factor).to_radians());
+                let twist = Quat::from_axis_angle(*u, twist_deg.to_radians());
                 p_local = twist * p_local;
                 r_local = twist * r_local;
             }
-            p_local += *sta_dir * (params.soft_tissue_mm * 1e-3 * factor);
-            let jr = wr[*j];
+            p_local += offset;
             let mut p = wp[*j] * k + jr * p_local;
             let mut r = jr * r_local;
             // drift (Ornstein-Uhlenbeck), white noise
@@ -363,8 +632,7 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         ("r_forearm", 15, 16),
     ];
     for (name, a, b) in pairs {
-        let ja = joint_of(MAP[a].2[dialect])?;
-        let jb = joint_of(MAP[b].2[dialect])?;
+        let (ja, jb) = (bvh[a], bvh[b]);
         bone_lengths.insert(name.to_string(), crate::maths::round((wp[jb] - wp[ja]).length() * k, 9));
     }
     let mut joints = vec!["HumanoidRoot".to_string()];
@@ -395,6 +663,16 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         sensors: sensors_map,
         bone_lengths,
         shrug_deg: opts.shrug_deg,
+        soft_tissue_model: model,
+        soft_tissue_directions: if model.is_proximal() {
+            BTreeMap::new()
+        } else {
+            mounts
+                .iter()
+                .zip(&dirs)
+                .map(|(m, d)| (m.0.to_string(), [d[1].to_array(), d[2].to_array(), d[3].to_array()]))
+                .collect()
+        },
         joints,
         centres: centres
             .into_iter()
@@ -453,4 +731,215 @@ fn forward_kinematics(m: &BvhMotion, f: usize, shrug: &Shrug, positions: &mut Ve
 pub fn read_motions(paths: &[impl AsRef<Path>]) -> Result<BvhMotion> {
     let clips = paths.iter().map(|p| BvhMotion::read(p.as_ref())).collect::<Result<Vec<_>>>()?;
     BvhMotion::concat(clips)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cmu131() -> BvhMotion {
+        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/cmu/131_01.bvh");
+        let mut m = BvhMotion::read(&path).expect("bundled CMU clip");
+        // a few hundred frames keep the tests quick
+        m.frames = 300;
+        m.data.truncate(300 * m.channel_count);
+        m
+    }
+
+    /// The CMU 131 clip with its 17 sensored joints renamed to `naming`'s
+    /// first spelling and every other joint prefixed (so that no name of the
+    /// CMU skeleton is left to be found).
+    fn renamed(m: &BvhMotion, naming: &str) -> BvhMotion {
+        let from = &NAMINGS[1];
+        let to = NAMINGS.iter().find(|n| n.name == naming).expect("a naming");
+        let mut out = m.clone();
+        for j in &mut out.joints {
+            j.name = match from.joints.iter().position(|a| a[0] == j.name) {
+                Some(k) => to.joints[k][0].to_string(),
+                None => format!("x_{}", j.name),
+            };
+        }
+        out
+    }
+
+    fn opts(model: SoftTissueModel) -> SimulateOptions {
+        SimulateOptions { noise: NoiseLevel::Hard, seed: 4, soft_tissue_model: model, ..Default::default() }
+    }
+
+    #[test]
+    fn every_naming_simulates_the_same_take_and_truth_up_to_the_renaming() {
+        let m = cmu131();
+        assert_eq!(detect_naming(&m).unwrap().0, "cmu-131");
+        let (take, truth) = simulate(&m, &opts(SoftTissueModel::Both)).unwrap();
+        for naming in ["daz", "biped", "mixamo", "bandai"] {
+            let r = renamed(&m, naming);
+            assert!(r.joint_index("LeftHip").is_none() && r.joint_index("Chest2").is_none());
+            assert_eq!(detect_naming(&r).unwrap().0, naming);
+            let (t2, tr2) = simulate(&r, &opts(SoftTissueModel::Both)).unwrap();
+            assert_eq!(t2.sensors, take.sensors);
+            let bits = |v: &[Vec3]| v.iter().flat_map(|p| p.to_array().map(f64::to_bits)).collect::<Vec<_>>();
+            assert_eq!(bits(&t2.positions), bits(&take.positions), "{naming}");
+            let rbits = |v: &[Mat3]| v.iter().flat_map(|r| r.to_cols_array().map(f64::to_bits)).collect::<Vec<_>>();
+            assert_eq!(rbits(&t2.rotations), rbits(&take.rotations), "{naming}");
+            assert_eq!(tr2.centres, truth.centres, "{naming}");
+            assert_eq!(tr2.bone_lengths, truth.bone_lengths, "{naming}");
+            assert_eq!(tr2.joints, truth.joints);
+            assert_eq!(tr2.glitches, truth.glitches);
+            assert_eq!(tr2.soft_tissue_directions, truth.soft_tissue_directions);
+            for (label, mount) in &truth.sensors {
+                let m2 = &tr2.sensors[label];
+                assert_eq!((m2.position, m2.rotation_wxyz), (mount.position, mount.rotation_wxyz));
+                // the mount names the renamed joint
+                let k = NAMINGS[1].joints.iter().position(|a| a[0] == mount.bvh_joint).unwrap();
+                let to = NAMINGS.iter().find(|n| n.name == naming).unwrap();
+                assert_eq!(m2.bvh_joint, to.joints[k][0]);
+            }
+        }
+    }
+
+    #[test]
+    fn an_unknown_skeleton_names_the_closest_naming_and_its_missing_joints() {
+        let mut m = renamed(&cmu131(), "mixamo");
+        let k = m.joint_index("mixamorig:LeftForeArm").unwrap();
+        m.joints[k].name = "mixamorig:LeftElbow".into();
+        let e = simulate(&m, &SimulateOptions::default()).unwrap_err().to_string();
+        assert!(e.contains("unknown BVH skeleton"), "{e}");
+        assert!(e.contains("closest: mixamo (16 of 17 joints), missing mixamorig:LeftForeArm"), "{e}");
+    }
+
+    #[test]
+    fn the_real_daz_excerpt_is_read_as_daz() {
+        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/daz/60_10_excerpt.bvh");
+        let m = BvhMotion::read(&path).unwrap();
+        assert_eq!(detect_naming(&m).unwrap().0, "daz");
+        let o = SimulateOptions { noise: NoiseLevel::Clean, bvh_scale: 1.0, ..Default::default() };
+        let (take, truth) = simulate(&m, &o).unwrap();
+        assert_eq!(take.frames, m.frames);
+        // the truth's knee is the BVH's lShin joint, in metres
+        let (mut wp, mut wr) = (Vec::new(), Vec::new());
+        m.forward_kinematics(7, &mut wp, &mut wr);
+        let knee = truth.centre(7, truth.joint_index("l_knee").unwrap());
+        assert!((knee - wp[m.joint_index("lShin").unwrap()]).length() < 1e-6);
+        assert_eq!(truth.sensors["l_forearm"].bvh_joint, "lForeArm");
+        // a Daz forearm is 18-19 cm
+        assert!((0.17..0.2).contains(&truth.bone_lengths["l_forearm"]), "{:?}", truth.bone_lengths);
+    }
+
+    /// Only the soft tissue: the artefact alone, seen in each sensor's joint frame.
+    fn sta_only(model: SoftTissueModel, m: &BvhMotion, twist: bool) -> (Take, Truth) {
+        let mut p = NoiseLevel::Realistic.parameters();
+        (p.white_mm, p.white_deg, p.drift_mm) = (0.0, 0.0, 0.0);
+        if !twist {
+            p.soft_tissue_twist_deg = 0.0;
+        }
+        let o = SimulateOptions {
+            noise: NoiseLevel::Realistic,
+            parameters: Some(p),
+            seed: 9,
+            soft_tissue_model: model,
+            ..Default::default()
+        };
+        simulate(m, &o).unwrap()
+    }
+
+    /// Per frame: the sensor's offset from its mounting in its joint's frame (m),
+    /// the sine of its proximal joint's angle and the mean sine of its distal joints'.
+    fn offsets(m: &BvhMotion, take: &Take, truth: &Truth, seg: &str) -> Vec<(Vec3, f64, f64)> {
+        let (_, bvh) = detect_naming(m).unwrap();
+        let k = MAP.iter().position(|e| e.0 == seg).unwrap();
+        let i = take.sensors.iter().position(|s| s == seg).unwrap();
+        let mount = &truth.sensors[seg];
+        let (mut wp, mut wr) = (Vec::new(), Vec::new());
+        (0..take.frames)
+            .map(|f| {
+                m.forward_kinematics(f, &mut wp, &mut wr);
+                let j = bvh[k];
+                let local = wr[j].conjugate() * (take.position(f, i) - wp[j] * truth.bvh_scale);
+                let sp = crate::maths::angle(m.local_rotation(f, j)).sin();
+                let sd =
+                    CHILDREN[k].iter().map(|&c| crate::maths::angle(wr[j].conjugate() * wr[bvh[c]]).sin()).sum::<f64>()
+                        / CHILDREN[k].len().max(1) as f64;
+                (local - Vec3::from(mount.position), sp, sd)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_distal_model_follows_the_distal_joint_and_is_zero_when_it_is_still() {
+        let m = cmu131();
+        let (take, truth) = sta_only(SoftTissueModel::Distal, &m, false);
+        let d = Vec3::from(truth.sensors["l_thigh"].soft_tissue_direction);
+        let mut largest: f64 = 0.0;
+        for (o, _, sd) in offsets(&m, &take, &truth, "l_thigh") {
+            // 10 mm times the sine of the knee's angle, along the sensor's direction
+            assert!((o - d * (0.01 * sd)).length() < 1e-9, "{o} vs {sd}");
+            largest = largest.max(o.length());
+        }
+        assert!(largest > 0.005, "the knee bends in a walk: {largest}");
+        // the knee held still: no artefact on the thigh, though the hip moves
+        let mut still = m.clone();
+        let knee = still.joint_index("LeftKnee").unwrap();
+        let (s0, n) = (still.joints[knee].channel_start, still.joints[knee].channels.len());
+        for f in 0..still.frames {
+            still.data[f * still.channel_count + s0..][..n].fill(0.0);
+        }
+        let (take, truth) = sta_only(SoftTissueModel::Distal, &still, false);
+        for (o, sp, _) in offsets(&still, &take, &truth, "l_thigh") {
+            assert!(o.length() < 1e-9 && sp.is_finite());
+        }
+        // the contract's model moves the same thigh with the hip
+        let (take, truth) = sta_only(SoftTissueModel::Proximal, &still, false);
+        let prox = offsets(&still, &take, &truth, "l_thigh");
+        assert!(prox.iter().map(|x| x.0.length()).fold(0.0, f64::max) > 0.005);
+        // an end segment has no distal joint: the hand stays put
+        let (take, truth) = sta_only(SoftTissueModel::Distal, &m, true);
+        assert!(offsets(&m, &take, &truth, "l_hand").iter().all(|x| x.0.length() < 1e-9));
+    }
+
+    #[test]
+    fn the_both_model_is_its_nonlinear_sum_of_both_joints() {
+        let m = cmu131();
+        let (take, truth) = sta_only(SoftTissueModel::Both, &m, false);
+        for seg in ["l_calf", "r_upperarm", "chest"] {
+            let d0 = Vec3::from(truth.sensors[seg].soft_tissue_direction);
+            let [d1, d2, d3] = truth.soft_tissue_directions[seg].map(Vec3::from);
+            let mut cross: f64 = 0.0;
+            for (o, sp, sd) in offsets(&m, &take, &truth, seg) {
+                let want = (d0 * (0.5 * sp) + d1 * (0.5 * sd) + d2 * (0.5 * sp * sd) + d3 * (0.5 * sp * sp)) * 0.01;
+                assert!((o - want).length() < 1e-9, "{seg}: {o} vs {want}");
+                cross = cross.max(sp * sd);
+            }
+            // in a walk the spine hardly bends: the limbs carry the check
+            assert!(seg == "chest" || cross > 0.05, "{seg}: both joints move together somewhere ({cross})");
+        }
+    }
+
+    #[test]
+    fn the_literature_model_moves_the_thigh_most() {
+        let m = cmu131();
+        let (take, truth) = sta_only(SoftTissueModel::Literature, &m, false);
+        let peak = |seg: &str| offsets(&m, &take, &truth, seg).iter().map(|x| x.0.length()).fold(0.0, f64::max);
+        let thigh = peak("l_thigh").max(peak("r_thigh"));
+        assert!((0.01..=0.03).contains(&thigh), "thigh up to 2-3 cm: {thigh}");
+        for seg in ["l_calf", "r_calf", "l_forearm", "l_hand", "r_foot", "chest", "skull"] {
+            assert!(peak(seg) < thigh, "{seg} {} vs thigh {thigh}", peak(seg));
+        }
+        let d0 = Vec3::from(truth.sensors["l_thigh"].soft_tissue_direction);
+        let d1 = Vec3::from(truth.soft_tissue_directions["l_thigh"][0]);
+        for (o, sp, sd) in offsets(&m, &take, &truth, "l_thigh") {
+            assert!((o - (d0 * sp + d1 * sd) * (0.7 * 20.0 / 10.0 * 0.01)).length() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn the_proximal_model_writes_the_truth_file_it_always_did() {
+        let (_, truth) = simulate(&cmu131(), &opts(SoftTissueModel::Proximal)).unwrap();
+        let text = serde_json::to_string(&truth).unwrap();
+        assert!(!text.contains("soft_tissue_model") && !text.contains("soft_tissue_directions"));
+        let (_, truth) = simulate(&cmu131(), &opts(SoftTissueModel::Literature)).unwrap();
+        let text = serde_json::to_string(&truth).unwrap();
+        assert!(text.contains("\"soft_tissue_model\":\"literature\""));
+        let back: Truth = serde_json::from_str(&text).unwrap();
+        assert_eq!(back.soft_tissue_model, SoftTissueModel::Literature);
+    }
 }
