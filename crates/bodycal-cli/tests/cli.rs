@@ -440,3 +440,44 @@ fn positions_csv_is_written_when_asked_for() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("positions-csv"), "{}", stderr(&o));
 }
+
+/// `simulate` reads the Daz naming and records a soft-tissue model other than the
+/// contract's; `eval --frames N --json` scores a short take, one JSON line per level.
+#[test]
+fn simulate_and_eval_take_other_namings_and_soft_tissue_models() {
+    let dir = tempfile::tempdir().unwrap();
+    let (take, truth) = (dir.path().join("t.csv"), dir.path().join("truth.json"));
+    let o = run(bin()
+        .args(["simulate", "--bvh-scale", "1", "--soft-tissue-model", "literature", "--out"])
+        .arg(&take)
+        .arg("--truth")
+        .arg(&truth)
+        .arg(data("daz/60_10_excerpt.bvh")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("from a daz skeleton"), "{}", stderr(&o));
+    let t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+    assert_eq!(t["soft_tissue_model"], "literature");
+    assert_eq!(t["sensors"]["l_thigh"]["bvh_joint"], "lThigh");
+    let o = run(bin()
+        .args(["simulate", "--soft-tissue-model", "sideways", "--out"])
+        .arg(&take)
+        .arg("--truth")
+        .arg(&truth)
+        .arg(data("cmu/131_01.bvh")));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let o = run(bin()
+        .args(["eval", "--json", "--frames", "250", "--noise", "clean,realistic", "--soft-tissue-model", "distal"])
+        .arg(data("cmu/131_01.bvh")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lines: Vec<serde_json::Value> =
+        String::from_utf8_lossy(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 2);
+    assert_eq!((lines[0]["noise"].as_str(), lines[1]["noise"].as_str()), (Some("clean"), Some("realistic")));
+    for l in &lines {
+        assert_eq!(l["frames"], 250);
+        assert_eq!(l["soft_tissue_model"], "distal");
+        assert_eq!(l["joints"].as_array().unwrap().len(), 14);
+    }
+    assert!(lines[0]["median_mm"].as_f64().unwrap() < 0.5, "clean: {}", lines[0]);
+    assert!(lines[1]["max_mm"].as_f64().unwrap() > lines[0]["max_mm"].as_f64().unwrap());
+}

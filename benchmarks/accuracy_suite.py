@@ -1,0 +1,223 @@
+#!/usr/bin/env python3
+"""The accuracy suite: `bodycal-rs eval` over motion sets x lengths x soft-tissue models x noise.
+
+    python3 benchmarks/accuracy_suite.py [--bvh-root DIR] [--bodycal BIN] [--write docs/accuracy.md]
+
+Motion sets (a fixed list below, each in the development or the held-out part): the CMU 131
+walks bundled in data/cmu, and from DIR (default: ../shared/data/bvh beside the repository,
+the third-party clips not copied into it) the CMU 01 forward jumps, the Xia et al. style
+walks (dev-styles), the CMU salsa clips in the Daz/Poser naming (dev-salsa, metres) and the
+delfem2 CMU walk of another subject. Each set is run short (its first 300 frames, 2.5 s) and
+long (its clips repeated with new noise to at least 12 000 frames, 100 s), under the four
+soft-tissue models (proximal, distal, both, literature) at the three noise levels (clean,
+realistic, hard), seed 1. Per combination: the final BVH's median joint error (median over
+the scored limb joints of each joint's median over frames), its worst joint, and the worst
+bone length error among the bones whose two joints are scored.
+
+Prints the markdown tables; with --write FILE replaces the part of FILE between the lines
+`<!-- suite:begin -->` and `<!-- suite:end -->` with them (the command and the date above).
+--json FILE keeps every run's raw `eval --json` lines.
+"""
+
+import argparse
+import datetime
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+MODELS = ["proximal", "distal", "both", "literature"]
+NOISE = ["clean", "realistic", "hard"]
+SHORT = 300
+LONG = 12000
+
+# (name, split, [clips], metres per BVH unit, what); "repo:" paths are in this repository,
+# the others under --bvh-root. The held-out part is for judging settings once they are fixed.
+SETS = [
+    ("cmu131-walks", "dev", ["repo:data/cmu/131_01.bvh", "repo:data/cmu/131_02.bvh", "repo:data/cmu/131_03.bvh"],
+     0.056444, "CMU 131 walks and a hop (CMU 131 naming)"),
+    ("cmu01-jumps", "dev", ["cmu/01_01.bvh"], 0.056444, "CMU 01 forward jumps (CMU naming)"),
+    ("styles-a", "dev", ["dev-styles/angry_13_000.bvh", "dev-styles/depressed_13_000.bvh",
+                         "dev-styles/neutral_01_000.bvh", "dev-styles/sexy_01_000.bvh"],
+     0.056444, "Xia et al. angry, depressed, neutral, sexy walks"),
+    ("salsa-60", "dev", ["dev-salsa/60_10_scaled.bvh"], 1.0, "CMU 60 salsa (Daz naming, metres)"),
+    ("delfem2-walk", "held-out", ["cmu/delfem2_walk.bvh"], 0.056444, "CMU walk, another subject"),
+    ("styles-b", "held-out", ["dev-styles/neutral_16_000.bvh", "dev-styles/old_13_000.bvh",
+                              "dev-styles/strutting_01_000.bvh"],
+     0.056444, "Xia et al. neutral, old, strutting walks"),
+    ("salsa-61", "held-out", ["dev-salsa/61_10_scaled.bvh"], 1.0, "CMU 61 salsa, the partner (Daz naming)"),
+]
+
+# targets of the final BVH (median, worst joint, worst bone; mm) per noise level
+TARGETS = {"clean": (0.5, None, None), "realistic": (3.5, 9.0, 3.0), "hard": (6.0, 14.0, None)}
+BONE_JOINTS = {"thigh": ("hip", "knee"), "calf": ("knee", "ankle"), "clavicle": ("sternoclavicular", "shoulder"),
+               "upperarm": ("shoulder", "elbow"), "forearm": ("elbow", "wrist")}
+
+
+def bvh_frames(path):
+    with open(path, encoding="utf-8", errors="replace") as f:
+        for line in f:
+            if line.strip().startswith("Frames:"):
+                return int(line.split(":")[1])
+    raise SystemExit(f"{path}: no Frames: line")
+
+
+def resolve(clip, root):
+    path = os.path.join(REPO, clip[5:]) if clip.startswith("repo:") else os.path.join(root, clip)
+    if not os.path.exists(path):
+        raise SystemExit(f"{path}: not found (give the folder of the third-party BVH clips with --bvh-root)")
+    return path
+
+
+def run(binary, paths, scale, model, frames, repeat):
+    cmd = [binary, "eval", *paths, "--json", "--bvh-scale", str(scale), "--soft-tissue-model", model,
+           "--noise", ",".join(NOISE), "--repeat", str(repeat), "--frames", str(frames)]
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+    return [json.loads(line) for line in out.splitlines() if line.startswith("{")]
+
+
+def summarise(r):
+    scored = {j["name"]: j for j in r["joints"] if j["scored"]}
+    worst = max(scored.values(), key=lambda j: j["median_mm"])
+    bones = {}
+    for name, err in r["bone_errors_mm"].items():
+        side, kind = name.split("_", 1)
+        a, b = BONE_JOINTS[kind]
+        if f"{side}_{a}" in scored and f"{side}_{b}" in scored:
+            bones[name] = err
+    wb = max(bones, key=lambda n: abs(bones[n])) if bones else None
+    return {"median": r["median_mm"], "worst_joint": worst["name"], "worst_mm": worst["median_mm"],
+            "worst_bone": wb, "bone_mm": bones.get(wb, math.nan), "bones": bones,
+            "joints": {n: j["median_mm"] for n, j in scored.items()}, "unscored": sorted(
+                j["name"] for j in r["joints"] if not j["scored"])}
+
+
+def meets(noise, s):
+    m, w, b = TARGETS[noise]
+    ok = s["median"] <= m
+    ok &= w is None or s["worst_mm"] <= w
+    ok &= b is None or abs(s["bone_mm"]) <= b
+    return ok
+
+
+def tables(rows, split):
+    out = [f"| set | frames | soft tissue | noise | median mm | worst joint mm | worst bone mm | targets |",
+           "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if r["split"] != split:
+            continue
+        s = r["s"]
+        bone = f"{s['worst_bone']} {s['bone_mm']:+.1f}" if s["worst_bone"] else "-"
+        out.append(f"| {r['set']} | {r['frames']} | {r['model']} | {r['noise']} | {s['median']:.1f} | "
+                   f"{s['worst_joint']} {s['worst_mm']:.1f} | {bone} | {'met' if meets(r['noise'], s) else '**missed**'} |")
+    return out
+
+
+def weakest(rows, split, noise):
+    """Per joint and bone: the median and the largest of its errors over the combinations."""
+    joints, bones, worst = {}, {}, {}
+    for r in rows:
+        if r["split"] != split or r["noise"] != noise:
+            continue
+        for n, v in r["s"]["joints"].items():
+            joints.setdefault(n, []).append(v)
+        for n, v in r["s"]["bones"].items():
+            bones.setdefault(n, []).append(abs(v))
+        worst[r["s"]["worst_joint"]] = worst.get(r["s"]["worst_joint"], 0) + 1
+
+    def med(v):
+        v = sorted(v)
+        return v[len(v) // 2] if len(v) % 2 else 0.5 * (v[len(v) // 2 - 1] + v[len(v) // 2])
+
+    out = ["| joint | median mm | largest mm | worst joint in |", "|---|---|---|---|"]
+    for n in sorted(joints, key=lambda n: -med(joints[n])):
+        out.append(f"| {n} | {med(joints[n]):.1f} | {max(joints[n]):.1f} | {worst.get(n, 0)} of "
+                   f"{sum(worst.values())} |")
+    out += ["", "| bone | median abs error mm | largest mm |", "|---|---|---|"]
+    for n in sorted(bones, key=lambda n: -med(bones[n])):
+        out.append(f"| {n} | {med(bones[n]):.1f} | {max(bones[n]):.1f} |")
+    return out
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--bvh-root", default=os.path.join(os.path.dirname(REPO), "shared", "data", "bvh"),
+                   help="folder of the third-party BVH clips (default: ../shared/data/bvh beside the repository)")
+    p.add_argument("--bodycal", default=os.path.join(REPO, "target", "release", "bodycal-rs"))
+    p.add_argument("--write", metavar="FILE", help="replace the suite's part of FILE (docs/accuracy.md)")
+    p.add_argument("--json", metavar="FILE", help="keep the raw eval --json lines")
+    a = p.parse_args()
+    if not os.path.exists(a.bodycal):
+        raise SystemExit(f"{a.bodycal}: not found (cargo build --release -p bodycal-cli, or --bodycal BIN)")
+    t0 = time.perf_counter()
+    rows, raw = [], []
+    for name, split, clips, scale, _ in SETS:
+        paths = [resolve(c, a.bvh_root) for c in clips]
+        total = sum(bvh_frames(q) for q in paths)
+        for length, frames, repeat in [("short", SHORT, 1), ("long", 0, max(1, math.ceil(LONG / total)))]:
+            for model in MODELS:
+                for r in run(a.bodycal, paths, scale, model, frames, repeat):
+                    raw.append({"set": name, "length": length, **r})
+                    rows.append({"set": name, "split": split, "frames": r["frames"], "model": model,
+                                 "noise": r["noise"], "s": summarise(r)})
+                print(f"{name} {length} {model}: done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+    minutes = (time.perf_counter() - t0) / 60
+    date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d")
+    cmd = "python3 benchmarks/accuracy_suite.py --write docs/accuracy.md"
+    lines = [f"Produced by `{cmd}` on {date} (`--bvh-root` defaulting to `../shared/data/bvh`; "
+             f"{len(rows)} combinations in {minutes:.1f} min on this machine's 2 shared cores).", "",
+             "| set | part | clips | scale m/unit |", "|---|---|---|---|"]
+    for name, split, clips, scale, what in SETS:
+        lines.append(f"| {name} | {split} | {what}: {', '.join(os.path.basename(c) for c in clips)} | {scale} |")
+    for noise in ["realistic", "hard"]:
+        lines += ["", f"#### Overview, {noise} noise: median / worst joint (mm) per set, length and model", "",
+                  "| set | part | frames | " + " | ".join(MODELS) + " |", "|---|---|---|" + "---|" * len(MODELS)]
+        for name, split, *_ in SETS:
+            for frames in sorted({r["frames"] for r in rows if r["set"] == name}):
+                cells = []
+                for model in MODELS:
+                    s = next(r["s"] for r in rows if r["set"] == name and r["frames"] == frames
+                             and r["model"] == model and r["noise"] == noise)
+                    cells.append(f"{s['median']:.1f} / {s['worst_mm']:.1f}")
+                lines.append(f"| {name} | {split} | {frames} | " + " | ".join(cells) + " |")
+    for split, title in [("dev", "Development part"), ("held-out", "Held-out part")]:
+        lines += ["", f"#### {title}", ""] + tables(rows, split)
+    for split in ["dev", "held-out"]:
+        lines += ["", f"#### Worst combinations: {split} part (by worst joint)", "",
+                  "| set | frames | soft tissue | noise | median mm | worst joint mm | worst bone mm |",
+                  "|---|---|---|---|---|---|---|"]
+        for noise in ["realistic", "hard"]:
+            part = [r for r in rows if r["split"] == split and r["noise"] == noise]
+            for r in sorted(part, key=lambda r: -r["s"]["worst_mm"])[:5]:
+                s = r["s"]
+                bone = f"{s['worst_bone']} {s['bone_mm']:+.1f}" if s["worst_bone"] else "-"
+                lines.append(f"| {r['set']} | {r['frames']} | {r['model']} | {noise} | {s['median']:.1f} | "
+                             f"{s['worst_joint']} {s['worst_mm']:.1f} | {bone} |")
+    for split in ["dev", "held-out"]:
+        for noise in ["realistic", "hard"]:
+            lines += ["", f"#### Weakest joints and bones: {split} part, {noise} noise", ""]
+            lines += weakest(rows, split, noise)
+    missed = [r for r in rows if not meets(r["noise"], r["s"])]
+    lines += ["", f"Targets missed in {len(missed)} of {len(rows)} combinations."]
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(raw, f)
+    if a.write:
+        with open(a.write) as f:
+            doc = f.read()
+        b, e = "<!-- suite:begin -->\n", "<!-- suite:end -->"
+        if b not in doc or e not in doc:
+            raise SystemExit(f"{a.write}: no {b.strip()} ... {e} lines to replace")
+        head, rest = doc.split(b, 1)
+        tail = rest.split(e, 1)[1]
+        with open(a.write, "w") as f:
+            f.write(head + b + text + e + tail)
+
+
+if __name__ == "__main__":
+    main()
