@@ -393,3 +393,18 @@ def test_warnings_carry_their_kind_and_joint(simulated):
         bodycal.calibrate(take)
     kinds = {w.message.kind for w in caught if isinstance(w.message, bodycal.BodycalWarning)}
     assert "unexercised_joint" not in kinds and "bent_chain" in kinds, kinds
+
+
+def test_simulated_soft_tissue_model_is_chosen_and_recorded():
+    """soft_tissue_model= is the CLI's --soft-tissue-model: another artefact on the same
+    mounting and motion, and the truth names the model."""
+    base, truth0 = bodycal.simulate(CLIPS[0], noise="realistic", seed=3)
+    other, truth = bodycal.simulate(CLIPS[0], noise="realistic", seed=3, soft_tissue_model="literature")
+    assert "soft_tissue_model" not in truth0.to_dict()
+    assert truth.to_dict()["soft_tissue_model"] == "literature"
+    # the same mounting and noise, another soft-tissue artefact
+    assert base.positions.shape == other.positions.shape
+    assert not np.allclose(base.positions, other.positions)
+    np.testing.assert_array_equal(truth0.centres, truth.centres)
+    with pytest.raises(bodycal.InvalidInputError, match="soft_tissue_model"):
+        bodycal.simulate(CLIPS[0], soft_tissue_model="sideways")
