@@ -90,15 +90,16 @@ fn traces(sol: &Solution, model: &Model) -> Traces {
             .par_iter()
             .map(|&f| {
                 crate::cancel::check();
-                let end_error = |seg: &[Pose]| -> f64 {
-                    let mut joined = vec![Pose::IDENTITY; seg.len()];
+                let mut joined = Vec::new();
+                let mut end_error = |seg: &[Pose]| -> f64 {
+                    joined.resize(seg.len(), Pose::IDENTITY);
                     join::join(cal, seg, &mut joined);
                     join::end_sites(cal, &joined)
                         .into_iter()
                         .filter_map(|(s, p)| cal.segments[s].sensor.map(|i| (p - take.position(f, i)).length()))
                         .sum()
                 };
-                model.trace(take, f, warm, &end_error)
+                model.trace(take, f, warm, &mut end_error)
             })
             .collect()
     };

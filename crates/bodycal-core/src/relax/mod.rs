@@ -646,7 +646,7 @@ impl Model {
     /// step of the relaxation, from a cold start (the fixed-joint-vector pose)
     /// or a warm start (the previous frame relaxed, its correction carried
     /// over). `take` is the prepared take; `f >= 1` for a warm start.
-    pub fn trace(&self, take: &Take, f: usize, warm: bool, measure: &dyn Fn(&[Pose]) -> f64) -> Vec<f64> {
+    pub fn trace(&self, take: &Take, f: usize, warm: bool, measure: &mut dyn FnMut(&[Pose]) -> f64) -> Vec<f64> {
         let nb = self.bones.len();
         let mut scratch = self.scratch();
         let mut fixed = vec![Pose::IDENTITY; nb];
