@@ -281,3 +281,15 @@ def test_manifest_options_and_paths(tmp_path):
         str(tmp_path / "sub/rom.c3d"), str(tmp_path / "sub/arm.toml"), "+z", "mm", "rom")
     assert (take.path, take.column_map, take.fps, take.frames, take.take) == (
         "/data/t.csv", "vr-trackers", 90.0, (10, 20), "first")
+
+
+def test_an_unreachable_scheduler_is_refused_leaving_no_folder(archive, tmp_path):
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    out = tmp_path / "never"
+    with pytest.raises(bodycal.InvalidInputError, match=f"scheduler tcp://127.0.0.1:{port}: cannot connect"):
+        bodycal.batch.run(archive["manifest"], out, scheduler=f"tcp://127.0.0.1:{port}")
+    assert not out.exists()

@@ -781,6 +781,7 @@ def run(
         raise InvalidInputError("workers starts a LocalCluster: not with scheduler (an existing cluster)")
     distributed = _distributed() if use_dask else None
     out_dir = Path(out).resolve()
+    created = not out_dir.exists()
     out_dir.mkdir(parents=True, exist_ok=True)
     _clean_leftovers(out_dir, entries)
     stream: TextIO | None
@@ -823,6 +824,11 @@ def run(
                         bar.add(row)
         else:
             _run_dask(distributed, entries, roms, job, results, bar, workers, scheduler, stream)
+    except InvalidInputError:
+        # nothing ran (a cluster that cannot be reached): no folder left behind
+        if created and not any(out_dir.iterdir()):
+            out_dir.rmdir()
+        raise
     finally:
         bar.close()
     # a worker that died leaves its temporary folder
