@@ -1,4 +1,4 @@
-//! Real recordings checked against real anatomy (issue #8): kineticstoolkit's
+//! Real recordings checked against real anatomy: kineticstoolkit's
 //! wheelchair-racing trial with its probed landmarks, the basketball sprint's
 //! 4-marker elbow, the SteamVR wrist. docs/recordings.md, "Checked against
 //! real anatomy", has the tables and the commands; the numbers pinned here
@@ -131,7 +131,7 @@ fn racing_full_functional_vs_anatomical_centres() {
     let r = racing_report(40);
     eprintln!("{}", r.markdown());
     let mm = |fit: &str, joint: &str| r.get(fit, joint).unwrap().distance.median * 1000.0;
-    // the seed's plain fit: 12.9 mm (elbow) and 23.0 mm (wrist), as issue #8 says
+    // the seed's plain fit: 12.9 mm (elbow) and 23.0 mm (wrist)
     let (pe, pw) = (mm("plain eq. (6)", "r_elbow"), mm("plain eq. (6)", "r_wrist"));
     assert!((12.0..14.0).contains(&pe) && (22.0..24.0).contains(&pw), "{pe} {pw}");
     // bodycal without the soft-tissue refit: the least-gap fit and the
