@@ -94,8 +94,9 @@ pub(crate) fn run<T: Send>(
 /// signals.
 const SIGNAL_POLL: std::time::Duration = std::time::Duration::from_millis(20);
 
-/// [`run`] for calls of microseconds (one live frame): the GIL released,
-/// panics caught, on the global pool, no signal watch.
+/// [`run`] for short calls (one live frame, an output array's conversion):
+/// the GIL released, panics caught, on the global pool, no signal watch and
+/// no pool of their own.
 pub(crate) fn run_quick<T: Send>(py: Python<'_>, work: impl FnOnce() -> bodycal_core::Result<T> + Send) -> PyResult<T> {
     match py.detach(|| std::panic::catch_unwind(std::panic::AssertUnwindSafe(work))) {
         Ok(result) => result.map_err(errors::to_py),

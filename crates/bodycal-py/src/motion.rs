@@ -102,7 +102,7 @@ impl PyMotion {
     fn joint_positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let sol = &self.sol;
         cached(py, &self.joint_positions, || {
-            let data = crate::run(py, None, || Ok(arrays::vec3s(&export::joint_positions(sol))))?;
+            let data = crate::run_quick(py, || Ok(arrays::vec3s(&export::joint_positions(sol))))?;
             arrays::output(py, &[sol.frames, self.width(), 3], data)
         })
     }
@@ -110,7 +110,7 @@ impl PyMotion {
     fn local_rotations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let sol = &self.sol;
         cached(py, &self.local_rotations, || {
-            let data = crate::run(py, None, || Ok(arrays::quats_wxyz(&export::local_rotations(sol))))?;
+            let data = crate::run_quick(py, || Ok(arrays::quats_wxyz(&export::local_rotations(sol))))?;
             arrays::output(py, &[sol.frames, self.width(), 4], data)
         })
     }
@@ -119,7 +119,7 @@ impl PyMotion {
         let sol = &self.sol;
         cached(py, &self.root_translation, || {
             let root = &sol.subject.segments[0];
-            let data = crate::run(py, None, || {
+            let data = crate::run_quick(py, || {
                 Ok((0..sol.frames).flat_map(|f| sol.joined_frame(f)[0].apply(root.proximal).to_array()).collect())
             })?;
             arrays::output(py, &[sol.frames, 3], data)
@@ -129,7 +129,7 @@ impl PyMotion {
     fn gaps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let sol = &self.sol;
         cached(py, &self.gaps, || {
-            let data = crate::run(py, None, || Ok(export::relaxed_gaps(sol)))?;
+            let data = crate::run_quick(py, || Ok(export::relaxed_gaps(sol)))?;
             arrays::output(py, &[sol.frames, self.width()], data)
         })
     }

@@ -46,7 +46,7 @@ impl PyTruth {
     fn centres<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let t = &self.inner;
         cached(py, &self.centres, || {
-            let data = crate::run(py, None, || Ok(t.centres.iter().flatten().flatten().copied().collect()))?;
+            let data = crate::run_quick(py, || Ok(t.centres.iter().flatten().flatten().copied().collect()))?;
             arrays::output(py, &[t.centres.len(), t.joints.len(), 3], data)
         })
     }

@@ -194,7 +194,7 @@ impl PyTake {
     fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let t = &self.inner;
         cached(py, &self.positions, || {
-            let data = crate::run(py, None, || Ok(arrays::vec3s(&t.positions)))?;
+            let data = crate::run_quick(py, || Ok(arrays::vec3s(&t.positions)))?;
             arrays::output(py, &[t.frames, t.n_sensors(), 3], data)
         })
     }
@@ -203,7 +203,7 @@ impl PyTake {
     fn rotations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let t = &self.inner;
         cached(py, &self.rotations, || {
-            let data = crate::run(py, None, || Ok(arrays::mats_row_major(&t.rotations)))?;
+            let data = crate::run_quick(py, || Ok(arrays::mats_row_major(&t.rotations)))?;
             arrays::output(py, &[t.frames, t.n_sensors(), 3, 3], data)
         })
     }
@@ -212,7 +212,7 @@ impl PyTake {
     fn quaternions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let t = &self.inner;
         cached(py, &self.quaternions, || {
-            let q = crate::run(py, None, || {
+            let q = crate::run_quick(py, || {
                 Ok(t.rotations.iter().flat_map(|m| if m.is_nan() { [f64::NAN; 4] } else { mat_to_wxyz(m) }).collect())
             })?;
             arrays::output(py, &[t.frames, t.n_sensors(), 4], q)
@@ -223,7 +223,7 @@ impl PyTake {
     fn valid<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let t = &self.inner;
         cached(py, &self.valid, || {
-            let v: Vec<bool> = crate::run(py, None, || {
+            let v: Vec<bool> = crate::run_quick(py, || {
                 Ok((0..t.frames).flat_map(|f| (0..t.n_sensors()).map(move |s| t.is_valid(f, s))).collect())
             })?;
             let a = numpy::ndarray::Array2::from_shape_vec((t.frames, t.n_sensors()), v)

@@ -40,7 +40,7 @@ fn read_archive<R: Read + Seek>(reader: R, origin: &str, opts: &ReadOptions) -> 
     let mut load = |name: &str| -> Result<Option<Array>> {
         let entry = format!("{name}.npy");
         let bytes = match zip.by_name(&entry) {
-            Ok(mut f) => read_entry(&mut f, &entry).map_err(|e| bad(format!("cannot read {entry}: {e}")))?,
+            Ok(mut f) => read_entry(&mut f).map_err(|e| bad(format!("cannot read {entry}: {e}")))?,
             Err(zip::result::ZipError::FileNotFound) => return Ok(None),
             Err(e) => return Err(bad(format!("cannot read {entry}: {e}"))),
         };
@@ -294,7 +294,7 @@ const MAX_NPY_HEADER: usize = 1 << 20;
 /// [`parse_npy`] refuses an entry longer than declared without the rest
 /// ever being inflated). Memory is bounded by the declared size, not by
 /// what a compressed entry would inflate to.
-fn read_entry(f: &mut impl Read, entry: &str) -> std::io::Result<Vec<u8>> {
+fn read_entry(f: &mut impl Read) -> std::io::Result<Vec<u8>> {
     let mut bytes = Vec::new();
     f.by_ref().take(12).read_to_end(&mut bytes)?;
     let hlen = match bytes.get(6) {
@@ -310,7 +310,7 @@ fn read_entry(f: &mut impl Read, entry: &str) -> std::io::Result<Vec<u8>> {
     }
     let have = bytes.len() as u64;
     f.by_ref().take((hlen as u64).saturating_sub(have)).read_to_end(&mut bytes)?;
-    let Some(nbytes) = declared_bytes(&bytes, entry) else { return Ok(bytes) };
+    let Some(nbytes) = declared_bytes(&bytes) else { return Ok(bytes) };
     let rest = (hlen as u64 + nbytes as u64).saturating_sub(bytes.len() as u64) + 1;
     bytes.reserve(rest.min(1 << 26) as usize);
     f.take(rest).read_to_end(&mut bytes)?;
@@ -319,10 +319,10 @@ fn read_entry(f: &mut impl Read, entry: &str) -> std::io::Result<Vec<u8>> {
 
 /// The data bytes a `.npy` header (`b`: the file up to the header's end)
 /// declares, if the header parses.
-fn declared_bytes(b: &[u8], entry: &str) -> Option<usize> {
+fn declared_bytes(b: &[u8]) -> Option<usize> {
     let start = if b.get(6) == Some(&1) { 10 } else { 12 };
     let text: String = b.get(start..)?.iter().map(|&c| c as char).collect();
-    let (descr, _, shape) = parse_header(&text).map_err(|e| format!("{entry}: {e}")).ok()?;
+    let (descr, _, shape) = parse_header(&text).ok()?;
     let (_, size, _) = parse_descr(&descr).ok()?;
     shape.iter().try_fold(1usize, |a, &d| a.checked_mul(d))?.checked_mul(size)
 }
@@ -681,7 +681,7 @@ mod tests {
         })]);
         let mut zip = zip::ZipArchive::new(Cursor::new(entry)).unwrap();
         let mut f = zip.by_name("positions.npy").unwrap();
-        let read = read_entry(&mut f, "positions.npy").unwrap();
+        let read = read_entry(&mut f).unwrap();
         assert_eq!(read.len(), f8(&[1, 2, 3], &[0.0; 6]).len() + 1);
         // a header that claims a megabyte and more
         let mut huge = b"\x93NUMPY\x02\x00".to_vec();
