@@ -31,7 +31,7 @@ fn feed(cal: &Calibration, take: &Take, rate: Option<f64>) -> anyhow::Result<(Ve
             }
         }
         let t0 = Instant::now();
-        let pose = s.push(&take.positions[f * n..(f + 1) * n], &take.rotations[f * n..(f + 1) * n], None)?;
+        let pose = s.push_take_quats(&take.positions[f * n..(f + 1) * n], &take.quats[f * n..(f + 1) * n], None)?;
         std::hint::black_box(pose.root_translation);
         out.push((t0.elapsed().as_secs_f64() * 1e6, pose.not_converged));
     }

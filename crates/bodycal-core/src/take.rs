@@ -1,8 +1,11 @@
 //! Takes: per-frame 6-DOF sensor poses (docs/formats.md "Take, CSV" / "Take, NPZ").
 //!
 //! In memory a take is two flat arrays indexed `frame * sensors + sensor`:
-//! positions in metres and rotation matrices (`x_world = p + R x_local`).
-//! A missing sample is NaN in every component.
+//! positions in metres and unit quaternions, whose rotation matrices
+//! (`x_world = p + R x_local`, [`Take::rotation`]) the method works with; a
+//! quaternion is 32 bytes where its matrix would be 72 (a long take's
+//! samples are most of its memory). A missing sample is NaN in every
+//! component.
 
 use crate::error::{Error, Result};
 use crate::maths::{Mat3, Quat, Vec3};
@@ -56,8 +59,11 @@ pub struct Take {
     pub frames: usize,
     /// Positions in metres, `frame * sensors + sensor`; NaN when missing.
     pub positions: Vec<Vec3>,
-    /// Rotations (sensor-local to world), same indexing; NaN when missing.
-    pub rotations: Vec<Mat3>,
+    /// Rotations (sensor-local to world) as unit quaternions, same
+    /// indexing; NaN when missing. The rotation matrix of sample `i` is
+    /// `Mat3::from_quat(quats[i])` ([`Take::rotation_at`]), exactly
+    /// orthonormal.
+    pub quats: Vec<Quat>,
     /// Non-fatal findings while reading (e.g. quaternions far from unit norm).
     pub warnings: Vec<crate::error::Warning>,
     /// Where the take came from (file name), for messages.
@@ -120,9 +126,10 @@ impl Take {
     ) -> Result<Take> {
         let frames = Take::check_parts(&sensors, fps, positions.len(), rotations.len(), origin)?;
         check_samples(&sensors, &positions, |i| rotations[i].to_cols_array().iter().any(|x| x.is_infinite()), origin)?;
-        // Rotations are kept exactly orthonormal: step 1 relies on RᵀR = I.
-        let rotations = rotations.into_par_iter().map(orthonormal).collect();
-        Ok(Take { sensors, fps, frames, positions, rotations, warnings: Vec::new(), origin: origin.to_string() })
+        // Rotations are kept exactly orthonormal (step 1 relies on RᵀR = I):
+        // the matrix of each one's quaternion.
+        let quats = rotations.into_par_iter().map(|r| orthonormal_quat(&r)).collect();
+        Ok(Take { sensors, fps, frames, positions, quats, warnings: Vec::new(), origin: origin.to_string() })
     }
 
     /// The checks of [`Take::new`] on the parts; the number of frames.
@@ -188,13 +195,13 @@ impl Take {
         check_samples(&sensors, &positions, |i| quats_wxyz[i].iter().any(|c| c.is_infinite()), origin)?;
         // one pass: the matrix, made orthonormal as `Take::new` makes it, and
         // the sample marked missing as `mark_missing` marks it
-        let (rotations, bad_norm): (Vec<Mat3>, Vec<bool>) =
-            positions.par_iter_mut().zip(quats_wxyz.par_iter()).map(|(p, q)| sample_from_wxyz(p, q)).unzip();
+        let (quats, bad_norm): (Vec<Quat>, Vec<bool>) =
+            positions.par_iter_mut().zip(quats_wxyz.par_iter()).map(|(p, q)| sample_quat_from_wxyz(p, q)).unzip();
         let bad = bad_norm.iter().filter(|&&b| b).count();
         let first_bad = bad_norm.iter().position(|&b| b);
         let s = sensors.len().max(1);
         let mut take =
-            Take { sensors, fps, frames, positions, rotations, warnings: Vec::new(), origin: origin.to_string() };
+            Take { sensors, fps, frames, positions, quats, warnings: Vec::new(), origin: origin.to_string() };
         if let Some(i) = first_bad {
             let w = format!(
                 "{origin}: {bad} sample(s) with a quaternion norm outside {}..{} treated as missing (first: frame {}, sensor {})",
@@ -222,13 +229,22 @@ impl Take {
     }
     #[inline]
     pub fn rotation(&self, frame: usize, sensor: usize) -> Mat3 {
-        self.rotations[self.idx(frame, sensor)]
+        self.rotation_at(self.idx(frame, sensor))
+    }
+    /// The rotation matrix of sample `i` (`frame * sensors + sensor`).
+    #[inline]
+    pub fn rotation_at(&self, i: usize) -> Mat3 {
+        Mat3::from_quat(self.quats[i])
+    }
+    /// Every sample's rotation matrix, in sample order.
+    pub fn rotation_matrices(&self) -> Vec<Mat3> {
+        self.quats.par_iter().map(|&q| Mat3::from_quat(q)).collect()
     }
     /// True when the sample is present (no NaN).
     #[inline]
     pub fn is_valid(&self, frame: usize, sensor: usize) -> bool {
         let i = self.idx(frame, sensor);
-        !self.positions[i].x.is_nan() && !self.rotations[i].x_axis.x.is_nan()
+        !self.positions[i].x.is_nan() && !self.quats[i].x.is_nan()
     }
     pub fn sensor_index(&self, label: &str) -> Option<usize> {
         self.sensors.iter().position(|s| s == label)
@@ -243,10 +259,10 @@ impl Take {
     pub fn mark_missing(&mut self) {
         for i in 0..self.positions.len() {
             let p = self.positions[i];
-            let r = self.rotations[i];
+            let r = self.quats[i];
             if !p.is_finite() || !r.is_finite() {
                 self.positions[i] = Vec3::NAN;
-                self.rotations[i] = Mat3::NAN;
+                self.quats[i] = Quat::NAN;
             }
         }
     }
@@ -289,7 +305,7 @@ impl Take {
             fps: self.fps,
             frames: end - start,
             positions: self.positions[start * s..end * s].to_vec(),
-            rotations: self.rotations[start * s..end * s].to_vec(),
+            quats: self.quats[start * s..end * s].to_vec(),
             warnings: Vec::new(),
             origin: self.origin.clone(),
         }
@@ -311,14 +327,21 @@ impl Take {
 /// position made NaN, when the sample is missing), and whether the
 /// quaternion's norm was outside [`QUAT_NORM_RANGE`].
 pub fn sample_from_wxyz(p: &mut Vec3, q: &[f64; 4]) -> (Mat3, bool) {
+    let (q, bad) = sample_quat_from_wxyz(p, q);
+    (Mat3::from_quat(q), bad)
+}
+
+/// [`sample_from_wxyz`] with the rotation as a take holds it: the quaternion
+/// whose matrix is the sample's rotation (NaN when missing).
+pub fn sample_quat_from_wxyz(p: &mut Vec3, q: &[f64; 4]) -> (Quat, bool) {
     let (r, bad) = match quat_to_mat(q) {
-        QuatSample::Valid(m) => (orthonormal(m), false),
-        QuatSample::Missing => (Mat3::NAN, false),
-        QuatSample::BadNorm => (Mat3::NAN, true),
+        QuatSample::Valid(m) => (orthonormal_quat(&m), false),
+        QuatSample::Missing => (Quat::NAN, false),
+        QuatSample::BadNorm => (Quat::NAN, true),
     };
     if !p.is_finite() || !r.is_finite() {
         *p = Vec3::NAN;
-        return (Mat3::NAN, bad);
+        return (Quat::NAN, bad);
     }
     (r, bad)
 }
@@ -341,12 +364,13 @@ fn quat_to_mat(q: &[f64; 4]) -> QuatSample {
     QuatSample::Valid(Mat3::from_quat(quat))
 }
 
-/// `r` made exactly orthonormal through its quaternion (NaN stays NaN).
-fn orthonormal(r: Mat3) -> Mat3 {
+/// The quaternion whose matrix is `r` made exactly orthonormal (NaN stays
+/// NaN): `Mat3::from_quat` of it is the take's rotation.
+pub fn orthonormal_quat(r: &Mat3) -> Quat {
     if r.is_nan() {
-        r
+        Quat::NAN
     } else {
-        Mat3::from_quat(crate::maths::quat_from_mat(&r))
+        crate::maths::quat_from_mat(r)
     }
 }
 

@@ -34,8 +34,9 @@ fn run(cal: &Calibration, take: &Take, opts: &SessionOptions) -> (Solution, Vec<
     let n = take.n_sensors();
     let mut out = Vec::new();
     for f in 0..take.frames {
-        let pose =
-            session.push(&take.positions[f * n..(f + 1) * n], &take.rotations[f * n..(f + 1) * n], None).unwrap();
+        let pose = session
+            .push_take_quats(&take.positions[f * n..(f + 1) * n], &take.quats[f * n..(f + 1) * n], None)
+            .unwrap();
         assert!(pose.solved, "frame {f}");
         let batch = sol.joint_positions(f);
         let dp = pose.joint_positions.iter().zip(&batch).map(|(a, b)| (*a - *b).length()).fold(0.0, f64::max);
@@ -99,7 +100,7 @@ fn dropouts_and_glitches_change_only_the_filled_frames() {
         for f in frames {
             let i = take.idx(f, sensor);
             take.positions[i] = Vec3::NAN;
-            take.rotations[i] = Mat3::NAN;
+            take.quats[i] = bodycal_core::maths::Quat::NAN;
             dropped.push((f, sensor));
         }
     }
@@ -171,17 +172,17 @@ fn a_frame_with_nothing_to_hold_is_unsolved_and_the_next_one_is() {
     // one sensor missing from the start: held in the rest pose by its neighbour
     let mut p = take.positions[..n].to_vec();
     p[take.sensor_index("l_hand").unwrap()] = Vec3::NAN;
-    let pose = session.push(&p, &take.rotations[..n], Some(0.5)).unwrap();
+    let pose = session.push(&p, &take.rotation_matrices()[..n], Some(0.5)).unwrap();
     assert!(pose.solved && pose.time == 0.5 && pose.frame == 1);
     assert_eq!(pose.filled, vec![cal.subject.sensors().iter().position(|&s| s == "l_hand").unwrap()]);
     assert!(pose.joint_positions.iter().all(|p| p.is_finite()));
     // a frame of the wrong width is an error, not a panic
-    assert!(session.push(&p[1..], &take.rotations[1..n], None).is_err());
+    assert!(session.push(&p[1..], &take.rotation_matrices()[1..n], None).is_err());
     // samples beyond any body, their gaps beyond the numbers: the frame is
     // not solved (never solved into NaN), and the next one is, afresh
     let far: Vec<Vec3> = (0..n).map(|i| Vec3::splat(if i % 2 == 0 { 1e308 } else { -1e308 })).collect();
-    let pose = session.push(&far, &take.rotations[..n], None).unwrap();
+    let pose = session.push(&far, &take.rotation_matrices()[..n], None).unwrap();
     assert!(!pose.solved && !pose.rejected.is_empty());
-    let pose = session.push(&take.positions[n..2 * n], &take.rotations[n..2 * n], None).unwrap();
+    let pose = session.push(&take.positions[n..2 * n], &take.rotation_matrices()[n..2 * n], None).unwrap();
     assert!(pose.solved && pose.joint_positions.iter().all(|p| p.is_finite()));
 }

@@ -203,7 +203,7 @@ impl PyTake {
     fn rotations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let t = &self.inner;
         cached(py, &self.rotations, || {
-            let data = crate::run_quick(py, || Ok(arrays::mats_row_major(&t.rotations)))?;
+            let data = crate::run_quick(py, || Ok(arrays::mats_row_major(&t.rotation_matrices())))?;
             arrays::output(py, &[t.frames, t.n_sensors(), 3, 3], data)
         })
     }
@@ -213,7 +213,10 @@ impl PyTake {
         let t = &self.inner;
         cached(py, &self.quaternions, || {
             let q = crate::run_quick(py, || {
-                Ok(t.rotations.iter().flat_map(|m| if m.is_nan() { [f64::NAN; 4] } else { mat_to_wxyz(m) }).collect())
+                Ok(t.rotation_matrices()
+                    .iter()
+                    .flat_map(|m| if m.is_nan() { [f64::NAN; 4] } else { mat_to_wxyz(m) })
+                    .collect())
             })?;
             arrays::output(py, &[t.frames, t.n_sensors(), 4], q)
         })

@@ -49,7 +49,13 @@ pub fn bone_lengths(cal: &Subject, take: &Take) -> Vec<BoneSpread> {
                 for (k, &(i, j)) in pairs.iter().enumerate() {
                     if take.is_valid(f, i) && take.is_valid(f, j) {
                         let (a, c) = (take.idx(f, i), take.idx(f, j));
-                        acc[k].add(1.0, &take.rotations[a], take.positions[a], &take.rotations[c], take.positions[c]);
+                        acc[k].add(
+                            1.0,
+                            &take.rotation_at(a),
+                            take.positions[a],
+                            &take.rotation_at(c),
+                            take.positions[c],
+                        );
                     }
                 }
             }

@@ -718,7 +718,7 @@ fn resample(take: &Take, frames: &[usize]) -> Result<Take> {
     let mut rotations: Vec<Mat3> = Vec::with_capacity(frames.len() * s);
     for &f in frames {
         positions.extend_from_slice(&take.positions[f * s..(f + 1) * s]);
-        rotations.extend_from_slice(&take.rotations[f * s..(f + 1) * s]);
+        rotations.extend((f * s..(f + 1) * s).map(|i| take.rotation_at(i)));
     }
     Take::new(take.sensors.clone(), take.fps, positions, rotations, &take.origin)
 }

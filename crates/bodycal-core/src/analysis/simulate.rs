@@ -780,8 +780,8 @@ mod tests {
             assert_eq!(t2.sensors, take.sensors);
             let bits = |v: &[Vec3]| v.iter().flat_map(|p| p.to_array().map(f64::to_bits)).collect::<Vec<_>>();
             assert_eq!(bits(&t2.positions), bits(&take.positions), "{naming}");
-            let rbits = |v: &[Mat3]| v.iter().flat_map(|r| r.to_cols_array().map(f64::to_bits)).collect::<Vec<_>>();
-            assert_eq!(rbits(&t2.rotations), rbits(&take.rotations), "{naming}");
+            let rbits = |v: &[Quat]| v.iter().flat_map(|r| r.to_array().map(f64::to_bits)).collect::<Vec<_>>();
+            assert_eq!(rbits(&t2.quats), rbits(&take.quats), "{naming}");
             assert_eq!(tr2.centres, truth.centres, "{naming}");
             assert_eq!(tr2.bone_lengths, truth.bone_lengths, "{naming}");
             assert_eq!(tr2.joints, truth.joints);

@@ -85,11 +85,11 @@ pub fn quaternion_order_finding(take: &Take) -> Option<OrderFinding> {
     let s = take.n_sensors();
     let rows: Vec<usize> = (0..n).map(|k| k * take.frames / n).collect();
     let mut positions = Vec::with_capacity(n * s);
-    let mut rotations = Vec::with_capacity(n * s);
+    let mut quats = Vec::with_capacity(n * s);
     for &f in &rows {
         for i in 0..s {
             positions.push(take.position(f, i));
-            rotations.push(take.rotation(f, i));
+            quats.push(take.quats[take.idx(f, i)]);
         }
     }
     let sample = Take {
@@ -97,13 +97,17 @@ pub fn quaternion_order_finding(take: &Take) -> Option<OrderFinding> {
         fps: take.fps,
         frames: n,
         positions,
-        rotations,
+        quats,
         warnings: Vec::new(),
         origin: take.origin.clone(),
     };
     let as_read = order_score(&sample)?;
-    let other_rot = sample.rotations.iter().map(|r| if r.is_nan() { *r } else { other_order(r) }).collect();
-    let other = order_score(&Take { rotations: other_rot, ..sample })?;
+    let other_rot = sample
+        .quats
+        .iter()
+        .map(|q| if q.is_nan() { *q } else { crate::take::orthonormal_quat(&other_order(&Mat3::from_quat(*q))) })
+        .collect();
+    let other = order_score(&Take { quats: other_rot, ..sample })?;
     Some(OrderFinding { as_read, other, frames: n })
 }
 
@@ -462,7 +466,13 @@ mod tests {
                 Mat3::from_quat(Quat::from_xyzw(q.y, q.z, q.w, q.x))
             };
             let other = Take {
-                rotations: take.rotations.iter().map(|r| if r.is_nan() { *r } else { misread(r) }).collect(),
+                quats: take
+                    .quats
+                    .iter()
+                    .map(
+                        |q| if q.is_nan() { *q } else { crate::take::orthonormal_quat(&misread(&Mat3::from_quat(*q))) },
+                    )
+                    .collect(),
                 ..take.clone()
             };
             let e = check_quaternion_order(&other, None).unwrap_err().to_string();

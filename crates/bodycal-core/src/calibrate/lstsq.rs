@@ -135,7 +135,7 @@ pub fn accumulate_least_gap(
     accumulate_with(take, pairs, sel, |pi, f, (i, j)| {
         let (l, c) = sols[pi];
         let (a, b) = (take.idx(f, i), take.idx(f, j));
-        let gap = take.positions[a] + take.rotations[a] * c - take.positions[b] - take.rotations[b] * l;
+        let gap = take.positions[a] + take.rotation_at(a) * c - take.positions[b] - take.rotation_at(b) * l;
         1.0 / gap.length().max(GAP_FLOOR)
     })
 }
@@ -242,7 +242,7 @@ where
                     }
                     let a = take.idx(f, i);
                     let b = take.idx(f, j);
-                    e.add(w, &take.rotations[a], take.positions[a], &take.rotations[b], take.positions[b]);
+                    e.add(w, &take.rotation_at(a), take.positions[a], &take.rotation_at(b), take.positions[b]);
                 }
             }
             acc
@@ -430,7 +430,7 @@ mod tests {
         for (f, a) in angles.iter_mut().enumerate() {
             if *a > cut {
                 let k = take.idx(f, 1);
-                let slide = take.rotations[k] * Vec3::new(0.02 + 0.01 * (f as f64 * 0.37).sin(), 0.0, 0.01);
+                let slide = take.rotation_at(k) * Vec3::new(0.02 + 0.01 * (f as f64 * 0.37).sin(), 0.0, 0.01);
                 take.positions[k] += slide;
             }
         }
@@ -464,7 +464,8 @@ mod tests {
         let (mut take, _, _) = ball_take(3000, false);
         for f in (0..take.frames).step_by(7) {
             let k = take.idx(f, 1);
-            take.positions[k] += take.rotations[k] * Vec3::new(0.02, 0.01, -0.015);
+            let d = take.rotation_at(k) * Vec3::new(0.02, 0.01, -0.015);
+            take.positions[k] += d;
         }
         let pairs = [(0, 1), (1, 0)];
         let masks: Vec<Vec<bool>> = vec![(0..take.frames).map(|f| f % 3 != 0).collect(), vec![true; take.frames]];

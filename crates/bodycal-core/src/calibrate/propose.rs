@@ -381,11 +381,11 @@ pub fn propose(rec: &MarkerRecording, up: Vec3, up_note: &str) -> Result<Proposa
 /// The sensors `keep` of a take.
 fn sub_take(take: &Take, keep: &[usize]) -> Take {
     let mut positions = Vec::with_capacity(take.frames * keep.len());
-    let mut rotations = Vec::with_capacity(take.frames * keep.len());
+    let mut quats = Vec::with_capacity(take.frames * keep.len());
     for f in 0..take.frames {
         for &i in keep {
             positions.push(take.position(f, i));
-            rotations.push(take.rotation(f, i));
+            quats.push(take.quats[take.idx(f, i)]);
         }
     }
     Take {
@@ -393,7 +393,7 @@ fn sub_take(take: &Take, keep: &[usize]) -> Take {
         fps: take.fps,
         frames: take.frames,
         positions,
-        rotations,
+        quats,
         warnings: Vec::new(),
         origin: take.origin.clone(),
     }

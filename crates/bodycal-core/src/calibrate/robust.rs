@@ -170,7 +170,7 @@ pub fn mark_missing(take: &mut Take, samples: &[(usize, usize)]) {
     for &(f, s) in samples {
         let i = take.idx(f, s);
         take.positions[i] = Vec3::NAN;
-        take.rotations[i] = crate::maths::Mat3::NAN;
+        take.quats[i] = crate::maths::Quat::NAN;
     }
 }
 

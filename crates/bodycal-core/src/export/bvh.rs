@@ -174,44 +174,56 @@ pub fn stream(
     w.write_all(head.as_bytes())?;
     let rest: Vec<Quat> = cal.segments.iter().map(|s| s.rest.conjugate()).collect();
     let g = |f: usize, s: usize| (joined[f * ns + s].r * rest[s]).normalize();
-    // angles as f32 bits would lose the 6 decimals: kept as f64, 24 B a joint-frame.
-    // NOTE: two passes: the trigonometry frame by frame in parallel blocks
-    // (each frame's poses are one contiguous row), then the continuity of
-    // each joint along the frames ([`euler_zxy_near`] of the same triples).
+    // angles as f32 bits would lose the 6 decimals: kept as f64, 24 B a
+    // joint-frame, for one group of blocks at a time (bounded memory).
+    // NOTE: per group two passes: the trigonometry frame by frame in parallel
+    // blocks (each frame's poses are one contiguous row), then the continuity
+    // of each joint along the frames ([`euler_zxy_near`] of the same triples),
+    // which carries the group's last row into the next group.
     let nj = order.len();
-    let mut raw = vec![[0.0f64; 3]; frames * nj];
-    raw.par_chunks_mut(512 * nj.max(1)).enumerate().for_each(|(b, rows)| {
-        crate::cancel::check();
-        // each segment's global rotation once a frame (a parent's serves all its children)
-        let mut gs = vec![Quat::IDENTITY; ns];
-        for (k, row) in rows.chunks_mut(nj.max(1)).enumerate() {
-            let f = b * 512 + k;
-            for (s, q) in gs.iter_mut().enumerate() {
-                *q = g(f, s);
-            }
-            for (e, &s) in row.iter_mut().zip(&order) {
-                let local = match cal.template.segments[s].parent {
-                    None => gs[s],
-                    Some(p) => gs[p].conjugate() * gs[s],
-                };
-                *e = euler_zxy(local.normalize());
-            }
-        }
-    });
-    // continuity in place, frame after frame (rows in memory order: a
-    // joint-by-joint pass would stride through the whole array per joint)
-    let mut angles = raw;
-    for f in 1..frames {
-        let (done, rest) = angles.split_at_mut(f * nj);
-        let prev = &done[(f - 1) * nj..];
-        for (e, p) in rest[..nj].iter_mut().zip(prev) {
-            *e = near_of(*e, Some(*p));
-        }
-    }
     const BLOCK: usize = 512;
     const GROUP: usize = 16;
     let n_blocks = frames.div_ceil(BLOCK);
+    let mut angles = vec![[0.0f64; 3]; (GROUP * BLOCK).min(frames) * nj];
+    let mut prev_row: Option<Vec<[f64; 3]>> = None;
     for group in (0..n_blocks).step_by(GROUP) {
+        let f0 = group * BLOCK;
+        let f1 = ((group + GROUP) * BLOCK).min(frames);
+        let rows_of_group = &mut angles[..(f1 - f0) * nj];
+        rows_of_group.par_chunks_mut(BLOCK * nj.max(1)).enumerate().for_each(|(b, rows)| {
+            crate::cancel::check();
+            // each segment's global rotation once a frame (a parent's serves all its children)
+            let mut gs = vec![Quat::IDENTITY; ns];
+            for (k, row) in rows.chunks_mut(nj.max(1)).enumerate() {
+                let f = f0 + b * BLOCK + k;
+                for (s, q) in gs.iter_mut().enumerate() {
+                    *q = g(f, s);
+                }
+                for (e, &s) in row.iter_mut().zip(&order) {
+                    let local = match cal.template.segments[s].parent {
+                        None => gs[s],
+                        Some(p) => gs[p].conjugate() * gs[s],
+                    };
+                    *e = euler_zxy(local.normalize());
+                }
+            }
+        });
+        // continuity in place, frame after frame (rows in memory order: a
+        // joint-by-joint pass would stride through the whole array per joint)
+        if let Some(prev) = &prev_row {
+            for (e, p) in rows_of_group[..nj].iter_mut().zip(prev) {
+                *e = near_of(*e, Some(*p));
+            }
+        }
+        for f in 1..f1 - f0 {
+            let (done, rest) = rows_of_group.split_at_mut(f * nj);
+            let prev = &done[(f - 1) * nj..];
+            for (e, p) in rest[..nj].iter_mut().zip(prev) {
+                *e = near_of(*e, Some(*p));
+            }
+        }
+        prev_row = Some(rows_of_group[(f1 - f0 - 1) * nj..].to_vec());
+        let angles = &*rows_of_group;
         let blocks: Vec<Vec<u8>> = (group..(group + GROUP).min(n_blocks))
             .into_par_iter()
             .map(|b| {
@@ -223,7 +235,8 @@ pub fn stream(
                         out.push(b' ');
                         push_fixed6(&mut out, v);
                     }
-                    for a in &angles[f * nj..(f + 1) * nj] {
+                    let r = f - f0;
+                    for a in &angles[r * nj..(r + 1) * nj] {
                         for &v in a {
                             out.push(b' ');
                             push_fixed6(&mut out, v.to_degrees());

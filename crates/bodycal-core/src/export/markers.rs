@@ -157,15 +157,15 @@ pub fn virtual_markers(sol: &Solution, opts: &MarkerOptions) -> VirtualMarkers {
 fn recorded_position(sol: &Solution, f: usize, i: usize) -> Vec3 {
     let take = &sol.prepared;
     let n = take.n_sensors();
-    let (pos, rot) = (&take.positions[f * n..(f + 1) * n], &take.rotations[f * n..(f + 1) * n]);
+    let (pos, rot) = (&take.positions[f * n..(f + 1) * n], &take.quats[f * n..(f + 1) * n]);
     let was_present = |k: usize| sol.report.filled.binary_search(&(f, k)).is_err();
     let mut p = pos[i];
     for m in sol.subject.soft_tissue.sensors.iter().filter(|m| m.sensor == i) {
         if !was_present(m.parent_sensor) {
             continue;
         }
-        if let Some(d) = m.offset_at(pos, rot) {
-            p -= rot[i] * d;
+        if let Some(d) = m.offset_in(pos, rot) {
+            p -= crate::maths::Mat3::from_quat(rot[i]) * d;
         }
     }
     p

@@ -16,8 +16,14 @@ const COLUMNS: [&str; 10] = ["frame", "time", "sensor", "x", "y", "z", "qw", "qx
 /// Reads a take CSV. Structural faults are errors naming `file:line`;
 /// a quaternion far from unit norm is a missing sample and a warning.
 pub fn read_csv(path: &Path, opts: &ReadOptions) -> Result<Take> {
-    let bytes = crate::io::fs::read_file(path).map_err(|e| Error::io(path, e))?;
-    parse_csv(&bytes, &path.display().to_string(), opts)
+    let origin = path.display().to_string();
+    // the file's bytes are freed before the rotations are made (a large
+    // take's peak memory: its text, or its samples, not both)
+    let parsed = {
+        let bytes = crate::io::fs::read_file(path).map_err(|e| Error::io(path, e))?;
+        parse_rows(&bytes, &origin, opts, CHUNK_BYTES)?
+    };
+    parsed.into_take(&origin, opts)
 }
 
 /// Parses take CSV text; `origin` names the file in messages.
@@ -27,6 +33,26 @@ pub fn parse_csv(bytes: &[u8], origin: &str, opts: &ReadOptions) -> Result<Take>
 
 /// [`parse_csv`] with rows parsed in chunks of about `chunk_bytes`.
 fn parse_csv_chunked(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes: usize) -> Result<Take> {
+    parse_rows(bytes, origin, opts, chunk_bytes)?.into_take(origin, opts)
+}
+
+/// The samples of a take CSV as read: positions in metres, quaternions as
+/// written.
+struct Parsed {
+    sensors: Vec<String>,
+    fps: f64,
+    positions: Vec<Vec3>,
+    quats: Vec<[f64; 4]>,
+}
+
+impl Parsed {
+    fn into_take(self, origin: &str, opts: &ReadOptions) -> Result<Take> {
+        from_quaternions_in_order(self.sensors, self.fps, self.positions, self.quats, origin, opts)
+    }
+}
+
+/// The rows of take CSV text, checked, parsed in chunks of about `chunk_bytes`.
+fn parse_rows(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes: usize) -> Result<Parsed> {
     let at = |line: usize, msg: String| Error::take(format!("{origin}:{line}"), msg);
     let mut lines = LineIter { bytes, pos: 0, line: 0 };
     let header = lines.next().ok_or_else(|| Error::take(origin, "the file is empty"))?;
@@ -248,7 +274,7 @@ fn parse_csv_chunked(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes
             (frames - 1) as f64 / span
         }
     };
-    from_quaternions_in_order(sensors, fps, positions, quats, origin, opts)
+    Ok(Parsed { sensors, fps, positions, quats })
 }
 
 /// [`Take::from_quaternions`] of components in `opts.quaternion_order`
@@ -818,7 +844,7 @@ mod tests {
             let t = parse_csv_chunked(good.as_bytes(), "t.csv", &opts, size).unwrap();
             assert_eq!((t.frames, &t.sensors, t.fps), (whole.frames, &whole.sensors, whole.fps));
             assert!(t.positions.iter().zip(&whole.positions).all(|(a, b)| a == b));
-            assert!(t.rotations.iter().zip(&whole.rotations).all(|(a, b)| a == b));
+            assert!(t.quats.iter().zip(&whole.quats).all(|(a, b)| a == b));
         }
         let bad = [
             good.replace("17,0.17,b,4,5,17", "17,0.17,b,4,x5,17"),

@@ -119,14 +119,14 @@ fn read_archive<R: Read + Seek>(reader: R, origin: &str, opts: &ReadOptions) -> 
 /// same directory, then renamed over `path`.
 pub fn write_npz(take: &Take, path: &Path) -> Result<()> {
     let (f, s) = (take.frames, take.n_sensors());
-    if take.positions.len() != f * s || take.rotations.len() != f * s {
+    if take.positions.len() != f * s || take.quats.len() != f * s {
         return Err(Error::Internal(format!("{}: take arrays do not hold {f} frames of {s} sensors", take.origin)));
     }
     let (mut pos, mut quat) = (Vec::with_capacity(f * s * 24), Vec::with_capacity(f * s * 32));
-    for (p, r) in take.positions.iter().zip(&take.rotations) {
+    for (p, r) in take.positions.iter().zip(take.quats.iter().map(|&q| crate::maths::Mat3::from_quat(q))) {
         let valid = p.is_finite() && r.is_finite();
         let p = if valid { p.to_array() } else { [f64::NAN; 3] };
-        let q = if valid { mat_to_wxyz(r) } else { [f64::NAN; 4] };
+        let q = if valid { mat_to_wxyz(&r) } else { [f64::NAN; 4] };
         p.iter().for_each(|x| pos.extend_from_slice(&x.to_le_bytes()));
         q.iter().for_each(|x| quat.extend_from_slice(&x.to_le_bytes()));
     }
@@ -696,7 +696,7 @@ mod tests {
             (0..6).map(|i| Mat3::from_quat(Quat::from_euler(glam::EulerRot::XYZ, 0.3 * i as f64, -0.7, 2.9))).collect();
         let pos: Vec<Vec3> = (0..6).map(|i| Vec3::new(0.1 * i as f64, -1.0 / 3.0, 1e-300)).collect();
         let mut take = Take::new(vec!["a".into(), "b".into()], 120.0, pos, rots, "mem").unwrap();
-        take.rotations[3] = Mat3::NAN; // frame 1, sensor b
+        take.quats[3] = Quat::NAN; // frame 1, sensor b
         take.mark_missing();
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("t.npz");
@@ -707,11 +707,11 @@ mod tests {
         assert!(back.warnings.is_empty());
         for i in 0..6 {
             if i == 3 {
-                assert!(back.positions[i].is_nan() && back.rotations[i].is_nan());
+                assert!(back.positions[i].is_nan() && back.quats[i].is_nan());
                 continue;
             }
             assert_eq!(back.positions[i].to_array().map(f64::to_bits), take.positions[i].to_array().map(f64::to_bits));
-            assert!(back.rotations[i].abs_diff_eq(take.rotations[i], 1e-12), "sample {i}");
+            assert!(back.rotation_at(i).abs_diff_eq(take.rotation_at(i), 1e-12), "sample {i}");
         }
     }
 

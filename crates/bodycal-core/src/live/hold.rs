@@ -12,7 +12,7 @@
 //! pose is held. A sensor never seen takes its pose in the subject's rest
 //! T-pose relative to that neighbour.
 
-use crate::maths::{quat_from_mat, Mat3, Pose, Vec3};
+use crate::maths::{quat_from_mat, Mat3, Pose, Quat, Vec3};
 use crate::subject::Subject;
 
 const MISSING: Pose = Pose { r: crate::maths::Quat::NAN, t: Vec3::NAN };
@@ -78,12 +78,13 @@ impl Hold {
     /// Fills the missing samples of one frame in place (subject order, NaN =
     /// missing) and lists them in `filled`; a sensor that cannot be filled
     /// (nothing present now, never seen) stays missing and is not listed.
-    pub fn fill(&mut self, pos: &mut [Vec3], rot: &mut [Mat3], filled: &mut Vec<usize>) {
+    pub fn fill(&mut self, pos: &mut [Vec3], quats: &mut [Quat], filled: &mut Vec<usize>) {
         let n = self.n;
         filled.clear();
         for i in 0..n {
-            let present = !pos[i].x.is_nan() && !rot[i].x_axis.x.is_nan();
-            self.now[i] = if present { Pose::new(quat_from_mat(&rot[i]), pos[i]) } else { MISSING };
+            let present = !pos[i].x.is_nan() && !quats[i].x.is_nan();
+            // the pose of the sample's rotation matrix, as a take's fill reads it
+            self.now[i] = if present { Pose::new(quat_from_mat(&Mat3::from_quat(quats[i])), pos[i]) } else { MISSING };
         }
         for i in 0..n {
             if is_present(&self.now[i]) {
@@ -103,7 +104,7 @@ impl Hold {
                 }
             };
             pos[i] = world.t;
-            rot[i] = Mat3::from_quat(world.r);
+            quats[i] = world.r;
             filled.push(i);
         }
         for i in 0..n {

@@ -65,7 +65,12 @@ pub struct Session {
     /// One frame in the subject's order, as the relaxation reads it.
     frame: Take,
     raw_pos: Vec<Vec3>,
+    /// The frame's rotations as a take holds them (quaternions) and their
+    /// matrices.
+    raw_quat: Vec<Quat>,
     raw_rot: Vec<Mat3>,
+    /// The frame's rotation matrices after the glitch test.
+    rot: Vec<Mat3>,
     compensated: Vec<Vec3>,
     reject: reject::Rejector,
     hold: hold::Hold,
@@ -117,7 +122,9 @@ impl Session {
             fps,
             frame,
             raw_pos: vec![Vec3::NAN; n],
+            raw_quat: vec![Quat::NAN; n],
             raw_rot: vec![Mat3::NAN; n],
+            rot: vec![Mat3::NAN; n],
             compensated: vec![Vec3::NAN; n],
             rejected: Vec::new(),
             state: vec![Rigid::IDENTITY; ns.max(1)],
@@ -161,12 +168,35 @@ impl Session {
     pub fn push(&mut self, positions: &[Vec3], rotations: &[Mat3], time: Option<f64>) -> Result<&Pose> {
         self.check_len(positions.len(), rotations.len())?;
         self.raw_pos.fill(Vec3::NAN);
+        self.raw_quat.fill(Quat::NAN);
         self.raw_rot.fill(Mat3::NAN);
         for (k, &c) in self.binding.columns().iter().enumerate() {
             let (p, r) = (positions[c], rotations[c]);
             if p.is_finite() && r.is_finite() {
+                // made exactly orthonormal, as `Take::new` makes a take's
+                let q = crate::take::orthonormal_quat(&r);
                 self.raw_pos[k] = p;
-                self.raw_rot[k] = r;
+                self.raw_quat[k] = q;
+                self.raw_rot[k] = Mat3::from_quat(q);
+            }
+        }
+        Ok(self.solve_frame(time))
+    }
+
+    /// [`Session::push`] with the rotations as a take holds them
+    /// ([`Take::quats`]): a frame of a take pushed so is solved bit for bit
+    /// as the take's solve solves it.
+    pub fn push_take_quats(&mut self, positions: &[Vec3], quats: &[Quat], time: Option<f64>) -> Result<&Pose> {
+        self.check_len(positions.len(), quats.len())?;
+        self.raw_pos.fill(Vec3::NAN);
+        self.raw_quat.fill(Quat::NAN);
+        self.raw_rot.fill(Mat3::NAN);
+        for (k, &c) in self.binding.columns().iter().enumerate() {
+            let (p, q) = (positions[c], quats[c]);
+            if p.is_finite() && q.is_finite() {
+                self.raw_pos[k] = p;
+                self.raw_quat[k] = q;
+                self.raw_rot[k] = Mat3::from_quat(q);
             }
         }
         Ok(self.solve_frame(time))
@@ -183,13 +213,15 @@ impl Session {
     ) -> Result<&Pose> {
         self.check_len(positions.len(), quats_wxyz.len())?;
         self.raw_pos.fill(Vec3::NAN);
+        self.raw_quat.fill(Quat::NAN);
         self.raw_rot.fill(Mat3::NAN);
         for (k, &c) in self.binding.columns().iter().enumerate() {
             let mut p = positions[c];
-            let (r, _) = crate::take::sample_from_wxyz(&mut p, &quats_wxyz[c]);
+            let (q, _) = crate::take::sample_quat_from_wxyz(&mut p, &quats_wxyz[c]);
             if !p.x.is_nan() {
                 self.raw_pos[k] = p;
-                self.raw_rot[k] = r;
+                self.raw_quat[k] = q;
+                self.raw_rot[k] = Mat3::from_quat(q);
             }
         }
         Ok(self.solve_frame(time))
@@ -216,17 +248,19 @@ impl Session {
         self.compensated.copy_from_slice(&self.raw_pos);
         compensate(st, &mut self.compensated, &self.raw_rot);
         self.reject.reject(f, &self.raw_pos, &self.raw_rot, &self.compensated, &mut self.rejected);
-        let (pos, rot) = (&mut self.frame.positions[..n], &mut self.frame.rotations[..n]);
+        let (pos, quats, rot) = (&mut self.frame.positions[..n], &mut self.frame.quats[..n], &mut self.rot[..n]);
         pos.copy_from_slice(&self.raw_pos);
+        quats.copy_from_slice(&self.raw_quat);
         rot.copy_from_slice(&self.raw_rot);
         for &s in &self.rejected {
             pos[s] = Vec3::NAN;
+            quats[s] = Quat::NAN;
             rot[s] = Mat3::NAN;
         }
         // then compensated without its rejected samples, and filled
         compensate(st, pos, rot);
         let pose = &mut self.pose;
-        self.hold.fill(pos, rot, &mut pose.filled);
+        self.hold.fill(pos, quats, &mut pose.filled);
         pose.frame = f;
         pose.time = time.unwrap_or(f as f64 / self.fps);
         pose.rejected.clone_from(&self.rejected);

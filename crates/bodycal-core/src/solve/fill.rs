@@ -28,7 +28,7 @@ pub fn fill_missing_in_place(take: &mut Take, cal: &Subject) -> Vec<(usize, usiz
     for (f, i, world) in fills {
         let idx = take.idx(f, i);
         take.positions[idx] = world.t;
-        take.rotations[idx] = crate::maths::Mat3::from_quat(world.r);
+        take.quats[idx] = world.r;
         filled.push((f, i));
     }
     filled.sort_unstable();

@@ -119,17 +119,17 @@ impl Binding {
         // row by row from the front: row f's new place starts at f * new <=
         // f * old, so a row never overwrites a row not yet moved
         let mut pos = vec![crate::maths::Vec3::ZERO; old];
-        let mut rot = vec![crate::maths::Mat3::ZERO; old];
+        let mut rot = vec![crate::maths::Quat::IDENTITY; old];
         for f in 0..take.frames {
             pos.copy_from_slice(&take.positions[f * old..(f + 1) * old]);
-            rot.copy_from_slice(&take.rotations[f * old..(f + 1) * old]);
+            rot.copy_from_slice(&take.quats[f * old..(f + 1) * old]);
             for (i, &c) in self.columns.iter().enumerate() {
                 take.positions[f * new + i] = pos[c];
-                take.rotations[f * new + i] = rot[c];
+                take.quats[f * new + i] = rot[c];
             }
         }
         take.positions.truncate(take.frames * new);
-        take.rotations.truncate(take.frames * new);
+        take.quats.truncate(take.frames * new);
         take.sensors = self.columns.iter().map(|&c| take.sensors[c].clone()).collect();
         take
     }

@@ -22,7 +22,7 @@
 //! frames carry nearly the same information (seed 3.1), and the model has
 //! only 27 parameters per sensor.
 
-use crate::maths::{quat_from_mat, rotvec, Quat, Vec3};
+use crate::maths::{quat_from_mat, rotvec, Mat3, Quat, Vec3};
 use crate::take::Take;
 use rayon::prelude::*;
 
@@ -59,14 +59,24 @@ impl SensorModel {
     /// sensors are present.
     pub fn offset(&self, take: &Take, f: usize) -> Option<Vec3> {
         let ns = take.n_sensors();
-        self.offset_at(&take.positions[f * ns..(f + 1) * ns], &take.rotations[f * ns..(f + 1) * ns])
+        self.offset_in(&take.positions[f * ns..(f + 1) * ns], &take.quats[f * ns..(f + 1) * ns])
     }
 
     /// [`SensorModel::offset`] from one frame's samples (NaN = missing).
-    pub fn offset_at(&self, pos: &[Vec3], rot: &[crate::maths::Mat3]) -> Option<Vec3> {
-        let (rp, rs) = (&rot[self.parent_sensor], &rot[self.sensor]);
-        let present = |i: usize| !pos[i].x.is_nan() && !rot[i].x_axis.x.is_nan();
-        if !(present(self.sensor) && present(self.parent_sensor)) {
+    pub fn offset_at(&self, pos: &[Vec3], rot: &[Mat3]) -> Option<Vec3> {
+        self.offset_of(pos, &rot[self.parent_sensor], &rot[self.sensor])
+    }
+
+    /// [`SensorModel::offset_at`] of a take's frame, rotations as its quaternions.
+    pub fn offset_in(&self, pos: &[Vec3], quats: &[Quat]) -> Option<Vec3> {
+        self.offset_of(pos, &Mat3::from_quat(quats[self.parent_sensor]), &Mat3::from_quat(quats[self.sensor]))
+    }
+
+    /// The offset from the frame's positions and the rotations of the parent
+    /// sensor (`rp`) and of this one (`rs`).
+    fn offset_of(&self, pos: &[Vec3], rp: &Mat3, rs: &Mat3) -> Option<Vec3> {
+        let present = |i: usize, r: &Mat3| !pos[i].x.is_nan() && !r.x_axis.x.is_nan();
+        if !(present(self.sensor, rs) && present(self.parent_sensor, rp)) {
             return None;
         }
         let s = quat_from_mat(&(rp.transpose() * *rs));
@@ -106,7 +116,7 @@ impl SoftTissue {
             return Vec::new();
         }
         let ns = take.n_sensors().max(1);
-        let rotations = &take.rotations;
+        let quats = &take.quats;
         let blocks: Vec<Vec<(f64, usize)>> = take
             .positions
             .par_chunks_mut(COMPENSATE_BLOCK * ns)
@@ -115,10 +125,10 @@ impl SoftTissue {
                 let mut acc = vec![(0.0, 0usize); self.sensors.len()];
                 for (k, row) in rows.chunks_mut(ns).enumerate() {
                     let f = b * COMPENSATE_BLOCK + k;
-                    let rot = &rotations[f * ns..(f + 1) * ns];
+                    let rot = &quats[f * ns..(f + 1) * ns];
                     for (a, m) in acc.iter_mut().zip(&self.sensors) {
-                        if let Some(d) = m.offset_at(row, rot) {
-                            row[m.sensor] += rot[m.sensor] * d;
+                        if let Some(d) = m.offset_in(row, rot) {
+                            row[m.sensor] += Mat3::from_quat(rot[m.sensor]) * d;
                             a.0 += d.length_squared();
                             a.1 += 1;
                         }
@@ -134,11 +144,11 @@ impl SoftTissue {
     /// leaves it (the same arithmetic, in the same model order).
     pub fn compensated_position(&self, take: &Take, f: usize, s: usize) -> Vec3 {
         let ns = take.n_sensors();
-        let (pos, rot) = (&take.positions[f * ns..(f + 1) * ns], &take.rotations[f * ns..(f + 1) * ns]);
+        let (pos, rot) = (&take.positions[f * ns..(f + 1) * ns], &take.quats[f * ns..(f + 1) * ns]);
         let mut p = pos[s];
         for m in self.sensors.iter().filter(|m| m.sensor == s) {
-            if let Some(d) = m.offset_at(pos, rot) {
-                p += rot[s] * d;
+            if let Some(d) = m.offset_in(pos, rot) {
+                p += Mat3::from_quat(rot[s]) * d;
             }
         }
         p

@@ -12,7 +12,7 @@
 
 use crate::error::{Error, Result};
 use crate::export::character::mesh::{Material, Part};
-use crate::maths::{Quat, Vec3};
+use crate::maths::Vec3;
 use gltf_json as json;
 use json::validation::{Checked::Valid, USize64};
 use std::collections::BTreeMap;
@@ -41,12 +41,15 @@ impl Skeleton {
 
 /// The animation: keyframe times, the root node's translation and the
 /// local rotation of the animated nodes, one value per keyframe.
-#[derive(Clone, Debug)]
-pub struct Motion {
+pub struct Motion<'a> {
     pub times: Vec<f32>,
     pub root_translation: Vec<Vec3>,
-    /// `(node, rotation per keyframe)`.
-    pub rotations: Vec<(usize, Vec<Quat>)>,
+    /// The animated nodes, in channel order.
+    pub nodes: Vec<usize>,
+    /// Fills one keyframe's rotation of every channel (x, y, z, w, as glTF
+    /// stores them); called for every frame in order, and written straight
+    /// into the binary chunk (a long take's keyframes are most of the file).
+    pub keyframes: Box<dyn FnMut(usize, &mut [[f32; 4]]) + 'a>,
 }
 
 /// Appends byte data as 4-byte aligned buffer views.
@@ -56,6 +59,40 @@ struct Bin {
 }
 
 impl Bin {
+    /// Appends `len` zero bytes at a 4-byte boundary, to be filled in place;
+    /// returns their offset.
+    fn reserve(&mut self, len: usize) -> usize {
+        while self.data.len() % 4 != 0 {
+            self.data.push(0);
+        }
+        let offset = self.data.len();
+        self.data.resize(offset + len, 0);
+        offset
+    }
+
+    /// An accessor (no bounds) over `len` bytes already in the buffer at
+    /// `offset` (4-byte aligned).
+    fn accessor_at(
+        &mut self,
+        offset: usize,
+        len: usize,
+        count: usize,
+        component: json::accessor::ComponentType,
+        type_: json::accessor::Type,
+    ) -> json::Index<json::Accessor> {
+        let view = self.root.push(json::buffer::View {
+            buffer: json::Index::new(0),
+            byte_length: USize64(len as u64),
+            byte_offset: Some(USize64(offset as u64)),
+            byte_stride: None,
+            name: None,
+            target: None,
+            extensions: None,
+            extras: Default::default(),
+        });
+        self.accessor_of(view, count, component, type_, None)
+    }
+
     fn view(&mut self, bytes: &[u8], target: Option<json::buffer::Target>) -> json::Index<json::buffer::View> {
         while self.data.len() % 4 != 0 {
             self.data.push(0);
@@ -85,6 +122,17 @@ impl Bin {
         target: Option<json::buffer::Target>,
     ) -> json::Index<json::Accessor> {
         let view = self.view(bytes, target);
+        self.accessor_of(view, count, component, type_, minmax)
+    }
+
+    fn accessor_of(
+        &mut self,
+        view: json::Index<json::buffer::View>,
+        count: usize,
+        component: json::accessor::ComponentType,
+        type_: json::accessor::Type,
+        minmax: Option<(Vec<f32>, Vec<f32>)>,
+    ) -> json::Index<json::Accessor> {
         let (min, max) = match minmax {
             Some((lo, hi)) => (Some(json::serialize::to_value(lo).ok()).flatten(), json::serialize::to_value(hi).ok()),
             None => (None, None),
@@ -152,7 +200,7 @@ pub fn render(
     joint_of_segment: &[u16],
     parts: &[Part],
     materials: &[Material],
-    motion: &Motion,
+    mut motion: Motion,
     generator: &str,
 ) -> Result<Vec<u8>> {
     use json::accessor::{ComponentType as C, Type as T};
@@ -171,7 +219,7 @@ pub fn render(
     // the binary chunk's size, known up to the 4-byte alignments
     let mesh_bytes: usize =
         parts.iter().map(|p| p.positions.len() * (12 + 12 + 8 + 16) + p.indices.len() * 4 + 16).sum();
-    let anim_bytes = motion.times.len() * (4 + 12 + 16 * motion.rotations.len()) + 4 * (motion.rotations.len() + 2);
+    let anim_bytes = motion.times.len() * (4 + 12 + 16 * motion.nodes.len()) + 4 * (motion.nodes.len() + 2);
     let mut b = Bin { data: Vec::with_capacity(mesh_bytes + anim_bytes + skeleton.names.len() * 64 + 64), root };
     let n = skeleton.names.len();
 
@@ -335,10 +383,22 @@ pub fn render(
         );
         let a_tr = b.accessor(&tr, frames, C::F32, T::Vec3, None, None);
         channel(0, json::animation::Property::Translation, a_tr);
-        for (node, rots) in &motion.rotations {
-            let q = f32s(4 * rots.len(), rots.iter().flat_map(|q| [q.x as f32, q.y as f32, q.z as f32, q.w as f32]));
-            let a = b.accessor(&q, frames, C::F32, T::Vec4, None, None);
-            channel(*node, json::animation::Property::Rotation, a);
+        // the channels' keyframes, filled in place frame by frame: channel
+        // `c`'s frame `f` at `start + (c * frames + f) * 16`
+        let start = b.reserve(16 * frames * motion.nodes.len());
+        let mut row = vec![[0f32; 4]; motion.nodes.len()];
+        for f in 0..frames {
+            (motion.keyframes)(f, &mut row);
+            for (c, q) in row.iter().enumerate() {
+                let at = start + (c * frames + f) * 16;
+                for (k, v) in q.iter().enumerate() {
+                    b.data[at + 4 * k..at + 4 * k + 4].copy_from_slice(&v.to_le_bytes());
+                }
+            }
+        }
+        for (c, &node) in motion.nodes.iter().enumerate() {
+            let a = b.accessor_at(start + c * frames * 16, 16 * frames, frames, C::F32, T::Vec4);
+            channel(node, json::animation::Property::Rotation, a);
         }
         b.root.push(json::Animation {
             extensions: None,
@@ -360,10 +420,24 @@ pub fn render(
         extras: Default::default(),
     });
     let text = json::serialize::to_vec(&b.root).map_err(|e| Error::Internal(format!("glTF JSON: {e}")))?;
-    let glb = gltf::binary::Glb {
-        header: gltf::binary::Header { magic: *b"glTF", version: 2, length: 0 },
-        json: std::borrow::Cow::Owned(text),
-        bin: Some(std::borrow::Cow::Owned(b.data)),
-    };
-    glb.to_vec().map_err(|e| Error::Internal(format!("GLB: {e}")))
+    // the GLB container (glTF 2.0 section 4.4): the 12-byte header, the JSON
+    // chunk padded with spaces, the BIN chunk (already 4-byte aligned); put in
+    // front of the binary data where it lies, rather than the data copied
+    // behind it (a long take's character would be in memory twice)
+    let json_len = text.len().next_multiple_of(4);
+    let total = 12 + 8 + json_len + 8 + b.data.len();
+    let too_long = |what: usize| u32::try_from(what).map_err(|_| Error::Internal(format!("GLB: {total} bytes, more than a GLB holds")));
+    let mut head = Vec::with_capacity(28 + json_len);
+    head.extend_from_slice(b"glTF");
+    head.extend_from_slice(&2u32.to_le_bytes());
+    head.extend_from_slice(&too_long(total)?.to_le_bytes());
+    head.extend_from_slice(&too_long(json_len)?.to_le_bytes());
+    head.extend_from_slice(b"JSON");
+    head.extend_from_slice(&text);
+    head.resize(20 + json_len, b' ');
+    head.extend_from_slice(&too_long(b.data.len())?.to_le_bytes());
+    head.extend_from_slice(b"BIN\0");
+    let mut glb = b.data;
+    glb.splice(0..0, head);
+    Ok(glb)
 }

@@ -220,7 +220,8 @@ pub fn render_with_mesh(sol: &Solution, opts: &CharacterOptions) -> Result<Optio
     let (skeleton, joint_of_segment) = skeleton(cal, &rest, Vec3::new(0.0, lift, 0.0));
     let motion = motion(sol, opts.up, &joint_of_segment);
     let generator = format!("bodycal {}", env!("CARGO_PKG_VERSION"));
-    let bytes = glb::render(&skeleton, &joint_of_segment, &parts, &source.materials, &motion, &generator)?;
+    let frames = motion.times.len();
+    let bytes = glb::render(&skeleton, &joint_of_segment, &parts, &source.materials, motion, &generator)?;
     let report = CharacterReport {
         source: label,
         limbs: fitted.limbs,
@@ -231,7 +232,7 @@ pub fn render_with_mesh(sol: &Solution, opts: &CharacterOptions) -> Result<Optio
         vertices: parts.iter().map(|p| p.positions.len()).sum(),
         triangles: parts.iter().map(|p| p.indices.len() / 3).sum(),
         joints: skeleton.names.len(),
-        frames: motion.times.len(),
+        frames,
         bytes: bytes.len(),
     };
     Ok(Some((bytes, report, Mesh { parts, materials: source.materials.clone(), lift })))
@@ -340,8 +341,9 @@ fn skeleton(cal: &Subject, rest: &RestSkeleton, root_at: Vec3) -> (Skeleton, Vec
 }
 
 /// The solved motion as glTF keyframes: the root's translation and every
-/// segment's local rotation (the BVH's), in glTF's Y-up world.
-fn motion(sol: &Solution, up: Vec3, node_of: &[u16]) -> Motion {
+/// segment's local rotation (the BVH's), in glTF's Y-up world; the
+/// rotations made frame by frame as the file is filled.
+fn motion<'a>(sol: &'a Solution, up: Vec3, node_of: &[u16]) -> Motion<'a> {
     let cal = &sol.subject;
     let t = &cal.template;
     let ns = cal.segments.len();
@@ -349,35 +351,36 @@ fn motion(sol: &Solution, up: Vec3, node_of: &[u16]) -> Motion {
     let frames = sol.frames;
     let mut times = Vec::with_capacity(frames);
     let mut root_translation = Vec::with_capacity(frames);
-    let mut rotations: Vec<Vec<Quat>> = vec![Vec::with_capacity(frames); ns];
     for f in 0..frames {
         times.push((f as f64 / sol.fps) as f32);
         let fr = sol.joined_frame(f);
-        let g = bvh::global_rotations(cal, fr);
         root_translation.push(u * fr[0].apply(cal.segments[0].proximal));
-        for s in 0..ns {
+    }
+    let mut order: Vec<usize> = (0..ns).collect();
+    order.sort_by_key(|&s| node_of[s]);
+    let nodes = order.iter().map(|&s| node_of[s] as usize).collect();
+    // each segment's previous keyframe, for the sign continuity
+    let mut last: Vec<Option<Quat>> = vec![None; ns];
+    let keyframes = move |f: usize, row: &mut [[f32; 4]]| {
+        let g = bvh::global_rotations(cal, sol.joined_frame(f));
+        for (c, &s) in order.iter().enumerate() {
             let mut q = match t.segments[s].parent {
                 None => u * g[s],
                 Some(p) => g[p].conjugate() * g[s],
             }
             .normalize();
-            if let Some(prev) = rotations[s].last() {
+            if let Some(prev) = last[s] {
                 if prev.dot(q) < 0.0 {
                     q = -q;
                 }
             } else if q.w < 0.0 {
                 q = -q;
             }
-            rotations[s].push(q);
+            last[s] = Some(q);
+            row[c] = [q.x as f32, q.y as f32, q.z as f32, q.w as f32];
         }
-    }
-    let mut order: Vec<usize> = (0..ns).collect();
-    order.sort_by_key(|&s| node_of[s]);
-    Motion {
-        times,
-        root_translation,
-        rotations: order.into_iter().map(|s| (node_of[s] as usize, std::mem::take(&mut rotations[s]))).collect(),
-    }
+    };
+    Motion { times, root_translation, nodes, keyframes: Box::new(keyframes) }
 }
 
 /// A character before the size correction: its pieces in canonical axes
