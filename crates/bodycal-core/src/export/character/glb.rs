@@ -49,8 +49,11 @@ pub struct Motion<'a> {
     /// Fills one keyframe's rotation of every channel (x, y, z, w, as glTF
     /// stores them); called for every frame in order, and written straight
     /// into the binary chunk (a long take's keyframes are most of the file).
-    pub keyframes: Box<dyn FnMut(usize, &mut [[f32; 4]]) + 'a>,
+    pub keyframes: Box<Keyframes<'a>>,
 }
+
+/// Fills frame `f`'s rotation of every channel (x, y, z, w).
+pub type Keyframes<'a> = dyn FnMut(usize, &mut [[f32; 4]]) + 'a;
 
 /// Appends byte data as 4-byte aligned buffer views.
 struct Bin {
@@ -426,7 +429,9 @@ pub fn render(
     // behind it (a long take's character would be in memory twice)
     let json_len = text.len().next_multiple_of(4);
     let total = 12 + 8 + json_len + 8 + b.data.len();
-    let too_long = |what: usize| u32::try_from(what).map_err(|_| Error::Internal(format!("GLB: {total} bytes, more than a GLB holds")));
+    let too_long = |what: usize| {
+        u32::try_from(what).map_err(|_| Error::Internal(format!("GLB: {total} bytes, more than a GLB holds")))
+    };
     let mut head = Vec::with_capacity(28 + json_len);
     head.extend_from_slice(b"glTF");
     head.extend_from_slice(&2u32.to_le_bytes());
