@@ -111,7 +111,7 @@ pub struct FrameSelection {
 /// sensors are present, in parallel over fixed chunks of [`CHUNK`] frames,
 /// reduced in chunk order.
 pub fn accumulate(take: &Take, pairs: &[Pair], sel: &FrameSelection) -> Vec<NormalEquations> {
-    accumulate_with(take, pairs, sel, |pi, f, _| sel.weights.as_ref().map_or(1.0, |w| w[pi][f]))
+    accumulate_with(take, pairs, sel, |pi, f, _, _| sel.weights.as_ref().map_or(1.0, |w| w[pi][f]))
 }
 
 /// Floor of the gap length (m) in the weights of [`accumulate_least_gap`]:
@@ -132,10 +132,10 @@ pub fn accumulate_least_gap(
     sel: &FrameSelection,
     sols: &[(Vec3, Vec3)],
 ) -> Vec<NormalEquations> {
-    accumulate_with(take, pairs, sel, |pi, f, (i, j)| {
+    accumulate_with(take, pairs, sel, |pi, f, (i, j), rot| {
         let (l, c) = sols[pi];
         let (a, b) = (take.idx(f, i), take.idx(f, j));
-        let gap = take.positions[a] + take.rotation_at(a) * c - take.positions[b] - take.rotation_at(b) * l;
+        let gap = take.positions[a] + rot[i] * c - take.positions[b] - rot[j] * l;
         1.0 / gap.length().max(GAP_FLOOR)
     })
 }
@@ -212,13 +212,18 @@ pub fn least_gap(
 }
 
 /// [`accumulate`] with the weight of pair `pi` at frame `f` from `weight`
-/// (0 = skipped), called only where both sensors are present.
+/// (0 = skipped; given the frame's rotation matrices by sensor), called only
+/// where both sensors are present.
 fn accumulate_with<W>(take: &Take, pairs: &[Pair], sel: &FrameSelection, weight: W) -> Vec<NormalEquations>
 where
-    W: Fn(usize, usize, Pair) -> f64 + Sync,
+    W: Fn(usize, usize, Pair, &[Mat3]) -> f64 + Sync,
 {
     let stride = sel.stride.max(1);
     let n_chunks = take.frames.div_ceil(CHUNK);
+    // the sensors of the pairs: their rotation matrices made once a frame
+    let mut used: Vec<usize> = pairs.iter().flat_map(|&(i, j)| [i, j]).collect();
+    used.sort_unstable();
+    used.dedup();
     let partials: Vec<Vec<NormalEquations>> = (0..n_chunks)
         .into_par_iter()
         .map(|c| {
@@ -226,9 +231,13 @@ where
             let start = c * CHUNK;
             let end = (start + CHUNK).min(take.frames);
             let mut acc = vec![NormalEquations::ZERO; pairs.len()];
+            let mut rot = vec![Mat3::NAN; take.n_sensors()];
             // frame after frame, every pair at each (one pass over the
             // chunk's rows); each pair's sum still runs in frame order
             for f in (start..end).filter(|f| f % stride == 0) {
+                for &s in &used {
+                    rot[s] = take.rotation(f, s);
+                }
                 for (pi, (&(i, j), e)) in pairs.iter().zip(acc.iter_mut()).enumerate() {
                     if !take.is_valid(f, i) || !take.is_valid(f, j) {
                         continue;
@@ -236,13 +245,13 @@ where
                     if sel.masks.as_ref().is_some_and(|m| !m[pi][f]) {
                         continue;
                     }
-                    let w = weight(pi, f, (i, j));
+                    let w = weight(pi, f, (i, j), &rot);
                     if w == 0.0 {
                         continue;
                     }
                     let a = take.idx(f, i);
                     let b = take.idx(f, j);
-                    e.add(w, &take.rotation_at(a), take.positions[a], &take.rotation_at(b), take.positions[b]);
+                    e.add(w, &rot[i], take.positions[a], &rot[j], take.positions[b]);
                 }
             }
             acc
