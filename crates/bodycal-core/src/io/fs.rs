@@ -14,6 +14,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 /// Like [`write_atomic`], streaming: `fill` writes the content into a
 /// buffered temporary file, which is then renamed over `path`.
 pub fn write_atomic_with(path: &Path, fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
+    clean_dead_parts(path);
     // removed when dropped unwritten: on an error and on an unwinding
     // interruption (crate::cancel) alike
     let tmp = Temporary { path: temp_name(path), kept: false };
@@ -110,6 +111,32 @@ pub fn part_pid(name: &str) -> Option<u32> {
     }
 }
 
+/// Removes the temporary files of earlier writes of `path` whose process
+/// is gone (a killed run leaves its `.NAME.PID.N.part`); those of running
+/// processes are left alone. Best effort: a directory that cannot be listed
+/// is left as it is.
+fn clean_dead_parts(path: &Path) {
+    let (Some(dir), Some(name)) = (path.parent(), path.file_name().and_then(|n| n.to_str())) else { return };
+    let dir = if dir.as_os_str().is_empty() { Path::new(".") } else { dir };
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    let prefix = format!(".{name}.");
+    for e in entries.flatten() {
+        let file = e.file_name();
+        let Some(file) = file.to_str() else { continue };
+        if !file.starts_with(&prefix) {
+            continue;
+        }
+        // the part between the name and `.part` is `PID` or `PID.N`
+        let Some(mid) = file[prefix.len()..].strip_suffix(".part") else { continue };
+        if !mid.split('.').all(|x| !x.is_empty() && x.bytes().all(|b| b.is_ascii_digit())) {
+            continue;
+        }
+        if part_pid(file).is_some_and(|pid| !pid_alive(pid)) {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
 /// True when process `pid` may be running: always for this process, and
 /// for any process where `/proc` cannot tell.
 pub fn pid_alive(pid: u32) -> bool {
@@ -138,6 +165,35 @@ mod tests {
         assert_eq!(part_pid("motion.bvh"), None);
         assert_eq!(part_pid(".motion.bvh.part"), None);
         assert!(pid_alive(std::process::id()));
+    }
+
+    #[test]
+    fn a_write_cleans_the_parts_of_dead_processes_only() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("subject.json");
+        // a process id that is not running
+        let dead = (400_000u32..).find(|p| !Path::new("/proc").join(p.to_string()).exists()).unwrap();
+        let me = std::process::id();
+        let stale = [format!(".subject.json.{dead}.3.part"), format!(".subject.json.{dead}.part")];
+        let kept = [
+            format!(".subject.json.{me}.999.part"), // a write of a running process
+            format!(".other.json.{dead}.0.part"),   // another file's
+            format!(".subject.json.x{dead}.part"),  // not a temporary name
+            "notes.txt".to_string(),
+        ];
+        for f in stale.iter().chain(&kept) {
+            std::fs::write(dir.path().join(f), b"x").unwrap();
+        }
+        write_atomic(&path, b"{}").unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"{}");
+        if Path::new("/proc/self").exists() {
+            for f in &stale {
+                assert!(!dir.path().join(f).exists(), "{f} left behind");
+            }
+        }
+        for f in &kept {
+            assert!(dir.path().join(f).exists(), "{f} removed");
+        }
     }
 
     #[test]
