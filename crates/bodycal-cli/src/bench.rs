@@ -156,7 +156,9 @@ pub fn run(b: &Bench) -> anyhow::Result<()> {
     let csv = b.dir.join("take.csv");
     bodycal_core::io::csv::write_csv(&take, &csv)?;
     let mb = std::fs::metadata(&csv)?.len() as f64 / 1e6;
-    let in_memory_mb = (take.frames * take.n_sensors() * 12 * 8) as f64 / 1e6;
+    // a sample: its position and its rotation's quaternion
+    let sample = std::mem::size_of::<bodycal_core::maths::Vec3>() + std::mem::size_of::<bodycal_core::maths::Quat>();
+    let in_memory_mb = (take.frames * take.n_sensors() * sample) as f64 / 1e6;
     let template = Template::default_template();
     let mut rows: Vec<(String, String, String)> = Vec::new();
 
