@@ -4,7 +4,7 @@
 use bodycal_core::analysis::simulate::{NoiseLevel, SoftTissueModel};
 use bodycal_core::calibrate::{CalibrateOptions, JointFit};
 use bodycal_core::export::bvh::BvhUnits;
-use bodycal_core::options::{Accept, Character, QuaternionOrder, TemplateSource, Up};
+use bodycal_core::options::{Accept, Character, FrameBound, FrameRange, QuaternionOrder, TemplateSource, Up};
 use bodycal_core::relax::{RelaxOptions, Solver};
 use bodycal_core::take::Units;
 use clap::{Args, Parser, Subcommand, ValueEnum};
@@ -157,6 +157,8 @@ pub struct InputArgs {
     pub template: Option<TemplateSource>,
     #[command(flatten)]
     pub read: ReadArgs,
+    #[command(flatten)]
+    pub range: RangeArgs,
     /// Which axis of the input points up (the BVH keeps the input axes): `auto` finds the axis along which the head and chest sensors sit above the feet and pelvis sensors in most frames, printed and kept in calibration.json's `up` (+y when the take does not tell); an explicit axis the take disagrees with is refused (see --accept).
     #[arg(long, value_enum, default_value_t = Up::default(), allow_hyphen_values = true)]
     pub up: Up,
@@ -353,4 +355,35 @@ pub enum ProgressArg {
     Bar,
     Json,
     None,
+}
+
+/// The frames to work on (solve, calibrate): the core's
+/// [`FrameRange`], spelled `--start`/`--end`.
+#[derive(Args, Debug, Clone, Default)]
+pub struct RangeArgs {
+    /// First frame to use: a frame number (0 is the first), or a time in seconds with an `s` (`2.5s`, on the take's time axis: its time column, else frame / fps); the frames of --tpose-frame and --report-frame count from it. A range outside the take, empty or reversed is an error.
+    #[arg(long, value_name = "FRAME|SECONDSs", value_parser = start_bound, allow_hyphen_values = true)]
+    pub start: Option<FrameBound>,
+    /// End of the frames to use, exclusive (the frame itself is not used): a frame number, or seconds with an `s` (`--end 10s`); default: the end of the take.
+    #[arg(long, value_name = "FRAME|SECONDSs", value_parser = end_bound, allow_hyphen_values = true)]
+    pub end: Option<FrameBound>,
+}
+
+impl RangeArgs {
+    pub fn range(&self) -> FrameRange {
+        FrameRange { start: self.start, end: self.end }
+    }
+}
+
+fn bound(name: &str, s: &str) -> Result<FrameBound, String> {
+    use bodycal_core::error::{spell, Caller};
+    FrameBound::parse_for(name, s).map_err(|e| spell(&e.to_string(), Caller::Cli))
+}
+
+fn start_bound(s: &str) -> Result<FrameBound, String> {
+    bound("start", s)
+}
+
+fn end_bound(s: &str) -> Result<FrameBound, String> {
+    bound("end", s)
 }

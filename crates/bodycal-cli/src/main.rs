@@ -180,6 +180,20 @@ fn read_recording_with(
     Ok(bodycal_core::calibrate::checks::read_checked(path, &opts, template, read.column_map.as_deref())?)
 }
 
+/// The frames of `--start`/`--end` of a take (and of a C3D's markers).
+fn select_range(
+    take: Take,
+    markers: Option<bodycal_core::io::c3d::MarkerRecording>,
+    range: &bodycal_core::options::FrameRange,
+) -> Res<(Take, Option<bodycal_core::io::c3d::MarkerRecording>)> {
+    if range.is_all() {
+        return Ok((take, markers));
+    }
+    let (first, end) = range.resolve(take.frames, take.fps, take.start_time)?;
+    let markers = markers.map(|m| m.slice(first, end));
+    Ok((take.select(range)?, markers))
+}
+
 /// With `--subject`, a `--template` is refused unless it is the subject's
 /// own (the subject file carries its template).
 fn check_subject_template(own: &Template, given: &Option<TemplateSource>) -> Res<()> {
@@ -297,15 +311,19 @@ fn solve(a: args::SolveArgs) -> Res<()> {
         None => template,
     };
     let (take, truth) = if a.demo {
+        if !a.input.range.range().is_all() {
+            return Err(anyhow!("--start and --end select frames of a take; --demo solves the whole simulated take (write it with --demo, then solve DIR/take.csv with --start/--end)").into());
+        }
         let (take, truth) = demo::take()?;
         (take, Some(truth))
     } else {
         let path = a.take.as_ref().expect("clap requires TAKE without --demo");
         reporter.begin("reading", 1);
         let (take, info) = read_recording_with(path, &a.input.read, &template)?;
+        let (take, markers) = select_range(take, info.markers, &a.input.range.range())?;
         // the virtual marker files keep the input's units (and a C3D's markers)
         export.markers.units = info.units;
-        export.markers.input = info.markers.map(std::sync::Arc::new);
+        export.markers.input = markers.map(std::sync::Arc::new);
         reporter.advance(1);
         reporter.end();
         (take, None)
@@ -411,6 +429,7 @@ fn calibrate(a: args::CalibrateArgs) -> Res<()> {
     let mut opts = calibrate_options(&a.input, &a.step1)?;
     let template = load_template(&a.input.template)?;
     let (take, info) = read_recording_with(&a.take, &a.input.read, &template)?;
+    let (take, _) = select_range(take, None, &a.input.range.range())?;
     warn_all(&take, a.input.quiet);
     opts.up = check_take(&take, &template, info.units, &a.input)?.vector();
     let template = if is_auto(&a.input.template) {

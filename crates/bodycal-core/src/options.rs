@@ -199,6 +199,116 @@ impl std::fmt::Display for TemplateSource {
     }
 }
 
+/// One end of a frame range (`--start`, `--end`; `start=`, `end=`): a frame
+/// number, or a time in seconds on the take's time axis (`2.5s`; the time of
+/// frame `f` is `start_time + f / fps`, [`crate::take::Take::time`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FrameBound {
+    Frame(usize),
+    Seconds(f64),
+}
+
+impl FrameBound {
+    /// Parses `120` (a frame) or `2.5s` (seconds) for the option `name`.
+    pub fn parse_for(name: &str, s: &str) -> Result<FrameBound> {
+        let t = s.trim();
+        let bad = || {
+            Error::option(name, format!("{s:?}: expected a frame number (120) or a time in seconds with an `s` (2.5s)"))
+        };
+        if let Some(secs) = t.strip_suffix('s') {
+            let x: f64 = secs.trim().parse().map_err(|_| bad())?;
+            return FrameBound::seconds(name, x);
+        }
+        t.parse::<usize>().map(FrameBound::Frame).map_err(|_| bad())
+    }
+
+    /// A time in seconds, checked: a finite number, not negative.
+    pub fn seconds(name: &str, x: f64) -> Result<FrameBound> {
+        if !(x.is_finite() && x >= 0.0) {
+            return Err(Error::option(name, format!("{}: expected a time of at least 0 s", number(x))));
+        }
+        Ok(FrameBound::Seconds(x))
+    }
+
+    /// The frame of this bound in a take of `frames` frames at `fps` whose
+    /// first frame is at `start_time` s: a time is the first frame at or
+    /// after it (within a microsecond of a frame's time: that frame).
+    fn frame(self, fps: f64, start_time: f64) -> std::result::Result<usize, f64> {
+        match self {
+            FrameBound::Frame(f) => Ok(f),
+            FrameBound::Seconds(t) => {
+                let x = ((t - start_time) * fps - 1e-6 * fps).ceil();
+                if x < 0.0 {
+                    Err(t)
+                } else {
+                    Ok(x as usize)
+                }
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for FrameBound {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FrameBound::Frame(n) => write!(f, "{n}"),
+            FrameBound::Seconds(t) => write!(f, "{}s", number(*t)),
+        }
+    }
+}
+
+/// The frames a command works on (`--start`, `--end`; `start=`, `end=`):
+/// `start <= frame < end`, each end a [`FrameBound`]; not given: the first
+/// frame, the end of the take. The frames of other options
+/// (`tpose_frame`, `report_frame`) count from the range's first frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FrameRange {
+    pub start: Option<FrameBound>,
+    pub end: Option<FrameBound>,
+}
+
+impl FrameRange {
+    /// True when the range is the whole take (nothing given).
+    pub fn is_all(&self) -> bool {
+        self.start.is_none() && self.end.is_none()
+    }
+
+    /// `(first, end)` frames of the range in a take of `frames` frames at
+    /// `fps` starting at `start_time` s; a bound outside the take, or a
+    /// range that is empty or reversed, is an error naming the option.
+    pub fn resolve(&self, frames: usize, fps: f64, start_time: f64) -> Result<(usize, usize)> {
+        let last_time = start_time + frames.saturating_sub(1) as f64 / fps;
+        let span = format!(
+            "the take has {frames} frames, 0 to {}, at {} to {} s",
+            frames.saturating_sub(1),
+            number(start_time),
+            number(last_time)
+        );
+        let at = |name: &str, b: FrameBound| {
+            b.frame(fps, start_time).map_err(|t| {
+                Error::option(name, format!("{}: before the take's first frame ({span})", FrameBound::Seconds(t)))
+            })
+        };
+        let a = self.start.map(|b| at("start", b)).transpose()?.unwrap_or(0);
+        let b = self.end.map(|b| at("end", b)).transpose()?.unwrap_or(frames);
+        if let Some(s) = self.start.filter(|_| a >= frames) {
+            return Err(Error::option("start", format!("{s}: at or after the take's end ({span})")));
+        }
+        if let Some(e) = self.end.filter(|_| b > frames) {
+            return Err(Error::option("end", format!("{e}: past the take's end ({span}; ⟨end⟩ is exclusive)")));
+        }
+        if a >= b {
+            let (s, e) =
+                (self.start.map_or("0".into(), |s| s.to_string()), self.end.map_or("".into(), |e| e.to_string()));
+            return Err(Error::option(
+                "start",
+                format!("{s} is not before ⟨end⟩ {e} (frames {a} and {b}): the range holds no frame"),
+            ));
+        }
+        Ok((a, b))
+    }
+}
+
 /// Most worker threads a run starts: 4 per core of this machine (at least
 /// 4). More would only wait on each other, and thousands take minutes to
 /// start; the results are the same for any count.
@@ -267,5 +377,39 @@ mod tests {
         assert_eq!(check_threads(max_threads()).unwrap(), max_threads());
         let e = check_threads(10_000).unwrap_err();
         assert!(e.to_string().starts_with("⟨threads⟩: 10000: expected at most"), "{e}");
+    }
+
+    #[test]
+    fn frame_ranges_parse_resolve_and_refuse_what_holds_no_frame() {
+        let b = |s: &str| FrameBound::parse_for("start", s).unwrap();
+        assert_eq!(b("120"), FrameBound::Frame(120));
+        assert_eq!(b("2.5s"), FrameBound::Seconds(2.5));
+        for bad in ["-1", "1.5", "abc", "-2s", "infs", ""] {
+            let e = FrameBound::parse_for("end", bad).unwrap_err().to_string();
+            assert!(e.starts_with("⟨end⟩"), "{bad}: {e}");
+        }
+        let r = |s: Option<&str>, e: Option<&str>| FrameRange {
+            start: s.map(|s| FrameBound::parse_for("start", s).unwrap()),
+            end: e.map(|e| FrameBound::parse_for("end", e).unwrap()),
+        };
+        // 100 frames at 10 fps from 0 s
+        assert_eq!(r(None, None).resolve(100, 10.0, 0.0).unwrap(), (0, 100));
+        assert_eq!(r(Some("10"), Some("20")).resolve(100, 10.0, 0.0).unwrap(), (10, 20));
+        assert_eq!(r(Some("2.5s"), Some("5s")).resolve(100, 10.0, 0.0).unwrap(), (25, 50));
+        // a time between frames: the first frame after it
+        assert_eq!(r(Some("2.51s"), None).resolve(100, 10.0, 0.0).unwrap(), (26, 100));
+        // on the take's time axis
+        assert_eq!(r(Some("3s"), None).resolve(100, 10.0, 1.0).unwrap(), (20, 100));
+        let err = |s: Option<&str>, e: Option<&str>| r(s, e).resolve(100, 10.0, 1.0).unwrap_err().to_string();
+        assert!(
+            err(Some("0.5s"), None).starts_with("⟨start⟩: 0.5s: before the take's first frame"),
+            "{}",
+            err(Some("0.5s"), None)
+        );
+        assert!(err(Some("100"), None).starts_with("⟨start⟩: 100: at or after the take's end"));
+        assert!(err(None, Some("101")).starts_with("⟨end⟩: 101: past the take's end"));
+        assert!(err(Some("20"), Some("20")).contains("the range holds no frame"));
+        assert!(err(Some("30"), Some("20")).contains("not before ⟨end⟩ 20"));
+        assert!(err(Some("0"), Some("0s")).starts_with("⟨end⟩: 0s: before"));
     }
 }

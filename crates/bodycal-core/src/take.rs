@@ -62,6 +62,10 @@ pub struct Take {
     pub warnings: Vec<crate::error::Warning>,
     /// Where the take came from (file name), for messages.
     pub origin: String,
+    /// Time of the first frame (s): the file's time column where it has one
+    /// (a take CSV, a tracker CSV), else 0; frame `f` is at
+    /// `start_time + f / fps` ([`Take::time`]).
+    pub start_time: f64,
 }
 
 /// The farthest a position may lie from the origin (m): anything farther is
@@ -122,7 +126,16 @@ impl Take {
         check_samples(&sensors, &positions, |i| rotations[i].to_cols_array().iter().any(|x| x.is_infinite()), origin)?;
         // Rotations are kept exactly orthonormal: step 1 relies on RᵀR = I.
         let rotations = rotations.into_par_iter().map(orthonormal).collect();
-        Ok(Take { sensors, fps, frames, positions, rotations, warnings: Vec::new(), origin: origin.to_string() })
+        Ok(Take {
+            sensors,
+            fps,
+            frames,
+            positions,
+            rotations,
+            warnings: Vec::new(),
+            origin: origin.to_string(),
+            start_time: 0.0,
+        })
     }
 
     /// The checks of [`Take::new`] on the parts; the number of frames.
@@ -193,8 +206,16 @@ impl Take {
         let bad = bad_norm.iter().filter(|&&b| b).count();
         let first_bad = bad_norm.iter().position(|&b| b);
         let s = sensors.len().max(1);
-        let mut take =
-            Take { sensors, fps, frames, positions, rotations, warnings: Vec::new(), origin: origin.to_string() };
+        let mut take = Take {
+            sensors,
+            fps,
+            frames,
+            positions,
+            rotations,
+            warnings: Vec::new(),
+            origin: origin.to_string(),
+            start_time: 0.0,
+        };
         if let Some(i) = first_bad {
             let w = format!(
                 "{origin}: {bad} sample(s) with a quaternion norm outside {}..{} treated as missing (first: frame {}, sensor {})",
@@ -292,7 +313,26 @@ impl Take {
             rotations: self.rotations[start * s..end * s].to_vec(),
             warnings: Vec::new(),
             origin: self.origin.clone(),
+            start_time: self.time(start),
         }
+    }
+
+    /// The time of frame `f` (s): `start_time + f / fps`.
+    pub fn time(&self, f: usize) -> f64 {
+        self.start_time + f as f64 / self.fps
+    }
+
+    /// The frames of `range` ([`crate::options::FrameRange`]) as a new take
+    /// (the take itself when the range is the whole take); a range outside
+    /// the take, empty or reversed is an error naming the option.
+    pub fn select(self, range: &crate::options::FrameRange) -> Result<Take> {
+        if range.is_all() {
+            return Ok(self);
+        }
+        let (a, b) = range.resolve(self.frames, self.fps, self.start_time)?;
+        let mut t = self.slice(a, b);
+        t.warnings = self.warnings;
+        Ok(t)
     }
 
     /// Where sensor `s` first appears: the CSV line of its first row, else the origin.

@@ -300,14 +300,41 @@ impl PyCalibration {
         arrays::json_to_py(py, &subject_json(&self.inner))
     }
 
-    fn __repr__(&self) -> String {
-        format!(
-            "Calibration(template={:?}, joints={}, frames={})",
-            self.inner.subject.template.name,
-            self.inner.subject.joint_list().count(),
-            self.inner.report.frames
-        )
+    fn __repr__(slf: &Bound<'_, Self>) -> PyResult<String> {
+        crate::display(slf, "calibration_repr")
     }
+
+    fn _repr_html_(slf: &Bound<'_, Self>) -> PyResult<String> {
+        crate::display(slf, "calibration_html")
+    }
+}
+
+/// A subject calibrated before, from its file: ``bodycal-rs calibrate
+/// --out SUBJECT.json``, :meth:`Calibration.to_json`, or a solve's
+/// ``calibration.json`` (docs/formats.md).
+///
+/// The same object :func:`bodycal.calibrate` returns: pass it to
+/// :func:`bodycal.solve` as ``calibration=`` (exactly ``subject=PATH``) or
+/// to :class:`bodycal.Session`.
+///
+/// Parameters
+/// ----------
+/// path : str or os.PathLike
+///
+/// Returns
+/// -------
+/// Calibration
+///
+/// Raises
+/// ------
+/// FileNotFoundError
+///     (as :class:`bodycal.MissingFileError`) when the file does not exist.
+/// bodycal.InvalidInputError
+///     When it is not a subject file; the message names the file.
+#[pyfunction]
+pub fn load_subject(py: Python<'_>, path: PathBuf) -> PyResult<PyCalibration> {
+    let (subject, report) = crate::run(py, None, || bodycal_core::subject::file::read(&path))?;
+    Ok(PyCalibration { inner: Calibration { subject, report } })
 }
 
 /// Pretty JSON written atomically, creating the parent directory (as the CLI).
@@ -376,6 +403,12 @@ pub fn warn_calibration(py: Python<'_>, warnings: &[bodycal_core::error::Warning
 ///     extreme postures; used when no soft-tissue model is kept, since kept
 ///     models are refitted by least squares) or their squares throughout
 ///     (the seed's eq. (6)).
+/// start, end : int or float or str, optional
+///     ``--start``/``--end``: calibrate on the frames ``start <= frame <
+///     end`` only (an int a frame, a float seconds on :attr:`Take.time`, a
+///     str as the CLI's ``"2.5s"``), as in :func:`bodycal.solve`.
+/// progress : bool or callable, optional
+///     As in :func:`bodycal.solve` (step 1 is one stage).
 ///
 /// Returns
 /// -------
@@ -399,7 +432,7 @@ pub fn warn_calibration(py: Python<'_>, warnings: &[bodycal_core::error::Warning
 /// The work runs with the GIL released; results are bitwise the same for
 /// any ``threads``.
 #[pyfunction]
-#[pyo3(signature = (take, template=None, *, up="auto", accept=None, threads=None, stride=1, min_rotation=0.0, tpose_frame=None, no_soft_tissue=false, joint_fit="lengths"))]
+#[pyo3(signature = (take, template=None, *, up="auto", accept=None, threads=None, stride=1, min_rotation=0.0, tpose_frame=None, no_soft_tissue=false, joint_fit="lengths", start=None, end=None, progress=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn calibrate(
     py: Python<'_>,
@@ -413,7 +446,12 @@ pub fn calibrate(
     tpose_frame: Option<i64>,
     no_soft_tissue: bool,
     joint_fit: &str,
+    start: Option<&Bound<'_, PyAny>>,
+    end: Option<&Bound<'_, PyAny>>,
+    progress: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyCalibration> {
+    let range = options::frame_range(start, end)?;
+    let progress = crate::progress::resolve(py, progress)?;
     let template = template::resolve(template)?;
     let step1 = Step1 {
         up: up.to_string(),
@@ -424,9 +462,22 @@ pub fn calibrate(
         joint_fit: joint_fit.to_string(),
     };
     let mut opts = step1.to_core()?;
-    let t = &take.inner;
+    let selected;
+    let t = if range.is_all() {
+        &take.inner
+    } else {
+        selected = take.inner.clone().select(&range).map_err(crate::errors::to_py)?;
+        &selected
+    };
     opts.up = options::check_take(t, &template, take.units, up, &options::accept(accept)?)?;
-    let cal = crate::run(py, options::threads(threads)?, || bodycal_core::calibrate::calibrate(t, &template, &opts))?;
+    let cal = crate::run_watched(py, options::threads(threads)?, progress.as_ref(), |p| {
+        // step 1 as one stage (as `solve` reports it)
+        p.begin("step 1: joint vectors", t.frames as u64);
+        let cal = bodycal_core::calibrate::calibrate(t, &template, &opts)?;
+        p.advance(t.frames as u64);
+        p.end();
+        Ok(cal)
+    })?;
     warn_calibration(py, &cal.report.warnings)?;
     Ok(PyCalibration { inner: cal })
 }

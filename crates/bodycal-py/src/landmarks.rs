@@ -23,6 +23,32 @@ fn v3<'py>(py: Python<'py>, v: Vec3) -> Bound<'py, PyAny> {
     crate::arrays::small(py, &[v.x, v.y, v.z])
 }
 
+/// `joints=`: a list of `"JOINT=A,B"` / `"JOINT=A"`, or a dict of joint
+/// name to its landmarks (`"A"`, `"A,B"` or a sequence of one or two names).
+fn joint_specs(joints: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
+    use pyo3::types::PyString;
+    let bad = |what: String| invalid(format!("joints: {what}"));
+    if joints.is_instance_of::<PyString>() {
+        return Err(bad("expected a list of \"JOINT=A,B\" or a dict {joint: (A, B)}, got a single str".into()));
+    }
+    if let Ok(d) = joints.cast::<PyDict>() {
+        let mut out = Vec::new();
+        for (k, v) in d.iter() {
+            let joint: String = k.extract().map_err(|_| bad(format!("the key {} is not a joint name (str)", k.repr().map(|r| r.to_string()).unwrap_or_default())))?;
+            let names: Vec<String> = if v.is_instance_of::<PyString>() {
+                vec![v.extract()?]
+            } else {
+                v.extract().map_err(|_| {
+                    bad(format!("{joint:?}: expected a landmark name or a sequence of one or two names, got {}", v.repr().map(|r| r.to_string()).unwrap_or_default()))
+                })?
+            };
+            out.push(format!("{joint}={}", names.join(",")));
+        }
+        return Ok(out);
+    }
+    joints.extract().map_err(|_| bad("expected a list of \"JOINT=A,B\" strings or a dict {joint: (A, B)}".into()))
+}
+
 /// Functional joint centres against anatomical landmarks of a C3D
 /// recording (``bodycal-rs landmarks``, docs/recordings.md).
 ///
@@ -39,8 +65,11 @@ fn v3<'py>(py: Python<'py>, v: Vec3) -> Bound<'py, PyAny> {
 ///     The C3D recording: the template's marker clusters and the landmarks.
 /// template : Template or str or os.PathLike
 ///     Skeleton template whose marker clusters are the sensors.
-/// joints : list of str
-///     ``"JOINT=A,B"`` or ``"JOINT=A"`` per joint (``--joint``).
+/// joints : list of str, or dict
+///     ``"JOINT=A,B"`` or ``"JOINT=A"`` per joint (``--joint``), or a dict
+///     of joint name to its landmark marker(s): ``{"r_elbow":
+///     ("LateralEpicondyleR", "MedialEpicondyleR"), "r_wrist": "RadialStyloidR"}``.
+///     A landmark the file lacks raises with the file's marker names.
 /// landmarks_from : str or os.PathLike, optional
 ///     ``--landmarks-from``: another trial with the same clusters to take
 ///     the landmarks from that ``path`` lacks (each as the point fixed in the
@@ -83,7 +112,7 @@ pub fn landmarks<'py>(
     py: Python<'py>,
     path: PathBuf,
     template: &Bound<'py, PyAny>,
-    joints: Vec<String>,
+    joints: &Bound<'py, PyAny>,
     landmarks_from: Option<PathBuf>,
     units: &str,
     up: &str,
@@ -93,6 +122,7 @@ pub fn landmarks<'py>(
     threads: Option<i64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let template = crate::template::resolve(Some(template))?;
+    let joints = joint_specs(joints)?;
     if joints.is_empty() {
         return Err(invalid("joints: at least one \"JOINT=A,B\" or \"JOINT=A\" is needed"));
     }

@@ -15,6 +15,7 @@ mod landmarks;
 mod live;
 mod motion;
 mod options;
+mod progress;
 mod simulate;
 mod take;
 mod template;
@@ -37,7 +38,25 @@ pub(crate) fn run<T: Send>(
     threads: Option<usize>,
     work: impl FnOnce() -> bodycal_core::Result<T> + Send,
 ) -> PyResult<T> {
+    run_watched(py, threads, None, |_| work())
+}
+
+/// [`run`] with a progress callback (`progress=`, [`progress::resolve`]):
+/// `work` reports its stages to a [`progress::Watch`], and the calling
+/// thread, between its looks at the signals, calls `callback(done, total,
+/// stage)` with the GIL held (never from a worker). The callback only reads
+/// counts: the work and its results are the same with and without it. An
+/// exception raised by the callback stops the work as Ctrl-C does and is the
+/// call's outcome.
+pub(crate) fn run_watched<T: Send>(
+    py: Python<'_>,
+    threads: Option<usize>,
+    callback: Option<&Bound<'_, PyAny>>,
+    work: impl FnOnce(&dyn bodycal_core::solve::Progress) -> bodycal_core::Result<T> + Send,
+) -> PyResult<T> {
     use std::sync::atomic::{AtomicBool, Ordering};
+    let watch = progress::Watch::default();
+    let mut reported = progress::Reported::default();
     let token: bodycal_core::cancel::Token = std::sync::Arc::new(AtomicBool::new(false));
     let n = threads.unwrap_or_else(rayon::current_num_threads);
     // set by the worker when the work is over, waited for by the caller
@@ -46,6 +65,7 @@ pub(crate) fn run<T: Send>(
     let outcome = std::thread::scope(|scope| {
         let worker_token = token.clone();
         let done = &done;
+        let watch = &watch;
         let worker = scope.spawn(move || {
             let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                 bodycal_core::cancel::set_for_thread(Some(worker_token.clone()));
@@ -54,7 +74,7 @@ pub(crate) fn run<T: Send>(
                     .start_handler(move |_| bodycal_core::cancel::set_for_thread(Some(worker_token.clone())))
                     .build();
                 match pool {
-                    Ok(pool) => pool.install(work),
+                    Ok(pool) => pool.install(|| work(watch)),
                     Err(e) => Err(bodycal_core::Error::Internal(format!("cannot start {n} threads: {e}"))),
                 }
             }));
@@ -73,7 +93,11 @@ pub(crate) fn run<T: Send>(
                 break;
             }
             if interrupt.is_none() {
-                if let Err(e) = py.check_signals() {
+                let looked = py.check_signals().and_then(|()| match callback {
+                    Some(cb) => reported.report(cb, watch, false),
+                    None => Ok(()),
+                });
+                if let Err(e) = looked {
                     interrupt = Some(e);
                     token.store(true, Ordering::Relaxed);
                 }
@@ -81,6 +105,10 @@ pub(crate) fn run<T: Send>(
         }
         worker.join().unwrap_or_else(Err)
     });
+    // the stages the work finished, up to their ends
+    if let (None, Ok(Ok(_)), Some(cb)) = (&interrupt, &outcome, callback) {
+        reported.report(cb, &watch, true)?;
+    }
     if let Some(e) = interrupt {
         return Err(e);
     }
@@ -102,6 +130,12 @@ pub(crate) fn run_quick<T: Send>(py: Python<'_>, work: impl FnOnce() -> bodycal_
         Ok(result) => result.map_err(errors::to_py),
         Err(payload) => Err(errors::panic_to_py(payload)),
     }
+}
+
+/// A text of `bodycal._display` about `obj` (reprs and the HTML tables of
+/// Jupyter are written in Python, where they are easy to read and change).
+pub(crate) fn display<T>(obj: &Bound<'_, T>, what: &str) -> PyResult<String> {
+    obj.py().import("bodycal._display")?.call_method1(what, (obj.as_any(),))?.extract()
 }
 
 /// A panic on purpose, to test that panics become `bodycal.InternalError`
@@ -137,6 +171,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(take::propose_template, m)?)?;
     m.add_function(wrap_pyfunction!(template::default_template, m)?)?;
     m.add_function(wrap_pyfunction!(calibration::calibrate, m)?)?;
+    m.add_function(wrap_pyfunction!(calibration::load_subject, m)?)?;
     m.add_function(wrap_pyfunction!(motion::solve, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(landmarks::landmarks, m)?)?;

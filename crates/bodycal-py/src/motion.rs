@@ -11,15 +11,17 @@ use bodycal_core::export::arrays as export;
 use bodycal_core::export::calibration_json::calibration_json;
 use bodycal_core::export::report::ReportOptions;
 use bodycal_core::export::ExportOptions;
-use bodycal_core::solve::{self as pipeline, NoProgress, Solution, SolveOptions};
+use bodycal_core::solve::{self as pipeline, Solution, SolveOptions};
 use pyo3::prelude::*;
 use std::path::PathBuf;
 
 /// A solved take: the calibrated skeleton's motion with fixed bone lengths
 /// (steps 1-3).
 ///
-/// Returned by :func:`bodycal.solve`. Arrays are float64, read-only, and the
-/// same object on every access; the joint axis ``J`` is
+/// Returned by :func:`bodycal.solve`. Arrays are float64, read-only views
+/// of one array kept by the motion (the same object on every access; they
+/// work wherever numpy and scipy read arrays, ``np.array(a)`` is a copy to
+/// change); the joint axis ``J`` is
 /// :attr:`joint_names` (each segment's proximal joint in template order, the
 /// root first). Immutable.
 ///
@@ -42,6 +44,9 @@ use std::path::PathBuf;
 /// gaps : numpy.ndarray, shape (frames, J)
 ///     Gap at each joint of the relaxed bones before the final joining (m),
 ///     0 for the root; its rms over frames is ``rms_gap_relaxed``.
+/// time : numpy.ndarray, shape (frames,)
+///     The time of each frame (s), the take's :attr:`Take.time` (with
+///     ``start=``, from the range's first frame).
 /// steps : numpy.ndarray of int64, shape (frames,)
 ///     Relaxation steps of the sensored skeleton per frame.
 /// chain_steps : numpy.ndarray of int64, shape (frames,)
@@ -65,6 +70,9 @@ pub struct PyMotion {
     gaps: Cached,
     steps: Cached,
     chain_steps: Cached,
+    time: Cached,
+    /// The time of the first frame (s), from the take.
+    start_time: f64,
 }
 
 impl PyMotion {
@@ -97,6 +105,64 @@ impl PyMotion {
     #[getter]
     fn calibration(&self, py: Python<'_>) -> Py<PyCalibration> {
         self.calibration.clone_ref(py)
+    }
+    #[getter]
+    fn time<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let (t0, fps, n) = (self.start_time, self.sol.fps, self.sol.frames);
+        cached(py, &self.time, || arrays::output(py, &[n], (0..n).map(|f| t0 + f as f64 / fps).collect()))
+    }
+    /// Per joint (:attr:`joint_names`), the rms over frames of the relaxed
+    /// gap (m; ``None`` for the root), as the report's joint table.
+    #[getter]
+    fn rms_gaps(&self) -> Vec<Option<f64>> {
+        self.sol.report.rms_gap_relaxed.clone()
+    }
+
+    /// The motion as a pandas DataFrame (pandas is needed only here).
+    ///
+    /// Parameters
+    /// ----------
+    /// layout : {"long", "wide"}, default "long"
+    ///     ``"long"``: one row per frame and joint, columns ``frame``,
+    ///     ``time`` (s), ``joint`` (categorical, in :attr:`joint_names`
+    ///     order), ``x``, ``y``, ``z`` (the joint centre in world axes, m;
+    ///     the root's is :attr:`root_translation`), ``qw``, ``qx``, ``qy``,
+    ///     ``qz`` (the local rotation, :attr:`local_rotations`) and ``gap``
+    ///     (m, :attr:`gaps`). ``"wide"``: one row per frame, the index
+    ///     ``time`` (s), columns a MultiIndex ``(joint, field)`` with the
+    ///     same fields (``df["l_knee"]``, ``df.xs("x", axis=1, level="field")``).
+    ///
+    /// Returns
+    /// -------
+    /// pandas.DataFrame
+    ///
+    /// Raises
+    /// ------
+    /// ImportError
+    ///     Without pandas (``pip install pandas``).
+    #[pyo3(signature = (layout="long"))]
+    fn to_dataframe<'py>(slf: &Bound<'py, Self>, layout: &str) -> PyResult<Bound<'py, PyAny>> {
+        slf.py().import("bodycal._frames")?.call_method1("motion_dataframe", (slf.as_any(), layout))
+    }
+
+    /// The motion as an xarray Dataset (xarray is needed only here):
+    /// ``joint_positions`` (time, joint, axis), ``local_rotations`` (time,
+    /// joint, component), ``root_translation`` (time, axis) and ``gaps``
+    /// (time, joint), with the coordinates ``time`` (s), ``frame`` (along
+    /// time), ``joint`` (:attr:`joint_names`), ``axis`` (``x``, ``y``,
+    /// ``z``) and ``component`` (``w``, ``x``, ``y``, ``z``); the attributes
+    /// ``fps`` and ``units`` (``"m"``).
+    ///
+    /// Returns
+    /// -------
+    /// xarray.Dataset
+    ///
+    /// Raises
+    /// ------
+    /// ImportError
+    ///     Without xarray (``pip install xarray``).
+    fn to_xarray<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyAny>> {
+        slf.py().import("bodycal._frames")?.call_method1("motion_xarray", (slf.as_any(),))
     }
     #[getter]
     fn joint_positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
@@ -272,8 +338,12 @@ impl PyMotion {
         self.sol.frames
     }
 
-    fn __repr__(&self) -> String {
-        format!("Motion(frames={}, joints={}, fps={})", self.sol.frames, self.width(), self.sol.fps)
+    fn __repr__(slf: &Bound<'_, Self>) -> PyResult<String> {
+        crate::display(slf, "motion_repr")
+    }
+
+    fn _repr_html_(slf: &Bound<'_, Self>) -> PyResult<String> {
+        crate::display(slf, "motion_html")
     }
 }
 
@@ -339,6 +409,19 @@ impl PyMotion {
 ///     ``--markers-sensors``: the virtual marker files (``markers.trc``,
 ///     ``markers.c3d``, :meth:`Motion.write_trc`, :meth:`Motion.write_c3d`)
 ///     also carry each sensor's origin as a marker (``SENSOR_origin``).
+/// start, end : int or float or str, optional
+///     ``--start``/``--end``: solve the frames ``start <= frame < end`` only.
+///     An int is a frame number (0 is the first), a float a time in seconds
+///     on the take's time axis (:attr:`Take.time`), a str as the CLI spells
+///     it (``"120"``, ``"2.5s"``). A range outside the take, empty or
+///     reversed raises :class:`bodycal.InvalidInputError` naming the
+///     keyword. ``tpose_frame`` and ``report_frame`` count from ``start``.
+/// progress : bool or callable, optional
+///     ``progress(done, total, stage)`` is called from this thread as the
+///     stages go (``done`` frames of ``total``; every stage first with
+///     ``done == 0``, last with ``done == total``); ``True``: a tqdm bar
+///     (``pip install tqdm``). The results are the same with and without it.
+///     An exception it raises stops the call and is raised by it.
 ///
 /// Returns
 /// -------
@@ -372,7 +455,8 @@ impl PyMotion {
     take, template=None, calibration=None, *, subject=None, up="auto", accept=None, threads=None, stride=1, min_rotation=0.0,
     tpose_frame=None, no_soft_tissue=false, joint_fit="lengths", steps=1000, tolerance_mm=0.01, cold_start=false, solver="newton", spring=2.5, anchor=0.6,
     bvh_units="m",
-    character="default", map=None, report_frame=None, export=None, markers_sensors=false
+    character="default", map=None, report_frame=None, export=None, markers_sensors=false, start=None, end=None,
+    progress=None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve(
@@ -401,7 +485,12 @@ pub fn solve(
     report_frame: Option<i64>,
     export: Option<Vec<String>>,
     markers_sensors: bool,
+    start: Option<&Bound<'_, PyAny>>,
+    end: Option<&Bound<'_, PyAny>>,
+    progress: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyMotion> {
+    let range = options::frame_range(start, end)?;
+    let progress = crate::progress::resolve(py, progress)?;
     let step1 = Step1 {
         up: up.to_string(),
         stride,
@@ -432,7 +521,17 @@ pub fn solve(
     };
     export.check().map_err(crate::errors::to_py)?;
     let threads = options::threads(threads)?;
-    let t = &take.inner;
+    // `start=`/`end=`: the take's frames in the range (and a C3D's markers)
+    let selected;
+    let t = if range.is_all() {
+        &take.inner
+    } else {
+        let (a, b) = range.resolve(take.inner.frames, take.inner.fps, take.inner.start_time).map_err(crate::errors::to_py)?;
+        export.markers.input = take.markers.as_ref().map(|m| std::sync::Arc::new(m.slice(a, b)));
+        selected = take.inner.slice(a, b);
+        &selected
+    };
+    let start_time = t.start_time;
     let given = calibration.is_some() as u8 + subject.is_some() as u8;
     if given > 1 {
         return Err(invalid("give either calibration or subject, not both"));
@@ -479,18 +578,18 @@ pub fn solve(
             check_template(&cal.inner.subject.template)?;
             check(&cal.inner.subject.template, Some(cal.inner.subject.up))?;
             let (subject, report) = (cal.inner.subject.clone(), cal.inner.report.clone());
-            crate::run(py, threads, || pipeline::solve_with_subject(t, subject, report, &opts, &NoProgress))?
+            crate::run_watched(py, threads, progress.as_ref(), |p| pipeline::solve_with_subject(t, subject, report, &opts, p))?
         }
         (None, Some(path)) => {
             let (subject, report) = crate::run(py, None, || bodycal_core::subject::file::read(path))?;
             check_template(&subject.template)?;
             check(&subject.template, Some(subject.up))?;
-            crate::run(py, threads, || pipeline::solve_with_subject(t, subject, report, &opts, &NoProgress))?
+            crate::run_watched(py, threads, progress.as_ref(), |p| pipeline::solve_with_subject(t, subject, report, &opts, p))?
         }
         (None, None) => {
             let template = given_template.unwrap_or_else(bodycal_core::subject::template::Template::default_template);
             check(&template, None)?;
-            crate::run(py, threads, || pipeline::solve(t, &template, &opts, &NoProgress))?
+            crate::run_watched(py, threads, progress.as_ref(), |p| pipeline::solve(t, &template, &opts, p))?
         }
     };
     warn_calibration(py, &sol.warnings)?;
@@ -519,5 +618,7 @@ pub fn solve(
         gaps: Cached::new(),
         steps: Cached::new(),
         chain_steps: Cached::new(),
+        time: Cached::new(),
+        start_time,
     })
 }

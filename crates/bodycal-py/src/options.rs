@@ -148,3 +148,46 @@ pub fn character(
     }
     Ok(CharacterOptions { character, map, up: step1.up()?.vector() })
 }
+
+/// `start=`/`end=` (`--start`/`--end`): an int is a frame, a float seconds
+/// on the take's time axis, a str as the CLI spells it (`"2.5s"`).
+pub fn frame_range(
+    start: Option<&Bound<'_, PyAny>>,
+    end: Option<&Bound<'_, PyAny>>,
+) -> PyResult<bodycal_core::options::FrameRange> {
+    Ok(bodycal_core::options::FrameRange { start: frame_bound("start", start)?, end: frame_bound("end", end)? })
+}
+
+fn frame_bound(name: &str, v: Option<&Bound<'_, PyAny>>) -> PyResult<Option<bodycal_core::options::FrameBound>> {
+    use bodycal_core::options::FrameBound;
+    let Some(v) = v.filter(|v| !v.is_none()) else { return Ok(None) };
+    let kind = || {
+        to_py(Error::option(
+            name,
+            format!(
+                "{}: expected a frame number (int), a time in seconds (float) or a str such as \"2.5s\"",
+                v.repr().map(|r| r.to_string()).unwrap_or_default()
+            ),
+        ))
+    };
+    if v.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(kind());
+    }
+    if v.is_instance_of::<pyo3::types::PyString>() {
+        let s: String = v.extract()?;
+        return FrameBound::parse_for(name, &s).map(Some).map_err(to_py);
+    }
+    // numpy integers and floats too (`__index__`, `__float__`)
+    if let Ok(n) = v.extract::<i64>() {
+        if v.is_instance_of::<pyo3::types::PyFloat>() {
+            // a float that happens to be whole is still seconds
+        } else {
+            return match usize::try_from(n) {
+                Ok(f) => Ok(Some(FrameBound::Frame(f))),
+                Err(_) => Err(to_py(Error::option(name, format!("{n}: expected a frame number of at least 0")))),
+            };
+        }
+    }
+    let x: f64 = v.extract().map_err(|_| kind())?;
+    FrameBound::seconds(name, x).map(Some).map_err(to_py)
+}

@@ -51,7 +51,10 @@ use std::sync::Arc;
 /// once into float64; booleans, complex numbers and objects raise
 /// :class:`bodycal.InvalidTakeError`, as do wrong shapes, mismatched sizes,
 /// empty or repeated labels and a frame rate that is not a positive number.
-/// A take is immutable; its array attributes are read-only float64 arrays.
+/// A take is immutable; its array attributes are read-only float64 arrays
+/// (the same array on every access: ``np.array(take.positions)`` for a
+/// copy to change). ``take[a:b]`` is the frames ``a <= frame < b`` as a new
+/// take (negative numbers count from the end, as for a list).
 ///
 /// Attributes
 /// ----------
@@ -63,6 +66,10 @@ use std::sync::Arc;
 ///     The rotations as ``(w, x, y, z)`` with ``w >= 0``, NaN where missing.
 /// valid : numpy.ndarray of bool, shape (frames, sensors)
 ///     True where the sample is present.
+/// time : numpy.ndarray, shape (frames,)
+///     The time of each frame (s): the first frame's time from the file's
+///     time column (0 without one, and for a take made from arrays), then
+///     ``1 / fps`` per frame. ``take[a:b].time`` is ``take.time[a:b]``.
 /// sensors : list of str
 /// fps : float
 /// frames : int
@@ -82,6 +89,7 @@ pub struct PyTake {
     rotations: Cached,
     quaternions: Cached,
     valid: Cached,
+    time: Cached,
 }
 
 impl PyTake {
@@ -98,6 +106,7 @@ impl PyTake {
             rotations: Cached::new(),
             quaternions: Cached::new(),
             valid: Cached::new(),
+            time: Cached::new(),
         }
     }
 }
@@ -235,8 +244,55 @@ impl PyTake {
     }
 
     #[getter]
+    fn time<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let t = &self.inner;
+        cached(py, &self.time, || arrays::output(py, &[t.frames], (0..t.frames).map(|f| t.time(f)).collect()))
+    }
+
+    #[getter]
     fn sensors(&self) -> Vec<String> {
         self.inner.sensors.clone()
+    }
+
+    /// Missing samples (NaN) over all samples, 0 to 1.
+    #[getter]
+    fn missing_fraction(&self) -> f64 {
+        let t = &self.inner;
+        let n = t.frames * t.n_sensors();
+        let missing = (0..t.frames).map(|f| (0..t.n_sensors()).filter(|&s| !t.is_valid(f, s)).count()).sum::<usize>();
+        missing as f64 / n.max(1) as f64
+    }
+
+    /// ``take[a:b]``: the frames ``a <= frame < b`` as a new take, the
+    /// sensors, the frame rate and the time axis kept (``take[a:b].time ==
+    /// take.time[a:b]``). Negative numbers count from the end; a step other
+    /// than 1 and a single frame number are refused (a take is frames at one
+    /// rate; ``stride=`` thins step 1's frames).
+    fn __getitem__(&self, index: &Bound<'_, PyAny>) -> PyResult<PyTake> {
+        use pyo3::types::PySlice;
+        let Ok(sl) = index.cast::<PySlice>() else {
+            return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+                "take[{}]: a take is indexed by a slice of frames, take[a:b] (one frame: take[i:i+1])",
+                index.repr()?
+            )));
+        };
+        let frames = self.inner.frames;
+        let ind = sl.indices(frames as isize)?;
+        if ind.step != 1 {
+            return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                "take[::{}]: a take keeps every frame at its rate; a step other than 1 is not offered (slice with take[a:b]; calibrate's stride= uses every N-th frame in step 1)",
+                ind.step
+            )));
+        }
+        let (a, b) = (ind.start.max(0) as usize, ind.stop.max(ind.start).max(0) as usize);
+        if a >= b {
+            return Err(invalid_take(format!(
+                "take[{}:{}] of a take of {frames} frames holds no frame",
+                sl.getattr("start")?.repr()?,
+                sl.getattr("stop")?.repr()?
+            )));
+        }
+        self.slice(a, Some(b))
     }
 
     #[getter]
@@ -301,9 +357,12 @@ impl PyTake {
         self.inner.frames
     }
 
-    fn __repr__(&self) -> String {
-        let t = &self.inner;
-        format!("Take(frames={}, sensors={}, fps={}, origin={:?})", t.frames, t.n_sensors(), t.fps, t.origin)
+    fn __repr__(slf: &Bound<'_, Self>) -> PyResult<String> {
+        crate::display(slf, "take_repr")
+    }
+
+    fn _repr_html_(slf: &Bound<'_, Self>) -> PyResult<String> {
+        crate::display(slf, "take_html")
     }
 }
 

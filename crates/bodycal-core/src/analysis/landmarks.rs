@@ -56,6 +56,18 @@ pub struct LandmarkPair {
     pub b: Option<String>,
 }
 
+/// Marker names for a message: all of them, comma-separated (at most 80,
+/// then how many more).
+fn list_names(labels: &[String]) -> String {
+    const MAX: usize = 80;
+    let shown: Vec<&str> = labels.iter().take(MAX).map(String::as_str).collect();
+    match labels.len() {
+        0 => "none".into(),
+        n if n > MAX => format!("{}, and {} more", shown.join(", "), n - MAX),
+        _ => shown.join(", "),
+    }
+}
+
 impl LandmarkPair {
     /// Parses `JOINT=A,B` (e.g. `r_elbow=LateralEpicondyleR,MedialEpicondyleR`) or `JOINT=A`.
     pub fn parse(s: &str) -> std::result::Result<LandmarkPair, String> {
@@ -318,7 +330,11 @@ pub fn carry_landmarks(
         let m = source.markers.marker_index(l).ok_or_else(|| {
             Error::take(
                 &source.markers.origin,
-                format!("landmark {l:?} is in neither {} nor this file", target.markers.origin),
+                format!(
+                    "landmark {l:?} is in neither {} nor this file; this file's markers: {}",
+                    target.markers.origin,
+                    list_names(&source.markers.labels)
+                ),
             )
         })?;
         // the cluster in whose frame the landmark moves least over the source
@@ -611,7 +627,14 @@ fn resolve(template: &Template, markers: &MarkerRecording, take: &Take, p: &Land
             let hint = crate::error::did_you_mean(m, markers.labels.iter().map(String::as_str))
                 .map(|c| format!("; did you mean {c:?}?"))
                 .unwrap_or_default();
-            Error::take(&markers.origin, format!("landmark {m:?} of joint {} is not in the file{hint}", p.joint))
+            Error::take(
+                &markers.origin,
+                format!(
+                    "landmark {m:?} of joint {} is not in the file{hint}; its markers: {}",
+                    p.joint,
+                    list_names(&markers.labels)
+                ),
+            )
         })
     };
     let marker_b = p.b.as_deref().map(marker).transpose()?;

@@ -100,6 +100,7 @@ pub fn quaternion_order_finding(take: &Take) -> Option<OrderFinding> {
         rotations,
         warnings: Vec::new(),
         origin: take.origin.clone(),
+        start_time: take.start_time,
     };
     let as_read = order_score(&sample)?;
     let other_rot = sample.rotations.iter().map(|r| if r.is_nan() { *r } else { other_order(r) }).collect();

@@ -396,5 +396,6 @@ fn sub_take(take: &Take, keep: &[usize]) -> Take {
         rotations,
         warnings: Vec::new(),
         origin: take.origin.clone(),
+        start_time: take.start_time,
     }
 }

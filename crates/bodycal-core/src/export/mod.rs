@@ -99,8 +99,25 @@ pub fn optional_names() -> Vec<&'static str> {
 }
 
 impl ExportOptions {
-    /// Checks the names of [`ExportOptions::extra`].
+    /// Checks the names of [`ExportOptions::extra`], and that a bone-name
+    /// map (`--map`) exists and has a glTF character to apply to (with the
+    /// default character or none it would be ignored).
     pub fn check(&self) -> Result<()> {
+        if let Some(map) = &self.character.map {
+            // a missing file said as the system says it, naming the file
+            std::fs::metadata(map).map_err(|e| Error::io(map, e))?;
+            if !matches!(self.character.character, crate::options::Character::File(_)) {
+                return Err(Error::option(
+                    "map",
+                    format!(
+                        "{}: a bone-name map names the bones of a glTF character (⟨character⟩ PATH.glb), but the character is {}: \
+                         the map would be ignored; give the character it maps, or leave ⟨map⟩ out",
+                        map.display(),
+                        self.character.character
+                    ),
+                ));
+            }
+        }
         for name in &self.extra {
             if find(name).is_none() {
                 return Err(Error::InvalidInput(format!(

@@ -248,7 +248,12 @@ fn parse_csv_chunked(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes
             (frames - 1) as f64 / span
         }
     };
-    from_quaternions_in_order(sensors, fps, positions, quats, origin, opts)
+    let mut take = from_quaternions_in_order(sensors, fps, positions, quats, origin, opts)?;
+    // the first frame's time from the time column (0 when it has none)
+    if t_first.is_finite() {
+        take.start_time = t_first;
+    }
+    Ok(take)
 }
 
 /// [`Take::from_quaternions`] of components in `opts.quaternion_order`

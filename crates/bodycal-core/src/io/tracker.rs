@@ -416,6 +416,9 @@ pub fn parse_tracker(text: &str, origin: &str, map: &ColumnMap, opts: &ReadOptio
     };
     let labels = plans.iter().map(|p| p.label.clone()).collect();
     let mut take = Take::new(labels, fps, positions, rotations, origin)?;
+    if let Some(&t0) = times.first().filter(|t| t.is_finite()) {
+        take.start_time = t0;
+    }
     take.mark_missing();
     if let Some(l) = first_bad {
         take.warnings.push(crate::error::Warning::new(
