@@ -98,3 +98,19 @@ def test_reading_warnings_are_issued_as_bodycal_warnings():
     assert any("cluster r_scapula: 293 frame(s) with fewer than 3 usable markers" in m for m in messages), messages
     assert any("cluster r_hand: 11 frame(s)" in m for m in messages), messages
     assert [m for m in expected if "cluster" in m] == [m for m in messages if "cluster" in m]
+
+
+def test_joints_as_a_dict_and_unknown_landmarks_list_the_files_markers():
+    full = DATA / "kinematics_racing_full.c3d"
+    listed = run(full, replicates=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bodycal.BodycalWarning)
+        given = bodycal.landmarks(full, ARM, {"r_elbow": ("LateralEpicondyleR", "MedialEpicondyleR"),
+                                              "r_wrist": "RadialStyloidR,UlnarStyloidR"}, replicates=0)
+        single = bodycal.landmarks(full, ARM, {"r_elbow": ["LateralEpicondyleR"]}, replicates=0)
+    assert given["markdown"] == listed["markdown"]
+    assert get(single, "bodycal", "r_elbow")["landmarks"] == ("LateralEpicondyleR", None)
+    with pytest.raises(bodycal.InvalidInputError, match="its markers: .*MedialEpicondyleR"):
+        bodycal.landmarks(full, ARM, {"r_elbow": ("LateralEpicondyleR", "Medial")}, replicates=0)
+    with pytest.raises(bodycal.InvalidInputError, match="r_elbow"):
+        bodycal.landmarks(full, ARM, {"r_elbow": 3}, replicates=0)

@@ -62,6 +62,17 @@ def test_solve_options_reach_the_core_as_the_flags_do(take_csv, tmp_path):
     same_files(tmp_path / "cli", tmp_path / "py")
 
 
+def test_start_and_end_give_the_cli_bytes(take_csv, tmp_path):
+    cli("solve", take_csv, "--out", tmp_path / "cli", "--start", "1.5s", "--end", "400", "--quiet")
+    py_solve(take_csv, tmp_path / "py", start=1.5, end=400)
+    same_files(tmp_path / "cli", tmp_path / "py")
+    cli("calibrate", take_csv, "--out", tmp_path / "cli.json", "--start", "20", "--end", "2.5s", "--quiet")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bodycal.BodycalWarning)
+        bodycal.calibrate(bodycal.read_take(take_csv), start="20", end="2.5s").to_json(tmp_path / "py.json")
+    assert (tmp_path / "cli.json").read_bytes() == (tmp_path / "py.json").read_bytes()
+
+
 def test_calibrate_gives_the_cli_subject_file(take_csv, tmp_path):
     cli("calibrate", take_csv, "--out", tmp_path / "cli.json", "--quiet")
     with warnings.catch_warnings():
@@ -117,13 +128,17 @@ def help_defaults(command: str) -> dict[str, str | None]:
     return out
 
 
+# Flags whose keyword has the same name and other values: --progress bar|json|none
+# draws on stderr; progress= is a callable (or True: a tqdm bar), default None.
+OTHER_VALUES = {"progress"}
+
 # CLI flags that are not keyword options of the same function, and where they went.
 ELSEWHERE = {
     "solve": {"demo": "bodycal.simulate", "out": "Motion.write_outputs", "units": "read_take", "fps": "read_take",
               "column-map": "read_take", "quaternion-order": "read_take",
-              "quiet": "warnings filters", "progress": "not offered"},
+              "quiet": "warnings filters"},
     "calibrate": {"out": "Calibration.to_json", "units": "read_take", "fps": "read_take", "column-map": "read_take",
-                  "quaternion-order": "read_take", "quiet": "warnings filters", "progress": "not offered"},
+                  "quaternion-order": "read_take", "quiet": "warnings filters"},
     "simulate": {"out": "Take.write", "truth": "Truth.to_json", "quiet": "not offered"},
 }
 
@@ -149,6 +164,9 @@ def test_keyword_options_mirror_the_flags(command):
             assert name not in params
             continue
         assert name in params, f"--{flag} has no keyword {name}= in bodycal.{command}"
+        if flag in OTHER_VALUES:
+            assert params[name].default is None, flag
+            continue
         assert same_default(default, params[name].default), (flag, default, params[name].default)
     # and the other way round: every option is a flag
     positional = {"solve": {"take", "calibration"}, "calibrate": {"take"}, "simulate": {"bvh_paths"}}[command]

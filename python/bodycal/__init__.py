@@ -10,6 +10,9 @@ and Nakajima, *A Study of Body Calibration for Motion Capture System*).
 >>> motion = bodycal.solve(take)                          # steps 1-3
 >>> motion.joint_positions.shape                          # (frames, joints, 3), metres
 >>> motion.write_outputs("out")                           # motion.bvh, calibration.json
+>>> motion.to_dataframe()                                 # pandas: frame, time, joint, x, y, z, qw..qz, gap
+>>> subject = bodycal.load_subject("out/calibration.json")
+>>> bodycal.solve(take[1200:], calibration=subject, progress=True)   # frames 1200.., a tqdm bar
 >>> live = bodycal.Session(motion.calibration, sensors=take.sensors)
 >>> pose = live.push(positions, quaternions)              # one frame as it arrives
 >>> rows = bodycal.batch.run("manifest.csv", "out")       # an archive: every subject, every take
@@ -38,6 +41,7 @@ from bodycal._core import (
     calibrate,
     default_template,
     landmarks,
+    load_subject,
     propose_template,
     read_markers,
     read_take,
@@ -83,6 +87,7 @@ __all__ = [
     "propose_template",
     "default_template",
     "calibrate",
+    "load_subject",
     "solve",
     "simulate",
     "landmarks",

@@ -4,7 +4,7 @@
 # root first), Jt true joints; quaternions are (w, x, y, z).
 
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Literal, final
 
 import numpy as np
@@ -19,6 +19,8 @@ _BvhUnits = Literal["m", "cm"]
 _Noise = Literal["clean", "realistic", "hard"]
 _SoftTissueModel = Literal["proximal", "distal", "both", "literature"]
 _F64 = NDArray[np.float64]
+_Bound = int | float | str
+_Progress = bool | Callable[[int, int, str], object] | None
 
 __all__ = [
     "__version__",
@@ -35,6 +37,7 @@ __all__ = [
     "propose_template",
     "default_template",
     "calibrate",
+    "load_subject",
     "solve",
     "simulate",
     "landmarks",
@@ -70,6 +73,9 @@ class Take:
     def valid(self) -> NDArray[np.bool_]:
         """(F, S) True where the sample is present."""
     @property
+    def time(self) -> _F64:
+        """(F,) time of each frame (s): the file's first time, then 1 / fps per frame."""
+    @property
     def sensors(self) -> list[str]: ...
     @property
     def fps(self) -> float: ...
@@ -79,11 +85,16 @@ class Take:
     def origin(self) -> str: ...
     @property
     def warnings(self) -> list[str]: ...
+    @property
+    def missing_fraction(self) -> float: ...
     def slice(self, start: int, stop: int | None = None) -> Take:
         """Frames start <= frame < stop as a new take."""
     def write(self, path: _Path) -> None:
         """Writes a .csv or .npz take (metres), atomically."""
     def __len__(self) -> int: ...
+    def __getitem__(self, index: slice) -> Take:
+        """take[a:b]: frames a <= frame < b (negative from the end; step 1 only)."""
+    def _repr_html_(self) -> str: ...
 
 @final
 class Template:
@@ -176,6 +187,7 @@ class Calibration:
         """(F, J, 3) joint centres from the fixed joint vectors of step 1 (m), NaN in the chains."""
     def to_json(self, path: _Path) -> None: ...
     def to_dict(self) -> dict[str, Any]: ...
+    def _repr_html_(self) -> str: ...
 
 @final
 class Motion:
@@ -187,6 +199,17 @@ class Motion:
     def fps(self) -> float: ...
     @property
     def calibration(self) -> Calibration: ...
+    @property
+    def time(self) -> _F64:
+        """(F,) time of each frame (s), the take's."""
+    @property
+    def rms_gaps(self) -> list[float | None]:
+        """(J,) rms relaxed gap per joint over frames (m), None for the root."""
+    def to_dataframe(self, layout: Literal["long", "wide"] = "long") -> Any:
+        """pandas.DataFrame: long (frame, time, joint, x, y, z, qw, qx, qy, qz, gap) or wide."""
+    def to_xarray(self) -> Any:
+        """xarray.Dataset with dims time, joint, axis, component."""
+    def _repr_html_(self) -> str: ...
     @property
     def joint_positions(self) -> _F64:
         """(F, J, 3) world joint centres of the joined skeleton (m)."""
@@ -313,7 +336,11 @@ def calibrate(
     tpose_frame: int | None = None,
     no_soft_tissue: bool = False,
     joint_fit: Literal["lengths", "squares"] = "lengths",
+    start: _Bound | None = None,
+    end: _Bound | None = None,
+    progress: _Progress = None,
 ) -> Calibration: ...
+def load_subject(path: _Path) -> Calibration: ...
 def solve(
     take: Take,
     template: Template | _Path | None = None,
@@ -340,6 +367,9 @@ def solve(
     report_frame: int | None = None,
     export: Sequence[str] | None = None,
     markers_sensors: bool = False,
+    start: _Bound | None = None,
+    end: _Bound | None = None,
+    progress: _Progress = None,
 ) -> Motion: ...
 def simulate(
     bvh_paths: _Path | Sequence[_Path],
@@ -352,7 +382,7 @@ def simulate(
 def landmarks(
     path: _Path,
     template: Template | _Path,
-    joints: Sequence[str],
+    joints: Sequence[str] | Mapping[str, str | Sequence[str]],
     *,
     landmarks_from: _Path | None = None,
     units: _Units = "m",

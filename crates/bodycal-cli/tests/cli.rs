@@ -522,3 +522,79 @@ fn simulate_and_eval_take_other_namings_and_soft_tissue_models() {
     assert!(lines[0]["median_mm"].as_f64().unwrap() < 0.5, "clean: {}", lines[0]);
     assert!(lines[1]["max_mm"].as_f64().unwrap() > lines[0]["max_mm"].as_f64().unwrap());
 }
+
+/// `--start`/`--end`: frames or seconds; the outputs are those of the take cut
+/// to the range; out-of-range, empty and reversed ranges exit 2 naming the flag.
+#[test]
+fn start_and_end_select_frames_and_refuse_ranges_without_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = clean_take(dir.path());
+    let take = dir.path().join("take.csv");
+    // the same take cut to frames 100..400 by hand (17 sensors: a frame is 17 rows)
+    let lines: Vec<&str> = text.lines().collect();
+    let sensors = lines[1..].iter().take_while(|l| l.starts_with("0,")).count();
+    let cut: Vec<&str> =
+        std::iter::once(lines[0]).chain(lines[1 + 100 * sensors..1 + 400 * sensors].iter().copied()).collect();
+    let cut_path = dir.path().join("cut.csv");
+    std::fs::write(&cut_path, cut.join("\n") + "\n").unwrap();
+    let solve = |path: &Path, out: &str, extra: &[&str]| {
+        let o = run(bin().arg("solve").arg(path).arg("--out").arg(dir.path().join(out)).args(extra).arg("--quiet"));
+        assert!(o.status.success(), "{}", stderr(&o));
+    };
+    solve(&take, "range", &["--start", "100", "--end", "400", "--character", "none"]);
+    solve(&cut_path, "cut", &["--character", "none"]);
+    // seconds: the take is at 120 fps, so 100/120 s and 400/120 s are the same frames
+    solve(&take, "secs", &["--start", "0.8333333333s", "--end", "3.3333333333s", "--character", "none"]);
+    for name in ["motion.bvh", "calibration.json"] {
+        let a = std::fs::read(dir.path().join("range").join(name)).unwrap();
+        assert_eq!(a, std::fs::read(dir.path().join("cut").join(name)).unwrap(), "{name}");
+        assert_eq!(a, std::fs::read(dir.path().join("secs").join(name)).unwrap(), "{name} (seconds)");
+    }
+    let o = run(bin().arg("calibrate").arg(&take).arg("--out").arg(dir.path().join("s.json")).args(["--end", "300"]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    for (args, flag) in [
+        (&["--start", "100000"][..], "--start: 100000: at or after the take's end"),
+        (&["--end", "100000"][..], "--end: 100000: past the take's end"),
+        (&["--start", "300", "--end", "200"][..], "--start: 300 is not before --end 200"),
+        (&["--start", "200", "--end", "200"][..], "the range holds no frame"),
+        (&["--start", "-3"][..], "--start: \"-3\": expected a frame number"),
+        (&["--end", "2.5"][..], "--end: \"2.5\": expected a frame number (120) or a time in seconds"),
+    ] {
+        for cmd in ["solve", "calibrate"] {
+            let out = dir.path().join(format!("bad-{cmd}"));
+            let o = run(bin().arg(cmd).arg(&take).arg("--out").arg(&out).args(args).arg("--quiet"));
+            let e = stderr(&o);
+            assert_eq!(o.status.code(), Some(2), "{cmd} {args:?}: {e}");
+            assert!(e.contains(flag), "{cmd} {args:?}: expected {flag:?} in {e}");
+            assert!(!out.exists() || std::fs::read_dir(&out).unwrap().next().is_none(), "{cmd}: output written");
+        }
+    }
+    let o = run(bin().args(["solve", "--demo", "--start", "10", "--out"]).arg(dir.path().join("demo")));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
+
+/// `--map` that names no file, or a map without a glTF character to apply to,
+/// is an error naming the file (it was silently ignored); a map entry naming a
+/// bone the character lacks names the entry.
+#[test]
+fn a_bone_map_that_cannot_apply_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    clean_take(dir.path());
+    let take = dir.path().join("take.csv");
+    let solve = |extra: &[&str]| {
+        let out = dir.path().join("out");
+        let o = run(bin().arg("solve").arg(&take).arg("--out").arg(&out).args(extra).arg("--quiet"));
+        assert!(!out.join("motion.bvh").exists(), "output written with {extra:?}");
+        (o.status.code(), stderr(&o))
+    };
+    let missing = dir.path().join("missing.toml");
+    let (code, e) = solve(&["--map", missing.to_str().unwrap()]);
+    assert!(code == Some(2) && e.contains("missing.toml") && !e.contains("panicked"), "{e}");
+    let map = dir.path().join("map.toml");
+    std::fs::write(&map, "\"NoSuchBone\" = \"l_hand\"\n").unwrap();
+    let (code, e) = solve(&["--map", map.to_str().unwrap()]);
+    assert!(code == Some(2) && e.contains("--map") && e.contains("map.toml") && e.contains("--character"), "{e}");
+    let glb = data("gltf/RobotExpressive.glb");
+    let (code, e) = solve(&["--map", map.to_str().unwrap(), "--character", glb.to_str().unwrap()]);
+    assert!(code == Some(2) && e.contains("map.toml") && e.contains("\"NoSuchBone\""), "{e}");
+}

@@ -34,12 +34,20 @@ fn joint_specs(joints: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
     if let Ok(d) = joints.cast::<PyDict>() {
         let mut out = Vec::new();
         for (k, v) in d.iter() {
-            let joint: String = k.extract().map_err(|_| bad(format!("the key {} is not a joint name (str)", k.repr().map(|r| r.to_string()).unwrap_or_default())))?;
+            let joint: String = k.extract().map_err(|_| {
+                bad(format!(
+                    "the key {} is not a joint name (str)",
+                    k.repr().map(|r| r.to_string()).unwrap_or_default()
+                ))
+            })?;
             let names: Vec<String> = if v.is_instance_of::<PyString>() {
                 vec![v.extract()?]
             } else {
                 v.extract().map_err(|_| {
-                    bad(format!("{joint:?}: expected a landmark name or a sequence of one or two names, got {}", v.repr().map(|r| r.to_string()).unwrap_or_default()))
+                    bad(format!(
+                        "{joint:?}: expected a landmark name or a sequence of one or two names, got {}",
+                        v.repr().map(|r| r.to_string()).unwrap_or_default()
+                    ))
                 })?
             };
             out.push(format!("{joint}={}", names.join(",")));

@@ -526,7 +526,8 @@ pub fn solve(
     let t = if range.is_all() {
         &take.inner
     } else {
-        let (a, b) = range.resolve(take.inner.frames, take.inner.fps, take.inner.start_time).map_err(crate::errors::to_py)?;
+        let (a, b) =
+            range.resolve(take.inner.frames, take.inner.fps, take.inner.start_time).map_err(crate::errors::to_py)?;
         export.markers.input = take.markers.as_ref().map(|m| std::sync::Arc::new(m.slice(a, b)));
         selected = take.inner.slice(a, b);
         &selected
@@ -578,13 +579,17 @@ pub fn solve(
             check_template(&cal.inner.subject.template)?;
             check(&cal.inner.subject.template, Some(cal.inner.subject.up))?;
             let (subject, report) = (cal.inner.subject.clone(), cal.inner.report.clone());
-            crate::run_watched(py, threads, progress.as_ref(), |p| pipeline::solve_with_subject(t, subject, report, &opts, p))?
+            crate::run_watched(py, threads, progress.as_ref(), |p| {
+                pipeline::solve_with_subject(t, subject, report, &opts, p)
+            })?
         }
         (None, Some(path)) => {
             let (subject, report) = crate::run(py, None, || bodycal_core::subject::file::read(path))?;
             check_template(&subject.template)?;
             check(&subject.template, Some(subject.up))?;
-            crate::run_watched(py, threads, progress.as_ref(), |p| pipeline::solve_with_subject(t, subject, report, &opts, p))?
+            crate::run_watched(py, threads, progress.as_ref(), |p| {
+                pipeline::solve_with_subject(t, subject, report, &opts, p)
+            })?
         }
         (None, None) => {
             let template = given_template.unwrap_or_else(bodycal_core::subject::template::Template::default_template);
