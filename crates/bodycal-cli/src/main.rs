@@ -189,7 +189,7 @@ fn select_range(
     if range.is_all() {
         return Ok((take, markers));
     }
-    let (first, end) = range.resolve(take.frames, take.fps, take.start_time)?;
+    let (first, end) = range.resolve(take.frames, take.fps, take.start_time, take.first_frame)?;
     let markers = markers.map(|m| m.slice(first, end));
     Ok((take.select(range)?, markers))
 }

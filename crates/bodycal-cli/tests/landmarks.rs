@@ -34,7 +34,10 @@ fn racing_full_trial_tables_and_errors() {
     assert_eq!(code, Some(2));
     assert!(err.contains("landmark \"MedialEpicondyl\" of joint r_elbow is not in the file"), "{err}");
     // and the names the file has, to pick from
-    assert!(err.contains("its markers: ") && err.contains("MedialEpicondyleR") && err.contains("RadialStyloidR"), "{err}");
+    assert!(
+        err.contains("its markers: ") && err.contains("MedialEpicondyleR") && err.contains("RadialStyloidR"),
+        "{err}"
+    );
     let (code, _, err) = landmarks(&[f, "--template", t, "--joint", "r_elbow"]);
     assert!(code == Some(2) && err.contains("expected JOINT=MARKER_A,MARKER_B or JOINT=MARKER"), "{err}");
     let csv = data("tracker6dof/vr-trackers/000_tracker_data_record.csv");

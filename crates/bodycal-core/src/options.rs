@@ -230,14 +230,14 @@ impl FrameBound {
         Ok(FrameBound::Seconds(x))
     }
 
-    /// The frame of this bound in a take of `frames` frames at `fps` whose
-    /// first frame is at `start_time` s: a time is the first frame at or
+    /// The frame of this bound in a take at `fps` whose frame `f` is at
+    /// `start_time + (first + f) / fps` s: a time is the first frame at or
     /// after it (within a microsecond of a frame's time: that frame).
-    fn frame(self, fps: f64, start_time: f64) -> std::result::Result<usize, f64> {
+    fn frame(self, fps: f64, start_time: f64, first: usize) -> std::result::Result<usize, f64> {
         match self {
             FrameBound::Frame(f) => Ok(f),
             FrameBound::Seconds(t) => {
-                let x = ((t - start_time) * fps - 1e-6 * fps).ceil();
+                let x = ((t - start_time) * fps - 1e-6 * fps).ceil() - first as f64;
                 if x < 0.0 {
                     Err(t)
                 } else {
@@ -274,18 +274,19 @@ impl FrameRange {
     }
 
     /// `(first, end)` frames of the range in a take of `frames` frames at
-    /// `fps` starting at `start_time` s; a bound outside the take, or a
-    /// range that is empty or reversed, is an error naming the option.
-    pub fn resolve(&self, frames: usize, fps: f64, start_time: f64) -> Result<(usize, usize)> {
-        let last_time = start_time + frames.saturating_sub(1) as f64 / fps;
+    /// `fps` whose frame `f` is at `start_time + (first + f) / fps` s
+    /// ([`crate::take::Take::time`]); a bound outside the take, or a range
+    /// that is empty or reversed, is an error naming the option.
+    pub fn resolve(&self, frames: usize, fps: f64, start_time: f64, first: usize) -> Result<(usize, usize)> {
+        let time = |f: usize| start_time + (first + f) as f64 / fps;
         let span = format!(
-            "the take has {frames} frames, 0 to {}, at {} to {} s",
+            "the take has {frames} frames, 0 to {}, at {:.3} to {:.3} s",
             frames.saturating_sub(1),
-            number(start_time),
-            number(last_time)
+            time(0),
+            time(frames.saturating_sub(1))
         );
         let at = |name: &str, b: FrameBound| {
-            b.frame(fps, start_time).map_err(|t| {
+            b.frame(fps, start_time, first).map_err(|t| {
                 Error::option(name, format!("{}: before the take's first frame ({span})", FrameBound::Seconds(t)))
             })
         };
@@ -298,12 +299,17 @@ impl FrameRange {
             return Err(Error::option("end", format!("{e}: past the take's end ({span}; ⟨end⟩ is exclusive)")));
         }
         if a >= b {
-            let (s, e) =
-                (self.start.map_or("0".into(), |s| s.to_string()), self.end.map_or("".into(), |e| e.to_string()));
-            return Err(Error::option(
-                "start",
-                format!("{s} is not before ⟨end⟩ {e} (frames {a} and {b}): the range holds no frame"),
-            ));
+            return Err(match (self.start, self.end) {
+                (Some(s), Some(e)) => Error::option(
+                    "start",
+                    format!("{s} is not before ⟨end⟩ {e} (frames {a} and {b}): the range holds no frame"),
+                ),
+                (None, Some(e)) => Error::option(
+                    "end",
+                    format!("{e} is frame {b}, the take's first: the range before it holds no frame"),
+                ),
+                _ => Error::option("start", format!("the range holds no frame ({span})")),
+            });
         }
         Ok((a, b))
     }
@@ -393,14 +399,16 @@ mod tests {
             end: e.map(|e| FrameBound::parse_for("end", e).unwrap()),
         };
         // 100 frames at 10 fps from 0 s
-        assert_eq!(r(None, None).resolve(100, 10.0, 0.0).unwrap(), (0, 100));
-        assert_eq!(r(Some("10"), Some("20")).resolve(100, 10.0, 0.0).unwrap(), (10, 20));
-        assert_eq!(r(Some("2.5s"), Some("5s")).resolve(100, 10.0, 0.0).unwrap(), (25, 50));
+        assert_eq!(r(None, None).resolve(100, 10.0, 0.0, 0).unwrap(), (0, 100));
+        assert_eq!(r(Some("10"), Some("20")).resolve(100, 10.0, 0.0, 0).unwrap(), (10, 20));
+        assert_eq!(r(Some("2.5s"), Some("5s")).resolve(100, 10.0, 0.0, 0).unwrap(), (25, 50));
         // a time between frames: the first frame after it
-        assert_eq!(r(Some("2.51s"), None).resolve(100, 10.0, 0.0).unwrap(), (26, 100));
+        assert_eq!(r(Some("2.51s"), None).resolve(100, 10.0, 0.0, 0).unwrap(), (26, 100));
         // on the take's time axis
-        assert_eq!(r(Some("3s"), None).resolve(100, 10.0, 1.0).unwrap(), (20, 100));
-        let err = |s: Option<&str>, e: Option<&str>| r(s, e).resolve(100, 10.0, 1.0).unwrap_err().to_string();
+        assert_eq!(r(Some("3s"), None).resolve(100, 10.0, 1.0, 0).unwrap(), (20, 100));
+        // a slice starting at the file's frame 30: 4 s is its frame 0
+        assert_eq!(r(Some("4s"), Some("5s")).resolve(100, 10.0, 1.0, 30).unwrap(), (0, 10));
+        let err = |s: Option<&str>, e: Option<&str>| r(s, e).resolve(100, 10.0, 1.0, 0).unwrap_err().to_string();
         assert!(
             err(Some("0.5s"), None).starts_with("⟨start⟩: 0.5s: before the take's first frame"),
             "{}",
@@ -411,5 +419,6 @@ mod tests {
         assert!(err(Some("20"), Some("20")).contains("the range holds no frame"));
         assert!(err(Some("30"), Some("20")).contains("not before ⟨end⟩ 20"));
         assert!(err(Some("0"), Some("0s")).starts_with("⟨end⟩: 0s: before"));
+        assert!(err(None, Some("0")).starts_with("⟨end⟩: 0 is frame 0"));
     }
 }

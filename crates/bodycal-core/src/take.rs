@@ -62,10 +62,12 @@ pub struct Take {
     pub warnings: Vec<crate::error::Warning>,
     /// Where the take came from (file name), for messages.
     pub origin: String,
-    /// Time of the first frame (s): the file's time column where it has one
-    /// (a take CSV, a tracker CSV), else 0; frame `f` is at
-    /// `start_time + f / fps` ([`Take::time`]).
+    /// Time of the file's first frame (s): the file's time column where it
+    /// has one (a take CSV, a tracker CSV), else 0.
     pub start_time: f64,
+    /// The file's frame that is frame 0 here (a slice's start); frame `f`
+    /// is at `start_time + (first_frame + f) / fps` ([`Take::time`]).
+    pub first_frame: usize,
 }
 
 /// The farthest a position may lie from the origin (m): anything farther is
@@ -135,6 +137,7 @@ impl Take {
             warnings: Vec::new(),
             origin: origin.to_string(),
             start_time: 0.0,
+            first_frame: 0,
         })
     }
 
@@ -215,6 +218,7 @@ impl Take {
             warnings: Vec::new(),
             origin: origin.to_string(),
             start_time: 0.0,
+            first_frame: 0,
         };
         if let Some(i) = first_bad {
             let w = format!(
@@ -313,13 +317,14 @@ impl Take {
             rotations: self.rotations[start * s..end * s].to_vec(),
             warnings: Vec::new(),
             origin: self.origin.clone(),
-            start_time: self.time(start),
+            start_time: self.start_time,
+            first_frame: self.first_frame + start,
         }
     }
 
-    /// The time of frame `f` (s): `start_time + f / fps`.
+    /// The time of frame `f` (s): `start_time + (first_frame + f) / fps`.
     pub fn time(&self, f: usize) -> f64 {
-        self.start_time + f as f64 / self.fps
+        self.start_time + (self.first_frame + f) as f64 / self.fps
     }
 
     /// The frames of `range` ([`crate::options::FrameRange`]) as a new take
@@ -329,7 +334,7 @@ impl Take {
         if range.is_all() {
             return Ok(self);
         }
-        let (a, b) = range.resolve(self.frames, self.fps, self.start_time)?;
+        let (a, b) = range.resolve(self.frames, self.fps, self.start_time, self.first_frame)?;
         let mut t = self.slice(a, b);
         t.warnings = self.warnings;
         Ok(t)

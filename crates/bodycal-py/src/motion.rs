@@ -71,8 +71,9 @@ pub struct PyMotion {
     steps: Cached,
     chain_steps: Cached,
     time: Cached,
-    /// The time of the first frame (s), from the take.
+    /// The take's time axis: frame `f` is at `start_time + (first_frame + f) / fps`.
     start_time: f64,
+    first_frame: usize,
 }
 
 impl PyMotion {
@@ -108,8 +109,8 @@ impl PyMotion {
     }
     #[getter]
     fn time<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let (t0, fps, n) = (self.start_time, self.sol.fps, self.sol.frames);
-        cached(py, &self.time, || arrays::output(py, &[n], (0..n).map(|f| t0 + f as f64 / fps).collect()))
+        let (t0, first, fps, n) = (self.start_time, self.first_frame, self.sol.fps, self.sol.frames);
+        cached(py, &self.time, || arrays::output(py, &[n], (0..n).map(|f| t0 + (first + f) as f64 / fps).collect()))
     }
     /// Per joint (:attr:`joint_names`), the rms over frames of the relaxed
     /// gap (m; ``None`` for the root), as the report's joint table.
@@ -526,13 +527,14 @@ pub fn solve(
     let t = if range.is_all() {
         &take.inner
     } else {
-        let (a, b) =
-            range.resolve(take.inner.frames, take.inner.fps, take.inner.start_time).map_err(crate::errors::to_py)?;
+        let (a, b) = range
+            .resolve(take.inner.frames, take.inner.fps, take.inner.start_time, take.inner.first_frame)
+            .map_err(crate::errors::to_py)?;
         export.markers.input = take.markers.as_ref().map(|m| std::sync::Arc::new(m.slice(a, b)));
         selected = take.inner.slice(a, b);
         &selected
     };
-    let start_time = t.start_time;
+    let (start_time, first_frame) = (t.start_time, t.first_frame);
     let given = calibration.is_some() as u8 + subject.is_some() as u8;
     if given > 1 {
         return Err(invalid("give either calibration or subject, not both"));
@@ -625,5 +627,6 @@ pub fn solve(
         chain_steps: Cached::new(),
         time: Cached::new(),
         start_time,
+        first_frame,
     })
 }

@@ -101,6 +101,7 @@ pub fn quaternion_order_finding(take: &Take) -> Option<OrderFinding> {
         warnings: Vec::new(),
         origin: take.origin.clone(),
         start_time: take.start_time,
+        first_frame: take.first_frame,
     };
     let as_read = order_score(&sample)?;
     let other_rot = sample.rotations.iter().map(|r| if r.is_nan() { *r } else { other_order(r) }).collect();

@@ -397,5 +397,6 @@ fn sub_take(take: &Take, keep: &[usize]) -> Take {
         warnings: Vec::new(),
         origin: take.origin.clone(),
         start_time: take.start_time,
+        first_frame: take.first_frame,
     }
 }
