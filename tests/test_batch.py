@@ -293,3 +293,11 @@ def test_an_unreachable_scheduler_is_refused_leaving_no_folder(archive, tmp_path
     with pytest.raises(bodycal.InvalidInputError, match=f"scheduler tcp://127.0.0.1:{port}: cannot connect"):
         bodycal.batch.run(archive["manifest"], out, scheduler=f"tcp://127.0.0.1:{port}")
     assert not out.exists()
+
+
+def test_a_callable_progress_counts_the_finished_takes(archive, tmp_path):
+    calls: list[tuple[int, int, str]] = []
+    rows = bodycal.batch.run(archive["good"], tmp_path, threads=1, progress=lambda *a: calls.append(a))
+    n = len(rows)
+    assert n == len(bodycal.batch.read_manifest(archive["good"])) and all(r["status"] == "ok" for r in rows)
+    assert calls == [(k, n, "batch: takes") for k in range(n + 1)]

@@ -560,12 +560,21 @@ def _clock(seconds: float) -> str:
     return f"{s // 3600}h{s % 3600 // 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
 
 
+#: The stage a callable ``progress=`` of :func:`run` is told.
+PROGRESS_STAGE = "batch: takes"
+
+
 class _Progress:
     """Takes done / failed / left with an ETA on one terminal line."""
 
-    def __init__(self, total: int, stream: TextIO | None):
+    def __init__(self, total: int, stream: TextIO | None,
+                 callback: Callable[[int, int, str], object] | None = None):
         self.total, self.done, self.failed, self.resumed = total, 0, 0, 0
         self.stream = stream
+        # progress(done, total, stage) of a callable progress=: the takes finished
+        self.callback = callback
+        if callback is not None:
+            callback(0, total, PROGRESS_STAGE)
         self.t0 = time.perf_counter()
         self.last = 0.0
         self.draw(force=True)
@@ -577,6 +586,8 @@ class _Progress:
             self.failed += 1
         if row["resumed"]:
             self.resumed += 1
+        if self.callback is not None:
+            self.callback(self.done + self.failed, self.total, PROGRESS_STAGE)
         self.draw(force=self.done + self.failed == self.total)
 
     def draw(self, force: bool = False) -> None:
@@ -725,7 +736,7 @@ def run(
     workers: int | None = None,
     scheduler: Any = None,
     threads: int | None = None,
-    progress: bool | TextIO = False,
+    progress: bool | TextIO | Callable[[int, int, str], object] = False,
 ) -> list[dict[str, Any]]:
     """Calibrates every subject of ``manifest`` and solves its takes into ``out``.
 
@@ -752,9 +763,13 @@ def run(
     threads : int, optional
         bodycal's threads per take: default all cores in this process, 1 on
         Dask (one task per core).
-    progress : bool or file, default False
+    progress : bool or file or callable, default False
         A progress line (takes done, failed, left, ETA) on stderr (True) or
         on the given stream; the Dask dashboard's address is printed there too.
+        A callable is called ``progress(done, total, "batch: takes")`` with the
+        takes finished (done or failed) of all, from this thread: first with
+        ``done == 0``, then after each take (as ``bodycal.solve``'s
+        ``progress=``).
 
     Returns
     -------
@@ -785,10 +800,13 @@ def run(
     out_dir.mkdir(parents=True, exist_ok=True)
     _clean_leftovers(out_dir, entries)
     stream: TextIO | None
+    callback: Callable[[int, int, str], object] | None = None
     if progress is True:
         stream = sys.stderr
     elif progress is False or progress is None:
         stream = None
+    elif callable(progress) and not hasattr(progress, "write"):
+        stream, callback = None, progress
     else:
         stream = progress
     bar_stream = stream if stream is not None and (stream is not sys.stderr or sys.stderr.isatty()) else None
@@ -810,7 +828,7 @@ def run(
     roms = {e.subject: e for e in entries if e.role == "rom"}
     run_id = uuid.uuid4().hex[:12]
     results: dict[tuple[str, str], dict[str, Any]] = {}
-    bar = _Progress(len(entries), bar_stream)
+    bar = _Progress(len(entries), bar_stream, callback)
     try:
         if distributed is None:
             for subject, rom in roms.items():
