@@ -92,7 +92,7 @@ class Take:
     def write(self, path: _Path) -> None:
         """Writes a .csv or .npz take (metres), atomically."""
     def __len__(self) -> int: ...
-    def __getitem__(self, index: slice) -> Take:
+    def __getitem__(self, index: slice, /) -> Take:
         """take[a:b]: frames a <= frame < b (negative from the end; step 1 only)."""
     def _repr_html_(self) -> str: ...
 

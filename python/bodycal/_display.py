@@ -27,9 +27,9 @@ def _fps(fps: float) -> str:
 
 
 def _span(frames: int, fps: float, time: np.ndarray) -> str:
+    if frames == 0 or not fps > 0:
+        return f"{frames} frames"
     duration = frames / fps
-    if frames == 0:
-        return "0 frames"
     return (f"{frames} frames at {_fps(fps)} fps, {duration:.2f} s "
             f"(time {time[0]:.3f} to {time[-1]:.3f} s)")
 
@@ -120,8 +120,9 @@ def _calibration_rows(cal: Any) -> list[tuple[str, str]]:
     t = cal.template
     return [
         ("template", f"{t.name}: {len(cal.joints)} joints, {len(t.sensors)} sensors"),
-        ("take", f"{cal.frames} frames at {_fps(cal.fps)} fps, {cal.frames / cal.fps:.2f} s; "
-                 f"rest pose from frame {cal.reference_frame}"),
+        ("take", f"{cal.frames} frames at {_fps(cal.fps)} fps"
+                 + (f", {cal.frames / cal.fps:.2f} s" if cal.fps > 0 else "")
+                 + f"; rest pose from frame {cal.reference_frame}"),
         ("joints", _kinds(cal)),
         ("rms gap", "step 1: " + _worst(gaps)),
         ("size", f"{cal.prior_scale:.3f} x the template's priors"),

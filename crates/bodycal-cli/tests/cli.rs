@@ -537,8 +537,15 @@ fn start_and_end_select_frames_and_refuse_ranges_without_frames() {
         std::iter::once(lines[0]).chain(lines[1 + 100 * sensors..1 + 400 * sensors].iter().copied()).collect();
     let cut_path = dir.path().join("cut.csv");
     std::fs::write(&cut_path, cut.join("\n") + "\n").unwrap();
+    // (the rate given: the cut file's time column alone would give a rate a hair off the whole take's)
     let solve = |path: &Path, out: &str, extra: &[&str]| {
-        let o = run(bin().arg("solve").arg(path).arg("--out").arg(dir.path().join(out)).args(extra).arg("--quiet"));
+        let o = run(bin()
+            .arg("solve")
+            .arg(path)
+            .arg("--out")
+            .arg(dir.path().join(out))
+            .args(extra)
+            .args(["--fps", "120", "--quiet"]));
         assert!(o.status.success(), "{}", stderr(&o));
     };
     solve(&take, "range", &["--start", "100", "--end", "400", "--character", "none"]);
