@@ -230,9 +230,11 @@ def test_motion_arrays(motion):
     ]:
         a = getattr(motion, name)
         assert a.shape == shape and a.dtype == dtype, name
-        assert not a.flags.writeable and getattr(motion, name) is a, name
-        with pytest.raises(ValueError):
-            a[0] = 0
+        # a new writable copy on every access: changing it changes nothing of the motion
+        b = getattr(motion, name)
+        assert a.flags.writeable and b is not a and np.array_equal(a, b), name
+        a[0] = 0
+        assert np.array_equal(getattr(motion, name), b), name
     np.testing.assert_allclose(np.linalg.norm(motion.local_rotations, axis=-1), 1, atol=1e-12)
     assert np.all(motion.gaps[:, 0] == 0) and np.all(motion.gaps >= 0)
     d = motion.to_dict()
@@ -287,7 +289,9 @@ def test_take_round_trips_through_files(simulated, tmp_path):
         assert back.sensors == take.sensors and back.frames == take.frames
         np.testing.assert_allclose(back.positions, take.positions, atol=1e-6)
         np.testing.assert_allclose(back.quaternions, take.quaternions, atol=1e-6)
-    assert not take.positions.flags.writeable
+    p = take.positions
+    p[:] = 0
+    assert p.flags.writeable and not np.array_equal(take.positions, p, equal_nan=True)
 
 
 def test_templates(tmp_path):

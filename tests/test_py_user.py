@@ -188,17 +188,16 @@ def test_scipy_rotations_read_the_output_arrays(motion):
     from scipy.spatial.transform import Rotation
 
     lr = motion.local_rotations
-    assert not lr.flags.writeable  # documented read-only views
+    assert lr.flags.writeable and motion.joint_positions.flags.writeable  # copies, as scipy wants them
     r = Rotation.from_quat(lr[..., [1, 2, 3, 0]])
     assert r.as_quat().shape == lr.shape
     # back to (w, x, y, z): the same rotations (up to the sign of q)
     back = r.as_quat()[..., [3, 0, 1, 2]]
     assert np.allclose(np.abs(np.sum(back * lr, axis=-1)), 1.0)
-    # apply() takes a read-only array; rotating the parent-relative rest offsets
-    # by the root's world rotation is a pure rotation: lengths are kept
+    # apply() on the output arrays: a rotation keeps lengths
     root = Rotation.from_quat(lr[:, 0][:, [1, 2, 3, 0]])
     v = motion.joint_positions[0]
-    moved = root[0].apply(v)
+    moved = root[0].apply(motion.joint_positions[0])
     assert moved.shape == v.shape
     assert np.allclose(np.linalg.norm(moved, axis=1), np.linalg.norm(v, axis=1))
     # scipy's scalar-first reading gives the same rotations
@@ -301,3 +300,12 @@ def test_a_failing_progress_callback_stops_the_call(take):
         quiet(bodycal.solve, take, progress=stop)
     with pytest.raises(TypeError, match="callable"):
         quiet(bodycal.solve, take, progress="yes")
+
+
+def test_pose_arrays_are_the_poses_own_and_scipy_takes_them(take, motion):
+    from scipy.spatial.transform import Rotation
+
+    live = bodycal.Session(motion.calibration, sensors=take.sensors, fps=take.fps)
+    pose = live.push(take.positions[0], take.quaternions[0])
+    r = Rotation.from_quat(pose.local_rotations, scalar_first=True)
+    assert r.apply(pose.joint_positions).shape == pose.joint_positions.shape

@@ -1,7 +1,8 @@
 //! numpy in and out. Inputs of any layout (non-contiguous, reversed,
 //! Fortran order) and of any real dtype are copied once, in logical (C)
-//! order, into owned `f64` data; outputs are new, read-only float64 arrays
-//! owned by Python.
+//! order, into owned `f64` data; outputs are new, writable float64 arrays
+//! owned by Python (a cached output is kept read-only by its object, and
+//! every access hands out a writable copy of it: [`cached`]).
 //!
 //! Accepted dtypes, as in an NPZ take: float64 and float32 are read
 //! directly; float16 and the integer dtypes (int32, uint16, ...) go through
@@ -93,16 +94,14 @@ pub fn expect_shape(name: &str, shape: &[usize], names: &[&str], expected: &[Opt
     Err(invalid_take(format!("{name}: expected {resolved}, got {}", shape_str(shape))))
 }
 
-/// A new read-only float64 array of `shape` from C-ordered `data`.
+/// A new (writable) float64 array of `shape` from C-ordered `data`.
 pub fn output<'py>(py: Python<'py>, shape: &[usize], data: Vec<f64>) -> PyResult<Bound<'py, PyAny>> {
     let a = ArrayD::from_shape_vec(IxDyn(shape), data)
         .map_err(|e| crate::errors::InternalError::new_err(format!("array shape: {e}")))?;
-    let arr = a.into_pyarray(py).into_any();
-    readonly(&arr)?;
-    Ok(arr)
+    Ok(a.into_pyarray(py).into_any())
 }
 
-/// Marks an array read-only (cached outputs are shared between accesses).
+/// Marks an array read-only (the cached array an object keeps).
 pub fn readonly(arr: &Bound<'_, PyAny>) -> PyResult<()> {
     let kwargs = pyo3::types::PyDict::new(arr.py());
     kwargs.set_item("write", false)?;
@@ -135,14 +134,23 @@ pub fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound
     py.import("json")?.call_method1("loads", (text,))
 }
 
-/// A cache of an output array: built on first access, the same read-only
-/// array afterwards.
+/// A cache of an output array: built from the core's data on first access
+/// and kept read-only.
 pub type Cached = pyo3::sync::PyOnceLock<Py<PyAny>>;
 
+/// The array of `cell` (built on first access) as a new writable copy: what a
+/// caller changes in it changes nothing of the object, and numpy, scipy
+/// (whose `Rotation.apply` refuses read-only arrays) and pandas take it as
+/// any array (one `memcpy` of the array per access).
 pub fn cached<'py>(
     py: Python<'py>,
     cell: &Cached,
     build: impl FnOnce() -> PyResult<Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    cell.get_or_try_init(py, || build().map(Bound::unbind)).map(|a| a.bind(py).clone())
+    let kept = cell.get_or_try_init(py, || {
+        let a = build()?;
+        readonly(&a)?;
+        Ok::<_, PyErr>(a.unbind())
+    })?;
+    kept.bind(py).call_method0("copy")
 }

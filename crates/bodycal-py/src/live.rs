@@ -47,7 +47,8 @@ pub struct PySession {
     joint_names: Vec<String>,
 }
 
-/// One solved frame of a :class:`Session`.
+/// One solved frame of a :class:`Session`. Its arrays are its own (writable,
+/// the same object on every access).
 ///
 /// Attributes
 /// ----------

@@ -18,10 +18,11 @@ use std::path::PathBuf;
 /// A solved take: the calibrated skeleton's motion with fixed bone lengths
 /// (steps 1-3).
 ///
-/// Returned by :func:`bodycal.solve`. Arrays are float64, read-only views
-/// of one array kept by the motion (the same object on every access; they
-/// work wherever numpy and scipy read arrays, ``np.array(a)`` is a copy to
-/// change); the joint axis ``J`` is
+/// Returned by :func:`bodycal.solve`. Array attributes are float64 (steps
+/// int64); each access returns a new writable copy of the array the motion
+/// keeps (changing it changes nothing of the motion; bind it once,
+/// ``jp = motion.joint_positions``, rather than indexing the attribute in a
+/// loop); the joint axis ``J`` is
 /// :attr:`joint_names` (each segment's proximal joint in template order, the
 /// root first). Immutable.
 ///

@@ -18,7 +18,7 @@ use std::path::PathBuf;
 ///     Names of the true joints, ``Jt`` of them (H-Anim names of the
 ///     default template, ``"HumanoidRoot"`` first).
 /// centres : numpy.ndarray, shape (frames, Jt, 3)
-///     True joint centres per frame (m), read-only.
+///     True joint centres per frame (m); a new writable copy on every access.
 /// bone_lengths : dict of str to float
 ///     True bone lengths (m) by segment.
 /// noise : {"clean", "realistic", "hard"}

@@ -51,9 +51,9 @@ use std::sync::Arc;
 /// once into float64; booleans, complex numbers and objects raise
 /// :class:`bodycal.InvalidTakeError`, as do wrong shapes, mismatched sizes,
 /// empty or repeated labels and a frame rate that is not a positive number.
-/// A take is immutable; its array attributes are read-only float64 arrays
-/// (the same array on every access: ``np.array(take.positions)`` for a
-/// copy to change). ``take[a:b]`` is the frames ``a <= frame < b`` as a new
+/// A take is immutable; each access of an array attribute returns a new
+/// writable float64 copy of the array it keeps (bind it once rather than
+/// indexing the attribute in a loop). ``take[a:b]`` is the frames ``a <= frame < b`` as a new
 /// take (negative numbers count from the end, as for a list).
 ///
 /// Attributes
