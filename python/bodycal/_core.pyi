@@ -3,6 +3,7 @@
 # Array shapes: F frames, S sensors, J joints (one per template segment, the
 # root first), Jt true joints; quaternions are (w, x, y, z).
 
+import builtins
 import os
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Literal, final
@@ -92,7 +93,7 @@ class Take:
     def write(self, path: _Path) -> None:
         """Writes a .csv or .npz take (metres), atomically."""
     def __len__(self) -> int: ...
-    def __getitem__(self, index: slice, /) -> Take:
+    def __getitem__(self, index: builtins.slice, /) -> Take:
         """take[a:b]: frames a <= frame < b (negative from the end; step 1 only)."""
     def _repr_html_(self) -> str: ...
 
