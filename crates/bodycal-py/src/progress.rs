@@ -61,6 +61,7 @@ impl Reported {
         let stages: Vec<Stage> = watch.stages.lock().unwrap_or_else(|e| e.into_inner()).clone();
         let n = stages.len();
         let call = |s: &Stage, done: u64| cb.call1((done, s.total, s.name.as_str())).map(|_| ());
+        // the stage told last and its count (`None`: nothing told yet)
         let (mut at, mut told) = match self.last {
             Some((i, d)) => (i, Some(d)),
             None => (0, None),
@@ -71,11 +72,10 @@ impl Reported {
             let now = if finished { s.total } else { s.done };
             if told.is_none() {
                 call(s, 0)?;
-                told = Some(0);
             }
-            if told != Some(now) {
+            // (after the beginning, the stage's count is 0 as told)
+            if told.unwrap_or(0) != now {
                 call(s, now)?;
-                told = Some(now);
             }
             self.last = Some((at, now));
             if !finished {
