@@ -68,6 +68,12 @@ pub struct Take {
     pub warnings: Vec<crate::error::Warning>,
     /// Where the take came from (file name), for messages.
     pub origin: String,
+    /// Time of the file's first frame (s): the file's time column where it
+    /// has one (a take CSV, a tracker CSV), else 0.
+    pub start_time: f64,
+    /// The file's frame that is frame 0 here (a slice's start); frame `f`
+    /// is at `start_time + (first_frame + f) / fps` ([`Take::time`]).
+    pub first_frame: usize,
 }
 
 /// The farthest a position may lie from the origin (m): anything farther is
@@ -129,7 +135,17 @@ impl Take {
         // Rotations are kept exactly orthonormal (step 1 relies on RᵀR = I):
         // the matrix of each one's quaternion.
         let quats = rotations.into_par_iter().map(|r| orthonormal_quat(&r)).collect();
-        Ok(Take { sensors, fps, frames, positions, quats, warnings: Vec::new(), origin: origin.to_string() })
+        Ok(Take {
+            sensors,
+            fps,
+            frames,
+            positions,
+            quats,
+            warnings: Vec::new(),
+            origin: origin.to_string(),
+            start_time: 0.0,
+            first_frame: 0,
+        })
     }
 
     /// The checks of [`Take::new`] on the parts; the number of frames.
@@ -200,8 +216,17 @@ impl Take {
         let bad = bad_norm.iter().filter(|&&b| b).count();
         let first_bad = bad_norm.iter().position(|&b| b);
         let s = sensors.len().max(1);
-        let mut take =
-            Take { sensors, fps, frames, positions, quats, warnings: Vec::new(), origin: origin.to_string() };
+        let mut take = Take {
+            sensors,
+            fps,
+            frames,
+            positions,
+            quats,
+            warnings: Vec::new(),
+            origin: origin.to_string(),
+            start_time: 0.0,
+            first_frame: 0,
+        };
         if let Some(i) = first_bad {
             let w = format!(
                 "{origin}: {bad} sample(s) with a quaternion norm outside {}..{} treated as missing (first: frame {}, sensor {})",
@@ -308,7 +333,27 @@ impl Take {
             quats: self.quats[start * s..end * s].to_vec(),
             warnings: Vec::new(),
             origin: self.origin.clone(),
+            start_time: self.start_time,
+            first_frame: self.first_frame + start,
         }
+    }
+
+    /// The time of frame `f` (s): `start_time + (first_frame + f) / fps`.
+    pub fn time(&self, f: usize) -> f64 {
+        self.start_time + (self.first_frame + f) as f64 / self.fps
+    }
+
+    /// The frames of `range` ([`crate::options::FrameRange`]) as a new take
+    /// (the take itself when the range is the whole take); a range outside
+    /// the take, empty or reversed is an error naming the option.
+    pub fn select(self, range: &crate::options::FrameRange) -> Result<Take> {
+        if range.is_all() {
+            return Ok(self);
+        }
+        let (a, b) = range.resolve(self.frames, self.fps, self.start_time, self.first_frame)?;
+        let mut t = self.slice(a, b);
+        t.warnings = self.warnings;
+        Ok(t)
     }
 
     /// Where sensor `s` first appears: the CSV line of its first row, else the origin.

@@ -100,6 +100,8 @@ pub fn quaternion_order_finding(take: &Take) -> Option<OrderFinding> {
         quats,
         warnings: Vec::new(),
         origin: take.origin.clone(),
+        start_time: take.start_time,
+        first_frame: take.first_frame,
     };
     let as_read = order_score(&sample)?;
     let other_rot = sample

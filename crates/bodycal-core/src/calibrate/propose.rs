@@ -396,5 +396,7 @@ fn sub_take(take: &Take, keep: &[usize]) -> Take {
         quats,
         warnings: Vec::new(),
         origin: take.origin.clone(),
+        start_time: take.start_time,
+        first_frame: take.first_frame,
     }
 }

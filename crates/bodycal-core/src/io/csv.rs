@@ -43,11 +43,17 @@ struct Parsed {
     fps: f64,
     positions: Vec<Vec3>,
     quats: Vec<[f64; 4]>,
+    /// The first frame's time in the time column.
+    start_time: Option<f64>,
 }
 
 impl Parsed {
     fn into_take(self, origin: &str, opts: &ReadOptions) -> Result<Take> {
-        from_quaternions_in_order(self.sensors, self.fps, self.positions, self.quats, origin, opts)
+        let mut take = from_quaternions_in_order(self.sensors, self.fps, self.positions, self.quats, origin, opts)?;
+        if let Some(t) = self.start_time {
+            take.start_time = t;
+        }
+        Ok(take)
     }
 }
 
@@ -274,7 +280,9 @@ fn parse_rows(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes: usize
             (frames - 1) as f64 / span
         }
     };
-    Ok(Parsed { sensors, fps, positions, quats })
+    // the first frame's time from the time column (0 when it has none)
+    let start_time = if t_first.is_finite() { Some(t_first) } else { None };
+    Ok(Parsed { sensors, fps, positions, quats, start_time })
 }
 
 /// [`Take::from_quaternions`] of components in `opts.quaternion_order`
