@@ -46,31 +46,133 @@ impl AtReference {
     }
 }
 
+/// What [`place_hinges`] leaves: the twist-only hinges that no neighbour
+/// places, and the hinges placed by their proximal neighbour alone, in the
+/// order they were placed (for [`place_along_bone`]).
+pub(super) struct HingesLeft {
+    pub(super) twist_only: Vec<(usize, NormalEquations)>,
+    pub(super) proximal_only: Vec<usize>,
+}
+
 /// Hinges placed on the plane through their neighbouring joint centres, in
-/// as many rounds as place another (a hinge's neighbour may be a hinge);
-/// returns the twist-only hinges that no neighbour places.
+/// as many rounds as place another (a hinge's neighbour may be a hinge).
 pub(super) fn place_hinges(
     template: &Template,
     joints: &mut [Option<JointCal>],
     resolved: &mut [bool],
     mut unresolved: Vec<(usize, NormalEquations)>,
-) -> Vec<(usize, NormalEquations)> {
+) -> HingesLeft {
+    let mut proximal_only = Vec::new();
     loop {
         let mut progress = false;
         let mut still = Vec::new();
         for (c, ne) in unresolved.drain(..) {
             match place_hinge(template, joints, resolved, c, false) {
-                Some((t, how)) => {
+                Some((t, how, distal)) => {
                     shift_along_axis(joints[c].as_mut().unwrap(), t, how);
                     resolved[c] = true;
                     progress = true;
+                    if !distal {
+                        proximal_only.push(c);
+                    }
                 }
                 None => still.push((c, ne)),
             }
         }
         unresolved = still;
         if !progress || unresolved.is_empty() {
-            return unresolved;
+            return HingesLeft { twist_only: unresolved, proximal_only };
+        }
+    }
+}
+
+/// A hinge axis within 45 degrees of its bone is a twist rather than a
+/// flexion axis when the proximal-neighbour distance `d` from the axis is
+/// below this fraction of the prior bone length (`d = L sin(angle)`).
+pub const ALONG_BONE_RATIO: f64 = std::f64::consts::FRAC_1_SQRT_2;
+
+/// Hinges whose axis runs along their parent bone (a pronation/supination
+/// twist, as the Daz hands turn) and that only the parent's proximal joint
+/// can place. The plane rule assumes the bone perpendicular to the axis: it
+/// puts the centre at the foot of the perpendicular from the proximal joint,
+/// so the bone comes out `d`, the proximal joint's distance from the axis
+/// line, long; for an axis at angle `a` to a bone of length `L` that is
+/// `d = L sin a`, far too short when the axis runs along the bone (the Daz
+/// forearms came out 6 cm of 18.5). Such a hinge (`d < ALONG_BONE_RATIO L`,
+/// `L` the template's prior bone length scaled to the subject by the bones
+/// placed without this rule, [`prior_scale`]) is placed at the point of its
+/// axis `L` from the proximal joint (`|x0 + t a - e| = L`: `t = t_f +- sqrt(L^2 -
+/// d^2)` about the foot `t_f`), the root nearer to the child's sensor (the
+/// child side of the joint). The same holds for the twist-only hinges the
+/// plane rule skipped (axis through the proximal joint, `d` near 0) that
+/// have no distal neighbour; those placed so are taken out of `left`. A
+/// hinge placed from a hinge this rule moved is put on the plane through
+/// its new position. Without priors nothing changes.
+pub(super) fn place_along_bone(
+    template: &Template,
+    joints: &mut [Option<JointCal>],
+    resolved: &mut [bool],
+    left: &mut HingesLeft,
+) {
+    let mut without = resolved.to_vec();
+    for &c in &left.proximal_only {
+        without[c] = false;
+    }
+    let Some(scale) = prior_scale(template, joints, &without) else { return };
+    let candidates: Vec<(usize, bool)> = left
+        .proximal_only
+        .iter()
+        .map(|&c| (c, true))
+        .chain(left.twist_only.iter().filter(|(c, _)| template.primary_child(*c).is_none()).map(|(c, _)| (*c, false)))
+        .collect();
+    let mut moved = vec![false; joints.len()];
+    for (c, placed) in candidates {
+        let p = template.segments[c].parent.unwrap();
+        let (Some(prior_c), Some(prior_p)) = (template.segments[c].prior, template.segments[p].prior) else {
+            continue;
+        };
+        let Some(jp) = joints[p].as_ref().filter(|_| resolved[p] && template.segments[p].parent.is_some()) else {
+            continue;
+        };
+        let (e, name_p) = (jp.in_child, jp.name.clone());
+        // the scale of the limb itself where its proximal bone is measured
+        // (the upper arm for a wrist): proportions along a limb vary less
+        // between people than between limbs
+        let local = template.segments[p].parent.and_then(|pp| {
+            let jpp = joints[pp].as_ref().filter(|j| resolved[pp] && j.kind != JointKind::Fixed)?;
+            let prior_pp = template.segments[pp].prior?;
+            let prior_len = (prior_p - prior_pp).length();
+            (jp.kind != JointKind::Fixed && prior_len > 0.05)
+                .then(|| lstsq::bone_length(jpp.in_child, jp.in_parent) / prior_len)
+        });
+        let len = (prior_c - prior_p).length() * local.unwrap_or(scale);
+        let j = joints[c].as_mut().unwrap();
+        let (axis_p, axis_c) = j.axis.unwrap();
+        // foot of the perpendicular from the proximal joint on the axis line
+        let t_f = axis_p.dot(e - j.in_parent);
+        let d = (j.in_parent + axis_p * t_f - e).length();
+        if d >= ALONG_BONE_RATIO * len {
+            if placed && moved[p] {
+                let how = j.placement.clone();
+                shift_along_axis(j, t_f, how);
+                moved[c] = true;
+            }
+            continue;
+        }
+        let h = (len * len - d * d).sqrt();
+        let near_child = |t: f64| (j.in_child + axis_c * t).length();
+        let t = if near_child(t_f + h) <= near_child(t_f - h) { t_f + h } else { t_f - h };
+        let angle = (d / len).asin().to_degrees();
+        let how = format!(
+            "twist-only hinge (axis {angle:.0} deg from the bone): the point of the axis at the prior bone length \
+             ({:.0} mm) from {name_p}",
+            len * 1e3
+        );
+        shift_along_axis(j, t, how);
+        moved[c] = true;
+        resolved[c] = true;
+        if !placed {
+            left.twist_only.retain(|(k, _)| *k != c);
         }
     }
 }
@@ -304,6 +406,11 @@ pub(super) fn advice(t: &Template, j: &JointCal, r: &JointReport) -> Option<Stri
              if this joint moves, move {c} relative to {p} in the range-of-motion take",
             j.name, fit.rom_deg
         )),
+        JointKind::Hinge if j.placement.contains("prior bone length") => Some(format!(
+            "{}: {c} only turned about an axis along the {p} bone: the centre along that axis was placed at the prior \
+             {p} length scaled to the subject; flex and bend {c} to determine it",
+            j.name
+        )),
         JointKind::Hinge if j.placement.starts_with("twist-only") => Some(format!(
             "{}: {c} only twisted about the {p} axis: the centre along that axis was placed nearest to the {c} sensor; \
              flex and bend {c} to determine it",
@@ -327,7 +434,7 @@ pub(super) fn place_hinge(
     resolved: &[bool],
     c: usize,
     allow_parent_on_axis: bool,
-) -> Option<(f64, String)> {
+) -> Option<(f64, String, bool)> {
     let j = joints[c].as_ref()?;
     let (axis_p, axis_c) = j.axis?;
     let p = j.parent;
@@ -344,17 +451,19 @@ pub(super) fn place_hinge(
         }
     }
     // child's primary distal joint, in the child's frame
+    let mut distal = false;
     if let Some(d) = t.primary_child(c) {
         if let Some(jd) = joints[d].as_ref().filter(|_| resolved[d]) {
             ts.push(axis_c.dot(jd.in_parent - j.in_child));
             names.push(jd.name.clone());
+            distal = true;
         }
     }
     if ts.is_empty() {
         return None;
     }
     let tm = ts.iter().sum::<f64>() / ts.len() as f64;
-    Some((tm, format!("hinge: axis meets the plane through {}", names.join(" and "))))
+    Some((tm, format!("hinge: axis meets the plane through {}", names.join(" and ")), distal))
 }
 
 pub(super) fn shift_along_axis(j: &mut JointCal, t: f64, how: String) {
@@ -483,7 +592,7 @@ mod tests {
         let (t, [hip, knee, ankle], mut joints, mut resolved) = leg();
         // the ankle first: in the first round its neighbour, the knee, is not placed yet
         let left = place_hinges(&t, &mut joints, &mut resolved, vec![(ankle, ne()), (knee, ne())]);
-        assert!(left.is_empty());
+        assert!(left.twist_only.is_empty());
         assert!(resolved[knee] && resolved[ankle]);
         let (h, k, a) =
             (joints[hip].as_ref().unwrap(), joints[knee].as_ref().unwrap(), joints[ankle].as_ref().unwrap());
@@ -500,7 +609,7 @@ mod tests {
         let (t, [hip, knee, _], mut joints, mut resolved) = leg();
         resolved[hip] = false;
         let before = joints[knee].clone().unwrap();
-        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(knee, ne())]);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(knee, ne())]).twist_only;
         assert_eq!(left.iter().map(|(c, _)| *c).collect::<Vec<_>>(), vec![knee]);
         assert!(!resolved[knee]);
         assert_eq!(joints[knee].as_ref().unwrap().in_parent, before.in_parent);
@@ -513,6 +622,73 @@ mod tests {
         let shift = ac.dot(k.in_child - before.in_child);
         assert!((ap.dot(k.in_parent - before.in_parent) - shift).abs() < 1e-12);
         assert!(resolved[knee] && k.placement.starts_with("twist-only hinge"));
+    }
+
+    /// The left arm of the default template: ball shoulder and elbow, and a
+    /// wrist that only turns about an axis `angle_deg` from the forearm (the
+    /// Daz hands: 20 degrees), through the true centre; the subject is 0.8
+    /// times the template's priors. Returns the true wrist in the forearm's
+    /// and the hand's frames.
+    fn arm(angle_deg: f64) -> (Template, usize, Vec<Option<JointCal>>, Vec<bool>, Vec3, Vec3) {
+        let t = Template::default_template();
+        let [sh, el, wr] = ["l_shoulder", "l_elbow", "l_wrist"].map(|n| t.joint_index(n).unwrap());
+        let prior = |s: usize| t.segments[s].prior.unwrap();
+        let (upper, fore) = ((prior(el) - prior(sh)).length() * 0.8, (prior(wr) - prior(el)).length() * 0.8);
+        let mut joints: Vec<Option<JointCal>> = vec![None; t.segments.len()];
+        joints[sh] = Some(joint(&t, sh, Vec3::new(0.1, 0.0, 0.0), Vec3::new(0.0, 0.05, 0.02), None));
+        let elbow_in_fore = Vec3::new(0.01, 0.1, 0.0);
+        let elbow_in_upper = Vec3::new(0.0, 0.05 - upper, 0.02);
+        joints[el] = Some(joint(&t, el, elbow_in_upper, elbow_in_fore, None));
+        let a = angle_deg.to_radians();
+        let axis_p = Vec3::new(a.sin(), -a.cos(), 0.0);
+        let wrist = elbow_in_fore + Vec3::new(0.0, -fore, 0.0);
+        // in the hand's frame the axis is z, the sensor 6 cm beyond the wrist
+        let axis_c = Vec3::Z;
+        let wrist_c = Vec3::new(0.02, 0.01, -0.06);
+        // the least-squares point: anywhere on the axis line
+        let s = 0.07;
+        joints[wr] = Some(joint(&t, wr, wrist + axis_p * s, wrist_c + axis_c * s, Some((axis_p, axis_c))));
+        let mut resolved = vec![false; t.segments.len()];
+        resolved[sh] = true;
+        resolved[el] = true;
+        (t, wr, joints, resolved, wrist, wrist_c)
+    }
+
+    #[test]
+    fn a_hinge_turning_along_its_bone_is_placed_at_the_prior_bone_length() {
+        let (t, wr, mut joints, mut resolved, wrist, wrist_c) = arm(20.0);
+        let mut left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        assert_eq!(left.proximal_only, vec![wr]);
+        // the plane rule alone: the forearm as long as the elbow's distance from the axis
+        let plane = joints[wr].as_ref().unwrap().in_parent;
+        assert!((plane - wrist).length() > 0.15, "{plane:?}");
+        place_along_bone(&t, &mut joints, &mut resolved, &mut left);
+        let w = joints[wr].as_ref().unwrap();
+        // the subject's forearm is 0.8 priors, as its upper arm: the true centre
+        assert!((w.in_parent - wrist).length() < 1e-9, "{:?} vs {wrist:?}", w.in_parent);
+        assert!((w.in_child - wrist_c).length() < 1e-9, "{:?} vs {wrist_c:?}", w.in_child);
+        assert!(w.placement.contains("prior bone length") && w.placement.contains("l_elbow"), "{}", w.placement);
+        let fit = FitStats {
+            frames_used: 100,
+            singular_values: [0.0; 6],
+            angles_deg: [0.0, 30.0, 30.0, 90.0, 90.0, 90.0],
+            rom_deg: 90.0,
+            noise_deg: 0.01,
+            threshold_deg: 2.0,
+        };
+        let r = JointReport { fit: Some(fit), ..Default::default() };
+        assert!(advice(&t, w, &r).is_some_and(|a| a.contains("along the l_forearm bone")));
+    }
+
+    #[test]
+    fn a_flexion_hinge_keeps_the_plane_rule() {
+        let (t, wr, mut joints, mut resolved, _, _) = arm(90.0);
+        let mut left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        let before = joints[wr].clone().unwrap();
+        place_along_bone(&t, &mut joints, &mut resolved, &mut left);
+        let w = joints[wr].as_ref().unwrap();
+        assert_eq!((w.in_parent, w.in_child), (before.in_parent, before.in_child));
+        assert!(w.placement.starts_with("hinge: axis meets the plane through l_elbow"), "{}", w.placement);
     }
 
     #[test]
