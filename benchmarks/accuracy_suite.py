@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """The accuracy suite: `bodycal-rs eval` over motion sets x lengths x soft-tissue models x noise.
 
-    python3 benchmarks/accuracy_suite.py [--bvh-root DIR] [--bodycal BIN] [--write docs/accuracy.md]
+    python3 benchmarks/accuracy_suite.py [--part dev|held-out|all] [--bvh-root DIR] [--bodycal BIN]
+                                         [--write docs/accuracy.md]
 
 Motion sets (a fixed list below, each in the development or the held-out part): the CMU 131
 walks bundled in data/cmu, and from DIR (default: ../shared/data/bvh beside the repository,
@@ -13,6 +14,15 @@ soft-tissue models (proximal, distal, both, literature) at the three noise level
 realistic, hard), seed 1. Per combination: the final BVH's median joint error (median over
 the scored limb joints of each joint's median over frames), its worst joint, and the worst
 bone length error among the bones whose two joints are scored.
+
+Per part and noise level, the coverage of the bone lengths' 95 % intervals of `eval --json`:
+how often the true length lies in the block bootstrap's interval (`lo_mm`..`hi_mm`) and in the
+interval that adds the soft-tissue bias (`lo95_mm`..`hi95_mm`), over the bones the bootstrap
+measures (takes of at least four seconds); and the joints `eval` reports undetermined (not
+scored).
+
+`--part dev` runs and prints the development part alone: settings are chosen on it, and the
+held-out part is run once they are fixed (`--write` needs `--part all`, the default).
 
 Prints the markdown tables; with --write FILE replaces the part of FILE between the lines
 `<!-- suite:begin -->` and `<!-- suite:end -->` with them (the command and the date above).
@@ -89,10 +99,17 @@ def summarise(r):
         if f"{side}_{a}" in scored and f"{side}_{b}" in scored:
             bones[name] = err
     wb = max(bones, key=lambda n: abs(bones[n])) if bones else None
+    cover = []
+    for name, b in r.get("bone_spreads", {}).items():
+        t = b["true_mm"]
+        cover.append((name, b["lo_mm"] <= t <= b["hi_mm"], b["lo95_mm"] <= t <= b["hi95_mm"]))
     return {"median": r["median_mm"], "worst_joint": worst["name"], "worst_mm": worst["median_mm"],
             "worst_bone": wb, "bone_mm": bones.get(wb, math.nan), "bones": bones,
             "joints": {n: j["median_mm"] for n, j in scored.items()}, "unscored": sorted(
-                j["name"] for j in r["joints"] if not j["scored"])}
+                j["name"] for j in r["joints"] if not j["scored"]),
+            "undetermined": sorted(j["name"] for j in r["joints"] if j.get("undetermined")
+                                   and j["rom_deg"] >= 5.0),
+            "cover": cover}
 
 
 def meets(noise, s):
@@ -142,6 +159,40 @@ def weakest(rows, split, noise):
     return out
 
 
+def coverage(rows, parts):
+    """Per part and noise level: bones in their bootstrap interval and in the widened one."""
+    out = ["| part | noise | bones | in bootstrap interval | in interval with bias |", "|---|---|---|---|---|"]
+    for split in parts:
+        for noise in ["realistic", "hard"]:
+            c = [x for r in rows if r["split"] == split and r["noise"] == noise for x in r["s"]["cover"]]
+            if not c:
+                continue
+            raw, wide = sum(x[1] for x in c), sum(x[2] for x in c)
+            out.append(f"| {split} | {noise} | {len(c)} | {raw} ({100 * raw / len(c):.0f} %) | "
+                       f"{wide} ({100 * wide / len(c):.0f} %) |")
+    return out
+
+
+def undetermined(rows, parts):
+    """The joints eval reports undetermined although they moved 5 degrees or more, per part and length."""
+    out = ["| part | frames | noise | combinations | undetermined joints (count over the combinations) |",
+           "|---|---|---|---|---|"]
+    for split in parts:
+        for short in [True, False]:
+            for noise in NOISE:
+                part = [r for r in rows if r["split"] == split and r["noise"] == noise
+                        and (r["frames"] <= SHORT) == short]
+                if not part:
+                    continue
+                count = {}
+                for r in part:
+                    for n in r["s"]["undetermined"]:
+                        count[n] = count.get(n, 0) + 1
+                names = ", ".join(f"{n} {k}" for n, k in sorted(count.items())) or "none"
+                out.append(f"| {split} | {'short' if short else 'long'} | {noise} | {len(part)} | {names} |")
+    return out
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--bvh-root", default=os.path.join(os.path.dirname(REPO), "shared", "data", "bvh"),
@@ -149,12 +200,18 @@ def main():
     p.add_argument("--bodycal", default=os.path.join(REPO, "target", "release", "bodycal-rs"))
     p.add_argument("--write", metavar="FILE", help="replace the suite's part of FILE (docs/accuracy.md)")
     p.add_argument("--json", metavar="FILE", help="keep the raw eval --json lines")
+    p.add_argument("--part", choices=["dev", "held-out", "all"], default="all",
+                   help="run only the development (dev) or held-out part (default: all)")
     a = p.parse_args()
+    if a.write and a.part != "all":
+        raise SystemExit("--write needs the whole suite (--part all)")
+    parts = ["dev", "held-out"] if a.part == "all" else [a.part]
+    sets = [x for x in SETS if x[1] in parts]
     if not os.path.exists(a.bodycal):
         raise SystemExit(f"{a.bodycal}: not found (cargo build --release -p bodycal-cli, or --bodycal BIN)")
     t0 = time.perf_counter()
     rows, raw = [], []
-    for name, split, clips, scale, _ in SETS:
+    for name, split, clips, scale, _ in sets:
         paths = [resolve(c, a.bvh_root) for c in clips]
         total = sum(bvh_frames(q) for q in paths)
         for length, frames, repeat in [("short", SHORT, 1), ("long", 0, max(1, math.ceil(LONG / total)))]:
@@ -170,12 +227,12 @@ def main():
     lines = [f"Produced by `{cmd}` on {date} (`--bvh-root` defaulting to `../shared/data/bvh`; "
              f"{len(rows)} combinations in {minutes:.1f} min on this machine's 2 shared cores).", "",
              "| set | part | clips | scale m/unit |", "|---|---|---|---|"]
-    for name, split, clips, scale, what in SETS:
+    for name, split, clips, scale, what in sets:
         lines.append(f"| {name} | {split} | {what}: {', '.join(os.path.basename(c) for c in clips)} | {scale} |")
     for noise in ["realistic", "hard"]:
         lines += ["", f"#### Overview, {noise} noise: median / worst joint (mm) per set, length and model", "",
                   "| set | part | frames | " + " | ".join(MODELS) + " |", "|---|---|---|" + "---|" * len(MODELS)]
-        for name, split, *_ in SETS:
+        for name, split, *_ in sets:
             for frames in sorted({r["frames"] for r in rows if r["set"] == name}):
                 cells = []
                 for model in MODELS:
@@ -184,8 +241,12 @@ def main():
                     cells.append(f"{s['median']:.1f} / {s['worst_mm']:.1f}")
                 lines.append(f"| {name} | {split} | {frames} | " + " | ".join(cells) + " |")
     for split, title in [("dev", "Development part"), ("held-out", "Held-out part")]:
-        lines += ["", f"#### {title}", ""] + tables(rows, split)
-    for split in ["dev", "held-out"]:
+        if split in parts:
+            lines += ["", f"#### {title}", ""] + tables(rows, split)
+    lines += ["", "#### Bone-length intervals: coverage of the true length (long takes)", ""] + coverage(rows, parts)
+    lines += ["", "#### Joints undetermined by the take (moved 5 degrees or more, not scored)", ""]
+    lines += undetermined(rows, parts)
+    for split in parts:
         lines += ["", f"#### Worst combinations: {split} part (by worst joint)", "",
                   "| set | frames | soft tissue | noise | median mm | worst joint mm | worst bone mm |",
                   "|---|---|---|---|---|---|---|"]
@@ -196,12 +257,14 @@ def main():
                 bone = f"{s['worst_bone']} {s['bone_mm']:+.1f}" if s["worst_bone"] else "-"
                 lines.append(f"| {r['set']} | {r['frames']} | {r['model']} | {noise} | {s['median']:.1f} | "
                              f"{s['worst_joint']} {s['worst_mm']:.1f} | {bone} |")
-    for split in ["dev", "held-out"]:
+    for split in parts:
         for noise in ["realistic", "hard"]:
             lines += ["", f"#### Weakest joints and bones: {split} part, {noise} noise", ""]
             lines += weakest(rows, split, noise)
-    missed = [r for r in rows if not meets(r["noise"], r["s"])]
-    lines += ["", f"Targets missed in {len(missed)} of {len(rows)} combinations."]
+    for split in parts:
+        part = [r for r in rows if r["split"] == split]
+        met = sum(meets(r["noise"], r["s"]) for r in part)
+        lines += ["", f"Targets met in {met} of {len(part)} combinations of the {split} part."]
     text = "\n".join(lines) + "\n"
     print(text)
     if a.json:

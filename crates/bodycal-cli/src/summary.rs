@@ -255,16 +255,39 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
     let cal = &sol.subject;
     let fin = score::score_solution(sol, truth);
     let r1 = |x: f64| (x * 1e4).round() / 10.0;
+    let r2 = |x: f64| (x * 1e5).round() / 100.0;
+    // the block bootstrap of step 1 on the take as step 2 saw it
+    let centres = bodycal_core::analysis::bootstrap::joint_centres(cal, &sol.prepared);
     let joints: Vec<serde_json::Value> = fin
         .joints
         .iter()
         .map(|j| {
+            let spread = cal
+                .template
+                .joint_index(&j.name)
+                .and_then(|s| centres.iter().find(|c| c.segment == s))
+                .map(|c| serde_json::json!({"rms_mm": r2(c.rms), "r95_mm": r2(c.r95)}));
             serde_json::json!({"name": j.name, "median_mm": r1(j.median), "p95_mm": r1(j.p95),
-                "rom_deg": (j.rom_deg * 10.0).round() / 10.0, "scored": j.scored})
+                "rom_deg": (j.rom_deg * 10.0).round() / 10.0, "scored": j.scored,
+                "undetermined": j.undetermined, "spread": spread})
         })
         .collect();
     let bones: serde_json::Map<String, serde_json::Value> =
         score::bone_length_errors(cal, truth).into_iter().map(|(n, _, e)| (n, serde_json::json!(r1(e)))).collect();
+    let spreads: serde_json::Map<String, serde_json::Value> =
+        bodycal_core::analysis::bootstrap::bone_lengths(cal, &sol.prepared)
+            .into_iter()
+            .filter_map(|b| {
+                let name = cal.template.segments[b.segment].name.clone();
+                let truth = *truth.bone_lengths.get(&name)?;
+                let gaps = bodycal_core::analysis::bootstrap::bone_gaps(cal, &sol.calibration, b.segment);
+                let (lo95, hi95) = bodycal_core::analysis::bootstrap::length_interval(&b, gaps);
+                let v = serde_json::json!({"length_mm": r2(b.length), "true_mm": r2(truth), "std_mm": r2(b.std),
+                    "lo_mm": r2(b.lo), "hi_mm": r2(b.hi), "gaps_mm": [r2(gaps.0), r2(gaps.1)],
+                    "lo95_mm": r2(lo95), "hi95_mm": r2(hi95)});
+                Some((name, v))
+            })
+            .collect();
     let v = serde_json::json!({
         "noise": level,
         "soft_tissue_model": truth.soft_tissue_model.name(),
@@ -275,6 +298,7 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
         "max_mm": r1(fin.max()),
         "joints": joints,
         "bone_errors_mm": bones,
+        "bone_spreads": spreads,
     });
     println!("{v}");
 }

@@ -8,6 +8,7 @@
 
 use crate::calibrate::lstsq::{self, NormalEquations, Spectrum};
 use crate::maths::stats::quantile;
+use crate::maths::Vec3;
 use crate::subject::{JointKind, Subject};
 use crate::take::Take;
 use rayon::prelude::*;
@@ -27,9 +28,27 @@ pub struct BoneSpread {
     pub hi: f64,
 }
 
-/// Bootstrap spread of every bone measured between two fitted, non-fixed
-/// joints.
-pub fn bone_lengths(cal: &Subject, take: &Take) -> Vec<BoneSpread> {
+/// Spread of a joint centre over the bootstrap replicates, in the frame of
+/// the parent segment's sensor.
+#[derive(Clone, Debug)]
+pub struct JointSpread {
+    /// The joint's child segment (its index in the subject).
+    pub segment: usize,
+    /// Root-mean-square distance of the replicates' centres from their mean
+    /// (m): the 3-D standard deviation.
+    pub rms: f64,
+    /// 95 % quantile of the replicates' distances from their mean (m): the
+    /// radius of a sphere holding 95 % of them.
+    pub r95: f64,
+}
+
+/// The fitted joints, the bones between two non-fixed ones, and every
+/// replicate's joint vectors `(in_child, in_parent)` per fitted joint (one
+/// `Vec` per replicate, [`REPLICATES`] of them); `None` when the take has
+/// fewer than four blocks.
+type Replicates<'a> = (Vec<&'a crate::subject::JointCal>, Vec<(usize, usize, usize)>, Vec<Vec<(Vec3, Vec3)>>);
+
+fn replicates<'a>(cal: &'a Subject, take: &Take) -> Option<Replicates<'a>> {
     let fitted: Vec<&crate::subject::JointCal> = cal.fitted_joints().collect();
     let pairs: Vec<(usize, usize)> = fitted
         .iter()
@@ -38,7 +57,7 @@ pub fn bone_lengths(cal: &Subject, take: &Take) -> Vec<BoneSpread> {
     let block = (take.fps.round() as usize).max(1);
     let n_blocks = take.frames.div_ceil(block);
     if n_blocks < 4 {
-        return Vec::new();
+        return None;
     }
     let blocks: Vec<Vec<NormalEquations>> = (0..n_blocks)
         .into_par_iter()
@@ -75,7 +94,7 @@ pub fn bone_lengths(cal: &Subject, take: &Take) -> Vec<BoneSpread> {
             JointKind::Fixed => 3,
         })
         .collect();
-    let replicate = |r: usize| -> Vec<f64> {
+    let replicate = |r: usize| -> Vec<(Vec3, Vec3)> {
         let mut rng = crate::maths::rng::Rng::new(0xB0D1 + r as u64);
         let mut sum = vec![NormalEquations::ZERO; pairs.len()];
         for _ in 0..n_blocks {
@@ -84,7 +103,7 @@ pub fn bone_lengths(cal: &Subject, take: &Take) -> Vec<BoneSpread> {
                 s.merge(e);
             }
         }
-        let vectors: Vec<(crate::maths::Vec3, crate::maths::Vec3)> = sum
+        sum
             .iter()
             .zip(&fitted)
             .zip(&drops)
@@ -101,15 +120,26 @@ pub fn bone_lengths(cal: &Subject, take: &Take) -> Vec<BoneSpread> {
                 }
                 lstsq::split(&u)
             })
-            .collect();
-        bones.iter().map(|&(_, p, d)| lstsq::bone_length(vectors[p].0, vectors[d].1)).collect()
+            .collect()
     };
-    let reps: Vec<Vec<f64>> = (0..REPLICATES)
+    let reps: Vec<Vec<(Vec3, Vec3)>> = (0..REPLICATES)
         .into_par_iter()
         .map(|r| {
             crate::cancel::check();
             replicate(r)
         })
+        .collect();
+    Some((fitted, bones, reps))
+}
+
+/// Bootstrap spread of every bone measured between two fitted, non-fixed
+/// joints.
+pub fn bone_lengths(cal: &Subject, take: &Take) -> Vec<BoneSpread> {
+    let Some((_, bones, vectors)) = replicates(cal, take) else { return Vec::new() };
+    // eq. (7) on every replicate's vectors
+    let reps: Vec<Vec<f64>> = vectors
+        .iter()
+        .map(|v| bones.iter().map(|&(_, p, d)| lstsq::bone_length(v[p].0, v[d].1)).collect())
         .collect();
     bones
         .iter()
@@ -127,4 +157,68 @@ pub fn bone_lengths(cal: &Subject, take: &Take) -> Vec<BoneSpread> {
             }
         })
         .collect()
+}
+
+/// Bootstrap spread of every fitted joint's centre (the parent-side vector
+/// `c_i` of eq. 5, in the parent sensor's frame), from the same replicates
+/// as [`bone_lengths`]; directions the calibration left undetermined keep
+/// its placement in every replicate, so they add no spread. Empty when the
+/// take has fewer than four one-second blocks.
+pub fn joint_centres(cal: &Subject, take: &Take) -> Vec<JointSpread> {
+    let Some((fitted, _, vectors)) = replicates(cal, take) else { return Vec::new() };
+    fitted
+        .iter()
+        .enumerate()
+        .map(|(k, j)| {
+            let n = vectors.len() as f64;
+            let mean = vectors.iter().map(|v| v[k].1).sum::<Vec3>() / n;
+            let mut d: Vec<f64> = vectors.iter().map(|v| (v[k].1 - mean).length()).collect();
+            let rms = (d.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
+            JointSpread { segment: j.child, rms, r95: quantile(&mut d, 0.95) }
+        })
+        .collect()
+}
+
+/// Multiple of a bone's joint gaps taken as the bias of its length (see
+/// [`length_interval`]); chosen on the development part of the accuracy
+/// suite (docs/accuracy.md) so that 95 % of its intervals hold the truth.
+pub const GAP_BIAS: f64 = 1.0;
+
+/// A 95 % interval of a bone's length that allows for a bias as well as the
+/// spread. The block bootstrap resamples frames: it sees the noise, not a
+/// soft-tissue artefact that shifts every frame's joint the same way (an
+/// unmodelled sliding biases eq. 6 and so eq. 7). What the models leave
+/// unexplained shows in the joint gaps after step 1, so the bias is taken
+/// as [`GAP_BIAS`] times `g = sqrt(gap_p^2 + gap_d^2)` (the rms gaps of the
+/// bone's proximal and distal joints, m) and added in quadrature to the
+/// bootstrap's half-width: centred on the calibrated length,
+/// `half = sqrt(((hi - lo) / 2)^2 + (GAP_BIAS g)^2)`.
+pub fn length_interval(b: &BoneSpread, gaps: (f64, f64)) -> (f64, f64) {
+    let g = (gaps.0 * gaps.0 + gaps.1 * gaps.1).sqrt();
+    let h = 0.5 * (b.hi - b.lo);
+    let half = (h * h + (GAP_BIAS * g).powi(2)).sqrt();
+    (b.length - half, b.length + half)
+}
+
+/// The rms gaps after step 1 (m) of the proximal and distal joints of bone
+/// `segment`, as [`length_interval`] takes them (0 where not measured).
+pub fn bone_gaps(cal: &Subject, report: &crate::subject::report::CalibrationReport, segment: usize) -> (f64, f64) {
+    let gap = |s: usize| report.joint(s).rms_gap_ls.unwrap_or(0.0);
+    (gap(segment), cal.segments[segment].primary.map_or(0.0, gap))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_length_interval_adds_the_gap_bias_in_quadrature() {
+        let b = BoneSpread { segment: 1, length: 0.40, std: 0.001, lo: 0.398, hi: 0.4016 };
+        let (lo, hi) = length_interval(&b, (0.0, 0.0));
+        // no gap: the bootstrap's half-width about the calibrated length
+        assert!((hi - lo - 0.0036).abs() < 1e-12 && ((lo + hi) / 2.0 - 0.40).abs() < 1e-12);
+        let (lo, hi) = length_interval(&b, (0.003, 0.004));
+        let half = (0.0018f64.powi(2) + (GAP_BIAS * 0.005).powi(2)).sqrt();
+        assert!((hi - 0.40 - half).abs() < 1e-12 && (0.40 - lo - half).abs() < 1e-12);
+    }
 }

@@ -2,7 +2,8 @@
 //! per joint, the median over frames of the 3-D distance between the
 //! estimate and the true centre; then the median and maximum over the 14
 //! joints from `l_hip` to `r_wrist`. Joints whose range of motion in the take
-//! is under 5° are undetermined and not scored.
+//! is under 5°, or whose centre the take does not determine ([`undetermined`]),
+//! are not scored.
 
 use crate::analysis::simulate::Truth;
 use crate::maths::stats::quantile;
@@ -42,6 +43,9 @@ pub struct JointScore {
     pub p95: f64,
     pub rom_deg: f64,
     pub scored: bool,
+    /// Why the take does not determine the joint's centre, if it does not
+    /// ([`undetermined`]); such a joint is not scored.
+    pub undetermined: Option<String>,
 }
 
 #[derive(Clone, Debug)]
@@ -67,6 +71,41 @@ impl Score {
     }
 }
 
+/// Why a take does not determine a joint's centre, from what step 1 saw of
+/// the joint (the same for every method fitted to the take): `None` when it
+/// does.
+/// - No rotation above the noise: the three least-seen directions of eq. (6)
+///   turned less than `max(1.5°, 4 × noise)` rms (the fixed-joint test of
+///   step 1, docs/method.md): the centre is wherever a prior puts it. The
+///   range of motion alone is no test: noise and soft tissue give a joint
+///   that never moves a range above 5° (the CMU clavicles at hard noise).
+/// - Too little rotation about two axes: the second least-seen direction
+///   turned less than [`WEAK_DIRECTION_DEG`] rms. A hinge rule places the
+///   centre along the least-seen one (the hinge axis); along the second,
+///   the centre's error grows as the gap noise over that angle (eq. 6's
+///   conditioning), which short takes show most.
+pub fn undetermined(fit: &crate::subject::report::FitStats) -> Option<String> {
+    let noise_thr = (4.0 * fit.noise_deg).max(1.5);
+    if fit.angles_deg[2] < noise_thr {
+        return Some(format!(
+            "no rotation above the noise ({:.1} deg rms about the third least-seen axis, threshold {noise_thr:.1})",
+            fit.angles_deg[2]
+        ));
+    }
+    if fit.angles_deg[1] < WEAK_DIRECTION_DEG {
+        return Some(format!(
+            "too little rotation about two axes ({:.1} deg rms about the second least-seen, under {WEAK_DIRECTION_DEG})",
+            fit.angles_deg[1]
+        ));
+    }
+    None
+}
+
+/// Below this rms angle (degrees) the second least-seen direction of a
+/// joint leaves its centre undetermined ([`undetermined`]); the same bound
+/// as the calibration's advice for a ball joint's least-seen direction.
+pub const WEAK_DIRECTION_DEG: f64 = 5.0;
+
 fn score_with(
     cal: &Subject,
     report: &CalibrationReport,
@@ -77,7 +116,9 @@ fn score_with(
     let mut joints = Vec::new();
     for name in SCORED {
         let (Some(s), Some(ti)) = (cal.template.joint_index(name), truth.joint_index(name)) else { continue };
-        let rom = report.joint(s).fit.as_ref().map_or(0.0, |f| f.rom_deg);
+        let fit = report.joint(s).fit.as_ref();
+        let rom = fit.map_or(0.0, |f| f.rom_deg);
+        let why = fit.and_then(undetermined);
         let mut errs: Vec<f64> = (0..frames.min(truth.frames))
             .filter_map(|f| Some((estimate(f, s)? - truth.centre(f, ti)).length()))
             .collect();
@@ -86,7 +127,8 @@ fn score_with(
             median: quantile(&mut errs, 0.5),
             p95: quantile(&mut errs, 0.95),
             rom_deg: rom,
-            scored: rom >= MIN_ROM_DEG,
+            scored: rom >= MIN_ROM_DEG && why.is_none(),
+            undetermined: why,
         });
     }
     Score { joints }
