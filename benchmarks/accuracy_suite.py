@@ -102,7 +102,8 @@ def summarise(r):
     cover = []
     for name, b in r.get("bone_spreads", {}).items():
         t = b["true_mm"]
-        cover.append((name, b["lo_mm"] <= t <= b["hi_mm"], b["lo95_mm"] <= t <= b["hi95_mm"]))
+        cover.append((name, b["lo_mm"] <= t <= b["hi_mm"], b["lo95_mm"] <= t <= b["hi95_mm"],
+                      b.get("from_prior", False)))
     return {"median": r["median_mm"], "worst_joint": worst["name"], "worst_mm": worst["median_mm"],
             "worst_bone": wb, "bone_mm": bones.get(wb, math.nan), "bones": bones,
             "joints": {n: j["median_mm"] for n, j in scored.items()}, "unscored": sorted(
@@ -161,15 +162,18 @@ def weakest(rows, split, noise):
 
 def coverage(rows, parts):
     """Per part and noise level: bones in their bootstrap interval and in the widened one."""
-    out = ["| part | noise | bones | in bootstrap interval | in interval with bias |", "|---|---|---|---|---|"]
+    out = ["| part | noise | bones | in bootstrap interval | in interval with bias | bones placed by a prior: "
+           "in interval with bias |", "|---|---|---|---|---|---|"]
     for split in parts:
         for noise in ["realistic", "hard"]:
-            c = [x for r in rows if r["split"] == split and r["noise"] == noise for x in r["s"]["cover"]]
+            every = [x for r in rows if r["split"] == split and r["noise"] == noise for x in r["s"]["cover"]]
+            c = [x for x in every if not x[3]]
+            p = [x for x in every if x[3]]
             if not c:
                 continue
-            raw, wide = sum(x[1] for x in c), sum(x[2] for x in c)
+            raw, wide, pw = sum(x[1] for x in c), sum(x[2] for x in c), sum(x[2] for x in p)
             out.append(f"| {split} | {noise} | {len(c)} | {raw} ({100 * raw / len(c):.0f} %) | "
-                       f"{wide} ({100 * wide / len(c):.0f} %) |")
+                       f"{wide} ({100 * wide / len(c):.0f} %) | {pw} of {len(p)} |")
     return out
 
 

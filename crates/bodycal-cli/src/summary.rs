@@ -282,9 +282,15 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
                 let truth = *truth.bone_lengths.get(&name)?;
                 let gaps = bodycal_core::analysis::bootstrap::bone_gaps(cal, &sol.calibration, b.segment);
                 let (lo95, hi95) = bodycal_core::analysis::bootstrap::length_interval(&b, gaps);
+                // a joint of the bone placed along its axis by a prior (twist-only hinges): the
+                // length is the prior's as much as the data's, and the bootstrap cannot tell
+                let prior = [Some(b.segment), cal.segments[b.segment].primary]
+                    .into_iter()
+                    .flatten()
+                    .any(|s| cal.joints[s].as_ref().is_some_and(|j| j.placement.starts_with("twist-only")));
                 let v = serde_json::json!({"length_mm": r2(b.length), "true_mm": r2(truth), "std_mm": r2(b.std),
                     "lo_mm": r2(b.lo), "hi_mm": r2(b.hi), "gaps_mm": [r2(gaps.0), r2(gaps.1)],
-                    "lo95_mm": r2(lo95), "hi95_mm": r2(hi95)});
+                    "lo95_mm": r2(lo95), "hi95_mm": r2(hi95), "from_prior": prior});
                 Some((name, v))
             })
             .collect();

@@ -181,8 +181,10 @@ pub fn joint_centres(cal: &Subject, take: &Take) -> Vec<JointSpread> {
 
 /// Multiple of a bone's joint gaps taken as the bias of its length (see
 /// [`length_interval`]); chosen on the development part of the accuracy
-/// suite (docs/accuracy.md) so that 95 % of its intervals hold the truth.
-pub const GAP_BIAS: f64 = 1.0;
+/// suite (docs/accuracy.md): the smallest multiple whose intervals hold the
+/// true length for 95 % of the long takes' bones, 0.49 at realistic and
+/// 0.46 at hard noise (bones with a joint placed by a prior left out).
+pub const GAP_BIAS: f64 = 0.5;
 
 /// A 95 % interval of a bone's length that allows for a bias as well as the
 /// spread. The block bootstrap resamples frames: it sees the noise, not a

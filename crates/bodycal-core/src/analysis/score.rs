@@ -171,3 +171,32 @@ pub fn bone_length_errors(cal: &Subject, truth: &Truth) -> Vec<(String, f64, f64
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::subject::report::FitStats;
+
+    fn fit(angles: [f64; 6], noise: f64) -> FitStats {
+        FitStats {
+            frames_used: 1000,
+            singular_values: [0.0; 6],
+            angles_deg: angles,
+            rom_deg: 8.0,
+            noise_deg: noise,
+            threshold_deg: 2.0,
+        }
+    }
+
+    #[test]
+    fn a_joint_moved_by_noise_alone_is_undetermined() {
+        // the CMU clavicles at hard noise: 0.9 deg rms in every direction, noise 0.65 deg
+        let why = undetermined(&fit([0.9, 0.9, 0.9, 1.1, 1.1, 1.2], 0.65)).expect("undetermined");
+        assert!(why.contains("above the noise"), "{why}");
+        // a hinge: one direction unseen, the others turned well
+        assert!(undetermined(&fit([0.2, 20.0, 25.0, 60.0, 60.0, 70.0], 0.65)).is_none());
+        // a short take: only one direction turned well
+        let why = undetermined(&fit([0.5, 3.0, 25.0, 60.0, 60.0, 70.0], 0.1)).expect("undetermined");
+        assert!(why.contains("two axes"), "{why}");
+    }
+}

@@ -313,9 +313,9 @@ fn calibrate_fitted<'a>(
         (0..ns).map(|c| joints[c].as_ref().is_some_and(|j| j.kind == JointKind::Ball)).collect();
 
     // -- hinges: the plane through the neighbouring joint centres
-    let mut left = place_hinges(template, &mut joints, &mut resolved, unresolved_hinges);
+    let left = place_hinges(template, &mut joints, &mut resolved, unresolved_hinges);
     // -- hinges whose axis runs along the bone: the prior bone length
-    place_along_bone(template, &mut joints, &mut resolved, &mut left);
+    place_along_bone(template, &mut joints, &resolved, &left);
     // -- scale of the subject relative to the priors: median over fitted bones
     let prior_scale = prior_scale(template, &joints, &resolved).unwrap_or(1.0);
     place_twist_only(template, &mut joints, &mut resolved, left.twist_only);

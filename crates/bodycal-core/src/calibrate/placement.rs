@@ -103,30 +103,21 @@ pub const ALONG_BONE_RATIO: f64 = std::f64::consts::FRAC_1_SQRT_2;
 /// placed without this rule, [`prior_scale`]) is placed at the point of its
 /// axis `L` from the proximal joint (`|x0 + t a - e| = L`: `t = t_f +- sqrt(L^2 -
 /// d^2)` about the foot `t_f`), the root nearer to the child's sensor (the
-/// child side of the joint). The same holds for the twist-only hinges the
-/// plane rule skipped (axis through the proximal joint, `d` near 0) that
-/// have no distal neighbour; those placed so are taken out of `left`. A
-/// hinge placed from a hinge this rule moved is put on the plane through
-/// its new position. Without priors nothing changes.
-pub(super) fn place_along_bone(
-    template: &Template,
-    joints: &mut [Option<JointCal>],
-    resolved: &mut [bool],
-    left: &mut HingesLeft,
-) {
+/// child side of the joint). A hinge placed from a hinge this rule moved is
+/// put on the plane through its new position. Without priors nothing
+/// changes. The twist-only hinges the plane rule skipped (axis through the
+/// proximal joint) keep their own rule ([`place_twist_only`]): on the CMU
+/// jumps the prior length put their wrists 60-80 mm off against about 20 mm
+/// for the point nearest to the hand's sensor (development part of the
+/// accuracy suite).
+pub(super) fn place_along_bone(template: &Template, joints: &mut [Option<JointCal>], resolved: &[bool], left: &HingesLeft) {
     let mut without = resolved.to_vec();
     for &c in &left.proximal_only {
         without[c] = false;
     }
     let Some(scale) = prior_scale(template, joints, &without) else { return };
-    let candidates: Vec<(usize, bool)> = left
-        .proximal_only
-        .iter()
-        .map(|&c| (c, true))
-        .chain(left.twist_only.iter().filter(|(c, _)| template.primary_child(*c).is_none()).map(|(c, _)| (*c, false)))
-        .collect();
     let mut moved = vec![false; joints.len()];
-    for (c, placed) in candidates {
+    for c in left.proximal_only.clone() {
         let p = template.segments[c].parent.unwrap();
         let (Some(prior_c), Some(prior_p)) = (template.segments[c].prior, template.segments[p].prior) else {
             continue;
@@ -152,7 +143,7 @@ pub(super) fn place_along_bone(
         let t_f = axis_p.dot(e - j.in_parent);
         let d = (j.in_parent + axis_p * t_f - e).length();
         if d >= ALONG_BONE_RATIO * len {
-            if placed && moved[p] {
+            if moved[p] {
                 let how = j.placement.clone();
                 shift_along_axis(j, t_f, how);
                 moved[c] = true;
@@ -170,10 +161,6 @@ pub(super) fn place_along_bone(
         );
         shift_along_axis(j, t, how);
         moved[c] = true;
-        resolved[c] = true;
-        if !placed {
-            left.twist_only.retain(|(k, _)| *k != c);
-        }
     }
 }
 
@@ -657,12 +644,12 @@ mod tests {
     #[test]
     fn a_hinge_turning_along_its_bone_is_placed_at_the_prior_bone_length() {
         let (t, wr, mut joints, mut resolved, wrist, wrist_c) = arm(20.0);
-        let mut left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
         assert_eq!(left.proximal_only, vec![wr]);
         // the plane rule alone: the forearm as long as the elbow's distance from the axis
         let plane = joints[wr].as_ref().unwrap().in_parent;
         assert!((plane - wrist).length() > 0.15, "{plane:?}");
-        place_along_bone(&t, &mut joints, &mut resolved, &mut left);
+        place_along_bone(&t, &mut joints, &resolved, &left);
         let w = joints[wr].as_ref().unwrap();
         // the subject's forearm is 0.8 priors, as its upper arm: the true centre
         assert!((w.in_parent - wrist).length() < 1e-9, "{:?} vs {wrist:?}", w.in_parent);
@@ -683,9 +670,9 @@ mod tests {
     #[test]
     fn a_flexion_hinge_keeps_the_plane_rule() {
         let (t, wr, mut joints, mut resolved, _, _) = arm(90.0);
-        let mut left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
         let before = joints[wr].clone().unwrap();
-        place_along_bone(&t, &mut joints, &mut resolved, &mut left);
+        place_along_bone(&t, &mut joints, &resolved, &left);
         let w = joints[wr].as_ref().unwrap();
         assert_eq!((w.in_parent, w.in_child), (before.in_parent, before.in_child));
         assert!(w.placement.starts_with("hinge: axis meets the plane through l_elbow"), "{}", w.placement);
