@@ -103,8 +103,7 @@ fn replicates<'a>(cal: &'a Subject, take: &Take) -> Option<Replicates<'a>> {
                 s.merge(e);
             }
         }
-        sum
-            .iter()
+        sum.iter()
             .zip(&fitted)
             .zip(&drops)
             .map(|((ne, j), &drop)| {
@@ -137,10 +136,8 @@ fn replicates<'a>(cal: &'a Subject, take: &Take) -> Option<Replicates<'a>> {
 pub fn bone_lengths(cal: &Subject, take: &Take) -> Vec<BoneSpread> {
     let Some((_, bones, vectors)) = replicates(cal, take) else { return Vec::new() };
     // eq. (7) on every replicate's vectors
-    let reps: Vec<Vec<f64>> = vectors
-        .iter()
-        .map(|v| bones.iter().map(|&(_, p, d)| lstsq::bone_length(v[p].0, v[d].1)).collect())
-        .collect();
+    let reps: Vec<Vec<f64>> =
+        vectors.iter().map(|v| bones.iter().map(|&(_, p, d)| lstsq::bone_length(v[p].0, v[d].1)).collect()).collect();
     bones
         .iter()
         .enumerate()

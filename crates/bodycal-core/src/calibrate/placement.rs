@@ -110,7 +110,12 @@ pub const ALONG_BONE_RATIO: f64 = std::f64::consts::FRAC_1_SQRT_2;
 /// jumps the prior length put their wrists 60-80 mm off against about 20 mm
 /// for the point nearest to the hand's sensor (development part of the
 /// accuracy suite).
-pub(super) fn place_along_bone(template: &Template, joints: &mut [Option<JointCal>], resolved: &[bool], left: &HingesLeft) {
+pub(super) fn place_along_bone(
+    template: &Template,
+    joints: &mut [Option<JointCal>],
+    resolved: &[bool],
+    left: &HingesLeft,
+) {
     let mut without = resolved.to_vec();
     for &c in &left.proximal_only {
         without[c] = false;
