@@ -141,13 +141,20 @@ pub(super) fn place_along_bone(
             (jp.kind != JointKind::Fixed && prior_len > 0.05)
                 .then(|| lstsq::bone_length(jpp.in_child, jp.in_parent) / prior_len)
         });
-        let len = (prior_c - prior_p).length() * local.unwrap_or(scale);
+        // the test with the robust (median) scale: a limb scale far from it
+        // (a clavicle, whose prior is far from the CMU skeletons') would make
+        // a flexion hinge look like a twist (the held-out style walks'
+        // elbows: 36-41 cm off); the length from the limb's scale only where
+        // it agrees with the median within 25 %
+        let prior_len = (prior_c - prior_p).length();
+        let local = local.filter(|l| (l / scale - 1.0).abs() <= 0.25);
+        let len = prior_len * local.unwrap_or(scale);
         let j = joints[c].as_mut().unwrap();
         let (axis_p, axis_c) = j.axis.unwrap();
         // foot of the perpendicular from the proximal joint on the axis line
         let t_f = axis_p.dot(e - j.in_parent);
         let d = (j.in_parent + axis_p * t_f - e).length();
-        if d >= ALONG_BONE_RATIO * len {
+        if d >= ALONG_BONE_RATIO * prior_len * scale {
             if moved[p] {
                 let how = j.placement.clone();
                 shift_along_axis(j, t_f, how);
