@@ -629,11 +629,30 @@ mod tests {
     /// times the template's priors. Returns the true wrist in the forearm's
     /// and the hand's frames.
     fn arm(angle_deg: f64) -> (Template, usize, Vec<Option<JointCal>>, Vec<bool>, Vec3, Vec3) {
+        arm_scaled(angle_deg, 1.0)
+    }
+
+    /// [`arm`] with the upper arm `upper_scale` times its proportion, and
+    /// a left leg of ball joints at 0.8 priors (the median scale).
+    fn arm_scaled(angle_deg: f64, upper_scale: f64) -> (Template, usize, Vec<Option<JointCal>>, Vec<bool>, Vec3, Vec3) {
         let t = Template::default_template();
         let [sh, el, wr] = ["l_shoulder", "l_elbow", "l_wrist"].map(|n| t.joint_index(n).unwrap());
         let prior = |s: usize| t.segments[s].prior.unwrap();
-        let (upper, fore) = ((prior(el) - prior(sh)).length() * 0.8, (prior(wr) - prior(el)).length() * 0.8);
+        let (upper, fore) =
+            ((prior(el) - prior(sh)).length() * 0.8 * upper_scale, (prior(wr) - prior(el)).length() * 0.8);
         let mut joints: Vec<Option<JointCal>> = vec![None; t.segments.len()];
+        let mut resolved = vec![false; t.segments.len()];
+        if upper_scale != 1.0 {
+            let [hip, knee, ankle] = ["l_hip", "l_knee", "l_ankle"].map(|n| t.joint_index(n).unwrap());
+            let (thigh, calf) =
+                ((prior(knee) - prior(hip)).length() * 0.8, (prior(ankle) - prior(knee)).length() * 0.8);
+            joints[hip] = Some(joint(&t, hip, Vec3::new(0.1, 0.0, 0.0), Vec3::ZERO, None));
+            joints[knee] = Some(joint(&t, knee, Vec3::new(0.0, -thigh, 0.0), Vec3::ZERO, None));
+            joints[ankle] = Some(joint(&t, ankle, Vec3::new(0.0, -calf, 0.0), Vec3::ZERO, None));
+            for j in [hip, knee, ankle] {
+                resolved[j] = true;
+            }
+        }
         joints[sh] = Some(joint(&t, sh, Vec3::new(0.1, 0.0, 0.0), Vec3::new(0.0, 0.05, 0.02), None));
         let elbow_in_fore = Vec3::new(0.01, 0.1, 0.0);
         let elbow_in_upper = Vec3::new(0.0, 0.05 - upper, 0.02);
@@ -647,7 +666,6 @@ mod tests {
         // the least-squares point: anywhere on the axis line
         let s = 0.07;
         joints[wr] = Some(joint(&t, wr, wrist + axis_p * s, wrist_c + axis_c * s, Some((axis_p, axis_c))));
-        let mut resolved = vec![false; t.segments.len()];
         resolved[sh] = true;
         resolved[el] = true;
         (t, wr, joints, resolved, wrist, wrist_c)
@@ -677,6 +695,21 @@ mod tests {
         };
         let r = JointReport { fit: Some(fit), ..Default::default() };
         assert!(advice(&t, w, &r).is_some_and(|a| a.contains("along the l_forearm bone")));
+    }
+
+    /// A limb whose proximal bone is far from its prior proportion (a
+    /// clavicle's scale for an elbow) must not make a flexion hinge look
+    /// like a twist: the test uses the median scale of the subject.
+    #[test]
+    fn a_flexion_hinge_keeps_the_plane_rule_when_the_limb_scale_is_off() {
+        // the wrist's axis 60 deg from the forearm: d = 0.87 L, a flexion hinge for the
+        // median scale (0.8), a twist for the upper arm's (2.5 x 0.8)
+        let (t, wr, mut joints, mut resolved, _, _) = arm_scaled(60.0, 2.5);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        let before = joints[wr].clone().unwrap();
+        place_along_bone(&t, &mut joints, &resolved, &left);
+        let w = joints[wr].as_ref().unwrap();
+        assert_eq!((w.in_parent, w.in_child), (before.in_parent, before.in_child), "{}", w.placement);
     }
 
     #[test]
