@@ -18,7 +18,8 @@ bone length error among the bones whose two joints are scored.
 Per part and noise level, the coverage of the bone lengths' 95 % intervals of `eval --json`:
 how often the true length lies in the block bootstrap's interval (`lo_mm`..`hi_mm`) and in the
 interval that adds the soft-tissue bias (`lo95_mm`..`hi95_mm`), over the bones the bootstrap
-measures (takes of at least four seconds); and the joints `eval` reports undetermined (not
+measures (takes of at least four seconds); how often a scored joint's median error lies within
+its stated 95 % radius (`spread.radius95_mm`); and the joints `eval` reports undetermined (not
 scored).
 
 `--part dev` runs and prints the development part alone: settings are chosen on it, and the
@@ -104,7 +105,10 @@ def summarise(r):
         t = b["true_mm"]
         cover.append((name, b["lo_mm"] <= t <= b["hi_mm"], b["lo95_mm"] <= t <= b["hi95_mm"],
                       b.get("from_prior", False)))
+    within = [(j["name"], j["median_mm"] <= j["spread"]["radius95_mm"]) for j in scored.values()
+              if j.get("spread") and "radius95_mm" in j["spread"]]
     return {"median": r["median_mm"], "worst_joint": worst["name"], "worst_mm": worst["median_mm"],
+            "within": within, "no_region": sum(1 for j in scored.values() if not j.get("spread")),
             "worst_bone": wb, "bone_mm": bones.get(wb, math.nan), "bones": bones,
             "joints": {n: j["median_mm"] for n, j in scored.items()}, "unscored": sorted(
                 j["name"] for j in r["joints"] if not j["scored"]),
@@ -174,6 +178,22 @@ def coverage(rows, parts):
             raw, wide, pw = sum(x[1] for x in c), sum(x[2] for x in c), sum(x[2] for x in p)
             out.append(f"| {split} | {noise} | {len(c)} | {raw} ({100 * raw / len(c):.0f} %) | "
                        f"{wide} ({100 * wide / len(c):.0f} %) | {pw} of {len(p)} |")
+    return out
+
+
+def regions(rows, parts):
+    """Per part and noise level: scored joints whose median error is inside the stated 95 % radius."""
+    out = ["| part | noise | scored joints with a region | error within the stated radius | "
+           "scored joints without a region (takes under 4 s) |", "|---|---|---|---|---|"]
+    for split in parts:
+        for noise in ["realistic", "hard"]:
+            part = [r for r in rows if r["split"] == split and r["noise"] == noise]
+            w = [x for r in part for x in r["s"]["within"]]
+            if not w:
+                continue
+            k = sum(x[1] for x in w)
+            out.append(f"| {split} | {noise} | {len(w)} | {k} ({100 * k / len(w):.0f} %) | "
+                       f"{sum(r['s']['no_region'] for r in part)} |")
     return out
 
 
@@ -248,6 +268,8 @@ def main():
         if split in parts:
             lines += ["", f"#### {title}", ""] + tables(rows, split)
     lines += ["", "#### Bone-length intervals: coverage of the true length (long takes)", ""] + coverage(rows, parts)
+    lines += ["", "#### Joint centres: the final BVH's median error against the stated 95 % radius", ""]
+    lines += regions(rows, parts)
     lines += ["", "#### Joints undetermined by the take (moved 5 degrees or more, not scored)", ""]
     lines += undetermined(rows, parts)
     for split in parts:

@@ -262,14 +262,15 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
         .joints
         .iter()
         .map(|j| {
-            let spread = cal
-                .template
-                .joint_index(&j.name)
-                .and_then(|s| centres.iter().find(|c| c.segment == s))
-                .map(|c| serde_json::json!({"rms_mm": r2(c.rms), "r95_mm": r2(c.r95)}));
+            let seg = cal.template.joint_index(&j.name);
+            let gap = seg.and_then(|s| sol.calibration.joint(s).rms_gap_ls);
+            let spread = seg.and_then(|s| centres.iter().find(|c| c.segment == s)).map(|c| {
+                let radius = bodycal_core::analysis::bootstrap::centre_radius(c, gap.unwrap_or(0.0));
+                serde_json::json!({"rms_mm": r2(c.rms), "r95_mm": r2(c.r95), "radius95_mm": r2(radius)})
+            });
             serde_json::json!({"name": j.name, "median_mm": r1(j.median), "p95_mm": r1(j.p95),
                 "rom_deg": (j.rom_deg * 10.0).round() / 10.0, "scored": j.scored,
-                "undetermined": j.undetermined, "spread": spread})
+                "undetermined": j.undetermined, "gap_mm": gap.map(r2), "spread": spread})
         })
         .collect();
     let bones: serde_json::Map<String, serde_json::Value> =

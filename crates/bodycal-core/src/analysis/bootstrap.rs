@@ -206,6 +206,20 @@ pub fn bone_gaps(cal: &Subject, report: &crate::subject::report::CalibrationRepo
     (gap(segment), cal.segments[segment].primary.map_or(0.0, gap))
 }
 
+/// Multiple of a joint's rms gap taken as the bias of its centre (see
+/// [`centre_radius`]); chosen on the development part of the accuracy
+/// suite (docs/accuracy.md).
+pub const CENTRE_GAP_BIAS: f64 = 1.0;
+
+/// The radius (m) of a stated 95 % region of a joint centre: the
+/// bootstrap's 95 % radius and a bias of [`CENTRE_GAP_BIAS`] times the
+/// joint's rms gap after step 1 (`gap`, m) added in quadrature, as
+/// [`length_interval`] does for a bone: the bootstrap sees the noise, not
+/// the soft tissue's shift of the centre, which shows in the gap.
+pub fn centre_radius(j: &JointSpread, gap: f64) -> f64 {
+    (j.r95 * j.r95 + (CENTRE_GAP_BIAS * gap).powi(2)).sqrt()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -219,5 +233,13 @@ mod tests {
         let (lo, hi) = length_interval(&b, (0.003, 0.004));
         let half = (0.0018f64.powi(2) + (GAP_BIAS * 0.005).powi(2)).sqrt();
         assert!((hi - 0.40 - half).abs() < 1e-12 && (0.40 - lo - half).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_centre_radius_adds_the_gap_bias_in_quadrature() {
+        let j = JointSpread { segment: 2, rms: 0.001, r95: 0.002 };
+        assert!((centre_radius(&j, 0.0) - 0.002).abs() < 1e-15);
+        let r = centre_radius(&j, 0.003);
+        assert!((r * r - (0.002f64.powi(2) + (CENTRE_GAP_BIAS * 0.003).powi(2))).abs() < 1e-15);
     }
 }
