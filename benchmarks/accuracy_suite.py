@@ -183,17 +183,19 @@ def coverage(rows, parts):
 
 def regions(rows, parts):
     """Per part and noise level: scored joints whose median error is inside the stated 95 % radius."""
-    out = ["| part | noise | scored joints with a region | error within the stated radius | "
-           "scored joints without a region (takes under 4 s) |", "|---|---|---|---|---|"]
+    out = ["| part | frames | noise | scored joints with a region | error within the stated radius |",
+           "|---|---|---|---|---|"]
     for split in parts:
-        for noise in ["realistic", "hard"]:
-            part = [r for r in rows if r["split"] == split and r["noise"] == noise]
-            w = [x for r in part for x in r["s"]["within"]]
-            if not w:
-                continue
-            k = sum(x[1] for x in w)
-            out.append(f"| {split} | {noise} | {len(w)} | {k} ({100 * k / len(w):.0f} %) | "
-                       f"{sum(r['s']['no_region'] for r in part)} |")
+        for short in [True, False]:
+            for noise in ["realistic", "hard"]:
+                part = [r for r in rows if r["split"] == split and r["noise"] == noise
+                        and (r["frames"] <= SHORT) == short]
+                w = [x for r in part for x in r["s"]["within"]]
+                if not w:
+                    continue
+                k = sum(x[1] for x in w)
+                out.append(f"| {split} | {'short' if short else 'long'} | {noise} | {len(w)} | "
+                           f"{k} ({100 * k / len(w):.0f} %) |")
     return out
 
 

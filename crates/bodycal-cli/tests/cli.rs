@@ -521,4 +521,44 @@ fn simulate_and_eval_take_other_namings_and_soft_tissue_models() {
     }
     assert!(lines[0]["median_mm"].as_f64().unwrap() < 0.5, "clean: {}", lines[0]);
     assert!(lines[1]["max_mm"].as_f64().unwrap() > lines[0]["max_mm"].as_f64().unwrap());
+    // a take of 2 s: too short for the one-second blocks of the bones' bootstrap; the joint
+    // centres are resampled in eight shorter blocks
+    for l in &lines {
+        assert!(l["bone_spreads"].as_object().unwrap().is_empty(), "{l}");
+        assert!(l["joints"].as_array().unwrap().iter().all(|j| j["spread"]["radius95_mm"].is_number()), "{l}");
+    }
+}
+
+/// `eval --json` states the bootstrap's intervals of a long enough take: per bone its quantiles
+/// and the 95 % interval with the gap bias about the calibrated length, per joint the radius;
+/// at hard noise the never-moving CMU clavicles are undetermined and not scored, whatever their
+/// apparent range of motion.
+#[test]
+fn eval_states_intervals_and_undetermined_joints() {
+    let o = run(bin().args(["eval", "--json", "--noise", "realistic,hard"]).arg(data("cmu/131_01.bvh")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lines: Vec<serde_json::Value> =
+        String::from_utf8_lossy(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    for l in &lines {
+        let bones = l["bone_spreads"].as_object().unwrap();
+        assert!(bones.len() >= 8, "{l}");
+        for (name, b) in bones {
+            let f = |k: &str| b[k].as_f64().unwrap();
+            assert!(f("lo_mm") <= f("hi_mm") && f("std_mm") >= 0.0, "{name}: {b}");
+            assert!(f("lo95_mm") <= f("length_mm") && f("length_mm") <= f("hi95_mm"), "{name}: {b}");
+            // the bias only widens the bootstrap's half-width
+            assert!(f("hi95_mm") - f("lo95_mm") >= f("hi_mm") - f("lo_mm") - 0.02, "{name}: {b}");
+            assert!((f("length_mm") - f("true_mm") - l["bone_errors_mm"][name].as_f64().unwrap()).abs() < 0.06);
+        }
+        for j in l["joints"].as_array().unwrap() {
+            let name = j["name"].as_str().unwrap();
+            if name.contains("sternoclavicular") {
+                assert!(j["undetermined"].as_str().is_some_and(|w| w.contains("noise")), "{j}");
+                assert_eq!(j["scored"], false, "{j}");
+            } else {
+                let s = &j["spread"];
+                assert!(s["radius95_mm"].as_f64().unwrap() >= s["r95_mm"].as_f64().unwrap(), "{j}");
+            }
+        }
+    }
 }

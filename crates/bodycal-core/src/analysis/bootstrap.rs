@@ -48,13 +48,12 @@ pub struct JointSpread {
 /// fewer than four blocks.
 type Replicates<'a> = (Vec<&'a crate::subject::JointCal>, Vec<(usize, usize, usize)>, Vec<Vec<(Vec3, Vec3)>>);
 
-fn replicates<'a>(cal: &'a Subject, take: &Take) -> Option<Replicates<'a>> {
+fn replicates<'a>(cal: &'a Subject, take: &Take, block: usize) -> Option<Replicates<'a>> {
     let fitted: Vec<&crate::subject::JointCal> = cal.fitted_joints().collect();
     let pairs: Vec<(usize, usize)> = fitted
         .iter()
         .map(|j| (cal.segments[j.parent].sensor.unwrap_or(0), cal.segments[j.child].sensor.unwrap_or(0)))
         .collect();
-    let block = (take.fps.round() as usize).max(1);
     let n_blocks = take.frames.div_ceil(block);
     if n_blocks < 4 {
         return None;
@@ -131,10 +130,15 @@ fn replicates<'a>(cal: &'a Subject, take: &Take) -> Option<Replicates<'a>> {
     Some((fitted, bones, reps))
 }
 
+/// The bootstrap's block: one second of frames (at least one frame).
+fn one_second(take: &Take) -> usize {
+    (take.fps.round() as usize).max(1)
+}
+
 /// Bootstrap spread of every bone measured between two fitted, non-fixed
 /// joints.
 pub fn bone_lengths(cal: &Subject, take: &Take) -> Vec<BoneSpread> {
-    let Some((_, bones, vectors)) = replicates(cal, take) else { return Vec::new() };
+    let Some((_, bones, vectors)) = replicates(cal, take, one_second(take)) else { return Vec::new() };
     // eq. (7) on every replicate's vectors
     let reps: Vec<Vec<f64>> =
         vectors.iter().map(|v| bones.iter().map(|&(_, p, d)| lstsq::bone_length(v[p].0, v[d].1)).collect()).collect();
@@ -159,10 +163,13 @@ pub fn bone_lengths(cal: &Subject, take: &Take) -> Vec<BoneSpread> {
 /// Bootstrap spread of every fitted joint's centre (the parent-side vector
 /// `c_i` of eq. 5, in the parent sensor's frame), from the same replicates
 /// as [`bone_lengths`]; directions the calibration left undetermined keep
-/// its placement in every replicate, so they add no spread. Empty when the
-/// take has fewer than four one-second blocks.
+/// its placement in every replicate, so they add no spread. A take under
+/// four seconds is resampled in eight blocks instead of one-second ones.
 pub fn joint_centres(cal: &Subject, take: &Take) -> Vec<JointSpread> {
-    let Some((fitted, _, vectors)) = replicates(cal, take) else { return Vec::new() };
+    // a take under four seconds: eight shorter blocks (their frames are
+    // more alike than a second's, so the spread is understated there)
+    let block = if take.frames >= 4 * one_second(take) { one_second(take) } else { take.frames.div_ceil(8).max(1) };
+    let Some((fitted, _, vectors)) = replicates(cal, take, block) else { return Vec::new() };
     fitted
         .iter()
         .enumerate()
@@ -208,8 +215,10 @@ pub fn bone_gaps(cal: &Subject, report: &crate::subject::report::CalibrationRepo
 
 /// Multiple of a joint's rms gap taken as the bias of its centre (see
 /// [`centre_radius`]); chosen on the development part of the accuracy
-/// suite (docs/accuracy.md).
-pub const CENTRE_GAP_BIAS: f64 = 1.0;
+/// suite (docs/accuracy.md): the long takes' scored joints need 2.9 at
+/// realistic and 1.8 at hard noise for 95 % of their median errors to lie
+/// within the radius; the larger, rounded, is kept.
+pub const CENTRE_GAP_BIAS: f64 = 3.0;
 
 /// The radius (m) of a stated 95 % region of a joint centre: the
 /// bootstrap's 95 % radius and a bias of [`CENTRE_GAP_BIAS`] times the
