@@ -69,9 +69,13 @@ pub(super) fn place_hinges(
         for (c, ne) in unresolved.drain(..) {
             match place_hinge(template, joints, resolved, c, false) {
                 Some((t, how, distal)) => {
-                    shift_along_axis(joints[c].as_mut().unwrap(), t, how);
+                    let j = joints[c].as_mut().unwrap();
                     resolved[c] = true;
                     progress = true;
+                    if hinge_opens_the_gap(j, t, &ne) {
+                        continue;
+                    }
+                    shift_along_axis(j, t, how);
                     if !distal {
                         proximal_only.push(c);
                     }
@@ -84,6 +88,53 @@ pub(super) fn place_hinges(
             return HingesLeft { twist_only: unresolved, proximal_only };
         }
     }
+}
+
+/// The hinge rule's gap may exceed the least-squares (eq. 6) gap by this
+/// fraction and [`GAP_SLACK_M`]. Chosen on the development part of the
+/// accuracy suite: with the soft-tissue refit's 2 % the noisy short takes'
+/// elbows and knees, whose least-squares centres along the axis are
+/// 7-13 cm off, were made balls; at 25 % only the clean takes change (every
+/// one of them for the better: a short take's hip 71.5 mm and the Daz
+/// elbows 12-19 mm to 0.0 mm).
+pub const GAP_SLACK: f64 = 0.25;
+/// See [`GAP_SLACK`] (m).
+pub const GAP_SLACK_M: f64 = 1e-4;
+
+/// Whether moving hinge `j` by `t` along its axis (the plane rule) opens
+/// its rms gap beyond the full least-squares solution's (eq. 6 with no
+/// direction dropped) by more than [`GAP_SLACK`] and [`GAP_SLACK_M`]: then
+/// the take did determine the centre along the axis (the least-seen
+/// direction turned less than the hinge threshold but enough for the data
+/// to place it, as a clean short take's hip at 1.99 degrees rms, which the
+/// rule put 7 cm off), and the joint is made a ball at that solution
+/// (returns true, `j` changed). Moving a centre by `t` along a direction
+/// `v = [a_c; a_p]` of eq. (5) adds `t^2 v^T Q^T Q v` to the sum of squares
+/// (eq. 6's normal matrix); the comparison is on the rms gaps
+/// `sqrt(|Q u - d|^2 / n)`.
+fn hinge_opens_the_gap(j: &mut JointCal, t: f64, ne: &NormalEquations) -> bool {
+    // (a fit has at least 10 frames; without frames there is nothing to test)
+    if ne.n < 10.0 {
+        return false;
+    }
+    let (ap, ac) = j.axis.expect("hinge");
+    let placed = lstsq::join(j.in_child + ac * t, j.in_parent + ap * t);
+    let ball = lstsq::Spectrum::of(ne).solve(&ne.rhs(), 0);
+    let (g_rule, g_ball) = ((ne.residual(&placed) / ne.n).sqrt(), (ne.residual(&ball) / ne.n).sqrt());
+    if !(g_ball.is_finite() && g_rule > (1.0 + GAP_SLACK) * g_ball + GAP_SLACK_M) {
+        return false;
+    }
+    let (l, c) = lstsq::split(&ball);
+    j.in_child = l;
+    j.in_parent = c;
+    j.kind = JointKind::Ball;
+    j.axis = None;
+    j.placement = format!(
+        "least squares (eq. 6): the hinge rule would open the gap from {:.1} to {:.1} mm",
+        g_ball * 1e3,
+        g_rule * 1e3
+    );
+    true
 }
 
 /// A hinge axis within 45 degrees of its bone is a twist rather than a
@@ -553,8 +604,9 @@ pub(super) fn fit_priors(
 mod tests {
     use super::*;
 
+    /// No frames: the placement by geometry alone (no gap test).
     fn ne() -> NormalEquations {
-        NormalEquations { n: 1.0, m: Mat3::IDENTITY, b_child: Vec3::ZERO, b_parent: Vec3::ZERO, dd: 0.0 }
+        NormalEquations::ZERO
     }
 
     fn joint(t: &Template, c: usize, in_parent: Vec3, in_child: Vec3, axis: Option<(Vec3, Vec3)>) -> JointCal {
@@ -721,6 +773,40 @@ mod tests {
         let w = joints[wr].as_ref().unwrap();
         assert_eq!((w.in_parent, w.in_child), (before.in_parent, before.in_child));
         assert!(w.placement.starts_with("hinge: axis meets the plane through l_elbow"), "{}", w.placement);
+    }
+
+    /// Clean frames of a joint at `c` (parent frame) / `l` (child frame): the child turns
+    /// 40 degrees about z and `wobble_deg` about x.
+    fn joint_frames(c: Vec3, l: Vec3, wobble_deg: f64) -> NormalEquations {
+        let mut ne = NormalEquations::ZERO;
+        for k in 0..400 {
+            let a = k as f64 * 0.05;
+            let r = Mat3::from_rotation_z(40f64.to_radians() * a.sin())
+                * Mat3::from_rotation_x(wobble_deg.to_radians() * (2.7 * a).cos());
+            // parent sensor at the origin, unrotated; the child sensor where its `l` meets `c`
+            ne.add(1.0, &Mat3::IDENTITY, Vec3::ZERO, &r, c - r * l);
+        }
+        ne
+    }
+
+    #[test]
+    fn a_hinge_whose_axis_the_data_place_is_made_a_ball() {
+        let t = Template::default_template();
+        let knee = t.joint_index("l_knee").unwrap();
+        let (c, l) = (Vec3::new(0.0, -0.4, 0.02), Vec3::new(0.01, 0.2, 0.0));
+        for (wobble, opens) in [(2.0, true), (0.0, false)] {
+            let ne = joint_frames(c, l, wobble);
+            // the rule's point: 7 cm along the axis (z in both frames) from the true centre
+            let mut j = joint(&t, knee, c + Vec3::Z * 0.07, l + Vec3::Z * 0.07, Some((Vec3::Z, Vec3::Z)));
+            assert_eq!(hinge_opens_the_gap(&mut j, 0.0, &ne), opens, "wobble {wobble}");
+            if opens {
+                // the least-squares solution: the true centre, a ball
+                assert!((j.in_parent - c).length() < 1e-6 && (j.in_child - l).length() < 1e-6, "{j:?}");
+                assert!(j.kind == JointKind::Ball && j.axis.is_none() && j.placement.contains("open the gap"));
+            } else {
+                assert_eq!(j.kind, JointKind::Hinge);
+            }
+        }
     }
 
     #[test]
