@@ -79,11 +79,12 @@ impl Score {
 ///   step 1, docs/method.md): the centre is wherever a prior puts it. The
 ///   range of motion alone is no test: noise and soft tissue give a joint
 ///   that never moves a range above 5° (the CMU clavicles at hard noise).
-/// - Too little rotation about two axes: the second least-seen direction
-///   turned less than [`WEAK_DIRECTION_DEG`] rms. A hinge rule places the
-///   centre along the least-seen one (the hinge axis); along the second,
-///   the centre's error grows as the gap noise over that angle (eq. 6's
-///   conditioning), which short takes show most.
+///
+/// A fixed angle bound on the second least-seen direction (5° rms) was
+/// tried and left out: on clean takes it dropped wrists placed to 0.2 mm
+/// and on noisy short takes it named none (development part of the
+/// accuracy suite); what a short take leaves uncertain is stated by the
+/// bootstrap's radius instead.
 pub fn undetermined(fit: &crate::subject::report::FitStats) -> Option<String> {
     let noise_thr = (4.0 * fit.noise_deg).max(1.5);
     if fit.angles_deg[2] < noise_thr {
@@ -92,19 +93,8 @@ pub fn undetermined(fit: &crate::subject::report::FitStats) -> Option<String> {
             fit.angles_deg[2]
         ));
     }
-    if fit.angles_deg[1] < WEAK_DIRECTION_DEG {
-        return Some(format!(
-            "too little rotation about two axes ({:.1} deg rms about the second least-seen, under {WEAK_DIRECTION_DEG})",
-            fit.angles_deg[1]
-        ));
-    }
     None
 }
-
-/// Below this rms angle (degrees) the second least-seen direction of a
-/// joint leaves its centre undetermined ([`undetermined`]); the same bound
-/// as the calibration's advice for a ball joint's least-seen direction.
-pub const WEAK_DIRECTION_DEG: f64 = 5.0;
 
 fn score_with(
     cal: &Subject,
@@ -195,8 +185,7 @@ mod tests {
         assert!(why.contains("above the noise"), "{why}");
         // a hinge: one direction unseen, the others turned well
         assert!(undetermined(&fit([0.2, 20.0, 25.0, 60.0, 60.0, 70.0], 0.65)).is_none());
-        // a short take: only one direction turned well
-        let why = undetermined(&fit([0.5, 3.0, 25.0, 60.0, 60.0, 70.0], 0.1)).expect("undetermined");
-        assert!(why.contains("two axes"), "{why}");
+        // the same rotation on a clean take determines the centre
+        assert!(undetermined(&fit([1.6, 1.7, 1.8, 1.9, 2.0, 2.1], 0.0)).is_none());
     }
 }
