@@ -810,6 +810,20 @@ mod tests {
     }
 
     #[test]
+    fn the_hinge_rounds_keep_a_hinge_the_take_placed_where_the_take_put_it() {
+        let (t, [hip, knee, _], mut joints, mut resolved) = leg();
+        let (c, l) = (Vec3::new(0.0, -0.4, 0.02), Vec3::new(0.01, 0.2, 0.0));
+        // the hip 5 cm off the knee's plane along the axis: the plane rule would move the knee
+        joints[hip].as_mut().unwrap().in_child = c + Vec3::new(0.0, 0.4, 0.05);
+        joints[knee] = Some(joint(&t, knee, c + Vec3::Z * 0.07, l + Vec3::Z * 0.07, Some((Vec3::Z, Vec3::Z))));
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(knee, joint_frames(c, l, 2.0))]);
+        assert!(left.twist_only.is_empty() && left.proximal_only.is_empty() && resolved[knee]);
+        let k = joints[knee].as_ref().unwrap();
+        assert_eq!(k.kind, JointKind::Ball, "{}", k.placement);
+        assert!((k.in_parent - c).length() < 1e-6, "{:?}", k.in_parent);
+    }
+
+    #[test]
     fn a_chain_is_reported_bent_only_when_its_ends_stay_closer_than_its_length() {
         let t = Template::default_template();
         let ch = &t.chains[0];
