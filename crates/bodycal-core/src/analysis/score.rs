@@ -2,7 +2,8 @@
 //! per joint, the median over frames of the 3-D distance between the
 //! estimate and the true centre; then the median and maximum over the 14
 //! joints from `l_hip` to `r_wrist`. Joints whose range of motion in the take
-//! is under 5° are undetermined and not scored.
+//! is under 5°, or whose centre the take does not determine ([`undetermined`]),
+//! are not scored.
 
 use crate::analysis::simulate::Truth;
 use crate::maths::stats::quantile;
@@ -42,6 +43,9 @@ pub struct JointScore {
     pub p95: f64,
     pub rom_deg: f64,
     pub scored: bool,
+    /// Why the take does not determine the joint's centre, if it does not
+    /// ([`undetermined`]); such a joint is not scored.
+    pub undetermined: Option<String>,
 }
 
 #[derive(Clone, Debug)]
@@ -67,6 +71,31 @@ impl Score {
     }
 }
 
+/// Why a take does not determine a joint's centre, from what step 1 saw of
+/// the joint (the same for every method fitted to the take): `None` when it
+/// does.
+/// - No rotation above the noise: the three least-seen directions of eq. (6)
+///   turned less than `max(1.5°, 4 × noise)` rms (the fixed-joint test of
+///   step 1, docs/method.md): the centre is wherever a prior puts it. The
+///   range of motion alone is no test: noise and soft tissue give a joint
+///   that never moves a range above 5° (the CMU clavicles at hard noise).
+///
+/// A fixed angle bound on the second least-seen direction (5° rms) was
+/// tried and left out: on clean takes it dropped wrists placed to 0.2 mm
+/// and on noisy short takes it named none (development part of the
+/// accuracy suite); what a short take leaves uncertain is stated by the
+/// bootstrap's radius instead.
+pub fn undetermined(fit: &crate::subject::report::FitStats) -> Option<String> {
+    let noise_thr = (4.0 * fit.noise_deg).max(1.5);
+    if fit.angles_deg[2] < noise_thr {
+        return Some(format!(
+            "no rotation above the noise ({:.1} deg rms about the third least-seen axis, threshold {noise_thr:.1})",
+            fit.angles_deg[2]
+        ));
+    }
+    None
+}
+
 fn score_with(
     cal: &Subject,
     report: &CalibrationReport,
@@ -77,7 +106,9 @@ fn score_with(
     let mut joints = Vec::new();
     for name in SCORED {
         let (Some(s), Some(ti)) = (cal.template.joint_index(name), truth.joint_index(name)) else { continue };
-        let rom = report.joint(s).fit.as_ref().map_or(0.0, |f| f.rom_deg);
+        let fit = report.joint(s).fit.as_ref();
+        let rom = fit.map_or(0.0, |f| f.rom_deg);
+        let why = fit.and_then(undetermined);
         let mut errs: Vec<f64> = (0..frames.min(truth.frames))
             .filter_map(|f| Some((estimate(f, s)? - truth.centre(f, ti)).length()))
             .collect();
@@ -86,7 +117,8 @@ fn score_with(
             median: quantile(&mut errs, 0.5),
             p95: quantile(&mut errs, 0.95),
             rom_deg: rom,
-            scored: rom >= MIN_ROM_DEG,
+            scored: rom >= MIN_ROM_DEG && why.is_none(),
+            undetermined: why,
         });
     }
     Score { joints }
@@ -128,4 +160,32 @@ pub fn bone_length_errors(cal: &Subject, truth: &Truth) -> Vec<(String, f64, f64
             Some((name.clone(), cal.segments[s].length, cal.segments[s].length - len))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::subject::report::FitStats;
+
+    fn fit(angles: [f64; 6], noise: f64) -> FitStats {
+        FitStats {
+            frames_used: 1000,
+            singular_values: [0.0; 6],
+            angles_deg: angles,
+            rom_deg: 8.0,
+            noise_deg: noise,
+            threshold_deg: 2.0,
+        }
+    }
+
+    #[test]
+    fn a_joint_moved_by_noise_alone_is_undetermined() {
+        // the CMU clavicles at hard noise: 0.9 deg rms in every direction, noise 0.65 deg
+        let why = undetermined(&fit([0.9, 0.9, 0.9, 1.1, 1.1, 1.2], 0.65)).expect("undetermined");
+        assert!(why.contains("above the noise"), "{why}");
+        // a hinge: one direction unseen, the others turned well
+        assert!(undetermined(&fit([0.2, 20.0, 25.0, 60.0, 60.0, 70.0], 0.65)).is_none());
+        // the same rotation on a clean take determines the centre
+        assert!(undetermined(&fit([1.6, 1.7, 1.8, 1.9, 2.0, 2.1], 0.0)).is_none());
+    }
 }

@@ -46,32 +46,184 @@ impl AtReference {
     }
 }
 
+/// What [`place_hinges`] leaves: the twist-only hinges that no neighbour
+/// places, and the hinges placed by their proximal neighbour alone, in the
+/// order they were placed (for [`place_along_bone`]).
+pub(super) struct HingesLeft {
+    pub(super) twist_only: Vec<(usize, NormalEquations)>,
+    pub(super) proximal_only: Vec<usize>,
+}
+
 /// Hinges placed on the plane through their neighbouring joint centres, in
-/// as many rounds as place another (a hinge's neighbour may be a hinge);
-/// returns the twist-only hinges that no neighbour places.
+/// as many rounds as place another (a hinge's neighbour may be a hinge).
 pub(super) fn place_hinges(
     template: &Template,
     joints: &mut [Option<JointCal>],
     resolved: &mut [bool],
     mut unresolved: Vec<(usize, NormalEquations)>,
-) -> Vec<(usize, NormalEquations)> {
+) -> HingesLeft {
+    let mut proximal_only = Vec::new();
     loop {
         let mut progress = false;
         let mut still = Vec::new();
         for (c, ne) in unresolved.drain(..) {
             match place_hinge(template, joints, resolved, c, false) {
-                Some((t, how)) => {
-                    shift_along_axis(joints[c].as_mut().unwrap(), t, how);
+                Some((t, how, distal)) => {
+                    let j = joints[c].as_mut().unwrap();
                     resolved[c] = true;
                     progress = true;
+                    if hinge_opens_the_gap(j, t, &ne) {
+                        continue;
+                    }
+                    shift_along_axis(j, t, how);
+                    if !distal {
+                        proximal_only.push(c);
+                    }
                 }
                 None => still.push((c, ne)),
             }
         }
         unresolved = still;
         if !progress || unresolved.is_empty() {
-            return unresolved;
+            return HingesLeft { twist_only: unresolved, proximal_only };
         }
+    }
+}
+
+/// The hinge rule's gap may exceed the least-squares (eq. 6) gap by this
+/// fraction and [`GAP_SLACK_M`]. Chosen on the development part of the
+/// accuracy suite: with the soft-tissue refit's 2 % the noisy short takes'
+/// elbows and knees, whose least-squares centres along the axis are
+/// 7-13 cm off, were made balls; at 25 % only the clean takes change (every
+/// one of them for the better: a short take's hip 71.5 mm and the Daz
+/// elbows 12-19 mm to 0.0 mm).
+pub const GAP_SLACK: f64 = 0.25;
+/// See [`GAP_SLACK`] (m).
+pub const GAP_SLACK_M: f64 = 1e-4;
+
+/// Whether moving hinge `j` by `t` along its axis (the plane rule) opens
+/// its rms gap beyond the full least-squares solution's (eq. 6 with no
+/// direction dropped) by more than [`GAP_SLACK`] and [`GAP_SLACK_M`]: then
+/// the take did determine the centre along the axis (the least-seen
+/// direction turned less than the hinge threshold but enough for the data
+/// to place it, as a clean short take's hip at 1.99 degrees rms, which the
+/// rule put 7 cm off), and the joint is made a ball at that solution
+/// (returns true, `j` changed). Moving a centre by `t` along a direction
+/// `v = [a_c; a_p]` of eq. (5) adds `t^2 v^T Q^T Q v` to the sum of squares
+/// (eq. 6's normal matrix); the comparison is on the rms gaps
+/// `sqrt(|Q u - d|^2 / n)`.
+fn hinge_opens_the_gap(j: &mut JointCal, t: f64, ne: &NormalEquations) -> bool {
+    // (a fit has at least 10 frames; without frames there is nothing to test)
+    if ne.n < 10.0 {
+        return false;
+    }
+    let (ap, ac) = j.axis.expect("hinge");
+    let placed = lstsq::join(j.in_child + ac * t, j.in_parent + ap * t);
+    let ball = lstsq::Spectrum::of(ne).solve(&ne.rhs(), 0);
+    let (g_rule, g_ball) = ((ne.residual(&placed) / ne.n).sqrt(), (ne.residual(&ball) / ne.n).sqrt());
+    if !(g_ball.is_finite() && g_rule > (1.0 + GAP_SLACK) * g_ball + GAP_SLACK_M) {
+        return false;
+    }
+    let (l, c) = lstsq::split(&ball);
+    j.in_child = l;
+    j.in_parent = c;
+    j.kind = JointKind::Ball;
+    j.axis = None;
+    j.placement = format!(
+        "least squares (eq. 6): the hinge rule would open the gap from {:.1} to {:.1} mm",
+        g_ball * 1e3,
+        g_rule * 1e3
+    );
+    true
+}
+
+/// A hinge axis within 45 degrees of its bone is a twist rather than a
+/// flexion axis when the proximal-neighbour distance `d` from the axis is
+/// below this fraction of the prior bone length (`d = L sin(angle)`).
+pub const ALONG_BONE_RATIO: f64 = std::f64::consts::FRAC_1_SQRT_2;
+
+/// Hinges whose axis runs along their parent bone (a pronation/supination
+/// twist, as the Daz hands turn) and that only the parent's proximal joint
+/// can place. The plane rule assumes the bone perpendicular to the axis: it
+/// puts the centre at the foot of the perpendicular from the proximal joint,
+/// so the bone comes out `d`, the proximal joint's distance from the axis
+/// line, long; for an axis at angle `a` to a bone of length `L` that is
+/// `d = L sin a`, far too short when the axis runs along the bone (the Daz
+/// forearms came out 6 cm of 18.5). Such a hinge (`d < ALONG_BONE_RATIO L`,
+/// `L` the template's prior bone length scaled to the subject by the bones
+/// placed without this rule, [`prior_scale`]) is placed at the point of its
+/// axis `L` from the proximal joint (`|x0 + t a - e| = L`: `t = t_f +- sqrt(L^2 -
+/// d^2)` about the foot `t_f`), the root nearer to the child's sensor (the
+/// child side of the joint). A hinge placed from a hinge this rule moved is
+/// put on the plane through its new position. Without priors nothing
+/// changes. The twist-only hinges the plane rule skipped (axis through the
+/// proximal joint) keep their own rule ([`place_twist_only`]): on the CMU
+/// jumps the prior length put their wrists 60-80 mm off against about 20 mm
+/// for the point nearest to the hand's sensor (development part of the
+/// accuracy suite).
+pub(super) fn place_along_bone(
+    template: &Template,
+    joints: &mut [Option<JointCal>],
+    resolved: &[bool],
+    left: &HingesLeft,
+) {
+    let mut without = resolved.to_vec();
+    for &c in &left.proximal_only {
+        without[c] = false;
+    }
+    let Some(scale) = prior_scale(template, joints, &without) else { return };
+    let mut moved = vec![false; joints.len()];
+    for c in left.proximal_only.clone() {
+        let p = template.segments[c].parent.unwrap();
+        let (Some(prior_c), Some(prior_p)) = (template.segments[c].prior, template.segments[p].prior) else {
+            continue;
+        };
+        let Some(jp) = joints[p].as_ref().filter(|_| resolved[p] && template.segments[p].parent.is_some()) else {
+            continue;
+        };
+        let (e, name_p) = (jp.in_child, jp.name.clone());
+        // the scale of the limb itself where its proximal bone is measured
+        // (the upper arm for a wrist): proportions along a limb vary less
+        // between people than between limbs
+        let local = template.segments[p].parent.and_then(|pp| {
+            let jpp = joints[pp].as_ref().filter(|j| resolved[pp] && j.kind != JointKind::Fixed)?;
+            let prior_pp = template.segments[pp].prior?;
+            let prior_len = (prior_p - prior_pp).length();
+            (jp.kind != JointKind::Fixed && prior_len > 0.05)
+                .then(|| lstsq::bone_length(jpp.in_child, jp.in_parent) / prior_len)
+        });
+        // the test with the robust (median) scale: a limb scale far from it
+        // (a clavicle, whose prior is far from the CMU skeletons') would make
+        // a flexion hinge look like a twist (the held-out style walks'
+        // elbows: 36-41 cm off); the length from the limb's scale only where
+        // it agrees with the median within 25 %
+        let prior_len = (prior_c - prior_p).length();
+        let local = local.filter(|l| (l / scale - 1.0).abs() <= 0.25);
+        let len = prior_len * local.unwrap_or(scale);
+        let j = joints[c].as_mut().unwrap();
+        let (axis_p, axis_c) = j.axis.unwrap();
+        // foot of the perpendicular from the proximal joint on the axis line
+        let t_f = axis_p.dot(e - j.in_parent);
+        let d = (j.in_parent + axis_p * t_f - e).length();
+        if d >= ALONG_BONE_RATIO * prior_len * scale {
+            if moved[p] {
+                let how = j.placement.clone();
+                shift_along_axis(j, t_f, how);
+                moved[c] = true;
+            }
+            continue;
+        }
+        let h = (len * len - d * d).sqrt();
+        let near_child = |t: f64| (j.in_child + axis_c * t).length();
+        let t = if near_child(t_f + h) <= near_child(t_f - h) { t_f + h } else { t_f - h };
+        let angle = (d / len).asin().to_degrees();
+        let how = format!(
+            "twist-only hinge (axis {angle:.0} deg from the bone): the point of the axis at the prior bone length \
+             ({:.0} mm) from {name_p}",
+            len * 1e3
+        );
+        shift_along_axis(j, t, how);
+        moved[c] = true;
     }
 }
 
@@ -304,6 +456,11 @@ pub(super) fn advice(t: &Template, j: &JointCal, r: &JointReport) -> Option<Stri
              if this joint moves, move {c} relative to {p} in the range-of-motion take",
             j.name, fit.rom_deg
         )),
+        JointKind::Hinge if j.placement.contains("prior bone length") => Some(format!(
+            "{}: {c} only turned about an axis along the {p} bone: the centre along that axis was placed at the prior \
+             {p} length scaled to the subject; flex and bend {c} to determine it",
+            j.name
+        )),
         JointKind::Hinge if j.placement.starts_with("twist-only") => Some(format!(
             "{}: {c} only twisted about the {p} axis: the centre along that axis was placed nearest to the {c} sensor; \
              flex and bend {c} to determine it",
@@ -327,7 +484,7 @@ pub(super) fn place_hinge(
     resolved: &[bool],
     c: usize,
     allow_parent_on_axis: bool,
-) -> Option<(f64, String)> {
+) -> Option<(f64, String, bool)> {
     let j = joints[c].as_ref()?;
     let (axis_p, axis_c) = j.axis?;
     let p = j.parent;
@@ -344,17 +501,19 @@ pub(super) fn place_hinge(
         }
     }
     // child's primary distal joint, in the child's frame
+    let mut distal = false;
     if let Some(d) = t.primary_child(c) {
         if let Some(jd) = joints[d].as_ref().filter(|_| resolved[d]) {
             ts.push(axis_c.dot(jd.in_parent - j.in_child));
             names.push(jd.name.clone());
+            distal = true;
         }
     }
     if ts.is_empty() {
         return None;
     }
     let tm = ts.iter().sum::<f64>() / ts.len() as f64;
-    Some((tm, format!("hinge: axis meets the plane through {}", names.join(" and "))))
+    Some((tm, format!("hinge: axis meets the plane through {}", names.join(" and ")), distal))
 }
 
 pub(super) fn shift_along_axis(j: &mut JointCal, t: f64, how: String) {
@@ -445,8 +604,9 @@ pub(super) fn fit_priors(
 mod tests {
     use super::*;
 
+    /// No frames: the placement by geometry alone (no gap test).
     fn ne() -> NormalEquations {
-        NormalEquations { n: 1.0, m: Mat3::IDENTITY, b_child: Vec3::ZERO, b_parent: Vec3::ZERO, dd: 0.0 }
+        NormalEquations::ZERO
     }
 
     fn joint(t: &Template, c: usize, in_parent: Vec3, in_child: Vec3, axis: Option<(Vec3, Vec3)>) -> JointCal {
@@ -483,7 +643,7 @@ mod tests {
         let (t, [hip, knee, ankle], mut joints, mut resolved) = leg();
         // the ankle first: in the first round its neighbour, the knee, is not placed yet
         let left = place_hinges(&t, &mut joints, &mut resolved, vec![(ankle, ne()), (knee, ne())]);
-        assert!(left.is_empty());
+        assert!(left.twist_only.is_empty());
         assert!(resolved[knee] && resolved[ankle]);
         let (h, k, a) =
             (joints[hip].as_ref().unwrap(), joints[knee].as_ref().unwrap(), joints[ankle].as_ref().unwrap());
@@ -500,7 +660,7 @@ mod tests {
         let (t, [hip, knee, _], mut joints, mut resolved) = leg();
         resolved[hip] = false;
         let before = joints[knee].clone().unwrap();
-        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(knee, ne())]);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(knee, ne())]).twist_only;
         assert_eq!(left.iter().map(|(c, _)| *c).collect::<Vec<_>>(), vec![knee]);
         assert!(!resolved[knee]);
         assert_eq!(joints[knee].as_ref().unwrap().in_parent, before.in_parent);
@@ -513,6 +673,154 @@ mod tests {
         let shift = ac.dot(k.in_child - before.in_child);
         assert!((ap.dot(k.in_parent - before.in_parent) - shift).abs() < 1e-12);
         assert!(resolved[knee] && k.placement.starts_with("twist-only hinge"));
+    }
+
+    /// The left arm of the default template: ball shoulder and elbow, and a
+    /// wrist that only turns about an axis `angle_deg` from the forearm (the
+    /// Daz hands: 20 degrees), through the true centre; the subject is 0.8
+    /// times the template's priors. Returns the true wrist in the forearm's
+    /// and the hand's frames.
+    fn arm(angle_deg: f64) -> (Template, usize, Vec<Option<JointCal>>, Vec<bool>, Vec3, Vec3) {
+        arm_scaled(angle_deg, 1.0)
+    }
+
+    /// [`arm`] with the upper arm `upper_scale` times its proportion, and
+    /// a left leg of ball joints at 0.8 priors (the median scale).
+    fn arm_scaled(angle_deg: f64, upper_scale: f64) -> (Template, usize, Vec<Option<JointCal>>, Vec<bool>, Vec3, Vec3) {
+        let t = Template::default_template();
+        let [sh, el, wr] = ["l_shoulder", "l_elbow", "l_wrist"].map(|n| t.joint_index(n).unwrap());
+        let prior = |s: usize| t.segments[s].prior.unwrap();
+        let (upper, fore) =
+            ((prior(el) - prior(sh)).length() * 0.8 * upper_scale, (prior(wr) - prior(el)).length() * 0.8);
+        let mut joints: Vec<Option<JointCal>> = vec![None; t.segments.len()];
+        let mut resolved = vec![false; t.segments.len()];
+        if upper_scale != 1.0 {
+            let [hip, knee, ankle] = ["l_hip", "l_knee", "l_ankle"].map(|n| t.joint_index(n).unwrap());
+            let (thigh, calf) =
+                ((prior(knee) - prior(hip)).length() * 0.8, (prior(ankle) - prior(knee)).length() * 0.8);
+            joints[hip] = Some(joint(&t, hip, Vec3::new(0.1, 0.0, 0.0), Vec3::ZERO, None));
+            joints[knee] = Some(joint(&t, knee, Vec3::new(0.0, -thigh, 0.0), Vec3::ZERO, None));
+            joints[ankle] = Some(joint(&t, ankle, Vec3::new(0.0, -calf, 0.0), Vec3::ZERO, None));
+            for j in [hip, knee, ankle] {
+                resolved[j] = true;
+            }
+        }
+        joints[sh] = Some(joint(&t, sh, Vec3::new(0.1, 0.0, 0.0), Vec3::new(0.0, 0.05, 0.02), None));
+        let elbow_in_fore = Vec3::new(0.01, 0.1, 0.0);
+        let elbow_in_upper = Vec3::new(0.0, 0.05 - upper, 0.02);
+        joints[el] = Some(joint(&t, el, elbow_in_upper, elbow_in_fore, None));
+        let a = angle_deg.to_radians();
+        let axis_p = Vec3::new(a.sin(), -a.cos(), 0.0);
+        let wrist = elbow_in_fore + Vec3::new(0.0, -fore, 0.0);
+        // in the hand's frame the axis is z, the sensor 6 cm beyond the wrist
+        let axis_c = Vec3::Z;
+        let wrist_c = Vec3::new(0.02, 0.01, -0.06);
+        // the least-squares point: anywhere on the axis line
+        let s = 0.07;
+        joints[wr] = Some(joint(&t, wr, wrist + axis_p * s, wrist_c + axis_c * s, Some((axis_p, axis_c))));
+        resolved[sh] = true;
+        resolved[el] = true;
+        (t, wr, joints, resolved, wrist, wrist_c)
+    }
+
+    #[test]
+    fn a_hinge_turning_along_its_bone_is_placed_at_the_prior_bone_length() {
+        let (t, wr, mut joints, mut resolved, wrist, wrist_c) = arm(20.0);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        assert_eq!(left.proximal_only, vec![wr]);
+        // the plane rule alone: the forearm as long as the elbow's distance from the axis
+        let plane = joints[wr].as_ref().unwrap().in_parent;
+        assert!((plane - wrist).length() > 0.15, "{plane:?}");
+        place_along_bone(&t, &mut joints, &resolved, &left);
+        let w = joints[wr].as_ref().unwrap();
+        // the subject's forearm is 0.8 priors, as its upper arm: the true centre
+        assert!((w.in_parent - wrist).length() < 1e-9, "{:?} vs {wrist:?}", w.in_parent);
+        assert!((w.in_child - wrist_c).length() < 1e-9, "{:?} vs {wrist_c:?}", w.in_child);
+        assert!(w.placement.contains("prior bone length") && w.placement.contains("l_elbow"), "{}", w.placement);
+        let fit = FitStats {
+            frames_used: 100,
+            singular_values: [0.0; 6],
+            angles_deg: [0.0, 30.0, 30.0, 90.0, 90.0, 90.0],
+            rom_deg: 90.0,
+            noise_deg: 0.01,
+            threshold_deg: 2.0,
+        };
+        let r = JointReport { fit: Some(fit), ..Default::default() };
+        assert!(advice(&t, w, &r).is_some_and(|a| a.contains("along the l_forearm bone")));
+    }
+
+    /// A limb whose proximal bone is far from its prior proportion (a
+    /// clavicle's scale for an elbow) must not make a flexion hinge look
+    /// like a twist: the test uses the median scale of the subject.
+    #[test]
+    fn a_flexion_hinge_keeps_the_plane_rule_when_the_limb_scale_is_off() {
+        // the wrist's axis 60 deg from the forearm: d = 0.87 L, a flexion hinge for the
+        // median scale (0.8), a twist for the upper arm's (2.5 x 0.8)
+        let (t, wr, mut joints, mut resolved, _, _) = arm_scaled(60.0, 2.5);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        let before = joints[wr].clone().unwrap();
+        place_along_bone(&t, &mut joints, &resolved, &left);
+        let w = joints[wr].as_ref().unwrap();
+        assert_eq!((w.in_parent, w.in_child), (before.in_parent, before.in_child), "{}", w.placement);
+    }
+
+    #[test]
+    fn a_flexion_hinge_keeps_the_plane_rule() {
+        let (t, wr, mut joints, mut resolved, _, _) = arm(90.0);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        let before = joints[wr].clone().unwrap();
+        place_along_bone(&t, &mut joints, &resolved, &left);
+        let w = joints[wr].as_ref().unwrap();
+        assert_eq!((w.in_parent, w.in_child), (before.in_parent, before.in_child));
+        assert!(w.placement.starts_with("hinge: axis meets the plane through l_elbow"), "{}", w.placement);
+    }
+
+    /// Clean frames of a joint at `c` (parent frame) / `l` (child frame): the child turns
+    /// 40 degrees about z and `wobble_deg` about x.
+    fn joint_frames(c: Vec3, l: Vec3, wobble_deg: f64) -> NormalEquations {
+        let mut ne = NormalEquations::ZERO;
+        for k in 0..400 {
+            let a = k as f64 * 0.05;
+            let r = Mat3::from_rotation_z(40f64.to_radians() * a.sin())
+                * Mat3::from_rotation_x(wobble_deg.to_radians() * (2.7 * a).cos());
+            // parent sensor at the origin, unrotated; the child sensor where its `l` meets `c`
+            ne.add(1.0, &Mat3::IDENTITY, Vec3::ZERO, &r, c - r * l);
+        }
+        ne
+    }
+
+    #[test]
+    fn a_hinge_whose_axis_the_data_place_is_made_a_ball() {
+        let t = Template::default_template();
+        let knee = t.joint_index("l_knee").unwrap();
+        let (c, l) = (Vec3::new(0.0, -0.4, 0.02), Vec3::new(0.01, 0.2, 0.0));
+        for (wobble, opens) in [(2.0, true), (0.0, false)] {
+            let ne = joint_frames(c, l, wobble);
+            // the rule's point: 7 cm along the axis (z in both frames) from the true centre
+            let mut j = joint(&t, knee, c + Vec3::Z * 0.07, l + Vec3::Z * 0.07, Some((Vec3::Z, Vec3::Z)));
+            assert_eq!(hinge_opens_the_gap(&mut j, 0.0, &ne), opens, "wobble {wobble}");
+            if opens {
+                // the least-squares solution: the true centre, a ball
+                assert!((j.in_parent - c).length() < 1e-6 && (j.in_child - l).length() < 1e-6, "{j:?}");
+                assert!(j.kind == JointKind::Ball && j.axis.is_none() && j.placement.contains("open the gap"));
+            } else {
+                assert_eq!(j.kind, JointKind::Hinge);
+            }
+        }
+    }
+
+    #[test]
+    fn the_hinge_rounds_keep_a_hinge_the_take_placed_where_the_take_put_it() {
+        let (t, [hip, knee, _], mut joints, mut resolved) = leg();
+        let (c, l) = (Vec3::new(0.0, -0.4, 0.02), Vec3::new(0.01, 0.2, 0.0));
+        // the hip 5 cm off the knee's plane along the axis: the plane rule would move the knee
+        joints[hip].as_mut().unwrap().in_child = c + Vec3::new(0.0, 0.4, 0.05);
+        joints[knee] = Some(joint(&t, knee, c + Vec3::Z * 0.07, l + Vec3::Z * 0.07, Some((Vec3::Z, Vec3::Z))));
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(knee, joint_frames(c, l, 2.0))]);
+        assert!(left.twist_only.is_empty() && left.proximal_only.is_empty() && resolved[knee]);
+        let k = joints[knee].as_ref().unwrap();
+        assert_eq!(k.kind, JointKind::Ball, "{}", k.placement);
+        assert!((k.in_parent - c).length() < 1e-6, "{:?}", k.in_parent);
     }
 
     #[test]
