@@ -10,7 +10,7 @@ use bodycal_core::take::Units;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
-pub const EXIT_CODES: &str = "Exit codes: 0 outputs written (warnings included), 2 bad input or usage, 3 internal error.\nDiagnostics and progress go to stderr.";
+pub const EXIT_CODES: &str = "Exit codes: 0 outputs written (warnings included), 2 bad input or usage, 3 internal error, 4 outputs written but the verdict is poor (solve/calibrate --strict).\nDiagnostics and progress go to stderr.";
 
 #[derive(Parser, Debug)]
 #[command(
@@ -247,6 +247,9 @@ pub struct SolveArgs {
     /// The virtual marker files (`--export trc,c3d`) also carry each sensor's origin as a marker (SENSOR_origin).
     #[arg(long)]
     pub markers_sensors: bool,
+    /// Exit with code 4 when the calibration's verdict is poor (docs/verdict.md); every output is still written.
+    #[arg(long)]
+    pub strict: bool,
 }
 
 /// A name of an optional export format (the core's registry).
@@ -271,6 +274,9 @@ pub struct CalibrateArgs {
     pub input: InputArgs,
     #[command(flatten)]
     pub step1: Step1Args,
+    /// Exit with code 4 when the calibration's verdict is poor (docs/verdict.md); every output is still written.
+    #[arg(long)]
+    pub strict: bool,
 }
 
 #[derive(Args, Debug)]

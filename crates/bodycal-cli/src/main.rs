@@ -1,5 +1,6 @@
 //! `bodycal-rs`: parses flags, runs the core, prints a summary, maps errors
-//! to exit codes (0 written, 2 bad input or usage, 3 internal error).
+//! to exit codes (0 written, 2 bad input or usage, 3 internal error, 4 written with a
+//! poor verdict under `--strict`).
 
 mod args;
 mod bench;
@@ -384,6 +385,22 @@ fn solve(a: args::SolveArgs) -> Res<()> {
             eprintln!("peak memory: {mb:.0} MB");
         }
     }
+    strict_verdict(a.strict, &sol.verdict)
+}
+
+/// `--strict`: exit 4 when the verdict is poor (the outputs are written).
+fn strict_verdict(strict: bool, v: &bodycal_core::calibrate::verdict::Verdict) -> Res<()> {
+    use bodycal_core::calibrate::verdict::Grade;
+    if strict && v.overall == Grade::Poor {
+        let poor: Vec<&str> = v.joints.iter().filter(|j| j.grade == Grade::Poor).map(|j| j.joint.as_str()).collect();
+        return Err(Failure {
+            code: 4,
+            error: anyhow!(
+                "the calibration's verdict is poor (--strict): {} (the outputs were written; docs/verdict.md)",
+                poor.join(", ")
+            ),
+        });
+    }
     Ok(())
 }
 
@@ -431,7 +448,7 @@ fn calibrate(a: args::CalibrateArgs) -> Res<()> {
         summary::print_calibration(&cal);
         eprintln!("wrote {}", a.out.display());
     }
-    Ok(())
+    strict_verdict(a.strict, &cal.verdict())
 }
 
 fn simulate_cmd(a: args::SimulateArgs) -> Res<()> {

@@ -2,6 +2,7 @@
 
 use bodycal_core::analysis::score;
 use bodycal_core::analysis::simulate::Truth;
+use bodycal_core::calibrate::verdict::{Grade, Verdict};
 use bodycal_core::calibrate::Calibration;
 use bodycal_core::error::{spell, Caller};
 use bodycal_core::solve::Solution;
@@ -11,17 +12,51 @@ fn mm(x: f64) -> String {
     format!("{:.1}", x * 1000.0)
 }
 
+/// The verdict (docs/verdict.md): overall, then the joints not graded good
+/// with their worst figure and a line of advice.
+pub fn print_verdict(v: &Verdict) {
+    let graded = v.joints.len() - v.count(Grade::NotDetermined);
+    let undetermined: Vec<&str> =
+        v.joints.iter().filter(|j| j.grade == Grade::NotDetermined).map(|j| j.joint.as_str()).collect();
+    eprintln!(
+        "verdict: {} ({} joints graded: {} good, {} fair, {} poor{})",
+        v.overall.label().to_uppercase(),
+        graded,
+        v.count(Grade::Good),
+        v.count(Grade::Fair),
+        v.count(Grade::Poor),
+        if undetermined.is_empty() {
+            String::new()
+        } else {
+            format!("; not determined, placed by priors: {}", undetermined.join(", "))
+        }
+    );
+    for j in v.worst(v.joints.len()) {
+        if j.grade == Grade::NotDetermined {
+            continue;
+        }
+        let why = j.worst().map_or(String::new(), |r| r.text.clone());
+        eprintln!("  {} {}: {why}", j.joint, j.grade.label());
+        if let Some(a) = &j.advice {
+            eprintln!("    advice: {a}");
+        }
+    }
+}
+
 pub fn print_calibration(calibration: &Calibration) {
     let (cal, report) = (&calibration.subject, &calibration.report);
-    eprintln!("{:<20} {:>6} {:>8} {:>9}  placement", "joint", "kind", "rom deg", "gap mm");
+    let verdict = calibration.verdict();
+    eprintln!("{:<20} {:>6} {:>8} {:>9} {:>10} {:>14}  placement", "joint", "kind", "rom deg", "gap mm", "spread mm", "verdict");
     for j in cal.fitted_joints() {
         let r = report.joint(j.child);
         eprintln!(
-            "{:<20} {:>6} {:>8.1} {:>9}  {}",
+            "{:<20} {:>6} {:>8.1} {:>9} {:>10} {:>14}  {}",
             j.name,
             j.kind.name(),
             r.fit.as_ref().map_or(0.0, |f| f.rom_deg),
             r.rms_gap_ls.map_or("-".into(), mm),
+            r.centre_spread.map_or("-".into(), mm),
+            verdict.joint(&j.name).map_or("-", |v| v.grade.label()),
             j.placement
         );
     }
@@ -33,22 +68,58 @@ pub fn print_calibration(calibration: &Calibration) {
         .collect();
     eprintln!("bone lengths (mm): {}", lengths.join(", "));
     eprintln!("reference frame (rest pose): {}", report.reference_frame);
+    print_verdict(&verdict);
 }
 
 pub fn print_solve(sol: &Solution, truth: Option<&Truth>) {
     let cal = &sol.subject;
     let r = &sol.report;
-    eprintln!("{:<20} {:>6} {:>8} {:>11} {:>13}", "joint", "kind", "rom deg", "gap ls mm", "gap relax mm");
-    for j in cal.fitted_joints() {
-        let jr = sol.calibration.joint(j.child);
+    let grade = |name: &str| sol.verdict.joint(name).map_or("-", |v| v.grade.label());
+    if sol.verdict.with_subject {
+        // the subject's figures (its calibration take) beside this take's
         eprintln!(
-            "{:<20} {:>6} {:>8.1} {:>11} {:>13}",
-            j.name,
-            j.kind.name(),
-            jr.fit.as_ref().map_or(0.0, |f| f.rom_deg),
-            jr.rms_gap_ls.map_or("-".into(), mm),
-            r.rms_gap_relaxed[j.child].map_or("-".into(), mm)
+            "{:<20} {:>6} {:>13} {:>13} {:>13} {:>6} {:>13} {:>14}",
+            "joint", "kind", "subj rom deg", "subj gap mm", "take gap mm", "ratio", "gap relax mm", "verdict"
         );
+        for j in cal.fitted_joints() {
+            let jr = sol.calibration.joint(j.child);
+            let (g, c) = (sol.rms_gap_ls[j.child], jr.rms_gap_ls);
+            eprintln!(
+                "{:<20} {:>6} {:>13.1} {:>13} {:>13} {:>6} {:>13} {:>14}",
+                j.name,
+                j.kind.name(),
+                jr.fit.as_ref().map_or(0.0, |f| f.rom_deg),
+                c.map_or("-".into(), mm),
+                g.map_or("-".into(), mm),
+                match (g, c) {
+                    (Some(g), Some(c)) if c > 0.0 => format!("{:.2}", g / c),
+                    _ => "-".into(),
+                },
+                r.rms_gap_relaxed[j.child].map_or("-".into(), mm),
+                grade(&j.name)
+            );
+        }
+        eprintln!(
+            "subj: the subject's calibration take ({} frames); take: this take's gaps with the subject's joint vectors",
+            sol.calibration.frames
+        );
+    } else {
+        eprintln!(
+            "{:<20} {:>6} {:>8} {:>11} {:>13} {:>14}",
+            "joint", "kind", "rom deg", "gap ls mm", "gap relax mm", "verdict"
+        );
+        for j in cal.fitted_joints() {
+            let jr = sol.calibration.joint(j.child);
+            eprintln!(
+                "{:<20} {:>6} {:>8.1} {:>11} {:>13} {:>14}",
+                j.name,
+                j.kind.name(),
+                jr.fit.as_ref().map_or(0.0, |f| f.rom_deg),
+                sol.rms_gap_ls[j.child].map_or("-".into(), mm),
+                r.rms_gap_relaxed[j.child].map_or("-".into(), mm),
+                grade(&j.name)
+            );
+        }
     }
     eprintln!(
         "ends (hands, feet, head) vs their sensors: joined without relaxation {} mm (Fig. 5c), relaxed and joined {} mm (Fig. 5e)",
@@ -73,6 +144,7 @@ pub fn print_solve(sol: &Solution, truth: Option<&Truth>) {
         eprintln!("error against the truth (median over frames, mm): {}", per.join(", "));
         eprintln!("median over joints {} mm, max {} mm", mm(s.median()), mm(s.max()));
     }
+    print_verdict(&sol.verdict);
 }
 
 /// A C3D's markers as they are (no template): labels, rate, units, frames

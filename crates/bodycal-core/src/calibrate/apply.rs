@@ -14,9 +14,6 @@ use crate::take::Take;
 pub struct TakeFit {
     /// Samples `(frame, subject sensor)` rejected by the subject's joints.
     pub outliers: Vec<(usize, usize)>,
-    /// Per fitted joint (by segment): the rms gap of this take with the
-    /// subject's joint vectors (m), soft tissue compensated.
-    pub rms_gap: Vec<Option<f64>>,
     pub warnings: Vec<Warning>,
 }
 
@@ -54,14 +51,12 @@ pub fn fit_take(subject: &Subject, calibration: &CalibrationReport, take: &Take,
     let weights: Vec<Vec<f64>> = gaps.iter().map(|g| robust::tukey(g, &ropts)).collect();
     let outliers = robust::outliers(take, &pairs, &weights, &RobustOptions::default());
     let mut warnings = Vec::new();
-    let mut rms_gap = vec![None; subject.segments.len()];
     for (j, g) in fitted.iter().zip(&gaps) {
         let mut v: Vec<f64> = g.iter().copied().filter(|x| x.is_finite()).collect();
         if v.is_empty() {
             continue;
         }
         let rms = (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
-        rms_gap[j.child] = Some(rms);
         let med = crate::maths::stats::quantile(&mut v, 0.5);
         let before = calibration.joint(j.child).rms_gap_ls.unwrap_or(0.0);
         if med > MISFIT_RATIO * before.max(MISFIT_FLOOR) {
@@ -75,5 +70,26 @@ pub fn fit_take(subject: &Subject, calibration: &CalibrationReport, take: &Take,
             warnings.push(Warning::new(WarningKind::Misfit, w).joint(&j.name));
         }
     }
-    TakeFit { outliers, rms_gap, warnings }
+    TakeFit { outliers, warnings }
+}
+
+/// The rms gap (m) of every fitted joint of `subject` over a take prepared
+/// for it (bound, outliers marked missing, soft tissue compensated), by
+/// segment: seed eq. (1)'s `d_ijk` against the subject's joint vectors,
+/// over the frames with both sensors (the same measure as the calibration
+/// take's `rms_gap_ls`).
+pub fn take_gaps(subject: &Subject, prepared: &Take) -> Vec<Option<f64>> {
+    let fitted: Vec<_> = subject.fitted_joints().collect();
+    let joints: Vec<super::fit::GapJoint> = fitted
+        .iter()
+        .map(|j| {
+            let (i, k) = subject.joint_sensors(j).expect("a fitted joint joins two sensors");
+            (i, k, j.in_parent, j.in_child)
+        })
+        .collect();
+    let mut out = vec![None; subject.segments.len()];
+    for (j, g) in fitted.iter().zip(super::fit::rms_gaps(prepared, None, &joints)) {
+        out[j.child] = Some(g);
+    }
+    out
 }

@@ -28,6 +28,7 @@
 //! axis), `propose` (a template proposed from a C3D's markers).
 
 pub(crate) mod apply;
+pub mod bootstrap;
 pub mod checks;
 mod fit;
 pub mod lstsq;
@@ -38,6 +39,7 @@ mod rest;
 pub mod robust;
 pub(crate) mod soft_tissue;
 pub mod topology;
+pub mod verdict;
 
 use fit::{fit_joints, gap_joints, least_gap_refit, rms_gaps, GapJoint, JointFits};
 use placement::*;
@@ -186,6 +188,12 @@ impl Calibration {
         Some((j, self.report.joint(j.child)))
     }
 
+    /// Whether the calibration can be used: every fitted joint graded
+    /// ([`verdict::judge`] on the calibration take's own figures).
+    pub fn verdict(&self) -> verdict::Verdict {
+        verdict::judge(&self.subject, &self.report, None)
+    }
+
     fn with_warning_first(mut self, w: Option<Warning>) -> Calibration {
         if let Some(w) = w {
             self.report.warnings.insert(0, w);
@@ -220,7 +228,15 @@ fn calibrate_cow<'a>(
         std::borrow::Cow::Borrowed(t) if binding.is_identity(t.n_sensors()) => std::borrow::Cow::Borrowed(t),
         t => std::borrow::Cow::Owned(binding.apply(t.into_owned())),
     };
-    let (cal, take) = calibrate_bound(take, template, opts)?;
+    let (mut cal, take) = calibrate_bound(take, template, opts)?;
+    // the verdict's bootstrap spread of every fitted joint's centre, on the
+    // take as step 2 sees it (once per calibration)
+    let spread = bootstrap::centre_spread(&cal.subject, &take);
+    for (r, s) in cal.report.joints.iter_mut().zip(spread) {
+        if let Some(r) = r {
+            r.centre_spread = s;
+        }
+    }
     Ok((cal.with_warning_first(bound_warning), take))
 }
 

@@ -1,6 +1,7 @@
 //! `calibration.json` of a solve and the subject file of `calibrate`
 //! (docs/formats.md, "calibration.json" and "The subject file").
 
+use crate::calibrate::verdict::Verdict;
 use crate::calibrate::Calibration;
 use crate::error::{spell, Caller, Error, Result, Warning};
 use crate::export::{Context, ExportOptions, Exporter, Needs};
@@ -81,7 +82,7 @@ fn q4(q: Quat) -> Value {
 /// section makes it usable as a subject file too.
 pub fn calibration_json(sol: &Solution) -> Value {
     let take = TakeFigures { frames: sol.frames, fps: sol.fps, outliers: &sol.outliers, warnings: &sol.warnings };
-    let mut v = to_json(&sol.subject, &sol.calibration, &take, Some(sol));
+    let mut v = to_json(&sol.subject, &sol.calibration, &take, Some(sol), &sol.verdict);
     v.as_object_mut()
         .expect("object")
         .insert("model".into(), crate::subject::file::model_json(&sol.subject, &sol.calibration));
@@ -100,7 +101,7 @@ pub fn subject_text(cal: &Calibration) -> Result<String> {
 pub fn subject_json(cal: &Calibration) -> Value {
     let r = &cal.report;
     let take = TakeFigures { frames: r.frames, fps: r.fps, outliers: &r.outliers, warnings: &r.warnings };
-    let mut v = to_json(&cal.subject, r, &take, None);
+    let mut v = to_json(&cal.subject, r, &take, None, &cal.verdict());
     let o = v.as_object_mut().expect("object");
     o.insert("format".into(), json!(crate::subject::file::FORMAT));
     o.insert("model".into(), crate::subject::file::model_json(&cal.subject, r));
@@ -115,8 +116,15 @@ struct TakeFigures<'a> {
     warnings: &'a [Warning],
 }
 
-fn to_json(cal: &Subject, report: &CalibrationReport, take: &TakeFigures, sol: Option<&Solution>) -> Value {
+fn to_json(
+    cal: &Subject,
+    report: &CalibrationReport,
+    take: &TakeFigures,
+    sol: Option<&Solution>,
+    verdict: &Verdict,
+) -> Value {
     let t = &cal.template;
+    let with_subject = verdict.with_subject;
     let mut segments = Map::new();
     for (s, seg) in cal.segments.iter().enumerate() {
         segments.insert(
@@ -143,7 +151,18 @@ fn to_json(cal: &Subject, report: &CalibrationReport, take: &TakeFigures, sol: O
         o.insert("placement".into(), json!(j.placement));
         o.insert("advice".into(), json!(r.advice));
         o.insert("rom_deg".into(), r.fit.as_ref().map_or(Value::Null, |f| json!(round(f.rom_deg, 3))));
-        o.insert("rms_gap_ls".into(), r.rms_gap_ls.map_or(Value::Null, |g| json!(round(g, 9))));
+        // this take's gap (a solve's take; the subject file's calibration take)
+        let gap = sol.map_or(r.rms_gap_ls, |s| s.rms_gap_ls[j.child]);
+        o.insert("rms_gap_ls".into(), gap.map_or(Value::Null, |g| json!(round(g, 9))));
+        if with_subject {
+            // the subject's calibration take's gap, and this take's over it
+            o.insert("subject_rms_gap_ls".into(), r.rms_gap_ls.map_or(Value::Null, |g| json!(round(g, 9))));
+            let ratio = match (gap, r.rms_gap_ls) {
+                (Some(g), Some(c)) if c > 0.0 => json!(round(g / c, 6)),
+                _ => Value::Null,
+            };
+            o.insert("gap_ratio".into(), ratio);
+        }
         o.insert(
             "rms_gap_relaxed".into(),
             sol.and_then(|s| s.report.rms_gap_relaxed[j.child]).map_or(Value::Null, |g| json!(round(g, 9))),
@@ -155,6 +174,7 @@ fn to_json(cal: &Subject, report: &CalibrationReport, take: &TakeFigures, sol: O
             o.insert("noise_deg".into(), json!(round(f.noise_deg, 4)));
             o.insert("threshold_deg".into(), json!(round(f.threshold_deg, 4)));
         }
+        o.insert("centre_spread".into(), r.centre_spread.map_or(Value::Null, |x| json!(round(x, 9))));
         joints.insert(j.name.clone(), Value::Object(o));
     }
     let chains: Vec<Value> = t
@@ -187,7 +207,18 @@ fn to_json(cal: &Subject, report: &CalibrationReport, take: &TakeFigures, sol: O
             "kind": w.kind.name(), "joint": w.joint, "sensor": w.sensor,
         })).collect::<Vec<_>>(),
     });
-    out.as_object_mut().expect("object").insert("outliers".into(), frames_by_sensor(cal, take.outliers, false));
+    let o = out.as_object_mut().expect("object");
+    o.insert("outliers".into(), frames_by_sensor(cal, take.outliers, false));
+    o.insert("verdict".into(), verdict_json(verdict));
+    if with_subject {
+        o.insert(
+            "subject_calibration".into(),
+            json!({
+                "frames": report.frames, "fps": round(report.fps, 9),
+                "figures": "each joint's rom_deg, frames_used, singular_values, angles_deg, noise_deg, threshold_deg, advice, centre_spread and subject_rms_gap_ls are the subject's calibration take's; rms_gap_ls and gap_ratio are this take's",
+            }),
+        );
+    }
     if let Some(sol) = sol {
         let r = &sol.options.relax;
         let rep = &sol.report;
@@ -216,4 +247,31 @@ fn to_json(cal: &Subject, report: &CalibrationReport, take: &TakeFigures, sol: O
         o.insert("filled".into(), frames_by_sensor(cal, &rep.filled, true));
     }
     out
+}
+
+/// The `verdict` object (docs/formats.md, docs/verdict.md): the overall
+/// grade and every fitted joint's grade with its reasons.
+pub fn verdict_json(v: &Verdict) -> Value {
+    let mut joints = Map::new();
+    for j in &v.joints {
+        let reasons: Vec<Value> = j
+            .reasons
+            .iter()
+            .map(|r| {
+                json!({
+                    "criterion": r.criterion.name(), "grade": r.grade.name(), "value": round(r.value, 9),
+                    "unit": r.criterion.unit(), "good": r.good, "poor": r.poor, "text": r.text,
+                })
+            })
+            .collect();
+        joints.insert(j.joint.clone(), json!({"grade": j.grade.name(), "reasons": reasons, "advice": j.advice}));
+    }
+    let worst: Vec<&str> = v.worst(3).iter().map(|j| j.joint.as_str()).collect();
+    json!({
+        "overall": v.overall.name(),
+        "with_subject": v.with_subject,
+        "graded": v.joints.len() - v.count(crate::calibrate::verdict::Grade::NotDetermined),
+        "worst": worst,
+        "joints": joints,
+    })
 }

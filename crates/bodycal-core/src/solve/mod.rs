@@ -90,8 +90,14 @@ pub struct Solution {
     /// This take's samples ignored as outliers: `(frame, subject sensor)`.
     pub outliers: Vec<(usize, usize)>,
     /// Per joint (by segment): this take's rms gap after step 1, with the
-    /// subject's joint vectors (m).
+    /// subject's joint vectors (m), over the frames with both sensors, the
+    /// outliers left out (for a take calibrated in the same solve, the
+    /// calibration's `rms_gap_ls`).
     pub rms_gap_ls: Vec<Option<f64>>,
+    /// Whether the calibration can be used, from the figures of step 1
+    /// ([`crate::calibrate::verdict`]): with a subject solved before, graded
+    /// on this take's gaps and the subject's other figures.
+    pub verdict: crate::calibrate::verdict::Verdict,
     /// Warnings of this take: its binding to the subject, step 1's when it
     /// ran here, or how the take fits the subject.
     pub warnings: Vec<crate::error::Warning>,
@@ -167,7 +173,7 @@ pub fn solve_owned(take: Take, template: &Template, opts: &SolveOptions, progres
     let Calibration { subject, report } = cal;
     let rms_gap_ls = report.joints.iter().map(|j| j.as_ref().and_then(|j| j.rms_gap_ls)).collect();
     let (outliers, warnings) = (report.outliers.clone(), report.warnings.clone());
-    solve_prepared(prepared, subject, report, outliers, rms_gap_ls, warnings, opts, progress)
+    solve_prepared(prepared, subject, report, outliers, rms_gap_ls, warnings, false, opts, progress)
 }
 
 /// Steps 2-3 with a subject calibrated before, on a take of the same person
@@ -200,7 +206,9 @@ pub fn solve_with_subject_owned(
     warnings.extend(fit.warnings);
     crate::calibrate::robust::mark_missing(&mut take, &fit.outliers);
     subject.soft_tissue.compensate_in_place(&mut take);
-    solve_prepared(take, subject, calibration, fit.outliers, fit.rms_gap, warnings, opts, progress)
+    // this take's gaps with the subject's vectors, as step 1 measures them
+    let rms_gap = crate::calibrate::apply::take_gaps(&subject, &take);
+    solve_prepared(take, subject, calibration, fit.outliers, rms_gap, warnings, true, opts, progress)
 }
 
 /// Steps 2-3 on a take prepared for `cal`: bound to its sensors, outliers
@@ -213,9 +221,12 @@ fn solve_prepared(
     outliers: Vec<(usize, usize)>,
     rms_gap_ls: Vec<Option<f64>>,
     warnings: Vec<crate::error::Warning>,
+    with_subject: bool,
     opts: &SolveOptions,
     progress: &dyn Progress,
 ) -> Result<Solution> {
+    // the verdict, from step 1's figures (once per solve)
+    let verdict = crate::calibrate::verdict::judge(&cal, &calibration, with_subject.then_some(&rms_gap_ls[..]));
     let filled = fill::fill_missing_in_place(&mut take, &cal);
     let model = Model::new(&cal, &opts.relax);
     // steps 2 and 3 frame by frame in one pass: each chunk of frames relaxed
@@ -351,6 +362,7 @@ fn solve_prepared(
         calibration,
         outliers,
         rms_gap_ls,
+        verdict,
         warnings,
         stats,
         gaps,

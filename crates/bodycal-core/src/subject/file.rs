@@ -58,7 +58,7 @@ pub fn model_json(cal: &Subject, report: &CalibrationReport) -> Value {
                 "fit": r.fit.as_ref().map(|f| json!({
                     "frames_used": f.frames_used, "singular_values": f.singular_values, "angles_deg": f.angles_deg,
                     "rom_deg": f.rom_deg, "noise_deg": f.noise_deg, "threshold_deg": f.threshold_deg})),
-                "rms_gap_ls": r.rms_gap_ls, "advice": r.advice,
+                "rms_gap_ls": r.rms_gap_ls, "advice": r.advice, "centre_spread": r.centre_spread,
             })
         })
         .collect();
@@ -213,6 +213,15 @@ pub fn from_json(doc: &Value, place: &str) -> Result<(Subject, CalibrationReport
             fit,
             rms_gap_ls: r.get(jv, "rms_gap_ls")?.as_f64(),
             advice: r.get(jv, "advice")?.as_str().map(String::from),
+            // (subject files written before the verdict have none)
+            centre_spread: match jv.get("centre_spread") {
+                None | Some(Value::Null) => None,
+                Some(x) => Some(
+                    x.as_f64()
+                        .filter(|x| x.is_finite() && *x >= 0.0)
+                        .ok_or_else(|| r.err("\"centre_spread\" is not a length"))?,
+                ),
+            },
         });
     }
     if (1..template.segments.len()).any(|s| joints[s].is_none()) {

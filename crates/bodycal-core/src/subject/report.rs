@@ -29,6 +29,11 @@ pub struct JointReport {
     pub rms_gap_ls: Option<f64>,
     /// What to do when the take did not exercise the joint enough.
     pub advice: Option<String>,
+    /// Bootstrap spread of the joint's centre (m): the larger over its two
+    /// sensors' frames of the replicates' rms distance from their mean
+    /// ([`crate::calibrate::bootstrap::centre_spread`]); joints between two
+    /// sensored segments only.
+    pub centre_spread: Option<f64>,
 }
 
 /// What step 1 found on its take.
@@ -48,7 +53,7 @@ pub struct CalibrationReport {
 impl CalibrationReport {
     /// The report of the joint of segment `s` (empty for the root).
     pub fn joint(&self, s: usize) -> &JointReport {
-        static NONE: JointReport = JointReport { fit: None, rms_gap_ls: None, advice: None };
+        static NONE: JointReport = JointReport { fit: None, rms_gap_ls: None, advice: None, centre_spread: None };
         self.joints.get(s).and_then(|j| j.as_ref()).unwrap_or(&NONE)
     }
 }

@@ -1,0 +1,384 @@
+//! Whether a calibration can be used: every joint fitted by step 1 graded
+//! good, fair or poor from four figures step 1 measured, each against two
+//! thresholds (docs/verdict.md says why these numbers):
+//!
+//! - the rms gap after step 1 (the residual of seed eq. 6 over the frames,
+//!   eq. 1's `d_ijk` against `Q_ijk u_ij`): large when a sensor or cluster
+//!   is not rigid on its bone, or the joint is not the template's;
+//! - the range of motion seen: a joint moved a little has its centre
+//!   determined by little;
+//! - the least-seen axis: the rms rotation seen along the weakest
+//!   eigen-direction of the joint's normal equations (eq. 6's spectrum,
+//!   [`crate::calibrate::lstsq::Spectrum`]); past the hinge axis for a hinge;
+//! - the bootstrap spread of the centre
+//!   ([`crate::calibrate::bootstrap::centre_spread`]): how much the centre
+//!   moves when the take's seconds are resampled.
+//!
+//! With a subject calibrated before (`solve --subject`), the gap is the new
+//! take's, and its ratio to the calibration take's gap is a fifth figure (a
+//! re-strapped sensor, another person).
+//!
+//! Which joints count: the joints between two sensored segments. A joint
+//! classified fixed (no rotation seen) sits at the template's prior: it is
+//! *not determined*, listed with its advice, and does not lower the overall
+//! verdict (a template cannot say that a joint must move; the warning and
+//! the listing say it). Chain joints (to unsensored segments) are always
+//! placed by priors and are not graded. The overall verdict is the worst
+//! grade of the graded joints; *not determined* when none is graded.
+
+use crate::subject::report::CalibrationReport;
+use crate::subject::{JointCal, JointKind, Subject};
+
+/// Thresholds of the verdict: `(good, poor)` for each figure. A figure is
+/// good on the good side of `good`, poor past `poor`, fair between.
+/// Measured in docs/verdict.md.
+pub mod limits {
+    /// Rms gap after step 1 (m): good at most, poor above.
+    pub const GAP: (f64, f64) = (0.008, 0.015);
+    /// Range of motion seen (degrees): good at least, poor below.
+    pub const RANGE_DEG: (f64, f64) = (40.0, 20.0);
+    /// The least-seen axis (degrees rms): good at least, poor below.
+    pub const LEAST_SEEN_DEG: (f64, f64) = (5.0, 2.5);
+    /// Bootstrap spread of the centre (m): good at most, poor above.
+    pub const SPREAD: (f64, f64) = (0.003, 0.008);
+    /// A take's gap over the calibration take's (`solve --subject`): good at
+    /// most, poor above (poor is the misfit warning's ratio,
+    /// [`crate::calibrate::apply::MISFIT_RATIO`]).
+    pub const GAP_RATIO: (f64, f64) = (1.5, 2.0);
+}
+
+/// A grade, best first (`NotDetermined` is outside the order: a joint the
+/// data left to a prior).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Grade {
+    Good,
+    Fair,
+    Poor,
+    NotDetermined,
+}
+
+impl Grade {
+    /// The name in calibration.json and Python.
+    pub fn name(self) -> &'static str {
+        match self {
+            Grade::Good => "good",
+            Grade::Fair => "fair",
+            Grade::Poor => "poor",
+            Grade::NotDetermined => "not_determined",
+        }
+    }
+    /// The name in text (the CLI summary, the report).
+    pub fn label(self) -> &'static str {
+        match self {
+            Grade::NotDetermined => "not determined",
+            g => g.name(),
+        }
+    }
+}
+
+/// What a grade was measured on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Criterion {
+    /// Rms gap after step 1 (m).
+    Gap,
+    /// This take's gap over the calibration take's.
+    GapRatio,
+    /// Range of motion seen (degrees).
+    Range,
+    /// Least-seen axis (degrees rms).
+    LeastSeen,
+    /// Bootstrap spread of the centre (m).
+    Spread,
+    /// No rotation seen: the joint is fixed at a prior (degrees of range).
+    NoRotation,
+}
+
+impl Criterion {
+    pub fn name(self) -> &'static str {
+        match self {
+            Criterion::Gap => "gap",
+            Criterion::GapRatio => "gap_ratio",
+            Criterion::Range => "range_of_motion",
+            Criterion::LeastSeen => "least_seen_axis",
+            Criterion::Spread => "centre_spread",
+            Criterion::NoRotation => "no_rotation",
+        }
+    }
+    /// The unit of the value in calibration.json.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Criterion::Gap | Criterion::Spread => "m",
+            Criterion::GapRatio => "",
+            Criterion::Range | Criterion::LeastSeen | Criterion::NoRotation => "deg",
+        }
+    }
+    /// Larger values are better (a range), or smaller ones (a gap).
+    fn higher_is_better(self) -> bool {
+        matches!(self, Criterion::Range | Criterion::LeastSeen | Criterion::NoRotation)
+    }
+}
+
+/// One figure of a joint against its thresholds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Reason {
+    pub criterion: Criterion,
+    pub grade: Grade,
+    /// The figure, in [`Criterion::unit`].
+    pub value: f64,
+    /// The good side of this, good; past `poor`, poor (same unit).
+    pub good: f64,
+    pub poor: f64,
+    /// The figure said in words, with its thresholds.
+    pub text: String,
+}
+
+impl Reason {
+    fn new(criterion: Criterion, value: f64, (good, poor): (f64, f64), subject: bool) -> Reason {
+        let grade = if criterion.higher_is_better() {
+            if value >= good {
+                Grade::Good
+            } else if value >= poor {
+                Grade::Fair
+            } else {
+                Grade::Poor
+            }
+        } else if value <= good {
+            Grade::Good
+        } else if value <= poor {
+            Grade::Fair
+        } else {
+            Grade::Poor
+        };
+        let whose = if subject { " (the subject's calibration take)" } else { "" };
+        let (v, g, p, unit) = match criterion.unit() {
+            "m" => (value * 1e3, good * 1e3, poor * 1e3, " mm"),
+            "deg" => (value, good, poor, " deg"),
+            _ => (value, good, poor, ""),
+        };
+        let what = match criterion {
+            Criterion::Gap => "rms gap after step 1",
+            Criterion::GapRatio => "gap over the calibration take's",
+            Criterion::Range => "range of motion",
+            Criterion::LeastSeen => "least-seen axis (rms)",
+            Criterion::Spread => "bootstrap spread of the centre",
+            Criterion::NoRotation => "no rotation seen: range",
+        };
+        let rule = if criterion.higher_is_better() {
+            format!("good from {g:.1}{unit}, poor below {p:.1}{unit}")
+        } else {
+            format!("good up to {g:.1}{unit}, poor above {p:.1}{unit}")
+        };
+        let text = format!("{what} {v:.1}{unit}{whose}: {} ({rule})", grade.label());
+        Reason { criterion, grade, value, good, poor, text }
+    }
+
+    /// How far past its good threshold the figure is (1 at the threshold,
+    /// larger worse): orders joints of the same grade.
+    pub fn severity(&self) -> f64 {
+        let s = if self.criterion.higher_is_better() {
+            self.good / self.value.max(1e-12)
+        } else {
+            self.value / self.good.max(1e-12)
+        };
+        if s.is_finite() {
+            s
+        } else {
+            f64::MAX
+        }
+    }
+}
+
+/// The grade of one joint.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JointVerdict {
+    /// The joint's name and its child segment.
+    pub joint: String,
+    pub segment: usize,
+    /// The worst grade of its reasons.
+    pub grade: Grade,
+    /// Every figure measured, in the order of [`Criterion`].
+    pub reasons: Vec<Reason>,
+    /// One line on what to do, for a joint not graded good.
+    pub advice: Option<String>,
+}
+
+impl JointVerdict {
+    /// The worst reason (the one the advice is about).
+    pub fn worst(&self) -> Option<&Reason> {
+        self.reasons.iter().max_by(|a, b| rank(a.grade).cmp(&rank(b.grade)).then(a.severity().total_cmp(&b.severity())))
+    }
+    /// Orders joints: worse grade first, then further past its thresholds.
+    fn badness(&self) -> (u8, f64) {
+        (rank(self.grade), self.worst().map_or(0.0, Reason::severity))
+    }
+}
+
+/// `Good < Fair < Poor`; not determined between good and fair (it is worth
+/// listing before good joints, but it does not fail the calibration).
+fn rank(g: Grade) -> u8 {
+    match g {
+        Grade::Good => 0,
+        Grade::NotDetermined => 1,
+        Grade::Fair => 2,
+        Grade::Poor => 3,
+    }
+}
+
+/// The verdict of a calibration (or of a take solved with a subject).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Verdict {
+    /// The worst grade of the graded joints (not determined ones excluded);
+    /// `NotDetermined` when no joint is graded.
+    pub overall: Grade,
+    /// The joints between two sensored segments, in template order.
+    pub joints: Vec<JointVerdict>,
+    /// True when the gaps are a new take's with a subject's joint vectors
+    /// (`solve --subject`); the other figures are then the subject's.
+    pub with_subject: bool,
+}
+
+impl Verdict {
+    /// The `n` worst joints not graded good, worst first.
+    pub fn worst(&self, n: usize) -> Vec<&JointVerdict> {
+        let mut v: Vec<&JointVerdict> = self.joints.iter().filter(|j| j.grade != Grade::Good).collect();
+        v.sort_by(|a, b| {
+            let (ra, sa) = a.badness();
+            let (rb, sb) = b.badness();
+            rb.cmp(&ra).then(sb.total_cmp(&sa))
+        });
+        v.truncate(n);
+        v
+    }
+    /// The verdict of a joint by name.
+    pub fn joint(&self, name: &str) -> Option<&JointVerdict> {
+        self.joints.iter().find(|j| j.joint == name)
+    }
+    /// Joints graded so.
+    pub fn count(&self, g: Grade) -> usize {
+        self.joints.iter().filter(|j| j.grade == g).count()
+    }
+}
+
+/// The verdict of `subject`, calibrated with `report`. `take_gaps` (by
+/// segment): a new take's rms gaps with the subject's joint vectors
+/// (`solve --subject`); `None` grades the calibration take's own gaps.
+pub fn judge(subject: &Subject, report: &CalibrationReport, take_gaps: Option<&[Option<f64>]>) -> Verdict {
+    let joints = subject.fitted_joints().map(|j| judge_joint(subject, report, j, take_gaps)).collect::<Vec<_>>();
+    let overall = joints
+        .iter()
+        .map(|j| j.grade)
+        .filter(|&g| g != Grade::NotDetermined)
+        .max()
+        .unwrap_or(Grade::NotDetermined);
+    Verdict { overall, joints, with_subject: take_gaps.is_some() }
+}
+
+fn judge_joint(
+    subject: &Subject,
+    report: &CalibrationReport,
+    j: &JointCal,
+    take_gaps: Option<&[Option<f64>]>,
+) -> JointVerdict {
+    let r = report.joint(j.child);
+    let with_subject = take_gaps.is_some();
+    let mut reasons = Vec::new();
+    let calibration_gap = r.rms_gap_ls;
+    let gap = match take_gaps {
+        Some(g) => g.get(j.child).copied().flatten(),
+        None => calibration_gap,
+    };
+    if j.kind == JointKind::Fixed {
+        let range = r.fit.as_ref().map_or(0.0, |f| f.rom_deg);
+        let mut reason = Reason::new(Criterion::NoRotation, range, limits::RANGE_DEG, with_subject);
+        reason.grade = Grade::NotDetermined;
+        reason.text = format!(
+            "no rotation seen (range {range:.1} deg{}): the centre sits at the template's prior; not determined",
+            if with_subject { ", the subject's calibration take" } else { "" }
+        );
+        let (p, c) = (&subject.template.segments[j.parent].name, &subject.template.segments[j.child].name);
+        return JointVerdict {
+            joint: j.name.clone(),
+            segment: j.child,
+            grade: Grade::NotDetermined,
+            reasons: vec![reason],
+            advice: Some(format!("if {} moves, move {c} relative to {p} in the calibration take", j.name)),
+        };
+    }
+    if let Some(g) = gap {
+        reasons.push(Reason::new(Criterion::Gap, g, limits::GAP, false));
+    }
+    if let (true, Some(g), Some(c)) = (with_subject, gap, calibration_gap) {
+        // a calibration gap of almost nothing (a clean simulation) is not a
+        // scale to measure a take by: the misfit test's floor
+        let ratio = g / c.max(crate::calibrate::apply::MISFIT_FLOOR);
+        reasons.push(Reason::new(Criterion::GapRatio, ratio, limits::GAP_RATIO, false));
+    }
+    if let Some(f) = &r.fit {
+        reasons.push(Reason::new(Criterion::Range, f.rom_deg, limits::RANGE_DEG, with_subject));
+        // past the hinge axis (undetermined by design) for a hinge
+        let k = j.kind.undetermined().min(5);
+        reasons.push(Reason::new(Criterion::LeastSeen, f.angles_deg[k], limits::LEAST_SEEN_DEG, with_subject));
+    }
+    if let Some(s) = r.centre_spread {
+        reasons.push(Reason::new(Criterion::Spread, s, limits::SPREAD, with_subject));
+    }
+    let grade = reasons.iter().map(|r| r.grade).max().unwrap_or(Grade::NotDetermined);
+    let mut v = JointVerdict { joint: j.name.clone(), segment: j.child, grade, reasons, advice: None };
+    if grade != Grade::Good {
+        v.advice = v.worst().map(|w| advice(subject, j, w.criterion));
+    }
+    v
+}
+
+/// One line on what to do about a joint's worst figure.
+fn advice(subject: &Subject, j: &JointCal, c: Criterion) -> String {
+    let t = &subject.template;
+    let (p, ch) = (&t.segments[j.parent].name, &t.segments[j.child].name);
+    let (ps, cs) = (
+        t.segments[j.parent].sensor.as_deref().unwrap_or(p.as_str()),
+        t.segments[j.child].sensor.as_deref().unwrap_or(ch.as_str()),
+    );
+    let hinge = j.kind == JointKind::Hinge;
+    match c {
+        Criterion::Gap => format!(
+            "check that the sensors (or marker clusters) {ps} and {cs} are rigid and tight on their segments, and that {} joins {p} and {ch}",
+            j.name
+        ),
+        Criterion::GapRatio => format!(
+            "this take does not fit the subject at {}: were {ps} or {cs} re-strapped? calibrate again on this take",
+            j.name
+        ),
+        Criterion::Range if hinge => format!("move {} through more flexion ({ch} relative to {p})", j.name),
+        Criterion::Range => format!("move {ch} relative to {p} through a wider range (flexion, abduction, circles)"),
+        Criterion::LeastSeen if hinge => {
+            format!("flex and extend {} further: the centre is weakly seen across the hinge axis", j.name)
+        }
+        Criterion::LeastSeen => {
+            format!("rotate {ch} about every axis at {} (circles, twists): one axis was hardly moved", j.name)
+        }
+        Criterion::Spread => format!(
+            "record a longer or more varied take of {}: its centre moves when the take's seconds are resampled",
+            j.name
+        ),
+        Criterion::NoRotation => format!("if {} moves, move {ch} relative to {p} in the calibration take", j.name),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_reason_grades_against_both_thresholds_in_its_direction() {
+        let r = |c, v, l| Reason::new(c, v, l, false).grade;
+        assert_eq!(r(Criterion::Gap, 0.004, limits::GAP), Grade::Good);
+        assert_eq!(r(Criterion::Gap, 0.010, limits::GAP), Grade::Fair);
+        assert_eq!(r(Criterion::Gap, 0.020, limits::GAP), Grade::Poor);
+        assert_eq!(r(Criterion::Range, 90.0, limits::RANGE_DEG), Grade::Good);
+        assert_eq!(r(Criterion::Range, 30.0, limits::RANGE_DEG), Grade::Fair);
+        assert_eq!(r(Criterion::Range, 5.0, limits::RANGE_DEG), Grade::Poor);
+        let x = Reason::new(Criterion::Spread, 0.012, limits::SPREAD, true);
+        assert!(x.text.contains("12.0 mm") && x.text.contains("subject"), "{}", x.text);
+        assert!(x.severity() > 3.9 && x.severity() < 4.1);
+    }
+}
