@@ -121,9 +121,10 @@ def help_defaults(command: str) -> dict[str, str | None]:
 ELSEWHERE = {
     "solve": {"demo": "bodycal.simulate", "out": "Motion.write_outputs", "units": "read_take", "fps": "read_take",
               "column-map": "read_take", "quaternion-order": "read_take",
-              "quiet": "warnings filters", "progress": "not offered"},
+              "quiet": "warnings filters", "progress": "not offered", "strict": "Motion.verdict (exit 4: CLI only)"},
     "calibrate": {"out": "Calibration.to_json", "units": "read_take", "fps": "read_take", "column-map": "read_take",
-                  "quaternion-order": "read_take", "quiet": "warnings filters", "progress": "not offered"},
+                  "quaternion-order": "read_take", "quiet": "warnings filters", "progress": "not offered",
+                  "strict": "Calibration.verdict (exit 4: CLI only)"},
     "simulate": {"out": "Take.write", "truth": "Truth.to_json", "quiet": "not offered"},
 }
 

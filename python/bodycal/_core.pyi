@@ -145,6 +145,8 @@ class Joint:
     def frames_used(self) -> int | None: ...
     @property
     def rms_gap_ls(self) -> float | None: ...
+    @property
+    def centre_spread(self) -> float | None: ...
 
 @final
 class Calibration:
@@ -172,6 +174,9 @@ class Calibration:
     def fps(self) -> float: ...
     @property
     def warnings(self) -> list[str]: ...
+    @property
+    def verdict(self) -> dict[str, Any]:
+        """Whether the calibration can be used: ``"overall"`` and per joint ``"grade"``, ``"reasons"``, ``"advice"``."""
     def fixed_joint_positions(self, take: Take, *, threads: int | None = None) -> _F64:
         """(F, J, 3) joint centres from the fixed joint vectors of step 1 (m), NaN in the chains."""
     def to_json(self, path: _Path) -> None: ...
@@ -205,6 +210,9 @@ class Motion:
     @property
     def chain_steps(self) -> NDArray[np.int64]:
         """(F,) relaxation steps of the unsensored chains."""
+    @property
+    def verdict(self) -> dict[str, Any]:
+        """The verdict for this take (its own gaps with ``calibration=``)."""
     @property
     def end_errors(self) -> dict[str, Any]: ...
     def write_bvh(self, path: _Path, bvh_units: _BvhUnits | None = None) -> None: ...

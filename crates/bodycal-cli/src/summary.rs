@@ -331,8 +331,18 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
         .joints
         .iter()
         .map(|j| {
+            // the verdict's grade and figures of the joint (docs/verdict.md)
+            let v = sol.verdict.joint(&j.name);
+            let jr = cal.joint(&j.name).map(|jc| (sol.calibration.joint(jc.child), jc.child));
             serde_json::json!({"name": j.name, "median_mm": r1(j.median), "p95_mm": r1(j.p95),
-                "rom_deg": (j.rom_deg * 10.0).round() / 10.0, "scored": j.scored})
+                "rom_deg": (j.rom_deg * 10.0).round() / 10.0, "scored": j.scored,
+                "grade": v.map(|v| v.grade.name()),
+                "gap_mm": jr.and_then(|(_, c)| sol.rms_gap_ls[c]).map(r1),
+                "spread_mm": jr.and_then(|(r, _)| r.centre_spread).map(r1),
+                "least_seen_deg": jr.and_then(|(r, c)| r.fit.as_ref().map(|f| {
+                    let k = cal.joints[c].as_ref().map_or(0, |jc| jc.kind.undetermined().min(5));
+                    (f.angles_deg[k] * 10.0).round() / 10.0
+                }))})
         })
         .collect();
     let bones: serde_json::Map<String, serde_json::Value> =
@@ -345,6 +355,7 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
         "seconds": (seconds * 100.0).round() / 100.0,
         "median_mm": r1(fin.median()),
         "max_mm": r1(fin.max()),
+        "verdict": sol.verdict.overall.name(),
         "joints": joints,
         "bone_errors_mm": bones,
     });

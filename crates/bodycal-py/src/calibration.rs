@@ -48,6 +48,11 @@ use std::path::PathBuf;
 /// warnings : list of str
 ///     Joints placed by rules rather than data (also issued as
 ///     :class:`bodycal.BodycalWarning` by :func:`bodycal.calibrate`).
+/// verdict : dict
+///     Whether the calibration can be used (docs/verdict.md): ``"overall"``
+///     (``"good"``, ``"fair"``, ``"poor"`` or ``"not_determined"``) and per
+///     fitted joint under ``"joints"`` its ``"grade"``, ``"reasons"`` and
+///     ``"advice"``; the ``verdict`` object of calibration.json.
 #[pyclass(frozen, module = "bodycal", name = "Calibration")]
 pub struct PyCalibration {
     pub inner: Calibration,
@@ -85,6 +90,9 @@ pub struct PyCalibration {
 /// rms_gap_ls : float or None
 ///     Rms distance between the two sensors' estimates of the centre after
 ///     step 1 (m).
+/// centre_spread : float or None
+///     Bootstrap spread of the centre (m), one of the verdict's figures
+///     (docs/verdict.md).
 #[pyclass(frozen, module = "bodycal", name = "Joint")]
 pub struct PyJoint {
     j: JointCal,
@@ -162,6 +170,10 @@ impl PyJoint {
     #[getter]
     fn rms_gap_ls(&self) -> Option<f64> {
         self.r.rms_gap_ls
+    }
+    #[getter]
+    fn centre_spread(&self) -> Option<f64> {
+        self.r.centre_spread
     }
     fn __repr__(&self) -> String {
         format!(
@@ -289,6 +301,11 @@ impl PyCalibration {
             cal.subject.check_finite()?;
             write_json(&subject_json(cal), &path)
         })
+    }
+
+    #[getter]
+    fn verdict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        arrays::json_to_py(py, &bodycal_core::export::calibration_json::verdict_json(&self.inner.verdict()))
     }
 
     /// The subject file's content (see :meth:`to_json`) as a dict.

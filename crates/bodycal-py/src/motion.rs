@@ -50,6 +50,10 @@ use std::path::PathBuf;
 /// fps : float
 /// calibration : Calibration
 ///     The subject (step 1).
+/// verdict : dict
+///     Whether the calibration can be used for this take (docs/verdict.md):
+///     the ``verdict`` object of calibration.json; with ``calibration=``, the
+///     gaps graded are this take's.
 /// end_errors : dict
 ///     The seed's Fig. 5c and 5e: for ``"joined_without_relaxation"`` and
 ///     ``"relaxed_and_joined"``, per leaf segment ``{"mean": m, "max": m}``
@@ -140,6 +144,10 @@ impl PyMotion {
     #[getter]
     fn chain_steps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         cached(py, &self.chain_steps, || int_array(py, export::steps(&self.sol).1))
+    }
+    #[getter]
+    fn verdict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        arrays::json_to_py(py, &bodycal_core::export::calibration_json::verdict_json(&self.sol.verdict))
     }
     #[getter]
     fn end_errors<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
