@@ -258,7 +258,7 @@ fn solve_options(a: &args::SolveArgs) -> Res<(SolveOptions, ExportOptions)> {
             map: a.map.clone(),
             up: a.input.up.vector(),
         },
-        report: bodycal_core::export::report::ReportOptions { frame: a.report_frame },
+        report: bodycal_core::export::report::ReportOptions { frame: a.report_frame, ..Default::default() },
         extra: a.export.clone(),
         markers: bodycal_core::export::markers::MarkerOptions { sensors: a.markers_sensors, ..Default::default() },
     };
@@ -345,6 +345,11 @@ fn solve(a: args::SolveArgs) -> Res<()> {
         None => solve::solve_owned(take, &template, &opts, &reporter)?,
     };
     let t_solve = t0.elapsed();
+    // the demo knows its truth: the report shows each joint's error against it
+    if let Some(t) = &truth {
+        let s = bodycal_core::analysis::score::score_solution(&sol, t);
+        export.report.truth_errors = s.joints.iter().filter(|j| j.scored).map(|j| (j.name.clone(), j.median)).collect();
+    }
     reporter.begin("writing", 1);
     // every file of the run goes into DIR as one set
     export.check()?;

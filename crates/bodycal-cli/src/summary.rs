@@ -46,7 +46,10 @@ pub fn print_verdict(v: &Verdict) {
 pub fn print_calibration(calibration: &Calibration) {
     let (cal, report) = (&calibration.subject, &calibration.report);
     let verdict = calibration.verdict();
-    eprintln!("{:<20} {:>6} {:>8} {:>9} {:>10} {:>14}  placement", "joint", "kind", "rom deg", "gap mm", "spread mm", "verdict");
+    eprintln!(
+        "{:<20} {:>6} {:>8} {:>9} {:>10} {:>14}  placement",
+        "joint", "kind", "rom deg", "gap mm", "spread mm", "verdict"
+    );
     for j in cal.fitted_joints() {
         let r = report.joint(j.child);
         eprintln!(
@@ -122,7 +125,8 @@ pub fn print_solve(sol: &Solution, truth: Option<&Truth>) {
         }
     }
     eprintln!(
-        "ends (hands, feet, head) vs their sensors: joined without relaxation {} mm (Fig. 5c), relaxed and joined {} mm (Fig. 5e)",
+        "end errors ({}) vs their sensors: joined without relaxation {} mm (Fig. 5c), relaxed and joined {} mm (Fig. 5e)",
+        bodycal_core::export::report::ends_label(cal),
         mm(r.ends_unrelaxed.mean()),
         mm(r.ends_relaxed.mean())
     );
@@ -335,14 +339,14 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
             let v = sol.verdict.joint(&j.name);
             let jr = cal.joint(&j.name).map(|jc| (sol.calibration.joint(jc.child), jc.child));
             serde_json::json!({"name": j.name, "median_mm": r1(j.median), "p95_mm": r1(j.p95),
-                "rom_deg": (j.rom_deg * 10.0).round() / 10.0, "scored": j.scored,
-                "grade": v.map(|v| v.grade.name()),
-                "gap_mm": jr.and_then(|(_, c)| sol.rms_gap_ls[c]).map(r1),
-                "spread_mm": jr.and_then(|(r, _)| r.centre_spread).map(r1),
-                "least_seen_deg": jr.and_then(|(r, c)| r.fit.as_ref().map(|f| {
-                    let k = cal.joints[c].as_ref().map_or(0, |jc| jc.kind.undetermined().min(5));
-                    (f.angles_deg[k] * 10.0).round() / 10.0
-                }))})
+            "rom_deg": (j.rom_deg * 10.0).round() / 10.0, "scored": j.scored,
+            "grade": v.map(|v| v.grade.name()),
+            "gap_mm": jr.and_then(|(_, c)| sol.rms_gap_ls[c]).map(r1),
+            "spread_mm": jr.and_then(|(r, _)| r.centre_spread).map(r1),
+            "least_seen_deg": jr.and_then(|(r, c)| r.fit.as_ref().map(|f| {
+                let k = cal.joints[c].as_ref().map_or(0, |jc| jc.kind.undetermined().min(5));
+                (f.angles_deg[k] * 10.0).round() / 10.0
+            }))})
         })
         .collect();
     let bones: serde_json::Map<String, serde_json::Value> =

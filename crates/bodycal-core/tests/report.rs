@@ -19,7 +19,8 @@ fn report_is_self_contained_and_complete() {
         "Convergence (seed Fig. 3)",
         "<h2>Joints</h2>",
         "<h2>Bone lengths</h2>",
-        "Gaps over time",
+        "Gaps over time, per joint",
+        "Verdict per joint",
         "Front view",
         "Side view",
         "cold start",
@@ -27,8 +28,9 @@ fn report_is_self_contained_and_complete() {
     ] {
         assert!(html.contains(section), "missing {section}");
     }
-    // 10 Fig. 5 panels, the Fig. 3 plot, the body diagram, the gap plot
-    assert_eq!(html.matches("<svg ").count(), 13);
+    // 10 Fig. 5 panels, the Fig. 3 plot, the body diagram, a gap plot per fitted joint
+    let fitted = sol.subject.fitted_joints().count();
+    assert_eq!(html.matches("<svg ").count(), 12 + fitted);
     assert_eq!(html.matches("<svg ").count(), html.matches("</svg>").count());
     // nothing to fetch: no URLs, no scripts, no external styles or images
     for bad in ["http://", "https://", "<script", "<link", "<img", "url("] {
@@ -75,4 +77,62 @@ fn bone_length_spread_is_small_for_a_long_take_and_covers_the_truth() {
             );
         }
     }
+}
+
+#[test]
+fn the_first_screen_says_the_verdict_the_worst_joints_and_the_reading_warnings() {
+    // a hard short take: some joints fair or poor; one reading warning
+    let (mut take, _) = common::take(&["131_01"], NoiseLevel::Hard, 2);
+    take.warnings.push(bodycal_core::Warning::new(
+        bodycal_core::WarningKind::Reading,
+        "take.c3d: cluster r_forearm: 293 frame(s) with fewer than 3 usable markers".to_string(),
+    ));
+    let sol = solve::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
+    let html = report::render(&sol, &report_figures(&sol, None));
+    let first = &html[..html.find("The skeleton at each stage").unwrap()];
+    let v = &sol.verdict;
+    assert_ne!(v.overall, bodycal_core::calibrate::verdict::Grade::Good);
+    assert!(first.contains(&format!("Verdict: {}", v.overall.label())), "no verdict");
+    let at = first.find("Look at first").expect("the worst joints");
+    let worst = v.worst(3);
+    assert_eq!(worst.len(), 3);
+    for j in &worst {
+        let pos = first.find(&format!("<li><b>{}</b>", j.joint)).unwrap_or_else(|| panic!("{}", j.joint));
+        assert!(pos > at);
+        let advice = j.advice.as_ref().expect("advice");
+        assert!(first.contains(&format!("→ {advice}")), "{advice}");
+    }
+    assert!(first.contains("293 frame(s) with fewer than 3 usable markers"));
+    // the end segments are the skeleton's
+    assert!(html.contains("Sum of the end errors (l_foot, r_foot, skull, l_hand, r_hand)"));
+    assert!(!html.contains("hand, foot and head"));
+}
+
+#[test]
+fn an_arm_names_its_own_ends_and_the_demo_shows_its_truth() {
+    // a two-segment arm (forearm and hand): its one End Site is the hand
+    let text = std::fs::read_to_string(common::data("templates/vr_wrist.toml")).unwrap();
+    let arm = Template::from_toml_str(&text, "vr_wrist.toml").unwrap();
+    let (take, truth) = common::take(&["131_01"], NoiseLevel::Realistic, 1);
+    let sol = solve::solve(&take, &arm, &SolveOptions::default(), &NoProgress).unwrap();
+    let html = report::render(&sol, &report_figures(&sol, None));
+    assert!(html.contains("Sum of the end errors (r_hand) vs relaxation step"));
+    assert!(!html.contains("hand, foot and head"));
+    assert_eq!(html.matches("<svg ").count(), 12 + 1);
+    assert_eq!(sol.verdict.joints.len(), 1);
+    drop(truth);
+    let (take, truth) = common::take(&["131_01", "131_02", "131_03"], NoiseLevel::Realistic, 1);
+    let sol = solve::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
+    let s = bodycal_core::analysis::score::score_solution(&sol, &truth);
+    let opts = report::ReportOptions {
+        truth_errors: s.joints.iter().filter(|j| j.scored).map(|j| (j.name.clone(), j.median)).collect(),
+        ..Default::default()
+    };
+    let html = report::render_with(&sol, &report_figures(&sol, None), &opts);
+    assert!(html.contains("error vs truth (mm, median)"));
+    let knee = s.joints.iter().find(|j| j.name == "l_knee").unwrap();
+    let row = &html[html.find("<tr><td class=\"l\">l_knee</td><td class=\"g-good\">").unwrap()..];
+    let row = &row[..row.find("</tr>").unwrap()];
+    assert!(row.contains(&format!("<td>{:.1}</td>", knee.median * 1e3)), "{row}");
+    assert!(!report::render(&sol, &report_figures(&sol, None)).contains("error vs truth"));
 }

@@ -430,7 +430,10 @@ pub fn solve(
     let mut export = ExportOptions {
         bvh_units: options::choice(bvh_units)?,
         character: options::character(character, map, &step1)?,
-        report: ReportOptions { frame: report_frame.map(|f| options::count("report_frame", f, 0)).transpose()? },
+        report: ReportOptions {
+            frame: report_frame.map(|f| options::count("report_frame", f, 0)).transpose()?,
+            ..Default::default()
+        },
         extra: export.unwrap_or_default(),
         markers: bodycal_core::export::markers::MarkerOptions {
             sensors: markers_sensors,

@@ -264,12 +264,8 @@ impl Verdict {
 /// (`solve --subject`); `None` grades the calibration take's own gaps.
 pub fn judge(subject: &Subject, report: &CalibrationReport, take_gaps: Option<&[Option<f64>]>) -> Verdict {
     let joints = subject.fitted_joints().map(|j| judge_joint(subject, report, j, take_gaps)).collect::<Vec<_>>();
-    let overall = joints
-        .iter()
-        .map(|j| j.grade)
-        .filter(|&g| g != Grade::NotDetermined)
-        .max()
-        .unwrap_or(Grade::NotDetermined);
+    let overall =
+        joints.iter().map(|j| j.grade).filter(|&g| g != Grade::NotDetermined).max().unwrap_or(Grade::NotDetermined);
     Verdict { overall, joints, with_subject: take_gaps.is_some() }
 }
 

@@ -65,7 +65,9 @@ pub struct LinePlot {
 impl LinePlot {
     pub fn render(&self) -> String {
         let (w, h) = (self.width, self.height);
-        let (ml, mr, mt, mb) = (62.0, 16.0, 28.0, 44.0);
+        // the legend sits in a row of its own under the title, out of the curves
+        let legend = self.series.iter().any(|s| !s.name.is_empty());
+        let (ml, mr, mt, mb) = (62.0, 16.0, if legend { 48.0 } else { 28.0 }, 44.0);
         let pts = self.series.iter().flat_map(|s| s.points.iter()).filter(|p| p.0.is_finite() && p.1.is_finite());
         let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64, f64::NEG_INFINITY);
         for &(x, y) in pts {
@@ -156,9 +158,9 @@ impl LinePlot {
             let dash = if s.dashed { r#" stroke-dasharray="6 4""# } else { "" };
             let _ = write!(o, r#"<path d="{d}" fill="none" stroke="{}" stroke-width="1.6"{dash}/>"#, s.color);
         }
-        for (k, s) in self.series.iter().enumerate() {
-            let y = mt + 6.0 + 16.0 * k as f64;
-            let x = w - mr - 190.0;
+        let mut x = ml;
+        for s in self.series.iter().filter(|s| !s.name.is_empty()) {
+            let y = 36.0;
             let dash = if s.dashed { r#" stroke-dasharray="6 4""# } else { "" };
             let _ = write!(
                 o,
@@ -167,6 +169,8 @@ impl LinePlot {
                 s.color
             );
             let _ = write!(o, r#"<text x="{}" y="{}" class="tick">{}</text>"#, x + 28.0, y + 4.0, esc(&s.name));
+            // (11 px type: about 6.5 px a character)
+            x += 28.0 + 6.5 * s.name.chars().count() as f64 + 24.0;
         }
         o.push_str("</svg>");
         o
