@@ -522,3 +522,121 @@ fn simulate_and_eval_take_other_namings_and_soft_tissue_models() {
     assert!(lines[0]["median_mm"].as_f64().unwrap() < 0.5, "clean: {}", lines[0]);
     assert!(lines[1]["max_mm"].as_f64().unwrap() > lines[0]["max_mm"].as_f64().unwrap());
 }
+
+/// `take` (CSV text) with `sensor` sliding 3 cm back and forth along its own
+/// x axis (a loose strap): a mistake no check refuses.
+fn sliding(take: &str, sensor: &str) -> String {
+    let mut out = String::new();
+    for (k, line) in take.lines().enumerate() {
+        let f: Vec<&str> = line.split(',').collect();
+        if k == 0 || f[2] != sensor {
+            out.push_str(line);
+        } else {
+            let n = |i: usize| f[i].parse::<f64>().unwrap();
+            let (t, w, x, y, z) = (n(1), n(6), n(7), n(8), n(9));
+            // the sensor's x axis: the first column of its rotation
+            let axis = [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + z * w), 2.0 * (x * z - y * w)];
+            let s = 0.03 * (2.0 * std::f64::consts::PI * 0.4 * t).sin();
+            let p: Vec<String> = (0..3).map(|i| format!("{:.6}", n(3 + i) + axis[i] * s)).collect();
+            out.push_str(&format!("{},{},{},{},{}", f[0], f[1], f[2], p.join(","), f[6..].join(",")));
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// `--strict` exits 4 on a poor verdict with every output written, 0 on a
+/// good one; without it a poor verdict exits 0.
+#[test]
+fn strict_exits_4_on_a_poor_verdict_with_the_outputs_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let good = d.join("good.csv");
+    let text = simulated(d, "131_01", 3);
+    std::fs::write(&good, &text).unwrap();
+    let loose = d.join("loose.csv");
+    std::fs::write(&loose, sliding(&text, "r_forearm")).unwrap();
+    let o = run(bin().args(["solve", "--strict", "--out"]).arg(d.join("g")).arg(&good));
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).contains("verdict: GOOD"), "{}", stderr(&o));
+    let o = run(bin().args(["solve", "--strict", "--out"]).arg(d.join("p")).arg(&loose));
+    assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("verdict: POOR") && err.contains("verdict is poor (--strict)") && err.contains("r_elbow"),
+        "{err}"
+    );
+    assert!(err.contains("rigid"), "{err}");
+    for f in ["motion.bvh", "calibration.json", "character.glb", "report.html"] {
+        assert!(d.join("p").join(f).is_file(), "{f}");
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("p/calibration.json")).unwrap()).unwrap();
+    assert_eq!(json["verdict"]["overall"], "poor");
+    assert_eq!(json["verdict"]["joints"]["r_elbow"]["grade"], "poor");
+    let o = run(bin().args(["info"]).arg(d.join("p")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    // the same take without --strict: written, exit 0
+    let o = run(bin().args(["solve", "--quiet", "--out"]).arg(d.join("p2")).arg(&loose));
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // calibrate: the same rule, the subject file written
+    let o = run(bin().args(["calibrate", "--strict", "--out"]).arg(d.join("loose.json")).arg(&loose));
+    assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
+    assert!(d.join("loose.json").is_file());
+    let o = run(bin().args(["calibrate", "--strict", "--out"]).arg(d.join("good.json")).arg(&good));
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+}
+
+/// `solve --subject` reports the new take's own gaps with the subject's
+/// joint vectors: equal to the calibration's on the calibration take,
+/// different on another take; the subject's figures are labelled so.
+#[test]
+fn solve_with_a_subject_reports_the_new_takes_own_gaps() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let rom = d.join("rom.csv");
+    std::fs::write(&rom, simulated(d, "131_01", 3)).unwrap();
+    let other = d.join("other.csv");
+    std::fs::write(&other, simulated(d, "131_02", 5)).unwrap();
+    let subject = d.join("subject.json");
+    let o = run(bin().args(["calibrate", "--quiet", "--out"]).arg(&subject).arg(&rom));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let read =
+        |p: PathBuf| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap() };
+    let sub = read(subject.clone());
+    let mut ratios = Vec::new();
+    for (take, out) in [(&rom, "same"), (&other, "other")] {
+        let o = run(bin().args(["solve", "--subject"]).arg(&subject).arg("--out").arg(d.join(out)).arg(take));
+        assert!(o.status.success(), "{}", stderr(&o));
+        let err = stderr(&o);
+        assert!(
+            err.contains("subj gap mm")
+                && err.contains("take gap mm")
+                && err.contains("the subject's calibration take"),
+            "{err}"
+        );
+        let cal = read(d.join(out).join("calibration.json"));
+        assert_eq!(cal["verdict"]["with_subject"], true);
+        assert!(cal["subject_calibration"]["frames"].as_u64().is_some());
+        let report = std::fs::read_to_string(d.join(out).join("report.html")).unwrap();
+        assert!(report.contains("subject&#39;s") || report.contains("subject's"), "no subject labels");
+        let mut r = Vec::new();
+        for (name, j) in cal["joints"].as_object().unwrap() {
+            let Some(g) = j["rms_gap_ls"].as_f64() else { continue };
+            if j["kind"] == "fixed" || j.get("subject_rms_gap_ls").is_none() {
+                continue;
+            }
+            let s = j["subject_rms_gap_ls"].as_f64().unwrap();
+            // the subject's gap is the subject file's, not this take's
+            assert_eq!(s, sub["joints"][name]["rms_gap_ls"].as_f64().unwrap(), "{name}");
+            r.push((name.clone(), g / s));
+        }
+        assert!(r.len() >= 12, "{r:?}");
+        ratios.push(r);
+    }
+    for (name, q) in &ratios[0] {
+        assert!((q - 1.0).abs() < 1e-4, "{name}: the same take, ratio {q}");
+    }
+    let differ = ratios[1].iter().filter(|(_, q)| (q - 1.0).abs() > 0.02).count();
+    assert!(differ >= 10, "{:?}", ratios[1]);
+}
