@@ -91,6 +91,27 @@ fn a_joint_held_still_is_not_determined_and_the_rest_stays_good() {
 }
 
 #[test]
+fn a_joint_the_template_says_moves_is_poor_when_held_still() {
+    let (mut take, _) = common::take(&CLIPS, NoiseLevel::Realistic, 1);
+    freeze(&mut take, "r_upperarm", "r_forearm", &["r_hand"]);
+    let text = bodycal_core::subject::template::DEFAULT_TOML.replacen(
+        "name = \"r_forearm\"\n",
+        "name = \"r_forearm\"\nmoves = true\n",
+        1,
+    );
+    let t = Template::from_toml_str(&text, "moves.toml").unwrap();
+    assert!(t.segments.iter().any(|s| s.name == "r_forearm" && s.moves));
+    let c = calibrate(&take, &t, &CalibrateOptions::default()).unwrap();
+    let v = c.verdict();
+    let elbow = v.joint("r_elbow").unwrap();
+    assert_eq!(elbow.grade, Grade::Poor, "{elbow:?}");
+    assert!(elbow.reasons[0].text.contains("moves = true"));
+    assert_eq!(v.overall, Grade::Poor);
+    // the clavicles, which the template does not say move, stay not determined
+    assert_eq!(v.joint("l_sternoclavicular").unwrap().grade, Grade::NotDetermined);
+}
+
+#[test]
 fn a_sensor_sliding_on_its_segment_is_poor() {
     // the r_forearm sensor slides 3 cm back and forth along its own x axis
     // (a loose strap), unrelated to the motion: no refusal catches it
@@ -205,4 +226,83 @@ fn calibration_json_carries_the_verdict() {
     assert!(w["joints"]["l_knee"]["subject_rms_gap_ls"].as_f64().is_some());
     assert!(w["joints"]["l_knee"]["gap_ratio"].as_f64().is_some());
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The take with the motion of `child` (and of the segments below it, whose
+/// sensors are `below`) relative to `parent` scaled by `alpha` about its
+/// frame-0 posture, turning about the true joint centre: a joint moved less.
+fn scale_motion(
+    take: &mut Take,
+    truth: &bodycal_core::analysis::simulate::Truth,
+    joint: &str,
+    (parent, child, below): (&str, &str, &[&str]),
+    alpha: f64,
+) {
+    use bodycal_core::maths::{Mat3, Quat, Vec3};
+    let (p, c) = (take.sensor_index(parent).unwrap(), take.sensor_index(child).unwrap());
+    let moved: Vec<usize> = std::iter::once(c).chain(below.iter().map(|s| take.sensor_index(s).unwrap())).collect();
+    let jt = truth.joints.iter().position(|n| n == joint).unwrap();
+    let q0 = Quat::from_mat3(&(take.rotation(0, p).transpose() * take.rotation(0, c)));
+    for f in 0..take.frames {
+        if !(take.is_valid(f, p) && take.is_valid(f, c)) {
+            continue;
+        }
+        let (rp, rc) = (take.rotation(f, p), take.rotation(f, c));
+        let mut q = Quat::from_mat3(&(rp.transpose() * rc));
+        if q.dot(q0) < 0.0 {
+            q = -q;
+        }
+        let r_new = rp * Mat3::from_quat(q0.slerp(q, alpha));
+        let e = Vec3::from(truth.centres[f][jt]);
+        // the rigid motion turning the child about the joint centre
+        let tr = r_new * rc.transpose();
+        let tt = e - tr * e;
+        for &s in &moved {
+            if take.is_valid(f, s) {
+                let i = take.idx(f, s);
+                take.positions[i] = tr * take.positions[i] + tt;
+                take.rotations[i] = tr * take.rotations[i];
+            }
+        }
+    }
+}
+
+/// The range-of-motion and least-seen thresholds against the truth: a hip
+/// and an elbow moved less and less; the step-1 error against the true
+/// centre grows as the grade drops (`-- --nocapture` prints the figures of
+/// docs/verdict.md).
+#[test]
+fn a_joint_moved_less_grades_worse_and_errs_more() {
+    let cases: [(&str, (&str, &str, &[&str])); 2] = [
+        ("l_hip", ("pelvis", "l_thigh", &["l_calf", "l_foot"])),
+        ("r_elbow", ("r_upperarm", "r_forearm", &["r_hand"])),
+    ];
+    for (joint, chain) in cases {
+        let mut rows = Vec::new();
+        for alpha in [1.0, 0.5, 0.3, 0.2, 0.12, 0.06] {
+            let (mut take, truth) = common::take(&CLIPS, NoiseLevel::Realistic, 1);
+            scale_motion(&mut take, &truth, joint, chain, alpha);
+            let c = cal(&take);
+            let v = c.verdict();
+            let jv = v.joint(joint).unwrap().clone();
+            let s =
+                bodycal_core::analysis::score::score_step1(&c.subject, &c.report, &c.prepare(&take).unwrap(), &truth);
+            let err = s.joints.iter().find(|j| j.name == joint).unwrap().median;
+            let fig = |name: &str| jv.reasons.iter().find(|r| r.criterion.name() == name).map_or(f64::NAN, |r| r.value);
+            eprintln!(
+                "{joint} motion x{alpha}: {} (range {:.1} deg, least-seen {:.1} deg, spread {:.1} mm, gap {:.1} mm), step-1 error against the truth {:.1} mm",
+                jv.grade.label(),
+                fig("range_of_motion"),
+                fig("least_seen_axis"),
+                fig("centre_spread") * 1e3,
+                fig("gap") * 1e3,
+                err * 1e3
+            );
+            rows.push((alpha, jv.grade, err));
+        }
+        let (first, last) = (rows[0], rows[rows.len() - 1]);
+        assert_eq!(first.1, Grade::Good, "{joint}");
+        assert_ne!(last.1, Grade::Good, "{joint}");
+        assert!(last.2 > 2.0 * first.2, "{joint}: {rows:?}");
+    }
 }

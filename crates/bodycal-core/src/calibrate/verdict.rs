@@ -21,8 +21,8 @@
 //! Which joints count: the joints between two sensored segments. A joint
 //! classified fixed (no rotation seen) sits at the template's prior: it is
 //! *not determined*, listed with its advice, and does not lower the overall
-//! verdict (a template cannot say that a joint must move; the warning and
-//! the listing say it). Chain joints (to unsensored segments) are always
+//! verdict, unless the template says the joint moves (`moves = true` on its
+//! child segment): then it is poor. Chain joints (to unsensored segments) are always
 //! placed by priors and are not graded. The overall verdict is the worst
 //! grade of the graded joints; *not determined* when none is graded.
 
@@ -284,20 +284,29 @@ fn judge_joint(
         None => calibration_gap,
     };
     if j.kind == JointKind::Fixed {
+        // not determined; poor when the template says the joint moves
+        let moves = subject.template.segments[j.child].moves;
+        let grade = if moves { Grade::Poor } else { Grade::NotDetermined };
         let range = r.fit.as_ref().map_or(0.0, |f| f.rom_deg);
         let mut reason = Reason::new(Criterion::NoRotation, range, limits::RANGE_DEG, with_subject);
-        reason.grade = Grade::NotDetermined;
+        reason.grade = grade;
         reason.text = format!(
-            "no rotation seen (range {range:.1} deg{}): the centre sits at the template's prior; not determined",
-            if with_subject { ", the subject's calibration take" } else { "" }
+            "no rotation seen (range {range:.1} deg{}): the centre sits at the template's prior; {}",
+            if with_subject { ", the subject's calibration take" } else { "" },
+            if moves { "poor: the template says this joint moves (moves = true)" } else { "not determined" }
         );
         let (p, c) = (&subject.template.segments[j.parent].name, &subject.template.segments[j.child].name);
+        let advice = if moves {
+            format!("move {c} relative to {p} in the calibration take: {} was not exercised", j.name)
+        } else {
+            format!("if {} moves, move {c} relative to {p} in the calibration take", j.name)
+        };
         return JointVerdict {
             joint: j.name.clone(),
             segment: j.child,
-            grade: Grade::NotDetermined,
+            grade,
             reasons: vec![reason],
-            advice: Some(format!("if {} moves, move {c} relative to {p} in the calibration take", j.name)),
+            advice: Some(advice),
         };
     }
     if let Some(g) = gap {

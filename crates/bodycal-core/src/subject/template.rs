@@ -60,6 +60,10 @@ pub struct Segment {
     /// recording (>= 3, non-collinear; `cluster.rs`). The sensor label
     /// defaults to the segment name.
     pub markers: Option<Vec<String>>,
+    /// The joint to the parent must move in a calibration take (`moves =
+    /// true`): if no rotation is seen there, the verdict is poor rather than
+    /// not determined ([`crate::calibrate::verdict`]).
+    pub moves: bool,
 }
 
 /// A run of unsensored segments between two sensored ones.
@@ -118,6 +122,7 @@ struct RawSegment {
     rest: Option<String>,
     prior: Option<[f64; 3]>,
     markers: Option<Vec<String>>,
+    moves: Option<bool>,
 }
 
 impl Template {
@@ -254,6 +259,7 @@ impl Template {
                 children: Vec::new(),
                 chain: None,
                 markers: rs.markers.clone(),
+                moves: rs.moves.unwrap_or(false),
             });
         }
         for i in 0..segments.len() {
