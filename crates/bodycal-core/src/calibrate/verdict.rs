@@ -180,7 +180,10 @@ impl Reason {
         } else {
             self.value / self.good.max(1e-12)
         };
-        if s.is_finite() {
+        if s.is_nan() {
+            // a figure not measured sits at its threshold
+            1.0
+        } else if s.is_finite() {
             s
         } else {
             f64::MAX
@@ -326,6 +329,21 @@ fn judge_joint(
     }
     if let Some(s) = r.centre_spread {
         reasons.push(Reason::new(Criterion::Spread, s, limits::SPREAD, with_subject));
+    } else if r.fit.is_some() && too_short(report) {
+        // a take under four one-second blocks has no bootstrap: what is not
+        // measured is not good
+        let blocks = report.frames as f64 / report.fps.round().max(1.0);
+        reasons.push(Reason {
+            criterion: Criterion::Spread,
+            grade: Grade::Fair,
+            value: f64::NAN,
+            good: limits::SPREAD.0,
+            poor: limits::SPREAD.1,
+            text: format!(
+                "bootstrap spread of the centre not measured: the take{} is {blocks:.1} s long, under the bootstrap's 4 one-second blocks: fair",
+                if with_subject { " (the subject's calibration take)" } else { "" }
+            ),
+        });
     }
     let grade = reasons.iter().map(|r| r.grade).max().unwrap_or(Grade::NotDetermined);
     let mut v = JointVerdict { joint: j.name.clone(), segment: j.child, grade, reasons, advice: None };
@@ -333,6 +351,13 @@ fn judge_joint(
         v.advice = v.worst().map(|w| advice(subject, j, w.criterion));
     }
     v
+}
+
+/// The calibration take is shorter than the bootstrap's four one-second
+/// blocks ([`crate::calibrate::bootstrap::replicates`]).
+fn too_short(report: &CalibrationReport) -> bool {
+    let block = (report.fps.round() as usize).max(1);
+    report.frames.div_ceil(block) < 4
 }
 
 /// One line on what to do about a joint's worst figure.
@@ -362,7 +387,7 @@ fn advice(subject: &Subject, j: &JointCal, c: Criterion) -> String {
             format!("rotate {ch} about every axis at {} (circles, twists): one axis was hardly moved", j.name)
         }
         Criterion::Spread => format!(
-            "record a longer or more varied take of {}: its centre moves when the take's seconds are resampled",
+            "record a longer (at least 10 s) or more varied take of {}: its centre moves when the take's seconds are resampled",
             j.name
         ),
         Criterion::NoRotation => format!("if {} moves, move {ch} relative to {p} in the calibration take", j.name),
