@@ -139,7 +139,7 @@ fn a_sensor_sliding_on_its_segment_is_poor() {
 
 #[test]
 fn heavy_noise_is_poor() {
-    // 12 mm of white noise on every position: three times the hard level
+    // 12 mm of white noise on every position: four times the hard level
     let (mut take, _) = common::take(&CLIPS, NoiseLevel::Realistic, 1);
     // (a fixed xorshift; the sum of 12 uniforms less 6 is close to a unit normal)
     let mut state = 0x9E37_79B9_7F4A_7C15u64;
