@@ -76,8 +76,11 @@ def test_report_renders_in_chromium(report, tmp_path):
     # the page is not blank anywhere in its first 4200 px, band by band
     for y in range(0, 3600, 600):
         assert share((0, y, w, y + 600), lambda p: p != (255, 255, 255)) > 0.02, f"blank band at y={y}"
-    # the skeleton panels (upper part) show bones; the plots show both curves
-    assert share((0, 400, w, 1400), dark) > 0.005
+    # the verdict (first screen) and the skeleton panels below it show text and bones; the
+    # plots show both curves
+    green = lambda p: p[1] > 200 and p[0] < 235 and p[2] < 235 and p[1] - p[0] > 12   # good cells
+    assert share((0, 0, w, 1200), green) > 0.01
+    assert share((0, 400, w, 2400), dark) > 0.005
     assert share((0, 0, w, h), red) > 0.0005
     assert share((0, 0, w, h), blue) > 0.00005
 
@@ -86,6 +89,10 @@ def test_dom_holds_every_plot(report):
     r = run_chromium(["--dump-dom", report.as_uri()])
     assert r.returncode == 0, r.stderr
     dom = r.stdout
-    assert dom.count("<svg") == 13
-    for title in ["Sum of hand, foot and head end errors", "Joint gaps over the take", "Rest pose (front)"]:
-        assert title in dom
+    # 10 Fig. 5 panels, Fig. 3, the body diagram, one gap plot per fitted joint (14)
+    assert dom.count("<svg") == 12 + 14
+    for title in ["Verdict: good", "Look at first", "Verdict per joint", "error vs truth (mm, median)",
+                  "Sum of the end errors (l_foot, r_foot, skull, l_hand, r_hand)", "Gaps over time, per joint",
+                  "l_knee (", "Rest pose (front)"]:
+        assert title in dom, title
+    assert "hand, foot and head" not in dom
