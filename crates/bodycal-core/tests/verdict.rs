@@ -228,6 +228,9 @@ fn calibration_json_carries_the_verdict() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// A joint's segments: parent sensor, child sensor, the sensors below.
+type Limb<'a> = (&'a str, &'a str, &'a [&'a str]);
+
 /// The take with the motion of `child` (and of the segments below it, whose
 /// sensors are `below`) relative to `parent` scaled by `alpha` about its
 /// frame-0 posture, turning about the true joint centre: a joint moved less.
@@ -235,7 +238,7 @@ fn scale_motion(
     take: &mut Take,
     truth: &bodycal_core::analysis::simulate::Truth,
     joint: &str,
-    (parent, child, below): (&str, &str, &[&str]),
+    (parent, child, below): Limb,
     alpha: f64,
 ) {
     use bodycal_core::maths::{Mat3, Quat, Vec3};
@@ -273,7 +276,7 @@ fn scale_motion(
 /// docs/verdict.md).
 #[test]
 fn a_joint_moved_less_grades_worse_and_errs_more() {
-    let cases: [(&str, (&str, &str, &[&str])); 2] = [
+    let cases: [(&str, Limb); 2] = [
         ("l_hip", ("pelvis", "l_thigh", &["l_calf", "l_foot"])),
         ("r_elbow", ("r_upperarm", "r_forearm", &["r_hand"])),
     ];
