@@ -157,7 +157,7 @@ impl Reason {
         };
         let what = match criterion {
             Criterion::Gap => "rms gap after step 1",
-            Criterion::GapRatio => "gap over the calibration take's",
+            Criterion::GapRatio => "this take's gap over the calibration take's (that taken as at least 5 mm)",
             Criterion::Range => "range of motion",
             Criterion::LeastSeen => "least-seen axis (rms)",
             Criterion::Spread => "bootstrap spread of the centre",
