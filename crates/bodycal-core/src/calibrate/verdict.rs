@@ -163,12 +163,14 @@ impl Reason {
             Criterion::Spread => "bootstrap spread of the centre",
             Criterion::NoRotation => "no rotation seen: range",
         };
+        // (a ratio with two decimals, lengths and angles with one)
+        let d = if unit.is_empty() { 2 } else { 1 };
         let rule = if criterion.higher_is_better() {
-            format!("good from {g:.1}{unit}, poor below {p:.1}{unit}")
+            format!("good from {g:.d$}{unit}, poor below {p:.d$}{unit}")
         } else {
-            format!("good up to {g:.1}{unit}, poor above {p:.1}{unit}")
+            format!("good up to {g:.d$}{unit}, poor above {p:.d$}{unit}")
         };
-        let text = format!("{what} {v:.1}{unit}{whose}: {} ({rule})", grade.label());
+        let text = format!("{what} {v:.d$}{unit}{whose}: {} ({rule})", grade.label());
         Reason { criterion, grade, value, good, poor, text }
     }
 

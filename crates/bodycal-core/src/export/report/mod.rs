@@ -534,7 +534,11 @@ fn verdict_table(o: &mut String, sol: &Solution, opts: &ReportOptions) {
                     let value = match c.unit() {
                         "m" => mm(r.value),
                         "deg" => format!("{:.1}", r.value),
-                        _ => format!("{:.2}", r.value),
+                        // the plain ratio (graded with the subject's gap taken as at least 5 mm)
+                        _ => match (sol.rms_gap_ls[j.segment], sol.calibration.joint(j.segment).rms_gap_ls) {
+                            (Some(g), Some(c)) if c > 0.0 => format!("{:.2}", g / c),
+                            _ => "–".into(),
+                        },
                     };
                     let _ = write!(o, "<td class=\"{}\" title=\"{}\">{value}</td>", grade_class(r.grade), esc(&r.text));
                 }
