@@ -136,9 +136,10 @@ OTHER_VALUES = {"progress"}
 ELSEWHERE = {
     "solve": {"demo": "bodycal.simulate", "out": "Motion.write_outputs", "units": "read_take", "fps": "read_take",
               "column-map": "read_take", "quaternion-order": "read_take",
-              "quiet": "warnings filters"},
+              "quiet": "warnings filters", "strict": "Motion.verdict (exit 4: CLI only)"},
     "calibrate": {"out": "Calibration.to_json", "units": "read_take", "fps": "read_take", "column-map": "read_take",
-                  "quaternion-order": "read_take", "quiet": "warnings filters"},
+                  "quaternion-order": "read_take", "quiet": "warnings filters",
+                  "strict": "Calibration.verdict (exit 4: CLI only)"},
     "simulate": {"out": "Take.write", "truth": "Truth.to_json", "quiet": "not offered"},
 }
 

@@ -1,5 +1,6 @@
 //! `bodycal-rs`: parses flags, runs the core, prints a summary, maps errors
-//! to exit codes (0 written, 2 bad input or usage, 3 internal error).
+//! to exit codes (0 written, 2 bad input or usage, 3 internal error, 4 written with a
+//! poor verdict under `--strict`).
 
 mod args;
 mod bench;
@@ -271,7 +272,7 @@ fn solve_options(a: &args::SolveArgs) -> Res<(SolveOptions, ExportOptions)> {
             map: a.map.clone(),
             up: a.input.up.vector(),
         },
-        report: bodycal_core::export::report::ReportOptions { frame: a.report_frame },
+        report: bodycal_core::export::report::ReportOptions { frame: a.report_frame, ..Default::default() },
         extra: a.export.clone(),
         markers: bodycal_core::export::markers::MarkerOptions { sensors: a.markers_sensors, ..Default::default() },
     };
@@ -362,6 +363,11 @@ fn solve(a: args::SolveArgs) -> Res<()> {
         None => solve::solve_owned(take, &template, &opts, &reporter)?,
     };
     let t_solve = t0.elapsed();
+    // the demo knows its truth: the report shows each joint's error against it
+    if let Some(t) = &truth {
+        let s = bodycal_core::analysis::score::score_solution(&sol, t);
+        export.report.truth_errors = s.joints.iter().filter(|j| j.scored).map(|j| (j.name.clone(), j.median)).collect();
+    }
     reporter.begin("writing", 1);
     // every file of the run goes into DIR as one set
     export.check()?;
@@ -401,6 +407,22 @@ fn solve(a: args::SolveArgs) -> Res<()> {
         if let Some(mb) = peak_memory_mb() {
             eprintln!("peak memory: {mb:.0} MB");
         }
+    }
+    strict_verdict(a.strict, &sol.verdict)
+}
+
+/// `--strict`: exit 4 when the verdict is poor (the outputs are written).
+fn strict_verdict(strict: bool, v: &bodycal_core::calibrate::verdict::Verdict) -> Res<()> {
+    use bodycal_core::calibrate::verdict::Grade;
+    if strict && v.overall == Grade::Poor {
+        let poor: Vec<&str> = v.joints.iter().filter(|j| j.grade == Grade::Poor).map(|j| j.joint.as_str()).collect();
+        return Err(Failure {
+            code: 4,
+            error: anyhow!(
+                "the calibration's verdict is poor (--strict): {} (the outputs were written; docs/verdict.md)",
+                poor.join(", ")
+            ),
+        });
     }
     Ok(())
 }
@@ -450,7 +472,7 @@ fn calibrate(a: args::CalibrateArgs) -> Res<()> {
         summary::print_calibration(&cal);
         eprintln!("wrote {}", a.out.display());
     }
-    Ok(())
+    strict_verdict(a.strict, &cal.verdict())
 }
 
 fn simulate_cmd(a: args::SimulateArgs) -> Res<()> {

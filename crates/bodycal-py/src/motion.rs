@@ -56,6 +56,10 @@ use std::path::PathBuf;
 /// fps : float
 /// calibration : Calibration
 ///     The subject (step 1).
+/// verdict : dict
+///     Whether the calibration can be used for this take (docs/verdict.md):
+///     the ``verdict`` object of calibration.json; with ``calibration=``, the
+///     gaps graded are this take's.
 /// end_errors : dict
 ///     The seed's Fig. 5c and 5e: for ``"joined_without_relaxation"`` and
 ///     ``"relaxed_and_joined"``, per leaf segment ``{"mean": m, "max": m}``
@@ -208,6 +212,10 @@ impl PyMotion {
     #[getter]
     fn chain_steps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         cached(py, &self.chain_steps, || int_array(py, export::steps(&self.sol).1))
+    }
+    #[getter]
+    fn verdict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        arrays::json_to_py(py, &bodycal_core::export::calibration_json::verdict_json(&self.sol.verdict))
     }
     #[getter]
     fn end_errors<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
@@ -513,7 +521,10 @@ pub fn solve(
     let mut export = ExportOptions {
         bvh_units: options::choice(bvh_units)?,
         character: options::character(character, map, &step1)?,
-        report: ReportOptions { frame: report_frame.map(|f| options::count("report_frame", f, 0)).transpose()? },
+        report: ReportOptions {
+            frame: report_frame.map(|f| options::count("report_frame", f, 0)).transpose()?,
+            ..Default::default()
+        },
         extra: export.unwrap_or_default(),
         markers: bodycal_core::export::markers::MarkerOptions {
             sensors: markers_sensors,
