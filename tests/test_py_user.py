@@ -239,16 +239,22 @@ def test_reprs_show_frames_rate_duration_and_figures(take, motion):
     c = repr(motion.calibration)
     assert "rms gap" in c and "joints" in c and "600 frames" in c, c
     assert "ball" in c
+    # the verdict, overall in the repr and per joint in the HTML table
+    overall = motion.calibration.verdict["overall"].replace("_", " ")
+    assert any(l.startswith("verdict ") and l.split(None, 1)[1] == overall for l in c.splitlines()), c
+    assert any(l.startswith("verdict ") for l in m.splitlines()), m
 
 
 def test_html_tables_list_every_joint(motion):
     for obj in (motion, motion.calibration):
         h = obj._repr_html_()
         assert "<table class='bodycal-joints'>" in h
-        for head in ("joint", "kind", "rms gap", "ROM (deg)"):
+        for head in ("joint", "kind", "rms gap", "ROM (deg)", "verdict"):
             assert head in h
         for name in motion.calibration.joints:
             assert f"<td>{name}</td>" in h
+        grades = {j["grade"].replace("_", " ") for j in obj.verdict["joints"].values()}
+        assert any(f"<td>{g}</td>" in h for g in grades), h
 
 
 

@@ -2,7 +2,7 @@
 ``__repr__`` and ``_repr_html_`` of the native classes).
 
 The joint table has the columns joint, kind, rms gap and ROM; a per-joint
-verdict column goes where :func:`_verdicts` says (``None``: no column).
+verdict column comes from the object's ``verdict`` (docs/verdict.md).
 """
 
 from __future__ import annotations
@@ -71,11 +71,25 @@ def take_html(take: Any) -> str:
 
 
 # ------------------------------------------------------------------ joints
+def _grade(name: str) -> str:
+    return name.replace("_", " ")
+
+
 def _verdicts(obj: Any) -> dict[str, str] | None:
-    """The verdict column of the joint table: joint name -> verdict text, or
-    None for no column. (Place of the per-joint verdict: read it here from
-    ``obj`` once Calibration and Motion carry one.)"""
-    return None
+    """The verdict column of the joint table: joint name -> its grade
+    (docs/verdict.md), or None for no column."""
+    v = getattr(obj, "verdict", None)
+    if not v:
+        return None
+    return {name: _grade(j.get("grade", "")) for name, j in v.get("joints", {}).items()}
+
+
+def _overall(obj: Any) -> list[tuple[str, str]]:
+    """The verdict row: the overall grade (docs/verdict.md)."""
+    v = getattr(obj, "verdict", None)
+    if not v or "overall" not in v:
+        return []
+    return [("verdict", _grade(str(v["overall"])))]
 
 
 def _worst(gaps: dict[str, float | None]) -> str:
@@ -127,7 +141,7 @@ def _calibration_rows(cal: Any) -> list[tuple[str, str]]:
         ("rms gap", "step 1: " + _worst(gaps)),
         ("size", f"{cal.prior_scale:.3f} x the template's priors"),
         ("warnings", str(len(cal.warnings))),
-    ]
+    ] + _overall(cal)
 
 
 def calibration_repr(cal: Any) -> str:
@@ -157,7 +171,7 @@ def _motion_rows(motion: Any) -> list[tuple[str, str]]:
         rows.append(("end error", f"relaxed and joined: mean {_mm(ends)} mm"))
     if len(steps):
         rows.append(("steps", f"mean {float(np.mean(steps)):.1f} per frame, max {int(np.max(steps))}"))
-    return rows
+    return rows + _overall(motion)
 
 
 def motion_repr(motion: Any) -> str:
