@@ -1,4 +1,6 @@
-//! Spread of the bone lengths: a block bootstrap over frames.
+//! Spread of the bone lengths and joint centres, and the stated 95 %
+//! intervals of `eval`, from the block bootstrap of step 1
+//! ([`crate::calibrate::bootstrap`]).
 //!
 //! Neighbouring frames are strongly correlated, so frames are resampled in
 //! blocks of one second (at least). Each replicate sums the per-block normal
@@ -6,15 +8,14 @@
 //! kind (what the calibration left undetermined keeps its calibrated value)
 //! and measures every bone with eq. (7).
 
-use crate::calibrate::lstsq::{self, NormalEquations, Spectrum};
+use crate::calibrate::lstsq;
 use crate::maths::stats::quantile;
 use crate::maths::Vec3;
 use crate::subject::{JointKind, Subject};
 use crate::take::Take;
-use rayon::prelude::*;
 
 /// Replicates of the bootstrap.
-pub const REPLICATES: usize = 200;
+pub const REPLICATES: usize = crate::calibrate::bootstrap::REPLICATES;
 
 #[derive(Clone, Debug)]
 pub struct BoneSpread {
@@ -49,37 +50,10 @@ pub struct JointSpread {
 type Replicates<'a> = (Vec<&'a crate::subject::JointCal>, Vec<(usize, usize, usize)>, Vec<Vec<(Vec3, Vec3)>>);
 
 fn replicates<'a>(cal: &'a Subject, take: &Take, block: usize) -> Option<Replicates<'a>> {
-    let fitted: Vec<&crate::subject::JointCal> = cal.fitted_joints().collect();
-    let pairs: Vec<(usize, usize)> = fitted
-        .iter()
-        .map(|j| (cal.segments[j.parent].sensor.unwrap_or(0), cal.segments[j.child].sensor.unwrap_or(0)))
-        .collect();
-    let n_blocks = take.frames.div_ceil(block);
-    if n_blocks < 4 {
-        return None;
-    }
-    let blocks: Vec<Vec<NormalEquations>> = (0..n_blocks)
-        .into_par_iter()
-        .map(|b| {
-            crate::cancel::check();
-            let mut acc = vec![NormalEquations::ZERO; pairs.len()];
-            for f in b * block..((b + 1) * block).min(take.frames) {
-                for (k, &(i, j)) in pairs.iter().enumerate() {
-                    if take.is_valid(f, i) && take.is_valid(f, j) {
-                        let (a, c) = (take.idx(f, i), take.idx(f, j));
-                        acc[k].add(
-                            1.0,
-                            &take.rotation_at(a),
-                            take.positions[a],
-                            &take.rotation_at(c),
-                            take.positions[c],
-                        );
-                    }
-                }
-            }
-            acc
-        })
-        .collect();
+    // the replicates are step 1's ([`crate::calibrate::bootstrap`], the
+    // verdict's too)
+    let reps = crate::calibrate::bootstrap::replicates_in_blocks(cal, take, block)?;
+    let fitted = reps.fitted;
     // bones between two fitted joints, neither of them fixed (a fixed joint sits
     // at a prior, whose spread the data cannot tell): (segment, proximal joint
     // index, distal joint index) into `fitted`
@@ -91,49 +65,7 @@ fn replicates<'a>(cal: &'a Subject, take: &Take, block: usize) -> Option<Replica
             (fitted[prox].kind != JointKind::Fixed && fitted[dist].kind != JointKind::Fixed).then_some((s, prox, dist))
         })
         .collect();
-    let drops: Vec<usize> = fitted
-        .iter()
-        .map(|j| match j.kind {
-            JointKind::Ball => 0,
-            JointKind::Hinge => 1,
-            JointKind::Fixed => 3,
-        })
-        .collect();
-    let replicate = |r: usize| -> Vec<(Vec3, Vec3)> {
-        let mut rng = crate::maths::rng::Rng::new(0xB0D1 + r as u64);
-        let mut sum = vec![NormalEquations::ZERO; pairs.len()];
-        for _ in 0..n_blocks {
-            let b = (rng.uniform() * n_blocks as f64) as usize % n_blocks;
-            for (s, e) in sum.iter_mut().zip(&blocks[b]) {
-                s.merge(e);
-            }
-        }
-        sum.iter()
-            .zip(&fitted)
-            .zip(&drops)
-            .map(|((ne, j), &drop)| {
-                if ne.n < 10.0 {
-                    return (j.in_child, j.in_parent);
-                }
-                let sp = Spectrum::of(ne);
-                let mut u = sp.solve(&ne.rhs(), drop);
-                // undetermined directions keep the calibration's placement
-                let u_cal = lstsq::join(j.in_child, j.in_parent);
-                for v in sp.eigenvectors.iter().take(drop) {
-                    u += v * v.dot(&u_cal);
-                }
-                lstsq::split(&u)
-            })
-            .collect()
-    };
-    let reps: Vec<Vec<(Vec3, Vec3)>> = (0..REPLICATES)
-        .into_par_iter()
-        .map(|r| {
-            crate::cancel::check();
-            replicate(r)
-        })
-        .collect();
-    Some((fitted, bones, reps))
+    Some((fitted, bones, reps.vectors))
 }
 
 /// The bootstrap's block: one second of frames (at least one frame).

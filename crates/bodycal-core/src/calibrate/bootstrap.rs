@@ -28,12 +28,17 @@ pub struct Replicates<'a> {
 /// The bootstrap replicates of `cal`'s fitted joints on `take` (bound to
 /// `cal`, as step 2 sees it); `None` below four one-second blocks.
 pub fn replicates<'a>(cal: &'a Subject, take: &Take) -> Option<Replicates<'a>> {
+    replicates_in_blocks(cal, take, (take.fps.round() as usize).max(1))
+}
+
+/// [`replicates`] with blocks of `block` frames; `None` below four blocks.
+pub fn replicates_in_blocks<'a>(cal: &'a Subject, take: &Take, block: usize) -> Option<Replicates<'a>> {
+    let block = block.max(1);
     let fitted: Vec<&JointCal> = cal.fitted_joints().collect();
     let pairs: Vec<(usize, usize)> = fitted
         .iter()
         .map(|j| (cal.segments[j.parent].sensor.unwrap_or(0), cal.segments[j.child].sensor.unwrap_or(0)))
         .collect();
-    let block = (take.fps.round() as usize).max(1);
     let n_blocks = take.frames.div_ceil(block);
     if n_blocks < 4 {
         return None;
