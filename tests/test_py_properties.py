@@ -83,6 +83,9 @@ def make(*args, **kw) -> bodycal.Take:
 
 
 def quiet_calibrate(take, template=TWO, **kw):
+    # a random rig's two sensors may sit closer than any body (c and l nearly
+    # opposite): its size is right, so the units check is told so
+    kw.setdefault("accept", ["units"])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", bodycal.BodycalWarning)
         return bodycal.calibrate(take, template, **kw)
