@@ -135,7 +135,19 @@ impl Take {
         // Rotations are kept exactly orthonormal (step 1 relies on RᵀR = I):
         // the matrix of each one's quaternion.
         let quats = rotations.into_par_iter().map(|r| orthonormal_quat(&r)).collect();
-        Ok(Take {
+        Ok(Take::of_samples(sensors, fps, frames, positions, quats, origin))
+    }
+
+    /// A take of checked samples: no warnings, time from 0 at frame 0.
+    fn of_samples(
+        sensors: Vec<String>,
+        fps: f64,
+        frames: usize,
+        positions: Vec<Vec3>,
+        quats: Vec<Quat>,
+        origin: &str,
+    ) -> Take {
+        Take {
             sensors,
             fps,
             frames,
@@ -145,7 +157,29 @@ impl Take {
             origin: origin.to_string(),
             start_time: 0.0,
             first_frame: 0,
-        })
+        }
+    }
+
+    /// A take of other samples (`frames` frames of `sensors`) with this
+    /// take's rate, origin and time axis, and no warnings.
+    pub(crate) fn with_samples(
+        &self,
+        sensors: Vec<String>,
+        frames: usize,
+        positions: Vec<Vec3>,
+        quats: Vec<Quat>,
+    ) -> Take {
+        Take {
+            sensors,
+            fps: self.fps,
+            frames,
+            positions,
+            quats,
+            warnings: Vec::new(),
+            origin: self.origin.clone(),
+            start_time: self.start_time,
+            first_frame: self.first_frame,
+        }
     }
 
     /// The checks of [`Take::new`] on the parts; the number of frames.
@@ -216,17 +250,7 @@ impl Take {
         let bad = bad_norm.iter().filter(|&&b| b).count();
         let first_bad = bad_norm.iter().position(|&b| b);
         let s = sensors.len().max(1);
-        let mut take = Take {
-            sensors,
-            fps,
-            frames,
-            positions,
-            quats,
-            warnings: Vec::new(),
-            origin: origin.to_string(),
-            start_time: 0.0,
-            first_frame: 0,
-        };
+        let mut take = Take::of_samples(sensors, fps, frames, positions, quats, origin);
         if let Some(i) = first_bad {
             let w = format!(
                 "{origin}: {bad} sample(s) with a quaternion norm outside {}..{} treated as missing (first: frame {}, sensor {})",
@@ -325,17 +349,11 @@ impl Take {
         let s = self.n_sensors();
         let end = end.min(self.frames);
         let start = start.min(end);
-        Take {
-            sensors: self.sensors.clone(),
-            fps: self.fps,
-            frames: end - start,
-            positions: self.positions[start * s..end * s].to_vec(),
-            quats: self.quats[start * s..end * s].to_vec(),
-            warnings: Vec::new(),
-            origin: self.origin.clone(),
-            start_time: self.start_time,
-            first_frame: self.first_frame + start,
-        }
+        let positions = self.positions[start * s..end * s].to_vec();
+        let quats = self.quats[start * s..end * s].to_vec();
+        let mut t = self.with_samples(self.sensors.clone(), end - start, positions, quats);
+        t.first_frame += start;
+        t
     }
 
     /// The time of frame `f` (s): `start_time + (first_frame + f) / fps`.

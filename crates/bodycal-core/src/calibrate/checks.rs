@@ -92,17 +92,7 @@ pub fn quaternion_order_finding(take: &Take) -> Option<OrderFinding> {
             quats.push(take.quats[take.idx(f, i)]);
         }
     }
-    let sample = Take {
-        sensors: take.sensors.clone(),
-        fps: take.fps,
-        frames: n,
-        positions,
-        quats,
-        warnings: Vec::new(),
-        origin: take.origin.clone(),
-        start_time: take.start_time,
-        first_frame: take.first_frame,
-    };
+    let sample = take.with_samples(take.sensors.clone(), n, positions, quats);
     let as_read = order_score(&sample)?;
     let other_rot = sample
         .quats

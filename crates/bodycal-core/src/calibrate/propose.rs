@@ -388,15 +388,5 @@ fn sub_take(take: &Take, keep: &[usize]) -> Take {
             quats.push(take.quats[take.idx(f, i)]);
         }
     }
-    Take {
-        sensors: keep.iter().map(|&i| take.sensors[i].clone()).collect(),
-        fps: take.fps,
-        frames: take.frames,
-        positions,
-        quats,
-        warnings: Vec::new(),
-        origin: take.origin.clone(),
-        start_time: take.start_time,
-        first_frame: take.first_frame,
-    }
+    take.with_samples(keep.iter().map(|&i| take.sensors[i].clone()).collect(), take.frames, positions, quats)
 }

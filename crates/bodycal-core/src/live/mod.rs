@@ -167,19 +167,11 @@ impl Session {
     /// take's readers do).
     pub fn push(&mut self, positions: &[Vec3], rotations: &[Mat3], time: Option<f64>) -> Result<&Pose> {
         self.check_len(positions.len(), rotations.len())?;
-        self.raw_pos.fill(Vec3::NAN);
-        self.raw_quat.fill(Quat::NAN);
-        self.raw_rot.fill(Mat3::NAN);
-        for (k, &c) in self.binding.columns().iter().enumerate() {
+        self.load(|c| {
             let (p, r) = (positions[c], rotations[c]);
-            if p.is_finite() && r.is_finite() {
-                // made exactly orthonormal, as `Take::new` makes a take's
-                let q = crate::take::orthonormal_quat(&r);
-                self.raw_pos[k] = p;
-                self.raw_quat[k] = q;
-                self.raw_rot[k] = Mat3::from_quat(q);
-            }
-        }
+            // made exactly orthonormal, as `Take::new` makes a take's
+            (p.is_finite() && r.is_finite()).then(|| (p, crate::take::orthonormal_quat(&r)))
+        });
         Ok(self.solve_frame(time))
     }
 
@@ -188,17 +180,10 @@ impl Session {
     /// as the take's solve solves it.
     pub fn push_take_quats(&mut self, positions: &[Vec3], quats: &[Quat], time: Option<f64>) -> Result<&Pose> {
         self.check_len(positions.len(), quats.len())?;
-        self.raw_pos.fill(Vec3::NAN);
-        self.raw_quat.fill(Quat::NAN);
-        self.raw_rot.fill(Mat3::NAN);
-        for (k, &c) in self.binding.columns().iter().enumerate() {
+        self.load(|c| {
             let (p, q) = (positions[c], quats[c]);
-            if p.is_finite() && q.is_finite() {
-                self.raw_pos[k] = p;
-                self.raw_quat[k] = q;
-                self.raw_rot[k] = Mat3::from_quat(q);
-            }
-        }
+            (p.is_finite() && q.is_finite()).then_some((p, q))
+        });
         Ok(self.solve_frame(time))
     }
 
@@ -212,19 +197,28 @@ impl Session {
         time: Option<f64>,
     ) -> Result<&Pose> {
         self.check_len(positions.len(), quats_wxyz.len())?;
+        self.load(|c| {
+            let mut p = positions[c];
+            let (q, _) = crate::take::sample_quat_from_wxyz(&mut p, &quats_wxyz[c]);
+            (!p.x.is_nan()).then_some((p, q))
+        });
+        Ok(self.solve_frame(time))
+    }
+
+    /// Puts the frame's samples into `raw_*` in the subject's order: `sample`
+    /// gives input column `c`'s position and rotation (as a take holds it),
+    /// `None` when missing.
+    fn load(&mut self, sample: impl Fn(usize) -> Option<(Vec3, Quat)>) {
         self.raw_pos.fill(Vec3::NAN);
         self.raw_quat.fill(Quat::NAN);
         self.raw_rot.fill(Mat3::NAN);
         for (k, &c) in self.binding.columns().iter().enumerate() {
-            let mut p = positions[c];
-            let (q, _) = crate::take::sample_quat_from_wxyz(&mut p, &quats_wxyz[c]);
-            if !p.x.is_nan() {
+            if let Some((p, q)) = sample(c) {
                 self.raw_pos[k] = p;
                 self.raw_quat[k] = q;
                 self.raw_rot[k] = Mat3::from_quat(q);
             }
         }
-        Ok(self.solve_frame(time))
     }
 
     fn check_len(&self, np: usize, nr: usize) -> Result<()> {
