@@ -65,12 +65,17 @@ impl Bin {
     /// Appends `len` zero bytes at a 4-byte boundary, to be filled in place;
     /// returns their offset.
     fn reserve(&mut self, len: usize) -> usize {
+        let offset = self.align();
+        self.data.resize(offset + len, 0);
+        offset
+    }
+
+    /// Pads the buffer to a 4-byte boundary; returns its length.
+    fn align(&mut self) -> usize {
         while self.data.len() % 4 != 0 {
             self.data.push(0);
         }
-        let offset = self.data.len();
-        self.data.resize(offset + len, 0);
-        offset
+        self.data.len()
     }
 
     /// An accessor (no bounds) over `len` bytes already in the buffer at
@@ -83,28 +88,26 @@ impl Bin {
         component: json::accessor::ComponentType,
         type_: json::accessor::Type,
     ) -> json::Index<json::Accessor> {
-        let view = self.root.push(json::buffer::View {
-            buffer: json::Index::new(0),
-            byte_length: USize64(len as u64),
-            byte_offset: Some(USize64(offset as u64)),
-            byte_stride: None,
-            name: None,
-            target: None,
-            extensions: None,
-            extras: Default::default(),
-        });
+        let view = self.view_at(offset, len, None);
         self.accessor_of(view, count, component, type_, None)
     }
 
     fn view(&mut self, bytes: &[u8], target: Option<json::buffer::Target>) -> json::Index<json::buffer::View> {
-        while self.data.len() % 4 != 0 {
-            self.data.push(0);
-        }
-        let offset = self.data.len();
+        let offset = self.align();
         self.data.extend_from_slice(bytes);
+        self.view_at(offset, bytes.len(), target)
+    }
+
+    /// A buffer view of `len` bytes at `offset` of the buffer.
+    fn view_at(
+        &mut self,
+        offset: usize,
+        len: usize,
+        target: Option<json::buffer::Target>,
+    ) -> json::Index<json::buffer::View> {
         self.root.push(json::buffer::View {
             buffer: json::Index::new(0),
-            byte_length: USize64(bytes.len() as u64),
+            byte_length: USize64(len as u64),
             byte_offset: Some(USize64(offset as u64)),
             byte_stride: None,
             name: None,
@@ -412,9 +415,7 @@ pub fn render(
         });
     }
 
-    while b.data.len() % 4 != 0 {
-        b.data.push(0);
-    }
+    b.align();
     b.root.push(json::Buffer {
         byte_length: USize64(b.data.len() as u64),
         name: None,
