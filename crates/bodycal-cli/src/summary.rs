@@ -333,7 +333,8 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
     let r1 = |x: f64| (x * 1e4).round() / 10.0;
     let r2 = |x: f64| (x * 1e5).round() / 100.0;
     // the block bootstrap of step 1 on the take as step 2 saw it
-    let centres = bodycal_core::analysis::bootstrap::joint_centres(cal, &sol.prepared);
+    use bodycal_core::analysis::bootstrap;
+    let centres = bootstrap::joint_centres(cal, &sol.prepared);
     let joints: Vec<serde_json::Value> = fin
         .joints
         .iter()
@@ -341,8 +342,10 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
             let seg = cal.template.joint_index(&j.name);
             let gap = seg.and_then(|s| sol.calibration.joint(s).rms_gap_ls);
             let spread = seg.and_then(|s| centres.iter().find(|c| c.segment == s)).map(|c| {
-                let radius = bodycal_core::analysis::bootstrap::centre_radius(c, gap.unwrap_or(0.0));
-                serde_json::json!({"rms_mm": r2(c.rms), "r95_mm": r2(c.r95), "radius95_mm": r2(radius)})
+                let (rule, _) = bootstrap::rule_spread(cal, &sol.calibration, c.segment);
+                let radius = bootstrap::centre_radius(c, gap.unwrap_or(0.0), rule);
+                serde_json::json!({"rms_mm": r2(c.rms), "r95_mm": r2(c.r95), "understated": (c.understated * 100.0).round() / 100.0,
+                    "rule_mm": r2(rule), "radius95_mm": r2(radius)})
             });
             // the verdict's grade and figures of the joint (docs/verdict.md)
             let v = sol.verdict.joint(&j.name);
@@ -351,6 +354,8 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
             "rom_deg": (j.rom_deg * 10.0).round() / 10.0, "scored": j.scored,
             "undetermined": j.undetermined, "gap_mm": gap.map(r2), "spread": spread,
             "grade": v.map(|v| v.grade.name()),
+            "kind": cal.joint(&j.name).map(|jc| jc.kind.name()),
+            "placement": cal.joint(&j.name).map(|jc| jc.placement.clone()),
             "spread_mm": jr.and_then(|(r, _)| r.centre_spread).map(r1),
             "least_seen_deg": jr.and_then(|(r, c)| r.fit.as_ref().map(|f| {
                 let k = cal.joints[c].as_ref().map_or(0, |jc| jc.kind.undetermined().min(5));
@@ -360,26 +365,26 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
         .collect();
     let bones: serde_json::Map<String, serde_json::Value> =
         score::bone_length_errors(cal, truth).into_iter().map(|(n, _, e)| (n, serde_json::json!(r1(e)))).collect();
-    let spreads: serde_json::Map<String, serde_json::Value> =
-        bodycal_core::analysis::bootstrap::bone_lengths(cal, &sol.prepared)
-            .into_iter()
-            .filter_map(|b| {
-                let name = cal.template.segments[b.segment].name.clone();
-                let truth = *truth.bone_lengths.get(&name)?;
-                let gaps = bodycal_core::analysis::bootstrap::bone_gaps(cal, &sol.calibration, b.segment);
-                let (lo95, hi95) = bodycal_core::analysis::bootstrap::length_interval(&b, gaps);
-                // a joint of the bone placed along its axis by a prior (twist-only hinges): the
-                // length is the prior's as much as the data's, and the bootstrap cannot tell
-                let prior = [Some(b.segment), cal.segments[b.segment].primary]
-                    .into_iter()
-                    .flatten()
-                    .any(|s| cal.joints[s].as_ref().is_some_and(|j| j.placement.starts_with("twist-only")));
-                let v = serde_json::json!({"length_mm": r2(b.length), "true_mm": r2(truth), "std_mm": r2(b.std),
+    let spreads: serde_json::Map<String, serde_json::Value> = bootstrap::bone_lengths(cal, &sol.prepared)
+        .into_iter()
+        .filter_map(|b| {
+            let name = cal.template.segments[b.segment].name.clone();
+            let truth = *truth.bone_lengths.get(&name)?;
+            let gaps = bootstrap::bone_gaps(cal, &sol.calibration, b.segment);
+            let rule = bootstrap::bone_rule(cal, &sol.calibration, b.segment);
+            let (lo95, hi95) = bootstrap::length_interval(&b, gaps, rule);
+            // a joint of the bone placed along its axis by a prior (twist-only hinges): the
+            // length is the prior's as much as the data's, and the bootstrap cannot tell
+            let prior = [Some(b.segment), cal.segments[b.segment].primary]
+                .into_iter()
+                .flatten()
+                .any(|s| cal.joints[s].as_ref().is_some_and(|j| j.placement.starts_with("twist-only")));
+            let v = serde_json::json!({"length_mm": r2(b.length), "true_mm": r2(truth), "std_mm": r2(b.std),
                     "lo_mm": r2(b.lo), "hi_mm": r2(b.hi), "gaps_mm": [r2(gaps.0), r2(gaps.1)],
-                    "lo95_mm": r2(lo95), "hi95_mm": r2(hi95), "from_prior": prior});
-                Some((name, v))
-            })
-            .collect();
+                    "rule_mm": r2(rule), "lo95_mm": r2(lo95), "hi95_mm": r2(hi95), "from_prior": prior});
+            Some((name, v))
+        })
+        .collect();
     let v = serde_json::json!({
         "noise": level,
         "soft_tissue_model": truth.soft_tissue_model.name(),

@@ -11,6 +11,7 @@
 use crate::calibrate::lstsq;
 use crate::maths::stats::quantile;
 use crate::maths::Vec3;
+use crate::subject::report::CalibrationReport;
 use crate::subject::{JointKind, Subject};
 use crate::take::Take;
 
@@ -41,6 +42,9 @@ pub struct JointSpread {
     /// 95 % quantile of the replicates' distances from their mean (m): the
     /// radius of a sphere holding 95 % of them.
     pub r95: f64,
+    /// How much the bootstrap understates the spread for its block length
+    /// ([`block_factor`]; 1 for blocks of a second or more).
+    pub understated: f64,
 }
 
 /// The fitted joints, the bones between two non-fixed ones, and every
@@ -98,15 +102,29 @@ pub fn bone_lengths(cal: &Subject, take: &Take) -> Vec<BoneSpread> {
         .collect()
 }
 
+/// How much a block bootstrap in blocks of `block` frames understates the
+/// spread when the errors stay correlated over `second` frames (one
+/// second, the bootstrap's own block): resampling blocks shorter than the
+/// correlation time treats `second / block` correlated blocks as
+/// independent, which divides the variance of the sums of eq. (6) by about
+/// that ratio, so the spread is scaled by `sqrt(second / block)` (at least
+/// 1). On the 300-frame takes of the accuracy suite (eight blocks of 38
+/// frames at 120 Hz) the factor is 1.78.
+pub fn block_factor(block: usize, second: usize) -> f64 {
+    (second as f64 / block.max(1) as f64).max(1.0).sqrt()
+}
+
 /// Bootstrap spread of every fitted joint's centre (the parent-side vector
 /// `c_i` of eq. 5, in the parent sensor's frame), from the same replicates
 /// as [`bone_lengths`]; directions the calibration left undetermined keep
 /// its placement in every replicate, so they add no spread. A take under
-/// four seconds is resampled in eight blocks instead of one-second ones.
+/// four seconds is resampled in eight blocks instead of one-second ones,
+/// which understates the spread by [`JointSpread::understated`].
 pub fn joint_centres(cal: &Subject, take: &Take) -> Vec<JointSpread> {
     // a take under four seconds: eight shorter blocks (their frames are
     // more alike than a second's, so the spread is understated there)
     let block = if take.frames >= 4 * one_second(take) { one_second(take) } else { take.frames.div_ceil(8).max(1) };
+    let understated = block_factor(block, one_second(take));
     let Some((fitted, _, vectors)) = replicates(cal, take, block) else { return Vec::new() };
     fitted
         .iter()
@@ -116,7 +134,7 @@ pub fn joint_centres(cal: &Subject, take: &Take) -> Vec<JointSpread> {
             let mean = vectors.iter().map(|v| v[k].1).sum::<Vec3>() / n;
             let mut d: Vec<f64> = vectors.iter().map(|v| (v[k].1 - mean).length()).collect();
             let rms = (d.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
-            JointSpread { segment: j.child, rms, r95: quantile(&mut d, 0.95) }
+            JointSpread { segment: j.child, rms, r95: quantile(&mut d, 0.95), understated }
         })
         .collect()
 }
@@ -136,17 +154,19 @@ pub const GAP_BIAS: f64 = 0.5;
 /// as [`GAP_BIAS`] times `g = sqrt(gap_p^2 + gap_d^2)` (the rms gaps of the
 /// bone's proximal and distal joints, m) and added in quadrature to the
 /// bootstrap's half-width: centred on the calibrated length,
-/// `half = sqrt(((hi - lo) / 2)^2 + (GAP_BIAS g)^2)`.
-pub fn length_interval(b: &BoneSpread, gaps: (f64, f64)) -> (f64, f64) {
+/// `half = sqrt(((hi - lo) / 2)^2 + (GAP_BIAS g)^2 + rule^2)`, where
+/// `rule` (m) is what a placement rule leaves open along the bone
+/// ([`bone_rule`]; 0 when both joints were placed by the data).
+pub fn length_interval(b: &BoneSpread, gaps: (f64, f64), rule: f64) -> (f64, f64) {
     let g = (gaps.0 * gaps.0 + gaps.1 * gaps.1).sqrt();
     let h = 0.5 * (b.hi - b.lo);
-    let half = (h * h + (GAP_BIAS * g).powi(2)).sqrt();
+    let half = (h * h + (GAP_BIAS * g).powi(2) + rule * rule).sqrt();
     (b.length - half, b.length + half)
 }
 
 /// The rms gaps after step 1 (m) of the proximal and distal joints of bone
 /// `segment`, as [`length_interval`] takes them (0 where not measured).
-pub fn bone_gaps(cal: &Subject, report: &crate::subject::report::CalibrationReport, segment: usize) -> (f64, f64) {
+pub fn bone_gaps(cal: &Subject, report: &CalibrationReport, segment: usize) -> (f64, f64) {
     let gap = |s: usize| report.joint(s).rms_gap_ls.unwrap_or(0.0);
     (gap(segment), cal.segments[segment].primary.map_or(0.0, gap))
 }
@@ -158,13 +178,129 @@ pub fn bone_gaps(cal: &Subject, report: &crate::subject::report::CalibrationRepo
 /// within the radius; the larger, rounded, is kept.
 pub const CENTRE_GAP_BIAS: f64 = 3.0;
 
-/// The radius (m) of a stated 95 % region of a joint centre: the
-/// bootstrap's 95 % radius and a bias of [`CENTRE_GAP_BIAS`] times the
-/// joint's rms gap after step 1 (`gap`, m) added in quadrature, as
-/// [`length_interval`] does for a bone: the bootstrap sees the noise, not
-/// the soft tissue's shift of the centre, which shows in the gap.
-pub fn centre_radius(j: &JointSpread, gap: f64) -> f64 {
-    (j.r95 * j.r95 + (CENTRE_GAP_BIAS * gap).powi(2)).sqrt()
+/// The radius (m) of a stated 95 % region of a joint centre: three terms
+/// added in quadrature, as [`length_interval`] does for a bone,
+/// `sqrt((f r95)^2 + (CENTRE_GAP_BIAS gap)^2 + rule^2)`:
+/// - the bootstrap's 95 % radius `r95`, scaled by `f` =
+///   [`JointSpread::understated`] where its blocks are under a second (a
+///   take under four seconds);
+/// - a bias of [`CENTRE_GAP_BIAS`] times the joint's rms gap after step 1
+///   (`gap`, m): the bootstrap sees the noise, not the soft tissue's shift
+///   of the centre, which shows in the gap;
+/// - `rule` (m, [`rule_spread`]): what the placement rule that put the
+///   centre along a direction the take left open may be off by; every
+///   replicate keeps the rule's placement there, so the bootstrap cannot
+///   see it.
+pub fn centre_radius(j: &JointSpread, gap: f64, rule: f64) -> f64 {
+    ((j.understated * j.r95).powi(2) + (CENTRE_GAP_BIAS * gap).powi(2) + rule * rule).sqrt()
+}
+
+/// The two-sided 95 % point of a normal distribution.
+const Z95: f64 = 1.96;
+
+/// Spread of a limb bone's length about the template's prior scaled to the
+/// subject (relative, 1 standard deviation): the rms of `ln(L / (s L_p))`
+/// over the thighs, calves, upper arms and forearms (both sides) of the
+/// three skeletons of the development part of the accuracy suite (CMU
+/// 131, CMU 01, whose skeleton the style walks share, and the Daz CMU 60
+/// salsa), `L_p` the default template's prior length and `s` the median of
+/// the skeleton's thigh, calf and upper-arm ratios (as
+/// `calibrate::placement::prior_scale` measures the subject): 0.123, the
+/// forearms the largest (0.24: the CMU forearms are 23-26 % shorter than
+/// the H-Anim proportions say; the Daz one 6 %), the other bones 0.05-0.06.
+pub const PRIOR_SPREAD: f64 = 0.12;
+
+/// Fraction of the child segment's length taken as the 95 % error of the
+/// twist-only rule that puts a centre at the point of its axis nearest to
+/// the child's sensor ([`rule_spread`]): the sensor sits somewhere along
+/// the segment, and its foot on the axis is where the rule puts the joint.
+/// Chosen on the development part of the accuracy suite: 0.5 and 1 cover
+/// the same joints there (the CMU jumps' wrists, 19-31 mm off for hands
+/// of 60-80 mm, and the hips a hard short take made hinges, 97-111 mm off
+/// for thighs of 400 mm); the smaller is kept.
+pub const SENSOR_FOOT_FRACTION: f64 = 0.5;
+
+/// What a placement rule leaves open at the joint of segment `segment`
+/// (m, a 95 % half-width along the hinge axis), and whether that axis runs
+/// along the bone (a twist-only hinge, whose error is the bone length's).
+/// Step 1 places a hinge's centre along its axis, the least-seen direction
+/// of eq. (6) that the data leave open, by a rule (calibrate/placement.rs);
+/// other joints get 0:
+/// - the plane rule (the axis meets the plane through a neighbouring
+///   centre): an axis tilted by `d` moves the plane's foot by `L tan d`,
+///   `L` the neighbour's distance from the centre. The axis may tilt by
+///   the rotation about the other axes that the hinge leaves unexplained
+///   over the flexion seen, `tan d = a_0 / a_1` (the rms angles of eq. 6's
+///   two least-seen directions, `FitStats::angles_deg`). With a
+///   neighbour on either side (`L_1` proximal, `L_2` distal) a tilt moves
+///   the two feet in opposite directions and the rule's mean by
+///   `|L_1 - L_2| / 2 tan d`;
+/// - the point of a twist axis at the prior bone length from the proximal
+///   joint: the prior's spread, `1.96 PRIOR_SPREAD L` ([`PRIOR_SPREAD`]);
+/// - the point of a twist axis nearest to the child's sensor:
+///   [`SENSOR_FOOT_FRACTION`] of the child segment's length;
+/// - any other hinge placement: the plane rule's term from the farther
+///   neighbour.
+pub fn rule_spread(cal: &Subject, report: &CalibrationReport, segment: usize) -> (f64, bool) {
+    let Some(j) = cal.joints.get(segment).and_then(|j| j.as_ref()) else { return (0.0, false) };
+    if j.kind != JointKind::Hinge {
+        return (0.0, false);
+    }
+    // the neighbours: the parent's proximal joint (in the parent's frame)
+    // and the child's primary distal joint (in the child's frame)
+    let prox = cal.joints[j.parent].as_ref().map(|jp| (jp.name.as_str(), (jp.in_child - j.in_parent).length()));
+    let dist = cal.segments[segment]
+        .primary
+        .and_then(|d| cal.joints[d].as_ref())
+        .map(|jd| (jd.name.as_str(), (jd.in_parent - j.in_child).length()));
+    let p = j.placement.as_str();
+    if p.starts_with("twist-only") {
+        let spread = if p.contains("prior bone length") {
+            Z95 * PRIOR_SPREAD * prox.map_or(cal.segments[j.parent].length, |n| n.1)
+        } else {
+            SENSOR_FOOT_FRACTION * cal.segments[segment].length
+        };
+        return (spread, true);
+    }
+    // tan d of the axis's tilt, at most 1 (45 degrees)
+    let tilt = report.joint(segment).fit.as_ref().map_or(1.0, |f| {
+        if f.angles_deg[1] > 0.0 {
+            (f.angles_deg[0] / f.angles_deg[1]).min(1.0)
+        } else {
+            1.0
+        }
+    });
+    (plane_rule_spread(p, prox, dist, tilt), false)
+}
+
+/// The plane rule's term of [`rule_spread`]: `tilt` times the lever of the
+/// neighbours named in the placement `how` (each `(name, distance)`).
+fn plane_rule_spread(how: &str, prox: Option<(&str, f64)>, dist: Option<(&str, f64)>, tilt: f64) -> f64 {
+    let plane = how.starts_with("hinge: axis meets the plane");
+    let named = |n: Option<(&str, f64)>| n.filter(|n| plane && how.contains(n.0)).map(|n| n.1);
+    let lever = match (named(prox), named(dist)) {
+        (Some(a), Some(b)) => 0.5 * (a - b).abs(),
+        (Some(a), None) | (None, Some(a)) => a,
+        // not the plane rule: the farther neighbour
+        (None, None) => prox.map_or(0.0, |n| n.1).max(dist.map_or(0.0, |n| n.1)),
+    };
+    lever * tilt
+}
+
+/// What placement rules leave open along bone `segment` (m): the
+/// [`rule_spread`] of its proximal and distal joints where their axis runs
+/// along the bone (twist-only hinges), added in quadrature. A plane-rule
+/// hinge's axis is across the bone, and moving along it changes the length
+/// only to second order.
+pub fn bone_rule(cal: &Subject, report: &CalibrationReport, segment: usize) -> f64 {
+    [Some(segment), cal.segments[segment].primary]
+        .into_iter()
+        .flatten()
+        .map(|s| rule_spread(cal, report, s))
+        .filter(|r| r.1)
+        .map(|r| r.0 * r.0)
+        .sum::<f64>()
+        .sqrt()
 }
 
 #[cfg(test)]
@@ -172,21 +308,53 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_length_interval_adds_the_gap_bias_in_quadrature() {
+    fn the_length_interval_adds_the_gap_bias_and_the_rule_in_quadrature() {
         let b = BoneSpread { segment: 1, length: 0.40, std: 0.001, lo: 0.398, hi: 0.4016 };
-        let (lo, hi) = length_interval(&b, (0.0, 0.0));
+        let (lo, hi) = length_interval(&b, (0.0, 0.0), 0.0);
         // no gap: the bootstrap's half-width about the calibrated length
         assert!((hi - lo - 0.0036).abs() < 1e-12 && ((lo + hi) / 2.0 - 0.40).abs() < 1e-12);
-        let (lo, hi) = length_interval(&b, (0.003, 0.004));
+        let (lo, hi) = length_interval(&b, (0.003, 0.004), 0.0);
         let half = (0.0018f64.powi(2) + (GAP_BIAS * 0.005).powi(2)).sqrt();
+        assert!((hi - 0.40 - half).abs() < 1e-12 && (0.40 - lo - half).abs() < 1e-12);
+        let (lo, hi) = length_interval(&b, (0.003, 0.004), 0.02);
+        let half = (0.0018f64.powi(2) + (GAP_BIAS * 0.005).powi(2) + 0.02f64.powi(2)).sqrt();
         assert!((hi - 0.40 - half).abs() < 1e-12 && (0.40 - lo - half).abs() < 1e-12);
     }
 
     #[test]
-    fn the_centre_radius_adds_the_gap_bias_in_quadrature() {
-        let j = JointSpread { segment: 2, rms: 0.001, r95: 0.002 };
-        assert!((centre_radius(&j, 0.0) - 0.002).abs() < 1e-15);
-        let r = centre_radius(&j, 0.003);
+    fn the_centre_radius_scales_the_bootstrap_and_adds_the_bias_and_the_rule() {
+        let j = JointSpread { segment: 2, rms: 0.001, r95: 0.002, understated: 1.0 };
+        assert!((centre_radius(&j, 0.0, 0.0) - 0.002).abs() < 1e-15);
+        let r = centre_radius(&j, 0.003, 0.0);
         assert!((r * r - (0.002f64.powi(2) + (CENTRE_GAP_BIAS * 0.003).powi(2))).abs() < 1e-15);
+        let short = JointSpread { understated: 2.0, ..j };
+        let r = centre_radius(&short, 0.003, 0.01);
+        assert!((r * r - (0.004f64.powi(2) + (CENTRE_GAP_BIAS * 0.003).powi(2) + 1e-4)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn blocks_shorter_than_a_second_understate_by_the_root_of_their_ratio() {
+        assert_eq!(block_factor(120, 120), 1.0);
+        // longer blocks are not credited
+        assert_eq!(block_factor(240, 120), 1.0);
+        // a 300-frame take at 120 Hz: eight blocks of 38 frames
+        assert!((block_factor(38, 120) - (120.0f64 / 38.0).sqrt()).abs() < 1e-12);
+        assert!(block_factor(0, 120).is_finite());
+    }
+
+    #[test]
+    fn the_plane_rule_term_is_the_tilt_times_the_lever_of_the_neighbours_named() {
+        let (hip, ankle) = (Some(("l_hip", 0.40)), Some(("l_ankle", 0.36)));
+        let both = "hinge: axis meets the plane through l_hip and l_ankle";
+        // a neighbour on either side: a tilt moves the two feet apart, the mean by half the difference
+        assert!((plane_rule_spread(both, hip, ankle, 0.05) - 0.05 * 0.02).abs() < 1e-15);
+        // one neighbour: its whole distance
+        let one = "hinge: axis meets the plane through l_hip";
+        assert!((plane_rule_spread(one, hip, ankle, 0.05) - 0.05 * 0.40).abs() < 1e-15);
+        let one = "hinge: axis meets the plane through l_ankle";
+        assert!((plane_rule_spread(one, hip, ankle, 0.05) - 0.05 * 0.36).abs() < 1e-15);
+        // another placement: the farther neighbour
+        assert!((plane_rule_spread("least squares (eq. 6)", hip, ankle, 0.1) - 0.04).abs() < 1e-15);
+        assert_eq!(plane_rule_spread(both, None, None, 0.1), 0.0);
     }
 }
