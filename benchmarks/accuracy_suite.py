@@ -19,8 +19,8 @@ Per part and noise level, the coverage of the bone lengths' 95 % intervals of `e
 how often the true length lies in the block bootstrap's interval (`lo_mm`..`hi_mm`) and in the
 interval that adds the soft-tissue bias (`lo95_mm`..`hi95_mm`), over the bones the bootstrap
 measures (takes of at least four seconds); how often a scored joint's median error lies within
-its stated 95 % radius (`spread.radius95_mm`); and the joints `eval` reports undetermined (not
-scored).
+its stated 95 % radius (`spread.radius95_mm`), with the median radius and error; and the joints
+`eval` reports undetermined (not scored).
 
 `--part dev` runs and prints the development part alone: settings are chosen on it, and the
 held-out part is run once they are fixed (`--write` needs `--part all`, the default).
@@ -105,8 +105,8 @@ def summarise(r):
         t = b["true_mm"]
         cover.append((name, b["lo_mm"] <= t <= b["hi_mm"], b["lo95_mm"] <= t <= b["hi95_mm"],
                       b.get("from_prior", False)))
-    within = [(j["name"], j["median_mm"] <= j["spread"]["radius95_mm"]) for j in scored.values()
-              if j.get("spread") and "radius95_mm" in j["spread"]]
+    within = [(j["name"], j["median_mm"] <= j["spread"]["radius95_mm"], j["spread"]["radius95_mm"], j["median_mm"])
+              for j in scored.values() if j.get("spread") and "radius95_mm" in j["spread"]]
     return {"median": r["median_mm"], "worst_joint": worst["name"], "worst_mm": worst["median_mm"],
             "within": within, "no_region": sum(1 for j in scored.values() if not j.get("spread")),
             "worst_bone": wb, "bone_mm": bones.get(wb, math.nan), "bones": bones,
@@ -138,6 +138,11 @@ def tables(rows, split):
     return out
 
 
+def median(v):
+    v = sorted(v)
+    return v[len(v) // 2] if len(v) % 2 else 0.5 * (v[len(v) // 2 - 1] + v[len(v) // 2])
+
+
 def weakest(rows, split, noise):
     """Per joint and bone: the median and the largest of its errors over the combinations."""
     joints, bones, worst = {}, {}, {}
@@ -150,17 +155,13 @@ def weakest(rows, split, noise):
             bones.setdefault(n, []).append(abs(v))
         worst[r["s"]["worst_joint"]] = worst.get(r["s"]["worst_joint"], 0) + 1
 
-    def med(v):
-        v = sorted(v)
-        return v[len(v) // 2] if len(v) % 2 else 0.5 * (v[len(v) // 2 - 1] + v[len(v) // 2])
-
     out = ["| joint | median mm | largest mm | worst joint in |", "|---|---|---|---|"]
-    for n in sorted(joints, key=lambda n: -med(joints[n])):
-        out.append(f"| {n} | {med(joints[n]):.1f} | {max(joints[n]):.1f} | {worst.get(n, 0)} of "
+    for n in sorted(joints, key=lambda n: -median(joints[n])):
+        out.append(f"| {n} | {median(joints[n]):.1f} | {max(joints[n]):.1f} | {worst.get(n, 0)} of "
                    f"{sum(worst.values())} |")
     out += ["", "| bone | median abs error mm | largest mm |", "|---|---|---|"]
-    for n in sorted(bones, key=lambda n: -med(bones[n])):
-        out.append(f"| {n} | {med(bones[n]):.1f} | {max(bones[n]):.1f} |")
+    for n in sorted(bones, key=lambda n: -median(bones[n])):
+        out.append(f"| {n} | {median(bones[n]):.1f} | {max(bones[n]):.1f} |")
     return out
 
 
@@ -182,9 +183,11 @@ def coverage(rows, parts):
 
 
 def regions(rows, parts):
-    """Per part and noise level: scored joints whose median error is inside the stated 95 % radius."""
-    out = ["| part | frames | noise | scored joints with a region | error within the stated radius |",
-           "|---|---|---|---|---|"]
+    """Per part and noise level: scored joints whose median error is inside the stated 95 % radius,
+    with the median radius and the median error beside it (a radius made wide enough to hold every
+    error shows there)."""
+    out = ["| part | frames | noise | scored joints with a region | error within the stated radius | "
+           "median radius mm | median error mm |", "|---|---|---|---|---|---|---|"]
     for split in parts:
         for short in [True, False]:
             for noise in ["realistic", "hard"]:
@@ -195,7 +198,8 @@ def regions(rows, parts):
                     continue
                 k = sum(x[1] for x in w)
                 out.append(f"| {split} | {'short' if short else 'long'} | {noise} | {len(w)} | "
-                           f"{k} ({100 * k / len(w):.0f} %) |")
+                           f"{k} ({100 * k / len(w):.0f} %) | {median([x[2] for x in w]):.1f} | "
+                           f"{median([x[3] for x in w]):.1f} |")
     return out
 
 

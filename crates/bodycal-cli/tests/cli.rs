@@ -526,6 +526,10 @@ fn simulate_and_eval_take_other_namings_and_soft_tissue_models() {
     for l in &lines {
         assert!(l["bone_spreads"].as_object().unwrap().is_empty(), "{l}");
         assert!(l["joints"].as_array().unwrap().iter().all(|j| j["spread"]["radius95_mm"].is_number()), "{l}");
+        // blocks of 32 frames at 120 Hz: the spread is scaled by sqrt(120 / 32)
+        for j in l["joints"].as_array().unwrap() {
+            assert!((j["spread"]["understated"].as_f64().unwrap() - 1.94).abs() < 0.006, "{j}");
+        }
     }
 }
 
@@ -549,6 +553,8 @@ fn eval_states_intervals_and_undetermined_joints() {
             // the bias only widens the bootstrap's half-width
             assert!(f("hi95_mm") - f("lo95_mm") >= f("hi_mm") - f("lo_mm") - 0.02, "{name}: {b}");
             assert!((f("length_mm") - f("true_mm") - l["bone_errors_mm"][name].as_f64().unwrap()).abs() < 0.06);
+            // a rule's term only for a bone with a twist-only joint
+            assert!(f("rule_mm") >= 0.0 && (b["from_prior"] == true || f("rule_mm") == 0.0), "{name}: {b}");
         }
         for j in l["joints"].as_array().unwrap() {
             let name = j["name"].as_str().unwrap();
@@ -557,7 +563,12 @@ fn eval_states_intervals_and_undetermined_joints() {
                 assert_eq!(j["scored"], false, "{j}");
             } else {
                 let s = &j["spread"];
-                assert!(s["radius95_mm"].as_f64().unwrap() >= s["r95_mm"].as_f64().unwrap(), "{j}");
+                let f = |k: &str| s[k].as_f64().unwrap();
+                assert!(f("radius95_mm") >= f("r95_mm") && f("radius95_mm") >= f("rule_mm"), "{j}");
+                // one-second blocks; a rule's term only where a hinge was placed along its axis
+                assert_eq!(f("understated"), 1.0, "{j}");
+                assert!(f("rule_mm") >= 0.0 && (j["kind"] == "hinge" || f("rule_mm") == 0.0), "{j}");
+                assert!(j["placement"].is_string(), "{j}");
             }
         }
     }

@@ -136,3 +136,67 @@ fn an_arm_names_its_own_ends_and_the_demo_shows_its_truth() {
     assert!(row.contains(&format!("<td>{:.1}</td>", knee.median * 1e3)), "{row}");
     assert!(!report::render(&sol, &report_figures(&sol, None)).contains("error vs truth"));
 }
+
+/// A take under four seconds is resampled in eight blocks shorter than a second: its centres'
+/// bootstrap spread is scaled by `sqrt(fps / block)`; a longer take's one-second blocks by 1.
+#[test]
+fn a_short_take_scales_its_centre_spread_for_its_short_blocks() {
+    use bodycal_core::analysis::bootstrap::{block_factor, centre_radius, joint_centres};
+    let (take, _) = common::take(&["131_01"], NoiseLevel::Realistic, 1);
+    let t = Template::default_template();
+    let short = take.slice(0, 300);
+    let sol = solve::solve(&short, &t, &SolveOptions::default(), &NoProgress).unwrap();
+    let centres = joint_centres(&sol.subject, &sol.prepared);
+    let second = take.fps.round() as usize;
+    assert!(!centres.is_empty());
+    for c in &centres {
+        assert!((c.understated - block_factor(300usize.div_ceil(8), second)).abs() < 1e-12);
+        assert!(c.understated > 1.7, "{}", c.understated);
+        assert!(centre_radius(c, 0.0, 0.0) >= c.r95 * c.understated - 1e-15);
+    }
+    let long = take.slice(0, 6 * second);
+    let sol = solve::solve(&long, &t, &SolveOptions::default(), &NoProgress).unwrap();
+    assert!(joint_centres(&sol.subject, &sol.prepared).iter().all(|c| c.understated == 1.0));
+}
+
+/// The Daz wrists turn about an axis along the forearm: step 1 places them at the prior
+/// forearm length (tests/pipeline.rs). No resampling sees the prior's error: on a clean take
+/// the bootstrap's interval of the forearm is a fraction of a millimetre wide and misses the
+/// truth; the stated interval adds the prior's spread (1.96 x `PRIOR_SPREAD` x the length)
+/// and holds it. The elbows (plane rule, axis across the bone) add a term to their centre's
+/// radius but none to the forearm; ball joints add none.
+#[test]
+fn a_bone_placed_by_the_prior_states_the_priors_spread() {
+    use bodycal_core::analysis::bootstrap::PRIOR_SPREAD;
+    use bodycal_core::analysis::bootstrap::{bone_gaps, bone_lengths, bone_rule, length_interval, rule_spread};
+    use bodycal_core::analysis::simulate::{read_motions, simulate, SimulateOptions};
+    use bodycal_core::io::bvh::BvhMotion;
+    let motion = BvhMotion::concat(vec![read_motions(&[common::data("daz/60_10_excerpt.bvh")]).unwrap(); 16]).unwrap();
+    let opts = SimulateOptions { noise: NoiseLevel::Clean, bvh_scale: 1.0, ..Default::default() };
+    let (take, truth) = simulate(&motion, &opts).unwrap();
+    let sol = solve::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
+    let cal = &sol.subject;
+    let spreads = bone_lengths(cal, &sol.prepared);
+    for side in ["l", "r"] {
+        let wrist = cal.template.joint_index(&format!("{side}_wrist")).unwrap();
+        let elbow = cal.template.joint_index(&format!("{side}_elbow")).unwrap();
+        let shoulder = cal.template.joint_index(&format!("{side}_shoulder")).unwrap();
+        let w = cal.joints[wrist].as_ref().unwrap();
+        assert!(w.placement.contains("prior bone length"), "{}", w.placement);
+        let forearm = spreads.iter().find(|b| b.segment == elbow).expect("the forearm's spread");
+        let (rule, along) = rule_spread(cal, &sol.calibration, wrist);
+        assert!(along);
+        assert!((rule - 1.96 * PRIOR_SPREAD * forearm.length).abs() < 1e-3 * forearm.length, "{rule}");
+        let (re, along) = rule_spread(cal, &sol.calibration, elbow);
+        assert!(!along && re > 0.0, "{side}_elbow: {re} ({})", cal.joints[elbow].as_ref().unwrap().placement);
+        assert_eq!(rule_spread(cal, &sol.calibration, shoulder), (0.0, false));
+        let t = truth.bone_lengths[&format!("{side}_forearm")];
+        assert!((forearm.length - t).abs() > 0.003, "the prior happens to be right: {side}");
+        assert!(!(forearm.lo <= t && t <= forearm.hi), "the bootstrap holds the truth: {side}");
+        let gaps = bone_gaps(cal, &sol.calibration, elbow);
+        let (lo0, hi0) = length_interval(forearm, gaps, 0.0);
+        assert!(!(lo0 <= t && t <= hi0), "the interval without the prior holds the truth: {side}");
+        let (lo, hi) = length_interval(forearm, gaps, bone_rule(cal, &sol.calibration, elbow));
+        assert!(lo <= t && t <= hi, "{side}_forearm: truth {:.1} mm, stated {:.1}-{:.1}", t * 1e3, lo * 1e3, hi * 1e3);
+    }
+}

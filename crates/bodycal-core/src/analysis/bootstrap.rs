@@ -173,9 +173,13 @@ pub fn bone_gaps(cal: &Subject, report: &CalibrationReport, segment: usize) -> (
 
 /// Multiple of a joint's rms gap taken as the bias of its centre (see
 /// [`centre_radius`]); chosen on the development part of the accuracy
-/// suite (docs/accuracy.md): the long takes' scored joints need 2.9 at
-/// realistic and 1.8 at hard noise for 95 % of their median errors to lie
-/// within the radius; the larger, rounded, is kept.
+/// suite (docs/accuracy.md). With the bootstrap alone the long takes'
+/// scored joints needed 2.9 at realistic and 1.8 at hard noise for 95 % of
+/// their median errors to lie within the radius, the joints a rule placed
+/// along a hinge axis the largest need; with the rule's term and the short
+/// blocks' factor of [`centre_radius`], 3.0 holds 95 % and 97 % of the
+/// short takes' joints (realistic, hard; 2.5 would hold 92 % and 94 %) and
+/// every long take's, so it is kept.
 pub const CENTRE_GAP_BIAS: f64 = 3.0;
 
 /// The radius (m) of a stated 95 % region of a joint centre: three terms
