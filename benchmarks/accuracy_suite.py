@@ -27,7 +27,8 @@ held-out part is run once they are fixed (`--write` needs `--part all`, the defa
 
 Prints the markdown tables; with --write FILE replaces the part of FILE between the lines
 `<!-- suite:begin -->` and `<!-- suite:end -->` with them (the command and the date above).
---json FILE keeps every run's raw `eval --json` lines.
+--json FILE keeps every run's raw `eval --json` lines; --misses also prints (not into FILE) every
+scored joint whose error lies outside its stated radius, with the radius's terms.
 """
 
 import argparse
@@ -203,6 +204,24 @@ def regions(rows, parts):
     return out
 
 
+def misses(raw):
+    """The scored joints whose median error lies outside the stated radius, with the radius's terms
+    (realistic and hard noise, as the coverage table)."""
+    out = ["| set | frames | soft tissue | noise | joint | error mm | radius mm | r95 mm | understated | gap mm | "
+           "rule mm | kind | placement |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in raw:
+        if r["noise"] == "clean":
+            continue
+        for j in r["joints"]:
+            s = j.get("spread")
+            if j["scored"] and s and j["median_mm"] > s["radius95_mm"]:
+                out.append(f"| {r['set']} | {r['frames']} | {r['soft_tissue_model']} | {r['noise']} | {j['name']} | "
+                           f"{j['median_mm']:.1f} | {s['radius95_mm']:.1f} | {s['r95_mm']:.1f} | "
+                           f"{s.get('understated', 1.0):.2f} | {j['gap_mm']:.2f} | {s.get('rule_mm', 0.0):.1f} | "
+                           f"{j.get('kind')} | {j.get('placement')} |")
+    return "\n".join(out) + "\n"
+
+
 def undetermined(rows, parts):
     """The joints eval reports undetermined although they moved 5 degrees or more, per part and length."""
     out = ["| part | frames | noise | combinations | undetermined joints (count over the combinations) |",
@@ -230,6 +249,8 @@ def main():
     p.add_argument("--bodycal", default=os.path.join(REPO, "target", "release", "bodycal-rs"))
     p.add_argument("--write", metavar="FILE", help="replace the suite's part of FILE (docs/accuracy.md)")
     p.add_argument("--json", metavar="FILE", help="keep the raw eval --json lines")
+    p.add_argument("--misses", action="store_true",
+                   help="also print the scored joints whose median error is outside the stated radius, with its terms")
     p.add_argument("--part", choices=["dev", "held-out", "all"], default="all",
                    help="run only the development (dev) or held-out part (default: all)")
     a = p.parse_args()
@@ -299,6 +320,8 @@ def main():
         lines += ["", f"Targets met in {met} of {len(part)} combinations of the {split} part."]
     text = "\n".join(lines) + "\n"
     print(text)
+    if a.misses:
+        print(misses(raw))
     if a.json:
         with open(a.json, "w") as f:
             json.dump(raw, f)
