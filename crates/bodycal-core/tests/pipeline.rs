@@ -481,3 +481,76 @@ fn a_wrist_turning_along_the_forearm_is_not_placed_at_the_elbow() {
         assert!(w.median <= 15.0 * MM, "{side}_wrist {:.1} mm", w.median / MM);
     }
 }
+
+/// The CMU 131 walk with its left hand turning relative to the forearm about
+/// one axis only, `tilt_deg` from the forearm bone (0: a pure pronation twist
+/// about the bone, through the elbow), by up to 40 degrees; `None`: not at
+/// all (a fixed wrist). The right wrist keeps the recorded motion, which
+/// determines it (a ball joint).
+fn left_wrist_on_one_axis(tilt_deg: Option<f64>) -> BvhMotion {
+    use bodycal_core::export::bvh::{euler_zxy, from_euler_zxy};
+    use bodycal_core::maths::Quat;
+    let mut m = common::motion(&["131_01"]);
+    let j = m.joint_index("LeftWrist").unwrap();
+    let names: Vec<String> = m.joints[j].channels.iter().map(|c| format!("{c:?}")).collect();
+    assert_eq!(names, ["Zrotation", "Xrotation", "Yrotation"]);
+    let start = m.joints[j].channel_start;
+    for f in 0..m.frames {
+        // the LeftWrist offset runs along -y of the elbow's frame: the twist axis is y,
+        // tilted about x
+        let zxy = match tilt_deg {
+            Some(tilt) => {
+                let (tilt, a) = (tilt.to_radians(), 40f64.to_radians() * (f as f64 * 0.02).sin());
+                let tilted = Quat::from_rotation_x(tilt);
+                euler_zxy(tilted * from_euler_zxy([0.0, 0.0, a]) * tilted.conjugate())
+            }
+            None => [0.0; 3],
+        };
+        for (k, v) in zxy.iter().enumerate() {
+            m.data[f * m.channel_count + start + k] = v.to_degrees();
+        }
+    }
+    m
+}
+
+/// A wrist the take leaves undetermined along its axis (a twist through
+/// the elbow, an axis 20 degrees from the forearm, or no motion at all)
+/// while the other wrist moves about every axis: the forearm is given the
+/// other side's measured forearm (scaled by the ratio of the two upper
+/// arms), not the prior's proportions or the point nearest to the hand's
+/// sensor. The CMU 131 subject's right arm is 5 % longer than the left in
+/// both bones (forearms 184.9 and 194.4 mm).
+#[test]
+fn a_wrist_undetermined_along_its_axis_takes_the_other_sides_forearm() {
+    use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
+    let t = Template::default_template();
+    for (tilt, kind, rule) in [
+        (Some(0.0), JointKind::Hinge, "twist-only hinge"),
+        (Some(20.0), JointKind::Hinge, "twist-only hinge (axis 20 deg from the bone)"),
+        (None, JointKind::Fixed, "fixed"),
+    ] {
+        let motion = left_wrist_on_one_axis(tilt);
+        let opts = SimulateOptions { noise: NoiseLevel::Clean, seed: 3, ..Default::default() };
+        let (take, truth) = simulate(&motion, &opts).unwrap();
+        let cal = calibrate(&take, &t, &Default::default()).unwrap();
+        let (l, _) = cal.joint("l_wrist").unwrap();
+        let (r, _) = cal.joint("r_wrist").unwrap();
+        assert_eq!((l.kind, r.kind), (kind, JointKind::Ball), "{tilt:?}: {} / {}", l.placement, r.placement);
+        assert!(l.placement.starts_with(rule) && l.placement.contains("r_forearm"), "{tilt:?}: {}", l.placement);
+        let errs = score::bone_length_errors(&cal.subject, &truth);
+        let err = |b: &str| errs.iter().find(|e| e.0 == b).unwrap().2;
+        assert!(err("r_forearm").abs() <= 0.1 * MM, "{tilt:?}: r_forearm {:.2} mm", err("r_forearm") / MM);
+        assert!(err("l_forearm").abs() <= 2.0 * MM, "{tilt:?}: l_forearm {:+.1} mm", err("l_forearm") / MM);
+        // the advice says where the length came from
+        let advice = cal.report.warnings.iter().find(|w| {
+            w.kind == bodycal_core::error::WarningKind::UnexercisedJoint && w.joint.as_deref() == Some("l_wrist")
+        });
+        let advice = advice.expect("advice for l_wrist");
+        assert!(advice.message.contains("r_forearm"), "{}", advice.message);
+        if kind == JointKind::Hinge {
+            let s1 = score::score_step1(&cal.subject, &cal.report, &cal.prepare(&take).unwrap(), &truth);
+            let w = s1.joint("l_wrist").unwrap();
+            assert!(w.median <= 2.0 * MM, "{tilt:?}: l_wrist {:.1} mm", w.median / MM);
+        }
+    }
+}

@@ -330,11 +330,13 @@ fn calibrate_fitted<'a>(
 
     // -- hinges: the plane through the neighbouring joint centres
     let left = place_hinges(template, &mut joints, &mut resolved, unresolved_hinges);
-    // -- hinges whose axis runs along the bone: the prior bone length
-    place_along_bone(template, &mut joints, &resolved, &left);
+    // -- hinges whose axis runs along the bone: the other side's bone, else
+    // the prior bone length; what is placed from the data is kept for the
+    // rules below
+    let measured = place_along_bone(template, &mut joints, &resolved, &left);
     // -- scale of the subject relative to the priors: median over fitted bones
     let prior_scale = prior_scale(template, &joints, &resolved).unwrap_or(1.0);
-    place_twist_only(template, &mut joints, &mut resolved, left.twist_only);
+    place_twist_only(template, &mut joints, &mut resolved, left.twist_only, &measured);
 
     // -- reference frame and heading
     let segs = build_segments(template, &sensor, &joints);
@@ -351,7 +353,7 @@ fn calibrate_fitted<'a>(
     // compensation of the take below)
     let prior_map = fit_priors(&take, template, &sensor, &joints, &resolved, k0, heading, prior_scale);
     let at_k0 = AtReference::new(&take, &sensor, k0, prior_map);
-    place_fixed(template, &mut joints, &mut resolved, fixed, &at_k0, &mut warnings);
+    place_fixed(template, &mut joints, &mut resolved, fixed, &at_k0, &measured, &mut warnings);
 
     // -- guidance where the take did not exercise a joint enough
     for (j, r) in joints.iter().zip(reports.iter_mut()) {

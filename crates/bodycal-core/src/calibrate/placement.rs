@@ -154,94 +154,275 @@ pub const ALONG_BONE_RATIO: f64 = std::f64::consts::FRAC_1_SQRT_2;
 /// placed without this rule, [`prior_scale`]) is placed at the point of its
 /// axis `L` from the proximal joint (`|x0 + t a - e| = L`: `t = t_f +- sqrt(L^2 -
 /// d^2)` about the foot `t_f`), the root nearer to the child's sensor (the
-/// child side of the joint). A hinge placed from a hinge this rule moved is
-/// put on the plane through its new position. Without priors nothing
-/// changes. The twist-only hinges the plane rule skipped (axis through the
-/// proximal joint) keep their own rule ([`place_twist_only`]): on the CMU
-/// jumps the prior length put their wrists 60-80 mm off against about 20 mm
-/// for the point nearest to the hand's sensor (development part of the
-/// accuracy suite).
+/// child side of the joint); where the other side's bone was measured
+/// ([`mirror_length`]) `L` is that length instead of the prior's. A hinge
+/// placed from a hinge this rule moved is put on the plane through its new
+/// position. Without priors nothing changes. The twist-only hinges the plane
+/// rule skipped (axis through the proximal joint) keep their own rule
+/// ([`place_twist_only`]): on the CMU jumps the prior length put their
+/// wrists 60-80 mm off against about 20 mm for the point nearest to the
+/// hand's sensor (development part of the accuracy suite).
+///
+/// Returns the joints placed from the data ([`Measured`]): those `resolved`
+/// less the ones this rule placed and the hinges placed through them.
 pub(super) fn place_along_bone(
     template: &Template,
     joints: &mut [Option<JointCal>],
     resolved: &[bool],
     left: &HingesLeft,
-) {
+) -> Measured {
     let mut without = resolved.to_vec();
     for &c in &left.proximal_only {
         without[c] = false;
     }
-    let Some(scale) = prior_scale(template, joints, &without) else { return };
+    let Some(scale) = prior_scale(template, joints, &without) else { return Measured(resolved.to_vec()) };
+    // which hinges the rule moves, before any moves (so that the other
+    // side's measured bones are known whatever the order): a hinge moves
+    // when its test says twist, or when its proximal joint moved (the test
+    // sees only the axis line, which a move along it leaves)
+    let mut moved = vec![false; joints.len()];
+    for &c in &left.proximal_only {
+        let p = template.segments[c].parent.unwrap();
+        if let Some(b) = along_bone(template, joints, resolved, scale, c) {
+            moved[c] = moved[p] || b.twist;
+        }
+    }
+    let measured = Measured(resolved.iter().zip(&moved).map(|(&r, &m)| r && !m).collect());
     let mut moved = vec![false; joints.len()];
     for c in left.proximal_only.clone() {
         let p = template.segments[c].parent.unwrap();
-        let (Some(prior_c), Some(prior_p)) = (template.segments[c].prior, template.segments[p].prior) else {
-            continue;
-        };
-        let Some(jp) = joints[p].as_ref().filter(|_| resolved[p] && template.segments[p].parent.is_some()) else {
-            continue;
-        };
-        let (e, name_p) = (jp.in_child, jp.name.clone());
-        // the scale of the limb itself where its proximal bone is measured
-        // (the upper arm for a wrist): proportions along a limb vary less
-        // between people than between limbs
-        let local = template.segments[p].parent.and_then(|pp| {
-            let jpp = joints[pp].as_ref().filter(|j| resolved[pp] && j.kind != JointKind::Fixed)?;
-            let prior_pp = template.segments[pp].prior?;
-            let prior_len = (prior_p - prior_pp).length();
-            (jp.kind != JointKind::Fixed && prior_len > 0.05)
-                .then(|| lstsq::bone_length(jpp.in_child, jp.in_parent) / prior_len)
-        });
-        // the test with the robust (median) scale: a limb scale far from it
-        // (a clavicle, whose prior is far from the CMU skeletons') would make
-        // a flexion hinge look like a twist (the held-out style walks'
-        // elbows: 36-41 cm off); the length from the limb's scale only where
-        // it agrees with the median within 25 %
-        let prior_len = (prior_c - prior_p).length();
-        let local = local.filter(|l| (l / scale - 1.0).abs() <= 0.25);
-        let len = prior_len * local.unwrap_or(scale);
-        let j = joints[c].as_mut().unwrap();
-        let (axis_p, axis_c) = j.axis.unwrap();
-        // foot of the perpendicular from the proximal joint on the axis line
-        let t_f = axis_p.dot(e - j.in_parent);
-        let d = (j.in_parent + axis_p * t_f - e).length();
-        if d >= ALONG_BONE_RATIO * prior_len * scale {
+        let Some(b) = along_bone(template, joints, resolved, scale, c) else { continue };
+        if !b.twist {
             if moved[p] {
+                let j = joints[c].as_mut().unwrap();
                 let how = j.placement.clone();
-                shift_along_axis(j, t_f, how);
+                shift_along_axis(j, b.t_f, how);
                 moved[c] = true;
             }
             continue;
         }
-        let h = (len * len - d * d).sqrt();
-        let near_child = |t: f64| (j.in_child + axis_c * t).length();
-        let t = if near_child(t_f + h) <= near_child(t_f - h) { t_f + h } else { t_f - h };
-        let angle = (d / len).asin().to_degrees();
-        let how = format!(
-            "twist-only hinge (axis {angle:.0} deg from the bone): the point of the axis at the prior bone length \
-             ({:.0} mm) from {name_p}",
-            len * 1e3
-        );
+        let mirror = mirror_length(template, joints, &measured, c).filter(|m| m.length > b.d);
+        let j = joints[c].as_mut().unwrap();
+        let len = mirror.as_ref().map_or(b.len, |m| m.length);
+        let t = point_at_length(j, b.e, len).expect("the bone is longer than the distance from the axis");
+        let angle = (b.d / len).asin().to_degrees();
+        let how = match &mirror {
+            Some(m) => format!(
+                "twist-only hinge (axis {angle:.0} deg from the bone): the point of the axis at {} from {}",
+                m.describe(),
+                b.name_p
+            ),
+            None => format!(
+                "twist-only hinge (axis {angle:.0} deg from the bone): the point of the axis at the prior bone length \
+                 ({:.0} mm) from {}",
+                len * 1e3,
+                b.name_p
+            ),
+        };
         shift_along_axis(j, t, how);
         moved[c] = true;
     }
+    measured
 }
 
-/// Twist-only hinges without a distal neighbour: the point of the axis
-/// nearest to the child's sensor.
+/// What [`place_along_bone`] sees of one hinge placed by its proximal
+/// neighbour alone.
+struct AlongBone {
+    /// The proximal joint in the parent's frame, and its name.
+    e: Vec3,
+    name_p: String,
+    /// The prior bone length scaled to the subject (m).
+    len: f64,
+    /// The foot of the perpendicular from `e` on the axis line (axial
+    /// parameter) and the distance `d` from it.
+    t_f: f64,
+    d: f64,
+    /// `d < ALONG_BONE_RATIO L`: the axis runs along the bone.
+    twist: bool,
+}
+
+/// [`place_along_bone`]'s test of hinge `c` (`scale` the subject's median
+/// scale); `None` without priors or a resolved proximal joint.
+fn along_bone(
+    template: &Template,
+    joints: &[Option<JointCal>],
+    resolved: &[bool],
+    scale: f64,
+    c: usize,
+) -> Option<AlongBone> {
+    let p = template.segments[c].parent.unwrap();
+    let (prior_c, prior_p) = (template.segments[c].prior?, template.segments[p].prior?);
+    let jp = joints[p].as_ref().filter(|_| resolved[p] && template.segments[p].parent.is_some())?;
+    let e = jp.in_child;
+    // the scale of the limb itself where its proximal bone is measured
+    // (the upper arm for a wrist): proportions along a limb vary less
+    // between people than between limbs
+    let local = template.segments[p].parent.and_then(|pp| {
+        let jpp = joints[pp].as_ref().filter(|j| resolved[pp] && j.kind != JointKind::Fixed)?;
+        let prior_pp = template.segments[pp].prior?;
+        let prior_len = (prior_p - prior_pp).length();
+        (jp.kind != JointKind::Fixed && prior_len > 0.05)
+            .then(|| lstsq::bone_length(jpp.in_child, jp.in_parent) / prior_len)
+    });
+    // the test with the robust (median) scale: a limb scale far from it
+    // (a clavicle, whose prior is far from the CMU skeletons') would make
+    // a flexion hinge look like a twist (the held-out style walks'
+    // elbows: 36-41 cm off); the length from the limb's scale only where
+    // it agrees with the median within 25 %
+    let prior_len = (prior_c - prior_p).length();
+    let local = local.filter(|l| (l / scale - 1.0).abs() <= 0.25);
+    let len = prior_len * local.unwrap_or(scale);
+    let j = joints[c].as_ref().unwrap();
+    let (axis_p, _) = j.axis.unwrap();
+    // foot of the perpendicular from the proximal joint on the axis line
+    let t_f = axis_p.dot(e - j.in_parent);
+    let d = (j.in_parent + axis_p * t_f - e).length();
+    let twist = d < ALONG_BONE_RATIO * prior_len * scale;
+    Some(AlongBone { e, name_p: jp.name.clone(), len, t_f, d, twist })
+}
+
+/// The axial parameter of hinge `j`'s point at distance `len` from `e`
+/// (parent frame), `|x0 + t a - e| = len`: of the two roots `t_f +- sqrt(len^2
+/// - d^2)` about the foot `t_f` of the perpendicular from `e`, the one nearer
+/// to the child's sensor (the child side of the joint); `None` when the axis
+/// passes farther than `len` from `e`.
+fn point_at_length(j: &JointCal, e: Vec3, len: f64) -> Option<f64> {
+    let (axis_p, axis_c) = j.axis.expect("hinge");
+    let t_f = axis_p.dot(e - j.in_parent);
+    let d = (j.in_parent + axis_p * t_f - e).length();
+    if !(len > d) {
+        return None;
+    }
+    let h = (len * len - d * d).sqrt();
+    let near_child = |t: f64| (j.in_child + axis_c * t).length();
+    Some(if near_child(t_f + h) <= near_child(t_f - h) { t_f + h } else { t_f - h })
+}
+
+/// The joints placed from the data, by segment: the least-squares centres
+/// (eq. 6) and the hinges the plane rule placed through such centres;
+/// not the joints placed by a prior or by the other side's bone.
+pub(super) struct Measured(pub(super) Vec<bool>);
+
+/// The segment on the other side of the body from segment `s`: its name
+/// with the `l_` and `r_` prefixes swapped, its parent the other side's
+/// parent (or the same parent, for a segment off the midline).
+pub(super) fn mirror(t: &Template, s: usize) -> Option<usize> {
+    let swap = |n: &str| match n.split_at_checked(2) {
+        Some(("l_", rest)) => Some(format!("r_{rest}")),
+        Some(("r_", rest)) => Some(format!("l_{rest}")),
+        _ => None,
+    };
+    let m = t.segment_index(&swap(&t.segments[s].name)?)?;
+    let (p, pm) = (t.segments[s].parent?, t.segments[m].parent?);
+    let parent_mirrors = pm == p || swap(&t.segments[p].name).is_some_and(|n| t.segment_index(&n) == Some(pm));
+    parent_mirrors.then_some(m)
+}
+
+/// Above this relative difference between the two sides' proximal bones
+/// (the upper arms for a forearm) the other side's bone is not used for
+/// this one: the two limbs do not look alike.
+pub const MIRROR_PROXIMAL_LIMIT: f64 = 0.1;
+
+/// How a placement string names a length from [`mirror_length`].
+const MIRRORED: &str = "the other side's bone length";
+
+/// A bone length taken from the other side of the body.
+pub(super) struct MirrorLength {
+    /// The length given to this side's bone (m).
+    pub(super) length: f64,
+    /// The other side's bone and its measured length (m).
+    bone: String,
+    measured: f64,
+    /// The ratio of this side's proximal bone to the other side's, and
+    /// this side's proximal bone.
+    ratio: Option<(f64, String)>,
+}
+
+impl MirrorLength {
+    /// What the placement string says of it.
+    pub(super) fn describe(&self) -> String {
+        let base = format!("{MIRRORED} ({} measured {:.0} mm", self.bone, self.measured * 1e3);
+        match &self.ratio {
+            Some((r, own)) => {
+                format!("{base}, x {r:.3} the ratio of {own} to its mirror: {:.0} mm)", self.length * 1e3)
+            }
+            None => format!("{base})"),
+        }
+    }
+}
+
+/// The length of the bone that ends at joint `c` (the bone of `c`'s parent
+/// segment, from its proximal joint: the forearm for a wrist) taken from
+/// the other side of the body, when the take leaves it open here (a wrist
+/// that only twists, or did not move) and measured it there: the mirror
+/// bone's two joints placed from the data (`measured`), its length by
+/// eq. (7) from their vectors of eq. (6). Bodies are left-right symmetric
+/// to a few millimetres, far closer than a prior's proportions fit a given
+/// subject (the CMU jumps' forearms 60-80 mm off the prior's) or than the
+/// point of a twist axis nearest to the sensor. Where both sides' proximal
+/// bones (the upper arms for a forearm) are measured, the length is scaled
+/// by their ratio, which carries a limb longer on one side (the CMU 131
+/// subject's right arm 5 % longer in both bones), and the other side is
+/// not used when they differ by more than [`MIRROR_PROXIMAL_LIMIT`].
+pub(super) fn mirror_length(
+    t: &Template,
+    joints: &[Option<JointCal>],
+    measured: &Measured,
+    c: usize,
+) -> Option<MirrorLength> {
+    let data = |s: usize| joints[s].as_ref().filter(|j| measured.0[s] && j.kind != JointKind::Fixed);
+    let bone = |proximal: &JointCal, distal: &JointCal| lstsq::bone_length(proximal.in_child, distal.in_parent);
+    let p = t.segments[c].parent?;
+    t.segments[p].parent?;
+    let (cm, pm) = (mirror(t, c)?, mirror(t, p)?);
+    if t.segments[cm].parent != Some(pm) {
+        return None;
+    }
+    let measured_len = bone(data(pm)?, data(cm)?);
+    // the proximal bones: this side's `pp` (between its proximal joint and
+    // `p`) and the other side's
+    let ratio = t.segments[p].parent.and_then(|pp| {
+        t.segments[pp].parent?;
+        let ppm = mirror(t, pp).filter(|&ppm| t.segments[pm].parent == Some(ppm))?;
+        let (own, other) = (bone(data(pp)?, data(p)?), bone(data(ppm)?, data(pm)?));
+        (own > 0.0 && other > 0.0).then(|| (own / other, t.segments[pp].name.clone()))
+    });
+    if ratio.as_ref().is_some_and(|(r, _)| (r - 1.0).abs() > MIRROR_PROXIMAL_LIMIT) {
+        return None;
+    }
+    let length = measured_len * ratio.as_ref().map_or(1.0, |(r, _)| *r);
+    (length > 0.0).then(|| MirrorLength { length, bone: t.segments[pm].name.clone(), measured: measured_len, ratio })
+}
+
+/// Twist-only hinges without a distal neighbour: where the other side's
+/// bone was measured ([`mirror_length`]), the point of the axis at that
+/// length from the parent's proximal joint, on the child's side; else the
+/// point of the axis nearest to the child's sensor.
 pub(super) fn place_twist_only(
     template: &Template,
     joints: &mut [Option<JointCal>],
     resolved: &mut [bool],
     twist_only: Vec<(usize, NormalEquations)>,
+    measured: &Measured,
 ) {
     for (c, _) in twist_only {
+        let p = template.segments[c].parent.unwrap();
+        let from_mirror = joints[p]
+            .as_ref()
+            .filter(|jp| resolved[p] && jp.kind != JointKind::Fixed && template.segments[p].parent.is_some())
+            .and_then(|jp| {
+                let m = mirror_length(template, joints, measured, c)?;
+                let t = point_at_length(joints[c].as_ref().unwrap(), jp.in_child, m.length)?;
+                Some((t, format!("twist-only hinge: the point of the axis at {} from {}", m.describe(), jp.name)))
+            });
         let j = joints[c].as_mut().unwrap();
-        let (_, axis_c) = j.axis.unwrap();
-        // the child's sensor is the origin of its frame: l + t h closest to 0
-        let t = -axis_c.dot(j.in_child);
-        let child = template.segments[c].sensor.clone().unwrap_or_default();
-        shift_along_axis(j, t, format!("twist-only hinge: the point of the axis nearest to the {child} sensor"));
+        let (t, how) = from_mirror.unwrap_or_else(|| {
+            let (_, axis_c) = j.axis.unwrap();
+            // the child's sensor is the origin of its frame: l + t h closest to 0
+            let child = template.segments[c].sensor.clone().unwrap_or_default();
+            (-axis_c.dot(j.in_child), format!("twist-only hinge: the point of the axis nearest to the {child} sensor"))
+        });
+        shift_along_axis(j, t, how);
         resolved[c] = true;
     }
 }
@@ -255,6 +436,7 @@ pub(super) fn place_fixed(
     resolved: &mut [bool],
     fixed: Vec<(usize, NormalEquations)>,
     at_k0: &AtReference,
+    measured: &Measured,
     warnings: &mut Vec<Warning>,
 ) {
     for (c, ne) in fixed {
@@ -270,11 +452,25 @@ pub(super) fn place_fixed(
             warnings.push(Warning::new(WarningKind::Placement, w).joint(&name));
             continue;
         };
+        // where the other side's bone was measured: the prior centre's
+        // direction from the parent's proximal joint, at that length
+        let from_mirror = joints[p]
+            .as_ref()
+            .filter(|jp| resolved[p] && jp.kind != JointKind::Fixed && template.segments[p].parent.is_some())
+            .and_then(|jp| {
+                let m = mirror_length(template, joints, measured, c)?;
+                let dir = (c_parent - jp.in_child).try_normalize()?;
+                Some((jp.in_child + dir * m.length, format!("{} from {}", m.describe(), jp.name)))
+            });
+        let (c_parent, how) = match from_mirror {
+            Some((x, how)) => (x, format!("fixed: prior centre fitted to the subject, moved to {how}")),
+            None => (c_parent, "fixed: prior centre fitted to the subject".to_string()),
+        };
         let l_child = (ne.m * c_parent + ne.b_child) / ne.n;
         let j = joints[c].as_mut().unwrap();
         j.in_parent = c_parent;
         j.in_child = l_child;
-        j.placement = "fixed: prior centre fitted to the subject".into();
+        j.placement = how;
         resolved[c] = true;
     }
 }
@@ -450,11 +646,21 @@ pub const WEAK_DIRECTION_DEG: f64 = 5.0;
 pub(super) fn advice(t: &Template, j: &JointCal, r: &JointReport) -> Option<String> {
     let fit = r.fit.as_ref()?;
     let (p, c) = (&t.segments[j.parent].name, &t.segments[j.child].name);
+    // a centre placed by the other side's bone ([`mirror_length`])
+    let mirrored = j.placement.find(MIRRORED).map(|i| &j.placement[i..]);
     match j.kind {
         JointKind::Fixed => Some(format!(
-            "{}: no rotation of {c} relative to {p} seen (range {:.1} deg): the centre was placed by the template's prior; \
+            "{}: no rotation of {c} relative to {p} seen (range {:.1} deg): the centre was placed by the template's prior{}; \
              if this joint moves, move {c} relative to {p} in the range-of-motion take",
-            j.name, fit.rom_deg
+            j.name,
+            fit.rom_deg,
+            mirrored.map_or(String::new(), |m| format!(", at {m}"))
+        )),
+        JointKind::Hinge if mirrored.is_some() => Some(format!(
+            "{}: {c} only turned about an axis along the {p} bone: the centre along that axis was placed at {}; flex and \
+             bend {c} to determine it",
+            j.name,
+            mirrored.unwrap()
         )),
         JointKind::Hinge if j.placement.contains("prior bone length") => Some(format!(
             "{}: {c} only turned about an axis along the {p} bone: the centre along that axis was placed at the prior \
@@ -665,7 +871,8 @@ mod tests {
         assert!(!resolved[knee]);
         assert_eq!(joints[knee].as_ref().unwrap().in_parent, before.in_parent);
         // the twist rule: the point of the axis nearest to the child's sensor
-        place_twist_only(&t, &mut joints, &mut resolved, left);
+        let measured = Measured(resolved.clone());
+        place_twist_only(&t, &mut joints, &mut resolved, left, &measured);
         let k = joints[knee].as_ref().unwrap();
         let (ap, ac) = k.axis.unwrap();
         assert!(ac.dot(k.in_child).abs() < 1e-12);
