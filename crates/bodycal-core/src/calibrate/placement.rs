@@ -374,16 +374,16 @@ pub(super) fn mirror_length(
     let bone = |proximal: &JointCal, distal: &JointCal| lstsq::bone_length(proximal.in_child, distal.in_parent);
     let p = t.segments[c].parent?;
     t.segments[p].parent?;
-    let (cm, pm) = (mirror(t, c)?, mirror(t, p)?);
-    if t.segments[cm].parent != Some(pm) {
-        return None;
-    }
+    // the other side's parent: its mirror, or itself on the midline (the
+    // chest for a sternoclavicular joint)
+    let cm = mirror(t, c)?;
+    let pm = t.segments[cm].parent.filter(|&pm| pm == p || mirror(t, p) == Some(pm))?;
     let measured_len = bone(data(pm)?, data(cm)?);
     // the proximal bones: this side's `pp` (between its proximal joint and
     // `p`) and the other side's
     let ratio = t.segments[p].parent.and_then(|pp| {
         t.segments[pp].parent?;
-        let ppm = mirror(t, pp).filter(|&ppm| t.segments[pm].parent == Some(ppm))?;
+        let ppm = t.segments[pm].parent.filter(|&ppm| ppm == pp || mirror(t, pp) == Some(ppm))?;
         let (own, other) = (bone(data(pp)?, data(p)?), bone(data(ppm)?, data(pm)?));
         (own > 0.0 && other > 0.0).then(|| (own / other, t.segments[pp].name.clone()))
     });
@@ -954,6 +954,87 @@ mod tests {
         };
         let r = JointReport { fit: Some(fit), ..Default::default() };
         assert!(advice(&t, w, &r).is_some_and(|a| a.contains("along the l_forearm bone")));
+    }
+
+    /// [`arm`] with a right arm placed from the data: its shoulder and
+    /// elbow as the left's (the upper arms alike), its forearm `extra` longer
+    /// than the left's and its wrist a ball. Returns the right forearm's length.
+    fn with_right_arm(t: &Template, joints: &mut [Option<JointCal>], resolved: &mut [bool], extra: f64) -> f64 {
+        let [sh, el, wr] = ["l_shoulder", "l_elbow", "l_wrist"].map(|n| t.joint_index(n).unwrap());
+        let [rsh, rel, rwr] = ["r_shoulder", "r_elbow", "r_wrist"].map(|n| t.joint_index(n).unwrap());
+        let prior = |s: usize| t.segments[s].prior.unwrap();
+        let fore = (prior(wr) - prior(el)).length() * 0.8 + extra;
+        for (l, r) in [(sh, rsh), (el, rel)] {
+            let j = joints[l].clone().unwrap();
+            joints[r] = Some(joint(t, r, j.in_parent, j.in_child, None));
+        }
+        let elbow = joints[rel].as_ref().unwrap().in_child;
+        joints[rwr] = Some(joint(t, rwr, elbow + Vec3::new(0.0, -fore, 0.0), Vec3::new(0.01, 0.02, -0.05), None));
+        for s in [rsh, rel, rwr] {
+            resolved[s] = true;
+        }
+        fore
+    }
+
+    #[test]
+    fn the_other_side_is_the_mirrored_segment_under_the_mirrored_parent() {
+        let t = Template::default_template();
+        let seg = |n: &str| t.segment_index(n).unwrap();
+        assert_eq!(mirror(&t, seg("l_hand")), Some(seg("r_hand")));
+        assert_eq!(mirror(&t, seg("r_calf")), Some(seg("l_calf")));
+        // off the midline under the same parent
+        assert_eq!(mirror(&t, seg("l_clavicle")), Some(seg("r_clavicle")));
+        assert_eq!(mirror(&t, seg("chest")), None);
+    }
+
+    #[test]
+    fn a_twist_hinge_takes_the_bone_the_other_side_measured() {
+        let (t, wr, mut joints, mut resolved, _, _) = arm(20.0);
+        let el = t.joint_index("l_elbow").unwrap();
+        let rwr = t.joint_index("r_wrist").unwrap();
+        let fore = with_right_arm(&t, &mut joints, &mut resolved, 0.03);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        let measured = place_along_bone(&t, &mut joints, &resolved, &left);
+        let w = joints[wr].as_ref().unwrap();
+        // the right forearm's length (the upper arms alike: a ratio of 1), on the axis
+        let len = lstsq::bone_length(joints[el].as_ref().unwrap().in_child, w.in_parent);
+        assert!((len - fore).abs() < 1e-9, "{len} vs {fore}");
+        assert!(w.placement.contains("r_forearm measured") && w.placement.contains("x 1.000"), "{}", w.placement);
+        assert!(!measured.0[wr] && measured.0[rwr] && measured.0[el]);
+        let fit = FitStats {
+            frames_used: 100,
+            singular_values: [0.0; 6],
+            angles_deg: [0.0, 30.0, 30.0, 90.0, 90.0, 90.0],
+            rom_deg: 90.0,
+            noise_deg: 0.01,
+            threshold_deg: 2.0,
+        };
+        let r = JointReport { fit: Some(fit), ..Default::default() };
+        assert!(advice(&t, w, &r).is_some_and(|a| a.contains("the other side's bone length (r_forearm")));
+
+        // the right wrist placed by a rule (not from the data): the prior's length stands
+        let (t, wr, mut joints, mut resolved, wrist, _) = arm(20.0);
+        with_right_arm(&t, &mut joints, &mut resolved, 0.03);
+        resolved[rwr] = false;
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        place_along_bone(&t, &mut joints, &resolved, &left);
+        let w = joints[wr].as_ref().unwrap();
+        assert!((w.in_parent - wrist).length() < 1e-9 && w.placement.contains("prior bone length"), "{}", w.placement);
+    }
+
+    #[test]
+    fn the_other_side_is_not_used_when_the_proximal_bones_differ() {
+        let (t, wr, mut joints, mut resolved, wrist, _) = arm(20.0);
+        with_right_arm(&t, &mut joints, &mut resolved, 0.03);
+        // the right upper arm 15 % longer than the left
+        let rel = t.joint_index("r_elbow").unwrap();
+        let rsh = joints[t.joint_index("r_shoulder").unwrap()].as_ref().unwrap().in_child;
+        let j = joints[rel].as_mut().unwrap();
+        j.in_parent = rsh + (j.in_parent - rsh) * (1.0 + MIRROR_PROXIMAL_LIMIT + 0.05);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        place_along_bone(&t, &mut joints, &resolved, &left);
+        let w = joints[wr].as_ref().unwrap();
+        assert!((w.in_parent - wrist).length() < 1e-9 && w.placement.contains("prior bone length"), "{}", w.placement);
     }
 
     /// A limb whose proximal bone is far from its prior proportion (a
