@@ -356,9 +356,10 @@ impl MirrorLength {
 /// the other side of the body, when the take leaves it open here (a wrist
 /// that only twists, or did not move) and measured it there: the mirror
 /// bone's two joints placed from the data (`measured`), its length by
-/// eq. (7) from their vectors of eq. (6). Bodies are left-right symmetric
-/// to a few millimetres, far closer than a prior's proportions fit a given
-/// subject (the CMU jumps' forearms 60-80 mm off the prior's) or than the
+/// eq. (7) from their vectors of eq. (6), and this side's proximal joint
+/// (the elbow) placed from the data as well. Bodies are left-right
+/// symmetric to a few millimetres, far closer than a prior's proportions
+/// fit a given subject (they put the CMU jumps' wrists 60-80 mm off) or the
 /// point of a twist axis nearest to the sensor. Where both sides' proximal
 /// bones (the upper arms for a forearm) are measured, the length is scaled
 /// by their ratio, which carries a limb longer on one side (the CMU 131
@@ -373,7 +374,14 @@ pub(super) fn mirror_length(
     let data = |s: usize| joints[s].as_ref().filter(|j| measured.0[s] && j.kind != JointKind::Fixed);
     let bone = |proximal: &JointCal, distal: &JointCal| lstsq::bone_length(proximal.in_child, distal.in_parent);
     let p = t.segments[c].parent?;
+    // the length is measured from this side's proximal joint, which must
+    // be placed from the data too: from a joint the take left open the
+    // length means little (the right knee of the hard short takes of the
+    // jumps, a twist-only hinge placed nearest to its sensor, put the ankle
+    // 115 mm off with the left calf's length; development part of the
+    // accuracy suite)
     t.segments[p].parent?;
+    data(p)?;
     // the other side's parent: its mirror, or itself on the midline (the
     // chest for a sternoclavicular joint)
     let cm = mirror(t, c)?;
