@@ -1031,6 +1031,30 @@ mod tests {
     }
 
     #[test]
+    fn a_twist_through_the_proximal_joint_takes_the_other_sides_bone_from_a_measured_joint() {
+        for elbow_measured in [true, false] {
+            // the axis along the forearm through the elbow: the plane rule skips it
+            let (t, wr, mut joints, mut resolved, _, _) = arm(0.0);
+            let el = t.joint_index("l_elbow").unwrap();
+            let fore = with_right_arm(&t, &mut joints, &mut resolved, 0.03);
+            let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+            assert_eq!(left.twist_only.len(), 1);
+            let mut measured = place_along_bone(&t, &mut joints, &resolved, &left);
+            measured.0[el] = elbow_measured;
+            place_twist_only(&t, &mut joints, &mut resolved, left.twist_only, &measured);
+            let w = joints[wr].as_ref().unwrap();
+            if elbow_measured {
+                let len = lstsq::bone_length(joints[el].as_ref().unwrap().in_child, w.in_parent);
+                assert!((len - fore).abs() < 1e-9, "{len} vs {fore}");
+                assert!(w.placement.starts_with("twist-only hinge: the point of the axis at the other side's"));
+            } else {
+                // the elbow placed by a rule: the length would mean little
+                assert!(w.placement.ends_with("nearest to the l_hand sensor"), "{}", w.placement);
+            }
+        }
+    }
+
+    #[test]
     fn the_other_side_is_not_used_when_the_proximal_bones_differ() {
         let (t, wr, mut joints, mut resolved, wrist, _) = arm(20.0);
         with_right_arm(&t, &mut joints, &mut resolved, 0.03);
