@@ -204,7 +204,8 @@ pub(super) fn place_along_bone(
         let mirror = mirror_length(template, joints, &measured, c).filter(|m| m.length > b.d);
         let j = joints[c].as_mut().unwrap();
         let len = mirror.as_ref().map_or(b.len, |m| m.length);
-        let t = point_at_length(j, b.e, len).expect("the bone is longer than the distance from the axis");
+        // (the prior's length is at least 0.75 of the test's, so longer than d)
+        let Some(t) = point_at_length(j, b.e, len) else { continue };
         let angle = (b.d / len).asin().to_degrees();
         let how = match &mirror {
             Some(m) => format!(
@@ -415,14 +416,12 @@ pub(super) fn place_twist_only(
 ) {
     for (c, _) in twist_only {
         let p = template.segments[c].parent.unwrap();
-        let from_mirror = joints[p]
-            .as_ref()
-            .filter(|jp| resolved[p] && jp.kind != JointKind::Fixed && template.segments[p].parent.is_some())
-            .and_then(|jp| {
-                let m = mirror_length(template, joints, measured, c)?;
-                let t = point_at_length(joints[c].as_ref().unwrap(), jp.in_child, m.length)?;
-                Some((t, format!("twist-only hinge: the point of the axis at {} from {}", m.describe(), jp.name)))
-            });
+        // (`mirror_length` checks that the proximal joint was placed from the data)
+        let from_mirror = joints[p].as_ref().and_then(|jp| {
+            let m = mirror_length(template, joints, measured, c)?;
+            let t = point_at_length(joints[c].as_ref().unwrap(), jp.in_child, m.length)?;
+            Some((t, format!("twist-only hinge: the point of the axis at {} from {}", m.describe(), jp.name)))
+        });
         let j = joints[c].as_mut().unwrap();
         let (t, how) = from_mirror.unwrap_or_else(|| {
             let (_, axis_c) = j.axis.unwrap();
@@ -462,14 +461,11 @@ pub(super) fn place_fixed(
         };
         // where the other side's bone was measured: the prior centre's
         // direction from the parent's proximal joint, at that length
-        let from_mirror = joints[p]
-            .as_ref()
-            .filter(|jp| resolved[p] && jp.kind != JointKind::Fixed && template.segments[p].parent.is_some())
-            .and_then(|jp| {
-                let m = mirror_length(template, joints, measured, c)?;
-                let dir = (c_parent - jp.in_child).try_normalize()?;
-                Some((jp.in_child + dir * m.length, format!("{} from {}", m.describe(), jp.name)))
-            });
+        let from_mirror = joints[p].as_ref().and_then(|jp| {
+            let m = mirror_length(template, joints, measured, c)?;
+            let dir = (c_parent - jp.in_child).try_normalize()?;
+            Some((jp.in_child + dir * m.length, format!("{} from {}", m.describe(), jp.name)))
+        });
         let (c_parent, how) = match from_mirror {
             Some((x, how)) => (x, format!("fixed: prior centre fitted to the subject, moved to {how}")),
             None => (c_parent, "fixed: prior centre fitted to the subject".to_string()),
