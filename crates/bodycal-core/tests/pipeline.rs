@@ -145,6 +145,36 @@ fn several_minute_takes_meet_the_accuracy_targets() {
     assert!(!sol.report.filled.is_empty());
 }
 
+/// A clean take of a BVH whose zero-length hip joints (`LHipJoint`, between
+/// `Hips` and the thigh) turn a few degrees, as in the Xia et al. style walks:
+/// the simulated pelvis is rigid, so the hips are exact like every other joint
+/// (with the BVH's moving hip centres eq. (6) put them 5-20 mm off).
+#[test]
+fn clean_hips_are_exact_though_the_bvh_turns_its_hip_joints() {
+    use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
+    let mut motion = common::motion(&["131_01"]);
+    for (name, side) in [("LHipJoint", 1.0), ("RHipJoint", -1.0)] {
+        let j = motion.joint_index(name).unwrap();
+        let s0 = motion.joints[j].channel_start;
+        for f in 0..motion.frames {
+            let t = f as f64;
+            let zyx = [side * (-10.0 + 2.5 * (t / 23.0).sin()), 2.0 * (t / 13.0).cos(), 3.0 * (t / 9.0 + 1.0).sin()];
+            motion.data[f * motion.channel_count + s0..][..3].copy_from_slice(&zyx);
+        }
+    }
+    let opts = SimulateOptions { noise: NoiseLevel::Clean, seed: 3, ..Default::default() };
+    let (take, truth) = simulate(&motion, &opts).unwrap();
+    let sol = solve::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
+    let s1 = score::score_step1(&sol.subject, &sol.calibration, &take, &truth);
+    let fin = score::score_solution(&sol, &truth);
+    for name in ["l_hip", "r_hip", "l_knee", "r_knee"] {
+        let (a, b) = (s1.joint(name).unwrap(), fin.joint(name).unwrap());
+        assert!(a.scored && b.scored, "{name}");
+        assert!(a.p95 <= 0.1 * MM, "step 1 {name}: p95 {:.3} mm", a.p95 / MM);
+        assert!(b.median <= 0.5 * MM, "final {name}: median {:.3} mm", b.median / MM);
+    }
+}
+
 #[test]
 fn bvh_forward_kinematics_reproduces_the_joint_centres() {
     let (take, _) = common::take(&["131_02"], NoiseLevel::Realistic, 5);

@@ -538,6 +538,7 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         Vec::new()
     };
     let shrug = Shrug { joints: shrug, frame_time: motion.frame_time };
+    let rigid = RigidLinks::new(motion, &bvh, &shrug);
     let s = mounts.len();
     let mut positions = vec![Vec3::ZERO; frames * s];
     let mut rotations = vec![Mat3::IDENTITY; frames * s];
@@ -557,6 +558,7 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
     let mut missing = 0usize;
     for f in 0..frames {
         forward_kinematics(motion, f, &shrug, &mut wp, &mut wr);
+        let held = rigid.apply(motion, f, &mut wp, &wr);
         let mut c = Vec::with_capacity(truth_joints.len() + 1);
         c.push(((wp[lh] + wp[rh]) * 0.5 * k).to_array());
         for (_, j) in &truth_joints {
@@ -564,7 +566,11 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         }
         centres.push(c);
         for (i, (seg, j, pos, rot, sta_dir, axis)) in mounts.iter().enumerate() {
-            let angle = if *seg == "pelvis" { 0.0 } else { crate::maths::angle(local_rotation(motion, f, *j, &shrug)) };
+            let angle = match held.iter().find(|h| h.0 == *j) {
+                _ if *seg == "pelvis" => 0.0,
+                Some(&(_, q)) => crate::maths::angle(q),
+                None => crate::maths::angle(local_rotation(motion, f, *j, &shrug)),
+            };
             let sp = angle.sin();
             let jr = wr[*j];
             // the distal joints: between this segment and its sensored children
@@ -620,6 +626,7 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
     // bone lengths from the rest offsets of the truth joints
     let mut bone_lengths = BTreeMap::new();
     motion.forward_kinematics(0, &mut wp, &mut wr);
+    rigid.apply(motion, 0, &mut wp, &wr);
     let pairs = [
         ("l_thigh", 1, 2),
         ("l_calf", 2, 3),
@@ -683,6 +690,107 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         missing_samples: missing,
     };
     Ok((take, truth))
+}
+
+/// The template's joints between two sensored segments (the pairs of
+/// [`CHILDREN`] but the chest's to the skull, which the neck chain joins) whose
+/// BVH path runs through joints that rotate in the take: such a joint (the
+/// `LHipJoint` of the Xia et al. style walks, between `Hips` and `LeftUpLeg`,
+/// 1-3.5 degrees rms per axis) moves the child's joint centre in the parent
+/// segment's frame, so that no fixed centre exists and eq. (6), exact "for an
+/// ideal ball joint, rigid sensor mounting and no noise" (method.md, step 1),
+/// is not (the clean hips 11-16 mm off). A body's segments are rigid: the path's
+/// joints are held at their mean rotation over the take and the child's subtree
+/// is translated to the centre they give, every world rotation unchanged
+/// (docs/formats.md, "Simulation": rigid segments).
+struct RigidLinks {
+    links: Vec<Link>,
+}
+
+struct Link {
+    /// The parent segment's BVH joint.
+    parent: usize,
+    /// The joints strictly between, top down, with their held rotations.
+    path: Vec<(usize, Quat)>,
+    /// The child segment's BVH joint.
+    child: usize,
+    /// The child's joint and every joint below it.
+    subtree: Vec<usize>,
+}
+
+impl RigidLinks {
+    fn new(m: &BvhMotion, bvh: &[usize; 17], shrug: &Shrug) -> RigidLinks {
+        let mut links = Vec::new();
+        for (k, children) in CHILDREN.iter().enumerate() {
+            for &c in children.iter() {
+                if (k, c) == (7, 8) {
+                    continue; // chest to skull: the neck chain's joints move
+                }
+                let (parent, child) = (bvh[k], bvh[c]);
+                let mut between = Vec::new();
+                let mut cur = m.joints[child].parent;
+                while let Some(j) = cur.filter(|&j| j != parent) {
+                    between.push(j);
+                    cur = m.joints[j].parent;
+                }
+                if cur != Some(parent) {
+                    continue; // not below the parent: nothing to hold
+                }
+                between.reverse();
+                let moves = |j: usize| {
+                    let q0 = local_rotation(m, 0, j, shrug);
+                    (1..m.frames).any(|f| local_rotation(m, f, j, shrug) != q0)
+                };
+                if m.frames == 0 || !between.iter().any(|&j| moves(j)) {
+                    continue;
+                }
+                // the mean rotation: the normalised sum of the frames'
+                // quaternions, signs aligned to frame 0's
+                let path = between
+                    .iter()
+                    .map(|&j| {
+                        let q0 = local_rotation(m, 0, j, shrug);
+                        let mut sum = Quat::from_xyzw(0.0, 0.0, 0.0, 0.0);
+                        for f in 0..m.frames {
+                            let q = local_rotation(m, f, j, shrug);
+                            sum = sum + if q.dot(q0) < 0.0 { -q } else { q };
+                        }
+                        (j, sum.normalize())
+                    })
+                    .collect();
+                let mut inside = vec![false; m.joints.len()];
+                inside[child] = true;
+                for j in child + 1..m.joints.len() {
+                    inside[j] = m.joints[j].parent.is_some_and(|p| inside[p]);
+                }
+                let subtree = (0..m.joints.len()).filter(|&j| inside[j]).collect();
+                links.push(Link { parent, path, child, subtree });
+            }
+        }
+        RigidLinks { links }
+    }
+
+    /// Moves each link's child subtree to the centre the held path gives, top
+    /// down (the parents' links come first in [`CHILDREN`]'s order); returns
+    /// per link the child's joint and its rotation relative to the parent
+    /// segment's held frame (its proximal joint's rotation).
+    fn apply(&self, m: &BvhMotion, f: usize, positions: &mut [Vec3], rotations: &[Quat]) -> Vec<(usize, Quat)> {
+        let mut proximal = Vec::with_capacity(self.links.len());
+        for l in &self.links {
+            let (mut p, mut r) = (positions[l.parent], rotations[l.parent]);
+            for &(j, q) in &l.path {
+                p += r * m.local_translation(f, j);
+                r *= q;
+            }
+            p += r * m.local_translation(f, l.child);
+            let delta = p - positions[l.child];
+            for &j in &l.subtree {
+                positions[j] += delta;
+            }
+            proximal.push((l.child, (r.conjugate() * rotations[l.child]).normalize()));
+        }
+        proximal
+    }
 }
 
 /// Sternoclavicular motion added to the collar joints.
@@ -930,6 +1038,74 @@ mod tests {
         for (o, sp, sd) in offsets(&m, &take, &truth, "l_thigh") {
             assert!((o - (d0 * sp + d1 * sd) * (0.7 * 20.0 / 10.0 * 0.01)).length() < 1e-9);
         }
+    }
+
+    /// The clip with its zero-length hip joints (`LHipJoint`, `RHipJoint`,
+    /// between `Hips` and the thighs) turning a few degrees, as the Xia et al.
+    /// style walks retargeted to the CMU skeleton do.
+    fn with_turning_hip_joints(m: &BvhMotion) -> BvhMotion {
+        let mut out = m.clone();
+        for (name, side) in [("LHipJoint", 1.0), ("RHipJoint", -1.0)] {
+            let j = out.joint_index(name).unwrap();
+            let s0 = out.joints[j].channel_start;
+            assert_eq!(out.joints[j].channels.len(), 3);
+            for f in 0..out.frames {
+                let t = f as f64;
+                let zyx =
+                    [side * (-10.0 + 3.0 * (t / 17.0).sin()), 2.0 * (t / 11.0).cos(), 3.0 * (t / 7.0 + 1.0).sin()];
+                out.data[f * out.channel_count + s0..][..3].copy_from_slice(&zyx);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn a_segment_is_rigid_though_the_bvh_turns_a_joint_inside_it() {
+        let m = with_turning_hip_joints(&cmu131());
+        let o = SimulateOptions { noise: NoiseLevel::Clean, ..Default::default() };
+        let (take, truth) = simulate(&m, &o).unwrap();
+        let (pelvis, thigh) = (0, take.sensors.iter().position(|s| s == "l_thigh").unwrap());
+        let hip = truth.joint_index("l_hip").unwrap();
+        // the hip centre is fixed in the pelvis sensor's frame (the BVH moves it 5-10 mm)
+        let local = |f: usize| take.rotation(f, pelvis).transpose() * (truth.centre(f, hip) - take.position(f, pelvis));
+        let spread = (0..take.frames).map(|f| (local(f) - local(0)).length()).fold(0.0, f64::max);
+        assert!(spread < 1e-6, "hip centre moves {:.3} mm in the pelvis frame", spread * 1e3);
+        // every segment keeps the BVH's world rotation, and the thigh sensor
+        // its mounting about the (held) hip centre
+        let (mut wp, mut wr) = (Vec::new(), Vec::new());
+        let (uleg, knee) = (m.joint_index("LeftHip").unwrap(), truth.joint_index("l_knee").unwrap());
+        let mount = &truth.sensors["l_thigh"];
+        let (mp, mr) = (
+            Vec3::from(mount.position),
+            Quat::from_xyzw(
+                mount.rotation_wxyz[1],
+                mount.rotation_wxyz[2],
+                mount.rotation_wxyz[3],
+                mount.rotation_wxyz[0],
+            ),
+        );
+        let mut moved: f64 = 0.0;
+        for f in 0..take.frames {
+            m.forward_kinematics(f, &mut wp, &mut wr);
+            let r = Mat3::from_quat((wr[uleg] * mr).normalize());
+            assert!((take.rotation(f, thigh) - r).abs().to_cols_array().iter().all(|&x| x < 1e-12), "frame {f}");
+            let p = truth.centre(f, hip) + wr[uleg] * mp;
+            assert!((take.position(f, thigh) - p).length() < 1e-6, "frame {f}");
+            // the knee keeps its place on the thigh
+            let k = truth.centre(f, knee) - truth.centre(f, hip);
+            assert!(
+                (k - wr[uleg] * m.joints[m.joint_index("LeftKnee").unwrap()].offset * truth.bvh_scale).length() < 1e-6
+            );
+            moved = moved.max((truth.centre(f, hip) - wp[uleg] * truth.bvh_scale).length());
+        }
+        // the legs moved by the joint's turn about its mean, a few mm
+        assert!((0.002..0.02).contains(&moved), "{moved}");
+        // a clip whose hip joints hold still is simulated as it always was
+        let plain = cmu131();
+        let (_, bvh) = detect_naming(&plain).unwrap();
+        let none = Shrug { joints: Vec::new(), frame_time: plain.frame_time };
+        assert!(RigidLinks::new(&plain, &bvh, &none).links.is_empty());
+        assert_eq!(RigidLinks::new(&m, &bvh, &none).links.len(), 2);
     }
 
     #[test]
