@@ -98,8 +98,18 @@ pub(super) fn place_hinges(
 /// one of them for the better: a short take's hip 71.5 mm and the Daz
 /// elbows 12-19 mm to 0.0 mm).
 pub const GAP_SLACK: f64 = 0.25;
-/// See [`GAP_SLACK`] (m).
-pub const GAP_SLACK_M: f64 = 1e-4;
+/// See [`GAP_SLACK`] (m): what a noise-free take's rounding alone can open,
+/// four times (the factor of the classification's `4 x noise`) the rms gap
+/// of a clean fit whose two sensors' positions are rounded to the take
+/// file's 1 um (6 decimals of a metre: per axis uniform on +-0.5 um, rms
+/// `1/sqrt(12)` um, two sensors and three axes: `sqrt(6/12)` = 0.71 um; the
+/// clean CSV takes of the accuracy suite show 0.7-0.8 um). Every noisy take's
+/// gap is millimetres, where the fraction decides. It was 0.1 mm, which kept
+/// clean takes' elbows and knees hinges whose least-seen direction turned
+/// 0.2-1.2 degrees rms, placed by the plane rule 2.6-8.1 mm off where
+/// eq. (6) is exact (gaps of 4-25 um; the Xia et al. style walks, the CMU
+/// salsa's knees).
+pub const GAP_SLACK_M: f64 = 4.0 * std::f64::consts::FRAC_1_SQRT_2 * 1e-6;
 
 /// Whether moving hinge `j` by `t` along its axis (the plane rule) opens
 /// its rms gap beyond the full least-squares solution's (eq. 6 with no
@@ -807,6 +817,37 @@ mod tests {
                 assert_eq!(j.kind, JointKind::Hinge);
             }
         }
+    }
+
+    #[test]
+    fn a_clean_take_that_turned_the_axis_a_little_places_the_centre_by_eq_6() {
+        let t = Template::default_template();
+        let elbow = t.joint_index("l_elbow").unwrap();
+        let (c, l) = (Vec3::new(0.0, -0.28, 0.02), Vec3::new(0.01, 0.15, 0.0));
+        // the child sensor's position rounded to a take file's 1 um
+        let frames = |wobble_deg: f64| {
+            let mut ne = NormalEquations::ZERO;
+            for k in 0..400 {
+                let a = k as f64 * 0.05;
+                let r = Mat3::from_rotation_z(40f64.to_radians() * a.sin())
+                    * Mat3::from_rotation_x(wobble_deg.to_radians() * (2.7 * a).cos());
+                let p = (c - r * l).to_array().map(|x| (x * 1e6).round() * 1e-6);
+                ne.add(1.0, &Mat3::IDENTITY, Vec3::ZERO, &r, Vec3::from(p));
+            }
+            ne
+        };
+        // a wobble of 0.7 degrees (0.5 rms): the plane rule's point 6 mm along
+        // the axis opens the gap to about 25 um, which the data do not explain
+        let ne = frames(0.7);
+        let mut j = joint(&t, elbow, c + Vec3::Z * 0.006, l + Vec3::Z * 0.006, Some((Vec3::Z, Vec3::Z)));
+        assert!(hinge_opens_the_gap(&mut j, 0.0, &ne), "{}", j.placement);
+        assert!((j.in_parent - c).length() < 1e-5 && j.kind == JointKind::Ball, "{j:?}");
+        // the rule's point at the true centre: only the rounding, still a hinge
+        let mut j = joint(&t, elbow, c, l, Some((Vec3::Z, Vec3::Z)));
+        assert!(!hinge_opens_the_gap(&mut j, 0.0, &ne), "{}", j.placement);
+        // no wobble: the axis is not seen, a hinge wherever the rule puts it
+        let mut j = joint(&t, elbow, c + Vec3::Z * 0.006, l + Vec3::Z * 0.006, Some((Vec3::Z, Vec3::Z)));
+        assert!(!hinge_opens_the_gap(&mut j, 0.0, &frames(0.0)), "{}", j.placement);
     }
 
     #[test]
