@@ -753,7 +753,7 @@ impl RigidLinks {
                         let mut sum = Quat::from_xyzw(0.0, 0.0, 0.0, 0.0);
                         for f in 0..m.frames {
                             let q = local_rotation(m, f, j, shrug);
-                            sum = sum + if q.dot(q0) < 0.0 { -q } else { q };
+                            sum += if q.dot(q0) < 0.0 { -q } else { q };
                         }
                         (j, sum.normalize())
                     })

@@ -106,9 +106,9 @@ pub const GAP_SLACK: f64 = 0.25;
 /// clean CSV takes of the accuracy suite show 0.7-0.8 um). Every noisy take's
 /// gap is millimetres, where the fraction decides. It was 0.1 mm, which kept
 /// clean takes' elbows and knees hinges whose least-seen direction turned
-/// 0.2-1.2 degrees rms, placed by the plane rule 2.6-8.1 mm off where
-/// eq. (6) is exact (gaps of 4-25 um; the Xia et al. style walks, the CMU
-/// salsa's knees).
+/// 0.2-1.3 degrees rms, placed by the plane rule 2.4-8.1 mm off where
+/// eq. (6) is exact (the Xia et al. style walks, the CMU salsa's knees; the
+/// rule's gaps 4-25 um where measured: the salsa knees, a style walk's elbow).
 pub const GAP_SLACK_M: f64 = 4.0 * std::f64::consts::FRAC_1_SQRT_2 * 1e-6;
 
 /// Whether moving hinge `j` by `t` along its axis (the plane rule) opens
