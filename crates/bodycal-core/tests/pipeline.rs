@@ -489,25 +489,39 @@ fn chunks_leave_the_chains_where_one_pass_puts_them() {
 /// step 1 finds the wrist a hinge that only the elbow can place, and the plane rule put it
 /// where the axis is nearest to the elbow, the forearm 121 mm short of its 185 mm. Placed at
 /// the prior forearm length scaled by the upper arm, the forearm and the wrist are within
-/// 15 mm on the clean excerpt (the prior's proportions, not the data, limit it).
+/// 15 mm on the excerpt with 0.2 mm of white position noise (the prior's proportions, not the
+/// data, limit it). Without any noise the take does place the wrist: its least-seen direction
+/// turned about 0.02 degrees rms, enough for eq. (6) to be exact, and the plane rule would open
+/// its gap beyond what rounding explains, so it is a ball at the least-squares centre (within
+/// 1 mm).
 #[test]
 fn a_wrist_turning_along_the_forearm_is_not_placed_at_the_elbow() {
-    use bodycal_core::analysis::simulate::{read_motions, simulate, SimulateOptions};
+    use bodycal_core::analysis::simulate::{read_motions, simulate, NoiseParameters, SimulateOptions};
     let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/daz/60_10_excerpt.bvh");
     let motion = BvhMotion::concat(vec![read_motions(&[path]).unwrap(); 4]).unwrap();
-    let opts = SimulateOptions { noise: NoiseLevel::Clean, bvh_scale: 1.0, ..Default::default() };
-    let (take, truth) = simulate(&motion, &opts).unwrap();
-    let t = Template::default_template();
-    let cal = calibrate(&take, &t, &Default::default()).unwrap();
-    let errs = score::bone_length_errors(&cal.subject, &truth);
-    let s1 = score::score_step1(&cal.subject, &cal.report, &cal.prepare(&take).unwrap(), &truth);
-    for side in ["l", "r"] {
-        let (j, _) = cal.joint(&format!("{side}_wrist")).unwrap();
-        assert_eq!(j.kind, JointKind::Hinge, "{side}_wrist");
-        assert!(j.placement.contains("prior bone length"), "{}", j.placement);
-        let err = errs.iter().find(|e| e.0 == format!("{side}_forearm")).unwrap().2;
-        assert!(err.abs() <= 15.0 * MM, "{side}_forearm off by {:.1} mm", err / MM);
-        let w = s1.joint(&format!("{side}_wrist")).unwrap();
-        assert!(w.median <= 15.0 * MM, "{side}_wrist {:.1} mm", w.median / MM);
+    for white_mm in [0.2, 0.0] {
+        let parameters = Some(NoiseParameters { white_mm, ..Default::default() });
+        let opts = SimulateOptions { noise: NoiseLevel::Clean, parameters, bvh_scale: 1.0, ..Default::default() };
+        let (take, truth) = simulate(&motion, &opts).unwrap();
+        let t = Template::default_template();
+        let cal = calibrate(&take, &t, &Default::default()).unwrap();
+        let errs = score::bone_length_errors(&cal.subject, &truth);
+        let s1 = score::score_step1(&cal.subject, &cal.report, &cal.prepare(&take).unwrap(), &truth);
+        for side in ["l", "r"] {
+            let (j, _) = cal.joint(&format!("{side}_wrist")).unwrap();
+            let err = errs.iter().find(|e| e.0 == format!("{side}_forearm")).unwrap().2;
+            let w = s1.joint(&format!("{side}_wrist")).unwrap();
+            if white_mm > 0.0 {
+                assert_eq!(j.kind, JointKind::Hinge, "{side}_wrist");
+                assert!(j.placement.contains("prior bone length"), "{}", j.placement);
+                assert!(err.abs() <= 15.0 * MM, "{side}_forearm off by {:.1} mm", err / MM);
+                assert!(w.median <= 15.0 * MM, "{side}_wrist {:.1} mm", w.median / MM);
+            } else {
+                assert_eq!(j.kind, JointKind::Ball, "{side}_wrist: {}", j.placement);
+                assert!(j.placement.contains("open the gap"), "{}", j.placement);
+                assert!(err.abs() <= 1.0 * MM, "{side}_forearm off by {:.3} mm", err / MM);
+                assert!(w.median <= 1.0 * MM, "{side}_wrist {:.3} mm", w.median / MM);
+            }
+        }
     }
 }
