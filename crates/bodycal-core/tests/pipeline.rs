@@ -145,6 +145,36 @@ fn several_minute_takes_meet_the_accuracy_targets() {
     assert!(!sol.report.filled.is_empty());
 }
 
+/// A clean take of a BVH whose zero-length hip joints (`LHipJoint`, between
+/// `Hips` and the thigh) turn a few degrees, as in the Xia et al. style walks:
+/// the simulated pelvis is rigid, so the hips are exact like every other joint
+/// (with the BVH's moving hip centres eq. (6) put them 5-20 mm off).
+#[test]
+fn clean_hips_are_exact_though_the_bvh_turns_its_hip_joints() {
+    use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
+    let mut motion = common::motion(&["131_01"]);
+    for (name, side) in [("LHipJoint", 1.0), ("RHipJoint", -1.0)] {
+        let j = motion.joint_index(name).unwrap();
+        let s0 = motion.joints[j].channel_start;
+        for f in 0..motion.frames {
+            let t = f as f64;
+            let zyx = [side * (-10.0 + 2.5 * (t / 23.0).sin()), 2.0 * (t / 13.0).cos(), 3.0 * (t / 9.0 + 1.0).sin()];
+            motion.data[f * motion.channel_count + s0..][..3].copy_from_slice(&zyx);
+        }
+    }
+    let opts = SimulateOptions { noise: NoiseLevel::Clean, seed: 3, ..Default::default() };
+    let (take, truth) = simulate(&motion, &opts).unwrap();
+    let sol = solve::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
+    let s1 = score::score_step1(&sol.subject, &sol.calibration, &take, &truth);
+    let fin = score::score_solution(&sol, &truth);
+    for name in ["l_hip", "r_hip", "l_knee", "r_knee"] {
+        let (a, b) = (s1.joint(name).unwrap(), fin.joint(name).unwrap());
+        assert!(a.scored && b.scored, "{name}");
+        assert!(a.p95 <= 0.1 * MM, "step 1 {name}: p95 {:.3} mm", a.p95 / MM);
+        assert!(b.median <= 0.5 * MM, "final {name}: median {:.3} mm", b.median / MM);
+    }
+}
+
 #[test]
 fn bvh_forward_kinematics_reproduces_the_joint_centres() {
     let (take, _) = common::take(&["131_02"], NoiseLevel::Realistic, 5);
@@ -459,26 +489,40 @@ fn chunks_leave_the_chains_where_one_pass_puts_them() {
 /// step 1 finds the wrist a hinge that only the elbow can place, and the plane rule put it
 /// where the axis is nearest to the elbow, the forearm 121 mm short of its 185 mm. Placed at
 /// the prior forearm length scaled by the upper arm, the forearm and the wrist are within
-/// 15 mm on the clean excerpt (the prior's proportions, not the data, limit it).
+/// 15 mm on the excerpt with 0.2 mm of white position noise (the prior's proportions, not the
+/// data, limit it). Without any noise the take does place the wrist: its least-seen direction
+/// turned about 0.02 degrees rms, enough for eq. (6) to be exact, and the plane rule would open
+/// its gap beyond what rounding explains, so it is a ball at the least-squares centre (within
+/// 1 mm).
 #[test]
 fn a_wrist_turning_along_the_forearm_is_not_placed_at_the_elbow() {
-    use bodycal_core::analysis::simulate::{read_motions, simulate, SimulateOptions};
+    use bodycal_core::analysis::simulate::{read_motions, simulate, NoiseParameters, SimulateOptions};
     let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/daz/60_10_excerpt.bvh");
     let motion = BvhMotion::concat(vec![read_motions(&[path]).unwrap(); 4]).unwrap();
-    let opts = SimulateOptions { noise: NoiseLevel::Clean, bvh_scale: 1.0, ..Default::default() };
-    let (take, truth) = simulate(&motion, &opts).unwrap();
-    let t = Template::default_template();
-    let cal = calibrate(&take, &t, &Default::default()).unwrap();
-    let errs = score::bone_length_errors(&cal.subject, &truth);
-    let s1 = score::score_step1(&cal.subject, &cal.report, &cal.prepare(&take).unwrap(), &truth);
-    for side in ["l", "r"] {
-        let (j, _) = cal.joint(&format!("{side}_wrist")).unwrap();
-        assert_eq!(j.kind, JointKind::Hinge, "{side}_wrist");
-        assert!(j.placement.contains("prior bone length"), "{}", j.placement);
-        let err = errs.iter().find(|e| e.0 == format!("{side}_forearm")).unwrap().2;
-        assert!(err.abs() <= 15.0 * MM, "{side}_forearm off by {:.1} mm", err / MM);
-        let w = s1.joint(&format!("{side}_wrist")).unwrap();
-        assert!(w.median <= 15.0 * MM, "{side}_wrist {:.1} mm", w.median / MM);
+    for white_mm in [0.2, 0.0] {
+        let parameters = Some(NoiseParameters { white_mm, ..Default::default() });
+        let opts = SimulateOptions { noise: NoiseLevel::Clean, parameters, bvh_scale: 1.0, ..Default::default() };
+        let (take, truth) = simulate(&motion, &opts).unwrap();
+        let t = Template::default_template();
+        let cal = calibrate(&take, &t, &Default::default()).unwrap();
+        let errs = score::bone_length_errors(&cal.subject, &truth);
+        let s1 = score::score_step1(&cal.subject, &cal.report, &cal.prepare(&take).unwrap(), &truth);
+        for side in ["l", "r"] {
+            let (j, _) = cal.joint(&format!("{side}_wrist")).unwrap();
+            let err = errs.iter().find(|e| e.0 == format!("{side}_forearm")).unwrap().2;
+            let w = s1.joint(&format!("{side}_wrist")).unwrap();
+            if white_mm > 0.0 {
+                assert_eq!(j.kind, JointKind::Hinge, "{side}_wrist");
+                assert!(j.placement.contains("prior bone length"), "{}", j.placement);
+                assert!(err.abs() <= 15.0 * MM, "{side}_forearm off by {:.1} mm", err / MM);
+                assert!(w.median <= 15.0 * MM, "{side}_wrist {:.1} mm", w.median / MM);
+            } else {
+                assert_eq!(j.kind, JointKind::Ball, "{side}_wrist: {}", j.placement);
+                assert!(j.placement.contains("open the gap"), "{}", j.placement);
+                assert!(err.abs() <= 1.0 * MM, "{side}_forearm off by {:.3} mm", err / MM);
+                assert!(w.median <= 1.0 * MM, "{side}_wrist {:.3} mm", w.median / MM);
+            }
+        }
     }
 }
 
