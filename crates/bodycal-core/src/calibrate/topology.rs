@@ -31,6 +31,9 @@ pub struct PairFit {
     pub lengths: f64,
     pub cost: f64,
     pub rigid: bool,
+    /// The largest of the three rms angles (radians) the pair rotated
+    /// relative to each other ([`Spectrum::angles`]).
+    pub rotation: f64,
 }
 
 /// The inferred tree: edges (parent sensor, child sensor) from the root.
@@ -41,6 +44,9 @@ pub struct Topology {
     pub fits: Vec<PairFit>,
     /// Groups of sensors that never rotated relative to each other.
     pub rigid_groups: Vec<Vec<usize>>,
+    /// Joints whose carrier the fits could not tell: (the sensor on the far
+    /// side, the sensor chosen to carry it, the others that fit it as well).
+    pub undetermined: Vec<(usize, usize, Vec<usize>)>,
 }
 
 /// The fit of one sensor pair from its normal equations (seed eq. 6): the
@@ -51,7 +57,15 @@ pub struct Topology {
 /// that direction.
 pub fn fit_pair(a: usize, b: usize, ne: &lstsq::NormalEquations) -> PairFit {
     if ne.n < 10.0 {
-        return PairFit { a, b, rms_gap: f64::INFINITY, lengths: 0.0, cost: f64::INFINITY, rigid: false };
+        return PairFit {
+            a,
+            b,
+            rms_gap: f64::INFINITY,
+            lengths: 0.0,
+            cost: f64::INFINITY,
+            rigid: false,
+            rotation: 0.0,
+        };
     }
     let sp = Spectrum::of(ne);
     let ang = sp.angles(ne.n);
@@ -67,7 +81,7 @@ pub fn fit_pair(a: usize, b: usize, ne: &lstsq::NormalEquations) -> PairFit {
     let (l, c) = lstsq::split(&u);
     let rms_gap = (ne.residual(&u) / ne.n).sqrt();
     let lengths = l.length() + c.length();
-    PairFit { a, b, rms_gap, lengths, cost: rms_gap + LENGTH_WEIGHT * lengths, rigid }
+    PairFit { a, b, rms_gap, lengths, cost: rms_gap + LENGTH_WEIGHT * lengths, rigid, rotation: ang[2] }
 }
 
 /// Fits every sensor pair and builds the minimum spanning tree.
@@ -100,6 +114,7 @@ pub fn infer(take: &Take) -> Result<Topology> {
         in_tree[f.b] = true;
         undirected.push((f.a, f.b));
     }
+    let undetermined = exchange_carriers(take, &fits, &mut undirected);
     let rigid_groups = regroup_rigid(take, &fits, &normal_solutions(take, &pairs, &normal, &fits), &mut undirected);
     let root = centre_sensor(take, &undirected);
     // orient from the root
@@ -127,7 +142,7 @@ pub fn infer(take: &Take) -> Result<Topology> {
             queue.push_back(c);
         }
     }
-    Ok(Topology { root, edges, fits, rigid_groups })
+    Ok(Topology { root, edges, fits, rigid_groups, undetermined })
 }
 
 /// The joint of every fitted pair in the first sensor's frame (`c`).
@@ -147,6 +162,169 @@ fn normal_solutions(
             let sp = Spectrum::of(ne);
             let drop = if f.rigid { 3 } else { 0 };
             lstsq::split(&sp.solve(&ne.rhs(), drop)).1
+        })
+        .collect()
+}
+
+/// Weight of a pair's own residual in the test that tells two carriers of a
+/// joint apart (see [`exchange_carriers`]).
+pub const CARRIER_NOISE: f64 = 0.5;
+/// A carrier whose fit rotates at most this fraction of the other's moves less.
+pub const LESS_MOTION: f64 = 0.75;
+
+/// The index of pair `(a, b)` among the pairs of [`infer`] (`a < b`, in order).
+fn pair_index(s: usize, a: usize, b: usize) -> usize {
+    let (a, b) = (a.min(b), a.max(b));
+    a * s - a * (a + 1) / 2 + (b - a - 1)
+}
+
+/// Which sensor of a nearly rigid pair carries a joint. The length term of
+/// the tree's cost joins a sensor to the nearest of two sensors that hardly
+/// move relative to each other (a chest and a clavicle that move a few
+/// degrees), which the fits need not support. For every tree joint `p`-`c`
+/// and every other tree neighbour `q` of `p` (none of the three pairs rigid;
+/// those are [`regroup_rigid`]'s), `c` moves to `q` when
+///
+/// 1. `q`'s fit of the joint explains it better: the residual of eq. (6),
+///    `Δ = gap²(p,c) - gap²(q,c)`, exceeds `σ² = 0.5 gap²(p,q) + (0.1 mm)²`.
+///    The noise of the sensors `p` and `q` enters `gap²(·,c)` and is bounded
+///    by the residual of their own fit, `gap²(p,q)`, so a difference within
+///    `σ²` can be the sensors' noise, not the joint;
+/// 2. else, when `|Δ| <= σ²` (the fits cannot tell): `q`'s fit rotates
+///    clearly less (at most 0.75 of `p`'s): of two joints that fit alike,
+///    the tree that moves least (two clavicles hang from the chest, not one
+///    from the other);
+/// 3. else the default layout's shape: the default layout's parent when
+///    the labels are the default ones, otherwise the sensor that moves least
+///    relative to the neighbourhood (the smaller sum of rotations to the
+///    other tree neighbours of `p` and `q`: the chest of a chest and two
+///    clavicles carries the neck and the spine).
+///
+/// Repeated until no joint moves (at most `4 s` passes). Returns the joints
+/// left undetermined by the fits (rule 3 or a tie it kept): (`c`, the
+/// chosen carrier, the others).
+fn exchange_carriers(take: &Take, fits: &[PairFit], edges: &mut [(usize, usize)]) -> Vec<(usize, usize, Vec<usize>)> {
+    let s = take.n_sensors();
+    let fit = |a: usize, b: usize| &fits[pair_index(s, a, b)];
+    let gap2 = |a: usize, b: usize| fit(a, b).rms_gap * fit(a, b).rms_gap;
+    let sigma2 = |p: usize, q: usize| CARRIER_NOISE * gap2(p, q) + 1e-8;
+    let usable = |a: usize, b: usize| !fit(a, b).rigid && fit(a, b).cost.is_finite();
+    let neighbours = |edges: &[(usize, usize)], x: usize| -> Vec<usize> {
+        let mut v: Vec<usize> = edges
+            .iter()
+            .filter_map(|&(a, b)| {
+                if a == x {
+                    Some(b)
+                } else if b == x {
+                    Some(a)
+                } else {
+                    None
+                }
+            })
+            .collect();
+        v.sort_unstable();
+        v
+    };
+    let default_parent = default_parents(take);
+    // rule 3: does `c` move from `p` to `q`?
+    let prefers = |edges: &[(usize, usize)], p: usize, q: usize, c: usize| -> bool {
+        match (default_parent[c], default_parent[p], default_parent[q]) {
+            (Some(dc), _, _) if dc == q => return true,
+            (Some(dc), _, _) if dc == p => return false,
+            // the default layout joins c's side through q or p itself
+            (_, Some(dp), _) if dp == c => return false,
+            (_, _, Some(dq)) if dq == c => return true,
+            _ => {}
+        }
+        let mut around: Vec<usize> = neighbours(edges, p).into_iter().chain(neighbours(edges, q)).filter(|&y| y != c).collect();
+        around.sort_unstable();
+        around.dedup();
+        let moves = |x: usize| -> f64 { around.iter().filter(|&&y| y != x).map(|&y| fit(x, y).rotation).sum() };
+        moves(q) < moves(p)
+    };
+    for _ in 0..4 * s {
+        let mut change = None;
+        'scan: for e in 0..edges.len() {
+            let (a, b) = edges[e];
+            for (p, c) in [(a, b), (b, a)] {
+                if !usable(p, c) {
+                    continue;
+                }
+                let cands: Vec<usize> =
+                    neighbours(edges, p).into_iter().filter(|&q| q != c && usable(p, q) && usable(q, c)).collect();
+                // rule 1: the best-explaining carrier
+                let better = cands
+                    .iter()
+                    .copied()
+                    .filter(|&q| gap2(p, c) - gap2(q, c) > sigma2(p, q))
+                    .max_by(|&x, &y| (gap2(p, c) - gap2(x, c)).total_cmp(&(gap2(p, c) - gap2(y, c))));
+                let tie = |q: usize| (gap2(p, c) - gap2(q, c)).abs() <= sigma2(p, q);
+                let pick = better
+                    .or_else(|| {
+                        // rule 2: as good a fit that moves clearly less
+                        cands
+                            .iter()
+                            .copied()
+                            .filter(|&q| tie(q) && fit(q, c).rotation < LESS_MOTION * fit(p, c).rotation)
+                            .min_by(|&x, &y| fit(x, c).rotation.total_cmp(&fit(y, c).rotation))
+                    })
+                    .or_else(|| {
+                        // rule 3: the default layout's shape, unless the fits
+                        // of p and q differ clearly in motion the other way
+                        cands.iter().copied().find(|&q| {
+                            tie(q)
+                                && fit(p, c).rotation >= LESS_MOTION * fit(q, c).rotation
+                                && prefers(edges, p, q, c)
+                        })
+                    });
+                if let Some(q) = pick {
+                    change = Some((e, q, c));
+                    break 'scan;
+                }
+            }
+        }
+        let Some((e, q, c)) = change else { break };
+        edges[e] = (q, c);
+    }
+    // the joints the fits leave open
+    let mut open = Vec::new();
+    for &(a, b) in edges.iter() {
+        for (p, c) in [(a, b), (b, a)] {
+            if !usable(p, c) {
+                continue;
+            }
+            let others: Vec<usize> = neighbours(edges, p)
+                .into_iter()
+                .filter(|&q| {
+                    q != c
+                        && usable(p, q)
+                        && usable(q, c)
+                        && (gap2(p, c) - gap2(q, c)).abs() <= sigma2(p, q)
+                        && fit(q, c).rotation >= LESS_MOTION * fit(p, c).rotation
+                        && fit(p, c).rotation >= LESS_MOTION * fit(q, c).rotation
+                })
+                .collect();
+            if !others.is_empty() {
+                open.push((c, p, others));
+            }
+        }
+    }
+    open
+}
+
+/// For every take sensor with a default label, the take sensor of the
+/// nearest sensored ancestor in the default layout (when present).
+fn default_parents(take: &Take) -> Vec<Option<usize>> {
+    let t = Template::default_template();
+    (0..take.n_sensors())
+        .map(|i| {
+            let mut g = t.segments.iter().position(|g| g.sensor.as_deref() == Some(take.sensors[i].as_str()))?;
+            loop {
+                g = t.segments[g].parent?;
+                if let Some(label) = t.segments[g].sensor.as_deref() {
+                    return take.sensors.iter().position(|l| l == label);
+                }
+            }
         })
         .collect()
 }
@@ -392,6 +570,22 @@ pub fn to_toml_with(take: &Take, topo: &Topology, up: Vec3, header: &str, extra:
                 )
             })
             .unwrap_or_default();
+        let open: String = topo
+            .undetermined
+            .iter()
+            .filter(|(x, chosen, _)| (*x, *chosen) == (c, p) || (*x, *chosen) == (p, c))
+            .map(|(x, chosen, others)| {
+                let others: Vec<&str> = others.iter().map(|&o| take.sensors[o].as_str()).collect();
+                format!(
+                    "# NOTE: the fits cannot tell whether {} or {} carries the joint to {}: they hardly\n# move relative to each other; bodycal chose {} by the default layout's shape. Check this parent.\n",
+                    take.sensors[*chosen],
+                    others.join(" or "),
+                    take.sensors[*x],
+                    take.sensors[*chosen]
+                )
+            })
+            .collect();
+        let note = format!("{note}{open}");
         let rest = f0.map_or("+y", |f| axis_name(to_canonical * (take.position(f, c) - take.position(f, p))));
         out.push_str(&format!(
             "\n{note}[[segment]]\nname = \"{1}\"\nsensor = \"{1}\"\n{2}parent = \"{0}\"\njoint = \"{0}-{1}\"\nrest = \"{rest}\"\n",
