@@ -316,6 +316,45 @@ fn automatic_topology_recovers_the_seed_tree() {
     }
 }
 
+/// Clavicles that move a few degrees on the chest: the fits tell which
+/// sensor carries the neck, the spine and the arms, and the tree is the
+/// seed's under labels the default layout does not know (before, the length
+/// term hung the skull and a clavicle from the other clavicle).
+#[test]
+fn automatic_topology_follows_small_clavicle_motion() {
+    use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
+    use bodycal_core::calibrate::topology;
+    let t = Template::default_template();
+    let sensored_parent = |mut s: usize| loop {
+        s = t.segments[s].parent.unwrap();
+        if t.segments[s].sensor.is_some() {
+            return s;
+        }
+    };
+    let mut want: Vec<(String, String)> = (1..t.segments.len())
+        .filter(|&s| t.segments[s].sensor.is_some())
+        .map(|s| (t.segments[sensored_parent(s)].name.clone(), t.segments[s].name.clone()))
+        .collect();
+    want.sort();
+    let motion = common::motion(&["131_01", "131_02", "131_03"]);
+    for (shrug_deg, seed) in [(3.0, 1), (5.0, 2), (8.0, 3)] {
+        let opts = SimulateOptions { noise: NoiseLevel::Realistic, seed, shrug_deg, ..Default::default() };
+        let (take, _) = simulate(&motion, &opts).expect("simulate");
+        // labels of the user's own, in another order than the take's columns
+        let label = |i: usize| format!("s{:02}", (i * 7) % 17 + 1);
+        let mut renamed = take.clone();
+        renamed.sensors = (0..take.n_sensors()).map(label).collect();
+        for (what, tk) in [("default labels", &take), ("own labels", &renamed)] {
+            let topo = topology::infer(tk).unwrap();
+            let name = |i: usize| take.sensors[i].clone();
+            let mut got: Vec<(String, String)> = topo.edges.iter().map(|&(p, c)| (name(p), name(c))).collect();
+            got.sort();
+            assert_eq!(name(topo.root), "pelvis", "{what}, shrug {shrug_deg}");
+            assert_eq!(got, want, "{what}, shrug {shrug_deg}");
+        }
+    }
+}
+
 /// The three clips with a 15-degree sternoclavicular motion added (CMU's
 /// clavicles never move on the chest, so their lengths are otherwise a prior).
 fn shrugging_take(
