@@ -236,7 +236,8 @@ fn exchange_carriers(take: &Take, fits: &[PairFit], edges: &mut [(usize, usize)]
             (_, _, Some(dq)) if dq == c => return true,
             _ => {}
         }
-        let mut around: Vec<usize> = neighbours(edges, p).into_iter().chain(neighbours(edges, q)).filter(|&y| y != c).collect();
+        let mut around: Vec<usize> =
+            neighbours(edges, p).into_iter().chain(neighbours(edges, q)).filter(|&y| y != c).collect();
         around.sort_unstable();
         around.dedup();
         let moves = |x: usize| -> f64 { around.iter().filter(|&&y| y != x).map(|&y| fit(x, y).rotation).sum() };
@@ -272,9 +273,7 @@ fn exchange_carriers(take: &Take, fits: &[PairFit], edges: &mut [(usize, usize)]
                         // rule 3: the default layout's shape, unless the fits
                         // of p and q differ clearly in motion the other way
                         cands.iter().copied().find(|&q| {
-                            tie(q)
-                                && fit(p, c).rotation >= LESS_MOTION * fit(q, c).rotation
-                                && prefers(edges, p, q, c)
+                            tie(q) && fit(p, c).rotation >= LESS_MOTION * fit(q, c).rotation && prefers(edges, p, q, c)
                         })
                     });
                 if let Some(q) = pick {
