@@ -169,6 +169,25 @@ fn normal_solutions(
 /// Weight of a pair's own residual in the test that tells two carriers of a
 /// joint apart (see [`exchange_carriers`]).
 pub const CARRIER_NOISE: f64 = 0.5;
+/// Share of the smaller of two residuals (squared) within which they are
+/// alike anyway: a joint fitted across an unsensored chain (the neck, the
+/// spine) leaves a systematic residual that any small change of the data
+/// moves by about this much.
+pub const RESIDUAL_SHARE: f64 = 0.02;
+
+/// The tolerance `σ²` (m²) of [`exchange_carriers`]: two fits of the joint to
+/// `c`, by `p` and by `q`, whose squared residuals differ by less cannot be
+/// told apart: `0.5 gap²(p,q) + 0.02 min(gap²(p,c), gap²(q,c)) + (0.1 mm)²`.
+fn carrier_tolerance(fits: &[PairFit], s: usize, p: usize, q: usize, c: usize) -> f64 {
+    let gap2 = |a: usize, b: usize| fits[pair_index(s, a, b)].rms_gap.powi(2);
+    CARRIER_NOISE * gap2(p, q) + RESIDUAL_SHARE * gap2(p, c).min(gap2(q, c)) + 1e-8
+}
+/// Sensors outside a rigid group that rotate less than this (degrees)
+/// relative to one of its members count in the choice of its hub.
+pub const NEAR_RIGID: f64 = 6.0;
+/// A member of a rigid group is the group's hub when the sum of its rotations
+/// to the other members is below this fraction of every other member's.
+pub const LEAST_MOVING: f64 = 0.8;
 /// A carrier whose fit rotates at most this fraction of the other's moves less.
 pub const LESS_MOTION: f64 = 0.75;
 
@@ -207,7 +226,7 @@ fn exchange_carriers(take: &Take, fits: &[PairFit], edges: &mut [(usize, usize)]
     let s = take.n_sensors();
     let fit = |a: usize, b: usize| &fits[pair_index(s, a, b)];
     let gap2 = |a: usize, b: usize| fit(a, b).rms_gap * fit(a, b).rms_gap;
-    let sigma2 = |p: usize, q: usize| CARRIER_NOISE * gap2(p, q) + 1e-8;
+    let sigma2 = |p: usize, q: usize, c: usize| carrier_tolerance(fits, s, p, q, c);
     let usable = |a: usize, b: usize| !fit(a, b).rigid && fit(a, b).cost.is_finite();
     let neighbours = |edges: &[(usize, usize)], x: usize| -> Vec<usize> {
         let mut v: Vec<usize> = edges
@@ -257,9 +276,9 @@ fn exchange_carriers(take: &Take, fits: &[PairFit], edges: &mut [(usize, usize)]
                 let better = cands
                     .iter()
                     .copied()
-                    .filter(|&q| gap2(p, c) - gap2(q, c) > sigma2(p, q))
+                    .filter(|&q| gap2(p, c) - gap2(q, c) > sigma2(p, q, c))
                     .max_by(|&x, &y| (gap2(p, c) - gap2(x, c)).total_cmp(&(gap2(p, c) - gap2(y, c))));
-                let tie = |q: usize| (gap2(p, c) - gap2(q, c)).abs() <= sigma2(p, q);
+                let tie = |q: usize| (gap2(p, c) - gap2(q, c)).abs() <= sigma2(p, q, c);
                 let pick = better
                     .or_else(|| {
                         // rule 2: as good a fit that moves clearly less
@@ -298,7 +317,7 @@ fn exchange_carriers(take: &Take, fits: &[PairFit], edges: &mut [(usize, usize)]
                     q != c
                         && usable(p, q)
                         && usable(q, c)
-                        && (gap2(p, c) - gap2(q, c)).abs() <= sigma2(p, q)
+                        && (gap2(p, c) - gap2(q, c)).abs() <= sigma2(p, q, c)
                         && fit(q, c).rotation >= LESS_MOTION * fit(p, c).rotation
                         && fit(p, c).rotation >= LESS_MOTION * fit(q, c).rotation
                 })
@@ -418,10 +437,30 @@ fn regroup_rigid(
             (Vec3::X, outside[0].1)
         };
         let lateral = |x: Vec3| (x - mid).dot(axis);
-        let hub = *members
+        let s = take.n_sensors();
+        let fit = |a: usize, b: usize| &fits[pair_index(s, a, b)];
+        let gap2 = |a: usize, b: usize| fit(a, b).rms_gap * fit(a, b).rms_gap;
+        // the member that moves least relative to the others, when the
+        // rotations tell (clavicles that moved a degree or two: the chest);
+        // else the member nearest the middle of the axis
+        let near: Vec<usize> = members
             .iter()
-            .min_by(|&&a, &&b| lateral(pos(a)).abs().total_cmp(&lateral(pos(b)).abs()))
-            .expect("members");
+            .copied()
+            .chain(outside.iter().map(|o| o.0).filter(|&o| {
+                members.iter().any(|&m| fit(m, o).cost.is_finite() && fit(m, o).rotation < NEAR_RIGID.to_radians())
+            }))
+            .collect();
+        let moves = |m: usize| -> f64 { near.iter().filter(|&&y| y != m).map(|&y| fit(m, y).rotation).sum() };
+        let mut by_motion = members.clone();
+        by_motion.sort_by(|&a, &b| moves(a).total_cmp(&moves(b)));
+        let hub = if moves(by_motion[0]) < LEAST_MOVING * moves(by_motion[1]) {
+            by_motion[0]
+        } else {
+            *members
+                .iter()
+                .min_by(|&&a, &&b| lateral(pos(a)).abs().total_cmp(&lateral(pos(b)).abs()))
+                .expect("members")
+        };
         edges.retain(|&(a, b)| !members.contains(&a) && !members.contains(&b));
         for &m in members.iter().filter(|&&m| m != hub) {
             edges.push((hub, m));
@@ -429,7 +468,25 @@ fn regroup_rigid(
         let half = far.2 * 0.5;
         for (o, x) in outside {
             let tx = lateral(x);
-            let carrier = if tx.abs() < 0.5 * half {
+            // the member whose fit explains the joint clearly best (the test
+            // of [`exchange_carriers`]' rule 1), if any
+            let best = *members.iter().min_by(|&&a, &&b| gap2(a, o).total_cmp(&gap2(b, o))).expect("members");
+            let alike: Vec<usize> = members
+                .iter()
+                .copied()
+                .filter(|&m| gap2(m, o) - gap2(best, o) <= carrier_tolerance(fits, s, best, m, o))
+                .collect();
+            // of those, the one whose fit clearly moves least (rule 2)
+            let least = alike.iter().copied().find(|&m| {
+                alike.iter().all(|&y| y == m || fit(m, o).rotation < LESS_MOTION * fit(y, o).rotation)
+            });
+            let carrier = if !fit(best, o).cost.is_finite() {
+                hub
+            } else if alike.len() == 1 {
+                best
+            } else if let Some(m) = least {
+                m
+            } else if tx.abs() < 0.5 * half {
                 hub
             } else {
                 members
