@@ -337,7 +337,8 @@ fn automatic_topology_follows_small_clavicle_motion() {
         .collect();
     want.sort();
     let motion = common::motion(&["131_01", "131_02", "131_03"]);
-    for (shrug_deg, seed) in [(3.0, 1), (5.0, 2), (8.0, 3)] {
+    // 1°: a rigid group whose rotations still tell the chest; 3-8°: none
+    for (shrug_deg, seed) in [(1.0, 1), (3.0, 1), (5.0, 2), (8.0, 3)] {
         let opts = SimulateOptions { noise: NoiseLevel::Realistic, seed, shrug_deg, ..Default::default() };
         let (take, _) = simulate(&motion, &opts).expect("simulate");
         // labels of the user's own, in another order than the take's columns

@@ -356,7 +356,13 @@ fn default_parents(take: &Take) -> Vec<Option<usize>> {
 /// hang from it; an outside joint far out along the axis (beyond half-way
 /// to its end) is carried by the member on its side that reaches furthest out
 /// (at least a quarter of the way), the others by the hub (a clavicle carries
-/// its arm, the chest carries spine and neck). Sensors with the default
+/// its arm, the chest carries spine and neck). Before that rule, what the
+/// data tells wins: the hub is the member whose rotations to the others (and
+/// to outside sensors within [`NEAR_RIGID`] of one) sum to less than
+/// [`LEAST_MOVING`] of every other member's (clavicles that moved a degree
+/// or two), and an outside joint goes to the member whose fit explains it
+/// beyond [`carrier_tolerance`], else to the one of the alike fits that
+/// clearly moves least ([`exchange_carriers`]' rules 1 and 2). Sensors with the default
 /// labels follow the default layout instead ([`default_layout_edges`]): the
 /// sensor placement can defeat the symmetry rule (a chest sensor strapped
 /// 10 cm to one side lies further out than a clavicle's).
@@ -456,10 +462,7 @@ fn regroup_rigid(
         let hub = if moves(by_motion[0]) < LEAST_MOVING * moves(by_motion[1]) {
             by_motion[0]
         } else {
-            *members
-                .iter()
-                .min_by(|&&a, &&b| lateral(pos(a)).abs().total_cmp(&lateral(pos(b)).abs()))
-                .expect("members")
+            *members.iter().min_by(|&&a, &&b| lateral(pos(a)).abs().total_cmp(&lateral(pos(b)).abs())).expect("members")
         };
         edges.retain(|&(a, b)| !members.contains(&a) && !members.contains(&b));
         for &m in members.iter().filter(|&&m| m != hub) {
@@ -477,9 +480,10 @@ fn regroup_rigid(
                 .filter(|&m| gap2(m, o) - gap2(best, o) <= carrier_tolerance(fits, s, best, m, o))
                 .collect();
             // of those, the one whose fit clearly moves least (rule 2)
-            let least = alike.iter().copied().find(|&m| {
-                alike.iter().all(|&y| y == m || fit(m, o).rotation < LESS_MOTION * fit(y, o).rotation)
-            });
+            let least = alike
+                .iter()
+                .copied()
+                .find(|&m| alike.iter().all(|&y| y == m || fit(m, o).rotation < LESS_MOTION * fit(y, o).rotation));
             let carrier = if !fit(best, o).cost.is_finite() {
                 hub
             } else if alike.len() == 1 {
@@ -633,7 +637,7 @@ pub fn to_toml_with(take: &Take, topo: &Topology, up: Vec3, header: &str, extra:
             .map(|(x, chosen, others)| {
                 let others: Vec<&str> = others.iter().map(|&o| take.sensors[o].as_str()).collect();
                 format!(
-                    "# NOTE: the fits cannot tell whether {} or {} carries the joint to {}: they hardly\n# move relative to each other; bodycal chose {} by the default layout's shape. Check this parent.\n",
+                    "# NOTE: the fits cannot tell whether {} or {} carries the joint to {}: they hardly\n# move relative to each other; bodycal chose {} (the default layout's shape). Check this parent.\n",
                     take.sensors[*chosen],
                     others.join(" or "),
                     take.sensors[*x],
