@@ -113,6 +113,22 @@ def test_stdin_stream_gives_the_batch_bvh_and_the_session_numbers(live, tmp_path
     np.testing.assert_array_equal(np.array([p["joint_positions"] for p in poses]), motion.joint_positions)
 
 
+def test_a_stream_pinned_to_a_cpu_writes_the_same_lines_and_another_cpu_is_refused(live, tmp_path):
+    d, take, motion = live
+    csv = (d / "take.csv").read_bytes()
+    cpu = max(os.sched_getaffinity(0))
+    run = subprocess.run([BIN, "stream", "--subject", d / "subject.json", "--cpu", str(cpu), "--quiet"],
+                         input=csv, capture_output=True, check=True)
+    assert run.stdout.decode().splitlines() == motion_lines(d / "out/motion.bvh")
+    # a CPU the process may not use: refused before anything is written
+    bad = cpu + 1000
+    run = subprocess.run([BIN, "stream", "--subject", d / "subject.json", "--cpu", str(bad), "--bvh-header",
+                          tmp_path / "h.bvh"], input=csv, capture_output=True)
+    assert run.returncode == 2 and run.stdout == b""
+    assert f"--cpu {bad}: not a CPU this process may use" in run.stderr.decode()
+    assert not (tmp_path / "h.bvh").exists()
+
+
 def free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))

@@ -2,6 +2,7 @@
 //! to exit codes (0 written, 2 bad input or usage, 3 internal error, 4 written with a
 //! poor verdict under `--strict`).
 
+mod affinity;
 mod args;
 mod bench;
 mod demo;
@@ -99,7 +100,7 @@ fn run(cli: Cli) -> Res<()> {
         Command::Landmarks(a) => landmarks::run(a),
         Command::Eval(a) => eval(a),
         Command::Stream(a) => stream::run(a).map_err(Failure::from),
-        Command::Bench(a) if a.stream => stream_bench::run(a.frames.max(100)).map_err(Failure::from),
+        Command::Bench(a) if a.stream => stream_bench::run(a.frames.max(100), a.cpu).map_err(Failure::from),
         Command::Bench(a) => {
             // a fresh directory is removed afterwards; one the user named is kept
             let fresh = a.dir.is_none();

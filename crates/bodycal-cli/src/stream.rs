@@ -65,6 +65,9 @@ pub struct StreamArgs {
     /// Relaxation step cap per frame: a frame that reaches it is flagged, and its state there written.
     #[arg(long, value_name = "N", default_value_t = 1000)]
     pub steps: usize,
+    /// Pins the thread that solves the frames to CPU N (e.g. one kept free of other work): it then wakes for each frame on the core whose caches hold the solver.
+    #[arg(long, value_name = "N")]
+    pub cpu: Option<usize>,
     /// No health lines on stderr (warnings still print).
     #[arg(long)]
     pub quiet: bool,
@@ -356,6 +359,7 @@ pub fn run(a: StreamArgs) -> anyhow::Result<()> {
     if let Err(e) = bodycal_core::options::check_range("fps", a.fps, 1e-2, false, 1e5, " frames per second") {
         bail!("{}", e.message_for(bodycal_core::error::Caller::Cli));
     }
+    let cpu = a.cpu.map(|c| crate::affinity::check(c, "--cpu")).transpose()?;
     let units = a.bvh_units;
     // a subject now, or the template of the calibration to come
     let (mut solver, mut calibrating) = match (&a.subject, a.calibrate) {
@@ -430,6 +434,12 @@ pub fn run(a: StreamArgs) -> anyhow::Result<()> {
         line: Vec::new(),
         record,
     };
+    if let Some(cpu) = cpu {
+        // this thread only: the input, record and calibration threads were
+        // started before it and keep every CPU
+        rayon::join(|| (), || ());
+        crate::affinity::pin(cpu, "--cpu")?;
+    }
     let mut health = Health::default();
     let (mut last_line, mut last_frame) = (Instant::now(), None::<Instant>);
     let mut paused = false;

@@ -72,6 +72,7 @@ fn round_trips(
     subject: &std::path::Path,
     n: usize,
     rate: Option<f64>,
+    cpu: Option<usize>,
 ) -> anyhow::Result<(Vec<f64>, usize)> {
     let rx = UdpSocket::bind("127.0.0.1:0")?;
     let tx = UdpSocket::bind("127.0.0.1:0")?;
@@ -84,6 +85,7 @@ fn round_trips(
         .args(["stream", "--quiet", "--subject"])
         .arg(subject)
         .args(["--from", &format!("vmc://127.0.0.1:{port_in}"), "--to", &format!("vmc://{}", rx.local_addr()?)])
+        .args(cpu.iter().flat_map(|c| ["--cpu".to_string(), c.to_string()]))
         .stdout(std::process::Stdio::null())
         .spawn()
         .context("starting bodycal-rs stream")?;
@@ -129,7 +131,14 @@ fn round_trips(
     Ok((rtt, lost))
 }
 
-pub fn run(frames: usize) -> anyhow::Result<()> {
+/// `cpu`: the CPU the session's thread (and the stream child's) is pinned
+/// to; default the last one this process may use, none if the system does
+/// not say.
+pub fn run(frames: usize, cpu: Option<usize>) -> anyhow::Result<()> {
+    let cpu = match cpu {
+        Some(c) => Some(crate::affinity::check(c, "--cpu")?),
+        None => crate::affinity::last_cpu().map(|c| crate::affinity::check(c, "--cpu")).transpose()?,
+    };
     let take = crate::bench::take(frames)?;
     eprintln!("bench --stream: {} frames, {} sensors at {} fps", take.frames, take.n_sensors(), take.fps);
     let cal = calibrate(&take, &Template::default_template(), &CalibrateOptions::default())?;
@@ -140,13 +149,18 @@ pub fn run(frames: usize) -> anyhow::Result<()> {
     bodycal_core::io::fs::write_atomic(&subject, text.as_bytes())?;
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     let result = (|| -> anyhow::Result<()> {
+        if let Some(id) = cpu {
+            one.install(|| crate::affinity::pin(id, "--cpu"))?;
+        }
         let (fast, secs) = one.install(|| feed(&cal, &take, None))?;
         eprintln!("  as fast as possible: {secs:.2} s");
         let (paced, _) = one.install(|| feed(&cal, &take, Some(120.0)))?;
         let n_rt = 2400.min(take.frames);
-        let (rt120, lost120) = round_trips(&take, &subject, n_rt, Some(120.0))?;
-        let (rtfast, lostfast) = round_trips(&take, &subject, take.frames, None)?;
-        println!("| live session ({} frames, 1 core) | p50 | p99 | max | frames/s |", take.frames);
+        let child_cpu = cpu.map(|c| c.id);
+        let (rt120, lost120) = round_trips(&take, &subject, n_rt, Some(120.0), child_cpu)?;
+        let (rtfast, lostfast) = round_trips(&take, &subject, take.frames, None, child_cpu)?;
+        let pinned = cpu.map_or("not pinned".to_string(), |c| format!("pinned to CPU {}", c.id));
+        println!("| live session ({} frames, 1 core, {pinned}) | p50 | p99 | max | frames/s |", take.frames);
         println!("|---|---|---|---|---|");
         let row = |name: &str, v: &[f64], fps: String| {
             let (a, b, c) = stats(v);
