@@ -1,9 +1,14 @@
 """Property tests (hypothesis): random rigid chains with known joints are
 recovered; array inputs of any layout and real dtype give the same result;
-shape, dtype, NaN and fps faults raise the documented errors."""
+shape, dtype, NaN and fps faults raise the documented errors.
+
+The examples are drawn from a fixed seed (the same ones every run, so a
+failure in CI is the failure on any machine); `HYPOTHESIS_PROFILE=explore`
+draws new ones each run."""
 
 from __future__ import annotations
 
+import os
 import re
 import warnings
 
@@ -13,6 +18,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import bodycal
+
+settings.register_profile("fixed", derandomize=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "fixed"))
 
 TWO = bodycal.Template.from_toml(
     """
@@ -91,7 +100,7 @@ def quiet_calibrate(take, template=TWO, **kw):
         return bodycal.calibrate(take, template, **kw)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), frames=st.integers(300, 800))
 def test_random_ball_joints_are_recovered(seed, frames):
     pos, rot, c, l, centre = chain(seed, frames)
@@ -105,7 +114,7 @@ def test_random_ball_joints_are_recovered(seed, frames):
     np.testing.assert_allclose(cal.fixed_joint_positions(take)[:, 1], centre, atol=1e-6)
 
 
-@settings(max_examples=15, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), axis=st.tuples(*[st.floats(-1, 1)] * 3).filter(lambda a: np.linalg.norm(a) > 0.3))
 def test_random_hinges_are_recovered_across_their_axis(seed, axis):
     a_child = np.array(axis) / np.linalg.norm(axis)
@@ -194,7 +203,7 @@ def test_quaternions_and_matrices_give_the_same_take(arrays):
 SHAPE = re.compile(r"^positions: expected \(frames, sensors, 3\), got \(.*\)$")
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(shape=st.lists(st.integers(1, 5), min_size=0, max_size=4).filter(lambda s: len(s) != 3 or s[2] != 3))
 def test_wrong_position_shapes_name_the_expected_shape(shape):
     with pytest.raises(bodycal.InvalidTakeError) as e:
@@ -208,7 +217,7 @@ def test_the_shape_message_of_the_issue():
         bodycal.Take(np.zeros((10, 4)), np.zeros((10, 4, 3, 3)), sensors=list("abcd"), fps=FPS)
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=120, deadline=None)
 @given(frames=st.integers(1, 6), sensors=st.integers(1, 4), tail=st.lists(st.integers(1, 5), min_size=0, max_size=3))
 def test_wrong_rotation_shapes_are_refused(frames, sensors, tail):
     shape = (frames, sensors, *tail)
