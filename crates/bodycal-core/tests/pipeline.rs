@@ -4,7 +4,7 @@ mod common;
 
 use bodycal_core::analysis::score::{self, SCORED};
 use bodycal_core::analysis::simulate::NoiseLevel;
-use bodycal_core::calibrate::calibrate;
+use bodycal_core::calibrate::{calibrate, CalibrateOptions};
 use bodycal_core::export::{write_outputs, ExportOptions};
 use bodycal_core::io::bvh::BvhMotion;
 use bodycal_core::solve::{self, NoProgress, SolveOptions};
@@ -398,6 +398,11 @@ fn compensated_positions_are_the_compensated_takes() {
             .fold((0.0, 0usize), |(s, n), d| (s + d.length_squared(), n + 1));
         let want = (sum / n as f64).sqrt();
         assert!(r > 0.0 && (r - want).abs() <= 1e-12 * want, "{r} vs {want}");
+    }
+    // the calibration's: over the take step 1 used (its glitches removed;
+    // the offsets depend on the rotations and which samples are present)
+    let used = st.compensate_in_place(&mut cal.prepare(&take).unwrap());
+    for (m, &r) in st.sensors.iter().zip(&used) {
         assert_eq!(m.rms, r, "the calibration's rms offset is the compensation's");
     }
     let mut moved = 0;
@@ -479,5 +484,46 @@ fn a_wrist_turning_along_the_forearm_is_not_placed_at_the_elbow() {
         assert!(err.abs() <= 15.0 * MM, "{side}_forearm off by {:.1} mm", err / MM);
         let w = s1.joint(&format!("{side}_wrist")).unwrap();
         assert!(w.median <= 15.0 * MM, "{side}_wrist {:.1} mm", w.median / MM);
+    }
+}
+
+/// Skin that slides with a sensor's distal joint (the simulator's `distal`
+/// model, the artefact alone: no noise) is taken up by a second model of the
+/// sensor driven by that joint: the thighs and upper arms carry one, and the
+/// refit leaves 0.63 of the rigid fit's rms gap (the proximal models alone
+/// left 0.75: a distal model's ridge of 1e14, which keeps it at zero).
+#[test]
+fn skin_that_follows_the_distal_joint_is_compensated() {
+    use bodycal_core::analysis::simulate::{simulate, NoiseParameters, SimulateOptions, SoftTissueModel};
+    let parameters = NoiseParameters { soft_tissue_mm: 15.0, ..Default::default() };
+    let opts = SimulateOptions {
+        noise: NoiseLevel::Clean,
+        parameters: Some(parameters),
+        seed: 2,
+        soft_tissue_model: SoftTissueModel::Distal,
+        ..Default::default()
+    };
+    let (take, _) = simulate(&common::motion(&["131_02"]), &opts).unwrap();
+    let cal = calibrate(&take, &Template::default_template(), &Default::default()).unwrap();
+    let st = &cal.subject.soft_tissue;
+    let distal: Vec<&str> = st.sensors.iter().filter(|m| m.distal).map(|m| take.sensors[m.sensor].as_str()).collect();
+    // each joint's gap after the refit against its gap with rigid sensors
+    let rigid = CalibrateOptions { soft_tissue: false, ..Default::default() };
+    let plain = calibrate(&take, &Template::default_template(), &rigid).unwrap();
+    let gaps = |c: &bodycal_core::calibrate::Calibration| -> Vec<f64> {
+        c.report.joints.iter().flatten().filter_map(|j| j.rms_gap_ls).collect()
+    };
+    let (after, before) = (gaps(&cal), gaps(&plain));
+    assert_eq!(after.len(), before.len());
+    let (a, b): (f64, f64) = (after.iter().map(|g| g * g).sum(), before.iter().map(|g| g * g).sum());
+    let share = (a / b).sqrt();
+    eprintln!(
+        "rms gap {:.2} -> {:.2} mm: {share:.3}",
+        (b / before.len() as f64).sqrt() * 1e3,
+        (a / after.len() as f64).sqrt() * 1e3
+    );
+    assert!(share < 0.70, "the refit left {share:.2} of the gap");
+    for s in ["l_thigh", "r_thigh", "l_upperarm", "r_upperarm"] {
+        assert!(distal.contains(&s), "no distal model of {s}: {distal:?}");
     }
 }

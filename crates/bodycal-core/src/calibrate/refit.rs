@@ -1,6 +1,6 @@
 //! The soft-tissue refit of step 1: every sensored joint's vectors refitted
 //! at once with the limb sensors' sliding modelled as functions of the
-//! proximal joint's rotation (eq. 6 with extra columns,
+//! proximal (and distal) joint's rotation (eq. 6 with extra columns,
 //! [`crate::subject::soft_tissue`]); kept only when no joint's gap opens.
 
 use super::*;
@@ -50,7 +50,8 @@ pub(super) fn soft_tissue_refit(
     let mut warnings = Vec::new();
     let plain_joints = gap_joints(joints, sensor, sensored_joints);
     let plain = rms_gaps(take, None, &plain_joints);
-    let mut models = crate::calibrate::soft_tissue::models_for(take, joints, sensor, stride);
+    let gap_of = |seg: usize| sensored_joints.iter().position(|&c| c == seg).map(|k| plain[k]);
+    let mut models = crate::calibrate::soft_tissue::models_for(take, joints, sensor, &gap_of, stride);
     let mut plain_positions: Option<Vec<Vec3>> = None;
     let mut rejected: Vec<String> = Vec::new();
     while !models.is_empty() {
@@ -129,7 +130,8 @@ pub(super) fn soft_tissue_refit(
         let n_before = models.len();
         models.retain(|m| {
             let drop = bad.contains(&m.sensor);
-            if drop {
+            // (a sensor with a proximal and a distal model named once)
+            if drop && !rejected.contains(&take.sensors[m.sensor]) {
                 rejected.push(take.sensors[m.sensor].clone());
             }
             !drop

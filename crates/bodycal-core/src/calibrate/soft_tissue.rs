@@ -25,15 +25,37 @@ pub struct JointInput<'a> {
     pub undetermined: usize,
 }
 
-/// Per-joint sums: ψ = [1, φ] for each side.
+/// The ridge of a distal model's offsets, relative to the proximal models':
+/// a distal model is kept small unless the data insist (the artefact of
+/// the data contract follows the proximal joint alone).
+///
+/// NOTE: chosen on the development part of the accuracy suite
+/// (`benchmarks/accuracy_suite.py --part dev`, 96 combinations): without
+/// distal models the long takes' mean median was 4.51 mm realistic, 8.34 hard
+/// (short takes 7.54 / 14.18); with them at x1e4 3.99 / 7.59 (7.41 / 13.37),
+/// the proximal walks within 0.1 mm realistic (0.3 hard) and the distal
+/// walks 3.7 -> 3.0 mm; at x1e3 the long takes gained 0.05-0.2 mm more but
+/// the short ones lost 0.3-0.4 mm and one target; at x1 (CMU 131 walks,
+/// `eval --repeat 6`) the proximal walks lost 0.3 mm. With the good-fit
+/// condition of [`models_for`] (no distal model where the proximal joint's
+/// rigid gap is over 8 mm, which at hard noise is nearly everywhere): long
+/// takes 4.00 realistic, hard unchanged at 8.34; short takes 7.41 / 13.84.
+const DISTAL_RIDGE: f64 = 1e4;
+
+/// Most models on one sensor (one driven by its proximal joint, one by
+/// its distal joint), and the longest `ψ = [1, φ_1, φ_2]` of a sensor.
+const MODELS_PER_SENSOR: usize = 2;
+const P: usize = 1 + MODELS_PER_SENSOR * M;
+
+/// Per-joint sums: ψ = [1, φ...] for each side.
 struct Sums {
     n: f64,
-    gii: [[f64; M + 1]; M + 1],
-    gjj: [[f64; M + 1]; M + 1],
+    gii: [[f64; P]; P],
+    gjj: [[f64; P]; P],
     /// Σ ψ_i ψ_jᵀ ⊗ S, S = R_iᵀ R_j
     h: Vec<crate::maths::Mat3>,
-    gi: [Vec3; M + 1],
-    gj: [Vec3; M + 1],
+    gi: [Vec3; P],
+    gj: [Vec3; P],
     dd: f64,
 }
 
@@ -44,6 +66,10 @@ pub type Refitted = (Vec<(Vec3, Vec3)>, f64, f64);
 /// Fits the soft-tissue models of `models` (initialised: segment, sensors,
 /// mean, feature_mean; `b` zero) together with the joint vectors, and
 /// updates `joints` in place. Returns the rms gaps before and after.
+///
+/// A sensor with two models (driven by its proximal and by its distal
+/// joint) has the offset `D = Σ_m B_1,m φ_1,m + Σ_m B_2,m φ_2,m`: eq. (6)'s
+/// sensor-to-joint vector `l + D(k)` with the columns of both.
 // the normal equations' index loops read as the sums they are
 #[allow(clippy::needless_range_loop)]
 pub fn fit(
@@ -53,7 +79,12 @@ pub fn fit(
     ridge: f64,
     stride: usize,
 ) -> Option<Refitted> {
-    let model_of = |sensor: usize| models.iter().position(|m| m.sensor == sensor);
+    // the models of a sensor, in model order
+    let models_of = |sensor: usize| -> Vec<usize> {
+        let v: Vec<usize> = (0..models.len()).filter(|&k| models[k].sensor == sensor).collect();
+        debug_assert!(v.len() <= MODELS_PER_SENSOR);
+        v
+    };
     let nj = inputs.len();
     let n_params = 6 * nj + 3 * M * models.len();
     // per-joint sums, each over its frames in order (deterministic)
@@ -61,40 +92,36 @@ pub fn fit(
         .par_iter()
         .map(|ji| {
             let (i, j) = (ji.parent_sensor, ji.child_sensor);
-            let (mi, mj) = (model_of(i).map(|k| &models[k]), model_of(j).map(|k| &models[k]));
+            let (mi, mj) = (models_of(i), models_of(j));
             let mut s = Sums {
                 n: 0.0,
-                gii: [[0.0; M + 1]; M + 1],
-                gjj: [[0.0; M + 1]; M + 1],
-                h: vec![crate::maths::Mat3::ZERO; (M + 1) * (M + 1)],
-                gi: [Vec3::ZERO; M + 1],
-                gj: [Vec3::ZERO; M + 1],
+                gii: [[0.0; P]; P],
+                gjj: [[0.0; P]; P],
+                h: vec![crate::maths::Mat3::ZERO; P * P],
+                gi: [Vec3::ZERO; P],
+                gj: [Vec3::ZERO; P],
                 dd: 0.0,
             };
-            // ψ = [1, φ]; where the model's other sensor is missing the
+            // ψ = [1, φ_1, φ_2]; where a model's other sensor is missing the
             // compensation leaves the sensor where it is, and the fit sees
             // the same: φ = 0
-            let psi = |m: Option<&SensorModel>, f: usize| -> ([f64; M + 1], usize) {
-                let mut out = [0.0; M + 1];
+            let psi = |ms: &[usize], f: usize| -> ([f64; P], usize) {
+                let mut out = [0.0; P];
                 out[0] = 1.0;
-                match m {
-                    None => (out, 1),
-                    Some(m) => {
-                        if take.is_valid(f, m.sensor) && take.is_valid(f, m.parent_sensor) {
-                            let q = quat_from_mat(
-                                &(take.rotation(f, m.parent_sensor).transpose() * take.rotation(f, m.sensor)),
-                            );
-                            out[1..].copy_from_slice(&m.features(q));
-                        }
-                        (out, M + 1)
+                for (n, &k) in ms.iter().enumerate() {
+                    let m = &models[k];
+                    if take.is_valid(f, m.sensor) && take.is_valid(f, m.across) {
+                        let q = quat_from_mat(&(take.rotation(f, m.across).transpose() * take.rotation(f, m.sensor)));
+                        out[1 + n * M..1 + (n + 1) * M].copy_from_slice(&m.features(q));
                     }
                 }
+                (out, 1 + ms.len() * M)
             };
             for f in (0..take.frames).step_by(stride.max(1)) {
                 if !(take.is_valid(f, i) && take.is_valid(f, j)) {
                     continue;
                 }
-                let ((pi, ni), (pj, nj)) = (psi(mi, f), psi(mj, f));
+                let ((pi, ni), (pj, nj)) = (psi(&mi, f), psi(&mj, f));
                 let (ri, rj) = (take.rotation(f, i), take.rotation(f, j));
                 let d = take.position(f, j) - take.position(f, i);
                 let sij = ri.transpose() * rj;
@@ -107,7 +134,7 @@ pub fn fit(
                         s.gii[a][b] += pi[a] * pi[b];
                     }
                     for b in 0..nj {
-                        s.h[a * (M + 1) + b] += sij * (pi[a] * pj[b]);
+                        s.h[a * P + b] += sij * (pi[a] * pj[b]);
                     }
                 }
                 for a in 0..nj {
@@ -127,12 +154,18 @@ pub fn fit(
     let mut dd_total = 0.0;
     let mut n_total = 0.0;
     for (k, (ji, s)) in inputs.iter().zip(&sums).enumerate() {
-        let mi = model_of(ji.parent_sensor);
-        let mj = model_of(ji.child_sensor);
-        let slot_i = |sl: usize| if sl == 0 { 6 * k + 3 } else { base(mi.unwrap()) + 3 * (sl - 1) };
-        let slot_j = |sl: usize| if sl == 0 { 6 * k } else { base(mj.unwrap()) + 3 * (sl - 1) };
-        let ni = if mi.is_some() { M + 1 } else { 1 };
-        let nj_ = if mj.is_some() { M + 1 } else { 1 };
+        let (mi, mj) = (models_of(ji.parent_sensor), models_of(ji.child_sensor));
+        // ψ's entry `sl` (0: the joint vector) -> its first unknown
+        let slot = |ms: &[usize], own: usize, sl: usize| {
+            if sl == 0 {
+                own
+            } else {
+                base(ms[(sl - 1) / M]) + 3 * ((sl - 1) % M)
+            }
+        };
+        let slot_i = |sl: usize| slot(&mi, 6 * k + 3, sl);
+        let slot_j = |sl: usize| slot(&mj, 6 * k, sl);
+        let (ni, nj_) = (1 + mi.len() * M, 1 + mj.len() * M);
         for x in 0..ni {
             for y in 0..ni {
                 for d in 0..3 {
@@ -140,7 +173,7 @@ pub fn fit(
                 }
             }
             for y in 0..nj_ {
-                let h = s.h[x * (M + 1) + y];
+                let h = s.h[x * P + y];
                 for r in 0..3 {
                     for c in 0..3 {
                         let v = h.col(c)[r];
@@ -184,9 +217,10 @@ pub fn fit(
             rhs[6 * k + p] += 1e-9 * s.n * u0[p];
         }
     }
-    for m in 0..models.len() {
+    for (m, model) in models.iter().enumerate() {
+        let w = if model.distal { DISTAL_RIDGE } else { 1.0 } * ridge * n_total / nj.max(1) as f64;
         for p in 0..3 * M {
-            a[(base(m) + p, base(m) + p)] += ridge * n_total / nj.max(1) as f64;
+            a[(base(m) + p, base(m) + p)] += w;
         }
     }
     let u0: DVector<f64> = DVector::from_iterator(
@@ -219,58 +253,88 @@ pub fn fit(
 }
 
 /// The sensors to model: every sensored segment whose proximal joint joins
-/// two sensors and is not fixed, and which has a fitted joint beyond it.
-/// Returns initialised models (`b` zero).
+/// two sensors and is not fixed, and which has a fitted joint beyond it;
+/// its offset driven by that proximal joint's rotation and, when exactly
+/// one fitted joint lies beyond it (a thigh's knee, an upper arm's elbow),
+/// by that distal joint's rotation too (a second model on the same sensor:
+/// muscles spanning the distal joint move the skin under it as well).
+/// Returns initialised models (`b` zero), the proximal ones first.
 ///
-/// NOTE: a sensor's offset as a function of its proximal joint's rotation
-/// can mimic a misplaced centre of that joint (the residual of a wrong centre
-/// is itself a smooth function of the joint rotation), so it can only be told
+/// NOTE: a sensor's offset as a function of one joint's rotation can mimic
+/// a misplaced centre of that joint (the residual of a wrong centre is
+/// itself a smooth function of the joint rotation), so it can only be told
 /// apart where the same sensor also predicts another joint: end segments
-/// (hands, feet, head) are not modelled.
+/// (hands, feet, head) are not modelled, and a distal model is told from
+/// the distal joint's centre by the proximal joint that the sensor also
+/// predicts.
+///
+/// NOTE: that proximal joint must fit well (`proximal_gap`, its rms gap
+/// with rigid sensors, within the verdict's good gap): on the
+/// kineticstoolkit racing arm, whose shoulder misfits by 16.9 mm (a scapula
+/// cluster), the upper arm's elbow-driven model bought the shoulder a
+/// smaller gap (8.8 mm) by moving the elbow 8.5 mm away from the epicondyles'
+/// midpoint (`bodycal-rs landmarks`: 11.7 -> 20.2 mm).
 pub fn models_for(
     take: &Take,
     joints: &[Option<JointCal>],
     sensor: &[Option<usize>],
+    proximal_gap: &dyn Fn(usize) -> Option<f64>,
     stride: usize,
 ) -> Vec<SensorModel> {
     // fitted by step 1: a joint between two sensored segments
     let fitted = |j: &JointCal| sensor[j.parent].is_some() && sensor[j.child].is_some();
-    let has_fitted_child = |s: usize| joints.iter().flatten().any(|j| j.parent == s && fitted(j));
-    joints
+    let children = |s: usize| joints.iter().flatten().filter(move |j| j.parent == s && fitted(j));
+    let proximal: Vec<SensorModel> = joints
         .iter()
         .flatten()
-        .filter(|j| fitted(j) && j.kind != JointKind::Fixed && has_fitted_child(j.child))
-        .filter_map(|j| {
-            let (ps, cs) = (sensor[j.parent]?, sensor[j.child]?);
-            let mut sum = crate::maths::Mat3::ZERO;
-            let mut rels = Vec::new();
-            for f in (0..take.frames).step_by(stride.max(1)) {
-                if take.is_valid(f, ps) && take.is_valid(f, cs) {
-                    let s = take.rotation(f, ps).transpose() * take.rotation(f, cs);
-                    sum += s;
-                    rels.push(quat_from_mat(&s));
-                }
-            }
-            if rels.is_empty() {
-                return None;
-            }
-            let mean = quat_from_mat(&crate::maths::geometry::polar(&sum));
-            let mut fm = [0.0; M];
-            for q in &rels {
-                for (a, b) in fm.iter_mut().zip(raw_features(mean.conjugate() * *q)) {
-                    *a += b;
-                }
-            }
-            fm.iter_mut().for_each(|x| *x /= rels.len() as f64);
-            Some(SensorModel {
-                segment: j.child,
-                sensor: cs,
-                parent_sensor: ps,
-                mean,
-                feature_mean: fm,
-                b: [Vec3::ZERO; M],
-                rms: 0.0,
-            })
+        .filter(|j| fitted(j) && j.kind != JointKind::Fixed && children(j.child).next().is_some())
+        .filter_map(|j| model(take, j.child, sensor[j.child]?, sensor[j.parent]?, false, stride))
+        .collect();
+    let distal: Vec<SensorModel> = proximal
+        .iter()
+        .filter_map(|m| {
+            (proximal_gap(m.segment)? <= crate::calibrate::verdict::limits::GAP.0).then_some(())?;
+            let mut beyond = children(m.segment);
+            let (k, None) = (beyond.next()?, beyond.next()) else { return None };
+            (k.kind != JointKind::Fixed).then_some(())?;
+            model(take, m.segment, m.sensor, sensor[k.child]?, true, stride)
         })
-        .collect()
+        .collect();
+    proximal.into_iter().chain(distal).collect()
+}
+
+/// A model of sensor `cs` (on `segment`) driven by its rotation relative to
+/// sensor `other` (across its distal joint if `distal`; `b` zero): the mean relative rotation and the features'
+/// means over the take.
+fn model(take: &Take, segment: usize, cs: usize, other: usize, distal: bool, stride: usize) -> Option<SensorModel> {
+    let mut sum = crate::maths::Mat3::ZERO;
+    let mut rels = Vec::new();
+    for f in (0..take.frames).step_by(stride.max(1)) {
+        if take.is_valid(f, other) && take.is_valid(f, cs) {
+            let s = take.rotation(f, other).transpose() * take.rotation(f, cs);
+            sum += s;
+            rels.push(quat_from_mat(&s));
+        }
+    }
+    if rels.is_empty() {
+        return None;
+    }
+    let mean = quat_from_mat(&crate::maths::geometry::polar(&sum));
+    let mut fm = [0.0; M];
+    for q in &rels {
+        for (a, b) in fm.iter_mut().zip(raw_features(mean.conjugate() * *q)) {
+            *a += b;
+        }
+    }
+    fm.iter_mut().for_each(|x| *x /= rels.len() as f64);
+    Some(SensorModel {
+        segment,
+        sensor: cs,
+        across: other,
+        distal,
+        mean,
+        feature_mean: fm,
+        b: [Vec3::ZERO; M],
+        rms: 0.0,
+    })
 }

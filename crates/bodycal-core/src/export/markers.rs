@@ -161,7 +161,7 @@ fn recorded_position(sol: &Solution, f: usize, i: usize) -> Vec3 {
     let was_present = |k: usize| sol.report.filled.binary_search(&(f, k)).is_err();
     let mut p = pos[i];
     for m in sol.subject.soft_tissue.sensors.iter().filter(|m| m.sensor == i) {
-        if !was_present(m.parent_sensor) {
+        if !was_present(m.across) {
             continue;
         }
         if let Some(d) = m.offset_in(pos, rot) {

@@ -67,7 +67,9 @@ pub fn model_json(cal: &Subject, report: &CalibrationReport) -> Value {
         .sensors
         .iter()
         .map(|m| {
-            json!({"segment": name(m.segment), "sensor": label(m.sensor), "parent_sensor": label(m.parent_sensor),
+            // the sensor across the driving joint: its parent's (proximal) or child's (distal)
+            let across = if m.distal { "child_sensor" } else { "parent_sensor" };
+            json!({"segment": name(m.segment), "sensor": label(m.sensor), across: label(m.across),
                 "mean": q(m.mean), "feature_mean": m.feature_mean, "b": m.b.iter().map(|b| v(*b)).collect::<Vec<_>>(), "rms": m.rms})
         })
         .collect();
@@ -242,10 +244,12 @@ pub fn from_json(doc: &Value, place: &str) -> Result<(Subject, CalibrationReport
         for (o, x) in b.iter_mut().zip(bv) {
             *o = r.v3(x)?;
         }
+        let distal = sv.get("child_sensor").is_some();
         sensors.push(SensorModel {
             segment: seg_index(&r.s(sv, "segment")?)?,
             sensor: col(&r.s(sv, "sensor")?)?,
-            parent_sensor: col(&r.s(sv, "parent_sensor")?)?,
+            across: col(&r.s(sv, if distal { "child_sensor" } else { "parent_sensor" })?)?,
+            distal,
             mean: r.quat(r.get(sv, "mean")?)?,
             feature_mean: r.nums::<M>(r.get(sv, "feature_mean")?)?,
             b,

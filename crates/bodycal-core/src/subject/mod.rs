@@ -307,7 +307,7 @@ impl Subject {
                 && m.feature_mean.iter().all(|x| x.is_finite())
                 && m.b.iter().all(|b| b.is_finite())
                 && m.rms.is_finite();
-            if !finite || m.sensor >= n || m.parent_sensor >= n || m.segment >= t.segments.len() {
+            if !finite || m.sensor >= n || m.across >= n || m.segment >= t.segments.len() {
                 return Err(err(key, "not a usable soft-tissue model (a number is not finite)".into()));
             }
         }

@@ -12,6 +12,11 @@
 //! φ = (r_x, r_y, r_z, r_x², r_y², r_z², r_x r_y, r_x r_z, r_y r_z) - mean,
 //! ```
 //!
+//! plus, on a segment with one joint beyond it (a thigh, an upper arm), the
+//! same function of that distal joint's rotation (`S_k = R_childᵀ R_s`, a
+//! second model of the sensor, `distal`): the muscles that span the distal
+//! joint slide the skin under the sensor too.
+//!
 //! and refit eq. (6) for all joints at once with the sensor-to-joint vectors
 //! `c_i + D_i(k)`, `l_j + D_j(k)` (still linear least squares: seed eqs.
 //! (1)-(6) with extra columns). The directions that step 1 left
@@ -34,10 +39,13 @@ pub const M: usize = 9;
 pub struct SensorModel {
     /// Segment carrying the sensor.
     pub segment: usize,
-    /// Sensor column, and the column of the sensor across its proximal joint.
+    /// Sensor column, and the column of the sensor across the joint whose
+    /// rotation drives the offset: the parent's across the proximal joint,
+    /// or (`distal`) the child's across the one joint beyond the segment.
     pub sensor: usize,
-    pub parent_sensor: usize,
-    /// Mean relative rotation `S̄` of the proximal joint.
+    pub across: usize,
+    pub distal: bool,
+    /// Mean relative rotation `S̄` of that joint (`R_acrossᵀ R_s`).
     pub mean: Quat,
     pub feature_mean: [f64; M],
     /// Offset per feature (sensor frame, m per feature unit).
@@ -64,19 +72,19 @@ impl SensorModel {
 
     /// [`SensorModel::offset`] from one frame's samples (NaN = missing).
     pub fn offset_at(&self, pos: &[Vec3], rot: &[Mat3]) -> Option<Vec3> {
-        self.offset_of(pos, &rot[self.parent_sensor], &rot[self.sensor])
+        self.offset_of(pos, &rot[self.across], &rot[self.sensor])
     }
 
     /// [`SensorModel::offset_at`] of a take's frame, rotations as its quaternions.
     pub fn offset_in(&self, pos: &[Vec3], quats: &[Quat]) -> Option<Vec3> {
-        self.offset_of(pos, &Mat3::from_quat(quats[self.parent_sensor]), &Mat3::from_quat(quats[self.sensor]))
+        self.offset_of(pos, &Mat3::from_quat(quats[self.across]), &Mat3::from_quat(quats[self.sensor]))
     }
 
     /// The offset from the frame's positions and the rotations of the parent
     /// sensor (`rp`) and of this one (`rs`).
     fn offset_of(&self, pos: &[Vec3], rp: &Mat3, rs: &Mat3) -> Option<Vec3> {
         let present = |i: usize, r: &Mat3| !pos[i].x.is_nan() && !r.x_axis.x.is_nan();
-        if !(present(self.sensor, rs) && present(self.parent_sensor, rp)) {
+        if !(present(self.sensor, rs) && present(self.across, rp)) {
             return None;
         }
         let s = quat_from_mat(&(rp.transpose() * *rs));
