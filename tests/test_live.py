@@ -113,13 +113,14 @@ def test_stdin_stream_gives_the_batch_bvh_and_the_session_numbers(live, tmp_path
     np.testing.assert_array_equal(np.array([p["joint_positions"] for p in poses]), motion.joint_positions)
 
 
-def test_a_stream_pinned_to_a_cpu_writes_the_same_lines_and_another_cpu_is_refused(live, tmp_path):
+def test_a_stream_pinned_to_a_cpu_or_polling_writes_the_same_lines_and_another_cpu_is_refused(live, tmp_path):
     d, take, motion = live
     csv = (d / "take.csv").read_bytes()
     cpu = max(os.sched_getaffinity(0))
-    run = subprocess.run([BIN, "stream", "--subject", d / "subject.json", "--cpu", str(cpu), "--quiet"],
-                         input=csv, capture_output=True, check=True)
-    assert run.stdout.decode().splitlines() == motion_lines(d / "out/motion.bvh")
+    for extra in [["--cpu", str(cpu)], ["--busy-poll"], ["--busy-poll", "--cpu", str(cpu)]]:
+        run = subprocess.run([BIN, "stream", "--subject", d / "subject.json", *extra, "--quiet"],
+                             input=csv, capture_output=True, check=True)
+        assert run.stdout.decode().splitlines() == motion_lines(d / "out/motion.bvh"), extra
     # a CPU the process may not use: refused before anything is written
     bad = cpu + 1000
     run = subprocess.run([BIN, "stream", "--subject", d / "subject.json", "--cpu", str(bad), "--bvh-header",
@@ -238,7 +239,8 @@ def from_unity(bone: str, xyzw) -> np.ndarray:
     return np.array([w, x, -y, -z])
 
 
-def test_a_vmc_client_drives_the_stream_and_a_vmc_server_gets_the_bones(live):
+@pytest.mark.parametrize("wait", [[], ["--busy-poll"]], ids=["sleeping", "busy-poll"])
+def test_a_vmc_client_drives_the_stream_and_a_vmc_server_gets_the_bones(live, wait):
     d, take, motion = live
     server = BoneServer()
     port = free_port()
@@ -246,7 +248,7 @@ def test_a_vmc_client_drives_the_stream_and_a_vmc_server_gets_the_bones(live):
     (d / "serials.toml").write_text("[serials]\n" + "".join(f'"LHR-{i:04X}" = "{s}"\n' for i, s in enumerate(take.sensors)))
     proc = subprocess.Popen(
         [BIN, "stream", "--subject", d / "subject.json", "--from", f"vmc://127.0.0.1:{port}",
-         "--to", f"vmc://127.0.0.1:{server.port}", "--serials", d / "serials.toml"],
+         "--to", f"vmc://127.0.0.1:{server.port}", "--serials", d / "serials.toml", *wait],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         wait_bound(port, proc)

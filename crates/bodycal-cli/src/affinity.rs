@@ -24,9 +24,3 @@ pub fn pin(id: core_affinity::CoreId, flag: &str) -> anyhow::Result<()> {
     }
     Ok(())
 }
-
-/// The last CPU this process may run on (the first takes most interrupts),
-/// if the system says.
-pub fn last_cpu() -> Option<usize> {
-    core_affinity::get_core_ids()?.iter().map(|c| c.id).max()
-}

@@ -105,7 +105,7 @@ pub struct BenchArgs {
     /// The live session instead: per-frame latency fed at 120 Hz and as fast as possible on one core, and the UDP round trip of `stream` on loopback.
     #[arg(long)]
     pub stream: bool,
-    /// With --stream: the CPU the live session's thread is pinned to (`stream --cpu`); default: the last one.
+    /// With --stream: pin the live session's thread (and the stream child's) to CPU N (`stream --cpu`); default: not pinned.
     #[arg(long, value_name = "N", requires = "stream")]
     pub cpu: Option<usize>,
 }

@@ -68,6 +68,9 @@ pub struct StreamArgs {
     /// Pins the thread that solves the frames to CPU N (e.g. one kept free of other work): it then wakes for each frame on the core whose caches hold the solver.
     #[arg(long, value_name = "N")]
     pub cpu: Option<usize>,
+    /// Waits for each frame by polling the input without sleeping: the solving thread keeps its core busy (all of it) and awake, so a frame does not wait for a sleeping core to wake and refill its caches (use with --cpu on a core kept for it).
+    #[arg(long)]
+    pub busy_poll: bool,
     /// No health lines on stderr (warnings still print).
     #[arg(long)]
     pub quiet: bool,
@@ -448,7 +451,7 @@ pub fn run(a: StreamArgs) -> anyhow::Result<()> {
         // after Ctrl-C, what was received before it is still solved and
         // written (a packet still in the socket is not received)
         let stopping = stop.load(Ordering::SeqCst);
-        let event = source.next(if stopping { Duration::ZERO } else { Duration::from_millis(50) });
+        let event = source.next(if stopping { Duration::ZERO } else { Duration::from_millis(50) }, a.busy_poll);
         if stopping && event.is_none() {
             break;
         }

@@ -16,8 +16,10 @@ use std::net::UdpSocket;
 use std::time::{Duration, Instant};
 
 /// Per-frame times (µs) of the session's pushes, and whether the frame
-/// reached the step cap; `rate` paces the frames.
-fn feed(cal: &Calibration, take: &Take, rate: Option<f64>) -> anyhow::Result<(Vec<(f64, bool)>, f64)> {
+/// reached the step cap; `rate` paces the frames, the thread sleeping until
+/// each is due or (`busy`) polling the clock as `stream --busy-poll` polls
+/// its input.
+fn feed(cal: &Calibration, take: &Take, rate: Option<f64>, busy: bool) -> anyhow::Result<(Vec<(f64, bool)>, f64)> {
     let labels: Vec<&str> = take.sensors.iter().map(String::as_str).collect();
     let mut s = Session::new(cal.subject.clone(), &cal.report, &labels, take.fps, &SessionOptions::default())?;
     let n = take.n_sensors();
@@ -26,7 +28,11 @@ fn feed(cal: &Calibration, take: &Take, rate: Option<f64>) -> anyhow::Result<(Ve
     for f in 0..take.frames {
         if let Some(r) = rate {
             let due = start + Duration::from_secs_f64(f as f64 / r);
-            if let Some(wait) = due.checked_duration_since(Instant::now()) {
+            if busy {
+                while Instant::now() < due {
+                    std::hint::spin_loop();
+                }
+            } else if let Some(wait) = due.checked_duration_since(Instant::now()) {
                 std::thread::sleep(wait);
             }
         }
@@ -73,6 +79,7 @@ fn round_trips(
     n: usize,
     rate: Option<f64>,
     cpu: Option<usize>,
+    busy: bool,
 ) -> anyhow::Result<(Vec<f64>, usize)> {
     let rx = UdpSocket::bind("127.0.0.1:0")?;
     let tx = UdpSocket::bind("127.0.0.1:0")?;
@@ -86,6 +93,7 @@ fn round_trips(
         .arg(subject)
         .args(["--from", &format!("vmc://127.0.0.1:{port_in}"), "--to", &format!("vmc://{}", rx.local_addr()?)])
         .args(cpu.iter().flat_map(|c| ["--cpu".to_string(), c.to_string()]))
+        .args(busy.then_some("--busy-poll"))
         .stdout(std::process::Stdio::null())
         .spawn()
         .context("starting bodycal-rs stream")?;
@@ -132,13 +140,9 @@ fn round_trips(
 }
 
 /// `cpu`: the CPU the session's thread (and the stream child's) is pinned
-/// to; default the last one this process may use, none if the system does
-/// not say.
+/// to (`stream --cpu`); none: where the scheduler puts them.
 pub fn run(frames: usize, cpu: Option<usize>) -> anyhow::Result<()> {
-    let cpu = match cpu {
-        Some(c) => Some(crate::affinity::check(c, "--cpu")?),
-        None => crate::affinity::last_cpu().map(|c| crate::affinity::check(c, "--cpu")).transpose()?,
-    };
+    let cpu = cpu.map(|c| crate::affinity::check(c, "--cpu")).transpose()?;
     let take = crate::bench::take(frames)?;
     eprintln!("bench --stream: {} frames, {} sensors at {} fps", take.frames, take.n_sensors(), take.fps);
     let cal = calibrate(&take, &Template::default_template(), &CalibrateOptions::default())?;
@@ -152,13 +156,17 @@ pub fn run(frames: usize, cpu: Option<usize>) -> anyhow::Result<()> {
         if let Some(id) = cpu {
             one.install(|| crate::affinity::pin(id, "--cpu"))?;
         }
-        let (fast, secs) = one.install(|| feed(&cal, &take, None))?;
+        let (fast, secs) = one.install(|| feed(&cal, &take, None, false))?;
         eprintln!("  as fast as possible: {secs:.2} s");
-        let (paced, _) = one.install(|| feed(&cal, &take, Some(120.0)))?;
+        let (paced, _) = one.install(|| feed(&cal, &take, Some(120.0), false))?;
+        eprintln!("  fed at 120 Hz, sleeping between frames: done");
+        let (paced_busy, _) = one.install(|| feed(&cal, &take, Some(120.0), true))?;
+        eprintln!("  fed at 120 Hz, polling between frames: done");
         let n_rt = 2400.min(take.frames);
         let child_cpu = cpu.map(|c| c.id);
-        let (rt120, lost120) = round_trips(&take, &subject, n_rt, Some(120.0), child_cpu)?;
-        let (rtfast, lostfast) = round_trips(&take, &subject, take.frames, None, child_cpu)?;
+        let (rt120, lost120) = round_trips(&take, &subject, n_rt, Some(120.0), child_cpu, false)?;
+        let (rt120b, lost120b) = round_trips(&take, &subject, n_rt, Some(120.0), child_cpu, true)?;
+        let (rtfast, lostfast) = round_trips(&take, &subject, take.frames, None, child_cpu, false)?;
         let pinned = cpu.map_or("not pinned".to_string(), |c| format!("pinned to CPU {}", c.id));
         println!("| live session ({} frames, 1 core, {pinned}) | p50 | p99 | max | frames/s |", take.frames);
         println!("|---|---|---|---|---|");
@@ -169,8 +177,14 @@ pub fn run(frames: usize, cpu: Option<usize>) -> anyhow::Result<()> {
         let times =
             |v: &[(f64, bool)], capped: bool| v.iter().filter(|x| !capped || !x.1).map(|x| x.0).collect::<Vec<_>>();
         row("solve, as fast as possible", &times(&fast, false), format!("{:.0}", take.frames as f64 / secs));
-        row("solve, fed at 120 Hz", &times(&paced, false), "120".into());
+        row("solve, fed at 120 Hz, sleeping between frames", &times(&paced, false), "120".into());
+        row("solve, fed at 120 Hz, polling between frames (`--busy-poll`)", &times(&paced_busy, false), "120".into());
         row(&format!("UDP round trip at 120 Hz ({n_rt} frames, {lost120} lost)"), &rt120, "120".into());
+        row(
+            &format!("UDP round trip at 120 Hz, `--busy-poll` ({n_rt} frames, {lost120b} lost)"),
+            &rt120b,
+            "120".into(),
+        );
         let total: f64 = rtfast.iter().sum::<f64>() / 1e6;
         row(
             &format!("UDP round trip back to back ({} frames, {lostfast} lost)", take.frames),

@@ -202,13 +202,29 @@ impl Vmc {
         }
     }
 
-    /// The next event, waiting at most `timeout` for a packet.
-    pub fn next(&mut self, timeout: Duration) -> Option<Event> {
+    /// The next event, waiting at most `timeout` for a packet: blocked in
+    /// the system, or with `busy` polling the socket without sleeping.
+    pub fn next(&mut self, timeout: Duration, busy: bool) -> Option<Event> {
         if let Some(e) = self.queue.pop_front() {
             return Some(e);
         }
-        let _ = self.socket.set_read_timeout(Some(timeout.max(Duration::from_micros(1))));
-        let (len, from) = match self.socket.recv_from(&mut self.buf) {
+        let polled = if busy {
+            let _ = self.socket.set_nonblocking(true);
+            let end = Instant::now() + timeout;
+            loop {
+                match self.socket.recv_from(&mut self.buf) {
+                    Err(e) if e.kind() == std::io::ErrorKind::WouldBlock && Instant::now() < end => {
+                        std::hint::spin_loop()
+                    }
+                    r => break r,
+                }
+            }
+        } else {
+            let _ = self.socket.set_nonblocking(false);
+            let _ = self.socket.set_read_timeout(Some(timeout.max(Duration::from_micros(1))));
+            self.socket.recv_from(&mut self.buf)
+        };
+        let (len, from) = match polled {
             Ok(r) => r,
             Err(e)
                 if matches!(
@@ -274,15 +290,27 @@ pub enum Source {
 }
 
 impl Source {
-    /// The next event, waiting at most `timeout`.
-    pub fn next(&mut self, timeout: Duration) -> Option<Event> {
+    /// The next event, waiting at most `timeout` (`busy`: polling without
+    /// sleeping).
+    pub fn next(&mut self, timeout: Duration, busy: bool) -> Option<Event> {
         match self {
+            Source::Channel(rx) if busy => {
+                let end = Instant::now() + timeout;
+                loop {
+                    match rx.try_recv() {
+                        Ok(e) => return Some(e),
+                        Err(std::sync::mpsc::TryRecvError::Disconnected) => return Some(Event::End(None)),
+                        Err(std::sync::mpsc::TryRecvError::Empty) if Instant::now() < end => std::hint::spin_loop(),
+                        Err(std::sync::mpsc::TryRecvError::Empty) => return None,
+                    }
+                }
+            }
             Source::Channel(rx) => match rx.recv_timeout(timeout) {
                 Ok(e) => Some(e),
                 Err(std::sync::mpsc::RecvTimeoutError::Timeout) => None,
                 Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => Some(Event::End(None)),
             },
-            Source::Vmc(v) => v.next(timeout),
+            Source::Vmc(v) => v.next(timeout, busy),
         }
     }
 }
