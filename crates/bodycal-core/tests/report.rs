@@ -160,8 +160,8 @@ fn a_short_take_scales_its_centre_spread_for_its_short_blocks() {
 }
 
 /// The Daz wrists turn about an axis along the forearm: step 1 places them at the prior
-/// forearm length (tests/pipeline.rs). No resampling sees the prior's error: on a clean take
-/// the bootstrap's interval of the forearm is a fraction of a millimetre wide and misses the
+/// forearm length (tests/pipeline.rs). No resampling sees the prior's error: on a take with
+/// 0.2 mm of white noise the bootstrap's interval of the forearm is a fraction of a millimetre wide and misses the
 /// truth; the stated interval adds the prior's spread (1.96 x `PRIOR_SPREAD` x the length)
 /// and holds it. The elbows (plane rule, axis across the bone) add a term to their centre's
 /// radius but none to the forearm; ball joints add none.
@@ -169,10 +169,13 @@ fn a_short_take_scales_its_centre_spread_for_its_short_blocks() {
 fn a_bone_placed_by_the_prior_states_the_priors_spread() {
     use bodycal_core::analysis::bootstrap::PRIOR_SPREAD;
     use bodycal_core::analysis::bootstrap::{bone_gaps, bone_lengths, bone_rule, length_interval, rule_spread};
-    use bodycal_core::analysis::simulate::{read_motions, simulate, SimulateOptions};
+    use bodycal_core::analysis::simulate::{read_motions, simulate, NoiseParameters, SimulateOptions};
     use bodycal_core::io::bvh::BvhMotion;
     let motion = BvhMotion::concat(vec![read_motions(&[common::data("daz/60_10_excerpt.bvh")]).unwrap(); 16]).unwrap();
-    let opts = SimulateOptions { noise: NoiseLevel::Clean, bvh_scale: 1.0, ..Default::default() };
+    // 0.2 mm of white noise: without any, the take places the wrist itself
+    // (a ball, tests/pipeline.rs)
+    let parameters = Some(NoiseParameters { white_mm: 0.2, ..Default::default() });
+    let opts = SimulateOptions { noise: NoiseLevel::Clean, parameters, bvh_scale: 1.0, ..Default::default() };
     let (take, truth) = simulate(&motion, &opts).unwrap();
     let sol = solve::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
     let cal = &sol.subject;
