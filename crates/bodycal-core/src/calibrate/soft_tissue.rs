@@ -4,7 +4,7 @@
 //!
 //! NOTE: the sums use about 30 frames per second (`stride`): neighbouring
 //! frames carry nearly the same information (seed 3.1), and the model has
-//! only 27 parameters per sensor.
+//! only 27 parameters per model (two models on a sensor at most).
 
 use crate::calibrate::lstsq::Spectrum;
 use crate::maths::{quat_from_mat, Vec3};
