@@ -186,6 +186,8 @@ pub struct Vmc {
     last_t: Option<f64>,
     /// Events of the last packet still to hand out (unknown serials, then its frame).
     queue: std::collections::VecDeque<Event>,
+    /// The socket is in non-blocking mode (`--busy-poll`).
+    nonblocking: bool,
 }
 
 impl Vmc {
@@ -199,6 +201,7 @@ impl Vmc {
             last_tag: None,
             last_t: None,
             queue: Default::default(),
+            nonblocking: false,
         }
     }
 
@@ -208,8 +211,11 @@ impl Vmc {
         if let Some(e) = self.queue.pop_front() {
             return Some(e);
         }
+        // (the mode switched only when it changes: no system call per frame)
+        if busy != self.nonblocking && self.socket.set_nonblocking(busy).is_ok() {
+            self.nonblocking = busy;
+        }
         let polled = if busy {
-            let _ = self.socket.set_nonblocking(true);
             let end = Instant::now() + timeout;
             loop {
                 match self.socket.recv_from(&mut self.buf) {
@@ -220,7 +226,6 @@ impl Vmc {
                 }
             }
         } else {
-            let _ = self.socket.set_nonblocking(false);
             let _ = self.socket.set_read_timeout(Some(timeout.max(Duration::from_micros(1))));
             self.socket.recv_from(&mut self.buf)
         };
