@@ -288,11 +288,10 @@ fn a_subject_calibrated_once_solves_later_takes() {
     );
 }
 
-#[test]
-fn automatic_topology_recovers_the_seed_tree() {
-    use bodycal_core::calibrate::topology;
+/// The default template's tree between sensored segments (chains
+/// skipped): (parent, child) names, sorted.
+fn seed_tree() -> Vec<(String, String)> {
     let t = Template::default_template();
-    // the default template's tree between sensored segments (chains skipped)
     let sensored_parent = |mut s: usize| loop {
         s = t.segments[s].parent.unwrap();
         if t.segments[s].sensor.is_some() {
@@ -304,6 +303,23 @@ fn automatic_topology_recovers_the_seed_tree() {
         .map(|s| (t.segments[sensored_parent(s)].name.clone(), t.segments[s].name.clone()))
         .collect();
     want.sort();
+    want
+}
+
+/// An inferred topology's edges as (parent, child) names, sorted.
+fn tree_edges(
+    topo: &bodycal_core::calibrate::topology::Topology,
+    name: &dyn Fn(usize) -> String,
+) -> Vec<(String, String)> {
+    let mut got: Vec<(String, String)> = topo.edges.iter().map(|&(p, c)| (name(p), name(c))).collect();
+    got.sort();
+    got
+}
+
+#[test]
+fn automatic_topology_recovers_the_seed_tree() {
+    use bodycal_core::calibrate::topology;
+    let want = seed_tree();
     // the CMU clavicles never move on the chest: {chest, l_clavicle,
     // r_clavicle} is one rigid body to the data. With the default labels the
     // default layout breaks that tie, so the whole tree is exact on every
@@ -316,8 +332,7 @@ fn automatic_topology_recovers_the_seed_tree() {
         let (take, _) = common::take(&["131_01", "131_02", "131_03"], noise, seed);
         let topo = topology::infer(&take).unwrap();
         let name = |i: usize| take.sensors[i].clone();
-        let mut got: Vec<(String, String)> = topo.edges.iter().map(|&(p, c)| (name(p), name(c))).collect();
-        got.sort();
+        let got = tree_edges(&topo, &name);
         assert_eq!(name(topo.root), "pelvis", "seed {seed}");
         assert_eq!(got, want, "seed {seed}");
         let groups: Vec<Vec<String>> = topo.rigid_groups.iter().map(|g| g.iter().map(|&i| name(i)).collect()).collect();
@@ -327,8 +342,7 @@ fn automatic_topology_recovers_the_seed_tree() {
             let mut renamed = take.clone();
             renamed.sensors = take.sensors.iter().map(|l| format!("s_{l}")).collect();
             let topo = topology::infer(&renamed).unwrap();
-            let mut got: Vec<(String, String)> = topo.edges.iter().map(|&(p, c)| (name(p), name(c))).collect();
-            got.sort();
+            let got = tree_edges(&topo, &name);
             assert_eq!(name(topo.root), "pelvis", "renamed, seed {seed}");
             let outside = |e: &&(String, String)| !group.contains(&e.0.as_str()) && !group.contains(&e.1.as_str());
             let g: Vec<&(String, String)> = got.iter().filter(outside).collect();
@@ -354,18 +368,7 @@ fn automatic_topology_recovers_the_seed_tree() {
 fn automatic_topology_follows_small_clavicle_motion() {
     use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
     use bodycal_core::calibrate::topology;
-    let t = Template::default_template();
-    let sensored_parent = |mut s: usize| loop {
-        s = t.segments[s].parent.unwrap();
-        if t.segments[s].sensor.is_some() {
-            return s;
-        }
-    };
-    let mut want: Vec<(String, String)> = (1..t.segments.len())
-        .filter(|&s| t.segments[s].sensor.is_some())
-        .map(|s| (t.segments[sensored_parent(s)].name.clone(), t.segments[s].name.clone()))
-        .collect();
-    want.sort();
+    let want = seed_tree();
     let motion = common::motion(&["131_01", "131_02", "131_03"]);
     // 1°: a rigid group whose rotations still tell the chest; 3-8°: none
     for (shrug_deg, seed) in [(1.0, 1), (3.0, 1), (5.0, 2), (8.0, 3)] {
@@ -378,8 +381,7 @@ fn automatic_topology_follows_small_clavicle_motion() {
         for (what, tk) in [("default labels", &take), ("own labels", &renamed)] {
             let topo = topology::infer(tk).unwrap();
             let name = |i: usize| take.sensors[i].clone();
-            let mut got: Vec<(String, String)> = topo.edges.iter().map(|&(p, c)| (name(p), name(c))).collect();
-            got.sort();
+            let got = tree_edges(&topo, &name);
             assert_eq!(name(topo.root), "pelvis", "{what}, shrug {shrug_deg}");
             assert_eq!(got, want, "{what}, shrug {shrug_deg}");
         }

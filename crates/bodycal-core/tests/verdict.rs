@@ -45,6 +45,24 @@ fn a_good_take_is_good_and_the_clavicles_are_not_determined() {
     assert!(knee.advice.is_none());
 }
 
+/// Frame `f`'s samples of the sensors `moved` taken by the rigid motion
+/// `x -> tr x + tt`.
+fn move_rigidly(
+    take: &mut Take,
+    f: usize,
+    moved: &[usize],
+    tr: bodycal_core::maths::Mat3,
+    tt: bodycal_core::maths::Vec3,
+) {
+    for &s in moved {
+        if take.is_valid(f, s) {
+            let i = take.idx(f, s);
+            take.positions[i] = tr * take.positions[i] + tt;
+            take.quats[i] = bodycal_core::take::orthonormal_quat(&(tr * take.rotation_at(i)));
+        }
+    }
+}
+
 /// The take with `child`'s segment (and the segments below it, whose
 /// sensors are `below`) held at its frame-0 pose relative to `parent`: the
 /// joint between them never moves.
@@ -63,13 +81,7 @@ fn freeze(take: &mut Take, parent: &str, child: &str, below: &[&str]) {
         let t_new = pp + rp * t_rel;
         let tr = r_new * rc.transpose();
         let tt = t_new - tr * pc;
-        for &s in &moved {
-            if take.is_valid(f, s) {
-                let i = take.idx(f, s);
-                take.positions[i] = tr * take.positions[i] + tt;
-                take.quats[i] = bodycal_core::take::orthonormal_quat(&(tr * take.rotation_at(i)));
-            }
-        }
+        move_rigidly(take, f, &moved, tr, tt);
     }
 }
 
@@ -261,13 +273,7 @@ fn scale_motion(
         // the rigid motion turning the child about the joint centre
         let tr = r_new * rc.transpose();
         let tt = e - tr * e;
-        for &s in &moved {
-            if take.is_valid(f, s) {
-                let i = take.idx(f, s);
-                take.positions[i] = tr * take.positions[i] + tt;
-                take.quats[i] = bodycal_core::take::orthonormal_quat(&(tr * take.rotation_at(i)));
-            }
-        }
+        move_rigidly(take, f, &moved, tr, tt);
     }
 }
 

@@ -958,6 +958,13 @@ mod tests {
         assert!((w.in_parent - wrist).length() < 1e-9, "{:?} vs {wrist:?}", w.in_parent);
         assert!((w.in_child - wrist_c).length() < 1e-9, "{:?} vs {wrist_c:?}", w.in_child);
         assert!(w.placement.contains("prior bone length") && w.placement.contains("l_elbow"), "{}", w.placement);
+        let r = twist_report();
+        assert!(advice(&t, w, &r).is_some_and(|a| a.contains("along the l_forearm bone")));
+    }
+
+    /// The step-1 report of a joint that turned about one axis only (a
+    /// twist: its least-seen direction 0 degrees, the others 30 and 90).
+    fn twist_report() -> JointReport {
         let fit = FitStats {
             frames_used: 100,
             singular_values: [0.0; 6],
@@ -966,8 +973,7 @@ mod tests {
             noise_deg: 0.01,
             threshold_deg: 2.0,
         };
-        let r = JointReport { fit: Some(fit), ..Default::default() };
-        assert!(advice(&t, w, &r).is_some_and(|a| a.contains("along the l_forearm bone")));
+        JointReport { fit: Some(fit), ..Default::default() }
     }
 
     /// [`arm`] with a right arm placed from the data: its shoulder and
@@ -1015,15 +1021,7 @@ mod tests {
         assert!((len - fore).abs() < 1e-9, "{len} vs {fore}");
         assert!(w.placement.contains("r_forearm measured") && w.placement.contains("x 1.000"), "{}", w.placement);
         assert!(!measured.0[wr] && measured.0[rwr] && measured.0[el]);
-        let fit = FitStats {
-            frames_used: 100,
-            singular_values: [0.0; 6],
-            angles_deg: [0.0, 30.0, 30.0, 90.0, 90.0, 90.0],
-            rom_deg: 90.0,
-            noise_deg: 0.01,
-            threshold_deg: 2.0,
-        };
-        let r = JointReport { fit: Some(fit), ..Default::default() };
+        let r = twist_report();
         assert!(advice(&t, w, &r).is_some_and(|a| a.contains("the other side's bone length (r_forearm")));
 
         // the right wrist placed by a rule (not from the data): the prior's length stands
