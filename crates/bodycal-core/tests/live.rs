@@ -186,3 +186,50 @@ fn a_frame_with_nothing_to_hold_is_unsolved_and_the_next_one_is() {
     let pose = session.push(&take.positions[n..2 * n], &take.rotation_matrices()[n..2 * n], None).unwrap();
     assert!(pose.solved && pose.joint_positions.iter().all(|p| p.is_finite()));
 }
+
+#[test]
+fn rehearsals_between_frames_change_no_pose() {
+    let cal = subject();
+    let (mut take, _) = common::take(&["131_02"], NoiseLevel::Realistic, 7);
+    let take_len = take.frames.min(700);
+    take = take.slice(0, take_len);
+    // a forearm out for 30 frames and a jump: the hold's and the glitch
+    // test's memories are part of what a rehearsal must leave alone
+    let forearm = take.sensor_index("l_forearm").unwrap();
+    for f in 200..230 {
+        let i = take.idx(f, forearm);
+        take.positions[i] = Vec3::NAN;
+        take.quats[i] = Quat::NAN;
+    }
+    let i = take.idx(400, forearm);
+    take.positions[i] += Vec3::new(0.06, -0.064, 0.048);
+    let labels: Vec<&str> = take.sensors.iter().map(String::as_str).collect();
+    let opts = SessionOptions::default();
+    let mut plain = Session::new(cal.subject.clone(), &cal.report, &labels, take.fps, &opts).unwrap();
+    let mut rehearsed = Session::new(cal.subject.clone(), &cal.report, &labels, take.fps, &opts).unwrap();
+    rehearsed.rehearse(); // before any frame: nothing to rehearse
+    let n = take.n_sensors();
+    let (mut filled, mut rejected) = (0, 0);
+    for f in 0..take.frames {
+        let (p, q) = (&take.positions[f * n..(f + 1) * n], &take.quats[f * n..(f + 1) * n]);
+        let a = plain.push_take_quats(p, q, None).unwrap().clone();
+        // none, one or three rehearsals before the next frame
+        for _ in 0..[0, 1, 3][f % 3] {
+            rehearsed.rehearse();
+        }
+        let b = rehearsed.push_take_quats(p, q, None).unwrap().clone();
+        filled += usize::from(!b.filled.is_empty());
+        rejected += usize::from(!b.rejected.is_empty());
+        assert_eq!(a.frame, b.frame);
+        assert_eq!(a.joint_positions, b.joint_positions, "frame {f}");
+        assert_eq!(a.local_rotations, b.local_rotations, "frame {f}");
+        assert_eq!(a.root_translation, b.root_translation, "frame {f}");
+        assert_eq!((a.steps, a.chain_steps, &a.filled, &a.rejected), (b.steps, b.chain_steps, &b.filled, &b.rejected));
+        assert_eq!(a.gaps, b.gaps, "frame {f}");
+        rehearsed.rehearse();
+        // the pose returned last is still the frame's, not the rehearsal's
+        assert_eq!(rehearsed.last().joint_positions, a.joint_positions, "frame {f}");
+        assert_eq!(rehearsed.frames(), f + 1);
+    }
+    assert!(filled >= 30 && rejected >= 1, "the take exercised the hold ({filled}) and the glitch test ({rejected})");
+}

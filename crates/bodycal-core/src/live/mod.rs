@@ -54,21 +54,34 @@ impl Default for SessionOptions {
 pub struct Session {
     subject: Subject,
     model: Model,
-    live: Live,
-    /// For each input sensor, the subject's sensor (None: ignored).
     /// Which input column holds each of the subject's sensors.
     binding: Binding,
     /// Input columns per frame.
     inputs: usize,
     warnings: Vec<Warning>,
     fps: f64,
-    /// One frame in the subject's order, as the relaxation reads it.
-    frame: Take,
+    /// The last frame's samples in the subject's order as received: the
+    /// positions, the rotations as a take holds them (quaternions) and
+    /// their matrices.
     raw_pos: Vec<Vec3>,
-    /// The frame's rotations as a take holds them (quaternions) and their
-    /// matrices.
     raw_quat: Vec<Quat>,
     raw_rot: Vec<Mat3>,
+    /// The last frame's time as pushed.
+    raw_time: Option<f64>,
+    /// Everything a frame's solve changes.
+    st: State,
+    /// [`Session::rehearse`]'s copy of `st` (kept to reuse its memory).
+    spare: Option<Box<State>>,
+}
+
+/// What solving a frame reads from the frames before and writes: the
+/// relaxation's warm start, the glitch test's and the hold's memories, the
+/// joining's previous rotations, the work arrays and the pose.
+#[derive(Clone)]
+struct State {
+    live: Live,
+    /// One frame in the subject's order, as the relaxation reads it.
+    frame: Take,
     /// The frame's rotation matrices after the glitch test.
     rot: Vec<Mat3>,
     compensated: Vec<Vec3>,
@@ -112,28 +125,32 @@ impl Session {
         let model = Model::new(&subject, &opts.relax);
         let ns = subject.segments.len();
         Ok(Session {
-            live: model.live(),
-            reject: reject::Rejector::new(&subject, calibration, opts.robust_c),
-            hold: hold::Hold::new(&subject),
+            st: State {
+                live: model.live(),
+                reject: reject::Rejector::new(&subject, calibration, opts.robust_c),
+                hold: hold::Hold::new(&subject),
+                frame,
+                rot: vec![Mat3::NAN; n],
+                compensated: vec![Vec3::NAN; n],
+                rejected: Vec::new(),
+                state: vec![Rigid::IDENTITY; ns.max(1)],
+                work: vec![Rigid::IDENTITY; ns.max(1)],
+                global: vec![Quat::IDENTITY; ns],
+                prev_local: vec![Quat::NAN; ns],
+                started: false,
+                frames: 0,
+                pose: Pose::new(ns),
+            },
+            spare: None,
             model,
             binding,
             inputs,
             warnings,
             fps,
-            frame,
             raw_pos: vec![Vec3::NAN; n],
             raw_quat: vec![Quat::NAN; n],
             raw_rot: vec![Mat3::NAN; n],
-            rot: vec![Mat3::NAN; n],
-            compensated: vec![Vec3::NAN; n],
-            rejected: Vec::new(),
-            state: vec![Rigid::IDENTITY; ns.max(1)],
-            work: vec![Rigid::IDENTITY; ns.max(1)],
-            global: vec![Quat::IDENTITY; ns],
-            prev_local: vec![Quat::NAN; ns],
-            started: false,
-            frames: 0,
-            pose: Pose::new(ns),
+            raw_time: None,
             subject,
         })
     }
@@ -149,7 +166,7 @@ impl Session {
 
     /// Frames pushed so far.
     pub fn frames(&self) -> usize {
-        self.frames
+        self.st.frames
     }
 
     pub fn fps(&self) -> f64 {
@@ -158,7 +175,7 @@ impl Session {
 
     /// The last frame solved (or not), as [`Session::push`] returned it.
     pub fn last(&self) -> &Pose {
-        &self.pose
+        &self.st.pose
     }
 
     /// Solves the next frame: one position and rotation matrix per input
@@ -233,66 +250,109 @@ impl Session {
 
     /// The frame in `raw_pos`/`raw_rot` (subject order) solved into `pose`.
     fn solve_frame(&mut self, time: Option<f64>) -> &Pose {
-        let f = self.frames;
-        self.frames += 1;
-        let n = self.raw_pos.len();
-        let st = &self.subject.soft_tissue;
-        // the glitch test sees the frame compensated as received (as the
-        // take's outliers are found on the compensated take)
-        self.compensated.copy_from_slice(&self.raw_pos);
-        compensate(st, &mut self.compensated, &self.raw_rot);
-        self.reject.reject(f, &self.raw_pos, &self.raw_rot, &self.compensated, &mut self.rejected);
-        let (pos, quats, rot) = (&mut self.frame.positions[..n], &mut self.frame.quats[..n], &mut self.rot[..n]);
-        pos.copy_from_slice(&self.raw_pos);
-        quats.copy_from_slice(&self.raw_quat);
-        rot.copy_from_slice(&self.raw_rot);
-        for &s in &self.rejected {
-            pos[s] = Vec3::NAN;
-            quats[s] = Quat::NAN;
-            rot[s] = Mat3::NAN;
-        }
-        // then compensated without its rejected samples, and filled
-        compensate(st, pos, rot);
-        let pose = &mut self.pose;
-        self.hold.fill(pos, quats, &mut pose.filled);
-        pose.frame = f;
-        pose.time = time.unwrap_or(f as f64 / self.fps);
-        pose.rejected.clone_from(&self.rejected);
-        if pos.iter().any(|p| p.x.is_nan()) {
-            // nothing to hold a missing sensor by (no sensor present, none seen)
-            pose.clear();
-            return &self.pose;
-        }
-        let stats = self.model.relax_next(&mut self.live, &self.frame, 0, &mut self.state);
-        if !self.state.iter().all(|p| p.t.is_finite() && p.r.is_finite()) {
-            // samples too far out for the arithmetic (finite, but beyond any
-            // body): this frame is not solved, and the next starts afresh
-            // rather than warm from it
-            self.live = self.model.live();
-            pose.clear();
-            return &self.pose;
-        }
-        let cap = self.model.step_cap();
-        pose.steps = stats.steps;
-        pose.chain_steps = stats.chain_steps;
-        pose.not_converged = stats.steps >= cap || stats.chain_steps >= cap;
-        // the relaxed segment poses (chains closed), their gaps, then joined
-        self.model.closed_segments(&mut self.state, &mut self.work);
-        let (cal, relaxed) = (&self.subject, &self.state);
-        for (s, g) in pose.gaps.iter_mut().enumerate() {
-            *g = match &cal.joints[s] {
-                Some(j) => (relaxed[j.parent].apply(j.in_parent) - relaxed[s].apply(cal.segments[s].proximal)).length(),
-                None => 0.0,
-            };
-        }
-        crate::solve::join::join(cal, relaxed, &mut pose.segments);
-        let prev = self.started.then_some(&self.prev_local[..]);
-        pose.derive(cal, prev, &mut self.global);
-        pose.solved = true;
-        self.prev_local.copy_from_slice(&pose.local_rotations);
-        self.started = true;
-        &self.pose
+        self.raw_time = time;
+        let raw = (&self.raw_pos[..], &self.raw_quat[..], &self.raw_rot[..]);
+        solve(&self.subject, &self.model, self.fps, raw, &mut self.st, time);
+        &self.st.pose
     }
+
+    /// Solves the last frame pushed again on a copy of the session's state
+    /// and throws the result away: the session, its next poses and
+    /// [`Session::last`] are unchanged bit for bit. What it is for is the
+    /// processor's caches: at 120 Hz, other work that runs on the solving
+    /// core between two frames evicts the solver's code and data, and the
+    /// next frame is solved slower than one right after another; a caller
+    /// that knows when the next frame is due rehearses shortly before it
+    /// (`bodycal-rs stream --rehearse` does, from the frames' intervals).
+    /// Costs about one frame's solve; nothing before the first push.
+    pub fn rehearse(&mut self) {
+        if self.st.frames == 0 {
+            return;
+        }
+        let mut spare = match self.spare.take() {
+            Some(mut b) => {
+                (*b).clone_from(&self.st);
+                b
+            }
+            None => Box::new(self.st.clone()),
+        };
+        spare.frames -= 1;
+        let raw = (&self.raw_pos[..], &self.raw_quat[..], &self.raw_rot[..]);
+        solve(&self.subject, &self.model, self.fps, raw, &mut spare, self.raw_time);
+        std::hint::black_box(&spare.pose);
+        self.spare = Some(spare);
+    }
+}
+
+/// One frame's samples (`raw`: positions, take quaternions and matrices in
+/// the subject's order) solved into `st.pose`, from and into the state of
+/// the frames before.
+fn solve(
+    subject: &Subject,
+    model: &Model,
+    fps: f64,
+    (raw_pos, raw_quat, raw_rot): (&[Vec3], &[Quat], &[Mat3]),
+    st: &mut State,
+    time: Option<f64>,
+) {
+    let f = st.frames;
+    st.frames += 1;
+    let n = raw_pos.len();
+    let tissue = &subject.soft_tissue;
+    // the glitch test sees the frame compensated as received (as the
+    // take's outliers are found on the compensated take)
+    st.compensated.copy_from_slice(raw_pos);
+    compensate(tissue, &mut st.compensated, raw_rot);
+    st.reject.reject(f, raw_pos, raw_rot, &st.compensated, &mut st.rejected);
+    let (pos, quats, rot) = (&mut st.frame.positions[..n], &mut st.frame.quats[..n], &mut st.rot[..n]);
+    pos.copy_from_slice(raw_pos);
+    quats.copy_from_slice(raw_quat);
+    rot.copy_from_slice(raw_rot);
+    for &s in &st.rejected {
+        pos[s] = Vec3::NAN;
+        quats[s] = Quat::NAN;
+        rot[s] = Mat3::NAN;
+    }
+    // then compensated without its rejected samples, and filled
+    compensate(tissue, pos, rot);
+    let pose = &mut st.pose;
+    st.hold.fill(pos, quats, &mut pose.filled);
+    pose.frame = f;
+    pose.time = time.unwrap_or(f as f64 / fps);
+    pose.rejected.clone_from(&st.rejected);
+    if pos.iter().any(|p| p.x.is_nan()) {
+        // nothing to hold a missing sensor by (no sensor present, none seen)
+        pose.clear();
+        return;
+    }
+    let stats = model.relax_next(&mut st.live, &st.frame, 0, &mut st.state);
+    if !st.state.iter().all(|p| p.t.is_finite() && p.r.is_finite()) {
+        // samples too far out for the arithmetic (finite, but beyond any
+        // body): this frame is not solved, and the next starts afresh
+        // rather than warm from it
+        st.live = model.live();
+        pose.clear();
+        return;
+    }
+    let cap = model.step_cap();
+    pose.steps = stats.steps;
+    pose.chain_steps = stats.chain_steps;
+    pose.not_converged = stats.steps >= cap || stats.chain_steps >= cap;
+    // the relaxed segment poses (chains closed), their gaps, then joined
+    model.closed_segments(&mut st.state, &mut st.work);
+    let (cal, relaxed) = (subject, &st.state);
+    for (s, g) in pose.gaps.iter_mut().enumerate() {
+        *g = match &cal.joints[s] {
+            Some(j) => (relaxed[j.parent].apply(j.in_parent) - relaxed[s].apply(cal.segments[s].proximal)).length(),
+            None => 0.0,
+        };
+    }
+    crate::solve::join::join(cal, relaxed, &mut pose.segments);
+    let prev = st.started.then_some(&st.prev_local[..]);
+    pose.derive(cal, prev, &mut st.global);
+    pose.solved = true;
+    st.prev_local.copy_from_slice(&pose.local_rotations);
+    st.started = true;
 }
 
 /// The soft-tissue compensation of one frame in place, in the arithmetic

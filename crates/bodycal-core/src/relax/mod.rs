@@ -1083,6 +1083,7 @@ fn self_rest_dir(b: &Bone) -> Vec3 {
 
 /// A frame-by-frame relaxation ([`Model::live`]): the frame before's
 /// fixed and relaxed states of the sensored skeleton, and the chains' pass.
+#[derive(Clone)]
 pub struct Live {
     scratch: Scratch,
     fixed: Vec<Pose>,
@@ -1095,6 +1096,7 @@ pub struct Live {
 }
 
 /// Per-thread work arrays of the relaxation (allocated once per chunk).
+#[derive(Clone)]
 pub struct Scratch {
     force: Vec<Vec3>,
     torque: Vec<Vec3>,

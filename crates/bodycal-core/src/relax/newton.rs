@@ -236,6 +236,7 @@ impl V6 {
 }
 
 /// Per-thread work arrays of the Newton solver.
+#[derive(Clone)]
 pub struct NewtonScratch {
     g: Vec<V6>,
     diag: Vec<Block>,

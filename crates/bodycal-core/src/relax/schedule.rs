@@ -206,6 +206,7 @@ impl Model {
 }
 
 /// Phase 2 of [`Model::relax_all`]: the chains, frame after frame.
+#[derive(Clone)]
 pub(super) struct ChainPass {
     scratch: Scratch,
     fixed: Vec<Pose>,
