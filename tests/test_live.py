@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -96,6 +97,21 @@ def test_session_gives_the_take_solve(live):
     assert [p.time for p in poses[:3]] == [0.0, 1 / take.fps, 2 / take.fps]
 
 
+def test_rehearsals_between_pushes_change_no_pose(live):
+    d, take, motion = live
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bodycal.BodycalWarning)
+        session = bodycal.Session(d / "subject.json", sensors=take.sensors, fps=take.fps)
+    session.rehearse()  # nothing pushed yet: nothing to rehearse
+    poses = []
+    for f in range(take.frames):
+        poses.append(session.push(take.positions[f], take.quaternions[f]))
+        session.rehearse()
+    assert session.frames == take.frames
+    np.testing.assert_allclose(np.stack([p.joint_positions for p in poses]), motion.joint_positions, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.stack([p.local_rotations for p in poses]), motion.local_rotations, rtol=0, atol=1e-9)
+
+
 def test_stdin_stream_gives_the_batch_bvh_and_the_session_numbers(live, tmp_path):
     d, take, motion = live
     csv = (d / "take.csv").read_bytes()
@@ -117,7 +133,7 @@ def test_a_stream_pinned_to_a_cpu_or_polling_writes_the_same_lines_and_another_c
     d, take, motion = live
     csv = (d / "take.csv").read_bytes()
     cpu = max(os.sched_getaffinity(0))
-    for extra in [["--cpu", str(cpu)], ["--busy-poll"], ["--busy-poll", "--cpu", str(cpu)]]:
+    for extra in [["--cpu", str(cpu)], ["--busy-poll"], ["--busy-poll", "--cpu", str(cpu)], ["--rehearse"]]:
         run = subprocess.run([BIN, "stream", "--subject", d / "subject.json", *extra, "--quiet"],
                              input=csv, capture_output=True, check=True)
         assert run.stdout.decode().splitlines() == motion_lines(d / "out/motion.bvh"), extra
@@ -239,7 +255,7 @@ def from_unity(bone: str, xyzw) -> np.ndarray:
     return np.array([w, x, -y, -z])
 
 
-@pytest.mark.parametrize("wait", [[], ["--busy-poll"]], ids=["sleeping", "busy-poll"])
+@pytest.mark.parametrize("wait", [[], ["--busy-poll"], ["--rehearse"]], ids=["sleeping", "busy-poll", "rehearse"])
 def test_a_vmc_client_drives_the_stream_and_a_vmc_server_gets_the_bones(live, wait):
     d, take, motion = live
     server = BoneServer()
@@ -256,7 +272,12 @@ def test_a_vmc_client_drives_the_stream_and_a_vmc_server_gets_the_bones(live, wa
         good = tracker_bundle(take, 0, serials=True)
         junk = [b"garbage", good[: len(good) // 2], b"#bundle\x00" + b"\x00" * 3,
                 osc_message_builder.OscMessageBuilder(address="/VMC/Ext/Tra/Pos").build().dgram]
+        # rehearsing: frames 5 ms apart, so that the stream rehearses before each
+        pace = 0.005 if "--rehearse" in wait else 0.0
+        start = time.monotonic()
         for f in range(take.frames):
+            while time.monotonic() < start + f * pace:
+                time.sleep(0.0005)
             client.sendto(tracker_bundle(take, f, serials=True), ("127.0.0.1", port))
             server.wait(f + 1)
             if f % 100 == 50:
@@ -277,6 +298,12 @@ def test_a_vmc_client_drives_the_stream_and_a_vmc_server_gets_the_bones(live, wa
     assert f"{4 * len(range(50, take.frames, 100))} malformed" in err, err
     assert err.count('"LHR-FFFF"') == 1, err
     assert f"{len(range(50, take.frames, 100))} late" in err, err
+    if "--rehearse" in wait:
+        # the last health line counts the rehearsals: about one a frame
+        rehearsed = int(re.findall(r"(\d+) rehearsals", err)[-1])
+        assert take.frames // 2 <= rehearsed <= take.frames, err
+    else:
+        assert "rehearsals" not in err
     expected = expected_bone_rotations(motion, motion.calibration)
     worst = {}
     for bone in BONES:

@@ -315,6 +315,8 @@ class Session:
         self, positions: ArrayLike, quaternions: ArrayLike, times: ArrayLike | None = None
     ) -> list[Pose]:
         """push() of every frame of (F, S, 3) positions and (F, S, 4) quaternions, in order."""
+    def rehearse(self) -> None:
+        """Solves the last frame again on a copy of the state (nothing changes): call it just before the next frame is due."""
     @property
     def joint_names(self) -> list[str]: ...
     @property

@@ -8,6 +8,7 @@ mod bench;
 mod demo;
 mod landmarks;
 mod progress;
+mod rehearsal;
 mod stream;
 mod stream_bench;
 mod stream_input;

@@ -71,6 +71,9 @@ pub struct StreamArgs {
     /// Waits for each frame by polling the input without sleeping: the solving thread keeps its core busy (all of it) and awake, so a frame does not wait for a sleeping core to wake and refill its caches (use with --cpu on a core kept for it).
     #[arg(long)]
     pub busy_poll: bool,
+    /// Rehearses before each frame: when frames come 2 ms or more apart, the last frame's solve is run again on a copy of the session's state 0.3 ms before the next is due (the poses unchanged), so that the frame finds the solver in the processor's caches even when other work ran on its core in between.
+    #[arg(long)]
+    pub rehearse: bool,
     /// No health lines on stderr (warnings still print).
     #[arg(long)]
     pub quiet: bool,
@@ -116,6 +119,8 @@ struct Health {
     filled: u64,
     rejected: u64,
     not_converged: u64,
+    /// Rehearsals run (`--rehearse`; None without).
+    rehearsed: Option<u64>,
     /// Sample-in to pose-out (µs) of the frames since the last line, and of all.
     recent: Vec<f64>,
     all: Vec<f64>,
@@ -146,7 +151,10 @@ impl Health {
             self.not_converged
         );
         self.recent.clear();
-        s
+        match self.rehearsed {
+            Some(n) => format!("{s}, {n} rehearsals"),
+            None => s,
+        }
     }
 }
 
@@ -443,15 +451,21 @@ pub fn run(a: StreamArgs) -> anyhow::Result<()> {
         rayon::join(|| (), || ());
         crate::affinity::pin(cpu, "--cpu")?;
     }
-    let mut health = Health::default();
+    let mut health = Health { rehearsed: a.rehearse.then_some(0), ..Default::default() };
     let (mut last_line, mut last_frame) = (Instant::now(), None::<Instant>);
     let mut paused = false;
     let mut failure = None;
+    let mut rehearsal = crate::rehearsal::Rehearsal::default();
     loop {
         // after Ctrl-C, what was received before it is still solved and
         // written (a packet still in the socket is not received)
         let stopping = stop.load(Ordering::SeqCst);
-        let event = source.next(if stopping { Duration::ZERO } else { Duration::from_millis(50) }, a.busy_poll);
+        let wait = match rehearsal.due() {
+            _ if stopping => Duration::ZERO,
+            Some(t) => t.saturating_duration_since(Instant::now()).min(Duration::from_millis(50)),
+            None => Duration::from_millis(50),
+        };
+        let event = source.next(wait, a.busy_poll);
         if stopping && event.is_none() {
             break;
         }
@@ -491,6 +505,9 @@ pub fn run(a: StreamArgs) -> anyhow::Result<()> {
                 let us = f.received.elapsed().as_secs_f64() * 1e6;
                 health.recent.push(us);
                 health.all.push(us);
+                if a.rehearse {
+                    rehearsal.frame(f.received);
+                }
             }
             Some(Event::Malformed(m)) => {
                 if health.malformed == 0 {
@@ -511,6 +528,12 @@ pub fn run(a: StreamArgs) -> anyhow::Result<()> {
             Some(Event::End(e)) => {
                 failure = e;
                 break;
+            }
+        }
+        if rehearsal.take_due(Instant::now()) {
+            if let Some(s) = &mut solver {
+                s.session.rehearse();
+                health.rehearsed = health.rehearsed.map(|n| n + 1);
             }
         }
         if let Some(t) = last_frame {

@@ -15,31 +15,54 @@ use rosc::{OscBundle, OscMessage, OscPacket, OscTime, OscType};
 use std::net::UdpSocket;
 use std::time::{Duration, Instant};
 
+/// How a bench feeds the session: paced at a rate or as fast as possible,
+/// the thread sleeping until each frame is due or (`busy`) polling the
+/// clock as `stream --busy-poll` polls its input, and rehearsing before
+/// each frame as `stream` does (see [`crate::rehearsal`]).
+#[derive(Clone, Copy)]
+struct Feed {
+    rate: Option<f64>,
+    busy: bool,
+    rehearse: bool,
+}
+
+/// Waits until `t`: sleeping, or polling the clock.
+fn wait_until(t: Instant, busy: bool) {
+    if busy {
+        while Instant::now() < t {
+            std::hint::spin_loop();
+        }
+    } else if let Some(wait) = t.checked_duration_since(Instant::now()) {
+        std::thread::sleep(wait);
+    }
+}
+
 /// Per-frame times (µs) of the session's pushes, and whether the frame
-/// reached the step cap; `rate` paces the frames, the thread sleeping until
-/// each is due or (`busy`) polling the clock as `stream --busy-poll` polls
-/// its input.
-fn feed(cal: &Calibration, take: &Take, rate: Option<f64>, busy: bool) -> anyhow::Result<(Vec<(f64, bool)>, f64)> {
+/// reached the step cap; the seconds of the whole feed.
+fn feed(cal: &Calibration, take: &Take, how: Feed) -> anyhow::Result<(Vec<(f64, bool)>, f64)> {
     let labels: Vec<&str> = take.sensors.iter().map(String::as_str).collect();
     let mut s = Session::new(cal.subject.clone(), &cal.report, &labels, take.fps, &SessionOptions::default())?;
     let n = take.n_sensors();
     let mut out = Vec::with_capacity(take.frames);
+    let mut rehearsal = crate::rehearsal::Rehearsal::default();
     let start = Instant::now();
     for f in 0..take.frames {
-        if let Some(r) = rate {
+        if let Some(r) = how.rate {
             let due = start + Duration::from_secs_f64(f as f64 / r);
-            if busy {
-                while Instant::now() < due {
-                    std::hint::spin_loop();
-                }
-            } else if let Some(wait) = due.checked_duration_since(Instant::now()) {
-                std::thread::sleep(wait);
+            if let Some(t) = rehearsal.due().filter(|t| *t < due) {
+                wait_until(t, how.busy);
+                rehearsal.take_due(t);
+                s.rehearse();
             }
+            wait_until(due, how.busy);
         }
         let t0 = Instant::now();
         let pose = s.push_take_quats(&take.positions[f * n..(f + 1) * n], &take.quats[f * n..(f + 1) * n], None)?;
         std::hint::black_box(pose.root_translation);
         out.push((t0.elapsed().as_secs_f64() * 1e6, pose.not_converged));
+        if how.rehearse {
+            rehearsal.frame(t0);
+        }
     }
     Ok((out, start.elapsed().as_secs_f64()))
 }
@@ -80,6 +103,7 @@ fn round_trips(
     rate: Option<f64>,
     cpu: Option<usize>,
     busy: bool,
+    rehearse: bool,
 ) -> anyhow::Result<(Vec<f64>, usize)> {
     let rx = UdpSocket::bind("127.0.0.1:0")?;
     let tx = UdpSocket::bind("127.0.0.1:0")?;
@@ -94,6 +118,7 @@ fn round_trips(
         .args(["--from", &format!("vmc://127.0.0.1:{port_in}"), "--to", &format!("vmc://{}", rx.local_addr()?)])
         .args(cpu.iter().flat_map(|c| ["--cpu".to_string(), c.to_string()]))
         .args(busy.then_some("--busy-poll"))
+        .args(rehearse.then_some("--rehearse"))
         .stdout(std::process::Stdio::null())
         .spawn()
         .context("starting bodycal-rs stream")?;
@@ -156,17 +181,22 @@ pub fn run(frames: usize, cpu: Option<usize>) -> anyhow::Result<()> {
         if let Some(id) = cpu {
             one.install(|| crate::affinity::pin(id, "--cpu"))?;
         }
-        let (fast, secs) = one.install(|| feed(&cal, &take, None, false))?;
+        let paced = |busy, rehearse| Feed { rate: Some(120.0), busy, rehearse };
+        let (fast, secs) = one.install(|| feed(&cal, &take, Feed { rate: None, busy: false, rehearse: false }))?;
         eprintln!("  as fast as possible: {secs:.2} s");
-        let (paced, _) = one.install(|| feed(&cal, &take, Some(120.0), false))?;
-        eprintln!("  fed at 120 Hz, sleeping between frames: done");
-        let (paced_busy, _) = one.install(|| feed(&cal, &take, Some(120.0), true))?;
-        eprintln!("  fed at 120 Hz, polling between frames: done");
+        let mut at120 = Vec::new();
+        for (busy, rehearse) in [(false, false), (false, true), (true, false), (true, true)] {
+            let (v, _) = one.install(|| feed(&cal, &take, paced(busy, rehearse)))?;
+            eprintln!("  fed at 120 Hz, {}: done", if busy { "polling" } else { "sleeping" });
+            at120.push(v);
+        }
         let n_rt = 2400.min(take.frames);
         let child_cpu = cpu.map(|c| c.id);
-        let (rt120, lost120) = round_trips(&take, &subject, n_rt, Some(120.0), child_cpu, false)?;
-        let (rt120b, lost120b) = round_trips(&take, &subject, n_rt, Some(120.0), child_cpu, true)?;
-        let (rtfast, lostfast) = round_trips(&take, &subject, take.frames, None, child_cpu, false)?;
+        let mut rt = Vec::new();
+        for (busy, rehearse) in [(false, false), (true, false), (true, true)] {
+            rt.push(round_trips(&take, &subject, n_rt, Some(120.0), child_cpu, busy, rehearse)?);
+        }
+        let (rtfast, lostfast) = round_trips(&take, &subject, take.frames, None, child_cpu, false, false)?;
         let pinned = cpu.map_or("not pinned".to_string(), |c| format!("pinned to CPU {}", c.id));
         println!("| live session ({} frames, 1 core, {pinned}) | p50 | p99 | max | frames/s |", take.frames);
         println!("|---|---|---|---|---|");
@@ -177,14 +207,17 @@ pub fn run(frames: usize, cpu: Option<usize>) -> anyhow::Result<()> {
         let times =
             |v: &[(f64, bool)], capped: bool| v.iter().filter(|x| !capped || !x.1).map(|x| x.0).collect::<Vec<_>>();
         row("solve, as fast as possible", &times(&fast, false), format!("{:.0}", take.frames as f64 / secs));
-        row("solve, fed at 120 Hz, sleeping between frames", &times(&paced, false), "120".into());
-        row("solve, fed at 120 Hz, polling between frames (`--busy-poll`)", &times(&paced_busy, false), "120".into());
-        row(&format!("UDP round trip at 120 Hz ({n_rt} frames, {lost120} lost)"), &rt120, "120".into());
-        row(
-            &format!("UDP round trip at 120 Hz, `--busy-poll` ({n_rt} frames, {lost120b} lost)"),
-            &rt120b,
-            "120".into(),
-        );
+        for (v, name) in at120.iter().zip([
+            "sleeping between frames (the default)",
+            "sleeping between frames, rehearsing (`--rehearse`)",
+            "polling between frames (`--busy-poll`)",
+            "polling between frames, rehearsing (`--busy-poll --rehearse`)",
+        ]) {
+            row(&format!("solve, fed at 120 Hz, {name}"), &times(v, false), "120".into());
+        }
+        for ((v, lost), name) in rt.iter().zip(["the default", "`--busy-poll`", "`--busy-poll --rehearse`"]) {
+            row(&format!("UDP round trip at 120 Hz, {name} ({n_rt} frames, {lost} lost)"), v, "120".into());
+        }
         let total: f64 = rtfast.iter().sum::<f64>() / 1e6;
         row(
             &format!("UDP round trip back to back ({} frames, {lostfast} lost)", take.frames),

@@ -186,12 +186,15 @@ pub struct Vmc {
     last_t: Option<f64>,
     /// Events of the last packet still to hand out (unknown serials, then its frame).
     queue: std::collections::VecDeque<Event>,
-    /// The socket is in non-blocking mode (`--busy-poll`).
+    /// The socket is in non-blocking mode (always on Linux, where [`Vmc::wait`]
+    /// waits; else with `--busy-poll`).
     nonblocking: bool,
 }
 
 impl Vmc {
     pub fn new(socket: UdpSocket, labels: Labels, allow: Allow) -> Vmc {
+        // (the mode is switched once: no system call per frame)
+        let nonblocking = cfg!(target_os = "linux") && socket.set_nonblocking(true).is_ok();
         Vmc {
             socket,
             labels,
@@ -201,8 +204,32 @@ impl Vmc {
             last_tag: None,
             last_t: None,
             queue: Default::default(),
-            nonblocking: false,
+            nonblocking,
         }
+    }
+
+    /// Waits until a packet can be read or `timeout` has passed: on Linux
+    /// with `ppoll`, whose timeout is kept to the microsecond (the socket's
+    /// read timeout is rounded up to the kernel's tick, up to 4 ms late, so
+    /// a rehearsal planned 0.3 ms before a frame would come after it).
+    fn wait(&mut self, timeout: Duration) {
+        #[cfg(target_os = "linux")]
+        if self.nonblocking {
+            use std::os::fd::AsRawFd;
+            let mut fd = libc::pollfd { fd: self.socket.as_raw_fd(), events: libc::POLLIN, revents: 0 };
+            let ts = libc::timespec {
+                tv_sec: timeout.as_secs().min(1 << 30) as libc::time_t,
+                tv_nsec: timeout.subsec_nanos() as libc::c_long,
+            };
+            // SAFETY: one valid pollfd, a valid timespec, no signal mask;
+            // the result is only a hint (the read after it does not block)
+            unsafe { libc::ppoll(&mut fd, 1, &ts, std::ptr::null()) };
+            return;
+        }
+        if self.nonblocking && self.socket.set_nonblocking(false).is_ok() {
+            self.nonblocking = false;
+        }
+        let _ = self.socket.set_read_timeout(Some(timeout.max(Duration::from_micros(1))));
     }
 
     /// The next event, waiting at most `timeout` for a packet: blocked in
@@ -211,11 +238,10 @@ impl Vmc {
         if let Some(e) = self.queue.pop_front() {
             return Some(e);
         }
-        // (the mode switched only when it changes: no system call per frame)
-        if busy != self.nonblocking && self.socket.set_nonblocking(busy).is_ok() {
-            self.nonblocking = busy;
-        }
         let polled = if busy {
+            if !self.nonblocking && self.socket.set_nonblocking(true).is_ok() {
+                self.nonblocking = true;
+            }
             let end = Instant::now() + timeout;
             loop {
                 match self.socket.recv_from(&mut self.buf) {
@@ -226,7 +252,7 @@ impl Vmc {
                 }
             }
         } else {
-            let _ = self.socket.set_read_timeout(Some(timeout.max(Duration::from_micros(1))));
+            self.wait(timeout);
             self.socket.recv_from(&mut self.buf)
         };
         let (len, from) = match polled {

@@ -266,6 +266,21 @@ impl PySession {
         poses.iter().map(|p| PyPose::new(py, p, &self.labels)).collect()
     }
 
+    /// Solves the last frame pushed again on a copy of the session's state
+    /// and throws the result away: the session and its next poses are
+    /// unchanged. Called shortly (a fraction of a millisecond) before the
+    /// next frame is due, it brings the solver back into the processor's
+    /// caches, which at 120 Hz are cold again by the next frame: that
+    /// frame is then solved about as fast as frames pushed back to back.
+    /// Costs about one push; the GIL is released.
+    fn rehearse(&mut self, py: Python<'_>) -> PyResult<()> {
+        let inner = &mut self.inner;
+        crate::run_quick(py, move || {
+            inner.rehearse();
+            Ok(())
+        })
+    }
+
     #[getter]
     fn joint_names(&self) -> Vec<String> {
         self.joint_names.clone()
