@@ -133,7 +133,7 @@ def test_a_stream_pinned_to_a_cpu_or_polling_writes_the_same_lines_and_another_c
     d, take, motion = live
     csv = (d / "take.csv").read_bytes()
     cpu = max(os.sched_getaffinity(0))
-    for extra in [["--cpu", str(cpu)], ["--busy-poll"], ["--busy-poll", "--cpu", str(cpu)], ["--rehearse"]]:
+    for extra in [["--cpu", str(cpu)], ["--busy-poll"], ["--busy-poll", "--cpu", str(cpu)], ["--no-rehearse"]]:
         run = subprocess.run([BIN, "stream", "--subject", d / "subject.json", *extra, "--quiet"],
                              input=csv, capture_output=True, check=True)
         assert run.stdout.decode().splitlines() == motion_lines(d / "out/motion.bvh"), extra
@@ -255,9 +255,14 @@ def from_unity(bone: str, xyzw) -> np.ndarray:
     return np.array([w, x, -y, -z])
 
 
-@pytest.mark.parametrize("wait", [[], ["--busy-poll"], ["--rehearse"]], ids=["sleeping", "busy-poll", "rehearse"])
+@pytest.mark.parametrize("wait", [[], ["--busy-poll"], ["--paced"], ["--paced", "--no-rehearse"]],
+                         ids=["sleeping", "busy-poll", "paced", "paced-no-rehearse"])
 def test_a_vmc_client_drives_the_stream_and_a_vmc_server_gets_the_bones(live, wait):
     d, take, motion = live
+    # paced: frames 5 ms apart, so that the stream rehearses before each
+    # (frames back to back are not rehearsed for)
+    pace = 0.005 if "--paced" in wait else 0.0
+    wait = [w for w in wait if w != "--paced"]
     server = BoneServer()
     port = free_port()
     # the trackers' serials are not the labels: the mapping file says which is which
@@ -272,8 +277,6 @@ def test_a_vmc_client_drives_the_stream_and_a_vmc_server_gets_the_bones(live, wa
         good = tracker_bundle(take, 0, serials=True)
         junk = [b"garbage", good[: len(good) // 2], b"#bundle\x00" + b"\x00" * 3,
                 osc_message_builder.OscMessageBuilder(address="/VMC/Ext/Tra/Pos").build().dgram]
-        # rehearsing: frames 5 ms apart, so that the stream rehearses before each
-        pace = 0.005 if "--rehearse" in wait else 0.0
         start = time.monotonic()
         for f in range(take.frames):
             while time.monotonic() < start + f * pace:
@@ -298,12 +301,14 @@ def test_a_vmc_client_drives_the_stream_and_a_vmc_server_gets_the_bones(live, wa
     assert f"{4 * len(range(50, take.frames, 100))} malformed" in err, err
     assert err.count('"LHR-FFFF"') == 1, err
     assert f"{len(range(50, take.frames, 100))} late" in err, err
-    if "--rehearse" in wait:
-        # the last health line counts the rehearsals: about one a frame
-        rehearsed = int(re.findall(r"(\d+) rehearsals", err)[-1])
-        assert take.frames // 2 <= rehearsed <= take.frames, err
+    # the last health line counts the rehearsals: about one a paced frame
+    rehearsed = [int(n) for n in re.findall(r"(\d+) rehearsals", err)]
+    if "--no-rehearse" in wait:
+        assert not rehearsed, err
     else:
-        assert "rehearsals" not in err
+        assert rehearsed and rehearsed[-1] <= take.frames, err
+        if pace:
+            assert rehearsed[-1] >= take.frames // 2, err
     expected = expected_bone_rotations(motion, motion.calibration)
     worst = {}
     for bone in BONES:

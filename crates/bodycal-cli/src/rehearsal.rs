@@ -1,4 +1,5 @@
-//! When `stream` rehearses its session's solve ([`Session::rehearse`]):
+//! When `stream` rehearses its session's solve ([`Session::rehearse`]; on
+//! unless `--no-rehearse`):
 //! shortly before the next frame is due, predicted from the intervals
 //! between the last frames received. A frame solved after milliseconds in
 //! which other work ran on its core finds the solver's code and data out of

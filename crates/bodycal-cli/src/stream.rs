@@ -71,9 +71,9 @@ pub struct StreamArgs {
     /// Waits for each frame by polling the input without sleeping: the solving thread keeps its core busy (all of it) and awake, so a frame does not wait for a sleeping core to wake and refill its caches (use with --cpu on a core kept for it).
     #[arg(long)]
     pub busy_poll: bool,
-    /// Rehearses before each frame: when frames come 2 ms or more apart, the last frame's solve is run again on a copy of the session's state 0.3 ms before the next is due (the poses unchanged), so that the frame finds the solver in the processor's caches even when other work ran on its core in between.
+    /// Does not rehearse. By default, when frames come 2 ms or more apart, the last frame's solve is run again on a copy of the session's state 0.3 ms before the next frame is due (the poses unchanged), so that the frame finds the solver in the processor's caches even when other work ran on its core in between.
     #[arg(long)]
-    pub rehearse: bool,
+    pub no_rehearse: bool,
     /// No health lines on stderr (warnings still print).
     #[arg(long)]
     pub quiet: bool,
@@ -119,7 +119,7 @@ struct Health {
     filled: u64,
     rejected: u64,
     not_converged: u64,
-    /// Rehearsals run (`--rehearse`; None without).
+    /// Rehearsals run (None with `--no-rehearse`).
     rehearsed: Option<u64>,
     /// Sample-in to pose-out (µs) of the frames since the last line, and of all.
     recent: Vec<f64>,
@@ -451,7 +451,7 @@ pub fn run(a: StreamArgs) -> anyhow::Result<()> {
         rayon::join(|| (), || ());
         crate::affinity::pin(cpu, "--cpu")?;
     }
-    let mut health = Health { rehearsed: a.rehearse.then_some(0), ..Default::default() };
+    let mut health = Health { rehearsed: (!a.no_rehearse).then_some(0), ..Default::default() };
     let (mut last_line, mut last_frame) = (Instant::now(), None::<Instant>);
     let mut paused = false;
     let mut failure = None;
@@ -505,7 +505,7 @@ pub fn run(a: StreamArgs) -> anyhow::Result<()> {
                 let us = f.received.elapsed().as_secs_f64() * 1e6;
                 health.recent.push(us);
                 health.all.push(us);
-                if a.rehearse {
+                if !a.no_rehearse {
                     rehearsal.frame(f.received);
                 }
             }

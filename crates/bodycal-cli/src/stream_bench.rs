@@ -118,7 +118,7 @@ fn round_trips(
         .args(["--from", &format!("vmc://127.0.0.1:{port_in}"), "--to", &format!("vmc://{}", rx.local_addr()?)])
         .args(cpu.iter().flat_map(|c| ["--cpu".to_string(), c.to_string()]))
         .args(busy.then_some("--busy-poll"))
-        .args(rehearse.then_some("--rehearse"))
+        .args((!rehearse).then_some("--no-rehearse"))
         .stdout(std::process::Stdio::null())
         .spawn()
         .context("starting bodycal-rs stream")?;
@@ -193,10 +193,10 @@ pub fn run(frames: usize, cpu: Option<usize>) -> anyhow::Result<()> {
         let n_rt = 2400.min(take.frames);
         let child_cpu = cpu.map(|c| c.id);
         let mut rt = Vec::new();
-        for (busy, rehearse) in [(false, false), (true, false), (true, true)] {
+        for (busy, rehearse) in [(false, true), (false, false), (true, true)] {
             rt.push(round_trips(&take, &subject, n_rt, Some(120.0), child_cpu, busy, rehearse)?);
         }
-        let (rtfast, lostfast) = round_trips(&take, &subject, take.frames, None, child_cpu, false, false)?;
+        let (rtfast, lostfast) = round_trips(&take, &subject, take.frames, None, child_cpu, false, true)?;
         let pinned = cpu.map_or("not pinned".to_string(), |c| format!("pinned to CPU {}", c.id));
         println!("| live session ({} frames, 1 core, {pinned}) | p50 | p99 | max | frames/s |", take.frames);
         println!("|---|---|---|---|---|");
@@ -208,14 +208,14 @@ pub fn run(frames: usize, cpu: Option<usize>) -> anyhow::Result<()> {
             |v: &[(f64, bool)], capped: bool| v.iter().filter(|x| !capped || !x.1).map(|x| x.0).collect::<Vec<_>>();
         row("solve, as fast as possible", &times(&fast, false), format!("{:.0}", take.frames as f64 / secs));
         for (v, name) in at120.iter().zip([
-            "sleeping between frames (the default)",
-            "sleeping between frames, rehearsing (`--rehearse`)",
-            "polling between frames (`--busy-poll`)",
-            "polling between frames, rehearsing (`--busy-poll --rehearse`)",
+            "sleeping between frames, `--no-rehearse`",
+            "sleeping between frames, rehearsing (the default)",
+            "polling between frames, `--busy-poll --no-rehearse`",
+            "polling between frames, rehearsing (`--busy-poll`)",
         ]) {
             row(&format!("solve, fed at 120 Hz, {name}"), &times(v, false), "120".into());
         }
-        for ((v, lost), name) in rt.iter().zip(["the default", "`--busy-poll`", "`--busy-poll --rehearse`"]) {
+        for ((v, lost), name) in rt.iter().zip(["rehearsing (the default)", "`--no-rehearse`", "`--busy-poll`"]) {
             row(&format!("UDP round trip at 120 Hz, {name} ({n_rt} frames, {lost} lost)"), v, "120".into());
         }
         let total: f64 = rtfast.iter().sum::<f64>() / 1e6;

@@ -263,7 +263,7 @@ impl Session {
     /// core between two frames evicts the solver's code and data, and the
     /// next frame is solved slower than one right after another; a caller
     /// that knows when the next frame is due rehearses shortly before it
-    /// (`bodycal-rs stream --rehearse` does, from the frames' intervals).
+    /// (`bodycal-rs stream` does, from the frames' intervals).
     /// Costs about one frame's solve; nothing before the first push.
     pub fn rehearse(&mut self) {
         if self.st.frames == 0 {
