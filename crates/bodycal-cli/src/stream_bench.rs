@@ -227,7 +227,7 @@ pub fn run(frames: usize, cpu: Option<usize>) -> anyhow::Result<()> {
         let capped: Vec<f64> = fast.iter().filter(|x| x.1).map(|x| x.0).collect();
         let (_, _, others) = stats(&times(&fast, true));
         println!(
-            "\n{} frames reach the step cap (as fast as possible: {}); the slowest other frame {others:.0} us",
+            "\n{} frame(s) reach the step cap (as fast as possible: {}); the slowest other frame {others:.0} us",
             capped.len(),
             capped.iter().map(|t| format!("{t:.0} us")).collect::<Vec<_>>().join(", ")
         );
