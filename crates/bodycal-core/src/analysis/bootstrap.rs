@@ -203,16 +203,9 @@ pub fn centre_radius(j: &JointSpread, gap: f64, rule: f64) -> f64 {
 const Z95: f64 = 1.96;
 
 /// Spread of a limb bone's length about the template's prior scaled to the
-/// subject (relative, 1 standard deviation): the rms of `ln(L / (s L_p))`
-/// over the thighs, calves, upper arms and forearms (both sides) of the
-/// three skeletons of the development part of the accuracy suite (CMU
-/// 131, CMU 01, whose skeleton the style walks share, and the Daz CMU 60
-/// salsa), `L_p` the default template's prior length and `s` the median of
-/// the skeleton's thigh, calf and upper-arm ratios (as
-/// `calibrate::placement::prior_scale` measures the subject): 0.123, the
-/// forearms the largest (0.24: the CMU forearms are 23-26 % shorter than
-/// the H-Anim proportions say; the Daz one 6 %), the other bones 0.05-0.06.
-pub const PRIOR_SPREAD: f64 = 0.12;
+/// subject (relative, 1 standard deviation; defined with the rule that uses
+/// it, `calibrate::placement`).
+pub use crate::calibrate::PRIOR_SPREAD;
 
 /// Fraction of the child segment's length taken as the 95 % error of the
 /// twist-only rule that puts a centre at the point of its axis nearest to
@@ -239,8 +232,11 @@ pub const SENSOR_FOOT_FRACTION: f64 = 0.5;
 ///   neighbour on either side (`L_1` proximal, `L_2` distal) a tilt moves
 ///   the two feet in opposite directions and the rule's mean by
 ///   `|L_1 - L_2| / 2 tan d`;
-/// - the point of a twist axis at the prior bone length from the proximal
-///   joint: the prior's spread, `1.96 PRIOR_SPREAD L` ([`PRIOR_SPREAD`]);
+/// - the point of a twist axis from the prior bone length bounded by the
+///   two sensors: the 95 % half-width of the truncated prior that the
+///   placement states (`calibrate::stated_half_width`); a placement at the
+///   prior bone length that states none (a subject file written before):
+///   the prior's spread, `1.96 PRIOR_SPREAD L` ([`PRIOR_SPREAD`]);
 /// - the point of a twist axis nearest to the child's sensor:
 ///   [`SENSOR_FOOT_FRACTION`] of the child segment's length;
 /// - any other hinge placement: the plane rule's term from the farther
@@ -259,7 +255,10 @@ pub fn rule_spread(cal: &Subject, report: &CalibrationReport, segment: usize) ->
         .map(|jd| (jd.name.as_str(), (jd.in_parent - j.in_child).length()));
     let p = j.placement.as_str();
     if p.starts_with("twist-only") {
-        let spread = if p.contains("prior bone length") {
+        // the prior bounded by the sensors states its own half-width
+        let spread = if let Some(h) = crate::calibrate::stated_half_width(p) {
+            h
+        } else if p.contains("prior bone length") {
             Z95 * PRIOR_SPREAD * prox.map_or(cal.segments[j.parent].length, |n| n.1)
         } else {
             SENSOR_FOOT_FRACTION * cal.segments[segment].length

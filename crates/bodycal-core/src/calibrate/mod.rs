@@ -43,6 +43,7 @@ pub mod verdict;
 
 use fit::{fit_joints, gap_joints, least_gap_refit, rms_gaps, GapJoint, JointFits};
 use placement::*;
+pub use placement::{stated_half_width, PRIOR_SPREAD};
 use refit::soft_tissue_refit;
 use rest::*;
 

@@ -6,6 +6,7 @@
 
 use super::*;
 use crate::maths::geometry::Similarity;
+use crate::maths::stats;
 
 /// The joints being placed, what step 1 reports of each and which are
 /// placed already, by segment.
@@ -171,7 +172,8 @@ pub const ALONG_BONE_RATIO: f64 = std::f64::consts::FRAC_1_SQRT_2;
 /// rule skipped (axis through the proximal joint) keep their own rule
 /// ([`place_twist_only`]): on the CMU jumps the prior length put their
 /// wrists 60-80 mm off against about 20 mm for the point nearest to the
-/// hand's sensor (development part of the accuracy suite).
+/// hand's sensor (development part of the accuracy suite), and that prior
+/// bounded by the sensors 2-8 mm at realistic noise ([`BoundedPrior`]).
 ///
 /// Returns the joints placed from the data ([`Measured`]): those `resolved`
 /// less the ones this rule placed and the hinges placed through them.
@@ -234,6 +236,121 @@ pub(super) fn place_along_bone(
         moved[c] = true;
     }
     measured
+}
+
+/// The sensor label of segment `s` (empty without a sensor).
+fn sensor_name(t: &Template, s: usize) -> String {
+    t.segments[s].sensor.clone().unwrap_or_default()
+}
+
+/// Spread of a limb bone's length about the template's prior scaled to the
+/// subject (relative, 1 standard deviation): the rms of `ln(L / (s L_p))`
+/// over the thighs, calves, upper arms and forearms (both sides) of the
+/// three skeletons of the development part of the accuracy suite (CMU
+/// 131, CMU 01, whose skeleton the style walks share, and the Daz CMU 60
+/// salsa), `L_p` the default template's prior length and `s` the median of
+/// the skeleton's thigh, calf and upper-arm ratios (as [`prior_scale`]
+/// measures the subject): 0.123, the forearms the largest (0.24: the CMU
+/// forearms are 23-26 % shorter than the H-Anim proportions say; the Daz
+/// one 6 %), the other bones 0.05-0.06.
+pub const PRIOR_SPREAD: f64 = 0.12;
+
+/// How a placement string states the 95 % half-width of its rule's error
+/// along the hinge axis ([`stated_half_width`]).
+const STATED: &str = "95 % within";
+/// How a placement string names the bounds of [`BoundedPrior`].
+const BOUNDED: &str = "bounded along the axis by the";
+
+/// The 95 % half-width (m) along the hinge axis that a placement string
+/// states for the rule that placed the centre ([`BoundedPrior`]), if it
+/// states one.
+pub fn stated_half_width(placement: &str) -> Option<f64> {
+    let rest = &placement[placement.find(STATED)? + STATED.len()..];
+    let mm: f64 = rest.trim_start().split(' ').next()?.parse().ok()?;
+    (mm.is_finite() && mm >= 0.0).then_some(mm * 1e-3)
+}
+
+/// The centre of a twist-only hinge through its proximal joint (the axis
+/// along the parent bone, [`place_twist_only`]) from the prior bone length
+/// and the two sensors. The prior length `L` (the template's, scaled to
+/// the subject as [`along_bone`] scales it) puts the centre at the axial
+/// distance `s_P = sqrt(L^2 - d^2)` beyond the foot of the perpendicular
+/// from the proximal joint (`d` its distance from the axis, small here),
+/// with the prior's spread [`PRIOR_SPREAD`] `L`: `sigma = PRIOR_SPREAD L^2
+/// / s_P` along the axis (`ds = L / s dL`). The take adds where the two
+/// sensors sit: a sensor sits on its segment, so along the bone's axis the
+/// parent's sensor lies before the joint and the child's beyond it. Their
+/// feet on the axis (the points nearest to them: in each sensor's frame
+/// the sensor is the origin) bound `s` to `[max(0, s_parent), s_child]` (a
+/// bound that contradicts the other or lies behind the proximal joint is
+/// dropped), and the centre goes to the mean of the prior truncated to
+/// those bounds (the estimate of least expected squared error given the
+/// prior and the bounds), the truncated distribution's 95 % half-width its
+/// stated error (`analysis::bootstrap::rule_spread`). Where the prior length
+/// overshoots the child's sensor (the CMU 01 forearms are 21 % shorter than
+/// the H-Anim proportions from their upper arms, and end 10-18 mm before
+/// their hand sensors' feet) the centre lands before the child's sensor by
+/// about `sigma^2 / (s_P - s_child)`, between the prior length and the
+/// sensor's foot; where the bounds are far from the prior it is the prior
+/// length. The bounds need the axis along the segments: for an axis tilted
+/// from the bone (the Daz hands' twist, 19 degrees, [`place_along_bone`]) a
+/// sensor mounted off the bone's line has its foot moved by its distance
+/// from the line times the tilt's tangent, and the Daz hand sensors' feet
+/// fell 40 mm before the wrists (development part of the accuracy suite),
+/// so that rule keeps the prior length.
+struct BoundedPrior {
+    /// The axial parameter of the centre (as [`point_at_length`]'s).
+    t: f64,
+    /// The bone length it gives (m, eq. 7: `sqrt(d^2 + s^2)`).
+    length: f64,
+    /// The prior bone length (m) and the 95 % half-width along the axis.
+    prior: f64,
+    half: f64,
+    /// The bounds from the parent's and the child's sensors, where they
+    /// hold (axial distances from the foot, m).
+    lo: Option<f64>,
+    hi: Option<f64>,
+}
+
+impl BoundedPrior {
+    /// What the placement string says of it ([`stated_half_width`] reads
+    /// the half-width back).
+    fn describe(&self, b: &AlongBone, (parent, child): (String, String)) -> String {
+        let bound = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{:.0}", x * 1e3));
+        format!(
+            "the prior bone length ({:.0} mm) {BOUNDED} {parent} and {child} sensors ({} to {} mm): \
+             the point of the axis at {:.0} mm from {} ({STATED} {:.1} mm)",
+            self.prior * 1e3,
+            bound(self.lo),
+            bound(self.hi),
+            self.length * 1e3,
+            b.name_p,
+            self.half * 1e3
+        )
+    }
+}
+
+/// [`BoundedPrior`] of hinge `j` from [`along_bone`]'s view of it; `None`
+/// when the axis passes farther than the prior length from the proximal
+/// joint or the prior says nothing within the bounds.
+fn bounded_prior(j: &JointCal, b: &AlongBone) -> Option<BoundedPrior> {
+    let (axis_p, axis_c) = j.axis?;
+    if !(b.len > b.d) {
+        return None;
+    }
+    let s_prior = (b.len * b.len - b.d * b.d).sqrt();
+    // the child's side of the foot: the root nearer to the child's sensor
+    let near_child = |t: f64| (j.in_child + axis_c * t).length();
+    let u = if near_child(b.t_f + s_prior) <= near_child(b.t_f - s_prior) { 1.0 } else { -1.0 };
+    // the sensors' feet on the axis (each sensor the origin of its frame),
+    // as distances from the foot towards the child's side
+    let s_child = u * (-axis_c.dot(j.in_child) - b.t_f);
+    let s_parent = u * (-axis_p.dot(j.in_parent) - b.t_f);
+    let hi = (s_child > 0.0).then_some(s_child);
+    let lo = (s_parent > 0.0 && hi.is_none_or(|h| s_parent < h)).then_some(s_parent);
+    let sigma = PRIOR_SPREAD * b.len * b.len / s_prior;
+    let (s, half) = stats::truncated_normal(s_prior, sigma, lo.unwrap_or(0.0), hi.unwrap_or(f64::INFINITY))?;
+    Some(BoundedPrior { t: b.t_f + u * s, length: (b.d * b.d + s * s).sqrt(), prior: b.len, half, lo, hi })
 }
 
 /// What [`place_along_bone`] sees of one hinge placed by its proximal
@@ -415,8 +532,10 @@ pub(super) fn mirror_length(
 
 /// Twist-only hinges without a distal neighbour: where the other side's
 /// bone was measured ([`mirror_length`]), the point of the axis at that
-/// length from the parent's proximal joint, on the child's side; else the
-/// point of the axis nearest to the child's sensor.
+/// length from the parent's proximal joint, on the child's side; else,
+/// from a proximal joint placed from the data, the prior bone length
+/// bounded by the two sensors ([`BoundedPrior`]); else the point of the
+/// axis nearest to the child's sensor.
 pub(super) fn place_twist_only(
     template: &Template,
     joints: &mut [Option<JointCal>],
@@ -424,6 +543,7 @@ pub(super) fn place_twist_only(
     twist_only: Vec<(usize, NormalEquations)>,
     measured: &Measured,
 ) {
+    let scale = prior_scale(template, joints, &measured.0);
     for (c, _) in twist_only {
         let p = template.segments[c].parent.unwrap();
         // (`mirror_length` checks that the proximal joint was placed from the data)
@@ -432,8 +552,17 @@ pub(super) fn place_twist_only(
             let t = point_at_length(joints[c].as_ref().unwrap(), jp.in_child, m.length)?;
             Some((t, format!("twist-only hinge: the point of the axis at {} from {}", m.describe(), jp.name)))
         });
+        // the prior length bounded by the sensors, from a proximal joint
+        // placed from the data (`along_bone` asks it of `measured`)
+        let from_prior = || {
+            let b = along_bone(template, joints, &measured.0, scale?, c)?;
+            let bp = bounded_prior(joints[c].as_ref().unwrap(), &b)?;
+            let sensors = (sensor_name(template, p), sensor_name(template, c));
+            Some((bp.t, format!("twist-only hinge: {}", bp.describe(&b, sensors))))
+        };
+        let from_rule = from_mirror.or_else(from_prior);
         let j = joints[c].as_mut().unwrap();
-        let (t, how) = from_mirror.unwrap_or_else(|| {
+        let (t, how) = from_rule.unwrap_or_else(|| {
             let (_, axis_c) = j.axis.unwrap();
             // the child's sensor is the origin of its frame: l + t h closest to 0
             let child = template.segments[c].sensor.clone().unwrap_or_default();
@@ -678,8 +807,9 @@ pub(super) fn advice(t: &Template, j: &JointCal, r: &JointReport) -> Option<Stri
         )),
         JointKind::Hinge if j.placement.contains("prior bone length") => Some(format!(
             "{}: {c} only turned about an axis along the {p} bone: the centre along that axis was placed at the prior \
-             {p} length scaled to the subject; flex and bend {c} to determine it",
-            j.name
+             {p} length scaled to the subject{}; flex and bend {c} to determine it",
+            j.name,
+            if j.placement.contains(BOUNDED) { ", bounded by where the two sensors sit along the axis" } else { "" }
         )),
         JointKind::Hinge if j.placement.starts_with("twist-only") => Some(format!(
             "{}: {c} only twisted about the {p} axis: the centre along that axis was placed nearest to the {c} sensor; \
@@ -1032,6 +1162,83 @@ mod tests {
         place_along_bone(&t, &mut joints, &resolved, &left);
         let w = joints[wr].as_ref().unwrap();
         assert!((w.in_parent - wrist).length() < 1e-9 && w.placement.contains("prior bone length"), "{}", w.placement);
+    }
+
+    /// [`arm`] with the axis along the forearm through the elbow (a pure
+    /// twist, which the plane rule skips) and a forearm `fore_ratio` times
+    /// the prior's (scaled by the upper arm), its hand sensor `beyond` (m)
+    /// past the wrist along the axis. Returns the forearm's length, the
+    /// true wrist in the forearm's frame and the prior's length.
+    fn twisting_arm(
+        fore_ratio: f64,
+        beyond: f64,
+    ) -> (Template, usize, Vec<Option<JointCal>>, Vec<bool>, f64, Vec3, f64) {
+        let (t, wr, mut joints, resolved, _, _) = arm(0.0);
+        let el = t.joint_index("l_elbow").unwrap();
+        let prior = |s: usize| t.segments[s].prior.unwrap();
+        let prior_len = (prior(wr) - prior(el)).length() * 0.8;
+        let fore = prior_len * fore_ratio;
+        let elbow = joints[el].as_ref().unwrap().in_child;
+        let (axis_p, axis_c) = (Vec3::new(0.0, -1.0, 0.0), Vec3::Z);
+        let wrist = elbow + axis_p * fore;
+        // the hand sensor 3 cm off the axis, `beyond` past the wrist along it
+        let wrist_c = Vec3::new(0.03, 0.0, -beyond);
+        // the least-squares point: anywhere on the axis line
+        let s = 0.07;
+        joints[wr] = Some(joint(&t, wr, wrist + axis_p * s, wrist_c + axis_c * s, Some((axis_p, axis_c))));
+        (t, wr, joints, resolved, fore, wrist, prior_len)
+    }
+
+    #[test]
+    fn a_twist_through_the_elbow_takes_the_prior_length_bounded_by_the_sensors() {
+        // a forearm 21 % shorter than the prior says, its hand sensor 15 mm past the wrist
+        // (the CMU 01 forearms): the prior length would be 45 mm long, the point nearest
+        // to the hand's sensor 15 mm
+        let (t, wr, mut joints, mut resolved, fore, wrist, prior_len) = twisting_arm(0.79, 0.015);
+        let el = t.joint_index("l_elbow").unwrap();
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        assert_eq!(left.twist_only.len(), 1);
+        let measured = place_along_bone(&t, &mut joints, &resolved, &left);
+        place_twist_only(&t, &mut joints, &mut resolved, left.twist_only, &measured);
+        let w = joints[wr].as_ref().unwrap();
+        assert!(w.placement.starts_with("twist-only hinge: the prior bone length") && w.placement.contains(BOUNDED));
+        let len = lstsq::bone_length(joints[el].as_ref().unwrap().in_child, w.in_parent);
+        // the prior truncated to the sensors' feet on the axis, the forearm sensor's
+        // 100 mm from the elbow (4.5 sigma below the prior) and the hand sensor's: the
+        // mean mu + sigma (phi(a) - phi(b)) / (Phi(b) - Phi(a)), a and b the bounds in sigmas
+        let (mu, sigma) = (prior_len, PRIOR_SPREAD * prior_len);
+        let (a, b) = ((0.1 - mu) / sigma, (fore + 0.015 - mu) / sigma);
+        let phi = |x: f64| (-0.5 * x * x).exp() / (2.0 * std::f64::consts::PI).sqrt();
+        let cdf = |x: f64| 0.5 * stats::erfc(-x / std::f64::consts::SQRT_2);
+        let expected = mu + sigma * (phi(a) - phi(b)) / (cdf(b) - cdf(a));
+        assert!((len - expected).abs() < 1e-6, "{len} vs {expected}");
+        // between the truth and the sensor's foot, within a third of the foot's error
+        let err = len - fore;
+        assert!(err.abs() < 0.015 / 3.0, "{:+.1} mm ({})", err * 1e3, w.placement);
+        assert!((w.in_parent - wrist).length() < 0.005, "{:?} vs {wrist:?}", w.in_parent);
+        // the stated half-width holds the error, and is under the untruncated prior's
+        let half = stated_half_width(&w.placement).expect("a stated half-width");
+        assert!(err.abs() < half && half < 1.96 * sigma, "{half} ({})", w.placement);
+        let r = twist_report();
+        assert!(advice(&t, w, &r).is_some_and(|a| a.contains("bounded by where the two sensors sit")));
+
+        // the prior right and the hand sensor far past the wrist: the prior length
+        let (t, wr, mut joints, mut resolved, fore, _, _) = twisting_arm(1.0, 0.08);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        let measured = place_along_bone(&t, &mut joints, &resolved, &left);
+        place_twist_only(&t, &mut joints, &mut resolved, left.twist_only, &measured);
+        let w = joints[wr].as_ref().unwrap();
+        let len = lstsq::bone_length(joints[el].as_ref().unwrap().in_child, w.in_parent);
+        assert!((len - fore).abs() < 5e-4, "{:+.2} mm ({})", (len - fore) * 1e3, w.placement);
+    }
+
+    #[test]
+    fn the_stated_half_width_is_read_back_from_the_placement() {
+        let how = "twist-only hinge: the prior bone length (250 mm) bounded along the axis by the l_forearm and \
+                   l_hand sensors (65 to 215 mm): the point of the axis at 200 mm from l_elbow (95 % within 21.8 mm)";
+        assert!((stated_half_width(how).unwrap() - 0.0218).abs() < 1e-12);
+        assert_eq!(stated_half_width("twist-only hinge: the point of the axis nearest to the l_hand sensor"), None);
+        assert_eq!(stated_half_width("(95 % within x mm)"), None);
     }
 
     #[test]
