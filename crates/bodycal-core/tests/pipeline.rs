@@ -579,15 +579,30 @@ fn a_wrist_turning_along_the_forearm_is_not_placed_at_the_elbow() {
 /// all (a fixed wrist). The right wrist keeps the recorded motion, which
 /// determines it (a ball joint).
 fn left_wrist_on_one_axis(tilt_deg: Option<f64>) -> BvhMotion {
+    wrists_on_one_axis(tilt_deg, &["LeftWrist"])
+}
+
+/// [`left_wrist_on_one_axis`] for the BVH joints `wrists` (`LeftWrist`,
+/// `RightWrist`).
+fn wrists_on_one_axis(tilt_deg: Option<f64>, wrists: &[&str]) -> BvhMotion {
+    let mut m = common::motion(&["131_01"]);
+    for w in wrists {
+        turn_on_one_axis(&mut m, w, tilt_deg);
+    }
+    m
+}
+
+/// Turns BVH joint `wrist` of `m` about one axis only, as
+/// [`left_wrist_on_one_axis`] describes.
+fn turn_on_one_axis(m: &mut BvhMotion, wrist: &str, tilt_deg: Option<f64>) {
     use bodycal_core::export::bvh::{euler_zxy, from_euler_zxy};
     use bodycal_core::maths::Quat;
-    let mut m = common::motion(&["131_01"]);
-    let j = m.joint_index("LeftWrist").unwrap();
+    let j = m.joint_index(wrist).unwrap();
     let names: Vec<String> = m.joints[j].channels.iter().map(|c| format!("{c:?}")).collect();
     assert_eq!(names, ["Zrotation", "Xrotation", "Yrotation"]);
     let start = m.joints[j].channel_start;
     for f in 0..m.frames {
-        // the LeftWrist offset runs along -y of the elbow's frame: the twist axis is y,
+        // the wrist's offset runs along -y of the elbow's frame: the twist axis is y,
         // tilted about x
         let zxy = match tilt_deg {
             Some(tilt) => {
@@ -601,7 +616,6 @@ fn left_wrist_on_one_axis(tilt_deg: Option<f64>) -> BvhMotion {
             m.data[f * m.channel_count + start + k] = v.to_degrees();
         }
     }
-    m
 }
 
 /// A wrist the take leaves undetermined along its axis (a twist through
@@ -642,6 +656,42 @@ fn a_wrist_undetermined_along_its_axis_takes_the_other_sides_forearm() {
             let s1 = score::score_step1(&cal.subject, &cal.report, &cal.prepare(&take).unwrap(), &truth);
             let w = s1.joint("l_wrist").unwrap();
             assert!(w.median <= 2.0 * MM, "{tilt:?}: l_wrist {:.1} mm", w.median / MM);
+        }
+    }
+}
+
+/// Both wrists of the CMU 131 walk turning about the forearm only (a pure
+/// twist through the elbow), so neither side measures its forearm: each
+/// wrist goes to the prior forearm length (scaled by the upper arm, 15 %
+/// longer than the subject's 184.9 and 194.4 mm) truncated to where the
+/// forearm and hand sensors sit along the axis. Over two mountings (seeds)
+/// the forearms come out within 7 mm (measured: 0.0 / -5.4 and -6.0 /
+/// -2.8 mm), each closer to the truth than the point of the axis nearest
+/// to the hand's sensor (the upper bound, 9-17 mm long) and within the
+/// stated half-width.
+#[test]
+fn wrists_that_only_twist_on_both_sides_take_the_prior_bounded_by_the_sensors() {
+    use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
+    use bodycal_core::calibrate::stated_half_width;
+    let t = Template::default_template();
+    let motion = wrists_on_one_axis(Some(0.0), &["LeftWrist", "RightWrist"]);
+    for seed in [1, 2] {
+        let opts = SimulateOptions { noise: NoiseLevel::Clean, seed, ..Default::default() };
+        let (take, truth) = simulate(&motion, &opts).unwrap();
+        let cal = calibrate(&take, &t, &Default::default()).unwrap();
+        let errs = score::bone_length_errors(&cal.subject, &truth);
+        for side in ["l", "r"] {
+            let (w, _) = cal.joint(&format!("{side}_wrist")).unwrap();
+            assert_eq!(w.kind, JointKind::Hinge, "{side}: {}", w.placement);
+            assert!(w.placement.starts_with("twist-only hinge: the prior bone length"), "{}", w.placement);
+            let err = errs.iter().find(|e| e.0 == format!("{side}_forearm")).unwrap().2;
+            // the hand sensor's foot: the bound the placement names, "(lo to hi mm)"
+            let hi: f64 = w.placement.split(" to ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+            let foot = hi * MM - truth.bone_lengths[&format!("{side}_forearm")];
+            assert!(err.abs() <= 7.0 * MM, "seed {seed} {side}_forearm {:+.1} mm", err / MM);
+            assert!(err.abs() < foot.abs(), "seed {seed} {side}: {:+.1} vs {:+.1} mm", err / MM, foot / MM);
+            let half = stated_half_width(&w.placement).unwrap();
+            assert!(err.abs() < half, "seed {seed} {side}: {:+.1} mm, stated {:.1}", err / MM, half / MM);
         }
     }
 }

@@ -9,8 +9,9 @@
 //!   neighbouring joint centres (the parent's proximal joint and the child's
 //!   distal joint; their mean axial position when both exist). A twist-only
 //!   hinge (axis along the parent bone through its proximal joint) uses the
-//!   child's distal joint, or failing that the point of the axis nearest to
-//!   the child's sensor;
+//!   child's distal joint, or failing that the prior bone length bounded by
+//!   where the two sensors sit along the axis (from a proximal joint placed
+//!   from the data), or the point of the axis nearest to the child's sensor;
 //! - **fixed** (no relative rotation seen): the template's prior centre,
 //!   fitted to the subject at the reference frame; the child-side vector is
 //!   then the least-squares fit given the parent-side one;

@@ -172,8 +172,9 @@ pub const ALONG_BONE_RATIO: f64 = std::f64::consts::FRAC_1_SQRT_2;
 /// rule skipped (axis through the proximal joint) keep their own rule
 /// ([`place_twist_only`]): on the CMU jumps the prior length put their
 /// wrists 60-80 mm off against about 20 mm for the point nearest to the
-/// hand's sensor (development part of the accuracy suite), and that prior
-/// bounded by the sensors 2-8 mm at realistic noise ([`BoundedPrior`]).
+/// hand's sensor (development part of the accuracy suite); that prior
+/// bounded by the sensors puts their forearms -2.8 to +6.0 mm off at
+/// realistic noise, against +9 to +21 mm ([`BoundedPrior`]).
 ///
 /// Returns the joints placed from the data ([`Measured`]): those `resolved`
 /// less the ones this rule placed and the hinges placed through them.
@@ -287,17 +288,17 @@ pub fn stated_half_width(placement: &str) -> Option<f64> {
 /// those bounds (the estimate of least expected squared error given the
 /// prior and the bounds), the truncated distribution's 95 % half-width its
 /// stated error (`analysis::bootstrap::rule_spread`). Where the prior length
-/// overshoots the child's sensor (the CMU 01 forearms are 21 % shorter than
-/// the H-Anim proportions from their upper arms, and end 10-18 mm before
-/// their hand sensors' feet) the centre lands before the child's sensor by
+/// overshoots the child's sensor (the CMU 01 forearms are 21-26 % shorter
+/// than the H-Anim proportions from their upper arms, and end 10-18 mm
+/// before their hand sensors' feet) the centre lands before the child's sensor by
 /// about `sigma^2 / (s_P - s_child)`, between the prior length and the
 /// sensor's foot; where the bounds are far from the prior it is the prior
 /// length. The bounds need the axis along the segments: for an axis tilted
 /// from the bone (the Daz hands' twist, 19 degrees, [`place_along_bone`]) a
 /// sensor mounted off the bone's line has its foot moved by its distance
-/// from the line times the tilt's tangent, and the Daz hand sensors' feet
-/// fell 40 mm before the wrists (development part of the accuracy suite),
-/// so that rule keeps the prior length.
+/// from the line times the tilt's tangent, and on the CMU 60 salsa the left
+/// hand sensor's foot fell about 40 mm before its wrist (development part
+/// of the accuracy suite), so that rule keeps the prior length.
 struct BoundedPrior {
     /// The axial parameter of the centre (as [`point_at_length`]'s).
     t: f64,
