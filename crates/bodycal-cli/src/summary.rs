@@ -6,6 +6,7 @@ use bodycal_core::calibrate::verdict::{Grade, Verdict};
 use bodycal_core::calibrate::Calibration;
 use bodycal_core::error::{spell, Caller};
 use bodycal_core::solve::Solution;
+use bodycal_core::subject::report::LengthFrom;
 use bodycal_core::take::Take;
 
 fn mm(x: f64) -> String {
@@ -332,20 +333,17 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
     let fin = score::score_solution(sol, truth);
     let r1 = |x: f64| (x * 1e4).round() / 10.0;
     let r2 = |x: f64| (x * 1e5).round() / 100.0;
-    // the block bootstrap of step 1 on the take as step 2 saw it
-    use bodycal_core::analysis::bootstrap;
-    let centres = bootstrap::joint_centres(cal, &sol.prepared);
+    // the stated 95 % figures of the calibration (its block bootstrap of step
+    // 1, on the take as step 2 saw it): read, not computed again
     let joints: Vec<serde_json::Value> = fin
         .joints
         .iter()
         .map(|j| {
             let seg = cal.template.joint_index(&j.name);
             let gap = seg.and_then(|s| sol.calibration.joint(s).rms_gap_ls);
-            let spread = seg.and_then(|s| centres.iter().find(|c| c.segment == s)).map(|c| {
-                let (rule, _) = bootstrap::rule_spread(cal, &sol.calibration, c.segment);
-                let radius = bootstrap::centre_radius(c, gap.unwrap_or(0.0), rule);
+            let spread = seg.map(|s| sol.calibration.joint(s)).and_then(|r| Some((r.centre_terms.as_ref()?, r.centre_radius95?))).map(|(c, radius)| {
                 serde_json::json!({"rms_mm": r2(c.rms), "r95_mm": r2(c.r95), "understated": (c.understated * 100.0).round() / 100.0,
-                    "rule_mm": r2(rule), "radius95_mm": r2(radius)})
+                    "rule_mm": r2(c.rule), "radius95_mm": r2(radius)})
             });
             // the verdict's grade and figures of the joint (docs/verdict.md)
             let v = sol.verdict.joint(&j.name);
@@ -365,23 +363,21 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
         .collect();
     let bones: serde_json::Map<String, serde_json::Value> =
         score::bone_length_errors(cal, truth).into_iter().map(|(n, _, e)| (n, serde_json::json!(r1(e)))).collect();
-    let spreads: serde_json::Map<String, serde_json::Value> = bootstrap::bone_lengths(cal, &sol.prepared)
-        .into_iter()
-        .filter_map(|b| {
-            let name = cal.template.segments[b.segment].name.clone();
+    // the bones the bootstrap measured (between two fitted, non-fixed joints)
+    let spreads: serde_json::Map<String, serde_json::Value> = (0..cal.segments.len())
+        .filter_map(|s| {
+            let b = sol.calibration.bone(s)?;
+            let (t, (lo95, hi95)) = (b.terms.as_ref()?, b.interval95?);
+            let name = cal.template.segments[s].name.clone();
             let truth = *truth.bone_lengths.get(&name)?;
-            let gaps = bootstrap::bone_gaps(cal, &sol.calibration, b.segment);
-            let rule = bootstrap::bone_rule(cal, &sol.calibration, b.segment);
-            let (lo95, hi95) = bootstrap::length_interval(&b, gaps, rule);
-            // a joint of the bone placed along its axis by a prior (twist-only hinges): the
-            // length is the prior's as much as the data's, and the bootstrap cannot tell
-            let prior = [Some(b.segment), cal.segments[b.segment].primary]
-                .into_iter()
-                .flatten()
-                .any(|s| cal.joints[s].as_ref().is_some_and(|j| j.placement.starts_with("twist-only")));
-            let v = serde_json::json!({"length_mm": r2(b.length), "true_mm": r2(truth), "std_mm": r2(b.std),
-                    "lo_mm": r2(b.lo), "hi_mm": r2(b.hi), "gaps_mm": [r2(gaps.0), r2(gaps.1)],
-                    "rule_mm": r2(rule), "lo95_mm": r2(lo95), "hi95_mm": r2(hi95), "from_prior": prior});
+            // a joint of the bone placed along its axis by a rule or a prior (twist-only
+            // hinges): the length is the rule's as much as the data's, and the bootstrap
+            // cannot tell
+            let prior = b.from != LengthFrom::Data;
+            let v = serde_json::json!({"length_mm": r2(cal.segments[s].length), "true_mm": r2(truth), "std_mm": r2(t.std),
+                    "lo_mm": r2(t.lo), "hi_mm": r2(t.hi), "gaps_mm": [r2(t.gaps.0), r2(t.gaps.1)],
+                    "rule_mm": r2(t.rule), "lo95_mm": r2(lo95), "hi95_mm": r2(hi95), "from_prior": prior,
+                    "from": b.from.name()});
             Some((name, v))
         })
         .collect();

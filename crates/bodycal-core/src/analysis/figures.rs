@@ -1,9 +1,9 @@
 //! The figures of the report, computed from a solution before the report
 //! is drawn: the seed's Fig. 5 at one frame (the skeleton at each stage),
-//! its Fig. 3 (end errors against the relaxation step, cold and warm start)
-//! and the bone lengths' bootstrap spread.
+//! and its Fig. 3 (end errors against the relaxation step, cold and warm
+//! start). The bone lengths' spread and stated intervals are the
+//! calibration report's ([`crate::calibrate::bootstrap::state_intervals`]).
 
-use crate::analysis::bootstrap::{self, BoneSpread};
 use crate::maths::Pose;
 use crate::relax::Model;
 use crate::solve::{join, Solution};
@@ -37,7 +37,6 @@ pub struct ReportFigures {
     pub frame: usize,
     pub stages: Stages,
     pub traces: Traces,
-    pub bone_spread: Vec<BoneSpread>,
 }
 
 /// The report's figures; `frame` chooses the Fig. 5 frame (default: the
@@ -45,11 +44,8 @@ pub struct ReportFigures {
 pub fn report_figures(sol: &Solution, frame: Option<usize>) -> ReportFigures {
     let frame = panel_frame(sol, frame);
     let model = Model::new(&sol.subject, &sol.options.relax);
-    let ((stages, traces), bone_spread) = rayon::join(
-        || (stages(sol, &model, frame), traces(sol, &model)),
-        || bootstrap::bone_lengths(&sol.subject, &sol.prepared),
-    );
-    ReportFigures { frame, stages, traces, bone_spread }
+    let (stages, traces) = (stages(sol, &model, frame), traces(sol, &model));
+    ReportFigures { frame, stages, traces }
 }
 
 /// The frame of the Fig. 5 panels: `frame` if inside the take, else the

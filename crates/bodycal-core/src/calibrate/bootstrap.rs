@@ -1,14 +1,20 @@
-//! The block bootstrap of step 1: frames resampled in blocks of one second
-//! (neighbouring frames are strongly correlated), each replicate summing the
-//! per-block normal equations of seed eq. (6) for every fitted joint and
-//! solving them with the joint's kind (what the calibration left
-//! undetermined keeps its calibrated value). The bone lengths' spread
-//! ([`crate::analysis::bootstrap`]) and the joint centres' spread of the
-//! verdict ([`crate::calibrate::verdict`]) are both measured on these
-//! replicates.
+//! The block bootstrap of step 1 and the stated 95 % intervals: frames
+//! resampled in blocks of one second (neighbouring frames are strongly
+//! correlated), each replicate summing the per-block normal equations of
+//! seed eq. (6) for every fitted joint and solving them with the joint's
+//! kind (what the calibration left undetermined keeps its calibrated
+//! value). On these replicates, once per calibration
+//! ([`state_intervals`]): the joint centres' spread of the verdict
+//! ([`crate::calibrate::verdict`]), the stated 95 % radius of every fitted
+//! joint's centre ([`centre_radius`]) and the stated 95 % interval of every
+//! bone's length ([`length_interval`], or the prior's spread), which the
+//! calibration report keeps and `eval`, calibration.json and the subject
+//! file state.
 
 use crate::calibrate::lstsq::{self, NormalEquations, Spectrum};
+use crate::maths::stats::quantile;
 use crate::maths::Vec3;
+use crate::subject::report::{BoneReport, CalibrationReport, CentreTerms, LengthFrom, LengthTerms};
 use crate::subject::{JointCal, JointKind, Subject};
 use crate::take::Take;
 use rayon::prelude::*;
@@ -119,8 +125,13 @@ pub fn replicates_in_blocks<'a>(cal: &'a Subject, take: &Take, block: usize) -> 
 /// mean. `None` for joints not fitted, or when the take is shorter than four
 /// one-second blocks.
 pub fn centre_spread(cal: &Subject, take: &Take) -> Vec<Option<f64>> {
+    spread_of(cal, replicates(cal, take).as_ref())
+}
+
+/// [`centre_spread`] on replicates in one-second blocks.
+fn spread_of(cal: &Subject, reps: Option<&Replicates>) -> Vec<Option<f64>> {
     let mut out = vec![None; cal.segments.len()];
-    let Some(reps) = replicates(cal, take) else { return out };
+    let Some(reps) = reps else { return out };
     let n = reps.vectors.len() as f64;
     for (k, j) in reps.fitted.iter().enumerate() {
         let spread = |pick: &dyn Fn(&(Vec3, Vec3)) -> Vec3| -> f64 {
@@ -130,4 +141,467 @@ pub fn centre_spread(cal: &Subject, take: &Take) -> Vec<Option<f64>> {
         out[j.child] = Some(spread(&|v| v.0).max(spread(&|v| v.1)));
     }
     out
+}
+
+#[derive(Clone, Debug)]
+pub struct BoneSpread {
+    pub segment: usize,
+    /// Length of the calibration (m).
+    pub length: f64,
+    /// Standard deviation over the replicates (m).
+    pub std: f64,
+    /// 2.5 % and 97.5 % quantiles (m).
+    pub lo: f64,
+    pub hi: f64,
+}
+
+/// Spread of a joint centre over the bootstrap replicates, in the frame of
+/// the parent segment's sensor.
+#[derive(Clone, Debug)]
+pub struct JointSpread {
+    /// The joint's child segment (its index in the subject).
+    pub segment: usize,
+    /// Root-mean-square distance of the replicates' centres from their mean
+    /// (m): the 3-D standard deviation.
+    pub rms: f64,
+    /// 95 % quantile of the replicates' distances from their mean (m): the
+    /// radius of a sphere holding 95 % of them.
+    pub r95: f64,
+    /// How much the bootstrap understates the spread for its block length
+    /// ([`block_factor`]; 1 for blocks of a second or more).
+    pub understated: f64,
+}
+
+/// The bones between two fitted joints, neither of them fixed (a fixed
+/// joint sits at a prior, whose spread the data cannot tell): `(segment,
+/// proximal joint, distal joint)`, the joints as indices into `fitted`
+/// ([`Subject::fitted_joints`] order).
+fn measured_bones(cal: &Subject, fitted: &[&JointCal]) -> Vec<(usize, usize, usize)> {
+    (0..cal.segments.len())
+        .filter_map(|s| {
+            let prox = fitted.iter().position(|j| j.child == s)?;
+            let d = cal.segments[s].primary?;
+            let dist = fitted.iter().position(|j| j.child == d)?;
+            (fitted[prox].kind != JointKind::Fixed && fitted[dist].kind != JointKind::Fixed).then_some((s, prox, dist))
+        })
+        .collect()
+}
+
+/// The bootstrap's block: one second of frames (at least one frame).
+fn one_second(take: &Take) -> usize {
+    (take.fps.round() as usize).max(1)
+}
+
+/// The block of the joint centres' bootstrap: one second, or for a take
+/// under four seconds an eighth of the take (eight shorter blocks: their
+/// frames are more alike than a second's, so the spread is understated
+/// there, by [`block_factor`]).
+fn centre_block(take: &Take) -> usize {
+    if take.frames >= 4 * one_second(take) {
+        one_second(take)
+    } else {
+        take.frames.div_ceil(8).max(1)
+    }
+}
+
+/// Bootstrap spread of every bone measured between two fitted, non-fixed
+/// joints.
+pub fn bone_lengths(cal: &Subject, take: &Take) -> Vec<BoneSpread> {
+    replicates(cal, take).map_or_else(Vec::new, |r| bones_of(cal, &r))
+}
+
+/// [`bone_lengths`] on replicates in one-second blocks.
+fn bones_of(cal: &Subject, reps: &Replicates) -> Vec<BoneSpread> {
+    let bones = measured_bones(cal, &reps.fitted);
+    // eq. (7) on every replicate's vectors
+    let lengths: Vec<Vec<f64>> = reps
+        .vectors
+        .iter()
+        .map(|v| bones.iter().map(|&(_, p, d)| lstsq::bone_length(v[p].0, v[d].1)).collect())
+        .collect();
+    bones
+        .iter()
+        .enumerate()
+        .map(|(k, &(s, _, _))| {
+            let mut v: Vec<f64> = lengths.iter().map(|r| r[k]).collect();
+            let mean = v.iter().sum::<f64>() / v.len() as f64;
+            let std = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt();
+            BoneSpread {
+                segment: s,
+                length: cal.segments[s].length,
+                std,
+                lo: quantile(&mut v, 0.025),
+                hi: quantile(&mut v, 0.975),
+            }
+        })
+        .collect()
+}
+
+/// How much a block bootstrap in blocks of `block` frames understates the
+/// spread when the errors stay correlated over `second` frames (one
+/// second, the bootstrap's own block): resampling blocks shorter than the
+/// correlation time treats `second / block` correlated blocks as
+/// independent, which divides the variance of the sums of eq. (6) by about
+/// that ratio, so the spread is scaled by `sqrt(second / block)` (at least
+/// 1). On the 300-frame takes of the accuracy suite (eight blocks of 38
+/// frames at 120 Hz) the factor is 1.78.
+pub fn block_factor(block: usize, second: usize) -> f64 {
+    (second as f64 / block.max(1) as f64).max(1.0).sqrt()
+}
+
+/// Bootstrap spread of every fitted joint's centre (the parent-side vector
+/// `c_i` of eq. 5, in the parent sensor's frame), from the same replicates
+/// as [`bone_lengths`]; directions the calibration left undetermined keep
+/// its placement in every replicate, so they add no spread. A take under
+/// four seconds is resampled in eight blocks instead of one-second ones,
+/// which understates the spread by [`JointSpread::understated`].
+pub fn joint_centres(cal: &Subject, take: &Take) -> Vec<JointSpread> {
+    let block = centre_block(take);
+    replicates_in_blocks(cal, take, block).map_or_else(Vec::new, |r| centres_of(&r, block, one_second(take)))
+}
+
+/// [`joint_centres`] on replicates in blocks of `block` frames.
+fn centres_of(reps: &Replicates, block: usize, second: usize) -> Vec<JointSpread> {
+    let understated = block_factor(block, second);
+    let vectors = &reps.vectors;
+    reps.fitted
+        .iter()
+        .enumerate()
+        .map(|(k, j)| {
+            let n = vectors.len() as f64;
+            let mean = vectors.iter().map(|v| v[k].1).sum::<Vec3>() / n;
+            let mut d: Vec<f64> = vectors.iter().map(|v| (v[k].1 - mean).length()).collect();
+            let rms = (d.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
+            JointSpread { segment: j.child, rms, r95: quantile(&mut d, 0.95), understated }
+        })
+        .collect()
+}
+
+/// The block bootstrap of a calibration, once: fills `report`'s centre
+/// spreads (the verdict's), every fitted joint's stated 95 % centre radius
+/// and every bone's stated length interval, on `take` (the calibration
+/// take as step 2 sees it, bound to `cal`). One bootstrap in one-second
+/// blocks serves all three when the take is four seconds or longer; a
+/// shorter take has its centres resampled in eight blocks
+/// ([`joint_centres`]), a second bootstrap when it has the four one-second
+/// blocks the spreads and bones need too. Needs the report's gaps and fits
+/// (the placement rules' terms).
+pub fn state_intervals(cal: &Subject, report: &mut CalibrationReport, take: &Take) {
+    let second = one_second(take);
+    let block = centre_block(take);
+    let by_second = replicates(cal, take);
+    let short = if block == second { None } else { replicates_in_blocks(cal, take, block) };
+    let centre_reps = if block == second { by_second.as_ref() } else { short.as_ref() };
+    let centres = centre_reps.map_or_else(Vec::new, |r| centres_of(r, block, second));
+    let bones = by_second.as_ref().map_or_else(Vec::new, |r| bones_of(cal, r));
+    let spread = spread_of(cal, by_second.as_ref());
+    // the placement rules' terms read the report's fits and gaps as they are
+    let radii: Vec<(usize, f64, CentreTerms)> = centres
+        .iter()
+        .map(|c| {
+            let gap = report.joint(c.segment).rms_gap_ls.unwrap_or(0.0);
+            let (rule, _) = rule_spread(cal, report, c.segment);
+            let terms = CentreTerms { rms: c.rms, r95: c.r95, understated: c.understated, gap, rule };
+            (c.segment, centre_radius(c, gap, rule), terms)
+        })
+        .collect();
+    let stated: Vec<Option<BoneReport>> = (0..cal.segments.len())
+        .map(|s| {
+            let from = length_from(cal, s)?;
+            let length = cal.segments[s].length;
+            let bone = match from {
+                LengthFrom::Data | LengthFrom::Rule | LengthFrom::Prior if bones.iter().any(|b| b.segment == s) => {
+                    let b = bones.iter().find(|b| b.segment == s).expect("found");
+                    let gaps = bone_gaps(cal, report, s);
+                    let rule = bone_rule(cal, report, s);
+                    let terms = LengthTerms { std: b.std, lo: b.lo, hi: b.hi, gaps, rule };
+                    BoneReport { from, interval95: Some(length_interval(b, gaps, rule)), terms: Some(terms) }
+                }
+                LengthFrom::Prior if !is_measured(cal, s) => {
+                    // a joint at a prior: the prior's spread, eq. (7) on it
+                    let half = Z95 * PRIOR_SPREAD * length;
+                    BoneReport { from, interval95: Some((length - half, length + half)), terms: None }
+                }
+                // a bone from the data on a take without the bootstrap's
+                // four one-second blocks; an End Site; the root
+                _ => BoneReport { from, interval95: None, terms: None },
+            };
+            Some(bone)
+        })
+        .collect();
+    for (r, s) in report.joints.iter_mut().zip(spread) {
+        if let Some(r) = r {
+            r.centre_spread = s;
+        }
+    }
+    for (s, radius, terms) in radii {
+        if let Some(r) = report.joints[s].as_mut() {
+            r.centre_radius95 = Some(radius);
+            r.centre_terms = Some(terms);
+        }
+    }
+    report.bones = stated;
+}
+
+/// Whether bone `s` runs between two fitted, non-fixed joints (the
+/// bootstrap measures it).
+fn is_measured(cal: &Subject, s: usize) -> bool {
+    let fitted: Vec<&JointCal> = cal.fitted_joints().collect();
+    measured_bones(cal, &fitted).iter().any(|b| b.0 == s)
+}
+
+/// Where the length of bone `s` came from; `None` for a bone of length 0.
+/// Between two fitted, non-fixed joints: the data, or a rule when a joint
+/// of the bone is a twist-only hinge placed along the bone (a prior when
+/// that hinge sits at the prior bone length); an unsensored chain's bone,
+/// or one with a fixed or chain joint at an end: a prior; a leaf: its End
+/// Site; the root: the root point.
+pub fn length_from(cal: &Subject, s: usize) -> Option<LengthFrom> {
+    let seg = cal.segments.get(s)?;
+    if !(seg.length > 0.0) {
+        return None;
+    }
+    if cal.template.segments[s].chain.is_some() {
+        return Some(LengthFrom::Prior);
+    }
+    if s == 0 {
+        return Some(LengthFrom::Root);
+    }
+    let Some(d) = seg.primary else { return Some(LengthFrom::EndSite) };
+    if !is_measured(cal, s) {
+        return Some(LengthFrom::Prior);
+    }
+    let placements: Vec<&str> =
+        [s, d].iter().filter_map(|&x| cal.joints[x].as_ref()).map(|j| j.placement.as_str()).collect();
+    let twist = |p: &str| p.starts_with("twist-only");
+    Some(if placements.iter().any(|p| twist(p) && p.contains("prior bone length")) {
+        LengthFrom::Prior
+    } else if placements.iter().any(|p| twist(p)) {
+        LengthFrom::Rule
+    } else {
+        LengthFrom::Data
+    })
+}
+
+/// Multiple of a bone's joint gaps taken as the bias of its length (see
+/// [`length_interval`]); chosen on the development part of the accuracy
+/// suite (docs/accuracy.md): the smallest multiple whose intervals hold the
+/// true length for 95 % of the long takes' bones, 0.49 at realistic and
+/// 0.46 at hard noise (bones with a joint placed by a prior left out).
+pub const GAP_BIAS: f64 = 0.5;
+
+/// A 95 % interval of a bone's length that allows for a bias as well as the
+/// spread. The block bootstrap resamples frames: it sees the noise, not a
+/// soft-tissue artefact that shifts every frame's joint the same way (an
+/// unmodelled sliding biases eq. 6 and so eq. 7). What the models leave
+/// unexplained shows in the joint gaps after step 1, so the bias is taken
+/// as [`GAP_BIAS`] times `g = sqrt(gap_p^2 + gap_d^2)` (the rms gaps of the
+/// bone's proximal and distal joints, m) and added in quadrature to the
+/// bootstrap's half-width: centred on the calibrated length,
+/// `half = sqrt(((hi - lo) / 2)^2 + (GAP_BIAS g)^2 + rule^2)`, where
+/// `rule` (m) is what a placement rule leaves open along the bone
+/// ([`bone_rule`]; 0 when both joints were placed by the data).
+pub fn length_interval(b: &BoneSpread, gaps: (f64, f64), rule: f64) -> (f64, f64) {
+    let g = (gaps.0 * gaps.0 + gaps.1 * gaps.1).sqrt();
+    let h = 0.5 * (b.hi - b.lo);
+    let half = (h * h + (GAP_BIAS * g).powi(2) + rule * rule).sqrt();
+    (b.length - half, b.length + half)
+}
+
+/// The rms gaps after step 1 (m) of the proximal and distal joints of bone
+/// `segment`, as [`length_interval`] takes them (0 where not measured).
+pub fn bone_gaps(cal: &Subject, report: &CalibrationReport, segment: usize) -> (f64, f64) {
+    let gap = |s: usize| report.joint(s).rms_gap_ls.unwrap_or(0.0);
+    (gap(segment), cal.segments[segment].primary.map_or(0.0, gap))
+}
+
+/// Multiple of a joint's rms gap taken as the bias of its centre (see
+/// [`centre_radius`]); chosen on the development part of the accuracy
+/// suite (docs/accuracy.md). With the bootstrap alone the long takes'
+/// scored joints needed 2.9 at realistic and 1.8 at hard noise for 95 % of
+/// their median errors to lie within the radius, the joints a rule placed
+/// along a hinge axis the largest need; with the rule's term and the short
+/// blocks' factor of [`centre_radius`], 3.0 holds 95 % and 97 % of the
+/// short takes' joints (realistic, hard; 2.5 would hold 92 % and 94 %) and
+/// every long take's, so it is kept.
+pub const CENTRE_GAP_BIAS: f64 = 3.0;
+
+/// The radius (m) of a stated 95 % region of a joint centre: three terms
+/// added in quadrature, as [`length_interval`] does for a bone,
+/// `sqrt((f r95)^2 + (CENTRE_GAP_BIAS gap)^2 + rule^2)`:
+/// - the bootstrap's 95 % radius `r95`, scaled by `f` =
+///   [`JointSpread::understated`] where its blocks are under a second (a
+///   take under four seconds);
+/// - a bias of [`CENTRE_GAP_BIAS`] times the joint's rms gap after step 1
+///   (`gap`, m): the bootstrap sees the noise, not the soft tissue's shift
+///   of the centre, which shows in the gap;
+/// - `rule` (m, [`rule_spread`]): what the placement rule that put the
+///   centre along a direction the take left open may be off by; every
+///   replicate keeps the rule's placement there, so the bootstrap cannot
+///   see it.
+pub fn centre_radius(j: &JointSpread, gap: f64, rule: f64) -> f64 {
+    ((j.understated * j.r95).powi(2) + (CENTRE_GAP_BIAS * gap).powi(2) + rule * rule).sqrt()
+}
+
+/// The two-sided 95 % point of a normal distribution.
+const Z95: f64 = 1.96;
+
+/// Spread of a limb bone's length about the template's prior scaled to the
+/// subject (relative, 1 standard deviation; defined with the rule that uses
+/// it, `calibrate::placement`).
+pub use crate::calibrate::PRIOR_SPREAD;
+
+/// Fraction of the child segment's length taken as the 95 % error of the
+/// twist-only rule that puts a centre at the point of its axis nearest to
+/// the child's sensor ([`rule_spread`]): the sensor sits somewhere along
+/// the segment, and its foot on the axis is where the rule puts the joint.
+/// Chosen on the development part of the accuracy suite: 0.5 and 1 cover
+/// the same joints there (the CMU jumps' wrists, 19-31 mm off for hands
+/// of 60-80 mm, and the hips a hard short take made hinges, 97-111 mm off
+/// for thighs of 400 mm); the smaller is kept.
+pub const SENSOR_FOOT_FRACTION: f64 = 0.5;
+
+/// What a placement rule leaves open at the joint of segment `segment`
+/// (m, a 95 % half-width along the hinge axis), and whether that axis runs
+/// along the bone (a twist-only hinge, whose error is the bone length's).
+/// Step 1 places a hinge's centre along its axis, the least-seen direction
+/// of eq. (6) that the data leave open, by a rule (calibrate/placement.rs);
+/// other joints get 0:
+/// - the plane rule (the axis meets the plane through a neighbouring
+///   centre): an axis tilted by `d` moves the plane's foot by `L tan d`,
+///   `L` the neighbour's distance from the centre. The axis may tilt by
+///   the rotation about the other axes that the hinge leaves unexplained
+///   over the flexion seen, `tan d = a_0 / a_1` (the rms angles of eq. 6's
+///   two least-seen directions, `FitStats::angles_deg`). With a
+///   neighbour on either side (`L_1` proximal, `L_2` distal) a tilt moves
+///   the two feet in opposite directions and the rule's mean by
+///   `|L_1 - L_2| / 2 tan d`;
+/// - the point of a twist axis from the prior bone length bounded by the
+///   two sensors: the 95 % half-width of the truncated prior that the
+///   placement states (`calibrate::stated_half_width`); a placement at the
+///   prior bone length that states none (a subject file written before):
+///   the prior's spread, `1.96 PRIOR_SPREAD L` ([`PRIOR_SPREAD`]);
+/// - the point of a twist axis nearest to the child's sensor:
+///   [`SENSOR_FOOT_FRACTION`] of the child segment's length;
+/// - any other hinge placement: the plane rule's term from the farther
+///   neighbour.
+pub fn rule_spread(cal: &Subject, report: &CalibrationReport, segment: usize) -> (f64, bool) {
+    let Some(j) = cal.joints.get(segment).and_then(|j| j.as_ref()) else { return (0.0, false) };
+    if j.kind != JointKind::Hinge {
+        return (0.0, false);
+    }
+    // the neighbours: the parent's proximal joint (in the parent's frame)
+    // and the child's primary distal joint (in the child's frame)
+    let prox = cal.joints[j.parent].as_ref().map(|jp| (jp.name.as_str(), (jp.in_child - j.in_parent).length()));
+    let dist = cal.segments[segment]
+        .primary
+        .and_then(|d| cal.joints[d].as_ref())
+        .map(|jd| (jd.name.as_str(), (jd.in_parent - j.in_child).length()));
+    let p = j.placement.as_str();
+    if p.starts_with("twist-only") {
+        // the prior bounded by the sensors states its own half-width
+        let spread = if let Some(h) = crate::calibrate::stated_half_width(p) {
+            h
+        } else if p.contains("prior bone length") {
+            Z95 * PRIOR_SPREAD * prox.map_or(cal.segments[j.parent].length, |n| n.1)
+        } else {
+            SENSOR_FOOT_FRACTION * cal.segments[segment].length
+        };
+        return (spread, true);
+    }
+    // tan d of the axis's tilt, at most 1 (45 degrees)
+    let tilt = report.joint(segment).fit.as_ref().map_or(1.0, |f| {
+        if f.angles_deg[1] > 0.0 {
+            (f.angles_deg[0] / f.angles_deg[1]).min(1.0)
+        } else {
+            1.0
+        }
+    });
+    (plane_rule_spread(p, prox, dist, tilt), false)
+}
+
+/// The plane rule's term of [`rule_spread`]: `tilt` times the lever of the
+/// neighbours named in the placement `how` (each `(name, distance)`).
+fn plane_rule_spread(how: &str, prox: Option<(&str, f64)>, dist: Option<(&str, f64)>, tilt: f64) -> f64 {
+    let plane = how.starts_with("hinge: axis meets the plane");
+    let named = |n: Option<(&str, f64)>| n.filter(|n| plane && how.contains(n.0)).map(|n| n.1);
+    let lever = match (named(prox), named(dist)) {
+        (Some(a), Some(b)) => 0.5 * (a - b).abs(),
+        (Some(a), None) | (None, Some(a)) => a,
+        // not the plane rule: the farther neighbour
+        (None, None) => prox.map_or(0.0, |n| n.1).max(dist.map_or(0.0, |n| n.1)),
+    };
+    lever * tilt
+}
+
+/// What placement rules leave open along bone `segment` (m): the
+/// [`rule_spread`] of its proximal and distal joints where their axis runs
+/// along the bone (twist-only hinges), added in quadrature. A plane-rule
+/// hinge's axis is across the bone, and moving along it changes the length
+/// only to second order.
+pub fn bone_rule(cal: &Subject, report: &CalibrationReport, segment: usize) -> f64 {
+    [Some(segment), cal.segments[segment].primary]
+        .into_iter()
+        .flatten()
+        .map(|s| rule_spread(cal, report, s))
+        .filter(|r| r.1)
+        .map(|r| r.0 * r.0)
+        .sum::<f64>()
+        .sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_length_interval_adds_the_gap_bias_and_the_rule_in_quadrature() {
+        let b = BoneSpread { segment: 1, length: 0.40, std: 0.001, lo: 0.398, hi: 0.4016 };
+        let (lo, hi) = length_interval(&b, (0.0, 0.0), 0.0);
+        // no gap: the bootstrap's half-width about the calibrated length
+        assert!((hi - lo - 0.0036).abs() < 1e-12 && ((lo + hi) / 2.0 - 0.40).abs() < 1e-12);
+        let (lo, hi) = length_interval(&b, (0.003, 0.004), 0.0);
+        let half = (0.0018f64.powi(2) + (GAP_BIAS * 0.005).powi(2)).sqrt();
+        assert!((hi - 0.40 - half).abs() < 1e-12 && (0.40 - lo - half).abs() < 1e-12);
+        let (lo, hi) = length_interval(&b, (0.003, 0.004), 0.02);
+        let half = (0.0018f64.powi(2) + (GAP_BIAS * 0.005).powi(2) + 0.02f64.powi(2)).sqrt();
+        assert!((hi - 0.40 - half).abs() < 1e-12 && (0.40 - lo - half).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_centre_radius_scales_the_bootstrap_and_adds_the_bias_and_the_rule() {
+        let j = JointSpread { segment: 2, rms: 0.001, r95: 0.002, understated: 1.0 };
+        assert!((centre_radius(&j, 0.0, 0.0) - 0.002).abs() < 1e-15);
+        let r = centre_radius(&j, 0.003, 0.0);
+        assert!((r * r - (0.002f64.powi(2) + (CENTRE_GAP_BIAS * 0.003).powi(2))).abs() < 1e-15);
+        let short = JointSpread { understated: 2.0, ..j };
+        let r = centre_radius(&short, 0.003, 0.01);
+        assert!((r * r - (0.004f64.powi(2) + (CENTRE_GAP_BIAS * 0.003).powi(2) + 1e-4)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn blocks_shorter_than_a_second_understate_by_the_root_of_their_ratio() {
+        assert_eq!(block_factor(120, 120), 1.0);
+        // longer blocks are not credited
+        assert_eq!(block_factor(240, 120), 1.0);
+        // a 300-frame take at 120 Hz: eight blocks of 38 frames
+        assert!((block_factor(38, 120) - (120.0f64 / 38.0).sqrt()).abs() < 1e-12);
+        assert!(block_factor(0, 120).is_finite());
+    }
+
+    #[test]
+    fn the_plane_rule_term_is_the_tilt_times_the_lever_of_the_neighbours_named() {
+        let (hip, ankle) = (Some(("l_hip", 0.40)), Some(("l_ankle", 0.36)));
+        let both = "hinge: axis meets the plane through l_hip and l_ankle";
+        // a neighbour on either side: a tilt moves the two feet apart, the mean by half the difference
+        assert!((plane_rule_spread(both, hip, ankle, 0.05) - 0.05 * 0.02).abs() < 1e-15);
+        // one neighbour: its whole distance
+        let one = "hinge: axis meets the plane through l_hip";
+        assert!((plane_rule_spread(one, hip, ankle, 0.05) - 0.05 * 0.40).abs() < 1e-15);
+        let one = "hinge: axis meets the plane through l_ankle";
+        assert!((plane_rule_spread(one, hip, ankle, 0.05) - 0.05 * 0.36).abs() < 1e-15);
+        // another placement: the farther neighbour
+        assert!((plane_rule_spread("least squares (eq. 6)", hip, ankle, 0.1) - 0.04).abs() < 1e-15);
+        assert_eq!(plane_rule_spread(both, None, None, 0.1), 0.0);
+    }
 }

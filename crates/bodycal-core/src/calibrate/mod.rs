@@ -231,14 +231,10 @@ fn calibrate_cow<'a>(
         t => std::borrow::Cow::Owned(binding.apply(t.into_owned())),
     };
     let (mut cal, take) = calibrate_bound(take, template, opts)?;
-    // the verdict's bootstrap spread of every fitted joint's centre, on the
-    // take as step 2 sees it (once per calibration)
-    let spread = bootstrap::centre_spread(&cal.subject, &take);
-    for (r, s) in cal.report.joints.iter_mut().zip(spread) {
-        if let Some(r) = r {
-            r.centre_spread = s;
-        }
-    }
+    // the block bootstrap, once per calibration, on the take as step 2 sees
+    // it: the verdict's centre spread, the stated 95 % radius of every
+    // fitted joint's centre and interval of every bone's length
+    bootstrap::state_intervals(&cal.subject, &mut cal.report, &take);
     Ok((cal.with_warning_first(bound_warning), take))
 }
 
@@ -417,6 +413,7 @@ fn calibrate_fitted<'a>(
             fps: take.fps,
             reference_frame,
             joints: reports,
+            bones: Vec::new(),
             outliers,
             warnings,
         },

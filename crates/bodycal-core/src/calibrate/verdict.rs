@@ -14,6 +14,11 @@
 //!   ([`crate::calibrate::bootstrap::centre_spread`]): how much the centre
 //!   moves when the take's seconds are resampled.
 //!
+//! Beside the spread, each joint's verdict says what the calibration
+//! states (not graded): the stated 95 % radius of its centre and the
+//! half-width of the stated 95 % interval of its child segment's bone
+//! ([`crate::calibrate::bootstrap::state_intervals`]).
+//!
 //! With a subject calibrated before (`solve --subject`), the gap is the new
 //! take's, and its ratio to the calibration take's gap is a fifth figure (a
 //! re-strapped sensor, another person).
@@ -205,6 +210,11 @@ pub struct JointVerdict {
     pub reasons: Vec<Reason>,
     /// One line on what to do, for a joint not graded good.
     pub advice: Option<String>,
+    /// The stated 95 % radius of the centre (m), not graded.
+    pub centre_radius95: Option<f64>,
+    /// The half-width of the stated 95 % interval of the bone of the
+    /// joint's child segment (m), not graded.
+    pub length_half95: Option<f64>,
 }
 
 impl JointVerdict {
@@ -312,6 +322,8 @@ fn judge_joint(
             grade,
             reasons: vec![reason],
             advice: Some(advice),
+            centre_radius95: r.centre_radius95,
+            length_half95: length_half95(report, j.child),
         };
     }
     if let Some(g) = gap {
@@ -347,12 +359,47 @@ fn judge_joint(
             ),
         });
     }
+    // what the calibration states, said beside the spread it judges
+    let (radius, half) = (r.centre_radius95, length_half95(report, j.child));
+    if let Some(spread) = reasons.iter_mut().find(|x| x.criterion == Criterion::Spread) {
+        spread.text.push_str(&stated_text(subject, j, radius, half));
+    }
     let grade = reasons.iter().map(|r| r.grade).max().unwrap_or(Grade::NotDetermined);
-    let mut v = JointVerdict { joint: j.name.clone(), segment: j.child, grade, reasons, advice: None };
+    let mut v = JointVerdict {
+        joint: j.name.clone(),
+        segment: j.child,
+        grade,
+        reasons,
+        advice: None,
+        centre_radius95: radius,
+        length_half95: half,
+    };
     if grade != Grade::Good {
         v.advice = v.worst().map(|w| advice(subject, j, w.criterion));
     }
     v
+}
+
+/// The half-width of bone `s`'s stated 95 % interval (m).
+fn length_half95(report: &CalibrationReport, s: usize) -> Option<f64> {
+    report.bone(s).and_then(|b| b.interval95).map(|(lo, hi)| 0.5 * (hi - lo))
+}
+
+/// `"; stated 95 %: centre within R mm, l_thigh length ± H mm"` (what is
+/// stated of it), or nothing.
+fn stated_text(subject: &Subject, j: &JointCal, radius: Option<f64>, half: Option<f64>) -> String {
+    let mut parts = Vec::new();
+    if let Some(r) = radius {
+        parts.push(format!("centre within {:.1} mm", r * 1e3));
+    }
+    if let Some(h) = half {
+        parts.push(format!("{} length ± {:.1} mm", subject.template.segments[j.child].name, h * 1e3));
+    }
+    if parts.is_empty() {
+        String::new()
+    } else {
+        format!("; stated 95 %: {}", parts.join(", "))
+    }
 }
 
 /// The calibration take is shorter than the bootstrap's four one-second

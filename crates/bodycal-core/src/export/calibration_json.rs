@@ -127,12 +127,15 @@ fn to_json(
     let with_subject = verdict.with_subject;
     let mut segments = Map::new();
     for (s, seg) in cal.segments.iter().enumerate() {
+        let b = report.bone(s);
         segments.insert(
             seg.name.clone(),
             json!({
                 "sensor": t.segments[s].sensor,
                 "parent": t.segments[s].parent.map(|p| t.segments[p].name.clone()),
                 "length": round(seg.length, 9),
+                "length_from": b.map(|b| b.from.name()),
+                "length_interval95": b.and_then(|b| b.interval95).map(|(lo, hi)| json!([round(lo, 9), round(hi, 9)])),
                 "rest_rotation_wxyz": q4(seg.rest),
             }),
         );
@@ -175,6 +178,7 @@ fn to_json(
             o.insert("threshold_deg".into(), json!(round(f.threshold_deg, 4)));
         }
         o.insert("centre_spread".into(), r.centre_spread.map_or(Value::Null, |x| json!(round(x, 9))));
+        o.insert("centre_radius95".into(), r.centre_radius95.map_or(Value::Null, |x| json!(round(x, 9))));
         joints.insert(j.name.clone(), Value::Object(o));
     }
     let chains: Vec<Value> = t
@@ -215,7 +219,7 @@ fn to_json(
             "subject_calibration".into(),
             json!({
                 "frames": report.frames, "fps": round(report.fps, 9),
-                "figures": "each joint's rom_deg, frames_used, singular_values, angles_deg, noise_deg, threshold_deg, advice, centre_spread and subject_rms_gap_ls are the subject's calibration take's; rms_gap_ls and gap_ratio are this take's",
+                "figures": "each joint's rom_deg, frames_used, singular_values, angles_deg, noise_deg, threshold_deg, advice, centre_spread, centre_radius95 and subject_rms_gap_ls, and each segment's length_interval95, are the subject's calibration take's; rms_gap_ls and gap_ratio are this take's",
             }),
         );
     }
@@ -264,7 +268,12 @@ pub fn verdict_json(v: &Verdict) -> Value {
                 })
             })
             .collect();
-        joints.insert(j.joint.clone(), json!({"grade": j.grade.name(), "reasons": reasons, "advice": j.advice}));
+        let m = |x: Option<f64>| x.map_or(Value::Null, |x| json!(round(x, 9)));
+        joints.insert(
+            j.joint.clone(),
+            json!({"grade": j.grade.name(), "reasons": reasons, "advice": j.advice,
+                "centre_radius95": m(j.centre_radius95), "length_half95": m(j.length_half95)}),
+        );
     }
     let worst: Vec<&str> = v.worst(3).iter().map(|j| j.joint.as_str()).collect();
     json!({

@@ -10,7 +10,7 @@
 
 use crate::error::{Error, Result};
 use crate::maths::{Quat, Vec3};
-use crate::subject::report::{CalibrationReport, FitStats, JointReport};
+use crate::subject::report::{BoneReport, CalibrationReport, FitStats, JointReport, LengthFrom};
 use crate::subject::soft_tissue::{SensorModel, SoftTissue, M};
 use crate::subject::template::Template;
 use crate::subject::{JointCal, JointKind, SegmentCal, Subject};
@@ -35,7 +35,9 @@ pub fn model_json(cal: &Subject, report: &CalibrationReport) -> Value {
     let segments: Vec<Value> = cal
         .segments
         .iter()
-        .map(|s| {
+        .enumerate()
+        .map(|(k, s)| {
+            let b = report.bone(k);
             json!({
                 "name": s.name,
                 "proximal": v(s.proximal),
@@ -43,6 +45,8 @@ pub fn model_json(cal: &Subject, report: &CalibrationReport) -> Value {
                 "end": s.end.map(v),
                 "primary": s.primary.map(name),
                 "length": s.length,
+                "length_from": b.map(|b| b.from.name()),
+                "length_interval95": b.and_then(|b| b.interval95).map(|(lo, hi)| json!([lo, hi])),
                 "rest": q(s.rest),
             })
         })
@@ -59,6 +63,7 @@ pub fn model_json(cal: &Subject, report: &CalibrationReport) -> Value {
                     "frames_used": f.frames_used, "singular_values": f.singular_values, "angles_deg": f.angles_deg,
                     "rom_deg": f.rom_deg, "noise_deg": f.noise_deg, "threshold_deg": f.threshold_deg})),
                 "rms_gap_ls": r.rms_gap_ls, "advice": r.advice, "centre_spread": r.centre_spread,
+                "centre_radius95": r.centre_radius95,
             })
         })
         .collect();
@@ -110,6 +115,39 @@ impl Reader<'_> {
         }
         Ok(out)
     }
+    /// An optional length `k` of `o` (m, finite, at least 0): absent or
+    /// null in files written before it, read as `None`.
+    fn length(&self, o: &Value, k: &str) -> Result<Option<f64>> {
+        match o.get(k) {
+            None | Some(Value::Null) => Ok(None),
+            Some(x) => Ok(Some(
+                x.as_f64()
+                    .filter(|x| x.is_finite() && *x >= 0.0)
+                    .ok_or_else(|| self.err(&format!("{k:?} is not a length")))?,
+            )),
+        }
+    }
+    /// A segment's stated length interval and where its length came from
+    /// (absent or null in files written before them).
+    fn bone(&self, sv: &Value) -> Result<Option<BoneReport>> {
+        let from = match sv.get("length_from") {
+            None | Some(Value::Null) => return Ok(None),
+            Some(f) => f.as_str().and_then(LengthFrom::parse).ok_or_else(|| {
+                self.err(&format!("\"length_from\" {f} is not one of data, rule, prior, end_site, root"))
+            })?,
+        };
+        let interval95 = match sv.get("length_interval95") {
+            None | Some(Value::Null) => None,
+            Some(x) => {
+                let [lo, hi] = self.nums::<2>(x)?;
+                if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                    return Err(self.err("\"length_interval95\" is not an interval [lo, hi]"));
+                }
+                Some((lo, hi))
+            }
+        };
+        Ok(Some(BoneReport { from, interval95, terms: None }))
+    }
     fn v3(&self, x: &Value) -> Result<Vec3> {
         Ok(Vec3::from(self.nums::<3>(x)?))
     }
@@ -152,7 +190,9 @@ pub fn from_json(doc: &Value, place: &str) -> Result<(Subject, CalibrationReport
         return Err(r.err("segment count differs from its template"));
     }
     let mut segments = Vec::new();
+    let mut bones = Vec::new();
     for (s, sv) in segs_v.iter().enumerate() {
+        bones.push(r.bone(sv)?);
         let mut distal = Vec::new();
         for d in r.get(sv, "distal")?.as_array().ok_or_else(|| r.err("distal"))? {
             let a = d.as_array().filter(|a| a.len() == 2).ok_or_else(|| r.err("distal"))?;
@@ -216,14 +256,11 @@ pub fn from_json(doc: &Value, place: &str) -> Result<(Subject, CalibrationReport
             rms_gap_ls: r.get(jv, "rms_gap_ls")?.as_f64(),
             advice: r.get(jv, "advice")?.as_str().map(String::from),
             // (subject files written before the verdict have none)
-            centre_spread: match jv.get("centre_spread") {
-                None | Some(Value::Null) => None,
-                Some(x) => Some(
-                    x.as_f64()
-                        .filter(|x| x.is_finite() && *x >= 0.0)
-                        .ok_or_else(|| r.err("\"centre_spread\" is not a length"))?,
-                ),
-            },
+            // (subject files written before the verdict have no spread,
+            // those before the stated intervals no radius)
+            centre_spread: r.length(jv, "centre_spread")?,
+            centre_radius95: r.length(jv, "centre_radius95")?,
+            centre_terms: None,
         });
     }
     if (1..template.segments.len()).any(|s| joints[s].is_none()) {
@@ -274,6 +311,7 @@ pub fn from_json(doc: &Value, place: &str) -> Result<(Subject, CalibrationReport
         fps: doc.get("fps").and_then(Value::as_f64).unwrap_or(0.0),
         reference_frame: r.f(m, "reference_frame")? as usize,
         joints: reports,
+        bones,
         outliers: Vec::new(),
         warnings: Vec::new(),
     };

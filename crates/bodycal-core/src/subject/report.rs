@@ -34,6 +34,102 @@ pub struct JointReport {
     /// ([`crate::calibrate::bootstrap::centre_spread`]); joints between two
     /// sensored segments only.
     pub centre_spread: Option<f64>,
+    /// The stated 95 % radius of the joint's centre (m): the region `eval`
+    /// checks against the truth
+    /// ([`crate::calibrate::bootstrap::centre_radius`]); fitted joints only,
+    /// `None` for takes under four frames and in subject files written
+    /// before it.
+    pub centre_radius95: Option<f64>,
+    /// The terms [`JointReport::centre_radius95`] was made of; kept in
+    /// memory by the calibration, not in the subject file.
+    pub centre_terms: Option<CentreTerms>,
+}
+
+/// The terms of a joint centre's stated 95 % radius
+/// ([`crate::calibrate::bootstrap::centre_radius`]), all in m but
+/// `understated`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CentreTerms {
+    /// Rms distance of the bootstrap replicates' parent-side centres (`c_i`,
+    /// eq. 5) from their mean.
+    pub rms: f64,
+    /// 95 % quantile of those distances.
+    pub r95: f64,
+    /// How much the bootstrap understates the spread for its blocks
+    /// ([`crate::calibrate::bootstrap::block_factor`]).
+    pub understated: f64,
+    /// The joint's rms gap after step 1, as the radius took it.
+    pub gap: f64,
+    /// What the joint's placement rule leaves open
+    /// ([`crate::calibrate::bootstrap::rule_spread`]).
+    pub rule: f64,
+}
+
+/// Where a bone's length came from, and so which interval it is given.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LengthFrom {
+    /// Both joints placed by the data (eq. 6): the bootstrap interval with
+    /// the gaps' bias.
+    Data,
+    /// As [`LengthFrom::Data`], but a joint of the bone placed along its
+    /// twist axis by the sensor-foot rule: the rule's term added.
+    Rule,
+    /// A joint placed by a prior: a twist axis's point at the prior bone
+    /// length, a fixed joint at its prior centre, or an unsensored chain
+    /// between prior ends; the interval is the prior's spread.
+    Prior,
+    /// A leaf's bone, to its End Site at the sensor: no stated interval.
+    EndSite,
+    /// The root's bone, from the root point: no stated interval.
+    Root,
+}
+
+impl LengthFrom {
+    /// The name in calibration.json and the subject file.
+    pub fn name(self) -> &'static str {
+        match self {
+            LengthFrom::Data => "data",
+            LengthFrom::Rule => "rule",
+            LengthFrom::Prior => "prior",
+            LengthFrom::EndSite => "end_site",
+            LengthFrom::Root => "root",
+        }
+    }
+    pub fn parse(s: &str) -> Option<LengthFrom> {
+        [LengthFrom::Data, LengthFrom::Rule, LengthFrom::Prior, LengthFrom::EndSite, LengthFrom::Root]
+            .into_iter()
+            .find(|f| f.name() == s)
+    }
+}
+
+/// What the calibration states about one bone's length.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BoneReport {
+    pub from: LengthFrom,
+    /// The stated 95 % interval `(lo, hi)` of the length (m)
+    /// ([`crate::calibrate::bootstrap::length_interval`], or the prior's
+    /// spread); `None` where none is stated (an End Site, the root, a take
+    /// under four one-second blocks for a bone from the data).
+    pub interval95: Option<(f64, f64)>,
+    /// The terms of a bootstrap interval; kept in memory by the
+    /// calibration, not in the subject file.
+    pub terms: Option<LengthTerms>,
+}
+
+/// The terms of a bone's bootstrap interval
+/// ([`crate::calibrate::bootstrap::length_interval`]), in m.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LengthTerms {
+    /// Standard deviation of the length over the replicates.
+    pub std: f64,
+    /// The replicates' 2.5 % and 97.5 % quantiles.
+    pub lo: f64,
+    pub hi: f64,
+    /// The rms gaps after step 1 of the proximal and distal joints.
+    pub gaps: (f64, f64),
+    /// What placement rules leave open along the bone
+    /// ([`crate::calibrate::bootstrap::bone_rule`]).
+    pub rule: f64,
 }
 
 /// What step 1 found on its take.
@@ -45,6 +141,10 @@ pub struct CalibrationReport {
     pub reference_frame: usize,
     /// Indexed by segment, as [`crate::subject::Subject::joints`].
     pub joints: Vec<Option<JointReport>>,
+    /// Indexed by segment: what is stated about each bone's length (empty
+    /// before [`crate::calibrate::bootstrap::state_intervals`]; `None` for
+    /// a bone of length 0, or in a subject file written before it).
+    pub bones: Vec<Option<BoneReport>>,
     /// Samples `(frame, subject sensor)` ignored as outliers.
     pub outliers: Vec<(usize, usize)>,
     pub warnings: Vec<crate::error::Warning>,
@@ -53,7 +153,18 @@ pub struct CalibrationReport {
 impl CalibrationReport {
     /// The report of the joint of segment `s` (empty for the root).
     pub fn joint(&self, s: usize) -> &JointReport {
-        static NONE: JointReport = JointReport { fit: None, rms_gap_ls: None, advice: None, centre_spread: None };
+        static NONE: JointReport = JointReport {
+            fit: None,
+            rms_gap_ls: None,
+            advice: None,
+            centre_spread: None,
+            centre_radius95: None,
+            centre_terms: None,
+        };
         self.joints.get(s).and_then(|j| j.as_ref()).unwrap_or(&NONE)
+    }
+    /// What is stated about the bone of segment `s`, if anything.
+    pub fn bone(&self, s: usize) -> Option<&BoneReport> {
+        self.bones.get(s).and_then(|b| b.as_ref())
     }
 }

@@ -114,7 +114,7 @@ pub fn render_with(sol: &Solution, figs: &ReportFigures, opts: &ReportOptions) -
     fig5(&mut o, sol, figs);
     fig3(&mut o, sol, figs);
     joint_table(&mut o, cal, sol);
-    bones(&mut o, sol, figs);
+    bones(&mut o, sol);
     gaps_over_time(&mut o, sol);
     let _ = writeln!(
         o,
@@ -374,29 +374,31 @@ fn joint_table(o: &mut String, cal: &Subject, sol: &Solution) {
     o.push_str("</table>\n");
 }
 
-fn bones(o: &mut String, sol: &Solution, figs: &ReportFigures) {
+fn bones(o: &mut String, sol: &Solution) {
     let cal = &sol.subject;
-    let spread = &figs.bone_spread;
-    o.push_str("<h2>Bone lengths</h2>\n<div class=\"row\"><div>\n<table>\n<tr><th class=\"l\">segment</th><th>length (mm)</th><th>± (mm, s.d.)</th><th>95 % interval (mm)</th></tr>\n");
+    o.push_str("<h2>Bone lengths</h2>\n<div class=\"row\"><div>\n<table>\n<tr><th class=\"l\">segment</th><th>length (mm)</th><th>± (mm, s.d.)</th><th>bootstrap 2.5-97.5 % (mm)</th><th>stated 95 % interval (mm)</th><th class=\"l\">from</th></tr>\n");
     for (s, seg) in cal.segments.iter().enumerate() {
         if seg.length <= 0.0 {
             continue;
         }
-        let b = spread.iter().find(|b| b.segment == s);
+        let b = sol.calibration.bone(s);
+        let terms = b.and_then(|b| b.terms.as_ref());
         let _ = writeln!(
             o,
-            "<tr><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            "<tr><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td class=\"l\">{}</td></tr>",
             esc(&seg.name),
             mm(seg.length),
-            b.map_or("–".into(), |b| mm(b.std)),
-            b.map_or("–".into(), |b| format!("{} – {}", mm(b.lo), mm(b.hi)))
+            terms.map_or("–".into(), |t| mm(t.std)),
+            terms.map_or("–".into(), |t| format!("{} – {}", mm(t.lo), mm(t.hi))),
+            b.and_then(|b| b.interval95).map_or("–".into(), |(lo, hi)| format!("{} – {}", mm(lo), mm(hi))),
+            b.map_or("–", |b| b.from.name()),
         );
     }
     let _ = writeln!(
         o,
-        "</table>\n<p class=\"note\">Spread: block bootstrap of step 1 over frames ({} replicates, blocks of {} frames = 1 s), for bones between two fitted joints; chain and end bones, and bones at a fixed joint (placed by a prior), have none.</p></div>",
+        "</table>\n<p class=\"note\">Spread: block bootstrap of step 1 over frames ({} replicates, blocks of {} frames = 1 s), for bones between two fitted joints. The stated 95 % interval adds the joints' gaps as a bias and what a placement rule leaves open (<i>from</i> rule); a bone with a joint at a prior (<i>from</i> prior: a fixed joint, a chain) has the prior's spread; End Sites and the root have none (docs/formats.md). With a subject calibrated before, these are its calibration take's, and the bootstrap's own columns are not kept in the subject file.</p></div>",
         crate::analysis::bootstrap::REPLICATES,
-        (sol.fps.round() as usize).max(1)
+        (sol.calibration.fps.round() as usize).max(1)
     );
     // body diagram: the rest T-pose, front view
     let offsets = crate::export::bvh::rest_offsets(cal);
@@ -507,9 +509,10 @@ fn verdict_table(o: &mut String, sol: &Solution, opts: &ReportOptions) {
     let truth = !opts.truth_errors.is_empty();
     let _ = writeln!(
         o,
-        "<h2>Verdict per joint</h2>\n<table>\n<tr><th class=\"l\">joint</th><th>grade</th><th>gap step 1 (mm rms){}</th>{}<th>range of motion (°){}</th><th>least-seen axis (° rms){}</th><th>centre spread (mm){}</th>{}<th class=\"l\">advice</th></tr>",
+        "<h2>Verdict per joint</h2>\n<table>\n<tr><th class=\"l\">joint</th><th>grade</th><th>gap step 1 (mm rms){}</th>{}<th>range of motion (°){}</th><th>least-seen axis (° rms){}</th><th>centre spread (mm){}</th><th>stated 95 % radius (mm){}</th>{}<th class=\"l\">advice</th></tr>",
         if subj { ", this take" } else { "" },
         if subj { "<th>this take / subject's gap</th>" } else { "" },
+        if subj { ", subject's" } else { "" },
         if subj { ", subject's" } else { "" },
         if subj { ", subject's" } else { "" },
         if subj { ", subject's" } else { "" },
@@ -555,6 +558,8 @@ fn verdict_table(o: &mut String, sol: &Solution, opts: &ReportOptions) {
                 }
             }
         }
+        // what the calibration states (not graded)
+        let _ = write!(o, "<td>{}</td>", j.centre_radius95.map_or("–".into(), mm));
         if truth {
             let e = opts.truth_errors.iter().find(|(n, _)| *n == j.joint).map_or("–".into(), |(_, e)| mm(*e));
             let _ = write!(o, "<td>{e}</td>");
@@ -563,7 +568,7 @@ fn verdict_table(o: &mut String, sol: &Solution, opts: &ReportOptions) {
     }
     let _ = writeln!(
         o,
-        "</table>\n<p class=\"note\">Good / fair / poor against the thresholds of docs/verdict.md (hover a cell for its thresholds); the overall verdict is the worst graded joint. Joints classified fixed (no rotation seen) are placed by the template's prior: not determined, not graded; chain joints are always placed by priors and not listed.{}</p>",
+        "</table>\n<p class=\"note\">Good / fair / poor against the thresholds of docs/verdict.md (hover a cell for its thresholds); the overall verdict is the worst graded joint. The stated 95 % radius of a centre (not graded) adds to the bootstrap's radius the joint's gap as a bias and what its placement rule leaves open (docs/formats.md). Joints classified fixed (no rotation seen) are placed by the template's prior: not determined, not graded; chain joints are always placed by priors and not listed.{}</p>",
         if truth { " The error against the truth is the simulation's: the median distance over frames between the solved joint centre and the true one." } else { "" }
     );
 }
