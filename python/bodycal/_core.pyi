@@ -159,6 +159,9 @@ class Joint:
     def rms_gap_ls(self) -> float | None: ...
     @property
     def centre_spread(self) -> float | None: ...
+    @property
+    def centre_radius95(self) -> float | None:
+        """The stated 95 % radius of the centre (m): bootstrap, gap bias and placement rule in quadrature."""
 
 @final
 class Calibration:
@@ -172,6 +175,12 @@ class Calibration:
     def joints(self) -> dict[str, Joint]: ...
     @property
     def bone_lengths(self) -> dict[str, float]: ...
+    @property
+    def length_interval95(self) -> dict[str, tuple[float, float] | None]:
+        """Per segment the stated 95 % interval (lo, hi) of its bone length (m), or None."""
+    @property
+    def length_from(self) -> dict[str, Literal["data", "rule", "prior", "end_site", "root"] | None]:
+        """Per segment where its length came from (docs/formats.md), None for a bone of length 0."""
     @property
     def chain_bone_lengths(self) -> list[float]: ...
     @property

@@ -34,6 +34,15 @@ use std::path::PathBuf;
 /// bone_lengths : dict of str to float
 ///     Length of every segment (m): proximal joint to the joint of its
 ///     primary child or to its End Site (seed eq. 7).
+/// length_interval95 : dict of str to (float, float) or None
+///     Per segment, the stated 95 % interval ``(lo, hi)`` of its bone
+///     length (m), or None where none is stated (an End Site, the root, a
+///     take under 4 s for a bone from the data, a subject file written
+///     before it); ``length_interval95`` of calibration.json.
+/// length_from : dict of str to str or None
+///     Per segment, where its length came from: ``"data"``, ``"rule"``,
+///     ``"prior"``, ``"end_site"`` or ``"root"`` (docs/formats.md); None for
+///     a bone of length 0 or a subject file written before it.
 /// chain_bone_lengths : list of float
 ///     The equal bone length of each unsensored chain (m).
 /// reference_frame : int
@@ -93,6 +102,12 @@ pub struct PyCalibration {
 /// centre_spread : float or None
 ///     Bootstrap spread of the centre (m), one of the verdict's figures
 ///     (docs/verdict.md).
+/// centre_radius95 : float or None
+///     The stated 95 % radius of the centre (m): the bootstrap's 95 % radius
+///     with the joint's gap as a bias and what its placement rule leaves
+///     open, added in quadrature (``centre_radius95`` of calibration.json,
+///     docs/formats.md); None for joints not fitted and in subject files
+///     written before it.
 #[pyclass(frozen, module = "bodycal", name = "Joint")]
 pub struct PyJoint {
     j: JointCal,
@@ -175,6 +190,10 @@ impl PyJoint {
     fn centre_spread(&self) -> Option<f64> {
         self.r.centre_spread
     }
+    #[getter]
+    fn centre_radius95(&self) -> Option<f64> {
+        self.r.centre_radius95
+    }
     fn __repr__(&self) -> String {
         format!(
             "Joint(name={:?}, kind={:?}, parent_segment={:?}, child_segment={:?})",
@@ -220,6 +239,22 @@ impl PyCalibration {
         let d = PyDict::new(py);
         for s in &self.inner.subject.segments {
             d.set_item(&s.name, s.length)?;
+        }
+        Ok(d)
+    }
+    #[getter]
+    fn length_interval95<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (k, s) in self.inner.subject.segments.iter().enumerate() {
+            d.set_item(&s.name, self.inner.report.bone(k).and_then(|b| b.interval95))?;
+        }
+        Ok(d)
+    }
+    #[getter]
+    fn length_from<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (k, s) in self.inner.subject.segments.iter().enumerate() {
+            d.set_item(&s.name, self.inner.report.bone(k).map(|b| b.from.name()))?;
         }
         Ok(d)
     }
