@@ -774,3 +774,75 @@ fn solve_with_a_subject_reports_the_new_takes_own_gaps() {
     let differ = ratios[1].iter().filter(|(_, q)| (q - 1.0).abs() > 0.02).count();
     assert!(differ >= 10, "{:?}", ratios[1]);
 }
+
+/// `eval --json` states the numbers the calibration stored: the same take simulated to an NPZ
+/// (full precision) and solved gives a calibration.json whose `centre_radius95` and
+/// `length_interval95` are eval's `radius95_mm` and `lo95_mm`/`hi95_mm` to eval's rounding
+/// (0.01 mm); `calibrate --out` writes them into the subject file, and `solve --subject` states
+/// the subject's.
+#[test]
+fn eval_states_the_intervals_the_calibration_stores() {
+    let dir = tempfile::tempdir().unwrap();
+    let take = dir.path().join("take.npz");
+    let o = run(bin()
+        .args(["simulate", "--noise", "hard", "--seed", "2", "--bvh-scale", "0.056444", "--quiet", "--out"])
+        .arg(&take)
+        .arg("--truth")
+        .arg(dir.path().join("truth.json"))
+        .arg(data("cmu/131_01.bvh")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = dir.path().join("out");
+    let o = run(bin().arg("solve").arg(&take).arg("--out").arg(&out).arg("--quiet"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let read = |p: &Path| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap() };
+    let cal = read(&out.join("calibration.json"));
+    let o = run(bin().args(["eval", "--json", "--noise", "hard", "--seed", "2"]).arg(data("cmu/131_01.bvh")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&o.stdout).lines().next().unwrap()).unwrap();
+    // eval rounds to 0.01 mm
+    let same = |mm: &serde_json::Value, m: &serde_json::Value| {
+        (mm.as_f64().unwrap() - m.as_f64().unwrap() * 1e3).abs() <= 0.005 + 1e-6
+    };
+    let mut radii = 0;
+    for j in e["joints"].as_array().unwrap() {
+        let name = j["name"].as_str().unwrap();
+        if j["spread"].is_null() {
+            assert!(cal["joints"][name]["centre_radius95"].is_null(), "{name}");
+            continue;
+        }
+        assert!(
+            same(&j["spread"]["radius95_mm"], &cal["joints"][name]["centre_radius95"]),
+            "{name}: {j} / {}",
+            cal["joints"][name]
+        );
+        radii += 1;
+    }
+    assert!(radii >= 12, "{radii}");
+    let bones = e["bone_spreads"].as_object().unwrap();
+    assert!(bones.len() >= 8, "{e}");
+    for (name, b) in bones {
+        let s = &cal["segments"][name];
+        assert_eq!(b["from"], s["length_from"], "{name}");
+        assert!(
+            same(&b["lo95_mm"], &s["length_interval95"][0]) && same(&b["hi95_mm"], &s["length_interval95"][1]),
+            "{name}: {b} / {s}"
+        );
+    }
+    // the subject file of `calibrate` carries them; `solve --subject` states the subject's
+    let subject = dir.path().join("subject.json");
+    let o = run(bin().arg("calibrate").arg(&take).arg("--out").arg(&subject));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = read(&subject);
+    for k in ["l_knee", "r_shoulder"] {
+        assert_eq!(s["joints"][k]["centre_radius95"], cal["joints"][k]["centre_radius95"], "{k}");
+    }
+    assert_eq!(s["segments"]["l_thigh"]["length_interval95"], cal["segments"]["l_thigh"]["length_interval95"]);
+    let again = dir.path().join("again");
+    let o = run(bin().arg("solve").arg(&take).arg("--subject").arg(&subject).arg("--out").arg(&again).arg("--quiet"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let w = read(&again.join("calibration.json"));
+    assert_eq!(w["joints"]["l_knee"]["centre_radius95"], cal["joints"]["l_knee"]["centre_radius95"]);
+    assert_eq!(w["segments"]["l_calf"]["length_interval95"], cal["segments"]["l_calf"]["length_interval95"]);
+    assert_eq!(w["verdict"]["joints"]["l_knee"]["centre_radius95"], cal["joints"]["l_knee"]["centre_radius95"]);
+}

@@ -143,6 +143,7 @@ fn spread_of(cal: &Subject, reps: Option<&Replicates>) -> Vec<Option<f64>> {
     out
 }
 
+/// Spread of a bone's length (eq. 7) over the bootstrap replicates.
 #[derive(Clone, Debug)]
 pub struct BoneSpread {
     pub segment: usize,
