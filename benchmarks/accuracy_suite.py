@@ -273,10 +273,13 @@ def main():
                                  "noise": r["noise"], "s": summarise(r)})
                 print(f"{name} {length} {model}: done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
     minutes = (time.perf_counter() - t0) / 60
+    # the cores the run was allowed (taskset), of the machine's
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d")
     cmd = "python3 benchmarks/accuracy_suite.py --write docs/accuracy.md"
     lines = [f"Produced by `{cmd}` on {date} (`--bvh-root` defaulting to `../shared/data/bvh`; "
-             f"{len(rows)} combinations in {minutes:.1f} min on this machine's 2 shared cores).", "",
+             f"{len(rows)} combinations in {minutes:.1f} min on {cores} of this machine's {os.cpu_count()} shared cores).",
+             "",
              "| set | part | clips | scale m/unit |", "|---|---|---|---|"]
     for name, split, clips, scale, what in sets:
         lines.append(f"| {name} | {split} | {what}: {', '.join(os.path.basename(c) for c in clips)} | {scale} |")
