@@ -13,6 +13,10 @@ ROOT = Path(__file__).parents[1]
 CLIPS = [ROOT / f"data/cmu/131_0{i}.bvh" for i in (1, 2, 3)]
 
 
+# the simulated take warns of its unexercised clavicles and the neck chain: expected here
+pytestmark = pytest.mark.filterwarnings("ignore::bodycal.BodycalWarning")
+
+
 @pytest.fixture(scope="module")
 def take():
     return bodycal.simulate(CLIPS, noise="realistic", seed=1)[0]
