@@ -48,18 +48,19 @@ pub fn print_calibration(calibration: &Calibration) {
     let (cal, report) = (&calibration.subject, &calibration.report);
     let verdict = calibration.verdict();
     eprintln!(
-        "{:<20} {:>6} {:>8} {:>9} {:>10} {:>14}  placement",
-        "joint", "kind", "rom deg", "gap mm", "spread mm", "verdict"
+        "{:<20} {:>6} {:>8} {:>9} {:>10} {:>12} {:>14}  placement",
+        "joint", "kind", "rom deg", "gap mm", "spread mm", "95 % r mm", "verdict"
     );
     for j in cal.fitted_joints() {
         let r = report.joint(j.child);
         eprintln!(
-            "{:<20} {:>6} {:>8.1} {:>9} {:>10} {:>14}  {}",
+            "{:<20} {:>6} {:>8.1} {:>9} {:>10} {:>12} {:>14}  {}",
             j.name,
             j.kind.name(),
             r.fit.as_ref().map_or(0.0, |f| f.rom_deg),
             r.rms_gap_ls.map_or("-".into(), mm),
             r.centre_spread.map_or("-".into(), mm),
+            r.centre_radius95.map_or("-".into(), mm),
             verdict.joint(&j.name).map_or("-", |v| v.grade.label()),
             j.placement
         );
@@ -67,10 +68,15 @@ pub fn print_calibration(calibration: &Calibration) {
     let lengths: Vec<String> = cal
         .segments
         .iter()
-        .filter(|s| s.sensor.is_some() && s.length > 0.0)
-        .map(|s| format!("{} {}", s.name, mm(s.length)))
+        .enumerate()
+        .filter(|(_, s)| s.sensor.is_some() && s.length > 0.0)
+        .map(|(k, s)| match report.bone(k).and_then(|b| b.interval95) {
+            // the stated 95 % interval, centred on the length
+            Some((lo, hi)) => format!("{} {} ± {}", s.name, mm(s.length), mm(0.5 * (hi - lo))),
+            None => format!("{} {}", s.name, mm(s.length)),
+        })
         .collect();
-    eprintln!("bone lengths (mm): {}", lengths.join(", "));
+    eprintln!("bone lengths (mm, ± the stated 95 % interval): {}", lengths.join(", "));
     eprintln!("reference frame (rest pose): {}", report.reference_frame);
     print_verdict(&verdict);
 }

@@ -838,6 +838,16 @@ fn eval_states_the_intervals_the_calibration_stores() {
         assert_eq!(s["joints"][k]["centre_radius95"], cal["joints"][k]["centre_radius95"], "{k}");
     }
     assert_eq!(s["segments"]["l_thigh"]["length_interval95"], cal["segments"]["l_thigh"]["length_interval95"]);
+    // and its summary says them: the knee's row its radius, the thigh its half-width
+    let text = stderr(&o);
+    let mm = |m: f64| format!("{:.1}", m * 1e3);
+    let knee = text.lines().find(|l| l.starts_with("l_knee ")).unwrap_or_else(|| panic!("{text}"));
+    let radius = mm(s["joints"]["l_knee"]["centre_radius95"].as_f64().unwrap());
+    assert!(knee.split_whitespace().any(|w| w == radius), "{knee} / {radius}");
+    let iv = &s["segments"]["l_thigh"]["length_interval95"];
+    let half = mm(0.5 * (iv[1].as_f64().unwrap() - iv[0].as_f64().unwrap()));
+    let thigh = mm(s["segments"]["l_thigh"]["length"].as_f64().unwrap());
+    assert!(text.contains(&format!("l_thigh {thigh} ± {half}")), "{text}");
     let again = dir.path().join("again");
     let o = run(bin().arg("solve").arg(&take).arg("--subject").arg(&subject).arg("--out").arg(&again).arg("--quiet"));
     assert!(o.status.success(), "{}", stderr(&o));
