@@ -672,7 +672,6 @@ fn a_wrist_undetermined_along_its_axis_takes_the_other_sides_forearm() {
 #[test]
 fn wrists_that_only_twist_on_both_sides_take_the_prior_bounded_by_the_sensors() {
     use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
-    use bodycal_core::calibrate::stated_half_width;
     let t = Template::default_template();
     let motion = wrists_on_one_axis(Some(0.0), &["LeftWrist", "RightWrist"]);
     for seed in [1, 2] {
@@ -690,7 +689,7 @@ fn wrists_that_only_twist_on_both_sides_take_the_prior_bounded_by_the_sensors() 
             let foot = hi * MM - truth.bone_lengths[&format!("{side}_forearm")];
             assert!(err.abs() <= 7.0 * MM, "seed {seed} {side}_forearm {:+.1} mm", err / MM);
             assert!(err.abs() < foot.abs(), "seed {seed} {side}: {:+.1} vs {:+.1} mm", err / MM, foot / MM);
-            let half = stated_half_width(&w.placement).unwrap();
+            let half = w.rule_half95.unwrap();
             assert!(err.abs() < half, "seed {seed} {side}: {:+.1} mm, stated {:.1}", err / MM, half / MM);
         }
     }

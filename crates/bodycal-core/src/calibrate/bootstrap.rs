@@ -479,8 +479,9 @@ pub const SENSOR_FOOT_FRACTION: f64 = 0.5;
 ///   `|L_1 - L_2| / 2 tan d`;
 /// - the point of a twist axis from the prior bone length bounded by the
 ///   two sensors: the 95 % half-width of the truncated prior that the
-///   placement states (`calibrate::stated_half_width`); a placement at the
-///   prior bone length that states none (a subject file written before):
+///   placement states (`JointCal::rule_half95`); a placement at the
+///   prior bone length that states none (the tilted twist axes of
+///   `place_along_bone`):
 ///   the prior's spread, `1.96 PRIOR_SPREAD L` ([`PRIOR_SPREAD`]);
 /// - the point of a twist axis nearest to the child's sensor:
 ///   [`SENSOR_FOOT_FRACTION`] of the child segment's length;
@@ -501,7 +502,7 @@ pub fn rule_spread(cal: &Subject, report: &CalibrationReport, segment: usize) ->
     let p = j.placement.as_str();
     if p.starts_with("twist-only") {
         // the prior bounded by the sensors states its own half-width
-        let spread = if let Some(h) = crate::calibrate::stated_half_width(p) {
+        let spread = if let Some(h) = j.rule_half95 {
             h
         } else if p.contains("prior bone length") {
             Z95 * PRIOR_SPREAD * prox.map_or(cal.segments[j.parent].length, |n| n.1)

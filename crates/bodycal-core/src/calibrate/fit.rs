@@ -197,6 +197,7 @@ pub(super) fn fit_joints(take: &Take, template: &Template, opts: &CalibrateOptio
             threshold_deg: threshold.to_degrees(),
         };
         joints[c] = Some(JointCal {
+            rule_half95: None,
             name: seg.joint.clone(),
             parent: p,
             child: c,

@@ -43,8 +43,8 @@ pub mod topology;
 pub mod verdict;
 
 use fit::{fit_joints, gap_joints, least_gap_refit, rms_gaps, GapJoint, JointFits};
+pub use placement::PRIOR_SPREAD;
 use placement::*;
-pub use placement::{stated_half_width, PRIOR_SPREAD};
 use refit::soft_tissue_refit;
 use rest::*;
 

@@ -257,19 +257,11 @@ fn sensor_name(t: &Template, s: usize) -> String {
 pub const PRIOR_SPREAD: f64 = 0.12;
 
 /// How a placement string states the 95 % half-width of its rule's error
-/// along the hinge axis ([`stated_half_width`]).
+/// along the hinge axis (for the reader; [`JointCal::rule_half95`] keeps it
+/// for the intervals).
 const STATED: &str = "95 % within";
 /// How a placement string names the bounds of [`BoundedPrior`].
 const BOUNDED: &str = "bounded along the axis by the";
-
-/// The 95 % half-width (m) along the hinge axis that a placement string
-/// states for the rule that placed the centre ([`BoundedPrior`]), if it
-/// states one.
-pub fn stated_half_width(placement: &str) -> Option<f64> {
-    let rest = &placement[placement.find(STATED)? + STATED.len()..];
-    let mm: f64 = rest.trim_start().split(' ').next()?.parse().ok()?;
-    (mm.is_finite() && mm >= 0.0).then_some(mm * 1e-3)
-}
 
 /// The centre of a twist-only hinge through its proximal joint (the axis
 /// along the parent bone, [`place_twist_only`]) from the prior bone length
@@ -314,8 +306,8 @@ struct BoundedPrior {
 }
 
 impl BoundedPrior {
-    /// What the placement string says of it ([`stated_half_width`] reads
-    /// the half-width back).
+    /// What the placement string says of it (the half-width also goes into
+    /// [`JointCal::rule_half95`]).
     fn describe(&self, b: &AlongBone, (parent, child): (String, String)) -> String {
         let bound = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{:.0}", x * 1e3));
         format!(
@@ -551,7 +543,7 @@ pub(super) fn place_twist_only(
         let from_mirror = joints[p].as_ref().and_then(|jp| {
             let m = mirror_length(template, joints, measured, c)?;
             let t = point_at_length(joints[c].as_ref().unwrap(), jp.in_child, m.length)?;
-            Some((t, format!("twist-only hinge: the point of the axis at {} from {}", m.describe(), jp.name)))
+            Some((t, format!("twist-only hinge: the point of the axis at {} from {}", m.describe(), jp.name), None))
         });
         // the prior length bounded by the sensors, from a proximal joint
         // placed from the data (`along_bone` asks it of `measured`)
@@ -559,17 +551,19 @@ pub(super) fn place_twist_only(
             let b = along_bone(template, joints, &measured.0, scale?, c)?;
             let bp = bounded_prior(joints[c].as_ref().unwrap(), &b)?;
             let sensors = (sensor_name(template, p), sensor_name(template, c));
-            Some((bp.t, format!("twist-only hinge: {}", bp.describe(&b, sensors))))
+            Some((bp.t, format!("twist-only hinge: {}", bp.describe(&b, sensors)), Some(bp.half)))
         };
         let from_rule = from_mirror.or_else(from_prior);
         let j = joints[c].as_mut().unwrap();
-        let (t, how) = from_rule.unwrap_or_else(|| {
+        let (t, how, half) = from_rule.unwrap_or_else(|| {
             let (_, axis_c) = j.axis.unwrap();
             // the child's sensor is the origin of its frame: l + t h closest to 0
             let child = template.segments[c].sensor.clone().unwrap_or_default();
-            (-axis_c.dot(j.in_child), format!("twist-only hinge: the point of the axis nearest to the {child} sensor"))
+            let how = format!("twist-only hinge: the point of the axis nearest to the {child} sensor");
+            (-axis_c.dot(j.in_child), how, None)
         });
         shift_along_axis(j, t, how);
+        j.rule_half95 = half;
         resolved[c] = true;
     }
 }
@@ -674,6 +668,7 @@ pub(super) fn place_chains(
             let in_parent = if k == 0 { a } else { Vec3::Z * bone };
             let in_child = if s == ch.bottom { b } else { Vec3::ZERO };
             placed.joints[s] = Some(JointCal {
+                rule_half95: None,
                 name: template.segments[s].joint.clone(),
                 parent,
                 child: s,
@@ -962,6 +957,7 @@ mod tests {
 
     fn joint(t: &Template, c: usize, in_parent: Vec3, in_child: Vec3, axis: Option<(Vec3, Vec3)>) -> JointCal {
         JointCal {
+            rule_half95: None,
             name: t.segments[c].joint.clone(),
             parent: t.segments[c].parent.unwrap(),
             child: c,
@@ -1218,7 +1214,8 @@ mod tests {
         assert!(err.abs() < 0.015 / 3.0, "{:+.1} mm ({})", err * 1e3, w.placement);
         assert!((w.in_parent - wrist).length() < 0.005, "{:?} vs {wrist:?}", w.in_parent);
         // the stated half-width holds the error, and is under the untruncated prior's
-        let half = stated_half_width(&w.placement).expect("a stated half-width");
+        let half = w.rule_half95.expect("a stated half-width");
+        assert!(w.placement.contains(&format!("{STATED} {:.1} mm", half * 1e3)), "{}", w.placement);
         assert!(err.abs() < half && half < 1.96 * sigma, "{half} ({})", w.placement);
         let r = twist_report();
         assert!(advice(&t, w, &r).is_some_and(|a| a.contains("bounded by where the two sensors sit")));
@@ -1231,15 +1228,6 @@ mod tests {
         let w = joints[wr].as_ref().unwrap();
         let len = lstsq::bone_length(joints[el].as_ref().unwrap().in_child, w.in_parent);
         assert!((len - fore).abs() < 5e-4, "{:+.2} mm ({})", (len - fore) * 1e3, w.placement);
-    }
-
-    #[test]
-    fn the_stated_half_width_is_read_back_from_the_placement() {
-        let how = "twist-only hinge: the prior bone length (250 mm) bounded along the axis by the l_forearm and \
-                   l_hand sensors (65 to 215 mm): the point of the axis at 200 mm from l_elbow (95 % within 21.8 mm)";
-        assert!((stated_half_width(how).unwrap() - 0.0218).abs() < 1e-12);
-        assert_eq!(stated_half_width("twist-only hinge: the point of the axis nearest to the l_hand sensor"), None);
-        assert_eq!(stated_half_width("(95 % within x mm)"), None);
     }
 
     #[test]

@@ -242,6 +242,7 @@ pub fn from_json(doc: &Value, place: &str) -> Result<(Subject, CalibrationReport
             })
         };
         joints[child] = Some(JointCal {
+            rule_half95: None,
             name: r.s(jv, "name")?,
             parent: seg_index(&r.s(jv, "parent")?)?,
             child,

@@ -70,6 +70,12 @@ pub struct JointCal {
     pub in_child: Vec3,
     /// Hinge axis in the parent / child frame (unit), hinges only.
     pub axis: Option<(Vec3, Vec3)>,
+    /// The 95 % half-width (m) along the hinge axis that the rule which
+    /// placed the centre states of itself (the prior bounded by the two
+    /// sensors, [`crate::calibrate::bootstrap::rule_spread`] reads it);
+    /// None for every other placement, and in a subject read from a file
+    /// (whose stated intervals are read with it, not recomputed).
+    pub rule_half95: Option<f64>,
 }
 
 /// Geometry of a segment in its own frame (the sensor frame for sensored
