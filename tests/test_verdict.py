@@ -70,13 +70,15 @@ def test_the_stated_intervals_in_python_are_the_json_s(take, tmp_path):
         assert j.centre_radius95 == model_joints[name]["centre_radius95"]
         if j.centre_radius95 is None:
             assert d["joints"][name]["centre_radius95"] is None
+            # a fixed joint sits at the template's prior: no stated radius
+            assert j.kind == "fixed" or name not in d["verdict"]["joints"], name
             continue
         radii += 1
         assert j.centre_radius95 == pytest.approx(d["joints"][name]["centre_radius95"], abs=1e-9)
         assert j.centre_radius95 > 0
         # every fitted joint is in the verdict, with its radius
         assert d["verdict"]["joints"][name]["centre_radius95"] == pytest.approx(j.centre_radius95, abs=1e-9)
-    assert radii >= 14
+    assert radii >= 12  # the 12 limb joints; the clavicles here are fixed
     intervals, froms = cal.length_interval95, cal.length_from
     assert set(intervals) == set(cal.segment_names) == set(froms)
     for name, iv in intervals.items():

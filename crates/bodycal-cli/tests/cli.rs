@@ -525,9 +525,12 @@ fn simulate_and_eval_take_other_namings_and_soft_tissue_models() {
     // centres are resampled in eight shorter blocks
     for l in &lines {
         assert!(l["bone_spreads"].as_object().unwrap().is_empty(), "{l}");
-        assert!(l["joints"].as_array().unwrap().iter().all(|j| j["spread"]["radius95_mm"].is_number()), "{l}");
+        // (a fixed joint sits at the template's prior: no stated radius)
+        let joints = l["joints"].as_array().unwrap();
+        assert!(joints.iter().all(|j| j["spread"].is_null() == (j["kind"] == "fixed")), "{l}");
+        assert!(joints.iter().filter(|j| j["spread"]["radius95_mm"].is_number()).count() >= 12, "{l}");
         // blocks of 32 frames at 120 Hz: the spread is scaled by sqrt(120 / 32)
-        for j in l["joints"].as_array().unwrap() {
+        for j in joints.iter().filter(|j| !j["spread"].is_null()) {
             assert!((j["spread"]["understated"].as_f64().unwrap() - 1.94).abs() < 0.006, "{j}");
         }
     }

@@ -15,6 +15,7 @@ use bodycal_core::export::calibration_json::{calibration_json, subject_json};
 use bodycal_core::solve::{self, NoProgress, SolveOptions};
 use bodycal_core::subject::report::LengthFrom;
 use bodycal_core::subject::template::Template;
+use bodycal_core::subject::JointKind;
 use bodycal_core::take::Take;
 use serde_json::Value;
 
@@ -40,6 +41,11 @@ fn the_calibration_states_what_the_bootstrap_gives() {
         let centres = joint_centres(subject, &prepared);
         assert_eq!(centres.len(), subject.fitted_joints().count(), "{frames} frames");
         for c in &centres {
+            if subject.joints[c.segment].as_ref().unwrap().kind == JointKind::Fixed {
+                // placed by the prior: no stated radius
+                assert_eq!(report.joint(c.segment).centre_radius95, None, "{frames} frames");
+                continue;
+            }
             let gap = report.joint(c.segment).rms_gap_ls.unwrap_or(0.0);
             let radius = centre_radius(c, gap, rule_spread(subject, report, c.segment).0);
             assert_eq!(report.joint(c.segment).centre_radius95, Some(radius), "{frames} frames");
@@ -110,7 +116,8 @@ fn calibration_json_and_the_subject_file_carry_the_stated_intervals() {
         for j in subject.joint_list() {
             let r = report.joint(j.child);
             assert_eq!(num(&doc["joints"][&j.name]["centre_radius95"]), r.centre_radius95.map(r9), "{}", j.name);
-            assert_eq!(r.centre_radius95.is_some(), subject.joint_sensors(j).is_some(), "{}", j.name);
+            let stated = subject.joint_sensors(j).is_some() && j.kind != JointKind::Fixed;
+            assert_eq!(r.centre_radius95.is_some(), stated, "{}", j.name);
         }
         for (s, seg) in subject.segments.iter().enumerate() {
             let b = report.bone(s);

@@ -296,9 +296,13 @@ pub fn state_intervals(cal: &Subject, report: &mut CalibrationReport, take: &Tak
     let centres = centre_reps.map_or_else(Vec::new, |r| centres_of(r, block, second));
     let bones = by_second.as_ref().map_or_else(Vec::new, |r| bones_of(cal, r));
     let spread = spread_of(cal, by_second.as_ref());
-    // the placement rules' terms read the report's fits and gaps as they are
+    // the placement rules' terms read the report's fits and gaps as they are;
+    // a fixed joint states none: its centre is the template's prior, which
+    // no resampling of the take measures (the clavicles' priors were 60-90 mm
+    // off the CMU skeletons' while their bootstrap radius said 12-15 mm)
     let radii: Vec<(usize, f64, CentreTerms)> = centres
         .iter()
+        .filter(|c| cal.joints[c.segment].as_ref().is_some_and(|j| j.kind != JointKind::Fixed))
         .map(|c| {
             let gap = report.joint(c.segment).rms_gap_ls.unwrap_or(0.0);
             let (rule, _) = rule_spread(cal, report, c.segment);
