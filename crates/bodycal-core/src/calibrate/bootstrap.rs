@@ -298,8 +298,9 @@ pub fn state_intervals(cal: &Subject, report: &mut CalibrationReport, take: &Tak
     let spread = spread_of(cal, by_second.as_ref());
     // the placement rules' terms read the report's fits and gaps as they are;
     // a fixed joint states none: its centre is the template's prior, which
-    // no resampling of the take measures (the clavicles' priors were 60-90 mm
-    // off the CMU skeletons' while their bootstrap radius said 12-15 mm)
+    // no resampling of the take measures (the clavicles' prior lengths are
+    // 60-90 mm off the CMU skeletons', docs/accuracy.md, while the bootstrap
+    // radius of their joints said 12-15 mm)
     let radii: Vec<(usize, f64, CentreTerms)> = centres
         .iter()
         .filter(|c| cal.joints[c.segment].as_ref().is_some_and(|j| j.kind != JointKind::Fixed))
