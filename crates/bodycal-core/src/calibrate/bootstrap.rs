@@ -315,15 +315,14 @@ pub fn state_intervals(cal: &Subject, report: &mut CalibrationReport, take: &Tak
         .map(|s| {
             let from = length_from(cal, s)?;
             let length = cal.segments[s].length;
-            let bone = match from {
-                LengthFrom::Data | LengthFrom::Rule | LengthFrom::Prior if bones.iter().any(|b| b.segment == s) => {
-                    let b = bones.iter().find(|b| b.segment == s).expect("found");
+            let bone = match (from, bones.iter().find(|b| b.segment == s)) {
+                (LengthFrom::Data | LengthFrom::Rule | LengthFrom::Prior, Some(b)) => {
                     let gaps = bone_gaps(cal, report, s);
                     let rule = bone_rule(cal, report, s);
                     let terms = LengthTerms { std: b.std, lo: b.lo, hi: b.hi, gaps, rule };
                     BoneReport { from, interval95: Some(length_interval(b, gaps, rule)), terms: Some(terms) }
                 }
-                LengthFrom::Prior if !is_measured(cal, s) => {
+                (LengthFrom::Prior, None) if !is_measured(cal, s) => {
                     // a joint at a prior: the prior's spread, eq. (7) on it
                     let half = Z95 * PRIOR_SPREAD * length;
                     BoneReport { from, interval95: Some((length - half, length + half)), terms: None }

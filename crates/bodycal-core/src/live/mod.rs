@@ -70,8 +70,6 @@ pub struct Session {
     raw_time: Option<f64>,
     /// Everything a frame's solve changes.
     st: State,
-    /// [`Session::rehearse`]'s copy of `st` (kept to reuse its memory).
-    spare: Option<Box<State>>,
 }
 
 /// What solving a frame reads from the frames before and writes: the
@@ -141,7 +139,6 @@ impl Session {
                 frames: 0,
                 pose: Pose::new(ns),
             },
-            spare: None,
             model,
             binding,
             inputs,
@@ -269,18 +266,12 @@ impl Session {
         if self.st.frames == 0 {
             return;
         }
-        let mut spare = match self.spare.take() {
-            Some(mut b) => {
-                (*b).clone_from(&self.st);
-                b
-            }
-            None => Box::new(self.st.clone()),
-        };
+        let mut spare = self.st.clone();
+        // the last frame again, under its own number
         spare.frames -= 1;
         let raw = (&self.raw_pos[..], &self.raw_quat[..], &self.raw_rot[..]);
         solve(&self.subject, &self.model, self.fps, raw, &mut spare, self.raw_time);
         std::hint::black_box(&spare.pose);
-        self.spare = Some(spare);
     }
 }
 
