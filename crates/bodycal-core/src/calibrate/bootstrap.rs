@@ -466,6 +466,20 @@ pub use crate::calibrate::PRIOR_SPREAD;
 /// for thighs of 400 mm); the smaller is kept.
 pub const SENSOR_FOOT_FRACTION: f64 = 0.5;
 
+/// Spread of a hinge axis's tilt from the normal of the plane through its
+/// neighbouring centres (rms of `sin`, 1 standard deviation; about 1.6
+/// degrees): a real knee or elbow does not turn about an axis exactly
+/// across its bones (the carrying angle, the knee's varus or valgus), and
+/// no take shows it, since it is the direction a hinge leaves open. Measured
+/// on the development part of the accuracy suite: on its clean takes, where
+/// eq. (6) is exact wherever the least-seen direction turned at all, the
+/// plane rule's error over its lever ([`rule_spread`]) for every knee and
+/// elbow it placed, rms 0.037 on the Xia et al. skeleton (18 hinges of four
+/// clips), 0.041 on the CMU 60 salsa dancer (4), 0 on the CMU 131 and 01
+/// subjects (whose BVH hinges turn about axes across the bones): 0.028 as
+/// the rms over the four skeletons (0.029 over the 39 hinges).
+pub const HINGE_TILT_SPREAD: f64 = 0.028;
+
 /// What a placement rule leaves open at the joint of segment `segment`
 /// (m, a 95 % half-width along the hinge axis), and whether that axis runs
 /// along the bone (a twist-only hinge, whose error is the bone length's).
@@ -480,7 +494,10 @@ pub const SENSOR_FOOT_FRACTION: f64 = 0.5;
 ///   two least-seen directions, `FitStats::angles_deg`). With a
 ///   neighbour on either side (`L_1` proximal, `L_2` distal) a tilt moves
 ///   the two feet in opposite directions and the rule's mean by
-///   `|L_1 - L_2| / 2 tan d`;
+///   `|L_1 - L_2| / 2 tan d`. Added in quadrature: the axis's tilt in the
+///   subject's anatomy, which no take shows ([`HINGE_TILT_SPREAD`]), over
+///   the lever `L` of one neighbour or `sqrt(L_1^2 + L_2^2) / 2` of two
+///   (the mean of two feet that tilt independently), at 95 %;
 /// - the point of a twist axis from the prior bone length bounded by the
 ///   two sensors: the 95 % half-width of the truncated prior that the
 ///   placement states (`JointCal::rule_half95`); a placement at the
@@ -531,13 +548,14 @@ pub fn rule_spread(cal: &Subject, report: &CalibrationReport, segment: usize) ->
 fn plane_rule_spread(how: &str, prox: Option<(&str, f64)>, dist: Option<(&str, f64)>, tilt: f64) -> f64 {
     let plane = how.starts_with("hinge: axis meets the plane");
     let named = |n: Option<(&str, f64)>| n.filter(|n| plane && how.contains(n.0)).map(|n| n.1);
-    let lever = match (named(prox), named(dist)) {
-        (Some(a), Some(b)) => 0.5 * (a - b).abs(),
-        (Some(a), None) | (None, Some(a)) => a,
+    // (lever of the fitted axis's tilt, lever of the anatomy's)
+    let (lever, anatomy) = match (named(prox), named(dist)) {
+        (Some(a), Some(b)) => (0.5 * (a - b).abs(), 0.5 * a.hypot(b)),
+        (Some(a), None) | (None, Some(a)) => (a, a),
         // not the plane rule: the farther neighbour
-        (None, None) => prox.map_or(0.0, |n| n.1).max(dist.map_or(0.0, |n| n.1)),
+        (None, None) => (prox.map_or(0.0, |n| n.1).max(dist.map_or(0.0, |n| n.1)), 0.0),
     };
-    lever * tilt
+    (lever * tilt).hypot(Z95 * HINGE_TILT_SPREAD * anatomy)
 }
 
 /// What placement rules leave open along bone `segment` (m): the
@@ -598,16 +616,25 @@ mod tests {
     #[test]
     fn the_plane_rule_term_is_the_tilt_times_the_lever_of_the_neighbours_named() {
         let (hip, ankle) = (Some(("l_hip", 0.40)), Some(("l_ankle", 0.36)));
+        let anatomy = |lever: f64| Z95 * HINGE_TILT_SPREAD * lever;
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-15;
         let both = "hinge: axis meets the plane through l_hip and l_ankle";
-        // a neighbour on either side: a tilt moves the two feet apart, the mean by half the difference
-        assert!((plane_rule_spread(both, hip, ankle, 0.05) - 0.05 * 0.02).abs() < 1e-15);
-        // one neighbour: its whole distance
+        // a neighbour on either side: a fitted tilt moves the two feet apart,
+        // the mean by half the difference; the anatomy's tilts of the two
+        // feet are independent, the mean's lever sqrt(L1^2 + L2^2) / 2
+        let lever2 = 0.5 * (0.40f64 * 0.40 + 0.36 * 0.36).sqrt();
+        assert!(close(plane_rule_spread(both, hip, ankle, 0.05), (0.05f64 * 0.02).hypot(anatomy(lever2))));
+        // with no fitted tilt the anatomy's term is left
+        assert!(close(plane_rule_spread(both, hip, ankle, 0.0), anatomy(lever2)));
+        // one neighbour: its whole distance, for both terms
         let one = "hinge: axis meets the plane through l_hip";
-        assert!((plane_rule_spread(one, hip, ankle, 0.05) - 0.05 * 0.40).abs() < 1e-15);
+        assert!(close(plane_rule_spread(one, hip, ankle, 0.05), (0.05f64 * 0.40).hypot(anatomy(0.40))));
         let one = "hinge: axis meets the plane through l_ankle";
-        assert!((plane_rule_spread(one, hip, ankle, 0.05) - 0.05 * 0.36).abs() < 1e-15);
-        // another placement: the farther neighbour
-        assert!((plane_rule_spread("least squares (eq. 6)", hip, ankle, 0.1) - 0.04).abs() < 1e-15);
+        assert!(close(plane_rule_spread(one, hip, ankle, 0.05), (0.05f64 * 0.36).hypot(anatomy(0.36))));
+        // a knee 0.4 m from its hip: about 2 cm
+        assert!((0.021..0.023).contains(&anatomy(0.40)));
+        // another placement: the farther neighbour, no anatomy term
+        assert!(close(plane_rule_spread("least squares (eq. 6)", hip, ankle, 0.1), 0.04));
         assert_eq!(plane_rule_spread(both, None, None, 0.1), 0.0);
     }
 }
