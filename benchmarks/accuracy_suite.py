@@ -18,7 +18,7 @@ bone length error among the bones whose two joints are scored.
 Per part and noise level, the coverage of the bone lengths' 95 % intervals of `eval --json`:
 how often the true length lies in the block bootstrap's interval (`lo_mm`..`hi_mm`) and in the
 interval that adds the soft-tissue bias (`lo95_mm`..`hi95_mm`), over the bones the bootstrap
-measures (takes of at least four seconds); how often a scored joint's median error lies within
+measures (a take under four seconds in eight shorter blocks, widened); how often a scored joint's median error lies within
 its stated 95 % radius (`spread.radius95_mm`), with the median radius and error; and the joints
 `eval` reports undetermined (not scored).
 
@@ -167,19 +167,22 @@ def weakest(rows, split, noise):
 
 
 def coverage(rows, parts):
-    """Per part and noise level: bones in their bootstrap interval and in the widened one."""
-    out = ["| part | noise | bones | in bootstrap interval | in interval with bias | bones placed by a prior: "
-           "in interval with bias |", "|---|---|---|---|---|---|"]
+    """Per part, length and noise level: bones in their bootstrap interval and in the widened one."""
+    out = ["| part | frames | noise | bones | in bootstrap interval | in interval with bias | bones placed by a "
+           "prior: in interval with bias |", "|---|---|---|---|---|---|---|"]
     for split in parts:
-        for noise in ["realistic", "hard"]:
-            every = [x for r in rows if r["split"] == split and r["noise"] == noise for x in r["s"]["cover"]]
-            c = [x for x in every if not x[3]]
-            p = [x for x in every if x[3]]
-            if not c:
-                continue
-            raw, wide, pw = sum(x[1] for x in c), sum(x[2] for x in c), sum(x[2] for x in p)
-            out.append(f"| {split} | {noise} | {len(c)} | {raw} ({100 * raw / len(c):.0f} %) | "
-                       f"{wide} ({100 * wide / len(c):.0f} %) | {pw} of {len(p)} |")
+        for short in [True, False]:
+            for noise in ["realistic", "hard"]:
+                every = [x for r in rows if r["split"] == split and r["noise"] == noise
+                         and (r["frames"] <= SHORT) == short for x in r["s"]["cover"]]
+                c = [x for x in every if not x[3]]
+                p = [x for x in every if x[3]]
+                if not c:
+                    continue
+                raw, wide, pw = sum(x[1] for x in c), sum(x[2] for x in c), sum(x[2] for x in p)
+                out.append(f"| {split} | {'short' if short else 'long'} | {noise} | {len(c)} | "
+                           f"{raw} ({100 * raw / len(c):.0f} %) | {wide} ({100 * wide / len(c):.0f} %) | "
+                           f"{pw} of {len(p)} |")
     return out
 
 
@@ -297,7 +300,7 @@ def main():
     for split, title in [("dev", "Development part"), ("held-out", "Held-out part")]:
         if split in parts:
             lines += ["", f"#### {title}", ""] + tables(rows, split)
-    lines += ["", "#### Bone-length intervals: coverage of the true length (long takes)", ""] + coverage(rows, parts)
+    lines += ["", "#### Bone-length intervals: coverage of the true length", ""] + coverage(rows, parts)
     lines += ["", "#### Joint centres: the final BVH's median error against the stated 95 % radius", ""]
     lines += regions(rows, parts)
     lines += ["", "#### Joints undetermined by the take (moved 5 degrees or more, not scored)", ""]

@@ -521,10 +521,19 @@ fn simulate_and_eval_take_other_namings_and_soft_tissue_models() {
     }
     assert!(lines[0]["median_mm"].as_f64().unwrap() < 0.5, "clean: {}", lines[0]);
     assert!(lines[1]["max_mm"].as_f64().unwrap() > lines[0]["max_mm"].as_f64().unwrap());
-    // a take of 2 s: too short for the one-second blocks of the bones' bootstrap; the joint
-    // centres are resampled in eight shorter blocks
+    // a take of 2 s: too short for one-second blocks; the joint centres and the bones are
+    // resampled in eight shorter blocks, their spreads widened
     for l in &lines {
-        assert!(l["bone_spreads"].as_object().unwrap().is_empty(), "{l}");
+        let bones = l["bone_spreads"].as_object().unwrap();
+        assert_eq!(bones.len(), 8, "{l}");
+        for b in bones.values() {
+            let (len, lo95, hi95) =
+                (b["length_mm"].as_f64().unwrap(), b["lo95_mm"].as_f64().unwrap(), b["hi95_mm"].as_f64().unwrap());
+            assert!(lo95 <= len && len <= hi95, "{b}");
+            // noise widens every interval; a clean take's is its rounding
+            let half = 0.5 * (hi95 - lo95);
+            assert!(if l["noise"] == "clean" { half < 0.05 } else { half > 1.0 }, "{b}");
+        }
         // (a fixed joint sits at the template's prior: no stated radius)
         let joints = l["joints"].as_array().unwrap();
         assert!(joints.iter().all(|j| j["spread"].is_null() == (j["kind"] == "fixed")), "{l}");

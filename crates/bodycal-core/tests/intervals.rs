@@ -53,8 +53,8 @@ fn the_calibration_states_what_the_bootstrap_gives() {
         }
         let bones = bone_lengths(subject, &prepared);
         // the 8.3 s take has the bones' one-second blocks; 300 and 420 frames (2.5, 3.5 s) have
-        // their centres resampled in eight blocks, the bones only from four one-second blocks
-        assert_eq!(bones.is_empty(), frames < 361, "{frames} frames");
+        // their centres and bones resampled in eight blocks, widened
+        assert!(!bones.is_empty(), "{frames} frames");
         for b in &bones {
             let s = b.segment;
             let stated = report.bone(s).unwrap();

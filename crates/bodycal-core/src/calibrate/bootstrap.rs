@@ -156,6 +156,23 @@ pub struct BoneSpread {
     pub hi: f64,
 }
 
+impl BoneSpread {
+    /// The spread widened by `f` (a bootstrap in blocks shorter than the
+    /// errors' correlation, [`block_factor`]): the standard deviation times
+    /// `f`, the 2.5 % and 97.5 % quantiles `f` times as far from their
+    /// midpoint.
+    pub fn scaled(&self, f: f64) -> BoneSpread {
+        let mid = 0.5 * (self.lo + self.hi);
+        BoneSpread {
+            segment: self.segment,
+            length: self.length,
+            std: f * self.std,
+            lo: mid - f * (mid - self.lo),
+            hi: mid + f * (self.hi - mid),
+        }
+    }
+}
+
 /// Spread of a joint centre over the bootstrap replicates, in the frame of
 /// the parent segment's sensor.
 #[derive(Clone, Debug)]
@@ -206,12 +223,26 @@ fn centre_block(take: &Take) -> usize {
 }
 
 /// Bootstrap spread of every bone measured between two fitted, non-fixed
-/// joints.
+/// joints: in one-second blocks, or for a take under four seconds in the
+/// eight shorter blocks of its centres ([`centre_block`]), widened by
+/// [`block_factor`] ([`BoneSpread::scaled`]).
 pub fn bone_lengths(cal: &Subject, take: &Take) -> Vec<BoneSpread> {
-    replicates(cal, take).map_or_else(Vec::new, |r| bones_of(cal, &r))
+    let (second, block) = (one_second(take), centre_block(take));
+    if block == second {
+        replicates(cal, take).map_or_else(Vec::new, |r| bones_of(cal, &r))
+    } else {
+        replicates_in_blocks(cal, take, block).map_or_else(Vec::new, |r| bones_in_short_blocks(cal, &r, block, second))
+    }
 }
 
-/// [`bone_lengths`] on replicates in one-second blocks.
+/// [`bones_of`] on replicates in blocks of `block` frames shorter than
+/// `second`, widened by their [`block_factor`].
+fn bones_in_short_blocks(cal: &Subject, reps: &Replicates, block: usize, second: usize) -> Vec<BoneSpread> {
+    let f = block_factor(block, second);
+    bones_of(cal, reps).iter().map(|b| b.scaled(f)).collect()
+}
+
+/// The bones' spread on `reps` as they are.
 fn bones_of(cal: &Subject, reps: &Replicates) -> Vec<BoneSpread> {
     let bones = measured_bones(cal, &reps.fitted);
     // eq. (7) on every replicate's vectors
@@ -283,10 +314,10 @@ fn centres_of(reps: &Replicates, block: usize, second: usize) -> Vec<JointSpread
 /// and every bone's stated length interval, on `take` (the calibration
 /// take as step 2 sees it, bound to `cal`). One bootstrap in one-second
 /// blocks serves all three when the take is four seconds or longer; a
-/// shorter take has its centres resampled in eight blocks
-/// ([`joint_centres`]), a second bootstrap when it has the four one-second
-/// blocks the spreads and bones need too. Needs the report's gaps and fits
-/// (the placement rules' terms).
+/// shorter take has its centres and bones resampled in eight blocks
+/// ([`joint_centres`]; both spreads widened by [`block_factor`]), a second
+/// bootstrap when it has the four one-second blocks the verdict's spreads
+/// need too. Needs the report's gaps and fits (the placement rules' terms).
 pub fn state_intervals(cal: &Subject, report: &mut CalibrationReport, take: &Take) {
     let second = one_second(take);
     let block = centre_block(take);
@@ -294,7 +325,13 @@ pub fn state_intervals(cal: &Subject, report: &mut CalibrationReport, take: &Tak
     let short = if block == second { None } else { replicates_in_blocks(cal, take, block) };
     let centre_reps = if block == second { by_second.as_ref() } else { short.as_ref() };
     let centres = centre_reps.map_or_else(Vec::new, |r| centres_of(r, block, second));
-    let bones = by_second.as_ref().map_or_else(Vec::new, |r| bones_of(cal, r));
+    // a take under four seconds: its bones from the centres' eight blocks,
+    // widened as their centres are (the blocks understate the spread)
+    let bones = match (by_second.as_ref(), short.as_ref()) {
+        (_, Some(r)) => bones_in_short_blocks(cal, r, block, second),
+        (Some(r), None) => bones_of(cal, r),
+        (None, None) => Vec::new(),
+    };
     let spread = spread_of(cal, by_second.as_ref());
     // the placement rules' terms read the report's fits and gaps as they are;
     // a fixed joint states none: its centre is the template's prior, which
@@ -327,8 +364,8 @@ pub fn state_intervals(cal: &Subject, report: &mut CalibrationReport, take: &Tak
                     let half = Z95 * PRIOR_SPREAD * length;
                     BoneReport { from, interval95: Some((length - half, length + half)), terms: None }
                 }
-                // a bone from the data on a take without the bootstrap's
-                // four one-second blocks; an End Site; the root
+                // a bone from the data on a take too short for the
+                // bootstrap's four blocks; an End Site; the root
                 _ => BoneReport { from, interval95: None, terms: None },
             };
             Some(bone)
@@ -390,10 +427,16 @@ pub fn length_from(cal: &Subject, s: usize) -> Option<LengthFrom> {
 
 /// Multiple of a bone's joint gaps taken as the bias of its length (see
 /// [`length_interval`]); chosen on the development part of the accuracy
-/// suite (docs/accuracy.md): the smallest multiple whose intervals hold the
-/// true length for 95 % of the long takes' bones, 0.49 at realistic and
-/// 0.46 at hard noise (bones with a joint placed by a prior left out).
-pub const GAP_BIAS: f64 = 0.5;
+/// suite (docs/accuracy.md), its short and long takes at realistic and
+/// hard noise together (bones with a joint placed by a prior left out):
+/// the smallest multiple whose intervals hold the true length for 95 % of
+/// their bones is 0.71 (0.59 and 0.55 for the long takes alone, 0.91 and
+/// 0.87 for the short ones, whose bootstrap in sub-second blocks is
+/// widened by [`block_factor`]); rounded up to 0.75. It was 0.5, chosen
+/// on the long takes alone when short takes stated no bone interval: then
+/// 91-92 % of the long takes' bones and 79 % of a 25-second take's (the
+/// CMU 131 walks, seeds 1-6) were held.
+pub const GAP_BIAS: f64 = 0.75;
 
 /// A 95 % interval of a bone's length that allows for a bias as well as the
 /// spread. The block bootstrap resamples frames: it sees the noise, not a
@@ -601,6 +644,18 @@ mod tests {
         let short = JointSpread { understated: 2.0, ..j };
         let r = centre_radius(&short, 0.003, 0.01);
         assert!((r * r - (0.004f64.powi(2) + (CENTRE_GAP_BIAS * 0.003).powi(2) + 1e-4)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_bone_spread_is_widened_about_its_quantiles_midpoint() {
+        let b = BoneSpread { segment: 3, length: 0.40, std: 0.002, lo: 0.395, hi: 0.403 };
+        let w = b.scaled(1.5);
+        assert_eq!((w.segment, w.length), (3, 0.40));
+        assert!((w.std - 0.003).abs() < 1e-15);
+        // midpoint 0.399 kept, each quantile 1.5 times as far from it
+        assert!((w.lo - (0.399 - 1.5 * 0.004)).abs() < 1e-15 && (w.hi - (0.399 + 1.5 * 0.004)).abs() < 1e-15);
+        let same = b.scaled(1.0);
+        assert_eq!((same.std, same.lo, same.hi), (b.std, b.lo, b.hi));
     }
 
     #[test]

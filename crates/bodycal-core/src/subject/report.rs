@@ -109,7 +109,7 @@ pub struct BoneReport {
     /// The stated 95 % interval `(lo, hi)` of the length (m)
     /// ([`crate::calibrate::bootstrap::length_interval`], or the prior's
     /// spread); `None` where none is stated (an End Site, the root, a take
-    /// under four one-second blocks for a bone from the data).
+    /// too short for the bootstrap's four blocks for a bone from the data).
     pub interval95: Option<(f64, f64)>,
     /// The terms of a bootstrap interval; kept in memory by the
     /// calibration, not in the subject file.
