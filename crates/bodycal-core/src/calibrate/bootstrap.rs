@@ -575,6 +575,10 @@ pub fn rule_spread(cal: &Subject, report: &CalibrationReport, segment: usize) ->
         };
         return (spread, true);
     }
+    // a placement that states its own half-width (the weighted planes)
+    if let Some(h) = j.rule_half95 {
+        return (h, false);
+    }
     // tan d of the axis's tilt, at most 1 (45 degrees)
     let tilt = report.joint(segment).fit.as_ref().map_or(1.0, |f| {
         if f.angles_deg[1] > 0.0 {

@@ -327,6 +327,7 @@ fn calibrate_fitted<'a>(
         (0..ns).map(|c| joints[c].as_ref().is_some_and(|j| j.kind == JointKind::Ball)).collect();
 
     // -- hinges: the plane through the neighbouring joint centres
+    let hinge_equations = unresolved_hinges.clone();
     let left = place_hinges(template, &mut joints, &mut resolved, unresolved_hinges);
     // -- hinges whose axis runs along the bone: the other side's bone, else
     // the prior bone length; what is placed from the data is kept for the
@@ -335,6 +336,7 @@ fn calibrate_fitted<'a>(
     // -- scale of the subject relative to the priors: median over fitted bones
     let prior_scale = prior_scale(template, &joints, &resolved).unwrap_or(1.0);
     place_twist_only(template, &mut joints, &mut resolved, left.twist_only, &measured);
+    place_through_twist_children(template, &mut joints, &left.proximal_only, &hinge_equations, take.fps);
 
     // -- reference frame and heading
     let segs = build_segments(template, &sensor, &joints);

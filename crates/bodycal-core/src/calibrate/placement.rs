@@ -568,6 +568,74 @@ pub(super) fn place_twist_only(
     }
 }
 
+/// The two-sided 95 % point of a normal distribution.
+const Z95: f64 = 1.96;
+
+/// Hinges the plane rule placed through their proximal neighbour alone
+/// whose distal joint a twist rule placed since ([`place_along_bone`],
+/// [`place_twist_only`]): moved to the precision-weighted mean of the two
+/// planes. `equations`: the hinges' normal equations of eq. (6);
+/// `second`: frames in a second (the noise's correlation, as the block
+/// bootstrap's blocks).
+pub(super) fn place_through_twist_children(
+    template: &Template,
+    joints: &mut [Option<JointCal>],
+    proximal_only: &[usize],
+    equations: &[(usize, NormalEquations)],
+    second: f64,
+) {
+    let ne_of = |c: usize| equations.iter().find(|e| e.0 == c).map(|e| e.1);
+    let tilt = crate::calibrate::bootstrap::HINGE_TILT_SPREAD;
+    for &c in proximal_only {
+        let Some(d) = template.primary_child(c) else { continue };
+        let p = template.segments[c].parent.unwrap();
+        let (Some(jd), Some(jp), Some(j)) = (joints[d].as_ref(), joints[p].as_ref(), joints[c].as_ref()) else {
+            continue;
+        };
+        if !(jd.kind == JointKind::Hinge && jd.placement.starts_with("twist-only") && j.kind == JointKind::Hinge) {
+            continue;
+        }
+        let (Some(ne_c), Some(ne_d)) = (ne_of(c), ne_of(d)) else { continue };
+        let ((axis_p, axis_c), wrist) = (j.axis.expect("hinge"), jd.in_parent);
+        // the planes' levers: the neighbours' distances from the axis
+        let off = |v: Vec3, a: Vec3| (v - a * v.dot(a)).length();
+        let (l_p, l_d) = (off(jp.in_child - j.in_parent, axis_p), off(wrist - j.in_child, axis_c));
+        let sp = lstsq::Spectrum::of(&ne_c);
+        let ang = sp.angles(ne_c.n);
+        let tan_d = if ang[1] > 0.0 { (ang[0] / ang[1]).min(1.0) } else { 1.0 };
+        // the distal joint's centre along this axis: eq. (6)'s noise in the
+        // directions its own fit determined
+        let sd = lstsq::Spectrum::of(&ne_d);
+        let u_d = lstsq::join(jd.in_child, jd.in_parent);
+        let s2 = second * ne_d.residual(&u_d) / (3.0 * ne_d.n.max(1.0));
+        let w = lstsq::join(Vec3::ZERO, axis_c);
+        let var_centre: f64 =
+            (1..6).map(|k| sd.eigenvectors[k].dot(&w).powi(2) / sd.eigenvalues[k].max(1e-300)).sum::<f64>() * s2;
+        let var_p = (l_p * tan_d).powi(2) + (tilt * l_p).powi(2);
+        // and the soft tissue's shift of it, which shows in its gap
+        // (the stated radius's bias, `CENTRE_GAP_BIAS` x gap at 95 %)
+        let gap_d = (ne_d.residual(&u_d) / ne_d.n.max(1.0)).sqrt();
+        let bias = crate::calibrate::bootstrap::CENTRE_GAP_BIAS / 1.96 * gap_d;
+        let var_d = (l_d * tan_d).powi(2) + (tilt * l_d).powi(2) + var_centre + bias * bias;
+        if !(var_p.is_finite() && var_d.is_finite() && var_p + var_d > 0.0) {
+            continue;
+        }
+        // the proximal plane's parameter is 0: the centre is on it
+        let t = axis_c.dot(wrist - j.in_child) * var_p / (var_p + var_d);
+        let half = Z95 * (var_p * var_d / (var_p + var_d)).sqrt();
+        let how = format!(
+            "{} and {} (weighted {:.2} : {:.2})",
+            j.placement,
+            jd.name,
+            var_d / (var_p + var_d),
+            var_p / (var_p + var_d)
+        );
+        let j = joints[c].as_mut().unwrap();
+        shift_along_axis(j, t, how);
+        j.rule_half95 = Some(half);
+    }
+}
+
 /// Fixed joints (no relative rotation seen): the template's prior centre
 /// fitted to the subject at the reference frame gives the parent-side
 /// vector; the child-side one is the least-squares fit (eq. 6) given it.
@@ -1307,6 +1375,101 @@ mod tests {
             ne.add(1.0, &Mat3::IDENTITY, Vec3::ZERO, &r, c - r * l);
         }
         ne
+    }
+
+    type Equations = Vec<(usize, NormalEquations)>;
+
+    /// Eq. (6)'s sums of a joint at `c` (parent sensor frame, the sensor at
+    /// the origin, unrotated) and `l` (child sensor frame) turning about
+    /// `axis` by +-50 degrees with a `wobble_deg` about another axis; the
+    /// child sensor's positions off by up to `jitter` (m) per axis.
+    fn turning(c: Vec3, l: Vec3, axis: Vec3, wobble_deg: f64, jitter: f64) -> NormalEquations {
+        let mut ne = NormalEquations::ZERO;
+        let other = axis.any_orthonormal_vector();
+        for k in 0..600 {
+            let a = k as f64 * 0.05;
+            let r = Mat3::from_axis_angle(axis, 50f64.to_radians() * a.sin())
+                * Mat3::from_axis_angle(other, wobble_deg.to_radians() * (2.7 * a).cos());
+            let e = Vec3::new((1.3 * a).sin(), (2.1 * a).cos(), (3.7 * a).sin()) * jitter;
+            ne.add(1.0, &Mat3::IDENTITY, Vec3::ZERO, &r, c - r * l + e);
+        }
+        ne
+    }
+
+    /// A left arm: the shoulder 0.3 m from an elbow hinge (axis z in both
+    /// frames) that the plane rule put on the shoulder's plane (z = 0), and
+    /// a wrist `fore` down the forearm and `dz` along the elbow's axis, a
+    /// twist-only hinge (axis along the forearm) with its sensor's
+    /// positions off by up to `jitter`.
+    fn arm_with_twisting_wrist(
+        fore: f64,
+        dz: f64,
+        jitter: f64,
+    ) -> (Template, [usize; 2], Vec<Option<JointCal>>, Equations) {
+        let t = Template::default_template();
+        let [sh, el, wr] = ["l_shoulder", "l_elbow", "l_wrist"].map(|n| t.joint_index(n).unwrap());
+        let mut joints: Vec<Option<JointCal>> = vec![None; t.segments.len()];
+        joints[sh] = Some(joint(&t, sh, Vec3::new(0.1, 0.0, 0.0), Vec3::new(0.0, 0.3, 0.0), None));
+        let mut elbow = joint(&t, el, Vec3::ZERO, Vec3::ZERO, Some((Vec3::Z, Vec3::Z)));
+        elbow.placement = "hinge: axis meets the plane through l_shoulder".into();
+        joints[el] = Some(elbow);
+        let (wrist, wrist_c) = (Vec3::new(0.0, -fore, dz), Vec3::new(0.03, 0.05, 0.0));
+        let mut w = joint(&t, wr, wrist, wrist_c, Some((Vec3::NEG_Y, Vec3::NEG_Y)));
+        w.placement = "twist-only hinge: the prior bone length bounded along the axis".into();
+        joints[wr] = Some(w);
+        let equations = vec![
+            (el, turning(Vec3::ZERO, Vec3::ZERO, Vec3::Z, 1.0, 0.0)),
+            (wr, turning(wrist, wrist_c, Vec3::NEG_Y, 1.0, jitter)),
+        ];
+        (t, [el, wr], joints, equations)
+    }
+
+    #[test]
+    fn a_hinge_whose_distal_joint_only_twists_takes_the_mean_of_the_two_planes() {
+        // levers of 0.3 m either side, a clean take: the planes weigh the same
+        let (t, [el, wr], mut joints, eqs) = arm_with_twisting_wrist(0.3, 0.012, 0.0);
+        place_through_twist_children(&t, &mut joints, &[el], &eqs, 120.0);
+        let j = joints[el].as_ref().unwrap();
+        assert!((j.in_child.z - 0.006).abs() < 1e-6 && (j.in_parent.z - 0.006).abs() < 1e-6, "{:?}", j.in_child);
+        assert!(
+            j.placement.starts_with("hinge: axis meets the plane through l_shoulder and l_wrist"),
+            "{}",
+            j.placement
+        );
+        // two planes that tilt independently: 1/sqrt(2) of one plane's anatomy term, and the
+        // fitted axis's tilt (a 1-degree wobble over 50-degree turns), less than one plane's
+        let one = 1.96 * crate::calibrate::bootstrap::HINGE_TILT_SPREAD * 0.3;
+        let half = j.rule_half95.unwrap();
+        assert!(half > one / 2f64.sqrt() && half < one, "{half} vs {one}");
+        // the wrist is where it was
+        assert_eq!(joints[wr].as_ref().unwrap().in_parent, Vec3::new(0.0, -0.3, 0.012));
+    }
+
+    #[test]
+    fn a_distal_joint_the_take_places_loosely_weighs_less() {
+        let (t, [el, _], mut joints, eqs) = arm_with_twisting_wrist(0.3, 0.012, 0.004);
+        place_through_twist_children(&t, &mut joints, &[el], &eqs, 120.0);
+        let z = joints[el].as_ref().unwrap().in_child.z;
+        assert!(z > 0.0 && z < 0.005, "{z}");
+        // a shorter forearm: its plane tilts less, and weighs more
+        let (t, [el, _], mut joints, eqs) = arm_with_twisting_wrist(0.15, 0.012, 0.0);
+        place_through_twist_children(&t, &mut joints, &[el], &eqs, 120.0);
+        let z = joints[el].as_ref().unwrap().in_child.z;
+        assert!(z > 0.0075 && z < 0.012, "{z}");
+    }
+
+    #[test]
+    fn a_hinge_whose_distal_joint_is_placed_from_the_data_keeps_its_plane() {
+        let (t, [el, wr], mut joints, eqs) = arm_with_twisting_wrist(0.3, 0.012, 0.0);
+        joints[wr].as_mut().unwrap().placement = "least squares (eq. 6)".into();
+        let before = joints[el].clone();
+        place_through_twist_children(&t, &mut joints, &[el], &eqs, 120.0);
+        assert_eq!(joints[el].as_ref().unwrap().in_child, before.as_ref().unwrap().in_child);
+        assert_eq!(joints[el].as_ref().unwrap().rule_half95, None);
+        // nor is a hinge moved that is not in the list placed by its proximal neighbour alone
+        let (t, [el, _], mut joints, eqs) = arm_with_twisting_wrist(0.3, 0.012, 0.0);
+        place_through_twist_children(&t, &mut joints, &[], &eqs, 120.0);
+        assert_eq!(joints[el].as_ref().unwrap().in_child, Vec3::ZERO);
     }
 
     #[test]

@@ -72,8 +72,9 @@ pub struct JointCal {
     pub axis: Option<(Vec3, Vec3)>,
     /// The 95 % half-width (m) along the hinge axis that the rule which
     /// placed the centre states of itself (the prior bounded by the two
-    /// sensors, [`crate::calibrate::bootstrap::rule_spread`] reads it);
-    /// None for every other placement, and in a subject read from a file
+    /// sensors; the weighted planes of a hinge whose distal joint is a
+    /// twist-only hinge; [`crate::calibrate::bootstrap::rule_spread`] reads
+    /// it); None for every other placement, and in a subject read from a file
     /// (whose stated intervals are read with it, not recomputed).
     pub rule_half95: Option<f64>,
 }
