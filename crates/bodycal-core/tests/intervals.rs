@@ -25,6 +25,12 @@ fn calibrated(take: &Take) -> (Calibration, Take) {
     calibrate_owned(take.clone(), &Template::default_template(), &CalibrateOptions::default()).unwrap()
 }
 
+/// Whether bone `s` has a fixed joint at an end (its own joint or its primary child's).
+fn ends_at_fixed(subject: &bodycal_core::subject::Subject, s: usize) -> bool {
+    let fixed = |x: usize| subject.joints[x].as_ref().is_some_and(|j| j.kind == JointKind::Fixed);
+    fixed(s) || subject.segments[s].primary.is_some_and(fixed)
+}
+
 /// calibration.json's 9-decimal rounding.
 fn r9(x: f64) -> f64 {
     (x * 1e9).round() / 1e9
@@ -74,8 +80,12 @@ fn the_calibration_states_what_the_bootstrap_gives() {
                 LengthFrom::EndSite | LengthFrom::Root => assert_eq!(b.interval95, None, "{}", seg.name),
                 // a bone from the data without the bootstrap states nothing
                 LengthFrom::Data | LengthFrom::Rule => assert_eq!(b.interval95.is_some(), measured, "{}", seg.name),
+                LengthFrom::Prior if !measured && ends_at_fixed(subject, s) => {
+                    // a fixed joint's centre is the template's prior: no interval
+                    assert_eq!(b.interval95, None, "{}", seg.name);
+                }
                 LengthFrom::Prior if !measured => {
-                    // a fixed joint or a chain: the prior's spread about the length
+                    // a chain: the prior's spread about the length
                     let (lo, hi) = b.interval95.unwrap();
                     let half = 1.96 * PRIOR_SPREAD * seg.length;
                     assert!((hi - seg.length - half).abs() < 1e-12 && (seg.length - lo - half).abs() < 1e-12);
@@ -83,9 +93,11 @@ fn the_calibration_states_what_the_bootstrap_gives() {
                 LengthFrom::Prior => assert!(b.interval95.is_some()),
             }
         }
-        // the CMU clavicles never move: their sternoclavicular joints are fixed, at the prior
+        // the CMU clavicles never move: their sternoclavicular joints are fixed, at the prior,
+        // and their length states no interval
         let clavicle = subject.template.segment_index("l_clavicle").unwrap();
         assert_eq!(report.bone(clavicle).unwrap().from, LengthFrom::Prior);
+        assert_eq!(report.bone(clavicle).unwrap().interval95, None);
         let thigh = subject.template.segment_index("l_thigh").unwrap();
         assert_eq!(report.bone(thigh).unwrap().from, LengthFrom::Data);
         let hand = subject.template.segment_index("l_hand").unwrap();

@@ -359,8 +359,16 @@ pub fn state_intervals(cal: &Subject, report: &mut CalibrationReport, take: &Tak
                     let terms = LengthTerms { std: b.std, lo: b.lo, hi: b.hi, gaps, rule };
                     BoneReport { from, interval95: Some(length_interval(b, gaps, rule)), terms: Some(terms) }
                 }
+                // a fixed joint at an end: its centre is the template's prior
+                // centre, not a proportion of the subject's limbs, and the
+                // development skeletons' clavicles are 50-90 % longer than
+                // their H-Anim priors (docs/accuracy.md): no interval, as the
+                // joint states no centre radius
+                (LengthFrom::Prior, None) if !is_measured(cal, s) && ends_at_fixed(cal, s) => {
+                    BoneReport { from, interval95: None, terms: None }
+                }
                 (LengthFrom::Prior, None) if !is_measured(cal, s) => {
-                    // a joint at a prior: the prior's spread, eq. (7) on it
+                    // a chain's bone: the prior's spread, eq. (7) on it
                     let half = Z95 * PRIOR_SPREAD * length;
                     BoneReport { from, interval95: Some((length - half, length + half)), terms: None }
                 }
@@ -387,6 +395,13 @@ pub fn state_intervals(cal: &Subject, report: &mut CalibrationReport, take: &Tak
 
 /// Whether bone `s` runs between two fitted, non-fixed joints (the
 /// bootstrap measures it).
+/// Whether bone `s` has a fixed joint at either end (its proximal joint or
+/// its primary child's).
+fn ends_at_fixed(cal: &Subject, s: usize) -> bool {
+    let fixed = |x: usize| cal.joints[x].as_ref().is_some_and(|j| j.kind == JointKind::Fixed);
+    fixed(s) || cal.segments[s].primary.is_some_and(fixed)
+}
+
 fn is_measured(cal: &Subject, s: usize) -> bool {
     let fitted: Vec<&JointCal> = cal.fitted_joints().collect();
     measured_bones(cal, &fitted).iter().any(|b| b.0 == s)
