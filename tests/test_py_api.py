@@ -258,6 +258,9 @@ def test_calibration_objects(motion, simulated, tmp_path):
     assert knee.kind == "hinge" and knee.axis.shape == (3,) and knee.singular_values.shape == (6,)
     assert abs(np.linalg.norm(knee.axis) - 1) < 1e-12 and knee.parent_segment == "l_thigh"
     assert cal.joints["vl1"].singular_values is None and cal.joints["vl1"].kind == "ball"
+    # the rule that placed each centre (calibration.json's `rule`)
+    assert knee.rule == "plane_both" and cal.joints["vl1"].rule == "chain"
+    assert cal.joints["l_hip"].rule == "data" and cal.joints["l_sternoclavicular"].rule == "fixed_prior"
     for seg, length in truth.bone_lengths.items():
         if "clavicle" not in seg:  # a fixed joint, placed by the prior
             assert abs(cal.bone_lengths[seg] - length) < 0.02, seg

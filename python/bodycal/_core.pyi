@@ -131,6 +131,23 @@ class Joint:
     @property
     def placement(self) -> str: ...
     @property
+    def rule(
+        self,
+    ) -> Literal[
+        "data",
+        "plane_proximal",
+        "plane_distal",
+        "plane_both",
+        "twist_mirror",
+        "twist_prior",
+        "twist_bounded",
+        "twist_sensor",
+        "fixed_prior",
+        "fixed_mirror",
+        "chain",
+    ]:
+        """The rule that placed the centre (``rule`` of calibration.json); ``placement`` says it in words."""
+    @property
     def in_parent_sensor(self) -> _F64:
         """(3,) the joint in the parent sensor's frame (m), the seed's c_i."""
     @property

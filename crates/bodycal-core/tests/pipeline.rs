@@ -735,3 +735,69 @@ fn skin_that_follows_the_distal_joint_is_compensated() {
         assert!(distal.contains(&s), "no distal model of {s}: {distal:?}");
     }
 }
+
+/// Every joint's typed rule is the one its placement's words name: the
+/// rules that act on it (stated intervals, length sources, advice) and the
+/// report agree; a subject file keeps the rule, and one written before the
+/// rule was (no `rule` key) reads the same rule from the words. On three
+/// calibrations that use every rule but the mirror's: the CMU 131 walk
+/// (eq. 6, the plane rule through both neighbours, fixed clavicles, the
+/// chains), both its wrists made to twist through the elbow (the bounded
+/// prior, the elbows through the shoulder and the wrist), and the Daz
+/// salsa excerpt (twists tilted from the forearm: the prior length).
+#[test]
+fn every_joint_states_the_rule_its_placement_names() {
+    use bodycal_core::analysis::simulate::{read_motions, simulate, NoiseParameters, SimulateOptions};
+    use bodycal_core::export::calibration_json::subject_json;
+    use bodycal_core::subject::Rule;
+    let t = Template::default_template();
+    let walk = common::motion(&["131_01"]);
+    let twisting = wrists_on_one_axis(Some(0.0), &["LeftWrist", "RightWrist"]);
+    let daz = BvhMotion::concat(vec![read_motions(&[common::data("daz/60_10_excerpt.bvh")]).unwrap(); 4]).unwrap();
+    let noisy = Some(NoiseParameters { white_mm: 0.2, ..Default::default() });
+    let takes = [
+        (walk, SimulateOptions { noise: NoiseLevel::Realistic, ..Default::default() }),
+        (twisting, SimulateOptions { noise: NoiseLevel::Realistic, ..Default::default() }),
+        (daz, SimulateOptions { noise: NoiseLevel::Clean, parameters: noisy, bvh_scale: 1.0, ..Default::default() }),
+    ];
+    let mut seen = std::collections::BTreeSet::new();
+    for (k, (motion, opts)) in takes.iter().enumerate() {
+        let (take, _) = simulate(motion, opts).unwrap();
+        let cal = calibrate(&take, &t, &Default::default()).unwrap();
+        let rule = |n: &str| cal.joint(n).unwrap().0.rule;
+        for j in cal.subject.joint_list() {
+            let proximal = &t.segments[j.parent].joint;
+            assert_eq!(Rule::of_placement(&j.placement, proximal), j.rule, "take {k} {}: {}", j.name, j.placement);
+            seen.insert(j.rule.to_string());
+        }
+        match k {
+            0 => {
+                assert_eq!((rule("l_hip"), rule("l_knee")), (Rule::Data, Rule::PlaneBoth));
+                assert_eq!(rule("l_sternoclavicular"), Rule::FixedPrior);
+            }
+            1 => {
+                assert_eq!((rule("l_wrist"), rule("r_wrist")), (Rule::TwistBounded, Rule::TwistBounded));
+                assert_eq!((rule("l_elbow"), rule("r_elbow")), (Rule::PlaneBoth, Rule::PlaneBoth));
+                assert!(cal.joint("l_elbow").unwrap().0.placement.contains("and l_wrist (weighted"));
+            }
+            _ => assert_eq!((rule("l_wrist"), rule("r_wrist")), (Rule::TwistPrior, Rule::TwistPrior)),
+        }
+        // the subject file keeps it; without it, the words give it
+        let mut json = subject_json(&cal);
+        let (back, _) = bodycal_core::subject::file::from_json(&json, "s.json").unwrap();
+        let rules = |s: &bodycal_core::subject::Subject| s.joint_list().map(|j| j.rule).collect::<Vec<_>>();
+        assert_eq!(rules(&back), rules(&cal.subject));
+        for j in json["model"]["joints"].as_array_mut().unwrap() {
+            j.as_object_mut().unwrap().remove("rule").unwrap();
+        }
+        let (old, _) = bodycal_core::subject::file::from_json(&json, "old.json").unwrap();
+        assert_eq!(rules(&old), rules(&cal.subject));
+        // a rule that is none is refused, naming the key
+        json["model"]["joints"][0]["rule"] = serde_json::json!("guess");
+        let e = bodycal_core::subject::file::from_json(&json, "bad.json").unwrap_err().to_string();
+        assert!(e.contains("bad.json") && e.contains("\"rule\" \"guess\" is not one of data, plane_proximal"), "{e}");
+    }
+    for r in ["data", "plane_both", "twist_bounded", "twist_prior", "fixed_prior", "chain"] {
+        assert!(seen.contains(r), "{r} not seen: {seen:?}");
+    }
+}

@@ -82,6 +82,12 @@ pub struct PyCalibration {
 ///     How the relative rotation was classified; chain joints are ``"ball"``.
 /// placement : str
 ///     How the centre was placed (least squares, hinge plane rule, prior, ...).
+/// rule : str
+///     The rule that placed it, one of ``"data"``, ``"plane_proximal"``,
+///     ``"plane_distal"``, ``"plane_both"``, ``"twist_mirror"``,
+///     ``"twist_prior"``, ``"twist_bounded"``, ``"twist_sensor"``,
+///     ``"fixed_prior"``, ``"fixed_mirror"``, ``"chain"`` (``rule`` of
+///     calibration.json, docs/formats.md).
 /// in_parent_sensor : numpy.ndarray, shape (3,)
 /// in_child_sensor : numpy.ndarray, shape (3,)
 /// axis : numpy.ndarray, shape (3,), or None
@@ -141,6 +147,11 @@ impl PyJoint {
     #[getter]
     fn placement(&self) -> String {
         self.j.placement.clone()
+    }
+    #[getter]
+    fn rule(&self) -> &'static str {
+        use bodycal_core::options::Choice;
+        self.j.rule.name()
     }
     #[getter]
     fn in_parent_sensor<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {

@@ -15,7 +15,7 @@ use crate::calibrate::lstsq::{self, NormalEquations, Spectrum};
 use crate::maths::stats::quantile;
 use crate::maths::Vec3;
 use crate::subject::report::{BoneReport, CalibrationReport, CentreTerms, LengthFrom, LengthTerms};
-use crate::subject::{JointCal, JointKind, Subject};
+use crate::subject::{JointCal, JointKind, Rule, Subject};
 use crate::take::Take;
 use rayon::prelude::*;
 
@@ -428,12 +428,10 @@ pub fn length_from(cal: &Subject, s: usize) -> Option<LengthFrom> {
     if !is_measured(cal, s) {
         return Some(LengthFrom::Prior);
     }
-    let placements: Vec<&str> =
-        [s, d].iter().filter_map(|&x| cal.joints[x].as_ref()).map(|j| j.placement.as_str()).collect();
-    let twist = |p: &str| p.starts_with("twist-only");
-    Some(if placements.iter().any(|p| twist(p) && p.contains("prior bone length")) {
+    let rules: Vec<Rule> = [s, d].iter().filter_map(|&x| cal.joints[x].as_ref()).map(|j| j.rule).collect();
+    Some(if rules.iter().any(|r| matches!(r, Rule::TwistPrior | Rule::TwistBounded)) {
         LengthFrom::Prior
-    } else if placements.iter().any(|p| twist(p)) {
+    } else if rules.iter().any(|r| r.is_twist()) {
         LengthFrom::Rule
     } else {
         LengthFrom::Data
@@ -573,18 +571,17 @@ pub fn rule_spread(cal: &Subject, report: &CalibrationReport, segment: usize) ->
     }
     // the neighbours: the parent's proximal joint (in the parent's frame)
     // and the child's primary distal joint (in the child's frame)
-    let prox = cal.joints[j.parent].as_ref().map(|jp| (jp.name.as_str(), (jp.in_child - j.in_parent).length()));
+    let prox = cal.joints[j.parent].as_ref().map(|jp| (jp.in_child - j.in_parent).length());
     let dist = cal.segments[segment]
         .primary
         .and_then(|d| cal.joints[d].as_ref())
-        .map(|jd| (jd.name.as_str(), (jd.in_parent - j.in_child).length()));
-    let p = j.placement.as_str();
-    if p.starts_with("twist-only") {
+        .map(|jd| (jd.in_parent - j.in_child).length());
+    if j.rule.is_twist() {
         // the prior bounded by the sensors states its own half-width
         let spread = if let Some(h) = j.rule_half95 {
             h
-        } else if p.contains("prior bone length") {
-            Z95 * PRIOR_SPREAD * prox.map_or(cal.segments[j.parent].length, |n| n.1)
+        } else if j.rule == Rule::TwistPrior {
+            Z95 * PRIOR_SPREAD * prox.unwrap_or(cal.segments[j.parent].length)
         } else {
             SENSOR_FOOT_FRACTION * cal.segments[segment].length
         };
@@ -602,20 +599,20 @@ pub fn rule_spread(cal: &Subject, report: &CalibrationReport, segment: usize) ->
             1.0
         }
     });
-    (plane_rule_spread(p, prox, dist, tilt), false)
+    (plane_rule_spread(j.rule, prox, dist, tilt), false)
 }
 
 /// The plane rule's term of [`rule_spread`]: `tilt` times the lever of the
-/// neighbours named in the placement `how` (each `(name, distance)`).
-fn plane_rule_spread(how: &str, prox: Option<(&str, f64)>, dist: Option<(&str, f64)>, tilt: f64) -> f64 {
-    let plane = how.starts_with("hinge: axis meets the plane");
-    let named = |n: Option<(&str, f64)>| n.filter(|n| plane && how.contains(n.0)).map(|n| n.1);
+/// neighbours that `rule` placed the centre by (their distances `prox` and
+/// `dist` from it).
+fn plane_rule_spread(rule: Rule, prox: Option<f64>, dist: Option<f64>, tilt: f64) -> f64 {
+    let (by_prox, by_dist) = rule.planes().unwrap_or((false, false));
     // (lever of the fitted axis's tilt, lever of the anatomy's)
-    let (lever, anatomy) = match (named(prox), named(dist)) {
+    let (lever, anatomy) = match (prox.filter(|_| by_prox), dist.filter(|_| by_dist)) {
         (Some(a), Some(b)) => (0.5 * (a - b).abs(), 0.5 * a.hypot(b)),
         (Some(a), None) | (None, Some(a)) => (a, a),
         // not the plane rule: the farther neighbour
-        (None, None) => (prox.map_or(0.0, |n| n.1).max(dist.map_or(0.0, |n| n.1)), 0.0),
+        (None, None) => (prox.unwrap_or(0.0).max(dist.unwrap_or(0.0)), 0.0),
     };
     (lever * tilt).hypot(Z95 * HINGE_TILT_SPREAD * anatomy)
 }
@@ -689,10 +686,10 @@ mod tests {
 
     #[test]
     fn the_plane_rule_term_is_the_tilt_times_the_lever_of_the_neighbours_named() {
-        let (hip, ankle) = (Some(("l_hip", 0.40)), Some(("l_ankle", 0.36)));
+        let (hip, ankle) = (Some(0.40), Some(0.36));
         let anatomy = |lever: f64| Z95 * HINGE_TILT_SPREAD * lever;
         let close = |a: f64, b: f64| (a - b).abs() < 1e-15;
-        let both = "hinge: axis meets the plane through l_hip and l_ankle";
+        let both = Rule::PlaneBoth;
         // a neighbour on either side: a fitted tilt moves the two feet apart,
         // the mean by half the difference; the anatomy's tilts of the two
         // feet are independent, the mean's lever sqrt(L1^2 + L2^2) / 2
@@ -701,14 +698,14 @@ mod tests {
         // with no fitted tilt the anatomy's term is left
         assert!(close(plane_rule_spread(both, hip, ankle, 0.0), anatomy(lever2)));
         // one neighbour: its whole distance, for both terms
-        let one = "hinge: axis meets the plane through l_hip";
+        let one = Rule::PlaneProximal;
         assert!(close(plane_rule_spread(one, hip, ankle, 0.05), (0.05f64 * 0.40).hypot(anatomy(0.40))));
-        let one = "hinge: axis meets the plane through l_ankle";
+        let one = Rule::PlaneDistal;
         assert!(close(plane_rule_spread(one, hip, ankle, 0.05), (0.05f64 * 0.36).hypot(anatomy(0.36))));
         // a knee 0.4 m from its hip: about 2 cm
         assert!((0.021..0.023).contains(&anatomy(0.40)));
         // another placement: the farther neighbour, no anatomy term
-        assert!(close(plane_rule_spread("least squares (eq. 6)", hip, ankle, 0.1), 0.04));
+        assert!(close(plane_rule_spread(Rule::Data, hip, ankle, 0.1), 0.04));
         assert_eq!(plane_rule_spread(both, None, None, 0.1), 0.0);
     }
 }

@@ -203,6 +203,7 @@ pub(super) fn fit_joints(take: &Take, template: &Template, opts: &CalibrateOptio
             child: c,
             kind,
             placement: "least squares (eq. 6)".into(),
+            rule: Rule::Data,
             in_parent: c_parent,
             in_child: l_child,
             axis,

@@ -55,7 +55,7 @@ use crate::maths::{quat_from_mat, rotvec, swing, Mat3, Quat, Vec3};
 use crate::subject::bind::Binding;
 use crate::subject::report::{CalibrationReport, FitStats, JointReport};
 use crate::subject::template::Template;
-use crate::subject::{JointCal, JointKind, SegmentCal, Subject};
+use crate::subject::{JointCal, JointKind, Rule, SegmentCal, Subject};
 use crate::take::Take;
 use lstsq::{FrameSelection, NormalEquations, Pair, Spectrum};
 use rayon::prelude::*;

@@ -69,15 +69,15 @@ pub(super) fn place_hinges(
         let mut still = Vec::new();
         for (c, ne) in unresolved.drain(..) {
             match place_hinge(template, joints, resolved, c, false) {
-                Some((t, how, distal)) => {
+                Some((t, how, rule)) => {
                     let j = joints[c].as_mut().unwrap();
                     resolved[c] = true;
                     progress = true;
                     if hinge_opens_the_gap(j, t, &ne) {
                         continue;
                     }
-                    shift_along_axis(j, t, how);
-                    if !distal {
+                    shift_along_axis(j, t, how, rule);
+                    if rule == Rule::PlaneProximal {
                         proximal_only.push(c);
                     }
                 }
@@ -140,6 +140,7 @@ fn hinge_opens_the_gap(j: &mut JointCal, t: f64, ne: &NormalEquations) -> bool {
     j.in_parent = c;
     j.kind = JointKind::Ball;
     j.axis = None;
+    j.rule = Rule::Data;
     j.placement = format!(
         "least squares (eq. 6): the hinge rule would open the gap from {:.1} to {:.1} mm",
         g_ball * 1e3,
@@ -208,8 +209,8 @@ pub(super) fn place_along_bone(
         if !b.twist {
             if moved[p] {
                 let j = joints[c].as_mut().unwrap();
-                let how = j.placement.clone();
-                shift_along_axis(j, b.t_f, how);
+                let (how, rule) = (j.placement.clone(), j.rule);
+                shift_along_axis(j, b.t_f, how, rule);
                 moved[c] = true;
             }
             continue;
@@ -220,20 +221,26 @@ pub(super) fn place_along_bone(
         // (the prior's length is at least 0.75 of the test's, so longer than d)
         let Some(t) = point_at_length(j, b.e, len) else { continue };
         let angle = (b.d / len).asin().to_degrees();
-        let how = match &mirror {
-            Some(m) => format!(
-                "twist-only hinge (axis {angle:.0} deg from the bone): the point of the axis at {} from {}",
-                m.describe(),
-                b.name_p
+        let (how, rule) = match &mirror {
+            Some(m) => (
+                format!(
+                    "twist-only hinge (axis {angle:.0} deg from the bone): the point of the axis at {} from {}",
+                    m.describe(),
+                    b.name_p
+                ),
+                Rule::TwistMirror,
             ),
-            None => format!(
-                "twist-only hinge (axis {angle:.0} deg from the bone): the point of the axis at the prior bone length \
-                 ({:.0} mm) from {}",
-                len * 1e3,
-                b.name_p
+            None => (
+                format!(
+                    "twist-only hinge (axis {angle:.0} deg from the bone): the point of the axis at the prior bone \
+                     length ({:.0} mm) from {}",
+                    len * 1e3,
+                    b.name_p
+                ),
+                Rule::TwistPrior,
             ),
         };
-        shift_along_axis(j, t, how);
+        shift_along_axis(j, t, how, rule);
         moved[c] = true;
     }
     measured
@@ -543,7 +550,8 @@ pub(super) fn place_twist_only(
         let from_mirror = joints[p].as_ref().and_then(|jp| {
             let m = mirror_length(template, joints, measured, c)?;
             let t = point_at_length(joints[c].as_ref().unwrap(), jp.in_child, m.length)?;
-            Some((t, format!("twist-only hinge: the point of the axis at {} from {}", m.describe(), jp.name), None))
+            let how = format!("twist-only hinge: the point of the axis at {} from {}", m.describe(), jp.name);
+            Some((t, how, None, Rule::TwistMirror))
         });
         // the prior length bounded by the sensors, from a proximal joint
         // placed from the data (`along_bone` asks it of `measured`)
@@ -551,18 +559,18 @@ pub(super) fn place_twist_only(
             let b = along_bone(template, joints, &measured.0, scale?, c)?;
             let bp = bounded_prior(joints[c].as_ref().unwrap(), &b)?;
             let sensors = (sensor_name(template, p), sensor_name(template, c));
-            Some((bp.t, format!("twist-only hinge: {}", bp.describe(&b, sensors)), Some(bp.half)))
+            Some((bp.t, format!("twist-only hinge: {}", bp.describe(&b, sensors)), Some(bp.half), Rule::TwistBounded))
         };
         let from_rule = from_mirror.or_else(from_prior);
         let j = joints[c].as_mut().unwrap();
-        let (t, how, half) = from_rule.unwrap_or_else(|| {
+        let (t, how, half, rule) = from_rule.unwrap_or_else(|| {
             let (_, axis_c) = j.axis.unwrap();
             // the child's sensor is the origin of its frame: l + t h closest to 0
             let child = template.segments[c].sensor.clone().unwrap_or_default();
             let how = format!("twist-only hinge: the point of the axis nearest to the {child} sensor");
-            (-axis_c.dot(j.in_child), how, None)
+            (-axis_c.dot(j.in_child), how, None, Rule::TwistSensor)
         });
-        shift_along_axis(j, t, how);
+        shift_along_axis(j, t, how, rule);
         j.rule_half95 = half;
         resolved[c] = true;
     }
@@ -592,7 +600,7 @@ pub(super) fn place_through_twist_children(
         let (Some(jd), Some(jp), Some(j)) = (joints[d].as_ref(), joints[p].as_ref(), joints[c].as_ref()) else {
             continue;
         };
-        if !(jd.kind == JointKind::Hinge && jd.placement.starts_with("twist-only") && j.kind == JointKind::Hinge) {
+        if !(jd.kind == JointKind::Hinge && jd.rule.is_twist() && j.kind == JointKind::Hinge) {
             continue;
         }
         let (Some(ne_c), Some(ne_d)) = (ne_of(c), ne_of(d)) else { continue };
@@ -631,7 +639,7 @@ pub(super) fn place_through_twist_children(
             var_p / (var_p + var_d)
         );
         let j = joints[c].as_mut().unwrap();
-        shift_along_axis(j, t, how);
+        shift_along_axis(j, t, how, Rule::PlaneBoth);
         j.rule_half95 = Some(half);
     }
 }
@@ -668,15 +676,18 @@ pub(super) fn place_fixed(
             let dir = (c_parent - jp.in_child).try_normalize()?;
             Some((jp.in_child + dir * m.length, format!("{} from {}", m.describe(), jp.name)))
         });
-        let (c_parent, how) = match from_mirror {
-            Some((x, how)) => (x, format!("fixed: prior centre fitted to the subject, moved to {how}")),
-            None => (c_parent, "fixed: prior centre fitted to the subject".to_string()),
+        let (c_parent, how, rule) = match from_mirror {
+            Some((x, how)) => {
+                (x, format!("fixed: prior centre fitted to the subject, moved to {how}"), Rule::FixedMirror)
+            }
+            None => (c_parent, "fixed: prior centre fitted to the subject".to_string(), Rule::FixedPrior),
         };
         let l_child = (ne.m * c_parent + ne.b_child) / ne.n;
         let j = joints[c].as_mut().unwrap();
         j.in_parent = c_parent;
         j.in_child = l_child;
         j.placement = how;
+        j.rule = rule;
         resolved[c] = true;
     }
 }
@@ -746,6 +757,7 @@ pub(super) fn place_chains(
                 } else {
                     "chain: equal bones".into()
                 },
+                rule: Rule::Chain,
                 in_parent,
                 in_child,
                 axis: None,
@@ -853,8 +865,10 @@ pub const WEAK_DIRECTION_DEG: f64 = 5.0;
 pub(super) fn advice(t: &Template, j: &JointCal, r: &JointReport) -> Option<String> {
     let fit = r.fit.as_ref()?;
     let (p, c) = (&t.segments[j.parent].name, &t.segments[j.child].name);
-    // a centre placed by the other side's bone ([`mirror_length`])
-    let mirrored = j.placement.find(MIRRORED).map(|i| &j.placement[i..]);
+    // a centre placed by the other side's bone ([`mirror_length`]), in the
+    // placement's words
+    let mirrored = matches!(j.rule, Rule::TwistMirror | Rule::FixedMirror)
+        .then(|| j.placement.find(MIRRORED).map_or("the other side's bone length", |i| &j.placement[i..]));
     match j.kind {
         JointKind::Fixed => Some(format!(
             "{}: no rotation of {c} relative to {p} seen (range {:.1} deg): the centre was placed by the template's prior{}; \
@@ -863,19 +877,19 @@ pub(super) fn advice(t: &Template, j: &JointCal, r: &JointReport) -> Option<Stri
             fit.rom_deg,
             mirrored.map_or(String::new(), |m| format!(", at {m}"))
         )),
-        JointKind::Hinge if mirrored.is_some() => Some(format!(
+        JointKind::Hinge if j.rule == Rule::TwistMirror => Some(format!(
             "{}: {c} only turned about an axis along the {p} bone: the centre along that axis was placed at {}; flex and \
              bend {c} to determine it",
             j.name,
             mirrored.unwrap()
         )),
-        JointKind::Hinge if j.placement.contains("prior bone length") => Some(format!(
+        JointKind::Hinge if matches!(j.rule, Rule::TwistPrior | Rule::TwistBounded) => Some(format!(
             "{}: {c} only turned about an axis along the {p} bone: the centre along that axis was placed at the prior \
              {p} length scaled to the subject{}; flex and bend {c} to determine it",
             j.name,
-            if j.placement.contains(BOUNDED) { ", bounded by where the two sensors sit along the axis" } else { "" }
+            if j.rule == Rule::TwistBounded { ", bounded by where the two sensors sit along the axis" } else { "" }
         )),
-        JointKind::Hinge if j.placement.starts_with("twist-only") => Some(format!(
+        JointKind::Hinge if j.rule == Rule::TwistSensor => Some(format!(
             "{}: {c} only twisted about the {p} axis: the centre along that axis was placed nearest to the {c} sensor; \
              flex and bend {c} to determine it",
             j.name
@@ -898,7 +912,7 @@ pub(super) fn place_hinge(
     resolved: &[bool],
     c: usize,
     allow_parent_on_axis: bool,
-) -> Option<(f64, String, bool)> {
+) -> Option<(f64, String, Rule)> {
     let j = joints[c].as_ref()?;
     let (axis_p, axis_c) = j.axis?;
     let p = j.parent;
@@ -927,14 +941,20 @@ pub(super) fn place_hinge(
         return None;
     }
     let tm = ts.iter().sum::<f64>() / ts.len() as f64;
-    Some((tm, format!("hinge: axis meets the plane through {}", names.join(" and ")), distal))
+    let rule = match (ts.len(), distal) {
+        (2, _) => Rule::PlaneBoth,
+        (_, true) => Rule::PlaneDistal,
+        _ => Rule::PlaneProximal,
+    };
+    Some((tm, format!("hinge: axis meets the plane through {}", names.join(" and ")), rule))
 }
 
-pub(super) fn shift_along_axis(j: &mut JointCal, t: f64, how: String) {
+pub(super) fn shift_along_axis(j: &mut JointCal, t: f64, how: String, rule: Rule) {
     let (ap, ac) = j.axis.expect("hinge");
     j.in_parent += ap * t;
     j.in_child += ac * t;
     j.placement = how;
+    j.rule = rule;
 }
 
 /// Median ratio of fitted bone lengths to the template's prior lengths.
@@ -1031,6 +1051,7 @@ mod tests {
             child: c,
             kind: if axis.is_some() { JointKind::Hinge } else { JointKind::Ball },
             placement: String::new(),
+            rule: Rule::Data,
             in_parent,
             in_child,
             axis,
@@ -1412,10 +1433,12 @@ mod tests {
         joints[sh] = Some(joint(&t, sh, Vec3::new(0.1, 0.0, 0.0), Vec3::new(0.0, 0.3, 0.0), None));
         let mut elbow = joint(&t, el, Vec3::ZERO, Vec3::ZERO, Some((Vec3::Z, Vec3::Z)));
         elbow.placement = "hinge: axis meets the plane through l_shoulder".into();
+        elbow.rule = Rule::PlaneProximal;
         joints[el] = Some(elbow);
         let (wrist, wrist_c) = (Vec3::new(0.0, -fore, dz), Vec3::new(0.03, 0.05, 0.0));
         let mut w = joint(&t, wr, wrist, wrist_c, Some((Vec3::NEG_Y, Vec3::NEG_Y)));
         w.placement = "twist-only hinge: the prior bone length bounded along the axis".into();
+        w.rule = Rule::TwistBounded;
         joints[wr] = Some(w);
         let equations = vec![
             (el, turning(Vec3::ZERO, Vec3::ZERO, Vec3::Z, 1.0, 0.0)),
@@ -1461,7 +1484,8 @@ mod tests {
     #[test]
     fn a_hinge_whose_distal_joint_is_placed_from_the_data_keeps_its_plane() {
         let (t, [el, wr], mut joints, eqs) = arm_with_twisting_wrist(0.3, 0.012, 0.0);
-        joints[wr].as_mut().unwrap().placement = "least squares (eq. 6)".into();
+        let w = joints[wr].as_mut().unwrap();
+        (w.placement, w.rule) = ("least squares (eq. 6)".into(), Rule::Data);
         let before = joints[el].clone();
         place_through_twist_children(&t, &mut joints, &[el], &eqs, 120.0);
         assert_eq!(joints[el].as_ref().unwrap().in_child, before.as_ref().unwrap().in_child);

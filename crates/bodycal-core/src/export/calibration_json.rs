@@ -152,6 +152,7 @@ fn to_json(
         o.insert("axis".into(), j.axis.map_or(Value::Null, |(a, _)| v3(a)));
         o.insert("axis_in_child_sensor".into(), j.axis.map_or(Value::Null, |(_, a)| v3(a)));
         o.insert("placement".into(), json!(j.placement));
+        o.insert("rule".into(), json!(j.rule.name()));
         o.insert("advice".into(), json!(r.advice));
         o.insert("rom_deg".into(), r.fit.as_ref().map_or(Value::Null, |f| json!(round(f.rom_deg, 3))));
         // this take's gap (a solve's take; the subject file's calibration take)

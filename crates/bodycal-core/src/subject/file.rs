@@ -10,10 +10,11 @@
 
 use crate::error::{Error, Result};
 use crate::maths::{Quat, Vec3};
+use crate::options::Choice;
 use crate::subject::report::{BoneReport, CalibrationReport, FitStats, JointReport, LengthFrom};
 use crate::subject::soft_tissue::{SensorModel, SoftTissue, M};
 use crate::subject::template::Template;
-use crate::subject::{JointCal, JointKind, SegmentCal, Subject};
+use crate::subject::{JointCal, JointKind, Rule, SegmentCal, Subject};
 use serde_json::{json, Value};
 use std::path::Path;
 
@@ -57,7 +58,7 @@ pub fn model_json(cal: &Subject, report: &CalibrationReport) -> Value {
             let r = report.joint(j.child);
             json!({
                 "name": j.name, "parent": name(j.parent), "child": name(j.child), "kind": j.kind.name(),
-                "placement": j.placement, "in_parent": v(j.in_parent), "in_child": v(j.in_child),
+                "placement": j.placement, "rule": j.rule.name(), "in_parent": v(j.in_parent), "in_child": v(j.in_child),
                 "axis": j.axis.map(|(a, b)| json!([v(a), v(b)])),
                 "fit": r.fit.as_ref().map(|f| json!({
                     "frames_used": f.frames_used, "singular_values": f.singular_values, "angles_deg": f.angles_deg,
@@ -241,13 +242,23 @@ pub fn from_json(doc: &Value, place: &str) -> Result<(Subject, CalibrationReport
                 threshold_deg: r.f(fit, "threshold_deg")?,
             })
         };
+        let (parent, placement) = (seg_index(&r.s(jv, "parent")?)?, r.s(jv, "placement")?);
+        // (files written before the rule was: read from the placement's words)
+        let rule = match jv.get("rule") {
+            None | Some(Value::Null) => Rule::of_placement(&placement, &template.segments[parent].joint),
+            Some(x) => x.as_str().and_then(|s| s.parse::<Rule>().ok()).ok_or_else(|| {
+                let names: Vec<&str> = Rule::all().iter().map(|c| c.1).collect();
+                r.err(&format!("\"rule\" {x} is not one of {}", names.join(", ")))
+            })?,
+        };
         joints[child] = Some(JointCal {
             rule_half95: None,
             name: r.s(jv, "name")?,
-            parent: seg_index(&r.s(jv, "parent")?)?,
+            parent,
             child,
             kind,
-            placement: r.s(jv, "placement")?,
+            placement,
+            rule,
             in_parent: r.v3(r.get(jv, "in_parent")?)?,
             in_child: r.v3(r.get(jv, "in_child")?)?,
             axis,

@@ -55,6 +55,91 @@ impl JointKind {
     }
 }
 
+crate::choices! {
+/// The rule that placed a joint's centre, for the code that acts on it (the
+/// stated intervals, the length's source, the advice, the later rules);
+/// [`JointCal::placement`] says the same in words (docs/method.md, "How
+/// undetermined joints are placed").
+pub enum Rule ("rule") {
+    /// Eq. (6) or its least-gap refit: the data.
+    Data = "data",
+    /// A hinge where its axis meets the plane through its parent's proximal joint.
+    PlaneProximal = "plane_proximal",
+    /// A hinge where its axis meets the plane through its child's distal joint.
+    PlaneDistal = "plane_distal",
+    /// A hinge between the planes through both neighbours (their mean, or
+    /// their precision-weighted mean when the distal one is a twist-only
+    /// hinge: [`JointCal::rule_half95`] holds its half-width).
+    PlaneBoth = "plane_both",
+    /// A twist-only hinge at the other side's bone length.
+    TwistMirror = "twist_mirror",
+    /// A twist-only hinge at the prior bone length.
+    TwistPrior = "twist_prior",
+    /// A twist-only hinge at the prior bone length bounded by its two
+    /// sensors ([`JointCal::rule_half95`] holds its half-width).
+    TwistBounded = "twist_bounded",
+    /// A twist-only hinge at the point of its axis nearest to the child's sensor.
+    TwistSensor = "twist_sensor",
+    /// A fixed joint at the template's prior centre.
+    FixedPrior = "fixed_prior",
+    /// A fixed joint at the other side's bone length in the prior's direction.
+    FixedMirror = "fixed_mirror",
+    /// A joint of an unsensored chain (its ends at priors, equal bones).
+    Chain = "chain",
+}
+}
+
+impl Rule {
+    /// A twist-only hinge's rule.
+    pub fn is_twist(self) -> bool {
+        matches!(self, Rule::TwistMirror | Rule::TwistPrior | Rule::TwistBounded | Rule::TwistSensor)
+    }
+
+    /// The plane rule's neighbours: (the parent's proximal joint, the child's
+    /// distal joint); `None` for other rules.
+    pub fn planes(self) -> Option<(bool, bool)> {
+        match self {
+            Rule::PlaneProximal => Some((true, false)),
+            Rule::PlaneDistal => Some((false, true)),
+            Rule::PlaneBoth => Some((true, true)),
+            _ => None,
+        }
+    }
+
+    /// The rule of a subject file written before the rule was (its
+    /// placement text, in the wording of the rules that wrote it; `proximal`
+    /// the name of the parent's proximal joint, which a plane through one
+    /// neighbour may name).
+    pub fn of_placement(text: &str, proximal: &str) -> Rule {
+        let twist = text.starts_with("twist-only");
+        if twist && text.contains("the other side's bone length") {
+            Rule::TwistMirror
+        } else if twist && text.contains("bounded along the axis") {
+            Rule::TwistBounded
+        } else if twist && text.contains("prior bone length") {
+            Rule::TwistPrior
+        } else if twist {
+            Rule::TwistSensor
+        } else if let Some(names) = text.strip_prefix("hinge: axis meets the plane through ") {
+            if names.contains(" and ") {
+                Rule::PlaneBoth
+            } else if names.split(' ').next() == Some(proximal) {
+                Rule::PlaneProximal
+            } else {
+                Rule::PlaneDistal
+            }
+        } else if text.starts_with("fixed:") && text.contains("moved to") {
+            Rule::FixedMirror
+        } else if text.starts_with("fixed:") {
+            Rule::FixedPrior
+        } else if text.starts_with("chain") {
+            Rule::Chain
+        } else {
+            Rule::Data
+        }
+    }
+}
+
 /// One joint of the template (the proximal joint of segment `child`).
 #[derive(Clone, Debug)]
 pub struct JointCal {
@@ -64,6 +149,8 @@ pub struct JointCal {
     pub kind: JointKind,
     /// How the centre was placed (human readable, for the report).
     pub placement: String,
+    /// The rule that placed it ([`JointCal::placement`] in words).
+    pub rule: Rule,
     /// The joint in the parent segment's frame (seed `c_i`).
     pub in_parent: Vec3,
     /// The joint in the child segment's frame (seed `l_j`).
