@@ -336,7 +336,6 @@ fn calibrate_fitted<'a>(
     // -- scale of the subject relative to the priors: median over fitted bones
     let prior_scale = prior_scale(template, &joints, &resolved).unwrap_or(1.0);
     place_twist_only(template, &mut joints, &mut resolved, left.twist_only, &measured);
-    place_through_twist_children(template, &mut joints, &left.proximal_only, &hinge_equations, take.fps);
 
     // -- reference frame and heading
     let segs = build_segments(template, &sensor, &joints);
@@ -380,6 +379,13 @@ fn calibrate_fitted<'a>(
             soft_tissue = st;
         }
     }
+    // -- a hinge placed through its proximal neighbour alone whose distal
+    // joint only twists: the twist's plane too, from the refitted joints
+    // (the soft tissue's shift of the twist's line taken out); a moved
+    // centre has its gap measured again below
+    if place_through_twist_children(template, &mut joints, &left.proximal_only, &hinge_equations, take.fps) {
+        refit_gaps = None;
+    }
     let prepared = take;
     let take: &Take = &prepared;
 
@@ -393,7 +399,8 @@ fn calibrate_fitted<'a>(
     compute_rest(take, template, &sensor, &joints, &mut segs, k0, heading, &chain_bone_lengths);
 
     // -- rms gaps after step 1
-    // (the refit measured them already: same vectors, same take)
+    // (the refit measured them already, unless a centre moved since: same
+    // vectors, same take)
     let gaps: Vec<f64> =
         refit_gaps.unwrap_or_else(|| rms_gaps(take, None, &gap_joints(&joints, &sensor, &sensored_joints)));
     for (&c, g) in sensored_joints.iter().zip(gaps) {

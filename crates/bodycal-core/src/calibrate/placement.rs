@@ -584,14 +584,15 @@ const Z95: f64 = 1.96;
 /// [`place_twist_only`]): moved to the precision-weighted mean of the two
 /// planes. `equations`: the hinges' normal equations of eq. (6);
 /// `second`: frames in a second (the noise's correlation, as the block
-/// bootstrap's blocks).
+/// bootstrap's blocks). Returns whether a centre moved.
 pub(super) fn place_through_twist_children(
     template: &Template,
     joints: &mut [Option<JointCal>],
     proximal_only: &[usize],
     equations: &[(usize, NormalEquations)],
     second: f64,
-) {
+) -> bool {
+    let mut moved = false;
     let ne_of = |c: usize| equations.iter().find(|e| e.0 == c).map(|e| e.1);
     let tilt = crate::calibrate::bootstrap::HINGE_TILT_SPREAD;
     for &c in proximal_only {
@@ -641,7 +642,9 @@ pub(super) fn place_through_twist_children(
         let j = joints[c].as_mut().unwrap();
         shift_along_axis(j, t, how, Rule::PlaneBoth);
         j.rule_half95 = Some(half);
+        moved = true;
     }
+    moved
 }
 
 /// Fixed joints (no relative rotation seen): the template's prior centre
