@@ -383,7 +383,9 @@ fn calibrate_fitted<'a>(
     // joint only twists: the twist's plane too, from the refitted joints
     // (the soft tissue's shift of the twist's line taken out); a moved
     // centre has its gap measured again below
-    if place_through_twist_children(template, &mut joints, &left.proximal_only, &hinge_equations, take.fps) {
+    let replaced = replace_on_planes(template, &mut joints);
+    if place_through_twist_children(template, &mut joints, &left.proximal_only, &hinge_equations, take.fps) || replaced
+    {
         refit_gaps = None;
     }
     let prepared = take;

@@ -579,6 +579,44 @@ pub(super) fn place_twist_only(
 /// The two-sided 95 % point of a normal distribution.
 const Z95: f64 = 1.96;
 
+/// The plane-rule hinges put again on the planes through their neighbours
+/// as they are now (after the soft-tissue refit moved the neighbours'
+/// centres in the directions the data determine), in two passes (a hinge's
+/// neighbour may be a hinge). Returns whether a centre moved.
+pub(super) fn replace_on_planes(template: &Template, joints: &mut [Option<JointCal>]) -> bool {
+    let mut moved = false;
+    for _ in 0..2 {
+        for c in 0..joints.len() {
+            let Some(j) = joints[c].as_ref() else { continue };
+            let Some((by_p, by_d)) = j.rule.planes() else { continue };
+            if j.kind != JointKind::Hinge || j.rule_half95.is_some() {
+                continue;
+            }
+            let (axis_p, axis_c) = j.axis.expect("hinge");
+            let mut ts = Vec::new();
+            if by_p {
+                if let Some(jp) = joints[j.parent].as_ref() {
+                    ts.push(axis_p.dot(jp.in_child - j.in_parent));
+                }
+            }
+            if by_d {
+                if let Some(jd) = template.primary_child(c).and_then(|d| joints[d].as_ref()) {
+                    ts.push(axis_c.dot(jd.in_parent - j.in_child));
+                }
+            }
+            if ts.is_empty() {
+                continue;
+            }
+            let t = ts.iter().sum::<f64>() / ts.len() as f64;
+            let j = joints[c].as_mut().unwrap();
+            let (how, rule) = (j.placement.clone(), j.rule);
+            shift_along_axis(j, t, how, rule);
+            moved |= t != 0.0;
+        }
+    }
+    moved
+}
+
 /// Hinges the plane rule placed through their proximal neighbour alone
 /// whose distal joint a twist rule placed since ([`place_along_bone`],
 /// [`place_twist_only`]): moved to the precision-weighted mean of the two
@@ -1075,6 +1113,38 @@ mod tests {
         let mut resolved = vec![false; t.segments.len()];
         resolved[hip] = true;
         (t, [hip, knee, ankle], joints, resolved)
+    }
+
+    #[test]
+    fn plane_hinges_are_put_again_midway_between_their_neighbours_planes() {
+        let (t, [hip, knee, ankle], mut joints, _) = leg();
+        let planes = |joints: &[Option<JointCal>]| {
+            let (k, h, a) =
+                (joints[knee].as_ref().unwrap(), joints[hip].as_ref().unwrap(), joints[ankle].as_ref().unwrap());
+            let (ap, ac) = k.axis.unwrap();
+            (ap.dot(h.in_child - k.in_parent), ac.dot(a.in_parent - k.in_child))
+        };
+        let before = planes(&joints);
+        assert!((before.0 + before.1).abs() > 1e-3);
+        joints[knee].as_mut().unwrap().rule = Rule::PlaneBoth;
+        let ankle_before = joints[ankle].as_ref().unwrap().in_child;
+        assert!(replace_on_planes(&t, &mut joints));
+        let (tp, td) = planes(&joints);
+        assert!((tp + td).abs() < 1e-12, "{tp} {td}");
+        assert!(((tp - td) - (before.0 - before.1)).abs() < 1e-12);
+        // a hinge the data placed keeps its centre; a placement that states its own
+        // half-width (the weighted planes) is not put back on the mean
+        assert_eq!(joints[ankle].as_ref().unwrap().in_child, ankle_before);
+        // once there, it stays (to rounding)
+        let placed = joints[knee].as_ref().unwrap().in_child;
+        replace_on_planes(&t, &mut joints);
+        assert!((joints[knee].as_ref().unwrap().in_child - placed).length() < 1e-12);
+        let (t2, [_, knee2, _], mut joints2, _) = leg();
+        let k = joints2[knee2].as_mut().unwrap();
+        (k.rule, k.rule_half95) = (Rule::PlaneBoth, Some(0.01));
+        let kept = k.in_child;
+        assert!(!replace_on_planes(&t2, &mut joints2));
+        assert_eq!(joints2[knee2].as_ref().unwrap().in_child, kept);
     }
 
     #[test]
