@@ -264,11 +264,11 @@ fn the_stated_intervals_do_not_change_the_grades() {
 }
 
 /// On simulated takes with known truth, the stated intervals hold the true bone lengths for
-/// most bones (more than half of the limb bones over both noise levels) and the stated radii
+/// most bones (three in four of the limb bones over both noise levels) and the stated radii
 /// the final centres' median errors for most joints (three in four). The CMU 131 walks hold
-/// 12-14 of their 16 bones and 143 of 144 joints over seeds 1-6 (`bodycal-rs eval --json
-/// --noise realistic,hard --seed N data/cmu/131_0[123].bvh`), so neither bound sits at a
-/// take's luck.
+/// 12-16 of their 16 bones (88 of 96) and 143 of 144 joints over seeds 1-6 (`bodycal-rs eval
+/// --json --noise realistic,hard --seed N data/cmu/131_0[123].bvh`); this test's seed 4
+/// holds 14.
 #[test]
 fn the_stated_intervals_hold_the_truth_for_most_bones_and_joints() {
     let (mut held, mut bones, mut within, mut joints) = (0, 0, 0, 0);
@@ -304,6 +304,6 @@ fn the_stated_intervals_hold_the_truth_for_most_bones_and_joints() {
         );
         (held, bones, within, joints) = (held + inside.len(), bones + n, within + w, joints + m);
     }
-    assert!(2 * held > bones, "{held} of {bones} bones hold the truth");
+    assert!(4 * held >= 3 * bones, "{held} of {bones} bones hold the truth");
     assert!(4 * within >= 3 * joints, "{within} of {joints} joints within their radius");
 }
