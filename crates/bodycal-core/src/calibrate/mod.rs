@@ -299,7 +299,8 @@ fn calibrate_clean<'a>(
 
 /// [`calibrate_clean`] from the joints' fits, with `opts.joint_fit` and
 /// `opts.soft_tissue` as they are: the placement rules, the soft-tissue
-/// refit, the chains and the rest pose, in that order.
+/// refit, the plane rule again on the refitted centres, the chains and the
+/// rest pose, in that order.
 fn calibrate_fitted<'a>(
     mut take: std::borrow::Cow<'a, Take>,
     template: &Template,
@@ -379,13 +380,14 @@ fn calibrate_fitted<'a>(
             soft_tissue = st;
         }
     }
-    // -- a hinge placed through its proximal neighbour alone whose distal
-    // joint only twists: the twist's plane too, from the refitted joints
-    // (the soft tissue's shift of the twist's line taken out); a moved
-    // centre has its gap measured again below
+    // -- the plane-rule hinges on the planes through their neighbours as the
+    // refit left them; then a hinge placed through its proximal neighbour
+    // alone whose distal joint only twists takes the twist's plane too (the
+    // soft tissue's shift of the twist's line taken out by the refit); a
+    // moved centre has its gap measured again below
     let replaced = replace_on_planes(template, &mut joints);
-    if place_through_twist_children(template, &mut joints, &left.proximal_only, &hinge_equations, take.fps) || replaced
-    {
+    let twisted = place_through_twist_children(template, &mut joints, &left.proximal_only, &hinge_equations, take.fps);
+    if replaced || twisted {
         refit_gaps = None;
     }
     let prepared = take;
