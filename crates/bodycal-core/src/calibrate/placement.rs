@@ -579,40 +579,55 @@ pub(super) fn place_twist_only(
 /// The two-sided 95 % point of a normal distribution.
 const Z95: f64 = 1.96;
 
-/// The plane-rule hinges put again on the planes through their neighbours
-/// as they are now (after the soft-tissue refit moved the neighbours'
-/// centres in the directions the data determine), in two passes (a hinge's
-/// neighbour may be a hinge). Returns whether a centre moved.
+/// The plane-rule hinges whose neighbours are ball joints put again on the
+/// planes through those neighbours as they are now (after the soft-tissue
+/// refit moved their centres in the directions the data determine). A
+/// hinge with a hinge for a neighbour, or that another hinge's plane went
+/// through, keeps its place: each would move along its axis with the
+/// other's (a short noisy take's hips classed hinges and placed through
+/// its knees, on the development part of the accuracy suite: knees 9 -> 26
+/// mm with the knee put again alone, hips 46 -> 75 mm with both in turn).
+/// Returns whether a centre moved.
 pub(super) fn replace_on_planes(template: &Template, joints: &mut [Option<JointCal>]) -> bool {
     let mut moved = false;
-    for _ in 0..2 {
-        for c in 0..joints.len() {
-            let Some(j) = joints[c].as_ref() else { continue };
-            let Some((by_p, by_d)) = j.rule.planes() else { continue };
-            if j.kind != JointKind::Hinge || j.rule_half95.is_some() {
-                continue;
-            }
-            let (axis_p, axis_c) = j.axis.expect("hinge");
-            let mut ts = Vec::new();
-            if by_p {
-                if let Some(jp) = joints[j.parent].as_ref() {
-                    ts.push(axis_p.dot(jp.in_child - j.in_parent));
-                }
-            }
-            if by_d {
-                if let Some(jd) = template.primary_child(c).and_then(|d| joints[d].as_ref()) {
-                    ts.push(axis_c.dot(jd.in_parent - j.in_child));
-                }
-            }
-            if ts.is_empty() {
-                continue;
-            }
-            let t = ts.iter().sum::<f64>() / ts.len() as f64;
-            let j = joints[c].as_mut().unwrap();
-            let (how, rule) = (j.placement.clone(), j.rule);
-            shift_along_axis(j, t, how, rule);
-            moved |= t != 0.0;
+    let ball = |j: &JointCal| j.kind == JointKind::Ball;
+    // whether the plane rule of the joint of segment `x` went through the
+    // joint of segment `c` (its parent's proximal joint, or its distal one)
+    let through = |joints: &[Option<JointCal>], x: usize, c: usize| {
+        joints[x].as_ref().and_then(|jx| jx.rule.planes()).is_some_and(|(by_p, by_d)| {
+            (by_p && joints[x].as_ref().is_some_and(|jx| jx.parent == c))
+                || (by_d && template.primary_child(x) == Some(c))
+        })
+    };
+    for c in 0..joints.len() {
+        let Some(j) = joints[c].as_ref() else { continue };
+        let Some((by_p, by_d)) = j.rule.planes() else { continue };
+        if j.kind != JointKind::Hinge || j.rule_half95.is_some() {
+            continue;
         }
+        let child = template.primary_child(c);
+        if through(joints, j.parent, c) || child.is_some_and(|d| through(joints, d, c)) {
+            continue;
+        }
+        let (axis_p, axis_c) = j.axis.expect("hinge");
+        let prox = joints[j.parent].as_ref().filter(|_| by_p);
+        let dist = template.primary_child(c).and_then(|d| joints[d].as_ref()).filter(|_| by_d);
+        if prox.is_some_and(|n| !ball(n)) || dist.is_some_and(|n| !ball(n)) {
+            continue;
+        }
+        let ts: Vec<f64> = prox
+            .map(|jp| axis_p.dot(jp.in_child - j.in_parent))
+            .into_iter()
+            .chain(dist.map(|jd| axis_c.dot(jd.in_parent - j.in_child)))
+            .collect();
+        if ts.is_empty() {
+            continue;
+        }
+        let t = ts.iter().sum::<f64>() / ts.len() as f64;
+        let j = joints[c].as_mut().unwrap();
+        let (how, rule) = (j.placement.clone(), j.rule);
+        shift_along_axis(j, t, how, rule);
+        moved |= t != 0.0;
     }
     moved
 }
@@ -1124,27 +1139,51 @@ mod tests {
             let (ap, ac) = k.axis.unwrap();
             (ap.dot(h.in_child - k.in_parent), ac.dot(a.in_parent - k.in_child))
         };
+        // with a hinge for a neighbour (the leg's ankle) the knee keeps its place
+        joints[knee].as_mut().unwrap().rule = Rule::PlaneBoth;
+        let kept = joints[knee].as_ref().unwrap().in_child;
+        assert!(!replace_on_planes(&t, &mut joints));
+        assert_eq!(joints[knee].as_ref().unwrap().in_child, kept);
+        // a ball ankle: the knee goes midway between the hip's and the ankle's planes
+        let a = joints[ankle].as_mut().unwrap();
+        (a.kind, a.axis) = (JointKind::Ball, None);
         let before = planes(&joints);
         assert!((before.0 + before.1).abs() > 1e-3);
-        joints[knee].as_mut().unwrap().rule = Rule::PlaneBoth;
         let ankle_before = joints[ankle].as_ref().unwrap().in_child;
         assert!(replace_on_planes(&t, &mut joints));
         let (tp, td) = planes(&joints);
         assert!((tp + td).abs() < 1e-12, "{tp} {td}");
         assert!(((tp - td) - (before.0 - before.1)).abs() < 1e-12);
-        // a hinge the data placed keeps its centre; a placement that states its own
-        // half-width (the weighted planes) is not put back on the mean
+        // the ankle is not moved; a placement that states its own half-width (the
+        // weighted planes) is not put back on the mean
         assert_eq!(joints[ankle].as_ref().unwrap().in_child, ankle_before);
         // once there, it stays (to rounding)
         let placed = joints[knee].as_ref().unwrap().in_child;
         replace_on_planes(&t, &mut joints);
         assert!((joints[knee].as_ref().unwrap().in_child - placed).length() < 1e-12);
-        let (t2, [_, knee2, _], mut joints2, _) = leg();
+        let (t2, [_, knee2, ankle2], mut joints2, _) = leg();
+        let a = joints2[ankle2].as_mut().unwrap();
+        (a.kind, a.axis) = (JointKind::Ball, None);
         let k = joints2[knee2].as_mut().unwrap();
         (k.rule, k.rule_half95) = (Rule::PlaneBoth, Some(0.01));
         let kept = k.in_child;
         assert!(!replace_on_planes(&t2, &mut joints2));
         assert_eq!(joints2[knee2].as_ref().unwrap().in_child, kept);
+        // a hip made a hinge and placed through the knee's plane: the knee keeps its place
+        let (t3, [hip3, knee3, ankle3], mut joints3, _) = leg();
+        let a = joints3[ankle3].as_mut().unwrap();
+        (a.kind, a.axis) = (JointKind::Ball, None);
+        joints3[knee3].as_mut().unwrap().rule = Rule::PlaneDistal;
+        let h = joints3[hip3].as_mut().unwrap();
+        (h.kind, h.axis, h.rule) = (JointKind::Hinge, Some((Vec3::X, Vec3::X)), Rule::PlaneDistal);
+        let kept = joints3[knee3].as_ref().unwrap().in_child;
+        assert!(!replace_on_planes(&t3, &mut joints3));
+        assert_eq!(joints3[knee3].as_ref().unwrap().in_child, kept);
+        // the same knee with a ball hip is put on the ankle's plane
+        let h = joints3[hip3].as_mut().unwrap();
+        (h.kind, h.axis, h.rule) = (JointKind::Ball, None, Rule::Data);
+        assert!(replace_on_planes(&t3, &mut joints3));
+        assert_ne!(joints3[knee3].as_ref().unwrap().in_child, kept);
     }
 
     #[test]
