@@ -393,8 +393,6 @@ pub fn state_intervals(cal: &Subject, report: &mut CalibrationReport, take: &Tak
     report.bones = stated;
 }
 
-/// Whether bone `s` runs between two fitted, non-fixed joints (the
-/// bootstrap measures it).
 /// Whether bone `s` has a fixed joint at either end (its proximal joint or
 /// its primary child's).
 fn ends_at_fixed(cal: &Subject, s: usize) -> bool {
@@ -402,6 +400,8 @@ fn ends_at_fixed(cal: &Subject, s: usize) -> bool {
     fixed(s) || cal.segments[s].primary.is_some_and(fixed)
 }
 
+/// Whether bone `s` runs between two fitted, non-fixed joints (the
+/// bootstrap measures it).
 fn is_measured(cal: &Subject, s: usize) -> bool {
     let fitted: Vec<&JointCal> = cal.fitted_joints().collect();
     measured_bones(cal, &fitted).iter().any(|b| b.0 == s)

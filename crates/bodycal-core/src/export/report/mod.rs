@@ -396,7 +396,7 @@ fn bones(o: &mut String, sol: &Solution) {
     }
     let _ = writeln!(
         o,
-        "</table>\n<p class=\"note\">Spread: block bootstrap of step 1 over frames ({} replicates, blocks of {} frames = 1 s), for bones between two fitted joints. The stated 95 % interval adds the joints' gaps as a bias and what a placement rule leaves open (<i>from</i> rule); a bone with a joint at a prior (<i>from</i> prior: a fixed joint, a chain) has the prior's spread; End Sites and the root have none (docs/formats.md). With a subject calibrated before, these are its calibration take's, and the bootstrap's own columns are not kept in the subject file.</p></div>",
+        "</table>\n<p class=\"note\">Spread: block bootstrap of step 1 over frames ({} replicates, blocks of {} frames = 1 s), for bones between two fitted joints. The stated 95 % interval adds the joints' gaps as a bias and what a placement rule leaves open (<i>from</i> rule); a chain's bone (<i>from</i> prior) has the prior's spread; a bone ended by a fixed joint (placed by the template's prior centre), End Sites and the root have none (docs/formats.md). With a subject calibrated before, these are its calibration take's, and the bootstrap's own columns are not kept in the subject file.</p></div>",
         crate::analysis::bootstrap::REPLICATES,
         (sol.calibration.fps.round() as usize).max(1)
     );
