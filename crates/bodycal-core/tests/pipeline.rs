@@ -801,3 +801,55 @@ fn every_joint_states_the_rule_its_placement_names() {
         assert!(seen.contains(r), "{r} not seen: {seen:?}");
     }
 }
+
+/// The Daz salsa excerpt's elbows: their hands only twist (about an axis
+/// tilted from the forearm), so the plane rule first places each elbow
+/// through the shoulder alone, whose plane the elbow's axis misses by the
+/// arm's carrying angle (about 13 mm on this dancer); the twisting wrist's
+/// plane, weighed with it, brings each elbow closer to the truth along its
+/// axis than the shoulder's plane alone (measured: +13.4 -> +10.0 mm left,
+/// -13.1 -> -9.8 mm right), within the half-width it states.
+#[test]
+fn an_elbow_whose_wrist_only_twists_is_placed_between_the_shoulders_and_the_wrists_planes() {
+    use bodycal_core::analysis::simulate::{read_motions, simulate, NoiseParameters, SimulateOptions};
+    use bodycal_core::subject::Rule;
+    let daz = BvhMotion::concat(vec![read_motions(&[common::data("daz/60_10_excerpt.bvh")]).unwrap(); 8]).unwrap();
+    let parameters = Some(NoiseParameters { white_mm: 0.5, ..Default::default() });
+    let opts = SimulateOptions { noise: NoiseLevel::Clean, parameters, bvh_scale: 1.0, ..Default::default() };
+    let (take, truth) = simulate(&daz, &opts).unwrap();
+    let cal = calibrate(&take, &Template::default_template(), &Default::default()).unwrap();
+    let prepared = cal.prepare(&take).unwrap();
+    for side in ["l", "r"] {
+        let (e, _) = cal.joint(&format!("{side}_elbow")).unwrap();
+        assert_eq!(e.rule, Rule::PlaneBoth, "{}", e.placement);
+        let (shoulder, _) = cal.joint(&format!("{side}_shoulder")).unwrap();
+        let (axis_p, _) = e.axis.unwrap();
+        // the true elbow in the upper arm sensor's frame (median per axis over the frames)
+        let ps = cal.subject.segments[e.parent].sensor.unwrap();
+        let ti = truth.joint_index(&e.name).unwrap();
+        let mut along: Vec<f64> = (0..prepared.frames.min(truth.frames))
+            .filter(|&f| prepared.is_valid(f, ps))
+            .map(|f| {
+                axis_p.dot(prepared.rotation(f, ps).transpose() * (truth.centre(f, ti) - prepared.position(f, ps)))
+            })
+            .collect();
+        along.sort_by(f64::total_cmp);
+        let t_true = along[along.len() / 2];
+        let (t_placed, t_shoulder) = (axis_p.dot(e.in_parent), axis_p.dot(shoulder.in_child));
+        let (err, err_shoulder) = (t_placed - t_true, t_shoulder - t_true);
+        // (`cargo test --release -p bodycal-core --test pipeline an_elbow -- --nocapture`)
+        eprintln!(
+            "{side}_elbow along its axis: {:+.1} mm, the shoulder's plane {:+.1} mm",
+            err / MM,
+            err_shoulder / MM
+        );
+        assert!(err_shoulder.abs() > 6.0 * MM, "{side}: the shoulder's plane alone {:+.1} mm", err_shoulder / MM);
+        assert!(err.abs() < err_shoulder.abs() - 2.0 * MM, "{side}: {:+.1} vs {:+.1} mm", err / MM, err_shoulder / MM);
+        assert!(
+            err.abs() < e.rule_half95.unwrap(),
+            "{side}: {:+.1} mm, stated {:.1}",
+            err / MM,
+            e.rule_half95.unwrap() / MM
+        );
+    }
+}
