@@ -543,13 +543,8 @@ fn chunks_leave_the_chains_where_one_pass_puts_them() {
 /// 1 mm).
 #[test]
 fn a_wrist_turning_along_the_forearm_is_not_placed_at_the_elbow() {
-    use bodycal_core::analysis::simulate::{read_motions, simulate, NoiseParameters, SimulateOptions};
-    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/daz/60_10_excerpt.bvh");
-    let motion = BvhMotion::concat(vec![read_motions(&[path]).unwrap(); 4]).unwrap();
     for white_mm in [0.2, 0.0] {
-        let parameters = Some(NoiseParameters { white_mm, ..Default::default() });
-        let opts = SimulateOptions { noise: NoiseLevel::Clean, parameters, bvh_scale: 1.0, ..Default::default() };
-        let (take, truth) = simulate(&motion, &opts).unwrap();
+        let (take, truth) = common::daz_take(4, white_mm);
         let t = Template::default_template();
         let cal = calibrate(&take, &t, &Default::default()).unwrap();
         let errs = score::bone_length_errors(&cal.subject, &truth);
@@ -747,23 +742,17 @@ fn skin_that_follows_the_distal_joint_is_compensated() {
 /// salsa excerpt (twists tilted from the forearm: the prior length).
 #[test]
 fn every_joint_states_the_rule_its_placement_names() {
-    use bodycal_core::analysis::simulate::{read_motions, simulate, NoiseParameters, SimulateOptions};
+    use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
     use bodycal_core::export::calibration_json::subject_json;
     use bodycal_core::subject::Rule;
     let t = Template::default_template();
-    let walk = common::motion(&["131_01"]);
-    let twisting = wrists_on_one_axis(Some(0.0), &["LeftWrist", "RightWrist"]);
-    let daz = BvhMotion::concat(vec![read_motions(&[common::data("daz/60_10_excerpt.bvh")]).unwrap(); 4]).unwrap();
-    let noisy = Some(NoiseParameters { white_mm: 0.2, ..Default::default() });
-    let takes = [
-        (walk, SimulateOptions { noise: NoiseLevel::Realistic, ..Default::default() }),
-        (twisting, SimulateOptions { noise: NoiseLevel::Realistic, ..Default::default() }),
-        (daz, SimulateOptions { noise: NoiseLevel::Clean, parameters: noisy, bvh_scale: 1.0, ..Default::default() }),
-    ];
+    let realistic = SimulateOptions { noise: NoiseLevel::Realistic, ..Default::default() };
+    let walk = simulate(&common::motion(&["131_01"]), &realistic).unwrap().0;
+    let twisting = simulate(&wrists_on_one_axis(Some(0.0), &["LeftWrist", "RightWrist"]), &realistic).unwrap().0;
+    let takes = [walk, twisting, common::daz_take(4, 0.2).0];
     let mut seen = std::collections::BTreeSet::new();
-    for (k, (motion, opts)) in takes.iter().enumerate() {
-        let (take, _) = simulate(motion, opts).unwrap();
-        let cal = calibrate(&take, &t, &Default::default()).unwrap();
+    for (k, take) in takes.iter().enumerate() {
+        let cal = calibrate(take, &t, &Default::default()).unwrap();
         let rule = |n: &str| cal.joint(n).unwrap().0.rule;
         for j in cal.subject.joint_list() {
             let proximal = &t.segments[j.parent].joint;
@@ -811,12 +800,8 @@ fn every_joint_states_the_rule_its_placement_names() {
 /// -13.1 -> -9.8 mm right), within the half-width it states.
 #[test]
 fn an_elbow_whose_wrist_only_twists_is_placed_between_the_shoulders_and_the_wrists_planes() {
-    use bodycal_core::analysis::simulate::{read_motions, simulate, NoiseParameters, SimulateOptions};
     use bodycal_core::subject::Rule;
-    let daz = BvhMotion::concat(vec![read_motions(&[common::data("daz/60_10_excerpt.bvh")]).unwrap(); 8]).unwrap();
-    let parameters = Some(NoiseParameters { white_mm: 0.5, ..Default::default() });
-    let opts = SimulateOptions { noise: NoiseLevel::Clean, parameters, bvh_scale: 1.0, ..Default::default() };
-    let (take, truth) = simulate(&daz, &opts).unwrap();
+    let (take, truth) = common::daz_take(8, 0.5);
     let cal = calibrate(&take, &Template::default_template(), &Default::default()).unwrap();
     let prepared = cal.prepare(&take).unwrap();
     for side in ["l", "r"] {

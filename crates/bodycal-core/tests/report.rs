@@ -169,14 +169,9 @@ fn a_short_take_scales_its_centre_spread_for_its_short_blocks() {
 fn a_bone_placed_by_the_prior_states_the_priors_spread() {
     use bodycal_core::analysis::bootstrap::PRIOR_SPREAD;
     use bodycal_core::analysis::bootstrap::{bone_gaps, bone_lengths, bone_rule, length_interval, rule_spread};
-    use bodycal_core::analysis::simulate::{read_motions, simulate, NoiseParameters, SimulateOptions};
-    use bodycal_core::io::bvh::BvhMotion;
-    let motion = BvhMotion::concat(vec![read_motions(&[common::data("daz/60_10_excerpt.bvh")]).unwrap(); 16]).unwrap();
     // 0.2 mm of white noise: without any, the take places the wrist itself
     // (a ball, tests/pipeline.rs)
-    let parameters = Some(NoiseParameters { white_mm: 0.2, ..Default::default() });
-    let opts = SimulateOptions { noise: NoiseLevel::Clean, parameters, bvh_scale: 1.0, ..Default::default() };
-    let (take, truth) = simulate(&motion, &opts).unwrap();
+    let (take, truth) = common::daz_take(16, 0.2);
     let sol = solve::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
     let cal = &sol.subject;
     let spreads = bone_lengths(cal, &sol.prepared);

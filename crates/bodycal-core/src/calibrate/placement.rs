@@ -669,14 +669,15 @@ pub(super) fn place_through_twist_children(
         // directions its own fit determined
         let sd = lstsq::Spectrum::of(&ne_d);
         let u_d = lstsq::join(jd.in_child, jd.in_parent);
-        let s2 = second * ne_d.residual(&u_d) / (3.0 * ne_d.n.max(1.0));
+        let residual = ne_d.residual(&u_d);
+        let s2 = second * residual / (3.0 * ne_d.n.max(1.0));
         let w = lstsq::join(Vec3::ZERO, axis_c);
         let var_centre: f64 =
             (1..6).map(|k| sd.eigenvectors[k].dot(&w).powi(2) / sd.eigenvalues[k].max(1e-300)).sum::<f64>() * s2;
         let var_p = (l_p * tan_d).powi(2) + (tilt * l_p).powi(2);
         // and the soft tissue's shift of it, which shows in its gap
         // (the stated radius's bias, `CENTRE_GAP_BIAS` x gap at 95 %)
-        let gap_d = (ne_d.residual(&u_d) / ne_d.n.max(1.0)).sqrt();
+        let gap_d = (residual / ne_d.n.max(1.0)).sqrt();
         let bias = crate::calibrate::bootstrap::CENTRE_GAP_BIAS / 1.96 * gap_d;
         let var_d = (l_d * tan_d).powi(2) + (tilt * l_d).powi(2) + var_centre + bias * bias;
         if !(var_p.is_finite() && var_d.is_finite() && var_p + var_d > 0.0) {
