@@ -51,7 +51,8 @@ pub(super) fn soft_tissue_refit(
     let plain_joints = gap_joints(joints, sensor, sensored_joints);
     let plain = rms_gaps(take, None, &plain_joints);
     let gap_of = |seg: usize| sensored_joints.iter().position(|&c| c == seg).map(|k| plain[k]);
-    let mut models = crate::calibrate::soft_tissue::models_for(take, joints, sensor, &gap_of, stride);
+    let limit = crate::calibrate::soft_tissue::distal_gap_limit(&plain);
+    let mut models = crate::calibrate::soft_tissue::models_for(take, joints, sensor, &gap_of, limit, stride);
     let mut plain_positions: Option<Vec<Vec3>> = None;
     let mut rejected: Vec<String> = Vec::new();
     while !models.is_empty() {

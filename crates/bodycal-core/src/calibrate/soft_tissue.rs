@@ -42,6 +42,30 @@ pub struct JointInput<'a> {
 /// takes 4.00 realistic, hard unchanged at 8.34; short takes 7.41 / 13.84.
 const DISTAL_RIDGE: f64 = 1e4;
 
+/// The rows per joint (30 a second: `stride`) beyond which the ridge of a
+/// distal model driven by a hinge stops growing with the take
+/// ([`ridge_weight`]).
+///
+/// NOTE: chosen on the development part of the accuracy suite (`--part
+/// dev`): with every ridge growing with the take, the long takes' mean
+/// median was 3.58 mm realistic, 6.84 hard (by soft-tissue model,
+/// realistic: proximal 3.38, distal 4.15, both 3.12, literature 3.67); with
+/// the hinge-driven models' ridge fixed beyond 300 rows (10 s) 3.34 / 6.61
+/// (3.50, 3.62, 3.10, 3.15). Fixing every distal model's beyond 300 rows gave
+/// 3.23 / 6.52, but the calves' ankle-driven models took up a misplaced
+/// ankle: on the CMU 131 walks' long take (the contract's model) the left
+/// calf came out 3.4 mm short (`several_minute_takes_meet_the_accuracy_targets`);
+/// the ball-driven ones alone 3.49 / 6.75. Beyond 600 rows (all models) 3.27
+/// / 6.59; fixed at 75 rows for every take (a prior independent of the
+/// take, equal to the growing one at the suite's short takes) 3.27 / 6.53,
+/// the proximal model losing most (3.58 realistic, 6.90 hard). The short
+/// takes (75 rows) are the same under each. A choice per model by two-fold
+/// cross-validation of the gaps (alternate 2 s or 8 s blocks) between the
+/// growing and the fixed ridge did no better than fixing it (3.31 / 6.59):
+/// a distal model that moves a centre predicts the other fold's gaps as
+/// well as the centre itself would.
+const DISTAL_RIDGE_ROWS: f64 = 300.0;
+
 /// Most models on one sensor (one driven by its proximal joint, one by
 /// its distal joint), and the longest `ψ = [1, φ_1, φ_2]` of a sensor.
 const MODELS_PER_SENSOR: usize = 2;
@@ -218,7 +242,12 @@ pub fn fit(
         }
     }
     for (m, model) in models.iter().enumerate() {
-        let w = if model.distal { DISTAL_RIDGE } else { 1.0 } * ridge * n_total / nj.max(1) as f64;
+        // a distal model driven by a hinge (a thigh's knee, an upper arm's elbow)
+        let by_hinge = model.distal
+            && inputs.iter().any(|ji| {
+                (ji.parent_sensor, ji.child_sensor) == (model.sensor, model.across) && ji.joint.kind == JointKind::Hinge
+            });
+        let w = ridge_weight(model.distal, by_hinge, ridge, n_total / nj.max(1) as f64);
         for p in 0..3 * M {
             a[(base(m) + p, base(m) + p)] += w;
         }
@@ -252,6 +281,24 @@ pub fn fit(
     Some((vectors, before, after))
 }
 
+/// A model's ridge weight (per coefficient) at `per` rows per joint: the
+/// proximal models' `ridge` per row; a distal model's [`DISTAL_RIDGE`]
+/// times that, and for one driven by a hinge per row up to
+/// [`DISTAL_RIDGE_ROWS`] rows and fixed beyond (a prior on the offsets that
+/// a long take's data outweigh).
+///
+/// NOTE: a misplaced distal centre leaves a gap that is linear in the
+/// distal joint's rotation, which a distal model's linear terms can take
+/// up: in all three directions for a ball joint (an ankle, a wrist), along
+/// one for a hinge, whose centre the placement rules fix along its axis.
+fn ridge_weight(distal: bool, by_hinge: bool, ridge: f64, per: f64) -> f64 {
+    match (distal, by_hinge) {
+        (true, true) => DISTAL_RIDGE * ridge * per.min(DISTAL_RIDGE_ROWS),
+        (true, false) => DISTAL_RIDGE * ridge * per,
+        _ => ridge * per,
+    }
+}
+
 /// The sensors to model: every sensored segment whose proximal joint joins
 /// two sensors and is not fixed, and which has a fitted joint beyond it;
 /// its offset driven by that proximal joint's rotation and, when exactly
@@ -269,7 +316,7 @@ pub fn fit(
 /// predicts.
 ///
 /// NOTE: that proximal joint must fit well (`proximal_gap`, its rms gap
-/// with rigid sensors, within the verdict's good gap): on the
+/// with rigid sensors, within `gap_limit`: [`distal_gap_limit`]): on the
 /// kineticstoolkit racing arm, whose shoulder misfits by 16.9 mm (a scapula
 /// cluster), the upper arm's elbow-driven model bought the shoulder a
 /// smaller gap (8.8 mm) by moving the elbow 8.5 mm away from the epicondyles'
@@ -279,6 +326,7 @@ pub fn models_for(
     joints: &[Option<JointCal>],
     sensor: &[Option<usize>],
     proximal_gap: &dyn Fn(usize) -> Option<f64>,
+    gap_limit: f64,
     stride: usize,
 ) -> Vec<SensorModel> {
     // fitted by step 1: a joint between two sensored segments
@@ -293,7 +341,7 @@ pub fn models_for(
     let distal: Vec<SensorModel> = proximal
         .iter()
         .filter_map(|m| {
-            (proximal_gap(m.segment)? <= crate::calibrate::verdict::limits::GAP.0).then_some(())?;
+            (proximal_gap(m.segment)? <= gap_limit).then_some(())?;
             let mut beyond = children(m.segment);
             let (k, None) = (beyond.next()?, beyond.next()) else { return None };
             (k.kind != JointKind::Fixed).then_some(())?;
@@ -338,3 +386,25 @@ fn model(take: &Take, segment: usize, cs: usize, other: usize, distal: bool, str
         rms: 0.0,
     })
 }
+
+/// The largest rigid gap (m) of a proximal joint whose segment may take a
+/// distal model: the verdict's good gap, or [`MISFIT_OVER_MEDIAN`] times
+/// the take's median joint gap when every joint's gap is larger (a noisy
+/// take: its gaps measure the noise, not a misfit of one joint).
+pub fn distal_gap_limit(gaps: &[f64]) -> f64 {
+    let mut g: Vec<f64> = gaps.iter().copied().filter(|x| x.is_finite()).collect();
+    let median = if g.is_empty() { 0.0 } else { crate::maths::stats::quantile(&mut g, 0.5) };
+    crate::calibrate::verdict::limits::GAP.0.max(MISFIT_OVER_MEDIAN * median)
+}
+
+/// A joint whose rigid gap exceeds the take's median by more than this
+/// factor misfits (a loose or non-rigid cluster): the kineticstoolkit racing
+/// arm's shoulder, 16.9 mm against a median of 7.4 mm (2.3 times).
+///
+/// NOTE: with the verdict's good gap (8 mm) alone as the limit, a hard-noise
+/// take (every joint's gap over 8 mm) had no distal model at all; on the
+/// development part's long hard takes the mean median was 7.42 mm (distal
+/// model 9.50), with this limit 6.84 (8.15), the contract's proximal model
+/// unchanged (6.20 -> 6.22); the short hard takes 12.60 -> 12.32. The
+/// realistic takes' gaps are under 8 mm: unchanged.
+const MISFIT_OVER_MEDIAN: f64 = 1.5;

@@ -1084,7 +1084,10 @@ pub(super) mod tests {
             prev_fixed.copy_from_slice(&fixed);
         }
         assert!(free > 0);
-        assert!(moved < 1e-5, "centres {moved:.2e} m from the integrator's");
+        // the stop test bounds the last move (below the 1e-5 m tolerance),
+        // not the distance left: with the contraction ratio under 0.5 of a
+        // converging step that distance is at most the last move again
+        assert!(moved < 2.0 * RelaxOptions::default().tolerance, "centres {moved:.2e} m from the integrator's");
         assert!(twist < 1e-3, "a free twist turned by {twist:.2e} deg");
     }
 }
