@@ -731,6 +731,32 @@ fn skin_that_follows_the_distal_joint_is_compensated() {
     }
 }
 
+/// At hard noise every joint's rigid gap is over the verdict's good 8 mm,
+/// which is noise, not a misfit of one joint: the thighs and upper arms
+/// still take their distal models (the misfit test is relative to the
+/// take's median gap).
+#[test]
+fn a_noisy_take_keeps_its_distal_models() {
+    use bodycal_core::analysis::simulate::{simulate, SimulateOptions, SoftTissueModel};
+    let opts = SimulateOptions {
+        noise: NoiseLevel::Hard,
+        seed: 2,
+        soft_tissue_model: SoftTissueModel::Distal,
+        ..Default::default()
+    };
+    let (take, _) = simulate(&common::motion(&["131_01", "131_02", "131_03"].repeat(2)), &opts).unwrap();
+    let rigid = CalibrateOptions { soft_tissue: false, ..Default::default() };
+    let plain = calibrate(&take, &Template::default_template(), &rigid).unwrap();
+    let gaps: Vec<f64> = plain.report.joints.iter().flatten().filter_map(|j| j.rms_gap_ls).collect();
+    assert!(gaps.iter().all(|&g| g > 0.008), "{gaps:?}");
+    let cal = calibrate(&take, &Template::default_template(), &Default::default()).unwrap();
+    let st = &cal.subject.soft_tissue;
+    let distal: Vec<&str> = st.sensors.iter().filter(|m| m.distal).map(|m| take.sensors[m.sensor].as_str()).collect();
+    for s in ["l_thigh", "r_thigh", "l_upperarm", "r_upperarm"] {
+        assert!(distal.contains(&s), "no distal model of {s}: {distal:?}");
+    }
+}
+
 /// Every joint's typed rule is the one its placement's words name: the
 /// rules that act on it (stated intervals, length sources, advice) and the
 /// report agree; a subject file keeps the rule, and one written before the

@@ -408,3 +408,40 @@ pub fn distal_gap_limit(gaps: &[f64]) -> f64 {
 /// unchanged (6.20 -> 6.22); the short hard takes 12.60 -> 12.32. The
 /// realistic takes' gaps are under 8 mm: unchanged.
 const MISFIT_OVER_MEDIAN: f64 = 1.5;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_joint_is_a_misfit_by_the_good_gap_or_against_the_takes_median() {
+        let good = crate::calibrate::verdict::limits::GAP.0;
+        // quiet take: the verdict's good gap
+        assert_eq!(distal_gap_limit(&[0.002, 0.003, 0.004]), good);
+        // the racing arm (shoulder, elbow, wrist): its shoulder stays out
+        let racing = [0.0169, 0.0074, 0.0032];
+        assert_eq!(distal_gap_limit(&racing), good.max(1.5 * 0.0074));
+        assert!(racing[0] > distal_gap_limit(&racing));
+        // a noisy take, every joint over 8 mm: 1.5 times its median
+        let noisy = [0.010, 0.012, 0.011, 0.020, 0.013];
+        assert!((distal_gap_limit(&noisy) - 1.5 * 0.012).abs() < 1e-12);
+        assert!(noisy.iter().filter(|&&g| g <= distal_gap_limit(&noisy)).count() == 4);
+        // no finite gap: the good gap
+        assert_eq!(distal_gap_limit(&[f64::NAN]), good);
+        assert_eq!(distal_gap_limit(&[]), good);
+    }
+
+    #[test]
+    fn only_a_hinge_driven_distal_ridge_stops_growing_with_the_take() {
+        let r = 1e-5;
+        for per in [10.0, 75.0, DISTAL_RIDGE_ROWS] {
+            assert_eq!(ridge_weight(false, false, r, per), r * per);
+            assert_eq!(ridge_weight(true, false, r, per), DISTAL_RIDGE * r * per);
+            assert_eq!(ridge_weight(true, true, r, per), DISTAL_RIDGE * r * per);
+        }
+        let long = 10.0 * DISTAL_RIDGE_ROWS;
+        assert_eq!(ridge_weight(true, true, r, long), DISTAL_RIDGE * r * DISTAL_RIDGE_ROWS);
+        assert_eq!(ridge_weight(true, false, r, long), DISTAL_RIDGE * r * long);
+        assert_eq!(ridge_weight(false, false, r, long), r * long);
+    }
+}
