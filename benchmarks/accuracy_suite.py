@@ -11,7 +11,7 @@ walks (dev-styles), the CMU salsa clips in the Daz/Poser naming (dev-salsa, metr
 delfem2 CMU walk of another subject. Each set is run short (its first 300 frames, 2.5 s) and
 long (its clips repeated with new noise to at least 12 000 frames, 100 s), under the four
 soft-tissue models (proximal, distal, both, literature) at the three noise levels (clean,
-realistic, hard), seed 1. Per combination: the final BVH's median joint error (median over
+realistic, hard), seed 1 (`--seed N` runs another). Per combination: the final BVH's median joint error (median over
 the scored limb joints of each joint's median over frames), its worst joint, and the worst
 bone length error among the bones whose two joints are scored.
 
@@ -84,9 +84,9 @@ def resolve(clip, root):
     return path
 
 
-def run(binary, paths, scale, model, frames, repeat):
+def run(binary, paths, scale, model, frames, repeat, seed=1):
     cmd = [binary, "eval", *paths, "--json", "--bvh-scale", str(scale), "--soft-tissue-model", model,
-           "--noise", ",".join(NOISE), "--repeat", str(repeat), "--frames", str(frames)]
+           "--noise", ",".join(NOISE), "--repeat", str(repeat), "--frames", str(frames), "--seed", str(seed)]
     out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
     return [json.loads(line) for line in out.splitlines() if line.startswith("{")]
 
@@ -256,9 +256,12 @@ def main():
                    help="also print the scored joints whose median error is outside the stated radius, with its terms")
     p.add_argument("--part", choices=["dev", "held-out", "all"], default="all",
                    help="run only the development (dev) or held-out part (default: all)")
+    p.add_argument("--seed", type=int, default=1,
+                   help="the simulation's seed (default 1, the seed of docs/accuracy.md): other seeds give "
+                        "other mountings, noise and soft-tissue directions on the same motions")
     a = p.parse_args()
-    if a.write and a.part != "all":
-        raise SystemExit("--write needs the whole suite (--part all)")
+    if a.write and (a.part != "all" or a.seed != 1):
+        raise SystemExit("--write needs the whole suite at seed 1 (--part all, the default seed)")
     parts = ["dev", "held-out"] if a.part == "all" else [a.part]
     sets = [x for x in SETS if x[1] in parts]
     if not os.path.exists(a.bodycal):
@@ -270,7 +273,7 @@ def main():
         total = sum(bvh_frames(q) for q in paths)
         for length, frames, repeat in [("short", SHORT, 1), ("long", 0, max(1, math.ceil(LONG / total)))]:
             for model in MODELS:
-                for r in run(a.bodycal, paths, scale, model, frames, repeat):
+                for r in run(a.bodycal, paths, scale, model, frames, repeat, a.seed):
                     raw.append({"set": name, "length": length, **r})
                     rows.append({"set": name, "split": split, "frames": r["frames"], "model": model,
                                  "noise": r["noise"], "s": summarise(r)})

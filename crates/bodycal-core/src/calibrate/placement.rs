@@ -53,17 +53,23 @@ impl AtReference {
 pub(super) struct HingesLeft {
     pub(super) twist_only: Vec<(usize, NormalEquations)>,
     pub(super) proximal_only: Vec<usize>,
+    /// The hinges the gap test made balls ([`hinge_opens_the_gap`]).
+    pub(super) made_balls: Vec<usize>,
 }
 
 /// Hinges placed on the plane through their neighbouring joint centres, in
-/// as many rounds as place another (a hinge's neighbour may be a hinge).
+/// as many rounds as place another (a hinge's neighbour may be a hinge);
+/// the hinges of `keep_hinges` stay hinges whatever the gap test says
+/// ([`implausible_balls`]).
 pub(super) fn place_hinges(
     template: &Template,
     joints: &mut [Option<JointCal>],
     resolved: &mut [bool],
     mut unresolved: Vec<(usize, NormalEquations)>,
+    keep_hinges: &[usize],
 ) -> HingesLeft {
     let mut proximal_only = Vec::new();
+    let mut made_balls = Vec::new();
     loop {
         let mut progress = false;
         let mut still = Vec::new();
@@ -73,7 +79,8 @@ pub(super) fn place_hinges(
                     let j = joints[c].as_mut().unwrap();
                     resolved[c] = true;
                     progress = true;
-                    if hinge_opens_the_gap(j, t, &ne) {
+                    if !keep_hinges.contains(&c) && hinge_opens_the_gap(j, t, &ne) {
+                        made_balls.push(c);
                         continue;
                     }
                     shift_along_axis(j, t, how, rule);
@@ -86,7 +93,7 @@ pub(super) fn place_hinges(
         }
         unresolved = still;
         if !progress || unresolved.is_empty() {
-            return HingesLeft { twist_only: unresolved, proximal_only };
+            return HingesLeft { twist_only: unresolved, proximal_only, made_balls };
         }
     }
 }
@@ -148,6 +155,52 @@ fn hinge_opens_the_gap(j: &mut JointCal, t: f64, ne: &NormalEquations) -> bool {
     );
     true
 }
+
+/// The hinges among `balls` (made balls by the gap test,
+/// [`HingesLeft::made_balls`]) whose least-squares centre leaves the bone
+/// that ends at it implausible: the length from its parent segment's
+/// proximal joint more than [`PLAUSIBLE_BONE_LOG`] from the template's prior
+/// length scaled to the subject ([`prior_scale`], once every hinge is
+/// placed). Such a centre is no placement by the take but the fit following
+/// the soft tissue along a direction it barely saw; the caller places the
+/// hinges again with these kept hinges. A hinge whose parent is the root, or
+/// whose parent's joint is fixed or unplaced, is not judged.
+pub(super) fn implausible_balls(
+    t: &Template,
+    joints: &[Option<JointCal>],
+    resolved: &[bool],
+    balls: &[usize],
+) -> Vec<usize> {
+    let Some(scale) = prior_scale(t, joints, resolved) else { return Vec::new() };
+    balls
+        .iter()
+        .copied()
+        .filter(|&c| {
+            let bone = || -> Option<f64> {
+                let p = t.segments[c].parent?;
+                t.segments[p].parent?;
+                let jp = joints[p].as_ref().filter(|j| resolved[p] && j.kind != JointKind::Fixed)?;
+                let prior_len = (t.segments[c].prior? - t.segments[p].prior?).length() * scale;
+                let len = lstsq::bone_length(jp.in_child, joints[c].as_ref()?.in_parent);
+                Some((len / prior_len).ln().abs())
+            };
+            bone().is_some_and(|r| !(r <= PLAUSIBLE_BONE_LOG))
+        })
+        .collect()
+}
+
+/// A least-squares centre is a plausible placement of a hinge by the take
+/// when the bone it ends is within this much (natural log of the ratio) of
+/// its scaled prior length: three of the priors' standard deviations
+/// ([`PRIOR_SPREAD`]), +43 % / -30 %.
+///
+/// NOTE: found on the development part at another seed (`accuracy_suite.py
+/// --part dev --seed 3`): the salsa's long take, realistic noise, the
+/// contract's model: a right wrist whose least-seen direction turned 0.8 deg
+/// rms, which the hinge gap test made a ball (the rule's point opened the
+/// gap from 5.1 to 6.5 mm) 113 mm along the axis (a forearm of 293 mm, its
+/// prior 197), and the left wrist, placed at the mirror's length, 109 mm.
+pub const PLAUSIBLE_BONE_LOG: f64 = 3.0 * PRIOR_SPREAD;
 
 /// A hinge axis within 45 degrees of its bone is a twist rather than a
 /// flexion axis when the proximal-neighbour distance `d` from the axis is
@@ -1191,7 +1244,7 @@ mod tests {
     fn a_hinge_placed_from_a_hinge_is_placed_in_a_later_round() {
         let (t, [hip, knee, ankle], mut joints, mut resolved) = leg();
         // the ankle first: in the first round its neighbour, the knee, is not placed yet
-        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(ankle, ne()), (knee, ne())]);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(ankle, ne()), (knee, ne())], &[]);
         assert!(left.twist_only.is_empty());
         assert!(resolved[knee] && resolved[ankle]);
         let (h, k, a) =
@@ -1204,12 +1257,37 @@ mod tests {
         assert!(k.placement.contains("l_hip") && a.placement.contains("l_knee"), "{} / {}", k.placement, a.placement);
     }
 
+    /// A hinge that the gap test would make a ball stays a hinge, on its
+    /// rule's plane, when it is among the kept hinges.
+    #[test]
+    fn a_kept_hinge_stays_on_its_rules_plane() {
+        let t = Template::default_template();
+        let [hip, knee, ankle] = ["l_hip", "l_knee", "l_ankle"].map(|n| t.joint_index(n).unwrap());
+        let (c, l) = (Vec3::new(0.0, -0.4, 0.02), Vec3::new(0.01, 0.2, 0.0));
+        for (keep, kind) in [(vec![], JointKind::Ball), (vec![knee], JointKind::Hinge)] {
+            let mut joints: Vec<Option<JointCal>> = vec![None; t.segments.len()];
+            // the hip and the ankle 7 cm along the knee's axis from the knee's
+            // true centre (thigh and calf frames): the plane rule moves it there
+            joints[hip] = Some(joint(&t, hip, Vec3::ZERO, c + Vec3::Z * 0.07, None));
+            joints[knee] = Some(joint(&t, knee, c, l, Some((Vec3::Z, Vec3::Z))));
+            joints[ankle] = Some(joint(&t, ankle, l + Vec3::Z * 0.07, Vec3::ZERO, None));
+            let mut resolved = vec![false; t.segments.len()];
+            (resolved[hip], resolved[ankle]) = (true, true);
+            let left = place_hinges(&t, &mut joints, &mut resolved, vec![(knee, joint_frames(c, l, 2.0))], &keep);
+            let k = joints[knee].as_ref().unwrap();
+            assert_eq!(k.kind, kind, "kept {keep:?}: {}", k.placement);
+            assert_eq!(left.made_balls, if keep.is_empty() { vec![knee] } else { vec![] });
+            let want = if keep.is_empty() { c } else { c + Vec3::Z * 0.07 };
+            assert!((k.in_parent - want).length() < 1e-6, "kept {keep:?}: {:?}", k.in_parent);
+        }
+    }
+
     #[test]
     fn a_hinge_with_no_placed_neighbour_is_left_for_the_twist_rule() {
         let (t, [hip, knee, _], mut joints, mut resolved) = leg();
         resolved[hip] = false;
         let before = joints[knee].clone().unwrap();
-        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(knee, ne())]).twist_only;
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(knee, ne())], &[]).twist_only;
         assert_eq!(left.iter().map(|(c, _)| *c).collect::<Vec<_>>(), vec![knee]);
         assert!(!resolved[knee]);
         assert_eq!(joints[knee].as_ref().unwrap().in_parent, before.in_parent);
@@ -1276,7 +1354,7 @@ mod tests {
     #[test]
     fn a_hinge_turning_along_its_bone_is_placed_at_the_prior_bone_length() {
         let (t, wr, mut joints, mut resolved, wrist, wrist_c) = arm(20.0);
-        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
         assert_eq!(left.proximal_only, vec![wr]);
         // the plane rule alone: the forearm as long as the elbow's distance from the axis
         let plane = joints[wr].as_ref().unwrap().in_parent;
@@ -1342,7 +1420,7 @@ mod tests {
         let el = t.joint_index("l_elbow").unwrap();
         let rwr = t.joint_index("r_wrist").unwrap();
         let fore = with_right_arm(&t, &mut joints, &mut resolved, 0.03);
-        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
         let measured = place_along_bone(&t, &mut joints, &resolved, &left);
         let w = joints[wr].as_ref().unwrap();
         // the right forearm's length (the upper arms alike: a ratio of 1), on the axis
@@ -1357,7 +1435,7 @@ mod tests {
         let (t, wr, mut joints, mut resolved, wrist, _) = arm(20.0);
         with_right_arm(&t, &mut joints, &mut resolved, 0.03);
         resolved[rwr] = false;
-        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
         place_along_bone(&t, &mut joints, &resolved, &left);
         let w = joints[wr].as_ref().unwrap();
         assert!((w.in_parent - wrist).length() < 1e-9 && w.placement.contains("prior bone length"), "{}", w.placement);
@@ -1395,7 +1473,7 @@ mod tests {
         // to the hand's sensor 15 mm
         let (t, wr, mut joints, mut resolved, fore, wrist, prior_len) = twisting_arm(0.79, 0.015);
         let el = t.joint_index("l_elbow").unwrap();
-        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
         assert_eq!(left.twist_only.len(), 1);
         let measured = place_along_bone(&t, &mut joints, &resolved, &left);
         place_twist_only(&t, &mut joints, &mut resolved, left.twist_only, &measured);
@@ -1424,7 +1502,7 @@ mod tests {
 
         // the prior right and the hand sensor far past the wrist: the prior length
         let (t, wr, mut joints, mut resolved, fore, _, _) = twisting_arm(1.0, 0.08);
-        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
         let measured = place_along_bone(&t, &mut joints, &resolved, &left);
         place_twist_only(&t, &mut joints, &mut resolved, left.twist_only, &measured);
         let w = joints[wr].as_ref().unwrap();
@@ -1439,7 +1517,7 @@ mod tests {
             let (t, wr, mut joints, mut resolved, _, _) = arm(0.0);
             let el = t.joint_index("l_elbow").unwrap();
             let fore = with_right_arm(&t, &mut joints, &mut resolved, 0.03);
-            let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+            let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
             assert_eq!(left.twist_only.len(), 1);
             let mut measured = place_along_bone(&t, &mut joints, &resolved, &left);
             measured.0[el] = elbow_measured;
@@ -1465,7 +1543,7 @@ mod tests {
         let rsh = joints[t.joint_index("r_shoulder").unwrap()].as_ref().unwrap().in_child;
         let j = joints[rel].as_mut().unwrap();
         j.in_parent = rsh + (j.in_parent - rsh) * (1.0 + MIRROR_PROXIMAL_LIMIT + 0.05);
-        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
         place_along_bone(&t, &mut joints, &resolved, &left);
         let w = joints[wr].as_ref().unwrap();
         assert!((w.in_parent - wrist).length() < 1e-9 && w.placement.contains("prior bone length"), "{}", w.placement);
@@ -1479,7 +1557,7 @@ mod tests {
         // the wrist's axis 60 deg from the forearm: d = 0.87 L, a flexion hinge for the
         // median scale (0.8), a twist for the upper arm's (2.5 x 0.8)
         let (t, wr, mut joints, mut resolved, _, _) = arm_scaled(60.0, 2.5);
-        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
         let before = joints[wr].clone().unwrap();
         place_along_bone(&t, &mut joints, &resolved, &left);
         let w = joints[wr].as_ref().unwrap();
@@ -1489,7 +1567,7 @@ mod tests {
     #[test]
     fn a_flexion_hinge_keeps_the_plane_rule() {
         let (t, wr, mut joints, mut resolved, _, _) = arm(90.0);
-        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())]);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
         let before = joints[wr].clone().unwrap();
         place_along_bone(&t, &mut joints, &resolved, &left);
         let w = joints[wr].as_ref().unwrap();
@@ -1609,6 +1687,45 @@ mod tests {
         assert_eq!(joints[el].as_ref().unwrap().in_child, Vec3::ZERO);
     }
 
+    /// A limb bone the gap test's least-squares centre makes more than three
+    /// prior spreads longer or shorter than the skeleton's scale says is
+    /// named; a plausible one, or a hinge whose parent is the root, is not.
+    #[test]
+    fn a_ball_that_makes_its_bone_implausible_is_named() {
+        let t = Template::default_template();
+        let idx = |n: &str| t.joint_index(n).unwrap();
+        let prior = |a: &str, b: &str| (t.segments[idx(a)].prior.unwrap() - t.segments[idx(b)].prior.unwrap()).length();
+        // a skeleton at 0.9 of the priors: the thigh, calf and upper arm
+        let scale = 0.9;
+        let chain = [("l_hip", "l_knee"), ("l_knee", "l_ankle"), ("l_shoulder", "l_elbow"), ("l_elbow", "l_wrist")];
+        let build = |forearm_ratio: f64| {
+            let mut joints: Vec<Option<JointCal>> = vec![None; t.segments.len()];
+            for n in ["l_hip", "l_knee", "l_ankle", "l_shoulder", "l_elbow", "l_wrist"] {
+                joints[idx(n)] = Some(joint(&t, idx(n), Vec3::ZERO, Vec3::ZERO, None));
+            }
+            for (a, b) in chain {
+                let r = if b == "l_wrist" { forearm_ratio } else { scale };
+                joints[idx(b)].as_mut().unwrap().in_parent = Vec3::new(0.0, -prior(a, b) * r, 0.0);
+            }
+            joints
+        };
+        let resolved = vec![true; t.segments.len()];
+        let wr = idx("l_wrist");
+        for (ratio, named) in [(0.9 * 1.6, true), (0.9 * 0.6, true), (0.9 * 1.3, false), (0.9 * 0.8, false)] {
+            let joints = build(ratio);
+            let got = implausible_balls(&t, &joints, &resolved, &[wr]);
+            assert_eq!(got == vec![wr], named, "forearm at {ratio:.2} of its prior: {got:?}");
+        }
+        // the hip's bone starts at the root: not judged
+        let mut joints = build(0.9);
+        joints[idx("l_hip")].as_mut().unwrap().in_parent = Vec3::new(5.0, 0.0, 0.0);
+        assert!(implausible_balls(&t, &joints, &resolved, &[idx("l_hip")]).is_empty());
+        // an unplaced parent joint: not judged
+        let mut unplaced = resolved.clone();
+        unplaced[idx("l_elbow")] = false;
+        assert!(implausible_balls(&t, &build(0.9 * 1.6), &unplaced, &[wr]).is_empty());
+    }
+
     #[test]
     fn a_hinge_whose_axis_the_data_place_is_made_a_ball() {
         let t = Template::default_template();
@@ -1667,7 +1784,7 @@ mod tests {
         // the hip 5 cm off the knee's plane along the axis: the plane rule would move the knee
         joints[hip].as_mut().unwrap().in_child = c + Vec3::new(0.0, 0.4, 0.05);
         joints[knee] = Some(joint(&t, knee, c + Vec3::Z * 0.07, l + Vec3::Z * 0.07, Some((Vec3::Z, Vec3::Z))));
-        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(knee, joint_frames(c, l, 2.0))]);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(knee, joint_frames(c, l, 2.0))], &[]);
         assert!(left.twist_only.is_empty() && left.proximal_only.is_empty() && resolved[knee]);
         let k = joints[knee].as_ref().unwrap();
         assert_eq!(k.kind, JointKind::Ball, "{}", k.placement);
