@@ -101,6 +101,12 @@ def summarise(r):
         if f"{side}_{a}" in scored and f"{side}_{b}" in scored:
             bones[name] = err
     wb = max(bones, key=lambda n: abs(bones[n])) if bones else None
+    # the scored bones whose length the take does not measure (a joint placed
+    # along its axis by a rule or a prior), and whether the truth is in their
+    # stated interval
+    spreads = r.get("bone_spreads", {})
+    unmeasured = {n: spreads[n]["lo95_mm"] <= spreads[n]["true_mm"] <= spreads[n]["hi95_mm"]
+                  for n in bones if n in spreads and spreads[n].get("from", "data") != "data"}
     cover = []
     for name, b in r.get("bone_spreads", {}).items():
         t = b["true_mm"]
@@ -110,7 +116,7 @@ def summarise(r):
               for j in scored.values() if j.get("spread") and "radius95_mm" in j["spread"]]
     return {"median": r["median_mm"], "worst_joint": worst["name"], "worst_mm": worst["median_mm"],
             "within": within, "no_region": sum(1 for j in scored.values() if not j.get("spread")),
-            "worst_bone": wb, "bone_mm": bones.get(wb, math.nan), "bones": bones,
+            "worst_bone": wb, "bone_mm": bones.get(wb, math.nan), "bones": bones, "unmeasured": unmeasured,
             "joints": {n: j["median_mm"] for n, j in scored.items()}, "unscored": sorted(
                 j["name"] for j in r["joints"] if not j["scored"]),
             "undetermined": sorted(j["name"] for j in r["joints"] if j.get("undetermined")
@@ -124,6 +130,19 @@ def meets(noise, s):
     ok &= w is None or s["worst_mm"] <= w
     ok &= b is None or abs(s["bone_mm"]) <= b
     return ok
+
+
+def misses_only_unmeasured(noise, s):
+    """Whether a combination that misses its targets meets them once the bones whose length the
+    take does not measure are left out of the bone target: `None` if not, else whether each such
+    bone past the target lies within its stated 95 % interval."""
+    m, w, b = TARGETS[noise]
+    if meets(noise, s) or b is None or s["median"] > m or (w is not None and s["worst_mm"] > w):
+        return None
+    over = [n for n, e in s["bones"].items() if abs(e) > b]
+    if not over or any(n not in s["unmeasured"] for n in over):
+        return None
+    return all(s["unmeasured"][n] for n in over)
 
 
 def tables(rows, split):
@@ -326,7 +345,12 @@ def main():
     for split in parts:
         part = [r for r in rows if r["split"] == split]
         met = sum(meets(r["noise"], r["s"]) for r in part)
-        lines += ["", f"Targets met in {met} of {len(part)} combinations of the {split} part."]
+        only = [misses_only_unmeasured(r["noise"], r["s"]) for r in part]
+        only = [x for x in only if x is not None]
+        lines += ["", f"Targets met in {met} of {len(part)} combinations of the {split} part; "
+                      f"{len(only)} more miss only on a bone whose length the take does not measure (a joint "
+                      f"placed along its axis by a rule or a prior), in {sum(only)} of them with the truth in "
+                      f"that bone's stated 95 % interval."]
     text = "\n".join(lines) + "\n"
     print(text)
     if a.misses:
