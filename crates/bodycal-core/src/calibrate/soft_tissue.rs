@@ -288,9 +288,10 @@ pub fn fit(
 /// a long take's data outweigh).
 ///
 /// NOTE: a misplaced distal centre leaves a gap that is linear in the
-/// distal joint's rotation, which a distal model's linear terms can take
-/// up: in all three directions for a ball joint (an ankle, a wrist), along
-/// one for a hinge, whose centre the placement rules fix along its axis.
+/// distal joint's rotation vector, which a distal model's linear terms can
+/// take up: through all three of its components for a ball joint (an
+/// ankle, a wrist), through the one about the axis for a hinge (a knee, an
+/// elbow), whose rotation has little else.
 fn ridge_weight(distal: bool, by_hinge: bool, ridge: f64, per: f64) -> f64 {
     match (distal, by_hinge) {
         (true, true) => DISTAL_RIDGE * ridge * per.min(DISTAL_RIDGE_ROWS),
