@@ -330,14 +330,19 @@ fn calibrate_fitted<'a>(
     // -- hinges: the plane through the neighbouring joint centres
     let hinge_equations = unresolved_hinges.clone();
     let (joints_before, resolved_before) = (joints.clone(), resolved.clone());
-    let mut left = place_hinges(template, &mut joints, &mut resolved, unresolved_hinges.clone(), &[]);
+    let mut keep: Vec<usize> = Vec::new();
     // the gap test's balls judged by the skeleton's scale once every hinge
-    // is placed; an implausible one keeps its rule (the rounds again)
-    let keep = placement::implausible_balls(template, &joints, &resolved, &left.made_balls);
-    if !keep.is_empty() {
-        (joints, resolved) = (joints_before, resolved_before);
-        left = place_hinges(template, &mut joints, &mut resolved, unresolved_hinges, &keep);
-    }
+    // is placed; an implausible one keeps its rule (the rounds again, until
+    // no new one: at most once per hinge)
+    let left = loop {
+        let left = place_hinges(template, &mut joints, &mut resolved, unresolved_hinges.clone(), &keep);
+        let more = placement::implausible_balls(template, &joints, &resolved, &left.made_balls);
+        if more.is_empty() {
+            break left;
+        }
+        keep.extend(more);
+        (joints, resolved) = (joints_before.clone(), resolved_before.clone());
+    };
     // -- hinges whose axis runs along the bone: the other side's bone, else
     // the prior bone length; what is placed from the data is kept for the
     // rules below
