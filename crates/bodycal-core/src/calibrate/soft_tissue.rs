@@ -407,7 +407,8 @@ pub fn distal_gap_limit(gaps: &[f64]) -> f64 {
 /// development part's long hard takes the mean median was 7.42 mm (distal
 /// model 9.50), with this limit 6.84 (8.15), the contract's proximal model
 /// unchanged (6.20 -> 6.22); the short hard takes 12.60 -> 12.32. The
-/// realistic takes' gaps are under 8 mm: unchanged.
+/// realistic takes' gaps are under 8 mm: unchanged. A factor of 2 gives the
+/// same development part, 1.25 long hard 6.67 instead of 6.61 mm.
 const MISFIT_OVER_MEDIAN: f64 = 1.5;
 
 #[cfg(test)]
