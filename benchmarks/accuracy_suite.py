@@ -11,9 +11,11 @@ walks (dev-styles), the CMU salsa clips in the Daz/Poser naming (dev-salsa, metr
 delfem2 CMU walk of another subject. Each set is run short (its first 300 frames, 2.5 s) and
 long (its clips repeated with new noise to at least 12 000 frames, 100 s), under the four
 soft-tissue models (proximal, distal, both, literature) at the three noise levels (clean,
-realistic, hard), seed 1 (`--seed N` runs another). Per combination: the final BVH's median joint error (median over
-the scored limb joints of each joint's median over frames), its worst joint, and the worst
-bone length error among the bones whose two joints are scored.
+realistic, hard), seed 1 (`--seed N` runs another). Per combination: the final BVH's median
+joint error (median over the scored limb joints of each joint's median over frames), its worst
+joint, and the worst bone length error among the bones whose two joints are scored; per part,
+the combinations that meet every target and those that miss only on a bone whose length the
+take does not measure.
 
 Per part and noise level, the coverage of the bone lengths' 95 % intervals of `eval --json`:
 how often the true length lies in the block bootstrap's interval (`lo_mm`..`hi_mm`) and in the
