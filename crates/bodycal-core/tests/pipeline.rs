@@ -385,6 +385,25 @@ fn automatic_topology_follows_small_clavicle_motion() {
             assert_eq!(name(topo.root), "pelvis", "{what}, shrug {shrug_deg}");
             assert_eq!(got, want, "{what}, shrug {shrug_deg}");
         }
+        // the rigid group's members each in the take's first column (a sensor
+        // of column 0 that carried a joint once indexed a pair past the end)
+        let n = take.n_sensors();
+        for first in ["chest", "l_clavicle", "r_clavicle"].into_iter().filter(|_| shrug_deg == 1.0) {
+            let f = take.sensor_index(first).unwrap();
+            let order: Vec<usize> = std::iter::once(f).chain((0..n).filter(|&i| i != f)).collect();
+            let mut moved = take.clone();
+            moved.sensors = order.iter().map(|&i| take.sensors[i].clone()).collect();
+            for k in 0..take.frames {
+                for (to, &from) in order.iter().enumerate() {
+                    moved.positions[k * n + to] = take.positions[k * n + from];
+                    moved.quats[k * n + to] = take.quats[k * n + from];
+                }
+            }
+            let topo = topology::infer(&moved).unwrap();
+            let name = |i: usize| moved.sensors[i].clone();
+            assert_eq!(name(topo.root), "pelvis", "{first} first");
+            assert_eq!(tree_edges(&topo, &name), want, "{first} first");
+        }
     }
 }
 

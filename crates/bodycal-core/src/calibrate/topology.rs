@@ -191,8 +191,10 @@ pub const LEAST_MOVING: f64 = 0.8;
 /// A carrier whose fit rotates at most this fraction of the other's moves less.
 pub const LESS_MOTION: f64 = 0.75;
 
-/// The index of pair `(a, b)` among the pairs of [`infer`] (`a < b`, in order).
+/// The index of pair `(a, b)` among the pairs of [`infer`] (`a < b`, in order;
+/// `a != b`).
 fn pair_index(s: usize, a: usize, b: usize) -> usize {
+    assert!(a != b, "no pair of sensor {a} with itself");
     let (a, b) = (a.min(b), a.max(b));
     a * s - a * (a + 1) / 2 + (b - a - 1)
 }
@@ -477,7 +479,7 @@ fn regroup_rigid(
             let alike: Vec<usize> = members
                 .iter()
                 .copied()
-                .filter(|&m| gap2(m, o) - gap2(best, o) <= carrier_tolerance(fits, s, best, m, o))
+                .filter(|&m| m == best || gap2(m, o) - gap2(best, o) <= carrier_tolerance(fits, s, best, m, o))
                 .collect();
             // of those, the one whose fit clearly moves least (rule 2)
             let least = alike
