@@ -142,6 +142,7 @@ class Joint:
         "twist_prior",
         "twist_bounded",
         "twist_sensor",
+        "hinge_prior",
         "fixed_prior",
         "fixed_mirror",
         "chain",

@@ -349,7 +349,7 @@ fn calibrate_fitted<'a>(
     let measured = place_along_bone(template, &mut joints, &resolved, &left);
     // -- scale of the subject relative to the priors: median over fitted bones
     let prior_scale = prior_scale(template, &joints, &resolved).unwrap_or(1.0);
-    place_twist_only(template, &mut joints, &mut resolved, left.twist_only, &measured);
+    let by_prior = place_twist_only(template, &mut joints, &mut resolved, left.twist_only, &measured);
 
     // -- reference frame and heading
     let segs = build_segments(template, &sensor, &joints);
@@ -364,8 +364,17 @@ fn calibrate_fitted<'a>(
     // -- priors fitted to the subject at the reference frame, taken at the
     // reference frame's samples as step 1 saw them (before any soft-tissue
     // compensation of the take below)
+    // (the hinges to be placed by the priors are not among the joints they
+    // are fitted on)
+    for &c in &by_prior {
+        resolved[c] = false;
+    }
     let prior_map = fit_priors(&take, template, &sensor, &joints, &resolved, k0, heading, prior_scale);
     let at_k0 = AtReference::new(&take, &sensor, k0, prior_map);
+    for &c in &by_prior {
+        resolved[c] = true;
+    }
+    placement::place_by_prior(template, &mut joints, &resolved, &by_prior, &at_k0);
     place_fixed(template, &mut joints, &mut resolved, fixed, &at_k0, &measured, &mut warnings);
 
     // -- guidance where the take did not exercise a joint enough

@@ -588,15 +588,19 @@ pub(super) fn mirror_length(
 /// length from the parent's proximal joint, on the child's side; else,
 /// from a proximal joint placed from the data, the prior bone length
 /// bounded by the two sensors ([`BoundedPrior`]); else the point of the
-/// axis nearest to the child's sensor.
+/// axis nearest to the child's sensor. Returns the joints of that last
+/// placement that are among the template's `prior_fit` joints (a hip whose
+/// knee is a hinge no neighbour places either): [`place_by_prior`] moves
+/// them once the priors are fitted to the subject.
 pub(super) fn place_twist_only(
     template: &Template,
     joints: &mut [Option<JointCal>],
     resolved: &mut [bool],
     twist_only: Vec<(usize, NormalEquations)>,
     measured: &Measured,
-) {
+) -> Vec<usize> {
     let scale = prior_scale(template, joints, &measured.0);
+    let mut by_prior = Vec::new();
     for (c, _) in twist_only {
         let p = template.segments[c].parent.unwrap();
         // (`mirror_length` checks that the proximal joint was placed from the data)
@@ -623,9 +627,60 @@ pub(super) fn place_twist_only(
             let how = format!("twist-only hinge: the point of the axis nearest to the {child} sensor");
             (-axis_c.dot(j.in_child), how, None, Rule::TwistSensor)
         });
+        if rule == Rule::TwistSensor && template.segments[c].prior.is_some() && template.prior_fit.contains(&j.name) {
+            by_prior.push(c);
+        }
         shift_along_axis(j, t, how, rule);
         j.rule_half95 = half;
         resolved[c] = true;
+    }
+    by_prior
+}
+
+/// The hinges of `by_prior` ([`place_twist_only`]: `prior_fit` joints that
+/// no neighbouring centre places) moved to the point of their axis nearest
+/// to their prior fitted to the subject at the reference frame (`at`, fitted
+/// without them). The sensor's foot they had is the skin's side of the
+/// segment, which for a hip is the thigh's outside: on the development part
+/// of the accuracy suite (the CMU jumps' short hard takes, seeds 1 and
+/// 11-22) the hips so placed were 60-110 mm off. The rule states its
+/// half-width ([`JointCal::rule_half95`]): the prior's spread of
+/// proportions ([`PRIOR_SPREAD`]) over the distance of the prior from the
+/// centroid of the joints the fit was made on (scaled to the subject), at
+/// 95 %: a similarity fitted on a few points errs in proportion to the
+/// distance from them.
+pub(super) fn place_by_prior(
+    template: &Template,
+    joints: &mut [Option<JointCal>],
+    resolved: &[bool],
+    by_prior: &[usize],
+    at: &AtReference,
+) {
+    // the template coordinates of the joints the fit was made on
+    let sources: Vec<Vec3> = template
+        .prior_fit
+        .iter()
+        .filter_map(|name| template.joint_index(name))
+        .filter(|&s| resolved[s] && !by_prior.contains(&s) && joints[s].is_some())
+        .filter_map(|s| template.segments[s].prior)
+        .collect();
+    let centroid = if sources.is_empty() {
+        template.root_prior.unwrap_or(Vec3::ZERO)
+    } else {
+        sources.iter().copied().sum::<Vec3>() / sources.len() as f64
+    };
+    for &c in by_prior {
+        let Some(prior) = template.segments[c].prior else { continue };
+        let Some(in_child) = at.prior_in(c, prior) else { continue };
+        let j = joints[c].as_mut().expect("placed by the sensor");
+        let (_, axis_c) = j.axis.expect("hinge");
+        let t = axis_c.dot(in_child - j.in_child);
+        let how = format!(
+            "hinge: the point of the axis nearest to the prior (the template fitted to the subject on {})",
+            if sources.is_empty() { "the root sensor".to_string() } else { format!("{} joints", sources.len()) }
+        );
+        shift_along_axis(j, t, how, Rule::HingePrior);
+        j.rule_half95 = Some(Z95 * PRIOR_SPREAD * at.priors.s * (prior - centroid).length());
     }
 }
 
@@ -1004,6 +1059,12 @@ pub(super) fn advice(t: &Template, j: &JointCal, r: &JointReport) -> Option<Stri
              flex and bend {c} to determine it",
             j.name
         )),
+        JointKind::Hinge if j.rule == Rule::HingePrior => Some(format!(
+            "{}: {c} turned about one axis only and no neighbouring centre was placed to put it along that axis: the \
+             centre along it was placed at the template's prior fitted to the subject; move {c} about its other axes \
+             (circles) in the range-of-motion take to determine it",
+            j.name
+        )),
         JointKind::Ball if fit.angles_deg[0] < WEAK_DIRECTION_DEG => Some(format!(
             "{}: little rotation of {c} about one axis seen ({:.1} deg rms): the centre is less certain along it; \
              move {c} through a wider range (circles) in the range-of-motion take",
@@ -1301,6 +1362,55 @@ mod tests {
         let shift = ac.dot(k.in_child - before.in_child);
         assert!((ap.dot(k.in_parent - before.in_parent) - shift).abs() < 1e-12);
         assert!(resolved[knee] && k.placement.starts_with("twist-only hinge"));
+    }
+
+    #[test]
+    fn a_hip_that_no_neighbour_places_goes_to_its_fitted_prior() {
+        let (t, [hip, knee, _], mut joints, mut resolved) = leg();
+        // a hinge hip over a hinge knee: neither has a placed neighbour
+        resolved[hip] = false;
+        let h = joints[hip].as_mut().unwrap();
+        (h.kind, h.axis) = (JointKind::Hinge, Some((Vec3::X, Vec3::new(0.0, 0.6, 0.8))));
+        // the shoulders, placed from the data, are what the priors are fitted on
+        let shoulders = ["l_shoulder", "r_shoulder"].map(|n| t.joint_index(n).unwrap());
+        for s in shoulders {
+            joints[s] = Some(joint(&t, s, Vec3::new(0.0, 0.1, 0.0), Vec3::new(0.0, 0.2, 0.0), None));
+            resolved[s] = true;
+        }
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(hip, ne()), (knee, ne())], &[]);
+        assert_eq!(left.twist_only.len(), 2);
+        let measured = Measured(resolved.clone());
+        // the hip is a `prior_fit` joint, the knee is not: the knee keeps its sensor's foot
+        let by_prior = place_twist_only(&t, &mut joints, &mut resolved, left.twist_only, &measured);
+        assert_eq!(by_prior, vec![hip]);
+        assert_eq!(joints[knee].as_ref().unwrap().rule, Rule::TwistSensor);
+        let before = joints[hip].clone().unwrap();
+        // every sensor at (1, 2, 3), unrotated; the priors scaled by 0.9 and moved
+        let labels: Vec<String> = t.sensors().into_iter().map(String::from).collect();
+        let n = labels.len();
+        let take = Take::new(labels, 60.0, vec![Vec3::new(1.0, 2.0, 3.0); n], vec![Mat3::IDENTITY; n], "mem").unwrap();
+        let sensor: Vec<Option<usize>> =
+            t.segments.iter().map(|s| s.sensor.as_ref().and_then(|l| take.sensor_index(l))).collect();
+        let priors = Similarity { s: 0.9, r: Mat3::IDENTITY, t: Vec3::new(0.5, 1.0, 2.0) };
+        let at = AtReference::new(&take, &sensor, 0, priors);
+        place_by_prior(&t, &mut joints, &resolved, &by_prior, &at);
+        let j = joints[hip].as_ref().unwrap();
+        let (ap, ac) = j.axis.unwrap();
+        // on its axis, at the foot of the prior (in the thigh's sensor frame)
+        let prior = at.prior_in(hip, t.segments[hip].prior.unwrap()).unwrap();
+        assert!(ac.dot(j.in_child - prior).abs() < 1e-12);
+        assert!((j.in_child - before.in_child).cross(ac).length() < 1e-12);
+        let shift = ac.dot(j.in_child - before.in_child);
+        assert!(shift.abs() > 1e-3 && (ap.dot(j.in_parent - before.in_parent) - shift).abs() < 1e-12);
+        assert_eq!(j.rule, Rule::HingePrior);
+        // its half-width: the prior's spread over the distance from the shoulders' centroid
+        let centroid = shoulders.map(|s| t.segments[s].prior.unwrap()).iter().copied().sum::<Vec3>() / 2.0;
+        let d = 0.9 * (t.segments[hip].prior.unwrap() - centroid).length();
+        assert!((j.rule_half95.unwrap() - Z95 * PRIOR_SPREAD * d).abs() < 1e-12);
+        assert!(j.placement.contains("on 2 joints"), "{}", j.placement);
+        assert!(
+            advice(&t, j, &twist_report()).is_some_and(|a| a.contains("the template's prior fitted to the subject"))
+        );
     }
 
     /// The left arm of the default template: ball shoulder and elbow, and a

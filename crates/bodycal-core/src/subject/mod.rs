@@ -80,6 +80,11 @@ pub enum Rule ("rule") {
     TwistBounded = "twist_bounded",
     /// A twist-only hinge at the point of its axis nearest to the child's sensor.
     TwistSensor = "twist_sensor",
+    /// A hinge that no neighbouring centre places, one of the template's
+    /// `prior_fit` joints: the point of its axis nearest to its prior fitted
+    /// to the subject on the other `prior_fit` joints
+    /// ([`JointCal::rule_half95`] holds its half-width).
+    HingePrior = "hinge_prior",
     /// A fixed joint at the template's prior centre.
     FixedPrior = "fixed_prior",
     /// A fixed joint at the other side's bone length in the prior's direction.
@@ -120,6 +125,8 @@ impl Rule {
             Rule::TwistPrior
         } else if twist {
             Rule::TwistSensor
+        } else if text.starts_with("hinge: the point of the axis nearest to the prior") {
+            Rule::HingePrior
         } else if let Some(names) = text.strip_prefix("hinge: axis meets the plane through ") {
             if names.contains(" and ") {
                 Rule::PlaneBoth
