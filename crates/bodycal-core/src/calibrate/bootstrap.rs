@@ -536,6 +536,22 @@ pub const SENSOR_FOOT_FRACTION: f64 = 0.5;
 /// the rms over the four skeletons (0.029 over the 39 hinges).
 pub const HINGE_TILT_SPREAD: f64 = 0.028;
 
+/// [`HINGE_TILT_SPREAD`] for a hinge placed on the plane through one
+/// neighbour only (a hip through its knee, a knee through its ankle): the
+/// tilt of one bone from the axis's normal, which the mean of two planes
+/// partly cancels (a knee's femur and tibia lean opposite ways) and one
+/// plane does not. Measured on the development part's clean takes
+/// (`scripts/hinge_tilt.py`: per lever, the true neighbour's offset along
+/// the joint's dominant rotation axis over its distance, for every hip, knee
+/// and elbow whose second axis turned under 6 degrees rms): rms 0 on the CMU
+/// 131 walks (24 levers), 0.064 on the CMU 01 jumps (10: the hips 0.13-0.16),
+/// 0.186 on the Xia et al. style walks (36: the knees 0.22-0.30 per lever),
+/// 0.030 on the CMU 60 salsa (8); 0.099 as the rms over the four skeletons
+/// (0.129 over the levers). The CMU jumps' short hard takes, whose hips and
+/// knees are placed so, had hips 45-84 mm off against stated radii of 63-70
+/// mm at seeds 1 and 11-22 (six outside).
+pub const SINGLE_PLANE_TILT_SPREAD: f64 = 0.099;
+
 /// What a placement rule leaves open at the joint of segment `segment`
 /// (m, a 95 % half-width along the hinge axis), and whether that axis runs
 /// along the bone (a twist-only hinge, whose error is the bone length's).
@@ -564,7 +580,20 @@ pub const HINGE_TILT_SPREAD: f64 = 0.028;
 ///   [`SENSOR_FOOT_FRACTION`] of the child segment's length;
 /// - any other hinge placement: the plane rule's term from the farther
 ///   neighbour.
+///
+/// A plane through a neighbour that is itself a hinge carries that
+/// neighbour's own rule term: moving it by `e` along its axis moves the
+/// plane's foot on this axis by `e cos g`, `g` the angle between the two
+/// axes (a hip placed through a knee placed through the ankle; half of it
+/// each for the mean of two planes), added in quadrature.
 pub fn rule_spread(cal: &Subject, report: &CalibrationReport, segment: usize) -> (f64, bool) {
+    rule_spread_at(cal, report, segment, 0)
+}
+
+/// [`rule_spread`] at depth `depth` of the neighbours it carries (each
+/// placed before the hinge whose plane went through it, so the chain ends;
+/// bounded all the same).
+fn rule_spread_at(cal: &Subject, report: &CalibrationReport, segment: usize, depth: usize) -> (f64, bool) {
     let Some(j) = cal.joints.get(segment).and_then(|j| j.as_ref()) else { return (0.0, false) };
     if j.kind != JointKind::Hinge {
         return (0.0, false);
@@ -599,7 +628,33 @@ pub fn rule_spread(cal: &Subject, report: &CalibrationReport, segment: usize) ->
             1.0
         }
     });
-    (plane_rule_spread(j.rule, prox, dist, tilt), false)
+    let own = plane_rule_spread(j.rule, prox, dist, tilt);
+    // the hinges the plane went through, each with its axis and this
+    // joint's in the frame they share
+    let (by_prox, by_dist) = j.rule.planes().unwrap_or((false, false));
+    let (ap, ac) = j.axis.unwrap_or((Vec3::ZERO, Vec3::ZERO));
+    let through = [
+        (by_prox && cal.template.segments[j.parent].parent.is_some()).then_some(j.parent).and_then(|n| {
+            let jn = cal.joints[n].as_ref()?;
+            Some((n, jn.axis?.1.dot(ap).abs()))
+        }),
+        cal.segments[segment].primary.filter(|_| by_dist).and_then(|n| {
+            let jn = cal.joints[n].as_ref()?;
+            Some((n, jn.axis?.0.dot(ac).abs()))
+        }),
+    ];
+    let share = 1.0 / [by_prox, by_dist].iter().filter(|&&b| b).count().max(1) as f64;
+    let carried = if depth < cal.joints.len() {
+        through
+            .iter()
+            .flatten()
+            .map(|&(n, cos)| (share * cos * rule_spread_at(cal, report, n, depth + 1).0).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    } else {
+        0.0
+    };
+    (own.hypot(carried), false)
 }
 
 /// The plane rule's term of [`rule_spread`]: `tilt` times the lever of the
@@ -609,12 +664,12 @@ fn plane_rule_spread(rule: Rule, prox: Option<f64>, dist: Option<f64>, tilt: f64
     let (by_prox, by_dist) = rule.planes().unwrap_or((false, false));
     // (lever of the fitted axis's tilt, lever of the anatomy's)
     let (lever, anatomy) = match (prox.filter(|_| by_prox), dist.filter(|_| by_dist)) {
-        (Some(a), Some(b)) => (0.5 * (a - b).abs(), 0.5 * a.hypot(b)),
-        (Some(a), None) | (None, Some(a)) => (a, a),
+        (Some(a), Some(b)) => (0.5 * (a - b).abs(), HINGE_TILT_SPREAD * 0.5 * a.hypot(b)),
+        (Some(a), None) | (None, Some(a)) => (a, SINGLE_PLANE_TILT_SPREAD * a),
         // not the plane rule: the farther neighbour
         (None, None) => (prox.unwrap_or(0.0).max(dist.unwrap_or(0.0)), 0.0),
     };
-    (lever * tilt).hypot(Z95 * HINGE_TILT_SPREAD * anatomy)
+    (lever * tilt).hypot(Z95 * anatomy)
 }
 
 /// What placement rules leave open along bone `segment` (m): the
@@ -697,11 +752,14 @@ mod tests {
         assert!(close(plane_rule_spread(both, hip, ankle, 0.05), (0.05f64 * 0.02).hypot(anatomy(lever2))));
         // with no fitted tilt the anatomy's term is left
         assert!(close(plane_rule_spread(both, hip, ankle, 0.0), anatomy(lever2)));
-        // one neighbour: its whole distance, for both terms
+        // one neighbour: its whole distance, for both terms, with one bone's
+        // tilt, which no second plane halves
+        let single = |lever: f64| Z95 * SINGLE_PLANE_TILT_SPREAD * lever;
         let one = Rule::PlaneProximal;
-        assert!(close(plane_rule_spread(one, hip, ankle, 0.05), (0.05f64 * 0.40).hypot(anatomy(0.40))));
+        assert!(close(plane_rule_spread(one, hip, ankle, 0.05), (0.05f64 * 0.40).hypot(single(0.40))));
         let one = Rule::PlaneDistal;
-        assert!(close(plane_rule_spread(one, hip, ankle, 0.05), (0.05f64 * 0.36).hypot(anatomy(0.36))));
+        assert!(close(plane_rule_spread(one, hip, ankle, 0.05), (0.05f64 * 0.36).hypot(single(0.36))));
+        assert!(single(0.40) > 3.0 * anatomy(0.40));
         // a knee 0.4 m from its hip: about 2 cm
         assert!((0.021..0.023).contains(&anatomy(0.40)));
         // another placement: the farther neighbour, no anatomy term
