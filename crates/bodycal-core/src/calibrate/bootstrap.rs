@@ -519,7 +519,8 @@ pub use crate::calibrate::PRIOR_SPREAD;
 /// Chosen on the development part of the accuracy suite: 0.5 and 1 cover
 /// the same joints there (the CMU jumps' wrists, 19-31 mm off for hands
 /// of 60-80 mm, and the hips a hard short take made hinges, 97-111 mm off
-/// for thighs of 400 mm); the smaller is kept.
+/// for thighs of 400 mm, which the template's prior now places:
+/// `Rule::HingePrior`); the smaller is kept.
 pub const SENSOR_FOOT_FRACTION: f64 = 0.5;
 
 /// Spread of a hinge axis's tilt from the normal of the plane through its
