@@ -548,9 +548,11 @@ pub const HINGE_TILT_SPREAD: f64 = 0.028;
 /// 131 walks (24 levers), 0.064 on the CMU 01 jumps (10: the hips 0.13-0.16),
 /// 0.186 on the Xia et al. style walks (36: the knees 0.22-0.30 per lever),
 /// 0.030 on the CMU 60 salsa (8); 0.099 as the rms over the four skeletons
-/// (0.129 over the levers). The CMU jumps' short hard takes, whose hips and
-/// knees are placed so, had hips 45-84 mm off against stated radii of 63-70
-/// mm at seeds 1 and 11-22 (six outside).
+/// (0.129 over the levers). The CMU jumps' short hard takes place hips and
+/// knees so: at seeds 1 and 11-22 of the development part 12 of their 165
+/// such hinges were off by more than the radius stated with
+/// [`HINGE_TILT_SPREAD`] (hips up to 84 mm against 62-70), none with this
+/// (median radius 40 -> 89 mm, median error 16.7 mm).
 pub const SINGLE_PLANE_TILT_SPREAD: f64 = 0.099;
 
 /// What a placement rule leaves open at the joint of segment `segment`
