@@ -643,7 +643,8 @@ pub(super) fn place_twist_only(
 /// without them). The sensor's foot they had is the skin's side of the
 /// segment, which for a hip is the thigh's outside: on the development part
 /// of the accuracy suite (the CMU jumps' short hard takes, seeds 1 and
-/// 11-22) the hips so placed were 60-110 mm off. The rule states its
+/// 11-22) the 48 hips so placed were 10.8-110 mm off, 50.0 on average; 21.5 by the
+/// prior (at most 53). The rule states its
 /// half-width ([`JointCal::rule_half95`]): the prior's spread of
 /// proportions ([`PRIOR_SPREAD`]) over the distance of the prior from the
 /// centroid of the joints the fit was made on (scaled to the subject), at
