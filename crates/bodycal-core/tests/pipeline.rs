@@ -883,3 +883,32 @@ fn an_elbow_whose_wrist_only_twists_is_placed_between_the_shoulders_and_the_wris
         );
     }
 }
+
+/// The CMU jumps' first 300 frames at hard noise with the distal soft-tissue
+/// model (a short take of the accuracy suite, `data/cmu/01_01_first300.bvh`):
+/// both legs' joints are hinges, and no neighbour of the right leg's is
+/// placed from the data. The right hip, one of the template's `prior_fit`
+/// joints, goes to the point of its axis nearest to the prior fitted on the
+/// others (it went to the thigh sensor's foot, 110 mm off), within the
+/// half-width the rule states; the left hip, whose knee the left ankle
+/// placed, keeps the plane rule.
+#[test]
+fn a_hip_that_no_neighbour_places_takes_the_fitted_prior() {
+    use bodycal_core::analysis::simulate::{simulate, SimulateOptions, SoftTissueModel};
+    use bodycal_core::subject::Rule;
+    let opts = SimulateOptions {
+        noise: NoiseLevel::Hard,
+        seed: 1,
+        soft_tissue_model: SoftTissueModel::Distal,
+        ..Default::default()
+    };
+    let (take, truth) = simulate(&common::motion(&["01_01_first300"]), &opts).unwrap();
+    assert_eq!(take.frames, 300);
+    let sol = solve::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
+    let (r_hip, l_hip) = (sol.subject.joint("r_hip").unwrap(), sol.subject.joint("l_hip").unwrap());
+    assert_eq!((r_hip.kind, r_hip.rule), (JointKind::Hinge, Rule::HingePrior), "{}", r_hip.placement);
+    assert_eq!(l_hip.rule, Rule::PlaneDistal, "{}", l_hip.placement);
+    let err = score::score_solution(&sol, &truth).joint("r_hip").unwrap().median;
+    let half = r_hip.rule_half95.unwrap();
+    assert!(err < 0.04 && err < half, "r_hip {:.1} mm, rule's half-width {:.1} mm", err / MM, half / MM);
+}
