@@ -6,7 +6,8 @@
 mod common;
 
 use bodycal_core::analysis::bootstrap::{
-    bone_gaps, bone_lengths, bone_rule, centre_radius, joint_centres, length_interval, rule_spread, PRIOR_SPREAD,
+    attenuation, bone_gaps, bone_lengths, bone_rule, centre_radius, joint_centres, length_interval, rule_spread,
+    PRIOR_SPREAD,
 };
 use bodycal_core::analysis::score;
 use bodycal_core::analysis::simulate::NoiseLevel;
@@ -58,6 +59,15 @@ fn the_calibration_states_what_the_bootstrap_gives() {
             assert!(radius > 0.0);
         }
         let bones = bone_lengths(subject, &prepared);
+        let att = attenuation(subject, report, &prepared);
+        // hard noise shrinks eq. (6): every measured limb bone comes out longer corrected, by
+        // less than a centimetre
+        let limbs: Vec<f64> = ["l_thigh", "r_thigh", "l_calf", "r_calf", "l_upperarm", "r_upperarm"]
+            .iter()
+            .filter_map(|n| att[subject.template.segment_index(n).unwrap()])
+            .collect();
+        assert_eq!(limbs.len(), 6, "{frames} frames");
+        assert!(limbs.iter().all(|&a| a > 0.0 && a < 0.01), "{frames} frames: {limbs:?}");
         // the 8.3 s take has the bones' one-second blocks; 300 and 420 frames (2.5, 3.5 s) have
         // their centres and bones resampled in eight blocks, widened
         assert!(!bones.is_empty(), "{frames} frames");
@@ -65,10 +75,11 @@ fn the_calibration_states_what_the_bootstrap_gives() {
             let s = b.segment;
             let stated = report.bone(s).unwrap();
             let (gaps, rule) = (bone_gaps(subject, report, s), bone_rule(subject, report, s));
-            assert_eq!(stated.interval95, Some(length_interval(b, gaps, rule)));
+            let a = att[s].unwrap_or(0.0);
+            assert_eq!(stated.interval95, Some(length_interval(b, gaps, rule, a)));
             assert!(matches!(stated.from, LengthFrom::Data | LengthFrom::Rule | LengthFrom::Prior));
             let t = stated.terms.as_ref().unwrap();
-            assert_eq!((t.std, t.lo, t.hi, t.gaps, t.rule), (b.std, b.lo, b.hi, gaps, rule));
+            assert_eq!((t.std, t.lo, t.hi, t.gaps, t.rule, t.attenuation), (b.std, b.lo, b.hi, gaps, rule, a));
         }
         for (s, seg) in subject.segments.iter().enumerate() {
             let Some(b) = report.bone(s) else {

@@ -192,9 +192,9 @@ fn a_bone_placed_by_the_prior_states_the_priors_spread() {
         assert!((forearm.length - t).abs() > 0.003, "the prior happens to be right: {side}");
         assert!(!(forearm.lo <= t && t <= forearm.hi), "the bootstrap holds the truth: {side}");
         let gaps = bone_gaps(cal, &sol.calibration, elbow);
-        let (lo0, hi0) = length_interval(forearm, gaps, 0.0);
+        let (lo0, hi0) = length_interval(forearm, gaps, 0.0, 0.0);
         assert!(!(lo0 <= t && t <= hi0), "the interval without the prior holds the truth: {side}");
-        let (lo, hi) = length_interval(forearm, gaps, bone_rule(cal, &sol.calibration, elbow));
+        let (lo, hi) = length_interval(forearm, gaps, bone_rule(cal, &sol.calibration, elbow), 0.0);
         assert!(lo <= t && t <= hi, "{side}_forearm: truth {:.1} mm, stated {:.1}-{:.1}", t * 1e3, lo * 1e3, hi * 1e3);
     }
 }

@@ -37,8 +37,9 @@ use std::path::PathBuf;
 /// length_interval95 : dict of str to (float, float) or None
 ///     Per segment, the stated 95 % interval ``(lo, hi)`` of its bone
 ///     length (m), or None where none is stated (an End Site, the root, a
-///     take under 4 s for a bone from the data, a subject file written
-///     before it); ``length_interval95`` of calibration.json.
+///     bone ended by a fixed joint, a take of fewer than four bootstrap
+///     blocks, a subject file written before it); ``length_interval95`` of
+///     calibration.json.
 /// length_from : dict of str to str or None
 ///     Per segment, where its length came from: ``"data"``, ``"rule"``,
 ///     ``"prior"``, ``"end_site"`` or ``"root"`` (docs/formats.md); None for

@@ -348,6 +348,7 @@ pub fn state_intervals(cal: &Subject, report: &mut CalibrationReport, take: &Tak
             (c.segment, centre_radius(c, gap, rule), terms)
         })
         .collect();
+    let attenuation = attenuation(cal, report, take);
     let stated: Vec<Option<BoneReport>> = (0..cal.segments.len())
         .map(|s| {
             let from = length_from(cal, s)?;
@@ -356,8 +357,9 @@ pub fn state_intervals(cal: &Subject, report: &mut CalibrationReport, take: &Tak
                 (LengthFrom::Data | LengthFrom::Rule | LengthFrom::Prior, Some(b)) => {
                     let gaps = bone_gaps(cal, report, s);
                     let rule = bone_rule(cal, report, s);
-                    let terms = LengthTerms { std: b.std, lo: b.lo, hi: b.hi, gaps, rule };
-                    BoneReport { from, interval95: Some(length_interval(b, gaps, rule)), terms: Some(terms) }
+                    let att = attenuation[s].unwrap_or(0.0);
+                    let terms = LengthTerms { std: b.std, lo: b.lo, hi: b.hi, gaps, rule, attenuation: att };
+                    BoneReport { from, interval95: Some(length_interval(b, gaps, rule, att)), terms: Some(terms) }
                 }
                 // a fixed joint at an end: its centre is the template's prior
                 // centre, not a proportion of the subject's limbs, and the
@@ -458,15 +460,85 @@ pub const GAP_BIAS: f64 = 0.75;
 /// unexplained shows in the joint gaps after step 1, so the bias is taken
 /// as [`GAP_BIAS`] times `g = sqrt(gap_p^2 + gap_d^2)` (the rms gaps of the
 /// bone's proximal and distal joints, m) and added in quadrature to the
-/// bootstrap's half-width: centred on the calibrated length,
+/// bootstrap's half-width about the calibrated length,
 /// `half = sqrt(((hi - lo) / 2)^2 + (GAP_BIAS g)^2 + rule^2)`, where
 /// `rule` (m) is what a placement rule leaves open along the bone
 /// ([`bone_rule`]; 0 when both joints were placed by the data).
-pub fn length_interval(b: &BoneSpread, gaps: (f64, f64), rule: f64) -> (f64, f64) {
+///
+/// `attenuation` (m) is how much longer the bone comes out once eq. (6) is
+/// corrected for the rotations' white noise ([`attenuation`]): the interval
+/// reaches that much further on that side (the bootstrap resamples the
+/// noisy rotations, not the bias they give).
+pub fn length_interval(b: &BoneSpread, gaps: (f64, f64), rule: f64, attenuation: f64) -> (f64, f64) {
     let g = (gaps.0 * gaps.0 + gaps.1 * gaps.1).sqrt();
     let h = 0.5 * (b.hi - b.lo);
     let half = (h * h + (GAP_BIAS * g).powi(2) + rule * rule).sqrt();
-    (b.length - half, b.length + half)
+    (b.length - half + attenuation.min(0.0), b.length + half + attenuation.max(0.0))
+}
+
+/// The change of eq. (6)'s solution (`[l_j; c_i]`, the `drop` least-seen
+/// directions left out) when corrected for a relative rotation's white
+/// noise of variance `var` per axis ([`attenuation`]).
+pub fn noise_shift(ne: &NormalEquations, var: f64, drop: usize) -> nalgebra::Vector6<f64> {
+    let sp = Spectrum::of(ne);
+    let rhs = ne.rhs();
+    let mut du = nalgebra::Vector6::<f64>::zeros();
+    for k in drop..6 {
+        let (l, v) = (sp.eigenvalues[k], sp.eigenvectors[k]);
+        let lc = l - ne.n * var;
+        if l > 0.0 && lc > 0.5 * l {
+            du += v * (v.dot(&rhs) * (1.0 / lc - 1.0 / l));
+        }
+    }
+    du
+}
+
+/// The white noise of a relative rotation shrinks eq. (6)'s solution
+/// towards the two sensors: with `R' = R exp([e]x)`, `e` of variance `s^2`
+/// per axis and sensor, the expected normal matrix of eq. (5) gains
+/// `s^2 [I, S; S^T, I]` per frame where the truth's normal equations hold,
+/// so the consistent solution is that of `Q^T Q - n s_r^2 I` (to first order,
+/// `s_r^2 = 2 s^2` the relative rotation's variance per axis, which step 1
+/// estimates from second differences: `FitStats::noise_deg`). Each
+/// eigen-direction of eq. (6) that the joint's kind keeps is divided by
+/// `lambda - n s_r^2` instead of `lambda` (left as it is where that would
+/// more than double it). Per segment, the length of its bone (between its
+/// proximal and its primary distal joint, both fitted) so corrected minus
+/// the calibrated length (m); `None` where a joint is not fitted. Computed
+/// once on the whole take for the stated interval ([`length_interval`]);
+/// the centres are not moved (the correction amplifies the drift and the
+/// soft tissue along the weakly seen directions: docs/accuracy.md).
+pub fn attenuation(cal: &Subject, report: &CalibrationReport, take: &Take) -> Vec<Option<f64>> {
+    let fitted: Vec<&JointCal> = cal.fitted_joints().collect();
+    let pairs: Vec<(usize, usize)> = fitted
+        .iter()
+        .map(|j| (cal.segments[j.parent].sensor.unwrap_or(0), cal.segments[j.child].sensor.unwrap_or(0)))
+        .collect();
+    let sums = lstsq::accumulate(take, &pairs, &lstsq::FrameSelection::default());
+    // per segment: the shift of (in_child, in_parent) of its joint
+    let mut shift: Vec<Option<(Vec3, Vec3)>> = vec![None; cal.segments.len()];
+    for (j, ne) in fitted.iter().zip(&sums) {
+        let Some(fit) = report.joint(j.child).fit.as_ref() else { continue };
+        if ne.n < 10.0 {
+            continue;
+        }
+        let var = fit.noise_deg.to_radians().powi(2);
+        let drop = match j.kind {
+            JointKind::Ball => 0,
+            JointKind::Hinge => 1,
+            JointKind::Fixed => 3,
+        };
+        shift[j.child] = Some(lstsq::split(&noise_shift(ne, var, drop)));
+    }
+    (0..cal.segments.len())
+        .map(|s| {
+            let d = cal.segments[s].primary?;
+            let (jp, jd) = (cal.joints[s].as_ref()?, cal.joints[d].as_ref()?);
+            let ((dp, _), (_, dd)) = (shift[s]?, shift[d]?);
+            let bone = jd.in_parent - jp.in_child;
+            (bone.length() > 0.0).then(|| bone.normalize().dot(dd - dp))
+        })
+        .collect()
 }
 
 /// The rms gaps after step 1 (m) of the proximal and distal joints of bone
@@ -698,15 +770,56 @@ mod tests {
     #[test]
     fn the_length_interval_adds_the_gap_bias_and_the_rule_in_quadrature() {
         let b = BoneSpread { segment: 1, length: 0.40, std: 0.001, lo: 0.398, hi: 0.4016 };
-        let (lo, hi) = length_interval(&b, (0.0, 0.0), 0.0);
+        // the rotations' attenuation reaches further on its own side only
+        let (lo0, hi0) = length_interval(&b, (0.003, 0.004), 0.0, 0.0);
+        let (lo, hi) = length_interval(&b, (0.003, 0.004), 0.0, 0.002);
+        assert!(lo == lo0 && (hi - hi0 - 0.002).abs() < 1e-15);
+        let (lo, hi) = length_interval(&b, (0.003, 0.004), 0.0, -0.001);
+        assert!((lo0 - lo - 0.001).abs() < 1e-15 && hi == hi0);
+        let (lo, hi) = length_interval(&b, (0.0, 0.0), 0.0, 0.0);
         // no gap: the bootstrap's half-width about the calibrated length
         assert!((hi - lo - 0.0036).abs() < 1e-12 && ((lo + hi) / 2.0 - 0.40).abs() < 1e-12);
-        let (lo, hi) = length_interval(&b, (0.003, 0.004), 0.0);
+        let (lo, hi) = length_interval(&b, (0.003, 0.004), 0.0, 0.0);
         let half = (0.0018f64.powi(2) + (GAP_BIAS * 0.005).powi(2)).sqrt();
         assert!((hi - 0.40 - half).abs() < 1e-12 && (0.40 - lo - half).abs() < 1e-12);
-        let (lo, hi) = length_interval(&b, (0.003, 0.004), 0.02);
+        let (lo, hi) = length_interval(&b, (0.003, 0.004), 0.02, 0.0);
         let half = (0.0018f64.powi(2) + (GAP_BIAS * 0.005).powi(2) + 0.02f64.powi(2)).sqrt();
         assert!((hi - 0.40 - half).abs() < 1e-12 && (0.40 - lo - half).abs() < 1e-12);
+    }
+
+    /// A ball joint turning 8 degrees rms about each axis, both sensors'
+    /// rotations with 1 degree of white noise per axis (positions exact):
+    /// eq. (6) comes out shrunk towards the sensors (1.8 mm), and the
+    /// correction for the relative rotation's noise (`2 x 1` deg^2 per axis)
+    /// takes most of it back (0.25 mm left).
+    #[test]
+    fn the_rotations_noise_shift_undoes_eq_6s_attenuation() {
+        use crate::maths::{quat_from_rotvec, Mat3};
+        let (c, l) = (Vec3::new(0.05, -0.15, 0.02), Vec3::new(-0.02, 0.2, 0.03));
+        let sigma = 1f64.to_radians();
+        let mut rng = crate::maths::rng::Rng::new(7);
+        let noisy = |r: Mat3, rng: &mut crate::maths::rng::Rng| {
+            r * Mat3::from_quat(quat_from_rotvec(Vec3::new(rng.normal(), rng.normal(), rng.normal()) * sigma))
+        };
+        let mut ne = NormalEquations::ZERO;
+        for k in 0..20_000 {
+            let t = k as f64 * 0.01;
+            let ri = Mat3::from_quat(quat_from_rotvec(Vec3::new(0.3 * t.sin(), 0.2 * (0.7 * t).cos(), t)));
+            let a = 8f64.to_radians() * 2f64.sqrt();
+            let rel = quat_from_rotvec(Vec3::new((1.3 * t).sin(), (0.9 * t).cos(), (2.1 * t).sin()) * a);
+            let rj = ri * Mat3::from_quat(rel);
+            let pi = Vec3::new(t.sin(), 1.0, 0.5 * t.cos());
+            let pj = pi + ri * c - rj * l;
+            let (ri_n, rj_n) = (noisy(ri, &mut rng), noisy(rj, &mut rng));
+            ne.add(1.0, &ri_n, pi, &rj_n, pj);
+        }
+        let u = Spectrum::of(&ne).solve(&ne.rhs(), 0);
+        let truth = lstsq::join(l, c);
+        let raw = (u - truth).norm();
+        let fixed = (u + noise_shift(&ne, 2.0 * sigma * sigma, 0) - truth).norm();
+        assert!(raw > 0.001 && fixed < 0.3 * raw, "raw {:.2} mm, corrected {:.2} mm", raw * 1e3, fixed * 1e3);
+        // without noise nothing moves
+        assert_eq!(noise_shift(&ne, 0.0, 0), nalgebra::Vector6::zeros());
     }
 
     #[test]

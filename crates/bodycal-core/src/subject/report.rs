@@ -130,6 +130,9 @@ pub struct LengthTerms {
     /// What placement rules leave open along the bone
     /// ([`crate::calibrate::bootstrap::bone_rule`]).
     pub rule: f64,
+    /// The length eq. (6) corrected for the rotations' white noise adds
+    /// ([`crate::calibrate::bootstrap::attenuation`], m).
+    pub attenuation: f64,
 }
 
 /// What step 1 found on its take.
