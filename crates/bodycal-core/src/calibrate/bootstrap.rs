@@ -584,16 +584,18 @@ const Z95: f64 = 1.96;
 /// it, `calibrate::placement`).
 pub use crate::calibrate::PRIOR_SPREAD;
 
-/// Fraction of the child segment's length taken as the 95 % error of the
-/// twist-only rule that puts a centre at the point of its axis nearest to
-/// the child's sensor ([`rule_spread`]): the sensor sits somewhere along
-/// the segment, and its foot on the axis is where the rule puts the joint.
-/// Chosen on the development part of the accuracy suite: 0.5 and 1 cover
-/// the same joints there (the CMU jumps' wrists, 19-31 mm off for hands
-/// of 60-80 mm, and the hips a hard short take made hinges, 97-111 mm off
-/// for thighs of 400 mm, which the template's prior now places:
-/// `Rule::HingePrior`); the smaller is kept.
-pub const SENSOR_FOOT_FRACTION: f64 = 0.5;
+/// Fraction of the distance from the child's sensor to the centre taken as
+/// the 95 % error of the rule that puts a centre at the point of its axis
+/// nearest to that sensor ([`rule_spread`]): the centre lies on the axis,
+/// so the sensor's foot is no farther from it than the sensor is, and 1 is
+/// a bound. It was 0.5 of the child segment's length, which for a foot or a
+/// hand (a leaf, whose bone ends at its sensor) is half that bound: on the
+/// development part at seeds 1 and 11-22 (`accuracy_suite.py --part dev
+/// --seed N`) 14 of the 96 joints so placed were beyond it (the CMU jumps'
+/// short hard right ankles, up to 58 mm against 34), none now (the median
+/// radius of the 96 124 -> 107 mm: a knee's sensor sits mid-calf, nearer
+/// than half the calf's length).
+pub const SENSOR_FOOT_FRACTION: f64 = 1.0;
 
 /// Spread of a hinge axis's tilt from the normal of the plane through its
 /// neighbouring centres (rms of `sin`, 1 standard deviation; about 1.6
@@ -652,7 +654,7 @@ pub const SINGLE_PLANE_TILT_SPREAD: f64 = 0.099;
 ///   `place_along_bone`):
 ///   the prior's spread, `1.96 PRIOR_SPREAD L` ([`PRIOR_SPREAD`]);
 /// - the point of a twist axis nearest to the child's sensor:
-///   [`SENSOR_FOOT_FRACTION`] of the child segment's length;
+///   [`SENSOR_FOOT_FRACTION`] of the distance from that sensor to the centre;
 /// - any other hinge placement: the plane rule's term from the farther
 ///   neighbour.
 ///
@@ -687,7 +689,7 @@ fn rule_spread_at(cal: &Subject, report: &CalibrationReport, segment: usize, dep
         } else if j.rule == Rule::TwistPrior {
             Z95 * PRIOR_SPREAD * prox.unwrap_or(cal.segments[j.parent].length)
         } else {
-            SENSOR_FOOT_FRACTION * cal.segments[segment].length
+            SENSOR_FOOT_FRACTION * j.in_child.length()
         };
         return (spread, true);
     }
