@@ -912,3 +912,30 @@ fn a_hip_that_no_neighbour_places_takes_the_fitted_prior() {
     let half = r_hip.rule_half95.unwrap();
     assert!(err < 0.04 && err < half, "r_hip {:.1} mm, rule's half-width {:.1} mm", err / MM, half / MM);
 }
+
+/// The same take at seed 12 with the contract's soft tissue: the right ankle,
+/// a hinge no neighbour places either, sits at the point of its axis nearest
+/// to the foot's sensor, 54 mm off; its stated radius is the distance from
+/// that sensor to the centre (a bound: the centre is on the axis), which holds
+/// it (half the foot's length, 34 mm, did not).
+#[test]
+fn a_centre_at_its_sensors_foot_states_the_sensors_distance() {
+    use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
+    use bodycal_core::subject::Rule;
+    let opts = SimulateOptions { noise: NoiseLevel::Hard, seed: 12, ..Default::default() };
+    let (take, truth) = simulate(&common::motion(&["01_01_first300"]), &opts).unwrap();
+    let sol = solve::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
+    let ankle = sol.subject.joint("r_ankle").unwrap();
+    assert_eq!(ankle.rule, Rule::TwistSensor, "{}", ankle.placement);
+    let err = score::score_solution(&sol, &truth).joint("r_ankle").unwrap().median;
+    let radius = sol.calibration.joint(ankle.child).centre_radius95.unwrap();
+    let foot = sol.subject.segments[ankle.child].length;
+    assert!(
+        err > 0.5 * foot && err < radius,
+        "r_ankle {:.1} mm, radius {:.1} mm, foot {:.1} mm",
+        err / MM,
+        radius / MM,
+        foot / MM
+    );
+    assert!(radius >= ankle.in_child.length());
+}
