@@ -509,25 +509,16 @@ pub fn noise_shift(ne: &NormalEquations, var: f64, drop: usize) -> nalgebra::Vec
 /// the centres are not moved (the correction amplifies the drift and the
 /// soft tissue along the weakly seen directions: docs/accuracy.md).
 pub fn attenuation(cal: &Subject, report: &CalibrationReport, take: &Take) -> Vec<Option<f64>> {
-    let fitted: Vec<&JointCal> = cal.fitted_joints().collect();
-    let pairs: Vec<(usize, usize)> = fitted
-        .iter()
-        .map(|j| (cal.segments[j.parent].sensor.unwrap_or(0), cal.segments[j.child].sensor.unwrap_or(0)))
-        .collect();
+    let (pairs, drops) = cal.sensor_pairs();
     let sums = lstsq::accumulate(take, &pairs, &lstsq::FrameSelection::default());
     // per segment: the shift of (in_child, in_parent) of its joint
     let mut shift: Vec<Option<(Vec3, Vec3)>> = vec![None; cal.segments.len()];
-    for (j, ne) in fitted.iter().zip(&sums) {
+    for ((j, ne), &drop) in cal.fitted_joints().zip(&sums).zip(&drops) {
         let Some(fit) = report.joint(j.child).fit.as_ref() else { continue };
         if ne.n < 10.0 {
             continue;
         }
         let var = fit.noise_deg.to_radians().powi(2);
-        let drop = match j.kind {
-            JointKind::Ball => 0,
-            JointKind::Hinge => 1,
-            JointKind::Fixed => 3,
-        };
         shift[j.child] = Some(lstsq::split(&noise_shift(ne, var, drop)));
     }
     (0..cal.segments.len())
