@@ -76,10 +76,19 @@ pub(super) fn place_hinges(
         for (c, ne) in unresolved.drain(..) {
             match place_hinge(template, joints, resolved, c, false) {
                 Some((t, how, rule)) => {
+                    // the point the rule will give: a hinge through its
+                    // proximal joint alone whose axis runs along the bone
+                    // goes to the prior length ([`place_along_bone`]), not
+                    // to the foot of the perpendicular
+                    let t_test = if rule == Rule::PlaneProximal {
+                        along_bone_point(template, joints, resolved, &proximal_only, c).unwrap_or(t)
+                    } else {
+                        t
+                    };
                     let j = joints[c].as_mut().unwrap();
                     resolved[c] = true;
                     progress = true;
-                    if !keep_hinges.contains(&c) && hinge_opens_the_gap(j, t, &ne) {
+                    if !keep_hinges.contains(&c) && hinge_opens_the_gap(j, t_test, &ne) {
                         made_balls.push(c);
                         continue;
                     }
@@ -96,6 +105,39 @@ pub(super) fn place_hinges(
             return HingesLeft { twist_only: unresolved, proximal_only, made_balls };
         }
     }
+}
+
+/// The axial parameter at which [`place_along_bone`] will put hinge `c`,
+/// placed by its proximal neighbour alone, when its axis runs along the bone
+/// (the prior length from the proximal joint; the scale from the joints
+/// resolved so far without the hinges placed by a proximal neighbour alone,
+/// as there); `None` for a flexion axis or without priors. The hinge gap
+/// test compares that point with eq. (6)'s: the foot of the perpendicular,
+/// a few centimetres from the elbow for a hand's twist axis, would open
+/// the gap of any noisy take and make the wrist a ball at whatever its
+/// least-seen direction gives.
+///
+/// NOTE: found on the development part at another seed (`accuracy_suite.py
+/// --part dev`, seed 54): the salsa's long take, hard noise, the contract's
+/// model: a right wrist whose axis runs 20 deg from the forearm, its
+/// least-seen direction turned 1.6 deg rms (the threshold 2.6): the foot
+/// of the perpendicular opened the gap from 9.6 to 12.4 mm, so the gap test
+/// made it a ball 99.6 mm off (a forearm of 282 mm, within the plausible
+/// bone's +43 %), and the left wrist took that length from it.
+fn along_bone_point(
+    template: &Template,
+    joints: &[Option<JointCal>],
+    resolved: &[bool],
+    proximal_only: &[usize],
+    c: usize,
+) -> Option<f64> {
+    let mut without = resolved.to_vec();
+    for &h in proximal_only.iter().chain([&c]) {
+        without[h] = false;
+    }
+    let scale = prior_scale(template, joints, &without)?;
+    let b = along_bone(template, joints, resolved, scale, c).filter(|b| b.twist)?;
+    point_at_length(joints[c].as_ref()?, b.e, b.len)
 }
 
 /// The hinge rule's gap may exceed the least-squares (eq. 6) gap by this
@@ -1478,6 +1520,48 @@ mod tests {
         assert!(w.placement.contains("prior bone length") && w.placement.contains("l_elbow"), "{}", w.placement);
         let r = twist_report();
         assert!(advice(&t, w, &r).is_some_and(|a| a.contains("along the l_forearm bone")));
+    }
+
+    /// The gap test of a hinge through its elbow alone whose axis runs
+    /// along the forearm compares eq. (6)'s centre with the point the rule
+    /// gives it (the prior length), not with the foot of the perpendicular
+    /// from the elbow: on a noisy take that foot, 19 cm from the centre,
+    /// would open the gap and make the wrist a ball wherever its barely
+    /// seen direction put it.
+    #[test]
+    fn a_twist_hinges_gap_test_is_at_the_prior_length_not_the_perpendicular() {
+        for (jitter, ball) in [(0.003, false), (0.0, true)] {
+            let (t, wr, mut joints, mut resolved, wrist, _) = arm(20.0);
+            let (axis_p, _) = joints[wr].as_ref().unwrap().axis.unwrap();
+            // the hand turns about the axis by +-50 deg with 1.5 deg about another
+            // axis; its true centre 2 cm along the axis from the prior length's point
+            let (truth, l) = (wrist + axis_p * 0.02, Vec3::new(0.02, 0.01, -0.06));
+            let ne = turning(truth, l, axis_p, 1.5, jitter);
+            // eq. (6)'s solution and the two candidate points, in the forearm's frame
+            let w = joints[wr].clone().unwrap();
+            (joints[wr].as_mut().unwrap().in_child, joints[wr].as_mut().unwrap().axis) =
+                (l + axis_p * (w.in_parent - truth).dot(axis_p), Some((axis_p, axis_p)));
+            let j0 = joints[wr].clone().unwrap();
+            let (foot, ..) = place_hinge(&t, &joints, &resolved, wr, false).unwrap();
+            let at_prior = along_bone_point(&t, &joints, &resolved, &[], wr).expect("an axis along the bone");
+            assert!((j0.in_parent + axis_p * at_prior - wrist).length() < 1e-9);
+            assert!((j0.in_parent + axis_p * foot - wrist).length() > 0.15);
+            // with noise the foot would open the gap (the old test), the prior's point not
+            assert!(hinge_opens_the_gap(&mut j0.clone(), foot, &ne));
+            assert_eq!(hinge_opens_the_gap(&mut j0.clone(), at_prior, &ne), ball, "jitter {jitter}");
+            let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne)], &[]);
+            assert_eq!(left.made_balls, if ball { vec![wr] } else { vec![] }, "jitter {jitter}");
+            place_along_bone(&t, &mut joints, &resolved, &left);
+            let w = joints[wr].as_ref().unwrap();
+            if ball {
+                // a clean take: eq. (6)'s centre, the truth
+                assert!((w.in_parent - truth).length() < 1e-6, "{:?}", w.in_parent);
+            } else {
+                // a noisy one: the prior length, 2 cm from the truth
+                assert!((w.in_parent - wrist).length() < 1e-9, "{}", w.placement);
+                assert!(w.placement.contains("prior bone length"), "{}", w.placement);
+            }
+        }
     }
 
     /// The step-1 report of a joint that turned about one axis only (a
