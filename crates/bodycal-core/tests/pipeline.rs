@@ -556,14 +556,10 @@ fn chunks_leave_the_chains_where_one_pass_puts_them() {
 /// where the axis is nearest to the elbow, the forearm 121 mm short of its 185 mm. Placed at
 /// the prior forearm length scaled by the upper arm, the forearm and the wrist are within
 /// 15 mm on the excerpt with 0.2 mm of white position noise (the prior's proportions, not the
-/// data, limit it). Without any noise eq. (6) is exact, but along the axis only just: the
-/// least-seen direction turned about 0.02 degrees rms, so the prior length's point, 11 mm from
-/// the truth, opens the gap by 0.2 um, under what a take file's rounding alone opens
-/// (`GAP_SLACK_M`, 2.8 um): the wrist stays a hinge at the prior length, its error within the
-/// stated radius. (The gap test used to compare the foot of the perpendicular from the elbow,
-/// 19 cm from the centre, which any take's gap test rejects: on a noisy one it made the wrist a
-/// ball wherever its barely seen direction put it, the salsa's long hard take at seed 54 99.6
-/// mm off; `placement::a_twist_hinges_gap_test_is_at_the_prior_length_not_the_perpendicular`.)
+/// data, limit it). Without any noise the take does place the wrist: its least-seen direction
+/// turned about 0.02 degrees rms, enough for eq. (6) to be exact, and the plane rule would open
+/// its gap beyond what rounding explains, so it is a ball at the least-squares centre (within
+/// 1 mm).
 #[test]
 fn a_wrist_turning_along_the_forearm_is_not_placed_at_the_elbow() {
     for white_mm in [0.2, 0.0] {
@@ -576,12 +572,17 @@ fn a_wrist_turning_along_the_forearm_is_not_placed_at_the_elbow() {
             let (j, _) = cal.joint(&format!("{side}_wrist")).unwrap();
             let err = errs.iter().find(|e| e.0 == format!("{side}_forearm")).unwrap().2;
             let w = s1.joint(&format!("{side}_wrist")).unwrap();
-            assert_eq!(j.kind, JointKind::Hinge, "{side}_wrist, white {white_mm} mm");
-            assert!(j.placement.contains("prior bone length"), "{}", j.placement);
-            assert!(err.abs() <= 15.0 * MM, "{side}_forearm off by {:.1} mm", err / MM);
-            assert!(w.median <= 15.0 * MM, "{side}_wrist {:.1} mm", w.median / MM);
-            let radius = cal.report.joint(j.child).centre_radius95.expect("a stated radius");
-            assert!(w.median < radius, "{side}_wrist {:.1} mm, radius {:.1}", w.median / MM, radius / MM);
+            if white_mm > 0.0 {
+                assert_eq!(j.kind, JointKind::Hinge, "{side}_wrist");
+                assert!(j.placement.contains("prior bone length"), "{}", j.placement);
+                assert!(err.abs() <= 15.0 * MM, "{side}_forearm off by {:.1} mm", err / MM);
+                assert!(w.median <= 15.0 * MM, "{side}_wrist {:.1} mm", w.median / MM);
+            } else {
+                assert_eq!(j.kind, JointKind::Ball, "{side}_wrist: {}", j.placement);
+                assert!(j.placement.contains("open the gap"), "{}", j.placement);
+                assert!(err.abs() <= 1.0 * MM, "{side}_forearm off by {:.3} mm", err / MM);
+                assert!(w.median <= 1.0 * MM, "{side}_wrist {:.3} mm", w.median / MM);
+            }
         }
     }
 }

@@ -76,19 +76,10 @@ pub(super) fn place_hinges(
         for (c, ne) in unresolved.drain(..) {
             match place_hinge(template, joints, resolved, c, false) {
                 Some((t, how, rule)) => {
-                    // the point the rule will give: a hinge through its
-                    // proximal joint alone whose axis runs along the bone
-                    // goes to the prior length ([`place_along_bone`]), not
-                    // to the foot of the perpendicular
-                    let t_test = if rule == Rule::PlaneProximal {
-                        along_bone_point(template, joints, resolved, &proximal_only, c).unwrap_or(t)
-                    } else {
-                        t
-                    };
                     let j = joints[c].as_mut().unwrap();
                     resolved[c] = true;
                     progress = true;
-                    if !keep_hinges.contains(&c) && hinge_opens_the_gap(j, t_test, &ne) {
+                    if !keep_hinges.contains(&c) && hinge_opens_the_gap(j, t, &ne) {
                         made_balls.push(c);
                         continue;
                     }
@@ -105,39 +96,6 @@ pub(super) fn place_hinges(
             return HingesLeft { twist_only: unresolved, proximal_only, made_balls };
         }
     }
-}
-
-/// The axial parameter at which [`place_along_bone`] will put hinge `c`,
-/// placed by its proximal neighbour alone, when its axis runs along the bone
-/// (the prior length from the proximal joint; the scale from the joints
-/// resolved so far without the hinges placed by a proximal neighbour alone,
-/// as there); `None` for a flexion axis or without priors. The hinge gap
-/// test compares that point with eq. (6)'s: the foot of the perpendicular,
-/// a few centimetres from the elbow for a hand's twist axis, would open
-/// the gap of any noisy take and make the wrist a ball at whatever its
-/// least-seen direction gives.
-///
-/// NOTE: found on the development part at another seed (`accuracy_suite.py
-/// --part dev`, seed 54): the salsa's long take, hard noise, the contract's
-/// model: a right wrist whose axis runs 20 deg from the forearm, its
-/// least-seen direction turned 1.6 deg rms (the threshold 2.6): the foot
-/// of the perpendicular opened the gap from 9.6 to 12.4 mm, so the gap test
-/// made it a ball 99.6 mm off (a forearm of 282 mm, within the plausible
-/// bone's +43 %), and the left wrist took that length from it.
-fn along_bone_point(
-    template: &Template,
-    joints: &[Option<JointCal>],
-    resolved: &[bool],
-    proximal_only: &[usize],
-    c: usize,
-) -> Option<f64> {
-    let mut without = resolved.to_vec();
-    for &h in proximal_only.iter().chain([&c]) {
-        without[h] = false;
-    }
-    let scale = prior_scale(template, joints, &without)?;
-    let b = along_bone(template, joints, resolved, scale, c).filter(|b| b.twist)?;
-    point_at_length(joints[c].as_ref()?, b.e, b.len)
 }
 
 /// The hinge rule's gap may exceed the least-squares (eq. 6) gap by this
@@ -161,9 +119,31 @@ pub const GAP_SLACK: f64 = 0.25;
 /// rule's gaps 4-25 um where measured: the salsa knees, a style walk's elbow).
 pub const GAP_SLACK_M: f64 = 4.0 * std::f64::consts::FRAC_1_SQRT_2 * 1e-6;
 
+/// The gap test ([`hinge_opens_the_gap`]) trusts the take's centre along
+/// the axis only where the rms gap of eq. (6)'s full solution over the
+/// least-seen direction's angle (rms, radians) is under this (m): the move
+/// along the axis that would double the squared gap, the scale to which the
+/// data place the centre there with one effective sample, whatever the
+/// noise's correlation. Moving by `t` along the axis adds `t^2 a0^2` to
+/// the squared rms gap (`a0` that angle), so the test's 25 % alone fires at
+/// `t > 0.75 g / a0`: about one such scale, a weak test where the gap is
+/// slow soft tissue and drift. A noise-free take's micrometre gaps give at
+/// most 5 um (the development part at seeds 1, 3 and 38, 228 clean
+/// firings); every noisy take where the test fired, 13-34 cm: a short
+/// style walk's right knee (seed 38, `proximal` and `literature`, realistic
+/// and hard) made a ball 98-195 mm off along its axis, which the bone's
+/// length cannot show, and the salsa's long hard take at seed 54
+/// (`proximal`): a right wrist whose twist axis runs 20 deg from the
+/// forearm, made a ball 99.6 mm off by the foot of the perpendicular from
+/// the elbow (a forearm of 282 mm, inside [`PLAUSIBLE_BONE_LOG`]), the left
+/// wrist then taking that length as the other side's. Between the two
+/// scales the choice is free; 1 mm is twice the clean target.
+pub const GAP_AXIS_SCALE_M: f64 = 1e-3;
+
 /// Whether moving hinge `j` by `t` along its axis (the plane rule) opens
 /// its rms gap beyond the full least-squares solution's (eq. 6 with no
-/// direction dropped) by more than [`GAP_SLACK`] and [`GAP_SLACK_M`]: then
+/// direction dropped) by more than [`GAP_SLACK`] and [`GAP_SLACK_M`], on a take
+/// that pins the centre along the axis ([`GAP_AXIS_SCALE_M`]): then
 /// the take did determine the centre along the axis (the least-seen
 /// direction turned less than the hinge threshold but enough for the data
 /// to place it, as a clean short take's hip at 1.99 degrees rms, which the
@@ -179,9 +159,17 @@ fn hinge_opens_the_gap(j: &mut JointCal, t: f64, ne: &NormalEquations) -> bool {
     }
     let (ap, ac) = j.axis.expect("hinge");
     let placed = lstsq::join(j.in_child + ac * t, j.in_parent + ap * t);
-    let ball = lstsq::Spectrum::of(ne).solve(&ne.rhs(), 0);
+    let spectrum = lstsq::Spectrum::of(ne);
+    let ball = spectrum.solve(&ne.rhs(), 0);
     let (g_rule, g_ball) = ((ne.residual(&placed) / ne.n).sqrt(), (ne.residual(&ball) / ne.n).sqrt());
     if !(g_ball.is_finite() && g_rule > (1.0 + GAP_SLACK) * g_ball + GAP_SLACK_M) {
+        return false;
+    }
+    // only a take that pins the centre along the axis: its gap over the
+    // least-seen angle (the move along the axis that doubles the squared gap)
+    // under GAP_AXIS_SCALE_M
+    let a0 = spectrum.angles(ne.n)[0];
+    if !(g_ball < GAP_AXIS_SCALE_M * a0) {
         return false;
     }
     let (l, c) = lstsq::split(&ball);
@@ -1386,6 +1374,32 @@ mod tests {
         }
     }
 
+    /// A noisy take's gap test does not make a hinge a ball, however far the
+    /// rule's point opens the gap, when the take does not pin the centre
+    /// along the axis: the gap over the least-seen angle is centimetres.
+    #[test]
+    fn the_gap_test_needs_a_take_that_pins_the_centre_along_the_axis() {
+        let t = Template::default_template();
+        let knee = t.joint_index("l_knee").unwrap();
+        let (c, l) = (Vec3::new(0.0, -0.4, 0.02), Vec3::new(0.01, 0.2, 0.0));
+        for (jitter, ball) in [(0.003, false), (0.0, true)] {
+            // a knee turning about z with 2 deg about another axis, its sensor's
+            // positions off by up to `jitter`; the rule's point 15 cm along the axis
+            let ne = turning(c, l, Vec3::Z, 2.0, jitter);
+            let mut j = joint(&t, knee, c, l, Some((Vec3::Z, Vec3::Z)));
+            let sp = lstsq::Spectrum::of(&ne);
+            let full = sp.solve(&ne.rhs(), 0);
+            let rule = lstsq::join(l + Vec3::Z * 0.15, c + Vec3::Z * 0.15);
+            let (g_ball, g_rule) = ((ne.residual(&full) / ne.n).sqrt(), (ne.residual(&rule) / ne.n).sqrt());
+            // the 25 % alone would fire either way
+            assert!(g_rule > (1.0 + GAP_SLACK) * g_ball + GAP_SLACK_M, "{g_rule} vs {g_ball}");
+            let scale = g_ball / sp.angles(ne.n)[0];
+            assert_eq!(scale < GAP_AXIS_SCALE_M, ball, "jitter {jitter}: {:.3} mm", scale * 1e3);
+            assert_eq!(hinge_opens_the_gap(&mut j, 0.15, &ne), ball, "jitter {jitter}");
+            assert_eq!(j.kind, if ball { JointKind::Ball } else { JointKind::Hinge });
+        }
+    }
+
     #[test]
     fn a_hinge_with_no_placed_neighbour_is_left_for_the_twist_rule() {
         let (t, [hip, knee, _], mut joints, mut resolved) = leg();
@@ -1520,48 +1534,6 @@ mod tests {
         assert!(w.placement.contains("prior bone length") && w.placement.contains("l_elbow"), "{}", w.placement);
         let r = twist_report();
         assert!(advice(&t, w, &r).is_some_and(|a| a.contains("along the l_forearm bone")));
-    }
-
-    /// The gap test of a hinge through its elbow alone whose axis runs
-    /// along the forearm compares eq. (6)'s centre with the point the rule
-    /// gives it (the prior length), not with the foot of the perpendicular
-    /// from the elbow: on a noisy take that foot, 19 cm from the centre,
-    /// would open the gap and make the wrist a ball wherever its barely
-    /// seen direction put it.
-    #[test]
-    fn a_twist_hinges_gap_test_is_at_the_prior_length_not_the_perpendicular() {
-        for (jitter, ball) in [(0.003, false), (0.0, true)] {
-            let (t, wr, mut joints, mut resolved, wrist, _) = arm(20.0);
-            let (axis_p, _) = joints[wr].as_ref().unwrap().axis.unwrap();
-            // the hand turns about the axis by +-50 deg with 1.5 deg about another
-            // axis; its true centre 2 cm along the axis from the prior length's point
-            let (truth, l) = (wrist + axis_p * 0.02, Vec3::new(0.02, 0.01, -0.06));
-            let ne = turning(truth, l, axis_p, 1.5, jitter);
-            // eq. (6)'s solution and the two candidate points, in the forearm's frame
-            let w = joints[wr].clone().unwrap();
-            (joints[wr].as_mut().unwrap().in_child, joints[wr].as_mut().unwrap().axis) =
-                (l + axis_p * (w.in_parent - truth).dot(axis_p), Some((axis_p, axis_p)));
-            let j0 = joints[wr].clone().unwrap();
-            let (foot, ..) = place_hinge(&t, &joints, &resolved, wr, false).unwrap();
-            let at_prior = along_bone_point(&t, &joints, &resolved, &[], wr).expect("an axis along the bone");
-            assert!((j0.in_parent + axis_p * at_prior - wrist).length() < 1e-9);
-            assert!((j0.in_parent + axis_p * foot - wrist).length() > 0.15);
-            // with noise the foot would open the gap (the old test), the prior's point not
-            assert!(hinge_opens_the_gap(&mut j0.clone(), foot, &ne));
-            assert_eq!(hinge_opens_the_gap(&mut j0.clone(), at_prior, &ne), ball, "jitter {jitter}");
-            let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne)], &[]);
-            assert_eq!(left.made_balls, if ball { vec![wr] } else { vec![] }, "jitter {jitter}");
-            place_along_bone(&t, &mut joints, &resolved, &left);
-            let w = joints[wr].as_ref().unwrap();
-            if ball {
-                // a clean take: eq. (6)'s centre, the truth
-                assert!((w.in_parent - truth).length() < 1e-6, "{:?}", w.in_parent);
-            } else {
-                // a noisy one: the prior length, 2 cm from the truth
-                assert!((w.in_parent - wrist).length() < 1e-9, "{}", w.placement);
-                assert!(w.placement.contains("prior bone length"), "{}", w.placement);
-            }
-        }
     }
 
     /// The step-1 report of a joint that turned about one axis only (a
