@@ -349,7 +349,7 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
             let gap = seg.and_then(|s| sol.calibration.joint(s).rms_gap_ls);
             let spread = seg.map(|s| sol.calibration.joint(s)).and_then(|r| Some((r.centre_terms.as_ref()?, r.centre_radius95?))).map(|(c, radius)| {
                 serde_json::json!({"rms_mm": r2(c.rms), "r95_mm": r2(c.r95), "understated": (c.understated * 100.0).round() / 100.0,
-                    "rule_mm": r2(c.rule), "radius95_mm": r2(radius)})
+                    "gap_factor": r2(c.gap_factor), "rule_mm": r2(c.rule), "radius95_mm": r2(radius)})
             });
             // the verdict's grade and figures of the joint (docs/verdict.md)
             let v = sol.verdict.joint(&j.name);

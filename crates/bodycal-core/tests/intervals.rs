@@ -6,8 +6,8 @@
 mod common;
 
 use bodycal_core::analysis::bootstrap::{
-    attenuation, bone_gaps, bone_lengths, bone_rule, centre_radius, joint_centres, length_interval, rule_spread,
-    PRIOR_SPREAD,
+    attenuation, bone_gaps, bone_lengths, bone_rule, centre_radius, joint_centres, joint_gap_factor, length_interval,
+    rule_spread, PRIOR_SPREAD,
 };
 use bodycal_core::analysis::score;
 use bodycal_core::analysis::simulate::NoiseLevel;
@@ -54,7 +54,8 @@ fn the_calibration_states_what_the_bootstrap_gives() {
                 continue;
             }
             let gap = report.joint(c.segment).rms_gap_ls.unwrap_or(0.0);
-            let radius = centre_radius(c, gap, rule_spread(subject, report, c.segment).0);
+            let factor = joint_gap_factor(subject, report, c.segment, &prepared);
+            let radius = centre_radius(c, gap, factor, rule_spread(subject, report, c.segment).0);
             assert_eq!(report.joint(c.segment).centre_radius95, Some(radius), "{frames} frames");
             assert!(radius > 0.0);
         }

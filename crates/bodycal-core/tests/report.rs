@@ -141,7 +141,7 @@ fn an_arm_names_its_own_ends_and_the_demo_shows_its_truth() {
 /// bootstrap spread is scaled by `sqrt(fps / block)`; a longer take's one-second blocks by 1.
 #[test]
 fn a_short_take_scales_its_centre_spread_for_its_short_blocks() {
-    use bodycal_core::analysis::bootstrap::{block_factor, centre_radius, joint_centres};
+    use bodycal_core::analysis::bootstrap::{block_factor, centre_radius, joint_centres, CENTRE_GAP_BIAS};
     let (take, _) = common::take(&["131_01"], NoiseLevel::Realistic, 1);
     let t = Template::default_template();
     let short = take.slice(0, 300);
@@ -152,7 +152,7 @@ fn a_short_take_scales_its_centre_spread_for_its_short_blocks() {
     for c in &centres {
         assert!((c.understated - block_factor(300usize.div_ceil(8), second)).abs() < 1e-12);
         assert!(c.understated > 1.7, "{}", c.understated);
-        assert!(centre_radius(c, 0.0, 0.0) >= c.r95 * c.understated - 1e-15);
+        assert!(centre_radius(c, 0.0, CENTRE_GAP_BIAS, 0.0) >= c.r95 * c.understated - 1e-15);
     }
     let long = take.slice(0, 6 * second);
     let sol = solve::solve(&long, &t, &SolveOptions::default(), &NoProgress).unwrap();

@@ -344,8 +344,9 @@ pub fn state_intervals(cal: &Subject, report: &mut CalibrationReport, take: &Tak
         .map(|c| {
             let gap = report.joint(c.segment).rms_gap_ls.unwrap_or(0.0);
             let (rule, _) = rule_spread(cal, report, c.segment);
-            let terms = CentreTerms { rms: c.rms, r95: c.r95, understated: c.understated, gap, rule };
-            (c.segment, centre_radius(c, gap, rule), terms)
+            let gap_factor = joint_gap_factor(cal, report, c.segment, take);
+            let terms = CentreTerms { rms: c.rms, r95: c.r95, understated: c.understated, gap, gap_factor, rule };
+            (c.segment, centre_radius(c, gap, gap_factor, rule), terms)
         })
         .collect();
     let attenuation = attenuation(cal, report, take);
@@ -550,21 +551,75 @@ pub fn bone_gaps(cal: &Subject, report: &CalibrationReport, segment: usize) -> (
 /// every long take's, so it is kept.
 pub const CENTRE_GAP_BIAS: f64 = 3.0;
 
+/// The gap's bias along a barely seen direction (rad): a sensor's offset
+/// that stays put over the take (drift over a few seconds, the soft
+/// tissue's mean shift) moves eq. (6)'s centre along a direction the joint
+/// turned `a` rms about by about the offset over `a`, which neither the
+/// bootstrap (it resamples the offset with the frames) nor a fixed multiple
+/// of the gap states. A joint's gap multiple is at least this over the
+/// least-seen angle of its determined directions ([`centre_gap_factor`]).
+/// Chosen on the development part of the accuracy suite (`accuracy_suite.py
+/// --part dev --seed N`, seeds 2-11, short takes): the 95th percentile of
+/// a ball centre's error times that angle over its gap, 29.5 deg over 2 284
+/// joints (30.5 at seeds 12-19); the balls beyond their radius 84 -> 11 of
+/// 2 284 (seeds 12-19: 32 -> 10 of 1 827), 76 of the 84 turned under 8 deg
+/// about their least-seen direction, their median radius 18.9 -> 22.8 mm.
+pub const CENTRE_OFFSET_ANGLE: f64 = 30.0 * std::f64::consts::PI / 180.0;
+
+/// Duration (s) over which an offset counts as constant in
+/// [`centre_gap_factor`]: a longer take averages the drift's offsets, the
+/// term falls as `sqrt(OFFSET_SECONDS / T)` (a take of `T` seconds). The
+/// four seconds of the short blocks ([`centre_block`]): over them the
+/// simulation's drift (three-second correlation) barely changes. On the
+/// long takes (100 s) the term stays under the gap's multiple but for
+/// least-seen angles under 2 deg (none of the development part's long
+/// takes' balls beyond its radius with or without it).
+pub const OFFSET_SECONDS: f64 = 4.0;
+
+/// The multiple of a joint's rms gap in its radius ([`centre_radius`]):
+/// [`CENTRE_GAP_BIAS`], or more along a barely seen direction of a short
+/// take, [`CENTRE_OFFSET_ANGLE`] over `least_seen` (rad, rms: the smallest
+/// angle among the joint's determined directions, `FitStats::angles_deg`
+/// past the undetermined ones) times `sqrt(min(1, OFFSET_SECONDS /
+/// seconds))`, `seconds` the take's duration.
+pub fn centre_gap_factor(least_seen: f64, seconds: f64) -> f64 {
+    let averaged = (OFFSET_SECONDS / seconds).min(1.0).sqrt();
+    let offset = CENTRE_OFFSET_ANGLE / least_seen * averaged;
+    if offset.is_finite() {
+        CENTRE_GAP_BIAS.max(offset)
+    } else {
+        CENTRE_GAP_BIAS
+    }
+}
+
 /// The radius (m) of a stated 95 % region of a joint centre: three terms
 /// added in quadrature, as [`length_interval`] does for a bone,
-/// `sqrt((f r95)^2 + (CENTRE_GAP_BIAS gap)^2 + rule^2)`:
+/// `sqrt((f r95)^2 + (factor gap)^2 + rule^2)`:
 /// - the bootstrap's 95 % radius `r95`, scaled by `f` =
 ///   [`JointSpread::understated`] where its blocks are under a second (a
 ///   take under four seconds);
-/// - a bias of [`CENTRE_GAP_BIAS`] times the joint's rms gap after step 1
-///   (`gap`, m): the bootstrap sees the noise, not the soft tissue's shift
-///   of the centre, which shows in the gap;
+/// - a bias of `factor` ([`centre_gap_factor`]: [`CENTRE_GAP_BIAS`], more
+///   along a short take's barely seen direction) times the joint's rms gap
+///   after step 1 (`gap`, m): the bootstrap sees the noise, not the soft
+///   tissue's shift of the centre or a sensor's offset that stays put over
+///   the take, which show in the gap;
 /// - `rule` (m, [`rule_spread`]): what the placement rule that put the
 ///   centre along a direction the take left open may be off by; every
 ///   replicate keeps the rule's placement there, so the bootstrap cannot
 ///   see it.
-pub fn centre_radius(j: &JointSpread, gap: f64, rule: f64) -> f64 {
-    ((j.understated * j.r95).powi(2) + (CENTRE_GAP_BIAS * gap).powi(2) + rule * rule).sqrt()
+pub fn centre_radius(j: &JointSpread, gap: f64, factor: f64, rule: f64) -> f64 {
+    ((j.understated * j.r95).powi(2) + (factor * gap).powi(2) + rule * rule).sqrt()
+}
+
+/// [`centre_gap_factor`] of the joint that ends at `segment` on `take`
+/// (the calibration take), from its step-1 fit; [`CENTRE_GAP_BIAS`]
+/// without one.
+pub fn joint_gap_factor(cal: &Subject, report: &CalibrationReport, segment: usize, take: &Take) -> f64 {
+    let (Some(j), Some(fit)) = (cal.joints[segment].as_ref(), report.joint(segment).fit.as_ref()) else {
+        return CENTRE_GAP_BIAS;
+    };
+    let least_seen = fit.angles_deg[j.kind.undetermined().min(5)].to_radians();
+    centre_gap_factor(least_seen, take.frames as f64 / take.fps)
 }
 
 /// The two-sided 95 % point of a normal distribution.
@@ -818,12 +873,28 @@ mod tests {
     #[test]
     fn the_centre_radius_scales_the_bootstrap_and_adds_the_bias_and_the_rule() {
         let j = JointSpread { segment: 2, rms: 0.001, r95: 0.002, understated: 1.0 };
-        assert!((centre_radius(&j, 0.0, 0.0) - 0.002).abs() < 1e-15);
-        let r = centre_radius(&j, 0.003, 0.0);
+        assert!((centre_radius(&j, 0.0, CENTRE_GAP_BIAS, 0.0) - 0.002).abs() < 1e-15);
+        let r = centre_radius(&j, 0.003, CENTRE_GAP_BIAS, 0.0);
         assert!((r * r - (0.002f64.powi(2) + (CENTRE_GAP_BIAS * 0.003).powi(2))).abs() < 1e-15);
         let short = JointSpread { understated: 2.0, ..j };
-        let r = centre_radius(&short, 0.003, 0.01);
-        assert!((r * r - (0.004f64.powi(2) + (CENTRE_GAP_BIAS * 0.003).powi(2) + 1e-4)).abs() < 1e-15);
+        let r = centre_radius(&short, 0.003, 5.0, 0.01);
+        assert!((r * r - (0.004f64.powi(2) + (5.0 * 0.003f64).powi(2) + 1e-4)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_barely_seen_direction_of_a_short_take_multiplies_the_gap() {
+        let deg = |d: f64| d.to_radians();
+        // well seen, or a long take: the gap's multiple
+        assert_eq!(centre_gap_factor(deg(20.0), 2.5), CENTRE_GAP_BIAS);
+        assert_eq!(centre_gap_factor(deg(4.0), 100.0), CENTRE_GAP_BIAS);
+        // a short take's joint that turned 5 deg: 30 / 5
+        assert!((centre_gap_factor(deg(5.0), 2.5) - 6.0).abs() < 1e-12);
+        // takes up to OFFSET_SECONDS alike, then the offset averages as sqrt(4 / T)
+        assert_eq!(centre_gap_factor(deg(5.0), 4.0), centre_gap_factor(deg(5.0), 1.0));
+        assert!((centre_gap_factor(deg(1.0), 16.0) - 15.0).abs() < 1e-12);
+        // no angle to divide by (no fit): the gap's multiple, not infinity or NaN
+        assert_eq!(centre_gap_factor(0.0, 2.5), CENTRE_GAP_BIAS);
+        assert_eq!(centre_gap_factor(f64::NAN, 2.5), CENTRE_GAP_BIAS);
     }
 
     #[test]

@@ -60,6 +60,9 @@ pub struct CentreTerms {
     pub understated: f64,
     /// The joint's rms gap after step 1, as the radius took it.
     pub gap: f64,
+    /// The multiple of `gap` in the radius
+    /// ([`crate::calibrate::bootstrap::centre_gap_factor`]).
+    pub gap_factor: f64,
     /// What the joint's placement rule leaves open
     /// ([`crate::calibrate::bootstrap::rule_spread`]).
     pub rule: f64,
