@@ -75,11 +75,7 @@ pub fn replicates_in_blocks<'a>(cal: &'a Subject, take: &Take, block: usize) -> 
         .collect();
     let drops: Vec<usize> = fitted
         .iter()
-        .map(|j| match j.kind {
-            JointKind::Ball => 0,
-            JointKind::Hinge => 1,
-            JointKind::Fixed => 3,
-        })
+        .map(|j| j.kind.undetermined())
         .collect();
     let replicate = |r: usize| -> Vec<(Vec3, Vec3)> {
         let mut rng = crate::maths::rng::Rng::new(0xB0D1 + r as u64);

@@ -175,11 +175,7 @@ pub(super) fn fit_joints(take: &Take, template: &Template, opts: &CalibrateOptio
             JointKind::Fixed => fixed_thr,
             _ => hinge_thr,
         };
-        let drop = match kind {
-            JointKind::Ball => 0,
-            JointKind::Hinge => 1,
-            JointKind::Fixed => 3,
-        };
+        let drop = kind.undetermined();
         let u = sp.solve(&ne.rhs(), drop);
         spectra.push((sp.clone(), drop));
         let (l_child, c_parent) = lstsq::split(&u);
