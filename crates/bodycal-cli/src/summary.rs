@@ -381,7 +381,7 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
             // cannot tell
             let prior = b.from != LengthFrom::Data;
             let v = serde_json::json!({"length_mm": r2(cal.segments[s].length), "true_mm": r2(truth), "std_mm": r2(t.std),
-                    "lo_mm": r2(t.lo), "hi_mm": r2(t.hi), "gaps_mm": [r2(t.gaps.0), r2(t.gaps.1)],
+                    "lo_mm": r2(t.lo), "hi_mm": r2(t.hi), "gaps_mm": [r2(t.gaps.0), r2(t.gaps.1)], "gap_factors": [r2(t.gap_factors.0), r2(t.gap_factors.1)],
                     "rule_mm": r2(t.rule), "attenuation_mm": r2(t.attenuation), "lo95_mm": r2(lo95), "hi95_mm": r2(hi95), "from_prior": prior,
                     "from": b.from.name()});
             Some((name, v))

@@ -6,8 +6,8 @@
 mod common;
 
 use bodycal_core::analysis::bootstrap::{
-    attenuation, bone_gaps, bone_lengths, bone_rule, centre_radius, joint_centres, joint_gap_factor, length_interval,
-    rule_spread, PRIOR_SPREAD,
+    attenuation, bone_gap_factors, bone_gap_terms, bone_gaps, bone_lengths, bone_rule, centre_radius, joint_centres,
+    joint_gap_factor, length_interval, rule_spread, PRIOR_SPREAD,
 };
 use bodycal_core::analysis::score;
 use bodycal_core::analysis::simulate::NoiseLevel;
@@ -76,11 +76,18 @@ fn the_calibration_states_what_the_bootstrap_gives() {
             let s = b.segment;
             let stated = report.bone(s).unwrap();
             let (gaps, rule) = (bone_gaps(subject, report, s), bone_rule(subject, report, s));
+            let factors = bone_gap_factors(subject, report, s, &prepared);
             let a = att[s].unwrap_or(0.0);
-            assert_eq!(stated.interval95, Some(length_interval(b, gaps, rule, a)));
+            let terms = bone_gap_terms(subject, report, s, &prepared);
+            assert_eq!(terms, (gaps.0 * factors.0, gaps.1 * factors.1));
+            assert!(factors.0 >= 1.0 && factors.1 >= 1.0, "{factors:?}");
+            assert_eq!(stated.interval95, Some(length_interval(b, terms, rule, a)));
             assert!(matches!(stated.from, LengthFrom::Data | LengthFrom::Rule | LengthFrom::Prior));
             let t = stated.terms.as_ref().unwrap();
-            assert_eq!((t.std, t.lo, t.hi, t.gaps, t.rule, t.attenuation), (b.std, b.lo, b.hi, gaps, rule, a));
+            assert_eq!(
+                (t.std, t.lo, t.hi, t.gaps, t.gap_factors, t.rule, t.attenuation),
+                (b.std, b.lo, b.hi, gaps, factors, rule, a)
+            );
         }
         for (s, seg) in subject.segments.iter().enumerate() {
             let Some(b) = report.bone(s) else {

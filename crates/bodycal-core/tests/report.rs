@@ -168,7 +168,7 @@ fn a_short_take_scales_its_centre_spread_for_its_short_blocks() {
 #[test]
 fn a_bone_placed_by_the_prior_states_the_priors_spread() {
     use bodycal_core::analysis::bootstrap::PRIOR_SPREAD;
-    use bodycal_core::analysis::bootstrap::{bone_gaps, bone_lengths, bone_rule, length_interval, rule_spread};
+    use bodycal_core::analysis::bootstrap::{bone_gap_terms, bone_lengths, bone_rule, length_interval, rule_spread};
     // 0.2 mm of white noise: without any, the take places the wrist itself
     // (a ball, tests/pipeline.rs)
     let (take, truth) = common::daz_take(16, 0.2);
@@ -191,7 +191,7 @@ fn a_bone_placed_by_the_prior_states_the_priors_spread() {
         let t = truth.bone_lengths[&format!("{side}_forearm")];
         assert!((forearm.length - t).abs() > 0.003, "the prior happens to be right: {side}");
         assert!(!(forearm.lo <= t && t <= forearm.hi), "the bootstrap holds the truth: {side}");
-        let gaps = bone_gaps(cal, &sol.calibration, elbow);
+        let gaps = bone_gap_terms(cal, &sol.calibration, elbow, &sol.prepared);
         let (lo0, hi0) = length_interval(forearm, gaps, 0.0, 0.0);
         assert!(!(lo0 <= t && t <= hi0), "the interval without the prior holds the truth: {side}");
         let (lo, hi) = length_interval(forearm, gaps, bone_rule(cal, &sol.calibration, elbow), 0.0);

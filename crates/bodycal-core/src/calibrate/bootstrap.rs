@@ -73,10 +73,7 @@ pub fn replicates_in_blocks<'a>(cal: &'a Subject, take: &Take, block: usize) -> 
             acc
         })
         .collect();
-    let drops: Vec<usize> = fitted
-        .iter()
-        .map(|j| j.kind.undetermined())
-        .collect();
+    let drops: Vec<usize> = fitted.iter().map(|j| j.kind.undetermined()).collect();
     let replicate = |r: usize| -> Vec<(Vec3, Vec3)> {
         let mut rng = crate::maths::rng::Rng::new(0xB0D1 + r as u64);
         let mut sum = vec![NormalEquations::ZERO; pairs.len()];
@@ -352,11 +349,13 @@ pub fn state_intervals(cal: &Subject, report: &mut CalibrationReport, take: &Tak
             let length = cal.segments[s].length;
             let bone = match (from, bones.iter().find(|b| b.segment == s)) {
                 (LengthFrom::Data | LengthFrom::Rule | LengthFrom::Prior, Some(b)) => {
-                    let gaps = bone_gaps(cal, report, s);
+                    let (gaps, gap_factors) = (bone_gaps(cal, report, s), bone_gap_factors(cal, report, s, take));
                     let rule = bone_rule(cal, report, s);
                     let att = attenuation[s].unwrap_or(0.0);
-                    let terms = LengthTerms { std: b.std, lo: b.lo, hi: b.hi, gaps, rule, attenuation: att };
-                    BoneReport { from, interval95: Some(length_interval(b, gaps, rule, att)), terms: Some(terms) }
+                    let terms =
+                        LengthTerms { std: b.std, lo: b.lo, hi: b.hi, gaps, gap_factors, rule, attenuation: att };
+                    let interval = length_interval(b, bone_gap_terms(cal, report, s, take), rule, att);
+                    BoneReport { from, interval95: Some(interval), terms: Some(terms) }
                 }
                 // a fixed joint at an end: its centre is the template's prior
                 // centre, not a proportion of the subject's limbs, and the
@@ -456,7 +455,8 @@ pub const GAP_BIAS: f64 = 0.75;
 /// unmodelled sliding biases eq. 6 and so eq. 7). What the models leave
 /// unexplained shows in the joint gaps after step 1, so the bias is taken
 /// as [`GAP_BIAS`] times `g = sqrt(gap_p^2 + gap_d^2)` (the rms gaps of the
-/// bone's proximal and distal joints, m) and added in quadrature to the
+/// bone's proximal and distal joints, m, each times its factor: a short
+/// take's barely seen direction, [`bone_gap_terms`]) and added in quadrature to the
 /// bootstrap's half-width about the calibrated length,
 /// `half = sqrt(((hi - lo) / 2)^2 + (GAP_BIAS g)^2 + rule^2)`, where
 /// `rule` (m) is what a placement rule leaves open along the bone
@@ -530,10 +530,26 @@ pub fn attenuation(cal: &Subject, report: &CalibrationReport, take: &Take) -> Ve
 }
 
 /// The rms gaps after step 1 (m) of the proximal and distal joints of bone
-/// `segment`, as [`length_interval`] takes them (0 where not measured).
+/// `segment` (0 where not measured).
 pub fn bone_gaps(cal: &Subject, report: &CalibrationReport, segment: usize) -> (f64, f64) {
     let gap = |s: usize| report.joint(s).rms_gap_ls.unwrap_or(0.0);
     (gap(segment), cal.segments[segment].primary.map_or(0.0, gap))
+}
+
+/// How much more than its gap each joint of bone `segment` (proximal,
+/// distal) may be off on `take`: its centre's gap multiple
+/// ([`joint_gap_factor`]: a short take's barely seen direction) over
+/// [`CENTRE_GAP_BIAS`], at least 1.
+pub fn bone_gap_factors(cal: &Subject, report: &CalibrationReport, segment: usize, take: &Take) -> (f64, f64) {
+    let f = |s: usize| joint_gap_factor(cal, report, s, take) / CENTRE_GAP_BIAS;
+    (f(segment), cal.segments[segment].primary.map_or(1.0, f))
+}
+
+/// The gaps of bone `segment` as [`length_interval`] takes them: each
+/// joint's rms gap ([`bone_gaps`]) times its factor ([`bone_gap_factors`]).
+pub fn bone_gap_terms(cal: &Subject, report: &CalibrationReport, segment: usize, take: &Take) -> (f64, f64) {
+    let ((g0, g1), (f0, f1)) = (bone_gaps(cal, report, segment), bone_gap_factors(cal, report, segment, take));
+    (g0 * f0, g1 * f1)
 }
 
 /// Multiple of a joint's rms gap taken as the bias of its centre (see

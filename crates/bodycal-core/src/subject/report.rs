@@ -130,6 +130,9 @@ pub struct LengthTerms {
     pub hi: f64,
     /// The rms gaps after step 1 of the proximal and distal joints.
     pub gaps: (f64, f64),
+    /// Each gap's factor in the interval
+    /// ([`crate::calibrate::bootstrap::bone_gap_factors`]).
+    pub gap_factors: (f64, f64),
     /// What placement rules leave open along the bone
     /// ([`crate::calibrate::bootstrap::bone_rule`]).
     pub rule: f64,
