@@ -7,7 +7,7 @@ mod common;
 
 use bodycal_core::analysis::bootstrap::{
     attenuation, bone_gap_factors, bone_gap_terms, bone_gaps, bone_lengths, bone_rule, centre_radius, joint_centres,
-    joint_gap_factor, length_interval, rule_spread, PRIOR_SPREAD,
+    joint_gap_factor, length_interval, rule_spread, CENTRE_GAP_BIAS, PRIOR_SPREAD,
 };
 use bodycal_core::analysis::score;
 use bodycal_core::analysis::simulate::NoiseLevel;
@@ -47,6 +47,7 @@ fn the_calibration_states_what_the_bootstrap_gives() {
         let (subject, report) = (&cal.subject, &cal.report);
         let centres = joint_centres(subject, &prepared);
         assert_eq!(centres.len(), subject.fitted_joints().count(), "{frames} frames");
+        let mut factors = Vec::new();
         for c in &centres {
             if subject.joints[c.segment].as_ref().unwrap().kind == JointKind::Fixed {
                 // placed by the prior: no stated radius
@@ -58,6 +59,14 @@ fn the_calibration_states_what_the_bootstrap_gives() {
             let radius = centre_radius(c, gap, factor, rule_spread(subject, report, c.segment).0);
             assert_eq!(report.joint(c.segment).centre_radius95, Some(radius), "{frames} frames");
             assert!(radius > 0.0);
+            factors.push(factor);
+        }
+        // the 2.5 s take has joints that barely turned about a determined direction, whose
+        // gap counts more (a sensor's offset over the take); the 8.3 s take's offsets average
+        let most = factors.iter().copied().fold(0.0, f64::max);
+        assert!(factors.iter().all(|&f| f >= CENTRE_GAP_BIAS), "{frames} frames: {factors:?}");
+        if frames == 300 {
+            assert!(most > CENTRE_GAP_BIAS, "300 frames: {factors:?}");
         }
         let bones = bone_lengths(subject, &prepared);
         let att = attenuation(subject, report, &prepared);
