@@ -35,7 +35,7 @@ def count(t, r):
     """Adds one `eval --json` line `r` to the tally `t` of its length and noise: the scored joints
     with a stated radius and those within it, the bones whose length the data measure and those
     within their stated interval, and the worst joint. Returns the scored joints beyond their
-    radius, as (error / radius, error, radius, joint)."""
+    radius, as (error / radius, error, radius, joint), and the worst scored joint (or None)."""
     scored = [j for j in r["joints"] if j["scored"]]
     beyond = []
     for j in scored:
@@ -50,9 +50,10 @@ def count(t, r):
         if b.get("from", "data") == "data":
             t["bones"] += 1
             t["in"] += b["lo95_mm"] <= b["true_mm"] <= b["hi95_mm"]
-    if scored:
-        t["worst"].append(max(j["median_mm"] for j in scored))
-    return beyond
+    worst = max(scored, key=lambda j: j["median_mm"]) if scored else None
+    if worst is not None:
+        t["worst"].append(worst["median_mm"])
+    return beyond, worst
 
 
 def empty():
@@ -99,12 +100,11 @@ def main():
                 if r["noise"] == "clean":
                     continue
                 t = tally.setdefault((length, r["noise"]), empty())
-                for ratio, err, radius, j in count(t, r):
+                over, w = count(t, r)
+                for ratio, err, radius, j in over:
                     beyond.append((ratio, err, radius, name, length, r["noise"], model, seed, j["name"],
                                    j.get("placement") or ""))
-                scored = [j for j in r["joints"] if j["scored"]]
-                if scored:
-                    w = max(scored, key=lambda j: j["median_mm"])
+                if w is not None:
                     worst.append((w["median_mm"], name, length, r["noise"], model, seed, w["name"],
                                   (w.get("spread") or {}).get("radius95_mm"), w.get("placement") or ""))
     print(f"{len(jobs)} eval runs: sets {', '.join(x[0] for x in sets)}; seeds {a.seeds[0]}-{a.seeds[-1]}; "

@@ -36,10 +36,10 @@ def line():
 
 def test_one_line_is_counted():
     t = scan.empty()
-    beyond = scan.count(t, line())
+    beyond, worst = scan.count(t, line())
     assert (t["joints"], t["within"], t["bones"], t["in"]) == (2, 1, 2, 1)
     # the worst scored joint, radius or not
-    assert t["worst"] == [30.0]
+    assert t["worst"] == [30.0] and worst["name"] == "l_ankle"
     assert [(round(b[0], 3), b[3]["name"]) for b in beyond] == [(1.5, "l_knee")]
     scan.count(t, line())
     assert (t["joints"], t["within"], t["bones"], t["in"], len(t["worst"])) == (4, 2, 4, 2, 2)

@@ -354,7 +354,7 @@ pub fn state_intervals(cal: &Subject, report: &mut CalibrationReport, take: &Tak
                     let att = attenuation[s].unwrap_or(0.0);
                     let terms =
                         LengthTerms { std: b.std, lo: b.lo, hi: b.hi, gaps, gap_factors, rule, attenuation: att };
-                    let interval = length_interval(b, bone_gap_terms(cal, report, s, take), rule, att);
+                    let interval = length_interval(b, scaled_gaps(gaps, gap_factors), rule, att);
                     BoneReport { from, interval95: Some(interval), terms: Some(terms) }
                 }
                 // a fixed joint at an end: its centre is the template's prior
@@ -548,7 +548,11 @@ pub fn bone_gap_factors(cal: &Subject, report: &CalibrationReport, segment: usiz
 /// The gaps of bone `segment` as [`length_interval`] takes them: each
 /// joint's rms gap ([`bone_gaps`]) times its factor ([`bone_gap_factors`]).
 pub fn bone_gap_terms(cal: &Subject, report: &CalibrationReport, segment: usize, take: &Take) -> (f64, f64) {
-    let ((g0, g1), (f0, f1)) = (bone_gaps(cal, report, segment), bone_gap_factors(cal, report, segment, take));
+    scaled_gaps(bone_gaps(cal, report, segment), bone_gap_factors(cal, report, segment, take))
+}
+
+/// `(gap_p f_p, gap_d f_d)`: [`bone_gap_terms`] from its two parts.
+fn scaled_gaps((g0, g1): (f64, f64), (f0, f1): (f64, f64)) -> (f64, f64) {
     (g0 * f0, g1 * f1)
 }
 
