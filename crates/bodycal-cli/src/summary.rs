@@ -339,6 +339,8 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
     let fin = score::score_solution(sol, truth);
     let r1 = |x: f64| (x * 1e4).round() / 10.0;
     let r2 = |x: f64| (x * 1e5).round() / 100.0;
+    // a bare number (a multiple), two decimals
+    let n2 = |x: f64| (x * 100.0).round() / 100.0;
     // the stated 95 % figures of the calibration (its block bootstrap of step
     // 1, on the take as step 2 saw it): read, not computed again
     let joints: Vec<serde_json::Value> = fin
@@ -349,7 +351,7 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
             let gap = seg.and_then(|s| sol.calibration.joint(s).rms_gap_ls);
             let spread = seg.map(|s| sol.calibration.joint(s)).and_then(|r| Some((r.centre_terms.as_ref()?, r.centre_radius95?))).map(|(c, radius)| {
                 serde_json::json!({"rms_mm": r2(c.rms), "r95_mm": r2(c.r95), "understated": (c.understated * 100.0).round() / 100.0,
-                    "gap_factor": r2(c.gap_factor), "rule_mm": r2(c.rule), "radius95_mm": r2(radius)})
+                    "gap_factor": n2(c.gap_factor), "rule_mm": r2(c.rule), "radius95_mm": r2(radius)})
             });
             // the verdict's grade and figures of the joint (docs/verdict.md)
             let v = sol.verdict.joint(&j.name);
@@ -381,7 +383,7 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
             // cannot tell
             let prior = b.from != LengthFrom::Data;
             let v = serde_json::json!({"length_mm": r2(cal.segments[s].length), "true_mm": r2(truth), "std_mm": r2(t.std),
-                    "lo_mm": r2(t.lo), "hi_mm": r2(t.hi), "gaps_mm": [r2(t.gaps.0), r2(t.gaps.1)], "gap_factors": [r2(t.gap_factors.0), r2(t.gap_factors.1)],
+                    "lo_mm": r2(t.lo), "hi_mm": r2(t.hi), "gaps_mm": [r2(t.gaps.0), r2(t.gaps.1)], "gap_factors": [n2(t.gap_factors.0), n2(t.gap_factors.1)],
                     "rule_mm": r2(t.rule), "attenuation_mm": r2(t.attenuation), "lo95_mm": r2(lo95), "hi95_mm": r2(hi95), "from_prior": prior,
                     "from": b.from.name()});
             Some((name, v))

@@ -540,7 +540,20 @@ fn simulate_and_eval_take_other_namings_and_soft_tissue_models() {
         assert!(joints.iter().filter(|j| j["spread"]["radius95_mm"].is_number()).count() >= 12, "{l}");
         // blocks of 32 frames at 120 Hz: the spread is scaled by sqrt(120 / 32)
         for j in joints.iter().filter(|j| !j["spread"].is_null()) {
-            assert!((j["spread"]["understated"].as_f64().unwrap() - 1.94).abs() < 0.006, "{j}");
+            let s = &j["spread"];
+            let f = |k: &str| s[k].as_f64().unwrap();
+            assert!((f("understated") - 1.94).abs() < 0.006, "{j}");
+            // the radius from its printed parts (the gap multiple is a bare number, at least 3)
+            let gap = j["gap_mm"].as_f64().unwrap();
+            assert!((3.0..100.0).contains(&f("gap_factor")), "{j}");
+            let radius =
+                ((f("understated") * f("r95_mm")).powi(2) + (f("gap_factor") * gap).powi(2) + f("rule_mm").powi(2))
+                    .sqrt();
+            assert!((radius - f("radius95_mm")).abs() < 0.02 * f("radius95_mm") + 0.05, "{j}");
+        }
+        for b in bones.values() {
+            let factors = b["gap_factors"].as_array().unwrap();
+            assert!(factors.iter().all(|x| (1.0..40.0).contains(&x.as_f64().unwrap())), "{b}");
         }
     }
 }
