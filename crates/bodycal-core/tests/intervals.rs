@@ -7,7 +7,7 @@ mod common;
 
 use bodycal_core::analysis::bootstrap::{
     attenuation, bone_gap_factors, bone_gap_terms, bone_gaps, bone_lengths, bone_rule, centre_radius, joint_centres,
-    joint_gap_factor, length_interval, rule_spread, CENTRE_GAP_BIAS, PRIOR_SPREAD,
+    joint_gap_factor, length_interval, rule_spread, CENTRE_GAP_BIAS, CENTRE_GAP_FLOOR, OFFSET_SECONDS, PRIOR_SPREAD,
 };
 use bodycal_core::analysis::score;
 use bodycal_core::analysis::simulate::NoiseLevel;
@@ -62,11 +62,19 @@ fn the_calibration_states_what_the_bootstrap_gives() {
             factors.push(factor);
         }
         // the 2.5 s take has joints that barely turned about a determined direction, whose
-        // gap counts more (a sensor's offset over the take); the 8.3 s take's offsets average
+        // gap counts more (a sensor's offset over the take); the 8.3 s take's offsets average,
+        // its well-seen joints' multiple `CENTRE_GAP_BIAS sqrt(4 s / T)`, above the floor
         let most = factors.iter().copied().fold(0.0, f64::max);
-        assert!(factors.iter().all(|&f| f >= CENTRE_GAP_BIAS), "{frames} frames: {factors:?}");
+        let least = factors.iter().copied().fold(f64::INFINITY, f64::min);
+        let seconds = prepared.frames as f64 / prepared.fps;
+        let base = CENTRE_GAP_BIAS * (OFFSET_SECONDS / seconds).min(1.0).sqrt();
+        assert!(base > CENTRE_GAP_FLOOR, "{frames} frames: {base}");
+        assert!((least - base).abs() < 1e-12, "{frames} frames: {factors:?}, {base}");
         if frames == 300 {
+            assert_eq!(base, CENTRE_GAP_BIAS);
             assert!(most > CENTRE_GAP_BIAS, "300 frames: {factors:?}");
+        } else if frames == take.frames {
+            assert!(base < 0.75 * CENTRE_GAP_BIAS, "{frames} frames: {base}");
         }
         let bones = bone_lengths(subject, &prepared);
         let att = attenuation(subject, report, &prepared);

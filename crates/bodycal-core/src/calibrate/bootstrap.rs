@@ -539,9 +539,11 @@ pub fn bone_gaps(cal: &Subject, report: &CalibrationReport, segment: usize) -> (
 /// How much more than its gap each joint of bone `segment` (proximal,
 /// distal) may be off on `take`: its centre's gap multiple
 /// ([`joint_gap_factor`]: a short take's barely seen direction) over
-/// [`CENTRE_GAP_BIAS`], at least 1.
+/// [`CENTRE_GAP_BIAS`], at least 1 (a long take's bones keep the bias
+/// [`GAP_BIAS`] states: the multiple's fall to [`CENTRE_GAP_FLOOR`] is
+/// the centres').
 pub fn bone_gap_factors(cal: &Subject, report: &CalibrationReport, segment: usize, take: &Take) -> (f64, f64) {
-    let f = |s: usize| joint_gap_factor(cal, report, s, take) / CENTRE_GAP_BIAS;
+    let f = |s: usize| (joint_gap_factor(cal, report, s, take) / CENTRE_GAP_BIAS).max(1.0);
     (f(segment), cal.segments[segment].primary.map_or(1.0, f))
 }
 
@@ -556,16 +558,32 @@ fn scaled_gaps((g0, g1): (f64, f64), (f0, f1): (f64, f64)) -> (f64, f64) {
     (g0 * f0, g1 * f1)
 }
 
-/// Multiple of a joint's rms gap taken as the bias of its centre (see
-/// [`centre_radius`]); chosen on the development part of the accuracy
-/// suite (docs/accuracy.md). With the bootstrap alone the long takes'
+/// Multiple of a joint's rms gap taken as the bias of its centre on a take
+/// of up to [`OFFSET_SECONDS`] (see [`centre_radius`]); over a longer take
+/// the part of the bias that a sensor's offset over the take makes (drift,
+/// the soft tissue's mean shift) averages, and the multiple falls as
+/// `sqrt(OFFSET_SECONDS / T)` to [`CENTRE_GAP_FLOOR`]
+/// ([`centre_gap_factor`]). Chosen on the development part of the accuracy
+/// suite (docs/accuracy.md): with the bootstrap alone the long takes'
 /// scored joints needed 2.9 at realistic and 1.8 at hard noise for 95 % of
 /// their median errors to lie within the radius, the joints a rule placed
 /// along a hinge axis the largest need; with the rule's term and the short
 /// blocks' factor of [`centre_radius`], 3.0 holds 95 % and 97 % of the
-/// short takes' joints (realistic, hard; 2.5 would hold 92 % and 94 %) and
-/// every long take's, so it is kept.
+/// short takes' joints (realistic, hard; 2.5 would hold 92 % and 94 %).
 pub const CENTRE_GAP_BIAS: f64 = 3.0;
+
+/// The least multiple of a joint's rms gap in its radius, what a long
+/// take's centre keeps of the soft tissue's shift however long the take
+/// (the shift that follows the joint's angles does not average):
+/// [`centre_gap_factor`] falls to it past 36 s. Chosen on the development
+/// part of the accuracy suite, long takes (`accuracy_suite.py --part dev
+/// --seed N`, seeds 2-5, 1 600 scored joints at realistic and hard noise):
+/// with [`CENTRE_GAP_BIAS`] kept there 100 % of them lay within their
+/// radius (median radius 27.5 mm, the median error 4.7), 5 times the error,
+/// no statement of a 95 % region; with 1, 97.6 % (95-100 % per set, per
+/// soft-tissue model and per ball or hinge), median radius 10.6 mm; 0.75
+/// would hold 95.6 %, 0.5 92.3 %.
+pub const CENTRE_GAP_FLOOR: f64 = 1.0;
 
 /// The gap's bias along a barely seen direction (rad): a sensor's offset
 /// that stays put over the take (drift over a few seconds, the soft
@@ -587,25 +605,24 @@ pub const CENTRE_OFFSET_ANGLE: f64 = 30.0 * std::f64::consts::PI / 180.0;
 /// term falls as `sqrt(OFFSET_SECONDS / T)` (a take of `T` seconds). The
 /// four seconds of the short blocks ([`centre_block`]): over them the
 /// simulation's drift (three-second correlation) barely changes. On the
-/// long takes (100 s) the term stays under the gap's multiple but for
-/// least-seen angles under 2 deg (none of the development part's long
-/// takes' balls beyond its radius with or without it).
+/// long takes (100 s) the offset's term, `6 deg / a`, passes
+/// [`CENTRE_GAP_FLOOR`] for least-seen angles under 6 deg.
 pub const OFFSET_SECONDS: f64 = 4.0;
 
 /// The multiple of a joint's rms gap in its radius ([`centre_radius`]):
-/// [`CENTRE_GAP_BIAS`], or more along a barely seen direction of a short
-/// take, [`CENTRE_OFFSET_ANGLE`] over `least_seen` (rad, rms: the smallest
-/// angle among the joint's determined directions, `FitStats::angles_deg`
-/// past the undetermined ones) times `sqrt(min(1, OFFSET_SECONDS /
-/// seconds))`, `seconds` the take's duration.
+/// [`CENTRE_GAP_BIAS`], or more along a barely seen direction,
+/// [`CENTRE_OFFSET_ANGLE`] over `least_seen` (rad, rms: the smallest angle
+/// among the joint's determined directions, `FitStats::angles_deg` past the
+/// undetermined ones), both for a sensor's offset that stays put over a
+/// take of up to [`OFFSET_SECONDS`]; on a longer take of `seconds` that
+/// part falls as `sqrt(OFFSET_SECONDS / seconds)`, to no less than
+/// [`CENTRE_GAP_FLOOR`]:
+/// `max(FLOOR, max(BIAS, ANGLE / least_seen) sqrt(min(1, OFFSET_SECONDS / seconds)))`.
 pub fn centre_gap_factor(least_seen: f64, seconds: f64) -> f64 {
     let averaged = (OFFSET_SECONDS / seconds).min(1.0).sqrt();
-    let offset = CENTRE_OFFSET_ANGLE / least_seen * averaged;
-    if offset.is_finite() {
-        CENTRE_GAP_BIAS.max(offset)
-    } else {
-        CENTRE_GAP_BIAS
-    }
+    let offset = CENTRE_OFFSET_ANGLE / least_seen;
+    let offset = if offset.is_finite() { CENTRE_GAP_BIAS.max(offset) } else { CENTRE_GAP_BIAS };
+    CENTRE_GAP_FLOOR.max(offset * averaged)
 }
 
 /// The radius (m) of a stated 95 % region of a joint centre: three terms
@@ -614,8 +631,9 @@ pub fn centre_gap_factor(least_seen: f64, seconds: f64) -> f64 {
 /// - the bootstrap's 95 % radius `r95`, scaled by `f` =
 ///   [`JointSpread::understated`] where its blocks are under a second (a
 ///   take under four seconds);
-/// - a bias of `factor` ([`centre_gap_factor`]: [`CENTRE_GAP_BIAS`], more
-///   along a short take's barely seen direction) times the joint's rms gap
+/// - a bias of `factor` ([`centre_gap_factor`]: [`CENTRE_GAP_BIAS`] on a
+///   short take, more along a barely seen direction, falling to
+///   [`CENTRE_GAP_FLOOR`] on a long one) times the joint's rms gap
 ///   after step 1 (`gap`, m): the bootstrap sees the noise, not the soft
 ///   tissue's shift of the centre or a sensor's offset that stays put over
 ///   the take, which show in the gap;
@@ -900,9 +918,12 @@ mod tests {
     #[test]
     fn a_barely_seen_direction_of_a_short_take_multiplies_the_gap() {
         let deg = |d: f64| d.to_radians();
-        // well seen, or a long take: the gap's multiple
+        // well seen: the gap's multiple; a long take's falls to the floor
         assert_eq!(centre_gap_factor(deg(20.0), 2.5), CENTRE_GAP_BIAS);
-        assert_eq!(centre_gap_factor(deg(4.0), 100.0), CENTRE_GAP_BIAS);
+        assert_eq!(centre_gap_factor(deg(20.0), 100.0), CENTRE_GAP_FLOOR);
+        // 9 s: 3 x sqrt(4 / 9); a long take's barely seen direction: 30 / 4 x sqrt(4 / 100)
+        assert!((centre_gap_factor(deg(20.0), 9.0) - 2.0).abs() < 1e-12);
+        assert!((centre_gap_factor(deg(4.0), 100.0) - 1.5).abs() < 1e-12);
         // a short take's joint that turned 5 deg: 30 / 5
         assert!((centre_gap_factor(deg(5.0), 2.5) - 6.0).abs() < 1e-12);
         // takes up to OFFSET_SECONDS alike, then the offset averages as sqrt(4 / T)
@@ -911,6 +932,7 @@ mod tests {
         // no angle to divide by (no fit): the gap's multiple, not infinity or NaN
         assert_eq!(centre_gap_factor(0.0, 2.5), CENTRE_GAP_BIAS);
         assert_eq!(centre_gap_factor(f64::NAN, 2.5), CENTRE_GAP_BIAS);
+        assert_eq!(centre_gap_factor(0.0, 1000.0), CENTRE_GAP_FLOOR);
     }
 
     #[test]

@@ -815,7 +815,8 @@ pub(super) fn place_through_twist_children(
             (1..6).map(|k| sd.eigenvectors[k].dot(&w).powi(2) / sd.eigenvalues[k].max(1e-300)).sum::<f64>() * s2;
         let var_p = (l_p * tan_d).powi(2) + (tilt * l_p).powi(2);
         // and the soft tissue's shift of it, which shows in its gap
-        // (the stated radius's bias, `CENTRE_GAP_BIAS` x gap at 95 %)
+        // (a short take's stated bias, `CENTRE_GAP_BIAS` x gap at 95 %,
+        // on any take: the weight the distal plane was chosen with)
         let gap_d = (residual / ne_d.n.max(1.0)).sqrt();
         let bias = crate::calibrate::bootstrap::CENTRE_GAP_BIAS / 1.96 * gap_d;
         let var_d = (l_d * tan_d).powi(2) + (tilt * l_d).powi(2) + var_centre + bias * bias;
