@@ -7,7 +7,8 @@ mod common;
 
 use bodycal_core::analysis::bootstrap::{
     attenuation, bone_gap_factors, bone_gap_terms, bone_gaps, bone_lengths, bone_rule, centre_radius, joint_centres,
-    joint_gap_factor, length_interval, rule_spread, CENTRE_GAP_BIAS, CENTRE_GAP_FLOOR, OFFSET_SECONDS, PRIOR_SPREAD,
+    joint_gap_factor, length_interval, rule_spread, short_bone_factor, CENTRE_GAP_BIAS, CENTRE_GAP_FLOOR,
+    OFFSET_SECONDS, PRIOR_SPREAD, SHORT_BONE_GAP_FACTOR,
 };
 use bodycal_core::analysis::score;
 use bodycal_core::analysis::simulate::NoiseLevel;
@@ -97,7 +98,15 @@ fn the_calibration_states_what_the_bootstrap_gives() {
             let a = att[s].unwrap_or(0.0);
             let terms = bone_gap_terms(subject, report, s, &prepared);
             assert_eq!(terms, (gaps.0 * factors.0, gaps.1 * factors.1));
-            assert!(factors.0 >= 1.0 && factors.1 >= 1.0, "{factors:?}");
+            // a short take's bones count their joints' gaps more (a sensor's offset biases both)
+            let least = short_bone_factor(seconds);
+            assert!(factors.0 >= least && factors.1 >= least, "{frames} frames: {factors:?}");
+            if frames <= 420 {
+                assert_eq!(least, SHORT_BONE_GAP_FACTOR);
+            } else if frames == take.frames {
+                // 8.3 s: falling, not yet 1
+                assert!(1.0 < least && least < 0.75 * SHORT_BONE_GAP_FACTOR, "{frames} frames: {least}");
+            }
             assert_eq!(stated.interval95, Some(length_interval(b, terms, rule, a)));
             assert!(matches!(stated.from, LengthFrom::Data | LengthFrom::Rule | LengthFrom::Prior));
             let t = stated.terms.as_ref().unwrap();

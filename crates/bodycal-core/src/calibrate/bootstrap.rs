@@ -541,11 +541,34 @@ pub fn bone_gaps(cal: &Subject, report: &CalibrationReport, segment: usize) -> (
 /// ([`joint_gap_factor`]: a short take's barely seen direction) over
 /// [`CENTRE_GAP_BIAS`], at least 1 (a long take's bones keep the bias
 /// [`GAP_BIAS`] states: the multiple's fall to [`CENTRE_GAP_FLOOR`] is
-/// the centres').
+/// the centres'), times a short take's [`short_bone_factor`].
 pub fn bone_gap_factors(cal: &Subject, report: &CalibrationReport, segment: usize, take: &Take) -> (f64, f64) {
-    let f = |s: usize| (joint_gap_factor(cal, report, s, take) / CENTRE_GAP_BIAS).max(1.0);
-    (f(segment), cal.segments[segment].primary.map_or(1.0, f))
+    let short = short_bone_factor(take.frames as f64 / take.fps);
+    let f = |s: usize| (joint_gap_factor(cal, report, s, take) / CENTRE_GAP_BIAS).max(1.0) * short;
+    (f(segment), cal.segments[segment].primary.map_or(short, f))
 }
+
+/// How much more of its joints' gaps a short take's bone is off by than a
+/// long take's: [`SHORT_BONE_GAP_FACTOR`] on a take of up to
+/// [`OFFSET_SECONDS`], falling as `sqrt(OFFSET_SECONDS / seconds)` to 1
+/// (past 10 s).
+pub fn short_bone_factor(seconds: f64) -> f64 {
+    (SHORT_BONE_GAP_FACTOR * (OFFSET_SECONDS / seconds).min(1.0).sqrt()).max(1.0)
+}
+
+/// [`short_bone_factor`] of a take of up to [`OFFSET_SECONDS`]: the bias of
+/// a short take's bone is 1.2 times its joints' gaps ([`GAP_BIAS`] x this),
+/// a long take's 0.75. A sensor's offset over a few seconds (drift, the soft
+/// tissue's mean shift) biases both of a bone's joints, as it does a centre
+/// ([`centre_gap_factor`]). Chosen on the development part of the accuracy
+/// suite (`accuracy_suite.py --part dev --seed N`, seeds 2-19, short takes,
+/// the 4 186 bones measured from the data, from `eval --json`'s terms): the
+/// true length lay in 90.9 % of the intervals without it (91.1 % realistic,
+/// 90.6 % hard), 95.4 % with 1.6 (95.4 %, 95.4 %; median half-width 10.0 ->
+/// 13.1 mm), 95.0 % with 1.53; per set 91-99 %. The long takes need no more:
+/// 99 % of their bones lie in the interval at 100 s, 92 % at 28 s (the CMU
+/// 131 walks as bundled, seeds 1-8).
+pub const SHORT_BONE_GAP_FACTOR: f64 = 1.6;
 
 /// The gaps of bone `segment` as [`length_interval`] takes them: each
 /// joint's rms gap ([`bone_gaps`]) times its factor ([`bone_gap_factors`]).
@@ -933,6 +956,16 @@ mod tests {
         assert_eq!(centre_gap_factor(0.0, 2.5), CENTRE_GAP_BIAS);
         assert_eq!(centre_gap_factor(f64::NAN, 2.5), CENTRE_GAP_BIAS);
         assert_eq!(centre_gap_factor(0.0, 1000.0), CENTRE_GAP_FLOOR);
+    }
+
+    #[test]
+    fn a_short_take_counts_its_bones_gaps_more() {
+        assert_eq!(short_bone_factor(2.5), SHORT_BONE_GAP_FACTOR);
+        assert_eq!(short_bone_factor(OFFSET_SECONDS), SHORT_BONE_GAP_FACTOR);
+        // 8 s: 1.6 x sqrt(4 / 8); past 10.24 s none
+        assert!((short_bone_factor(8.0) - SHORT_BONE_GAP_FACTOR / 2f64.sqrt()).abs() < 1e-12);
+        assert_eq!(short_bone_factor(10.5), 1.0);
+        assert_eq!(short_bone_factor(100.0), 1.0);
     }
 
     #[test]
