@@ -116,7 +116,8 @@ def summarise(r):
                       b.get("from_prior", False)))
     within = [(j["name"], j["median_mm"] <= j["spread"]["radius95_mm"], j["spread"]["radius95_mm"], j["median_mm"])
               for j in scored.values() if j.get("spread") and "radius95_mm" in j["spread"]]
-    return {"median": r["median_mm"], "worst_joint": worst["name"], "worst_mm": worst["median_mm"],
+    return {"median": r["median_mm"], "rigid": r.get("rigid_median_mm", math.nan),
+            "worst_joint": worst["name"], "worst_mm": worst["median_mm"],
             "within": within, "no_region": sum(1 for j in scored.values() if not j.get("spread")),
             "worst_bone": wb, "bone_mm": bones.get(wb, math.nan), "bones": bones, "unmeasured": unmeasured,
             "joints": {n: j["median_mm"] for n, j in scored.items()}, "unscored": sorted(
@@ -184,6 +185,21 @@ def weakest(rows, split, noise):
     out += ["", "| bone | median abs error mm | largest mm |", "|---|---|---|"]
     for n in sorted(bones, key=lambda n: -median(bones[n])):
         out.append(f"| {n} | {median(bones[n]):.1f} | {max(bones[n]):.1f} |")
+    return out
+
+
+def rigid(rows, sets):
+    """Per set and length: the final BVH's median against the rigid reference's (the best constant
+    sensor-to-joint vectors fitted to the truth), each the mean over the soft-tissue models."""
+    out = ["| set | part | frames | realistic: final / rigid mm | hard: final / rigid mm |", "|---|---|---|---|---|"]
+    for name, split, *_ in sets:
+        for frames in sorted({r["frames"] for r in rows if r["set"] == name}):
+            cells = []
+            for noise in ["realistic", "hard"]:
+                ss = [r["s"] for r in rows if r["set"] == name and r["frames"] == frames and r["noise"] == noise]
+                final, ref = sum(x["median"] for x in ss) / len(ss), sum(x["rigid"] for x in ss) / len(ss)
+                cells.append(f"{final:.1f} / {ref:.1f}")
+            out.append(f"| {name} | {split} | {frames} | " + " | ".join(cells) + " |")
     return out
 
 
@@ -321,6 +337,8 @@ def main():
                              and r["model"] == model and r["noise"] == noise)
                     cells.append(f"{s['median']:.1f} / {s['worst_mm']:.1f}")
                 lines.append(f"| {name} | {split} | {frames} | " + " | ".join(cells) + " |")
+    lines += ["", "#### The rigid reference: what constant vectors fitted to the truth leave (mm, mean over the "
+              "soft-tissue models of the median over the scored joints)", ""] + rigid(rows, sets)
     for split, title in [("dev", "Development part"), ("held-out", "Held-out part")]:
         if split in parts:
             lines += ["", f"#### {title}", ""] + tables(rows, split)

@@ -46,3 +46,17 @@ def test_a_miss_only_on_an_unmeasured_bone_is_told_apart():
     assert suite.misses_only_unmeasured("realistic", suite.summarise(run_json(4.5, "prior", median=3.6))) is None
     # a combination that meets every target is not counted
     assert suite.misses_only_unmeasured("realistic", suite.summarise(run_json(1.0, "prior"))) is None
+
+
+def test_the_rigid_reference_is_averaged_over_the_models_per_set_length_and_noise():
+    rows = []
+    for model, (final, ref) in zip(suite.MODELS, [(3.0, 2.0), (5.0, 2.4), (4.0, 2.2), (4.0, 2.2)]):
+        for noise, k in [("realistic", 1.0), ("hard", 2.0)]:
+            line = run_json(1.0, median=final * k)
+            line["rigid_median_mm"] = ref * k
+            rows.append({"set": "walks", "split": "dev", "frames": 300, "model": model, "noise": noise,
+                         "s": suite.summarise(line)})
+    table = suite.rigid(rows, [("walks", "dev")])
+    assert table[2] == "| walks | dev | 300 | 4.0 / 2.2 | 8.0 / 4.4 |"
+    # an eval line without the reference (an older binary) gives no number, not a wrong one
+    assert "nan" in suite.rigid([dict(r, s=suite.summarise(run_json(1.0))) for r in rows], [("walks", "dev")])[2]

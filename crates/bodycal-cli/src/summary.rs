@@ -337,6 +337,8 @@ pub fn print_eval(
 pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, seconds: f64) {
     let cal = &sol.subject;
     let fin = score::score_solution(sol, truth);
+    // the best rigid vectors fitted to the truth: what constant vectors leave
+    let rigid = score::score_rigid(cal, &sol.calibration, take, truth);
     let r1 = |x: f64| (x * 1e4).round() / 10.0;
     let r2 = |x: f64| (x * 1e5).round() / 100.0;
     // a bare number (a multiple), two decimals
@@ -356,7 +358,8 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
             // the verdict's grade and figures of the joint (docs/verdict.md)
             let v = sol.verdict.joint(&j.name);
             let jr = cal.joint(&j.name).map(|jc| (sol.calibration.joint(jc.child), jc.child));
-            serde_json::json!({"name": j.name, "median_mm": r1(j.median), "p95_mm": r1(j.p95),
+            let rigid_mm = rigid.joint(&j.name).map(|r| r1(r.median));
+            serde_json::json!({"name": j.name, "median_mm": r1(j.median), "p95_mm": r1(j.p95), "rigid_mm": rigid_mm,
             "rom_deg": (j.rom_deg * 10.0).round() / 10.0, "scored": j.scored,
             "undetermined": j.undetermined, "gap_mm": gap.map(r2), "spread": spread,
             "grade": v.map(|v| v.grade.name()),
@@ -397,6 +400,7 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
         "seconds": (seconds * 100.0).round() / 100.0,
         "median_mm": r1(fin.median()),
         "max_mm": r1(fin.max()),
+        "rigid_median_mm": r1(rigid.median()),
         "verdict": sol.verdict.overall.name(),
         "joints": joints,
         "bone_errors_mm": bones,

@@ -520,6 +520,10 @@ fn simulate_and_eval_take_other_namings_and_soft_tissue_models() {
         assert_eq!(l["joints"].as_array().unwrap().len(), 14);
     }
     assert!(lines[0]["median_mm"].as_f64().unwrap() < 0.5, "clean: {}", lines[0]);
+    // the rigid reference: exact on the clean take, the soft tissue's millimetres on the other
+    assert!(lines[0]["rigid_median_mm"].as_f64().unwrap() < 0.05, "clean: {}", lines[0]);
+    assert!(lines[1]["rigid_median_mm"].as_f64().unwrap() > 0.5, "realistic: {}", lines[1]);
+    assert!(lines[1]["joints"].as_array().unwrap().iter().all(|j| j["rigid_mm"].is_number()), "{}", lines[1]);
     assert!(lines[1]["max_mm"].as_f64().unwrap() > lines[0]["max_mm"].as_f64().unwrap());
     // a take of 2 s: too short for one-second blocks; the joint centres and the bones are
     // resampled in eight shorter blocks, their spreads widened

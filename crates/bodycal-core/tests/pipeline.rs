@@ -939,3 +939,26 @@ fn a_centre_at_its_sensors_foot_states_the_sensors_distance() {
     );
     assert!(radius >= ankle.in_child.length());
 }
+
+/// The rigid reference (constant vectors fitted to the truth): exact on a clean take; on a noisy
+/// one it leaves the soft tissue and the drift, millimetres at every joint, and less than the
+/// step-1 vectors fitted to the take leave.
+#[test]
+fn the_rigid_reference_leaves_what_constant_vectors_cannot_follow() {
+    let template = Template::default_template();
+    let (take, truth) = common::take(&["131_01"], NoiseLevel::Clean, 3);
+    let sol = solve::solve(&take, &template, &SolveOptions::default(), &NoProgress).unwrap();
+    let rigid = score::score_rigid(&sol.subject, &sol.calibration, &take, &truth);
+    assert!(rigid.joints.iter().filter(|j| j.scored).count() >= 12);
+    for j in rigid.joints.iter().filter(|j| j.scored) {
+        assert!(j.p95 <= 0.01 * MM, "clean {}: p95 {:.4} mm", j.name, j.p95 / MM);
+    }
+    let (take, truth) = common::take(&["131_01"], NoiseLevel::Realistic, 3);
+    let sol = solve::solve(&take, &template, &SolveOptions::default(), &NoProgress).unwrap();
+    let rigid = score::score_rigid(&sol.subject, &sol.calibration, &take, &truth);
+    let s1 = score::score_step1(&sol.subject, &sol.calibration, &take, &truth);
+    for j in rigid.joints.iter().filter(|j| j.scored) {
+        assert!(j.median > 0.5 * MM && j.median < 10.0 * MM, "realistic {}: {:.2} mm", j.name, j.median / MM);
+    }
+    assert!(rigid.median() < s1.median(), "rigid {:.2} mm, step 1 {:.2} mm", rigid.median() / MM, s1.median() / MM);
+}

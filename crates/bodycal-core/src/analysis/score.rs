@@ -150,6 +150,53 @@ pub fn score_step1(cal: &Subject, report: &CalibrationReport, take: &Take, truth
     })
 }
 
+/// A reference for step 1, not a method: what the best rigid sensor-to-joint
+/// vectors give, fitted to the truth. For each joint, each of its two
+/// sensors' vector is the per-component median over the frames of the true
+/// centre in that sensor's frame (robust to the glitches), and the joint is
+/// scored as [`score_step1`] scores the calibration: the midpoint of the
+/// two sensors' estimates. Constant vectors cannot follow the soft tissue
+/// and the drift, so this is about what they leave on the take: a
+/// calibration well below it follows the artefact (the soft-tissue refit
+/// models part of it), one well above it has more to gain from its vectors
+/// than from the artefact. Same frames and scoring rule as the others.
+pub fn score_rigid(cal: &Subject, report: &CalibrationReport, take: &Take, truth: &Truth) -> Score {
+    let frames = take.frames.min(truth.frames);
+    // the median over frames of the true centre `ti` in sensor `i`'s frame
+    let vector = |i: usize, ti: usize| -> Option<Vec3> {
+        let local: Vec<Vec3> = (0..frames)
+            .filter(|&f| take.is_valid(f, i))
+            .map(|f| take.rotation(f, i).transpose() * (truth.centre(f, ti) - take.position(f, i)))
+            .collect();
+        if local.is_empty() {
+            return None;
+        }
+        let c = |k: usize| {
+            let mut v: Vec<f64> = local.iter().map(|x| x[k]).collect();
+            quantile(&mut v, 0.5)
+        };
+        Some(Vec3::new(c(0), c(1), c(2)))
+    };
+    let mut vectors = vec![None; cal.segments.len()];
+    for name in SCORED {
+        let (Some(s), Some(ti)) = (cal.template.joint_index(name), truth.joint_index(name)) else { continue };
+        let Some(j) = cal.joints[s].as_ref() else { continue };
+        let (Some(i), Some(k)) = (cal.segments[j.parent].sensor, cal.segments[s].sensor) else { continue };
+        if let (Some(a), Some(b)) = (vector(i, ti), vector(k, ti)) {
+            vectors[s] = Some((i, k, a, b));
+        }
+    }
+    score_with(cal, report, truth, frames, |f, s| {
+        let (i, k, a, b) = vectors[s]?;
+        if !(take.is_valid(f, i) && take.is_valid(f, k)) {
+            return None;
+        }
+        let a = take.position(f, i) + take.rotation(f, i) * a;
+        let b = take.position(f, k) + take.rotation(f, k) * b;
+        Some((a + b) * 0.5)
+    })
+}
+
 /// Bone length errors (m) of the calibrated segments against the truth.
 pub fn bone_length_errors(cal: &Subject, truth: &Truth) -> Vec<(String, f64, f64)> {
     truth
