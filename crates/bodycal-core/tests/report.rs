@@ -163,12 +163,14 @@ fn a_short_take_scales_its_centre_spread_for_its_short_blocks() {
 /// forearm length (tests/pipeline.rs). No resampling sees the prior's error: on a take with
 /// 0.2 mm of white noise the bootstrap's interval of the forearm is a fraction of a millimetre wide and misses the
 /// truth; the stated interval adds the prior's spread (1.96 x `PRIOR_SPREAD` x the length)
-/// and holds it. The elbows (plane rule, axis across the bone) add a term to their centre's
+/// and holds it; the wrist's radius states that spread along its tilted axis. The elbows (plane rule, axis across the bone) add a term to their centre's
 /// radius but none to the forearm; ball joints add none.
 #[test]
 fn a_bone_placed_by_the_prior_states_the_priors_spread() {
     use bodycal_core::analysis::bootstrap::PRIOR_SPREAD;
-    use bodycal_core::analysis::bootstrap::{bone_gap_terms, bone_lengths, bone_rule, length_interval, rule_spread};
+    use bodycal_core::analysis::bootstrap::{
+        axial_ratio, bone_gap_terms, bone_lengths, bone_rule, length_interval, rule_spread,
+    };
     // 0.2 mm of white noise: without any, the take places the wrist itself
     // (a ball, tests/pipeline.rs)
     let (take, truth) = common::daz_take(16, 0.2);
@@ -184,7 +186,15 @@ fn a_bone_placed_by_the_prior_states_the_priors_spread() {
         let forearm = spreads.iter().find(|b| b.segment == elbow).expect("the forearm's spread");
         let (rule, along) = rule_spread(cal, &sol.calibration, wrist);
         assert!(along);
-        assert!((rule - 1.96 * PRIOR_SPREAD * forearm.length).abs() < 1e-3 * forearm.length, "{rule}");
+        // the Daz twist axis runs about 19 deg from the forearm: along it the prior's spread is
+        // the length's over the axial ratio; the bone keeps the length's
+        let ratio = axial_ratio(cal, wrist);
+        assert!(0.9 < ratio && ratio < 0.99, "{side}: {ratio}");
+        let length_term = 1.96 * PRIOR_SPREAD * forearm.length;
+        assert!((rule * ratio - length_term).abs() < 1e-3 * forearm.length, "{rule}");
+        // (exactly: a move of the centre that far along the tilted axis, within 2 %)
+        let bone = bone_rule(cal, &sol.calibration, elbow);
+        assert!((bone - length_term).abs() < 0.02 * length_term, "{bone} {length_term}");
         let (re, along) = rule_spread(cal, &sol.calibration, elbow);
         assert!(!along && re > 0.0, "{side}_elbow: {re} ({})", cal.joints[elbow].as_ref().unwrap().placement);
         assert_eq!(rule_spread(cal, &sol.calibration, shoulder), (0.0, false));

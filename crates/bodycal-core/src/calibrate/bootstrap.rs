@@ -755,7 +755,11 @@ pub const SINGLE_PLANE_TILT_SPREAD: f64 = 0.099;
 ///   placement states (`JointCal::rule_half95`); a placement at the
 ///   prior bone length that states none (the tilted twist axes of
 ///   `place_along_bone`):
-///   the prior's spread, `1.96 PRIOR_SPREAD L` ([`PRIOR_SPREAD`]);
+///   the prior's spread along the axis, `1.96 PRIOR_SPREAD L^2 / s`
+///   ([`PRIOR_SPREAD`]; `s` the centre's distance along the axis from the
+///   foot of the perpendicular from the proximal joint: a bone longer by
+///   `dL` moves the centre by `L / s dL` along an axis tilted from it, as
+///   the bounded prior's spread; `L / s` at most 2);
 /// - the point of a twist axis nearest to the child's sensor:
 ///   [`SENSOR_FOOT_FRACTION`] of the distance from that sensor to the centre;
 /// - any other hinge placement: the plane rule's term from the farther
@@ -790,7 +794,7 @@ fn rule_spread_at(cal: &Subject, report: &CalibrationReport, segment: usize, dep
         let spread = if let Some(h) = j.rule_half95 {
             h
         } else if j.rule == Rule::TwistPrior {
-            Z95 * PRIOR_SPREAD * prox.unwrap_or(cal.segments[j.parent].length)
+            Z95 * PRIOR_SPREAD * prox.unwrap_or(cal.segments[j.parent].length) / axial_ratio(cal, segment)
         } else {
             SENSOR_FOOT_FRACTION * j.in_child.length()
         };
@@ -858,14 +862,55 @@ fn plane_rule_spread(rule: Rule, prox: Option<f64>, dist: Option<f64>, tilt: f64
 /// hinge's axis is across the bone, and moving along it changes the length
 /// only to second order.
 pub fn bone_rule(cal: &Subject, report: &CalibrationReport, segment: usize) -> f64 {
+    // a twist rule's term is along its axis: what a move that far does to
+    // the bone's length
     [Some(segment), cal.segments[segment].primary]
         .into_iter()
         .flatten()
-        .map(|s| rule_spread(cal, report, s))
-        .filter(|r| r.1)
-        .map(|r| r.0 * r.0)
+        .map(|s| (rule_spread(cal, report, s), s))
+        .filter(|(r, _)| r.1)
+        .map(|(r, s)| length_move(cal, s, r.0).powi(2))
         .sum::<f64>()
         .sqrt()
+}
+
+/// How far the length of the bone that ends at hinge `segment` (from the
+/// parent's proximal joint) moves when the centre moves by `h` either way
+/// along its axis, the larger of the two (eq. 7: the length `sqrt(d^2 + (s
+/// -+ h)^2)`, `s` the proximal joint's offset along the axis from the centre
+/// and `d` its distance from the axis): `h` for an axis along the bone, about
+/// `s / L h` for a tilted one. `h` without a parent joint or an axis.
+pub fn length_move(cal: &Subject, segment: usize, h: f64) -> f64 {
+    let Some(j) = cal.joints.get(segment).and_then(|j| j.as_ref()) else { return h };
+    let (Some(jp), Some((ap, _))) = (cal.joints[j.parent].as_ref(), j.axis) else { return h };
+    moved_length(jp.in_child - j.in_parent, ap, h)
+}
+
+/// [`length_move`] of a bone `v` (from the centre to the proximal joint)
+/// whose centre moves by `h` either way along the unit `axis`.
+fn moved_length(v: Vec3, axis: Vec3, h: f64) -> f64 {
+    let (s, len) = (axis.dot(v), v.length());
+    let d2 = (v.length_squared() - s * s).max(0.0);
+    let at = |t: f64| (d2 + (s - t) * (s - t)).sqrt() - len;
+    at(h).abs().max(at(-h).abs())
+}
+
+/// For the hinge that ends at `segment`, how much of a move along its axis
+/// its bone's length takes: `s / L`, `s` the centre's distance along the
+/// axis from the foot of the perpendicular from the parent's proximal joint
+/// and `L` the bone's length (eq. 7: `L^2 = d^2 + s^2`, so `dL = s / L ds`);
+/// 1 for an axis along the bone, at least 0.5 (an axis 60 degrees from it:
+/// the twist rules keep theirs within 45). 1 without a parent joint or an
+/// axis. (For a bone's length, [`length_move`] takes the move exactly.)
+pub fn axial_ratio(cal: &Subject, segment: usize) -> f64 {
+    let Some(j) = cal.joints.get(segment).and_then(|j| j.as_ref()) else { return 1.0 };
+    let (Some(jp), Some((ap, _))) = (cal.joints[j.parent].as_ref(), j.axis) else { return 1.0 };
+    let v = jp.in_child - j.in_parent;
+    let len = v.length();
+    if !(len > 0.0) {
+        return 1.0;
+    }
+    (ap.dot(v).abs() / len).clamp(0.5, 1.0)
 }
 
 #[cfg(test)]
@@ -956,6 +1001,17 @@ mod tests {
         assert_eq!(centre_gap_factor(0.0, 2.5), CENTRE_GAP_BIAS);
         assert_eq!(centre_gap_factor(f64::NAN, 2.5), CENTRE_GAP_BIAS);
         assert_eq!(centre_gap_factor(0.0, 1000.0), CENTRE_GAP_FLOOR);
+    }
+
+    #[test]
+    fn a_move_along_a_tilted_axis_moves_the_length_less() {
+        let v = Vec3::new(0.0, 0.25, 0.0);
+        // along the bone: all of it; across: the second order only; 60 deg: about half
+        assert!((moved_length(v, Vec3::Y, 0.03) - 0.03).abs() < 1e-15);
+        assert!((moved_length(v, Vec3::X, 0.03) - ((0.25f64 * 0.25 + 0.03 * 0.03).sqrt() - 0.25)).abs() < 1e-15);
+        let tilted = Vec3::new(3f64.sqrt() / 2.0, 0.5, 0.0);
+        let m = moved_length(v, tilted, 0.01);
+        assert!(m > 0.5 * 0.01 && m < 0.55 * 0.01, "{m}");
     }
 
     #[test]
