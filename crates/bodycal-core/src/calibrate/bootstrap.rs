@@ -900,8 +900,10 @@ fn moved_length(v: Vec3, axis: Vec3, h: f64) -> f64 {
 /// axis from the foot of the perpendicular from the parent's proximal joint
 /// and `L` the bone's length (eq. 7: `L^2 = d^2 + s^2`, so `dL = s / L ds`);
 /// 1 for an axis along the bone, at least 0.5 (an axis 60 degrees from it:
-/// the twist rules keep theirs within 45). 1 without a parent joint or an
-/// axis. (For a bone's length, [`length_move`] takes the move exactly.)
+/// the twist rules place theirs within 45, a twist through the proximal
+/// joint along the bone, unless that joint moved since). 1 without a parent
+/// joint or an axis. (For a bone's length, [`length_move`] takes the move
+/// exactly.)
 pub fn axial_ratio(cal: &Subject, segment: usize) -> f64 {
     let Some(j) = cal.joints.get(segment).and_then(|j| j.as_ref()) else { return 1.0 };
     let (Some(jp), Some((ap, _))) = (cal.joints[j.parent].as_ref(), j.axis) else { return 1.0 };
