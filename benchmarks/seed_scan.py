@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """The accuracy suite over many seeds: gross errors and the stated intervals' coverage.
 
-    python3 benchmarks/seed_scan.py --seeds 2-39 [--length short|long|both] [--part dev|held-out|all]
-                                    [--sets cmu131-walks,styles-a] [--bodycal BIN] [--bvh-root DIR]
+    python3 benchmarks/seed_scan.py --seeds 2-39 [--length short|long|both | --frames N]
+                                    [--part dev|held-out|all] [--sets cmu131-walks,styles-a]
+                                    [--bodycal BIN] [--bvh-root DIR]
 
 Runs `bodycal-rs eval --json` on the suite's motion sets (benchmarks/accuracy_suite.py, the
 development part by default) for every seed of the range, soft-tissue model and noise level, and
@@ -11,7 +12,9 @@ the bones whose length the data measure within their stated interval, and the me
 combinations' worst joint; then the combinations with the largest worst joint and the joints
 farthest beyond their radius (error over radius). Seed 1 is the seed of docs/accuracy.md's
 tables; other seeds give other sensor mountings, noise and soft-tissue directions on the same
-motions, where rare failures show.
+motions, where rare failures show. `--frames N` runs takes of another length instead: each set's
+first N frames, its clips repeated as often as that needs (`--frames 1200`: 10 s; `--sets
+cmu131-walks --frames 3343`: the bundled walks once, 28 s).
 """
 import argparse
 import math
@@ -56,6 +59,14 @@ def count(t, r):
     return beyond, worst
 
 
+def take_length(length, frames, total):
+    """(frames, repeat) of `eval` for a set of `total` frames: the suite's short or long take, or
+    the first `frames` frames with the clips repeated as often as that needs."""
+    if frames is not None:
+        return frames, max(1, math.ceil(frames / total))
+    return (S.SHORT, 1) if length == "short" else (0, max(1, math.ceil(S.LONG / total)))
+
+
 def empty():
     return {"joints": 0, "within": 0, "bones": 0, "in": 0, "worst": []}
 
@@ -64,6 +75,7 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=seeds, required=True, help="a seed or a range, e.g. 2-39")
     p.add_argument("--length", choices=["short", "long", "both"], default="both")
+    p.add_argument("--frames", type=int, help="takes of the set's first N frames instead of --length's")
     p.add_argument("--part", choices=["dev", "held-out", "all"], default="dev")
     p.add_argument("--sets", help="comma-separated set names (default: every set of the part)")
     p.add_argument("--bodycal", default=os.path.join(S.REPO, "target", "release", "bodycal-rs"))
@@ -78,13 +90,17 @@ def main():
     if wanted is not None and len(sets) != len(wanted):
         known = ", ".join(x[0] for x in S.SETS if x[1] in parts)
         raise SystemExit(f"--sets: unknown set(s) of the part (known: {known})")
+    if a.frames is not None and a.frames < 10:
+        raise SystemExit("--frames: at least 10")
     lengths = ["short", "long"] if a.length == "both" else [a.length]
+    if a.frames is not None:
+        lengths = [f"{a.frames} frames"]
     jobs = []
     for name, _, clips, scale, _ in sets:
         paths = [S.resolve(c, a.bvh_root) for c in clips]
         total = sum(S.bvh_frames(q) for q in paths)
         for length in lengths:
-            frames, repeat = (S.SHORT, 1) if length == "short" else (0, max(1, math.ceil(S.LONG / total)))
+            frames, repeat = take_length(length, a.frames, total)
             for seed in a.seeds:
                 for model in S.MODELS:
                     jobs.append((name, length, seed, model, paths, scale, frames, repeat))

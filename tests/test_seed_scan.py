@@ -51,3 +51,12 @@ def test_seed_ranges():
     for bad in ["5-3", "-1"]:
         with pytest.raises((argparse.ArgumentTypeError, ValueError)):
             scan.seeds(bad)
+
+
+def test_take_lengths():
+    # the suite's short and long takes, or N frames with the clips repeated as often as needed
+    assert scan.take_length("short", None, 3343) == (scan.S.SHORT, 1)
+    assert scan.take_length("long", None, 3343) == (0, 4)
+    assert scan.take_length("1200 frames", 1200, 3343) == (1200, 1)
+    assert scan.take_length("1200 frames", 1200, 500) == (1200, 3)
+    assert scan.take_length("3343 frames", 3343, 3343) == (3343, 1)

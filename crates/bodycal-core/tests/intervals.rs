@@ -105,7 +105,7 @@ fn the_calibration_states_what_the_bootstrap_gives() {
                 assert_eq!(least, SHORT_BONE_GAP_FACTOR);
             } else if frames == take.frames {
                 // 8.3 s: falling, not yet 1
-                assert!(1.0 < least && least < 0.75 * SHORT_BONE_GAP_FACTOR, "{frames} frames: {least}");
+                assert!(1.0 < least && least < 0.95 * SHORT_BONE_GAP_FACTOR, "{frames} frames: {least}");
             }
             assert_eq!(stated.interval95, Some(length_interval(b, terms, rule, a)));
             assert!(matches!(stated.from, LengthFrom::Data | LengthFrom::Rule | LengthFrom::Prior));

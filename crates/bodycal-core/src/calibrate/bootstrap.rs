@@ -550,24 +550,26 @@ pub fn bone_gap_factors(cal: &Subject, report: &CalibrationReport, segment: usiz
 
 /// How much more of its joints' gaps a short take's bone is off by than a
 /// long take's: [`SHORT_BONE_GAP_FACTOR`] on a take of up to
-/// [`OFFSET_SECONDS`], falling as `sqrt(OFFSET_SECONDS / seconds)` to 1
-/// (past 10 s).
+/// [`OFFSET_SECONDS`], falling as `(OFFSET_SECONDS / seconds)^`
+/// [`BONE_OFFSET_EXPONENT`] to 1 (past 92 s).
 pub fn short_bone_factor(seconds: f64) -> f64 {
-    (SHORT_BONE_GAP_FACTOR * (OFFSET_SECONDS / seconds).min(1.0).sqrt()).max(1.0)
+    (SHORT_BONE_GAP_FACTOR * (OFFSET_SECONDS / seconds).min(1.0).powf(BONE_OFFSET_EXPONENT)).max(1.0)
 }
 
-/// [`short_bone_factor`] of a take of up to [`OFFSET_SECONDS`]: the bias of
-/// a short take's bone is 1.2 times its joints' gaps ([`GAP_BIAS`] x this),
-/// a long take's 0.75. A sensor's offset over a few seconds (drift, the soft
-/// tissue's mean shift) biases both of a bone's joints, as it does a centre
-/// ([`centre_gap_factor`]). Chosen on the development part of the accuracy
-/// suite (`accuracy_suite.py --part dev --seed N`, seeds 2-19, short takes,
-/// the 4 186 bones measured from the data, from `eval --json`'s terms): the
-/// true length lay in 90.9 % of the intervals without it (91.1 % realistic,
-/// 90.6 % hard), 95.4 % with 1.6 (95.4 %, 95.4 %; median half-width 10.0 ->
-/// 13.1 mm), 95.0 % with 1.53; per set 91-99 %. The long takes need no more:
-/// 99 % of their bones lie in the interval at 100 s, 92 % at 28 s (the CMU
-/// 131 walks as bundled, seeds 1-8).
+/// How slowly [`short_bone_factor`] falls with the take's duration: the
+/// bias a bone needs, in multiples of its joints' gaps, for 95 % of the
+/// development part's bones from the data to lie in their interval (seeds
+/// 1-19, from `eval --json`'s terms): 1.15 at 2.5 s, 0.9 at 10 s (1 200
+/// frames) and at 28 s (the CMU 131 walks as bundled), 0.5 at 100 s (the
+/// suite's long takes, the clips repeated). Much of a bone's bias outlasts
+/// a few seconds (the soft tissue's shift with the angles, a drift of
+/// several seconds), so it does not average as the root of the duration
+/// (with the root, 91 % at 10 s and 92 % at 28 s); with this 96.7-97.2 % at
+/// 10 s (`benchmarks/seed_scan.py --seeds 1-9 --frames 1200`), 97.1-97.5 %
+/// at 28 s (`--sets cmu131-walks --frames 3343 --seeds 1-16`), 99 % at 100
+/// s ([`GAP_BIAS`] is the floor).
+pub const BONE_OFFSET_EXPONENT: f64 = 0.15;
+
 pub const SHORT_BONE_GAP_FACTOR: f64 = 1.6;
 
 /// The gaps of bone `segment` as [`length_interval`] takes them: each
@@ -1020,9 +1022,9 @@ mod tests {
     fn a_short_take_counts_its_bones_gaps_more() {
         assert_eq!(short_bone_factor(2.5), SHORT_BONE_GAP_FACTOR);
         assert_eq!(short_bone_factor(OFFSET_SECONDS), SHORT_BONE_GAP_FACTOR);
-        // 8 s: 1.6 x sqrt(4 / 8); past 10.24 s none
-        assert!((short_bone_factor(8.0) - SHORT_BONE_GAP_FACTOR / 2f64.sqrt()).abs() < 1e-12);
-        assert_eq!(short_bone_factor(10.5), 1.0);
+        // 8 s: 1.6 x (4 / 8)^0.15; past 92 s none
+        assert!((short_bone_factor(8.0) - SHORT_BONE_GAP_FACTOR * 0.5f64.powf(0.15)).abs() < 1e-12);
+        assert!(short_bone_factor(28.0) > 1.15 && short_bone_factor(80.0) > 1.0);
         assert_eq!(short_bone_factor(100.0), 1.0);
     }
 
