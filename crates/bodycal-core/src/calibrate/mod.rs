@@ -408,7 +408,14 @@ fn calibrate_fitted<'a>(
     // soft tissue's shift of the twist's line taken out by the refit); a
     // moved centre has its gap measured again below
     let replaced = replace_on_planes(template, &mut joints);
-    let twisted = place_through_twist_children(template, &mut joints, &left.proximal_only, &hinge_equations, take.fps);
+    let twisted = place_through_twist_children(
+        template,
+        &mut joints,
+        &left.proximal_only,
+        &hinge_equations,
+        take.fps,
+        take.frames as f64 / take.fps,
+    );
     if replaced || twisted {
         refit_gaps = None;
     }

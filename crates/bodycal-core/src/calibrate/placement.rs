@@ -776,13 +776,19 @@ pub(super) fn replace_on_planes(template: &Template, joints: &mut [Option<JointC
 /// [`place_twist_only`]): moved to the precision-weighted mean of the two
 /// planes. `equations`: the hinges' normal equations of eq. (6);
 /// `second`: frames in a second (the noise's correlation, as the block
-/// bootstrap's blocks). Returns whether a centre moved.
+/// bootstrap's blocks); `seconds`: the take's duration (the distal centre's
+/// bias is its stated radius's, [`crate::calibrate::bootstrap::centre_gap_factor`]
+/// times its gap: on the development part's long takes at seeds 1-6 the
+/// salsa's elbows 1.0 mm nearer than with a short take's multiple of 3 on
+/// every take, the CMU jumps' 0.07 mm; 3 more of the 576 combinations met
+/// their targets, none fewer). Returns whether a centre moved.
 pub(super) fn place_through_twist_children(
     template: &Template,
     joints: &mut [Option<JointCal>],
     proximal_only: &[usize],
     equations: &[(usize, NormalEquations)],
     second: f64,
+    seconds: f64,
 ) -> bool {
     let mut moved = false;
     let ne_of = |c: usize| equations.iter().find(|e| e.0 == c).map(|e| e.1);
@@ -815,10 +821,10 @@ pub(super) fn place_through_twist_children(
             (1..6).map(|k| sd.eigenvectors[k].dot(&w).powi(2) / sd.eigenvalues[k].max(1e-300)).sum::<f64>() * s2;
         let var_p = (l_p * tan_d).powi(2) + (tilt * l_p).powi(2);
         // and the soft tissue's shift of it, which shows in its gap
-        // (a short take's stated bias, `CENTRE_GAP_BIAS` x gap at 95 %,
-        // on any take: the weight the distal plane was chosen with)
+        // (the stated radius's bias at 95 %, `centre_gap_factor` x gap)
         let gap_d = (residual / ne_d.n.max(1.0)).sqrt();
-        let bias = crate::calibrate::bootstrap::CENTRE_GAP_BIAS / 1.96 * gap_d;
+        let least_seen = sd.angles(ne_d.n)[jd.kind.undetermined().min(5)];
+        let bias = crate::calibrate::bootstrap::centre_gap_factor(least_seen, seconds) / 1.96 * gap_d;
         let var_d = (l_d * tan_d).powi(2) + (tilt * l_d).powi(2) + var_centre + bias * bias;
         if !(var_p.is_finite() && var_d.is_finite() && var_p + var_d > 0.0) {
             continue;
@@ -1810,7 +1816,7 @@ mod tests {
     fn a_hinge_whose_distal_joint_only_twists_takes_the_mean_of_the_two_planes() {
         // levers of 0.3 m either side, a clean take: the planes weigh the same
         let (t, [el, wr], mut joints, eqs) = arm_with_twisting_wrist(0.3, 0.012, 0.0);
-        place_through_twist_children(&t, &mut joints, &[el], &eqs, 120.0);
+        place_through_twist_children(&t, &mut joints, &[el], &eqs, 120.0, 2.5);
         let j = joints[el].as_ref().unwrap();
         assert!((j.in_child.z - 0.006).abs() < 1e-6 && (j.in_parent.z - 0.006).abs() < 1e-6, "{:?}", j.in_child);
         assert!(
@@ -1830,12 +1836,18 @@ mod tests {
     #[test]
     fn a_distal_joint_the_take_places_loosely_weighs_less() {
         let (t, [el, _], mut joints, eqs) = arm_with_twisting_wrist(0.3, 0.012, 0.004);
-        place_through_twist_children(&t, &mut joints, &[el], &eqs, 120.0);
+        place_through_twist_children(&t, &mut joints, &[el], &eqs, 120.0, 2.5);
         let z = joints[el].as_ref().unwrap().in_child.z;
         assert!(z > 0.0 && z < 0.005, "{z}");
+        // a long take states less of the wrist's gap as its bias (a sensor's offset over the
+        // take averages): its plane weighs more
+        let (t, [el, _], mut joints, eqs) = arm_with_twisting_wrist(0.3, 0.012, 0.004);
+        place_through_twist_children(&t, &mut joints, &[el], &eqs, 120.0, 100.0);
+        let z_long = joints[el].as_ref().unwrap().in_child.z;
+        assert!(z_long > z && z_long < 0.006, "{z_long} vs {z}");
         // a shorter forearm: its plane tilts less, and weighs more
         let (t, [el, _], mut joints, eqs) = arm_with_twisting_wrist(0.15, 0.012, 0.0);
-        place_through_twist_children(&t, &mut joints, &[el], &eqs, 120.0);
+        place_through_twist_children(&t, &mut joints, &[el], &eqs, 120.0, 2.5);
         let z = joints[el].as_ref().unwrap().in_child.z;
         assert!(z > 0.0075 && z < 0.012, "{z}");
     }
@@ -1846,12 +1858,12 @@ mod tests {
         let w = joints[wr].as_mut().unwrap();
         (w.placement, w.rule) = ("least squares (eq. 6)".into(), Rule::Data);
         let before = joints[el].clone();
-        place_through_twist_children(&t, &mut joints, &[el], &eqs, 120.0);
+        place_through_twist_children(&t, &mut joints, &[el], &eqs, 120.0, 2.5);
         assert_eq!(joints[el].as_ref().unwrap().in_child, before.as_ref().unwrap().in_child);
         assert_eq!(joints[el].as_ref().unwrap().rule_half95, None);
         // nor is a hinge moved that is not in the list placed by its proximal neighbour alone
         let (t, [el, _], mut joints, eqs) = arm_with_twisting_wrist(0.3, 0.012, 0.0);
-        place_through_twist_children(&t, &mut joints, &[], &eqs, 120.0);
+        place_through_twist_children(&t, &mut joints, &[], &eqs, 120.0, 2.5);
         assert_eq!(joints[el].as_ref().unwrap().in_child, Vec3::ZERO);
     }
 
