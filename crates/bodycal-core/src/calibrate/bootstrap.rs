@@ -792,15 +792,8 @@ fn rule_spread_at(cal: &Subject, report: &CalibrationReport, segment: usize, dep
         .and_then(|d| cal.joints[d].as_ref())
         .map(|jd| (jd.in_parent - j.in_child).length());
     if j.rule.is_twist() {
-        // the prior bounded by the sensors states its own half-width
-        let spread = if let Some(h) = j.rule_half95 {
-            h
-        } else if j.rule == Rule::TwistPrior {
-            Z95 * PRIOR_SPREAD * prox.unwrap_or(cal.segments[j.parent].length) / axial_ratio(cal, segment)
-        } else {
-            SENSOR_FOOT_FRACTION * j.in_child.length()
-        };
-        return (spread, true);
+        let parent = cal.joints[j.parent].as_ref();
+        return (twist_rule_half(j, parent, cal.segments[j.parent].length), true);
     }
     // a placement that states its own half-width (the weighted planes)
     if let Some(h) = j.rule_half95 {
@@ -908,13 +901,37 @@ fn moved_length(v: Vec3, axis: Vec3, h: f64) -> f64 {
 /// exactly.)
 pub fn axial_ratio(cal: &Subject, segment: usize) -> f64 {
     let Some(j) = cal.joints.get(segment).and_then(|j| j.as_ref()) else { return 1.0 };
-    let (Some(jp), Some((ap, _))) = (cal.joints[j.parent].as_ref(), j.axis) else { return 1.0 };
+    axial_ratio_of(j, cal.joints[j.parent].as_ref())
+}
+
+/// [`axial_ratio`] of hinge `j` whose parent segment's proximal joint is
+/// `parent`.
+fn axial_ratio_of(j: &JointCal, parent: Option<&JointCal>) -> f64 {
+    let (Some(jp), Some((ap, _))) = (parent, j.axis) else { return 1.0 };
     let v = jp.in_child - j.in_parent;
     let len = v.length();
     if !(len > 0.0) {
         return 1.0;
     }
     (ap.dot(v).abs() / len).clamp(0.5, 1.0)
+}
+
+/// The 95 % half-width along its axis of a twist-only hinge `j`'s rule
+/// ([`rule_spread`]), `parent` the joint at its parent segment's proximal
+/// end and `parent_length` that segment's length (where that joint is not
+/// placed): the prior bounded by the sensors states its own; the prior
+/// length `1.96 PRIOR_SPREAD L` over the [`axial_ratio`]; the point nearest
+/// to the child's sensor (or the other side's length) [`SENSOR_FOOT_FRACTION`]
+/// of the sensor's distance from the centre.
+pub fn twist_rule_half(j: &JointCal, parent: Option<&JointCal>, parent_length: f64) -> f64 {
+    if let Some(h) = j.rule_half95 {
+        h
+    } else if j.rule == Rule::TwistPrior {
+        let len = parent.map_or(parent_length, |jp| (jp.in_child - j.in_parent).length());
+        Z95 * PRIOR_SPREAD * len / axial_ratio_of(j, parent)
+    } else {
+        SENSOR_FOOT_FRACTION * j.in_child.length()
+    }
 }
 
 #[cfg(test)]

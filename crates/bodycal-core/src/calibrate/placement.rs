@@ -825,7 +825,13 @@ pub(super) fn place_through_twist_children(
         let gap_d = (residual / ne_d.n.max(1.0)).sqrt();
         let least_seen = sd.angles(ne_d.n)[jd.kind.undetermined().min(5)];
         let bias = crate::calibrate::bootstrap::centre_gap_factor(least_seen, seconds) / 1.96 * gap_d;
-        let var_d = (l_d * tan_d).powi(2) + (tilt * l_d).powi(2) + var_centre + bias * bias;
+        // and where its own rule put it along its twist axis, as far as
+        // that axis runs along this one (nearly across it for a twist along
+        // the forearm: nothing; `bootstrap::twist_rule_half`)
+        let twist_d = jd.axis.map_or(0.0, |(ad, _)| ad.dot(axis_c).abs())
+            * crate::calibrate::bootstrap::twist_rule_half(jd, Some(j), 0.0)
+            / 1.96;
+        let var_d = (l_d * tan_d).powi(2) + (tilt * l_d).powi(2) + var_centre + bias * bias + twist_d * twist_d;
         if !(var_p.is_finite() && var_d.is_finite() && var_p + var_d > 0.0) {
             continue;
         }
@@ -1850,6 +1856,25 @@ mod tests {
         place_through_twist_children(&t, &mut joints, &[el], &eqs, 120.0, 2.5);
         let z = joints[el].as_ref().unwrap().in_child.z;
         assert!(z > 0.0075 && z < 0.012, "{z}");
+    }
+
+    #[test]
+    fn a_twist_axis_that_runs_along_the_hinge_axis_carries_its_rule() {
+        // the wrist's twist axis 45 deg between the forearm and the elbow's axis, its rule
+        // 5 cm either way along it: its plane tells little of the elbow along the elbow's axis
+        let (t, [el, wr], mut joints, eqs) = arm_with_twisting_wrist(0.3, 0.012, 0.0);
+        let w = joints[wr].as_mut().unwrap();
+        let tilted = Vec3::new(0.0, -1.0, 1.0).normalize();
+        w.axis = Some((tilted, tilted));
+        w.rule_half95 = Some(0.05);
+        place_through_twist_children(&t, &mut joints, &[el], &eqs, 120.0, 2.5);
+        let z = joints[el].as_ref().unwrap().in_child.z;
+        assert!(z > 0.0 && z < 0.003, "{z}");
+        // the same rule along the forearm, across the elbow's axis: the mean of the planes
+        let (t, [el, wr], mut joints, eqs) = arm_with_twisting_wrist(0.3, 0.012, 0.0);
+        joints[wr].as_mut().unwrap().rule_half95 = Some(0.05);
+        place_through_twist_children(&t, &mut joints, &[el], &eqs, 120.0, 2.5);
+        assert!((joints[el].as_ref().unwrap().in_child.z - 0.006).abs() < 1e-6);
     }
 
     #[test]
