@@ -140,14 +140,19 @@ pub fn score_solution(sol: &Solution, truth: &Truth) -> Score {
 pub fn score_step1(cal: &Subject, report: &CalibrationReport, take: &Take, truth: &Truth) -> Score {
     score_with(cal, report, truth, take.frames, |f, s| {
         let j = cal.joints[s].as_ref()?;
-        let (i, k) = (cal.segments[j.parent].sensor?, cal.segments[s].sensor?);
-        if !(take.is_valid(f, i) && take.is_valid(f, k)) {
-            return None;
-        }
-        let a = take.position(f, i) + take.rotation(f, i) * j.in_parent;
-        let b = take.position(f, k) + take.rotation(f, k) * j.in_child;
-        Some((a + b) * 0.5)
+        midpoint(take, f, (cal.segments[j.parent].sensor?, j.in_parent), (cal.segments[s].sensor?, j.in_child))
     })
+}
+
+/// The midpoint at frame `f` of two sensors' estimates of a joint, each a
+/// sensor and its vector to the joint; `None` where either was not seen.
+fn midpoint(take: &Take, f: usize, (i, a): (usize, Vec3), (k, b): (usize, Vec3)) -> Option<Vec3> {
+    if !(take.is_valid(f, i) && take.is_valid(f, k)) {
+        return None;
+    }
+    let a = take.position(f, i) + take.rotation(f, i) * a;
+    let b = take.position(f, k) + take.rotation(f, k) * b;
+    Some((a + b) * 0.5)
 }
 
 /// A reference for step 1, not a method: what the best rigid sensor-to-joint
@@ -188,12 +193,7 @@ pub fn score_rigid(cal: &Subject, report: &CalibrationReport, take: &Take, truth
     }
     score_with(cal, report, truth, frames, |f, s| {
         let (i, k, a, b) = vectors[s]?;
-        if !(take.is_valid(f, i) && take.is_valid(f, k)) {
-            return None;
-        }
-        let a = take.position(f, i) + take.rotation(f, i) * a;
-        let b = take.position(f, k) + take.rotation(f, k) * b;
-        Some((a + b) * 0.5)
+        midpoint(take, f, (i, a), (k, b))
     })
 }
 
