@@ -86,9 +86,11 @@ def resolve(clip, root):
     return path
 
 
-def run(binary, paths, scale, model, frames, repeat, seed=1):
+def run(binary, paths, scale, model, frames, repeat, seed=1, proportions=0.0):
     cmd = [binary, "eval", *paths, "--json", "--bvh-scale", str(scale), "--soft-tissue-model", model,
            "--noise", ",".join(NOISE), "--repeat", str(repeat), "--frames", str(frames), "--seed", str(seed)]
+    if proportions:
+        cmd += ["--proportions", str(proportions)]
     out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
     return [json.loads(line) for line in out.splitlines() if line.startswith("{")]
 
@@ -296,9 +298,13 @@ def main():
     p.add_argument("--seed", type=int, default=1,
                    help="the simulation's seed (default 1, the seed of docs/accuracy.md): other seeds give "
                         "other mountings, noise and soft-tissue directions on the same motions")
+    p.add_argument("--proportions", type=float, default=0.0, metavar="SD",
+                   help="other bodies on the same motions (eval --proportions: each bone pair's length scaled "
+                        "by exp(SD z), drawn from the seed); default 0, the skeletons as recorded")
     a = p.parse_args()
-    if a.write and (a.part != "all" or a.seed != 1):
-        raise SystemExit("--write needs the whole suite at seed 1 (--part all, the default seed)")
+    if a.write and (a.part != "all" or a.seed != 1 or a.proportions):
+        raise SystemExit("--write needs the whole suite at seed 1 on the recorded skeletons "
+                         "(--part all, the default seed, no --proportions)")
     parts = ["dev", "held-out"] if a.part == "all" else [a.part]
     sets = [x for x in SETS if x[1] in parts]
     if not os.path.exists(a.bodycal):
@@ -310,7 +316,7 @@ def main():
         total = sum(bvh_frames(q) for q in paths)
         for length, frames, repeat in [("short", SHORT, 1), ("long", 0, max(1, math.ceil(LONG / total)))]:
             for model in MODELS:
-                for r in run(a.bodycal, paths, scale, model, frames, repeat, a.seed):
+                for r in run(a.bodycal, paths, scale, model, frames, repeat, a.seed, a.proportions):
                     raw.append({"set": name, "length": length, **r})
                     rows.append({"set": name, "split": split, "frames": r["frames"], "model": model,
                                  "noise": r["noise"], "s": summarise(r)})

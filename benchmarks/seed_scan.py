@@ -81,6 +81,8 @@ def main():
     p.add_argument("--bodycal", default=os.path.join(S.REPO, "target", "release", "bodycal-rs"))
     p.add_argument("--bvh-root", default=os.path.join(os.path.dirname(S.REPO), "shared", "data", "bvh"))
     p.add_argument("--top", type=int, default=10, help="how many combinations and joints to list")
+    p.add_argument("--proportions", type=float, default=0.0, metavar="SD",
+                   help="another body per seed (eval --proportions SD); default 0, the skeletons as recorded")
     a = p.parse_args()
     if not os.path.exists(a.bodycal):
         raise SystemExit(f"{a.bodycal}: not found (cargo build --release -p bodycal-cli, or --bodycal BIN)")
@@ -107,7 +109,7 @@ def main():
 
     def one(job):
         name, length, seed, model, paths, scale, frames, repeat = job
-        return job, S.run(a.bodycal, paths, scale, model, frames, repeat, seed)
+        return job, S.run(a.bodycal, paths, scale, model, frames, repeat, seed, a.proportions)
 
     tally, worst, beyond = {}, [], []
     with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
@@ -123,7 +125,8 @@ def main():
                 if w is not None:
                     worst.append((w["median_mm"], name, length, r["noise"], model, seed, w["name"],
                                   (w.get("spread") or {}).get("radius95_mm"), w.get("placement") or ""))
-    print(f"{len(jobs)} eval runs: sets {', '.join(x[0] for x in sets)}; seeds {a.seeds[0]}-{a.seeds[-1]}; "
+    bodies = f"; bodies varied by --proportions {a.proportions}" if a.proportions else ""
+    print(f"{len(jobs)} eval runs: sets {', '.join(x[0] for x in sets)}; seeds {a.seeds[0]}-{a.seeds[-1]}{bodies}; "
           f"{a.bodycal}\n")
     print("| frames | noise | joints within their radius | bones (from the data) within their interval | "
           "mean worst joint mm |\n|---|---|---|---|---|")

@@ -384,6 +384,22 @@ def test_simulated_shrug_moves_the_clavicles_and_is_recorded():
         bodycal.simulate(CLIPS[0], shrug=90.0)
 
 
+def test_another_body_scales_the_bones_and_is_recorded():
+    recorded, t0 = bodycal.simulate(CLIPS[0], noise="clean", seed=2)
+    other, t1 = bodycal.simulate(CLIPS[0], noise="clean", seed=2, proportions=0.05)
+    factors = t1.to_dict()["proportions"]["factors"]
+    assert "proportions" not in t0.to_dict()
+    lengths0, lengths1 = t0.to_dict()["bone_lengths"], t1.to_dict()["bone_lengths"]
+    for bone, length in lengths1.items():
+        assert length == pytest.approx(lengths0[bone] * factors[bone], abs=1e-6)
+    assert max(abs(f - 1.0) for f in factors.values()) > 0.01
+    # the same motion: the sensors turn alike, their positions differ
+    np.testing.assert_allclose(other.rotations, recorded.rotations, atol=1e-6)
+    assert np.abs(other.positions - recorded.positions).max() > 0.005
+    with pytest.raises(bodycal.InvalidInputError, match="proportions_sd"):
+        bodycal.simulate(CLIPS[0], proportions=-0.1)
+
+
 def test_warnings_carry_their_kind_and_joint(simulated):
     """Each finding is a BodycalWarning subclass with kind/joint/sensor, so it can be filtered."""
     take, _ = simulated

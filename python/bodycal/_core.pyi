@@ -416,6 +416,7 @@ def simulate(
     bvh_scale: float = 0.056444,
     shrug: float = 0.0,
     soft_tissue_model: _SoftTissueModel = "proximal",
+    proportions: float = 0.0,
 ) -> tuple[Take, Truth]: ...
 def landmarks(
     path: _Path,

@@ -136,6 +136,9 @@ pub struct EvalArgs {
     /// Amplitude (degrees) of a sternoclavicular motion added to the clavicles (slow elevation and protraction), so that clavicle lengths can be observed; 0 keeps the motion as recorded (CMU's clavicles never move).
     #[arg(long, value_name = "DEG", default_value_t = 0.0)]
     pub shrug: f64,
+    /// Another body on the same motion: each bone pair's length scaled by exp(SD z), each side by 20 % of that spread more (z standard normal, drawn from --seed); 0 keeps the skeleton as recorded (docs/formats.md "Simulation": bodies).
+    #[arg(long, value_name = "SD", default_value_t = 0.0)]
+    pub proportions: f64,
     /// How the soft-tissue artefact follows the motion: `proximal` (the data contract's), `distal`, `both` (both neighbouring joints, nonlinear) or `literature` (both joints, amplitudes per segment, the thigh's largest); docs/formats.md "Simulation".
     #[arg(long, value_enum, default_value_t = SoftTissueModel::default())]
     pub soft_tissue_model: SoftTissueModel,
@@ -307,6 +310,9 @@ pub struct SimulateArgs {
     /// Amplitude (degrees) of a sternoclavicular motion added to the clavicles (slow elevation and protraction), so that clavicle lengths can be observed; 0 keeps the motion as recorded (CMU's clavicles never move).
     #[arg(long, value_name = "DEG", default_value_t = 0.0)]
     pub shrug: f64,
+    /// Another body on the same motion: each bone pair's length scaled by exp(SD z), each side by 20 % of that spread more (z standard normal, drawn from --seed); 0 keeps the skeleton as recorded (docs/formats.md "Simulation": bodies).
+    #[arg(long, value_name = "SD", default_value_t = 0.0)]
+    pub proportions: f64,
     /// How the soft-tissue artefact follows the motion: `proximal` (the data contract's), `distal`, `both` (both neighbouring joints, nonlinear) or `literature` (both joints, amplitudes per segment, the thigh's largest); docs/formats.md "Simulation".
     #[arg(long, value_enum, default_value_t = SoftTissueModel::default())]
     pub soft_tissue_model: SoftTissueModel,

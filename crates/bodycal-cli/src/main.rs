@@ -488,6 +488,7 @@ fn simulate_cmd(a: args::SimulateArgs) -> Res<()> {
         bvh_scale: a.bvh_scale,
         shrug_deg: a.shrug,
         soft_tissue_model: a.soft_tissue_model,
+        proportions_sd: a.proportions,
     };
     let (take, truth) = simulate::simulate(&motion, &opts)?;
     let (naming, _) = simulate::detect_naming(&motion)?;
@@ -532,6 +533,7 @@ fn eval(a: args::EvalArgs) -> Res<()> {
                 shrug_deg: a.shrug,
                 parameters: None,
                 soft_tissue_model: a.soft_tissue_model,
+                proportions_sd: a.proportions,
             },
         )?;
         let opts = SolveOptions {

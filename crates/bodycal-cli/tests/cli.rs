@@ -482,6 +482,46 @@ fn outputs_replace_the_previous_set() {
     assert!(stderr(&o).contains("--threads: 100000: expected at most"), "{}", stderr(&o));
 }
 
+/// `simulate --proportions` makes another body of the motion and records its factors;
+/// `eval --proportions` scores the calibration against that body; a spread out of range
+/// is a usage error naming the option.
+#[test]
+fn simulate_and_eval_take_another_body() {
+    let dir = tempfile::tempdir().unwrap();
+    let (take, truth) = (dir.path().join("t.csv"), dir.path().join("truth.json"));
+    let sim = |extra: &[&str]| {
+        run(bin()
+            .args(["simulate", "--noise", "clean", "--seed", "4", "--quiet", "--out"])
+            .arg(&take)
+            .arg("--truth")
+            .arg(&truth)
+            .args(extra)
+            .arg(data("cmu/131_01.bvh")))
+    };
+    let o = sim(&[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let t0: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+    let o = sim(&["--proportions", "0.05"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let t1: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+    assert!(t0.get("proportions").is_none());
+    assert_eq!(t1["proportions"]["sd"], 0.05);
+    let f = t1["proportions"]["factors"].as_object().unwrap();
+    assert_eq!(f.len(), 17);
+    let (l0, l1) = (t0["bone_lengths"]["l_thigh"].as_f64().unwrap(), t1["bone_lengths"]["l_thigh"].as_f64().unwrap());
+    assert!((l1 - l0 * f["l_thigh"].as_f64().unwrap()).abs() < 1e-6, "{l0} {l1} {f:?}");
+    let o = sim(&["--proportions", "0.5"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("proportions"), "{}", stderr(&o));
+    let o = run(bin().args(["eval", "--json", "--frames", "600", "--noise", "clean", "--proportions", "0.05"]).arg(data("cmu/131_01.bvh")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let l: serde_json::Value = serde_json::from_str(String::from_utf8_lossy(&o.stdout).lines().next().unwrap()).unwrap();
+    assert!(l["median_mm"].as_f64().unwrap() < 0.5, "{l}");
+    // the bones are the other body's: within a millimetre of its truth, not the recorded one's
+    let thigh = l["bone_errors_mm"]["l_thigh"].as_f64().unwrap();
+    assert!(thigh.abs() < 1.0, "{l}");
+}
+
 /// `simulate` reads the Daz naming and records a soft-tissue model other than the
 /// contract's; `eval --frames N --json` scores a short take, one JSON line per level.
 #[test]

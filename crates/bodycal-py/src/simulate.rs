@@ -142,6 +142,10 @@ impl PyTruth {
 /// soft_tissue_model : {"proximal", "distal", "both", "literature"}, default "proximal"
 ///     ``--soft-tissue-model``: how the soft-tissue artefact follows the
 ///     motion (``proximal``: the data contract's).
+/// proportions : float, default 0.0
+///     ``--proportions``: another body on the same motion, each bone
+///     pair's length scaled by ``exp(proportions * z)`` (``z`` standard
+///     normal, drawn from ``seed``); 0 keeps the recorded skeleton.
 ///
 /// Returns
 /// -------
@@ -156,7 +160,7 @@ impl PyTruth {
 /// bodycal.InvalidBvhError
 ///     When a BVH cannot be read or has an unknown skeleton.
 #[pyfunction]
-#[pyo3(signature = (bvh_paths, noise="realistic", seed=1, bvh_scale=0.056444, shrug=0.0, soft_tissue_model="proximal"))]
+#[pyo3(signature = (bvh_paths, noise="realistic", seed=1, bvh_scale=0.056444, shrug=0.0, soft_tissue_model="proximal", proportions=0.0))]
 pub fn simulate(
     py: Python<'_>,
     bvh_paths: &Bound<'_, PyAny>,
@@ -165,6 +169,7 @@ pub fn simulate(
     bvh_scale: f64,
     shrug: f64,
     soft_tissue_model: &str,
+    proportions: f64,
 ) -> PyResult<(PyTake, PyTruth)> {
     let paths: Vec<PathBuf> = match bvh_paths.extract::<PathBuf>() {
         Ok(p) => vec![p],
@@ -187,6 +192,7 @@ pub fn simulate(
         bvh_scale,
         shrug_deg: shrug,
         soft_tissue_model: options::choice(soft_tissue_model)?,
+        proportions_sd: proportions,
         ..Default::default()
     };
     let (take, truth) = crate::run(py, None, || {

@@ -2,7 +2,7 @@
 //! motion with the mounting and noise model of docs/formats.md ("Simulation").
 
 use crate::error::{Error, Result};
-use crate::io::bvh::BvhMotion;
+use crate::io::bvh::{BvhMotion, Channel};
 use crate::maths::rng::Rng;
 use crate::maths::{quat_from_rotvec, Mat3, Quat, Vec3};
 use crate::take::Take;
@@ -12,6 +12,10 @@ use std::path::Path;
 
 /// CMU BVH units in metres (docs/formats.md).
 pub const CMU_UNIT: f64 = 0.056444;
+
+/// The largest spread of proportions [`SimulateOptions::proportions_sd`]
+/// takes (a factor of `exp(0.2)`, 22 %, at one standard deviation).
+pub const MAX_PROPORTIONS_SD: f64 = 0.2;
 
 crate::choices! {
 /// The noise model of a simulated take (`--noise`; docs/formats.md, "Simulation").
@@ -120,6 +124,11 @@ pub struct Truth {
     /// models other than `proximal` (absent for `proximal`).
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub soft_tissue_directions: BTreeMap<String, [[f64; 3]; 3]>,
+    /// Another body's proportions ([`vary_proportions`]): the spread asked
+    /// for and each segment's length factor (absent: the skeleton as
+    /// recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub proportions: Option<Proportions>,
     pub sensors: BTreeMap<String, Mount>,
     /// True bone lengths (m): segment name -> length.
     pub bone_lengths: BTreeMap<String, f64>,
@@ -165,6 +174,10 @@ pub struct SimulateOptions {
     pub shrug_deg: f64,
     /// How the soft-tissue artefact follows the motion.
     pub soft_tissue_model: SoftTissueModel,
+    /// Another body: the log-normal spread of each bone's length relative
+    /// to the recorded skeleton's ([`vary_proportions`]); 0 = the skeleton
+    /// as recorded.
+    pub proportions_sd: f64,
 }
 
 impl Default for SimulateOptions {
@@ -176,6 +189,7 @@ impl Default for SimulateOptions {
             bvh_scale: CMU_UNIT,
             shrug_deg: 0.0,
             soft_tissue_model: SoftTissueModel::Proximal,
+            proportions_sd: 0.0,
         }
     }
 }
@@ -488,6 +502,16 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         )));
     }
     crate::options::check_range("bvh_scale", opts.bvh_scale, 0.0, true, 100.0, " metres per BVH unit")?;
+    crate::options::check_range("proportions_sd", opts.proportions_sd, 0.0, false, MAX_PROPORTIONS_SD, "")?;
+    let varied;
+    let (motion, proportions) = if opts.proportions_sd > 0.0 {
+        let mut m = motion.clone();
+        let p = vary_proportions(&mut m, &bvh, opts.proportions_sd, opts.seed);
+        varied = m;
+        (&varied, Some(p))
+    } else {
+        (motion, None)
+    };
     let k = opts.bvh_scale;
     let params = opts.parameters.clone().unwrap_or_else(|| opts.noise.parameters());
     let mut rng = Rng::new(opts.seed);
@@ -672,6 +696,7 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         bone_lengths,
         shrug_deg: opts.shrug_deg,
         soft_tissue_model: model,
+        proportions,
         soft_tissue_directions: if model.is_proximal() {
             BTreeMap::new()
         } else {
@@ -690,6 +715,78 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         missing_samples: missing,
     };
     Ok((take, truth))
+}
+
+/// The proportions of a simulated body ([`vary_proportions`]).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Proportions {
+    /// The log-normal spread of a bone pair's factor.
+    pub sd: f64,
+    /// Each sensored segment's length factor (the bones that leave it).
+    pub factors: BTreeMap<String, f64>,
+}
+
+/// How much of [`SimulateOptions::proportions_sd`] one side of the body
+/// differs from the other by (a left and a right bone of one person differ
+/// by about 1 %, their proportions between people by about 5 %).
+pub const SIDE_SPREAD: f64 = 0.2;
+
+/// Another body on the same motion: every bone's BVH offset (and a non-root
+/// joint's position channels) scaled by its segment's factor, the joint
+/// angles and the root's path as recorded. The bone from BVH joint `P` to
+/// its child `J` belongs to the sensored segment nearest to `P` up the tree
+/// (the naming's joint of `P` or of its ancestor: the thigh owns the knee's
+/// offset, the pelvis the hips' and the spine's below the chest, the hand
+/// its fingers). Each left-right pair of segments (and each midline one)
+/// draws one factor `exp(sd z)`, each side `exp(SIDE_SPREAD sd z')` more, `z`
+/// standard normal from a stream of the seed's own, so that the mounting
+/// and the noise are those of the recorded body. `sd` 0 changes nothing.
+pub fn vary_proportions(motion: &mut BvhMotion, bvh: &[usize; 17], sd: f64, seed: u64) -> Proportions {
+    let mut factors = BTreeMap::new();
+    if sd <= 0.0 {
+        return Proportions { sd, factors };
+    }
+    let mut rng = Rng::new(seed ^ 0x2b7e_1516_28ae_d2a6);
+    // one draw per kind of segment (`l_`/`r_` stripped), one more per side
+    let mut kind = BTreeMap::new();
+    let factor: Vec<f64> = MAP
+        .iter()
+        .map(|(seg, _)| {
+            let k = seg.strip_prefix("l_").or_else(|| seg.strip_prefix("r_")).unwrap_or(seg);
+            let common = *kind.entry(k).or_insert_with(|| (sd * rng.normal()).exp());
+            let side = if k == *seg { 1.0 } else { (SIDE_SPREAD * sd * rng.normal()).exp() };
+            common * side
+        })
+        .collect();
+    for ((seg, _), f) in MAP.iter().zip(&factor) {
+        factors.insert(seg.to_string(), crate::maths::round(*f, 6));
+    }
+    // the segment that owns each BVH joint: its own entry of the naming, or
+    // its parent's owner
+    let mut owner: Vec<Option<usize>> = vec![None; motion.joints.len()];
+    for j in 0..motion.joints.len() {
+        owner[j] = bvh.iter().position(|&b| b == j).or_else(|| motion.joints[j].parent.and_then(|p| owner.get(p).copied().flatten()));
+    }
+    let scale: Vec<f64> = motion
+        .joints
+        .iter()
+        .map(|jt| jt.parent.and_then(|p| owner[p]).map_or(1.0, |m| factor[m]))
+        .collect();
+    for (j, f) in scale.iter().enumerate() {
+        if motion.joints[j].parent.is_none() || *f == 1.0 {
+            continue;
+        }
+        motion.joints[j].offset *= *f;
+        let (start, channels) = (motion.joints[j].channel_start, motion.joints[j].channels.clone());
+        for (c, ch) in channels.iter().enumerate() {
+            if matches!(ch, Channel::Xposition | Channel::Yposition | Channel::Zposition) {
+                for fr in 0..motion.frames {
+                    motion.data[fr * motion.channel_count + start + c] *= *f;
+                }
+            }
+        }
+    }
+    Proportions { sd, factors }
 }
 
 /// The template's joints between two sensored segments (the pairs of
@@ -1118,5 +1215,44 @@ mod tests {
         assert!(text.contains("\"soft_tissue_model\":\"literature\""));
         let back: Truth = serde_json::from_str(&text).unwrap();
         assert_eq!(back.soft_tissue_model, SoftTissueModel::Literature);
+    }
+
+    #[test]
+    fn another_body_scales_each_bone_by_its_segments_factor_on_the_same_motion() {
+        let base = SimulateOptions { noise: NoiseLevel::Realistic, seed: 5, ..Default::default() };
+        let (take0, truth0) = simulate(&cmu131(), &base).unwrap();
+        let varied = SimulateOptions { proportions_sd: 0.05, ..base.clone() };
+        let (take, truth) = simulate(&cmu131(), &varied).unwrap();
+        let p = truth.proportions.as_ref().expect("the factors are in the truth");
+        assert_eq!(p.factors.len(), 17);
+        // every bone the truth measures is its recorded length times its
+        // segment's factor (the thigh owns the knee's offset, ...)
+        for (bone, len) in &truth.bone_lengths {
+            let f = p.factors[bone];
+            assert!((len - truth0.bone_lengths[bone] * f).abs() < 1e-6, "{bone}: {len} vs {} x {f}", truth0.bone_lengths[bone]);
+        }
+        // a pair's two sides share most of their factor; the pairs differ
+        let ratio = |a: &str, b: &str| p.factors[a] / p.factors[b];
+        assert!((ratio("l_thigh", "r_thigh").ln()).abs() < 4.0 * SIDE_SPREAD * 0.05);
+        assert!(p.factors.values().any(|f| (f - 1.0).abs() > 0.01), "{:?}", p.factors);
+        // the same joint angles: every sensor turns as on the recorded body
+        // (the mounting's and the noise's draws are the recorded body's), up
+        // to the take's rounding of its quaternions (7 decimals)
+        assert_eq!(take.quats.len(), take0.quats.len());
+        let worst = take.quats.iter().zip(&take0.quats).map(|(a, b)| (a.dot(*b).abs().min(1.0)).acos()).fold(0.0, f64::max);
+        assert!(worst < 1e-6, "{worst} rad");
+        assert_ne!(take.positions, take0.positions);
+        // 0 is the recorded skeleton, bit for bit; the same seed, the same body
+        let (take_again, truth_again) = simulate(&cmu131(), &varied).unwrap();
+        assert_eq!((take_again.positions, truth_again.proportions), (take.positions, truth.proportions.clone()));
+        let text = serde_json::to_string(&truth0).unwrap();
+        assert!(!text.contains("proportions"));
+        let back: Truth = serde_json::from_str(&serde_json::to_string(&truth).unwrap()).unwrap();
+        assert_eq!(back.proportions, truth.proportions);
+        // out of range: refused, naming the option
+        for bad in [-0.1, f64::NAN, MAX_PROPORTIONS_SD * 1.5] {
+            let e = simulate(&cmu131(), &SimulateOptions { proportions_sd: bad, ..base.clone() }).unwrap_err();
+            assert!(e.to_string().contains("proportions_sd"), "{e}");
+        }
     }
 }
