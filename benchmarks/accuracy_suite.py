@@ -34,10 +34,12 @@ scored joint whose error lies outside its stated radius, with the radius's terms
 """
 
 import argparse
+import copy
 import datetime
 import json
 import math
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -135,6 +137,36 @@ def meets(noise, s):
     ok &= w is None or s["worst_mm"] <= w
     ok &= b is None or abs(s["bone_mm"]) <= b
     return ok
+
+
+# the placements of the joints eq. (6) placed (the others: a rule or a prior along a direction
+# the take leaves open)
+PLACED_BY_DATA = ("least squares", "least gap")
+
+
+def what_if(r, placed):
+    """The `eval --json` line `r` with its scored joints placed `placed` (`"rule"`: by a rule or a
+    prior; `"data"`: by eq. 6; `"both"`) at their rigid reference (`rigid_mm`: the best constant
+    vectors, fitted to the truth) and the bones they end exact: what the targets would say if those
+    joints were placed as well as constant vectors can be. The median over the scored joints is
+    taken again."""
+    q = copy.deepcopy(r)
+    by_rule = set()
+    for j in q["joints"]:
+        rule = not (j.get("placement") or "").startswith(PLACED_BY_DATA)
+        if rule:
+            by_rule.add(j["name"])
+        if j["scored"] and j.get("rigid_mm") is not None and placed in ("both", "rule" if rule else "data"):
+            j["median_mm"] = j["rigid_mm"]
+    scored = [j["median_mm"] for j in q["joints"] if j["scored"]]
+    if scored:
+        q["median_mm"] = round(statistics.median(scored), 1)
+    spreads = q.get("bone_spreads", {})
+    for name in q["bone_errors_mm"]:
+        from_data = spreads.get(name, {}).get("from", "data") == "data"
+        if placed == "both" or placed == ("data" if from_data else "rule"):
+            q["bone_errors_mm"][name] = 0.0
+    return q
 
 
 def misses_only_unmeasured(noise, s):
@@ -379,6 +411,15 @@ def main():
                       f"that bone's stated 95 % interval."]
     text = "\n".join(lines) + "\n"
     print(text)
+    # where the misses come from (printed, not written: a reading of the run)
+    for split in parts:
+        lines_raw = [x for x in raw if any(x["set"] == n and sp == split for n, sp, *_ in sets)]
+        counts = {placed: sum(meets(x["noise"], summarise(what_if(x, placed))) for x in lines_raw)
+                  for placed in ("rule", "data", "both")}
+        print(f"What the misses of the {split} part come from: with the joints a rule or a prior placed at "
+              f"their rigid reference (and the bones they end exact) targets would be met in {counts['rule']} "
+              f"of {len(lines_raw)}; with the joints eq. (6) placed so, in {counts['data']}; with both, in "
+              f"{counts['both']}.")
     if a.misses:
         print(misses(raw))
     if a.json:

@@ -60,3 +60,25 @@ def test_the_rigid_reference_is_averaged_over_the_models_per_set_length_and_nois
     assert table[2] == "| walks | dev | 300 | 4.0 / 2.2 | 8.0 / 4.4 |"
     # an eval line without the reference (an older binary) gives no number, not a wrong one
     assert "nan" in suite.rigid([dict(r, s=suite.summarise(run_json(1.0))) for r in rows], [("walks", "dev")])[2]
+
+
+def test_the_what_if_places_one_kind_of_joint_at_its_rigid_reference():
+    # the worst joint (12 mm) placed by the plane rule, the forearm's length from a prior
+    line = run_json(4.5, "prior", worst=12.0, median=2.0)
+    for j in line["joints"]:
+        j["rigid_mm"] = 1.5
+        j["placement"] = "least squares (eq. 6)"
+    line["joints"][0]["placement"] = "hinge: axis meets the plane through l_hip and l_ankle"
+    assert not suite.meets("realistic", suite.summarise(line))
+    by_rule = suite.what_if(line, "rule")
+    assert suite.meets("realistic", suite.summarise(by_rule))
+    assert by_rule["joints"][0]["median_mm"] == 1.5 and by_rule["bone_errors_mm"]["l_forearm"] == 0.0
+    # the data's joints at their reference leave the rule's joint and the prior's bone
+    by_data = suite.what_if(line, "data")
+    assert not suite.meets("realistic", suite.summarise(by_data))
+    assert by_data["joints"][0]["median_mm"] == 12.0 and by_data["bone_errors_mm"]["l_forearm"] == 4.5
+    # the median over the joints is taken again: eleven at 1.5, one at 12
+    assert by_data["median_mm"] == 1.5
+    assert suite.what_if(line, "both")["joints"][0]["median_mm"] == 1.5
+    # the line itself is left as it was
+    assert line["joints"][0]["median_mm"] == 12.0 and line["median_mm"] == 2.0
