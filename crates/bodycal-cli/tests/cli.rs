@@ -513,9 +513,12 @@ fn simulate_and_eval_take_another_body() {
     let o = sim(&["--proportions", "0.5"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("proportions"), "{}", stderr(&o));
-    let o = run(bin().args(["eval", "--json", "--frames", "600", "--noise", "clean", "--proportions", "0.05"]).arg(data("cmu/131_01.bvh")));
+    let o = run(bin()
+        .args(["eval", "--json", "--frames", "600", "--noise", "clean", "--proportions", "0.05"])
+        .arg(data("cmu/131_01.bvh")));
     assert!(o.status.success(), "{}", stderr(&o));
-    let l: serde_json::Value = serde_json::from_str(String::from_utf8_lossy(&o.stdout).lines().next().unwrap()).unwrap();
+    let l: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&o.stdout).lines().next().unwrap()).unwrap();
     assert!(l["median_mm"].as_f64().unwrap() < 0.5, "{l}");
     // the bones are the other body's: within a millimetre of its truth, not the recorded one's
     let thigh = l["bone_errors_mm"]["l_thigh"].as_f64().unwrap();

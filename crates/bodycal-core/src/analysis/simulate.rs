@@ -765,13 +765,13 @@ pub fn vary_proportions(motion: &mut BvhMotion, bvh: &[usize; 17], sd: f64, seed
     // its parent's owner
     let mut owner: Vec<Option<usize>> = vec![None; motion.joints.len()];
     for j in 0..motion.joints.len() {
-        owner[j] = bvh.iter().position(|&b| b == j).or_else(|| motion.joints[j].parent.and_then(|p| owner.get(p).copied().flatten()));
+        owner[j] = bvh
+            .iter()
+            .position(|&b| b == j)
+            .or_else(|| motion.joints[j].parent.and_then(|p| owner.get(p).copied().flatten()));
     }
-    let scale: Vec<f64> = motion
-        .joints
-        .iter()
-        .map(|jt| jt.parent.and_then(|p| owner[p]).map_or(1.0, |m| factor[m]))
-        .collect();
+    let scale: Vec<f64> =
+        motion.joints.iter().map(|jt| jt.parent.and_then(|p| owner[p]).map_or(1.0, |m| factor[m])).collect();
     for (j, f) in scale.iter().enumerate() {
         if motion.joints[j].parent.is_none() || *f == 1.0 {
             continue;
@@ -1229,7 +1229,11 @@ mod tests {
         // segment's factor (the thigh owns the knee's offset, ...)
         for (bone, len) in &truth.bone_lengths {
             let f = p.factors[bone];
-            assert!((len - truth0.bone_lengths[bone] * f).abs() < 1e-6, "{bone}: {len} vs {} x {f}", truth0.bone_lengths[bone]);
+            assert!(
+                (len - truth0.bone_lengths[bone] * f).abs() < 1e-6,
+                "{bone}: {len} vs {} x {f}",
+                truth0.bone_lengths[bone]
+            );
         }
         // a pair's two sides share most of their factor; the pairs differ
         let ratio = |a: &str, b: &str| p.factors[a] / p.factors[b];
@@ -1239,7 +1243,8 @@ mod tests {
         // (the mounting's and the noise's draws are the recorded body's), up
         // to the take's rounding of its quaternions (7 decimals)
         assert_eq!(take.quats.len(), take0.quats.len());
-        let worst = take.quats.iter().zip(&take0.quats).map(|(a, b)| (a.dot(*b).abs().min(1.0)).acos()).fold(0.0, f64::max);
+        let worst =
+            take.quats.iter().zip(&take0.quats).map(|(a, b)| (a.dot(*b).abs().min(1.0)).acos()).fold(0.0, f64::max);
         assert!(worst < 1e-6, "{worst} rad");
         assert_ne!(take.positions, take0.positions);
         // 0 is the recorded skeleton, bit for bit; the same seed, the same body
