@@ -66,6 +66,22 @@ const DISTAL_RIDGE: f64 = 1e4;
 /// well as the centre itself would.
 const DISTAL_RIDGE_ROWS: f64 = 300.0;
 
+/// The ridge of a distal model driven by a hinge (a thigh's by its knee, an
+/// upper arm's by its elbow) relative to [`DISTAL_RIDGE`].
+///
+/// NOTE: chosen on the development part of the accuracy suite (`--part dev
+/// --seed N`): the mean over its combinations of the median (mm) at 1 / 0.3,
+/// short takes at seeds 1-8 realistic 6.42 / 6.33, hard 12.14 / 11.92, long
+/// takes at seeds 1-4 realistic 3.19 / 3.19, hard 6.31 / 6.18; targets met at
+/// seeds 1-8 in 323 / 330 of 768 combinations (none fewer at any seed); the
+/// joints within their stated radius unchanged. Weakening every distal model's ridge so (a ridge of
+/// 3e3) gave the long takes' realistic 3.15 too, but the ball-driven ones
+/// (a calf's by its ankle) took up a misplaced ankle again: the CMU 131 walks'
+/// long take's left calf 3.1 mm short
+/// (`several_minute_takes_meet_the_accuracy_targets`), as at the fixed ridge
+/// of [`DISTAL_RIDGE_ROWS`].
+const HINGE_DISTAL_FACTOR: f64 = 0.3;
+
 /// Most models on one sensor (one driven by its proximal joint, one by
 /// its distal joint), and the longest `ψ = [1, φ_1, φ_2]` of a sensor.
 const MODELS_PER_SENSOR: usize = 2;
@@ -294,7 +310,7 @@ pub fn fit(
 /// elbow), whose rotation has little else.
 fn ridge_weight(distal: bool, by_hinge: bool, ridge: f64, per: f64) -> f64 {
     match (distal, by_hinge) {
-        (true, true) => DISTAL_RIDGE * ridge * per.min(DISTAL_RIDGE_ROWS),
+        (true, true) => HINGE_DISTAL_FACTOR * DISTAL_RIDGE * ridge * per.min(DISTAL_RIDGE_ROWS),
         (true, false) => DISTAL_RIDGE * ridge * per,
         _ => ridge * per,
     }
@@ -436,13 +452,15 @@ mod tests {
     #[test]
     fn only_a_hinge_driven_distal_ridge_stops_growing_with_the_take() {
         let r = 1e-5;
+        let hinge = HINGE_DISTAL_FACTOR * DISTAL_RIDGE;
+        assert!(hinge < DISTAL_RIDGE);
         for per in [10.0, 75.0, DISTAL_RIDGE_ROWS] {
             assert_eq!(ridge_weight(false, false, r, per), r * per);
             assert_eq!(ridge_weight(true, false, r, per), DISTAL_RIDGE * r * per);
-            assert_eq!(ridge_weight(true, true, r, per), DISTAL_RIDGE * r * per);
+            assert_eq!(ridge_weight(true, true, r, per), hinge * r * per);
         }
         let long = 10.0 * DISTAL_RIDGE_ROWS;
-        assert_eq!(ridge_weight(true, true, r, long), DISTAL_RIDGE * r * DISTAL_RIDGE_ROWS);
+        assert_eq!(ridge_weight(true, true, r, long), hinge * r * DISTAL_RIDGE_ROWS);
         assert_eq!(ridge_weight(true, false, r, long), DISTAL_RIDGE * r * long);
         assert_eq!(ridge_weight(false, false, r, long), r * long);
     }
