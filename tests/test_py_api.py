@@ -396,7 +396,7 @@ def test_another_body_scales_the_bones_and_is_recorded():
     # the same motion: the sensors turn alike, their positions differ
     np.testing.assert_allclose(other.rotations, recorded.rotations, atol=1e-6)
     assert np.abs(other.positions - recorded.positions).max() > 0.005
-    with pytest.raises(bodycal.InvalidInputError, match="proportions_sd"):
+    with pytest.raises(bodycal.InvalidInputError, match="proportions.*at most 0.2"):
         bodycal.simulate(CLIPS[0], proportions=-0.1)
 
 

@@ -502,7 +502,7 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         )));
     }
     crate::options::check_range("bvh_scale", opts.bvh_scale, 0.0, true, 100.0, " metres per BVH unit")?;
-    crate::options::check_range("proportions_sd", opts.proportions_sd, 0.0, false, MAX_PROPORTIONS_SD, "")?;
+    crate::options::check_range("proportions", opts.proportions_sd, 0.0, false, MAX_PROPORTIONS_SD, "")?;
     let varied;
     let (motion, proportions) = if opts.proportions_sd > 0.0 {
         let mut m = motion.clone();
@@ -1257,7 +1257,7 @@ mod tests {
         // out of range: refused, naming the option
         for bad in [-0.1, f64::NAN, MAX_PROPORTIONS_SD * 1.5] {
             let e = simulate(&cmu131(), &SimulateOptions { proportions_sd: bad, ..base.clone() }).unwrap_err();
-            assert!(e.to_string().contains("proportions_sd"), "{e}");
+            assert!(e.to_string().contains("proportions⟩"), "{e}");
         }
     }
 }
