@@ -151,11 +151,8 @@ def what_if(r, placed):
     joints were placed as well as constant vectors can be. The median over the scored joints is
     taken again."""
     q = copy.deepcopy(r)
-    by_rule = set()
     for j in q["joints"]:
         rule = not (j.get("placement") or "").startswith(PLACED_BY_DATA)
-        if rule:
-            by_rule.add(j["name"])
         if j["scored"] and j.get("rigid_mm") is not None and placed in ("both", "rule" if rule else "data"):
             j["median_mm"] = j["rigid_mm"]
     scored = [j["median_mm"] for j in q["joints"] if j["scored"]]

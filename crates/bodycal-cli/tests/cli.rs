@@ -520,7 +520,7 @@ fn simulate_and_eval_take_another_body() {
     let l: serde_json::Value =
         serde_json::from_str(String::from_utf8_lossy(&o.stdout).lines().next().unwrap()).unwrap();
     assert!(l["median_mm"].as_f64().unwrap() < 0.5, "{l}");
-    // the bones are the other body's: within a millimetre of its truth, not the recorded one's
+    // the bones are scored against the other body's truth: within a millimetre of it
     let thigh = l["bone_errors_mm"]["l_thigh"].as_f64().unwrap();
     assert!(thigh.abs() < 1.0, "{l}");
 }

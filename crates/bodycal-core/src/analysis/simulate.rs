@@ -1235,7 +1235,7 @@ mod tests {
                 truth0.bone_lengths[bone]
             );
         }
-        // a pair's two sides share most of their factor; the pairs differ
+        // a pair's two sides share most of their factor; the body is not the recorded one
         let ratio = |a: &str, b: &str| p.factors[a] / p.factors[b];
         assert!((ratio("l_thigh", "r_thigh").ln()).abs() < 4.0 * SIDE_SPREAD * 0.05);
         assert!(p.factors.values().any(|f| (f - 1.0).abs() > 0.01), "{:?}", p.factors);
@@ -1247,7 +1247,7 @@ mod tests {
             take.quats.iter().zip(&take0.quats).map(|(a, b)| (a.dot(*b).abs().min(1.0)).acos()).fold(0.0, f64::max);
         assert!(worst < 1e-6, "{worst} rad");
         assert_ne!(take.positions, take0.positions);
-        // 0 is the recorded skeleton, bit for bit; the same seed, the same body
+        // the same seed, the same body; the recorded body's truth names no proportions
         let (take_again, truth_again) = simulate(&cmu131(), &varied).unwrap();
         assert_eq!((take_again.positions, truth_again.proportions), (take.positions, truth.proportions.clone()));
         let text = serde_json::to_string(&truth0).unwrap();

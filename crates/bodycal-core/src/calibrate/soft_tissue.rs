@@ -74,10 +74,10 @@ const DISTAL_RIDGE_ROWS: f64 = 300.0;
 /// short takes at seeds 1-8 realistic 6.42 / 6.33, hard 12.14 / 11.92, long
 /// takes at seeds 1-4 realistic 3.19 / 3.19, hard 6.31 / 6.18; targets met at
 /// seeds 1-8 in 323 / 330 of 768 combinations (none fewer at any seed); the
-/// joints within their stated radius unchanged. Weakening every distal model's ridge so (a ridge of
-/// 3e3) gave the long takes' realistic 3.15 too, but the ball-driven ones
-/// (a calf's by its ankle) took up a misplaced ankle again: the CMU 131 walks'
-/// long take's left calf 3.1 mm short
+/// joints within their stated radius unchanged. Weakening every distal
+/// model's ridge so (a ridge of 3e3) gave the long takes' realistic 3.15
+/// too, but the ball-driven ones (a calf's by its ankle) took up a misplaced
+/// ankle again: the CMU 131 walks' long take's left calf 3.1 mm short
 /// (`several_minute_takes_meet_the_accuracy_targets`), as at the fixed ridge
 /// of [`DISTAL_RIDGE_ROWS`].
 const HINGE_DISTAL_FACTOR: f64 = 0.3;
