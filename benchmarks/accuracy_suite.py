@@ -88,11 +88,13 @@ def resolve(clip, root):
     return path
 
 
-def run(binary, paths, scale, model, frames, repeat, seed=1, proportions=0.0):
+def run(binary, paths, scale, model, frames, repeat, seed=1, proportions=0.0, without=""):
     cmd = [binary, "eval", *paths, "--json", "--bvh-scale", str(scale), "--soft-tissue-model", model,
            "--noise", ",".join(NOISE), "--repeat", str(repeat), "--frames", str(frames), "--seed", str(seed)]
     if proportions:
         cmd += ["--proportions", str(proportions)]
+    if without:
+        cmd += ["--without", without]
     out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
     return [json.loads(line) for line in out.splitlines() if line.startswith("{")]
 
@@ -330,10 +332,13 @@ def main():
     p.add_argument("--proportions", type=float, default=0.0, metavar="SD",
                    help="other bodies on the same motions (eval --proportions: each bone pair's length scaled "
                         "by exp(SD z), drawn from the seed); default 0, the skeletons as recorded")
+    p.add_argument("--without", default="", metavar="TERMS",
+                   help="noise terms left out of every take (eval --without: white, drift, soft-tissue, missing, "
+                        "glitches; comma-separated), to see what a term costs; default none")
     a = p.parse_args()
-    if a.write and (a.part != "all" or a.seed != 1 or a.proportions):
-        raise SystemExit("--write needs the whole suite at seed 1 on the recorded skeletons "
-                         "(--part all, the default seed, no --proportions)")
+    if a.write and (a.part != "all" or a.seed != 1 or a.proportions or a.without):
+        raise SystemExit("--write needs the whole suite at seed 1 on the recorded skeletons with the whole noise "
+                         "model (--part all, the default seed, no --proportions, no --without)")
     parts = ["dev", "held-out"] if a.part == "all" else [a.part]
     sets = [x for x in SETS if x[1] in parts]
     if not os.path.exists(a.bodycal):
@@ -345,7 +350,7 @@ def main():
         total = sum(bvh_frames(q) for q in paths)
         for length, frames, repeat in [("short", SHORT, 1), ("long", 0, max(1, math.ceil(LONG / total)))]:
             for model in MODELS:
-                for r in run(a.bodycal, paths, scale, model, frames, repeat, a.seed, a.proportions):
+                for r in run(a.bodycal, paths, scale, model, frames, repeat, a.seed, a.proportions, a.without):
                     raw.append({"set": name, "length": length, **r})
                     rows.append({"set": name, "split": split, "frames": r["frames"], "model": model,
                                  "noise": r["noise"], "s": summarise(r)})
@@ -408,6 +413,18 @@ def main():
                       f"that bone's stated 95 % interval."]
     text = "\n".join(lines) + "\n"
     print(text)
+    # the mean over the combinations of the median over the scored joints, per part, length and noise
+    for split in parts:
+        for length in ("short", "long"):
+            cells = []
+            for noise in ("realistic", "hard"):
+                part = [r for r in rows if r["split"] == split and r["noise"] == noise
+                        and (r["frames"] <= SHORT) == (length == "short")]
+                if part:
+                    mean = sum(r["s"]["median"] for r in part) / len(part)
+                    cells.append(f"{noise} {mean:.2f} mm ({sum(meets(noise, r['s']) for r in part)} of {len(part)} met)")
+            print(f"Mean median, {split} part, {length} takes: " + ", ".join(cells)
+                  + (f" (without {a.without})" if a.without else ""))
     # where the misses come from (printed, not written: a reading of the run)
     for split in parts:
         lines_raw = [x for x in raw if any(x["set"] == n and sp == split for n, sp, *_ in sets)]

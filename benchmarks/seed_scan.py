@@ -83,6 +83,8 @@ def main():
     p.add_argument("--top", type=int, default=10, help="how many combinations and joints to list")
     p.add_argument("--proportions", type=float, default=0.0, metavar="SD",
                    help="another body per seed (eval --proportions SD); default 0, the skeletons as recorded")
+    p.add_argument("--without", default="", metavar="TERMS",
+                   help="noise terms left out (eval --without, comma-separated); default none")
     a = p.parse_args()
     if not os.path.exists(a.bodycal):
         raise SystemExit(f"{a.bodycal}: not found (cargo build --release -p bodycal-cli, or --bodycal BIN)")
@@ -109,7 +111,7 @@ def main():
 
     def one(job):
         name, length, seed, model, paths, scale, frames, repeat = job
-        return job, S.run(a.bodycal, paths, scale, model, frames, repeat, seed, a.proportions)
+        return job, S.run(a.bodycal, paths, scale, model, frames, repeat, seed, a.proportions, a.without)
 
     tally, worst, beyond = {}, [], []
     with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
@@ -126,6 +128,7 @@ def main():
                     worst.append((w["median_mm"], name, length, r["noise"], model, seed, w["name"],
                                   (w.get("spread") or {}).get("radius95_mm"), w.get("placement") or ""))
     bodies = f"; bodies varied by --proportions {a.proportions}" if a.proportions else ""
+    bodies += f"; without {a.without}" if a.without else ""
     print(f"{len(jobs)} eval runs: sets {', '.join(x[0] for x in sets)}; seeds {a.seeds[0]}-{a.seeds[-1]}{bodies}; "
           f"{a.bodycal}\n")
     print("| frames | noise | joints within their radius | bones (from the data) within their interval | "

@@ -400,6 +400,25 @@ def test_another_body_scales_the_bones_and_is_recorded():
         bodycal.simulate(CLIPS[0], proportions=-0.1)
 
 
+def test_noise_terms_left_out_change_that_term_alone():
+    full, t_full = bodycal.simulate(CLIPS[0], noise="realistic", seed=3)
+    none, t_none = bodycal.simulate(CLIPS[0], noise="realistic", seed=3, without=["white", "drift", "soft-tissue"])
+    clean, _ = bodycal.simulate(CLIPS[0], noise="clean", seed=3)
+    # the realistic level without its three terms is the clean take, bit for bit
+    np.testing.assert_array_equal(none.positions, clean.positions)
+    np.testing.assert_array_equal(none.rotations, clean.rotations)
+    # the drift moves positions only: the rotations are the full take's
+    nodrift, t_nd = bodycal.simulate(CLIPS[0], noise="realistic", seed=3, without="drift")
+    np.testing.assert_array_equal(nodrift.rotations, full.rotations)
+    assert 0.5e-3 < np.abs(nodrift.positions - full.positions).mean() < 10e-3
+    assert t_nd.to_dict()["without"] == ["drift"] and "without" not in t_full.to_dict()
+    assert t_none.to_dict()["parameters"]["soft_tissue_mm"] == 0.0
+    with pytest.raises(bodycal.InvalidInputError, match="soft-tissue"):
+        bodycal.simulate(CLIPS[0], without=["jitter"])
+    with pytest.raises(bodycal.InvalidInputError, match="without"):
+        bodycal.simulate(CLIPS[0], without=3)
+
+
 def test_warnings_carry_their_kind_and_joint(simulated):
     """Each finding is a BodycalWarning subclass with kind/joint/sensor, so it can be filtered."""
     take, _ = simulated

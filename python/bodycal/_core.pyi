@@ -19,6 +19,7 @@ _QuatOrder = Literal["wxyz", "xyzw"]
 _BvhUnits = Literal["m", "cm"]
 _Noise = Literal["clean", "realistic", "hard"]
 _SoftTissueModel = Literal["proximal", "distal", "both", "literature"]
+_NoiseTerm = Literal["white", "drift", "soft-tissue", "missing", "glitches"]
 _F64 = NDArray[np.float64]
 _Bound = int | float | str
 _Progress = bool | Callable[[int, int, str], object] | None
@@ -417,6 +418,7 @@ def simulate(
     shrug: float = 0.0,
     soft_tissue_model: _SoftTissueModel = "proximal",
     proportions: float = 0.0,
+    without: _NoiseTerm | Sequence[_NoiseTerm] | None = None,
 ) -> tuple[Take, Truth]: ...
 def landmarks(
     path: _Path,

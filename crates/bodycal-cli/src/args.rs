@@ -1,7 +1,7 @@
 //! Command-line flags (docs/formats.md "CLI"): one name everywhere, the Python
 //! API takes the same names as keyword arguments.
 
-use bodycal_core::analysis::simulate::{NoiseLevel, SoftTissueModel};
+use bodycal_core::analysis::simulate::{NoiseLevel, NoiseTerm, SoftTissueModel};
 use bodycal_core::calibrate::{CalibrateOptions, JointFit};
 use bodycal_core::export::bvh::BvhUnits;
 use bodycal_core::options::{Accept, Character, FrameBound, FrameRange, QuaternionOrder, TemplateSource, Up};
@@ -139,6 +139,9 @@ pub struct EvalArgs {
     /// Another body on the same motion: each bone pair's length scaled by exp(SD z), each side by 20 % of that spread more (z standard normal, drawn from --seed); 0 keeps the skeleton as recorded (docs/formats.md "Simulation": bodies).
     #[arg(long, value_name = "SD", default_value_t = 0.0)]
     pub proportions: f64,
+    /// Noise terms to leave out of the level's model (white, drift, soft-tissue, missing, glitches; comma-separated): the same take without them, every other draw the same (docs/formats.md "Simulation"), to see what a term costs.
+    #[arg(long, value_enum, value_name = "TERM", value_delimiter = ',')]
+    pub without: Vec<NoiseTerm>,
     /// How the soft-tissue artefact follows the motion: `proximal` (the data contract's), `distal`, `both` (both neighbouring joints, nonlinear) or `literature` (both joints, amplitudes per segment, the thigh's largest); docs/formats.md "Simulation".
     #[arg(long, value_enum, default_value_t = SoftTissueModel::default())]
     pub soft_tissue_model: SoftTissueModel,
@@ -313,6 +316,9 @@ pub struct SimulateArgs {
     /// Another body on the same motion: each bone pair's length scaled by exp(SD z), each side by 20 % of that spread more (z standard normal, drawn from --seed); 0 keeps the skeleton as recorded (docs/formats.md "Simulation": bodies).
     #[arg(long, value_name = "SD", default_value_t = 0.0)]
     pub proportions: f64,
+    /// Noise terms to leave out of the level's model (white, drift, soft-tissue, missing, glitches; comma-separated): the same take without them, every other draw the same (docs/formats.md "Simulation"), to see what a term costs.
+    #[arg(long, value_enum, value_name = "TERM", value_delimiter = ',')]
+    pub without: Vec<NoiseTerm>,
     /// How the soft-tissue artefact follows the motion: `proximal` (the data contract's), `distal`, `both` (both neighbouring joints, nonlinear) or `literature` (both joints, amplitudes per segment, the thigh's largest); docs/formats.md "Simulation".
     #[arg(long, value_enum, default_value_t = SoftTissueModel::default())]
     pub soft_tissue_model: SoftTissueModel,

@@ -489,6 +489,7 @@ fn simulate_cmd(a: args::SimulateArgs) -> Res<()> {
         shrug_deg: a.shrug,
         soft_tissue_model: a.soft_tissue_model,
         proportions_sd: a.proportions,
+        without: a.without.clone(),
     };
     let (take, truth) = simulate::simulate(&motion, &opts)?;
     let (naming, _) = simulate::detect_naming(&motion)?;
@@ -534,6 +535,7 @@ fn eval(a: args::EvalArgs) -> Res<()> {
                 parameters: None,
                 soft_tissue_model: a.soft_tissue_model,
                 proportions_sd: a.proportions,
+                without: a.without.clone(),
             },
         )?;
         let opts = SolveOptions {

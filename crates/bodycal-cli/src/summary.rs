@@ -395,6 +395,7 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
     let v = serde_json::json!({
         "noise": level,
         "soft_tissue_model": truth.soft_tissue_model.name(),
+        "without": truth.without.iter().map(|t| t.to_string()).collect::<Vec<_>>(),
         "motions": truth.motions,
         "frames": take.frames,
         "seconds": (seconds * 100.0).round() / 100.0,

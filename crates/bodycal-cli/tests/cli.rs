@@ -525,6 +525,51 @@ fn simulate_and_eval_take_another_body() {
     assert!(thigh.abs() < 1.0, "{l}");
 }
 
+/// `simulate --without TERM,...` leaves those noise terms out (recorded in the truth, its
+/// parameters zero), every other draw the full take's; `eval --without` scores such takes
+/// and names the terms in its JSON; an unknown term is a usage error listing the terms.
+#[test]
+fn simulate_and_eval_leave_noise_terms_out() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = |name: &str, extra: &[&str]| {
+        let (take, truth) = (dir.path().join(format!("{name}.csv")), dir.path().join(format!("{name}.json")));
+        let o = run(bin()
+            .args(["simulate", "--seed", "4", "--quiet", "--out"])
+            .arg(&take)
+            .arg("--truth")
+            .arg(&truth)
+            .args(extra)
+            .arg(data("cmu/131_01.bvh")));
+        let t = std::fs::read_to_string(&truth).ok().map(|t| serde_json::from_str::<serde_json::Value>(&t).unwrap());
+        (o, std::fs::read_to_string(&take).ok(), t)
+    };
+    let (o, full, t_full) = sim("full", &["--noise", "realistic"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (o, clean, _) = sim("clean", &["--noise", "clean"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (o, none, t_none) = sim("none", &["--noise", "realistic", "--without", "white,drift,soft-tissue"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // the realistic level has no missing samples or glitches: without its three other
+    // terms it is the clean take, byte for byte
+    assert_eq!(none, clean);
+    assert_ne!(none, full);
+    let (t_full, t_none) = (t_full.unwrap(), t_none.unwrap());
+    assert!(t_full.get("without").is_none());
+    assert_eq!(t_none["without"], serde_json::json!(["white", "drift", "soft-tissue"]));
+    assert_eq!(t_none["parameters"]["drift_mm"], 0.0);
+    assert_eq!(t_full["parameters"]["drift_mm"], 3.0);
+    let (o, _, _) = sim("bad", &["--without", "jitter"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("soft-tissue"), "{}", stderr(&o));
+    let o = run(bin()
+        .args(["eval", "--json", "--frames", "600", "--noise", "realistic", "--without", "drift"])
+        .arg(data("cmu/131_01.bvh")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let l: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&o.stdout).lines().next().unwrap()).unwrap();
+    assert_eq!(l["without"], serde_json::json!(["drift"]), "{l}");
+}
+
 /// `simulate` reads the Daz naming and records a soft-tissue model other than the
 /// contract's; `eval --frames N --json` scores a short take, one JSON line per level.
 #[test]

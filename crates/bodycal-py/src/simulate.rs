@@ -120,6 +120,16 @@ impl PyTruth {
     }
 }
 
+/// `without=`: `None`, one term's name or a sequence of names.
+fn noise_terms(without: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<sim::NoiseTerm>> {
+    let Some(w) = without.filter(|w| !w.is_none()) else { return Ok(Vec::new()) };
+    let names: Vec<String> = match w.extract::<String>() {
+        Ok(one) => vec![one],
+        Err(_) => w.extract().map_err(|_| invalid("without: expected a noise term's name or a sequence of names"))?,
+    };
+    names.iter().map(|t| options::choice(t)).collect()
+}
+
 /// A take with known truth: the 17 default sensors strapped onto real BVH
 /// motion (``bodycal-rs simulate``), with the mounting and noise model of
 /// the data contract.
@@ -146,6 +156,11 @@ impl PyTruth {
 ///     ``--proportions``: another body on the same motion, each bone
 ///     pair's length scaled by ``exp(proportions * z)`` (``z`` standard
 ///     normal, drawn from ``seed``); 0 keeps the recorded skeleton.
+/// without : str or sequence of str, optional
+///     ``--without``: noise terms left out of the level's model
+///     (``"white"``, ``"drift"``, ``"soft-tissue"``, ``"missing"``,
+///     ``"glitches"``); every other draw is the full take's, so the take
+///     differs from it by those terms alone.
 ///
 /// Returns
 /// -------
@@ -160,7 +175,7 @@ impl PyTruth {
 /// bodycal.InvalidBvhError
 ///     When a BVH cannot be read or has an unknown skeleton.
 #[pyfunction]
-#[pyo3(signature = (bvh_paths, noise="realistic", seed=1, bvh_scale=0.056444, shrug=0.0, soft_tissue_model="proximal", proportions=0.0))]
+#[pyo3(signature = (bvh_paths, noise="realistic", seed=1, bvh_scale=0.056444, shrug=0.0, soft_tissue_model="proximal", proportions=0.0, without=None))]
 pub fn simulate(
     py: Python<'_>,
     bvh_paths: &Bound<'_, PyAny>,
@@ -170,6 +185,7 @@ pub fn simulate(
     shrug: f64,
     soft_tissue_model: &str,
     proportions: f64,
+    without: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<(PyTake, PyTruth)> {
     let paths: Vec<PathBuf> = match bvh_paths.extract::<PathBuf>() {
         Ok(p) => vec![p],
@@ -193,6 +209,7 @@ pub fn simulate(
         shrug_deg: shrug,
         soft_tissue_model: options::choice(soft_tissue_model)?,
         proportions_sd: proportions,
+        without: noise_terms(without)?,
         ..Default::default()
     };
     let (take, truth) = crate::run(py, None, || {

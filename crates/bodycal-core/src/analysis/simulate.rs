@@ -62,6 +62,25 @@ impl NoiseLevel {
     }
 }
 
+crate::choices! {
+/// One term of the noise model, left out of a simulated take (`--without`;
+/// docs/formats.md, "Simulation"): what that term costs the calibration.
+#[derive(Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NoiseTerm ("without") {
+    /// White position and rotation noise.
+    White = "white",
+    /// The slow drift of the positions.
+    Drift = "drift",
+    /// The soft-tissue offset and twist.
+    SoftTissue = "soft-tissue",
+    /// Missing samples.
+    Missing = "missing",
+    /// Glitches (position jumps).
+    Glitches = "glitches",
+}
+}
+
 /// The noise model (docs/formats.md "Simulation").
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct NoiseParameters {
@@ -87,6 +106,24 @@ pub struct NoiseParameters {
     pub glitches: f64,
     /// Glitch jump range (cm).
     pub glitch_cm: (f64, f64),
+}
+
+impl NoiseParameters {
+    /// These parameters with the terms `without` set to zero. Every random
+    /// number of a take is drawn whatever the parameters, so a take without
+    /// a term differs from the full one by that term alone.
+    pub fn without(mut self, without: &[NoiseTerm]) -> NoiseParameters {
+        for t in without {
+            match t {
+                NoiseTerm::White => (self.white_mm, self.white_deg) = (0.0, 0.0),
+                NoiseTerm::Drift => self.drift_mm = 0.0,
+                NoiseTerm::SoftTissue => (self.soft_tissue_mm, self.soft_tissue_twist_deg) = (0.0, 0.0),
+                NoiseTerm::Missing => self.missing = 0.0,
+                NoiseTerm::Glitches => self.glitches = 0.0,
+            }
+        }
+        self
+    }
 }
 
 /// How one sensor was strapped on.
@@ -129,6 +166,10 @@ pub struct Truth {
     /// recorded).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub proportions: Option<Proportions>,
+    /// The noise terms left out of the level's model (absent: none; the
+    /// `parameters` are those left).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub without: Vec<NoiseTerm>,
     pub sensors: BTreeMap<String, Mount>,
     /// True bone lengths (m): segment name -> length.
     pub bone_lengths: BTreeMap<String, f64>,
@@ -178,6 +219,9 @@ pub struct SimulateOptions {
     /// to the recorded skeleton's ([`vary_proportions`]); 0 = the skeleton
     /// as recorded.
     pub proportions_sd: f64,
+    /// Noise terms left out of the model (of `parameters` where given,
+    /// else of `noise`'s).
+    pub without: Vec<NoiseTerm>,
 }
 
 impl Default for SimulateOptions {
@@ -190,6 +234,7 @@ impl Default for SimulateOptions {
             shrug_deg: 0.0,
             soft_tissue_model: SoftTissueModel::Proximal,
             proportions_sd: 0.0,
+            without: Vec::new(),
         }
     }
 }
@@ -513,7 +558,7 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         (motion, None)
     };
     let k = opts.bvh_scale;
-    let params = opts.parameters.clone().unwrap_or_else(|| opts.noise.parameters());
+    let params = opts.parameters.clone().unwrap_or_else(|| opts.noise.parameters()).without(&opts.without);
     let mut rng = Rng::new(opts.seed);
     let fps = 1.0 / motion.frame_time;
     let frames = motion.frames;
@@ -697,6 +742,7 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         shrug_deg: opts.shrug_deg,
         soft_tissue_model: model,
         proportions,
+        without: opts.without.clone(),
         soft_tissue_directions: if model.is_proximal() {
             BTreeMap::new()
         } else {
@@ -1259,5 +1305,55 @@ mod tests {
             let e = simulate(&cmu131(), &SimulateOptions { proportions_sd: bad, ..base.clone() }).unwrap_err();
             assert!(e.to_string().contains("proportions⟩"), "{e}");
         }
+    }
+
+    #[test]
+    fn a_take_without_noise_terms_differs_from_the_full_take_by_those_terms_alone() {
+        let hard = SimulateOptions { noise: NoiseLevel::Hard, seed: 6, ..Default::default() };
+        let (full, truth_full) = simulate(&cmu131(), &hard).unwrap();
+        assert!(full.missing_per_sensor().iter().sum::<usize>() > 0 && !truth_full.glitches.is_empty());
+        // every term left out: the clean take, bit for bit (the same mounting and draws)
+        let all =
+            vec![NoiseTerm::White, NoiseTerm::Drift, NoiseTerm::SoftTissue, NoiseTerm::Missing, NoiseTerm::Glitches];
+        let (none, truth_none) =
+            simulate(&cmu131(), &SimulateOptions { without: all.clone(), ..hard.clone() }).unwrap();
+        let (clean, _) = simulate(&cmu131(), &SimulateOptions { noise: NoiseLevel::Clean, ..hard.clone() }).unwrap();
+        assert_eq!((&none.positions, &none.quats), (&clean.positions, &clean.quats));
+        assert_eq!(
+            truth_none.parameters,
+            NoiseParameters { glitch_cm: (5.0, 20.0), drift_seconds: 3.0, ..Default::default() }
+        );
+        assert_eq!(truth_none.without, all);
+        // without the drift alone: the rotations are the full take's (the drift
+        // moves positions only), the positions move by a slow offset of about
+        // the level's size, the same samples are missing and glitched
+        let (nodrift, truth_nd) =
+            simulate(&cmu131(), &SimulateOptions { without: vec![NoiseTerm::Drift], ..hard.clone() }).unwrap();
+        // (bit for bit: a missing sample is NaN in both)
+        let bits = |t: &Take| t.quats.iter().flat_map(|q| q.to_array().map(f64::to_bits)).collect::<Vec<u64>>();
+        assert_eq!(bits(&nodrift), bits(&full));
+        assert_eq!(
+            (truth_nd.glitches.clone(), truth_nd.missing_samples),
+            (truth_full.glitches.clone(), truth_full.missing_samples)
+        );
+        let glitched: std::collections::BTreeSet<(usize, usize)> =
+            truth_full.glitches.iter().map(|(f, l)| (*f, full.sensor_index(l).unwrap())).collect();
+        let mut d = Vec::new();
+        for f in 0..full.frames {
+            for i in 0..full.n_sensors() {
+                if full.is_valid(f, i) && !glitched.contains(&(f, i)) {
+                    d.push((full.position(f, i) - nodrift.position(f, i)).length());
+                }
+            }
+        }
+        let rms = (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt();
+        assert!((3e-3..10e-3).contains(&rms), "drift rms {rms} m (the level: 6 mm)");
+        // the terms are named in the truth; a take with none left out names none
+        let text = serde_json::to_string(&truth_nd).unwrap();
+        assert!(text.contains(r#""without":["drift"]"#), "{text:.200}");
+        assert!(!serde_json::to_string(&truth_full).unwrap().contains("without"));
+        assert_eq!("soft-tissue".parse::<NoiseTerm>().unwrap(), NoiseTerm::SoftTissue);
+        let e = "jitter".parse::<NoiseTerm>().unwrap_err().to_string();
+        assert!(e.contains("without") && e.contains("soft-tissue"), "{e}");
     }
 }
