@@ -145,6 +145,35 @@ fn several_minute_takes_meet_the_accuracy_targets() {
     assert!(!sol.report.filled.is_empty());
 }
 
+/// Each sensor's slow drift (3 mm rms at realistic noise) is taken out of the positions
+/// relative to the others before step 2 (`solve/drift.rs`): the final BVH's joints come
+/// out nearer the truth than the midpoint of their two sensors' best constant vectors
+/// (the rigid reference), which carries those two sensors' drift (2.1 against 2.4 mm;
+/// 2.4 against 2.4 without the filter).
+#[test]
+fn the_final_bvh_beats_constant_vectors_once_the_drift_is_shared_out() {
+    let (take, truth) = long_take(NoiseLevel::Realistic, 1);
+    let sol = solve::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
+    let fin = score::score_solution(&sol, &truth);
+    let rigid = score::score_rigid(&sol.subject, &sol.calibration, &take, &truth);
+    assert!(
+        fin.median() < 0.93 * rigid.median(),
+        "final {:.2} mm, rigid reference {:.2} mm",
+        fin.median() / MM,
+        rigid.median() / MM
+    );
+    // the solution keeps the positions as they were: only the relaxation's copy moved
+    let binding = bodycal_core::subject::bind::Binding::for_template(&sol.subject.template, &take).unwrap();
+    let bound = binding.apply(take.clone());
+    let f = 1000;
+    let i = bound.sensor_index("chest").unwrap();
+    assert_eq!(sol.prepared.position(f, i).x.to_bits(), {
+        let mut t = bound.clone();
+        sol.subject.soft_tissue.compensate_in_place(&mut t);
+        t.position(f, i).x.to_bits()
+    });
+}
+
 /// A clean take of a BVH whose zero-length hip joints (`LHipJoint`, between
 /// `Hips` and the thigh) turn a few degrees, as in the Xia et al. style walks:
 /// the simulated pelvis is rigid, so the hips are exact like every other joint

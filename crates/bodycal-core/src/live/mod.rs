@@ -6,6 +6,7 @@
 //! sensor order (unknown labels ignored), glitches rejected against the
 //! subject's joint vectors ([`reject`]), the soft tissue compensated, the
 //! missing and rejected samples held from the frames before ([`hold`]), the
+//! sensors' relative drift taken out ([`crate::solve::drift`]), the
 //! relaxation of step 2 warm from the frame before (seed 3.2.2, chains
 //! included; [`crate::relax::Model::relax_next`]) and the joining of 3.2.4.
 //!
@@ -16,8 +17,10 @@
 //! the test take). Filled frames differ: the take's fill interpolates
 //! towards the next frame present, a session can only hold the last (on
 //! the test take with dropouts and glitches, up to 15 mm in the filled
-//! frames, and 0.005 mm, 0.02 degrees in the others, whose warm starts
-//! follow the filled frames' until the next chunk).
+//! frames, and 0.06 mm, 0.12 degrees in the others, whose warm starts
+//! follow the filled frames' until the next chunk: most in the first frame
+//! after a dropout). The drift filter ([`crate::solve::drift`]) sees only
+//! measured samples, so its state is the take's in every frame.
 
 pub mod hold;
 pub mod pose;
@@ -85,6 +88,7 @@ struct State {
     compensated: Vec<Vec3>,
     reject: reject::Rejector,
     hold: hold::Hold,
+    drift: crate::solve::drift::DriftFilter,
     rejected: Vec<usize>,
     state: Vec<Rigid>,
     work: Vec<Rigid>,
@@ -127,6 +131,7 @@ impl Session {
                 live: model.live(),
                 reject: reject::Rejector::new(&subject, calibration, opts.robust_c),
                 hold: hold::Hold::new(&subject),
+                drift: crate::solve::drift::DriftFilter::new(&subject, fps),
                 frame,
                 rot: vec![Mat3::NAN; n],
                 compensated: vec![Vec3::NAN; n],
@@ -316,6 +321,9 @@ fn solve(
         pose.clear();
         return;
     }
+    // the sensors' relative drift out of their positions, as the take's solve does
+    let filled = &pose.filled;
+    st.drift.apply(&mut st.frame.positions[..n], &st.frame.quats[..n], |i| filled.contains(&i));
     let stats = model.relax_next(&mut st.live, &st.frame, 0, &mut st.state);
     if !st.state.iter().all(|p| p.t.is_finite() && p.r.is_finite()) {
         // samples too far out for the arithmetic (finite, but beyond any

@@ -3,6 +3,7 @@
 //! given, the missing samples filled ([`fill`]), step 2 ([`crate::relax`])
 //! and the joining of seed 3.2.4 ([`join`]) frame by frame.
 
+pub mod drift;
 pub mod fill;
 pub mod join;
 
@@ -114,7 +115,9 @@ pub struct Solution {
     pub model_dt: f64,
     pub options: SolveOptions,
     /// The take as the relaxation saw it: bound to the subject's sensors,
-    /// outliers removed, soft tissue compensated, missing samples filled.
+    /// outliers removed, soft tissue compensated, missing samples filled
+    /// (the relaxation's copy had the sensors' relative drift taken out of
+    /// its positions too, [`drift`]; this one has them as they were).
     pub prepared: Take,
 }
 
@@ -228,6 +231,22 @@ fn solve_prepared(
     // the verdict, from step 1's figures (once per solve)
     let verdict = crate::calibrate::verdict::judge(&cal, &calibration, with_subject.then_some(&rms_gap_ls[..]));
     let filled = fill::fill_missing_in_place(&mut take, &cal);
+    // the sensors' relative drift out of their positions, frame by frame
+    // (causal, as a live session does it), for steps 2-3; the solution keeps
+    // the positions as they were
+    let recorded = take.positions.clone();
+    let mut drift = drift::DriftFilter::new(&cal, take.fps);
+    let n = take.n_sensors();
+    let mut was_filled = vec![false; take.positions.len()];
+    for &(f, i) in &filled {
+        was_filled[take.idx(f, i)] = true;
+    }
+    for ((p, q), w) in
+        take.positions.chunks_mut(n.max(1)).zip(take.quats.chunks(n.max(1))).zip(was_filled.chunks(n.max(1)))
+    {
+        drift.apply(p, q, |i| w[i]);
+    }
+    drop(was_filled);
     let model = Model::new(&cal, &opts.relax);
     // steps 2 and 3 frame by frame in one pass: each chunk of frames relaxed
     // in order (warm within it) and every frame joined as soon as it is
@@ -372,6 +391,6 @@ fn solve_prepared(
         frames,
         model_dt: model.dt,
         options: opts.clone(),
-        prepared: take,
+        prepared: Take { positions: recorded, ..take },
     })
 }

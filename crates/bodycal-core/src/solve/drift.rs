@@ -1,0 +1,235 @@
+//! The sensors' relative drift taken out of their positions before step 2
+//! (beyond the seed: its spring model assumes the positions carry no slow
+//! error).
+//!
+//! A tracker's positions wander slowly (a magnetic field's distortion as
+//! the subject moves through it, an optical cluster's skin): each sensor by
+//! its own offset `δ_i(t)`. At a joint between sensors `i` (parent side)
+//! and `k` the gap of seed eqs. (1)-(5), `g = p_i + R_i c_i - p_k - R_k l_k`,
+//! then carries `δ_i - δ_k`, which step 2 closes by turning the bones
+//! (eqs. 8-19 act on the bones' end points); the sensors' rotations carry no
+//! such error, so the turn is an error of its own. Here each fitted joint's
+//! gap is filtered over time, causally (an exponential average of time
+//! constant [`DRIFT_SECONDS`]), and every sensor is moved so that the
+//! filtered gaps close by translation: along the tree of fitted joints from
+//! each group's first sensor, `D_child = D_parent - ḡ`, then the group's mean
+//! of `D` removed (what every sensor of a group shares is not seen in any
+//! gap, and is left as measured), and `p ← p - D`. What the filter does not
+//! follow (the gaps' fast part) is left to step 2.
+//!
+//! NOTE: causal, frame by frame, so that a live session
+//! ([`crate::live::Session`]) does the same to each frame as it arrives and
+//! stays the take's solve bit for bit.
+
+use crate::maths::{Mat3, Quat, Vec3};
+use crate::subject::Subject;
+
+/// Time constant (s) of the filter of the joint gaps.
+///
+/// NOTE: chosen on the development part of the accuracy suite (`--part
+/// dev`, seed 1, long takes, mean over the combinations of the median):
+/// without the filter 3.46 mm realistic, 6.54 hard; at 0.1 s 3.20 / 6.04; at
+/// 0.3 s 3.21 / 6.05; the short takes (seeds 1-2) 6.20 / 12.18 without,
+/// 6.19 / 12.17 at 0.1 s. On the CMU 131 walks (`eval --repeat 6`) hard
+/// noise: 5.0 mm without, 4.5 at 0.03-0.3 s, 4.6-4.8 at 1-3 s, 5.5 with no
+/// averaging at all (each frame's gaps closed by translation: their white
+/// noise moves the sensors).
+pub const DRIFT_SECONDS: f64 = 0.1;
+
+/// One fitted joint: its child segment, its parent's segment (sensored),
+/// its two sensors and vectors.
+#[derive(Clone, Debug)]
+struct Joint {
+    parent_segment: usize,
+    child_segment: usize,
+    parent_sensor: usize,
+    child_sensor: usize,
+    in_parent: Vec3,
+    in_child: Vec3,
+}
+
+/// The filter's state across frames.
+#[derive(Clone, Debug)]
+pub struct DriftFilter {
+    joints: Vec<Joint>,
+    /// Per segment: its sensor, and the fitted joint (index into `joints`)
+    /// to its parent where there is one; segments in template order
+    /// (parents first).
+    segments: Vec<Option<(usize, Option<usize>)>>,
+    /// The weight of a new gap, `1 - exp(-1 / (T fps))`.
+    alpha: f64,
+    /// Each joint's filtered gap (`None` before its first frame with both
+    /// sensors).
+    filtered: Vec<Option<Vec3>>,
+    /// Work: `D` per segment, its group (the first segment of its tree).
+    shift: Vec<Vec3>,
+    group: Vec<usize>,
+}
+
+impl DriftFilter {
+    pub fn new(cal: &Subject, fps: f64) -> DriftFilter {
+        let ns = cal.segments.len();
+        let joints: Vec<Joint> = cal
+            .fitted_joints()
+            .map(|j| {
+                let (i, k) = cal.joint_sensors(j).expect("a fitted joint joins two sensors");
+                Joint {
+                    parent_segment: j.parent,
+                    child_segment: j.child,
+                    parent_sensor: i,
+                    child_sensor: k,
+                    in_parent: j.in_parent,
+                    in_child: j.in_child,
+                }
+            })
+            .collect();
+        let segments = (0..ns)
+            .map(|s| cal.segments[s].sensor.map(|i| (i, joints.iter().position(|j| j.child_segment == s))))
+            .collect();
+        let alpha = 1.0 - (-1.0 / (DRIFT_SECONDS * fps)).exp();
+        DriftFilter {
+            filtered: vec![None; joints.len()],
+            joints,
+            segments,
+            alpha,
+            shift: vec![Vec3::ZERO; ns],
+            group: vec![usize::MAX; ns],
+        }
+    }
+
+    /// Filters one frame's gaps and moves its sensors: `positions` and
+    /// `quats` one frame's samples in the subject's sensor order, `filled(i)`
+    /// whether sensor `i`'s sample was filled (missing or an outlier; a take's
+    /// fill and a session's hold differ, so the filters see only what was
+    /// measured: a joint with a filled sensor holds its filter). A missing
+    /// sample (NaN) is not moved.
+    pub fn apply(&mut self, positions: &mut [Vec3], quats: &[Quat], filled: impl Fn(usize) -> bool) {
+        for (j, f) in self.joints.iter().zip(self.filtered.iter_mut()) {
+            let (i, k) = (j.parent_sensor, j.child_sensor);
+            if filled(i) || filled(k) || !(present(positions, quats, i) && present(positions, quats, k)) {
+                continue;
+            }
+            let (ri, rk) = (Mat3::from_quat(quats[i]), Mat3::from_quat(quats[k]));
+            // the gap of seed eqs. (1)-(5) with the subject's vectors
+            let g = positions[i] + ri * j.in_parent - positions[k] - rk * j.in_child;
+            if !g.is_finite() {
+                continue;
+            }
+            *f = Some(match *f {
+                None => g,
+                Some(x) => x + (g - x) * self.alpha,
+            });
+        }
+        // D along the tree (parents first), then each group's mean removed
+        for s in 0..self.segments.len() {
+            let Some((_, joint)) = self.segments[s] else { continue };
+            match joint {
+                Some(q) => {
+                    let p = self.joints[q].parent_segment;
+                    self.shift[s] = self.shift[p] - self.filtered[q].unwrap_or(Vec3::ZERO);
+                    self.group[s] = self.group[p];
+                }
+                None => {
+                    self.shift[s] = Vec3::ZERO;
+                    self.group[s] = s;
+                }
+            }
+        }
+        for g in 0..self.segments.len() {
+            let (mut sum, mut n) = (Vec3::ZERO, 0usize);
+            for s in 0..self.segments.len() {
+                if self.segments[s].is_some() && self.group[s] == g {
+                    sum += self.shift[s];
+                    n += 1;
+                }
+            }
+            if n < 2 {
+                continue;
+            }
+            let mean = sum / n as f64;
+            for s in 0..self.segments.len() {
+                match self.segments[s] {
+                    Some((i, _)) if self.group[s] == g && present(positions, quats, i) => {
+                        positions[i] -= self.shift[s] - mean;
+                    }
+                    _ => {}
+                }
+            }
+        }
+    }
+}
+
+/// Whether sensor `i` is present in a frame's samples (no NaN).
+fn present(positions: &[Vec3], quats: &[Quat], i: usize) -> bool {
+    !positions[i].x.is_nan() && !quats[i].x.is_nan()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::take::Take;
+
+    /// The default subject's sensors at rest on a clean take, calibrated.
+    fn subject_and_take() -> (Subject, Take) {
+        let motion = crate::analysis::simulate::read_motions(&[std::path::PathBuf::from(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../data/cmu/131_01.bvh"
+        ))])
+        .unwrap();
+        let opts = crate::analysis::simulate::SimulateOptions {
+            noise: crate::analysis::simulate::NoiseLevel::Clean,
+            seed: 2,
+            ..Default::default()
+        };
+        let (take, _) = crate::analysis::simulate::simulate(&motion, &opts).unwrap();
+        let template = crate::Template::default_template();
+        let cal = crate::calibrate(&take, &template, &Default::default()).unwrap();
+        let binding = crate::subject::bind::Binding::for_template(&cal.subject.template, &take).unwrap();
+        (cal.subject, binding.apply(take))
+    }
+
+    #[test]
+    fn a_sensors_slow_offset_is_shared_out_and_a_clean_take_stays() {
+        let (subject, take) = subject_and_take();
+        let n = take.n_sensors();
+        let frames = take.frames.min(600);
+        let row = |f: usize| take.positions[f * n..(f + 1) * n].to_vec();
+        let quats = |f: usize| &take.quats[f * n..(f + 1) * n];
+        // a clean take's gaps are closed already: every sensor stays (to rounding)
+        let mut filter = DriftFilter::new(&subject, take.fps);
+        for f in 0..frames {
+            let mut p = row(f);
+            filter.apply(&mut p, quats(f), |_| false);
+            let moved = p.iter().zip(row(f)).map(|(a, b)| (*a - b).length()).fold(0.0, f64::max);
+            assert!(moved < 1e-9, "frame {f}: {moved} m");
+        }
+        // one sensor (the left forearm's) 6 mm off from the start: it is moved
+        // back by 6 (m - 1) / m mm and every other sensor of its group of m by
+        // 6 / m mm, so that all of them end 6 / m mm off (the group's mean of
+        // the offsets, which no gap shows, is kept)
+        let k = take.sensor_index("l_forearm").unwrap();
+        let off = Vec3::new(0.006, 0.0, 0.0);
+        let mut filter = DriftFilter::new(&subject, take.fps);
+        let mut last = Vec::new();
+        for f in 0..frames {
+            let mut p = row(f);
+            p[k] += off;
+            filter.apply(&mut p, quats(f), |_| false);
+            last = p.iter().zip(row(f)).map(|(a, b)| *a - b).collect();
+        }
+        let group: Vec<usize> = (0..n)
+            .filter(|&i| {
+                let s = subject.segments.iter().position(|g| g.sensor == Some(i)).unwrap();
+                filter.group[s] == filter.group[subject.segments.iter().position(|g| g.sensor == Some(k)).unwrap()]
+            })
+            .collect();
+        let m = group.len() as f64;
+        assert!(m >= 5.0, "{group:?}");
+        for &i in &group {
+            assert!((last[i] - off / m).length() < 1e-6, "sensor {i}: {:?} vs {:?}", last[i], off / m);
+        }
+        // a sensor outside the group is not moved
+        let other = (0..n).find(|i| !group.contains(i)).expect("the legs' group");
+        assert!(last[other].length() < 1e-9);
+    }
+}
