@@ -61,7 +61,9 @@ fn stages(sol: &Solution, model: &Model, frame: usize) -> Stages {
     let cal = &sol.subject;
     let ns = cal.segments.len();
     let mut body = vec![Pose::IDENTITY; ns];
-    model.fixed_state(&sol.prepared, frame, &mut body);
+    // the frame as the relaxation saw it (the drift taken out)
+    let seen = crate::solve::drift::frames_as_relaxed(cal, &sol.prepared, &sol.report.filled, &[frame]);
+    model.fixed_state(&seen, 0, &mut body);
     let mut fixed = vec![Pose::IDENTITY; ns];
     model.segment_poses(&body, &mut fixed);
     let mut fixed_joined = vec![Pose::IDENTITY; ns];
@@ -77,14 +79,19 @@ fn stages(sol: &Solution, model: &Model, frame: usize) -> Stages {
 
 fn traces(sol: &Solution, model: &Model) -> Traces {
     use rayon::prelude::*;
-    let (cal, take) = (&sol.subject, &sol.prepared);
+    let cal = &sol.subject;
     let n = sol.frames;
     let frames: Vec<usize> =
         (0..TRACE_FRAMES).map(|k| 1 + (k * n.saturating_sub(2)) / TRACE_FRAMES.max(1)).filter(|&f| f < n).collect();
+    // each frame and the one before (a warm start's), as the relaxation saw
+    // them (the drift taken out): frame `frames[k]` is row `2 k + 1`
+    let pairs: Vec<usize> = frames.iter().flat_map(|&f| [f - 1, f]).collect();
+    let take = &crate::solve::drift::frames_as_relaxed(cal, &sol.prepared, &sol.report.filled, &pairs);
     let run = |warm: bool| -> Vec<Vec<f64>> {
-        frames
-            .par_iter()
-            .map(|&f| {
+        (0..frames.len())
+            .into_par_iter()
+            .map(|k| {
+                let f = 2 * k + 1;
                 crate::cancel::check();
                 let mut joined = Vec::new();
                 let mut end_error = |seg: &[Pose]| -> f64 {

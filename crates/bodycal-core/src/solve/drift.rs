@@ -23,6 +23,7 @@
 
 use crate::maths::{Mat3, Quat, Vec3};
 use crate::subject::Subject;
+use crate::take::Take;
 
 /// Time constant (s) of the filter of the joint gaps.
 ///
@@ -159,6 +160,47 @@ impl DriftFilter {
     }
 }
 
+/// The filter over a whole take in place (`filled`: the samples the take's
+/// fill made, `(frame, sensor)`).
+pub fn take_out(cal: &Subject, take: &mut Take, filled: &[(usize, usize)]) {
+    let n = take.n_sensors().max(1);
+    let mut was_filled = vec![false; take.positions.len()];
+    for &(f, i) in filled {
+        was_filled[take.idx(f, i)] = true;
+    }
+    let mut filter = DriftFilter::new(cal, take.fps);
+    for ((p, q), w) in take.positions.chunks_mut(n).zip(take.quats.chunks(n)).zip(was_filled.chunks(n)) {
+        filter.apply(p, q, |i| w[i]);
+    }
+}
+
+/// Frames `frames` of a solution's take (its `prepared` take, `filled` the
+/// samples its fill made) as the relaxation saw them, for the report's
+/// figures, which redraw steps 2-3: the filter run over every frame up to
+/// the last of them; a take of those frames, in that order.
+pub fn frames_as_relaxed(cal: &Subject, take: &Take, filled: &[(usize, usize)], frames: &[usize]) -> Take {
+    let n = take.n_sensors();
+    let last = frames.iter().map(|&f| f + 1).max().unwrap_or(0).min(take.frames);
+    let mut was_filled = vec![false; last * n];
+    for &(f, i) in filled.iter().filter(|&&(f, _)| f < last) {
+        was_filled[f * n + i] = true;
+    }
+    let mut filter = DriftFilter::new(cal, take.fps);
+    let mut rows = std::collections::BTreeMap::new();
+    let mut row = vec![Vec3::ZERO; n];
+    for f in 0..last {
+        row.copy_from_slice(&take.positions[f * n..(f + 1) * n]);
+        filter.apply(&mut row, &take.quats[f * n..(f + 1) * n], |i| was_filled[f * n + i]);
+        if frames.contains(&f) {
+            rows.insert(f, row.clone());
+        }
+    }
+    let kept: Vec<usize> = frames.iter().copied().filter(|f| rows.contains_key(f)).collect();
+    let positions = kept.iter().flat_map(|f| rows[f].iter().copied()).collect();
+    let quats = kept.iter().flat_map(|&f| take.quats[f * n..(f + 1) * n].iter().copied()).collect();
+    take.with_samples(take.sensors.clone(), kept.len(), positions, quats)
+}
+
 /// Whether sensor `i` is present in a frame's samples (no NaN).
 fn present(positions: &[Vec3], quats: &[Quat], i: usize) -> bool {
     !positions[i].x.is_nan() && !quats[i].x.is_nan()
@@ -167,7 +209,6 @@ fn present(positions: &[Vec3], quats: &[Quat], i: usize) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::take::Take;
 
     /// The default subject's sensors at rest on a clean take, calibrated.
     fn subject_and_take() -> (Subject, Take) {
@@ -231,5 +272,33 @@ mod tests {
         // a sensor outside the group is not moved
         let other = (0..n).find(|i| !group.contains(i)).expect("the legs' group");
         assert!(last[other].length() < 1e-9);
+    }
+
+    #[test]
+    fn the_frames_the_figures_redraw_are_the_takes_as_the_relaxation_saw_them() {
+        let (subject, mut take) = subject_and_take();
+        // a slow offset on two sensors, and one filled sample the filters skip
+        let n = take.n_sensors();
+        for f in 0..take.frames {
+            let t = f as f64 / take.fps;
+            take.positions[f * n + 3] += Vec3::new(0.004 * (t / 3.0).sin(), 0.0, 0.002);
+            take.positions[f * n + 9] += Vec3::new(0.0, 0.003 * (t / 2.0).cos(), 0.0);
+        }
+        let filled = vec![(40, 9)];
+        let mut whole = take.clone();
+        take_out(&subject, &mut whole, &filled);
+        assert_ne!(whole.positions, take.positions);
+        let frames = [0, 7, 399, 400, 7];
+        let some = frames_as_relaxed(&subject, &take, &filled, &frames);
+        assert_eq!(some.frames, frames.len());
+        for (r, &f) in frames.iter().enumerate() {
+            for i in 0..n {
+                assert_eq!(
+                    some.position(r, i).to_array().map(f64::to_bits),
+                    whole.position(f, i).to_array().map(f64::to_bits)
+                );
+                assert_eq!(some.quats[r * n + i], take.quats[f * n + i]);
+            }
+        }
     }
 }

@@ -235,18 +235,7 @@ fn solve_prepared(
     // (causal, as a live session does it), for steps 2-3; the solution keeps
     // the positions as they were
     let recorded = take.positions.clone();
-    let mut drift = drift::DriftFilter::new(&cal, take.fps);
-    let n = take.n_sensors();
-    let mut was_filled = vec![false; take.positions.len()];
-    for &(f, i) in &filled {
-        was_filled[take.idx(f, i)] = true;
-    }
-    for ((p, q), w) in
-        take.positions.chunks_mut(n.max(1)).zip(take.quats.chunks(n.max(1))).zip(was_filled.chunks(n.max(1)))
-    {
-        drift.apply(p, q, |i| w[i]);
-    }
-    drop(was_filled);
+    drift::take_out(&cal, &mut take, &filled);
     let model = Model::new(&cal, &opts.relax);
     // steps 2 and 3 frame by frame in one pass: each chunk of frames relaxed
     // in order (warm within it) and every frame joined as soon as it is
