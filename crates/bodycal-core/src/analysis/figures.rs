@@ -62,7 +62,8 @@ fn stages(sol: &Solution, model: &Model, frame: usize) -> Stages {
     let ns = cal.segments.len();
     let mut body = vec![Pose::IDENTITY; ns];
     // the frame as the relaxation saw it (the drift taken out)
-    let seen = crate::solve::drift::frames_as_relaxed(cal, &sol.prepared, &sol.report.filled, &[frame]);
+    let seen =
+        crate::solve::drift::frames_as_relaxed(cal, &sol.prepared, &sol.report.filled, &[frame], sol.calibration.fps);
     model.fixed_state(&seen, 0, &mut body);
     let mut fixed = vec![Pose::IDENTITY; ns];
     model.segment_poses(&body, &mut fixed);
@@ -86,7 +87,8 @@ fn traces(sol: &Solution, model: &Model) -> Traces {
     // each frame and the one before (a warm start's), as the relaxation saw
     // them (the drift taken out): frame `frames[k]` is row `2 k + 1`
     let pairs: Vec<usize> = frames.iter().flat_map(|&f| [f - 1, f]).collect();
-    let take = &crate::solve::drift::frames_as_relaxed(cal, &sol.prepared, &sol.report.filled, &pairs);
+    let take =
+        &crate::solve::drift::frames_as_relaxed(cal, &sol.prepared, &sol.report.filled, &pairs, sol.calibration.fps);
     let run = |warm: bool| -> Vec<Vec<f64>> {
         (0..frames.len())
             .into_par_iter()

@@ -131,7 +131,7 @@ impl Session {
                 live: model.live(),
                 reject: reject::Rejector::new(&subject, calibration, opts.robust_c),
                 hold: hold::Hold::new(&subject),
-                drift: crate::solve::drift::DriftFilter::new(&subject, fps),
+                drift: crate::solve::drift::DriftFilter::new(&subject, calibration.fps),
                 frame,
                 rot: vec![Mat3::NAN; n],
                 compensated: vec![Vec3::NAN; n],

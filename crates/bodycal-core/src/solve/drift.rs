@@ -62,12 +62,20 @@ pub struct DriftFilter {
     /// Each joint's filtered gap (`None` before its first frame with both
     /// sensors).
     filtered: Vec<Option<Vec3>>,
-    /// Work: `D` per segment, its group (the first segment of its tree).
+    /// The groups of two or more sensored segments joined by fitted joints,
+    /// each in segment order.
+    groups: Vec<Vec<usize>>,
+    /// Work: `D` per segment.
     shift: Vec<Vec3>,
-    group: Vec<usize>,
 }
 
 impl DriftFilter {
+    /// The filter of `cal`'s fitted joints at `fps` frames a second: the
+    /// rate of the subject's calibration take (`CalibrationReport::fps`), which
+    /// a take's solve and a live session share (a session's own rate, given
+    /// or read from its frames' times, need not be the take's to the last
+    /// digit); a take at another rate has the time constant in that ratio
+    /// (the figures below hardly move between 0.03 and 0.3 s).
     pub fn new(cal: &Subject, fps: f64) -> DriftFilter {
         let ns = cal.segments.len();
         let joints: Vec<Joint> = cal
@@ -84,18 +92,23 @@ impl DriftFilter {
                 }
             })
             .collect();
-        let segments = (0..ns)
+        let segments: Vec<Option<(usize, Option<usize>)>> = (0..ns)
             .map(|s| cal.segments[s].sensor.map(|i| (i, joints.iter().position(|j| j.child_segment == s))))
             .collect();
-        let alpha = 1.0 - (-1.0 / (DRIFT_SECONDS * fps)).exp();
-        DriftFilter {
-            filtered: vec![None; joints.len()],
-            joints,
-            segments,
-            alpha,
-            shift: vec![Vec3::ZERO; ns],
-            group: vec![usize::MAX; ns],
+        // the groups: segments in template order, parents first
+        let mut group = vec![usize::MAX; ns];
+        for s in 0..ns {
+            if let Some((_, joint)) = segments[s] {
+                group[s] = joint.map_or(s, |q| group[joints[q].parent_segment]);
+            }
         }
+        let groups = (0..ns)
+            .map(|g| (0..ns).filter(|&s| segments[s].is_some() && group[s] == g).collect::<Vec<usize>>())
+            .filter(|m| m.len() >= 2)
+            .collect();
+        let fps = if fps.is_finite() && fps > 0.0 { fps } else { 120.0 };
+        let alpha = 1.0 - (-1.0 / (DRIFT_SECONDS * fps)).exp();
+        DriftFilter { filtered: vec![None; joints.len()], joints, segments, alpha, groups, shift: vec![Vec3::ZERO; ns] }
     }
 
     /// Filters one frame's gaps and moves its sensors: `positions` and
@@ -123,37 +136,19 @@ impl DriftFilter {
         }
         // D along the tree (parents first), then each group's mean removed
         for s in 0..self.segments.len() {
-            let Some((_, joint)) = self.segments[s] else { continue };
-            match joint {
-                Some(q) => {
-                    let p = self.joints[q].parent_segment;
-                    self.shift[s] = self.shift[p] - self.filtered[q].unwrap_or(Vec3::ZERO);
-                    self.group[s] = self.group[p];
-                }
-                None => {
-                    self.shift[s] = Vec3::ZERO;
-                    self.group[s] = s;
-                }
+            if let Some((_, joint)) = self.segments[s] {
+                self.shift[s] = match joint {
+                    Some(q) => self.shift[self.joints[q].parent_segment] - self.filtered[q].unwrap_or(Vec3::ZERO),
+                    None => Vec3::ZERO,
+                };
             }
         }
-        for g in 0..self.segments.len() {
-            let (mut sum, mut n) = (Vec3::ZERO, 0usize);
-            for s in 0..self.segments.len() {
-                if self.segments[s].is_some() && self.group[s] == g {
-                    sum += self.shift[s];
-                    n += 1;
-                }
-            }
-            if n < 2 {
-                continue;
-            }
-            let mean = sum / n as f64;
-            for s in 0..self.segments.len() {
-                match self.segments[s] {
-                    Some((i, _)) if self.group[s] == g && present(positions, quats, i) => {
-                        positions[i] -= self.shift[s] - mean;
-                    }
-                    _ => {}
+        for members in &self.groups {
+            let mean = members.iter().fold(Vec3::ZERO, |a, &s| a + self.shift[s]) / members.len() as f64;
+            for &s in members {
+                let i = self.segments[s].expect("a group's segments carry sensors").0;
+                if present(positions, quats, i) {
+                    positions[i] -= self.shift[s] - mean;
                 }
             }
         }
@@ -162,13 +157,13 @@ impl DriftFilter {
 
 /// The filter over a whole take in place (`filled`: the samples the take's
 /// fill made, `(frame, sensor)`).
-pub fn take_out(cal: &Subject, take: &mut Take, filled: &[(usize, usize)]) {
+pub fn take_out(cal: &Subject, take: &mut Take, filled: &[(usize, usize)], fps: f64) {
     let n = take.n_sensors().max(1);
     let mut was_filled = vec![false; take.positions.len()];
     for &(f, i) in filled {
         was_filled[take.idx(f, i)] = true;
     }
-    let mut filter = DriftFilter::new(cal, take.fps);
+    let mut filter = DriftFilter::new(cal, fps);
     for ((p, q), w) in take.positions.chunks_mut(n).zip(take.quats.chunks(n)).zip(was_filled.chunks(n)) {
         filter.apply(p, q, |i| w[i]);
     }
@@ -178,14 +173,14 @@ pub fn take_out(cal: &Subject, take: &mut Take, filled: &[(usize, usize)]) {
 /// samples its fill made) as the relaxation saw them, for the report's
 /// figures, which redraw steps 2-3: the filter run over every frame up to
 /// the last of them; a take of those frames, in that order.
-pub fn frames_as_relaxed(cal: &Subject, take: &Take, filled: &[(usize, usize)], frames: &[usize]) -> Take {
+pub fn frames_as_relaxed(cal: &Subject, take: &Take, filled: &[(usize, usize)], frames: &[usize], fps: f64) -> Take {
     let n = take.n_sensors();
     let last = frames.iter().map(|&f| f + 1).max().unwrap_or(0).min(take.frames);
     let mut was_filled = vec![false; last * n];
     for &(f, i) in filled.iter().filter(|&&(f, _)| f < last) {
         was_filled[f * n + i] = true;
     }
-    let mut filter = DriftFilter::new(cal, take.fps);
+    let mut filter = DriftFilter::new(cal, fps);
     let mut rows = std::collections::BTreeMap::new();
     let mut row = vec![Vec3::ZERO; n];
     for f in 0..last {
@@ -258,12 +253,9 @@ mod tests {
             filter.apply(&mut p, quats(f), |_| false);
             last = p.iter().zip(row(f)).map(|(a, b)| *a - b).collect();
         }
-        let group: Vec<usize> = (0..n)
-            .filter(|&i| {
-                let s = subject.segments.iter().position(|g| g.sensor == Some(i)).unwrap();
-                filter.group[s] == filter.group[subject.segments.iter().position(|g| g.sensor == Some(k)).unwrap()]
-            })
-            .collect();
+        let seg = |i: usize| subject.segments.iter().position(|g| g.sensor == Some(i)).unwrap();
+        let members = filter.groups.iter().find(|m| m.contains(&seg(k))).expect("the forearm's group");
+        let group: Vec<usize> = (0..n).filter(|&i| members.contains(&seg(i))).collect();
         let m = group.len() as f64;
         assert!(m >= 5.0, "{group:?}");
         for &i in &group {
@@ -286,10 +278,10 @@ mod tests {
         }
         let filled = vec![(40, 9)];
         let mut whole = take.clone();
-        take_out(&subject, &mut whole, &filled);
+        take_out(&subject, &mut whole, &filled, take.fps);
         assert_ne!(whole.positions, take.positions);
         let frames = [0, 7, 399, 400, 7];
-        let some = frames_as_relaxed(&subject, &take, &filled, &frames);
+        let some = frames_as_relaxed(&subject, &take, &filled, &frames, take.fps);
         assert_eq!(some.frames, frames.len());
         for (r, &f) in frames.iter().enumerate() {
             for i in 0..n {

@@ -235,7 +235,7 @@ fn solve_prepared(
     // (causal, as a live session does it), for steps 2-3; the solution keeps
     // the positions as they were
     let recorded = take.positions.clone();
-    drift::take_out(&cal, &mut take, &filled);
+    drift::take_out(&cal, &mut take, &filled, calibration.fps);
     let model = Model::new(&cal, &opts.relax);
     // steps 2 and 3 frame by frame in one pass: each chunk of frames relaxed
     // in order (warm within it) and every frame joined as soon as it is
