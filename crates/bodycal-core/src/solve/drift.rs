@@ -74,8 +74,9 @@ impl DriftFilter {
     /// rate of the subject's calibration take (`CalibrationReport::fps`), which
     /// a take's solve and a live session share (a session's own rate, given
     /// or read from its frames' times, need not be the take's to the last
-    /// digit); a take at another rate has the time constant in that ratio
-    /// (the figures below hardly move between 0.03 and 0.3 s).
+    /// digit), to a thousandth of a frame a second; a take at another rate
+    /// has the time constant in that ratio (the figures below hardly move
+    /// between 0.03 and 0.3 s).
     pub fn new(cal: &Subject, fps: f64) -> DriftFilter {
         let ns = cal.segments.len();
         let joints: Vec<Joint> = cal
@@ -106,7 +107,9 @@ impl DriftFilter {
             .map(|g| (0..ns).filter(|&s| segments[s].is_some() && group[s] == g).collect::<Vec<usize>>())
             .filter(|m| m.len() >= 2)
             .collect();
-        let fps = if fps.is_finite() && fps > 0.0 { fps } else { 120.0 };
+        // to a thousandth of a frame a second: the same filter from a subject
+        // in memory and from its file (which keeps the rate to 1e-9)
+        let fps = if fps.is_finite() && fps > 0.0 { ((fps * 1e3).round() / 1e3).max(1e-3) } else { 120.0 };
         let alpha = 1.0 - (-1.0 / (DRIFT_SECONDS * fps)).exp();
         DriftFilter { filtered: vec![None; joints.len()], joints, segments, alpha, groups, shift: vec![Vec3::ZERO; ns] }
     }
