@@ -7,6 +7,7 @@
 use crate::maths::Pose;
 use crate::relax::Model;
 use crate::solve::{join, Solution};
+use crate::take::Take;
 
 /// Frames sampled for the Fig. 3 curves.
 pub const TRACE_FRAMES: usize = 12;
@@ -44,7 +45,22 @@ pub struct ReportFigures {
 pub fn report_figures(sol: &Solution, frame: Option<usize>) -> ReportFigures {
     let frame = panel_frame(sol, frame);
     let model = Model::new(&sol.subject, &sol.options.relax);
-    let (stages, traces) = (stages(sol, &model, frame), traces(sol, &model));
+    let n = sol.frames;
+    let traced: Vec<usize> =
+        (0..TRACE_FRAMES).map(|k| 1 + (k * n.saturating_sub(2)) / TRACE_FRAMES.max(1)).filter(|&f| f < n).collect();
+    // the frames the figures relax again, as the relaxation saw them (the
+    // drift taken out; one pass of the filter): row 0 the panels' frame, then
+    // each traced frame after the one before it (a warm start's), frame
+    // `traced[k]` at row `2 k + 2`
+    let rows: Vec<usize> = std::iter::once(frame).chain(traced.iter().flat_map(|&f| [f - 1, f])).collect();
+    let seen = crate::solve::drift::frames_as_relaxed(
+        &sol.subject,
+        &sol.prepared,
+        &sol.report.filled,
+        &rows,
+        sol.calibration.fps,
+    );
+    let (stages, traces) = (stages(sol, &model, &seen, frame), traces(sol, &model, &seen, traced));
     ReportFigures { frame, stages, traces }
 }
 
@@ -57,14 +73,12 @@ pub fn panel_frame(sol: &Solution, frame: Option<usize>) -> usize {
     }
 }
 
-fn stages(sol: &Solution, model: &Model, frame: usize) -> Stages {
+/// Fig. 5's stages at `frame`, which is row 0 of `seen`.
+fn stages(sol: &Solution, model: &Model, seen: &Take, frame: usize) -> Stages {
     let cal = &sol.subject;
     let ns = cal.segments.len();
     let mut body = vec![Pose::IDENTITY; ns];
-    // the frame as the relaxation saw it (the drift taken out)
-    let seen =
-        crate::solve::drift::frames_as_relaxed(cal, &sol.prepared, &sol.report.filled, &[frame], sol.calibration.fps);
-    model.fixed_state(&seen, 0, &mut body);
+    model.fixed_state(seen, 0, &mut body);
     let mut fixed = vec![Pose::IDENTITY; ns];
     model.segment_poses(&body, &mut fixed);
     let mut fixed_joined = vec![Pose::IDENTITY; ns];
@@ -78,22 +92,16 @@ fn stages(sol: &Solution, model: &Model, frame: usize) -> Stages {
     Stages { fixed, fixed_joined, relaxed, joined: sol.joined_frame(frame).to_vec() }
 }
 
-fn traces(sol: &Solution, model: &Model) -> Traces {
+/// Fig. 3's traces at `frames`, frame `frames[k]` row `2 k + 2` of `take`
+/// (after the frame before it).
+fn traces(sol: &Solution, model: &Model, take: &Take, frames: Vec<usize>) -> Traces {
     use rayon::prelude::*;
     let cal = &sol.subject;
-    let n = sol.frames;
-    let frames: Vec<usize> =
-        (0..TRACE_FRAMES).map(|k| 1 + (k * n.saturating_sub(2)) / TRACE_FRAMES.max(1)).filter(|&f| f < n).collect();
-    // each frame and the one before (a warm start's), as the relaxation saw
-    // them (the drift taken out): frame `frames[k]` is row `2 k + 1`
-    let pairs: Vec<usize> = frames.iter().flat_map(|&f| [f - 1, f]).collect();
-    let take =
-        &crate::solve::drift::frames_as_relaxed(cal, &sol.prepared, &sol.report.filled, &pairs, sol.calibration.fps);
     let run = |warm: bool| -> Vec<Vec<f64>> {
         (0..frames.len())
             .into_par_iter()
             .map(|k| {
-                let f = 2 * k + 1;
+                let f = 2 * k + 2;
                 crate::cancel::check();
                 let mut joined = Vec::new();
                 let mut end_error = |seg: &[Pose]| -> f64 {
