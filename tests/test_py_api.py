@@ -452,3 +452,21 @@ def test_simulated_soft_tissue_model_is_chosen_and_recorded():
     np.testing.assert_array_equal(truth0.centres, truth.centres)
     with pytest.raises(bodycal.InvalidInputError, match="soft_tissue_model"):
         bodycal.simulate(CLIPS[0], soft_tissue_model="sideways")
+
+
+def test_slow_offsets_are_a_step1_option(simulated):
+    """``offsets`` (``--offsets``): fitted by default on a simulated take (it drifts), said in
+    the calibration's dict; ``"off"`` leaves the positions as recorded; a bad value and a given
+    calibration are refused as the CLI refuses them."""
+    take, _ = simulated
+    on = quiet(bodycal.calibrate, take)
+    off = quiet(bodycal.calibrate, take, offsets="off")
+    rms = on.to_dict()["offsets"]["rms"]
+    assert len(rms) == 17 and max(rms.values()) > 2e-4 and max(rms.values()) < 0.02
+    assert "offsets" not in off.to_dict()
+    knee_on, knee_off = on.joints["l_knee"].in_parent_sensor, off.joints["l_knee"].in_parent_sensor
+    assert 1e-5 < np.linalg.norm(knee_on - knee_off) < 0.01
+    with pytest.raises(bodycal.InvalidInputError, match="auto, on, off"):
+        bodycal.calibrate(take, offsets="sometimes")
+    with pytest.raises(bodycal.InvalidInputError, match="step-1 options"):
+        bodycal.solve(take, calibration=on, offsets="on")

@@ -224,6 +224,7 @@ fn calibrate_options(input: &args::InputArgs, s: &args::Step1Args) -> Res<Calibr
         up: input.up.vector(),
         soft_tissue: !s.no_soft_tissue,
         joint_fit: s.joint_fit,
+        offsets: s.offsets,
         ..Default::default()
     })
 }
@@ -296,10 +297,11 @@ fn solve(a: args::SolveArgs) -> Res<()> {
             || s.min_rotation_deg != d.min_rotation_deg
             || s.tpose_frame.is_some()
             || s.soft_tissue != d.soft_tissue
-            || s.joint_fit != d.joint_fit)
+            || s.joint_fit != d.joint_fit
+            || s.offsets != d.offsets)
     {
         return Err(anyhow!(
-            "--stride, --min-rotation, --tpose-frame, --no-soft-tissue and --joint-fit are step-1 options: they cannot change the calibration of --subject"
+            "--stride, --min-rotation, --tpose-frame, --no-soft-tissue, --joint-fit and --offsets are step-1 options: they cannot change the calibration of --subject"
         )
         .into());
     }
@@ -549,6 +551,7 @@ fn eval(a: args::EvalArgs) -> Res<()> {
         let plain = bodycal_core::calibrate::CalibrateOptions {
             classify: false,
             robust: false,
+            offsets: bodycal_core::calibrate::Offsets::Off,
             soft_tissue: false,
             joint_fit: bodycal_core::calibrate::JointFit::Squares,
             ..Default::default()

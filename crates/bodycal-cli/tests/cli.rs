@@ -973,3 +973,49 @@ fn eval_states_the_intervals_the_calibration_stores() {
     assert_eq!(w["segments"]["l_calf"]["length_interval95"], cal["segments"]["l_calf"]["length_interval95"]);
     assert_eq!(w["verdict"]["joints"]["l_knee"]["centre_radius95"], cal["joints"]["l_knee"]["centre_radius95"]);
 }
+
+/// `--offsets`: by default a take CSV's slow offsets are fitted and said in
+/// calibration.json (each sensor's rms, metres), `off` leaves the positions as
+/// recorded (no `offsets`, other joint vectors), and with `--subject` the
+/// option is refused like every step-1 option.
+#[test]
+fn offsets_are_fitted_said_and_can_be_left_out() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let take = d.join("take.csv");
+    std::fs::write(&take, simulated(d, "131_01", 6)).unwrap();
+    let read =
+        |p: PathBuf| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap() };
+    let mut cals = Vec::new();
+    for (out, flag) in [("auto", None), ("off", Some("off"))] {
+        let mut cmd = bin();
+        cmd.args(["solve", "--quiet", "--character", "none", "--out"]).arg(d.join(out)).arg(&take);
+        if let Some(f) = flag {
+            cmd.args(["--offsets", f]);
+        }
+        let o = run(&mut cmd);
+        assert!(o.status.success(), "{}", stderr(&o));
+        cals.push(read(d.join(out).join("calibration.json")));
+    }
+    let rms = cals[0]["offsets"]["rms"].as_object().expect("offsets said");
+    assert_eq!(rms.len(), 17, "{rms:?}");
+    assert!(rms.values().all(|v| (0.0..0.02).contains(&v.as_f64().unwrap())));
+    assert!(rms.values().any(|v| v.as_f64().unwrap() > 2e-4), "{rms:?}");
+    let step = cals[0]["offsets"]["knot_interval_s"].as_f64().unwrap();
+    assert!((1.5..=2.0).contains(&step), "{step}");
+    assert!(cals[1].get("offsets").is_none());
+    let v = |c: &serde_json::Value| c["joints"]["l_knee"]["in_parent_sensor"].clone();
+    assert_ne!(v(&cals[0]), v(&cals[1]));
+    // step 1's option cannot change a subject
+    let subject = d.join("subject.json");
+    let o = run(bin().args(["calibrate", "--quiet", "--out"]).arg(&subject).arg(&take));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(bin()
+        .args(["solve", "--quiet", "--offsets", "on", "--subject"])
+        .arg(&subject)
+        .arg("--out")
+        .arg(d.join("s"))
+        .arg(&take));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--offsets"), "{}", stderr(&o));
+}

@@ -74,6 +74,11 @@ pub struct Take {
     /// The file's frame that is frame 0 here (a slice's start); frame `f`
     /// is at `start_time + (first_frame + f) / fps` ([`Take::time`]).
     pub first_frame: usize,
+    /// Whether the positions come from a system that does not drift:
+    /// optical ones (a C3D's marker clusters, [`crate::io::cluster`]; a
+    /// tracker CSV whose column map says `drift = false`). Step 1's
+    /// `--offsets auto` then fits no slow offsets.
+    pub drift_free: bool,
 }
 
 /// The farthest a position may lie from the origin (m): anything farther is
@@ -157,6 +162,7 @@ impl Take {
             origin: origin.to_string(),
             start_time: 0.0,
             first_frame: 0,
+            drift_free: false,
         }
     }
 
@@ -179,6 +185,7 @@ impl Take {
             origin: self.origin.clone(),
             start_time: self.start_time,
             first_frame: self.first_frame,
+            drift_free: self.drift_free,
         }
     }
 

@@ -149,7 +149,8 @@ fn several_minute_takes_meet_the_accuracy_targets() {
 /// relative to the others before step 2 (`solve/drift.rs`): the final BVH's joints come
 /// out nearer the truth than the midpoint of their two sensors' best constant vectors
 /// (the rigid reference), which carries those two sensors' drift (2.1 against 2.4 mm;
-/// 2.4 against 2.4 without the filter).
+/// 2.4 against 2.4 without the filter; both before step 1 fitted the slow offsets,
+/// `calibrate::offsets`, whose take step 2 now sees).
 #[test]
 fn the_final_bvh_beats_constant_vectors_once_the_drift_is_shared_out() {
     let (take, truth) = long_take(NoiseLevel::Realistic, 1);
@@ -162,16 +163,21 @@ fn the_final_bvh_beats_constant_vectors_once_the_drift_is_shared_out() {
         fin.median() / MM,
         rigid.median() / MM
     );
-    // the solution keeps the positions as they were: only the relaxation's copy moved
+    // the solution keeps the positions as step 1 left them (the take's slow
+    // offsets out, the soft tissue compensated): only the relaxation's copy moved
+    let cal = bodycal_core::Calibration { subject: sol.subject.clone(), report: sol.calibration.clone() };
+    assert!(cal.report.offsets.is_some());
+    let want = cal.prepare(&take).unwrap();
+    let i = want.sensor_index("chest").unwrap();
+    for f in [0, 1000, take.frames - 1] {
+        assert_eq!(sol.prepared.position(f, i).x.to_bits(), want.position(f, i).x.to_bits(), "frame {f}");
+    }
+    // without the offsets: the positions as recorded, compensated
     let binding = bodycal_core::subject::bind::Binding::for_template(&sol.subject.template, &take).unwrap();
-    let bound = binding.apply(take.clone());
-    let f = 1000;
-    let i = bound.sensor_index("chest").unwrap();
-    assert_eq!(sol.prepared.position(f, i).x.to_bits(), {
-        let mut t = bound.clone();
-        sol.subject.soft_tissue.compensate_in_place(&mut t);
-        t.position(f, i).x.to_bits()
-    });
+    let mut bound = binding.apply(take.clone());
+    sol.subject.soft_tissue.compensate_in_place(&mut bound);
+    let moved = (sol.prepared.position(1000, i) - bound.position(1000, i)).length();
+    assert!(moved > 1e-6 && moved < 0.02, "the chest's offset {moved} m");
 }
 
 /// A clean take of a BVH whose zero-length hip joints (`LHipJoint`, between
@@ -742,7 +748,9 @@ fn wrists_that_only_twist_on_both_sides_take_the_prior_bounded_by_the_sensors() 
 /// model, the artefact alone: no noise) is taken up by a second model of the
 /// sensor driven by that joint: the thighs and upper arms carry one, and the
 /// refit leaves 0.63 of the rigid fit's rms gap (the proximal models alone
-/// left 0.75: a distal model's ridge of 1e14, which keeps it at zero).
+/// left 0.75: a distal model's ridge of 1e14, which keeps it at zero). The
+/// take's slow offsets are not fitted here (`Offsets::Off`, both fits): they
+/// would take up part of the skin's slow motion before the refit sees it.
 #[test]
 fn skin_that_follows_the_distal_joint_is_compensated() {
     use bodycal_core::analysis::simulate::{simulate, NoiseParameters, SimulateOptions, SoftTissueModel};
@@ -755,11 +763,12 @@ fn skin_that_follows_the_distal_joint_is_compensated() {
         ..Default::default()
     };
     let (take, _) = simulate(&common::motion(&["131_02"]), &opts).unwrap();
-    let cal = calibrate(&take, &Template::default_template(), &Default::default()).unwrap();
+    let without = CalibrateOptions { offsets: bodycal_core::calibrate::Offsets::Off, ..Default::default() };
+    let cal = calibrate(&take, &Template::default_template(), &without).unwrap();
     let st = &cal.subject.soft_tissue;
     let distal: Vec<&str> = st.sensors.iter().filter(|m| m.distal).map(|m| take.sensors[m.sensor].as_str()).collect();
     // each joint's gap after the refit against its gap with rigid sensors
-    let rigid = CalibrateOptions { soft_tissue: false, ..Default::default() };
+    let rigid = CalibrateOptions { soft_tissue: false, ..without.clone() };
     let plain = calibrate(&take, &Template::default_template(), &rigid).unwrap();
     let gaps = |c: &bodycal_core::calibrate::Calibration| -> Vec<f64> {
         c.report.joints.iter().flatten().filter_map(|j| j.rms_gap_ls).collect()

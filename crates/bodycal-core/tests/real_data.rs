@@ -344,6 +344,7 @@ fn vr_trackers_wrist_offsets() {
     let plain = CalibrateOptions {
         classify: false,
         robust: false,
+        offsets: bodycal_core::calibrate::Offsets::Off,
         soft_tissue: false,
         joint_fit: JointFit::Squares,
         ..Default::default()
@@ -441,4 +442,25 @@ fn the_gap_lengths_fit_only_a_rigid_calibration() {
         "{:?}",
         cal.report.warnings
     );
+}
+
+/// `--offsets auto` fits slow offsets only to a take that may drift: a C3D's
+/// marker clusters and the SteamVR preset's trackers (`drift = false`, both
+/// optical) are calibrated on their positions as recorded; `on` fits them
+/// anyway, a few millimetres at most on these recordings.
+#[test]
+fn optical_takes_get_no_slow_offsets_unless_asked() {
+    use bodycal_core::calibrate::Offsets;
+    let t = template("racing_arm");
+    let (take, _) = read_recording(&c3d("kinematics_racing_full"), &ReadOptions::default(), &t, None).unwrap();
+    assert!(take.drift_free);
+    assert!(calibrate(&take, &t, &CalibrateOptions::default()).unwrap().report.offsets.is_none());
+    let on = calibrate(&take, &t, &CalibrateOptions { offsets: Offsets::On, ..Default::default() }).unwrap();
+    let rms = on.report.offsets.as_ref().expect("offsets fitted when asked").rms();
+    assert!(rms.iter().all(|&r| r < 5e-3) && rms.iter().any(|&r| r > 1e-4), "{rms:?}");
+    let vr = template("vr_wrist");
+    let csv = data("tracker6dof/vr-trackers/000_tracker_data_record.csv");
+    let (take, _) = read_recording(&csv, &ReadOptions::default(), &vr, Some(Path::new("vr-trackers"))).unwrap();
+    assert!(take.drift_free, "the preset says drift = false");
+    assert!(calibrate(&take, &vr, &CalibrateOptions::default()).unwrap().report.offsets.is_none());
 }

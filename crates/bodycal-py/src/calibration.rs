@@ -467,6 +467,12 @@ pub fn warn_calibration(py: Python<'_>, warnings: &[bodycal_core::error::Warning
 ///     extreme postures; used when no soft-tissue model is kept, since kept
 ///     models are refitted by least squares) or their squares throughout
 ///     (the seed's eq. (6)).
+/// offsets : {"auto", "on", "off"}, default "auto"
+///     ``--offsets``: whether step 1 first fits each joint a slow offset of
+///     its sensors (a tracker's drift, smooth over 2 s) and takes it out of
+///     the positions: ``"auto"`` unless the sensors are a C3D's marker
+///     clusters (optical positions do not drift), ``"on"`` always, ``"off"``
+///     never (the positions as recorded).
 /// start, end : int or float or str, optional
 ///     ``--start``/``--end``: calibrate on the frames ``start <= frame <
 ///     end`` only (an int a frame, a float seconds on :attr:`Take.time`, a
@@ -496,7 +502,7 @@ pub fn warn_calibration(py: Python<'_>, warnings: &[bodycal_core::error::Warning
 /// The work runs with the GIL released; results are bitwise the same for
 /// any ``threads``.
 #[pyfunction]
-#[pyo3(signature = (take, template=None, *, up="auto", accept=None, threads=None, stride=1, min_rotation=0.0, tpose_frame=None, no_soft_tissue=false, joint_fit="lengths", start=None, end=None, progress=None))]
+#[pyo3(signature = (take, template=None, *, up="auto", accept=None, threads=None, stride=1, min_rotation=0.0, tpose_frame=None, no_soft_tissue=false, joint_fit="lengths", offsets="auto", start=None, end=None, progress=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn calibrate(
     py: Python<'_>,
@@ -510,6 +516,7 @@ pub fn calibrate(
     tpose_frame: Option<i64>,
     no_soft_tissue: bool,
     joint_fit: &str,
+    offsets: &str,
     start: Option<&Bound<'_, PyAny>>,
     end: Option<&Bound<'_, PyAny>>,
     progress: Option<&Bound<'_, PyAny>>,
@@ -524,6 +531,7 @@ pub fn calibrate(
         tpose_frame,
         no_soft_tissue,
         joint_fit: joint_fit.to_string(),
+        offsets: offsets.to_string(),
     };
     let mut opts = step1.to_core()?;
     let selected;

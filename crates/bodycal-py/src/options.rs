@@ -59,7 +59,7 @@ pub fn check_take(
 }
 
 /// The step-1 options (`--up`, `--stride`, `--min-rotation`, `--tpose-frame`,
-/// `--no-soft-tissue`, `--joint-fit`).
+/// `--no-soft-tissue`, `--joint-fit`, `--offsets`).
 pub struct Step1 {
     pub up: String,
     pub stride: i64,
@@ -67,6 +67,7 @@ pub struct Step1 {
     pub tpose_frame: Option<i64>,
     pub no_soft_tissue: bool,
     pub joint_fit: String,
+    pub offsets: String,
 }
 
 impl Step1 {
@@ -89,6 +90,7 @@ impl Step1 {
             up: self.up()?.vector(),
             soft_tissue: !self.no_soft_tissue,
             joint_fit: choice(&self.joint_fit)?,
+            offsets: choice(&self.offsets)?,
             ..Default::default()
         };
         opts.validate().map_err(to_py)?;
@@ -104,7 +106,8 @@ impl Step1 {
             && s.min_rotation_deg == d.min_rotation_deg
             && s.tpose_frame.is_none()
             && s.soft_tissue == d.soft_tissue
-            && s.joint_fit == d.joint_fit)
+            && s.joint_fit == d.joint_fit
+            && s.offsets == d.offsets)
     }
 }
 

@@ -120,6 +120,7 @@ pub fn standard_fits(base: &CalibrateOptions) -> Vec<Fit> {
             options: CalibrateOptions {
                 classify: false,
                 robust: false,
+                offsets: crate::calibrate::Offsets::Off,
                 soft_tissue: false,
                 joint_fit: JointFit::Squares,
                 ..base.clone()
@@ -743,7 +744,9 @@ fn resample(take: &Take, frames: &[usize]) -> Result<Take> {
         positions.extend_from_slice(&take.positions[f * s..(f + 1) * s]);
         rotations.extend((f * s..(f + 1) * s).map(|i| take.rotation_at(i)));
     }
-    Take::new(take.sensors.clone(), take.fps, positions, rotations, &take.origin)
+    let mut out = Take::new(take.sensors.clone(), take.fps, positions, rotations, &take.origin)?;
+    out.drift_free = take.drift_free;
+    Ok(out)
 }
 
 /// The tip of a digitising probe per frame (world, metres; NaN where fewer

@@ -88,7 +88,7 @@ pub fn take_gaps(subject: &Subject, prepared: &Take) -> Vec<Option<f64>> {
         })
         .collect();
     let mut out = vec![None; subject.segments.len()];
-    for (j, g) in fitted.iter().zip(super::fit::rms_gaps(prepared, None, &joints)) {
+    for (j, g) in fitted.iter().zip(super::fit::rms_gaps(prepared, None, &joints, None)) {
         out[j.child] = Some(g);
     }
     out

@@ -24,7 +24,8 @@ pub(super) const RMS_GAP_BLOCK: usize = 1024;
 
 /// Rms gap (m) of each joint over the frames with both its sensors (seed
 /// eq. 5's residual), on the take as `st` would compensate it if given
-/// (positions moved frame by frame, without a compensated copy of the take).
+/// (positions moved frame by frame, without a compensated copy of the take),
+/// with `offsets` put back if given (the gaps on the positions as recorded).
 ///
 /// NOTE: the squared gaps of all joints come from one pass over the take's
 /// rows in parallel blocks; each joint's sum then runs over its frames in
@@ -34,11 +35,15 @@ pub(super) fn rms_gaps(
     take: &Take,
     st: Option<&crate::subject::soft_tissue::SoftTissue>,
     joints: &[GapJoint],
+    offsets: Option<&crate::subject::offsets::TakeOffsets>,
 ) -> Vec<f64> {
     // missing: -1 (a present sample's value is a square, or NaN)
     const MISSING: f64 = -1.0;
     let nj = joints.len().max(1);
-    let pos = |f: usize, s: usize| st.map_or_else(|| take.position(f, s), |st| st.compensated_position(take, f, s));
+    let pos = |f: usize, s: usize| {
+        let p = st.map_or_else(|| take.position(f, s), |st| st.compensated_position(take, f, s));
+        offsets.map_or(p, |o| p + o.shift(f, s))
+    };
     let mut sq = vec![MISSING; take.frames * joints.len()];
     sq.par_chunks_mut(RMS_GAP_BLOCK * nj).enumerate().for_each(|(b, rows)| {
         crate::cancel::check();
@@ -96,6 +101,22 @@ impl JointFits {
     }
 }
 
+/// The joints between two sensored segments (child segments, in template
+/// order: parents first) and their sensor pairs.
+pub(super) fn sensored_pairs(take: &Take, template: &Template) -> (Vec<usize>, Vec<Pair>) {
+    let sensor: Vec<Option<usize>> =
+        template.segments.iter().map(|s| s.sensor.as_ref().and_then(|l| take.sensor_index(l))).collect();
+    let joints: Vec<usize> = (1..template.segments.len())
+        .filter(|&c| {
+            let p = template.segments[c].parent.expect("non-root");
+            sensor[c].is_some() && sensor[p].is_some()
+        })
+        .collect();
+    let pairs =
+        joints.iter().map(|&c| (sensor[template.segments[c].parent.unwrap()].unwrap(), sensor[c].unwrap())).collect();
+    (joints, pairs)
+}
+
 pub(super) fn fit_joints(take: &Take, template: &Template, opts: &CalibrateOptions) -> Result<JointFits> {
     let ns = template.segments.len();
     let sensor: Vec<Option<usize>> =
@@ -118,16 +139,7 @@ pub(super) fn fit_joints(take: &Take, template: &Template, opts: &CalibrateOptio
     }
 
     // -- joints between two sensored segments: eqs. (1)-(6)
-    let sensored_joints: Vec<usize> = (1..ns)
-        .filter(|&c| {
-            let p = template.segments[c].parent.expect("non-root");
-            sensor[c].is_some() && sensor[p].is_some()
-        })
-        .collect();
-    let pairs: Vec<Pair> = sensored_joints
-        .iter()
-        .map(|&c| (sensor[template.segments[c].parent.unwrap()].unwrap(), sensor[c].unwrap()))
-        .collect();
+    let (sensored_joints, pairs) = sensored_pairs(take, template);
     let masks = (opts.min_rotation_deg > 0.0).then(|| {
         pairs.par_iter().map(|&pair| near_duplicate_mask(take, pair, opts.min_rotation_deg.to_radians())).collect()
     });

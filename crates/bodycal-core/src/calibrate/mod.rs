@@ -22,7 +22,8 @@
 
 //!
 //! Files: `fit` (the joints' fits and kinds), `placement` (the rules above),
-//! `refit` (the soft-tissue refit), `rest` (reference frame, heading, rest
+//! `refit` (the soft-tissue refit), `offsets` (the sensors' slow offsets
+//! taken out before the fits), `rest` (reference frame, heading, rest
 //! pose), `robust` (outliers), `lstsq` (eqs. 1-7), `soft_tissue` (the
 //! models), `topology` (`--template auto`), `apply` (a subject on a take),
 //! `checks` (mistakes refused before solving: quaternion order, units, up
@@ -33,6 +34,7 @@ pub mod bootstrap;
 pub mod checks;
 mod fit;
 pub mod lstsq;
+pub mod offsets;
 mod placement;
 pub mod propose;
 mod refit;
@@ -103,6 +105,37 @@ pub struct CalibrateOptions {
     /// or their lengths (default; for a calibration that keeps no
     /// soft-tissue model, see [`JointFit::Lengths`]).
     pub joint_fit: JointFit,
+    /// Whether the sensors' slow relative offsets are fitted and taken out
+    /// before the fits ([`offsets`], `--offsets`).
+    pub offsets: Offsets,
+}
+
+crate::choices! {
+/// Whether step 1 fits the sensors' slow offsets (`--offsets`).
+#[derive(Default)]
+pub enum Offsets ("offsets") {
+    /// On, unless the take's positions come from an optical system (a
+    /// C3D's marker clusters, a column map with `drift = false`), which does
+    /// not drift: their slow residual is the skin's, which the soft-tissue
+    /// models own ([`Take::drift_free`]).
+    #[default]
+    Auto = "auto",
+    /// Always: the positions may drift (a magnetic tracker's field).
+    On = "on",
+    /// Never: the positions as recorded (the seed's).
+    Off = "off",
+}
+}
+
+impl Offsets {
+    /// Whether the offsets are fitted on `take`.
+    pub fn on(self, take: &Take) -> bool {
+        match self {
+            Offsets::Auto => !take.drift_free,
+            Offsets::On => true,
+            Offsets::Off => false,
+        }
+    }
 }
 
 crate::choices! {
@@ -140,6 +173,7 @@ impl Default for CalibrateOptions {
             classify: true,
             robust_c: 6.0,
             joint_fit: JointFit::Lengths,
+            offsets: Offsets::Auto,
         }
     }
 }
@@ -173,13 +207,17 @@ pub struct Calibration {
 
 impl Calibration {
     /// The calibration take as step 2 sees it: bound to the subject's
-    /// sensors, the outliers step 1 found marked missing and the soft
+    /// sensors, the outliers step 1 found marked missing, its slow offsets
+    /// taken out ([`offsets`]; an error on another take) and the soft
     /// tissue compensated ([`calibrate_owned`] returns it so, without a
     /// copy).
     pub fn prepare(&self, take: &Take) -> Result<Take> {
         let binding = Binding::for_template(&self.subject.template, take)?;
         let mut out = binding.apply(take.clone());
         robust::mark_missing(&mut out, &self.report.outliers);
+        if let Some(o) = &self.report.offsets {
+            o.take_out(&mut out)?;
+        }
         self.subject.soft_tissue.compensate_in_place(&mut out);
         Ok(out)
     }
@@ -244,8 +282,13 @@ fn calibrate_bound<'a>(
     template: &Template,
     opts: &CalibrateOptions,
 ) -> Result<(Calibration, std::borrow::Cow<'a, Take>)> {
+    let with_offsets = opts.offsets.on(&take);
     if !opts.robust {
-        return calibrate_clean(take, template, opts, Vec::new(), None);
+        if !with_offsets {
+            return calibrate_clean(take, template, opts, Vec::new(), None);
+        }
+        let pairs = fit::sensored_pairs(&take, template).1;
+        return calibrate_without_offsets(take.into_owned(), &pairs, template, opts, Vec::new());
     }
     // outliers: a first plain fit gives the joint kinds, IRLS the weights
     let first = fit_joints(&take, template, opts)?;
@@ -253,13 +296,53 @@ fn calibrate_bound<'a>(
     let ropts = robust::RobustOptions { c: opts.robust_c, ..Default::default() };
     let rw = robust::reweight(&take, &pairs, &drops, &ropts);
     let outliers = robust::outliers(&take, &pairs, &rw.weights, &robust::RobustOptions::default());
-    if outliers.is_empty() {
+    if outliers.is_empty() && !with_offsets {
         // nothing to take out: the take is the one the first fit saw
         return calibrate_clean(take, template, opts, outliers, Some(first));
     }
     let mut cleaned = take.into_owned();
     robust::mark_missing(&mut cleaned, &outliers);
+    if with_offsets {
+        return calibrate_without_offsets(cleaned, &pairs, template, opts, outliers);
+    }
     calibrate_clean(std::borrow::Cow::Owned(cleaned), template, opts, outliers, None)
+}
+
+/// [`calibrate_clean`] on `take` with its slow offsets at the joints
+/// `pairs` taken out ([`offsets`]); the report keeps them.
+fn calibrate_without_offsets<'a>(
+    mut take: Take,
+    pairs: &[Pair],
+    template: &Template,
+    opts: &CalibrateOptions,
+    outliers: Vec<(usize, usize)>,
+) -> Result<(Calibration, std::borrow::Cow<'a, Take>)> {
+    let found = offsets::estimate(&take, pairs);
+    if let Some(o) = &found {
+        o.take_out(&mut take)?;
+    }
+    let (mut cal, take) = calibrate_clean(std::borrow::Cow::Owned(take), template, opts, outliers, None)?;
+    if let Some(o) = &found {
+        // the gaps after step 1 as reported (the verdict, the stated radii,
+        // `solve --subject` on this take): on the positions as recorded,
+        // the offsets put back
+        let s = &cal.subject;
+        let joints: Vec<GapJoint> = s
+            .fitted_joints()
+            .map(|j| {
+                let (i, k) = s.joint_sensors(j).expect("a fitted joint joins two sensors");
+                (i, k, j.in_parent, j.in_child)
+            })
+            .collect();
+        let children: Vec<usize> = s.fitted_joints().map(|j| j.child).collect();
+        for (c, g) in children.into_iter().zip(rms_gaps(&take, None, &joints, Some(o))) {
+            if let Some(r) = cal.report.joints[c].as_mut() {
+                r.rms_gap_ls = Some(g);
+            }
+        }
+    }
+    cal.report.offsets = found;
+    Ok((cal, take))
 }
 
 /// Step 1 on a take whose outliers are already marked missing (`fits`: its
@@ -435,7 +518,7 @@ fn calibrate_fitted<'a>(
     // (the refit measured them already, unless a centre moved since: same
     // vectors, same take)
     let gaps: Vec<f64> =
-        refit_gaps.unwrap_or_else(|| rms_gaps(take, None, &gap_joints(&joints, &sensor, &sensored_joints)));
+        refit_gaps.unwrap_or_else(|| rms_gaps(take, None, &gap_joints(&joints, &sensor, &sensored_joints), None));
     for (&c, g) in sensored_joints.iter().zip(gaps) {
         reports[c].as_mut().unwrap().rms_gap_ls = Some(g);
     }
@@ -458,6 +541,7 @@ fn calibrate_fitted<'a>(
             bones: Vec::new(),
             outliers,
             warnings,
+            offsets: None,
         },
     };
     Ok((cal, prepared))

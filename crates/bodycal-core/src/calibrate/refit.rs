@@ -49,7 +49,7 @@ pub(super) fn soft_tissue_refit(
     let stride = ((take.fps / 30.0).round() as usize).max(1);
     let mut warnings = Vec::new();
     let plain_joints = gap_joints(joints, sensor, sensored_joints);
-    let plain = rms_gaps(take, None, &plain_joints);
+    let plain = rms_gaps(take, None, &plain_joints, None);
     let gap_of = |seg: usize| sensored_joints.iter().position(|&c| c == seg).map(|k| plain[k]);
     let limit = crate::calibrate::soft_tissue::distal_gap_limit(&plain);
     let mut models = crate::calibrate::soft_tissue::models_for(take, joints, sensor, &gap_of, limit, stride);
@@ -97,7 +97,7 @@ pub(super) fn soft_tissue_refit(
         let refit_joints: Vec<GapJoint> =
             plain_joints.iter().zip(&vectors).map(|(&(i, k, _, _), &(cp, lc))| (i, k, cp, lc)).collect();
         // an owned take is compensated already
-        let gaps = rms_gaps(take, (!owned).then_some(&st), &refit_joints);
+        let gaps = rms_gaps(take, (!owned).then_some(&st), &refit_joints, None);
         let worse: Vec<usize> = (0..sensored_joints.len())
             .filter(|&k| gaps[k] > plain[k] * (1.0 + REFIT_TOLERANCE) + REFIT_SLACK)
             .collect();

@@ -215,6 +215,21 @@ fn to_json(
     let o = out.as_object_mut().expect("object");
     o.insert("outliers".into(), frames_by_sensor(cal, take.outliers, false));
     o.insert("verdict".into(), verdict_json(verdict));
+    if let Some(off) = report.offsets.as_ref().filter(|_| !with_subject) {
+        // the slow offsets step 1 took out of this take's positions
+        let rms = off.rms();
+        let mut m = Map::new();
+        for seg in &cal.segments {
+            let Some(i) = seg.sensor else { continue };
+            let label =
+                cal.template.segments.iter().find_map(|s| (s.name == seg.name).then(|| s.sensor.clone())).flatten();
+            m.insert(label.unwrap_or_else(|| seg.name.clone()), json!(round(rms[i], 9)));
+        }
+        o.insert(
+            "offsets".into(),
+            json!({ "knot_interval_s": round(off.knot_frames / report.fps, 6), "rms": Value::Object(m) }),
+        );
+    }
     if with_subject {
         o.insert(
             "subject_calibration".into(),

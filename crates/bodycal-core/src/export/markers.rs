@@ -153,7 +153,9 @@ pub fn virtual_markers(sol: &Solution, opts: &MarkerOptions) -> VirtualMarkers {
 /// Sensor `i`'s position at frame `f` as recorded: the prepared take's,
 /// with the soft-tissue compensation taken back (it moved the sensor by
 /// `R_s D_s`, [`crate::subject::soft_tissue`], where the sensor across its
-/// proximal joint was present too). Only for samples the solve did not fill.
+/// proximal joint was present too) and the calibration take's slow offset
+/// put back ([`crate::calibrate::offsets`]). Only for samples the solve did
+/// not fill.
 fn recorded_position(sol: &Solution, f: usize, i: usize) -> Vec3 {
     let take = &sol.prepared;
     let n = take.n_sensors();
@@ -168,7 +170,10 @@ fn recorded_position(sol: &Solution, f: usize, i: usize) -> Vec3 {
             p -= crate::maths::Mat3::from_quat(rot[i]) * d;
         }
     }
-    p
+    match &sol.calibration.offsets {
+        Some(o) => p + o.shift(f, i),
+        None => p,
+    }
 }
 
 #[cfg(test)]

@@ -157,6 +157,7 @@ pub fn clusters_to_take(rec: &MarkerRecording, template: &Template, opts: &Clust
     }
     let sensors = fits.iter().map(|f| f.sensor.clone()).collect();
     let mut take = Take::new(sensors, rec.rate, positions, rotations, &rec.origin)?;
+    take.drift_free = true;
     take.warnings.extend(rec.warnings.iter().cloned());
     for f in &fits {
         if f.too_few + f.rejected + f.dropped_marker > 0 {

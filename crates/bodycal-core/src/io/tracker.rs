@@ -100,6 +100,11 @@ pub struct ColumnMap {
     pub scale: Option<f64>,
     pub handedness: Option<String>,
     pub mirror: Option<String>,
+    /// Whether the device's positions may drift slowly (a magnetic
+    /// tracker's field; default true); `false` for an optical one, whose
+    /// take step 1 fits no slow offsets to (`--offsets auto`).
+    #[serde(default = "yes")]
+    pub drift: bool,
     pub sensor: Vec<SensorColumns>,
     /// Where the map came from, for messages.
     #[serde(skip)]
@@ -416,6 +421,7 @@ pub fn parse_tracker(text: &str, origin: &str, map: &ColumnMap, opts: &ReadOptio
     };
     let labels = plans.iter().map(|p| p.label.clone()).collect();
     let mut take = Take::new(labels, fps, positions, rotations, origin)?;
+    take.drift_free = !map.drift;
     if let Some(&t0) = times.first().filter(|t| t.is_finite()) {
         take.start_time = t0;
     }

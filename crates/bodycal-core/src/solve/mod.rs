@@ -197,11 +197,14 @@ pub fn solve_with_subject(
 pub fn solve_with_subject_owned(
     take: Take,
     subject: Subject,
-    calibration: CalibrationReport,
+    mut calibration: CalibrationReport,
     opts: &SolveOptions,
     progress: &dyn Progress,
 ) -> Result<Solution> {
     opts.relax.validate()?;
+    // the calibration take's slow offsets are that take's: this one is
+    // solved as recorded (step 2's filter follows its drift)
+    calibration.offsets = None;
     let binding = Binding::for_template(&subject.template, &take)?;
     let mut warnings: Vec<crate::error::Warning> = binding.warning(&take).into_iter().collect();
     let mut take = binding.apply(take);

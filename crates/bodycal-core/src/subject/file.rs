@@ -326,6 +326,7 @@ pub fn from_json(doc: &Value, place: &str) -> Result<(Subject, CalibrationReport
         bones,
         outliers: Vec::new(),
         warnings: Vec::new(),
+        offsets: None,
     };
     subject.check(place)?;
     Ok((subject, report))

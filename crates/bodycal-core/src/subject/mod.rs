@@ -9,6 +9,7 @@
 
 pub mod bind;
 pub mod file;
+pub mod offsets;
 pub mod report;
 pub mod soft_tissue;
 pub mod template;

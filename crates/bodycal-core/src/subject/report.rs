@@ -157,6 +157,10 @@ pub struct CalibrationReport {
     /// Samples `(frame, subject sensor)` ignored as outliers.
     pub outliers: Vec<(usize, usize)>,
     pub warnings: Vec<crate::error::Warning>,
+    /// The slow offsets taken out of the calibration take's positions
+    /// before the fits ([`crate::subject::offsets`]): of that take alone,
+    /// so not kept in a subject file.
+    pub offsets: Option<crate::subject::offsets::TakeOffsets>,
 }
 
 impl CalibrationReport {
