@@ -296,10 +296,13 @@ fn calibrate_bound<'a>(
     let ropts = robust::RobustOptions { c: opts.robust_c, ..Default::default() };
     let rw = robust::reweight(&take, &pairs, &drops, &ropts);
     let outliers = robust::outliers(&take, &pairs, &rw.weights, &robust::RobustOptions::default());
+    // the weights (one a joint and frame) are not needed again
+    drop(rw);
     if outliers.is_empty() && !with_offsets {
         // nothing to take out: the take is the one the first fit saw
         return calibrate_clean(take, template, opts, outliers, Some(first));
     }
+    drop(first);
     let mut cleaned = take.into_owned();
     robust::mark_missing(&mut cleaned, &outliers);
     if with_offsets {
