@@ -44,6 +44,21 @@ pub fn print_verdict(v: &Verdict) {
     }
 }
 
+/// The slow offsets step 1 took out of its take (`--offsets`), largest first.
+fn print_offsets(cal: &bodycal_core::Subject, report: &bodycal_core::subject::report::CalibrationReport) {
+    let Some(o) = &report.offsets else { return };
+    let labels = cal.sensors();
+    let mut rms: Vec<(f64, &str)> = o.rms().into_iter().zip(labels.iter().copied()).collect();
+    rms.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let median = rms.get(rms.len() / 2).map_or(0.0, |r| r.0);
+    let largest: Vec<String> = rms.iter().take(3).map(|(r, l)| format!("{l} {}", mm(*r))).collect();
+    eprintln!(
+        "slow offsets taken out before step 1 (rms over the take, mm; --offsets): largest {}; median {}",
+        largest.join(", "),
+        mm(median)
+    );
+}
+
 pub fn print_calibration(calibration: &Calibration) {
     let (cal, report) = (&calibration.subject, &calibration.report);
     let verdict = calibration.verdict();
@@ -78,6 +93,7 @@ pub fn print_calibration(calibration: &Calibration) {
         .collect();
     eprintln!("bone lengths (mm, ± the stated 95 % interval): {}", lengths.join(", "));
     eprintln!("reference frame (rest pose): {}", report.reference_frame);
+    print_offsets(cal, report);
     print_verdict(&verdict);
 }
 
@@ -148,6 +164,7 @@ pub fn print_solve(sol: &Solution, truth: Option<&Truth>) {
     if !r.filled.is_empty() {
         eprintln!("filled {} missing samples from neighbouring frames", r.filled.len());
     }
+    print_offsets(cal, &sol.calibration);
     if let Some(t) = truth {
         let s = score::score_solution(sol, t);
         let per: Vec<String> =

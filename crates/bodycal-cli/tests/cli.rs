@@ -1007,9 +1007,13 @@ fn offsets_are_fitted_said_and_can_be_left_out() {
     let v = |c: &serde_json::Value| c["joints"]["l_knee"]["in_parent_sensor"].clone();
     assert_ne!(v(&cals[0]), v(&cals[1]));
     // step 1's option cannot change a subject
+    // the summary says them (largest first), `off` does not
     let subject = d.join("subject.json");
-    let o = run(bin().args(["calibrate", "--quiet", "--out"]).arg(&subject).arg(&take));
+    let o = run(bin().args(["calibrate", "--out"]).arg(&subject).arg(&take));
     assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("slow offsets taken out before step 1"), "{}", stderr(&o));
+    let o = run(bin().args(["calibrate", "--offsets", "off", "--out"]).arg(d.join("off.json")).arg(&take));
+    assert!(o.status.success() && !stderr(&o).contains("slow offsets"), "{}", stderr(&o));
     let o = run(bin()
         .args(["solve", "--quiet", "--offsets", "on", "--subject"])
         .arg(&subject)
