@@ -16,7 +16,8 @@
 //! ```
 //!
 //! (seed eqs. 1-5 with the offset's columns; `h_m` piecewise-linear hats on
-//! knots every [`KNOT_SECONDS`]), solved by least squares with the ridge
+//! knots that cut the take into equal intervals of at most
+//! [`KNOT_SECONDS`]), solved by least squares with the ridge
 //! `OFFSET_RIDGE × (frames per knot) × Σ_m |o_ijm|²`, which keeps an offset
 //! at zero where the rotations cannot tell it from the vectors (a parent
 //! that does not turn in the world). The vectors of this fit are not kept:
