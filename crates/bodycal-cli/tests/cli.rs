@@ -20,6 +20,10 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+fn read_json(p: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
 /// A small clean take (CMU 131_01) as CSV text.
 fn clean_take(dir: &Path) -> String {
     let take = dir.join("take.csv");
@@ -227,7 +231,7 @@ fn info_summarises_a_take_against_its_truth() {
         .arg("--truth")
         .arg(&truth));
     assert!(o.status.success(), "{}", stderr(&o));
-    let t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+    let t = read_json(&truth);
     let o = run(bin().arg("info").arg(&take));
     assert!(o.status.success(), "{}", stderr(&o));
     let out = String::from_utf8_lossy(&o.stdout).into_owned();
@@ -500,10 +504,10 @@ fn simulate_and_eval_take_another_body() {
     };
     let o = sim(&[]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let t0: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+    let t0 = read_json(&truth);
     let o = sim(&["--proportions", "0.05"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let t1: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+    let t1 = read_json(&truth);
     assert!(t0.get("proportions").is_none());
     assert_eq!(t1["proportions"]["sd"], 0.05);
     let f = t1["proportions"]["factors"].as_object().unwrap();
@@ -584,7 +588,7 @@ fn simulate_and_eval_take_other_namings_and_soft_tissue_models() {
         .arg(data("daz/60_10_excerpt.bvh")));
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("from a daz skeleton"), "{}", stderr(&o));
-    let t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+    let t = read_json(&truth);
     assert_eq!(t["soft_tissue_model"], "literature");
     assert_eq!(t["sensors"]["l_thigh"]["bvh_joint"], "lThigh");
     let o = run(bin()
@@ -821,8 +825,7 @@ fn strict_exits_4_on_a_poor_verdict_with_the_outputs_written() {
     for f in ["motion.bvh", "calibration.json", "character.glb", "report.html"] {
         assert!(d.join("p").join(f).is_file(), "{f}");
     }
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(d.join("p/calibration.json")).unwrap()).unwrap();
+    let json = read_json(&d.join("p/calibration.json"));
     assert_eq!(json["verdict"]["overall"], "poor");
     assert_eq!(json["verdict"]["joints"]["r_elbow"]["grade"], "poor");
     let o = run(bin().args(["info"]).arg(d.join("p")));
@@ -852,8 +855,7 @@ fn solve_with_a_subject_reports_the_new_takes_own_gaps() {
     let subject = d.join("subject.json");
     let o = run(bin().args(["calibrate", "--quiet", "--out"]).arg(&subject).arg(&rom));
     assert!(o.status.success(), "{}", stderr(&o));
-    let read =
-        |p: PathBuf| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap() };
+    let read = |p: PathBuf| read_json(&p);
     let sub = read(subject.clone());
     let mut ratios = Vec::new();
     for (take, out) in [(&rom, "same"), (&other, "other")] {
@@ -911,7 +913,7 @@ fn eval_states_the_intervals_the_calibration_stores() {
     let out = dir.path().join("out");
     let o = run(bin().arg("solve").arg(&take).arg("--out").arg(&out).arg("--quiet"));
     assert!(o.status.success(), "{}", stderr(&o));
-    let read = |p: &Path| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap() };
+    let read = read_json;
     let cal = read(&out.join("calibration.json"));
     let o = run(bin().args(["eval", "--json", "--noise", "hard", "--seed", "2"]).arg(data("cmu/131_01.bvh")));
     assert!(o.status.success(), "{}", stderr(&o));
@@ -984,8 +986,7 @@ fn offsets_are_fitted_said_and_can_be_left_out() {
     let d = dir.path();
     let take = d.join("take.csv");
     std::fs::write(&take, simulated(d, "131_01", 6)).unwrap();
-    let read =
-        |p: PathBuf| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap() };
+    let read = |p: PathBuf| read_json(&p);
     let mut cals = Vec::new();
     for (out, flag) in [("auto", None), ("off", Some("off"))] {
         let mut cmd = bin();

@@ -79,6 +79,16 @@ pub fn fit_take(subject: &Subject, calibration: &CalibrationReport, take: &Take,
 /// over the frames with both sensors (the same measure as the calibration
 /// take's `rms_gap_ls`).
 pub fn take_gaps(subject: &Subject, prepared: &Take) -> Vec<Option<f64>> {
+    take_gaps_with(subject, prepared, None)
+}
+
+/// [`take_gaps`] with `offsets` put back into the positions (the gaps on the
+/// positions as recorded, of a take step 1 took them out of).
+pub(crate) fn take_gaps_with(
+    subject: &Subject,
+    prepared: &Take,
+    offsets: Option<&crate::subject::offsets::TakeOffsets>,
+) -> Vec<Option<f64>> {
     let fitted: Vec<_> = subject.fitted_joints().collect();
     let joints: Vec<super::fit::GapJoint> = fitted
         .iter()
@@ -88,7 +98,7 @@ pub fn take_gaps(subject: &Subject, prepared: &Take) -> Vec<Option<f64>> {
         })
         .collect();
     let mut out = vec![None; subject.segments.len()];
-    for (j, g) in fitted.iter().zip(super::fit::rms_gaps(prepared, None, &joints, None)) {
+    for (j, g) in fitted.iter().zip(super::fit::rms_gaps(prepared, None, &joints, offsets)) {
         out[j.child] = Some(g);
     }
     out

@@ -329,17 +329,9 @@ fn calibrate_without_offsets<'a>(
         // the gaps after step 1 as reported (the verdict, the stated radii,
         // `solve --subject` on this take): on the positions as recorded,
         // the offsets put back
-        let s = &cal.subject;
-        let joints: Vec<GapJoint> = s
-            .fitted_joints()
-            .map(|j| {
-                let (i, k) = s.joint_sensors(j).expect("a fitted joint joins two sensors");
-                (i, k, j.in_parent, j.in_child)
-            })
-            .collect();
-        let children: Vec<usize> = s.fitted_joints().map(|j| j.child).collect();
-        for (c, g) in children.into_iter().zip(rms_gaps(&take, None, &joints, Some(o))) {
-            if let Some(r) = cal.report.joints[c].as_mut() {
+        let gaps = apply::take_gaps_with(&cal.subject, &take, Some(o));
+        for (r, g) in cal.report.joints.iter_mut().zip(gaps) {
+            if let (Some(r), Some(g)) = (r.as_mut(), g) {
                 r.rms_gap_ls = Some(g);
             }
         }

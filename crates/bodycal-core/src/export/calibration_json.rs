@@ -48,7 +48,6 @@ fn frames_by_sensor(cal: &Subject, samples: &[(usize, usize)], runs: bool) -> Va
     let mut m = Map::new();
     for seg in &cal.segments {
         let Some(i) = seg.sensor else { continue };
-        let label = cal.template.segments.iter().find_map(|s| (s.name == seg.name).then(|| s.sensor.clone())).flatten();
         let frames: Vec<usize> = samples.iter().filter(|s| s.1 == i).map(|s| s.0).collect();
         if frames.is_empty() {
             continue;
@@ -65,9 +64,16 @@ fn frames_by_sensor(cal: &Subject, samples: &[(usize, usize)], runs: bool) -> Va
         } else {
             json!(frames)
         };
-        m.insert(label.unwrap_or_else(|| seg.name.clone()), v);
+        m.insert(sensor_label(cal, seg), v);
     }
     Value::Object(m)
+}
+
+/// The label of `seg`'s sensor as the template names it (the segment's
+/// name if the template has none).
+fn sensor_label(cal: &Subject, seg: &crate::subject::SegmentCal) -> String {
+    let label = cal.template.segments.iter().find_map(|s| (s.name == seg.name).then(|| s.sensor.clone())).flatten();
+    label.unwrap_or_else(|| seg.name.clone())
 }
 
 fn v3(v: Vec3) -> Value {
@@ -221,9 +227,7 @@ fn to_json(
         let mut m = Map::new();
         for seg in &cal.segments {
             let Some(i) = seg.sensor else { continue };
-            let label =
-                cal.template.segments.iter().find_map(|s| (s.name == seg.name).then(|| s.sensor.clone())).flatten();
-            m.insert(label.unwrap_or_else(|| seg.name.clone()), json!(round(rms[i], 9)));
+            m.insert(sensor_label(cal, seg), json!(round(rms[i], 9)));
         }
         o.insert(
             "offsets".into(),
