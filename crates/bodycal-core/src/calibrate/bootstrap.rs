@@ -839,7 +839,7 @@ fn rule_spread_at(cal: &Subject, report: &CalibrationReport, segment: usize, dep
 /// The plane rule's term of [`rule_spread`]: `tilt` times the lever of the
 /// neighbours that `rule` placed the centre by (their distances `prox` and
 /// `dist` from it).
-fn plane_rule_spread(rule: Rule, prox: Option<f64>, dist: Option<f64>, tilt: f64) -> f64 {
+pub(crate) fn plane_rule_spread(rule: Rule, prox: Option<f64>, dist: Option<f64>, tilt: f64) -> f64 {
     let (by_prox, by_dist) = rule.planes().unwrap_or((false, false));
     // (lever of the fitted axis's tilt, lever of the anatomy's)
     let (lever, anatomy) = match (prox.filter(|_| by_prox), dist.filter(|_| by_dist)) {

@@ -494,7 +494,10 @@ fn calibrate_fitted<'a>(
         take.fps,
         take.frames as f64 / take.fps,
     );
-    if replaced || twisted {
+    // -- and towards the take's own centre along their axes, where the take
+    // turned them about their other axes
+    let weighed = placement::weigh_with_the_take(template, &mut joints, &reports, &hinge_equations, take.fps);
+    if replaced || twisted || weighed {
         refit_gaps = None;
     }
     let prepared = take;

@@ -853,6 +853,100 @@ pub(super) fn place_through_twist_children(
     moved
 }
 
+/// A least-seen direction that turned only by the rotation noise shows an
+/// rms angle (eq. 6's `a_0`) about this many times the relative rotation's
+/// white noise per axis (`FitStats::noise_deg`): 1.9-2.0 at three of the
+/// CMU 131 walks' four hinges, which are exact hinges in the BVH (realistic
+/// and hard noise), 3.1 at the fourth. [`weigh_with_the_take`] counts the
+/// part of `a_0^2` above `(ratio x noise)^2` as motion.
+pub const NOISE_ANGLE_RATIO: f64 = 2.0;
+
+/// The soft tissue's share of the take's own centre along a hinge axis: a
+/// standard deviation of this fraction of `g / a_0` (the joint's rms gap
+/// over the least-seen direction's rms angle, the move along the axis that
+/// doubles the squared gap), added to the noise's. Soft tissue that follows
+/// the joint's angles moves the least-squares centre along the direction the
+/// take barely turned about, and no resampling shows it. Chosen on the
+/// development part of the accuracy suite (seed 1; 0, 0.05, 0.1, 0.2
+/// tried: 0.1 gave the long takes' lowest medians and worst joints).
+pub const AXIS_SOFT_TISSUE: f64 = 0.1;
+
+/// The plane-rule hinges (the rule's point `t = 0` on the axis) moved
+/// towards the take's own centre along the axis, by precision: eq. (6)'s
+/// sum of squares along the axis direction `w = [a_c; a_p]` alone, the rest
+/// of the joint's vectors kept, is least at `t_d = w^T (Q^T d - Q^T Q u) /
+/// w^T Q^T Q w` (eq. 5's `Q`, the robust fit's weights) with variance
+/// `s^2 / w^T Q^T Q w` (`s^2` the gap's variance per axis times the frames
+/// in a second, the noise's correlation, as the block bootstrap's blocks)
+/// and [`AXIS_SOFT_TISSUE`]'s bias; both divided by the least-seen
+/// direction's share of motion `1 - (NOISE_ANGLE_RATIO noise / a_0)^2`
+/// (none: the hinge keeps the rule's point). The rule's variance is its
+/// stated term's ([`crate::calibrate::bootstrap::rule_spread`]'s plane
+/// term, or the half-width a weighted placement states); the hinge goes to
+/// `t = k t_d`, `k = var_rule / (var_rule + var_data)`, and states the
+/// combination's half-width (`JointCal::rule_half95`). On a long take
+/// whose hinge turned a degree or two about its other axes (the Xia et al.
+/// style walks' knees, the salsa's elbows) the take moves it by a tenth to
+/// a fifth of the way; on a short take or an exact hinge, by nothing.
+/// Returns whether a centre moved.
+pub(super) fn weigh_with_the_take(
+    template: &Template,
+    joints: &mut [Option<JointCal>],
+    reports: &[Option<JointReport>],
+    equations: &[(usize, NormalEquations)],
+    second: f64,
+) -> bool {
+    let mut moved = false;
+    for &(c, ne) in equations {
+        let Some(j) = joints[c].as_ref() else { continue };
+        if j.kind != JointKind::Hinge || j.rule.planes().is_none() || ne.n < 10.0 {
+            continue;
+        }
+        let Some(fit) = reports[c].as_ref().and_then(|r| r.fit.as_ref()) else { continue };
+        let (ap, ac) = j.axis.expect("hinge");
+        let (u, w) = (lstsq::join(j.in_child, j.in_parent), lstsq::join(ac, ap));
+        let a = ne.matrix();
+        let waw = (w.transpose() * a * w)[0];
+        if !(waw > 0.0) {
+            continue;
+        }
+        let t_data = (w.dot(&ne.rhs()) - (w.transpose() * a * u)[0]) / waw;
+        let residual = ne.residual(&(u + w * t_data));
+        let s2 = second * residual / (3.0 * ne.n);
+        // the least-seen direction's rms angle (|w|^2 = 2) and its share of motion
+        let a0 = (waw / ne.n).sqrt();
+        let motion = 1.0 - (NOISE_ANGLE_RATIO * fit.noise_deg.to_radians() / a0).powi(2);
+        if !(motion > 0.0) {
+            continue;
+        }
+        let gap = (residual / ne.n).sqrt();
+        let var_data = (s2 / waw + (AXIS_SOFT_TISSUE * gap / a0).powi(2)) / motion;
+        let var_rule = match j.rule_half95 {
+            Some(h) => (h / Z95).powi(2),
+            None => {
+                let prox = joints[j.parent].as_ref().map(|jp| (jp.in_child - j.in_parent).length());
+                let dist = template
+                    .primary_child(c)
+                    .and_then(|d| joints[d].as_ref())
+                    .map(|jd| (jd.in_parent - j.in_child).length());
+                let tilt = if fit.angles_deg[1] > 0.0 { (fit.angles_deg[0] / fit.angles_deg[1]).min(1.0) } else { 1.0 };
+                (crate::calibrate::bootstrap::plane_rule_spread(j.rule, prox, dist, tilt) / Z95).powi(2)
+            }
+        };
+        if !(var_data.is_finite() && var_rule.is_finite() && var_data + var_rule > 0.0) {
+            continue;
+        }
+        let k = var_rule / (var_rule + var_data);
+        let how = format!("{}, moved {:.2} of the way to the take's own centre along the axis", j.placement, k);
+        let rule = j.rule;
+        let j = joints[c].as_mut().unwrap();
+        shift_along_axis(j, k * t_data, how, rule);
+        j.rule_half95 = Some(Z95 * (var_rule * var_data / (var_rule + var_data)).sqrt());
+        moved = true;
+    }
+    moved
+}
+
 /// Fixed joints (no relative rotation seen): the template's prior centre
 /// fitted to the subject at the reference frame gives the parent-side
 /// vector; the child-side one is the least-squares fit (eq. 6) given it.
@@ -1875,6 +1969,65 @@ mod tests {
         joints[wr].as_mut().unwrap().rule_half95 = Some(0.05);
         place_through_twist_children(&t, &mut joints, &[el], &eqs, 120.0, 2.5);
         assert!((joints[el].as_ref().unwrap().in_child.z - 0.006).abs() < 1e-6);
+    }
+
+    /// A left knee, axis z in both frames, that the plane rule put at `t = 0`
+    /// with a stated half-width of 2 cm, the truth 2 cm along the axis; the
+    /// take turns it `wobble_deg` about another axis, with a white rotation
+    /// noise of 0.5 degrees per axis.
+    fn weighed_knee(wobble_deg: f64, jitter: f64) -> (Option<JointCal>, bool) {
+        let t = Template::default_template();
+        let knee = t.joint_index("l_knee").unwrap();
+        let mut joints: Vec<Option<JointCal>> = vec![None; t.segments.len()];
+        let (c, l) = (Vec3::new(0.0, -0.4, 0.02), Vec3::new(0.03, 0.05, 0.02));
+        let mut k = joint(&t, knee, c - Vec3::Z * 0.02, l - Vec3::Z * 0.02, Some((Vec3::Z, Vec3::Z)));
+        (k.rule, k.rule_half95, k.placement) = (Rule::PlaneBoth, Some(0.02), "hinge: planes".into());
+        joints[knee] = Some(k);
+        let mut reports: Vec<Option<JointReport>> = vec![None; t.segments.len()];
+        reports[knee] = Some(JointReport {
+            fit: Some(FitStats {
+                frames_used: 600,
+                singular_values: [0.0; 6],
+                angles_deg: [wobble_deg, 50.0, 50.0, 50.0, 50.0, 50.0],
+                rom_deg: 100.0,
+                noise_deg: 0.5,
+                threshold_deg: 1.0,
+            }),
+            ..Default::default()
+        });
+        let eqs = vec![(knee, turning(c, l, Vec3::Z, wobble_deg, jitter))];
+        let moved = weigh_with_the_take(&t, &mut joints, &reports, &eqs, 120.0);
+        (joints[knee].take(), moved)
+    }
+
+    #[test]
+    fn a_hinge_the_take_turned_about_its_other_axes_moves_towards_the_takes_centre() {
+        // a 4-degree wobble, well above the noise: part of the way to the truth (z = 0.02),
+        // with a smaller stated half-width than the rule's
+        let (k, moved) = weighed_knee(4.0, 0.002);
+        let k = k.unwrap();
+        assert!(moved);
+        assert!(k.in_parent.z > 0.002 && k.in_parent.z < 0.02, "{:?}", k.in_parent);
+        assert!((k.in_parent.z - k.in_child.z).abs() < 1e-12);
+        assert!(k.rule_half95.unwrap() < 0.02, "{:?}", k.rule_half95);
+        assert!(k.placement.contains("of the way to the take's own centre"), "{}", k.placement);
+        assert_eq!(k.rule, Rule::PlaneBoth);
+        // noisier positions: the take weighs less
+        let (noisy, _) = weighed_knee(4.0, 0.008);
+        let noisy = noisy.unwrap();
+        assert!(noisy.in_parent.z > 0.0 && noisy.in_parent.z < k.in_parent.z, "{:?}", noisy.in_parent);
+        assert!(noisy.rule_half95.unwrap() > k.rule_half95.unwrap());
+    }
+
+    #[test]
+    fn a_hinge_turned_only_by_the_noise_keeps_the_rules_point() {
+        // a 0.5-degree wobble (rms 0.35 degrees) under 0.5 degrees of noise per axis
+        let (k, moved) = weighed_knee(0.5, 0.002);
+        let k = k.unwrap();
+        assert!(!moved);
+        assert_eq!(k.in_parent, Vec3::new(0.0, -0.4, 0.0));
+        assert_eq!(k.rule_half95, Some(0.02));
+        assert_eq!(k.placement, "hinge: planes");
     }
 
     #[test]
