@@ -168,8 +168,9 @@ pub struct JointCal {
     /// The 95 % half-width (m) along the hinge axis that the rule which
     /// placed the centre states of itself (the prior bounded by the two
     /// sensors; the weighted planes of a hinge whose distal joint is a
-    /// twist-only hinge; [`crate::calibrate::bootstrap::rule_spread`] reads
-    /// it); None for every other placement, and in a subject read from a file
+    /// twist-only hinge; a plane-rule hinge weighed with the take's own
+    /// centre along its axis; [`crate::calibrate::bootstrap::rule_spread`]
+    /// reads it); None for every other placement, and in a subject read from a file
     /// (whose stated intervals are read with it, not recomputed).
     pub rule_half95: Option<f64>,
 }
