@@ -470,3 +470,22 @@ def test_slow_offsets_are_a_step1_option(simulated):
         bodycal.calibrate(take, offsets="sometimes")
     with pytest.raises(bodycal.InvalidInputError, match="step-1 options"):
         bodycal.solve(take, calibration=on, offsets="on")
+
+
+def test_an_npz_marked_drift_free_gets_no_slow_offsets(simulated, tmp_path):
+    """An NPZ written by numpy with ``drift_free=True`` (an optical recording) is calibrated
+    without slow offsets under ``offsets="auto"``, as a C3D's clusters are; ``"on"`` still fits
+    them; a flag that is not a boolean or 0/1 is refused naming the member."""
+    take, _ = simulated
+    take = take.slice(0, 1200)
+    arrays = dict(positions=take.positions, quaternions=take.quaternions,
+                  sensors=np.array(take.sensors, dtype=str), fps=take.fps)
+    marked, plain, bad = tmp_path / "optical.npz", tmp_path / "tracker.npz", tmp_path / "bad.npz"
+    np.savez(marked, drift_free=True, **arrays)
+    np.savez(plain, **arrays)
+    np.savez(bad, drift_free=2, **arrays)
+    assert "offsets" not in quiet(bodycal.calibrate, bodycal.read_take(marked)).to_dict()
+    assert "offsets" in quiet(bodycal.calibrate, bodycal.read_take(plain)).to_dict()
+    assert "offsets" in quiet(bodycal.calibrate, bodycal.read_take(marked), offsets="on").to_dict()
+    with pytest.raises(bodycal.InvalidTakeError, match="drift_free: expected true or false"):
+        bodycal.read_take(bad)

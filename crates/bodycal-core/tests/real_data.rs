@@ -455,6 +455,13 @@ fn optical_takes_get_no_slow_offsets_unless_asked() {
     let (take, _) = read_recording(&c3d("kinematics_racing_full"), &ReadOptions::default(), &t, None).unwrap();
     assert!(take.drift_free);
     assert!(calibrate(&take, &t, &CalibrateOptions::default()).unwrap().report.offsets.is_none());
+    // written as a take NPZ (its clusters' frames), it stays optical
+    let dir = tempfile::tempdir().unwrap();
+    let npz = dir.path().join("racing.npz");
+    bodycal_core::write_take(&take, &npz).unwrap();
+    let back = bodycal_core::read_take(&npz, &ReadOptions::default()).unwrap();
+    assert!(back.drift_free, "the NPZ keeps the mark");
+    assert!(calibrate(&back, &t, &CalibrateOptions::default()).unwrap().report.offsets.is_none());
     let on = calibrate(&take, &t, &CalibrateOptions { offsets: Offsets::On, ..Default::default() }).unwrap();
     let rms = on.report.offsets.as_ref().expect("offsets fitted when asked").rms();
     assert!(rms.iter().all(|&r| r < 5e-3) && rms.iter().any(|&r| r > 1e-4), "{rms:?}");

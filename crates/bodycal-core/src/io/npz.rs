@@ -81,6 +81,12 @@ fn read_archive<R: Read + Seek>(reader: R, origin: &str, opts: &ReadOptions) -> 
             u
         }
     };
+    // an optical recording's mark (written for a C3D's marker clusters, a
+    // column map's `drift = false`): step 1's `--offsets auto` fits none
+    let drift_free = match load("drift_free")? {
+        None => false,
+        Some(a) => a.scalar_flag("drift_free").map_err(bad)?,
+    };
     let scale = units.scale();
     let positions: Vec<Vec3> = positions.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2]) * scale).collect();
 
@@ -95,7 +101,7 @@ fn read_archive<R: Read + Seek>(reader: R, origin: &str, opts: &ReadOptions) -> 
             shape_str(&a.shape)
         )))
     };
-    match (rotations, quaternions) {
+    let read = match (rotations, quaternions) {
         (Some(_), Some(_)) => Err(bad("both rotations and quaternions given (keep one)".into())),
         (None, None) => Err(bad(format!("missing array \"rotations\" or \"quaternions\" (the archive holds: {held})"))),
         (None, Some(q)) => {
@@ -111,7 +117,11 @@ fn read_archive<R: Read + Seek>(reader: R, origin: &str, opts: &ReadOptions) -> 
             let mats: Vec<Mat3> = r.chunks_exact(9).map(|c| Mat3::from_cols_slice(c).transpose()).collect();
             Ok((crate::io::arrays::take_from_rotations(sensors, fps, positions, mats, origin)?, units))
         }
-    }
+    };
+    read.map(|(mut take, units)| {
+        take.drift_free = drift_free;
+        (take, units)
+    })
 }
 
 /// Writes a take as `.npz` (positions in metres, scalar-first quaternions with
@@ -143,6 +153,9 @@ pub fn write_npz(take: &Take, path: &Path) -> Result<()> {
         ("fps", encode_npy("<f8", &[], &take.fps.to_le_bytes())),
         ("units", encode_npy("<U1", &[], &u32::from('m').to_le_bytes())),
     ];
+    let marked = [("drift_free", encode_npy("|b1", &[], &[1u8]))];
+    let entries: Vec<(&str, Vec<u8>)> =
+        entries.into_iter().chain(marked.into_iter().filter(|_| take.drift_free)).collect();
     let name = path.file_name().map_or("take.npz".into(), |n| n.to_string_lossy().into_owned());
     static COUNTER: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
     let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -210,19 +223,23 @@ enum Data {
     Num(Vec<f64>),
     /// `U` or `S` strings, trailing NULs stripped.
     Str(Vec<String>),
+    /// Booleans (`|b1`): read only where a member is a flag.
+    Bool(Vec<bool>),
 }
 
 impl Array {
     fn nums(self, name: &str) -> std::result::Result<Vec<f64>, String> {
         match self.data {
             Data::Num(v) => Ok(v),
-            Data::Str(_) => Err(format!("{name}: expected a numeric array, got dtype {}", self.descr)),
+            Data::Str(_) | Data::Bool(_) => Err(format!("{name}: expected a numeric array, got dtype {}", self.descr)),
         }
     }
     fn strs(self, name: &str) -> std::result::Result<Vec<String>, String> {
         match self.data {
             Data::Str(v) => Ok(v),
-            Data::Num(_) => Err(format!("{name}: expected a unicode string array, got dtype {}", self.descr)),
+            Data::Num(_) | Data::Bool(_) => {
+                Err(format!("{name}: expected a unicode string array, got dtype {}", self.descr))
+            }
         }
     }
     fn scalar_num(self, name: &str) -> std::result::Result<f64, String> {
@@ -230,6 +247,22 @@ impl Array {
         match self.nums(name)?[..] {
             [x] => Ok(x),
             _ => Err(format!("{name}: expected a scalar, got shape {shape}")),
+        }
+    }
+    /// A scalar flag: a boolean, or a number 0 or 1.
+    fn scalar_flag(self, name: &str) -> std::result::Result<bool, String> {
+        let shape = shape_str(&self.shape);
+        match (&self.data, self.shape.iter().product::<usize>()) {
+            (Data::Bool(v), 1) => Ok(v[0]),
+            (Data::Bool(_), _) => Err(format!("{name}: expected a scalar, got shape {shape}")),
+            _ => {
+                let x = self.scalar_num(name)?;
+                if x == 0.0 || x == 1.0 {
+                    Ok(x == 1.0)
+                } else {
+                    Err(format!("{name}: expected true or false (or 0 or 1), got {x}"))
+                }
+            }
         }
     }
     fn scalar_str(self, name: &str) -> std::result::Result<String, String> {
@@ -246,6 +279,7 @@ enum Kind {
     Float,
     Int,
     UInt,
+    Bool,
     Unicode,
     Bytes,
 }
@@ -267,6 +301,7 @@ fn parse_descr(descr: &str) -> std::result::Result<(Kind, usize, bool), String> 
         (Some('f'), Some(n @ (2 | 4 | 8))) => Ok((Kind::Float, n, big)),
         (Some('i'), Some(n @ (1 | 2 | 4 | 8))) => Ok((Kind::Int, n, big)),
         (Some('u'), Some(n @ (1 | 2 | 4 | 8))) => Ok((Kind::UInt, n, big)),
+        (Some('b'), Some(1)) => Ok((Kind::Bool, 1, big)),
         (Some('U'), Some(n @ 1..)) => n.checked_mul(4).map(|b| (Kind::Unicode, b, big)).ok_or("dtype too wide".into()),
         (Some('S'), Some(n @ 1..)) => Ok((Kind::Bytes, n, big)),
         _ => Err(format!("unsupported dtype {descr:?} (expected <f8, <f4, <f2, an integer or <U strings)")),
@@ -364,6 +399,7 @@ fn parse_npy(entry: &str, b: &[u8]) -> std::result::Result<Array, String> {
         Kind::Float if size == 4 => Data::Num(items.map(|c| f32::from_le_bytes(word(c, big)) as f64).collect()),
         Kind::Float => Data::Num(items.map(|c| f64::from_le_bytes(word(c, big))).collect()),
         Kind::Int | Kind::UInt => Data::Num(items.map(|c| int(c, big, kind == Kind::Int)).collect()),
+        Kind::Bool => Data::Bool(items.map(|c| c[0] != 0).collect()),
         Kind::Unicode => Data::Str(
             items
                 .map(|c| c.chunks_exact(4).map(|u| char::from_u32(u32::from_le_bytes(word(u, big)))).collect())
@@ -383,6 +419,7 @@ fn parse_npy(entry: &str, b: &[u8]) -> std::result::Result<Array, String> {
         data = match data {
             Data::Num(v) => Data::Num(fortran_to_c(&v, &shape).ok_or_else(bug)?),
             Data::Str(v) => Data::Str(fortran_to_c(&v, &shape).ok_or_else(bug)?),
+            Data::Bool(v) => Data::Bool(fortran_to_c(&v, &shape).ok_or_else(bug)?),
         };
     }
     Ok(Array { descr, shape, data })
@@ -713,6 +750,11 @@ mod tests {
             assert_eq!(back.positions[i].to_array().map(f64::to_bits), take.positions[i].to_array().map(f64::to_bits));
             assert!(back.rotation_at(i).abs_diff_eq(take.rotation_at(i), 1e-12), "sample {i}");
         }
+        // a take of a system that does not drift keeps the mark; others have no member
+        assert!(!back.drift_free);
+        take.drift_free = true;
+        write_npz(&take, &path).unwrap();
+        assert!(read_npz(&path, &ReadOptions::default()).unwrap().drift_free);
     }
 
     #[test]
@@ -796,6 +838,23 @@ mod tests {
         let e = err(basic(vec![("fps", vec![])]), &ReadOptions::default());
         assert!(e.starts_with("take.npz: missing array \"fps\""), "{e}");
         assert_eq!(read(basic(vec![("fps", vec![])]), &ReadOptions { fps: Some(60.0), ..mm }).unwrap().fps, 60.0);
+    }
+
+    #[test]
+    fn drift_free_is_a_flag() {
+        let flag =
+            |descr: &str, shape: &[usize], data: &[u8]| basic(vec![("drift_free", encode_npy(descr, shape, data))]);
+        let ok = |b: Vec<u8>| read(b, &ReadOptions::default()).unwrap().drift_free;
+        assert!(!ok(basic(vec![])));
+        assert!(ok(flag("|b1", &[], &[1])) && !ok(flag("|b1", &[], &[0])));
+        assert!(ok(flag("<i8", &[], &1i64.to_le_bytes())) && !ok(flag("<f8", &[], &0f64.to_le_bytes())));
+        let e = err(flag("<f8", &[], &2f64.to_le_bytes()), &ReadOptions::default());
+        assert_eq!(e, "take.npz: drift_free: expected true or false (or 0 or 1), got 2");
+        let e = err(flag("|b1", &[2], &[1, 0]), &ReadOptions::default());
+        assert_eq!(e, "take.npz: drift_free: expected a scalar, got shape (2,)");
+        // booleans stay refused where numbers are meant
+        let e = err(basic(vec![("fps", encode_npy("|b1", &[], &[1]))]), &ReadOptions::default());
+        assert!(e.contains("fps: expected a numeric array, got dtype |b1"), "{e}");
     }
 
     #[test]
