@@ -884,11 +884,12 @@ pub const AXIS_SOFT_TISSUE: f64 = 0.1;
 /// stated term's ([`crate::calibrate::bootstrap::rule_spread`]'s plane
 /// term, or the half-width a weighted placement states); the hinge goes to
 /// `t = k t_d`, `k = var_rule / (var_rule + var_data)`, and states the
-/// combination's half-width (`JointCal::rule_half95`). On a long take
-/// whose hinge turned a degree or two about its other axes (the Xia et al.
-/// style walks' knees, the salsa's elbows) the take moves it by a tenth to
-/// a fifth of the way; on a short take or an exact hinge, by nothing.
-/// Returns whether a centre moved.
+/// combination's half-width (`JointCal::rule_half95`). On the development
+/// part of the accuracy suite at seed 1 (`--json`, the placements' `K`):
+/// the style walks' knees 0.01-0.11 of the way on the long takes, the
+/// salsa's elbows 0.03-0.26 long and 0.12-0.48 short (their two planes
+/// state a wide half-width on a short take), the CMU 131 walks' exact
+/// hinges 0.00-0.02. Returns whether a centre moved.
 pub(super) fn weigh_with_the_take(
     template: &Template,
     joints: &mut [Option<JointCal>],
