@@ -489,3 +489,21 @@ def test_an_npz_marked_drift_free_gets_no_slow_offsets(simulated, tmp_path):
     assert "offsets" in quiet(bodycal.calibrate, bodycal.read_take(marked), offsets="on").to_dict()
     with pytest.raises(bodycal.InvalidTakeError, match="drift_free: expected true or false"):
         bodycal.read_take(bad)
+
+
+def test_a_take_made_from_optical_arrays_is_marked_drift_free(simulated, tmp_path):
+    """``Take(..., drift_free=True)``: no slow offsets under ``offsets="auto"``; the mark is kept by
+    a slice and by ``Take.write`` to NPZ, and is false by default and for a simulated take."""
+    take, _ = simulated
+    take = take.slice(0, 1200)
+    assert take.drift_free is False
+    optical = bodycal.Take(take.positions, quaternions=take.quaternions, sensors=take.sensors,
+                           fps=take.fps, drift_free=True)
+    assert optical.drift_free and optical[100:].drift_free
+    assert "offsets" not in quiet(bodycal.calibrate, optical).to_dict()
+    plain = bodycal.Take(take.positions, quaternions=take.quaternions, sensors=take.sensors, fps=take.fps)
+    assert not plain.drift_free and "offsets" in quiet(bodycal.calibrate, plain).to_dict()
+    path = tmp_path / "optical.npz"
+    optical.write(path)
+    assert bodycal.read_take(path).drift_free
+    assert bool(np.load(path)["drift_free"]) is True

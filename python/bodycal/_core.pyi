@@ -61,6 +61,7 @@ class Take:
         fps: float,
         units: _Units = "m",
         quaternion_order: _QuatOrder | None = None,
+        drift_free: bool = False,
     ) -> Take: ...
     @property
     def positions(self) -> _F64:
@@ -81,6 +82,9 @@ class Take:
     def sensors(self) -> list[str]: ...
     @property
     def fps(self) -> float: ...
+    @property
+    def drift_free(self) -> bool:
+        """Whether the positions come from a system that does not drift (optical)."""
     @property
     def frames(self) -> int: ...
     @property

@@ -13,7 +13,7 @@ use std::sync::Arc;
 
 /// A take: the 6-DOF pose of every sensor in every frame.
 ///
-/// ``Take(positions, rotations=None, quaternions=None, *, sensors, fps, units="m", quaternion_order=None)``
+/// ``Take(positions, rotations=None, quaternions=None, *, sensors, fps, units="m", quaternion_order=None, drift_free=False)``
 ///
 /// Parameters
 /// ----------
@@ -42,6 +42,10 @@ use std::sync::Arc;
 ///     Frames per second.
 /// units : {"m", "cm", "mm", "in"}, default "m"
 ///     Units of ``positions``; stored in metres.
+/// drift_free : bool, default False
+///     True for positions of a system that does not drift (optical markers
+///     or clusters): ``calibrate(offsets="auto")`` then fits no slow
+///     offsets, and ``Take.write`` to ``.npz`` keeps the mark.
 ///
 /// Notes
 /// -----
@@ -138,7 +142,7 @@ fn labels(obj: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
 #[pymethods]
 impl PyTake {
     #[new]
-    #[pyo3(signature = (positions, rotations=None, quaternions=None, *, sensors, fps, units="m", quaternion_order=None))]
+    #[pyo3(signature = (positions, rotations=None, quaternions=None, *, sensors, fps, units="m", quaternion_order=None, drift_free=false))]
     #[allow(clippy::too_many_arguments)]
     fn py_new(
         py: Python<'_>,
@@ -149,6 +153,7 @@ impl PyTake {
         fps: f64,
         units: &str,
         quaternion_order: Option<&str>,
+        drift_free: bool,
     ) -> PyResult<PyTake> {
         let units = options::choice::<bodycal_core::take::Units>(units)?;
         let order = quaternion_order.map(options::choice::<bodycal_core::options::QuaternionOrder>).transpose()?;
@@ -169,7 +174,7 @@ impl PyTake {
         }
         let pos: Vec<Vec3> = p.data.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2]) * scale).collect();
         let origin = "arrays";
-        let take = match (rotations.filter(|r| !r.is_none()), quaternions.filter(|q| !q.is_none())) {
+        let mut take = match (rotations.filter(|r| !r.is_none()), quaternions.filter(|q| !q.is_none())) {
             (Some(_), Some(_)) => return Err(invalid_take("give either rotations or quaternions, not both")),
             (None, None) => {
                 return Err(invalid_take("give rotations (frames, sensors, 3, 3) or quaternions (frames, sensors, 4)"))
@@ -195,6 +200,7 @@ impl PyTake {
                 })?
             }
         };
+        take.drift_free = drift_free;
         warn_take(py, &take)?;
         Ok(PyTake::with_source(take, units, None))
     }
@@ -301,6 +307,15 @@ impl PyTake {
     #[getter]
     fn fps(&self) -> f64 {
         self.inner.fps
+    }
+
+    /// Whether the positions come from a system that does not drift (an
+    /// optical one: a C3D's marker clusters, a column map with ``drift =
+    /// false``, an NPZ marked ``drift_free``, or ``Take(..., drift_free=True)``);
+    /// ``calibrate(offsets="auto")`` then fits no slow offsets.
+    #[getter]
+    fn drift_free(&self) -> bool {
+        self.inner.drift_free
     }
 
     #[getter]
