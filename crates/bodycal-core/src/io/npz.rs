@@ -3,7 +3,9 @@
 //! An archive holds `positions (F,S,3)`, either `rotations (F,S,3,3)`
 //! (row-major, sensor-local to world) or `quaternions (F,S,4)` (scalar first,
 //! `w, x, y, z`), `sensors (S,)` as a fixed-width unicode array, a scalar `fps`
-//! and optionally a `units` string. A missing sample is NaN.
+//! and optionally a `units` string and a `drift_free` flag (a boolean or
+//! 0/1: the positions of a system that does not drift). A missing sample is
+//! NaN.
 //!
 //! The `.npy` members are parsed by hand because ndarray-npy cannot read
 //! numpy's fixed-width unicode (`<U`) arrays. Object (pickled) arrays are
