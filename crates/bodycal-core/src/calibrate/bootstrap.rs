@@ -14,7 +14,7 @@
 use crate::calibrate::lstsq::{self, NormalEquations, Spectrum};
 use crate::maths::stats::quantile;
 use crate::maths::Vec3;
-use crate::subject::report::{BoneReport, CalibrationReport, CentreTerms, LengthFrom, LengthTerms};
+use crate::subject::report::{BoneReport, CalibrationReport, CentreTerms, FitStats, LengthFrom, LengthTerms};
 use crate::subject::{JointCal, JointKind, Rule, Subject};
 use crate::take::Take;
 use rayon::prelude::*;
@@ -799,14 +799,7 @@ fn rule_spread_at(cal: &Subject, report: &CalibrationReport, segment: usize, dep
     if let Some(h) = j.rule_half95 {
         return (h, false);
     }
-    // tan d of the axis's tilt, at most 1 (45 degrees)
-    let tilt = report.joint(segment).fit.as_ref().map_or(1.0, |f| {
-        if f.angles_deg[1] > 0.0 {
-            (f.angles_deg[0] / f.angles_deg[1]).min(1.0)
-        } else {
-            1.0
-        }
-    });
+    let tilt = report.joint(segment).fit.as_ref().map_or(1.0, axis_tilt);
     let own = plane_rule_spread(j.rule, prox, dist, tilt);
     // the hinges the plane went through, each with its axis and this
     // joint's in the frame they share
@@ -834,6 +827,16 @@ fn rule_spread_at(cal: &Subject, report: &CalibrationReport, segment: usize, dep
         0.0
     };
     (own.hypot(carried), false)
+}
+
+/// The tilt `tan d` a fitted hinge axis may have: eq. (6)'s two least-seen
+/// directions' rms angles `a_0 / a_1`, at most 1 (45 degrees).
+pub(crate) fn axis_tilt(fit: &FitStats) -> f64 {
+    if fit.angles_deg[1] > 0.0 {
+        (fit.angles_deg[0] / fit.angles_deg[1]).min(1.0)
+    } else {
+        1.0
+    }
 }
 
 /// The plane rule's term of [`rule_spread`]: `tilt` times the lever of the

@@ -930,7 +930,7 @@ pub(super) fn weigh_with_the_take(
                     .primary_child(c)
                     .and_then(|d| joints[d].as_ref())
                     .map(|jd| (jd.in_parent - j.in_child).length());
-                let tilt = if fit.angles_deg[1] > 0.0 { (fit.angles_deg[0] / fit.angles_deg[1]).min(1.0) } else { 1.0 };
+                let tilt = crate::calibrate::bootstrap::axis_tilt(fit);
                 (crate::calibrate::bootstrap::plane_rule_spread(j.rule, prox, dist, tilt) / Z95).powi(2)
             }
         };

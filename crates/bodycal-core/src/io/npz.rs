@@ -148,16 +148,16 @@ pub fn write_npz(take: &Take, path: &Path) -> Result<()> {
         let codes = l.chars().map(u32::from).chain(std::iter::repeat(0)).take(width);
         codes.for_each(|u| labels.extend_from_slice(&u.to_le_bytes()));
     }
-    let entries = [
+    let mut entries = vec![
         ("positions", encode_npy("<f8", &[f, s, 3], &pos)),
         ("quaternions", encode_npy("<f8", &[f, s, 4], &quat)),
         ("sensors", encode_npy(&format!("<U{width}"), &[s], &labels)),
         ("fps", encode_npy("<f8", &[], &take.fps.to_le_bytes())),
         ("units", encode_npy("<U1", &[], &u32::from('m').to_le_bytes())),
     ];
-    let marked = [("drift_free", encode_npy("|b1", &[], &[1u8]))];
-    let entries: Vec<(&str, Vec<u8>)> =
-        entries.into_iter().chain(marked.into_iter().filter(|_| take.drift_free)).collect();
+    if take.drift_free {
+        entries.push(("drift_free", encode_npy("|b1", &[], &[1u8])));
+    }
     let name = path.file_name().map_or("take.npz".into(), |n| n.to_string_lossy().into_owned());
     static COUNTER: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
     let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
