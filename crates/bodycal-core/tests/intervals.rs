@@ -352,3 +352,50 @@ fn the_stated_intervals_hold_the_truth_for_most_bones_and_joints() {
     assert!(4 * held >= 3 * bones, "{held} of {bones} bones hold the truth");
     assert!(4 * within >= 3 * joints, "{within} of {joints} joints within their radius");
 }
+
+/// A plane-rule hinge states the share of its hinge neighbour's own rule term that its centre
+/// still carries: all of it at the rule's point, `1 - k` once the take moved it `k` of the way
+/// to its own centre, none where its half-width already holds it (the weighted planes).
+#[test]
+fn a_hinge_weighed_with_the_take_keeps_its_share_of_a_hinge_neighbours_term() {
+    use bodycal_core::subject::Rule;
+    let (take, _) = common::take(&CLIPS[..1], NoiseLevel::Realistic, 1);
+    let (cal, _) = calibrated(&take);
+    let (mut subject, report) = (cal.subject.clone(), &cal.report);
+    let t = &subject.template;
+    let (knee, ankle) = (t.joint_index("l_knee").unwrap(), t.joint_index("l_ankle").unwrap());
+    let k = subject.joints[knee].as_ref().unwrap();
+    assert_eq!(k.kind, JointKind::Hinge, "{}", k.placement);
+    let axis = k.axis.unwrap();
+    // the knee between the planes through the hip and an ankle made a twist-only hinge, its
+    // rule's point nearest to the foot's sensor, its axis along the knee's (in the calf's
+    // frame, the knee's child frame and the ankle's parent frame)
+    {
+        let k = subject.joints[knee].as_mut().unwrap();
+        (k.rule, k.rule_half95, k.carried_share) = (Rule::PlaneBoth, None, 1.0);
+        let a = subject.joints[ankle].as_mut().unwrap();
+        (a.kind, a.rule, a.rule_half95, a.axis) =
+            (JointKind::Hinge, Rule::TwistSensor, Some(0.04), Some((axis.1, axis.1)));
+    }
+    let own = {
+        let k = subject.joints[knee].as_mut().unwrap();
+        k.carried_share = 0.0;
+        rule_spread(&subject, report, knee).0
+    };
+    let spread = |subject: &mut bodycal_core::subject::Subject, share: f64, half: Option<f64>| {
+        let k = subject.joints[knee].as_mut().unwrap();
+        (k.carried_share, k.rule_half95) = (share, half);
+        rule_spread(subject, report, knee).0
+    };
+    // the ankle's 4 cm, half of it through the mean of two planes, along an axis parallel to
+    // the knee's
+    let cos = subject.joints[ankle].as_ref().unwrap().axis.unwrap().0.dot(axis.1).abs();
+    assert!((cos - 1.0).abs() < 1e-12);
+    let all = spread(&mut subject, 1.0, None);
+    assert!((all - own.hypot(0.5 * 0.04)).abs() < 1e-12, "{all} vs {own}");
+    // weighed with the take: its own half-width and 1 - k of the ankle's
+    let weighed = spread(&mut subject, 0.25, Some(0.5 * own));
+    assert!((weighed - (0.5 * own).hypot(0.25 * 0.5 * 0.04)).abs() < 1e-12, "{weighed}");
+    // the weighted planes' half-width holds the neighbour's term already
+    assert_eq!(spread(&mut subject, 0.0, Some(0.5 * own)), 0.5 * own);
+}

@@ -771,7 +771,10 @@ pub const SINGLE_PLANE_TILT_SPREAD: f64 = 0.099;
 /// neighbour's own rule term: moving it by `e` along its axis moves the
 /// plane's foot on this axis by `e cos g`, `g` the angle between the two
 /// axes (a hip placed through a knee placed through the ankle; half of it
-/// each for the mean of two planes), added in quadrature.
+/// each for the mean of two planes), added in quadrature; a hinge the take
+/// moved `k` of the way to its own centre (`placement::weigh_with_the_take`)
+/// carries `1 - k` of it (`JointCal::carried_share`), the weighted planes
+/// none (their half-width holds it).
 pub fn rule_spread(cal: &Subject, report: &CalibrationReport, segment: usize) -> (f64, bool) {
     rule_spread_at(cal, report, segment, 0)
 }
@@ -795,12 +798,16 @@ fn rule_spread_at(cal: &Subject, report: &CalibrationReport, segment: usize, dep
         let parent = cal.joints[j.parent].as_ref();
         return (twist_rule_half(j, parent, cal.segments[j.parent].length), true);
     }
-    // a placement that states its own half-width (the weighted planes)
-    if let Some(h) = j.rule_half95 {
-        return (h, false);
+    // a placement that states its own half-width (the weighted planes, a
+    // hinge weighed with the take), with the share of its neighbours' terms
+    // that is not in it (`JointCal::carried_share`)
+    let own = match j.rule_half95 {
+        Some(h) => h,
+        None => plane_rule_spread(j.rule, prox, dist, report.joint(segment).fit.as_ref().map_or(1.0, axis_tilt)),
+    };
+    if !(j.carried_share > 0.0) {
+        return (own, false);
     }
-    let tilt = report.joint(segment).fit.as_ref().map_or(1.0, axis_tilt);
-    let own = plane_rule_spread(j.rule, prox, dist, tilt);
     // the hinges the plane went through, each with its axis and this
     // joint's in the frame they share
     let (by_prox, by_dist) = j.rule.planes().unwrap_or((false, false));
@@ -820,7 +827,7 @@ fn rule_spread_at(cal: &Subject, report: &CalibrationReport, segment: usize, dep
         through
             .iter()
             .flatten()
-            .map(|&(n, cos)| (share * cos * rule_spread_at(cal, report, n, depth + 1).0).powi(2))
+            .map(|&(n, cos)| (j.carried_share * share * cos * rule_spread_at(cal, report, n, depth + 1).0).powi(2))
             .sum::<f64>()
             .sqrt()
     } else {

@@ -206,6 +206,7 @@ pub(super) fn fit_joints(take: &Take, template: &Template, opts: &CalibrateOptio
         };
         joints[c] = Some(JointCal {
             rule_half95: None,
+            carried_share: 1.0,
             name: seg.joint.clone(),
             parent: p,
             child: c,

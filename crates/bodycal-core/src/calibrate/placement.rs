@@ -848,6 +848,8 @@ pub(super) fn place_through_twist_children(
         let j = joints[c].as_mut().unwrap();
         shift_along_axis(j, t, how, Rule::PlaneBoth);
         j.rule_half95 = Some(half);
+        // (the half-width holds the wrist's own rule term)
+        j.carried_share = 0.0;
         moved = true;
     }
     moved
@@ -884,7 +886,9 @@ pub const AXIS_SOFT_TISSUE: f64 = 0.1;
 /// stated term's ([`crate::calibrate::bootstrap::rule_spread`]'s plane
 /// term, or the half-width a weighted placement states); the hinge goes to
 /// `t = k t_d`, `k = var_rule / (var_rule + var_data)`, and states the
-/// combination's half-width (`JointCal::rule_half95`). On the development
+/// combination's half-width (`JointCal::rule_half95`), keeping `1 - k` of
+/// the share of its hinge neighbours' terms it carried
+/// (`JointCal::carried_share`). On the development
 /// part of the accuracy suite at seed 1 (`--json`, the placements' `K`):
 /// the style walks' knees 0.01-0.11 of the way on the long takes, the
 /// salsa's elbows 0.03-0.26 long and 0.12-0.48 short (their two planes
@@ -943,6 +947,10 @@ pub(super) fn weigh_with_the_take(
         let j = joints[c].as_mut().unwrap();
         shift_along_axis(j, k * t_data, how, rule);
         j.rule_half95 = Some(Z95 * (var_rule * var_data / (var_rule + var_data)).sqrt());
+        // the rule's point carried its plane neighbours' errors; `1 - k` of
+        // them is left in the centre (their terms are the bootstrap's,
+        // `rule_spread`)
+        j.carried_share *= 1.0 - k;
         moved = true;
     }
     moved
@@ -1052,6 +1060,7 @@ pub(super) fn place_chains(
             let in_child = if s == ch.bottom { b } else { Vec3::ZERO };
             placed.joints[s] = Some(JointCal {
                 rule_half95: None,
+                carried_share: 1.0,
                 name: template.segments[s].joint.clone(),
                 parent,
                 child: s,
@@ -1356,6 +1365,7 @@ mod tests {
     fn joint(t: &Template, c: usize, in_parent: Vec3, in_child: Vec3, axis: Option<(Vec3, Vec3)>) -> JointCal {
         JointCal {
             rule_half95: None,
+            carried_share: 1.0,
             name: t.segments[c].joint.clone(),
             parent: t.segments[c].parent.unwrap(),
             child: c,
@@ -2013,6 +2023,12 @@ mod tests {
         assert!(k.rule_half95.unwrap() < 0.02, "{:?}", k.rule_half95);
         assert!(k.placement.contains("of the way to the take's own centre"), "{}", k.placement);
         assert_eq!(k.rule, Rule::PlaneBoth);
+        // the centre moved k of the way (the placement says k to 2 decimals): 1 - k of its
+        // neighbours' errors is left
+        let moved_by: f64 =
+            k.placement.split("moved ").nth(1).and_then(|r| r.split(' ').next()).unwrap().parse().unwrap();
+        assert!(moved_by > 0.1 && moved_by < 0.9, "{}", k.placement);
+        assert!((k.carried_share - (1.0 - moved_by)).abs() <= 0.005, "{} vs {moved_by}", k.carried_share);
         // noisier positions: the take weighs less
         let (noisy, _) = weighed_knee(4.0, 0.008);
         let noisy = noisy.unwrap();
@@ -2028,6 +2044,7 @@ mod tests {
         assert!(!moved);
         assert_eq!(k.in_parent, Vec3::new(0.0, -0.4, 0.0));
         assert_eq!(k.rule_half95, Some(0.02));
+        assert_eq!(k.carried_share, 1.0);
         assert_eq!(k.placement, "hinge: planes");
     }
 

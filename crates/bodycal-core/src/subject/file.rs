@@ -253,6 +253,7 @@ pub fn from_json(doc: &Value, place: &str) -> Result<(Subject, CalibrationReport
         };
         joints[child] = Some(JointCal {
             rule_half95: None,
+            carried_share: 1.0,
             name: r.s(jv, "name")?,
             parent,
             child,

@@ -173,6 +173,12 @@ pub struct JointCal {
     /// reads it); None for every other placement, and in a subject read from a file
     /// (whose stated intervals are read with it, not recomputed).
     pub rule_half95: Option<f64>,
+    /// The share of its plane neighbours' own rule errors that reaches this
+    /// centre ([`crate::calibrate::bootstrap::rule_spread`] adds that much
+    /// of their terms): 1 for the plane rule's point, `1 - k` once the take
+    /// moved it `k` of the way to its own centre, 0 where
+    /// [`JointCal::rule_half95`] already holds them (the weighted planes).
+    pub carried_share: f64,
 }
 
 /// Geometry of a segment in its own frame (the sensor frame for sensored
