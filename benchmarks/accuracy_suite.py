@@ -141,6 +141,13 @@ def meets(noise, s):
     return ok
 
 
+def within_radius(s):
+    """Whether every scored joint of a combination lies within its stated 95 % radius (the targets'
+    rule for short takes: no joint worse than its stated interval); a scored joint that states no
+    radius counts against it."""
+    return s["no_region"] == 0 and all(ok for _, ok, *_ in s["within"])
+
+
 # the placements of the joints eq. (6) placed (the others: a rule or a prior along a direction
 # the take leaves open)
 PLACED_BY_DATA = ("least squares", "least gap")
@@ -411,6 +418,13 @@ def main():
                       f"{len(only)} more miss only on a bone whose length the take does not measure (a joint "
                       f"placed along its axis by a rule or a prior), in {sum(only)} of them with the truth in "
                       f"that bone's stated 95 % interval."]
+        short = [r for r in part if r["frames"] <= SHORT]
+        long_ = [r for r in part if r["frames"] > SHORT]
+        lines += ["", f"By length, {split} part: long takes meet the targets in "
+                      f"{sum(meets(r['noise'], r['s']) for r in long_)} of {len(long_)} combinations; short "
+                      f"takes have every scored joint within its stated 95 % radius in "
+                      f"{sum(within_radius(r['s']) for r in short)} of {len(short)} (and meet the long takes' "
+                      f"targets in {sum(meets(r['noise'], r['s']) for r in short)})."]
     text = "\n".join(lines) + "\n"
     print(text)
     # the mean over the combinations of the median over the scored joints, per part, length and noise

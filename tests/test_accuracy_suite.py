@@ -82,3 +82,21 @@ def test_the_what_if_places_one_kind_of_joint_at_its_rigid_reference():
     assert suite.what_if(line, "both")["joints"][0]["median_mm"] == 1.5
     # the line itself is left as it was
     assert line["joints"][0]["median_mm"] == 12.0 and line["median_mm"] == 2.0
+
+
+def test_a_short_take_is_within_its_radius_only_when_every_scored_joint_is():
+    line = run_json(1.0)
+    for j in line["joints"]:
+        j["spread"] = {"radius95_mm": 10.0}
+    assert suite.within_radius(suite.summarise(line))
+    # one joint beyond its radius
+    line["joints"][3]["median_mm"] = 10.5
+    assert not suite.within_radius(suite.summarise(line))
+    # one scored joint that states no radius
+    line["joints"][3]["median_mm"] = 2.0
+    del line["joints"][5]["spread"]
+    assert not suite.within_radius(suite.summarise(line))
+    # an unscored joint beyond its radius does not count
+    line["joints"][5]["spread"] = {"radius95_mm": 10.0}
+    line["joints"][7].update(scored=False, median_mm=50.0)
+    assert suite.within_radius(suite.summarise(line))
