@@ -34,7 +34,9 @@ use crate::take::Take;
 /// 6.19 / 12.17 at 0.1 s. On the CMU 131 walks (`eval --repeat 6`) hard
 /// noise: 5.0 mm without, 4.5 at 0.03-0.3 s, 4.6-4.8 at 1-3 s, 5.5 with no
 /// averaging at all (each frame's gaps closed by translation: their white
-/// noise moves the sensors).
+/// noise moves the sensors). Since step 1 fits the slow offsets too, the
+/// development part at seed 1 (long takes, realistic / hard) is flat in it:
+/// 2.76 / 5.69 mm at 0.1 s, 2.77 / 5.68 at 0.2 s, 2.78 / 5.72 at 0.4 s.
 pub const DRIFT_SECONDS: f64 = 0.1;
 
 /// One fitted joint: its child segment, its parent's segment (sensored),
