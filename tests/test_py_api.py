@@ -11,6 +11,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 import bodycal
@@ -507,3 +508,12 @@ def test_a_take_made_from_optical_arrays_is_marked_drift_free(simulated, tmp_pat
     optical.write(path)
     assert bodycal.read_take(path).drift_free
     assert bool(np.load(path)["drift_free"]) is True
+    # and to a take CSV, as a last column that pandas reads like any other
+    path = tmp_path / "optical.csv"
+    optical.write(path)
+    assert bodycal.read_take(path).drift_free
+    frame = pd.read_csv(path)
+    assert list(frame.columns)[-1] == "drift_free" and frame["drift_free"].all()
+    plain.write(tmp_path / "plain.csv")
+    assert not bodycal.read_take(tmp_path / "plain.csv").drift_free
+    assert "drift_free" not in pd.read_csv(tmp_path / "plain.csv").columns

@@ -202,7 +202,7 @@ pub struct Step1Args {
     /// What step 1's joint fit minimises over the frames: the joint gaps' lengths (robust to sensors sliding on the skin in extreme postures; used when no soft-tissue model is kept, since kept models are refitted by least squares), or their squares throughout (the seed's eq. (6)).
     #[arg(long, value_enum, default_value_t = JointFit::default())]
     pub joint_fit: JointFit,
-    /// Whether step 1 first fits each joint a slow offset of its sensors (a tracker's drift, smooth over 2 s) and takes it out of the positions: `auto` does so unless the take is optical (a C3D's marker clusters, a column map with `drift = false`, an NPZ marked `drift_free`: optical positions do not drift), `on` always, `off` never (the positions as recorded); docs/method.md "The sensors' drift, in step 1".
+    /// Whether step 1 first fits each joint a slow offset of its sensors (a tracker's drift, smooth over 2 s) and takes it out of the positions: `auto` does so unless the take is optical (a C3D's marker clusters, a column map with `drift = false`, an NPZ or a take CSV marked `drift_free`: optical positions do not drift), `on` always, `off` never (the positions as recorded); docs/method.md "The sensors' drift, in step 1".
     #[arg(long, value_enum, default_value_t = Offsets::default())]
     pub offsets: Offsets,
 }

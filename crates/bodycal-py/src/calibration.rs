@@ -471,8 +471,9 @@ pub fn warn_calibration(py: Python<'_>, warnings: &[bodycal_core::error::Warning
 ///     ``--offsets``: whether step 1 first fits each joint a slow offset of
 ///     its sensors (a tracker's drift, smooth over 2 s) and takes it out of
 ///     the positions: ``"auto"`` unless the take is optical (a C3D's
-///     marker clusters, a column map with ``drift = false``, an NPZ marked
-///     ``drift_free``: optical positions do not drift), ``"on"`` always,
+///     marker clusters, a column map with ``drift = false``, an NPZ or a
+///     take CSV marked ``drift_free``: optical positions do not drift),
+///     ``"on"`` always,
 ///     ``"off"`` never (the positions as recorded).
 /// start, end : int or float or str, optional
 ///     ``--start``/``--end``: calibrate on the frames ``start <= frame <

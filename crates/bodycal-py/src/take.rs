@@ -45,7 +45,7 @@ use std::sync::Arc;
 /// drift_free : bool, default False
 ///     True for positions of a system that does not drift (optical markers
 ///     or clusters): ``calibrate(offsets="auto")`` then fits no slow
-///     offsets, and ``Take.write`` to ``.npz`` keeps the mark.
+///     offsets, and ``Take.write`` keeps the mark (to ``.npz`` or ``.csv``).
 ///
 /// Notes
 /// -----
@@ -311,7 +311,8 @@ impl PyTake {
 
     /// Whether the positions come from a system that does not drift (an
     /// optical one: a C3D's marker clusters, a column map with ``drift =
-    /// false``, an NPZ marked ``drift_free``, or ``Take(..., drift_free=True)``);
+    /// false``, an NPZ or a take CSV marked ``drift_free``, or ``Take(...,
+    /// drift_free=True)``);
     /// ``calibrate(offsets="auto")`` then fits no slow offsets.
     #[getter]
     fn drift_free(&self) -> bool {

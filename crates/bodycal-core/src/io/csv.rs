@@ -45,6 +45,8 @@ struct Parsed {
     quats: Vec<[f64; 4]>,
     /// The first frame's time in the time column.
     start_time: Option<f64>,
+    /// The `drift_free` column's value (false without the column).
+    drift_free: bool,
 }
 
 impl Parsed {
@@ -53,6 +55,7 @@ impl Parsed {
         if let Some(t) = self.start_time {
             take.start_time = t;
         }
+        take.drift_free = self.drift_free;
         Ok(take)
     }
 }
@@ -83,6 +86,9 @@ fn parse_rows(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes: usize
     }
     let ncols = names.len();
     let scale = opts.units.scale();
+    // the optional column that marks a take of a system that does not drift
+    let drift_col = names.iter().position(|n| n == DRIFT_FREE);
+    let mut drift_free: Option<bool> = None;
 
     let mut sensors: Vec<String> = Vec::new();
     let mut sensor_of: HashMap<Vec<u8>, usize> = HashMap::new();
@@ -227,6 +233,30 @@ fn parse_rows(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes: usize
                     let (c, what) = NUMERIC[k];
                     return Err(at(line, format!("{what} value {:?} is not a number", field(c))));
                 }
+                if let Some(c) = drift_col {
+                    let f = raw.split(|&b| b == b',').nth(c).unwrap_or(b"");
+                    let v = flag(f).ok_or_else(|| {
+                        at(
+                            line,
+                            format!(
+                                "{DRIFT_FREE} {:?}: expected true or false (or 1 or 0)",
+                                String::from_utf8_lossy(trim(f))
+                            ),
+                        )
+                    })?;
+                    match drift_free {
+                        None => drift_free = Some(v),
+                        Some(first) if first != v => {
+                            return Err(at(
+                                line,
+                                format!(
+                                "{DRIFT_FREE} is {v} here but {first} on the first row: one value for the whole take"
+                            ),
+                            ))
+                        }
+                        Some(_) => {}
+                    }
+                }
                 let [t, x, y, z, qw, qx, qy, qz] = row.nums;
                 if !t.is_nan() {
                     if t_first.is_nan() {
@@ -282,7 +312,7 @@ fn parse_rows(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes: usize
     };
     // the first frame's time from the time column (0 when it has none)
     let start_time = if t_first.is_finite() { Some(t_first) } else { None };
-    Ok(Parsed { sensors, fps, positions, quats, start_time })
+    Ok(Parsed { sensors, fps, positions, quats, start_time, drift_free: drift_free.unwrap_or(false) })
 }
 
 /// [`Take::from_quaternions`] of components in `opts.quaternion_order`
@@ -302,10 +332,13 @@ pub fn from_quaternions_in_order(
     Take::from_quaternions(sensors, fps, positions, &quats, origin)
 }
 
-/// Writes a take as CSV (metres, quaternions `w,x,y,z`), atomically.
+/// Writes a take as CSV (metres, quaternions `w,x,y,z`), atomically; a take
+/// of a system that does not drift ([`Take::drift_free`]) gets a last
+/// column `drift_free`, `true` on every row, so that it reads back as one.
 pub fn write_csv(take: &Take, path: &Path) -> Result<()> {
-    let mut out = Vec::with_capacity(take.frames * take.n_sensors() * 90 + 64);
-    writeln!(out, "{}", COLUMNS.join(",")).expect("write to Vec");
+    let mut out = Vec::with_capacity(take.frames * take.n_sensors() * 96 + 64);
+    let end = if take.drift_free { ",true" } else { "" };
+    writeln!(out, "{}{}", COLUMNS.join(","), if take.drift_free { ",drift_free" } else { "" }).expect("write to Vec");
     for f in 0..take.frames {
         let t = f as f64 / take.fps;
         for (s, label) in take.sensors.iter().enumerate() {
@@ -314,16 +347,30 @@ pub fn write_csv(take: &Take, path: &Path) -> Result<()> {
                 let q = mat_to_wxyz(&take.rotation(f, s));
                 writeln!(
                     out,
-                    "{f},{t:.6},{label},{:.6},{:.6},{:.6},{:.7},{:.7},{:.7},{:.7}",
+                    "{f},{t:.6},{label},{:.6},{:.6},{:.6},{:.7},{:.7},{:.7},{:.7}{end}",
                     p.x, p.y, p.z, q[0], q[1], q[2], q[3]
                 )
                 .expect("write to Vec");
             } else {
-                writeln!(out, "{f},{t:.6},{label},,,,,,,").expect("write to Vec");
+                writeln!(out, "{f},{t:.6},{label},,,,,,,{end}").expect("write to Vec");
             }
         }
     }
     write_atomic(path, &out)
+}
+
+/// The optional column of [`write_csv`] and the reader.
+const DRIFT_FREE: &str = "drift_free";
+
+/// A `drift_free` field: `true` / `false` (any case) or `1` / `0`.
+fn flag(field: &[u8]) -> Option<bool> {
+    let f = trim(field);
+    let f = f.strip_prefix(b"\"").and_then(|f| f.strip_suffix(b"\"")).unwrap_or(f);
+    match f.to_ascii_lowercase().as_slice() {
+        b"true" | b"1" => Some(true),
+        b"false" | b"0" => Some(false),
+        _ => None,
+    }
 }
 
 /// Bytes per chunk of rows parsed in parallel, and chunks per batch (the
@@ -1016,5 +1063,40 @@ mod tests {
         assert!((u.fps - 2.0).abs() < 1e-9);
         assert_eq!(u.position(0, 1), t.position(0, 1));
         assert!(!u.is_valid(1, 0));
+        // a take without the mark is written as before: the ten columns alone
+        assert!(!u.drift_free);
+        assert!(std::fs::read_to_string(&p).unwrap().starts_with(HEAD));
+    }
+
+    #[test]
+    fn a_drift_free_take_keeps_its_mark_through_the_writer() {
+        let mut t = parse(&two_frames()).unwrap();
+        t.drift_free = true;
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("t.csv");
+        write_csv(&t, &p).unwrap();
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert!(text.starts_with("frame,time,sensor,x,y,z,qw,qx,qy,qz,drift_free\n"), "{text}");
+        // the missing sample's row too
+        assert!(text.contains("1,0.500000,a,,,,,,,,true\n"), "{text}");
+        let u = read_csv(&p, &ReadOptions::default()).unwrap();
+        assert!(u.drift_free);
+        assert_eq!(u.position(1, 1), t.position(1, 1));
+        assert!(!u.is_valid(1, 0));
+    }
+
+    #[test]
+    fn the_drift_free_column_is_one_flag_for_the_whole_take() {
+        let head = "frame,time,sensor,x,y,z,qw,qx,qy,qz,Drift_Free\n";
+        let rows = |a: &str, b: &str| format!("{head}0,0.0,a,1,2,3,1,0,0,0,{a}\n1,0.5,a,1,2,3,1,0,0,0,{b}\n");
+        for (a, b, want) in [("TRUE", "1", true), ("0", "false", false), ("\"true\"", " true ", true)] {
+            assert_eq!(parse(&rows(a, b)).unwrap().drift_free, want, "{a} {b}");
+        }
+        assert_eq!(
+            err(&rows("true", "false")),
+            "take.csv:3: drift_free is false here but true on the first row: one value for the whole take"
+        );
+        assert_eq!(err(&rows("yes", "yes")), "take.csv:2: drift_free \"yes\": expected true or false (or 1 or 0)");
+        assert_eq!(err(&rows("", "")), "take.csv:2: drift_free \"\": expected true or false (or 1 or 0)");
     }
 }
