@@ -77,7 +77,8 @@ pub struct Take {
     /// Whether the positions come from a system that does not drift:
     /// optical ones (a C3D's marker clusters, [`crate::io::cluster`]; a
     /// tracker CSV whose column map says `drift = false`; an NPZ whose
-    /// `drift_free` member is true, [`crate::io::npz`]). Step 1's
+    /// `drift_free` member is true, [`crate::io::npz`]; a take CSV whose
+    /// `drift_free` column is, [`crate::io::csv`]). Step 1's
     /// `--offsets auto` then fits no slow offsets.
     pub drift_free: bool,
 }

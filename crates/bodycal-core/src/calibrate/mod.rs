@@ -115,8 +115,8 @@ crate::choices! {
 #[derive(Default)]
 pub enum Offsets ("offsets") {
     /// On, unless the take's positions come from an optical system (a
-    /// C3D's marker clusters, a column map with `drift = false`, an NPZ
-    /// marked `drift_free`), which does
+    /// C3D's marker clusters, a column map with `drift = false`, an NPZ or
+    /// a take CSV marked `drift_free`), which does
     /// not drift: their slow residual is the skin's, which the soft-tissue
     /// models own ([`Take::drift_free`]).
     #[default]

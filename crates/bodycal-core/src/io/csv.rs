@@ -364,9 +364,7 @@ const DRIFT_FREE: &str = "drift_free";
 
 /// A `drift_free` field: `true` / `false` (any case) or `1` / `0`.
 fn flag(field: &[u8]) -> Option<bool> {
-    let f = trim(field);
-    let f = f.strip_prefix(b"\"").and_then(|f| f.strip_suffix(b"\"")).unwrap_or(f);
-    match f.to_ascii_lowercase().as_slice() {
+    match unquoted(field).to_ascii_lowercase().as_slice() {
         b"true" | b"1" => Some(true),
         b"false" | b"0" => Some(false),
         _ => None,
@@ -502,12 +500,7 @@ fn scan_row_general<'a>(
 /// The byte range in the file of a label field of `raw` (the row, starting
 /// at `row_start`): trimmed, and without the quotes around it.
 fn label_range(raw: &[u8], field: &[u8], row_start: usize) -> (usize, usize) {
-    let label = trim(field);
-    let label = if label.len() >= 2 && label[0] == b'"' && label[label.len() - 1] == b'"' {
-        &label[1..label.len() - 1]
-    } else {
-        label
-    };
+    let label = unquoted(field);
     let offset = row_start + (label.as_ptr() as usize - raw.as_ptr() as usize);
     (offset, offset + label.len())
 }
@@ -658,6 +651,16 @@ impl<'a> Iterator for LineIter<'a> {
             l = &l[..l.len() - 1];
         }
         Some(l)
+    }
+}
+
+/// A field trimmed, and without the double quotes around it.
+fn unquoted(field: &[u8]) -> &[u8] {
+    let f = trim(field);
+    if f.len() >= 2 && f[0] == b'"' && f[f.len() - 1] == b'"' {
+        &f[1..f.len() - 1]
+    } else {
+        f
     }
 }
 
