@@ -88,6 +88,7 @@ fn parse_rows(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes: usize
     let scale = opts.units.scale();
     // the optional column that marks a take of a system that does not drift
     let drift_col = names.iter().position(|n| n == DRIFT_FREE);
+    let layout = Layout { col, drift: drift_col, ncols };
     let mut drift_free: Option<bool> = None;
 
     let mut sensors: Vec<String> = Vec::new();
@@ -134,7 +135,7 @@ fn parse_rows(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes: usize
     let scan = |batch: &[(usize, usize)], into: &mut [Chunk]| {
         batch.par_iter().zip(into.par_iter_mut()).for_each(|(&(start, end), chunk)| {
             crate::cancel::check();
-            scan_chunk(bytes, start, end, &col, ncols, chunk)
+            scan_chunk(bytes, start, end, &layout, chunk)
         })
     };
     // checks one batch's rows in file order and stores them
@@ -233,8 +234,8 @@ fn parse_rows(bytes: &[u8], origin: &str, opts: &ReadOptions, chunk_bytes: usize
                     let (c, what) = NUMERIC[k];
                     return Err(at(line, format!("{what} value {:?} is not a number", field(c))));
                 }
-                if let Some(c) = drift_col {
-                    let f = raw.split(|&b| b == b',').nth(c).unwrap_or(b"");
+                if drift_col.is_some() {
+                    let f = &bytes[row.drift.0..row.drift.1];
                     let v = flag(f).ok_or_else(|| {
                         at(
                             line,
@@ -393,6 +394,9 @@ struct Row {
     frame: Option<i64>,
     /// The label's byte range (trimmed, quotes removed).
     label: (usize, usize),
+    /// The `drift_free` field's byte range, as written (empty without the
+    /// column).
+    drift: (usize, usize),
     /// time, x, y, z, qw, qx, qy, qz (NaN: empty or `nan`).
     nums: [f64; 8],
     /// Bit k set: `nums[k]` did not parse.
@@ -405,7 +409,17 @@ struct Row {
 impl Row {
     /// A row of `ncols` fields at `start` of `len` bytes, nothing parsed yet.
     fn new(line: u32, ncols: usize, start: usize, len: usize) -> Row {
-        Row { line, ncols, frame: None, label: (0, 0), nums: [f64::NAN; 8], bad: 0, start, end: start + len }
+        Row {
+            line,
+            ncols,
+            frame: None,
+            label: (0, 0),
+            drift: (0, 0),
+            nums: [f64::NAN; 8],
+            bad: 0,
+            start,
+            end: start + len,
+        }
     }
 }
 
@@ -433,15 +447,24 @@ fn chunk_bounds(bytes: &[u8], from: usize, size: usize) -> Vec<(usize, usize)> {
     out
 }
 
+/// The columns a row is read by: the ten of [`COLUMNS`] (their indices in
+/// the file), the optional `drift_free` column's, and how many there are.
+struct Layout {
+    col: [usize; 10],
+    drift: Option<usize>,
+    ncols: usize,
+}
+
 /// Splits and parses the rows of `bytes[start..end]` into `out` (its
 /// buffer reused).
-fn scan_chunk(bytes: &[u8], start: usize, end: usize, col: &[usize; 10], ncols: usize, out: &mut Chunk) {
+fn scan_chunk(bytes: &[u8], start: usize, end: usize, layout: &Layout, out: &mut Chunk) {
+    let ncols = layout.ncols;
     let rows = &mut out.rows;
     rows.clear();
     rows.reserve((end - start) / 80 + 1);
     let mut lines = LineIter { bytes: &bytes[..end], pos: start, line: 0 };
     let mut fields: Vec<&[u8]> = Vec::with_capacity(ncols);
-    let roles = roles(col, ncols);
+    let roles = roles(layout);
     loop {
         let row_start = lines.pos;
         let Some(raw) = lines.next() else { break };
@@ -453,7 +476,7 @@ fn scan_chunk(bytes: &[u8], start: usize, end: usize, col: &[usize; 10], ncols: 
             rows.push(row);
             continue;
         }
-        let row = scan_row_general(raw, &mut fields, col, ncols, row_start, lines.line as u32);
+        let row = scan_row_general(raw, &mut fields, layout, row_start, lines.line as u32);
         rows.push(row);
     }
     out.lines = lines.line;
@@ -464,11 +487,11 @@ fn scan_chunk(bytes: &[u8], start: usize, end: usize, col: &[usize; 10], ncols: 
 fn scan_row_general<'a>(
     raw: &'a [u8],
     fields: &mut Vec<&'a [u8]>,
-    col: &[usize; 10],
-    ncols: usize,
+    layout: &Layout,
     row_start: usize,
     line: u32,
 ) -> Row {
+    let (col, ncols) = (&layout.col, layout.ncols);
     fields.clear();
     let mut from = 0;
     let mut commas = memchr::memchr_iter(b',', raw);
@@ -487,6 +510,9 @@ fn scan_row_general<'a>(
     if fields.len() == ncols {
         row.frame = parse_int(fields[col[0]]);
         row.label = label_range(raw, fields[col[2]], row_start);
+        if let Some(d) = layout.drift {
+            row.drift = field_range(raw, fields[d], row_start);
+        }
         for (k, &(c, _)) in NUMERIC.iter().enumerate() {
             match parse_float(fields[col[c]]) {
                 Some(v) => row.nums[k] = v,
@@ -500,9 +526,14 @@ fn scan_row_general<'a>(
 /// The byte range in the file of a label field of `raw` (the row, starting
 /// at `row_start`): trimmed, and without the quotes around it.
 fn label_range(raw: &[u8], field: &[u8], row_start: usize) -> (usize, usize) {
-    let label = unquoted(field);
-    let offset = row_start + (label.as_ptr() as usize - raw.as_ptr() as usize);
-    (offset, offset + label.len())
+    field_range(raw, unquoted(field), row_start)
+}
+
+/// The byte range in the file of `field`, a slice of `raw` (the row,
+/// starting at `row_start`).
+fn field_range(raw: &[u8], field: &[u8], row_start: usize) -> (usize, usize) {
+    let offset = row_start + (field.as_ptr() as usize - raw.as_ptr() as usize);
+    (offset, offset + field.len())
 }
 
 /// The digits `0-9` at `raw[i..]` as an integer, and the position after
@@ -522,18 +553,23 @@ fn leading_digits(raw: &[u8], mut i: usize) -> (u64, usize) {
 enum Role {
     Frame,
     Label,
+    /// The `drift_free` column.
+    Drift,
     /// Index into `Row::nums`.
     Number(usize),
     Other,
 }
 
-fn roles(col: &[usize; 10], ncols: usize) -> Vec<Role> {
-    (0..ncols)
+fn roles(layout: &Layout) -> Vec<Role> {
+    let col = &layout.col;
+    (0..layout.ncols)
         .map(|c| {
             if c == col[0] {
                 Role::Frame
             } else if c == col[2] {
                 Role::Label
+            } else if layout.drift == Some(c) {
+                Role::Drift
             } else if let Some(k) = NUMERIC.iter().position(|&(n, _)| col[n] == c) {
                 Role::Number(k)
             } else {
@@ -575,11 +611,13 @@ fn scan_row_fast(raw: &[u8], roles: &[Role], row_start: usize, line: u32) -> Opt
                 row.frame = Some(n as i64);
                 i = end;
             }
-            Role::Label | Role::Other => {
+            Role::Label | Role::Drift | Role::Other => {
                 let s = i;
                 i += memchr::memchr(b',', &raw[i..]).unwrap_or(raw.len() - i);
-                if role == Role::Label {
-                    row.label = label_range(raw, &raw[s..i], row_start);
+                match role {
+                    Role::Label => row.label = label_range(raw, &raw[s..i], row_start),
+                    Role::Drift => row.drift = field_range(raw, &raw[s..i], row_start),
+                    _ => {}
                 }
             }
         }
@@ -929,13 +967,18 @@ mod tests {
     #[test]
     fn plain_rows_parse_in_one_pass_as_the_general_path_parses_them() {
         let mut rng = crate::maths::rng::Rng::new(11);
-        // the standard column order and a shuffled one with an extra column
-        let orders: [(&[usize; 10], usize); 2] =
-            [(&[0, 1, 2, 3, 4, 5, 6, 7, 8, 9], 10), (&[3, 0, 10, 9, 8, 7, 6, 5, 4, 2], 11)];
+        // the standard column order, a shuffled one with an extra column, and
+        // that one with the extra column the drift_free flag
+        let layouts = [
+            Layout { col: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9], drift: None, ncols: 10 },
+            Layout { col: [3, 0, 10, 9, 8, 7, 6, 5, 4, 2], drift: None, ncols: 11 },
+            Layout { col: [3, 0, 10, 9, 8, 7, 6, 5, 4, 2], drift: Some(1), ncols: 11 },
+        ];
         let mut fast = 0usize;
         let mut total = 0usize;
-        for (col, ncols) in orders {
-            let roles = roles(col, ncols);
+        for layout in &layouts {
+            let (col, ncols) = (&layout.col, layout.ncols);
+            let roles = roles(layout);
             for i in 0..50_000 {
                 let mut fields: Vec<String> = vec![String::new(); ncols];
                 for (c, f) in fields.iter_mut().enumerate() {
@@ -951,6 +994,9 @@ mod tests {
                 }
                 fields[col[0]] = format!("{}", i / 17);
                 fields[col[2]] = ["pelvis", "\"l_hand\"", " chest ", "", "a\"b"][i % 5].to_string();
+                if let Some(d) = layout.drift {
+                    fields[d] = ["true", "\"false\"", " 1", "", "TRUE"][i % 5].to_string();
+                }
                 // now and then a field the fast path leaves to the general one
                 if i % 11 == 0 {
                     let c = col[1 + i % 9];
@@ -972,19 +1018,22 @@ mod tests {
                 }
                 let text = fields.join(",");
                 let raw = text.as_bytes();
-                let g = scan_row_general(raw, &mut Vec::new(), col, ncols, 0, 1);
-                let want = (g.frame, g.ncols, g.nums.map(f64::to_bits), g.bad, g.label);
+                let g = scan_row_general(raw, &mut Vec::new(), layout, 0, 1);
+                let want = (g.frame, g.ncols, g.nums.map(f64::to_bits), g.bad, g.label, g.drift);
+                if let Some(d) = layout.drift {
+                    assert_eq!(&raw[g.drift.0..g.drift.1], fields[d].as_bytes(), "{text}");
+                }
                 total += 1;
                 if let Some(row) = scan_row_fast(raw, &roles, 0, 1) {
                     fast += 1;
-                    let got = (row.frame, row.ncols, row.nums.map(f64::to_bits), row.bad, row.label);
+                    let got = (row.frame, row.ncols, row.nums.map(f64::to_bits), row.bad, row.label, row.drift);
                     assert_eq!(got, want, "{text}");
                 }
             }
         }
         assert!(fast > total / 2, "the fast path took {fast} of {total} rows");
         // rows that must take the general path
-        let roles = roles(&[0, 1, 2, 3, 4, 5, 6, 7, 8, 9], 10);
+        let roles = roles(&Layout { col: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9], drift: None, ncols: 10 });
         for text in [
             "1,0.5,a,1,2,3,1,0,0",
             "1,0.5,a,1,2,3,1,0,0,0,9",
