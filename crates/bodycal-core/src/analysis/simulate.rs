@@ -438,25 +438,42 @@ pub const NAMINGS: [Naming; 6] = [
 ];
 
 /// The skeleton's naming and the BVH joint of each entry of [`MAP`]: the
-/// first of [`NAMINGS`] whose joints are all present; otherwise an error
-/// naming the closest naming's missing joints.
+/// first of [`NAMINGS`] whose joints are all present by their exact names;
+/// else the first whose joints are all present by [`loose_name`] (the same
+/// names in another case, with other separators, another namespace or
+/// Biped number: `mixamorig1:LeftUpLeg`, `Bip001_L_Thigh`, `hips`); else
+/// the same after a prefix that every joint's name shares, up to a
+/// separator, is taken off (MotionBuilder's `Character1_LeftUpLeg`);
+/// otherwise an error naming the closest naming's missing joints.
 pub fn detect_naming(motion: &BvhMotion) -> Result<(&'static str, [usize; 17])> {
+    let loose: Vec<String> = motion.joints.iter().map(|j| loose_name(&j.name)).collect();
+    let prefix = shared_prefix(motion.joints.iter().map(|j| j.name.as_str()));
+    let unprefixed: Vec<String> = motion.joints.iter().map(|j| loose_name(&j.name[prefix..])).collect();
+    let exact = |a: &str| motion.joint_index(a);
+    let by = |names: &[String], a: &str| {
+        let want = loose_name(a);
+        names.iter().position(|n| *n == want)
+    };
+    let by_loose = |a: &str| by(&loose, a);
+    let by_unprefixed = |a: &str| if prefix > 0 { by(&unprefixed, a) } else { None };
     let mut best: Option<(usize, &Naming, Vec<&str>)> = None;
-    for n in &NAMINGS {
-        let mut found = [0usize; 17];
-        let mut missing = Vec::new();
-        for (k, alts) in n.joints.iter().enumerate() {
-            match alts.iter().find_map(|a| motion.joint_index(a)) {
-                Some(j) => found[k] = j,
-                None => missing.push(alts[0]),
+    for find in [&exact as &dyn Fn(&str) -> Option<usize>, &by_loose, &by_unprefixed] {
+        for n in &NAMINGS {
+            let mut found = [0usize; 17];
+            let mut missing = Vec::new();
+            for (k, alts) in n.joints.iter().enumerate() {
+                match alts.iter().find_map(|a| find(a)) {
+                    Some(j) => found[k] = j,
+                    None => missing.push(alts[0]),
+                }
             }
-        }
-        if missing.is_empty() {
-            return Ok((n.name, found));
-        }
-        let hits = 17 - missing.len();
-        if best.as_ref().is_none_or(|b| hits > b.0) {
-            best = Some((hits, n, missing));
+            if missing.is_empty() {
+                return Ok((n.name, found));
+            }
+            let hits = 17 - missing.len();
+            if best.as_ref().is_none_or(|b| hits > b.0) {
+                best = Some((hits, n, missing));
+            }
         }
     }
     let names: Vec<&str> = NAMINGS.iter().map(|n| n.name).collect();
@@ -468,6 +485,54 @@ pub fn detect_naming(motion: &BvhMotion) -> Result<(&'static str, [usize; 17])> 
         message += &format!("; closest: {} ({hits} of 17 joints), missing {}", n.name, missing.join(", "));
     }
     Err(Error::Bvh { file: motion.origin.clone(), line: None, message })
+}
+
+/// The length in bytes of the longest prefix that every one of `names`
+/// starts with and that ends in a separator (` `, `_`, `:`, `.`, `-`,
+/// `|`), shorter than each name; 0 when there is none or only one name.
+fn shared_prefix<'a>(names: impl Iterator<Item = &'a str>) -> usize {
+    let names: Vec<&str> = names.collect();
+    let (Some(first), true) = (names.first(), names.len() > 1) else { return 0 };
+    let mut common = first.len();
+    for n in &names[1..] {
+        common = common.min(first.bytes().zip(n.bytes()).take_while(|(a, b)| a == b).count());
+    }
+    // back to the last separator within it, leaving every name something
+    // (separators are ASCII: the cut falls between characters in every name)
+    let cut = first.as_bytes()[..common].iter().rposition(|b| b" _:.-|".contains(b)).map_or(0, |k| k + 1);
+    if names.iter().all(|n| n.len() > cut) {
+        cut
+    } else {
+        0
+    }
+}
+
+/// A BVH joint name as [`detect_naming`]'s second pass compares it: lower
+/// case, without spaces, `_`, `-` and `.`; a namespace (`Character1:`)
+/// dropped, except that every Mixamo prefix (`mixamorig:`, `mixamorig1:`,
+/// `mixamorig_`) becomes `mixamorig`; a 3ds Max Biped number (`Bip001`,
+/// `Bip01`) becomes `bip01`.
+pub fn loose_name(name: &str) -> String {
+    let lower = name.to_lowercase();
+    let (space, rest) = match lower.rsplit_once(':') {
+        Some((ns, rest)) => (Some(ns), rest),
+        None => (None, lower.as_str()),
+    };
+    let squash = |s: &str| s.chars().filter(|c| !matches!(c, ' ' | '_' | '-' | '.')).collect::<String>();
+    let mut out = squash(rest);
+    if let Some(ns) = space.map(squash).filter(|ns| ns.starts_with("mixamorig")) {
+        out = format!("{ns}{out}");
+    }
+    // a numbered prefix: `mixamorig1hips` -> `mixamorighips`, `bip001lthigh` -> `bip01lthigh`
+    for (prefix, to) in [("mixamorig", "mixamorig"), ("bip", "bip01")] {
+        if let Some(tail) = out.strip_prefix(prefix) {
+            let digits = tail.chars().take_while(char::is_ascii_digit).count();
+            if prefix == "mixamorig" || digits > 0 {
+                out = format!("{to}{}", &tail[digits..]);
+            }
+        }
+    }
+    out
 }
 
 /// Per-segment soft-tissue amplitudes of the `literature` model at
@@ -1047,6 +1112,73 @@ mod tests {
                 assert_eq!(m2.bvh_joint, to.joints[k][0]);
             }
         }
+    }
+
+    /// `m` with every joint renamed by `f`.
+    fn respelled(m: &BvhMotion, f: impl Fn(&str) -> String) -> BvhMotion {
+        let mut out = m.clone();
+        out.joints.iter_mut().for_each(|j| j.name = f(&j.name));
+        out
+    }
+
+    #[test]
+    fn loose_names_ignore_case_separators_namespaces_and_numbers() {
+        for (a, b) in [
+            ("mixamorig:LeftUpLeg", "mixamorig1:leftupleg"),
+            ("mixamorig:LeftUpLeg", "mixamorig_LeftUpLeg"),
+            ("mixamorig:LeftUpLeg", "mixamorig12:Left_Up_Leg"),
+            ("Bip01 L Thigh", "Bip001 L Thigh"),
+            ("Bip01 L Thigh", "Bip01_L_Thigh"),
+            ("Bip01", "Bip001"),
+            ("UpperLeg_L", "upperleg-l"),
+            ("Hips", "Character1:hips"),
+            ("lThigh", "LTHIGH"),
+        ] {
+            assert_eq!(loose_name(a), loose_name(b), "{a} ~ {b}");
+        }
+        for (a, b) in [
+            ("mixamorig:Hips", "Hips"),
+            ("Bip01 L Thigh", "lThigh"),
+            ("LeftArm", "LeftForeArm"),
+            ("Bip01 Pelvis", "Bip01"),
+        ] {
+            assert_ne!(loose_name(a), loose_name(b), "{a} !~ {b}");
+        }
+        assert_eq!(shared_prefix(["Character1_Hips", "Character1_LeftUpLeg"].into_iter()), "Character1_".len());
+        assert_eq!(shared_prefix(["Bip01", "Bip01 Pelvis", "Bip01 L Thigh"].into_iter()), 0);
+        assert_eq!(shared_prefix(["a_b", "a_"].into_iter()), 0);
+        assert_eq!(shared_prefix(["Hips"].into_iter()), 0);
+        assert_eq!(shared_prefix(["über_a", "übel_b"].into_iter()), 0);
+    }
+
+    #[test]
+    fn a_naming_spelled_another_way_is_found_and_simulates_the_same_take() {
+        let m = cmu131();
+        let bits = |t: &Take| t.positions.iter().flat_map(|p| p.to_array().map(f64::to_bits)).collect::<Vec<_>>();
+        type Respell = fn(&str) -> String;
+        let cases: [(&str, Respell); 5] = [
+            ("mixamo", |n| n.replace("mixamorig:", "mixamorig1:")),
+            ("mixamo", |n| n.replace("mixamorig:", "mixamorig_")),
+            ("biped", |n| n.replace("Bip01", "Bip001").replace(' ', "_")),
+            ("bandai", |n| n.to_lowercase()),
+            ("daz", |n| format!("Character1_{n}")),
+        ];
+        for (naming, f) in cases {
+            let plain = renamed(&m, naming);
+            let other = respelled(&plain, f);
+            assert!(NAMINGS
+                .iter()
+                .all(|n| n.joints.iter().any(|alts| alts.iter().all(|a| other.joint_index(a).is_none()))));
+            assert_eq!(detect_naming(&other).unwrap(), detect_naming(&plain).unwrap(), "{naming}");
+            let opts = opts(SoftTissueModel::Proximal);
+            let ((t1, tr1), (t2, tr2)) = (simulate(&plain, &opts).unwrap(), simulate(&other, &opts).unwrap());
+            assert_eq!(bits(&t1), bits(&t2), "{naming}");
+            assert_eq!(tr1.centres, tr2.centres, "{naming}");
+        }
+        // the exact names first: a CMU skeleton in MotionBuilder's prefix is
+        // CMU, not another naming found on the way
+        let mb = respelled(&renamed(&m, "cmu"), |n| format!("Character1_{n}"));
+        assert_eq!(detect_naming(&mb).unwrap().0, "cmu");
     }
 
     #[test]
