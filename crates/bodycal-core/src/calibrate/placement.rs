@@ -73,8 +73,9 @@ pub(super) fn place_hinges(
     loop {
         let mut progress = false;
         let mut still = Vec::new();
+        let scale = prior_scale(template, joints, resolved);
         for (c, ne) in unresolved.drain(..) {
-            match place_hinge(template, joints, resolved, c, false) {
+            match place_hinge(template, joints, resolved, c, scale) {
                 Some((t, how, rule)) => {
                     let j = joints[c].as_mut().unwrap();
                     resolved[c] = true;
@@ -1224,13 +1225,17 @@ pub(super) fn advice(t: &Template, j: &JointCal, r: &JointReport) -> Option<Stri
 
 /// The axial parameter `t` (shift along the hinge axis) that puts the centre
 /// on the plane through the neighbouring joint centres; `None` while no
-/// neighbour is resolved.
+/// neighbour is resolved. The parent's proximal joint is not a neighbour
+/// when the axis passes it closer than [`THROUGH_JOINT_RATIO`] of the
+/// bone's length (a twist-only hinge, [`place_twist_only`]): the bone's
+/// prior length scaled by `scale` (the subject's, [`prior_scale`]), else the
+/// distance to the point of the axis eq. (6) left the centre at.
 pub(super) fn place_hinge(
     t: &Template,
     joints: &[Option<JointCal>],
     resolved: &[bool],
     c: usize,
-    allow_parent_on_axis: bool,
+    scale: Option<f64>,
 ) -> Option<(f64, String, Rule)> {
     let j = joints[c].as_ref()?;
     let (axis_p, axis_c) = j.axis?;
@@ -1241,8 +1246,18 @@ pub(super) fn place_hinge(
     if let Some(jp) = joints[p].as_ref().filter(|_| resolved[p] && t.segments[p].parent.is_some()) {
         let rel = jp.in_child - j.in_parent;
         let dist_to_axis = (rel - axis_p * rel.dot(axis_p)).length();
-        // twist-only: the axis runs along the parent bone through its joint
-        if allow_parent_on_axis || dist_to_axis > 0.25 * rel.length() {
+        // twist-only: the axis runs along the parent bone through its joint.
+        // The bone is measured by its prior where there is one (as
+        // `along_bone` measures it): the distance to eq. (6)'s point depends
+        // on where along the axis that point fell (the minimum norm between
+        // the two sensors, short of the joint), which turns one axis's angle
+        // into another. No take of the accuracy suite changed (development
+        // part, seeds 1-5, and the held-out part at seed 1, where the delfem2
+        // walk's left wrist at hard noise, an axis fitted 13 deg off a CMU
+        // forearm, stays a flexion hinge by either measure)
+        let prior = || Some((t.segments[c].prior? - t.segments[p].prior?).length() * scale?);
+        let bone = prior().filter(|l| *l > 0.0).unwrap_or(rel.length());
+        if dist_to_axis > THROUGH_JOINT_RATIO * bone {
             ts.push(axis_p.dot(rel));
             names.push(jp.name.clone());
         }
@@ -1267,6 +1282,11 @@ pub(super) fn place_hinge(
     };
     Some((tm, format!("hinge: axis meets the plane through {}", names.join(" and ")), rule))
 }
+
+/// A hinge axis passes through its parent's proximal joint when it passes
+/// it closer than this fraction of the bone's length (14.5 degrees from the
+/// bone; [`place_hinge`]).
+pub const THROUGH_JOINT_RATIO: f64 = 0.25;
 
 pub(super) fn shift_along_axis(j: &mut JointCal, t: f64, how: String, rule: Rule) {
     let (ap, ac) = j.axis.expect("hinge");
@@ -1652,6 +1672,36 @@ mod tests {
         assert!(w.placement.contains("prior bone length") && w.placement.contains("l_elbow"), "{}", w.placement);
         let r = twist_report();
         assert!(advice(&t, w, &r).is_some_and(|a| a.contains("along the l_forearm bone")));
+    }
+
+    #[test]
+    fn an_axis_near_the_bone_is_a_twist_wherever_eq6_left_the_point_on_it() {
+        // eq. (6)'s point on the axis line `s` (m) from the true wrist towards
+        // the hand (+) or the elbow (-): the axis's distance from the elbow
+        // is measured against the bone's prior length, not against that point
+        for (angle, twist) in [(12.0, true), (20.0, false)] {
+            for s in [-0.1, 0.0, 0.07] {
+                let (t, wr, mut joints, mut resolved, wrist, wrist_c) = arm(angle);
+                let j = joints[wr].as_mut().unwrap();
+                let (axis_p, axis_c) = j.axis.unwrap();
+                (j.in_parent, j.in_child) = (wrist + axis_p * s, wrist_c + axis_c * s);
+                let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
+                let case = format!("{angle} deg, point {s:+} m");
+                if twist {
+                    assert_eq!(left.twist_only.iter().map(|(c, _)| *c).collect::<Vec<_>>(), vec![wr], "{case}");
+                } else {
+                    assert_eq!(left.proximal_only, vec![wr], "{case}");
+                }
+            }
+        }
+        // the point 10 cm short of the wrist sees the 12-degree axis 22 degrees
+        // off: the distance to it alone would have made the wrist a flexion hinge
+        let (t, wr, joints, _, wrist, _) = arm(12.0);
+        let el = t.joint_index("l_elbow").unwrap();
+        let (axis_p, _) = joints[wr].as_ref().unwrap().axis.unwrap();
+        let rel = joints[el].as_ref().unwrap().in_child - (wrist - axis_p * 0.1);
+        let d = (rel - axis_p * rel.dot(axis_p)).length();
+        assert!(d > THROUGH_JOINT_RATIO * rel.length());
     }
 
     /// The step-1 report of a joint that turned about one axis only (a
