@@ -161,7 +161,8 @@ def what_if(r, placed):
     taken again."""
     q = copy.deepcopy(r)
     for j in q["joints"]:
-        rule = not (j.get("placement") or "").startswith(PLACED_BY_DATA)
+        # the typed rule of `eval --json`; the placement's words in older lines
+        rule = (j["rule"] != "data") if j.get("rule") else not (j.get("placement") or "").startswith(PLACED_BY_DATA)
         if j["scored"] and j.get("rigid_mm") is not None and placed in ("both", "rule" if rule else "data"):
             j["median_mm"] = j["rigid_mm"]
     scored = [j["median_mm"] for j in q["joints"] if j["scored"]]

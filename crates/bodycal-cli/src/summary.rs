@@ -382,6 +382,7 @@ pub fn print_eval_json(level: &str, take: &Take, sol: &Solution, truth: &Truth, 
             "grade": v.map(|v| v.grade.name()),
             "kind": cal.joint(&j.name).map(|jc| jc.kind.name()),
             "placement": cal.joint(&j.name).map(|jc| jc.placement.clone()),
+            "rule": cal.joint(&j.name).map(|jc| jc.rule.to_string()),
             "spread_mm": jr.and_then(|(r, _)| r.centre_spread).map(r1),
             "least_seen_deg": jr.and_then(|(r, c)| r.fit.as_ref().map(|f| {
                 let k = cal.joints[c].as_ref().map_or(0, |jc| jc.kind.undetermined().min(5));

@@ -690,6 +690,10 @@ fn eval_states_intervals_and_undetermined_joints() {
                 assert_eq!(f("understated"), 1.0, "{j}");
                 assert!(f("rule_mm") >= 0.0 && (j["kind"] == "hinge" || f("rule_mm") == 0.0), "{j}");
                 assert!(j["placement"].is_string(), "{j}");
+                // the typed rule beside the words: eq. (6)'s centre is the data's, a hinge a rule's
+                let rule = j["rule"].as_str().unwrap();
+                assert_eq!(rule == "data", j["placement"].as_str().unwrap().starts_with("least"), "{j}");
+                assert!(j["kind"] != "hinge" || rule.starts_with("plane") || rule.starts_with("twist"), "{j}");
             }
         }
     }
