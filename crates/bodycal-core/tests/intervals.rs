@@ -136,6 +136,12 @@ fn the_calibration_states_what_the_bootstrap_gives() {
                     assert!((hi - seg.length - half).abs() < 1e-12 && (seg.length - lo - half).abs() < 1e-12);
                 }
                 LengthFrom::Prior => assert!(b.interval95.is_some()),
+                // the measurement's half-width about it
+                LengthFrom::Measured => {
+                    let (lo, hi) = b.interval95.unwrap();
+                    let half = bodycal_core::calibrate::MEASURED_HALF95;
+                    assert!((hi - seg.length - half).abs() < 1e-12 && (seg.length - lo - half).abs() < 1e-12);
+                }
             }
         }
         // the CMU clavicles never move: their sternoclavicular joints are fixed, at the prior,

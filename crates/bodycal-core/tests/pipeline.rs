@@ -1000,3 +1000,82 @@ fn the_rigid_reference_leaves_what_constant_vectors_cannot_follow() {
     }
     assert!(rigid.median() < s1.median(), "rigid {:.2} mm, step 1 {:.2} mm", rigid.median() / MM, s1.median() / MM);
 }
+
+/// Bone lengths measured on the subject place the joints a take leaves
+/// open along the bone: wrists that only twist, through the elbow (else the
+/// prior bounded by the sensors) or 20 degrees off the forearm (else the
+/// prior length). The bone is the measurement, stated with its half-width,
+/// and the wrist comes nearer the truth; a measured bone that the take
+/// measures keeps the take's length and is named in a warning; a segment
+/// the template lacks, or a bone without two joints, is an error naming it.
+#[test]
+fn measured_bone_lengths_place_what_the_take_leaves_open() {
+    use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
+    use bodycal_core::calibrate::MEASURED_HALF95;
+    use bodycal_core::subject::report::LengthFrom;
+    use bodycal_core::subject::Rule;
+    let t = Template::default_template();
+    let realistic = SimulateOptions { noise: NoiseLevel::Realistic, ..Default::default() };
+    for tilt in [0.0, 20.0] {
+        let (take, truth) =
+            simulate(&wrists_on_one_axis(Some(tilt), &["LeftWrist", "RightWrist"]), &realistic).unwrap();
+        let len = |b: &str| truth.bone_lengths[b];
+        let thigh = len("l_thigh") + 0.05;
+        let opts = CalibrateOptions {
+            bone_lengths: vec![
+                ("l_forearm".into(), len("l_forearm")),
+                ("r_forearm".into(), len("r_forearm")),
+                ("l_thigh".into(), thigh),
+            ],
+            ..Default::default()
+        };
+        let plain = calibrate(&take, &t, &Default::default()).unwrap();
+        let cal = calibrate(&take, &t, &opts).unwrap();
+        for side in ["l", "r"] {
+            let bone = format!("{side}_forearm");
+            let s = t.segment_index(&bone).unwrap();
+            let (j, _) = cal.joint(&format!("{side}_wrist")).unwrap();
+            assert_eq!(j.rule, Rule::TwistMeasured, "{}", j.placement);
+            let (got, before) = (cal.subject.segments[s].length, plain.subject.segments[s].length);
+            assert!((got - len(&bone)).abs() < 1e-6, "{bone}: {got} vs {} ({})", len(&bone), j.placement);
+            // without it: the prior bounded by the sensors (2-4 mm off here) or the prior (29-34 mm)
+            assert!((before - len(&bone)).abs() > 1.0 * MM, "{bone}: {before}");
+            let b = cal.report.bones[s].as_ref().unwrap();
+            assert_eq!(b.from, LengthFrom::Measured);
+            let (lo, hi) = b.interval95.unwrap();
+            assert!((hi - got - MEASURED_HALF95).abs() < 1e-12 && (got - lo - MEASURED_HALF95).abs() < 1e-12);
+            // the wrist itself: nearer the truth than the prior put it
+            let err = |c: &bodycal_core::calibrate::Calibration| {
+                let k = truth.joints.iter().position(|n| n == &format!("{side}_wrist")).unwrap();
+                let jc = c.joint(&format!("{side}_wrist")).unwrap().0;
+                let seg = c.subject.template.segments[jc.parent].sensor.clone().unwrap();
+                let si = take.sensors.iter().position(|n| *n == seg).unwrap();
+                let f = 200;
+                let x = take.positions[take.idx(f, si)] + take.rotation_at(take.idx(f, si)) * jc.in_parent;
+                (x - bodycal_core::maths::Vec3::from_array(truth.centres[f][k])).length()
+            };
+            assert!(err(&cal) < err(&plain), "{side} {tilt}: {} vs {} mm", err(&cal) / MM, err(&plain) / MM);
+        }
+        // the take measures the thigh: its length kept, the measurement named
+        let th = t.segment_index("l_thigh").unwrap();
+        assert_eq!(cal.subject.segments[th].length, plain.subject.segments[th].length);
+        assert!(
+            cal.report
+                .warnings
+                .iter()
+                .any(|w| w.message.starts_with("l_thigh: measured") && w.message.contains("kept")),
+            "{:?}",
+            cal.report.warnings
+        );
+    }
+    let walk = simulate(&common::motion(&["131_01"]), &realistic).unwrap().0;
+    for (name, len, want) in [
+        ("l_forarm", 0.25, "no segment \"l_forarm\" (did you mean l_forearm?)"),
+        ("l_hand", 0.1, "l_hand: its bone does not run between two joints"),
+        ("l_forearm", -0.2, "l_forearm: -0.2 m is not a bone length"),
+    ] {
+        let opts = CalibrateOptions { bone_lengths: vec![(name.into(), len)], ..Default::default() };
+        let e = calibrate(&walk, &t, &opts).unwrap_err().to_string();
+        assert!(e.contains(want) && e.contains("bone_lengths"), "{e}");
+    }
+}

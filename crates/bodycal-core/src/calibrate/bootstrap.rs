@@ -348,6 +348,11 @@ pub fn state_intervals(cal: &Subject, report: &mut CalibrationReport, take: &Tak
             let from = length_from(cal, s)?;
             let length = cal.segments[s].length;
             let bone = match (from, bones.iter().find(|b| b.segment == s)) {
+                // the subject's measurement, as stated with it
+                (LengthFrom::Measured, _) => {
+                    let half = crate::calibrate::placement::MEASURED_HALF95;
+                    BoneReport { from, interval95: Some((length - half, length + half)), terms: None }
+                }
                 (LengthFrom::Data | LengthFrom::Rule | LengthFrom::Prior, Some(b)) => {
                     let (gaps, gap_factors) = (bone_gaps(cal, report, s), bone_gap_factors(cal, report, s, take));
                     let rule = bone_rule(cal, report, s);
@@ -408,7 +413,8 @@ fn is_measured(cal: &Subject, s: usize) -> bool {
 /// Where the length of bone `s` came from; `None` for a bone of length 0.
 /// Between two fitted, non-fixed joints: the data, or a rule when a joint
 /// of the bone is a twist-only hinge placed along the bone (a prior when
-/// that hinge sits at the prior bone length); an unsensored chain's bone,
+/// that hinge sits at the prior bone length), the measurement when the
+/// distal joint was placed at a length measured on the subject; an unsensored chain's bone,
 /// or one with a fixed or chain joint at an end: a prior; a leaf: its End
 /// Site; the root: the root point.
 pub fn length_from(cal: &Subject, s: usize) -> Option<LengthFrom> {
@@ -423,10 +429,14 @@ pub fn length_from(cal: &Subject, s: usize) -> Option<LengthFrom> {
         return Some(LengthFrom::Root);
     }
     let Some(d) = seg.primary else { return Some(LengthFrom::EndSite) };
+    let rules: Vec<Rule> = [s, d].iter().filter_map(|&x| cal.joints[x].as_ref()).map(|j| j.rule).collect();
+    // the distal joint at the length measured on the subject
+    if cal.joints[d].as_ref().is_some_and(|j| j.rule.is_measured()) {
+        return Some(LengthFrom::Measured);
+    }
     if !is_measured(cal, s) {
         return Some(LengthFrom::Prior);
     }
-    let rules: Vec<Rule> = [s, d].iter().filter_map(|&x| cal.joints[x].as_ref()).map(|j| j.rule).collect();
     Some(if rules.iter().any(|r| matches!(r, Rule::TwistPrior | Rule::TwistBounded)) {
         LengthFrom::Prior
     } else if rules.iter().any(|r| r.is_twist()) {

@@ -45,8 +45,8 @@ pub mod topology;
 pub mod verdict;
 
 use fit::{fit_joints, gap_joints, least_gap_refit, rms_gaps, GapJoint, JointFits};
-pub use placement::PRIOR_SPREAD;
 use placement::*;
+pub use placement::{MEASURED_AGREEMENT, MEASURED_HALF95, PRIOR_SPREAD};
 use refit::soft_tissue_refit;
 use rest::*;
 
@@ -108,6 +108,16 @@ pub struct CalibrateOptions {
     /// Whether the sensors' slow relative offsets are fitted and taken out
     /// before the fits ([`offsets`], `--offsets`).
     pub offsets: Offsets,
+    /// Bone lengths measured on the subject (m), by segment name (its bone,
+    /// from its proximal joint to its primary distal joint: `l_forearm` for
+    /// elbow to wrist), for the bones a take cannot measure: where the take
+    /// leaves the distal joint open along the bone (a hand that only
+    /// twists, as when it holds a prop) it goes at this length from the
+    /// proximal joint, before the other side's bone and the prior, its
+    /// interval [`MEASURED_HALF95`]; a bone the take measures keeps the
+    /// take's length, and a warning names a measurement more than
+    /// [`MEASURED_AGREEMENT`] from it (`--bone-lengths`).
+    pub bone_lengths: Vec<(String, f64)>,
 }
 
 crate::choices! {
@@ -175,6 +185,7 @@ impl Default for CalibrateOptions {
             robust_c: 6.0,
             joint_fit: JointFit::Lengths,
             offsets: Offsets::Auto,
+            bone_lengths: Vec::new(),
         }
     }
 }
@@ -195,7 +206,41 @@ impl CalibrateOptions {
         if !(self.up.is_finite() && (self.up.length() - 1.0).abs() < 1e-9) {
             return Err(Error::option("up", format!("{:?} is not a unit axis", self.up)));
         }
+        for (k, (name, len)) in self.bone_lengths.iter().enumerate() {
+            if !(len.is_finite() && (0.01..=3.0).contains(len)) {
+                return Err(Error::option(
+                    "bone_lengths",
+                    format!("{name}: {len} m is not a bone length (0.01 to 3 m)"),
+                ));
+            }
+            if self.bone_lengths[..k].iter().any(|(n, _)| n == name) {
+                return Err(Error::option("bone_lengths", format!("{name} is given twice")));
+            }
+        }
         Ok(())
+    }
+
+    /// [`CalibrateOptions::bone_lengths`] by segment of `template`; an error
+    /// names a segment the template lacks, or one whose bone does not end
+    /// at a joint (the root's, a leaf's).
+    fn given_lengths(&self, template: &Template) -> Result<Given> {
+        let mut given = vec![None; template.segments.len()];
+        for (name, len) in &self.bone_lengths {
+            let names = template.segments.iter().map(|s| s.name.as_str());
+            let Some(s) = template.segment_index(name) else {
+                let hint =
+                    crate::error::did_you_mean(name, names).map_or(String::new(), |m| format!(" (did you mean {m}?)"));
+                return Err(Error::option("bone_lengths", format!("the template has no segment {name:?}{hint}")));
+            };
+            if template.segments[s].parent.is_none() || template.primary_child(s).is_none() {
+                return Err(Error::option(
+                    "bone_lengths",
+                    format!("{name}: its bone does not run between two joints (the root's, or a leaf's to its end)"),
+                ));
+            }
+            given[s] = Some(*len);
+        }
+        Ok(Given(given))
     }
 }
 
@@ -425,10 +470,11 @@ fn calibrate_fitted<'a>(
     // -- hinges whose axis runs along the bone: the other side's bone, else
     // the prior bone length; what is placed from the data is kept for the
     // rules below
-    let measured = place_along_bone(template, &mut joints, &resolved, &left);
+    let given = opts.given_lengths(template)?;
+    let measured = place_along_bone(template, &mut joints, &resolved, &left, &given);
     // -- scale of the subject relative to the priors: median over fitted bones
     let prior_scale = prior_scale(template, &joints, &resolved).unwrap_or(1.0);
-    let by_prior = place_twist_only(template, &mut joints, &mut resolved, left.twist_only, &measured);
+    let by_prior = place_twist_only(template, &mut joints, &mut resolved, left.twist_only, &measured, &given);
 
     // -- reference frame and heading
     let segs = build_segments(template, &sensor, &joints);
@@ -498,7 +544,10 @@ fn calibrate_fitted<'a>(
     // -- and towards the take's own centre along their axes, where the take
     // turned them about their other axes
     let weighed = placement::weigh_with_the_take(template, &mut joints, &reports, &hinge_equations, take.fps);
-    if replaced || twisted || weighed {
+    // -- and the hinges at a measured bone length at it again from where
+    // their proximal joints are now
+    let remeasured = placement::replace_measured(template, &mut joints, &given);
+    if replaced || twisted || weighed || remeasured {
         refit_gaps = None;
     }
     let prepared = take;
@@ -511,6 +560,20 @@ fn calibrate_fitted<'a>(
     // -- segments, lengths, rest pose
     let mut segs = build_segments(template, &sensor, &joints);
     place_partial_root(template, &joints, &resolved, &mut segs, &at_k0, prior_scale);
+    // -- a measured bone that the take measured too: the take's length kept
+    for (s, len) in given.0.iter().enumerate().filter_map(|(s, l)| Some((s, (*l)?))) {
+        let d = template.primary_child(s).expect("checked");
+        let placed = joints[d].as_ref().is_some_and(|j| !j.rule.is_measured());
+        if placed && (segs[s].length - len).abs() > MEASURED_AGREEMENT {
+            let name = &template.segments[s].name;
+            let w = format!(
+                "{name}: measured {:.0} mm, the take gives {:.0} mm (both joints placed by it): the take's length is kept",
+                len * 1e3,
+                segs[s].length * 1e3
+            );
+            warnings.push(Warning::new(WarningKind::Placement, w).joint(&template.segments[d].joint));
+        }
+    }
     compute_rest(take, template, &sensor, &joints, &mut segs, k0, heading, &chain_bone_lengths);
 
     // -- rms gaps after step 1

@@ -7,6 +7,7 @@
 use super::*;
 use crate::maths::geometry::Similarity;
 use crate::maths::stats;
+use crate::subject::MEASURED_LENGTH;
 
 /// The joints being placed, what step 1 reports of each and which are
 /// placed already, by segment.
@@ -268,6 +269,7 @@ pub(super) fn place_along_bone(
     joints: &mut [Option<JointCal>],
     resolved: &[bool],
     left: &HingesLeft,
+    given: &Given,
 ) -> Measured {
     let mut without = resolved.to_vec();
     for &c in &left.proximal_only {
@@ -301,6 +303,20 @@ pub(super) fn place_along_bone(
         }
         let mirror = mirror_length(template, joints, &measured, c).filter(|m| m.length > b.d);
         let j = joints[c].as_mut().unwrap();
+        // a length measured on the subject first
+        if let Some((t, len)) = given.of(template, c).and_then(|len| Some((point_at_length(j, b.e, len)?, len))) {
+            let angle = (b.d / len).asin().to_degrees();
+            let how = format!(
+                "twist-only hinge (axis {angle:.0} deg from the bone): the point of the axis at {MEASURED_LENGTH} \
+                 ({:.0} mm) from {}",
+                len * 1e3,
+                b.name_p
+            );
+            shift_along_axis(j, t, how, Rule::TwistMeasured);
+            j.rule_half95 = Some(measured_half_along(len, b.d));
+            moved[c] = true;
+            continue;
+        }
         let len = mirror.as_ref().map_or(b.len, |m| m.length);
         // (the prior's length is at least 0.75 of the test's, so longer than d)
         let Some(t) = point_at_length(j, b.e, len) else { continue };
@@ -515,6 +531,54 @@ fn point_at_length(j: &JointCal, e: Vec3, len: f64) -> Option<f64> {
 /// not the joints placed by a prior or by the other side's bone.
 pub(super) struct Measured(pub(super) Vec<bool>);
 
+/// The bone lengths measured on the subject (`CalibrateOptions::bone_lengths`),
+/// per segment (m): the segment's bone, from its proximal joint to its
+/// primary distal joint. They place that distal joint where the take
+/// leaves it open along the bone (a twist-only hinge), before the other
+/// side's bone and the prior; a bone the take measures keeps the take's
+/// length. A fixed joint keeps its rules: the prior's direction from the
+/// proximal joint is the template's rest pose at the reference frame (a
+/// fixed wrist of the CMU 131 walk, arms down: 50-400 mm off), which a
+/// length alone does not mend.
+#[derive(Default)]
+pub(super) struct Given(pub(super) Vec<Option<f64>>);
+
+impl Given {
+    /// The measured length of the bone that ends at joint `c` (the bone of
+    /// `c`'s parent segment, when `c` is its primary child).
+    pub(super) fn of(&self, t: &Template, c: usize) -> Option<f64> {
+        let p = t.segments[c].parent?;
+        (t.primary_child(p) == Some(c)).then(|| self.0.get(p).copied().flatten()).flatten()
+    }
+}
+
+/// The 95 % half-width (m) of a bone length measured on the subject: a
+/// tape's distance between bony landmarks stands for the distance between
+/// the joint centres to about a centimetre (functional and palpated centres
+/// agree to 1-2 cm: docs/recordings.md), which is what a stated interval of
+/// a measured bone says.
+pub const MEASURED_HALF95: f64 = 0.01;
+
+/// A measured length that differs from the take's own (eq. 7, a bone both
+/// of whose joints the take placed) by more than this (m) is named in a
+/// warning; the take's length is kept.
+pub const MEASURED_AGREEMENT: f64 = 0.02;
+
+/// [`MEASURED_HALF95`] along a hinge axis whose point at `len` from the
+/// proximal joint lies `d` from the axis line: `len / s` times it (`s` the
+/// axial distance, as the prior's spread; at most twice).
+fn measured_half_along(len: f64, d: f64) -> f64 {
+    let s = (len * len - d * d).max(0.0).sqrt();
+    MEASURED_HALF95 * (len / s.max(1e-9)).min(2.0)
+}
+
+/// The distance of point `e` (parent frame) from hinge `j`'s axis line.
+fn axis_distance(j: &JointCal, e: Vec3) -> f64 {
+    let (axis_p, _) = j.axis.expect("hinge");
+    let t_f = axis_p.dot(e - j.in_parent);
+    (j.in_parent + axis_p * t_f - e).length()
+}
+
 /// The segment on the other side of the body from segment `s`: its name
 /// with the `l_` and `r_` prefixes swapped, its parent the other side's
 /// parent (or the same parent, for a segment off the midline).
@@ -629,6 +693,7 @@ pub(super) fn place_twist_only(
     resolved: &mut [bool],
     twist_only: Vec<(usize, NormalEquations)>,
     measured: &Measured,
+    given: &Given,
 ) -> Vec<usize> {
     let scale = prior_scale(template, joints, &measured.0);
     let mut by_prior = Vec::new();
@@ -649,7 +714,19 @@ pub(super) fn place_twist_only(
             let sensors = (sensor_name(template, p), sensor_name(template, c));
             Some((bp.t, format!("twist-only hinge: {}", bp.describe(&b, sensors)), Some(bp.half), Rule::TwistBounded))
         };
-        let from_rule = from_mirror.or_else(from_prior);
+        // a length measured on the subject, from a placed proximal joint
+        let from_given = joints[p].as_ref().and_then(|jp| {
+            let len = given.of(template, c)?;
+            let j = joints[c].as_ref().unwrap();
+            let t = point_at_length(j, jp.in_child, len)?;
+            let how = format!(
+                "twist-only hinge: the point of the axis at {MEASURED_LENGTH} ({:.0} mm) from {}",
+                len * 1e3,
+                jp.name
+            );
+            Some((t, how, Some(measured_half_along(len, axis_distance(j, jp.in_child))), Rule::TwistMeasured))
+        });
+        let from_rule = from_given.or(from_mirror).or_else(from_prior);
         let j = joints[c].as_mut().unwrap();
         let (t, how, half, rule) = from_rule.unwrap_or_else(|| {
             let (_, axis_c) = j.axis.unwrap();
@@ -718,6 +795,27 @@ pub(super) fn place_by_prior(
 
 /// The two-sided 95 % point of a normal distribution.
 const Z95: f64 = 1.96;
+
+/// The twist-only hinges placed at a measured bone length ([`Given`]) put
+/// again at that length from their proximal joint as the soft-tissue refit
+/// and the plane rule left it (the elbow moves along its own axis: about 2
+/// mm on the CMU 131 walk with wrists that only twist). The last move: the
+/// bone is the measurement. Returns whether a centre moved.
+pub(super) fn replace_measured(template: &Template, joints: &mut [Option<JointCal>], given: &Given) -> bool {
+    let mut moved = false;
+    for c in 0..joints.len() {
+        let Some(j) = joints[c].as_ref().filter(|j| j.rule.is_measured()) else { continue };
+        let (Some(len), Some(jp)) = (given.of(template, c), joints[j.parent].as_ref()) else { continue };
+        let Some(t) = point_at_length(j, jp.in_child, len) else { continue };
+        if t != 0.0 {
+            let j = joints[c].as_mut().unwrap();
+            let (how, rule) = (j.placement.clone(), j.rule);
+            shift_along_axis(j, t, how, rule);
+            moved = true;
+        }
+    }
+    moved
+}
 
 /// The plane-rule hinges whose neighbours are ball joints put again on the
 /// planes through those neighbours as they are now (after the soft-tissue
@@ -1191,6 +1289,11 @@ pub(super) fn advice(t: &Template, j: &JointCal, r: &JointReport) -> Option<Stri
             fit.rom_deg,
             mirrored.map_or(String::new(), |m| format!(", at {m}"))
         )),
+        JointKind::Hinge if j.rule == Rule::TwistMeasured => Some(format!(
+            "{}: {c} only turned about an axis along the {p} bone: the centre along that axis was placed at the {p} \
+             length measured on the subject; flex and bend {c} to determine it from the take",
+            j.name
+        )),
         JointKind::Hinge if j.rule == Rule::TwistMirror => Some(format!(
             "{}: {c} only turned about an axis along the {p} bone: the centre along that axis was placed at {}; flex and \
              bend {c} to determine it",
@@ -1549,7 +1652,7 @@ mod tests {
         assert_eq!(joints[knee].as_ref().unwrap().in_parent, before.in_parent);
         // the twist rule: the point of the axis nearest to the child's sensor
         let measured = Measured(resolved.clone());
-        place_twist_only(&t, &mut joints, &mut resolved, left, &measured);
+        place_twist_only(&t, &mut joints, &mut resolved, left, &measured, &Given::default());
         let k = joints[knee].as_ref().unwrap();
         let (ap, ac) = k.axis.unwrap();
         assert!(ac.dot(k.in_child).abs() < 1e-12);
@@ -1576,7 +1679,7 @@ mod tests {
         assert_eq!(left.twist_only.len(), 2);
         let measured = Measured(resolved.clone());
         // the hip is a `prior_fit` joint, the knee is not: the knee keeps its sensor's foot
-        let by_prior = place_twist_only(&t, &mut joints, &mut resolved, left.twist_only, &measured);
+        let by_prior = place_twist_only(&t, &mut joints, &mut resolved, left.twist_only, &measured, &Given::default());
         assert_eq!(by_prior, vec![hip]);
         assert_eq!(joints[knee].as_ref().unwrap().rule, Rule::TwistSensor);
         let before = joints[hip].clone().unwrap();
@@ -1664,7 +1767,7 @@ mod tests {
         // the plane rule alone: the forearm as long as the elbow's distance from the axis
         let plane = joints[wr].as_ref().unwrap().in_parent;
         assert!((plane - wrist).length() > 0.15, "{plane:?}");
-        place_along_bone(&t, &mut joints, &resolved, &left);
+        place_along_bone(&t, &mut joints, &resolved, &left, &Given::default());
         let w = joints[wr].as_ref().unwrap();
         // the subject's forearm is 0.8 priors, as its upper arm: the true centre
         assert!((w.in_parent - wrist).length() < 1e-9, "{:?} vs {wrist:?}", w.in_parent);
@@ -1756,7 +1859,7 @@ mod tests {
         let rwr = t.joint_index("r_wrist").unwrap();
         let fore = with_right_arm(&t, &mut joints, &mut resolved, 0.03);
         let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
-        let measured = place_along_bone(&t, &mut joints, &resolved, &left);
+        let measured = place_along_bone(&t, &mut joints, &resolved, &left, &Given::default());
         let w = joints[wr].as_ref().unwrap();
         // the right forearm's length (the upper arms alike: a ratio of 1), on the axis
         let len = lstsq::bone_length(joints[el].as_ref().unwrap().in_child, w.in_parent);
@@ -1771,7 +1874,7 @@ mod tests {
         with_right_arm(&t, &mut joints, &mut resolved, 0.03);
         resolved[rwr] = false;
         let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
-        place_along_bone(&t, &mut joints, &resolved, &left);
+        place_along_bone(&t, &mut joints, &resolved, &left, &Given::default());
         let w = joints[wr].as_ref().unwrap();
         assert!((w.in_parent - wrist).length() < 1e-9 && w.placement.contains("prior bone length"), "{}", w.placement);
     }
@@ -1801,6 +1904,62 @@ mod tests {
         (t, wr, joints, resolved, fore, wrist, prior_len)
     }
 
+    /// [`Given`] with `segment`'s bone `len` long.
+    fn given(t: &Template, segment: &str, len: f64) -> Given {
+        let mut g = vec![None; t.segments.len()];
+        g[t.segment_index(segment).unwrap()] = Some(len);
+        Given(g)
+    }
+
+    #[test]
+    fn a_measured_bone_length_places_a_twist_only_hinge_before_the_other_rules() {
+        // through the elbow (else the prior bounded by the sensors, 0.79 of it
+        // here) and 20 degrees from the bone (else the prior length)
+        let (t, wr, mut joints, mut resolved, fore, wrist, _) = twisting_arm(0.79, 0.015);
+        let el = t.joint_index("l_elbow").unwrap();
+        let g = given(&t, "l_forearm", fore);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
+        let measured = place_along_bone(&t, &mut joints, &resolved, &left, &g);
+        place_twist_only(&t, &mut joints, &mut resolved, left.twist_only, &measured, &g);
+        let w = joints[wr].as_ref().unwrap();
+        assert_eq!(w.rule, Rule::TwistMeasured, "{}", w.placement);
+        assert!((w.in_parent - wrist).length() < 1e-9, "{:?} vs {wrist:?}", w.in_parent);
+        let len = lstsq::bone_length(joints[el].as_ref().unwrap().in_child, w.in_parent);
+        assert!((len - fore).abs() < 1e-9);
+        // an axis through the elbow: the measurement's half-width along it
+        assert!((w.rule_half95.unwrap() - MEASURED_HALF95).abs() < 1e-12);
+        assert!(
+            w.placement.contains(&format!("{MEASURED_LENGTH} ({:.0} mm) from l_elbow", fore * 1e3)),
+            "{}",
+            w.placement
+        );
+        assert_eq!(Rule::of_placement(&w.placement, "l_elbow"), Rule::TwistMeasured);
+        assert!(advice(&t, w, &twist_report()).is_some_and(|a| a.contains("measured on the subject")));
+
+        let (t, wr, mut joints, mut resolved, wrist, _) = arm(20.0);
+        let el = t.joint_index("l_elbow").unwrap();
+        let fore = lstsq::bone_length(joints[el].as_ref().unwrap().in_child, wrist);
+        // 5 % longer than the truth (the prior's proportion is the truth here)
+        let g = given(&t, "l_forearm", 1.05 * fore);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
+        place_along_bone(&t, &mut joints, &resolved, &left, &g);
+        let w = joints[wr].as_ref().unwrap();
+        assert_eq!(w.rule, Rule::TwistMeasured, "{}", w.placement);
+        let len = lstsq::bone_length(joints[el].as_ref().unwrap().in_child, w.in_parent);
+        assert!((len - 1.05 * fore).abs() < 1e-9, "{len} vs {}", 1.05 * fore);
+        // 20 degrees from the bone: the half-width along the axis is 1 / cos 20 of the length's
+        let h = w.rule_half95.unwrap() / MEASURED_HALF95;
+        assert!(h > 1.0 && h < 1.1, "{h}");
+        // a measurement of another bone changes nothing
+        let (t, wr, mut joints, mut resolved, wrist, _) = arm(20.0);
+        let g = given(&t, "l_upperarm", 0.3);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
+        place_along_bone(&t, &mut joints, &resolved, &left, &g);
+        let w = joints[wr].as_ref().unwrap();
+        assert_eq!(w.rule, Rule::TwistPrior);
+        assert!((w.in_parent - wrist).length() < 1e-9);
+    }
+
     #[test]
     fn a_twist_through_the_elbow_takes_the_prior_length_bounded_by_the_sensors() {
         // a forearm 21 % shorter than the prior says, its hand sensor 15 mm past the wrist
@@ -1810,8 +1969,8 @@ mod tests {
         let el = t.joint_index("l_elbow").unwrap();
         let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
         assert_eq!(left.twist_only.len(), 1);
-        let measured = place_along_bone(&t, &mut joints, &resolved, &left);
-        place_twist_only(&t, &mut joints, &mut resolved, left.twist_only, &measured);
+        let measured = place_along_bone(&t, &mut joints, &resolved, &left, &Given::default());
+        place_twist_only(&t, &mut joints, &mut resolved, left.twist_only, &measured, &Given::default());
         let w = joints[wr].as_ref().unwrap();
         assert!(w.placement.starts_with("twist-only hinge: the prior bone length") && w.placement.contains(BOUNDED));
         let len = lstsq::bone_length(joints[el].as_ref().unwrap().in_child, w.in_parent);
@@ -1838,8 +1997,8 @@ mod tests {
         // the prior right and the hand sensor far past the wrist: the prior length
         let (t, wr, mut joints, mut resolved, fore, _, _) = twisting_arm(1.0, 0.08);
         let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
-        let measured = place_along_bone(&t, &mut joints, &resolved, &left);
-        place_twist_only(&t, &mut joints, &mut resolved, left.twist_only, &measured);
+        let measured = place_along_bone(&t, &mut joints, &resolved, &left, &Given::default());
+        place_twist_only(&t, &mut joints, &mut resolved, left.twist_only, &measured, &Given::default());
         let w = joints[wr].as_ref().unwrap();
         let len = lstsq::bone_length(joints[el].as_ref().unwrap().in_child, w.in_parent);
         assert!((len - fore).abs() < 5e-4, "{:+.2} mm ({})", (len - fore) * 1e3, w.placement);
@@ -1854,9 +2013,9 @@ mod tests {
             let fore = with_right_arm(&t, &mut joints, &mut resolved, 0.03);
             let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
             assert_eq!(left.twist_only.len(), 1);
-            let mut measured = place_along_bone(&t, &mut joints, &resolved, &left);
+            let mut measured = place_along_bone(&t, &mut joints, &resolved, &left, &Given::default());
             measured.0[el] = elbow_measured;
-            place_twist_only(&t, &mut joints, &mut resolved, left.twist_only, &measured);
+            place_twist_only(&t, &mut joints, &mut resolved, left.twist_only, &measured, &Given::default());
             let w = joints[wr].as_ref().unwrap();
             if elbow_measured {
                 let len = lstsq::bone_length(joints[el].as_ref().unwrap().in_child, w.in_parent);
@@ -1879,7 +2038,7 @@ mod tests {
         let j = joints[rel].as_mut().unwrap();
         j.in_parent = rsh + (j.in_parent - rsh) * (1.0 + MIRROR_PROXIMAL_LIMIT + 0.05);
         let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
-        place_along_bone(&t, &mut joints, &resolved, &left);
+        place_along_bone(&t, &mut joints, &resolved, &left, &Given::default());
         let w = joints[wr].as_ref().unwrap();
         assert!((w.in_parent - wrist).length() < 1e-9 && w.placement.contains("prior bone length"), "{}", w.placement);
     }
@@ -1894,7 +2053,7 @@ mod tests {
         let (t, wr, mut joints, mut resolved, _, _) = arm_scaled(60.0, 2.5);
         let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
         let before = joints[wr].clone().unwrap();
-        place_along_bone(&t, &mut joints, &resolved, &left);
+        place_along_bone(&t, &mut joints, &resolved, &left, &Given::default());
         let w = joints[wr].as_ref().unwrap();
         assert_eq!((w.in_parent, w.in_child), (before.in_parent, before.in_child), "{}", w.placement);
     }
@@ -1904,7 +2063,7 @@ mod tests {
         let (t, wr, mut joints, mut resolved, _, _) = arm(90.0);
         let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
         let before = joints[wr].clone().unwrap();
-        place_along_bone(&t, &mut joints, &resolved, &left);
+        place_along_bone(&t, &mut joints, &resolved, &left, &Given::default());
         let w = joints[wr].as_ref().unwrap();
         assert_eq!((w.in_parent, w.in_child), (before.in_parent, before.in_child));
         assert!(w.placement.starts_with("hinge: axis meets the plane through l_elbow"), "{}", w.placement);

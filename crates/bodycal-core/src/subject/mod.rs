@@ -74,6 +74,10 @@ pub enum Rule ("rule") {
     PlaneBoth = "plane_both",
     /// A twist-only hinge at the other side's bone length.
     TwistMirror = "twist_mirror",
+    /// A twist-only hinge at the bone length measured on the subject
+    /// (`CalibrateOptions::bone_lengths`; [`JointCal::rule_half95`] holds
+    /// its half-width).
+    TwistMeasured = "twist_measured",
     /// A twist-only hinge at the prior bone length.
     TwistPrior = "twist_prior",
     /// A twist-only hinge at the prior bone length bounded by its two
@@ -98,7 +102,15 @@ pub enum Rule ("rule") {
 impl Rule {
     /// A twist-only hinge's rule.
     pub fn is_twist(self) -> bool {
-        matches!(self, Rule::TwistMirror | Rule::TwistPrior | Rule::TwistBounded | Rule::TwistSensor)
+        matches!(
+            self,
+            Rule::TwistMirror | Rule::TwistMeasured | Rule::TwistPrior | Rule::TwistBounded | Rule::TwistSensor
+        )
+    }
+
+    /// A centre placed at a bone length measured on the subject.
+    pub fn is_measured(self) -> bool {
+        self == Rule::TwistMeasured
     }
 
     /// The plane rule's neighbours: (the parent's proximal joint, the child's
@@ -118,7 +130,9 @@ impl Rule {
     /// neighbour may name).
     pub fn of_placement(text: &str, proximal: &str) -> Rule {
         let twist = text.starts_with("twist-only");
-        if twist && text.contains("the other side's bone length") {
+        if twist && text.contains(MEASURED_LENGTH) {
+            Rule::TwistMeasured
+        } else if twist && text.contains("the other side's bone length") {
             Rule::TwistMirror
         } else if twist && text.contains("bounded along the axis") {
             Rule::TwistBounded
@@ -147,6 +161,9 @@ impl Rule {
         }
     }
 }
+
+/// How a placement names a bone length measured on the subject.
+pub const MEASURED_LENGTH: &str = "the measured bone length";
 
 /// One joint of the template (the proximal joint of segment `child`).
 #[derive(Clone, Debug)]

@@ -81,6 +81,9 @@ pub enum LengthFrom {
     /// length, a fixed joint at its prior centre, or an unsensored chain
     /// between prior ends; the interval is the prior's spread.
     Prior,
+    /// A joint placed at the bone length measured on the subject
+    /// (`CalibrateOptions::bone_lengths`): the measurement's interval.
+    Measured,
     /// A leaf's bone, to its End Site at the sensor: no stated interval.
     EndSite,
     /// The root's bone, from the root point: no stated interval.
@@ -94,14 +97,22 @@ impl LengthFrom {
             LengthFrom::Data => "data",
             LengthFrom::Rule => "rule",
             LengthFrom::Prior => "prior",
+            LengthFrom::Measured => "measured",
             LengthFrom::EndSite => "end_site",
             LengthFrom::Root => "root",
         }
     }
     pub fn parse(s: &str) -> Option<LengthFrom> {
-        [LengthFrom::Data, LengthFrom::Rule, LengthFrom::Prior, LengthFrom::EndSite, LengthFrom::Root]
-            .into_iter()
-            .find(|f| f.name() == s)
+        [
+            LengthFrom::Data,
+            LengthFrom::Rule,
+            LengthFrom::Prior,
+            LengthFrom::Measured,
+            LengthFrom::EndSite,
+            LengthFrom::Root,
+        ]
+        .into_iter()
+        .find(|f| f.name() == s)
     }
 }
 
