@@ -205,6 +205,16 @@ pub struct Step1Args {
     /// Whether step 1 first fits each joint a slow offset of its sensors (a tracker's drift, smooth over 2 s) and takes it out of the positions: `auto` does so unless the take is optical (a C3D's marker clusters, a column map with `drift = false`, an NPZ or a take CSV marked `drift_free`: optical positions do not drift), `on` always, `off` never (the positions as recorded); docs/method.md "The sensors' drift, in step 1".
     #[arg(long, value_enum, default_value_t = Offsets::default())]
     pub offsets: Offsets,
+    /// Bone lengths measured on the subject, SEGMENT=METRES (comma-separated or repeated; e.g. `l_forearm=0.252`: the bone from the segment's proximal joint to its distal joint, elbow to wrist), for bones the take cannot measure: a hand that only twists (holding a prop) has its wrist put at this length from the elbow instead of the prior's; a bone the take measures keeps the take's length (a warning names a measurement over 20 mm from it); docs/method.md "How undetermined joints are placed".
+    #[arg(long, value_name = "SEGMENT=METRES,...", value_delimiter = ',', value_parser = parse_bone_length)]
+    pub bone_lengths: Vec<(String, f64)>,
+}
+
+/// `SEGMENT=METRES` of `--bone-lengths`.
+fn parse_bone_length(s: &str) -> Result<(String, f64), String> {
+    let (name, len) = s.split_once('=').ok_or_else(|| format!("{s:?}: expected SEGMENT=METRES (l_forearm=0.25)"))?;
+    let len: f64 = len.trim().parse().map_err(|_| format!("{s:?}: {len:?} is not a length in metres"))?;
+    Ok((name.trim().to_string(), len))
 }
 
 #[derive(Args, Debug)]

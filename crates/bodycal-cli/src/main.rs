@@ -225,6 +225,7 @@ fn calibrate_options(input: &args::InputArgs, s: &args::Step1Args) -> Res<Calibr
         soft_tissue: !s.no_soft_tissue,
         joint_fit: s.joint_fit,
         offsets: s.offsets,
+        bone_lengths: s.bone_lengths.clone(),
         ..Default::default()
     })
 }
@@ -298,10 +299,11 @@ fn solve(a: args::SolveArgs) -> Res<()> {
             || s.tpose_frame.is_some()
             || s.soft_tissue != d.soft_tissue
             || s.joint_fit != d.joint_fit
-            || s.offsets != d.offsets)
+            || s.offsets != d.offsets
+            || !s.bone_lengths.is_empty())
     {
         return Err(anyhow!(
-            "--stride, --min-rotation, --tpose-frame, --no-soft-tissue, --joint-fit and --offsets are step-1 options: they cannot change the calibration of --subject"
+            "--stride, --min-rotation, --tpose-frame, --no-soft-tissue, --joint-fit, --offsets and --bone-lengths are step-1 options: they cannot change the calibration of --subject"
         )
         .into());
     }

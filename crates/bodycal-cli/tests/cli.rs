@@ -1028,3 +1028,44 @@ fn offsets_are_fitted_said_and_can_be_left_out() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--offsets"), "{}", stderr(&o));
 }
+
+/// `--bone-lengths`: a measured forearm whose wrist only twists (the CMU 01
+/// hands) is the calibrated length, stated as measured; a malformed value
+/// or an unknown segment exits 2 naming the flag; with `--subject` it is a
+/// step-1 option.
+#[test]
+fn measured_bone_lengths_are_taken_where_the_take_cannot_measure_the_bone() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("jump.csv"), simulated(d, "01_01_first300", 1)).unwrap();
+    let calibrate = |extra: &[&str]| {
+        run(bin().arg("calibrate").arg(d.join("jump.csv")).arg("--out").arg(d.join("s.json")).args(extra))
+    };
+    let o = calibrate(&["--bone-lengths", "l_forearm=0.21,r_forearm=0.2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = read_json(&d.join("s.json"));
+    for (bone, len) in [("l_forearm", 0.21), ("r_forearm", 0.2)] {
+        let seg = &s["segments"][bone];
+        assert_eq!(seg["length_from"], "measured", "{seg}");
+        assert!((seg["length"].as_f64().unwrap() - len).abs() < 1e-9, "{seg}");
+        let iv = seg["length_interval95"].as_array().unwrap();
+        assert!((iv[0].as_f64().unwrap() - (len - 0.01)).abs() < 1e-9, "{seg}");
+    }
+    let wrist = &s["joints"]["l_wrist"];
+    assert_eq!(wrist["rule"], "twist_measured", "{wrist}");
+    assert!(stderr(&o).contains("placed at the l_forearm length measured on the subject"), "{}", stderr(&o));
+    for (bad, want) in [
+        ("l_forearm", "expected SEGMENT=METRES"),
+        ("l_forearm=long", "is not a length in metres"),
+        ("l_forarm=0.2", "--bone-lengths: the template has no segment \"l_forarm\" (did you mean l_forearm?)"),
+        ("l_forearm=5", "--bone-lengths: l_forearm: 5 m is not a bone length"),
+    ] {
+        let o = calibrate(&["--bone-lengths", bad]);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {}", stderr(&o));
+        assert!(stderr(&o).contains(want) && stderr(&o).contains("--bone-lengths"), "{bad}: {}", stderr(&o));
+    }
+    let o =
+        run(bin().args(["solve", "take.csv", "--subject", "s.json", "--bone-lengths", "l_forearm=0.2", "--out", "x"]));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--bone-lengths are step-1 options"), "{}", stderr(&o));
+}
