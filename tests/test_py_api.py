@@ -517,3 +517,29 @@ def test_a_take_made_from_optical_arrays_is_marked_drift_free(simulated, tmp_pat
     plain.write(tmp_path / "plain.csv")
     assert not bodycal.read_take(tmp_path / "plain.csv").drift_free
     assert "drift_free" not in pd.read_csv(tmp_path / "plain.csv").columns
+
+
+def test_measured_bone_lengths_place_a_wrist_that_only_twists():
+    # the CMU 01 jump: its hands only twist, so the take cannot measure the forearms
+    take, truth = bodycal.simulate(ROOT / "data/cmu/01_01_first300.bvh", noise="realistic", seed=1)
+    true = truth.to_dict()["bone_lengths"]
+    plain = quiet(bodycal.calibrate, take)
+    assert plain.length_from["l_forearm"] == "prior"
+    given = {"l_forearm": true["l_forearm"], "r_forearm": true["r_forearm"]}
+    with pytest.warns(bodycal.BodycalWarning, match="l_forearm length measured on the subject"):
+        cal = bodycal.calibrate(take, bone_lengths=given)
+    for bone, length in given.items():
+        assert cal.length_from[bone] == "measured"
+        assert cal.bone_lengths[bone] == pytest.approx(length, abs=1e-9)
+        lo, hi = cal.length_interval95[bone]
+        assert lo == pytest.approx(length - 0.01) and hi == pytest.approx(length + 0.01)
+    assert cal.joints["l_wrist"].rule == "twist_measured"
+    # solve takes it as calibrate does, and not beside a given calibration
+    motion = quiet(bodycal.solve, take, bone_lengths=given)
+    assert motion.calibration.bone_lengths["l_forearm"] == pytest.approx(given["l_forearm"], abs=1e-9)
+    with pytest.raises(bodycal.InvalidInputError, match="step-1 options"):
+        bodycal.solve(take, calibration=cal, bone_lengths=given)
+    with pytest.raises(bodycal.InvalidInputError, match=r"bone_lengths=.*no segment \"l_forarm\""):
+        bodycal.calibrate(take, bone_lengths={"l_forarm": 0.2})
+    with pytest.raises(bodycal.InvalidInputError, match="not a bone length"):
+        bodycal.calibrate(take, bone_lengths={"l_forearm": 0.0})

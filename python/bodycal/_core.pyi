@@ -144,6 +144,7 @@ class Joint:
         "plane_distal",
         "plane_both",
         "twist_mirror",
+        "twist_measured",
         "twist_prior",
         "twist_bounded",
         "twist_sensor",
@@ -202,7 +203,7 @@ class Calibration:
     def length_interval95(self) -> dict[str, tuple[float, float] | None]:
         """Per segment the stated 95 % interval (lo, hi) of its bone length (m), or None."""
     @property
-    def length_from(self) -> dict[str, Literal["data", "rule", "prior", "end_site", "root"] | None]:
+    def length_from(self) -> dict[str, Literal["data", "rule", "prior", "measured", "end_site", "root"] | None]:
         """Per segment where its length came from (docs/formats.md), None for a bone of length 0."""
     @property
     def chain_bone_lengths(self) -> list[float]: ...
@@ -380,6 +381,7 @@ def calibrate(
     no_soft_tissue: bool = False,
     joint_fit: Literal["lengths", "squares"] = "lengths",
     offsets: Literal["auto", "on", "off"] = "auto",
+    bone_lengths: Mapping[str, float] | None = None,
     start: _Bound | None = None,
     end: _Bound | None = None,
     progress: _Progress = None,
@@ -400,6 +402,7 @@ def solve(
     no_soft_tissue: bool = False,
     joint_fit: Literal["lengths", "squares"] = "lengths",
     offsets: Literal["auto", "on", "off"] = "auto",
+    bone_lengths: Mapping[str, float] | None = None,
     steps: int = 1000,
     tolerance_mm: float = 0.01,
     cold_start: bool = False,

@@ -1054,7 +1054,12 @@ fn measured_bone_lengths_place_what_the_take_leaves_open() {
                 let x = take.positions[take.idx(f, si)] + take.rotation_at(take.idx(f, si)) * jc.in_parent;
                 (x - bodycal_core::maths::Vec3::from_array(truth.centres[f][k])).length()
             };
-            assert!(err(&cal) < err(&plain), "{side} {tilt}: {} vs {} mm", err(&cal) / MM, err(&plain) / MM);
+            let (with, without) = (err(&cal) / MM, err(&plain) / MM);
+            eprintln!(
+                "{side}_wrist, twist axis {tilt} deg off the forearm: {with:.1} mm measured, {without:.1} mm by {:?}",
+                plain.joint(&format!("{side}_wrist")).unwrap().0.rule
+            );
+            assert!(with < without, "{side} {tilt}: {with} vs {without} mm");
         }
         // the take measures the thigh: its length kept, the measurement named
         let th = t.segment_index("l_thigh").unwrap();

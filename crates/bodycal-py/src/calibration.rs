@@ -42,7 +42,9 @@ use std::path::PathBuf;
 ///     calibration.json.
 /// length_from : dict of str to str or None
 ///     Per segment, where its length came from: ``"data"``, ``"rule"``,
-///     ``"prior"``, ``"end_site"`` or ``"root"`` (docs/formats.md); None for
+///     ``"prior"``, ``"measured"`` (``bone_lengths`` of
+///     :func:`bodycal.calibrate`), ``"end_site"`` or ``"root"``
+///     (docs/formats.md); None for
 ///     a bone of length 0 or a subject file written before it.
 /// chain_bone_lengths : list of float
 ///     The equal bone length of each unsensored chain (m).
@@ -86,7 +88,7 @@ pub struct PyCalibration {
 /// rule : str
 ///     The rule that placed it, one of ``"data"``, ``"plane_proximal"``,
 ///     ``"plane_distal"``, ``"plane_both"``, ``"twist_mirror"``,
-///     ``"twist_prior"``, ``"twist_bounded"``, ``"twist_sensor"``,
+///     ``"twist_measured"``, ``"twist_prior"``, ``"twist_bounded"``, ``"twist_sensor"``,
 ///     ``"hinge_prior"``, ``"fixed_prior"``, ``"fixed_mirror"``, ``"chain"`` (``rule`` of
 ///     calibration.json, docs/formats.md).
 /// in_parent_sensor : numpy.ndarray, shape (3,)
@@ -475,6 +477,16 @@ pub fn warn_calibration(py: Python<'_>, warnings: &[bodycal_core::error::Warning
 ///     take CSV marked ``drift_free``: optical positions do not drift),
 ///     ``"on"`` always,
 ///     ``"off"`` never (the positions as recorded).
+/// bone_lengths : dict of str to float, optional
+///     ``--bone-lengths``: bone lengths measured on the subject (m), by
+///     segment (``{"l_forearm": 0.252}``: the bone from the segment's
+///     proximal joint to its distal joint, elbow to wrist), for bones the
+///     take cannot measure: a hand that only twists (holding a prop) has
+///     its wrist put at this length from the elbow instead of the prior's
+///     (:attr:`Calibration.length_from` ``"measured"``, its interval the
+///     length +- 10 mm); a bone the take measures keeps the take's length,
+///     and a warning names a measurement more than 20 mm from it. An
+///     unknown segment raises :class:`bodycal.InvalidInputError`.
 /// start, end : int or float or str, optional
 ///     ``--start``/``--end``: calibrate on the frames ``start <= frame <
 ///     end`` only (an int a frame, a float seconds on :attr:`Take.time`, a
@@ -504,7 +516,7 @@ pub fn warn_calibration(py: Python<'_>, warnings: &[bodycal_core::error::Warning
 /// The work runs with the GIL released; results are bitwise the same for
 /// any ``threads``.
 #[pyfunction]
-#[pyo3(signature = (take, template=None, *, up="auto", accept=None, threads=None, stride=1, min_rotation=0.0, tpose_frame=None, no_soft_tissue=false, joint_fit="lengths", offsets="auto", start=None, end=None, progress=None))]
+#[pyo3(signature = (take, template=None, *, up="auto", accept=None, threads=None, stride=1, min_rotation=0.0, tpose_frame=None, no_soft_tissue=false, joint_fit="lengths", offsets="auto", bone_lengths=None, start=None, end=None, progress=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn calibrate(
     py: Python<'_>,
@@ -519,6 +531,7 @@ pub fn calibrate(
     no_soft_tissue: bool,
     joint_fit: &str,
     offsets: &str,
+    bone_lengths: Option<std::collections::BTreeMap<String, f64>>,
     start: Option<&Bound<'_, PyAny>>,
     end: Option<&Bound<'_, PyAny>>,
     progress: Option<&Bound<'_, PyAny>>,
@@ -534,6 +547,7 @@ pub fn calibrate(
         no_soft_tissue,
         joint_fit: joint_fit.to_string(),
         offsets: offsets.to_string(),
+        bone_lengths: bone_lengths.unwrap_or_default(),
     };
     let mut opts = step1.to_core()?;
     let selected;

@@ -377,10 +377,10 @@ impl PyMotion {
 /// subject : str or os.PathLike, optional
 ///     ``--subject``: the same from a subject file (:meth:`Calibration.to_json`,
 ///     ``bodycal-rs calibrate --out``, or a solve's ``calibration.json``).
-/// up, accept, threads, stride, min_rotation, tpose_frame, no_soft_tissue, joint_fit, offsets
+/// up, accept, threads, stride, min_rotation, tpose_frame, no_soft_tissue, joint_fit, offsets, bone_lengths
 ///     As in :func:`bodycal.calibrate` (``--up``, ``--accept``, ``--threads``,
 ///     ``--stride``, ``--min-rotation``, ``--tpose-frame``,
-///     ``--no-soft-tissue``, ``--joint-fit``, ``--offsets``); all but ``up``, ``accept`` and ``threads`` must keep their defaults when
+///     ``--no-soft-tissue``, ``--joint-fit``, ``--offsets``, ``--bone-lengths``); all but ``up``, ``accept`` and ``threads`` must keep their defaults when
 ///     ``calibration`` or ``subject`` is given (``up`` then only orients the
 ///     glTF character, as with the CLI; ``"auto"`` is the subject's axis).
 /// steps : int, default 1000
@@ -463,7 +463,7 @@ impl PyMotion {
 #[pyfunction]
 #[pyo3(signature = (
     take, template=None, calibration=None, *, subject=None, up="auto", accept=None, threads=None, stride=1, min_rotation=0.0,
-    tpose_frame=None, no_soft_tissue=false, joint_fit="lengths", offsets="auto", steps=1000, tolerance_mm=0.01, cold_start=false, solver="newton", spring=2.5, anchor=0.6,
+    tpose_frame=None, no_soft_tissue=false, joint_fit="lengths", offsets="auto", bone_lengths=None, steps=1000, tolerance_mm=0.01, cold_start=false, solver="newton", spring=2.5, anchor=0.6,
     bvh_units="m",
     character="default", map=None, report_frame=None, export=None, markers_sensors=false, start=None, end=None,
     progress=None
@@ -484,6 +484,7 @@ pub fn solve(
     no_soft_tissue: bool,
     joint_fit: &str,
     offsets: &str,
+    bone_lengths: Option<std::collections::BTreeMap<String, f64>>,
     steps: i64,
     tolerance_mm: f64,
     cold_start: bool,
@@ -510,6 +511,7 @@ pub fn solve(
         no_soft_tissue,
         joint_fit: joint_fit.to_string(),
         offsets: offsets.to_string(),
+        bone_lengths: bone_lengths.unwrap_or_default(),
     };
     // NOTE: `..Default::default()` although every field is set today: the
     // core's option structs gain fields while the binding stays as it is.
@@ -555,7 +557,7 @@ pub fn solve(
     }
     if given == 1 && !step1.selection_is_default()? {
         return Err(invalid(
-            "stride, min_rotation, tpose_frame, no_soft_tissue, joint_fit and offsets are step-1 options: they cannot change a given calibration",
+            "stride, min_rotation, tpose_frame, no_soft_tissue, joint_fit, offsets and bone_lengths are step-1 options: they cannot change a given calibration",
         ));
     }
     // a subject carries its template: another template is a mistake

@@ -59,7 +59,7 @@ pub fn check_take(
 }
 
 /// The step-1 options (`--up`, `--stride`, `--min-rotation`, `--tpose-frame`,
-/// `--no-soft-tissue`, `--joint-fit`, `--offsets`).
+/// `--no-soft-tissue`, `--joint-fit`, `--offsets`, `--bone-lengths`).
 pub struct Step1 {
     pub up: String,
     pub stride: i64,
@@ -68,6 +68,9 @@ pub struct Step1 {
     pub no_soft_tissue: bool,
     pub joint_fit: String,
     pub offsets: String,
+    /// Segment name -> metres (sorted by name, so that the first bad entry
+    /// named is the same whatever the dict's order).
+    pub bone_lengths: std::collections::BTreeMap<String, f64>,
 }
 
 impl Step1 {
@@ -91,6 +94,7 @@ impl Step1 {
             soft_tissue: !self.no_soft_tissue,
             joint_fit: choice(&self.joint_fit)?,
             offsets: choice(&self.offsets)?,
+            bone_lengths: self.bone_lengths.iter().map(|(k, v)| (k.clone(), *v)).collect(),
             ..Default::default()
         };
         opts.validate().map_err(to_py)?;
@@ -107,7 +111,8 @@ impl Step1 {
             && s.tpose_frame.is_none()
             && s.soft_tissue == d.soft_tissue
             && s.joint_fit == d.joint_fit
-            && s.offsets == d.offsets)
+            && s.offsets == d.offsets
+            && s.bone_lengths.is_empty())
     }
 }
 
