@@ -154,6 +154,12 @@ pub struct EvalArgs {
     /// What bodycal's step 1 minimises (the seed's plain fit beside it always uses squares).
     #[arg(long, value_enum, default_value_t = JointFit::default())]
     pub joint_fit: JointFit,
+    /// Bones measured on the subject, by segment (comma-separated, e.g. `l_forearm,r_forearm`): step 1 is given each one's true length plus a normal error of --measured-sd (as `solve --bone-lengths` would be with a tape's measurement), to see what measuring the bones a take cannot measure buys.
+    #[arg(long, value_name = "SEGMENT,...", value_delimiter = ',')]
+    pub measured_bones: Vec<String>,
+    /// The measurement error of --measured-bones (mm, standard deviation; drawn from --seed).
+    #[arg(long, value_name = "MM", default_value_t = 5.0)]
+    pub measured_sd: f64,
     /// Worker threads.
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,

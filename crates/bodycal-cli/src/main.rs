@@ -542,9 +542,26 @@ fn eval(a: args::EvalArgs) -> Res<()> {
                 without: a.without.clone(),
             },
         )?;
+        // the measured bones: the truth's lengths with a tape's error, from a
+        // stream of the seed's own
+        let mut tape = bodycal_core::maths::rng::Rng::new(a.seed ^ 0x7A9E_B0E5);
+        let bone_lengths = a
+            .measured_bones
+            .iter()
+            .map(|b| {
+                let len = truth.bone_lengths.get(b).ok_or_else(|| {
+                    anyhow!("--measured-bones: the truth has no bone {b:?} (a segment of the default template)")
+                })?;
+                Ok((b.clone(), len + tape.normal() * a.measured_sd * 1e-3))
+            })
+            .collect::<Res<Vec<(String, f64)>>>()?;
         let opts = SolveOptions {
             relax: RelaxOptions { steps: a.steps, tolerance: a.tolerance_mm * 1e-3, ..Default::default() },
-            calibrate: bodycal_core::calibrate::CalibrateOptions { joint_fit: a.joint_fit, ..Default::default() },
+            calibrate: bodycal_core::calibrate::CalibrateOptions {
+                joint_fit: a.joint_fit,
+                bone_lengths,
+                ..Default::default()
+            },
         };
         let t0 = Instant::now();
         let sol = solve::solve(&take, &template, &opts, &solve::NoProgress)?;

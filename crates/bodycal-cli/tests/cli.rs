@@ -1069,3 +1069,34 @@ fn measured_bone_lengths_are_taken_where_the_take_cannot_measure_the_bone() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--bone-lengths are step-1 options"), "{}", stderr(&o));
 }
+
+/// `eval --measured-bones`: step 1 is given the truth's lengths with a tape's
+/// error (none here), which then are the bones; an unknown bone exits 2.
+#[test]
+fn eval_gives_step_1_the_measured_bones() {
+    let o = run(bin()
+        .args([
+            "eval",
+            "--json",
+            "--noise",
+            "realistic",
+            "--measured-bones",
+            "l_forearm,r_forearm",
+            "--measured-sd",
+            "0",
+        ])
+        .arg(data("cmu/01_01_first300.bvh")));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let l: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&o.stdout).lines().next().unwrap()).unwrap();
+    for b in ["l_forearm", "r_forearm"] {
+        assert_eq!(l["bone_errors_mm"][b].as_f64(), Some(0.0), "{l}");
+    }
+    let wrist = l["joints"].as_array().unwrap().iter().find(|j| j["name"] == "l_wrist").unwrap();
+    assert_eq!(wrist["rule"], "twist_measured", "{wrist}");
+    let o = run(bin()
+        .args(["eval", "--json", "--noise", "clean", "--measured-bones", "l_fore"])
+        .arg(data("cmu/01_01_first300.bvh")));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--measured-bones: the truth has no bone \"l_fore\""), "{}", stderr(&o));
+}

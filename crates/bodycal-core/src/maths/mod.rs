@@ -9,7 +9,7 @@
 //! through the conversions below.
 
 pub(crate) mod geometry;
-pub(crate) mod rng;
+pub mod rng;
 pub mod stats;
 
 pub use glam::{DMat3 as Mat3, DQuat as Quat, DVec3 as Vec3};
