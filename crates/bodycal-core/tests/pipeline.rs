@@ -1072,6 +1072,14 @@ fn measured_bone_lengths_place_what_the_take_leaves_open() {
             "{:?}",
             cal.report.warnings
         );
+        // a clavicle, its sternoclavicular joint fixed at the prior: not used, and said
+        let mut with_clavicle = opts.clone();
+        with_clavicle.bone_lengths.push(("l_clavicle".into(), 0.15));
+        let c2 = calibrate(&take, &t, &with_clavicle).unwrap();
+        let cl = t.segment_index("l_clavicle").unwrap();
+        assert_eq!(c2.subject.segments[cl].length, cal.subject.segments[cl].length);
+        let said = "l_clavicle: the measured 150 mm is not used: l_sternoclavicular was placed by the rule fixed_prior";
+        assert!(c2.report.warnings.iter().any(|w| w.message.starts_with(said)), "{:?}", c2.report.warnings);
     }
     let walk = simulate(&common::motion(&["131_01"]), &realistic).unwrap().0;
     for (name, len, want) in [

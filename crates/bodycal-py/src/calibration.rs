@@ -485,8 +485,10 @@ pub fn warn_calibration(py: Python<'_>, warnings: &[bodycal_core::error::Warning
 ///     its wrist put at this length from the elbow instead of the prior's
 ///     (:attr:`Calibration.length_from` ``"measured"``, its interval the
 ///     length +- 10 mm); a bone the take measures keeps the take's length,
-///     and a warning names a measurement more than 20 mm from it. An
-///     unknown segment raises :class:`bodycal.InvalidInputError`.
+///     and a warning names a measurement more than 20 mm from it; one with a
+///     joint placed otherwise (a fixed joint's prior) keeps that placement,
+///     with a warning. An unknown segment raises
+///     :class:`bodycal.InvalidInputError`.
 /// start, end : int or float or str, optional
 ///     ``--start``/``--end``: calibrate on the frames ``start <= frame <
 ///     end`` only (an int a frame, a float seconds on :attr:`Take.time`, a

@@ -116,7 +116,9 @@ pub struct CalibrateOptions {
     /// proximal joint, before the other side's bone and the prior, its
     /// interval [`MEASURED_HALF95`]; a bone the take measures keeps the
     /// take's length, and a warning names a measurement more than
-    /// [`MEASURED_AGREEMENT`] from it (`--bone-lengths`).
+    /// [`MEASURED_AGREEMENT`] from it; a bone with a joint placed otherwise
+    /// (a fixed joint's prior) keeps that placement, with a warning
+    /// (`--bone-lengths`).
     pub bone_lengths: Vec<(String, f64)>,
 }
 
@@ -561,18 +563,33 @@ fn calibrate_fitted<'a>(
     let mut segs = build_segments(template, &sensor, &joints);
     place_partial_root(template, &joints, &resolved, &mut segs, &at_k0, prior_scale);
     // -- a measured bone that the take measured too: the take's length kept
+    // (a joint the take places: eq. 6 or the plane rule through such centres);
+    // one placed otherwise (a fixed joint's prior) is named: the measurement
+    // places only a twist-only hinge
     for (s, len) in given.0.iter().enumerate().filter_map(|(s, l)| Some((s, (*l)?))) {
         let d = template.primary_child(s).expect("checked");
-        let placed = joints[d].as_ref().is_some_and(|j| !j.rule.is_measured());
-        if placed && (segs[s].length - len).abs() > MEASURED_AGREEMENT {
-            let name = &template.segments[s].name;
-            let w = format!(
+        let Some(jd) = joints[d].as_ref().filter(|j| !j.rule.is_measured()) else { continue };
+        let name = &template.segments[s].name;
+        let by_take = |j: &JointCal| j.rule == Rule::Data || j.rule.planes().is_some();
+        let other = [joints[s].as_ref(), Some(jd)].into_iter().flatten().find(|j| !by_take(j));
+        let w = if let Some(j) = other {
+            format!(
+                "{name}: the measured {:.0} mm is not used: {} was placed by the rule {} (a measured length places a \
+                 twist-only hinge at the bone's end only)",
+                len * 1e3,
+                j.name,
+                j.rule
+            )
+        } else if (segs[s].length - len).abs() > MEASURED_AGREEMENT {
+            format!(
                 "{name}: measured {:.0} mm, the take gives {:.0} mm (both joints placed by it): the take's length is kept",
                 len * 1e3,
                 segs[s].length * 1e3
-            );
-            warnings.push(Warning::new(WarningKind::Placement, w).joint(&template.segments[d].joint));
-        }
+            )
+        } else {
+            continue;
+        };
+        warnings.push(Warning::new(WarningKind::Placement, w).joint(&jd.name));
     }
     compute_rest(take, template, &sensor, &joints, &mut segs, k0, heading, &chain_bone_lengths);
 
