@@ -501,10 +501,8 @@ fn along_bone(
     let local = local.filter(|l| (l / scale - 1.0).abs() <= 0.25);
     let len = prior_len * local.unwrap_or(scale);
     let j = joints[c].as_ref().unwrap();
-    let (axis_p, _) = j.axis.unwrap();
     // foot of the perpendicular from the proximal joint on the axis line
-    let t_f = axis_p.dot(e - j.in_parent);
-    let d = (j.in_parent + axis_p * t_f - e).length();
+    let (t_f, d) = foot_on_axis(j, e);
     let twist = d < ALONG_BONE_RATIO * prior_len * scale;
     Some(AlongBone { e, name_p: jp.name.clone(), len, t_f, d, twist })
 }
@@ -515,9 +513,8 @@ fn along_bone(
 /// to the child's sensor (the child side of the joint); `None` when the axis
 /// passes farther than `len` from `e`.
 fn point_at_length(j: &JointCal, e: Vec3, len: f64) -> Option<f64> {
-    let (axis_p, axis_c) = j.axis.expect("hinge");
-    let t_f = axis_p.dot(e - j.in_parent);
-    let d = (j.in_parent + axis_p * t_f - e).length();
+    let (_, axis_c) = j.axis.expect("hinge");
+    let (t_f, d) = foot_on_axis(j, e);
     if !(len > d) {
         return None;
     }
@@ -572,11 +569,13 @@ fn measured_half_along(len: f64, d: f64) -> f64 {
     MEASURED_HALF95 * (len / s.max(1e-9)).min(2.0)
 }
 
-/// The distance of point `e` (parent frame) from hinge `j`'s axis line.
-fn axis_distance(j: &JointCal, e: Vec3) -> f64 {
+/// The foot of the perpendicular from point `e` (parent frame) on hinge
+/// `j`'s axis line: its axial parameter (as [`shift_along_axis`] takes it)
+/// and `e`'s distance from the line.
+fn foot_on_axis(j: &JointCal, e: Vec3) -> (f64, f64) {
     let (axis_p, _) = j.axis.expect("hinge");
     let t_f = axis_p.dot(e - j.in_parent);
-    (j.in_parent + axis_p * t_f - e).length()
+    (t_f, (j.in_parent + axis_p * t_f - e).length())
 }
 
 /// The segment on the other side of the body from segment `s`: its name
@@ -724,7 +723,7 @@ pub(super) fn place_twist_only(
                 len * 1e3,
                 jp.name
             );
-            Some((t, how, Some(measured_half_along(len, axis_distance(j, jp.in_child))), Rule::TwistMeasured))
+            Some((t, how, Some(measured_half_along(len, foot_on_axis(j, jp.in_child).1)), Rule::TwistMeasured))
         });
         let from_rule = from_given.or(from_mirror).or_else(from_prior);
         let j = joints[c].as_mut().unwrap();
