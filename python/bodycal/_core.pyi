@@ -151,6 +151,8 @@ class Joint:
         "hinge_prior",
         "fixed_prior",
         "fixed_mirror",
+        "fixed_line",
+        "fixed_measured",
         "chain",
     ]:
         """The rule that placed the centre (``rule`` of calibration.json); ``placement`` says it in words."""

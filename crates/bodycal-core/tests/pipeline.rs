@@ -744,6 +744,73 @@ fn wrists_that_only_twist_on_both_sides_take_the_prior_bounded_by_the_sensors() 
     }
 }
 
+/// Both wrists of the CMU 131 walk held still (no rotation of the hands
+/// relative to the forearms), arms down: each is a fixed joint at a limb's
+/// end, placed on the line from its elbow to its hand's sensor at the prior
+/// forearm length bounded by the two sensors (the template's prior centre
+/// fitted to the whole body put them 136 and 765 mm off, where its T-pose
+/// has the hands). Measured at realistic noise: wrists 52-54 mm off (the hand
+/// sensor sits 3-6 cm off the bone's line), forearms +6.2 / +1.2 mm, within
+/// the stated interval; with the forearms measured on the subject the bone
+/// is the measurement.
+#[test]
+fn wrists_held_still_go_on_the_line_to_the_hand_sensors() {
+    use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
+    use bodycal_core::subject::report::LengthFrom;
+    use bodycal_core::subject::Rule;
+    let t = Template::default_template();
+    let realistic = SimulateOptions { noise: NoiseLevel::Realistic, ..Default::default() };
+    let (take, truth) = simulate(&wrists_on_one_axis(None, &["LeftWrist", "RightWrist"]), &realistic).unwrap();
+    let len = |b: &str| truth.bone_lengths[b];
+    let measured =
+        CalibrateOptions { bone_lengths: vec![("l_forearm".into(), len("l_forearm") + 0.004)], ..Default::default() };
+    let cal = calibrate(&take, &t, &Default::default()).unwrap();
+    let with = calibrate(&take, &t, &measured).unwrap();
+    let wrist_error = |c: &bodycal_core::calibrate::Calibration, side: &str| {
+        let k = truth.joints.iter().position(|n| n == &format!("{side}_wrist")).unwrap();
+        let jc = c.joint(&format!("{side}_wrist")).unwrap().0;
+        let seg = c.subject.template.segments[jc.parent].sensor.clone().unwrap();
+        let si = take.sensors.iter().position(|n| *n == seg).unwrap();
+        let f = 200;
+        let x = take.positions[take.idx(f, si)] + take.rotation_at(take.idx(f, si)) * jc.in_parent;
+        (x - bodycal_core::maths::Vec3::from_array(truth.centres[f][k])).length()
+    };
+    for side in ["l", "r"] {
+        let (j, _) = cal.joint(&format!("{side}_wrist")).unwrap();
+        assert_eq!((j.kind, j.rule), (JointKind::Fixed, Rule::FixedLine), "{side}: {}", j.placement);
+        assert_eq!(Rule::of_placement(&j.placement, &format!("{side}_elbow")), j.rule, "{}", j.placement);
+        let err = wrist_error(&cal, side);
+        eprintln!("{side}_wrist held still: {:.1} mm off ({})", err / MM, j.placement);
+        assert!(err < 80.0 * MM, "{side}_wrist {:.1} mm", err / MM);
+        let bone = format!("{side}_forearm");
+        let s = t.segment_index(&bone).unwrap();
+        let got = cal.subject.segments[s].length;
+        let b = cal.report.bones[s].as_ref().unwrap();
+        let (lo, hi) = b.interval95.expect("the bounded prior's interval");
+        assert!(
+            lo < len(&bone) && len(&bone) < hi,
+            "{bone}: {:.1} not in {:.1}..{:.1} mm",
+            len(&bone) / MM,
+            lo / MM,
+            hi / MM
+        );
+        eprintln!("{bone}: {:+.1} mm, stated {:.1}..{:.1} mm", (got - len(&bone)) / MM, lo / MM, hi / MM);
+        assert!((got - len(&bone)).abs() < 10.0 * MM, "{bone}: {:+.1} mm", (got - len(&bone)) / MM);
+        let advice = cal.report.warnings.iter().find(|w| w.joint.as_deref() == Some(j.name.as_str())).unwrap();
+        assert!(advice.message.contains("on the line from"), "{}", advice.message);
+    }
+    // the left forearm measured (4 mm long): the bone is the measurement
+    let s = t.segment_index("l_forearm").unwrap();
+    let (j, _) = with.joint("l_wrist").unwrap();
+    assert_eq!(j.rule, Rule::FixedMeasured, "{}", j.placement);
+    assert_eq!(Rule::of_placement(&j.placement, "l_elbow"), j.rule, "{}", j.placement);
+    let got = with.subject.segments[s].length;
+    assert!((got - len("l_forearm") - 0.004).abs() < 0.5 * MM, "{:.2} mm", (got - len("l_forearm")) / MM);
+    assert_eq!(with.report.bones[s].as_ref().unwrap().from, LengthFrom::Measured);
+    assert!(!with.report.warnings.iter().any(|w| w.message.contains("is not used")), "{:?}", with.report.warnings);
+    assert_eq!(with.joint("r_wrist").unwrap().0.rule, Rule::FixedLine);
+}
+
 /// Skin that slides with a sensor's distal joint (the simulator's `distal`
 /// model, the artefact alone: no noise) is taken up by a second model of the
 /// sensor driven by that joint: the thighs and upper arms carry one, and the

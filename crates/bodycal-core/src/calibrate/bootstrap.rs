@@ -362,6 +362,13 @@ pub fn state_intervals(cal: &Subject, report: &mut CalibrationReport, take: &Tak
                     let interval = length_interval(b, scaled_gaps(gaps, gap_factors), rule, att);
                     BoneReport { from, interval95: Some(interval), terms: Some(terms) }
                 }
+                // a fixed joint at a limb's end on the line to its child's
+                // sensor: the prior bounded by the sensors along that line,
+                // which is the bone's length, with its half-width
+                (LengthFrom::Prior, None) if fixed_line_half(cal, s).is_some() => {
+                    let half = fixed_line_half(cal, s).unwrap();
+                    BoneReport { from, interval95: Some((length - half, length + half)), terms: None }
+                }
                 // a fixed joint at an end: its centre is the template's prior
                 // centre, not a proportion of the subject's limbs, and the
                 // development skeletons' clavicles are 50-90 % longer than
@@ -394,6 +401,14 @@ pub fn state_intervals(cal: &Subject, report: &mut CalibrationReport, take: &Tak
         }
     }
     report.bones = stated;
+}
+
+/// The half-width (m) along its line of bone `s`'s distal joint where it is
+/// a fixed joint placed by the prior bounded by the sensors on the line to
+/// its child's sensor (`Rule::FixedLine`): the bone's length runs along it.
+fn fixed_line_half(cal: &Subject, s: usize) -> Option<f64> {
+    let d = cal.segments[s].primary?;
+    cal.joints[d].as_ref().filter(|j| j.rule == Rule::FixedLine).and_then(|j| j.rule_half95)
 }
 
 /// Whether bone `s` has a fixed joint at either end (its proximal joint or

@@ -112,13 +112,13 @@ pub struct CalibrateOptions {
     /// from its proximal joint to its primary distal joint: `l_forearm` for
     /// elbow to wrist), for the bones a take cannot measure: where the take
     /// leaves the distal joint open along the bone (a hand that only
-    /// twists, as when it holds a prop) it goes at this length from the
-    /// proximal joint, before the other side's bone and the prior, its
-    /// interval [`MEASURED_HALF95`]; a bone the take measures keeps the
-    /// take's length, and a warning names a measurement more than
-    /// [`MEASURED_AGREEMENT`] from it; a bone with a joint placed otherwise
-    /// (a fixed joint's prior) keeps that placement, with a warning
-    /// (`--bone-lengths`).
+    /// twists, as when it holds a prop, or a wrist held still) it goes at
+    /// this length from the proximal joint, before the other side's bone
+    /// and the prior, its interval [`MEASURED_HALF95`]; a bone the take
+    /// measures keeps the take's length, and a warning names a measurement
+    /// more than [`MEASURED_AGREEMENT`] from it; a bone with a joint placed
+    /// otherwise (a clavicle's fixed sternoclavicular joint at its prior)
+    /// keeps that placement, with a warning (`--bone-lengths`).
     pub bone_lengths: Vec<(String, f64)>,
 }
 
@@ -502,7 +502,8 @@ fn calibrate_fitted<'a>(
         resolved[c] = true;
     }
     placement::place_by_prior(template, &mut joints, &resolved, &by_prior, &at_k0);
-    place_fixed(template, &mut joints, &mut resolved, fixed, &at_k0, &measured, &mut warnings);
+    let fixed_equations = fixed.clone();
+    place_fixed(template, &mut joints, &mut resolved, fixed, &at_k0, &measured, &given, prior_scale, &mut warnings);
 
     // -- guidance where the take did not exercise a joint enough
     for (j, r) in joints.iter().zip(reports.iter_mut()) {
@@ -548,7 +549,7 @@ fn calibrate_fitted<'a>(
     let weighed = placement::weigh_with_the_take(template, &mut joints, &reports, &hinge_equations, take.fps);
     // -- and the hinges at a measured bone length at it again from where
     // their proximal joints are now
-    let remeasured = placement::replace_measured(template, &mut joints, &given);
+    let remeasured = placement::replace_measured(template, &mut joints, &given, &fixed_equations);
     if replaced || twisted || weighed || remeasured {
         refit_gaps = None;
     }
@@ -565,7 +566,7 @@ fn calibrate_fitted<'a>(
     // -- a measured bone that the take measured too: the take's length kept
     // (a joint the take places: eq. 6 or the plane rule through such centres);
     // one placed otherwise (a fixed joint's prior) is named: the measurement
-    // places only a twist-only hinge
+    // places only a twist-only hinge or a fixed joint at a limb's end
     for (s, len) in given.0.iter().enumerate().filter_map(|(s, l)| Some((s, (*l)?))) {
         let d = template.primary_child(s).expect("checked");
         let Some(jd) = joints[d].as_ref().filter(|j| !j.rule.is_measured()) else { continue };
@@ -575,7 +576,7 @@ fn calibrate_fitted<'a>(
         let w = if let Some(j) = other {
             format!(
                 "{name}: the measured {:.0} mm is not used: {} was placed by the rule {} (a measured length places a \
-                 twist-only hinge at the bone's end only)",
+                 twist-only hinge or a fixed joint at a limb's end only)",
                 len * 1e3,
                 j.name,
                 j.rule

@@ -7,7 +7,7 @@
 use super::*;
 use crate::maths::geometry::Similarity;
 use crate::maths::stats;
-use crate::subject::MEASURED_LENGTH;
+use crate::subject::{FIXED_LINE, MEASURED_LENGTH};
 
 /// The joints being placed, what step 1 reports of each and which are
 /// placed already, by segment.
@@ -479,12 +479,32 @@ fn along_bone(
     c: usize,
 ) -> Option<AlongBone> {
     let p = template.segments[c].parent.unwrap();
-    let (prior_c, prior_p) = (template.segments[c].prior?, template.segments[p].prior?);
     let jp = joints[p].as_ref().filter(|_| resolved[p] && template.segments[p].parent.is_some())?;
     let e = jp.in_child;
-    // the scale of the limb itself where its proximal bone is measured
-    // (the upper arm for a wrist): proportions along a limb vary less
-    // between people than between limbs
+    let (len, prior_len) = limb_prior_length(template, joints, resolved, scale, c)?;
+    let j = joints[c].as_ref().unwrap();
+    // foot of the perpendicular from the proximal joint on the axis line
+    let (t_f, d) = foot_on_axis(j, e);
+    let twist = d < ALONG_BONE_RATIO * prior_len * scale;
+    Some(AlongBone { e, name_p: jp.name.clone(), len, t_f, d, twist })
+}
+
+/// The prior length of the bone that ends at joint `c` scaled to the
+/// subject, and the template's own (m): by the scale of the limb itself
+/// where its proximal bone is measured (the upper arm for a wrist:
+/// proportions along a limb vary less between people than between limbs)
+/// and agrees with the median scale `scale` within 25 %, else by `scale`;
+/// `None` without priors or a resolved proximal joint.
+fn limb_prior_length(
+    template: &Template,
+    joints: &[Option<JointCal>],
+    resolved: &[bool],
+    scale: f64,
+    c: usize,
+) -> Option<(f64, f64)> {
+    let p = template.segments[c].parent?;
+    let (prior_c, prior_p) = (template.segments[c].prior?, template.segments[p].prior?);
+    let jp = joints[p].as_ref().filter(|_| resolved[p] && template.segments[p].parent.is_some())?;
     let local = template.segments[p].parent.and_then(|pp| {
         let jpp = joints[pp].as_ref().filter(|j| resolved[pp] && j.kind != JointKind::Fixed)?;
         let prior_pp = template.segments[pp].prior?;
@@ -499,12 +519,7 @@ fn along_bone(
     // it agrees with the median within 25 %
     let prior_len = (prior_c - prior_p).length();
     let local = local.filter(|l| (l / scale - 1.0).abs() <= 0.25);
-    let len = prior_len * local.unwrap_or(scale);
-    let j = joints[c].as_ref().unwrap();
-    // foot of the perpendicular from the proximal joint on the axis line
-    let (t_f, d) = foot_on_axis(j, e);
-    let twist = d < ALONG_BONE_RATIO * prior_len * scale;
-    Some(AlongBone { e, name_p: jp.name.clone(), len, t_f, d, twist })
+    Some((prior_len * local.unwrap_or(scale), prior_len))
 }
 
 /// The axial parameter of hinge `j`'s point at distance `len` from `e`
@@ -533,10 +548,9 @@ pub(super) struct Measured(pub(super) Vec<bool>);
 /// primary distal joint. They place that distal joint where the take
 /// leaves it open along the bone (a twist-only hinge), before the other
 /// side's bone and the prior; a bone the take measures keeps the take's
-/// length. A fixed joint keeps its rules: the prior's direction from the
-/// proximal joint is the template's rest pose at the reference frame (a
-/// fixed wrist of the CMU 131 walk, arms down: 50-400 mm off), which a
-/// length alone does not mend.
+/// length. A fixed joint at a limb's end goes at it on the line to its
+/// child's sensor ([`on_the_line`]); another fixed joint (a clavicle's
+/// sternoclavicular joint) keeps the template's prior.
 #[derive(Default)]
 pub(super) struct Given(pub(super) Vec<Option<f64>>);
 
@@ -799,12 +813,34 @@ const Z95: f64 = 1.96;
 /// again at that length from their proximal joint as the soft-tissue refit
 /// and the plane rule left it (the elbow moves along its own axis: about 2
 /// mm on the CMU 131 walk with wrists that only twist). The last move: the
-/// bone is the measurement. Returns whether a centre moved.
-pub(super) fn replace_measured(template: &Template, joints: &mut [Option<JointCal>], given: &Given) -> bool {
+/// bone is the measurement. A fixed joint at a measured length
+/// ([`on_the_line`]) goes to that length along its line's direction from
+/// where its proximal joint is now, its child-side vector the
+/// least-squares fit (eq. 6) given it (`fixed` their equations). Returns
+/// whether a centre moved.
+pub(super) fn replace_measured(
+    template: &Template,
+    joints: &mut [Option<JointCal>],
+    given: &Given,
+    fixed: &[(usize, NormalEquations)],
+) -> bool {
     let mut moved = false;
     for c in 0..joints.len() {
         let Some(j) = joints[c].as_ref().filter(|j| j.rule.is_measured()) else { continue };
         let (Some(len), Some(jp)) = (given.of(template, c), joints[j.parent].as_ref()) else { continue };
+        if j.kind == JointKind::Fixed {
+            let Some((_, ne)) = fixed.iter().find(|(f, _)| *f == c) else { continue };
+            let e = jp.in_child;
+            let Some(u) = (j.in_parent - e).try_normalize() else { continue };
+            let x = e + u * len;
+            if x != j.in_parent && ne.n > 0.0 {
+                let j = joints[c].as_mut().unwrap();
+                j.in_parent = x;
+                j.in_child = (ne.m * x + ne.b_child) / ne.n;
+                moved = true;
+            }
+            continue;
+        }
         let Some(t) = point_at_length(j, jp.in_child, len) else { continue };
         if t != 0.0 {
             let j = joints[c].as_mut().unwrap();
@@ -1054,9 +1090,105 @@ pub(super) fn weigh_with_the_take(
     moved
 }
 
-/// Fixed joints (no relative rotation seen): the template's prior centre
-/// fitted to the subject at the reference frame gives the parent-side
-/// vector; the child-side one is the least-squares fit (eq. 6) given it.
+/// Below this cosine between the template's rest directions of a fixed
+/// joint's two bones the child's bone does not continue its parent's (a
+/// foot on its calf), and [`on_the_line`] does not apply.
+const LINE_COS: f64 = 0.9;
+
+/// Where [`on_the_line`] puts a fixed joint.
+struct OnTheLine {
+    /// The centre in the parent's frame.
+    x: Vec3,
+    /// The placement's words and rule, and the half-width (m) along the line
+    /// that the prior bounded by the sensors states.
+    how: String,
+    rule: Rule,
+    half: Option<f64>,
+}
+
+/// A fixed joint at the end of a limb (a wrist held still: no rotation of
+/// the hand relative to the forearm seen), whose child segment is a leaf
+/// continuing its parent's bone in the template's rest pose (a hand, not a
+/// foot): the parent's bone runs from its proximal joint `e` (the elbow,
+/// placed from the data) towards the child's sensor, which sits on the
+/// child beyond the joint. In the parent's frame that sensor is the fixed
+/// point `q = Σ R_pᵀ (x_c - x_p) / n` (eq. 1's difference, the parent rows
+/// of eq. 6's `Qᵀd` over its weight: `b_parent / n`). The centre goes on the
+/// line from `e` to `q` at the bone length measured on the subject, else at
+/// the other side's ([`mirror_length`]), else at the prior length (scaled to
+/// the subject as [`along_bone`] scales it, [`limb_prior_length`]) bounded
+/// by the two sensors as [`BoundedPrior`] bounds a twist-only hinge: the
+/// parent's sensor's foot on the line before the joint, the child's sensor
+/// (`|q - e|`) beyond it; eq. (7)'s length is the distance along the line.
+/// The template's prior centre fitted to the whole body at the reference
+/// frame puts a hand where the template's T-pose has it: on the CMU 131
+/// walk with both wrists held still the wrists were 136 and 765 mm off
+/// (`tests/pipeline.rs`). The line is off by the child's sensor's distance
+/// from the bone's line over its distance from `e`, which no take of a
+/// joint that never turns can measure: the joint states no radius.
+#[allow(clippy::too_many_arguments)]
+fn on_the_line(
+    template: &Template,
+    joints: &[Option<JointCal>],
+    resolved: &[bool],
+    measured: &Measured,
+    given: &Given,
+    scale: f64,
+    c: usize,
+    ne: &NormalEquations,
+) -> Option<OnTheLine> {
+    let t = template;
+    let p = t.segments[c].parent?;
+    if t.primary_child(p) != Some(c) || !t.is_leaf(c) || t.segments[c].rest.dot(t.segments[p].rest) < LINE_COS {
+        return None;
+    }
+    let jp =
+        joints[p].as_ref().filter(|j| resolved[p] && j.kind != JointKind::Fixed && t.segments[p].parent.is_some())?;
+    if !(ne.n > 0.0) {
+        return None;
+    }
+    let (e, q) = (jp.in_child, ne.b_parent / ne.n);
+    let reach = (q - e).length();
+    let u = (q - e).try_normalize()?;
+    let line = format!("{FIXED_LINE} {} to the {} sensor", jp.name, t.segments[c].name);
+    if let Some(len) = given.of(t, c) {
+        let how = format!("fixed: {line}, at {MEASURED_LENGTH} ({:.0} mm)", len * 1e3);
+        return Some(OnTheLine { x: e + u * len, how, rule: Rule::FixedMeasured, half: None });
+    }
+    if let Some(m) = mirror_length(t, joints, measured, c) {
+        let how = format!("fixed: {line}, at {}", m.describe());
+        return Some(OnTheLine { x: e + u * m.length, how, rule: Rule::FixedMirror, half: None });
+    }
+    let (len, _) = limb_prior_length(t, joints, resolved, scale, c)?;
+    // the sensors' feet on the line, as distances from `e`: the parent's
+    // (its origin) before the joint, the child's (`q`) beyond it
+    let s_parent = -u.dot(e);
+    let hi = (reach > 0.0).then_some(reach);
+    let lo = (s_parent > 0.0 && s_parent < reach).then_some(s_parent);
+    let (s, half) = stats::truncated_normal(len, PRIOR_SPREAD * len, lo.unwrap_or(0.0), hi.unwrap_or(f64::INFINITY))?;
+    let bound = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{:.0}", x * 1e3));
+    let how = format!(
+        "fixed: {line}, at the prior bone length ({:.0} mm) bounded by where the {} and {} sensors sit along it ({} \
+         to {} mm): {:.0} mm ({STATED} {:.1} mm along the line)",
+        len * 1e3,
+        t.segments[p].name,
+        t.segments[c].name,
+        bound(lo),
+        bound(hi),
+        s * 1e3,
+        half * 1e3
+    );
+    Some(OnTheLine { x: e + u * s, how, rule: Rule::FixedLine, half: Some(half) })
+}
+
+/// Fixed joints (no relative rotation seen). At a limb's end, on the line
+/// from the parent's proximal joint to the child's sensor ([`on_the_line`]);
+/// elsewhere (a clavicle's sternoclavicular joint) the template's prior
+/// centre fitted to the subject at the reference frame gives the
+/// parent-side vector, moved to the other side's bone length where that
+/// was measured. The child-side one is the least-squares fit (eq. 6) given
+/// it.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn place_fixed(
     template: &Template,
     joints: &mut [Option<JointCal>],
@@ -1064,33 +1196,41 @@ pub(super) fn place_fixed(
     fixed: Vec<(usize, NormalEquations)>,
     at_k0: &AtReference,
     measured: &Measured,
+    given: &Given,
+    scale: f64,
     warnings: &mut Vec<Warning>,
 ) {
     for (c, ne) in fixed {
         let name = template.segments[c].joint.clone();
         let p = template.segments[c].parent.unwrap();
-        let Some(prior) = template.segments[c].prior else {
-            let w = format!("{name}: fixed joint without a prior; left at the least-squares minimum-norm point");
-            warnings.push(Warning::new(WarningKind::Placement, w).joint(&name));
-            continue;
-        };
-        let Some(c_parent) = at_k0.prior_in(p, prior) else {
-            let w = format!("{name}: the reference frame lacks a sensor; fixed joint left at the minimum-norm point");
-            warnings.push(Warning::new(WarningKind::Placement, w).joint(&name));
-            continue;
-        };
-        // where the other side's bone was measured: the prior centre's
-        // direction from the parent's proximal joint, at that length
-        let from_mirror = joints[p].as_ref().and_then(|jp| {
-            let m = mirror_length(template, joints, measured, c)?;
-            let dir = (c_parent - jp.in_child).try_normalize()?;
-            Some((jp.in_child + dir * m.length, format!("{} from {}", m.describe(), jp.name)))
-        });
-        let (c_parent, how, rule) = match from_mirror {
-            Some((x, how)) => {
-                (x, format!("fixed: prior centre fitted to the subject, moved to {how}"), Rule::FixedMirror)
+        let line = on_the_line(template, joints, resolved, measured, given, scale, c, &ne);
+        let (c_parent, how, rule, half) = if let Some(l) = line {
+            (l.x, l.how, l.rule, l.half)
+        } else {
+            let Some(prior) = template.segments[c].prior else {
+                let w = format!("{name}: fixed joint without a prior; left at the least-squares minimum-norm point");
+                warnings.push(Warning::new(WarningKind::Placement, w).joint(&name));
+                continue;
+            };
+            let Some(c_parent) = at_k0.prior_in(p, prior) else {
+                let w =
+                    format!("{name}: the reference frame lacks a sensor; fixed joint left at the minimum-norm point");
+                warnings.push(Warning::new(WarningKind::Placement, w).joint(&name));
+                continue;
+            };
+            // where the other side's bone was measured: the prior centre's
+            // direction from the parent's proximal joint, at that length
+            let from_mirror = joints[p].as_ref().and_then(|jp| {
+                let m = mirror_length(template, joints, measured, c)?;
+                let dir = (c_parent - jp.in_child).try_normalize()?;
+                Some((jp.in_child + dir * m.length, format!("{} from {}", m.describe(), jp.name)))
+            });
+            match from_mirror {
+                Some((x, how)) => {
+                    (x, format!("fixed: prior centre fitted to the subject, moved to {how}"), Rule::FixedMirror, None)
+                }
+                None => (c_parent, "fixed: prior centre fitted to the subject".to_string(), Rule::FixedPrior, None),
             }
-            None => (c_parent, "fixed: prior centre fitted to the subject".to_string(), Rule::FixedPrior),
         };
         let l_child = (ne.m * c_parent + ne.b_child) / ne.n;
         let j = joints[c].as_mut().unwrap();
@@ -1098,6 +1238,7 @@ pub(super) fn place_fixed(
         j.in_child = l_child;
         j.placement = how;
         j.rule = rule;
+        j.rule_half95 = half;
         resolved[c] = true;
     }
 }
@@ -1281,13 +1422,24 @@ pub(super) fn advice(t: &Template, j: &JointCal, r: &JointReport) -> Option<Stri
     let mirrored = matches!(j.rule, Rule::TwistMirror | Rule::FixedMirror)
         .then(|| j.placement.find(MIRRORED).map_or("the other side's bone length", |i| &j.placement[i..]));
     match j.kind {
-        JointKind::Fixed => Some(format!(
-            "{}: no rotation of {c} relative to {p} seen (range {:.1} deg): the centre was placed by the template's prior{}; \
-             if this joint moves, move {c} relative to {p} in the range-of-motion take",
-            j.name,
-            fit.rom_deg,
-            mirrored.map_or(String::new(), |m| format!(", at {m}"))
-        )),
+        JointKind::Fixed => {
+            // where it went: on the line to the child's sensor, or the prior
+            let line = j.placement.find(FIXED_LINE).map(|i| &j.placement[i..]);
+            let line = line.map(|l| l.split(", at ").next().unwrap_or(l));
+            let how = match (j.rule, line) {
+                (Rule::FixedMeasured, Some(l)) => format!("{l}, at the {p} length measured on the subject"),
+                (Rule::FixedLine, Some(l)) => format!(
+                    "{l}, at the prior {p} length scaled to the subject, bounded by where the two sensors sit along it"
+                ),
+                (Rule::FixedMirror, Some(l)) => format!("{l}, at {}", mirrored.unwrap_or_default()),
+                _ => format!("by the template's prior{}", mirrored.map_or(String::new(), |m| format!(", at {m}"))),
+            };
+            Some(format!(
+                "{}: no rotation of {c} relative to {p} seen (range {:.1} deg): the centre was placed {how}; if this \
+                 joint moves, move {c} relative to {p} in the range-of-motion take",
+                j.name, fit.rom_deg
+            ))
+        }
         JointKind::Hinge if j.rule == Rule::TwistMeasured => Some(format!(
             "{}: {c} only turned about an axis along the {p} bone: the centre along that axis was placed at the {p} \
              length measured on the subject; flex and bend {c} to determine it from the take",

@@ -92,8 +92,17 @@ pub enum Rule ("rule") {
     HingePrior = "hinge_prior",
     /// A fixed joint at the template's prior centre.
     FixedPrior = "fixed_prior",
-    /// A fixed joint at the other side's bone length in the prior's direction.
+    /// A fixed joint at the other side's bone length: on the line of
+    /// [`Rule::FixedLine`] at a limb's end, else in the prior's direction.
     FixedMirror = "fixed_mirror",
+    /// A fixed joint at a limb's end (a wrist held still) on the line from
+    /// its parent's proximal joint to its child's sensor, at the prior bone
+    /// length bounded by the two sensors ([`JointCal::rule_half95`] holds
+    /// its half-width along the line).
+    FixedLine = "fixed_line",
+    /// A fixed joint on that line at the bone length measured on the
+    /// subject (`CalibrateOptions::bone_lengths`).
+    FixedMeasured = "fixed_measured",
     /// A joint of an unsensored chain (its ends at priors, equal bones).
     Chain = "chain",
 }
@@ -110,7 +119,7 @@ impl Rule {
 
     /// A centre placed at a bone length measured on the subject.
     pub fn is_measured(self) -> bool {
-        self == Rule::TwistMeasured
+        matches!(self, Rule::TwistMeasured | Rule::FixedMeasured)
     }
 
     /// The plane rule's neighbours: (the parent's proximal joint, the child's
@@ -150,8 +159,12 @@ impl Rule {
             } else {
                 Rule::PlaneDistal
             }
-        } else if text.starts_with("fixed:") && text.contains("moved to") {
+        } else if text.starts_with("fixed:") && text.contains(MEASURED_LENGTH) {
+            Rule::FixedMeasured
+        } else if text.starts_with("fixed:") && text.contains("the other side's bone length") {
             Rule::FixedMirror
+        } else if text.starts_with("fixed:") && text.contains(FIXED_LINE) {
+            Rule::FixedLine
         } else if text.starts_with("fixed:") {
             Rule::FixedPrior
         } else if text.starts_with("chain") {
@@ -164,6 +177,9 @@ impl Rule {
 
 /// How a placement names a bone length measured on the subject.
 pub const MEASURED_LENGTH: &str = "the measured bone length";
+
+/// How a fixed joint's placement names [`Rule::FixedLine`]'s line.
+pub const FIXED_LINE: &str = "on the line from";
 
 /// One joint of the template (the proximal joint of segment `child`).
 #[derive(Clone, Debug)]
