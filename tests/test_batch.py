@@ -301,3 +301,92 @@ def test_a_callable_progress_counts_the_finished_takes(archive, tmp_path):
     n = len(rows)
     assert n == len(bodycal.batch.read_manifest(archive["good"])) and all(r["status"] == "ok" for r in rows)
     assert calls == [(k, n, "batch: takes") for k in range(n + 1)]
+
+
+def still_wrists_bvh(path: Path) -> Path:
+    """The CMU 131_01 walk with both wrists held still (their channels zero): no take measures the forearms."""
+    lines = (ROOT / "data/cmu/131_01.bvh").read_text().split("\n")
+    index, channels, joint = 0, {}, None
+    for ln in lines:
+        s = ln.strip()
+        if s.startswith(("ROOT", "JOINT")):
+            joint = s.split()[1]
+        if s.startswith("CHANNELS"):
+            channels[joint] = (index, int(s.split()[1]))
+            index += channels[joint][1]
+        if s == "MOTION":
+            break
+    start = lines.index("MOTION") + 3
+    for i in range(start, len(lines)):
+        v = lines[i].split()
+        if not v:
+            continue
+        for j in ("LeftWrist", "RightWrist"):
+            a, n = channels[j]
+            v[a:a + n] = ["0"] * n
+        lines[i] = " ".join(v)
+    path.write_text("\n".join(lines))
+    return path
+
+
+def test_measured_bone_lengths_on_a_rom_row_calibrate_as_the_cli_does(tmp_path):
+    """A rom row's bone_lengths: the subject is `bodycal-rs calibrate --bone-lengths`'s, byte for
+    byte; its wrists held still go to the measured forearm; a changed measurement redoes the rom
+    take and its takes on --resume; a segment the template lacks is a failed row naming the option."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bodycal.BodycalWarning)
+        take, truth = bodycal.simulate(still_wrists_bvh(tmp_path / "still.bvh"), seed=4)
+    take.slice(0, 500).write(tmp_path / "rom.csv")
+    take.slice(500, 800).write(tmp_path / "walk.csv")
+    forearm = truth.bone_lengths["l_forearm"] + 0.010
+    measured = f"l_forearm={forearm:.6f}"
+
+    def manifest(cell: str) -> Path:
+        m = tmp_path / "m.csv"
+        m.write_text(f'path,subject,role,bone_lengths\nrom.csv,s,rom,"{cell}"\nwalk.csv,s,take,\n')
+        return m
+
+    out = tmp_path / "out"
+    rows = bodycal.batch.run(manifest(measured), out, threads=1)
+    assert [r["status"] for r in rows] == ["ok", "ok"], rows
+    cli("calibrate", tmp_path / "rom.csv", "--bone-lengths", measured, "--out", tmp_path / "cli.json", "--quiet")
+    assert (out / "s/rom/subject.json").read_bytes() == (tmp_path / "cli.json").read_bytes()
+    assert abs(rows[0]["bone_m_l_forearm"] - round(forearm, 6)) < 0.5e-3, rows[0]
+    cal = bodycal.load_subject(out / "s/rom/subject.json")
+    assert cal.joints["l_wrist"].rule == "fixed_measured"
+    # without the measurement: the prior on the line to the hand's sensor, another length
+    plain = bodycal.batch.run(manifest(""), tmp_path / "plain", threads=1)
+    assert abs(plain[0]["bone_m_l_forearm"] - rows[0]["bone_m_l_forearm"]) > 5e-3, (plain[0], rows[0])
+    # the same manifest resumes everything; another measurement redoes both takes
+    again = bodycal.batch.run(manifest(measured), out, threads=1, resume=True)
+    assert [r["resumed"] for r in again] == [True, True]
+    other = bodycal.batch.run(manifest(f"l_forearm={forearm + 0.01:.6f}"), out, threads=1, resume=True)
+    assert [r["resumed"] for r in other] == [False, False]
+    assert other[0]["bone_m_l_forearm"] - rows[0]["bone_m_l_forearm"] > 9e-3
+    # a segment the template lacks: the rom row fails with the calibration's words, its take too
+    bad = bodycal.batch.run(manifest("l_forarm=0.25"), tmp_path / "bad", threads=1)
+    assert [r["status"] for r in bad] == ["failed", "failed"]
+    assert "bone_lengths" in bad[0]["error"] and "did you mean l_forearm" in bad[0]["error"], bad[0]["error"]
+    assert "subject s was not calibrated" in bad[1]["error"], bad[1]["error"]
+
+
+@pytest.mark.parametrize("body, message", [
+    ('path,subject,role,bone_lengths\na.csv,s,rom,"l_forearm 0.25"\n', ":2: bone_lengths: expected SEGMENT=METRES"),
+    ("path,subject,role,bone_lengths\na.csv,s,rom,l_forearm=25\n", ":2: bone_lengths: l_forearm: '25' is not a bone length"),
+    ('path,subject,role,bone_lengths\na.csv,s,rom,"l_forearm=0.25,l_forearm=0.26"\n', ":2: bone_lengths: l_forearm is given twice"),
+    ("path,subject,role,bone_lengths\na.csv,s,rom,\nb.csv,s,take,l_forearm=0.25\n", ":3: bone_lengths on a take row"),
+])
+def test_bad_bone_lengths_are_manifest_errors(tmp_path, body, message):
+    m = tmp_path / "m.csv"
+    m.write_text(body)
+    with pytest.raises(bodycal.batch.ManifestError) as e:
+        bodycal.batch.read_manifest(m)
+    assert str(e.value).startswith(str(m)) and message in str(e.value), str(e.value)
+
+
+def test_bone_lengths_in_a_toml_manifest_as_a_table_or_the_flag_s_text(tmp_path):
+    m = tmp_path / "m.toml"
+    m.write_text('[[take]]\npath = "a.csv"\nsubject = "s"\nrole = "rom"\nbone_lengths = {l_forearm = 0.25, r_forearm = 0.26}\n'
+                 '[[take]]\npath = "b.csv"\nsubject = "t"\nrole = "rom"\nbone_lengths = "r_calf=0.4"\n')
+    a, b = bodycal.batch.read_manifest(m)
+    assert a.bone_lengths == (("l_forearm", 0.25), ("r_forearm", 0.26)) and b.bone_lengths == (("r_calf", 0.4),)

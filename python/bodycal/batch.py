@@ -60,7 +60,9 @@ MARKER_FORMAT = "bodycal-batch-complete/1"
 ROLES = ("rom", "take")
 UNITS = ("m", "cm", "mm", "in")
 UPS = ("+x", "-x", "+y", "-y", "+z", "-z", "x", "y", "z")
-MANIFEST_COLUMNS = ("path", "subject", "role", "take", "template", "column_map", "units", "up", "fps", "frames")
+MANIFEST_COLUMNS = (
+    "path", "subject", "role", "take", "template", "bone_lengths", "column_map", "units", "up", "fps", "frames",
+)
 # the fixed columns of results.csv / results.parquet, then per-take columns
 # (end_error_mm_LEAF, gap_rms_mm_JOINT, bone_m_SEGMENT) in manifest order
 RESULT_COLUMNS = (
@@ -104,6 +106,9 @@ class Entry:
     where: str
     given_path: str
     template: str | None = None
+    #: ``rom`` rows: bone lengths measured on the subject, (segment, metres)
+    #: in the manifest's order (``bodycal-rs calibrate --bone-lengths``)
+    bone_lengths: tuple[tuple[str, float], ...] | None = None
     column_map: str | None = None
     units: str = "m"
     up: str = "+y"
@@ -130,6 +135,41 @@ def _frames(value: Any, where: str) -> tuple[int, int | None] | None:
     if start < 0 or stop <= start:
         raise ManifestError(f"{where}: frames: {value!r} is an empty range (START must be below STOP)")
     return (start, stop)
+
+
+def _bone_lengths(value: Any, where: str) -> tuple[tuple[str, float], ...] | None:
+    """A ``bone_lengths`` cell: ``SEGMENT=METRES,...`` as ``--bone-lengths``
+    takes it (a CSV cell quoted, as ``"l_forearm=0.252,r_forearm=0.25"``), or in
+    TOML also a table ``{l_forearm = 0.252}``. Whether a segment exists, and
+    its bone runs between two joints, is the calibration's to say: its error
+    names the option, as ``bodycal-rs calibrate``'s does."""
+    if value is None or (isinstance(value, str) and not value.strip()):
+        return None
+    if isinstance(value, dict):
+        pairs = list(value.items())
+    elif isinstance(value, str):
+        pairs = []
+        for item in value.split(","):
+            name, eq, metres = item.partition("=")
+            if not eq or not name.strip():
+                raise ManifestError(
+                    f"{where}: bone_lengths: expected SEGMENT=METRES,... (e.g. l_forearm=0.252,r_forearm=0.25), got {item.strip()!r}"
+                )
+            pairs.append((name.strip(), metres.strip()))
+    else:
+        raise ManifestError(f"{where}: bone_lengths: expected SEGMENT=METRES,... or a table, got {value!r}")
+    out: list[tuple[str, float]] = []
+    for name, metres in pairs:
+        try:
+            length = float(metres) if not isinstance(metres, bool) else math.nan
+        except (TypeError, ValueError):
+            length = math.nan
+        if not (math.isfinite(length) and 0.01 <= length <= 3.0):
+            raise ManifestError(f"{where}: bone_lengths: {name}: {metres!r} is not a bone length in metres (0.01 to 3)")
+        if any(n == name for n, _ in out):
+            raise ManifestError(f"{where}: bone_lengths: {name} is given twice")
+        out.append((str(name), length))
+    return tuple(out)
 
 
 def _entry(fields: dict[str, Any], where: str, base: Path) -> Entry:
@@ -181,6 +221,11 @@ def _entry(fields: dict[str, Any], where: str, base: Path) -> Entry:
         )
     if template == "auto":
         raise ManifestError(f"{where}: template auto is not supported in a batch: give the template file")
+    bone_lengths = _bone_lengths(fields.get("bone_lengths"), where)
+    if bone_lengths is not None and role == "take":
+        raise ManifestError(
+            f"{where}: bone_lengths on a take row: the subject's bones are measured once (its rom row's); leave it empty"
+        )
 
     def resolve(p: str | None, *, preset: bool = False) -> str | None:
         if p is None:
@@ -203,6 +248,7 @@ def _entry(fields: dict[str, Any], where: str, base: Path) -> Entry:
         where=where,
         given_path=path,
         template=resolve(template),
+        bone_lengths=bone_lengths,
         column_map=resolve(text("column_map"), preset=True),
         units=units,
         up=up,
@@ -323,7 +369,10 @@ def _fingerprint(job: dict[str, Any], subject_sha256: str | None) -> dict[str, A
     e = job["entry"]
     return {
         "bodycal": _core.__version__,
-        "entry": {k: e[k] for k in ("role", "path", "template", "column_map", "units", "up", "fps", "frames")},
+        # (bone_lengths only where given: the markers written before the
+        # column stay valid)
+        "entry": {k: e[k] for k in ("role", "path", "template", "column_map", "units", "up", "fps", "frames")}
+        | ({"bone_lengths": e["bone_lengths"]} if e["bone_lengths"] else {}),
         "input": _file_id(e["path"]),
         "template": _file_id(e["template"]),
         "column_map": _file_id(e["column_map"]),
@@ -472,7 +521,8 @@ def _calibrate_task(job: dict[str, Any]) -> dict[str, Any]:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             take = _read(e)
-            cal = _core.calibrate(take, e["template"], up=e["up"], threads=job["threads"])
+            measured = dict(e["bone_lengths"]) if e["bone_lengths"] else None
+            cal = _core.calibrate(take, e["template"], up=e["up"], threads=job["threads"], bone_lengths=measured)
         bones = {k: float(v) for k, v in cal.bone_lengths.items()}
         row.update(
             status="ok",
