@@ -496,12 +496,16 @@ fn simulate_cmd(a: args::SimulateArgs) -> Res<()> {
         without: a.without.clone(),
     };
     let (take, truth) = simulate::simulate(&motion, &opts)?;
-    let (naming, _) = simulate::detect_naming(&motion)?;
+    let (naming, _, spelled) = simulate::detect_naming_spelled(&motion)?;
+    let naming = match spelled {
+        Some(how) => format!("{naming} skeleton (its joint names {how})"),
+        None => format!("{naming} skeleton"),
+    };
     bodycal_core::io::write_take(&take, &a.out)?;
     truth.write(&a.truth)?;
     if !a.quiet {
         eprintln!(
-            "simulated {} frames at {:.1} fps from a {naming} skeleton, {} sensors, noise {} (seed {}, soft tissue {}): {} missing samples, {} glitches",
+            "simulated {} frames at {:.1} fps from a {naming}, {} sensors, noise {} (seed {}, soft tissue {}): {} missing samples, {} glitches",
             take.frames,
             take.fps,
             take.n_sensors(),

@@ -446,6 +446,15 @@ pub const NAMINGS: [Naming; 6] = [
 /// separator, is taken off (MotionBuilder's `Character1_LeftUpLeg`);
 /// otherwise an error naming the closest naming's missing joints.
 pub fn detect_naming(motion: &BvhMotion) -> Result<(&'static str, [usize; 17])> {
+    detect_naming_spelled(motion).map(|(name, found, _)| (name, found))
+}
+
+/// [`detect_naming`] and, where the naming was found in another spelling
+/// than its own, what that spelling is, for a user's summary: `None` for the
+/// exact names; else the first joint whose name differs and the naming's
+/// name for it (`mixamorig1:LeftUpLeg for mixamorig:LeftUpLeg`), and the
+/// prefix taken off when one was (`Character1_`).
+pub fn detect_naming_spelled(motion: &BvhMotion) -> Result<(&'static str, [usize; 17], Option<String>)> {
     let loose: Vec<String> = motion.joints.iter().map(|j| loose_name(&j.name)).collect();
     let prefix = shared_prefix(motion.joints.iter().map(|j| j.name.as_str()));
     let unprefixed: Vec<String> = motion.joints.iter().map(|j| loose_name(&j.name[prefix..])).collect();
@@ -457,18 +466,34 @@ pub fn detect_naming(motion: &BvhMotion) -> Result<(&'static str, [usize; 17])> 
     let by_loose = |a: &str| by(&loose, a);
     let by_unprefixed = |a: &str| if prefix > 0 { by(&unprefixed, a) } else { None };
     let mut best: Option<(usize, &Naming, Vec<&str>)> = None;
-    for find in [&exact as &dyn Fn(&str) -> Option<usize>, &by_loose, &by_unprefixed] {
+    for (pass, find) in [&exact as &dyn Fn(&str) -> Option<usize>, &by_loose, &by_unprefixed].into_iter().enumerate() {
         for n in &NAMINGS {
             let mut found = [0usize; 17];
             let mut missing = Vec::new();
+            // the naming's name of each joint found, beside the BVH's
+            let mut spelled: Vec<(&str, &str)> = Vec::new();
             for (k, alts) in n.joints.iter().enumerate() {
-                match alts.iter().find_map(|a| find(a)) {
-                    Some(j) => found[k] = j,
+                match alts.iter().find_map(|a| find(a).map(|j| (j, *a))) {
+                    Some((j, a)) => {
+                        found[k] = j;
+                        spelled.push((motion.joints[j].name.as_str(), a));
+                    }
                     None => missing.push(alts[0]),
                 }
             }
             if missing.is_empty() {
-                return Ok((n.name, found));
+                let how = (pass > 0).then(|| {
+                    let differs = spelled.iter().find(|(bvh, own)| bvh != own);
+                    let example = differs.map(|(bvh, own)| format!("{bvh} for {own}")).unwrap_or_default();
+                    match pass {
+                        1 => format!("in another spelling: {example}"),
+                        _ => format!(
+                            "after the prefix {} that every joint shares: {example}",
+                            &motion.joints[0].name[..prefix]
+                        ),
+                    }
+                });
+                return Ok((n.name, found, how));
             }
             let hits = 17 - missing.len();
             if best.as_ref().is_none_or(|b| hits > b.0) {
@@ -1170,6 +1195,13 @@ mod tests {
                 .iter()
                 .all(|n| n.joints.iter().any(|alts| alts.iter().all(|a| other.joint_index(a).is_none()))));
             assert_eq!(detect_naming(&other).unwrap(), detect_naming(&plain).unwrap(), "{naming}");
+            // the summary's words: the exact names say nothing, another
+            // spelling names its first differing joint
+            assert_eq!(detect_naming_spelled(&plain).unwrap().2, None, "{naming}");
+            let how = detect_naming_spelled(&other).unwrap().2.expect("another spelling");
+            let (bvh, own) = how.rsplit(": ").next().unwrap().split_once(" for ").unwrap();
+            assert!(plain.joint_index(own).is_some() && bvh == f(own) && bvh != own, "{naming}: {how}");
+            assert_eq!(how.starts_with("after the prefix Character1_"), naming == "daz", "{how}");
             let opts = opts(SoftTissueModel::Proximal);
             let ((t1, tr1), (t2, tr2)) = (simulate(&plain, &opts).unwrap(), simulate(&other, &opts).unwrap());
             assert_eq!(bits(&t1), bits(&t2), "{naming}");
