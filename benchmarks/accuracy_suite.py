@@ -2,7 +2,7 @@
 """The accuracy suite: `bodycal-rs eval` over motion sets x lengths x soft-tissue models x noise.
 
     python3 benchmarks/accuracy_suite.py [--part dev|held-out|all] [--bvh-root DIR] [--bodycal BIN]
-                                         [--write docs/accuracy.md]
+                                         [--models proximal,...,wobble] [--write docs/accuracy.md]
 
 Motion sets (a fixed list below, each in the development or the held-out part): the CMU 131
 walks bundled in data/cmu, and from DIR (default: ../shared/data/bvh beside the repository,
@@ -343,10 +343,18 @@ def main():
     p.add_argument("--without", default="", metavar="TERMS",
                    help="noise terms left out of every take (eval --without: white, drift, soft-tissue, missing, "
                         "glitches; comma-separated), to see what a term costs; default none")
+    p.add_argument("--models", default=",".join(MODELS), metavar="MODELS",
+                   help="the soft-tissue models to run (comma-separated; default " + ",".join(MODELS) + "): "
+                        "wobble, a wobbling mass no joint angle drives, is not among the suite's, on which the "
+                        "settings were chosen, and shows how bodycal does on a skin model it was not chosen on")
     a = p.parse_args()
-    if a.write and (a.part != "all" or a.seed != 1 or a.proportions or a.without):
+    models = [m for m in a.models.split(",") if m]
+    unknown = [m for m in models if m not in MODELS + ["wobble"]]
+    if unknown or not models:
+        raise SystemExit(f"--models: {','.join(unknown) or 'none'}: the models are {', '.join(MODELS + ['wobble'])}")
+    if a.write and (a.part != "all" or a.seed != 1 or a.proportions or a.without or models != MODELS):
         raise SystemExit("--write needs the whole suite at seed 1 on the recorded skeletons with the whole noise "
-                         "model (--part all, the default seed, no --proportions, no --without)")
+                         "model (--part all, the default seed, no --proportions, no --without, the default --models)")
     parts = ["dev", "held-out"] if a.part == "all" else [a.part]
     sets = [x for x in SETS if x[1] in parts]
     if not os.path.exists(a.bodycal):
@@ -357,7 +365,7 @@ def main():
         paths = [resolve(c, a.bvh_root) for c in clips]
         total = sum(bvh_frames(q) for q in paths)
         for length, frames, repeat in [("short", SHORT, 1), ("long", 0, max(1, math.ceil(LONG / total)))]:
-            for model in MODELS:
+            for model in models:
                 for r in run(a.bodycal, paths, scale, model, frames, repeat, a.seed, a.proportions, a.without):
                     raw.append({"set": name, "length": length, **r})
                     rows.append({"set": name, "split": split, "frames": r["frames"], "model": model,
@@ -376,11 +384,11 @@ def main():
         lines.append(f"| {name} | {split} | {what}: {', '.join(os.path.basename(c) for c in clips)} | {scale} |")
     for noise in ["realistic", "hard"]:
         lines += ["", f"#### Overview, {noise} noise: median / worst joint (mm) per set, length and model", "",
-                  "| set | part | frames | " + " | ".join(MODELS) + " |", "|---|---|---|" + "---|" * len(MODELS)]
+                  "| set | part | frames | " + " | ".join(models) + " |", "|---|---|---|" + "---|" * len(models)]
         for name, split, *_ in sets:
             for frames in sorted({r["frames"] for r in rows if r["set"] == name}):
                 cells = []
-                for model in MODELS:
+                for model in models:
                     s = next(r["s"] for r in rows if r["set"] == name and r["frames"] == frames
                              and r["model"] == model and r["noise"] == noise)
                     cells.append(f"{s['median']:.1f} / {s['worst_mm']:.1f}")

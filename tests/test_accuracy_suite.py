@@ -100,3 +100,22 @@ def test_a_short_take_is_within_its_radius_only_when_every_scored_joint_is():
     line["joints"][5]["spread"] = {"radius95_mm": 10.0}
     line["joints"][7].update(scored=False, median_mm=50.0)
     assert suite.within_radius(suite.summarise(line))
+
+
+def test_models_other_than_the_suites_are_run_by_name_and_never_written(tmp_path):
+    """`--models` takes the suite's models and `wobble`, refuses others, and `--write` only the
+    suite's own four (its tables are those the settings were chosen on)."""
+    import subprocess
+    import sys
+
+    def run(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, str(ROOT / "benchmarks" / "accuracy_suite.py"), *args,
+                               "--bodycal", str(tmp_path / "absent")], capture_output=True, text=True)
+
+    bad = run("--models", "proximal,jelly")
+    assert bad.returncode != 0 and "--models: jelly: the models are proximal, distal, both, literature, wobble" in bad.stderr
+    written = run("--models", "proximal,wobble", "--write", str(tmp_path / "a.md"))
+    assert written.returncode != 0 and "the default --models" in written.stderr
+    # a known model passes the checks (and stops at the missing binary)
+    ok = run("--models", "wobble", "--part", "dev")
+    assert ok.returncode != 0 and "absent: not found" in ok.stderr

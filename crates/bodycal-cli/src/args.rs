@@ -142,7 +142,7 @@ pub struct EvalArgs {
     /// Noise terms to leave out of the level's model (white, drift, soft-tissue, missing, glitches; comma-separated): the same take without them, every other draw the same (docs/formats.md "Simulation"), to see what a term costs.
     #[arg(long, value_enum, value_name = "TERM", value_delimiter = ',')]
     pub without: Vec<NoiseTerm>,
-    /// How the soft-tissue artefact follows the motion: `proximal` (the data contract's), `distal`, `both` (both neighbouring joints, nonlinear) or `literature` (both joints, amplitudes per segment, the thigh's largest); docs/formats.md "Simulation".
+    /// How the soft-tissue artefact follows the motion: `proximal` (the data contract's), `distal`, `both` (both neighbouring joints, nonlinear) or `literature` (both joints, amplitudes per segment, the thigh's largest) or `wobble` (the contract's and a wobbling mass that rings after the segment accelerates); docs/formats.md "Simulation".
     #[arg(long, value_enum, default_value_t = SoftTissueModel::default())]
     pub soft_tissue_model: SoftTissueModel,
     /// Relaxation step cap per frame.
@@ -338,7 +338,7 @@ pub struct SimulateArgs {
     /// Noise terms to leave out of the level's model (white, drift, soft-tissue, missing, glitches; comma-separated): the same take without them, every other draw the same (docs/formats.md "Simulation"), to see what a term costs.
     #[arg(long, value_enum, value_name = "TERM", value_delimiter = ',')]
     pub without: Vec<NoiseTerm>,
-    /// How the soft-tissue artefact follows the motion: `proximal` (the data contract's), `distal`, `both` (both neighbouring joints, nonlinear) or `literature` (both joints, amplitudes per segment, the thigh's largest); docs/formats.md "Simulation".
+    /// How the soft-tissue artefact follows the motion: `proximal` (the data contract's), `distal`, `both` (both neighbouring joints, nonlinear) or `literature` (both joints, amplitudes per segment, the thigh's largest) or `wobble` (the contract's and a wobbling mass that rings after the segment accelerates); docs/formats.md "Simulation".
     #[arg(long, value_enum, default_value_t = SoftTissueModel::default())]
     pub soft_tissue_model: SoftTissueModel,
     /// No summary on stderr.

@@ -149,7 +149,7 @@ fn noise_terms(without: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<sim::NoiseTer
 /// shrug : float, default 0.0
 ///     ``--shrug``: amplitude (degrees, 0-45) of a sternoclavicular motion
 ///     added to the clavicles so that their lengths can be observed.
-/// soft_tissue_model : {"proximal", "distal", "both", "literature"}, default "proximal"
+/// soft_tissue_model : {"proximal", "distal", "both", "literature", "wobble"}, default "proximal"
 ///     ``--soft-tissue-model``: how the soft-tissue artefact follows the
 ///     motion (``proximal``: the data contract's).
 /// proportions : float, default 0.0

@@ -254,6 +254,11 @@ pub enum SoftTissueModel ("soft_tissue_model") {
     Both = "both",
     /// Both joints, amplitudes per segment after skin-marker studies (thigh largest).
     Literature = "literature",
+    /// The contract's, and a wobbling mass: the soft tissue under each
+    /// sensor rings after the segment accelerates (an impact, a landing),
+    /// a damped oscillation per segment ([`WOBBLE`]) that no joint angle
+    /// drives.
+    Wobble = "wobble",
 }
 }
 
@@ -585,6 +590,63 @@ const LITERATURE: [(f64, f64); 17] = [
     (4.0, 1.0),
 ];
 
+/// The `wobble` model's soft tissue per segment in [`MAP`] order: its
+/// natural frequency (Hz) and damping ratio, a mass on a spring that the
+/// bone's acceleration drives (`x'' + 2 z w x' + w^2 x = -g a`, `g` =
+/// `soft_tissue_mm` / 10 mm: 1 at realistic noise, 2 at hard). Wobbling-mass
+/// studies of running and landing find the thigh's and the calf's soft
+/// tissue ringing at about 10-20 Hz, lightly damped; the hands, feet and
+/// head carry little of it (stiff, 30 Hz).
+const WOBBLE: [(f64, f64); 17] = [
+    (12.0, 0.3),  // pelvis
+    (10.0, 0.25), // l_thigh
+    (14.0, 0.3),  // l_calf
+    (30.0, 0.5),  // l_foot
+    (10.0, 0.25),
+    (14.0, 0.3),
+    (30.0, 0.5),
+    (12.0, 0.3), // chest
+    (30.0, 0.5), // skull
+    (20.0, 0.4), // l_clavicle
+    (9.0, 0.25), // l_upperarm
+    (14.0, 0.3), // l_forearm
+    (30.0, 0.5), // l_hand
+    (20.0, 0.4),
+    (9.0, 0.25),
+    (14.0, 0.3),
+    (30.0, 0.5),
+];
+
+/// The displacement (m) of a wobbling mass on a spring under a sensor whose
+/// undisturbed path is `path` (m, world; `None` where the sample is
+/// missing, which the motion does not miss: the path is the rigid one
+/// whatever is recorded), sampled at `fps`: `x'' + 2 z w x' + w^2 x = -g a`
+/// with `a` the path's acceleration by central differences (held over the
+/// frame), integrated with 32 semi-implicit Euler steps per frame (`w dt`
+/// at most 0.05 for 30 Hz at 120 fps). Starts at rest. The tissue's
+/// displacement saturates at `g` cm (`x_max tanh(|x| / x_max)`): a motion
+/// clip's own jumps (a marker swap in the capture, a limb's rotation
+/// flipping between frames) would otherwise drive it decimetres.
+fn wobble(path: &[Vec3], fps: f64, (hz, z): (f64, f64), g: f64) -> Vec<Vec3> {
+    const STEPS: usize = 32;
+    let n = path.len();
+    let w = 2.0 * std::f64::consts::PI * hz;
+    let dt = 1.0 / (fps * STEPS as f64);
+    let (mut x, mut v) = (Vec3::ZERO, Vec3::ZERO);
+    let mut out = Vec::with_capacity(n);
+    for f in 0..n {
+        let a =
+            if f == 0 || f + 1 >= n { Vec3::ZERO } else { (path[f + 1] - path[f] * 2.0 + path[f - 1]) * (fps * fps) };
+        for _ in 0..STEPS {
+            v += (-(a * g) - v * (2.0 * z * w) - x * (w * w)) * dt;
+            x += v * dt;
+        }
+        let (len, x_max) = (x.length(), 0.01 * g);
+        out.push(if len > 0.0 { x * (x_max * (len / x_max).tanh() / len) } else { x });
+    }
+    out
+}
+
 /// The soft-tissue offset (in units of `soft_tissue_mm`, joint frame) and
 /// twist factor (in units of `soft_tissue_twist_deg`) of one sensor under
 /// `model`: `sp` the sine of the proximal joint's angle, `sd` the mean sine of
@@ -596,7 +658,7 @@ fn soft_tissue(p: &NoiseParameters, model: SoftTissueModel, sp: f64, sd: f64, d:
     let (a, t) = (p.soft_tissue_mm * 1e-3, p.soft_tissue_twist_deg);
     match model {
         // the contract's, in its own order of operations
-        SoftTissueModel::Proximal => (d[0] * (a * sp), t * sp),
+        SoftTissueModel::Proximal | SoftTissueModel::Wobble => (d[0] * (a * sp), t * sp),
         SoftTissueModel::Distal => (d[0] * (a * sd), t * sd),
         SoftTissueModel::Both => {
             let o = d[0] * (0.5 * sp) + d[1] * (0.5 * sd) + d[2] * (0.5 * sp * sd) + d[3] * (0.5 * sp * sp);
@@ -715,6 +777,9 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
         (0..s).map(|_| Vec3::new(rng.normal(), rng.normal(), rng.normal()) * drift_sigma).collect();
     let mut glitches = Vec::new();
     let mut missing = 0usize;
+    // the `wobble` model's undisturbed sensor paths (before the wobble,
+    // drift and white noise), to be driven after the loop
+    let mut rigid_paths = if model == SoftTissueModel::Wobble { vec![Vec3::ZERO; frames * s] } else { Vec::new() };
     for f in 0..frames {
         forward_kinematics(motion, f, &shrug, &mut wp, &mut wr);
         let held = rigid.apply(motion, f, &mut wp, &wr);
@@ -733,7 +798,7 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
             let sp = angle.sin();
             let jr = wr[*j];
             // the distal joints: between this segment and its sensored children
-            let sd = if model.is_proximal() || CHILDREN[i].is_empty() {
+            let sd = if matches!(model, SoftTissueModel::Proximal | SoftTissueModel::Wobble) || CHILDREN[i].is_empty() {
                 0.0
             } else {
                 let n = CHILDREN[i].len() as f64;
@@ -750,6 +815,9 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
             p_local += offset;
             let mut p = wp[*j] * k + jr * p_local;
             let mut r = jr * r_local;
+            if model == SoftTissueModel::Wobble {
+                rigid_paths[f * s + i] = p;
+            }
             // drift (Ornstein-Uhlenbeck), white noise
             drift[i] =
                 drift[i] * drift_a + Vec3::new(rng.normal(), rng.normal(), rng.normal()) * (drift_sigma * drift_b);
@@ -774,6 +842,19 @@ pub fn simulate(motion: &BvhMotion, opts: &SimulateOptions) -> Result<(Take, Tru
             } else {
                 positions[idx] = p;
                 rotations[idx] = Mat3::from_quat(r.normalize());
+            }
+        }
+    }
+    if model == SoftTissueModel::Wobble {
+        // added to what was recorded: every other draw is the contract's
+        let g = params.soft_tissue_mm / 10.0;
+        for i in 0..s {
+            let path: Vec<Vec3> = (0..frames).map(|f| rigid_paths[f * s + i]).collect();
+            for (f, x) in wobble(&path, fps, WOBBLE[i], g).into_iter().enumerate() {
+                let p = &mut positions[f * s + i];
+                if !p.x.is_nan() {
+                    *p += x;
+                }
             }
         }
     }
@@ -1239,6 +1320,54 @@ mod tests {
         assert_eq!(truth.sensors["l_forearm"].bvh_joint, "lForeArm");
         // a Daz forearm is 18-19 cm
         assert!((0.17..0.2).contains(&truth.bone_lengths["l_forearm"]), "{:?}", truth.bone_lengths);
+    }
+
+    /// The `wobble` model is the contract's take plus a wobbling mass: the
+    /// same rotations and truth, positions moved by at most the bound (10
+    /// mm at realistic noise), most on the fleshy segments; a damped
+    /// oscillator that a step of acceleration drives rings at its frequency
+    /// and settles at `-g a / w^2`.
+    #[test]
+    fn the_wobbling_mass_moves_the_fleshy_segments_sensors_within_its_bound() {
+        let m = cmu131();
+        let o = |model| SimulateOptions {
+            noise: NoiseLevel::Realistic,
+            seed: 2,
+            soft_tissue_model: model,
+            ..Default::default()
+        };
+        let ((a, ta), (b, tb)) =
+            (simulate(&m, &o(SoftTissueModel::Proximal)).unwrap(), simulate(&m, &o(SoftTissueModel::Wobble)).unwrap());
+        assert_eq!(ta.centres, tb.centres);
+        let q = |t: &Take| t.quats.iter().map(|q| q.to_array().map(f64::to_bits)).collect::<Vec<_>>();
+        assert_eq!(q(&a), q(&b));
+        for (i, name) in a.sensors.iter().enumerate() {
+            let d: Vec<f64> = (0..a.frames)
+                .map(|f| (b.positions[f * a.n_sensors() + i] - a.positions[f * a.n_sensors() + i]).length())
+                .filter(|d| d.is_finite())
+                .collect();
+            let rms = (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt();
+            let max = d.iter().cloned().fold(0.0, f64::max);
+            eprintln!("{name}: wobble {:.1} mm rms, at most {:.1} mm", rms * 1e3, max * 1e3);
+            assert!(max <= 0.010 + 1e-12, "{name}: {max}");
+            if ["l_thigh", "r_thigh", "l_calf", "r_calf", "l_upperarm", "r_upperarm"].contains(&name.as_str()) {
+                assert!((0.0008..0.004).contains(&rms), "{name}: {rms}");
+            }
+            if ["l_foot", "r_foot", "skull"].contains(&name.as_str()) {
+                assert!(rms < 0.001, "{name}: {rms}");
+            }
+        }
+        // a step of 10 m/s^2 from rest: the mass settles at -a / w^2 (12 Hz:
+        // 1.76 mm), overshooting first (lightly damped)
+        let fps = 120.0;
+        let path: Vec<Vec3> = (0..240).map(|f| Vec3::X * (0.5 * 10.0 * (f as f64 / fps).powi(2))).collect();
+        let x = wobble(&path, fps, (12.0, 0.3), 1.0);
+        let settle = -10.0 / (2.0 * std::f64::consts::PI * 12.0f64).powi(2);
+        let last = x[230].x;
+        assert!((last - settle).abs() < 0.02 * settle.abs(), "{last} vs {settle}");
+        let peak = x[1..60].iter().map(|v| v.x).fold(0.0, f64::min);
+        assert!(peak < 1.2 * settle, "overshoot {peak} vs {settle}");
+        assert!(wobble(&vec![Vec3::ONE; 50], fps, (12.0, 0.3), 1.0).iter().all(|v| *v == Vec3::ZERO));
     }
 
     /// Only the soft tissue: the artefact alone, seen in each sensor's joint frame.
