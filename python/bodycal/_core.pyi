@@ -153,6 +153,7 @@ class Joint:
         "fixed_mirror",
         "fixed_line",
         "fixed_measured",
+        "fixed_between",
         "chain",
     ]:
         """The rule that placed the centre (``rule`` of calibration.json); ``placement`` says it in words."""

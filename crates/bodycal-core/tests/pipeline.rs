@@ -811,6 +811,59 @@ fn wrists_held_still_go_on_the_line_to_the_hand_sensors() {
     assert_eq!(with.joint("r_wrist").unwrap().0.rule, Rule::FixedLine);
 }
 
+/// The CMU 131 walk with `joints` held at one rotation all take long: their
+/// channels set to frame `at`'s, or to zero (straight) with `None`.
+fn held(joints: &[&str], at: Option<usize>) -> BvhMotion {
+    let mut m = common::motion(&["131_01"]);
+    for name in joints {
+        let j = m.joint_index(name).unwrap();
+        let (start, n) = (m.joints[j].channel_start, m.joints[j].channels.len());
+        let value: Vec<f64> = match at {
+            Some(f) => m.data[f * m.channel_count + start..][..n].to_vec(),
+            None => vec![0.0; n],
+        };
+        for f in 0..m.frames {
+            m.data[f * m.channel_count + start..][..n].copy_from_slice(&value);
+        }
+    }
+    m
+}
+
+/// Knees held straight while the hips and ankles move: each knee is a fixed
+/// joint in the middle of a straight limb (both leg sensors within 8 cm of
+/// the hip-ankle line), placed between the hip and the ankle in the priors'
+/// proportion; the whole-body prior put them 170 and 455 mm off (measured
+/// at realistic noise, frame 200: 13.1 and 9.6 mm, `-- --nocapture` prints
+/// them). Held bent (both at the right knee's deepest flexion of the walk,
+/// frame 757) they keep the prior, which does not depend on the knee's angle.
+#[test]
+fn knees_held_straight_go_between_their_hips_and_ankles() {
+    use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
+    use bodycal_core::subject::Rule;
+    let t = Template::default_template();
+    let realistic = SimulateOptions { noise: NoiseLevel::Realistic, ..Default::default() };
+    for (at, rule) in [(None, Rule::FixedBetween), (Some(757), Rule::FixedPrior)] {
+        let (take, truth) = simulate(&held(&["LeftKnee", "RightKnee"], at), &realistic).unwrap();
+        let cal = calibrate(&take, &t, &Default::default()).unwrap();
+        for side in ["l", "r"] {
+            let name = format!("{side}_knee");
+            let (j, _) = cal.joint(&name).unwrap();
+            assert_eq!((j.kind, j.rule), (JointKind::Fixed, rule), "{at:?} {side}: {}", j.placement);
+            assert_eq!(Rule::of_placement(&j.placement, &format!("{side}_hip")), j.rule, "{}", j.placement);
+            if rule == Rule::FixedBetween {
+                let k = truth.joints.iter().position(|n| *n == name).unwrap();
+                let seg = t.segments[j.parent].sensor.clone().unwrap();
+                let si = take.sensors.iter().position(|n| *n == seg).unwrap();
+                let f = 200;
+                let x = take.positions[take.idx(f, si)] + take.rotation_at(take.idx(f, si)) * j.in_parent;
+                let err = (x - bodycal_core::maths::Vec3::from_array(truth.centres[f][k])).length();
+                eprintln!("{name} held straight: {:.1} mm off ({})", err / MM, j.placement);
+                assert!(err < 40.0 * MM, "{name}: {:.1} mm", err / MM);
+            }
+        }
+    }
+}
+
 /// Skin that slides with a sensor's distal joint (the simulator's `distal`
 /// model, the artefact alone: no noise) is taken up by a second model of the
 /// sensor driven by that joint: the thighs and upper arms carry one, and the

@@ -90,7 +90,8 @@ pub struct PyCalibration {
 ///     ``"plane_distal"``, ``"plane_both"``, ``"twist_mirror"``,
 ///     ``"twist_measured"``, ``"twist_prior"``, ``"twist_bounded"``, ``"twist_sensor"``,
 ///     ``"hinge_prior"``, ``"fixed_prior"``, ``"fixed_mirror"``, ``"fixed_line"``,
-///     ``"fixed_measured"``, ``"chain"`` (``rule`` of calibration.json, docs/formats.md).
+///     ``"fixed_measured"``, ``"fixed_between"``, ``"chain"`` (``rule`` of calibration.json,
+///     docs/formats.md).
 /// in_parent_sensor : numpy.ndarray, shape (3,)
 /// in_child_sensor : numpy.ndarray, shape (3,)
 /// axis : numpy.ndarray, shape (3,), or None

@@ -1139,13 +1139,16 @@ fn on_the_line(
 ) -> Option<OnTheLine> {
     let t = template;
     let p = t.segments[c].parent?;
-    if t.primary_child(p) != Some(c) || !t.is_leaf(c) || t.segments[c].rest.dot(t.segments[p].rest) < LINE_COS {
+    if t.primary_child(p) != Some(c) || t.segments[c].rest.dot(t.segments[p].rest) < LINE_COS {
         return None;
     }
     let jp =
         joints[p].as_ref().filter(|j| resolved[p] && j.kind != JointKind::Fixed && t.segments[p].parent.is_some())?;
     if !(ne.n > 0.0) {
         return None;
+    }
+    if !t.is_leaf(c) {
+        return between_neighbours(t, joints, resolved, scale, c, ne);
     }
     let (e, q) = (jp.in_child, ne.b_parent / ne.n);
     let reach = (q - e).length();
@@ -1179,6 +1182,71 @@ fn on_the_line(
         half * 1e3
     );
     Some(OnTheLine { x: e + u * s, how, rule: Rule::FixedLine, half: Some(half) })
+}
+
+/// A limb whose two sensors both sit closer than this (m) to the line
+/// between its end joints is straight for [`between_neighbours`]: a sensor
+/// is strapped 2-6 cm off its bone (the simulation's 3-6 cm), and a bent
+/// limb's sensors sit off that line by their bone's bend besides (a knee
+/// bent 90 degrees: about 14 cm at the middle of the thigh).
+const STRAIGHT_OFFSET: f64 = 0.08;
+
+/// A fixed joint in the middle of a straight limb (a knee held straight
+/// while the ankle moves; [`on_the_line`]'s conditions, its child not a
+/// leaf) whose child's distal joint `D` the data placed: in the parent's
+/// frame `D` is the fixed point `b_parent / n + (Mᵀ / n) D_c` (eq. 1's
+/// difference and the relative rotation, `D_c` its vector in the child's
+/// frame), and the joint goes on the segment from the proximal joint `E`
+/// to `D` in the proportion of the two prior bone lengths (scaled as
+/// [`limb_prior_length`] scales them). The limb is straight when both its
+/// sensors sit within [`STRAIGHT_OFFSET`] of the line `E D`; a bent one
+/// (its sensors off that line by the bend) keeps the template's prior,
+/// which does not depend on the joint's angle: at the prior lengths, 12 %
+/// off a subject's, the circle of the two spheres put the bent elbows of the
+/// CMU 131 walk 93-106 mm off (a local build, not kept), the prior 25-35 mm. Rule `fixed_between`; no
+/// radius, as every fixed joint.
+fn between_neighbours(
+    t: &Template,
+    joints: &[Option<JointCal>],
+    resolved: &[bool],
+    scale: f64,
+    c: usize,
+    ne: &NormalEquations,
+) -> Option<OnTheLine> {
+    let p = t.segments[c].parent?;
+    let d = t.primary_child(c)?;
+    let jd = joints[d].as_ref().filter(|j| resolved[d] && j.kind != JointKind::Fixed)?;
+    let jp = joints[p].as_ref()?;
+    let (len_p, prior_p) = limb_prior_length(t, joints, resolved, scale, c)?;
+    let prior_c = (t.segments[d].prior? - t.segments[c].prior?).length();
+    let len_c = prior_c * len_p / prior_p.max(1e-9);
+    let e = jp.in_child;
+    let x_d = ne.b_parent / ne.n + ne.m.transpose() * jd.in_parent / ne.n;
+    let reach = (x_d - e).length();
+    let u = (x_d - e).try_normalize()?;
+    // the sensors (the parent's the origin of its frame, the child's
+    // `b_parent / n`) off the line `E D`: by their mountings on a straight
+    // limb, towards the bend on a bent one
+    let off = |x: Vec3| (x - e) - u * (x - e).dot(u);
+    let (off_p, off_c) = (off(Vec3::ZERO), off(ne.b_parent / ne.n));
+    if off_p.length().max(off_c.length()) >= STRAIGHT_OFFSET {
+        return None;
+    }
+    // the bones in their priors' proportion (the priors' own lengths are
+    // 12 % off a subject's, more than a straight limb's shortfall)
+    let k = e + u * (reach * len_p / (len_p + len_c));
+    let how = format!(
+        "fixed: between {} and {} on a straight limb (its two sensors within {:.0} mm of the line), in the \
+         proportion of the prior bone lengths ({:.0} and {:.0} mm): {:.0} and {:.0} mm",
+        jp.name,
+        jd.name,
+        STRAIGHT_OFFSET * 1e3,
+        len_p * 1e3,
+        len_c * 1e3,
+        (k - e).length() * 1e3,
+        (x_d - k).length() * 1e3
+    );
+    Some(OnTheLine { x: k, how, rule: Rule::FixedBetween, half: None })
 }
 
 /// Fixed joints (no relative rotation seen). At a limb's end, on the line
@@ -1432,6 +1500,7 @@ pub(super) fn advice(t: &Template, j: &JointCal, r: &JointReport) -> Option<Stri
                     "{l}, at the prior {p} length scaled to the subject, bounded by where the two sensors sit along it"
                 ),
                 (Rule::FixedMirror, Some(l)) => format!("{l}, at {}", mirrored.unwrap_or_default()),
+                (Rule::FixedBetween, _) => j.placement.trim_start_matches("fixed: ").to_string(),
                 _ => format!("by the template's prior{}", mirrored.map_or(String::new(), |m| format!(", at {m}"))),
             };
             Some(format!(

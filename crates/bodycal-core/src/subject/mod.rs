@@ -103,6 +103,9 @@ pub enum Rule ("rule") {
     /// A fixed joint on that line at the bone length measured on the
     /// subject (`CalibrateOptions::bone_lengths`).
     FixedMeasured = "fixed_measured",
+    /// A fixed joint in a limb's middle (a knee held straight while the
+    /// ankle moves) at the two prior bone lengths between its neighbours.
+    FixedBetween = "fixed_between",
     /// A joint of an unsensored chain (its ends at priors, equal bones).
     Chain = "chain",
 }
@@ -165,6 +168,8 @@ impl Rule {
             Rule::FixedMirror
         } else if text.starts_with("fixed:") && text.contains(FIXED_LINE) {
             Rule::FixedLine
+        } else if text.starts_with("fixed: between") {
+            Rule::FixedBetween
         } else if text.starts_with("fixed:") {
             Rule::FixedPrior
         } else if text.starts_with("chain") {
