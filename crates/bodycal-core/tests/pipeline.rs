@@ -814,7 +814,11 @@ fn wrists_held_still_go_on_the_line_to_the_hand_sensors() {
 /// The CMU 131 walk with `joints` held at one rotation all take long: their
 /// channels set to frame `at`'s, or to zero (straight) with `None`.
 fn held(joints: &[&str], at: Option<usize>) -> BvhMotion {
-    let mut m = common::motion(&["131_01"]);
+    held_in(common::motion(&["131_01"]), joints, at)
+}
+
+/// [`held`] on motion `m`.
+fn held_in(mut m: BvhMotion, joints: &[&str], at: Option<usize>) -> BvhMotion {
     for name in joints {
         let j = m.joint_index(name).unwrap();
         let (start, n) = (m.joints[j].channel_start, m.joints[j].channels.len());
@@ -861,6 +865,38 @@ fn knees_held_straight_go_between_their_hips_and_ankles() {
                 assert!(err < 40.0 * MM, "{name}: {:.1} mm", err / MM);
             }
         }
+    }
+}
+
+/// The bundled Daz excerpt of the CMU 60 salsa with its knees held straight:
+/// no bone the take measures is left to scale the subject but those ending
+/// at hinges placed through their proximal joint alone (the upper arms),
+/// and the wrists, twisting about axes 20 degrees from the forearms, are
+/// still told twist-only hinges by that scale and put at the prior length
+/// (measured: 22.5 / 25.5 mm off at realistic noise, `bodycal-rs eval` on
+/// the same motion), not left on their elbows' planes (175 / 180 mm).
+#[test]
+fn a_subject_scaled_by_its_arms_alone_still_tells_its_wrists_twist() {
+    use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
+    use bodycal_core::subject::Rule;
+    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/daz/60_10_excerpt.bvh");
+    let m = held_in(BvhMotion::read(&path).unwrap(), &["lShin", "rShin"], None);
+    let o = SimulateOptions { noise: NoiseLevel::Realistic, bvh_scale: 1.0, ..Default::default() };
+    let (take, truth) = simulate(&m, &o).unwrap();
+    let t = Template::default_template();
+    let cal = calibrate(&take, &t, &Default::default()).unwrap();
+    for side in ["l", "r"] {
+        assert_eq!(cal.joint(&format!("{side}_knee")).unwrap().0.rule, Rule::FixedBetween);
+        let name = format!("{side}_wrist");
+        let (j, _) = cal.joint(&name).unwrap();
+        assert_eq!(j.rule, Rule::TwistPrior, "{name}: {}", j.placement);
+        let k = truth.joints.iter().position(|n| *n == name).unwrap();
+        let seg = t.segments[j.parent].sensor.clone().unwrap();
+        let si = take.sensors.iter().position(|n| *n == seg).unwrap();
+        let f = 20;
+        let x = take.positions[take.idx(f, si)] + take.rotation_at(take.idx(f, si)) * j.in_parent;
+        let err = (x - bodycal_core::maths::Vec3::from_array(truth.centres[f][k])).length();
+        assert!(err < 60.0 * MM, "{name}: {:.1} mm ({})", err / MM, j.placement);
     }
 }
 

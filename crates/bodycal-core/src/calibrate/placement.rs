@@ -275,7 +275,16 @@ pub(super) fn place_along_bone(
     for &c in &left.proximal_only {
         without[c] = false;
     }
-    let Some(scale) = prior_scale(template, joints, &without) else { return Measured(resolved.to_vec()) };
+    // the subject's scale from the bones this rule does not place; where
+    // there are none (the legs' knees fixed, the upper arms ending at elbows
+    // placed through the shoulders alone) from those too: without a scale
+    // the Daz wrists of the CMU 60 salsa with its knees held straight, axes
+    // 20 degrees from the forearms, stayed on their elbows' planes, 173-175
+    // mm off
+    let Some(scale) = prior_scale(template, joints, &without).or_else(|| prior_scale(template, joints, resolved))
+    else {
+        return Measured(resolved.to_vec());
+    };
     // which hinges the rule moves, before any moves (so that the other
     // side's measured bones are known whatever the order): a hinge moves
     // when its test says twist, or when its proximal joint moved (the test
