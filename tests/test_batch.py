@@ -261,6 +261,10 @@ def test_resume_after_a_killed_run_redoes_only_what_was_not_complete(archive, tm
     ("path,subject,role,units\na.csv,s,rom,feet\n", ":2: units must be one of m, cm, mm, in"),
     ("path,subject,role,fps\na.csv,s,rom,-5\n", ":2: fps must be a positive number"),
     ("path,subject,role\n,s,rom\n", ":2: path is empty"),
+    ('path,subject,role,bone_lengths\na.csv,s,rom,"l_forearm 0.25"\n', ":2: bone_lengths: expected SEGMENT=METRES"),
+    ("path,subject,role,bone_lengths\na.csv,s,rom,l_forearm=25\n", ":2: bone_lengths: l_forearm: '25' is not a bone length"),
+    ('path,subject,role,bone_lengths\na.csv,s,rom,"l_forearm=0.25,l_forearm=0.26"\n', ":2: bone_lengths: l_forearm is given twice"),
+    ("path,subject,role,bone_lengths\na.csv,s,rom,\nb.csv,s,take,l_forearm=0.25\n", ":3: bone_lengths on a take row"),
 ])
 def test_bad_manifests_are_refused_naming_the_line(tmp_path, body, message):
     m = tmp_path / "m.csv"
@@ -368,20 +372,6 @@ def test_measured_bone_lengths_on_a_rom_row_calibrate_as_the_cli_does(tmp_path):
     assert [r["status"] for r in bad] == ["failed", "failed"]
     assert "bone_lengths" in bad[0]["error"] and "did you mean l_forearm" in bad[0]["error"], bad[0]["error"]
     assert "subject s was not calibrated" in bad[1]["error"], bad[1]["error"]
-
-
-@pytest.mark.parametrize("body, message", [
-    ('path,subject,role,bone_lengths\na.csv,s,rom,"l_forearm 0.25"\n', ":2: bone_lengths: expected SEGMENT=METRES"),
-    ("path,subject,role,bone_lengths\na.csv,s,rom,l_forearm=25\n", ":2: bone_lengths: l_forearm: '25' is not a bone length"),
-    ('path,subject,role,bone_lengths\na.csv,s,rom,"l_forearm=0.25,l_forearm=0.26"\n', ":2: bone_lengths: l_forearm is given twice"),
-    ("path,subject,role,bone_lengths\na.csv,s,rom,\nb.csv,s,take,l_forearm=0.25\n", ":3: bone_lengths on a take row"),
-])
-def test_bad_bone_lengths_are_manifest_errors(tmp_path, body, message):
-    m = tmp_path / "m.csv"
-    m.write_text(body)
-    with pytest.raises(bodycal.batch.ManifestError) as e:
-        bodycal.batch.read_manifest(m)
-    assert str(e.value).startswith(str(m)) and message in str(e.value), str(e.value)
 
 
 def test_bone_lengths_in_a_toml_manifest_as_a_table_or_the_flag_s_text(tmp_path):

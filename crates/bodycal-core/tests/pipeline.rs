@@ -622,6 +622,24 @@ fn a_wrist_turning_along_the_forearm_is_not_placed_at_the_elbow() {
     }
 }
 
+/// The distance (m) at frame `f` between joint `name`'s centre as `cal`
+/// places it (its vector in the parent's sensor, carried by that sensor's
+/// pose in `take`) and the truth's.
+fn centre_error(
+    cal: &bodycal_core::calibrate::Calibration,
+    take: &bodycal_core::take::Take,
+    truth: &bodycal_core::analysis::simulate::Truth,
+    name: &str,
+    f: usize,
+) -> f64 {
+    let k = truth.joints.iter().position(|n| n == name).unwrap();
+    let j = cal.joint(name).unwrap().0;
+    let seg = cal.subject.template.segments[j.parent].sensor.clone().unwrap();
+    let si = take.sensors.iter().position(|n| *n == seg).unwrap();
+    let x = take.positions[take.idx(f, si)] + take.rotation_at(take.idx(f, si)) * j.in_parent;
+    (x - bodycal_core::maths::Vec3::from_array(truth.centres[f][k])).length()
+}
+
 /// The CMU 131 walk with its left hand turning relative to the forearm about
 /// one axis only, `tilt_deg` from the forearm bone (0: a pure pronation twist
 /// about the bone, through the elbow), by up to 40 degrees; `None`: not at
@@ -767,13 +785,7 @@ fn wrists_held_still_go_on_the_line_to_the_hand_sensors() {
     let cal = calibrate(&take, &t, &Default::default()).unwrap();
     let with = calibrate(&take, &t, &measured).unwrap();
     let wrist_error = |c: &bodycal_core::calibrate::Calibration, side: &str| {
-        let k = truth.joints.iter().position(|n| n == &format!("{side}_wrist")).unwrap();
-        let jc = c.joint(&format!("{side}_wrist")).unwrap().0;
-        let seg = c.subject.template.segments[jc.parent].sensor.clone().unwrap();
-        let si = take.sensors.iter().position(|n| *n == seg).unwrap();
-        let f = 200;
-        let x = take.positions[take.idx(f, si)] + take.rotation_at(take.idx(f, si)) * jc.in_parent;
-        (x - bodycal_core::maths::Vec3::from_array(truth.centres[f][k])).length()
+        centre_error(c, &take, &truth, &format!("{side}_wrist"), 200)
     };
     for side in ["l", "r"] {
         let (j, _) = cal.joint(&format!("{side}_wrist")).unwrap();
@@ -855,12 +867,7 @@ fn knees_held_straight_go_between_their_hips_and_ankles() {
             assert_eq!((j.kind, j.rule), (JointKind::Fixed, rule), "{at:?} {side}: {}", j.placement);
             assert_eq!(Rule::of_placement(&j.placement, &format!("{side}_hip")), j.rule, "{}", j.placement);
             if rule == Rule::FixedBetween {
-                let k = truth.joints.iter().position(|n| *n == name).unwrap();
-                let seg = t.segments[j.parent].sensor.clone().unwrap();
-                let si = take.sensors.iter().position(|n| *n == seg).unwrap();
-                let f = 200;
-                let x = take.positions[take.idx(f, si)] + take.rotation_at(take.idx(f, si)) * j.in_parent;
-                let err = (x - bodycal_core::maths::Vec3::from_array(truth.centres[f][k])).length();
+                let err = centre_error(&cal, &take, &truth, &name, 200);
                 eprintln!("{name} held straight: {:.1} mm off ({})", err / MM, j.placement);
                 assert!(err < 40.0 * MM, "{name}: {:.1} mm", err / MM);
             }
@@ -890,12 +897,7 @@ fn a_subject_scaled_by_its_arms_alone_still_tells_its_wrists_twist() {
         let name = format!("{side}_wrist");
         let (j, _) = cal.joint(&name).unwrap();
         assert_eq!(j.rule, Rule::TwistPrior, "{name}: {}", j.placement);
-        let k = truth.joints.iter().position(|n| *n == name).unwrap();
-        let seg = t.segments[j.parent].sensor.clone().unwrap();
-        let si = take.sensors.iter().position(|n| *n == seg).unwrap();
-        let f = 20;
-        let x = take.positions[take.idx(f, si)] + take.rotation_at(take.idx(f, si)) * j.in_parent;
-        let err = (x - bodycal_core::maths::Vec3::from_array(truth.centres[f][k])).length();
+        let err = centre_error(&cal, &take, &truth, &name, 20);
         assert!(err < 60.0 * MM, "{name}: {:.1} mm ({})", err / MM, j.placement);
     }
 }
@@ -1202,13 +1204,7 @@ fn measured_bone_lengths_place_what_the_take_leaves_open() {
             assert!((hi - got - MEASURED_HALF95).abs() < 1e-12 && (got - lo - MEASURED_HALF95).abs() < 1e-12);
             // the wrist itself: nearer the truth than the prior put it
             let err = |c: &bodycal_core::calibrate::Calibration| {
-                let k = truth.joints.iter().position(|n| n == &format!("{side}_wrist")).unwrap();
-                let jc = c.joint(&format!("{side}_wrist")).unwrap().0;
-                let seg = c.subject.template.segments[jc.parent].sensor.clone().unwrap();
-                let si = take.sensors.iter().position(|n| *n == seg).unwrap();
-                let f = 200;
-                let x = take.positions[take.idx(f, si)] + take.rotation_at(take.idx(f, si)) * jc.in_parent;
-                (x - bodycal_core::maths::Vec3::from_array(truth.centres[f][k])).length()
+                centre_error(c, &take, &truth, &format!("{side}_wrist"), 200)
             };
             let (with, without) = (err(&cal) / MM, err(&plain) / MM);
             eprintln!(
