@@ -142,7 +142,7 @@ pub struct EvalArgs {
     /// Noise terms to leave out of the level's model (white, drift, soft-tissue, missing, glitches; comma-separated): the same take without them, every other draw the same (docs/formats.md "Simulation"), to see what a term costs.
     #[arg(long, value_enum, value_name = "TERM", value_delimiter = ',')]
     pub without: Vec<NoiseTerm>,
-    /// How the soft-tissue artefact follows the motion: `proximal` (the data contract's), `distal`, `both` (both neighbouring joints, nonlinear) or `literature` (both joints, amplitudes per segment, the thigh's largest) or `wobble` (the contract's and a wobbling mass that rings after the segment accelerates); docs/formats.md "Simulation".
+    /// How the soft-tissue artefact follows the motion: `proximal` (the data contract's), `distal`, `both` (both neighbouring joints, nonlinear), `literature` (both joints, amplitudes per segment, the thigh's largest) or `wobble` (the contract's and a wobbling mass that rings after the segment accelerates); docs/formats.md "Simulation".
     #[arg(long, value_enum, default_value_t = SoftTissueModel::default())]
     pub soft_tissue_model: SoftTissueModel,
     /// Relaxation step cap per frame.
@@ -211,7 +211,7 @@ pub struct Step1Args {
     /// Whether step 1 first fits each joint a slow offset of its sensors (a tracker's drift, smooth over 2 s) and takes it out of the positions: `auto` does so unless the take is optical (a C3D's marker clusters, a column map with `drift = false`, an NPZ or a take CSV marked `drift_free`: optical positions do not drift), `on` always, `off` never (the positions as recorded); docs/method.md "The sensors' drift, in step 1".
     #[arg(long, value_enum, default_value_t = Offsets::default())]
     pub offsets: Offsets,
-    /// Bone lengths measured on the subject, SEGMENT=METRES (comma-separated or repeated; e.g. `l_forearm=0.252`: the bone from the segment's proximal joint to its distal joint, elbow to wrist), for bones the take cannot measure: a hand that only twists (holding a prop) has its wrist put at this length from the elbow instead of the prior's; a bone the take measures keeps the take's length (a warning names a measurement over 20 mm from it), and one with a joint placed otherwise (a clavicle's unmoved sternoclavicular joint, at its prior) keeps that placement (a warning says so); docs/method.md "How undetermined joints are placed".
+    /// Bone lengths measured on the subject, SEGMENT=METRES (comma-separated or repeated; e.g. `l_forearm=0.252`: the bone from the segment's proximal joint to its distal joint, elbow to wrist), for bones the take cannot measure: a hand that only twists (holding a prop) or is held still has its wrist put at this length from the elbow instead of the prior's; a bone the take measures keeps the take's length (a warning names a measurement over 20 mm from it), and one with a joint placed otherwise (a clavicle's unmoved sternoclavicular joint, at its prior) keeps that placement (a warning says so); docs/method.md "How undetermined joints are placed".
     #[arg(long, value_name = "SEGMENT=METRES,...", value_delimiter = ',', value_parser = parse_bone_length)]
     pub bone_lengths: Vec<(String, f64)>,
 }
@@ -338,7 +338,7 @@ pub struct SimulateArgs {
     /// Noise terms to leave out of the level's model (white, drift, soft-tissue, missing, glitches; comma-separated): the same take without them, every other draw the same (docs/formats.md "Simulation"), to see what a term costs.
     #[arg(long, value_enum, value_name = "TERM", value_delimiter = ',')]
     pub without: Vec<NoiseTerm>,
-    /// How the soft-tissue artefact follows the motion: `proximal` (the data contract's), `distal`, `both` (both neighbouring joints, nonlinear) or `literature` (both joints, amplitudes per segment, the thigh's largest) or `wobble` (the contract's and a wobbling mass that rings after the segment accelerates); docs/formats.md "Simulation".
+    /// How the soft-tissue artefact follows the motion: `proximal` (the data contract's), `distal`, `both` (both neighbouring joints, nonlinear), `literature` (both joints, amplitudes per segment, the thigh's largest) or `wobble` (the contract's and a wobbling mass that rings after the segment accelerates); docs/formats.md "Simulation".
     #[arg(long, value_enum, default_value_t = SoftTissueModel::default())]
     pub soft_tissue_model: SoftTissueModel,
     /// No summary on stderr.

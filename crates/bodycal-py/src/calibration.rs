@@ -482,12 +482,13 @@ pub fn warn_calibration(py: Python<'_>, warnings: &[bodycal_core::error::Warning
 ///     ``--bone-lengths``: bone lengths measured on the subject (m), by
 ///     segment (``{"l_forearm": 0.252}``: the bone from the segment's
 ///     proximal joint to its distal joint, elbow to wrist), for bones the
-///     take cannot measure: a hand that only twists (holding a prop) has
-///     its wrist put at this length from the elbow instead of the prior's
+///     take cannot measure: a hand that only twists (holding a prop) or is
+///     held still has its wrist put at this length from the elbow instead of
+///     the prior's
 ///     (:attr:`Calibration.length_from` ``"measured"``, its interval the
 ///     length +- 10 mm); a bone the take measures keeps the take's length,
 ///     and a warning names a measurement more than 20 mm from it; one with a
-///     joint placed otherwise (a fixed joint's prior) keeps that placement,
+///     joint placed otherwise (a clavicle's fixed joint at its prior) keeps that placement,
 ///     with a warning. An unknown segment raises
 ///     :class:`bodycal.InvalidInputError`.
 /// start, end : int or float or str, optional
