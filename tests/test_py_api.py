@@ -261,7 +261,7 @@ def test_calibration_objects(motion, simulated, tmp_path):
     assert cal.joints["vl1"].singular_values is None and cal.joints["vl1"].kind == "ball"
     # the rule that placed each centre (calibration.json's `rule`)
     assert knee.rule == "plane_both" and cal.joints["vl1"].rule == "chain"
-    assert cal.joints["l_hip"].rule == "data" and cal.joints["l_sternoclavicular"].rule == "fixed_prior"
+    assert cal.joints["l_hip"].rule == "data" and cal.joints["l_sternoclavicular"].rule == "fixed_anchored"
     for seg, length in truth.bone_lengths.items():
         if "clavicle" not in seg:  # a fixed joint, placed by the prior
             assert abs(cal.bone_lengths[seg] - length) < 0.02, seg

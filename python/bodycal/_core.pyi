@@ -154,6 +154,8 @@ class Joint:
         "fixed_line",
         "fixed_measured",
         "fixed_between",
+        "fixed_extended",
+        "fixed_anchored",
         "chain",
     ]:
         """The rule that placed the centre (``rule`` of calibration.json); ``placement`` says it in words."""

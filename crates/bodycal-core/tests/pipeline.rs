@@ -872,7 +872,117 @@ fn knees_held_straight_go_between_their_hips_and_ankles() {
                 assert!(err < 40.0 * MM, "{name}: {:.1} mm", err / MM);
             }
         }
+        // a measured thigh does not place a bent knee at the prior: said
+        if rule == Rule::FixedPrior {
+            let opts = CalibrateOptions { bone_lengths: vec![("l_thigh".into(), 0.4)], ..Default::default() };
+            let c2 = calibrate(&take, &t, &opts).unwrap();
+            let said = "l_thigh: the measured 400 mm is not used: l_knee was placed by the rule fixed_prior";
+            assert!(c2.report.warnings.iter().any(|w| w.message.starts_with(said)), "{:?}", c2.report.warnings);
+            assert_eq!(c2.subject.segments[1].length, cal.subject.segments[1].length);
+        }
     }
+}
+
+/// Ankles held still while the knees move (a ski boot, an ankle brace):
+/// each is a fixed joint at the end of a limb straight at rest, placed
+/// from its knee along the thigh's direction at the knee's most extended
+/// frame, at the prior calf length (the whole-body prior put them 293-297
+/// mm off, where the T-pose has the calf at the reference frame). Measured
+/// at realistic noise (`-- --nocapture` prints them): 23.9 and 24.2 mm at
+/// frame 200, the calves +17.8 / +22.4 mm (the prior's length); with the
+/// left calf measured on the subject the bone is the measurement.
+#[test]
+fn ankles_held_still_go_along_the_thigh_at_the_knees_most_extended_frame() {
+    use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
+    use bodycal_core::subject::Rule;
+    let t = Template::default_template();
+    let realistic = SimulateOptions { noise: NoiseLevel::Realistic, ..Default::default() };
+    let (take, truth) = simulate(&held(&["LeftAnkle", "RightAnkle"], None), &realistic).unwrap();
+    let len = |b: &str| truth.bone_lengths[b];
+    let cal = calibrate(&take, &t, &Default::default()).unwrap();
+    let measured =
+        CalibrateOptions { bone_lengths: vec![("l_calf".into(), len("l_calf") + 0.004)], ..Default::default() };
+    let with = calibrate(&take, &t, &measured).unwrap();
+    for side in ["l", "r"] {
+        let name = format!("{side}_ankle");
+        let (j, _) = cal.joint(&name).unwrap();
+        assert_eq!((j.kind, j.rule), (JointKind::Fixed, Rule::FixedExtended), "{side}: {}", j.placement);
+        assert_eq!(Rule::of_placement(&j.placement, &format!("{side}_knee")), j.rule, "{}", j.placement);
+        let err = centre_error(&cal, &take, &truth, &name, 200);
+        let bone = format!("{side}_calf");
+        let got = cal.subject.segments[t.segment_index(&bone).unwrap()].length;
+        eprintln!(
+            "{name} held still: {:.1} mm off, {bone} {:+.1} mm ({})",
+            err / MM,
+            (got - len(&bone)) / MM,
+            j.placement
+        );
+        assert!(err < 60.0 * MM, "{name}: {:.1} mm", err / MM);
+        let advice = cal.report.warnings.iter().find(|w| w.joint.as_deref() == Some(name.as_str())).unwrap();
+        assert!(advice.message.contains("most extended frame"), "{}", advice.message);
+    }
+    // the left calf measured (4 mm long): the bone is the measurement, the
+    // right keeps the prior
+    let (j, _) = with.joint("l_ankle").unwrap();
+    assert_eq!(j.rule, Rule::FixedMeasured, "{}", j.placement);
+    assert_eq!(Rule::of_placement(&j.placement, "l_knee"), j.rule, "{}", j.placement);
+    let got = with.subject.segments[t.segment_index("l_calf").unwrap()].length;
+    assert!((got - len("l_calf") - 0.004).abs() < 0.5 * MM, "{:.2} mm", (got - len("l_calf")) / MM);
+    assert!(centre_error(&with, &take, &truth, "l_ankle", 200) < 60.0 * MM);
+    assert_eq!(with.joint("r_ankle").unwrap().0.rule, Rule::FixedExtended);
+}
+
+/// Hips held still while the knees move (a seated knee extension), and
+/// shoulders held still with their clavicles while the elbows move (an
+/// elbow curl): each is a fixed joint whose parent is rigid with the trunk,
+/// placed from its child's distal joint (the knee, the elbow) in the
+/// direction of the template's prior centre at the prior bone length. The
+/// prior centre itself was off by the trunk's proportions along the limb
+/// (`bodycal-rs eval` on the same motions, median over the frames: hips 57 /
+/// 64 mm, thighs 55 / 41 mm short; shoulders 74 / 102 mm, upper arms 70 / 75
+/// mm long). Measured at realistic noise at frame 200 (`-- --nocapture`
+/// prints them): hips 32.3 / 55.6 mm, thighs -23.6 / -24.4 mm (the prior's
+/// length); shoulders 41.0 / 66.0 mm, upper arms -29.7 / -31.9 mm. With the
+/// left thigh measured on the subject the bone is the measurement (that hip
+/// 25.0 mm off).
+#[test]
+fn hips_and_shoulders_held_still_go_from_their_knees_and_elbows() {
+    use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
+    use bodycal_core::subject::report::LengthFrom;
+    use bodycal_core::subject::Rule;
+    let t = Template::default_template();
+    let realistic = SimulateOptions { noise: NoiseLevel::Realistic, ..Default::default() };
+    let cases = [
+        (vec!["LeftHip", "RightHip"], "hip", "thigh"),
+        (vec!["LeftCollar", "RightCollar", "LeftShoulder", "RightShoulder"], "shoulder", "upperarm"),
+    ];
+    for (joints, joint, bone) in cases {
+        let (take, truth) = simulate(&held(&joints, None), &realistic).unwrap();
+        let cal = calibrate(&take, &t, &Default::default()).unwrap();
+        for side in ["l", "r"] {
+            let name = format!("{side}_{joint}");
+            let (j, _) = cal.joint(&name).unwrap();
+            assert_eq!((j.kind, j.rule), (JointKind::Fixed, Rule::FixedAnchored), "{name}: {}", j.placement);
+            assert_eq!(Rule::of_placement(&j.placement, "x"), j.rule, "{}", j.placement);
+            let err = centre_error(&cal, &take, &truth, &name, 200);
+            let b = format!("{side}_{bone}");
+            let got = cal.subject.segments[t.segment_index(&b).unwrap()].length - truth.bone_lengths[&b];
+            eprintln!("{name} held still: {:.1} mm off, {b} {:+.1} mm ({})", err / MM, got / MM, j.placement);
+            assert!(err < 80.0 * MM, "{name}: {:.1} mm", err / MM);
+        }
+    }
+    let (take, truth) = simulate(&held(&["LeftHip", "RightHip"], None), &realistic).unwrap();
+    let thigh = truth.bone_lengths["l_thigh"] + 0.004;
+    let opts = CalibrateOptions { bone_lengths: vec![("l_thigh".into(), thigh)], ..Default::default() };
+    let with = calibrate(&take, &t, &opts).unwrap();
+    let (j, _) = with.joint("l_hip").unwrap();
+    assert_eq!(j.rule, Rule::FixedMeasured, "{}", j.placement);
+    assert_eq!(Rule::of_placement(&j.placement, "x"), j.rule, "{}", j.placement);
+    let s = t.segment_index("l_thigh").unwrap();
+    assert!((with.subject.segments[s].length - thigh).abs() < 0.5 * MM, "{}", with.subject.segments[s].length);
+    assert_eq!(with.report.bones[s].as_ref().unwrap().from, LengthFrom::Measured);
+    assert!(!with.report.warnings.iter().any(|w| w.message.contains("is not used")), "{:?}", with.report.warnings);
+    eprintln!("l_hip at the measured thigh: {:.1} mm off", centre_error(&with, &take, &truth, "l_hip", 200) / MM);
 }
 
 /// The bundled Daz excerpt of the CMU 60 salsa with its knees held straight:
@@ -1003,7 +1113,7 @@ fn every_joint_states_the_rule_its_placement_names() {
         match k {
             0 => {
                 assert_eq!((rule("l_hip"), rule("l_knee")), (Rule::Data, Rule::PlaneBoth));
-                assert_eq!(rule("l_sternoclavicular"), Rule::FixedPrior);
+                assert_eq!(rule("l_sternoclavicular"), Rule::FixedAnchored);
             }
             1 => {
                 assert_eq!((rule("l_wrist"), rule("r_wrist")), (Rule::TwistBounded, Rule::TwistBounded));
@@ -1027,7 +1137,7 @@ fn every_joint_states_the_rule_its_placement_names() {
         let e = bodycal_core::subject::file::from_json(&json, "bad.json").unwrap_err().to_string();
         assert!(e.contains("bad.json") && e.contains("\"rule\" \"guess\" is not one of data, plane_proximal"), "{e}");
     }
-    for r in ["data", "plane_both", "twist_bounded", "twist_prior", "fixed_prior", "chain"] {
+    for r in ["data", "plane_both", "twist_bounded", "twist_prior", "fixed_anchored", "chain"] {
         assert!(seen.contains(r), "{r} not seen: {seen:?}");
     }
 }
@@ -1224,14 +1334,19 @@ fn measured_bone_lengths_place_what_the_take_leaves_open() {
             "{:?}",
             cal.report.warnings
         );
-        // a clavicle, its sternoclavicular joint fixed at the prior: not used, and said
+        // a clavicle, its sternoclavicular joint fixed: placed from the
+        // shoulder at the measurement
         let mut with_clavicle = opts.clone();
         with_clavicle.bone_lengths.push(("l_clavicle".into(), 0.15));
         let c2 = calibrate(&take, &t, &with_clavicle).unwrap();
         let cl = t.segment_index("l_clavicle").unwrap();
-        assert_eq!(c2.subject.segments[cl].length, cal.subject.segments[cl].length);
-        let said = "l_clavicle: the measured 150 mm is not used: l_sternoclavicular was placed by the rule fixed_prior";
-        assert!(c2.report.warnings.iter().any(|w| w.message.starts_with(said)), "{:?}", c2.report.warnings);
+        let (sc, _) = c2.joint("l_sternoclavicular").unwrap();
+        assert_eq!((sc.kind, sc.rule), (JointKind::Fixed, Rule::FixedMeasured), "{}", sc.placement);
+        assert_eq!(Rule::of_placement(&sc.placement, "l5"), Rule::FixedMeasured, "{}", sc.placement);
+        assert!((c2.subject.segments[cl].length - 0.15).abs() < 0.5 * MM, "{}", c2.subject.segments[cl].length);
+        assert_ne!(cal.subject.segments[cl].length, c2.subject.segments[cl].length);
+        assert_eq!(c2.report.bones[cl].as_ref().unwrap().from, LengthFrom::Measured);
+        assert!(!c2.report.warnings.iter().any(|w| w.message.contains("is not used")), "{:?}", c2.report.warnings);
     }
     let walk = simulate(&common::motion(&["131_01"]), &realistic).unwrap().0;
     for (name, len, want) in [

@@ -90,8 +90,8 @@ pub struct PyCalibration {
 ///     ``"plane_distal"``, ``"plane_both"``, ``"twist_mirror"``,
 ///     ``"twist_measured"``, ``"twist_prior"``, ``"twist_bounded"``, ``"twist_sensor"``,
 ///     ``"hinge_prior"``, ``"fixed_prior"``, ``"fixed_mirror"``, ``"fixed_line"``,
-///     ``"fixed_measured"``, ``"fixed_between"``, ``"chain"`` (``rule`` of calibration.json,
-///     docs/formats.md).
+///     ``"fixed_measured"``, ``"fixed_between"``, ``"fixed_extended"``, ``"fixed_anchored"``, ``"chain"`` (``rule`` of
+///     calibration.json, docs/formats.md).
 /// in_parent_sensor : numpy.ndarray, shape (3,)
 /// in_child_sensor : numpy.ndarray, shape (3,)
 /// axis : numpy.ndarray, shape (3,), or None
@@ -484,12 +484,13 @@ pub fn warn_calibration(py: Python<'_>, warnings: &[bodycal_core::error::Warning
 ///     proximal joint to its distal joint, elbow to wrist), for bones the
 ///     take cannot measure: a hand that only twists (holding a prop) or is
 ///     held still has its wrist put at this length from the elbow instead of
-///     the prior's
+///     the prior's, and a hip, a shoulder or a sternoclavicular joint held
+///     still goes at it from the knee, the elbow or the shoulder
 ///     (:attr:`Calibration.length_from` ``"measured"``, its interval the
 ///     length +- 10 mm); a bone the take measures keeps the take's length,
 ///     and a warning names a measurement more than 20 mm from it; one with a
-///     joint placed otherwise (a clavicle's fixed joint at its prior) keeps that placement,
-///     with a warning. An unknown segment raises
+///     joint placed otherwise (a knee held bent, at its prior) keeps that
+///     placement, with a warning. An unknown segment raises
 ///     :class:`bodycal.InvalidInputError`.
 /// start, end : int or float or str, optional
 ///     ``--start``/``--end``: calibrate on the frames ``start <= frame <

@@ -418,6 +418,15 @@ fn ends_at_fixed(cal: &Subject, s: usize) -> bool {
     fixed(s) || cal.segments[s].primary.is_some_and(fixed)
 }
 
+/// Whether bone `s`'s proximal joint is a fixed joint placed from its
+/// distal one at the length measured on the subject
+/// (`placement::anchored_below`).
+pub(crate) fn measured_from_distal(cal: &Subject, s: usize) -> bool {
+    cal.joints[s]
+        .as_ref()
+        .is_some_and(|j| j.rule == Rule::FixedMeasured && j.placement.starts_with(crate::subject::FIXED_ANCHORED))
+}
+
 /// Whether bone `s` runs between two fitted, non-fixed joints (the
 /// bootstrap measures it).
 fn is_measured(cal: &Subject, s: usize) -> bool {
@@ -445,8 +454,9 @@ pub fn length_from(cal: &Subject, s: usize) -> Option<LengthFrom> {
     }
     let Some(d) = seg.primary else { return Some(LengthFrom::EndSite) };
     let rules: Vec<Rule> = [s, d].iter().filter_map(|&x| cal.joints[x].as_ref()).map(|j| j.rule).collect();
-    // the distal joint at the length measured on the subject
-    if cal.joints[d].as_ref().is_some_and(|j| j.rule.is_measured()) {
+    // the distal joint at the length measured on the subject, or the
+    // proximal one from it (a fixed hip placed from its knee)
+    if cal.joints[d].as_ref().is_some_and(|j| j.rule.is_measured()) || measured_from_distal(cal, s) {
         return Some(LengthFrom::Measured);
     }
     if !is_measured(cal, s) {

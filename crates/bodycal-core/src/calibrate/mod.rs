@@ -117,8 +117,7 @@ pub struct CalibrateOptions {
     /// and the prior, its interval [`MEASURED_HALF95`]; a bone the take
     /// measures keeps the take's length, and a warning names a measurement
     /// more than [`MEASURED_AGREEMENT`] from it; a bone with a joint placed
-    /// otherwise (a clavicle's fixed sternoclavicular joint at its prior)
-    /// keeps that placement, with a warning (`--bone-lengths`).
+    /// otherwise (a knee held bent, at its prior) keeps that placement, with a warning (`--bone-lengths`).
     pub bone_lengths: Vec<(String, f64)>,
 }
 
@@ -503,7 +502,18 @@ fn calibrate_fitted<'a>(
     }
     placement::place_by_prior(template, &mut joints, &resolved, &by_prior, &at_k0);
     let fixed_equations = fixed.clone();
-    place_fixed(template, &mut joints, &mut resolved, fixed, &at_k0, &measured, &given, prior_scale, &mut warnings);
+    place_fixed(
+        template,
+        (&take, &sensor),
+        &mut joints,
+        &mut resolved,
+        fixed,
+        &at_k0,
+        &measured,
+        &given,
+        prior_scale,
+        &mut warnings,
+    );
 
     // -- guidance where the take did not exercise a joint enough
     for (j, r) in joints.iter().zip(reports.iter_mut()) {
@@ -566,17 +576,24 @@ fn calibrate_fitted<'a>(
     // -- a measured bone that the take measured too: the take's length kept
     // (a joint the take places: eq. 6 or the plane rule through such centres);
     // one placed otherwise (a fixed joint's prior) is named: the measurement
-    // places only a twist-only hinge or a fixed joint at a limb's end
+    // places only a twist-only hinge or a fixed joint at either end of a limb
     for (s, len) in given.0.iter().enumerate().filter_map(|(s, l)| Some((s, (*l)?))) {
         let d = template.primary_child(s).expect("checked");
         let Some(jd) = joints[d].as_ref().filter(|j| !j.rule.is_measured()) else { continue };
+        // a fixed proximal joint placed from the distal one at it
+        if joints[s]
+            .as_ref()
+            .is_some_and(|j| j.rule == Rule::FixedMeasured && j.placement.starts_with(crate::subject::FIXED_ANCHORED))
+        {
+            continue;
+        }
         let name = &template.segments[s].name;
         let by_take = |j: &JointCal| j.rule == Rule::Data || j.rule.planes().is_some();
         let other = [joints[s].as_ref(), Some(jd)].into_iter().flatten().find(|j| !by_take(j));
         let w = if let Some(j) = other {
             format!(
                 "{name}: the measured {:.0} mm is not used: {} was placed by the rule {} (a measured length places a \
-                 twist-only hinge or a fixed joint at a limb's end only)",
+                 twist-only hinge or a fixed joint at either end of a limb only)",
                 len * 1e3,
                 j.name,
                 j.rule

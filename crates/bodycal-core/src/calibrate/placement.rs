@@ -7,7 +7,7 @@
 use super::*;
 use crate::maths::geometry::Similarity;
 use crate::maths::stats;
-use crate::subject::{FIXED_LINE, MEASURED_LENGTH};
+use crate::subject::{FIXED_ALONG, FIXED_ANCHORED, FIXED_LINE, MEASURED_LENGTH};
 
 /// The joints being placed, what step 1 reports of each and which are
 /// placed already, by segment.
@@ -558,8 +558,10 @@ pub(super) struct Measured(pub(super) Vec<bool>);
 /// leaves it open along the bone (a twist-only hinge), before the other
 /// side's bone and the prior; a bone the take measures keeps the take's
 /// length. A fixed joint at a limb's end goes at it on the line to its
-/// child's sensor ([`on_the_line`]); another fixed joint (a clavicle's
-/// sternoclavicular joint) keeps the template's prior.
+/// child's sensor ([`on_the_line`]) or along its grandparent's bone
+/// ([`extended_limb`]); one at a limb's near end at it from its child's
+/// distal joint ([`anchored_below`]); another fixed joint (a knee held
+/// bent) keeps the template's prior.
 #[derive(Default)]
 pub(super) struct Given(pub(super) Vec<Option<f64>>);
 
@@ -836,9 +838,22 @@ pub(super) fn replace_measured(
     let mut moved = false;
     for c in 0..joints.len() {
         let Some(j) = joints[c].as_ref().filter(|j| j.rule.is_measured()) else { continue };
+        let fixed_ne = fixed.iter().find(|(f, _)| *f == c).map(|(_, ne)| ne);
+        // a fixed joint placed from its child's distal joint
+        if let Some(ne) = fixed_ne.filter(|_| j.kind == JointKind::Fixed) {
+            if let Some(x) = anchored_again(template, joints, c, ne, given) {
+                if x != j.in_parent {
+                    let j = joints[c].as_mut().unwrap();
+                    j.in_parent = x;
+                    j.in_child = (ne.m * x + ne.b_child) / ne.n;
+                    moved = true;
+                }
+                continue;
+            }
+        }
         let (Some(len), Some(jp)) = (given.of(template, c), joints[j.parent].as_ref()) else { continue };
         if j.kind == JointKind::Fixed {
-            let Some((_, ne)) = fixed.iter().find(|(f, _)| *f == c) else { continue };
+            let Some(ne) = fixed_ne else { continue };
             let e = jp.in_child;
             let Some(u) = (j.in_parent - e).try_normalize() else { continue };
             let x = e + u * len;
@@ -1258,9 +1273,208 @@ fn between_neighbours(
     Some(OnTheLine { x: k, how, rule: Rule::FixedBetween, half: None })
 }
 
+/// Of a hinge's frames ordered by its angle, the share at each end left out
+/// of [`extended_limb`]'s ends (the noise's extremes).
+const EXTREME_SHARE: f64 = 0.005;
+
+/// A fixed joint at the far end of a limb that is straight at rest (an
+/// ankle held still, its calf continuing the thigh in the template) whose
+/// parent's proximal joint `E` is a hinge placed from the data (the knee)
+/// and whose grandparent's proximal joint `G` is placed too (the hip). The
+/// template's prior centre fitted to the whole body at the reference frame
+/// assumes the calf is where the T-pose has it there, and a walk's knee is
+/// bent at most frames: on the CMU 131 walk with the ankles held still the
+/// ankles were 293-297 mm off. Here the limb is taken straight at the
+/// take's most extended frame: the hinge's angle about its axis is measured
+/// in every frame from the thigh's direction `G E` carried into the calf's
+/// frame by the relative rotation (eq. 1's `R_pᵀ R_g`), the two ends of its
+/// range are taken ([`EXTREME_SHARE`] of the frames left out at each), and
+/// of the two the end at which the child's sensor (eq. 6's `b_parent / n`
+/// in the calf's frame) lies farther from `G` is the extension. The centre
+/// goes from `E` along the thigh's direction at that frame, at the bone
+/// length measured on the subject, else the other side's
+/// ([`mirror_length`]), else the prior's ([`limb_prior_length`]). It is off
+/// by the limb's bend at its most extended frame (a knee in gait: a few
+/// degrees); no radius, as every fixed joint. Rule `fixed_extended`.
+#[allow(clippy::too_many_arguments)]
+fn extended_limb(
+    t: &Template,
+    take: &Take,
+    sensor: &[Option<usize>],
+    joints: &[Option<JointCal>],
+    resolved: &[bool],
+    measured: &Measured,
+    given: &Given,
+    scale: f64,
+    c: usize,
+    ne: &NormalEquations,
+) -> Option<OnTheLine> {
+    let p = t.segments[c].parent?;
+    let g = t.segments[p].parent?;
+    if t.primary_child(p) != Some(c) || t.primary_child(g) != Some(p) {
+        return None;
+    }
+    if t.segments[p].rest.dot(t.segments[g].rest) < LINE_COS || !(ne.n > 0.0) {
+        return None;
+    }
+    let ok = |s: usize| joints[s].as_ref().filter(|j| resolved[s] && j.kind != JointKind::Fixed);
+    let (je, jg) = (ok(p)?, ok(g)?);
+    t.segments[g].parent?;
+    let (_, axis) = je.axis.filter(|_| je.kind == JointKind::Hinge)?;
+    let (sg, sp) = (sensor[g]?, sensor[p]?);
+    // the thigh's direction in its own frame, and the child's sensor in the
+    // calf's frame
+    let u_g = (je.in_parent - jg.in_child).try_normalize()?;
+    let q = ne.b_parent / ne.n;
+    let frames: Vec<usize> = (0..take.frames).filter(|&k| take.is_valid(k, sg) && take.is_valid(k, sp)).collect();
+    let dirs: Vec<Vec3> =
+        frames.iter().map(|&k| take.rotation(k, sp).transpose() * (take.rotation(k, sg) * u_g)).collect();
+    // the angle about the hinge's axis (calf frame) from the directions'
+    // mean projected on the plane across it
+    let flat = |d: Vec3| d - axis * d.dot(axis);
+    let w0 = flat(dirs.iter().copied().sum::<Vec3>()).try_normalize()?;
+    let w1 = axis.cross(w0);
+    let mut order: Vec<(f64, usize)> =
+        dirs.iter().enumerate().map(|(i, &d)| (flat(d).dot(w1).atan2(flat(d).dot(w0)), i)).collect();
+    if order.len() < 2 {
+        return None;
+    }
+    order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let cut = ((order.len() as f64 * EXTREME_SHARE) as usize).min(order.len() - 1);
+    let ends = [order[cut], order[order.len() - 1 - cut]];
+    // the child's sensor from `G` at each end (thigh frame): farther with
+    // the limb extended
+    let reach = |i: usize| {
+        let k = frames[i];
+        let rel = take.rotation(k, sg).transpose() * take.rotation(k, sp);
+        (je.in_parent + rel * (q - je.in_child) - jg.in_child).length()
+    };
+    let i = if reach(ends[0].1) >= reach(ends[1].1) { ends[0].1 } else { ends[1].1 };
+    let (d, e) = (dirs[i], je.in_child);
+    let how_base = format!(
+        "{FIXED_ALONG} {}'s bone from {} as it was at {}'s most extended frame ({}; the take turned it {:.0} degrees)",
+        t.segments[g].name,
+        je.name,
+        je.name,
+        frames[i],
+        (ends[1].0 - ends[0].0).to_degrees()
+    );
+    if let Some(len) = given.of(t, c) {
+        let how = format!("{how_base}, at {MEASURED_LENGTH} ({:.0} mm)", len * 1e3);
+        return Some(OnTheLine { x: e + d * len, how, rule: Rule::FixedMeasured, half: None });
+    }
+    if let Some(m) = mirror_length(t, joints, measured, c) {
+        let how = format!("{how_base}, at {}", m.describe());
+        return Some(OnTheLine { x: e + d * m.length, how, rule: Rule::FixedMirror, half: None });
+    }
+    let (len, _) = limb_prior_length(t, joints, resolved, scale, c)?;
+    let how = format!("{how_base}, at the prior bone length ({:.0} mm)", len * 1e3);
+    Some(OnTheLine { x: e + d * len, how, rule: Rule::FixedExtended, half: None })
+}
+
+/// Whether segment `s` is rigid with the trunk: the root or a segment at
+/// the bottom of an unsensored chain (the pelvis, the chest), or joined to
+/// one through fixed joints alone (a clavicle whose sternoclavicular joint
+/// did not move). The template's prior fitted to the whole body at the
+/// reference frame (the frame nearest the T-pose, the trunk upright) holds
+/// in such a segment's frame whatever the limbs did there.
+fn rigid_with_trunk(t: &Template, joints: &[Option<JointCal>], mut s: usize) -> bool {
+    loop {
+        let Some(p) = t.segments[s].parent else { return true };
+        if t.segments[p].chain.is_some() {
+            return true;
+        }
+        if !joints[s].as_ref().is_some_and(|j| j.kind == JointKind::Fixed) {
+            return false;
+        }
+        s = p;
+    }
+}
+
+/// A fixed joint at the near end of a limb (a hip held still while the knee
+/// moves, as in a seated knee extension; a shoulder held still in an elbow
+/// curl, its clavicle still too) whose parent is rigid with the trunk
+/// ([`rigid_with_trunk`]) and whose child's distal joint `D` (the knee) the
+/// data placed: the template's prior centre `X` fitted to the subject
+/// (`x_prior`, parent frame) is right in the parent's frame whatever the
+/// pose, but the fit's translation comes from the trunk and its scale from
+/// the median bone, so the centre is off by the trunk's proportions, along
+/// the limb (on the CMU 131 walk with the hips held still: 57 and 64 mm off,
+/// the thighs 55 and 41 mm short). It goes from `D` in the prior's
+/// direction at the prior bone length, scaled by the limb's next bone where
+/// that agrees with the median scale `scale` within 25 % (as
+/// [`limb_prior_length`]). `D` is carried into the parent's frame through
+/// the constant relative rotation (eq. 1's difference, as in
+/// [`between_neighbours`]). Rule `fixed_anchored`; no radius.
+#[allow(clippy::too_many_arguments)]
+fn anchored_below(
+    t: &Template,
+    joints: &[Option<JointCal>],
+    resolved: &[bool],
+    given: &Given,
+    scale: f64,
+    c: usize,
+    ne: &NormalEquations,
+    x_prior: Vec3,
+) -> Option<OnTheLine> {
+    let p = t.segments[c].parent?;
+    let d = t.primary_child(c)?;
+    if !rigid_with_trunk(t, joints, p) || !(ne.n > 0.0) {
+        return None;
+    }
+    let jd = joints[d].as_ref().filter(|j| resolved[d] && j.kind != JointKind::Fixed)?;
+    let (prior_c, prior_d) = (t.segments[c].prior?, t.segments[d].prior?);
+    let prior_len = (prior_d - prior_c).length();
+    // the next bone's scale (the calf's for a thigh)
+    let next = t.primary_child(d).and_then(|dd| {
+        let jdd = joints[dd].as_ref().filter(|j| resolved[dd] && j.kind != JointKind::Fixed)?;
+        let next_prior = (t.segments[dd].prior? - prior_d).length();
+        (next_prior > 0.05).then(|| lstsq::bone_length(jd.in_child, jdd.in_parent) / next_prior)
+    });
+    let limb = next.filter(|l| (l / scale - 1.0).abs() <= 0.25).unwrap_or(scale);
+    let x_d = ne.b_parent / ne.n + ne.m.transpose() * jd.in_parent / ne.n;
+    let u = (x_prior - x_d).try_normalize()?;
+    let (len, at, rule) = match given.of(t, d) {
+        Some(len) => (len, format!("{MEASURED_LENGTH} ({:.0} mm", len * 1e3), Rule::FixedMeasured),
+        None => {
+            (prior_len * limb, format!("the prior bone length ({:.0} mm", prior_len * limb * 1e3), Rule::FixedAnchored)
+        }
+    };
+    let how = format!(
+        "{FIXED_ANCHORED} {} in the direction of the prior centre fitted to the subject, at {at}; the prior centre \
+         was {:.0} mm from it)",
+        jd.name,
+        (x_prior - x_d).length() * 1e3
+    );
+    Some(OnTheLine { x: x_d + u * len, how, rule, half: None })
+}
+
+/// Where [`anchored_below`] put fixed joint `c` at the measured length
+/// `len` again, from its child's distal joint as that is now (after the
+/// soft-tissue refit), in the same direction; `None` if `c` was not placed
+/// so.
+fn anchored_again(
+    t: &Template,
+    joints: &[Option<JointCal>],
+    c: usize,
+    ne: &NormalEquations,
+    given: &Given,
+) -> Option<Vec3> {
+    let j = joints[c].as_ref().filter(|j| j.placement.starts_with(FIXED_ANCHORED))?;
+    let d = t.primary_child(c)?;
+    let (len, jd) = (given.of(t, d)?, joints[d].as_ref()?);
+    (ne.n > 0.0).then_some(())?;
+    let x_d = ne.b_parent / ne.n + ne.m.transpose() * jd.in_parent / ne.n;
+    Some(x_d + (j.in_parent - x_d).try_normalize()? * len)
+}
+
 /// Fixed joints (no relative rotation seen). At a limb's end, on the line
-/// from the parent's proximal joint to the child's sensor ([`on_the_line`]);
-/// elsewhere (a clavicle's sternoclavicular joint) the template's prior
+/// from the parent's proximal joint to the child's sensor ([`on_the_line`]),
+/// between its neighbours in a straight limb ([`between_neighbours`]), or
+/// along the grandparent's bone at the take's most extended frame
+/// ([`extended_limb`]); at a limb's near end whose parent is rigid with the
+/// trunk, from the child's distal joint in the prior's direction
+/// ([`anchored_below`]); elsewhere (a knee held bent) the template's prior
 /// centre fitted to the subject at the reference frame gives the
 /// parent-side vector, moved to the other side's bone length where that
 /// was measured. The child-side one is the least-squares fit (eq. 6) given
@@ -1268,6 +1482,7 @@ fn between_neighbours(
 #[allow(clippy::too_many_arguments)]
 pub(super) fn place_fixed(
     template: &Template,
+    (take, sensor): (&Take, &[Option<usize>]),
     joints: &mut [Option<JointCal>],
     resolved: &mut [bool],
     fixed: Vec<(usize, NormalEquations)>,
@@ -1280,7 +1495,8 @@ pub(super) fn place_fixed(
     for (c, ne) in fixed {
         let name = template.segments[c].joint.clone();
         let p = template.segments[c].parent.unwrap();
-        let line = on_the_line(template, joints, resolved, measured, given, scale, c, &ne);
+        let line = on_the_line(template, joints, resolved, measured, given, scale, c, &ne)
+            .or_else(|| extended_limb(template, take, sensor, joints, resolved, measured, given, scale, c, &ne));
         let (c_parent, how, rule, half) = if let Some(l) = line {
             (l.x, l.how, l.rule, l.half)
         } else {
@@ -1295,18 +1511,25 @@ pub(super) fn place_fixed(
                 warnings.push(Warning::new(WarningKind::Placement, w).joint(&name));
                 continue;
             };
-            // where the other side's bone was measured: the prior centre's
-            // direction from the parent's proximal joint, at that length
-            let from_mirror = joints[p].as_ref().and_then(|jp| {
-                let m = mirror_length(template, joints, measured, c)?;
-                let dir = (c_parent - jp.in_child).try_normalize()?;
-                Some((jp.in_child + dir * m.length, format!("{} from {}", m.describe(), jp.name)))
-            });
-            match from_mirror {
-                Some((x, how)) => {
-                    (x, format!("fixed: prior centre fitted to the subject, moved to {how}"), Rule::FixedMirror, None)
+            if let Some(a) = anchored_below(template, joints, resolved, given, scale, c, &ne, c_parent) {
+                (a.x, a.how, a.rule, a.half)
+            } else {
+                // where the other side's bone was measured: the prior centre's
+                // direction from the parent's proximal joint, at that length
+                let from_mirror = joints[p].as_ref().and_then(|jp| {
+                    let m = mirror_length(template, joints, measured, c)?;
+                    let dir = (c_parent - jp.in_child).try_normalize()?;
+                    Some((jp.in_child + dir * m.length, format!("{} from {}", m.describe(), jp.name)))
+                });
+                match from_mirror {
+                    Some((x, how)) => (
+                        x,
+                        format!("fixed: prior centre fitted to the subject, moved to {how}"),
+                        Rule::FixedMirror,
+                        None,
+                    ),
+                    None => (c_parent, "fixed: prior centre fitted to the subject".to_string(), Rule::FixedPrior, None),
                 }
-                None => (c_parent, "fixed: prior centre fitted to the subject".to_string(), Rule::FixedPrior, None),
             }
         };
         let l_child = (ne.m * c_parent + ne.b_child) / ne.n;
@@ -1509,7 +1732,10 @@ pub(super) fn advice(t: &Template, j: &JointCal, r: &JointReport) -> Option<Stri
                     "{l}, at the prior {p} length scaled to the subject, bounded by where the two sensors sit along it"
                 ),
                 (Rule::FixedMirror, Some(l)) => format!("{l}, at {}", mirrored.unwrap_or_default()),
-                (Rule::FixedBetween, _) => j.placement.trim_start_matches("fixed: ").to_string(),
+                (Rule::FixedBetween | Rule::FixedExtended | Rule::FixedAnchored, _) => j.placement.trim_start_matches("fixed: ").to_string(),
+                (Rule::FixedMeasured | Rule::FixedMirror, None) if j.placement.starts_with(FIXED_ALONG) => {
+                    j.placement.trim_start_matches("fixed: ").to_string()
+                }
                 _ => format!("by the template's prior{}", mirrored.map_or(String::new(), |m| format!(", at {m}"))),
             };
             Some(format!(

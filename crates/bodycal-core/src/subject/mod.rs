@@ -100,12 +100,22 @@ pub enum Rule ("rule") {
     /// length bounded by the two sensors ([`JointCal::rule_half95`] holds
     /// its half-width along the line).
     FixedLine = "fixed_line",
-    /// A fixed joint on that line at the bone length measured on the
-    /// subject (`CalibrateOptions::bone_lengths`).
+    /// A fixed joint on that line, or in [`Rule::FixedExtended`]'s
+    /// direction, at the bone length measured on the subject
+    /// (`CalibrateOptions::bone_lengths`).
     FixedMeasured = "fixed_measured",
     /// A fixed joint in a limb's middle (a knee held straight while the
     /// ankle moves) at the two prior bone lengths between its neighbours.
     FixedBetween = "fixed_between",
+    /// A fixed joint at a limb's far end (an ankle held still) along its
+    /// grandparent's bone as it was at the take's most extended frame of
+    /// its parent's hinge, at the prior bone length.
+    FixedExtended = "fixed_extended",
+    /// A fixed joint at a limb's near end (a hip held still while the knee
+    /// moves) whose parent is rigid with the root: from its child's distal
+    /// joint in the direction of the template's prior centre, at the prior
+    /// bone length.
+    FixedAnchored = "fixed_anchored",
     /// A joint of an unsensored chain (its ends at priors, equal bones).
     Chain = "chain",
 }
@@ -170,6 +180,10 @@ impl Rule {
             Rule::FixedLine
         } else if text.starts_with("fixed: between") {
             Rule::FixedBetween
+        } else if text.starts_with(FIXED_ALONG) {
+            Rule::FixedExtended
+        } else if text.starts_with(FIXED_ANCHORED) {
+            Rule::FixedAnchored
         } else if text.starts_with("fixed:") {
             Rule::FixedPrior
         } else if text.starts_with("chain") {
@@ -182,6 +196,12 @@ impl Rule {
 
 /// How a placement names a bone length measured on the subject.
 pub const MEASURED_LENGTH: &str = "the measured bone length";
+
+/// How a [`Rule::FixedAnchored`] placement begins.
+pub const FIXED_ANCHORED: &str = "fixed: from";
+
+/// How a [`Rule::FixedExtended`] placement begins.
+pub const FIXED_ALONG: &str = "fixed: along";
 
 /// How a fixed joint's placement names [`Rule::FixedLine`]'s line.
 pub const FIXED_LINE: &str = "on the line from";
