@@ -148,6 +148,7 @@ class Joint:
         "twist_prior",
         "twist_bounded",
         "twist_sensor",
+        "twist_child",
         "hinge_prior",
         "fixed_prior",
         "fixed_mirror",

@@ -985,6 +985,52 @@ fn hips_and_shoulders_held_still_go_from_their_knees_and_elbows() {
     eprintln!("l_hip at the measured thigh: {:.1} mm off", centre_error(&with, &take, &truth, "l_hip", 200) / MM);
 }
 
+/// The first second of the CMU 131 walk (120 frames): the left upper arm
+/// turns relative to the clavicle about an axis 27 degrees from its bone, a
+/// hinge that only the elbow places. The plane through the elbow put the
+/// shoulder at the elbow's foot on the axis, 196-205 mm off with an upper
+/// arm of 112 mm, beyond its stated radius (94-106 mm; realistic noise,
+/// seeds 1-3); at the prior upper-arm length from the elbow it comes 13.7 mm
+/// off here (median over the frames; `-- --nocapture` prints it), within its
+/// radius, the upper arm a prior whose interval holds the truth, and the
+/// advice says so.
+#[test]
+fn a_shoulder_turning_along_its_upper_arm_goes_at_the_prior_length_from_the_elbow() {
+    use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
+    use bodycal_core::subject::report::LengthFrom;
+    use bodycal_core::subject::Rule;
+    let t = Template::default_template();
+    let realistic = SimulateOptions { noise: NoiseLevel::Realistic, ..Default::default() };
+    let (take, truth) = simulate(&common::motion(&["131_01"]), &realistic).unwrap();
+    let second = take.slice(0, 120);
+    let cal = calibrate(&second, &t, &Default::default()).unwrap();
+    let (j, r) = cal.joint("l_shoulder").unwrap();
+    assert_eq!((j.kind, j.rule), (JointKind::Hinge, Rule::TwistChild), "{}", j.placement);
+    assert_eq!(Rule::of_placement(&j.placement, "l_sternoclavicular"), j.rule, "{}", j.placement);
+    let errs: Vec<f64> = (0..120).map(|f| centre_error(&cal, &take, &truth, "l_shoulder", f)).collect();
+    let err = stats_median(errs);
+    let radius = r.centre_radius95.unwrap();
+    eprintln!("l_shoulder, 120 frames: {:.1} mm off, radius {:.1} mm ({})", err / MM, radius / MM, j.placement);
+    assert!(err < 60.0 * MM && err < radius, "{:.1} mm, radius {:.1}", err / MM, radius / MM);
+    let s = t.segment_index("l_upperarm").unwrap();
+    let b = cal.report.bones[s].as_ref().unwrap();
+    assert_eq!(b.from, LengthFrom::Prior);
+    let advice = cal.report.warnings.iter().find(|w| w.joint.as_deref() == Some("l_shoulder")).unwrap();
+    assert!(advice.message.contains("along its own bone"), "{}", advice.message);
+    let (lo, hi) = b.interval95.unwrap();
+    let truth_len = truth.bone_lengths["l_upperarm"];
+    assert!(lo < truth_len && truth_len < hi, "{:.1} not in {:.1}..{:.1} mm", truth_len / MM, lo / MM, hi / MM);
+    // a second and a half: the take places the shoulder itself
+    let longer = calibrate(&take.slice(0, 180), &t, &Default::default()).unwrap();
+    assert_eq!(longer.joint("l_shoulder").unwrap().0.rule, Rule::Data);
+}
+
+/// The median of `v`.
+fn stats_median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
 /// The bundled Daz excerpt of the CMU 60 salsa with its knees held straight:
 /// no bone the take measures is left to scale the subject but those ending
 /// at hinges placed through their proximal joint alone (the upper arms),

@@ -88,10 +88,12 @@ pub struct PyCalibration {
 /// rule : str
 ///     The rule that placed it, one of ``"data"``, ``"plane_proximal"``,
 ///     ``"plane_distal"``, ``"plane_both"``, ``"twist_mirror"``,
-///     ``"twist_measured"``, ``"twist_prior"``, ``"twist_bounded"``, ``"twist_sensor"``,
-///     ``"hinge_prior"``, ``"fixed_prior"``, ``"fixed_mirror"``, ``"fixed_line"``,
-///     ``"fixed_measured"``, ``"fixed_between"``, ``"fixed_extended"``, ``"fixed_anchored"``, ``"chain"`` (``rule`` of
-///     calibration.json, docs/formats.md).
+///     ``"twist_measured"``, ``"twist_prior"``, ``"twist_bounded"``,
+///     ``"twist_sensor"``, ``"twist_child"``, ``"hinge_prior"``,
+///     ``"fixed_prior"``, ``"fixed_mirror"``, ``"fixed_line"``,
+///     ``"fixed_measured"``, ``"fixed_between"``, ``"fixed_extended"``,
+///     ``"fixed_anchored"``, ``"chain"`` (``rule`` of calibration.json,
+///     docs/formats.md).
 /// in_parent_sensor : numpy.ndarray, shape (3,)
 /// in_child_sensor : numpy.ndarray, shape (3,)
 /// axis : numpy.ndarray, shape (3,), or None

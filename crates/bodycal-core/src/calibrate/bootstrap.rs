@@ -462,7 +462,8 @@ pub fn length_from(cal: &Subject, s: usize) -> Option<LengthFrom> {
     if !is_measured(cal, s) {
         return Some(LengthFrom::Prior);
     }
-    Some(if rules.iter().any(|r| matches!(r, Rule::TwistPrior | Rule::TwistBounded)) {
+    let own_twist = cal.joints[s].as_ref().is_some_and(|j| j.rule == Rule::TwistChild);
+    Some(if own_twist || rules.iter().any(|r| matches!(r, Rule::TwistPrior | Rule::TwistBounded)) {
         LengthFrom::Prior
     } else if rules.iter().any(|r| r.is_twist()) {
         LengthFrom::Rule
@@ -904,14 +905,25 @@ pub(crate) fn plane_rule_spread(rule: Rule, prox: Option<f64>, dist: Option<f64>
 pub fn bone_rule(cal: &Subject, report: &CalibrationReport, segment: usize) -> f64 {
     // a twist rule's term is along its axis: what a move that far does to
     // the bone's length
-    [Some(segment), cal.segments[segment].primary]
+    let twists = [Some(segment), cal.segments[segment].primary]
         .into_iter()
         .flatten()
         .map(|s| (rule_spread(cal, report, s), s))
         .filter(|(r, _)| r.1)
         .map(|(r, s)| length_move(cal, s, r.0).powi(2))
-        .sum::<f64>()
-        .sqrt()
+        .sum::<f64>();
+    // the bone's own proximal joint turning along it (`Rule::TwistChild`):
+    // its move along the axis against the bone from it to the distal joint
+    let own = cal.joints[segment]
+        .as_ref()
+        .filter(|j| j.rule == Rule::TwistChild)
+        .and_then(|j| {
+            let (_, ac) = j.axis?;
+            let jd = cal.joints[cal.segments[segment].primary?].as_ref()?;
+            Some(moved_length(jd.in_parent - j.in_child, ac, j.rule_half95?))
+        })
+        .unwrap_or(0.0);
+    (twists + own * own).sqrt()
 }
 
 /// How far the length of the bone that ends at hinge `segment` (from the

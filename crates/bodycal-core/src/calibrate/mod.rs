@@ -473,8 +473,13 @@ fn calibrate_fitted<'a>(
     // rules below
     let given = opts.given_lengths(template)?;
     let measured = place_along_bone(template, &mut joints, &resolved, &left, &given);
-    // -- scale of the subject relative to the priors: median over fitted bones
-    let prior_scale = prior_scale(template, &joints, &resolved).unwrap_or(1.0);
+    // -- scale of the subject relative to the priors: median over fitted
+    // bones; the hinges whose axis runs along their child's bone at the prior
+    // length, and the scale again without the lengths they had
+    let mut prior_scale = prior_scale(template, &joints, &resolved).unwrap_or(1.0);
+    if placement::place_along_child_bone(template, &mut joints, &resolved, prior_scale) {
+        prior_scale = placement::prior_scale(template, &joints, &resolved).unwrap_or(1.0);
+    }
     let by_prior = place_twist_only(template, &mut joints, &mut resolved, left.twist_only, &measured, &given);
 
     // -- reference frame and heading

@@ -7,7 +7,7 @@
 use super::*;
 use crate::maths::geometry::Similarity;
 use crate::maths::stats;
-use crate::subject::{FIXED_ALONG, FIXED_ANCHORED, FIXED_LINE, MEASURED_LENGTH};
+use crate::subject::{FIXED_ALONG, FIXED_ANCHORED, FIXED_LINE, MEASURED_LENGTH, TWIST_CHILD};
 
 /// The joints being placed, what step 1 reports of each and which are
 /// placed already, by segment.
@@ -353,6 +353,66 @@ pub(super) fn place_along_bone(
         moved[c] = true;
     }
     measured
+}
+
+/// Hinges placed on the plane through their child's distal joint alone
+/// (`Rule::PlaneDistal`) whose axis runs along their child's bone: the
+/// mirror of [`place_along_bone`]'s test, the distal joint `D`'s distance
+/// `d` from the axis line below [`ALONG_BONE_RATIO`] of the child's prior
+/// bone length `L` (scaled by the subject's median `scale`). The plane rule
+/// puts such a centre at the foot of the perpendicular from `D`, a bone `d`
+/// long: in the first second of the CMU 131 walk (120 frames) the left upper
+/// arm turned about an axis 27 degrees from its bone, and the plane rule
+/// put the shoulder 196-205 mm off with an upper arm of 112 mm (realistic
+/// noise, seeds 1-3; its stated radius 94-106 mm). It goes to the point of
+/// the axis at `L` from `D` on the side of the child's sensor (which sits
+/// between the joint and `D`), stating the prior's spread along the axis,
+/// `1.96 PRIOR_SPREAD L^2 / s` with `s = sqrt(L^2 - d^2)` (as a tilted twist
+/// axis's, `bootstrap::rule_spread`). Rule `twist_child`. Returns whether a
+/// centre moved.
+pub(super) fn place_along_child_bone(
+    template: &Template,
+    joints: &mut [Option<JointCal>],
+    resolved: &[bool],
+    scale: f64,
+) -> bool {
+    let t = template;
+    let mut moved = false;
+    for c in 0..joints.len() {
+        let Some(j) = joints[c].as_ref().filter(|j| j.kind == JointKind::Hinge && j.rule == Rule::PlaneDistal) else {
+            continue;
+        };
+        let Some(d) = t.primary_child(c) else { continue };
+        let Some(jd) = joints[d].as_ref().filter(|_| resolved[d]) else { continue };
+        let (Some(prior_c), Some(prior_d)) = (t.segments[c].prior, t.segments[d].prior) else { continue };
+        let len = (prior_d - prior_c).length() * scale;
+        let (_, ac) = j.axis.expect("hinge");
+        // the distal joint's foot on the axis line and its distance from it
+        // (child frame)
+        let t_f = ac.dot(jd.in_parent - j.in_child);
+        let dist = (jd.in_parent - j.in_child - ac * t_f).length();
+        if !(dist < ALONG_BONE_RATIO * len) {
+            continue;
+        }
+        let s = (len * len - dist * dist).sqrt();
+        // the child's sensor (the frame's origin) along the axis from the foot
+        let sensor = -ac.dot(j.in_child) - t_f;
+        let side = if sensor < 0.0 { -1.0 } else { 1.0 };
+        let angle = (dist / len).asin().to_degrees();
+        let how = format!(
+            "{TWIST_CHILD} (axis {angle:.0} deg from it): the point of the axis at the prior bone length ({:.0} mm) \
+             from {}",
+            len * 1e3,
+            jd.name
+        );
+        let half = Z95 * PRIOR_SPREAD * len * len / s.max(1e-9);
+        let j = joints[c].as_mut().unwrap();
+        shift_along_axis(j, t_f + side * s, how, Rule::TwistChild);
+        j.rule_half95 = Some(half);
+        j.carried_share = 0.0;
+        moved = true;
+    }
+    moved
 }
 
 /// The sensor label of segment `s` (empty without a sensor).
@@ -1764,6 +1824,12 @@ pub(super) fn advice(t: &Template, j: &JointCal, r: &JointReport) -> Option<Stri
         JointKind::Hinge if j.rule == Rule::TwistSensor => Some(format!(
             "{}: {c} only twisted about the {p} axis: the centre along that axis was placed nearest to the {c} sensor; \
              flex and bend {c} to determine it",
+            j.name
+        )),
+        JointKind::Hinge if j.rule == Rule::TwistChild => Some(format!(
+            "{}: {c} turned relative to {p} about one axis only, along its own bone: the centre along that axis was \
+             placed at the prior {c} length from {c}'s distal joint; swing {c} about its other axes (circles) in the \
+             range-of-motion take to determine it",
             j.name
         )),
         JointKind::Hinge if j.rule == Rule::HingePrior => Some(format!(

@@ -85,6 +85,12 @@ pub enum Rule ("rule") {
     TwistBounded = "twist_bounded",
     /// A twist-only hinge at the point of its axis nearest to the child's sensor.
     TwistSensor = "twist_sensor",
+    /// A hinge whose axis runs along its child's bone (an upper arm that
+    /// mostly twisted, in a take of a second) that only the child's distal
+    /// joint places: the point of its axis at the prior bone length from
+    /// that joint ([`JointCal::rule_half95`] holds the prior's half-width
+    /// along the axis).
+    TwistChild = "twist_child",
     /// A hinge that no neighbouring centre places, one of the template's
     /// `prior_fit` joints: the point of its axis nearest to its prior fitted
     /// to the subject on the other `prior_fit` joints
@@ -162,6 +168,8 @@ impl Rule {
             Rule::TwistPrior
         } else if twist {
             Rule::TwistSensor
+        } else if text.starts_with(TWIST_CHILD) {
+            Rule::TwistChild
         } else if text.starts_with("hinge: the point of the axis nearest to the prior") {
             Rule::HingePrior
         } else if let Some(names) = text.strip_prefix("hinge: axis meets the plane through ") {
@@ -196,6 +204,9 @@ impl Rule {
 
 /// How a placement names a bone length measured on the subject.
 pub const MEASURED_LENGTH: &str = "the measured bone length";
+
+/// How a [`Rule::TwistChild`] placement begins.
+pub const TWIST_CHILD: &str = "hinge turning along its child's bone";
 
 /// How a [`Rule::FixedAnchored`] placement begins.
 pub const FIXED_ANCHORED: &str = "fixed: from";
