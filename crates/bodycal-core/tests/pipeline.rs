@@ -950,6 +950,7 @@ fn hips_and_shoulders_held_still_go_from_their_knees_and_elbows() {
     use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
     use bodycal_core::subject::report::LengthFrom;
     use bodycal_core::subject::Rule;
+    use bodycal_core::subject::MEASURED_LENGTH;
     let t = Template::default_template();
     let realistic = SimulateOptions { noise: NoiseLevel::Realistic, ..Default::default() };
     let cases = [
@@ -982,6 +983,12 @@ fn hips_and_shoulders_held_still_go_from_their_knees_and_elbows() {
     assert!((with.subject.segments[s].length - thigh).abs() < 0.5 * MM, "{}", with.subject.segments[s].length);
     assert_eq!(with.report.bones[s].as_ref().unwrap().from, LengthFrom::Measured);
     assert!(!with.report.warnings.iter().any(|w| w.message.contains("is not used")), "{:?}", with.report.warnings);
+    let advice = with.report.warnings.iter().find(|w| w.joint.as_deref() == Some("l_hip")).unwrap();
+    assert!(
+        advice.message.contains("placed from l_knee") && advice.message.contains(MEASURED_LENGTH),
+        "{}",
+        advice.message
+    );
     eprintln!("l_hip at the measured thigh: {:.1} mm off", centre_error(&with, &take, &truth, "l_hip", 200) / MM);
 }
 

@@ -1792,8 +1792,14 @@ pub(super) fn advice(t: &Template, j: &JointCal, r: &JointReport) -> Option<Stri
                     "{l}, at the prior {p} length scaled to the subject, bounded by where the two sensors sit along it"
                 ),
                 (Rule::FixedMirror, Some(l)) => format!("{l}, at {}", mirrored.unwrap_or_default()),
-                (Rule::FixedBetween | Rule::FixedExtended | Rule::FixedAnchored, _) => j.placement.trim_start_matches("fixed: ").to_string(),
-                (Rule::FixedMeasured | Rule::FixedMirror, None) if j.placement.starts_with(FIXED_ALONG) => {
+                (Rule::FixedBetween | Rule::FixedExtended | Rule::FixedAnchored, _) => {
+                    j.placement.trim_start_matches("fixed: ").to_string()
+                }
+                // along the thigh at the knee's most extended frame, or from
+                // the child's distal joint, at a measured or mirrored length
+                (Rule::FixedMeasured | Rule::FixedMirror, None)
+                    if j.placement.starts_with(FIXED_ALONG) || j.placement.starts_with(FIXED_ANCHORED) =>
+                {
                     j.placement.trim_start_matches("fixed: ").to_string()
                 }
                 _ => format!("by the template's prior{}", mirrored.map_or(String::new(), |m| format!(", at {m}"))),
