@@ -1412,7 +1412,7 @@ fn extended_limb(
     let i = if reach(ends[0].1) >= reach(ends[1].1) { ends[0].1 } else { ends[1].1 };
     let (d, e) = (dirs[i], je.in_child);
     let how_base = format!(
-        "{FIXED_ALONG} {}'s bone from {} as it was at {}'s most extended frame ({}; the take turned it {:.0} degrees)",
+        "{FIXED_ALONG} {}'s bone from {} as it was at {}'s most extended frame (frame {} of a {:.0}-degree range)",
         t.segments[g].name,
         je.name,
         je.name,
