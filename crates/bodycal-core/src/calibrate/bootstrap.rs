@@ -418,15 +418,6 @@ fn ends_at_fixed(cal: &Subject, s: usize) -> bool {
     fixed(s) || cal.segments[s].primary.is_some_and(fixed)
 }
 
-/// Whether bone `s`'s proximal joint is a fixed joint placed from its
-/// distal one at the length measured on the subject
-/// (`placement::anchored_below`).
-pub(crate) fn measured_from_distal(cal: &Subject, s: usize) -> bool {
-    cal.joints[s]
-        .as_ref()
-        .is_some_and(|j| j.rule == Rule::FixedMeasured && j.placement.starts_with(crate::subject::FIXED_ANCHORED))
-}
-
 /// Whether bone `s` runs between two fitted, non-fixed joints (the
 /// bootstrap measures it).
 fn is_measured(cal: &Subject, s: usize) -> bool {
@@ -456,7 +447,9 @@ pub fn length_from(cal: &Subject, s: usize) -> Option<LengthFrom> {
     let rules: Vec<Rule> = [s, d].iter().filter_map(|&x| cal.joints[x].as_ref()).map(|j| j.rule).collect();
     // the distal joint at the length measured on the subject, or the
     // proximal one from it (a fixed hip placed from its knee)
-    if cal.joints[d].as_ref().is_some_and(|j| j.rule.is_measured()) || measured_from_distal(cal, s) {
+    if cal.joints[d].as_ref().is_some_and(|j| j.rule.is_measured())
+        || cal.joints[s].as_ref().is_some_and(JointCal::measured_from_distal)
+    {
         return Some(LengthFrom::Measured);
     }
     if !is_measured(cal, s) {

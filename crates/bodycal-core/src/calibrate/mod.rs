@@ -117,7 +117,8 @@ pub struct CalibrateOptions {
     /// and the prior, its interval [`MEASURED_HALF95`]; a bone the take
     /// measures keeps the take's length, and a warning names a measurement
     /// more than [`MEASURED_AGREEMENT`] from it; a bone with a joint placed
-    /// otherwise (a knee held bent, at its prior) keeps that placement, with a warning (`--bone-lengths`).
+    /// otherwise (a knee held bent, at its prior) keeps that placement, with
+    /// a warning (`--bone-lengths`).
     pub bone_lengths: Vec<(String, f64)>,
 }
 
@@ -586,10 +587,7 @@ fn calibrate_fitted<'a>(
         let d = template.primary_child(s).expect("checked");
         let Some(jd) = joints[d].as_ref().filter(|j| !j.rule.is_measured()) else { continue };
         // a fixed proximal joint placed from the distal one at it
-        if joints[s]
-            .as_ref()
-            .is_some_and(|j| j.rule == Rule::FixedMeasured && j.placement.starts_with(crate::subject::FIXED_ANCHORED))
-        {
+        if joints[s].as_ref().is_some_and(JointCal::measured_from_distal) {
             continue;
         }
         let name = &template.segments[s].name;

@@ -106,9 +106,9 @@ pub enum Rule ("rule") {
     /// length bounded by the two sensors ([`JointCal::rule_half95`] holds
     /// its half-width along the line).
     FixedLine = "fixed_line",
-    /// A fixed joint on that line, or in [`Rule::FixedExtended`]'s
-    /// direction, at the bone length measured on the subject
-    /// (`CalibrateOptions::bone_lengths`).
+    /// A fixed joint on that line, in [`Rule::FixedExtended`]'s direction,
+    /// or from its child's distal joint in [`Rule::FixedAnchored`]'s, at the
+    /// bone length measured on the subject (`CalibrateOptions::bone_lengths`).
     FixedMeasured = "fixed_measured",
     /// A fixed joint in a limb's middle (a knee held straight while the
     /// ankle moves) at the two prior bone lengths between its neighbours.
@@ -118,7 +118,7 @@ pub enum Rule ("rule") {
     /// its parent's hinge, at the prior bone length.
     FixedExtended = "fixed_extended",
     /// A fixed joint at a limb's near end (a hip held still while the knee
-    /// moves) whose parent is rigid with the root: from its child's distal
+    /// moves) whose parent is rigid with the trunk: from its child's distal
     /// joint in the direction of the template's prior centre, at the prior
     /// bone length.
     FixedAnchored = "fixed_anchored",
@@ -248,6 +248,16 @@ pub struct JointCal {
     /// moved it `k` of the way to its own centre, 0 where
     /// [`JointCal::rule_half95`] already holds them (the weighted planes).
     pub carried_share: f64,
+}
+
+impl JointCal {
+    /// A fixed joint placed from its child's distal joint at the bone
+    /// length measured on the subject ([`Rule::FixedMeasured`] in
+    /// [`Rule::FixedAnchored`]'s direction): the measurement is the length
+    /// of the bone below it, not above.
+    pub fn measured_from_distal(&self) -> bool {
+        self.rule == Rule::FixedMeasured && self.placement.starts_with(FIXED_ANCHORED)
+    }
 }
 
 /// Geometry of a segment in its own frame (the sensor frame for sensored
