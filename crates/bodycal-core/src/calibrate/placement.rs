@@ -2286,6 +2286,54 @@ mod tests {
         (t, wr, joints, resolved, wrist, wrist_c)
     }
 
+    /// A shoulder that the plane rule placed through the elbow alone, its
+    /// axis `angle_deg` from the upper arm (child frame: the sensor at the
+    /// origin between the shoulder, above, and the elbow, below): the plane
+    /// rule's point, the elbow's foot on the axis.
+    fn shoulder_through_the_elbow(angle_deg: f64) -> (Template, usize, Vec<Option<JointCal>>, Vec3, f64) {
+        let t = Template::default_template();
+        let [sh, el] = ["l_shoulder", "l_elbow"].map(|n| t.joint_index(n).unwrap());
+        let len = (t.segments[el].prior.unwrap() - t.segments[sh].prior.unwrap()).length();
+        let (top, elbow) = (Vec3::new(0.0, 0.12, 0.03), Vec3::new(0.0, 0.12 - len, 0.03));
+        let a = angle_deg.to_radians();
+        let axis = Vec3::new(a.sin(), -a.cos(), 0.0);
+        let foot = top + axis * axis.dot(elbow - top);
+        let mut joints: Vec<Option<JointCal>> = vec![None; t.segments.len()];
+        let mut j = joint(&t, sh, foot, foot, Some((axis, axis)));
+        j.rule = Rule::PlaneDistal;
+        joints[sh] = Some(j);
+        joints[el] = Some(joint(&t, el, elbow, Vec3::new(0.0, 0.1, 0.0), None));
+        (t, sh, joints, elbow, len)
+    }
+
+    #[test]
+    fn a_hinge_turning_along_its_child_bone_goes_at_the_prior_length_from_the_distal_joint() {
+        for angle in [0.0, 27.0, 40.0] {
+            let (t, sh, mut joints, elbow, len) = shoulder_through_the_elbow(angle);
+            let resolved = vec![true; t.segments.len()];
+            let foot = joints[sh].as_ref().unwrap().in_child;
+            assert!(place_along_child_bone(&t, &mut joints, &resolved, 1.0), "{angle}");
+            let j = joints[sh].as_ref().unwrap();
+            assert_eq!(j.rule, Rule::TwistChild);
+            assert_eq!(Rule::of_placement(&j.placement, "l_sternoclavicular"), Rule::TwistChild, "{}", j.placement);
+            // at the prior length from the elbow, on the sensor's side of
+            // the elbow's foot (above it, where the shoulder is)
+            assert!(((j.in_child - elbow).length() - len).abs() < 1e-12, "{angle}");
+            let (_, axis) = j.axis.unwrap();
+            assert!((j.in_child - foot).dot(axis) * (Vec3::ZERO - foot).dot(axis) > 0.0, "{angle}");
+            assert!(j.in_child.y > 0.0, "{angle}: {:?}", j.in_child);
+            // the prior's spread along the axis: 1.96 x 0.12 L^2 / s
+            let d = (elbow - foot).length();
+            let s = (len * len - d * d).sqrt();
+            assert!((j.rule_half95.unwrap() - Z95 * PRIOR_SPREAD * len * len / s).abs() < 1e-12);
+        }
+        // a flexion axis across the bone keeps the plane rule's point
+        let (t, sh, mut joints, _, _) = shoulder_through_the_elbow(80.0);
+        let before = joints[sh].clone();
+        assert!(!place_along_child_bone(&t, &mut joints, &vec![true; t.segments.len()], 1.0));
+        assert_eq!(joints[sh].as_ref().unwrap().in_child, before.unwrap().in_child);
+    }
+
     #[test]
     fn a_hinge_turning_along_its_bone_is_placed_at_the_prior_bone_length() {
         let (t, wr, mut joints, mut resolved, wrist, wrist_c) = arm(20.0);
