@@ -1238,13 +1238,8 @@ fn on_the_line(
     let reach = (q - e).length();
     let u = (q - e).try_normalize()?;
     let line = format!("{FIXED_LINE} {} to the {} sensor", jp.name, t.segments[c].name);
-    if let Some(len) = given.of(t, c) {
-        let how = format!("fixed: {line}, at {MEASURED_LENGTH} ({:.0} mm)", len * 1e3);
-        return Some(OnTheLine { x: e + u * len, how, rule: Rule::FixedMeasured, half: None });
-    }
-    if let Some(m) = mirror_length(t, joints, measured, c) {
-        let how = format!("fixed: {line}, at {}", m.describe());
-        return Some(OnTheLine { x: e + u * m.length, how, rule: Rule::FixedMirror, half: None });
+    if let Some(known) = at_known_length(t, joints, measured, given, c, (e, u), &format!("fixed: {line}")) {
+        return Some(known);
     }
     let (len, _) = limb_prior_length(t, joints, resolved, scale, c)?;
     // the sensors' feet on the line, as distances from `e`: the parent's
@@ -1266,6 +1261,36 @@ fn on_the_line(
         half * 1e3
     );
     Some(OnTheLine { x: e + u * s, how, rule: Rule::FixedLine, half: Some(half) })
+}
+
+/// A fixed joint at a limb's end at a known length from `e` in the unit
+/// direction `u` (parent frame): the bone that ends at it measured on the
+/// subject (`fixed_measured`), else the other side's ([`mirror_length`],
+/// `fixed_mirror`); `how` the placement's words before the length. `None`
+/// where neither is known.
+fn at_known_length(
+    t: &Template,
+    joints: &[Option<JointCal>],
+    measured: &Measured,
+    given: &Given,
+    c: usize,
+    (e, u): (Vec3, Vec3),
+    how: &str,
+) -> Option<OnTheLine> {
+    if let Some(len) = given.of(t, c) {
+        let how = format!("{how}, at {MEASURED_LENGTH} ({:.0} mm)", len * 1e3);
+        return Some(OnTheLine { x: e + u * len, how, rule: Rule::FixedMeasured, half: None });
+    }
+    let m = mirror_length(t, joints, measured, c)?;
+    let how = format!("{how}, at {}", m.describe());
+    Some(OnTheLine { x: e + u * m.length, how, rule: Rule::FixedMirror, half: None })
+}
+
+/// A point `x` of a fixed joint's child frame in its parent's frame: the
+/// child's sensor `b_parent / n` (eq. 1's difference) plus `x` through the
+/// constant relative rotation `Mᵀ / n`.
+fn child_point_in_parent(ne: &NormalEquations, x: Vec3) -> Vec3 {
+    ne.b_parent / ne.n + ne.m.transpose() * x / ne.n
 }
 
 /// A limb whose two sensors both sit closer than this (m) to the line
@@ -1305,7 +1330,7 @@ fn between_neighbours(
     let prior_c = (t.segments[d].prior? - t.segments[c].prior?).length();
     let len_c = prior_c * len_p / prior_p.max(1e-9);
     let e = jp.in_child;
-    let x_d = ne.b_parent / ne.n + ne.m.transpose() * jd.in_parent / ne.n;
+    let x_d = child_point_in_parent(ne, jd.in_parent);
     let reach = (x_d - e).length();
     let u = (x_d - e).try_normalize()?;
     // the sensors (the parent's the origin of its frame, the child's
@@ -1419,13 +1444,8 @@ fn extended_limb(
         frames[i],
         (ends[1].0 - ends[0].0).to_degrees()
     );
-    if let Some(len) = given.of(t, c) {
-        let how = format!("{how_base}, at {MEASURED_LENGTH} ({:.0} mm)", len * 1e3);
-        return Some(OnTheLine { x: e + d * len, how, rule: Rule::FixedMeasured, half: None });
-    }
-    if let Some(m) = mirror_length(t, joints, measured, c) {
-        let how = format!("{how_base}, at {}", m.describe());
-        return Some(OnTheLine { x: e + d * m.length, how, rule: Rule::FixedMirror, half: None });
+    if let Some(known) = at_known_length(t, joints, measured, given, c, (e, d), &how_base) {
+        return Some(known);
     }
     let (len, _) = limb_prior_length(t, joints, resolved, scale, c)?;
     let how = format!("{how_base}, at the prior bone length ({:.0} mm)", len * 1e3);
@@ -1492,7 +1512,7 @@ fn anchored_below(
         (next_prior > 0.05).then(|| lstsq::bone_length(jd.in_child, jdd.in_parent) / next_prior)
     });
     let limb = next.filter(|l| (l / scale - 1.0).abs() <= 0.25).unwrap_or(scale);
-    let x_d = ne.b_parent / ne.n + ne.m.transpose() * jd.in_parent / ne.n;
+    let x_d = child_point_in_parent(ne, jd.in_parent);
     let u = (x_prior - x_d).try_normalize()?;
     let (len, at, rule) = match given.of(t, d) {
         Some(len) => (len, format!("{MEASURED_LENGTH} ({:.0} mm", len * 1e3), Rule::FixedMeasured),
@@ -1524,7 +1544,7 @@ fn anchored_again(
     let d = t.primary_child(c)?;
     let (len, jd) = (given.of(t, d)?, joints[d].as_ref()?);
     (ne.n > 0.0).then_some(())?;
-    let x_d = ne.b_parent / ne.n + ne.m.transpose() * jd.in_parent / ne.n;
+    let x_d = child_point_in_parent(ne, jd.in_parent);
     Some(x_d + (j.in_parent - x_d).try_normalize()? * len)
 }
 
