@@ -4,7 +4,10 @@ takes of the accuracy suite's motions (bootstrap::SINGLE_PLANE_TILT_SPREAD): per
 knee; a knee's hip and ankle; an elbow's shoulder and wrist), |a . b| / |b| with `a` the joint's
 dominant rotation axis and `b` the true neighbouring centre from the joint, in the sensor frame
 the plane rule uses. Prints each clip's values and the development part's rms per skeleton
-(joints whose second axis turned under 6 degrees rms).
+(joints whose second axis turned under 6 degrees rms), and for the knees and elbows the
+two-plane rule's error on those takes, rms in mm and over its lever, with the two feet
+weighted equally (the plane rule), by the inverse lever and by its inverse square (tried:
+docs/accuracy.md, "Other bodies").
 
     python3 scripts/hinge_tilt.py        (after cargo build --release; needs numpy)
 """
@@ -32,6 +35,7 @@ JOINTS = {  # joint: (parent sensor, child sensor, proximal joint, distal joint)
  "l_elbow": ("l_upperarm", "l_forearm", "l_shoulder", "l_wrist"), "r_elbow": ("r_upperarm", "r_forearm", "r_shoulder", "r_wrist"),
 }
 ALL = {}
+TWO = {}  # (skeleton, weighting exponent): [(two-plane error m, anatomy lever m)]
 for name, split, clips, scale, what in S.SETS:
     if split != "dev":  # the held-out part's skeletons stay unseen
         continue
@@ -56,6 +60,19 @@ for name, split, clips, scale, what in S.SETS:
             ac, amp, amp2 = axis(dC); ap, _, _ = axis(dP)
             cj = C[:, jn.index(j)]
             res = []
+            if prox and dist and np.degrees(amp2) < 6:
+                # signed feet of both neighbours on the axis (the parent's axis the child's carried
+                # by the mean rotation), and the two-plane rule's error for each weighting
+                bp = np.einsum("fji,fj->fi", R[:, i], C[:, jn.index(prox)] - cj).mean(0)
+                bd = np.einsum("fji,fj->fi", R[:, k], C[:, jn.index(dist)] - cj).mean(0)
+                a_p = M @ ac
+                sp, sd = a_p @ bp, ac @ bd
+                lp, ld = np.linalg.norm(bp - a_p * sp), np.linalg.norm(bd - ac * sd)
+                for e in (0, 1, 2):
+                    wp, wd = lp ** -e, ld ** -e
+                    err = (wp * sp + wd * sd) / (wp + wd)
+                    lever = np.sqrt(wp * wp * lp * lp + wd * wd * ld * ld) / (wp + wd)
+                    TWO.setdefault((name, e), []).append((err, lever))
             if dist:
                 cd = C[:, jn.index(dist)]
                 b = np.einsum("fji,fj->fi", R[:, k], cd - cj).mean(0)  # distal joint in child frame
@@ -71,3 +88,9 @@ per = {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in ALL.items()}
 print("per skeleton rms (levers):", {k: (round(v, 3), len(ALL[k])) for k, v in per.items()})
 print("rms over skeletons:", round(float(np.sqrt(np.mean(np.square(list(per.values()))))), 3),
       "over levers:", round(float(np.sqrt(np.mean(np.square(sum(ALL.values(), []))))), 3))
+for e in (0, 1, 2):
+    rows = {k[0]: v for k, v in TWO.items() if k[1] == e}
+    mm = {k: round(1e3 * float(np.sqrt(np.mean([x * x for x, _ in v]))), 1) for k, v in rows.items()}
+    rel = {k: float(np.sqrt(np.mean([(x / l) ** 2 for x, l in v]))) for k, v in rows.items()}
+    print(f"two planes weighted by lever^-{e}: rms error mm {mm}; over the lever {({k: round(v, 3) for k, v in rel.items()})},",
+          "rms over skeletons", round(float(np.sqrt(np.mean(np.square(list(rel.values()))))), 3))
