@@ -239,6 +239,28 @@ pub const PLAUSIBLE_BONE_LOG: f64 = 3.0 * PRIOR_SPREAD;
 /// below this fraction of the prior bone length (`d = L sin(angle)`).
 pub const ALONG_BONE_RATIO: f64 = std::f64::consts::FRAC_1_SQRT_2;
 
+/// A hinge that [`ALONG_BONE_RATIO`] calls a twist is one only where its
+/// child's sensor's foot on the axis lies more than this share of the way
+/// from the foot of the perpendicular from the proximal joint to the point
+/// at the prior bone length. The sensor sits on its segment beyond the
+/// joint: along a twist axis, which runs along the bone, its foot lies near
+/// or beyond that point; a flexion axis runs across the bone, and the
+/// sensor's foot lies beside the joint, near the foot of the perpendicular.
+/// The distance test alone reads a flexion axis through a bone much shorter
+/// than its prior as a twist: the CMU skeletons' forearms are 21-26 %
+/// shorter than the H-Anim proportions from their upper arms, which puts a
+/// flexion wrist's elbow at 0.70-0.78 of the prior length from its axis,
+/// at the test's edge; on the held-out style walks with another body
+/// (`accuracy_suite.py --part held-out --seed 102 --proportions 0.05`, a
+/// right wrist classed a hinge) it went over, and the wrist went to the
+/// point at the prior length, 91 mm off at realistic noise and 118 mm at
+/// hard, its sensor's foot 0.14-0.22 of the way (now on the elbow's plane,
+/// 4.1 and 14.5 mm). The twists of the development part's CMU 60 salsa
+/// hands, axes 19-21 degrees from the forearms, lie 0.75-1.0 of the way.
+/// Nothing else changed on the development part (seeds 1-4, and 5-10 with
+/// other bodies, `--proportions 0.05`; 2-7 at 0.1).
+pub const TWIST_SENSOR_SHARE: f64 = 0.5;
+
 /// Hinges whose axis runs along their parent bone (a pronation/supination
 /// twist, as the Daz hands turn) and that only the parent's proximal joint
 /// can place. The plane rule assumes the bone perpendicular to the axis: it
@@ -554,7 +576,15 @@ fn along_bone(
     let j = joints[c].as_ref().unwrap();
     // foot of the perpendicular from the proximal joint on the axis line
     let (t_f, d) = foot_on_axis(j, e);
-    let twist = d < ALONG_BONE_RATIO * prior_len * scale;
+    // a twist's child sensor lies along the axis beyond the joint, a
+    // flexion hinge's beside it ([`TWIST_SENSOR_SHARE`])
+    let twist = d < ALONG_BONE_RATIO * prior_len * scale
+        && point_at_length(j, e, len).is_none_or(|t_len| {
+            let (_, axis_c) = j.axis.expect("hinge");
+            // the child's sensor is the origin of the child's frame
+            let t_sensor = -axis_c.dot(j.in_child);
+            (t_sensor - t_f) / (t_len - t_f) > TWIST_SENSOR_SHARE
+        });
     Some(AlongBone { e, name_p: jp.name.clone(), len, t_f, d, twist })
 }
 
@@ -2400,6 +2430,47 @@ mod tests {
         let rel = joints[el].as_ref().unwrap().in_child - (wrist - axis_p * 0.1);
         let d = (rel - axis_p * rel.dot(axis_p)).length();
         assert!(d > THROUGH_JOINT_RATIO * rel.length());
+    }
+
+    #[test]
+    fn a_flexion_axis_through_a_short_bone_is_no_twist_where_the_sensor_sits_beside_it() {
+        // the left wrist of `arm`, its axis across the forearm (x) and the
+        // forearm 0.6 of the subject's prior: the elbow 0.6 L from the axis,
+        // under ALONG_BONE_RATIO
+        let (t, wr, joints0, resolved0, _, _) = arm(90.0);
+        let el = t.joint_index("l_elbow").unwrap();
+        let elbow = joints0[el].as_ref().unwrap().in_child;
+        let prior = (t.segments[wr].prior.unwrap() - t.segments[el].prior.unwrap()).length() * 0.8;
+        let wrist = elbow + Vec3::new(0.0, -0.6 * prior, 0.0);
+        // in the hand's frame the axis is z; `beside`: the sensor 5 cm from
+        // the wrist across the axis, its foot at the wrist; else along the
+        // axis at `along` of the way to the point at the prior length
+        let place = |along: Option<f64>| {
+            let (mut joints, mut resolved) = (joints0.clone(), resolved0.clone());
+            let axial = (prior * prior - (0.6 * prior) * (0.6 * prior)).sqrt();
+            let sensor_t = along.map_or(0.0, |a| a * axial);
+            let wrist_c = Vec3::new(0.0, -0.05, -sensor_t);
+            let s = 0.03;
+            joints[wr] = Some(joint(&t, wr, wrist + Vec3::X * s, wrist_c + Vec3::Z * s, Some((Vec3::X, Vec3::Z))));
+            let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
+            assert_eq!(left.proximal_only, vec![wr]);
+            let b = along_bone(&t, &joints, &resolved, 0.8, wr).unwrap();
+            assert!((b.d / prior - 0.6).abs() < 1e-9 && b.d < ALONG_BONE_RATIO * prior, "{}", b.d / prior);
+            place_along_bone(&t, &mut joints, &resolved, &left, &Given::default());
+            (joints[wr].clone().unwrap(), b.twist)
+        };
+        // beside the joint: a flexion hinge, on the elbow's plane (the true wrist)
+        let (w, twist) = place(None);
+        assert!(!twist);
+        assert_eq!(w.rule, Rule::PlaneProximal, "{}", w.placement);
+        assert!((w.in_parent - wrist).length() < 1e-9, "{:?} vs {wrist:?}", w.in_parent);
+        // 0.4 of the way: still beside it
+        assert!(!place(Some(0.4)).1);
+        // 0.8 of the way along the axis: a twist, at the prior length from the elbow
+        let (w, twist) = place(Some(0.8));
+        assert!(twist);
+        assert_eq!(w.rule, Rule::TwistPrior, "{}", w.placement);
+        assert!(((w.in_parent - elbow).length() - prior).abs() < 1e-9);
     }
 
     /// The step-1 report of a joint that turned about one axis only (a
