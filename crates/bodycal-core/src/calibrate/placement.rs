@@ -417,8 +417,8 @@ pub(super) fn place_along_child_bone(
             continue;
         }
         let s = (len * len - dist * dist).sqrt();
-        // the child's sensor (the frame's origin) along the axis from the foot
-        let sensor = -ac.dot(j.in_child) - t_f;
+        // the child's sensor along the axis from the foot
+        let sensor = child_sensor_on_axis(j) - t_f;
         let side = if sensor < 0.0 { -1.0 } else { 1.0 };
         let angle = (dist / len).asin().to_degrees();
         let how = format!(
@@ -535,7 +535,7 @@ fn bounded_prior(j: &JointCal, b: &AlongBone) -> Option<BoundedPrior> {
     let u = if near_child(b.t_f + s_prior) <= near_child(b.t_f - s_prior) { 1.0 } else { -1.0 };
     // the sensors' feet on the axis (each sensor the origin of its frame),
     // as distances from the foot towards the child's side
-    let s_child = u * (-axis_c.dot(j.in_child) - b.t_f);
+    let s_child = u * (child_sensor_on_axis(j) - b.t_f);
     let s_parent = u * (-axis_p.dot(j.in_parent) - b.t_f);
     let hi = (s_child > 0.0).then_some(s_child);
     let lo = (s_parent > 0.0 && hi.is_none_or(|h| s_parent < h)).then_some(s_parent);
@@ -579,12 +579,8 @@ fn along_bone(
     // a twist's child sensor lies along the axis beyond the joint, a
     // flexion hinge's beside it ([`TWIST_SENSOR_SHARE`])
     let twist = d < ALONG_BONE_RATIO * prior_len * scale
-        && point_at_length(j, e, len).is_none_or(|t_len| {
-            let (_, axis_c) = j.axis.expect("hinge");
-            // the child's sensor is the origin of the child's frame
-            let t_sensor = -axis_c.dot(j.in_child);
-            (t_sensor - t_f) / (t_len - t_f) > TWIST_SENSOR_SHARE
-        });
+        && point_at_length(j, e, len)
+            .is_none_or(|t_len| (child_sensor_on_axis(j) - t_f) / (t_len - t_f) > TWIST_SENSOR_SHARE);
     Some(AlongBone { e, name_p: jp.name.clone(), len, t_f, d, twist })
 }
 
@@ -682,6 +678,13 @@ pub const MEASURED_AGREEMENT: f64 = 0.02;
 fn measured_half_along(len: f64, d: f64) -> f64 {
     let s = (len * len - d * d).max(0.0).sqrt();
     MEASURED_HALF95 * (len / s.max(1e-9)).min(2.0)
+}
+
+/// The axial parameter (as [`shift_along_axis`] takes it) of the foot of
+/// hinge `j`'s child's sensor, the origin of the child's frame, on its axis.
+fn child_sensor_on_axis(j: &JointCal) -> f64 {
+    let (_, axis_c) = j.axis.expect("hinge");
+    -axis_c.dot(j.in_child)
 }
 
 /// The foot of the perpendicular from point `e` (parent frame) on hinge
