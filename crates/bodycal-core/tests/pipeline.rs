@@ -1043,8 +1043,7 @@ fn stats_median(mut v: Vec<f64>) -> f64 {
 /// at hinges placed through their proximal joint alone (the upper arms),
 /// and the wrists, twisting about axes 20 degrees from the forearms, are
 /// still told twist-only hinges by that scale and put at the prior length
-/// (measured: 22.5 / 25.5 mm off at realistic noise, `bodycal-rs eval` on
-/// the same motion), not left on their elbows' planes (175 / 180 mm).
+/// bounded by the sensors, not left on their elbows' planes (175 / 180 mm).
 #[test]
 fn a_subject_scaled_by_its_arms_alone_still_tells_its_wrists_twist() {
     use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
@@ -1059,8 +1058,9 @@ fn a_subject_scaled_by_its_arms_alone_still_tells_its_wrists_twist() {
         assert_eq!(cal.joint(&format!("{side}_knee")).unwrap().0.rule, Rule::FixedBetween);
         let name = format!("{side}_wrist");
         let (j, _) = cal.joint(&name).unwrap();
-        assert_eq!(j.rule, Rule::TwistPrior, "{name}: {}", j.placement);
+        assert_eq!(j.rule, Rule::TwistBounded, "{name}: {}", j.placement);
         let err = centre_error(&cal, &take, &truth, &name, 20);
+        eprintln!("{name}: {:.1} mm", err / MM);
         assert!(err < 60.0 * MM, "{name}: {:.1} mm ({})", err / MM, j.placement);
     }
 }
@@ -1143,7 +1143,9 @@ fn a_noisy_take_keeps_its_distal_models() {
 /// (eq. 6, the plane rule through both neighbours, fixed clavicles, the
 /// chains), both its wrists made to twist through the elbow (the bounded
 /// prior, the elbows through the shoulder and the wrist), and the Daz
-/// salsa excerpt (twists tilted from the forearm: the prior length).
+/// salsa excerpt (twists tilted from the forearm: the bounded prior too,
+/// which leaves the prior length alone, `twist_prior`, to bounds that
+/// leave the prior no mass).
 #[test]
 fn every_joint_states_the_rule_its_placement_names() {
     use bodycal_core::analysis::simulate::{simulate, SimulateOptions};
@@ -1173,7 +1175,7 @@ fn every_joint_states_the_rule_its_placement_names() {
                 assert_eq!((rule("l_elbow"), rule("r_elbow")), (Rule::PlaneBoth, Rule::PlaneBoth));
                 assert!(cal.joint("l_elbow").unwrap().0.placement.contains("and l_wrist (weighted"));
             }
-            _ => assert_eq!((rule("l_wrist"), rule("r_wrist")), (Rule::TwistPrior, Rule::TwistPrior)),
+            _ => assert_eq!((rule("l_wrist"), rule("r_wrist")), (Rule::TwistBounded, Rule::TwistBounded)),
         }
         // the subject file keeps it; without it, the words give it
         let mut json = subject_json(&cal);
@@ -1190,7 +1192,7 @@ fn every_joint_states_the_rule_its_placement_names() {
         let e = bodycal_core::subject::file::from_json(&json, "bad.json").unwrap_err().to_string();
         assert!(e.contains("bad.json") && e.contains("\"rule\" \"guess\" is not one of data, plane_proximal"), "{e}");
     }
-    for r in ["data", "plane_both", "twist_bounded", "twist_prior", "fixed_anchored", "chain"] {
+    for r in ["data", "plane_both", "twist_bounded", "fixed_anchored", "chain"] {
         assert!(seen.contains(r), "{r} not seen: {seen:?}");
     }
 }
@@ -1338,6 +1340,7 @@ fn measured_bone_lengths_place_what_the_take_leaves_open() {
     let t = Template::default_template();
     let realistic = SimulateOptions { noise: NoiseLevel::Realistic, ..Default::default() };
     for tilt in [0.0, 20.0] {
+        let mut errors = [0.0; 2];
         let (take, truth) =
             simulate(&wrists_on_one_axis(Some(tilt), &["LeftWrist", "RightWrist"]), &realistic).unwrap();
         let len = |b: &str| truth.bone_lengths[b];
@@ -1359,7 +1362,7 @@ fn measured_bone_lengths_place_what_the_take_leaves_open() {
             assert_eq!(j.rule, Rule::TwistMeasured, "{}", j.placement);
             let (got, before) = (cal.subject.segments[s].length, plain.subject.segments[s].length);
             assert!((got - len(&bone)).abs() < 1e-6, "{bone}: {got} vs {} ({})", len(&bone), j.placement);
-            // without it: the prior bounded by the sensors (2-4 mm off here) or the prior (29-34 mm)
+            // without it: the prior bounded by the sensors
             assert!((before - len(&bone)).abs() > 1.0 * MM, "{bone}: {before}");
             let b = cal.report.bones[s].as_ref().unwrap();
             assert_eq!(b.from, LengthFrom::Measured);
@@ -1371,11 +1374,20 @@ fn measured_bone_lengths_place_what_the_take_leaves_open() {
             };
             let (with, without) = (err(&cal) / MM, err(&plain) / MM);
             eprintln!(
-                "{side}_wrist, twist axis {tilt} deg off the forearm: {with:.1} mm measured, {without:.1} mm by {:?}",
-                plain.joint(&format!("{side}_wrist")).unwrap().0.rule
+                "{side}_wrist, twist axis {tilt} deg off the forearm: {with:.1} mm measured, {without:.1} mm by {:?} \
+                 (forearm {:+.1} mm)",
+                plain.joint(&format!("{side}_wrist")).unwrap().0.rule,
+                (before - len(&bone)) / MM
             );
-            assert!(with < without, "{side} {tilt}: {with} vs {without} mm");
+            assert_eq!(plain.joint(&format!("{side}_wrist")).unwrap().0.rule, Rule::TwistBounded);
+            assert!(with < 4.0, "{side} {tilt}: {with} mm");
+            errors[0] += with;
+            errors[1] += without;
         }
+        // the two wrists nearer the truth than the bounded prior put them
+        // (measured: 4.1 against 10.5 mm through the elbow, 4.1 against 10.1
+        // at 20 degrees; the prior length alone put those 28-37 mm off)
+        assert!(errors[0] < errors[1], "{tilt}: {errors:?} mm");
         // the take measures the thigh: its length kept, the measurement named
         let th = t.segment_index("l_thigh").unwrap();
         assert_eq!(cal.subject.segments[th].length, plain.subject.segments[th].length);

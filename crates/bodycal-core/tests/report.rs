@@ -160,10 +160,11 @@ fn a_short_take_scales_its_centre_spread_for_its_short_blocks() {
 }
 
 /// The Daz wrists turn about an axis along the forearm: step 1 places them at the prior
-/// forearm length (tests/pipeline.rs). No resampling sees the prior's error: on a take with
-/// 0.2 mm of white noise the bootstrap's interval of the forearm is a fraction of a millimetre wide and misses the
-/// truth; the stated interval adds the prior's spread (1.96 x `PRIOR_SPREAD` x the length)
-/// and holds it; the wrist's radius states that spread along its tilted axis. The elbows (plane rule, axis across the bone) add a term to their centre's
+/// forearm length bounded by the sensors (tests/pipeline.rs). No resampling sees the prior's
+/// error: on a take with 0.2 mm of white noise the bootstrap's interval of the forearm is a
+/// fraction of a millimetre wide and misses the truth; the stated interval adds the bounded
+/// prior's spread (at most 1.96 x `PRIOR_SPREAD` x the length) and holds it; the wrist's
+/// radius states that spread along its tilted axis. The elbows (plane rule, axis across the bone) add a term to their centre's
 /// radius but none to the forearm; ball joints add none.
 #[test]
 fn a_bone_placed_by_the_prior_states_the_priors_spread() {
@@ -171,40 +172,55 @@ fn a_bone_placed_by_the_prior_states_the_priors_spread() {
     use bodycal_core::analysis::bootstrap::{
         axial_ratio, bone_gap_terms, bone_lengths, bone_rule, length_interval, rule_spread,
     };
+    use bodycal_core::subject::Rule;
     // 0.2 mm of white noise: without any, the take places the wrist itself
     // (a ball, tests/pipeline.rs)
     let (take, truth) = common::daz_take(16, 0.2);
     let sol = solve::solve(&take, &Template::default_template(), &SolveOptions::default(), &NoProgress).unwrap();
     let cal = &sol.subject;
     let spreads = bone_lengths(cal, &sol.prepared);
+    let mut off = 0;
     for side in ["l", "r"] {
         let wrist = cal.template.joint_index(&format!("{side}_wrist")).unwrap();
         let elbow = cal.template.joint_index(&format!("{side}_elbow")).unwrap();
         let shoulder = cal.template.joint_index(&format!("{side}_shoulder")).unwrap();
         let w = cal.joints[wrist].as_ref().unwrap();
-        assert!(w.placement.contains("prior bone length"), "{}", w.placement);
+        assert_eq!(w.rule, Rule::TwistBounded, "{}", w.placement);
         let forearm = spreads.iter().find(|b| b.segment == elbow).expect("the forearm's spread");
         let (rule, along) = rule_spread(cal, &sol.calibration, wrist);
         assert!(along);
+        assert_eq!(Some(rule), w.rule_half95);
         // the Daz twist axis runs about 19 deg from the forearm: along it the prior's spread is
-        // the length's over the axial ratio; the bone keeps the length's
+        // the length's over the axial ratio, which the sensors' bounds can only narrow
         let ratio = axial_ratio(cal, wrist);
         assert!(0.9 < ratio && ratio < 0.99, "{side}: {ratio}");
         let length_term = 1.96 * PRIOR_SPREAD * forearm.length;
-        assert!((rule * ratio - length_term).abs() < 1e-3 * forearm.length, "{rule}");
-        // (exactly: a move of the centre that far along the tilted axis, within 2 %)
+        eprintln!("{side}: along {:.1} mm, untruncated {:.1} mm", rule * 1e3, length_term / ratio * 1e3);
+        assert!(rule * ratio < length_term && rule * ratio > 0.3 * length_term, "{rule} {length_term}");
+        // the bone: a move of the centre that far along the tilted axis (within 2 %)
         let bone = bone_rule(cal, &sol.calibration, elbow);
-        assert!((bone - length_term).abs() < 0.02 * length_term, "{bone} {length_term}");
+        assert!((bone - rule * ratio).abs() < 0.02 * rule * ratio, "{bone} {}", rule * ratio);
         let (re, along) = rule_spread(cal, &sol.calibration, elbow);
         assert!(!along && re > 0.0, "{side}_elbow: {re} ({})", cal.joints[elbow].as_ref().unwrap().placement);
         assert_eq!(rule_spread(cal, &sol.calibration, shoulder), (0.0, false));
         let t = truth.bone_lengths[&format!("{side}_forearm")];
-        assert!((forearm.length - t).abs() > 0.003, "the prior happens to be right: {side}");
-        assert!(!(forearm.lo <= t && t <= forearm.hi), "the bootstrap holds the truth: {side}");
         let gaps = bone_gap_terms(cal, &sol.calibration, elbow, &sol.prepared);
         let (lo0, hi0) = length_interval(forearm, gaps, 0.0, 0.0);
-        assert!(!(lo0 <= t && t <= hi0), "the interval without the prior holds the truth: {side}");
         let (lo, hi) = length_interval(forearm, gaps, bone_rule(cal, &sol.calibration, elbow), 0.0);
+        eprintln!(
+            "{side}_forearm: {:+.1} mm, bootstrap {:.1}-{:.1}",
+            (forearm.length - t) * 1e3,
+            forearm.lo * 1e3,
+            forearm.hi * 1e3
+        );
         assert!(lo <= t && t <= hi, "{side}_forearm: truth {:.1} mm, stated {:.1}-{:.1}", t * 1e3, lo * 1e3, hi * 1e3);
+        // where the bounded prior is off, the bootstrap and the interval without the
+        // prior's term miss the truth
+        if (forearm.length - t).abs() > 0.001 {
+            assert!(!(forearm.lo <= t && t <= forearm.hi), "the bootstrap holds the truth: {side}");
+            assert!(!(lo0 <= t && t <= hi0), "the interval without the prior holds the truth: {side}");
+            off += 1;
+        }
     }
+    assert!(off > 0, "the bounded prior happens to be right on both sides");
 }

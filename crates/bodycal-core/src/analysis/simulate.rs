@@ -674,12 +674,23 @@ fn soft_tissue(p: &NoiseParameters, model: SoftTissueModel, sp: f64, sd: f64, d:
 
 /// The segment's axis end: the first descendant (following first children
 /// through zero-length joints) at least 1 cm away, as an offset in the
-/// segment joint's rest frame.
+/// segment joint's rest frame; where a joint has several children whose
+/// mean offset reaches that far, their mean (the Daz hands' five fingers:
+/// the first child is the thumb, 29 mm towards the palm's side, which put
+/// the hand sensor beside the wrist instead of along the hand; the CMU
+/// hands' two children have zero offsets and are followed as before).
 fn axis_of(m: &BvhMotion, j: usize, metres_per_unit: f64) -> Option<Vec3> {
     let mut cur = j;
     let mut acc = Vec3::ZERO;
     loop {
-        let child = m.joints.iter().position(|c| c.parent == Some(cur))?;
+        let kids: Vec<usize> = (0..m.joints.len()).filter(|&c| m.joints[c].parent == Some(cur)).collect();
+        if kids.len() > 1 {
+            let mean = kids.iter().map(|&c| m.joints[c].offset).sum::<Vec3>() / kids.len() as f64;
+            if (acc + mean).length() * metres_per_unit > 0.01 {
+                return Some(acc + mean);
+            }
+        }
+        let child = *kids.first()?;
         acc += m.joints[child].offset;
         if acc.length() * metres_per_unit > 0.01 {
             return Some(acc);
@@ -1320,6 +1331,34 @@ mod tests {
         assert_eq!(truth.sensors["l_forearm"].bvh_joint, "lForeArm");
         // a Daz forearm is 18-19 cm
         assert!((0.17..0.2).contains(&truth.bone_lengths["l_forearm"]), "{:?}", truth.bone_lengths);
+    }
+
+    /// A hand sensor sits 20-50 % along the hand's bone: on a Daz hand that
+    /// bone runs to the mean of its five fingers' joints (its first child is
+    /// the thumb, beside the wrist), on a CMU hand along its first child's
+    /// chain (its two children have zero offsets).
+    #[test]
+    fn a_hand_sensor_sits_along_the_hand_towards_its_fingers() {
+        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/daz/60_10_excerpt.bvh");
+        let daz = BvhMotion::read(&path).unwrap();
+        for (m, hand, scale) in [(&daz, "lHand", 1.0), (&daz, "rHand", 1.0), (&cmu131(), "LeftWrist", 0.056444)] {
+            let h = m.joint_index(hand).unwrap();
+            let kids: Vec<usize> = (0..m.joints.len()).filter(|&c| m.joints[c].parent == Some(h)).collect();
+            let mean = kids.iter().map(|&c| m.joints[c].offset).sum::<Vec3>() / kids.len() as f64;
+            let bone = if mean.length() * scale > 0.01 {
+                assert_eq!(kids.len(), 5, "{hand}");
+                mean
+            } else {
+                axis_of(m, kids[0], scale).unwrap()
+            };
+            let label = if hand.starts_with('l') || hand.starts_with("Left") { "l_hand" } else { "r_hand" };
+            for seed in 1..6 {
+                let o = SimulateOptions { noise: NoiseLevel::Clean, bvh_scale: scale, seed, ..Default::default() };
+                let (_, truth) = simulate(m, &o).unwrap();
+                let along = Vec3::from(truth.sensors[label].position).dot(bone.normalize()) / (bone.length() * scale);
+                assert!((0.2..=0.5).contains(&along), "{hand}, seed {seed}: {along:.2} of the hand's bone");
+            }
+        }
     }
 
     /// The `wobble` model is the contract's take plus a wobbling mass: the

@@ -74,8 +74,19 @@ pub(super) fn place_hinges(
     loop {
         let mut progress = false;
         let mut still = Vec::new();
-        let scale = prior_scale(template, joints, resolved);
+        let mut scale = prior_scale(template, joints, resolved);
         for (c, ne) in unresolved.drain(..) {
+            // a round that began without the subject's scale measures it
+            // again until there is one: a wrist placed after its elbow in
+            // the round had no scale, and its through-joint test fell back
+            // to the distance to eq. (6)'s point (137 mm on a 196 mm CMU
+            // forearm): an axis 8 deg from the forearm went to the plane
+            // rule and then the tilted twist's prior length, 61-96 mm off
+            // (the CMU jumps' short hard takes, development part of the
+            // accuracy suite, seeds 2, 5 and 7 with other bodies)
+            if scale.is_none() {
+                scale = prior_scale(template, joints, resolved);
+            }
             match place_hinge(template, joints, resolved, c, scale) {
                 Some((t, how, rule)) => {
                     let j = joints[c].as_mut().unwrap();
@@ -276,7 +287,10 @@ pub const TWIST_SENSOR_SHARE: f64 = 0.5;
 /// child side of the joint); where the other side's bone was measured
 /// ([`mirror_length`]) `L` is that length instead of the prior's. A hinge
 /// placed from a hinge this rule moved is put on the plane through its new
-/// position. Without priors nothing changes. The twist-only hinges the plane
+/// position. The prior length is bounded by the two sensors
+/// ([`BoundedPrior`], widened by the axis's tilt from the bone) where those
+/// bounds leave the prior any mass, else taken as it is. Without priors
+/// nothing changes. The twist-only hinges the plane
 /// rule skipped (axis through the proximal joint) keep their own rule
 /// ([`place_twist_only`]): on the CMU jumps the prior length put their
 /// wrists 60-80 mm off against about 20 mm for the point nearest to the
@@ -347,6 +361,17 @@ pub(super) fn place_along_bone(
             j.rule_half95 = Some(measured_half_along(len, b.d));
             moved[c] = true;
             continue;
+        }
+        // the prior bounded by the sensors where the other side measured no bone
+        if mirror.is_none() {
+            if let Some(bp) = bounded_prior(j, &b) {
+                let sensors = (sensor_name(template, p), sensor_name(template, c));
+                let how = format!("twist-only hinge: {}", bp.describe(&b, sensors));
+                shift_along_axis(j, bp.t, how, Rule::TwistBounded);
+                j.rule_half95 = Some(bp.half);
+                moved[c] = true;
+                continue;
+            }
         }
         let len = mirror.as_ref().map_or(b.len, |m| m.length);
         // (the prior's length is at least 0.75 of the test's, so longer than d)
@@ -483,12 +508,23 @@ const BOUNDED: &str = "bounded along the axis by the";
 /// before their hand sensors' feet) the centre lands before the child's sensor by
 /// about `sigma^2 / (s_P - s_child)`, between the prior length and the
 /// sensor's foot; where the bounds are far from the prior it is the prior
-/// length. The bounds need the axis along the segments: for an axis tilted
-/// from the bone (the Daz hands' twist, 19 degrees, [`place_along_bone`]) a
-/// sensor mounted off the bone's line has its foot moved by its distance
-/// from the line times the tilt's tangent, and on the CMU 60 salsa the left
-/// hand sensor's foot fell about 40 mm before its wrist (development part
-/// of the accuracy suite), so that rule keeps the prior length.
+/// length. The bone runs at `asin(d / L)` to the axis (the Daz hands' twist
+/// 19 degrees from the forearm, [`place_along_bone`]): a sensor `r` off the
+/// axis, beyond its joint along its segment, has its foot up to `r d / L`
+/// before the joint where its offset from the bone points back along the
+/// axis, so each bound is moved out by its sensor's `r d / L` and holds
+/// whatever the offset's direction. Without that the tilted Daz twists'
+/// hand sensors cut their forearms 10-14 mm short (development part of the
+/// accuracy suite, CMU 60 salsa, long takes, seed 1), no better than the
+/// prior length's 8-16 mm too long; with it they are -1 to +4 mm (left
+/// wrists 2.5-4.1 mm off at realistic noise against 8.3-10.0 by the prior
+/// length), and the long realistic salsa wrists 2.6-8.5 mm off on average
+/// at each of seeds 1-5 against 10.7-11.9. The axes along the bone lose
+/// little: the CMU jumps' wrists 0.3-1.3 mm further off on average. The
+/// bound takes the child's segment to continue the bone: on the held-out
+/// part with another body (seed 102, `--proportions 0.05`) the Daz hand
+/// sensors' widened feet lay before the wrists of forearms longer than the
+/// prior, -8 -> -16 to -18 mm.
 struct BoundedPrior {
     /// The axial parameter of the centre (as [`point_at_length`]'s).
     t: f64,
@@ -535,8 +571,14 @@ fn bounded_prior(j: &JointCal, b: &AlongBone) -> Option<BoundedPrior> {
     let u = if near_child(b.t_f + s_prior) <= near_child(b.t_f - s_prior) { 1.0 } else { -1.0 };
     // the sensors' feet on the axis (each sensor the origin of its frame),
     // as distances from the foot towards the child's side
-    let s_child = u * (child_sensor_on_axis(j) - b.t_f);
-    let s_parent = u * (-axis_p.dot(j.in_parent) - b.t_f);
+    // (eq. 7's bone direction is the axis tilted by `asin(d / L)`: a
+    // sensor `r` off the axis, beyond or before the joint along the bone,
+    // has its foot on the axis up to `r sin(tilt)` on the other side)
+    let sin_tilt = (b.d / b.len).min(1.0);
+    let r_child = (j.in_child + axis_c * child_sensor_on_axis(j)).length();
+    let r_parent = (j.in_parent - axis_p * axis_p.dot(j.in_parent)).length();
+    let s_child = u * (child_sensor_on_axis(j) - b.t_f) + r_child * sin_tilt;
+    let s_parent = u * (-axis_p.dot(j.in_parent) - b.t_f) - r_parent * sin_tilt;
     let hi = (s_child > 0.0).then_some(s_child);
     let lo = (s_parent > 0.0 && hi.is_none_or(|h| s_parent < h)).then_some(s_parent);
     let sigma = PRIOR_SPREAD * b.len * b.len / s_prior;
@@ -2397,12 +2439,57 @@ mod tests {
         assert!((plane - wrist).length() > 0.15, "{plane:?}");
         place_along_bone(&t, &mut joints, &resolved, &left, &Given::default());
         let w = joints[wr].as_ref().unwrap();
-        // the subject's forearm is 0.8 priors, as its upper arm: the true centre
-        assert!((w.in_parent - wrist).length() < 1e-9, "{:?} vs {wrist:?}", w.in_parent);
-        assert!((w.in_child - wrist_c).length() < 1e-9, "{:?} vs {wrist_c:?}", w.in_child);
+        // the subject's forearm is 0.8 priors, as its upper arm: the true centre,
+        // but for the hand sensor's bound 2.4 sigma beyond it (0.5 mm)
+        assert_eq!(w.rule, Rule::TwistBounded, "{}", w.placement);
+        assert!((w.in_parent - wrist).length() < 1e-3, "{:?} vs {wrist:?}", w.in_parent);
+        assert!((w.in_child - wrist_c).length() < 1e-3, "{:?} vs {wrist_c:?}", w.in_child);
         assert!(w.placement.contains("prior bone length") && w.placement.contains("l_elbow"), "{}", w.placement);
         let r = twist_report();
         assert!(advice(&t, w, &r).is_some_and(|a| a.contains("along the l_forearm bone")));
+    }
+
+    #[test]
+    fn a_tilted_twists_sensor_bounds_allow_for_the_tilt() {
+        // `arm` at 20 degrees, its hand sensor 30 mm off the axis with its
+        // foot 5 mm before the wrist (its offset from the bone turned back
+        // along the axis): that bound moves out by 30 mm x sin(20 deg)
+        let (t, wr, mut joints, mut resolved, wrist, _) = arm(20.0);
+        let el = t.joint_index("l_elbow").unwrap();
+        let j = joints[wr].as_mut().unwrap();
+        let (axis_p, axis_c) = j.axis.unwrap();
+        let s = 0.07;
+        (j.in_parent, j.in_child) = (wrist + axis_p * s, Vec3::new(0.03, 0.0, 0.005) + axis_c * s);
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
+        place_along_bone(&t, &mut joints, &resolved, &left, &Given::default());
+        let w = joints[wr].as_ref().unwrap();
+        assert_eq!(w.rule, Rule::TwistBounded, "{}", w.placement);
+        // axial distances from the elbow's foot on the axis, towards the hand
+        let elbow = joints[el].as_ref().unwrap().in_child;
+        let foot = wrist + axis_p * axis_p.dot(elbow - wrist);
+        let (d, s_wrist) = ((foot - elbow).length(), axis_p.dot(wrist - foot));
+        let len = (t.segments[wr].prior.unwrap() - t.segments[el].prior.unwrap()).length() * 0.8;
+        assert!((d / len - 20f64.to_radians().sin()).abs() < 1e-9);
+        let hi = s_wrist - 0.005 + 0.03 * d / len;
+        // the forearm's sensor, the origin of its frame
+        let s_fore = axis_p.dot(-foot);
+        let lo = s_fore - (-foot - axis_p * s_fore).length() * d / len;
+        let s_prior = (len * len - d * d).sqrt();
+        let sigma = PRIOR_SPREAD * len * len / s_prior;
+        let (mean, half) = stats::truncated_normal(s_prior, sigma, lo, hi).unwrap();
+        assert!((axis_p.dot(w.in_parent - foot) - mean).abs() < 1e-9, "{}", w.placement);
+        assert!((w.rule_half95.unwrap() - half).abs() < 1e-12);
+        assert!(w.placement.contains(&format!("({:.0} to {:.0} mm)", lo * 1e3, hi * 1e3)), "{}", w.placement);
+        // the bound at the sensor's foot itself would cut the forearm 25 mm
+        // short; allowing for the tilt, 19 mm (the prior is the truth here)
+        let (cut, _) = stats::truncated_normal(s_prior, sigma, lo, s_wrist - 0.005).unwrap();
+        assert!(
+            s_wrist - cut > 0.024 && s_wrist - mean < 0.02,
+            "{} / {} mm",
+            (s_wrist - cut) * 1e3,
+            (s_wrist - mean) * 1e3
+        );
+        assert!(s_wrist - mean < half);
     }
 
     #[test]
@@ -2433,6 +2520,34 @@ mod tests {
         let rel = joints[el].as_ref().unwrap().in_child - (wrist - axis_p * 0.1);
         let d = (rel - axis_p * rel.dot(axis_p)).length();
         assert!(d > THROUGH_JOINT_RATIO * rel.length());
+    }
+
+    #[test]
+    fn a_hinge_placed_after_its_neighbour_in_a_round_sees_the_subjects_scale() {
+        // `arm` at 12 degrees with eq. (6)'s point 10 cm short of the wrist
+        // (seen from the elbow 22 degrees off the axis), and the elbow a hinge
+        // across the upper arm that the same round places through the
+        // shoulder: no bone is placed when the round begins, the upper arm
+        // is when the wrist's turn comes, and by its scale the wrist's axis
+        // passes through the elbow (a twist-only hinge)
+        let (t, wr, mut joints, mut resolved, wrist, wrist_c) = arm(12.0);
+        let el = t.joint_index("l_elbow").unwrap();
+        let j = joints[wr].as_mut().unwrap();
+        let (axis_p, axis_c) = j.axis.unwrap();
+        (j.in_parent, j.in_child) = (wrist - axis_p * 0.1, wrist_c - axis_c * 0.1);
+        let e = joints[el].as_mut().unwrap();
+        let (elbow_p, elbow_c) = (e.in_parent, e.in_child);
+        e.kind = JointKind::Hinge;
+        e.axis = Some((Vec3::X, Vec3::Z));
+        (e.in_parent, e.in_child) = (elbow_p + Vec3::X * 0.04, elbow_c + Vec3::Z * 0.04);
+        resolved[el] = false;
+        assert!(prior_scale(&t, &joints, &resolved).is_none());
+        let left = place_hinges(&t, &mut joints, &mut resolved, vec![(el, ne()), (wr, ne())], &[]);
+        let e = joints[el].as_ref().unwrap();
+        assert_eq!(e.rule, Rule::PlaneProximal, "{}", e.placement);
+        assert!((e.in_parent - elbow_p).length() < 1e-12);
+        assert_eq!(left.twist_only.iter().map(|(c, _)| *c).collect::<Vec<_>>(), vec![wr]);
+        assert_eq!(left.proximal_only, vec![el]);
     }
 
     #[test]
@@ -2469,11 +2584,13 @@ mod tests {
         assert!((w.in_parent - wrist).length() < 1e-9, "{:?} vs {wrist:?}", w.in_parent);
         // 0.4 of the way: still beside it
         assert!(!place(Some(0.4)).1);
-        // 0.8 of the way along the axis: a twist, at the prior length from the elbow
+        // 0.8 of the way along the axis: a twist, at the prior length from the
+        // elbow bounded by the hand sensor (which lies before that point)
         let (w, twist) = place(Some(0.8));
         assert!(twist);
-        assert_eq!(w.rule, Rule::TwistPrior, "{}", w.placement);
-        assert!(((w.in_parent - elbow).length() - prior).abs() < 1e-9);
+        assert_eq!(w.rule, Rule::TwistBounded, "{}", w.placement);
+        let len = (w.in_parent - elbow).length();
+        assert!(len < prior - 0.01 && len > 0.6 * prior, "{len} vs {prior}: {}", w.placement);
     }
 
     /// The step-1 report of a joint that turned about one axis only (a
@@ -2545,7 +2662,8 @@ mod tests {
         let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
         place_along_bone(&t, &mut joints, &resolved, &left, &Given::default());
         let w = joints[wr].as_ref().unwrap();
-        assert!((w.in_parent - wrist).length() < 1e-9 && w.placement.contains("prior bone length"), "{}", w.placement);
+        assert_eq!(w.rule, Rule::TwistBounded, "{}", w.placement);
+        assert!((w.in_parent - wrist).length() < 1e-3, "{}", w.placement);
     }
 
     /// [`arm`] with the axis along the forearm through the elbow (a pure
@@ -2625,8 +2743,8 @@ mod tests {
         let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
         place_along_bone(&t, &mut joints, &resolved, &left, &g);
         let w = joints[wr].as_ref().unwrap();
-        assert_eq!(w.rule, Rule::TwistPrior);
-        assert!((w.in_parent - wrist).length() < 1e-9);
+        assert_eq!(w.rule, Rule::TwistBounded);
+        assert!((w.in_parent - wrist).length() < 1e-3);
     }
 
     #[test]
@@ -2709,7 +2827,8 @@ mod tests {
         let left = place_hinges(&t, &mut joints, &mut resolved, vec![(wr, ne())], &[]);
         place_along_bone(&t, &mut joints, &resolved, &left, &Given::default());
         let w = joints[wr].as_ref().unwrap();
-        assert!((w.in_parent - wrist).length() < 1e-9 && w.placement.contains("prior bone length"), "{}", w.placement);
+        assert_eq!(w.rule, Rule::TwistBounded, "{}", w.placement);
+        assert!((w.in_parent - wrist).length() < 1e-3, "{}", w.placement);
     }
 
     /// A limb whose proximal bone is far from its prior proportion (a
