@@ -784,8 +784,9 @@ pub const SINGLE_PLANE_TILT_SPREAD: f64 = 0.099;
 /// - the point of a twist axis from the prior bone length bounded by the
 ///   two sensors: the 95 % half-width of the truncated prior that the
 ///   placement states (`JointCal::rule_half95`); a placement at the
-///   prior bone length that states none (the tilted twist axes of
-///   `place_along_bone`):
+///   prior bone length that states none (a tilted twist axis of
+///   `place_along_bone` whose sensors' bounds leave the prior no mass, or
+///   a subject file written before such axes were bounded):
 ///   the prior's spread along the axis, `1.96 PRIOR_SPREAD L^2 / s`
 ///   ([`PRIOR_SPREAD`]; `s` the centre's distance along the axis from the
 ///   foot of the perpendicular from the proximal joint: a bone longer by
