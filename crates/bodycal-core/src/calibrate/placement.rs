@@ -366,7 +366,8 @@ pub(super) fn place_along_bone(
         if mirror.is_none() {
             if let Some(bp) = bounded_prior(j, &b) {
                 let sensors = (sensor_name(template, p), sensor_name(template, c));
-                let how = format!("twist-only hinge: {}", bp.describe(&b, sensors));
+                let angle = (b.d / bp.length).asin().to_degrees();
+                let how = format!("twist-only hinge (axis {angle:.0} deg from the bone): {}", bp.describe(&b, sensors));
                 shift_along_axis(j, bp.t, how, Rule::TwistBounded);
                 j.rule_half95 = Some(bp.half);
                 moved[c] = true;
@@ -2445,6 +2446,8 @@ mod tests {
         assert!((w.in_parent - wrist).length() < 1e-3, "{:?} vs {wrist:?}", w.in_parent);
         assert!((w.in_child - wrist_c).length() < 1e-3, "{:?} vs {wrist_c:?}", w.in_child);
         assert!(w.placement.contains("prior bone length") && w.placement.contains("l_elbow"), "{}", w.placement);
+        assert!(w.placement.starts_with("twist-only hinge (axis 20 deg from the bone): "), "{}", w.placement);
+        assert_eq!(Rule::of_placement(&w.placement, "l_elbow"), Rule::TwistBounded);
         let r = twist_report();
         assert!(advice(&t, w, &r).is_some_and(|a| a.contains("along the l_forearm bone")));
     }
