@@ -267,7 +267,8 @@ pub const ALONG_BONE_RATIO: f64 = std::f64::consts::FRAC_1_SQRT_2;
 /// point at the prior length, 91 mm off at realistic noise and 118 mm at
 /// hard, its sensor's foot 0.14-0.22 of the way (now on the elbow's plane,
 /// 4.1 and 14.5 mm). The twists of the development part's CMU 60 salsa
-/// hands, axes 19-21 degrees from the forearms, lie 0.75-1.0 of the way.
+/// hands, axes 19-21 degrees from the forearms, lie 0.94-1.15 of the way
+/// (long takes, seeds 1-5; `bodycal-rs eval` with `--repeat 3`).
 /// Nothing else changed on the development part (seeds 1-4, and 5-10 with
 /// other bodies, `--proportions 0.05`; 2-7 at 0.1).
 pub const TWIST_SENSOR_SHARE: f64 = 0.5;
