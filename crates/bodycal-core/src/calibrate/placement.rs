@@ -516,9 +516,9 @@ const BOUNDED: &str = "bounded along the axis by the";
 /// before the joint where its offset from the bone points back along the
 /// axis, so each bound is moved out by its sensor's `r d / L` and holds
 /// whatever the offset's direction. Without that the tilted Daz twists'
-/// hand sensors cut their forearms 10-14 mm short (development part of the
+/// hand sensors cut their forearms 3-12 mm short (development part of the
 /// accuracy suite, CMU 60 salsa, long takes, seed 1), no better than the
-/// prior length's 8-16 mm too long; with it they are -1 to +4 mm (left
+/// prior length's 6-16 mm too long; with it they are -1 to +4 mm (left
 /// wrists 2.5-4.1 mm off at realistic noise against 8.3-10.0 by the prior
 /// length), and the long realistic salsa wrists 2.6-8.5 mm off on average
 /// at each of seeds 1-5 against 10.7-11.9. The axes along the bone lose
