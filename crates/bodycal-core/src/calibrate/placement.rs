@@ -526,7 +526,7 @@ const BOUNDED: &str = "bounded along the axis by the";
 /// bound takes the child's segment to continue the bone: on the held-out
 /// part with another body (seed 102, `--proportions 0.05`) the Daz hand
 /// sensors' widened feet lay before the wrists of forearms longer than the
-/// prior, -8 -> -16 to -18 mm.
+/// prior, -6 to -11 -> -14 to -18 mm.
 struct BoundedPrior {
     /// The axial parameter of the centre (as [`point_at_length`]'s).
     t: f64,
