@@ -81,9 +81,10 @@ pub(super) fn place_hinges(
             // the round had no scale, and its through-joint test fell back
             // to the distance to eq. (6)'s point (137 mm on a 196 mm CMU
             // forearm): an axis 8 deg from the forearm went to the plane
-            // rule and then the tilted twist's prior length, 61-96 mm off
-            // (the CMU jumps' short hard takes, development part of the
-            // accuracy suite, seeds 2, 5 and 7 with other bodies)
+            // rule and then along the bone, at the prior length that the
+            // tilted twists then took, 61-96 mm off (the CMU jumps' short
+            // hard takes, development part of the accuracy suite, seeds 2,
+            // 5 and 7 with other bodies)
             if scale.is_none() {
                 scale = prior_scale(template, joints, resolved);
             }
