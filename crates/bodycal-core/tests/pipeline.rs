@@ -1060,7 +1060,6 @@ fn a_subject_scaled_by_its_arms_alone_still_tells_its_wrists_twist() {
         let (j, _) = cal.joint(&name).unwrap();
         assert_eq!(j.rule, Rule::TwistBounded, "{name}: {}", j.placement);
         let err = centre_error(&cal, &take, &truth, &name, 20);
-        eprintln!("{name}: {:.1} mm", err / MM);
         assert!(err < 60.0 * MM, "{name}: {:.1} mm ({})", err / MM, j.placement);
     }
 }
@@ -1385,7 +1384,7 @@ fn measured_bone_lengths_place_what_the_take_leaves_open() {
             errors[1] += without;
         }
         // the two wrists nearer the truth than the bounded prior put them
-        // (measured: 4.1 against 10.5 mm through the elbow, 4.1 against 10.1
+        // (measured: 4.3 against 10.5 mm through the elbow, 4.1 against 10.1
         // at 20 degrees; the prior length alone put those 28-37 mm off)
         assert!(errors[0] < errors[1], "{tilt}: {errors:?} mm");
         // the take measures the thigh: its length kept, the measurement named

@@ -195,7 +195,6 @@ fn a_bone_placed_by_the_prior_states_the_priors_spread() {
         let ratio = axial_ratio(cal, wrist);
         assert!(0.9 < ratio && ratio < 0.99, "{side}: {ratio}");
         let length_term = 1.96 * PRIOR_SPREAD * forearm.length;
-        eprintln!("{side}: along {:.1} mm, untruncated {:.1} mm", rule * 1e3, length_term / ratio * 1e3);
         assert!(rule * ratio < length_term && rule * ratio > 0.3 * length_term, "{rule} {length_term}");
         // the bone: a move of the centre that far along the tilted axis (within 2 %)
         let bone = bone_rule(cal, &sol.calibration, elbow);
@@ -207,12 +206,6 @@ fn a_bone_placed_by_the_prior_states_the_priors_spread() {
         let gaps = bone_gap_terms(cal, &sol.calibration, elbow, &sol.prepared);
         let (lo0, hi0) = length_interval(forearm, gaps, 0.0, 0.0);
         let (lo, hi) = length_interval(forearm, gaps, bone_rule(cal, &sol.calibration, elbow), 0.0);
-        eprintln!(
-            "{side}_forearm: {:+.1} mm, bootstrap {:.1}-{:.1}",
-            (forearm.length - t) * 1e3,
-            forearm.lo * 1e3,
-            forearm.hi * 1e3
-        );
         assert!(lo <= t && t <= hi, "{side}_forearm: truth {:.1} mm, stated {:.1}-{:.1}", t * 1e3, lo * 1e3, hi * 1e3);
         // where the bounded prior is off, the bootstrap and the interval without the
         // prior's term miss the truth

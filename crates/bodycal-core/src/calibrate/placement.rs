@@ -578,10 +578,11 @@ fn bounded_prior(j: &JointCal, b: &AlongBone) -> Option<BoundedPrior> {
     // sensor `r` off the axis, beyond or before the joint along the bone,
     // has its foot on the axis up to `r sin(tilt)` on the other side)
     let sin_tilt = (b.d / b.len).min(1.0);
-    let r_child = (j.in_child + axis_c * child_sensor_on_axis(j)).length();
-    let r_parent = (j.in_parent - axis_p * axis_p.dot(j.in_parent)).length();
-    let s_child = u * (child_sensor_on_axis(j) - b.t_f) + r_child * sin_tilt;
-    let s_parent = u * (-axis_p.dot(j.in_parent) - b.t_f) - r_parent * sin_tilt;
+    let (t_child, t_parent) = (child_sensor_on_axis(j), -axis_p.dot(j.in_parent));
+    let r_child = (j.in_child + axis_c * t_child).length();
+    let r_parent = (j.in_parent + axis_p * t_parent).length();
+    let s_child = u * (t_child - b.t_f) + r_child * sin_tilt;
+    let s_parent = u * (t_parent - b.t_f) - r_parent * sin_tilt;
     let hi = (s_child > 0.0).then_some(s_child);
     let lo = (s_parent > 0.0 && hi.is_none_or(|h| s_parent < h)).then_some(s_parent);
     let sigma = PRIOR_SPREAD * b.len * b.len / s_prior;
@@ -2485,8 +2486,9 @@ mod tests {
         assert!((axis_p.dot(w.in_parent - foot) - mean).abs() < 1e-9, "{}", w.placement);
         assert!((w.rule_half95.unwrap() - half).abs() < 1e-12);
         assert!(w.placement.contains(&format!("({:.0} to {:.0} mm)", lo * 1e3, hi * 1e3)), "{}", w.placement);
-        // the bound at the sensor's foot itself would cut the forearm 25 mm
-        // short; allowing for the tilt, 19 mm (the prior is the truth here)
+        // the bound at the sensor's foot itself would cut the forearm over
+        // 24 mm short; allowing for the tilt, under 20 mm (the prior is the
+        // truth here)
         let (cut, _) = stats::truncated_normal(s_prior, sigma, lo, s_wrist - 0.005).unwrap();
         assert!(
             s_wrist - cut > 0.024 && s_wrist - mean < 0.02,
